@@ -1,0 +1,546 @@
+"""Ground-motion records: readers, processing, and a Kanai–Tajimi / Clough–Penzien generator.
+
+A :class:`GroundMotion` is one ground-acceleration channel in m/s^2 sampled at ``fs`` Hz, with a
+``source`` dict saying where it came from (file, unit, scale factor, every processing step, or the
+seed and parameters of a synthetic record), so that a design can always be traced back to it.
+
+The thesis (§3.2.6, §3.3.4) drives the tower with El Centro 1940 NS and Hachinohe 1968 NS scaled
+to a PGA of 0.05 g, and also uses a Kanai–Tajimi filtered artificial earthquake.
+
+Units are converted once, in the readers, with :func:`shakerdesign.units.to_si`
+(``"cm/s^2"`` = ``"gal"``, ``"m/s^2"``, ``"g"``).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy import signal
+
+from ..errors import InputError
+from ..units import to_si
+
+__all__ = [
+    "GroundMotion",
+    "kanai_tajimi",
+    "kanai_tajimi_psd",
+    "jennings_envelope",
+    "read_record",
+    "read_at2",
+    "baseline_correct",
+    "band_limit",
+    "scale_to_pga",
+]
+
+
+@dataclass(frozen=True)
+class GroundMotion:
+    """One ground-acceleration record.
+
+    Parameters
+    ----------
+    accel : ndarray, shape (N,)
+        Ground acceleration in m/s^2.
+    fs : float
+        Sampling rate in Hz.
+    name : str
+        A short label (file stem, or ``"kanai-tajimi"``).
+    source : dict
+        Provenance: ``file``, ``unit``, ``scale`` (factor applied to the file's numbers to get
+        m/s^2), ``processing`` (list of steps, each a dict), and for synthetic records
+        ``generator``, ``seed`` and the filter parameters.
+    """
+
+    accel: np.ndarray
+    fs: float
+    name: str = "ground motion"
+    source: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self):
+        accel = np.asarray(self.accel, dtype=float)
+        if accel.ndim != 1 or accel.size == 0:
+            raise InputError(f"{self.name}: accel must be a non-empty 1-D array, got {accel.shape}")
+        if not np.all(np.isfinite(accel)):
+            raise InputError(f"{self.name}: accel has non-finite values")
+        if not (np.isfinite(self.fs) and self.fs > 0):
+            raise InputError(f"{self.name}: fs must be positive and finite, got {self.fs}")
+        object.__setattr__(self, "accel", accel)
+        object.__setattr__(self, "fs", float(self.fs))
+        src = dict(self.source)
+        src.setdefault("processing", [])
+        src["processing"] = list(src["processing"])
+        object.__setattr__(self, "source", src)
+
+    @property
+    def dt(self) -> float:
+        """Sampling interval in s."""
+        return 1.0 / self.fs
+
+    @property
+    def time(self) -> np.ndarray:
+        """Sample times in s, starting at 0."""
+        return np.arange(self.accel.size) / self.fs
+
+    @property
+    def duration_s(self) -> float:
+        """Record length N·dt in s."""
+        return self.accel.size / self.fs
+
+    @property
+    def pga(self) -> float:
+        """Peak ground acceleration max|a| in m/s^2."""
+        return float(np.max(np.abs(self.accel)))
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able summary (no arrays)."""
+        return {
+            "name": self.name,
+            "fs_hz": self.fs,
+            "dt_s": self.dt,
+            "n_samples": int(self.accel.size),
+            "duration_s": self.duration_s,
+            "pga_m_s2": self.pga,
+            "pga_g": self.pga / 9.80665,
+            "rms_m_s2": float(np.sqrt(np.mean(self.accel**2))),
+            "source": _jsonable(self.source),
+        }
+
+    def _with(self, accel: np.ndarray, step: dict[str, Any]) -> GroundMotion:
+        src = dict(self.source)
+        src["processing"] = [*self.source.get("processing", []), step]
+        return replace(self, accel=accel, source=src)
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+# --------------------------------------------------------------------------------------------
+# Kanai–Tajimi / Clough–Penzien artificial record
+# --------------------------------------------------------------------------------------------
+
+
+def kanai_tajimi_psd(
+    omega: np.ndarray,
+    *,
+    S0: float = 1.0,
+    omega_g: float = 15.6,
+    zeta_g: float = 0.6,
+    omega_f: float | None = 1.5,
+    zeta_f: float = 0.6,
+) -> np.ndarray:
+    """Two-sided Kanai–Tajimi (× Clough–Penzien) PSD in (m/s^2)^2/(rad/s).
+
+    .. math::
+
+        S(\\omega) = S_0\\,
+        \\frac{\\omega_g^4 + 4\\zeta_g^2\\omega_g^2\\omega^2}
+              {(\\omega_g^2-\\omega^2)^2 + 4\\zeta_g^2\\omega_g^2\\omega^2}
+        \\cdot
+        \\frac{\\omega^4}{(\\omega_f^2-\\omega^2)^2 + 4\\zeta_f^2\\omega_f^2\\omega^2}
+
+    The first factor is Kanai (1957) / Tajimi (1960): white-noise bedrock acceleration filtered
+    by one soil layer (frequency ``omega_g``, damping ``zeta_g``). The second is the high-pass
+    of Clough & Penzien (1975, *Dynamics of Structures*) that removes the KT spectrum's non-zero
+    value at ω = 0, which otherwise gives unbounded ground velocity and displacement.
+    ``omega_f=None`` leaves it out. ``S0`` is the two-sided white-noise intensity, defined
+    over −∞ < ω < ∞ (variance = ∫ S dω).
+    """
+    w2 = np.asarray(omega, dtype=float) ** 2
+    kt = (omega_g**4 + 4 * zeta_g**2 * omega_g**2 * w2) / (
+        (omega_g**2 - w2) ** 2 + 4 * zeta_g**2 * omega_g**2 * w2
+    )
+    if omega_f is not None:
+        kt = kt * w2**2 / ((omega_f**2 - w2) ** 2 + 4 * zeta_f**2 * omega_f**2 * w2)
+    return S0 * kt
+
+
+def _kt_cp_frequency_response(omega, omega_g, zeta_g, omega_f, zeta_f):
+    """H(jω) of the KT (and CP) filters: |H|^2 S0 is :func:`kanai_tajimi_psd`."""
+    s = 1j * np.asarray(omega, dtype=float)
+    h = (2 * zeta_g * omega_g * s + omega_g**2) / (s**2 + 2 * zeta_g * omega_g * s + omega_g**2)
+    if omega_f is not None:
+        h = h * s**2 / (s**2 + 2 * zeta_f * omega_f * s + omega_f**2)
+    return h
+
+
+def jennings_envelope(t: np.ndarray, t_rise: float, t_strong: float, decay: float) -> np.ndarray:
+    """Jennings, Housner & Tsai (1968) envelope: (t/t1)^2, then 1 until t2, then exp(−c(t−t2)).
+
+    ``t_rise`` = t1 and ``t_strong`` = t2 in s, ``decay`` = c in 1/s. Zero at t = 0.
+    """
+    t = np.asarray(t, dtype=float)
+    env = np.ones_like(t)
+    if t_rise > 0:
+        rise = t < t_rise
+        env[rise] = (t[rise] / t_rise) ** 2
+    else:
+        env[t <= 0] = 0.0
+    tail = t > t_strong
+    env[tail] = np.exp(-decay * (t[tail] - t_strong))
+    return env
+
+
+def kanai_tajimi(
+    duration_s: float,
+    fs: float,
+    *,
+    pga: float | None = None,
+    seed: int = 0,
+    omega_g: float = 15.6,
+    zeta_g: float = 0.6,
+    omega_f: float | None = 1.5,
+    zeta_f: float = 0.6,
+    envelope: tuple | None = ("jennings",),
+    S0: float = 1e-3,
+    name: str = "kanai-tajimi",
+) -> GroundMotion:
+    """Artificial ground acceleration: Gaussian white noise through the KT–CP filter, enveloped.
+
+    Parameters
+    ----------
+    duration_s, fs : float
+        Length in s and sampling rate in Hz; N = round(duration_s·fs) samples.
+    pga : float, optional
+        Target peak ground acceleration in m/s^2; the record is scaled so max|a| = pga exactly
+        (``S0`` then only fixes the shape, not the level).
+    seed : int
+        Seed of :func:`numpy.random.default_rng`; same seed and parameters ⇒ identical record.
+    omega_g, zeta_g : float
+        Kanai–Tajimi soil frequency (rad/s) and damping. Defaults 15.6 rad/s and 0.6 are the
+        firm-soil values of Tajimi (1960) as commonly quoted.
+    omega_f, zeta_f : float
+        Clough–Penzien high-pass frequency (rad/s) and damping; ``omega_f=None`` skips it.
+        Defaults 1.5 rad/s and 0.6 (about ωg/10, the usual choice).
+    envelope : tuple or None
+        ``("jennings", t_rise, t_strong, decay)`` (s, s, 1/s; see :func:`jennings_envelope`).
+        ``("jennings",)`` uses t_rise = 0.1·T, t_strong = 0.5·T and the decay that brings the
+        envelope to 0.05 at the end. ``None`` returns the stationary process (for checks).
+    S0 : float
+        Two-sided white-noise intensity in (m/s^2)^2/(rad/s) (see :func:`kanai_tajimi_psd`).
+
+    Notes
+    -----
+    The filter is applied exactly in the frequency domain: the rfft of N white Gaussian samples
+    of variance 2π·S0/dt (two-sided PSD S0 up to the Nyquist frequency) is multiplied by the
+    analytic H(jω_k) of the KT–CP filters and transformed back. The result is a circularly
+    stationary sample whose expected periodogram is S0·|H(jω_k)|^2 at every DFT bin, with no
+    discretisation error and no start-up transient; the envelope is applied afterwards.
+    """
+    if not (np.isfinite(duration_s) and duration_s > 0 and np.isfinite(fs) and fs > 0):
+        raise InputError(
+            f"kanai_tajimi: duration_s and fs must be positive, got {duration_s}, {fs}"
+        )
+    n = int(round(duration_s * fs))
+    if n < 2:
+        raise InputError(f"kanai_tajimi: duration_s·fs = {n} samples; need at least 2")
+    for label, val in (("omega_g", omega_g), ("zeta_g", zeta_g), ("S0", S0)):
+        if not (np.isfinite(val) and val > 0):
+            raise InputError(f"kanai_tajimi: {label} must be positive, got {val}")
+    if omega_f is not None and not (omega_f > 0 and zeta_f > 0):
+        raise InputError(
+            f"kanai_tajimi: omega_f and zeta_f must be positive, got {omega_f}, {zeta_f}"
+        )
+    dt = 1.0 / fs
+    rng = np.random.default_rng(seed)
+    white = rng.standard_normal(n) * math.sqrt(2 * math.pi * S0 / dt)
+    omega = 2 * math.pi * np.fft.rfftfreq(n, dt)
+    h = _kt_cp_frequency_response(omega, omega_g, zeta_g, omega_f, zeta_f)
+    accel = np.fft.irfft(np.fft.rfft(white) * h, n)
+
+    t = np.arange(n) * dt
+    env_params = None
+    bad_envelope = f"kanai_tajimi: envelope must be ('jennings', t1, t2, c), got {envelope}"
+    if envelope is not None:
+        if not envelope or envelope[0] != "jennings":
+            raise InputError(bad_envelope)
+        if len(envelope) == 1:
+            total = n * dt
+            t1, t2 = 0.1 * total, 0.5 * total
+            c = -math.log(0.05) / (total - t2)
+        elif len(envelope) == 4:
+            t1, t2, c = (float(v) for v in envelope[1:])
+            if not (0 <= t1 <= t2 and c > 0):
+                raise InputError(
+                    f"kanai_tajimi: envelope needs 0 <= t_rise <= t_strong and decay > 0, "
+                    f"got {envelope}"
+                )
+        else:
+            raise InputError(bad_envelope)
+        accel = accel * jennings_envelope(t, t1, t2, c)
+        env_params = {"kind": "jennings", "t_rise_s": t1, "t_strong_s": t2, "decay_1_s": c}
+
+    scale = 1.0
+    if pga is not None:
+        if not (np.isfinite(pga) and pga > 0):
+            raise InputError(f"kanai_tajimi: pga must be positive, got {pga}")
+        scale = pga / np.max(np.abs(accel))
+        accel = accel * scale
+    source = {
+        "generator": "kanai_tajimi",
+        "seed": seed,
+        "omega_g_rad_s": omega_g,
+        "zeta_g": zeta_g,
+        "omega_f_rad_s": omega_f,
+        "zeta_f": zeta_f if omega_f is not None else None,
+        "S0": S0,
+        "envelope": env_params,
+        "pga_m_s2": pga,
+        "scale": float(scale),
+        "unit": "m/s^2",
+        "processing": [],
+    }
+    return GroundMotion(accel=accel, fs=fs, name=name, source=source)
+
+
+# --------------------------------------------------------------------------------------------
+# Readers
+# --------------------------------------------------------------------------------------------
+
+
+def _parse_values(lines, path, first_line_no: int) -> np.ndarray:
+    """Numbers of whitespace-separated lines, row-major; InputError naming file, line, token."""
+    values: list[float] = []
+    for offset, line in enumerate(lines):
+        line_no = first_line_no + offset
+        for token in line.replace(",", " ").split():
+            try:
+                value = float(token)
+            except ValueError:
+                raise InputError(
+                    f"{path}: line {line_no}: non-numeric entry {token!r}; expected a number"
+                ) from None
+            if not math.isfinite(value):
+                raise InputError(
+                    f"{path}: line {line_no}: non-finite value {token!r}; expected a finite number"
+                )
+            values.append(value)
+    return np.asarray(values, dtype=float)
+
+
+def _check_dt(dt, path) -> float:
+    if dt is None:
+        raise InputError(f"{path}: missing dt; give the sampling interval in s (e.g. dt=0.01)")
+    try:
+        dt = float(dt)
+    except (TypeError, ValueError):
+        raise InputError(f"{path}: dt must be a number in s, got {dt!r}") from None
+    if not (math.isfinite(dt) and dt > 0):
+        raise InputError(f"{path}: dt must be positive and finite, got {dt}")
+    return dt
+
+
+def _read_lines(path: Path) -> list[str]:
+    try:
+        return path.read_text().splitlines()
+    except FileNotFoundError:
+        raise InputError(f"{path}: file not found") from None
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: not a text file") from None
+
+
+def read_record(
+    path,
+    *,
+    dt: float | None,
+    unit: str,
+    column: int | None = None,
+    skip_header: int = 0,
+    name: str | None = None,
+) -> GroundMotion:
+    """Read a ground-acceleration record from a text file.
+
+    Parameters
+    ----------
+    path : path-like
+        Text file. With ``column=None`` every number of every line is read, row-major (one
+        value a line, or several a line as in many archives). With ``column=k`` each line is
+        a row and its k-th whitespace-separated entry (0-based) is taken.
+    dt : float
+        Sampling interval in s (required: a plain record does not say it).
+    unit : str
+        Unit of the numbers: ``"cm/s^2"`` (``"gal"``), ``"m/s^2"`` or ``"g"``.
+    skip_header : int
+        Lines to skip at the top.
+    name : str, optional
+        Label; default the file stem.
+    """
+    path = Path(path)
+    dt = _check_dt(dt, path)
+    scale = to_si("acceleration", unit, str(path))
+    lines = _read_lines(path)[skip_header:]
+    if column is None:
+        raw = _parse_values(lines, path, skip_header + 1)
+    else:
+        picked = []
+        for offset, line in enumerate(lines):
+            tokens = line.replace(",", " ").split()
+            if not tokens:
+                continue
+            line_no = skip_header + 1 + offset
+            if column >= len(tokens) or column < 0:
+                raise InputError(
+                    f"{path}: line {line_no}: no column {column} (0-based) in {len(tokens)} entries"
+                )
+            picked.append(_parse_values([tokens[column]], path, line_no)[0])
+        raw = np.asarray(picked, dtype=float)
+    if raw.size == 0:
+        raise InputError(f"{path}: empty record; expected acceleration values")
+    source = {
+        "file": str(path),
+        "format": "text",
+        "unit": unit,
+        "scale": scale,
+        "column": column,
+        "skip_header": skip_header,
+        "dt_s": dt,
+        "processing": [],
+    }
+    return GroundMotion(accel=raw * scale, fs=1.0 / dt, name=name or path.stem, source=source)
+
+
+_AT2_NEW = re.compile(r"NPTS\s*=\s*(\d+)\s*,?\s*DT\s*=\s*([-+0-9.Ee]+)", re.IGNORECASE)
+_AT2_OLD = re.compile(r"^\s*(\d+)\s+([-+0-9.Ee]+)\s+NPTS\s*,?\s*DT", re.IGNORECASE)
+
+
+def read_at2(path, unit: str = "g", *, name: str | None = None) -> GroundMotion:
+    """Read a PEER NGA ``.AT2`` acceleration file.
+
+    Four header lines; the 4th gives NPTS and DT, as ``"NPTS=  5000, DT=   .0050 SEC"`` (NGA
+    West2) or ``"5000    0.0050  NPTS, DT"`` (older); then the values, several a line,
+    row-major. Acceleration is in g unless ``unit`` says otherwise. The number of values must
+    equal NPTS: a mismatch means the header's dt cannot be trusted either.
+    """
+    path = Path(path)
+    scale = to_si("acceleration", unit, str(path))
+    lines = _read_lines(path)
+    if not lines:
+        raise InputError(f"{path}: empty file; expected a PEER .AT2 record")
+    if len(lines) < 4:
+        raise InputError(f"{path}: {len(lines)} lines; a PEER .AT2 file has 4 header lines")
+    header = lines[3]
+    match = _AT2_NEW.search(header) or _AT2_OLD.search(header)
+    if match is None:
+        raise InputError(
+            f"{path}: line 4: no NPTS and DT in {header.strip()!r}; expected "
+            f"'NPTS= 5000, DT= .0050 SEC' or '5000 0.0050 NPTS, DT'"
+        )
+    npts = int(match.group(1))
+    try:
+        dt_value = float(match.group(2))
+    except ValueError:
+        raise InputError(f"{path}: line 4: DT {match.group(2)!r} is not a number") from None
+    dt = _check_dt(dt_value, f"{path}: line 4")
+    raw = _parse_values(lines[4:], path, 5)
+    if raw.size == 0:
+        raise InputError(f"{path}: no acceleration values after the 4 header lines")
+    if raw.size != npts:
+        raise InputError(
+            f"{path}: header says NPTS={npts} (DT={dt} s, {npts * dt:g} s) but the file has "
+            f"{raw.size} values; dt and the record are inconsistent"
+        )
+    source = {
+        "file": str(path),
+        "format": "PEER AT2",
+        "unit": unit,
+        "scale": scale,
+        "dt_s": dt,
+        "npts": npts,
+        "header": [line.strip() for line in lines[:4]],
+        "processing": [],
+    }
+    return GroundMotion(accel=raw * scale, fs=1.0 / dt, name=name or path.stem, source=source)
+
+
+# --------------------------------------------------------------------------------------------
+# Processing (each returns a new record with the step appended to source["processing"])
+# --------------------------------------------------------------------------------------------
+
+
+def baseline_correct(
+    gm: GroundMotion, order: int = 1, *, fit: str = "acceleration"
+) -> GroundMotion:
+    """Remove a least-squares polynomial baseline.
+
+    ``fit="acceleration"``: fit a polynomial of degree ``order`` in t to the acceleration and
+    subtract it (``order=0`` removes the mean). ``fit="velocity"``: integrate to velocity
+    (trapezoid), fit a polynomial of degree ``order + 1`` to it (its constant term absorbs the
+    unknown initial velocity) and subtract the polynomial's derivative from the acceleration:
+    this removes the drift of the velocity rather than of the acceleration (the classic
+    correction of strong-motion records).
+    """
+    if order < 0:
+        raise InputError(f"baseline_correct: order must be >= 0, got {order}")
+    t = gm.time
+    # Scale time to [0, 1] so the Vandermonde matrix stays well conditioned.
+    tau = t / max(t[-1], gm.dt)
+    if fit == "acceleration":
+        vander = np.vander(tau, order + 1, increasing=True)
+        coef, *_ = np.linalg.lstsq(vander, gm.accel, rcond=None)
+        accel = gm.accel - vander @ coef
+    elif fit == "velocity":
+        vel = np.concatenate(([0.0], np.cumsum(0.5 * (gm.accel[1:] + gm.accel[:-1])) * gm.dt))
+        powers = np.arange(0, order + 2)
+        vander = tau[:, None] ** powers
+        coef, *_ = np.linalg.lstsq(vander, vel, rcond=None)
+        # d/dt of sum c_k tau^k, with tau = t / T: the constant term drops out.
+        dvander = powers[1:] * tau[:, None] ** (powers[1:] - 1) / max(t[-1], gm.dt)
+        accel = gm.accel - dvander @ coef[1:]
+    else:
+        raise InputError(f"baseline_correct: fit must be 'acceleration' or 'velocity', got {fit!r}")
+    return gm._with(accel, {"step": "baseline_correct", "order": order, "fit": fit})
+
+
+def band_limit(
+    gm: GroundMotion, f_lo: float | None, f_hi: float | None, order: int = 4
+) -> GroundMotion:
+    """Zero-phase Butterworth band-pass (``sosfiltfilt``) between ``f_lo`` and ``f_hi`` Hz.
+
+    ``f_lo=None`` gives a low-pass, ``f_hi=None`` a high-pass. Being applied forward and
+    backward, the magnitude response is the Butterworth one squared (effective order 2·order)
+    and the phase is zero.
+    """
+    nyq = gm.fs / 2
+    if f_lo is None and f_hi is None:
+        raise InputError("band_limit: give f_lo, f_hi or both (Hz)")
+    if f_lo is not None and not (0 < f_lo < nyq):
+        raise InputError(f"band_limit: f_lo must be in (0, {nyq:g}) Hz, got {f_lo}")
+    if f_hi is not None and not (0 < f_hi < nyq):
+        raise InputError(f"band_limit: f_hi must be in (0, {nyq:g}) Hz (below Nyquist), got {f_hi}")
+    if f_lo is not None and f_hi is not None and not f_lo < f_hi:
+        raise InputError(f"band_limit: need f_lo < f_hi, got {f_lo} and {f_hi}")
+    if f_lo is None:
+        sos = signal.butter(order, f_hi, btype="lowpass", fs=gm.fs, output="sos")
+    elif f_hi is None:
+        sos = signal.butter(order, f_lo, btype="highpass", fs=gm.fs, output="sos")
+    else:
+        sos = signal.butter(order, [f_lo, f_hi], btype="bandpass", fs=gm.fs, output="sos")
+    accel = signal.sosfiltfilt(sos, gm.accel)
+    step = {"step": "band_limit", "f_lo_hz": f_lo, "f_hi_hz": f_hi, "order": order,
+            "filter": "butterworth sosfiltfilt (zero phase)"}
+    return gm._with(accel, step)
+
+
+def scale_to_pga(gm: GroundMotion, pga: float) -> GroundMotion:
+    """Scale the record so its peak |a| equals ``pga`` (m/s^2)."""
+    if not (np.isfinite(pga) and pga > 0):
+        raise InputError(f"scale_to_pga: pga must be positive (m/s^2), got {pga}")
+    current = gm.pga
+    if current == 0:
+        raise InputError(f"scale_to_pga: record {gm.name!r} is all zeros; cannot scale")
+    factor = pga / current
+    step = {"step": "scale_to_pga", "pga_m_s2": pga, "factor": factor}
+    return gm._with(gm.accel * factor, step)
