@@ -1,0 +1,551 @@
+"""Command files: CSV, one-column TXT, HDF5, MATLAB .mat and RPC-III, written atomically.
+
+:func:`write_command` and :func:`read_command` pick the format from ``fmt`` or the file suffix:
+
+========  ==========================  ================================================
+fmt       suffixes                    precision of a round trip
+========  ==========================  ================================================
+``csv``   .csv                        exact (samples printed with ``%.17g``)
+``txt``   .txt (+ ``FILE.txt.json``)  ``%.9g``: relative error <= 5e-9 per sample
+``h5``    .h5 .hdf5 .hdf              exact (float64 datasets)
+``mat``   .mat                        exact (float64 matrix)
+``rpc3``  .drv .rsp .rpc              16-bit: error <= SCALE/2 = peak/65504 per sample
+========  ==========================  ================================================
+
+A write goes to a temporary file in the target folder which is then renamed onto the target,
+so a file either appears complete or not at all; it never replaces an existing file unless
+``force=True``. With a ``rig``, the command is checked first (:func:`~.rig.check_command`) and
+a :class:`~.rig.LimitError` is raised before any file is created.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import math
+import os
+import re
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from .. import __version__
+from ..errors import InputError
+from .rig import LimitError, RigProfile, Violation, conform_command
+from .signal import CommandSignal, metadata_from_json, metadata_to_json
+
+FORMAT_NAME = "shakerdesign-command"
+FORMAT_VERSION = 1
+
+SUFFIXES = {
+    "csv": (".csv",),
+    "txt": (".txt",),
+    "h5": (".h5", ".hdf5", ".hdf"),
+    "mat": (".mat",),
+    "rpc3": (".drv", ".rsp", ".rpc"),
+}
+_ALIASES = {"hdf5": "h5", "ascii": "txt", "rpc": "rpc3", "drv": "rpc3", "rsp": "rpc3"}
+
+
+def format_of(path, fmt: str | None = None) -> str:
+    """The format name for ``path`` (``fmt`` if given, else from the suffix)."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if fmt is not None:
+        name = _ALIASES.get(fmt.lower(), fmt.lower())
+        if name not in SUFFIXES:
+            raise InputError(f"unknown command format {fmt!r}; expected one of "
+                             f"{', '.join(SUFFIXES)}")
+        for other, sfx in SUFFIXES.items():
+            if other != name and suffix in sfx:
+                raise InputError(f"{path}: suffix {suffix} is a {other} file but the format is "
+                                 f"{name}; use a {'/'.join(SUFFIXES[name])} name")
+        return name
+    for name, sfx in SUFFIXES.items():
+        if suffix in sfx:
+            return name
+    known = ", ".join(s for sfx in SUFFIXES.values() for s in sfx)
+    raise InputError(f"{path}: unknown command file suffix {suffix or '(none)'!r}; expected "
+                     f"one of {known}")
+
+
+def sidecar_path(path) -> Path:
+    """The JSON sidecar of a one-column TXT file: ``FILE.txt.json``."""
+    path = Path(path)
+    return path.with_name(path.name + ".json")
+
+
+# ---------------------------------------------------------------------------------------------
+# CSV
+
+
+def _write_csv(signal: CommandSignal, fh) -> None:
+    fh.write(f"# format: {FORMAT_NAME}\n")
+    fh.write(f"# version: {FORMAT_VERSION}\n")
+    fh.write(f"# fs_hz: {signal.fs!r}\n")
+    fh.write(f"# t0_s: {signal.t0!r}\n")
+    fh.write(f"# metadata: {metadata_to_json(signal.metadata)}\n")
+    for c in signal.channels:
+        if "," in c or "[" in c or "\n" in c:
+            raise InputError(f"CSV: channel name {c!r} may not contain ',', '[' or a newline")
+    names = [f"{c} [{u}]" if u else c for c, u in zip(signal.channels, signal.units, strict=True)]
+    fh.write(",".join(["time_s", *names]) + "\n")
+    table = np.vstack([signal.time, signal.data]).T
+    np.savetxt(fh, table, fmt="%.17g", delimiter=",")
+
+
+_HEAD = re.compile(r"^\s*(?P<name>[^\[]*?)\s*(\[(?P<unit>[^\]]*)\])?\s*$")
+_TIME_NAMES = {"time", "time_s", "t", "t_s", "time [s]", "time (s)", "time(s)", "seconds", "s"}
+
+
+def _split_header(line: str):
+    names, units = [], []
+    for cell in line.split(","):
+        m = _HEAD.match(cell.strip().strip('"'))
+        names.append(m.group("name").strip())
+        units.append((m.group("unit") or "").strip())
+    return names, units
+
+
+def _is_numeric_row(line: str) -> bool:
+    try:
+        [float(c) for c in line.split(",")]
+    except ValueError:
+        return False
+    return True
+
+
+def _fs_from_time(time: np.ndarray, where: str) -> float:
+    """Sample rate of a uniformly sampled time column (rounded to 9 significant digits)."""
+    if time.size < 2:
+        raise InputError(f"{where}: need at least 2 rows to get the sample rate from the time "
+                         f"column (or a '# fs_hz:' comment)")
+    steps = np.diff(time)
+    dt = (time[-1] - time[0]) / (time.size - 1)
+    if not dt > 0:
+        raise InputError(f"{where}: time column does not increase")
+    k = int(np.argmax(np.abs(steps - dt)))
+    # 0.1 % of a step: printed times (e.g. %.3f at 1 kHz) jitter far less than that
+    if abs(steps[k] - dt) > 1e-3 * dt:
+        raise InputError(f"{where}: time column is not uniformly sampled: step {steps[k]:g} s "
+                         f"at row {k + 2} of the data, mean step {dt:g} s")
+    return float(f"{1.0 / dt:.9g}")
+
+
+def _read_csv(path: Path) -> CommandSignal:
+    text = path.read_text(encoding="utf-8")
+    lines = text.splitlines()
+    info: dict[str, str] = {}
+    header = None
+    body_start = None
+    last_comment = None
+    for i, line in enumerate(lines):
+        s = line.strip()
+        if not s:
+            continue
+        if s.startswith("#"):
+            body = s[1:].strip()
+            m = re.match(r"^([A-Za-z_][\w.]*)\s*:\s?(.*)$", body)
+            if m and "," not in m.group(1):
+                info[m.group(1)] = m.group(2)
+            else:
+                last_comment = body
+            continue
+        if _is_numeric_row(s):
+            body_start = i
+        else:
+            header = s
+            body_start = i + 1
+        break
+    if body_start is None:
+        raise InputError(f"{path}: no data rows")
+    if header is None and last_comment and "," in last_comment:
+        header = last_comment  # numpy.savetxt(header=...) writes the header as a comment
+    try:
+        table = np.loadtxt(io.StringIO("\n".join(lines[body_start:])), delimiter=",",
+                           comments="#", ndmin=2, dtype=np.float64)
+    except ValueError as exc:
+        raise InputError(f"{path}: data rows are not numbers ({exc})") from None
+    if table.shape[1] < 2:
+        raise InputError(f"{path}: expected a time column and at least one channel, got "
+                         f"{table.shape[1]} column(s)")
+    n_cols = table.shape[1]
+    if header is not None:
+        names, units = _split_header(header)
+        if len(names) != n_cols:
+            raise InputError(f"{path}: header has {len(names)} columns but rows have {n_cols}")
+        if names[0].lower() not in _TIME_NAMES and f"{names[0]} [{units[0]}]".lower() \
+                not in _TIME_NAMES:
+            raise InputError(f"{path}: first column {names[0]!r} should be the time in s "
+                             f"(time_s)")
+        names, units = names[1:], units[1:]
+    else:
+        names = [f"ch{i}" for i in range(1, n_cols)]
+        units = [""] * (n_cols - 1)
+    time = table[:, 0]
+    if "fs_hz" in info:
+        try:
+            fs = float(info["fs_hz"])
+        except ValueError:
+            raise InputError(f"{path}: '# fs_hz:' is not a number: {info['fs_hz']!r}") from None
+    else:
+        fs = _fs_from_time(time, str(path))
+    t0 = float(info["t0_s"]) if "t0_s" in info else float(time[0])
+    metadata = metadata_from_json(info.get("metadata", ""), str(path))
+    return CommandSignal(table[:, 1:].T.copy(), fs, names, units, t0, metadata)
+
+
+# ---------------------------------------------------------------------------------------------
+# TXT: one column of numbers, with a JSON sidecar
+
+
+def _write_txt(signal: CommandSignal, fh) -> None:
+    if signal.n_channels != 1:
+        raise InputError(f"TXT holds one channel; this command has {signal.n_channels} "
+                         f"({', '.join(signal.channels)}); use csv, h5, mat or rpc3")
+    np.savetxt(fh, signal.data[0], fmt="%.9g")
+
+
+def _txt_sidecar(signal: CommandSignal) -> str:
+    return json.dumps({
+        "format": FORMAT_NAME, "version": FORMAT_VERSION, "fs_hz": signal.fs,
+        "channel": signal.channels[0], "unit": signal.units[0], "t0_s": signal.t0,
+        "n_samples": signal.n_samples,
+        "metadata": json.loads(metadata_to_json(signal.metadata)),
+    }, indent=1) + "\n"
+
+
+def _read_txt(path: Path, fs: float | None) -> CommandSignal:
+    side = sidecar_path(path)
+    info = {}
+    if side.exists():
+        try:
+            info = json.loads(side.read_text(encoding="utf-8"))
+        except (OSError, json.JSONDecodeError) as exc:
+            raise InputError(f"{side}: cannot read the sidecar ({exc})") from None
+        if not isinstance(info, dict):
+            raise InputError(f"{side}: expected a JSON object")
+    if fs is None and "fs_hz" not in info:
+        raise InputError(f"{path}: a one-column TXT has no sample rate; give fs (--fs) or "
+                         f"provide the sidecar {side.name}")
+    if fs is not None and "fs_hz" in info and abs(float(info["fs_hz"]) - fs) > 1e-9 * fs:
+        raise InputError(f"{path}: fs {fs:g} Hz given but the sidecar says "
+                         f"{info['fs_hz']:g} Hz")
+    try:
+        x = np.loadtxt(path, dtype=np.float64, ndmin=1, comments="#")
+    except ValueError as exc:
+        raise InputError(f"{path}: expected one number per line ({exc})") from None
+    if x.ndim != 1:
+        raise InputError(f"{path}: expected one column, got {x.shape[1]}")
+    if "n_samples" in info and int(info["n_samples"]) != x.size:
+        raise InputError(f"{path}: {x.size} samples but the sidecar says {info['n_samples']}")
+    md = info.get("metadata") or {}
+    if not isinstance(md, dict):
+        raise InputError(f"{side}: metadata must be a JSON object")
+    return CommandSignal(x, fs if fs is not None else info["fs_hz"],
+                         [info.get("channel", "command")], [info.get("unit", "")],
+                         info.get("t0_s", 0.0), md)
+
+
+# ---------------------------------------------------------------------------------------------
+# HDF5
+
+
+def _write_h5(signal: CommandSignal, path: Path) -> None:
+    import h5py
+
+    with h5py.File(path, "w") as f:
+        f.attrs["format"] = FORMAT_NAME
+        f.attrs["version"] = FORMAT_VERSION
+        f.attrs["software"] = f"shakerdesign {__version__}"
+        f.attrs["metadata"] = metadata_to_json(signal.metadata)
+        f.attrs["channels"] = json.dumps(signal.channels)
+        g = f.create_group("command")
+        for name, unit, x in zip(signal.channels, signal.units, signal.data, strict=True):
+            if "/" in name or name in (".", ".."):
+                raise InputError(f"HDF5: channel name {name!r} cannot be a dataset name")
+            d = g.create_dataset(name, data=x)
+            d.attrs["unit"] = unit
+            d.attrs["fs_hz"] = signal.fs
+            d.attrs["t0_s"] = signal.t0
+
+
+def _attr(obj, key, default=None):
+    v = obj.attrs.get(key, default)
+    if isinstance(v, bytes):
+        return v.decode("utf-8")
+    if isinstance(v, np.ndarray) and v.size == 1:
+        return v.item()
+    if isinstance(v, np.generic):
+        return v.item()
+    return v
+
+
+def _read_h5(path: Path) -> CommandSignal:
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        if "command" not in f or not isinstance(f["command"], h5py.Group):
+            raise InputError(f"{path}: no /command group of channel datasets")
+        g = f["command"]
+        names = [k for k, v in g.items() if isinstance(v, h5py.Dataset)]
+        order = _attr(f, "channels")
+        if order:
+            listed = json.loads(order)
+            if sorted(listed) != sorted(names):
+                raise InputError(f"{path}: root attribute channels {listed} does not match the "
+                                 f"datasets {names}")
+            names = listed
+        if not names:
+            raise InputError(f"{path}: /command has no datasets")
+        rows, units, fss, t0s = [], [], [], []
+        for name in names:
+            d = g[name]
+            x = np.asarray(d[()], dtype=np.float64)
+            if x.ndim != 1:
+                raise InputError(f"{path}: /command/{name} must be 1-D, got shape {x.shape}")
+            rows.append(x)
+            units.append(str(_attr(d, "unit", "")))
+            if "fs_hz" not in d.attrs:
+                raise InputError(f"{path}: /command/{name} has no fs_hz attribute")
+            fss.append(float(_attr(d, "fs_hz")))
+            t0s.append(float(_attr(d, "t0_s", 0.0)))
+        if len({x.size for x in rows}) != 1:
+            raise InputError(f"{path}: channels of /command have different lengths "
+                             f"{[x.size for x in rows]}")
+        if len(set(fss)) != 1 or len(set(t0s)) != 1:
+            raise InputError(f"{path}: channels of /command have different fs_hz or t0_s")
+        metadata = metadata_from_json(_attr(f, "metadata", ""), str(path))
+    return CommandSignal(np.vstack(rows), fss[0], names, units, t0s[0], metadata)
+
+
+# ---------------------------------------------------------------------------------------------
+# MATLAB .mat
+
+
+def _write_mat(signal: CommandSignal, path: Path) -> None:
+    from scipy.io import savemat
+
+    savemat(path, {
+        "command": signal.data,
+        "fs": signal.fs,
+        "t0": signal.t0,
+        "channels": np.array(signal.channels, dtype=object),
+        "units": np.array(signal.units, dtype=object),
+        "metadata_json": metadata_to_json(signal.metadata),
+        "format": FORMAT_NAME,
+    }, appendmat=False, do_compression=True, oned_as="row")
+
+
+def _mat_strings(value, n: int, default: str) -> list[str]:
+    if value is None:
+        return [default] if n == 1 else [f"{default}{i}" for i in range(1, n + 1)]
+    arr = np.asarray(value)
+    if arr.dtype.kind in "US":
+        if arr.ndim == 0:
+            return [str(arr)]
+        return [str(s).rstrip() for s in arr.ravel()]
+    out = []
+    for item in arr.ravel():
+        item = np.asarray(item)
+        out.append(str(item.ravel()[0]) if item.size else "")
+    return out
+
+
+def _read_mat(path: Path) -> CommandSignal:
+    from scipy.io import loadmat
+
+    try:
+        m = loadmat(path, squeeze_me=False, chars_as_strings=True)
+    except NotImplementedError:
+        raise InputError(f"{path}: MATLAB v7.3 (HDF5) .mat files are not supported; save with "
+                         f"-v7") from None
+    if "command" not in m:
+        raise InputError(f"{path}: no variable 'command' (n_channels x n_samples)")
+    if "fs" not in m:
+        raise InputError(f"{path}: no variable 'fs' (sample rate, Hz)")
+    data = np.asarray(m["command"], dtype=np.float64)
+    if data.ndim != 2:
+        raise InputError(f"{path}: 'command' must be a matrix, got shape {data.shape}")
+    channels = _mat_strings(m.get("channels"), 0, "") if "channels" in m else None
+    if channels is not None and len(channels) != data.shape[0] \
+            and len(channels) == data.shape[1]:
+        data = data.T
+    elif channels is None and data.shape[0] > data.shape[1]:
+        data = data.T  # a MATLAB column vector / n x channels matrix: samples outnumber channels
+    n = data.shape[0]
+    if channels is None:
+        channels = _mat_strings(None, n, "command" if n == 1 else "ch")
+    units = _mat_strings(m.get("units"), n, "") if "units" in m else [""] * n
+    fs = float(np.asarray(m["fs"]).ravel()[0])
+    t0 = float(np.asarray(m["t0"]).ravel()[0]) if "t0" in m else 0.0
+    md_text = _mat_strings(m.get("metadata_json"), 1, "")[0] if "metadata_json" in m else ""
+    return CommandSignal(data, fs, channels, units, t0, metadata_from_json(md_text, str(path)))
+
+
+# ---------------------------------------------------------------------------------------------
+# dispatch, atomic writes
+
+
+@contextlib.contextmanager
+def _temp_beside(path: Path):
+    """A temporary file name in the folder of ``path``, removed if anything fails."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    tmp = Path(tmp)
+    try:
+        yield tmp
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def _publish(tmp: Path, path: Path, force: bool) -> None:
+    """Move ``tmp`` onto ``path`` atomically; without force, never over an existing file."""
+    if force:
+        os.replace(tmp, path)
+        return
+    try:
+        os.link(tmp, path)  # atomic and fails if path exists (no check-then-write race)
+    except FileExistsError:
+        raise InputError(f"{path}: already exists; pass --force (force=True) to overwrite") \
+            from None
+    except OSError:
+        if path.exists():
+            raise InputError(f"{path}: already exists; pass --force (force=True) to "
+                             f"overwrite") from None
+        os.replace(tmp, path)  # file systems without hard links
+    tmp.unlink(missing_ok=True)
+
+
+def _write_one(fmt: str, signal: CommandSignal, tmp: Path, target: Path) -> None:
+    if fmt == "csv":
+        with open(tmp, "w", encoding="utf-8", newline="\n") as fh:
+            _write_csv(signal, fh)
+    elif fmt == "txt":
+        with open(tmp, "w", encoding="utf-8", newline="\n") as fh:
+            _write_txt(signal, fh)
+    elif fmt == "h5":
+        _write_h5(signal, tmp)
+    elif fmt == "mat":
+        _write_mat(signal, tmp)
+    elif fmt == "rpc3":
+        from .rpc3 import write_rpc3
+
+        write_rpc3(signal, tmp, time_type="RESPONSE" if target.suffix.lower() == ".rsp"
+                   else "DRIVE")
+
+
+def write_command(signal: CommandSignal, path, fmt: str | None = None, *, force: bool = False,
+                  rig: RigProfile | None = None) -> Path:
+    """Write ``signal`` to ``path`` atomically, after checking it against ``rig``.
+
+    Parameters
+    ----------
+    signal : CommandSignal
+    path : path-like
+        Target file; for ``txt`` the sidecar ``FILE.txt.json`` is written too.
+    fmt : {'csv', 'txt', 'h5', 'mat', 'rpc3'}, optional
+        Format; default from the suffix.
+    force : bool
+        Overwrite an existing file (else InputError naming it).
+    rig : RigProfile, optional
+        Limits to check first. With ``rig.resample`` the command is resampled to ``rig.fs_hz``
+        before the check and the resampled command is written. ``metadata["rig"]`` records the
+        profile. Samples must be finite even without a rig.
+
+    Returns
+    -------
+    Path
+        The written file.
+
+    Raises
+    ------
+    LimitError
+        The command breaks a limit; no file (not even a temporary one) was created.
+    InputError
+        Bad path, format or signal, or an existing file without ``force``.
+    """
+    path = Path(path)
+    fmt = format_of(path, fmt)
+    if rig is not None:
+        signal, violations = conform_command(signal, rig)
+        if violations:
+            raise LimitError(violations, path)
+        signal = signal.copy()
+        signal.metadata["rig"] = rig.to_dict()
+    else:
+        bad = ~np.isfinite(signal.data)
+        if bad.any():
+            row, k = (int(i) for i in np.argwhere(bad)[0])
+            raise LimitError([Violation(
+                "finite", float(signal.data[row, k]), "finite", math.inf, signal.channels[row],
+                signal.units[row], float(signal.time[k]), k,
+                detail=f"{int(bad.sum())} non-finite sample(s), first {signal.data[row, k]}")],
+                path)
+    if not path.parent.is_dir():
+        raise InputError(f"{path}: folder {path.parent} does not exist")
+    targets = [path] + ([sidecar_path(path)] if fmt == "txt" else [])
+    if not force:
+        for p in targets:
+            if p.exists():
+                raise InputError(f"{p}: already exists; pass --force (force=True) to overwrite")
+    with contextlib.ExitStack() as stack:
+        tmps = [stack.enter_context(_temp_beside(p)) for p in targets]
+        try:
+            _write_one(fmt, signal, tmps[0], path)
+            if fmt == "txt":
+                tmps[1].write_text(_txt_sidecar(signal), encoding="utf-8")
+        except OSError as exc:
+            raise InputError(f"{path}: cannot write ({exc.strerror or exc})") from None
+        # the sidecar first: a TXT whose sidecar is missing cannot be played at the right fs
+        for tmp, target in reversed(list(zip(tmps, targets, strict=True))):
+            _publish(tmp, target, force)
+    return path
+
+
+def read_command(path, fmt: str | None = None, fs: float | None = None) -> CommandSignal:
+    """Read a command file of any supported format.
+
+    Parameters
+    ----------
+    path : path-like
+    fmt : str, optional
+        Format; default from the suffix (see :data:`SUFFIXES`).
+    fs : float, optional
+        Sample rate for a one-column TXT without sidecar (checked against it otherwise).
+        Ignored by the other formats, which carry their own.
+
+    Raises
+    ------
+    InputError
+        Missing, unreadable or corrupt file, unknown suffix; one line naming the file.
+    """
+    path = Path(path)
+    fmt = format_of(path, fmt)
+    if not path.exists():
+        raise InputError(f"{path}: file not found")
+    if not path.is_file():
+        raise InputError(f"{path}: not a file")
+    try:
+        if fmt == "csv":
+            return _read_csv(path)
+        if fmt == "txt":
+            return _read_txt(path, fs)
+        if fmt == "h5":
+            return _read_h5(path)
+        if fmt == "mat":
+            return _read_mat(path)
+        from .rpc3 import read_rpc3
+
+        return read_rpc3(path)
+    except InputError as exc:
+        text = str(exc)
+        if str(path) not in text:
+            raise InputError(f"{path}: {text}") from None
+        raise
+    except Exception as exc:  # noqa: BLE001 - any failure of a third-party reader is a bad file
+        raise InputError(f"{path}: cannot read as {fmt} ({type(exc).__name__}: {exc})") \
+            from None

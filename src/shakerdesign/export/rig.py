@@ -1,0 +1,395 @@
+"""What the rig accepts, and the check every command passes before a file is written.
+
+A :class:`RigProfile` lists the limits of one test rig (sample rate, command channel and unit,
+command range, rate, length, ramps, and the actuator's force / stroke / velocity limits). It is
+read from a TOML file by :func:`load_rig` (top-level keys, or a ``[rig]`` table, so a job file
+can embed it) or from a dict by :func:`rig_from_dict`. :func:`check_command` returns the
+:class:`Violation` s of a :class:`~shakerdesign.export.signal.CommandSignal`; writers refuse to
+write when there is any (:class:`LimitError`).
+
+Ramp criterion (``ramp_in_s`` / ``ramp_out_s``)
+-----------------------------------------------
+The rig must start and stop at rest, so a command that steps on or off is refused. Precisely,
+with ``A`` the peak ``max |x|`` of the checked channel, ``z`` the zero tolerance (``zero_tol``,
+default 1e-3 of the larger range bound, or 1e-3 of ``A`` without a range), ``T`` the required
+ramp length and ``tau`` the time from the first sample (ramp-in) or to the last sample
+(ramp-out) divided by ``T``:
+
+* the first (last) sample satisfies ``|x| <= z``;
+* every sample with ``tau < 1`` satisfies ``|x| <= A * w(tau) + z`` with
+  ``w(tau) = max(tau, (1 - cos(pi * tau)) / 2)``.
+
+``w`` is the upper hull of the linear and the cosine (Hann) ramp, so a command enveloped by
+either shape over at least ``T`` passes (the envelope of the thesis, Fig. 3.2(b), ramps the load
+up over t1 and down over t2), while a step, or a ramp shorter than ``T``, fails: a linear ramp
+of length T/2 is at half its peak at tau = 1/4, where ``w = 1/4``.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import asdict, dataclass, field
+from fractions import Fraction
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from .signal import PREDICTED_KEYS, CommandSignal
+
+# Relative mismatch of sample rates still counted as equal (float formatting of 1/dt in files).
+FS_RTOL = 1e-9
+# Default zero tolerance of ramp ends, as a fraction of the larger range bound: 10 mV at
+# +/-10 V, about 3 LSB of a 16-bit DAC, far below anything an actuator feels as a step.
+ZERO_TOL_FRACTION = 1e-3
+
+
+class LimitError(InputError):
+    """A command breaks the rig's limits; nothing was written. ``violations`` lists why."""
+
+    def __init__(self, violations, path=None):
+        self.violations = list(violations)
+        self.path = path
+        first = self.violations[0].message() if self.violations else "limit violated"
+        more = f" (and {len(self.violations) - 1} more)" if len(self.violations) > 1 else ""
+        where = f"not writing {path}: " if path is not None else ""
+        super().__init__(f"{where}{first}{more}")
+
+
+@dataclass
+class LimitCheck:
+    """One limit of the rig measured on a command.
+
+    ``value`` is the command's worst value for the limit, ``allowed`` the rig's bound,
+    ``excess`` by how much it is exceeded (<= 0 when within the limit; ``-excess`` is the
+    margin), ``time_s`` and ``sample`` where the worst sample is (None when not local in time).
+    """
+
+    limit: str
+    value: float
+    allowed: float | list | str | None
+    excess: float
+    channel: str = ""
+    unit: str = ""
+    time_s: float | None = None
+    sample: int | None = None
+    detail: str = ""
+
+    @property
+    def passed(self) -> bool:
+        return not (self.excess > 0)
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["passed"] = self.passed
+        return d
+
+    def message(self) -> str:
+        """One line: which limit, by how much and where in time."""
+        u = f" {self.unit}" if self.unit else ""
+        who = self.channel or "command"
+        where = ""
+        if self.time_s is not None:
+            where = f" at t = {self.time_s:.6g} s"
+            if self.sample is not None:
+                where += f" (sample {self.sample})"
+        if self.detail:
+            return f"{who}: {self.detail}{where}"
+        lim = self.limit
+        if lim == "range":
+            lo, hi = self.allowed
+            return (f"{who} exceeds range [{lo:g}, {hi:g}]{u} by {self.excess:.3g}{u}{where}")
+        if lim in ("rate", "duration", "force", "stroke", "velocity"):
+            return (f"{who} {lim} {self.value:.6g}{u} exceeds the rig's {lim} limit "
+                    f"{self.allowed:g}{u} by {self.excess:.3g}{u}{where}")
+        return (f"{who} {lim}: {self.value:.6g}{u}, allowed {self.allowed}{u}, excess "
+                f"{self.excess:.3g}{u}{where}")
+
+
+class Violation(LimitCheck):
+    """A :class:`LimitCheck` the command fails (``excess > 0``)."""
+
+
+_RIG_KEYS = {
+    "name": "a label for the rig",
+    "fs_hz": "sample rate the rig plays, Hz",
+    "channel": "name of the command channel",
+    "unit": "unit of the command channel",
+    "range": "[lo, hi] command range in the command unit",
+    "max_force_N": "actuator force limit, N",
+    "max_stroke_m": "actuator stroke limit, m",
+    "max_velocity_m_s": "actuator velocity limit, m/s",
+    "max_rate": "command rate limit, command unit per second",
+    "max_duration_s": "maximum command length, s",
+    "ramp_in_s": "required ramp from zero at the start, s",
+    "ramp_out_s": "required ramp to zero at the end, s",
+    "zero_tol": "how close to zero first/last samples must be, command unit",
+    "resample": "resample to fs_hz instead of refusing a wrong sample rate (true/false)",
+}
+
+
+@dataclass
+class RigProfile:
+    """The limits of one rig. ``None`` means "not limited"; see the module doc for ramps."""
+
+    name: str = ""
+    fs_hz: float | None = None
+    channel: str | None = None
+    unit: str | None = None
+    range: tuple[float, float] | None = None
+    max_force_N: float | None = None
+    max_stroke_m: float | None = None
+    max_velocity_m_s: float | None = None
+    max_rate: float | None = None
+    max_duration_s: float | None = None
+    ramp_in_s: float = 0.0
+    ramp_out_s: float = 0.0
+    zero_tol: float | None = None
+    resample: bool = False
+    source: str = field(default="", compare=False)
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d.pop("source")
+        if d["range"] is not None:
+            d["range"] = list(d["range"])
+        return {k: v for k, v in d.items() if v is not None}
+
+    def with_range(self, lo: float, hi: float) -> RigProfile:
+        """A copy with another command range (``--range`` overrides the profile's)."""
+        d = dict(self.__dict__)
+        d["range"] = _check_range([lo, hi], "--range")
+        return RigProfile(**d)
+
+
+def _check_range(value, where) -> tuple[float, float]:
+    if (not isinstance(value, (list, tuple)) or len(value) != 2
+            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
+        raise InputError(f"{where}: expected [lo, hi], two numbers, got {value!r}")
+    lo, hi = float(value[0]), float(value[1])
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+        raise InputError(f"{where}: expected finite lo < hi, got [{lo:g}, {hi:g}]")
+    return lo, hi
+
+
+def rig_from_dict(d: dict, where: str = "rig") -> RigProfile:
+    """A :class:`RigProfile` from a dict (a TOML table); InputError naming ``where`` and the key.
+
+    Unknown keys are refused: a misspelt limit (``max_strok_m``) would otherwise silently not be
+    checked.
+    """
+    if not isinstance(d, dict):
+        raise InputError(f"{where}: expected a table of rig limits, got {type(d).__name__}")
+    kwargs = {}
+    for key, value in d.items():
+        place = f"{where}: {key}"
+        if key not in _RIG_KEYS:
+            raise InputError(f"{where}: unknown rig key {key!r}; expected one of "
+                             f"{', '.join(_RIG_KEYS)}")
+        if key in ("name", "channel", "unit"):
+            if not isinstance(value, str):
+                raise InputError(f"{place}: expected a string, got {value!r}")
+            kwargs[key] = value
+        elif key == "range":
+            kwargs[key] = _check_range(value, place)
+        elif key == "resample":
+            if not isinstance(value, bool):
+                raise InputError(f"{place}: expected true or false, got {value!r}")
+            kwargs[key] = value
+        else:
+            if not isinstance(value, (int, float)) or isinstance(value, bool):
+                raise InputError(f"{place}: expected a number ({_RIG_KEYS[key]}), got {value!r}")
+            value = float(value)
+            positive = key in ("fs_hz", "max_force_N", "max_stroke_m", "max_velocity_m_s",
+                               "max_rate", "max_duration_s")
+            if not math.isfinite(value) or value < 0 or (positive and value == 0):
+                need = "a positive" if positive else "a non-negative"
+                raise InputError(f"{place}: expected {need} number ({_RIG_KEYS[key]}), got "
+                                 f"{value:g}")
+            kwargs[key] = value
+    return RigProfile(source=where, **kwargs)
+
+
+def load_rig(path) -> RigProfile:
+    """Read a rig profile from a TOML file (top-level keys, or a ``[rig]`` table)."""
+    path = Path(path)
+    try:
+        with open(path, "rb") as fh:
+            doc = tomllib.load(fh)
+    except FileNotFoundError:
+        raise InputError(f"{path}: rig profile not found") from None
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read rig profile ({exc.strerror})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"{path}: not valid TOML ({exc})") from None
+    if "rig" in doc:
+        return rig_from_dict(doc["rig"], f"{path} [rig]")
+    return rig_from_dict(doc, str(path))
+
+
+def _zero_tol(rig: RigProfile, peak: float) -> float:
+    if rig.zero_tol is not None:
+        return rig.zero_tol
+    if rig.range is not None:
+        return ZERO_TOL_FRACTION * max(abs(rig.range[0]), abs(rig.range[1]))
+    return ZERO_TOL_FRACTION * peak
+
+
+def ramp_envelope(tau: np.ndarray) -> np.ndarray:
+    """Ramp bound ``w(tau) = max(tau, (1 - cos(pi tau)) / 2)`` for 0 <= tau < 1, 1 beyond."""
+    tau = np.clip(tau, 0.0, 1.0)
+    return np.maximum(tau, 0.5 * (1.0 - np.cos(np.pi * tau)))
+
+
+def _checked_channels(signal: CommandSignal, rig: RigProfile, checks: list) -> list[int]:
+    """Rows to check: the rig's channel (a check fails when absent) or every channel."""
+    if rig.channel is None:
+        return list(range(signal.n_channels))
+    if rig.channel not in signal.channels:
+        checks.append(LimitCheck("channel", math.nan, rig.channel, math.inf,
+                                 detail=f"no channel {rig.channel!r} the rig expects; file has "
+                                 f"{', '.join(signal.channels)}"))
+        return []
+    return [signal.channels.index(rig.channel)]
+
+
+def evaluate_limits(signal: CommandSignal, rig: RigProfile) -> list[LimitCheck]:
+    """Measure ``signal`` against every limit ``rig`` sets (passing ones too, with margins).
+
+    Finite samples are always required; the other limits only when the profile sets them.
+    Force, stroke and velocity are compared with ``signal.metadata["predicted"]`` when present.
+    """
+    checks: list[LimitCheck] = []
+    t = signal.time
+    n = signal.n_samples
+    fs = signal.fs
+    if rig.fs_hz is not None:
+        mismatch = abs(fs - rig.fs_hz)
+        checks.append(LimitCheck(
+            "fs", fs, rig.fs_hz, mismatch if mismatch > FS_RTOL * rig.fs_hz else -0.0,
+            unit="Hz", channel="command",
+            detail=(f"sample rate {fs:g} Hz but the rig plays {rig.fs_hz:g} Hz (set "
+                    f"resample = true in the rig or pass --fs {rig.fs_hz:g})"
+                    if mismatch > FS_RTOL * rig.fs_hz else "")))
+    if rig.max_duration_s is not None:
+        excess = signal.duration_s - rig.max_duration_s
+        k = min(n - 1, int(math.ceil(rig.max_duration_s * fs))) if excess > 0 else None
+        checks.append(LimitCheck("duration", signal.duration_s, rig.max_duration_s, excess,
+                                 unit="s", channel="command",
+                                 time_s=None if k is None else float(t[k]), sample=k))
+    for row in _checked_channels(signal, rig, checks):
+        name, unit, x = signal.channels[row], signal.units[row], signal.data[row]
+        if rig.unit is not None and unit != rig.unit:
+            checks.append(LimitCheck("unit", math.nan, rig.unit, math.inf, channel=name,
+                                     detail=f"unit {unit!r} but the rig expects "
+                                     f"{rig.unit!r}"))
+        bad = ~np.isfinite(x)
+        if bad.any():
+            k = int(np.argmax(bad))
+            checks.append(LimitCheck("finite", float(x[k]), "finite", math.inf, name, unit,
+                                     float(t[k]), k,
+                                     detail=f"{int(bad.sum())} non-finite sample(s), first "
+                                     f"{x[k]}"))
+            continue  # the other measures are meaningless with NaN/inf
+        checks.append(LimitCheck("finite", 0.0, "finite", -0.0, name, unit))
+        if n == 0:
+            continue
+        if rig.range is not None:
+            lo, hi = rig.range
+            over = np.maximum(x - hi, lo - x)
+            k = int(np.argmax(over))
+            checks.append(LimitCheck("range", float(x[k]), [lo, hi], float(over[k]), name,
+                                     unit, float(t[k]), k))
+        if rig.max_rate is not None and n > 1:
+            rate = np.abs(np.diff(x)) * fs
+            k = int(np.argmax(rate))
+            checks.append(LimitCheck("rate", float(rate[k]), rig.max_rate,
+                                     float(rate[k] - rig.max_rate), name,
+                                     f"{unit}/s" if unit else "", float(t[k + 1]), k + 1))
+        peak = float(np.abs(x).max())
+        z = _zero_tol(rig, peak)
+        for limit, length, idx in (("ramp_in", rig.ramp_in_s, np.arange(n)),
+                                   ("ramp_out", rig.ramp_out_s, np.arange(n)[::-1])):
+            if length <= 0:
+                continue
+            # idx[j] is the sample j intervals from the start (ramp_in) or the end (ramp_out)
+            tau = np.arange(n) / fs / length
+            bound = peak * ramp_envelope(tau) + z
+            bound[0] = z  # the end sample itself must be (close to) zero
+            over = np.abs(x[idx]) - bound
+            j = int(np.argmax(over))
+            k = int(idx[j])
+            side = "start" if limit == "ramp_in" else "end"
+            detail = ""
+            if over[j] > 0:
+                detail = (f"{limit}: |command| {abs(x[k]):.4g} {unit} exceeds the {length:g} s "
+                          f"ramp bound {bound[j]:.4g} {unit} by {over[j]:.3g} {unit} "
+                          f"{j / fs:.4g} s from the {side} (no zero-{side} ramp)")
+            checks.append(LimitCheck(limit, float(abs(x[k])), float(bound[j]), float(over[j]),
+                                     name, unit, float(t[k]), k, detail=detail))
+    predicted = signal.metadata.get("predicted") or {}
+    if isinstance(predicted, dict):
+        for key, rig_key in PREDICTED_KEYS.items():
+            allowed = getattr(rig, rig_key)
+            if allowed is None or predicted.get(key) is None:
+                continue
+            try:
+                value = abs(float(predicted[key]))
+            except (TypeError, ValueError):
+                raise InputError(f"command metadata predicted.{key}: expected a number, got "
+                                 f"{predicted[key]!r}") from None
+            limit = rig_key.split("_")[1]
+            unit = {"force": "N", "stroke": "m", "velocity": "m/s"}[limit]
+            checks.append(LimitCheck(limit, value, allowed, value - allowed, "predicted", unit,
+                                     detail="" if value <= allowed else
+                                     f"predicted {limit} peak {value:.4g} {unit} exceeds the "
+                                     f"rig's {allowed:g} {unit} by {value - allowed:.3g} {unit}"))
+    return checks
+
+
+def check_command(signal: CommandSignal, rig: RigProfile) -> list[Violation]:
+    """The limits of ``rig`` that ``signal`` breaks (empty when it may be played).
+
+    Limits: ``finite`` (always), ``fs``, ``duration``, ``channel``, ``unit``, ``range``,
+    ``rate``, ``ramp_in``, ``ramp_out``, and ``force``/``stroke``/``velocity`` against the
+    design's predicted peaks in ``signal.metadata["predicted"]``.
+    """
+    return [Violation(**c.__dict__) for c in evaluate_limits(signal, rig) if not c.passed]
+
+
+def resample_command(signal: CommandSignal, fs: float, max_denominator: int = 10000) \
+        -> CommandSignal:
+    """Resample to ``fs`` with a polyphase anti-aliasing filter (scipy.signal.resample_poly).
+
+    The ratio ``fs / signal.fs`` is approximated by a fraction ``up / down`` with ``down <=
+    max_denominator``; InputError when that is off by more than 1e-9 (the result would play at
+    a wrong rate). ``t0`` is kept; ``metadata["resampled_from_fs_hz"]`` records the old rate.
+    """
+    from scipy.signal import resample_poly
+
+    fs = float(fs)
+    if not (math.isfinite(fs) and fs > 0):
+        raise InputError(f"resample: target fs must be a positive number of Hz, got {fs!r}")
+    if abs(fs - signal.fs) <= FS_RTOL * fs:
+        return signal.copy(fs=fs)
+    ratio = Fraction(fs / signal.fs).limit_denominator(max_denominator)
+    if abs(float(ratio) * signal.fs - fs) > 1e-9 * fs:
+        raise InputError(f"resample: {signal.fs:g} Hz -> {fs:g} Hz is not a ratio of integers "
+                         f"with denominator <= {max_denominator}")
+    data = resample_poly(signal.data, ratio.numerator, ratio.denominator, axis=-1)
+    out = signal.copy(data=data, fs=fs)
+    out.metadata["resampled_from_fs_hz"] = signal.fs
+    return out
+
+
+def conform_command(signal: CommandSignal, rig: RigProfile) \
+        -> tuple[CommandSignal, list[Violation]]:
+    """Resample to the rig's rate when its profile says ``resample = true``, then check.
+
+    Returns the (possibly resampled) signal and its violations.
+    """
+    if (rig.resample and rig.fs_hz is not None
+            and abs(signal.fs - rig.fs_hz) > FS_RTOL * rig.fs_hz):
+        signal = resample_command(signal, rig.fs_hz)
+    return signal, check_command(signal, rig)

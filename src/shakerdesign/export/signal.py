@@ -1,0 +1,245 @@
+"""The command a rig plays back: samples, sample rate, named channels, units and provenance.
+
+A :class:`CommandSignal` is what every writer takes and every reader returns, so that a command
+file converted from one format to another keeps everything needed to play it back safely: the
+sample rate, the unit of each channel (a command in V played as mV is a hazard), the time of the
+first sample (``t0``, negative when the command has a pre-roll before t = 0) and the design's
+provenance (software version, model file hashes, exciter, load, band-stop bands, envelope,
+limits, verification errors and optionally the predicted peaks, see :data:`PREDICTED_KEYS`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InputError
+
+# Keys of ``metadata["predicted"]``: the design's predicted actuator peaks (SI), which the rig's
+# force, stroke and velocity limits are checked against (a command file alone does not carry them).
+PREDICTED_KEYS = {
+    "force_peak_N": "max_force_N",
+    "stroke_peak_m": "max_stroke_m",
+    "velocity_peak_m_s": "max_velocity_m_s",
+}
+
+
+def _jsonable(value):
+    """Turn numpy scalars/arrays (common in provenance dicts) into plain JSON types."""
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def metadata_to_json(metadata: dict) -> str:
+    """Metadata as compact, ASCII-only JSON (the form stored in every file format)."""
+    try:
+        return json.dumps(_jsonable(metadata), ensure_ascii=True, separators=(",", ":"),
+                          allow_nan=True)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"command metadata: not JSON-serialisable ({exc})") from None
+
+
+def metadata_from_json(text: str, where: str) -> dict:
+    """Parse metadata JSON written by :func:`metadata_to_json`; InputError naming ``where``."""
+    if text is None or str(text).strip() == "":
+        return {}
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{where}: metadata is not valid JSON ({exc.msg} at char {exc.pos})") \
+            from None
+    if not isinstance(value, dict):
+        raise InputError(f"{where}: metadata must be a JSON object, got {type(value).__name__}")
+    return value
+
+
+@dataclass
+class CommandSignal:
+    """A multi-channel command waveform sampled uniformly.
+
+    Parameters
+    ----------
+    data : ndarray, shape (n_channels, n_samples)
+        Samples, float64, time along the last axis, in SI or the rig's command unit (e.g. V).
+        A 1-D array is taken as one channel.
+    fs : float
+        Sample rate, Hz.
+    channels : list of str
+        Channel names, unique, one per row of ``data``.
+    units : list of str
+        Unit of each channel (``""`` when dimensionless or unknown).
+    t0 : float, optional
+        Time of the first sample, s (negative when the command has a pre-roll before t = 0).
+    metadata : dict, optional
+        JSON-serialisable provenance. ``metadata["predicted"]`` may hold the design's predicted
+        ``force_peak_N``, ``stroke_peak_m`` and ``velocity_peak_m_s``; ``metadata["rig"]`` the rig
+        profile the command was checked against.
+    """
+
+    data: np.ndarray
+    fs: float
+    channels: list[str]
+    units: list[str]
+    t0: float = 0.0
+    metadata: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        data = np.asarray(self.data, dtype=np.float64)
+        if data.ndim == 1:
+            data = data[np.newaxis, :]
+        if data.ndim != 2:
+            raise InputError(f"command data: expected shape (n_channels, n_samples), got "
+                             f"{data.shape}")
+        self.data = data
+        try:
+            self.fs = float(self.fs)
+            self.t0 = float(self.t0)
+        except (TypeError, ValueError):
+            raise InputError(f"command: fs and t0 must be numbers, got fs={self.fs!r}, "
+                             f"t0={self.t0!r}") from None
+        if not (math.isfinite(self.fs) and self.fs > 0):
+            raise InputError(f"command: sample rate fs must be a positive number of Hz, got "
+                             f"{self.fs!r}")
+        if not math.isfinite(self.t0):
+            raise InputError(f"command: t0 must be a finite time in s, got {self.t0!r}")
+        if isinstance(self.channels, str):
+            self.channels = [self.channels]
+        if isinstance(self.units, str):
+            self.units = [self.units]
+        self.channels = [str(c) for c in self.channels]
+        self.units = [str(u) for u in self.units]
+        n_ch = data.shape[0]
+        if len(self.channels) != n_ch:
+            raise InputError(f"command: {n_ch} data rows but {len(self.channels)} channel names "
+                             f"{self.channels}")
+        if len(self.units) != n_ch:
+            raise InputError(f"command: {n_ch} channels but {len(self.units)} units "
+                             f"{self.units}")
+        if any(not c for c in self.channels) or len(set(self.channels)) != n_ch:
+            raise InputError(f"command: channel names must be non-empty and unique, got "
+                             f"{self.channels}")
+        if self.metadata is None:
+            self.metadata = {}
+        if not isinstance(self.metadata, dict):
+            raise InputError(f"command: metadata must be a dict, got "
+                             f"{type(self.metadata).__name__}")
+
+    @property
+    def n_samples(self) -> int:
+        """Number of samples per channel."""
+        return int(self.data.shape[1])
+
+    @property
+    def n_channels(self) -> int:
+        """Number of channels."""
+        return int(self.data.shape[0])
+
+    @property
+    def dt(self) -> float:
+        """Sample interval, s."""
+        return 1.0 / self.fs
+
+    @property
+    def time(self) -> np.ndarray:
+        """Time of each sample, s: ``t0 + k / fs``."""
+        return self.t0 + np.arange(self.n_samples) / self.fs
+
+    @property
+    def duration_s(self) -> float:
+        """Playback length ``n_samples / fs``, s (the last sample is at ``t0 + duration - dt``)."""
+        return self.n_samples / self.fs
+
+    def channel(self, name: str) -> np.ndarray:
+        """Samples of the channel called ``name``; InputError listing the channels otherwise."""
+        try:
+            return self.data[self.channels.index(name)]
+        except ValueError:
+            raise InputError(f"command has no channel {name!r}; channels are "
+                             f"{', '.join(self.channels)}") from None
+
+    def unit(self, name: str) -> str:
+        """Unit of the channel called ``name``."""
+        self.channel(name)
+        return self.units[self.channels.index(name)]
+
+    def copy(self, **changes) -> CommandSignal:
+        """A copy with some fields replaced (the data array and metadata are copied)."""
+        fields = {
+            "data": self.data.copy(),
+            "fs": self.fs,
+            "channels": list(self.channels),
+            "units": list(self.units),
+            "t0": self.t0,
+            "metadata": json.loads(metadata_to_json(self.metadata)),
+        }
+        fields.update(changes)
+        return CommandSignal(**fields)
+
+    def to_dict(self) -> dict:
+        """Everything but the samples, JSON-able (what a sidecar or a summary records)."""
+        return {
+            "fs_hz": self.fs,
+            "t0_s": self.t0,
+            "n_samples": self.n_samples,
+            "duration_s": self.duration_s,
+            "channels": list(self.channels),
+            "units": list(self.units),
+            "metadata": _jsonable(self.metadata),
+        }
+
+
+@dataclass
+class ChannelSummary:
+    """Peak, RMS and extremes of one channel (units of the channel)."""
+
+    name: str
+    unit: str
+    peak: float
+    rms: float
+    min: float
+    max: float
+    start: float
+    end: float
+    max_rate: float  # max |dx/dt| over consecutive samples, unit/s
+    peak_time_s: float
+    n_nonfinite: int
+
+    def to_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+def summarize_channels(signal: CommandSignal) -> list[ChannelSummary]:
+    """Per-channel peak (max |x|), RMS, min, max, first/last value and max rate.
+
+    Non-finite samples are counted and left out of the statistics, so that a file with a NaN can
+    still be inspected.
+    """
+    out = []
+    t = signal.time
+    for name, unit, x in zip(signal.channels, signal.units, signal.data, strict=True):
+        finite = np.isfinite(x)
+        xf = np.where(finite, x, 0.0)
+        if x.size == 0:
+            out.append(ChannelSummary(name, unit, *([math.nan] * 7), math.nan, 0))
+            continue
+        k = int(np.argmax(np.abs(xf)))
+        rate = np.abs(np.diff(xf)) * signal.fs if x.size > 1 else np.zeros(1)
+        out.append(ChannelSummary(
+            name=name, unit=unit, peak=float(np.abs(xf).max()),
+            rms=float(np.sqrt(np.mean(xf[finite] ** 2))) if finite.any() else math.nan,
+            min=float(xf[finite].min()) if finite.any() else math.nan,
+            max=float(xf[finite].max()) if finite.any() else math.nan,
+            start=float(x[0]), end=float(x[-1]), max_rate=float(rate.max()),
+            peak_time_s=float(t[k]), n_nonfinite=int((~finite).sum()),
+        ))
+    return out
