@@ -1,0 +1,696 @@
+"""Across-wind floor forces: a seeded synthetic generator, a calibration, and a record loader.
+
+The 76-story benchmark (Yang, Agrawal, Samali & Wu 2004) drives its model with across-wind floor
+forces measured in a wind tunnel. Those records are not available here, so this module makes a
+statistically comparable substitute for a tall square-plan building (thesis §3.1.2, Fig. 3.3(d))
+and reads a user's own record when there is one.
+
+The synthetic model, every parameter of which is a field of :class:`AcrossWindParameters` and is
+written into :attr:`WindLoad.metadata`:
+
+* **Mean wind profile** (power law): ``U(z) = U_H (z / H)**alpha``. Defaults: roof speed
+  ``U_H = 47.25 m/s`` and ``alpha = 0.365`` (city-centre terrain), the values the project brief
+  quotes for the benchmark's design wind.
+* **Sectional across-wind (lift) force spectrum**, Vickery & Clark (1972) / Vickery & Basu
+  (1983) Gaussian vortex-shedding model, one-sided, in Hz::
+
+      S_CL(f, z) = sigma_CL**2 / (sqrt(pi) * B * f_s(z)) * exp(-((1 - f / f_s(z)) / B)**2)
+      f_s(z)     = St * U(z) / b
+      S_F(f, z)  = (0.5 * rho * U(z)**2 * b * h_z)**2 * S_CL(f, z)      [N^2/Hz per floor]
+
+  with building width ``b = 42 m``, tributary height ``h_z`` (storey height ``H / n = 306.1 / 76
+  = 4.028 m``, half of it at the roof), Strouhal number ``St = 0.10`` (square sections,
+  0.08–0.12 in turbulent boundary-layer flow), bandwidth ``B = 0.30`` (turbulent flow broadens
+  the shedding peak; Vickery & Basu use 0.1–0.3, the upper end for square prisms in city
+  terrain), RMS sectional lift coefficient ``sigma_CL = 0.10`` and air density ``rho = 1.22
+  kg/m^3``. The Gaussian's integral over f > 0 is sigma_CL**2 up to exp(-1/B**2) ≈ 1.5e-5.
+* **Vertical coherence**, Davenport type with the mean speed at the pair's mid-height::
+
+      coh_ij(f) = exp(-c_z * f * |z_i - z_j| / U((z_i + z_j) / 2)),   c_z = 10
+
+  (real, so the cross-spectra have no phase lag). Vortex-shedding forces are in fact better
+  correlated near f_s than this; ``c_z`` is a parameter.
+* **Synthesis**: spectral representation (Shinozuka & Deodatis 1991, 1996). At each frequency
+  ``f_k = k * fs / N`` (k = 1 .. f_max / df) the cross-spectral matrix ``G(f_k) = D coh D`` with
+  ``D = diag(sqrt(S_F))`` is factored as ``H H^T`` (Cholesky, stacked over frequencies); then
+  ``F_j(t) = sum_m sum_k |H_jm(f_k)| sqrt(2 df) cos(2 pi f_k t + phi_mk)`` with independent
+  uniform phases ``phi_mk`` from ``numpy.random.default_rng(seed)``, summed by one inverse real
+  FFT. The record is periodic with period N/fs and has exactly zero mean (no f = 0 term; the
+  mean across-wind force on a symmetric section is zero).
+
+Calibration (:func:`calibrate_wind`) scales all forces by one factor so that the uncontrolled
+building's RMS absolute acceleration at a chosen floor has a chosen value (default 0.10 m/s^2 at
+floor 75, the benchmark's order). This is what makes the synthetic record a stand-in for the
+wind-tunnel one: the shape of the spectrum and the coherence come from the model above, the level
+from the calibration.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import re
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy import signal
+
+from ..errors import InputError
+from ..units import to_si
+
+__all__ = [
+    "AcrossWindParameters",
+    "WindLoad",
+    "mean_wind_speed",
+    "floor_heights",
+    "across_wind_psd",
+    "vertical_coherence",
+    "cross_spectral_matrix",
+    "synthetic_across_wind",
+    "acceleration_response",
+    "calibrate_wind",
+    "read_wind",
+    "check_wind_fits",
+]
+
+SPECTRUM_NAME = "Vickery-Clark (1972) / Vickery-Basu (1983) Gaussian across-wind lift spectrum"
+SPECTRUM_FORMULA = (
+    "S_F(f,z) = (0.5 rho U(z)^2 b h_z)^2 sigma_CL^2 / (sqrt(pi) B f_s(z)) "
+    "exp(-((1 - f/f_s(z))/B)^2), f_s(z) = St U(z)/b, U(z) = U_H (z/H)^alpha; "
+    "coh_ij(f) = exp(-c_z f |z_i - z_j| / U((z_i + z_j)/2))"
+)
+SYNTHESIS = "spectral representation, Shinozuka & Deodatis (1991, 1996), Cholesky + inverse FFT"
+# Frequencies per Cholesky batch: bounds the (batch, n, n) working arrays to a few tens of MB.
+_BATCH = 256
+
+
+@dataclass(frozen=True)
+class AcrossWindParameters:
+    """Parameters of the synthetic across-wind load (defaults: the 76-story benchmark tower).
+
+    Attributes
+    ----------
+    height : float
+        Building height H, m (306.1).
+    width : float
+        Across-wind breadth b of the square plan, m (42).
+    n_floors : int
+        Number of floors; floor i is at z_i = i * H / n_floors (floor 76 at the roof).
+    roof_speed : float
+        Mean wind speed at the roof U_H, m/s.
+    alpha : float
+        Power-law exponent of the mean wind profile.
+    strouhal : float
+        Strouhal number St of the section.
+    bandwidth : float
+        Bandwidth B of the Gaussian shedding peak (relative to f_s).
+    rms_lift : float
+        RMS sectional lift coefficient sigma_CL.
+    air_density : float
+        rho, kg/m^3.
+    coherence_decay : float
+        Davenport decay coefficient c_z of the vertical coherence.
+    """
+
+    height: float = 306.1
+    width: float = 42.0
+    n_floors: int = 76
+    roof_speed: float = 47.25
+    alpha: float = 0.365
+    strouhal: float = 0.10
+    bandwidth: float = 0.30
+    rms_lift: float = 0.10
+    air_density: float = 1.22
+    coherence_decay: float = 10.0
+
+    @property
+    def storey_height(self) -> float:
+        return self.height / self.n_floors
+
+    def to_dict(self) -> dict:
+        out = asdict(self)
+        out["storey_height"] = self.storey_height
+        return out
+
+
+def floor_heights(params: AcrossWindParameters, floors=None) -> tuple[np.ndarray, np.ndarray]:
+    """Heights z (m) and tributary heights h_z (m) of the given floors (default all, 1 = lowest).
+
+    A floor carries the facade from half a storey below to half a storey above it; the roof only
+    the half below.
+    """
+    floors = np.arange(1, params.n_floors + 1) if floors is None else np.asarray(floors, int)
+    if floors.size == 0 or floors.min() < 1 or floors.max() > params.n_floors:
+        raise InputError(f"wind generator: floors must lie in 1..{params.n_floors}")
+    z = floors * params.storey_height
+    trib = np.where(floors == params.n_floors, 0.5, 1.0) * params.storey_height
+    return z, trib
+
+
+def mean_wind_speed(z, params: AcrossWindParameters) -> np.ndarray:
+    """Power-law mean wind speed U(z) = U_H (z/H)^alpha, m/s."""
+    return params.roof_speed * (np.asarray(z, dtype=float) / params.height) ** params.alpha
+
+
+def across_wind_psd(freq, floors, params: AcrossWindParameters | None = None) -> np.ndarray:
+    """One-sided PSD of the across-wind force on each floor, N^2/Hz, shape (n_floors, n_freq).
+
+    The Vickery–Clark Gaussian lift spectrum of the module docstring, scaled by the dynamic
+    pressure and the facade area b * h_z of each floor.
+    """
+    params = params or AcrossWindParameters()
+    f = np.atleast_1d(np.asarray(freq, dtype=float))
+    z, trib = floor_heights(params, floors)
+    u = mean_wind_speed(z, params)
+    fs_shed = params.strouhal * u / params.width
+    force_scale = 0.5 * params.air_density * u**2 * params.width * trib
+    b = params.bandwidth
+    shape = np.exp(-(((1.0 - f[None, :] / fs_shed[:, None]) / b) ** 2))
+    s_cl = params.rms_lift**2 / (math.sqrt(math.pi) * b * fs_shed[:, None]) * shape
+    return force_scale[:, None] ** 2 * s_cl
+
+
+def vertical_coherence(freq, floors, params: AcrossWindParameters | None = None) -> np.ndarray:
+    """Davenport coherence between floors, shape (n_freq, n_floors, n_floors)."""
+    params = params or AcrossWindParameters()
+    f = np.atleast_1d(np.asarray(freq, dtype=float))
+    z, _ = floor_heights(params, floors)
+    dz = np.abs(z[:, None] - z[None, :])
+    u_mid = mean_wind_speed(0.5 * (z[:, None] + z[None, :]), params)
+    return np.exp(-params.coherence_decay * f[:, None, None] * (dz / u_mid)[None, :, :])
+
+
+def cross_spectral_matrix(freq, floors, params: AcrossWindParameters | None = None) -> np.ndarray:
+    """Target cross-spectral density G_ij(f) = sqrt(S_i S_j) coh_ij, N^2/Hz, (n_freq, n, n)."""
+    root = np.sqrt(across_wind_psd(freq, floors, params)).T
+    return root[:, :, None] * vertical_coherence(freq, floors, params) * root[:, None, :]
+
+
+def _factor(coh: np.ndarray) -> np.ndarray:
+    """A lower factor L with L L^T = coh for each stacked matrix (Cholesky; eigen fallback).
+
+    The mid-height Davenport matrix is not guaranteed positive definite; when Cholesky refuses, a
+    symmetric square root with negative eigenvalues clipped to zero is used instead (its product
+    still reproduces coh wherever coh is a valid spectral matrix).
+    """
+    try:
+        return np.linalg.cholesky(coh)
+    except np.linalg.LinAlgError:
+        lam, vec = np.linalg.eigh(coh)
+        return vec * np.sqrt(np.clip(lam, 0.0, None))[:, None, :]
+
+
+@dataclass
+class WindLoad:
+    """Per-floor wind forces.
+
+    Attributes
+    ----------
+    forces : ndarray, shape (n_floors, N)
+        Force on each floor, N, time along the last axis, sample n at t = n / fs.
+    fs : float
+        Sampling rate, Hz.
+    floors : list of int
+        Floor label of each row (1 = lowest floor), matching the model's DOF labels.
+    metadata : dict
+        Provenance: for a synthetic load the spectrum name and formula, every parameter, the
+        seed, duration, fs and cutoff; for a file its path and unit; ``calibration`` once
+        :func:`calibrate_wind` has scaled it; ``lumping`` once lumped onto a reduced model.
+    """
+
+    forces: np.ndarray
+    fs: float
+    floors: list[int]
+    metadata: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        self.forces = np.atleast_2d(np.asarray(self.forces, dtype=float))
+        self.floors = [int(f) for f in self.floors]
+        self.fs = float(self.fs)
+
+    @property
+    def n_samples(self) -> int:
+        return self.forces.shape[-1]
+
+    @property
+    def duration(self) -> float:
+        return self.n_samples / self.fs
+
+    @property
+    def time(self) -> np.ndarray:
+        return np.arange(self.n_samples) / self.fs
+
+    def row(self, floor: int) -> np.ndarray:
+        """Force history of one floor label."""
+        try:
+            return self.forces[self.floors.index(int(floor))]
+        except ValueError:
+            raise InputError(f"wind load has no floor {floor} (floors {self.floors})") from None
+
+    def scaled(self, factor: float, **extra) -> WindLoad:
+        """A copy with every force multiplied by ``factor`` (metadata entries added from extra)."""
+        return replace(self, forces=self.forces * factor,
+                       metadata={**self.metadata, **extra})
+
+    def transformed(self, L: np.ndarray, floors, **extra) -> WindLoad:
+        """A copy with forces ``L @ forces`` on new floors (e.g. lumped onto a reduced model)."""
+        L = np.asarray(L, dtype=float)
+        if L.shape[1] != self.forces.shape[0] or L.shape[0] != len(floors):
+            raise InputError(f"wind load: transformation of shape {L.shape} does not map "
+                             f"{self.forces.shape[0]} floors onto {len(floors)}")
+        return WindLoad(L @ self.forces, self.fs, list(floors), {**self.metadata, **extra})
+
+    def to_dict(self, include_forces: bool = False) -> dict:
+        """JSON-able description: sampling, floors, RMS/peak force per floor, metadata."""
+        out = {
+            "fs": self.fs,
+            "n_samples": self.n_samples,
+            "duration_s": self.duration,
+            "floors": self.floors,
+            "unit": "N",
+            "rms_force_N": np.sqrt(np.mean(self.forces**2, axis=-1)).tolist(),
+            "peak_force_N": np.max(np.abs(self.forces), axis=-1).tolist(),
+            "metadata": _jsonable(self.metadata),
+        }
+        if include_forces:
+            out["forces"] = self.forces.tolist()
+        return out
+
+    def save(self, path) -> Path:
+        """Write to ``.npz`` or ``.h5``/``.hdf5`` (forces in N, fs, floors, time, metadata JSON).
+
+        :func:`read_wind` reads both back.
+        """
+        path = Path(path)
+        meta = json.dumps(_jsonable(self.metadata))
+        suffix = path.suffix.lower()
+        if suffix == ".npz":
+            np.savez(path, forces=self.forces, fs=self.fs, floors=np.asarray(self.floors),
+                     metadata=np.asarray(meta), unit=np.asarray("N"))
+        elif suffix in (".h5", ".hdf5"):
+            import h5py
+
+            with h5py.File(path, "w") as handle:
+                dset = handle.create_dataset("forces", data=self.forces)
+                dset.attrs["unit"] = "N"
+                dset.attrs["layout"] = "floors x samples"
+                handle.create_dataset("time", data=self.time)
+                handle.create_dataset("floors", data=np.asarray(self.floors))
+                handle.attrs["fs"] = self.fs
+                handle.attrs["metadata"] = meta
+        else:
+            raise InputError(f"{path}: wind loads are saved as .npz or .h5; got {path.suffix!r}")
+        return path
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, Path):
+        return str(value)
+    return value
+
+
+def synthetic_across_wind(duration: float = 900.0, fs: float = 10.0, seed: int = 0, *,
+                          params: AcrossWindParameters | None = None, floors=None,
+                          f_max: float = 2.0) -> WindLoad:
+    """Generate seeded across-wind floor forces by spectral representation.
+
+    Parameters
+    ----------
+    duration : float
+        Record length, s; N = round(duration * fs) samples (the record's period).
+    fs : float
+        Sampling rate, Hz.
+    seed : int
+        Seed of ``numpy.random.default_rng``; the same seed gives the same record.
+    params : AcrossWindParameters, optional
+        Building, wind and spectrum parameters (default: the 76-story benchmark tower).
+    floors : sequence of int, optional
+        Floors to generate (default all ``params.n_floors``). A subset gives exactly the joint
+        statistics of those floors, not the same numbers as the corresponding rows of a full run.
+    f_max : float
+        Cutoff, Hz: frequencies above it carry no energy (the spectrum is negligible beyond a few
+        times f_s ≈ 0.11 Hz, and the modes that matter are below 2 Hz). Limited to below fs/2.
+
+    Returns
+    -------
+    WindLoad
+        Forces in N with the spectrum, all parameters, seed and sampling in ``metadata``.
+    """
+    params = params or AcrossWindParameters()
+    if not (duration > 0 and fs > 0 and f_max > 0):
+        raise InputError("wind generator: duration, fs and f_max must be positive")
+    n = int(round(duration * fs))
+    if n < 4:
+        raise InputError(f"wind generator: {duration} s at {fs} Hz gives fewer than 4 samples")
+    floors = list(range(1, params.n_floors + 1)) if floors is None else [int(f) for f in floors]
+    df = fs / n
+    k_max = min(int(math.floor(f_max / df + 1e-9)), (n - 1) // 2)
+    freq = np.arange(1, k_max + 1) * df
+    rng = np.random.default_rng(seed)
+    phases = rng.uniform(0.0, 2.0 * np.pi, size=(k_max, len(floors)))
+    root_psd = np.sqrt(across_wind_psd(freq, floors, params)).T  # (K, n_floors)
+    spectrum = np.zeros((len(floors), n // 2 + 1), dtype=complex)
+    for start in range(0, k_max, _BATCH):
+        sl = slice(start, min(start + _BATCH, k_max))
+        # H = D L with L L^T = coh, so that H H^T = D coh D = G.
+        lower = _factor(vertical_coherence(freq[sl], floors, params))
+        amp = root_psd[sl, :, None] * lower
+        spectrum[:, 1 + sl.start:1 + sl.stop] = np.einsum(
+            "kjm,km->jk", amp, np.exp(1j * phases[sl]))
+    spectrum *= math.sqrt(2.0 * df)
+    # sum_k Re(c_k exp(i 2 pi k m / N)) = (N / 2) irfft(c) when c_0 = 0 and no Nyquist term.
+    forces = np.fft.irfft(spectrum, n=n, axis=-1) * (n / 2.0)
+    metadata = {
+        "generator": "shakerdesign.loads.wind.synthetic_across_wind",
+        "spectrum": SPECTRUM_NAME,
+        "formula": SPECTRUM_FORMULA,
+        "synthesis": SYNTHESIS,
+        "parameters": params.to_dict(),
+        "seed": seed,
+        "duration_s": n / fs,
+        "fs": fs,
+        "f_max_hz": float(freq[-1]) if k_max else 0.0,
+        "n_frequencies": k_max,
+        "shedding_frequency_roof_hz": params.strouhal * params.roof_speed / params.width,
+        "calibration": None,
+    }
+    return WindLoad(forces, fs, floors, metadata)
+
+
+def _state_space(model):
+    """Continuous state space: x = [q; dq/dt], inputs floor forces, outputs floor accelerations."""
+    n = model.n_dofs
+    Minv = np.linalg.inv(model.M)
+    C = model.C if model.C is not None else np.zeros((n, n))
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ model.K, -Minv @ C]])
+    B = np.vstack([np.zeros((n, n)), Minv])
+    Cacc = np.hstack([-Minv @ model.K, -Minv @ C])
+    return A, B, Cacc, Minv
+
+
+def acceleration_response(load: WindLoad, model, floors) -> np.ndarray:
+    """Absolute acceleration (m/s^2) of the given floors under the load, from rest.
+
+    Exact for forces varying linearly between samples (scipy.signal.lsim, first-order hold),
+    including the direct feedthrough M^-1 f. The building is fixed-base, so relative and
+    absolute accelerations coincide.
+    """
+    check_wind_fits(load, model)
+    A, B, Cacc, Minv = _state_space(model)
+    rows = [model.index(f) for f in np.atleast_1d(floors)]
+    order = [load.floors.index(d) for d in model.dofs]
+    system = signal.StateSpace(A, B, Cacc[rows], Minv[rows])
+    _, y, _ = signal.lsim(system, load.forces[order].T, load.time)
+    return np.asarray(y).reshape(load.n_samples, len(rows)).T
+
+
+def calibrate_wind(load: WindLoad, model, floor: int = 75,
+                   target_rms_acc: float = 0.10) -> WindLoad:
+    """Scale the forces so the uncontrolled RMS acceleration at ``floor`` is ``target_rms_acc``.
+
+    Parameters
+    ----------
+    load : WindLoad
+        Forces on the model's floors (lump them first for a reduced model).
+    model : BuildingModel
+        The uncontrolled building.
+    floor : int
+        Floor label whose RMS absolute acceleration is set (75 in the benchmark).
+    target_rms_acc : float
+        Target RMS acceleration, m/s^2 (0.10 m/s^2 = 10 cm/s^2, the benchmark's order).
+
+    Returns
+    -------
+    WindLoad
+        A scaled copy; ``metadata["calibration"]`` holds the floor, target, the RMS before, and
+        the scale factor applied. The response is linear in the load, so one factor is exact.
+    """
+    if not target_rms_acc > 0:
+        raise InputError(f"calibrate_wind: target RMS acceleration {target_rms_acc} must be > 0")
+    acc = acceleration_response(load, model, [floor])[0]
+    rms = float(np.sqrt(np.mean(acc**2)))
+    if rms == 0:
+        raise InputError(f"calibrate_wind: the load causes no acceleration at floor {floor}")
+    scale = target_rms_acc / rms
+    previous = load.metadata.get("calibration") or {}
+    total = scale * previous.get("scale", 1.0) if previous else scale
+    calibration = {"floor": int(floor), "quantity": "rms absolute acceleration",
+                   "target_m_s2": float(target_rms_acc), "rms_before_m_s2": rms,
+                   "scale": float(total), "method": "scipy.signal.lsim (first-order hold)"}
+    return load.scaled(scale, calibration=calibration)
+
+
+# --------------------------------------------------------------------------- reading records
+
+_TIME_NAMES = {"t", "time", "time_s", "time(s)", "time [s]", "t [s]", "t(s)", "seconds", "sec", "s"}
+
+
+def read_wind(path, *, floors=None, fs: float | None = None, unit: str = "N") -> WindLoad:
+    """Read a user's per-floor force record.
+
+    Parameters
+    ----------
+    path : path-like
+        ``.mat`` (variables ``forces`` or ``F``, n_floors x N or N x n_floors; sampling from
+        ``fs``, ``dt`` or a time vector ``t``/``time``; optional ``floors``), ``.csv`` (a header
+        row; a time column named ``t``/``time``/``time_s`` and one column per floor named
+        ``floor_7``, ``F7`` or ``7``), ``.h5`` (dataset ``/forces``; ``fs`` or ``dt`` attribute
+        on the file or the dataset, or a ``/time`` dataset; optional ``/floors``) or ``.npz``
+        (arrays ``forces``, ``fs``/``dt``/``t``, optional ``floors``, as :meth:`WindLoad.save`
+        writes them).
+    floors : sequence of int, optional
+        Floor labels of the force channels when the file does not name them (default 1..n).
+        When it does, they must agree.
+    fs : float, optional
+        Sampling rate, Hz, for a file that has none; must agree with the file's if it has one.
+    unit : str
+        Force unit of the numbers in the file (``"N"``, ``"kN"``, ``"MN"``).
+
+    Orientation of a 2-D array: time runs along the longer axis unless ``floors`` is given and
+    matches one axis, or the file names its floors.
+    """
+    path = Path(path)
+    where = str(path)
+    factor = to_si("force", unit, where=f"{where} (force unit)")
+    if not path.exists():
+        raise InputError(f"{where}: wind force file not found")
+    suffix = path.suffix.lower()
+    readers = {".mat": _read_mat, ".csv": _read_csv, ".txt": _read_csv, ".h5": _read_h5,
+               ".hdf5": _read_h5, ".npz": _read_npz}
+    if suffix not in readers:
+        raise InputError(f"{where}: unknown wind file type {path.suffix!r}; expected "
+                         ".mat, .csv, .h5 or .npz")
+    try:
+        forces, file_fs, time, file_floors, meta = readers[suffix](path)
+    except InputError:
+        raise
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise InputError(f"{where}: cannot read the wind record ({exc})") from None
+    forces = np.asarray(forces, dtype=float)
+    if forces.ndim == 1:
+        forces = forces[None, :]
+    if forces.ndim != 2:
+        raise InputError(f"{where}: forces have {forces.ndim} dimensions; expected 2 "
+                         "(floors x samples)")
+    names = file_floors if file_floors is not None else (
+        None if floors is None else [int(f) for f in floors])
+    forces = _orient(forces, names, time, where)
+    n_ch, n = forces.shape
+    if file_floors is not None and floors is not None and list(map(int, floors)) != file_floors:
+        raise InputError(f"{where}: the file names floors {file_floors}, but floors="
+                         f"{list(floors)} was given")
+    labels = file_floors or ([int(f) for f in floors] if floors is not None
+                             else list(range(1, n_ch + 1)))
+    if len(labels) != n_ch:
+        raise InputError(f"{where}: {len(labels)} floor labels for {n_ch} force channels")
+    rate = _sampling(where, n, file_fs, time, fs)
+    metadata = {"file": where, "unit": unit, "scale_to_N": factor, **(meta or {})}
+    metadata.setdefault("calibration", None)
+    return WindLoad(forces * factor, rate, labels, metadata)
+
+
+def _orient(forces, floors, time, where):
+    """Put time along the last axis (see :func:`read_wind`)."""
+    rows, cols = forces.shape
+    if time is not None and len(time) in (rows, cols) and rows != cols:
+        return forces if len(time) == cols else forces.T
+    if floors is not None and len(floors) in (rows, cols) and rows != cols:
+        return forces if len(floors) == rows else forces.T
+    return forces if cols >= rows else forces.T
+
+
+def _sampling(where, n, file_fs, time, fs):
+    """The sampling rate from the file (fs / dt / time vector) or the argument, checked."""
+    rate = None
+    if time is not None:
+        time = np.asarray(time, dtype=float).ravel()
+        if time.size != n:
+            raise InputError(f"{where}: time vector has {time.size} samples but the forces "
+                             f"have {n}")
+        if n < 2:
+            raise InputError(f"{where}: fewer than 2 samples")
+        step = np.diff(time)
+        dt = (time[-1] - time[0]) / (n - 1)
+        if not np.all(np.isfinite(time)) or dt <= 0:
+            raise InputError(f"{where}: time vector is not increasing")
+        # 1e-6 of a step: what a 6–7-digit CSV of time stamps can resolve.
+        worst = int(np.argmax(np.abs(step - dt)))
+        if abs(step[worst] - dt) > 1e-6 * dt + 1e-9 * abs(time).max():
+            raise InputError(
+                f"{where}: non-uniform sampling: time step {worst + 1} is {step[worst]:.6g} s, "
+                f"expected {dt:.6g} s; resample the record to a constant rate")
+        rate = 1.0 / dt
+    if file_fs is not None:
+        if rate is not None and abs(file_fs - rate) > 1e-6 * rate:
+            raise InputError(f"{where}: fs = {file_fs} Hz disagrees with the time vector "
+                             f"({rate:.6g} Hz)")
+        rate = float(file_fs)
+    if rate is None:
+        if fs is None:
+            raise InputError(f"{where}: no sampling information (fs, dt or a time column); "
+                             "pass fs")
+        rate = float(fs)
+    elif fs is not None and abs(fs - rate) > 1e-6 * rate:
+        raise InputError(f"{where}: the file is sampled at {rate:.6g} Hz but fs={fs} was given")
+    if not (np.isfinite(rate) and rate > 0):
+        raise InputError(f"{where}: sampling rate {rate} Hz; expected a positive number")
+    return rate
+
+
+def _scalar(value):
+    return float(np.asarray(value, dtype=float).ravel()[0])
+
+
+def _rate_from(fs_value, dt_value):
+    if fs_value is not None:
+        return _scalar(fs_value)
+    if dt_value is not None:
+        dt = _scalar(dt_value)
+        return 1.0 / dt if dt > 0 else float("nan")
+    return None
+
+
+def _floor_list(value):
+    return None if value is None else [int(v) for v in np.asarray(value).ravel()]
+
+
+def _read_mat(path):
+    import scipy.io
+
+    try:
+        data = scipy.io.loadmat(path)
+    except (NotImplementedError, ValueError, TypeError) as exc:
+        raise InputError(f"{path}: not a MATLAB file scipy can read ({exc})") from None
+    name = next((k for k in ("forces", "F") if k in data), None)
+    if name is None:
+        found = ", ".join(k for k in data if not k.startswith("__")) or "none"
+        raise InputError(f"{path}: no variable 'forces' or 'F'; found {found}")
+    time = next((data[k].ravel() for k in ("t", "time") if k in data), None)
+    return (data[name], _rate_from(data.get("fs"), data.get("dt")), time,
+            _floor_list(data.get("floors")), {})
+
+
+def _read_npz(path):
+    with np.load(path, allow_pickle=False) as data:
+        if "forces" not in data and "F" not in data:
+            raise InputError(f"{path}: no array 'forces' or 'F'; found {', '.join(data.keys())}")
+        forces = data["forces"] if "forces" in data else data["F"]
+        time = next((data[k] for k in ("t", "time") if k in data), None)
+        meta = json.loads(str(data["metadata"])) if "metadata" in data else {}
+        return (forces, _rate_from(data.get("fs"), data.get("dt")), time,
+                _floor_list(data.get("floors")), {"saved_metadata": meta} if meta else {})
+
+
+def _read_h5(path):
+    import h5py
+
+    with h5py.File(path, "r") as handle:
+        if "forces" not in handle or not isinstance(handle["forces"], h5py.Dataset):
+            raise InputError(f"{path}: no dataset '/forces'; found {', '.join(handle.keys())}")
+        dset = handle["forces"]
+        forces = dset[()]
+        attrs = {**dict(handle.attrs), **dict(dset.attrs)}
+        time = handle["time"][()] if "time" in handle else None
+        floors = handle["floors"][()] if "floors" in handle else attrs.get("floors")
+        meta = json.loads(attrs["metadata"]) if "metadata" in attrs else {}
+        return (forces, _rate_from(attrs.get("fs"), attrs.get("dt")), time, _floor_list(floors),
+                {"saved_metadata": meta} if meta else {})
+
+
+_FLOOR_COLUMN = re.compile(r"^(?:floor|f|dof)?[\s_\-]*(\d+)(?:\s*[\[(].*)?$", re.IGNORECASE)
+
+
+def _read_csv(path):
+    with open(path, newline="") as handle:
+        sample = handle.read(4096)
+        handle.seek(0)
+        try:
+            dialect = csv.Sniffer().sniff(sample, delimiters=",;\t ")
+        except csv.Error:
+            dialect = csv.excel
+        rows = [r for r in csv.reader(handle, dialect) if r and any(c.strip() for c in r)]
+    if len(rows) < 2:
+        raise InputError(f"{path}: expected a header row and at least one row of numbers")
+    header = [c.strip() for c in rows[0]]
+    time_col = None
+    floors = []
+    for j, name in enumerate(header):
+        if name.lower() in _TIME_NAMES:
+            time_col = j
+            continue
+        match = _FLOOR_COLUMN.match(name)
+        if not match:
+            raise InputError(f"{path}: column {j + 1} header {name!r} is neither a time column "
+                             "(t, time, time_s) nor a floor (floor_7, F7 or 7)")
+        floors.append(int(match.group(1)))
+    values = np.empty((len(rows) - 1, len(header)))
+    for i, row in enumerate(rows[1:], start=2):
+        if len(row) != len(header):
+            raise InputError(f"{path}: row {i} has {len(row)} values; expected {len(header)}")
+        for j, cell in enumerate(row):
+            try:
+                values[i - 2, j] = float(cell)
+            except ValueError:
+                raise InputError(f"{path}: row {i}, column {header[j]!r}: {cell!r} is not a "
+                                 "number") from None
+    force_cols = [j for j in range(len(header)) if j != time_col]
+    time = values[:, time_col] if time_col is not None else None
+    return values[:, force_cols].T, None, time, floors, {}
+
+
+def check_wind_fits(load: WindLoad, model, *, where: str | None = None) -> None:
+    """Check that a wind load can drive a model: same floors, finite forces, valid sampling.
+
+    Raises InputError naming the file (``load.metadata["file"]`` or ``where``) and what does not
+    fit: number of channels vs DOFs, floor labels, NaN/inf samples, sampling rate.
+    """
+    src = where or load.metadata.get("file") or "wind load"
+    if load.forces.shape[0] != model.n_dofs:
+        raise InputError(f"{src}: {load.forces.shape[0]} force channels but the model has "
+                         f"{model.n_dofs} DOFs (floors {model.dofs[0]}..{model.dofs[-1]}); "
+                         "lump the forces onto the model's floors")
+    if sorted(load.floors) != sorted(model.dofs):
+        missing = sorted(set(model.dofs) - set(load.floors))
+        extra = sorted(set(load.floors) - set(model.dofs))
+        raise InputError(f"{src}: floors do not match the model's DOFs (missing {missing}, "
+                         f"not in the model {extra})")
+    bad = np.argwhere(~np.isfinite(load.forces))
+    if bad.size:
+        ch, k = bad[0]
+        raise InputError(f"{src}: floor {load.floors[ch]} sample {k} is {load.forces[ch, k]}; "
+                         "expected a finite force")
+    if not (np.isfinite(load.fs) and load.fs > 0):
+        raise InputError(f"{src}: sampling rate {load.fs} Hz; expected a positive number")
+    if load.n_samples < 2:
+        raise InputError(f"{src}: {load.n_samples} samples; expected at least 2")
