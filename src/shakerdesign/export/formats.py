@@ -26,7 +26,7 @@ import json
 import math
 import os
 import re
-import tempfile
+import secrets
 from pathlib import Path
 
 import numpy as np
@@ -392,9 +392,14 @@ def _read_mat(path: Path) -> CommandSignal:
 @contextlib.contextmanager
 def _temp_beside(path: Path):
     """A temporary file name in the folder of ``path``, removed if anything fails."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    tmp = Path(tmp)
+    # created with open(.., "x") rather than mkstemp so the file gets the umask's permissions
+    while True:
+        tmp = path.parent / f".{path.name}.{secrets.token_hex(6)}.tmp"
+        try:
+            open(tmp, "xb").close()
+            break
+        except FileExistsError:
+            continue
     try:
         yield tmp
     finally:

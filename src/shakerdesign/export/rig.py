@@ -318,7 +318,8 @@ def evaluate_limits(signal: CommandSignal, rig: RigProfile) -> list[LimitCheck]:
             bound = peak * ramp_envelope(tau) + z
             bound[0] = z  # the end sample itself must be (close to) zero
             over = np.abs(x[idx]) - bound
-            j = int(np.argmax(over))
+            # the worst sample within the ramp (tau < 1); beyond it the bound is just the peak
+            j = int(np.argmax(over[: max(1, int(np.count_nonzero(tau < 1)))]))
             k = int(idx[j])
             side = "start" if limit == "ramp_in" else "end"
             detail = ""
@@ -362,9 +363,10 @@ def resample_command(signal: CommandSignal, fs: float, max_denominator: int = 10
         -> CommandSignal:
     """Resample to ``fs`` with a polyphase anti-aliasing filter (scipy.signal.resample_poly).
 
-    The ratio ``fs / signal.fs`` is approximated by a fraction ``up / down`` with ``down <=
-    max_denominator``; InputError when that is off by more than 1e-9 (the result would play at
-    a wrong rate). ``t0`` is kept; ``metadata["resampled_from_fs_hz"]`` records the old rate.
+    The filter is a Kaiser-windowed (beta = 10) sinc. The ratio ``fs / signal.fs`` is
+    approximated by a fraction ``up / down`` with ``down <= max_denominator``; InputError when
+    that is off by more than 1e-9 (the result would play at a wrong rate). ``t0`` is kept;
+    ``metadata["resampled_from_fs_hz"]`` records the old rate.
     """
     from scipy.signal import resample_poly
 
@@ -377,7 +379,11 @@ def resample_command(signal: CommandSignal, fs: float, max_denominator: int = 10
     if abs(float(ratio) * signal.fs - fs) > 1e-9 * fs:
         raise InputError(f"resample: {signal.fs:g} Hz -> {fs:g} Hz is not a ratio of integers "
                          f"with denominator <= {max_denominator}")
-    data = resample_poly(signal.data, ratio.numerator, ratio.denominator, axis=-1)
+    # Kaiser beta 10 rather than scipy's default 5: passband gain error < 1e-5 instead of ~2e-3
+    # at a tenth of Nyquist (the amplitude of the command is what matters), at the price of a
+    # wider transition band near the lower Nyquist frequency.
+    data = resample_poly(signal.data, ratio.numerator, ratio.denominator, axis=-1,
+                         window=("kaiser", 10.0))
     out = signal.copy(data=data, fs=fs)
     out.metadata["resampled_from_fs_hz"] = signal.fs
     return out
@@ -393,3 +399,48 @@ def conform_command(signal: CommandSignal, rig: RigProfile) \
             and abs(signal.fs - rig.fs_hz) > FS_RTOL * rig.fs_hz):
         signal = resample_command(signal, rig.fs_hz)
     return signal, check_command(signal, rig)
+
+
+@dataclass
+class CommandSummary:
+    """What ``shakerdesign inspect`` reports: shape, rate, per-channel statistics, margins."""
+
+    channels: list
+    units: list
+    fs_hz: float
+    t0_s: float
+    n_samples: int
+    duration_s: float
+    stats: list  # list of ChannelSummary
+    rig: dict | None = None
+    margins: list = field(default_factory=list)  # list of LimitCheck
+    metadata: dict = field(default_factory=dict)
+
+    @property
+    def violations(self) -> list:
+        return [m for m in self.margins if not m.passed]
+
+    def to_dict(self) -> dict:
+        return {
+            "channels": list(self.channels), "units": list(self.units), "fs_hz": self.fs_hz,
+            "t0_s": self.t0_s, "n_samples": self.n_samples, "duration_s": self.duration_s,
+            "stats": [s.to_dict() for s in self.stats], "rig": self.rig,
+            "margins": [m.to_dict() for m in self.margins],
+            "n_violations": len(self.violations), "metadata": self.metadata,
+        }
+
+
+def summarize_command(signal: CommandSignal, rig: RigProfile | None = None) -> CommandSummary:
+    """Statistics of every channel and, with a rig, the margin to each of its limits.
+
+    Without ``rig`` the profile recorded in ``signal.metadata["rig"]`` (if any) is used.
+    """
+    from .signal import summarize_channels
+
+    if rig is None and isinstance(signal.metadata.get("rig"), dict):
+        rig = rig_from_dict(signal.metadata["rig"], "metadata rig")
+    return CommandSummary(
+        channels=list(signal.channels), units=list(signal.units), fs_hz=signal.fs,
+        t0_s=signal.t0, n_samples=signal.n_samples, duration_s=signal.duration_s,
+        stats=summarize_channels(signal), rig=None if rig is None else rig.to_dict(),
+        margins=[] if rig is None else evaluate_limits(signal, rig), metadata=signal.metadata)

@@ -1,0 +1,159 @@
+"""``shakerdesign export`` and ``shakerdesign inspect``: convert and examine command files.
+
+Both are thin shells over :mod:`shakerdesign.export`: read with :func:`read_command`, check and
+write with :func:`write_command`, summarise with :func:`summarize_command`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+from ..errors import InputError
+from .formats import SUFFIXES, format_of, read_command, write_command
+from .rig import RigProfile, load_rig, resample_command, rig_from_dict, summarize_command
+
+FORMATS = list(SUFFIXES)
+
+
+def parse_range(text: str) -> tuple[float, float]:
+    """``"LO,HI"`` -> (lo, hi); InputError naming --range otherwise."""
+    parts = [p.strip() for p in str(text).split(",")]
+    try:
+        lo, hi = (float(p) for p in parts)
+    except ValueError:
+        raise InputError(f"--range: expected LO,HI (two numbers in the command unit), got "
+                         f"{text!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+        raise InputError(f"--range: expected finite LO < HI, got {text!r}")
+    return lo, hi
+
+
+def _positive_fs(value, flag: str) -> float | None:
+    if value is None:
+        return None
+    if not (math.isfinite(value) and value > 0):
+        raise InputError(f"{flag}: expected a positive sample rate in Hz, got {value:g}")
+    return float(value)
+
+
+def _rig_for(args, signal) -> tuple[RigProfile, str]:
+    """--rig, else the rig recorded in the file's metadata, else a permissive rig."""
+    if getattr(args, "rig", None):
+        return load_rig(args.rig), str(args.rig)
+    recorded = signal.metadata.get("rig")
+    if isinstance(recorded, dict):
+        return rig_from_dict(recorded, f"{args.input} metadata rig"), "the file's metadata"
+    return RigProfile(name="permissive"), "permissive (finite samples only)"
+
+
+def _export(args) -> int:
+    fmt = format_of(args.out, args.to)
+    signal = read_command(args.input, fs=_positive_fs(args.in_fs, "--in-fs"))
+    rig, rig_from = _rig_for(args, signal)
+    if args.range is not None:
+        rig = rig.with_range(*parse_range(args.range))
+    target_fs = _positive_fs(args.fs, "--fs")
+    note = ""
+    if target_fs is not None and target_fs != signal.fs:
+        note = f", resampled from {signal.fs:g} Hz"
+        signal = resample_command(signal, target_fs)
+    out = write_command(signal, args.out, fmt, force=args.force, rig=rig)
+    print(f"wrote {out} ({fmt}, {signal.n_channels} channel(s), {signal.n_samples} samples at "
+          f"{signal.fs:g} Hz{note}, {signal.duration_s:g} s; checked against rig: {rig_from})")
+    return 0
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    if isinstance(v, list):
+        return "[" + ", ".join(_fmt(x) for x in v) + "]"
+    return str(v)
+
+
+def format_summary(path, fmt: str, summary) -> str:
+    """The text report of ``shakerdesign inspect``."""
+    s = summary
+    last = s.t0_s + (s.n_samples - 1) / s.fs_hz if s.n_samples else s.t0_s
+    lines = [
+        f"file:       {path}",
+        f"format:     {fmt}",
+        f"channels:   {', '.join(f'{c} [{u}]' if u else c for c, u in zip(s.channels, s.units, strict=True))}",  # noqa: E501
+        f"fs:         {s.fs_hz:.9g} Hz (dt {1 / s.fs_hz:.6g} s)",
+        f"t0:         {s.t0_s:.6g} s",
+        f"duration:   {s.duration_s:.6g} s ({s.n_samples} samples; last at {last:.6g} s)",
+        "",
+        f"{'channel':<16} {'unit':<7} {'peak':>11} {'rms':>11} {'min':>11} {'max':>11} "
+        f"{'start':>11} {'end':>11} {'max rate/s':>11}",
+    ]
+    for c in s.stats:
+        lines.append(f"{c.name:<16} {c.unit:<7} {c.peak:>11.5g} {c.rms:>11.5g} {c.min:>11.5g} "
+                     f"{c.max:>11.5g} {c.start:>11.4g} {c.end:>11.4g} {c.max_rate:>11.5g}"
+                     + (f"  ({c.n_nonfinite} non-finite)" if c.n_nonfinite else ""))
+    if s.rig is not None:
+        lines += ["", f"rig {s.rig.get('name') or ''}".rstrip() + ":",
+                  f"  {'limit':<10} {'value':>12} {'allowed':>22} {'margin':>12}  status"]
+        for m in s.margins:
+            margin = "" if math.isinf(m.excess) else _fmt(-m.excess)
+            status = "ok" if m.passed else "VIOLATED"
+            lines.append(f"  {m.limit:<10} {_fmt(m.value):>12} {_fmt(m.allowed):>22} "
+                         f"{margin:>12}  {status}")
+            if not m.passed:
+                lines.append(f"    {m.message()}")
+    else:
+        lines += ["", "rig: none (give --rig RIG.toml for limit margins)"]
+    md = {k: v for k, v in s.metadata.items()}
+    lines += ["", "metadata:", json.dumps(md, indent=2, sort_keys=True) if md else "  (none)"]
+    return "\n".join(lines)
+
+
+def _inspect(args) -> int:
+    fmt = format_of(args.file)
+    signal = read_command(args.file, fs=_positive_fs(args.fs, "--fs"))
+    rig = load_rig(args.rig) if args.rig else None
+    summary = summarize_command(signal, rig)
+    if args.json:
+        d = {"file": str(args.file), "format": fmt, **summary.to_dict()}
+        print(json.dumps(d, indent=2, default=str))
+    else:
+        print(format_summary(Path(args.file), fmt, summary))
+    return 0
+
+
+def register(subparsers) -> None:
+    """Add ``export`` and ``inspect`` to the ``shakerdesign`` command line."""
+    p = subparsers.add_parser(
+        "export", help="convert a command file to another format through the rig's checks",
+        description="Read a command file (csv, txt, h5, mat, drv/rsp), check it against the rig "
+        "profile (finite, range, rate, ramps, sample rate, length, predicted force/stroke/"
+        "velocity) and write it atomically in another format. A violation writes nothing and "
+        "exits 2 naming the limit, the excess and the worst sample's time.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("input", metavar="IN", help="command file to read")
+    p.add_argument("--to", required=True, choices=FORMATS, help="output format")
+    p.add_argument("--out", required=True, metavar="FILE", help="output file")
+    p.add_argument("--rig", metavar="RIG.toml",
+                   help="rig profile (default: the rig recorded in IN, else finite-only)")
+    p.add_argument("--range", metavar="LO,HI",
+                   help="command range overriding the rig's, in the command unit; write "
+                   "negative values with '=', e.g. --range=-10,10")
+    p.add_argument("--fs", type=float, metavar="HZ", help="resample to this rate first")
+    p.add_argument("--in-fs", type=float, metavar="HZ",
+                   help="sample rate of a one-column TXT input without its .json sidecar")
+    p.add_argument("--force", action="store_true", help="overwrite FILE if it exists")
+    p.set_defaults(func=_export)
+
+    q = subparsers.add_parser(
+        "inspect", help="print a command file's metadata, statistics and rig margins",
+        description="Print format, channels, units, fs, t0, duration, per-channel peak/RMS/"
+        "min/max/start/end/max rate, the metadata, and the margin to each rig limit (from "
+        "--rig or the rig recorded in the file).")
+    q.add_argument("file", metavar="FILE", help="command file")
+    q.add_argument("--rig", metavar="RIG.toml", help="rig profile to report margins against")
+    q.add_argument("--fs", type=float, metavar="HZ",
+                   help="sample rate of a one-column TXT without its .json sidecar")
+    q.add_argument("--json", action="store_true", help="print the summary as JSON")
+    q.set_defaults(func=_inspect)
