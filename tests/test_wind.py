@@ -198,7 +198,7 @@ def test_npz_and_h5_round_trip_keep_forces_sampling_floors_and_metadata(tmp_path
         back = read_wind(load.save(tmp_path / name))
         np.testing.assert_array_equal(back.forces, load.forces)
         assert back.fs == 10.0 and back.floors == [1, 2, 3]
-        assert back.metadata["saved_metadata"]["seed"] == 0
+        assert back.metadata["seed"] == 0 and back.metadata["file"] == str(tmp_path / name)
 
 
 def test_csv_round_trip_with_time_column_and_floor_headers(tmp_path):

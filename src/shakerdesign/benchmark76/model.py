@@ -53,7 +53,8 @@ N_FLOORS = 76
 HEIGHT = 306.1  # m
 WIDTH = 42.0  # m, square plan
 
-# 23 floors: those the thesis names (1, 30, 50, 55, 60, 65, 70, 75, 76) plus every 3rd–4th floor
+# 23 floors: those the thesis uses (1, 30, 50, 55, 60, 65, 70, 75, 76; it does not list the rest of
+# Yang et al.'s 23, so the others are this project's choice) plus every 3rd–4th floor
 # below 50 and two more near the top, where the mode shapes curve most and the exciter and the
 # targets sit. Spacing of 3–5 storeys keeps the first five modes within 0.03 % (see the tests).
 DEFAULT_KEPT_FLOORS: tuple[int, ...] = (

@@ -515,7 +515,8 @@ def read_wind(path, *, floors=None, fs: float | None = None, unit: str = "N") ->
     if len(labels) != n_ch:
         raise InputError(f"{where}: {len(labels)} floor labels for {n_ch} force channels")
     rate = _sampling(where, n, file_fs, time, fs)
-    metadata = {"file": where, "unit": unit, "scale_to_N": factor, **(meta or {})}
+    # A record written by WindLoad.save gets its provenance (seed, spectrum, calibration) back.
+    metadata = {**(meta or {}), "file": where, "unit": unit, "scale_to_N": factor}
     metadata.setdefault("calibration", None)
     return WindLoad(forces * factor, rate, labels, metadata)
 
@@ -609,7 +610,7 @@ def _read_npz(path):
         time = next((data[k] for k in ("t", "time") if k in data), None)
         meta = json.loads(str(data["metadata"])) if "metadata" in data else {}
         return (forces, _rate_from(data.get("fs"), data.get("dt")), time,
-                _floor_list(data.get("floors")), {"saved_metadata": meta} if meta else {})
+                _floor_list(data.get("floors")), meta)
 
 
 def _read_h5(path):
@@ -625,7 +626,7 @@ def _read_h5(path):
         floors = handle["floors"][()] if "floors" in handle else attrs.get("floors")
         meta = json.loads(attrs["metadata"]) if "metadata" in attrs else {}
         return (forces, _rate_from(attrs.get("fs"), attrs.get("dt")), time, _floor_list(floors),
-                {"saved_metadata": meta} if meta else {})
+                meta)
 
 
 _FLOOR_COLUMN = re.compile(r"^(?:floor|f|dof)?[\s_\-]*(\d+)(?:\s*[\[(].*)?$", re.IGNORECASE)
