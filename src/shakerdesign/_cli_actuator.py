@@ -1,0 +1,178 @@
+"""``shakerdesign fit-actuator``: identify the HMD actuator and write ``actuator.json``.
+
+A thin shell over :func:`shakerdesign.actuator.fit_actuator`: read the test record, fit the
+forward model and the inverse, write the model and a figure like the thesis's Fig. 3.25.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError
+
+HELP = "fit the HMD actuator (command V -> HMD acceleration) and its inverse from a test"
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "fit-actuator",
+        help=HELP,
+        description=HELP + ". Writes DIR/actuator.json (forward fit, inverse, fs, band, fit "
+        "errors) and DIR/actuator_fit.png (measured vs fitted inverse, as the thesis's "
+        "Fig. 3.25).",
+    )
+    p.add_argument("data", metavar="DATA", help="test record (text table, one row a sample)")
+    p.add_argument("--preset", choices=["tower5-whitenoise"],
+                   help="known file layout: tower5-whitenoise = column 1 command [V], column 2 "
+                   "HMD acceleration [V x 9.8 = m/s^2], 100 Hz")
+    p.add_argument("--input-column", type=int, metavar="N",
+                   help="1-based column of the command voltage (without --preset)")
+    p.add_argument("--output-column", type=int, metavar="N",
+                   help="1-based column of the HMD acceleration (without --preset)")
+    p.add_argument("--fs", type=float, metavar="HZ", help="sampling rate, Hz (without --preset)")
+    p.add_argument("--input-scale", type=float, default=1.0, metavar="X",
+                   help="factor from the stored input to volts (default 1)")
+    p.add_argument("--output-scale", type=float, default=1.0, metavar="X",
+                   help="factor from the stored output to m/s^2 (default 1)")
+    p.add_argument("--order", default="5,5", metavar="NUM,DEN",
+                   help="numerator,denominator degrees of the forward fit (default 5,5)")
+    p.add_argument("--inverse-order", metavar="NUM,DEN",
+                   help="degrees of the directly fitted inverse (default DEN,DEN)")
+    p.add_argument("--band", default="0.3-10", metavar="F1-F2",
+                   help="fit band in Hz (default 0.3-10, where the tower's test has coherence "
+                   ">= 0.8)")
+    p.add_argument("--nperseg", type=int, default=1024, metavar="N",
+                   help="Welch segment length, samples (default 1024)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--force", action="store_true", help="overwrite DIR/actuator.json")
+    p.set_defaults(func=handler)
+
+
+def _pair(text: str, flag: str, kind=int) -> tuple:
+    parts = text.replace(",", " ").split() if flag != "--band" else text.split("-")
+    try:
+        values = tuple(kind(v) for v in parts)
+    except ValueError:
+        values = ()
+    if len(values) != 2:
+        example = "0.3-10" if flag == "--band" else "5,5"
+        raise InputError(f"{flag} {text!r}: expected two numbers like {example}")
+    return values
+
+
+def _read(args):
+    """(command V, accel m/s^2, fs Hz, source dict) from the flags."""
+    path = Path(args.data)
+    if not path.exists():
+        raise InputError(f"{path}: file not found")
+    if args.preset == "tower5-whitenoise":
+        from .fe_update.testdata import read_tower5_whitenoise
+
+        rec = read_tower5_whitenoise(path)
+        return rec.channel("command"), rec.channel("hmd"), rec.fs, dict(rec.source)
+    missing = [f for f, v in (("--input-column", args.input_column),
+                              ("--output-column", args.output_column), ("--fs", args.fs))
+               if v is None]
+    if missing:
+        raise InputError(f"{path}: without --preset give {', '.join(missing)}")
+    for flag, col in (("--input-column", args.input_column),
+                      ("--output-column", args.output_column)):
+        if col < 1:
+            raise InputError(f"{flag} {col}: columns are counted from 1")
+    if not args.fs > 0:
+        raise InputError(f"--fs {args.fs}: expected a positive sampling rate in Hz")
+    from .fe_update.testdata import read_test_data
+
+    rec = read_test_data(path, fs=args.fs, columns={
+        "command": (args.input_column - 1, args.input_scale, "V"),
+        "hmd": (args.output_column - 1, args.output_scale, "m/s^2"),
+    })
+    return rec.channel("command"), rec.channel("hmd"), rec.fs, dict(rec.source)
+
+
+def handler(args: argparse.Namespace) -> int:
+    from .actuator import fit_actuator
+
+    out = Path(args.out)
+    target = out / "actuator.json"
+    if target.exists() and not args.force:
+        raise InputError(f"{target} exists; pass --force to overwrite")
+    order = _pair(args.order, "--order")
+    inv_order = _pair(args.inverse_order, "--inverse-order") if args.inverse_order else None
+    band = _pair(args.band, "--band", float)
+    if any(v < 0 for v in order + (inv_order or ())):
+        raise InputError(f"--order {args.order}: degrees must be >= 0")
+    if args.nperseg < 16:
+        raise InputError(f"--nperseg {args.nperseg}: expected at least 16 samples")
+    command, accel, fs, source = _read(args)
+    if args.nperseg > command.size:
+        raise InputError(f"--nperseg {args.nperseg} exceeds the record's {command.size} samples")
+    model, frf = fit_actuator(command, accel, fs, order=order, inverse_order=inv_order,
+                              band_hz=band, nperseg=args.nperseg, source=source)
+    out.mkdir(parents=True, exist_ok=True)
+    model.save_json(target)
+    figure = plot_fit(model, frf, out / "actuator_fit.png")
+    fwd, inv = model.forward, model.inverse_measured
+    print(f"actuator fit {fs:g} Hz, band {band[0]:g}-{band[1]:g} Hz, "
+          f"{model.frf['n_averages']} averages of {model.frf['nperseg']} samples")
+    for label, fit in (("forward G", fwd), ("inverse 1/G (fitted)", inv)):
+        print(f"  {label} orders {fit.order[0]}/{fit.order[1]}: magnitude error "
+              f"{fit.mag_err_db_rms:.2f} dB rms / {fit.mag_err_db_max:.2f} dB max, phase "
+              f"{fit.phase_err_deg_rms:.1f} deg rms / {fit.phase_err_deg_max:.1f} deg max, "
+              f"{'stable' if fit.stable else 'UNSTABLE poles (applied non-causally)'}")
+    prod = model.product_in_band()
+    print(f"  G_fit x fitted inverse in band: within {prod['inverse_measured_mag_db_max']:.2f} dB,"
+          f" {prod['inverse_measured_phase_deg_max']:.2f} deg of 1; compensator = exact inverse of"
+          f" G_fit; lead/tail needed {model.settle_s:.1f} s")
+    print(f"wrote {target} and {figure}")
+    return 0
+
+
+def plot_fit(model, frf, path) -> Path:
+    """Measured vs fitted inverse FRF (magnitude, phase) and coherence, band shaded."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    freq = frf.freq[1:]
+    h = frf.h1[0, 1:]
+    coh = frf.coherence[0, 1:]
+    show = freq <= min(frf.fs / 2, 3 * model.band_hz[1])
+    freq, h, coh = freq[show], h[show], coh[show]
+    fig, axes = plt.subplots(3, 1, figsize=(7, 8), sharex=True,
+                             gridspec_kw={"height_ratios": [3, 2, 1]})
+    fits = [("fitted inverse (direct)", model.inverse_measured, "C1"),
+            ("1 / G_fit (compensator)", model.inverse, "C2")]
+    axes[0].loglog(freq, 1 / np.abs(h), "k--", lw=1, label="measured 1/H1")
+    axes[1].semilogx(freq, np.degrees(np.angle(1 / h)), "k--", lw=1, label="measured")
+    for label, fit, color in fits:
+        if fit is None:
+            continue
+        hf = fit(freq)
+        axes[0].loglog(freq, np.abs(hf), color=color, lw=1.2, label=label)
+        axes[1].semilogx(freq, np.degrees(np.angle(hf)), color=color, lw=1.2)
+    axes[2].semilogx(freq, coh, "k", lw=1)
+    for ax in axes:
+        ax.axvspan(*model.band_hz, color="0.9", zorder=0)
+        ax.grid(True, which="both", lw=0.3)
+    axes[0].set_ylabel("|V / A| [V/(m/s$^2$)]")
+    axes[1].set_ylabel("phase [deg]")
+    axes[1].set_ylim(-200, 200)
+    axes[2].set_ylabel("coherence")
+    axes[2].set_ylim(0, 1.05)
+    axes[2].set_xlabel("frequency [Hz]")
+    inv = model.inverse_measured
+    axes[0].set_title(
+        f"HMD inverse transfer function (cf. thesis Fig. 3.25); band {model.band_hz[0]:g}-"
+        f"{model.band_hz[1]:g} Hz\nfitted inverse {inv.order[0]}/{inv.order[1]}: "
+        f"{inv.mag_err_db_rms:.2f} dB, {inv.phase_err_deg_rms:.1f} deg rms", fontsize=9)
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
