@@ -3,6 +3,7 @@ command that breaks a rig limit is never written (not even partly)."""
 
 import json
 import math
+from pathlib import Path
 
 import h5py
 import numpy as np
@@ -247,6 +248,19 @@ def test_truncated_rpc3_data_is_refused(tmp_path):
         read_command(p)
 
 
+def test_csv_whose_fs_comment_disagrees_with_its_time_column_is_refused(tmp_path):
+    p = write_command(two_channel(), tmp_path / "c.csv")
+    p.write_text(p.read_text().replace("# fs_hz: 100.0", "# fs_hz: 200.0"))
+    with pytest.raises(InputError, match="disagrees with fs_hz 200"):
+        read_command(p)
+
+
+def test_an_empty_command_is_not_written(tmp_path):
+    with pytest.raises(InputError, match="no samples"):
+        write_command(CommandSignal(np.zeros((1, 0)), FS, ["command"], ["V"]), tmp_path / "e.csv")
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_missing_file_and_unknown_suffix(tmp_path):
     with pytest.raises(InputError, match="not found"):
         read_command(tmp_path / "nothere.csv")
@@ -400,7 +414,7 @@ def test_rig_with_resample_writes_at_the_rigs_rate(tmp_path):
 
 
 def test_example_rig_profile_loads():
-    rig = load_rig("cli/rig-tower5-hmd.toml")
+    rig = load_rig(Path(__file__).parents[1] / "cli" / "rig-tower5-hmd.toml")
     assert (rig.fs_hz, rig.channel, rig.unit, rig.range) == (100.0, "command", "V", (-10, 10))
     assert (rig.ramp_in_s, rig.ramp_out_s, rig.max_rate, rig.max_duration_s, rig.max_stroke_m) \
         == (1.0, 1.0, 200.0, 600.0, 0.15)

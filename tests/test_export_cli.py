@@ -3,6 +3,7 @@ errors, and no output file when a limit is broken."""
 
 import importlib
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,7 +11,7 @@ import pytest
 from shakerdesign import cli
 from shakerdesign.export import CommandSignal, read_command, write_command
 
-RIG = "cli/rig-tower5-hmd.toml"
+RIG = str(Path(__file__).parents[1] / "cli" / "rig-tower5-hmd.toml")
 
 
 @pytest.fixture

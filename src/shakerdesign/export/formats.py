@@ -193,6 +193,13 @@ def _read_csv(path: Path) -> CommandSignal:
     else:
         fs = _fs_from_time(time, str(path))
     t0 = float(info["t0_s"]) if "t0_s" in info else float(time[0])
+    expected = t0 + np.arange(time.size) / fs
+    worst = int(np.argmax(np.abs(time - expected))) if time.size else 0
+    # 0.1 % of a step, as for a time column without fs_hz: catches an edited fs or t0 comment
+    if time.size and abs(time[worst] - expected[worst]) > 1e-3 / fs + 1e-12 * abs(expected[worst]):
+        raise InputError(f"{path}: time column disagrees with fs_hz {fs:g} Hz / t0_s {t0:g} s "
+                         f"at data row {worst + 1} ({time[worst]:g} s, expected "
+                         f"{expected[worst]:g} s)")
     metadata = metadata_from_json(info.get("metadata", ""), str(path))
     return CommandSignal(table[:, 1:].T.copy(), fs, names, units, t0, metadata)
 
@@ -475,6 +482,8 @@ def write_command(signal: CommandSignal, path, fmt: str | None = None, *, force:
     """
     path = Path(path)
     fmt = format_of(path, fmt)
+    if signal.n_samples == 0:
+        raise InputError(f"not writing {path}: the command has no samples")
     if rig is not None:
         signal, violations = conform_command(signal, rig)
         if violations:
@@ -506,8 +515,16 @@ def write_command(signal: CommandSignal, path, fmt: str | None = None, *, force:
         except OSError as exc:
             raise InputError(f"{path}: cannot write ({exc.strerror or exc})") from None
         # the sidecar first: a TXT whose sidecar is missing cannot be played at the right fs
-        for tmp, target in reversed(list(zip(tmps, targets, strict=True))):
-            _publish(tmp, target, force)
+        published = []
+        try:
+            for tmp, target in reversed(list(zip(tmps, targets, strict=True))):
+                _publish(tmp, target, force)
+                published.append(target)
+        except BaseException:
+            if not force:  # undo a half-published pair (a file appeared meanwhile)
+                for target in published:
+                    target.unlink(missing_ok=True)
+            raise
     return path
 
 
