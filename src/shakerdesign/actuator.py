@@ -193,9 +193,9 @@ class RationalFit:
             n_reflected_poles=int(d.get("n_reflected_poles", 0)),
             iterations=int(d.get("iterations", 0)), notes=list(d.get("notes", [])), **extras,
         )
+        # Recomputed, not trusted from the file; whether unstable poles are acceptable is the
+        # caller's decision (a compensator applied non-causally may have them).
         fit.stable = bool(np.all(fit.poles.real < 0))
-        if not fit.stable:
-            raise InputError(f"{where}.den: the transfer function has unstable poles")
         return fit
 
     def inverse(self, *, reflect_zeros: bool | None = False) -> RationalFit:
