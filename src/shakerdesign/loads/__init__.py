@@ -1,0 +1,63 @@
+"""Loads the target response is computed from: floor forces (wind) or a ground acceleration.
+
+:class:`Load` is the one shape the design pipeline takes; the generators and readers in
+:mod:`.wind` and :mod:`.groundmotion` produce their own records, converted by :func:`as_load`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InputError
+
+
+@dataclass
+class Load:
+    """A sampled load, SI: ``kind="force"`` rows in N on ``floors``; ``"ground"`` one row, m/s²."""
+
+    kind: str
+    data: np.ndarray
+    fs: float
+    floors: list[int] | None = None
+    name: str = ""
+    metadata: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        self.data = np.atleast_2d(np.asarray(self.data, dtype=float))
+        if self.kind not in ("force", "ground"):
+            raise InputError(f"load kind {self.kind!r}: expected 'force' or 'ground'")
+        if not np.all(np.isfinite(self.data)):
+            i, k = np.argwhere(~np.isfinite(self.data))[0]
+            raise InputError(f"load {self.name or ''}: sample {k} of row {i} is not finite")
+        if not self.fs > 0:
+            raise InputError(f"load {self.name}: fs = {self.fs}; expected > 0 Hz")
+        if self.kind == "force" and (self.floors is None or len(self.floors) != len(self.data)):
+            raise InputError(f"load {self.name}: one floor label per force row expected")
+
+    @property
+    def n_samples(self) -> int:
+        return self.data.shape[1]
+
+    @property
+    def duration_s(self) -> float:
+        return self.n_samples / self.fs
+
+    def to_dict(self) -> dict:
+        peak = float(np.max(np.abs(self.data)))
+        return {"kind": self.kind, "name": self.name, "fs_hz": self.fs,
+                "duration_s": self.duration_s, "n_samples": self.n_samples,
+                "floors": self.floors, "peak_SI": peak, **self.metadata}
+
+
+def as_load(obj) -> Load:
+    """A :class:`Load` from a Load, a ``GroundMotion`` or a ``WindLoad``."""
+    if isinstance(obj, Load):
+        return obj
+    if hasattr(obj, "accel"):  # GroundMotion
+        return Load("ground", obj.accel[None, :], obj.fs, None, obj.name, obj.to_dict())
+    if hasattr(obj, "forces"):  # WindLoad
+        meta = obj.to_dict() if hasattr(obj, "to_dict") else {}
+        return Load("force", obj.forces, obj.fs, list(obj.floors), "wind", meta)
+    raise TypeError(f"cannot use {type(obj).__name__} as a load")

@@ -1,0 +1,274 @@
+"""The inverse-transfer-function command (Eqs. 3.3/3.4 and 3.21/3.22) on the FFT grid.
+
+    U(ω) = G(ω) · T_yu(ω)⁻¹ · Y_target(ω),   Y_target = T_yf F  (or T_yb Ü_b for ground motion)
+
+Steps, and how each naive failure is handled:
+
+1. The target response y_f is simulated (exactly, FOH) from the bare building under the full
+   load over the record [0, T], then continued as the building's free decay after T, tapered to
+   zero over the post-roll (the exciter brings the building to rest after the record).
+2. The inverse is taken of the *discrete* model's response T_yu(e^{jωΔt}), so the command is
+   exact for the simulator that verifies it (no continuous/discrete mismatch near Nyquist).
+3. One exciter and several targets: weighted least squares per frequency,
+   U = Σ wᵢ T̄ᵢ Yᵢ / Σ wᵢ |Tᵢ|²; one target: U = Y / T (Eq. 3.4).
+4. Zeros of T_yu make the inverse blow up: the band-stop filter G (Eqs. 3.5–3.7) over bands given
+   or proposed from the zeros (:func:`propose_bands`); zeros at the origin get a high-pass edge.
+5. The inverse is non-causal (zero-phase notches; non-minimum-phase zeros): the target is padded
+   with a pre-roll before t = 0 in which the command's non-causal part lives; its length is
+   estimated from the design filter's impulse response, and whatever falls outside the command
+   is reported as ``truncated_energy_fraction``, not dropped silently.
+6. The envelope (ramps t1 up, t2 down) is applied to the command over the pre-roll and the
+   post-roll, so it starts and ends at zero while the record itself is played at full amplitude.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.fft as sfft
+
+from ..errors import InputError
+from ..plant import DiscretePlant, StateSpacePlant
+from .filters import BandLimit, bandstop_gain, envelope
+
+
+@dataclass
+class BandProposal:
+    """Bands proposed from the zeros of the target transfer functions."""
+
+    notches_rad_s: list[list[float]]
+    band_limit: BandLimit | None
+    zeros_rad_s: list[complex]
+
+    def to_dict(self) -> dict:
+        return {
+            "notches_rad_s": self.notches_rad_s,
+            "band_limit": self.band_limit.to_dict() if self.band_limit else None,
+            "zeros_rad_s": [[float(z.real), float(z.imag)] for z in self.zeros_rad_s],
+        }
+
+
+def propose_bands(plant: StateSpacePlant, targets: list[str], omega_max: float, *,
+                  omega_first: float, weights=None, max_zeta: float = 0.2,
+                  halfwidth_per_zeta: float = 4.0, min_halfwidth: float = 0.03,
+                  highpass_fraction: float = 0.3) -> BandProposal:
+    """Bands over the zeros of T_yu where its inverse blows up.
+
+    For each target, the transmission zeros z of (command → target) are found; zeros cancelled by
+    a pole (decoupled exciter states) are ignored. A lightly damped zero (ζ_z < ``max_zeta``) at
+    ω_z = |z| < ``omega_max`` gets a notch [ω_z(1 − h), ω_z(1 + h)] with
+    h = max(``halfwidth_per_zeta`` · ζ_z, ``min_halfwidth``), kept only where the weighted gain
+    √(Σ wᵢ|Tᵢ|²) at ω_z is below a tenth of its peak over [ω_z/2, 2ω_z] (with several targets a
+    zero of one is not a zero of the combination). Zeros at the origin (|z| < 10⁻³ ω₁, e.g. force to
+    acceleration) get a high-pass edge rising from 0 at ``highpass_fraction``·ω₁/2 to 1 at
+    ``highpass_fraction``·ω₁. Overlapping notches are merged.
+    """
+    weights = np.ones(len(targets)) if weights is None else np.asarray(weights, dtype=float)
+    scale = max(omega_first, 1e-12)
+    found, notches, origin = [], [], False
+    for name in targets:
+        poles = plant.select([name], ["command"]).observed().poles()
+        for z in plant.zeros(name, "command"):
+            if np.min(np.abs(poles - z)) < 1e-6 * max(abs(z), scale):
+                continue  # cancelled by a pole: not a zero of the transfer function
+            if abs(z) < 1e-3 * scale:
+                origin = True
+                found.append(z)
+                continue
+            if z.imag <= 0:
+                continue
+            wz = abs(z)
+            zeta = -z.real / wz
+            if abs(zeta) >= max_zeta or wz >= omega_max:
+                continue
+            found.append(z)
+            h = max(halfwidth_per_zeta * abs(zeta), min_halfwidth)
+            notches.append([wz * (1 - h), min(wz * (1 + h), omega_max)])
+    kept = []
+    if notches:
+        centres = np.array([0.5 * (a + b) for a, b in notches])
+        grid = np.concatenate([centres, np.geomspace(centres.min() / 2, centres.max() * 2, 2000)])
+        T = plant.frequency_response(grid, outputs=targets, inputs=["command"])[:, 0, :]
+        gain = np.sqrt(np.einsum("p,pf->f", weights, np.abs(T) ** 2))
+        for k, band in enumerate(notches):
+            wz = centres[k]
+            local = gain[len(centres):][(grid[len(centres):] >= wz / 2)
+                                       & (grid[len(centres):] <= 2 * wz)]
+            if local.size and gain[k] < 0.1 * local.max():
+                kept.append(band)
+    merged: list[list[float]] = []
+    for a, b in sorted(kept):
+        if merged and a <= merged[-1][1]:
+            merged[-1][1] = max(merged[-1][1], b)
+        else:
+            merged.append([a, b])
+    limit = None
+    if origin:
+        w = highpass_fraction * omega_first
+        limit = BandLimit(lo_stop=w / 2, lo_pass=w)
+    return BandProposal([[float(a), float(b)] for a, b in merged], limit, found)
+
+
+@dataclass
+class CommandDesign:
+    """The designed command and everything needed to check and replay it."""
+
+    command: np.ndarray  # (N_cmd,) in the exciter's command unit
+    fs: float
+    preroll_s: float
+    postroll_s: float
+    targets: list[str]
+    weights: list[float]
+    bands_rad_s: list[list[float]]
+    band_limit: BandLimit | None
+    envelope_s: tuple[float, float]
+    target: np.ndarray  # (p, N) target outputs over the record
+    target_band: np.ndarray  # (p, N) band-limited target G·y_f over the record
+    n_record: int
+    truncated_energy_fraction: float
+    noncausal_s: float
+    singular_bins: int
+    command_unit: str = "N"
+    proposal: BandProposal | None = None
+    info: dict = field(default_factory=dict)
+
+    @property
+    def time(self) -> np.ndarray:
+        """Time of each command sample, s; t = 0 is the start of the record."""
+        return np.arange(self.command.size) / self.fs - self.preroll_s
+
+    @property
+    def n_preroll(self) -> int:
+        return int(round(self.preroll_s * self.fs))
+
+    def to_dict(self) -> dict:
+        return {
+            "targets": self.targets, "weights": self.weights, "fs_hz": self.fs,
+            "bandstop_rad_s": self.bands_rad_s,
+            "band_limit": self.band_limit.to_dict() if self.band_limit else None,
+            "envelope_s": list(self.envelope_s), "preroll_s": self.preroll_s,
+            "postroll_s": self.postroll_s, "command_duration_s": self.command.size / self.fs,
+            "truncated_energy_fraction": self.truncated_energy_fraction,
+            "noncausal_s": self.noncausal_s, "singular_bins": self.singular_bins,
+            "command_unit": self.command_unit,
+        }
+
+
+def _inverse_spectrum(T: np.ndarray, Y: np.ndarray, weights: np.ndarray):
+    """Per-frequency (weighted least-squares) inverse; bins where T vanishes give U = 0."""
+    num = np.einsum("p,pf,pf->f", weights, T.conj(), Y)
+    den = np.einsum("p,pf->f", weights, np.abs(T) ** 2)
+    tiny = den <= 1e-24 * den.max()
+    U = np.zeros_like(num)
+    U[~tiny] = num[~tiny] / den[~tiny]
+    return U, int(tiny.sum())
+
+
+def _inverse_filter(T: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """The design filter H with U = Σ Hᵢ Yᵢ (rows per target)."""
+    den = np.einsum("p,pf->f", weights, np.abs(T) ** 2)
+    tiny = den <= 1e-24 * den.max()
+    H = np.zeros_like(T)
+    H[:, ~tiny] = weights[:, None] * T[:, ~tiny].conj() / den[~tiny]
+    return H
+
+
+def noncausal_length(H: np.ndarray, fs: float, nfft: int, tol: float = 1e-8) -> float:
+    """Length (s) of the non-causal part of the filter H (one-sided spectrum on an nfft grid):
+    the time before 0 beyond which its impulse response holds less than ``tol`` of its energy."""
+    h = sfft.irfft(H, n=nfft, axis=-1)
+    energy = np.sum(h**2, axis=0)
+    total = energy.sum()
+    if total == 0:
+        return 0.0
+    anti = energy[nfft // 2 :][::-1]  # index k: time −(k + 1)/fs
+    tail = np.cumsum(anti[::-1])[::-1]  # energy at times ≤ −(k + 1)/fs
+    beyond = np.nonzero(tail < tol * total)[0]
+    k = beyond[0] if beyond.size else anti.size
+    return k / fs
+
+
+def design_command(exciter: DiscretePlant, target_response: np.ndarray, free_decay: np.ndarray,
+                   *, targets: list[str], fs: float, weights=None, bands=(), band_limit=None,
+                   envelope_s=(0.0, 0.0), envelope_shape: str = "cosine",
+                   preroll_s: float | None = None, postroll_s: float | None = None,
+                   command_unit: str = "N", proposal: BandProposal | None = None,
+                   noncausal_tol: float = 1e-8) -> CommandDesign:
+    """Design the command that makes ``exciter`` reproduce ``target_response``.
+
+    Parameters
+    ----------
+    exciter : DiscretePlant
+        The coupled building + exciter model (input ``"command"``), discretised at 1/fs.
+    target_response : (p, N) array
+        The target outputs ``targets`` under the full load over the record (t = 0 … T).
+    free_decay : (p, M) array
+        Their continuation after T with the load removed (M ≥ post-roll samples).
+    bands : list of [w1, w2]
+        Band-stop notches, rad/s (Eq. 3.6).
+    band_limit : BandLimit, optional
+        High-/low-pass edges applied together with the notches.
+    envelope_s : (t1, t2)
+        Ramp-up and ramp-down of the command (Fig. 3.2b), s.
+    preroll_s, postroll_s : float, optional
+        Time before t = 0 and after T; by default max(t1, non-causal length) and t2.
+    """
+    y = np.atleast_2d(np.asarray(target_response, dtype=float))
+    p, n_rec = y.shape
+    if p != len(targets):
+        raise ValueError("one target_response row per target")
+    w = np.ones(p) if weights is None else np.asarray(weights, dtype=float)
+    if w.shape != (p,) or np.any(w < 0) or not np.any(w > 0):
+        raise InputError(f"target weights {list(w)}: expected {p} non-negative values, one > 0")
+    t1, t2 = (float(v) for v in envelope_s)
+    dt = 1.0 / fs
+    rows = exciter.rows(targets)
+
+    def grid(nfft):
+        omega = 2 * np.pi * sfft.rfftfreq(nfft, dt)
+        T = exciter.frequency_response(omega, outputs=[exciter.outputs[r] for r in rows])[:, 0, :]
+        G = bandstop_gain(omega, bands)
+        if band_limit is not None:
+            G = G * band_limit.gain(omega)
+        return omega, T, G
+
+    # Non-causal length of the design filter G·T⁻¹ on a grid as fine as the record's.
+    n_est = sfft.next_fast_len(2 * n_rec)
+    _, T_est, G_est = grid(n_est)
+    noncausal = noncausal_length(G_est * _inverse_filter(T_est, w), fs, n_est, noncausal_tol)
+    pre_s = max(t1, noncausal) if preroll_s is None else float(preroll_s)
+    post_s = t2 if postroll_s is None else float(postroll_s)
+    n_pre, n_post = int(np.ceil(pre_s * fs - 1e-9)), int(round(post_s * fs))
+    pre_s = n_pre / fs
+    post_s = n_post / fs
+    free_decay = np.atleast_2d(free_decay)
+    if free_decay.shape[1] < n_post:
+        raise ValueError("free_decay shorter than the post-roll")
+    n_cmd = n_pre + n_rec + n_post
+    n_guard = max(n_pre, int(round(noncausal * fs))) + n_post + n_pre
+    nfft = sfft.next_fast_len(n_cmd + n_guard)
+    omega, T, G = grid(nfft)
+
+    y_pad = np.zeros((p, nfft))
+    y_pad[:, n_pre : n_pre + n_rec] = y
+    if n_post:
+        taper = envelope(2 * n_post, fs, post_s, post_s, envelope_shape)[n_post:]
+        y_pad[:, n_pre + n_rec : n_cmd] = free_decay[:, :n_post] * taper
+    Y = sfft.rfft(y_pad, axis=-1)
+    U, singular = _inverse_spectrum(T, Y, w)
+    U = G * U
+    u_full = sfft.irfft(U, n=nfft)
+    total = float(np.sum(u_full**2))
+    kept = u_full[:n_cmd]
+    truncated = 0.0 if total == 0 else float(np.sum(u_full[n_cmd:] ** 2) / total)
+    command = kept * envelope(n_cmd, fs, t1, t2, envelope_shape)
+    y_band = sfft.irfft(G * Y, n=nfft, axis=-1)[:, n_pre : n_pre + n_rec]
+    return CommandDesign(
+        command=command, fs=fs, preroll_s=pre_s, postroll_s=post_s, targets=list(targets),
+        weights=[float(v) for v in w], bands_rad_s=[[float(a), float(b)] for a, b in bands],
+        band_limit=band_limit, envelope_s=(t1, t2), target=y, target_band=y_band,
+        n_record=n_rec, truncated_energy_fraction=truncated, noncausal_s=float(noncausal),
+        singular_bins=singular, command_unit=command_unit, proposal=proposal,
+        info={"nfft": nfft},
+    )

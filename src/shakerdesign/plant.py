@@ -1,0 +1,282 @@
+"""State-space models with named inputs and outputs, their frequency responses and simulation.
+
+The building's equation of motion M ẍ + C ẋ + K x = L f (or = −M 1 ü_b for base excitation)
+in first-order form (Eq. 3.1 / 3.19), with states z = [x; ẋ] (relative to the ground for base
+excitation) and outputs named ``"<quantity>:<floor>"`` — ``displacement``, ``velocity`` (relative
+to the ground) and ``acceleration`` (absolute) — plus exciter outputs (``stroke``, ``force``...).
+
+Simulation uses the exact first-order-hold discretisation of the continuous model
+(``scipy.signal.cont2discrete(..., method="foh")``): exact for inputs that vary linearly between
+samples, which is what ``scipy.signal.lsim`` assumes too.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.signal as sig
+
+from .errors import InputError
+from .model import BuildingModel
+
+QUANTITIES = ("displacement", "velocity", "acceleration")
+QUANTITY_UNITS = {"displacement": "m", "velocity": "m/s", "acceleration": "m/s^2"}
+
+
+def output_name(floor: int, quantity: str) -> str:
+    return f"{quantity}:{int(floor)}"
+
+
+def parse_output(name: str) -> tuple[int, str]:
+    """``"acceleration:75"`` or ``"75:acceleration"`` → (75, "acceleration")."""
+    parts = str(name).split(":")
+    if len(parts) == 2:
+        a, b = parts
+        if a in QUANTITIES and b.strip().lstrip("-").isdigit():
+            return int(b), a
+        if b in QUANTITIES and a.strip().lstrip("-").isdigit():
+            return int(a), b
+    raise InputError(f"target {name!r}: expected FLOOR:QUANTITY with QUANTITY one of "
+                     f"{', '.join(QUANTITIES)} (e.g. 75:acceleration)")
+
+
+def _observed_states(A: np.ndarray, C: np.ndarray) -> np.ndarray:
+    """Indices of the states the outputs C can see, structurally (exact zeros of A and C).
+
+    A rigid-body exciter mass (LMS, HMD) has states that no floor output depends on; dropping
+    them before a frequency response avoids dividing by the pole at s = 0 (z = 1) they carry.
+    """
+    needed = np.any(C != 0, axis=0)
+    while True:
+        grown = needed | np.any(A[needed] != 0, axis=0)
+        if np.array_equal(grown, needed):
+            return np.nonzero(needed)[0]
+        needed = grown
+
+
+def _schur_freqresp(A, B, C, D, s: np.ndarray) -> np.ndarray:
+    """C (sI − A)⁻¹ B + D for every s, shape (p, m, len(s)).
+
+    A complex Schur form A = Z T Zᴴ turns each solve into one back-substitution, vectorised over
+    all s: O(n³) once plus O(n² m) per frequency, and exact also for defective A (a rigid-body
+    exciter mass gives a Jordan block) where an eigenvector basis would fail.
+    """
+    keep = _observed_states(A, C)
+    A, B, C = A[np.ix_(keep, keep)], B[keep], C[:, keep]
+    T, Z = sla.schur(np.asarray(A, dtype=complex), output="complex")
+    Bt = Z.conj().T @ B
+    Ct = C @ Z
+    n, m = Bt.shape
+    X = np.empty((n, m, s.size), dtype=complex)
+    for j in range(n - 1, -1, -1):
+        rhs = np.broadcast_to(Bt[j][:, None], (m, s.size)).astype(complex)
+        if j + 1 < n:
+            rhs = rhs + np.tensordot(T[j, j + 1 :], X[j + 1 :], axes=(0, 0))
+        X[j] = rhs / (s - T[j, j])
+    return np.einsum("pn,nmf->pmf", Ct, X) + D[:, :, None]
+
+
+def dense_freqresp(A, B, C, D, s: np.ndarray) -> np.ndarray:
+    """The straightforward baseline: one dense solve of (sI − A) X = B per frequency."""
+    n = A.shape[0]
+    out = np.empty((C.shape[0], B.shape[1], s.size), dtype=complex)
+    eye = np.eye(n)
+    for k, sk in enumerate(s):
+        out[:, :, k] = C @ np.linalg.solve(sk * eye - A, B) + D
+    return out
+
+
+@dataclass
+class StateSpacePlant:
+    """Continuous LTI model ẋ = A x + B u, y = C x + D u with named inputs and outputs."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    inputs: list[str]
+    outputs: list[str]
+    input_units: dict = field(default_factory=dict)
+    output_units: dict = field(default_factory=dict)
+
+    @property
+    def n_states(self) -> int:
+        return self.A.shape[0]
+
+    def _rows(self, outputs) -> list[int]:
+        if outputs is None:
+            return list(range(len(self.outputs)))
+        rows = []
+        for name in outputs:
+            if name not in self.outputs:
+                raise InputError(f"output {name!r} is not one of the model's outputs "
+                                 f"({self.outputs[0]} ... {self.outputs[-1]})")
+            rows.append(self.outputs.index(name))
+        return rows
+
+    def _cols(self, inputs) -> list[int]:
+        if inputs is None:
+            return list(range(len(self.inputs)))
+        return [self.inputs.index(name) for name in inputs]
+
+    def select(self, outputs=None, inputs=None) -> StateSpacePlant:
+        """The same states with a subset of outputs and inputs."""
+        r, c = self._rows(outputs), self._cols(inputs)
+        return StateSpacePlant(
+            self.A, self.B[:, c], self.C[r], self.D[np.ix_(r, c)],
+            [self.inputs[i] for i in c], [self.outputs[i] for i in r],
+            self.input_units, self.output_units,
+        )
+
+    def frequency_response(self, omega, outputs=None, inputs=None) -> np.ndarray:
+        """T(jω), shape (n_outputs, n_inputs, len(omega)); ω in rad/s (Eq. 3.2 / 3.20)."""
+        sub = self.select(outputs, inputs)
+        s = 1j * np.asarray(omega, dtype=float)
+        return _schur_freqresp(sub.A, sub.B, sub.C, sub.D, s)
+
+    def observed(self) -> StateSpacePlant:
+        """The same input-output behaviour without the states no output depends on."""
+        keep = _observed_states(self.A, self.C)
+        return StateSpacePlant(self.A[np.ix_(keep, keep)], self.B[keep], self.C[:, keep], self.D,
+                               self.inputs, self.outputs, self.input_units, self.output_units)
+
+    def zeros(self, output: str, input: str) -> np.ndarray:
+        """Transmission zeros (rad/s, complex) of one channel: the finite generalised eigenvalues
+        of the Rosenbrock pencil [[A, B], [C, D]] − s [[I, 0], [0, 0]], on the observed states
+        (so an unobserved exciter mass adds no spurious zeros at the origin)."""
+        sub = self.select([output], [input]).observed()
+        n = sub.n_states
+        pencil_a = np.block([[sub.A, sub.B], [sub.C, sub.D]])
+        pencil_b = np.zeros_like(pencil_a)
+        pencil_b[:n, :n] = np.eye(n)
+        z = sla.eigvals(pencil_a, pencil_b)
+        return z[np.isfinite(z)]
+
+    def poles(self) -> np.ndarray:
+        return np.linalg.eigvals(self.A)
+
+    def discretize(self, dt: float) -> DiscretePlant:
+        """Exact first-order-hold discretisation at step ``dt`` (s)."""
+        Ad, Bd, Cd, Dd, _ = sig.cont2discrete((self.A, self.B, self.C, self.D), dt, method="foh")
+        return DiscretePlant(Ad, Bd, Cd, Dd, float(dt), list(self.inputs), list(self.outputs),
+                             self.input_units, self.output_units)
+
+    def to_control(self):
+        """The same model as a python-control ``StateSpace`` with named signals."""
+        import control
+
+        return control.ss(self.A, self.B, self.C, self.D, inputs=self.inputs,
+                          outputs=self.outputs)
+
+
+@dataclass
+class DiscretePlant:
+    """x[k+1] = Ad x[k] + Bd u[k], y[k] = Cd x[k] + Dd u[k] (FOH, so Dd ≠ 0 in general)."""
+
+    Ad: np.ndarray
+    Bd: np.ndarray
+    Cd: np.ndarray
+    Dd: np.ndarray
+    dt: float
+    inputs: list[str]
+    outputs: list[str]
+    input_units: dict = field(default_factory=dict)
+    output_units: dict = field(default_factory=dict)
+
+    @property
+    def n_states(self) -> int:
+        return self.Ad.shape[0]
+
+    def rows(self, outputs) -> list[int]:
+        return [self.outputs.index(o) for o in outputs]
+
+    def frequency_response(self, omega, outputs=None) -> np.ndarray:
+        """T(e^{jωdt}) for every ω (rad/s): the discrete model's own response, shape (p, m, nf)."""
+        r = list(range(len(self.outputs))) if outputs is None else self.rows(outputs)
+        z = np.exp(1j * np.asarray(omega, dtype=float) * self.dt)
+        return _schur_freqresp(self.Ad, self.Bd, self.Cd[r], self.Dd[r], z)
+
+    def simulate(self, u: np.ndarray, *, x0=None, return_state: bool = False):
+        """Outputs (p, N) for inputs ``u`` (m, N) from state ``x0`` (zero by default)."""
+        u = np.atleast_2d(np.asarray(u, dtype=float))
+        if u.shape[0] != self.Bd.shape[1]:
+            raise ValueError(f"simulate: {u.shape[0]} input rows for {self.Bd.shape[1]} inputs")
+        n_samples = u.shape[1]
+        drive = self.Bd @ u
+        X = np.empty((self.n_states, n_samples))
+        x = np.zeros(self.n_states) if x0 is None else np.asarray(x0, dtype=float).copy()
+        Ad = self.Ad
+        for k in range(n_samples):
+            X[:, k] = x
+            x = Ad @ x + drive[:, k]
+        y = self.Cd @ X + self.Dd @ u
+        if return_state:
+            return y, X, x
+        return y
+
+
+def _floor_outputs(model: BuildingModel, M_inv: np.ndarray):
+    """C rows for every floor's displacement, velocity and absolute acceleration (Eq. 3.1)."""
+    n = model.n_dofs
+    eye = np.eye(n)
+    zero = np.zeros((n, n))
+    C_disp = np.hstack([eye, zero])
+    C_vel = np.hstack([zero, eye])
+    C_acc = np.hstack([-M_inv @ model.K, -M_inv @ model.C])
+    names, rows = [], []
+    for q, block in (("displacement", C_disp), ("velocity", C_vel), ("acceleration", C_acc)):
+        for i, floor in enumerate(model.dofs):
+            names.append(output_name(floor, q))
+            rows.append(block[i])
+    return names, np.array(rows)
+
+
+def _require_damping(model: BuildingModel) -> None:
+    if model.C is None:
+        raise InputError("the model has no damping matrix C: give one, or build it with "
+                         "rayleigh_damping/modal_damping")
+
+
+def building_plant(model: BuildingModel, load: str = "force", floors=None) -> StateSpacePlant:
+    """The bare building under its load (the target model of Eqs. 3.2 and 3.20).
+
+    ``load="force"``: inputs ``"force:<floor>"`` (N) at ``floors`` (all by default), e.g. wind.
+    ``load="ground"``: one input ``"ground"``, the ground acceleration (m/s²); displacements and
+    velocities are then relative to the ground and accelerations absolute.
+    """
+    _require_damping(model)
+    n = model.n_dofs
+    M_inv = np.linalg.inv(model.M)
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-M_inv @ model.K, -M_inv @ model.C]])
+    names, C = _floor_outputs(model, M_inv)
+    n_out = len(names)
+    if load == "force":
+        floors = list(model.dofs) if floors is None else [int(f) for f in floors]
+        L = np.zeros((n, len(floors)))
+        for j, f in enumerate(floors):
+            L[model.index(f), j] = 1.0
+        B = np.vstack([np.zeros((n, len(floors))), M_inv @ L])
+        D = np.zeros((n_out, len(floors)))
+        D[2 * n :] = M_inv @ L  # absolute acceleration responds directly to force
+        inputs = [f"force:{f}" for f in floors]
+        units = {name: "N" for name in inputs}
+    elif load == "ground":
+        # M ẍ_rel + C ẋ_rel + K x_rel = −M 1 ü_b ; ẍ_abs = ẍ_rel + ü_b = −M⁻¹(K x + C ẋ)
+        B = np.vstack([np.zeros((n, 1)), -np.ones((n, 1))])
+        D = np.zeros((n_out, 1))
+        inputs = ["ground"]
+        units = {"ground": "m/s^2"}
+    else:
+        raise InputError(f"load type {load!r}: expected 'force' or 'ground'")
+    out_units = {nm: QUANTITY_UNITS[nm.split(":")[0]] for nm in names}
+    return StateSpacePlant(A, B, C, D, inputs, names, units, out_units)
+
+
+def simulate_lsim(plant: StateSpacePlant, u: np.ndarray, dt: float) -> np.ndarray:
+    """Baseline simulation with ``scipy.signal.lsim`` (linear interpolation of the input)."""
+    u = np.atleast_2d(u)
+    t = np.arange(u.shape[1]) * dt
+    _, y, _ = sig.lsim((plant.A, plant.B, plant.C, plant.D), u.T, t, interp=True)
+    return np.atleast_2d(y.T) if y.ndim > 1 else y[None, :]

@@ -1,0 +1,71 @@
+"""Verification: compare the exciter-induced response with the load-induced one, floor by floor.
+
+All metrics compare z_a (response to the command) with z_f (response to the full, unfiltered
+load) over the record's samples t = 0 … T:
+
+* e_t (Eq. 3.8): mean |z_a − z_f| / max |z_f| — time-domain tracking error.
+* e_f (Eq. 3.9): mean over the DFT bins i = 1 … N/2 (the one-sided spectrum without the mean)
+  of |Z_a − Z_f| / max |Z_f|.
+* nrms_eq323 (Eq. 3.23, as printed): (Σ|z_f| − Σ|z_a|) / Σ|z_f|. It compares sums of magnitudes,
+  not the error itself, so a waveform far off can still score a few percent: read it with
+* rel_rms: rms(z_a − z_f) / rms(z_f), the plain relative RMS error.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def error_metrics(za: np.ndarray, zf: np.ndarray) -> dict:
+    """e_t, e_f, nrms_eq323 and rel_rms of ``za`` against ``zf`` along the last axis."""
+    za = np.asarray(za, dtype=float)
+    zf = np.asarray(zf, dtype=float)
+    diff = za - zf
+    peak = np.max(np.abs(zf), axis=-1)
+    Za = np.fft.rfft(za, axis=-1)[..., 1:]
+    Zf = np.fft.rfft(zf, axis=-1)[..., 1:]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        e_t = np.mean(np.abs(diff), axis=-1) / peak
+        e_f = np.mean(np.abs(Za - Zf), axis=-1) / np.max(np.abs(Zf), axis=-1)
+        sum_f = np.sum(np.abs(zf), axis=-1)
+        nrms = (sum_f - np.sum(np.abs(za), axis=-1)) / sum_f
+        rel = np.sqrt(np.mean(diff**2, axis=-1) / np.mean(zf**2, axis=-1))
+    return {"e_t": e_t, "e_f": e_f, "nrms_eq323": nrms, "rel_rms": rel}
+
+
+def peak_rms(x: np.ndarray) -> tuple[float, float]:
+    x = np.asarray(x, dtype=float)
+    return float(np.max(np.abs(x))), float(np.sqrt(np.mean(x**2)))
+
+
+@dataclass
+class FloorErrors:
+    """Errors per floor and quantity: rows {floor, quantity, e_t, e_f, nrms_eq323, rel_rms}."""
+
+    rows: list[dict]
+
+    @classmethod
+    def compare(cls, names: list[str], za: np.ndarray, zf: np.ndarray) -> FloorErrors:
+        m = error_metrics(za, zf)
+        rows = []
+        for i, name in enumerate(names):
+            quantity, floor = name.split(":")
+            rows.append({"floor": int(floor), "quantity": quantity,
+                         **{k: _finite(v[i]) for k, v in m.items()}})
+        return cls(rows)
+
+    def get(self, floor: int, quantity: str) -> dict:
+        for row in self.rows:
+            if row["floor"] == int(floor) and row["quantity"] == quantity:
+                return row
+        raise KeyError((floor, quantity))
+
+    def to_list(self) -> list[dict]:
+        return [dict(r) for r in self.rows]
+
+
+def _finite(v) -> float | None:
+    v = float(v)
+    return v if np.isfinite(v) else None
