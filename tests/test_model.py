@@ -1,0 +1,190 @@
+"""Building model: analytic frequencies, the thesis tower, validation messages, readers, damping."""
+
+import re
+
+import h5py
+import numpy as np
+import pytest
+import scipy.io
+
+from shakerdesign.errors import InputError
+from shakerdesign.model import (
+    BuildingModel,
+    modal_analysis,
+    modal_damping,
+    rayleigh_damping,
+    read_matrix,
+    read_model,
+    shear_building,
+)
+from shakerdesign.tower5 import tower5_model
+
+# eigh on a well-conditioned 2..10-DOF problem is accurate to a few ulps of the largest
+# eigenvalue; 1e-10 relative leaves room for that and nothing else.
+EIG_RTOL = 1e-10
+
+
+def test_two_dof_shear_building_has_the_closed_form_frequencies():
+    m1, m2, k1, k2 = 2.0e4, 1.5e4, 3.0e7, 2.0e7
+    model = shear_building([m1, m2], [k1, k2])
+    # det(K - λM) = m1 m2 λ² − (m1 k2 + m2 (k1 + k2)) λ + k1 k2 = 0
+    b = m1 * k2 + m2 * (k1 + k2)
+    disc = np.sqrt(b**2 - 4 * m1 * m2 * k1 * k2)
+    lam = np.array([(b - disc), (b + disc)]) / (2 * m1 * m2)
+    np.testing.assert_allclose(modal_analysis(model).omega, np.sqrt(lam), rtol=EIG_RTOL)
+
+
+@pytest.mark.parametrize("n", [3, 10])
+def test_uniform_chain_has_the_analytic_frequencies(n):
+    m, k = 1.0e4, 2.0e7
+    model = shear_building([m] * n, [k] * n)
+    r = np.arange(1, n + 1)
+    expected = 2 * np.sqrt(k / m) * np.sin((2 * r - 1) * np.pi / (2 * (2 * n + 1)))
+    np.testing.assert_allclose(modal_analysis(model).omega, expected, rtol=EIG_RTOL)
+
+
+def test_mode_shapes_are_mass_normalised():
+    model = shear_building([1e4, 2e4, 1.5e4], [3e7, 2e7, 1e7])
+    phi = modal_analysis(model).mode_shapes
+    np.testing.assert_allclose(phi.T @ model.M @ phi, np.eye(3), atol=1e-12)
+
+
+def test_thesis_tower_gives_table_3_5_frequencies():
+    freq = modal_analysis(tower5_model()).natural_freq_hz
+    # The thesis prints three decimals (Table 3.5 with the K[0,1] sign typo fixed).
+    np.testing.assert_array_equal(np.round(freq, 3), [0.525, 1.758, 2.950, 3.670, 5.380])
+
+
+# ----------------------------------------------------------------------------- bad matrices
+
+GOOD_M = np.diag([1e4, 1e4])
+GOOD_K = np.array([[4e7, -2e7], [-2e7, 2e7]])
+
+
+def test_non_square_matrix_is_refused():
+    with pytest.raises(InputError, match=r"mass matrix M: shape \(2, 3\) is not square"):
+        BuildingModel(np.ones((2, 3)), GOOD_K)
+
+
+def test_mismatched_shapes_are_refused():
+    with pytest.raises(InputError, match=r"stiffness matrix K: shape \(3, 3\) does not match "
+                                         r"the mass matrix \(2x2\)"):
+        BuildingModel(GOOD_M, np.eye(3))
+
+
+def test_nan_entry_is_named():
+    K = GOOD_K.copy()
+    K[1, 0] = np.nan
+    with pytest.raises(InputError, match=r"stiffness matrix K: entry \[1,0\] is nan"):
+        BuildingModel(GOOD_M, K)
+
+
+def test_asymmetric_matrix_names_the_entry_and_the_relative_difference():
+    K = GOOD_K.copy()
+    K[0, 1] = +2e7  # the tower's own typo: a flipped sign
+    with pytest.raises(InputError) as err:
+        BuildingModel(GOOD_M, K)
+    msg = str(err.value)
+    assert "not symmetric" in msg
+    assert re.search(r"entry \[(0,1|1,0)\]", msg)
+    # |2e7 − (−2e7)| / max|K| = 4e7 / 4e7 = 1
+    assert "difference 1.00e+00 of the largest entry" in msg
+
+
+def test_mass_not_positive_definite_is_refused():
+    with pytest.raises(InputError, match="mass matrix M: not positive definite"):
+        BuildingModel(np.diag([1e4, 0.0]), GOOD_K)
+
+
+def test_stiffness_not_semidefinite_is_refused():
+    with pytest.raises(InputError, match="stiffness matrix K: not positive semi-definite"):
+        BuildingModel(GOOD_M, -GOOD_K)
+
+
+# ------------------------------------------------------------------------------------ readers
+
+
+def test_text_file_with_a_non_number_names_file_and_line(tmp_path):
+    path = tmp_path / "K.txt"
+    path.write_text("# stiffness\n1 2\n3 x4\n")
+    with pytest.raises(InputError, match=re.escape(f"{path}: line 3: 'x4' is not a number")):
+        read_matrix(str(path))
+
+
+def test_missing_file_is_named(tmp_path):
+    path = tmp_path / "nope.txt"
+    with pytest.raises(InputError, match=re.escape(f"{path}: mass matrix file not found")):
+        read_matrix(str(path), quantity="mass")
+
+
+def test_mat_file_without_the_variable_lists_what_it_has(tmp_path):
+    path = tmp_path / "m.mat"
+    scipy.io.savemat(path, {"K76": GOOD_K})
+    with pytest.raises(InputError, match=r"no variable 'M76'; found K76"):
+        read_matrix(f"{path}:M76", quantity="mass")
+    np.testing.assert_array_equal(read_matrix(f"{path}:K76"), GOOD_K)
+
+
+def test_h5_file_without_the_dataset_is_refused(tmp_path):
+    path = tmp_path / "m.h5"
+    with h5py.File(path, "w") as fh:
+        fh["/model/K"] = GOOD_K
+    with pytest.raises(InputError, match=r"no dataset '/model/M'"):
+        read_matrix(f"{path}:/model/M", quantity="mass")
+    np.testing.assert_array_equal(read_matrix(f"{path}:/model/K"), GOOD_K)
+
+
+def test_npz_reads_the_named_or_only_array_and_refuses_ambiguity(tmp_path):
+    one = tmp_path / "one.npz"
+    np.savez(one, K=GOOD_K)
+    np.testing.assert_array_equal(read_matrix(str(one)), GOOD_K)
+    two = tmp_path / "two.npz"
+    np.savez(two, K=GOOD_K, M=GOOD_M)
+    np.testing.assert_array_equal(read_matrix(f"{two}:M", quantity="mass"), GOOD_M)
+    with pytest.raises(InputError, match=r"name the mass array as FILE.npz:NAME"):
+        read_matrix(str(two), quantity="mass")
+    with pytest.raises(InputError, match=r"no array 'C'; found K, M"):
+        read_matrix(f"{two}:C", quantity="damping")
+
+
+def test_comma_text_and_units_convert_to_si(tmp_path):
+    m_file, k_file, c_file = tmp_path / "M.csv", tmp_path / "K.txt", tmp_path / "C.txt"
+    m_file.write_text("10, 0\n0, 10\n")  # t
+    k_file.write_text("40000 -20000\n-20000 20000\n")  # kN/m
+    c_file.write_text("40 -20\n-20 20\n")  # kN*s/m (default: the stiffness unit's force unit)
+    model = read_model(str(m_file), str(k_file), str(c_file), mass_unit="t",
+                       stiffness_unit="kN/m")
+    # Decimal scale factors (1e3) are exact in binary for these integers.
+    np.testing.assert_array_equal(model.M, GOOD_M)
+    np.testing.assert_array_equal(model.K, GOOD_K)
+    np.testing.assert_array_equal(model.C, GOOD_K * 1e-3)
+
+
+def test_read_model_names_the_file_of_the_bad_matrix(tmp_path):
+    m_file, k_file = tmp_path / "M.txt", tmp_path / "K.txt"
+    np.savetxt(m_file, GOOD_M)
+    np.savetxt(k_file, np.array([[4e7, 2e7], [-2e7, 2e7]]))
+    with pytest.raises(InputError, match=re.escape(f"{k_file}: stiffness matrix K: not symmetric")):
+        read_model(str(m_file), str(k_file))
+
+
+# ------------------------------------------------------------------------------------ damping
+
+
+def test_rayleigh_damping_gives_the_requested_ratios_at_its_two_modes():
+    model = shear_building([1e4] * 4, [2e7] * 4)
+    C = rayleigh_damping(model, (0.02, 0.05), modes=(1, 3))
+    zeta = modal_analysis(model.with_damping(C)).damping_ratio
+    np.testing.assert_allclose(zeta[[0, 2]], [0.02, 0.05], rtol=1e-10)
+
+
+def test_modal_damping_gives_the_requested_ratio_in_every_mode():
+    model = shear_building([1e4, 2e4, 1.5e4], [3e7, 2e7, 1e7])
+    for zeta in (0.01, [0.01, 0.02, 0.03]):
+        C = modal_damping(model, zeta)
+        got = modal_analysis(model.with_damping(C)).damping_ratio
+        np.testing.assert_allclose(got, np.broadcast_to(zeta, (3,)), rtol=1e-10)
+        # classical: Φᵀ C Φ diagonal
+        phi = modal_analysis(model).mode_shapes
+        off = phi.T @ C @ phi
+        np.testing.assert_allclose(off - np.diag(np.diag(off)), 0, atol=1e-10 * np.abs(off).max())
