@@ -17,6 +17,10 @@ from .errors import InputError, SolverError
 # Modules that add subcommands, in the order of ``shakerdesign --help``.
 SUBCOMMAND_MODULES = [
     "shakerdesign._cli_core",
+    "shakerdesign.benchmark76.cli",
+    "shakerdesign.fe_update.cli",
+    "shakerdesign._cli_actuator",
+    "shakerdesign.export.cli",
 ]
 
 

@@ -157,7 +157,8 @@ def check_matrix(a: np.ndarray, label: str, *, size: int | None = None,
     i, j = np.unravel_index(np.argmax(asym), asym.shape)
     if asym[i, j] > rtol * scale:
         raise InputError(
-            f"{label}: not symmetric: entry [{i},{j}] = {a[i, j]:.6g} but [{j},{i}] = {a[j, i]:.6g} "
+            f"{label}: not symmetric: entry [{i},{j}] = {a[i, j]:.6g} but "
+            f"[{j},{i}] = {a[j, i]:.6g} "
             f"(difference {asym[i, j] / scale:.2e} of the largest entry; tolerance {rtol:.0e})"
         )
     return 0.5 * (a + a.T)
@@ -299,7 +300,7 @@ def modal_damping(model: BuildingModel, zeta) -> np.ndarray:
 def read_model(mass: str, stiffness: str, damping: str | None = None, *,
                mass_unit: str = "kg", stiffness_unit: str = "N/m",
                damping_unit: str | None = None, name: str = "") -> BuildingModel:
-    """Read M, K (and C) from files; the damping unit defaults to the stiffness unit's force unit."""
+    """Read M, K (and C) from files; damping unit default: the stiffness unit's force unit."""
     M = read_matrix(mass, quantity="mass", unit=mass_unit)
     K = read_matrix(stiffness, quantity="stiffness", unit=stiffness_unit)
     C = None

@@ -135,7 +135,7 @@ class DesignRun:
             out["errors_band"] = self.errors_band.to_list()
         if self.refinement:
             out["refinement"] = self.refinement
-        out.update(self.extra)
+        out.update({k: v for k, v in self.extra.items() if not k.startswith("_")})
         return out
 
     def command_signal(self):
@@ -159,16 +159,46 @@ class DesignRun:
         return CommandSignal(d.command[None, :], d.fs, ["command"], [d.command_unit],
                              t0=-d.preroll_s, metadata=meta)
 
-    def save(self, out_dir, *, force: bool = False, figures: bool = True) -> list[Path]:
-        """Write summary.json, command.csv, command.h5 (and figures) into ``out_dir``."""
+    def voltage_signal(self):
+        """The HMD's voltage command (after actuator compensation), or None."""
+        from .export.signal import CommandSignal
+
+        if "_volts" not in self.extra:
+            return None
+        base = self.command_signal()
+        meta = dict(base.metadata, actuator=self.extra["voltage"])
+        return CommandSignal(self.extra["_volts"][None, :], self.design.fs, ["command"], ["V"],
+                             t0=self.extra["voltage"]["t0_s"], metadata=meta)
+
+    def save(self, out_dir, *, force: bool = False, figures: bool = True, rig=None,
+             formats=("csv", "h5")) -> list[Path]:
+        """Write summary.json, command.csv, command.h5 (and figures) into ``out_dir``.
+
+        With a rig profile, the command in the rig's unit (the voltage for an HMD with an
+        actuator model, else the designed command) is checked first: a violation writes
+        nothing and raises :class:`~shakerdesign.export.rig.LimitError`.
+        """
         from .export.formats import write_command
+        from .export.rig import LimitError, check_command
 
         out = Path(out_dir)
+        signal = self.command_signal()
+        volts = self.voltage_signal()
+        checked = volts if volts is not None else signal
+        if rig is not None:
+            if rig.unit and checked.units[0] != rig.unit:
+                raise InputError(f"rig {rig.name}: its unit {rig.unit!r} is not the command's "
+                                 f"{checked.units[0]!r}")
+            violations = check_command(checked, rig)
+            if violations:
+                raise LimitError(violations, out)
         out.mkdir(parents=True, exist_ok=True)
         written = []
-        signal = self.command_signal()
-        for name in ("command.csv", "command.h5"):
-            written.append(write_command(signal, out / name, force=force))
+        for fmt in formats:
+            written.append(write_command(signal, out / f"command.{fmt}", force=force))
+            if volts is not None:
+                written.append(write_command(volts, out / f"command_voltage.{fmt}",
+                                             force=force))
         summary_path = out / "summary.json"
         if summary_path.exists() and not force:
             raise InputError(f"{summary_path}: already exists; pass --force to overwrite")
@@ -322,5 +352,58 @@ def verify_command(model, exciter, load, design: CommandDesign, exciter_d: Discr
                      resp_band, device, errors, errors_band, dict(progress.timings), refinement)
 
 
-__all__ = ["DesignRun", "Progress", "run_design", "verify_command", "band_limit_response",
-           "BandProposal"]
+def verify_file(job, signal, where: str = "command") -> dict:
+    """Re-simulate ``job``'s model under a command file's samples; errors against the target.
+
+    The file's ``t0`` places the record's t = 0 (a pre-roll has t0 < 0). A voltage command (unit
+    V) is turned back into the HMD acceleration through the job's actuator model.
+    """
+    load = as_load(job.load)
+    fs = load.fs
+    if abs(signal.fs - fs) > 1e-9 * fs:
+        raise InputError(f"{where}: sampled at {signal.fs:g} Hz but the job's load at {fs:g} Hz")
+    cmd = signal.data[0]
+    unit = signal.units[0]
+    t0 = signal.t0
+    if unit == "V" and job.exciter.command_unit != "V":
+        if job.actuator_file is None:
+            raise InputError(f"{where}: a voltage command needs the job's [actuator] file")
+        from .actuator import load_actuator
+
+        cmd = load_actuator(job.actuator_file).predict_acceleration(cmd, fs)
+    elif unit != job.exciter.command_unit:
+        raise InputError(f"{where}: command unit {unit!r}; the job's {job.exciter.type} takes "
+                         f"{job.exciter.command_unit!r}")
+    n_pre = int(round(-t0 * fs))
+    n_rec = load.n_samples
+    if n_pre < 0 or n_pre + n_rec > cmd.size:
+        raise InputError(f"{where}: the command (t0 = {t0:g} s, {cmd.size / fs:g} s) does not "
+                         f"cover the job's record (0 ... {n_rec / fs:g} s)")
+    dt = 1.0 / fs
+    exciter_d = job.exciter.couple(job.model).discretize(dt)
+    floor_outputs = [f"{q}:{f}" for q in DEFAULT_QUANTITIES for f in job.model.dofs]
+    target_d = building_plant(job.model, load.kind, load.floors).select(floor_outputs)
+    y_load = target_d.discretize(dt).simulate(load.data)
+    y_cmd = exciter_d.simulate(cmd[None, :])[exciter_d.rows(floor_outputs), n_pre : n_pre + n_rec]
+    errors = FloorErrors.compare(floor_outputs, y_cmd, y_load)
+    targets = set()
+    for t in job.targets:
+        floor, quantity = parse_output(t)
+        targets.add((floor, quantity))
+    rows = [dict(r, target=(r["floor"], r["quantity"]) in targets) for r in errors.rows]
+    out = {"file": where, "errors": rows}
+    recorded = signal.metadata.get("errors_target")
+    if recorded:
+        diffs = []
+        for rec in recorded:
+            now = errors.get(rec["floor"], rec["quantity"])
+            for key in ("e_t", "e_f", "rel_rms"):
+                if rec.get(key):
+                    diffs.append(abs(now[key] - rec[key]) / abs(rec[key]))
+        out["recorded_target_errors"] = recorded
+        out["max_rel_diff_to_recorded"] = max(diffs) if diffs else 0.0
+    return out
+
+
+__all__ = ["verify_file", "DesignRun", "Progress", "run_design", "verify_command",
+           "band_limit_response", "BandProposal"]

@@ -51,7 +51,7 @@ class BandProposal:
 
 def propose_bands(plant: StateSpacePlant, targets: list[str], omega_max: float, *,
                   omega_first: float, weights=None, max_zeta: float = 0.2,
-                  halfwidth_per_zeta: float = 4.0, min_halfwidth: float = 0.03,
+                  halfwidth_per_zeta: float = 2.0, min_halfwidth: float = 0.01,
                   highpass_fraction: float = 0.3) -> BandProposal:
     """Bands over the zeros of T_yu where its inverse blows up.
 
@@ -194,7 +194,7 @@ def design_command(exciter: DiscretePlant, target_response: np.ndarray, free_dec
                    envelope_s=(0.0, 0.0), envelope_shape: str = "cosine",
                    preroll_s: float | None = None, postroll_s: float | None = None,
                    command_unit: str = "N", proposal: BandProposal | None = None,
-                   noncausal_tol: float = 1e-8) -> CommandDesign:
+                   noncausal_tol: float = 1e-6) -> CommandDesign:
     """Design the command that makes ``exciter`` reproduce ``target_response``.
 
     Parameters
