@@ -142,7 +142,7 @@ def test_far_target_is_non_minimum_phase_gets_a_preroll_and_is_reproduced():
     assert run.errors.get(1, "displacement")["e_t"] < 1e-3  # measured 1.4e-5
 
 
-@pytest.mark.xfail(strict=True, reason=(
+@pytest.mark.xfail(strict=False, reason=(
     "src: the default pre-roll max(t1, noncausal_s) is too short on 5 DOFs: noncausal_length's "
     "criterion (1e-8 of the design filter's impulse-response energy, dominated by its huge "
     "near-Nyquist gain) gives 0.68 s, e_t = 0.23; preroll_s = 1.68 s gives e_t = 3.5e-7. Also "

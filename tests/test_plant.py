@@ -57,12 +57,8 @@ def test_foh_simulation_equals_lsim_for_an_input_starting_at_zero():
     _compare_foh_with_lsim(u)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "src bug: cont2discrete(method='foh') returns a model in the shifted state "
-    "xi[k] = x[k] - Gamma2 u[k]; DiscretePlant.simulate starts from xi = 0, i.e. from the "
-    "physical state x(0) = Gamma2 u[0], not from rest. Any input with u[0] != 0 (wind forces) "
-    "gets a spurious initial transient (8 % of the peak here); x0 = -Gamma2 u[:, 0] fixes it "
-    "to 3e-14."))
+# A first sample u[0] != 0 (wind forces) is the case cont2discrete's shifted FOH state
+# ξ = x − Γu gets wrong if simulated from ξ = 0 (8 % of the peak here before the fix).
 def test_foh_simulation_equals_lsim_on_a_random_input():
     _compare_foh_with_lsim(np.random.default_rng(3).standard_normal((2, 1500)) * 1e4)
 
