@@ -316,7 +316,7 @@ def run_design(model: BuildingModel, exciter: _Exciter, load, targets, *, weight
 def band_limit_response(y_all: np.ndarray, design: CommandDesign) -> np.ndarray:
     """G·y on the design's padded grid, cut to the record: the band-limited target."""
     nfft = design.info["nfft"]
-    n_pre, n_rec = design.n_preroll, design.n_record
+    n_pre, n_rec = design.info["n_grid_preroll"], design.n_record
     n_post = int(round(design.postroll_s * design.fs))
     from .design.filters import envelope
 

@@ -158,10 +158,23 @@ class StateSpacePlant:
         return np.linalg.eigvals(self.A)
 
     def discretize(self, dt: float) -> DiscretePlant:
-        """Exact first-order-hold discretisation at step ``dt`` (s)."""
-        Ad, Bd, Cd, Dd, _ = sig.cont2discrete((self.A, self.B, self.C, self.D), dt, method="foh")
-        return DiscretePlant(Ad, Bd, Cd, Dd, float(dt), list(self.inputs), list(self.outputs),
-                             self.input_units, self.output_units)
+        """Exact first-order-hold discretisation at step ``dt`` (s).
+
+        The same matrices as ``scipy.signal.cont2discrete(..., method="foh")``, whose state is
+        ξ_k = x_k − Γ u_k; Γ is kept so that :meth:`DiscretePlant.simulate` can start from rest
+        (x_0 = 0) also when the first input sample is not zero.
+        """
+        n, m = self.B.shape
+        block = np.zeros((n + 2 * m, n + 2 * m))
+        block[:n, :n] = self.A * dt
+        block[:n, n : n + m] = self.B * dt
+        block[n : n + m, n + m :] = np.eye(m)
+        em = sla.expm(block)
+        phi, gamma1, gamma2 = em[:n, :n], em[:n, n : n + m], em[:n, n + m :]
+        Bd = gamma1 - gamma2 + phi @ gamma2
+        Dd = self.D + self.C @ gamma2
+        return DiscretePlant(phi, Bd, self.C.copy(), Dd, float(dt), list(self.inputs),
+                             list(self.outputs), self.input_units, self.output_units, gamma2)
 
     def to_control(self):
         """The same model as a python-control ``StateSpace`` with named signals."""
@@ -184,6 +197,7 @@ class DiscretePlant:
     outputs: list[str]
     input_units: dict = field(default_factory=dict)
     output_units: dict = field(default_factory=dict)
+    gamma: np.ndarray | None = None  # FOH state offset: ξ = x − Γ u
 
     @property
     def n_states(self) -> int:
@@ -199,14 +213,22 @@ class DiscretePlant:
         return _schur_freqresp(self.Ad, self.Bd, self.Cd[r], self.Dd[r], z)
 
     def simulate(self, u: np.ndarray, *, x0=None, return_state: bool = False):
-        """Outputs (p, N) for inputs ``u`` (m, N) from state ``x0`` (zero by default)."""
+        """Outputs (p, N) for inputs ``u`` (m, N), from rest (x = 0) unless ``x0`` is given.
+
+        ``x0`` is the FOH state ξ_0; by default ξ_0 = −Γ u_0, i.e. the physical state is zero.
+        """
         u = np.atleast_2d(np.asarray(u, dtype=float))
         if u.shape[0] != self.Bd.shape[1]:
             raise ValueError(f"simulate: {u.shape[0]} input rows for {self.Bd.shape[1]} inputs")
         n_samples = u.shape[1]
         drive = self.Bd @ u
         X = np.empty((self.n_states, n_samples))
-        x = np.zeros(self.n_states) if x0 is None else np.asarray(x0, dtype=float).copy()
+        if x0 is not None:
+            x = np.asarray(x0, dtype=float).copy()
+        elif self.gamma is not None:
+            x = -self.gamma @ u[:, 0]
+        else:
+            x = np.zeros(self.n_states)
         Ad = self.Ad
         for k in range(n_samples):
             X[:, k] = x

@@ -13,12 +13,14 @@ Steps, and how each naive failure is handled:
    U = Σ wᵢ T̄ᵢ Yᵢ / Σ wᵢ |Tᵢ|²; one target: U = Y / T (Eq. 3.4).
 4. Zeros of T_yu make the inverse blow up: the band-stop filter G (Eqs. 3.5–3.7) over bands given
    or proposed from the zeros (:func:`propose_bands`); zeros at the origin get a high-pass edge.
-5. The inverse is non-causal (zero-phase notches; non-minimum-phase zeros): the target is padded
-   with a pre-roll before t = 0 in which the command's non-causal part lives; its length is
-   estimated from the design filter's impulse response, and whatever falls outside the command
-   is reported as ``truncated_energy_fraction``, not dropped silently.
-6. The envelope (ramps t1 up, t2 down) is applied to the command over the pre-roll and the
-   post-roll, so it starts and ends at zero while the record itself is played at full amplitude.
+5. The inverse is non-causal (zero-phase notches and band limits; non-minimum-phase zeros): the
+   design grid leaves a trial pre-roll as long as the record before t = 0, and the command keeps
+   the non-causal part that holds all but ``noncausal_tol`` (10⁻¹⁰) of its energy (reported as
+   ``noncausal_s``); what is cut is reported as ``truncated_energy_fraction``, not dropped
+   silently.
+6. The envelope (ramps t1 up, t2 down) is applied to the command: the ramp-up precedes the
+   non-causal part (pre-roll = t1 + noncausal_s), the ramp-down covers the post-roll, so the
+   command starts and ends at zero while the record itself is played at full amplitude.
 """
 
 from __future__ import annotations
@@ -165,36 +167,12 @@ def _inverse_spectrum(T: np.ndarray, Y: np.ndarray, weights: np.ndarray):
     return U, int(tiny.sum())
 
 
-def _inverse_filter(T: np.ndarray, weights: np.ndarray) -> np.ndarray:
-    """The design filter H with U = Σ Hᵢ Yᵢ (rows per target)."""
-    den = np.einsum("p,pf->f", weights, np.abs(T) ** 2)
-    tiny = den <= 1e-24 * den.max()
-    H = np.zeros_like(T)
-    H[:, ~tiny] = weights[:, None] * T[:, ~tiny].conj() / den[~tiny]
-    return H
-
-
-def noncausal_length(H: np.ndarray, fs: float, nfft: int, tol: float = 1e-8) -> float:
-    """Length (s) of the non-causal part of the filter H (one-sided spectrum on an nfft grid):
-    the time before 0 beyond which its impulse response holds less than ``tol`` of its energy."""
-    h = sfft.irfft(H, n=nfft, axis=-1)
-    energy = np.sum(h**2, axis=0)
-    total = energy.sum()
-    if total == 0:
-        return 0.0
-    anti = energy[nfft // 2 :][::-1]  # index k: time −(k + 1)/fs
-    tail = np.cumsum(anti[::-1])[::-1]  # energy at times ≤ −(k + 1)/fs
-    beyond = np.nonzero(tail < tol * total)[0]
-    k = beyond[0] if beyond.size else anti.size
-    return k / fs
-
-
 def design_command(exciter: DiscretePlant, target_response: np.ndarray, free_decay: np.ndarray,
                    *, targets: list[str], fs: float, weights=None, bands=(), band_limit=None,
                    envelope_s=(0.0, 0.0), envelope_shape: str = "cosine",
                    preroll_s: float | None = None, postroll_s: float | None = None,
                    command_unit: str = "N", proposal: BandProposal | None = None,
-                   noncausal_tol: float = 1e-6) -> CommandDesign:
+                   noncausal_tol: float = 1e-10) -> CommandDesign:
     """Design the command that makes ``exciter`` reproduce ``target_response``.
 
     Parameters
@@ -212,7 +190,7 @@ def design_command(exciter: DiscretePlant, target_response: np.ndarray, free_dec
     envelope_s : (t1, t2)
         Ramp-up and ramp-down of the command (Fig. 3.2b), s.
     preroll_s, postroll_s : float, optional
-        Time before t = 0 and after T; by default max(t1, non-causal length) and t2.
+        Time before t = 0 and after T; by default t1 + the non-causal length, and t2.
     """
     y = np.atleast_2d(np.asarray(target_response, dtype=float))
     p, n_rec = y.shape
@@ -233,42 +211,51 @@ def design_command(exciter: DiscretePlant, target_response: np.ndarray, free_dec
             G = G * band_limit.gain(omega)
         return omega, T, G
 
-    # Non-causal length of the design filter G·T⁻¹ on a grid as fine as the record's.
-    n_est = sfft.next_fast_len(2 * n_rec)
-    _, T_est, G_est = grid(n_est)
-    noncausal = noncausal_length(G_est * _inverse_filter(T_est, w), fs, n_est, noncausal_tol)
-    pre_s = max(t1, noncausal) if preroll_s is None else float(preroll_s)
     post_s = t2 if postroll_s is None else float(postroll_s)
-    n_pre, n_post = int(np.ceil(pre_s * fs - 1e-9)), int(round(post_s * fs))
-    pre_s = n_pre / fs
+    n_post = int(round(post_s * fs))
     post_s = n_post / fs
     free_decay = np.atleast_2d(free_decay)
     if free_decay.shape[1] < n_post:
         raise ValueError("free_decay shorter than the post-roll")
-    n_cmd = n_pre + n_rec + n_post
-    n_guard = max(n_pre, int(round(noncausal * fs))) + n_post + n_pre
-    nfft = sfft.next_fast_len(n_cmd + n_guard)
+    n1 = int(round(t1 * fs))
+    # Design on a grid with room for a long non-causal part (a trial pre-roll as long as the
+    # record, or the pre-roll asked for), then keep what the command needs: the non-causal
+    # part holding all but ``noncausal_tol`` of the command's energy, preceded by the ramp-up.
+    n_trial = n_rec + n1 if preroll_s is None else int(np.ceil(float(preroll_s) * fs - 1e-9))
+    n_guard = n_trial + n_post
+    nfft = sfft.next_fast_len(n_trial + n_rec + n_post + n_guard)
     omega, T, G = grid(nfft)
-
     y_pad = np.zeros((p, nfft))
-    y_pad[:, n_pre : n_pre + n_rec] = y
+    y_pad[:, n_trial : n_trial + n_rec] = y
     if n_post:
         taper = envelope(2 * n_post, fs, post_s, post_s, envelope_shape)[n_post:]
-        y_pad[:, n_pre + n_rec : n_cmd] = free_decay[:, :n_post] * taper
+        y_pad[:, n_trial + n_rec : n_trial + n_rec + n_post] = free_decay[:, :n_post] * taper
     Y = sfft.rfft(y_pad, axis=-1)
     U, singular = _inverse_spectrum(T, Y, w)
     U = G * U
     u_full = sfft.irfft(U, n=nfft)
     total = float(np.sum(u_full**2))
-    kept = u_full[:n_cmd]
-    truncated = 0.0 if total == 0 else float(np.sum(u_full[n_cmd:] ** 2) / total)
+    # Energy before each trial pre-roll sample, counting what wraps round to the guard.
+    before = np.cumsum(u_full[:n_trial] ** 2) + np.sum(u_full[n_trial + n_rec + n_post :] ** 2)
+    needed = np.nonzero(before > noncausal_tol * total)[0] if total else np.array([])
+    n_nc = n_trial - needed[0] if needed.size else 0
+    if preroll_s is None:
+        n_pre = min(n_trial, n_nc + n1)
+    else:
+        n_pre = n_trial
+    start = n_trial - n_pre
+    n_cmd = n_pre + n_rec + n_post
+    kept = u_full[start : start + n_cmd]
+    truncated = 0.0 if total == 0 else float(1.0 - np.sum(kept**2) / total)
     command = kept * envelope(n_cmd, fs, t1, t2, envelope_shape)
-    y_band = sfft.irfft(G * Y, n=nfft, axis=-1)[:, n_pre : n_pre + n_rec]
+    y_band = sfft.irfft(G * Y, n=nfft, axis=-1)[:, n_trial : n_trial + n_rec]
+    pre_s = n_pre / fs
+    noncausal = n_nc / fs
     return CommandDesign(
         command=command, fs=fs, preroll_s=pre_s, postroll_s=post_s, targets=list(targets),
         weights=[float(v) for v in w], bands_rad_s=[[float(a), float(b)] for a, b in bands],
         band_limit=band_limit, envelope_s=(t1, t2), target=y, target_band=y_band,
         n_record=n_rec, truncated_energy_fraction=truncated, noncausal_s=float(noncausal),
         singular_bins=singular, command_unit=command_unit, proposal=proposal,
-        info={"nfft": nfft},
+        info={"nfft": nfft, "n_grid_preroll": n_trial},
     )
