@@ -15,9 +15,9 @@ Steps, and how each naive failure is handled:
    or proposed from the zeros (:func:`propose_bands`); zeros at the origin get a high-pass edge.
 5. The inverse is non-causal (zero-phase notches and band limits; non-minimum-phase zeros): the
    design grid leaves a trial pre-roll as long as the record before t = 0, and the command keeps
-   the non-causal part that holds all but ``noncausal_tol`` (10⁻¹⁰) of its energy (reported as
-   ``noncausal_s``); what is cut is reported as ``truncated_energy_fraction``, not dropped
-   silently.
+   the shortest non-causal part whose cut changes the targets by less than ``noncausal_tol``
+   (10⁻⁵ relative RMS over the record; reported as ``noncausal_s``); the energy cut off is
+   reported as ``truncated_energy_fraction``, not dropped silently.
 6. The envelope (ramps t1 up, t2 down) is applied to the command: the ramp-up precedes the
    non-causal part (pre-roll = t1 + noncausal_s), the ramp-down covers the post-roll, so the
    command starts and ends at zero while the record itself is played at full amplitude.
@@ -172,7 +172,7 @@ def design_command(exciter: DiscretePlant, target_response: np.ndarray, free_dec
                    envelope_s=(0.0, 0.0), envelope_shape: str = "cosine",
                    preroll_s: float | None = None, postroll_s: float | None = None,
                    command_unit: str = "N", proposal: BandProposal | None = None,
-                   noncausal_tol: float = 1e-10) -> CommandDesign:
+                   noncausal_tol: float = 1e-5) -> CommandDesign:
     """Design the command that makes ``exciter`` reproduce ``target_response``.
 
     Parameters
@@ -234,15 +234,34 @@ def design_command(exciter: DiscretePlant, target_response: np.ndarray, free_dec
     U, singular = _inverse_spectrum(T, Y, w)
     U = G * U
     u_full = sfft.irfft(U, n=nfft)
-    total = float(np.sum(u_full**2))
-    # Energy before each trial pre-roll sample, counting what wraps round to the guard.
-    before = np.cumsum(u_full[:n_trial] ** 2) + np.sum(u_full[n_trial + n_rec + n_post :] ** 2)
-    needed = np.nonzero(before > noncausal_tol * total)[0] if total else np.array([])
-    n_nc = n_trial - needed[0] if needed.size else 0
+    y_rms = np.sqrt(np.mean(y**2, axis=-1))
+    y_rms[y_rms == 0] = 1.0
+
+    def cut_error(n_nc: int) -> float:
+        """Relative RMS, over the record, of the targets' response to what a cut drops."""
+        dropped = u_full.copy()
+        dropped[n_trial - n_nc : n_trial + n_rec + n_post] = 0.0
+        resp = sfft.irfft(T * sfft.rfft(dropped)[None, :], n=nfft, axis=-1)
+        err = np.sqrt(np.mean(resp[:, n_trial : n_trial + n_rec] ** 2, axis=-1)) / y_rms
+        return float(np.max(err))
+
+    # The shortest non-causal part whose cut changes the targets by less than noncausal_tol
+    # (relative RMS): a bisection, the error falling as the kept part grows.
+    lo, hi = 0, n_trial
+    if cut_error(0) <= noncausal_tol:
+        hi = 0
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if cut_error(mid) <= noncausal_tol:
+            hi = mid
+        else:
+            lo = mid
+    n_nc = hi
     if preroll_s is None:
         n_pre = min(n_trial, n_nc + n1)
     else:
         n_pre = n_trial
+    total = float(np.sum(u_full**2))
     start = n_trial - n_pre
     n_cmd = n_pre + n_rec + n_post
     kept = u_full[start : start + n_cmd]
