@@ -142,11 +142,9 @@ def test_far_target_is_non_minimum_phase_gets_a_preroll_and_is_reproduced():
     assert run.errors.get(1, "displacement")["e_t"] < 1e-3  # measured 1.4e-5
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    "src: the default pre-roll max(t1, noncausal_s) is too short on 5 DOFs: noncausal_length's "
-    "criterion (1e-8 of the design filter's impulse-response energy, dominated by its huge "
-    "near-Nyquist gain) gives 0.68 s, e_t = 0.23; preroll_s = 1.68 s gives e_t = 3.5e-7. Also "
-    "the envelope ramp t1 overlaps the non-causal part instead of preceding it."))
+# Five DOFs (relative degree 10) need a longer non-causal part than the design filter's
+# impulse-response energy suggests; the default pre-roll must cover it (it used not to:
+# 0.68 s and e_t = 0.23).
 def test_five_dof_far_target_is_reproduced_with_the_default_preroll():
     model = damped_chain(5)
     rng = np.random.default_rng(1)
