@@ -14,8 +14,8 @@ DEFAULT = "../shared/data"
 
 
 def data_root() -> Path:
-    """The root of the external data sets."""
-    return Path(os.environ.get(ENV_VAR, DEFAULT))
+    """The root of the external data sets (absolute; a relative value is from the cwd)."""
+    return Path(os.environ.get(ENV_VAR, DEFAULT)).absolute()
 
 
 def data_file(*parts: str) -> Path:
