@@ -1,0 +1,294 @@
+"""Real block-diagonal (modal) form of a discrete state space, and modal truncation.
+
+The QP refinement (:mod:`shakerdesign.design.refine`) writes the dynamics of every time step as a
+constraint ``z[k+1] = A z[k] + b u[k]``. In the physical coordinates of a building ``A`` is dense
+(n x n per step), so the constraint matrix of a full record would hold N n^2 entries; in modal
+coordinates ``A`` is block diagonal with 1x1 and 2x2 blocks and the constraint matrix stays at
+about 3 N n entries. A plant coupled to a linear mass shaker has a rigid-body double integrator
+(the shaker mass is held by the actuator only), so ``A`` has a Jordan block at eigenvalue 1 and is
+not diagonalisable: an eigen-decomposition would return two parallel eigenvectors. The
+decomposition here therefore never asks for eigenvectors. It orders a real Schur form by clusters
+of eigenvalues and decouples the clusters by Sylvester equations, so a defective cluster simply
+stays one small dense block (Golub & Van Loan, Matrix Computations, 4th ed., §7.6.3, "block
+diagonalization").
+
+Modal truncation drops blocks whose response over the band of interest is indistinguishable from
+their static (DC) response, and keeps that static response as a feedthrough term: the discrete
+analogue of the mode-acceleration method. The error it makes is bounded, block by block, in the
+frequency domain, and is reported.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+
+
+@dataclass
+class BlockDiagonalForm:
+    """``A = T @ blkdiag(blocks) @ Tinv``; ``slices[i]`` are the state indices of ``blocks[i]``.
+
+    ``eigenvalues[i]`` are the eigenvalues of ``blocks[i]`` (for the truncation criterion).
+    """
+
+    blocks: list[np.ndarray]
+    slices: list[slice]
+    T: np.ndarray
+    Tinv: np.ndarray
+    eigenvalues: list[np.ndarray]
+
+    @property
+    def n(self) -> int:
+        return self.T.shape[0]
+
+    def dense(self) -> np.ndarray:
+        return sla.block_diag(*self.blocks) if self.blocks else np.zeros((0, 0))
+
+
+def _clusters(eig: np.ndarray, tol: float) -> np.ndarray:
+    """Cluster label of each eigenvalue; a complex eigenvalue and its conjugate share a label.
+
+    Two eigenvalues closer than ``tol * max(1, |lambda|)`` join one cluster (transitively): a
+    Sylvester decoupling between them would be ill conditioned, and a Jordan block (computed as
+    two eigenvalues differing by about sqrt(eps)) must stay together.
+    """
+    n = eig.size
+    key = eig.real + 1j * np.abs(eig.imag)  # fold conjugates onto the upper half plane
+    parent = np.arange(n)
+
+    def find(i):
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    scale = np.maximum(1.0, np.abs(key))
+    for i in range(n):
+        close = np.nonzero(np.abs(key - key[i]) <= tol * scale)[0]
+        for j in close:
+            ri, rj = find(i), find(j)
+            if ri != rj:
+                parent[rj] = ri
+    roots = np.array([find(i) for i in range(n)])
+    _, labels = np.unique(roots, return_inverse=True)
+    return labels
+
+
+def block_diagonalize(A: np.ndarray, cluster_tol: float = 1e-5) -> BlockDiagonalForm:
+    """Real block-diagonal similarity of ``A``, one block per eigenvalue cluster.
+
+    Parameters
+    ----------
+    A : (n, n) ndarray
+        Real square matrix (a discrete state matrix); may be defective.
+    cluster_tol : float
+        Relative distance below which eigenvalues are kept in one block (see :func:`_clusters`).
+
+    Returns
+    -------
+    BlockDiagonalForm
+        With ``T @ blkdiag(blocks) @ Tinv == A`` to rounding (checked by the caller on outputs).
+
+    Notes
+    -----
+    Recursive halving: a real Schur form is sorted so that one half of the clusters comes first,
+    ``[[T11, T12], [0, T22]]``; the Sylvester equation ``T11 X - X T22 = -T12`` then gives
+    ``[[I, X], [0, I]]`` that removes ``T12``. Each half is split again until one cluster is left.
+    """
+    A = np.asarray(A, dtype=float)
+    n = A.shape[0]
+    if n == 0:
+        return BlockDiagonalForm([], [], np.zeros((0, 0)), np.zeros((0, 0)), [])
+    eig = np.linalg.eigvals(A)
+    labels = _clusters(eig, cluster_tol)
+    key = eig.real + 1j * np.abs(eig.imag)
+
+    blocks: list[np.ndarray] = []
+    bases: list[np.ndarray] = []  # columns of T for each block
+    left: list[np.ndarray] = []  # rows of Tinv for each block
+
+    def label_of(re, im):
+        return labels[np.argmin(np.abs(key - (re + 1j * abs(im))))]
+
+    def split(S, V, W, members):
+        # S: current block (k x k); V: n x k basis with A V = V S; W: k x n with W A = S W.
+        if len(members) == 1:
+            blocks.append(S)
+            bases.append(V)
+            left.append(W)
+            return
+        first = members[: len(members) // 2]
+        first_set = set(first)
+        T, Q, sdim = sla.schur(S, output="real", sort=lambda re, im: label_of(re, im) in first_set)
+        k1 = sdim
+        T11, T12, T22 = T[:k1, :k1], T[:k1, k1:], T[k1:, k1:]
+        X = sla.solve_sylvester(T11, -T22, -T12)
+        # S = Q [[T11, T12], [0, T22]] Q^T = (Q R) diag(T11, T22) (Q R)^-1, R = [[I, X], [0, I]]
+        QR1 = Q[:, :k1]
+        QR2 = Q[:, :k1] @ X + Q[:, k1:]
+        Rinv_Qt1 = Q[:, :k1].T - X @ Q[:, k1:].T
+        Rinv_Qt2 = Q[:, k1:].T
+        split(T11, V @ QR1, Rinv_Qt1 @ W, first)
+        split(T22, V @ QR2, Rinv_Qt2 @ W, members[len(first) :])
+
+    # Order clusters by decreasing modulus then angle: slow modes (near 1) first, reproducibly.
+    order = np.unique(labels)
+    rep = np.array([key[labels == c][0] for c in order])
+    order = [int(c) for c in order[np.lexsort((np.angle(rep), -np.abs(rep)))]]
+    split(A, np.eye(n), np.eye(n), order)
+
+    T = np.hstack(bases)
+    Tinv = np.vstack(left)
+    slices, start = [], 0
+    for blk in blocks:
+        slices.append(slice(start, start + blk.shape[0]))
+        start += blk.shape[0]
+    eigs = [np.linalg.eigvals(b) for b in blocks]
+    return BlockDiagonalForm(blocks, slices, T, Tinv, eigs)
+
+
+def sparse_block_matrix(blocks: list[np.ndarray]) -> sp.csr_matrix:
+    """The block-diagonal matrix as scipy.sparse (what keeps cvxpy's kron(I, A) small)."""
+    if not blocks:
+        return sp.csr_matrix((0, 0))
+    return sp.block_diag(blocks, format="csr")
+
+
+@dataclass
+class TruncatedModel:
+    """A block-diagonal model after truncation: ``z[k+1] = A z[k] + B u[k]``, ``y = C z + D u``.
+
+    ``kept`` are the indices of the kept blocks; ``error_bound`` is, per output row, the bound on
+    ``max_f |H(f) - H_trunc(f)|`` over the band, relative to ``max_f |H(f)|`` over the band.
+    """
+
+    A: sp.csr_matrix
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    kept: list[int]
+    dropped: list[int]
+    error_bound: np.ndarray
+    block_sizes: list[int]
+
+
+def truncate(
+    form: BlockDiagonalForm,
+    Bm: np.ndarray,
+    Cm: np.ndarray,
+    D: np.ndarray,
+    *,
+    dt: float,
+    band_hz: float | None,
+    tol: float,
+    n_freq: int = 400,
+) -> TruncatedModel:
+    """Drop blocks whose band-limited response is static to within ``tol``; keep their DC gain.
+
+    Parameters
+    ----------
+    form : BlockDiagonalForm
+    Bm : (n,) ndarray
+        Input column in block coordinates (``Tinv @ B``).
+    Cm : (p, n) ndarray
+        Output rows in block coordinates (``C @ T``), for every output the QP uses.
+    D : (p,) ndarray
+        Feedthrough.
+    dt : float
+        Sample time, s.
+    band_hz : float or None
+        Upper edge of the band of interest, Hz. None keeps every block.
+    tol : float
+        Allowed error per output over the band, relative to the output's peak gain there.
+
+    Notes
+    -----
+    A block ``(A_i, b_i, c_i)`` contributes ``H_i(z) = c_i (zI - A_i)^-1 b_i``. Replacing it by
+    its DC gain ``H_i(1)`` errs by ``|H_i(e^{j w dt}) - H_i(1)|`` at w; the errors of the dropped
+    blocks add (triangle inequality), so blocks are dropped smallest error first while the summed
+    error stays below ``tol`` times the output's peak gain ``max_w |H(e^{j w dt})|`` on the band.
+    Blocks with an eigenvalue at (or within 1e-6 of) 1 have no DC gain and are always kept.
+    """
+    nb = len(form.blocks)
+    p = Cm.shape[0]
+    if band_hz is None or nb == 0:
+        kept = list(range(nb))
+        dropped: list[int] = []
+        err = np.zeros(p)
+    else:
+        freq = np.linspace(0.0, min(band_hz, 0.5 / dt), n_freq)
+        zs = np.exp(1j * 2 * np.pi * freq * dt)
+        H_blocks = np.zeros((nb, p, n_freq), dtype=complex)
+        dc = np.zeros((nb, p))
+        static_ok = np.ones(nb, dtype=bool)
+        for i, (blk, sl) in enumerate(zip(form.blocks, form.slices, strict=True)):
+            k = blk.shape[0]
+            b, c = Bm[sl], Cm[:, sl]
+            if np.min(np.abs(form.eigenvalues[i] - 1.0)) < 1e-6:
+                static_ok[i] = False
+                continue
+            for m, z in enumerate(zs):
+                H_blocks[i, :, m] = c @ np.linalg.solve(z * np.eye(k) - blk, b)
+            dc[i] = (c @ np.linalg.solve(np.eye(k) - blk, b)).real
+        H_total = H_blocks.sum(axis=0) + D[:, None]
+        # rigid-body blocks are not in H_blocks: add them for the reference gain
+        for i in np.nonzero(~static_ok)[0]:
+            blk, sl = form.blocks[i], form.slices[i]
+            k = blk.shape[0]
+            for m, z in enumerate(zs[1:], start=1):
+                H_total[:, m] += Cm[:, sl] @ np.linalg.solve(z * np.eye(k) - blk, Bm[sl])
+        peak = np.max(np.abs(H_total[:, 1:]), axis=1)
+        peak = np.where(peak > 0, peak, 1.0)
+        err_i = np.max(np.abs(H_blocks - dc[:, :, None]), axis=2) / peak[None, :]  # (nb, p)
+        err_i[~static_ok] = np.inf
+        order = np.argsort(np.max(err_i, axis=1))
+        total = np.zeros(p)
+        dropped = []
+        for i in order:
+            if not np.isfinite(err_i[i]).all() or np.any(total + err_i[i] > tol):
+                break
+            total += err_i[i]
+            dropped.append(int(i))
+        kept = [i for i in range(nb) if i not in set(dropped)]
+        err = total
+    D_eff = D.astype(float).copy()
+    for i in dropped:
+        blk, sl = form.blocks[i], form.slices[i]
+        D_eff += (Cm[:, sl] @ np.linalg.solve(np.eye(blk.shape[0]) - blk, Bm[sl])).real
+    idx = np.concatenate([np.arange(form.n)[form.slices[i]] for i in kept]) if kept else []
+    idx = np.asarray(idx, dtype=int)
+    A_k = sparse_block_matrix([form.blocks[i] for i in kept])
+    return TruncatedModel(
+        A=A_k,
+        B=Bm[idx],
+        C=Cm[:, idx],
+        D=D_eff,
+        kept=kept,
+        dropped=sorted(dropped),
+        error_bound=err,
+        block_sizes=[form.blocks[i].shape[0] for i in kept],
+    )
+
+
+def simulate(A, B, C, D, u, x0=None):
+    """Outputs ``y[:, k] = C x[k] + D u[k]``, ``x[k+1] = A x[k] + B u[k]`` (also returns x).
+
+    A plain loop: for the sizes here (n <= a few hundred, N ~ 1e4) it costs well under a second,
+    and it is exactly the recursion the lead's FOH simulator runs.
+    """
+    u = np.asarray(u, dtype=float)
+    N = u.size
+    A_dense = A.toarray() if sp.issparse(A) else np.asarray(A)
+    B = np.asarray(B, dtype=float).reshape(-1)
+    n = B.size
+    X = np.empty((n, N))
+    x = np.zeros(n) if x0 is None else np.asarray(x0, dtype=float).copy()
+    for k in range(N):
+        X[:, k] = x
+        x = A_dense @ x + B * u[k]
+    C = np.atleast_2d(C)
+    Y = C @ X + np.asarray(D, dtype=float).reshape(-1, 1) * u[None, :]
+    return Y, X, x
