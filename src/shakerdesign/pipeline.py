@@ -349,7 +349,8 @@ def verify_command(model, exciter, load, design: CommandDesign, exciter_d: Discr
                   for name in ("stroke", "stroke_velocity", "device_acceleration", "force",
                                "effective_force") if name in exciter_d.outputs}
     return DesignRun(model, exciter, load, design, exciter_d, floor_outputs, resp_load, resp_cmd,
-                     resp_band, device, errors, errors_band, dict(progress.timings), refinement)
+                     resp_band, device, errors, errors_band, dict(progress.timings), refinement,
+                     {"_y_all": y_all})
 
 
 def verify_file(job, signal, where: str = "command") -> dict:

@@ -134,6 +134,7 @@ class CommandDesign:
     command_unit: str = "N"
     proposal: BandProposal | None = None
     info: dict = field(default_factory=dict)
+    reference: np.ndarray | None = None  # (p, N_cmd) band-limited target on the command's grid
 
     @property
     def time(self) -> np.ndarray:
@@ -267,7 +268,8 @@ def design_command(exciter: DiscretePlant, target_response: np.ndarray, free_dec
     kept = u_full[start : start + n_cmd]
     truncated = 0.0 if total == 0 else float(1.0 - np.sum(kept**2) / total)
     command = kept * envelope(n_cmd, fs, t1, t2, envelope_shape)
-    y_band = sfft.irfft(G * Y, n=nfft, axis=-1)[:, n_trial : n_trial + n_rec]
+    y_banded = sfft.irfft(G * Y, n=nfft, axis=-1)
+    y_band = y_banded[:, n_trial : n_trial + n_rec]
     pre_s = n_pre / fs
     noncausal = n_nc / fs
     return CommandDesign(
@@ -277,4 +279,5 @@ def design_command(exciter: DiscretePlant, target_response: np.ndarray, free_dec
         n_record=n_rec, truncated_energy_fraction=truncated, noncausal_s=float(noncausal),
         singular_bins=singular, command_unit=command_unit, proposal=proposal,
         info={"nfft": nfft, "n_grid_preroll": n_trial},
+        reference=y_banded[:, start : start + n_cmd],
     )

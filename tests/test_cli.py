@@ -1,0 +1,99 @@
+"""The CLI end to end: demo, verify, design job errors, modal, export refusal, bad input."""
+
+import json
+
+import numpy as np
+import pytest
+
+from shakerdesign.cli import main
+
+
+@pytest.fixture(scope="module")
+def demo_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("demo")
+    assert main(["demo", "--out", str(out), "--force", "--quiet", "--no-figures"]) == 0
+    return out
+
+
+def test_demo_writes_summary_and_commands_and_meets_the_target_errors(demo_dir):
+    for name in ("summary.json", "command.csv", "command.h5", "job.toml"):
+        assert (demo_dir / name).stat().st_size > 0
+    s = json.loads((demo_dir / "summary.json").read_text())
+    assert s["exciter"]["type"] == "hmd" and s["exciter"]["floor"] == 5
+    assert s["exciter"]["mass_kg"] == 1500.0
+    t = s["target"][0]
+    row = next(r for r in s["errors"]
+               if r["floor"] == t["floor"] and r["quantity"] == t["quantity"])
+    assert row["e_f"] <= 1e-3 and row["e_t"] <= 1e-2  # issue 2's must-show
+    # every floor, both quantities, all four metrics
+    assert {(r["floor"], r["quantity"]) for r in s["errors"]} == {
+        (f, q) for f in range(1, 6) for q in ("acceleration", "displacement")}
+    for key in ("force_peak_N", "force_rms_N", "stroke_peak_m", "stroke_rms_m"):
+        assert np.isfinite(s["actuator"][key])
+    assert s["preroll_s"] > 0 and len(s["envelope_s"]) == 2 and "bandstop_rad_s" in s
+    assert "errors_band" in s  # the demo band-limits its target to 0.15-8 Hz
+
+
+def test_verify_on_the_demo_command_reproduces_the_summary_errors(demo_dir, capsys):
+    capsys.readouterr()
+    assert main(["verify", str(demo_dir / "command.h5"), "--job", str(demo_dir / "job.toml"),
+                 "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    summary = json.loads((demo_dir / "summary.json").read_text())
+    by_key = {(r["floor"], r["quantity"]): r for r in summary["errors"]}
+    for row in result["errors"]:
+        ref = by_key[(row["floor"], row["quantity"])]
+        for key in ("e_t", "e_f", "rel_rms"):
+            # the same model and simulator: equal to round-off (HDF5 stores float64)
+            assert row[key] == pytest.approx(ref[key], rel=1e-9)
+
+
+def test_export_with_a_range_below_the_peak_is_refused_and_writes_nothing(demo_dir, tmp_path,
+                                                                          capsys):
+    out = tmp_path / "x.csv"
+    rc = main(["export", str(demo_dir / "command.h5"), "--to", "csv", "--range=-1,1",
+               "--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 2 and not out.exists() and list(tmp_path.iterdir()) == []
+    assert "range" in err and "t =" in err and "Traceback" not in err
+
+
+def test_modal_json_gives_the_thesis_tower_frequencies(capsys):
+    from shakerdesign.tower5 import DATA_DIR
+
+    assert main(["modal", "--mass", str(DATA_DIR / "M5.txt"), "--stiffness",
+                 str(DATA_DIR / "K5.txt"), "--stiffness-unit", "kN/m", "--json"]) == 0
+    f = json.loads(capsys.readouterr().out)["natural_freq_hz"]
+    np.testing.assert_allclose(f, [0.525, 1.758, 2.950, 3.670, 5.380], atol=5e-4)
+
+
+@pytest.mark.parametrize("job, message", [
+    ("[model]\nbuiltin='tower5'\n", "missing [exciter]"),
+    ("[model]\nbuiltin='tower5'\n[exciter]\ntype='shaker'\nfloor=5\nmass_kg=1\n[load]\n"
+     "type='ground'\n[design]\ntargets=['5:acceleration']\n", "expected one of lms, atmd, hmd"),
+    ("[model]\nbuiltin='tower5'\n[exciter]\ntype='hmd'\nfloor=9\nmass_kg=1500\n[load]\n"
+     "type='ground'\ngenerator='kanai-tajimi'\n[design]\ntargets=['5:acceleration']\n",
+     "floor 9 is not a DOF"),
+    ("[model]\nbuiltin='tower5'\n[exciter]\ntype='hmd'\nfloor=5\nmass_kg=1500\n[load]\n"
+     "type='ground'\ngenerator='kanai-tajimi'\n[design]\ntargets=['5:jerk']\n",
+     "expected FLOOR:QUANTITY"),
+    ("[model]\nmass='nothere.txt'\nstiffness='K.txt'\n[exciter]\ntype='hmd'\nfloor=5\n"
+     "mass_kg=1500\n[load]\ntype='ground'\n[design]\ntargets=['5:acceleration']\n",
+     "nothere.txt: mass matrix file not found"),
+])
+def test_bad_jobs_get_one_line_and_exit_2(tmp_path, capsys, job, message):
+    path = tmp_path / "job.toml"
+    path.write_text(job)
+    rc = main(["design", str(path), "--out", str(tmp_path / "out"), "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 2 and message in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "out").exists()
+
+
+def test_version_and_help_exit_0(capsys):
+    assert main(["--version"]) == 0
+    assert "shakerdesign" in capsys.readouterr().out
+    for cmd in ("modal", "design", "demo", "verify", "benchmark76", "identify", "update",
+                "fit-actuator", "export", "inspect"):
+        assert main([cmd, "--help"]) == 0
