@@ -77,6 +77,21 @@ def _clusters(eig: np.ndarray, tol: float) -> np.ndarray:
     return labels
 
 
+def _split_schur(S, first_labels, label_of):
+    """Similarity splitting ``S`` into (eigenvalues in ``first_labels``, the rest).
+
+    Returns ``(S1, S2, V1, V2, W1, W2)`` with ``S [V1 V2] = [V1 V2] diag(S1, S2)`` and
+    ``[W1; W2] = [V1 V2]^-1``: a sorted real Schur form ``[[T11, T12], [0, T22]]`` whose coupling
+    ``T12`` is removed by ``[[I, X], [0, I]]``, ``T11 X - X T22 = -T12`` (a Sylvester equation).
+    """
+    T, Q, k1 = sla.schur(S, output="real", sort=lambda re, im: label_of(re, im) in first_labels)
+    T11, T12, T22 = T[:k1, :k1], T[:k1, k1:], T[k1:, k1:]
+    X = sla.solve_sylvester(T11, -T22, -T12)
+    V1, V2 = Q[:, :k1], Q[:, :k1] @ X + Q[:, k1:]
+    W1, W2 = Q[:, :k1].T - X @ Q[:, k1:].T, Q[:, k1:].T
+    return T11, T22, V1, V2, W1, W2
+
+
 def block_diagonalize(A: np.ndarray, cluster_tol: float = 1e-5) -> BlockDiagonalForm:
     """Real block-diagonal similarity of ``A``, one block per eigenvalue cluster.
 
@@ -94,9 +109,12 @@ def block_diagonalize(A: np.ndarray, cluster_tol: float = 1e-5) -> BlockDiagonal
 
     Notes
     -----
-    Recursive halving: a real Schur form is sorted so that one half of the clusters comes first,
-    ``[[T11, T12], [0, T22]]``; the Sylvester equation ``T11 X - X T22 = -T12`` then gives
-    ``[[I, X], [0, I]]`` that removes ``T12``. Each half is split again until one cluster is left.
+    Simple eigenvalues (a real one or a conjugate pair alone in its cluster) get 1x1 or real 2x2
+    blocks from the eigenvectors: for ``A (v_r + i v_i) = (s + i w)(v_r + i v_i)``,
+    ``A [v_r, v_i] = [v_r, v_i] [[s, w], [-w, s]]``. Clustered eigenvalues (a Jordan block, a
+    repeated mode) have no reliable eigenvectors; a sorted Schur form and a Sylvester equation
+    first split them off as one invariant subspace, which is then split cluster by cluster the
+    same way.
     """
     A = np.asarray(A, dtype=float)
     n = A.shape[0]
@@ -105,43 +123,80 @@ def block_diagonalize(A: np.ndarray, cluster_tol: float = 1e-5) -> BlockDiagonal
     eig = np.linalg.eigvals(A)
     labels = _clusters(eig, cluster_tol)
     key = eig.real + 1j * np.abs(eig.imag)
-
-    blocks: list[np.ndarray] = []
-    bases: list[np.ndarray] = []  # columns of T for each block
-    left: list[np.ndarray] = []  # rows of Tinv for each block
+    counts = np.bincount(labels)
+    # a cluster is simple if it is one real eigenvalue or one conjugate pair whose members are
+    # themselves well apart (a Jordan block at 1 may come out as 1 +- 1e-8 i: not simple)
+    multi = set()
+    for c in range(counts.size):
+        members = eig[labels == c]
+        if members.size == 1:
+            continue
+        pair = members.size == 2 and abs(members[0].imag) > cluster_tol * max(1.0, abs(members[0]))
+        if not pair:
+            multi.add(c)
 
     def label_of(re, im):
         return labels[np.argmin(np.abs(key - (re + 1j * abs(im))))]
 
-    def split(S, V, W, members):
-        # S: current block (k x k); V: n x k basis with A V = V S; W: k x n with W A = S W.
-        if len(members) == 1:
-            blocks.append(S)
-            bases.append(V)
-            left.append(W)
-            return
-        first = members[: len(members) // 2]
-        first_set = set(first)
-        T, Q, sdim = sla.schur(S, output="real", sort=lambda re, im: label_of(re, im) in first_set)
-        k1 = sdim
-        T11, T12, T22 = T[:k1, :k1], T[:k1, k1:], T[k1:, k1:]
-        X = sla.solve_sylvester(T11, -T22, -T12)
-        # S = Q [[T11, T12], [0, T22]] Q^T = (Q R) diag(T11, T22) (Q R)^-1, R = [[I, X], [0, I]]
-        QR1 = Q[:, :k1]
-        QR2 = Q[:, :k1] @ X + Q[:, k1:]
-        Rinv_Qt1 = Q[:, :k1].T - X @ Q[:, k1:].T
-        Rinv_Qt2 = Q[:, k1:].T
-        split(T11, V @ QR1, Rinv_Qt1 @ W, first)
-        split(T22, V @ QR2, Rinv_Qt2 @ W, members[len(first) :])
+    blocks: list[np.ndarray] = []
+    bases: list[np.ndarray] = []
+    left: list[np.ndarray] = []
+    if multi and len(multi) < counts.size:
+        S1, S2, V1, V2, W1, W2 = _split_schur(A, multi, label_of)
+        parts = [(S1, V1, W1, True), (S2, V2, W2, False)]
+    else:
+        parts = [(A, np.eye(n), np.eye(n), bool(multi))]
+    for S, V, W, clustered in parts:
+        if clustered:
+            members = sorted({int(label_of(e.real, e.imag)) for e in np.linalg.eigvals(S)})
+            stack = [(S, V, W, members)]
+            while stack:
+                S_, V_, W_, mem = stack.pop()
+                if len(mem) == 1:
+                    blocks.append(S_)
+                    bases.append(V_)
+                    left.append(W_)
+                    continue
+                first = set(mem[: len(mem) // 2])
+                S1, S2, V1, V2, W1, W2 = _split_schur(S_, first, label_of)
+                stack.append((S2, V_ @ V2, W2 @ W_, [m for m in mem if m not in first]))
+                stack.append((S1, V_ @ V1, W1 @ W_, [m for m in mem if m in first]))
+            continue
+        lam, vec = np.linalg.eig(S)
+        cols, blks = [], []
+        for j in np.argsort(-np.abs(lam), kind="stable"):
+            if lam[j].imag < 0:
+                continue
+            if lam[j].imag == 0:
+                cols.append(vec[:, j : j + 1].real)
+                blks.append(np.array([[lam[j].real]]))
+            else:
+                cols.append(np.column_stack([vec[:, j].real, vec[:, j].imag]))
+                sg, om = lam[j].real, lam[j].imag
+                blks.append(np.array([[sg, om], [-om, sg]]))
+        # orthonormal columns within each block ([v_r, v_i] can be nearly parallel): with
+        # [v_r, v_i] = Q R the block becomes R blk R^-1, still 2x2, and the basis well conditioned
+        for j, c in enumerate(cols):
+            q, rr = np.linalg.qr(c)
+            cols[j] = q
+            blks[j] = rr @ blks[j] @ np.linalg.inv(rr)
+        R = np.hstack(cols)
+        Rinv = np.linalg.inv(R)
+        Vs, Ws = V @ R, Rinv @ W
+        start = 0
+        for blk in blks:
+            k = blk.shape[0]
+            blocks.append(blk)
+            bases.append(Vs[:, start : start + k])
+            left.append(Ws[start : start + k])
+            start += k
 
-    # Order clusters by decreasing modulus then angle: slow modes (near 1) first, reproducibly.
-    order = np.unique(labels)
-    rep = np.array([key[labels == c][0] for c in order])
-    order = [int(c) for c in order[np.lexsort((np.angle(rep), -np.abs(rep)))]]
-    split(A, np.eye(n), np.eye(n), order)
-
-    T = np.hstack(bases)
-    Tinv = np.vstack(left)
+    # order blocks by decreasing spectral radius: slow modes first, reproducibly
+    radius = [np.max(np.abs(np.linalg.eigvals(b))) for b in blocks]
+    order = np.argsort(-np.asarray(radius), kind="stable")
+    blocks = [blocks[i] for i in order]
+    T = np.hstack([bases[i] for i in order])
+    Tinv = np.vstack([left[i] for i in order])
     slices, start = [], 0
     for blk in blocks:
         slices.append(slice(start, start + blk.shape[0]))
@@ -173,6 +228,13 @@ class TruncatedModel:
     dropped: list[int]
     error_bound: np.ndarray
     block_sizes: list[int]
+
+
+def _resolvent_times(blk: np.ndarray, b: np.ndarray, zs: np.ndarray) -> np.ndarray:
+    """``(z I - blk)^-1 b`` for every z, as a (k, len(zs)) array (one batched solve)."""
+    k = blk.shape[0]
+    M = zs[:, None, None] * np.eye(k)[None] - blk[None]
+    return np.linalg.solve(M, np.broadcast_to(b, (zs.size, k))[..., None])[..., 0].T
 
 
 def truncate(
@@ -230,16 +292,14 @@ def truncate(
             if np.min(np.abs(form.eigenvalues[i] - 1.0)) < 1e-6:
                 static_ok[i] = False
                 continue
-            for m, z in enumerate(zs):
-                H_blocks[i, :, m] = c @ np.linalg.solve(z * np.eye(k) - blk, b)
+            H_blocks[i] = c @ _resolvent_times(blk, b, zs)
             dc[i] = (c @ np.linalg.solve(np.eye(k) - blk, b)).real
         H_total = H_blocks.sum(axis=0) + D[:, None]
         # rigid-body blocks are not in H_blocks: add them for the reference gain
         for i in np.nonzero(~static_ok)[0]:
             blk, sl = form.blocks[i], form.slices[i]
             k = blk.shape[0]
-            for m, z in enumerate(zs[1:], start=1):
-                H_total[:, m] += Cm[:, sl] @ np.linalg.solve(z * np.eye(k) - blk, Bm[sl])
+            H_total[:, 1:] += Cm[:, sl] @ _resolvent_times(blk, Bm[sl], zs[1:])
         peak = np.max(np.abs(H_total[:, 1:]), axis=1)
         peak = np.where(peak > 0, peak, 1.0)
         err_i = np.max(np.abs(H_blocks - dc[:, :, None]), axis=2) / peak[None, :]  # (nb, p)

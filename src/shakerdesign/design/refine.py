@@ -62,6 +62,13 @@ DEFAULT_OSQP_SETTINGS = {
     "verbose": False,
 }
 
+#: The QP minimises QP_WEIGHT * N * (the objective of the module docstring): residual samples of
+#: order one then carry Hessian entries of order 10, which balances them against the (unit-scaled)
+#: constraint rows. With the 1/N normalisation inside the QP, OSQP's polishing (its delta
+#: regularisation is 1e-6 in absolute terms) stalled at a relative tracking error of 2e-5 on a
+#: reachable target; with this weight it reaches 4e-10 (tests/test_refine.py).
+QP_WEIGHT = 10.0
+
 _OSQP_STATUS = {
     1: "solved",
     2: "solved inaccurate",
@@ -140,12 +147,14 @@ class RefineResult:
     n_windows: int = 1
     band_hz: float | None = None
     solver: str = "OSQP"
+    polished: bool = False
 
     def to_dict(self) -> dict:
         """Scalars only (for summary.json)."""
         d = {
             "status": self.status,
             "solver": self.solver,
+            "polished": bool(self.polished),
             "method": self.method,
             "iterations": int(self.iterations),
             "solve_time_s": float(self.solve_time_s),
@@ -379,8 +388,8 @@ def _osqp_settings(solver_settings):
     return s
 
 
-def _solve(prob, warm: dict, solver: str, solver_settings) -> tuple[str, int, float, float]:
-    """Solve ``prob``; returns (status, iterations, setup_time_s, solve_time_s).
+def _solve(prob, warm: dict, solver: str, solver_settings) -> tuple[str, int, float, float, bool]:
+    """Solve ``prob``; returns (status, iterations, setup_time_s, solve_time_s, polished).
 
     With OSQP the canonical problem is taken from cvxpy and handed to OSQP directly, because
     cvxpy's OSQP interface ignores ``Variable.value`` on a first solve: here the stacked values of
@@ -401,7 +410,7 @@ def _solve(prob, warm: dict, solver: str, solver_settings) -> tuple[str, int, fl
                 f"refine_command: {solver} status {prob.status!r}; expected 'optimal' "
                 "(check that the limits leave a feasible command)"
             )
-        return "solved", int(stats.num_iters or 0), 0.0, time.perf_counter() - t0
+        return "solved", int(stats.num_iters or 0), 0.0, time.perf_counter() - t0, True
 
     import osqp
     import scipy.sparse as sp
@@ -456,7 +465,7 @@ def _solve(prob, warm: dict, solver: str, solver_settings) -> tuple[str, int, fl
             f"iterations; {hint}"
         )
     prob.unpack_results(res, chain, inverse)
-    return status, int(res.info.iter), t_setup, t_solve
+    return status, int(res.info.iter), t_setup, t_solve, int(res.info.status_polish) == 1
 
 
 # --------------------------------------------------------------------------------------------
@@ -500,11 +509,10 @@ def _sparse_problem(m: _QPModel, start: int, stop: int, z0, v_prev, first, last,
         cons.append(v[L - 1] == 0)
         if m.Ce.shape[0]:
             cons.append(m.Ce @ Z[:, L - 1] + m.de * v[L - 1] == 0)
-    N = m.N_total
     obj = (
-        cp.sum_squares(E) / N
-        + (m.reg_u / N) * cp.sum_squares(v)
-        + (m.reg_rate / N) * cp.sum_squares(dv)
+        cp.sum_squares(E) * QP_WEIGHT
+        + (m.reg_u * QP_WEIGHT) * cp.sum_squares(v)
+        + (m.reg_rate * QP_WEIGHT) * cp.sum_squares(dv)
     )
     prob = cp.Problem(cp.Minimize(obj), cons)
     # warm start: the states and residuals the warm command implies
@@ -534,8 +542,9 @@ def _dense_problem(m_rows, r, v_max, dv_max, reg_u, reg_rate, n_end, warm_v):
         cons += [G @ v <= 1.0, G @ v >= -1.0]
     for G in Ge:
         cons.append(G[N - 1] @ v == 0)
-    obj = cp.sum_squares(E) / N + (reg_u / N) * cp.sum_squares(v)
-    obj = obj + (reg_rate / N) * cp.sum_squares(dv)
+    obj = QP_WEIGHT * (
+        cp.sum_squares(E) + reg_u * cp.sum_squares(v) + reg_rate * cp.sum_squares(dv)
+    )
     prob = cp.Problem(cp.Minimize(obj), cons)
     Yw = np.array([G @ warm_v for G in Gy])
     warm = {v: warm_v, E: Yw - r, dv: np.diff(warm_v)}
@@ -721,7 +730,7 @@ def refine_command(
             solver,
             solver_settings,
         )
-        v, status, iters, t_setup, t_solve = result
+        v, status, iters, t_setup, t_solve, polished = result
         n_used, n_windows, band, trunc_bound = n_use, 1, None, 0.0
     else:
         # -- modal (block-diagonal) coordinates and truncation --
@@ -789,7 +798,7 @@ def refine_command(
                 windows.append((s, s + W + O, s + W))
                 s += W
         method = chosen
-        v, status, iters, t_setup, t_solve = _run_windows(
+        v, status, iters, t_setup, t_solve, polished = _run_windows(
             m, windows, v0, solver, solver_settings, progress
         )
         n_windows = len(windows)
@@ -849,6 +858,7 @@ def refine_command(
         n_windows=n_windows,
         band_hz=band,
         solver=solver,
+        polished=polished,
     )
 
 
@@ -860,6 +870,7 @@ def _run_windows(m: _QPModel, windows, v0, solver, solver_settings, progress):
     v_prev = None
     iters, t_setup, t_solve = 0, 0.0, 0.0
     status = "solved"
+    polished = True
     nw = len(windows)
     for i, (start, stop, commit) in enumerate(windows):
         t0 = time.perf_counter()
@@ -867,7 +878,8 @@ def _run_windows(m: _QPModel, windows, v0, solver, solver_settings, progress):
             m, start, stop, z, v_prev, first=(i == 0), last=(stop == N), warm_v=v0[start:stop]
         )
         t_build = time.perf_counter() - t0
-        status, it, ts, tv = _solve(prob, warm, solver, solver_settings)
+        status, it, ts, tv, pol = _solve(prob, warm, solver, solver_settings)
+        polished = polished and pol
         iters += it
         t_setup += t_build + ts
         t_solve += tv
@@ -887,7 +899,7 @@ def _run_windows(m: _QPModel, windows, v0, solver, solver_settings, progress):
             progress(i + 1, nw, msg)
         elif progress is None and nw > 1:
             print(msg, file=sys.stderr)
-    return v, status, iters, t_setup, t_solve
+    return v, status, iters, t_setup, t_solve, polished
 
 
 def _refine_dense(
@@ -904,5 +916,5 @@ def _refine_dense(
         (Gs[:p], Gs[p : p + nb], Gs[p + nb :]), r_s, v_max, dv_max, reg_u, reg_rate, 0, v0
     )
     t_build = time.perf_counter() - t0
-    status, iters, ts, tv = _solve(prob, warm, solver, solver_settings)
-    return np.asarray(v.value).reshape(-1), status, iters, t_build + ts, tv
+    status, iters, ts, tv, pol = _solve(prob, warm, solver, solver_settings)
+    return np.asarray(v.value).reshape(-1), status, iters, t_build + ts, tv, pol

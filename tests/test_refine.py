@@ -1,0 +1,265 @@
+"""Specification of the constrained QP refinement (design/refine.py, design/_modal.py).
+
+The case throughout: a 3-DOF shear building (floor masses 1e4 kg, storey stiffness 1e7 N/m, 2 %
+Rayleigh damping in modes 1 and 2) with a 500 kg linear mass shaker on the top floor, pushed by
+the force u with the reaction -u on that floor; tracked: top-floor absolute acceleration;
+bounded: stroke = mass displacement - top-floor displacement. FOH discretisation at 100 Hz.
+"""
+
+import numpy as np
+import pytest
+import scipy.signal as ss
+
+from shakerdesign.design._modal import block_diagonalize, simulate, truncate
+from shakerdesign.design.refine import (
+    clip_command,
+    refine_command,
+    scale_command,
+    scale_to_limits,
+)
+from shakerdesign.errors import InputError, SolverError
+
+DT = 0.01
+M_LMS = 500.0
+
+
+def shear3_lms():
+    """Discrete (FOH) plant; outputs [top acceleration, stroke, shaker-mass velocity]."""
+    m, k = 1e4, 1e7
+    M = np.eye(3) * m
+    K = k * np.array([[2.0, -1, 0], [-1, 2, -1], [0, -1, 1]])
+    w = np.sqrt(np.sort(np.linalg.eigvals(np.linalg.solve(M, K)).real))
+    a0, a1 = np.linalg.solve([[1 / (2 * w[0]), w[0] / 2], [1 / (2 * w[1]), w[1] / 2]], [0.02, 0.02])
+    C = a0 * M + a1 * K
+    Minv = np.linalg.inv(M)
+    A = np.zeros((8, 8))
+    A[:3, 3:6] = np.eye(3)
+    A[3:6, :3] = -Minv @ K
+    A[3:6, 3:6] = -Minv @ C
+    A[6, 7] = 1.0
+    B = np.zeros((8, 1))
+    B[3:6, 0] = -Minv[:, 2]
+    B[7, 0] = 1.0 / M_LMS
+    stroke = np.zeros(8)
+    stroke[6], stroke[2] = 1.0, -1.0
+    vel = np.zeros(8)
+    vel[7] = 1.0
+    Cout = np.vstack([A[5], stroke, vel])
+    Dout = np.array([[B[5, 0]], [0.0], [0.0]])
+    Ad, Bd, Cd, Dd, _ = ss.cont2discrete((A, B, Cout, Dout), DT, method="foh")
+    return Ad, Bd, Cd, Dd.ravel()
+
+
+@pytest.fixture(scope="module")
+def case():
+    Ad, Bd, Cd, Dd = shear3_lms()
+    N = 300
+    t = np.arange(N) * DT
+    # a feasible command: zero at both ends, smooth; its response is a reachable target
+    u_true = 2000.0 * np.sin(2 * np.pi * 3.0 * t) * np.sin(np.pi * t / t[-1]) ** 2
+    Y, _, _ = simulate(Ad, Bd, Cd, Dd, u_true)
+    return dict(Ad=Ad, Bd=Bd, Cd=Cd, Dd=Dd, N=N, u_true=u_true, Y=Y)
+
+
+def limited_kwargs(c, **extra):
+    s_max = 0.8 * np.max(np.abs(c["Y"][1]))
+    kw = dict(
+        dt=DT,
+        u_max=1500.0,
+        bounded_outputs=[("stroke", c["Cd"][1], c["Dd"][1], s_max)],
+        zero_end_outputs=[("stroke", c["Cd"][1], c["Dd"][1]), ("vel", c["Cd"][2], c["Dd"][2])],
+        band_hz=None,
+        u_init=c["u_true"],
+    )
+    kw.update(extra)
+    return kw
+
+
+def test_block_diagonal_form_reproduces_the_discrete_model_including_the_rigid_body(case):
+    # the shaker mass is a Jordan block at 1: no eigenvector basis exists, the transform must
+    # still reproduce the outputs to rounding (1e-9 relative to the peak, measured 6e-13)
+    Ad, Bd, Cd, Dd = case["Ad"], case["Bd"], case["Cd"], case["Dd"]
+    form = block_diagonalize(Ad)
+    assert max(b.shape[0] for b in form.blocks) == 2
+    assert any(np.allclose(e, 1.0, atol=1e-6) for e in form.eigenvalues)
+    u = np.random.default_rng(0).standard_normal(2000)
+    y, _, _ = simulate(Ad, Bd, Cd, Dd, u)
+    y_m, _, _ = simulate(form.dense(), form.Tinv @ Bd, Cd @ form.T, Dd, u)
+    rel = np.max(np.abs(y - y_m), axis=1) / np.max(np.abs(y), axis=1)
+    assert np.all(rel < 1e-9)
+
+
+def test_truncation_keeps_the_static_part_and_bounds_its_error(case):
+    # at 100 Hz with a 2 Hz band, the 7 and 10 Hz modes are nearly static: dropping them with
+    # their DC gain kept errs over the band by less than the bound, and the bound is < 5 %
+    Ad, Bd, Cd, Dd = case["Ad"], case["Bd"], case["Cd"], case["Dd"]
+    form = block_diagonalize(Ad)
+    Bm = (form.Tinv @ Bd).ravel()
+    tm = truncate(form, Bm, Cd @ form.T, Dd, dt=DT, band_hz=2.0, tol=0.05)
+    assert 0 < len(tm.dropped) and tm.B.size < 8
+    f = np.linspace(0.01, 2.0, 50)
+    z = np.exp(1j * 2 * np.pi * f * DT)
+    for i in range(2):  # acceleration and stroke
+        H = [Cd[i] @ np.linalg.solve(zk * np.eye(8) - Ad, Bd[:, 0]) + Dd[i] for zk in z]
+        Ht = [
+            tm.C[i] @ np.linalg.solve(zk * np.eye(tm.B.size) - tm.A.toarray(), tm.B) + tm.D[i]
+            for zk in z
+        ]
+        err = np.max(np.abs(np.array(H) - np.array(Ht))) / np.max(np.abs(H))
+        # 1e-8: rounding of the full resolvent near the rigid-body double pole at z = 1
+        assert err <= tm.error_bound[i] + 1e-8
+    assert np.all(tm.error_bound <= 0.05)
+
+
+def test_sparse_solution_equals_dense_qp_solved_by_clarabel(case):
+    # OSQP eps 1e-6 with polishing vs an interior-point solve (CLARABEL, its default 1e-8
+    # tolerances) of the dense impulse-response formulation: u agrees to 1e-3 relative
+    # (measured 1.4e-6; the margin covers the flat directions the 1e-8 regularisation leaves)
+    c = case
+    kw = limited_kwargs(c)
+    sp_ = refine_command(
+        c["Ad"], c["Bd"], c["Cd"][:1], c["Dd"][:1], c["Y"][:1], method="sparse", **kw
+    )
+    ref = refine_command(
+        c["Ad"],
+        c["Bd"],
+        c["Cd"][:1],
+        c["Dd"][:1],
+        c["Y"][:1],
+        method="dense",
+        solver="CLARABEL",
+        **kw,
+    )
+    assert sp_.method == "sparse" and sp_.status == "solved"
+    assert np.linalg.norm(sp_.u - ref.u) / np.linalg.norm(ref.u) < 1e-3
+    assert np.linalg.norm(sp_.y - ref.y) / np.linalg.norm(ref.y) < 1e-4
+    assert sp_.objective == pytest.approx(ref.objective, rel=1e-5)
+
+
+def test_limits_and_end_conditions_hold_on_the_full_model(case):
+    c = case
+    kw = limited_kwargs(c)
+    r = refine_command(c["Ad"], c["Bd"], c["Cd"][:1], c["Dd"][:1], c["Y"][:1], **kw)
+    s_max = kw["bounded_outputs"][0][3]
+    # both limits are active (the target needs more) and respected to 0.1 %
+    assert r.peaks["u"] <= 1500.0 * 1.001 and r.peaks["u"] > 1500.0 * 0.99
+    assert r.peaks["stroke"] <= s_max * 1.001 and r.peaks["stroke"] > 0.99 * s_max
+    assert abs(r.u[0]) < 1e-6 * 1500 and abs(r.u[-1]) < 1e-6 * 1500
+    assert abs(r.end_values["stroke"]) < 1e-6 * s_max
+    assert abs(r.end_values["vel"]) < 1e-6
+    d = r.to_dict()
+    assert d["status"] == "solved" and d["limit_stroke"] == pytest.approx(s_max)
+    assert all(not isinstance(v, np.ndarray) for v in d.values())
+
+
+def test_reachable_target_is_reproduced_when_no_limit_is_active(case):
+    # y_ref is the response to a feasible command; without limits and with reg 1e-12 the
+    # refinement reproduces it to 1e-6 (relative RMS), from a zero warm start
+    c = case
+    r = refine_command(
+        c["Ad"],
+        c["Bd"],
+        c["Cd"][:1],
+        c["Dd"][:1],
+        c["Y"][:1],
+        dt=DT,
+        band_hz=None,
+        reg_u=1e-12,
+        reg_rate=1e-12,
+        solver_settings={"eps_abs": 1e-9, "eps_rel": 1e-9},
+    )
+    assert r.tracking_error < 1e-6
+
+
+def test_windowed_solve_stays_close_to_the_full_solve(case):
+    # 1 s windows with 1 s look-ahead on a 3 s record: measured objective +0.03 %, u 0.4 %
+    c = case
+    kw = limited_kwargs(c)
+    full = refine_command(
+        c["Ad"], c["Bd"], c["Cd"][:1], c["Dd"][:1], c["Y"][:1], method="sparse", **kw
+    )
+    seen = []
+    win = refine_command(
+        c["Ad"],
+        c["Bd"],
+        c["Cd"][:1],
+        c["Dd"][:1],
+        c["Y"][:1],
+        method="windowed",
+        window_s=1.0,
+        overlap_s=1.0,
+        progress=lambda i, n, msg: seen.append((i, n)),
+        **kw,
+    )
+    assert win.n_windows == 2 and seen == [(1, 2), (2, 2)]
+    assert win.objective == pytest.approx(full.objective, rel=2e-3)
+    assert np.linalg.norm(win.u - full.u) / np.linalg.norm(full.u) < 1e-2
+    s_max = kw["bounded_outputs"][0][3]
+    assert win.peaks["stroke"] <= 1.001 * s_max and win.peaks["u"] <= 1500 * 1.001
+
+
+def test_refined_command_tracks_better_than_clipping_or_scaling(case):
+    c = case
+    kw = limited_kwargs(c)
+    s_max = kw["bounded_outputs"][0][3]
+    r = refine_command(c["Ad"], c["Bd"], c["Cd"][:1], c["Dd"][:1], c["Y"][:1], **kw)
+    y_ref = c["Y"][0]
+
+    def err(u):
+        y, _, _ = simulate(c["Ad"], c["Bd"], c["Cd"], c["Dd"], u)
+        return np.linalg.norm(y[0] - y_ref) / np.linalg.norm(y_ref), np.max(np.abs(y[1]))
+
+    peaks = {"u": np.max(np.abs(c["u_true"])), "stroke": np.max(np.abs(c["Y"][1]))}
+    fac = scale_to_limits(c["u_true"], peaks, {"u": 1500.0, "stroke": s_max})
+    assert fac == pytest.approx(1500.0 / peaks["u"])  # the force limit binds
+    e_scaled, stroke_scaled = err(scale_command(c["u_true"], fac))
+    e_clip, _ = err(clip_command(c["u_true"], 1500.0))
+    assert stroke_scaled <= s_max * (1 + 1e-12)
+    # measured: refined 0.100, clipped 0.190, scaled 0.244 (relative RMS error)
+    assert r.tracking_error < 0.6 * min(e_scaled, e_clip)
+
+
+def test_iteration_limit_raises_solver_error_saying_what_to_try(case):
+    c = case
+    with pytest.raises(SolverError, match="maximum iterations.*max_iter"):
+        refine_command(
+            c["Ad"],
+            c["Bd"],
+            c["Cd"][:1],
+            c["Dd"][:1],
+            c["Y"][:1],
+            **limited_kwargs(c, solver_settings={"max_iter": 1}),
+        )
+
+
+def test_infeasible_end_conditions_raise_solver_error(case):
+    # windows without look-ahead leave 2 samples for the last window: the carried stroke and
+    # mass velocity cannot be brought to zero in 2 steps with 150 N
+    c = case
+    kw = limited_kwargs(
+        c, u_max=150.0, method="windowed", window_s=1.49, overlap_s=0.0, progress=False
+    )
+    kw.pop("bounded_outputs")
+    with pytest.raises(SolverError, match="infeasible"):
+        refine_command(c["Ad"], c["Bd"], c["Cd"][:1], c["Dd"][:1], c["Y"][:1], **kw)
+
+
+def test_bad_input_names_the_entry():
+    Ad, Bd, Cd, Dd = shear3_lms()
+    y = np.zeros((1, 50))
+    with pytest.raises(InputError, match=r"bounded_outputs\[0\] \(stroke\) limit"):
+        refine_command(
+            Ad, Bd, Cd[:1], Dd[:1], y, dt=DT, bounded_outputs=[("stroke", Cd[1], 0.0, -1.0)]
+        )
+    with pytest.raises(InputError, match="y_ref has 2 rows"):
+        refine_command(Ad, Bd, Cd[:1], Dd[:1], np.zeros((2, 50)), dt=DT)
+    with pytest.raises(InputError, match="method"):
+        refine_command(Ad, Bd, Cd[:1], Dd[:1], y, dt=DT, method="magic")
+
+
+def test_clip_and_scale_helpers():
+    u = np.array([-3.0, 1.0, 2.0])
+    assert np.array_equal(clip_command(u, 2.0), [-2.0, 1.0, 2.0])
+    assert np.array_equal(scale_command(u, 0.5), [-1.5, 0.5, 1.0])
+    assert scale_to_limits(u, {"stroke": 2.0}, {"u": 6.0, "stroke": 0.5}) == 0.25
+    assert scale_to_limits(u, {}, {"u": 10.0}) == 1.0
