@@ -117,7 +117,15 @@ def main(argv=None) -> int:
     # -- 1. unconstrained needs (the warm start) --
     t0 = time.perf_counter()
     free = refine_command(
-        Ad, Bd, Cd[:1], Dd[:1], y_ref, dt=DT, zero_end_outputs=zero_end, method="sparse"
+        Ad,
+        Bd,
+        Cd[:1],
+        Dd[:1],
+        y_ref,
+        dt=DT,
+        zero_end_outputs=zero_end,
+        method="sparse",
+        solver_settings={"eps_abs": 1e-3, "eps_rel": 1e-3},  # a crude warm start only
     )
     t_free = time.perf_counter() - t0
     Yf, _, _ = simulate(Ad, Bd, Cd, Dd, free.u)

@@ -70,6 +70,7 @@ def limited_kwargs(c, **extra):
         zero_end_outputs=[("stroke", c["Cd"][1], c["Dd"][1]), ("vel", c["Cd"][2], c["Dd"][2])],
         band_hz=None,
         u_init=c["u_true"],
+        solver_settings={"eps_abs": 1e-6, "eps_rel": 1e-6},
     )
     kw.update(extra)
     return kw
@@ -128,7 +129,7 @@ def test_sparse_solution_equals_dense_qp_solved_by_clarabel(case):
         c["Y"][:1],
         method="dense",
         solver="CLARABEL",
-        **kw,
+        **{**kw, "solver_settings": None},
     )
     assert sp_.method == "sparse" and sp_.status == "solved"
     assert np.linalg.norm(sp_.u - ref.u) / np.linalg.norm(ref.u) < 1e-3
