@@ -97,3 +97,30 @@ def test_version_and_help_exit_0(capsys):
     for cmd in ("modal", "design", "demo", "verify", "benchmark76", "identify", "update",
                 "fit-actuator", "export", "inspect"):
         assert main([cmd, "--help"]) == 0
+
+
+def test_voltage_command_outside_the_rig_range_is_refused_or_scaled_on_request(tmp_path, capsys):
+    from conftest import shared
+
+    from shakerdesign.tower5 import DATA_DIR
+
+    wn = shared("tower5", "whitenoise_01.dat")
+    record = shared("ground_motions", "elcentro_1940_ns.txt")
+    assert main(["fit-actuator", str(wn), "--preset", "tower5-whitenoise", "--out",
+                 str(tmp_path / "act")]) == 0
+    job = (DATA_DIR.parents[1] / "cli" / "tower5-elcentro-hmd-voltage.toml").read_text()
+    job = job.replace("${SHAKERDESIGN_DATA}/ground_motions/elcentro_1940_ns.txt", str(record))
+    job = job.replace("../out/act/actuator.json", str(tmp_path / "act" / "actuator.json"))
+    (tmp_path / "job.toml").write_text(job)
+    capsys.readouterr()
+    rc = main(["design", str(tmp_path / "job.toml"), "--out", str(tmp_path / "a"), "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "rig's range is [-10, 10]" in err and "scale the load down by" in err
+    assert not (tmp_path / "a").exists()
+    (tmp_path / "job2.toml").write_text(job.replace("scale_to_fit = false", "scale_to_fit = true"))
+    assert main(["design", str(tmp_path / "job2.toml"), "--out", str(tmp_path / "b"),
+                 "--quiet", "--no-figures"]) == 0
+    s = json.loads((tmp_path / "b" / "summary.json").read_text())
+    assert s["voltage"]["peak_V"] <= 10.0
+    assert s["voltage"]["roundtrip_rel_rms"] <= 0.01  # issue 5: compensation round trip
+    assert 0 < s["rig_range_fit"]["applied_scale"] < 1

@@ -49,9 +49,10 @@ def _rig(job):
         return None
     from .export.rig import load_rig, rig_from_dict
 
-    if "file" in job.rig:
-        return load_rig(job.rig["file"])
-    return rig_from_dict(job.rig, "[rig]")
+    table = {k: v for k, v in job.rig.items() if k != "scale_to_fit"}
+    if "file" in table:
+        return load_rig(table["file"])
+    return rig_from_dict(table, "[rig]")
 
 
 def _run_and_save(job, args, raw_job: dict | None = None) -> int:

@@ -330,4 +330,39 @@ def run_job(job: Job, progress=None):
             "roundtrip_rel_rms": rel, "actuator_band_hz": list(act.band_hz),
         }
         run.extra["_volts"] = volts
+    return _fit_to_rig_range(job, run, progress)
+
+
+def _fit_to_rig_range(job: Job, run, progress):
+    """Say whether the command fits the rig's range; with ``[rig] scale_to_fit = true`` scale
+    the load (and so the whole test) down until it does — the user's call, never silent."""
+    rig = dict(job.rig or {})
+    if "file" in rig:
+        from .export.rig import load_rig
+
+        rig_range = load_rig(rig["file"]).range
+    else:
+        rig_range = rig.get("range")
+    if rig_range is None:
+        return run
+    lo, hi = (float(v) for v in rig_range)
+    cmd = run.extra["_volts"] if "_volts" in run.extra else run.design.command
+    peak_hi, peak_lo = float(np.max(cmd)), float(np.min(cmd))
+    factor = min(1.0, hi / peak_hi if peak_hi > 0 else np.inf,
+                 lo / peak_lo if peak_lo < 0 else np.inf)
+    run.extra["rig_range_fit"] = {"range": [lo, hi], "command_max": peak_hi,
+                                  "command_min": peak_lo, "scale_to_fit": factor}
+    if factor < 1.0 and rig.get("scale_to_fit"):
+        scaled = Job(**{**job.__dict__, "rig": {k: v for k, v in rig.items()
+                                               if k != "scale_to_fit"}})
+        scaled.load = Load(job.load.kind, job.load.data * factor * 0.999, job.load.fs,
+                           job.load.floors, job.load.name,
+                           {**job.load.metadata, "scaled_to_fit_rig_range": factor * 0.999})
+        run = run_job(scaled, progress)
+        run.extra["rig_range_fit"]["applied_scale"] = factor * 0.999
+    elif factor < 1.0:
+        raise InputError(
+            f"the command peaks at {peak_hi:.4g} / {peak_lo:.4g} but the rig's range is "
+            f"[{lo:g}, {hi:g}]: it exceeds it by {max(peak_hi - hi, lo - peak_lo):.4g}; scale the "
+            f"load down by {factor:.4f} (e.g. a smaller pga) or set [rig] scale_to_fit = true")
     return run
