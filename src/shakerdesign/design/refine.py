@@ -64,12 +64,23 @@ DEFAULT_OSQP_SETTINGS = {
     "verbose": False,
 }
 
-#: The QP minimises QP_WEIGHT * N * (the objective of the module docstring): residual samples of
-#: order one then carry Hessian entries of order 10, which balances them against the (unit-scaled)
-#: constraint rows. With the 1/N normalisation inside the QP, OSQP's polishing (its delta
-#: regularisation is 1e-6 in absolute terms) stalled at a relative tracking error of 2e-5 on a
-#: reachable target; with this weight it reaches 4e-10 (tests/test_refine.py).
-QP_WEIGHT = 10.0
+#: Weight of the squared residual samples inside the QP (the objective of the module docstring
+#: times ``weight * N``); ``solver_settings["objective_weight"]`` overrides it. A trade-off
+#: measured on both ends: weight 10 (Hessian entries ~10 against unit-scaled constraint rows)
+#: lets OSQP's polishing (its delta regularisation is absolute) reach a relative tracking error
+#: of 4e-10 on a reachable 300-sample target, where 1/N stalls at 2e-5; but on the 11 000-sample
+#: benchmark76 record weight 10 did not converge in 20 000 iterations while 1/N took 1 725.
+#: So: 10 up to SMALL_N samples, 1/N above.
+SMALL_QP_WEIGHT = 10.0
+SMALL_N = 2000
+
+
+def _qp_weight(N: int, solver_settings) -> float:
+    w = (solver_settings or {}).get("objective_weight")
+    if w is not None:
+        return float(w)
+    return SMALL_QP_WEIGHT if N <= SMALL_N else 1.0 / N
+
 
 _OSQP_STATUS = {
     1: "solved",
@@ -346,6 +357,7 @@ class _QPModel:
     reg_u: float
     reg_rate: float
     N_total: int
+    weight: float
     n_full: int
     kept_blocks: int
     error_bound: float
@@ -386,7 +398,8 @@ def _frequency_weight(Ad, Bd, C, D, r, freq_weight):
 def _osqp_settings(solver_settings):
     s = dict(DEFAULT_OSQP_SETTINGS)
     for k, v in (solver_settings or {}).items():
-        s["polishing" if k == "polish" else k] = v
+        if k != "objective_weight":
+            s["polishing" if k == "polish" else k] = v
     return s
 
 
@@ -403,7 +416,8 @@ def _solve(prob, warm: dict, solver: str, solver_settings) -> tuple[str, int, fl
     if solver != "OSQP":
         t0 = time.perf_counter()
         try:
-            prob.solve(solver=solver, **(solver_settings or {}))
+            opts = {k: v for k, v in (solver_settings or {}).items() if k != "objective_weight"}
+            prob.solve(solver=solver, **opts)
         except cp.error.SolverError as exc:
             raise SolverError(f"refine_command: {solver} failed ({exc})") from exc
         stats = prob.solver_stats
@@ -512,9 +526,9 @@ def _sparse_problem(m: _QPModel, start: int, stop: int, z0, v_prev, first, last,
         if m.Ce.shape[0]:
             cons.append(m.Ce @ Z[:, L - 1] + m.de * v[L - 1] == 0)
     obj = (
-        cp.sum_squares(E) * QP_WEIGHT
-        + (m.reg_u * QP_WEIGHT) * cp.sum_squares(v)
-        + (m.reg_rate * QP_WEIGHT) * cp.sum_squares(dv)
+        cp.sum_squares(E) * m.weight
+        + (m.reg_u * m.weight) * cp.sum_squares(v)
+        + (m.reg_rate * m.weight) * cp.sum_squares(dv)
     )
     prob = cp.Problem(cp.Minimize(obj), cons)
     # warm start: the states and residuals the warm command implies
@@ -524,7 +538,7 @@ def _sparse_problem(m: _QPModel, start: int, stop: int, z0, v_prev, first, last,
     return prob, warm, Z, v
 
 
-def _dense_problem(m_rows, r, v_max, dv_max, reg_u, reg_rate, n_end, warm_v):
+def _dense_problem(m_rows, r, v_max, dv_max, reg_u, reg_rate, solver_settings, warm_v):
     """cvxpy problem of the dense formulation: outputs = Toeplitz(Markov parameters) @ v."""
     import cvxpy as cp
 
@@ -544,7 +558,7 @@ def _dense_problem(m_rows, r, v_max, dv_max, reg_u, reg_rate, n_end, warm_v):
         cons += [G @ v <= 1.0, G @ v >= -1.0]
     for G in Ge:
         cons.append(G[N - 1] @ v == 0)
-    obj = QP_WEIGHT * (
+    obj = _qp_weight(N, solver_settings) * (
         cp.sum_squares(E) + reg_u * cp.sum_squares(v) + reg_rate * cp.sum_squares(dv)
     )
     prob = cp.Problem(cp.Minimize(obj), cons)
@@ -771,6 +785,7 @@ def refine_command(
             reg_u=reg_u,
             reg_rate=reg_rate,
             N_total=N,
+            weight=_qp_weight(N, solver_settings),
             n_full=n_use,
             kept_blocks=len(tm.kept),
             error_bound=float(np.max(tm.error_bound, initial=0.0)),
@@ -915,7 +930,14 @@ def _refine_dense(
     Gs = _toeplitz_rows(A, B, rows, drows, N)
     p, nb = track[0].shape[0], bnd[0].shape[0]
     prob, warm, v = _dense_problem(
-        (Gs[:p], Gs[p : p + nb], Gs[p + nb :]), r_s, v_max, dv_max, reg_u, reg_rate, 0, v0
+        (Gs[:p], Gs[p : p + nb], Gs[p + nb :]),
+        r_s,
+        v_max,
+        dv_max,
+        reg_u,
+        reg_rate,
+        solver_settings,
+        v0,
     )
     t_build = time.perf_counter() - t0
     status, iters, ts, tv, pol = _solve(prob, warm, solver, solver_settings)
