@@ -47,13 +47,14 @@ import scipy.signal as ss
 from shakerdesign.design._modal import block_diagonalize, simulate, truncate
 from shakerdesign.errors import InputError, SolverError
 
-#: OSQP settings used unless ``solver_settings`` overrides them. Limits are scaled to 1, so
-#: eps 1e-4 keeps them to ~1e-4 relative even when polishing fails (as it does on full records:
-#: benchmark76 at eps 1e-4 ends within 0.05 % of its stroke limit); where polishing succeeds the
-#: answer is exact for its active set. Tests ask for eps 1e-6 and compare with CLARABEL.
+#: OSQP settings used unless ``solver_settings`` overrides them. Limits are scaled to 1 and
+#: eps_abs 1e-4 bounds their violation; eps_rel must be small because the relative test scales
+#: with the largest (state) entries: on benchmark76 (11 000 samples) eps_rel 1e-4 ended 0.6 %
+#: over the stroke limit in 41 s, eps_rel 1e-6 within 0.01 % in 177 s. Where polishing succeeds
+#: (short records) the answer is exact for its active set; tests compare with CLARABEL.
 DEFAULT_OSQP_SETTINGS = {
     "eps_abs": 1e-4,
-    "eps_rel": 1e-4,
+    "eps_rel": 1e-6,
     "eps_prim_inf": 1e-7,
     "eps_dual_inf": 1e-7,
     "max_iter": 20000,
