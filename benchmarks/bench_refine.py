@@ -199,7 +199,9 @@ def main(argv=None) -> int:
         u_max=F_MAX * 0.5,
         bounded_outputs=[("stroke", Cd[1], Dd[1], 0.2)],
         zero_end_outputs=zero_end,
-        band_hz=None,
+        # untruncated, the 110 near-zero discrete eigenvalues of the 10 Hz model form one dense
+        # block and the sparse problem is slower than the dense one; compare the truncated model
+        band_hz="auto",
     )
     out = {}
     for meth in ("sparse", "dense", "windowed"):
