@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 from scipy import signal
 
+from ._json import jsonable as _plain
 from .errors import InputError
 
 __all__ = [
@@ -673,18 +674,6 @@ class ActuatorModel:
         path = Path(path)
         path.write_text(json.dumps(self.to_dict(), indent=2, allow_nan=False) + "\n")
         return path
-
-
-def _plain(obj):
-    if isinstance(obj, dict):
-        return {str(k): _plain(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_plain(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, np.generic):
-        return obj.item()
-    return obj
 
 
 def load_actuator(path) -> ActuatorModel:

@@ -18,6 +18,7 @@ import numpy as np
 import scipy.fft as sfft
 
 from . import __version__
+from ._json import jsonable
 from .design.filters import BandLimit, bandstop_gain
 from .design.inverse import BandProposal, CommandDesign, design_command, propose_bands
 from .errors import InputError
@@ -203,7 +204,7 @@ class DesignRun:
         if summary_path.exists() and not force:
             raise InputError(f"{summary_path}: already exists; pass --force to overwrite")
         tmp = summary_path.with_suffix(".json.tmp")
-        tmp.write_text(json.dumps(_jsonable(self.summary()), indent=2))
+        tmp.write_text(json.dumps(jsonable(self.summary(), finite_only=True), indent=2))
         tmp.replace(summary_path)
         written.append(summary_path)
         if figures:
@@ -211,22 +212,6 @@ class DesignRun:
 
             written.extend(design_figures(self, out))
         return written
-
-
-def _jsonable(v):
-    if isinstance(v, dict):
-        return {str(k): _jsonable(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_jsonable(x) for x in v]
-    if isinstance(v, np.ndarray):
-        return _jsonable(v.tolist())
-    if isinstance(v, np.generic):
-        v = v.item()
-    if isinstance(v, float) and not np.isfinite(v):
-        return None
-    if isinstance(v, Path):
-        return str(v)
-    return v
 
 
 def file_sha256(path) -> str:

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._json import jsonable as _jsonable
 from ..errors import InputError
 
 # Keys of ``metadata["predicted"]``: the design's predicted actuator peaks (SI), which the rig's
@@ -25,19 +26,6 @@ PREDICTED_KEYS = {
     "stroke_peak_m": "max_stroke_m",
     "velocity_peak_m_s": "max_velocity_m_s",
 }
-
-
-def _jsonable(value):
-    """Turn numpy scalars/arrays (common in provenance dicts) into plain JSON types."""
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _jsonable(value.tolist())
-    if isinstance(value, np.generic):
-        return value.item()
-    return value
 
 
 def metadata_to_json(metadata: dict) -> str:

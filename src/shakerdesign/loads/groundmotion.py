@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 from scipy import signal
 
+from .._json import jsonable as _jsonable
 from ..errors import InputError
 from ..units import to_si
 
@@ -114,18 +115,6 @@ class GroundMotion:
         src = dict(self.source)
         src["processing"] = [*self.source.get("processing", []), step]
         return replace(self, accel=accel, source=src)
-
-
-def _jsonable(obj):
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, Path):
-        return str(obj)
-    return obj
 
 
 # --------------------------------------------------------------------------------------------

@@ -53,11 +53,11 @@ import math
 import re
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 from scipy import signal
 
+from .._json import jsonable as _jsonable
 from ..errors import InputError
 from ..units import to_si
 
@@ -304,20 +304,6 @@ class WindLoad:
         else:
             raise InputError(f"{path}: wind loads are saved as .npz or .h5; got {path.suffix!r}")
         return path
-
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, Path):
-        return str(value)
-    return value
 
 
 def synthetic_across_wind(duration: float = 900.0, fs: float = 10.0, seed: int = 0, *,
