@@ -5,6 +5,13 @@ Takes a :class:`~shakerdesign.pipeline.DesignRun`, refines its command with the 
 back to zero), re-verifies it with the same simulator, and records in the run the limits, the
 solver's status, iterations and times, the errors before and after, and what the obvious
 alternatives (clipping and scaling the inverse-TF command to the same limits) achieve.
+
+Full records: the QP is solved on knots every q samples (``decimate``, "auto" from the band of
+the reference: q = fs / (2 · 1.25 · f_999), f_999 holding 99.9 % of its power, q ≤ 4) with the
+plant discretised at q·Δt by first-order hold — exact for the command linear between knots,
+which is how it is then played. The full-rate model checks every sample; if a limit is exceeded
+(between knots, or by the modal truncation), the QP's limits shrink by the overshoot and it is
+solved again, until the full model is within 0.05 % of every limit.
 """
 
 from __future__ import annotations
@@ -13,8 +20,14 @@ import copy
 
 import numpy as np
 
-from .design.refine import clip_command, refine_command, scale_command, scale_to_limits
-from .errors import InputError
+from .design.refine import (
+    SMALL_N,
+    clip_command,
+    refine_command,
+    scale_command,
+    scale_to_limits,
+)
+from .errors import InputError, SolverError
 from .pipeline import DesignRun, Progress, verify_command
 from .plant import parse_output
 
@@ -65,19 +78,63 @@ def refine_run(run: DesignRun, spec: dict, progress: Progress | None = None) -> 
     bounded = [] if s_max is None else [("stroke", plant.Cd[srow], plant.Dd[srow], s_max)]
     zero_end = [("stroke", plant.Cd[srow], plant.Dd[srow]),
                 ("stroke_velocity", plant.Cd[vrow], plant.Dd[vrow])]
-    with progress.step(f"QP refinement ({d.command.size} samples)"):
-        result = refine_command(
-            plant.Ad, plant.Bd, plant.Cd[rows], plant.Dd[rows], d.reference, dt=1.0 / d.fs,
-            weights=weights, u_init=d.command, u_max=u_max, rate_max=spec.get("max_rate_N_s"),
-            bounded_outputs=bounded, zero_end_outputs=zero_end,
-            solver_settings=spec.get("solver_settings"), method=spec.get("method_qp", "auto"),
-            progress=False if progress.quiet else None,
-        )
+    q = spec.get("decimate", "auto")
+    q = choose_decimation(d.reference, d.fs) if q == "auto" else int(q)
+    if q < 1:
+        raise InputError(f"refinement: decimate = {q}; expected a whole number >= 1 or 'auto'")
+    coarse = plant if q == 1 else run.exciter.couple(run.model).discretize(q / d.fs)
+    n = d.command.size
+    knots = np.arange(0, n, q)
+    settings = {"eps_abs": 1e-5, "eps_rel": 1e-5} if q > 1 else {}
+    if q > 1 and n > SMALL_N:
+        # a long record keeps the long-record objective weight after decimation (see refine)
+        settings["objective_weight"] = 1.0 / knots.size
+    settings.update(spec.get("solver_settings") or {})
+    shrink = {"command": 1.0, "stroke": 1.0}
+    attempts, result, refined, warm = [], None, None, d.command[knots]
+    # The QP sees the command at the knots (FOH at q·dt is exact for the piecewise-linear
+    # command between them); the full model then checks every sample, and the QP's limits
+    # shrink by the overshoot until the full model is within 0.05 % of each limit.
+    for _ in range(8):
+        with progress.step(f"QP refinement ({knots.size} knots, 1/{q} of {n} samples, "
+                           f"limits x{shrink['command']:.4f} / x{shrink['stroke']:.4f})"):
+            result = refine_command(
+                coarse.Ad, coarse.Bd, coarse.Cd[rows], coarse.Dd[rows], d.reference[:, knots],
+                dt=q / d.fs, weights=weights, u_init=warm,
+                u_max=None if u_max is None else u_max * shrink["command"],
+                rate_max=spec.get("max_rate_N_s"),
+                bounded_outputs=[(nm, coarse.Cd[srow], coarse.Dd[srow], lim * shrink["stroke"])
+                                 for nm, _, _, lim in bounded],
+                zero_end_outputs=[(nm, coarse.Cd[coarse.outputs.index(nm)],
+                                   coarse.Dd[coarse.outputs.index(nm)]) for nm, _, _ in zero_end],
+                solver_settings=settings, method=spec.get("method_qp", "auto"),
+                progress=False if progress.quiet else None,
+            )
+        u = np.interp(np.arange(n), knots, result.u)
+        u[knots[-1]:] = 0.0  # the QP ends at zero on the last knot
+        refined_design = copy.copy(d)
+        refined_design.command = u
+        refined = verify_command(run.model, run.exciter, run.load, refined_design, plant,
+                                 run.floor_outputs, _load_response(run), progress)
+        ratios = {}
+        if u_max is not None:
+            ratios["command"] = float(np.max(np.abs(u)) / u_max)
+        if s_max is not None:
+            ratios["stroke"] = float(np.max(np.abs(refined.device["stroke"])) / s_max)
+        over = max(ratios.values())
+        attempts.append({"limit_shrink": dict(shrink), "peak_over_limit": ratios,
+                         "iterations": result.iterations, "solve_time_s": result.solve_time_s})
+        if over <= 1.0005:
+            break
+        for key, ratio in ratios.items():
+            if ratio > 1.0005:
+                shrink[key] = shrink[key] / ratio * (1 - 5e-4)
+        warm = result.u
+    else:
+        raise SolverError(f"refinement: the refined command still exceeds a limit by "
+                          f"{100 * (over - 1):.3f} % after {len(attempts)} solves "
+                          f"(decimate = {q}); try decimate = 1 or tighter solver eps")
     before = _target_errors(run)
-    refined_design = copy.copy(d)
-    refined_design.command = result.u
-    refined = verify_command(run.model, run.exciter, run.load, refined_design, plant,
-                             run.floor_outputs, _load_response(run), progress)
     limits = {"max_command": u_max, "max_stroke_m": s_max,
               "max_rate_per_s": spec.get("max_rate_N_s")}
     peaks = {"command": float(np.max(np.abs(d.command))),
@@ -91,13 +148,29 @@ def refine_run(run: DesignRun, spec: dict, progress: Progress | None = None) -> 
         alternatives["scaled"] = dict(_alternative(run, scale_command(d.command, factor),
                                                    progress), factor=factor)
     refined.refinement = {
-        "method": "qp", "limits": limits, **result.to_dict(),
+        "method": "qp", "limits": limits, **result.to_dict(), "decimate": q,
+        "attempts": attempts, "iterations": int(sum(a["iterations"] for a in attempts)),
+        "solve_time_s": float(sum(a["solve_time_s"] for a in attempts)),
         "errors_target_before": before, "errors_target_after": _target_errors(refined),
         "alternatives": alternatives,
     }
     refined.extra = dict(run.extra)
     refined.timings.update(progress.timings)
     return refined
+
+
+def choose_decimation(reference: np.ndarray, fs: float, *, energy: float = 1 - 1e-3,
+                      margin: float = 1.25, q_max: int = 4) -> int:
+    """Knot spacing (in samples) for the QP: the largest q ≤ ``q_max`` whose Nyquist rate
+    fs/(2q) is ``margin`` above the frequency holding ``energy`` of the reference's power."""
+    power = np.sum(np.abs(np.fft.rfft(reference, axis=-1)) ** 2, axis=0)
+    if power.sum() == 0:
+        return 1
+    freq = np.fft.rfftfreq(reference.shape[-1], 1.0 / fs)
+    band = freq[min(np.searchsorted(np.cumsum(power) / power.sum(), energy), freq.size - 1)]
+    if band <= 0:
+        return q_max
+    return int(np.clip(np.floor(fs / (2 * margin * band)), 1, q_max))
 
 
 def _parse_weights(text, targets) -> list[float]:
