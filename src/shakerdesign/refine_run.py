@@ -7,7 +7,7 @@ solver's status, iterations and times, the errors before and after, and what the
 alternatives (clipping and scaling the inverse-TF command to the same limits) achieve.
 
 Full records: the QP is solved on knots every q samples (``decimate``, "auto" from the band of
-the reference: q = fs / (2 · 1.25 · f_999), f_999 holding 99.9 % of its power, q ≤ 4) with the
+the reference: q = fs / (2 · 1.25 · f_99), f_99 holding 99 % of its power, q ≤ 4) with the
 plant discretised at q·Δt by first-order hold — exact for the command linear between knots,
 which is how it is then played. The full-rate model checks every sample; if a limit is exceeded
 (between knots, or by the modal truncation), the QP's limits shrink by the overshoot and it is
@@ -20,13 +20,7 @@ import copy
 
 import numpy as np
 
-from .design.refine import (
-    SMALL_N,
-    clip_command,
-    refine_command,
-    scale_command,
-    scale_to_limits,
-)
+from .design.refine import clip_command, refine_command, scale_command, scale_to_limits
 from .errors import InputError, SolverError
 from .pipeline import DesignRun, Progress, verify_command
 from .plant import parse_output
@@ -86,8 +80,9 @@ def refine_run(run: DesignRun, spec: dict, progress: Progress | None = None) -> 
     n = d.command.size
     knots = np.arange(0, n, q)
     settings = {"eps_abs": 1e-5, "eps_rel": 1e-5} if q > 1 else {}
-    if q > 1 and n > SMALL_N:
-        # a long record keeps the long-record objective weight after decimation (see refine)
+    if q > 1:
+        # OSQP's ADMM converges on these problems with the per-sample weight 1/N (see
+        # refine.SMALL_N: the small-record weight 10 stalls here, on records long or short)
         settings["objective_weight"] = 1.0 / knots.size
     settings.update(spec.get("solver_settings") or {})
     shrink = {"command": 1.0, "stroke": 1.0}
@@ -107,7 +102,9 @@ def refine_run(run: DesignRun, spec: dict, progress: Progress | None = None) -> 
                                  for nm, _, _, lim in bounded],
                 zero_end_outputs=[(nm, coarse.Cd[coarse.outputs.index(nm)],
                                    coarse.Dd[coarse.outputs.index(nm)]) for nm, _, _ in zero_end],
-                solver_settings=settings, method=spec.get("method_qp", "auto"),
+                solver_settings=settings if spec.get("solver", "OSQP") == "OSQP"
+                else spec.get("solver_settings"), method=spec.get("method_qp", "auto"),
+                solver=spec.get("solver", "OSQP"),
                 progress=False if progress.quiet else None,
             )
         u = np.interp(np.arange(n), knots, result.u)
@@ -159,7 +156,7 @@ def refine_run(run: DesignRun, spec: dict, progress: Progress | None = None) -> 
     return refined
 
 
-def choose_decimation(reference: np.ndarray, fs: float, *, energy: float = 1 - 1e-3,
+def choose_decimation(reference: np.ndarray, fs: float, *, energy: float = 0.99,
                       margin: float = 1.25, q_max: int = 4) -> int:
     """Knot spacing (in samples) for the QP: the largest q ≤ ``q_max`` whose Nyquist rate
     fs/(2q) is ``margin`` above the frequency holding ``energy`` of the reference's power."""
