@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-import scipy.linalg as sla
 
 from shakerdesign.design.filters import BandLimit, bandstop_gain, envelope, notch_gain
 from shakerdesign.design.inverse import propose_bands
@@ -11,6 +10,7 @@ from shakerdesign.loads import Load
 from shakerdesign.loads.groundmotion import kanai_tajimi
 from shakerdesign.model import modal_analysis, rayleigh_damping, shear_building
 from shakerdesign.pipeline import run_design
+from shakerdesign.plant import pencil_zeros
 
 
 def damped_chain(n, m=1.0e4, k=2.0e7, zeta=0.02):
@@ -118,12 +118,7 @@ def discrete_zeros(plant, output: str, dt: float) -> np.ndarray:
     """Zeros (z-plane) of one channel of the FOH model: the Rosenbrock pencil's eigenvalues."""
     sub = plant.select([output], ["command"]).observed()
     d = sub.discretize(dt)
-    n = d.n_states
-    a = np.block([[d.Ad, d.Bd], [d.Cd, d.Dd]])
-    b = np.zeros_like(a)
-    b[:n, :n] = np.eye(n)
-    z = sla.eigvals(a, b)
-    return z[np.isfinite(z)]
+    return pencil_zeros(d.Ad, d.Bd, d.Cd, d.Dd)
 
 
 def test_far_target_is_non_minimum_phase_gets_a_preroll_and_is_reproduced():

@@ -56,6 +56,17 @@ def _observed_states(A: np.ndarray, C: np.ndarray) -> np.ndarray:
         needed = grown
 
 
+def pencil_zeros(A, B, C, D) -> np.ndarray:
+    """Transmission zeros of a square system (continuous s or discrete z, whichever A is):
+    the finite generalised eigenvalues of [[A, B], [C, D]] − λ [[I, 0], [0, 0]]."""
+    n = A.shape[0]
+    pencil_a = np.block([[A, B], [C, D]])
+    pencil_b = np.zeros_like(pencil_a)
+    pencil_b[:n, :n] = np.eye(n)
+    z = sla.eigvals(pencil_a, pencil_b)
+    return z[np.isfinite(z)]
+
+
 def _schur_freqresp(A, B, C, D, s: np.ndarray) -> np.ndarray:
     """C (sI − A)⁻¹ B + D for every s, shape (p, m, len(s)).
 
@@ -147,12 +158,7 @@ class StateSpacePlant:
         of the Rosenbrock pencil [[A, B], [C, D]] − s [[I, 0], [0, 0]], on the observed states
         (so an unobserved exciter mass adds no spurious zeros at the origin)."""
         sub = self.select([output], [input]).observed()
-        n = sub.n_states
-        pencil_a = np.block([[sub.A, sub.B], [sub.C, sub.D]])
-        pencil_b = np.zeros_like(pencil_a)
-        pencil_b[:n, :n] = np.eye(n)
-        z = sla.eigvals(pencil_a, pencil_b)
-        return z[np.isfinite(z)]
+        return pencil_zeros(sub.A, sub.B, sub.C, sub.D)
 
     def poles(self) -> np.ndarray:
         return np.linalg.eigvals(self.A)
