@@ -64,7 +64,8 @@ def _run_and_save(job, args, raw_job: dict | None = None) -> int:
     if not args.quiet:
         print(f"shakerdesign: {job.name}", file=sys.stderr)
     run = run_job(job, progress)
-    written = run.save(out, force=args.force, rig=_rig(job), figures=not args.no_figures)
+    written = run.save(out, force=args.force, rig=_rig(job), figures=not args.no_figures,
+                       formats=job.formats)
     if raw_job is not None:
         (out / "job.toml").write_text(dump_toml(raw_job))
         written.append(out / "job.toml")

@@ -56,6 +56,9 @@ def main(argv: list[str] | None = None) -> int:
     except SolverError as exc:
         print(f"shakerdesign {args.command}: solver error: {exc}", file=sys.stderr)
         return 3
+    except BrokenPipeError:  # output piped into `head` and the like: not an error
+        sys.stderr.close()
+        return 0
     except KeyboardInterrupt:
         print(f"shakerdesign {args.command}: interrupted", file=sys.stderr)
         return 130

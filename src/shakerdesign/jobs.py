@@ -15,8 +15,10 @@ the job file's folder; ``$SHAKERDESIGN_DATA`` expands to the shared data path. E
                 band_limit_hz = [lo, hi], envelope_s = [t1, t2], preroll_s, postroll_s
     [limits]    max_force_N, max_stroke_m, max_velocity_m_s, max_accel_m_s2 (checked, reported)
     [actuator]  file = "actuator.json" (HMD: designed acceleration → voltage command)
-    [rig]       file = "rig.toml" or the rig keys inline (checked before any command is written)
-    [refine]    method = "qp", max_force_N, max_stroke_m, max_rate_N_s, weights
+    [rig]       file = "rig.toml" or the rig keys inline (checked before any command is written),
+                scale_to_fit = true to scale the record until the command fits the rig's range
+    [refine]    method = "qp", max_force_N, max_stroke_m, max_accel_m_s2, max_rate_N_s, weights
+    [export]    formats = ["csv", "h5", "txt", "mat", "rpc3"] (csv and h5 are always written)
 """
 
 from __future__ import annotations
@@ -57,6 +59,7 @@ class Job:
     actuator_file: Path | None = None
     rig: dict | None = None
     refine: dict | None = None
+    formats: tuple = ("csv", "h5")
     source: dict = field(default_factory=dict)
 
 
@@ -236,8 +239,26 @@ def job_from_dict(raw: dict, base: Path = Path("."), where: str = "job") -> Job:
         preroll_s=_get(d, "preroll_s", dw, float), postroll_s=_get(d, "postroll_s", dw, float),
         limits={k: float(v) for k, v in raw.get("limits", {}).items()},
         actuator_file=_path(actuator["file"], base) if "file" in actuator else None,
-        rig=rig, refine=raw.get("refine"), source={"job": where},
+        rig=rig, refine=raw.get("refine"), formats=_formats(raw.get("export", {}), where),
+        source={"job": where},
     )
+
+
+EXPORT_FORMATS = ("csv", "txt", "h5", "mat", "rpc3")
+
+
+def _formats(table: dict, where: str) -> tuple:
+    """``[export] formats = [...]``: the command files written besides summary.json."""
+    formats = table.get("formats", ["csv", "h5"])
+    if not isinstance(formats, list) or not formats:
+        raise InputError(f"{where} [export].formats: expected a list like [\"csv\", \"h5\"]")
+    for fmt in formats:
+        if fmt not in EXPORT_FORMATS:
+            raise InputError(f"{where} [export].formats: {fmt!r} is not one of "
+                             f"{', '.join(EXPORT_FORMATS)}")
+    if not {"csv", "h5"} <= set(formats):
+        formats = ["csv", "h5", *[f for f in formats if f not in ("csv", "h5")]]
+    return tuple(formats)
 
 
 DEMO_JOB = {

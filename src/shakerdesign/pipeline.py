@@ -157,8 +157,23 @@ class DesignRun:
             "errors_target": [r for r in summary["errors"]
                               if f"{r['quantity']}:{r['floor']}" in d.targets],
         }
+        meta["input_files_sha256"] = self.input_hashes()
         return CommandSignal(d.command[None, :], d.fs, ["command"], [d.command_unit],
                              t0=-d.preroll_s, metadata=meta)
+
+    def input_hashes(self) -> dict:
+        """SHA-256 of every file the model and the load were read from (provenance)."""
+        paths = [self.model.source.get(k) for k in ("mass", "stiffness", "damping", "file")]
+        paths.append(self.load.metadata.get("source", {}).get("file"))
+        paths.append(self.load.metadata.get("file"))
+        out = {}
+        for spec in paths:
+            if not spec:
+                continue
+            path = Path(str(spec).split(".mat:")[0] + (".mat" if ".mat:" in str(spec) else ""))
+            if path.is_file():
+                out[str(path.resolve())] = file_sha256(path)
+        return out
 
     def voltage_signal(self):
         """The HMD's voltage command (after actuator compensation), or None."""
@@ -179,7 +194,7 @@ class DesignRun:
         actuator model, else the designed command) is checked first: a violation writes
         nothing and raises :class:`~shakerdesign.export.rig.LimitError`.
         """
-        from .export.formats import write_command
+        from .export.formats import SUFFIXES, write_command
         from .export.rig import LimitError, check_command
 
         out = Path(out_dir)
@@ -196,9 +211,10 @@ class DesignRun:
         out.mkdir(parents=True, exist_ok=True)
         written = []
         for fmt in formats:
-            written.append(write_command(signal, out / f"command.{fmt}", force=force))
+            suffix = SUFFIXES[fmt][0]  # RPC-III: a drive file, .drv
+            written.append(write_command(signal, out / f"command{suffix}", force=force))
             if volts is not None:
-                written.append(write_command(volts, out / f"command_voltage.{fmt}",
+                written.append(write_command(volts, out / f"command_voltage{suffix}",
                                              force=force))
         summary_path = out / "summary.json"
         if summary_path.exists() and not force:
