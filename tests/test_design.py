@@ -179,3 +179,15 @@ def test_propose_bands_finds_the_drive_point_antiresonance_of_a_two_dof_chain():
     assert lo < w_anti < hi
     # The double zero at the origin (force → acceleration) gets a high-pass edge, not a notch.
     assert prop.band_limit is not None and prop.band_limit.lo_pass < omega1
+
+
+def test_band_limited_target_uses_the_designs_own_envelope_shape():
+    # errors_band compares with G·y padded like the design's target; with linear ramps the
+    # post-roll taper must be linear too (a cosine taper there gave 8.5e-4; the match, 9e-6).
+    from shakerdesign.jobs import demo_job
+
+    job = demo_job()
+    run = run_design(job.model, job.exciter, job.load, job.targets, bands="none",
+                     band_limit_hz=(0.15, 8.0), envelope_s=(2.0, 5.0), envelope_shape="linear")
+    assert run.design.envelope_shape == "linear"
+    assert run.errors_band.get(5, "acceleration")["rel_rms"] < 1e-4

@@ -33,7 +33,7 @@ from .data_path import expand
 from .errors import InputError
 from .exciters import make_exciter
 from .loads import Load, as_load
-from .model import BuildingModel, rayleigh_damping, read_model
+from .model import BuildingModel, _split_spec, rayleigh_damping, read_model
 from .units import G0
 
 JOB_TABLES = {"model", "exciter", "load", "design", "limits", "actuator", "rig", "refine",
@@ -110,13 +110,8 @@ def _model(t: dict, base: Path, where: str) -> BuildingModel:
                 raise InputError(f"{where}: missing {key!r} (a matrix file) or 'builtin'")
 
         def spec(key):
-            text = str(t[key])
-            name = ""
-            for suffix in (".mat:", ".h5:", ".hdf5:", ".npz:"):
-                if suffix in text:
-                    text, name = text.split(suffix, 1)
-                    text, name = text + suffix[:-1], ":" + name
-            return str(_path(text, base)) + name
+            path, name = _split_spec(str(t[key]))
+            return str(_path(path, base)) + (f":{name}" if name else "")
 
         model = read_model(
             spec("mass"), spec("stiffness"), spec("damping") if "damping" in t else None,

@@ -19,12 +19,19 @@ import scipy.fft as sfft
 
 from . import __version__
 from ._json import jsonable
-from .design.filters import BandLimit, bandstop_gain
-from .design.inverse import BandProposal, CommandDesign, design_command, propose_bands
+from .design.filters import BandLimit
+from .design.inverse import (
+    BandProposal,
+    CommandDesign,
+    design_command,
+    design_gain,
+    pad_target,
+    propose_bands,
+)
 from .errors import InputError
 from .exciters import _Exciter
 from .loads import Load, as_load
-from .model import BuildingModel, modal_analysis
+from .model import BuildingModel, _split_spec, modal_analysis
 from .plant import DiscretePlant, building_plant, parse_output
 from .verify import FloorErrors, peak_rms
 
@@ -139,11 +146,11 @@ class DesignRun:
         out.update({k: v for k, v in self.extra.items() if not k.startswith("_")})
         return out
 
-    def command_signal(self):
+    def command_signal(self, summary: dict | None = None):
         from .export.signal import CommandSignal
 
         d = self.design
-        summary = self.summary()
+        summary = self.summary() if summary is None else summary
         act = summary["actuator"]
         meta = {
             "software": summary["software"], "model": summary["model"],
@@ -170,18 +177,19 @@ class DesignRun:
         for spec in paths:
             if not spec:
                 continue
-            path = Path(str(spec).split(".mat:")[0] + (".mat" if ".mat:" in str(spec) else ""))
+            path = _split_spec(spec)[0]
             if path.is_file():
                 out[str(path.resolve())] = file_sha256(path)
         return out
 
-    def voltage_signal(self):
-        """The HMD's voltage command (after actuator compensation), or None."""
+    def voltage_signal(self, base=None):
+        """The HMD's voltage command (after actuator compensation), or None; ``base`` is the
+        acceleration command's signal, whose provenance it carries."""
         from .export.signal import CommandSignal
 
         if "_volts" not in self.extra:
             return None
-        base = self.command_signal()
+        base = self.command_signal() if base is None else base
         meta = dict(base.metadata, actuator=self.extra["voltage"])
         return CommandSignal(self.extra["_volts"][None, :], self.design.fs, ["command"], ["V"],
                              t0=self.extra["voltage"]["t0_s"], metadata=meta)
@@ -198,8 +206,9 @@ class DesignRun:
         from .export.rig import LimitError, check_command
 
         out = Path(out_dir)
-        signal = self.command_signal()
-        volts = self.voltage_signal()
+        summary = self.summary()
+        signal = self.command_signal(summary)
+        volts = self.voltage_signal(signal)
         checked = volts if volts is not None else signal
         if rig is not None:
             if rig.unit and checked.units[0] != rig.unit:
@@ -220,7 +229,7 @@ class DesignRun:
         if summary_path.exists() and not force:
             raise InputError(f"{summary_path}: already exists; pass --force to overwrite")
         tmp = summary_path.with_suffix(".json.tmp")
-        tmp.write_text(json.dumps(jsonable(self.summary(), finite_only=True), indent=2))
+        tmp.write_text(json.dumps(jsonable(summary, finite_only=True), indent=2))
         tmp.replace(summary_path)
         written.append(summary_path)
         if figures:
@@ -319,17 +328,10 @@ def band_limit_response(y_all: np.ndarray, design: CommandDesign) -> np.ndarray:
     nfft = design.info["nfft"]
     n_pre, n_rec = design.info["n_grid_preroll"], design.n_record
     n_post = int(round(design.postroll_s * design.fs))
-    from .design.filters import envelope
-
-    pad = np.zeros((y_all.shape[0], nfft))
-    pad[:, n_pre : n_pre + n_rec] = y_all[:, :n_rec]
-    if n_post:
-        taper = envelope(2 * n_post, design.fs, design.postroll_s, design.postroll_s)[n_post:]
-        pad[:, n_pre + n_rec : n_pre + n_rec + n_post] = y_all[:, n_rec : n_rec + n_post] * taper
-    omega = 2 * np.pi * sfft.rfftfreq(nfft, 1.0 / design.fs)
-    G = bandstop_gain(omega, design.bands_rad_s)
-    if design.band_limit is not None:
-        G = G * design.band_limit.gain(omega)
+    pad = pad_target(y_all[:, :n_rec], y_all[:, n_rec:], n_pre, n_post, nfft, design.fs,
+                     design.envelope_shape)
+    G = design_gain(2 * np.pi * sfft.rfftfreq(nfft, 1.0 / design.fs), design.bands_rad_s,
+                    design.band_limit)
     return sfft.irfft(G * sfft.rfft(pad, axis=-1), n=nfft, axis=-1)[:, n_pre : n_pre + n_rec]
 
 

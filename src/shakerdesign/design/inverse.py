@@ -132,6 +132,7 @@ class CommandDesign:
     noncausal_s: float
     singular_bins: int
     command_unit: str = "N"
+    envelope_shape: str = "cosine"
     proposal: BandProposal | None = None
     info: dict = field(default_factory=dict)
     reference: np.ndarray | None = None  # (p, N_cmd) band-limited target on the command's grid
@@ -166,6 +167,27 @@ def _inverse_spectrum(T: np.ndarray, Y: np.ndarray, weights: np.ndarray):
     U = np.zeros_like(num)
     U[~tiny] = num[~tiny] / den[~tiny]
     return U, int(tiny.sum())
+
+
+def design_gain(omega, bands, band_limit: BandLimit | None) -> np.ndarray:
+    """G(ω) of the design: the band-stop notches (Eq. 3.6) times the band-limit edges."""
+    G = bandstop_gain(omega, bands)
+    return G if band_limit is None else G * band_limit.gain(omega)
+
+
+def pad_target(y: np.ndarray, free_decay: np.ndarray, n_lead: int, n_post: int, nfft: int,
+               fs: float, envelope_shape: str = "cosine") -> np.ndarray:
+    """The target on the FFT grid: ``n_lead`` zeros, the record, then its free decay tapered to
+    zero over the post-roll (the exciter brings the building to rest), zeros after."""
+    y = np.atleast_2d(y)
+    n_rec = y.shape[1]
+    out = np.zeros((y.shape[0], nfft))
+    out[:, n_lead : n_lead + n_rec] = y
+    if n_post:
+        taper = envelope(2 * n_post, fs, n_post / fs, n_post / fs, envelope_shape)[n_post:]
+        out[:, n_lead + n_rec : n_lead + n_rec + n_post] = np.atleast_2d(free_decay)[:, :n_post] \
+            * taper
+    return out
 
 
 def design_command(exciter: DiscretePlant, target_response: np.ndarray, free_decay: np.ndarray,
@@ -207,10 +229,7 @@ def design_command(exciter: DiscretePlant, target_response: np.ndarray, free_dec
     def grid(nfft):
         omega = 2 * np.pi * sfft.rfftfreq(nfft, dt)
         T = exciter.frequency_response(omega, outputs=[exciter.outputs[r] for r in rows])[:, 0, :]
-        G = bandstop_gain(omega, bands)
-        if band_limit is not None:
-            G = G * band_limit.gain(omega)
-        return omega, T, G
+        return omega, T, design_gain(omega, bands, band_limit)
 
     post_s = t2 if postroll_s is None else float(postroll_s)
     n_post = int(round(post_s * fs))
@@ -226,11 +245,7 @@ def design_command(exciter: DiscretePlant, target_response: np.ndarray, free_dec
     n_guard = n_trial + n_post
     nfft = sfft.next_fast_len(n_trial + n_rec + n_post + n_guard)
     omega, T, G = grid(nfft)
-    y_pad = np.zeros((p, nfft))
-    y_pad[:, n_trial : n_trial + n_rec] = y
-    if n_post:
-        taper = envelope(2 * n_post, fs, post_s, post_s, envelope_shape)[n_post:]
-        y_pad[:, n_trial + n_rec : n_trial + n_rec + n_post] = free_decay[:, :n_post] * taper
+    y_pad = pad_target(y, free_decay, n_trial, n_post, nfft, fs, envelope_shape)
     Y = sfft.rfft(y_pad, axis=-1)
     U, singular = _inverse_spectrum(T, Y, w)
     U = G * U
@@ -277,7 +292,8 @@ def design_command(exciter: DiscretePlant, target_response: np.ndarray, free_dec
         weights=[float(v) for v in w], bands_rad_s=[[float(a), float(b)] for a, b in bands],
         band_limit=band_limit, envelope_s=(t1, t2), target=y, target_band=y_band,
         n_record=n_rec, truncated_energy_fraction=truncated, noncausal_s=float(noncausal),
-        singular_bins=singular, command_unit=command_unit, proposal=proposal,
+        singular_bins=singular, command_unit=command_unit, envelope_shape=envelope_shape,
+        proposal=proposal,
         info={"nfft": nfft, "n_grid_preroll": n_trial},
         reference=y_banded[:, start : start + n_cmd],
     )
