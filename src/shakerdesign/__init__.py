@@ -1,4 +1,85 @@
 """shakerdesign: design the command one exciter plays so a building responds as if wind or an
-earthquake acted on it (Park, thesis ch. 3)."""
+earthquake acted on it (Park, thesis ch. 3).
 
-__version__ = "0.1.0"
+The public names, by step of the pipeline (``import shakerdesign as sd``)::
+
+    model        sd.BuildingModel, sd.read_model, sd.shear_building, sd.modal_analysis,
+                 sd.rayleigh_damping, sd.modal_damping, sd.tower5_model, sd.load_benchmark76
+    exciters     sd.Exciter, sd.LMS, sd.ATMD, sd.HMD, sd.building_plant
+    loads        sd.Load, sd.GroundMotion, sd.WindLoad, sd.read_record, sd.read_at2,
+                 sd.kanai_tajimi, sd.scale_to_pga, sd.synthetic_across_wind, sd.read_wind,
+                 sd.calibrate_wind
+    design       sd.design, sd.DesignResult, sd.run_design, sd.BandLimit, sd.propose_bands,
+                 sd.Progress
+    verify       sd.verify_file, sd.FloorErrors, sd.error_metrics
+    jobs & rigs  sd.load_job, sd.job_from_dict, sd.Job, sd.demo_job, sd.RigProfile,
+                 sd.load_rig, sd.hmd_rig_profile
+    files        sd.CommandSignal, sd.read_command, sd.write_command, sd.check_command,
+                 sd.evaluate_limits
+    identify     sd.read_test_data, sd.read_tower5_whitenoise, sd.estimate_frf,
+                 sd.identify_modes, sd.baruch_update, sd.update_model, sd.load_actuator,
+                 sd.fit_actuator
+    errors       sd.InputError, sd.SolverError, sd.RigLimitError
+
+Names are imported on first use (PEP 562), so ``import shakerdesign`` and the CLI start at once.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+__version__ = "0.2.0"
+
+# public name -> module that defines it (the one catalogue; everything else is private)
+_CATALOGUE = {
+    # model
+    "BuildingModel": "model", "read_model": "model", "shear_building": "model",
+    "modal_analysis": "model", "rayleigh_damping": "model", "modal_damping": "model",
+    "tower5_model": "tower5", "hmd_rig_profile": "tower5",
+    "load_benchmark76": "benchmark76.model",
+    # exciters
+    "Exciter": "exciters", "LMS": "exciters", "ATMD": "exciters", "HMD": "exciters",
+    "building_plant": "plant",
+    # loads
+    "Load": "loads", "GroundMotion": "loads.groundmotion", "read_record": "loads.groundmotion",
+    "read_at2": "loads.groundmotion", "kanai_tajimi": "loads.groundmotion",
+    "scale_to_pga": "loads.groundmotion", "WindLoad": "loads.wind",
+    "synthetic_across_wind": "loads.wind", "read_wind": "loads.wind",
+    "calibrate_wind": "loads.wind",
+    # design
+    "design": "pipeline", "DesignResult": "pipeline", "run_design": "pipeline",
+    "Progress": "pipeline", "BandLimit": "design.filters", "propose_bands": "design.inverse",
+    # verify
+    "verify_file": "pipeline", "FloorErrors": "verify", "error_metrics": "verify",
+    # jobs and rigs
+    "load_job": "jobs", "job_from_dict": "jobs", "Job": "jobs", "demo_job": "jobs",
+    "RigProfile": "export.rig", "load_rig": "export.rig",
+    # command files
+    "CommandSignal": "export.signal", "read_command": "export.formats",
+    "write_command": "export.formats", "check_command": "export.rig",
+    "evaluate_limits": "export.rig",
+    # identification and updating
+    "read_test_data": "fe_update.testdata",
+    "read_tower5_whitenoise": "fe_update.testdata", "update_model": "fe_update.baruch",
+    "estimate_frf": "fe_update.frf",
+    "identify_modes": "fe_update.modal_id", "baruch_update": "fe_update.baruch",
+    "load_actuator": "actuator", "fit_actuator": "actuator",
+    # errors
+    "InputError": "errors", "SolverError": "errors", "RigLimitError": "pipeline",
+}
+
+__all__ = sorted(_CATALOGUE)
+
+
+def __getattr__(name: str) -> Any:
+    module = _CATALOGUE.get(name)
+    if module is None:
+        raise AttributeError(f"module 'shakerdesign' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *__all__])

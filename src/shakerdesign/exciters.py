@@ -29,7 +29,7 @@ from .plant import QUANTITY_UNITS, StateSpacePlant, _require_damping, output_nam
 
 
 @dataclass
-class _Exciter:
+class Exciter:
     mass_kg: float
     floor: int
 
@@ -112,7 +112,7 @@ class _Exciter:
 
 
 @dataclass
-class LMS(_Exciter):
+class LMS(Exciter):
     """Linear mass shaker: free mass pushed by the actuator force (N), reaction on its floor."""
 
     type = "lms"
@@ -122,7 +122,7 @@ class LMS(_Exciter):
 
 
 @dataclass
-class ATMD(_Exciter):
+class ATMD(Exciter):
     """Active tuned mass damper (Eq. 3.11): tuned spring and damper plus actuator force (N)."""
 
     freq_hz: float = 0.16
@@ -141,7 +141,7 @@ class ATMD(_Exciter):
 
 
 @dataclass
-class HMD(_Exciter):
+class HMD(Exciter):
     """Hybrid mass damper whose command is the mass's absolute acceleration (Eq. 3.19)."""
 
     type = "hmd"
@@ -155,7 +155,7 @@ class HMD(_Exciter):
 EXCITERS = {"lms": LMS, "atmd": ATMD, "hmd": HMD}
 
 
-def make_exciter(spec: dict, where: str = "exciter") -> _Exciter:
+def make_exciter(spec: dict, where: str = "exciter") -> Exciter:
     """An exciter from a job table: ``{type, floor, mass_kg, [freq_hz, damping_ratio]}``."""
     kind = str(spec.get("type", "")).lower()
     if kind not in EXCITERS:

@@ -33,7 +33,7 @@ def transfer_function_figure(run, path) -> Path:
     d = run.design
     plant = run.exciter.couple(run.model)
     fny = d.fs / 2
-    f = np.geomspace(min(0.01, 0.2 * run.extra.get("f1_hz", 0.1)), fny, 3000)
+    f = np.geomspace(min(0.01, 0.2 * run.f1_hz), fny, 3000)
     fig, ax = plt.subplots(figsize=(8, 4))
     for name in d.targets:
         T = plant.frequency_response(2 * np.pi * f, outputs=[name], inputs=["command"])[0, 0]
@@ -84,7 +84,7 @@ def command_figure(run, path) -> Path:
     ax.semilogy(freq, np.abs(np.fft.rfft(run.response_command[i])), lw=0.6, ls="--",
                 label="command")
     _shade_bands(ax, d, 1 / (2 * np.pi))
-    ax.set_xlim(0, min(d.fs / 2, 10 * max(run.extra.get("f1_hz", 0.5), 0.1)))
+    ax.set_xlim(0, min(d.fs / 2, 10 * max(run.f1_hz, 0.1)))
     ax.set_xlabel("frequency [Hz]")
     ax.set_ylabel(f"|DFT| {name}")
     ax.legend(fontsize=8)

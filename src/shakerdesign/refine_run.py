@@ -1,6 +1,6 @@
 """Refinement of a designed command within the rig's limits (QP, :mod:`.design.refine`).
 
-Takes a :class:`~shakerdesign.pipeline.DesignRun`, refines its command with the job's limits
+Takes a :class:`~shakerdesign.pipeline.DesignResult`, refines its command with the job's limits
 (force or HMD acceleration, stroke, rate; command zero at both ends, stroke and stroke velocity
 back to zero), re-verifies it with the same simulator, and records in the run the limits, the
 solver's status, iterations and times, the errors before and after, and what the obvious
@@ -22,11 +22,11 @@ import numpy as np
 
 from .design.refine import clip_command, refine_command, scale_command, scale_to_limits
 from .errors import InputError, SolverError
-from .pipeline import DesignRun, Progress, verify_command
+from .pipeline import DesignResult, Progress, verify_command
 from .plant import parse_output
 
 
-def _target_errors(run: DesignRun) -> list[dict]:
+def _target_errors(run: DesignResult) -> list[dict]:
     out = []
     for name in run.design.targets:
         floor, quantity = parse_output(name)
@@ -34,7 +34,7 @@ def _target_errors(run: DesignRun) -> list[dict]:
     return out
 
 
-def _alternative(run: DesignRun, command: np.ndarray, progress) -> dict:
+def _alternative(run: DesignResult, command: np.ndarray, progress) -> dict:
     design = copy.copy(run.design)
     design.command = command
     alt = verify_command(run.model, run.exciter, run.load, design, run.exciter_plant,
@@ -45,12 +45,12 @@ def _alternative(run: DesignRun, command: np.ndarray, progress) -> dict:
             "command_peak": act["command_peak"]}
 
 
-def _load_response(run: DesignRun) -> np.ndarray:
+def _load_response(run: DesignResult) -> np.ndarray:
     # verify_command only reads the record part (and the post-roll for errors_band).
-    return run.extra["_y_all"]
+    return run.load_response_padded
 
 
-def refine_run(run: DesignRun, spec: dict, progress: Progress | None = None) -> DesignRun:
+def refine_run(run: DesignResult, spec: dict, progress: Progress | None = None) -> DesignResult:
     """Refine ``run``'s command by QP with the limits in ``spec`` (see module doc)."""
     progress = progress or Progress(quiet=True)
     d = run.design
@@ -121,10 +121,10 @@ def refine_run(run: DesignRun, spec: dict, progress: Progress | None = None) -> 
         over = max(ratios.values())
         attempts.append({"limit_shrink": dict(shrink), "peak_over_limit": ratios,
                          "iterations": result.iterations, "solve_time_s": result.solve_time_s})
-        if over <= 1.0005:
+        if over <= 1.0:
             break
         for key, ratio in ratios.items():
-            if ratio > 1.0005:
+            if ratio > 1.0:
                 shrink[key] = shrink[key] / ratio * (1 - 5e-4)
         warm = result.u
     else:
@@ -151,7 +151,6 @@ def refine_run(run: DesignRun, spec: dict, progress: Progress | None = None) -> 
         "errors_target_before": before, "errors_target_after": _target_errors(refined),
         "alternatives": alternatives,
     }
-    refined.extra = dict(run.extra)
     refined.timings.update(progress.timings)
     return refined
 

@@ -1,24 +1,35 @@
 """The five-story test tower of the thesis (§3.2), the embedded default of ``shakerdesign demo``.
 
 M5, C5, K5 of Eqs. 3.26–3.28 live in the repository's ``data/tower5/`` (transcribed, with the
-K[0,1] sign typo fixed: see its SOURCE.md). The HMD of 1.5 t sits on the 5th floor (§3.2.5).
+K[0,1] sign typo fixed: see its SOURCE.md), and the HMD's rig profile in ``data/rigs/``; both
+ship inside the package (``shakerdesign/data``) and are read with :mod:`importlib.resources`,
+so an installed wheel works from any folder. The HMD of 1.5 t sits on the 5th floor (§3.2.5).
 """
 
 from __future__ import annotations
 
-from pathlib import Path
+import tomllib
+from importlib import resources
 
 from .model import BuildingModel, read_model
 
-DATA_DIR = Path(__file__).resolve().parents[2] / "data" / "tower5"
 HMD_MASS_KG = 1500.0
 HMD_FLOOR = 5
 FS_HZ = 100.0
 
 
+def _data(*parts: str):
+    return resources.files("shakerdesign").joinpath("data", *parts)
+
+
 def tower5_model() -> BuildingModel:
     """The updated tower model (kg, N/m, N*s/m inside) from Eqs. 3.26–3.28."""
-    model = read_model(str(DATA_DIR / "M5.txt"), str(DATA_DIR / "K5.txt"),
-                       str(DATA_DIR / "C5.txt"), mass_unit="kg", stiffness_unit="kN/m",
-                       damping_unit="kN*s/m", name="tower5 (thesis Eqs. 3.26-3.28)")
-    return model
+    with resources.as_file(_data("tower5")) as folder:
+        return read_model(str(folder / "M5.txt"), str(folder / "K5.txt"),
+                          str(folder / "C5.txt"), mass_unit="kg", stiffness_unit="kN/m",
+                          damping_unit="kN*s/m", name="tower5 (thesis Eqs. 3.26-3.28)")
+
+
+def hmd_rig_profile() -> dict:
+    """The tower HMD's rig profile (stroke 0.4 m, acceleration 3 m/s^2, ...) as a table."""
+    return tomllib.loads(_data("rigs", "tower5-hmd.toml").read_text())

@@ -100,7 +100,7 @@ class LimitCheck:
         if lim == "range":
             lo, hi = self.allowed
             return (f"{who} exceeds range [{lo:g}, {hi:g}]{u} by {self.excess:.3g}{u}{where}")
-        if lim in ("rate", "duration", "force", "stroke", "velocity"):
+        if lim in ("rate", "duration", "force", "stroke", "velocity", "acceleration"):
             return (f"{who} {lim} {self.value:.6g}{u} exceeds the rig's {lim} limit "
                     f"{self.allowed:g}{u} by {self.excess:.3g}{u}{where}")
         return (f"{who} {lim}: {self.value:.6g}{u}, allowed {self.allowed}{u}, excess "
@@ -120,6 +120,7 @@ _RIG_KEYS = {
     "max_force_N": "actuator force limit, N",
     "max_stroke_m": "actuator stroke limit, m",
     "max_velocity_m_s": "actuator velocity limit, m/s",
+    "max_accel_m_s2": "moving-mass (absolute) acceleration limit, m/s^2",
     "max_rate": "command rate limit, command unit per second",
     "max_duration_s": "maximum command length, s",
     "ramp_in_s": "required ramp from zero at the start, s",
@@ -141,6 +142,7 @@ class RigProfile:
     max_force_N: float | None = None
     max_stroke_m: float | None = None
     max_velocity_m_s: float | None = None
+    max_accel_m_s2: float | None = None
     max_rate: float | None = None
     max_duration_s: float | None = None
     ramp_in_s: float = 0.0
@@ -202,7 +204,7 @@ def rig_from_dict(d: dict, where: str = "rig") -> RigProfile:
                 raise InputError(f"{place}: expected a number ({_RIG_KEYS[key]}), got {value!r}")
             value = float(value)
             positive = key in ("fs_hz", "max_force_N", "max_stroke_m", "max_velocity_m_s",
-                               "max_rate", "max_duration_s")
+                               "max_accel_m_s2", "max_rate", "max_duration_s")
             if not math.isfinite(value) or value < 0 or (positive and value == 0):
                 need = "a positive" if positive else "a non-negative"
                 raise InputError(f"{place}: expected {need} number ({_RIG_KEYS[key]}), got "
@@ -340,8 +342,9 @@ def evaluate_limits(signal: CommandSignal, rig: RigProfile) -> list[LimitCheck]:
             except (TypeError, ValueError):
                 raise InputError(f"command metadata predicted.{key}: expected a number, got "
                                  f"{predicted[key]!r}") from None
-            limit = rig_key.split("_")[1]
-            unit = {"force": "N", "stroke": "m", "velocity": "m/s"}[limit]
+            limit = {"accel": "acceleration"}.get(rig_key.split("_")[1], rig_key.split("_")[1])
+            unit = {"force": "N", "stroke": "m", "velocity": "m/s",
+                    "acceleration": "m/s^2"}[limit]
             checks.append(LimitCheck(limit, value, allowed, value - allowed, "predicted", unit,
                                      detail="" if value <= allowed else
                                      f"predicted {limit} peak {value:.4g} {unit} exceeds the "

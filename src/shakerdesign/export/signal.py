@@ -25,6 +25,7 @@ PREDICTED_KEYS = {
     "force_peak_N": "max_force_N",
     "stroke_peak_m": "max_stroke_m",
     "velocity_peak_m_s": "max_velocity_m_s",
+    "accel_peak_m_s2": "max_accel_m_s2",
 }
 
 

@@ -1,0 +1,96 @@
+"""The ``shakerdesign`` command line: a thin shell over the library (parse, call, print, exit).
+
+Every command group lives in a module exposing ``register(subparsers)``, which adds its parsers
+and sets ``func`` to a handler ``handler(args) -> int``. Handlers raise :class:`InputError` for
+bad input; :func:`main` prints its one-line message and exits 2, never a traceback. Modules are
+imported only to build the parser; heavy libraries (cvxpy, matplotlib, h5py) only inside the
+handlers that use them, so ``shakerdesign --version`` starts at once.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import signal
+import sys
+
+from .. import __version__
+from ..errors import InputError, SolverError
+
+# Modules that add subcommands, in the order of ``shakerdesign --help``.
+SUBCOMMAND_MODULES = [
+    "shakerdesign.cli.core",
+    "shakerdesign.cli.benchmark76",
+    "shakerdesign.fe_update.cli",
+    "shakerdesign._cli_actuator",
+    "shakerdesign.export.cli",
+]
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with its usage errors on one line (exit 2), like every other bad input."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="shakerdesign",
+        description="Design the command one exciter (LMS, ATMD, HMD) plays so that a building "
+        "responds as if wind or an earthquake acted on it.",
+    )
+    parser.add_argument("--version", action="version", version=f"shakerdesign {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name in SUBCOMMAND_MODULES:
+        importlib.import_module(name).register(sub)
+    return parser
+
+
+def _sigterm(signum, frame):  # a killed run cleans up like an interrupted one
+    raise KeyboardInterrupt
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv in (["--version"], ["-V"]):  # answer before importing any command module
+        print(f"shakerdesign {__version__}")
+        return 0
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # argparse already printed its usage line; bad usage is bad input
+        return 0 if exc.code in (0, None) else 2
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    previous = signal.signal(signal.SIGTERM, _sigterm)
+    try:
+        return int(args.func(args) or 0)
+    except InputError as exc:
+        print(f"shakerdesign {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except SolverError as exc:
+        print(f"shakerdesign {args.command}: solver error: {exc}", file=sys.stderr)
+        return 3
+    except BrokenPipeError:  # output piped into `head` and the like: not an error
+        sys.stderr.close()
+        return 0
+    except KeyboardInterrupt:
+        print(f"shakerdesign {args.command}: interrupted; nothing written", file=sys.stderr)
+        return 130
+    except MemoryError:
+        print(f"shakerdesign {args.command}: error: out of memory; reduce the model or the "
+              "record length", file=sys.stderr)
+        return 2
+    except OSError as exc:  # a read-only folder, a full disk: the file and the reason
+        where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+        print(f"shakerdesign {args.command}: error: {where}{exc.strerror or exc}",
+              file=sys.stderr)
+        return 2
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,74 @@
+"""``shakerdesign benchmark76``: the 76-story wind benchmark (thesis §3.1) in one command."""
+
+from __future__ import annotations
+
+from ..errors import InputError
+from ._common import add_out_args, add_rig_args, apply_rig_args, say
+
+
+def _parse_pair(text: str, flag: str) -> tuple[float, float]:
+    try:
+        a, b = (float(x) for x in text.split(","))
+    except ValueError:
+        raise InputError(f"{flag} {text!r}: expected T1,T2 in s") from None
+    if not (a >= 0 and b >= 0):
+        raise InputError(f"{flag} {text!r}: expected T1,T2 >= 0 s")
+    return a, b
+
+
+def _handler(args) -> int:
+    from ..benchmark76.case import build_case, case_job
+    from ..pipeline import Progress
+    from ..schema import parse_bands_text
+    from .core import run_and_save
+
+    for flag, value in (("--duration", args.duration), ("--fs", args.fs)):
+        if not value > 0:
+            raise InputError(f"{flag} {value:g}: expected > 0")
+    rig = None
+    if args.rig:
+        from ..export.rig import load_rig
+
+        rig = load_rig(args.rig)
+    progress = Progress(quiet=args.quiet)
+    say(f"shakerdesign benchmark76: {args.exciter.upper()} 500 t on floor 76, "
+        f"{'reduced 23-DOF' if args.reduced else 'full 76-DOF'} model", args)
+    with progress.step("model and wind"):
+        case = build_case(args.matrices, exciter=args.exciter, duration_s=args.duration,
+                          fs=args.fs, seed=args.seed, wind_file=args.wind, reduced=args.reduced)
+    job = case_job(case, args.target, bands=parse_bands_text(args.bandstop),
+                   envelope_s=_parse_pair(args.envelope, "--envelope"), rig=rig)
+    job = apply_rig_args(job, args)
+    if job.rig is None:
+        say("  note: no rig profile (--rig or --max-force/--max-stroke): the command is checked "
+            "for plausibility only, not against an exciter's limits", args)
+    return run_and_save(job, args, context={"benchmark76": {
+        "reduced": case.reduced, "kept_floors": case.model.dofs if case.reduced else None}})
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "benchmark76", help="the 76-story wind benchmark (thesis section 3.1)",
+        description="Design and verify an LMS or ATMD command on the 76-story benchmark under a "
+        "seeded synthetic across-wind load (or --wind FILE), within a rig profile when given "
+        "(cli/rig-benchmark76-lms.toml, cli/rig-benchmark76-atmd.toml).")
+    p.add_argument("--matrices", help="76dof_MKC_matrix.mat (default: "
+                   "$SHAKERDESIGN_DATA/benchmark76/76dof_MKC_matrix.mat)")
+    p.add_argument("--exciter", default="lms", choices=["lms", "atmd"],
+                   help="500 t LMS, or 500 t ATMD tuned to 0.16 Hz with 20 %% damping")
+    p.add_argument("--target", default="75:acceleration",
+                   help="FLOOR:QUANTITY[,FLOOR:QUANTITY...] (several: weighted least squares; "
+                   "default 75:acceleration)")
+    p.add_argument("--bandstop", default="auto", help="auto | none | W1-W2[,W1-W2] in rad/s "
+                   "(default auto)")
+    p.add_argument("--envelope", default="100,100", help="T1,T2 ramps in s (default 100,100)")
+    p.add_argument("--duration", type=float, default=900.0, help="wind record length, s "
+                   "(default 900)")
+    p.add_argument("--fs", type=float, default=10.0, help="sampling rate, Hz (default 10)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the synthetic wind (default 0)")
+    p.add_argument("--wind", help="a per-floor force record (.mat/.csv/.h5/.npz) instead")
+    p.add_argument("--reduced", action="store_true", help="Guyan-reduced 23-DOF model")
+    p.add_argument("--rig", metavar="RIG.toml", help="the rig profile the command must fit")
+    add_out_args(p)
+    add_rig_args(p)
+    p.set_defaults(func=_handler)

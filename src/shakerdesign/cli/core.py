@@ -1,0 +1,177 @@
+"""Core commands: ``modal``, ``design``, ``demo``, ``verify``, ``job``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from ._common import add_out_args, add_rig_args, apply_rig_args, format_run, say
+
+
+def run_and_save(job, args, context: dict | None = None) -> int:
+    """Design ``job`` (``sd.design(**job)``), save its folder, print its summary."""
+    from ..pipeline import Progress, design
+
+    for note in job.notes:
+        say(f"note: {note}", args)
+    say(f"shakerdesign: {job.name}", args)
+    progress = Progress(quiet=args.quiet)
+    result = design(**job, progress=progress)
+    result.context.update(context or {})
+    written = result.save(args.out, force=args.force, figures=not args.no_figures,
+                          formats=job.formats, job_toml=_job_toml(job),
+                          report=False)
+    print(format_run(result))
+    print(f"  wrote {', '.join(p.name for p in written)} in {args.out}")
+    return 0
+
+
+def _job_toml(job) -> dict | None:
+    """What ``job.toml`` beside the results records: the job as run, paths absolute, with
+    the command line's limits and policy folded in."""
+    if job.spec is None:
+        return None
+    d = job.resolved_spec()
+    if job.rig is not None:
+        from ..schema import RIG_PROFILE_KEYS
+
+        rig = {k: v for k, v in job.rig.to_dict().items() if k in RIG_PROFILE_KEYS}
+        rig["range"] = list(rig["range"]) if "range" in rig else None
+        d["rig"] = {k: v for k, v in rig.items() if v is not None}
+        if job.on_exceed != "refuse":
+            d["rig"]["on_exceed"] = job.on_exceed
+    if job.refine is not None:
+        from ..schema import table_to_dict
+
+        d["refine"] = table_to_dict(job.refine) or {"method": "qp"}
+    return d
+
+
+def _modal(args) -> int:
+    from ..model import modal_analysis, read_model
+
+    model = read_model(args.mass, args.stiffness, args.damping, mass_unit=args.mass_unit,
+                       stiffness_unit=args.stiffness_unit, damping_unit=args.damping_unit)
+    modes = modal_analysis(model)
+    if args.json:
+        print(json.dumps(modes.to_dict()))
+    else:
+        for i, f in enumerate(modes.natural_freq_hz, 1):
+            z = "" if modes.damping_ratio is None else f"  damping {modes.damping_ratio[i - 1]:.4%}"
+            print(f"mode {i:3d}: {f:.6g} Hz{z}")
+    return 0
+
+
+def _design(args) -> int:
+    from ..jobs import load_job
+
+    return run_and_save(apply_rig_args(load_job(args.job), args), args)
+
+
+def _demo(args) -> int:
+    from ..jobs import demo_job
+
+    return run_and_save(demo_job(), args)
+
+
+def _verify(args) -> int:
+    from ..export.formats import read_command
+    from ..jobs import load_job
+
+    job = load_job(args.job)
+    signal = read_command(args.file)
+    result = _verify_result(job, signal, str(args.file))
+    if args.json:
+        print(json.dumps(result))
+        return 0 if result["passed"] else 1
+    print(f"{args.file}: {signal.n_samples} samples at {signal.fs:g} Hz, t0 = {signal.t0:g} s, "
+          f"unit {signal.units[0]}, record scale {result['scale']:.4g}")
+    for row in result["errors"]:
+        if not row["target"]:
+            continue
+        print(f"  target floor {row['floor']} {row['quantity']}: e_t {row['e_t']:.4g}, "
+              f"e_f {row['e_f']:.4g}, rel_rms {row['rel_rms']:.4g}")
+    if "max_rel_diff_to_recorded" in result:
+        print(f"  max relative difference to the errors recorded in the file: "
+              f"{result['max_rel_diff_to_recorded']:.2e}")
+    for problem in result["problems"]:
+        print(f"  FAIL: {problem}")
+    print("  PASS: the job reproduces the file's recorded errors" if result["passed"]
+          else "  verify: FAIL")
+    return 0 if result["passed"] else 1
+
+
+def _verify_result(job, signal, where: str) -> dict:
+    from ..pipeline import verify_file
+
+    return verify_file(job, signal, where=where)
+
+
+def _job(args) -> int:
+    from ..jobs import load_job
+    from ..schema import schema_reference
+
+    if args.check is None:
+        print(schema_reference())
+        return 0
+    job = load_job(args.check)
+    for note in job.notes:
+        print(f"note: {note}")
+    print(f"{args.check}: valid job: {job.exciter.type.upper()} {job.exciter.mass_kg:g} kg on "
+          f"floor {job.exciter.floor}, {job.load.kind} load {job.load.duration_s:g} s at "
+          f"{job.load.fs:g} Hz, targets {', '.join(job.targets)}"
+          + (f", rig {job.rig.name or job.rig.source}" if job.rig is not None else ""))
+    return 0
+
+
+def register(sub) -> None:
+    from ..schema import schema_reference
+
+    p = sub.add_parser("modal", help="natural frequencies (and damping) of a model",
+                       description="Modal analysis of M, K (and C) read from files.")
+    p.add_argument("--mass", required=True, help="mass matrix file (txt/csv/npy/npz, "
+                   "FILE.mat:VAR, FILE.h5:/dataset)")
+    p.add_argument("--stiffness", required=True, help="stiffness matrix file")
+    p.add_argument("--damping", help="damping matrix file (optional)")
+    p.add_argument("--mass-unit", default="kg", choices=["kg", "t"],
+                   help="unit of the mass file (default kg)")
+    p.add_argument("--stiffness-unit", default="N/m", choices=["N/m", "kN/m", "MN/m"],
+                   help="unit of the stiffness file (default N/m)")
+    p.add_argument("--damping-unit", help="N*s/m or kN*s/m (default: the stiffness unit's "
+                   "force unit times s/m)")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=_modal)
+
+    p = sub.add_parser("design", help="design a command from a job file",
+                       description="Design the command of a TOML job (see cli/README.md and "
+                       "`shakerdesign job --help`). A command past any limit of the job's "
+                       "[rig] is not written: exit 2 with the limit, the amount, the time, the "
+                       "scale that fits and the ways forward.")
+    p.add_argument("job", help="job file (TOML)")
+    add_out_args(p)
+    add_rig_args(p)
+    p.set_defaults(func=_design)
+
+    p = sub.add_parser("demo", help="the embedded default: tower5 + HMD under a seeded quake",
+                       description="The five-story tower of the thesis (Eqs. 3.26-3.28) with a "
+                       "1.5 t HMD on the 5th floor under a seeded Kanai-Tajimi earthquake at "
+                       "0.05 g, refined within the tower's HMD profile (stroke 0.4 m, "
+                       "acceleration 3 m/s^2); no external files.")
+    add_out_args(p)
+    p.set_defaults(func=_demo)
+
+    p = sub.add_parser("verify", help="re-simulate a command file against a job's target",
+                       description="Re-simulate the job's model under the file's command (at "
+                       "the record scale it was designed at) and compare with the errors the "
+                       "file records: exit 1 with FAIL when they differ beyond round-off or the "
+                       "job's targets are not the file's.")
+    p.add_argument("file", help="command file (csv/txt/h5/mat/drv/rsp/rpc3)")
+    p.add_argument("--job", required=True, help="the job file the command was designed for")
+    p.add_argument("--json", action="store_true", help="print JSON (with passed and problems)")
+    p.set_defaults(func=_verify)
+
+    p = sub.add_parser("job", help="the job-file schema; check a job file",
+                       description=schema_reference(),
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--check", metavar="JOB", help="validate JOB and print what it describes")
+    p.set_defaults(func=_job)
