@@ -125,3 +125,47 @@ def design_figures(run, out_dir) -> list[Path]:
     return [transfer_function_figure(run, out / "transfer_function.png"),
             command_figure(run, out / "command.png"),
             errors_figure(run, out / "errors.png")]
+
+
+def frontier_figure(result, path) -> Path:
+    """Target error and exciter peaks (as fractions of the rig's limits) over record scales."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    s = np.array([p.scale for p in result.points])
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7.5, 6.5), sharex=True)
+    ax1.plot(s, [p.target_rel_rms for p in result.points], "o-", label="within the rig "
+             "(refined where needed)")
+    unref = [(p.scale, p.unrefined_rel_rms) for p in result.points
+             if p.unrefined_rel_rms is not None]
+    if unref:
+        ax1.plot(*zip(*unref, strict=True), "s--", label="unrefined (where it fits)")
+    ax1.axhline(result.max_error, color="0.4", lw=0.8, ls=":",
+                label=f"max error {result.max_error:g}")
+    if result.largest_scale is not None:
+        ax1.axvline(result.largest_scale, color="tab:green", lw=0.8)
+    ax1.set_ylabel(f"target {result.target} rel_rms (-)")
+    ax1.set_title("How big a record the rig reproduces, and how well")
+    ax1.legend(fontsize=8, loc="upper left")
+    ax1.grid(alpha=0.3)
+    keys = {"max_stroke_m": ("stroke_peak_m", "stroke"),
+            "max_force_N": ("force_peak_N", "force"),
+            "max_accel_m_s2": ("device_acceleration_peak_m_s2", "moving-mass acceleration"),
+            "max_velocity_m_s": ("stroke_velocity_peak_m_s", "stroke velocity")}
+    for limit, allowed in result.limits.items():
+        if limit not in keys:
+            continue
+        peak_key, label = keys[limit]
+        ax2.plot(s, [p.peaks.get(peak_key, np.nan) / allowed for p in result.points], "o-",
+                 label=f"{label} / {allowed:g}")
+    ax2.axhline(1.0, color="k", lw=0.8)
+    ax2.set_ylabel("peak / rig limit (-)")
+    ax2.set_xlabel(f"record scale: {result.scale_name} ({result.scale_unit})")
+    ax2.legend(fontsize=8, loc="lower right")
+    ax2.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)

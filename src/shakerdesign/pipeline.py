@@ -1,4 +1,4 @@
-"""The whole job as one call: :func:`design`, model + exciter + load + targets -> a rig-true command.
+"""The whole job as one call: :func:`design` (model, exciter, load, targets -> a rig-true command).
 
 :func:`design` is what ``shakerdesign design``, ``demo`` and ``benchmark76`` run, and what a
 notebook calls in the same words (``sd.design(**job)``): the inverse-transfer-function design
@@ -349,9 +349,9 @@ class DesignResult:
         return design_figures(self, Path(out_dir))
 
 
-def check_out_dir(out: Path, force: bool) -> None:
+def check_out_dir(out: Path, force: bool, marker: str = "summary.json") -> None:
     """Refuse an output folder that is a file, holds another run without ``force``, or holds
-    files that are not a run's (they would be lost in the swap)."""
+    files that are not a run's (they would be lost in the swap); ``marker`` names a run."""
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out}: exists and is not a folder")
     if not out.is_dir():
@@ -359,11 +359,11 @@ def check_out_dir(out: Path, force: bool) -> None:
     entries = [p for p in out.iterdir() if not p.name.startswith(".")]
     if not entries:
         return
-    if not (out / "summary.json").exists():
+    if not (out / marker).exists():
         raise InputError(f"--out {out}: holds other files ({entries[0].name}, ...); give a new "
                          "or empty folder")
     if not force:
-        raise InputError(f"--out {out}: already holds a run (summary.json); pass --force to "
+        raise InputError(f"--out {out}: already holds a run ({marker}); pass --force to "
                          "replace it")
 
 

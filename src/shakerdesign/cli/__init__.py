@@ -21,6 +21,7 @@ from ..errors import InputError, SolverError
 SUBCOMMAND_MODULES = [
     "shakerdesign.cli.core",
     "shakerdesign.cli.benchmark76",
+    "shakerdesign.cli.frontier",
     "shakerdesign.fe_update.cli",
     "shakerdesign._cli_actuator",
     "shakerdesign.export.cli",
