@@ -27,7 +27,8 @@ def _handler(args) -> int:
         unref = "  -  " if p.unrefined_rel_rms is None else f"{p.unrefined_rel_rms:.3g}"
         print(f"  {result.scale_name} {p.scale:8.4g} {u}: rel_rms {p.target_rel_rms:.3g} "
               f"({'refined' if p.refined else 'unrefined'}; unrefined {unref}), stroke "
-              f"{si(p.peaks.get('stroke_peak_m'), 'm')}, force {si(p.peaks.get('force_peak_N'), 'N')}")
+              f"{si(p.peaks.get('stroke_peak_m'), 'm')}, "
+              f"force {si(p.peaks.get('force_peak_N'), 'N')}")
     if result.unrefined_fit_scale is not None:
         print(f"  the unrefined design fits up to {result.scale_name} "
               f"{result.unrefined_fit_scale:.4g} {u}")
