@@ -27,8 +27,8 @@ import scipy.io
 import scipy.signal as ss
 
 from shakerdesign.data_path import data_file
-from shakerdesign.design._modal import simulate
-from shakerdesign.design.refine import (
+from shakerdesign.drive._modal import simulate
+from shakerdesign.drive.refine import (
     clip_command,
     refine_command,
     scale_command,

@@ -28,7 +28,7 @@ import time
 
 import numpy as np
 
-from shakerdesign.design.inverse import design_command
+from shakerdesign.drive.inverse import design_command
 from shakerdesign.errors import InputError
 from shakerdesign.exciters import HMD, LMS
 from shakerdesign.loads import as_load

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from shakerdesign.design.filters import BandLimit, bandstop_gain, envelope, notch_gain
-from shakerdesign.design.inverse import propose_bands
+from shakerdesign.drive.filters import BandLimit, bandstop_gain, envelope, notch_gain
+from shakerdesign.drive.inverse import propose_bands
 from shakerdesign.exciters import LMS
 from shakerdesign.loads import Load
 from shakerdesign.loads.groundmotion import kanai_tajimi

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 import scipy.signal as ss
 
-from shakerdesign.design._modal import block_diagonalize, simulate, truncate
-from shakerdesign.design.refine import (
+from shakerdesign.drive._modal import block_diagonalize, simulate, truncate
+from shakerdesign.drive.refine import (
     clip_command,
     refine_command,
     scale_command,

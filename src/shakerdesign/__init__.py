@@ -49,7 +49,7 @@ _CATALOGUE = {
     "calibrate_wind": "loads.wind",
     # design
     "design": "pipeline", "DesignResult": "pipeline", "run_design": "pipeline",
-    "Progress": "pipeline", "BandLimit": "design.filters", "propose_bands": "design.inverse",
+    "Progress": "pipeline", "BandLimit": "drive.filters", "propose_bands": "drive.inverse",
     # verify
     "verify_file": "pipeline", "FloorErrors": "verify", "error_metrics": "verify",
     # jobs and rigs

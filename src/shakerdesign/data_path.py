@@ -1,7 +1,8 @@
 """Where the shared, external data sets live (never copied into the repository).
 
-The path comes from the environment variable ``SHAKERDESIGN_DATA``, default ``../shared/data``
-relative to the working directory.
+The path comes from the environment variable ``SHAKERDESIGN_DATA``; without it, from the
+project's own location (``shared/data`` beside a source checkout), so commands and notebooks
+find it from any folder.
 """
 
 from __future__ import annotations
@@ -14,8 +15,20 @@ DEFAULT = "../shared/data"
 
 
 def data_root() -> Path:
-    """The root of the external data sets (absolute; a relative value is from the cwd)."""
-    return Path(os.environ.get(ENV_VAR, DEFAULT)).absolute()
+    """The root of the external data sets, absolute.
+
+    ``$SHAKERDESIGN_DATA`` when set (a relative value is from the current folder); else, in a
+    source checkout, ``shared/data`` beside the project (found from this file, not from the
+    current folder); else ``../shared/data`` from the current folder.
+    """
+    env = os.environ.get(ENV_VAR)
+    if env:
+        return Path(env).absolute()
+    project = Path(__file__).resolve().parents[2]
+    beside = project.parent / "shared" / "data"
+    if (project / "pyproject.toml").is_file() and beside.is_dir():
+        return beside
+    return Path(DEFAULT).absolute()
 
 
 def data_file(*parts: str) -> Path:

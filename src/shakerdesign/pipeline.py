@@ -31,8 +31,8 @@ import scipy.fft as sfft
 
 from . import __version__
 from ._json import jsonable
-from .design.filters import BandLimit
-from .design.inverse import (
+from .drive.filters import BandLimit
+from .drive.inverse import (
     CommandDesign,
     design_command,
     design_gain,
@@ -299,6 +299,24 @@ class DesignResult:
             -> list[Path]:
         """Write this run's outputs into ``out_dir``, and only them.
 
+        Parameters
+        ----------
+        out_dir : path
+            The run's folder (created, or replaced as a whole with ``force``).
+        force : bool
+            Replace an earlier run's folder.
+        figures, report : bool
+            Write the PNG figures and the one-page ``report.html``.
+        formats : sequence of str
+            Command file formats (csv, txt, h5, mat, rpc3).
+        job_toml : dict, optional
+            The job as TOML tables, written as ``job.toml`` (``shakerdesign verify`` reads it).
+
+        Returns
+        -------
+        list of Path
+            The files written.
+
         Everything is written into a fresh sibling folder first and swapped in at the end, so
         the folder never mixes this run's files with an earlier run's, and an interrupted run
         leaves the old folder as it was. An existing folder is replaced only with ``force`` and
@@ -533,7 +551,28 @@ def band_limit_response(y_all: np.ndarray, design: CommandDesign) -> np.ndarray:
 
 def verify_command(model, exciter, load, design: CommandDesign, exciter_d: DiscretePlant,
                    floor_outputs, y_all, progress: Progress, refinement=None) -> DesignResult:
-    """Simulate the coupled model under ``design.command`` and compare with the load response."""
+    """Simulate the coupled model under ``design.command`` and compare with the load response.
+
+    Parameters
+    ----------
+    model, exciter, load
+        The design model, the exciter and the load of the design.
+    design : CommandDesign
+        The command (and its pre-roll, bands and band limit).
+    exciter_d : DiscretePlant
+        The coupled model discretised at the load's rate.
+    floor_outputs : list of str
+        The floor outputs to compare (``"acceleration:5"``, ...).
+    y_all : ndarray
+        Their response to the load over the record and the post-roll.
+    progress : Progress
+    refinement : dict, optional
+        The refinement report to attach.
+
+    Returns
+    -------
+    DesignResult
+    """
     n_rec, n_pre = design.n_record, design.n_preroll
     with progress.step(f"verification ({design.command.size} samples)"):
         y_cmd = exciter_d.simulate(design.command[None, :])

@@ -1,4 +1,4 @@
-"""Refinement of a designed command within the rig's limits (QP, :mod:`.design.refine`).
+"""Refinement of a designed command within the rig's limits (QP, :mod:`.drive.refine`).
 
 Takes a :class:`~shakerdesign.pipeline.DesignResult`, refines its command with the job's limits
 (force or HMD acceleration, stroke, rate; command zero at both ends, stroke and stroke velocity
@@ -20,7 +20,7 @@ import copy
 
 import numpy as np
 
-from .design.refine import clip_command, refine_command, scale_command, scale_to_limits
+from .drive.refine import clip_command, refine_command, scale_command, scale_to_limits
 from .errors import InputError, SolverError
 from .pipeline import DesignResult, Progress, verify_command
 from .plant import parse_output

@@ -30,7 +30,25 @@ from .errors import InputError
 
 def key(kind: str, doc: str, default: Any = None, *, unit: str = "", choices: tuple = (),
         check: str = "", deprecated: str = "") -> Any:
-    """A declared key: the dataclass field with its kind, unit, description and check."""
+    """A declared key: the dataclass field with its kind, unit, description and check.
+
+    Parameters
+    ----------
+    kind : str
+        How a TOML value is checked (see the kinds above).
+    doc : str
+        One line for the schema reference.
+    default
+        The value when the key is absent.
+    unit, choices, check, deprecated
+        The key's unit, its allowed strings, a range check (positive, nonneg, ratio, range),
+        and for a deprecated key what replaces it.
+
+    Returns
+    -------
+    dataclasses.Field
+        The field, its description in ``metadata``.
+    """
     return field(default=default, metadata={"kind": kind, "doc": doc, "unit": unit,
                                             "choices": choices, "check": check,
                                             "deprecated": deprecated})

@@ -44,7 +44,27 @@ def make_exciter(kind: str):
 def build_case(matrices=None, *, exciter: str = "lms", duration_s: float = 900.0,
                fs: float = 10.0, seed: int = 0, wind_file=None, reduced: bool = False,
                calibrate_rms: float | None = CALIBRATION_RMS_M_S2) -> Benchmark76Case:
-    """Model, wind and exciter of the benchmark (see the module doc)."""
+    """Model, wind and exciter of the benchmark (see the module doc).
+
+    Parameters
+    ----------
+    matrices : path, optional
+        The benchmark's .mat file (default: the shared data path).
+    exciter : {"lms", "atmd"}
+        The 500 t exciter on floor 76.
+    duration_s, fs, seed : float, float, int
+        The synthetic across-wind record: length (s), rate (Hz), seed.
+    wind_file : path, optional
+        A per-floor force record instead of the synthetic one.
+    reduced : bool
+        Guyan-reduce onto the 23 kept floors (wind lumped consistently).
+    calibrate_rms : float or None
+        Scale the wind so the uncontrolled 75th floor has this RMS acceleration, m/s^2.
+
+    Returns
+    -------
+    Benchmark76Case
+    """
     from ..loads import wind as wmod
 
     model = load_benchmark76(matrices)
@@ -63,7 +83,22 @@ def build_case(matrices=None, *, exciter: str = "lms", duration_s: float = 900.0
 
 def case_job(case: Benchmark76Case, target: str = "75:acceleration", *, bands="auto",
              envelope_s=(100.0, 100.0), weights=None, rig=None):
-    """The case as a :class:`~shakerdesign.jobs.Job`: ``shakerdesign.design(**job)`` runs it."""
+    """The case as a :class:`~shakerdesign.jobs.Job`: ``shakerdesign.design(**job)`` runs it.
+
+    Parameters
+    ----------
+    case : Benchmark76Case
+    target : str or sequence of str
+        ``"75:acceleration"`` or several, comma-separated.
+    bands, envelope_s, weights
+        Band-stop bands (rad/s, or "auto"/"none"), envelope ramps (s), target weights.
+    rig : RigProfile, optional
+        The rig the command must fit.
+
+    Returns
+    -------
+    Job
+    """
     from ..jobs import Job
 
     targets = tuple(t for t in target.split(",") if t) if isinstance(target, str) \
@@ -77,7 +112,20 @@ def case_job(case: Benchmark76Case, target: str = "75:acceleration", *, bands="a
 
 def run_case(case: Benchmark76Case, target: str = "75:acceleration", *, bands="auto",
              envelope_s=(100.0, 100.0), progress=None, weights=None, rig=None, **kwargs):
-    """Design the case's command (``shakerdesign.design`` on :func:`case_job`)."""
+    """Design the case's command (``shakerdesign.design`` on :func:`case_job`).
+
+    Parameters
+    ----------
+    case, target, bands, envelope_s, weights, rig
+        As :func:`case_job`.
+    progress : Progress, optional
+    **kwargs
+        Further keyword arguments of :func:`shakerdesign.design` (refine, on_exceed, ...).
+
+    Returns
+    -------
+    DesignResult
+    """
     from ..pipeline import design
 
     job = case_job(case, target, bands=bands, envelope_s=envelope_s, weights=weights, rig=rig)

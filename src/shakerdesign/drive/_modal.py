@@ -1,6 +1,6 @@
 """Real block-diagonal (modal) form of a discrete state space, and modal truncation.
 
-The QP refinement (:mod:`shakerdesign.design.refine`) writes the dynamics of every time step as a
+The QP refinement (:mod:`shakerdesign.drive.refine`) writes the dynamics of every time step as a
 constraint ``z[k+1] = A z[k] + b u[k]``. In the physical coordinates of a building ``A`` is dense
 (n x n per step), so the constraint matrix of a full record would hold N n^2 entries; in modal
 coordinates ``A`` is block diagonal with 1x1 and 2x2 blocks and the constraint matrix stays at

@@ -44,7 +44,7 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.signal as ss
 
-from shakerdesign.design._modal import block_diagonalize, simulate, truncate
+from shakerdesign.drive._modal import block_diagonalize, simulate, truncate
 from shakerdesign.errors import InputError, SolverError
 
 #: OSQP settings used unless ``solver_settings`` overrides them. Limits are scaled to 1 and
