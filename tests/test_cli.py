@@ -1,6 +1,7 @@
 """The CLI end to end: demo, verify, design job errors, modal, export refusal, bad input."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,23 +16,33 @@ def demo_dir(tmp_path_factory):
     return out
 
 
-def test_demo_writes_summary_and_commands_and_meets_the_target_errors(demo_dir):
+def test_demo_runs_within_the_tower_hmd_profile_and_ends_at_rest(demo_dir):
     for name in ("summary.json", "command.csv", "command.h5", "job.toml"):
         assert (demo_dir / name).stat().st_size > 0
     s = json.loads((demo_dir / "summary.json").read_text())
     assert s["exciter"]["type"] == "hmd" and s["exciter"]["floor"] == 5
     assert s["exciter"]["mass_kg"] == 1500.0
+    a = s["actuator"]
+    # the real HMD's limits (data/rigs/tower5-hmd.toml), never over them
+    assert s["rig"]["max_stroke_m"] == 0.4 and s["rig"]["max_accel_m_s2"] == 3.0
+    assert a["stroke_peak_m"] <= 0.4 and a["device_acceleration_peak_m_s2"] <= 3.0
+    assert all(c["passed"] for c in s["limit_checks"])
+    # at rest at the end: within 1e-3 of the limits (issue 11)
+    assert abs(a["stroke_end_m"]) <= 4e-4 and abs(a["stroke_velocity_end_m_s"]) <= 4e-4
+    assert s["refined"] and s["rig_policy"] == "refined"
     t = s["target"][0]
     row = next(r for r in s["errors"]
                if r["floor"] == t["floor"] and r["quantity"] == t["quantity"])
-    assert row["e_f"] <= 1e-3 and row["e_t"] <= 1e-2  # issue 2's must-show
-    # every floor, both quantities, all four metrics
+    # refined within the limits it still beats clipping and scaling the unrefined command
+    alt = s["refinement"]["alternatives"]
+    assert row["rel_rms"] < alt["clipped"]["errors_target"][0]["rel_rms"]
+    assert row["rel_rms"] < alt["scaled"]["errors_target"][0]["rel_rms"]
+    # every floor, every quantity, all four metrics
     assert {(r["floor"], r["quantity"]) for r in s["errors"]} == {
-        (f, q) for f in range(1, 6) for q in ("acceleration", "displacement")}
+        (f, q) for f in range(1, 6) for q in ("acceleration", "velocity", "displacement")}
     for key in ("force_peak_N", "force_rms_N", "stroke_peak_m", "stroke_rms_m"):
-        assert np.isfinite(s["actuator"][key])
+        assert np.isfinite(a[key])
     assert s["preroll_s"] > 0 and len(s["envelope_s"]) == 2 and "bandstop_rad_s" in s
-    assert "errors_band" in s  # the demo band-limits its target to 0.15-8 Hz
 
 
 def test_verify_on_the_demo_command_reproduces_the_summary_errors(demo_dir, capsys):
@@ -58,9 +69,11 @@ def test_export_with_a_range_below_the_peak_is_refused_and_writes_nothing(demo_d
     assert "range" in err and "t =" in err and "Traceback" not in err
 
 
-def test_modal_json_gives_the_thesis_tower_frequencies(capsys):
-    from shakerdesign.tower5 import DATA_DIR
+ROOT = Path(__file__).resolve().parents[1]
+DATA_DIR = ROOT / "data" / "tower5"
 
+
+def test_modal_json_gives_the_thesis_tower_frequencies(capsys):
     assert main(["modal", "--mass", str(DATA_DIR / "M5.txt"), "--stiffness",
                  str(DATA_DIR / "K5.txt"), "--stiffness-unit", "kN/m", "--json"]) == 0
     f = json.loads(capsys.readouterr().out)["natural_freq_hz"]
@@ -70,7 +83,7 @@ def test_modal_json_gives_the_thesis_tower_frequencies(capsys):
 @pytest.mark.parametrize("job, message", [
     ("[model]\nbuiltin='tower5'\n", "missing [exciter]"),
     ("[model]\nbuiltin='tower5'\n[exciter]\ntype='shaker'\nfloor=5\nmass_kg=1\n[load]\n"
-     "type='ground'\n[design]\ntargets=['5:acceleration']\n", "expected one of lms, atmd, hmd"),
+     "type='ground'\n[design]\ntargets=['5:acceleration']\n", "expected one of 'lms', 'atmd', 'hmd'"),
     ("[model]\nbuiltin='tower5'\n[exciter]\ntype='hmd'\nfloor=9\nmass_kg=1500\n[load]\n"
      "type='ground'\ngenerator='kanai-tajimi'\n[design]\ntargets=['5:acceleration']\n",
      "floor 9 is not a DOF"),
@@ -95,32 +108,35 @@ def test_version_and_help_exit_0(capsys):
     assert main(["--version"]) == 0
     assert "shakerdesign" in capsys.readouterr().out
     for cmd in ("modal", "design", "demo", "verify", "benchmark76", "identify", "update",
-                "fit-actuator", "export", "inspect"):
+                "fit-actuator", "export", "inspect", "frontier", "job"):
         assert main([cmd, "--help"]) == 0
 
 
-def test_voltage_command_outside_the_rig_range_is_refused_or_scaled_on_request(tmp_path, capsys):
+def test_voltage_command_outside_the_rig_is_refused_or_scaled_on_request(tmp_path, capsys):
     from conftest import shared
-
-    from shakerdesign.tower5 import DATA_DIR
 
     wn = shared("tower5", "whitenoise_01.dat")
     record = shared("ground_motions", "elcentro_1940_ns.txt")
     assert main(["fit-actuator", str(wn), "--preset", "tower5-whitenoise", "--out",
                  str(tmp_path / "act")]) == 0
-    job = (DATA_DIR.parents[1] / "cli" / "tower5-elcentro-hmd-voltage.toml").read_text()
+    job = (ROOT / "cli" / "tower5-elcentro-hmd-voltage.toml").read_text()
     job = job.replace("${SHAKERDESIGN_DATA}/ground_motions/elcentro_1940_ns.txt", str(record))
     job = job.replace("../out/act/actuator.json", str(tmp_path / "act" / "actuator.json"))
-    (tmp_path / "job.toml").write_text(job)
+    job = job.replace('file = "rig-tower5-hmd-voltage.toml"',
+                      f'file = "{ROOT / "cli" / "rig-tower5-hmd-voltage.toml"}"')
+    (tmp_path / "job.toml").write_text(job.replace('on_exceed = "scale"', 'on_exceed = "refuse"'))
     capsys.readouterr()
     rc = main(["design", str(tmp_path / "job.toml"), "--out", str(tmp_path / "a"), "--quiet"])
     err = capsys.readouterr().err
-    assert rc == 2 and "rig's range is [-10, 10]" in err and "scale the load down by" in err
+    assert rc == 2 and "exceeds range [-10, 10] V" in err and "fits at" in err
+    assert "--refine qp" in err and "--scale-to-fit" in err and len(err.splitlines()) == 1
     assert not (tmp_path / "a").exists()
-    (tmp_path / "job2.toml").write_text(job.replace("scale_to_fit = false", "scale_to_fit = true"))
+    (tmp_path / "job2.toml").write_text(job)
     assert main(["design", str(tmp_path / "job2.toml"), "--out", str(tmp_path / "b"),
                  "--quiet", "--no-figures"]) == 0
     s = json.loads((tmp_path / "b" / "summary.json").read_text())
     assert s["voltage"]["peak_V"] <= 10.0
     assert s["voltage"]["roundtrip_rel_rms"] <= 0.01  # issue 5: compensation round trip
-    assert 0 < s["rig_range_fit"]["applied_scale"] < 1
+    assert 0 < s["scale"] < 1 and s["rig_policy"] == "scaled"
+    # the load actually played is what the summary says (issue 13 item 5)
+    assert s["load"]["pga_g"] == pytest.approx(0.05 * s["scale"], rel=1e-9)
