@@ -86,8 +86,9 @@ def test_a_command_whose_non_causal_part_is_cut_by_more_than_one_percent_is_refu
     with pytest.raises(InputError, match=r"non-causal part was cut by 5.4 %"):
         sd.design(model, sd.LMS(1000.0, 1), quake, ["5:acceleration"], bands="none",
                   envelope_s=(1.0, 2.0), preroll_s=0.0)
-    # with the automatic pre-roll the same design is accepted
-    r = sd.design(model, sd.LMS(1000.0, 1), quake, ["5:acceleration"], bands="none",
+    # with the automatic pre-roll and the zeros of T_yu notched the same design is accepted
+    # (un-notched, 32 % of the command's energy sits where the target does not see it)
+    r = sd.design(model, sd.LMS(1000.0, 1), quake, ["5:acceleration"], bands="auto",
                   envelope_s=(1.0, 2.0))
     assert r.design.truncated_energy_fraction < 1e-2
 
