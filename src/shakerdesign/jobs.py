@@ -165,9 +165,9 @@ def build_model(t: ModelSpec, base: Path, where: str) -> BuildingModel:
 
         model = load_benchmark76(_path(t.file, base) if t.file else None)
     else:
-        for k in ("mass", "stiffness"):
-            if getattr(t, k) is None:
-                raise InputError(f"{where}: missing `{k}` (a matrix file) or `builtin`")
+        if t.mass is None or t.stiffness is None:
+            k = "mass" if t.mass is None else "stiffness"
+            raise InputError(f"{where}: missing `{k}` (a matrix file) or `builtin`")
         model = read_model(
             _spec_path(t.mass, base), _spec_path(t.stiffness, base),
             _spec_path(t.damping, base) if t.damping else None, mass_unit=t.mass_unit,

@@ -582,8 +582,9 @@ def verify_command(model, exciter, load, design: CommandDesign, exciter_d: Discr
         errors = FloorErrors.compare(floor_outputs, resp_cmd, resp_load)
         banded = bool(design.bands_rad_s) or design.band_limit is not None
         resp_band = band_limit_response(y_all, design) if banded else None
-        errors_band = FloorErrors.compare(floor_outputs, resp_cmd, resp_band) if banded else None
-        device = {name: y_cmd[exciter_d.outputs.index(name)]
+        errors_band = (FloorErrors.compare(floor_outputs, resp_cmd, resp_band)
+                       if resp_band is not None else None)
+        device: dict[str, np.ndarray] = {name: y_cmd[exciter_d.outputs.index(name)]
                   for name in ("stroke", "stroke_velocity", "device_acceleration", "force",
                                "effective_force") if name in exciter_d.outputs}
     return DesignResult(model, exciter, load, design, exciter_d, floor_outputs, resp_load,
@@ -717,7 +718,8 @@ def refine_within(result: DesignResult, rig, refine, progress: Progress) -> Desi
 def _refine_spec(result: DesignResult, rig, refine) -> dict:
     from dataclasses import asdict, is_dataclass
 
-    spec = asdict(refine) if is_dataclass(refine) else dict(refine or {})
+    spec = (asdict(refine) if is_dataclass(refine) and not isinstance(refine, type)
+            else dict(refine or {}))
     spec = {k: v for k, v in spec.items() if v is not None}
     spec.setdefault("method", "qp")
     if rig is None or all(getattr(rig, k) is None for k in EXCITER_LIMITS):

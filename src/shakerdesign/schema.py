@@ -399,15 +399,15 @@ def _convert(value, meta: dict, where: str):
         return tuple(parse_band(b, where) for b in value)
     if kind == "weights":
         if isinstance(value, dict):
-            out = {}
+            by_floor: dict[str, float] = {}
             for k, v in value.items():
                 try:
                     floor = int(k)
                 except ValueError:
                     raise InputError(f"{where}: key {k!r}: expected a floor number") from None
-                out[str(floor)] = _number(v, f"{where}.{k}", "a weight > 0")
-                _check(out[str(floor)], "positive", f"{where}.{k}", "")
-            return out
+                by_floor[str(floor)] = _number(v, f"{where}.{k}", "a weight > 0")
+                _check(by_floor[str(floor)], "positive", f"{where}.{k}", "")
+            return by_floor
         return _convert(value, {**meta, "kind": "floats", "check": "positive"}, where)
     if kind == "int_or_auto":
         if value == "auto":
@@ -530,7 +530,7 @@ def schema_reference() -> str:
     """Every table and key of a job file with its kind, unit, default and meaning."""
     lines = ["Job files are TOML. Tables and keys (units in brackets, defaults after '='):", ""]
     for name, cls in TABLES.items():
-        lines.append(f"[{name}]  {cls.__doc__.split(':', 1)[1].strip()}")
+        lines.append(f"[{name}]  {(cls.__doc__ or ':').split(':', 1)[1].strip()}")
         for f in fields(cls):
             meta = f.metadata
             if meta["deprecated"]:

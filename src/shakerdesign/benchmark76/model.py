@@ -201,7 +201,7 @@ def lumping_matrix(all_floors, keep_floors, *, method: str = "consistent",
     kept = np.array(keep, dtype=float)
     L = np.zeros((len(keep), len(floors)))
     for j, floor in enumerate(floors):
-        pos = np.searchsorted(kept, floor)
+        pos = int(np.searchsorted(kept, floor))
         if pos < len(keep) and kept[pos] == floor:
             L[pos, j] = 1.0
         elif pos == 0 or pos == len(keep):

@@ -13,7 +13,7 @@ _PREFIXES = [(1e9, "G"), (1e6, "M"), (1e3, "k"), (1.0, ""), (1e-3, "m"), (1e-6, 
 _PREFIXED = ("N", "N/s", "V", "Pa")
 
 
-def si(value: float, unit: str, digits: int = 3) -> str:
+def si(value: float | None, unit: str, digits: int = 3) -> str:
     """``11.9 MN``, ``6.06 kN``, ``0.4 m``: a number with its unit, prefixed where usual."""
     if value is None or not math.isfinite(value):
         return f"{value} {unit}"
