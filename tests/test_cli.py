@@ -83,7 +83,8 @@ def test_modal_json_gives_the_thesis_tower_frequencies(capsys):
 @pytest.mark.parametrize("job, message", [
     ("[model]\nbuiltin='tower5'\n", "missing [exciter]"),
     ("[model]\nbuiltin='tower5'\n[exciter]\ntype='shaker'\nfloor=5\nmass_kg=1\n[load]\n"
-     "type='ground'\n[design]\ntargets=['5:acceleration']\n", "expected one of 'lms', 'atmd', 'hmd'"),
+     "type='ground'\n[design]\ntargets=['5:acceleration']\n",
+     "expected one of 'lms', 'atmd', 'hmd'"),
     ("[model]\nbuiltin='tower5'\n[exciter]\ntype='hmd'\nfloor=9\nmass_kg=1500\n[load]\n"
      "type='ground'\ngenerator='kanai-tajimi'\n[design]\ntargets=['5:acceleration']\n",
      "floor 9 is not a DOF"),
