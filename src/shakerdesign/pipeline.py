@@ -330,6 +330,7 @@ class DesignResult:
         signal = self.command_signal(summary)
         volts = self.voltage_signal(signal)
         out.parent.mkdir(parents=True, exist_ok=True)
+        remove_stale(out)
         tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent))
         try:
             written = []
@@ -383,6 +384,13 @@ def check_out_dir(out: Path, force: bool, marker: str = "summary.json") -> None:
     if not force:
         raise InputError(f"--out {out}: already holds a run ({marker}); pass --force to "
                          "replace it")
+
+
+def remove_stale(out: Path) -> None:
+    """Remove what a killed earlier run into ``out`` left beside it (our own naming only)."""
+    for pattern in (f".{out.name}.*.partial", f".{out.name}.*.old"):
+        for stale in out.parent.glob(pattern):
+            shutil.rmtree(stale, ignore_errors=True)
 
 
 def _swap_in(tmp: Path, out: Path) -> None:
