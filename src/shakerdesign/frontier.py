@@ -149,7 +149,7 @@ def frontier(job, scales, *, max_error: float = 0.05, progress=None) -> Frontier
     FrontierResult
         One point per scale, and the largest scale within ``max_error``.
     """
-    from .pipeline import EXCITER_LIMITS, Progress, design, fit_scale, run_design, scaled_load
+    from .pipeline import EXCITER_LIMITS, Progress, fit_scale, rig_checks, run_design, within_rig
 
     progress = progress or Progress(quiet=True)
     if job.rig is None or all(getattr(job.rig, k) is None for k in EXCITER_LIMITS):
@@ -163,8 +163,6 @@ def frontier(job, scales, *, max_error: float = 0.05, progress=None) -> Frontier
     name, unit, current = _current_scale(job, base)
     if not current > 0:
         raise InputError(f"frontier: the job's load has zero {name}")
-    from .pipeline import rig_checks
-
     fit = fit_scale(rig_checks(base, job.rig))
     base_err = base.target_errors()[0]
     result = FrontierResult(name, unit, base.design.targets[0], max_error,
@@ -173,10 +171,11 @@ def frontier(job, scales, *, max_error: float = 0.05, progress=None) -> Frontier
                                     if getattr(job.rig, k) is not None})
     for s in sorted(float(x) for x in scales):
         factor = s / current
-        load = scaled_load(job.load, factor, f"frontier: {name} {s:g} {unit}")
         with progress.step(f"{name} {s:.4g} {unit}"):
-            r = design(**{**job, "load": load, "on_exceed": "refine", "refine": job.refine},
-                       progress=Progress(quiet=True))
+            # the unrefined design is linear in the record: scaled, not designed again
+            r = within_rig(base.scaled(factor, f"frontier: {name} {s:g} {unit}"), job.rig,
+                           on_exceed="refine", refine=job.refine, actuator=job.actuator,
+                           progress=Progress(quiet=True))
         err = r.target_errors()[0]
         a = r.actuator_summary()
         peaks = {k: a[k] for k in ("stroke_peak_m", "force_peak_N",

@@ -164,6 +164,23 @@ class DesignResult:
     def time_record(self) -> np.ndarray:
         return np.arange(self.design.n_record) / self.design.fs
 
+    def scaled(self, factor: float, why: str = "record scaled") -> DesignResult:
+        """The same design for the record times ``factor``: exact, the design being linear in
+        the load (every signal scales, every relative error stays)."""
+        f = float(factor)
+        d = self.design
+        design = replace(d, command=d.command * f, target=d.target * f,
+                         target_band=d.target_band * f,
+                         reference=None if d.reference is None else d.reference * f)
+        return replace(
+            self, load=scaled_load(self.load, f, why), design=design,
+            response_load=self.response_load * f, response_command=self.response_command * f,
+            response_band=None if self.response_band is None else self.response_band * f,
+            device={k: v * f for k, v in self.device.items()},
+            load_response_padded=self.load_response_padded * f, scale=self.scale * f,
+            voltage=None, limit_checks=[], refinement=None, policy="none",
+            notes=list(self.notes), context=dict(self.context), timings=dict(self.timings))
+
     def target_errors(self) -> list[dict]:
         return [self.errors.get(*parse_output(t)) for t in self.design.targets]
 
@@ -642,18 +659,49 @@ def design(model: BuildingModel, exciter: Exciter, load, targets, *, weights=Non
         The command within the rig, its verification on every floor, the limit checks, and the
         refinement report or the record scale actually played.
     """
+    progress = progress or Progress(quiet=True)
+    result = run_design(model, exciter, as_load(load), list(targets), weights=weights,
+                        bands=bands, band_limit_hz=band_limit_hz, envelope_s=envelope_s,
+                        envelope_shape=envelope_shape, preroll_s=preroll_s,
+                        postroll_s=postroll_s, progress=progress)
+    result = within_rig(result, rig, on_exceed=on_exceed, refine=refine, actuator=actuator,
+                        progress=progress)
+    result.name = name
+    result.timings = dict(progress.timings)
+    return result
+
+
+def within_rig(result: DesignResult, rig, *, on_exceed: str = "refuse", refine=None,
+               actuator=None, progress: Progress | None = None) -> DesignResult:
+    """The unrefined design ``result`` made rig-true: refined, compensated, checked, and
+    refined or scaled when it breaks a limit (``on_exceed``), or :class:`RigLimitError`.
+
+    Parameters
+    ----------
+    result : DesignResult
+        An unconstrained design (:func:`run_design`, or its :meth:`DesignResult.scaled`).
+    rig : RigProfile or None
+        The rig's limits.
+    on_exceed : {"refuse", "refine", "scale"}
+        What to do when the command breaks a limit.
+    refine : RefineSpec or dict, optional
+        Refine by QP within the limits whether or not the unrefined command fits.
+    actuator : ActuatorModel, optional
+        The HMD actuator model (the voltage command is then what the DAQ limits check).
+    progress : Progress, optional
+
+    Returns
+    -------
+    DesignResult
+        Within every limit of ``rig``.
+    """
     if on_exceed not in ("refuse", "refine", "scale"):
         raise InputError(f"on_exceed = {on_exceed!r}: expected 'refuse', 'refine' or 'scale'")
-    if actuator is not None and exciter.command_unit != "m/s^2":
+    if actuator is not None and result.exciter.command_unit != "m/s^2":
         raise InputError(f"[actuator]: the actuator model turns an HMD acceleration command "
-                         f"(m/s^2) into volts; this {exciter.type.upper()} takes "
-                         f"{exciter.command_unit!r}: remove [actuator] or use an HMD")
+                         f"(m/s^2) into volts; this {result.exciter.type.upper()} takes "
+                         f"{result.exciter.command_unit!r}: remove [actuator] or use an HMD")
     progress = progress or Progress(quiet=True)
-    shape = dict(weights=weights, bands=bands, band_limit_hz=band_limit_hz,
-                 envelope_s=envelope_s, envelope_shape=envelope_shape, preroll_s=preroll_s,
-                 postroll_s=postroll_s, progress=progress)
-    load = as_load(load)
-    result = run_design(model, exciter, load, list(targets), **shape)
     _refuse_absurd(result)
     result = _finish(result, rig, refine, actuator, progress)
     violations = [c for c in result.limit_checks if not c.passed]
@@ -666,18 +714,14 @@ def design(model: BuildingModel, exciter: Exciter, load, targets, *, weights=Non
         if factor is not None and factor > 0:
             factor *= 0.999
             progress.note(f"the command breaks the rig: scaling the record by {factor:.4g}")
-            scaled = run_design(model, exciter, scaled_load(load, factor, "on_exceed = scale"),
-                                list(targets), **shape)
-            result = _finish(scaled, rig, None, actuator, progress)
-            result.scale = factor
+            result = _finish(result.scaled(factor, "on_exceed = scale"), rig, None, actuator,
+                             progress)
             result.policy = "scaled"
             violations = [c for c in result.limit_checks if not c.passed]
     if violations:
         raise RigLimitError(violations, fit_scale(result.limit_checks)
                             if result.refinement is None else None,
                             limit_message(violations, result, on_exceed))
-    result.name = name
-    result.timings = dict(progress.timings)
     return result
 
 
@@ -894,5 +938,5 @@ def verify_file(job, signal, where: str = "command") -> dict:
 VERIFY_RTOL = 1e-6
 
 
-__all__ = ["DesignResult", "Progress", "RigLimitError", "VoltageCommand", "design",
+__all__ = ["DesignResult", "Progress", "RigLimitError", "VoltageCommand", "design", "within_rig",
            "run_design", "verify_command", "verify_file", "band_limit_response", "scaled_load"]
