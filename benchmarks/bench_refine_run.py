@@ -19,7 +19,7 @@ import time
 
 import numpy as np
 
-from shakerdesign.benchmark76.case import build_case, run_case
+from shakerdesign.benchmark76.case import benchmark76_case, run_case
 from shakerdesign.data_path import data_file
 from shakerdesign.pipeline import Progress
 from shakerdesign.refine_run import refine_run
@@ -42,7 +42,7 @@ def main() -> int:
     if not data_file("benchmark76", "76dof_MKC_matrix.mat").exists():
         print("benchmark76 matrices not found (set SHAKERDESIGN_DATA); nothing to time")
         return 0
-    case = build_case(exciter="lms", duration_s=900.0, fs=10.0, seed=0)
+    case = benchmark76_case(exciter="lms", duration_s=900.0, fs=10.0, seed=0)
     run = run_case(case, "75:acceleration", bands="auto", envelope_s=(100.0, 100.0))
     rss0 = peak_rss_mb()
     refined, wall = refine(run)
@@ -61,7 +61,7 @@ def main() -> int:
     for name, e in rows:
         print(f"   {name:9s}  {e['e_f']:.5f}   {e['rel_rms']:.4f}")
 
-    short = run_case(build_case(exciter="lms", duration_s=120.0, fs=10.0, seed=0),
+    short = run_case(benchmark76_case(exciter="lms", duration_s=120.0, fs=10.0, seed=0),
                      "75:acceleration", bands="auto", envelope_s=(20.0, 20.0))
     sparse, t_sparse = refine(short, method_qp="sparse")
     dense, t_dense = refine(short, method_qp="dense", solver="CLARABEL")

@@ -4,13 +4,14 @@ earthquake acted on it (Park, thesis ch. 3).
 The public names, by step of the pipeline (``import shakerdesign as sd``)::
 
     model        sd.BuildingModel, sd.read_model, sd.shear_building, sd.modal_analysis,
-                 sd.rayleigh_damping, sd.modal_damping, sd.tower5_model, sd.load_benchmark76
+                 sd.rayleigh_damping, sd.modal_damping, sd.tower5_model, sd.load_benchmark76,
+                 sd.benchmark76_case, sd.benchmark76_job (the 76-story benchmark as a job)
     exciters     sd.Exciter, sd.LMS, sd.ATMD, sd.HMD, sd.building_plant
     loads        sd.Load, sd.GroundMotion, sd.WindLoad, sd.read_record, sd.read_at2,
                  sd.kanai_tajimi, sd.scale_to_pga, sd.synthetic_across_wind, sd.read_wind,
                  sd.calibrate_wind
-    design       sd.design, sd.DesignResult, sd.run_design, sd.BandLimit, sd.propose_bands,
-                 sd.Progress
+    design       sd.design, sd.DesignResult, sd.run_design, sd.within_rig, sd.frontier,
+                 sd.BandLimit, sd.propose_bands, sd.Progress
     verify       sd.verify_file, sd.FloorErrors, sd.error_metrics
     jobs & rigs  sd.load_job, sd.job_from_dict, sd.Job, sd.demo_job, sd.RigProfile,
                  sd.load_rig, sd.hmd_rig_profile
@@ -20,6 +21,7 @@ The public names, by step of the pipeline (``import shakerdesign as sd``)::
                  sd.identify_modes, sd.baruch_update, sd.update_model, sd.load_actuator,
                  sd.fit_actuator
     errors       sd.InputError, sd.SolverError, sd.RigLimitError
+    data         sd.data_file (the shared data path), sd.G0 (standard gravity, m/s^2)
 
 Names are imported on first use (PEP 562), so ``import shakerdesign`` and the CLI start at once.
 """
@@ -37,7 +39,8 @@ _CATALOGUE = {
     "BuildingModel": "model", "read_model": "model", "shear_building": "model",
     "modal_analysis": "model", "rayleigh_damping": "model", "modal_damping": "model",
     "tower5_model": "tower5", "hmd_rig_profile": "tower5",
-    "load_benchmark76": "benchmark76.model",
+    "load_benchmark76": "benchmark76.model", "benchmark76_case": "benchmark76.case",
+    "benchmark76_job": "benchmark76.case", "data_file": "data_path", "G0": "units",
     # exciters
     "Exciter": "exciters", "LMS": "exciters", "ATMD": "exciters", "HMD": "exciters",
     "building_plant": "plant",
@@ -49,6 +52,7 @@ _CATALOGUE = {
     "calibrate_wind": "loads.wind",
     # design
     "design": "pipeline", "DesignResult": "pipeline", "run_design": "pipeline",
+    "within_rig": "pipeline", "frontier": "frontier", "FrontierResult": "frontier",
     "Progress": "pipeline", "BandLimit": "drive.filters", "propose_bands": "drive.inverse",
     # verify
     "verify_file": "pipeline", "FloorErrors": "verify", "error_metrics": "verify",

@@ -41,7 +41,7 @@ def make_exciter(kind: str):
     raise InputError(f"--exciter {kind!r}: expected 'lms' or 'atmd'")
 
 
-def build_case(matrices=None, *, exciter: str = "lms", duration_s: float = 900.0,
+def benchmark76_case(matrices=None, *, exciter: str = "lms", duration_s: float = 900.0,
                fs: float = 10.0, seed: int = 0, wind_file=None, reduced: bool = False,
                calibrate_rms: float | None = CALIBRATION_RMS_M_S2) -> Benchmark76Case:
     """Model, wind and exciter of the benchmark (see the module doc).
@@ -81,7 +81,7 @@ def build_case(matrices=None, *, exciter: str = "lms", duration_s: float = 900.0
     return Benchmark76Case(model, wind, make_exciter(exciter), reduced)
 
 
-def case_job(case: Benchmark76Case, target: str = "75:acceleration", *, bands="auto",
+def benchmark76_job(case: Benchmark76Case, target: str = "75:acceleration", *, bands="auto",
              envelope_s=(100.0, 100.0), weights=None, rig=None):
     """The case as a :class:`~shakerdesign.jobs.Job`: ``shakerdesign.design(**job)`` runs it.
 
@@ -112,12 +112,12 @@ def case_job(case: Benchmark76Case, target: str = "75:acceleration", *, bands="a
 
 def run_case(case: Benchmark76Case, target: str = "75:acceleration", *, bands="auto",
              envelope_s=(100.0, 100.0), progress=None, weights=None, rig=None, **kwargs):
-    """Design the case's command (``shakerdesign.design`` on :func:`case_job`).
+    """Design the case's command (``shakerdesign.design`` on :func:`benchmark76_job`).
 
     Parameters
     ----------
     case, target, bands, envelope_s, weights, rig
-        As :func:`case_job`.
+        As :func:`benchmark76_job`.
     progress : Progress, optional
     **kwargs
         Further keyword arguments of :func:`shakerdesign.design` (refine, on_exceed, ...).
@@ -128,7 +128,7 @@ def run_case(case: Benchmark76Case, target: str = "75:acceleration", *, bands="a
     """
     from ..pipeline import design
 
-    job = case_job(case, target, bands=bands, envelope_s=envelope_s, weights=weights, rig=rig)
+    job = benchmark76_job(case, target, bands=bands, envelope_s=envelope_s, weights=weights, rig=rig)
     result = design(**{**job, **kwargs}, progress=progress)
     result.context["benchmark76"] = {"reduced": case.reduced,
                                      "kept_floors": case.model.dofs if case.reduced else None}

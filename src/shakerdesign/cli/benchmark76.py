@@ -17,7 +17,7 @@ def _parse_pair(text: str, flag: str) -> tuple[float, float]:
 
 
 def _handler(args) -> int:
-    from ..benchmark76.case import build_case, case_job
+    from ..benchmark76.case import benchmark76_case, benchmark76_job
     from ..pipeline import Progress
     from ..schema import parse_bands_text
     from .core import run_and_save
@@ -34,9 +34,9 @@ def _handler(args) -> int:
     say(f"shakerdesign benchmark76: {args.exciter.upper()} 500 t on floor 76, "
         f"{'reduced 23-DOF' if args.reduced else 'full 76-DOF'} model", args)
     with progress.step("model and wind"):
-        case = build_case(args.matrices, exciter=args.exciter, duration_s=args.duration,
+        case = benchmark76_case(args.matrices, exciter=args.exciter, duration_s=args.duration,
                           fs=args.fs, seed=args.seed, wind_file=args.wind, reduced=args.reduced)
-    job = case_job(case, args.target, bands=parse_bands_text(args.bandstop),
+    job = benchmark76_job(case, args.target, bands=parse_bands_text(args.bandstop),
                    envelope_s=_parse_pair(args.envelope, "--envelope"), rig=rig)
     job = apply_rig_args(job, args)
     if job.rig is None:
