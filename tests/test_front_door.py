@@ -33,6 +33,16 @@ def test_every_catalogued_name_resolves_and_the_exciter_base_is_public():
     assert not hasattr(importlib.import_module("shakerdesign.exciters"), "_Exciter")
 
 
+def test_no_submodule_shadows_a_catalogued_name():
+    # a subpackage named like a public function (design/, frontier.py) would replace it on
+    # the package once imported
+    for info in pkgutil.walk_packages(sd.__path__, "shakerdesign."):
+        importlib.import_module(info.name)
+    for name, module in sd._CATALOGUE.items():
+        assert getattr(sd, name) is getattr(importlib.import_module(f"shakerdesign.{module}"),
+                                            name), name
+
+
 def test_sd_design_on_the_demo_job_equals_the_cli_summary_exactly(demo_run):
     result = sd.design(**sd.demo_job())
     assert isinstance(result, sd.DesignResult)

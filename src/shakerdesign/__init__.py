@@ -52,7 +52,7 @@ _CATALOGUE = {
     "calibrate_wind": "loads.wind",
     # design
     "design": "pipeline", "DesignResult": "pipeline", "run_design": "pipeline",
-    "within_rig": "pipeline", "frontier": "frontier", "FrontierResult": "frontier",
+    "within_rig": "pipeline", "frontier": "rig_frontier", "FrontierResult": "rig_frontier",
     "Progress": "pipeline", "BandLimit": "drive.filters", "propose_bands": "drive.inverse",
     # verify
     "verify_file": "pipeline", "FloorErrors": "verify", "error_metrics": "verify",

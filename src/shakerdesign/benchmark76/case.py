@@ -128,7 +128,8 @@ def run_case(case: Benchmark76Case, target: str = "75:acceleration", *, bands="a
     """
     from ..pipeline import design
 
-    job = benchmark76_job(case, target, bands=bands, envelope_s=envelope_s, weights=weights, rig=rig)
+    job = benchmark76_job(case, target, bands=bands, envelope_s=envelope_s, weights=weights,
+                          rig=rig)
     result = design(**{**job, **kwargs}, progress=progress)
     result.context["benchmark76"] = {"reduced": case.reduced,
                                      "kept_floors": case.model.dofs if case.reduced else None}

@@ -8,7 +8,7 @@ from ._common import say, si
 
 
 def _handler(args) -> int:
-    from ..frontier import frontier, parse_scales
+    from ..rig_frontier import frontier, parse_scales
     from ..jobs import load_job
     from ..pipeline import Progress, check_out_dir
 
