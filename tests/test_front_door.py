@@ -37,7 +37,8 @@ def test_no_submodule_shadows_a_catalogued_name():
     # a subpackage named like a public function (design/, frontier.py) would replace it on
     # the package once imported
     for info in pkgutil.walk_packages(sd.__path__, "shakerdesign."):
-        importlib.import_module(info.name)
+        if info.name != "shakerdesign.__main__":
+            importlib.import_module(info.name)
     for name, module in sd._CATALOGUE.items():
         assert getattr(sd, name) is getattr(importlib.import_module(f"shakerdesign.{module}"),
                                             name), name

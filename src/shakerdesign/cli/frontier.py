@@ -8,9 +8,9 @@ from ._common import say, si
 
 
 def _handler(args) -> int:
-    from ..rig_frontier import frontier, parse_scales
     from ..jobs import load_job
     from ..pipeline import Progress, check_out_dir
+    from ..rig_frontier import frontier, parse_scales
 
     scales = parse_scales(args.scales)
     job = load_job(args.job)
