@@ -31,6 +31,7 @@ def _execute(notebook: Path, data_root: Path, tmp_path, monkeypatch) -> str:
     )
 
 
+@pytest.mark.slow
 def test_benchmark76_notebook_reproduces_table_3_2_checks(tmp_path, monkeypatch):
     matrices = shared("benchmark76", "76dof_MKC_matrix.mat")
     out = _execute(ROOT / "notebooks" / "benchmark76.ipynb", matrices.parents[1], tmp_path,
@@ -38,6 +39,7 @@ def test_benchmark76_notebook_reproduces_table_3_2_checks(tmp_path, monkeypatch)
     assert "all checks passed" in out, out[-2000:]
 
 
+@pytest.mark.slow
 def test_tower5_pseudo_earthquake_notebook_checks_pass(tmp_path, monkeypatch):
     shared("ground_motions", "hachinohe_1968_ns.txt")
     record = shared("ground_motions", "elcentro_1940_ns.txt")

@@ -14,7 +14,7 @@ The public names, by step of the pipeline (``import shakerdesign as sd``)::
                  sd.BandLimit, sd.propose_bands, sd.Progress
     verify       sd.verify_file, sd.FloorErrors, sd.error_metrics
     jobs & rigs  sd.load_job, sd.job_from_dict, sd.Job, sd.demo_job, sd.RigProfile,
-                 sd.load_rig, sd.hmd_rig_profile
+                 sd.load_rig, sd.hmd_rig (the tower HMD's)
     files        sd.CommandSignal, sd.read_command, sd.write_command, sd.check_command,
                  sd.evaluate_limits
     identify     sd.read_test_data, sd.read_tower5_whitenoise, sd.estimate_frf,
@@ -38,14 +38,15 @@ _CATALOGUE = {
     # model
     "BuildingModel": "model", "read_model": "model", "shear_building": "model",
     "modal_analysis": "model", "rayleigh_damping": "model", "modal_damping": "model",
-    "tower5_model": "tower5", "hmd_rig_profile": "tower5",
+    "tower5_model": "tower5", "hmd_rig_profile": "tower5", "hmd_rig": "tower5",
     "load_benchmark76": "benchmark76.model", "benchmark76_case": "benchmark76.case",
     "benchmark76_job": "benchmark76.case", "data_file": "data_path", "G0": "units",
     # exciters
     "Exciter": "exciters", "LMS": "exciters", "ATMD": "exciters", "HMD": "exciters",
     "building_plant": "plant",
     # loads
-    "Load": "loads", "GroundMotion": "loads.groundmotion", "read_record": "loads.groundmotion",
+    "Load": "loads", "as_load": "loads", "GroundMotion": "loads.groundmotion",
+    "read_record": "loads.groundmotion",
     "read_at2": "loads.groundmotion", "kanai_tajimi": "loads.groundmotion",
     "scale_to_pga": "loads.groundmotion", "WindLoad": "loads.wind",
     "synthetic_across_wind": "loads.wind", "read_wind": "loads.wind",

@@ -61,6 +61,11 @@ class Job(Mapping):
     spec: JobSpec | None = field(default=None, compare=False)
     base: Path = field(default=Path("."), compare=False)
 
+    def __post_init__(self):
+        # a GroundMotion or WindLoad is taken as it is: the design converts it the same way
+        object.__setattr__(self, "load", as_load(self.load))
+        object.__setattr__(self, "targets", tuple(self.targets))
+
     def __getitem__(self, name: str):
         if name not in DESIGN_KWARGS:
             raise KeyError(name)

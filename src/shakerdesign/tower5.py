@@ -33,3 +33,10 @@ def tower5_model() -> BuildingModel:
 def hmd_rig_profile() -> dict:
     """The tower HMD's rig profile (stroke 0.4 m, acceleration 3 m/s^2, ...) as a table."""
     return tomllib.loads(_data("rigs", "tower5-hmd.toml").read_text())
+
+
+def hmd_rig():
+    """The tower HMD's rig profile as a :class:`~shakerdesign.export.rig.RigProfile`."""
+    from .export.rig import rig_from_dict
+
+    return rig_from_dict(hmd_rig_profile(), "tower5-hmd (shipped)")
