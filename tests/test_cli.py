@@ -141,3 +141,22 @@ def test_voltage_command_outside_the_rig_is_refused_or_scaled_on_request(tmp_pat
     assert 0 < s["scale"] < 1 and s["rig_policy"] == "scaled"
     # the load actually played is what the summary says (issue 13 item 5)
     assert s["load"]["pga_g"] == pytest.approx(0.05 * s["scale"], rel=1e-9)
+
+
+def test_every_option_of_every_command_is_described_without_a_none_default():
+    import argparse
+
+    from shakerdesign.cli import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    undocumented = []
+    for name, p in sub.choices.items():
+        text = p.format_help()
+        assert "(default: None)" not in text, name
+        for action in p._actions:
+            if action.dest == "help":
+                continue
+            if not action.help:
+                undocumented.append(f"{name} {'/'.join(action.option_strings) or action.dest}")
+    assert undocumented == []

@@ -178,3 +178,17 @@ def test_frontier_reports_the_largest_pga_within_the_error(tmp_path, capsys):
     for name in ("frontier.csv", "frontier.png"):
         assert (out / name).stat().st_size > 0
     assert np.isfinite(d["points"][2]["target_rel_rms"])
+
+
+def test_an_unstable_coupled_model_is_refused_before_any_design():
+    import numpy as np
+
+    import shakerdesign as sd
+    from shakerdesign.errors import InputError
+
+    model = sd.tower5_model()
+    bad = model.with_damping(-np.abs(model.C))  # negative damping: modes grow
+    quake = sd.kanai_tajimi(10.0, 100.0, seed=1)
+    # refused by the model checks (C not positive semidefinite) or, failing them, by the pole check
+    with pytest.raises(InputError, match="is unstable: a pole at|semidefinite|negative"):
+        sd.design(bad, sd.HMD(1500.0, 5), quake, ["5:acceleration"])

@@ -528,6 +528,7 @@ def run_design(model: BuildingModel, exciter: Exciter, load, targets, *, weights
 
     with progress.step("building the models"):
         exciter_c = exciter.couple(model)
+        _refuse_unstable(exciter_c, f"{model.name or 'the model'} with the {exciter.type.upper()}")
         exciter_d = exciter_c.discretize(dt)
         target_c = building_plant(model, load.kind, load.floors)
         floor_outputs = [f"{q}:{f}" for q in quantities for f in model.dofs]
@@ -723,6 +724,17 @@ def within_rig(result: DesignResult, rig, *, on_exceed: str = "refuse", refine=N
                             if result.refinement is None else None,
                             limit_message(violations, result, on_exceed))
     return result
+
+
+def _refuse_unstable(plant, what: str) -> None:
+    """A plant with a growing mode gives an exploding command or response: refuse it."""
+    poles = plant.poles()
+    scale = max(1.0, float(np.max(np.abs(poles))))
+    worst = poles[int(np.argmax(poles.real))]
+    if worst.real > 1e-9 * scale:
+        raise InputError(f"{what} is unstable: a pole at {worst.real:.4g} {worst.imag:+.4g}j "
+                         "rad/s has a positive real part (negative damping?); check the model's "
+                         "damping and stiffness")
 
 
 def _refuse_absurd(result: DesignResult) -> None:
