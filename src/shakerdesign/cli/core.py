@@ -65,7 +65,12 @@ def _modal(args) -> int:
 def _design(args) -> int:
     from ..jobs import load_job
 
-    return run_and_save(apply_rig_args(load_job(args.job), args), args)
+    job = load_job(args.job)
+    if job.spec is not None and job.spec.design.target_from == "measured":
+        raise InputError(f"{args.job} [design].target_from = \"measured\": the test building's "
+                         "own target needs its measured FRFs; run `shakerdesign campaign` or "
+                         "`shakerdesign iterate` with this job, or set target_from = \"model\"")
+    return run_and_save(apply_rig_args(job, args), args)
 
 
 def _demo(args) -> int:
