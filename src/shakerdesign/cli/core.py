@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
+from ..errors import InputError
 from ._common import add_out_args, add_rig_args, apply_rig_args, format_run, say
 
 
