@@ -1,0 +1,156 @@
+"""What a hostile tester tried: every bad input is one line on stderr, exit 2, no traceback, and
+nothing written (issue 13's list, run through the real command line)."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from shakerdesign.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+TOWER = ROOT / "data" / "tower5"
+
+JOB = ('[model]\nbuiltin = "tower5"\n[exciter]\ntype = "hmd"\nfloor = 5\nmass_kg = 1500.0\n'
+       '[load]\ntype = "ground"\ngenerator = "kanai-tajimi"\nduration_s = 20.0\nseed = 1\n'
+       'pga_g = 0.05\n[design]\ntargets = ["5:acceleration"]\nbandstop = "none"\n'
+       'band_limit_hz = [0.15, 8.0]\nenvelope_s = [2.0, 5.0]\n')
+
+
+def _run(capsys, argv) -> tuple[int, str]:
+    capsys.readouterr()
+    rc = main([str(a) for a in argv])
+    return rc, capsys.readouterr().err
+
+
+def _one_line_exit_2(rc: int, err: str) -> None:
+    assert rc == 2, err
+    assert "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1, err
+
+
+@pytest.fixture
+def demo_h5(tmp_path_factory):
+    out = tmp_path_factory.mktemp("hostile") / "d"
+    job = out.parent / "job.toml"
+    job.write_text(JOB + "[rig]\nmax_stroke_m = 50.0\nmax_accel_m_s2 = 100.0\n")
+    assert main(["design", str(job), "--out", str(out), "--quiet", "--no-figures"]) == 0
+    return out / "command.h5"
+
+
+@pytest.mark.parametrize("edit, expect", [
+    (lambda t: t.replace("envelope_s = [2.0, 5.0]", "envelope_s = [2.0, 5.0]\npreroll_s = -5"),
+     "preroll_s = -5: expected a number >= 0 s"),
+    (lambda t: t.replace("duration_s = 20.0", "duration_s = 20.0\nfs_hz = 0"),
+     "fs_hz = 0: expected a number > 0 Hz"),
+    (lambda t: t.replace("mass_kg = 1500.0", 'mass_kg = "1500 kg"'),
+     "mass_kg = '1500 kg': expected a number"),
+    (lambda t: t.replace("band_limit_hz = [0.15, 8.0]", "band_limit_hz = [0.15, 80.0]"),
+     "above the load's Nyquist frequency 50 Hz"),
+])
+def test_bad_job_values(tmp_path, capsys, edit, expect):
+    job = tmp_path / "job.toml"
+    job.write_text(edit(JOB))
+    rc, err = _run(capsys, ["design", job, "--out", tmp_path / "out", "--quiet"])
+    _one_line_exit_2(rc, err)
+    assert expect in err and not (tmp_path / "out").exists()
+
+
+def test_a_one_sample_record(tmp_path, capsys):
+    (tmp_path / "one.txt").write_text("12.5\n")
+    job = tmp_path / "job.toml"
+    job.write_text(JOB.replace('generator = "kanai-tajimi"\nduration_s = 20.0\nseed = 1\n',
+                               f'file = "{tmp_path / "one.txt"}"\nunit = "cm/s^2"\ndt_s = 0.01\n'))
+    rc, err = _run(capsys, ["design", job, "--out", tmp_path / "out", "--quiet"])
+    _one_line_exit_2(rc, err)
+    assert not (tmp_path / "out").exists()
+
+
+def test_an_output_folder_that_cannot_be_created(tmp_path, capsys):
+    job = tmp_path / "job.toml"
+    job.write_text(JOB)
+    blocker = tmp_path / "file"
+    blocker.write_text("a file where a folder is expected")
+    rc, err = _run(capsys, ["design", job, "--out", blocker / "out", "--quiet"])
+    _one_line_exit_2(rc, err)
+
+
+def test_export_onto_a_folder(tmp_path, capsys, demo_h5):
+    target = tmp_path / "folder"
+    target.mkdir()
+    rc, err = _run(capsys, ["export", demo_h5, "--to", "csv", "--out", target])
+    _one_line_exit_2(rc, err)
+    assert list(target.iterdir()) == []
+
+
+def test_a_corrupt_command_file_is_refused_by_inspect_export_and_verify(tmp_path, capsys,
+                                                                        demo_h5):
+    bad = tmp_path / "bad.h5"
+    data = bytearray(demo_h5.read_bytes())
+    data[len(data) // 2 : len(data) // 2 + 64] = b"\xff" * 64
+    bad.write_bytes(bytes(data))
+    for argv in (["inspect", bad], ["export", bad, "--to", "csv", "--out", tmp_path / "x.csv"],
+                 ["verify", bad, "--job", demo_h5.parent / "job.toml"]):
+        rc, err = _run(capsys, argv)
+        _one_line_exit_2(rc, err)
+    assert not (tmp_path / "x.csv").exists()
+
+
+def test_a_truncated_csv_is_refused(tmp_path, capsys, demo_h5):
+    csv = tmp_path / "c.csv"
+    assert main(["export", str(demo_h5), "--to", "csv", "--out", str(csv)]) == 0
+    lines = csv.read_text().splitlines(keepends=True)
+    csv.write_text("".join(lines[: len(lines) // 2]))  # cut at a row boundary
+    rc, err = _run(capsys, ["inspect", csv])
+    _one_line_exit_2(rc, err)
+
+
+def test_update_with_nan_in_k(tmp_path, capsys):
+    k = np.loadtxt(TOWER / "K5.txt")
+    k[1, 1] = np.nan
+    np.savetxt(tmp_path / "K.txt", k)
+    modes = tmp_path / "modes.json"
+    modes.write_text(json.dumps({"natural_freq_hz": [0.525, 1.758, 2.95],
+                                 "damping_ratio": [0.02, 0.02, 0.02],
+                                 "mode_shapes": np.eye(5)[:, :3].tolist(),
+                                 "dofs": [1, 2, 3, 4, 5]}))
+    rc, err = _run(capsys, ["update", "--mass", TOWER / "M5.txt", "--stiffness",
+                            tmp_path / "K.txt", "--modes", modes, "--out", tmp_path / "up"])
+    _one_line_exit_2(rc, err)
+    assert not (tmp_path / "up").exists()
+
+
+def test_fit_actuator_with_order_zero(tmp_path, capsys):
+    from conftest import shared
+
+    wn = shared("tower5", "whitenoise_01.dat")
+    rc, err = _run(capsys, ["fit-actuator", wn, "--preset", "tower5-whitenoise", "--order",
+                            "0,0", "--out", tmp_path / "act"])
+    _one_line_exit_2(rc, err)
+    assert not (tmp_path / "act").exists()
+
+
+def test_modal_with_k_zero_is_refused(tmp_path, capsys):
+    np.savetxt(tmp_path / "K.txt", np.zeros((5, 5)))
+    rc, err = _run(capsys, ["modal", "--mass", TOWER / "M5.txt", "--stiffness",
+                            tmp_path / "K.txt", "--json"])
+    _one_line_exit_2(rc, err)
+    assert "stiffness" in err.lower()
+
+
+def test_a_negative_mass_names_the_mass(tmp_path, capsys):
+    m = np.loadtxt(TOWER / "M5.txt")
+    m = np.diag(m) if m.ndim == 1 else m
+    m[2, 2] = -abs(m[2, 2])
+    np.savetxt(tmp_path / "M.txt", m)
+    rc, err = _run(capsys, ["modal", "--mass", tmp_path / "M.txt", "--stiffness",
+                            TOWER / "K5.txt", "--stiffness-unit", "kN/m"])
+    _one_line_exit_2(rc, err)
+    assert "linearly dependent" not in err and "mass" in err.lower()
+
+
+def test_inspect_and_verify_accept_the_rpc3_suffix_export_writes(tmp_path, capsys, demo_h5):
+    out = tmp_path / "c.rpc3"
+    assert main(["export", str(demo_h5), "--to", "rpc3", "--out", str(out)]) == 0
+    assert main(["inspect", str(out)]) == 0
