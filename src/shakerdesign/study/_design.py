@@ -1,0 +1,43 @@
+"""The one place the study package calls the design front door.
+
+Robustness studies and sweeps both need "a job (file or dict) in, a verified design out, and
+optionally its normal outputs written into a folder". Keeping that call here means a change of
+the design API (one validated job schema, a library ``design(...)`` entry point) is one edit.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def run_design_job(job, *, base: Path | None = None, where: str = "job", out=None,
+                   figures: bool = True, force: bool = False, progress=None):
+    """Design and verify one job; with ``out``, write the design's normal outputs there.
+
+    ``job`` is a job file path or a parsed job dict (relative paths from ``base``). Returns
+    ``(job, run)``: the parsed job and its :class:`~shakerdesign.pipeline.DesignRun`. Bad input
+    and commands the rig refuses raise :class:`~shakerdesign.errors.InputError` (nothing is
+    written then: the rig check comes before any file).
+    """
+    from ..export.rig import load_rig, rig_from_dict
+    from ..jobs import dump_toml, job_from_dict, load_job, run_job
+
+    if isinstance(job, dict):
+        raw = job
+        job = job_from_dict(raw, base=Path(".") if base is None else Path(base), where=where)
+    else:
+        raw = None
+        job = load_job(job)
+    run = run_job(job, progress)
+    if out is not None:
+        out = Path(out)
+        rig = None
+        if job.rig:
+            table = {k: v for k, v in job.rig.items() if k != "scale_to_fit"}
+            rig = load_rig(table["file"]) if "file" in table else rig_from_dict(table, "[rig]")
+        run.save(out, force=force, rig=rig, figures=figures, formats=job.formats)
+        if raw is not None:
+            tmp = out / "job.toml.tmp"
+            tmp.write_text(dump_toml(raw))
+            tmp.replace(out / "job.toml")
+    return job, run

@@ -1,0 +1,134 @@
+"""``shakerdesign robustness`` and ``shakerdesign sweep``: thin shells over the study package."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from ..errors import InputError
+
+
+def _say(quiet: bool):
+    def say(line: str) -> None:
+        if not quiet:
+            print(line, file=sys.stderr, flush=True)
+
+    return say
+
+
+def _robustness(args) -> int:
+    import numpy as np
+
+    from .robustness import run_robustness
+
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: exists and is not a folder")
+    if (out / "robustness.json").exists() and not args.force:
+        raise InputError(f"--out {out}: already holds a robustness.json; pass --force to "
+                         "overwrite")
+    result = run_robustness(args.job, freq_cov=args.freq_cov, damping_cov=args.damping_cov,
+                            shape_cov=args.shape_cov, modes_file=args.modes,
+                            n_samples=args.samples, seed=args.seed,
+                            robust_samples=0 if args.no_robust else args.robust_samples,
+                            check_samples=args.check, quiet=args.quiet)
+    written = result.save(out, figures=not args.no_figures, force=args.force)
+    for name, stats in result.target_summary().items():
+        r, e_t, e_f = stats["rel_rms"], stats["e_t"], stats["e_f"]
+        print(f"  target {name} over {args.samples} sampled buildings (nominal command): "
+              f"rel_rms median {r['median']:.3g}, 90th pct {r['p90']:.3g}; e_t median "
+              f"{e_t['median']:.3g}, 90th pct {e_t['p90']:.3g}; e_f median {e_f['median']:.3g}, "
+              f"90th pct {e_f['p90']:.3g}")
+    if result.robust_errors is not None:
+        for name, stats in result.target_summary(result.robust_errors).items():
+            r = stats["rel_rms"]
+            print(f"  target {name} (robust command, designed on {args.robust_samples} other "
+                  f"samples): rel_rms median {r['median']:.3g}, 90th pct {r['p90']:.3g} -> "
+                  f"{'helps' if result.robust_helps() else 'does not help'}")
+    peaks = result.peaks["nominal"]
+    if "stroke_peak_m" in peaks:
+        s = peaks["stroke_peak_m"]
+        print(f"  stroke peak median {np.median(s):.4g} m, 90th pct "
+              f"{np.percentile(s, 90):.4g} m, max {s.max():.4g} m")
+    if result.virtual_test is not None:
+        v = result.virtual_test
+        print(f"  virtual test on {v['n_samples']} samples agrees with the fast path to "
+              f"{v['max_rel_difference']:.2e} of the peak")
+    print(f"  sampling {result.timings_s['samples']:.2f} s; wrote "
+          f"{', '.join(p.name for p in written)} in {out}")
+    return 0
+
+
+def _sweep(args) -> int:
+    from .sweep import load_grid, run_sweep
+
+    grid = load_grid(args.grid)
+    result = run_sweep(grid, args.out, workers=args.workers, scheduler=args.scheduler,
+                       resume=args.resume, retry_failed=args.retry_failed,
+                       threads=args.blas_threads, progress=_say(args.quiet))
+    c = result.counts()
+    print(f"  {len(result.records)} of {grid.n_cases} cases: {c['ok']} ok, {c['failed']} failed,"
+          f" {c['error']} error; ran {len(result.ran)} in {result.elapsed_s:.1f} s, skipped "
+          f"{len(result.skipped)} finished")
+    print(f"  wrote {', '.join(p.name for p in result.written)} in {args.out}")
+    return 0 if c["error"] == 0 else 1
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "robustness", help="error to expect on buildings within the identification's "
+        "uncertainty", description="Design the job's command on its model, play it (frequency "
+        "domain) on sampled test buildings (modal frequencies, damping ratios and optionally "
+        "shapes drawn with the identification's COV or the given ones), and report per floor "
+        "the median and 90th percentile of rel_rms, e_t (Eq. 3.8) and e_f (Eq. 3.9) against "
+        "each sample's own response, the exciter's peaks, and a robust command designed on "
+        "other samples.")
+    p.add_argument("job", help="job file (TOML)")
+    p.add_argument("--modes", metavar="modes.json", help="identification output whose "
+                   "natural_freq_cov / damping_ratio_cov (/ mode_shape_cov) give the COV per "
+                   "mode; modes it lacks keep the flags' values")
+    p.add_argument("--freq-cov", type=float, default=0.01, help="COV of every modal frequency, "
+                   "a ratio (0.01 = 1 %%; default 0.01)")
+    p.add_argument("--damping-cov", type=float, default=0.2, help="COV of every modal damping "
+                   "ratio, a ratio (default 0.2)")
+    p.add_argument("--shape-cov", type=float, default=0.0, help="COV of the mode-shape "
+                   "components, as a ratio of each mode's largest component (default 0: "
+                   "shapes as designed)")
+    p.add_argument("--samples", type=int, default=300, help="sampled test buildings the "
+                   "distributions are taken over (default 300)")
+    p.add_argument("--robust-samples", type=int, default=100, help="other sampled buildings "
+                   "the robust command is designed on (default 100)")
+    p.add_argument("--no-robust", action="store_true", help="skip the robust command")
+    p.add_argument("--check", type=int, default=20, help="samples also played through the "
+                   "time-stepped virtual test to check the fast path (default 20; 0 to skip)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the sampling (default 0)")
+    p.add_argument("--out", required=True, help="output folder (robustness.json, "
+                   "robustness_floors.csv, robustness_samples.csv, robustness.png, "
+                   "command_robust.csv)")
+    p.add_argument("--force", action="store_true", help="overwrite existing outputs")
+    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    p.add_argument("--no-figures", action="store_true", help="skip robustness.png")
+    p.set_defaults(func=_robustness)
+
+    p = sub.add_parser(
+        "sweep", help="run a grid of jobs (joblib or a Dask cluster) into one results table",
+        description="Expand GRID.toml (a base job and a [grid] of dotted job keys -> lists; "
+        "see shakerdesign.study.sweep) into cases, design each into DIR/cases/<id>/, and write "
+        "DIR/results.csv (and results.parquet with pandas + pyarrow): one row per case, "
+        "failures with their reason.")
+    p.add_argument("grid", help="grid file (TOML)")
+    p.add_argument("--out", required=True, help="sweep folder")
+    p.add_argument("--workers", type=int, default=1, help="worker processes (default 1: in "
+                   "this process); with --scheduler local the LocalCluster's size")
+    p.add_argument("--scheduler", metavar="local|ADDRESS", help="run on Dask "
+                   "(dask.distributed): 'local' starts a LocalCluster of --workers processes, "
+                   "an address such as tcp://10.0.0.5:8786 uses that Dask scheduler's workers; "
+                   "without it, joblib on this machine")
+    p.add_argument("--resume", action="store_true", help="skip the cases a previous run of "
+                   "the same grid finished (same job), run the rest")
+    p.add_argument("--retry-failed", action="store_true", help="with --resume, run failed "
+                   "cases again too")
+    p.add_argument("--blas-threads", type=int, default=1, help="BLAS threads per worker "
+                   "(default 1)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    p.set_defaults(func=_sweep)

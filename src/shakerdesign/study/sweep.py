@@ -1,0 +1,498 @@
+"""Sweeps: a grid over job keys expanded into designs, run on joblib or a Dask cluster.
+
+A grid file (TOML) names a base job and the values to sweep::
+
+    # GRID.toml
+    base = "../cli/tower5-elcentro-hmd.toml"   # a job file, or an inline [base] table
+
+    [sweep]                                    # optional
+    name = "records x floors"
+    figures = false                            # each case's design figures (default: false)
+
+    [grid]                                     # dotted job keys -> lists of values
+    "load.file" = ["${SHAKERDESIGN_DATA}/ground_motions/elcentro_1940_ns.txt",
+                   "${SHAKERDESIGN_DATA}/ground_motions/kobe_1995_ns.txt"]
+    "design.targets" = [["3:acceleration"], ["5:acceleration"]]
+    "design.band_limit_hz" = [[0.15, 8.0], [0.3, 8.0]]
+
+The cases are the Cartesian product of the [grid] lists in their order (the last key varies
+fastest), numbered ``case-0001`` ...; a value replaces the entry at its dotted key in a copy of the
+base job (a table value replaces the whole table, e.g. ``"limits" = [{}]``; a missing table is
+created). Relative paths resolve from the base job's folder (the grid file's folder for an inline
+[base]); ``${SHAKERDESIGN_DATA}`` expands to the shared data path.
+
+Each case writes its design's normal outputs into ``DIR/cases/case-NNNN/`` and, last,
+``case.json`` with its status: ``ok``, ``failed`` (the design or the rig refused it: the reason is
+the one-line error) or ``error`` (an unexpected exception, with its type). A case that fails is a
+row of the table, never the end of the sweep. ``--resume`` skips every case whose ``case.json``
+holds the same job (a SHA-256 of it). The results table ``DIR/results.csv`` (and
+``results.parquet`` when pandas and pyarrow are installed) has one row per case, in case order:
+its grid values, status and reason, target errors (e_t Eq. 3.8, e_f Eq. 3.9, rel_rms; the worst
+over the targets, against the full unfiltered load) and the exciter's peaks. Wall times live in
+``sweep.json`` and each ``case.json``, so two runs of the same grid give identical tables.
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import hashlib
+import io
+import itertools
+import json
+import math
+import time
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .._json import jsonable
+from ..data_path import expand
+from ..errors import InputError, SolverError
+
+CASE_FILE = "case.json"
+TABLE_FILE = "results.csv"
+PEAK_KEYS = ("stroke_peak_m", "stroke_velocity_peak_m_s", "device_acceleration_peak_m_s2",
+             "force_peak_N", "command_peak")
+METRIC_KEYS = ("target_e_t", "target_e_f", "target_rel_rms", "target_nrms_eq323")
+
+
+# --------------------------------------------------------------------------------------------
+# The grid
+# --------------------------------------------------------------------------------------------
+@dataclass
+class Grid:
+    """A parsed grid: the base job dict, the folder its paths resolve from, the swept keys."""
+
+    base: dict
+    base_dir: Path
+    keys: list[str]
+    values: list[list]
+    name: str = ""
+    figures: bool = False
+    source: str = "grid"
+
+    @property
+    def n_cases(self) -> int:
+        return math.prod(len(v) for v in self.values)
+
+    def cases(self) -> list[Case]:
+        """Every case of the grid, numbered from 1 in product order."""
+        out = []
+        width = max(4, len(str(self.n_cases)))
+        for i, combo in enumerate(itertools.product(*self.values), start=1):
+            job = copy.deepcopy(self.base)
+            for key, value in zip(self.keys, combo, strict=True):
+                _set_dotted(job, key, copy.deepcopy(value), f"{self.source} [grid] {key!r}")
+            job.setdefault("name", self.name or "sweep case")
+            job["name"] = f"{job['name']} [case-{i:0{width}d}]"
+            out.append(Case(f"case-{i:0{width}d}", dict(zip(self.keys, combo, strict=True)),
+                            job))
+        return out
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "source": self.source, "base_dir": str(self.base_dir),
+                "keys": self.keys, "values": self.values, "n_cases": self.n_cases,
+                "figures": self.figures}
+
+
+@dataclass
+class Case:
+    """One job of a sweep: its id, its grid values and the full job dict."""
+
+    id: str
+    values: dict
+    job: dict
+
+    @property
+    def job_sha256(self) -> str:
+        text = json.dumps(jsonable(self.job), sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _set_dotted(job: dict, key: str, value, where: str) -> None:
+    parts = key.split(".")
+    if not all(parts):
+        raise InputError(f"{where}: expected a dotted job key like 'load.pga_g'")
+    node = job
+    for part in parts[:-1]:
+        child = node.setdefault(part, {})
+        if not isinstance(child, dict):
+            raise InputError(f"{where}: {part!r} is not a table in the base job")
+        node = child
+    node[parts[-1]] = value
+
+
+def load_grid(path) -> Grid:
+    """Read and check a grid file (see the module docstring for its format)."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: grid file not found")
+    try:
+        raw = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"{path}: not valid TOML ({exc})") from None
+    return grid_from_dict(raw, base_dir=path.parent, where=str(path))
+
+
+def grid_from_dict(raw: dict, base_dir: Path = Path("."), where: str = "grid") -> Grid:
+    """A :class:`Grid` from a parsed grid dict; errors name ``where`` and the entry."""
+    unknown = set(raw) - {"base", "grid", "sweep"}
+    if unknown:
+        raise InputError(f"{where}: unknown entries {', '.join(sorted(unknown))}; expected "
+                         "base, [grid] and [sweep]")
+    base = raw.get("base")
+    if isinstance(base, str):
+        base_file = expand(base)
+        base_file = base_file if base_file.is_absolute() else Path(base_dir) / base_file
+        if not base_file.is_file():
+            raise InputError(f"{where}: base = {base!r}: job file {base_file} not found")
+        try:
+            base_job = tomllib.loads(base_file.read_text())
+        except tomllib.TOMLDecodeError as exc:
+            raise InputError(f"{base_file}: not valid TOML ({exc})") from None
+        job_dir = base_file.parent
+    elif isinstance(base, dict):
+        base_job, job_dir = base, Path(base_dir)
+    else:
+        raise InputError(f"{where}: missing 'base' (a job file, or an inline [base] table)")
+    grid = raw.get("grid")
+    if not isinstance(grid, dict) or not grid:
+        raise InputError(f"{where}: missing [grid] table of dotted job keys -> lists of values")
+    for key, values in grid.items():
+        if not isinstance(values, list) or not values:
+            raise InputError(f"{where} [grid] {key!r}: expected a non-empty list of values")
+    sweep = raw.get("sweep", {})
+    if not isinstance(sweep, dict):
+        raise InputError(f"{where}: [sweep] must be a table")
+    bad = set(sweep) - {"name", "figures"}
+    if bad:
+        raise InputError(f"{where} [sweep]: unknown keys {', '.join(sorted(bad))}; expected "
+                         "name, figures")
+    out = Grid(base_job, job_dir, list(grid), [list(v) for v in grid.values()],
+               name=str(sweep.get("name", "")), figures=bool(sweep.get("figures", False)),
+               source=where)
+    out.cases()  # every key lands in a table of the base job (else an InputError naming it)
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# One case (runs in a worker process)
+# --------------------------------------------------------------------------------------------
+def _cell(value) -> str | float | int | bool:
+    """A grid value as a table cell: numbers and strings as they are, the rest as JSON."""
+    if isinstance(value, bool | int | float | str):
+        return value
+    return json.dumps(jsonable(value))
+
+
+def _row_from_run(job, run) -> dict:
+    targets = list(run.design.targets)
+    worst: dict = {k: None for k in METRIC_KEYS}
+    for name in targets:
+        quantity, floor = name.split(":")
+        errs = run.errors.get(int(floor), quantity)
+        for key in METRIC_KEYS:
+            value = errs.get(key.removeprefix("target_"))
+            if value is not None and (worst[key] is None or abs(value) > abs(worst[key])):
+                worst[key] = value
+    act = run.actuator_summary()
+    row = {"targets": ";".join(targets), **worst}
+    row.update({k: act.get(k) for k in PEAK_KEYS})
+    row["command_unit"] = act.get("command_unit")
+    row["preroll_s"] = run.design.preroll_s
+    row["command_duration_s"] = run.design.command.size / run.design.fs
+    checks = run.extra.get("limits_check", [])
+    row["limits_exceeded"] = ";".join(c["limit"] for c in checks if not c["ok"])
+    return row
+
+
+def run_case(task: dict) -> dict:
+    """Design one case and write its folder; never raises for a case that fails.
+
+    ``task``: ``{"id", "values", "job", "job_sha256", "base_dir", "out", "figures",
+    "threads"}``. Returns the case record written to ``case.json``.
+    """
+    from ._design import run_design_job
+    from ._threads import blas_threads
+
+    t0 = time.perf_counter()
+    out = Path(task["out"])
+    out.mkdir(parents=True, exist_ok=True)
+    (out / CASE_FILE).unlink(missing_ok=True)
+    record = {"case": task["id"], "values": task["values"], "job_sha256": task["job_sha256"]}
+    try:
+        with blas_threads(task.get("threads")):
+            job, run = run_design_job(task["job"], base=Path(task["base_dir"]),
+                                      where=f"{task['id']}", out=out,
+                                      figures=task.get("figures", False), force=True)
+        record.update(status="ok", reason="", result=_row_from_run(job, run))
+    except (InputError, SolverError) as exc:
+        record.update(status="failed", reason=str(exc), result={})
+    except Exception as exc:  # a bug must not end the sweep: record it with its type
+        record.update(status="error", reason=f"{type(exc).__name__}: {exc}", result={})
+    record["elapsed_s"] = time.perf_counter() - t0
+    tmp = out / (CASE_FILE + ".tmp")
+    tmp.write_text(json.dumps(jsonable(record, finite_only=True), indent=2) + "\n")
+    tmp.replace(out / CASE_FILE)
+    return record
+
+
+# --------------------------------------------------------------------------------------------
+# The sweep
+# --------------------------------------------------------------------------------------------
+@dataclass
+class SweepResult:
+    """The sweep's records (one per case, in case order) and how it ran."""
+
+    grid: Grid
+    records: list[dict]
+    ran: list[str]
+    skipped: list[str]
+    settings: dict
+    elapsed_s: float
+    written: list[Path] = field(default_factory=list)
+
+    def table(self) -> list[dict]:
+        """One row per case: id, grid values, status, reason, target errors, peaks."""
+        rows = []
+        for rec in self.records:
+            row: dict = {"case": rec["case"]}
+            row.update({k: _cell(rec["values"].get(k)) for k in self.grid.keys})
+            row["status"], row["reason"] = rec["status"], rec["reason"]
+            row.update({k: rec.get("result", {}).get(k) for k in _RESULT_COLUMNS})
+            rows.append(row)
+        return rows
+
+    def counts(self) -> dict:
+        out = {"ok": 0, "failed": 0, "error": 0}
+        for rec in self.records:
+            out[rec["status"]] = out.get(rec["status"], 0) + 1
+        return out
+
+    def to_dict(self) -> dict:
+        return {"grid": self.grid.to_dict(), "settings": self.settings, "counts": self.counts(),
+                "ran": self.ran, "skipped": self.skipped, "elapsed_s": self.elapsed_s,
+                "cases_per_s": len(self.ran) / self.elapsed_s if self.elapsed_s else None,
+                "case_elapsed_s": {r["case"]: r.get("elapsed_s") for r in self.records}}
+
+
+_RESULT_COLUMNS = ("targets", *METRIC_KEYS, *PEAK_KEYS, "command_unit", "preroll_s",
+                   "command_duration_s", "limits_exceeded")
+
+
+def _read_record(folder: Path) -> dict | None:
+    try:
+        return json.loads((folder / CASE_FILE).read_text())
+    except (OSError, json.JSONDecodeError):
+        return None
+
+
+def _eta_line(done: int, total: int, t0: float, rec: dict) -> str:
+    el = time.perf_counter() - t0
+    eta = el / done * (total - done) if done else float("nan")
+    reason = f": {rec['reason']}" if rec["status"] != "ok" else ""
+    return (f"  [{done}/{total}] {rec['case']} {rec['status']} ({rec.get('elapsed_s', 0):.1f} s)"
+            f"{reason[:160]} | elapsed {el:.0f} s, ETA {eta:.0f} s")
+
+
+def _iter_joblib(tasks: list[dict], workers: int, threads: int):
+    from joblib import Parallel, delayed, parallel_config
+
+    if workers == 1:  # in this process, one case after the other
+        for task in tasks:
+            yield run_case(task)
+        return
+    with parallel_config(backend="loky", inner_max_num_threads=threads):
+        yield from Parallel(n_jobs=workers, return_as="generator_unordered")(
+            delayed(run_case)(t) for t in tasks)
+
+
+def _iter_dask(tasks: list[dict], workers: int, threads: int, scheduler: str, say):
+    import dask
+    from dask.distributed import Client, LocalCluster, as_completed
+
+    from ._threads import blas_env
+
+    cluster = None
+    if scheduler == "local":
+        with dask.config.set({"distributed.nanny.pre-spawn-environ": blas_env(threads)}):
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=None)
+        client = Client(cluster)
+    else:
+        try:
+            client = Client(scheduler, timeout="10s")
+        except (OSError, TimeoutError) as exc:
+            raise InputError(f"--scheduler {scheduler}: cannot reach the Dask scheduler "
+                             f"({exc})") from None
+    say(f"  dask: {len(client.scheduler_info()['workers'])} workers at "
+        f"{client.scheduler.address}")
+    try:
+        futures = client.map(run_case, tasks, pure=False)
+        for future in as_completed(futures):
+            yield future.result()
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def run_sweep(grid: Grid, out_dir, *, workers: int = 1, scheduler: str | None = None,
+              resume: bool = False, retry_failed: bool = False, threads: int = 1,
+              progress=None, on_case=None) -> SweepResult:
+    """Run every case of ``grid`` into ``out_dir``; write the results table.
+
+    Parameters
+    ----------
+    grid : Grid
+        The parsed grid (:func:`load_grid`).
+    out_dir : path-like
+        The sweep folder: ``cases/<id>/``, ``results.csv`` (and ``.parquet``), ``sweep.json``.
+    workers : int
+        Worker processes (joblib's loky on this machine; with ``scheduler="local"`` the size
+        of the Dask ``LocalCluster``). 1 with no scheduler runs in this process.
+    scheduler : None | "local" | "tcp://HOST:PORT"
+        None: joblib. ``"local"``: a Dask ``LocalCluster``; an address: that Dask scheduler
+        (its workers need shakerdesign installed and the data path).
+    resume : bool
+        Skip cases whose ``case.json`` holds the same job (``retry_failed``: except failures).
+    threads : int
+        BLAS threads per worker.
+    progress : callable, optional
+        Called with one text line per event (count, ETA).
+    on_case : callable, optional
+        Called with each finished case's record (e.g. to stop a sweep in a test).
+
+    Returns
+    -------
+    SweepResult
+    """
+    if workers < 1:
+        raise InputError(f"--workers {workers}: expected at least 1")
+    if threads < 1:
+        raise InputError(f"--blas-threads {threads}: expected at least 1")
+    if scheduler is not None and scheduler != "local" and "://" not in scheduler:
+        raise InputError(f"--scheduler {scheduler!r}: expected 'local' or an address like "
+                         "tcp://10.0.0.5:8786")
+    say = progress or (lambda line: None)
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: exists and is not a folder")
+    cases = grid.cases()
+    records: dict[str, dict] = {}
+    tasks, skipped = [], []
+    for case in cases:
+        folder = out / "cases" / case.id
+        sha = case.job_sha256
+        if resume:
+            rec = _read_record(folder)
+            if rec and rec.get("job_sha256") == sha and not (
+                    retry_failed and rec.get("status") != "ok"):
+                records[case.id] = rec
+                skipped.append(case.id)
+                continue
+        tasks.append({"id": case.id, "values": case.values, "job": case.job, "job_sha256": sha,
+                      "base_dir": str(grid.base_dir), "out": str(folder),
+                      "figures": grid.figures, "threads": threads})
+    if not resume and (out / TABLE_FILE).exists():
+        raise InputError(f"--out {out}: already holds a sweep ({TABLE_FILE}); pass --resume to "
+                         "finish it, or choose another folder")
+    out.mkdir(parents=True, exist_ok=True)
+    engine = "joblib" if scheduler is None else f"dask ({scheduler})"
+    say(f"shakerdesign sweep: {len(cases)} cases, {len(skipped)} finished before, "
+        f"{len(tasks)} to run on {engine} with {workers} worker(s)")
+    settings = {"engine": engine, "workers": workers, "blas_threads": threads,
+                "resume": resume}
+    t0 = time.perf_counter()
+    ran: list[str] = []
+    try:
+        if tasks:
+            stream = (_iter_joblib(tasks, workers, threads) if scheduler is None
+                      else _iter_dask(tasks, workers, threads, scheduler, say))
+            for rec in stream:
+                records[rec["case"]] = rec
+                ran.append(rec["case"])
+                say(_eta_line(len(ran), len(tasks), t0, rec))
+                if on_case is not None:
+                    on_case(rec)
+    finally:
+        result = SweepResult(grid, [records[c.id] for c in cases if c.id in records],
+                             sorted(ran), skipped, settings, time.perf_counter() - t0)
+        result.written = write_results(result, out)
+    return result
+
+
+def _csv_text(rows: list[dict]) -> str:
+    buf = io.StringIO()
+    if rows:
+        writer = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: ("" if v is None else v) for k, v in row.items()})
+    return buf.getvalue()
+
+
+def write_results(result: SweepResult, out: Path) -> list[Path]:
+    """results.csv (always), results.parquet (pandas + pyarrow), sweep.json, sweep.png."""
+    rows = result.table()
+    written = []
+    tmp = out / (TABLE_FILE + ".tmp")
+    tmp.write_text(_csv_text(rows))
+    tmp.replace(out / TABLE_FILE)
+    written.append(out / TABLE_FILE)
+    try:
+        import pandas as pd
+        import pyarrow  # noqa: F401
+    except ImportError:
+        pass
+    else:
+        tmp = out / "results.parquet.tmp"
+        pd.DataFrame(rows).to_parquet(tmp)
+        tmp.replace(out / "results.parquet")
+        written.append(out / "results.parquet")
+    tmp = out / "sweep.json.tmp"
+    tmp.write_text(json.dumps(jsonable(result.to_dict(), finite_only=True), indent=2) + "\n")
+    tmp.replace(out / "sweep.json")
+    written.append(out / "sweep.json")
+    if rows:
+        written.append(sweep_figure(result, out / "sweep.png"))
+    return written
+
+
+def read_table(path) -> list[dict]:
+    """A results.csv back as rows of strings (empty cells: '')."""
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def sweep_figure(result: SweepResult, path) -> Path:
+    """Target rel_rms of every case against its stroke peak; failures listed with their case."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = result.table()
+    ok = [r for r in rows if r["status"] == "ok"]
+    bad = [r for r in rows if r["status"] != "ok"]
+    fig, ax = plt.subplots(figsize=(8, 5))
+    if ok:
+        x = [r["stroke_peak_m"] for r in ok]
+        y = [r["target_rel_rms"] for r in ok]
+        ax.scatter(x, y, s=18, color="tab:blue", label=f"{len(ok)} designed cases")
+        for r, xi, yi in zip(ok, x, y, strict=True):
+            ax.annotate(r["case"].removeprefix("case-"), (xi, yi), fontsize=6, alpha=0.6)
+    ax.set_xlabel("exciter stroke peak [m]")
+    ax.set_ylabel("target relative RMS error [-] (vs the full unfiltered load)")
+    title = result.grid.name or "sweep"
+    if bad:
+        title += f" - {len(bad)} failed: " + ", ".join(r["case"].removeprefix("case-")
+                                                     for r in bad[:12])
+    ax.set_title(title, fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
