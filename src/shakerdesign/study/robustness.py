@@ -132,6 +132,8 @@ def sample_buildings(model: BuildingModel, uncertainty: ModalUncertainty, n_samp
     """``n_samples`` test buildings around ``model`` (see the module docstring for the model)."""
     modes = modal_analysis(model)
     phi, omega, zeta = modes.mode_shapes, modes.omega, modes.damping_ratio
+    if model.C is None or zeta is None:
+        raise InputError("sample_buildings: the design model has no damping matrix C")
     n = omega.size
     MPhi = model.M @ phi
     residual_C = model.C - MPhi @ np.diag(2 * zeta * omega) @ MPhi.T
@@ -355,7 +357,8 @@ def robust_command(player: FastPlayer, samples: BuildingSamples) -> tuple[np.nda
     info = {"truncated_energy_fraction": 0.0 if total == 0 else
             float(1 - np.sum(kept**2) / total), "singular_bins": singular,
             "n_samples": len(samples.models)}
-    return kept * envelope(player.n_cmd, player.fs, *d.envelope_s, d.envelope_shape), info
+    t1, t2 = d.envelope_s
+    return kept * envelope(player.n_cmd, player.fs, t1, t2, d.envelope_shape), info
 
 
 # --------------------------------------------------------------------------------------------
@@ -493,6 +496,7 @@ class RobustnessResult:
         from ..export.signal import CommandSignal
 
         s = self.settings
+        assert self.robust_command is not None
         meta = {"robust_design": self.robust_info, "uncertainty": s["uncertainty"],
                 "job": s.get("job"), "targets": self.targets}
         sig = CommandSignal(self.robust_command[None, :], s["fs_hz"], ["command"],
