@@ -202,6 +202,10 @@ def _row_from_run(job, run) -> dict:
     row["command_unit"] = act.get("command_unit")
     row["preroll_s"] = run.design.preroll_s
     row["command_duration_s"] = run.design.command.size / run.design.fs
+    fit = run.extra.get("rig_range_fit", {})
+    row["rig_scale_applied"] = fit.get("applied_scale", 1.0)
+    peak = max(abs(float(run.load.data.max())), abs(float(run.load.data.min())))
+    row["load_peak_SI"] = peak  # PGA in m/s^2 for a ground motion, the largest force (N) else
     checks = run.extra.get("limits_check", [])
     row["limits_exceeded"] = ";".join(c["limit"] for c in checks if not c["ok"])
     return row
@@ -278,7 +282,7 @@ class SweepResult:
 
 
 _RESULT_COLUMNS = ("targets", *METRIC_KEYS, *PEAK_KEYS, "command_unit", "preroll_s",
-                   "command_duration_s", "limits_exceeded")
+                   "command_duration_s", "rig_scale_applied", "load_peak_SI", "limits_exceeded")
 
 
 def _read_record(folder: Path) -> dict | None:
@@ -491,7 +495,8 @@ def sweep_figure(result: SweepResult, path) -> Path:
                                                      for r in bad[:12])
     ax.set_title(title, fontsize=9)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    if ok:
+        ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
