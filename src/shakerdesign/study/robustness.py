@@ -696,16 +696,14 @@ def run_robustness(job, *, freq_cov: float = 0.01, damping_cov: float = 0.2,
 def robustness_figure(result: RobustnessResult, path) -> Path:
     """Per floor median/90th percentile of rel_rms, the target's distribution, the stroke peaks,
     and the 90th-percentile sample's target: own response vs the command's, and the difference."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # no pyplot: no backend switch, no global figures
     from matplotlib.ticker import MaxNLocator
 
     variants = [("nominal", result.nominal_errors, "tab:blue")]
     if result.robust_errors is not None:
         variants.append(("robust", result.robust_errors, "tab:orange"))
-    fig, axes = plt.subplots(2, 2, figsize=(12, 8))
+    fig = Figure(figsize=(12, 8))
+    axes = fig.subplots(2, 2)
     ax = axes[0, 0]
     acc = [j for j, n in enumerate(result.floor_outputs) if n.startswith("acceleration:")]
     floors = np.array([int(result.floor_outputs[j].split(":")[1]) for j in acc])
@@ -758,5 +756,4 @@ def robustness_figure(result: RobustnessResult, path) -> Path:
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return Path(path)

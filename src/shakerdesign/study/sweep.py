@@ -472,15 +472,13 @@ def read_table(path) -> list[dict]:
 
 def sweep_figure(result: SweepResult, path) -> Path:
     """Target rel_rms of every case against its stroke peak; failures listed with their case."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # no pyplot: no backend switch, no global figures
 
     rows = result.table()
     ok = [r for r in rows if r["status"] == "ok"]
     bad = [r for r in rows if r["status"] != "ok"]
-    fig, ax = plt.subplots(figsize=(8, 5))
+    fig = Figure(figsize=(8, 5))
+    ax = fig.subplots()
     if ok:
         x = [r["stroke_peak_m"] for r in ok]
         y = [r["target_rel_rms"] for r in ok]
@@ -499,5 +497,4 @@ def sweep_figure(result: SweepResult, path) -> Path:
         ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return Path(path)
