@@ -112,7 +112,9 @@ def test_resume_runs_a_case_again_when_its_job_changed(tmp_path):
     assert run_sweep(changed, tmp_path / "sw", resume=True).ran == ["case-0001"]
 
 
+@pytest.mark.slow
 def test_joblib_and_a_dask_localcluster_of_two_workers_give_identical_tables(tmp_path):
+    """5-20 s: most of it starting the worker processes (loky, then the Dask cluster)."""
     pytest.importorskip("dask.distributed")
     grid = small_grid()
     a = run_sweep(grid, tmp_path / "joblib", workers=2)

@@ -21,6 +21,7 @@ def run_design_job(job, *, base: Path | None = None, where: str = "job", out=Non
     """
     from ..export.rig import load_rig, rig_from_dict
     from ..jobs import dump_toml, job_from_dict, load_job, run_job
+    from ._io import write_atomic
 
     if isinstance(job, dict):
         raw = job
@@ -37,7 +38,5 @@ def run_design_job(job, *, base: Path | None = None, where: str = "job", out=Non
             rig = load_rig(table["file"]) if "file" in table else rig_from_dict(table, "[rig]")
         run.save(out, force=force, rig=rig, figures=figures, formats=job.formats)
         if raw is not None:
-            tmp = out / "job.toml.tmp"
-            tmp.write_text(dump_toml(raw))
-            tmp.replace(out / "job.toml")
+            write_atomic(out / "job.toml", dump_toml(raw))
     return job, run

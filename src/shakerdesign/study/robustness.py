@@ -45,6 +45,7 @@ from ..errors import InputError
 from ..model import BuildingModel, modal_analysis
 from ..plant import DiscretePlant, _observed_states, _schur_freqresp, building_plant
 from ..verify import error_metrics
+from ._io import csv_text, write_atomic
 
 METRICS = ("rel_rms", "e_t", "e_f")
 QUANTITIES = ("acceleration", "displacement")
@@ -458,11 +459,11 @@ class RobustnessResult:
         for name in names:
             if (out / name).exists() and not force:
                 raise InputError(f"{out / name}: already exists; pass --force to overwrite")
-        written = [_write_atomic(out / names[0], json.dumps(jsonable(self.to_dict(),
+        written = [write_atomic(out / names[0], json.dumps(jsonable(self.to_dict(),
                                                                       finite_only=True),
                                                              indent=2) + "\n")]
-        written.append(_write_atomic(out / names[1], _csv(self.floor_table())))
-        written.append(_write_atomic(out / names[2], _csv(self.sample_rows())))
+        written.append(write_atomic(out / names[1], csv_text(self.floor_table())))
+        written.append(write_atomic(out / names[2], csv_text(self.sample_rows())))
         if self.robust_command is not None:
             written.append(self._write_robust_command(out / "command_robust.csv", force))
         if figures:
@@ -502,26 +503,6 @@ class RobustnessResult:
         sig = CommandSignal(self.robust_command[None, :], s["fs_hz"], ["command"],
                             [s["command_unit"]], t0=-s["preroll_s"], metadata=meta)
         return write_command(sig, path, force=force)
-
-
-def _write_atomic(path: Path, text: str) -> Path:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
-    return path
-
-
-def _csv(rows: list[dict]) -> str:
-    import csv
-    import io
-
-    buf = io.StringIO()
-    if rows:
-        writer = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
-        writer.writeheader()
-        for row in rows:
-            writer.writerow({k: ("" if v is None else v) for k, v in row.items()})
-    return buf.getvalue()
 
 
 def _peaks(device: dict) -> dict:

@@ -37,18 +37,17 @@ from __future__ import annotations
 import copy
 import csv
 import hashlib
-import io
 import itertools
 import json
 import math
 import time
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from .._json import jsonable
 from ..data_path import expand
 from ..errors import InputError, SolverError
+from ._io import csv_text, read_toml, write_atomic
 
 CASE_FILE = "case.json"
 TABLE_FILE = "results.csv"
@@ -126,13 +125,7 @@ def _set_dotted(job: dict, key: str, value, where: str) -> None:
 def load_grid(path) -> Grid:
     """Read and check a grid file (see the module docstring for its format)."""
     path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{path}: grid file not found")
-    try:
-        raw = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{path}: not valid TOML ({exc})") from None
-    return grid_from_dict(raw, base_dir=path.parent, where=str(path))
+    return grid_from_dict(read_toml(path, "grid file"), base_dir=path.parent, where=str(path))
 
 
 def grid_from_dict(raw: dict, base_dir: Path = Path("."), where: str = "grid") -> Grid:
@@ -147,10 +140,7 @@ def grid_from_dict(raw: dict, base_dir: Path = Path("."), where: str = "grid") -
         base_file = base_file if base_file.is_absolute() else Path(base_dir) / base_file
         if not base_file.is_file():
             raise InputError(f"{where}: base = {base!r}: job file {base_file} not found")
-        try:
-            base_job = tomllib.loads(base_file.read_text())
-        except tomllib.TOMLDecodeError as exc:
-            raise InputError(f"{base_file}: not valid TOML ({exc})") from None
+        base_job = read_toml(base_file, "base job file")
         job_dir = base_file.parent
     elif isinstance(base, dict):
         base_job, job_dir = base, Path(base_dir)
@@ -236,9 +226,7 @@ def run_case(task: dict) -> dict:
     except Exception as exc:  # a bug must not end the sweep: record it with its type
         record.update(status="error", reason=f"{type(exc).__name__}: {exc}", result={})
     record["elapsed_s"] = time.perf_counter() - t0
-    tmp = out / (CASE_FILE + ".tmp")
-    tmp.write_text(json.dumps(jsonable(record, finite_only=True), indent=2) + "\n")
-    tmp.replace(out / CASE_FILE)
+    write_atomic(out / CASE_FILE, json.dumps(jsonable(record, finite_only=True), indent=2) + "\n")
     return record
 
 
@@ -427,24 +415,11 @@ def run_sweep(grid: Grid, out_dir, *, workers: int = 1, scheduler: str | None = 
     return result
 
 
-def _csv_text(rows: list[dict]) -> str:
-    buf = io.StringIO()
-    if rows:
-        writer = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
-        writer.writeheader()
-        for row in rows:
-            writer.writerow({k: ("" if v is None else v) for k, v in row.items()})
-    return buf.getvalue()
-
-
 def write_results(result: SweepResult, out: Path) -> list[Path]:
     """results.csv (always), results.parquet (pandas + pyarrow), sweep.json, sweep.png."""
     rows = result.table()
     written = []
-    tmp = out / (TABLE_FILE + ".tmp")
-    tmp.write_text(_csv_text(rows))
-    tmp.replace(out / TABLE_FILE)
-    written.append(out / TABLE_FILE)
+    written.append(write_atomic(out / TABLE_FILE, csv_text(rows)))
     try:
         import pandas as pd
         import pyarrow  # noqa: F401
@@ -455,10 +430,8 @@ def write_results(result: SweepResult, out: Path) -> list[Path]:
         pd.DataFrame(rows).to_parquet(tmp)
         tmp.replace(out / "results.parquet")
         written.append(out / "results.parquet")
-    tmp = out / "sweep.json.tmp"
-    tmp.write_text(json.dumps(jsonable(result.to_dict(), finite_only=True), indent=2) + "\n")
-    tmp.replace(out / "sweep.json")
-    written.append(out / "sweep.json")
+    written.append(write_atomic(out / "sweep.json", json.dumps(
+        jsonable(result.to_dict(), finite_only=True), indent=2) + "\n"))
     if rows:
         written.append(sweep_figure(result, out / "sweep.png"))
     return written
