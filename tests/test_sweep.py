@@ -126,6 +126,21 @@ def test_joblib_and_a_dask_localcluster_of_two_workers_give_identical_tables(tmp
     assert timing["counts"] == {"ok": 2, "failed": 2, "error": 0}
 
 
+@pytest.mark.slow
+def test_a_dask_scheduler_address_runs_the_cases_on_its_workers(tmp_path):
+    """5-15 s: a cluster of two workers started here stands for a research group's scheduler."""
+    distributed = pytest.importorskip("dask.distributed")
+    grid = small_grid(**{"design.targets": [["3:acceleration"], ["5:acceleration"]]})
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1,
+                                  dashboard_address=None) as cluster:
+        result = run_sweep(grid, tmp_path / "remote", scheduler=cluster.scheduler_address)
+    assert result.settings["engine"] == f"dask ({cluster.scheduler_address})"
+    assert result.counts() == {"ok": 2, "failed": 0, "error": 0}
+    run_sweep(grid, tmp_path / "here")
+    assert (tmp_path / "remote" / "results.csv").read_text() == \
+        (tmp_path / "here" / "results.csv").read_text()
+
+
 def test_sweep_help_names_the_dask_scheduler_option(capsys):
     assert main(["sweep", "--help"]) == 0
     text = capsys.readouterr().out

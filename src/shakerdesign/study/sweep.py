@@ -392,8 +392,9 @@ def run_sweep(grid: Grid, out_dir, *, workers: int = 1, scheduler: str | None = 
                          "finish it, or choose another folder")
     out.mkdir(parents=True, exist_ok=True)
     engine = "joblib" if scheduler is None else f"dask ({scheduler})"
+    pool = "" if scheduler not in (None, "local") else f" with {workers} worker(s)"
     say(f"shakerdesign sweep: {len(cases)} cases, {len(skipped)} finished before, "
-        f"{len(tasks)} to run on {engine} with {workers} worker(s)")
+        f"{len(tasks)} to run on {engine}{pool}")
     settings = {"engine": engine, "workers": workers, "blas_threads": threads,
                 "resume": resume}
     t0 = time.perf_counter()
