@@ -14,10 +14,28 @@ def run_design_job(job, *, base: Path | None = None, where: str = "job", out=Non
                    figures: bool = True, force: bool = False, progress=None):
     """Design and verify one job; with ``out``, write the design's normal outputs there.
 
-    ``job`` is a job file path or a parsed job dict (relative paths from ``base``). Returns
-    ``(job, run)``: the parsed job and its :class:`~shakerdesign.pipeline.DesignRun`. Bad input
-    and commands the rig refuses raise :class:`~shakerdesign.errors.InputError` (nothing is
-    written then: the rig check comes before any file).
+    Bad input and commands the rig refuses raise :class:`~shakerdesign.errors.InputError`
+    (nothing is written then: the rig check comes before any file).
+
+    Parameters
+    ----------
+    job : path or dict
+        A job file, or a parsed job dict whose relative paths resolve from ``base``.
+    base : path, optional
+        Folder of a job dict's relative paths (default: the current folder).
+    where : str
+        How error messages name a job dict.
+    out : path, optional
+        Folder for summary.json, the command files, job.toml (a dict job) and figures.
+    figures, force : bool
+        Write the design's figures; overwrite existing outputs.
+    progress : Progress, optional
+        Step lines on stderr.
+
+    Returns
+    -------
+    (Job, DesignRun)
+        The parsed job and its verified design.
     """
     from ..export.rig import load_rig, rig_from_dict
     from ..jobs import dump_toml, job_from_dict, load_job, run_job

@@ -81,10 +81,25 @@ def _check_cov(value: float, flag: str) -> float:
 
 def modal_uncertainty(n_modes: int, freq_cov: float = 0.01, damping_cov: float = 0.2,
                       shape_cov: float = 0.0, modes_file=None) -> ModalUncertainty:
-    """The COVs to sample with: the given ones, or per mode from an identification's
-    ``modes.json`` (``natural_freq_cov``, ``damping_ratio_cov``, and ``mode_shape_cov`` when it
-    has one), mode k of the file standing for mode k of the model; modes the file lacks, or
-    whose COV is missing (NaN, null), keep the given values."""
+    """The COVs to sample with: the given ones, or per mode from an identification.
+
+    Parameters
+    ----------
+    n_modes : int
+        Modes of the design model.
+    freq_cov, damping_cov, shape_cov : float
+        COV (a ratio) of every modal frequency, damping ratio, and mode-shape component (the
+        last relative to the mode's largest component).
+    modes_file : path, optional
+        A ``modes.json`` (``shakerdesign identify``: bootstrap COV per mode, Table 3.4's
+        counterpart) whose ``natural_freq_cov``, ``damping_ratio_cov`` (and ``mode_shape_cov``
+        when present) replace the given values; mode k of the file stands for mode k of the
+        model; modes it lacks, or whose COV is missing (NaN, null), keep the given values.
+
+    Returns
+    -------
+    ModalUncertainty
+    """
     f = np.full(n_modes, _check_cov(freq_cov, "--freq-cov"))
     z = np.full(n_modes, _check_cov(damping_cov, "--damping-cov"))
     s = np.full(n_modes, _check_cov(shape_cov, "--shape-cov"))
