@@ -165,10 +165,15 @@ def test_modes_file_covs_replace_the_given_ones_per_mode(tmp_path):
 
 def test_study_reports_the_stroke_distribution_and_the_virtual_test(short_run):
     cov = modal_uncertainty(5, 0.01, 0.2)
-    result = robustness_study(short_run, cov, n_samples=12, seed=2, robust_samples=0,
+    result = robustness_study(short_run, cov, n_samples=12, seed=2, robust_samples=5,
                               check_samples=3)
     stroke = result.peaks["nominal"]["stroke_peak_m"]
     assert stroke.shape == (12,) and np.all(stroke > 0)
+    # an HMD's acceleration is its command, whichever command is played
+    for variant, u in (("nominal", short_run.design.command), ("robust", result.robust_command)):
+        np.testing.assert_allclose(result.peaks[variant]["device_acceleration_peak_m_s2"],
+                                   np.abs(u).max(), rtol=1e-12)
+    assert not np.allclose(result.peaks["robust"]["stroke_peak_m"], stroke, rtol=1e-9)
     assert result.virtual_test["n_samples"] == 3
     assert result.virtual_test["max_rel_difference"] < 1e-6
     rows = result.floor_table()
@@ -212,3 +217,18 @@ envelope_s = [2.0, 5.0]
                  "--quiet"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--freq-cov" in err[0]
+
+
+def test_a_robust_command_the_rig_refuses_is_reported_and_not_written(tmp_path):
+    job = short_job()
+    job["limits"] = {"max_stroke_m": 0.4}
+    job["rig"] = {"max_stroke_m": 0.4}  # the tower's HMD stroke: this quake needs more
+    result = run_robustness(job, n_samples=8, robust_samples=4, check_samples=0, quiet=True)
+    written = result.save(tmp_path, figures=False)
+    assert not (tmp_path / "command_robust.csv").exists()
+    assert all(p.name != "command_robust.csv" for p in written)
+    doc = json.loads((tmp_path / "robustness.json").read_text())
+    assert "stroke" in doc["robust"]["refused_by_rig"]
+    stroke = [r for r in doc["limits"] if r["command"] == "nominal"][0]
+    assert stroke["limit"] == "max_stroke_m" and stroke["fraction_over"] == 1.0
+    assert stroke["peak_max"] == pytest.approx(result.peaks["nominal"]["stroke_peak_m"].max())

@@ -37,7 +37,6 @@ def run_design_job(job, *, base: Path | None = None, where: str = "job", out=Non
     (Job, DesignRun)
         The parsed job and its verified design.
     """
-    from ..export.rig import load_rig, rig_from_dict
     from ..jobs import dump_toml, job_from_dict, load_job, run_job
     from ._io import write_atomic
 
@@ -50,11 +49,17 @@ def run_design_job(job, *, base: Path | None = None, where: str = "job", out=Non
     run = run_job(job, progress)
     if out is not None:
         out = Path(out)
-        rig = None
-        if job.rig:
-            table = {k: v for k, v in job.rig.items() if k != "scale_to_fit"}
-            rig = load_rig(table["file"]) if "file" in table else rig_from_dict(table, "[rig]")
-        run.save(out, force=force, rig=rig, figures=figures, formats=job.formats)
+        run.save(out, force=force, rig=job_rig(job), figures=figures, formats=job.formats)
         if raw is not None:
             write_atomic(out / "job.toml", dump_toml(raw))
     return job, run
+
+
+def job_rig(job):
+    """The job's rig profile (``[rig]`` file or inline keys), or None."""
+    if not job.rig:
+        return None
+    from ..export.rig import load_rig, rig_from_dict
+
+    table = {k: v for k, v in job.rig.items() if k != "scale_to_fit"}
+    return load_rig(table["file"]) if "file" in table else rig_from_dict(table, "[rig]")

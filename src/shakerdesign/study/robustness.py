@@ -31,11 +31,13 @@ and envelope, and is judged on the evaluation samples, not on those it was desig
 
 from __future__ import annotations
 
+import hashlib
 import json
 import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.fft as sfft
@@ -47,7 +49,12 @@ from ..plant import DiscretePlant, _observed_states, _schur_freqresp, building_p
 from ..verify import error_metrics
 from ._io import csv_text, write_atomic
 
+if TYPE_CHECKING:
+    from ..export.rig import RigProfile
+
 METRICS = ("rel_rms", "e_t", "e_f")
+LIMIT_PEAKS = {"max_stroke_m": "stroke_peak_m", "max_velocity_m_s": "stroke_velocity_peak_m_s",
+               "max_accel_m_s2": "device_acceleration_peak_m_s2", "max_force_N": "force_peak_N"}
 QUANTITIES = ("acceleration", "displacement")
 DEVICE_PEAKS = (("stroke", "stroke_peak_m"), ("stroke_velocity", "stroke_velocity_peak_m_s"),
                 ("device_acceleration", "device_acceleration_peak_m_s2"),
@@ -273,15 +280,21 @@ class FastPlayer:
         self.motion = [f"displacement:{floor}", f"velocity:{floor}"]
         plant = nominal_run.exciter_plant
         self.device_names = [n for n, _ in DEVICE_PEAKS if n in plant.outputs]
-        self._fixed: dict = {}
-        if self.rigid:
-            # A free mass moves with the command alone: x_d = stroke + x_floor of any building.
-            nominal = DFTResponse(plant, self.motion, self.n_fft)(d.command[None, :])
-            self._device_motion = np.array([nominal_run.device["stroke"],
-                                            nominal_run.device["stroke_velocity"]]) \
-                + nominal[:, : self.n_cmd]
-            self._fixed = {n: nominal_run.device[n] for n in ("device_acceleration", "force")
-                           if n in nominal_run.device}
+        self._free_motion: dict = {}
+
+    def free_mass_motion(self, command: np.ndarray) -> tuple[np.ndarray, dict]:
+        """A free exciter mass (LMS, HMD) moves with the command alone, on any building: its
+        absolute displacement and velocity (x_d = stroke + x_floor, v_d likewise), and the
+        device acceleration and force, from one time-stepped run on the design model."""
+        key = hashlib.sha1(command.tobytes()).hexdigest()
+        if key not in self._free_motion:
+            plant = self.run.exciter_plant
+            y = plant.simulate(command[None, :])
+            motion = y[plant.rows(["stroke", "stroke_velocity"])] + y[plant.rows(self.motion)]
+            fixed = {n: y[plant.rows([n])[0]] for n in ("device_acceleration", "force")
+                     if n in plant.outputs}
+            self._free_motion[key] = (motion, fixed)
+        return self._free_motion[key]
 
     def plants(self, model: BuildingModel):
         coupled = self.exciter.couple(model).discretize(self.dt)
@@ -300,8 +313,9 @@ class FastPlayer:
         for u in commands:
             y = cmd(u[None, :])
             if self.rigid:
-                stroke = self._device_motion - y[q:, : self.n_cmd]
-                device = {"stroke": stroke[0], "stroke_velocity": stroke[1], **self._fixed}
+                motion, fixed = self.free_mass_motion(u)
+                stroke = motion - y[q:, : self.n_cmd]
+                device = {"stroke": stroke[0], "stroke_velocity": stroke[1], **fixed}
             else:
                 device = dict(zip(extra, y[q:, : self.n_cmd], strict=True))
             out.append(SampleResponse(y[:q, window], ld[:, : self.n_rec],
@@ -402,6 +416,8 @@ class RobustnessResult:
     virtual_test: dict | None = None
     timings_s: dict = field(default_factory=dict)
     example: dict = field(default_factory=dict)  # the p90 sample's target time histories
+    limits: dict = field(default_factory=dict)  # the job's [limits], checked over the samples
+    rig: RigProfile | None = None  # the job's rig: the robust command file must obey it
 
     def floor_table(self) -> list[dict]:
         """One row per floor output and command: median and 90th percentile of each metric."""
@@ -463,7 +479,24 @@ class RobustnessResult:
             out["robust"] = {**(self.robust_info or {}), "helps": self.robust_helps()}
         if self.virtual_test is not None:
             out["virtual_test"] = self.virtual_test
+        if self.limits:
+            out["limits"] = self.limit_table()
         return out
+
+    def limit_table(self) -> list[dict]:
+        """Each job limit against the sampled peaks: the worst peak and the share of samples
+        over it, for each command."""
+        rows = []
+        for limit, allowed in self.limits.items():
+            key = LIMIT_PEAKS.get(limit)
+            for variant, peaks in self.peaks.items():
+                if key not in peaks:
+                    continue
+                values = peaks[key]
+                rows.append({"limit": limit, "allowed": allowed, "command": variant,
+                             "peak_max": float(values.max()),
+                             "fraction_over": float(np.mean(values > allowed))})
+        return rows
 
     def save(self, out_dir, *, figures: bool = True, force: bool = False) -> list[Path]:
         """robustness.json, robustness_floors.csv, robustness_samples.csv, robustness.png and,
@@ -474,13 +507,19 @@ class RobustnessResult:
         for name in names:
             if (out / name).exists() and not force:
                 raise InputError(f"{out / name}: already exists; pass --force to overwrite")
-        written = [write_atomic(out / names[0], json.dumps(jsonable(self.to_dict(),
+        written = []
+        if self.robust_command is not None:
+            from ..export.rig import LimitError
+
+            try:
+                written.append(self._write_robust_command(out / "command_robust.csv", force))
+            except LimitError as exc:  # reported, and no file: the rig would refuse it
+                self.robust_info = {**(self.robust_info or {}), "refused_by_rig": str(exc)}
+        written += [write_atomic(out / names[0], json.dumps(jsonable(self.to_dict(),
                                                                       finite_only=True),
                                                              indent=2) + "\n")]
         written.append(write_atomic(out / names[1], csv_text(self.floor_table())))
         written.append(write_atomic(out / names[2], csv_text(self.sample_rows())))
-        if self.robust_command is not None:
-            written.append(self._write_robust_command(out / "command_robust.csv", force))
         if figures:
             written.append(robustness_figure(self, out / "robustness.png"))
         return written
@@ -513,11 +552,18 @@ class RobustnessResult:
 
         s = self.settings
         assert self.robust_command is not None
+        peaks = self.peaks["robust"]
+        # the largest peaks over the evaluation samples: what the rig's limits are checked on
+        predicted = {"force_peak_N": peaks.get("force_peak_N"),
+                     "stroke_peak_m": peaks.get("stroke_peak_m"),
+                     "velocity_peak_m_s": peaks.get("stroke_velocity_peak_m_s")}
         meta = {"robust_design": self.robust_info, "uncertainty": s["uncertainty"],
-                "job": s.get("job"), "targets": self.targets}
+                "job": s.get("job"), "targets": self.targets,
+                "predicted": {k: None if v is None else float(np.max(v))
+                              for k, v in predicted.items()}}
         sig = CommandSignal(self.robust_command[None, :], s["fs_hz"], ["command"],
                             [s["command_unit"]], t0=-s["preroll_s"], metadata=meta)
-        return write_command(sig, path, force=force)
+        return write_command(sig, path, force=force, rig=self.rig)
 
 
 def _peaks(device: dict) -> dict:
@@ -667,7 +713,7 @@ def run_robustness(job, *, freq_cov: float = 0.01, damping_cov: float = 0.2,
     -------
     RobustnessResult
     """
-    from ._design import run_design_job
+    from ._design import job_rig, run_design_job
 
     def say(line: str) -> None:
         if not quiet:
@@ -683,6 +729,8 @@ def run_robustness(job, *, freq_cov: float = 0.01, damping_cov: float = 0.2,
                               robust_samples=robust_samples, check_samples=check_samples,
                               progress=say, settings={"job": parsed.name})
     result.timings_s["design"] = t_design
+    result.limits = dict(parsed.limits)
+    result.rig = job_rig(parsed)
     return result
 
 
