@@ -106,6 +106,22 @@ def test_resume_after_an_interrupted_sweep_runs_only_the_missing_cases(tmp_path)
     assert whole.ran == [c.id for c in grid.cases()]
 
 
+def test_model_samples_are_a_grid_dimension_with_their_own_columns(tmp_path):
+    grid = grid_from_dict({"base": {**BASE, "robustness": {"samples": 12, "damping_cov": 0.2}},
+                           "grid": {"robustness.seed": [1, 2]}}, where="g")
+    run_sweep(grid, tmp_path / "sw")
+    rows = read_table(tmp_path / "sw" / "results.csv")
+    assert [r["status"] for r in rows] == ["ok", "ok"]
+    medians = [float(r["samples_target_rel_rms_median"]) for r in rows]
+    p90 = [float(r["samples_target_rel_rms_p90"]) for r in rows]
+    assert medians[0] != medians[1]  # other samples, the same design
+    assert rows[0]["target_rel_rms"] == rows[1]["target_rel_rms"]
+    assert all(m <= p for m, p in zip(medians, p90, strict=True))
+    doc = json.loads((tmp_path / "sw" / "cases" / "case-0002" / "robustness.json").read_text())
+    assert doc["settings"]["seed"] == 2 and doc["settings"]["n_samples"] == 12
+    assert doc["target_nominal"]["acceleration:5"]["rel_rms"]["median"] == medians[1]
+
+
 def test_resume_runs_a_case_again_when_its_job_changed(tmp_path):
     run_sweep(small_grid(**{"load.pga_g": [0.002]}), tmp_path / "sw")
     changed = small_grid(**{"load.pga_g": [0.003]})

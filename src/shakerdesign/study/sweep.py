@@ -21,6 +21,13 @@ base job (a table value replaces the whole table, e.g. ``"limits" = [{}]``; a mi
 created). Relative paths resolve from the base job's folder (the grid file's folder for an inline
 [base]); ``${SHAKERDESIGN_DATA}`` expands to the shared data path.
 
+Model samples: a ``robustness`` table in the base job (or swept keys such as
+``"robustness.seed" = [1, 2, 3]``) with ``samples``, ``seed``, ``freq_cov``, ``damping_cov``,
+``shape_cov``, ``modes`` (an identification's modes.json), ``robust_samples`` and ``check`` runs
+:func:`~shakerdesign.study.robustness.robustness_study` on each case's design: its files land in
+the case's folder, and the median and 90th percentile of the target rel_rms over the sampled
+buildings join the table.
+
 Each case writes its design's normal outputs into ``DIR/cases/case-NNNN/`` and, last,
 ``case.json`` with its status: ``ok``, ``failed`` (the design or the rig refused it: the reason is
 the one-line error) or ``error`` (an unexpected exception, with its type). A case that fails is a
@@ -216,11 +223,17 @@ def run_case(task: dict) -> dict:
     (out / CASE_FILE).unlink(missing_ok=True)
     record = {"case": task["id"], "values": task["values"], "job_sha256": task["job_sha256"]}
     try:
+        job_dict = dict(task["job"])
+        study = job_dict.pop("robustness", None)
         with blas_threads(task.get("threads")):
-            job, run = run_design_job(task["job"], base=Path(task["base_dir"]),
+            job, run = run_design_job(job_dict, base=Path(task["base_dir"]),
                                       where=f"{task['id']}", out=out,
                                       figures=task.get("figures", False), force=True)
-        record.update(status="ok", reason="", result=_row_from_run(job, run))
+            row = _row_from_run(job, run)
+            if study is not None:
+                row.update(_case_robustness(run, study, Path(task["base_dir"]), out,
+                                            task["id"], task.get("figures", False)))
+        record.update(status="ok", reason="", result=row)
     except (InputError, SolverError) as exc:
         record.update(status="failed", reason=str(exc), result={})
     except Exception as exc:  # a bug must not end the sweep: record it with its type
@@ -228,6 +241,57 @@ def run_case(task: dict) -> dict:
     record["elapsed_s"] = time.perf_counter() - t0
     write_atomic(out / CASE_FILE, json.dumps(jsonable(record, finite_only=True), indent=2) + "\n")
     return record
+
+
+ROBUSTNESS_KEYS = {"samples": int, "seed": int, "freq_cov": float, "damping_cov": float,
+                   "shape_cov": float, "modes": str, "robust_samples": int, "check": int}
+ROBUSTNESS_COLUMNS = ("samples_target_rel_rms_median", "samples_target_rel_rms_p90",
+                      "samples_target_e_t_p90", "samples_stroke_peak_max_m",
+                      "robust_target_rel_rms_median", "robust_target_rel_rms_p90")
+
+
+def _case_robustness(run, table: dict, base_dir: Path, out: Path, where: str,
+                     figures: bool) -> dict:
+    """A case's ``[robustness]`` table (samples, seed, freq_cov, damping_cov, shape_cov,
+    modes, robust_samples, check): the study on the case's design, written beside it, and its
+    target numbers for the table."""
+    from ..model import modal_analysis
+    from .robustness import modal_uncertainty, robustness_study
+
+    if not isinstance(table, dict):
+        raise InputError(f"{where} [robustness]: expected a table")
+    opts = {}
+    for key, value in table.items():
+        if key not in ROBUSTNESS_KEYS:
+            raise InputError(f"{where} [robustness].{key}: unknown; expected one of "
+                             f"{', '.join(ROBUSTNESS_KEYS)}")
+        try:
+            opts[key] = ROBUSTNESS_KEYS[key](value)
+        except (TypeError, ValueError):
+            raise InputError(f"{where} [robustness].{key} = {value!r}: expected "
+                             f"{ROBUSTNESS_KEYS[key].__name__}") from None
+    modes = opts.get("modes")
+    if modes is not None:
+        modes = expand(modes) if expand(modes).is_absolute() else base_dir / expand(modes)
+    cov = modal_uncertainty(modal_analysis(run.model).omega.size, opts.get("freq_cov", 0.01),
+                            opts.get("damping_cov", 0.2), opts.get("shape_cov", 0.0), modes)
+    result = robustness_study(run, cov, n_samples=opts.get("samples", 100),
+                              seed=opts.get("seed", 0),
+                              robust_samples=opts.get("robust_samples", 0),
+                              check_samples=opts.get("check", 0), threads=None)
+    result.save(out, figures=figures, force=True)
+    target = result.targets[0]
+    nominal = result.target_summary()[target]
+    row = {"samples_target_rel_rms_median": nominal["rel_rms"]["median"],
+           "samples_target_rel_rms_p90": nominal["rel_rms"]["p90"],
+           "samples_target_e_t_p90": nominal["e_t"]["p90"],
+           "samples_stroke_peak_max_m": float(result.peaks["nominal"]["stroke_peak_m"].max())
+           if "stroke_peak_m" in result.peaks["nominal"] else None}
+    if result.robust_errors is not None:
+        robust = result.target_summary(result.robust_errors)[target]["rel_rms"]
+        row["robust_target_rel_rms_median"] = robust["median"]
+        row["robust_target_rel_rms_p90"] = robust["p90"]
+    return row
 
 
 # --------------------------------------------------------------------------------------------
@@ -246,13 +310,17 @@ class SweepResult:
     written: list[Path] = field(default_factory=list)
 
     def table(self) -> list[dict]:
-        """One row per case: id, grid values, status, reason, target errors, peaks."""
+        """One row per case: id, grid values, status, reason, target errors, peaks (and, when
+        the cases ran a robustness study, its target numbers)."""
+        columns: tuple[str, ...] = _RESULT_COLUMNS
+        if any("samples_target_rel_rms_median" in r.get("result", {}) for r in self.records):
+            columns = (*columns, *ROBUSTNESS_COLUMNS)
         rows = []
         for rec in self.records:
             row: dict = {"case": rec["case"]}
             row.update({k: _cell(rec["values"].get(k)) for k in self.grid.keys})
             row["status"], row["reason"] = rec["status"], rec["reason"]
-            row.update({k: rec.get("result", {}).get(k) for k in _RESULT_COLUMNS})
+            row.update({k: rec.get("result", {}).get(k) for k in columns})
             rows.append(row)
         return rows
 
