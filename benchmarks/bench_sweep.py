@@ -44,6 +44,26 @@ def study_grid(records=RECORDS):
                                     "design.band_limit_hz": [[0.15, 8.0], [0.4, 8.0]]}})
 
 
+def _busy_loop(n: int = 3_000_000) -> float:
+    t = time.perf_counter()
+    total = 0
+    for i in range(n):
+        total += i * i
+    return time.perf_counter() - t
+
+
+def machine_scaling() -> float:
+    """How much more work two processes get done than one right now (2.0 on two idle cores;
+    about 1.0 when the machine is already busy)."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(2) as pool:
+        list(pool.map(_busy_loop, [10_000, 10_000]))  # start the workers first
+        alone = pool.submit(_busy_loop).result()
+        both = list(pool.map(_busy_loop, [3_000_000, 3_000_000]))
+    return 2 * alone / max(both)
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="two records (20 cases)")
@@ -71,6 +91,8 @@ def main() -> int:
             print(f"{label:32s} {grid.n_cases} cases in {seconds:6.1f} s: "
                   f"{grid.n_cases / seconds:5.2f} cases/s, {seq / seconds:4.2f}x sequential "
                   f"({counts['ok']} ok, {counts['failed']} failed)")
+        print(f"machine check: two busy processes do {machine_scaling():.2f}x the work of one "
+              "right now (2.0 = two free cores)")
         tables = {text for _, text, _ in runs.values()}
         print(f"tables identical across the three engines: {len(tables) == 1}")
     finally:
