@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import sys
 from pathlib import Path
 
@@ -74,6 +75,20 @@ def _sweep(args) -> int:
     return 0 if c["error"] == 0 else 1
 
 
+GRID_EXAMPLE = """GRID.toml (relative paths from the base job's folder):
+
+  base = "tower5-elcentro-hmd.toml"     # a job file, or an inline [base] table
+  [sweep]
+  name = "records x floors"             # optional; figures = true for per-case figures
+  [grid]                                # dotted job keys -> lists; cases = their product
+  "load.file" = ["${SHAKERDESIGN_DATA}/ground_motions/elcentro_1940_ns.txt",
+                 "${SHAKERDESIGN_DATA}/ground_motions/kobe_1995_ns.txt"]
+  "design.targets" = [["3:acceleration"], ["5:acceleration"]]
+  "design.band_limit_hz" = [[0.15, 8.0], [0.4, 8.0]]
+  "robustness.seed" = [1, 2]            # optional: model samples (a robustness study a case)
+"""
+
+
 def register(sub) -> None:
     p = sub.add_parser(
         "robustness", help="error to expect on buildings within the identification's "
@@ -87,22 +102,29 @@ def register(sub) -> None:
     p.add_argument("--modes", metavar="modes.json", help="identification output whose "
                    "natural_freq_cov / damping_ratio_cov (/ mode_shape_cov) give the COV per "
                    "mode; modes it lacks keep the flags' values")
-    p.add_argument("--freq-cov", type=float, default=0.01, help="COV of every modal frequency, "
+    p.add_argument("--freq-cov", type=float, default=0.01, metavar="COV",
+                   help="COV of every modal frequency, "
                    "a ratio (0.01 = 1 %%; default 0.01)")
-    p.add_argument("--damping-cov", type=float, default=0.2, help="COV of every modal damping "
+    p.add_argument("--damping-cov", type=float, default=0.2, metavar="COV",
+                   help="COV of every modal damping "
                    "ratio, a ratio (default 0.2)")
-    p.add_argument("--shape-cov", type=float, default=0.0, help="COV of the mode-shape "
+    p.add_argument("--shape-cov", type=float, default=0.0, metavar="COV",
+                   help="COV of the mode-shape "
                    "components, as a ratio of each mode's largest component (default 0: "
                    "shapes as designed)")
-    p.add_argument("--samples", type=int, default=300, help="sampled test buildings the "
+    p.add_argument("--samples", type=int, default=300, metavar="N",
+                   help="sampled test buildings the "
                    "distributions are taken over (default 300)")
-    p.add_argument("--robust-samples", type=int, default=100, help="other sampled buildings "
+    p.add_argument("--robust-samples", type=int, default=100, metavar="N",
+                   help="other sampled buildings "
                    "the robust command is designed on (default 100)")
     p.add_argument("--no-robust", action="store_true", help="skip the robust command")
-    p.add_argument("--check", type=int, default=20, help="samples also played through the "
+    p.add_argument("--check", type=int, default=20, metavar="N",
+                   help="samples also played through the "
                    "time-stepped virtual test to check the fast path (default 20; 0 to skip)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the sampling (default 0)")
-    p.add_argument("--out", required=True, help="output folder (robustness.json, "
+    p.add_argument("--seed", type=int, default=0, metavar="S",
+                   help="seed of the sampling (default 0)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder (robustness.json, "
                    "robustness_floors.csv, robustness_samples.csv, robustness.png, "
                    "command_robust.csv)")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
@@ -115,10 +137,12 @@ def register(sub) -> None:
         description="Expand GRID.toml (a base job and a [grid] of dotted job keys -> lists; "
         "see shakerdesign.study.sweep) into cases, design each into DIR/cases/<id>/, and write "
         "DIR/results.csv (and results.parquet with pandas + pyarrow): one row per case, "
-        "failures with their reason.")
+        "failures with their reason.", epilog=GRID_EXAMPLE,
+        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("grid", help="grid file (TOML)")
-    p.add_argument("--out", required=True, help="sweep folder")
-    p.add_argument("--workers", type=int, default=1, help="worker processes (default 1: in "
+    p.add_argument("--out", required=True, metavar="DIR", help="sweep folder")
+    p.add_argument("--workers", type=int, default=1, metavar="N",
+                   help="worker processes (default 1: in "
                    "this process); with --scheduler local the LocalCluster's size")
     p.add_argument("--scheduler", metavar="local|ADDRESS", help="run on Dask "
                    "(dask.distributed): 'local' starts a LocalCluster of --workers processes, "
@@ -128,7 +152,8 @@ def register(sub) -> None:
                    "the same grid finished (same job), run the rest")
     p.add_argument("--retry-failed", action="store_true", help="with --resume, run failed "
                    "cases again too")
-    p.add_argument("--blas-threads", type=int, default=1, help="BLAS threads per worker "
+    p.add_argument("--blas-threads", type=int, default=1, metavar="N",
+                   help="BLAS threads per worker "
                    "(default 1)")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p.set_defaults(func=_sweep)
