@@ -23,10 +23,11 @@ evaluated on one DFT grid; the DFT gives the periodic response, and the differen
 response from rest is the free response A^k (ξ₀ − ξ_p,0), added exactly, so the result equals the
 time-stepped simulation to rounding (see :func:`virtual_test_difference`).
 
-The robust variant minimises the expected squared error over a separate set of sampled buildings,
-per frequency: U = G · Σᵢ Σₚ wₚ T̄ᵢₚ Yᵢₚ / Σᵢ Σₚ wₚ |Tᵢₚ|² (the weighted least squares of Eq. 3.4
-taken over the samples as well as the targets), with the nominal design's band gain G, pre-roll
-and envelope, and is judged on the evaluation samples, not on those it was designed on.
+The robust variant minimises the expected squared relative error over a separate set of sampled
+buildings, per frequency: U = G · Σᵢ Σₚ wᵢₚ T̄ᵢₚ Yᵢₚ / Σᵢ Σₚ wᵢₚ |Tᵢₚ|² with wᵢₚ = wₚ / ms(yᵢₚ)
+(the weighted least squares of Eq. 3.4 taken over the samples as well as the targets), with the
+nominal design's band gain G, pre-roll and envelope, and is judged on the evaluation samples,
+not on those it was designed on.
 """
 
 from __future__ import annotations
@@ -358,9 +359,11 @@ def robust_command(player: FastPlayer, samples: BuildingSamples) -> tuple[np.nda
     """The command minimising the expected squared target error over ``samples``.
 
     On the nominal design's own FFT grid: per frequency, the weighted least squares of Eq. 3.4
-    over every (sample, target) pair, times the design's band gain G (Eqs. 3.5–3.7); cut to the
-    nominal command's pre-roll and length and shaped by the same envelope (Fig. 3.2b). Returns
-    the command and ``{"truncated_energy_fraction", "singular_bins", "n_samples"}``.
+    over every (sample, target) pair, each weighted by the target's weight over the sample's
+    own mean-square target response (so that the sum is the mean rel_rms² over the samples),
+    times the design's band gain G (Eqs. 3.5–3.7); cut to the nominal command's pre-roll and
+    length and shaped by the same envelope (Fig. 3.2b). Returns the command and
+    ``{"truncated_energy_fraction", "singular_bins", "n_samples"}``.
     """
     from ..design.filters import envelope
     from ..design.inverse import _inverse_spectrum, design_gain, pad_target
@@ -369,7 +372,7 @@ def robust_command(player: FastPlayer, samples: BuildingSamples) -> tuple[np.nda
     nfft, n_trial = d.info["nfft"], d.info["n_grid_preroll"]
     omega = 2 * np.pi * sfft.rfftfreq(nfft, player.dt)
     rows = [player.outputs.index(t) for t in d.targets]
-    T_all, Y_all = [], []
+    T_all, Y_all, inv_ms = [], [], []
     for model in samples.models:
         coupled, target = player.plants(model)
         T_all.append(coupled.frequency_response(omega, outputs=d.targets)[:, 0, :])
@@ -378,7 +381,10 @@ def robust_command(player: FastPlayer, samples: BuildingSamples) -> tuple[np.nda
         pad = pad_target(y[:, : player.n_rec], y[:, player.n_rec :], n_trial, player.n_post,
                          nfft, player.fs, d.envelope_shape)
         Y_all.append(sfft.rfft(pad, axis=-1))
-    weights = np.tile(np.asarray(d.weights, dtype=float), len(samples.models))
+        inv_ms.append(1.0 / np.mean(y[:, : player.n_rec] ** 2, axis=-1))
+    # each (sample, target) pair weighted by 1 / its own mean square: the sum is the mean of
+    # the samples' rel_rms² (per target weight), the quantity the study reports
+    weights = (np.asarray(d.weights, dtype=float)[None, :] * np.array(inv_ms)).ravel()
     U, singular = _inverse_spectrum(np.concatenate(T_all), np.concatenate(Y_all), weights)
     u_full = sfft.irfft(design_gain(omega, d.bands_rad_s, d.band_limit) * U, n=nfft)
     start = n_trial - player.n_pre
