@@ -636,6 +636,9 @@ def _robustness_study(nominal_run, uncertainty, n_samples, seed, robust_samples,
         t = time.perf_counter()
         train = sample_buildings(model, uncertainty, robust_samples, robust_rng)
         robust_u, robust_info = robust_command(player, train)
+        if nominal_run.refinement:
+            robust_info["note"] = ("the nominal command was refined within the job's limits; "
+                                   "the robust one is the unconstrained inverse: read its peaks")
         commands.append(robust_u)
         timings["robust_design"] = time.perf_counter() - t
         say(f"robust command designed on {robust_samples} samples "
