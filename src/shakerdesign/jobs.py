@@ -97,6 +97,25 @@ class Job(Mapping):
         return d
 
 
+def job_toml(job: Job) -> dict | None:
+    """What ``job.toml`` beside the results records: the job as run (paths absolute, the
+    command line's limits and policy folded into ``[rig]`` and ``[refine]``), or None for a job
+    built in code."""
+    if job.spec is None:
+        return None
+    d = job.resolved_spec()
+    if job.rig is not None:
+        rig = {k: v for k, v in job.rig.to_dict().items() if k in RIG_PROFILE_KEYS}
+        if "range" in rig:
+            rig["range"] = list(rig["range"])
+        d["rig"] = rig
+        if job.on_exceed != "refuse":
+            d["rig"]["on_exceed"] = job.on_exceed
+    if job.refine is not None:
+        d["refine"] = table_to_dict(job.refine) or {"method": "qp"}
+    return d
+
+
 def load_job(path) -> Job:
     """Read, validate and build the job in a TOML file (InputError naming the file and entry)."""
     path = Path(path)

@@ -11,6 +11,7 @@ from ._common import add_out_args, add_rig_args, apply_rig_args, format_run, say
 
 def run_and_save(job, args, context: dict | None = None) -> int:
     """Design ``job`` (``sd.design(**job)``), save its folder, print its summary."""
+    from ..jobs import job_toml
     from ..pipeline import Progress, design
 
     for note in job.notes:
@@ -20,32 +21,11 @@ def run_and_save(job, args, context: dict | None = None) -> int:
     result = design(**job, progress=progress)
     result.context.update(context or {})
     written = result.save(args.out, force=args.force, figures=not args.no_figures,
-                          formats=job.formats, job_toml=_job_toml(job),
+                          formats=job.formats, job_toml=job_toml(job),
                           report=False)
     print(format_run(result))
     print(f"  wrote {', '.join(p.name for p in written)} in {args.out}")
     return 0
-
-
-def _job_toml(job) -> dict | None:
-    """What ``job.toml`` beside the results records: the job as run, paths absolute, with
-    the command line's limits and policy folded in."""
-    if job.spec is None:
-        return None
-    d = job.resolved_spec()
-    if job.rig is not None:
-        from ..schema import RIG_PROFILE_KEYS
-
-        rig = {k: v for k, v in job.rig.to_dict().items() if k in RIG_PROFILE_KEYS}
-        rig["range"] = list(rig["range"]) if "range" in rig else None
-        d["rig"] = {k: v for k, v in rig.items() if v is not None}
-        if job.on_exceed != "refuse":
-            d["rig"]["on_exceed"] = job.on_exceed
-    if job.refine is not None:
-        from ..schema import table_to_dict
-
-        d["refine"] = table_to_dict(job.refine) or {"method": "qp"}
-    return d
 
 
 def _modal(args) -> int:
