@@ -367,8 +367,13 @@ def _iter_joblib(tasks: list[dict], workers: int, threads: int):
 
 
 def _iter_dask(tasks: list[dict], workers: int, threads: int, scheduler: str, say):
-    import dask
-    from dask.distributed import Client, LocalCluster, as_completed
+    try:
+        import dask
+        from dask.distributed import Client, LocalCluster, as_completed
+    except ImportError:
+        raise InputError(f"--scheduler {scheduler}: Dask is not installed; pip install "
+                         "'shakerdesign[sweep]' (dask[distributed]), or run without --scheduler "
+                         "(joblib)") from None
 
     from ._threads import blas_env
 
