@@ -91,9 +91,46 @@ def test_asymmetric_matrix_names_the_entry_and_the_relative_difference():
     assert "difference 1.00e+00 of the largest entry" in msg
 
 
-def test_mass_not_positive_definite_is_refused():
-    with pytest.raises(InputError, match="mass matrix M: not positive definite"):
-        BuildingModel(np.diag([1e4, 0.0]), GOOD_K)
+def test_zero_or_negative_mass_names_the_dof_and_its_mass():
+    for mass in (0.0, -1e4):
+        with pytest.raises(InputError, match=re.escape(
+                f"mass matrix M: not positive definite: diagonal entry [1,1] is {mass:.6g} kg; "
+                "expected a positive mass")):
+            BuildingModel(np.diag([1e4, mass]), GOOD_K)
+
+
+def test_mass_with_positive_diagonal_but_not_definite_gives_its_eigenvalue():
+    # eigenvalues of [[1, 2], [2, 1]] are 3 and -1
+    with pytest.raises(InputError, match=re.escape(
+            "mass matrix M: not positive definite (smallest eigenvalue -1 kg")):
+        BuildingModel(np.array([[1.0, 2.0], [2.0, 1.0]]) * 1e0, GOOD_K)
+
+
+def test_zero_stiffness_is_refused_as_rigid_body_modes_not_nan_damping():
+    with pytest.raises(InputError, match="stiffness matrix K: singular .* 2 rigid-body mode"):
+        BuildingModel(GOOD_M, np.zeros((2, 2)))
+    # a free-free chain (no storey to the ground): one rigid-body mode
+    free = np.array([[1.0, -1.0], [-1.0, 1.0]]) * 2e7
+    with pytest.raises(InputError, match="1 rigid-body mode"):
+        BuildingModel(GOOD_M, free)
+
+
+def test_damping_not_semidefinite_gives_the_offending_eigenvalue():
+    C = np.diag([1e3, -5.0])
+    with pytest.raises(InputError, match=re.escape(
+            "damping matrix C: not positive semi-definite (smallest eigenvalue -5 N*s/m")):
+        BuildingModel(GOOD_M, GOOD_K, C)
+
+
+def test_read_matrix_checks_what_it_read_and_names_the_file(tmp_path):
+    # the update command reads M and K without building a model: the check must happen here
+    path = tmp_path / "M.txt"
+    np.savetxt(path, np.diag([1e4, -1e4]))
+    with pytest.raises(InputError, match=re.escape(f"{path}: mass matrix M: not positive definite: diagonal entry [1,1]")):
+        read_matrix(str(path), quantity="mass")
+    np.savetxt(path, np.array([[1.0, np.nan], [np.nan, 1.0]]))
+    with pytest.raises(InputError, match=re.escape(f"{path}: stiffness matrix K: entry [0,1] is nan")):
+        read_matrix(str(path), quantity="stiffness")
 
 
 def test_stiffness_not_semidefinite_is_refused():
@@ -178,6 +215,26 @@ def test_rayleigh_damping_gives_the_requested_ratios_at_its_two_modes():
     np.testing.assert_allclose(zeta[[0, 2]], [0.02, 0.05], rtol=1e-10)
 
 
+def test_negative_rayleigh_ratio_is_refused_naming_the_entry():
+    model = shear_building([1e4] * 3, [2e7] * 3)
+    with pytest.raises(InputError, match=re.escape("[model].rayleigh_zeta = -0.01: expected a "
+                                                   "finite damping ratio >= 0")):
+        rayleigh_damping(model, -0.01, where="[model].rayleigh_zeta")
+
+
+def test_rayleigh_pair_that_leaves_a_mode_with_negative_damping_is_refused():
+    # 5 % at mode 1 and 0.1 % at mode 2 needs a1 < 0, so mode 3 would get ζ < 0
+    model = shear_building([1e4] * 3, [2e7] * 3)
+    with pytest.raises(InputError, match="gives mode 3 .* the ratio -"):
+        rayleigh_damping(model, (0.05, 0.001))
+
+
+def test_negative_modal_ratio_is_refused_naming_the_mode():
+    model = shear_building([1e4] * 3, [2e7] * 3)
+    with pytest.raises(InputError, match=re.escape("zeta[2] = -0.02: expected")):
+        modal_damping(model, [0.02, 0.02, -0.02], where="zeta")
+
+
 def test_modal_damping_gives_the_requested_ratio_in_every_mode():
     model = shear_building([1e4, 2e4, 1.5e4], [3e7, 2e7, 1e7])
     for zeta in (0.01, [0.01, 0.02, 0.03]):
@@ -188,3 +245,15 @@ def test_modal_damping_gives_the_requested_ratio_in_every_mode():
         phi = modal_analysis(model).mode_shapes
         off = phi.T @ C @ phi
         np.testing.assert_allclose(off - np.diag(np.diag(off)), 0, atol=1e-10 * np.abs(off).max())
+
+
+def test_modal_command_with_zero_stiffness_exits_2_with_one_line(tmp_path, capsys):
+    from shakerdesign.cli import main
+
+    np.savetxt(tmp_path / "M.txt", GOOD_M)
+    np.savetxt(tmp_path / "K.txt", np.zeros((2, 2)))
+    code = main(["modal", "--mass", str(tmp_path / "M.txt"), "--stiffness", str(tmp_path / "K.txt")])
+    out, err = capsys.readouterr()
+    assert code == 2
+    assert out == ""  # no "0 Hz" modes printed
+    assert err.count("\n") == 1 and "rigid-body mode" in err

@@ -16,6 +16,15 @@ from .errors import InputError
 from .units import to_si
 
 SYMMETRY_RTOL = 1e-8
+#: Eigenvalues of K and C above ``-DEFINITE_RTOL * largest`` count as non-negative (round-off).
+DEFINITE_RTOL = 1e-9
+#: Squared natural frequencies below ``RIGID_BODY_RTOL * largest`` are rigid-body modes.
+RIGID_BODY_RTOL = 1e-12
+
+MATRIX_LABELS = {"mass": "mass matrix M", "stiffness": "stiffness matrix K",
+                 "damping": "damping matrix C"}
+SI_UNITS = {"mass": "kg", "stiffness": "N/m", "damping": "N*s/m"}
+_DEFINITENESS = {"mass": "positive", "stiffness": "semi", "damping": "semi"}
 
 
 def _split_spec(spec: str) -> tuple[Path, str | None]:
@@ -67,7 +76,13 @@ def read_matrix(spec: str, *, quantity: str = "stiffness", unit: str | None = No
         values = values.reshape(1, 1)
     if values.ndim != 2:
         raise InputError(f"{path}: {quantity} matrix has {values.ndim} dimensions; expected 2")
-    return values * factor
+    values = values * factor
+    if quantity in _DEFINITENESS:
+        # Checked where it is read, so every caller (the update command too) gets the message
+        # naming the file rather than a failure deep in a solver.
+        values = check_matrix(values, f"{path}: {MATRIX_LABELS[quantity]}",
+                              definite=_DEFINITENESS[quantity], unit=SI_UNITS[quantity])
+    return values
 
 
 def _read_text(path: Path) -> np.ndarray:
@@ -141,8 +156,16 @@ def _read_npz(path: Path, name: str | None, quantity: str) -> np.ndarray:
 
 
 def check_matrix(a: np.ndarray, label: str, *, size: int | None = None,
-                 rtol: float = SYMMETRY_RTOL) -> np.ndarray:
-    """Check one structural matrix: square, finite, of the given size, symmetric within rtol."""
+                 rtol: float = SYMMETRY_RTOL, definite: str | None = None,
+                 unit: str = "") -> np.ndarray:
+    """Check one structural matrix and return its symmetric part.
+
+    Square, finite, of the given size, symmetric within ``rtol`` of its largest entry and, with
+    ``definite="positive"``, positive definite (a mass matrix: every DOF carries mass) or, with
+    ``definite="semi"``, positive semi-definite within :data:`DEFINITE_RTOL` (stiffness, damping:
+    a negative eigenvalue is a storey that pushes or a damper that feeds energy in, an unstable
+    building). Messages start with ``label`` and give the offending eigenvalue in ``unit``.
+    """
     a = np.asarray(a, dtype=float)
     if a.ndim != 2 or a.shape[0] != a.shape[1]:
         raise InputError(f"{label}: shape {a.shape} is not square")
@@ -161,7 +184,29 @@ def check_matrix(a: np.ndarray, label: str, *, size: int | None = None,
             f"[{j},{i}] = {a[j, i]:.6g} "
             f"(difference {asym[i, j] / scale:.2e} of the largest entry; tolerance {rtol:.0e})"
         )
-    return 0.5 * (a + a.T)
+    sym = 0.5 * (a + a.T)
+    if definite is not None:
+        _check_definite(sym, label, definite, unit)
+    return sym
+
+
+def _check_definite(a: np.ndarray, label: str, definite: str, unit: str) -> None:
+    eigs = np.linalg.eigvalsh(a)
+    u = f" {unit}" if unit else ""
+    if definite == "positive":
+        if eigs[0] > 0:
+            return
+        diag = np.diag(a)
+        if np.any(diag <= 0):
+            i = int(np.argmin(diag))
+            raise InputError(f"{label}: not positive definite: diagonal entry [{i},{i}] is "
+                             f"{diag[i]:.6g}{u}; expected a positive mass on every DOF")
+        raise InputError(f"{label}: not positive definite (smallest eigenvalue {eigs[0]:.4g}{u}; "
+                         "expected every eigenvalue > 0)")
+    if eigs[0] < -DEFINITE_RTOL * max(abs(eigs[-1]), abs(eigs[0])):
+        raise InputError(f"{label}: not positive semi-definite (smallest eigenvalue "
+                         f"{eigs[0]:.4g}{u}, largest {eigs[-1]:.4g}{u}; expected every "
+                         "eigenvalue >= 0: a negative one makes the building unstable)")
 
 
 @dataclass
@@ -169,7 +214,8 @@ class BuildingModel:
     """Mass, damping and stiffness of a building, SI units, DOF i = floor ``dofs[i]``.
 
     Validation happens on construction: square and matching shapes, finite, symmetric (relative
-    tolerance :data:`SYMMETRY_RTOL`), M positive definite, K positive semi-definite.
+    tolerance :data:`SYMMETRY_RTOL`), M positive definite, K and C positive semi-definite and no
+    rigid-body mode (K φ = ω² M φ has no ω ≈ 0: the building stands on the ground).
     """
 
     M: np.ndarray
@@ -180,11 +226,14 @@ class BuildingModel:
     source: dict = field(default_factory=dict)
 
     def __post_init__(self):
-        self.M = check_matrix(self.M, "mass matrix M")
+        self.M = check_matrix(self.M, MATRIX_LABELS["mass"], definite="positive",
+                              unit=SI_UNITS["mass"])
         n = self.M.shape[0]
-        self.K = check_matrix(self.K, "stiffness matrix K", size=n)
+        self.K = check_matrix(self.K, MATRIX_LABELS["stiffness"], size=n, definite="semi",
+                              unit=SI_UNITS["stiffness"])
         if self.C is not None:
-            self.C = check_matrix(self.C, "damping matrix C", size=n)
+            self.C = check_matrix(self.C, MATRIX_LABELS["damping"], size=n, definite="semi",
+                                  unit=SI_UNITS["damping"])
         if not self.dofs:
             self.dofs = list(range(1, n + 1))
         self.dofs = [int(d) for d in self.dofs]
@@ -192,14 +241,19 @@ class BuildingModel:
             raise InputError(f"model: {len(self.dofs)} DOF labels for {n} DOFs")
         if len(set(self.dofs)) != n:
             raise InputError("model: DOF labels (floor numbers) must be unique")
-        mass_eigs = np.linalg.eigvalsh(self.M)
-        if mass_eigs[0] <= 0:
-            raise InputError(f"mass matrix M: not positive definite (smallest eigenvalue "
-                             f"{mass_eigs[0]:.4g} kg)")
-        stiff_eigs = np.linalg.eigvalsh(self.K)
-        if stiff_eigs[0] < -1e-9 * abs(stiff_eigs[-1]):
-            raise InputError(f"stiffness matrix K: not positive semi-definite (smallest "
-                             f"eigenvalue {stiff_eigs[0]:.4g} N/m)")
+        self._check_grounded()
+
+    def _check_grounded(self) -> None:
+        """Refuse rigid-body modes: K φ = ω² M φ with ω ≈ 0 (a building fixed to the ground)."""
+        lam = sla.eigh(self.K, self.M, eigvals_only=True)
+        top = max(abs(lam[-1]), 0.0)
+        n_rigid = int(np.sum(lam <= RIGID_BODY_RTOL * top)) if top > 0 else lam.size
+        if n_rigid:
+            raise InputError(
+                f"stiffness matrix K: singular (smallest eigenvalue of K phi = w^2 M phi is "
+                f"{lam[0]:.4g} 1/s^2, largest {lam[-1]:.4g} 1/s^2): the model has {n_rigid} "
+                "rigid-body mode(s) at 0 Hz; a building fixed to the ground has none: expected a "
+                "positive definite K (check the storey stiffnesses and the stiffness unit)")
 
     @property
     def n_dofs(self) -> int:
@@ -278,21 +332,67 @@ def modal_analysis(model: BuildingModel) -> ModalResult:
     return ModalResult(omega, phi, zeta)
 
 
+def _check_ratios(zeta, where: str) -> np.ndarray:
+    """Damping ratios must be finite and >= 0: a negative one is an unstable building."""
+    z = np.atleast_1d(np.asarray(zeta, dtype=float))
+    bad = np.flatnonzero(~np.isfinite(z) | (z < 0))
+    if bad.size:
+        value = z[bad[0]]
+        entry = f"{where}[{bad[0]}]" if z.size > 1 else where
+        raise InputError(f"{entry} = {value:g}: expected a finite damping ratio >= 0 "
+                         "(e.g. 0.02 for 2 %); a negative ratio makes the building unstable")
+    return z
+
+
 def rayleigh_damping(model: BuildingModel, zeta: float | tuple[float, float],
-                     modes: tuple[int, int] = (1, 2)) -> np.ndarray:
-    """C = a0 M + a1 K with damping ratio(s) ``zeta`` at the two given modes (1-based)."""
-    z1, z2 = (zeta, zeta) if np.isscalar(zeta) else zeta
+                     modes: tuple[int, int] = (1, 2), *, where: str = "rayleigh_zeta"
+                     ) -> np.ndarray:
+    """C = a0 M + a1 K with damping ratio(s) ``zeta`` at the two given modes (1-based).
+
+    Mode i then has ζ_i = a0 / (2 ω_i) + a1 ω_i / 2. Ratios below zero, or a pair whose
+    coefficients give some mode a negative ratio, are refused (InputError naming ``where``).
+    """
+    z = _check_ratios(zeta, where)
+    if z.size not in (1, 2):
+        raise InputError(f"{where}: {z.size} ratios; expected one or two")
+    z1, z2 = (z[0], z[-1])
     omega = modal_analysis(model).omega
+    for m in modes:
+        if not 1 <= int(m) <= omega.size:
+            raise InputError(f"{where}: mode {m} does not exist (the model has {omega.size})")
     w1, w2 = omega[modes[0] - 1], omega[modes[1] - 1]
-    a1 = 2 * (z2 * w2 - z1 * w1) / (w2**2 - w1**2)
-    a0 = 2 * z1 * w1 - a1 * w1**2
+    if np.isclose(w1, w2, rtol=1e-12):
+        a1 = 2 * z1 / w1 if z1 == z2 else np.nan
+        if np.isnan(a1):
+            raise InputError(f"{where}: modes {modes} have the same frequency "
+                             f"{w1 / (2 * np.pi):.4g} Hz; cannot give them different ratios")
+        a0 = 0.0
+    else:
+        a1 = 2 * (z2 * w2 - z1 * w1) / (w2**2 - w1**2)
+        a0 = 2 * z1 * w1 - a1 * w1**2
+    ratios = a0 / (2 * omega) + a1 * omega / 2
+    worst = int(np.argmin(ratios))
+    if ratios[worst] < -DEFINITE_RTOL:
+        raise InputError(
+            f"{where} = {tuple(float(v) for v in z)} at modes {tuple(modes)}: gives mode "
+            f"{worst + 1} ({omega[worst] / (2 * np.pi):.4g} Hz) the ratio {ratios[worst]:.4g} "
+            "< 0 (a0 = {a0:.4g} 1/s, a1 = {a1:.4g} s); expected ratios that keep every mode "
+            "damped: bring the two ratios closer or use modal damping".format(a0=a0, a1=a1))
     return a0 * model.M + a1 * model.K
 
 
-def modal_damping(model: BuildingModel, zeta) -> np.ndarray:
-    """Classical damping with ratio ``zeta`` (scalar or one per mode): C = M Φ diag(2ζω) Φᵀ M."""
+def modal_damping(model: BuildingModel, zeta, *, where: str = "modal damping ratio"
+                  ) -> np.ndarray:
+    """Classical damping with ratio ``zeta`` (scalar or one per mode): C = M Φ diag(2ζω) Φᵀ M.
+
+    Ratios must be finite and >= 0 (InputError naming ``where`` otherwise).
+    """
     modes = modal_analysis(model)
-    z = np.broadcast_to(np.asarray(zeta, dtype=float), modes.omega.shape)
+    z = _check_ratios(zeta, where)
+    if z.size not in (1, modes.omega.size):
+        raise InputError(f"{where}: {z.size} ratios for {modes.omega.size} modes; expected one "
+                         "or one per mode")
+    z = np.broadcast_to(z, modes.omega.shape)
     MPhi = model.M @ modes.mode_shapes
     return MPhi @ np.diag(2 * z * modes.omega) @ MPhi.T
 
