@@ -126,10 +126,12 @@ def test_read_matrix_checks_what_it_read_and_names_the_file(tmp_path):
     # the update command reads M and K without building a model: the check must happen here
     path = tmp_path / "M.txt"
     np.savetxt(path, np.diag([1e4, -1e4]))
-    with pytest.raises(InputError, match=re.escape(f"{path}: mass matrix M: not positive definite: diagonal entry [1,1]")):
+    expected = f"{path}: mass matrix M: not positive definite: diagonal entry [1,1]"
+    with pytest.raises(InputError, match=re.escape(expected)):
         read_matrix(str(path), quantity="mass")
     np.savetxt(path, np.array([[1.0, np.nan], [np.nan, 1.0]]))
-    with pytest.raises(InputError, match=re.escape(f"{path}: stiffness matrix K: entry [0,1] is nan")):
+    expected = f"{path}: stiffness matrix K: entry [0,1] is nan"
+    with pytest.raises(InputError, match=re.escape(expected)):
         read_matrix(str(path), quantity="stiffness")
 
 
@@ -252,7 +254,8 @@ def test_modal_command_with_zero_stiffness_exits_2_with_one_line(tmp_path, capsy
 
     np.savetxt(tmp_path / "M.txt", GOOD_M)
     np.savetxt(tmp_path / "K.txt", np.zeros((2, 2)))
-    code = main(["modal", "--mass", str(tmp_path / "M.txt"), "--stiffness", str(tmp_path / "K.txt")])
+    code = main(["modal", "--mass", str(tmp_path / "M.txt"),
+                 "--stiffness", str(tmp_path / "K.txt")])
     out, err = capsys.readouterr()
     assert code == 2
     assert out == ""  # no "0 Hz" modes printed

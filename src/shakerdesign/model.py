@@ -417,6 +417,6 @@ def read_model(mass: str, stiffness: str, damping: str | None = None, *,
         text = str(exc)
         files = {"mass matrix": mass, "stiffness matrix": stiffness, "damping matrix": damping}
         for label, path in files.items():
-            if text.startswith(label):
+            if path and text.startswith(label):
                 raise InputError(f"{_split_spec(path)[0]}: {text}") from None
         raise
