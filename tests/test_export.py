@@ -433,3 +433,188 @@ def test_rig_errors_name_the_file_and_key(tmp_path):
     p.write_text("fs_hz = \n")
     with pytest.raises(InputError, match="TOML"):
         load_rig(p)
+
+
+# ------------------------------------------------------------------- sample count and SHA-256
+
+
+@pytest.mark.parametrize("name", ["c.csv", "c.h5", "c.mat", "c.drv", "c.rpc3"])
+def test_every_format_records_its_sample_count_and_checksum(tmp_path, name):
+    from shakerdesign.export.signal import samples_sha256
+
+    path = write_command(two_channel(), tmp_path / name)
+    back = read_command(path)  # the check passes on an intact file
+    raw = path.read_bytes()
+    assert samples_sha256(back.data).encode() in raw or name.endswith(".mat")
+    assert back.n_samples == N_ODD
+
+
+def test_txt_sidecar_records_the_checksum_of_the_nine_digit_samples(tmp_path):
+    from shakerdesign.export.signal import samples_sha256
+
+    sig = CommandSignal(ramped(), FS, ["command"], ["V"])
+    path = write_command(sig, tmp_path / "c.txt")
+    side = json.loads(sidecar_path(path).read_text())
+    assert side["n_samples"] == N_ODD
+    assert side["sha256"] == samples_sha256(read_command(path).data)
+
+
+def test_csv_cut_at_a_row_boundary_is_refused(tmp_path):
+    path = write_command(two_channel(), tmp_path / "c.csv")
+    lines = path.read_text().splitlines(keepends=True)
+    path.write_text("".join(lines[:-300]))  # 300 whole rows gone: still a valid-looking CSV
+    with pytest.raises(InputError, match=f"{N_ODD - 300} samples per channel but the file "
+                                         f"records {N_ODD}: it is truncated"):
+        read_command(path)
+
+
+def test_csv_with_one_edited_sample_is_refused(tmp_path):
+    path = write_command(two_channel(), tmp_path / "c.csv")
+    lines = path.read_text().splitlines(keepends=True)
+    cells = lines[-500].split(",")
+    cells[1] = "9.5"
+    lines[-500] = ",".join(cells)
+    path.write_text("".join(lines))
+    with pytest.raises(InputError, match="samples do not match the SHA-256"):
+        read_command(path)
+
+
+def test_hdf5_with_overwritten_sample_bytes_is_refused(tmp_path):
+    path = write_command(two_channel(), tmp_path / "c.h5")
+    with h5py.File(path, "r") as f:
+        offset = f["command/command"].id.get_offset()
+    raw = bytearray(path.read_bytes())
+    raw[offset + 800: offset + 808] = b"\x7f" * 8  # one float64 becomes ~1.4e306
+    path.write_bytes(bytes(raw))
+    with pytest.raises(InputError, match="c.h5: samples do not match the SHA-256"):
+        read_command(path)
+
+
+def test_rpc3_with_flipped_data_bytes_is_refused(tmp_path):
+    path = write_command(two_channel(), tmp_path / "c.drv")
+    raw = bytearray(path.read_bytes())
+    raw[-5000] ^= 0xFF
+    path.write_bytes(bytes(raw))
+    with pytest.raises(InputError, match="samples do not match the SHA-256"):
+        read_command(path)
+
+
+def test_txt_with_a_line_dropped_is_refused(tmp_path):
+    path = write_command(CommandSignal(ramped(), FS, ["command"], ["V"]), tmp_path / "c.txt")
+    path.write_text("".join(path.read_text().splitlines(keepends=True)[:-1]))
+    with pytest.raises(InputError, match="truncated or was edited"):
+        read_command(path)
+
+
+def test_mat_whose_samples_changed_is_refused(tmp_path):
+    from scipy.io import loadmat
+
+    path = write_command(two_channel(), tmp_path / "c.mat")
+    contents = {k: v for k, v in loadmat(path).items() if not k.startswith("__")}
+    contents["command"] = contents["command"] * 2.0
+    savemat(path, contents)
+    with pytest.raises(InputError, match="samples do not match the SHA-256"):
+        read_command(path)
+
+
+def test_foreign_files_without_a_checksum_are_still_read(tmp_path):
+    p = tmp_path / "plain.csv"
+    p.write_text("time_s,u [V]\n0,0\n0.01,1\n0.02,0\n")
+    assert read_command(p).n_samples == 3
+
+
+@pytest.mark.parametrize("name", ["e.csv", "e.txt", "e.h5", "e.mat", "e.drv"])
+def test_an_empty_file_is_named_as_empty_not_as_a_column_count(tmp_path, name):
+    p = tmp_path / name
+    p.write_bytes(b"")
+    with pytest.raises(InputError, match=f"{name}: empty file \\(0 bytes\\)"):
+        read_command(p, fs=100.0)
+
+
+def test_a_txt_with_only_comments_has_no_samples(tmp_path):
+    p = tmp_path / "c.txt"
+    p.write_text("# nothing here\n")
+    with pytest.raises(InputError, match="no samples"):
+        read_command(p, fs=100.0)
+
+
+def test_rpc3_suffix_that_export_writes_is_read(tmp_path):
+    path = write_command(two_channel(), tmp_path / "c.rpc3")
+    assert read_command(path).channels == ["command", "stroke_ref"]
+
+
+# ----------------------------------------------------------------------------- atomic writes
+
+
+def test_writing_onto_a_folder_is_refused_and_writes_nothing(tmp_path):
+    (tmp_path / "out").mkdir()
+    with pytest.raises(InputError, match="out: is a folder"):
+        write_command(two_channel(), tmp_path / "out", "csv", force=True)
+    assert list((tmp_path / "out").iterdir()) == []
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+
+
+def test_a_folder_that_cannot_be_written_is_one_input_error(tmp_path, monkeypatch):
+    from shakerdesign.export import atomic
+
+    def refuse(*args, **kwargs):
+        raise PermissionError(13, "Permission denied")
+
+    # root ignores chmod, so the refusal of the file system is simulated where it happens
+    monkeypatch.setattr(atomic, "open", refuse, raising=False)
+    with pytest.raises(InputError, match="cannot write in .* \\(Permission denied\\)"):
+        write_command(two_channel(), tmp_path / "c.csv")
+    assert list(tmp_path.iterdir()) == []
+
+
+def _dead_pid() -> int:
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen([sys.executable, "-c", "pass"])
+    proc.wait()
+    return proc.pid
+
+
+def test_stale_temporaries_of_dead_runs_are_removed_live_ones_kept(tmp_path):
+    import os
+
+    stale = tmp_path / f".c.csv.{_dead_pid()}-0123456789ab.tmp"
+    live = tmp_path / f".c.csv.{os.getpid()}-0123456789ab.tmp"
+    other = tmp_path / ".c.csv.tmp"  # not our naming: never touched
+    for p in (stale, live, other):
+        p.write_bytes(b"x" * 10)
+    write_command(two_channel(), tmp_path / "c.csv")
+    assert not stale.exists()
+    assert live.exists() and other.exists()
+
+
+def test_sigterm_during_a_write_leaves_no_temporary_file(tmp_path, monkeypatch):
+    import os
+    import signal
+
+    from shakerdesign.export import atomic, formats
+
+    def killed(*args, **kwargs):
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    previous = atomic.install_sigterm_handler()
+    try:
+        monkeypatch.setattr(formats, "_write_csv", killed)
+        with pytest.raises(KeyboardInterrupt):
+            write_command(two_channel(), tmp_path / "c.csv")
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_limit_error_lists_every_violated_check(tmp_path):
+    rig = RigProfile(range=(-1.0, 1.0), max_rate=1.0, max_stroke_m=0.01)
+    with pytest.raises(LimitError) as info:
+        write_command(two_channel(), tmp_path / "c.csv", rig=rig)
+    text = str(info.value)
+    assert "more)" not in text and "\n" not in text
+    assert "rig limits violated: (1)" in text
+    for limit in ("exceeds range", "rate", "stroke"):
+        assert limit in text
+    assert len(info.value.violations) == text.count("; (") + 1

@@ -116,3 +116,59 @@ def test_bad_files_are_one_line_errors(main, tmp_path, capsys, name, content):
     assert main(["inspect", str(p)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and name in err
+
+
+def test_inspect_exits_1_and_lists_every_violated_check(main, command_csv, tmp_path, capsys):
+    rig = tmp_path / "tight.toml"
+    rig.write_text("range = [-1.0, 1.0]\nmax_rate = 1.0\nmax_stroke_m = 0.01\n")
+    code = main(["inspect", str(command_csv), "--rig", str(rig)])
+    out, err = capsys.readouterr()
+    assert code == 1
+    assert out.count("VIOLATED") == 3
+    assert err.count("\n") == 1 and "3 rig limits violated" in err and "more)" not in err
+    for limit in ("exceeds range [-1, 1] V", "rate", "predicted stroke peak 0.08 m"):
+        assert limit in err
+
+
+def test_inspect_within_the_rig_exits_0(main, command_csv, tmp_path, capsys):
+    rig = tmp_path / "wide.toml"
+    rig.write_text("range = [-10.0, 10.0]\n")
+    assert main(["inspect", str(command_csv), "--rig", str(rig)]) == 0
+    assert capsys.readouterr().err == ""
+
+
+def test_export_reports_the_rate_the_rig_resampled_to(main, command_csv, tmp_path, capsys):
+    rig = tmp_path / "r200.toml"
+    rig.write_text("fs_hz = 200.0\nresample = true\n")
+    out = tmp_path / "r.csv"
+    assert main(["export", str(command_csv), "--to", "csv", "--rig", str(rig),
+                 "--out", str(out)]) == 0
+    line = capsys.readouterr().out
+    assert "4000 samples at 200 Hz, resampled from 100 Hz" in line
+    assert read_command(out).fs == 200.0
+
+
+def test_export_onto_a_folder_is_one_line_exit_2_nothing_written(main, command_csv, tmp_path,
+                                                                  capsys):
+    folder = tmp_path / "outdir"
+    folder.mkdir()
+    code = main(["export", str(command_csv), "--to", "csv", "--out", str(folder), "--force"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "is a folder" in err
+    assert list(folder.iterdir()) == []
+
+
+def test_inspect_reads_the_rpc3_suffix_export_writes(main, command_csv, tmp_path, capsys):
+    out = tmp_path / "c.rpc3"
+    assert main(["export", str(command_csv), "--to", "rpc3", "--out", str(out)]) == 0
+    capsys.readouterr()
+    assert main(["inspect", str(out)]) == 0
+    assert "format:     rpc3" in capsys.readouterr().out
+
+
+def test_inspect_of_a_corrupt_file_is_one_line_exit_2(main, command_csv, capsys):
+    lines = command_csv.read_text().splitlines(keepends=True)
+    command_csv.write_text("".join(lines[:-10]))
+    code = main(["inspect", str(command_csv)])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "truncated" in err

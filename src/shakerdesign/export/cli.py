@@ -6,14 +6,22 @@ write with :func:`write_command`, summarise with :func:`summarize_command`.
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
+import sys
 from pathlib import Path
 
 from ..errors import InputError
 from .formats import SUFFIXES, format_of, read_command, write_command
-from .rig import RigProfile, load_rig, resample_command, rig_from_dict, summarize_command
+from .rig import (
+    RigProfile,
+    conform_command,
+    load_rig,
+    resample_command,
+    rig_from_dict,
+    summarize_command,
+    violations_line,
+)
 
 FORMATS = list(SUFFIXES)
 
@@ -56,10 +64,12 @@ def _export(args) -> int:
     if args.range is not None:
         rig = rig.with_range(*parse_range(args.range))
     target_fs = _positive_fs(args.fs, "--fs")
-    note = ""
+    in_fs = signal.fs
     if target_fs is not None and target_fs != signal.fs:
-        note = f", resampled from {signal.fs:g} Hz"
         signal = resample_command(signal, target_fs)
+    # the rig may resample too (resample = true): report the rate actually written
+    signal, _ = conform_command(signal, rig)
+    note = f", resampled from {in_fs:g} Hz" if signal.fs != in_fs else ""
     out = write_command(signal, args.out, fmt, force=args.force, rig=rig)
     print(f"wrote {out} ({fmt}, {signal.n_channels} channel(s), {signal.n_samples} samples at "
           f"{signal.fs:g} Hz{note}, {signal.duration_s:g} s; checked against rig: {rig_from})")
@@ -120,6 +130,11 @@ def _inspect(args) -> int:
         print(json.dumps(d, indent=2, default=str))
     else:
         print(format_summary(Path(args.file), fmt, summary))
+    if summary.violations:
+        # not playable on this rig: a script must not mistake it for a pass
+        print(f"shakerdesign inspect: {args.file}: {violations_line(summary.violations)}",
+              file=sys.stderr)
+        return 1
     return 0
 
 
@@ -130,8 +145,7 @@ def register(subparsers) -> None:
         description="Read a command file (csv, txt, h5, mat, drv/rsp), check it against the rig "
         "profile (finite, range, rate, ramps, sample rate, length, predicted force/stroke/"
         "velocity) and write it atomically in another format. A violation writes nothing and "
-        "exits 2 naming the limit, the excess and the worst sample's time.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+        "exits 2 naming every violated limit, its excess and the worst sample's time.")
     p.add_argument("input", metavar="IN", help="command file to read")
     p.add_argument("--to", required=True, choices=FORMATS, help="output format")
     p.add_argument("--out", required=True, metavar="FILE", help="output file")
@@ -140,7 +154,8 @@ def register(subparsers) -> None:
     p.add_argument("--range", metavar="LO,HI",
                    help="command range overriding the rig's, in the command unit; write "
                    "negative values with '=', e.g. --range=-10,10")
-    p.add_argument("--fs", type=float, metavar="HZ", help="resample to this rate first")
+    p.add_argument("--fs", type=float, metavar="HZ",
+                   help="resample to this rate first, Hz (default: keep the input's rate)")
     p.add_argument("--in-fs", type=float, metavar="HZ",
                    help="sample rate of a one-column TXT input without its .json sidecar")
     p.add_argument("--force", action="store_true", help="overwrite FILE if it exists")
@@ -150,7 +165,8 @@ def register(subparsers) -> None:
         "inspect", help="print a command file's metadata, statistics and rig margins",
         description="Print format, channels, units, fs, t0, duration, per-channel peak/RMS/"
         "min/max/start/end/max rate, the metadata, and the margin to each rig limit (from "
-        "--rig or the rig recorded in the file).")
+        "--rig or the rig recorded in the file). Exits 1 when any rig check is violated "
+        "(all of them listed), 2 on a bad or corrupt file.")
     q.add_argument("file", metavar="FILE", help="command file")
     q.add_argument("--rig", metavar="RIG.toml", help="rig profile to report margins against")
     q.add_argument("--fs", type=float, metavar="HZ",

@@ -9,13 +9,18 @@ fmt       suffixes                    precision of a round trip
 ``txt``   .txt (+ ``FILE.txt.json``)  ``%.9g``: relative error <= 5e-9 per sample
 ``h5``    .h5 .hdf5 .hdf              exact (float64 datasets)
 ``mat``   .mat                        exact (float64 matrix)
-``rpc3``  .drv .rsp .rpc              16-bit: error <= SCALE/2 = peak/65504 per sample
+``rpc3``  .drv .rsp .rpc .rpc3        16-bit: error <= SCALE/2 = peak/65504 per sample
 ========  ==========================  ================================================
 
-A write goes to a temporary file in the target folder which is then renamed onto the target,
-so a file either appears complete or not at all; it never replaces an existing file unless
-``force=True``. With a ``rig``, the command is checked first (:func:`~.rig.check_command`) and
-a :class:`~.rig.LimitError` is raised before any file is created.
+Every file records its sample count and the SHA-256 of its samples (:func:`~.signal.samples_sha256`
+of the values its reader returns); every read checks them, so a truncated or corrupted file is
+refused rather than played. Files of other tools, which record neither, are read unchecked.
+
+A write goes to a temporary file in the target folder which is then renamed onto the target
+(:mod:`.atomic`), so a file either appears complete or not at all; it never replaces an existing
+file unless ``force=True``. With a ``rig``, the command is checked first
+(:func:`~.rig.check_command`) and a :class:`~.rig.LimitError` is raised before any file is
+created.
 """
 
 from __future__ import annotations
@@ -24,17 +29,23 @@ import contextlib
 import io
 import json
 import math
-import os
 import re
-import secrets
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from .. import __version__
 from ..errors import InputError
+from .atomic import publish, temp_beside
 from .rig import LimitError, RigProfile, Violation, conform_command
-from .signal import CommandSignal, metadata_from_json, metadata_to_json
+from .signal import (
+    CommandSignal,
+    check_samples,
+    metadata_from_json,
+    metadata_to_json,
+    samples_sha256,
+)
 
 FORMAT_NAME = "shakerdesign-command"
 FORMAT_VERSION = 1
@@ -44,9 +55,11 @@ SUFFIXES = {
     "txt": (".txt",),
     "h5": (".h5", ".hdf5", ".hdf"),
     "mat": (".mat",),
-    "rpc3": (".drv", ".rsp", ".rpc"),
+    "rpc3": (".drv", ".rsp", ".rpc", ".rpc3"),
 }
 _ALIASES = {"hdf5": "h5", "ascii": "txt", "rpc": "rpc3", "drv": "rpc3", "rsp": "rpc3"}
+# Recorded in every file: the sample count per channel and the SHA-256 of the samples.
+N_KEY, SHA_KEY = "n_samples", "sha256"
 
 
 def format_of(path, fmt: str | None = None) -> str:
@@ -86,6 +99,8 @@ def _write_csv(signal: CommandSignal, fh) -> None:
     fh.write(f"# version: {FORMAT_VERSION}\n")
     fh.write(f"# fs_hz: {signal.fs!r}\n")
     fh.write(f"# t0_s: {signal.t0!r}\n")
+    fh.write(f"# {N_KEY}: {signal.n_samples}\n")
+    fh.write(f"# {SHA_KEY}: {samples_sha256(signal.data)}\n")  # %.17g reads back exactly
     fh.write(f"# metadata: {metadata_to_json(signal.metadata)}\n")
     for c in signal.channels:
         if "," in c or "[" in c or "\n" in c:
@@ -104,6 +119,8 @@ def _split_header(line: str):
     names, units = [], []
     for cell in line.split(","):
         m = _HEAD.match(cell.strip().strip('"'))
+        if m is None:  # the pattern matches any cell; kept for the type checker
+            raise InputError(f"header cell {cell!r} is not NAME [UNIT]")
         names.append(m.group("name").strip())
         units.append((m.group("unit") or "").strip())
     return names, units
@@ -201,25 +218,30 @@ def _read_csv(path: Path) -> CommandSignal:
                          f"at data row {worst + 1} ({time[worst]:g} s, expected "
                          f"{expected[worst]:g} s)")
     metadata = metadata_from_json(info.get("metadata", ""), str(path))
-    return CommandSignal(table[:, 1:].T.copy(), fs, names, units, t0, metadata)
+    data = table[:, 1:].T.copy()
+    check_samples(path, data, info.get(N_KEY), info.get(SHA_KEY))
+    return CommandSignal(data, fs, names, units, t0, metadata)
 
 
 # ---------------------------------------------------------------------------------------------
 # TXT: one column of numbers, with a JSON sidecar
 
 
-def _write_txt(signal: CommandSignal, fh) -> None:
+def _write_txt(signal: CommandSignal, fh) -> str:
+    """Write the samples to 9 digits; return the SHA-256 of the values a reader gets back."""
     if signal.n_channels != 1:
         raise InputError(f"TXT holds one channel; this command has {signal.n_channels} "
                          f"({', '.join(signal.channels)}); use csv, h5, mat or rpc3")
-    np.savetxt(fh, signal.data[0], fmt="%.9g")
+    text = np.char.mod("%.9g", signal.data[0])
+    fh.write("\n".join(text.tolist()) + "\n")
+    return samples_sha256(text.astype(np.float64))
 
 
-def _txt_sidecar(signal: CommandSignal) -> str:
+def _txt_sidecar(signal: CommandSignal, sha256: str) -> str:
     return json.dumps({
         "format": FORMAT_NAME, "version": FORMAT_VERSION, "fs_hz": signal.fs,
         "channel": signal.channels[0], "unit": signal.units[0], "t0_s": signal.t0,
-        "n_samples": signal.n_samples,
+        N_KEY: signal.n_samples, SHA_KEY: sha256,
         "metadata": json.loads(metadata_to_json(signal.metadata)),
     }, indent=1) + "\n"
 
@@ -241,13 +263,19 @@ def _read_txt(path: Path, fs: float | None) -> CommandSignal:
         raise InputError(f"{path}: fs {fs:g} Hz given but the sidecar says "
                          f"{info['fs_hz']:g} Hz")
     try:
-        x = np.loadtxt(path, dtype=np.float64, ndmin=1, comments="#")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # "input contained no data": below
+            x = np.loadtxt(path, dtype=np.float64, ndmin=1, comments="#")
     except ValueError as exc:
         raise InputError(f"{path}: expected one number per line ({exc})") from None
+    if x.size == 0:
+        raise InputError(f"{path}: no samples (expected one number per line)")
     if x.ndim != 1:
         raise InputError(f"{path}: expected one column, got {x.shape[1]}")
-    if "n_samples" in info and int(info["n_samples"]) != x.size:
-        raise InputError(f"{path}: {x.size} samples but the sidecar says {info['n_samples']}")
+    if N_KEY in info and int(info[N_KEY]) != x.size:
+        raise InputError(f"{path}: {x.size} samples but the sidecar {side.name} says "
+                         f"{info[N_KEY]}: the file is truncated or was edited")
+    check_samples(path, x, info.get(N_KEY), info.get(SHA_KEY))
     md = info.get("metadata") or {}
     if not isinstance(md, dict):
         raise InputError(f"{side}: metadata must be a JSON object")
@@ -269,6 +297,8 @@ def _write_h5(signal: CommandSignal, path: Path) -> None:
         f.attrs["software"] = f"shakerdesign {__version__}"
         f.attrs["metadata"] = metadata_to_json(signal.metadata)
         f.attrs["channels"] = json.dumps(signal.channels)
+        f.attrs[N_KEY] = signal.n_samples
+        f.attrs[SHA_KEY] = samples_sha256(signal.data)
         g = f.create_group("command")
         for name, unit, x in zip(signal.channels, signal.units, signal.data, strict=True):
             if "/" in name or name in (".", ".."):
@@ -325,7 +355,9 @@ def _read_h5(path: Path) -> CommandSignal:
         if len(set(fss)) != 1 or len(set(t0s)) != 1:
             raise InputError(f"{path}: channels of /command have different fs_hz or t0_s")
         metadata = metadata_from_json(_attr(f, "metadata", ""), str(path))
-    return CommandSignal(np.vstack(rows), fss[0], names, units, t0s[0], metadata)
+        data = np.vstack(rows)
+        check_samples(path, data, _attr(f, N_KEY), _attr(f, SHA_KEY))
+    return CommandSignal(data, fss[0], names, units, t0s[0], metadata)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -343,6 +375,8 @@ def _write_mat(signal: CommandSignal, path: Path) -> None:
         "units": np.array(signal.units, dtype=object),
         "metadata_json": metadata_to_json(signal.metadata),
         "format": FORMAT_NAME,
+        N_KEY: signal.n_samples,
+        SHA_KEY: samples_sha256(signal.data),
     }, appendmat=False, do_compression=True, oned_as="row")
 
 
@@ -389,6 +423,9 @@ def _read_mat(path: Path) -> CommandSignal:
     fs = float(np.asarray(m["fs"]).ravel()[0])
     t0 = float(np.asarray(m["t0"]).ravel()[0]) if "t0" in m else 0.0
     md_text = _mat_strings(m.get("metadata_json"), 1, "")[0] if "metadata_json" in m else ""
+    n_rec = int(np.asarray(m[N_KEY]).ravel()[0]) if N_KEY in m else None
+    sha = _mat_strings(m.get(SHA_KEY), 1, "")[0] if SHA_KEY in m else None
+    check_samples(path, data, n_rec, sha)
     return CommandSignal(data, fs, channels, units, t0, metadata_from_json(md_text, str(path)))
 
 
@@ -396,49 +433,14 @@ def _read_mat(path: Path) -> CommandSignal:
 # dispatch, atomic writes
 
 
-@contextlib.contextmanager
-def _temp_beside(path: Path):
-    """A temporary file name in the folder of ``path``, removed if anything fails."""
-    # created with open(.., "x") rather than mkstemp so the file gets the umask's permissions
-    while True:
-        tmp = path.parent / f".{path.name}.{secrets.token_hex(6)}.tmp"
-        try:
-            open(tmp, "xb").close()
-            break
-        except FileExistsError:
-            continue
-    try:
-        yield tmp
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-
-
-def _publish(tmp: Path, path: Path, force: bool) -> None:
-    """Move ``tmp`` onto ``path`` atomically; without force, never over an existing file."""
-    if force:
-        os.replace(tmp, path)
-        return
-    try:
-        os.link(tmp, path)  # atomic and fails if path exists (no check-then-write race)
-    except FileExistsError:
-        raise InputError(f"{path}: already exists; pass --force (force=True) to overwrite") \
-            from None
-    except OSError:
-        if path.exists():
-            raise InputError(f"{path}: already exists; pass --force (force=True) to "
-                             f"overwrite") from None
-        os.replace(tmp, path)  # file systems without hard links
-    tmp.unlink(missing_ok=True)
-
-
-def _write_one(fmt: str, signal: CommandSignal, tmp: Path, target: Path) -> None:
+def _write_one(fmt: str, signal: CommandSignal, tmp: Path, target: Path) -> str | None:
+    """Write ``signal`` to ``tmp``; for TXT return the samples' SHA-256 for the sidecar."""
     if fmt == "csv":
         with open(tmp, "w", encoding="utf-8", newline="\n") as fh:
             _write_csv(signal, fh)
     elif fmt == "txt":
         with open(tmp, "w", encoding="utf-8", newline="\n") as fh:
-            _write_txt(signal, fh)
+            return _write_txt(signal, fh)
     elif fmt == "h5":
         _write_h5(signal, tmp)
     elif fmt == "mat":
@@ -448,6 +450,7 @@ def _write_one(fmt: str, signal: CommandSignal, tmp: Path, target: Path) -> None
 
         write_rpc3(signal, tmp, time_type="RESPONSE" if target.suffix.lower() == ".rsp"
                    else "DRIVE")
+    return None
 
 
 def write_command(signal: CommandSignal, path, fmt: str | None = None, *, force: bool = False,
@@ -481,6 +484,9 @@ def write_command(signal: CommandSignal, path, fmt: str | None = None, *, force:
         Bad path, format or signal, or an existing file without ``force``.
     """
     path = Path(path)
+    if path.is_dir():
+        raise InputError(f"{path}: is a folder; expected a command file name (e.g. "
+                         f"{path / 'command.csv'})")
     fmt = format_of(path, fmt)
     if signal.n_samples == 0:
         raise InputError(f"not writing {path}: the command has no samples")
@@ -507,18 +513,18 @@ def write_command(signal: CommandSignal, path, fmt: str | None = None, *, force:
             if p.exists():
                 raise InputError(f"{p}: already exists; pass --force (force=True) to overwrite")
     with contextlib.ExitStack() as stack:
-        tmps = [stack.enter_context(_temp_beside(p)) for p in targets]
+        tmps = [stack.enter_context(temp_beside(p)) for p in targets]
         try:
-            _write_one(fmt, signal, tmps[0], path)
+            sha = _write_one(fmt, signal, tmps[0], path)
             if fmt == "txt":
-                tmps[1].write_text(_txt_sidecar(signal), encoding="utf-8")
+                tmps[1].write_text(_txt_sidecar(signal, str(sha)), encoding="utf-8")
         except OSError as exc:
             raise InputError(f"{path}: cannot write ({exc.strerror or exc})") from None
         # the sidecar first: a TXT whose sidecar is missing cannot be played at the right fs
         published = []
         try:
             for tmp, target in reversed(list(zip(tmps, targets, strict=True))):
-                _publish(tmp, target, force)
+                publish(tmp, target, force)
                 published.append(target)
         except BaseException:
             if not force:  # undo a half-published pair (a file appeared meanwhile)
@@ -551,6 +557,8 @@ def read_command(path, fmt: str | None = None, fs: float | None = None) -> Comma
         raise InputError(f"{path}: file not found")
     if not path.is_file():
         raise InputError(f"{path}: not a file")
+    if path.stat().st_size == 0:
+        raise InputError(f"{path}: empty file (0 bytes); expected a {fmt} command file")
     try:
         if fmt == "csv":
             return _read_csv(path)

@@ -51,10 +51,18 @@ class LimitError(InputError):
     def __init__(self, violations, path=None):
         self.violations = list(violations)
         self.path = path
-        first = self.violations[0].message() if self.violations else "limit violated"
-        more = f" (and {len(self.violations) - 1} more)" if len(self.violations) > 1 else ""
         where = f"not writing {path}: " if path is not None else ""
-        super().__init__(f"{where}{first}{more}")
+        super().__init__(f"{where}{violations_line(self.violations)}")
+
+
+def violations_line(violations) -> str:
+    """Every refused check on one line: ``2 rig limits violated: (1) ...; (2) ...``."""
+    if not violations:
+        return "limit violated"
+    if len(violations) == 1:
+        return violations[0].message()
+    items = "; ".join(f"({i}) {v.message()}" for i, v in enumerate(violations, start=1))
+    return f"{len(violations)} rig limits violated: {items}"
 
 
 @dataclass
@@ -98,7 +106,7 @@ class LimitCheck:
             return f"{who}: {self.detail}{where}"
         lim = self.limit
         if lim == "range":
-            lo, hi = self.allowed
+            lo, hi = self.allowed  # type: ignore[misc, str-unpack]
             return (f"{who} exceeds range [{lo:g}, {hi:g}]{u} by {self.excess:.3g}{u}{where}")
         if lim in ("rate", "duration", "force", "stroke", "velocity"):
             return (f"{who} {lim} {self.value:.6g}{u} exceeds the rig's {lim} limit "
@@ -181,7 +189,7 @@ def rig_from_dict(d: dict, where: str = "rig") -> RigProfile:
     """
     if not isinstance(d, dict):
         raise InputError(f"{where}: expected a table of rig limits, got {type(d).__name__}")
-    kwargs = {}
+    kwargs: dict[str, object] = {}
     for key, value in d.items():
         place = f"{where}: {key}"
         if key not in _RIG_KEYS:
@@ -208,7 +216,7 @@ def rig_from_dict(d: dict, where: str = "rig") -> RigProfile:
                 raise InputError(f"{place}: expected {need} number ({_RIG_KEYS[key]}), got "
                                  f"{value:g}")
             kwargs[key] = value
-    return RigProfile(source=where, **kwargs)
+    return RigProfile(source=where, **kwargs)  # type: ignore[arg-type]
 
 
 def load_rig(path) -> RigProfile:

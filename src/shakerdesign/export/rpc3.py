@@ -17,7 +17,8 @@ Layout, as read from files written by other tools (e.g. nCode's ``test1.rsp``):
 This writer uses ``PTS_PER_FRAME = PTS_PER_GROUP = 1024`` (a group is one frame, so no reader has
 to guess how a partial last group is stored), scales each channel so that its peak maps to 32752
 (the headroom RPC tools keep below 32767) and records the true length ``SD.NUM_POINTS``, the exact
-``SD.FS_HZ``, ``SD.T0_S`` and the metadata JSON (in 80-character ``SD.METADATA_nnnn`` chunks), so
+``SD.FS_HZ``, ``SD.T0_S``, ``SD.SHA256`` (of the samples a reader gets back, checked on every
+read) and the metadata JSON (in 80-character ``SD.METADATA_nnnn`` chunks), so
 that a round trip returns exactly ``n`` samples. Precision: ``|error| <= SCALE / 2`` per sample.
 """
 
@@ -30,7 +31,13 @@ import numpy as np
 
 from .. import __version__
 from ..errors import InputError
-from .signal import CommandSignal, metadata_from_json, metadata_to_json
+from .signal import (
+    CommandSignal,
+    check_samples,
+    metadata_from_json,
+    metadata_to_json,
+    samples_sha256,
+)
 
 BLOCK = 512
 RECORD = 128
@@ -89,12 +96,15 @@ def write_rpc3(signal: CommandSignal, path, time_type: str = "DRIVE") -> None:
         ("OPERATION", f"shakerdesign {__version__}"),
     ]
     ints = np.zeros((n_ch, frames * PTS_PER_FRAME), dtype="<i2")
+    stored = np.empty((n_ch, n))  # what read_rpc3 returns: integer * SCALE, in float64
     for i, (name, unit, x) in enumerate(zip(signal.channels, signal.units, signal.data,
                                             strict=True), start=1):
         peak = float(np.abs(x).max())
         # the printed scale is the one a reader multiplies by, so quantise with that one
         scale = float(f"{(peak / INT_FULL_SCALE if peak > 0 else 1.0):.16E}")
         ints[i - 1, :n] = np.clip(np.rint(x / scale), -32767, 32767).astype("<i2")
+        stored[i - 1] = ints[i - 1, :n].astype(np.float64)
+        stored[i - 1] *= scale
         records += [
             (f"DESC.CHAN_{i}", name),
             (f"UNITS.CHAN_{i}", unit),
@@ -104,7 +114,7 @@ def write_rpc3(signal: CommandSignal, path, time_type: str = "DRIVE") -> None:
             (f"MAP.CHAN_{i}", i),
         ]
     records += [("SD.NUM_POINTS", n), ("SD.FS_HZ", repr(signal.fs)),
-                ("SD.T0_S", repr(signal.t0))]
+                ("SD.T0_S", repr(signal.t0)), ("SD.SHA256", samples_sha256(stored))]
     meta = metadata_to_json(signal.metadata)
     chunks = [meta[j:j + META_CHUNK] for j in range(0, len(meta), META_CHUNK)] or [""]
     records += [(f"SD.METADATA_{j:04d}", c) for j, c in enumerate(chunks)]
@@ -135,13 +145,13 @@ def read_rpc3_header(path) -> dict[str, str]:
         first = fh.read(BLOCK)
         if len(first) < BLOCK:
             raise InputError(f"{path}: too short for an RPC-III header ({len(first)} bytes)")
-        recs = dict(_parse_records(first)[:3])
-        if "FORMAT" not in recs or "NUM_HEADER_BLOCKS" not in recs:
+        head = dict(_parse_records(first)[:3])
+        if "FORMAT" not in head or "NUM_HEADER_BLOCKS" not in head:
             raise InputError(f"{path}: not an RPC-III file (no FORMAT / NUM_HEADER_BLOCKS in "
                              f"the first header block)")
         try:
-            n_blocks = int(recs["NUM_HEADER_BLOCKS"].strip())
-            n_params = int(recs.get("NUM_PARAMS", b"0").strip() or 0)
+            n_blocks = int(head["NUM_HEADER_BLOCKS"].strip())
+            n_params = int(head.get("NUM_PARAMS", b"0").strip() or 0)
         except ValueError:
             raise InputError(f"{path}: corrupt RPC-III header: NUM_HEADER_BLOCKS / NUM_PARAMS "
                              f"are not integers") from None
@@ -249,4 +259,5 @@ def read_rpc3(path) -> CommandSignal:
         metadata = metadata_from_json("".join(h[k] for k in chunks), str(path))
     else:
         metadata = {"rpc3_header": {k: v for k, v in h.items()}}
+    check_samples(path, data[:, :n], h.get("SD.NUM_POINTS"), h.get("SD.SHA256"))
     return CommandSignal(data[:, :n], fs, names, units, t0, metadata)

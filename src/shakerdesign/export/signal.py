@@ -10,6 +10,7 @@ limits, verification errors and optionally the predicted peaks, see :data:`PREDI
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 from dataclasses import dataclass, field
@@ -49,6 +50,41 @@ def metadata_from_json(text: str, where: str) -> dict:
     if not isinstance(value, dict):
         raise InputError(f"{where}: metadata must be a JSON object, got {type(value).__name__}")
     return value
+
+
+def samples_sha256(data: np.ndarray) -> str:
+    """SHA-256 (hex) of samples as float64 little-endian, channels x samples, row by row.
+
+    What every command file records of its samples, computed on the values a reader returns (for
+    16-bit RPC-III and 9-digit TXT: the quantised values), so that a read can check them.
+    """
+    arr = np.ascontiguousarray(np.atleast_2d(np.asarray(data)), dtype="<f8")
+    return hashlib.sha256(arr.tobytes()).hexdigest()
+
+
+def check_samples(where, data: np.ndarray, n_samples, sha256) -> None:
+    """Refuse samples that do not match the count and SHA-256 their file recorded.
+
+    ``n_samples`` / ``sha256`` are what the file says (None when it records nothing, as files
+    of other tools do: then nothing is checked). InputError naming ``where`` on a mismatch.
+    """
+    data = np.atleast_2d(np.asarray(data))
+    if n_samples is not None:
+        try:
+            expected = int(n_samples)
+        except (TypeError, ValueError):
+            raise InputError(f"{where}: recorded sample count {n_samples!r} is not an "
+                             "integer") from None
+        if data.shape[1] != expected:
+            raise InputError(f"{where}: {data.shape[1]} samples per channel but the file records "
+                             f"{expected}: it is truncated or was edited; write it again from "
+                             "the design")
+    if sha256 is not None:
+        got = samples_sha256(data)
+        if got != str(sha256).strip().lower():
+            raise InputError(f"{where}: samples do not match the SHA-256 the file records "
+                             f"({str(sha256)[:12]}..., samples give {got[:12]}...): the file is "
+                             "corrupt or was edited; write it again from the design")
 
 
 @dataclass
@@ -218,7 +254,8 @@ def summarize_channels(signal: CommandSignal) -> list[ChannelSummary]:
         finite = np.isfinite(x)
         xf = np.where(finite, x, 0.0)
         if x.size == 0:
-            out.append(ChannelSummary(name, unit, *([math.nan] * 7), math.nan, 0))
+            out.append(ChannelSummary(name, unit, math.nan, math.nan, math.nan, math.nan, math.nan,
+                                      math.nan, math.nan, math.nan, 0))
             continue
         k = int(np.argmax(np.abs(xf)))
         rate = np.abs(np.diff(xf)) * signal.fs if x.size > 1 else np.zeros(1)
