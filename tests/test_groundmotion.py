@@ -134,18 +134,20 @@ def test_read_at2_rejects_non_positive_dt(tmp_path):
 def test_readers_reject_bad_input_with_one_line_naming_file_and_line(tmp_path):
     nan = tmp_path / "nan.txt"
     nan.write_text("1.0\n2.0\nnan\n")
-    with pytest.raises(InputError, match=r"nan\.txt: line 3: non-finite"):
+    with pytest.raises(InputError, match=r"nan\.txt: line 3: 'nan' is not a finite number"):
         read_record(nan, dt=0.01, unit="m/s^2")
     inf = tmp_path / "inf.txt"
     inf.write_text("1.0 inf\n")
-    with pytest.raises(InputError, match=r"inf\.txt: line 1: non-finite"):
+    with pytest.raises(InputError, match=r"inf\.txt: line 1: 'inf' is not a finite number"):
         read_record(inf, dt=0.01, unit="m/s^2")
     word = tmp_path / "word.txt"
     word.write_text("1.0\n2.0 abc\n")
-    with pytest.raises(InputError, match=r"word\.txt: line 2: non-numeric entry 'abc'"):
+    with pytest.raises(InputError, match=r"word\.txt: line 2: 'abc' is not a number"):
         read_record(word, dt=0.01, unit="m/s^2")
+    ok = tmp_path / "ok.txt"
+    ok.write_text("1.0\n2.0\n")
     with pytest.raises(InputError, match="missing dt"):
-        read_record(word, dt=None, unit="m/s^2")
+        read_record(ok, dt=None, unit="m/s^2")
     with pytest.raises(InputError, match="dt must be positive"):
         read_record(word, dt=-0.01, unit="m/s^2")
     with pytest.raises(InputError, match="unknown acceleration unit 'ft/s'"):
@@ -220,3 +222,60 @@ def test_el_centro_scaled_to_005g():
     scaled = scale_to_pga(gm, 0.05 * G0)
     assert scaled.pga == pytest.approx(0.05 * 9.80665, rel=1e-12)
     assert scaled.duration_s == pytest.approx(53.76)
+
+
+# ------------------------------------------------------------------------ columns and time
+
+
+def _two_column(path, dt, n=50, t0=0.0):
+    t = t0 + np.arange(n) * dt
+    a = np.sin(2 * np.pi * 1.3 * t)
+    path.write_text("".join(f"{ti:.4f} {ai:.6f}\n" for ti, ai in zip(t, a, strict=True)))
+    return np.round(a, 6)
+
+
+def test_two_column_time_acceleration_file_reads_the_acceleration_column(tmp_path):
+    path = tmp_path / "ta.txt"
+    a = _two_column(path, 0.01)
+    gm = read_record(path, dt=0.01, unit="m/s^2")
+    # read as interleaved samples this would be 100 values starting 0.0, 0.0, 0.01, ...
+    assert gm.accel.size == 50
+    np.testing.assert_allclose(gm.accel, a, rtol=0, atol=1e-12)
+    assert gm.source["time_column"] == 0 and gm.source["column"] == 1
+    assert gm.source["layout"] == "columns"
+
+
+def test_dt_is_taken_from_the_time_column_when_left_out(tmp_path):
+    path = tmp_path / "ta.txt"
+    _two_column(path, 0.005)
+    assert read_record(path, unit="m/s^2").fs == pytest.approx(200.0, rel=1e-9)
+
+
+def test_a_time_column_that_disagrees_with_dt_is_refused_with_both_rates(tmp_path):
+    path = tmp_path / "resampled.txt"
+    _two_column(path, 0.005)  # resampled to 200 Hz, job still says dt = 0.01 s
+    with pytest.raises(InputError, match=r"steps 0\.005 s \(200 Hz\) but dt is 0\.01 s "
+                                         r"\(100 Hz\)"):
+        read_record(path, dt=0.01, unit="m/s^2")
+
+
+def test_explicit_columns_and_a_non_uniform_time_column(tmp_path):
+    path = tmp_path / "three.txt"
+    path.write_text("0.00 5 0.1\n0.01 6 0.2\n0.02 7 0.3\n0.04 8 0.4\n")
+    with pytest.raises(InputError, match="time column is not uniformly sampled: step 0.02 s "
+                                         "at row 4"):
+        read_record(path, unit="g", column=2, time_column=0)
+    gm = read_record(path, dt=0.01, unit="g", column=2)
+    np.testing.assert_allclose(gm.accel, np.array([0.1, 0.2, 0.3, 0.4]) * G0)
+
+
+def test_three_columns_with_a_time_column_ask_which_is_the_acceleration(tmp_path):
+    path = tmp_path / "three.txt"
+    path.write_text("0.00 5 0.1\n0.01 -6 0.2\n0.02 7 -0.3\n")
+    with pytest.raises(InputError, match="column 0 .* is the time and the file has 3 columns"):
+        read_record(path, unit="g")
+
+
+def test_the_thesis_records_stay_one_column(tmp_path):
+    gm = read_record(shared("ground_motions", "elcentro_1940_ns.txt"), dt=0.01, unit="cm/s^2")
+    assert gm.source["layout"] == "row-major" and gm.source["time_column"] is None

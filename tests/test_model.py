@@ -130,9 +130,13 @@ def test_read_matrix_checks_what_it_read_and_names_the_file(tmp_path):
     with pytest.raises(InputError, match=re.escape(expected)):
         read_matrix(str(path), quantity="mass")
     np.savetxt(path, np.array([[1.0, np.nan], [np.nan, 1.0]]))
-    expected = f"{path}: stiffness matrix K: entry [0,1] is nan"
-    with pytest.raises(InputError, match=re.escape(expected)):
+    with pytest.raises(InputError, match=re.escape(f"{path}: line 1: 'nan' is not a finite")):
         read_matrix(str(path), quantity="stiffness")
+    binary = tmp_path / "K.npy"
+    np.save(binary, np.array([[1.0, np.nan], [np.nan, 1.0]]))
+    expected = f"{binary}: stiffness matrix K: entry [0,1] is nan"
+    with pytest.raises(InputError, match=re.escape(expected)):
+        read_matrix(str(binary), quantity="stiffness")
 
 
 def test_stiffness_not_semidefinite_is_refused():
@@ -180,7 +184,7 @@ def test_npz_reads_the_named_or_only_array_and_refuses_ambiguity(tmp_path):
     two = tmp_path / "two.npz"
     np.savez(two, K=GOOD_K, M=GOOD_M)
     np.testing.assert_array_equal(read_matrix(f"{two}:M", quantity="mass"), GOOD_M)
-    with pytest.raises(InputError, match=r"name the mass array as FILE.npz:NAME"):
+    with pytest.raises(InputError, match=r"name the mass matrix array as FILE.npz:NAME"):
         read_matrix(str(two), quantity="mass")
     with pytest.raises(InputError, match=r"no array 'C'; found K, M"):
         read_matrix(f"{two}:C", quantity="damping")

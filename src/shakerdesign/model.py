@@ -7,12 +7,12 @@ DOF ``i`` is the lateral displacement of floor ``dofs[i]`` (1 = lowest floor).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 import scipy.linalg as sla
 
 from .errors import InputError
+from .readers import read_array, split_spec
 from .units import to_si
 
 SYMMETRY_RTOL = 1e-8
@@ -27,51 +27,28 @@ SI_UNITS = {"mass": "kg", "stiffness": "N/m", "damping": "N*s/m"}
 _DEFINITENESS = {"mass": "positive", "stiffness": "semi", "damping": "semi"}
 
 
-def _split_spec(spec: str) -> tuple[Path, str | None]:
-    """``FILE:VARIABLE`` / ``FILE:/dataset`` → (path, name); a plain path → (path, None)."""
-    text = str(spec)
-    for suffix in (".mat", ".h5", ".hdf5", ".npz"):
-        idx = text.lower().find(suffix + ":")
-        if idx >= 0:
-            cut = idx + len(suffix)
-            return Path(text[:cut]), text[cut + 1 :] or None
-    return Path(text), None
+# Kept under its old name: the job reader and the provenance code import it from here.
+_split_spec = split_spec
 
 
 def read_matrix(spec: str, *, quantity: str = "stiffness", unit: str | None = None) -> np.ndarray:
-    """Read a matrix from a file and convert it to SI.
+    """Read a matrix from a file, convert it to SI and check it.
 
     Parameters
     ----------
     spec : str
         ``FILE.txt``/``.csv`` (whitespace or comma separated), ``FILE.npy``, ``FILE.npz[:NAME]``,
-        ``FILE.mat:VARIABLE`` (MATLAB v4–v7.2 via scipy.io), ``FILE.h5:/dataset`` (HDF5).
+        ``FILE.mat:VARIABLE`` (MATLAB v4–v7.2 via scipy.io), ``FILE.h5:/dataset`` (HDF5); see
+        :func:`shakerdesign.readers.read_array`.
     quantity : {"mass", "stiffness", "damping"}
-        What the matrix is, for the unit table.
+        What the matrix is, for the unit table and the checks of :func:`check_matrix` (M
+        positive definite, K and C positive semi-definite), whose messages name the file.
     unit : str, optional
         Unit of the values in the file (e.g. ``"t"``, ``"kN/m"``); SI when omitted.
     """
-    path, name = _split_spec(spec)
+    path, _ = split_spec(spec)
     factor = to_si(quantity, unit, where=f"{path} ({quantity} unit)") if unit else 1.0
-    if not path.exists():
-        raise InputError(f"{path}: {quantity} matrix file not found")
-    suffix = path.suffix.lower()
-    try:
-        if suffix == ".mat":
-            values = _read_mat(path, name, quantity)
-        elif suffix in (".h5", ".hdf5"):
-            values = _read_h5(path, name, quantity)
-        elif suffix == ".npy":
-            values = np.load(path, allow_pickle=False)
-        elif suffix == ".npz":
-            values = _read_npz(path, name, quantity)
-        else:
-            values = _read_text(path)
-    except InputError:
-        raise
-    except (OSError, ValueError) as exc:
-        raise InputError(f"{path}: cannot read the {quantity} matrix ({exc})") from None
-    values = np.asarray(values, dtype=float)
+    values = read_array(spec, what=f"{quantity} matrix")
     if values.ndim == 1 and values.size == 1:
         values = values.reshape(1, 1)
     if values.ndim != 2:
@@ -83,76 +60,6 @@ def read_matrix(spec: str, *, quantity: str = "stiffness", unit: str | None = No
         values = check_matrix(values, f"{path}: {MATRIX_LABELS[quantity]}",
                               definite=_DEFINITENESS[quantity], unit=SI_UNITS[quantity])
     return values
-
-
-def _read_text(path: Path) -> np.ndarray:
-    text = path.read_text()
-    rows = []
-    for lineno, line in enumerate(text.splitlines(), start=1):
-        stripped = line.split("#", 1)[0].replace(",", " ").split()
-        if not stripped:
-            continue
-        try:
-            rows.append([float(tok) for tok in stripped])
-        except ValueError:
-            bad = next(t for t in stripped if not _is_float(t))
-            raise InputError(f"{path}: line {lineno}: {bad!r} is not a number") from None
-        if len(rows[-1]) != len(rows[0]):
-            raise InputError(
-                f"{path}: line {lineno} has {len(rows[-1])} values; expected {len(rows[0])} "
-                "like the first row"
-            )
-    if not rows:
-        raise InputError(f"{path}: no numbers found")
-    return np.array(rows)
-
-
-def _is_float(token: str) -> bool:
-    try:
-        float(token)
-    except ValueError:
-        return False
-    return True
-
-
-def _read_mat(path: Path, name: str | None, quantity: str) -> np.ndarray:
-    import scipy.io
-
-    try:
-        contents = scipy.io.loadmat(path)
-    except (NotImplementedError, ValueError, TypeError) as exc:
-        raise InputError(f"{path}: not a MATLAB file scipy can read ({exc})") from None
-    names = [k for k in contents if not k.startswith("__")]
-    if name is None:
-        raise InputError(f"{path}: name the {quantity} variable as FILE.mat:VARIABLE (found: "
-                         f"{', '.join(names)})")
-    if name not in contents:
-        raise InputError(f"{path}: no variable {name!r}; found {', '.join(names) or 'none'}")
-    return contents[name]
-
-
-def _read_h5(path: Path, name: str | None, quantity: str) -> np.ndarray:
-    import h5py
-
-    with h5py.File(path, "r") as handle:
-        if name is None:
-            raise InputError(f"{path}: name the {quantity} dataset as FILE.h5:/dataset")
-        if name not in handle or not isinstance(handle[name], h5py.Dataset):
-            raise InputError(f"{path}: no dataset {name!r}")
-        return handle[name][()]
-
-
-def _read_npz(path: Path, name: str | None, quantity: str) -> np.ndarray:
-    with np.load(path, allow_pickle=False) as contents:
-        keys = list(contents.keys())
-        if name is None:
-            if len(keys) != 1:
-                raise InputError(f"{path}: name the {quantity} array as FILE.npz:NAME "
-                                 f"(found: {', '.join(keys)})")
-            name = keys[0]
-        if name not in keys:
-            raise InputError(f"{path}: no array {name!r}; found {', '.join(keys)}")
-        return contents[name]
 
 
 def check_matrix(a: np.ndarray, label: str, *, size: int | None = None,

@@ -24,6 +24,7 @@ from scipy import signal
 
 from .._json import jsonable as _jsonable
 from ..errors import InputError
+from ..readers import check_time_step, is_time_column, read_rows, read_text, time_step
 from ..units import to_si
 
 __all__ = [
@@ -300,26 +301,6 @@ def kanai_tajimi(
 # --------------------------------------------------------------------------------------------
 
 
-def _parse_values(lines, path, first_line_no: int) -> np.ndarray:
-    """Numbers of whitespace-separated lines, row-major; InputError naming file, line, token."""
-    values: list[float] = []
-    for offset, line in enumerate(lines):
-        line_no = first_line_no + offset
-        for token in line.replace(",", " ").split():
-            try:
-                value = float(token)
-            except ValueError:
-                raise InputError(
-                    f"{path}: line {line_no}: non-numeric entry {token!r}; expected a number"
-                ) from None
-            if not math.isfinite(value):
-                raise InputError(
-                    f"{path}: line {line_no}: non-finite value {token!r}; expected a finite number"
-                )
-            values.append(value)
-    return np.asarray(values, dtype=float)
-
-
 def _check_dt(dt, path) -> float:
     if dt is None:
         raise InputError(f"{path}: missing dt; give the sampling interval in s (e.g. dt=0.01)")
@@ -332,21 +313,47 @@ def _check_dt(dt, path) -> float:
     return dt
 
 
-def _read_lines(path: Path) -> list[str]:
-    try:
-        return path.read_text().splitlines()
-    except FileNotFoundError:
-        raise InputError(f"{path}: file not found") from None
-    except UnicodeDecodeError:
-        raise InputError(f"{path}: not a text file") from None
+def _pick_columns(rows, path, column, time_column):
+    """(column, time_column) to read, detecting a time column when neither is given.
+
+    Detection only when every line has the same number (>= 2) of entries and there are at least
+    3 lines: a column that increases in equal steps is the time; the other column of a
+    two-column file is then the acceleration. Anything else is read row-major, as archives of
+    several values a line are.
+    """
+    widths = {len(values) for _, values in rows}
+    width = widths.pop() if len(widths) == 1 else None
+    if column is None and time_column is None:
+        if width is None or width < 2 or len(rows) < 3:
+            return None, None
+        table = np.array([values for _, values in rows])
+        times = [c for c in range(width) if is_time_column(table[:, c])]
+        if not times:
+            return None, None
+        time_column = times[0]
+    if column is None:
+        others = [c for c in range(width or 0) if c != time_column]
+        if len(others) != 1:
+            raise InputError(
+                f"{path}: column {time_column} (0-based) is the time and the file has "
+                f"{'lines of different lengths' if width is None else f'{width} columns'}; say "
+                f"which column is the acceleration (column = k, 0-based)")
+        column = others[0]
+    if time_column is not None and time_column == column:
+        raise InputError(f"{path}: column {column} cannot be both the time and the acceleration")
+    for c, what in ((column, "column"), (time_column, "time_column")):
+        if c is not None and (not isinstance(c, (int, np.integer)) or c < 0):
+            raise InputError(f"{path}: {what} = {c!r}; expected a column number >= 0 (0-based)")
+    return int(column), None if time_column is None else int(time_column)
 
 
 def read_record(
     path,
     *,
-    dt: float | None,
+    dt: float | None = None,
     unit: str,
     column: int | None = None,
+    time_column: int | None = None,
     skip_header: int = 0,
     name: str | None = None,
 ) -> GroundMotion:
@@ -355,45 +362,68 @@ def read_record(
     Parameters
     ----------
     path : path-like
-        Text file. With ``column=None`` every number of every line is read, row-major (one
-        value a line, or several a line as in many archives). With ``column=k`` each line is
-        a row and its k-th whitespace-separated entry (0-based) is taken.
-    dt : float
-        Sampling interval in s (required: a plain record does not say it).
+        Text file. A file whose lines all have the same number of entries, one of which
+        increases in equal steps, is read as columns: that one is the time (s) and the other
+        (of two) the acceleration. Otherwise, with ``column=None``, every number of every line is
+        read, row-major (one value a line, or several a line as in many archives).
+    dt : float, optional
+        Sampling interval in s. Required without a time column; with one it must agree with its
+        step (within 0.1 %: a record resampled to 200 Hz is not read as 100 Hz), and is taken
+        from it when left out.
     unit : str
-        Unit of the numbers: ``"cm/s^2"`` (``"gal"``), ``"m/s^2"`` or ``"g"``.
+        Unit of the acceleration: ``"cm/s^2"`` (``"gal"``), ``"m/s^2"`` or ``"g"``.
+    column : int, optional
+        The acceleration's column (0-based); each line is then a row.
+    time_column : int, optional
+        The time column (0-based, in s); checked to be uniformly sampled.
     skip_header : int
         Lines to skip at the top.
     name : str, optional
         Label; default the file stem.
+
+    Returns
+    -------
+    GroundMotion
+        In m/s^2; ``source`` records the file, unit, scale, columns and dt.
     """
     path = Path(path)
-    dt = _check_dt(dt, path)
+    if dt is not None:
+        dt = _check_dt(dt, path)
     scale = to_si("acceleration", unit, str(path))
-    lines = _read_lines(path)[skip_header:]
-    if column is None:
-        raw = _parse_values(lines, path, skip_header + 1)
-    else:
-        picked = []
-        for offset, line in enumerate(lines):
-            tokens = line.replace(",", " ").split()
-            if not tokens:
-                continue
-            line_no = skip_header + 1 + offset
-            if column >= len(tokens) or column < 0:
-                raise InputError(
-                    f"{path}: line {line_no}: no column {column} (0-based) in {len(tokens)} entries"
-                )
-            picked.append(_parse_values([tokens[column]], path, line_no)[0])
-        raw = np.asarray(picked, dtype=float)
-    if raw.size == 0:
+    rows = read_rows(path, skip_header=skip_header)
+    if not rows:
         raise InputError(f"{path}: empty record; expected acceleration values")
-    source = {
+    column, time_column = _pick_columns(rows, path, column, time_column)
+    t0 = 0.0
+    if column is None:
+        raw = np.asarray([v for _, values in rows for v in values], dtype=float)
+        layout = "row-major"
+    else:
+        for line_no, values in rows:
+            for c in (column, time_column):
+                if c is not None and c >= len(values):
+                    raise InputError(f"{path}: line {line_no}: no column {c} (0-based) in "
+                                     f"{len(values)} entries")
+        raw = np.asarray([values[column] for _, values in rows], dtype=float)
+        layout = "columns"
+        if time_column is not None:
+            step = time_step(np.asarray([values[time_column] for _, values in rows]),
+                             f"{path}: time column {time_column}", first_row=rows[0][0])
+            if dt is not None:
+                check_time_step(step, dt, str(path))
+            else:
+                dt = 1.0 / step.fs_hz
+            t0 = step.t0_s
+    dt = _check_dt(dt, path)
+    source: dict[str, Any] = {
         "file": str(path),
         "format": "text",
+        "layout": layout,
         "unit": unit,
         "scale": scale,
         "column": column,
+        "time_column": time_column,
+        "t0_s": t0,
         "skip_header": skip_header,
         "dt_s": dt,
         "processing": [],
@@ -415,7 +445,7 @@ def read_at2(path, unit: str = "g", *, name: str | None = None) -> GroundMotion:
     """
     path = Path(path)
     scale = to_si("acceleration", unit, str(path))
-    lines = _read_lines(path)
+    lines = read_text(path).splitlines()
     if not lines:
         raise InputError(f"{path}: empty file; expected a PEER .AT2 record")
     if len(lines) < 4:
@@ -433,7 +463,7 @@ def read_at2(path, unit: str = "g", *, name: str | None = None) -> GroundMotion:
     except ValueError:
         raise InputError(f"{path}: line 4: DT {match.group(2)!r} is not a number") from None
     dt = _check_dt(dt_value, f"{path}: line 4")
-    raw = _parse_values(lines[4:], path, 5)
+    raw = np.asarray([v for _, values in read_rows(path, skip_header=4) for v in values])
     if raw.size == 0:
         raise InputError(f"{path}: no acceleration values after the 4 header lines")
     if raw.size != npts:

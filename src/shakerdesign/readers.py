@@ -1,0 +1,252 @@
+"""One reader layer for numeric files: .txt/.csv tables, .npy, .npz, MATLAB .mat and HDF5.
+
+Models (M, C, K), loads (wind forces, ground motions) and command files all read numbers from the
+same kinds of files; this module is where the file is opened and every failure becomes one
+:class:`~shakerdesign.errors.InputError` naming the file, the line or the variable and what was
+expected. Units are not converted here: the callers do that, at the edge, with
+:mod:`shakerdesign.units`.
+
+A file with several arrays is named ``FILE.mat:VARIABLE``, ``FILE.h5:/group/dataset`` or
+``FILE.npz:NAME`` (:func:`split_spec`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError
+
+#: Suffixes of containers that hold named arrays.
+CONTAINER_SUFFIXES = (".mat", ".h5", ".hdf5", ".npz")
+#: Relative jitter of a time column's steps still counted as uniform sampling: printed times
+#: (e.g. ``%.3f`` at 1 kHz) jitter far less than a thousandth of a step.
+TIME_STEP_RTOL = 1e-3
+
+
+def split_spec(spec) -> tuple[Path, str | None]:
+    """``FILE:VARIABLE`` / ``FILE:/dataset`` -> (path, name); a plain path -> (path, None)."""
+    text = str(spec)
+    for suffix in CONTAINER_SUFFIXES:
+        idx = text.lower().find(suffix + ":")
+        if idx >= 0:
+            cut = idx + len(suffix)
+            return Path(text[:cut]), text[cut + 1:] or None
+    return Path(text), None
+
+
+def _is_float(token: str) -> bool:
+    try:
+        float(token)
+    except ValueError:
+        return False
+    return True
+
+
+def read_rows(path, *, skip_header: int = 0, comment: str = "#") -> list[tuple[int, list[float]]]:
+    """Numbers of a text file, line by line: ``[(line_no, [values...]), ...]`` (1-based lines).
+
+    Commas and whitespace both separate entries; ``comment`` starts a comment; blank lines are
+    skipped. A token that is not a number, or is NaN/inf, is an InputError naming file and line.
+    """
+    path = Path(path)
+    text = read_text(path)
+    rows = []
+    for line_no, line in enumerate(text.splitlines()[skip_header:], start=skip_header + 1):
+        tokens = line.split(comment, 1)[0].replace(",", " ").split()
+        if not tokens:
+            continue
+        values = []
+        for tok in tokens:
+            if not _is_float(tok):
+                raise InputError(f"{path}: line {line_no}: {tok!r} is not a number")
+            value = float(tok)
+            if not math.isfinite(value):
+                raise InputError(f"{path}: line {line_no}: {tok!r} is not a finite number")
+            values.append(value)
+        rows.append((line_no, values))
+    return rows
+
+
+def read_text(path) -> str:
+    """A text file's contents; InputError for a missing file, a folder or binary content."""
+    path = Path(path)
+    try:
+        return path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError(f"{path}: file not found") from None
+    except IsADirectoryError:
+        raise InputError(f"{path}: is a folder; expected a text file") from None
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: not a text file (binary content)") from None
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read ({exc.strerror or exc})") from None
+
+
+def read_table(path, *, skip_header: int = 0) -> np.ndarray:
+    """A rectangular text table (rows x columns); InputError naming the first ragged line."""
+    path = Path(path)
+    rows = read_rows(path, skip_header=skip_header)
+    if not rows:
+        raise InputError(f"{path}: no numbers found (the file is empty or only comments)")
+    width = len(rows[0][1])
+    for line_no, values in rows:
+        if len(values) != width:
+            raise InputError(f"{path}: line {line_no} has {len(values)} values; expected "
+                             f"{width} like the first row")
+    return np.array([values for _, values in rows], dtype=float)
+
+
+def _read_mat(path: Path, name: str | None, what: str) -> np.ndarray:
+    import scipy.io
+
+    try:
+        contents = scipy.io.loadmat(path)
+    except NotImplementedError:
+        raise InputError(f"{path}: MATLAB v7.3 (HDF5) file: read it as FILE.mat:/VARIABLE "
+                         "with h5py or save it with -v7") from None
+    except (ValueError, TypeError) as exc:
+        raise InputError(f"{path}: not a MATLAB file scipy can read ({exc})") from None
+    names = [k for k in contents if not k.startswith("__")]
+    if name is None:
+        if len(names) == 1:
+            return contents[names[0]]
+        raise InputError(f"{path}: name the {what} variable as FILE.mat:VARIABLE (found: "
+                         f"{', '.join(names) or 'none'})")
+    if name not in contents:
+        raise InputError(f"{path}: no variable {name!r}; found {', '.join(names) or 'none'}")
+    return contents[name]
+
+
+def _read_h5(path: Path, name: str | None, what: str) -> np.ndarray:
+    import h5py
+
+    with h5py.File(path, "r") as handle:
+        if name is None:
+            datasets: list[str] = []
+            handle.visititems(lambda key, obj: datasets.append(key)
+                              if isinstance(obj, h5py.Dataset) else None)
+            if len(datasets) == 1:
+                return handle[datasets[0]][()]
+            raise InputError(f"{path}: name the {what} dataset as FILE.h5:/dataset (found: "
+                             f"{', '.join('/' + d for d in datasets) or 'none'})")
+        if name not in handle or not isinstance(handle[name], h5py.Dataset):
+            raise InputError(f"{path}: no dataset {name!r}")
+        return handle[name][()]
+
+
+def _read_npz(path: Path, name: str | None, what: str) -> np.ndarray:
+    with np.load(path, allow_pickle=False) as contents:
+        keys = list(contents.keys())
+        if name is None:
+            if len(keys) != 1:
+                raise InputError(f"{path}: name the {what} array as FILE.npz:NAME "
+                                 f"(found: {', '.join(keys)})")
+            name = keys[0]
+        if name not in keys:
+            raise InputError(f"{path}: no array {name!r}; found {', '.join(keys)}")
+        return contents[name]
+
+
+def read_array(spec, *, what: str = "array") -> np.ndarray:
+    """The numbers of a file as a float array, whatever its kind.
+
+    Parameters
+    ----------
+    spec : str or path
+        ``FILE.txt``/``.csv``/``.dat`` (whitespace or comma separated, ``#`` comments),
+        ``FILE.npy``, ``FILE.npz[:NAME]``, ``FILE.mat[:VARIABLE]`` (MATLAB v4-v7.2 via
+        scipy.io), ``FILE.h5[:/dataset]`` (HDF5). The name may be left out when the container
+        holds one array.
+    what : str
+        What the array is, for the messages ("stiffness matrix", "wind forces").
+
+    Returns
+    -------
+    ndarray
+        float64, as stored (a text file gives rows x columns).
+    """
+    path, name = split_spec(spec)
+    if not path.exists():
+        raise InputError(f"{path}: {what} file not found")
+    if path.is_dir():
+        raise InputError(f"{path}: is a folder; expected a {what} file")
+    if path.stat().st_size == 0:
+        raise InputError(f"{path}: empty file (0 bytes); expected a {what}")
+    suffix = path.suffix.lower()
+    try:
+        if suffix == ".mat":
+            values = _read_mat(path, name, what)
+        elif suffix in (".h5", ".hdf5"):
+            values = _read_h5(path, name, what)
+        elif suffix == ".npy":
+            values = np.load(path, allow_pickle=False)
+        elif suffix == ".npz":
+            values = _read_npz(path, name, what)
+        else:
+            values = read_table(path)
+    except InputError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - any failure of a third-party reader is a bad file
+        raise InputError(f"{path}: cannot read the {what} ({type(exc).__name__}: {exc})") \
+            from None
+    try:
+        return np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{path}: the {what} is not numeric") from None
+
+
+@dataclass(frozen=True)
+class TimeStep:
+    """The sampling of a uniformly sampled time column: step ``dt_s`` and start ``t0_s``."""
+
+    dt_s: float
+    t0_s: float
+
+    @property
+    def fs_hz(self) -> float:
+        """Sample rate, rounded to 9 significant digits (printed times carry no more)."""
+        return float(f"{1.0 / self.dt_s:.9g}")
+
+
+def is_time_column(values: np.ndarray) -> bool:
+    """True when ``values`` increase in equal steps (within :data:`TIME_STEP_RTOL`)."""
+    values = np.asarray(values, dtype=float)
+    if values.size < 3:
+        return False
+    steps = np.diff(values)
+    dt = (values[-1] - values[0]) / (values.size - 1)
+    return bool(dt > 0 and np.max(np.abs(steps - dt)) <= TIME_STEP_RTOL * dt)
+
+
+def time_step(time: np.ndarray, where: str, *, first_row: int = 1) -> TimeStep:
+    """The step of a uniformly sampled time column (s); InputError naming the worst row.
+
+    ``first_row`` is the row (or line) number of ``time[0]`` in the file, for the message.
+    """
+    time = np.asarray(time, dtype=float)
+    if time.size < 2:
+        raise InputError(f"{where}: need at least 2 rows to get the sample rate from the time "
+                         "column")
+    steps = np.diff(time)
+    dt = (time[-1] - time[0]) / (time.size - 1)
+    if not dt > 0:
+        raise InputError(f"{where}: the time column does not increase "
+                         f"({time[0]:g} s to {time[-1]:g} s)")
+    k = int(np.argmax(np.abs(steps - dt)))
+    if abs(steps[k] - dt) > TIME_STEP_RTOL * dt:
+        raise InputError(f"{where}: time column is not uniformly sampled: step {steps[k]:g} s "
+                         f"at row {first_row + k + 1}, mean step {dt:g} s")
+    return TimeStep(float(dt), float(time[0]))
+
+
+def check_time_step(step: TimeStep, dt_s: float, where: str) -> None:
+    """Refuse a time column whose step is not the ``dt_s`` the caller was told."""
+    if abs(step.dt_s - dt_s) > TIME_STEP_RTOL * dt_s:
+        raise InputError(
+            f"{where}: the time column steps {step.dt_s:.6g} s ({1 / step.dt_s:.6g} Hz) but dt "
+            f"is {dt_s:.6g} s ({1 / dt_s:.6g} Hz): the record was resampled or dt is wrong; "
+            "give the time column's dt, or leave dt out to take it from the time column")
