@@ -6,6 +6,8 @@ unit to SI. Names are matched case-sensitively except for the aliases listed.
 
 from __future__ import annotations
 
+import math
+
 from .errors import InputError
 
 G0 = 9.80665  # standard gravity, m/s^2
@@ -36,3 +38,66 @@ def to_si(quantity: str, unit: str, where: str = "") -> float:
             f"{place}unknown {quantity} unit {unit!r}; expected one of {', '.join(table)}"
         )
     return table[unit]
+
+
+# ------------------------------------------------------------------------- console numbers
+
+# Units that take an SI prefix in print (11.9 MN, 5 mm, 20 ms); compound units do not.
+PREFIXED_UNITS = frozenset({"N", "m", "s", "V", "A", "Hz", "Pa", "W", "J", "N/m", "N*s/m"})
+_PREFIXES = {-9: "n", -6: "µ", -3: "m", 0: "", 3: "k", 6: "M", 9: "G", 12: "T"}
+# Values from 0.1 to 999 print without a prefix ("0.4 m", not "400 mm").
+_PLAIN_BELOW = 0.1
+
+
+def format_number(value: float, digits: int = 3) -> str:
+    """``value`` to ``digits`` significant digits, without exponent for 1e-4 <= |x| < 1e9.
+
+    Trailing zeros are dropped (``0.4``, ``3``); NaN prints as ``n/a`` (never ``nan %``).
+    """
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "n/a"
+    value = float(value)
+    if math.isinf(value):
+        return "inf" if value > 0 else "-inf"
+    if value == 0:
+        return "0"
+    exponent = math.floor(math.log10(abs(float(f"{abs(value):.{digits}g}"))))
+    if not -4 <= exponent < 9:
+        mantissa, exp = f"{value:.{digits - 1}e}".split("e")
+        mantissa = mantissa.rstrip("0").rstrip(".") if "." in mantissa else mantissa
+        return f"{mantissa}e{int(exp)}"
+    places = digits - 1 - exponent  # negative: round to tens, hundreds...
+    text = f"{round(value, places):.{max(places, 0)}f}"
+    if "." in text:
+        text = text.rstrip("0").rstrip(".")
+    return "0" if text in ("-0", "") else text
+
+
+def format_quantity(value: float, unit: str, digits: int = 3) -> str:
+    """A number with its unit for a person to read: ``11.9 MN``, ``6.06 kN``, ``0.4 m``.
+
+    Units in :data:`PREFIXED_UNITS` take an engineering prefix (power of 1000) outside
+    0.1..999, so the mantissa has at most three integer digits; others print as they are
+    (``3 m/s^2``, ``1.19e4 kg`` is avoided only by the caller choosing ``t``). The value is in
+    ``unit`` (SI inside the program).
+    """
+    if value is None or not math.isfinite(float(value)) or unit not in PREFIXED_UNITS:
+        return f"{format_number(value, digits)} {unit}".rstrip()
+    value = float(value)
+    magnitude = abs(value)
+    if value == 0 or _PLAIN_BELOW <= magnitude < 1e3:
+        # round first: 999.96 with 3 digits is 1000, which must move to the next prefix
+        if float(format_number(magnitude, digits)) < 1e3:
+            return f"{format_number(value, digits)} {unit}"
+    power = 3 * math.floor(math.log10(magnitude) / 3)
+    power = min(max(power, min(_PREFIXES)), max(_PREFIXES))
+    scaled = value / 10.0**power
+    if abs(float(format_number(scaled, digits))) >= 1e3 and power + 3 in _PREFIXES:
+        power += 3
+        scaled = value / 10.0**power
+    return f"{format_number(scaled, digits)} {_PREFIXES[power]}{unit}"
+
+
+def format_band(lo: float, hi: float, unit: str = "Hz", digits: int = 4) -> str:
+    """A frequency band to ``digits`` significant digits: ``1.234-1.457 Hz``."""
+    return f"{format_number(lo, digits)}-{format_number(hi, digits)} {unit}"
