@@ -1,0 +1,293 @@
+"""A one-page report of a design run: what a test engineer files with the test.
+
+:func:`write_report` turns a run's summary (the dict ``summary.json`` holds) and its figures into
+one self-contained ``report.html``: the model (floors, natural frequencies, where the matrices
+came from), the exciter, the load with the scale actually played, the rig's limits with the
+margin to each, the errors per floor (e_t, Eq. 3.8; e_f, Eq. 3.9; the normalised RMS error of
+Eq. 3.23 and the plain relative RMS error), the actuator's peaks and the figures, embedded as
+base64 PNG. The page links to nothing outside itself, so it can be mailed or archived as is.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import math
+from collections.abc import Iterable
+from pathlib import Path
+
+from .errors import InputError
+from .export.atomic import write_text_atomic
+from .units import format_band, format_number, format_quantity
+
+# Suffixes of the summary's keys and the unit they mean (peak_m, max_accel_m_s2, ...).
+_KEY_UNITS = (
+    ("_m_s2", "m/s^2"), ("_N_s", "N/s"), ("_m_s", "m/s"), ("_rad_s", "rad/s"), ("_hz", "Hz"),
+    ("_kg", "kg"), ("_N", "N"), ("_m", "m"), ("_s", "s"), ("_V", "V"), ("_g", "g"),
+)
+
+_CSS = """
+body{font-family:system-ui,Helvetica,Arial,sans-serif;margin:24px auto;max-width:1100px;
+color:#222;font-size:14px}
+h1{font-size:22px;margin-bottom:2px}h2{font-size:17px;border-bottom:1px solid #ccc;
+margin-top:22px;padding-bottom:2px}
+.sub{color:#555;margin-top:0}
+table{border-collapse:collapse;margin:6px 0}
+td,th{border:1px solid #ccc;padding:3px 8px;text-align:right}
+th{background:#f0f0f0}td.l,th.l{text-align:left}
+tr.target td{background:#fff6d6;font-weight:600}
+.ok{color:#17692e;font-weight:600}.bad{color:#b00020;font-weight:600}
+.grid{display:grid;grid-template-columns:1fr 1fr;gap:0 28px}
+figure{margin:10px 0}figure img{max-width:100%;border:1px solid #ddd}
+figcaption{color:#555;font-size:12px}
+"""
+
+
+def unit_of_key(key: str) -> str:
+    """The unit a summary key names by its suffix (``stroke_peak_m`` -> ``m``), or ``""``."""
+    for suffix, unit in _KEY_UNITS:
+        if key.endswith(suffix):
+            return unit
+    return ""
+
+
+def _q(value, unit: str = "", digits: int = 3) -> str:
+    if isinstance(value, bool) or value is None:
+        return html.escape(str(value if value is not None else "n/a"))
+    if isinstance(value, (int, float)):
+        return html.escape(format_quantity(float(value), unit, digits) if unit
+                           else format_number(float(value), digits))
+    return html.escape(str(value))
+
+
+def _table(header: Iterable[str], rows: Iterable[Iterable[str]], *, left: int = 1,
+           row_class: Iterable[str] | None = None) -> str:
+    """An HTML table; cells are already escaped; the first ``left`` columns align left."""
+    head = "".join(f'<th class="l">{h}</th>' if i < left else f"<th>{h}</th>"
+                   for i, h in enumerate(header))
+    classes = list(row_class) if row_class is not None else None
+    body = []
+    for k, row in enumerate(rows):
+        cells = "".join(f'<td class="l">{c}</td>' if i < left else f"<td>{c}</td>"
+                        for i, c in enumerate(row))
+        cls = f' class="{classes[k]}"' if classes and classes[k] else ""
+        body.append(f"<tr{cls}>{cells}</tr>")
+    return f"<table><tr>{head}</tr>{''.join(body)}</table>"
+
+
+def _pairs(rows: list[tuple[str, str]]) -> str:
+    """A two-column table of (label, escaped value) rows."""
+    cells = "".join(f'<tr><th class="l">{html.escape(k)}</th><td class="l">{v}</td></tr>'
+                    for k, v in rows)
+    return f"<table>{cells}</table>"
+
+
+def _model_section(s: dict) -> str:
+    model = s.get("model") or {}
+    freqs = model.get("natural_freq_hz") or []
+    src = model.get("source") or {}
+    rows = [("name", _q(model.get("name") or "(unnamed)")),
+            ("floors (DOFs)", _q(model.get("n_dofs"))),
+            ("natural frequencies", html.escape(", ".join(format_number(f, 4) for f in freqs))
+             + (" Hz" if freqs else ""))]
+    for key in ("mass", "stiffness", "damping", "file"):
+        if src.get(key):
+            rows.append((f"{key} from", _q(src[key])))
+    return "<h2>Model</h2>" + _pairs(rows)
+
+
+def _exciter_section(s: dict) -> str:
+    exc = s.get("exciter") or {}
+    rows = [(k, _q(v, unit_of_key(k))) for k, v in exc.items() if not isinstance(v, (dict, list))]
+    targets = s.get("target") or []
+    if targets:
+        rows.append(("target", html.escape(", ".join(
+            f"floor {t.get('floor')} {t.get('quantity')}"
+            + (f" (weight {format_number(t['weight'])})" if t.get("weight") not in (None, 1.0)
+               else "") for t in targets))))
+    return "<h2>Exciter</h2>" + _pairs(rows)
+
+
+def _load_scale(load: dict, s: dict) -> tuple[float | None, str]:
+    """The factor the load was scaled by to fit the rig, and a sentence saying so."""
+    fit = s.get("rig_range_fit") or {}
+    scale = load.get("scaled_to_fit_rig_range", fit.get("applied_scale"))
+    if scale is None:
+        scale = s.get("load_scale")
+    if scale is None:
+        return None, "as given (not scaled to fit the rig)"
+    return float(scale), f"scaled by {format_number(float(scale), 4)} to fit the rig's range"
+
+
+def _load_section(s: dict) -> str:
+    load = s.get("load") or {}
+    rows = [("kind", _q(load.get("kind"))), ("name", _q(load.get("name")))]
+    for key in ("fs_hz", "duration_s", "n_samples", "pga_m_s2", "pga_g", "rms_m_s2"):
+        if key in load:
+            rows.append((key.rsplit("_", 2)[0] if key != "n_samples" else "samples",
+                         _q(load[key], unit_of_key(key) if key != "n_samples" else "")))
+    if "floors" in load and load.get("floors"):
+        rows.append(("floors loaded", _q(", ".join(str(f) for f in load["floors"]))))
+    _, sentence = _load_scale(load, s)
+    rows.append(("scale played", html.escape(sentence)))
+    src = load.get("source") or {}
+    if src.get("file"):
+        rows.append(("record from", _q(src["file"])))
+    if src.get("generator"):
+        rows.append(("generator", _q(f"{src['generator']} (seed {src.get('seed')})")))
+    return "<h2>Load</h2>" + _pairs(rows)
+
+
+def _margin_rows(s: dict) -> list[list[str]]:
+    rows = []
+    for c in s.get("limits_check") or []:
+        unit = unit_of_key(str(c.get("limit", "")))
+        allowed, peak = c.get("allowed"), c.get("peak")
+        ok = bool(c.get("ok"))
+        margin = allowed - abs(peak) if isinstance(allowed, (int, float)) \
+            and isinstance(peak, (int, float)) else None
+        used = c.get("ratio")
+        rows.append([_q(c.get("limit")), _q(peak, unit), _q(allowed, unit), _q(margin, unit),
+                     _q(None if used is None else 100 * used, digits=4) + " %",
+                     '<span class="ok">ok</span>' if ok else '<span class="bad">VIOLATED</span>'])
+    for c in s.get("rig_checks") or []:  # LimitCheck.to_dict() of the export rig check
+        unit = c.get("unit", "")
+        excess = c.get("excess")
+        margin = None if excess is None or not math.isfinite(excess) else -excess
+        allowed = c.get("allowed")
+        if isinstance(allowed, list):
+            allowed_text = _q(" .. ".join(format_number(v) for v in allowed))
+        else:
+            allowed_text = _q(allowed, unit)
+        rows.append([_q(f"{c.get('limit')} ({c.get('channel') or 'command'})"),
+                     _q(c.get("value"), unit), allowed_text, _q(margin, unit), "",
+                     '<span class="ok">ok</span>' if c.get("passed")
+                     else '<span class="bad">VIOLATED</span>'])
+    fit = s.get("rig_range_fit")
+    if fit:
+        lo, hi = fit["range"]
+        cmax, cmin = fit.get("command_max"), fit.get("command_min")
+        margin = min(hi - cmax, cmin - lo) if cmax is not None and cmin is not None else None
+        unit = (s.get("actuator") or {}).get("command_unit", "")
+        if s.get("voltage"):
+            unit = "V"
+        rows.append([_q("command range"), _q(f"{format_number(cmin)} .. {format_number(cmax)}"),
+                     _q(f"{format_number(lo)} .. {format_number(hi)}"), _q(margin, unit),
+                     "", '<span class="ok">ok</span>' if margin is None or margin >= 0
+                     else '<span class="bad">VIOLATED</span>'])
+    return rows
+
+
+def _actuator_unit(key: str, command_unit: str) -> str:
+    """Unit of an actuator summary key; ``command_*`` keys are in the command's unit."""
+    if key.startswith("command_"):
+        return f"{command_unit}/s" if key.endswith("_per_s") else command_unit
+    return unit_of_key(key)
+
+
+def _rig_section(s: dict) -> str:
+    rig = s.get("rig") or {}
+    out = "<h2>Rig and the margin to each limit</h2>"
+    if rig:
+        out += _pairs([(k, _q(v, unit_of_key(k))) for k, v in rig.items()
+                       if not isinstance(v, (dict, list))])
+    rows = _margin_rows(s)
+    if rows:
+        out += _table(["limit", "peak", "allowed", "margin", "used", "status"], rows)
+    else:
+        out += "<p>No rig limits were given for this run: nothing was checked.</p>"
+    act = s.get("actuator") or {}
+    peaks = [(k, v) for k, v in act.items() if isinstance(v, (int, float))
+             and not isinstance(v, bool) and ("peak" in k or "rms" in k)]
+    if peaks:
+        unit = act.get("command_unit", "")
+        out += "<h3>Actuator (predicted)</h3>" + _table(
+            ["quantity", "value"],
+            [[_q(k), _q(v, _actuator_unit(k, unit))] for k, v in peaks])
+    return out
+
+
+def _errors_section(s: dict) -> str:
+    errors = s.get("errors") or []
+    targets = {(t.get("floor"), t.get("quantity")) for t in s.get("target") or []}
+    rows, classes = [], []
+    for r in errors:
+        rows.append([_q(r.get("floor")), _q(r.get("quantity")), _q(r.get("e_t")),
+                     _q(r.get("e_f")), _q(r.get("rel_rms")), _q(r.get("nrms_eq323"))])
+        classes.append("target" if (r.get("floor"), r.get("quantity")) in targets else "")
+    bands = s.get("bandstop_rad_s") or []
+    band_text = ", ".join(format_band(a / (2 * math.pi), b / (2 * math.pi)) for a, b in bands)
+    head = ("<h2>Errors per floor</h2><p>Against the response to the full, unfiltered load; "
+            "target rows highlighted. e_t: Eq. 3.8, e_f: Eq. 3.9, nRMS: Eq. 3.23 (compares sums "
+            "of |y|, not the error), rel RMS: RMS of the difference over RMS of the target. "
+            f"Band-stop: {html.escape(band_text or 'none')}.</p>")
+    return head + _table(["floor", "quantity", "e_t", "e_f", "rel RMS", "nRMS (3.23)"], rows,
+                         left=2, row_class=classes)
+
+
+def _figure_html(path: Path) -> str:
+    try:
+        data = Path(path).read_bytes()
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read the figure ({exc.strerror or exc})") from None
+    if not data.startswith(b"\x89PNG\r\n\x1a\n"):
+        raise InputError(f"{path}: not a PNG image; the report embeds PNG figures only")
+    b64 = base64.b64encode(data).decode("ascii")
+    name = html.escape(Path(path).name)
+    return (f'<figure><img alt="{name}" src="data:image/png;base64,{b64}">'
+            f"<figcaption>{name}</figcaption></figure>")
+
+
+def report_html(summary: dict, figures: Iterable[Path] = (), *, title: str | None = None) -> str:
+    """The report as one HTML string (see :func:`write_report`)."""
+    if not isinstance(summary, dict):
+        raise InputError(f"report: expected the run's summary as a dict, got "
+                         f"{type(summary).__name__}")
+    name = title or summary.get("name") or "shakerdesign run"
+    sw = summary.get("software") or {}
+    exc = summary.get("exciter") or {}
+    load = summary.get("load") or {}
+    subtitle = (f"{str(exc.get('type', '')).upper()} on floor {exc.get('floor', '?')}, "
+                f"{load.get('kind', '')} load {load.get('name', '')}; "
+                f"{sw.get('name', 'shakerdesign')} {sw.get('version', '')}")
+    parts = [
+        "<!DOCTYPE html>",
+        '<html lang="en"><head><meta charset="utf-8">',
+        f"<title>{html.escape(str(name))}</title><style>{_CSS}</style></head><body>",
+        f"<h1>{html.escape(str(name))}</h1><p class=\"sub\">{html.escape(subtitle)}</p>",
+        '<div class="grid"><div>', _model_section(summary), _exciter_section(summary),
+        "</div><div>", _load_section(summary), "</div></div>",
+        _rig_section(summary), _errors_section(summary),
+    ]
+    figs = [_figure_html(Path(p)) for p in figures]
+    if figs:
+        parts += ["<h2>Figures</h2>", *figs]
+    parts.append("</body></html>")
+    return "\n".join(parts) + "\n"
+
+
+def write_report(summary: dict, figures: Iterable[Path], out_path, *, force: bool = True,
+                 title: str | None = None) -> Path:
+    """Write a self-contained one-page ``report.html`` of a design run (atomically).
+
+    Parameters
+    ----------
+    summary : dict
+        The run's summary (what ``summary.json`` holds: model, exciter, load, target, errors,
+        actuator, limits_check, rig_range_fit, ...); missing sections are left out.
+    figures : iterable of path
+        PNG files to embed (base64), in order.
+    out_path : path
+        The HTML file to write.
+    force : bool
+        Replace an existing file (a report belongs to the run that writes it).
+    title : str, optional
+        Heading; default the summary's ``name``.
+
+    Returns
+    -------
+    Path
+        ``out_path``.
+    """
+    text = report_html(summary, list(figures), title=title)
+    return write_text_atomic(Path(out_path), text, force=force)

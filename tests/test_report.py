@@ -1,0 +1,136 @@
+"""The one-page report: self-contained (no external links), valid HTML, the summary's numbers."""
+
+import base64
+import json
+from html.parser import HTMLParser
+
+import numpy as np
+import pytest
+
+from shakerdesign.errors import InputError
+from shakerdesign.report import report_html, unit_of_key, write_report
+from shakerdesign.units import format_number, format_quantity
+
+VOID = {"meta", "img", "br", "hr", "link", "input", "col", "area", "base", "source", "wbr"}
+
+SUMMARY = {
+    "name": "tower5 HMD El Centro",
+    "software": {"name": "shakerdesign", "version": "0.1.0"},
+    "model": {"name": "tower5", "n_dofs": 5, "dofs": [1, 2, 3, 4, 5],
+              "natural_freq_hz": [0.524902, 1.757812, 2.95, 3.67, 5.38],
+              "source": {"mass": "M5.txt", "stiffness": "K5.txt"}},
+    "exciter": {"type": "hmd", "mass_kg": 1500.0, "floor": 5, "command_unit": "m/s^2"},
+    "load": {"kind": "ground", "name": "elcentro", "fs_hz": 100.0, "duration_s": 40.0,
+             "n_samples": 4000, "pga_m_s2": 0.1167, "pga_g": 0.0119,
+             "scaled_to_fit_rig_range": 0.238},
+    "target": [{"floor": 5, "quantity": "acceleration", "weight": 1.0}],
+    "bandstop_rad_s": [[7.7, 8.8]],
+    "errors": [{"floor": f, "quantity": "acceleration", "e_t": 0.1 * f, "e_f": 0.01 * f,
+                "nrms_eq323": -0.3, "rel_rms": 0.9 / f} for f in range(1, 6)],
+    "actuator": {"force_peak_N": 31698.6, "stroke_peak_m": 4.5858, "command_unit": "m/s^2"},
+    "limits_check": [{"limit": "max_stroke_m", "allowed": 5.0, "peak": 4.5858, "ok": True,
+                      "ratio": 0.91716},
+                     {"limit": "max_accel_m_s2", "allowed": 20.0, "peak": 21.13, "ok": False,
+                      "ratio": 1.0565}],
+}
+
+
+class _Checker(HTMLParser):
+    """Collects tags and attributes and checks that every element is closed in order."""
+
+    def __init__(self):
+        super().__init__(convert_charrefs=True)
+        self.stack, self.errors, self.attrs, self.text = [], [], [], []
+
+    def handle_starttag(self, tag, attrs):
+        self.attrs += [(tag, k, v or "") for k, v in attrs]
+        if tag not in VOID:
+            self.stack.append(tag)
+
+    def handle_endtag(self, tag):
+        if not self.stack or self.stack[-1] != tag:
+            self.errors.append(f"</{tag}> closes {self.stack[-1:] or 'nothing'}")
+        else:
+            self.stack.pop()
+
+    def handle_data(self, data):
+        self.text.append(data)
+
+
+def _png(tmp_path, name="fig.png"):
+    # the smallest valid PNG: 1x1 pixel
+    data = base64.b64decode("iVBORw0KGgoAAAANSUhEUgAAAAEAAAABCAYAAAAfFcSJAAAADUlEQVR42mP8z8Dw"
+                            "HwAFBQIAX8jx0gAAAABJRU5ErkJggg==")
+    path = tmp_path / name
+    path.write_bytes(data)
+    return path
+
+
+def _parse(text):
+    checker = _Checker()
+    checker.feed(text)
+    checker.close()
+    return checker
+
+
+def test_report_is_valid_html_and_links_to_nothing_outside(tmp_path):
+    out = write_report(SUMMARY, [_png(tmp_path)], tmp_path / "report.html")
+    text = out.read_text(encoding="utf-8")
+    assert text.startswith("<!DOCTYPE html>")
+    checker = _parse(text)
+    assert checker.errors == [] and checker.stack == []
+    links = [(t, k, v) for t, k, v in checker.attrs if k in ("src", "href")]
+    assert links and all(v.startswith("data:image/png;base64,") for _, _, v in links)
+    assert "http://" not in text and "https://" not in text and "@import" not in text
+
+
+def test_report_shows_the_numbers_of_the_summary(tmp_path):
+    text = " ".join(_parse(report_html(SUMMARY, [])).text)
+    for row in SUMMARY["errors"]:
+        for key in ("e_t", "e_f", "rel_rms"):
+            assert format_number(row[key]) in text
+    for f in SUMMARY["model"]["natural_freq_hz"]:
+        assert format_number(f, 4) in text
+    assert "scaled by 0.238 to fit the rig's range" in text  # the load actually played
+    assert format_quantity(5.0 - 4.5858, "m") in text  # margin to the stroke limit: 0.414 m
+    assert "VIOLATED" in text and "105.7 %" in text  # the acceleration limit it breaks
+    assert "1.225-1.401 Hz" in text  # the band-stop band, 4 significant digits
+
+
+def test_figures_are_embedded_in_order(tmp_path):
+    figs = [_png(tmp_path, "a.png"), _png(tmp_path, "b.png")]
+    text = report_html(SUMMARY, figs)
+    assert text.count("data:image/png;base64,") == 2
+    assert text.index("a.png") < text.index("b.png")
+
+
+def test_a_figure_that_is_not_a_png_is_refused_and_nothing_written(tmp_path):
+    bad = tmp_path / "x.png"
+    bad.write_text("not an image")
+    with pytest.raises(InputError, match="x.png: not a PNG image"):
+        write_report(SUMMARY, [bad], tmp_path / "report.html")
+    assert not (tmp_path / "report.html").exists()
+
+
+def test_a_summary_without_rig_limits_says_nothing_was_checked():
+    lean = {k: v for k, v in SUMMARY.items() if k != "limits_check"}
+    assert "No rig limits were given" in report_html(lean)
+
+
+def test_keys_name_their_units_by_suffix():
+    assert [unit_of_key(k) for k in ("stroke_peak_m", "max_accel_m_s2", "force_rms_N",
+                                     "max_rate_N_s", "fs_hz", "e_t")] == \
+        ["m", "m/s^2", "N", "N/s", "Hz", ""]
+
+
+def test_report_of_a_real_summary_round_trips_through_json(tmp_path):
+    # a summary read back from summary.json (floats, lists) makes the same page
+    back = json.loads(json.dumps(SUMMARY))
+    assert report_html(back) == report_html(SUMMARY)
+    assert np.isfinite(back["errors"][0]["e_t"])
+
+
+def test_command_rate_is_in_the_command_unit_per_second():
+    summary = dict(SUMMARY, actuator={"command_rate_peak_per_s": 183.0, "command_unit": "V"})
+    text = " | ".join(_parse(report_html(summary)).text)
+    assert "command_rate_peak_per_s | 183 V/s" in text
