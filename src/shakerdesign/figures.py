@@ -1,127 +1,331 @@
 """Figures a person checks before reading numbers (Agg backend, PNG files).
 
-* ``transfer_function.png`` — |T_yu| of each target (continuous model) with its zeros and the
-  band-stop bands / band limits shaded (Fig. 3.4 / 3.10a).
-* ``command.png`` — the command, the stroke and the target vs reproduced response over time, and
-  their spectra (Figs. 3.5, 3.8, 3.11, 3.12, 3.14, 3.15).
-* ``errors.png`` — e_t, e_f and rel_rms per floor for acceleration and displacement (Fig. 3.7/3.13).
+* ``transfer_function.png`` — |T_yu| of each target (continuous model) with its zeros (dotted),
+  the band-stop bands (red) and the band limits (grey), each in the legend (Fig. 3.4 / 3.10a).
+* ``command.png`` — the command, the stroke, the target floor's response under the load
+  (target) and under the command (achieved) and their difference, all on the command's time
+  axis; then the two spectra and the spectrum of the difference (Figs. 3.5, 3.8, 3.11, 3.12).
+* ``floors.png`` — target vs achieved with the difference for every floor (up to
+  :data:`MAX_FLOOR_ROWS` floors, always including the targets), in time and frequency.
+* ``errors.png`` — e_t (Eq. 3.8), e_f (Eq. 3.9) and the relative RMS error per floor for
+  acceleration and displacement (Fig. 3.7/3.13), integer floor ticks.
+
+Every axis names its quantity and unit; legends sit outside the axes, above the panels, so they
+never cover data. matplotlib is imported inside the functions (Agg backend), not when this
+module is imported.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from .units import format_number
+
+#: At most this many floors get a row in ``floors.png`` (the targets, the top and the bottom
+#: floor always among them); the title says how many of how many are drawn.
+MAX_FLOOR_ROWS = 8
+QUANTITY_UNITS = {"displacement": "m", "velocity": "m/s", "acceleration": "m/s^2"}
+TARGET_COLOR, ACHIEVED_COLOR, DIFF_COLOR = "tab:blue", "tab:orange", "tab:red"
 
 
-def _shade_bands(ax, design, scale=1.0):
-    for a, b in design.bands_rad_s:
-        ax.axvspan(a * scale, b * scale, color="tab:red", alpha=0.15, lw=0)
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _split(name: str) -> tuple[str, int]:
+    quantity, floor = str(name).split(":")
+    return quantity, int(floor)
+
+
+def _label(name: str) -> str:
+    """``acceleration:5`` -> ``floor 5 acceleration [m/s^2]``."""
+    quantity, floor = _split(name)
+    return f"floor {floor} {quantity} [{QUANTITY_UNITS.get(quantity, '')}]"
+
+
+def _plain_log_ticks(axis) -> None:
+    """Decade ticks labelled as plain numbers (0.01, 0.1, 1, 10), not 10^-2 glyphs."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+    axis.set_major_locator(LogLocator(base=10.0, numticks=12))
+    axis.set_major_formatter(FuncFormatter(lambda v, _pos: format_number(v, 3)))
+    axis.set_minor_formatter(NullFormatter())
+
+
+def _legend_above(fig, axes_list, ncol: int = 4, y: float = 1.0) -> None:
+    """One legend for the figure, above the panels, from the labelled artists of ``axes_list``."""
+    handles, labels = [], []
+    for ax in axes_list:
+        for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
+            if lab not in labels:
+                handles.append(h)
+                labels.append(lab)
+    if handles:
+        fig.legend(handles, labels, loc="upper center", ncol=min(ncol, len(labels)),
+                   fontsize=8, frameon=False, bbox_to_anchor=(0.5, y))
+
+
+def _finish(fig, path, top: float = 0.95) -> Path:
+    fig.tight_layout(rect=(0, 0, 1, top))
+    fig.savefig(path, dpi=110)
+    _plt().close(fig)
+    return Path(path)
+
+
+def _shade_bands(ax, design, *, label: bool = False) -> None:
+    """Band-stop bands (red) and band-limit stop regions (grey), frequency axis in Hz."""
+    to_hz = 1 / (2 * np.pi)
+    for k, (a, b) in enumerate(design.bands_rad_s):
+        ax.axvspan(a * to_hz, b * to_hz, color="tab:red", alpha=0.15, lw=0,
+                   label="band-stop" if label and k == 0 else None)
     lim = design.band_limit
     if lim is not None:
+        lo_label = "band limit" if label else None
         if lim.lo_pass is not None:
-            ax.axvspan(0, lim.lo_pass * scale, color="tab:gray", alpha=0.2, lw=0)
+            ax.axvspan(ax.get_xlim()[0], lim.lo_pass * to_hz, color="tab:gray", alpha=0.2, lw=0,
+                       label=lo_label)
+            lo_label = None
         if lim.hi_pass is not None:
-            ax.axvspan(lim.hi_pass * scale, ax.get_xlim()[1], color="tab:gray", alpha=0.2, lw=0)
+            ax.axvspan(lim.hi_pass * to_hz, ax.get_xlim()[1], color="tab:gray", alpha=0.2,
+                       lw=0, label=lo_label)
 
 
 def transfer_function_figure(run, path) -> Path:
+    """``transfer_function.png``: see :func:`build_transfer_function_figure`."""
+    return _finish(build_transfer_function_figure(run), path, top=0.9)
+
+
+def build_transfer_function_figure(run):
+    """|T_yu(f)| of each target with its zeros, band-stop bands and band limits (a Figure)."""
+    plt = _plt()
     d = run.design
     plant = run.exciter.couple(run.model)
     fny = d.fs / 2
     f = np.geomspace(min(0.01, 0.2 * run.extra.get("f1_hz", 0.1)), fny, 3000)
-    fig, ax = plt.subplots(figsize=(8, 4))
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    ax.set_xlim(f[0], f[-1])
+    zero_label = "zeros of T (|z| / 2 pi)"
+    units = set()
     for name in d.targets:
         T = plant.frequency_response(2 * np.pi * f, outputs=[name], inputs=["command"])[0, 0]
-        ax.loglog(f, np.abs(T), label=f"|T| {name} / command [{d.command_unit}]")
-        if d.proposal is not None:
-            zs = [z for z in plant.zeros(name, "command")
-                  if z.imag > 0 and abs(z) / 2 / np.pi < fny]
-            for z in zs:
-                ax.axvline(abs(z) / (2 * np.pi), color="k", ls=":", lw=0.8)
-    ax.set_xlim(f[0], f[-1])
-    _shade_bands(ax, d, 1 / (2 * np.pi))
+        quantity, _ = _split(name)
+        units.add(f"({QUANTITY_UNITS.get(quantity, '')}) / ({d.command_unit})")
+        ax.loglog(f, np.abs(T), label=f"|T| {_label(name)} per command")
+        for z in plant.zeros(name, "command"):
+            fz = abs(z) / (2 * np.pi)
+            if z.imag >= 0 and f[0] <= fz < fny:
+                ax.axvline(fz, color="k", ls=":", lw=0.9, label=zero_label)
+                zero_label = None
+    _shade_bands(ax, d, label=True)
     ax.set_xlabel("frequency [Hz]")
-    ax.set_ylabel("magnitude")
-    ax.set_title("Target transfer function; zeros (dotted), band-stop (red), band limit (grey)")
-    ax.legend(fontsize=8)
+    ax.set_ylabel(f"|T_yu| [{', '.join(sorted(units))}]")
+    drawn = ["its zeros" if zero_label is None else "no zeros below Nyquist"]
+    if d.bands_rad_s:
+        drawn.append("band-stop bands")
+    if d.band_limit is not None:
+        drawn.append("band limit")
+    ax.set_title("Target transfer function with " + ", ".join(drawn[:-1])
+                 + (" and " if len(drawn) > 1 else "") + drawn[-1], fontsize=10)
+    _plain_log_ticks(ax.xaxis)
+    _plain_log_ticks(ax.yaxis)
     ax.grid(True, which="both", alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return Path(path)
+    _legend_above(fig, [ax], ncol=4)
+    return fig
+
+
+def _spectrum(x: np.ndarray, fs: float) -> tuple[np.ndarray, np.ndarray]:
+    """One-sided amplitude spectrum 2|X_k|/N (the amplitude of a sine at a bin), in x's unit."""
+    n = x.shape[-1]
+    amp = 2.0 * np.abs(np.fft.rfft(x, axis=-1)) / n
+    return np.fft.rfftfreq(n, 1.0 / fs), amp
+
+
+def _spectrum_panel(ax, run, i: int, f_max: float, *, label: bool) -> None:
+    d = run.design
+    freq, a_load = _spectrum(run.response_load[i], d.fs)
+    _, a_cmd = _spectrum(run.response_command[i], d.fs)
+    _, a_diff = _spectrum(run.response_command[i] - run.response_load[i], d.fs)
+    keep = (freq > 0) & (freq <= f_max)
+    ax.semilogy(freq[keep], a_load[keep], color=TARGET_COLOR, lw=0.9,
+                label="target (under the load)" if label else None)
+    ax.semilogy(freq[keep], a_cmd[keep], color=ACHIEVED_COLOR, lw=0.7, ls="--",
+                label="achieved (under the command)" if label else None)
+    ax.semilogy(freq[keep], a_diff[keep], color=DIFF_COLOR, lw=0.7,
+                label="difference (achieved - target)" if label else None)
+    top = max(float(a_load[keep].max(initial=0.0)), float(a_cmd[keep].max(initial=0.0)))
+    if top > 0:
+        ax.set_ylim(top * 1e-6, top * 3)
+    ax.set_xlim(0, f_max)
+    _plain_log_ticks(ax.yaxis)
+    _shade_bands(ax, d, label=label)
+
+
+def _f_max(run) -> float:
+    """Upper frequency of the spectra: 10 x the first mode, at most Nyquist."""
+    return float(min(run.design.fs / 2, 10 * max(run.extra.get("f1_hz", 0.5), 0.1)))
 
 
 def command_figure(run, path) -> Path:
+    """``command.png``: see :func:`build_command_figure`."""
+    return _finish(build_command_figure(run), path, top=0.96)
+
+
+def build_command_figure(run):
+    """Command, stroke, target vs achieved and their difference on one time axis; spectra."""
+    plt = _plt()
     d = run.design
     t_cmd = d.time
     t = run.time_record
-    fig, axes = plt.subplots(4, 1, figsize=(9, 10))
-    ax = axes[0]
-    ax.plot(t_cmd, d.command, lw=0.7)
-    ax.axvspan(t_cmd[0], 0, color="tab:gray", alpha=0.15, lw=0)
-    ax.axvspan(t[-1], t_cmd[-1], color="tab:gray", alpha=0.15, lw=0)
-    ax.set_ylabel(f"command [{d.command_unit}]")
-    ax.set_title("Command (pre-roll and post-roll shaded)")
-    ax = axes[1]
-    ax.plot(t_cmd, run.device["stroke"], lw=0.7, color="tab:orange")
-    ax.set_ylabel("stroke [m]")
-    ax = axes[2]
     name = d.targets[0]
     i = run.floor_outputs.index(name)
-    ax.plot(t, run.response_load[i], lw=0.8, label="under the load (target)")
-    ax.plot(t, run.response_command[i], lw=0.6, ls="--", label="under the command")
-    ax.set_ylabel(name)
-    ax.set_xlabel("time [s]")
-    ax.legend(fontsize=8)
+    unit = QUANTITY_UNITS.get(_split(name)[0], "")
+    fig = plt.figure(figsize=(10, 12))
+    grid = fig.add_gridspec(5, 1, height_ratios=[1, 1, 1.2, 1, 1.3])
+    axes = [fig.add_subplot(grid[0])]
+    axes += [fig.add_subplot(grid[k], sharex=axes[0]) for k in range(1, 4)]
+    ax = axes[0]
+    ax.plot(t_cmd, d.command, lw=0.7, color="k", label="command")
+    ax.set_ylabel(f"command [{d.command_unit}]")
+    ax = axes[1]
+    ax.plot(t_cmd, run.device["stroke"], lw=0.7, color="tab:green", label="stroke")
+    ax.set_ylabel("stroke [m]")
+    ax = axes[2]
+    ax.plot(t, run.response_load[i], lw=0.9, color=TARGET_COLOR, label="target (under the load)")
+    ax.plot(t, run.response_command[i], lw=0.7, ls="--", color=ACHIEVED_COLOR,
+            label="achieved (under the command)")
+    ax.set_ylabel(_label(name))
     ax = axes[3]
-    freq = np.fft.rfftfreq(t.size, 1 / d.fs)
-    ax.semilogy(freq, np.abs(np.fft.rfft(run.response_load[i])), lw=0.8, label="load")
-    ax.semilogy(freq, np.abs(np.fft.rfft(run.response_command[i])), lw=0.6, ls="--",
-                label="command")
-    _shade_bands(ax, d, 1 / (2 * np.pi))
-    ax.set_xlim(0, min(d.fs / 2, 10 * max(run.extra.get("f1_hz", 0.5), 0.1)))
-    ax.set_xlabel("frequency [Hz]")
-    ax.set_ylabel(f"|DFT| {name}")
-    ax.legend(fontsize=8)
+    ax.plot(t, run.response_command[i] - run.response_load[i], lw=0.7, color=DIFF_COLOR,
+            label="difference (achieved - target)")
+    ax.set_ylabel(f"difference [{unit}]")
+    ax.set_xlabel("time [s] (0 = start of the record; pre-roll and post-roll shaded)")
     for a in axes:
+        a.axvspan(t_cmd[0], 0, color="tab:gray", alpha=0.12, lw=0)
+        a.axvspan(t[-1], t_cmd[-1], color="tab:gray", alpha=0.12, lw=0)
         a.grid(True, alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return Path(path)
+    axes[0].set_xlim(t_cmd[0], t_cmd[-1])
+    for a in axes[:-1]:
+        a.tick_params(labelbottom=False)
+    spec = fig.add_subplot(grid[4])
+    _spectrum_panel(spec, run, i, _f_max(run), label=True)
+    spec.set_xlabel("frequency [Hz]")
+    spec.set_ylabel(f"amplitude [{unit}]")
+    spec.grid(True, which="both", alpha=0.3)
+    _legend_above(fig, [*axes, spec], ncol=4)
+    return fig
+
+
+def _floor_rows(run, quantity: str) -> list[str]:
+    """Outputs of ``quantity`` to draw, top floor first: all, or a spread with the targets."""
+    names = [n for n in run.floor_outputs if _split(n)[0] == quantity]
+    names.sort(key=lambda n: -_split(n)[1])
+    if len(names) <= MAX_FLOOR_ROWS:
+        return names
+    must = [n for n in names if n in run.design.targets] + [names[0], names[-1]]
+    picks = list(dict.fromkeys(must))
+    spread = np.linspace(0, len(names) - 1, MAX_FLOOR_ROWS).round().astype(int)
+    for k in spread:
+        if len(picks) >= MAX_FLOOR_ROWS:
+            break
+        if names[k] not in picks:
+            picks.append(names[k])
+    return sorted(picks, key=lambda n: -_split(n)[1])
+
+
+def floors_figure(run, path, quantity: str = "acceleration") -> Path:
+    """``floors.png``: see :func:`build_floors_figure`."""
+    fig = build_floors_figure(run, quantity)
+    return _finish(fig, path, top=1.0)  # tight_layout keeps the axes below the suptitle
+
+
+def build_floors_figure(run, quantity: str = "acceleration"):
+    """Target vs achieved and their difference for every floor, in time (left) and frequency."""
+    plt = _plt()
+    rows = _floor_rows(run, quantity)
+    if not rows:
+        rows = _floor_rows(run, _split(run.floor_outputs[0])[0])
+        quantity = _split(rows[0])[0]
+    unit = QUANTITY_UNITS.get(quantity, "")
+    t = run.time_record
+    f_max = _f_max(run)
+    fig, axes = plt.subplots(len(rows), 2, figsize=(12, 1.9 * len(rows) + 1.2), squeeze=False,
+                             sharex="col", gridspec_kw={"width_ratios": [1.6, 1]})
+    for r, name in enumerate(rows):
+        i = run.floor_outputs.index(name)
+        first = r == 0
+        ax = axes[r, 0]
+        ax.plot(t, run.response_load[i], lw=0.8, color=TARGET_COLOR,
+                label="target (under the load)" if first else None)
+        ax.plot(t, run.response_command[i], lw=0.6, ls="--", color=ACHIEVED_COLOR,
+                label="achieved (under the command)" if first else None)
+        ax.plot(t, run.response_command[i] - run.response_load[i], lw=0.6, color=DIFF_COLOR,
+                label="difference (achieved - target)" if first else None)
+        target = " (target)" if name in run.design.targets else ""
+        ax.set_ylabel(f"floor {_split(name)[1]}{target}\n[{unit}]")
+        ax.grid(True, alpha=0.3)
+        ax.set_xlim(t[0], t[-1])
+        spec = axes[r, 1]
+        _spectrum_panel(spec, run, i, f_max, label=first)
+        spec.set_ylabel(f"amplitude [{unit}]")
+        spec.grid(True, which="both", alpha=0.3)
+    axes[-1, 0].set_xlabel("time [s]")
+    axes[-1, 1].set_xlabel("frequency [Hz]")
+    n_all = sum(1 for n in run.floor_outputs if _split(n)[0] == quantity)
+    shown = "every floor" if len(rows) == n_all else f"{len(rows)} of {n_all} floors"
+    fig.suptitle(f"{quantity.capitalize()}: target vs achieved, {shown}", fontsize=11,
+                 y=1.0 - 0.3 / fig.get_figheight())
+    _legend_above(fig, [axes[0, 0], axes[0, 1]], ncol=5)
+    return fig
 
 
 def errors_figure(run, path) -> Path:
+    """``errors.png``: see :func:`build_errors_figure`."""
+    return _finish(build_errors_figure(run), path, top=0.88)
+
+
+def build_errors_figure(run):
+    """e_t, e_f and rel_rms per floor (log axis, plain labels), integer floor ticks."""
+    plt = _plt()
+    from matplotlib.ticker import MaxNLocator
+
     rows = run.errors.rows
-    fig, axes = plt.subplots(1, 3, figsize=(11, 4), sharey=True)
-    targets = set(run.design.targets)
+    fig, axes = plt.subplots(1, 3, figsize=(11, 4.5), sharey=True)
+    targets = [_split(n) for n in run.design.targets]
+    titles = {"e_t": "e_t (Eq. 3.8) [-]", "e_f": "e_f (Eq. 3.9) [-]",
+              "rel_rms": "relative RMS error [-]"}
     for ax, key in zip(axes, ("e_t", "e_f", "rel_rms"), strict=True):
         for q, marker in (("acceleration", "o"), ("displacement", "s")):
             sel = [r for r in rows if r["quantity"] == q]
+            if not sel:
+                continue
             floors = [r["floor"] for r in sel]
-            vals = [r[key] if r[key] is not None else np.nan for r in sel]
+            vals = [r[key] if r[key] is not None and r[key] > 0 else np.nan for r in sel]
             ax.semilogx(vals, floors, marker=marker, ms=3, lw=0.8, label=q)
-        for name in targets:
-            q, fl = name.split(":")
-            ax.axhline(int(fl), color="tab:red", lw=0.6, ls=":")
-        ax.set_xlabel(key)
+        for k, (_q, fl) in enumerate(targets):
+            ax.axhline(fl, color="tab:red", lw=0.7, ls=":",
+                       label="target floor" if k == 0 else None)
+        ax.set_xlabel(titles[key])
+        _plain_log_ticks(ax.xaxis)
         ax.grid(True, which="both", alpha=0.3)
     axes[0].set_ylabel("floor")
-    axes[0].legend(fontsize=8)
-    fig.suptitle("Errors per floor against the full load response (target floor dotted)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return Path(path)
+    axes[0].yaxis.set_major_locator(MaxNLocator(integer=True))
+    fig.suptitle("Errors per floor against the response to the full, unfiltered load",
+                 fontsize=11, y=0.99)
+    _legend_above(fig, [axes[0]], ncol=3, y=0.94)
+    return fig
 
 
 def design_figures(run, out_dir) -> list[Path]:
+    """All figures of a run, written into ``out_dir``; returns their paths."""
     out = Path(out_dir)
     return [transfer_function_figure(run, out / "transfer_function.png"),
             command_figure(run, out / "command.png"),
+            floors_figure(run, out / "floors.png"),
             errors_figure(run, out / "errors.png")]
