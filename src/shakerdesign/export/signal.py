@@ -19,6 +19,7 @@ import numpy as np
 
 from .._json import jsonable as _jsonable
 from ..errors import InputError
+from ..records import SampledRecord
 
 # Keys of ``metadata["predicted"]``: the design's predicted actuator peaks (SI), which the rig's
 # force, stroke and velocity limits are checked against (a command file alone does not carry them).
@@ -88,8 +89,8 @@ def check_samples(where, data: np.ndarray, n_samples, sha256) -> None:
 
 
 @dataclass
-class CommandSignal:
-    """A multi-channel command waveform sampled uniformly.
+class CommandSignal(SampledRecord):
+    """A multi-channel command waveform sampled uniformly (a :class:`SampledRecord`).
 
     Parameters
     ----------
@@ -159,29 +160,14 @@ class CommandSignal:
                              f"{type(self.metadata).__name__}")
 
     @property
-    def n_samples(self) -> int:
-        """Number of samples per channel."""
-        return int(self.data.shape[1])
+    def samples(self) -> np.ndarray:
+        """The samples, channels x N (the :class:`SampledRecord` name of ``data``)."""
+        return self.data
 
     @property
-    def n_channels(self) -> int:
-        """Number of channels."""
-        return int(self.data.shape[0])
-
-    @property
-    def dt(self) -> float:
-        """Sample interval, s."""
-        return 1.0 / self.fs
-
-    @property
-    def time(self) -> np.ndarray:
-        """Time of each sample, s: ``t0 + k / fs``."""
-        return self.t0 + np.arange(self.n_samples) / self.fs
-
-    @property
-    def duration_s(self) -> float:
-        """Playback length ``n_samples / fs``, s (the last sample is at ``t0 + duration - dt``)."""
-        return self.n_samples / self.fs
+    def provenance(self) -> dict:
+        """The design's provenance (``metadata``)."""
+        return self.metadata
 
     def channel(self, name: str) -> np.ndarray:
         """Samples of the channel called ``name``; InputError listing the channels otherwise."""

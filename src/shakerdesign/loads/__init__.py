@@ -11,11 +11,16 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError
+from ..records import SampledRecord
 
 
 @dataclass
-class Load:
-    """A sampled load, SI: ``kind="force"`` rows in N on ``floors``; ``"ground"`` one row, m/s²."""
+class Load(SampledRecord):
+    """A sampled load, SI: ``kind="force"`` rows in N on ``floors``; ``"ground"`` one row, m/s².
+
+    A :class:`~shakerdesign.records.SampledRecord` (channels ``"floor N"`` or
+    ``"ground acceleration"``, t0 = 0).
+    """
 
     kind: str
     data: np.ndarray
@@ -37,12 +42,26 @@ class Load:
             raise InputError(f"load {self.name}: one floor label per force row expected")
 
     @property
-    def n_samples(self) -> int:
-        return self.data.shape[1]
+    def samples(self) -> np.ndarray:
+        return self.data
 
     @property
-    def duration_s(self) -> float:
-        return self.n_samples / self.fs
+    def channels(self) -> list[str]:  # type: ignore[override]
+        if self.kind == "ground":
+            return ["ground acceleration"]
+        return [f"floor {f}" for f in (self.floors or [])]
+
+    @property
+    def units(self) -> list[str]:  # type: ignore[override]
+        return ["m/s^2" if self.kind == "ground" else "N"] * self.data.shape[0]
+
+    @property
+    def t0(self) -> float:  # type: ignore[override]
+        return 0.0
+
+    @property
+    def provenance(self) -> dict:
+        return self.metadata
 
     def to_dict(self) -> dict:
         peak = float(np.max(np.abs(self.data)))

@@ -25,6 +25,7 @@ from scipy import signal
 from .._json import jsonable as _jsonable
 from ..errors import InputError
 from ..readers import check_time_step, is_time_column, read_rows, read_text, time_step
+from ..records import SampledRecord
 from ..units import to_si
 
 __all__ = [
@@ -41,8 +42,10 @@ __all__ = [
 
 
 @dataclass(frozen=True)
-class GroundMotion:
-    """One ground-acceleration record.
+class GroundMotion(SampledRecord):
+    """One ground-acceleration record (a :class:`~shakerdesign.records.SampledRecord` of one
+    channel, ``"ground acceleration"`` in m/s^2, t0 = 0: the record's clock starts at its
+    first sample; a file's own first time stamp is kept in ``source["t0_s"]``).
 
     Parameters
     ----------
@@ -79,19 +82,26 @@ class GroundMotion:
         object.__setattr__(self, "source", src)
 
     @property
-    def dt(self) -> float:
-        """Sampling interval in s."""
-        return 1.0 / self.fs
+    def samples(self) -> np.ndarray:
+        """The acceleration as one channel, shape (1, N), m/s^2."""
+        return self.accel[np.newaxis, :]
 
     @property
-    def time(self) -> np.ndarray:
-        """Sample times in s, starting at 0."""
-        return np.arange(self.accel.size) / self.fs
+    def channels(self) -> list[str]:  # type: ignore[override]
+        return ["ground acceleration"]
 
     @property
-    def duration_s(self) -> float:
-        """Record length N·dt in s."""
-        return self.accel.size / self.fs
+    def units(self) -> list[str]:  # type: ignore[override]
+        return ["m/s^2"]
+
+    @property
+    def t0(self) -> float:  # type: ignore[override]
+        return 0.0
+
+    @property
+    def provenance(self) -> dict:
+        """Where the record came from and how it was processed (``source``)."""
+        return self.source
 
     @property
     def pga(self) -> float:

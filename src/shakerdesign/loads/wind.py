@@ -59,6 +59,7 @@ from scipy import signal
 
 from .._json import jsonable as _jsonable
 from ..errors import InputError
+from ..records import SampledRecord
 from ..units import to_si
 
 __all__ = [
@@ -204,8 +205,9 @@ def _factor(coh: np.ndarray) -> np.ndarray:
 
 
 @dataclass
-class WindLoad:
-    """Per-floor wind forces.
+class WindLoad(SampledRecord):
+    """Per-floor wind forces (a :class:`~shakerdesign.records.SampledRecord`: one channel
+    ``"floor N"`` in N per floor, t0 = 0).
 
     Attributes
     ----------
@@ -232,16 +234,31 @@ class WindLoad:
         self.fs = float(self.fs)
 
     @property
-    def n_samples(self) -> int:
-        return self.forces.shape[-1]
+    def samples(self) -> np.ndarray:
+        """The forces, floors x N, N."""
+        return self.forces
+
+    @property
+    def channels(self) -> list[str]:  # type: ignore[override]
+        return [f"floor {f}" for f in self.floors]
+
+    @property
+    def units(self) -> list[str]:  # type: ignore[override]
+        return ["N"] * len(self.floors)
+
+    @property
+    def t0(self) -> float:  # type: ignore[override]
+        return 0.0
+
+    @property
+    def provenance(self) -> dict:
+        """Spectrum, parameters and seed, or the file (``metadata``)."""
+        return self.metadata
 
     @property
     def duration(self) -> float:
-        return self.n_samples / self.fs
-
-    @property
-    def time(self) -> np.ndarray:
-        return np.arange(self.n_samples) / self.fs
+        """Old name of :attr:`duration_s`, s."""
+        return self.duration_s
 
     def row(self, floor: int) -> np.ndarray:
         """Force history of one floor label."""
@@ -268,7 +285,7 @@ class WindLoad:
         out = {
             "fs": self.fs,
             "n_samples": self.n_samples,
-            "duration_s": self.duration,
+            "duration_s": self.duration_s,
             "floors": self.floors,
             "unit": "N",
             "rms_force_N": np.sqrt(np.mean(self.forces**2, axis=-1)).tolist(),
