@@ -279,3 +279,14 @@ def test_three_columns_with_a_time_column_ask_which_is_the_acceleration(tmp_path
 def test_the_thesis_records_stay_one_column(tmp_path):
     gm = read_record(shared("ground_motions", "elcentro_1940_ns.txt"), dt=0.01, unit="cm/s^2")
     assert gm.source["layout"] == "row-major" and gm.source["time_column"] is None
+
+
+def test_a_one_sample_record_is_refused_before_any_design(tmp_path):
+    from shakerdesign.loads import Load
+
+    path = tmp_path / "one.txt"
+    path.write_text("12.5\n")
+    with pytest.raises(InputError, match="one: 1 sample; a ground motion needs at least 2"):
+        read_record(path, dt=0.01, unit="cm/s^2")
+    with pytest.raises(InputError, match="1 sample\\(s\\); a load needs at least 2"):
+        Load("ground", np.ones((1, 1)), 100.0)

@@ -38,6 +38,9 @@ class Load(SampledRecord):
             raise InputError(f"load {self.name or ''}: sample {k} of row {i} is not finite")
         if not self.fs > 0:
             raise InputError(f"load {self.name}: fs = {self.fs}; expected > 0 Hz")
+        if self.data.shape[1] < 2:
+            raise InputError(f"load {self.name}: {self.data.shape[1]} sample(s); a load needs at "
+                             "least 2 (in practice several periods of the first mode)")
         if self.kind == "force" and (self.floors is None or len(self.floors) != len(self.data)):
             raise InputError(f"load {self.name}: one floor label per force row expected")
 

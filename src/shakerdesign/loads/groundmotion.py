@@ -70,6 +70,9 @@ class GroundMotion(SampledRecord):
         accel = np.asarray(self.accel, dtype=float)
         if accel.ndim != 1 or accel.size == 0:
             raise InputError(f"{self.name}: accel must be a non-empty 1-D array, got {accel.shape}")
+        if accel.size < 2:
+            raise InputError(f"{self.name}: {accel.size} sample; a ground motion needs at least 2 "
+                             "(in practice several periods of the building's first mode)")
         if not np.all(np.isfinite(accel)):
             raise InputError(f"{self.name}: accel has non-finite values")
         if not (np.isfinite(self.fs) and self.fs > 0):
