@@ -100,17 +100,57 @@ def read_table(path, *, skip_header: int = 0) -> np.ndarray:
     return np.array([values for _, values in rows], dtype=float)
 
 
-def _read_mat(path: Path, name: str | None, what: str) -> np.ndarray:
+def load_mat(path) -> dict[str, np.ndarray]:
+    """Every variable of a MATLAB v4-v7.2 file (scipy.io), without the ``__header__`` entries."""
     import scipy.io
 
+    path = Path(path)
     try:
         contents = scipy.io.loadmat(path)
     except NotImplementedError:
-        raise InputError(f"{path}: MATLAB v7.3 (HDF5) file: read it as FILE.mat:/VARIABLE "
-                         "with h5py or save it with -v7") from None
-    except (ValueError, TypeError) as exc:
+        raise InputError(f"{path}: MATLAB v7.3 (HDF5) file: save it with -v7 (or read it as "
+                         "HDF5)") from None
+    except (ValueError, TypeError, OSError) as exc:
         raise InputError(f"{path}: not a MATLAB file scipy can read ({exc})") from None
-    names = [k for k in contents if not k.startswith("__")]
+    return {k: v for k, v in contents.items() if not k.startswith("__")}
+
+
+def load_npz(path) -> dict[str, np.ndarray]:
+    """Every array of a ``.npz`` file (no pickles)."""
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as contents:
+            return {k: contents[k] for k in contents.keys()}
+    except (ValueError, OSError) as exc:
+        raise InputError(f"{path}: not a .npz file numpy can read ({exc})") from None
+
+
+def load_h5(path) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
+    """Every dataset of an HDF5 file, by path without the leading ``/``, and the attributes of
+    the file (key ``""``) and of each dataset."""
+    import h5py
+
+    path = Path(path)
+    datasets: dict[str, np.ndarray] = {}
+    attrs: dict[str, dict] = {}
+    try:
+        with h5py.File(path, "r") as handle:
+            attrs[""] = dict(handle.attrs)
+
+            def visit(key, obj):
+                if isinstance(obj, h5py.Dataset):
+                    datasets[key] = obj[()]
+                    attrs[key] = dict(obj.attrs)
+
+            handle.visititems(visit)
+    except OSError as exc:
+        raise InputError(f"{path}: not an HDF5 file h5py can read ({exc})") from None
+    return datasets, attrs
+
+
+def _read_mat(path: Path, name: str | None, what: str) -> np.ndarray:
+    contents = load_mat(path)
+    names = list(contents)
     if name is None:
         if len(names) == 1:
             return contents[names[0]]
@@ -139,16 +179,16 @@ def _read_h5(path: Path, name: str | None, what: str) -> np.ndarray:
 
 
 def _read_npz(path: Path, name: str | None, what: str) -> np.ndarray:
-    with np.load(path, allow_pickle=False) as contents:
-        keys = list(contents.keys())
-        if name is None:
-            if len(keys) != 1:
-                raise InputError(f"{path}: name the {what} array as FILE.npz:NAME "
-                                 f"(found: {', '.join(keys)})")
-            name = keys[0]
-        if name not in keys:
-            raise InputError(f"{path}: no array {name!r}; found {', '.join(keys)}")
-        return contents[name]
+    contents = load_npz(path)
+    keys = list(contents)
+    if name is None:
+        if len(keys) != 1:
+            raise InputError(f"{path}: name the {what} array as FILE.npz:NAME "
+                             f"(found: {', '.join(keys)})")
+        name = keys[0]
+    if name not in keys:
+        raise InputError(f"{path}: no array {name!r}; found {', '.join(keys)}")
+    return contents[name]
 
 
 def read_array(spec, *, what: str = "array") -> np.ndarray:

@@ -59,6 +59,7 @@ from scipy import signal
 
 from .._json import jsonable as _jsonable
 from ..errors import InputError
+from ..readers import load_h5, load_mat, load_npz
 from ..records import SampledRecord
 from ..units import to_si
 
@@ -590,15 +591,10 @@ def _floor_list(value):
 
 
 def _read_mat(path):
-    import scipy.io
-
-    try:
-        data = scipy.io.loadmat(path)
-    except (NotImplementedError, ValueError, TypeError) as exc:
-        raise InputError(f"{path}: not a MATLAB file scipy can read ({exc})") from None
+    data = load_mat(path)
     name = next((k for k in ("forces", "F") if k in data), None)
     if name is None:
-        found = ", ".join(k for k in data if not k.startswith("__")) or "none"
+        found = ", ".join(data) or "none"
         raise InputError(f"{path}: no variable 'forces' or 'F'; found {found}")
     time = next((data[k].ravel() for k in ("t", "time") if k in data), None)
     return (data[name], _rate_from(data.get("fs"), data.get("dt")), time,
@@ -606,30 +602,27 @@ def _read_mat(path):
 
 
 def _read_npz(path):
-    with np.load(path, allow_pickle=False) as data:
-        if "forces" not in data and "F" not in data:
-            raise InputError(f"{path}: no array 'forces' or 'F'; found {', '.join(data.keys())}")
-        forces = data["forces"] if "forces" in data else data["F"]
-        time = next((data[k] for k in ("t", "time") if k in data), None)
-        meta = json.loads(str(data["metadata"])) if "metadata" in data else {}
-        return (forces, _rate_from(data.get("fs"), data.get("dt")), time,
-                _floor_list(data.get("floors")), meta)
+    data = load_npz(path)
+    if "forces" not in data and "F" not in data:
+        raise InputError(f"{path}: no array 'forces' or 'F'; found {', '.join(data)}")
+    forces = data["forces"] if "forces" in data else data["F"]
+    time = next((data[k] for k in ("t", "time") if k in data), None)
+    meta = json.loads(str(data["metadata"])) if "metadata" in data else {}
+    return (forces, _rate_from(data.get("fs"), data.get("dt")), time,
+            _floor_list(data.get("floors")), meta)
 
 
 def _read_h5(path):
-    import h5py
-
-    with h5py.File(path, "r") as handle:
-        if "forces" not in handle or not isinstance(handle["forces"], h5py.Dataset):
-            raise InputError(f"{path}: no dataset '/forces'; found {', '.join(handle.keys())}")
-        dset = handle["forces"]
-        forces = dset[()]
-        attrs = {**dict(handle.attrs), **dict(dset.attrs)}
-        time = handle["time"][()] if "time" in handle else None
-        floors = handle["floors"][()] if "floors" in handle else attrs.get("floors")
-        meta = json.loads(attrs["metadata"]) if "metadata" in attrs else {}
-        return (forces, _rate_from(attrs.get("fs"), attrs.get("dt")), time, _floor_list(floors),
-                meta)
+    datasets, dattrs = load_h5(path)
+    if "forces" not in datasets:
+        raise InputError(f"{path}: no dataset '/forces'; found "
+                         f"{', '.join(datasets) or 'none'}")
+    attrs = {**dattrs[""], **dattrs["forces"]}
+    time = datasets.get("time")
+    floors = datasets["floors"] if "floors" in datasets else attrs.get("floors")
+    meta = json.loads(attrs["metadata"]) if "metadata" in attrs else {}
+    return (datasets["forces"], _rate_from(attrs.get("fs"), attrs.get("dt")), time,
+            _floor_list(floors), meta)
 
 
 _FLOOR_COLUMN = re.compile(r"^(?:floor|f|dof)?[\s_\-]*(\d+)(?:\s*[\[(].*)?$", re.IGNORECASE)
