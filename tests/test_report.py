@@ -134,3 +134,24 @@ def test_command_rate_is_in_the_command_unit_per_second():
     summary = dict(SUMMARY, actuator={"command_rate_peak_per_s": 183.0, "command_unit": "V"})
     text = " | ".join(_parse(report_html(summary)).text)
     assert "command_rate_peak_per_s | 183 V/s" in text
+
+
+def test_report_command_writes_the_page_of_a_run_folder(tmp_path, capsys):
+    from shakerdesign.cli import main
+
+    (tmp_path / "summary.json").write_text(json.dumps(SUMMARY))
+    _png(tmp_path, "errors.png")
+    _png(tmp_path, "command.png")
+    assert main(["report", str(tmp_path)]) == 0
+    text = (tmp_path / "report.html").read_text()
+    assert text.index("command.png") < text.index("errors.png")  # the reading order
+    assert "wrote" in capsys.readouterr().out
+
+
+def test_report_command_on_a_folder_without_summary_is_one_line_exit_2(tmp_path, capsys):
+    from shakerdesign.cli import main
+
+    assert main(["report", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "summary.json: not found" in err
+    assert list(tmp_path.iterdir()) == []

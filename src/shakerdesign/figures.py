@@ -73,10 +73,18 @@ def _legend_above(fig, axes_list, ncol: int = 4, y: float = 1.0) -> None:
 
 
 def _finish(fig, path, top: float = 0.95) -> Path:
-    fig.tight_layout(rect=(0, 0, 1, top))
-    fig.savefig(path, dpi=110)
-    _plt().close(fig)
-    return Path(path)
+    """Lay out, write ``path`` atomically (a temporary file renamed onto it), close."""
+    from .export.atomic import publish, temp_beside
+
+    path = Path(path)
+    try:
+        fig.tight_layout(rect=(0, 0, 1, top))
+        with temp_beside(path) as tmp:
+            fig.savefig(tmp, dpi=110, format="png")
+            publish(tmp, path, force=True)
+    finally:
+        _plt().close(fig)
+    return path
 
 
 def _shade_bands(ax, design, *, label: bool = False) -> None:

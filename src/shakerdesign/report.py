@@ -266,6 +266,36 @@ def report_html(summary: dict, figures: Iterable[Path] = (), *, title: str | Non
     return "\n".join(parts) + "\n"
 
 
+#: Figures of a run folder in the order a reader wants them; other PNGs follow by name.
+FIGURE_ORDER = ("transfer_function.png", "command.png", "floors.png", "errors.png")
+
+
+def report_for_folder(folder, out_path=None, *, title: str | None = None) -> Path:
+    """Write ``report.html`` for a run folder from its ``summary.json`` and PNG figures.
+
+    Figures come in :data:`FIGURE_ORDER`, then any other PNG by name. ``out_path`` defaults to
+    ``folder/report.html``. InputError when the folder has no readable ``summary.json``.
+    """
+    import json
+
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise InputError(f"{folder}: not a folder; expected a run folder with summary.json")
+    summary_path = folder / "summary.json"
+    try:
+        summary = json.loads(summary_path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError(f"{summary_path}: not found; expected the folder a design run "
+                         "wrote") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InputError(f"{summary_path}: not a readable summary ({exc})") from None
+    pngs = sorted(folder.glob("*.png"))
+    ordered = [folder / n for n in FIGURE_ORDER if (folder / n) in pngs]
+    ordered += [p for p in pngs if p not in ordered]
+    out = Path(out_path) if out_path is not None else folder / "report.html"
+    return write_report(summary, ordered, out, title=title)
+
+
 def write_report(summary: dict, figures: Iterable[Path], out_path, *, force: bool = True,
                  title: str | None = None) -> Path:
     """Write a self-contained one-page ``report.html`` of a design run (atomically).

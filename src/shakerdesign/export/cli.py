@@ -138,8 +138,16 @@ def _inspect(args) -> int:
     return 0
 
 
+def _report(args) -> int:
+    from ..report import report_for_folder
+
+    out = report_for_folder(args.folder, args.out, title=args.title)
+    print(f"wrote {out}")
+    return 0
+
+
 def register(subparsers) -> None:
-    """Add ``export`` and ``inspect`` to the ``shakerdesign`` command line."""
+    """Add ``export``, ``inspect`` and ``report`` to the ``shakerdesign`` command line."""
     p = subparsers.add_parser(
         "export", help="convert a command file to another format through the rig's checks",
         description="Read a command file (csv, txt, h5, mat, drv/rsp), check it against the rig "
@@ -157,7 +165,7 @@ def register(subparsers) -> None:
     p.add_argument("--fs", type=float, metavar="HZ",
                    help="resample to this rate first, Hz (default: keep the input's rate)")
     p.add_argument("--in-fs", type=float, metavar="HZ",
-                   help="sample rate of a one-column TXT input without its .json sidecar")
+                   help="sample rate of a one-column TXT input without its .json sidecar, Hz")
     p.add_argument("--force", action="store_true", help="overwrite FILE if it exists")
     p.set_defaults(func=_export)
 
@@ -170,6 +178,16 @@ def register(subparsers) -> None:
     q.add_argument("file", metavar="FILE", help="command file")
     q.add_argument("--rig", metavar="RIG.toml", help="rig profile to report margins against")
     q.add_argument("--fs", type=float, metavar="HZ",
-                   help="sample rate of a one-column TXT without its .json sidecar")
+                   help="sample rate of a one-column TXT without its .json sidecar, Hz")
     q.add_argument("--json", action="store_true", help="print the summary as JSON")
     q.set_defaults(func=_inspect)
+
+    r = subparsers.add_parser(
+        "report", help="write a run folder's one-page report.html (figures embedded)",
+        description="Read DIR/summary.json and DIR/*.png of a design run and write one "
+        "self-contained HTML page: model, exciter, load with its scale, rig margins, errors "
+        "per floor and the figures (base64, no external links).")
+    r.add_argument("folder", metavar="DIR", help="run folder (what `design --out` wrote)")
+    r.add_argument("--out", metavar="FILE", help="report file (default: DIR/report.html)")
+    r.add_argument("--title", help="heading of the page (default: the run's name)")
+    r.set_defaults(func=_report)
