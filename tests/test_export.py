@@ -618,3 +618,14 @@ def test_limit_error_lists_every_violated_check(tmp_path):
     for limit in ("exceeds range", "rate", "stroke"):
         assert limit in text
     assert len(info.value.violations) == text.count("; (") + 1
+
+
+def test_a_reversed_daq_range_is_named_reversed_with_the_order_to_write():
+    from shakerdesign.export.rig import check_range
+
+    with pytest.raises(InputError, match=r"\[rig\].range: \[10, -10\] is reversed \(lo above "
+                                         r"hi\); expected \[-10, 10\]"):
+        check_range([10, -10], "[rig].range")
+    with pytest.raises(InputError, match="is reversed"):
+        rig_from_dict({"range": [5.0, -5.0]}, "rig.toml")
+    assert check_range([-10, 10], "r") == (-10.0, 10.0)

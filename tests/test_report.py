@@ -155,3 +155,13 @@ def test_report_command_on_a_folder_without_summary_is_one_line_exit_2(tmp_path,
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "summary.json: not found" in err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_report_of_a_folder_takes_its_heading_from_the_job_name(tmp_path):
+    from shakerdesign.report import report_for_folder
+
+    lean = {k: v for k, v in SUMMARY.items() if k != "name"}
+    (tmp_path / "summary.json").write_text(json.dumps(lean))
+    (tmp_path / "job.toml").write_text('name = "tower5 El Centro at 0.05 g"\n')
+    text = report_for_folder(tmp_path).read_text()
+    assert "<h1>tower5 El Centro at 0.05 g</h1>" in text

@@ -293,7 +293,21 @@ def report_for_folder(folder, out_path=None, *, title: str | None = None) -> Pat
     ordered = [folder / n for n in FIGURE_ORDER if (folder / n) in pngs]
     ordered += [p for p in pngs if p not in ordered]
     out = Path(out_path) if out_path is not None else folder / "report.html"
+    if title is None and not summary.get("name"):
+        title = _job_name(folder / "job.toml")
     return write_report(summary, ordered, out, title=title)
+
+
+def _job_name(job_path: Path) -> str | None:
+    """The ``name`` of the job a run folder keeps beside its results, if it has one."""
+    import tomllib
+
+    try:
+        with open(job_path, "rb") as fh:
+            name = tomllib.load(fh).get("name")
+    except (OSError, tomllib.TOMLDecodeError):
+        return None
+    return str(name) if name else None
 
 
 def write_report(summary: dict, figures: Iterable[Path], out_path, *, force: bool = True,

@@ -15,6 +15,7 @@ from ..errors import InputError
 from .formats import SUFFIXES, format_of, read_command, write_command
 from .rig import (
     RigProfile,
+    check_range,
     conform_command,
     load_rig,
     resample_command,
@@ -34,9 +35,7 @@ def parse_range(text: str) -> tuple[float, float]:
     except ValueError:
         raise InputError(f"--range: expected LO,HI (two numbers in the command unit), got "
                          f"{text!r}") from None
-    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-        raise InputError(f"--range: expected finite LO < HI, got {text!r}")
-    return lo, hi
+    return check_range([lo, hi], "--range")
 
 
 def _positive_fs(value, flag: str) -> float | None:

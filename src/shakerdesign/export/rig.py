@@ -167,17 +167,26 @@ class RigProfile:
     def with_range(self, lo: float, hi: float) -> RigProfile:
         """A copy with another command range (``--range`` overrides the profile's)."""
         d = dict(self.__dict__)
-        d["range"] = _check_range([lo, hi], "--range")
+        d["range"] = check_range([lo, hi], "--range")
         return RigProfile(**d)
 
 
-def _check_range(value, where) -> tuple[float, float]:
+def check_range(value, where) -> tuple[float, float]:
+    """A command range ``[lo, hi]`` (two finite numbers, lo < hi); InputError naming ``where``.
+
+    A reversed range (``[10, -10]``) is named as such, with the order to write instead.
+    """
     if (not isinstance(value, (list, tuple)) or len(value) != 2
             or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
         raise InputError(f"{where}: expected [lo, hi], two numbers, got {value!r}")
     lo, hi = float(value[0]), float(value[1])
-    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+    if not (math.isfinite(lo) and math.isfinite(hi)):
         raise InputError(f"{where}: expected finite lo < hi, got [{lo:g}, {hi:g}]")
+    if lo > hi:
+        raise InputError(f"{where}: [{lo:g}, {hi:g}] is reversed (lo above hi); expected "
+                         f"[{hi:g}, {lo:g}]")
+    if lo == hi:
+        raise InputError(f"{where}: [{lo:g}, {hi:g}] is empty; expected lo < hi")
     return lo, hi
 
 
@@ -200,7 +209,7 @@ def rig_from_dict(d: dict, where: str = "rig") -> RigProfile:
                 raise InputError(f"{place}: expected a string, got {value!r}")
             kwargs[key] = value
         elif key == "range":
-            kwargs[key] = _check_range(value, place)
+            kwargs[key] = check_range(value, place)
         elif key == "resample":
             if not isinstance(value, bool):
                 raise InputError(f"{place}: expected true or false, got {value!r}")
