@@ -37,6 +37,7 @@ import numpy as np
 
 from .. import __version__
 from ..errors import InputError
+from ..readers import load_mat, read_text, time_step
 from .atomic import publish, temp_beside
 from .rig import LimitError, RigProfile, Violation, conform_command
 from .signal import (
@@ -134,25 +135,8 @@ def _is_numeric_row(line: str) -> bool:
     return True
 
 
-def _fs_from_time(time: np.ndarray, where: str) -> float:
-    """Sample rate of a uniformly sampled time column (rounded to 9 significant digits)."""
-    if time.size < 2:
-        raise InputError(f"{where}: need at least 2 rows to get the sample rate from the time "
-                         f"column (or a '# fs_hz:' comment)")
-    steps = np.diff(time)
-    dt = (time[-1] - time[0]) / (time.size - 1)
-    if not dt > 0:
-        raise InputError(f"{where}: time column does not increase")
-    k = int(np.argmax(np.abs(steps - dt)))
-    # 0.1 % of a step: printed times (e.g. %.3f at 1 kHz) jitter far less than that
-    if abs(steps[k] - dt) > 1e-3 * dt:
-        raise InputError(f"{where}: time column is not uniformly sampled: step {steps[k]:g} s "
-                         f"at row {k + 2} of the data, mean step {dt:g} s")
-    return float(f"{1.0 / dt:.9g}")
-
-
 def _read_csv(path: Path) -> CommandSignal:
-    text = path.read_text(encoding="utf-8")
+    text = read_text(path)
     lines = text.splitlines()
     info: dict[str, str] = {}
     header = None
@@ -208,7 +192,7 @@ def _read_csv(path: Path) -> CommandSignal:
         except ValueError:
             raise InputError(f"{path}: '# fs_hz:' is not a number: {info['fs_hz']!r}") from None
     else:
-        fs = _fs_from_time(time, str(path))
+        fs = time_step(time, str(path)).fs_hz
     t0 = float(info["t0_s"]) if "t0_s" in info else float(time[0])
     expected = t0 + np.arange(time.size) / fs
     worst = int(np.argmax(np.abs(time - expected))) if time.size else 0
@@ -396,13 +380,7 @@ def _mat_strings(value, n: int, default: str) -> list[str]:
 
 
 def _read_mat(path: Path) -> CommandSignal:
-    from scipy.io import loadmat
-
-    try:
-        m = loadmat(path, squeeze_me=False, chars_as_strings=True)
-    except NotImplementedError:
-        raise InputError(f"{path}: MATLAB v7.3 (HDF5) .mat files are not supported; save with "
-                         f"-v7") from None
+    m = load_mat(path)
     if "command" not in m:
         raise InputError(f"{path}: no variable 'command' (n_channels x n_samples)")
     if "fs" not in m:
