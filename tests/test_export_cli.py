@@ -172,3 +172,15 @@ def test_inspect_of_a_corrupt_file_is_one_line_exit_2(main, command_csv, capsys)
     code = main(["inspect", str(command_csv)])
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and "truncated" in err
+
+
+@pytest.mark.parametrize("command", ["export", "inspect", "report"])
+def test_help_describes_every_option_without_default_none(main, command, capsys):
+    with pytest.raises(SystemExit):
+        cli.build_parser().parse_args([command, "--help"])
+    text = capsys.readouterr().out
+    assert "(default: None)" not in text
+    parser = cli.build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command").choices[command]
+    for action in sub._actions:
+        assert action.help, f"{command} {action.option_strings or action.dest}: no help"

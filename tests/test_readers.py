@@ -89,3 +89,12 @@ def test_time_step_of_printed_times_and_its_check_against_dt():
     with pytest.raises(InputError, match=r"steps 0.005 s \(200 Hz\) but dt is 0.01 s"):
         check_time_step(step, 0.01, "rec")
     check_time_step(step, 0.005, "rec")  # agrees: no error
+
+
+def test_a_header_line_is_named_with_how_to_skip_it(tmp_path):
+    path = tmp_path / "rec.txt"
+    path.write_text("time accel\n0 1\n0.01 2\n")
+    with pytest.raises(InputError, match=r"line 1: 'time' is not a number \(a header line\? "
+                                         r"skip 1 line\(s\) with skip_header = 1\)"):
+        read_table(path)
+    np.testing.assert_array_equal(read_table(path, skip_header=1), [[0, 1], [0.01, 2]])

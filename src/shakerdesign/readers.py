@@ -62,7 +62,9 @@ def read_rows(path, *, skip_header: int = 0, comment: str = "#") -> list[tuple[i
         values = []
         for tok in tokens:
             if not _is_float(tok):
-                raise InputError(f"{path}: line {line_no}: {tok!r} is not a number")
+                hint = (f" (a header line? skip {line_no} line(s) with skip_header = {line_no})"
+                        if not rows else "")
+                raise InputError(f"{path}: line {line_no}: {tok!r} is not a number{hint}")
             value = float(tok)
             if not math.isfinite(value):
                 raise InputError(f"{path}: line {line_no}: {tok!r} is not a finite number")
