@@ -65,7 +65,7 @@ def test_forces_have_zero_mean(benchmark_load):
 def test_metadata_records_spectrum_parameters_and_seed(benchmark_load):
     meta = benchmark_load.metadata
     assert "Vickery" in meta["spectrum"] and "exp" in meta["formula"]
-    assert meta["seed"] == 7 and meta["fs"] == 10.0 and meta["duration_s"] == 900.0
+    assert meta["seed"] == 7 and meta["fs_hz"] == 10.0 and meta["duration_s"] == 900.0
     assert meta["parameters"]["roof_speed"] == 47.25 and meta["parameters"]["alpha"] == 0.365
     json.dumps(benchmark_load.to_dict())
 

@@ -284,7 +284,7 @@ class WindLoad(SampledRecord):
     def to_dict(self, include_forces: bool = False) -> dict:
         """JSON-able description: sampling, floors, RMS/peak force per floor, metadata."""
         out = {
-            "fs": self.fs,
+            "fs_hz": self.fs,
             "n_samples": self.n_samples,
             "duration_s": self.duration_s,
             "floors": self.floors,
@@ -383,7 +383,7 @@ def synthetic_across_wind(duration: float = 900.0, fs: float = 10.0, seed: int =
         "parameters": params.to_dict(),
         "seed": seed,
         "duration_s": n / fs,
-        "fs": fs,
+        "fs_hz": fs,
         "f_max_hz": float(freq[-1]) if k_max else 0.0,
         "n_frequencies": k_max,
         "shedding_frequency_roof_hz": params.strouhal * params.roof_speed / params.width,
