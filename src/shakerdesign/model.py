@@ -97,7 +97,22 @@ def check_matrix(a: np.ndarray, label: str, *, size: int | None = None,
     return sym
 
 
+def _passes_cholesky(a: np.ndarray, shift: float) -> bool:
+    """Whether ``a + shift I`` has a Cholesky factor: positive definite, at a third of the cost
+    of an eigenvalue decomposition (which is only computed for the message of a failure)."""
+    try:
+        np.linalg.cholesky(a + shift * np.eye(a.shape[0]))
+    except np.linalg.LinAlgError:
+        return False
+    return True
+
+
 def _check_definite(a: np.ndarray, label: str, definite: str, unit: str) -> None:
+    # semi-definite within DEFINITE_RTOL: the largest entry bounds the largest eigenvalue of a
+    # positive semi-definite matrix from below, so the shift is at most that fraction of it
+    shift = 0.0 if definite == "positive" else DEFINITE_RTOL * float(np.max(np.abs(a)))
+    if a.size and _passes_cholesky(a, shift):
+        return
     eigs = np.linalg.eigvalsh(a)
     u = f" {unit}" if unit else ""
     if definite == "positive":
@@ -136,8 +151,8 @@ class BuildingModel:
         self.M = check_matrix(self.M, MATRIX_LABELS["mass"], definite="positive",
                               unit=SI_UNITS["mass"])
         n = self.M.shape[0]
-        self.K = check_matrix(self.K, MATRIX_LABELS["stiffness"], size=n, definite="semi",
-                              unit=SI_UNITS["stiffness"])
+        # K's definiteness is read from K phi = w^2 M phi below (same signs as K's eigenvalues)
+        self.K = check_matrix(self.K, MATRIX_LABELS["stiffness"], size=n)
         if self.C is not None:
             self.C = check_matrix(self.C, MATRIX_LABELS["damping"], size=n, definite="semi",
                                   unit=SI_UNITS["damping"])
@@ -153,6 +168,9 @@ class BuildingModel:
     def _check_grounded(self) -> None:
         """Refuse rigid-body modes: K φ = ω² M φ with ω ≈ 0 (a building fixed to the ground)."""
         lam = sla.eigh(self.K, self.M, eigvals_only=True)
+        if lam[0] < -DEFINITE_RTOL * max(abs(lam[0]), abs(lam[-1])):
+            # Sylvester's law of inertia: K has a negative eigenvalue too; name it
+            _check_definite(self.K, MATRIX_LABELS["stiffness"], "semi", SI_UNITS["stiffness"])
         top = max(abs(lam[-1]), 0.0)
         n_rigid = int(np.sum(lam <= RIGID_BODY_RTOL * top)) if top > 0 else lam.size
         if n_rigid:
