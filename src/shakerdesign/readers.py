@@ -54,7 +54,7 @@ def read_rows(path, *, skip_header: int = 0, comment: str = "#") -> list[tuple[i
     """
     path = Path(path)
     text = read_text(path)
-    rows = []
+    rows: list[tuple[int, list[float]]] = []
     for line_no, line in enumerate(text.splitlines()[skip_header:], start=skip_header + 1):
         tokens = line.split(comment, 1)[0].replace(",", " ").split()
         if not tokens:
