@@ -72,6 +72,26 @@ def check_matrix(a: np.ndarray, label: str, *, size: int | None = None,
     ``definite="semi"``, positive semi-definite within :data:`DEFINITE_RTOL` (stiffness, damping:
     a negative eigenvalue is a storey that pushes or a damper that feeds energy in, an unstable
     building). Messages start with ``label`` and give the offending eigenvalue in ``unit``.
+
+    Parameters
+    ----------
+    a : array_like
+        The matrix.
+    label : str
+        Start of every message, e.g. ``"K.txt: stiffness matrix K"``.
+    size : int, optional
+        Required number of rows and columns (that of the mass matrix).
+    rtol : float
+        Symmetry tolerance, relative to the largest entry.
+    definite : {"positive", "semi"}, optional
+        Positive definite or positive semi-definite; not checked when omitted.
+    unit : str
+        Unit of the entries, for the messages (``"kg"``, ``"N/m"``).
+
+    Returns
+    -------
+    ndarray
+        ``(a + a.T) / 2``, float64.
     """
     a = np.asarray(a, dtype=float)
     if a.ndim != 2 or a.shape[0] != a.shape[1]:
@@ -325,7 +345,27 @@ def modal_damping(model: BuildingModel, zeta, *, where: str = "modal damping rat
 def read_model(mass: str, stiffness: str, damping: str | None = None, *,
                mass_unit: str = "kg", stiffness_unit: str = "N/m",
                damping_unit: str | None = None, name: str = "") -> BuildingModel:
-    """Read M, K (and C) from files; damping unit default: the stiffness unit's force unit."""
+    """Read M, K (and C) from files and build the validated model.
+
+    Parameters
+    ----------
+    mass, stiffness : str
+        Matrix files (see :func:`read_matrix` for the forms).
+    damping : str, optional
+        Damping matrix file; without it the model has no C (add Rayleigh or modal damping).
+    mass_unit, stiffness_unit : str
+        Units of the numbers in the files (``"kg"``/``"t"``, ``"N/m"``/``"kN/m"``/``"MN/m"``).
+    damping_unit : str, optional
+        Unit of the damping file; default the stiffness unit's force unit (``kN*s/m`` for
+        ``kN/m``).
+    name : str
+        Label of the model.
+
+    Returns
+    -------
+    BuildingModel
+        SI inside; InputError naming the file of a matrix that fails its check.
+    """
     M = read_matrix(mass, quantity="mass", unit=mass_unit)
     K = read_matrix(stiffness, quantity="stiffness", unit=stiffness_unit)
     C = None

@@ -161,6 +161,23 @@ def kanai_tajimi_psd(
     value at ω = 0, which otherwise gives unbounded ground velocity and displacement.
     ``omega_f=None`` leaves it out. ``S0`` is the two-sided white-noise intensity, defined
     over −∞ < ω < ∞ (variance = ∫ S dω).
+
+    Parameters
+    ----------
+    omega : array_like
+        Circular frequencies, rad/s.
+    S0 : float
+        Two-sided white-noise intensity, (m/s^2)^2/(rad/s).
+    omega_g, zeta_g : float
+        Soil frequency (rad/s) and damping ratio of the Kanai–Tajimi filter.
+    omega_f, zeta_f : float
+        Frequency (rad/s) and damping ratio of the Clough–Penzien high-pass; ``omega_f=None``
+        leaves it out.
+
+    Returns
+    -------
+    ndarray
+        S(ω), (m/s^2)^2/(rad/s), the shape of ``omega``.
     """
     w2 = np.asarray(omega, dtype=float) ** 2
     kt = (omega_g**4 + 4 * zeta_g**2 * omega_g**2 * w2) / (
@@ -234,6 +251,14 @@ def kanai_tajimi(
         envelope to 0.05 at the end. ``None`` returns the stationary process (for checks).
     S0 : float
         Two-sided white-noise intensity in (m/s^2)^2/(rad/s) (see :func:`kanai_tajimi_psd`).
+    name : str
+        Label of the record.
+
+    Returns
+    -------
+    GroundMotion
+        In m/s^2 at ``fs``; ``source`` holds the generator, seed, filter and envelope
+        parameters and the scale applied.
 
     Notes
     -----
