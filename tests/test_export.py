@@ -629,3 +629,17 @@ def test_a_reversed_daq_range_is_named_reversed_with_the_order_to_write():
     with pytest.raises(InputError, match="is reversed"):
         rig_from_dict({"range": [5.0, -5.0]}, "rig.toml")
     assert check_range([-10, 10], "r") == (-10.0, 10.0)
+
+
+def test_temporaries_of_the_earlier_naming_are_removed_once_an_hour_old(tmp_path):
+    import os
+    import time
+
+    old = tmp_path / ".c.csv.0123456789ab.tmp"  # what a killed earlier version left
+    fresh = tmp_path / ".d.csv.ba9876543210.tmp"
+    for p in (old, fresh):
+        p.write_bytes(b"x")
+    two_hours_ago = time.time() - 7200
+    os.utime(old, (two_hours_ago, two_hours_ago))
+    write_command(two_channel(), tmp_path / "c.csv")
+    assert not old.exists() and fresh.exists()

@@ -4,8 +4,9 @@ A write goes to ``.NAME.PID-HEX.tmp`` in the target's folder and is then renamed
 The temporary file is removed when anything fails, including Ctrl-C (``KeyboardInterrupt``) and,
 once :func:`install_sigterm_handler` has run, SIGTERM. A temporary file a killed run left behind
 (SIGKILL, power loss) carries the id of a process that no longer exists: the next write into that
-folder removes it (:func:`remove_stale_temporaries`). Temporaries of a process still running are
-left alone, so two runs writing into the same folder never delete each other's work.
+folder removes it (:func:`remove_stale_temporaries`), as it removes ``.NAME.HEX.tmp`` files of
+earlier versions once they are an hour old. Temporaries of a process still running are left
+alone, so two runs writing into the same folder never delete each other's work.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import os
 import re
 import secrets
 import signal
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -22,6 +24,10 @@ from ..errors import InputError
 
 # .NAME.PID-HEX.tmp: the pid says whether the writer is still alive
 _TEMP_RE = re.compile(r"^\.(?P<name>.+)\.(?P<pid>\d+)-(?P<hex>[0-9a-f]{12})\.tmp$")
+# .NAME.HEX.tmp, the naming of earlier versions (no pid): stale once older than this, s; no
+# write of a command file takes an hour
+_LEGACY_RE = re.compile(r"^\.(?P<name>.+)\.(?P<hex>[0-9a-f]{12})\.tmp$")
+LEGACY_STALE_S = 3600.0
 
 
 def temp_name(path: Path) -> Path:
@@ -43,6 +49,13 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
+def _older_than(path: Path, now: float, seconds: float) -> bool:
+    try:
+        return now - path.stat().st_mtime > seconds
+    except OSError:
+        return False
+
+
 def remove_stale_temporaries(folder) -> list[Path]:
     """Remove temporary files of this module's naming whose writing process has ended.
 
@@ -55,9 +68,13 @@ def remove_stale_temporaries(folder) -> list[Path]:
         entries = list(folder.iterdir())
     except OSError:
         return removed
+    now = time.time()
     for entry in entries:
         m = _TEMP_RE.match(entry.name)
-        if m is None or _pid_alive(int(m.group("pid"))):
+        if m is not None:
+            if _pid_alive(int(m.group("pid"))):
+                continue
+        elif _LEGACY_RE.match(entry.name) is None or not _older_than(entry, now, LEGACY_STALE_S):
             continue
         with contextlib.suppress(OSError):
             entry.unlink()
