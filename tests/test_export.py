@@ -643,3 +643,31 @@ def test_temporaries_of_the_earlier_naming_are_removed_once_an_hour_old(tmp_path
     os.utime(old, (two_hours_ago, two_hours_ago))
     write_command(two_channel(), tmp_path / "c.csv")
     assert not old.exists() and fresh.exists()
+
+
+def test_a_process_killed_by_sigterm_mid_write_leaves_no_temporary(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    script = (
+        "import numpy as np\n"
+        "from shakerdesign.export import CommandSignal, write_command\n"
+        "from shakerdesign.export.atomic import install_sigterm_handler\n"
+        "install_sigterm_handler()\n"
+        "x = np.sin(np.arange(3_000_000) / 50.0)\n"
+        f"write_command(CommandSignal(x, 100.0, ['command'], ['V']), {str(tmp_path / 'c.csv')!r})\n"
+    )
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).parents[1] / "src"))
+    proc = subprocess.Popen([sys.executable, "-c", script], env=env, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 60
+    while not any(p.name.endswith(".tmp") for p in tmp_path.iterdir()):
+        assert proc.poll() is None, "the write finished before it could be interrupted"
+        assert time.monotonic() < deadline
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGTERM)
+    proc.wait(timeout=60)
+    assert proc.returncode != 0 and b"KeyboardInterrupt" in proc.stderr.read()
+    assert list(tmp_path.iterdir()) == []  # neither the temporary nor a partial c.csv
