@@ -165,3 +165,11 @@ def test_report_of_a_folder_takes_its_heading_from_the_job_name(tmp_path):
     (tmp_path / "job.toml").write_text('name = "tower5 El Centro at 0.05 g"\n')
     text = report_for_folder(tmp_path).read_text()
     assert "<h1>tower5 El Centro at 0.05 g</h1>" in text
+
+
+def test_voltage_and_refinement_are_reported_when_the_run_has_them():
+    summary = dict(SUMMARY, voltage={"peak_V": 7.25, "actuator_band_hz": [0.2, 12.0]},
+                   refinement={"method": "qp", "iterations": 412, "attempts": [{"x": 1}]})
+    text = " | ".join(_parse(report_html(summary)).text)
+    assert "peak_V | 7.25 V" in text and "actuator_band_hz | 0.2, 12 Hz" in text
+    assert "iterations | 412" in text and "attempts" not in text

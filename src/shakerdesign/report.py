@@ -207,6 +207,25 @@ def _rig_section(s: dict) -> str:
     return out
 
 
+def _scalars_section(title: str, d, skip=()) -> str:
+    """A section of the scalar entries of ``d`` (lists of numbers joined), or nothing."""
+    if not isinstance(d, dict) or not d:
+        return ""
+    rows = []
+    for k, v in d.items():
+        if k in skip or isinstance(v, dict):
+            continue
+        if isinstance(v, list):
+            if not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
+                continue
+            text = html.escape(", ".join(format_number(x, 4) for x in v))
+            unit = unit_of_key(k)
+            rows.append((k, text + (f" {unit}" if unit else "")))
+        else:
+            rows.append((k, _q(v, unit_of_key(k))))
+    return f"<h3>{html.escape(title)}</h3>" + _pairs(rows) if rows else ""
+
+
 def _errors_section(s: dict) -> str:
     errors = s.get("errors") or []
     targets = {(t.get("floor"), t.get("quantity")) for t in s.get("target") or []}
@@ -257,7 +276,11 @@ def report_html(summary: dict, figures: Iterable[Path] = (), *, title: str | Non
         f"<h1>{html.escape(str(name))}</h1><p class=\"sub\">{html.escape(subtitle)}</p>",
         '<div class="grid"><div>', _model_section(summary), _exciter_section(summary),
         "</div><div>", _load_section(summary), "</div></div>",
-        _rig_section(summary), _errors_section(summary),
+        _rig_section(summary),
+        _scalars_section("Actuator compensation (voltage command)", summary.get("voltage")),
+        _scalars_section("Refinement (constrained QP)", summary.get("refinement"),
+                         skip=("attempts",)),
+        _errors_section(summary),
     ]
     figs = [_figure_html(Path(p)) for p in figures]
     if figs:
