@@ -126,7 +126,8 @@ def test_inspect_exits_1_and_lists_every_violated_check(main, command_csv, tmp_p
     assert code == 1
     assert out.count("VIOLATED") == 3
     assert err.count("\n") == 1 and "3 rig limits violated" in err and "more)" not in err
-    for limit in ("exceeds range [-1, 1] V", "rate", "predicted stroke peak 0.08 m"):
+    for limit in ("exceeds range [-1, 1] V", "rate", "predicted stroke peak 80 mm exceeds the "
+                  "rig's 10 mm by 70 mm"):
         assert limit in err
 
 

@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..units import format_number, format_quantity
 from .signal import PREDICTED_KEYS, CommandSignal
 
 # Relative mismatch of sample rates still counted as equal (float formatting of 1/dt in files).
@@ -94,8 +95,12 @@ class LimitCheck:
         return d
 
     def message(self) -> str:
-        """One line: which limit, by how much and where in time."""
+        """One line: which limit, by how much and where in time (engineering prefixes)."""
         u = f" {self.unit}" if self.unit else ""
+
+        def q(value) -> str:
+            return format_quantity(value, self.unit) if self.unit else format_number(value)
+
         who = self.channel or "command"
         where = ""
         if self.time_s is not None:
@@ -107,10 +112,10 @@ class LimitCheck:
         lim = self.limit
         if lim == "range":
             lo, hi = self.allowed  # type: ignore[misc, str-unpack]
-            return (f"{who} exceeds range [{lo:g}, {hi:g}]{u} by {self.excess:.3g}{u}{where}")
+            return f"{who} exceeds range [{lo:g}, {hi:g}]{u} by {q(self.excess)}{where}"
         if lim in ("rate", "duration", "force", "stroke", "velocity"):
-            return (f"{who} {lim} {self.value:.6g}{u} exceeds the rig's {lim} limit "
-                    f"{self.allowed:g}{u} by {self.excess:.3g}{u}{where}")
+            return (f"{who} {lim} {q(self.value)} exceeds the rig's {lim} limit "
+                    f"{q(self.allowed)} by {q(self.excess)}{where}")
         return (f"{who} {lim}: {self.value:.6g}{u}, allowed {self.allowed}{u}, excess "
                 f"{self.excess:.3g}{u}{where}")
 
@@ -361,8 +366,9 @@ def evaluate_limits(signal: CommandSignal, rig: RigProfile) -> list[LimitCheck]:
             unit = {"force": "N", "stroke": "m", "velocity": "m/s"}[limit]
             checks.append(LimitCheck(limit, value, allowed, value - allowed, "predicted", unit,
                                      detail="" if value <= allowed else
-                                     f"predicted {limit} peak {value:.4g} {unit} exceeds the "
-                                     f"rig's {allowed:g} {unit} by {value - allowed:.3g} {unit}"))
+                                     f"predicted {limit} peak {format_quantity(value, unit)} "
+                                     f"exceeds the rig's {format_quantity(allowed, unit)} by "
+                                     f"{format_quantity(value - allowed, unit)}"))
     return checks
 
 
