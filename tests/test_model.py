@@ -264,3 +264,12 @@ def test_modal_command_with_zero_stiffness_exits_2_with_one_line(tmp_path, capsy
     assert code == 2
     assert out == ""  # no "0 Hz" modes printed
     assert err.count("\n") == 1 and "rigid-body mode" in err
+
+
+def test_rayleigh_damping_of_a_one_storey_model_gives_its_mode_the_ratio():
+    model = shear_building([1e4], [2e7])
+    C = rayleigh_damping(model, 0.03)
+    np.testing.assert_allclose(modal_analysis(model.with_damping(C)).damping_ratio, [0.03],
+                               rtol=1e-12)
+    with pytest.raises(InputError, match="mode 3 does not exist \\(the model has 1\\)"):
+        rayleigh_damping(model, 0.03, modes=(1, 3))

@@ -302,6 +302,8 @@ def rayleigh_damping(model: BuildingModel, zeta: float | tuple[float, float],
         raise InputError(f"{where}: {z.size} ratios; expected one or two")
     z1, z2 = (z[0], z[-1])
     omega = modal_analysis(model).omega
+    if omega.size == 1 and tuple(modes) == (1, 2):
+        modes = (1, 1)  # one storey: its one mode gets the ratio (stiffness-proportional)
     for m in modes:
         if not 1 <= int(m) <= omega.size:
             raise InputError(f"{where}: mode {m} does not exist (the model has {omega.size})")
