@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 from ..errors import InputError
+from ..units import format_number, format_quantity
 from .formats import SUFFIXES, format_of, read_command, write_command
 from .rig import (
     RigProfile,
@@ -75,11 +76,15 @@ def _export(args) -> int:
     return 0
 
 
-def _fmt(v) -> str:
-    if isinstance(v, float):
-        return f"{v:.6g}"
+def _fmt(v, unit: str = "") -> str:
+    """A value of the margin table with its unit (engineering prefixes)."""
+    if isinstance(v, bool):
+        return str(v)
+    if isinstance(v, (int, float)):
+        return format_quantity(float(v), unit, 4) if unit else format_number(float(v), 4)
     if isinstance(v, list):
-        return "[" + ", ".join(_fmt(x) for x in v) + "]"
+        return "[" + ", ".join(format_number(float(x), 4) for x in v) + "]" + \
+            (f" {unit}" if unit else "")
     return str(v)
 
 
@@ -106,10 +111,10 @@ def format_summary(path, fmt: str, summary) -> str:
         lines += ["", f"rig {s.rig.get('name') or ''}".rstrip() + ":",
                   f"  {'limit':<10} {'value':>12} {'allowed':>22} {'margin':>12}  status"]
         for m in s.margins:
-            margin = "" if math.isinf(m.excess) else _fmt(-m.excess)
+            margin = "" if math.isinf(m.excess) else _fmt(-m.excess, m.unit)
             status = "ok" if m.passed else "VIOLATED"
-            lines.append(f"  {m.limit:<10} {_fmt(m.value):>12} {_fmt(m.allowed):>22} "
-                         f"{margin:>12}  {status}")
+            lines.append(f"  {m.limit:<10} {_fmt(m.value, m.unit):>12} "
+                         f"{_fmt(m.allowed, m.unit):>22} {margin:>12}  {status}")
             if not m.passed:
                 lines.append(f"    {m.message()}")
     else:
