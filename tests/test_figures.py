@@ -123,10 +123,11 @@ def test_transfer_function_draws_the_zeros_and_bands_its_title_names(run):
         _close(fig)
 
 
-def test_design_figures_writes_four_pngs(run, tmp_path):
+def test_design_figures_writes_every_png_atomically(run, tmp_path):
     paths = figures.design_figures(run, tmp_path)
     assert [p.name for p in paths] == ["transfer_function.png", "command.png", "floors.png",
-                                       "errors.png"]
+                                       "floors_displacement.png", "errors.png"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(p.name for p in paths)
     assert all(p.read_bytes().startswith(b"\x89PNG") for p in paths)
 
 

@@ -5,8 +5,9 @@
 * ``command.png`` — the command, the stroke, the target floor's response under the load
   (target) and under the command (achieved) and their difference, all on the command's time
   axis; then the two spectra and the spectrum of the difference (Figs. 3.5, 3.8, 3.11, 3.12).
-* ``floors.png`` — target vs achieved with the difference for every floor (up to
-  :data:`MAX_FLOOR_ROWS` floors, always including the targets), in time and frequency.
+* ``floors.png`` (acceleration) and ``floors_displacement.png`` — target vs achieved with the
+  difference for every floor (up to :data:`MAX_FLOOR_ROWS` floors, always including the
+  targets), in time and frequency.
 * ``errors.png`` — e_t (Eq. 3.8), e_f (Eq. 3.9) and the relative RMS error per floor for
   acceleration and displacement (Fig. 3.7/3.13), integer floor ticks.
 
@@ -333,7 +334,10 @@ def build_errors_figure(run):
 def design_figures(run, out_dir) -> list[Path]:
     """All figures of a run, written into ``out_dir``; returns their paths."""
     out = Path(out_dir)
-    return [transfer_function_figure(run, out / "transfer_function.png"),
-            command_figure(run, out / "command.png"),
-            floors_figure(run, out / "floors.png"),
-            errors_figure(run, out / "errors.png")]
+    paths = [transfer_function_figure(run, out / "transfer_function.png"),
+             command_figure(run, out / "command.png"),
+             floors_figure(run, out / "floors.png")]
+    if any(_split(n)[0] == "displacement" for n in run.floor_outputs):
+        paths.append(floors_figure(run, out / "floors_displacement.png", "displacement"))
+    paths.append(errors_figure(run, out / "errors.png"))
+    return paths

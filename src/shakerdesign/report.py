@@ -290,7 +290,8 @@ def report_html(summary: dict, figures: Iterable[Path] = (), *, title: str | Non
 
 
 #: Figures of a run folder in the order a reader wants them; other PNGs follow by name.
-FIGURE_ORDER = ("transfer_function.png", "command.png", "floors.png", "errors.png")
+FIGURE_ORDER = ("transfer_function.png", "command.png", "floors.png", "floors_displacement.png",
+                "errors.png")
 
 
 def report_for_folder(folder, out_path=None, *, title: str | None = None) -> Path:
