@@ -173,3 +173,25 @@ def test_voltage_and_refinement_are_reported_when_the_run_has_them():
     text = " | ".join(_parse(report_html(summary)).text)
     assert "peak_V | 7.25 V" in text and "actuator_band_hz | 0.2, 12 Hz" in text
     assert "iterations | 412" in text and "attempts" not in text
+
+
+def test_report_of_a_real_design_run_shows_its_errors_per_floor(tmp_path):
+    from shakerdesign import figures
+    from shakerdesign.exciters import LMS
+    from shakerdesign.loads.groundmotion import kanai_tajimi
+    from shakerdesign.model import rayleigh_damping, shear_building
+    from shakerdesign.pipeline import run_design
+
+    model = shear_building([1e4] * 3, [2e7] * 3)
+    model = model.with_damping(rayleigh_damping(model, 0.02))
+    run = run_design(model, LMS(300.0, 3), kanai_tajimi(8.0, 50.0, pga=1.0, seed=5),
+                     ["3:acceleration"], bands="none", envelope_s=(1.0, 1.0))
+    summary = json.loads(json.dumps(run.summary(), default=float))
+    png = figures.errors_figure(run, tmp_path / "errors.png")
+    out = write_report(summary, [png], tmp_path / "report.html")
+    checker = _parse(out.read_text())
+    assert checker.errors == [] and checker.stack == []
+    text = " ".join(checker.text)
+    for row in summary["errors"]:
+        assert format_number(row["e_t"]) in text and format_number(row["rel_rms"]) in text
+    assert format_quantity(summary["actuator"]["force_peak_N"], "N") in text
