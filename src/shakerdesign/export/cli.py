@@ -6,14 +6,24 @@ write with :func:`write_command`, summarise with :func:`summarize_command`.
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
+import sys
 from pathlib import Path
 
 from ..errors import InputError
+from ..units import format_number, format_quantity
 from .formats import SUFFIXES, format_of, read_command, write_command
-from .rig import RigProfile, load_rig, resample_command, rig_from_dict, summarize_command
+from .rig import (
+    RigProfile,
+    check_range,
+    conform_command,
+    load_rig,
+    resample_command,
+    rig_from_dict,
+    summarize_command,
+    violations_line,
+)
 
 FORMATS = list(SUFFIXES)
 
@@ -26,9 +36,7 @@ def parse_range(text: str) -> tuple[float, float]:
     except ValueError:
         raise InputError(f"--range: expected LO,HI (two numbers in the command unit), got "
                          f"{text!r}") from None
-    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-        raise InputError(f"--range: expected finite LO < HI, got {text!r}")
-    return lo, hi
+    return check_range([lo, hi], "--range")
 
 
 def _positive_fs(value, flag: str) -> float | None:
@@ -56,21 +64,27 @@ def _export(args) -> int:
     if args.range is not None:
         rig = rig.with_range(*parse_range(args.range))
     target_fs = _positive_fs(args.fs, "--fs")
-    note = ""
+    in_fs = signal.fs
     if target_fs is not None and target_fs != signal.fs:
-        note = f", resampled from {signal.fs:g} Hz"
         signal = resample_command(signal, target_fs)
+    # the rig may resample too (resample = true): report the rate actually written
+    signal, _ = conform_command(signal, rig)
+    note = f", resampled from {in_fs:g} Hz" if signal.fs != in_fs else ""
     out = write_command(signal, args.out, fmt, force=args.force, rig=rig)
     print(f"wrote {out} ({fmt}, {signal.n_channels} channel(s), {signal.n_samples} samples at "
           f"{signal.fs:g} Hz{note}, {signal.duration_s:g} s; checked against rig: {rig_from})")
     return 0
 
 
-def _fmt(v) -> str:
-    if isinstance(v, float):
-        return f"{v:.6g}"
+def _fmt(v, unit: str = "") -> str:
+    """A value of the margin table with its unit (engineering prefixes)."""
+    if isinstance(v, bool):
+        return str(v)
+    if isinstance(v, (int, float)):
+        return format_quantity(float(v), unit, 4) if unit else format_number(float(v), 4)
     if isinstance(v, list):
-        return "[" + ", ".join(_fmt(x) for x in v) + "]"
+        return "[" + ", ".join(format_number(float(x), 4) for x in v) + "]" + \
+            (f" {unit}" if unit else "")
     return str(v)
 
 
@@ -97,10 +111,10 @@ def format_summary(path, fmt: str, summary) -> str:
         lines += ["", f"rig {s.rig.get('name') or ''}".rstrip() + ":",
                   f"  {'limit':<10} {'value':>12} {'allowed':>22} {'margin':>12}  status"]
         for m in s.margins:
-            margin = "" if math.isinf(m.excess) else _fmt(-m.excess)
+            margin = "" if math.isinf(m.excess) else _fmt(-m.excess, m.unit)
             status = "ok" if m.passed else "VIOLATED"
-            lines.append(f"  {m.limit:<10} {_fmt(m.value):>12} {_fmt(m.allowed):>22} "
-                         f"{margin:>12}  {status}")
+            lines.append(f"  {m.limit:<10} {_fmt(m.value, m.unit):>12} "
+                         f"{_fmt(m.allowed, m.unit):>22} {margin:>12}  {status}")
             if not m.passed:
                 lines.append(f"    {m.message()}")
     else:
@@ -120,18 +134,30 @@ def _inspect(args) -> int:
         print(json.dumps(d, indent=2, default=str))
     else:
         print(format_summary(Path(args.file), fmt, summary))
+    if summary.violations:
+        # not playable on this rig: a script must not mistake it for a pass
+        print(f"shakerdesign inspect: {args.file}: {violations_line(summary.violations)}",
+              file=sys.stderr)
+        return 1
+    return 0
+
+
+def _report(args) -> int:
+    from ..report import report_for_folder
+
+    out = report_for_folder(args.folder, args.out, title=args.title)
+    print(f"wrote {out}")
     return 0
 
 
 def register(subparsers) -> None:
-    """Add ``export`` and ``inspect`` to the ``shakerdesign`` command line."""
+    """Add ``export``, ``inspect`` and ``report`` to the ``shakerdesign`` command line."""
     p = subparsers.add_parser(
         "export", help="convert a command file to another format through the rig's checks",
         description="Read a command file (csv, txt, h5, mat, drv/rsp), check it against the rig "
         "profile (finite, range, rate, ramps, sample rate, length, predicted force/stroke/"
         "velocity) and write it atomically in another format. A violation writes nothing and "
-        "exits 2 naming the limit, the excess and the worst sample's time.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+        "exits 2 naming every violated limit, its excess and the worst sample's time.")
     p.add_argument("input", metavar="IN", help="command file to read")
     p.add_argument("--to", required=True, choices=FORMATS, help="output format")
     p.add_argument("--out", required=True, metavar="FILE", help="output file")
@@ -140,9 +166,10 @@ def register(subparsers) -> None:
     p.add_argument("--range", metavar="LO,HI",
                    help="command range overriding the rig's, in the command unit; write "
                    "negative values with '=', e.g. --range=-10,10")
-    p.add_argument("--fs", type=float, metavar="HZ", help="resample to this rate first")
+    p.add_argument("--fs", type=float, metavar="HZ",
+                   help="resample to this rate first, Hz (default: keep the input's rate)")
     p.add_argument("--in-fs", type=float, metavar="HZ",
-                   help="sample rate of a one-column TXT input without its .json sidecar")
+                   help="sample rate of a one-column TXT input without its .json sidecar, Hz")
     p.add_argument("--force", action="store_true", help="overwrite FILE if it exists")
     p.set_defaults(func=_export)
 
@@ -150,10 +177,21 @@ def register(subparsers) -> None:
         "inspect", help="print a command file's metadata, statistics and rig margins",
         description="Print format, channels, units, fs, t0, duration, per-channel peak/RMS/"
         "min/max/start/end/max rate, the metadata, and the margin to each rig limit (from "
-        "--rig or the rig recorded in the file).")
+        "--rig or the rig recorded in the file). Exits 1 when any rig check is violated "
+        "(all of them listed), 2 on a bad or corrupt file.")
     q.add_argument("file", metavar="FILE", help="command file")
     q.add_argument("--rig", metavar="RIG.toml", help="rig profile to report margins against")
     q.add_argument("--fs", type=float, metavar="HZ",
-                   help="sample rate of a one-column TXT without its .json sidecar")
+                   help="sample rate of a one-column TXT without its .json sidecar, Hz")
     q.add_argument("--json", action="store_true", help="print the summary as JSON")
     q.set_defaults(func=_inspect)
+
+    r = subparsers.add_parser(
+        "report", help="write a run folder's one-page report.html (figures embedded)",
+        description="Read DIR/summary.json and DIR/*.png of a design run and write one "
+        "self-contained HTML page: model, exciter, load with its scale, rig margins, errors "
+        "per floor and the figures (base64, no external links).")
+    r.add_argument("folder", metavar="DIR", help="run folder (what `design --out` wrote)")
+    r.add_argument("--out", metavar="FILE", help="report file (default: DIR/report.html)")
+    r.add_argument("--title", help="heading of the page (default: the run's name)")
+    r.set_defaults(func=_report)

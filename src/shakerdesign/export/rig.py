@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..units import format_number, format_quantity
 from .signal import PREDICTED_KEYS, CommandSignal
 
 # Relative mismatch of sample rates still counted as equal (float formatting of 1/dt in files).
@@ -51,10 +52,18 @@ class LimitError(InputError):
     def __init__(self, violations, path=None):
         self.violations = list(violations)
         self.path = path
-        first = self.violations[0].message() if self.violations else "limit violated"
-        more = f" (and {len(self.violations) - 1} more)" if len(self.violations) > 1 else ""
         where = f"not writing {path}: " if path is not None else ""
-        super().__init__(f"{where}{first}{more}")
+        super().__init__(f"{where}{violations_line(self.violations)}")
+
+
+def violations_line(violations) -> str:
+    """Every refused check on one line: ``2 rig limits violated: (1) ...; (2) ...``."""
+    if not violations:
+        return "limit violated"
+    if len(violations) == 1:
+        return violations[0].message()
+    items = "; ".join(f"({i}) {v.message()}" for i, v in enumerate(violations, start=1))
+    return f"{len(violations)} rig limits violated: {items}"
 
 
 @dataclass
@@ -86,8 +95,12 @@ class LimitCheck:
         return d
 
     def message(self) -> str:
-        """One line: which limit, by how much and where in time."""
+        """One line: which limit, by how much and where in time (engineering prefixes)."""
         u = f" {self.unit}" if self.unit else ""
+
+        def q(value) -> str:
+            return format_quantity(value, self.unit) if self.unit else format_number(value)
+
         who = self.channel or "command"
         where = ""
         if self.time_s is not None:
@@ -98,11 +111,11 @@ class LimitCheck:
             return f"{who}: {self.detail}{where}"
         lim = self.limit
         if lim == "range":
-            lo, hi = self.allowed
-            return (f"{who} exceeds range [{lo:g}, {hi:g}]{u} by {self.excess:.3g}{u}{where}")
+            lo, hi = self.allowed  # type: ignore[misc, str-unpack]
+            return f"{who} exceeds range [{lo:g}, {hi:g}]{u} by {q(self.excess)}{where}"
         if lim in ("rate", "duration", "force", "stroke", "velocity", "acceleration"):
-            return (f"{who} {lim} {self.value:.6g}{u} exceeds the rig's {lim} limit "
-                    f"{self.allowed:g}{u} by {self.excess:.3g}{u}{where}")
+            return (f"{who} {lim} {q(self.value)} exceeds the rig's {lim} limit "
+                    f"{q(self.allowed)} by {q(self.excess)}{where}")
         return (f"{who} {lim}: {self.value:.6g}{u}, allowed {self.allowed}{u}, excess "
                 f"{self.excess:.3g}{u}{where}")
 
@@ -161,17 +174,26 @@ class RigProfile:
     def with_range(self, lo: float, hi: float) -> RigProfile:
         """A copy with another command range (``--range`` overrides the profile's)."""
         d = dict(self.__dict__)
-        d["range"] = _check_range([lo, hi], "--range")
+        d["range"] = check_range([lo, hi], "--range")
         return RigProfile(**d)
 
 
-def _check_range(value, where) -> tuple[float, float]:
+def check_range(value, where) -> tuple[float, float]:
+    """A command range ``[lo, hi]`` (two finite numbers, lo < hi); InputError naming ``where``.
+
+    A reversed range (``[10, -10]``) is named as such, with the order to write instead.
+    """
     if (not isinstance(value, (list, tuple)) or len(value) != 2
             or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
         raise InputError(f"{where}: expected [lo, hi], two numbers, got {value!r}")
     lo, hi = float(value[0]), float(value[1])
-    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+    if not (math.isfinite(lo) and math.isfinite(hi)):
         raise InputError(f"{where}: expected finite lo < hi, got [{lo:g}, {hi:g}]")
+    if lo > hi:
+        raise InputError(f"{where}: [{lo:g}, {hi:g}] is reversed (lo above hi); expected "
+                         f"[{hi:g}, {lo:g}]")
+    if lo == hi:
+        raise InputError(f"{where}: [{lo:g}, {hi:g}] is empty; expected lo < hi")
     return lo, hi
 
 
@@ -183,7 +205,7 @@ def rig_from_dict(d: dict, where: str = "rig") -> RigProfile:
     """
     if not isinstance(d, dict):
         raise InputError(f"{where}: expected a table of rig limits, got {type(d).__name__}")
-    kwargs = {}
+    kwargs: dict[str, object] = {}
     for key, value in d.items():
         place = f"{where}: {key}"
         if key not in _RIG_KEYS:
@@ -194,7 +216,7 @@ def rig_from_dict(d: dict, where: str = "rig") -> RigProfile:
                 raise InputError(f"{place}: expected a string, got {value!r}")
             kwargs[key] = value
         elif key == "range":
-            kwargs[key] = _check_range(value, place)
+            kwargs[key] = check_range(value, place)
         elif key == "resample":
             if not isinstance(value, bool):
                 raise InputError(f"{place}: expected true or false, got {value!r}")
@@ -210,7 +232,7 @@ def rig_from_dict(d: dict, where: str = "rig") -> RigProfile:
                 raise InputError(f"{place}: expected {need} number ({_RIG_KEYS[key]}), got "
                                  f"{value:g}")
             kwargs[key] = value
-    return RigProfile(source=where, **kwargs)
+    return RigProfile(source=where, **kwargs)  # type: ignore[arg-type]
 
 
 def load_rig(path) -> RigProfile:
@@ -347,8 +369,9 @@ def evaluate_limits(signal: CommandSignal, rig: RigProfile) -> list[LimitCheck]:
                     "acceleration": "m/s^2"}[limit]
             checks.append(LimitCheck(limit, value, allowed, value - allowed, "predicted", unit,
                                      detail="" if value <= allowed else
-                                     f"predicted {limit} peak {value:.4g} {unit} exceeds the "
-                                     f"rig's {allowed:g} {unit} by {value - allowed:.3g} {unit}"))
+                                     f"predicted {limit} peak {format_quantity(value, unit)} "
+                                     f"exceeds the rig's {format_quantity(allowed, unit)} by "
+                                     f"{format_quantity(value - allowed, unit)}"))
     return checks
 
 
