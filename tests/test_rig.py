@@ -190,5 +190,5 @@ def test_an_unstable_coupled_model_is_refused_before_any_design():
     bad = model.with_damping(-np.abs(model.C))  # negative damping: modes grow
     quake = sd.kanai_tajimi(10.0, 100.0, seed=1)
     # refused by the model checks (C not positive semidefinite) or, failing them, by the pole check
-    with pytest.raises(InputError, match="is unstable: a pole at|semidefinite|negative"):
+    with pytest.raises(InputError, match="is unstable: a pole at|semi-definite"):
         sd.design(bad, sd.HMD(1500.0, 5), quake, ["5:acceleration"])

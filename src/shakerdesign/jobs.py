@@ -201,7 +201,8 @@ def build_model(t: ModelSpec, base: Path, where: str) -> BuildingModel:
         if t.rayleigh_zeta is None:
             raise InputError(f"{where}: the model has no damping: give `damping` or "
                              "`rayleigh_zeta`")
-        model = model.with_damping(rayleigh_damping(model, t.rayleigh_zeta))
+        model = model.with_damping(rayleigh_damping(model, t.rayleigh_zeta,
+                                                    where=f"{where}.rayleigh_zeta"))
     elif t.rayleigh_zeta is not None:
         raise InputError(f"{where}.rayleigh_zeta: the model already has a damping matrix; "
                          "give one or the other")
@@ -246,9 +247,8 @@ def _ground(t: LoadSpec, base: Path, where: str):
         if file.suffix.lower() == ".at2":
             gm = gmod.read_at2(file, unit=t.unit)
         else:
+            # without dt_s or fs_hz, a time column gives the step (read_record says when none)
             dt = t.dt_s if t.dt_s is not None else (1.0 / t.fs_hz if t.fs_hz else None)
-            if dt is None:
-                raise InputError(f"{where}: missing `dt_s` (or `fs_hz`) for {file}")
             columns = {k: getattr(t, k) for k in ("column", "time_column")
                        if getattr(t, k) is not None}
             gm = gmod.read_record(file, dt=dt, unit=t.unit, **columns)

@@ -2,28 +2,17 @@
 
 from __future__ import annotations
 
-import math
 import sys
 from dataclasses import replace
 
 from ..errors import InputError
 
-_PREFIXES = [(1e9, "G"), (1e6, "M"), (1e3, "k"), (1.0, ""), (1e-3, "m"), (1e-6, "u")]
-# Units that take engineering prefixes on the console (a stroke stays in m: 0.4 m, not 400 mm).
-_PREFIXED = ("N", "N/s", "V", "Pa")
-
 
 def si(value: float | None, unit: str, digits: int = 3) -> str:
-    """``11.9 MN``, ``6.06 kN``, ``0.4 m``: a number with its unit, prefixed where usual."""
-    if value is None or not math.isfinite(value):
-        return f"{value} {unit}"
-    if unit in _PREFIXED and value != 0:
-        for factor, prefix in _PREFIXES:
-            if abs(value) >= factor * 0.9995:
-                return f"{value / factor:.{digits}g} {prefix}{unit}"
-        factor, prefix = _PREFIXES[-1]
-        return f"{value / factor:.{digits}g} {prefix}{unit}"
-    return f"{value:.{digits}g} {unit}".rstrip()
+    """``11.9 MN``, ``6.06 kN``, ``0.4 m``: the project's one console formatter."""
+    from ..units import format_quantity
+
+    return format_quantity(value, unit, digits)  # type: ignore[arg-type]
 
 
 def add_out_args(p) -> None:
@@ -113,9 +102,11 @@ def format_run(result) -> str:
     lines.append("  " + ", ".join(parts))
     lines.append(f"  at the end: stroke {si(a['stroke_end_m'], 'm', 2)}, stroke velocity "
                  f"{si(a['stroke_velocity_end_m_s'], 'm/s', 2)}")
-    bands = ", ".join(f"{lo:.4g}-{hi:.4g}" for lo, hi in d.bands_rad_s) or "none"
+    from ..units import format_band
+
+    bands = ", ".join(format_band(lo, hi, "rad/s") for lo, hi in d.bands_rad_s) or "none"
     lines.append(f"  pre-roll {d.preroll_s:.4g} s, truncated energy "
-                 f"{d.truncated_energy_fraction:.2g}, band-stop {bands} rad/s")
+                 f"{d.truncated_energy_fraction:.2g}, band-stop {bands}")
     if result.voltage is not None:
         v = result.voltage
         lines.append(f"  voltage command peak {si(v.peak_V, 'V')} (rms {si(v.rms_V, 'V')}), "

@@ -22,7 +22,7 @@ def run_and_save(job, args, context: dict | None = None) -> int:
     result.context.update(context or {})
     written = result.save(args.out, force=args.force, figures=not args.no_figures,
                           formats=job.formats, job_toml=job_toml(job),
-                          report=False)
+                          report=not args.no_figures)
     print(format_run(result))
     print(f"  wrote {', '.join(p.name for p in written)} in {args.out}")
     return 0
