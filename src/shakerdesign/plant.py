@@ -8,6 +8,13 @@ to the ground) and ``acceleration`` (absolute) — plus exciter outputs (``strok
 Simulation uses the exact first-order-hold discretisation of the continuous model
 (``scipy.signal.cont2discrete(..., method="foh")``): exact for inputs that vary linearly between
 samples, which is what ``scipy.signal.lsim`` assumes too.
+
+Two kernels compute the same numbers. Where the model has an exact modal form
+(:mod:`shakerdesign.modal_form`: a well-conditioned eigenvector basis, plus nilpotent rigid-body
+blocks such as a free exciter mass) frequency responses are modal sums and simulation is one
+first-order recursion per mode, the decomposition computed once per model and shared by every
+selection of outputs and inputs; elsewhere, and with ``kernel="state_space"`` (the reference),
+they are complex-Schur back-substitutions and the FOH state recursion.
 """
 
 from __future__ import annotations
@@ -19,7 +26,10 @@ import scipy.linalg as sla
 import scipy.signal as sig
 
 from .errors import InputError
+from .modal_form import DiscreteModalForm, ModalForm, foh_matrices, modal_form
 from .model import BuildingModel
+
+KERNELS = ("auto", "state_space")
 
 QUANTITIES = ("displacement", "velocity", "acceleration")
 QUANTITY_UNITS = {"displacement": "m", "velocity": "m/s", "acceleration": "m/s^2"}
@@ -99,9 +109,26 @@ def dense_freqresp(A, B, C, D, s: np.ndarray) -> np.ndarray:
     return out
 
 
+class _ModalCache:
+    """The modal form of one state matrix, computed on first use and shared by the plants that
+    have that matrix (every :meth:`StateSpacePlant.select` of one model)."""
+
+    def __init__(self, value: ModalForm | None = None, done: bool = False):
+        self.value, self.done = value, done
+
+    def get(self, A: np.ndarray) -> ModalForm | None:
+        if not self.done:
+            self.value, self.done = modal_form(A), True
+        return self.value
+
+
 @dataclass
 class StateSpacePlant:
-    """Continuous LTI model ẋ = A x + B u, y = C x + D u with named inputs and outputs."""
+    """Continuous LTI model ẋ = A x + B u, y = C x + D u with named inputs and outputs.
+
+    ``kernel``: ``"auto"`` uses the modal form where it is exact, ``"state_space"`` always the
+    state-space reference (see the module doc); both give the same numbers to rounding.
+    """
 
     A: np.ndarray
     B: np.ndarray
@@ -111,10 +138,26 @@ class StateSpacePlant:
     outputs: list[str]
     input_units: dict = field(default_factory=dict)
     output_units: dict = field(default_factory=dict)
+    kernel: str = "auto"
+    _modes: _ModalCache = field(default_factory=_ModalCache, repr=False, compare=False)
+
+    def __post_init__(self):
+        if self.kernel not in KERNELS:
+            raise ValueError(f"kernel {self.kernel!r}: expected one of {KERNELS}")
 
     @property
     def n_states(self) -> int:
         return self.A.shape[0]
+
+    def modal(self) -> ModalForm | None:
+        """The model's modal form, or None where it is not exact or the kernel is the
+        state-space one."""
+        return None if self.kernel == "state_space" else self._modes.get(self.A)
+
+    def with_kernel(self, kernel: str) -> StateSpacePlant:
+        """The same model computed with another kernel (``"auto"`` or ``"state_space"``)."""
+        return StateSpacePlant(self.A, self.B, self.C, self.D, self.inputs, self.outputs,
+                               self.input_units, self.output_units, kernel, self._modes)
 
     def _rows(self, outputs) -> list[int]:
         if outputs is None:
@@ -138,20 +181,30 @@ class StateSpacePlant:
         return StateSpacePlant(
             self.A, self.B[:, c], self.C[r], self.D[np.ix_(r, c)],
             [self.inputs[i] for i in c], [self.outputs[i] for i in r],
-            self.input_units, self.output_units,
+            self.input_units, self.output_units, self.kernel, self._modes,
         )
 
     def frequency_response(self, omega, outputs=None, inputs=None) -> np.ndarray:
         """T(jω), shape (n_outputs, n_inputs, len(omega)); ω in rad/s (Eq. 3.2 / 3.20)."""
         sub = self.select(outputs, inputs)
         s = 1j * np.asarray(omega, dtype=float)
+        modes = sub.modal()
+        if modes is not None:
+            return modes.frequency_response(sub.B, sub.C, sub.D, s)
         return _schur_freqresp(sub.A, sub.B, sub.C, sub.D, s)
 
     def observed(self) -> StateSpacePlant:
         """The same input-output behaviour without the states no output depends on."""
         keep = _observed_states(self.A, self.C)
+        parent = self.modal()
+        cache = _ModalCache()
+        if parent is not None:
+            sub = parent.restrict(keep)
+            if sub is not None:
+                cache = _ModalCache(sub, True)
         return StateSpacePlant(self.A[np.ix_(keep, keep)], self.B[keep], self.C[:, keep], self.D,
-                               self.inputs, self.outputs, self.input_units, self.output_units)
+                               self.inputs, self.outputs, self.input_units, self.output_units,
+                               self.kernel, cache)
 
     def zeros(self, output: str, input: str) -> np.ndarray:
         """Transmission zeros (rad/s, complex) of one channel: the finite generalised eigenvalues
@@ -161,7 +214,9 @@ class StateSpacePlant:
         return pencil_zeros(sub.A, sub.B, sub.C, sub.D)
 
     def poles(self) -> np.ndarray:
-        return np.linalg.eigvals(self.A)
+        """Eigenvalues of A, rad/s (from the modal form when there is one)."""
+        modes = self.modal()
+        return np.linalg.eigvals(self.A) if modes is None else modes.poles()
 
     def discretize(self, dt: float) -> DiscretePlant:
         """Exact first-order-hold discretisation at step ``dt`` (s).
@@ -170,17 +225,15 @@ class StateSpacePlant:
         ξ_k = x_k − Γ u_k; Γ is kept so that :meth:`DiscretePlant.simulate` can start from rest
         (x_0 = 0) also when the first input sample is not zero.
         """
-        n, m = self.B.shape
-        block = np.zeros((n + 2 * m, n + 2 * m))
-        block[:n, :n] = self.A * dt
-        block[:n, n : n + m] = self.B * dt
-        block[n : n + m, n + m :] = np.eye(m)
-        em = sla.expm(block)
-        phi, gamma1, gamma2 = em[:n, :n], em[:n, n : n + m], em[:n, n + m :]
-        Bd = gamma1 - gamma2 + phi @ gamma2
-        Dd = self.D + self.C @ gamma2
+        modes = self.modal()
+        if modes is not None:
+            # The modal kernel needs no state matrices: they are computed on first use only.
+            return _LazyDiscretePlant(self, float(dt),
+                                      modes.discretize(self.B, self.C, self.D, dt))
+        phi, Bd, Dd, gamma2 = _foh_state_space(self, dt)
         return DiscretePlant(phi, Bd, self.C.copy(), Dd, float(dt), list(self.inputs),
-                             list(self.outputs), self.input_units, self.output_units, gamma2)
+                             list(self.outputs), self.input_units, self.output_units, gamma2,
+                             self.kernel)
 
     def to_control(self):
         """The same model as a python-control ``StateSpace`` with named signals."""
@@ -188,6 +241,12 @@ class StateSpacePlant:
 
         return control.ss(self.A, self.B, self.C, self.D, inputs=self.inputs,
                           outputs=self.outputs)
+
+
+def _foh_state_space(plant: StateSpacePlant, dt: float):
+    """(Ad, Bd, Dd, Γ) of the FOH model in the ξ = x − Γ u form of ``cont2discrete``."""
+    phi, gamma1, gamma2 = foh_matrices(plant.A, plant.B, dt)
+    return phi, gamma1 - gamma2 + phi @ gamma2, plant.D + plant.C @ gamma2, gamma2
 
 
 @dataclass
@@ -204,10 +263,23 @@ class DiscretePlant:
     input_units: dict = field(default_factory=dict)
     output_units: dict = field(default_factory=dict)
     gamma: np.ndarray | None = None  # FOH state offset: ξ = x − Γ u
+    kernel: str = "auto"
+    modal: DiscreteModalForm | None = field(default=None, repr=False, compare=False)
 
     @property
     def n_states(self) -> int:
         return self.Ad.shape[0]
+
+    def _modal(self) -> DiscreteModalForm | None:
+        return None if self.kernel == "state_space" else self.modal
+
+    def with_kernel(self, kernel: str) -> DiscretePlant:
+        """The same discrete model computed with another kernel (``"auto"``/``"state_space"``)."""
+        if kernel not in KERNELS:
+            raise ValueError(f"kernel {kernel!r}: expected one of {KERNELS}")
+        return DiscretePlant(self.Ad, self.Bd, self.Cd, self.Dd, self.dt, self.inputs,
+                             self.outputs, self.input_units, self.output_units, self.gamma,
+                             kernel, self.modal)
 
     def rows(self, outputs) -> list[int]:
         return [self.outputs.index(o) for o in outputs]
@@ -215,6 +287,9 @@ class DiscretePlant:
     def frequency_response(self, omega, outputs=None) -> np.ndarray:
         """T(e^{jωdt}) for every ω (rad/s): the discrete model's own response, shape (p, m, nf)."""
         r = list(range(len(self.outputs))) if outputs is None else self.rows(outputs)
+        modes = self._modal()
+        if modes is not None:
+            return modes.frequency_response(omega, r)
         z = np.exp(1j * np.asarray(omega, dtype=float) * self.dt)
         return _schur_freqresp(self.Ad, self.Bd, self.Cd[r], self.Dd[r], z)
 
@@ -224,8 +299,11 @@ class DiscretePlant:
         ``x0`` is the FOH state ξ_0; by default ξ_0 = −Γ u_0, i.e. the physical state is zero.
         """
         u = np.atleast_2d(np.asarray(u, dtype=float))
-        if u.shape[0] != self.Bd.shape[1]:
-            raise ValueError(f"simulate: {u.shape[0]} input rows for {self.Bd.shape[1]} inputs")
+        if u.shape[0] != len(self.inputs):
+            raise ValueError(f"simulate: {u.shape[0]} input rows for {len(self.inputs)} inputs")
+        modes = self._modal()
+        if modes is not None and x0 is None and not return_state:
+            return modes.simulate(u)
         n_samples = u.shape[1]
         drive = self.Bd @ u
         X = np.empty((self.n_states, n_samples))
@@ -243,6 +321,35 @@ class DiscretePlant:
         if return_state:
             return y, X, x
         return y
+
+
+class _LazyDiscretePlant(DiscretePlant):
+    """A :class:`DiscretePlant` with a modal form, whose FOH state-space matrices (one matrix
+    exponential of the n + 2m block) are computed only if something asks for them."""
+
+    def __init__(self, continuous: StateSpacePlant, dt: float, modal: DiscreteModalForm):
+        self._continuous = continuous
+        self._matrices: tuple | None = None
+        self.Cd = continuous.C.copy()
+        self.dt = dt
+        self.inputs, self.outputs = list(continuous.inputs), list(continuous.outputs)
+        self.input_units, self.output_units = continuous.input_units, continuous.output_units
+        self.kernel = continuous.kernel
+        self.modal = modal
+
+    def _foh(self) -> tuple:
+        if self._matrices is None:
+            self._matrices = _foh_state_space(self._continuous, self.dt)
+        return self._matrices
+
+    @property
+    def n_states(self) -> int:
+        return self._continuous.n_states
+
+    Ad = property(lambda self: self._foh()[0])  # type: ignore[assignment]
+    Bd = property(lambda self: self._foh()[1])  # type: ignore[assignment]
+    Dd = property(lambda self: self._foh()[2])  # type: ignore[assignment]
+    gamma = property(lambda self: self._foh()[3])  # type: ignore[assignment]
 
 
 def _floor_outputs(model: BuildingModel, M_inv: np.ndarray):
