@@ -17,19 +17,22 @@ def damped_chain(n=4, m=1.0e4, k=2.0e7, zeta=0.02):
 OMEGA = np.geomspace(0.01, 200.0, 400)
 
 
-def test_schur_frequency_response_equals_dense_solve_for_the_building():
-    plant = building_plant(damped_chain())
+@pytest.mark.parametrize("kernel", ["state_space", "auto"])
+def test_schur_and_modal_frequency_responses_equal_dense_solve_for_the_building(kernel):
+    plant = building_plant(damped_chain()).with_kernel(kernel)
     got = plant.frequency_response(OMEGA)
     ref = dense_freqresp(plant.A, plant.B, plant.C, plant.D, 1j * OMEGA)
     # Both are backward-stable solves of a system with condition ≲ 1/(2ζ) at resonance.
     np.testing.assert_allclose(got, ref, rtol=1e-10, atol=1e-10 * np.abs(ref).max())
 
 
+@pytest.mark.parametrize("kernel", ["state_space", "auto"])
 @pytest.mark.parametrize("exciter", [LMS(500.0, 4), ATMD(500.0, 4, freq_hz=1.4), HMD(500.0, 4)])
-def test_schur_frequency_response_equals_dense_solve_with_the_exciter(exciter):
+def test_schur_and_modal_frequency_responses_equal_dense_solve_with_the_exciter(exciter, kernel):
     # The LMS and HMD masses are rigid bodies (double pole at s = 0, a Jordan block); the Schur
-    # path drops the states no output sees, the dense one keeps all: the answers must agree.
-    plant = exciter.couple(damped_chain())
+    # path drops the states no output sees, the modal one keeps them as a nilpotent block, the
+    # dense one keeps all: the answers must agree.
+    plant = exciter.couple(damped_chain()).with_kernel(kernel)
     got = plant.frequency_response(OMEGA)
     ref = dense_freqresp(plant.A, plant.B, plant.C, plant.D, 1j * OMEGA)
     for i, name in enumerate(plant.outputs):
@@ -39,8 +42,8 @@ def test_schur_frequency_response_equals_dense_solve_with_the_exciter(exciter):
         np.testing.assert_allclose(got[i], ref[i], rtol=1e-10, atol=1e-10 * scale, err_msg=name)
 
 
-def _compare_foh_with_lsim(u):
-    plant = building_plant(damped_chain(), floors=[2, 4])
+def _compare_foh_with_lsim(u, kernel):
+    plant = building_plant(damped_chain(), floors=[2, 4]).with_kernel(kernel)
     fs = 100.0
     y = plant.discretize(1 / fs).simulate(u)
     ref = simulate_lsim(plant, u, 1 / fs)
@@ -51,16 +54,18 @@ def _compare_foh_with_lsim(u):
                                    err_msg=name)
 
 
-def test_foh_simulation_equals_lsim_for_an_input_starting_at_zero():
+@pytest.mark.parametrize("kernel", ["state_space", "auto"])
+def test_foh_simulation_equals_lsim_for_an_input_starting_at_zero(kernel):
     u = np.random.default_rng(3).standard_normal((2, 1500)) * 1e4
     u[:, 0] = 0.0  # an enveloped command starts at exactly 0
-    _compare_foh_with_lsim(u)
+    _compare_foh_with_lsim(u, kernel)
 
 
 # A first sample u[0] != 0 (wind forces) is the case cont2discrete's shifted FOH state
 # ξ = x − Γu gets wrong if simulated from ξ = 0 (8 % of the peak here before the fix).
-def test_foh_simulation_equals_lsim_on_a_random_input():
-    _compare_foh_with_lsim(np.random.default_rng(3).standard_normal((2, 1500)) * 1e4)
+@pytest.mark.parametrize("kernel", ["state_space", "auto"])
+def test_foh_simulation_equals_lsim_on_a_random_input(kernel):
+    _compare_foh_with_lsim(np.random.default_rng(3).standard_normal((2, 1500)) * 1e4, kernel)
 
 
 def test_rigid_building_moves_with_the_ground():

@@ -24,8 +24,9 @@ It is kept in state-space form and handled exactly: with Φ = e^{A_b h} = I + N 
 the recursion x_{k+1} = Φ x_k + f_k from x_0 = 0 is x = Σ_j N^j S^{j+1} f, S the exclusive
 cumulative sum over time, and its frequency response is Σ_j C_b A_b^j B_b / s^{j+1}.
 
-Where neither holds (a defective block that is not nilpotent, an eigenvector basis whose inverse
-loses more than 1e-10), :func:`modal_form` returns None and the callers keep the state-space path.
+Where neither holds (a defective block that is not nilpotent, an eigenvector basis with a
+condition number above :data:`BASIS_COND_MAX`), :func:`modal_form` returns None and the callers
+keep the state-space path.
 """
 
 from __future__ import annotations
@@ -36,8 +37,9 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.signal as sig
 
-#: Largest ‖V⁻¹V − I‖_max accepted for the eigenvector basis (its rounding reaches every result).
-BASIS_TOL = 1e-10
+#: Largest condition number ‖V‖₁‖V⁻¹‖₁ accepted for an eigenvector basis: its rounding, about
+#: 2e-16 times it, reaches every result. A Jordan block gives ~1e16; the 76-story benchmark 7e5.
+BASIS_COND_MAX = 1e8
 #: Largest component tried as a nilpotent (rigid-body) block.
 MAX_NILPOTENT = 8
 
@@ -101,7 +103,9 @@ class ModalForm:
         keep[states] = True
         position = -np.ones(self.n_states, dtype=int)
         position[states] = np.arange(states.size)
-        modes, components, mode_component = [], [], []
+        modes: list[np.ndarray] = []
+        components: list[np.ndarray] = []
+        mode_component: list[np.ndarray] = []
         for label, comp in enumerate(self.components):
             hits = keep[comp]
             if hits.any() and not hits.all():
@@ -173,13 +177,16 @@ class DiscreteModalForm:
     dt: float
 
     def frequency_response(self, omega, rows=None) -> np.ndarray:
-        """T(e^{jωΔt}) for ω in rad/s, shape (p, m, nf): Σ c_i β_iᵀ (a_i + g_i z)/(z − μ_i) + D."""
+        """T(e^{jωΔt}) for ω in rad/s, shape (p, m, nf): Σ c_i β_iᵀ (a_i + g_i z)/(z − μ_i) + D
+        (the FOH recursion of each mode in the z-domain), plus the rigid-body blocks."""
         rows = slice(None) if rows is None else np.asarray(rows)
         z = np.exp(1j * np.asarray(omega, dtype=float) * self.dt)
+        c = self.c[rows]
         with np.errstate(divide="ignore", invalid="ignore"):
-            kernel = (self.a[:, None] + self.g[:, None] * z[None, :]) / (z[None, :]
-                                                                          - self.mu[:, None])
-            out = _modal_sum(self.c[rows], self.beta, kernel)
+            # (a + g z)/(z − μ) = g + (a + g μ)/(z − μ): one reciprocal per mode and frequency
+            kernel = 1.0 / (z[None, :] - self.mu[:, None])
+            out = _modal_sum(c * (self.a + self.g * self.mu)[None, :], self.beta, kernel)
+            out += ((c * self.g[None, :]) @ self.beta)[:, :, None]
             for block in self.blocks:
                 Cb = block.C[rows]
                 for j, power in enumerate(block.nil_powers):
@@ -307,7 +314,11 @@ def modal_form(A: np.ndarray) -> ModalForm | None:
     """The modal form of ``A`` (see the module doc), or None where it would not be exact."""
     A = np.asarray(A, dtype=float)
     n = A.shape[0]
-    eigenvalues, rights, lefts, blocks, components = [], [], [], [], []
+    eigenvalues: list[np.ndarray] = []
+    rights: list[tuple] = []
+    lefts: list[np.ndarray] = []
+    blocks: list[NilpotentBlock] = []
+    components: list[np.ndarray] = []
     columns = 0
     for states in _components(A):
         sub = A[np.ix_(states, states)]
@@ -319,7 +330,7 @@ def modal_form(A: np.ndarray) -> ModalForm | None:
             W = np.linalg.inv(V)
         except np.linalg.LinAlgError:
             return None
-        if np.max(np.abs(W @ V - np.eye(states.size))) > BASIS_TOL:
+        if np.linalg.norm(V, 1) * np.linalg.norm(W, 1) > BASIS_COND_MAX:
             return None  # defective or nearly so: the eigenvector basis is not exact enough
         eigenvalues.append(lam)
         components.append(states)

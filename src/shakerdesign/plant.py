@@ -293,17 +293,21 @@ class DiscretePlant:
         z = np.exp(1j * np.asarray(omega, dtype=float) * self.dt)
         return _schur_freqresp(self.Ad, self.Bd, self.Cd[r], self.Dd[r], z)
 
-    def simulate(self, u: np.ndarray, *, x0=None, return_state: bool = False):
+    def simulate(self, u: np.ndarray, *, x0=None, return_state: bool = False, outputs=None):
         """Outputs (p, N) for inputs ``u`` (m, N), from rest (x = 0) unless ``x0`` is given.
 
         ``x0`` is the FOH state ξ_0; by default ξ_0 = −Γ u_0, i.e. the physical state is zero.
+        ``outputs``: names of the rows to return, in that order (all by default); with the modal
+        kernel only those are computed. From rest and without ``return_state`` the modal kernel
+        runs one first-order recursion per mode; otherwise the FOH state recursion.
         """
         u = np.atleast_2d(np.asarray(u, dtype=float))
         if u.shape[0] != len(self.inputs):
             raise ValueError(f"simulate: {u.shape[0]} input rows for {len(self.inputs)} inputs")
+        r = list(range(len(self.outputs))) if outputs is None else self.rows(outputs)
         modes = self._modal()
         if modes is not None and x0 is None and not return_state:
-            return modes.simulate(u)
+            return modes.simulate(u, None if outputs is None else r)
         n_samples = u.shape[1]
         drive = self.Bd @ u
         X = np.empty((self.n_states, n_samples))
@@ -317,7 +321,7 @@ class DiscretePlant:
         for k in range(n_samples):
             X[:, k] = x
             x = Ad @ x + drive[:, k]
-        y = self.Cd @ X + self.Dd @ u
+        y = self.Cd[r] @ X + self.Dd[r] @ u
         if return_state:
             return y, X, x
         return y

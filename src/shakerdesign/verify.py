@@ -16,22 +16,29 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.fft as sfft
 
 
 def error_metrics(za: np.ndarray, zf: np.ndarray) -> dict:
-    """e_t, e_f, nrms_eq323 and rel_rms of ``za`` against ``zf`` along the last axis."""
+    """e_t, e_f, nrms_eq323 and rel_rms of ``za`` against ``zf`` along the last axis.
+
+    Each array is passed over once per quantity it enters; the DFT of the difference is
+    Z_a − Z_f by linearity, so two real FFTs serve all four metrics.
+    """
     za = np.asarray(za, dtype=float)
     zf = np.asarray(zf, dtype=float)
     diff = za - zf
-    peak = np.max(np.abs(zf), axis=-1)
-    Za = np.fft.rfft(za, axis=-1)[..., 1:]
-    Zf = np.fft.rfft(zf, axis=-1)[..., 1:]
+    abs_f = np.abs(zf)
+    peak = np.max(abs_f, axis=-1)
+    sum_f = np.sum(abs_f, axis=-1)
+    Zd = sfft.rfft(diff, axis=-1)[..., 1:]
+    Zf = sfft.rfft(zf, axis=-1)[..., 1:]
     with np.errstate(divide="ignore", invalid="ignore"):
         e_t = np.mean(np.abs(diff), axis=-1) / peak
-        e_f = np.mean(np.abs(Za - Zf), axis=-1) / np.max(np.abs(Zf), axis=-1)
-        sum_f = np.sum(np.abs(zf), axis=-1)
+        e_f = np.mean(np.abs(Zd), axis=-1) / np.max(np.abs(Zf), axis=-1)
         nrms = (sum_f - np.sum(np.abs(za), axis=-1)) / sum_f
-        rel = np.sqrt(np.mean(diff**2, axis=-1) / np.mean(zf**2, axis=-1))
+        rel = np.sqrt(np.einsum("...i,...i->...", diff, diff)
+                      / np.einsum("...i,...i->...", zf, zf))
     return {"e_t": e_t, "e_f": e_f, "nrms_eq323": nrms, "rel_rms": rel}
 
 
