@@ -3,6 +3,7 @@ free exciter mass (a double integrator) handled exactly, and a fallback where it
 
 import numpy as np
 import pytest
+from conftest import shared
 
 from shakerdesign.design.filters import BandLimit
 from shakerdesign.design.inverse import design_command
@@ -10,8 +11,6 @@ from shakerdesign.exciters import ATMD, HMD, LMS
 from shakerdesign.modal_form import foh_integrals, foh_matrices, modal_form
 from shakerdesign.model import rayleigh_damping, shear_building
 from shakerdesign.plant import StateSpacePlant, building_plant
-
-from conftest import shared
 
 OMEGA = np.geomspace(0.01, 200.0, 400)  # rad/s: below, across and above the chain's modes
 DT = 0.01
