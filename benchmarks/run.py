@@ -1,127 +1,157 @@
-"""Benchmark: design + verification, ours against a straightforward baseline (a script, not a test).
+"""Benchmark: design + verification, modal kernels against the state-space path (a script).
 
 Cases
 -----
-demo  the five-story tower (Eqs. 3.26-3.28), HMD 1.5 t on floor 5, seeded Kanai-Tajimi ground
-      motion 40 s at 100 Hz (PGA 0.05 g), target 5:acceleration, the demo's own band limit
-      0.15-8 Hz and envelope 2/5 s.
-b76   the 76-story benchmark (shared data; skipped with a message when absent), LMS 500 t on
-      floor 76, synthetic across-wind 900 s at 10 Hz calibrated to 0.1 m/s^2 RMS at floor 75,
-      target 75:acceleration, automatic bands, envelope 100/100 s. ``--reduced``: the same on the
-      23-DOF Guyan-reduced model with the wind lumped consistently.
+demo   the five-story tower (Eqs. 3.26-3.28), HMD 1.5 t on floor 5, seeded Kanai-Tajimi ground
+       motion 40 s at 100 Hz (PGA 0.05 g), target 5:acceleration, band limit 0.15-8 Hz, envelope
+       2/5 s.
+b76    the 76-story benchmark (shared data; skipped with a message when absent), LMS 500 t on
+       floor 76, synthetic across-wind 900 s at 10 Hz calibrated to 0.1 m/s^2 RMS at floor 75,
+       target 75:acceleration, automatic bands, envelope 100/100 s, every floor verified.
+       ``--atmd``: the same with the 500 t ATMD (0.16 Hz, 20 %); ``--reduced``: the 23-DOF
+       Guyan-reduced model with the wind lumped consistently.
 
-Ours is :func:`shakerdesign.pipeline.run_design` (complex-Schur frequency response, FOH
-recursion). The baseline does the same design with the textbook kernels: one dense solve of
-(zI - Ad) X = Bd per frequency (``plant.dense_freqresp``) for T_yu on the same grids, and
-``scipy.signal.lsim`` (``plant.simulate_lsim``) for the target and the verification. Both use
-the same band-stop bands (the ones ours proposed), envelope and design arithmetic, so the
-command difference printed is that of the kernels alone.
+Three ways of doing the same job, timed in the same run (best of N, interleaved):
 
-Run: ``PYTHONPATH=src .venv/bin/python benchmarks/run.py [--reduced] [--repeat N]``.
+ours        :func:`shakerdesign.pipeline.run_design` as shipped (modal kernels where exact).
+state space the same pipeline with every plant on ``kernel="state_space"``: complex-Schur
+            frequency responses and the FOH state recursion (the path before the modal form).
+reference   for the 76-story LMS only: ``benchmarks/modal_reference.py``, the same design and
+            verification written by hand in modal form with numpy/scipy (the yardstick of
+            issue 15: ours must take at most 1.2x its time, and its command must agree to 1e-8).
+
+BLAS runs on one thread (``OPENBLAS_NUM_THREADS=1`` unless set): on a shared 2-core machine a
+second BLAS thread makes timings swing by several times; set it yourself to measure otherwise.
+
+Run: ``PYTHONPATH=src .venv/bin/python benchmarks/run.py [--atmd] [--reduced] [--repeat N]``.
 """
 
 from __future__ import annotations
 
-import argparse
-import sys
-import time
+import os
 
-import numpy as np
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-from shakerdesign.design.inverse import design_command
-from shakerdesign.errors import InputError
-from shakerdesign.exciters import HMD, LMS
-from shakerdesign.loads import as_load
-from shakerdesign.loads.groundmotion import kanai_tajimi
-from shakerdesign.pipeline import DEFAULT_QUANTITIES, run_design
-from shakerdesign.plant import (
-    DiscretePlant,
-    building_plant,
-    dense_freqresp,
-    parse_output,
-    simulate_lsim,
-)
-from shakerdesign.verify import FloorErrors
+import argparse  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from contextlib import contextmanager  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from shakerdesign.errors import InputError  # noqa: E402
+from shakerdesign.exciters import HMD, _Exciter  # noqa: E402
+from shakerdesign.loads import as_load  # noqa: E402
+from shakerdesign.loads.groundmotion import kanai_tajimi  # noqa: E402
+from shakerdesign.pipeline import run_design  # noqa: E402
+from shakerdesign.plant import parse_output  # noqa: E402
 
 G0 = 9.80665
+BUDGET_S = 0.25  # issue 15: benchmark76 LMS design + verification, in-process
+REFERENCE_RATIO_MAX = 1.2
+COMMAND_AGREEMENT = 1e-8
 
 
-class DenseDiscretePlant(DiscretePlant):
-    """A DiscretePlant whose frequency response is the per-frequency dense solve."""
+@contextmanager
+def state_space_kernels():
+    """Every plant the pipeline builds computed on the state-space path (``kernel="state_space"``),
+    through the same pipeline code: the baseline is the present path, not a re-implementation."""
+    from unittest import mock
 
-    def frequency_response(self, omega, outputs=None):
-        r = list(range(len(self.outputs))) if outputs is None else self.rows(outputs)
-        z = np.exp(1j * np.asarray(omega, dtype=float) * self.dt)
-        return dense_freqresp(self.Ad, self.Bd, self.Cd[r], self.Dd[r], z)
+    import shakerdesign.pipeline as pipeline
 
-
-def baseline_run(model, exciter, load, targets, *, bands, band_limit, envelope_s):
-    """Design + verification with dense solves and lsim; returns (command, errors, design)."""
-    load = as_load(load)
-    fs, dt = load.fs, 1.0 / load.fs
-    names = [f"{q}:{f}" for f, q in (parse_output(t) for t in targets)]
-    floor_outputs = [f"{q}:{f}" for q in DEFAULT_QUANTITIES for f in model.dofs]
-    exciter_c = exciter.couple(model)
-    target_c = building_plant(model, load.kind, load.floors).select(floor_outputs)
-    n_rec = load.n_samples
-    n_post = int(round(float(envelope_s[1]) * fs))
-    padded = np.concatenate([load.data, np.zeros((load.data.shape[0], n_post))], axis=1)
-    y_all = simulate_lsim(target_c, padded, dt)
-    rows = [floor_outputs.index(nm) for nm in names]
-    # Only the targets' observable states: the free exciter mass has a pole at z = 1 that the
-    # dense solve cannot take at ω = 0 (and that no floor output sees).
-    d = exciter_c.select(names).observed().discretize(dt)
-    dense = DenseDiscretePlant(d.Ad, d.Bd, d.Cd, d.Dd, d.dt, d.inputs, d.outputs,
-                               d.input_units, d.output_units, d.gamma)
-    design = design_command(dense, y_all[rows, :n_rec], y_all[rows, n_rec:], targets=names,
-                            fs=fs, bands=bands, band_limit=band_limit, envelope_s=envelope_s,
-                            command_unit=exciter.command_unit)
-    y_cmd = simulate_lsim(exciter_c.select(floor_outputs), design.command[None, :], dt)
-    n_pre = design.n_preroll
-    errors = FloorErrors.compare(floor_outputs, y_cmd[:, n_pre : n_pre + n_rec], y_all[:, :n_rec])
-    return design.command, errors, design
+    couple, build = _Exciter.couple, pipeline.building_plant
+    with mock.patch.object(_Exciter, "couple",
+                           lambda self, model: couple(self, model).with_kernel("state_space")), \
+            mock.patch.object(pipeline, "building_plant",
+                              lambda *a, **k: build(*a, **k).with_kernel("state_space")):
+        yield
 
 
-def best_of(repeat, fn):
-    times, out = [], None
+def timed(fn):
+    t0 = time.perf_counter()
+    out = fn()
+    return time.perf_counter() - t0, out
+
+
+def best_of(repeat, runners: dict) -> tuple[dict, dict]:
+    """Run each of ``runners`` ``repeat`` times, interleaved so that the machine's load falls
+    on all alike; returns (best time, last result) per name."""
+    best: dict = {}
+    last: dict = {}
     for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return min(times), out
+        for name, fn in runners.items():
+            dt, last[name] = timed(fn)
+            best[name] = min(best.get(name, np.inf), dt)
+    return best, last
 
 
-def run_case(label, model, exciter, load, target, *, bands, band_limit_hz, envelope_s, repeat):
+def rel_diff(a: np.ndarray, b: np.ndarray) -> float:
+    if a.size != b.size:
+        return float("nan")
+    return float(np.max(np.abs(a - b)) / np.max(np.abs(b)))
+
+
+def run_case(label, model, exciter, load, target, *, bands, band_limit_hz, envelope_s, repeat,
+             reference=False):
+    load = as_load(load)
     print(f"\n== {label}: {model.n_dofs} DOFs, {exciter.type.upper()} "
-          f"{exciter.mass_kg / 1e3:g} t on floor {exciter.floor}, "
-          f"{as_load(load).n_samples} samples at {as_load(load).fs:g} Hz, target {target}")
-    t_ours, ours = best_of(repeat, lambda: run_design(
-        model, exciter, load, [target], bands=bands, band_limit_hz=band_limit_hz,
-        envelope_s=envelope_s))
-    d = ours.design
-    t_base, (cmd_b, err_b, design_b) = best_of(repeat, lambda: baseline_run(
-        model, exciter, load, [target], bands=d.bands_rad_s, band_limit=d.band_limit,
-        envelope_s=envelope_s))
+          f"{exciter.mass_kg / 1e3:g} t on floor {exciter.floor}, {load.n_samples} samples at "
+          f"{load.fs:g} Hz, target {target}, every floor verified", flush=True)
+
+    def ours():
+        return run_design(model, exciter, load, [target], bands=bands,
+                          band_limit_hz=band_limit_hz, envelope_s=envelope_s)
+
+    def state_space():
+        with state_space_kernels():
+            return ours()
+
+    runners = {"ours": ours, "state space": state_space}
+    if reference:
+        sys.path.insert(0, str(Path(__file__).parent))
+        from modal_reference import reference_run
+
+        floor, quantity = parse_output(target)
+        runners["reference"] = lambda: reference_run(model, exciter, load, f"{quantity}:{floor}",
+                                                     envelope_s)
+    best, out = best_of(repeat, runners)
+    run = out["ours"]
+    d = run.design
     floor, quantity = parse_output(target)
-    eo, eb = ours.errors.get(floor, quantity), err_b.get(floor, quantity)
-    n = min(cmd_b.size, d.command.size)
-    same_len = cmd_b.size == d.command.size
-    rel = np.max(np.abs(cmd_b[:n] - d.command[:n])) / np.max(np.abs(d.command))
-    best = f"best of {repeat}" if repeat > 1 else "1 run"
-    print(f"   bands {d.bands_rad_s} rad/s, band limit "
+    eo = run.errors.get(floor, quantity)
+    es = out["state space"].errors.get(floor, quantity)
+    print(f"   bands {[[round(a, 4), round(b, 4)] for a, b in d.bands_rad_s]} rad/s, band limit "
           f"{d.band_limit.to_dict() if d.band_limit else None}")
-    print(f"   pre-roll {d.preroll_s:g} s, truncated energy {d.truncated_energy_fraction:.2e}")
-    print(f"   {'':10s} {'wall s':>9s} {'e_t':>10s} {'e_f':>10s} {'rel_rms':>10s}")
-    print(f"   {'ours':10s} {t_ours:9.3f} {eo['e_t']:10.3e} {eo['e_f']:10.3e} "
+    print(f"   {'':12s} {'wall s':>8s} {'e_t':>10s} {'e_f':>10s} {'rel_rms':>10s}")
+    print(f"   {'ours':12s} {best['ours']:8.3f} {eo['e_t']:10.3e} {eo['e_f']:10.3e} "
           f"{eo['rel_rms']:10.3e}")
-    print(f"   {'baseline':10s} {t_base:9.3f} {eb['e_t']:10.3e} {eb['e_f']:10.3e} "
-          f"{eb['rel_rms']:10.3e}")
-    print(f"   speed-up baseline/ours: {t_base / t_ours:.1f}x  ({best})")
-    print(f"   command max |baseline - ours| / max |ours| = {rel:.2e}"
-          + ("" if same_len else f"  (lengths differ: {cmd_b.size} vs {d.command.size})"))
-    print("   ours step times: " + ", ".join(f"{k} {v:.2f}s" for k, v in ours.timings.items()))
-    return {"case": label, "ours_s": t_ours, "baseline_s": t_base, "ratio": t_base / t_ours,
-            "command_rel_diff": float(rel)}
+    print(f"   {'state space':12s} {best['state space']:8.3f} {es['e_t']:10.3e} "
+          f"{es['e_f']:10.3e} {es['rel_rms']:10.3e}")
+    row = {"case": label, "ours_s": best["ours"], "state_space_s": best["state space"],
+           "cmd_state_space": rel_diff(out["state space"].design.command, d.command)}
+    if reference:
+        ref = out["reference"]
+        i = ref["outputs"].index(f"{quantity}:{floor}")
+        print(f"   {'reference':12s} {best['reference']:8.3f} {ref['errors']['e_t'][i]:10.3e} "
+              f"{ref['errors']['e_f'][i]:10.3e} {ref['errors']['rel_rms'][i]:10.3e}")
+        row["reference_s"] = best["reference"]
+        row["cmd_reference"] = rel_diff(ref["command"], d.command)
+    print(f"   speed-up state space / ours: {best['state space'] / best['ours']:.1f}x "
+          f"(best of {repeat}, interleaved)")
+    print(f"   command max |state space - ours| / max |ours| = {row['cmd_state_space']:.1e}")
+    if reference:
+        ratio = best["ours"] / best["reference"]
+        print(f"   ours / reference: {ratio:.2f} (issue 15: <= {REFERENCE_RATIO_MAX}); "
+              f"ours {best['ours']:.3f} s (budget {BUDGET_S} s)")
+        print(f"   command max |reference - ours| / max |ours| = {row['cmd_reference']:.1e} "
+              f"(issue 15: <= {COMMAND_AGREEMENT:.0e})")
+        print("   reference step times: " + ", ".join(f"{k} {v:.3f}s"
+                                                       for k, v in ref["timings"].items()))
+    print("   ours step times (last run): " + ", ".join(f"{k} {v:.3f}s"
+                                                      for k, v in run.timings.items()))
+    return row
 
 
 def demo_case(repeat):
@@ -133,48 +163,50 @@ def demo_case(repeat):
                     envelope_s=(2.0, 5.0), repeat=repeat)
 
 
-def b76_case(reduced, repeat):
-    from shakerdesign.benchmark76.model import (
-        DEFAULT_KEPT_FLOORS,
-        guyan_reduce,
-        load_benchmark76,
-        lump_wind,
-    )
-    from shakerdesign.loads.wind import calibrate_wind, synthetic_across_wind
+def b76_case(kind, reduced, repeat):
+    from shakerdesign.benchmark76.case import build_case
 
     try:
-        model = load_benchmark76()
+        case = build_case(exciter=kind, reduced=reduced)
     except InputError as exc:
         print(f"\n== 76-story benchmark skipped: {exc}")
         return None
-    wind = calibrate_wind(synthetic_across_wind(900.0, 10.0, seed=0), model, 75, 0.10)
-    label = "76-story benchmark (76 DOFs)"
-    if reduced:
-        model, T = guyan_reduce(model, DEFAULT_KEPT_FLOORS)
-        wind = lump_wind(wind, DEFAULT_KEPT_FLOORS, method="consistent", T=T)
-        label = "76-story benchmark, Guyan-reduced (23 DOFs)"
-    return run_case(label, model, LMS(500e3, 76), wind, "75:acceleration", bands="auto",
-                    band_limit_hz=None, envelope_s=(100.0, 100.0), repeat=repeat)
+    label = (f"76-story benchmark, {kind.upper()}, "
+             + ("Guyan-reduced (23 DOFs)" if reduced else "76 DOFs"))
+    return run_case(label, case.model, case.exciter, case.wind, "75:acceleration",
+                    bands="auto", band_limit_hz=None, envelope_s=(100.0, 100.0), repeat=repeat,
+                    reference=kind == "lms" and not reduced)
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--atmd", action="store_true",
+                        help="also run the 76-story model with the ATMD")
     parser.add_argument("--reduced", action="store_true",
                         help="also run the 23-DOF Guyan-reduced 76-story model")
-    parser.add_argument("--repeat", type=int, default=3,
-                        help="best of N for the demo (default 3)")
-    parser.add_argument("--repeat-76", type=int, default=1,
-                        help="best of N for the 76-story cases (default 1: they take minutes)")
+    parser.add_argument("--repeat", type=int, default=5,
+                        help="best of N runs of each way, interleaved (a count; default 5)")
     args = parser.parse_args(argv)
-    rows = [demo_case(args.repeat), b76_case(False, args.repeat_76)]
+    print(f"BLAS threads: OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS')}; "
+          f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores (timings are noisy "
+          "when others share the machine)")
+    rows = [demo_case(args.repeat), b76_case("lms", False, args.repeat)]
+    if args.atmd:
+        rows.append(b76_case("atmd", False, args.repeat))
     if args.reduced:
-        rows.append(b76_case(True, args.repeat))
-    print("\n== summary")
-    print(f"   {'case':45s} {'ours s':>8s} {'base s':>8s} {'ratio':>7s} {'cmd diff':>9s}")
+        rows.append(b76_case("lms", True, args.repeat))
+    print("\n== summary (wall s, best of each)")
+    print(f"   {'case':44s} {'ours':>7s} {'st.sp.':>7s} {'ratio':>6s} {'ref':>7s} "
+          f"{'ours/ref':>8s} {'cmd vs st.sp.':>13s} {'cmd vs ref':>10s}")
     for r in rows:
-        if r:
-            print(f"   {r['case']:45s} {r['ours_s']:8.2f} {r['baseline_s']:8.2f} "
-                  f"{r['ratio']:6.1f}x {r['command_rel_diff']:9.1e}")
+        if not r:
+            continue
+        ref = r.get("reference_s")
+        print(f"   {r['case']:44s} {r['ours_s']:7.3f} {r['state_space_s']:7.3f} "
+              f"{r['state_space_s'] / r['ours_s']:5.1f}x "
+              + (f"{ref:7.3f} {r['ours_s'] / ref:8.2f} " if ref else f"{'-':>7s} {'-':>8s} ")
+              + f"{r['cmd_state_space']:13.1e} "
+              + (f"{r['cmd_reference']:10.1e}" if ref else f"{'-':>10s}"))
     return 0
 
 
