@@ -200,50 +200,64 @@ class DiscreteModalForm:
     def simulate(self, u: np.ndarray, rows=None) -> np.ndarray:
         """Outputs (p, N) from rest for inputs ``u`` (m, N): one first-order recursion per mode
         (a conjugate pair is one complex recursion, its partner the conjugate), all outputs from
-        the same pass."""
+        the same pass.
+
+        The recursions write their real states (u itself, Re and Im of each pair, each real mode,
+        the rigid-body states) into one array Z, and y = [D, 2 Re c, −2 Im c, c_real, C_b] Z is a
+        single matrix product: one pass over the (p, N) result.
+        """
         rows = slice(None) if rows is None else np.asarray(rows)
         u = np.ascontiguousarray(u, dtype=float)
-        n_samples = u.shape[1]
+        m, n_samples = u.shape
         c = self.c[rows]
-        y = self.D[rows] @ u
         pairs = np.nonzero(self.mu.imag > 0)[0]  # one of each conjugate pair: twice its real part
-        if pairs.size:
-            beta = self.beta[pairs]
-            # real and imaginary parts as contiguous arrays: strided views would miss BLAS
-            p = _real(beta.real) @ u + 1j * (_real(beta.imag) @ u)
-            q = np.empty((pairs.size, n_samples), dtype=complex)
-            for k, i in enumerate(pairs):
-                q[k] = _foh_mode(self.g[i], self.a[i], self.mu[i], p[k])
-            cw = 2.0 * c[:, pairs]
-            y += _real(cw.real) @ _real(q.real)
-            y -= _real(cw.imag) @ _real(q.imag)
         real = np.nonzero(self.mu.imag == 0)[0]
-        if real.size:
-            p = _real(self.beta[real].real) @ u
-            q = np.empty((real.size, n_samples))
-            for k, i in enumerate(real):
-                q[k] = _foh_mode(self.g[i].real, self.a[i].real, self.mu[i].real, p[k])
-            y += _real(c[:, real].real) @ q
+        n_block = sum(b.g1.shape[0] for b in self.blocks)
+        Z = np.empty((m + 2 * pairs.size + real.size + n_block, n_samples))
+        Z[:m] = u
+        if m == 1:  # β folded into each filter's numerator: no modal-force array
+            beta, p_pairs, p_real = self.beta[:, 0], None, None
+        else:  # modal forces βᵀu of all modes in two matrix products
+            bp, br = self.beta[pairs], self.beta[real]
+            p_pairs = np.ascontiguousarray(bp.real) @ u + 1j * (np.ascontiguousarray(bp.imag) @ u)
+            p_real = np.ascontiguousarray(br.real) @ u
+        row = m
+        for k, i in enumerate(pairs):
+            if p_pairs is None:
+                q = _foh_mode(self.g[i] * beta[i], self.a[i] * beta[i], self.mu[i], u[0])
+            else:
+                q = _foh_mode(self.g[i], self.a[i], self.mu[i], p_pairs[k])
+            Z[row + k], Z[row + pairs.size + k] = q.real, q.imag
+        row += 2 * pairs.size
+        for k, i in enumerate(real):
+            g, a, mu = self.g[i].real, self.a[i].real, self.mu[i].real
+            if p_real is None:
+                b = beta[i].real
+                Z[row + k] = _foh_mode(g * b, a * b, mu, u[0])
+            else:
+                Z[row + k] = _foh_mode(g, a, mu, p_real[k])
+        row += real.size
+        out_cols = [self.D[rows], 2.0 * c[:, pairs].real, -2.0 * c[:, pairs].imag,
+                    c[:, real].real]
         for block in self.blocks:
-            u_next = np.concatenate([u[:, 1:], np.zeros((u.shape[0], 1))], axis=1)
-            f = block.g1 @ u + block.g2 @ u_next
-            x = np.zeros_like(f)
-            s = f
+            r = block.g1.shape[0]
+            u_next = np.concatenate([u[:, 1:], np.zeros((m, 1))], axis=1)
+            s = block.g1 @ u + block.g2 @ u_next
+            x = np.zeros_like(s)
             for power in block.nil_powers:
                 s = _exclusive_cumsum(s)
                 x += power @ s
-            y += block.C[rows] @ x
-        return y
+            Z[row : row + r] = x
+            row += r
+            out_cols.append(block.C[rows])
+        return np.ascontiguousarray(np.hstack(out_cols)) @ Z
 
 
-def _real(x: np.ndarray) -> np.ndarray:
-    return np.ascontiguousarray(x, dtype=float)
-
-
-def _foh_mode(g, a, mu, p: np.ndarray) -> np.ndarray:
-    """q_k = μ q_{k−1} + a p_{k−1} + g p_k from q_0 = 0: one ``lfilter`` pass whose initial
-    condition −g p_0 cancels the first sample's feedthrough."""
-    return sig.lfilter([g, a], [1.0, -mu], p, zi=[-g * p[0]])[0]
+def _foh_mode(b0, b1, mu, p: np.ndarray) -> np.ndarray:
+    """q_k = μ q_{k−1} + b₁ p_{k−1} + b₀ p_k from q_0 = 0 (b₀ = g, b₁ = a, scaled by β when p is
+    the input itself): one ``lfilter`` pass, whose initial condition −b₀ p_0 cancels the first
+    sample's feedthrough."""
+    return sig.lfilter([b0, b1], [1.0, -mu], p, zi=[-b0 * p[0]])[0]
 
 
 def _exclusive_cumsum(f: np.ndarray) -> np.ndarray:
