@@ -34,7 +34,7 @@ import scipy.fft as sfft
 import scipy.linalg as sla
 import scipy.signal as sig
 
-from shakerdesign.design.filters import BandLimit, envelope
+from shakerdesign.design.filters import BandLimit, envelope, merge_bands
 from shakerdesign.design.inverse import design_gain
 from shakerdesign.loads import as_load
 from shakerdesign.plant import building_plant
@@ -118,14 +118,8 @@ def propose(A, B, c, d, lam, V, W, omega1, omega_max):
             near = gain[centres.size:][(grid >= centres[k] / 2) & (grid <= 2 * centres[k])]
             if near.size and gain[k] < 0.1 * near.max():
                 kept.append(band)
-    merged: list[list[float]] = []
-    for lo, hi in sorted(kept):
-        if merged and lo <= merged[-1][1]:
-            merged[-1][1] = max(merged[-1][1], hi)
-        else:
-            merged.append([lo, hi])
     limit = BandLimit(lo_stop=0.15 * omega1, lo_pass=0.3 * omega1) if origin else None
-    return merged, limit
+    return merge_bands(kept), limit
 
 
 def metrics(za, zf):
@@ -138,10 +132,29 @@ def metrics(za, zf):
 
 
 def reference_run(model, lms, load, target, envelope_s, noncausal_tol=1e-5):
-    """Design + verification of ``lms`` (an LMS) reproducing ``target`` under ``load``.
+    """Design + verification of ``lms`` reproducing ``target`` under ``load``, by hand.
 
-    Returns a dict: ``command``, ``errors`` (metric → per floor output), ``errors_band``,
-    ``outputs`` (their names), ``device`` (stroke etc.), ``timings`` (s per step).
+    Parameters
+    ----------
+    model : BuildingModel
+        M, C, K of the building.
+    lms : LMS
+        The linear mass shaker (a free mass pushed by the command force, N).
+    load : Load
+        Wind forces (or ground motion) over the record, at its sampling rate.
+    target : str
+        The target output, ``"acceleration:75"``.
+    envelope_s : (t1, t2)
+        Ramp-up and ramp-down of the command, s.
+    noncausal_tol : float
+        Relative RMS change of the target allowed by cutting the non-causal part.
+
+    Returns
+    -------
+    dict
+        ``command`` (N), ``errors`` and ``errors_band`` (metric → one value per floor output),
+        ``outputs`` (their names), ``device`` (stroke, m; stroke velocity, m/s; device
+        acceleration, m/s²; force, N), ``bands``, ``band_limit``, ``timings`` (s per step).
     """
     times = {}
     t0 = time.perf_counter()

@@ -95,6 +95,26 @@ def rel_diff(a: np.ndarray, b: np.ndarray) -> float:
 
 def run_case(label, model, exciter, load, target, *, bands, band_limit_hz, envelope_s, repeat,
              reference=False):
+    """Time ours, the state-space path (and the reference) on one case; print and return a row.
+
+    Parameters
+    ----------
+    label : str
+        The case's name in the printout.
+    model, exciter, load, target
+        What :func:`shakerdesign.pipeline.run_design` takes (one target, ``"75:acceleration"``).
+    bands, band_limit_hz, envelope_s
+        Band-stop (``"auto"``/``"none"``/bands in rad/s), band limit (Hz) and ramps (s).
+    repeat : int
+        Best of this many interleaved runs of each way.
+    reference : bool
+        Also time ``modal_reference.reference_run`` (an LMS case only).
+
+    Returns
+    -------
+    dict
+        Wall times (s) and the commands' largest relative differences to ours.
+    """
     load = as_load(load)
     print(f"\n== {label}: {model.n_dofs} DOFs, {exciter.type.upper()} "
           f"{exciter.mass_kg / 1e3:g} t on floor {exciter.floor}, {load.n_samples} samples at "

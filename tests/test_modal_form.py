@@ -59,12 +59,15 @@ def test_modal_and_state_space_frequency_responses_agree_to_1e10(name):
                     f"{name}, discrete")
 
 
+# dt = 0.1 s puts the chain's top modes (to 56 rad/s) above Nyquist: e^{λh} wraps past π and a
+# pair's upper member no longer has Im μ > 0.
+@pytest.mark.parametrize("dt", [DT, 0.1])
 @pytest.mark.parametrize("name", list(PLANTS))
-def test_modal_and_state_space_simulations_agree_to_1e10(name):
+def test_modal_and_state_space_simulations_agree_to_1e10(name, dt):
     plant = PLANTS[name]()
     u = np.random.default_rng(7).standard_normal((len(plant.inputs), 1500))  # u[0] != 0
-    y = plant.discretize(DT).simulate(u)
-    y_ref = plant.with_kernel("state_space").discretize(DT).simulate(u)
+    y = plant.discretize(dt).simulate(u)
+    y_ref = plant.with_kernel("state_space").discretize(dt).simulate(u)
     # Both are the exact FOH response from rest; they differ by rounding only (measured 3e-13 of
     # each output's peak at most, the ATMD's).
     for i, out in enumerate(plant.outputs):

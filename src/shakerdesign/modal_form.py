@@ -141,7 +141,8 @@ class ModalForm:
                 powers.append(powers[-1] @ nil)
             blocks.append(_DiscreteBlock(C[:, block.states], powers, gamma1 - gamma2, gamma2))
         return DiscreteModalForm(np.exp(x), dt * (phi1 - phi2), dt * phi2, C @ self.right,
-                                 self.left @ B, np.asarray(D, dtype=float), blocks, float(dt))
+                                 self.left @ B, np.asarray(D, dtype=float), blocks, float(dt),
+                                 self.eigenvalues.imag > 0, self.eigenvalues.imag == 0)
 
 
 def _modal_sum(c: np.ndarray, beta: np.ndarray, kernel: np.ndarray) -> np.ndarray:
@@ -175,6 +176,8 @@ class DiscreteModalForm:
     D: np.ndarray  # (p, m) continuous feedthrough (the x-form output y = C x + D u)
     blocks: list[_DiscreteBlock]
     dt: float
+    upper: np.ndarray  # (r,) one mode of each conjugate pair (Im λ > 0; μ may wrap past π)
+    real: np.ndarray  # (r,) real modes (Im λ = 0)
 
     def frequency_response(self, omega, rows=None) -> np.ndarray:
         """T(e^{jωΔt}) for ω in rad/s, shape (p, m, nf): Σ c_i β_iᵀ (a_i + g_i z)/(z − μ_i) + D
@@ -210,8 +213,8 @@ class DiscreteModalForm:
         u = np.ascontiguousarray(u, dtype=float)
         m, n_samples = u.shape
         c = self.c[rows]
-        pairs = np.nonzero(self.mu.imag > 0)[0]  # one of each conjugate pair: twice its real part
-        real = np.nonzero(self.mu.imag == 0)[0]
+        pairs = np.nonzero(self.upper)[0]  # one of each conjugate pair: twice its real part
+        real = np.nonzero(self.real)[0]
         n_block = sum(b.g1.shape[0] for b in self.blocks)
         Z = np.empty((m + 2 * pairs.size + real.size + n_block, n_samples))
         Z[:m] = u

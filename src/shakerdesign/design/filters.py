@@ -40,6 +40,17 @@ def bandstop_gain(omega, bands) -> np.ndarray:
     return gain
 
 
+def merge_bands(bands) -> list[list[float]]:
+    """Overlapping or touching bands [[w1, w2], ...] merged into disjoint ones, ascending."""
+    merged: list[list[float]] = []
+    for a, b in sorted(bands):
+        if merged and a <= merged[-1][1]:
+            merged[-1][1] = max(merged[-1][1], b)
+        else:
+            merged.append([a, b])
+    return merged
+
+
 @dataclass
 class BandLimit:
     """Half-cosine high-pass and/or low-pass edges, rad/s (``None`` = no edge)."""

@@ -32,7 +32,7 @@ import scipy.fft as sfft
 
 from ..errors import InputError
 from ..plant import DiscretePlant, StateSpacePlant
-from .filters import BandLimit, bandstop_gain, envelope
+from .filters import BandLimit, bandstop_gain, envelope, merge_bands
 
 
 @dataclass
@@ -99,12 +99,7 @@ def propose_bands(plant: StateSpacePlant, targets: list[str], omega_max: float, 
                                        & (grid[len(centres):] <= 2 * wz)]
             if local.size and gain[k] < 0.1 * local.max():
                 kept.append(band)
-    merged: list[list[float]] = []
-    for a, b in sorted(kept):
-        if merged and a <= merged[-1][1]:
-            merged[-1][1] = max(merged[-1][1], b)
-        else:
-            merged.append([a, b])
+    merged = merge_bands(kept)
     limit = None
     if origin:
         w = highpass_fraction * omega_first
