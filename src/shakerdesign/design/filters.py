@@ -82,12 +82,12 @@ class BandLimit:
         omega = np.asarray(omega, dtype=float)
         g = np.ones_like(omega)
         if self.lo_pass is not None:
-            a, b = self.lo_stop, self.lo_pass
+            a, b = _edge(self.lo_stop, self.lo_pass, "high-pass")
             g = np.where(omega <= a, 0.0, g)
             ramp = (omega > a) & (omega < b)
             g = np.where(ramp, 0.5 - 0.5 * np.cos(np.pi * (omega - a) / (b - a)), g)
         if self.hi_pass is not None:
-            a, b = self.hi_pass, self.hi_stop
+            a, b = _edge(self.hi_pass, self.hi_stop, "low-pass")
             g = np.where(omega >= b, 0.0, g)
             ramp = (omega > a) & (omega < b)
             g = np.where(ramp, g * (0.5 + 0.5 * np.cos(np.pi * (omega - a) / (b - a))), g)
@@ -96,6 +96,13 @@ class BandLimit:
     def to_dict(self) -> dict:
         return {"lo_stop_rad_s": self.lo_stop, "lo_pass_rad_s": self.lo_pass,
                 "hi_pass_rad_s": self.hi_pass, "hi_stop_rad_s": self.hi_stop}
+
+
+def _edge(lo: float | None, hi: float | None, what: str) -> tuple[float, float]:
+    if lo is None or hi is None or not lo < hi:
+        raise InputError(f"band limit {what} edge [{lo}, {hi}] rad/s: expected two values, "
+                         "the first below the second")
+    return float(lo), float(hi)
 
 
 def envelope(n_samples: int, fs: float, t1: float, t2: float, shape: str = "cosine") -> np.ndarray:
