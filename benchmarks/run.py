@@ -70,21 +70,28 @@ def state_space_kernels():
 
 
 def timed(fn):
-    t0 = time.perf_counter()
+    """(wall s, CPU s of this process, result) of one call."""
+    t0, c0 = time.perf_counter(), time.process_time()
     out = fn()
-    return time.perf_counter() - t0, out
+    return time.perf_counter() - t0, time.process_time() - c0, out
 
 
-def best_of(repeat, runners: dict) -> tuple[dict, dict]:
+def best_of(repeat, runners: dict) -> tuple[dict, dict, dict]:
     """Run each of ``runners`` ``repeat`` times, interleaved so that the machine's load falls
-    on all alike; returns (best time, last result) per name."""
+    on all alike; returns (best wall time, best CPU time, last result) per name.
+
+    With one BLAS thread the CPU time is what the wall time would be on an idle machine; on a
+    shared one the wall time also counts the waits for a core.
+    """
     best: dict = {}
+    cpu: dict = {}
     last: dict = {}
     for _ in range(repeat):
         for name, fn in runners.items():
-            dt, last[name] = timed(fn)
+            dt, dc, last[name] = timed(fn)
             best[name] = min(best.get(name, np.inf), dt)
-    return best, last
+            cpu[name] = min(cpu.get(name, np.inf), dc)
+    return best, cpu, last
 
 
 def rel_diff(a: np.ndarray, b: np.ndarray) -> float:
@@ -136,7 +143,7 @@ def run_case(label, model, exciter, load, target, *, bands, band_limit_hz, envel
         floor, quantity = parse_output(target)
         runners["reference"] = lambda: reference_run(model, exciter, load, f"{quantity}:{floor}",
                                                      envelope_s)
-    best, out = best_of(repeat, runners)
+    best, cpu, out = best_of(repeat, runners)
     run = out["ours"]
     d = run.design
     floor, quantity = parse_output(target)
@@ -144,27 +151,29 @@ def run_case(label, model, exciter, load, target, *, bands, band_limit_hz, envel
     es = out["state space"].errors.get(floor, quantity)
     print(f"   bands {[[round(a, 4), round(b, 4)] for a, b in d.bands_rad_s]} rad/s, band limit "
           f"{d.band_limit.to_dict() if d.band_limit else None}")
-    print(f"   {'':12s} {'wall s':>8s} {'e_t':>10s} {'e_f':>10s} {'rel_rms':>10s}")
-    print(f"   {'ours':12s} {best['ours']:8.3f} {eo['e_t']:10.3e} {eo['e_f']:10.3e} "
-          f"{eo['rel_rms']:10.3e}")
-    print(f"   {'state space':12s} {best['state space']:8.3f} {es['e_t']:10.3e} "
-          f"{es['e_f']:10.3e} {es['rel_rms']:10.3e}")
+    print(f"   {'':12s} {'wall s':>8s} {'CPU s':>8s} {'e_t':>10s} {'e_f':>10s} {'rel_rms':>10s}")
+    print(f"   {'ours':12s} {best['ours']:8.3f} {cpu['ours']:8.3f} {eo['e_t']:10.3e} "
+          f"{eo['e_f']:10.3e} {eo['rel_rms']:10.3e}")
+    print(f"   {'state space':12s} {best['state space']:8.3f} {cpu['state space']:8.3f} "
+          f"{es['e_t']:10.3e} {es['e_f']:10.3e} {es['rel_rms']:10.3e}")
     row = {"case": label, "ours_s": best["ours"], "state_space_s": best["state space"],
+           "ours_cpu_s": cpu["ours"], "state_space_cpu_s": cpu["state space"],
            "cmd_state_space": rel_diff(out["state space"].design.command, d.command)}
     if reference:
         ref = out["reference"]
         i = ref["outputs"].index(f"{quantity}:{floor}")
-        print(f"   {'reference':12s} {best['reference']:8.3f} {ref['errors']['e_t'][i]:10.3e} "
-              f"{ref['errors']['e_f'][i]:10.3e} {ref['errors']['rel_rms'][i]:10.3e}")
-        row["reference_s"] = best["reference"]
+        print(f"   {'reference':12s} {best['reference']:8.3f} {cpu['reference']:8.3f} "
+              f"{ref['errors']['e_t'][i]:10.3e} {ref['errors']['e_f'][i]:10.3e} "
+              f"{ref['errors']['rel_rms'][i]:10.3e}")
+        row["reference_s"], row["reference_cpu_s"] = best["reference"], cpu["reference"]
         row["cmd_reference"] = rel_diff(ref["command"], d.command)
-    print(f"   speed-up state space / ours: {best['state space'] / best['ours']:.1f}x "
-          f"(best of {repeat}, interleaved)")
+    print(f"   speed-up state space / ours: {best['state space'] / best['ours']:.1f}x wall, "
+          f"{cpu['state space'] / cpu['ours']:.1f}x CPU (best of {repeat}, interleaved)")
     print(f"   command max |state space - ours| / max |ours| = {row['cmd_state_space']:.1e}")
     if reference:
-        ratio = best["ours"] / best["reference"]
-        print(f"   ours / reference: {ratio:.2f} (issue 15: <= {REFERENCE_RATIO_MAX}); "
-              f"ours {best['ours']:.3f} s (budget {BUDGET_S} s)")
+        print(f"   ours / reference: {best['ours'] / best['reference']:.2f} wall, "
+              f"{cpu['ours'] / cpu['reference']:.2f} CPU (issue 15: <= {REFERENCE_RATIO_MAX}); "
+              f"ours {best['ours']:.3f} s wall, {cpu['ours']:.3f} s CPU (budget {BUDGET_S} s)")
         print(f"   command max |reference - ours| / max |ours| = {row['cmd_reference']:.1e} "
               f"(issue 15: <= {COMMAND_AGREEMENT:.0e})")
         print("   reference step times: " + ", ".join(f"{k} {v:.3f}s"
@@ -215,18 +224,18 @@ def main(argv=None) -> int:
         rows.append(b76_case("atmd", False, args.repeat))
     if args.reduced:
         rows.append(b76_case("lms", True, args.repeat))
-    print("\n== summary (wall s, best of each)")
-    print(f"   {'case':44s} {'ours':>7s} {'st.sp.':>7s} {'ratio':>6s} {'ref':>7s} "
-          f"{'ours/ref':>8s} {'cmd vs st.sp.':>13s} {'cmd vs ref':>10s}")
-    for r in rows:
-        if not r:
-            continue
-        ref = r.get("reference_s")
-        print(f"   {r['case']:44s} {r['ours_s']:7.3f} {r['state_space_s']:7.3f} "
-              f"{r['state_space_s'] / r['ours_s']:5.1f}x "
-              + (f"{ref:7.3f} {r['ours_s'] / ref:8.2f} " if ref else f"{'-':>7s} {'-':>8s} ")
-              + f"{r['cmd_state_space']:13.1e} "
-              + (f"{r['cmd_reference']:10.1e}" if ref else f"{'-':>10s}"))
+    for kind, key in (("wall", "_s"), ("CPU", "_cpu_s")):
+        print(f"\n== summary ({kind} s, best of each)")
+        print(f"   {'case':44s} {'ours':>7s} {'st.sp.':>7s} {'ratio':>6s} {'ref':>7s} "
+              f"{'ours/ref':>8s} {'cmd vs st.sp.':>13s} {'cmd vs ref':>10s}")
+        for r in rows:
+            if not r:
+                continue
+            ours, sts, ref = r["ours" + key], r["state_space" + key], r.get("reference" + key)
+            print(f"   {r['case']:44s} {ours:7.3f} {sts:7.3f} {sts / ours:5.1f}x "
+                  + (f"{ref:7.3f} {ours / ref:8.2f} " if ref else f"{'-':>7s} {'-':>8s} ")
+                  + f"{r['cmd_state_space']:13.1e} "
+                  + (f"{r['cmd_reference']:10.1e}" if ref else f"{'-':>10s}"))
     return 0
 
 
