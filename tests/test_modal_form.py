@@ -27,6 +27,12 @@ def damped_chain(n=4, classical=True):
     return model.with_damping(C)
 
 
+def stiff_chain():
+    """Two very stiff, heavily damped storeys: real modes at −5.2e3 and −790 rad/s."""
+    model = shear_building([1.0e4] * 4, [2.0e7, 2.0e7, 2.0e9, 2.0e10])
+    return model.with_damping(rayleigh_damping(model, (0.02, 0.05)))
+
+
 PLANTS = {
     "building under floor forces": lambda: building_plant(damped_chain()),
     "building under ground motion": lambda: building_plant(damped_chain(), load="ground"),
@@ -71,6 +77,23 @@ def test_modal_and_state_space_simulations_agree_to_1e10(name, dt):
     # Both are the exact FOH response from rest; they differ by rounding only (measured 3e-13 of
     # each output's peak at most, the ATMD's).
     for i, out in enumerate(plant.outputs):
+        np.testing.assert_allclose(y[i], y_ref[i], rtol=0,
+                                   atol=1e-10 * np.max(np.abs(y_ref[i])), err_msg=out)
+
+
+def test_modes_that_forget_their_past_within_a_step_agree_as_feedthrough():
+    # At h = 0.1 s, e^{λh} = e^{-520} and e^{-79} for the two stiff real modes: below 1e-18,
+    # memoryless (two feedthrough matrices, no recursion). The discrete model must not notice.
+    plant = LMS(500.0, 4).couple(stiff_chain())
+    d, d_ref = plant.discretize(0.1), plant.with_kernel("state_space").discretize(0.1)
+    assert d.modal.memoryless.sum() == 2
+    omega = np.linspace(0.01, np.pi / 0.1, 300)
+    assert_normwise(d.frequency_response(omega), d_ref.frequency_response(omega), 1e-10,
+                    "stiff chain, discrete")
+    u = np.random.default_rng(0).standard_normal((1, 800))  # u[0] != 0: q_0 = 0 matters
+    y, y_ref = d.simulate(u), d_ref.simulate(u)
+    for i, out in enumerate(plant.outputs):
+        # measured 1.4e-11 of the peak (the stiff storeys' rounding)
         np.testing.assert_allclose(y[i], y_ref[i], rtol=0,
                                    atol=1e-10 * np.max(np.abs(y_ref[i])), err_msg=out)
 

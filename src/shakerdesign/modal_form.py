@@ -40,6 +40,11 @@ import scipy.signal as sig
 #: Largest condition number ‖V‖₁‖V⁻¹‖₁ accepted for an eigenvector basis: its rounding, about
 #: 2e-16 times it, reaches every result. A Jordan block gives ~1e16; the 76-story benchmark 7e5.
 BASIS_COND_MAX = 1e8
+#: A discrete mode with |μ| below this forgets its past within one step: dropping μ q_{k−1} from
+#: q_k changes it by less than 1e-18 of its peak, far under rounding, so it is memoryless,
+#: q_k = a p_{k−1} + g p_k, and all such modes fold into two feedthrough matrices. (Stiff,
+#: heavily damped modes: 94 of the 76-story model's 152 at 10 Hz.)
+MEMORYLESS_MU = 1e-18
 #: Largest component tried as a nilpotent (rigid-body) block.
 MAX_NILPOTENT = 8
 
@@ -142,7 +147,8 @@ class ModalForm:
             blocks.append(_DiscreteBlock(C[:, block.states], powers, gamma1 - gamma2, gamma2))
         return DiscreteModalForm(np.exp(x), dt * (phi1 - phi2), dt * phi2, C @ self.right,
                                  self.left @ B, np.asarray(D, dtype=float), blocks, float(dt),
-                                 self.eigenvalues.imag > 0, self.eigenvalues.imag == 0)
+                                 self.eigenvalues.imag > 0, self.eigenvalues.imag == 0,
+                                 np.abs(np.exp(x)) < MEMORYLESS_MU)
 
 
 def _modal_sum(c: np.ndarray, beta: np.ndarray, kernel: np.ndarray) -> np.ndarray:
@@ -178,6 +184,14 @@ class DiscreteModalForm:
     dt: float
     upper: np.ndarray  # (r,) one mode of each conjugate pair (Im λ > 0; μ may wrap past π)
     real: np.ndarray  # (r,) real modes (Im λ = 0)
+    memoryless: np.ndarray  # (r,) |μ| < MEMORYLESS_MU
+
+    def _static(self, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(S_g, S_a), (p, m): the memoryless modes' q_k = a p_{k−1} + g p_k summed into outputs,
+        y_k += S_g u_k + S_a u_{k−1} (both members of each pair: the sums are real)."""
+        s = self.memoryless
+        cs, bs = c[:, s], self.beta[s]
+        return ((cs * self.g[s]) @ bs).real, ((cs * self.a[s]) @ bs).real
 
     def frequency_response(self, omega, rows=None) -> np.ndarray:
         """T(e^{jωΔt}) for ω in rad/s, shape (p, m, nf): Σ c_i β_iᵀ (a_i + g_i z)/(z − μ_i) + D
@@ -185,11 +199,16 @@ class DiscreteModalForm:
         rows = slice(None) if rows is None else np.asarray(rows)
         z = np.exp(1j * np.asarray(omega, dtype=float) * self.dt)
         c = self.c[rows]
+        dyn = ~self.memoryless
+        mu, a, g, cd = self.mu[dyn], self.a[dyn], self.g[dyn], c[:, dyn]
+        s_g, s_a = self._static(c)
         with np.errstate(divide="ignore", invalid="ignore"):
-            # (a + g z)/(z − μ) = g + (a + g μ)/(z − μ): one reciprocal per mode and frequency
-            kernel = 1.0 / (z[None, :] - self.mu[:, None])
-            out = _modal_sum(c * (self.a + self.g * self.mu)[None, :], self.beta, kernel)
-            out += ((c * self.g[None, :]) @ self.beta)[:, :, None]
+            # (a + g z)/(z − μ) = g + (a + g μ)/(z − μ): one reciprocal per mode and frequency;
+            # a memoryless mode's is g + a/z
+            kernel = 1.0 / (z[None, :] - mu[:, None])
+            out = _modal_sum(cd * (a + g * mu)[None, :], self.beta[dyn], kernel)
+            out += ((cd * g[None, :]) @ self.beta[dyn] + s_g)[:, :, None]
+            out += s_a[:, :, None] / z
             for block in self.blocks:
                 Cb = block.C[rows]
                 for j, power in enumerate(block.nil_powers):
@@ -205,26 +224,31 @@ class DiscreteModalForm:
         (a conjugate pair is one complex recursion, its partner the conjugate), all outputs from
         the same pass.
 
-        The recursions write their real states (u itself, Re and Im of each pair, each real mode,
-        the rigid-body states) into one array Z, and y = [D, 2 Re c, −2 Im c, c_real, C_b] Z is a
-        single matrix product: one pass over the (p, N) result.
+        The recursions write their real states (u_k and u_{k−1}, Re and Im of each pair, each
+        real mode, the rigid-body states) into one array Z, and
+        y = [D + S_g, S_a, 2 Re c, −2 Im c, c_real, C_b] Z is a single matrix product: one pass
+        over the (p, N) result; the memoryless modes are the two feedthroughs S_g, S_a.
         """
         rows = slice(None) if rows is None else np.asarray(rows)
         u = np.ascontiguousarray(u, dtype=float)
         m, n_samples = u.shape
         c = self.c[rows]
-        pairs = np.nonzero(self.upper)[0]  # one of each conjugate pair: twice its real part
-        real = np.nonzero(self.real)[0]
+        dyn = ~self.memoryless
+        pairs = np.nonzero(self.upper & dyn)[0]  # one of each conjugate pair: twice its real part
+        real = np.nonzero(self.real & dyn)[0]
+        s_g, s_a = self._static(c)
         n_block = sum(b.g1.shape[0] for b in self.blocks)
-        Z = np.empty((m + 2 * pairs.size + real.size + n_block, n_samples))
+        Z = np.empty((2 * m + 2 * pairs.size + real.size + n_block, n_samples))
         Z[:m] = u
+        Z[m : 2 * m, 0] = 0.0  # u_{k−1}, from rest
+        Z[m : 2 * m, 1:] = u[:, :-1]
         if m == 1:  # β folded into each filter's numerator: no modal-force array
             beta, p_pairs, p_real = self.beta[:, 0], None, None
         else:  # modal forces βᵀu of all modes in two matrix products
             bp, br = self.beta[pairs], self.beta[real]
             p_pairs = np.ascontiguousarray(bp.real) @ u + 1j * (np.ascontiguousarray(bp.imag) @ u)
             p_real = np.ascontiguousarray(br.real) @ u
-        row = m
+        row = 2 * m
         for k, i in enumerate(pairs):
             if p_pairs is None:
                 q = _foh_mode(self.g[i] * beta[i], self.a[i] * beta[i], self.mu[i], u[0])
@@ -240,7 +264,7 @@ class DiscreteModalForm:
             else:
                 Z[row + k] = _foh_mode(g, a, mu, p_real[k])
         row += real.size
-        out_cols = [self.D[rows], 2.0 * c[:, pairs].real, -2.0 * c[:, pairs].imag,
+        out_cols = [self.D[rows] + s_g, s_a, 2.0 * c[:, pairs].real, -2.0 * c[:, pairs].imag,
                     c[:, real].real]
         for block in self.blocks:
             r = block.g1.shape[0]
@@ -253,7 +277,9 @@ class DiscreteModalForm:
             Z[row : row + r] = x
             row += r
             out_cols.append(block.C[rows])
-        return np.ascontiguousarray(np.hstack(out_cols)) @ Z
+        y = np.ascontiguousarray(np.hstack(out_cols)) @ Z
+        y[:, 0] -= s_g @ u[:, 0]  # the memoryless modes start from rest too: q_0 = 0
+        return y
 
 
 def _foh_mode(b0, b1, mu, p: np.ndarray) -> np.ndarray:
