@@ -17,9 +17,14 @@ the same numbers as the block exponential of ``scipy.signal.cont2discrete(..., m
 started from rest (q_0 = 0); each mode is one first-order ``scipy.signal.lfilter`` pass and every
 output comes from the same pass (y = Re Σ c_i q_i + D u).
 
+A stiff, heavily damped mode (a real eigenvalue of −5e3 rad/s, say) has |μ| below
+:data:`MEMORYLESS_MU` at the sampling step: it forgets its past within one step, q_k = a p_{k−1}
++ g p_k to rounding, and all such modes fold into two feedthrough matrices (of u_k and u_{k−1})
+instead of recursions and frequency-response terms.
+
 An exciter mass held only by its actuator (LMS, HMD) is a rigid body: a double integrator, a Jordan
 block at 0 rad/s with no eigenvector basis. Its states form a component of A of their own (no floor
-state depends on them, they depend on no floor state) and that component is nilpotent (A_bᵣ = 0).
+state depends on them, they depend on no floor state) and that component is nilpotent (A_b^r = 0).
 It is kept in state-space form and handled exactly: with Φ = e^{A_b h} = I + N (N nilpotent too),
 the recursion x_{k+1} = Φ x_k + f_k from x_0 = 0 is x = Σ_j N^j S^{j+1} f, S the exclusive
 cumulative sum over time, and its frequency response is Σ_j C_b A_b^j B_b / s^{j+1}.
