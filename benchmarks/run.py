@@ -86,12 +86,20 @@ def best_of(repeat, runners: dict) -> tuple[dict, dict, dict]:
     best: dict = {}
     cpu: dict = {}
     last: dict = {}
+    steps: dict = {}
     for _ in range(repeat):
         for name, fn in runners.items():
             dt, dc, last[name] = timed(fn)
             best[name] = min(best.get(name, np.inf), dt)
             cpu[name] = min(cpu.get(name, np.inf), dc)
-    return best, cpu, last
+            now = np.array(list(_timings(last[name]).values()))
+            steps[name] = np.minimum(steps.get(name, now), now)
+    return best, cpu, last, steps
+
+
+def _timings(result) -> dict:
+    """Wall time of each step: a DesignRun's ``timings`` or the reference's ``"timings"``."""
+    return result["timings"] if isinstance(result, dict) else result.timings
 
 
 def rel_diff(a: np.ndarray, b: np.ndarray) -> float:
@@ -143,7 +151,7 @@ def run_case(label, model, exciter, load, target, *, bands, band_limit_hz, envel
         floor, quantity = parse_output(target)
         runners["reference"] = lambda: reference_run(model, exciter, load, f"{quantity}:{floor}",
                                                      envelope_s)
-    best, cpu, out = best_of(repeat, runners)
+    best, cpu, out, step_best = best_of(repeat, runners)
     run = out["ours"]
     d = run.design
     floor, quantity = parse_output(target)
@@ -156,7 +164,9 @@ def run_case(label, model, exciter, load, target, *, bands, band_limit_hz, envel
           f"{eo['e_f']:10.3e} {eo['rel_rms']:10.3e}")
     print(f"   {'state space':12s} {best['state space']:8.3f} {cpu['state space']:8.3f} "
           f"{es['e_t']:10.3e} {es['e_f']:10.3e} {es['rel_rms']:10.3e}")
-    row = {"case": label, "ours_s": best["ours"], "state_space_s": best["state space"],
+    row = {"case": label, "steps": {k: v.tolist() for k, v in step_best.items()},
+           "ours_s": best["ours"],
+           "state_space_s": best["state space"],
            "ours_cpu_s": cpu["ours"], "state_space_cpu_s": cpu["state space"],
            "cmd_state_space": rel_diff(out["state space"].design.command, d.command)}
     if reference:
@@ -176,11 +186,48 @@ def run_case(label, model, exciter, load, target, *, bands, band_limit_hz, envel
               f"ours {best['ours']:.3f} s wall, {cpu['ours']:.3f} s CPU (budget {BUDGET_S} s)")
         print(f"   command max |reference - ours| / max |ours| = {row['cmd_reference']:.1e} "
               f"(issue 15: <= {COMMAND_AGREEMENT:.0e})")
-        print("   reference step times: " + ", ".join(f"{k} {v:.3f}s"
-                                                       for k, v in ref["timings"].items()))
-    print("   ours step times (last run): " + ", ".join(f"{k} {v:.3f}s"
-                                                      for k, v in run.timings.items()))
+        print("   reference step times (best of each): " + ", ".join(
+            f"{k} {v:.3f}s" for k, v in zip(ref["timings"], step_best["reference"], strict=True)))
+    print("   ours step times (best of each): " + ", ".join(
+        f"{k} {v:.3f}s" for k, v in zip(run.timings, step_best["ours"], strict=True)))
     return row
+
+
+STEPS = ("models", "bands", "target response", "design", "verification")
+
+
+def plot_steps(rows, path: Path) -> Path:
+    """Bar chart of the wall time of each pipeline step, per way, one panel per case (each
+    step's best over the runs; the pipeline's five steps and the reference's in the same order)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = [r for r in rows if r]
+    fig, axes = plt.subplots(len(rows), 1, figsize=(8, 2.6 * len(rows)), squeeze=False)
+    colours = {"ours": "tab:blue", "state space": "tab:grey", "reference": "tab:orange"}
+    x = np.arange(len(STEPS))
+    for ax, r in zip(axes[:, 0], rows, strict=True):
+        ways = list(r["steps"])
+        width = 0.8 / len(ways)
+        for k, way in enumerate(ways):
+            values = r["steps"][way]
+            ax.bar(x + (k - (len(ways) - 1) / 2) * width, values, width, color=colours[way],
+                   label=f"{way}: {sum(values):.3f} s summed")
+        ax.set_xticks(x, STEPS)
+        ax.set_ylabel("wall time (s)")
+        ax.set_title(r["case"], fontsize=10)
+        ax.legend(fontsize=8)
+    fig.suptitle(f"design + verification step times (load average {os.getloadavg()[0]:.1f} on "
+                 f"{os.cpu_count()} cores)", fontsize=10)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.stem + ".tmp" + path.suffix)
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(path)
+    return path
 
 
 def demo_case(repeat):
@@ -215,6 +262,9 @@ def main(argv=None) -> int:
                         help="also run the 23-DOF Guyan-reduced 76-story model")
     parser.add_argument("--repeat", type=int, default=5,
                         help="best of N runs of each way, interleaved (a count; default 5)")
+    parser.add_argument("--figure", type=Path, default=Path("out/bench/run_steps.png"),
+                        help="where to save the step-time bar chart (a PNG path; default "
+                             "out/bench/run_steps.png)")
     args = parser.parse_args(argv)
     print(f"BLAS threads: OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS')}; "
           f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores (timings are noisy "
@@ -236,6 +286,7 @@ def main(argv=None) -> int:
                   + (f"{ref:7.3f} {ours / ref:8.2f} " if ref else f"{'-':>7s} {'-':>8s} ")
                   + f"{r['cmd_state_space']:13.1e} "
                   + (f"{r['cmd_reference']:10.1e}" if ref else f"{'-':>10s}"))
+    print(f"\nstep times: {plot_steps(rows, args.figure)}")
     return 0
 
 
