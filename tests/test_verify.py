@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from shakerdesign.verify import FloorErrors, error_metrics, peak_rms
+from shakerdesign.verify import FloorErrors, error_metrics, error_metrics_each, peak_rms
 
 N = 1000
 K0 = 10  # an integer number of periods, so the sine's DFT is one bin (N/2 in magnitude)
@@ -74,3 +74,18 @@ def test_floor_errors_name_each_row_and_serialise():
 
 def test_peak_and_rms():
     assert peak_rms(-3 * SINE) == pytest.approx((3.0, 3 / np.sqrt(2)), rel=1e-12)
+
+
+def test_errors_against_several_references_equal_the_errors_against_each():
+    za, zf = random_response(), 2 * random_response()[::-1]
+    both = error_metrics_each(za, [zf, 0.5 * za])
+    for m, ref in zip(both, (error_metrics(za, zf), error_metrics(za, 0.5 * za)), strict=True):
+        for key in ref:
+            # one shared DFT of za: the same numbers up to the rounding of Za − Zf
+            np.testing.assert_allclose(m[key], ref[key], rtol=1e-13, err_msg=key)
+    # za against half of itself: rel_rms = 1 and Eq. 3.23 = (½ − 1)/½ = −1 exactly
+    np.testing.assert_allclose(both[1]["rel_rms"], 1.0, rtol=1e-14)
+    np.testing.assert_allclose(both[1]["nrms_eq323"], -1.0, rtol=1e-14)
+    names = ["acceleration:1", "acceleration:2", "displacement:2"]
+    rows = FloorErrors.compare_each(names, za, [zf, 0.5 * za])
+    assert rows[0].to_list() == FloorErrors.compare(names, za, zf).to_list()

@@ -20,26 +20,34 @@ import scipy.fft as sfft
 
 
 def error_metrics(za: np.ndarray, zf: np.ndarray) -> dict:
-    """e_t, e_f, nrms_eq323 and rel_rms of ``za`` against ``zf`` along the last axis.
+    """e_t, e_f, nrms_eq323 and rel_rms of ``za`` against ``zf`` along the last axis."""
+    return error_metrics_each(za, [zf])[0]
 
-    Each array is passed over once per quantity it enters; the DFT of the difference is
-    Z_a − Z_f by linearity, so two real FFTs serve all four metrics.
-    """
+
+def error_metrics_each(za: np.ndarray, references) -> list[dict]:
+    """:func:`error_metrics` of ``za`` against each array of ``references`` (e.g. the response
+    to the full load and the band-limited target): the DFT and Σ|z_a| of ``za`` are computed
+    once, so n references take n + 1 real FFTs, and each array is passed over once per quantity
+    it enters."""
     za = np.asarray(za, dtype=float)
-    zf = np.asarray(zf, dtype=float)
-    diff = za - zf
-    abs_f = np.abs(zf)
-    peak = np.max(abs_f, axis=-1)
-    sum_f = np.sum(abs_f, axis=-1)
-    Zd = sfft.rfft(diff, axis=-1)[..., 1:]
-    Zf = sfft.rfft(zf, axis=-1)[..., 1:]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        e_t = np.mean(np.abs(diff), axis=-1) / peak
-        e_f = np.mean(np.abs(Zd), axis=-1) / np.max(np.abs(Zf), axis=-1)
-        nrms = (sum_f - np.sum(np.abs(za), axis=-1)) / sum_f
-        rel = np.sqrt(np.einsum("...i,...i->...", diff, diff)
-                      / np.einsum("...i,...i->...", zf, zf))
-    return {"e_t": e_t, "e_f": e_f, "nrms_eq323": nrms, "rel_rms": rel}
+    Za = sfft.rfft(za, axis=-1)[..., 1:]
+    sum_a = np.sum(np.abs(za), axis=-1)
+    out = []
+    for zf in references:
+        zf = np.asarray(zf, dtype=float)
+        diff = za - zf
+        abs_f = np.abs(zf)
+        peak = np.max(abs_f, axis=-1)
+        sum_f = np.sum(abs_f, axis=-1)
+        Zf = sfft.rfft(zf, axis=-1)[..., 1:]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            e_t = np.mean(np.abs(diff), axis=-1) / peak
+            e_f = np.mean(np.abs(Za - Zf), axis=-1) / np.max(np.abs(Zf), axis=-1)
+            nrms = (sum_f - sum_a) / sum_f
+            rel = np.sqrt(np.einsum("...i,...i->...", diff, diff)
+                          / np.einsum("...i,...i->...", zf, zf))
+        out.append({"e_t": e_t, "e_f": e_f, "nrms_eq323": nrms, "rel_rms": rel})
+    return out
 
 
 def peak_rms(x: np.ndarray) -> tuple[float, float]:
@@ -55,13 +63,22 @@ class FloorErrors:
 
     @classmethod
     def compare(cls, names: list[str], za: np.ndarray, zf: np.ndarray) -> FloorErrors:
-        m = error_metrics(za, zf)
-        rows = []
-        for i, name in enumerate(names):
-            quantity, floor = name.split(":")
-            rows.append({"floor": int(floor), "quantity": quantity,
-                         **{k: _finite(v[i]) for k, v in m.items()}})
-        return cls(rows)
+        """Errors of the outputs ``za`` (rows named ``names``, ``"quantity:floor"``) against
+        ``zf``."""
+        return cls.compare_each(names, za, [zf])[0]
+
+    @classmethod
+    def compare_each(cls, names: list[str], za: np.ndarray, references) -> list[FloorErrors]:
+        """:meth:`compare` against each of ``references``, ``za``'s DFT computed once."""
+        out = []
+        for m in error_metrics_each(za, references):
+            rows = []
+            for i, name in enumerate(names):
+                quantity, floor = name.split(":")
+                rows.append({"floor": int(floor), "quantity": quantity,
+                             **{k: _finite(v[i]) for k, v in m.items()}})
+            out.append(cls(rows))
+        return out
 
     def get(self, floor: int, quantity: str) -> dict:
         for row in self.rows:
