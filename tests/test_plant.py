@@ -143,3 +143,19 @@ def test_hmd_device_acceleration_equals_the_command():
     # force output of an HMD is m · ü_h
     force = plant.frequency_response(OMEGA, outputs=["force"])
     np.testing.assert_array_equal(force, 1500.0)
+
+
+@pytest.mark.parametrize("exciter", [LMS(500.0, 4), ATMD(500.0, 4, freq_hz=1.4)])
+def test_discrete_matrices_are_those_of_cont2discrete_foh_whatever_the_kernel(exciter):
+    # The modal kernel computes the FOH matrices only when asked (the QP refinement asks); they
+    # must be the ones scipy's FOH gives, state ξ = x − Γu, on either kernel.
+    import scipy.signal as sig
+
+    plant = exciter.couple(damped_chain())
+    Ad, Bd, Cd, Dd, _ = sig.cont2discrete((plant.A, plant.B, plant.C, plant.D), 0.01,
+                                          method="foh")
+    for kernel in ("auto", "state_space"):
+        d = plant.with_kernel(kernel).discretize(0.01)
+        assert d.n_states == plant.n_states
+        for got, ref in ((d.Ad, Ad), (d.Bd, Bd), (d.Cd, Cd), (d.Dd, Dd)):
+            np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
