@@ -14,7 +14,7 @@ b76    the 76-story benchmark (shared data; skipped with a message when absent),
 Three ways of doing the same job, timed in the same run (best of N, interleaved):
 
 ours        :func:`shakerdesign.pipeline.run_design` as shipped (modal kernels where exact).
-state space the same pipeline with every plant on ``kernel="state_space"``: complex-Schur
+state space the same pipeline with every plant on the state-space kernel: complex-Schur
             frequency responses and the FOH state recursion (the path before the modal form).
 reference   for the 76-story LMS only: ``benchmarks/modal_reference.py``, the same design and
             verification written by hand in modal form with numpy/scipy (the yardstick of
@@ -41,11 +41,11 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 from shakerdesign.errors import InputError  # noqa: E402
-from shakerdesign.exciters import HMD, _Exciter  # noqa: E402
+from shakerdesign.exciters import HMD  # noqa: E402
 from shakerdesign.loads import as_load  # noqa: E402
 from shakerdesign.loads.groundmotion import kanai_tajimi  # noqa: E402
 from shakerdesign.pipeline import run_design  # noqa: E402
-from shakerdesign.plant import parse_output  # noqa: E402
+from shakerdesign.plant import DiscretePlant, StateSpacePlant, parse_output  # noqa: E402
 
 G0 = 9.80665
 BUDGET_S = 0.25  # issue 15: benchmark76 LMS design + verification, in-process
@@ -55,17 +55,13 @@ COMMAND_AGREEMENT = 1e-8
 
 @contextmanager
 def state_space_kernels():
-    """Every plant the pipeline builds computed on the state-space path (``kernel="state_space"``),
-    through the same pipeline code: the baseline is the present path, not a re-implementation."""
+    """Every plant computed on the state-space path while inside (as ``kernel="state_space"``
+    does for one plant), through the same pipeline code: the baseline is the present path, not
+    a re-implementation, whatever builds the plants."""
     from unittest import mock
 
-    import shakerdesign.pipeline as pipeline
-
-    couple, build = _Exciter.couple, pipeline.building_plant
-    with mock.patch.object(_Exciter, "couple",
-                           lambda self, model: couple(self, model).with_kernel("state_space")), \
-            mock.patch.object(pipeline, "building_plant",
-                              lambda *a, **k: build(*a, **k).with_kernel("state_space")):
+    with mock.patch.object(StateSpacePlant, "modal", lambda self: None), \
+            mock.patch.object(DiscretePlant, "_modal", lambda self: None):
         yield
 
 
