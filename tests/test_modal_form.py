@@ -212,3 +212,32 @@ def test_benchmark76_lms_modal_and_state_space_paths_agree_to_the_models_conditi
     for i, out in enumerate(names):
         np.testing.assert_allclose(y[i], y_ref[i], rtol=0, atol=2e-7 * np.abs(y_ref[i]).max(),
                                    err_msg=out)
+
+
+@pytest.mark.parametrize("exciter", [LMS(500.0, 4), ATMD(500.0, 4, freq_hz=1.4), HMD(500.0, 4)])
+def test_whole_design_and_verification_are_the_same_on_either_kernel(exciter, monkeypatch):
+    # run_design end to end (target response, proposed bands, command, every floor's errors),
+    # once as shipped and once with every plant forced onto the state-space path. Measured:
+    # commands 4.5e-13 of the peak apart (LMS, HMD), 3.6e-11 (ATMD); errors 1e-13 .. 3e-11.
+    from shakerdesign.loads.groundmotion import kanai_tajimi
+    from shakerdesign.pipeline import run_design
+    from shakerdesign.plant import DiscretePlant
+
+    model = damped_chain(classical=False)
+    load = kanai_tajimi(15.0, 100.0, pga=2.0, seed=5)
+    kwargs = dict(bands="auto", band_limit_hz=(1.0, None), envelope_s=(1.0, 2.0))
+    ours = run_design(model, exciter, load, ["4:acceleration"], **kwargs)
+    monkeypatch.setattr(StateSpacePlant, "modal", lambda self: None)
+    monkeypatch.setattr(DiscretePlant, "_modal", lambda self: None)
+    ref = run_design(model, exciter, load, ["4:acceleration"], **kwargs)
+    assert ref.exciter_plant._modal() is None
+    # the same zeros (one pencil), the same poles to rounding: the same notches
+    np.testing.assert_allclose(ours.design.bands_rad_s, ref.design.bands_rad_s, rtol=1e-12)
+    a, b = ours.design.command, ref.design.command
+    assert a.size == b.size
+    np.testing.assert_allclose(a, b, rtol=0, atol=1e-10 * np.abs(b).max())
+    np.testing.assert_allclose(ours.response_command, ref.response_command, rtol=0,
+                               atol=1e-10 * np.abs(ref.response_command).max())
+    for mine, theirs in zip(ours.errors.rows, ref.errors.rows, strict=True):
+        for key in ("e_t", "e_f", "rel_rms"):
+            assert mine[key] == pytest.approx(theirs[key], rel=1e-9, abs=1e-15), (mine, key)
