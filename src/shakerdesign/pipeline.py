@@ -601,18 +601,20 @@ def verify_command(model, exciter, load, design: CommandDesign, exciter_d: Discr
     """
     n_rec, n_pre = design.n_record, design.n_preroll
     with progress.step(f"verification ({design.command.size} samples)"):
-        y_cmd = exciter_d.simulate(design.command[None, :])
-        rows = exciter_d.rows(floor_outputs)
-        resp_cmd = y_cmd[rows, n_pre : n_pre + n_rec]
+        device_names = [n for n in ("stroke", "stroke_velocity", "device_acceleration", "force",
+                                    "effective_force") if n in exciter_d.outputs]
+        y_cmd = exciter_d.simulate(design.command[None, :],
+                                   outputs=list(floor_outputs) + device_names)
+        resp_cmd = y_cmd[: len(floor_outputs), n_pre : n_pre + n_rec]
         resp_load = y_all[:, :n_rec]
-        errors = FloorErrors.compare(floor_outputs, resp_cmd, resp_load)
         banded = bool(design.bands_rad_s) or design.band_limit is not None
         resp_band = band_limit_response(y_all, design) if banded else None
-        errors_band = (FloorErrors.compare(floor_outputs, resp_cmd, resp_band)
-                       if resp_band is not None else None)
-        device: dict[str, np.ndarray] = {name: y_cmd[exciter_d.outputs.index(name)]
-                  for name in ("stroke", "stroke_velocity", "device_acceleration", "force",
-                               "effective_force") if name in exciter_d.outputs}
+        # one FFT of the response for both references
+        errors, *rest = FloorErrors.compare_each(
+            floor_outputs, resp_cmd, [resp_load] + ([resp_band] if resp_band is not None else []))
+        errors_band = rest[0] if rest else None
+        device: dict[str, np.ndarray] = dict(zip(device_names, y_cmd[len(floor_outputs):],
+                                                 strict=True))
     return DesignResult(model, exciter, load, design, exciter_d, floor_outputs, resp_load,
                         resp_cmd, resp_band, device, errors, errors_band, y_all,
                         dict(progress.timings), refinement)
