@@ -13,7 +13,7 @@ This module provides
 - :func:`fit_rational`, an ``invfreqs`` equivalent: Levi's linearised least squares (refined by
   a few Sanathanan–Koerner re-weightings), then Levenberg–Marquardt damped Gauss–Newton on the
   true complex error, with a stability guard;
-- :class:`RationalFit`, the fitted s-domain transfer function with its fit errors over the band,
+- :class:`TransferFunctionFit`, the fitted s-domain transfer function with its fit errors over the band,
   its evaluation, inverse, discretisation and filtering;
 - :class:`ActuatorModel`, a forward fit (V → m/s^2) and a directly fitted inverse (m/s^2 → V),
   saved as ``actuator.json``, turning a designed HMD acceleration into the voltage command;
@@ -33,9 +33,10 @@ from scipy import signal
 
 from ._json import jsonable as _plain
 from .errors import InputError
+from .fe_update.rational import levy_sk
 
 __all__ = [
-    "RationalFit",
+    "TransferFunctionFit",
     "fit_rational",
     "ActuatorModel",
     "fit_actuator",
@@ -69,7 +70,7 @@ def _fit_errors(h_fit: np.ndarray, h: np.ndarray) -> dict[str, float]:
 
 
 @dataclass
-class RationalFit:
+class TransferFunctionFit:
     """A continuous transfer function B(s)/A(s) fitted to a frequency response.
 
     Attributes
@@ -161,7 +162,7 @@ class RationalFit:
         }
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any], where: str = "rational fit") -> RationalFit:
+    def from_dict(cls, d: dict[str, Any], where: str = "rational fit") -> TransferFunctionFit:
         """Inverse of :meth:`to_dict`; InputError naming ``where`` and the key when invalid."""
         if not isinstance(d, dict):
             raise InputError(f"{where}: expected an object with 'num', 'den' and 'band_hz'")
@@ -199,7 +200,7 @@ class RationalFit:
         fit.stable = bool(np.all(fit.poles.real < 0))
         return fit
 
-    def inverse(self, *, reflect_zeros: bool | None = False) -> RationalFit:
+    def inverse(self, *, reflect_zeros: bool | None = False) -> TransferFunctionFit:
         """1/H: numerator and denominator swapped (errors are not carried over).
 
         Only a fit with equal orders has a proper inverse: the inverse of a strictly proper fit
@@ -231,7 +232,7 @@ class RationalFit:
         new_den = np.real(np.poly(zeros))
         # keep the magnitude: |num| = |lead| · |prod(s - z)| is unchanged by the reflection
         new_num = self.den / lead
-        return RationalFit(num=new_num, den=new_den, band_hz=self.band_hz,
+        return TransferFunctionFit(num=new_num, den=new_den, band_hz=self.band_hz,
                            stable=bool(np.all(np.roots(new_den).real < 0)), notes=notes)
 
     def _prewarped_zpk(self, fs: float, prewarp_hz: float):
@@ -305,7 +306,7 @@ def fit_rational(
     iterations: int = 30,
     stable: bool = True,
     sk_iterations: int = 5,
-) -> RationalFit:
+) -> TransferFunctionFit:
     """Fit B(s)/A(s) (degrees ``nb``, ``na``; A monic) to a frequency response: ``invfreqs``.
 
     Parameters
@@ -332,7 +333,7 @@ def fit_rational(
 
     Returns
     -------
-    RationalFit
+    TransferFunctionFit
 
     Notes
     -----
@@ -385,21 +386,9 @@ def fit_rational(
         return float(np.sum(np.abs(r) ** 2)), r
 
     # (1) Levi's linearised least squares, refined by Sanathanan–Koerner re-weighting.
-    sk_w = np.ones_like(sqw)
-    theta = None
-    for _ in range(max(sk_iterations, 0) + 1):
-        rw = sqw * sk_w
-        m = np.hstack([vb, -h_b[:, None] * va]) * rw[:, None]
-        rhs = h_b * s**na * rw
-        m_ri = np.vstack([m.real, m.imag])
-        rhs_ri = np.concatenate([rhs.real, rhs.imag])
-        # Column scaling: an ill-conditioned column does not distort the others.
-        col = np.linalg.norm(m_ri, axis=0)
-        col[col == 0] = 1.0
-        sol, *_ = np.linalg.lstsq(m_ri / col, rhs_ri, rcond=None)
-        theta = sol / col
-        _, a = unpack(theta)
-        sk_w = 1.0 / np.maximum(np.abs(np.polyval(a, s)), 1e-12)
+    b_lin, a = levy_sk(s, h_b[None, :], sqw[None, :], nb, na,
+                       sk_iterations=max(sk_iterations, 0))
+    theta = np.concatenate([b_lin[0], a[1:]])
 
     b, a = unpack(theta)
     n_reflected = 0
@@ -455,7 +444,7 @@ def fit_rational(
     # Undo the frequency normalisation: s_n = s/ω_ref, and make A monic in s.
     num = b * omega_ref ** (na - np.arange(nb, -1, -1)).astype(float)
     den = a * omega_ref ** (na - np.arange(na, -1, -1)).astype(float)
-    fit = RationalFit(num=num, den=den, band_hz=(float(band[0]), float(band[1])),
+    fit = TransferFunctionFit(num=num, den=den, band_hz=(float(band[0]), float(band[1])),
                       n_reflected_poles=n_reflected, iterations=it_done, cost=cost)
     fit.stable = bool(na == 0 or np.all(fit.poles.real < 0))
     if n_reflected:
@@ -485,7 +474,7 @@ def _band_window(freq_hz: np.ndarray, band_hz: tuple[float, float], taper: float
     return win
 
 
-def _apply_tf_fft(fit: RationalFit, x: np.ndarray, fs: float, window_band, taper) -> np.ndarray:
+def _apply_tf_fft(fit: TransferFunctionFit, x: np.ndarray, fs: float, window_band, taper) -> np.ndarray:
     """x filtered by fit(jω)·W(ω) through a zero-padded FFT (two-sided, non-causal if needed).
 
     Evaluating the rational function on the jω axis gives the unique bounded (two-sided)
@@ -513,7 +502,7 @@ def _apply_tf_fft(fit: RationalFit, x: np.ndarray, fs: float, window_band, taper
     return y[..., n_pad:n_pad + n]
 
 
-def _consistent_inverse(forward: RationalFit, inverse_orders=None) -> RationalFit:
+def _consistent_inverse(forward: TransferFunctionFit, inverse_orders=None) -> TransferFunctionFit:
     """The compensator: the inverse of the forward fit itself, so G_fit·G_inv ≡ 1 in band.
 
     For equal orders it is the algebraic inverse (right-half-plane zeros of G kept: they are
@@ -537,7 +526,7 @@ def _consistent_inverse(forward: RationalFit, inverse_orders=None) -> RationalFi
     return inv
 
 
-def _dense(forward: RationalFit):
+def _dense(forward: TransferFunctionFit):
     f_lo, f_hi = forward.band_hz
     grid = np.geomspace(max(f_lo, 1e-3 * f_hi), f_hi, 400)
     return grid, 1.0 / forward(grid)
@@ -549,15 +538,15 @@ class ActuatorModel:
 
     Attributes
     ----------
-    forward : RationalFit
+    forward : TransferFunctionFit
         G_fit(s): command volts → HMD absolute acceleration (m/s^2 per V), fitted to the
         measured FRF over ``band_hz``.
-    inverse : RationalFit
+    inverse : TransferFunctionFit
         The compensator used by :meth:`command_voltage` (m/s^2 → V): the inverse of
         ``forward`` itself (exact for equal orders), so that G_fit·G_inv = 1 in the band.
         Its poles are G's zeros; those in the right half-plane are kept and realised
         anti-causally, which an offline command computation can do.
-    inverse_measured : RationalFit or None
+    inverse_measured : TransferFunctionFit or None
         The thesis's way (Eq. 2.35): 1/H measured, fitted directly with its own orders. Kept
         for Fig. 3.25 and as a check (its product with ``forward`` is ≈ 1 within both fits'
         errors), not used for the command: two independent fits of a noisy FRF disagree by
@@ -573,11 +562,11 @@ class ActuatorModel:
         Summary of the FRF estimate (nperseg, averages, channels, coherence in band, file).
     """
 
-    forward: RationalFit
-    inverse: RationalFit
+    forward: TransferFunctionFit
+    inverse: TransferFunctionFit
     fs: float
     band_hz: tuple[float, float]
-    inverse_measured: RationalFit | None = None
+    inverse_measured: TransferFunctionFit | None = None
     taper: float = 0.5
     frf: dict[str, Any] = field(default_factory=dict)
 
@@ -596,7 +585,7 @@ class ActuatorModel:
     def band_limited(self, accel, fs: float | None = None) -> np.ndarray:
         """The part of ``accel`` the actuator model can reproduce: the band window applied."""
         fs = self.fs if fs is None else fs
-        ones = RationalFit(num=[1.0], den=[1.0], band_hz=self.band_hz)
+        ones = TransferFunctionFit(num=[1.0], den=[1.0], band_hz=self.band_hz)
         return _apply_tf_fft(ones, accel, fs, self.band_hz, self.taper)
 
     def command_voltage(self, accel_cmd, fs: float | None = None) -> np.ndarray:
@@ -622,7 +611,7 @@ class ActuatorModel:
 
         ``method="frequency"`` evaluates G_fit(jω) exactly on the zero-padded record (no band
         window: the forward model is stable and causal); ``"filter"`` runs the bilinear
-        discrete filter of :meth:`RationalFit.to_discrete` (what a real-time rig would run;
+        discrete filter of :meth:`TransferFunctionFit.to_discrete` (what a real-time rig would run;
         its frequency warping adds a small error near the band's top).
         """
         fs = self.fs if fs is None else fs
@@ -705,12 +694,12 @@ def load_actuator(path) -> ActuatorModel:
     taper = data.get("taper", 0.5)
     if not isinstance(taper, (int, float)) or not 0 < taper < 1:
         raise InputError(f"{path}: taper: expected a number between 0 and 1")
-    forward = RationalFit.from_dict(data["forward"], f"{path}: forward")
+    forward = TransferFunctionFit.from_dict(data["forward"], f"{path}: forward")
     if not forward.stable:
         raise InputError(f"{path}: forward.den: the actuator model must be stable")
-    inverse = RationalFit.from_dict(data["inverse"], f"{path}: inverse")
+    inverse = TransferFunctionFit.from_dict(data["inverse"], f"{path}: inverse")
     measured = data.get("inverse_measured")
-    measured = None if measured is None else RationalFit.from_dict(
+    measured = None if measured is None else TransferFunctionFit.from_dict(
         measured, f"{path}: inverse_measured")
     return ActuatorModel(forward=forward, inverse=inverse, fs=fs,
                          band_hz=(float(band[0]), float(band[1])), inverse_measured=measured,

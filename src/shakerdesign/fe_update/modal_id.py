@@ -31,6 +31,7 @@ from scipy import signal
 
 from ..errors import InputError
 from .frf import FRFEstimate
+from .rational import levy_sk
 
 __all__ = [
     "ModeEstimate",
@@ -230,7 +231,7 @@ def half_power(freq: np.ndarray, mag: np.ndarray, ipk: int) -> tuple[float, floa
 # Rational-fraction fit
 # --------------------------------------------------------------------------------------------
 @dataclass
-class RationalFit:
+class CommonDenominatorFit:
     """A common-denominator rational fit H_i(s) = B_i(s) / A(s) over one band.
 
     Polynomials are in the scaled variable s / omega_c (highest power first); poles in rad/s.
@@ -262,7 +263,7 @@ def fit_rational_fraction(
     *,
     n_modes: int = 1,
     n_iter: int = 8,
-) -> RationalFit:
+) -> CommonDenominatorFit:
     """Fit H_i(s) = B_i(s) / A(s) with one denominator of order 2 n_modes for all outputs.
 
     Levy's linearisation B_i(s_k) - H_ik A(s_k) = 0 (A monic) is solved in weighted least
@@ -291,35 +292,9 @@ def fit_rational_fraction(
         raise InputError(f"rational fit: {n_f} frequency bins are too few for {n_modes} mode(s)")
     omega_c = 2 * np.pi * float(np.mean(freq))
     s = 2j * np.pi * freq / omega_c
-    vb = np.vander(s, nb)  # s^na ... s^0
-    va = np.vander(s, na + 1)[:, 1:]  # s^(na-1) ... s^0 (A is monic)
-    sk = np.ones(n_f)
-    a = None
-    for _ in range(n_iter):
-        rows = []
-        rhs = []
-        for i in range(n_out):
-            wi = (w[i] / sk)[:, None]
-            block = np.zeros((n_f, n_out * nb + na), dtype=complex)
-            block[:, i * nb : (i + 1) * nb] = vb
-            block[:, n_out * nb :] = -h[i][:, None] * va
-            rows.append(wi * block)
-            rhs.append(wi[:, 0] * h[i] * s**na)
-        mat = np.vstack(rows)
-        vec = np.concatenate(rhs)
-        mat_r = np.vstack([mat.real, mat.imag])
-        vec_r = np.concatenate([vec.real, vec.imag])
-        # Column scaling keeps the LS well conditioned whatever the FRF's magnitude.
-        scale = np.linalg.norm(mat_r, axis=0)
-        scale[scale == 0] = 1.0
-        theta = np.linalg.lstsq(mat_r / scale, vec_r, rcond=None)[0] / scale
-        a_new = np.concatenate([[1.0], theta[n_out * nb :]])
-        b = theta[: n_out * nb].reshape(n_out, nb)
-        a = a_new
-        sk = np.abs(np.polyval(a, s))
-        sk[sk < 1e-12] = 1e-12
+    b, a = levy_sk(s, h, w, na, na, sk_iterations=n_iter - 1)
     poles = np.roots(a) * omega_c
-    fit = RationalFit(omega_c=omega_c, a=a, b=b, poles=poles, freq=freq, residual=np.nan)
+    fit = CommonDenominatorFit(omega_c=omega_c, a=a, b=b, poles=poles, freq=freq, residual=np.nan)
     model = fit.evaluate(freq)
     fit.residual = float(
         np.sqrt(np.sum(w * np.abs(h - model) ** 2) / max(np.sum(w * np.abs(h) ** 2), 1e-300))
