@@ -44,6 +44,7 @@ __all__ = [
     "fit_rational_fraction",
     "mode_shape_from_residues",
     "identify_modes",
+    "identify_modes_peaks",
     "mac",
     "parse_band",
 ]
@@ -363,9 +364,15 @@ class ModeEstimate:
     complexity: float = float("nan")
     method: str = "rational-fraction"
     fit_band_hz: tuple[float, float] | None = None
+    flags: list[str] = field(default_factory=list)
+    n_stable: int = 0
+    coherence: float = float("nan")
 
     def to_dict(self) -> dict:
         return {
+            "flags": list(self.flags),
+            "n_stable": self.n_stable,
+            "coherence": self.coherence,
             "natural_freq_hz": self.natural_freq_hz,
             "damping_ratio": self.damping_ratio,
             "mode_shape": self.mode_shape.tolist(),
@@ -397,6 +404,14 @@ class ModalIdentification:
     nperseg: int
     n_averages: int
     n_bootstrap: int
+    method: str = "peaks"
+    band_hz: tuple[float, float] | None = None
+    channels: list = field(default_factory=list)
+    rejected: list = field(default_factory=list)
+    cross_check: list[str] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+    diagram: object = None
+    fit: object = None
 
     @property
     def natural_freq_hz(self) -> np.ndarray:
@@ -433,6 +448,15 @@ class ModalIdentification:
             "n_averages": self.n_averages,
             "n_bootstrap": self.n_bootstrap,
             "uncertainty": "COV = std/mean over a bootstrap of the Welch segments",
+            "identification_method": self.method,
+            "band_hz": None if self.band_hz is None else list(self.band_hz),
+            "mode_flags": [list(m.flags) for m in ms],
+            "n_stable_orders": [m.n_stable for m in ms],
+            "mode_coherence": [m.coherence for m in ms],
+            "channels": [c.to_dict() for c in self.channels],
+            "rejected_poles": [c.to_dict() for c in self.rejected],
+            "cross_check": list(self.cross_check),
+            "warnings": list(self.warnings),
         }
 
 
@@ -475,6 +499,63 @@ def _auto_bands(freq: np.ndarray, peaks: Sequence[float], half_width: float) -> 
 def identify_modes(
     spectra: SegmentSpectra | FRFEstimate,
     *,
+    method: str = "lscf",
+    n_modes: int | None = None,
+    bands: Sequence[tuple[float, float]] | None = None,
+    f_range: tuple[float, float] = (0.15, 8.0),
+    n_bootstrap: int = 50,
+    seed: int = 0,
+    dofs: Sequence | None = None,
+    progress: bool = False,
+    **options,
+) -> ModalIdentification:
+    """Identify natural frequencies, damping ratios and mode shapes from measured FRFs.
+
+    Parameters
+    ----------
+    spectra : SegmentSpectra or FRFEstimate
+        Segment spectra (enables the bootstrap COV) or an already averaged FRF.
+    method : {"lscf", "peaks"}
+        ``"lscf"`` (default): the stabilisation-diagram method of :mod:`.polymax` with the peak
+        picking as a cross-check; ``"peaks"``: peak picking with band fits alone
+        (:func:`identify_modes_peaks`; with ``bands`` always this one).
+    n_modes : int, optional
+        Most modes to keep (default: one per live output).
+    bands : list of (f1, f2), optional
+        One mode per band (Hz), peak-picking method.
+    f_range : (f1, f2)
+        Band searched, Hz (the thesis used 0.15-8 Hz).
+    n_bootstrap : int
+        Bootstrap resamples of the segments for the COV (0 to skip).
+    seed : int
+        Seed of the bootstrap.
+    dofs : sequence, optional
+        Floor label of every output.
+    progress : bool
+        Progress lines on stderr.
+    **options
+        ``settings`` (:class:`.polymax.LSCFSettings`) for ``"lscf"``; ``half_width`` and
+        ``fit`` for ``"peaks"``.
+
+    Returns
+    -------
+    ModalIdentification
+    """
+    if method == "peaks" or bands:
+        return identify_modes_peaks(spectra, n_modes=n_modes, bands=bands, f_range=f_range,
+                                    n_bootstrap=n_bootstrap, seed=seed, dofs=dofs, **options)
+    if method != "lscf":
+        raise InputError(f"identification method {method!r}; expected 'lscf' or 'peaks'")
+    from .polymax import identify_modes_lscf
+
+    return identify_modes_lscf(spectra, n_modes=n_modes, f_range=f_range,
+                               n_bootstrap=n_bootstrap, seed=seed, dofs=dofs,
+                               progress=progress, **options)
+
+
+def identify_modes_peaks(
+    spectra: SegmentSpectra | FRFEstimate,
+    *,
     n_modes: int | None = None,
     bands: Sequence[tuple[float, float]] | None = None,
     f_range: tuple[float, float] = (0.15, 8.0),
@@ -483,8 +564,9 @@ def identify_modes(
     n_bootstrap: int = 50,
     seed: int = 0,
     dofs: Sequence | None = None,
+    bootstrap_modes: Sequence[int] | None = None,
 ) -> ModalIdentification:
-    """Identify natural frequencies, damping ratios and mode shapes from measured FRFs.
+    """Peak picking with band fits (the cross-check of the LSCF method, and its fallback).
 
     Parameters
     ----------
@@ -505,6 +587,8 @@ def identify_modes(
         mode is fitted per band.
     n_bootstrap : int
         Bootstrap resamples of the segments for the COV (0 to skip).
+    bootstrap_modes : sequence of int, optional
+        Indices (0-based, in frequency order) of the modes the bootstrap refits (default all).
 
     Returns
     -------
@@ -568,6 +652,8 @@ def identify_modes(
             for k, (ipk, band, mode, (fit_band, n_fit)) in enumerate(
                 zip(peaks, use_bands, modes, fit_plan, strict=True)
             ):
+                if bootstrap_modes is not None and k not in bootstrap_modes:
+                    continue
                 if mode.method.startswith("rational-fraction"):
                     _, pole = _fit_band(frf_b, fit_band, band, mode.natural_freq_hz,
                                         n_modes=n_fit, n_iter=5)
@@ -590,6 +676,8 @@ def identify_modes(
         nperseg=frf.nperseg,
         n_averages=frf.n_averages,
         n_bootstrap=int(n_bootstrap),
+        method="peaks",
+        band_hz=(float(f_range[0]), float(f_range[1])),
     )
 
 

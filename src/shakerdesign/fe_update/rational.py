@@ -18,6 +18,20 @@ import numpy as np
 __all__ = ["levy_sk"]
 
 
+def _solve_ls(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Least squares min |a x - b|: normal equations when ``a`` is well conditioned, else SVD.
+
+    The Gram matrix is small (parameters x parameters) and cheap to factor, while the SVD of the
+    tall matrix is what costs time; the normal equations square the condition number, so they
+    are used only up to cond(a)^2 = 1e10 (8 significant digits kept of 16).
+    """
+    gram = a.T @ a
+    eig = np.linalg.eigvalsh(gram)
+    if eig[0] > 1e-10 * eig[-1]:
+        return np.linalg.solve(gram, a.T @ b)
+    return np.linalg.lstsq(a, b, rcond=None)[0]
+
+
 def levy_sk(
     s: np.ndarray,
     h: np.ndarray,
@@ -73,7 +87,7 @@ def levy_sk(
         # Column scaling keeps the problem well conditioned whatever the FRF's magnitude.
         col = np.linalg.norm(mat_r, axis=0)
         col[col == 0] = 1.0
-        theta = np.linalg.lstsq(mat_r / col, rhs_r, rcond=None)[0] / col
+        theta = _solve_ls(mat_r / col, rhs_r) / col
         b = theta[: n_out * (nb + 1)].reshape(n_out, nb + 1)
         a = np.concatenate([[1.0], theta[n_out * (nb + 1):]])
         sk = np.maximum(np.abs(np.polyval(a, s)), 1e-12)

@@ -1,0 +1,121 @@
+"""White-noise tests with known answers: a model and its exciter simulated like the real test.
+
+The HMD's absolute acceleration (the command of the coupled plant, Eq. 3.19) is band-limited
+white noise; the floors' absolute accelerations are simulated by the plant's exact FOH
+discretisation; every recorded channel gets independent Gaussian sensor noise of a given share
+of its own RMS. A channel can be made dead (a constant near zero, as a broken cable reads) or
+noisy (extra noise). The answer the identification must find is the model's own poles.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import signal
+
+from ..errors import InputError
+from ..model import BuildingModel
+from .testdata import TestRecord
+
+__all__ = ["KnownModes", "known_modes", "simulate_whitenoise_test"]
+
+
+@dataclass
+class KnownModes:
+    """The model's damped modes: frequencies |lambda| / 2 pi (Hz) and ratios -Re/|lambda|."""
+
+    natural_freq_hz: np.ndarray
+    damping_ratio: np.ndarray
+
+    def to_dict(self) -> dict:
+        return {"natural_freq_hz": self.natural_freq_hz.tolist(),
+                "damping_ratio": self.damping_ratio.tolist()}
+
+
+def known_modes(model: BuildingModel) -> KnownModes:
+    """Poles of the damped model (first-order form), upper half-plane, increasing frequency."""
+    if model.C is None:
+        raise InputError("known modes: the model has no damping matrix C")
+    n = model.n_dofs
+    m_inv = np.linalg.inv(model.M)
+    a = np.block([[np.zeros((n, n)), np.eye(n)], [-m_inv @ model.K, -m_inv @ model.C]])
+    lam = np.linalg.eigvals(a)
+    lam = lam[lam.imag > 0]
+    lam = lam[np.argsort(np.abs(lam))]
+    return KnownModes(np.abs(lam) / (2 * np.pi), -lam.real / np.abs(lam))
+
+
+def simulate_whitenoise_test(
+    model: BuildingModel,
+    *,
+    hmd_mass_kg: float = 1500.0,
+    hmd_floor: int = 5,
+    duration_s: float = 409.6,
+    fs: float = 100.0,
+    band_hz: tuple[float, float] = (0.1, 10.0),
+    accel_rms: float = 0.5,
+    noise: float = 0.05,
+    seed: int = 0,
+    dead: Sequence[str] = (),
+    noisy: Mapping[str, float] | None = None,
+) -> TestRecord:
+    """A white-noise test through the HMD on ``model``, recorded like ``whitenoise_01``.
+
+    Parameters
+    ----------
+    model : BuildingModel
+        The test building (with damping).
+    hmd_mass_kg, hmd_floor : float, int
+        The HMD's moving mass (kg) and its floor.
+    duration_s, fs : float
+        Record length (s) and sampling rate (Hz); defaults those of ``whitenoise_01``.
+    band_hz : (f_lo, f_hi)
+        Band of the white-noise HMD acceleration (4th-order Butterworth band-pass), Hz.
+    accel_rms : float
+        RMS of the HMD acceleration, m/s^2.
+    noise : float
+        Sensor noise of every channel as a share of its RMS (0.05 = 5 %).
+    seed : int
+        Seed of the excitation and the noise.
+    dead : sequence of str
+        Channels recorded dead: a constant offset with 1e-6 m/s^2 of noise.
+    noisy : mapping str -> float
+        Channels with a larger noise share (e.g. ``{"floor2": 0.5}``).
+
+    Returns
+    -------
+    TestRecord
+        Channels ``hmd`` and ``floor1`` .. ``floorN`` (m/s^2), ``source["known_modes"]`` the
+        answer.
+    """
+    from ..exciters import HMD
+
+    n = int(round(duration_s * fs))
+    if n < 16:
+        raise InputError(f"simulated test: {duration_s} s at {fs} Hz is too short")
+    rng = np.random.default_rng(seed)
+    sos = signal.butter(4, band_hz, btype="bandpass", fs=fs, output="sos")
+    u = signal.sosfilt(sos, rng.standard_normal(n))
+    u *= accel_rms / np.std(u)
+    plant = HMD(hmd_mass_kg, hmd_floor).couple(model)
+    floors = [f"acceleration:{d}" for d in model.dofs]
+    disc = plant.select(outputs=floors).discretize(1.0 / fs)
+    y = disc.simulate(u[None, :])
+    names = ["hmd"] + [f"floor{d}" for d in model.dofs]
+    data = np.vstack([u, y])
+    noisy = dict(noisy or {})
+    for name in list(dead) + list(noisy):
+        if name not in names:
+            raise InputError(f"simulated test: no channel {name!r}; channels {names}")
+    for i, name in enumerate(names):
+        share = noisy.get(name, noise)
+        data[i] = data[i] + share * np.std(data[i]) * rng.standard_normal(n)
+        if name in dead:
+            data[i] = 1e-3 + 1e-6 * rng.standard_normal(n)
+    answer = known_modes(model)
+    return TestRecord(data=data, fs=fs, channels=names, units=["m/s^2"] * len(names),
+                      source={"simulated": True, "seed": int(seed), "noise": float(noise),
+                              "dead": list(dead), "noisy": noisy,
+                              "known_modes": answer.to_dict()})
