@@ -1,0 +1,224 @@
+"""Figures of the identification and the update (matplotlib, Agg, imported when drawing).
+
+- :func:`plot_stabilisation`: the stabilisation diagram over the FRF sum, selected modes marked;
+- :func:`plot_fit`: the fitted modal model over the measured FRFs (full band), the difference
+  drawn;
+- :func:`plot_mode_shapes`: the identified shapes against the floors, with their MAC matrix
+  (auto-MAC, or against a reference model's modes);
+- :func:`plot_identification`: |H1|, phase and coherence with the modes marked;
+- :func:`plot_update`: initial, measured and updated shapes (the thesis's Fig. 3.21).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .baruch import UpdateResult
+from .frf import FRFEstimate
+from .modal_id import ModalIdentification, mac, mode_indicator
+
+__all__ = ["plot_stabilisation", "plot_fit", "plot_mode_shapes", "plot_identification",
+           "plot_update"]
+
+_LABELS = {"o": ("new", "0.75", "."), "f": ("stable f", "tab:blue", "."),
+           "d": ("stable f, ζ", "tab:cyan", "."), "v": ("stable f, shape", "tab:green", "."),
+           "s": ("stable f, ζ, shape", "tab:red", "o")}
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, path) -> Path:
+    """Write the figure through a temporary name, then rename (no half-written file)."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".part")
+    fig.savefig(tmp, dpi=110, format=path.suffix.lstrip(".") or "png")
+    tmp.replace(path)
+    return path
+
+
+def plot_stabilisation(ident: ModalIdentification, frf: FRFEstimate, path) -> Path:
+    """Poles of every order (by stability label) over the coherence-weighted FRF sum."""
+    plt = _pyplot()
+    diagram = ident.diagram
+    if diagram is None:
+        raise ValueError("plot_stabilisation: the identification has no stabilisation diagram "
+                         "(method='peaks')")
+    fig, ax = plt.subplots(figsize=(10, 5.5))
+    for code, (label, colour, marker) in _LABELS.items():
+        xs, ys = [], []
+        for n, f, lab in zip(diagram.orders, diagram.freq_hz, diagram.label, strict=True):
+            for fi, li in zip(f, lab, strict=True):
+                if li == code:
+                    xs.append(fi)
+                    ys.append(n)
+        ax.plot(xs, ys, marker, color=colour, ms=5 if code == "s" else 3,
+                mfc="none" if code == "s" else colour, ls="none", label=label)
+    for m in ident.modes:
+        peaks_only = any("peaks" in f for f in m.flags)
+        ax.axvline(m.natural_freq_hz, color="k", ls="--" if peaks_only else "-", lw=0.8)
+        ax.annotate(f"{m.natural_freq_hz:.3f} Hz" + (" (peaks)" if peaks_only else ""),
+                    (m.natural_freq_hz, 1.0), xycoords=("data", "axes fraction"), rotation=90,
+                    fontsize=7, va="top", ha="right")
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel("model order")
+    ax.set_xlim(*diagram.band_hz)
+    twin = ax.twinx()
+    sel = frf.band(*diagram.band_hz)
+    twin.semilogy(frf.freq[sel], mode_indicator(frf)[sel], "k", lw=0.8, alpha=0.7)
+    twin.set_ylabel(f"FRF sum sqrt(Σ γ²|H1|²) ({frf.input_name} → outputs)")
+    ax.legend(fontsize=7, loc="lower right", ncol=3)
+    ax.set_title(f"LSCF stabilisation diagram (tolerances f {100 * diagram.tol_freq:g} %, "
+                 f"ζ {100 * diagram.tol_damping:g} %, MAC {diagram.tol_mac:g})")
+    fig.tight_layout()
+    out = _save(fig, path)
+    plt.close(fig)
+    return out
+
+
+def plot_fit(ident: ModalIdentification, frf: FRFEstimate, path) -> Path:
+    """Measured |H1| of every output, the fitted modal model and |measured − fitted|."""
+    plt = _pyplot()
+    if ident.fit is None or ident.band_hz is None:
+        raise ValueError("plot_fit: the identification has no fitted model (method='peaks')")
+    sel = frf.band(*ident.band_hz) & (frf.freq > 0)
+    f = frf.freq[sel]
+    rows = [frf.output_names.index(n) for n in ident.output_names]
+    model = ident.fit.evaluate(f)
+    n = len(rows)
+    fig, axes = plt.subplots(n, 1, figsize=(9, 1.9 * n + 1), sharex=True, squeeze=False)
+    for k, (ax, i) in enumerate(zip(axes[:, 0], rows, strict=True)):
+        ax.semilogy(f, np.abs(frf.h1[i, sel]), "k", lw=0.8, label="measured H1")
+        ax.semilogy(f, np.abs(model[k]), "r", lw=1.0, label="fitted model")
+        ax.semilogy(f, np.abs(frf.h1[i, sel] - model[k]), color="tab:orange", lw=0.6,
+                    label="|measured − fitted|")
+        for m in ident.modes:
+            ax.axvline(m.natural_freq_hz, color="0.6", ls=":", lw=0.7)
+        ax.set_ylabel(f"{ident.output_names[k]}\n|H1| (-)", fontsize=8)
+    axes[0, 0].legend(fontsize=7, loc="lower right", ncol=3)
+    axes[-1, 0].set_xlabel("frequency (Hz)")
+    fig.suptitle(f"LSFD model over the measured FRFs, {ident.band_hz[0]:.2f}-"
+                 f"{ident.band_hz[1]:.2f} Hz (residual {ident.modes[0].fit_residual:.3f})"
+                 if ident.modes else "LSFD model over the measured FRFs", fontsize=9)
+    fig.tight_layout()
+    out = _save(fig, path)
+    plt.close(fig)
+    return out
+
+
+def plot_mode_shapes(ident: ModalIdentification, path, reference: np.ndarray | None = None,
+                     reference_label: str = "model") -> Path:
+    """Shapes against the floors (integer ticks) and a MAC matrix panel.
+
+    Without ``reference``: the auto-MAC of the identified shapes (off-diagonal terms show how
+    distinct the modes are). With ``reference`` (n_dofs, m) mode shapes of a model on the same
+    DOFs: MAC(identified, reference), and the reference shapes drawn too.
+    """
+    plt = _pyplot()
+    shapes = ident.mode_shapes
+    m = shapes.shape[1]
+    floors = np.asarray(ident.dofs, dtype=float)
+    fig, axes = plt.subplots(1, m + 1, figsize=(2.1 * m + 3.6, 4.2),
+                             gridspec_kw={"width_ratios": [1] * m + [1.6]})
+    ref = None if reference is None else np.asarray(reference, dtype=float)
+    for k in range(m):
+        ax = axes[k]
+        phi = shapes[:, k] / np.max(np.abs(shapes[:, k]))
+        ax.plot(np.concatenate([[0.0], phi]), np.concatenate([[0.0], floors]), "k-o", ms=4,
+                label="identified")
+        if ref is not None and k < ref.shape[1]:
+            r = ref[:, k] / np.max(np.abs(ref[:, k]))
+            r = r * np.sign(r @ phi or 1.0)
+            ax.plot(np.concatenate([[0.0], r]), np.concatenate([[0.0], floors]), "b--x",
+                    ms=4, label=reference_label)
+        ax.axvline(0, color="0.7", lw=0.6)
+        ax.set_xlim(-1.15, 1.15)
+        ax.set_yticks(np.arange(0, int(floors.max()) + 1))
+        ax.set_title(f"mode {k + 1}\n{ident.modes[k].natural_freq_hz:.3f} Hz", fontsize=8)
+        ax.set_xlabel("shape (-)", fontsize=8)
+    axes[0].set_ylabel("floor")
+    axes[0].legend(fontsize=6, loc="upper left")
+    mat = mac(shapes, ref if ref is not None else shapes)
+    ax = axes[-1]
+    im = ax.imshow(mat, vmin=0, vmax=1, cmap="viridis", origin="lower")
+    for (i, j), v in np.ndenumerate(mat):
+        ax.text(j, i, f"{v:.2f}", ha="center", va="center", fontsize=6,
+                color="w" if v < 0.6 else "k")
+    ax.set_xticks(range(mat.shape[1]), [str(j + 1) for j in range(mat.shape[1])])
+    ax.set_yticks(range(mat.shape[0]), [str(i + 1) for i in range(mat.shape[0])])
+    ax.set_xlabel(f"{reference_label} mode" if ref is not None else "identified mode")
+    ax.set_ylabel("identified mode")
+    ax.set_title("MAC (-)", fontsize=8)
+    fig.colorbar(im, ax=ax, fraction=0.046)
+    fig.tight_layout()
+    out = _save(fig, path)
+    plt.close(fig)
+    return out
+
+
+def plot_identification(spectra, ident: ModalIdentification, path) -> Path:
+    """|H1|, phase and coherence of every output with the identified frequencies marked."""
+    plt = _pyplot()
+    frf = spectra.frf() if hasattr(spectra, "frf") else spectra
+    fmax = (ident.band_hz[1] if ident.band_hz else max(m.band_hz[1] for m in ident.modes))
+    sel = (frf.freq > 0) & (frf.freq <= fmax)
+    fig, ax = plt.subplots(3, 1, figsize=(9, 9), sharex=True)
+    for i, name in enumerate(frf.output_names):
+        ax[0].semilogy(frf.freq[sel], np.abs(frf.h1[i, sel]), lw=0.9, label=name)
+        ax[1].plot(frf.freq[sel], np.degrees(np.angle(frf.h1[i, sel])), lw=0.7)
+        ax[2].plot(frf.freq[sel], frf.coherence[i, sel], lw=0.7)
+    for k, m in enumerate(ident.modes, start=1):
+        for a in ax:
+            a.axvline(m.natural_freq_hz, color="k", ls=":", lw=0.8)
+        ax[0].annotate(f"{k}: {m.natural_freq_hz:.3f} Hz\nζ={100 * m.damping_ratio:.2f}%",
+                       (m.natural_freq_hz, 1.0), xycoords=("data", "axes fraction"),
+                       fontsize=7, va="top", ha="left")
+    ax[0].set_ylabel(f"|H1| ({frf.input_name} → floor) (-)")
+    ax[0].legend(fontsize=7, loc="lower right")
+    ax[1].set_ylabel("phase (deg)")
+    ax[2].set_ylabel("coherence (-)")
+    ax[2].set_xlabel("frequency (Hz)")
+    ax[2].set_ylim(0, 1.02)
+    fig.suptitle(f"H1 FRFs, nperseg={frf.nperseg}, {frf.n_averages} averages")
+    fig.tight_layout()
+    out = _save(fig, path)
+    plt.close(fig)
+    return out
+
+
+def plot_update(result: UpdateResult, path) -> Path:
+    """Mode shapes of the initial, measured and updated models (the thesis's Fig. 3.21)."""
+    plt = _pyplot()
+    m = result.modes_used
+    n = result.M.shape[0]
+    levels = np.arange(0, n + 1)
+
+    def prep(phi):
+        return np.concatenate([[0.0], phi / np.max(np.abs(phi))])
+
+    fig, axes = plt.subplots(1, m, figsize=(2.4 * m + 1, 4.2), sharey=True, squeeze=False)
+    for k, ax in enumerate(axes[0]):
+        ax.plot(prep(result.mode_shapes_initial[:, k]), levels, "b--o", ms=3, label="initial")
+        ax.plot(prep(result.mode_shapes_measured[:, k]), levels, "ko", ms=5, mfc="none",
+                label="measured")
+        ax.plot(prep(result.mode_shapes_updated[:, k]), levels, "r-x", ms=4, label="updated")
+        ax.axvline(0, color="0.7", lw=0.6)
+        ax.set_title(f"mode {k + 1}\n{result.natural_freq_hz_updated[k]:.3f} Hz, "
+                     f"MAC {result.mac[k, k]:.3f}", fontsize=8)
+        ax.set_xlim(-1.15, 1.15)
+        ax.set_xlabel("shape (-)", fontsize=8)
+    axes[0][0].set_yticks(levels)
+    axes[0][0].set_ylabel("floor")
+    axes[0][0].legend(fontsize=7, loc="lower left")
+    fig.tight_layout()
+    out = _save(fig, path)
+    plt.close(fig)
+    return out
