@@ -14,7 +14,7 @@ from shakerdesign.fe_update.baruch import (
     orthogonalize_modes,
     update_model,
 )
-from shakerdesign.fe_update.cli import read_modes_file
+from shakerdesign.fe_update.modes_file import read_modes_file
 from shakerdesign.fe_update.frf import estimate_frf
 from shakerdesign.fe_update.modal_id import (
     fit_rational_fraction,

@@ -10,11 +10,12 @@ state-space realisation).
 
 This module provides
 
-- :func:`fit_rational`, an ``invfreqs`` equivalent: Levi's linearised least squares (refined by
-  a few Sanathanan–Koerner re-weightings), then Levenberg–Marquardt damped Gauss–Newton on the
+- :func:`fit_rational`, an ``invfreqs`` equivalent: Levi's linearised least squares refined by
+  a few Sanathanan–Koerner re-weightings (the engine shared with the modal identification,
+  :func:`shakerdesign.fe_update.rational.levy_sk`), then Levenberg–Marquardt damped Gauss–Newton on the
   true complex error, with a stability guard;
-- :class:`TransferFunctionFit`, the fitted s-domain transfer function with its fit errors over the band,
-  its evaluation, inverse, discretisation and filtering;
+- :class:`TransferFunctionFit`, the fitted s-domain transfer function with its fit errors over
+  the band, its evaluation, inverse, discretisation and filtering;
 - :class:`ActuatorModel`, a forward fit (V → m/s^2) and a directly fitted inverse (m/s^2 → V),
   saved as ``actuator.json``, turning a designed HMD acceleration into the voltage command;
 - :func:`fit_actuator`, the whole identification from a command/acceleration record.
@@ -182,7 +183,7 @@ class TransferFunctionFit:
             raise InputError(f"{where}.band_hz: expected [f_lo, f_hi] with 0 <= f_lo < f_hi")
         if arrays["den"][0] == 0:
             raise InputError(f"{where}.den: leading coefficient is zero")
-        extras = {}
+        extras: dict[str, Any] = {}
         for key in ("mag_err_db_max", "mag_err_db_rms", "phase_err_deg_max",
                     "phase_err_deg_rms", "cost"):
             if d.get(key) is not None:
@@ -474,7 +475,8 @@ def _band_window(freq_hz: np.ndarray, band_hz: tuple[float, float], taper: float
     return win
 
 
-def _apply_tf_fft(fit: TransferFunctionFit, x: np.ndarray, fs: float, window_band, taper) -> np.ndarray:
+def _apply_tf_fft(fit: TransferFunctionFit, x: np.ndarray, fs: float, window_band,
+                  taper) -> np.ndarray:
     """x filtered by fit(jω)·W(ω) through a zero-padded FFT (two-sided, non-causal if needed).
 
     Evaluating the rational function on the jω axis gives the unique bounded (two-sided)
@@ -585,7 +587,7 @@ class ActuatorModel:
     def band_limited(self, accel, fs: float | None = None) -> np.ndarray:
         """The part of ``accel`` the actuator model can reproduce: the band window applied."""
         fs = self.fs if fs is None else fs
-        ones = TransferFunctionFit(num=[1.0], den=[1.0], band_hz=self.band_hz)
+        ones = TransferFunctionFit(num=np.ones(1), den=np.ones(1), band_hz=self.band_hz)
         return _apply_tf_fft(ones, accel, fs, self.band_hz, self.taper)
 
     def command_voltage(self, accel_cmd, fs: float | None = None) -> np.ndarray:

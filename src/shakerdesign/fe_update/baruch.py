@@ -171,6 +171,8 @@ class UpdateResult:
     mode_shapes_measured: np.ndarray
     mode_shapes_updated: np.ndarray
     dofs: list = field(default_factory=list)
+    matched_updated: list[int] = field(default_factory=list)
+    matched_initial: list[int] = field(default_factory=list)
 
     @property
     def modes_used(self) -> int:
@@ -186,6 +188,8 @@ class UpdateResult:
             "mac": np.diag(self.mac).tolist(),
             "mac_matrix": self.mac.tolist(),
             "mac_initial": np.diag(self.mac_initial).tolist(),
+            "updated_mode_of_measured": [i + 1 for i in self.matched_updated],
+            "initial_mode_of_measured": [i + 1 for i in self.matched_initial],
             "mode_shapes_updated": self.mode_shapes_updated.T.tolist(),
             "mode_shapes_measured": self.mode_shapes_measured.T.tolist(),
         }
@@ -194,6 +198,17 @@ class UpdateResult:
 def _modes(K, M):
     lam, phi = sla.eigh(K, M)
     return np.sqrt(np.clip(lam, 0, None)) / (2 * np.pi), phi
+
+
+def match_by_frequency(freq_model: np.ndarray, freq_meas: np.ndarray) -> list[int]:
+    """Index of the model mode nearest each measured frequency (each model mode used once)."""
+    free = list(range(len(freq_model)))
+    out = []
+    for f in np.asarray(freq_meas, dtype=float):
+        j = min(free, key=lambda i: abs(freq_model[i] - f))
+        free.remove(j)
+        out.append(j)
+    return out
 
 
 def _align(phi: np.ndarray, ref: np.ndarray) -> np.ndarray:
@@ -209,7 +224,9 @@ def update_model(K_a, M_a, phi_m, freq_hz_measured, *, method: str = "baruch",
 
     ``method="baruch"`` keeps M_a and updates K (Eqs. 3.15-3.16); ``"berman-nagy"`` first
     corrects M so that the (mass-scaled) measured modes are M-orthonormal, then applies Eq. 3.16
-    with the corrected mass. The measured modes are assumed to be the lowest ones, in order.
+    with the corrected mass. Each measured mode is compared with the updated model's mode at
+    its frequency (Baruch reproduces it exactly) and with the initial model's mode nearest in
+    frequency, so a measured set that skips a mode is compared correctly.
     """
     M_a, phi = _check_inputs(M_a, phi_m, K_a)
     K_a = np.asarray(K_a, dtype=float)
@@ -226,8 +243,12 @@ def update_model(K_a, M_a, phi_m, freq_hz_measured, *, method: str = "baruch",
     K = baruch_update(K_a, M, phi, f_meas)
     f0, phi0 = _modes(K_a, M_a)
     f1, phi1 = _modes(K, M)
-    phi_meas = _align(_scale_to_mass(phi, M), phi1[:, :m])
-    phi0 = _align(phi0, np.column_stack([phi_meas, phi0[:, m:]]))
+    i1 = match_by_frequency(f1, f_meas)
+    i0 = match_by_frequency(f0, f_meas)
+    phi_meas = _align(_scale_to_mass(phi, M), phi1[:, i1])
+    ref0 = phi0.copy()
+    ref0[:, i0] = phi_meas
+    phi0 = _align(phi0, ref0)
     return UpdateResult(
         M=M,
         K=K,
@@ -235,10 +256,12 @@ def update_model(K_a, M_a, phi_m, freq_hz_measured, *, method: str = "baruch",
         natural_freq_hz_initial=f0,
         natural_freq_hz_measured=f_meas,
         natural_freq_hz_updated=f1,
-        mac=mac(phi1[:, :m], phi_meas),
-        mac_initial=mac(phi0[:, :m], phi_meas),
+        mac=mac(phi1[:, i1], phi_meas),
+        mac_initial=mac(phi0[:, i0], phi_meas),
         mode_shapes_initial=phi0,
         mode_shapes_measured=phi_meas,
         mode_shapes_updated=phi1,
         dofs=list(dofs) if dofs is not None else list(range(1, M.shape[0] + 1)),
+        matched_updated=i1,
+        matched_initial=i0,
     )

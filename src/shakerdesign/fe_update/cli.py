@@ -1,38 +1,20 @@
 """``identify`` and ``update`` subcommands: a white-noise test -> modes.json -> updated model.
 
-Thin shell over :mod:`.testdata`, :mod:`.modal_id` and :mod:`.baruch`: parse, call, write, exit.
+Thin shell over :mod:`.identify` and :mod:`.update`: parse, call, print, exit.
 """
 
 from __future__ import annotations
 
-import argparse
-import json
+import sys
 from pathlib import Path
 
-import numpy as np
-
 from ..errors import InputError
-from .baruch import UpdateResult, update_model
-from .frf import lowpass
-from .modal_id import ModalIdentification, identify_modes, parse_band, segment_spectra
-from .testdata import PRESETS, read_test_data
+from .identify import IDENTIFY_OUTPUTS, identify_test, load_test, save_identification
+from .modal_id import parse_band
+from .testdata import PRESETS
+from .update import UPDATE_OUTPUTS, checked_update, default_modes, save_update
 
-__all__ = ["register", "read_modes_file", "plot_identification", "plot_update"]
-
-# Defaults of the tower preset (SOURCE.md): HMD absolute acceleration in, floor accelerations
-# out (Fig. 3.20), low-passed at 8 Hz, modes searched between 0.15 and 8 Hz.
-PRESET_SETTINGS = {
-    "tower5-whitenoise": {
-        "input": "hmd",
-        "outputs": ["floor1", "floor2", "floor3", "floor4", "floor5"],
-        "lowpass_hz": 8.0,
-        "f_range": (0.15, 8.0),
-    }
-}
-
-OUTPUTS_IDENTIFY = ("modes.json", "frf_coherence.png")
-OUTPUTS_UPDATE = ("updated_model.npz", "updated_M.txt", "updated_K.txt", "update.json",
-                  "mode_shapes.png")
+__all__ = ["register"]
 
 
 def _prepare_out(out: str, names, force: bool) -> Path:
@@ -61,249 +43,68 @@ def _parse_column(text: str) -> tuple[str, tuple]:
     return parts[0], (index, scale, unit)
 
 
-# --------------------------------------------------------------------------------------------
-# identify
-# --------------------------------------------------------------------------------------------
-def plot_identification(spectra, ident: ModalIdentification, path: Path) -> None:
-    """|H1|, phase and coherence of every output with the identified frequencies marked."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    frf = spectra.frf()
-    fmax = max(m.band_hz[1] for m in ident.modes) * 1.1
-    sel = (frf.freq > 0) & (frf.freq <= fmax)
-    fig, ax = plt.subplots(3, 1, figsize=(9, 9), sharex=True)
-    for i, name in enumerate(frf.output_names):
-        ax[0].semilogy(frf.freq[sel], np.abs(frf.h1[i, sel]), lw=0.9, label=name)
-        ax[1].plot(frf.freq[sel], np.degrees(np.angle(frf.h1[i, sel])), lw=0.7)
-        ax[2].plot(frf.freq[sel], frf.coherence[i, sel], lw=0.7)
-    for k, m in enumerate(ident.modes, start=1):
-        for a in ax:
-            a.axvline(m.natural_freq_hz, color="k", ls=":", lw=0.8)
-        ax[0].annotate(f"{k}: {m.natural_freq_hz:.3f} Hz\nζ={100 * m.damping_ratio:.2f}%",
-                       (m.natural_freq_hz, 1.0), xycoords=("data", "axes fraction"),
-                       fontsize=7, va="top", ha="left")
-    ax[0].set_ylabel(f"|H1| ({frf.input_name} → floor)")
-    ax[0].legend(fontsize=7, loc="lower right")
-    ax[1].set_ylabel("phase (deg)")
-    ax[2].set_ylabel("coherence")
-    ax[2].set_xlabel("frequency (Hz)")
-    ax[2].set_ylim(0, 1.02)
-    fig.suptitle(f"H1 FRFs, nperseg={frf.nperseg}, {frf.n_averages} averages")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
 def _identify(args) -> int:
-    if args.preset:
-        if args.preset not in PRESETS:
-            raise InputError(f"--preset {args.preset!r}; expected one of {', '.join(PRESETS)}")
-        record = PRESETS[args.preset](args.data)
-        settings = dict(PRESET_SETTINGS.get(args.preset, {}))
-    else:
-        if not args.column or args.fs is None:
-            raise InputError("identify: give --preset, or --fs and one --column per channel")
-        columns = dict(_parse_column(c) for c in args.column)
-        record = read_test_data(args.data, fs=args.fs, columns=columns,
-                                delimiter=args.delimiter, skip_header=args.skip_header)
-        settings = {"lowpass_hz": None, "f_range": (0.0, record.fs / 2)}
+    if args.nperseg < 8:
+        raise InputError(f"--nperseg {args.nperseg}: expected at least 8 samples")
+    if args.bootstrap < 0:
+        raise InputError(f"--bootstrap {args.bootstrap}: expected 0 or more resamples")
+    columns = dict(_parse_column(c) for c in args.column) if args.column else None
+    test, settings = load_test(args.data, preset=args.preset, fs=args.fs, columns=columns,
+                               delimiter=args.delimiter, skip_header=args.skip_header)
     input_name = args.input or settings.get("input")
     outputs = args.outputs.split(",") if args.outputs else settings.get("outputs")
-    if not input_name or not outputs:
-        raise InputError("identify: give --input NAME and --outputs NAME,NAME,... channels")
     lowpass_hz = args.lowpass if args.lowpass is not None else settings.get("lowpass_hz")
-    f_range = settings.get("f_range", (0.0, record.fs / 2))
-    if args.range:
-        f_range = parse_band(args.range)
-    x = record.channel(input_name)
-    y = np.vstack([record.channel(n) for n in outputs])
-    if lowpass_hz:
-        x, y = lowpass(x, record.fs, lowpass_hz), lowpass(y, record.fs, lowpass_hz)
+    f_range = parse_band(args.range) if args.range else settings.get("f_range")
     bands = [parse_band(b) for b in args.band] if args.band else None
-    spectra = segment_spectra(x, y, record.fs, nperseg=args.nperseg, input_name=input_name,
-                              output_names=outputs)
-    dofs = [int(n[5:]) if n.startswith("floor") and n[5:].isdigit() else i + 1
-            for i, n in enumerate(outputs)]
-    ident = identify_modes(spectra, n_modes=args.n_modes, bands=bands, f_range=f_range,
-                           fit=args.fit, n_bootstrap=args.bootstrap, dofs=dofs)
-    out = _prepare_out(args.out, OUTPUTS_IDENTIFY, args.force)
-    doc = ident.to_dict()
-    doc["source"] = record.to_dict()["source"]
-    doc["lowpass_hz"] = lowpass_hz
-    (out / "modes.json").write_text(json.dumps(doc, indent=2) + "\n")
-    plot_identification(spectra, ident, out / "frf_coherence.png")
+    out = _prepare_out(args.out, IDENTIFY_OUTPUTS, args.force)
+    run = identify_test(test, input_name=input_name, outputs=outputs, lowpass_hz=lowpass_hz,
+                        f_range=f_range, nperseg=args.nperseg, method=args.method,
+                        n_bootstrap=args.bootstrap, n_modes=args.n_modes, bands=bands,
+                        progress=not args.quiet)
+    paths = save_identification(run, out, uff=args.uff, figures=not args.no_figures)
+    ident = run.ident
     for k, m in enumerate(ident.modes, start=1):
+        flag = f"  [{'; '.join(m.flags)}]" if m.flags else ""
         print(f"mode {k}: {m.natural_freq_hz:.4f} Hz (COV {100 * m.freq_cov:.2f} %), "
               f"damping {100 * m.damping_ratio:.2f} % (COV {100 * m.damping_cov:.1f} %), "
-              f"fit residual {m.fit_residual:.3f}")
-    print(f"wrote {out / 'modes.json'}")
+              f"{m.method}{flag}")
+    for line in ident.warnings:
+        print(f"warning: {line}", file=sys.stderr)
+    for line in ident.cross_check:
+        print(f"cross-check: {line}")
+    print(f"wrote {', '.join(p.name for p in paths)} in {out} ({run.seconds:.1f} s)")
     return 0
 
 
-# --------------------------------------------------------------------------------------------
-# modes.json
-# --------------------------------------------------------------------------------------------
-def read_modes_file(path, n_dofs: int | None = None, use_modes=None) -> dict:
-    """Read and validate a ``modes.json`` (as written by ``identify`` or by hand).
-
-    Required keys: ``natural_freq_hz`` (list of positive numbers) and ``mode_shapes`` (one list
-    per mode, ``n_dofs`` finite values each, DOF order); optional ``dofs`` (floor labels) and
-    ``damping_ratio``. ``use_modes`` (1-based) selects a subset. Returns ``{"freq_hz": (m,),
-    "shapes": (n, m), "dofs": [...], "damping_ratio": (m,) or None}``.
-    """
-    path = Path(path)
-    if not path.exists():
-        raise InputError(f"{path}: modes file not found")
-    try:
-        doc = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{path}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
-    if not isinstance(doc, dict):
-        raise InputError(f"{path}: expected a JSON object with natural_freq_hz and mode_shapes")
-    for key in ("natural_freq_hz", "mode_shapes"):
-        if key not in doc:
-            raise InputError(f"{path}: missing key {key!r}")
-    try:
-        freq = np.asarray(doc["natural_freq_hz"], dtype=float)
-    except (TypeError, ValueError):
-        raise InputError(f"{path}: 'natural_freq_hz' must be a list of numbers") from None
-    if freq.ndim != 1 or freq.size == 0:
-        raise InputError(f"{path}: 'natural_freq_hz' must be a non-empty list of numbers")
-    for k, f in enumerate(freq):
-        if not np.isfinite(f) or f <= 0:
-            raise InputError(f"{path}: 'natural_freq_hz'[{k}] is {f}; expected a finite "
-                             "frequency > 0 Hz")
-    shapes = doc["mode_shapes"]
-    if not isinstance(shapes, list) or len(shapes) != freq.size:
-        n = len(shapes) if isinstance(shapes, list) else "no"
-        raise InputError(f"{path}: 'mode_shapes' has {n} modes but 'natural_freq_hz' has "
-                         f"{freq.size}; expected one shape list per frequency")
-    rows = []
-    for k, shape in enumerate(shapes):
-        try:
-            arr = np.asarray(shape, dtype=float)
-        except (TypeError, ValueError):
-            raise InputError(f"{path}: 'mode_shapes'[{k}] must be a list of numbers") from None
-        if arr.ndim != 1:
-            raise InputError(f"{path}: 'mode_shapes'[{k}] must be a flat list (one value a DOF)")
-        if n_dofs is not None and arr.size != n_dofs:
-            raise InputError(f"{path}: 'mode_shapes'[{k}] has {arr.size} values; the model has "
-                             f"{n_dofs} DOFs")
-        if rows and arr.size != rows[0].size:
-            raise InputError(f"{path}: 'mode_shapes'[{k}] has {arr.size} values, mode 1 has "
-                             f"{rows[0].size}")
-        if not np.all(np.isfinite(arr)):
-            raise InputError(f"{path}: 'mode_shapes'[{k}] has a non-finite value")
-        if not np.any(arr):
-            raise InputError(f"{path}: 'mode_shapes'[{k}] is all zeros")
-        rows.append(arr)
-    dofs = doc.get("dofs", list(range(1, rows[0].size + 1)))
-    if not isinstance(dofs, list) or len(dofs) != rows[0].size:
-        raise InputError(f"{path}: 'dofs' must list {rows[0].size} floor labels, one per value")
-    zeta = doc.get("damping_ratio")
-    if zeta is not None:
-        zeta = np.asarray(zeta, dtype=float)
-        if zeta.shape != freq.shape or not np.all(np.isfinite(zeta)):
-            raise InputError(f"{path}: 'damping_ratio' must have one finite value per mode")
-    order = np.arange(freq.size)
-    if use_modes is not None:
-        order = np.asarray(use_modes, dtype=int) - 1
-        if order.size == 0 or np.any(order < 0) or np.any(order >= freq.size):
-            raise InputError(f"{path}: modes {list(use_modes)} requested; the file has "
-                             f"modes 1..{freq.size}")
-    return {
-        "freq_hz": freq[order],
-        "shapes": np.column_stack(rows)[:, order],
-        "dofs": dofs,
-        "damping_ratio": None if zeta is None else zeta[order],
-        "modes_used": (order + 1).tolist(),
-    }
-
-
-# --------------------------------------------------------------------------------------------
-# update
-# --------------------------------------------------------------------------------------------
-def plot_update(result: UpdateResult, path: Path) -> None:
-    """Mode shapes of the initial, measured and updated models (the thesis's Fig. 3.21)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    m = result.modes_used
-    n = result.M.shape[0]
-    levels = np.arange(0, n + 1)
-
-    def prep(phi):
-        return np.concatenate([[0.0], phi / np.max(np.abs(phi))])
-
-    fig, axes = plt.subplots(1, m, figsize=(2.4 * m + 1, 4.2), sharey=True, squeeze=False)
-    for k, ax in enumerate(axes[0]):
-        ax.plot(prep(result.mode_shapes_initial[:, k]), levels, "b--o", ms=3, label="initial")
-        ax.plot(prep(result.mode_shapes_measured[:, k]), levels, "ko", ms=5, mfc="none",
-                label="measured")
-        ax.plot(prep(result.mode_shapes_updated[:, k]), levels, "r-x", ms=4, label="updated")
-        ax.axvline(0, color="0.7", lw=0.6)
-        ax.set_title(f"mode {k + 1}\n{result.natural_freq_hz_updated[k]:.3f} Hz, "
-                     f"MAC {result.mac[k, k]:.3f}", fontsize=8)
-        ax.set_xlim(-1.15, 1.15)
-    axes[0][0].set_ylabel("floor")
-    axes[0][0].legend(fontsize=7, loc="lower left")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
-def _load_model(args):
-    try:
-        from ..model import read_matrix
-    except ImportError:  # the model module is the lead's; fall back to a plain text reader
-        read_matrix = None
-    if read_matrix is not None:
-        M = read_matrix(args.mass, quantity="mass", unit=args.mass_unit)
-        K = read_matrix(args.stiffness, quantity="stiffness", unit=args.stiffness_unit)
-    else:  # pragma: no cover
-        from ..units import to_si
-
-        M = np.loadtxt(args.mass) * to_si("mass", args.mass_unit, "--mass-unit")
-        K = np.loadtxt(args.stiffness) * to_si("stiffness", args.stiffness_unit,
-                                               "--stiffness-unit")
-    if M.shape != K.shape or M.ndim != 2 or M.shape[0] != M.shape[1]:
-        raise InputError(f"{args.stiffness}: shape {K.shape} does not match the mass matrix "
-                         f"{M.shape}; expected both square and equal")
-    return M, K
-
-
 def _update(args) -> int:
-    M_a, K_a = _load_model(args)
-    use = None
+    from ..model import read_model
+    from .modes_file import read_modes_file
+    from .update import select_modes_subset
+
+    initial = read_model(args.mass, args.stiffness, mass_unit=args.mass_unit,
+                         stiffness_unit=args.stiffness_unit, name="initial model")
+    modes = read_modes_file(args.modes)
     if args.use_modes:
         try:
             use = [int(t) for t in args.use_modes.split(",")]
         except ValueError:
             raise InputError(f"--use-modes {args.use_modes!r}: expected e.g. 1,2,3") from None
-    modes = read_modes_file(args.modes, n_dofs=M_a.shape[0], use_modes=use)
-    result = update_model(K_a, M_a, modes["shapes"], modes["freq_hz"], method=args.method,
-                          dofs=modes["dofs"])
-    out = _prepare_out(args.out, OUTPUTS_UPDATE, args.force)
-    np.savez(out / "updated_model.npz", M=result.M, K=result.K, dofs=np.asarray(result.dofs))
-    np.savetxt(out / "updated_M.txt", result.M, fmt="%.10e", header="updated mass matrix, kg")
-    np.savetxt(out / "updated_K.txt", result.K, fmt="%.10e",
-               header="updated stiffness matrix, N/m")
-    doc = result.to_dict()
-    doc["modes_used"] = modes["modes_used"]
-    doc["modes_file"] = str(args.modes)
-    (out / "update.json").write_text(json.dumps(doc, indent=2) + "\n")
-    plot_update(result, out / "mode_shapes.png")
-    for k in range(result.M.shape[0]):
-        meas = (f"{result.natural_freq_hz_measured[k]:.4f}" if k < result.modes_used
-                else "   -  ")
-        mac_k = f"{result.mac[k, k]:.3f}" if k < result.modes_used else "  -  "
-        print(f"mode {k + 1}: initial {result.natural_freq_hz_initial[k]:.4f} Hz, measured "
-              f"{meas}, updated {result.natural_freq_hz_updated[k]:.4f} Hz, MAC {mac_k}")
+    else:
+        use = default_modes(modes)
+    modes = select_modes_subset(modes, use)
+    upd = checked_update(initial, modes, method=args.method, where=str(args.modes))
+    out = _prepare_out(args.out, UPDATE_OUTPUTS, args.force)
+    save_update(upd, out, modes_file=str(args.modes), figure=not args.no_figures)
+    res = upd.result
+    print(f"modes used: {', '.join(map(str, upd.modes_used))}"
+          + ("" if args.use_modes else " (chosen from the data: unflagged, coherent, real)"))
+    for k in range(res.modes_used):
+        i0, i1 = res.matched_initial[k], res.matched_updated[k]
+        print(f"measured {res.natural_freq_hz_measured[k]:.4f} Hz: initial mode {i0 + 1} "
+              f"{res.natural_freq_hz_initial[i0]:.4f} Hz, updated "
+              f"{res.natural_freq_hz_updated[i1]:.4f} Hz, MAC {upd.mac_measured[k]:.3f}")
+    print(f"updated frequencies (Hz): "
+          f"{', '.join(f'{f:.4f}' for f in res.natural_freq_hz_updated)}")
     print(f"wrote {out / 'updated_model.npz'}")
     return 0
 
@@ -313,34 +114,49 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "identify",
         help="identify modes (frequencies, damping, shapes) from a white-noise test",
-        description="Estimate H1 FRFs from one input channel to the floor channels, pick the "
-        "resonances, fit them (rational fraction) and write DIR/modes.json and FRF/coherence "
-        "figures.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        description="Estimate H1 FRFs from one input channel to the floor channels, identify "
+        "the modes (LSCF stabilisation diagram with automatic selection, peak picking as a "
+        "cross-check) and write DIR/modes.json, DIR/stabilisation.json and figures. DATA: a "
+        "text/CSV table with a column map, FILE.h5:/group, a preset layout, or a UFF58 file "
+        "(.uff/.unv: time records or FRFs).",
     )
-    p.add_argument("data", metavar="DATA", help="test record (text/CSV, or FILE.h5:/group)")
-    p.add_argument("--preset", choices=sorted(PRESETS), help="a known file layout")
-    p.add_argument("--fs", type=float, help="sampling rate, Hz (without --preset)")
+    p.add_argument("data", metavar="DATA", help="test record: text/CSV, FILE.h5:/group, or "
+                   "UFF58 (.uff/.unv)")
+    p.add_argument("--preset", choices=sorted(PRESETS), help="a known file layout "
+                   "(tower5-whitenoise: 100 Hz, the author's volt factors)")
+    p.add_argument("--fs", type=float, metavar="HZ", help="sampling rate, Hz (text tables "
+                   "without --preset)")
     p.add_argument("--column", action="append", metavar="NAME:INDEX[:SCALE[:UNIT]]",
-                   help="a channel: 0-based column, factor to SI, unit (repeat)")
-    p.add_argument("--delimiter", default=None, help="text delimiter (default whitespace)")
-    p.add_argument("--skip-header", type=int, default=0, help="header lines to skip")
+                   help="a channel of a DAQ table: 0-based column, factor from the stored "
+                   "value (e.g. V) to UNIT, the SI unit (repeat per channel)")
+    p.add_argument("--delimiter", default=None, help="text delimiter (whitespace if not "
+                   "given; ',' for .csv)")
+    p.add_argument("--skip-header", type=int, default=0, metavar="N",
+                   help="text lines to skip at the top (default 0)")
     p.add_argument("--input", help="input channel name (preset: hmd)")
-    p.add_argument("--outputs", help="comma-separated output channels in DOF order")
+    p.add_argument("--outputs", help="comma-separated output channels in floor order "
+                   "(preset: floor1..floor5)")
+    p.add_argument("--method", choices=["lscf", "peaks"], default="lscf",
+                   help="lscf: stabilisation diagram with automatic selection (default); "
+                   "peaks: peak picking with band fits")
     p.add_argument("--band", action="append", metavar="F1-F2",
-                   help="one mode per band, Hz (repeat); default: automatic peak picking")
-    p.add_argument("--range", metavar="F1-F2", help="automatic search range, Hz "
-                   "(preset: 0.15-8)")
-    p.add_argument("--n-modes", type=int, default=None,
-                   help="modes to pick automatically (default: one per output)")
-    p.add_argument("--nperseg", type=int, default=8192, help="Welch segment length")
-    p.add_argument("--lowpass", type=float, default=None, help="low-pass cutoff, Hz "
-                   "(preset: 8)")
-    p.add_argument("--fit", choices=["mdof", "sdof"], default="mdof",
-                   help="fit each mode with its neighbours (mdof) or alone (sdof)")
-    p.add_argument("--bootstrap", type=int, default=50,
-                   help="bootstrap resamples of the segments for the COV")
-    p.add_argument("--out", required=True, metavar="DIR")
+                   help="one mode per band, Hz (repeat; implies --method peaks)")
+    p.add_argument("--range", metavar="F1-F2", help="band searched, Hz (preset: 0.15-8; "
+                   "otherwise 0 to fs/2)")
+    p.add_argument("--n-modes", type=int, default=None, metavar="N",
+                   help="most modes to keep (if not given: one per live output)")
+    p.add_argument("--nperseg", type=int, default=8192, metavar="N",
+                   help="Welch segment length, samples (default 8192: 81.9 s at 100 Hz)")
+    p.add_argument("--lowpass", type=float, default=None, metavar="HZ",
+                   help="zero-phase low-pass cutoff, Hz (preset: 8)")
+    p.add_argument("--bootstrap", type=int, default=50, metavar="N",
+                   help="bootstrap resamples of the Welch segments for the COV (default 50; "
+                   "0 skips)")
+    p.add_argument("--uff", action="store_true", help="also write DIR/frf.uff (measured and "
+                   "fitted FRFs, coherence: UFF58) and DIR/modes.uff (UFF55)")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
     p.set_defaults(func=_identify)
 
@@ -348,16 +164,26 @@ def register(subparsers) -> None:
         "update",
         help="update a model's stiffness (Baruch) or mass (Berman-Nagy) from measured modes",
         description="Baruch & Bar-Itzhack's optimal update (thesis Eqs. 3.15-3.16): the "
-        "stiffness closest to the initial one that reproduces the measured modes exactly.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        "stiffness closest to the initial one that reproduces the measured modes exactly. "
+        "Refused (exit 2, nothing written) when the models fail their checks, the measured "
+        "set has duplicate modes or DOFs that are not floors, the units look wrong, or the "
+        "updated model does not reproduce the measured modes (MAC < 0.8) or moves a floor's "
+        "mass by more than 50 %%.",
     )
-    q.add_argument("--mass", required=True, metavar="F", help="initial mass matrix file")
-    q.add_argument("--stiffness", required=True, metavar="F", help="initial stiffness file")
-    q.add_argument("--mass-unit", default="kg", help="unit of the mass file (kg, t)")
-    q.add_argument("--stiffness-unit", default="N/m", help="unit of the stiffness file")
-    q.add_argument("--modes", required=True, metavar="modes.json")
-    q.add_argument("--use-modes", metavar="1,2,3", help="measured modes to use (default all)")
-    q.add_argument("--method", choices=["baruch", "berman-nagy"], default="baruch")
-    q.add_argument("--out", required=True, metavar="DIR")
+    q.add_argument("--mass", required=True, metavar="FILE", help="initial mass matrix file")
+    q.add_argument("--stiffness", required=True, metavar="FILE",
+                   help="initial stiffness matrix file")
+    q.add_argument("--mass-unit", default="kg", help="unit of the mass file: kg or t "
+                   "(default kg)")
+    q.add_argument("--stiffness-unit", default="N/m", help="unit of the stiffness file: N/m, "
+                   "kN/m or MN/m (default N/m)")
+    q.add_argument("--modes", required=True, metavar="modes.json",
+                   help="measured modes (as identify writes them)")
+    q.add_argument("--use-modes", metavar="1,2,3", help="1-based measured modes to use (if "
+                   "not given: the unflagged modes with coherence >= 0.3 and real shapes)")
+    q.add_argument("--method", choices=["baruch", "berman-nagy"], default="baruch",
+                   help="baruch: stiffness only (default); berman-nagy: mass, then stiffness")
+    q.add_argument("--no-figures", action="store_true", help="skip DIR/mode_shapes.png")
+    q.add_argument("--out", required=True, metavar="DIR", help="output folder")
     q.add_argument("--force", action="store_true", help="overwrite existing outputs")
     q.set_defaults(func=_update)

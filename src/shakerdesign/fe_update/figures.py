@@ -205,14 +205,18 @@ def plot_update(result: UpdateResult, path) -> Path:
         return np.concatenate([[0.0], phi / np.max(np.abs(phi))])
 
     fig, axes = plt.subplots(1, m, figsize=(2.4 * m + 1, 4.2), sharey=True, squeeze=False)
+    i0 = result.matched_initial or list(range(m))
+    i1 = result.matched_updated or list(range(m))
     for k, ax in enumerate(axes[0]):
-        ax.plot(prep(result.mode_shapes_initial[:, k]), levels, "b--o", ms=3, label="initial")
+        ax.plot(prep(result.mode_shapes_initial[:, i0[k]]), levels, "b--o", ms=3,
+                label="initial")
         ax.plot(prep(result.mode_shapes_measured[:, k]), levels, "ko", ms=5, mfc="none",
                 label="measured")
-        ax.plot(prep(result.mode_shapes_updated[:, k]), levels, "r-x", ms=4, label="updated")
+        ax.plot(prep(result.mode_shapes_updated[:, i1[k]]), levels, "r-x", ms=4,
+                label="updated")
         ax.axvline(0, color="0.7", lw=0.6)
-        ax.set_title(f"mode {k + 1}\n{result.natural_freq_hz_updated[k]:.3f} Hz, "
-                     f"MAC {result.mac[k, k]:.3f}", fontsize=8)
+        ax.set_title(f"measured {result.natural_freq_hz_measured[k]:.3f} Hz\nupdated mode "
+                     f"{i1[k] + 1}, MAC {result.mac[k, k]:.3f}", fontsize=8)
         ax.set_xlim(-1.15, 1.15)
         ax.set_xlabel("shape (-)", fontsize=8)
     axes[0][0].set_yticks(levels)

@@ -31,6 +31,7 @@ from scipy import signal
 
 from ..errors import InputError
 from .frf import FRFEstimate
+from .lscf import LSFDFit, StabilisationDiagram
 from .rational import levy_sk
 
 __all__ = [
@@ -410,8 +411,8 @@ class ModalIdentification:
     rejected: list = field(default_factory=list)
     cross_check: list[str] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
-    diagram: object = None
-    fit: object = None
+    diagram: StabilisationDiagram | None = None
+    fit: LSFDFit | None = None
 
     @property
     def natural_freq_hz(self) -> np.ndarray:
@@ -642,9 +643,9 @@ def identify_modes_peaks(
                 fit_band_hz=fit_band,
             )
         )
-    if n_bootstrap > 0 and spectra.n_segments > 1:
+    if n_bootstrap > 0 and isinstance(spectra, SegmentSpectra) and spectra.n_segments > 1:
         rng = np.random.default_rng(seed)
-        samples = [[] for _ in modes]
+        samples: list[list[tuple[float, float]]] = [[] for _ in modes]
         for _ in range(n_bootstrap):
             pick = rng.integers(0, spectra.n_segments, spectra.n_segments)
             frf_b = spectra.frf(pick)

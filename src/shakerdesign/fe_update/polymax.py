@@ -27,6 +27,7 @@ import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -272,7 +273,8 @@ def select_modes(
         total = np.abs(fit.evaluate([c.freq_hz]))[:, 0]
         c.contribution = float(np.max(term / np.maximum(total, 1e-300)))
         if not 0 < c.damping_ratio < settings.max_damping:
-            c.reason = f"damping {100 * c.damping_ratio:.2f} % outside 0..{100 * settings.max_damping:g} %"
+            c.reason = (f"damping {100 * c.damping_ratio:.2f} % outside "
+                        f"0..{100 * settings.max_damping:g} %")
         elif c.coherence < settings.min_coherence:
             c.reason = (f"not visible in the coherence (mean {c.coherence:.2f} over the "
                         f"half-power band < {settings.min_coherence:g})")
@@ -422,12 +424,12 @@ def identify_modes_lscf(
         power = np.mean(np.abs(segs.y[:, :, sel]) ** 2, axis=(0, 2))
     channels = check_channels(frf_all, band, power=power)
     warnings = []
-    keep = np.array([c.status != "dead" for c in channels])
-    for c in channels:
-        if c.status == "dead":
-            warnings.append(f"channel {c.name} is dead ({c.why}); left out of the fit")
-        elif c.status == "noisy":
-            warnings.append(f"channel {c.name} is noisy ({c.why}); kept with its low weight")
+    keep = np.array([ch.status != "dead" for ch in channels])
+    for ch in channels:
+        if ch.status == "dead":
+            warnings.append(f"channel {ch.name} is dead ({ch.why}); left out of the fit")
+        elif ch.status == "noisy":
+            warnings.append(f"channel {ch.name} is noisy ({ch.why}); kept with its low weight")
     if np.count_nonzero(keep) == 0:
         raise InputError("identify: every output channel is dead (no coherence with the input)")
     frf = _subset(frf_all, keep)
@@ -450,12 +452,12 @@ def identify_modes_lscf(
     matched: set[int] = set()
     for c in final:
         bw = _half_power_band(c.freq_hz, c.damping_ratio, df)
-        near = [(abs(p.natural_freq_hz - c.freq_hz), j) for j, p in enumerate(peak_modes)
-                if abs(p.natural_freq_hz - c.freq_hz) <= max(3 * bw, 0.03 * c.freq_hz)]
-        if not near:
+        close = [(abs(p.natural_freq_hz - c.freq_hz), j) for j, p in enumerate(peak_modes)
+                 if abs(p.natural_freq_hz - c.freq_hz) <= max(3 * bw, 0.03 * c.freq_hz)]
+        if not close:
             cross.append(f"{c.freq_hz:.4f} Hz: no peak of the composite FRF near this pole")
             continue
-        j = min(near)[1]
+        j = min(close)[1]
         matched.add(j)
         p = peak_modes[j]
         dfr = (p.natural_freq_hz - c.freq_hz) / c.freq_hz
@@ -465,7 +467,7 @@ def identify_modes_lscf(
                          f"({100 * dfr:+.1f} %), damping {100 * p.damping_ratio:.2f} % vs "
                          f"{100 * c.damping_ratio:.2f} %")
     coh = np.nan_to_num(frf.coherence)
-    added = []
+    added: list[tuple[int, Any, float]] = []
     for j, p in enumerate(peak_modes):
         if j in matched:
             continue
@@ -479,7 +481,7 @@ def identify_modes_lscf(
             cross.append(f"{p.natural_freq_hz:.4f} Hz: a resonance of the peaks (coherence "
                          f"{vis:.2f}) with no stable LSCF pole; kept from the peaks, flagged")
         else:
-            why = ("coherence %.2f" % vis) if vis < settings.min_coherence else (
+            why = f"coherence {vis:.2f}" if vis < settings.min_coherence else (
                 f"damping {100 * p.damping_ratio:.2f} %" if not plausible else "mode limit")
             cross.append(f"{p.natural_freq_hz:.4f} Hz: a peak with no stable LSCF pole, "
                          f"not kept ({why})")

@@ -18,20 +18,6 @@ import numpy as np
 __all__ = ["levy_sk"]
 
 
-def _solve_ls(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Least squares min |a x - b|: normal equations when ``a`` is well conditioned, else SVD.
-
-    The Gram matrix is small (parameters x parameters) and cheap to factor, while the SVD of the
-    tall matrix is what costs time; the normal equations square the condition number, so they
-    are used only up to cond(a)^2 = 1e10 (8 significant digits kept of 16).
-    """
-    gram = a.T @ a
-    eig = np.linalg.eigvalsh(gram)
-    if eig[0] > 1e-10 * eig[-1]:
-        return np.linalg.solve(gram, a.T @ b)
-    return np.linalg.lstsq(a, b, rcond=None)[0]
-
-
 def levy_sk(
     s: np.ndarray,
     h: np.ndarray,
@@ -70,25 +56,65 @@ def levy_sk(
     vb = s[:, None] ** np.arange(nb, -1, -1)  # s^nb ... s^0
     va = s[:, None] ** np.arange(na - 1, -1, -1)  # s^(na-1) ... s^0 (A is monic)
     n_par = n_out * (nb + 1) + na
+    nbb = nb + 1
     sk = np.ones(n_f)
     a = np.concatenate([[1.0], np.zeros(na)])
-    b = np.zeros((n_out, nb + 1))
+    b = np.zeros((n_out, nbb))
     for _ in range(max(int(sk_iterations), 0) + 1):
-        mat = np.zeros((n_out * n_f, n_par), dtype=complex)
-        rhs = np.zeros(n_out * n_f, dtype=complex)
+        # The equations of output o: [W vb, -W H_o va] theta_o = W H_o s^na. The least-squares
+        # normal matrix Re(A^H A) is built block by block (each output's rows touch only its
+        # own numerator and the shared denominator), which is much cheaper than the dense
+        # product of the mostly-zero stacked matrix.
+        w2 = (rw / sk[None, :]) ** 2  # (n_out, n_f)
+        hva = h[:, :, None] * va[None, :, :]  # (n_out, n_f, na)
+        rhs_c = h * s[None, :] ** na  # (n_out, n_f)
+        gram = np.zeros((n_par, n_par))
+        vec = np.zeros(n_par)
+        g_bb = np.einsum("of,fi,fj->oij", w2, vb.conj(), vb).real
+        g_ba = -np.einsum("of,fi,ofj->oij", w2, vb.conj(), hva).real
+        g_aa = np.einsum("of,ofi,ofj->ij", w2, hva.conj(), hva).real
+        v_b = np.einsum("of,fi,of->oi", w2, vb.conj(), rhs_c).real
+        v_a = -np.einsum("of,ofi,of->i", w2, hva.conj(), rhs_c).real
         for o in range(n_out):
-            wo = (rw[o] / sk)[:, None]
-            rows = slice(o * n_f, (o + 1) * n_f)
-            mat[rows, o * (nb + 1):(o + 1) * (nb + 1)] = wo * vb
-            mat[rows, n_out * (nb + 1):] = -wo * h[o][:, None] * va
-            rhs[rows] = wo[:, 0] * h[o] * s**na
-        mat_r = np.vstack([mat.real, mat.imag])
-        rhs_r = np.concatenate([rhs.real, rhs.imag])
-        # Column scaling keeps the problem well conditioned whatever the FRF's magnitude.
-        col = np.linalg.norm(mat_r, axis=0)
+            sl = slice(o * nbb, (o + 1) * nbb)
+            gram[sl, sl] = g_bb[o]
+            gram[sl, n_out * nbb:] = g_ba[o]
+            gram[n_out * nbb:, sl] = g_ba[o].T
+            vec[sl] = v_b[o]
+        gram[n_out * nbb:, n_out * nbb:] = g_aa
+        vec[n_out * nbb:] = v_a
+        # Column scaling keeps the problem well conditioned whatever the FRF's magnitude; the
+        # normal equations square the condition number, so beyond cond^2 = 1e10 the dense
+        # problem is solved by SVD instead.
+        col = np.sqrt(np.maximum(np.diag(gram), 0.0))
         col[col == 0] = 1.0
-        theta = _solve_ls(mat_r / col, rhs_r) / col
-        b = theta[: n_out * (nb + 1)].reshape(n_out, nb + 1)
-        a = np.concatenate([[1.0], theta[n_out * (nb + 1):]])
+        scaled = gram / np.outer(col, col)
+        eig = np.linalg.eigvalsh(scaled)
+        if eig[0] > 1e-10 * eig[-1]:
+            theta = np.linalg.solve(scaled, vec / col) / col
+        else:
+            theta = _dense_solve(s, h, rw / sk[None, :], vb, va, na)
+        b = theta[: n_out * nbb].reshape(n_out, nbb)
+        a = np.concatenate([[1.0], theta[n_out * nbb:]])
         sk = np.maximum(np.abs(np.polyval(a, s)), 1e-12)
     return b, a
+
+
+def _dense_solve(s, h, rw, vb, va, na) -> np.ndarray:
+    """The same least-squares problem by SVD of the stacked real matrix (ill-conditioned case)."""
+    n_out, n_f = h.shape
+    nbb = vb.shape[1]
+    n_par = n_out * nbb + va.shape[1]
+    mat = np.zeros((n_out * n_f, n_par), dtype=complex)
+    rhs = np.zeros(n_out * n_f, dtype=complex)
+    for o in range(n_out):
+        wo = rw[o][:, None]
+        rows = slice(o * n_f, (o + 1) * n_f)
+        mat[rows, o * nbb:(o + 1) * nbb] = wo * vb
+        mat[rows, n_out * nbb:] = -wo * h[o][:, None] * va
+        rhs[rows] = wo[:, 0] * h[o] * s**na
+    mat_r = np.vstack([mat.real, mat.imag])
+    rhs_r = np.concatenate([rhs.real, rhs.imag])
+    col = np.linalg.norm(mat_r, axis=0)
+    col[col == 0] = 1.0
+    return np.linalg.lstsq(mat_r / col, rhs_r, rcond=None)[0] / col

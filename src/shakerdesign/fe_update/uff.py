@@ -194,7 +194,7 @@ def write_uff58_records(path, record: TestRecord) -> Path:
 def write_uff55_modes(path, ident) -> Path:
     """Identified modes as dataset 55 (real normal modes; node = floor, x = the shape)."""
     pyuff = _pyuff()
-    nodes = np.asarray([int(d) for d in ident.dofs], dtype=float)
+    nodes = np.asarray([int(d) for d in ident.dofs], dtype=int)
     sets = []
     for k, m in enumerate(ident.modes):
         shape = np.asarray(m.mode_shape, dtype=float)

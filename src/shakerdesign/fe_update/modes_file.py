@@ -1,0 +1,111 @@
+"""``modes.json``: the measured modes an update reads (as ``identify`` writes them or by hand)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+
+__all__ = ["read_modes_file"]
+
+
+def read_modes_file(path, n_dofs: int | None = None, use_modes=None) -> dict:
+    """Read and validate a ``modes.json`` (as written by ``identify`` or by hand).
+
+    Required keys: ``natural_freq_hz`` (list of positive numbers) and ``mode_shapes`` (one list
+    per mode, ``n_dofs`` finite values each, DOF order); optional ``dofs`` (floor labels) and
+    ``damping_ratio``, and the per-mode ``mode_flags``, ``mode_coherence`` and
+    ``mode_complexity`` an ``identify`` run writes. ``use_modes`` (1-based) selects a subset.
+    Returns ``{"freq_hz": (m,), "shapes": (n, m), "dofs": [...], "damping_ratio": (m,) or
+    None, "modes_used": [...]}`` plus the whole file's ``*_all`` arrays and per-mode lists.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise InputError(f"{path}: modes file not found")
+    try:
+        doc = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{path}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
+    if not isinstance(doc, dict):
+        raise InputError(f"{path}: expected a JSON object with natural_freq_hz and mode_shapes")
+    for key in ("natural_freq_hz", "mode_shapes"):
+        if key not in doc:
+            raise InputError(f"{path}: missing key {key!r}")
+    try:
+        freq = np.asarray(doc["natural_freq_hz"], dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{path}: 'natural_freq_hz' must be a list of numbers") from None
+    if freq.ndim != 1 or freq.size == 0:
+        raise InputError(f"{path}: 'natural_freq_hz' must be a non-empty list of numbers")
+    for k, f in enumerate(freq):
+        if not np.isfinite(f) or f <= 0:
+            raise InputError(f"{path}: 'natural_freq_hz'[{k}] is {f}; expected a finite "
+                             "frequency > 0 Hz")
+    shapes = doc["mode_shapes"]
+    if not isinstance(shapes, list) or len(shapes) != freq.size:
+        n = len(shapes) if isinstance(shapes, list) else "no"
+        raise InputError(f"{path}: 'mode_shapes' has {n} modes but 'natural_freq_hz' has "
+                         f"{freq.size}; expected one shape list per frequency")
+    rows: list[np.ndarray] = []
+    for k, shape in enumerate(shapes):
+        try:
+            arr = np.asarray(shape, dtype=float)
+        except (TypeError, ValueError):
+            raise InputError(f"{path}: 'mode_shapes'[{k}] must be a list of numbers") from None
+        if arr.ndim != 1:
+            raise InputError(f"{path}: 'mode_shapes'[{k}] must be a flat list (one value a DOF)")
+        if n_dofs is not None and arr.size != n_dofs:
+            raise InputError(f"{path}: 'mode_shapes'[{k}] has {arr.size} values; the model has "
+                             f"{n_dofs} DOFs")
+        if rows and arr.size != rows[0].size:
+            raise InputError(f"{path}: 'mode_shapes'[{k}] has {arr.size} values, mode 1 has "
+                             f"{rows[0].size}")
+        if not np.all(np.isfinite(arr)):
+            raise InputError(f"{path}: 'mode_shapes'[{k}] has a non-finite value")
+        if not np.any(arr):
+            raise InputError(f"{path}: 'mode_shapes'[{k}] is all zeros")
+        rows.append(arr)
+    dofs = doc.get("dofs", list(range(1, rows[0].size + 1)))
+    if not isinstance(dofs, list) or len(dofs) != rows[0].size:
+        raise InputError(f"{path}: 'dofs' must list {rows[0].size} floor labels, one per value")
+    zeta = doc.get("damping_ratio")
+    if zeta is not None:
+        zeta = np.asarray(zeta, dtype=float)
+        if zeta.shape != freq.shape or not np.all(np.isfinite(zeta)):
+            raise InputError(f"{path}: 'damping_ratio' must have one finite value per mode")
+    def per_mode(key):
+        vals = doc.get(key)
+        if not isinstance(vals, list) or len(vals) != freq.size:
+            return None
+        return vals
+
+    def numbers(key):
+        vals = per_mode(key)
+        if vals is None:
+            return None
+        return np.array([float(v) if isinstance(v, (int, float)) else np.nan for v in vals])
+
+    order = np.arange(freq.size)
+    if use_modes is not None:
+        order = np.asarray(use_modes, dtype=int) - 1
+        if order.size == 0 or np.any(order < 0) or np.any(order >= freq.size):
+            raise InputError(f"{path}: modes {list(use_modes)} requested; the file has "
+                             f"modes 1..{freq.size}")
+    shapes_all = np.column_stack(rows)
+    return {
+        "path": str(path),
+        "freq_hz": freq[order],
+        "shapes": shapes_all[:, order],
+        "dofs": dofs,
+        "damping_ratio": None if zeta is None else zeta[order],
+        "modes_used": (order + 1).tolist(),
+        "freq_hz_all": freq,
+        "shapes_all": shapes_all,
+        "damping_ratio_all": zeta,
+        "flags": per_mode("mode_flags"),
+        "coherence": numbers("mode_coherence"),
+        "complexity": numbers("mode_complexity"),
+    }

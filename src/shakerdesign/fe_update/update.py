@@ -1,0 +1,251 @@
+"""A checked model update: measured modes in, an updated model out only when it is sane.
+
+:func:`checked_update` wraps :func:`.baruch.update_model` with what a user must not have to
+check by eye (each failure is an :class:`InputError` with its numbers and the way forward):
+
+- the initial and the updated model pass the model checks of :class:`shakerdesign.model.
+  BuildingModel` (square, finite, symmetric, M positive definite, K positive semi-definite);
+- the measured set: no duplicate modes (two frequencies within 1 %, or two shapes with
+  MAC > 0.9), no more modes than DOFs, every DOF label a floor of the model and each once;
+- units: when the initial model's frequencies are more than 3x off the measured ones, the
+  likely unit mistake is named (K in kN/m read as N/m puts them 31.6x too low);
+- acceptance: every measured mode reproduced by the updated model (MAC >= 0.8 between the
+  measured shape and the updated mode at that frequency), and, for Berman-Nagy, no floor's mass
+  moved by more than 50 %.
+
+The default mode set (:func:`default_modes`) is chosen from the data: the modes the
+identification did not flag, with good coherence and nearly real shapes.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..model import BuildingModel
+from .baruch import UpdateResult, match_by_frequency, update_model
+from .modal_id import mac
+
+__all__ = ["default_modes", "checked_update", "save_update", "unit_hint", "UPDATE_OUTPUTS"]
+
+UPDATE_OUTPUTS = ("updated_model.npz", "updated_M.txt", "updated_K.txt", "update.json",
+                  "mode_shapes.png")
+MAC_ACCEPT = 0.8
+MASS_CHANGE_MAX = 0.5
+UNIT_RATIO_MAX = 3.0
+
+
+def default_modes(modes: dict, *, min_coherence: float = 0.3,
+                  max_complexity: float = 0.3) -> list[int]:
+    """1-based modes worth updating on: unflagged, coherent, nearly real shapes.
+
+    Uses the ``mode_flags``, ``mode_coherence`` and ``mode_complexity`` of an ``identify``
+    modes file when present; a hand-written file without them uses all its modes.
+    """
+    n = len(modes["freq_hz_all"])
+    flags = modes.get("flags") or [[] for _ in range(n)]
+    coh = modes.get("coherence")
+    cplx = modes.get("complexity")
+    out = []
+    for k in range(n):
+        if flags[k]:
+            continue
+        if coh is not None and np.isfinite(coh[k]) and coh[k] < min_coherence:
+            continue
+        if cplx is not None and np.isfinite(cplx[k]) and cplx[k] > max_complexity:
+            continue
+        out.append(k + 1)
+    if not out:
+        raise InputError(f"{modes['path']}: no mode passes the default selection (unflagged, "
+                         f"coherence >= {min_coherence}, complexity <= {max_complexity}); "
+                         "choose modes with --use-modes")
+    return out
+
+
+def unit_hint(ratio: float) -> str:
+    """The unit mistake that scales the frequencies by ``ratio`` = f_initial / f_measured.
+
+    f scales with sqrt(K / M): K read 1000x too small (kN/m as N/m) or M read 1000x too large
+    (kg as t) puts f 31.6x too low.
+    """
+    k_factor = ratio**2  # K/M of the file relative to the truth
+    candidates = {
+        1e-3: "the stiffness is in kN/m (read as N/m): pass --stiffness-unit kN/m, or the mass "
+              "is in kg read as t",
+        1e3: "the stiffness is in N/m (read as kN/m), or the mass is in t read as kg: pass "
+             "--mass-unit t",
+        1e-6: "the stiffness is in MN/m (read as N/m): pass --stiffness-unit MN/m",
+        1e6: "the stiffness is in N/m read as MN/m",
+    }
+    best = min(candidates, key=lambda c: abs(np.log10(k_factor) - np.log10(c)))
+    if abs(np.log10(k_factor) - np.log10(best)) < 0.5:
+        return "likely " + candidates[best]
+    return "check the units of the mass and stiffness files and the modes file"
+
+
+def _check_measured(modes: dict, model: BuildingModel, where: str) -> tuple[np.ndarray, list]:
+    """Shapes in the model's DOF order; refuse duplicate or misplaced modes and DOFs."""
+    f = np.asarray(modes["freq_hz"], dtype=float)
+    phi = np.asarray(modes["shapes"], dtype=float)
+    dofs = list(modes["dofs"])
+    if f.size > model.n_dofs:
+        raise InputError(f"{where}: {f.size} modes for a {model.n_dofs}-DOF model; expected at "
+                         "most one per DOF (choose with --use-modes)")
+    try:
+        labels = [int(d) for d in dofs]
+    except (TypeError, ValueError):
+        raise InputError(f"{where}: 'dofs' {dofs} must be floor numbers") from None
+    if len(set(labels)) != len(labels):
+        raise InputError(f"{where}: 'dofs' {labels} lists a floor twice")
+    missing = [d for d in labels if d not in model.dofs]
+    if missing:
+        raise InputError(f"{where}: 'dofs' {missing} are not floors of the model (floors "
+                         f"{model.dofs[0]}..{model.dofs[-1]})")
+    if sorted(labels) != sorted(model.dofs):
+        absent = [d for d in model.dofs if d not in labels]
+        raise InputError(f"{where}: the shapes have no value at floors {absent}; Baruch's "
+                         "update needs every floor measured")
+    order = [labels.index(d) for d in model.dofs]
+    phi = phi[order]
+    used = modes.get("modes_used", list(range(1, f.size + 1)))
+    for i in range(f.size):
+        for j in range(i + 1, f.size):
+            if abs(f[i] - f[j]) <= 0.01 * max(f[i], f[j]):
+                raise InputError(f"{where}: modes {used[i]} and {used[j]} are duplicates "
+                                 f"({f[i]:.4f} and {f[j]:.4f} Hz, within 1 %); keep one "
+                                 "with --use-modes")
+            m = float(mac(phi[:, i], phi[:, j])[0, 0])
+            if m > 0.9:
+                raise InputError(f"{where}: modes {used[i]} ({f[i]:.4f} Hz) and {used[j]} "
+                                 f"({f[j]:.4f} Hz) have the same shape (MAC {m:.2f} > 0.9); "
+                                 "keep one with --use-modes")
+    return phi, labels
+
+
+@dataclass
+class CheckedUpdate:
+    """The update, its model, and the acceptance figures that were checked."""
+
+    result: UpdateResult
+    model: BuildingModel
+    mac_measured: np.ndarray  # MAC(measured shape, updated mode at its frequency), per mode
+    mass_change: np.ndarray  # relative change of each floor's mass (diagonal of M)
+    freq_ratio_initial: np.ndarray  # f_initial / f_measured of the matched modes
+    modes_used: list[int]
+
+    def to_dict(self) -> dict:
+        doc = self.result.to_dict()
+        doc.update({
+            "mac_measured_vs_updated": self.mac_measured.tolist(),
+            "mass_change_rel": self.mass_change.tolist(),
+            "freq_ratio_initial_to_measured": self.freq_ratio_initial.tolist(),
+            "modes_used": list(self.modes_used),
+            "acceptance": {"mac_min": MAC_ACCEPT, "mass_change_max": MASS_CHANGE_MAX},
+        })
+        return doc
+
+
+def checked_update(initial: BuildingModel, modes: dict, *, method: str = "baruch",
+                   where: str = "modes file") -> CheckedUpdate:
+    """Update ``initial`` from the measured ``modes`` (as :func:`.modes_file.read_modes_file`
+    returns them) with every check of the module docstring; InputError on any failure."""
+    phi, _ = _check_measured(modes, initial, where)
+    f_meas = np.asarray(modes["freq_hz"], dtype=float)
+    lam0 = np.linalg.eigvals(np.linalg.solve(initial.M, initial.K)).real
+    f0 = np.sort(np.sqrt(np.clip(lam0, 0, None))) / (2 * np.pi)
+    idx0 = match_by_frequency(f0, f_meas)
+    ratio = f0[idx0] / f_meas
+    worst = int(np.argmax(np.abs(np.log(ratio))))
+    if not 1 / UNIT_RATIO_MAX <= ratio[worst] <= UNIT_RATIO_MAX:
+        raise InputError(
+            f"{where}: the initial model's frequencies are {ratio[worst]:.3g}x the measured "
+            f"(mode {modes['modes_used'][worst]}: {f0[idx0[worst]]:.4g} Hz vs "
+            f"{f_meas[worst]:.4g} Hz; more than {UNIT_RATIO_MAX:g}x off): "
+            f"{unit_hint(float(np.exp(np.mean(np.log(ratio)))))}")
+    result = update_model(initial.K, initial.M, phi, f_meas, method=method,
+                          dofs=list(initial.dofs))
+    try:
+        updated = BuildingModel(result.M, result.K, None, list(initial.dofs),
+                                name=f"{initial.name} updated ({result.method})",
+                                source={"initial": initial.source, "modes": where})
+    except InputError as exc:
+        raise InputError(f"{where}: the {result.method} update gives an invalid model: {exc}; "
+                         "use fewer or better modes (--use-modes)") from None
+    dm = np.diag(result.M) / np.diag(initial.M) - 1.0
+    if result.method == "berman-nagy" and np.max(np.abs(dm)) > MASS_CHANGE_MAX:
+        k = int(np.argmax(np.abs(dm)))
+        raise InputError(
+            f"{where}: Berman-Nagy moves floor {initial.dofs[k]}'s mass from "
+            f"{initial.M[k, k] / 1e3:.4g} t to {result.M[k, k] / 1e3:.4g} t "
+            f"({100 * dm[k]:+.0f} %, more than {100 * MASS_CHANGE_MAX:g} %): the measured "
+            "shapes are not mass-scaled for this model; use --method baruch")
+    f1 = result.natural_freq_hz_updated
+    idx1 = match_by_frequency(f1, f_meas)
+    shapes1 = result.mode_shapes_updated[:, idx1]
+    mac_meas = np.array([float(mac(phi[:, k], shapes1[:, k])[0, 0])
+                         for k in range(f_meas.size)])
+    bad = int(np.argmin(mac_meas))
+    if mac_meas[bad] < MAC_ACCEPT:
+        raise InputError(
+            f"{where}: the updated model does not reproduce measured mode "
+            f"{modes['modes_used'][bad]} ({f_meas[bad]:.4f} Hz): MAC {mac_meas[bad]:.3f} < "
+            f"{MAC_ACCEPT:g} (Eq. 3.15 had to distort the shapes: they are not "
+            "mass-orthogonal); drop that mode or others with --use-modes")
+    return CheckedUpdate(result=result, model=updated, mac_measured=mac_meas,
+                         mass_change=dm, freq_ratio_initial=ratio,
+                         modes_used=list(modes["modes_used"]))
+
+
+def _write_atomic(path: Path, writer) -> None:
+    tmp = path.with_name(path.name + ".part")
+    writer(tmp)
+    os.replace(tmp, path)
+
+
+def save_update(update: CheckedUpdate, out: Path, *, modes_file: str,
+                figure: bool = True) -> list[Path]:
+    """Write the updated model (npz, M and K text in kg and N/m), update.json and the figure."""
+    from .figures import plot_update
+
+    res = update.result
+    paths = []
+
+    def npz(tmp):
+        with open(tmp, "wb") as fh:
+            np.savez(fh, M=res.M, K=res.K, dofs=np.asarray(res.dofs))
+
+    _write_atomic(out / "updated_model.npz", npz)
+    _write_atomic(out / "updated_M.txt", lambda tmp: np.savetxt(
+        tmp, res.M, fmt="%.10e", header="updated mass matrix, kg"))
+    _write_atomic(out / "updated_K.txt", lambda tmp: np.savetxt(
+        tmp, res.K, fmt="%.10e", header="updated stiffness matrix, N/m"))
+    doc = update.to_dict()
+    doc["modes_file"] = modes_file
+    _write_atomic(out / "update.json",
+                  lambda tmp: Path(tmp).write_text(json.dumps(doc, indent=2) + "\n"))
+    paths += [out / n for n in UPDATE_OUTPUTS[:4]]
+    if figure:
+        paths.append(plot_update(res, out / "mode_shapes.png"))
+    return paths
+
+
+def select_modes_subset(modes: dict, use: Sequence[int]) -> dict:
+    """The modes dict restricted to the 1-based ``use`` list."""
+    n = len(modes["freq_hz_all"])
+    order = np.asarray(use, dtype=int) - 1
+    if order.size == 0 or np.any(order < 0) or np.any(order >= n):
+        raise InputError(f"{modes['path']}: modes {list(use)} requested; the file has modes "
+                         f"1..{n}")
+    out = dict(modes)
+    out["freq_hz"] = np.asarray(modes["freq_hz_all"])[order]
+    out["shapes"] = np.asarray(modes["shapes_all"])[:, order]
+    zeta = modes.get("damping_ratio_all")
+    out["damping_ratio"] = None if zeta is None else np.asarray(zeta)[order]
+    out["modes_used"] = (order + 1).tolist()
+    return out
