@@ -374,7 +374,8 @@ def identify_modes_lscf(
     spectra : SegmentSpectra or FRFEstimate
         Segment spectra (the bootstrap COV needs them) or an averaged FRF.
     n_modes : int, optional
-        Most modes to keep (default one per live output).
+        Most modes to keep (default one per output, dead ones included: a 5-floor
+        building has 5 modes whether or not every floor was recorded).
     f_range : (f1, f2)
         Band of the fit, Hz.
     n_bootstrap : int
@@ -437,7 +438,7 @@ def identify_modes_lscf(
     settings = settings or LSCFSettings()
     if settings.max_modes is None or n_modes is not None:
         settings = LSCFSettings(**{**settings.__dict__,
-                                   "max_modes": n_modes or int(np.count_nonzero(keep))})
+                                   "max_modes": n_modes or n_out})
     final, rejected, diagram, fit = select_modes(frf, band, settings, progress=progress)
     # Cross-check: peak picking with band fits, one peak per selected mode (or output).
     n_pk = max(len(final), settings.max_modes or 0)

@@ -119,3 +119,67 @@ def simulate_whitenoise_test(
                       source={"simulated": True, "seed": int(seed), "noise": float(noise),
                               "dead": list(dead), "noisy": noisy,
                               "known_modes": answer.to_dict()})
+
+
+@dataclass
+class SimulatedTestResult:
+    """One simulated test identified: errors against the known modes, spurious and missing."""
+
+    seed: int
+    dead: list[str]
+    noisy: dict
+    freq_rel_error: np.ndarray  # per known mode, NaN where not found
+    damping_rel_error: np.ndarray
+    n_spurious: int
+    reported_dead: list[str]
+    reported_noisy: list[str]
+
+    @property
+    def found_all(self) -> bool:
+        return bool(np.all(np.isfinite(self.freq_rel_error)))
+
+    def to_dict(self) -> dict:
+        return {"seed": self.seed, "dead": list(self.dead), "noisy": dict(self.noisy),
+                "freq_rel_error": [None if not np.isfinite(v) else float(v)
+                                   for v in self.freq_rel_error],
+                "damping_rel_error": [None if not np.isfinite(v) else float(v)
+                                      for v in self.damping_rel_error],
+                "n_spurious": self.n_spurious, "reported_dead": list(self.reported_dead),
+                "reported_noisy": list(self.reported_noisy)}
+
+
+def identify_simulated_test(model: BuildingModel, seed: int, *, dead: Sequence[str] = (),
+                            noisy: Mapping[str, float] | None = None, n_bootstrap: int = 0,
+                            match_tol: float = 0.03, **identify_kw) -> SimulatedTestResult:
+    """Simulate one white-noise test of ``model`` and identify it as the tower preset does.
+
+    The floor channels in floor order are the outputs, the HMD acceleration the input, with the
+    preset's 8 Hz low-pass and 0.15-8 Hz band. An identified mode within ``match_tol`` of a
+    known one is that mode; any other is spurious.
+    """
+    from .identify import PRESET_SETTINGS, identify_test
+
+    rec = simulate_whitenoise_test(model, seed=seed, dead=dead, noisy=noisy)
+    preset = PRESET_SETTINGS["tower5-whitenoise"]
+    outputs = [f"floor{d}" for d in model.dofs]
+    run = identify_test(rec, input_name="hmd", outputs=outputs,
+                        lowpass_hz=preset["lowpass_hz"], f_range=preset["f_range"],
+                        n_bootstrap=n_bootstrap, seed=seed, **identify_kw)
+    truth = known_modes(model)
+    f_err = np.full(truth.natural_freq_hz.size, np.nan)
+    z_err = np.full(truth.natural_freq_hz.size, np.nan)
+    spurious = 0
+    for m in run.ident.modes:
+        rel = np.abs(m.natural_freq_hz / truth.natural_freq_hz - 1)
+        k = int(np.argmin(rel))
+        if rel[k] <= match_tol and not np.isfinite(f_err[k]):
+            f_err[k] = m.natural_freq_hz / truth.natural_freq_hz[k] - 1
+            z_err[k] = m.damping_ratio / truth.damping_ratio[k] - 1
+        else:
+            spurious += 1
+    channels = run.ident.channels
+    return SimulatedTestResult(
+        seed=int(seed), dead=list(dead), noisy=dict(noisy or {}), freq_rel_error=f_err,
+        damping_rel_error=z_err, n_spurious=spurious,
+        reported_dead=[c.name for c in channels if c.status == "dead"],
+        reported_noisy=[c.name for c in channels if c.status == "noisy"])
