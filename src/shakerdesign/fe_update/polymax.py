@@ -78,7 +78,7 @@ def check_channels(frf: FRFEstimate, band_hz: tuple[float, float], *,
 
     Dead: a power in the band below ``dead_power`` times the median of the outputs' (a cable
     off reads a constant), no finite FRF, or a median coherence below 1.5 / n_averages (noise
-    alone gives about 1 / n_averages). Noisy: a median coherence below ``noisy_ratio`` times
+    alone gives about 1 / n_averages; not applied when the averaging is unknown). Noisy: a median coherence below ``noisy_ratio`` times
     the best channel's.
     """
     sel = frf.band(*band_hz)
@@ -97,7 +97,7 @@ def check_channels(frf: FRFEstimate, band_hz: tuple[float, float], *,
                                    "in the band")
         elif flat[i]:
             status, why = "dead", "no finite, non-zero FRF value in the band"
-        elif med[i] < floor:
+        elif frf.n_averages > 1 and med[i] < floor:
             status, why = "dead", (f"median coherence {med[i]:.3f}, at the level of noise "
                                    f"({floor:.3f} for {frf.n_averages} averages)")
         elif med[i] < noisy_ratio * best:

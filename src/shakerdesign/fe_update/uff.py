@@ -118,10 +118,14 @@ def read_uff58(path) -> TestRecord | FRFEstimate:
     have = all(k in coh_sets and coh_sets[k].shape == freq.shape for k in keys)
     coh = np.vstack([coh_sets[k] for k in keys]) if have else np.ones(h.shape)
     ref = str(frfs[0].get("ref_ent_name", "")).strip() or "input"
+    # Written by us, id3 says "nperseg N, K averages"; otherwise the averaging is unknown (1).
+    words = str(frfs[0].get("id3", "")).replace(",", " ").split()
+    n_avg = int(words[words.index("averages") - 1]) if "averages" in words and \
+        words[words.index("averages") - 1].isdigit() else 1
     df = float(freq[1] - freq[0]) if freq.size > 1 else float("nan")
     return FRFEstimate(freq=freq, h1=h, h2=h.copy(), coherence=np.clip(coh, 0.0, 1.0),
                        nperseg=int(round(2 * (freq.size - 1))) if freq.size > 1 else 0,
-                       n_averages=1, input_name=ref if have else f"{ref} (no coherence in file)",
+                       n_averages=n_avg, input_name=ref if have else f"{ref} (no coherence in file)",
                        output_names=names, fs=2 * float(freq[-1]) if np.isfinite(df) else
                        float("nan"))
 

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import scipy.linalg as sla
 
 from ..errors import InputError
 from ..model import BuildingModel
@@ -157,9 +158,17 @@ def checked_update(initial: BuildingModel, modes: dict, *, method: str = "baruch
     returns them) with every check of the module docstring; InputError on any failure."""
     phi, _ = _check_measured(modes, initial, where)
     f_meas = np.asarray(modes["freq_hz"], dtype=float)
-    lam0 = np.linalg.eigvals(np.linalg.solve(initial.M, initial.K)).real
-    f0 = np.sort(np.sqrt(np.clip(lam0, 0, None))) / (2 * np.pi)
-    idx0 = match_by_frequency(f0, f_meas)
+    lam0, phi0 = sla.eigh(initial.K, initial.M)
+    f0 = np.sqrt(np.clip(lam0, 0, None)) / (2 * np.pi)
+    # Initial mode of each measured one by shape (MAC), which units do not change: matching
+    # by frequency would pair the wrong modes exactly when the units are wrong.
+    macs = mac(phi, phi0)
+    idx0 = [-1] * f_meas.size
+    used: set[int] = set()
+    for k in np.argsort(-macs.max(axis=1)):  # the most certain pairs first
+        j = max((j for j in range(f0.size) if j not in used), key=lambda j: macs[k, j])
+        idx0[int(k)] = j
+        used.add(j)
     ratio = f0[idx0] / f_meas
     worst = int(np.argmax(np.abs(np.log(ratio))))
     if not 1 / UNIT_RATIO_MAX <= ratio[worst] <= UNIT_RATIO_MAX:
