@@ -265,6 +265,7 @@ def fit_rational_fraction(
     *,
     n_modes: int = 1,
     n_iter: int = 8,
+    solver: str = "normal",
 ) -> CommonDenominatorFit:
     """Fit H_i(s) = B_i(s) / A(s) with one denominator of order 2 n_modes for all outputs.
 
@@ -294,7 +295,7 @@ def fit_rational_fraction(
         raise InputError(f"rational fit: {n_f} frequency bins are too few for {n_modes} mode(s)")
     omega_c = 2 * np.pi * float(np.mean(freq))
     s = 2j * np.pi * freq / omega_c
-    b, a = levy_sk(s, h, w, na, na, sk_iterations=n_iter - 1)
+    b, a = levy_sk(s, h, w, na, na, sk_iterations=n_iter - 1, solver=solver)
     poles = np.roots(a) * omega_c
     fit = CommonDenominatorFit(omega_c=omega_c, a=a, b=b, poles=poles, freq=freq, residual=np.nan)
     model = fit.evaluate(freq)
@@ -461,11 +462,13 @@ class ModalIdentification:
         }
 
 
-def _fit_band(frf: FRFEstimate, fit_band, own_band, f_guess, n_modes=1, n_iter=8):
+def _fit_band(frf: FRFEstimate, fit_band, own_band, f_guess, n_modes=1, n_iter=8,
+              solver="normal"):
     """Fit ``n_modes`` over ``fit_band``; return the fit and the pole lying in ``own_band``."""
     sel = frf.band(*fit_band)
     fit = fit_rational_fraction(
-        frf.freq[sel], frf.h1[:, sel], frf.coherence[:, sel], n_modes=n_modes, n_iter=n_iter
+        frf.freq[sel], frf.h1[:, sel], frf.coherence[:, sel], n_modes=n_modes, n_iter=n_iter,
+        solver=solver,
     )
     return fit, _pick_pole(fit.poles, own_band, f_guess)
 
@@ -566,6 +569,7 @@ def identify_modes_peaks(
     seed: int = 0,
     dofs: Sequence | None = None,
     bootstrap_modes: Sequence[int] | None = None,
+    solver: str = "normal",
 ) -> ModalIdentification:
     """Peak picking with band fits (the cross-check of the LSCF method, and its fallback).
 
@@ -590,6 +594,9 @@ def identify_modes_peaks(
         Bootstrap resamples of the segments for the COV (0 to skip).
     bootstrap_modes : sequence of int, optional
         Indices (0-based, in frequency order) of the modes the bootstrap refits (default all).
+    solver : {"normal", "svd"}
+        Least-squares solver of the band fits (:func:`.rational.levy_sk`); ``"svd"`` is the
+        implementation before the LSCF method, kept for the benchmark.
 
     Returns
     -------
@@ -617,7 +624,7 @@ def identify_modes_peaks(
     modes = []
     for ipk, band, f0, (fit_band, n_fit) in zip(peaks, use_bands, fpk, fit_plan, strict=True):
         f_hp, z_hp = half_power(frf.freq, ind, ipk)
-        model, pole = _fit_band(frf, fit_band, band, f0, n_modes=n_fit)
+        model, pole = _fit_band(frf, fit_band, band, f0, n_modes=n_fit, solver=solver)
         if pole is None:
             # No physical pole in the band: keep the half-power estimate, and shapes from the
             # FRF ratios at the peak bin (Eq. 3.18 read directly off the measurement).
@@ -657,7 +664,7 @@ def identify_modes_peaks(
                     continue
                 if mode.method.startswith("rational-fraction"):
                     _, pole = _fit_band(frf_b, fit_band, band, mode.natural_freq_hz,
-                                        n_modes=n_fit, n_iter=5)
+                                        n_modes=n_fit, n_iter=5, solver=solver)
                     if pole is not None:
                         samples[k].append((abs(pole) / (2 * np.pi), -pole.real / abs(pole)))
                 else:

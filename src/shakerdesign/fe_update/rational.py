@@ -26,6 +26,7 @@ def levy_sk(
     na: int,
     *,
     sk_iterations: int = 5,
+    solver: str = "normal",
 ) -> tuple[np.ndarray, np.ndarray]:
     """Common-denominator Levy fit with ``sk_iterations`` Sanathanan-Koerner re-weightings.
 
@@ -41,6 +42,10 @@ def levy_sk(
         Numerator and denominator degrees.
     sk_iterations : int
         Re-weightings after the first (Levy) solve; 0 gives plain Levy.
+    solver : {"normal", "svd"}
+        ``"normal"``: the normal equations built block by block (SVD of the stacked matrix
+        only when they are ill-conditioned); ``"svd"``: always the SVD of the dense stacked
+        matrix (the earlier implementation, kept for comparison).
 
     Returns
     -------
@@ -60,7 +65,15 @@ def levy_sk(
     sk = np.ones(n_f)
     a = np.concatenate([[1.0], np.zeros(na)])
     b = np.zeros((n_out, nbb))
+    if solver not in ("normal", "svd"):
+        raise ValueError(f"levy_sk: solver {solver!r}; expected 'normal' or 'svd'")
     for _ in range(max(int(sk_iterations), 0) + 1):
+        if solver == "svd":
+            theta = _dense_solve(s, h, rw / sk[None, :], vb, va, na)
+            b = theta[: n_out * nbb].reshape(n_out, nbb)
+            a = np.concatenate([[1.0], theta[n_out * nbb:]])
+            sk = np.maximum(np.abs(np.polyval(a, s)), 1e-12)
+            continue
         # The equations of output o: [W vb, -W H_o va] theta_o = W H_o s^na. The least-squares
         # normal matrix Re(A^H A) is built block by block (each output's rows touch only its
         # own numerator and the shared denominator), which is much cheaper than the dense

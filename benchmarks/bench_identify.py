@@ -1,0 +1,85 @@
+"""Benchmark of ``identify`` on whitenoise_01 with uncertainty (a script, not a test).
+
+The same record and Welch segments (8192 samples, 9 averages, 8 Hz low-pass, 0.15-8 Hz), three
+implementations in the same run, each with 50 bootstrap resamples for the COV:
+
+1. baseline: the implementation before the LSCF method, peak picking with MDOF band fits
+   refitted for every resample, its band fits solved by SVD of the stacked Levy matrix
+   (``method="peaks", solver="svd"``);
+2. the same peak picking with the band fits' normal equations built block by block
+   (``method="peaks"``, the cross-check of the new method);
+3. ours: LSCF stabilisation diagram, automatic selection, LSFD shapes, the vectorised
+   bootstrap, and the peaks cross-check (``method="lscf"``, the default).
+
+Each is run ``REPEATS`` times; the median wall time and the ratio to the baseline are printed,
+with the machine's load average (the machine is shared: timings are noisy).
+
+Run: ``PYTHONPATH=src SHAKERDESIGN_DATA=... python benchmarks/bench_identify.py``.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+
+import numpy as np
+
+from shakerdesign.data_path import data_file
+from shakerdesign.fe_update.frf import lowpass
+from shakerdesign.fe_update.modal_id import identify_modes, segment_spectra
+from shakerdesign.fe_update.testdata import read_tower5_whitenoise
+
+REPEATS = 3
+N_BOOTSTRAP = 50
+FLOORS = [f"floor{i}" for i in range(1, 6)]
+
+
+def main() -> int:
+    path = data_file("tower5", "whitenoise_01.dat")
+    if not path.exists():
+        print(f"{path} not found (set SHAKERDESIGN_DATA)", file=sys.stderr)
+        return 1
+    t0 = time.perf_counter()
+    rec = read_tower5_whitenoise(path)
+    x = lowpass(rec.channel("hmd"), rec.fs, 8.0)
+    y = lowpass(np.vstack([rec.channel(n) for n in FLOORS]), rec.fs, 8.0)
+    spectra = segment_spectra(x, y, rec.fs, nperseg=8192, input_name="hmd",
+                              output_names=FLOORS)
+    prep = time.perf_counter() - t0
+    print(f"read + low-pass + segment spectra: {prep:.2f} s (common to all; load average "
+          f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)")
+    cases = {
+        "baseline peaks (SVD band fits)": dict(method="peaks", solver="svd"),
+        "peaks (normal-equation band fits)": dict(method="peaks"),
+        "lscf (default)": dict(method="lscf"),
+    }
+    times: dict[str, float] = {}
+    results = {}
+    for name, kw in cases.items():
+        runs = []
+        for _ in range(REPEATS):
+            t = time.perf_counter()
+            results[name] = identify_modes(spectra, f_range=(0.15, 8.0),
+                                           n_bootstrap=N_BOOTSTRAP, seed=0, **kw)
+            runs.append(time.perf_counter() - t)
+        times[name] = float(np.median(runs))
+        print(f"{name:36s} median {times[name]:6.2f} s over {REPEATS} "
+              f"({', '.join(f'{r:.2f}' for r in runs)})", flush=True)
+    base = times["baseline peaks (SVD band fits)"]
+    print("\nratio baseline / implementation (higher is faster):")
+    for name, t in times.items():
+        print(f"  {name:36s} {base / t:5.2f}x   identify total incl. preparation "
+              f"{t + prep:5.2f} s")
+    print("\nfrequencies (Hz), damping (%), COV (%):")
+    for name, ident in results.items():
+        print(f"  {name}")
+        for m in ident.modes:
+            flag = " [" + "; ".join(m.flags) + "]" if m.flags else ""
+            print(f"    {m.natural_freq_hz:7.4f} (COV {100 * m.freq_cov:4.2f})  "
+                  f"{100 * m.damping_ratio:5.2f} (COV {100 * m.damping_cov:5.1f}){flag}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
