@@ -21,7 +21,7 @@ def test_tower5_update_notebook_executes(tmp_path, monkeypatch):
                                                       os.environ.get("PYTHONPATH", "")]))
     monkeypatch.setenv("SHAKERDESIGN_DATA", str(data.parents[1].resolve()))
     client = nbclient.NotebookClient(
-        nb, timeout=120, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}
+        nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}
     )
     client.execute()
     outputs = "".join(

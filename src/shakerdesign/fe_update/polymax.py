@@ -497,6 +497,15 @@ def identify_modes_lscf(
         for k, (j, p, vis) in enumerate(added):
             q = boot.modes[j] if j < len(boot.modes) else p
             added[k] = (j, q, vis)
+    if added:
+        # One LSFD over the band with every kept pole, so that the fitted model and all the
+        # shapes come from the same fit.
+        sel = frf.band(*band) & (frf.freq > 0)
+        poles = [c.pole for c in final] + [_pole(p.natural_freq_hz, p.damping_ratio)
+                                           for _, p, _ in added]
+        fit = lsfd_residues(frf.freq[sel], frf.h1[:, sel],
+                            frf_weights(np.nan_to_num(frf.coherence[:, sel]), frf.h1[:, sel],
+                                        frf.n_averages), np.array(poles))
     t1 = time.perf_counter()
     samples = None
     if final and n_bootstrap > 0 and segs is not None:
@@ -521,9 +530,13 @@ def identify_modes_lscf(
             complexity=_complexity(res), method="lscf", fit_band_hz=band,
             n_stable=c.n_stable, coherence=c.coherence,
         ))
-    for _, p, vis in added:
+    for k, (_, p, vis) in enumerate(added, start=len(final)):
         p.flags = ["peaks only: no stable LSCF pole"]
         p.coherence = vis
+        if fit is not None:
+            p.mode_shape = mode_shape_from_residues(fit.residues[:, k])
+            p.complexity = _complexity(fit.residues[:, k])
+            p.fit_residual = _residual(frf, band, fit)
         modes.append(p)
     modes.sort(key=lambda m: m.natural_freq_hz)
     if progress:
