@@ -29,16 +29,18 @@ def _prepare_out(out: str, names, force: bool) -> Path:
 
 
 def _parse_column(text: str) -> tuple[str, tuple]:
-    """``name:index[:scale[:unit]]`` (0-based index) -> (name, (index, scale, unit))."""
+    """``name:index[:scale[:unit]]`` -> (name, (index, scale, unit)).
+
+    INDEX is a 0-based column number, or for an HDF5 group a dataset name.
+    """
     parts = text.split(":")
-    if not 2 <= len(parts) <= 4 or not parts[0]:
+    if not 2 <= len(parts) <= 4 or not parts[0] or not parts[1]:
         raise InputError(f"--column {text!r}: expected NAME:INDEX[:SCALE[:UNIT]]")
+    index: int | str = int(parts[1]) if parts[1].lstrip("-").isdigit() else parts[1]
     try:
-        index = int(parts[1])
         scale = float(parts[2]) if len(parts) > 2 and parts[2] else 1.0
     except ValueError:
-        msg = f"--column {text!r}: INDEX must be an integer and SCALE a number"
-        raise InputError(msg) from None
+        raise InputError(f"--column {text!r}: SCALE must be a number") from None
     unit = parts[3] if len(parts) > 3 else ""
     return parts[0], (index, scale, unit)
 
@@ -127,8 +129,9 @@ def register(subparsers) -> None:
     p.add_argument("--fs", type=float, metavar="HZ", help="sampling rate, Hz (text tables "
                    "without --preset)")
     p.add_argument("--column", action="append", metavar="NAME:INDEX[:SCALE[:UNIT]]",
-                   help="a channel of a DAQ table: 0-based column, factor from the stored "
-                   "value (e.g. V) to UNIT, the SI unit (repeat per channel)")
+                   help="a channel of a DAQ table: 0-based column (or an HDF5 dataset name), "
+                   "factor from the stored value (e.g. V) to UNIT, the SI unit (repeat per "
+                   "channel)")
     p.add_argument("--delimiter", default=None, help="text delimiter (whitespace if not "
                    "given; ',' for .csv)")
     p.add_argument("--skip-header", type=int, default=0, metavar="N",

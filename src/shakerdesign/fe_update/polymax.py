@@ -475,7 +475,10 @@ def identify_modes_lscf(
         near = np.abs(frf.freq - p.natural_freq_hz) <= _half_power_band(
             p.natural_freq_hz, max(p.damping_ratio, 0.0), df)
         vis = float(np.max(np.mean(coh[:, near], axis=1))) if near.any() else 0.0
-        plausible = 0 < p.damping_ratio < settings.max_damping
+        # Physical: positive damping below the bound, and a half-power band the frequency
+        # resolution can see (a narrower "resonance" is a noise spike or a harmonic).
+        plausible = (0 < p.damping_ratio < settings.max_damping
+                     and 2 * p.damping_ratio * p.natural_freq_hz >= df)
         if vis >= settings.min_coherence and plausible and (
                 settings.max_modes is None or len(final) + len(added) < settings.max_modes):
             added.append((j, p, vis))
@@ -483,7 +486,9 @@ def identify_modes_lscf(
                          f"{vis:.2f}) with no stable LSCF pole; kept from the peaks, flagged")
         else:
             why = f"coherence {vis:.2f}" if vis < settings.min_coherence else (
-                f"damping {100 * p.damping_ratio:.2f} %" if not plausible else "mode limit")
+                f"damping {100 * p.damping_ratio:.2f} %, half-power band "
+                f"{2 * p.damping_ratio * p.natural_freq_hz:.3g} Hz at df {df:.3g} Hz"
+                if not plausible else "mode limit")
             cross.append(f"{p.natural_freq_hz:.4f} Hz: a peak with no stable LSCF pole, "
                          f"not kept ({why})")
     if added and segs is not None and n_bootstrap > 0:
@@ -506,6 +511,10 @@ def identify_modes_lscf(
         fit = lsfd_residues(frf.freq[sel], frf.h1[:, sel],
                             frf_weights(np.nan_to_num(frf.coherence[:, sel]), frf.h1[:, sel],
                                         frf.n_averages), np.array(poles))
+    if not final:
+        warnings.append("no pole of the stabilisation diagram is stable over enough orders: "
+                        "check that the input channel is the excitation and the outputs "
+                        "respond to it; any modes listed come from the peaks alone")
     t1 = time.perf_counter()
     samples = None
     if final and n_bootstrap > 0 and segs is not None:
