@@ -119,6 +119,8 @@ def handler(args: argparse.Namespace) -> int:
     print(f"actuator fit {fs:g} Hz, band {band[0]:g}-{band[1]:g} Hz, "
           f"{model.frf['n_averages']} averages of {model.frf['nperseg']} samples")
     for label, fit in (("forward G", fwd), ("inverse 1/G (fitted)", inv)):
+        if fit is None:
+            continue
         print(f"  {label} orders {fit.order[0]}/{fit.order[1]}: magnitude error "
               f"{fit.mag_err_db_rms:.2f} dB rms / {fit.mag_err_db_max:.2f} dB max, phase "
               f"{fit.phase_err_deg_rms:.1f} deg rms / {fit.phase_err_deg_max:.1f} deg max, "

@@ -12,8 +12,8 @@ This module provides
 
 - :func:`fit_rational`, an ``invfreqs`` equivalent: Levi's linearised least squares refined by
   a few Sanathanan–Koerner re-weightings (the engine shared with the modal identification,
-  :func:`shakerdesign.fe_update.rational.levy_sk`), then Levenberg–Marquardt damped Gauss–Newton on the
-  true complex error, with a stability guard;
+  :func:`shakerdesign.fe_update.rational.levy_sk`), then Levenberg–Marquardt damped
+  Gauss–Newton on the true complex error, with a stability guard;
 - :class:`TransferFunctionFit`, the fitted s-domain transfer function with its fit errors over
   the band, its evaluation, inverse, discretisation and filtering;
 - :class:`ActuatorModel`, a forward fit (V → m/s^2) and a directly fitted inverse (m/s^2 → V),

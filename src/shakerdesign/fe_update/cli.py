@@ -48,6 +48,8 @@ def _parse_column(text: str) -> tuple[str, tuple]:
 def _identify(args) -> int:
     if args.nperseg < 8:
         raise InputError(f"--nperseg {args.nperseg}: expected at least 8 samples")
+    if args.n_modes is not None and args.n_modes < 1:
+        raise InputError(f"--n-modes {args.n_modes}: expected at least 1 mode")
     if args.bootstrap < 0:
         raise InputError(f"--bootstrap {args.bootstrap}: expected 0 or more resamples")
     columns = dict(_parse_column(c) for c in args.column) if args.column else None
@@ -147,7 +149,7 @@ def register(subparsers) -> None:
     p.add_argument("--range", metavar="F1-F2", help="band searched, Hz (preset: 0.15-8; "
                    "otherwise 0 to fs/2)")
     p.add_argument("--n-modes", type=int, default=None, metavar="N",
-                   help="most modes to keep (if not given: one per live output)")
+                   help="most modes to keep (if not given: one per output channel)")
     p.add_argument("--nperseg", type=int, default=8192, metavar="N",
                    help="Welch segment length, samples (default 8192: 81.9 s at 100 Hz)")
     p.add_argument("--lowpass", type=float, default=None, metavar="HZ",

@@ -78,8 +78,8 @@ def check_channels(frf: FRFEstimate, band_hz: tuple[float, float], *,
 
     Dead: a power in the band below ``dead_power`` times the median of the outputs' (a cable
     off reads a constant), no finite FRF, or a median coherence below 1.5 / n_averages (noise
-    alone gives about 1 / n_averages; not applied when the averaging is unknown). Noisy: a median coherence below ``noisy_ratio`` times
-    the best channel's.
+    alone gives about 1 / n_averages; not applied when the averaging is unknown). Noisy: a
+    median coherence below ``noisy_ratio`` times the best channel's.
     """
     sel = frf.band(*band_hz)
     coh = np.nan_to_num(frf.coherence[:, sel])

@@ -125,7 +125,8 @@ def read_uff58(path) -> TestRecord | FRFEstimate:
     df = float(freq[1] - freq[0]) if freq.size > 1 else float("nan")
     return FRFEstimate(freq=freq, h1=h, h2=h.copy(), coherence=np.clip(coh, 0.0, 1.0),
                        nperseg=int(round(2 * (freq.size - 1))) if freq.size > 1 else 0,
-                       n_averages=n_avg, input_name=ref if have else f"{ref} (no coherence in file)",
+                       n_averages=n_avg,
+                       input_name=ref if have else f"{ref} (no coherence in file)",
                        output_names=names, fs=2 * float(freq[-1]) if np.isfinite(df) else
                        float("nan"))
 

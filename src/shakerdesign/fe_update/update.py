@@ -33,7 +33,8 @@ from ..model import BuildingModel
 from .baruch import UpdateResult, match_by_frequency, update_model
 from .modal_id import mac
 
-__all__ = ["default_modes", "checked_update", "save_update", "unit_hint", "UPDATE_OUTPUTS"]
+__all__ = ["CheckedUpdate", "default_modes", "checked_update", "save_update", "unit_hint",
+           "select_modes_subset", "UPDATE_OUTPUTS"]
 
 UPDATE_OUTPUTS = ("updated_model.npz", "updated_M.txt", "updated_K.txt", "update.json",
                   "mode_shapes.png")
