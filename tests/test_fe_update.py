@@ -14,7 +14,6 @@ from shakerdesign.fe_update.baruch import (
     orthogonalize_modes,
     update_model,
 )
-from shakerdesign.fe_update.modes_file import read_modes_file
 from shakerdesign.fe_update.frf import estimate_frf
 from shakerdesign.fe_update.modal_id import (
     fit_rational_fraction,
@@ -23,6 +22,7 @@ from shakerdesign.fe_update.modal_id import (
     mac,
     segment_spectra,
 )
+from shakerdesign.fe_update.modes_file import read_modes_file
 from shakerdesign.fe_update.testdata import read_test_data, read_tower5_whitenoise
 
 
@@ -225,7 +225,8 @@ def tower_ident():
     x = lowpass(rec.channel("hmd"), rec.fs, 8.0)
     y = lowpass(np.vstack([rec.channel(n) for n in floors]), rec.fs, 8.0)
     sp = segment_spectra(x, y, rec.fs, nperseg=8192, output_names=floors)
-    return identify_modes(sp, f_range=(0.15, 8.0), n_bootstrap=10)
+    # The peak-picking path (the LSCF cross-check) on the real record; LSCF: test_identify_lscf.
+    return identify_modes(sp, method="peaks", f_range=(0.15, 8.0), n_bootstrap=10)
 
 
 def test_tower5_first_three_frequencies_within_3_percent_of_the_thesis(tower_ident):
