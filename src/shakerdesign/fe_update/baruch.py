@@ -227,6 +227,23 @@ def update_model(K_a, M_a, phi_m, freq_hz_measured, *, method: str = "baruch",
     with the corrected mass. Each measured mode is compared with the updated model's mode at
     its frequency (Baruch reproduces it exactly) and with the initial model's mode nearest in
     frequency, so a measured set that skips a mode is compared correctly.
+
+    Parameters
+    ----------
+    K_a, M_a : ndarray (n, n)
+        Initial stiffness (N/m) and mass (kg).
+    phi_m : ndarray (n, m)
+        Measured mode shapes, one column per mode (any scaling).
+    freq_hz_measured : array_like (m,)
+        Measured natural frequencies, Hz.
+    method : {"baruch", "berman-nagy"}
+        Stiffness update only, or mass first, then stiffness.
+    dofs : list, optional
+        Floor label of every DOF.
+
+    Returns
+    -------
+    UpdateResult
     """
     M_a, phi = _check_inputs(M_a, phi_m, K_a)
     K_a = np.asarray(K_a, dtype=float)

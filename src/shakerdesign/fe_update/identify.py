@@ -53,6 +53,26 @@ def load_test(path, *, preset: str | None = None, fs: float | None = None,
 
     UFF files (``.uff``/``.unv``) hold their own channel names and rate; a text or HDF5 table
     needs ``preset``, or ``fs`` and ``columns`` (HDF5 may carry ``fs`` as an attribute).
+
+    Parameters
+    ----------
+    path : str or Path
+        Text/CSV table, ``FILE.h5:/group``, or a UFF file.
+    preset : str, optional
+        A known layout (:data:`.testdata.PRESETS`).
+    fs : float, optional
+        Sampling rate, Hz (tables without a preset).
+    columns : mapping, optional
+        ``{name: (index or dataset, scale to SI, unit)}``.
+    delimiter : str, optional
+        Text delimiter (whitespace; "," for .csv).
+    skip_header : int
+        Text lines to skip.
+
+    Returns
+    -------
+    (TestRecord or FRFEstimate, dict)
+        The test and the preset's defaults (empty without a preset).
     """
     path_s = str(path)
     if Path(path_s).suffix.lower() in UFF_SUFFIXES:

@@ -109,9 +109,24 @@ def lscf_normal_equations(freq_hz: np.ndarray, h: np.ndarray, weight: np.ndarray
                           max_order: int, *, dt: float | None = None) -> LSCFNormalEquations:
     """Build the reduced normal equations of the LSCF estimator (see the module docstring).
 
-    ``freq_hz`` (n_f,), ``h`` complex (n_out, n_f) or (batch, n_out, n_f), ``weight`` of the
-    same shape as ``h``. ``dt`` defaults to 1 / (2 f_max), which maps the band onto the upper
-    half of the unit circle. With a batch dimension, the blocks carry it in front.
+    Parameters
+    ----------
+    freq_hz : ndarray (n_f,)
+        Frequencies of the band, Hz.
+    h : ndarray, complex (n_out, n_f) or (batch, n_out, n_f)
+        FRFs; a leading batch dimension (e.g. bootstrap resamples) is carried through.
+    weight : ndarray
+        Non-negative weights, the shape of ``h``.
+    max_order : int
+        Highest model order (degree of the common denominator).
+    dt : float, optional
+        z-domain sampling time, s; default 1 / (2 f_max), which maps the band onto the upper
+        half of the unit circle.
+
+    Returns
+    -------
+    LSCFNormalEquations
+        The blocks R, S, T of ``max_order`` (every lower order uses their leading blocks).
     """
     freq = np.asarray(freq_hz, dtype=float)
     h = np.asarray(h, dtype=complex)

@@ -110,7 +110,33 @@ def segment_spectra(
     input_name: str = "input",
     output_names: Sequence[str] | None = None,
 ) -> SegmentSpectra:
-    """Windowed, detrended DFT of every segment (the building block of Welch's average)."""
+    """Windowed, detrended DFT of every segment (the building block of Welch's average).
+
+    Parameters
+    ----------
+    x : array_like (N,)
+        Input record.
+    y : array_like (n_out, N)
+        Output records, time along the last axis.
+    fs : float
+        Sampling rate, Hz.
+    nperseg : int
+        Segment length, samples.
+    window : str
+        Window name for ``scipy.signal.get_window``.
+    overlap : float
+        Overlap of consecutive segments, 0 <= overlap < 1.
+    detrend : str
+        Per-segment detrending (``scipy.signal.detrend`` type), or "" for none.
+    input_name : str
+        Name of the input channel.
+    output_names : sequence of str, optional
+        Names of the outputs (default output1, output2, ...).
+
+    Returns
+    -------
+    SegmentSpectra
+    """
     x = np.asarray(x, dtype=float)
     y = np.atleast_2d(np.asarray(y, dtype=float))
     if y.shape[-1] != x.size:
@@ -176,6 +202,24 @@ def pick_peaks(
     With ``bands``, the highest bin of each band (one mode per band). Otherwise the ``n_modes``
     most prominent local maxima of log(indicator) within ``f_range`` (prominence on a log scale
     compares a small high-frequency peak and a big low one fairly).
+
+    Parameters
+    ----------
+    freq : ndarray (n_f,)
+        Frequencies, Hz.
+    indicator : ndarray (n_f,)
+        Composite FRF magnitude (:func:`mode_indicator`).
+    n_modes : int, optional
+        Most peaks to return (automatic picking).
+    bands : list of (f1, f2), optional
+        One peak per band, Hz.
+    f_range : (f1, f2)
+        Search range of automatic picking, Hz.
+
+    Returns
+    -------
+    list of int
+        Bin indices of the peaks.
     """
     freq = np.asarray(freq)
     ind = np.asarray(indicator, dtype=float)
@@ -282,6 +326,16 @@ def fit_rational_fraction(
         Measured FRFs.
     weight : ndarray (n_out, n_f), optional
         Non-negative weights (e.g. coherence).
+    n_modes : int
+        Modes in the band (denominator degree 2 n_modes).
+    n_iter : int
+        Levy solve plus Sanathanan-Koerner re-weightings, in all.
+    solver : {"normal", "svd"}
+        Least-squares solver (:func:`.rational.levy_sk`).
+
+    Returns
+    -------
+    CommonDenominatorFit
     """
     freq = np.asarray(freq, dtype=float)
     h = np.atleast_2d(np.asarray(h, dtype=complex))

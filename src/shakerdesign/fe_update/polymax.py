@@ -80,6 +80,23 @@ def check_channels(frf: FRFEstimate, band_hz: tuple[float, float], *,
     off reads a constant), no finite FRF, or a median coherence below 1.5 / n_averages (noise
     alone gives about 1 / n_averages; not applied when the averaging is unknown). Noisy: a
     median coherence below ``noisy_ratio`` times the best channel's.
+
+    Parameters
+    ----------
+    frf : FRFEstimate
+        The measured FRFs and coherence.
+    band_hz : (f_lo, f_hi)
+        Band of the check, Hz.
+    power : ndarray (n_out,), optional
+        Mean output power in the band (from the segment spectra).
+    noisy_ratio : float
+        Share of the best channel's median coherence below which a channel is noisy.
+    dead_power : float
+        Share of the median channel power below which a channel is dead.
+
+    Returns
+    -------
+    list of ChannelCheck
     """
     sel = frf.band(*band_hz)
     coh = np.nan_to_num(frf.coherence[:, sel])
@@ -219,8 +236,24 @@ def select_modes(
 ) -> tuple[list[Candidate], list[Candidate], StabilisationDiagram, LSFDFit | None]:
     """Stabilisation diagram and automatic selection (steps 2-5 of the module docstring).
 
-    Returns the accepted candidates (increasing frequency), the rejected ones (with their
-    ``reason``), the diagram and the LSFD fit of the accepted poles over the band.
+    Parameters
+    ----------
+    frf : FRFEstimate
+        Measured FRFs (dead channels already left out).
+    band_hz : (f_lo, f_hi)
+        Fitted band, Hz.
+    settings : LSCFSettings
+        Orders, tolerances and plausibility bounds.
+    weight : ndarray (n_out, n_freq), optional
+        Weights over the whole grid (default :func:`.lscf.frf_weights`).
+    progress : bool
+        A progress line on stderr.
+
+    Returns
+    -------
+    (accepted, rejected, diagram, fit)
+        The accepted candidates (increasing frequency), the rejected ones (with their
+        ``reason``), the diagram and the LSFD fit of the accepted poles over the band.
     """
     sel = frf.band(*band_hz) & (frf.freq > 0)
     if np.count_nonzero(sel) < 8:
@@ -304,8 +337,30 @@ def bootstrap_poles(spectra, band_hz: tuple[float, float], modes: Sequence[Candi
                     keep: np.ndarray | None = None) -> np.ndarray:
     """Frequency and damping of every mode over a bootstrap of the Welch segments.
 
-    Returns (n_bootstrap, n_modes, 2) with NaN where a resample has no matching pole (within
-    ``2 tol_freq`` of the mode). All resampled FRFs and normal equations are built at once.
+    All resampled FRFs and normal equations are built at once; each resample then needs one
+    small solve per model order used.
+
+    Parameters
+    ----------
+    spectra : SegmentSpectra
+        The Welch segments.
+    band_hz : (f_lo, f_hi)
+        Fitted band, Hz.
+    modes : sequence of Candidate
+        The selected modes (their ``order`` is refitted).
+    n_bootstrap : int
+        Resamples (segments drawn with replacement).
+    seed : int
+        Random seed.
+    settings : LSCFSettings
+        ``tol_freq`` sets the matching distance (2 tol_freq).
+    keep : ndarray of bool, optional
+        Outputs to use (dead ones left out).
+
+    Returns
+    -------
+    ndarray (n_bootstrap, n_modes, 2)
+        Frequency (Hz) and damping ratio per resample and mode, NaN where none matched.
     """
     rng = np.random.default_rng(seed)
     n_seg = spectra.n_segments

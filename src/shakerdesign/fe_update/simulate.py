@@ -156,6 +156,25 @@ def identify_simulated_test(model: BuildingModel, seed: int, *, dead: Sequence[s
     The floor channels in floor order are the outputs, the HMD acceleration the input, with the
     preset's 8 Hz low-pass and 0.15-8 Hz band. An identified mode within ``match_tol`` of a
     known one is that mode; any other is spurious.
+
+    Parameters
+    ----------
+    model : BuildingModel
+        The simulated building (with damping); its poles are the answer.
+    seed : int
+        Seed of the excitation and the sensor noise.
+    dead, noisy : see :func:`simulate_whitenoise_test`
+        Dead channels and channels with extra noise.
+    n_bootstrap : int
+        Bootstrap resamples of the identification (0: no COV, faster).
+    match_tol : float
+        Relative frequency distance within which an identified mode is a known one.
+    **identify_kw
+        Passed to :func:`.identify.identify_test` (e.g. ``method="peaks"``).
+
+    Returns
+    -------
+    SimulatedTestResult
     """
     from .identify import PRESET_SETTINGS, identify_test
 
