@@ -8,7 +8,7 @@ from shakerdesign.errors import InputError
 from shakerdesign.fe_update.frf import FRFEstimate
 from shakerdesign.fe_update.lscf import lsfd_residues, stabilisation_diagram
 from shakerdesign.fe_update.modal_id import identify_modes
-from shakerdesign.fe_update.polymax import LSCFSettings, select_modes
+from shakerdesign.fe_update.polymax import Candidate, LSCFSettings, merge_twins, select_modes
 from shakerdesign.fe_update.rational import levy_sk
 
 FREQ = np.linspace(0.2, 6.0, 600)
@@ -52,6 +52,24 @@ def test_automatic_selection_keeps_exactly_the_three_modes_of_exact_data():
     np.testing.assert_allclose([m.freq_hz for m in modes], F_N, rtol=1e-7)
     np.testing.assert_allclose([m.damping_ratio for m in modes], ZETA, rtol=1e-5)
     assert all(m.n_stable >= 0.8 * len(diagram.orders) for m in modes)
+
+
+def test_two_close_poles_with_the_same_shape_are_merged_into_the_more_stable_one():
+    shape = np.array([0.3, 0.6, 0.8, 0.95, 1.0])
+    other = np.array([0.7, 1.0, 0.4, -0.4, -0.6])
+
+    def cand(f, z, n, phi):
+        return Candidate(freq_hz=f, damping_ratio=z, pole=0j, order=20, n_stable=n, shape=phi)
+
+    # 1.70 and 1.73 Hz at 3 % damping: 0.03 Hz apart, 0.3 half-power bandwidths (0.10 Hz).
+    a, b, c = cand(1.73, 0.03, 20, shape), cand(1.70, 0.03, 9, shape * 1.1), cand(1.75, 0.03,
+                                                                                 12, other)
+    kept, merged = merge_twins([a, b, c], LSCFSettings())
+    assert kept == [a, c] and merged == [b]
+    assert "merged into 1.7300 Hz (MAC 1.00" in b.reason
+    # The same shape 3.1 bandwidths away (0.31 Hz at 1.73 Hz, 3 %) is a mode of its own.
+    far = cand(1.73 + 0.32, 0.03, 9, shape)
+    assert merge_twins([a, far], LSCFSettings())[1] == []
 
 
 def test_levy_sk_fits_an_exact_common_denominator_response():

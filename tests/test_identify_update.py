@@ -87,6 +87,13 @@ def test_dofs_that_are_not_floors_of_the_model_are_refused(tower, tmp_path, caps
     assert_refused(*run_update(tmp_path), capsys, "[9] are not floors")
 
 
+def test_shapes_missing_a_floor_are_refused(tower, tmp_path, capsys):
+    M, K, f, phi = tower
+    # As identify writes them when floor 3's sensor was dead: four values, dofs 1, 2, 4, 5.
+    write_case(tmp_path, M, K, f[:2], phi[[0, 1, 3, 4], :2], dofs=(1, 2, 4, 5))
+    assert_refused(*run_update(tmp_path), capsys, "no value at floors [3]")
+
+
 def test_a_stiffness_in_kn_per_m_read_as_n_per_m_is_named(tower, tmp_path, capsys):
     M, K, f, phi = tower
     # The file holds K in kN/m; read as N/m the model is 1000x too soft, f 31.6x too low.

@@ -52,6 +52,7 @@ __all__ = [
     "LSCFSettings",
     "Candidate",
     "select_modes",
+    "merge_twins",
     "bootstrap_poles",
     "identify_modes_lscf",
 ]
@@ -221,6 +222,29 @@ def _candidate(diagram: StabilisationDiagram, members) -> Candidate:
                      members=list(members))
 
 
+def merge_twins(candidates: Sequence[Candidate], settings: LSCFSettings
+                ) -> tuple[list[Candidate], list[Candidate]]:
+    """One mode where two candidates are one: shapes with MAC > ``merge_mac`` and frequencies
+    within ``merge_bandwidths`` half-power bandwidths (2 zeta f) of each other.
+
+    The candidate stable over more orders is kept; the other is returned with its ``reason``.
+    Returns (kept, merged).
+    """
+    kept: list[Candidate] = []
+    merged: list[Candidate] = []
+    for c in sorted(candidates, key=lambda c: -c.n_stable):
+        twin = next((k for k in kept if abs(k.freq_hz - c.freq_hz)
+                     <= settings.merge_bandwidths * 2 * max(k.damping_ratio, c.damping_ratio)
+                     * k.freq_hz and _mac_vec(k.shape, c.shape) > settings.merge_mac), None)
+        if twin is None:
+            kept.append(c)
+            continue
+        c.reason = (f"merged into {twin.freq_hz:.4f} Hz (MAC {_mac_vec(twin.shape, c.shape):.2f}"
+                    f", within {settings.merge_bandwidths:g} half-power bandwidths)")
+        merged.append(c)
+    return kept, merged
+
+
 def _pole(freq_hz: float, zeta: float) -> complex:
     wn = 2 * np.pi * freq_hz
     return complex(-zeta * wn, wn * np.sqrt(max(1.0 - zeta**2, 0.0)))
@@ -280,20 +304,8 @@ def select_modes(
     for c in cands:
         if c.n_stable < need:
             c.reason = f"stable in {c.n_stable} of {len(diagram.orders)} orders (< {need})"
-    # Merge: MAC > merge_mac and within merge_bandwidths half-power bandwidths (2 zeta f).
-    accepted.sort(key=lambda c: -c.n_stable)
-    kept: list[Candidate] = []
-    for c in accepted:
-        twin = next((k for k in kept if abs(k.freq_hz - c.freq_hz)
-                     <= settings.merge_bandwidths * 2 * max(k.damping_ratio, c.damping_ratio)
-                     * k.freq_hz and _mac_vec(k.shape, c.shape) > settings.merge_mac), None)
-        if twin is not None:
-            c.reason = (f"merged into {twin.freq_hz:.4f} Hz (MAC "
-                        f"{_mac_vec(twin.shape, c.shape):.2f}, within "
-                        f"{settings.merge_bandwidths:g} half-power bandwidths)")
-            rejected.append(c)
-            continue
-        kept.append(c)
+    kept, merged = merge_twins(accepted, settings)
+    rejected += merged
     # Plausibility on the fitted model: coherence and contribution at the mode's frequency.
     fit = lsfd_residues(freq, h, w, np.array([c.pole for c in kept])) if kept else None
     final: list[Candidate] = []
@@ -547,6 +559,9 @@ def identify_modes_lscf(
             cross.append(f"{p.natural_freq_hz:.4f} Hz: a peak with no stable LSCF pole, "
                          f"not kept ({why})")
     if added and segs is not None and n_bootstrap > 0:
+        if progress:
+            print(f"identify: bootstrap of the peaks for {len(added)} mode(s) without a stable "
+                  "pole", file=sys.stderr)
         # The COV of the modes the peaks supply: the peaks' own bootstrap, those modes only.
         seg_live = SegmentSpectra(freq=segs.freq, x=segs.x, y=segs.y[:, keep], fs=segs.fs,
                                   nperseg=segs.nperseg, input_name=segs.input_name,
