@@ -26,7 +26,7 @@ from __future__ import annotations
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -504,8 +504,7 @@ def identify_modes_lscf(
     dofs_live = [d for d, k in zip(dofs_all, keep, strict=True) if k]
     settings = settings or LSCFSettings()
     if settings.max_modes is None or n_modes is not None:
-        settings = LSCFSettings(**{**settings.__dict__,
-                                   "max_modes": n_modes or n_out})
+        settings = replace(settings, max_modes=n_modes or n_out)
     final, rejected, diagram, fit = select_modes(frf, band, settings, progress=progress)
     # Cross-check: peak picking with band fits, one peak per selected mode (or output).
     n_pk = max(len(final), settings.max_modes or 0)
