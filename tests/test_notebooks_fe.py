@@ -10,6 +10,7 @@ ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOK = ROOT / "notebooks" / "tower5_update.ipynb"
 
 
+@pytest.mark.slow  # about 30 s: the identification, 20 simulated tests twice, the updates
 def test_tower5_update_notebook_executes(tmp_path, monkeypatch):
     data = shared("tower5", "whitenoise_01.dat")
     nbformat = pytest.importorskip("nbformat")
