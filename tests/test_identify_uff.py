@@ -57,6 +57,24 @@ def test_identify_from_a_uff_frf_file_finds_the_same_lscf_modes(tower_frf, tmp_p
     assert (tmp_path / "o" / "modes.uff").stat().st_size > 0
 
 
+def test_identified_modes_written_as_uff55_read_back_with_their_frequencies_and_shapes(
+        tower_frf, tmp_path):
+    import pyuff
+
+    from shakerdesign.fe_update.identify import identify_test
+    from shakerdesign.fe_update.uff import write_uff55_modes
+
+    ident = identify_test(tower_frf, f_range=(0.15, 8.0)).ident
+    sets = pyuff.UFF(str(write_uff55_modes(tmp_path / "modes.uff", ident))).read_sets()
+    sets = sets if isinstance(sets, list) else [sets]
+    assert [int(s["type"]) for s in sets] == [55] * len(ident.modes)
+    for s, m in zip(sets, ident.modes, strict=True):
+        assert list(s["node_nums"]) == ident.dofs
+        # Header fields with 13 digits (E13.5 for the frequency: 6 digits), shapes E13.5.
+        assert s["freq"] == pytest.approx(m.natural_freq_hz, rel=1e-5)
+        np.testing.assert_allclose(s["r1"], m.mode_shape, rtol=1e-5, atol=1e-6)
+
+
 def test_time_records_round_trip_through_uff58(tmp_path):
     rng = np.random.default_rng(0)
     rec = TestRecord(data=rng.standard_normal((3, 500)), fs=100.0,
