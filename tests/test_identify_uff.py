@@ -70,7 +70,7 @@ def test_identified_modes_written_as_uff55_read_back_with_their_frequencies_and_
     assert [int(s["type"]) for s in sets] == [55] * len(ident.modes)
     for s, m in zip(sets, ident.modes, strict=True):
         assert list(s["node_nums"]) == ident.dofs
-        # Header fields with 13 digits (E13.5 for the frequency: 6 digits), shapes E13.5.
+        # Dataset 55 writes the frequency and the shape values with 6 digits (E13.5).
         assert s["freq"] == pytest.approx(m.natural_freq_hz, rel=1e-5)
         np.testing.assert_allclose(s["r1"], m.mode_shape, rtol=1e-5, atol=1e-6)
 

@@ -6,11 +6,13 @@
 - measured and fitted FRFs are written as dataset 58 (type 4) and coherence as type 6, one set
   per output, the input as the reference;
 - identified modes are written as dataset 55 (modal data: real normal modes, one set per mode,
-  frequency and damping in the header, the shape as the x-component of each floor's node).
+  frequency and damping in the header, the shape as the x-component of each floor's node; 6
+  significant digits, E13.5).
 
-Precision of the format: ASCII 58 writes ordinates with 13 significant digits (E20.12) and the
-abscissa minimum and increment of an even spacing with 6 (E13.5), so an ASCII round trip is
-exact to 5e-13 relative in the values and about 5e-6 relative in the frequency grid. Files are
+Precision of the format: ASCII 58 as pyuff writes it has ordinates with 12 significant digits
+(E20.11) and the abscissa minimum and increment of an even spacing with 6 (E13.5), so an ASCII
+round trip is exact to 5e-12 relative in the values and about 5e-6 relative in the frequency
+grid. Files are
 written in ASCII: pyuff 2.5's binary (58b) writer produces files its own reader does not read
 back, so 58b is supported for reading (files from acquisition systems) only.
 Nodes are the floor numbers; direction 1 (x) is the tested direction.
