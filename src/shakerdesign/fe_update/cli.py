@@ -17,15 +17,26 @@ from .update import UPDATE_OUTPUTS, checked_update, default_modes, save_update
 __all__ = ["register"]
 
 
-def _prepare_out(out: str, names, force: bool) -> Path:
+def _check_out(out: str, names, force: bool) -> Path:
+    """The output folder, refused if it is a file or holds outputs (without --force).
+
+    It is created only when there is something to write, so a refused run leaves nothing.
+    """
     path = Path(out)
     if path.exists() and not path.is_dir():
         raise InputError(f"--out {path}: exists and is not a directory")
     clash = [n for n in names if (path / n).exists()]
     if clash and not force:
         raise InputError(f"--out {path}: {clash[0]} already exists; use --force to overwrite")
-    path.mkdir(parents=True, exist_ok=True)
     return path
+
+
+def _drop_stale(out: Path, names, written) -> None:
+    """Remove outputs of an earlier run that this run did not write (after --force)."""
+    keep = {Path(p).name for p in written}
+    for name in names:
+        if name not in keep and (out / name).exists():
+            (out / name).unlink()
 
 
 def _parse_column(text: str) -> tuple[str, tuple]:
@@ -60,12 +71,14 @@ def _identify(args) -> int:
     lowpass_hz = args.lowpass if args.lowpass is not None else settings.get("lowpass_hz")
     f_range = parse_band(args.range) if args.range else settings.get("f_range")
     bands = [parse_band(b) for b in args.band] if args.band else None
-    out = _prepare_out(args.out, IDENTIFY_OUTPUTS, args.force)
+    out = _check_out(args.out, IDENTIFY_OUTPUTS, args.force)
     run = identify_test(test, input_name=input_name, outputs=outputs, lowpass_hz=lowpass_hz,
                         f_range=f_range, nperseg=args.nperseg, method=args.method,
                         n_bootstrap=args.bootstrap, n_modes=args.n_modes, bands=bands,
                         progress=not args.quiet)
+    out.mkdir(parents=True, exist_ok=True)
     paths = save_identification(run, out, uff=args.uff, figures=not args.no_figures)
+    _drop_stale(out, IDENTIFY_OUTPUTS, paths)
     ident = run.ident
     for k, m in enumerate(ident.modes, start=1):
         flag = f"  [{'; '.join(m.flags)}]" if m.flags else ""
@@ -97,8 +110,10 @@ def _update(args) -> int:
         use = default_modes(modes)
     modes = select_modes_subset(modes, use)
     upd = checked_update(initial, modes, method=args.method, where=str(args.modes))
-    out = _prepare_out(args.out, UPDATE_OUTPUTS, args.force)
-    save_update(upd, out, modes_file=str(args.modes), figure=not args.no_figures)
+    out = _check_out(args.out, UPDATE_OUTPUTS, args.force)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = save_update(upd, out, modes_file=str(args.modes), figure=not args.no_figures)
+    _drop_stale(out, UPDATE_OUTPUTS, paths)
     res = upd.result
     print(f"modes used: {', '.join(map(str, upd.modes_used))}"
           + ("" if args.use_modes else " (chosen from the data: unflagged, coherent, real)"))
