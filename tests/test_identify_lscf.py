@@ -6,7 +6,7 @@ from conftest import shared
 
 from shakerdesign.errors import InputError
 from shakerdesign.fe_update.frf import FRFEstimate
-from shakerdesign.fe_update.lscf import lsfd_residues, stabilisation_diagram
+from shakerdesign.fe_update.lscf import frf_weights, lsfd_residues, stabilisation_diagram
 from shakerdesign.fe_update.modal_id import identify_modes
 from shakerdesign.fe_update.polymax import Candidate, LSCFSettings, merge_twins, select_modes
 from shakerdesign.fe_update.rational import levy_sk
@@ -70,6 +70,13 @@ def test_two_close_poles_with_the_same_shape_are_merged_into_the_more_stable_one
     # The same shape 3.1 bandwidths away (0.31 Hz at 1.73 Hz, 3 %) is a mode of its own.
     far = cand(1.73 + 0.32, 0.03, 9, shape)
     assert merge_twins([a, far], LSCFSettings())[1] == []
+
+
+def test_frf_weights_are_the_inverse_random_error_of_h1():
+    # sigma(H1) = sqrt((1 - g2) / (2 n g2)) |H| (Bendat & Piersol): g2 = 0.5, n = 8, |H| = 2
+    # gives sigma = 0.5, weight 2; g2 = 1 is capped at 0.995; zero coherence weighs nothing.
+    w = frf_weights(np.array([[0.5, 1.0, 0.0]]), np.array([[2.0, 1.0j, 3.0]]), 8)
+    np.testing.assert_allclose(w, [[2.0, np.sqrt(16 * 0.995 / 0.005), 0.0]], rtol=1e-12)
 
 
 def test_levy_sk_fits_an_exact_common_denominator_response():
