@@ -12,7 +12,10 @@ implementations in the same run, each with 50 bootstrap resamples for the COV:
    bootstrap, and the peaks cross-check (``method="lscf"``, the default).
 
 Each is run ``REPEATS`` times; the median wall time and the ratio to the baseline are printed,
-with the machine's load average (the machine is shared: timings are noisy).
+with the machine's load average (the machine is shared: timings are noisy) and the BLAS thread
+setting: most of the baseline's cost on a busy machine is the multi-threaded SVD of its tall
+stacked matrices competing for the cores, so run it once as is and once with
+``OPENBLAS_NUM_THREADS=1`` to see both.
 
 Run: ``PYTHONPATH=src SHAKERDESIGN_DATA=... python benchmarks/bench_identify.py``.
 """
@@ -48,7 +51,8 @@ def main() -> int:
                               output_names=FLOORS)
     prep = time.perf_counter() - t0
     print(f"read + low-pass + segment spectra: {prep:.2f} s (common to all; load average "
-          f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)")
+          f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores, OPENBLAS_NUM_THREADS="
+          f"{os.environ.get('OPENBLAS_NUM_THREADS', 'unset')})")
     cases = {
         "baseline peaks (SVD band fits)": dict(method="peaks", solver="svd"),
         "peaks (normal-equation band fits)": dict(method="peaks"),
