@@ -31,6 +31,8 @@ from scipy import signal
 
 from ..errors import InputError
 from .frf import FRFEstimate
+from .lscf import LSFDFit, StabilisationDiagram
+from .rational import levy_sk
 
 __all__ = [
     "ModeEstimate",
@@ -43,6 +45,7 @@ __all__ = [
     "fit_rational_fraction",
     "mode_shape_from_residues",
     "identify_modes",
+    "identify_modes_peaks",
     "mac",
     "parse_band",
 ]
@@ -107,7 +110,33 @@ def segment_spectra(
     input_name: str = "input",
     output_names: Sequence[str] | None = None,
 ) -> SegmentSpectra:
-    """Windowed, detrended DFT of every segment (the building block of Welch's average)."""
+    """Windowed, detrended DFT of every segment (the building block of Welch's average).
+
+    Parameters
+    ----------
+    x : array_like (N,)
+        Input record.
+    y : array_like (n_out, N)
+        Output records, time along the last axis.
+    fs : float
+        Sampling rate, Hz.
+    nperseg : int
+        Segment length, samples.
+    window : str
+        Window name for ``scipy.signal.get_window``.
+    overlap : float
+        Overlap of consecutive segments, 0 <= overlap < 1.
+    detrend : str
+        Per-segment detrending (``scipy.signal.detrend`` type), or "" for none.
+    input_name : str
+        Name of the input channel.
+    output_names : sequence of str, optional
+        Names of the outputs (default output1, output2, ...).
+
+    Returns
+    -------
+    SegmentSpectra
+    """
     x = np.asarray(x, dtype=float)
     y = np.atleast_2d(np.asarray(y, dtype=float))
     if y.shape[-1] != x.size:
@@ -173,6 +202,24 @@ def pick_peaks(
     With ``bands``, the highest bin of each band (one mode per band). Otherwise the ``n_modes``
     most prominent local maxima of log(indicator) within ``f_range`` (prominence on a log scale
     compares a small high-frequency peak and a big low one fairly).
+
+    Parameters
+    ----------
+    freq : ndarray (n_f,)
+        Frequencies, Hz.
+    indicator : ndarray (n_f,)
+        Composite FRF magnitude (:func:`mode_indicator`).
+    n_modes : int, optional
+        Most peaks to return (automatic picking).
+    bands : list of (f1, f2), optional
+        One peak per band, Hz.
+    f_range : (f1, f2)
+        Search range of automatic picking, Hz.
+
+    Returns
+    -------
+    list of int
+        Bin indices of the peaks.
     """
     freq = np.asarray(freq)
     ind = np.asarray(indicator, dtype=float)
@@ -230,7 +277,7 @@ def half_power(freq: np.ndarray, mag: np.ndarray, ipk: int) -> tuple[float, floa
 # Rational-fraction fit
 # --------------------------------------------------------------------------------------------
 @dataclass
-class RationalFit:
+class CommonDenominatorFit:
     """A common-denominator rational fit H_i(s) = B_i(s) / A(s) over one band.
 
     Polynomials are in the scaled variable s / omega_c (highest power first); poles in rad/s.
@@ -262,7 +309,8 @@ def fit_rational_fraction(
     *,
     n_modes: int = 1,
     n_iter: int = 8,
-) -> RationalFit:
+    solver: str = "normal",
+) -> CommonDenominatorFit:
     """Fit H_i(s) = B_i(s) / A(s) with one denominator of order 2 n_modes for all outputs.
 
     Levy's linearisation B_i(s_k) - H_ik A(s_k) = 0 (A monic) is solved in weighted least
@@ -278,6 +326,16 @@ def fit_rational_fraction(
         Measured FRFs.
     weight : ndarray (n_out, n_f), optional
         Non-negative weights (e.g. coherence).
+    n_modes : int
+        Modes in the band (denominator degree 2 n_modes).
+    n_iter : int
+        Levy solve plus Sanathanan-Koerner re-weightings, in all.
+    solver : {"normal", "svd"}
+        Least-squares solver (:func:`.rational.levy_sk`).
+
+    Returns
+    -------
+    CommonDenominatorFit
     """
     freq = np.asarray(freq, dtype=float)
     h = np.atleast_2d(np.asarray(h, dtype=complex))
@@ -291,35 +349,9 @@ def fit_rational_fraction(
         raise InputError(f"rational fit: {n_f} frequency bins are too few for {n_modes} mode(s)")
     omega_c = 2 * np.pi * float(np.mean(freq))
     s = 2j * np.pi * freq / omega_c
-    vb = np.vander(s, nb)  # s^na ... s^0
-    va = np.vander(s, na + 1)[:, 1:]  # s^(na-1) ... s^0 (A is monic)
-    sk = np.ones(n_f)
-    a = None
-    for _ in range(n_iter):
-        rows = []
-        rhs = []
-        for i in range(n_out):
-            wi = (w[i] / sk)[:, None]
-            block = np.zeros((n_f, n_out * nb + na), dtype=complex)
-            block[:, i * nb : (i + 1) * nb] = vb
-            block[:, n_out * nb :] = -h[i][:, None] * va
-            rows.append(wi * block)
-            rhs.append(wi[:, 0] * h[i] * s**na)
-        mat = np.vstack(rows)
-        vec = np.concatenate(rhs)
-        mat_r = np.vstack([mat.real, mat.imag])
-        vec_r = np.concatenate([vec.real, vec.imag])
-        # Column scaling keeps the LS well conditioned whatever the FRF's magnitude.
-        scale = np.linalg.norm(mat_r, axis=0)
-        scale[scale == 0] = 1.0
-        theta = np.linalg.lstsq(mat_r / scale, vec_r, rcond=None)[0] / scale
-        a_new = np.concatenate([[1.0], theta[n_out * nb :]])
-        b = theta[: n_out * nb].reshape(n_out, nb)
-        a = a_new
-        sk = np.abs(np.polyval(a, s))
-        sk[sk < 1e-12] = 1e-12
+    b, a = levy_sk(s, h, w, na, na, sk_iterations=n_iter - 1, solver=solver)
     poles = np.roots(a) * omega_c
-    fit = RationalFit(omega_c=omega_c, a=a, b=b, poles=poles, freq=freq, residual=np.nan)
+    fit = CommonDenominatorFit(omega_c=omega_c, a=a, b=b, poles=poles, freq=freq, residual=np.nan)
     model = fit.evaluate(freq)
     fit.residual = float(
         np.sqrt(np.sum(w * np.abs(h - model) ** 2) / max(np.sum(w * np.abs(h) ** 2), 1e-300))
@@ -388,9 +420,15 @@ class ModeEstimate:
     complexity: float = float("nan")
     method: str = "rational-fraction"
     fit_band_hz: tuple[float, float] | None = None
+    flags: list[str] = field(default_factory=list)
+    n_stable: int = 0
+    coherence: float = float("nan")
 
     def to_dict(self) -> dict:
         return {
+            "flags": list(self.flags),
+            "n_stable": self.n_stable,
+            "coherence": self.coherence,
             "natural_freq_hz": self.natural_freq_hz,
             "damping_ratio": self.damping_ratio,
             "mode_shape": self.mode_shape.tolist(),
@@ -422,6 +460,14 @@ class ModalIdentification:
     nperseg: int
     n_averages: int
     n_bootstrap: int
+    method: str = "peaks"
+    band_hz: tuple[float, float] | None = None
+    channels: list = field(default_factory=list)
+    rejected: list = field(default_factory=list)
+    cross_check: list[str] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+    diagram: StabilisationDiagram | None = None
+    fit: LSFDFit | None = None
 
     @property
     def natural_freq_hz(self) -> np.ndarray:
@@ -458,14 +504,25 @@ class ModalIdentification:
             "n_averages": self.n_averages,
             "n_bootstrap": self.n_bootstrap,
             "uncertainty": "COV = std/mean over a bootstrap of the Welch segments",
+            "identification_method": self.method,
+            "band_hz": None if self.band_hz is None else list(self.band_hz),
+            "mode_flags": [list(m.flags) for m in ms],
+            "n_stable_orders": [m.n_stable for m in ms],
+            "mode_coherence": [m.coherence for m in ms],
+            "channels": [c.to_dict() for c in self.channels],
+            "rejected_poles": [c.to_dict() for c in self.rejected],
+            "cross_check": list(self.cross_check),
+            "warnings": list(self.warnings),
         }
 
 
-def _fit_band(frf: FRFEstimate, fit_band, own_band, f_guess, n_modes=1, n_iter=8):
+def _fit_band(frf: FRFEstimate, fit_band, own_band, f_guess, n_modes=1, n_iter=8,
+              solver="normal"):
     """Fit ``n_modes`` over ``fit_band``; return the fit and the pole lying in ``own_band``."""
     sel = frf.band(*fit_band)
     fit = fit_rational_fraction(
-        frf.freq[sel], frf.h1[:, sel], frf.coherence[:, sel], n_modes=n_modes, n_iter=n_iter
+        frf.freq[sel], frf.h1[:, sel], frf.coherence[:, sel], n_modes=n_modes, n_iter=n_iter,
+        solver=solver,
     )
     return fit, _pick_pole(fit.poles, own_band, f_guess)
 
@@ -500,6 +557,63 @@ def _auto_bands(freq: np.ndarray, peaks: Sequence[float], half_width: float) -> 
 def identify_modes(
     spectra: SegmentSpectra | FRFEstimate,
     *,
+    method: str = "lscf",
+    n_modes: int | None = None,
+    bands: Sequence[tuple[float, float]] | None = None,
+    f_range: tuple[float, float] = (0.15, 8.0),
+    n_bootstrap: int = 50,
+    seed: int = 0,
+    dofs: Sequence | None = None,
+    progress: bool = False,
+    **options,
+) -> ModalIdentification:
+    """Identify natural frequencies, damping ratios and mode shapes from measured FRFs.
+
+    Parameters
+    ----------
+    spectra : SegmentSpectra or FRFEstimate
+        Segment spectra (enables the bootstrap COV) or an already averaged FRF.
+    method : {"lscf", "peaks"}
+        ``"lscf"`` (default): the stabilisation-diagram method of :mod:`.polymax` with the peak
+        picking as a cross-check; ``"peaks"``: peak picking with band fits alone
+        (:func:`identify_modes_peaks`; with ``bands`` always this one).
+    n_modes : int, optional
+        Most modes to keep (default: one per live output).
+    bands : list of (f1, f2), optional
+        One mode per band (Hz), peak-picking method.
+    f_range : (f1, f2)
+        Band searched, Hz (the thesis used 0.15-8 Hz).
+    n_bootstrap : int
+        Bootstrap resamples of the segments for the COV (0 to skip).
+    seed : int
+        Seed of the bootstrap.
+    dofs : sequence, optional
+        Floor label of every output.
+    progress : bool
+        Progress lines on stderr.
+    **options
+        ``settings`` (:class:`.polymax.LSCFSettings`) for ``"lscf"``; ``half_width`` and
+        ``fit`` for ``"peaks"``.
+
+    Returns
+    -------
+    ModalIdentification
+    """
+    if method == "peaks" or bands:
+        return identify_modes_peaks(spectra, n_modes=n_modes, bands=bands, f_range=f_range,
+                                    n_bootstrap=n_bootstrap, seed=seed, dofs=dofs, **options)
+    if method != "lscf":
+        raise InputError(f"identification method {method!r}; expected 'lscf' or 'peaks'")
+    from .polymax import identify_modes_lscf
+
+    return identify_modes_lscf(spectra, n_modes=n_modes, f_range=f_range,
+                               n_bootstrap=n_bootstrap, seed=seed, dofs=dofs,
+                               progress=progress, **options)
+
+
+def identify_modes_peaks(
+    spectra: SegmentSpectra | FRFEstimate,
+    *,
     n_modes: int | None = None,
     bands: Sequence[tuple[float, float]] | None = None,
     f_range: tuple[float, float] = (0.15, 8.0),
@@ -508,8 +622,10 @@ def identify_modes(
     n_bootstrap: int = 50,
     seed: int = 0,
     dofs: Sequence | None = None,
+    bootstrap_modes: Sequence[int] | None = None,
+    solver: str = "normal",
 ) -> ModalIdentification:
-    """Identify natural frequencies, damping ratios and mode shapes from measured FRFs.
+    """Peak picking with band fits (the cross-check of the LSCF method, and its fallback).
 
     Parameters
     ----------
@@ -530,6 +646,11 @@ def identify_modes(
         mode is fitted per band.
     n_bootstrap : int
         Bootstrap resamples of the segments for the COV (0 to skip).
+    bootstrap_modes : sequence of int, optional
+        Indices (0-based, in frequency order) of the modes the bootstrap refits (default all).
+    solver : {"normal", "svd"}
+        Least-squares solver of the band fits (:func:`.rational.levy_sk`); ``"svd"`` is the
+        implementation before the LSCF method, kept for the benchmark.
 
     Returns
     -------
@@ -557,7 +678,7 @@ def identify_modes(
     modes = []
     for ipk, band, f0, (fit_band, n_fit) in zip(peaks, use_bands, fpk, fit_plan, strict=True):
         f_hp, z_hp = half_power(frf.freq, ind, ipk)
-        model, pole = _fit_band(frf, fit_band, band, f0, n_modes=n_fit)
+        model, pole = _fit_band(frf, fit_band, band, f0, n_modes=n_fit, solver=solver)
         if pole is None:
             # No physical pole in the band: keep the half-power estimate, and shapes from the
             # FRF ratios at the peak bin (Eq. 3.18 read directly off the measurement).
@@ -583,9 +704,9 @@ def identify_modes(
                 fit_band_hz=fit_band,
             )
         )
-    if n_bootstrap > 0 and spectra.n_segments > 1:
+    if n_bootstrap > 0 and isinstance(spectra, SegmentSpectra) and spectra.n_segments > 1:
         rng = np.random.default_rng(seed)
-        samples = [[] for _ in modes]
+        samples: list[list[tuple[float, float]]] = [[] for _ in modes]
         for _ in range(n_bootstrap):
             pick = rng.integers(0, spectra.n_segments, spectra.n_segments)
             frf_b = spectra.frf(pick)
@@ -593,9 +714,11 @@ def identify_modes(
             for k, (ipk, band, mode, (fit_band, n_fit)) in enumerate(
                 zip(peaks, use_bands, modes, fit_plan, strict=True)
             ):
+                if bootstrap_modes is not None and k not in bootstrap_modes:
+                    continue
                 if mode.method.startswith("rational-fraction"):
                     _, pole = _fit_band(frf_b, fit_band, band, mode.natural_freq_hz,
-                                        n_modes=n_fit, n_iter=5)
+                                        n_modes=n_fit, n_iter=5, solver=solver)
                     if pole is not None:
                         samples[k].append((abs(pole) / (2 * np.pi), -pole.real / abs(pole)))
                 else:
@@ -615,6 +738,8 @@ def identify_modes(
         nperseg=frf.nperseg,
         n_averages=frf.n_averages,
         n_bootstrap=int(n_bootstrap),
+        method="peaks",
+        band_hz=(float(f_range[0]), float(f_range[1])),
     )
 
 
