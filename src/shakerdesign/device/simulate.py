@@ -1,0 +1,239 @@
+"""Nonlinear simulation of the building with MR dampers and a controller, fixed step.
+
+The linear part (the building, and under the pseudo-test the HMD coupled to it) is the exact
+first-order-hold discretisation the verifier uses (:meth:`StateSpacePlant.discretize`), with
+two inputs: the excitation (ground acceleration, m/s², or the HMD command, m/s²) and the total
+damper force on the dampers' floor (N). The FOH needs the force at the end of each step, which
+depends on the motion at that end: it is predicted by linear extrapolation, the dampers are
+integrated over the step (:meth:`MRDamper.advance`) to the predicted motion, and the building
+then takes the dampers' actual end force. The motion the dampers saw differs from the building's
+by Γ·Δf (Γ the FOH state offset, O(dt²/m) in displacement), far below the dampers' pre-yield
+displacement; ``tests/test_device_simulate.py`` checks the scheme against the exact linear
+answer for a viscous damper.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InputError
+from ..exciters import _Exciter
+from ..model import BuildingModel
+from ..plant import DiscretePlant, StateSpacePlant, building_plant
+from .mrdamper import Installation, MRDamper, MRDamperParams
+
+FORCE_INPUT = "damper_force"
+
+
+def dampered_plant(model: BuildingModel, exciter: _Exciter | None = None,
+                   floor: int = 1) -> StateSpacePlant:
+    """The building (bare under ground motion, or coupled to ``exciter``) with a second input,
+    ``"damper_force"``: a force (N) on ``floor``, positive in the floor's positive direction.
+
+    Inputs ``["ground", "damper_force"]`` without an exciter, ``["command", "damper_force"]``
+    with one. The exciter's mass matrix is block-diagonal (its DOF is its own), so the force
+    column is the bare building's M⁻¹ e_floor, padded with zeros for the exciter DOF.
+    """
+    force = building_plant(model, "force", [floor])
+    n = model.n_dofs
+    if exciter is None:
+        base = building_plant(model, "ground")
+        B = np.hstack([base.B, force.B])
+        D = np.hstack([base.D, force.D])
+        return StateSpacePlant(base.A, B, base.C, D, ["ground", FORCE_INPUT], base.outputs,
+                               {"ground": "m/s^2", FORCE_INPUT: "N"}, base.output_units)
+    base = exciter.couple(model)
+    na = n + 1
+    b = np.zeros((2 * na, 1))
+    b[na : na + n] = force.B[n:]
+    d = np.zeros((len(base.outputs), 1))
+    for i, name in enumerate(base.outputs):
+        if name in force.outputs:
+            d[i] = force.D[force.outputs.index(name)]
+    return StateSpacePlant(base.A, np.hstack([base.B, b]), base.C, np.hstack([base.D, d]),
+                           [base.inputs[0], FORCE_INPUT], base.outputs,
+                           {**base.input_units, FORCE_INPUT: "N"}, base.output_units)
+
+
+@dataclass
+class DeviceResponse:
+    """Responses of one simulation: floor outputs, damper force and current over time."""
+
+    fs: float
+    t0: float
+    outputs: dict  # name -> (N,) array: "displacement:k", "acceleration:k" ...
+    force_N: np.ndarray  # total damper force on the floor (N), (N,)
+    current_A: np.ndarray  # current delivered to the dampers, (N,)
+    command_A: np.ndarray  # current the controller asked for, (N,)
+    label: str = ""
+    info: dict = field(default_factory=dict)
+
+    @property
+    def time(self) -> np.ndarray:
+        return self.t0 + np.arange(self.force_N.size) / self.fs
+
+    def peak(self, name: str) -> float:
+        return float(np.max(np.abs(self.outputs[name])))
+
+    def peak_acceleration(self, floors) -> float:
+        return max(self.peak(f"acceleration:{f}") for f in floors)
+
+    def to_dict(self, floors) -> dict:
+        return {"label": self.label, "fs_hz": self.fs, "t0_s": self.t0,
+                "duration_s": self.force_N.size / self.fs,
+                "peak_displacement_m": {str(f): self.peak(f"displacement:{f}") for f in floors},
+                "peak_acceleration_m_s2": {str(f): self.peak(f"acceleration:{f}")
+                                           for f in floors},
+                "peak_damper_force_N": float(np.max(np.abs(self.force_N))),
+                "mean_current_A": float(np.mean(self.current_A)), **self.info}
+
+
+@dataclass
+class Sensors:
+    """Measurement noise (RMS, white, seeded) and the current driver's first-order lag."""
+
+    accel_noise_m_s2: float = 0.0
+    disp_noise_m: float = 0.0
+    force_noise_N: float = 0.0
+    driver_lag_s: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self):
+        for key in ("accel_noise_m_s2", "disp_noise_m", "force_noise_N", "driver_lag_s"):
+            value = getattr(self, key)
+            if not (math.isfinite(value) and value >= 0):
+                raise InputError(f"sensors.{key} = {value!r}: expected a number >= 0")
+
+
+class DeviceSimulator:
+    """Building + dampers + controller on one excitation channel, at the plant's fixed step.
+
+    Build it once per (model, exciter, installation) and call :meth:`run` for every
+    excitation and controller: the discretisation is done here, once.
+    """
+
+    def __init__(self, model: BuildingModel, params: MRDamperParams | None,
+                 installation: Installation, exciter: _Exciter | None, fs: float,
+                 substeps: int = 5):
+        self.model = model
+        self.params = params
+        self.installation = installation
+        self.exciter = exciter
+        self.fs = float(fs)
+        self.substeps = int(substeps)
+        floor = installation.floor
+        plant = dampered_plant(model, exciter, floor)
+        self.plant: DiscretePlant = plant.discretize(1.0 / self.fs)
+        self.floors = list(model.dofs)
+        self.measured = [f"acceleration:{f}" for f in self.floors] + [f"displacement:{floor}"]
+        self.recorded = ([f"displacement:{f}" for f in self.floors]
+                         + [f"velocity:{floor}"]
+                         + [f"acceleration:{f}" for f in self.floors])
+        d = self.plant
+        self._rows_meas = d.rows(self.measured)
+        self._rows_rec = d.rows(self.recorded)
+        i_d, i_v = d.outputs.index(f"displacement:{floor}"), d.outputs.index(f"velocity:{floor}")
+        self._cd, self._cv = d.Cd[i_d].copy(), d.Cd[i_v].copy()
+        self._gd, self._gv = d.Dd[i_d].copy(), d.Dd[i_v].copy()
+
+    def run(self, excitation: np.ndarray, controller=None, *, sensors: Sensors | None = None,
+            t0: float = 0.0, label: str = "") -> DeviceResponse:
+        """Simulate from rest under ``excitation`` (m/s², one sample per step).
+
+        ``controller`` has ``reset()`` and ``step(measured, force_N) -> current_A`` (measured:
+        the floor accelerations and the dampers' displacement, in :attr:`measured` order);
+        ``None`` means no dampers at all (the uncontrolled building).
+        """
+        e = np.asarray(excitation, dtype=float)
+        n = e.size
+        d = self.plant
+        Xi = np.empty((d.n_states, n))
+        f_hist = np.zeros(n)
+        cur = np.zeros(n)
+        cmd = np.zeros(n)
+        xi = -d.gamma @ np.array([e[0], 0.0])
+        if controller is None or self.params is None:
+            Ad, drive = d.Ad, np.outer(d.Bd[:, 0], e)
+            for k in range(n):
+                Xi[:, k] = xi
+                xi = Ad @ xi + drive[:, k]
+        else:
+            self._run_damped(e, controller, sensors or Sensors(), xi, Xi, f_hist, cur, cmd)
+        U = np.vstack([e, f_hist])
+        Y = d.Cd[self._rows_rec] @ Xi + d.Dd[self._rows_rec] @ U
+        outputs = dict(zip(self.recorded, Y, strict=True))
+        return DeviceResponse(self.fs, t0, outputs, f_hist, cur, cmd, label)
+
+    def _run_damped(self, e, controller, sensors: Sensors, xi, Xi, f_hist, cur, cmd) -> None:
+        d = self.plant
+        Ad, bf = d.Ad, d.Bd[:, 1].copy()
+        drive = np.outer(d.Bd[:, 0], e)
+        # One matvec per step gives the dampers' displacement and velocity and the measured
+        # channels; the excitation's feedthrough to them is added from precomputed rows.
+        rows = np.vstack([self._cd, self._cv, d.Cd[self._rows_meas]])
+        feed_e = np.outer(np.concatenate([[self._gd[0], self._gv[0]],
+                                          d.Dd[self._rows_meas, 0]]), e)
+        gdf, gvf = self._gd[1], self._gv[1]
+        dmf = d.Dd[self._rows_meas, 1].copy()
+        dt = 1.0 / self.fs
+        count = self.installation.count
+        damper = MRDamper(self.params, substeps=self.substeps)
+        i_max = self.params.max_current_A
+        n = e.size
+        rng = np.random.default_rng(sensors.seed)
+        noise_scale = np.array([sensors.accel_noise_m_s2] * len(self.floors)
+                               + [sensors.disp_noise_m])
+        noisy = bool(np.any(noise_scale > 0) or sensors.force_noise_N > 0)
+        noise = rng.standard_normal((n, noise_scale.size + 1)) if noisy else None
+        lag = math.exp(-dt / sensors.driver_lag_s) if sensors.driver_lag_s > 0 else 0.0
+        measures = getattr(controller, "needs_measurements", True)
+        controller.reset()
+        f = f_prev = 0.0
+        now = rows @ xi + feed_e[:, 0]
+        x_k, v_k = float(now[0]), float(now[1])
+        i_drv = 0.0
+        for k in range(n):
+            Xi[:, k] = xi
+            f_hist[k] = f
+            if measures:
+                meas = now[2:] + dmf * f
+                f_meas = f
+                if noisy:
+                    meas = meas + noise_scale * noise[k, :-1]
+                    f_meas = f + sensors.force_noise_N * noise[k, -1]
+                i_cmd = min(max(float(controller.step(meas, f_meas)), 0.0), i_max)
+            else:
+                i_cmd = min(max(float(controller.step(None, f)), 0.0), i_max)
+            cmd[k] = i_cmd
+            i_drv = i_cmd + (i_drv - i_cmd) * lag
+            cur[k] = i_drv
+            if k == n - 1:
+                break
+            xi = Ad @ xi + drive[:, k] + bf * f
+            now = rows @ xi + feed_e[:, k + 1]
+            f_hat = 2.0 * f - f_prev
+            x1 = float(now[0]) + gdf * f_hat
+            v1 = float(now[1]) + gvf * f_hat
+            # The dampers resist the floor's motion relative to the ground. One Newton step
+            # on f = −count·F(x1(f), v1(f)) with the damper's tangent: an explicit coupling
+            # is unstable once count·∂F/∂v·Γ_v > 1 (the dampers' series dashpot at 3 A).
+            f_a = -count * damper.advance(x_k, v_k, x1, v1, i_drv, dt)
+            tx, tv = damper.tangent()
+            slope = -count * (tx * gdf + tv * gvf)
+            f_new = (f_a - slope * f_hat) / (1.0 - slope)
+            dfc = f_new - f_hat
+            damper.correct(gdf * dfc, gvf * dfc)
+            x_k, v_k = x1 + gdf * dfc, v1 + gvf * dfc
+            f_prev, f = f, f_new
+
+
+def indices(resp: DeviceResponse, uncontrolled: DeviceResponse, floor: int, floors) -> dict:
+    """The thesis's two indices (Figs. 3.37–3.40): the peak displacement of the dampers' floor
+    and the peak absolute acceleration over all floors, each over the uncontrolled building's
+    under the same excitation."""
+    j1 = resp.peak(f"displacement:{floor}") / uncontrolled.peak(f"displacement:{floor}")
+    j2 = resp.peak_acceleration(floors) / uncontrolled.peak_acceleration(floors)
+    return {"J_disp": float(j1), "J_acc": float(j2)}

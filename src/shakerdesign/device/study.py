@@ -1,0 +1,279 @@
+"""The device test (thesis §3.3): MR dampers under the true earthquake and under the
+pseudo-earthquake, and whether the pseudo-test tells the truth about them.
+
+For each record the pseudo-test command is designed on the bare building (the thesis's target,
+the 5th-floor acceleration; or the dampers' own input, the 1st-floor drift), the record is scaled
+so that every command stays within the HMD's rig profile (the commands are linear in the record,
+so one design gives the largest fitting scale), and the same scaled record drives the true
+earthquake. Every case is scored by the thesis's two indices (Figs. 3.37–3.40): the peak
+1st-floor displacement and the peak acceleration over all floors, each over the uncontrolled
+building's under the same excitation.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..data_path import data_file
+from ..errors import InputError
+from ..exciters import HMD
+from ..loads.groundmotion import GroundMotion, kanai_tajimi, read_record
+from ..model import BuildingModel
+from .controllers import controller_settings, make_controller
+from .mrdamper import DeviceSpec
+from .simulate import DeviceResponse, DeviceSimulator, Sensors, indices
+
+RECORD_FILES = {
+    "El Centro": "elcentro_1940_ns.txt",
+    "Hachinohe": "hachinohe_1968_ns.txt",
+    "Kobe": "kobe_1995_ns.txt",
+    "Northridge": "northridge_1994_ns.txt",
+}
+KANAI_TAJIMI = {"name": "Kanai-Tajimi", "duration_s": 40.0, "seed": 17}
+TARGETS = {"5th-floor acceleration": "5:acceleration", "1st-floor drift": "1:displacement"}
+# The tower5 HMD rig profile used to scale the records (stroke and absolute acceleration).
+HMD_PROFILE = {"max_stroke_m": 0.4, "max_accel_m_s2": 3.0}
+DESIGN = {"band_limit_hz": (0.15, 8.0), "bands": "none", "envelope_s": (2.0, 5.0)}
+# The study's cases: (label, kind, current). "none" = no dampers (the normaliser).
+CASES = (("none", "none", None), ("passive 0.0 A", "passive", 0.0),
+         ("passive 1.0 A", "passive", 1.0), ("passive 3.0 A", "passive", 3.0),
+         ("CO", "co", None), ("LYAP", "lyap", None), ("MEDA", "meda", None),
+         ("SNC", "snc", None))
+# Ranked in the fidelity table: passive-off, passive-optimal (1.0 A, §3.3.7) and the four
+# algorithms.
+RANKED = ("passive 0.0 A", "passive 1.0 A", "CO", "LYAP", "MEDA", "SNC")
+
+
+def thesis_records() -> dict[str, GroundMotion]:
+    """The four historical records (m/s², from the shared data) and the seeded Kanai–Tajimi
+    artificial one (§3.3.4), unscaled."""
+    out = {}
+    for name, fname in RECORD_FILES.items():
+        path = data_file("ground_motions", fname)
+        if not path.exists():
+            raise InputError(f"{path}: ground-motion record not found (set SHAKERDESIGN_DATA)")
+        out[name] = read_record(path, dt=0.01, unit="cm/s^2", name=name)
+    kt = KANAI_TAJIMI
+    out[kt["name"]] = kanai_tajimi(kt["duration_s"], 100.0, seed=kt["seed"], name=kt["name"])
+    return out
+
+
+@dataclass
+class PseudoCommand:
+    """An HMD acceleration command (m/s²) designed on the bare building for one record."""
+
+    target: str
+    command: np.ndarray
+    fs: float
+    preroll_s: float
+    stroke_peak_m: float
+    accel_peak_m_s2: float
+
+    def scaled(self, factor: float) -> PseudoCommand:
+        return PseudoCommand(self.target, self.command * factor, self.fs, self.preroll_s,
+                             self.stroke_peak_m * factor, self.accel_peak_m_s2 * factor)
+
+
+def design_pseudo_command(model: BuildingModel, exciter: HMD, record: GroundMotion,
+                          target: str) -> PseudoCommand:
+    """The one call into the design pipeline: the command for ``exciter`` that reproduces
+    ``target`` of the bare ``model`` under ``record`` (inverse TF, Eqs. 3.21–3.22)."""
+    from ..pipeline import run_design
+
+    run = run_design(model, exciter, record, [target], bands=DESIGN["bands"],
+                     band_limit_hz=DESIGN["band_limit_hz"], envelope_s=DESIGN["envelope_s"])
+    act = run.actuator_summary()
+    return PseudoCommand(target, run.design.command.copy(), run.design.fs, run.design.preroll_s,
+                         act["stroke_peak_m"], act["device_acceleration_peak_m_s2"])
+
+
+def fitting_scale(commands, profile=HMD_PROFILE) -> float:
+    """The largest factor on the record at which every command stays within the profile."""
+    return min(min(profile["max_stroke_m"] / c.stroke_peak_m,
+                   profile["max_accel_m_s2"] / c.accel_peak_m_s2) for c in commands)
+
+
+@dataclass
+class ScaledRecord:
+    name: str
+    record: GroundMotion  # scaled
+    factor: float  # on the unscaled record
+    commands: dict  # target name -> PseudoCommand (scaled)
+
+    def to_dict(self) -> dict:
+        return {"record": self.name, "scale": self.factor, "pga_m_s2": self.record.pga,
+                "pga_g": self.record.pga / 9.80665, "commands": {
+                    k: {"stroke_peak_m": c.stroke_peak_m, "accel_peak_m_s2": c.accel_peak_m_s2,
+                        "preroll_s": c.preroll_s, "duration_s": c.command.size / c.fs}
+                    for k, c in self.commands.items()}}
+
+
+def scale_records(model: BuildingModel, exciter: HMD, records: dict, targets=TARGETS,
+                  profile=HMD_PROFILE, margin: float = 0.98) -> list[ScaledRecord]:
+    """Design every target's command at the record's own level, then scale record and commands
+    by ``margin`` × the largest fitting factor (one design suffices: the design is linear)."""
+    out = []
+    for name, gm in records.items():
+        cmds = {label: design_pseudo_command(model, exciter, gm, t)
+                for label, t in targets.items()}
+        factor = margin * fitting_scale(cmds.values(), profile)
+        scaled = GroundMotion(gm.accel * factor, gm.fs, gm.name,
+                              {**gm.source, "scale_to_hmd_profile": factor})
+        out.append(ScaledRecord(name, scaled, factor,
+                                {k: c.scaled(factor) for k, c in cmds.items()}))
+    return out
+
+
+def train_snc(simulator: DeviceSimulator, settings: dict):
+    """A trainer for :class:`NeuroSNC`: online gradient descent over seeded Kanai–Tajimi
+    training records (other seeds than the test record), ``epochs`` passes."""
+    t = settings["snc"]
+
+    def trainer(ctrl) -> None:
+        records = [kanai_tajimi(t["train_duration_s"], simulator.fs, pga=t["train_pga_m_s2"],
+                                seed=1000 + j).accel for j in range(int(t["train_records"]))]
+        ctrl.training = True
+        for _ in range(int(t["epochs"])):
+            for e in records:
+                simulator.run(e, ctrl)
+        ctrl.training = False
+
+    return trainer
+
+
+@dataclass
+class CaseResult:
+    record: str
+    case: str
+    excitation: str  # "ground" or the pseudo-test target name
+    J_disp: float
+    J_acc: float
+    peak_disp_m: float
+    peak_acc_m_s2: float
+    peak_force_N: float
+    mean_current_A: float
+
+    def to_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+@dataclass
+class StudyResult:
+    scales: list
+    rows: list = field(default_factory=list)
+    timings: dict = field(default_factory=dict)
+    responses: dict = field(default_factory=dict)  # (record, case, excitation) -> DeviceResponse
+
+    def get(self, record, case, excitation) -> CaseResult:
+        for r in self.rows:
+            if (r.record, r.case, r.excitation) == (record, case, excitation):
+                return r
+        raise KeyError((record, case, excitation))
+
+    def fidelity(self, target: str, cases=RANKED) -> list[dict]:
+        """Per record: each index's pseudo-test error (pseudo − earthquake) per case and
+        Kendall's τ between the rankings of ``cases`` under the two excitations."""
+        from scipy.stats import kendalltau
+
+        out = []
+        for sc in self.scales:
+            row = {"record": sc.name, "target": target}
+            for key in ("J_disp", "J_acc"):
+                a = np.array([getattr(self.get(sc.name, c, "ground"), key) for c in cases])
+                b = np.array([getattr(self.get(sc.name, c, target), key) for c in cases])
+                row[f"{key}_error"] = dict(zip(cases, (b - a).tolist(), strict=True))
+                row[f"{key}_max_abs_error"] = float(np.max(np.abs(b - a)))
+                row[f"{key}_tau"] = float(kendalltau(a, b).statistic)
+            out.append(row)
+        return out
+
+    def to_dict(self) -> dict:
+        targets = sorted({r.excitation for r in self.rows} - {"ground"})
+        return {"scales": [s.to_dict() for s in self.scales],
+                "rows": [r.to_dict() for r in self.rows],
+                "fidelity": {t: self.fidelity(t) for t in targets},
+                "timings_s": self.timings}
+
+
+def run_study(model: BuildingModel, device: DeviceSpec, *, records: dict | None = None,
+              cases=CASES, targets=TARGETS, settings: dict | None = None,
+              sensors: Sensors | None = None, hmd_mass_kg: float = 1500.0, hmd_floor: int = 5,
+              keep_responses: bool = False, progress: bool = True) -> StudyResult:
+    """Every record × case under the earthquake and under each target's pseudo-test.
+
+    Parameters
+    ----------
+    model : BuildingModel
+        The test building (also the controllers' and the command design's model).
+    device : DeviceSpec
+        The dampers and their installation (``load_device("cli/mr-damper-1t.toml")``).
+    records : dict, optional
+        Name → unscaled GroundMotion; the thesis's five by default (:func:`thesis_records`).
+    cases : sequence of (label, kind, current)
+        The controllers; kind ``"none"`` is the building without dampers (the normaliser).
+    targets : dict
+        Pseudo-test target name → output (``"5:acceleration"``...).
+    settings, sensors :
+        Controller settings (:func:`controller_settings`) and sensor noise / driver lag.
+
+    Returns
+    -------
+    StudyResult
+        Scales, one :class:`CaseResult` per record × case × excitation, timings.
+    """
+    t_start = time.perf_counter()
+    settings = settings or controller_settings(device)
+    sensors = sensors or Sensors(**{k: v for k, v in settings["sensors"].items()})
+    records = thesis_records() if records is None else records
+    exciter = HMD(hmd_mass_kg, hmd_floor)
+    fs = next(iter(records.values())).fs
+    scales = scale_records(model, exciter, records, targets)
+    result = StudyResult(scales)
+    result.timings["design_and_scale"] = time.perf_counter() - t_start
+    sims = {"ground": DeviceSimulator(model, device.params, device.installation, None, fs)}
+    for label in targets:
+        sims[label] = DeviceSimulator(model, device.params, device.installation, exciter, fs)
+    t0 = time.perf_counter()
+    controllers = {}
+    for label, kind, current in cases:
+        if kind == "none":
+            continue
+        trainer = train_snc(sims["ground"], settings) if kind == "snc" else None
+        controllers[label] = make_controller(kind, device, model, fs, current_A=current,
+                                             settings=settings, trainer=trainer)
+    result.timings["controllers"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    floor = device.installation.floor
+    for sc in scales:
+        excitations = {"ground": (sc.record.accel, 0.0)}
+        for label, cmd in sc.commands.items():
+            excitations[label] = (cmd.command, -cmd.preroll_s)
+        for exc, (signal, t_first) in excitations.items():
+            n_tail = int(round(DESIGN["envelope_s"][1] * fs)) if exc == "ground" else 0
+            signal = np.concatenate([signal, np.zeros(n_tail)])
+            bare = sims[exc].run(signal, None, t0=t_first, label="none")
+            for label, kind, _ in cases:
+                resp = bare if kind == "none" else sims[exc].run(
+                    signal, controllers[label], sensors=sensors, t0=t_first, label=label)
+                result.rows.append(_case_row(sc.name, label, exc, resp, bare, floor,
+                                             model.dofs))
+                if keep_responses:
+                    result.responses[(sc.name, label, exc)] = resp
+            if progress:
+                print(f"  {sc.name}: {exc} done ({time.perf_counter() - t_start:.1f} s)",
+                      file=sys.stderr, flush=True)
+    result.timings["simulations"] = time.perf_counter() - t0
+    result.timings["total"] = time.perf_counter() - t_start
+    return result
+
+
+def _case_row(record, label, exc, resp: DeviceResponse, bare: DeviceResponse, floor,
+              floors) -> CaseResult:
+    j = indices(resp, bare, floor, floors)
+    return CaseResult(record, label, exc, j["J_disp"], j["J_acc"],
+                      resp.peak(f"displacement:{floor}"), resp.peak_acceleration(floors),
+                      float(np.max(np.abs(resp.force_N))), float(np.mean(resp.current_A)))
