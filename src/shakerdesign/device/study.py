@@ -23,6 +23,7 @@ from ..errors import InputError
 from ..exciters import HMD
 from ..loads.groundmotion import GroundMotion, kanai_tajimi, read_record
 from ..model import BuildingModel
+from ._adapter import DESIGN, design_pseudo_command
 from .controllers import controller_settings, make_controller
 from .mrdamper import DeviceSpec
 from .simulate import DeviceResponse, DeviceSimulator, Sensors, indices
@@ -37,7 +38,6 @@ KANAI_TAJIMI = {"name": "Kanai-Tajimi", "duration_s": 40.0, "seed": 17}
 TARGETS = {"5th-floor acceleration": "5:acceleration", "1st-floor drift": "1:displacement"}
 # The tower5 HMD rig profile used to scale the records (stroke and absolute acceleration).
 HMD_PROFILE = {"max_stroke_m": 0.4, "max_accel_m_s2": 3.0}
-DESIGN = {"band_limit_hz": (0.15, 8.0), "bands": "none", "envelope_s": (2.0, 5.0)}
 # The study's cases: (label, kind, current). "none" = no dampers (the normaliser).
 CASES = (("none", "none", None), ("passive 0.0 A", "passive", 0.0),
          ("passive 1.0 A", "passive", 1.0), ("passive 3.0 A", "passive", 3.0),
@@ -60,35 +60,6 @@ def thesis_records() -> dict[str, GroundMotion]:
     kt = KANAI_TAJIMI
     out[kt["name"]] = kanai_tajimi(kt["duration_s"], 100.0, seed=kt["seed"], name=kt["name"])
     return out
-
-
-@dataclass
-class PseudoCommand:
-    """An HMD acceleration command (m/s²) designed on the bare building for one record."""
-
-    target: str
-    command: np.ndarray
-    fs: float
-    preroll_s: float
-    stroke_peak_m: float
-    accel_peak_m_s2: float
-
-    def scaled(self, factor: float) -> PseudoCommand:
-        return PseudoCommand(self.target, self.command * factor, self.fs, self.preroll_s,
-                             self.stroke_peak_m * factor, self.accel_peak_m_s2 * factor)
-
-
-def design_pseudo_command(model: BuildingModel, exciter: HMD, record: GroundMotion,
-                          target: str) -> PseudoCommand:
-    """The one call into the design pipeline: the command for ``exciter`` that reproduces
-    ``target`` of the bare ``model`` under ``record`` (inverse TF, Eqs. 3.21–3.22)."""
-    from ..pipeline import run_design
-
-    run = run_design(model, exciter, record, [target], bands=DESIGN["bands"],
-                     band_limit_hz=DESIGN["band_limit_hz"], envelope_s=DESIGN["envelope_s"])
-    act = run.actuator_summary()
-    return PseudoCommand(target, run.design.command.copy(), run.design.fs, run.design.preroll_s,
-                         act["stroke_peak_m"], act["device_acceleration_peak_m_s2"])
 
 
 def fitting_scale(commands, profile=HMD_PROFILE) -> float:

@@ -1,0 +1,52 @@
+"""The device test's only contact with the design pipeline (jobs and ``run_design``), in one
+place so that it can be rewired to the library front door in one edit."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..exciters import HMD
+from ..loads.groundmotion import GroundMotion
+from ..model import BuildingModel
+
+# The pseudo-test design of the shipped job cli/tower5-elcentro-hmd.toml.
+DESIGN = {"band_limit_hz": (0.15, 8.0), "bands": "none", "envelope_s": (2.0, 5.0)}
+
+
+@dataclass
+class PseudoCommand:
+    """An HMD acceleration command (m/s²) designed on the bare building for one record."""
+
+    target: str
+    command: np.ndarray
+    fs: float
+    preroll_s: float
+    stroke_peak_m: float
+    accel_peak_m_s2: float
+
+    def scaled(self, factor: float) -> PseudoCommand:
+        return PseudoCommand(self.target, self.command * factor, self.fs, self.preroll_s,
+                             self.stroke_peak_m * factor, self.accel_peak_m_s2 * factor)
+
+
+def design_pseudo_command(model: BuildingModel, exciter: HMD, record: GroundMotion,
+                          target: str) -> PseudoCommand:
+    """The command for ``exciter`` that reproduces ``target`` of the bare ``model`` under
+    ``record`` (inverse transfer function, Eqs. 3.21–3.22, band-limited, enveloped)."""
+    from ..pipeline import run_design
+
+    run = run_design(model, exciter, record, [target], bands=DESIGN["bands"],
+                     band_limit_hz=DESIGN["band_limit_hz"], envelope_s=DESIGN["envelope_s"])
+    act = run.actuator_summary()
+    return PseudoCommand(target, run.design.command.copy(), run.design.fs, run.design.preroll_s,
+                         act["stroke_peak_m"], act["device_acceleration_peak_m_s2"])
+
+
+def read_job(path):
+    """(model, exciter, load) of a design job file (TOML)."""
+    from ..jobs import load_job
+
+    job = load_job(path)
+    return job.model, job.exciter, job.load

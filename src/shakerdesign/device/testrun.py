@@ -1,0 +1,231 @@
+"""One device test: the building with the dampers and one controller under one excitation
+(the ground motion itself, or a pseudo-test command played through the exciter), against the
+same building without dampers under the same excitation."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .._json import jsonable
+from ..errors import InputError
+from ..model import BuildingModel
+from .controllers import controller_settings, make_controller, parse_controller
+from .mrdamper import DeviceSpec
+from .simulate import DeviceResponse, DeviceSimulator, Sensors, indices
+
+
+@dataclass
+class ControllerChoice:
+    """A controller kind, its passive current, and the settings (defaults ← device file ←
+    controller file)."""
+
+    kind: str
+    current_A: float | None
+    settings: dict
+    source: str = ""
+
+    @property
+    def label(self) -> str:
+        return f"passive {self.current_A:.2f} A" if self.kind == "passive" else self.kind.upper()
+
+
+def choose_controller(spec: str, device: DeviceSpec) -> ControllerChoice:
+    """``passive:1.0``, ``co``, ``lyap``, ``meda``, ``snc``, or a controller TOML file with
+    ``type = "co"`` (``current_A`` for passive) and tables overriding the settings."""
+    text = str(spec)
+    if text.lower().endswith(".toml"):
+        path = Path(text)
+        if not path.is_file():
+            raise InputError(f"{path}: controller file not found")
+        try:
+            raw = tomllib.loads(path.read_text())
+        except tomllib.TOMLDecodeError as exc:
+            raise InputError(f"{path}: not valid TOML ({exc})") from None
+        kind = raw.get("type")
+        if not isinstance(kind, str):
+            raise InputError(f"{path}: missing type = \"passive\" | \"co\" | \"lyap\" | "
+                             "\"meda\" | \"snc\"")
+        if kind.lower() == "passive":
+            if "current_A" not in raw:
+                raise InputError(f"{path}: a passive controller needs current_A (A)")
+            kind_spec = f"passive:{raw['current_A']}"
+        else:
+            kind_spec = kind
+        try:
+            kind, current = parse_controller(kind_spec)
+        except InputError as exc:
+            raise InputError(f"{path}: type: {exc}") from None
+        settings = controller_settings(device, raw, where=str(path))
+        return ControllerChoice(kind, current, settings, str(path))
+    kind, current = parse_controller(text)
+    return ControllerChoice(kind, current, controller_settings(device), "")
+
+
+@dataclass
+class DeviceTestResult:
+    """The controlled and uncontrolled responses and the two indices (Figs. 3.37–3.40)."""
+
+    controlled: DeviceResponse
+    uncontrolled: DeviceResponse
+    indices: dict
+    floors: list
+    damper_floor: int
+    info: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        return {**self.info, "indices": self.indices,
+                "indices_definition": {
+                    "J_disp": f"peak |displacement:{self.damper_floor}| with dampers / without",
+                    "J_acc": "peak |absolute acceleration| over all floors with dampers / "
+                             "without"},
+                "controlled": self.controlled.to_dict(self.floors),
+                "uncontrolled": self.uncontrolled.to_dict(self.floors)}
+
+    def save(self, out_dir, *, force: bool = False) -> list[Path]:
+        """summary.json, response.csv and device_test.png, each written to a temporary name
+        and renamed; an existing summary.json without ``force`` is an error, nothing written."""
+        out = Path(out_dir)
+        if out.exists() and not out.is_dir():
+            raise InputError(f"--out {out}: exists and is not a folder")
+        if (out / "summary.json").exists() and not force:
+            raise InputError(f"--out {out}: already holds a summary.json; pass --force to "
+                             "overwrite")
+        out.mkdir(parents=True, exist_ok=True)
+        written = []
+        c, u = self.controlled, self.uncontrolled
+        cols = {"time_s": c.time}
+        for name in [f"displacement:{self.damper_floor}"] + [f"acceleration:{f}"
+                                                             for f in self.floors]:
+            unit = "m" if name.startswith("displacement") else "m_s2"
+            q, fl = name.split(":")
+            cols[f"{q}_{fl}_{unit}"] = c.outputs[name]
+            cols[f"{q}_{fl}_uncontrolled_{unit}"] = u.outputs[name]
+        cols["damper_force_N"] = c.force_N
+        cols["current_A"] = c.current_A
+        cols["current_command_A"] = c.command_A
+        tmp = out / ".response.csv.tmp"
+        np.savetxt(tmp, np.column_stack(list(cols.values())), delimiter=",",
+                   header=",".join(cols), comments="", fmt="%.9g")
+        os.replace(tmp, out / "response.csv")
+        written.append(out / "response.csv")
+        tmp = out / ".device_test.png.tmp.png"
+        device_test_figure(self, tmp)
+        os.replace(tmp, out / "device_test.png")
+        written.append(out / "device_test.png")
+        tmp = out / ".summary.json.tmp"
+        tmp.write_text(json.dumps(jsonable(self.to_dict(), finite_only=True), indent=2))
+        os.replace(tmp, out / "summary.json")
+        written.append(out / "summary.json")
+        return written
+
+
+def run_device_test(model: BuildingModel, device: DeviceSpec, choice: ControllerChoice,
+                    excitation: np.ndarray, fs: float, *, exciter=None, t0: float = 0.0,
+                    sensors: Sensors | None = None, info: dict | None = None,
+                    progress: bool = False) -> DeviceTestResult:
+    """The dampers with the chosen controller under ``excitation`` (ground acceleration, or
+    with ``exciter`` its command, m/s², first sample at ``t0`` s), and the bare building under
+    the same.
+
+    Parameters
+    ----------
+    model, device : BuildingModel, DeviceSpec
+        The building and the dampers installed in it.
+    choice : ControllerChoice
+        From :func:`choose_controller`.
+    excitation : ndarray, shape (N,)
+        Ground acceleration (no exciter) or the exciter's command, m/s².
+    fs : float
+        Sample rate, Hz.
+    exciter : HMD, optional
+        Plays ``excitation`` (the pseudo-test); the building then stands on a fixed ground.
+    sensors : Sensors, optional
+        Sensor noise and driver lag (default: the controller settings' ``[sensors]``).
+
+    Returns
+    -------
+    DeviceTestResult
+    """
+    from .study import train_snc
+
+    sensors = sensors or Sensors(**choice.settings["sensors"])
+    sim = DeviceSimulator(model, device.params, device.installation, exciter, fs)
+    trainer = None
+    if choice.kind == "snc":
+        if progress:
+            print("  training the SNC network on the model ...", file=sys.stderr, flush=True)
+        ground = sim if exciter is None else DeviceSimulator(model, device.params,
+                                                             device.installation, None, fs)
+        trainer = train_snc(ground, choice.settings)
+    ctrl = make_controller(choice.kind, device, model, fs, current_A=choice.current_A,
+                           settings=choice.settings, trainer=trainer)
+    if progress:
+        print(f"  simulating {excitation.size} samples ...", file=sys.stderr, flush=True)
+    bare = sim.run(excitation, None, t0=t0, label="no dampers")
+    resp = sim.run(excitation, ctrl, sensors=sensors, t0=t0, label=choice.label)
+    floor = device.installation.floor
+    j = indices(resp, bare, floor, model.dofs)
+    meta = {"controller": {"kind": choice.kind, "current_A": choice.current_A,
+                           "file": choice.source or None, "settings": choice.settings},
+            "device": device.to_dict(), "sensors": sensors.__dict__, **(info or {})}
+    return DeviceTestResult(resp, bare, j, list(model.dofs), floor, meta)
+
+
+def device_test_figure(result: DeviceTestResult, path) -> Path:
+    """Floor-1 displacement with and without dampers (and the difference), peak acceleration
+    by floor, the dampers' force–displacement loop, and the current."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    c, u = result.controlled, result.uncontrolled
+    fl = result.damper_floor
+    t = c.time
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7))
+    ax = axes[0, 0]
+    ax.plot(t, u.outputs[f"displacement:{fl}"] * 1e3, color="0.5", lw=0.8, label="no dampers")
+    ax.plot(t, c.outputs[f"displacement:{fl}"] * 1e3, color="tab:blue", lw=0.8,
+            label=c.label)
+    ax.plot(t, (c.outputs[f"displacement:{fl}"] - u.outputs[f"displacement:{fl}"]) * 1e3,
+            color="tab:red", lw=0.6, alpha=0.7, label="difference")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(f"floor {fl} displacement [mm]")
+    ax.set_title(f"J_disp = {result.indices['J_disp']:.3f}")
+    ax.legend(fontsize=8)
+    ax = axes[0, 1]
+    floors = result.floors
+    pc = [c.peak(f"acceleration:{f}") for f in floors]
+    pu = [u.peak(f"acceleration:{f}") for f in floors]
+    ax.barh(np.array(floors) - 0.2, pu, height=0.4, color="0.6", label="no dampers")
+    ax.barh(np.array(floors) + 0.2, pc, height=0.4, color="tab:blue", label=c.label)
+    ax.plot(np.array(pc) - np.array(pu), floors, "r.-", label="difference")
+    ax.set_yticks(floors)
+    ax.set_ylabel("floor")
+    ax.set_xlabel("peak absolute acceleration [m/s²]")
+    ax.set_title(f"J_acc = {result.indices['J_acc']:.3f}")
+    ax.legend(fontsize=8)
+    ax = axes[1, 0]
+    ax.plot(c.outputs[f"displacement:{fl}"] * 1e3, c.force_N / 1e3, lw=0.5)
+    ax.set_xlabel(f"damper displacement (floor {fl} − ground) [mm]")
+    ax.set_ylabel("total damper force on the floor [kN]")
+    ax = axes[1, 1]
+    ax.plot(t, c.command_A, color="0.6", lw=0.5, label="commanded")
+    ax.plot(t, c.current_A, color="tab:green", lw=0.8, label="delivered")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("current [A]")
+    ax.legend(fontsize=8)
+    for a in axes.flat:
+        a.grid(alpha=0.3)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=100, format="png")
+    plt.close(fig)
+    return path
