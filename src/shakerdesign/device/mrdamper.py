@@ -235,12 +235,11 @@ def device_from_dict(raw: dict, where: str = "device") -> DeviceSpec:
     missing = [k for k in PARAM_KEYS if k not in damper]
     if missing:
         raise InputError(f"{where} [damper]: missing {', '.join(missing)}")
+    for key, value in damper.items():
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise InputError(f"{where} [damper].{key} = {value!r}: expected a number")
     try:
         params = MRDamperParams(**{k: float(v) for k, v in damper.items()})
-    except (TypeError, ValueError):
-        bad_key = next(k for k, v in damper.items() if not isinstance(v, int | float))
-        raise InputError(f"{where} [damper].{bad_key} = {damper[bad_key]!r}: expected a "
-                         "number") from None
     except InputError as exc:
         raise InputError(f"{where}: {exc}") from None
     inst = raw.get("installation", {})

@@ -154,6 +154,7 @@ class DeviceSimulator:
         f_hist = np.zeros(n)
         cur = np.zeros(n)
         cmd = np.zeros(n)
+        assert d.gamma is not None  # discretize() keeps the FOH offset
         xi = -d.gamma @ np.array([e[0], 0.0])
         if controller is None or self.params is None:
             Ad, drive = d.Ad, np.outer(d.Bd[:, 0], e)
@@ -180,6 +181,7 @@ class DeviceSimulator:
         dmf = d.Dd[self._rows_meas, 1].copy()
         dt = 1.0 / self.fs
         count = self.installation.count
+        assert self.params is not None
         damper = MRDamper(self.params, substeps=self.substeps)
         i_max = self.params.max_current_A
         n = e.size
@@ -187,7 +189,7 @@ class DeviceSimulator:
         noise_scale = np.array([sensors.accel_noise_m_s2] * len(self.floors)
                                + [sensors.disp_noise_m])
         noisy = bool(np.any(noise_scale > 0) or sensors.force_noise_N > 0)
-        noise = rng.standard_normal((n, noise_scale.size + 1)) if noisy else None
+        noise = rng.standard_normal((n, noise_scale.size + 1) if noisy else (n, 0))
         lag = math.exp(-dt / sensors.driver_lag_s) if sensors.driver_lag_s > 0 else 0.0
         measures = getattr(controller, "needs_measurements", True)
         controller.reset()

@@ -15,6 +15,7 @@ from __future__ import annotations
 import sys
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -34,7 +35,7 @@ RECORD_FILES = {
     "Kobe": "kobe_1995_ns.txt",
     "Northridge": "northridge_1994_ns.txt",
 }
-KANAI_TAJIMI = {"name": "Kanai-Tajimi", "duration_s": 40.0, "seed": 17}
+KANAI_TAJIMI_NAME, KANAI_TAJIMI_DURATION_S, KANAI_TAJIMI_SEED = "Kanai-Tajimi", 40.0, 17
 TARGETS = {"5th-floor acceleration": "5:acceleration", "1st-floor drift": "1:displacement"}
 # The tower5 HMD rig profile used to scale the records (stroke and absolute acceleration).
 HMD_PROFILE = {"max_stroke_m": 0.4, "max_accel_m_s2": 3.0}
@@ -57,8 +58,8 @@ def thesis_records() -> dict[str, GroundMotion]:
         if not path.exists():
             raise InputError(f"{path}: ground-motion record not found (set SHAKERDESIGN_DATA)")
         out[name] = read_record(path, dt=0.01, unit="cm/s^2", name=name)
-    kt = KANAI_TAJIMI
-    out[kt["name"]] = kanai_tajimi(kt["duration_s"], 100.0, seed=kt["seed"], name=kt["name"])
+    out[KANAI_TAJIMI_NAME] = kanai_tajimi(KANAI_TAJIMI_DURATION_S, 100.0, seed=KANAI_TAJIMI_SEED,
+                                          name=KANAI_TAJIMI_NAME)
     return out
 
 
@@ -248,3 +249,120 @@ def _case_row(record, label, exc, resp: DeviceResponse, bare: DeviceResponse, fl
     return CaseResult(record, label, exc, j["J_disp"], j["J_acc"],
                       resp.peak(f"displacement:{floor}"), resp.peak_acceleration(floors),
                       float(np.max(np.abs(resp.force_N))), float(np.mean(resp.current_A)))
+
+
+def passive_cases(currents=(0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0)) -> tuple:
+    """The passive sweep of §3.3.7 (0–3 A in 0.5 A steps) as study cases."""
+    return tuple((f"passive {c:.1f} A", "passive", float(c)) for c in currents)
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def passive_sweep_figure(result: StudyResult, path, excitations=None) -> Path:
+    """Figs. 3.37–3.38 analogue: J_disp and J_acc against the constant current, per record,
+    under the earthquake (solid) and each pseudo-test (dashed, dotted)."""
+    plt = _plt()
+    rows = [r for r in result.rows if r.case.startswith("passive ")]
+    currents = sorted({float(r.case.split()[1]) for r in rows})
+    excitations = excitations or sorted({r.excitation for r in rows},
+                                        key=lambda e: (e != "ground", e))
+    styles = ["-", "--", ":", "-."]
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    colors = plt.get_cmap("tab10")
+    for i, sc in enumerate(result.scales):
+        for j, exc in enumerate(excitations):
+            for ax, key in zip(axes, ("J_disp", "J_acc"), strict=True):
+                vals = [getattr(result.get(sc.name, f"passive {c:.1f} A", exc), key)
+                        for c in currents]
+                ax.plot(currents, vals, styles[j % 4], marker="o", ms=3, color=colors(i),
+                        label=f"{sc.name}, {exc}" if key == "J_disp" else None)
+    axes[0].set_ylabel("J_disp: peak floor-1 displacement / uncontrolled [-]")
+    axes[1].set_ylabel("J_acc: peak floor acceleration / uncontrolled [-]")
+    for ax in axes:
+        ax.set_xlabel("constant current [A]")
+        ax.axhline(1.0, color="0.5", lw=0.8)
+        ax.grid(alpha=0.3)
+    fig.legend(fontsize=7, loc="lower center", ncol=len(excitations) * 2 + 1)
+    fig.suptitle("passive sweep: earthquake (solid) and pseudo-tests (dashed: "
+                 + ", ".join(excitations[1:]) + ")", fontsize=10)
+    fig.tight_layout(rect=(0, 0.12, 1, 0.95))
+    path = Path(path)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def controllers_figure(result: StudyResult, path, cases=RANKED, excitation="ground") -> Path:
+    """Figs. 3.39–3.40 analogue: both indices per record and controller under one excitation,
+    with the pseudo-tests' values as markers and their difference drawn as a line."""
+    plt = _plt()
+    others = sorted({r.excitation for r in result.rows} - {excitation})
+    fig, axes = plt.subplots(2, 1, figsize=(11, 7), sharex=True)
+    n = len(cases)
+    width = 0.8 / n
+    colors = plt.get_cmap("tab10")
+    marks = ["x", "+", "^"]
+    for ax, key in zip(axes, ("J_disp", "J_acc"), strict=True):
+        for k, case in enumerate(cases):
+            xs = np.arange(len(result.scales)) + (k - (n - 1) / 2) * width
+            a = [getattr(result.get(sc.name, case, excitation), key) for sc in result.scales]
+            ax.bar(xs, a, width, color=colors(k), label=case if key == "J_disp" else None)
+            for m, exc in enumerate(others):
+                b = [getattr(result.get(sc.name, case, exc), key) for sc in result.scales]
+                ax.plot(xs, b, marks[m % 3], color="k", ms=5,
+                        label=f"pseudo-test: {exc}" if key == "J_disp" and k == 0 else None)
+                ax.vlines(xs, a, b, color="k", lw=0.6)
+        ax.axhline(1.0, color="0.4", lw=0.8)
+        ax.set_ylabel(f"{key} [-]")
+        ax.grid(alpha=0.3, axis="y")
+    axes[0].set_yscale("log")
+    axes[1].set_yscale("log")
+    axes[1].set_xticks(np.arange(len(result.scales)), [sc.name for sc in result.scales])
+    axes[0].set_title("bars: true earthquake; markers: pseudo-tests (line: their difference)",
+                      fontsize=10)
+    axes[0].legend(fontsize=7, ncol=4)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def fidelity_figure(result: StudyResult, path, cases=RANKED) -> Path:
+    """Each index under the pseudo-test against the earthquake's, per target: on the diagonal a
+    pseudo-test tells the truth; the vertical distance is its error."""
+    plt = _plt()
+    targets = sorted({r.excitation for r in result.rows} - {"ground"})
+    fig, axes = plt.subplots(len(targets), 2, figsize=(10, 4.2 * len(targets)), squeeze=False)
+    colors = plt.get_cmap("tab10")
+    for i, target in enumerate(targets):
+        for j, key in enumerate(("J_disp", "J_acc")):
+            ax = axes[i, j]
+            for k, case in enumerate(cases):
+                a = [getattr(result.get(sc.name, case, "ground"), key) for sc in result.scales]
+                b = [getattr(result.get(sc.name, case, target), key) for sc in result.scales]
+                ax.plot(a, b, "o", color=colors(k), label=case)
+                ax.vlines(a, a, b, color=colors(k), lw=0.6)
+            lo, hi = ax.get_xlim()
+            lo2, hi2 = ax.get_ylim()
+            lim = (min(lo, lo2), max(hi, hi2))
+            ax.plot(lim, lim, color="0.4", lw=0.8)
+            ax.set_xlabel(f"{key} under the earthquake [-]")
+            ax.set_ylabel(f"{key} under the pseudo-test [-]")
+            taus = [r[f"{key}_tau"] for r in result.fidelity(target, cases)]
+            ax.set_title(f"target {target}: Kendall τ per record "
+                         + " ".join(f"{t:.2f}" for t in taus), fontsize=9)
+            ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=7)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
