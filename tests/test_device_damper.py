@@ -13,6 +13,7 @@ from shakerdesign.device.mrdamper import (
     load_device,
     loops_figure,
 )
+from shakerdesign.device.simulate import DEFAULT_SUBSTEPS
 from shakerdesign.errors import InputError
 
 DEVICE = Path(__file__).resolve().parents[1] / "cli" / "mr-damper-1t.toml"
@@ -51,12 +52,12 @@ def test_loops_dissipate_more_energy_at_higher_current(device):
 
 
 def test_substeps_at_100_hz_match_a_fine_integration_within_half_a_percent(device):
-    # The simulation steps the damper at 100 Hz with 5 sub-steps; the reference at 2 kHz.
+    # The simulation steps the damper at 100 Hz with its sub-steps; the reference at 2 kHz.
     ref = harmonic_loop(device.params, 3.0)
     fs, w = 100.0, 2 * np.pi
     t = np.arange(301) / fs
     x, v = 0.06 / w * np.sin(w * t), 0.06 * np.cos(w * t)
-    damper = MRDamper(device.params, substeps=5)
+    damper = MRDamper(device.params, substeps=DEFAULT_SUBSTEPS)
     damper.u = 3.0
     f = [damper.advance(x[k], v[k], x[k + 1], v[k + 1], 3.0, 1 / fs) for k in range(300)]
     assert max(np.abs(f[200:])) == pytest.approx(max(np.abs(ref.force_N)), rel=5e-3)

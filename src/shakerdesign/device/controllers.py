@@ -36,13 +36,17 @@ from .simulate import dampered_plant
 
 CONTROLLER_KINDS = ("passive", "co", "lyap", "meda", "snc")
 
+# Weights: each term of the cost over its typical peak in the study (records scaled to the
+# HMD profile): 0.5 mm at the dampers, 0.03 m/s² on the floors, 1 kN of damper force.
+# Estimator: accelerometer + DAQ noise 2 mm/s² RMS, displacement sensor 2 µm, ground
+# acceleration (the process noise) 0.05 m/s² RMS.
 DEFAULTS = {
-    "estimator": {"ground_accel_m_s2": 0.3, "accel_noise_m_s2": 0.02, "disp_noise_m": 2e-5},
-    "co": {"weight_disp_1_m2": 1e6, "weight_acc_s4_m2": 1.0, "weight_force_1_N2": 1e-9},
+    "estimator": {"ground_accel_m_s2": 0.05, "accel_noise_m_s2": 0.002, "disp_noise_m": 2e-6},
+    "co": {"weight_disp_1_m2": 4e6, "weight_acc_s4_m2": 1.1e3, "weight_force_1_N2": 1e-6},
     "lyap": {"weight_disp_1_m2": 1.0, "weight_vel_s2_m2": 1.0},
     "snc": {"hidden": 6, "epochs": 4, "learning_rate": 0.02, "seed": 0, "train_records": 2,
-            "train_duration_s": 30.0, "train_pga_m_s2": 0.15, "weight_disp_1_m2": 1e6,
-            "weight_acc_s4_m2": 1.0, "weight_force_1_N2": 1e-9},
+            "train_duration_s": 30.0, "train_pga_m_s2": 0.15, "weight_disp_1_m2": 4e6,
+            "weight_acc_s4_m2": 1.1e3, "weight_force_1_N2": 1e-6},
     "sensors": {"accel_noise_m_s2": 0.0, "disp_noise_m": 0.0, "force_noise_N": 0.0,
                 "driver_lag_s": 0.0, "seed": 0},
 }
@@ -134,6 +138,12 @@ class KalmanEstimator:
         self.x_pred = np.zeros(phi.shape[0])
         self.x = np.zeros(phi.shape[0])
 
+    def matrices(self):
+        """(A1, M, m_f, Φ, Γ_f): x̂ = A1 x̂⁻ + M y + m_f f and x̂⁻_next = Φ x̂ + Γ_f f."""
+        n = self.phi.shape[0]
+        return (np.eye(n) - self.gain @ self.C, self.gain, -self.gain @ self.D, self.phi,
+                self.g_f)
+
     def reset(self) -> None:
         self.x_pred = np.zeros_like(self.x_pred)
         self.x = np.zeros_like(self.x)
@@ -167,6 +177,12 @@ class Passive:
 
 
 class _Estimating:
+    """A controller on the Kalman estimate. It needs only a few linear functionals of the
+    estimate x̂ (rows ``Lx``) and of the measured channels (rows ``Lm``), and decides the current
+    from them and the measured force: :meth:`decide`. :meth:`step` is that on one sample; the
+    simulator folds the estimator and the functionals into its own linear recursion instead
+    (:meth:`DeviceSimulator.run`), which gives the same currents faster."""
+
     kind = ""
     label = ""
 
@@ -174,9 +190,19 @@ class _Estimating:
         self.dm = dm
         self.estimator = KalmanEstimator(dm, settings["estimator"])
         self.i_max = float(max_current_A)
+        n = dm.A.shape[0]
+        self.Lx = np.zeros((0, n))
+        self.Lm = np.zeros((0, dm.C_meas.shape[0]))
 
     def reset(self) -> None:
         self.estimator.reset()
+
+    def step(self, meas, force) -> float:
+        x = self.estimator.update(meas, force)
+        return self.decide(np.concatenate([self.Lx @ x, self.Lm @ meas]), force)
+
+    def decide(self, y, force) -> float:
+        raise NotImplementedError
 
 
 def _output_weights(dm: DesignModel, table: dict):
@@ -188,6 +214,7 @@ def _output_weights(dm: DesignModel, table: dict):
     Dz = np.vstack([np.zeros((1, 1)), dm.D_acc])
     W = np.diag([table["weight_disp_1_m2"]] + [table["weight_acc_s4_m2"]] * dm.C_acc.shape[0])
     Q = Cz.T @ W @ Cz
+    Q = 0.5 * (Q + Q.T)  # exactly symmetric for the Riccati solver
     N = Cz.T @ W @ Dz
     R = Dz.T @ W @ Dz + table["weight_force_1_N2"]
     return Q, R, N, Cz, Dz, W
@@ -205,11 +232,10 @@ class ClippedOptimal(_Estimating):
         Q, R, N, *_ = _output_weights(dm, settings["co"])
         K, _, _ = control.lqr(dm.A, dm.B_force, Q, R, N)
         self.K = np.asarray(K)[0]
+        self.Lx = -self.K[None, :]  # the desired force f_c = −K x̂
 
-    def step(self, meas, force) -> float:
-        x = self.estimator.update(meas, force)
-        f_desired = -float(self.K @ x)
-        return self.i_max if (f_desired - force) * force > 0 else 0.0
+    def decide(self, y, force) -> float:
+        return self.i_max if (y[0] - force) * force > 0 else 0.0
 
 
 class Lyapunov(_Estimating):
@@ -224,10 +250,10 @@ class Lyapunov(_Estimating):
         Q = np.diag([t["weight_disp_1_m2"]] * n + [t["weight_vel_s2_m2"]] * n)
         P = sla.solve_continuous_lyapunov(dm.A.T, -Q)
         self.pb = P @ dm.B_force[:, 0]
+        self.Lx = self.pb[None, :]
 
-    def step(self, meas, force) -> float:
-        x = self.estimator.update(meas, force)
-        return self.i_max if float(x @ self.pb) * force < 0 else 0.0
+    def decide(self, y, force) -> float:
+        return self.i_max if y[0] * force < 0 else 0.0
 
 
 class MaxEnergy(_Estimating):
@@ -235,15 +261,19 @@ class MaxEnergy(_Estimating):
 
     kind, label = "meda", "MEDA"
 
-    def step(self, meas, force) -> float:
-        x = self.estimator.update(meas, force)
-        return self.i_max if x[self.dm.vel_index] * force < 0 else 0.0
+    def __init__(self, dm, settings, max_current_A):
+        super().__init__(dm, settings, max_current_A)
+        self.Lx = np.zeros((1, dm.A.shape[0]))
+        self.Lx[0, dm.vel_index] = 1.0
+
+    def decide(self, y, force) -> float:
+        return self.i_max if y[0] * force < 0 else 0.0
 
 
 class NeuroSNC(_Estimating):
     """SNC: features (dampers' displacement and estimated velocity, 1st- and top-floor
     accelerations, damper force; each over a reference scale) → tanh hidden layer → sigmoid
-    current. Trained by :func:`train_snc`; numpy only."""
+    current. Trained by :func:`shakerdesign.device.study.train_snc`; numpy only."""
 
     kind, label = "snc", "SNC"
     REFS = (1e-3, 1e-2, 0.3, 0.3, 1e4)  # m, m/s, m/s², m/s², N
@@ -263,31 +293,41 @@ class NeuroSNC(_Estimating):
         self.lr = float(t["learning_rate"])
         self.training = False
         self.refs = np.array(self.REFS)
-        *_, Cz, Dz, W = _output_weights(dm, t)
+        import control
+
+        Q, R, N, Cz, Dz, W = _output_weights(dm, t)
+        _, S, _ = control.lqr(dm.A, dm.B_force, Q, R, N)
         phi, _, g_f = dm.zoh()
+        self.S, self.g_f = np.asarray(S), g_f[:, 0]
         self.Cz, self.Dz, self.W = Cz, Dz[:, 0], W
         self.dz_df = (Cz @ g_f + Dz)[:, 0]  # sensitivity of z_k+1 to f_k held over the step
         self.r_f = float(t["weight_force_1_N2"])
         self.n_acc = dm.C_acc.shape[0]
+        self.dt = dm.dt
+        # y = [v̂ (estimated velocity), d (measured displacement), a_1, a_top (measured)]
+        self.Lx = np.zeros((1, dm.A.shape[0]))
+        self.Lx[0, dm.vel_index] = 1.0
+        self.Lm = np.zeros((3, dm.C_meas.shape[0]))
+        self.Lm[0, -1] = self.Lm[1, 0] = self.Lm[2, self.n_acc - 1] = 1.0
 
-    def features(self, meas, x, force) -> np.ndarray:
-        v = np.array([meas[-1], x[self.dm.vel_index], meas[0], meas[self.n_acc - 1], force])
-        return v / self.refs
-
-    def step(self, meas, force) -> float:
-        x = self.estimator.update(meas, force)
-        s = self.features(meas, x, force)
+    def decide(self, y, force) -> float:
+        s = np.array([y[1], y[0], y[2], y[3], force]) / self.refs
         hid = np.tanh(self.W1 @ s + self.b1)
         o = 1.0 / (1.0 + math.exp(-float(self.w2 @ hid + self.b2)))
         if self.training:
-            self._learn(s, hid, o, x, force)
+            self._learn(s, hid, o, self.estimator.x, force)
         return self.i_max * o
 
     def _learn(self, s, hid, o, x, force) -> None:
-        # ∂J_k+1/∂i: more current, more force against the dampers' velocity.
-        z_next = self.Cz @ self.estimator.x_pred + self.Dz * force
+        # The cost of the step plus the cost-to-go V(x) = xᵀ S x of the LQR with the same
+        # weights (its Riccati solution): J = ½ (zᵀ W z + r f²) dt + V(x_k+1); its derivative
+        # in the force through the design model, times the force's in the current (more
+        # current, more force against the dampers' velocity).
+        x_next = self.estimator.x_pred
+        z_next = self.Cz @ x_next + self.Dz * force
+        dJ_df = (float((self.W @ z_next) @ self.dz_df) + self.r_f * force) * self.dt \
+            + 2.0 * float((self.S @ x_next) @ self.g_f)
         df_di = -math.copysign(self.kappa, x[self.dm.vel_index])
-        dJ_df = float((self.W @ z_next) @ self.dz_df) + self.r_f * force
         g = dJ_df * df_di * self.i_max * o * (1.0 - o)  # ∂J/∂(pre-sigmoid)
         g = max(-1.0, min(1.0, g))
         grad_h = g * self.w2 * (1.0 - hid**2)
