@@ -255,16 +255,20 @@ def device_from_dict(raw: dict, where: str = "device") -> DeviceSpec:
     return DeviceSpec(params, installation, dict(raw.get("calibration", {})), controller, where)
 
 
-def load_device(path) -> DeviceSpec:
-    """Read a device file (TOML, e.g. ``cli/mr-damper-1t.toml``)."""
+def read_toml(path, what: str) -> dict:
+    """A TOML file's tables; one-line InputError naming the file when missing or invalid."""
     path = Path(path)
     if not path.is_file():
-        raise InputError(f"{path}: device file not found")
+        raise InputError(f"{path}: {what} file not found")
     try:
-        raw = tomllib.loads(path.read_text())
+        return tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{path}: not valid TOML ({exc})") from None
-    return device_from_dict(raw, where=str(path))
+
+
+def load_device(path) -> DeviceSpec:
+    """Read a device file (TOML, e.g. ``cli/mr-damper-1t.toml``)."""
+    return device_from_dict(read_toml(path, "device"), where=str(path))
 
 
 # ---------------------------------------------------------------------------------------------

@@ -169,8 +169,9 @@ class DeviceSimulator:
         else:
             folded = fast and hasattr(controller, "Lx") and not getattr(controller, "training",
                                                                         False)
-            run = self._run_folded if folded else self._run_damped
-            run(e, controller, sensors or Sensors(), xi, Xi, f_hist, cur, cmd)
+            self._run_folded(e, controller if folded else _StepAdapter(controller,
+                                                                       len(self.measured)),
+                             sensors or Sensors(), xi, Xi, f_hist, cur, cmd)
         U = np.vstack([e, f_hist])
         Y = d.Cd[self._rows_rec] @ Xi + d.Dd[self._rows_rec] @ U
         outputs = dict(zip(self.recorded, Y, strict=True))
@@ -186,7 +187,8 @@ class DeviceSimulator:
 
     def _run_folded(self, e, controller, sensors: Sensors, xi, Xi, f_hist, cur, cmd) -> None:
         """The damped run with the estimator and the controller's functionals in the linear
-        recursion (see :meth:`run`)."""
+        recursion (see :meth:`run`); a controller seen through :class:`_StepAdapter` has no
+        estimator here and gets all the measured channels."""
         d = self.plant
         n_x = d.n_states
         A1, M, m_f, phi, g_f = controller.estimator.matrices()
@@ -217,6 +219,7 @@ class DeviceSimulator:
             drive_r[2:] += np.vstack([Lx @ M, Lm]) @ nm + np.outer(
                 np.concatenate([Lx @ m_f, np.zeros(Lm.shape[0])]), nf)
         decide = controller.decide
+        controller.reset()
         dt = 1.0 / self.fs
         count = self.installation.count
         assert self.params is not None
@@ -247,57 +250,28 @@ class DeviceSimulator:
                                       i_drv, dt)
             f_prev, f = f, f_new
 
-    def _run_damped(self, e, controller, sensors: Sensors, xi, Xi, f_hist, cur, cmd) -> None:
-        d = self.plant
-        Ad, bf = d.Ad, d.Bd[:, 1].copy()
-        drive = np.outer(d.Bd[:, 0], e)
-        # One matvec per step gives the dampers' displacement and velocity and the measured
-        # channels; the excitation's feedthrough to them is added from precomputed rows.
-        rows = np.vstack([self._cd, self._cv, d.Cd[self._rows_meas]])
-        feed_e = np.outer(np.concatenate([[self._gd[0], self._gv[0]],
-                                          d.Dd[self._rows_meas, 0]]), e)
-        gdf, gvf = self._gd[1], self._gv[1]
-        dmf = d.Dd[self._rows_meas, 1].copy()
-        dt = 1.0 / self.fs
-        count = self.installation.count
-        assert self.params is not None
-        damper = MRDamper(self.params, substeps=self.substeps)
-        i_max = self.params.max_current_A
-        n = e.size
-        noise_scale, f_noise, noise = self._noise(sensors, n)
-        noisy = noise is not None
-        lag = math.exp(-dt / sensors.driver_lag_s) if sensors.driver_lag_s > 0 else 0.0
-        measures = getattr(controller, "needs_measurements", True)
-        controller.reset()
-        f = f_prev = 0.0
-        now = rows @ xi + feed_e[:, 0]
-        x_k, v_k = float(now[0]), float(now[1])
-        i_drv = 0.0
-        for k in range(n):
-            Xi[:, k] = xi
-            f_hist[k] = f
-            if measures:
-                meas = now[2:] + dmf * f
-                f_meas = f
-                if noisy:
-                    meas = meas + noise_scale * noise[k, :-1]
-                    f_meas = f + f_noise * noise[k, -1]
-                i_cmd = min(max(float(controller.step(meas, f_meas)), 0.0), i_max)
-            else:
-                i_cmd = min(max(float(controller.step(None, f)), 0.0), i_max)
-            cmd[k] = i_cmd
-            i_drv = i_cmd + (i_drv - i_cmd) * lag
-            cur[k] = i_drv
-            if k == n - 1:
-                break
-            xi = Ad @ xi + drive[:, k] + bf * f
-            now = rows @ xi + feed_e[:, k + 1]
-            f_hat = 2.0 * f - f_prev
-            x1 = float(now[0]) + gdf * f_hat
-            v1 = float(now[1]) + gvf * f_hat
-            f_new, x_k, v_k = _couple(damper, count, x_k, v_k, x1, v1, f_hat, gdf, gvf,
-                                      i_drv, dt)
-            f_prev, f = f, f_new
+
+class _StepAdapter:
+    """Any controller with ``reset()`` and ``step(measured, force)`` in the shape the folded
+    recursion takes: no estimator states, the functionals are the measured channels."""
+
+    def __init__(self, controller, n_meas: int):
+        self.controller = controller
+        self.measures = getattr(controller, "needs_measurements", True)
+        self.Lx = np.zeros((0, 0))
+        self.Lm = np.eye(n_meas) if self.measures else np.zeros((0, n_meas))
+        self.estimator = self
+
+    def matrices(self):
+        n_meas = self.Lm.shape[1]
+        return (np.zeros((0, 0)), np.zeros((0, n_meas)), np.zeros(0), np.zeros((0, 0)),
+                np.zeros(0))
+
+    def reset(self) -> None:
+        self.controller.reset()
+
+    def decide(self, y, force) -> float:
+        return self.controller.step(y if self.measures else None, force)
 
 
 def _couple(damper: MRDamper, count: int, x_k, v_k, x1, v1, f_hat, gdf, gvf, current, dt):

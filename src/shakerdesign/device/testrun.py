@@ -7,7 +7,6 @@ from __future__ import annotations
 import json
 import os
 import sys
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -17,7 +16,7 @@ from .._json import jsonable
 from ..errors import InputError
 from ..model import BuildingModel
 from .controllers import controller_settings, make_controller, parse_controller
-from .mrdamper import DeviceSpec
+from .mrdamper import DeviceSpec, read_toml
 from .simulate import DeviceResponse, DeviceSimulator, Sensors, indices
 
 
@@ -42,12 +41,7 @@ def choose_controller(spec: str, device: DeviceSpec) -> ControllerChoice:
     text = str(spec)
     if text.lower().endswith(".toml"):
         path = Path(text)
-        if not path.is_file():
-            raise InputError(f"{path}: controller file not found")
-        try:
-            raw = tomllib.loads(path.read_text())
-        except tomllib.TOMLDecodeError as exc:
-            raise InputError(f"{path}: not valid TOML ({exc})") from None
+        raw = read_toml(path, "controller")
         kind = raw.get("type")
         if not isinstance(kind, str):
             raise InputError(f"{path}: missing type = \"passive\" | \"co\" | \"lyap\" | "
