@@ -1,12 +1,30 @@
 """The device under test: MR dampers with semi-active control in the building (thesis §3.3).
 
 :mod:`.mrdamper` (the damper model, its calibration and loops), :mod:`.controllers` (passive,
-CO, LYAP, MEDA, SNC), :mod:`.simulate` (the nonlinear building + dampers + controller), and
-:mod:`.study` (the true earthquake against the pseudo-test, the fidelity of the verdict).
+CO, LYAP, MEDA, SNC), :mod:`.simulate` (the nonlinear building + dampers + controller),
+:mod:`.study` (the true earthquake against the pseudo-test, the fidelity of the verdict) and
+:mod:`.testrun` (one device test, what ``shakerdesign device-test`` runs).
+
+The names below are imported on first use, so that the command line's start-up (which imports
+:mod:`.cli`) does not pay for scipy and the models.
 """
 
-from .mrdamper import MRDamper, MRDamperParams, calibrate, harmonic_loop, load_device
-from .simulate import DeviceResponse, DeviceSimulator, Sensors, dampered_plant, indices
+from importlib import import_module
 
-__all__ = ["MRDamper", "MRDamperParams", "calibrate", "harmonic_loop", "load_device",
-           "DeviceResponse", "DeviceSimulator", "Sensors", "dampered_plant", "indices"]
+_EXPORTS = {
+    "MRDamper": "mrdamper", "MRDamperParams": "mrdamper", "calibrate": "mrdamper",
+    "harmonic_loop": "mrdamper", "load_device": "mrdamper", "loops_figure": "mrdamper",
+    "DeviceResponse": "simulate", "DeviceSimulator": "simulate", "Sensors": "simulate",
+    "dampered_plant": "simulate", "indices": "simulate",
+    "make_controller": "controllers", "controller_settings": "controllers",
+    "run_study": "study", "thesis_records": "study",
+    "choose_controller": "testrun", "run_device_test": "testrun",
+}
+
+__all__ = list(_EXPORTS)
+
+
+def __getattr__(name):
+    if name in _EXPORTS:
+        return getattr(import_module(f".{_EXPORTS[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -3,7 +3,6 @@ pseudo-test command (a thin shell over :func:`shakerdesign.device.testrun.run_de
 
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 
@@ -115,4 +114,4 @@ def register(subparsers) -> None:
     p.add_argument("--driver-lag", type=float, metavar="S",
                    help="time constant of the current driver's first-order lag, s (default 0)")
     p.add_argument("--force", action="store_true", help="overwrite outputs in DIR")
-    p.set_defaults(func=_device_test, formatter_class=argparse.HelpFormatter)
+    p.set_defaults(func=_device_test)
