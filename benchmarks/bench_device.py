@@ -80,7 +80,8 @@ def main() -> None:
     print(f"study: 5 records x {len(CASES)} cases x 2 excitations (ground, pseudo-test "
           "5:acceleration)")
     t0, c0 = time.perf_counter(), time.process_time()
-    result = run_study(model, device, targets=target, progress=False)
+    # The scales are the study's: both targets' commands within the HMD profile.
+    result = run_study(model, device, targets=target, scale_targets=TARGETS, progress=False)
     t_study, c_study = time.perf_counter() - t0, time.process_time() - c0
     n_runs = len(result.rows)
     print(f"  ours: {t_study:.1f} s wall, {c_study:.1f} s CPU for {n_runs} case results ("
@@ -91,7 +92,7 @@ def main() -> None:
     if args.no_baseline:
         return
     sc = scale_records(model, HMD(1500.0, 5), {"El Centro": thesis_records()["El Centro"]},
-                       target)[0]
+                       TARGETS)[0]
     accel, fs = sc.record.accel, sc.record.fs
     sim = DeviceSimulator(model, device.params, device.installation, None, fs)
     t0 = time.perf_counter()

@@ -172,7 +172,7 @@ class StudyResult:
 
 
 def run_study(model: BuildingModel, device: DeviceSpec, *, records: dict | None = None,
-              cases=CASES, targets=TARGETS, settings: dict | None = None,
+              cases=CASES, targets=TARGETS, scale_targets=None, settings: dict | None = None,
               sensors: Sensors | None = None, hmd_mass_kg: float = 1500.0, hmd_floor: int = 5,
               keep_responses: bool = False, progress: bool = True) -> StudyResult:
     """Every record × case under the earthquake and under each target's pseudo-test.
@@ -189,6 +189,9 @@ def run_study(model: BuildingModel, device: DeviceSpec, *, records: dict | None 
         The controllers; kind ``"none"`` is the building without dampers (the normaliser).
     targets : dict
         Pseudo-test target name → output (``"5:acceleration"``...).
+    scale_targets : dict, optional
+        The targets whose commands must all fit the HMD profile (default ``targets``): each
+        record's one scale, for the earthquake and every pseudo-test.
     settings, sensors :
         Controller settings (:func:`controller_settings`) and sensor noise / driver lag.
 
@@ -203,7 +206,7 @@ def run_study(model: BuildingModel, device: DeviceSpec, *, records: dict | None 
     records = thesis_records() if records is None else records
     exciter = HMD(hmd_mass_kg, hmd_floor)
     fs = next(iter(records.values())).fs
-    scales = scale_records(model, exciter, records, targets)
+    scales = scale_records(model, exciter, records, {**(scale_targets or {}), **targets})
     result = StudyResult(scales)
     result.timings["design_and_scale"] = time.perf_counter() - t_start
     sims = {"ground": DeviceSimulator(model, device.params, device.installation, None, fs)}
@@ -222,7 +225,8 @@ def run_study(model: BuildingModel, device: DeviceSpec, *, records: dict | None 
     floor = device.installation.floor
     for sc in scales:
         excitations = {"ground": (sc.record.accel, 0.0)}
-        for label, cmd in sc.commands.items():
+        for label in targets:
+            cmd = sc.commands[label]
             excitations[label] = (cmd.command, -cmd.preroll_s)
         for exc, (signal, t_first) in excitations.items():
             n_tail = int(round(DESIGN["envelope_s"][1] * fs)) if exc == "ground" else 0
