@@ -32,16 +32,19 @@ class PseudoCommand:
 
 
 def design_pseudo_command(model: BuildingModel, exciter: HMD, record: GroundMotion,
-                          target: str) -> PseudoCommand:
-    """The command for ``exciter`` that reproduces ``target`` of the bare ``model`` under
-    ``record`` (inverse transfer function, Eqs. 3.21–3.22, band-limited, enveloped)."""
+                          targets, weights=None) -> PseudoCommand:
+    """The command for ``exciter`` that reproduces ``targets`` (one output, or several in the
+    weighted least-squares sense with ``weights``) of the bare ``model`` under ``record``
+    (inverse transfer function, Eqs. 3.21–3.22, band-limited, enveloped)."""
     from ..pipeline import run_design
 
-    run = run_design(model, exciter, record, [target], bands=DESIGN["bands"],
+    targets = [targets] if isinstance(targets, str) else list(targets)
+    run = run_design(model, exciter, record, targets, weights=weights, bands=DESIGN["bands"],
                      band_limit_hz=DESIGN["band_limit_hz"], envelope_s=DESIGN["envelope_s"])
     act = run.actuator_summary()
-    return PseudoCommand(target, run.design.command.copy(), run.design.fs, run.design.preroll_s,
-                         act["stroke_peak_m"], act["device_acceleration_peak_m_s2"])
+    return PseudoCommand("+".join(targets), run.design.command.copy(), run.design.fs,
+                         run.design.preroll_s, act["stroke_peak_m"],
+                         act["device_acceleration_peak_m_s2"])
 
 
 def read_job(path):

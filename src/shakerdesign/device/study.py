@@ -36,7 +36,11 @@ RECORD_FILES = {
     "Northridge": "northridge_1994_ns.txt",
 }
 KANAI_TAJIMI_NAME, KANAI_TAJIMI_DURATION_S, KANAI_TAJIMI_SEED = "Kanai-Tajimi", 40.0, 17
-TARGETS = {"5th-floor acceleration": "5:acceleration", "1st-floor drift": "1:displacement"}
+# Pseudo-test targets: the thesis's, the dampers' own input (the 1st-floor drift; its velocity
+# follows), and both at once in the weighted least-squares sense (each weighted by 1 / its peak²
+# under the record, so that neither unit dominates).
+TARGETS = {"5th-floor acceleration": "5:acceleration", "1st-floor drift": "1:displacement",
+           "drift + 5th-floor acceleration": ("1:displacement", "5:acceleration")}
 # The tower5 HMD rig profile used to scale the records (stroke and absolute acceleration).
 HMD_PROFILE = {"max_stroke_m": 0.4, "max_accel_m_s2": 3.0}
 # The study's cases: (label, kind, current). "none" = no dampers (the normaliser).
@@ -61,6 +65,19 @@ def thesis_records() -> dict[str, GroundMotion]:
     out[KANAI_TAJIMI_NAME] = kanai_tajimi(KANAI_TAJIMI_DURATION_S, 100.0, seed=KANAI_TAJIMI_SEED,
                                           name=KANAI_TAJIMI_NAME)
     return out
+
+
+def target_weights(model: BuildingModel, record: GroundMotion, targets) -> list | None:
+    """1 / peak² of each target of the bare building under ``record`` (None for one target):
+    the normalised weights of a least-squares design over outputs of different units."""
+    if isinstance(targets, str):
+        return None
+    from ..plant import building_plant, parse_output
+
+    names = [f"{q}:{f}" for f, q in (parse_output(t) for t in targets)]
+    plant = building_plant(model, "ground").select(names).discretize(1.0 / record.fs)
+    peaks = np.max(np.abs(plant.simulate(record.accel)), axis=1)
+    return [float(1.0 / p**2) for p in peaks]
 
 
 def fitting_scale(commands, profile=HMD_PROFILE) -> float:
@@ -90,7 +107,7 @@ def scale_records(model: BuildingModel, exciter: HMD, records: dict, targets=TAR
     by ``margin`` × the largest fitting factor (one design suffices: the design is linear)."""
     out = []
     for name, gm in records.items():
-        cmds = {label: design_pseudo_command(model, exciter, gm, t)
+        cmds = {label: design_pseudo_command(model, exciter, gm, t, target_weights(model, gm, t))
                 for label, t in targets.items()}
         factor = margin * fitting_scale(cmds.values(), profile)
         scaled = GroundMotion(gm.accel * factor, gm.fs, gm.name,
