@@ -80,7 +80,7 @@ def main() -> None:
     print(f"study: 5 records x {len(CASES)} cases x 2 excitations (ground, pseudo-test "
           "5:acceleration)")
     t0, c0 = time.perf_counter(), time.process_time()
-    # The scales are the study's: both targets' commands within the HMD profile.
+    # The scales are the study's: every target's command within the HMD profile.
     result = run_study(model, device, targets=target, scale_targets=TARGETS, progress=False)
     t_study, c_study = time.perf_counter() - t0, time.process_time() - c0
     n_runs = len(result.rows)

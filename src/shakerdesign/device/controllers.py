@@ -377,7 +377,25 @@ def make_controller(kind: str, device: DeviceSpec, model: BuildingModel, fs: flo
                     trainer=None):
     """One controller for ``device`` installed in ``model`` at sample rate ``fs`` (Hz).
 
-    ``trainer(controller)`` trains an SNC (see :func:`shakerdesign.device.study.train_snc`).
+    Parameters
+    ----------
+    kind : {"passive", "co", "lyap", "meda", "snc"}
+    device : DeviceSpec
+        The dampers (current range, installation floor, controllable force).
+    model : BuildingModel
+        The design model of the estimator and of the CO/LYAP/SNC gains.
+    fs : float
+        The controller's sample rate, Hz.
+    current_A : float, optional
+        The passive current, A.
+    settings : dict, optional
+        :func:`controller_settings` (defaults ← the device file's ``[controller.*]``).
+    trainer : callable, optional
+        ``trainer(controller)`` trains an SNC (:func:`shakerdesign.device.study.train_snc`).
+
+    Returns
+    -------
+    Passive | ClippedOptimal | Lyapunov | MaxEnergy | NeuroSNC
     """
     settings = settings or controller_settings(device)
     i_max = device.params.max_current_A

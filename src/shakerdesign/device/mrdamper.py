@@ -118,11 +118,26 @@ class MRDamper:
 
     def advance(self, x0: float, v0: float, x1: float, v1: float, current: float,
                 dt: float) -> float:
-        """Move the piston from (x0, v0) to (x1, v1) over ``dt`` s at driver current ``current``
-        (A); returns the force at the end, N.
+        """Move the piston over one step and return the force at its end.
 
         Also keeps the sensitivities of the end state and force to the end motion (x1, v1)
         through the sub-steps (frozen Jacobian), for :meth:`tangent` and :meth:`correct`.
+
+        Parameters
+        ----------
+        x0, v0 : float
+            Piston displacement (m) and velocity (m/s) at the start of the step.
+        x1, v1 : float
+            The same at its end; the motion is linear in between.
+        current : float
+            Current the driver delivers over the step, A (the coil follows with η).
+        dt : float
+            Step, s.
+
+        Returns
+        -------
+        float
+            The force F at the end of the step, N.
         """
         aa, ab, c0a, c0b, c1a, c1b, k0, k1, gam, bet, a_bw, n, eta = self._p
         m = self.substeps
@@ -302,7 +317,26 @@ class HysteresisLoop:
 def harmonic_loop(params: MRDamperParams, current_A: float, *, velocity_m_s: float = 0.06,
                   freq_hz: float = 1.0, cycles: int = 3, fs: float = 2000.0) -> HysteresisLoop:
     """The damper under x = X sin(2π f t), X = velocity / (2π f), at a constant current held
-    from the start (the current dynamics settled); the last of ``cycles`` cycles is returned."""
+    from the start (the current dynamics settled); the last of ``cycles`` cycles is returned.
+
+    Parameters
+    ----------
+    params : MRDamperParams
+    current_A : float
+        The constant current, A.
+    velocity_m_s : float
+        Peak velocity X·2πf, m/s (the thesis's design velocity 0.06 m/s).
+    freq_hz : float
+        Test frequency, Hz.
+    cycles : int
+        Cycles simulated; the last one is kept (steady).
+    fs : float
+        Integration rate, Hz.
+
+    Returns
+    -------
+    HysteresisLoop
+    """
     w = 2 * np.pi * freq_hz
     amp = velocity_m_s / w
     n_cycle = int(round(fs / freq_hz))
@@ -347,12 +381,28 @@ def calibrate(force_0A_N: float = 2000.0, force_max_N: float = 10000.0, *,
               max_current_A: float = 3.0, velocity_m_s: float = 0.06, freq_hz: float = 1.0,
               shape: dict | None = None) -> Calibration:
     """Scale a damper shape (default :data:`SHAPE_1T`) to F(design velocity, 0 A) and
-    F(design velocity, I_max).
+    F(design velocity, I_max) (thesis §3.3.2: ~2 kN and ~10 kN at 60 mm/s and 3 A).
 
     The force parameters at zero current (α_a, c0a, c1a, k0, k1) are scaled by one factor and
     the current-dependent ones (α_b, c0b, c1b) by another, so the shape of the loops (γ, β, A,
     n, η) is Spencer's; the two factors are found one after the other by Brent's method on the
     force at the design velocity (it grows monotonically with each factor).
+
+    Parameters
+    ----------
+    force_0A_N, force_max_N : float
+        Target forces at the design velocity at 0 A and at ``max_current_A``, N.
+    max_current_A : float
+        The driver's largest current, A.
+    velocity_m_s, freq_hz : float
+        The harmonic test of the calibration (see :func:`harmonic_loop`).
+    shape : dict, optional
+        The parameter set whose shape is kept (default :data:`SHAPE_1T`).
+
+    Returns
+    -------
+    Calibration
+        The fitted parameters and the forces they give.
     """
     from scipy.optimize import brentq
 
@@ -407,7 +457,24 @@ def loops_figure(params: MRDamperParams, path, currents=(0.0, 0.5, 1.0, 1.5, 2.0
                  velocity_m_s: float = 0.06, freq_hz: float = 1.0,
                  targets: dict | None = None) -> Path:
     """Force–displacement and force–velocity loops by current (Fig. 3.33(c) analogue), with the
-    calibration targets at the design velocity marked."""
+    calibration targets at the design velocity marked.
+
+    Parameters
+    ----------
+    params : MRDamperParams
+    path : path-like
+        PNG file to write.
+    currents : sequence of float
+        One loop per current, A.
+    velocity_m_s, freq_hz : float
+        The harmonic test (see :func:`harmonic_loop`).
+    targets : dict, optional
+        ``force_0A_N`` / ``force_max_N`` to mark at the design velocity.
+
+    Returns
+    -------
+    Path
+    """
     import matplotlib
 
     matplotlib.use("Agg")

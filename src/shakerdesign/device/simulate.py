@@ -115,6 +115,21 @@ class DeviceSimulator:
 
     Build it once per (model, exciter, installation) and call :meth:`run` for every
     excitation and controller: the discretisation is done here, once.
+
+    Parameters
+    ----------
+    model : BuildingModel
+        The test building (M, C, K).
+    params : MRDamperParams or None
+        One damper; None for a building without dampers.
+    installation : Installation
+        How many dampers, between the ground and which floor.
+    exciter : HMD, LMS, ATMD or None
+        The exciter the pseudo-test command is played through; None: the ground shakes.
+    fs : float
+        Sample rate of the excitation and of the controller, Hz.
+    substeps : int
+        Damper sub-steps per sample.
     """
 
     def __init__(self, model: BuildingModel, params: MRDamperParams | None,

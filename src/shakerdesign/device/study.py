@@ -2,7 +2,8 @@
 pseudo-earthquake, and whether the pseudo-test tells the truth about them.
 
 For each record the pseudo-test command is designed on the bare building (the thesis's target,
-the 5th-floor acceleration; or the dampers' own input, the 1st-floor drift), the record is scaled
+the 5th-floor acceleration; the dampers' own input, the 1st-floor drift; or both by weighted
+least squares, Eqs. 3.21–3.22), the record is scaled
 so that every command stays within the HMD's rig profile (the commands are linear in the record,
 so one design gives the largest fitting scale), and the same scaled record drives the true
 earthquake. Every case is scored by the thesis's two indices (Figs. 3.37–3.40): the peak
