@@ -413,11 +413,17 @@ def test_rig_with_resample_writes_at_the_rigs_rate(tmp_path):
     assert back.fs == 100.0 and back.n_samples == 2000
 
 
-def test_example_rig_profile_loads():
-    rig = load_rig(Path(__file__).parents[1] / "cli" / "rig-tower5-hmd.toml")
-    assert (rig.fs_hz, rig.channel, rig.unit, rig.range) == (100.0, "command", "V", (-10, 10))
-    assert (rig.ramp_in_s, rig.ramp_out_s, rig.max_rate, rig.max_duration_s, rig.max_stroke_m) \
-        == (1.0, 1.0, 200.0, 600.0, 0.15)
+def test_the_shipped_tower_hmd_profiles_load_with_the_issues_numbers():
+    cli = Path(__file__).parents[1] / "cli"
+    volts = load_rig(cli / "rig-tower5-hmd-voltage.toml")
+    assert (volts.fs_hz, volts.channel, volts.unit, volts.range) == (100.0, "command", "V",
+                                                                     (-10, 10))
+    assert (volts.ramp_in_s, volts.ramp_out_s, volts.max_rate, volts.max_duration_s) \
+        == (1.0, 1.0, 200.0, 600.0)
+    accel = load_rig(cli / "rig-tower5-hmd.toml")
+    for rig in (volts, accel):  # stroke +/-0.4 m, HMD acceleration +/-3 m/s^2 (issue 11)
+        assert (rig.max_stroke_m, rig.max_accel_m_s2) == (0.4, 3.0)
+    assert accel.unit == "m/s^2"
 
 
 def test_rig_errors_name_the_file_and_key(tmp_path):

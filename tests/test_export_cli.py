@@ -11,7 +11,7 @@ import pytest
 from shakerdesign import cli
 from shakerdesign.export import CommandSignal, read_command, write_command
 
-RIG = str(Path(__file__).parents[1] / "cli" / "rig-tower5-hmd.toml")
+RIG = str(Path(__file__).parents[1] / "cli" / "rig-tower5-hmd-voltage.toml")
 
 
 @pytest.fixture
@@ -68,14 +68,14 @@ def test_export_converts_through_the_rig_and_inspect_reports_margins(main, comma
     assert main(["export", str(command_csv), "--to", "rpc3", "--rig", RIG,
                  "--out", str(out)]) == 0
     back = read_command(out)
-    assert back.n_samples == 2000 and back.metadata["rig"]["name"] == "tower5-hmd"
+    assert back.n_samples == 2000 and back.metadata["rig"]["name"] == "tower5-hmd-voltage"
     capsys.readouterr()
     assert main(["inspect", str(out), "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
     assert report["format"] == "rpc3" and report["fs_hz"] == 100.0
     assert report["stats"][0]["peak"] == pytest.approx(3.0, rel=1e-4)
     margins = {m["limit"]: m for m in report["margins"]}  # from the rig the file recorded
-    assert margins["range"]["passed"] and margins["stroke"]["excess"] == pytest.approx(-0.07)
+    assert margins["range"]["passed"] and margins["stroke"]["excess"] == pytest.approx(0.08 - 0.4)
     assert main(["inspect", str(out), "--rig", RIG]) == 0
     text = capsys.readouterr().out
     assert "duration:   20 s (2000 samples" in text and "stroke" in text and "VIOLATED" not in text

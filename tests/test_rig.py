@@ -187,8 +187,9 @@ def test_an_unstable_coupled_model_is_refused_before_any_design():
     from shakerdesign.errors import InputError
 
     model = sd.tower5_model()
-    bad = model.with_damping(-np.abs(model.C))  # negative damping: modes grow
     quake = sd.kanai_tajimi(10.0, 100.0, seed=1)
-    # refused by the model checks (C not positive semidefinite) or, failing them, by the pole check
+    # refused by the model checks (C not positive semi-definite) or, failing them, by the pole
+    # check of the coupled plant
     with pytest.raises(InputError, match="is unstable: a pole at|semi-definite"):
+        bad = model.with_damping(-np.abs(model.C))  # negative damping: modes grow
         sd.design(bad, sd.HMD(1500.0, 5), quake, ["5:acceleration"])

@@ -105,6 +105,10 @@ def handler(args: argparse.Namespace) -> int:
     band = _pair(args.band, "--band", float)
     if any(v < 0 for v in order + (inv_order or ())):
         raise InputError(f"--order {args.order}: degrees must be >= 0")
+    for flag, pair in (("--order", order), ("--inverse-order", inv_order)):
+        if pair is not None and pair[1] < 1:
+            raise InputError(f"{flag} {pair[0]},{pair[1]}: the denominator degree must be >= 1 "
+                             "(an actuator with dynamics; the thesis fits 5/5)")
     if args.nperseg < 16:
         raise InputError(f"--nperseg {args.nperseg}: expected at least 16 samples")
     command, accel, fs, source = _read(args)

@@ -100,7 +100,19 @@ def _schur_freqresp(A, B, C, D, s: np.ndarray) -> np.ndarray:
 
 
 def dense_freqresp(A, B, C, D, s: np.ndarray) -> np.ndarray:
-    """The straightforward baseline: one dense solve of (sI − A) X = B per frequency."""
+    """The straightforward baseline: one dense solve of (sI − A) X = B per frequency.
+
+    Parameters
+    ----------
+    A, B, C, D : arrays
+        The state-space matrices.
+    s : (K,) complex array
+        The Laplace variable at each frequency (jω).
+
+    Returns
+    -------
+    (n_outputs, n_inputs, K) complex array
+    """
     n = A.shape[0]
     out = np.empty((C.shape[0], B.shape[1], s.size), dtype=complex)
     eye = np.eye(n)
@@ -350,10 +362,10 @@ class _LazyDiscretePlant(DiscretePlant):
     def n_states(self) -> int:
         return self._continuous.n_states
 
-    Ad = property(lambda self: self._foh()[0])  # type: ignore[assignment]
-    Bd = property(lambda self: self._foh()[1])  # type: ignore[assignment]
-    Dd = property(lambda self: self._foh()[2])  # type: ignore[assignment]
-    gamma = property(lambda self: self._foh()[3])  # type: ignore[assignment]
+    Ad = property(lambda self: self._foh()[0])
+    Bd = property(lambda self: self._foh()[1])
+    Dd = property(lambda self: self._foh()[2])
+    gamma = property(lambda self: self._foh()[3])
 
 
 def _floor_outputs(model: BuildingModel, M_inv: np.ndarray):

@@ -166,6 +166,26 @@ class DeviceSimulator:
         estimate (with ``Lx``, ``Lm`` and ``decide``) runs, with ``fast``, folded into the linear
         recursion: one state [building; estimator prediction], its functionals from one matvec
         a step — the same currents as its ``step`` (``fast=False``), in half the time.
+
+        Parameters
+        ----------
+        excitation : (N,) array
+            Ground acceleration (m/s²) or HMD command, one sample per step.
+        controller : optional
+            The semi-active controller, or None for the building without dampers.
+        sensors : Sensors, optional
+            Measurement noise of the controller's channels.
+        t0 : float
+            Time of the first sample, s.
+        label : str
+            A name for the response.
+        fast : bool
+            Fold a Kalman-estimate controller into the linear recursion.
+
+        Returns
+        -------
+        DeviceResponse
+            Floor responses, damper forces and currents over the record.
         """
         e = np.asarray(excitation, dtype=float)
         n = e.size

@@ -113,7 +113,28 @@ class ScaledRecord:
 def scale_records(model: BuildingModel, exciter: HMD, records: dict, targets=TARGETS,
                   profile=HMD_PROFILE, margin: float = 0.98) -> list[ScaledRecord]:
     """Design every target's command at the record's own level, then scale record and commands
-    by ``margin`` × the largest fitting factor (one design suffices: the design is linear)."""
+    by ``margin`` × the largest fitting factor (one design suffices: the design is linear).
+
+    Parameters
+    ----------
+    model : BuildingModel
+        The bare building the pseudo-test commands are designed on.
+    exciter : HMD
+        The HMD that plays them.
+    records : dict
+        Name -> GroundMotion.
+    targets : dict
+        Label -> target output(s) of the pseudo-test commands.
+    profile : dict
+        The HMD's max_stroke_m and max_accel_m_s2.
+    margin : float
+        Fraction of the largest fitting scale used.
+
+    Returns
+    -------
+    list of ScaledRecord
+        One per record: the scaled record, its scale and every target's scaled command.
+    """
     out = []
     for name, gm in records.items():
         cmds = {label: design_pseudo_command(model, exciter, gm, t, target_weights(model, gm, t))

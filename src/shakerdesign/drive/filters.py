@@ -1,6 +1,6 @@
 """Band-stop filter, band limits and the envelope (Eqs. 3.5–3.7, Fig. 3.2).
 
-The notch implemented is Eq. 3.6 with the ω₁ offset (SPEC.md): inside [ω₁, ω₂]
+The notch implemented is Eq. 3.6 with the ω₁ offset (as printed, Eq. 3.6 lacks it): inside [ω₁, ω₂]
 
     G(ω) = ½ (1 − a) cos(2π (ω − ω₁) / (ω₂ − ω₁)) + ½ (1 + a),   a = 0 inside, 1 outside,
 
@@ -111,6 +111,22 @@ def envelope(n_samples: int, fs: float, t1: float, t2: float, shape: str = "cosi
     ``shape="cosine"`` (default) uses half-cosine ramps, whose slope is zero at both ends so the
     command also starts and ends with zero rate; ``"linear"`` uses straight ramps. The first and
     the last sample are exactly 0 whenever t1, t2 > 0.
+
+    Parameters
+    ----------
+    n_samples : int
+        Length of the signal.
+    fs : float
+        Sample rate, Hz.
+    t1, t2 : float
+        Ramp-up and ramp-down, s.
+    shape : {"cosine", "linear"}
+        Shape of the ramps.
+
+    Returns
+    -------
+    (n_samples,) array
+        The envelope, 0 at both ends and 1 between the ramps.
     """
     if t1 < 0 or t2 < 0:
         raise InputError(f"envelope [{t1}, {t2}] s: ramps must be >= 0")

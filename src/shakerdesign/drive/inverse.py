@@ -65,6 +65,24 @@ def propose_bands(plant: StateSpacePlant, targets: list[str], omega_max: float, 
     zero of one is not a zero of the combination). Zeros at the origin (|z| < 10⁻³ ω₁, e.g. force to
     acceleration) get a high-pass edge rising from 0 at ``highpass_fraction``·ω₁/2 to 1 at
     ``highpass_fraction``·ω₁. Overlapping notches are merged.
+
+    Parameters
+    ----------
+    plant : StateSpacePlant
+        The coupled building + exciter (input ``"command"``).
+    targets : list of str
+        Target outputs.
+    omega_max : float
+        Highest frequency considered, rad/s.
+    omega_first : float
+        The first natural frequency, rad/s (scale of "at the origin" and of the high-pass).
+    weights, max_zeta, halfwidth_per_zeta, min_halfwidth, highpass_fraction
+        As described above.
+
+    Returns
+    -------
+    BandProposal
+        The notches (rad/s), the high-pass band limit or None, and the zeros found.
     """
     weights = np.ones(len(targets)) if weights is None else np.asarray(weights, dtype=float)
     scale = max(omega_first, 1e-12)
@@ -173,7 +191,25 @@ def design_gain(omega, bands, band_limit: BandLimit | None) -> np.ndarray:
 def pad_target(y: np.ndarray, free_decay: np.ndarray, n_lead: int, n_post: int, nfft: int,
                fs: float, envelope_shape: str = "cosine") -> np.ndarray:
     """The target on the FFT grid: ``n_lead`` zeros, the record, then its free decay tapered to
-    zero over the post-roll (the exciter brings the building to rest), zeros after."""
+    zero over the post-roll (the exciter brings the building to rest), zeros after.
+
+    Parameters
+    ----------
+    y : (p, N) array
+        The target over the record.
+    free_decay : (p, M) array
+        Its continuation after the record with the load removed.
+    n_lead, n_post, nfft : int
+        Samples of zeros before the record, of post-roll, and of the whole grid.
+    fs : float
+        Sample rate, Hz.
+    envelope_shape : {"cosine", "linear"}
+        Shape of the post-roll taper.
+
+    Returns
+    -------
+    (p, nfft) array
+    """
     y = np.atleast_2d(y)
     n_rec = y.shape[1]
     out = np.zeros((y.shape[0], nfft))
@@ -209,6 +245,25 @@ def design_command(exciter: DiscretePlant, target_response: np.ndarray, free_dec
         Ramp-up and ramp-down of the command (Fig. 3.2b), s.
     preroll_s, postroll_s : float, optional
         Time before t = 0 and after T; by default t1 + the non-causal length, and t2.
+    targets : list of str
+        The target output names, one per row of ``target_response``.
+    fs : float
+        Sample rate, Hz.
+    weights : sequence of float, optional
+        Least-squares weight of each target (several targets).
+    envelope_shape : {"cosine", "linear"}
+        Shape of the envelope ramps.
+    command_unit : str
+        Unit of the command (N, m/s^2) recorded in the design.
+    proposal : BandProposal, optional
+        The automatic band proposal the bands came from, kept for the record.
+    noncausal_tol : float
+        Relative RMS change of the targets the cut of the non-causal part may cause.
+
+    Returns
+    -------
+    CommandDesign
+        The command on its own time axis (pre-roll, record, post-roll) and its bookkeeping.
     """
     y = np.atleast_2d(np.asarray(target_response, dtype=float))
     p, n_rec = y.shape
