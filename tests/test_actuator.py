@@ -187,7 +187,7 @@ def test_bad_actuator_json_names_file_and_key(tower_model, tmp_path):
 
 
 def test_fit_actuator_cli_writes_model_and_figure(tmp_path, capsys):
-    from shakerdesign._cli_actuator import register
+    from shakerdesign.cli.actuator import register
 
     parser = argparse.ArgumentParser()
     register(parser.add_subparsers())

@@ -41,8 +41,8 @@ def main(monkeypatch):
             modules.append(name)
         except ImportError:
             pass
-    if "shakerdesign.device.cli" not in modules:
-        modules.append("shakerdesign.device.cli")
+    if "shakerdesign.cli.device" not in modules:
+        modules.append("shakerdesign.cli.device")
     monkeypatch.setattr(cli, "SUBCOMMAND_MODULES", modules)
     return cli.main
 

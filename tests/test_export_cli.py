@@ -24,8 +24,8 @@ def main(monkeypatch):
             modules.append(name)
         except ImportError:
             pass
-    if "shakerdesign.export.cli" not in modules:
-        modules.append("shakerdesign.export.cli")
+    if "shakerdesign.cli.files" not in modules:
+        modules.append("shakerdesign.cli.files")
     monkeypatch.setattr(cli, "SUBCOMMAND_MODULES", modules)
     return cli.main
 

@@ -22,11 +22,11 @@ SUBCOMMAND_MODULES = [
     "shakerdesign.cli.core",
     "shakerdesign.cli.benchmark76",
     "shakerdesign.cli.frontier",
-    "shakerdesign.fe_update.cli",
-    "shakerdesign._cli_actuator",
-    "shakerdesign.export.cli",
-    "shakerdesign.study.cli",
-    "shakerdesign.device.cli",
+    "shakerdesign.cli.identify",
+    "shakerdesign.cli.actuator",
+    "shakerdesign.cli.files",
+    "shakerdesign.cli.study",
+    "shakerdesign.cli.device",
 ]
 
 

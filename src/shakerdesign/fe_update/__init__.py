@@ -9,31 +9,23 @@ Eqs. 3.12-3.16, in :mod:`.baruch`). :mod:`.identify` runs a test file end to end
 Sanathanan-Koerner engine shared with :mod:`shakerdesign.actuator`.
 """
 
-from .frf import FRFEstimate, estimate_frf
-from .identify import IdentifyRun, identify_test, load_test, save_identification
-from .modal_id import ModalIdentification, ModeEstimate, identify_modes, mac, segment_spectra
-from .modes_file import read_modes_file
-from .testdata import PRESETS, TestRecord, read_test_data, read_tower5_whitenoise
-from .update import CheckedUpdate, checked_update, default_modes
+import importlib
+from typing import Any
 
-__all__ = [
-    "FRFEstimate",
-    "estimate_frf",
-    "segment_spectra",
-    "identify_modes",
-    "ModalIdentification",
-    "ModeEstimate",
-    "mac",
-    "IdentifyRun",
-    "identify_test",
-    "load_test",
-    "save_identification",
-    "read_modes_file",
-    "CheckedUpdate",
-    "checked_update",
-    "default_modes",
-    "PRESETS",
-    "TestRecord",
-    "read_test_data",
-    "read_tower5_whitenoise",
-]
+# name -> submodule; imported on first use, so the CLI can read PRESETS without scipy.signal
+_NAMES = {
+    "FRFEstimate": "frf", "estimate_frf": "frf", "segment_spectra": "modal_id",
+    "identify_modes": "modal_id", "ModalIdentification": "modal_id", "ModeEstimate": "modal_id",
+    "mac": "modal_id", "IdentifyRun": "identify", "identify_test": "identify",
+    "load_test": "identify", "save_identification": "identify",
+    "read_modes_file": "modes_file", "CheckedUpdate": "update", "checked_update": "update",
+    "default_modes": "update", "PRESETS": "testdata", "TestRecord": "testdata",
+    "read_test_data": "testdata", "read_tower5_whitenoise": "testdata",
+}
+__all__ = sorted(_NAMES)
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _NAMES:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(f"{__name__}.{_NAMES[name]}"), name)

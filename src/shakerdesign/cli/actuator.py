@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
+from ..errors import InputError
 
 HELP = "fit the HMD actuator (command V -> HMD acceleration) and its inverse from a test"
 
@@ -69,7 +69,7 @@ def _read(args):
     if not path.exists():
         raise InputError(f"{path}: file not found")
     if args.preset == "tower5-whitenoise":
-        from .fe_update.testdata import read_tower5_whitenoise
+        from ..fe_update.testdata import read_tower5_whitenoise
 
         rec = read_tower5_whitenoise(path)
         return rec.channel("command"), rec.channel("hmd"), rec.fs, dict(rec.source)
@@ -84,7 +84,7 @@ def _read(args):
             raise InputError(f"{flag} {col}: columns are counted from 1")
     if not args.fs > 0:
         raise InputError(f"--fs {args.fs}: expected a positive sampling rate in Hz")
-    from .fe_update.testdata import read_test_data
+    from ..fe_update.testdata import read_test_data
 
     rec = read_test_data(path, fs=args.fs, columns={
         "command": (args.input_column - 1, args.input_scale, "V"),
@@ -94,7 +94,7 @@ def _read(args):
 
 
 def handler(args: argparse.Namespace) -> int:
-    from .actuator import fit_actuator
+    from ..actuator import fit_actuator
 
     out = Path(args.out)
     target = out / "actuator.json"

@@ -12,9 +12,8 @@ import sys
 from pathlib import Path
 
 from ..errors import InputError
-from ..units import format_number, format_quantity
-from .formats import SUFFIXES, format_of, read_command, write_command
-from .rig import (
+from ..export.formats import SUFFIXES, format_of, read_command, write_command
+from ..export.rig import (
     RigProfile,
     check_range,
     conform_command,
@@ -24,6 +23,7 @@ from .rig import (
     summarize_command,
     violations_line,
 )
+from ..units import format_number, format_quantity
 
 FORMATS = list(SUFFIXES)
 

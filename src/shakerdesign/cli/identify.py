@@ -9,10 +9,7 @@ import sys
 from pathlib import Path
 
 from ..errors import InputError
-from .identify import IDENTIFY_OUTPUTS, identify_test, load_test, save_identification
-from .modal_id import parse_band
-from .testdata import PRESETS
-from .update import UPDATE_OUTPUTS, checked_update, default_modes, save_update
+from ..fe_update.testdata import PRESETS
 
 __all__ = ["register"]
 
@@ -57,6 +54,14 @@ def _parse_column(text: str) -> tuple[str, tuple]:
 
 
 def _identify(args) -> int:
+    from ..fe_update.identify import (
+        IDENTIFY_OUTPUTS,
+        identify_test,
+        load_test,
+        save_identification,
+    )
+    from ..fe_update.modal_id import parse_band
+
     if args.nperseg < 8:
         raise InputError(f"--nperseg {args.nperseg}: expected at least 8 samples")
     if args.n_modes is not None and args.n_modes < 1:
@@ -94,9 +99,15 @@ def _identify(args) -> int:
 
 
 def _update(args) -> int:
+    from ..fe_update.modes_file import read_modes_file
+    from ..fe_update.update import (
+        UPDATE_OUTPUTS,
+        checked_update,
+        default_modes,
+        save_update,
+        select_modes_subset,
+    )
     from ..model import read_model
-    from .modes_file import read_modes_file
-    from .update import select_modes_subset
 
     initial = read_model(args.mass, args.stiffness, mass_unit=args.mass_unit,
                          stiffness_unit=args.stiffness_unit, name="initial model")

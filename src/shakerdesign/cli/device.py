@@ -47,10 +47,10 @@ def _excitation(args, exciter, load):
 
 def _device_test(args) -> int:
     from ..data_path import expand
-    from ._adapter import read_job
-    from .mrdamper import load_device
-    from .simulate import Sensors
-    from .testrun import choose_controller, run_device_test
+    from ..device._adapter import read_job
+    from ..device.mrdamper import load_device
+    from ..device.simulate import Sensors
+    from ..device.testrun import choose_controller, run_device_test
 
     device = load_device(expand(args.device))
     choice = choose_controller(args.controller, device)
