@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..records import SampledRecord
 
 __all__ = [
     "TestRecord",
@@ -25,8 +26,8 @@ __all__ = [
 
 
 @dataclass
-class TestRecord:
-    """A multi-channel measured record.
+class TestRecord(SampledRecord):
+    """A multi-channel measured record (a :class:`~shakerdesign.records.SampledRecord`).
 
     Attributes
     ----------
@@ -64,18 +65,17 @@ class TestRecord:
         self.fs = float(self.fs)
 
     @property
-    def n_samples(self) -> int:
-        return int(self.data.shape[-1])
+    def samples(self) -> np.ndarray:
+        return self.data
 
     @property
-    def duration(self) -> float:
-        """Record length, s (n_samples / fs)."""
-        return self.n_samples / self.fs
+    def provenance(self) -> dict:
+        return self.source
 
     @property
-    def time(self) -> np.ndarray:
-        """Sample times, s, starting at 0."""
-        return np.arange(self.n_samples) / self.fs
+    def t0(self) -> float:  # type: ignore[override]
+        """A test record starts at t = 0."""
+        return 0.0
 
     def channel(self, name: str) -> np.ndarray:
         """The samples of one channel by name (a view, SI units)."""
@@ -96,7 +96,7 @@ class TestRecord:
         return {
             "fs": self.fs,
             "n_samples": self.n_samples,
-            "duration_s": self.duration,
+            "duration_s": self.duration_s,
             "channels": list(self.channels),
             "units": list(self.units),
             "source": dict(self.source),
