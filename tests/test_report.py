@@ -21,17 +21,20 @@ SUMMARY = {
               "source": {"mass": "M5.txt", "stiffness": "K5.txt"}},
     "exciter": {"type": "hmd", "mass_kg": 1500.0, "floor": 5, "command_unit": "m/s^2"},
     "load": {"kind": "ground", "name": "elcentro", "fs_hz": 100.0, "duration_s": 40.0,
-             "n_samples": 4000, "pga_m_s2": 0.1167, "pga_g": 0.0119,
-             "scaled_to_fit_rig_range": 0.238},
+             "n_samples": 4000, "pga_m_s2": 0.1167, "pga_g": 0.0119, "scale_played": 0.238},
+    "scale": 0.238,
+    "rig_policy": "scaled",
     "target": [{"floor": 5, "quantity": "acceleration", "weight": 1.0}],
     "bandstop_rad_s": [[7.7, 8.8]],
     "errors": [{"floor": f, "quantity": "acceleration", "e_t": 0.1 * f, "e_f": 0.01 * f,
                 "nrms_eq323": -0.3, "rel_rms": 0.9 / f} for f in range(1, 6)],
     "actuator": {"force_peak_N": 31698.6, "stroke_peak_m": 4.5858, "command_unit": "m/s^2"},
-    "limits_check": [{"limit": "max_stroke_m", "allowed": 5.0, "peak": 4.5858, "ok": True,
-                      "ratio": 0.91716},
-                     {"limit": "max_accel_m_s2", "allowed": 20.0, "peak": 21.13, "ok": False,
-                      "ratio": 1.0565}],
+    # LimitCheck.to_dict() rows, as sd.design records them
+    "limit_checks": [{"limit": "stroke", "value": 4.5858, "allowed": 5.0, "excess": -0.4142,
+                      "channel": "predicted", "unit": "m", "time_s": 12.3, "passed": True},
+                     {"limit": "acceleration", "value": 21.13, "allowed": 20.0, "excess": 1.13,
+                      "channel": "predicted", "unit": "m/s^2", "time_s": 5.9,
+                      "passed": False}],
 }
 
 
@@ -91,7 +94,7 @@ def test_report_shows_the_numbers_of_the_summary(tmp_path):
             assert format_number(row[key]) in text
     for f in SUMMARY["model"]["natural_freq_hz"]:
         assert format_number(f, 4) in text
-    assert "scaled by 0.238 to fit the rig's range" in text  # the load actually played
+    assert "scaled by 0.238 to fit the rig" in text  # the load actually played
     assert format_quantity(5.0 - 4.5858, "m") in text  # margin to the stroke limit: 0.414 m
     assert "VIOLATED" in text and "105.7 %" in text  # the acceleration limit it breaks
     assert "1.225-1.401 Hz" in text  # the band-stop band, 4 significant digits
@@ -113,7 +116,7 @@ def test_a_figure_that_is_not_a_png_is_refused_and_nothing_written(tmp_path):
 
 
 def test_a_summary_without_rig_limits_says_nothing_was_checked():
-    lean = {k: v for k, v in SUMMARY.items() if k != "limits_check"}
+    lean = {k: v for k, v in SUMMARY.items() if k != "limit_checks"}
     assert "No rig limits were given" in report_html(lean)
 
 

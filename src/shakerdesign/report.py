@@ -109,14 +109,11 @@ def _exciter_section(s: dict) -> str:
 
 
 def _load_scale(load: dict, s: dict) -> tuple[float | None, str]:
-    """The factor the load was scaled by to fit the rig, and a sentence saying so."""
-    fit = s.get("rig_range_fit") or {}
-    scale = load.get("scaled_to_fit_rig_range", fit.get("applied_scale"))
-    if scale is None:
-        scale = s.get("load_scale")
-    if scale is None:
+    """The factor the record was scaled by to fit the rig, and a sentence saying so."""
+    scale = s.get("scale")
+    if scale is None or s.get("rig_policy") != "scaled":
         return None, "as given (not scaled to fit the rig)"
-    return float(scale), f"scaled by {format_number(float(scale), 4)} to fit the rig's range"
+    return float(scale), f"scaled by {format_number(float(scale), 4)} to fit the rig"
 
 
 def _load_section(s: dict) -> str:
@@ -139,41 +136,29 @@ def _load_section(s: dict) -> str:
 
 
 def _margin_rows(s: dict) -> list[list[str]]:
+    """One row per limit the run was checked against (LimitCheck.to_dict of each)."""
     rows = []
-    for c in s.get("limits_check") or []:
-        unit = unit_of_key(str(c.get("limit", "")))
-        allowed, peak = c.get("allowed"), c.get("peak")
-        ok = bool(c.get("ok"))
-        margin = allowed - abs(peak) if isinstance(allowed, (int, float)) \
-            and isinstance(peak, (int, float)) else None
-        used = c.get("ratio")
-        rows.append([_q(c.get("limit")), _q(peak, unit), _q(allowed, unit), _q(margin, unit),
-                     _q(None if used is None else 100 * used, digits=4) + " %",
-                     '<span class="ok">ok</span>' if ok else '<span class="bad">VIOLATED</span>'])
-    for c in s.get("rig_checks") or []:  # LimitCheck.to_dict() of the export rig check
+    for c in s.get("limit_checks") or []:
+        if c.get("limit") in ("finite", "unit", "channel"):
+            continue
         unit = c.get("unit", "")
         excess = c.get("excess")
         margin = None if excess is None or not math.isfinite(excess) else -excess
         allowed = c.get("allowed")
         if isinstance(allowed, list):
             allowed_text = _q(" .. ".join(format_number(v) for v in allowed))
+            used = None
         else:
             allowed_text = _q(allowed, unit)
+            value = c.get("value")
+            used = (100 * abs(value) / allowed if isinstance(allowed, (int, float)) and allowed
+                    and isinstance(value, (int, float)) else None)
+        when = c.get("time_s")
         rows.append([_q(f"{c.get('limit')} ({c.get('channel') or 'command'})"),
-                     _q(c.get("value"), unit), allowed_text, _q(margin, unit), "",
+                     _q(c.get("value"), unit), allowed_text, _q(margin, unit),
+                     "" if used is None else _q(used, digits=4) + " %",
+                     "" if when is None else _q(when, "s"),
                      '<span class="ok">ok</span>' if c.get("passed")
-                     else '<span class="bad">VIOLATED</span>'])
-    fit = s.get("rig_range_fit")
-    if fit:
-        lo, hi = fit["range"]
-        cmax, cmin = fit.get("command_max"), fit.get("command_min")
-        margin = min(hi - cmax, cmin - lo) if cmax is not None and cmin is not None else None
-        unit = (s.get("actuator") or {}).get("command_unit", "")
-        if s.get("voltage"):
-            unit = "V"
-        rows.append([_q("command range"), _q(f"{format_number(cmin)} .. {format_number(cmax)}"),
-                     _q(f"{format_number(lo)} .. {format_number(hi)}"), _q(margin, unit),
-                     "", '<span class="ok">ok</span>' if margin is None or margin >= 0
                      else '<span class="bad">VIOLATED</span>'])
     return rows
 
@@ -193,7 +178,7 @@ def _rig_section(s: dict) -> str:
                        if not isinstance(v, (dict, list))])
     rows = _margin_rows(s)
     if rows:
-        out += _table(["limit", "peak", "allowed", "margin", "used", "status"], rows)
+        out += _table(["limit", "peak", "allowed", "margin", "used", "when", "status"], rows)
     else:
         out += "<p>No rig limits were given for this run: nothing was checked.</p>"
     act = s.get("actuator") or {}
