@@ -1,0 +1,237 @@
+"""The campaign: design → play → iterate on the virtual test, what a lab rehearses first.
+
+:func:`run_campaign` designs the job's command on its model (projected onto the rig's limits
+when the job has any), then plays it on the test building, corrects it from the measured
+record (:func:`.iterate.iterate_step`) and plays again, until the targets' relative RMS error
+is within ``tolerance``, the iteration diverges (the best drive is kept) or ``iterations``
+plays are done. Every play's record, every drive and a summary with the per-play errors are
+written; because the building is simulated, the summary also reports what a real test cannot
+know: the errors against the test building's own response to the load, and, with limits, the
+constrained optimum on the test building (the refinement QP run on the test building itself).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .._json import jsonable
+from ..errors import InputError
+from ..export.signal import CommandSignal
+from ..verify import error_metrics
+from . import adapter
+from .iterate import LoopContext, iterate_step, make_context, target_error
+from .measured import align_record
+from .play import play, write_measured
+
+
+@dataclass
+class CampaignResult:
+    """Per-play history, the drive kept, and the virtual test's own references."""
+
+    plays: list = field(default_factory=list)  # per play: errors, gain, status...
+    best_drive: np.ndarray | None = None
+    best_play: int = 0
+    status: str = ""
+    message: str = ""
+    references: dict = field(default_factory=dict)
+    context: LoopContext | None = None
+    aligned: list = field(default_factory=list)
+
+    @property
+    def target_rel_rms(self) -> list[float]:
+        return [p["target_rel_rms"] for p in self.plays]
+
+    def to_dict(self) -> dict:
+        return {"status": self.status, "message": self.message, "best_play": self.best_play,
+                "target_rel_rms": self.target_rel_rms, "plays": self.plays,
+                "references": self.references}
+
+
+def drive_signal(ctx: LoopContext, drive: np.ndarray, base: CommandSignal, **meta) -> \
+        CommandSignal:
+    """A drive on the design's grid as a command file, with the design's provenance."""
+    return CommandSignal(drive[None, :], ctx.fs, ["command"], [ctx.drive_unit], t0=ctx.drive_t0,
+                         metadata={**base.metadata, "loop": meta})
+
+
+def true_errors(ctx: LoopContext, building, load, drive: np.ndarray) -> dict:
+    """Noise-free errors of ``drive`` on the test building against its own load response."""
+    from ..plant import building_plant
+
+    model = getattr(building, "model", building)
+    fs = ctx.fs
+    run = ctx.run
+    names = list(ctx.targets)
+    y_own = building_plant(model, load.kind, load.floors).select(names).discretize(
+        1.0 / fs).simulate(load.data)
+    plant = run.exciter.couple(model).discretize(1.0 / fs)
+    y = plant.simulate(drive[None, :])[plant.rows(names)][:, ctx.record_slice]
+    m_own = error_metrics(y, y_own)
+    m_tgt = error_metrics(y, ctx.target.full[[ctx.target.floors.index(n) for n in names]])
+    return {"vs_test_building_own_response": {n: float(m_own["rel_rms"][i])
+                                              for i, n in enumerate(names)},
+            "vs_loop_target_noise_free": {n: float(m_tgt["rel_rms"][i])
+                                          for i, n in enumerate(names)}}
+
+
+def constrained_optimum(ctx: LoopContext, building, progress=None) -> dict:
+    """The refinement QP on the test building itself, tracking the loop's reference within the
+    limits: the best a drive within the limits can do there (a virtual-test-only reference)."""
+    import copy
+
+    model = getattr(building, "model", building)
+    run = copy.copy(ctx.run)
+    run.model = model
+    run.exciter_plant = run.exciter.couple(model).discretize(1.0 / ctx.fs)
+    run.extra = dict(run.extra)
+    u, info = adapter.refine_toward(run, ctx.target.reference, ctx.limits, progress)
+    plant = run.exciter_plant
+    y = plant.simulate(u[None, :])[plant.rows(ctx.targets)][:, ctx.record_slice]
+    full = ctx.target.full[[ctx.target.floors.index(n) for n in ctx.targets]]
+    rel = error_metrics(y, full)["rel_rms"]
+    return {"target_rel_rms": float(np.sqrt(np.sum(ctx.weights * rel**2) / ctx.weights.sum())),
+            "stroke_peak_m": float(np.max(np.abs(plant.simulate(u[None, :])[
+                plant.rows(["stroke"])[0]]))),
+            "command_peak": float(np.max(np.abs(u))), "solver": info.get("status")}
+
+
+def run_campaign(job_path, building, out=None, *, iterations: int = 6, noise: float = 0.01,
+                 seed: int = 1, delay_s: float = 0.0, gain: float = 0.7, frf: str = "measured",
+                 tolerance: float = 0.03, force: bool = False, reference: bool = True,
+                 progress=None, log=None) -> CampaignResult:
+    """Design, then play and correct on ``building`` (module doc).
+
+    Parameters
+    ----------
+    job_path : path
+        The design job (TOML); ``[design] target_from`` and the rig's limits are honoured.
+    building : TestBuilding
+        The test building (:func:`.building.read_building`).
+    out : path, optional
+        Folder for the drives, the measured records, summary.json and the figures.
+    iterations : int
+        Most plays (the first plays the design's drive).
+    noise, seed, delay_s
+        Sensor noise (fraction of each channel's RMS), its seed (play k uses seed + k) and the
+        DAQ delay, s.
+    gain, frf
+        The correction's gain and FRF estimate (:func:`.iterate.iterate_step`).
+    tolerance : float
+        Stop once the targets' relative RMS error (measured) is at most this.
+    reference : bool
+        Also compute the virtual test's references (own-response errors, constrained optimum).
+
+    Returns
+    -------
+    CampaignResult
+    """
+    if iterations < 1:
+        raise InputError(f"--iterations {iterations}: expected at least 1 play")
+    if not tolerance > 0:
+        raise InputError(f"--tolerance {tolerance:g}: expected > 0")
+    say = log or (lambda msg: None)
+    job_path = Path(job_path)
+    raw = adapter.read_raw_job(job_path)
+    where = str(job_path)
+    source = adapter.target_from(raw, where)
+    limits = adapter.job_limits(raw, job_path.parent, where)
+    out = None if out is None else Path(out)
+    if out is not None:
+        if out.exists() and any(out.iterdir()) and not force:
+            raise InputError(f"{out}: folder exists and is not empty; pass --force to overwrite")
+    say(f"design on the model ({job_path.name})")
+    job, run = adapter.design_job(job_path, raw, progress)
+    if job.exciter.command_unit == "m/s^2" and job.actuator_file is not None:
+        say("note: the loop plays the HMD acceleration drive (the actuator is compensated "
+            "afterwards)")
+    ctx = make_context(run, limits=limits)
+    base = run.command_signal()
+    drive = run.design.command.copy()
+    if limits:
+        say(f"projecting the design's drive onto the limits {limits}")
+        drive, _ = adapter.project_to_limits(run, drive, limits, progress)
+    result = CampaignResult(context=ctx)
+    if out is not None:
+        (out / "plays").mkdir(parents=True, exist_ok=True)
+    written = []
+    plays = []
+    for k in range(iterations):
+        sig = drive_signal(ctx, drive, base, play=k)
+        pr = play(sig, building, job.exciter, noise=noise, delay_s=delay_s, seed=seed + k,
+                  limits=limits, where=f"drive {k}")
+        if out is not None:
+            from ..export.formats import write_command
+
+            written.append(write_command(sig, out / f"drive_{k}.csv", force=force))
+            written += write_measured(pr.record, out / "plays" / f"measured_{k}", force=force)
+        al = align_record(pr.record, sig, [*ctx.target.floors],
+                          predict=ctx.predict_exciter_acceleration, where=f"play {k}")
+        plays.append(al)
+        if source == "measured":
+            from .target import measured_target
+
+            ctx.target = measured_target(ctx, plays, job.load)
+        step = iterate_step(ctx, plays, gain=gain, frf=frf, progress=progress)
+        hist = step.history[-1]
+        row = {"play": k, "target_rel_rms": hist["target_rel_rms"], "errors": hist["errors"],
+               "delay_s": al.delay_s, "stroke_peak_m": pr.summary["stroke_peak_m"],
+               "exciter_acceleration_peak_m_s2": pr.summary["exciter_acceleration_peak_m_s2"],
+               "saturated_samples": pr.summary["saturated_samples"],
+               "gain_next": step.summary.get("gain"), "status_next": step.status,
+               "coherence_mean_in_band": step.summary.get("coherence_mean_in_band"),
+               "target_source": ctx.target.source}
+        if reference:
+            row.update(true_errors(ctx, building, job.load, drive))
+        result.plays.append(row)
+        say(f"play {k}: target rel_rms {hist['target_rel_rms']:.4g} (gain next "
+            f"{step.summary.get('gain'):.3g}, {step.status})")
+        result.best_play = step.summary["best_play"]
+        if hist["target_rel_rms"] <= tolerance:
+            result.status, result.message = "converged", (
+                f"target rel_rms {hist['target_rel_rms']:.4g} <= tolerance {tolerance:g} after "
+                f"{k + 1} plays")
+            result.best_play = k
+            break
+        if step.status == "diverged":
+            result.status, result.message = "diverged", step.summary["message"]
+            break
+        drive = step.drive
+    else:
+        result.status = "stopped"
+        result.message = (f"{iterations} plays done; best target rel_rms "
+                          f"{min(result.target_rel_rms):.4g} (play {result.best_play}), "
+                          f"tolerance {tolerance:g} not reached")
+    result.aligned = plays
+    result.best_drive = plays[result.best_play].drive
+    if reference and limits:
+        say("constrained optimum on the test building (reference)")
+        result.references["constrained_optimum"] = constrained_optimum(ctx, building, progress)
+    result.references["limits"] = limits
+    result.references["target_source"] = source
+    say(result.message)
+    if out is not None:
+        from ..export.formats import write_command
+
+        best = drive_signal(ctx, result.best_drive, base, play=result.best_play, kept="best")
+        written.append(write_command(best, out / "command.csv", force=force))
+        written.append(write_command(best, out / "command.h5", force=force))
+        summary = {"job": str(job_path), "building": building.to_dict()
+                   if hasattr(building, "to_dict") else None,
+                   "noise_fraction_of_rms": noise, "seed": seed, "delay_s": delay_s,
+                   "gain": gain, "frf": frf, "tolerance": tolerance, **result.to_dict()}
+        path = out / "summary.json"
+        tmp = path.with_suffix(".json.tmp")
+        tmp.write_text(json.dumps(jsonable(summary, finite_only=True), indent=2))
+        tmp.replace(path)
+        from .figures import campaign_figures
+
+        written += campaign_figures(result, out)
+    return result
+
+
+__all__ = ["CampaignResult", "run_campaign", "drive_signal", "true_errors",
+           "constrained_optimum", "target_error"]

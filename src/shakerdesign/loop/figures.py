@@ -1,0 +1,115 @@
+"""Figures of the loop: convergence, target vs measured (with the difference), errors per floor.
+
+matplotlib (Agg) is imported inside each function, never at start-up.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def convergence_figure(errors, path, *, tolerance=None, optimum=None, title="") -> Path:
+    """Target rel_rms per play (log scale), with the tolerance and a reference optimum."""
+    from matplotlib.ticker import MaxNLocator
+
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.semilogy(np.arange(len(errors)), errors, "o-", label="measured target rel_rms")
+    if tolerance is not None:
+        ax.axhline(tolerance, color="g", ls="--", label=f"tolerance {tolerance:g}")
+    if optimum is not None:
+        ax.axhline(optimum, color="k", ls=":", label=f"constrained optimum {optimum:.3g}")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_xlabel("play (0 = the design's drive)")
+    ax.set_ylabel("rel_rms of the target (-)")
+    ax.set_title(title or "drive iteration: convergence")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def overlay_figure(time_s, target, first, best, path, *, name="", labels=("first play",
+                                                                           "best play")) -> Path:
+    """Target vs measured (first and best play) and the best play's difference, m/s²."""
+    plt = _plt()
+    fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    axes[0].plot(time_s, target, "k", lw=1.2, label="target")
+    axes[0].plot(time_s, first, "tab:red", lw=0.7, alpha=0.7, label=labels[0])
+    axes[0].plot(time_s, best, "tab:blue", lw=0.8, label=labels[1])
+    axes[0].set_ylabel(f"{name} (m/s$^2$)")
+    axes[0].legend(loc="upper right")
+    axes[0].grid(alpha=0.3)
+    axes[1].plot(time_s, best - target, "tab:blue", lw=0.8, label=f"{labels[1]} - target")
+    axes[1].plot(time_s, first - target, "tab:red", lw=0.5, alpha=0.5,
+                 label=f"{labels[0]} - target")
+    axes[1].set_ylabel("difference (m/s$^2$)")
+    axes[1].set_xlabel("time (s)")
+    axes[1].legend(loc="upper right")
+    axes[1].grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def floor_errors_figure(rows_first, rows_best, path) -> Path:
+    """rel_rms of every floor's acceleration, first vs best play (integer floor ticks)."""
+    from matplotlib.ticker import MaxNLocator
+
+    plt = _plt()
+    fl = [r["floor"] for r in rows_first]
+    fig, ax = plt.subplots(figsize=(5, max(3, 0.12 * len(fl) + 2)))
+    ax.semilogx([r["rel_rms"] for r in rows_first], fl, "o-", color="tab:red",
+                label="first play")
+    ax.semilogx([r["rel_rms"] for r in rows_best], fl, "s-", color="tab:blue", label="best play")
+    for r in rows_best:
+        if r.get("target"):
+            ax.axhline(r["floor"], color="k", lw=0.5, ls=":")
+    ax.yaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_xlabel("rel_rms of the floor acceleration (-)")
+    ax.set_ylabel("floor")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def loop_figures(ctx, plays, history, best: int, out, *, tolerance=None, optimum=None) \
+        -> list[Path]:
+    """convergence.png, overlay.png (first target) and floor_errors.png into ``out``."""
+    out = Path(out)
+    errs = [h["target_rel_rms"] for h in history]
+    paths = [convergence_figure(errs, out / "convergence.png", tolerance=tolerance,
+                                optimum=optimum)]
+    rs = ctx.record_slice
+    name = ctx.targets[0]
+    t = np.arange(rs.stop - rs.start) / ctx.fs
+    target = ctx.target.full[ctx.target.floors.index(name)]
+    paths.append(overlay_figure(t, target, plays[0].responses[name][rs],
+                                plays[best].responses[name][rs], out / "overlay.png",
+                                name=name, labels=("play 0", f"play {best}")))
+    paths.append(floor_errors_figure(history[0]["errors"], history[best]["errors"],
+                                     out / "floor_errors.png"))
+    return paths
+
+
+def campaign_figures(result, out) -> list[Path]:
+    opt = result.references.get("constrained_optimum", {}).get("target_rel_rms")
+    return loop_figures(result.context, result.aligned, result.plays, result.best_play, out,
+                        optimum=opt)
