@@ -102,6 +102,7 @@ def constrained_optimum(ctx: LoopContext, building, progress=None) -> dict:
 def run_campaign(job_path, building, out=None, *, iterations: int = 6, noise: float = 0.01,
                  seed: int = 1, delay_s: float = 0.0, gain: float = 0.7, frf: str = "measured",
                  tolerance: float = 0.03, force: bool = False, reference: bool = True,
+                 identify: bool = True,
                  progress=None, log=None) -> CampaignResult:
     """Design, then play and correct on ``building`` (module doc).
 
@@ -122,6 +123,11 @@ def run_campaign(job_path, building, out=None, *, iterations: int = 6, noise: fl
         The correction's gain and FRF estimate (:func:`.iterate.iterate_step`).
     tolerance : float
         Stop once the targets' relative RMS error (measured) is at most this.
+    identify : bool
+        With limits and a measured FRF, project every drive on the test building identified
+        from the plays so far (:func:`.target.identified_run`) rather than on the design model:
+        the projection then weighs the drive as the test building does, so the iteration ends
+        near the test building's own constrained optimum.
     reference : bool
         Also compute the virtual test's references (own-response errors, constrained optimum).
 
@@ -153,7 +159,10 @@ def run_campaign(job_path, building, out=None, *, iterations: int = 6, noise: fl
     drive = run.design.command.copy()
     if limits:
         say(f"projecting the design's drive onto the limits {limits}")
-        drive, _ = adapter.project_to_limits(run, drive, limits, progress)
+        from .iterate import stroke_margin
+
+        drive, _ = adapter.project_to_limits(run, drive, stroke_margin(ctx, None, limits),
+                                             progress)
     result = CampaignResult(context=ctx)
     if out is not None:
         (out / "plays").mkdir(parents=True, exist_ok=True)
@@ -175,6 +184,13 @@ def run_campaign(job_path, building, out=None, *, iterations: int = 6, noise: fl
             from .target import measured_target
 
             ctx.target = measured_target(ctx, plays, job.load)
+        if limits and frf != "model" and identify:
+            from .target import identified_run
+
+            try:
+                ctx.projection_run = identified_run(ctx, plays, job.exciter)
+            except InputError as exc:
+                say(f"play {k}: projecting on the design model ({exc})")
         step = iterate_step(ctx, plays, gain=gain, frf=frf, progress=progress)
         hist = step.history[-1]
         row = {"play": k, "target_rel_rms": hist["target_rel_rms"], "errors": hist["errors"],
@@ -196,8 +212,8 @@ def run_campaign(job_path, building, out=None, *, iterations: int = 6, noise: fl
                 f"{k + 1} plays")
             result.best_play = k
             break
-        if step.status == "diverged":
-            result.status, result.message = "diverged", step.summary["message"]
+        if step.status in ("diverged", "stalled"):
+            result.status, result.message = step.status, step.summary["message"]
             break
         drive = step.drive
     else:

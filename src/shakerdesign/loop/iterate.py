@@ -45,6 +45,9 @@ FRF_MODES = ("model", "measured", "blend")
 SMOOTH_BINS = 5
 #: Consecutive plays worse than the best after which the iteration stops.
 MAX_WORSE = 2
+#: Relative change of the target error that counts as worse / as progress (the 1 % sensor
+#: noise moves a converged error by a few tenths of a percent from play to play).
+CHANGE_RTOL = 0.01
 
 
 def trac(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -89,6 +92,7 @@ class LoopContext:
     limits: dict = field(default_factory=dict)
     drive_unit: str = ""
     drive_t0: float = 0.0
+    projection_run: object = None  # the run whose model projects drives (default: ``run``)
 
     @property
     def fs(self) -> float:
@@ -250,15 +254,43 @@ def _gain_schedule(errors: list[float], gain: float):
     worse = 0
     notes = []
     for k in range(1, len(errors)):
-        if errors[k] > errors[best]:
+        if errors[k] > errors[best] * (1 + CHANGE_RTOL):
             g *= 0.5
             worse += 1
             notes.append(f"play {k}: target rel_rms {errors[k]:.4g} > best {errors[best]:.4g} "
                          f"(play {best}): back to the best drive, gain halved to {g:.4g}")
-        else:
+        elif errors[k] < errors[best]:
             best = k
             worse = 0
     return g, best, worse, notes
+
+
+#: Stroke limit on the model, as a fraction of the rig's, before any play has measured how the
+#: test building's stroke compares with the model's (the floor under the HMD moves otherwise).
+FIRST_STROKE_MARGIN = 0.9
+
+
+def stroke_margin(ctx: LoopContext, base, limits: dict) -> dict:
+    """``limits`` with the stroke limit the model must keep so the test building keeps the rig's.
+
+    The HMD's stroke is its motion relative to a floor the model gets wrong; the last play
+    measured both, so the model's limit is the rig's times 0.99 × (model peak / measured peak)
+    for that drive (never above the rig's), or :data:`FIRST_STROKE_MARGIN` before any play.
+    """
+    out = dict(limits)
+    s_max = limits.get("max_stroke_m")
+    if not s_max:
+        return out
+    if base is None or "stroke" not in base.responses:
+        out["max_stroke_m"] = FIRST_STROKE_MARGIN * s_max
+        return out
+    plant = (ctx.projection_run or ctx.run).exciter_plant
+    predicted = np.max(np.abs(plant.simulate(ctx._exciter_units(base.drive)[None, :])[
+        plant.rows(["stroke"])[0]]))
+    measured = np.max(np.abs(base.responses["stroke"]))
+    ratio = predicted / measured if measured > 0 else 1.0
+    out["max_stroke_m"] = float(s_max * min(1.0, 0.99 * ratio))
+    return out
 
 
 def iterate_step(ctx: LoopContext, plays, *, gain: float = 0.7, frf: str = "measured",
@@ -312,7 +344,13 @@ def iterate_step(ctx: LoopContext, plays, *, gain: float = 0.7, frf: str = "meas
     dU[ok] = ctx.gain_filter[ok] * alpha[ok] * num[ok] / den[ok]
     du = sfft.irfft(dU, ctx.nfft)[: ctx.n_cmd]
     drive = ctx.env * (base.drive + du)
-    summary["status"] = "corrected"
+    prev_best = min(errs[:-1]) if len(errs) > 1 else np.inf
+    stalled = len(errs) > 1 and errs[-1] > prev_best * (1 - CHANGE_RTOL) and not worse
+    summary["status"] = "stalled" if stalled else "corrected"
+    if stalled:
+        summary["message"] = (f"play {len(errs) - 1} improved the best target rel_rms by less "
+                              f"than {100 * CHANGE_RTOL:g} % ({prev_best:.4g} -> {errs[-1]:.4g}): "
+                              "the drive has converged as far as this FRF and these limits allow")
     summary["correction_rel_rms"] = float(np.sqrt(np.mean(du**2) / max(np.mean(base.drive**2),
                                                                        1e-300)))
     if ctx.limits:
@@ -321,7 +359,12 @@ def iterate_step(ctx: LoopContext, plays, *, gain: float = 0.7, frf: str = "meas
         if ctx.drive_unit == "V":
             raise InputError("limits on a voltage drive: project the acceleration drive "
                              "(iterate the acceleration command, then compensate)")
-        drive, refinement = project_to_limits(ctx.run, drive, ctx.limits, progress)
+        limits = stroke_margin(ctx, base, ctx.limits)
+        drive, refinement = project_to_limits(ctx.projection_run or ctx.run, drive, limits,
+                                              progress)
         summary["projection"] = {k: refinement.get(k) for k in
                                  ("limits", "status", "iterations", "solve_time_s", "decimate")}
+        summary["projection"]["stroke_limit_on_model_m"] = limits.get("max_stroke_m")
+        summary["projection"]["model"] = ("identified test building" if ctx.projection_run
+                                          is not None else "design model")
     return IterationResult(drive, summary, est, history)

@@ -125,7 +125,8 @@ def align_record(record: CommandSignal, drive: CommandSignal, outputs, *, predic
                          f"{mismatch:.3g} relative RMS (tolerance {DRIVE_MISMATCH_RTOL:g}): it "
                          "records another drive; give the drive that was played")
     probe = "exciter_acceleration" if "exciter_acceleration" in record.channels else outputs[0]
-    names = list(dict.fromkeys([*outputs, probe]))
+    optional = [c for c in ("exciter_acceleration", "stroke") if c in record.channels]
+    names = list(dict.fromkeys([*outputs, probe, *optional]))
     raw = np.vstack([record.channel(nm)[offset : offset + n] for nm in names])
     delay = 0.0
     if predict is not None:

@@ -1,0 +1,237 @@
+"""The test building's own target, and its identified model, from the measured FRFs.
+
+With the drive and every instrumented floor's acceleration recorded, the FRFs from the exciter
+to each floor (H1 of :func:`.iterate.estimate_h1`) are turned into the accelerance of a force on
+the exciter's floor f (the HMD's reaction is −m a_h, an LMS's −u) and fitted, over the design's
+band, by the modal model of a proportionally damped building
+
+    A_jf(ω) = Σ_r a_jr (−ω²) / (ω_r² − ω² + 2i ζ_r ω_r ω) + c_j (−ω²) + d_j,   a_jr = φ_jr φ_fr
+
+(poles by variable projection, least squares over log ω_r and ζ_r started from the peaks near
+the design model's modes; residues a_jr, and the out-of-band terms c_j, d_j, linear). The
+driving point normalises the modes to unit modal mass: φ_fr = √a_fr, φ_jr = a_jr / φ_fr.
+
+The building's own earthquake response is then the modal superposition with the participation
+factors of the model's mass matrix, Γ = −Φᵀ M 1 (q̈_r + 2ζ_r ω_r q̇_r + ω_r² q_r = Γ_r ü_b,
+ẍ_abs = ü_b + Φ q̈); for a force load, Φᵀ L f. ``check_modal_mass`` = diag(Φᵀ M Φ), 1 when the
+model's mass matrix is right.
+
+:func:`identified_model` also gives a full building model for the iteration's projection: the
+design model updated by Baruch's method (Eqs. 3.12–3.16) to the identified modes, with their
+damping ratios.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from ..errors import InputError
+from ..model import BuildingModel, modal_analysis, modal_damping
+from ..plant import StateSpacePlant
+from .iterate import LoopContext, LoopTarget, estimate_h1, reference_on_drive_grid
+
+
+@dataclass
+class ModalFit:
+    """Identified modes of the test building (mass-normalised by the driving point)."""
+
+    natural_freq_hz: np.ndarray
+    damping_ratio: np.ndarray
+    mode_shapes: np.ndarray  # (n_floors, m), unit modal mass
+    floors: list[int]
+    residual: float  # coherence-weighted relative misfit of the fit
+    check_modal_mass: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    def to_dict(self) -> dict:
+        return {"natural_freq_hz": self.natural_freq_hz.tolist(),
+                "damping_ratio": self.damping_ratio.tolist(),
+                "mode_shapes": self.mode_shapes.T.tolist(), "floors": list(self.floors),
+                "fit_residual": self.residual,
+                "modal_mass_with_model_M": self.check_modal_mass.tolist()}
+
+
+#: Coherence above which the measured FRFs are fitted (floor mean, over 0.1 Hz).
+MIN_COHERENCE = 0.8
+
+
+def _smooth_real(x, bins):
+    from scipy.ndimage import uniform_filter1d
+
+    return uniform_filter1d(x, bins, mode="nearest") if bins > 1 else x
+
+
+def _floor_force_factor(exciter) -> float:
+    """Force on the exciter's floor per unit drive (the reaction)."""
+    if exciter.type == "hmd":
+        return -exciter.mass_kg
+    if exciter.type == "lms":
+        return -1.0
+    raise InputError(f"target_from = 'measured': the {exciter.type} is not supported; the "
+                     "driving-point normalisation needs an HMD or an LMS (a pure reaction force)")
+
+
+def _basis(omega, wn, zeta):
+    """(nf, m + 2) complex columns: the modal terms, −ω² (residual stiffness) and 1."""
+    w = omega[:, None]
+    modal = -(w**2) / (wn[None, :] ** 2 - w**2 + 2j * zeta[None, :] * wn[None, :] * w)
+    return np.hstack([modal, -(omega**2)[:, None] / wn.max() ** 2,
+                      np.ones((omega.size, 1))])
+
+
+def _solve_linear(B, A, w):
+    """Real coefficients (m + 2, p) of A ≈ B·X, weighted by w (p, nf)."""
+    X = np.empty((B.shape[1], A.shape[0]))
+    res = []
+    for j in range(A.shape[0]):
+        sw = np.sqrt(w[j])[:, None]
+        M = np.vstack([(sw * B).real, (sw * B).imag])
+        rhs = np.concatenate([(sw[:, 0] * A[j]).real, (sw[:, 0] * A[j]).imag])
+        X[:, j] = np.linalg.lstsq(M, rhs, rcond=None)[0]
+        res.append(M @ X[:, j] - rhs)
+    return X, np.concatenate(res)
+
+
+def fit_modes(ctx: LoopContext, plays, exciter, *, band_hz=None) -> ModalFit:
+    """Modal fit of the drive → floor FRFs of every play so far (module doc)."""
+    run = ctx.run
+    floors = [int(f.split(":")[1]) for f in ctx.target.floors]
+    names = [f"acceleration:{f}" for f in floors]
+    model = run.model
+    if sorted(floors) != sorted(model.dofs):
+        raise InputError("target_from = 'measured' needs every floor's acceleration measured "
+                         f"(floors {model.dofs}); the records have {floors}")
+    drives, resp = [p.drive for p in plays], [p.stack(names) for p in plays]
+    est = estimate_h1(drives, resp, ctx.nfft)
+    # the fit takes H1 bin by bin: smoothing over neighbouring bins would widen the first
+    # mode's 0.02 Hz half-power band (its damping read 0.029 instead of 0.021 on tower5)
+    h1 = estimate_h1(drives, resp, ctx.nfft, smooth_bins=1).h1
+    freq = ctx.omega / (2 * np.pi)
+    d = run.design
+    lo, hi = band_hz or (
+        (d.band_limit.lo_pass / (2 * np.pi) if d.band_limit and d.band_limit.lo_pass else 0.1),
+        (d.band_limit.hi_pass / (2 * np.pi) if d.band_limit and d.band_limit.hi_pass
+         else 0.4 * ctx.fs))
+    sel = (freq >= lo) & (freq <= hi)
+    # Fit only up to where the measurement is coherent (the drive has little energy above the
+    # load's band): the highest frequency whose floor-mean coherence, averaged over 0.1 Hz, is
+    # at least MIN_COHERENCE.
+    df = freq[1] - freq[0]
+    coh_mean = _smooth_real(est.coherence.mean(axis=0), max(1, int(round(0.1 / df))))
+    good = np.nonzero(sel & (coh_mean >= MIN_COHERENCE))[0]
+    if good.size == 0:
+        raise InputError(f"target_from = 'measured': no frequency in {lo:g}-{hi:g} Hz with "
+                         f"coherence >= {MIN_COHERENCE}; the plays do not measure the FRFs")
+    hi = min(hi, float(freq[good[-1]]))
+    sel &= freq <= hi
+    omega = ctx.omega[sel]
+    A = h1[:, sel] / _floor_force_factor(exciter)
+    coh = est.coherence[:, sel]
+    w = coh / np.maximum(np.sum(np.abs(A) ** 2 * coh, axis=1, keepdims=True), 1e-300)
+    wn0 = modal_analysis(model).omega
+    wn0 = wn0[(wn0 / (2 * np.pi) >= lo) & (wn0 / (2 * np.pi) <= 1.15 * hi)]
+    if wn0.size == 0:
+        raise InputError(f"target_from = 'measured': the model has no mode in {lo:g}-{hi:g} Hz")
+    # composite FRF weighted by coherence, so that noise where the drive is weak is no peak
+    comp = np.sum(coh**2 * np.abs(A) ** 2, axis=0)
+    start = []
+    for wr in wn0:  # the strongest peak within ±15 % of each model mode
+        near = (omega > 0.85 * wr) & (omega < 1.15 * wr)
+        start.append(omega[near][np.argmax(comp[near])] if near.any() else wr)
+    x0 = np.concatenate([np.log(start), np.log(np.full(len(start), 0.02))])
+    m = len(start)
+
+    def resid(x):
+        return _solve_linear(_basis(omega, np.exp(x[:m]), np.exp(x[m:])), A, w)[1]
+
+    sol = least_squares(resid, x0, method="lm", max_nfev=200 * (2 * m + 1))
+    wn, zeta = np.exp(sol.x[:m]), np.exp(sol.x[m:])
+    X, r = _solve_linear(_basis(omega, wn, zeta), A, w)
+    f = floors.index(exciter.floor)
+    a = X[:m].T  # (n_floors, m)
+    if np.any(a[f] <= 0):
+        bad = [f"{wn[i] / (2 * np.pi):.3f} Hz" for i in np.nonzero(a[f] <= 0)[0]]
+        raise InputError(f"target_from = 'measured': the driving-point residue of mode(s) "
+                         f"{', '.join(bad)} is not positive; the FRFs do not identify them "
+                         "(more plays, less noise, or a wider band)")
+    phi = a / np.sqrt(a[f])[None, :]
+    order = np.argsort(wn)
+    phi, wn, zeta = phi[:, order], wn[order], zeta[order]
+    rows = [floors.index(fl) for fl in model.dofs]
+    phi = phi[rows]
+    fit_res = float(np.sqrt(np.sum(r**2) / max(np.sum(w * np.abs(A) ** 2), 1e-300)))
+    mm = np.einsum("ir,ij,jr->r", phi, model.M, phi)
+    return ModalFit(wn / (2 * np.pi), zeta, phi, list(model.dofs), fit_res, mm)
+
+
+def modal_plant(fit: ModalFit, M: np.ndarray, load_kind: str, load_floors=None) -> \
+        StateSpacePlant:
+    """Floor absolute accelerations of the identified modes under a load (module doc)."""
+    phi = fit.mode_shapes
+    n, m = phi.shape
+    wn = 2 * np.pi * fit.natural_freq_hz
+    z = fit.damping_ratio
+    A = np.block([[np.zeros((m, m)), np.eye(m)], [-np.diag(wn**2), -np.diag(2 * z * wn)]])
+    if load_kind == "ground":
+        gamma = -phi.T @ M @ np.ones(n)
+        L = gamma[:, None]
+        feed = np.ones((n, 1))
+        inputs = ["ground"]
+    else:
+        idx = [fit.floors.index(int(f)) for f in (load_floors or fit.floors)]
+        L = phi[idx].T
+        feed = np.zeros((n, len(idx)))
+        inputs = [f"force:{fit.floors[i]}" for i in idx]
+    B = np.vstack([np.zeros((m, L.shape[1])), L])
+    # ẍ = Φ q̈ = Φ (L u − 2ζω q̇ − ω² q); absolute: + ü_b for a ground load
+    C = phi @ np.hstack([-np.diag(wn**2), -np.diag(2 * z * wn)])
+    D = phi @ L + feed
+    names = [f"acceleration:{f}" for f in fit.floors]
+    return StateSpacePlant(A, B, C, D, inputs, names)
+
+
+def measured_target(ctx: LoopContext, plays, load, exciter=None) -> LoopTarget:
+    """The test building's own response to ``load`` from the plays so far (module doc)."""
+    run = ctx.run
+    exciter = exciter or run.exciter
+    fit = fit_modes(ctx, plays, exciter)
+    plant = modal_plant(fit, run.model.M, load.kind, load.floors).discretize(1.0 / ctx.fs)
+    d = run.design
+    n_post = int(round(d.postroll_s * d.fs))
+    padded = np.concatenate([load.data, np.zeros((load.data.shape[0], n_post))], axis=1)
+    y = plant.simulate(padded)
+    n_rec = load.n_samples
+    rows = [plant.outputs.index(t) for t in ctx.targets]
+    reference = reference_on_drive_grid(run, y[rows, :n_rec], y[rows, n_rec:])
+    full = y[[plant.outputs.index(f) for f in ctx.target.floors], :n_rec]
+    return LoopTarget(list(ctx.targets), reference, list(ctx.target.floors), full, "measured",
+                      {"modal_fit": fit.to_dict(), "plays_used": len(plays)})
+
+
+def identified_model(ctx: LoopContext, fit: ModalFit) -> BuildingModel:
+    """The design model updated by Baruch's method to the identified modes, their damping."""
+    from ..fe_update.baruch import update_model
+
+    model = ctx.run.model
+    up = update_model(model.K, model.M, fit.mode_shapes, fit.natural_freq_hz, dofs=model.dofs)
+    updated = BuildingModel(up.M, up.K, None, list(model.dofs), "identified test building",
+                            {"identified_from": "measured FRFs", **fit.to_dict()})
+    n = model.n_dofs
+    zeta = np.concatenate([fit.damping_ratio,
+                           np.full(n - fit.damping_ratio.size, fit.damping_ratio[-1])])
+    return updated.with_damping(modal_damping(updated, zeta))
+
+
+def identified_run(ctx: LoopContext, plays, exciter=None):
+    """A copy of the design run whose model and plant are the identified test building's
+    (:func:`identified_model` of :func:`fit_modes` on the plays so far), for the projection."""
+    import copy
+
+    run = copy.copy(ctx.run)
+    fit = fit_modes(ctx, plays, exciter or run.exciter)
+    run.model = identified_model(ctx, fit)
+    run.exciter_plant = run.exciter.couple(run.model).discretize(1.0 / ctx.fs)
+    run.extra = dict(run.extra, identified_modes=fit.to_dict())
+    return run
