@@ -21,6 +21,7 @@ SUBCOMMAND_MODULES = [
     "shakerdesign.fe_update.cli",
     "shakerdesign._cli_actuator",
     "shakerdesign.export.cli",
+    "shakerdesign.loop.cli",
 ]
 
 

@@ -29,6 +29,7 @@ refinement QP (:func:`.adapter.project_to_limits`).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import scipy.fft as sfft
@@ -80,7 +81,7 @@ class LoopTarget:
 class LoopContext:
     """The fixed part of an iteration: grid, filters, model FRF, target, limits."""
 
-    run: object  # the design's DesignRun
+    run: Any  # the design's DesignRun
     targets: list[str]
     weights: np.ndarray
     target: LoopTarget
@@ -92,7 +93,7 @@ class LoopContext:
     limits: dict = field(default_factory=dict)
     drive_unit: str = ""
     drive_t0: float = 0.0
-    projection_run: object = None  # the run whose model projects drives (default: ``run``)
+    projection_run: Any = None  # the run whose model projects drives (default: ``run``)
 
     @property
     def fs(self) -> float:
@@ -189,13 +190,17 @@ class FRFEstimateLoop:
 
 def estimate_h1(drives, responses, nfft: int, smooth_bins: int = SMOOTH_BINS) -> FRFEstimateLoop:
     """H1 and coherence from every drive (n,) / response (p, n) pair (module doc)."""
-    suy = syy = suu = 0.0
+    nf = nfft // 2 + 1
+    p = np.atleast_2d(responses[0]).shape[0]
+    suy = np.zeros((p, nf), dtype=complex)
+    syy = np.zeros((p, nf))
+    suu = np.zeros(nf)
     for u, y in zip(drives, responses, strict=True):
         U = sfft.rfft(u, nfft)
         Y = sfft.rfft(np.atleast_2d(y), nfft, axis=-1)
-        suy = suy + np.conj(U)[None, :] * Y
-        suu = suu + np.abs(U) ** 2
-        syy = syy + np.abs(Y) ** 2
+        suy += np.conj(U)[None, :] * Y
+        suu += np.abs(U) ** 2
+        syy += np.abs(Y) ** 2
     suy, suu, syy = _smooth(suy, smooth_bins), _smooth(suu, smooth_bins), _smooth(syy,
                                                                                    smooth_bins)
     tiny = 1e-300

@@ -1,0 +1,185 @@
+"""``shakerdesign play``, ``iterate`` and ``campaign``: the closed loop on the command line.
+
+Thin shells over :mod:`.play`, :mod:`.iterate` and :mod:`.campaign`: parse, call, print, exit.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from ..errors import InputError
+
+
+def _say(msg: str) -> None:
+    print(f"  {msg}", file=sys.stderr, flush=True)
+
+
+def _measured_base(out: str) -> Path:
+    p = Path(out)
+    if p.suffix.lower() in (".csv", ".h5", ".rsp"):
+        p = p.with_suffix("")
+    if not p.parent.is_dir():
+        raise InputError(f"--out {out}: folder {p.parent} does not exist")
+    return p
+
+
+def _limits_from_args(args) -> dict:
+    limits = {}
+    if args.rig:
+        from .adapter import job_limits, read_raw_job
+
+        rig = Path(args.rig)
+        limits.update(job_limits({"rig": read_raw_job(rig).get("rig", read_raw_job(rig))},
+                                 rig.parent, str(rig)))
+    for key, flag in (("max_stroke_m", "max_stroke"), ("max_accel_m_s2", "max_accel"),
+                      ("max_force_N", "max_force")):
+        value = getattr(args, flag)
+        if value is not None:
+            if not value > 0:
+                raise InputError(f"--{flag.replace('_', '-')} {value:g}: expected > 0")
+            limits[key] = float(value)
+    return limits
+
+
+def _play(args) -> int:
+    from ..export.formats import read_command
+    from .building import read_building
+    from .play import play, write_measured
+
+    command = read_command(args.command)
+    building = read_building(args.building)
+    actuator = None
+    if args.actuator:
+        from ..actuator import load_actuator
+
+        actuator = load_actuator(args.actuator)
+    formats = [f.strip() for f in args.formats.split(",") if f.strip()]
+    for f in formats:
+        if f not in ("csv", "h5", "rpc3"):
+            raise InputError(f"--formats {args.formats}: {f!r} is not csv, h5 or rpc3")
+    base = _measured_base(args.out)
+    result = play(command, building, noise=args.noise, delay_s=args.delay_s, actuator=actuator,
+                  seed=args.seed, limits=_limits_from_args(args), where=str(args.command))
+    written = write_measured(result.record, base, formats, force=args.force)
+    s = result.summary
+    print(f"played {args.command} on {args.building}: {s['n_samples']} samples at "
+          f"{s['fs_hz']:g} Hz, noise {s['noise_fraction_of_rms']:g} x RMS, delay "
+          f"{s['delay_s']:g} s, stroke peak {s['stroke_peak_m']:.4g} m, "
+          f"{s['saturated_samples']} saturated samples")
+    for p in written:
+        print(f"wrote {p}")
+    return 0
+
+
+def _iterate(args) -> int:
+    from ..export.formats import read_command
+    from .iterate_run import iterate_files
+
+    drive = read_command(args.drive)
+    records = [(m, None) for m in args.measured]
+    result = iterate_files(args.job, drive, records, args.out, gain=args.gain, frf=args.frf,
+                           force=args.force, drive_where=str(args.drive), log=_say)
+    s = result.summary
+    print(f"{s['plays']} play(s): target rel_rms {', '.join(f'{h:.4g}' for h in s['history'])}"
+          f"; next gain {s['gain']:.3g}; status {s['status']}")
+    if s.get("message"):
+        print(s["message"])
+    print(f"wrote {Path(args.out) / 'command.csv'} and summary.json")
+    return 0
+
+
+def _campaign(args) -> int:
+    from .building import read_building
+    from .campaign import run_campaign
+
+    building = read_building(args.building)
+    out = Path(args.out)
+    result = run_campaign(args.job, building, out, iterations=args.iterations, noise=args.noise,
+                          seed=args.seed, delay_s=args.delay_s, gain=args.gain, frf=args.frf,
+                          tolerance=args.tolerance, force=args.force,
+                          reference=not args.no_reference, log=_say)
+    print(json.dumps({"status": result.status, "best_play": result.best_play,
+                      "target_rel_rms": [round(v, 5) for v in result.target_rel_rms]}))
+    print(result.message)
+    return 0
+
+
+def _common(p) -> None:
+    p.add_argument("--noise", type=float, default=0.01,
+                   help="sensor noise, a fraction of each response channel's RMS (default 0.01)")
+    p.add_argument("--delay-s", type=float, default=0.0,
+                   help="DAQ delay of the recorded responses behind the drive, s (default 0)")
+    p.add_argument("--seed", type=int, default=1,
+                   help="seed of the sensor noise (play k of a campaign uses seed + k)")
+    p.add_argument("--force", action="store_true", help="overwrite existing output files")
+
+
+def _loop_args(p) -> None:
+    p.add_argument("--gain", type=float, default=0.7,
+                   help="correction gain alpha, 0 < gain <= 1 (default 0.7)")
+    p.add_argument("--frf", choices=("model", "measured", "blend"), default="measured",
+                   help="transfer function the error is inverted through: the design model's, "
+                        "H1 from the plays (default), or H1 blended with the model where the "
+                        "coherence is low")
+
+
+def register(sub) -> None:
+    p = sub.add_parser("play", help="the virtual test: play a command on a test building and "
+                       "write the record a DAQ would export",
+                       description="Play COMMAND on the test building B (a TOML file with a "
+                       "[model] table like a job's and an optional [perturb] table) with sensor "
+                       "noise, a DAQ delay and the rig's saturation; write MEAS.csv and MEAS.h5 "
+                       "(drive, every floor's acceleration in m/s^2, exciter acceleration in "
+                       "m/s^2, stroke in m).")
+    p.add_argument("command", help="command file (csv, h5, txt, mat, drv)")
+    p.add_argument("--building", required=True, help="test building TOML ([model], [perturb])")
+    p.add_argument("--out", required=True,
+                   help="measured record path without suffix (writes OUT.csv, OUT.h5, ...)")
+    p.add_argument("--actuator", help="actuator.json (fit-actuator) to play a voltage command "
+                   "through the HMD's fitted dynamics")
+    p.add_argument("--rig", help="rig profile TOML whose max_stroke_m / max_accel_m_s2 / "
+                   "max_force_N the play saturates at")
+    p.add_argument("--max-stroke", type=float, help="stroke beyond which the rig trips, m")
+    p.add_argument("--max-accel", type=float,
+                   help="HMD acceleration at which the command saturates, m/s^2")
+    p.add_argument("--max-force", type=float,
+                   help="actuator force at which the command saturates, N")
+    p.add_argument("--formats", default="csv,h5",
+                   help="record formats, comma-separated: csv, h5, rpc3 (.rsp) (default csv,h5)")
+    _common(p)
+    p.set_defaults(func=_play)
+
+    p = sub.add_parser("iterate", help="correct a drive from measured records (one step)",
+                       description="Compute the next drive u_k+1 = u_k + alpha T^-1 (y_target - "
+                       "y_k) from the measured records of every play so far (in play order; the "
+                       "last is the play of --drive), within the job's limits; write "
+                       "DIR/command.csv, command.h5, summary.json and figures.")
+    p.add_argument("--job", required=True, help="the design job (TOML)")
+    p.add_argument("--drive", required=True, help="the drive played in the last record")
+    p.add_argument("--measured", action="append", required=True,
+                   help="a measured record (repeat for earlier plays, oldest first)")
+    p.add_argument("--out", required=True, help="output folder")
+    _loop_args(p)
+    p.add_argument("--force", action="store_true", help="overwrite existing output files")
+    p.set_defaults(func=_iterate)
+
+    p = sub.add_parser("campaign", help="design -> play -> iterate on a virtual test building",
+                       description="Design the job's command, then play it on the test "
+                       "building and correct it until the target's rel_rms is within "
+                       "--tolerance, the iteration diverges or stalls, or --iterations plays "
+                       "are done; writes every drive, every record, summary.json and figures.")
+    p.add_argument("job", help="the design job (TOML)")
+    p.add_argument("--building", required=True, help="test building TOML ([model], [perturb])")
+    p.add_argument("--iterations", type=int, default=6,
+                   help="most plays, the first with the design's drive (default 6)")
+    p.add_argument("--tolerance", type=float, default=0.03,
+                   help="stop at this target rel_rms, measured (default 0.03)")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--no-reference", action="store_true",
+                   help="skip the virtual test's references (own-response errors, constrained "
+                        "optimum)")
+    _loop_args(p)
+    _common(p)
+    p.set_defaults(func=_campaign)

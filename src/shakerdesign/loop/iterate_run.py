@@ -1,0 +1,105 @@
+"""One iteration from files: the job, the drive, the measured records → the next drive's files.
+
+What ``shakerdesign iterate`` does, as a library call (:func:`iterate_files`).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from .._json import jsonable
+from ..errors import InputError
+from ..export.signal import CommandSignal
+from . import adapter
+from .iterate import IterationResult, iterate_step, make_context
+from .measured import align_record, read_measured
+
+
+def _check_grid(drive: CommandSignal, run, where: str) -> None:
+    d = run.design
+    if abs(drive.fs - d.fs) > 1e-9 * d.fs:
+        raise InputError(f"{where}: sampled at {drive.fs:g} Hz; the job's design at {d.fs:g} Hz")
+    if drive.n_samples != d.command.size or abs(drive.t0 + d.preroll_s) > 0.5 / d.fs:
+        raise InputError(f"{where}: {drive.n_samples} samples from t0 = {drive.t0:g} s; the job's "
+                         f"design has {d.command.size} from {-d.preroll_s:g} s: not a drive of "
+                         "this job")
+
+
+def iterate_files(job_path, drive: CommandSignal, records, out, *, gain: float = 0.7,
+                  frf: str = "measured", force: bool = False, drive_where: str = "drive",
+                  log=None, progress=None) -> IterationResult:
+    """The next drive from ``records`` ([(path, columns or None), ...], oldest first; the last
+    is the play of ``drive``), written into ``out`` (command.csv/.h5, summary.json, figures)."""
+    say = log or (lambda msg: None)
+    job_path = Path(job_path)
+    out = Path(out)
+    if out.exists() and any(out.iterdir()) and not force:
+        raise InputError(f"{out}: folder exists and is not empty; pass --force to overwrite")
+    raw = adapter.read_raw_job(job_path)
+    where = str(job_path)
+    source = adapter.target_from(raw, where)
+    limits = adapter.job_limits(raw, job_path.parent, where)
+    job, run = adapter.design_job(job_path, raw, progress)
+    _check_grid(drive, run, drive_where)
+    actuator = None
+    if drive.units[0] == "V":
+        if job.actuator_file is None:
+            raise InputError(f"{drive_where}: a voltage drive needs the job's [actuator] file")
+        from ..actuator import load_actuator
+
+        actuator = load_actuator(job.actuator_file)
+    ctx = make_context(run, limits=limits, drive_unit=drive.units[0], actuator=actuator)
+    plays = []
+    for i, (path, columns) in enumerate(records):
+        rec = read_measured(path, columns)
+        last = i == len(records) - 1
+        if last:
+            played, dwhere = drive, drive_where
+        else:
+            if "drive" not in rec.channels:
+                raise InputError(f"{path}: no drive channel; the record has "
+                                 f"{', '.join(rec.channels)}")
+            n = run.design.command.size
+            played = CommandSignal(rec.channel("drive")[:n], rec.fs, ["command"],
+                                   [rec.unit("drive")], t0=drive.t0)
+            dwhere = f"{path} (its own drive channel)"
+            _check_grid(played, run, dwhere)
+        plays.append(align_record(rec, played, ctx.target.floors,
+                                  predict=ctx.predict_exciter_acceleration, where=str(path),
+                                  drive_where=dwhere))
+        say(f"{path}: delay {plays[-1].delay_s * 1e3:.1f} ms")
+    if source == "measured":
+        from .target import measured_target
+
+        ctx.target = measured_target(ctx, plays, job.load, job.exciter)
+    if limits and frf != "model":
+        from .target import identified_run
+
+        try:
+            ctx.projection_run = identified_run(ctx, plays, job.exciter)
+        except InputError as exc:
+            say(f"projecting on the design model ({exc})")
+    step = iterate_step(ctx, plays, gain=gain, frf=frf, progress=progress)
+    step.summary["history"] = [h["target_rel_rms"] for h in step.history]
+    summary = {"job": str(job_path), "drive": drive_where,
+               "measured": [str(p) for p, _ in records], "limits": limits,
+               "target_source": source, **step.summary,
+               "plays_detail": step.history}
+    if source == "measured":
+        summary["target_info"] = ctx.target.info
+    from ..export.formats import write_command
+    from .campaign import drive_signal
+    from .figures import loop_figures
+
+    sig = drive_signal(ctx, step.drive, drive, iteration=len(plays), status=step.status)
+    out.mkdir(parents=True, exist_ok=True)
+    written = [write_command(sig, out / "command.csv", force=force),
+               write_command(sig, out / "command.h5", force=force)]
+    path = out / "summary.json"
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(jsonable(summary, finite_only=True), indent=2))
+    tmp.replace(path)
+    written += loop_figures(ctx, plays, step.history, int(step.summary["best_play"]), out)
+    step.summary["written"] = [str(p) for p in written]
+    return step
