@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import shared
 
 from shakerdesign.errors import InputError
 from shakerdesign.loop import adapter
@@ -18,8 +19,6 @@ from shakerdesign.loop.iterate import make_context
 from shakerdesign.loop.measured import align_record
 from shakerdesign.loop.play import play
 from shakerdesign.model import modal_analysis, shear_building
-
-from conftest import shared
 
 ROOT = Path(__file__).parents[1]
 
