@@ -206,3 +206,33 @@ def test_test_building_to_dict_names_its_frequencies():
     model = shear_building([1e4] * 2, [4e6, 3e6]).with_damping(np.eye(2))
     d = TestBuilding(model, {"frequency_scale": 1.0}, "x.toml").to_dict()
     assert d["natural_freq_hz"] == pytest.approx(modal_analysis(model).natural_freq_hz.tolist())
+
+
+def test_iteration_of_a_voltage_drive_learns_the_actuator_dynamics_it_was_not_told(elcentro):
+    """A voltage drive played through an actuator (first-order lag at 3 Hz, 1.5 m/s² per V),
+    started as the acceleration command / 1.5 (no compensation): H1 from volts to the floor
+    includes the lag, so the measured-FRF correction removes it too."""
+    from shakerdesign.actuator import ActuatorModel, RationalFit
+    from shakerdesign.export.signal import CommandSignal
+    from shakerdesign.loop.iterate import iterate_step
+
+    _, job, run, building = elcentro
+    w = 2 * np.pi * 3.0
+    lag = RationalFit(num=[1.5 * w], den=[1.0, w], band_hz=(0.1, 8.0))
+    act = ActuatorModel(forward=lag, inverse=lag, fs=100.0, band_hz=(0.1, 8.0))
+    ctx = make_context(run, drive_unit="V", actuator=act)
+    volts = run.design.command / 1.5
+    plays, errs = [], []
+    for k in range(3):
+        sig = CommandSignal(volts[None, :], ctx.fs, ["command"], ["V"], t0=ctx.drive_t0,
+                            metadata=run.command_signal().metadata)
+        rec = play(sig, building, job.exciter, noise=0.01, seed=k, actuator=act).record
+        a_h = act.predict_acceleration(volts, 100.0)
+        diff = rec.channel("exciter_acceleration") - a_h
+        assert np.sqrt(np.mean(diff**2) / np.mean(a_h**2)) == pytest.approx(0.01, rel=0.05)
+        plays.append(align_record(rec, sig, ctx.target.floors,
+                                  predict=ctx.predict_exciter_acceleration))
+        step = iterate_step(ctx, plays)
+        errs.append(step.history[-1]["target_rel_rms"])
+        volts = step.drive
+    assert errs[2] < 0.15 * errs[0], errs  # two corrections at |1 - 0.7| = 0.3 each: 0.09
