@@ -60,7 +60,7 @@ def main() -> int:
     sig = drive_signal(ctx, run.design.command, run.command_signal())
     t_play, rec = best_of(lambda: play(sig, test, case.exciter, noise=0.01, seed=1).record, 1)
     t_align, al = best_of(lambda: align_record(rec, sig, ctx.target.floors,
-                                               predict=ctx.predict_exciter_acceleration), 1)
+                                               predict=ctx.predict), 1)
     n_floors = len(ctx.target.floors)
     print(f"benchmark76 LMS: {run.design.n_record} record samples ({run.design.n_record / 10:g} s),"
           f" drive {ctx.n_cmd} samples, {n_floors} floors measured, {ctx.omega.size} bins")

@@ -102,7 +102,7 @@ def test_play_adds_the_asked_noise_and_the_alignment_finds_the_daq_delay(elcentr
     clean = play(sig, building, noise=0.0).record
     noisy = play(sig, building, noise=0.01, delay_s=0.0137, seed=4).record
     aligned = align_record(noisy, sig, ctx.target.floors,
-                           predict=ctx.predict_exciter_acceleration)
+                           predict=ctx.predict)
     y0 = clean.channel("acceleration:5")
     noise = aligned.responses["acceleration:5"] - y0
     # 10 125 samples: the noise RMS estimate scatters by ~1/sqrt(2N) = 0.7 %; delay to 0.1 ms
@@ -165,7 +165,7 @@ def test_modal_fit_of_one_play_finds_the_test_buildings_frequencies(elcentro):
     ctx = make_context(run)
     sig = drive_signal(ctx, run.design.command, run.command_signal())
     aligned = align_record(play(sig, building, noise=0.01, seed=1).record, sig,
-                           ctx.target.floors, predict=ctx.predict_exciter_acceleration)
+                           ctx.target.floors, predict=ctx.predict)
     fit = fit_modes(ctx, [aligned], job.exciter)
     true = modal_analysis(building.model).natural_freq_hz
     # 0.15 % is a quarter of the 0.006 Hz bin at the first mode; unit modal mass within 15 %
@@ -231,7 +231,7 @@ def test_iteration_of_a_voltage_drive_learns_the_actuator_dynamics_it_was_not_to
         diff = rec.channel("exciter_acceleration") - a_h
         assert np.sqrt(np.mean(diff**2) / np.mean(a_h**2)) == pytest.approx(0.01, rel=0.05)
         plays.append(align_record(rec, sig, ctx.target.floors,
-                                  predict=ctx.predict_exciter_acceleration))
+                                  predict=ctx.predict))
         step = iterate_step(ctx, plays)
         errs.append(step.history[-1]["target_rel_rms"])
         volts = step.drive

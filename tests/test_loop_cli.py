@@ -61,6 +61,25 @@ def test_iterate_writes_the_next_drive_on_the_designs_grid(played, main, capsys)
     assert (tmp / "it1" / "convergence.png").is_file()
 
 
+def test_iterate_reads_a_daq_table_through_a_column_map(played, main, tmp_path):
+    tmp, job, drive, _ = played
+    rec = read_command(tmp / "m0.csv")
+    # floors logged in half-units, the HMD in g (its channel gives the DAQ delay)
+    table = np.vstack([rec.data[0], 0.5 * rec.data[1:6], rec.channel("exciter_acceleration")
+                       / 9.8]).T
+    np.savetxt(tmp_path / "daq.txt", table)
+    cols = "\n".join(f'"acceleration:{f}" = [{f}, 2.0, "m/s^2"]' for f in range(1, 6))
+    (tmp_path / "map.toml").write_text(
+        f'fs_hz = 100.0\n[columns]\ndrive = [0, 1.0, "m/s^2"]\n{cols}\n'
+        'exciter_acceleration = [6, 9.8, "m/s^2"]\n')
+    rc = main(["iterate", "--job", str(job), "--drive", str(drive), "--measured",
+               str(tmp_path / "daq.txt"), "--columns", str(tmp_path / "map.toml"), "--out",
+               str(tmp_path / "it")])
+    assert rc == 0
+    summary = (tmp_path / "it" / "summary.json").read_text()
+    assert '"last_target_rel_rms": 1.90' in summary
+
+
 def _bad(tmp, name, change):
     rec = read_command(tmp / "m0.csv")
     fields = change(rec)

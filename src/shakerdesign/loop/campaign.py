@@ -178,7 +178,7 @@ def run_campaign(job_path, building, out=None, *, iterations: int = 6, noise: fl
             written.append(write_command(sig, out / f"drive_{k}.csv", force=force))
             written += write_measured(pr.record, out / "plays" / f"measured_{k}", force=force)
         al = align_record(pr.record, sig, [*ctx.target.floors],
-                          predict=ctx.predict_exciter_acceleration, where=f"play {k}")
+                          predict=ctx.predict, where=f"play {k}")
         plays.append(al)
         if source == "measured":
             from .target import measured_target

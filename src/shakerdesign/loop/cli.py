@@ -78,7 +78,12 @@ def _iterate(args) -> int:
     from .iterate_run import iterate_files
 
     drive = read_command(args.drive)
-    records = [(m, None) for m in args.measured]
+    column_map = None
+    if args.columns:
+        from .measured import read_column_map
+
+        column_map = read_column_map(args.columns)
+    records = [(m, column_map) for m in args.measured]
     result = iterate_files(args.job, drive, records, args.out, gain=args.gain, frf=args.frf,
                            force=args.force, drive_where=str(args.drive), log=_say)
     s = result.summary
@@ -161,6 +166,9 @@ def register(sub) -> None:
     p.add_argument("--measured", action="append", required=True,
                    help="a measured record (repeat for earlier plays, oldest first)")
     p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--columns", help="column map TOML for a DAQ's own table (fs_hz, "
+                   "skip_header, [columns] name = [column, scale, unit]); default: the records "
+                   "are command-format files (csv, h5, rsp)")
     _loop_args(p)
     p.add_argument("--force", action="store_true", help="overwrite existing output files")
     p.set_defaults(func=_iterate)

@@ -108,11 +108,13 @@ class LoopContext:
         d = self.run.design
         return slice(d.n_preroll, d.n_preroll + d.n_record)
 
-    def predict_exciter_acceleration(self, drive: np.ndarray) -> np.ndarray:
-        """The design model's exciter acceleration under ``drive`` (for the delay search)."""
+    def predict(self, drive: np.ndarray, channel: str) -> np.ndarray:
+        """The design model's ``channel`` (a record channel name) under ``drive`` (for the
+        delay search)."""
         plant = self.run.exciter_plant
         u = self._exciter_units(drive)
-        return plant.simulate(u[None, :])[plant.rows(["device_acceleration"])[0]]
+        name = "device_acceleration" if channel == "exciter_acceleration" else channel
+        return plant.simulate(u[None, :])[plant.rows([name])[0]]
 
     def _exciter_units(self, drive):
         if self.drive_unit == "V":
@@ -280,9 +282,11 @@ def stroke_margin(ctx: LoopContext, base, limits: dict) -> dict:
 
     The HMD's stroke is its motion relative to a floor the model gets wrong; the last play
     measured both, so the model's limit is the rig's times 0.99 × (model peak / measured peak)
-    for that drive (never above the rig's), or :data:`FIRST_STROKE_MARGIN` before any play.
+    for that drive (never above the rig's), or :data:`FIRST_STROKE_MARGIN` before any play;
+    the other limits are kept 0.1 % inside (the refinement holds them to 0.05 %).
     """
-    out = dict(limits)
+    # the refinement holds a limit to 0.05 %: aim 0.1 % inside so the rig never clips
+    out = {k: v * (1 - 1e-3) for k, v in limits.items()}
     s_max = limits.get("max_stroke_m")
     if not s_max:
         return out

@@ -29,8 +29,9 @@ def _check_grid(drive: CommandSignal, run, where: str) -> None:
 def iterate_files(job_path, drive: CommandSignal, records, out, *, gain: float = 0.7,
                   frf: str = "measured", force: bool = False, drive_where: str = "drive",
                   log=None, progress=None) -> IterationResult:
-    """The next drive from ``records`` ([(path, columns or None), ...], oldest first; the last
-    is the play of ``drive``), written into ``out`` (command.csv/.h5, summary.json, figures)."""
+    """The next drive from ``records`` ([(path, column map or None), ...], oldest first; the
+    last is the play of ``drive``), written into ``out`` (command.csv/.h5, summary.json,
+    figures); a column map is :func:`.measured.read_column_map`'s keyword arguments."""
     say = log or (lambda msg: None)
     job_path = Path(job_path)
     out = Path(out)
@@ -52,7 +53,7 @@ def iterate_files(job_path, drive: CommandSignal, records, out, *, gain: float =
     ctx = make_context(run, limits=limits, drive_unit=drive.units[0], actuator=actuator)
     plays = []
     for i, (path, columns) in enumerate(records):
-        rec = read_measured(path, columns)
+        rec = read_measured(path, **(columns or {}))
         last = i == len(records) - 1
         if last:
             played, dwhere = drive, drive_where
@@ -66,7 +67,7 @@ def iterate_files(job_path, drive: CommandSignal, records, out, *, gain: float =
             dwhere = f"{path} (its own drive channel)"
             _check_grid(played, run, dwhere)
         plays.append(align_record(rec, played, ctx.target.floors,
-                                  predict=ctx.predict_exciter_acceleration, where=str(path),
+                                  predict=ctx.predict, where=str(path),
                                   drive_where=dwhere))
         say(f"{path}: delay {plays[-1].delay_s * 1e3:.1f} ms")
     if source == "measured":

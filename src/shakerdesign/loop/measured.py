@@ -43,6 +43,27 @@ def read_measured(path, columns=None, *, fs: float | None = None,
     return CommandSignal(rec.data, rec.fs, rec.channels, rec.units, 0.0, {"source": rec.source})
 
 
+def read_column_map(path) -> dict:
+    """A DAQ table's column map from TOML: ``fs_hz``, ``skip_header`` and a ``[columns]`` table
+    ``name = [column, scale, unit]`` (0-based column; scale to the SI ``unit``), e.g.
+    ``"acceleration:5" = [3, 9.8, "m/s^2"]``. Returns the keyword arguments of
+    :func:`read_measured`."""
+    from .adapter import read_raw_job
+
+    raw = read_raw_job(path)
+    cols = raw.get("columns")
+    if not isinstance(cols, dict) or not cols:
+        raise InputError(f"{path}: expected a [columns] table name = [column, scale, unit]")
+    fs = raw.get("fs_hz")
+    if fs is not None and (isinstance(fs, bool) or not isinstance(fs, (int, float)) or fs <= 0):
+        raise InputError(f"{path}: fs_hz = {fs!r}; expected a positive number of Hz")
+    skip = raw.get("skip_header", 0)
+    if not isinstance(skip, int) or isinstance(skip, bool) or skip < 0:
+        raise InputError(f"{path}: skip_header = {skip!r}; expected a whole number >= 0")
+    return {"columns": {k: tuple(v) if isinstance(v, list) else v for k, v in cols.items()},
+            "fs": None if fs is None else float(fs), "skip_header": skip}
+
+
 @dataclass
 class AlignedRecord:
     """One play on the drive's grid: the drive and the delay-corrected responses."""
@@ -97,9 +118,11 @@ def align_record(record: CommandSignal, drive: CommandSignal, outputs, *, predic
                  where: str = "measured record", drive_where: str = "drive") -> AlignedRecord:
     """Check ``record`` against ``drive`` and put ``outputs`` on the drive's grid.
 
-    ``predict(drive_samples) -> (n,)``: the model's exciter acceleration under the drive, which
-    the record's ``exciter_acceleration`` is cross-correlated with to find the DAQ delay (the
-    first output is used when the record has no exciter channel).
+    ``predict(drive_samples, channel) -> (n,)``: the model's prediction of a record channel under
+    the drive; the record's ``exciter_acceleration`` (model-independent for an HMD, nearly so for
+    an LMS) is cross-correlated with it to find the DAQ delay. Without an exciter channel the
+    delay is taken as 0 and ``info["delay_probe"]`` is None: a floor's response would do, but
+    the model's error shifts its correlation peak (62 ms found for a 20 ms delay on tower5).
     """
     if abs(record.fs - drive.fs) > 1e-9 * drive.fs:
         raise InputError(f"{where}: sampled at {record.fs:g} Hz but {drive_where} at "
@@ -124,13 +147,13 @@ def align_record(record: CommandSignal, drive: CommandSignal, outputs, *, predic
         raise InputError(f"{where}: its drive channel differs from {drive_where} by "
                          f"{mismatch:.3g} relative RMS (tolerance {DRIVE_MISMATCH_RTOL:g}): it "
                          "records another drive; give the drive that was played")
-    probe = "exciter_acceleration" if "exciter_acceleration" in record.channels else outputs[0]
+    probe = "exciter_acceleration" if "exciter_acceleration" in record.channels else None
     optional = [c for c in ("exciter_acceleration", "stroke") if c in record.channels]
-    names = list(dict.fromkeys([*outputs, probe, *optional]))
+    names = list(dict.fromkeys([*outputs, *optional]))
     raw = np.vstack([record.channel(nm)[offset : offset + n] for nm in names])
     delay = 0.0
-    if predict is not None:
-        delay = _lag(raw[names.index(probe)], predict(u), drive.fs)
+    if predict is not None and probe is not None:
+        delay = _lag(raw[names.index(probe)], predict(u, probe), drive.fs)
     aligned = delayed(raw, -delay, drive.fs) if delay else raw
     return AlignedRecord(u.copy(), dict(zip(names, aligned, strict=True)), float(delay), offset,
                          where, {"drive_mismatch_rel_rms": mismatch, "delay_probe": probe})
