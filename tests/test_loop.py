@@ -180,7 +180,7 @@ def test_constrained_iteration_keeps_every_drive_within_the_rig_and_nears_its_op
     job = tower5_job(tmp_path, "\n[rig]\nmax_stroke_m = 0.4\nmax_accel_m_s2 = 3.0\n")
     result = run_campaign(job, building, iterations=6, noise=0.01, seed=1)
     for row in result.plays:
-        assert row["stroke_peak_m"] <= 0.4 and row["exciter_acceleration_peak_m_s2"] <= 3.0005
+        assert row["stroke_peak_m"] <= 0.4 and row["exciter_acceleration_peak_m_s2"] <= 3.0
         assert row["saturated_samples"] == 0
     optimum = result.references["constrained_optimum"]["target_rel_rms"]
     assert min(result.target_rel_rms) <= 1.1 * optimum
