@@ -119,9 +119,26 @@ def project_to_limits(run, command: np.ndarray, limits: dict, progress=None):
 
 
 def refine_toward(run, reference: np.ndarray, limits: dict, progress=None, start=None):
-    """The refinement QP on ``run``'s model and plant tracking ``reference`` (p, n_cmd) on the
-    drive's grid within ``limits``, warm-started from ``start`` (default: the design's
-    command). Returns (refined command, the refinement's record)."""
+    """The refinement QP on ``run``'s model and plant tracking a reference within limits.
+
+    Parameters
+    ----------
+    run : DesignRun
+        Its model, plant and design grid are used (a copy with another model works too).
+    reference : (p, n_cmd) ndarray
+        What the targets should do, on the drive's grid.
+    limits : dict
+        ``max_stroke_m``, ``max_accel_m_s2`` (HMD) or ``max_force_N``.
+    progress : Progress, optional
+        The QP's progress lines.
+    start : (n_cmd,) ndarray, optional
+        Warm start (default: the design's command).
+
+    Returns
+    -------
+    (ndarray, dict)
+        The refined command and the refinement's record (status, iterations, limits...).
+    """
     from ..refine_run import refine_run
 
     d = copy.copy(run.design)

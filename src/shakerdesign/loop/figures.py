@@ -20,7 +20,23 @@ def _plt():
 
 
 def convergence_figure(errors, path, *, tolerance=None, optimum=None, title="") -> Path:
-    """Target rel_rms per play (log scale), with the tolerance and a reference optimum."""
+    """Target rel_rms per play (log scale), with the tolerance and a reference optimum.
+
+    Parameters
+    ----------
+    errors : list of float
+        The target's rel_rms of each play.
+    path : path
+        PNG to write.
+    tolerance, optimum : float, optional
+        Horizontal lines: the campaign's tolerance and the constrained optimum.
+    title : str
+        Figure title.
+
+    Returns
+    -------
+    Path
+    """
     from matplotlib.ticker import MaxNLocator
 
     plt = _plt()
@@ -44,7 +60,25 @@ def convergence_figure(errors, path, *, tolerance=None, optimum=None, title="") 
 
 def overlay_figure(time_s, target, first, best, path, *, name="", labels=("first play",
                                                                            "best play")) -> Path:
-    """Target vs measured (first and best play) and the best play's difference, m/s²."""
+    """Target vs measured (first and best play) and the best play's difference, m/s².
+
+    Parameters
+    ----------
+    time_s : (n,) ndarray
+        Time over the record, s.
+    target, first, best : (n,) ndarray
+        The target and two measured responses, m/s².
+    path : path
+        PNG to write.
+    name : str
+        The channel, for the axis label.
+    labels : (str, str)
+        Legend names of ``first`` and ``best``.
+
+    Returns
+    -------
+    Path
+    """
     plt = _plt()
     fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
     axes[0].plot(time_s, target, "k", lw=1.2, label="target")
@@ -92,7 +126,27 @@ def floor_errors_figure(rows_first, rows_best, path) -> Path:
 
 def loop_figures(ctx, plays, history, best: int, out, *, tolerance=None, optimum=None) \
         -> list[Path]:
-    """convergence.png, overlay.png (first target) and floor_errors.png into ``out``."""
+    """convergence.png, overlay.png (first target) and floor_errors.png into ``out``.
+
+    Parameters
+    ----------
+    ctx : LoopContext
+        The loop's grid and target.
+    plays : list of AlignedRecord
+        The plays, oldest first.
+    history : list of dict
+        Per play: ``target_rel_rms`` and ``errors`` (rows per floor).
+    best : int
+        The best play.
+    out : path
+        Folder.
+    tolerance, optimum : float, optional
+        Lines on the convergence figure.
+
+    Returns
+    -------
+    list of Path
+    """
     out = Path(out)
     errs = [h["target_rel_rms"] for h in history]
     paths = [convergence_figure(errs, out / "convergence.png", tolerance=tolerance,

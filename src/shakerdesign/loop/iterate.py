@@ -146,7 +146,25 @@ def reference_on_drive_grid(run, y_record: np.ndarray, free_decay: np.ndarray) -
 
 def make_context(run, *, limits=None, target: LoopTarget | None = None, drive_unit=None,
                  actuator=None) -> LoopContext:
-    """The loop's fixed part for a design run (its targets, G, envelope and model FRF)."""
+    """The loop's fixed part for a design run (its targets, G, envelope and model FRF).
+
+    Parameters
+    ----------
+    run : DesignRun
+        The design on the model (its command, reference, plant and load response).
+    limits : dict, optional
+        The rig's limits (``max_stroke_m``, ``max_accel_m_s2``, ``max_force_N``), SI.
+    target : LoopTarget, optional
+        What to aim at; default the design model's target (:func:`model_target`).
+    drive_unit : str, optional
+        The drive's unit; "V" for a voltage drive through ``actuator``.
+    actuator : ActuatorModel, optional
+        The fitted actuator, whose forward model multiplies the model FRF for a voltage drive.
+
+    Returns
+    -------
+    LoopContext
+    """
     d = run.design
     n = d.command.size
     nfft = sfft.next_fast_len(2 * n)
@@ -304,9 +322,27 @@ def stroke_margin(ctx: LoopContext, base, limits: dict) -> dict:
 
 def iterate_step(ctx: LoopContext, plays, *, gain: float = 0.7, frf: str = "measured",
                  smooth_bins: int = SMOOTH_BINS, progress=None) -> IterationResult:
-    """The next drive from every play so far (:class:`.measured.AlignedRecord` s, in order).
+    """The next drive from every play so far (module doc: the update, FRFs, divergence).
 
-    See the module doc for the update, the FRF modes and the divergence rule.
+    Parameters
+    ----------
+    ctx : LoopContext
+        The design's grid, filters, model FRF, target and limits (:func:`make_context`).
+    plays : list of AlignedRecord
+        Every play so far, oldest first (:func:`.measured.align_record`).
+    gain : float
+        α of the update, 0 < gain <= 1 (halved after each play worse than the best).
+    frf : {"model", "measured", "blend"}
+        The transfer function the error is inverted through.
+    smooth_bins : int
+        Neighbouring bins averaged into H1 and the coherence.
+    progress : Progress, optional
+        Progress lines of the projection (refinement QP) on stderr.
+
+    Returns
+    -------
+    IterationResult
+        The next drive (or the best one, status "diverged"), per-play errors and a summary.
     """
     if frf not in FRF_MODES:
         raise InputError(f"--frf {frf!r}: expected one of {', '.join(FRF_MODES)}")

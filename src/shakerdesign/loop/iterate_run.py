@@ -31,7 +31,33 @@ def iterate_files(job_path, drive: CommandSignal, records, out, *, gain: float =
                   log=None, progress=None) -> IterationResult:
     """The next drive from ``records`` ([(path, column map or None), ...], oldest first; the
     last is the play of ``drive``), written into ``out`` (command.csv/.h5, summary.json,
-    figures); a column map is :func:`.measured.read_column_map`'s keyword arguments."""
+    figures); a column map is :func:`.measured.read_column_map`'s keyword arguments.
+
+    Parameters
+    ----------
+    job_path : path
+        The design job; its ``[design] target_from`` and rig limits are honoured.
+    drive : CommandSignal
+        The drive played in the last record, on the job's design grid.
+    records : list of (path, dict or None)
+        The measured records, oldest first, with their column map (None: command format).
+    out : path
+        Output folder (must be empty unless ``force``).
+    gain, frf
+        As :func:`.iterate.iterate_step`.
+    force : bool
+        Overwrite existing files.
+    drive_where : str
+        The drive's name in messages.
+    log : callable, optional
+        ``log(message)`` for progress lines.
+    progress : Progress, optional
+        Progress of the design and the projection.
+
+    Returns
+    -------
+    IterationResult
+    """
     say = log or (lambda msg: None)
     job_path = Path(job_path)
     out = Path(out)

@@ -118,11 +118,34 @@ def align_record(record: CommandSignal, drive: CommandSignal, outputs, *, predic
                  where: str = "measured record", drive_where: str = "drive") -> AlignedRecord:
     """Check ``record`` against ``drive`` and put ``outputs`` on the drive's grid.
 
+    Parameters
+    ----------
+    record : CommandSignal
+        The measured record (:func:`read_measured`).
+    drive : CommandSignal
+        The drive that was played.
+    outputs : list of str
+        Channels needed, e.g. ``["acceleration:1", ..., "acceleration:5"]``.
+    predict : callable, optional
+        ``predict(drive_samples, channel) -> (n,)`` for the delay search (below).
+    where, drive_where : str
+        Names of the record and the drive in error messages.
+
+    Returns
+    -------
+    AlignedRecord
+
     ``predict(drive_samples, channel) -> (n,)``: the model's prediction of a record channel under
     the drive; the record's ``exciter_acceleration`` (model-independent for an HMD, nearly so for
     an LMS) is cross-correlated with it to find the DAQ delay. Without an exciter channel the
     delay is taken as 0 and ``info["delay_probe"]`` is None: a floor's response would do, but
     the model's error shifts its correlation peak (62 ms found for a 20 ms delay on tower5).
+
+    Raises
+    ------
+    InputError
+        Another sample rate, fewer samples than the drive, a missing channel or unit, a
+        non-finite sample, or a drive channel that is not the drive.
     """
     if abs(record.fs - drive.fs) > 1e-9 * drive.fs:
         raise InputError(f"{where}: sampled at {record.fs:g} Hz but {drive_where} at "
