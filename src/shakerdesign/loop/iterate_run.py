@@ -6,6 +6,9 @@ What ``shakerdesign iterate`` does, as a library call (:func:`iterate_files`).
 from __future__ import annotations
 
 import json
+import os
+import shutil
+import tempfile
 from pathlib import Path
 
 from .._json import jsonable
@@ -120,13 +123,23 @@ def iterate_files(job_path, drive: CommandSignal, records, out, *, gain: float =
     from .figures import loop_figures
 
     sig = drive_signal(ctx, step.drive, drive, iteration=len(plays), status=step.status)
-    out.mkdir(parents=True, exist_ok=True)
-    written = [write_command(sig, out / "command.csv", force=force),
-               write_command(sig, out / "command.h5", force=force)]
-    path = out / "summary.json"
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(jsonable(summary, finite_only=True), indent=2))
-    tmp.replace(path)
-    written += loop_figures(ctx, plays, step.history, int(step.summary["best_play"]), out)
+    if not out.parent.is_dir():
+        raise InputError(f"--out {out}: folder {out.parent} does not exist")
+    # everything is written into a fresh folder beside ``out`` first, then moved in: a
+    # failure leaves ``out`` as it was
+    stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    try:
+        write_command(sig, stage / "command.csv")
+        write_command(sig, stage / "command.h5")
+        (stage / "summary.json").write_text(json.dumps(jsonable(summary, finite_only=True),
+                                                       indent=2))
+        loop_figures(ctx, plays, step.history, int(step.summary["best_play"]), stage)
+        out.mkdir(exist_ok=True)
+        written = []
+        for f in sorted(stage.iterdir()):
+            os.replace(f, out / f.name)
+            written.append(out / f.name)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
     step.summary["written"] = [str(p) for p in written]
     return step
