@@ -236,3 +236,14 @@ def test_iteration_of_a_voltage_drive_learns_the_actuator_dynamics_it_was_not_to
         errs.append(step.history[-1]["target_rel_rms"])
         volts = step.drive
     assert errs[2] < 0.15 * errs[0], errs  # two corrections at |1 - 0.7| = 0.3 each: 0.09
+
+
+def test_a_test_building_can_perturb_the_jobs_own_model(tmp_path):
+    (tmp_path / "job.toml").write_text('[model]\nbuiltin = "tower5"\n')
+    (tmp_path / "b.toml").write_text('model_from_job = "job.toml"\n[perturb]\n'
+                                     "frequency_scale = 0.98\n")
+    from shakerdesign.tower5 import tower5_model
+
+    f = modal_analysis(read_building(tmp_path / "b.toml").model).natural_freq_hz
+    np.testing.assert_allclose(f, 0.98 * modal_analysis(tower5_model()).natural_freq_hz,
+                               rtol=1e-12)

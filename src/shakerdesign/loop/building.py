@@ -17,6 +17,10 @@ perturbed by a ``[perturb]`` table (all keys optional)::
     damping_scale = 1.5              # C × 1.5 (damping ratios × 1.5)
     seed = 1                         # of storey_stiffness_spread
 
+Instead of ``[model]``, ``model_from_job = "job.toml"`` takes the ``[model]`` table of a job (a
+perturbation of the very model a command was designed on); paths are relative to the file
+that holds them.
+
 Storey stiffness scaling works for any K, not only a shear building's: with D the drift operator
 ((D x)_i = x_i − x_{i−1}, x_0 = 0) the storey stiffness matrix is K_s = D⁻ᵀ K D⁻¹ (diagonal, the
 storey stiffnesses, for a shear building), scaled as S^½ K_s S^½ and mapped back, K' = Dᵀ K_s' D;
@@ -133,13 +137,22 @@ def read_building(path) -> TestBuilding:
 
     path = Path(path)
     raw = read_raw_job(path)
-    unknown = set(raw) - {"model", "perturb", "name"}
+    unknown = set(raw) - {"model", "perturb", "name", "model_from_job"}
     if unknown:
         raise InputError(f"{path}: unknown table(s) {', '.join(sorted(unknown))}; expected "
-                         "[model] and optionally [perturb]")
-    if "model" not in raw:
-        raise InputError(f"{path}: missing [model] table (a job's [model] format)")
-    model = model_from_table(raw["model"], path.parent, f"{path} [model]")
+                         "[model] (or model_from_job) and optionally [perturb]")
+    if ("model" in raw) == ("model_from_job" in raw):
+        raise InputError(f"{path}: give a [model] table (a job's [model] format) or "
+                         "model_from_job = \"JOB.toml\", one of them")
+    if "model" in raw:
+        table, base, where = raw["model"], path.parent, f"{path} [model]"
+    else:
+        from ..data_path import expand
+
+        job = expand(str(raw["model_from_job"]))
+        job = job if job.is_absolute() else path.parent / job
+        table, base, where = read_raw_job(job).get("model"), job.parent, f"{job} [model]"
+    model = model_from_table(table, base, where)
     spec = raw.get("perturb", {})
     if spec:
         model = perturb_model(model, spec, f"{path} [perturb]")

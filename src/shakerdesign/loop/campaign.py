@@ -180,17 +180,20 @@ def run_campaign(job_path, building, out=None, *, iterations: int = 6, noise: fl
         al = align_record(pr.record, sig, [*ctx.target.floors],
                           predict=ctx.predict, where=f"play {k}")
         plays.append(al)
-        if source == "measured":
-            from .target import measured_target
-
-            ctx.target = measured_target(ctx, plays, job.load)
-        if limits and frf != "model" and identify:
-            from .target import identified_run
+        fit = None
+        if source == "measured" or (limits and frf != "model" and identify):
+            from .target import fit_modes, identified_run, measured_target
 
             try:
-                ctx.projection_run = identified_run(ctx, plays, job.exciter)
+                fit = fit_modes(ctx, plays, job.exciter)
             except InputError as exc:
+                if source == "measured":
+                    raise
                 say(f"play {k}: projecting on the design model ({exc})")
+        if source == "measured":
+            ctx.target = measured_target(ctx, plays, job.load, job.exciter, fit)
+        if fit is not None and limits and frf != "model" and identify:
+            ctx.projection_run = identified_run(ctx, plays, job.exciter, fit)
         step = iterate_step(ctx, plays, gain=gain, frf=frf, progress=progress)
         hist = step.history[-1]
         row = {"play": k, "target_rel_rms": hist["target_rel_rms"], "errors": hist["errors"],

@@ -99,17 +99,20 @@ def iterate_files(job_path, drive: CommandSignal, records, out, *, gain: float =
                                   predict=ctx.predict, where=str(path),
                                   drive_where=dwhere))
         say(f"{path}: delay {plays[-1].delay_s * 1e3:.1f} ms")
-    if source == "measured":
-        from .target import measured_target
-
-        ctx.target = measured_target(ctx, plays, job.load, job.exciter)
-    if limits and frf != "model":
-        from .target import identified_run
+    fit = None
+    if source == "measured" or (limits and frf != "model"):
+        from .target import fit_modes, identified_run, measured_target
 
         try:
-            ctx.projection_run = identified_run(ctx, plays, job.exciter)
+            fit = fit_modes(ctx, plays, job.exciter)
         except InputError as exc:
+            if source == "measured":
+                raise
             say(f"projecting on the design model ({exc})")
+    if source == "measured":
+        ctx.target = measured_target(ctx, plays, job.load, job.exciter, fit)
+    if fit is not None and limits and frf != "model":
+        ctx.projection_run = identified_run(ctx, plays, job.exciter, fit)
     step = iterate_step(ctx, plays, gain=gain, frf=frf, progress=progress)
     step.summary["history"] = [h["target_rel_rms"] for h in step.history]
     summary = {"job": str(job_path), "drive": drive_where,

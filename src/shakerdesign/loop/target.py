@@ -192,11 +192,12 @@ def modal_plant(fit: ModalFit, M: np.ndarray, load_kind: str, load_floors=None) 
     return StateSpacePlant(A, B, C, D, inputs, names)
 
 
-def measured_target(ctx: LoopContext, plays, load, exciter=None) -> LoopTarget:
-    """The test building's own response to ``load`` from the plays so far (module doc)."""
+def measured_target(ctx: LoopContext, plays, load, exciter=None, fit=None) -> LoopTarget:
+    """The test building's own response to ``load`` from the plays so far (module doc);
+    ``fit``: their :func:`fit_modes`, when already computed."""
     run = ctx.run
     exciter = exciter or run.exciter
-    fit = fit_modes(ctx, plays, exciter)
+    fit = fit or fit_modes(ctx, plays, exciter)
     plant = modal_plant(fit, run.model.M, load.kind, load.floors).discretize(1.0 / ctx.fs)
     d = run.design
     n_post = int(round(d.postroll_s * d.fs))
@@ -224,13 +225,14 @@ def identified_model(ctx: LoopContext, fit: ModalFit) -> BuildingModel:
     return updated.with_damping(modal_damping(updated, zeta))
 
 
-def identified_run(ctx: LoopContext, plays, exciter=None):
+def identified_run(ctx: LoopContext, plays, exciter=None, fit=None):
     """A copy of the design run whose model and plant are the identified test building's
-    (:func:`identified_model` of :func:`fit_modes` on the plays so far), for the projection."""
+    (:func:`identified_model` of :func:`fit_modes` on the plays so far, or of ``fit``), for
+    the projection."""
     import copy
 
     run = copy.copy(ctx.run)
-    fit = fit_modes(ctx, plays, exciter or run.exciter)
+    fit = fit or fit_modes(ctx, plays, exciter or run.exciter)
     run.model = identified_model(ctx, fit)
     run.exciter_plant = run.exciter.couple(run.model).discretize(1.0 / ctx.fs)
     run.extra = dict(run.extra, identified_modes=fit.to_dict())
