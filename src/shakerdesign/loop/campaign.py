@@ -230,6 +230,7 @@ def run_campaign(job_path, building, out=None, *, iterations: int = 6, noise: fl
         say("constrained optimum on the test building (reference)")
         result.references["constrained_optimum"] = constrained_optimum(ctx, building, progress)
     result.references["limits"] = limits
+    result.references["tolerance"] = tolerance
     result.references["target_source"] = source
     say(result.message)
     if out is not None:

@@ -19,7 +19,8 @@ def _plt():
     return plt
 
 
-def convergence_figure(errors, path, *, tolerance=None, optimum=None, title="") -> Path:
+def convergence_figure(errors, path, *, tolerance=None, optimum=None, title="",
+                       others=None) -> Path:
     """Target rel_rms per play (log scale), with the tolerance and a reference optimum.
 
     Parameters
@@ -32,6 +33,9 @@ def convergence_figure(errors, path, *, tolerance=None, optimum=None, title="") 
         Horizontal lines: the campaign's tolerance and the constrained optimum.
     title : str
         Figure title.
+    others : dict, optional
+        More per-play curves, label -> list of float (e.g. the virtual test's error against
+        the test building's own response).
 
     Returns
     -------
@@ -42,6 +46,8 @@ def convergence_figure(errors, path, *, tolerance=None, optimum=None, title="") 
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6, 4))
     ax.semilogy(np.arange(len(errors)), errors, "o-", label="measured target rel_rms")
+    for label, values in (others or {}).items():
+        ax.semilogy(np.arange(len(values)), values, "s--", alpha=0.7, label=label)
     if tolerance is not None:
         ax.axhline(tolerance, color="g", ls="--", label=f"tolerance {tolerance:g}")
     if optimum is not None:
@@ -51,7 +57,7 @@ def convergence_figure(errors, path, *, tolerance=None, optimum=None, title="") 
     ax.set_ylabel("rel_rms of the target (-)")
     ax.set_title(title or "drive iteration: convergence")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
+    ax.legend(loc="lower left", fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -124,8 +130,8 @@ def floor_errors_figure(rows_first, rows_best, path) -> Path:
     return Path(path)
 
 
-def loop_figures(ctx, plays, history, best: int, out, *, tolerance=None, optimum=None) \
-        -> list[Path]:
+def loop_figures(ctx, plays, history, best: int, out, *, tolerance=None, optimum=None,
+                 others=None) -> list[Path]:
     """convergence.png, overlay.png (first target) and floor_errors.png into ``out``.
 
     Parameters
@@ -142,6 +148,8 @@ def loop_figures(ctx, plays, history, best: int, out, *, tolerance=None, optimum
         Folder.
     tolerance, optimum : float, optional
         Lines on the convergence figure.
+    others : dict, optional
+        More curves on the convergence figure (:func:`convergence_figure`).
 
     Returns
     -------
@@ -150,7 +158,7 @@ def loop_figures(ctx, plays, history, best: int, out, *, tolerance=None, optimum
     out = Path(out)
     errs = [h["target_rel_rms"] for h in history]
     paths = [convergence_figure(errs, out / "convergence.png", tolerance=tolerance,
-                                optimum=optimum)]
+                                optimum=optimum, others=others)]
     rs = ctx.record_slice
     name = ctx.targets[0]
     t = np.arange(rs.stop - rs.start) / ctx.fs
@@ -165,5 +173,11 @@ def loop_figures(ctx, plays, history, best: int, out, *, tolerance=None, optimum
 
 def campaign_figures(result, out) -> list[Path]:
     opt = result.references.get("constrained_optimum", {}).get("target_rel_rms")
+    others = {}
+    name = result.context.targets[0]
+    own = [p.get("vs_test_building_own_response", {}).get(name) for p in result.plays]
+    if all(v is not None for v in own):
+        others[f"{name} vs the test building's own response (noise-free)"] = own
     return loop_figures(result.context, result.aligned, result.plays, result.best_play, out,
-                        optimum=opt)
+                        tolerance=result.references.get("tolerance"), optimum=opt,
+                        others=others)
