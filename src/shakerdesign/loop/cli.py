@@ -113,7 +113,8 @@ def _campaign(args) -> int:
 
 def _common(p) -> None:
     p.add_argument("--noise", type=float, default=0.01,
-                   help="sensor noise, a fraction of each response channel's RMS (default 0.01)")
+                   help="sensor noise, a fraction of each response channel's RMS (default 0.01 = "
+                        "1 %%)")
     p.add_argument("--delay-s", type=float, default=0.0,
                    help="DAQ delay of the recorded responses behind the drive, s (default 0)")
     p.add_argument("--seed", type=int, default=1,
@@ -133,11 +134,12 @@ def _loop_args(p) -> None:
 def register(sub) -> None:
     p = sub.add_parser("play", help="the virtual test: play a command on a test building and "
                        "write the record a DAQ would export",
-                       description="Play COMMAND on the test building B (a TOML file with a "
-                       "[model] table like a job's and an optional [perturb] table) with sensor "
-                       "noise, a DAQ delay and the rig's saturation; write MEAS.csv and MEAS.h5 "
-                       "(drive, every floor's acceleration in m/s^2, exciter acceleration in "
-                       "m/s^2, stroke in m).")
+                       description="Play COMMAND on the test building BUILDING (a TOML file "
+                       "with a [model] table like a job's, or model_from_job, and an optional "
+                       "[perturb] table) with sensor noise, a DAQ delay and the rig's "
+                       "saturation; write OUT.csv and OUT.h5 (time in s, drive in the "
+                       "command's unit, every floor's acceleration in m/s^2, exciter "
+                       "acceleration in m/s^2, stroke in m).")
     p.add_argument("command", help="command file (csv, h5, txt, mat, drv)")
     p.add_argument("--building", required=True, help="test building TOML ([model], [perturb])")
     p.add_argument("--out", required=True,
