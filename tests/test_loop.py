@@ -24,11 +24,11 @@ ROOT = Path(__file__).parents[1]
 
 
 def tower5_job(tmp_path, extra: str = "", target_from: str | None = None) -> Path:
-    """The El Centro HMD job without limits (plus ``extra`` TOML)."""
+    """The El Centro HMD job without its rig (plus ``extra`` TOML)."""
     quake = shared("ground_motions", "elcentro_1940_ns.txt")
     text = (ROOT / "cli" / "tower5-elcentro-hmd.toml").read_text()
     text = text.replace("${SHAKERDESIGN_DATA}/ground_motions/elcentro_1940_ns.txt", str(quake))
-    head, _, _ = text.partition("[limits]")
+    head, _, _ = text.partition("[rig]")
     if target_from:
         head = head.replace('targets = ["5:acceleration"]',
                             f'targets = ["5:acceleration"]\ntarget_from = "{target_from}"')
@@ -177,7 +177,7 @@ def test_modal_fit_of_one_play_finds_the_test_buildings_frequencies(elcentro):
 def test_constrained_iteration_keeps_every_drive_within_the_rig_and_nears_its_optimum(
         tmp_path, elcentro):
     building = elcentro[3]
-    job = tower5_job(tmp_path, "\n[rig]\nmax_stroke_m = 0.4\nmax_accel_m_s2 = 3.0\n")
+    job = tower5_job(tmp_path, f'\n[rig]\nfile = "{ROOT / "cli" / "rig-tower5-hmd.toml"}"\n')
     result = run_campaign(job, building, iterations=6, noise=0.01, seed=1)
     for row in result.plays:
         assert row["stroke_peak_m"] <= 0.4 and row["exciter_acceleration_peak_m_s2"] <= 3.0
@@ -194,7 +194,7 @@ def test_benchmark76_lms_on_a_five_percent_storey_perturbation_meets_0_02_in_fiv
     text = text.replace("${SHAKERDESIGN_DATA}/benchmark76/76dof_MKC_matrix.mat", str(mat))
     text = text.replace('type = "atmd"', 'type = "lms"').replace("freq_hz = 0.16\n", "")
     text = text.replace("damping_ratio = 0.2\n", "")
-    (tmp_path / "job.toml").write_text(text)
+    (tmp_path / "job.toml").write_text(text.partition("[rig]")[0])
     (tmp_path / "b.toml").write_text(f'[model]\nbuiltin = "benchmark76"\nfile = "{mat}"\n'
                                      "[perturb]\nstorey_stiffness_spread = 0.05\nseed = 1\n")
     result = run_campaign(tmp_path / "job.toml", read_building(tmp_path / "b.toml"),

@@ -15,8 +15,7 @@ import numpy as np
 
 from ..errors import InputError
 
-#: Limit keys the loop honours, read from a job's ``[rig]`` (or its ``file``), ``[refine]`` and
-#: ``[limits]`` tables, in that order of precedence.
+#: The rig's limits the loop honours (from the job's ``[rig]``, inline or its ``file``).
 LIMIT_KEYS = ("max_stroke_m", "max_accel_m_s2", "max_force_N")
 
 
@@ -32,76 +31,57 @@ def read_raw_job(path) -> dict:
 
 
 def design_job(path, raw: dict | None = None, progress=None):
-    """(job, design run) of a job file with the loop's own keys removed from its dict.
+    """(job, design result) of a job file, designed on its model with no rig.
 
-    ``[design] target_from`` is the loop's key (the pipeline designs on the model's target
-    either way); ``[rig]`` limits are applied by the loop's projection, not by the design.
+    The loop designs the command on the model's target whatever ``[design] target_from``
+    says (the building's own target needs measured FRFs, which only the loop has) and keeps
+    the rig's limits for its own projection, where the stroke limit has a margin for the test
+    building's floor motion (:func:`.iterate.stroke_margin`).
     """
-    from ..jobs import job_from_dict, run_job
+    from ..jobs import job_from_dict
+    from ..pipeline import design
 
     path = Path(path)
     raw = read_raw_job(path) if raw is None else raw
-    clean = copy.deepcopy(raw)
-    clean.get("design", {}).pop("target_from", None)
-    if isinstance(clean.get("rig"), dict):
-        for key in LIMIT_KEYS:
-            clean["rig"].pop(key, None)
-    job = job_from_dict(clean, base=path.parent, where=str(path))
-    return job, run_job(job, progress)
-
-
-def design_on(model, job, progress=None):
-    """The same job designed on another model (the test building's own design, a reference)."""
-    from ..jobs import Job, run_job
-
-    other = Job(**{**job.__dict__, "model": model})
-    return run_job(other, progress)
+    job = job_from_dict(raw, base=path.parent, where=str(path))
+    free = job.replace(rig=None, on_exceed="refuse", refine=None, actuator=None)
+    return job, design(**free, progress=progress)
 
 
 def model_from_table(table: dict, base: Path, where: str):
     """A :class:`~shakerdesign.model.BuildingModel` from a table in a job's ``[model]`` format."""
-    from ..jobs import _model
+    from ..jobs import build_model
+    from ..schema import ModelSpec, parse_table
 
     if not isinstance(table, dict):
         raise InputError(f"{where}: expected a table like a job's [model]")
-    return _model(table, base, where)
+    return build_model(parse_table(ModelSpec, table, "model", where), base, where)
 
 
-def target_from(raw: dict, where: str) -> str:
-    """``[design] target_from``: "model" (default) or "measured"."""
-    value = raw.get("design", {}).get("target_from", "model")
-    if value not in ("model", "measured"):
-        raise InputError(f"{where} [design].target_from = {value!r}: expected 'model' or "
-                         "'measured'")
-    return str(value)
+def target_from(job) -> str:
+    """``[design] target_from`` of a job: "model" (default) or "measured"."""
+    spec = getattr(job, "spec", None)
+    return "model" if spec is None else str(spec.design.target_from)
 
 
-def job_limits(raw: dict, base: Path, where: str) -> dict:
-    """The exciter limits of a job (SI keys of :data:`LIMIT_KEYS`); empty when it has none."""
-    out: dict = {}
-    tables = []
-    rig = raw.get("rig")
-    if isinstance(rig, dict):
-        if "file" in rig:
-            from ..data_path import expand
+def job_limits(job) -> dict:
+    """The exciter limits of a job's rig (SI keys of :data:`LIMIT_KEYS`); empty without one."""
+    rig = getattr(job, "rig", None)
+    return rig_limits(rig)
 
-            file = expand(rig["file"])
-            file = file if file.is_absolute() else base / file
-            doc = read_raw_job(file)
-            tables.append((doc.get("rig", doc), f"{file}"))
-        tables.append((rig, f"{where} [rig]"))
-    for name in ("refine", "limits"):
-        if isinstance(raw.get(name), dict):
-            tables.append((raw[name], f"{where} [{name}]"))
-    for table, place in tables:
-        for key in LIMIT_KEYS:
-            if key in table and key not in out:
-                value = table[key]
-                if isinstance(value, bool) or not isinstance(value, (int, float)) \
-                        or not np.isfinite(value) or value <= 0:
-                    raise InputError(f"{place}.{key} = {value!r}: expected a positive number")
-                out[key] = float(value)
-    return out
+
+def rig_limits(rig) -> dict:
+    """The exciter limits of a :class:`~shakerdesign.export.rig.RigProfile` (or None)."""
+    if rig is None:
+        return {}
+    return {k: float(getattr(rig, k)) for k in LIMIT_KEYS if getattr(rig, k, None) is not None}
+
+
+def load_rig_limits(path) -> dict:
+    """The exciter limits of a rig profile file."""
+    from ..export.rig import load_rig
+
+    return rig_limits(load_rig(path))
 
 
 def project_to_limits(run, command: np.ndarray, limits: dict, progress=None):

@@ -87,7 +87,6 @@ def constrained_optimum(ctx: LoopContext, building, progress=None) -> dict:
     run = copy.copy(ctx.run)
     run.model = model
     run.exciter_plant = run.exciter.couple(model).discretize(1.0 / ctx.fs)
-    run.extra = dict(run.extra)
     u, info = adapter.refine_toward(run, ctx.target.reference, ctx.limits, progress)
     plant = run.exciter_plant
     y = plant.simulate(u[None, :])[plant.rows(ctx.targets)][:, ctx.record_slice]
@@ -141,17 +140,15 @@ def run_campaign(job_path, building, out=None, *, iterations: int = 6, noise: fl
         raise InputError(f"--tolerance {tolerance:g}: expected > 0")
     say = log or (lambda msg: None)
     job_path = Path(job_path)
-    raw = adapter.read_raw_job(job_path)
-    where = str(job_path)
-    source = adapter.target_from(raw, where)
-    limits = adapter.job_limits(raw, job_path.parent, where)
     out = None if out is None else Path(out)
     if out is not None:
         if out.exists() and any(out.iterdir()) and not force:
             raise InputError(f"{out}: folder exists and is not empty; pass --force to overwrite")
     say(f"design on the model ({job_path.name})")
-    job, run = adapter.design_job(job_path, raw, progress)
-    if job.exciter.command_unit == "m/s^2" and job.actuator_file is not None:
+    job, run = adapter.design_job(job_path, None, progress)
+    source = adapter.target_from(job)
+    limits = adapter.job_limits(job)
+    if job.exciter.command_unit == "m/s^2" and job.actuator is not None:
         say("note: the loop plays the HMD acceleration drive (the actuator is compensated "
             "afterwards)")
     ctx = make_context(run, limits=limits)

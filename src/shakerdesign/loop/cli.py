@@ -28,11 +28,9 @@ def _measured_base(out: str) -> Path:
 def _limits_from_args(args) -> dict:
     limits = {}
     if args.rig:
-        from .adapter import job_limits, read_raw_job
+        from .adapter import load_rig_limits
 
-        rig = Path(args.rig)
-        limits.update(job_limits({"rig": read_raw_job(rig).get("rig", read_raw_job(rig))},
-                                 rig.parent, str(rig)))
+        limits.update(load_rig_limits(args.rig))
     for key, flag in (("max_stroke_m", "max_stroke"), ("max_accel_m_s2", "max_accel"),
                       ("max_force_N", "max_force")):
         value = getattr(args, flag)

@@ -35,8 +35,8 @@ import numpy as np
 import scipy.fft as sfft
 from scipy.ndimage import uniform_filter1d
 
-from ..design.filters import envelope
-from ..design.inverse import design_gain, pad_target
+from ..drive.filters import envelope
+from ..drive.inverse import design_gain, pad_target
 from ..errors import InputError
 from ..plant import parse_output
 from ..verify import error_metrics
@@ -94,6 +94,7 @@ class LoopContext:
     drive_unit: str = ""
     drive_t0: float = 0.0
     projection_run: Any = None  # the run whose model projects drives (default: ``run``)
+    actuator: Any = None  # ActuatorModel of a voltage drive
 
     @property
     def fs(self) -> float:
@@ -118,8 +119,7 @@ class LoopContext:
 
     def _exciter_units(self, drive):
         if self.drive_unit == "V":
-            act = self.run.extra.get("_actuator")
-            return act.predict_acceleration(drive, self.fs)
+            return self.actuator.predict_acceleration(drive, self.fs)
         return drive
 
 
@@ -181,13 +181,13 @@ def make_context(run, *, limits=None, target: LoopTarget | None = None, drive_un
         if actuator is None:
             raise InputError("a voltage drive needs the job's actuator model")
         T = T * actuator.forward(omega / (2 * np.pi))[None, :]
-        run.extra["_actuator"] = actuator
     return LoopContext(
         run=run, targets=targets, weights=np.asarray(d.weights, dtype=float),
         target=target or model_target(run, floors), nfft=nfft, omega=omega,
         gain_filter=design_gain(omega, d.bands_rad_s, d.band_limit),
         env=envelope(n, d.fs, d.envelope_s[0], d.envelope_s[1], d.envelope_shape),
-        model_frf=T, limits=dict(limits or {}), drive_unit=unit, drive_t0=-d.preroll_s)
+        model_frf=T, limits=dict(limits or {}), drive_unit=unit, drive_t0=-d.preroll_s,
+        actuator=actuator)
 
 
 def _smooth(x: np.ndarray, bins: int) -> np.ndarray:

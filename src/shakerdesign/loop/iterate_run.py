@@ -66,19 +66,15 @@ def iterate_files(job_path, drive: CommandSignal, records, out, *, gain: float =
     out = Path(out)
     if out.exists() and any(out.iterdir()) and not force:
         raise InputError(f"{out}: folder exists and is not empty; pass --force to overwrite")
-    raw = adapter.read_raw_job(job_path)
-    where = str(job_path)
-    source = adapter.target_from(raw, where)
-    limits = adapter.job_limits(raw, job_path.parent, where)
-    job, run = adapter.design_job(job_path, raw, progress)
+    job, run = adapter.design_job(job_path, None, progress)
+    source = adapter.target_from(job)
+    limits = adapter.job_limits(job)
     _check_grid(drive, run, drive_where)
     actuator = None
     if drive.units[0] == "V":
-        if job.actuator_file is None:
+        if job.actuator is None:
             raise InputError(f"{drive_where}: a voltage drive needs the job's [actuator] file")
-        from ..actuator import load_actuator
-
-        actuator = load_actuator(job.actuator_file)
+        actuator = job.actuator
     ctx = make_context(run, limits=limits, drive_unit=drive.units[0], actuator=actuator)
     plays = []
     for i, (path, columns) in enumerate(records):

@@ -235,5 +235,5 @@ def identified_run(ctx: LoopContext, plays, exciter=None, fit=None):
     fit = fit or fit_modes(ctx, plays, exciter or run.exciter)
     run.model = identified_model(ctx, fit)
     run.exciter_plant = run.exciter.couple(run.model).discretize(1.0 / ctx.fs)
-    run.extra = dict(run.extra, identified_modes=fit.to_dict())
+    run.context = dict(run.context, identified_modes=fit.to_dict())
     return run
