@@ -84,6 +84,39 @@ def load_rig_limits(path) -> dict:
     return rig_limits(load_rig(path))
 
 
+def check_output(out: Path, force: bool, marker: str = "summary.json") -> None:
+    """The project's ``--out`` checks, before any work is done."""
+    from ..pipeline import check_out_dir
+
+    out = Path(out)
+    if not out.parent.is_dir():
+        raise InputError(f"--out {out}: folder {out.parent} does not exist")
+    check_out_dir(out, force, marker)
+
+
+def staged_output(out: Path, force: bool, marker: str = "summary.json") -> Path:
+    """A fresh staging folder beside ``out`` after the project's ``--out`` checks (a file, a
+    folder of other files, or a run without ``force`` is refused); publish it with
+    :func:`publish_output`."""
+    import time
+
+    from ..pipeline import remove_stale
+
+    out = Path(out)
+    check_output(out, force, marker)
+    remove_stale(out)
+    stage = out.with_name(f".{out.name}.{time.time_ns()}.partial")
+    stage.mkdir()
+    return stage
+
+
+def publish_output(stage: Path, out: Path) -> None:
+    """Swap a complete staging folder in as ``out`` (the previous run, if any, goes)."""
+    from ..pipeline import _swap_in
+
+    _swap_in(Path(stage), Path(out))
+
+
 def project_to_limits(run, command: np.ndarray, limits: dict, progress=None):
     """The drive within ``limits`` whose model response is closest to that of ``command``.
 

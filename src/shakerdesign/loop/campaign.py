@@ -13,6 +13,7 @@ constrained optimum on the test building (the refinement QP run on the test buil
 from __future__ import annotations
 
 import json
+import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -140,10 +141,23 @@ def run_campaign(job_path, building, out=None, *, iterations: int = 6, noise: fl
         raise InputError(f"--tolerance {tolerance:g}: expected > 0")
     say = log or (lambda msg: None)
     job_path = Path(job_path)
-    out = None if out is None else Path(out)
-    if out is not None:
-        if out.exists() and any(out.iterdir()) and not force:
-            raise InputError(f"{out}: folder exists and is not empty; pass --force to overwrite")
+    final = None if out is None else Path(out)
+    out = None if final is None else adapter.staged_output(final, force)
+    try:
+        result = _campaign(job_path, building, out, iterations=iterations, noise=noise,
+                           seed=seed, delay_s=delay_s, gain=gain, frf=frf, tolerance=tolerance,
+                           reference=reference, identify=identify, progress=progress, say=say)
+        if out is not None and final is not None:
+            adapter.publish_output(out, final)
+    finally:
+        if out is not None:
+            shutil.rmtree(out, ignore_errors=True)
+    return result
+
+
+def _campaign(job_path, building, out, *, iterations, noise, seed, delay_s, gain, frf,
+              tolerance, reference, identify, progress, say) -> CampaignResult:
+    force = False  # ``out`` is a fresh staging folder
     say(f"design on the model ({job_path.name})")
     job, run = adapter.design_job(job_path, None, progress)
     source = adapter.target_from(job)

@@ -6,9 +6,7 @@ What ``shakerdesign iterate`` does, as a library call (:func:`iterate_files`).
 from __future__ import annotations
 
 import json
-import os
 import shutil
-import tempfile
 from pathlib import Path
 
 from .._json import jsonable
@@ -64,8 +62,7 @@ def iterate_files(job_path, drive: CommandSignal, records, out, *, gain: float =
     say = log or (lambda msg: None)
     job_path = Path(job_path)
     out = Path(out)
-    if out.exists() and any(out.iterdir()) and not force:
-        raise InputError(f"{out}: folder exists and is not empty; pass --force to overwrite")
+    adapter.check_output(out, force)
     job, run = adapter.design_job(job_path, None, progress)
     source = adapter.target_from(job)
     limits = adapter.job_limits(job)
@@ -122,23 +119,17 @@ def iterate_files(job_path, drive: CommandSignal, records, out, *, gain: float =
     from .figures import loop_figures
 
     sig = drive_signal(ctx, step.drive, drive, iteration=len(plays), status=step.status)
-    if not out.parent.is_dir():
-        raise InputError(f"--out {out}: folder {out.parent} does not exist")
-    # everything is written into a fresh folder beside ``out`` first, then moved in: a
-    # failure leaves ``out`` as it was
-    stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    # everything is written into a staging folder beside ``out``, then swapped in: a failure
+    # leaves ``out`` as it was
+    stage = adapter.staged_output(out, force)
     try:
         write_command(sig, stage / "command.csv")
         write_command(sig, stage / "command.h5")
         (stage / "summary.json").write_text(json.dumps(jsonable(summary, finite_only=True),
                                                        indent=2))
         loop_figures(ctx, plays, step.history, int(step.summary["best_play"]), stage)
-        out.mkdir(exist_ok=True)
-        written = []
-        for f in sorted(stage.iterdir()):
-            os.replace(f, out / f.name)
-            written.append(out / f.name)
+        adapter.publish_output(stage, out)
     finally:
         shutil.rmtree(stage, ignore_errors=True)
-    step.summary["written"] = [str(p) for p in written]
+    step.summary["written"] = sorted(str(p) for p in out.iterdir())
     return step
