@@ -27,6 +27,7 @@ from . import adapter
 from .iterate import LoopContext, iterate_step, make_context, target_error
 from .measured import align_record
 from .play import play, write_measured
+from .target import learn_from_plays
 
 
 @dataclass
@@ -191,20 +192,7 @@ def _campaign(job_path, building, out, *, iterations, noise, seed, delay_s, gain
         al = align_record(pr.record, sig, [*ctx.target.floors],
                           predict=ctx.predict, where=f"play {k}")
         plays.append(al)
-        fit = None
-        if source == "measured" or (limits and frf != "model" and identify):
-            from .target import fit_modes, identified_run, measured_target
-
-            try:
-                fit = fit_modes(ctx, plays, job.exciter)
-            except InputError as exc:
-                if source == "measured":
-                    raise
-                say(f"play {k}: projecting on the design model ({exc})")
-        if source == "measured":
-            ctx.target = measured_target(ctx, plays, job.load, job.exciter, fit)
-        if fit is not None and limits and frf != "model" and identify:
-            ctx.projection_run = identified_run(ctx, plays, job.exciter, fit)
+        learn_from_plays(ctx, plays, job, source=source, frf=frf, identify=identify, say=say)
         step = iterate_step(ctx, plays, gain=gain, frf=frf, progress=progress)
         hist = step.history[-1]
         row = {"play": k, "target_rel_rms": hist["target_rel_rms"], "errors": hist["errors"],

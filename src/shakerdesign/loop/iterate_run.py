@@ -15,6 +15,7 @@ from ..export.signal import CommandSignal
 from . import adapter
 from .iterate import IterationResult, iterate_step, make_context
 from .measured import align_record, read_measured
+from .target import learn_from_plays
 
 
 def _check_grid(drive: CommandSignal, run, where: str) -> None:
@@ -92,20 +93,7 @@ def iterate_files(job_path, drive: CommandSignal, records, out, *, gain: float =
                                   predict=ctx.predict, where=str(path),
                                   drive_where=dwhere))
         say(f"{path}: delay {plays[-1].delay_s * 1e3:.1f} ms")
-    fit = None
-    if source == "measured" or (limits and frf != "model"):
-        from .target import fit_modes, identified_run, measured_target
-
-        try:
-            fit = fit_modes(ctx, plays, job.exciter)
-        except InputError as exc:
-            if source == "measured":
-                raise
-            say(f"projecting on the design model ({exc})")
-    if source == "measured":
-        ctx.target = measured_target(ctx, plays, job.load, job.exciter, fit)
-    if fit is not None and limits and frf != "model":
-        ctx.projection_run = identified_run(ctx, plays, job.exciter, fit)
+    learn_from_plays(ctx, plays, job, source=source, frf=frf, say=say)
     step = iterate_step(ctx, plays, gain=gain, frf=frf, progress=progress)
     step.summary["history"] = [h["target_rel_rms"] for h in step.history]
     summary = {"job": str(job_path), "drive": drive_where,

@@ -225,6 +225,29 @@ def identified_model(ctx: LoopContext, fit: ModalFit) -> BuildingModel:
     return updated.with_damping(modal_damping(updated, zeta))
 
 
+def learn_from_plays(ctx: LoopContext, plays, job, *, source: str, frf: str,
+                     identify: bool = True, say=None) -> None:
+    """After a play: the building's own target (``source == "measured"``) and, with limits and a
+    measured FRF, the identified test building the projection uses, from one modal fit of
+    every play so far (set on ``ctx``). A fit that fails falls back to the design model for
+    the projection (said through ``say``); for the own target it is an error."""
+    project = bool(ctx.limits) and frf != "model" and identify
+    if source != "measured" and not project:
+        return
+    fit = None
+    try:
+        fit = fit_modes(ctx, plays, job.exciter)
+    except InputError as exc:
+        if source == "measured":
+            raise
+        if say is not None:
+            say(f"play {len(plays) - 1}: projecting on the design model ({exc})")
+    if source == "measured":
+        ctx.target = measured_target(ctx, plays, job.load, job.exciter, fit)
+    if fit is not None and project:
+        ctx.projection_run = identified_run(ctx, plays, job.exciter, fit)
+
+
 def identified_run(ctx: LoopContext, plays, exciter=None, fit=None):
     """A copy of the design run whose model and plant are the identified test building's
     (:func:`identified_model` of :func:`fit_modes` on the plays so far, or of ``fit``), for
