@@ -124,7 +124,8 @@ def test_play_of_a_drive_beyond_the_stroke_limit_exits_2_and_writes_nothing(play
     tmp, _, drive, building = played
     rc = main(["play", str(drive), "--building", str(building), "--out", str(tmp / "trip"),
                "--max-stroke", "0.4"])
-    assert rc == 2 and "safety device would trip" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert rc == 2 and err.startswith("shakerdesign play: error:") and "would trip" in err
     assert not list(tmp.glob("trip*"))
 
 

@@ -46,7 +46,7 @@ def _play(args) -> int:
     from .building import read_building
     from .play import play, write_measured
 
-    command = read_command(args.command)
+    command = read_command(args.drive_file)
     building = read_building(args.building)
     actuator = None
     if args.actuator:
@@ -59,10 +59,10 @@ def _play(args) -> int:
             raise InputError(f"--formats {args.formats}: {f!r} is not csv, h5 or rpc3")
     base = _measured_base(args.out)
     result = play(command, building, noise=args.noise, delay_s=args.delay_s, actuator=actuator,
-                  seed=args.seed, limits=_limits_from_args(args), where=str(args.command))
+                  seed=args.seed, limits=_limits_from_args(args), where=str(args.drive_file))
     written = write_measured(result.record, base, formats, force=args.force)
     s = result.summary
-    print(f"played {args.command} on {args.building}: {s['n_samples']} samples at "
+    print(f"played {args.drive_file} on {args.building}: {s['n_samples']} samples at "
           f"{s['fs_hz']:g} Hz, noise {s['noise_fraction_of_rms']:g} x RMS, delay "
           f"{s['delay_s']:g} s, stroke peak {s['stroke_peak_m']:.4g} m, "
           f"{s['saturated_samples']} saturated samples")
@@ -138,7 +138,8 @@ def register(sub) -> None:
                        "saturation; write OUT.csv and OUT.h5 (time in s, drive in the "
                        "command's unit, every floor's acceleration in m/s^2, exciter "
                        "acceleration in m/s^2, stroke in m).")
-    p.add_argument("command", help="command file (csv, h5, txt, mat, drv)")
+    # dest is not "command": the CLI names the subcommand in its messages by args.command
+    p.add_argument("drive_file", metavar="COMMAND", help="command file (csv, h5, txt, mat, drv)")
     p.add_argument("--building", required=True, help="test building TOML ([model], [perturb])")
     p.add_argument("--out", required=True,
                    help="measured record path without suffix (writes OUT.csv, OUT.h5, ...)")
