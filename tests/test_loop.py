@@ -135,6 +135,14 @@ def test_uniterated_drive_misses_the_target_by_1_9_and_measured_frf_iteration_me
     assert all(b < 0.4 * a for a, b in zip(errs, errs[1:], strict=False))  # |1 - 0.7| = 0.3
 
 
+def test_blended_frf_converges_like_the_measured_one_where_the_coherence_is_high(elcentro):
+    job_path, _, _, building = elcentro
+    result = run_campaign(job_path, building, iterations=6, noise=0.01, seed=1, frf="blend",
+                          tolerance=0.03, reference=False)
+    # in band the coherence is ~0.99: the model's share is ~1 %, so the same five plays
+    assert result.status == "converged" and len(result.target_rel_rms) <= 5
+
+
 def test_model_frf_iteration_diverges_and_is_stopped_with_the_best_drive_kept(elcentro):
     job_path, _, run, building = elcentro
     result = run_campaign(job_path, building, iterations=6, noise=0.01, seed=1, frf="model",
