@@ -82,16 +82,15 @@ def _basis(omega, wn, zeta):
 
 
 def _solve_linear(B, A, w):
-    """Real coefficients (m + 2, p) of A ≈ B·X, weighted by w (p, nf)."""
-    X = np.empty((B.shape[1], A.shape[0]))
-    res = []
-    for j in range(A.shape[0]):
-        sw = np.sqrt(w[j])[:, None]
-        M = np.vstack([(sw * B).real, (sw * B).imag])
-        rhs = np.concatenate([(sw[:, 0] * A[j]).real, (sw[:, 0] * A[j]).imag])
-        X[:, j] = np.linalg.lstsq(M, rhs, rcond=None)[0]
-        res.append(M @ X[:, j] - rhs)
-    return X, np.concatenate(res)
+    """Real coefficients (m + 2, p) of A ≈ B·X in weighted least squares (weights w (p, nf)),
+    and the weighted residuals: the normal equations of the m + 2 real unknowns per output,
+    all outputs at once (their columns are O(1) near their modes, so squaring the condition
+    number costs nothing here)."""
+    G = np.einsum("pf,fa,fb->pab", w, B.conj(), B).real  # (p, k, k)
+    r = np.einsum("pf,fa,pf->pa", w, B.conj(), A).real  # (p, k)
+    X = np.linalg.solve(G, r[:, :, None])[:, :, 0].T  # (k, p)
+    res = np.sqrt(w) * (A - (B @ X).T)
+    return X, np.concatenate([res.real.ravel(), res.imag.ravel()])
 
 
 def fit_modes(ctx: LoopContext, plays, exciter, *, band_hz=None) -> ModalFit:
