@@ -26,7 +26,7 @@ import time
 
 import numpy as np
 
-from shakerdesign.benchmark76.case import build_case, run_case
+from shakerdesign.benchmark76.case import benchmark76_case, run_case
 from shakerdesign.data_path import data_file
 from shakerdesign.loop.building import perturb_model
 from shakerdesign.loop.campaign import drive_signal
@@ -51,7 +51,7 @@ def main() -> int:
     if not mat.exists():
         print(f"shared data {mat} not found (set SHAKERDESIGN_DATA)", file=sys.stderr)
         return 1
-    case = build_case(mat, exciter="lms", duration_s=900.0, fs=10.0, seed=0)
+    case = benchmark76_case(mat, exciter="lms", duration_s=900.0, fs=10.0, seed=0)
     t0 = time.perf_counter()
     run = run_case(case, "75:acceleration", envelope_s=(100.0, 100.0))
     t_design = time.perf_counter() - t0
