@@ -137,3 +137,24 @@ def test_campaign_contract_command_runs_and_reports_convergence(played, main, ca
                "--noise", "0.01", "--seed", "1", "--out", str(out), "--no-reference"])
     assert rc == 0 and '"status": "converged"' in capsys.readouterr().out
     assert (out / "summary.json").is_file() and (out / "command.h5").is_file()
+
+
+def test_a_record_with_pre_trigger_samples_is_aligned_on_its_drive(played, main, tmp_path):
+    tmp, job, drive, _ = played
+    rec = read_command(tmp / "m0.csv")
+    lead = np.zeros((rec.n_channels, 37))  # the DAQ started 0.37 s before the drive
+    write_command(rec.copy(data=np.hstack([lead, rec.data]), t0=rec.t0 - 0.37),
+                  tmp_path / "early.csv")
+    rc = main(["iterate", "--job", str(job), "--drive", str(drive), "--measured",
+               str(tmp_path / "early.csv"), "--out", str(tmp_path / "it")])
+    assert rc == 0
+    assert '"last_target_rel_rms": 1.90' in (tmp_path / "it" / "summary.json").read_text()
+
+
+def test_campaign_into_a_folder_of_other_files_exits_2_before_any_work(played, main, capsys,
+                                                                       tmp_path):
+    tmp, job, _, building = played
+    (tmp_path / "notes.txt").write_text("mine")
+    rc = main(["campaign", str(job), "--building", str(building), "--out", str(tmp_path)])
+    assert rc == 2 and "holds other files" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]
