@@ -45,6 +45,9 @@ def test_play_writes_a_record_with_units_readable_as_a_daq_table(played):
                                          "acceleration:5": (6, 1.0, "m/s^2")},
                         fs=100.0, skip_header=6)
     np.testing.assert_array_equal(daq.channel("acceleration:5"), rec.channel("acceleration:5"))
+    # ... and the HDF5 record as a group of 1-D datasets by name
+    h5 = read_measured(f"{tmp / 'm0.h5'}:/command", {"stroke": ("stroke", 1.0, "m")}, fs=100.0)
+    np.testing.assert_array_equal(h5.channel("stroke"), rec.channel("stroke"))
     np.testing.assert_allclose(read_command(tmp / "m0.rsp").channel("stroke"),
                                rec.channel("stroke"), atol=np.abs(rec.channel("stroke")).max()
                                / 32000)
