@@ -20,6 +20,8 @@ The public names, by step of the pipeline (``import shakerdesign as sd``)::
     identify     sd.read_test_data, sd.read_tower5_whitenoise, sd.estimate_frf,
                  sd.identify_modes, sd.baruch_update, sd.update_model, sd.load_actuator,
                  sd.fit_actuator
+    studies      sd.run_robustness, sd.robustness_study, sd.modal_uncertainty, sd.run_sweep,
+                 sd.grid_from_dict, sd.load_grid, sd.read_sweep_table
     errors       sd.InputError, sd.SolverError, sd.RigLimitError
     data         sd.data_file (the shared data path), sd.G0 (standard gravity, m/s^2)
 
@@ -70,6 +72,11 @@ _CATALOGUE = {
     "estimate_frf": "fe_update.frf",
     "identify_modes": "fe_update.modal_id", "baruch_update": "fe_update.baruch",
     "load_actuator": "actuator", "fit_actuator": "actuator",
+    # studies: uncertainty and sweeps
+    "run_robustness": "study.robustness", "robustness_study": "study.robustness",
+    "modal_uncertainty": "study.robustness", "run_sweep": "study.sweep",
+    "grid_from_dict": "study.sweep", "load_grid": "study.sweep",
+    "read_sweep_table": "study.sweep",
     # errors
     "InputError": "errors", "SolverError": "errors", "RigLimitError": "pipeline",
 }

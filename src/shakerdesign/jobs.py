@@ -97,6 +97,25 @@ class Job(Mapping):
         return d
 
 
+def job_toml(job: Job) -> dict | None:
+    """What ``job.toml`` beside the results records: the job as run (paths absolute, the
+    command line's limits and policy folded into ``[rig]`` and ``[refine]``), or None for a job
+    built in code."""
+    if job.spec is None:
+        return None
+    d = job.resolved_spec()
+    if job.rig is not None:
+        rig = {k: v for k, v in job.rig.to_dict().items() if k in RIG_PROFILE_KEYS}
+        if "range" in rig:
+            rig["range"] = list(rig["range"])
+        d["rig"] = rig
+        if job.on_exceed != "refuse":
+            d["rig"]["on_exceed"] = job.on_exceed
+    if job.refine is not None:
+        d["refine"] = table_to_dict(job.refine) or {"method": "qp"}
+    return d
+
+
 def load_job(path) -> Job:
     """Read, validate and build the job in a TOML file (InputError naming the file and entry)."""
     path = Path(path)
@@ -182,7 +201,8 @@ def build_model(t: ModelSpec, base: Path, where: str) -> BuildingModel:
         if t.rayleigh_zeta is None:
             raise InputError(f"{where}: the model has no damping: give `damping` or "
                              "`rayleigh_zeta`")
-        model = model.with_damping(rayleigh_damping(model, t.rayleigh_zeta))
+        model = model.with_damping(rayleigh_damping(model, t.rayleigh_zeta,
+                                                    where=f"{where}.rayleigh_zeta"))
     elif t.rayleigh_zeta is not None:
         raise InputError(f"{where}.rayleigh_zeta: the model already has a damping matrix; "
                          "give one or the other")
@@ -227,9 +247,8 @@ def _ground(t: LoadSpec, base: Path, where: str):
         if file.suffix.lower() == ".at2":
             gm = gmod.read_at2(file, unit=t.unit)
         else:
+            # without dt_s or fs_hz, a time column gives the step (read_record says when none)
             dt = t.dt_s if t.dt_s is not None else (1.0 / t.fs_hz if t.fs_hz else None)
-            if dt is None:
-                raise InputError(f"{where}: missing `dt_s` (or `fs_hz`) for {file}")
             columns = {k: getattr(t, k) for k in ("column", "time_column")
                        if getattr(t, k) is not None}
             gm = gmod.read_record(file, dt=dt, unit=t.unit, **columns)

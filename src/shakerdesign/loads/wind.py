@@ -59,6 +59,8 @@ from scipy import signal
 
 from .._json import jsonable as _jsonable
 from ..errors import InputError
+from ..readers import load_h5, load_mat, load_npz
+from ..records import SampledRecord
 from ..units import to_si
 
 __all__ = [
@@ -204,8 +206,9 @@ def _factor(coh: np.ndarray) -> np.ndarray:
 
 
 @dataclass
-class WindLoad:
-    """Per-floor wind forces.
+class WindLoad(SampledRecord):
+    """Per-floor wind forces (a :class:`~shakerdesign.records.SampledRecord`: one channel
+    ``"floor N"`` in N per floor, t0 = 0).
 
     Attributes
     ----------
@@ -232,16 +235,31 @@ class WindLoad:
         self.fs = float(self.fs)
 
     @property
-    def n_samples(self) -> int:
-        return self.forces.shape[-1]
+    def samples(self) -> np.ndarray:
+        """The forces, floors x N, N."""
+        return self.forces
+
+    @property
+    def channels(self) -> list[str]:  # type: ignore[override]
+        return [f"floor {f}" for f in self.floors]
+
+    @property
+    def units(self) -> list[str]:  # type: ignore[override]
+        return ["N"] * len(self.floors)
+
+    @property
+    def t0(self) -> float:  # type: ignore[override]
+        return 0.0
+
+    @property
+    def provenance(self) -> dict:
+        """Spectrum, parameters and seed, or the file (``metadata``)."""
+        return self.metadata
 
     @property
     def duration(self) -> float:
-        return self.n_samples / self.fs
-
-    @property
-    def time(self) -> np.ndarray:
-        return np.arange(self.n_samples) / self.fs
+        """Old name of :attr:`duration_s`, s."""
+        return self.duration_s
 
     def row(self, floor: int) -> np.ndarray:
         """Force history of one floor label."""
@@ -266,9 +284,9 @@ class WindLoad:
     def to_dict(self, include_forces: bool = False) -> dict:
         """JSON-able description: sampling, floors, RMS/peak force per floor, metadata."""
         out = {
-            "fs": self.fs,
+            "fs_hz": self.fs,
             "n_samples": self.n_samples,
-            "duration_s": self.duration,
+            "duration_s": self.duration_s,
             "floors": self.floors,
             "unit": "N",
             "rms_force_N": np.sqrt(np.mean(self.forces**2, axis=-1)).tolist(),
@@ -365,7 +383,7 @@ def synthetic_across_wind(duration: float = 900.0, fs: float = 10.0, seed: int =
         "parameters": params.to_dict(),
         "seed": seed,
         "duration_s": n / fs,
-        "fs": fs,
+        "fs_hz": fs,
         "f_max_hz": float(freq[-1]) if k_max else 0.0,
         "n_frequencies": k_max,
         "shedding_frequency_roof_hz": params.strouhal * params.roof_speed / params.width,
@@ -573,15 +591,10 @@ def _floor_list(value):
 
 
 def _read_mat(path):
-    import scipy.io
-
-    try:
-        data = scipy.io.loadmat(path)
-    except (NotImplementedError, ValueError, TypeError) as exc:
-        raise InputError(f"{path}: not a MATLAB file scipy can read ({exc})") from None
+    data = load_mat(path)
     name = next((k for k in ("forces", "F") if k in data), None)
     if name is None:
-        found = ", ".join(k for k in data if not k.startswith("__")) or "none"
+        found = ", ".join(data) or "none"
         raise InputError(f"{path}: no variable 'forces' or 'F'; found {found}")
     time = next((data[k].ravel() for k in ("t", "time") if k in data), None)
     return (data[name], _rate_from(data.get("fs"), data.get("dt")), time,
@@ -589,30 +602,27 @@ def _read_mat(path):
 
 
 def _read_npz(path):
-    with np.load(path, allow_pickle=False) as data:
-        if "forces" not in data and "F" not in data:
-            raise InputError(f"{path}: no array 'forces' or 'F'; found {', '.join(data.keys())}")
-        forces = data["forces"] if "forces" in data else data["F"]
-        time = next((data[k] for k in ("t", "time") if k in data), None)
-        meta = json.loads(str(data["metadata"])) if "metadata" in data else {}
-        return (forces, _rate_from(data.get("fs"), data.get("dt")), time,
-                _floor_list(data.get("floors")), meta)
+    data = load_npz(path)
+    if "forces" not in data and "F" not in data:
+        raise InputError(f"{path}: no array 'forces' or 'F'; found {', '.join(data)}")
+    forces = data["forces"] if "forces" in data else data["F"]
+    time = next((data[k] for k in ("t", "time") if k in data), None)
+    meta = json.loads(str(data["metadata"])) if "metadata" in data else {}
+    return (forces, _rate_from(data.get("fs"), data.get("dt")), time,
+            _floor_list(data.get("floors")), meta)
 
 
 def _read_h5(path):
-    import h5py
-
-    with h5py.File(path, "r") as handle:
-        if "forces" not in handle or not isinstance(handle["forces"], h5py.Dataset):
-            raise InputError(f"{path}: no dataset '/forces'; found {', '.join(handle.keys())}")
-        dset = handle["forces"]
-        forces = dset[()]
-        attrs = {**dict(handle.attrs), **dict(dset.attrs)}
-        time = handle["time"][()] if "time" in handle else None
-        floors = handle["floors"][()] if "floors" in handle else attrs.get("floors")
-        meta = json.loads(attrs["metadata"]) if "metadata" in attrs else {}
-        return (forces, _rate_from(attrs.get("fs"), attrs.get("dt")), time, _floor_list(floors),
-                meta)
+    datasets, dattrs = load_h5(path)
+    if "forces" not in datasets:
+        raise InputError(f"{path}: no dataset '/forces'; found "
+                         f"{', '.join(datasets) or 'none'}")
+    attrs = {**dattrs[""], **dattrs["forces"]}
+    time = datasets.get("time")
+    floors = datasets["floors"] if "floors" in datasets else attrs.get("floors")
+    meta = json.loads(attrs["metadata"]) if "metadata" in attrs else {}
+    return (datasets["forces"], _rate_from(attrs.get("fs"), attrs.get("dt")), time,
+            _floor_list(floors), meta)
 
 
 _FLOOR_COLUMN = re.compile(r"^(?:floor|f|dof)?[\s_\-]*(\d+)(?:\s*[\[(].*)?$", re.IGNORECASE)
