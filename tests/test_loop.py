@@ -219,13 +219,13 @@ def test_iteration_of_a_voltage_drive_learns_the_actuator_dynamics_it_was_not_to
     """A voltage drive played through an actuator (first-order lag at 3 Hz, 1.5 m/s² per V),
     started as the acceleration command / 1.5 (no compensation): H1 from volts to the floor
     includes the lag, so the measured-FRF correction removes it too."""
-    from shakerdesign.actuator import ActuatorModel, RationalFit
+    from shakerdesign.actuator import ActuatorModel, TransferFunctionFit
     from shakerdesign.export.signal import CommandSignal
     from shakerdesign.loop.iterate import iterate_step
 
     _, job, run, building = elcentro
     w = 2 * np.pi * 3.0
-    lag = RationalFit(num=[1.5 * w], den=[1.0, w], band_hz=(0.1, 8.0))
+    lag = TransferFunctionFit(num=[1.5 * w], den=[1.0, w], band_hz=(0.1, 8.0))
     act = ActuatorModel(forward=lag, inverse=lag, fs=100.0, band_hz=(0.1, 8.0))
     ctx = make_context(run, drive_unit="V", actuator=act)
     volts = run.design.command / 1.5

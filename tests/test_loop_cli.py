@@ -40,10 +40,12 @@ def test_play_writes_a_record_with_units_readable_as_a_daq_table(played):
     tmp, _, drive, _ = played
     rec = read_command(tmp / "m0.csv")
     assert rec.channels[:2] == ["drive", "acceleration:1"] and rec.units[-1] == "m"
-    # a DAQ table reader with a column map reads the same file (5 comment lines + header)
+    # a DAQ table reader with a column map reads the same file (after its header lines)
+    lines = (tmp / "m0.csv").read_text().splitlines()
+    header = next(i for i, line in enumerate(lines) if line.startswith("time_s"))
     daq = read_measured(tmp / "m0.csv", {"drive": (1, 1.0, "m/s^2"),
                                          "acceleration:5": (6, 1.0, "m/s^2")},
-                        fs=100.0, skip_header=6)
+                        fs=100.0, skip_header=header + 1)
     np.testing.assert_array_equal(daq.channel("acceleration:5"), rec.channel("acceleration:5"))
     # ... and the HDF5 record as a group of 1-D datasets by name
     h5 = read_measured(f"{tmp / 'm0.h5'}:/command", {"stroke": ("stroke", 1.0, "m")}, fs=100.0)
