@@ -26,6 +26,7 @@ SUBCOMMAND_MODULES = [
     "shakerdesign._cli_actuator",
     "shakerdesign.export.cli",
     "shakerdesign.study.cli",
+    "shakerdesign.device.cli",
     "shakerdesign.loop.cli",
 ]
 
