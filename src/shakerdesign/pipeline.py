@@ -372,7 +372,7 @@ class DesignResult:
                 written.append(write_report(summary, [p for p in written
                                                       if p.suffix == ".png"],
                                             tmp / "report.html"))
-            _swap_in(tmp, out)
+            swap_in(tmp, out)
         except BaseException:
             shutil.rmtree(tmp, ignore_errors=True)
             raise
@@ -410,7 +410,8 @@ def remove_stale(out: Path) -> None:
             shutil.rmtree(stale, ignore_errors=True)
 
 
-def _swap_in(tmp: Path, out: Path) -> None:
+def swap_in(tmp: Path, out: Path) -> None:
+    """Replace ``out`` by the complete folder ``tmp`` (the previous run, if any, goes)."""
     old = None
     if out.exists():
         old = out.with_name(f".{out.name}.{time.time_ns()}.old")

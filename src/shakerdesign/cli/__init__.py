@@ -27,6 +27,7 @@ SUBCOMMAND_MODULES = [
     "shakerdesign.cli.files",
     "shakerdesign.cli.study",
     "shakerdesign.cli.device",
+    "shakerdesign.cli.loop",
 ]
 
 
