@@ -1,17 +1,18 @@
-"""Refinement of a designed command within the rig's limits (QP, :mod:`.design.refine`).
+"""Refinement of a designed run within the rig's limits: a thin wrapper over
+:func:`shakerdesign.design.refine.refine_to_limits`.
 
-Takes a :class:`~shakerdesign.pipeline.DesignRun`, refines its command with the job's limits
-(force or HMD acceleration, stroke, rate; command zero at both ends, stroke and stroke velocity
-back to zero), re-verifies it with the same simulator, and records in the run the limits, the
-solver's status, iterations and times, the errors before and after, and what the obvious
-alternatives (clipping and scaling the inverse-TF command to the same limits) achieve.
+Takes a :class:`~shakerdesign.pipeline.DesignRun` and a job's ``[refine]`` table, refines the
+command (or returns the unrefined one at once when it already fits), re-verifies it with the
+same simulator, and records in the run the limits, the solver's status, iterations, times and
+peak memory, the errors before and after on every tracked output (targets weighted over floors
+and quantities), and what the obvious alternatives (clipping and scaling the inverse-TF command
+to the same limits) achieve.
 
-Full records: the QP is solved on knots every q samples (``decimate``, "auto" from the band of
-the reference: q = fs / (2 · 1.25 · f_99), f_99 holding 99 % of its power, q ≤ 4) with the
-plant discretised at q·Δt by first-order hold — exact for the command linear between knots,
-which is how it is then played. The full-rate model checks every sample; if a limit is exceeded
-(between knots, or by the modal truncation), the QP's limits shrink by the overshoot and it is
-solved again, until the full model is within 0.05 % of every limit.
+``[refine]`` keys: ``method = "qp"``; ``max_force_N``, ``max_stroke_m``, ``max_velocity_m_s``,
+``max_accel_m_s2``, ``max_rate`` (or ``max_rate_N_s``), ``ramp_in_s``, ``ramp_out_s``;
+``weights`` ("FLOOR:WEIGHT,..." for the design's quantity, "QUANTITY:FLOOR:WEIGHT,..." or
+"FLOOR:QUANTITY:WEIGHT,..." for any output, or a table output -> weight); ``decimate``;
+``solver`` ("OSQP" or "CLARABEL"), ``solver_settings``, ``method_qp`` ("sparse" or "dense").
 """
 
 from __future__ import annotations
@@ -19,171 +20,218 @@ from __future__ import annotations
 import copy
 
 import numpy as np
+import scipy.fft as sfft
 
-from .design.refine import clip_command, refine_command, scale_command, scale_to_limits
-from .errors import InputError, SolverError
+from .design.inverse import design_gain, pad_target
+from .design.refine import (
+    RefineLimits,
+    RefineOptions,
+    SolverSettings,
+    clip_command,
+    refine_to_limits,
+    scale_command,
+    scale_to_limits,
+)
+from .errors import InputError
 from .pipeline import DesignRun, Progress, verify_command
-from .plant import parse_output
+from .plant import building_plant, parse_output
+from .verify import FloorErrors
+
+QUANTITIES = ("acceleration", "velocity", "displacement")
+SPEC_KEYS = {"method", "max_force_N", "max_stroke_m", "max_velocity_m_s", "max_accel_m_s2",
+             "max_rate", "max_rate_N_s", "ramp_in_s", "ramp_out_s", "weights", "decimate",
+             "solver", "solver_settings", "method_qp"}
 
 
-def _target_errors(run: DesignRun) -> list[dict]:
-    out = []
-    for name in run.design.targets:
-        floor, quantity = parse_output(name)
-        out.append(run.errors.get(floor, quantity))
+def _verify(run: DesignRun, command: np.ndarray, progress) -> DesignRun:
+    """The one call into the pipeline: ``run`` re-verified under another command."""
+    design = copy.copy(run.design)
+    design.command = command
+    return verify_command(run.model, run.exciter, run.load, design, run.exciter_plant,
+                          run.floor_outputs, run.extra["_y_all"], progress)
+
+
+def parse_weights(text, targets: list[str], dofs) -> dict[str, float]:
+    """Output name -> weight from ``[refine].weights`` (see the module doc).
+
+    A plain ``FLOOR:WEIGHT`` weighs the design's target quantity on that floor (the first
+    target's quantity for a floor the design does not target); outputs not named keep weight
+    1 if they are design targets. Floors the model does not have, unknown quantities and
+    negative weights are refused.
+    """
+    default_q = parse_output(targets[0])[1]
+    target_q = {parse_output(t)[0]: parse_output(t)[1] for t in targets}
+    items: list[tuple[str, object]] = []
+    if isinstance(text, dict):
+        items = [(str(k), v) for k, v in text.items()]
+    else:
+        for part in str(text).split(","):
+            part = part.strip()
+            if not part:
+                continue
+            key, _, w = part.rpartition(":")
+            if not key:
+                raise InputError(f"refine weights {text!r}: entry {part!r}; expected "
+                                 "FLOOR:WEIGHT or QUANTITY:FLOOR:WEIGHT")
+            items.append((key, w))
+    out = {t: 1.0 for t in targets}
+    for key, w in items:
+        bits = key.split(":")
+        try:
+            if len(bits) == 1:
+                floor = int(bits[0])
+                quantity = target_q.get(floor, default_q)
+            else:
+                floor, quantity = parse_output(key)
+        except (ValueError, InputError):
+            raise InputError(f"refine weights: {key!r}; expected FLOOR or QUANTITY:FLOOR with "
+                             f"QUANTITY one of {', '.join(QUANTITIES)}") from None
+        if quantity not in QUANTITIES:
+            raise InputError(f"refine weights: {key!r}: quantity {quantity!r}; expected one of "
+                             f"{', '.join(QUANTITIES)}")
+        if floor not in list(dofs):
+            raise InputError(f"refine weights: floor {floor} does not exist; the model's floors "
+                             f"are {min(dofs)} ... {max(dofs)}")
+        try:
+            weight = float(w)  # type: ignore[arg-type]
+        except (TypeError, ValueError):
+            raise InputError(f"refine weights: {key!r} = {w!r}; expected a number >= 0") from None
+        if not (np.isfinite(weight) and weight >= 0):
+            raise InputError(f"refine weights: {key!r} = {w!r}; expected a number >= 0")
+        out[f"{quantity}:{floor}"] = weight
+    if not any(v > 0 for v in out.values()):
+        raise InputError(f"refine weights {text!r}: every weight is 0; expected one > 0")
     return out
 
 
-def _alternative(run: DesignRun, command: np.ndarray, progress) -> dict:
-    design = copy.copy(run.design)
-    design.command = command
-    alt = verify_command(run.model, run.exciter, run.load, design, run.exciter_plant,
-                         run.floor_outputs, _load_response(run), progress)
-    act = alt.actuator_summary()
-    return {"errors_target": _target_errors(alt), "force_peak_N": act["force_peak_N"],
-            "stroke_peak_m": act["stroke_peak_m"],
-            "command_peak": act["command_peak"]}
+def _load_responses(run: DesignRun, names: list[str]) -> np.ndarray:
+    """Load responses (record + post-roll) of ``names``: from the run where it has them,
+    else simulated on the bare building under the same load."""
+    y_all = run.extra["_y_all"]
+    have = [n for n in names if n in run.floor_outputs]
+    need = [n for n in names if n not in run.floor_outputs]
+    out = np.zeros((len(names), y_all.shape[1]))
+    for n in have:
+        out[names.index(n)] = y_all[run.floor_outputs.index(n)]
+    if need:
+        load = run.load
+        target = building_plant(run.model, load.kind, load.floors).select(need)
+        n_post = y_all.shape[1] - load.n_samples
+        padded = np.concatenate([load.data, np.zeros((load.data.shape[0], n_post))], axis=1)
+        y = target.discretize(1.0 / run.design.fs).simulate(padded)
+        for i, n in enumerate(need):
+            out[names.index(n)] = y[i]
+    return out
 
 
-def _load_response(run: DesignRun) -> np.ndarray:
-    # verify_command only reads the record part (and the post-roll for errors_band).
-    return run.extra["_y_all"]
+def _reference(run: DesignRun, names: list[str], y_load: np.ndarray) -> np.ndarray:
+    """Band-limited targets of ``names`` on the command's grid (pre-roll to post-roll), the
+    same construction as the design's own reference."""
+    d = run.design
+    rows = [d.targets.index(n) for n in names if n in d.targets]
+    if len(rows) == len(names):
+        return d.reference[rows]
+    nfft, n_trial = d.info["nfft"], d.info["n_grid_preroll"]
+    n_rec, n_post = d.n_record, int(round(d.postroll_s * d.fs))
+    pad = pad_target(y_load[:, :n_rec], y_load[:, n_rec:], n_trial, n_post, nfft, d.fs,
+                     d.envelope_shape)
+    G = design_gain(2 * np.pi * sfft.rfftfreq(nfft, 1.0 / d.fs), d.bands_rad_s, d.band_limit)
+    banded = sfft.irfft(G * sfft.rfft(pad, axis=-1), n=nfft, axis=-1)
+    start = n_trial - d.n_preroll
+    return banded[:, start : start + d.command.size]
+
+
+def _errors(run: DesignRun, names: list[str], y_load: np.ndarray) -> list[dict]:
+    """Errors (Eqs. 3.8, 3.9, 3.23, relative RMS) of ``names`` under the run's command."""
+    if all(n in run.floor_outputs for n in names):
+        return [dict(run.errors.get(*parse_output(n))) for n in names]
+    d = run.design
+    sub = run.exciter_plant
+    y_cmd = sub.simulate(d.command[None, :])[sub.rows(names), d.n_preroll:d.n_preroll
+                                              + d.n_record]
+    return FloorErrors.compare(names, y_cmd, y_load[:, : d.n_record]).to_list()
+
+
+def options_from_spec(spec: dict) -> RefineOptions:
+    solver = str(spec.get("solver", "auto"))
+    solver = solver if solver == "auto" else solver.upper()
+    settings = dict(spec.get("solver_settings") or {})
+    weight = settings.pop("objective_weight", None)
+    return RefineOptions(method=str(spec.get("method_qp", "sparse")),
+                         decimate=spec.get("decimate", "auto"),
+                         solver=SolverSettings(solver, settings, weight))
 
 
 def refine_run(run: DesignRun, spec: dict, progress: Progress | None = None) -> DesignRun:
-    """Refine ``run``'s command by QP with the limits in ``spec`` (see module doc)."""
+    """Refine ``run``'s command within the limits in ``spec`` (see the module doc)."""
     progress = progress or Progress(quiet=True)
+    unknown = sorted(set(spec) - SPEC_KEYS)
+    if unknown:
+        raise InputError(f"[refine].{unknown[0]}: unknown key; expected one of "
+                         f"{', '.join(sorted(SPEC_KEYS))}")
+    method = str(spec.get("method", "qp")).lower()
+    if method != "qp":
+        raise InputError(f"[refine].method = {spec.get('method')!r}: only 'qp' is implemented")
     d = run.design
-    plant = run.exciter_plant
-    is_hmd = run.exciter.command_unit == "m/s^2"
-    u_max = spec.get("max_accel_m_s2") if is_hmd else spec.get("max_force_N")
-    if is_hmd and u_max is None and spec.get("max_force_N") is not None:
-        u_max = spec["max_force_N"] / run.exciter.mass_kg
-    s_max = spec.get("max_stroke_m")
-    if u_max is None and s_max is None:
-        raise InputError("refinement: give at least a force (or HMD acceleration) or a stroke "
-                         "limit (--max-force / --max-stroke)")
-    rows = plant.rows(d.targets)
-    weights = d.weights
-    if spec.get("weights"):
-        weights = _parse_weights(spec["weights"], d.targets)
-    srow = plant.rows(["stroke"])[0]
-    vrow = plant.rows(["stroke_velocity"])[0]
-    bounded = [] if s_max is None else [("stroke", plant.Cd[srow], plant.Dd[srow], s_max)]
-    zero_end = [("stroke", plant.Cd[srow], plant.Dd[srow]),
-                ("stroke_velocity", plant.Cd[vrow], plant.Dd[vrow])]
-    q = spec.get("decimate", "auto")
-    q = choose_decimation(d.reference, d.fs) if q == "auto" else int(q)
-    if q < 1:
-        raise InputError(f"refinement: decimate = {q}; expected a whole number >= 1 or 'auto'")
-    coarse = plant if q == 1 else run.exciter.couple(run.model).discretize(q / d.fs)
-    n = d.command.size
-    knots = np.arange(0, n, q)
-    settings = {"eps_abs": 1e-5, "eps_rel": 1e-5} if q > 1 else {}
-    if q > 1:
-        # OSQP's ADMM converges on these problems with the per-sample weight 1/N (see
-        # refine.SMALL_N: the small-record weight 10 stalls here, on records long or short)
-        settings["objective_weight"] = 1.0 / knots.size
-    settings.update(spec.get("solver_settings") or {})
-    shrink = {"command": 1.0, "stroke": 1.0}
-    attempts, result, refined, warm = [], None, None, d.command[knots]
-    # The QP sees the command at the knots (FOH at q·dt is exact for the piecewise-linear
-    # command between them); the full model then checks every sample, and the QP's limits
-    # shrink by the overshoot until the full model is within 0.05 % of each limit.
-    for _ in range(8):
-        with progress.step(f"QP refinement ({knots.size} knots, 1/{q} of {n} samples, "
-                           f"limits x{shrink['command']:.4f} / x{shrink['stroke']:.4f})"):
-            result = refine_command(
-                coarse.Ad, coarse.Bd, coarse.Cd[rows], coarse.Dd[rows], d.reference[:, knots],
-                dt=q / d.fs, weights=weights, u_init=warm,
-                u_max=None if u_max is None else u_max * shrink["command"],
-                rate_max=spec.get("max_rate_N_s"),
-                bounded_outputs=[(nm, coarse.Cd[srow], coarse.Dd[srow], lim * shrink["stroke"])
-                                 for nm, _, _, lim in bounded],
-                zero_end_outputs=[(nm, coarse.Cd[coarse.outputs.index(nm)],
-                                   coarse.Dd[coarse.outputs.index(nm)]) for nm, _, _ in zero_end],
-                solver_settings=settings if spec.get("solver", "OSQP") == "OSQP"
-                else spec.get("solver_settings"), method=spec.get("method_qp", "auto"),
-                solver=spec.get("solver", "OSQP"),
-                progress=False if progress.quiet else None,
-            )
-        u = np.interp(np.arange(n), knots, result.u)
-        u[knots[-1]:] = 0.0  # the QP ends at zero on the last knot
-        refined_design = copy.copy(d)
-        refined_design.command = u
-        refined = verify_command(run.model, run.exciter, run.load, refined_design, plant,
-                                 run.floor_outputs, _load_response(run), progress)
-        ratios = {}
-        if u_max is not None:
-            ratios["command"] = float(np.max(np.abs(u)) / u_max)
-        if s_max is not None:
-            ratios["stroke"] = float(np.max(np.abs(refined.device["stroke"])) / s_max)
-        over = max(ratios.values())
-        attempts.append({"limit_shrink": dict(shrink), "peak_over_limit": ratios,
-                         "iterations": result.iterations, "solve_time_s": result.solve_time_s})
-        if over <= 1.0005:
-            break
-        for key, ratio in ratios.items():
-            if ratio > 1.0005:
-                shrink[key] = shrink[key] / ratio * (1 - 5e-4)
-        warm = result.u
-    else:
-        raise SolverError(f"refinement: the refined command still exceeds a limit by "
-                          f"{100 * (over - 1):.3f} % after {len(attempts)} solves "
-                          f"(decimate = {q}); try decimate = 1 or tighter solver eps")
-    before = _target_errors(run)
-    limits = {"max_command": u_max, "max_stroke_m": s_max,
-              "max_rate_per_s": spec.get("max_rate_N_s")}
-    peaks = {"command": float(np.max(np.abs(d.command))),
-             "stroke": float(np.max(np.abs(run.device["stroke"])))}
-    lims = {k: v for k, v in (("command", u_max), ("stroke", s_max)) if v is not None}
-    factor = scale_to_limits(d.command, {k: peaks[k] for k in lims}, lims)
+    limits = RefineLimits.from_spec(spec)
+    weights = parse_weights(spec["weights"], d.targets, run.model.dofs) if spec.get("weights") \
+        else dict(zip(d.targets, d.weights, strict=True))
+    names = list(weights)
+    y_load = _load_responses(run, names)
+    reference = _reference(run, names, y_load)
+    before = _errors(run, names, y_load)
+
+    plant = run.exciter.couple(run.model)
+    lines = []
+
+    def say(msg: str) -> None:
+        lines.append(msg)
+        if not progress.quiet:
+            print(f"  {msg}", file=progress.stream, flush=True)
+
+    with progress.step("QP refinement"):
+        lr = refine_to_limits(plant, d.fs, reference, names, limits,
+                              command_unit=run.exciter.command_unit,
+                              device_mass_kg=run.exciter.mass_kg,
+                              weights=[weights[n] for n in names], u_init=d.command,
+                              envelope_s=d.envelope_s, options=options_from_spec(spec),
+                              full=run.exciter_plant, progress=say)
+    refined = _verify(run, lr.command, progress) if (lr.refined or lr.rest is not None) \
+        else copy.copy(run)
+    u_max = lr.limits.get("command")
+    s_max = lr.limits.get("stroke")
     alternatives = {}
-    with progress.step("clipped and scaled alternatives"):
-        if u_max is not None:
-            alternatives["clipped"] = _alternative(run, clip_command(d.command, u_max), progress)
-        alternatives["scaled"] = dict(_alternative(run, scale_command(d.command, factor),
-                                                   progress), factor=factor)
-    refined.refinement = {
-        "method": "qp", "limits": limits, **result.to_dict(), "decimate": q,
-        "attempts": attempts, "iterations": int(sum(a["iterations"] for a in attempts)),
-        "solve_time_s": float(sum(a["solve_time_s"] for a in attempts)),
-        "errors_target_before": before, "errors_target_after": _target_errors(refined),
-        "alternatives": alternatives,
+    if lr.refined:
+        peaks = {"command": float(np.max(np.abs(d.command))),
+                 "stroke": float(np.max(np.abs(run.device["stroke"]))),
+                 "stroke_velocity": float(np.max(np.abs(run.device["stroke_velocity"])))}
+        lims = {k: v for k, v in lr.limits.items() if k in peaks}
+        factor = scale_to_limits(d.command, peaks, lims)
+        with progress.step("clipped and scaled alternatives"):
+            cands = {"scaled": scale_command(d.command, factor)}
+            if u_max is not None:
+                cands["clipped"] = clip_command(d.command, u_max)
+            for name, cmd in cands.items():
+                alt = _verify(run, cmd, progress)
+                act = alt.actuator_summary()
+                alternatives[name] = {"errors_target": _errors(alt, names, y_load),
+                                      "force_peak_N": act["force_peak_N"],
+                                      "stroke_peak_m": act["stroke_peak_m"],
+                                      "command_peak": act["command_peak"]}
+            alternatives["scaled"]["factor"] = factor
+    report = {
+        "method": "qp", "refined": lr.refined,
+        "limits": {"max_command": u_max, "max_stroke_m": s_max,
+                   "max_velocity_m_s": lr.limits.get("stroke_velocity"),
+                   "max_rate_per_s": lr.limits.get("rate"), "command_unit": d.command_unit},
+        "weights": weights,
+        **(lr.result.to_dict() if lr.result is not None else {"status": "not needed"}),
+        **{k: v for k, v in lr.to_dict().items() if k != "qp"},
+        "errors_target_before": before, "errors_target_after": _errors(refined, names, y_load),
+        "alternatives": alternatives, "log": lines,
     }
+    refined.refinement = report
     refined.extra = dict(run.extra)
+    refined.timings = dict(run.timings)
     refined.timings.update(progress.timings)
     return refined
-
-
-def choose_decimation(reference: np.ndarray, fs: float, *, energy: float = 0.99,
-                      margin: float = 1.25, q_max: int = 4) -> int:
-    """Knot spacing (in samples) for the QP: the largest q ≤ ``q_max`` whose Nyquist rate
-    fs/(2q) is ``margin`` above the frequency holding ``energy`` of the reference's power."""
-    power = np.sum(np.abs(np.fft.rfft(reference, axis=-1)) ** 2, axis=0)
-    if power.sum() == 0:
-        return 1
-    freq = np.fft.rfftfreq(reference.shape[-1], 1.0 / fs)
-    band = freq[min(np.searchsorted(np.cumsum(power) / power.sum(), energy), freq.size - 1)]
-    if band <= 0:
-        return q_max
-    return int(np.clip(np.floor(fs / (2 * margin * band)), 1, q_max))
-
-
-def _parse_weights(text, targets) -> list[float]:
-    if isinstance(text, dict):
-        items = list(text.items())
-    else:
-        items = []
-        for part in str(text).split(","):
-            try:
-                fl, w = part.split(":")
-                items.append((int(fl), float(w)))
-            except ValueError:
-                raise InputError(f"--weights {text!r}: expected FLOOR:WEIGHT,...") from None
-    weights = []
-    for name in targets:
-        floor, _ = parse_output(name)
-        match = [float(w) for f, w in items if int(f) == floor]
-        weights.append(match[0] if match else 1.0)
-    return weights

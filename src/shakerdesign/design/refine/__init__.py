@@ -1,0 +1,48 @@
+"""Constrained refinement of the command by quadratic programming (OSQP).
+
+* :mod:`.options` — :class:`RefineLimits` (the rig's limits), the bounds of one QP
+  (:class:`CommandBound`, :class:`OutputBound`, :class:`ZeroEnd`), :class:`SolverSettings`,
+  :class:`RefineOptions`.
+* :mod:`.problem` — one QP: :func:`refine_command` -> :class:`RefineResult`.
+* :mod:`.formulations` — the sparse modal state-space QP (linear in the record length) and the
+  dense impulse-response reference.
+* :mod:`.solver` — OSQP with warm start and factorisation reuse; CLARABEL as the reference.
+* :mod:`.limits` — :func:`refine_to_limits`: a designed command within the rig's limits on the
+  full-rate model (decimated knots, the limit loop).
+* :mod:`.rest` — :func:`rest_correction`: the inverse-TF command's post-roll corrected so the
+  exciter ends at rest.
+* :mod:`.alternatives` — clipping and scaling, what refinement is compared with.
+"""
+
+from .alternatives import clip_command, scale_command, scale_to_limits
+from .limits import LimitRefinement, band_above, choose_decimation, refine_to_limits
+from .options import (
+    CommandBound,
+    OutputBound,
+    RefineLimits,
+    RefineOptions,
+    SolverSettings,
+    ZeroEnd,
+)
+from .problem import RefineResult, refine_command
+from .rest import RestCorrection, rest_correction
+
+__all__ = [
+    "CommandBound",
+    "LimitRefinement",
+    "OutputBound",
+    "RefineLimits",
+    "RefineOptions",
+    "RefineResult",
+    "RestCorrection",
+    "SolverSettings",
+    "ZeroEnd",
+    "band_above",
+    "choose_decimation",
+    "clip_command",
+    "refine_command",
+    "refine_to_limits",
+    "rest_correction",
+    "scale_command",
+    "scale_to_limits",
+]

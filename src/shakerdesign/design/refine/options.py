@@ -1,0 +1,250 @@
+"""What a refinement is asked to respect and how it is solved: small frozen dataclasses.
+
+* :class:`RefineLimits` — the rig's limits as refinement sees them (the lead's rig profile
+  constructs it): force or HMD acceleration, stroke, stroke velocity, rate, ramps.
+* :class:`CommandBound`, :class:`OutputBound`, :class:`ZeroEnd` — the bounds of one QP, each a
+  named object instead of a tuple.
+* :class:`SolverSettings` — OSQP's tolerances and limits.
+* :class:`RefineOptions` — everything else that shapes the QP (regularisation, truncation,
+  decimation, formulation).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from ...errors import InputError
+
+
+def _positive_or_none(value, what: str) -> float | None:
+    if value is None:
+        return None
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{what} = {value!r}: expected a positive number") from None
+    if not (math.isfinite(v) and v > 0):
+        raise InputError(f"{what} = {value!r}: expected a finite limit > 0")
+    return v
+
+
+@dataclass(frozen=True)
+class RefineLimits:
+    """Limits a refined command must hold (SI units; None: not limited).
+
+    Attributes
+    ----------
+    max_force_N : float, optional
+        Actuator force, N (the LMS/ATMD command; for an HMD it bounds mass x command).
+    max_stroke_m : float, optional
+        Stroke (device displacement relative to its floor), m.
+    max_velocity_m_s : float, optional
+        Stroke velocity, m/s.
+    max_accel_m_s2 : float, optional
+        Device absolute acceleration, m/s^2 (the HMD command).
+    max_rate : float, optional
+        Command rate, command unit per s (N/s or m/s^3).
+    ramp_in_s, ramp_out_s : float, optional
+        Zero-start / zero-end ramps the command must stay under (the rig's ramp criterion,
+        ``|u| <= u_max * max(tau, (1 - cos(pi tau)) / 2)``); None: the design's envelope.
+    """
+
+    max_force_N: float | None = None
+    max_stroke_m: float | None = None
+    max_velocity_m_s: float | None = None
+    max_accel_m_s2: float | None = None
+    max_rate: float | None = None
+    ramp_in_s: float | None = None
+    ramp_out_s: float | None = None
+
+    def __post_init__(self):
+        for name in ("max_force_N", "max_stroke_m", "max_velocity_m_s", "max_accel_m_s2",
+                     "max_rate"):
+            object.__setattr__(self, name, _positive_or_none(getattr(self, name),
+                                                             f"limit {name}"))
+        for name in ("ramp_in_s", "ramp_out_s"):
+            v = getattr(self, name)
+            if v is not None and not (math.isfinite(float(v)) and float(v) >= 0):
+                raise InputError(f"limit {name} = {v!r}: expected a ramp length >= 0 s")
+
+    @property
+    def any(self) -> bool:
+        """True if at least one amplitude limit is set (ramps alone limit nothing)."""
+        return any(v is not None for v in (self.max_force_N, self.max_stroke_m,
+                                           self.max_velocity_m_s, self.max_accel_m_s2,
+                                           self.max_rate))
+
+    def command_limit(self, command_unit: str, mass_kg: float) -> float | None:
+        """The bound on |command|: the force for N, the acceleration for m/s^2 (HMD).
+
+        For an HMD both a force and an acceleration limit bound the command (force = mass x
+        command); the tighter one holds.
+        """
+        if command_unit == "m/s^2":
+            cands = [self.max_accel_m_s2]
+            if self.max_force_N is not None:
+                cands.append(self.max_force_N / mass_kg)
+        else:
+            cands = [self.max_force_N]
+        cands = [c for c in cands if c is not None]
+        return min(cands) if cands else None
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_spec(cls, spec: dict) -> RefineLimits:
+        """From a job's ``[refine]`` table (``max_rate_N_s`` is read as ``max_rate``)."""
+        rate = spec.get("max_rate", spec.get("max_rate_N_s"))
+        return cls(max_force_N=spec.get("max_force_N"), max_stroke_m=spec.get("max_stroke_m"),
+                   max_velocity_m_s=spec.get("max_velocity_m_s"),
+                   max_accel_m_s2=spec.get("max_accel_m_s2"), max_rate=rate,
+                   ramp_in_s=spec.get("ramp_in_s"), ramp_out_s=spec.get("ramp_out_s"))
+
+
+@dataclass(frozen=True)
+class CommandBound:
+    """``|u[k]| <= max_abs * ramp(k)`` and ``|u[k+1] - u[k]| / dt <= max_rate``.
+
+    ``ramp(k)`` is 1 except within ``ramp_in_s`` of the first and ``ramp_out_s`` of the last
+    sample, where it is the rig's ramp envelope (see :func:`ramp_profile`).
+    """
+
+    max_abs: float | None = None
+    max_rate: float | None = None
+    ramp_in_s: float = 0.0
+    ramp_out_s: float = 0.0
+
+
+@dataclass(frozen=True)
+class OutputBound:
+    """``|c @ x[k] + d * u[k]| <= limit`` at every sample (e.g. stroke <= S_max)."""
+
+    name: str
+    c: np.ndarray
+    d: float
+    limit: float
+
+
+@dataclass(frozen=True)
+class ZeroEnd:
+    """``c @ x[N-1] + d * u[N-1] = 0``: an output back at zero at the last sample."""
+
+    name: str
+    c: np.ndarray
+    d: float
+
+
+#: OSQP settings. Limits are scaled to 1, so eps_abs bounds their violation in units of the
+#: limit; the limit loop then checks the full model and tightens where it is over.
+OSQP_DEFAULTS = {
+    "eps_abs": 1e-5,
+    "eps_rel": 1e-5,
+    "eps_prim_inf": 1e-7,
+    "eps_dual_inf": 1e-7,
+    "max_iter": 20000,
+    "polishing": True,
+    "polish_refine_iter": 5,
+    "adaptive_rho": True,
+    "scaling": 10,
+    "verbose": False,
+}
+
+
+@dataclass(frozen=True)
+class SolverSettings:
+    """Which solver, and its settings.
+
+    Attributes
+    ----------
+    solver : {"auto", "OSQP", "CLARABEL"}
+        "auto": CLARABEL (interior point) for a cold solve, OSQP (ADMM, warm start and
+        factorisation reuse) for every solve that follows one of the same size; or always the
+        one named.
+    osqp : dict
+        Overrides of :data:`OSQP_DEFAULTS` (``polish`` is read as ``polishing``).
+    objective_weight : float, optional
+        Weight of the squared residual samples in the QP; default 10 for up to 2000 samples,
+        1/N above (see :func:`qp_weight`).
+    """
+
+    solver: str = "auto"
+    osqp: dict = field(default_factory=dict)
+    objective_weight: float | None = None
+
+    def __post_init__(self):
+        if self.solver not in ("auto", "OSQP", "CLARABEL"):
+            raise InputError(f"refine solver = {self.solver!r}: expected auto, OSQP or "
+                             "CLARABEL")
+
+    def osqp_settings(self) -> dict:
+        s = dict(OSQP_DEFAULTS)
+        for k, v in self.osqp.items():
+            s["polishing" if k == "polish" else k] = v
+        return s
+
+
+#: Up to SMALL_N samples the squared residuals weigh SMALL_QP_WEIGHT (OSQP's polishing, whose
+#: regularisation is absolute, then reaches a relative tracking error of 4e-10 on a reachable
+#: 300-sample target where 1/N stalls at 2e-5); above, 1/N (on the 11 000-sample benchmark76
+#: record weight 10 did not converge in 20 000 iterations while 1/N took 1 725).
+SMALL_QP_WEIGHT = 10.0
+SMALL_N = 2000
+
+
+def qp_weight(N: int, settings: SolverSettings) -> float:
+    if settings.objective_weight is not None:
+        return float(settings.objective_weight)
+    return SMALL_QP_WEIGHT if N <= SMALL_N else 1.0 / N
+
+
+@dataclass(frozen=True)
+class RefineOptions:
+    """How the QP is built.
+
+    Attributes
+    ----------
+    reg_u, reg_rate : float
+        Regularisation of the scaled command and of its increments (dimensionless, per sample).
+    freq_weight : (b, a), optional
+        Digital filter (coefficients at the QP's sample time) weighting the tracking error.
+    method : {"sparse", "dense"}
+        Sparse: modal states as variables, cost per iteration linear in N. Dense: the N x N
+        impulse-response matrices through cvxpy, small N only (the reference).
+    band_hz : float, "auto" or None
+        Band of interest for modal truncation ("auto": from the target's spectrum).
+    truncation_tol : float
+        Allowed truncation error over the band, relative to each output's peak gain.
+    decimate : int or "auto"
+        Knot spacing in samples for :func:`~.limits.refine_to_limits` (the QP sees the command
+        at the knots, linear in between).
+    max_solves : int
+        Solves of the limit loop before it gives up.
+    solver : SolverSettings
+    """
+
+    reg_u: float = 1e-8
+    reg_rate: float = 1e-6
+    freq_weight: tuple | None = None
+    method: str = "sparse"
+    band_hz: float | str | None = "auto"
+    truncation_tol: float = 1e-3
+    decimate: int | str = "auto"
+    max_solves: int = 8
+    solver: SolverSettings = field(default_factory=SolverSettings)
+
+    def __post_init__(self):
+        if self.method not in ("sparse", "dense"):
+            raise InputError(f"refine method = {self.method!r}: expected sparse or dense")
+        for name in ("reg_u", "reg_rate", "truncation_tol"):
+            v = getattr(self, name)
+            if not (math.isfinite(float(v)) and float(v) >= 0):
+                raise InputError(f"refine {name} = {v!r}: expected a finite value >= 0")
+        if self.decimate != "auto" and (isinstance(self.decimate, bool)
+                                        or not isinstance(self.decimate, int)
+                                        or self.decimate < 1):
+            raise InputError(f"refine decimate = {self.decimate!r}: expected a whole number "
+                             ">= 1 or 'auto'")
