@@ -231,8 +231,18 @@ class TruncatedModel:
 
 
 def _resolvent_times(blk: np.ndarray, b: np.ndarray, zs: np.ndarray) -> np.ndarray:
-    """``(z I - blk)^-1 b`` for every z, as a (k, len(zs)) array (one batched solve)."""
+    """``(z I - blk)^-1 b`` for every z, as a (k, len(zs)) array.
+
+    Small blocks: one batched solve. Larger (clustered) blocks: their complex Schur form
+    ``blk = Q T Q^H`` once, then one triangular solve per z, O(k^2) instead of O(k^3).
+    """
     k = blk.shape[0]
+    if k > 4:
+        T, Q = sla.schur(blk.astype(complex), output="complex")
+        c = Q.conj().T @ b
+        eye = np.eye(k)
+        cols = [sla.solve_triangular(z * eye - T, c) for z in zs]
+        return Q @ np.array(cols).T
     M = zs[:, None, None] * np.eye(k)[None] - blk[None]
     return np.linalg.solve(M, np.broadcast_to(b, (zs.size, k))[..., None])[..., 0].T
 
@@ -247,6 +257,7 @@ def truncate(
     band_hz: float | None,
     tol: float,
     n_freq: int = 400,
+    input_spectrum: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> TruncatedModel:
     """Drop blocks whose band-limited response is static to within ``tol``; keep their DC gain.
 
@@ -264,7 +275,18 @@ def truncate(
     band_hz : float or None
         Upper edge of the band of interest, Hz. None keeps every block.
     tol : float
-        Allowed error per output over the band, relative to the output's peak gain there.
+        Allowed error per output over the band, relative to the output's peak gain there (or,
+        with ``input_spectrum``, relative to the output's RMS under that input).
+    n_freq : int
+        Frequencies on the band at which the responses are compared.
+    input_spectrum : (freq_hz, amplitude), optional
+        An input's amplitude spectrum (e.g. ``rfftfreq``, ``|rfft(u)|``): the error is then the
+        relative RMS of the output error under that input, ``||dH U|| / ||H U||`` on the band,
+        instead of the worst frequency relative to the peak gain.
+
+    Returns
+    -------
+    TruncatedModel
 
     Notes
     -----
@@ -300,9 +322,22 @@ def truncate(
             blk, sl = form.blocks[i], form.slices[i]
             k = blk.shape[0]
             H_total[:, 1:] += Cm[:, sl] @ _resolvent_times(blk, Bm[sl], zs[1:])
-        peak = np.max(np.abs(H_total[:, 1:]), axis=1)
-        peak = np.where(peak > 0, peak, 1.0)
-        err_i = np.max(np.abs(H_blocks - dc[:, :, None]), axis=2) / peak[None, :]  # (nb, p)
+        if input_spectrum is None:
+            peak = np.max(np.abs(H_total[:, 1:]), axis=1)
+            peak = np.where(peak > 0, peak, 1.0)
+            err_i = np.max(np.abs(H_blocks - dc[:, :, None]), axis=2) / peak[None, :]
+        else:
+            # the input's power binned onto the grid (cumulative power, differenced), so that
+            # sums over the grid approximate the integrals of |H U|^2 over the band
+            f_in, amp = (np.asarray(a, dtype=float) for a in input_spectrum)
+            cum = np.concatenate([[0.0], np.cumsum(amp**2)])
+            edges = np.concatenate([[0.0], 0.5 * (freq[1:] + freq[:-1]), [freq[-1]]])
+            idx = np.searchsorted(f_in, edges)
+            power = np.maximum(np.diff(cum[np.clip(idx, 0, f_in.size)]), 0.0)[1:]
+            ref = np.sqrt(np.sum(np.abs(H_total[:, 1:]) ** 2 * power[None, :], axis=1))
+            ref = np.where(ref > 0, ref, 1.0)
+            dH = np.abs(H_blocks[:, :, 1:] - dc[:, :, None]) ** 2
+            err_i = np.sqrt(np.sum(dH * power[None, None, :], axis=2)) / ref[None, :]
         err_i[~static_ok] = np.inf
         order = np.argsort(np.max(err_i, axis=1))
         total = np.zeros(p)

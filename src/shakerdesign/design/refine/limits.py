@@ -34,6 +34,9 @@ from .rest import RestCorrection, rest_correction
 KNOT_BAND_TOL = 1e-3
 #: The QP aims this far inside every limit (in units of the limit) when it tightens a bound.
 AIM_INSIDE = 2e-4
+#: Knots whose neighbourhood comes this close to a limit (in units of it) get the between-knot
+#: margin.
+NEAR = 0.05
 
 
 def band_above(reference: np.ndarray, fs: float, f_hz: float, weights=None) -> float:
@@ -142,19 +145,28 @@ def _check(u, signals, bounds: dict, fs: float) -> tuple[dict, dict]:
 
 
 def _tighten(margins: dict, name: str, s_norm: np.ndarray, knots: np.ndarray) -> None:
-    """Tighten the knots' bounds of ``name`` by the full-rate overshoot around each knot."""
+    """Tighten the knots' bounds of ``name`` (``s_norm``: the full-rate signal over its limit).
+
+    Around every knot where the signal comes within :data:`NEAR` of the limit, the bound is
+    tightened by how much the signal rises between the knots above its value at them (a
+    sinusoid of period T sampled every h peaks up to 1 - cos(pi h / T) higher between samples:
+    2 % for the benchmark's 6 s stroke at 0.4 s knots), so that the next solution, which will
+    touch the limit at other knots too, stays inside there as well; where it is still over,
+    the bound is tightened by the overshoot on top.
+    """
     lo, hi = margins.setdefault(name, (np.zeros(knots.size), np.zeros(knots.size)))
     edges = np.concatenate([knots, [s_norm.size]])
+    at_knots = s_norm[knots]
     for k in range(knots.size):
-        a = edges[max(k - 1, 0)]
-        b = edges[min(k + 2, knots.size)]
-        seg = s_norm[a:b]
-        over_hi = np.max(seg) - (1.0 - AIM_INSIDE)
-        over_lo = -np.min(seg) - (1.0 - AIM_INSIDE)
-        if over_hi > 0 and np.max(seg) > 1.0 - AIM_INSIDE / 2:
-            hi[k] += over_hi
-        if over_lo > 0 and -np.min(seg) > 1.0 - AIM_INSIDE / 2:
-            lo[k] += over_lo
+        a, b = edges[max(k - 1, 0)], edges[min(k + 2, knots.size)]
+        seg, kseg = s_norm[a:b], at_knots[max(k - 1, 0) : min(k + 2, knots.size)]
+        for side, arr, kv in ((hi, seg, kseg), (lo, -seg, -kseg)):
+            top = float(np.max(arr))
+            if top < 1.0 - NEAR:
+                continue
+            excess = max(top - float(np.max(kv)), 0.0) + AIM_INSIDE
+            over = top - (1.0 - AIM_INSIDE)
+            side[k] = max(side[k] + max(over, 0.0), excess) if top > 1.0 else max(side[k], excess)
 
 
 def refine_to_limits(
@@ -300,6 +312,7 @@ def refine_to_limits(
         peaks, ratios = _check(u, sig, active, fs)
         over = max(ratios.values())
         attempts.append({"peak_over_limit": dict(ratios), "iterations": result.iterations,
+                         "solver": result.solver, "wall_s": time.perf_counter() - t0,
                          "solve_time_s": result.solve_time_s,
                          "setup_time_s": result.setup_time_s,
                          "reused_factorisation": result.reused_factorisation})
@@ -310,8 +323,7 @@ def refine_to_limits(
         if over <= 1.0:
             break
         for b in bounded:
-            if ratios.get(b.name, 0.0) > 1.0:
-                _tighten(margins, b.name, sig[b.name] / b.limit, knots)
+            _tighten(margins, b.name, sig[b.name] / b.limit, knots)
     else:
         worst = max(ratios, key=ratios.get)
         raise SolverError(f"refinement: the refined command still exceeds the {worst} limit by "

@@ -328,7 +328,13 @@ def prepare(Ad, Bd, C, D, r, w, u_s, Cb, Db, Ce, De, limits, dt, u0, options: Re
     rows = np.vstack([Cy, Cb_s, Ce])
     drows = np.concatenate([dy, db_s, de_s])
     band = auto_band(rt, w, dt) if options.band_hz == "auto" else options.band_hz
-    tm = truncate(form, Bm, rows @ form.T, drows, dt=dt, band_hz=band, tol=options.truncation_tol)
+    # truncation judged on the outputs' relative RMS error under the warm command's spectrum
+    # (against the peak gain, a stroke's 1/w^2 low-frequency gain lets the mid-band err by %)
+    spectrum = None
+    if np.any(u0 != 0):
+        spectrum = (np.fft.rfftfreq(N, dt), np.abs(np.fft.rfft(u0 / u_s)))
+    tm = truncate(form, Bm, rows @ form.T, drows, dt=dt, band_hz=band, tol=options.truncation_tol,
+                  input_spectrum=spectrum)
     # each modal state scaled by its RMS response to the warm command (else to white noise)
     _, Zw, _ = simulate(tm.A, tm.B, tm.C[:1], tm.D[:1], u0 / u_s)
     scale = np.sqrt(np.mean(Zw**2, axis=1))

@@ -77,11 +77,13 @@ def solve(data: QPData, settings: SolverSettings, x0: np.ndarray | None = None,
           warm: WarmStart | None = None) -> tuple[np.ndarray, SolveInfo, WarmStart]:
     """Solve ``data``; ``x0`` is a primal warm start, ``warm`` a previous solve to reuse.
 
-    ``settings.solver == "auto"``: a cold problem goes to CLARABEL (an interior point method:
-    some 20 iterations whatever the conditioning, where OSQP's ADMM needs thousands on a
-    lightly damped building), a problem with a previous solve of the same size to OSQP,
-    warm-started from that solve's primal and dual solution and reusing its factorisation
-    where P and A are unchanged (a few dozen iterations).
+    ``settings.solver == "auto"``: a problem with a previous solve of the same size first goes
+    to OSQP, warm-started from that solve's primal and dual solution and reusing its
+    factorisation where P and A are unchanged, for at most :data:`WARM_ITER` iterations; a
+    cold problem, or one the warm OSQP does not finish, goes to CLARABEL (an interior point
+    method: some 20 iterations whatever the conditioning, where OSQP's ADMM needs thousands on
+    a lightly damped building: 3 300 on the benchmark LMS); should CLARABEL fail numerically,
+    OSQP solves it cold.
 
     Raises :class:`SolverError` with the solver's status and what to try when it does not
     return an optimal solution.
@@ -90,21 +92,48 @@ def solve(data: QPData, settings: SolverSettings, x0: np.ndarray | None = None,
     same_size = warm is not None and warm.x.size == data.q.size and (
         warm.y is None or warm.y.size == data.l.size)
     if kind == "auto":
-        kind = "OSQP" if same_size else "CLARABEL"
+        if same_size:
+            # a warm OSQP solve gets WARM_ITER iterations; if it needs more, the interior
+            # point method is the faster way (measured: 50-500 warm iterations after a
+            # bound change at a few knots, up to 1 750 on the benchmark LMS)
+            try:
+                return _solve_osqp(data, settings, x0, warm, max_iter=WARM_ITER)
+            except SolverError:
+                pass
+        try:
+            return _solve_clarabel(data)
+        except SolverError:
+            return _solve_osqp(data, settings, x0, None)
     if kind == "CLARABEL":
         return _solve_clarabel(data)
+    return _solve_osqp(data, settings, x0, warm)
+
+
+#: Iterations a warm-started OSQP re-solve gets under solver "auto" before CLARABEL takes over.
+WARM_ITER = 400
+
+
+def _solve_osqp(data: QPData, settings: SolverSettings, x0, warm: WarmStart | None,
+                max_iter: int | None = None):
     import osqp
+
+    same_size = warm is not None and warm.x.size == data.q.size and (
+        warm.y is None or warm.y.size == data.l.size)
+    osqp_settings = settings.osqp_settings()
+    if max_iter is not None:
+        osqp_settings["max_iter"] = max_iter
 
     t0 = time.perf_counter()
     reused = warm is not None and warm.same_matrices(data)
     if reused:
         assert warm is not None
         solver_obj = warm.solver_obj
+        solver_obj.update_settings(max_iter=osqp_settings["max_iter"])
         solver_obj.update(q=data.q, l=data.l, u=data.u)
         solver_obj.warm_start(x=warm.x if x0 is None else x0, y=warm.y)
     else:
         solver_obj = osqp.OSQP()
-        solver_obj.setup(data.P, data.q, data.A, data.l, data.u, **settings.osqp_settings())
+        solver_obj.setup(data.P, data.q, data.A, data.l, data.u, **osqp_settings)
         if same_size:
             assert warm is not None
             if warm.y is not None:
