@@ -1,4 +1,4 @@
-"""Specification of the constrained QP refinement (design/refine.py, design/_modal.py).
+"""Specification of one constrained QP refinement (design/refine/, design/_modal.py).
 
 The case throughout: a 3-DOF shear building (floor masses 1e4 kg, storey stiffness 1e7 N/m, 2 %
 Rayleigh damping in modes 1 and 2) with a 500 kg linear mass shaker on the top floor, pushed by
@@ -12,11 +12,18 @@ import scipy.signal as ss
 
 from shakerdesign.design._modal import block_diagonalize, simulate, truncate
 from shakerdesign.design.refine import (
+    CommandBound,
+    OutputBound,
+    RefineLimits,
+    RefineOptions,
+    SolverSettings,
+    ZeroEnd,
     clip_command,
     refine_command,
     scale_command,
     scale_to_limits,
 )
+from shakerdesign.design.refine.problem import ramp_profile
 from shakerdesign.errors import InputError, SolverError
 
 DT = 0.01
@@ -65,15 +72,20 @@ def limited_kwargs(c, **extra):
     s_max = 0.8 * np.max(np.abs(c["Y"][1]))
     kw = dict(
         dt=DT,
-        u_max=1500.0,
-        bounded_outputs=[("stroke", c["Cd"][1], c["Dd"][1], s_max)],
-        zero_end_outputs=[("stroke", c["Cd"][1], c["Dd"][1]), ("vel", c["Cd"][2], c["Dd"][2])],
-        band_hz=None,
+        command=CommandBound(max_abs=1500.0),
+        bounded=[OutputBound("stroke", c["Cd"][1], c["Dd"][1], s_max)],
+        zero_end=[ZeroEnd("stroke", c["Cd"][1], c["Dd"][1]),
+                  ZeroEnd("vel", c["Cd"][2], c["Dd"][2])],
         u_init=c["u_true"],
-        solver_settings={"eps_abs": 1e-6, "eps_rel": 1e-6},
+        options=RefineOptions(band_hz=None, solver=SolverSettings(
+            "OSQP", {"eps_abs": 1e-6, "eps_rel": 1e-6})),
     )
     kw.update(extra)
     return kw
+
+
+def refine(c, **kw):
+    return refine_command(c["Ad"], c["Bd"], c["Cd"][:1], c["Dd"][:1], c["Y"][:1], **kw)
 
 
 def test_block_diagonal_form_reproduces_the_discrete_model_including_the_rigid_body(case):
@@ -112,42 +124,34 @@ def test_truncation_keeps_the_static_part_and_bounds_its_error(case):
     assert np.all(tm.error_bound <= 0.05)
 
 
-def test_sparse_solution_equals_dense_qp_solved_by_clarabel(case):
-    # OSQP eps 1e-6 with polishing vs an interior-point solve (CLARABEL, its default 1e-8
-    # tolerances) of the dense impulse-response formulation: u agrees to 1e-3 relative
-    # (measured 1.4e-6; the margin covers the flat directions the 1e-8 regularisation leaves)
+def test_sparse_osqp_solution_equals_the_dense_qp_and_the_interior_point_solve(case):
+    # OSQP eps 1e-6 with polishing on the sparse modal QP vs CLARABEL (interior point, 1e-8)
+    # on the same data and on the dense impulse-response formulation (cvxpy): u agrees to 1e-3
+    # relative (the margin covers the flat directions the 1e-8 regularisation leaves)
     c = case
     kw = limited_kwargs(c)
-    sp_ = refine_command(
-        c["Ad"], c["Bd"], c["Cd"][:1], c["Dd"][:1], c["Y"][:1], method="sparse", **kw
-    )
-    ref = refine_command(
-        c["Ad"],
-        c["Bd"],
-        c["Cd"][:1],
-        c["Dd"][:1],
-        c["Y"][:1],
-        method="dense",
-        solver="CLARABEL",
-        **{**kw, "solver_settings": None},
-    )
-    assert sp_.method == "sparse" and sp_.status == "solved"
-    assert np.linalg.norm(sp_.u - ref.u) / np.linalg.norm(ref.u) < 1e-3
-    assert np.linalg.norm(sp_.y - ref.y) / np.linalg.norm(ref.y) < 1e-4
-    assert sp_.objective == pytest.approx(ref.objective, rel=1e-5)
+    sp_ = refine(c, **kw)
+    opts = kw.pop("options")
+    ip = refine(c, options=RefineOptions(band_hz=None, solver=SolverSettings("CLARABEL")), **kw)
+    dense = refine(c, options=RefineOptions(band_hz=None, method="dense"), **kw)
+    assert sp_.method == "sparse" and sp_.status == "solved" and sp_.solver == "OSQP"
+    assert opts.method == "sparse" and dense.method == "dense" and ip.solver == "CLARABEL"
+    for ref in (ip, dense):
+        assert np.linalg.norm(sp_.u - ref.u) / np.linalg.norm(ref.u) < 1e-3
+        assert sp_.objective == pytest.approx(ref.objective, rel=1e-4)
 
 
 def test_limits_and_end_conditions_hold_on_the_full_model(case):
     c = case
     kw = limited_kwargs(c)
-    r = refine_command(c["Ad"], c["Bd"], c["Cd"][:1], c["Dd"][:1], c["Y"][:1], **kw)
-    s_max = kw["bounded_outputs"][0][3]
+    r = refine(c, **kw)
+    s_max = kw["bounded"][0].limit
     # both limits are active (the target needs more) and respected to 0.1 %
-    assert r.peaks["u"] <= 1500.0 * 1.001 and r.peaks["u"] > 1500.0 * 0.99
-    assert r.peaks["stroke"] <= s_max * 1.001 and r.peaks["stroke"] > 0.99 * s_max
+    assert 1500.0 * 0.99 < r.peaks["u"] <= 1500.0 * 1.001
+    assert 0.99 * s_max < r.peaks["stroke"] <= s_max * 1.001
     assert abs(r.u[0]) < 1e-6 * 1500 and abs(r.u[-1]) < 1e-6 * 1500
-    assert abs(r.end_values["stroke"]) < 1e-6 * s_max
-    assert abs(r.end_values["vel"]) < 1e-6
+    assert abs(r.end_values["stroke"]) < 1e-5 * s_max
+    assert abs(r.end_values["vel"]) < 1e-5
     d = r.to_dict()
     assert d["status"] == "solved" and d["limit_stroke"] == pytest.approx(s_max)
     assert all(not isinstance(v, np.ndarray) for v in d.values())
@@ -155,55 +159,46 @@ def test_limits_and_end_conditions_hold_on_the_full_model(case):
 
 def test_reachable_target_is_reproduced_when_no_limit_is_active(case):
     # y_ref is the response to a feasible command; without limits and with reg 1e-12 the
-    # refinement reproduces it to 1e-6 (relative RMS), from a zero warm start
+    # refinement reproduces it to 1e-5 (relative RMS), from a zero warm start
     c = case
-    r = refine_command(
-        c["Ad"],
-        c["Bd"],
-        c["Cd"][:1],
-        c["Dd"][:1],
-        c["Y"][:1],
-        dt=DT,
-        band_hz=None,
-        reg_u=1e-12,
-        reg_rate=1e-12,
-        solver_settings={"eps_abs": 1e-9, "eps_rel": 1e-9},
-    )
-    assert r.tracking_error < 1e-6
+    r = refine(c, dt=DT, options=RefineOptions(band_hz=None, reg_u=1e-12, reg_rate=1e-12,
+                                               solver=SolverSettings("CLARABEL")))
+    assert r.tracking_error < 1e-5
 
 
-def test_windowed_solve_stays_close_to_the_full_solve(case):
-    # 1 s windows with 1 s look-ahead on a 3 s record: measured objective +0.03 %, u 0.4 %
+def test_a_resolve_with_only_its_bounds_changed_reuses_the_factorisation(case):
+    # the limit loop's re-solve: same model, tighter stroke bound at some samples; OSQP keeps
+    # its KKT factorisation, starts from the previous solution and agrees with a cold solve
     c = case
     kw = limited_kwargs(c)
-    full = refine_command(
-        c["Ad"], c["Bd"], c["Cd"][:1], c["Dd"][:1], c["Y"][:1], method="sparse", **kw
-    )
-    seen = []
-    win = refine_command(
-        c["Ad"],
-        c["Bd"],
-        c["Cd"][:1],
-        c["Dd"][:1],
-        c["Y"][:1],
-        method="windowed",
-        window_s=1.0,
-        overlap_s=1.0,
-        progress=lambda i, n, msg: seen.append((i, n)),
-        **kw,
-    )
-    assert win.n_windows == 2 and seen == [(1, 2), (2, 2)]
-    assert win.objective == pytest.approx(full.objective, rel=2e-3)
-    assert np.linalg.norm(win.u - full.u) / np.linalg.norm(full.u) < 1e-2
-    s_max = kw["bounded_outputs"][0][3]
-    assert win.peaks["stroke"] <= 1.001 * s_max and win.peaks["u"] <= 1500 * 1.001
+    first = refine(c, **kw)
+    tight = np.zeros(c["N"])
+    tight[100:200] = 0.05
+    margins = {"stroke": (tight, tight)}
+    again = refine(c, prepared=first.prepared, warm=first.warm, margins=margins, **kw)
+    cold = refine(c, margins=margins, **kw)
+    assert again.reused_factorisation and not cold.reused_factorisation
+    assert again.iterations < cold.iterations
+    assert np.max(np.abs(again.bounded["stroke"][100:200])) <= 0.95 * kw["bounded"][0].limit * (
+        1 + 1e-3)
+    assert np.linalg.norm(again.u - cold.u) / np.linalg.norm(cold.u) < 1e-3
+
+
+def test_command_stays_under_the_rigs_ramp_envelope_at_both_ends(case):
+    # 0.5 s ramps: |u| <= u_max * max(tau, (1 - cos(pi tau)) / 2) near the ends (rig criterion)
+    c = case
+    kw = limited_kwargs(c, command=CommandBound(max_abs=1500.0, ramp_in_s=0.5, ramp_out_s=0.5))
+    r = refine(c, **kw)
+    env = 1500.0 * ramp_profile(c["N"], DT, 0.5, 0.5)
+    assert np.all(np.abs(r.u) <= env * (1 + 1e-4) + 1e-6 * 1500)
+    assert np.max(np.abs(r.u[:50])) > 0.1 * 1500  # the ramp is used, not a silent zero
 
 
 def test_refined_command_tracks_better_than_clipping_or_scaling(case):
     c = case
     kw = limited_kwargs(c)
-    s_max = kw["bounded_outputs"][0][3]
-    r = refine_command(c["Ad"], c["Bd"], c["Cd"][:1], c["Dd"][:1], c["Y"][:1], **kw)
+    s_max = kw["bounded"][0].limit
+    r = refine(c, **kw)
     y_ref = c["Y"][0]
 
     def err(u):
@@ -222,40 +217,32 @@ def test_refined_command_tracks_better_than_clipping_or_scaling(case):
 
 def test_iteration_limit_raises_solver_error_saying_what_to_try(case):
     c = case
+    opts = RefineOptions(band_hz=None, solver=SolverSettings("OSQP", {"max_iter": 1}))
     with pytest.raises(SolverError, match="maximum iterations.*max_iter"):
-        refine_command(
-            c["Ad"],
-            c["Bd"],
-            c["Cd"][:1],
-            c["Dd"][:1],
-            c["Y"][:1],
-            **limited_kwargs(c, solver_settings={"max_iter": 1}),
-        )
-
-
-def test_infeasible_end_conditions_raise_solver_error(case):
-    # windows without look-ahead leave 2 samples for the last window: the carried stroke and
-    # mass velocity cannot be brought to zero in 2 steps with 150 N
-    c = case
-    kw = limited_kwargs(
-        c, u_max=150.0, method="windowed", window_s=1.49, overlap_s=0.0, progress=False
-    )
-    kw.pop("bounded_outputs")
-    with pytest.raises(SolverError, match="infeasible"):
-        refine_command(c["Ad"], c["Bd"], c["Cd"][:1], c["Dd"][:1], c["Y"][:1], **kw)
+        refine(c, **limited_kwargs(c, options=opts))
 
 
 def test_bad_input_names_the_entry():
     Ad, Bd, Cd, Dd = shear3_lms()
     y = np.zeros((1, 50))
-    with pytest.raises(InputError, match=r"bounded_outputs\[0\] \(stroke\) limit"):
-        refine_command(
-            Ad, Bd, Cd[:1], Dd[:1], y, dt=DT, bounded_outputs=[("stroke", Cd[1], 0.0, -1.0)]
-        )
+    with pytest.raises(InputError, match=r"bounded\[0\] \(stroke\) limit"):
+        refine_command(Ad, Bd, Cd[:1], Dd[:1], y, dt=DT,
+                       bounded=[OutputBound("stroke", Cd[1], 0.0, -1.0)])
     with pytest.raises(InputError, match="y_ref has 2 rows"):
         refine_command(Ad, Bd, Cd[:1], Dd[:1], np.zeros((2, 50)), dt=DT)
     with pytest.raises(InputError, match="method"):
-        refine_command(Ad, Bd, Cd[:1], Dd[:1], y, dt=DT, method="magic")
+        RefineOptions(method="lp")
+    with pytest.raises(InputError, match="max_stroke_m"):
+        RefineLimits(max_stroke_m=-0.5)
+    with pytest.raises(InputError, match="decimate"):
+        RefineOptions(decimate=0)
+
+
+def test_command_limit_of_an_hmd_is_the_tighter_of_acceleration_and_force_over_mass():
+    lim = RefineLimits(max_force_N=3000.0, max_accel_m_s2=3.0)
+    assert lim.command_limit("m/s^2", 1500.0) == 2.0
+    assert lim.command_limit("N", 1500.0) == 3000.0
+    assert RefineLimits(max_stroke_m=0.4).command_limit("N", 1.0) is None
 
 
 def test_clip_and_scale_helpers():

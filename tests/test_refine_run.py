@@ -1,30 +1,54 @@
-"""Refinement of a designed command (refine_run): the demo tower + HMD with limits far below the
-unconstrained command's needs (21 m/s^2, 4.6 m of stroke)."""
+"""Specification of refining a designed run (refine_run, design/refine/limits.py).
+
+Case: the demo tower + HMD (a seeded Kanai-Tajimi record, here 20 s at 0.05 g) whose unrefined
+command needs about 20 m/s^2 and metres of stroke; refined within 5 m/s^2 and 0.15 m.
+"""
+
+import copy
 
 import numpy as np
 import pytest
 
-from shakerdesign.jobs import demo_job, run_job
-from shakerdesign.refine_run import choose_decimation, refine_run
+from shakerdesign.design.refine import band_above, choose_decimation
+from shakerdesign.errors import InputError
+from shakerdesign.jobs import DEMO_JOB, job_from_dict, run_job
+from shakerdesign.refine_run import parse_weights, refine_run
 
 A_MAX, S_MAX = 5.0, 0.15
 
 
+def short_demo():
+    raw = copy.deepcopy(DEMO_JOB)
+    raw["load"]["duration_s"] = 20.0
+    raw.pop("limits")
+    return job_from_dict(raw, where="test")
+
+
 @pytest.fixture(scope="module")
 def runs():
-    run = run_job(demo_job())
-    return run, refine_run(run, {"method": "qp", "max_accel_m_s2": A_MAX, "max_stroke_m": S_MAX})
+    run = run_job(short_demo())
+    spec = {"method": "qp", "max_accel_m_s2": A_MAX, "max_stroke_m": S_MAX}
+    return run, refine_run(run, spec)
 
 
-def test_refined_command_keeps_its_limits_on_the_full_model_and_ends_at_zero(runs):
+def test_refined_command_holds_its_limits_never_over_and_ends_at_rest(runs):
     _, refined = runs
     act = refined.actuator_summary()
-    # the full-rate model checks every sample; 0.05 % is the loop's acceptance, 0.1 % the spec
-    assert act["device_acceleration_peak_m_s2"] <= A_MAX * 1.001
-    assert act["stroke_peak_m"] <= S_MAX * 1.001
+    # never over on the full-rate model, and the limits are used (within 0.1 %)
+    assert 0.999 * A_MAX <= act["device_acceleration_peak_m_s2"] <= A_MAX
+    assert 0.999 * S_MAX <= act["stroke_peak_m"] <= S_MAX
     u = refined.design.command
-    assert abs(u[0]) < 1e-9 * A_MAX and u[-1] == 0.0
-    assert abs(act["stroke_end_m"]) < 1e-3 * S_MAX
+    assert u[0] == 0.0 and u[-1] == 0.0
+    assert abs(act["stroke_end_m"]) <= 1e-3 * S_MAX
+    assert abs(act["stroke_velocity_end_m_s"]) <= 1e-3 * S_MAX * refined.design.fs
+
+
+def test_refined_command_ramps_gently_into_and_out_of_the_record(runs):
+    # under the rig's ramp envelope over the design's ramps (2 s in, 5 s out): no step
+    _, refined = runs
+    rf = refined.refinement
+    assert rf["refined"] is True
+    assert rf["peaks"]["ramp_excess"] <= 1e-6 * A_MAX
 
 
 def test_refined_command_tracks_markedly_better_than_clipping_or_scaling(runs):
@@ -33,26 +57,75 @@ def test_refined_command_tracks_markedly_better_than_clipping_or_scaling(runs):
     after = rf["errors_target_after"][0]
     for name in ("clipped", "scaled"):
         alt = rf["alternatives"][name]["errors_target"][0]
-        # measured: e_f 1.4e-3 vs 6.8e-3 / 6.0e-3, rel_rms 0.17 vs 0.78 / 0.97
         assert after["e_f"] < 0.5 * alt["e_f"]
         assert after["rel_rms"] < 0.5 * alt["rel_rms"]
 
 
-def test_summary_records_the_refinement(runs):
+def test_summary_records_solver_time_iterations_and_memory(runs):
     before, refined = runs
     s = refined.summary()
-    assert s["refined"] is True
     rf = s["refinement"]
-    assert rf["status"] == "solved" and rf["iterations"] > 0 and rf["solve_time_s"] > 0
+    assert s["refined"] is True and rf["status"] == "solved"
+    assert rf["iterations"] > 0 and rf["solve_time_s"] > 0 and rf["peak_memory_mb"] > 0
+    assert rf["decimate"] >= 1 and rf["knots"] > 0 and rf["band_above_knots"] <= 1e-3
     assert rf["limits"]["max_command"] == A_MAX and rf["limits"]["max_stroke_m"] == S_MAX
     assert rf["errors_target_before"][0]["e_f"] == pytest.approx(
         before.errors.get(5, "acceleration")["e_f"])
 
 
-def test_decimation_follows_the_band_of_the_reference():
+def test_a_command_that_already_fits_is_returned_at_once_and_at_rest(runs):
+    # limits far above the needs: no QP, the inverse-TF command with its post-roll corrected
+    run, _ = runs
+    loose = refine_run(run, {"method": "qp", "max_accel_m_s2": 1e12, "max_stroke_m": 1e9})
+    rf = loose.refinement
+    assert rf["refined"] is False and rf["iterations"] == 0 and rf["attempts"] == []
+    act = loose.actuator_summary()
+    assert abs(act["stroke_end_m"]) < 1e-9 and abs(act["stroke_velocity_end_m_s"]) < 1e-9
+    post = int(round(run.design.postroll_s * run.design.fs))
+    assert np.array_equal(loose.design.command[:-post], run.design.command[:-post])
+
+
+def test_weighted_targets_over_floors_and_quantities(runs):
+    # a velocity target and another floor beside the design's 5th-floor acceleration
+    run, _ = runs
+    spec = {"method": "qp", "max_accel_m_s2": A_MAX, "max_stroke_m": S_MAX,
+            "weights": "5:acceleration:1,velocity:5:0.5,3:acceleration:0.25"}
+    refined = refine_run(run, spec)
+    rf = refined.refinement
+    assert rf["weights"] == {"acceleration:5": 1.0, "velocity:5": 0.5, "acceleration:3": 0.25}
+    rows = {(e["quantity"], e["floor"]) for e in rf["errors_target_after"]}
+    assert rows == {("acceleration", 5), ("velocity", 5), ("acceleration", 3)}
+    # every floor is reported in the summary
+    floors = {r["floor"] for r in refined.summary()["errors"]}
+    assert floors == set(run.model.dofs)
+    assert refined.actuator_summary()["stroke_peak_m"] <= S_MAX
+
+
+def test_lp_method_and_weights_on_a_missing_floor_are_refused_in_one_line(runs):
+    run, _ = runs
+    with pytest.raises(InputError, match=r"method = 'lp'.*only 'qp'"):
+        refine_run(run, {"method": "lp", "max_stroke_m": 0.1})
+    with pytest.raises(InputError, match="floor 9 does not exist.*1 ... 5"):
+        refine_run(run, {"method": "qp", "max_stroke_m": 0.1, "weights": "9:2"})
+    with pytest.raises(InputError, match="no limit"):
+        refine_run(run, {"method": "qp"})
+    with pytest.raises(InputError, match="decimate = 40.*power"):
+        refine_run(run, {"method": "qp", "max_stroke_m": 0.1, "decimate": 40})
+
+
+def test_plain_floor_weights_weigh_the_designs_quantity():
+    w = parse_weights("5:2,3:0.5", ["acceleration:5"], [1, 2, 3, 4, 5])
+    assert w == {"acceleration:5": 2.0, "acceleration:3": 0.5}
+    with pytest.raises(InputError, match="expected a number"):
+        parse_weights("5:-1", ["acceleration:5"], [1, 2, 3, 4, 5])
+
+
+def test_decimation_keeps_the_knots_above_the_band_of_the_reference():
     fs = 100.0
     t = np.arange(4000) / fs
-    slow = np.sin(2 * np.pi * 1.0 * t)[None, :]  # 1 Hz: fs/(2*1.25*1) = 40 -> capped at 4
-    fast = np.sin(2 * np.pi * 30.0 * t)[None, :]  # 30 Hz: 100/75 -> 1
+    slow = np.sin(2 * np.pi * 1.0 * t)[None, :]  # 1 Hz: every q <= 4 sees it (12.5 Hz)
+    fast = np.sin(2 * np.pi * 30.0 * t)[None, :]  # 30 Hz: only q = 1 (50 Hz) sees it
     assert choose_decimation(slow, fs) == 4
     assert choose_decimation(fast, fs) == 1
+    assert band_above(fast, fs, 25.0) == pytest.approx(1.0)
+    assert band_above(slow, fs, 25.0) < 1e-20

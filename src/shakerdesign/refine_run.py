@@ -18,6 +18,7 @@ to the same limits) achieve.
 from __future__ import annotations
 
 import copy
+from typing import Any
 
 import numpy as np
 import scipy.fft as sfft
@@ -61,7 +62,7 @@ def parse_weights(text, targets: list[str], dofs) -> dict[str, float]:
     """
     default_q = parse_output(targets[0])[1]
     target_q = {parse_output(t)[0]: parse_output(t)[1] for t in targets}
-    items: list[tuple[str, object]] = []
+    items: list[tuple[str, Any]] = []
     if isinstance(text, dict):
         items = [(str(k), v) for k, v in text.items()]
     else:
@@ -129,7 +130,7 @@ def _reference(run: DesignRun, names: list[str], y_load: np.ndarray) -> np.ndarr
     same construction as the design's own reference."""
     d = run.design
     rows = [d.targets.index(n) for n in names if n in d.targets]
-    if len(rows) == len(names):
+    if len(rows) == len(names) and d.reference is not None:
         return d.reference[rows]
     nfft, n_trial = d.info["nfft"], d.info["n_grid_preroll"]
     n_rec, n_post = d.n_record, int(round(d.postroll_s * d.fs))
@@ -226,7 +227,7 @@ def refine_run(run: DesignRun, spec: dict, progress: Progress | None = None) -> 
                    "max_rate_per_s": lr.limits.get("rate"), "command_unit": d.command_unit},
         "weights": weights,
         **(lr.result.to_dict() if lr.result is not None else {"status": "not needed"}),
-        **{k: v for k, v in lr.to_dict().items() if k != "qp"},
+        **{k: v for k, v in lr.to_dict().items() if k not in ("qp", "limits")},
         "errors_target_before": before, "errors_target_after": _errors(refined, names, y_load),
         "alternatives": alternatives, "log": lines,
     }

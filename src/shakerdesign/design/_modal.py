@@ -176,10 +176,10 @@ def block_diagonalize(A: np.ndarray, cluster_tol: float = 1e-5) -> BlockDiagonal
                 blks.append(np.array([[sg, om], [-om, sg]]))
         # orthonormal columns within each block ([v_r, v_i] can be nearly parallel): with
         # [v_r, v_i] = Q R the block becomes R blk R^-1, still 2x2, and the basis well conditioned
-        for j, c in enumerate(cols):
-            q, rr = np.linalg.qr(c)
-            cols[j] = q
-            blks[j] = rr @ blks[j] @ np.linalg.inv(rr)
+        for jc, col in enumerate(cols):
+            qm, rr = np.linalg.qr(col)
+            cols[jc] = qm
+            blks[jc] = rr @ blks[jc] @ np.linalg.inv(rr)
         R = np.hstack(cols)
         Rinv = np.linalg.inv(R)
         Vs, Ws = V @ R, Rinv @ W
@@ -318,9 +318,8 @@ def truncate(
             dc[i] = (c @ np.linalg.solve(np.eye(k) - blk, b)).real
         H_total = H_blocks.sum(axis=0) + D[:, None]
         # rigid-body blocks are not in H_blocks: add them for the reference gain
-        for i in np.nonzero(~static_ok)[0]:
+        for i in (int(j) for j in np.nonzero(~static_ok)[0]):
             blk, sl = form.blocks[i], form.slices[i]
-            k = blk.shape[0]
             H_total[:, 1:] += Cm[:, sl] @ _resolvent_times(blk, Bm[sl], zs[1:])
         if input_spectrum is None:
             peak = np.max(np.abs(H_total[:, 1:]), axis=1)
@@ -353,8 +352,8 @@ def truncate(
     for i in dropped:
         blk, sl = form.blocks[i], form.slices[i]
         D_eff += (Cm[:, sl] @ np.linalg.solve(np.eye(blk.shape[0]) - blk, Bm[sl])).real
-    idx = np.concatenate([np.arange(form.n)[form.slices[i]] for i in kept]) if kept else []
-    idx = np.asarray(idx, dtype=int)
+    idx = np.asarray(np.concatenate([np.arange(form.n)[form.slices[i]] for i in kept])
+                     if kept else [], dtype=int)
     A_k = sparse_block_matrix([form.blocks[i] for i in kept])
     return TruncatedModel(
         A=A_k,

@@ -181,7 +181,7 @@ def refine_to_limits(
     weights=None,
     u_init=None,
     envelope_s=(0.0, 0.0),
-    options: RefineOptions = RefineOptions(),
+    options: RefineOptions | None = None,
     full=None,
     progress: Callable[[str], None] | None = None,
 ) -> LimitRefinement:
@@ -209,7 +209,8 @@ def refine_to_limits(
         The unrefined (inverse-TF) command: returned if it fits; else the warm start.
     envelope_s : (t1, t2)
         The design's ramps; the command's ramp bounds unless ``limits`` gives ramps.
-    options : RefineOptions
+    options : RefineOptions, optional
+        Default :class:`RefineOptions()`.
     full : DiscretePlant, optional
         ``plant`` discretised at 1/fs (computed if not given).
     progress : callable, optional
@@ -220,6 +221,7 @@ def refine_to_limits(
     LimitRefinement
     """
     t_wall = time.perf_counter()
+    options = RefineOptions() if options is None else options
     say = progress or (lambda msg: None)
     r = np.atleast_2d(np.asarray(reference, dtype=float))
     N = r.shape[1]
@@ -290,9 +292,6 @@ def refine_to_limits(
     attempts: list = []
     result = None
     u = warm_u
-    peaks: dict = {}
-    ratios: dict = {}
-    sig: dict = {}
     for i in range(options.max_solves):
         cmd_bound = CommandBound(
             None if u_max is None else u_max * (1 - AIM_INSIDE / 2),
@@ -305,6 +304,7 @@ def refine_to_limits(
                                 options=options, prepared=prepared, warm=warm, margins=margins)
         prepared, warm = result.prepared, result.warm
         u = np.interp(np.arange(N), knots, result.u)
+        u[0] = 0.0  # the QP's v[0] = 0 holds to the solver's tolerance; the file holds 0
         u[knots[-1]:] = 0.0  # the QP ends at zero on the last knot
         if u_max is not None:
             u = np.clip(u, -u_max, u_max)  # OSQP's eps_abs: at most 1e-5 of the limit
@@ -325,7 +325,7 @@ def refine_to_limits(
         for b in bounded:
             _tighten(margins, b.name, sig[b.name] / b.limit, knots)
     else:
-        worst = max(ratios, key=ratios.get)
+        worst = max(ratios, key=lambda k: ratios[k])
         raise SolverError(f"refinement: the refined command still exceeds the {worst} limit by "
                           f"{100 * (ratios[worst] - 1):.3f} % after {len(attempts)} solves "
                           f"(decimate = {q}); try decimate = 1 or tighter solver eps")

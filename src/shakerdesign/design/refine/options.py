@@ -83,13 +83,10 @@ class RefineLimits:
         For an HMD both a force and an acceleration limit bound the command (force = mass x
         command); the tighter one holds.
         """
-        if command_unit == "m/s^2":
-            cands = [self.max_accel_m_s2]
-            if self.max_force_N is not None:
-                cands.append(self.max_force_N / mass_kg)
-        else:
-            cands = [self.max_force_N]
-        cands = [c for c in cands if c is not None]
+        given = [self.max_accel_m_s2, None if self.max_force_N is None
+                 else self.max_force_N / mass_kg] if command_unit == "m/s^2" \
+            else [self.max_force_N]
+        cands = [float(c) for c in given if c is not None]
         return min(cands) if cands else None
 
     def to_dict(self) -> dict:
@@ -243,6 +240,10 @@ class RefineOptions:
             v = getattr(self, name)
             if not (math.isfinite(float(v)) and float(v) >= 0):
                 raise InputError(f"refine {name} = {v!r}: expected a finite value >= 0")
+        if isinstance(self.max_solves, bool) or not isinstance(self.max_solves, int) \
+                or self.max_solves < 1:
+            raise InputError(f"refine max_solves = {self.max_solves!r}: expected a whole "
+                             "number >= 1")
         if self.decimate != "auto" and (isinstance(self.decimate, bool)
                                         or not isinstance(self.decimate, int)
                                         or self.decimate < 1):

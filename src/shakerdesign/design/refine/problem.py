@@ -24,6 +24,7 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 import scipy.signal as ss
@@ -154,7 +155,7 @@ def _check_plant(Ad, Bd, Cd_track, Dd_track, y_ref):
     return Ad, Bd, C, D, r
 
 
-def _rows(entries: Sequence, n: int, kind: type, what: str):
+def _rows(entries: Sequence[Any], n: int, kind: Any, what: str):
     for i, e in enumerate(entries):
         if not isinstance(e, kind):
             raise InputError(f"refine_command: {what}[{i}] is a {type(e).__name__}; expected "
@@ -196,7 +197,7 @@ def auto_band(r: np.ndarray, w: np.ndarray, dt: float, energy: float = 1 - 1e-4)
     if spec.sum() <= 0:
         return 0.5 / dt
     cum = np.cumsum(spec) / spec.sum()
-    f = freq[min(np.searchsorted(cum, energy), freq.size - 1)]
+    f = float(freq[min(int(np.searchsorted(cum, energy)), freq.size - 1)])
     return float(min(1.5 * f, 0.5 / dt))
 
 
@@ -252,7 +253,7 @@ class PreparedQP:
     u_s: float
     row_w: np.ndarray  # tracking rows' weights (1 / reference RMS)
     ref_energy: float
-    A: object  # scipy.sparse (n_r, n_r): scaled block-diagonal (sparse) or full A (dense)
+    A: Any  # scipy.sparse (n_r, n_r): scaled block-diagonal (sparse) or full A (dense)
     b: np.ndarray
     Cy: np.ndarray
     dy: np.ndarray
@@ -327,7 +328,8 @@ def prepare(Ad, Bd, C, D, r, w, u_s, Cb, Db, Ce, De, limits, dt, u0, options: Re
     Bm = form.Tinv @ B_v
     rows = np.vstack([Cy, Cb_s, Ce])
     drows = np.concatenate([dy, db_s, de_s])
-    band = auto_band(rt, w, dt) if options.band_hz == "auto" else options.band_hz
+    band = auto_band(rt, w, dt) if options.band_hz == "auto" else (
+        None if options.band_hz is None else float(options.band_hz))
     # truncation judged on the outputs' relative RMS error under the warm command's spectrum
     # (against the peak gain, a stroke's 1/w^2 low-frequency gain lets the mid-band err by %)
     spectrum = None
@@ -365,10 +367,10 @@ def refine_command(
     dt: float,
     weights=None,
     u_init=None,
-    command: CommandBound = CommandBound(),
+    command: CommandBound | None = None,
     bounded: Sequence[OutputBound] = (),
     zero_end: Sequence[ZeroEnd] = (),
-    options: RefineOptions = RefineOptions(),
+    options: RefineOptions | None = None,
     prepared: PreparedQP | None = None,
     warm: WarmStart | None = None,
     margins: dict | None = None,
@@ -388,13 +390,14 @@ def refine_command(
         Weight of each tracked output (default all 1).
     u_init : (N,) array_like, optional
         Warm start, normally the inverse-TF command (default zeros).
-    command : CommandBound
-        Bounds on the command itself (amplitude with ramps, rate).
+    command : CommandBound, optional
+        Bounds on the command itself (amplitude with ramps, rate); default none.
     bounded : sequence of OutputBound
         ``|c x + d u| <= limit`` at every sample (stroke, stroke velocity, ...).
     zero_end : sequence of ZeroEnd
         Outputs that must be zero at the last sample; ``u[0] = u[N-1] = 0`` always holds.
-    options : RefineOptions
+    options : RefineOptions, optional
+        Default :class:`RefineOptions()`.
     prepared : PreparedQP, optional
         The model of a previous solve of the same plant, bounds and weights (skips the modal
         transform; with the same bounds OSQP also keeps its factorisation).
@@ -416,6 +419,8 @@ def refine_command(
         The solver did not return an optimal solution (infeasible, inaccurate, iteration limit).
     """
     t_start = time.perf_counter()
+    command = CommandBound() if command is None else command
+    options = RefineOptions() if options is None else options
     Ad, Bd, C, D, r = _check_plant(Ad, Bd, Cd_track, Dd_track, y_ref)
     n, p, N = Ad.shape[0], C.shape[0], r.shape[1]
     if not dt > 0:

@@ -95,6 +95,7 @@ def rest_correction(plant, command, n_post: int,
     before = {nm: float(y[r, -1]) for nm, r in zip(outputs, rows, strict=True)}
     G = end_gains(plant, outputs, n_post)
     win = np.sin(np.pi * np.arange(n_post) / (n_post - 1)) ** 2
+    win[0] = win[-1] = 0.0  # exactly: the corrected command joins and ends without a step
     GW = G * win[None, :] ** 2
     y_end = np.array([before[nm] for nm in outputs])
     delta = GW.T @ np.linalg.solve(GW @ G.T, -y_end)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -50,7 +51,7 @@ class WarmStart:
     data: QPData
     x: np.ndarray
     y: np.ndarray | None
-    solver_obj: object = None
+    solver_obj: Any = None
 
     def same_matrices(self, data: QPData) -> bool:
         return (self.solver_obj is not None and _same(self.data.P, data.P)
@@ -125,6 +126,7 @@ def _solve_osqp(data: QPData, settings: SolverSettings, x0, warm: WarmStart | No
 
     t0 = time.perf_counter()
     reused = warm is not None and warm.same_matrices(data)
+    solver_obj: Any
     if reused:
         assert warm is not None
         solver_obj = warm.solver_obj
