@@ -1,78 +1,144 @@
 """Benchmark of the QP refinement as users run it (``--refine qp``), not a test.
 
-1. The full 900 s benchmark76 record at 10 Hz, LMS 500 t, F_max 300 kN, S_max 0.5 m: wall time of
-   the refinement (all solves, full-model checks and the clipped/scaled alternatives), OSQP time,
-   iterations, peak memory (ru_maxrss), limits reached and e_f against clipping and scaling.
-2. A short record (120 s) refined with the sparse state-space QP (OSQP) and with the dense
-   impulse-response QP on the same knots, in the same run: time ratio and command difference.
-   The dense QP is solved with CLARABEL: OSQP does not converge on it within 20 000 iterations
-   (measured), so it is the dense formulation with a solver that can take it.
+Three cases at the rig profiles of the shipped cases, each refined by this package and by the
+implementation it replaced (``design/refine.py`` + ``refine_run.py`` at BASELINE_COMMIT, read
+from git into a temporary module), in the same run, with the ratios printed:
 
-    PYTHONPATH=src .venv/bin/python benchmarks/bench_refine_run.py
+1. benchmark76, LMS 500 t on floor 76, the 900 s record at 10 Hz, within 450 kN / 0.55 m;
+2. benchmark76, ATMD, within 660 kN / 1.3 m;
+3. tower5, the 1.5 t HMD on floor 5, El Centro at 0.05 g (cli/tower5-elcentro-hmd.toml),
+   within 0.4 m of stroke and 3 m/s^2 of HMD acceleration.
+
+Per case: wall and CPU time of the whole refinement (all solves, the full-rate checks and the
+clipped/scaled alternatives), solver time and iterations, the process's peak memory, the
+peaks against the limits, the stroke at the end, and e_f / rel_rms of the refined, clipped
+and scaled commands. The machine may be shared: CPU time is the steadier figure.
+
+    PYTHONPATH=src SHAKERDESIGN_DATA=... .venv/bin/python benchmarks/bench_refine_run.py
 """
 
 from __future__ import annotations
 
+import importlib.util
 import resource
+import subprocess
 import sys
 import time
-
-import numpy as np
+import types
+from pathlib import Path
 
 from shakerdesign.benchmark76.case import build_case, run_case
 from shakerdesign.data_path import data_file
 from shakerdesign.pipeline import Progress
 from shakerdesign.refine_run import refine_run
 
-F_MAX, S_MAX = 300e3, 0.5
+ROOT = Path(__file__).resolve().parents[1]
+BASELINE_COMMIT = "33f8376"
 
 
 def peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
-def refine(run, **extra):
-    spec = {"method": "qp", "max_force_N": F_MAX, "max_stroke_m": S_MAX, **extra}
-    t0 = time.perf_counter()
-    refined = refine_run(run, spec, Progress(quiet=True))
-    return refined, time.perf_counter() - t0
+def load_baseline():
+    """The refine_run of BASELINE_COMMIT as a module (None if git cannot give it)."""
+
+    def show(path: str) -> str | None:
+        try:
+            return subprocess.run(["git", "-C", str(ROOT), "show", f"{BASELINE_COMMIT}:{path}"],
+                                  capture_output=True, text=True, check=True).stdout
+        except (OSError, subprocess.CalledProcessError):
+            return None
+
+    refine_src = show("src/shakerdesign/design/refine.py")
+    run_src = show("src/shakerdesign/refine_run.py")
+    if refine_src is None or run_src is None:
+        return None
+    refine_mod = types.ModuleType("baseline_refine")
+    sys.modules["baseline_refine"] = refine_mod  # before exec: its dataclasses look it up
+    exec(compile(refine_src, "baseline/design/refine.py", "exec"), refine_mod.__dict__)
+    run_src = (run_src.replace("from .design.refine import", "from baseline_refine import")
+               .replace("from .errors import", "from shakerdesign.errors import")
+               .replace("from .pipeline import", "from shakerdesign.pipeline import")
+               .replace("from .plant import", "from shakerdesign.plant import"))
+    spec = importlib.util.spec_from_loader("baseline_refine_run", loader=None)
+    assert spec is not None
+    run_mod = importlib.util.module_from_spec(spec)
+    sys.modules["baseline_refine_run"] = run_mod
+    exec(compile(run_src, "baseline/refine_run.py", "exec"), run_mod.__dict__)
+    return run_mod
+
+
+def timed(fn, run, spec):
+    t0, c0 = time.perf_counter(), time.process_time()
+    out = fn(run, spec, Progress(quiet=True))
+    return out, time.perf_counter() - t0, time.process_time() - c0
+
+
+def target_error(rf: dict, key: str = "errors_target_after") -> dict:
+    return rf[key][0]
+
+
+def report(name, run, spec, limits, baseline) -> None:
+    ours, wall, cpu = timed(refine_run, run, spec)
+    rss = peak_rss_mb()
+    rf = ours.refinement
+    act = ours.actuator_summary()
+    print(f"== {name}: {run.design.command.size} samples at {run.design.fs:g} Hz")
+    print(f"   ours: wall {wall:.2f} s, CPU {cpu:.2f} s; {len(rf['attempts'])} solves "
+          f"({', '.join(a['solver'] for a in rf['attempts'])}), {rf['iterations']} iterations, "
+          f"solver {rf['solve_time_s']:.2f} s; knots every {rf['decimate']} samples "
+          f"({rf['knots']}), {rf['n_states_used']}/{rf['n_states_full']} states; "
+          f"peak memory {rss:.0f} MB")
+    for key, (peak_key, unit) in limits.items():
+        lim = spec[key]
+        print(f"   {key}: peak {act[peak_key]:.6g} {unit} = {act[peak_key] / lim:.5f} x limit")
+    s_lim = spec["max_stroke_m"]
+    print(f"   stroke at the end {act['stroke_end_m']:.2e} m = "
+          f"{abs(act['stroke_end_m']) / s_lim:.1e} x limit; velocity at the end "
+          f"{act['stroke_velocity_end_m_s']:.2e} m/s")
+    rows = [("refined", target_error(rf))]
+    rows += [(k, v["errors_target"][0]) for k, v in rf["alternatives"].items()]
+    print("   command    e_f       rel_rms")
+    for label, e in rows:
+        print(f"   {label:9s}  {e['e_f']:.5f}   {e['rel_rms']:.4f}")
+    if baseline is None:
+        print("   baseline: not available (git cannot show BASELINE_COMMIT)")
+        return
+    try:
+        base, b_wall, b_cpu = timed(baseline.refine_run, run, spec)
+    except Exception as exc:  # the old implementation may fail where ours does not
+        print(f"   baseline: failed ({type(exc).__name__}: {exc})")
+        return
+    be = target_error(base.refinement)
+    print(f"   baseline: wall {b_wall:.2f} s, CPU {b_cpu:.2f} s, e_f {be['e_f']:.5f}; "
+          f"ratio baseline/ours: wall {b_wall / wall:.2f}x, CPU {b_cpu / cpu:.2f}x")
 
 
 def main() -> int:
-    if not data_file("benchmark76", "76dof_MKC_matrix.mat").exists():
-        print("benchmark76 matrices not found (set SHAKERDESIGN_DATA); nothing to time")
-        return 0
-    case = build_case(exciter="lms", duration_s=900.0, fs=10.0, seed=0)
-    run = run_case(case, "75:acceleration", bands="auto", envelope_s=(100.0, 100.0))
-    rss0 = peak_rss_mb()
-    refined, wall = refine(run)
-    rf = refined.refinement
-    act = refined.actuator_summary()
-    print(f"== full record: {run.design.command.size} samples at 10 Hz (900 s + pre/post-roll)")
-    print(f"   refine wall {wall:.1f} s, OSQP {rf['solve_time_s']:.1f} s over "
-          f"{len(rf['attempts'])} solves, {rf['iterations']} iterations, knots every "
-          f"{rf['decimate']} samples, {rf['n_states_used']}/{rf['n_states_full']} states")
-    print(f"   peak memory {peak_rss_mb():.0f} MB (before the refinement {rss0:.0f} MB)")
-    print(f"   force peak {act['force_peak_N'] / 1e3:.3f} kN (limit 300), stroke peak "
-          f"{act['stroke_peak_m']:.5f} m (limit 0.5), end stroke {act['stroke_end_m']:.1e} m")
-    print("   command    e_f(75)   rel_rms(75)")
-    rows = [("refined", rf["errors_target_after"][0])]
-    rows += [(k, v["errors_target"][0]) for k, v in rf["alternatives"].items()]
-    for name, e in rows:
-        print(f"   {name:9s}  {e['e_f']:.5f}   {e['rel_rms']:.4f}")
+    baseline = load_baseline()
+    if data_file("benchmark76", "76dof_MKC_matrix.mat").exists():
+        for exciter, f_max, s_max in (("lms", 450e3, 0.55), ("atmd", 660e3, 1.3)):
+            case = build_case(exciter=exciter, duration_s=900.0, fs=10.0, seed=0)
+            run = run_case(case, "75:acceleration", bands="auto", envelope_s=(100.0, 100.0))
+            spec = {"method": "qp", "max_force_N": f_max, "max_stroke_m": s_max}
+            report(f"benchmark76 {exciter.upper()} within {f_max / 1e3:g} kN / {s_max:g} m", run,
+                   spec, {"max_force_N": ("force_peak_N", "N"),
+                          "max_stroke_m": ("stroke_peak_m", "m")}, baseline)
+    else:
+        print("benchmark76 matrices not found (set SHAKERDESIGN_DATA); skipped")
+    if data_file("ground_motions", "elcentro_1940_ns.txt").exists():
+        from shakerdesign.jobs import load_job, run_job
 
-    short = run_case(build_case(exciter="lms", duration_s=120.0, fs=10.0, seed=0),
-                     "75:acceleration", bands="auto", envelope_s=(20.0, 20.0))
-    sparse, t_sparse = refine(short, method_qp="sparse")
-    dense, t_dense = refine(short, method_qp="dense", solver="CLARABEL")
-    diff = np.max(np.abs(sparse.design.command - dense.design.command)) / F_MAX
-    print(f"== short record: {short.design.command.size} samples, knots every "
-          f"{sparse.refinement['decimate']}")
-    for name, r, t in (("sparse OSQP", sparse, t_sparse), ("dense CLARABEL", dense, t_dense)):
-        e = r.refinement["errors_target_after"][0]
-        print(f"   {name:15s} {t:6.2f} s  e_f {e['e_f']:.5f}  rel_rms {e['rel_rms']:.4f}")
-    print(f"   dense/sparse time {t_dense / t_sparse:.1f}x, max |u_sparse - u_dense| / F_max = "
-          f"{diff:.1e}")
+        job = load_job(ROOT / "cli" / "tower5-elcentro-hmd.toml")
+        job.limits = None
+        run = run_job(job)
+        spec = {"method": "qp", "max_accel_m_s2": 3.0, "max_stroke_m": 0.4}
+        report("tower5 HMD, El Centro 0.05 g, within 0.4 m / 3 m/s^2", run, spec,
+               {"max_accel_m_s2": ("device_acceleration_peak_m_s2", "m/s^2"),
+                "max_stroke_m": ("stroke_peak_m", "m")}, baseline)
+    else:
+        print("El Centro record not found (set SHAKERDESIGN_DATA); skipped")
     return 0
 
 

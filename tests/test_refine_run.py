@@ -129,3 +129,21 @@ def test_decimation_keeps_the_knots_above_the_band_of_the_reference():
     assert choose_decimation(fast, fs) == 1
     assert band_above(fast, fs, 25.0) == pytest.approx(1.0)
     assert band_above(slow, fs, 25.0) < 1e-20
+
+
+def test_a_frontier_step_reuses_the_previous_solve(runs):
+    # the same plant and limits at 0.8 x the record: the truncated modal model is reused (no
+    # second modal transform) and the limits hold
+    from shakerdesign.design.refine import RefineLimits, refine_to_limits
+
+    run, refined = runs
+    d = run.design
+    plant = run.exciter.couple(run.model)
+    lim = RefineLimits(max_accel_m_s2=A_MAX, max_stroke_m=S_MAX)
+    kw = dict(command_unit="m/s^2", device_mass_kg=1500.0, envelope_s=d.envelope_s,
+              full=run.exciter_plant)
+    first = refined.extra["_refinement"]
+    second = refine_to_limits(plant, d.fs, 0.8 * d.reference, d.targets, lim,
+                              u_init=0.8 * d.command, previous=first, **kw)
+    assert second.refined and second.result.prepared is first.result.prepared
+    assert second.peaks["stroke"] <= S_MAX and second.peaks["command"] <= A_MAX

@@ -184,6 +184,7 @@ def refine_to_limits(
     options: RefineOptions | None = None,
     full=None,
     progress: Callable[[str], None] | None = None,
+    previous: LimitRefinement | None = None,
 ) -> LimitRefinement:
     """A command for ``plant`` tracking ``reference`` within ``limits`` (see the module doc).
 
@@ -215,6 +216,10 @@ def refine_to_limits(
         ``plant`` discretised at 1/fs (computed if not given).
     progress : callable, optional
         Called with one line per step.
+    previous : LimitRefinement, optional
+        A refinement of the same plant within the same limits (another record scale of a
+        frontier): its model is reused and its solution warm-starts the first solve, and OSQP
+        keeps its factorisation (only the reference, i.e. the residual rows' bounds, changes).
 
     Returns
     -------
@@ -289,6 +294,9 @@ def refine_to_limits(
                 ZeroEnd("stroke_velocity", coarse.Cd[vr], coarse.Dd[vr, 0])]
     margins: dict = {}
     prepared = warm = None
+    if previous is not None and previous.result is not None and previous.decimate == q \
+            and previous.knots == knots.size:
+        prepared, warm = previous.result.prepared, previous.result.warm
     attempts: list = []
     result = None
     u = warm_u

@@ -158,9 +158,8 @@ class SolverSettings:
     Attributes
     ----------
     solver : {"auto", "OSQP", "CLARABEL"}
-        "auto": CLARABEL (interior point) for a cold solve, OSQP (ADMM, warm start and
-        factorisation reuse) for every solve that follows one of the same size; or always the
-        one named.
+        "auto": CLARABEL (interior point), OSQP should it fail; "OSQP": ADMM with warm start
+        and factorisation reuse across solves (see :func:`.solver.solve` for when it pays).
     osqp : dict
         Overrides of :data:`OSQP_DEFAULTS` (``polish`` is read as ``polishing``).
     objective_weight : float, optional

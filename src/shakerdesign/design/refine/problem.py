@@ -267,6 +267,7 @@ class PreparedQP:
     method: str
     freq_weight: tuple | None
     full: tuple  # (A_use, B_v, rows (track+bounded, scaled), d) for the truncation check
+    signature: tuple = ()  # what it was built for: sizes, limits, weights (reuse check)
 
     def reference(self, r: np.ndarray) -> np.ndarray:
         """The scaled (and frequency-weighted) reference rows of the QP."""
@@ -438,6 +439,10 @@ def refine_command(
     e_names, Ce, De = _rows(zero_end, n, ZeroEnd, "zero_end")
     b_lims = np.array([float(b.limit) for b in bounded])
 
+    signature = (n, p, tuple(b_lims), tuple(w), len(e_names), command.max_abs, options.method,
+                 options.freq_weight is None)
+    if prepared is not None and prepared.signature != signature:
+        prepared, warm = None, None  # built for another plant, limits or weights
     if prepared is None:
         if command.max_abs is not None:
             u_s = float(command.max_abs)
@@ -445,7 +450,8 @@ def refine_command(
             u_s = float(np.max(np.abs(u0)))
         else:
             u_s = _command_scale(Ad, Bd, C, D, r, w)
-        prepared = prepare(Ad, Bd, C, D, r, w, u_s, Cb, Db, Ce, De, b_lims, dt, u0, options)
+        prepared = replace(prepare(Ad, Bd, C, D, r, w, u_s, Cb, Db, Ce, De, b_lims, dt, u0,
+                                   options), signature=signature)
     m = prepared
     u_s = m.u_s
     r_s = m.reference(r)

@@ -78,13 +78,14 @@ def solve(data: QPData, settings: SolverSettings, x0: np.ndarray | None = None,
           warm: WarmStart | None = None) -> tuple[np.ndarray, SolveInfo, WarmStart]:
     """Solve ``data``; ``x0`` is a primal warm start, ``warm`` a previous solve to reuse.
 
-    ``settings.solver == "auto"``: a problem with a previous solve of the same size first goes
-    to OSQP, warm-started from that solve's primal and dual solution and reusing its
-    factorisation where P and A are unchanged, for at most :data:`WARM_ITER` iterations; a
-    cold problem, or one the warm OSQP does not finish, goes to CLARABEL (an interior point
-    method: some 20 iterations whatever the conditioning, where OSQP's ADMM needs thousands on
-    a lightly damped building: 3 300 on the benchmark LMS); should CLARABEL fail numerically,
-    OSQP solves it cold.
+    ``settings.solver == "auto"``: CLARABEL (an interior point method: some 20 iterations
+    whatever the conditioning), and OSQP if CLARABEL fails numerically. Measured on the shipped
+    cases, OSQP's ADMM needs thousands of iterations on a lightly damped building (3 300 on the
+    benchmark LMS's first solve, 6x CLARABEL's CPU time), and warm starts do not save it: a
+    re-solve with a bound tightened at a few knots took 275-1 750 iterations, a frontier step
+    to 0.8 x the record did not converge in 20 000. ``"OSQP"`` keeps the warm start and the
+    factorisation reuse for problems where they pay (small or well-damped plants).
+    ``"CLARABEL"`` / ``"OSQP"`` force one solver.
 
     Raises :class:`SolverError` with the solver's status and what to try when it does not
     return an optimal solution.
@@ -93,36 +94,21 @@ def solve(data: QPData, settings: SolverSettings, x0: np.ndarray | None = None,
     same_size = warm is not None and warm.x.size == data.q.size and (
         warm.y is None or warm.y.size == data.l.size)
     if kind == "auto":
-        if same_size:
-            # a warm OSQP solve gets WARM_ITER iterations; if it needs more, the interior
-            # point method is the faster way (measured: 50-500 warm iterations after a
-            # bound change at a few knots, up to 1 750 on the benchmark LMS)
-            try:
-                return _solve_osqp(data, settings, x0, warm, max_iter=WARM_ITER)
-            except SolverError:
-                pass
         try:
             return _solve_clarabel(data)
         except SolverError:
-            return _solve_osqp(data, settings, x0, None)
+            return _solve_osqp(data, settings, x0, warm)
     if kind == "CLARABEL":
         return _solve_clarabel(data)
     return _solve_osqp(data, settings, x0, warm)
 
 
-#: Iterations a warm-started OSQP re-solve gets under solver "auto" before CLARABEL takes over.
-WARM_ITER = 400
-
-
-def _solve_osqp(data: QPData, settings: SolverSettings, x0, warm: WarmStart | None,
-                max_iter: int | None = None):
+def _solve_osqp(data: QPData, settings: SolverSettings, x0, warm: WarmStart | None):
     import osqp
 
     same_size = warm is not None and warm.x.size == data.q.size and (
         warm.y is None or warm.y.size == data.l.size)
     osqp_settings = settings.osqp_settings()
-    if max_iter is not None:
-        osqp_settings["max_iter"] = max_iter
 
     t0 = time.perf_counter()
     reused = warm is not None and warm.same_matrices(data)
@@ -130,7 +116,6 @@ def _solve_osqp(data: QPData, settings: SolverSettings, x0, warm: WarmStart | No
     if reused:
         assert warm is not None
         solver_obj = warm.solver_obj
-        solver_obj.update_settings(max_iter=osqp_settings["max_iter"])
         solver_obj.update(q=data.q, l=data.l, u=data.u)
         solver_obj.warm_start(x=warm.x if x0 is None else x0, y=warm.y)
     else:
