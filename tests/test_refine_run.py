@@ -147,3 +147,11 @@ def test_a_frontier_step_reuses_the_previous_solve(runs):
                               u_init=0.8 * d.command, previous=first, **kw)
     assert second.refined and second.result.prepared is first.result.prepared
     assert second.peaks["stroke"] <= S_MAX and second.peaks["command"] <= A_MAX
+
+
+def test_refinement_figure_is_written(runs, tmp_path):
+    from shakerdesign.design.refine.figure import plot_refinement
+
+    before, refined = runs
+    out = plot_refinement(before, refined, tmp_path / "refinement.png")
+    assert out.exists() and out.stat().st_size > 10_000

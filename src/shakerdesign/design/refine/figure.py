@@ -1,0 +1,69 @@
+"""The figure a person checks a refinement with: target vs refined response (with the
+difference), and the command and stroke against their limits over the whole command."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def plot_refinement(before, refined, path, *, target: str | None = None) -> Path:
+    """Write a three-panel PNG of a refinement and return its path.
+
+    Parameters
+    ----------
+    before, refined : DesignRun
+        The run before refinement (its load response is the target) and after.
+    path : str or Path
+        Output PNG.
+    target : str, optional
+        The output drawn in the first panel (default the design's first target).
+
+    Returns
+    -------
+    Path
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ...plant import parse_output
+
+    d = refined.design
+    name = target or d.targets[0]
+    floor, quantity = parse_output(name)
+    row = refined.floor_outputs.index(f"{quantity}:{floor}")
+    unit = {"acceleration": "m/s²", "velocity": "m/s", "displacement": "m"}[quantity]
+    t_rec = np.arange(d.n_record) / d.fs
+    t_cmd = np.arange(d.command.size) / d.fs - d.preroll_s
+    rf = refined.refinement or {}
+    limits = rf.get("limits", {})
+    fig, axes = plt.subplots(3, 1, figsize=(10, 8), sharex=True, constrained_layout=True)
+    target_y = refined.response_load[row]
+    achieved = refined.response_command[row]
+    axes[0].plot(t_rec, target_y, lw=0.8, label="target (full load)")
+    axes[0].plot(t_rec, achieved, lw=0.8, label="refined command")
+    axes[0].plot(t_rec, achieved - target_y, lw=0.8, label="difference")
+    axes[0].set_ylabel(f"{quantity}, floor {floor} ({unit})")
+    axes[0].legend(loc="upper right", fontsize=8)
+    cu = d.command_unit
+    axes[1].plot(t_cmd, before.design.command, lw=0.6, color="0.6", label="unrefined")
+    axes[1].plot(t_cmd, d.command, lw=0.8, label="refined")
+    stroke_before = before.device["stroke"]
+    axes[2].plot(t_cmd, stroke_before, lw=0.6, color="0.6", label="unrefined")
+    axes[2].plot(t_cmd, refined.device["stroke"], lw=0.8, label="refined")
+    for ax, lim in ((axes[1], limits.get("max_command")), (axes[2], limits.get("max_stroke_m"))):
+        if lim:
+            ax.axhline(lim, color="r", lw=0.8, ls="--", label="limit")
+            ax.axhline(-lim, color="r", lw=0.8, ls="--")
+            ax.set_ylim(-1.5 * lim, 1.5 * lim)  # the unrefined command may be far beyond
+        ax.legend(loc="upper right", fontsize=8)
+    axes[1].set_ylabel(f"command ({cu})")
+    axes[2].set_ylabel("stroke (m)")
+    axes[2].set_xlabel("time (s)")
+    out = Path(path)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
