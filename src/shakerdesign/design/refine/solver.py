@@ -91,8 +91,6 @@ def solve(data: QPData, settings: SolverSettings, x0: np.ndarray | None = None,
     return an optimal solution.
     """
     kind = settings.solver
-    same_size = warm is not None and warm.x.size == data.q.size and (
-        warm.y is None or warm.y.size == data.l.size)
     if kind == "auto":
         try:
             return _solve_clarabel(data)
