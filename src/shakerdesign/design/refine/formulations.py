@@ -62,7 +62,7 @@ def _csc32(M) -> sp.csc_matrix:
 
 
 def sparse_qp(A_m, b_m, Cy, dy, r, Cb, db, Ce, de, *, vb, dv_max, bounds_lo, bounds_hi,
-              reg_u: float, reg_rate: float, weight: float) -> QPData:
+              reg_u: float, reg_rate: float, weight: float, between=None) -> QPData:
     """OSQP data of the sparse formulation (see the module docstring).
 
     Parameters
@@ -83,6 +83,9 @@ def sparse_qp(A_m, b_m, Cy, dy, r, Cb, db, Ce, de, *, vb, dv_max, bounds_lo, bou
         Lower and upper bounds of the bounded rows (normally -1 and 1).
     reg_u, reg_rate, weight : float
         Regularisation and objective weight.
+    between : (Cbr, dbr, counts, h), optional
+        Derivative rows of the bounded outputs, how many points inside each interval to bound
+        on their cubic Hermite interpolant (0: none), and the step h, s.
 
     Returns
     -------
@@ -133,6 +136,26 @@ def sparse_qp(A_m, b_m, Cy, dy, r, Cb, db, Ce, de, *, vb, dv_max, bounds_lo, bou
         hi.append(bounds_hi[j])
         rows_bounded.append(slice(start, start + L))
         start += L
+    if between is not None and L > 1:
+        Cbr, dbr, counts, h = between
+        S0 = sp.hstack([sp.identity(L - 1), sp.csr_matrix((L - 1, 1))])
+        S1 = sp.hstack([sp.csr_matrix((L - 1, 1)), sp.identity(L - 1)])
+        for j, count in enumerate(counts):
+            if not count:
+                continue
+            val = np.concatenate([Cb[j], [db[j]], np.zeros(p)])
+            der = h * np.concatenate([Cbr[j], [dbr[j]], np.zeros(p)])
+            lo_i = np.maximum(bounds_lo[j][:-1], bounds_lo[j][1:])
+            hi_i = np.minimum(bounds_hi[j][:-1], bounds_hi[j][1:])
+            for i in range(1, count + 1):
+                t = i / (count + 1)
+                h00, h10 = 2 * t**3 - 3 * t**2 + 1, t**3 - 2 * t**2 + t
+                h01, h11 = -2 * t**3 + 3 * t**2, t**3 - t**2
+                blocks.append(sp.kron(S0, sp.csr_matrix((h00 * val + h10 * der)[None, :]))
+                              + sp.kron(S1, sp.csr_matrix((h01 * val + h11 * der)[None, :])))
+                lo.append(lo_i)
+                hi.append(hi_i)
+                start += L - 1
     if Ce.shape[0]:
         last = sp.csr_matrix(([1.0], ([0], [L - 1])), shape=(1, L))
         blocks.append(sp.kron(last, sp.csr_matrix(np.hstack([Ce, de[:, None],

@@ -34,9 +34,13 @@ from .rest import RestCorrection, rest_correction
 KNOT_BAND_TOL = 1e-3
 #: The QP aims this far inside every limit (in units of the limit) when it tightens a bound.
 AIM_INSIDE = 2e-4
+#: The first solve's bounds on outputs sit this far inside their limits (in units of them):
+#: what the truncation and the Hermite interpolation between knots typically miss (measured
+#: on benchmark76: 1.8e-4), so that one solve usually suffices.
+FIRST_INSIDE = 5e-4
 #: Knots whose neighbourhood comes this close to a limit (in units of it) get the between-knot
 #: margin.
-NEAR = 0.05
+NEAR = 1.0
 
 
 def band_above(reference: np.ndarray, fs: float, f_hz: float, weights=None) -> float:
@@ -286,13 +290,17 @@ def refine_to_limits(
     sr, vr = coarse.rows(["stroke", "stroke_velocity"])
     bounded = []
     if limits.max_stroke_m is not None:
-        bounded.append(OutputBound("stroke", coarse.Cd[sr], coarse.Dd[sr, 0], limits.max_stroke_m))
+        # between the knots too: the stroke's Hermite interpolant through its velocity
+        bounded.append(OutputBound("stroke", coarse.Cd[sr], coarse.Dd[sr, 0], limits.max_stroke_m,
+                                   c_rate=coarse.Cd[vr], d_rate=coarse.Dd[vr, 0],
+                                   between=q - 1))
     if limits.max_velocity_m_s is not None:
         bounded.append(OutputBound("stroke_velocity", coarse.Cd[vr], coarse.Dd[vr, 0],
                                    limits.max_velocity_m_s))
     zero_end = [ZeroEnd("stroke", coarse.Cd[sr], coarse.Dd[sr, 0]),
                 ZeroEnd("stroke_velocity", coarse.Cd[vr], coarse.Dd[vr, 0])]
-    margins: dict = {}
+    margins: dict = {b.name: (np.full(knots.size, FIRST_INSIDE), np.full(knots.size, FIRST_INSIDE))
+               for b in bounded}
     prepared = warm = None
     if previous is not None and previous.result is not None and previous.decimate == q \
             and previous.knots == knots.size:

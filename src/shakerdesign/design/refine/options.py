@@ -118,12 +118,23 @@ class CommandBound:
 
 @dataclass(frozen=True)
 class OutputBound:
-    """``|c @ x[k] + d * u[k]| <= limit`` at every sample (e.g. stroke <= S_max)."""
+    """``|c @ x[k] + d * u[k]| <= limit`` at every sample (e.g. stroke <= S_max).
+
+    With ``c_rate, d_rate`` (the output's time derivative, e.g. the stroke velocity for the
+    stroke) and ``between > 0``, the bound also holds at ``between`` equally spaced points
+    inside every interval, on the cubic Hermite interpolant of the output through its values
+    and derivatives at the two ends: a sampled signal peaks between its samples (a sinusoid of
+    period T sampled every h up to 1 - cos(pi h / T) higher: 2 % for the benchmark's 6 s
+    stroke on 0.4 s knots), and the Hermite cubic follows it to O((h / T)^4).
+    """
 
     name: str
     c: np.ndarray
     d: float
     limit: float
+    c_rate: np.ndarray | None = None
+    d_rate: float = 0.0
+    between: int = 0
 
 
 @dataclass(frozen=True)

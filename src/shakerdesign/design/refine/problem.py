@@ -259,6 +259,8 @@ class PreparedQP:
     dy: np.ndarray
     Cb: np.ndarray
     db: np.ndarray
+    Cbr: np.ndarray  # derivative rows of the bounded outputs (zeros where none)
+    dbr: np.ndarray
     Ce: np.ndarray
     de: np.ndarray
     band_hz: float | None
@@ -276,7 +278,8 @@ class PreparedQP:
         return self.row_w[:, None] * r
 
 
-def prepare(Ad, Bd, C, D, r, w, u_s, Cb, Db, Ce, De, limits, dt, u0, options: RefineOptions):
+def prepare(Ad, Bd, C, D, r, w, u_s, Cb, Db, Cbr, Dbr, Ce, De, limits, dt, u0,
+            options: RefineOptions):
     """Scale, block-diagonalise and truncate (see :class:`PreparedQP`).
 
     Parameters
@@ -287,8 +290,8 @@ def prepare(Ad, Bd, C, D, r, w, u_s, Cb, Db, Ce, De, limits, dt, u0, options: Re
         References; ``w`` (p,) their weights.
     u_s : float
         Command scale.
-    Cb, Db, Ce, De : ndarray
-        Bounded rows (with ``limits``, their bounds) and zero-end rows.
+    Cb, Db, Cbr, Dbr, Ce, De : ndarray
+        Bounded rows (with ``limits``, their bounds), their derivative rows, and zero-end rows.
     dt : float
         Sample time, s.
     u0 : (N,) ndarray
@@ -305,6 +308,7 @@ def prepare(Ad, Bd, C, D, r, w, u_s, Cb, Db, Ce, De, limits, dt, u0, options: Re
         A_use, B_use, Ct, Dt = frequency_weighted(Ad, Bd, C, D, options.freq_weight)
         pad = A_use.shape[0] - n
         Cb = np.hstack([Cb, np.zeros((Cb.shape[0], pad))])
+        Cbr = np.hstack([Cbr, np.zeros((Cbr.shape[0], pad))])
         Ce = np.hstack([Ce, np.zeros((Ce.shape[0], pad))])
         rt = ss.lfilter(*options.freq_weight, r, axis=1)
     else:
@@ -319,16 +323,18 @@ def prepare(Ad, Bd, C, D, r, w, u_s, Cb, Db, Ce, De, limits, dt, u0, options: Re
     Cy, dy = row_w[:, None] * Ct, row_w * Dt * u_s
     inv_lim = 1.0 / limits if limits.size else np.zeros(0)
     Cb_s, db_s = inv_lim[:, None] * Cb, inv_lim * Db * u_s
+    Cbr_s, dbr_s = inv_lim[:, None] * Cbr, inv_lim * Dbr * u_s
     de_s = De * u_s
     p, nb = Cy.shape[0], Cb_s.shape[0]
     full = (A_use, B_v, np.vstack([Cy, Cb_s]), np.concatenate([dy, db_s]))
     if options.method == "dense":
-        return PreparedQP(u_s, row_w, ref_energy, A_use, B_v, Cy, dy, Cb_s, db_s, Ce, de_s,
+        return PreparedQP(u_s, row_w, ref_energy, A_use, B_v, Cy, dy, Cb_s, db_s, Cbr_s, dbr_s,
+                          Ce, de_s,
                           None, 0.0, A_use.shape[0], "dense", options.freq_weight, full)
     form = block_diagonalize(A_use)
     Bm = form.Tinv @ B_v
-    rows = np.vstack([Cy, Cb_s, Ce])
-    drows = np.concatenate([dy, db_s, de_s])
+    rows = np.vstack([Cy, Cb_s, Ce, Cbr_s])
+    drows = np.concatenate([dy, db_s, de_s, dbr_s])
     band = auto_band(rt, w, dt) if options.band_hz == "auto" else (
         None if options.band_hz is None else float(options.band_hz))
     # truncation judged on the outputs' relative RMS error under the warm command's spectrum
@@ -349,8 +355,10 @@ def prepare(Ad, Bd, C, D, r, w, u_s, Cb, Db, Ce, De, limits, dt, u0, options: Re
     Sinv = 1.0 / scale
     A_s = tm.A.multiply(Sinv[:, None]).multiply(scale[None, :]).tocsr()
     Cs = tm.C * scale[None, :]
+    ne = Ce.shape[0]
+    e0, r0 = p + nb, p + nb + ne
     return PreparedQP(u_s, row_w, ref_energy, A_s, Sinv * tm.B, Cs[:p], tm.D[:p],
-                      Cs[p : p + nb], tm.D[p : p + nb], Cs[p + nb :], tm.D[p + nb :], band,
+                      Cs[p:e0], tm.D[p:e0], Cs[r0:], tm.D[r0:], Cs[e0:r0], tm.D[e0:r0], band,
                       float(np.max(tm.error_bound, initial=0.0)), A_use.shape[0], "sparse",
                       options.freq_weight, full)
 
@@ -438,6 +446,10 @@ def refine_command(
     b_names, Cb, Db = _rows(bounded, n, OutputBound, "bounded")
     e_names, Ce, De = _rows(zero_end, n, ZeroEnd, "zero_end")
     b_lims = np.array([float(b.limit) for b in bounded])
+    Cbr = np.array([np.zeros(n) if b.c_rate is None else np.asarray(b.c_rate, dtype=float)
+                    .reshape(-1) for b in bounded]).reshape(-1, n)
+    Dbr = np.array([float(b.d_rate) for b in bounded])
+    between = [int(b.between) if b.c_rate is not None else 0 for b in bounded]
 
     signature = (n, p, tuple(b_lims), tuple(w), len(e_names), command.max_abs, options.method,
                  options.freq_weight is None)
@@ -450,8 +462,8 @@ def refine_command(
             u_s = float(np.max(np.abs(u0)))
         else:
             u_s = _command_scale(Ad, Bd, C, D, r, w)
-        prepared = replace(prepare(Ad, Bd, C, D, r, w, u_s, Cb, Db, Ce, De, b_lims, dt, u0,
-                                   options), signature=signature)
+        prepared = replace(prepare(Ad, Bd, C, D, r, w, u_s, Cb, Db, Cbr, Dbr, Ce, De, b_lims,
+                                   dt, u0, options), signature=signature)
     m = prepared
     u_s = m.u_s
     r_s = m.reference(r)
@@ -493,7 +505,8 @@ def refine_command(
     else:
         data = sparse_qp(m.A, m.b, m.Cy, m.dy, r_s, m.Cb, m.db, m.Ce, m.de, vb=vb,
                          dv_max=dv_max, bounds_lo=lo, bounds_hi=hi, reg_u=options.reg_u,
-                         reg_rate=options.reg_rate, weight=weight)
+                         reg_rate=options.reg_rate, weight=weight,
+                         between=(m.Cbr, m.dbr, between, dt))
         x0 = None
         if warm is None or warm.x.size != data.q.size:
             Yw, Zw, _ = simulate(m.A, m.b, m.Cy, m.dy, v0)

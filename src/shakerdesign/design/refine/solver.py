@@ -163,7 +163,9 @@ def _solve_clarabel(data: QPData):
     sol = solver_obj.solve()
     t_solve = time.perf_counter() - t1
     status = str(sol.status)
-    if "Solved" not in status or "Almost" in status:
+    # "AlmostSolved" (reduced tolerances, ~1e-5 here) is accepted: the limit loop checks every
+    # answer on the full-rate model anyway
+    if status not in ("Solved", "AlmostSolved"):
         raise SolverError(f"refinement: CLARABEL status {status!r}; expected Solved (check that "
                           "the limits leave a feasible command)")
     x = np.asarray(sol.x, dtype=float)
@@ -175,5 +177,6 @@ def _solve_clarabel(data: QPData):
     y[eq] = z[:ne]
     y[up] += z[ne : ne + nu]
     y[dn] -= z[ne + nu :]
-    info = SolveInfo("solved", int(sol.iterations), t_setup, t_solve, True, False, "CLARABEL")
+    info = SolveInfo("solved" if status == "Solved" else "almost solved", int(sol.iterations),
+                     t_setup, t_solve, True, False, "CLARABEL")
     return x, info, WarmStart(data, x, y, None)
