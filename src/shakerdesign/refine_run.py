@@ -153,6 +153,18 @@ def _errors(run: DesignRun, names: list[str], y_load: np.ndarray) -> list[dict]:
     return FloorErrors.compare(names, y_cmd, y_load[:, : d.n_record]).to_list()
 
 
+def _alternative(run: DesignRun, command: np.ndarray, names: list[str],
+                 y_load: np.ndarray) -> dict:
+    """Target errors and peaks of another command (one simulation of the coupled model)."""
+    d, plant = run.design, run.exciter_plant
+    y = plant.simulate(command[None, :])
+    y_t = y[plant.rows(names), d.n_preroll : d.n_preroll + d.n_record]
+    peak = {nm: float(np.max(np.abs(y[plant.outputs.index(nm)]))) for nm in ("force", "stroke")}
+    return {"errors_target": FloorErrors.compare(names, y_t, y_load[:, : d.n_record]).to_list(),
+            "force_peak_N": peak["force"], "stroke_peak_m": peak["stroke"],
+            "command_peak": float(np.max(np.abs(command)))}
+
+
 def options_from_spec(spec: dict) -> RefineOptions:
     solver = str(spec.get("solver", "auto"))
     solver = solver if solver == "auto" else solver.upper()
@@ -213,12 +225,7 @@ def refine_run(run: DesignRun, spec: dict, progress: Progress | None = None) -> 
             if u_max is not None:
                 cands["clipped"] = clip_command(d.command, u_max)
             for name, cmd in cands.items():
-                alt = _verify(run, cmd, progress)
-                act = alt.actuator_summary()
-                alternatives[name] = {"errors_target": _errors(alt, names, y_load),
-                                      "force_peak_N": act["force_peak_N"],
-                                      "stroke_peak_m": act["stroke_peak_m"],
-                                      "command_peak": act["command_peak"]}
+                alternatives[name] = _alternative(run, cmd, names, y_load)
             alternatives["scaled"]["factor"] = factor
     report = {
         "method": "qp", "refined": lr.refined,

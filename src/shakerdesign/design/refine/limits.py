@@ -262,7 +262,9 @@ def refine_to_limits(
         if n_post >= 6:
             rest = rest_correction(full, u0, n_post)
             cand = rest.command
-        sig = _device_signals(full, cand)
+            sig = rest.signals
+        else:
+            sig = _device_signals(full, cand)
         peaks, ratios = _check(cand, sig, active, fs)
         if max(ratios.values()) <= 1.0:
             say("the unrefined command fits every limit: no refinement needed")

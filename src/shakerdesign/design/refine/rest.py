@@ -37,6 +37,8 @@ class RestCorrection:
     end_before, end_after : dict
         Name -> value at the last sample before and after (after: the discrete model's
         simulation of the corrected command, not the linear prediction).
+    signals : dict
+        Name -> (N,) each of ``outputs`` under the corrected command.
     """
 
     command: np.ndarray
@@ -44,6 +46,7 @@ class RestCorrection:
     outputs: list
     end_before: dict
     end_after: dict
+    signals: dict
 
     def to_dict(self) -> dict:
         return {"outputs": list(self.outputs),
@@ -102,6 +105,11 @@ def rest_correction(plant, command, n_post: int,
     correction = np.zeros_like(u)
     correction[-n_post:] = delta
     u = u + correction
-    y2 = plant.simulate(u[None, :])
-    after = {nm: float(y2[r, -1]) for nm, r in zip(outputs, rows, strict=True)}
-    return RestCorrection(u, correction, outputs, before, after)
+    # the corrected response: the original plus the correction's, simulated from rest over
+    # the post-roll only (the plant is linear; the correction starts at zero)
+    y2 = y[rows].copy()
+    tail = plant.simulate(delta[None, :], x0=np.zeros(plant.n_states))
+    y2[:, -n_post:] += tail[rows]
+    after = {nm: float(y2[i, -1]) for i, nm in enumerate(outputs)}
+    signals = {nm: y2[i] for i, nm in enumerate(outputs)}
+    return RestCorrection(u, correction, outputs, before, after, signals)
