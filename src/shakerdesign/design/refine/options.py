@@ -173,6 +173,8 @@ class SolverSettings:
         and factorisation reuse across solves (see :func:`.solver.solve` for when it pays).
     osqp : dict
         Overrides of :data:`OSQP_DEFAULTS` (``polish`` is read as ``polishing``).
+    clarabel : dict
+        Overrides of :data:`CLARABEL_DEFAULTS`.
     objective_weight : float, optional
         Weight of the squared residual samples in the QP; default 10 for up to 2000 samples,
         1/N above (see :func:`qp_weight`).
@@ -181,6 +183,7 @@ class SolverSettings:
     solver: str = "auto"
     osqp: dict = field(default_factory=dict)
     objective_weight: float | None = None
+    clarabel: dict = field(default_factory=dict)
 
     def __post_init__(self):
         if self.solver not in ("auto", "OSQP", "CLARABEL"):
@@ -193,6 +196,11 @@ class SolverSettings:
             s["polishing" if k == "polish" else k] = v
         return s
 
+
+#: CLARABEL settings: gaps of 1e-6 (the objective is a squared relative error of order 1e-2,
+#: so 1e-6 is far below anything the errors show) and feasibility to 1e-7 of the limits; on
+#: tower5 this takes 24 iterations where the default 1e-8 takes 31.
+CLARABEL_DEFAULTS = {"tol_gap_abs": 1e-6, "tol_gap_rel": 1e-6, "tol_feas": 1e-7}
 
 #: Up to SMALL_N samples the squared residuals weigh SMALL_QP_WEIGHT (OSQP's polishing, whose
 #: regularisation is absolute, then reaches a relative tracking error of 4e-10 on a reachable

@@ -18,7 +18,7 @@ import scipy.sparse as sp
 
 from ...errors import SolverError
 from .formulations import QPData
-from .options import SolverSettings
+from .options import CLARABEL_DEFAULTS, SolverSettings
 
 OSQP_STATUS = {
     1: "solved",
@@ -93,11 +93,11 @@ def solve(data: QPData, settings: SolverSettings, x0: np.ndarray | None = None,
     kind = settings.solver
     if kind == "auto":
         try:
-            return _solve_clarabel(data)
+            return _solve_clarabel(data, settings)
         except SolverError:
             return _solve_osqp(data, settings, x0, warm)
     if kind == "CLARABEL":
-        return _solve_clarabel(data)
+        return _solve_clarabel(data, settings)
     return _solve_osqp(data, settings, x0, warm)
 
 
@@ -144,7 +144,7 @@ def _solve_osqp(data: QPData, settings: SolverSettings, x0, warm: WarmStart | No
     return x, info, WarmStart(data, x, y, solver_obj)
 
 
-def _solve_clarabel(data: QPData):
+def _solve_clarabel(data: QPData, settings: SolverSettings):
     """The same QP by CLARABEL's interior point method (equalities as a zero cone)."""
     import clarabel
 
@@ -157,6 +157,8 @@ def _solve_clarabel(data: QPData):
     cones = [clarabel.ZeroConeT(int(eq.sum())), clarabel.NonnegativeConeT(int(up.sum() + dn.sum()))]
     opts = clarabel.DefaultSettings()
     opts.verbose = False
+    for key, value in {**CLARABEL_DEFAULTS, **settings.clarabel}.items():
+        setattr(opts, key, value)
     solver_obj = clarabel.DefaultSolver(sp.csc_matrix(data.P), data.q, A, b, cones, opts)
     t_setup = time.perf_counter() - t0
     t1 = time.perf_counter()
