@@ -38,9 +38,9 @@ AIM_INSIDE = 2e-4
 #: what the truncation and the Hermite interpolation between knots typically miss (measured
 #: on benchmark76: 1.8e-4), so that one solve usually suffices.
 FIRST_INSIDE = 5e-4
-#: Knots whose neighbourhood comes this close to a limit (in units of it) get the between-knot
-#: margin.
-NEAR = 1.0
+#: Points bounded inside each knot interval (on the Hermite interpolant): with one midpoint
+#: the benchmark LMS needs three solves, with three (q = 4) one.
+BETWEEN_MAX = 3
 
 
 def band_above(reference: np.ndarray, fs: float, f_hz: float, weights=None) -> float:
@@ -151,12 +151,10 @@ def _check(u, signals, bounds: dict, fs: float) -> tuple[dict, dict]:
 def _tighten(margins: dict, name: str, s_norm: np.ndarray, knots: np.ndarray) -> None:
     """Tighten the knots' bounds of ``name`` (``s_norm``: the full-rate signal over its limit).
 
-    Around every knot where the signal comes within :data:`NEAR` of the limit, the bound is
-    tightened by how much the signal rises between the knots above its value at them (a
-    sinusoid of period T sampled every h peaks up to 1 - cos(pi h / T) higher between samples:
-    2 % for the benchmark's 6 s stroke at 0.4 s knots), so that the next solution, which will
-    touch the limit at other knots too, stays inside there as well; where it is still over,
-    the bound is tightened by the overshoot on top.
+    At every knot the bound is tightened by at least how much the signal rises between the
+    knots around it above its values at them (what the Hermite bound between knots and the
+    truncation still miss), so that the next solution, which may touch the limit at other
+    knots, stays inside there as well; where it is over, by the overshoot on top.
     """
     lo, hi = margins.setdefault(name, (np.zeros(knots.size), np.zeros(knots.size)))
     edges = np.concatenate([knots, [s_norm.size]])
@@ -166,8 +164,6 @@ def _tighten(margins: dict, name: str, s_norm: np.ndarray, knots: np.ndarray) ->
         seg, kseg = s_norm[a:b], at_knots[max(k - 1, 0) : min(k + 2, knots.size)]
         for side, arr, kv in ((hi, seg, kseg), (lo, -seg, -kseg)):
             top = float(np.max(arr))
-            if top < 1.0 - NEAR:
-                continue
             excess = max(top - float(np.max(kv)), 0.0) + AIM_INSIDE
             over = top - (1.0 - AIM_INSIDE)
             side[k] = max(side[k] + max(over, 0.0), excess) if top > 1.0 else max(side[k], excess)
@@ -295,7 +291,7 @@ def refine_to_limits(
         # between the knots too: the stroke's Hermite interpolant through its velocity
         bounded.append(OutputBound("stroke", coarse.Cd[sr], coarse.Dd[sr, 0], limits.max_stroke_m,
                                    c_rate=coarse.Cd[vr], d_rate=coarse.Dd[vr, 0],
-                                   between=q - 1))
+                                   between=min(q - 1, BETWEEN_MAX)))
     if limits.max_velocity_m_s is not None:
         bounded.append(OutputBound("stroke_velocity", coarse.Cd[vr], coarse.Dd[vr, 0],
                                    limits.max_velocity_m_s))
