@@ -43,6 +43,17 @@ def test_refined_command_holds_its_limits_never_over_and_ends_at_rest(runs):
     assert abs(act["stroke_velocity_end_m_s"]) <= 1e-3 * S_MAX * refined.design.fs
 
 
+def test_stroke_velocity_and_rate_limits_hold_never_over(runs):
+    # a stroke-velocity limit (held between knots too) and a command rate limit, both active
+    run, _ = runs
+    spec = {"method": "qp", "max_accel_m_s2": A_MAX, "max_stroke_m": S_MAX,
+            "max_velocity_m_s": 0.3, "max_rate": 40.0}
+    act = refine_run(run, spec).actuator_summary()
+    assert 0.999 * 0.3 <= act["stroke_velocity_peak_m_s"] <= 0.3
+    assert 0.999 * 40.0 <= act["command_rate_peak_per_s"] <= 40.0
+    assert act["stroke_peak_m"] <= S_MAX and act["device_acceleration_peak_m_s2"] <= A_MAX
+
+
 def test_refined_command_ramps_gently_into_and_out_of_the_record(runs):
     # under the rig's ramp envelope over the design's ramps (2 s in, 5 s out): no step
     _, refined = runs

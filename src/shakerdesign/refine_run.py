@@ -208,7 +208,8 @@ def refine_run(run: DesignRun, spec: dict, progress: Progress | None = None) -> 
                               device_mass_kg=run.exciter.mass_kg,
                               weights=[weights[n] for n in names], u_init=d.command,
                               envelope_s=d.envelope_s, options=options_from_spec(spec),
-                              full=run.exciter_plant, progress=say)
+                              full=run.exciter_plant, progress=say,
+                              exciter_floor=run.exciter.floor)
     refined = _verify(run, lr.command, progress) if (lr.refined or lr.rest is not None) \
         else copy.copy(run)
     u_max = lr.limits.get("command")

@@ -185,6 +185,7 @@ def refine_to_limits(
     full=None,
     progress: Callable[[str], None] | None = None,
     previous: LimitRefinement | None = None,
+    exciter_floor: int | None = None,
 ) -> LimitRefinement:
     """A command for ``plant`` tracking ``reference`` within ``limits`` (see the module doc).
 
@@ -220,6 +221,9 @@ def refine_to_limits(
         A refinement of the same plant within the same limits (another record scale of a
         frontier): its model is reused and its solution warm-starts the first solve, and OSQP
         keeps its factorisation (only the reference, i.e. the residual rows' bounds, changes).
+    exciter_floor : int, optional
+        The exciter's floor: with it a stroke-velocity limit is also held between the knots
+        (its derivative, the stroke acceleration, is device minus floor acceleration).
 
     Returns
     -------
@@ -293,8 +297,14 @@ def refine_to_limits(
                                    c_rate=coarse.Cd[vr], d_rate=coarse.Dd[vr, 0],
                                    between=min(q - 1, BETWEEN_MAX)))
     if limits.max_velocity_m_s is not None:
+        rate_row: dict = {}
+        if exciter_floor is not None and f"acceleration:{exciter_floor}" in coarse.outputs:
+            ar, fr = coarse.rows(["device_acceleration", f"acceleration:{exciter_floor}"])
+            rate_row = {"c_rate": coarse.Cd[ar] - coarse.Cd[fr],
+                        "d_rate": coarse.Dd[ar, 0] - coarse.Dd[fr, 0],
+                        "between": min(q - 1, BETWEEN_MAX)}
         bounded.append(OutputBound("stroke_velocity", coarse.Cd[vr], coarse.Dd[vr, 0],
-                                   limits.max_velocity_m_s))
+                                   limits.max_velocity_m_s, **rate_row))
     zero_end = [ZeroEnd("stroke", coarse.Cd[sr], coarse.Dd[sr, 0]),
                 ZeroEnd("stroke_velocity", coarse.Cd[vr], coarse.Dd[vr, 0])]
     margins: dict = {b.name: (np.full(knots.size, FIRST_INSIDE), np.full(knots.size, FIRST_INSIDE))
