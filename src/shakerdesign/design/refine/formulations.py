@@ -8,11 +8,13 @@ Both minimise (module :mod:`.problem` scales every quantity)
 subject to the dynamics, ``|v[k]| <= vb[k]``, ``|v[k+1] - v[k]| <= dv_max``,
 ``lo_j[k] <= Cb_j z[k] + db_j v[k] <= hi_j[k]`` and ``Ce z[L-1] + de v[L-1] = 0``.
 
-:func:`sparse_qp` builds OSQP's ``(P, q, A, l, u)`` directly with scipy.sparse, variables
-ordered by time, ``x = [z_0, v_0, z_1, v_1, ...]``: with n modal states every step adds n + 1
-variables and O(n) nonzeros (block-diagonal dynamics), so the KKT matrix is banded and each ADMM
-iteration costs O(N n) — linear in the record length. :func:`dense_problem` is the cvxpy
-impulse-response (Markov-parameter) form, N x N per output, for short records and tests only.
+:func:`sparse_qp` builds ``(P, q, A, l, u)`` directly with scipy.sparse, variables ordered by
+time, ``x = [z_0, v_0, e_0, z_1, v_1, e_1, ...]`` (states, command, tracking residuals): with n
+modal states and p targets every step adds n + 1 + p variables and O(n p) nonzeros
+(block-diagonal dynamics), so the KKT matrix is banded and an iteration of either solver (an
+ADMM step of OSQP, a Newton step of CLARABEL) costs O(N) — linear in the record length.
+:func:`dense_problem` is the cvxpy impulse-response (Markov-parameter) form, N x N per output,
+for short records and tests only.
 """
 
 from __future__ import annotations

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 import scipy.signal as ss
 
-from ...errors import InputError
+from ...errors import InputError, SolverError
 from .._modal import block_diagonalize, simulate, truncate
 from .formulations import dense_problem, sparse_qp, toeplitz_rows
 from .options import CommandBound, OutputBound, RefineOptions, ZeroEnd, qp_weight
@@ -493,8 +493,6 @@ def refine_command(
         t1 = time.perf_counter()
         prob.solve(solver="CLARABEL")
         if prob.status != "optimal":
-            from ...errors import SolverError
-
             raise SolverError(f"refinement (dense): CLARABEL status {prob.status!r}; expected "
                               "'optimal' (check that the limits leave a feasible command)")
         v = np.asarray(var.value).reshape(-1)
