@@ -12,7 +12,8 @@ to the same limits) achieve.
 ``max_accel_m_s2``, ``max_rate`` (or ``max_rate_N_s``), ``ramp_in_s``, ``ramp_out_s``;
 ``weights`` ("FLOOR:WEIGHT,..." for the design's quantity, "QUANTITY:FLOOR:WEIGHT,..." or
 "FLOOR:QUANTITY:WEIGHT,..." for any output, or a table output -> weight); ``decimate``;
-``solver`` ("OSQP" or "CLARABEL"), ``solver_settings``, ``method_qp`` ("sparse" or "dense").
+``solver`` ("auto": CLARABEL, OSQP should it fail; or "OSQP", "CLARABEL"), ``solver_settings``
+(OSQP settings, and ``objective_weight``), ``method_qp`` ("sparse" or "dense").
 """
 
 from __future__ import annotations
