@@ -163,6 +163,6 @@ def test_a_frontier_step_reuses_the_previous_solve(runs):
 def test_refinement_figure_is_written(runs, tmp_path):
     from shakerdesign.design.refine.figure import plot_refinement
 
-    before, refined = runs
-    out = plot_refinement(before, refined, tmp_path / "refinement.png")
+    _, refined = runs
+    out = plot_refinement(refined, tmp_path / "refinement.png")
     assert out.exists() and out.stat().st_size > 10_000

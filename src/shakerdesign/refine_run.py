@@ -243,6 +243,7 @@ def refine_run(run: DesignRun, spec: dict, progress: Progress | None = None) -> 
     refined.refinement = report
     refined.extra = dict(run.extra)
     refined.extra["_refinement"] = lr  # the LimitRefinement (a frontier's ``previous``)
+    refined.extra["_unrefined"] = run  # what the refinement figure compares with
     refined.timings = dict(run.timings)
     refined.timings.update(progress.timings)
     return refined

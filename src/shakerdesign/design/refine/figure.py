@@ -8,13 +8,15 @@ from pathlib import Path
 import numpy as np
 
 
-def plot_refinement(before, refined, path, *, target: str | None = None) -> Path:
+def plot_refinement(refined, path, *, before=None, target: str | None = None) -> Path:
     """Write a three-panel PNG of a refinement and return its path.
 
     Parameters
     ----------
-    before, refined : DesignRun
-        The run before refinement (its load response is the target) and after.
+    refined : DesignRun
+        The refined run (from :func:`shakerdesign.refine_run.refine_run`).
+    before : DesignRun, optional
+        The run before refinement, drawn in grey (default: the one ``refine_run`` kept).
     path : str or Path
         Output PNG.
     target : str, optional
@@ -32,6 +34,7 @@ def plot_refinement(before, refined, path, *, target: str | None = None) -> Path
     from ...plant import parse_output
 
     d = refined.design
+    before = refined.extra.get("_unrefined") if before is None else before
     name = target or d.targets[0]
     floor, quantity = parse_output(name)
     row = refined.floor_outputs.index(f"{quantity}:{floor}")
@@ -49,10 +52,10 @@ def plot_refinement(before, refined, path, *, target: str | None = None) -> Path
     axes[0].set_ylabel(f"{quantity}, floor {floor} ({unit})")
     axes[0].legend(loc="upper right", fontsize=8)
     cu = d.command_unit
-    axes[1].plot(t_cmd, before.design.command, lw=0.6, color="0.6", label="unrefined")
+    if before is not None:
+        axes[1].plot(t_cmd, before.design.command, lw=0.6, color="0.6", label="unrefined")
+        axes[2].plot(t_cmd, before.device["stroke"], lw=0.6, color="0.6", label="unrefined")
     axes[1].plot(t_cmd, d.command, lw=0.8, label="refined")
-    stroke_before = before.device["stroke"]
-    axes[2].plot(t_cmd, stroke_before, lw=0.6, color="0.6", label="unrefined")
     axes[2].plot(t_cmd, refined.device["stroke"], lw=0.8, label="refined")
     for ax, lim in ((axes[1], limits.get("max_command")), (axes[2], limits.get("max_stroke_m"))):
         if lim:
