@@ -9,6 +9,9 @@ from git into a temporary module), in the same run, with the ratios printed:
 3. tower5, the 1.5 t HMD on floor 5, El Centro at 0.05 g (cli/tower5-elcentro-hmd.toml),
    within 0.4 m of stroke and 3 m/s^2 of HMD acceleration.
 
+4. Scaling: the benchmark76 LMS refinement on 225, 450 and 900 s records: solver time per
+   iteration and per knot (linear in the record length if the per-knot figure stays flat).
+
 Per case: wall and CPU time of the whole refinement (all solves, the full-rate checks and the
 clipped/scaled alternatives), solver time and iterations, the process's peak memory, the
 peaks against the limits, the stroke at the end, and e_f / rel_rms of the refined, clipped
@@ -127,6 +130,18 @@ def main() -> int:
                           "max_stroke_m": ("stroke_peak_m", "m")}, baseline)
     else:
         print("benchmark76 matrices not found (set SHAKERDESIGN_DATA); skipped")
+    if data_file("benchmark76", "76dof_MKC_matrix.mat").exists():
+        print("== scaling with the record length (benchmark76 LMS, 450 kN / 0.55 m)")
+        for duration in (225.0, 450.0, 900.0):
+            case = build_case(exciter="lms", duration_s=duration, fs=10.0, seed=0)
+            run = run_case(case, "75:acceleration", bands="auto", envelope_s=(100.0, 100.0))
+            spec = {"method": "qp", "max_force_N": 450e3, "max_stroke_m": 0.55}
+            rf = refine_run(run, spec, Progress(quiet=True)).refinement
+            per_it = rf["solve_time_s"] / max(rf["iterations"], 1)
+            print(f"   {duration:5.0f} s record, {rf['knots']:5d} knots (q = {rf['decimate']}), "
+                  f"{len(rf['attempts'])} solve(s): {rf['iterations']:3d} "
+                  f"iterations in {rf['solve_time_s']:.2f} s = {1e3 * per_it:.1f} ms each, "
+                  f"{1e6 * per_it / rf['knots']:.1f} us per knot and iteration")
     if data_file("ground_motions", "elcentro_1940_ns.txt").exists():
         from shakerdesign.jobs import load_job, run_job
 
