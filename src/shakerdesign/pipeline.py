@@ -53,6 +53,8 @@ MAX_DOFS = 400
 # A command whose non-causal part had to be cut by more than this fraction of its energy is not
 # the design any more (thesis §3.1.3: the pre-roll holds the non-causal part).
 MAX_TRUNCATED_ENERGY = 0.01
+# A post-roll this short cannot bring the exciter to rest smoothly: no correction then.
+REST_MIN_SAMPLES = 6
 # Exciter limits a rig may set, with the design output each is measured on.
 EXCITER_LIMITS = {"max_force_N": ("force", "force", "N"),
                   "max_stroke_m": ("stroke", "stroke", "m"),
@@ -155,6 +157,8 @@ class DesignResult:
     policy: str = "none"  # what was done about the rig: none | refined | scaled
     notes: list[str] = field(default_factory=list)
     context: dict = field(default_factory=dict)  # case-specific facts (benchmark76: reduced)
+    refinement_state: Any = None  # drive.refine.LimitRefinement: a frontier step's ``previous``
+    unrefined: DesignResult | None = None  # the inverse-TF design a refinement started from
 
     @property
     def command(self) -> np.ndarray:
@@ -179,6 +183,7 @@ class DesignResult:
             device={k: v * f for k, v in self.device.items()},
             load_response_padded=self.load_response_padded * f, scale=self.scale * f,
             voltage=None, limit_checks=[], refinement=None, policy="none",
+            refinement_state=None, unrefined=None,
             notes=list(self.notes), context=dict(self.context), timings=dict(self.timings))
 
     def target_errors(self) -> list[dict]:
@@ -382,7 +387,12 @@ class DesignResult:
         """The design's figures (transfer function, command, target vs achieved, errors)."""
         from .figures import design_figures
 
-        return design_figures(self, Path(out_dir))
+        paths = design_figures(self, Path(out_dir))
+        if self.refinement and self.refinement.get("refined"):
+            from .drive.refine.figure import plot_refinement
+
+            paths.append(plot_refinement(self, Path(out_dir) / "refinement.png"))
+        return paths
 
 
 def check_out_dir(out: Path, force: bool, marker: str = "summary.json") -> None:
@@ -557,6 +567,14 @@ def run_design(model: BuildingModel, exciter: Exciter, load, targets, *, weights
             preroll_s=preroll_s, postroll_s=postroll_s, command_unit=exciter.command_unit,
             proposal=proposal,
         )
+    n_post_cmd = int(round(design.postroll_s * fs))
+    if n_post_cmd >= REST_MIN_SAMPLES:
+        from .drive.refine.rest import rest_correction
+
+        with progress.step("exciter back at rest"):
+            # the smallest post-roll change that ends stroke and stroke velocity at zero
+            # (exact on the discrete model; the record itself is untouched)
+            design.command = rest_correction(exciter_d, design.command, n_post_cmd).command
     result = verify_command(model, exciter, load, design, exciter_d, floor_outputs, y_all,
                             progress)
     result.f1_hz = float(modal_analysis(model).natural_freq_hz[0])
@@ -767,7 +785,7 @@ def _finish(result: DesignResult, rig, refine, actuator, progress: Progress) -> 
         result.voltage = compensate(result, actuator)
     result.rig = rig
     result.limit_checks = rig_checks(result, rig) if rig is not None else []
-    if result.refinement:
+    if result.refinement and result.refinement.get("refined"):
         result.policy = "refined"
     return result
 
@@ -790,6 +808,8 @@ def _refine_spec(result: DesignResult, rig, refine) -> dict:
             else dict(refine or {}))
     spec = {k: v for k, v in spec.items() if v is not None}
     spec.setdefault("method", "qp")
+    if isinstance(spec.get("weights"), (list, tuple)):  # one weight per target
+        spec["weights"] = dict(zip(result.design.targets, spec["weights"], strict=True))
     if rig is None or all(getattr(rig, k) is None for k in EXCITER_LIMITS):
         raise InputError("refinement: the rig sets no exciter limit (max_force_N, "
                          "max_stroke_m, max_accel_m_s2): give them in [rig] or by "
@@ -799,7 +819,10 @@ def _refine_spec(result: DesignResult, rig, refine) -> dict:
         if getattr(rig, k) is not None:
             spec[k] = getattr(rig, k)
     if rig.max_rate is not None:
-        spec["max_rate_N_s"] = rig.max_rate
+        spec["max_rate"] = rig.max_rate
+    for k in ("ramp_in_s", "ramp_out_s"):
+        if getattr(rig, k):
+            spec[k] = getattr(rig, k)
     if is_hmd and rig.max_force_N is not None:
         a = rig.max_force_N / result.exciter.mass_kg
         spec["max_accel_m_s2"] = min(a, spec.get("max_accel_m_s2", a))

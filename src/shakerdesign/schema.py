@@ -204,10 +204,12 @@ class RefineSpec:
     """``[refine]``: QP refinement of the command within the rig's limits (cvxpy + OSQP)."""
 
     method: str = key("str", "the refinement", "qp", choices=("qp",))
-    weights: Any = key("weights", "target weights: a list (one per target) or {FLOOR = w}")
+    weights: Any = key("weights", "weights of the tracked outputs: a list (one per target) or "
+                       "{FLOOR = w, \"QUANTITY:FLOOR\" = w} over any floor and quantity")
     decimate: Any = key("int_or_auto", "knot spacing in samples (auto: from the target's "
                         "band)", "auto")
-    solver: str = key("str", "the QP solver", "OSQP", choices=("OSQP", "CLARABEL"))
+    solver: str = key("str", "the QP solver (auto: CLARABEL, OSQP should it fail)", "auto",
+                      choices=("auto", "OSQP", "CLARABEL"))
     solver_settings: dict | None = key("table", "settings passed to the solver")
     max_force_N: float | None = key("float", "deprecated: [rig].max_force_N", unit="N",
                                     check="positive", deprecated="[rig].max_force_N")
@@ -399,15 +401,14 @@ def _convert(value, meta: dict, where: str):
         return tuple(parse_band(b, where) for b in value)
     if kind == "weights":
         if isinstance(value, dict):
-            by_floor: dict[str, float] = {}
+            by_output: dict[str, float] = {}
             for k, v in value.items():
-                try:
-                    floor = int(k)
-                except ValueError:
-                    raise InputError(f"{where}: key {k!r}: expected a floor number") from None
-                by_floor[str(floor)] = _number(v, f"{where}.{k}", "a weight > 0")
-                _check(by_floor[str(floor)], "positive", f"{where}.{k}", "")
-            return by_floor
+                parts = str(k).split(":")
+                if not (parts[-1].lstrip("-").isdigit() or parts[0].lstrip("-").isdigit()):
+                    raise InputError(f"{where}: key {k!r}: expected FLOOR or QUANTITY:FLOOR")
+                by_output[str(k)] = _number(v, f"{where}.{k}", "a weight >= 0")
+                _check(by_output[str(k)], "nonneg", f"{where}.{k}", "")
+            return by_output
         return _convert(value, {**meta, "kind": "floats", "check": "positive"}, where)
     if kind == "int_or_auto":
         if value == "auto":

@@ -39,9 +39,10 @@ def add_rig_args(p) -> None:
     p.add_argument("--max-velocity", type=float, metavar="M_S", help="stroke velocity limit, "
                    "m/s (overrides [rig].max_velocity_m_s)")
     p.add_argument("--max-rate", type=float, metavar="RATE", help="command rate limit, command "
-                   "unit per s (overrides [rig].max_rate)")
-    p.add_argument("--weights", metavar="FLOOR:W,...", help="target weights for --refine, e.g. "
-                   "5:1,4:0.5")
+                   "unit per s: N/s, or m/s^3 for an HMD (overrides [rig].max_rate)")
+    p.add_argument("--weights", metavar="FLOOR:W,...", help="weights of the outputs --refine "
+                   "tracks, dimensionless: FLOOR:W (the design's quantity) or "
+                   "QUANTITY:FLOOR:W, comma-separated, e.g. 5:1,velocity:4:0.5")
 
 
 def apply_rig_args(job, args):
@@ -62,12 +63,12 @@ def apply_rig_args(job, args):
         if args.weights:
             weights = {}
             for part in args.weights.split(","):
+                output, _, w = part.strip().rpartition(":")
                 try:
-                    floor, w = part.split(":")
-                    weights[str(int(floor))] = float(w)
+                    weights[output] = float(w)
                 except ValueError:
-                    raise InputError(f"--weights {args.weights!r}: expected FLOOR:WEIGHT,..."
-                                     ) from None
+                    raise InputError(f"--weights {args.weights!r}: expected FLOOR:WEIGHT or "
+                                     "QUANTITY:FLOOR:WEIGHT, comma-separated") from None
             refine = replace(refine, weights=_convert(
                 weights, {"kind": "weights", "check": "positive", "unit": "", "choices": ()},
                 "--weights"))
