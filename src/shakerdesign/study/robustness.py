@@ -326,24 +326,33 @@ class FastPlayer:
 
 def virtual_test_difference(player: FastPlayer, model: BuildingModel,
                             command: np.ndarray) -> float:
-    """Largest difference between the fast path and the time-stepped virtual test on ``model``,
-    relative to each output's peak (floor outputs under the command and under the load, and the
-    stroke).
+    """Largest difference between the fast path and the virtual test on ``model``, relative to
+    each output's peak.
 
-    The virtual test here is the sampled building coupled with the exciter, discretised (exact
-    FOH) and simulated sample by sample, with no noise and no delay: what ``shakerdesign play``
-    does in that case. This is the one function to point at ``play`` once it exists.
+    The command is played through the closed loop's virtual test (:func:`shakerdesign.loop.play`:
+    a command file's signal on the test building, here with no noise and no delay) and the
+    floor accelerations and the stroke it records are compared with the fast path's; the
+    responses to the load (which ``play`` does not make) with the time-stepped FOH simulation
+    of the same sampled building.
     """
+    from ..export.signal import CommandSignal
+    from ..loop.play import play
+
     fast = player.play(model, [command])[0]
-    coupled, target = player.plants(model)
-    y_cmd = coupled.simulate(command[None, :])
+    signal = CommandSignal(command[None, :], player.fs, ["command"],
+                           [player.exciter.command_unit], t0=-player.n_pre / player.fs,
+                           metadata={"exciter": player.exciter.to_dict()})
+    record = play(signal, model, player.exciter, noise=0.0, delay_s=0.0).record
+    window = slice(player.n_pre, player.n_pre + player.n_rec)
+    played = [o for o in player.outputs if o.startswith("acceleration:")]
+    rows = [player.outputs.index(o) for o in played]
+    _, target = player.plants(model)
     y_load = target.simulate(np.concatenate(
         [player.load.data, np.zeros((player.load.data.shape[0], player.n_post))], axis=1))
-    window = slice(player.n_pre, player.n_pre + player.n_rec)
-    pairs = [(fast.command, y_cmd[coupled.rows(player.outputs), window]),
+    pairs = [(fast.command[rows], np.vstack([record.channel(o) for o in played])[:, window]),
              (fast.load, y_load[:, : player.n_rec]),
              (fast.load_decay, y_load[:, player.n_rec :]),
-             (fast.device["stroke"][None, :], y_cmd[coupled.rows(["stroke"])])]
+             (fast.device["stroke"][None, :], record.channel("stroke")[None, :])]
     worst = 0.0
     for a, b in pairs:
         scale = np.max(np.abs(b), axis=-1, keepdims=True)
