@@ -192,8 +192,26 @@ def modal_plant(fit: ModalFit, M: np.ndarray, load_kind: str, load_floors=None) 
 
 
 def measured_target(ctx: LoopContext, plays, load, exciter=None, fit=None) -> LoopTarget:
-    """The test building's own response to ``load`` from the plays so far (module doc);
-    ``fit``: their :func:`fit_modes`, when already computed."""
+    """The test building's own response to ``load`` from the plays so far (module doc).
+
+    Parameters
+    ----------
+    ctx : LoopContext
+        The loop's design run, grid and targets.
+    plays : list
+        The drive/response pairs measured so far.
+    load : Load
+        The earthquake (or wind) whose response this building would have.
+    exciter : Exciter, optional
+        The exciter played (default: the design's).
+    fit : ModalFit, optional
+        The plays' :func:`fit_modes`, when already computed.
+
+    Returns
+    -------
+    LoopTarget
+        The reference on the drive's grid and the full response of the target floors.
+    """
     run = ctx.run
     exciter = exciter or run.exciter
     fit = fit or fit_modes(ctx, plays, exciter)
@@ -229,7 +247,29 @@ def learn_from_plays(ctx: LoopContext, plays, job, *, source: str, frf: str,
     """After a play: the building's own target (``source == "measured"``) and, with limits and a
     measured FRF, the identified test building the projection uses, from one modal fit of
     every play so far (set on ``ctx``). A fit that fails falls back to the design model for
-    the projection (said through ``say``); for the own target it is an error."""
+    the projection (said through ``say``); for the own target it is an error.
+
+    Parameters
+    ----------
+    ctx : LoopContext
+        Updated in place (``target``, ``projection_run``).
+    plays : list
+        The drive/response pairs measured so far.
+    job : Job
+        The design job (its exciter and load).
+    source : {"model", "measured"}
+        Where the target comes from.
+    frf : {"model", "measured", "blend"}
+        The transfer-function estimate of the iteration.
+    identify : bool
+        Whether to identify the test building for the projection.
+    say : callable, optional
+        Where a progress line goes.
+
+    Returns
+    -------
+    None
+    """
     project = bool(ctx.limits) and frf != "model" and identify
     if source != "measured" and not project:
         return

@@ -46,6 +46,7 @@ import scipy.fft as sfft
 from .._json import jsonable
 from ..errors import InputError
 from ..model import BuildingModel, modal_analysis
+from ..pipeline import REST_MIN_SAMPLES
 from ..plant import DiscretePlant, _observed_states, _schur_freqresp, building_plant
 from ..verify import error_metrics
 from ._io import csv_text, write_atomic
@@ -371,7 +372,8 @@ def robust_command(player: FastPlayer, samples: BuildingSamples) -> tuple[np.nda
     over every (sample, target) pair, each weighted by the target's weight over the sample's
     own mean-square target response (so that the sum is the mean rel_rms² over the samples),
     times the design's band gain G (Eqs. 3.5–3.7); cut to the nominal command's pre-roll and
-    length and shaped by the same envelope (Fig. 3.2b). Returns the command and
+    length, shaped by the same envelope (Fig. 3.2b) and its post-roll corrected so the exciter
+    ends at rest, as the pipeline does for every command. Returns the command and
     ``{"truncated_energy_fraction", "singular_bins", "n_samples"}``.
     """
     from ..drive.filters import envelope
@@ -403,7 +405,13 @@ def robust_command(player: FastPlayer, samples: BuildingSamples) -> tuple[np.nda
             float(1 - np.sum(kept**2) / total), "singular_bins": singular,
             "n_samples": len(samples.models)}
     t1, t2 = d.envelope_s
-    return kept * envelope(player.n_cmd, player.fs, t1, t2, d.envelope_shape), info
+    command = kept * envelope(player.n_cmd, player.fs, t1, t2, d.envelope_shape)
+    if player.n_post >= REST_MIN_SAMPLES:
+        from ..drive.refine.rest import rest_correction
+
+        # the exciter back at rest on the design model, as every designed command is
+        command = rest_correction(player.run.exciter_plant, command, player.n_post).command
+    return command, info
 
 
 # --------------------------------------------------------------------------------------------

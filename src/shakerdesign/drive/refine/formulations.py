@@ -169,7 +169,20 @@ def sparse_qp(A_m, b_m, Cy, dy, r, Cb, db, Ce, de, *, vb, dv_max, bounds_lo, bou
 
 
 def toeplitz_rows(A, B, C, D, N: int) -> list[np.ndarray]:
-    """Lower-triangular Toeplitz matrices of the Markov parameters of every output row."""
+    """Lower-triangular Toeplitz matrices of the Markov parameters of every output row.
+
+    Parameters
+    ----------
+    A, B, C, D : arrays
+        The discrete state-space model (one input).
+    N : int
+        Number of samples.
+
+    Returns
+    -------
+    list of (N, N) ndarray
+        One matrix per output row: its response to the input sequence is ``T @ u``.
+    """
     A = A.toarray() if sp.issparse(A) else np.asarray(A)
     h = np.empty((C.shape[0], N))
     h[:, 0] = D

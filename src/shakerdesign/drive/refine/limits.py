@@ -59,7 +59,26 @@ def band_above(reference: np.ndarray, fs: float, f_hz: float, weights=None) -> f
 def choose_decimation(reference: np.ndarray, fs: float, *, tol: float = KNOT_BAND_TOL,
                       q_max: int = 4, weights=None) -> int:
     """Knot spacing (samples) for the QP: the largest q <= ``q_max`` whose knot Nyquist rate
-    fs/(2q) leaves at most ``tol`` of the reference's power above it."""
+    fs/(2q) leaves at most ``tol`` of the reference's power above it.
+
+    Parameters
+    ----------
+    reference : (p, N) ndarray
+        The targets the QP tracks.
+    fs : float
+        Sample rate, Hz.
+    tol : float
+        Largest fraction of the reference's power allowed above the knots' Nyquist rate.
+    q_max : int
+        Largest spacing tried.
+    weights : sequence of float, optional
+        Weight of each reference row in the power.
+
+    Returns
+    -------
+    int
+        The knot spacing q >= 1.
+    """
     for q in range(q_max, 1, -1):
         if band_above(reference, fs, fs / (2 * q), weights) <= tol:
             return q

@@ -222,6 +222,18 @@ def frequency_weighted(Ad, Bd, C, D, freq_weight):
 
     ``W (y - r) = (W P) u - W r``: the weighted problem is the plain problem for the augmented
     plant ``W P`` and the filtered reference (zero initial conditions in both).
+
+    Parameters
+    ----------
+    Ad, Bd, C, D : arrays
+        The discrete plant of the tracked outputs.
+    freq_weight : (b, a)
+        The digital weighting filter's numerator and denominator.
+
+    Returns
+    -------
+    (A, B, C, D)
+        The augmented plant ``W P`` (the filter's states after the plant's).
     """
     b, a = (np.atleast_1d(np.asarray(x, dtype=float)) for x in freq_weight)
     Af, Bf, Cf, Df = ss.tf2ss(b, a)
