@@ -95,7 +95,7 @@ def parse_weights(text, targets: list[str], dofs) -> dict[str, float]:
             raise InputError(f"refine weights: floor {floor} does not exist; the model's floors "
                              f"are {min(dofs)} ... {max(dofs)}")
         try:
-            weight = float(w)  # type: ignore[arg-type]
+            weight = float(w)
         except (TypeError, ValueError):
             raise InputError(f"refine weights: {key!r} = {w!r}; expected a number >= 0") from None
         if not (np.isfinite(weight) and weight >= 0):
