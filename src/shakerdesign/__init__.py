@@ -18,8 +18,14 @@ The public names, by step of the pipeline (``import shakerdesign as sd``)::
     files        sd.CommandSignal, sd.read_command, sd.write_command, sd.check_command,
                  sd.evaluate_limits
     identify     sd.read_test_data, sd.read_tower5_whitenoise, sd.estimate_frf,
-                 sd.identify_modes, sd.baruch_update, sd.update_model, sd.load_actuator,
-                 sd.fit_actuator
+                 sd.identify_modes, sd.identify_test, sd.save_identification, sd.mac,
+                 sd.read_modes_file, sd.checked_update, sd.default_modes,
+                 sd.select_modes_subset, sd.baruch_update, sd.update_model,
+                 sd.identify_simulated_test, sd.known_modes, sd.plot_identification,
+                 sd.plot_fit, sd.plot_mode_shapes, sd.plot_stabilisation, sd.plot_update,
+                 sd.load_actuator, sd.fit_actuator
+    closed loop  sd.read_building, sd.play, sd.iterate_files, sd.run_campaign
+    devices      sd.load_device, sd.check_calibration, sd.DeviceSimulator, sd.make_controller
     studies      sd.run_robustness, sd.robustness_study, sd.modal_uncertainty, sd.run_sweep,
                  sd.grid_from_dict, sd.load_grid, sd.read_sweep_table
     errors       sd.InputError, sd.SolverError, sd.RigLimitError
@@ -72,6 +78,19 @@ _CATALOGUE = {
     "estimate_frf": "fe_update.frf",
     "identify_modes": "fe_update.modal_id", "baruch_update": "fe_update.baruch",
     "load_actuator": "actuator", "fit_actuator": "actuator",
+    "identify_test": "fe_update.identify", "save_identification": "fe_update.identify",
+    "read_modes_file": "fe_update.modes_file", "mac": "fe_update.modal_id",
+    "checked_update": "fe_update.update", "default_modes": "fe_update.update",
+    "select_modes_subset": "fe_update.update", "identify_simulated_test": "fe_update.simulate",
+    "known_modes": "fe_update.simulate", "plot_identification": "fe_update.figures",
+    "plot_fit": "fe_update.figures", "plot_mode_shapes": "fe_update.figures",
+    "plot_stabilisation": "fe_update.figures", "plot_update": "fe_update.figures",
+    # the closed loop: virtual test, iteration, campaign
+    "read_building": "loop.building", "play": "loop.play", "run_campaign": "loop.campaign",
+    "iterate_files": "loop.iterate_run",
+    # the device under test: MR dampers
+    "load_device": "device.mrdamper", "check_calibration": "device.mrdamper",
+    "DeviceSimulator": "device.simulate", "make_controller": "device.controllers",
     # studies: uncertainty and sweeps
     "run_robustness": "study.robustness", "robustness_study": "study.robustness",
     "modal_uncertainty": "study.robustness", "run_sweep": "study.sweep",
