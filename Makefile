@@ -40,6 +40,10 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_frontier.py
 	$(BIN)/python benchmarks/bench_robustness.py
 	$(BIN)/python benchmarks/bench_sweep.py
+	$(BIN)/python benchmarks/bench_identify.py
+	$(BIN)/python benchmarks/bench_iterate.py
+	$(BIN)/python benchmarks/bench_device.py
+	$(BIN)/python benchmarks/bench_model_checks.py
 
 clean:
 	rm -rf $(VENV) out

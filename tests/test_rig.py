@@ -193,3 +193,36 @@ def test_an_unstable_coupled_model_is_refused_before_any_design():
     with pytest.raises(InputError, match="is unstable: a pole at|semi-definite"):
         bad = model.with_damping(-np.abs(model.C))  # negative damping: modes grow
         sd.design(bad, sd.HMD(1500.0, 5), quake, ["5:acceleration"])
+
+
+def test_an_actuator_model_on_an_exciter_it_does_not_drive_is_refused():
+    import shakerdesign as sd
+    from shakerdesign.errors import InputError
+
+    quake = sd.kanai_tajimi(20.0, 100.0, seed=1)
+    # the HMD's actuator model turns m/s^2 into volts: on an LMS (N) it would scale the test
+    with pytest.raises(InputError, match=r"\[actuator\].*this LMS takes 'N'"):
+        sd.design(sd.tower5_model(), sd.LMS(1500.0, 5), quake, ["5:acceleration"],
+                  bands="auto", envelope_s=(2.0, 5.0), actuator=object())
+
+
+def test_a_model_too_large_for_the_engine_is_refused_with_the_way_forward():
+    import shakerdesign as sd
+    from shakerdesign.errors import InputError
+
+    big = sd.shear_building([1e4] * 401, [2e8] * 401)
+    big = big.with_damping(sd.rayleigh_damping(big, 0.02))
+    with pytest.raises(InputError, match=r"401 DOFs; the design engine takes at most 400.*"
+                                         r"reduce the model"):
+        sd.design(big, sd.LMS(1000.0, 401), sd.kanai_tajimi(10.0, 100.0, seed=1),
+                  ["401:acceleration"])
+
+
+def test_modes_above_the_sample_rate_are_reported_with_their_numbers():
+    import shakerdesign as sd
+
+    model = sd.tower5_model()
+    quake = sd.kanai_tajimi(40.0, 10.0, seed=1)  # 10 Hz: Nyquist 5 Hz, the 5th mode is 5.38 Hz
+    r = sd.design(model, sd.HMD(1500.0, 5), quake, ["5:acceleration"], bands="none",
+                  band_limit_hz=(0.15, 3.0), envelope_s=(2.0, 5.0))
+    assert any("above 0.8 x Nyquist (4 Hz at fs = 10 Hz)" in n for n in r.notes), r.notes
