@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import tomllib
 from collections.abc import Iterator, Mapping
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -346,7 +346,3 @@ def demo_job() -> Job:
 
     raw = {**DEMO_JOB, "rig": {**DEMO_JOB["rig"], **hmd_rig_profile()}}
     return job_from_dict(raw, where="demo")
-
-
-def spec_field_names(cls) -> tuple[str, ...]:
-    return tuple(f.name for f in fields(cls))

@@ -196,7 +196,6 @@ class RigSpec:
 # Rig-profile keys (what a rig file may hold): RigSpec less the job's own.
 RIG_PROFILE_KEYS = tuple(f.name for f in fields(RigSpec)
                          if f.name not in ("file", "on_exceed", "scale_to_fit"))
-LIMIT_KEYS = ("max_force_N", "max_stroke_m", "max_velocity_m_s", "max_accel_m_s2", "max_rate")
 
 
 @dataclass(frozen=True)

@@ -147,12 +147,6 @@ def check_line(c) -> str:
             f"({pct:.1f} % of it)")
 
 
-def progress_for(args):
-    from ..pipeline import Progress
-
-    return Progress(quiet=args.quiet)
-
-
 def say(text: str, args) -> None:
     if not args.quiet:
         print(text, file=sys.stderr, flush=True)
