@@ -14,3 +14,11 @@ def shared(*parts):
 @pytest.fixture
 def shared_file():
     return shared
+
+
+@pytest.fixture
+def main():
+    """``shakerdesign.cli.main``: every command group is registered in the CLI package."""
+    from shakerdesign.cli import main as cli_main
+
+    return cli_main

@@ -1,13 +1,11 @@
 """`shakerdesign device-test` through the real main(): outputs, indices, one-line errors."""
 
-import importlib
 import json
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from shakerdesign import cli
 from shakerdesign.export import CommandSignal, write_command
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -31,20 +29,6 @@ targets = ["5:acceleration"]
 """
 
 
-@pytest.fixture
-def main(monkeypatch):
-    """shakerdesign.cli.main with device-test wired in (whether or not it is yet)."""
-    modules = []
-    for name in cli.SUBCOMMAND_MODULES:
-        try:
-            importlib.import_module(name)
-            modules.append(name)
-        except ImportError:
-            pass
-    if "shakerdesign.cli.device" not in modules:
-        modules.append("shakerdesign.cli.device")
-    monkeypatch.setattr(cli, "SUBCOMMAND_MODULES", modules)
-    return cli.main
 
 
 @pytest.fixture

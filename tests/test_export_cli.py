@@ -1,7 +1,6 @@
 """`shakerdesign export` and `shakerdesign inspect` through the real main(): exit codes, one-line
 errors, and no output file when a limit is broken."""
 
-import importlib
 import json
 from pathlib import Path
 
@@ -14,20 +13,6 @@ from shakerdesign.export import CommandSignal, read_command, write_command
 RIG = str(Path(__file__).parents[1] / "cli" / "rig-tower5-hmd-voltage.toml")
 
 
-@pytest.fixture
-def main(monkeypatch):
-    """shakerdesign.cli.main with the export subcommands wired in (whether or not they are yet)."""
-    modules = []
-    for name in cli.SUBCOMMAND_MODULES:
-        try:
-            importlib.import_module(name)
-            modules.append(name)
-        except ImportError:
-            pass
-    if "shakerdesign.cli.files" not in modules:
-        modules.append("shakerdesign.cli.files")
-    monkeypatch.setattr(cli, "SUBCOMMAND_MODULES", modules)
-    return cli.main
 
 
 @pytest.fixture

@@ -1,7 +1,6 @@
 """`shakerdesign play / iterate / campaign` through the real main(): a measured record that
 cannot be the response to the drive exits 2 with one line and writes nothing."""
 
-import importlib
 import re
 
 import numpy as np
@@ -12,15 +11,6 @@ from shakerdesign import cli
 from shakerdesign.export import read_command, write_command
 from shakerdesign.loop import adapter
 from shakerdesign.loop.measured import read_measured
-
-
-@pytest.fixture
-def main(monkeypatch):
-    modules = [m for m in cli.SUBCOMMAND_MODULES if importlib.util.find_spec(m)]
-    if "shakerdesign.cli.loop" not in modules:
-        modules.append("shakerdesign.cli.loop")
-    monkeypatch.setattr(cli, "SUBCOMMAND_MODULES", modules)
-    return cli.main
 
 
 @pytest.fixture(scope="module")

@@ -9,7 +9,6 @@ path. ``shakerdesign job --help`` prints every table and key.
 
 from __future__ import annotations
 
-import tomllib
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -118,20 +117,10 @@ def job_toml(job: Job) -> dict | None:
 
 def load_job(path) -> Job:
     """Read, validate and build the job in a TOML file (InputError naming the file and entry)."""
+    from .readers import read_toml
+
     path = Path(path)
-    if not path.exists():
-        raise InputError(f"{path}: job file not found")
-    if path.is_dir():
-        raise InputError(f"{path}: is a folder; expected a TOML job file")
-    try:
-        text = path.read_bytes().decode("utf-8")
-        raw = tomllib.loads(text)
-    except UnicodeDecodeError:
-        raise InputError(f"{path}: not a text file; expected a TOML job file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{path}: not valid TOML ({exc})") from None
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read ({exc.strerror})") from None
+    raw = read_toml(path, "job file")
     return job_from_dict(raw, base=path.parent, where=str(path))
 
 

@@ -88,6 +88,26 @@ def read_text(path) -> str:
         raise InputError(f"{path}: cannot read ({exc.strerror or exc})") from None
 
 
+def read_toml(path, what: str = "TOML file") -> dict:
+    """A TOML file's tables: the one reader of job, rig, device, grid and building files.
+
+    InputError naming the file (and ``what`` it should be) when it is missing, a folder,
+    binary, unreadable or not valid TOML.
+    """
+    import tomllib
+
+    path = Path(path)
+    if not path.exists():
+        raise InputError(f"{path}: {what} not found")
+    if path.is_dir():
+        raise InputError(f"{path}: is a folder; expected a {what} (TOML)")
+    text = read_text(path)
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"{path}: not valid TOML ({exc})") from None
+
+
 def read_table(path, *, skip_header: int = 0) -> np.ndarray:
     """A rectangular text table (rows x columns); InputError naming the first ragged line."""
     path = Path(path)

@@ -19,13 +19,13 @@ when a damper is installed in a building. The internal states are stiff (the pre
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError
+from ..readers import read_toml
 
 # Shape of Spencer et al. (1997)'s damper, SI: the calibration scales the force parameters.
 SPENCER_1997 = {
@@ -270,20 +270,9 @@ def device_from_dict(raw: dict, where: str = "device") -> DeviceSpec:
     return DeviceSpec(params, installation, dict(raw.get("calibration", {})), controller, where)
 
 
-def read_toml(path, what: str) -> dict:
-    """A TOML file's tables; one-line InputError naming the file when missing or invalid."""
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{path}: {what} file not found")
-    try:
-        return tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{path}: not valid TOML ({exc})") from None
-
-
 def load_device(path) -> DeviceSpec:
     """Read a device file (TOML, e.g. ``cli/mr-damper-1t.toml``)."""
-    return device_from_dict(read_toml(path, "device"), where=str(path))
+    return device_from_dict(read_toml(path, "device file"), where=str(path))
 
 
 # ---------------------------------------------------------------------------------------------

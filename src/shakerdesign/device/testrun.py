@@ -15,8 +15,9 @@ import numpy as np
 from .._json import jsonable
 from ..errors import InputError
 from ..model import BuildingModel
+from ..readers import read_toml
 from .controllers import controller_settings, make_controller, parse_controller
-from .mrdamper import DeviceSpec, read_toml
+from .mrdamper import DeviceSpec
 from .simulate import DeviceResponse, DeviceSimulator, Sensors, indices
 
 
@@ -41,7 +42,7 @@ def choose_controller(spec: str, device: DeviceSpec) -> ControllerChoice:
     text = str(spec)
     if text.lower().endswith(".toml"):
         path = Path(text)
-        raw = read_toml(path, "controller")
+        raw = read_toml(path, "controller file")
         kind = raw.get("type")
         if not isinstance(kind, str):
             raise InputError(f"{path}: missing type = \"passive\" | \"co\" | \"lyap\" | "

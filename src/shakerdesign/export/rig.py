@@ -28,7 +28,6 @@ of length T/2 is at half its peak at tau = 1/4, where ``w = 1/4``.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import asdict, dataclass, field
 from fractions import Fraction
 from pathlib import Path
@@ -237,16 +236,10 @@ def rig_from_dict(d: dict, where: str = "rig") -> RigProfile:
 
 def load_rig(path) -> RigProfile:
     """Read a rig profile from a TOML file (top-level keys, or a ``[rig]`` table)."""
+    from ..readers import read_toml
+
     path = Path(path)
-    try:
-        with open(path, "rb") as fh:
-            doc = tomllib.load(fh)
-    except FileNotFoundError:
-        raise InputError(f"{path}: rig profile not found") from None
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read rig profile ({exc.strerror})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{path}: not valid TOML ({exc})") from None
+    doc = read_toml(path, "rig profile")
     if "rig" in doc:
         return rig_from_dict(doc["rig"], f"{path} [rig]")
     return rig_from_dict(doc, str(path))

@@ -8,7 +8,6 @@ design pipeline, the QP refinement) goes through the functions here, so that rew
 from __future__ import annotations
 
 import copy
-import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -21,13 +20,9 @@ LIMIT_KEYS = ("max_stroke_m", "max_accel_m_s2", "max_force_N")
 
 def read_raw_job(path) -> dict:
     """The job file as a TOML dict (the loop's own keys are read from it)."""
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{path}: job file not found")
-    try:
-        return tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{path}: not valid TOML ({exc})") from None
+    from ..readers import read_toml
+
+    return read_toml(path, "job file")
 
 
 def design_job(path, raw: dict | None = None, progress=None):

@@ -4,10 +4,7 @@ from __future__ import annotations
 
 import csv
 import io
-import tomllib
 from pathlib import Path
-
-from ..errors import InputError
 
 
 def write_atomic(path: Path, text: str) -> Path:
@@ -30,12 +27,3 @@ def csv_text(rows: list[dict]) -> str:
     return buf.getvalue()
 
 
-def read_toml(path: Path, what: str) -> dict:
-    """A TOML file as a dict; InputError naming the file when it is missing or invalid."""
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{path}: {what} not found")
-    try:
-        return tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{path}: not valid TOML ({exc})") from None

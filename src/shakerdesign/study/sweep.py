@@ -54,7 +54,8 @@ from pathlib import Path
 from .._json import jsonable
 from ..data_path import expand
 from ..errors import InputError, SolverError
-from ._io import csv_text, read_toml, write_atomic
+from ..readers import read_toml
+from ._io import csv_text, write_atomic
 
 CASE_FILE = "case.json"
 TABLE_FILE = "results.csv"
