@@ -30,7 +30,7 @@ import time
 import types
 from pathlib import Path
 
-from shakerdesign.benchmark76.case import build_case, run_case
+from shakerdesign.benchmark76.case import benchmark76_case, run_case
 from shakerdesign.data_path import data_file
 from shakerdesign.pipeline import Progress
 from shakerdesign.refine_run import refine_run
@@ -122,7 +122,7 @@ def main() -> int:
     baseline = load_baseline()
     if data_file("benchmark76", "76dof_MKC_matrix.mat").exists():
         for exciter, f_max, s_max in (("lms", 450e3, 0.55), ("atmd", 660e3, 1.3)):
-            case = build_case(exciter=exciter, duration_s=900.0, fs=10.0, seed=0)
+            case = benchmark76_case(exciter=exciter, duration_s=900.0, fs=10.0, seed=0)
             run = run_case(case, "75:acceleration", bands="auto", envelope_s=(100.0, 100.0))
             spec = {"method": "qp", "max_force_N": f_max, "max_stroke_m": s_max}
             report(f"benchmark76 {exciter.upper()} within {f_max / 1e3:g} kN / {s_max:g} m", run,
@@ -133,7 +133,7 @@ def main() -> int:
     if data_file("benchmark76", "76dof_MKC_matrix.mat").exists():
         print("== scaling with the record length (benchmark76 LMS, 450 kN / 0.55 m)")
         for duration in (225.0, 450.0, 900.0):
-            case = build_case(exciter="lms", duration_s=duration, fs=10.0, seed=0)
+            case = benchmark76_case(exciter="lms", duration_s=duration, fs=10.0, seed=0)
             run = run_case(case, "75:acceleration", bands="auto", envelope_s=(100.0, 100.0))
             spec = {"method": "qp", "max_force_N": 450e3, "max_stroke_m": 0.55}
             rf = refine_run(run, spec, Progress(quiet=True)).refinement

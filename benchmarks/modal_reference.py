@@ -248,11 +248,11 @@ def reference_run(model, lms, load, target, envelope_s, noncausal_tol=1e-5):
 
 
 def main() -> int:
-    from shakerdesign.benchmark76.case import build_case
+    from shakerdesign.benchmark76.case import benchmark76_case
     from shakerdesign.errors import InputError
 
     try:
-        case = build_case()
+        case = benchmark76_case()
     except InputError as exc:
         print(f"76-story benchmark skipped: {exc}")
         return 0

@@ -94,8 +94,15 @@ def best_of(repeat, runners: dict) -> tuple[dict, dict, dict]:
 
 
 def _timings(result) -> dict:
-    """Wall time of each step: a DesignRun's ``timings`` or the reference's ``"timings"``."""
-    return result["timings"] if isinstance(result, dict) else result.timings
+    """Wall time of each step: a DesignResult's ``timings`` or the reference's ``"timings"``;
+    the pipeline's rest correction counts with the design (the reference has no such step)."""
+    if isinstance(result, dict):
+        return result["timings"]
+    t = dict(result.timings)
+    rest = t.pop("exciter back at rest", 0.0)
+    key = next(k for k in t if k.startswith("inverse-transfer-function"))
+    t[key] += rest
+    return t
 
 
 def rel_diff(a: np.ndarray, b: np.ndarray) -> float:
@@ -172,7 +179,10 @@ def run_case(label, model, exciter, load, target, *, bands, band_limit_hz, envel
               f"{ref['errors']['e_t'][i]:10.3e} {ref['errors']['e_f'][i]:10.3e} "
               f"{ref['errors']['rel_rms'][i]:10.3e}")
         row["reference_s"], row["reference_cpu_s"] = best["reference"], cpu["reference"]
-        row["cmd_reference"] = rel_diff(ref["command"], d.command)
+        # the reference has no rest correction: compare up to the post-roll, which the
+        # pipeline corrects so the exciter ends at rest
+        keep = d.n_preroll + d.n_record
+        row["cmd_reference"] = rel_diff(ref["command"][:keep], d.command[:keep])
     print(f"   speed-up state space / ours: {best['state space'] / best['ours']:.1f}x wall, "
           f"{cpu['state space'] / cpu['ours']:.1f}x CPU (best of {repeat}, interleaved)")
     print(f"   command max |state space - ours| / max |ours| = {row['cmd_state_space']:.1e}")
@@ -180,16 +190,17 @@ def run_case(label, model, exciter, load, target, *, bands, band_limit_hz, envel
         print(f"   ours / reference: {best['ours'] / best['reference']:.2f} wall, "
               f"{cpu['ours'] / cpu['reference']:.2f} CPU (issue 15: <= {REFERENCE_RATIO_MAX}); "
               f"ours {best['ours']:.3f} s wall, {cpu['ours']:.3f} s CPU (budget {BUDGET_S} s)")
-        print(f"   command max |reference - ours| / max |ours| = {row['cmd_reference']:.1e} "
+        print(f"   command max |reference - ours| / max |ours| (pre-roll and record; the "
+              f"post-roll is ours brought to rest) = {row['cmd_reference']:.1e} "
               f"(issue 15: <= {COMMAND_AGREEMENT:.0e})")
         print("   reference step times (best of each): " + ", ".join(
             f"{k} {v:.3f}s" for k, v in zip(ref["timings"], step_best["reference"], strict=True)))
     print("   ours step times (best of each): " + ", ".join(
-        f"{k} {v:.3f}s" for k, v in zip(run.timings, step_best["ours"], strict=True)))
+        f"{k} {v:.3f}s" for k, v in zip(_timings(run), step_best["ours"], strict=True)))
     return row
 
 
-STEPS = ("models", "bands", "target response", "design", "verification")
+STEPS = ("models", "bands", "target response", "design (+ rest)", "verification")
 
 
 def plot_steps(rows, path: Path) -> Path:
@@ -236,10 +247,10 @@ def demo_case(repeat):
 
 
 def b76_case(kind, reduced, repeat):
-    from shakerdesign.benchmark76.case import build_case
+    from shakerdesign.benchmark76.case import benchmark76_case
 
     try:
-        case = build_case(exciter=kind, reduced=reduced)
+        case = benchmark76_case(exciter=kind, reduced=reduced)
     except InputError as exc:
         print(f"\n== 76-story benchmark skipped: {exc}")
         return None
