@@ -37,9 +37,9 @@ def test_demo_runs_within_the_tower_hmd_profile_and_ends_at_rest(demo_dir):
     alt = s["refinement"]["alternatives"]
     assert row["rel_rms"] < alt["clipped"]["errors_target"][0]["rel_rms"]
     assert row["rel_rms"] < alt["scaled"]["errors_target"][0]["rel_rms"]
-    # every floor, every quantity, all four metrics
+    # every floor, both quantities, all four metrics
     assert {(r["floor"], r["quantity"]) for r in s["errors"]} == {
-        (f, q) for f in range(1, 6) for q in ("acceleration", "velocity", "displacement")}
+        (f, q) for f in range(1, 6) for q in ("acceleration", "displacement")}
     for key in ("force_peak_N", "force_rms_N", "stroke_peak_m", "stroke_rms_m"):
         assert np.isfinite(a[key])
     assert s["preroll_s"] > 0 and len(s["envelope_s"]) == 2 and "bandstop_rad_s" in s

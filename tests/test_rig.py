@@ -226,3 +226,18 @@ def test_modes_above_the_sample_rate_are_reported_with_their_numbers():
     r = sd.design(model, sd.HMD(1500.0, 5), quake, ["5:acceleration"], bands="none",
                   band_limit_hz=(0.15, 3.0), envelope_s=(2.0, 5.0))
     assert any("above 0.8 x Nyquist (4 Hz at fs = 10 Hz)" in n for n in r.notes), r.notes
+
+
+def test_a_velocity_target_designs_refines_and_reports_every_floor():
+    import shakerdesign as sd
+
+    quake = sd.kanai_tajimi(20.0, 100.0, seed=3, pga=0.05 * sd.G0)
+    r = sd.design(sd.tower5_model(), sd.HMD(1500.0, 5), quake, ["5:velocity"], bands="none",
+                  band_limit_hz=(0.15, 8.0), envelope_s=(2.0, 5.0), rig=sd.hmd_rig(),
+                  on_exceed="refine")
+    rows = {(e["floor"], e["quantity"]) for e in r.errors.to_list()}
+    assert {(f, "velocity") for f in range(1, 6)} <= rows
+    assert {(f, "acceleration") for f in range(1, 6)} <= rows
+    a = r.actuator_summary()
+    assert a["stroke_peak_m"] <= 0.4 and a["device_acceleration_peak_m_s2"] <= 3.0
+    assert r.target_errors()[0]["quantity"] == "velocity"

@@ -46,7 +46,15 @@ from .model import BuildingModel, _split_spec, modal_analysis
 from .plant import DiscretePlant, building_plant, parse_output
 from .verify import FloorErrors, peak_rms
 
-DEFAULT_QUANTITIES = ("acceleration", "velocity", "displacement")
+# Floor quantities verified and reported on every floor; a quantity a target names is added
+# (velocity targets): verification is most of a design's time on a tall model.
+DEFAULT_QUANTITIES = ("acceleration", "displacement")
+
+
+def reported_quantities(targets, quantities=DEFAULT_QUANTITIES) -> tuple[str, ...]:
+    """``quantities`` and every quantity ``targets`` name, in that order."""
+    extra = [q for q in (parse_output(t)[1] for t in targets) if q not in quantities]
+    return tuple(quantities) + tuple(dict.fromkeys(extra))
 # Largest model the dense state-space engine takes: its memory grows as (2n)^2 per sample block
 # and its frequency responses as n^3 per target; beyond this, reduce the model first.
 MAX_DOFS = 400
@@ -515,7 +523,7 @@ def run_design(model: BuildingModel, exciter: Exciter, load, targets, *, weights
     envelope_s, envelope_shape, preroll_s, postroll_s
         Envelope ramps t1, t2 (s) and their shape; pre- and post-roll (s, default automatic).
     quantities : tuple of str
-        Floor quantities verified and reported.
+        Floor quantities verified and reported (with every quantity a target names).
     progress : Progress, optional
         Where step timings go.
 
@@ -542,7 +550,8 @@ def run_design(model: BuildingModel, exciter: Exciter, load, targets, *, weights
         _refuse_unstable(exciter_c, f"{model.name or 'the model'} with the {exciter.type.upper()}")
         exciter_d = exciter_c.discretize(dt)
         target_c = building_plant(model, load.kind, load.floors)
-        floor_outputs = [f"{q}:{f}" for q in quantities for f in model.dofs]
+        floor_outputs = [f"{q}:{f}" for q in reported_quantities(names, quantities)
+                         for f in model.dofs]
         target_c = target_c.select(floor_outputs)
         target_d = target_c.discretize(dt)
 
@@ -935,7 +944,8 @@ def verify_file(job, signal, where: str = "command") -> dict:
                          f"cover the job's record (0 ... {n_rec / fs:g} s)")
     dt = 1.0 / fs
     exciter_d = job.exciter.couple(job.model).discretize(dt)
-    floor_outputs = [f"{q}:{f}" for q in DEFAULT_QUANTITIES for f in job.model.dofs]
+    floor_outputs = [f"{q}:{f}" for q in reported_quantities(job.targets)
+                     for f in job.model.dofs]
     target_d = building_plant(job.model, load.kind, load.floors).select(floor_outputs)
     y_load = target_d.discretize(dt).simulate(load.data)
     y_cmd = exciter_d.simulate(cmd[None, :])[exciter_d.rows(floor_outputs), n_pre : n_pre + n_rec]
