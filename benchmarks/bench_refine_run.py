@@ -55,12 +55,22 @@ def load_baseline():
 
     refine_src = show("src/shakerdesign/design/refine.py")
     run_src = show("src/shakerdesign/refine_run.py")
-    if refine_src is None or run_src is None:
+    modal_src = show("src/shakerdesign/design/_modal.py")
+    if refine_src is None or run_src is None or modal_src is None:
         return None
+    modal_mod = types.ModuleType("baseline_modal")
+    sys.modules["baseline_modal"] = modal_mod
+    exec(compile(modal_src, "baseline/design/_modal.py", "exec"), modal_mod.__dict__)
+    refine_src = refine_src.replace("from shakerdesign.design._modal import",
+                                    "from baseline_modal import")
     refine_mod = types.ModuleType("baseline_refine")
     sys.modules["baseline_refine"] = refine_mod  # before exec: its dataclasses look it up
     exec(compile(refine_src, "baseline/design/refine.py", "exec"), refine_mod.__dict__)
-    run_src = (run_src.replace("from .drive.refine import", "from baseline_refine import")
+    # the first round's code on this round's DesignResult (typed fields for its extra dict)
+    run_src = (run_src.replace("from .design.refine import", "from baseline_refine import")
+               .replace("DesignRun", "DesignResult")
+               .replace('run.extra["_y_all"]', "run.load_response_padded")
+               .replace("    refined.extra = dict(run.extra)\n", "")
                .replace("from .errors import", "from shakerdesign.errors import")
                .replace("from .pipeline import", "from shakerdesign.pipeline import")
                .replace("from .plant import", "from shakerdesign.plant import"))
@@ -143,11 +153,12 @@ def main() -> int:
                   f"iterations in {rf['solve_time_s']:.2f} s = {1e3 * per_it:.1f} ms each, "
                   f"{1e6 * per_it / rf['knots']:.1f} us per knot and iteration")
     if data_file("ground_motions", "elcentro_1940_ns.txt").exists():
-        from shakerdesign.jobs import load_job, run_job
+        from shakerdesign.jobs import load_job
+        from shakerdesign.pipeline import design
 
-        job = load_job(ROOT / "cli" / "tower5-elcentro-hmd.toml")
-        job.limits = None
-        run = run_job(job)
+        # the shipped job without its rig: the unconstrained design, refined below
+        job = load_job(ROOT / "cli" / "tower5-elcentro-hmd.toml").replace(rig=None)
+        run = design(**job)
         spec = {"method": "qp", "max_accel_m_s2": 3.0, "max_stroke_m": 0.4}
         report("tower5 HMD, El Centro 0.05 g, within 0.4 m / 3 m/s^2", run, spec,
                {"max_accel_m_s2": ("device_acceleration_peak_m_s2", "m/s^2"),
