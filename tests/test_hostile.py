@@ -154,3 +154,29 @@ def test_inspect_and_verify_accept_the_rpc3_suffix_export_writes(tmp_path, capsy
     out = tmp_path / "c.rpc3"
     assert main(["export", str(demo_h5), "--to", "rpc3", "--out", str(out)]) == 0
     assert main(["inspect", str(out)]) == 0
+
+
+@pytest.mark.parametrize("argv, expect", [
+    (["design", "{bad}", "--out", "{out}"], "floor 7 is not a DOF"),
+    (["frontier", "{job}", "--scales", "0.01:0.02:2", "--max-error", "-1", "--out", "{out}"],
+     "--max-error -1"),
+    (["robustness", "{job}", "--samples", "0", "--out", "{out}"], "--samples 0"),
+    (["device-test", "{job}", "--device", str(ROOT / "cli" / "mr-damper-1t.toml"),
+      "--controller", "passive:-1", "--excitation", "ground", "--out", "{out}"],
+     "passive current -1.0 A"),
+    (["benchmark76", "--bandstop", "5-3", "--out", "{out}"], "band [5, 3] rad/s"),
+    (["campaign", "{bad}", "--building", str(ROOT / "cli" / "building-tower5-initial.toml"),
+      "--iterations", "2", "--out", "{out}"], "floor 7 is not a DOF"),
+    (["design", "{job}", "--max-stroke", "0", "--out", "{out}"], "--max-stroke 0"),
+])
+def test_bad_input_is_one_line_even_with_progress_on(tmp_path, capsys, argv, expect):
+    # no --quiet: nothing is printed before a bad input is found
+    job = tmp_path / "job.toml"
+    job.write_text(JOB)
+    bad = tmp_path / "bad.toml"
+    bad.write_text(JOB.replace('targets = ["5:acceleration"]', 'targets = ["7:acceleration"]'))
+    out = tmp_path / "out"
+    filled = [a.format(job=job, bad=bad, out=out) for a in argv]
+    rc, err = _run(capsys, filled)
+    _one_line_exit_2(rc, err)
+    assert expect in err and not out.exists()

@@ -9,6 +9,7 @@ path. ``shakerdesign job --help`` prints every table and key.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -305,9 +306,12 @@ def with_limit_overrides(job: Job, **limits: float | None) -> Job:
         return job
     from .export.rig import RigProfile
 
+    flags = {"max_force_N": "--max-force", "max_stroke_m": "--max-stroke",
+             "max_accel_m_s2": "--max-accel", "max_velocity_m_s": "--max-velocity",
+             "max_rate": "--max-rate"}
     for k, v in given.items():
-        if not v > 0:
-            raise InputError(f"--{k}: {v:g}; expected > 0")
+        if not (math.isfinite(v) and v > 0):
+            raise InputError(f"{flags.get(k, k)} {v:g}: expected a number > 0")
     rig = job.rig if job.rig is not None else RigProfile(name="command line")
     return job.replace(rig=replace(rig, **given))
 

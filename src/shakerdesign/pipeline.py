@@ -500,6 +500,22 @@ def _check_inputs(model: BuildingModel, load: Load, targets, band_limit_hz, weig
     return notes
 
 
+def check_design_inputs(model: BuildingModel, load, targets, band_limit_hz=None,
+                        weights=None) -> tuple[list[str], list[str]]:
+    """The targets as output names, and notes, after every check a design makes before any
+    work (targets on the model's floors and once each, weights, band limit, record length,
+    model size): what the CLI calls first, so bad input is one line and no progress."""
+    load = as_load(load)
+    names = []
+    for t in targets:
+        floor, quantity = parse_output(t)
+        model.index(floor)
+        names.append(f"{quantity}:{floor}")
+    if len(set(names)) != len(names):
+        raise InputError(f"targets {names}: each output may be targeted once")
+    return names, _check_inputs(model, load, names, band_limit_hz, weights)
+
+
 def run_design(model: BuildingModel, exciter: Exciter, load, targets, *, weights=None,
                bands="auto", band_limit_hz=None, envelope_s=(0.0, 0.0),
                envelope_shape: str = "cosine", preroll_s=None, postroll_s=None,
@@ -536,14 +552,7 @@ def run_design(model: BuildingModel, exciter: Exciter, load, targets, *, weights
     load = as_load(load)
     fs = load.fs
     dt = 1.0 / fs
-    names = []
-    for t in targets:
-        floor, quantity = parse_output(t)
-        model.index(floor)
-        names.append(f"{quantity}:{floor}")
-    if len(set(names)) != len(names):
-        raise InputError(f"targets {names}: each output may be targeted once")
-    notes = _check_inputs(model, load, names, band_limit_hz, weights)
+    names, notes = check_design_inputs(model, load, targets, band_limit_hz, weights)
 
     with progress.step("building the models"):
         exciter_c = exciter.couple(model)

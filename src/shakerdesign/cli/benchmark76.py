@@ -25,6 +25,8 @@ def _handler(args) -> int:
     for flag, value in (("--duration", args.duration), ("--fs", args.fs)):
         if not value > 0:
             raise InputError(f"{flag} {value:g}: expected > 0")
+    bands = parse_bands_text(args.bandstop)
+    envelope = _parse_pair(args.envelope, "--envelope")
     rig = None
     if args.rig:
         from ..export.rig import load_rig
@@ -36,8 +38,7 @@ def _handler(args) -> int:
     with progress.step("model and wind"):
         case = benchmark76_case(args.matrices, exciter=args.exciter, duration_s=args.duration,
                           fs=args.fs, seed=args.seed, wind_file=args.wind, reduced=args.reduced)
-    job = benchmark76_job(case, args.target, bands=parse_bands_text(args.bandstop),
-                   envelope_s=_parse_pair(args.envelope, "--envelope"), rig=rig)
+    job = benchmark76_job(case, args.target, bands=bands, envelope_s=envelope, rig=rig)
     job = apply_rig_args(job, args)
     if job.rig is None:
         say("  note: no rig profile (--rig or --max-force/--max-stroke): the command is checked "

@@ -4,16 +4,22 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..errors import InputError
 from ._common import say, si
 
 
 def _handler(args) -> int:
+    import math
+
     from ..jobs import load_job
-    from ..pipeline import Progress, check_out_dir
+    from ..pipeline import Progress, check_design_inputs, check_out_dir
     from ..rig_frontier import frontier, parse_scales
 
     scales = parse_scales(args.scales)
+    if not (math.isfinite(args.max_error) and args.max_error > 0):
+        raise InputError(f"--max-error {args.max_error:g}: expected > 0")
     job = load_job(args.job)
+    check_design_inputs(job.model, job.load, job.targets, job.band_limit_hz, job.weights)
     check_out_dir(Path(args.out), args.force, marker="frontier.json")
     for note in job.notes:
         say(f"note: {note}", args)

@@ -16,7 +16,7 @@ from .._json import jsonable
 from ..errors import InputError
 from ..model import BuildingModel
 from ..readers import read_toml
-from .controllers import controller_settings, make_controller, parse_controller
+from .controllers import Passive, controller_settings, make_controller, parse_controller
 from .mrdamper import DeviceSpec
 from .simulate import DeviceResponse, DeviceSimulator, Sensors, indices
 
@@ -60,6 +60,8 @@ def choose_controller(spec: str, device: DeviceSpec) -> ControllerChoice:
         settings = controller_settings(device, raw, where=str(path))
         return ControllerChoice(kind, current, settings, str(path))
     kind, current = parse_controller(text)
+    if kind == "passive":  # refused now, before any work or progress line
+        Passive(float(current or 0.0), device.params.max_current_A)
     return ControllerChoice(kind, current, controller_settings(device), "")
 
 

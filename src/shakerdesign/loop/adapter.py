@@ -25,7 +25,7 @@ def read_raw_job(path) -> dict:
     return read_toml(path, "job file")
 
 
-def design_job(path, raw: dict | None = None, progress=None):
+def design_job(path, raw: dict | None = None, progress=None, say=None):
     """(job, design result) of a job file, designed on its model with no rig.
 
     The loop designs the command on the model's target whatever ``[design] target_from``
@@ -34,11 +34,14 @@ def design_job(path, raw: dict | None = None, progress=None):
     building's floor motion (:func:`.iterate.stroke_margin`).
     """
     from ..jobs import job_from_dict
-    from ..pipeline import design
+    from ..pipeline import check_design_inputs, design
 
     path = Path(path)
     raw = read_raw_job(path) if raw is None else raw
     job = job_from_dict(raw, base=path.parent, where=str(path))
+    check_design_inputs(job.model, job.load, job.targets, job.band_limit_hz, job.weights)
+    if say is not None:  # after the checks: bad input is one line, no progress before it
+        say(f"design on the model ({path.name})")
     free = job.replace(rig=None, on_exceed="refuse", refine=None, actuator=None)
     return job, design(**free, progress=progress)
 

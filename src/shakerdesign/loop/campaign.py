@@ -159,8 +159,7 @@ def run_campaign(job_path, building, out=None, *, iterations: int = 6, noise: fl
 def _campaign(job_path, building, out, *, iterations, noise, seed, delay_s, gain, frf,
               tolerance, reference, identify, progress, say) -> CampaignResult:
     force = False  # ``out`` is a fresh staging folder
-    say(f"design on the model ({job_path.name})")
-    job, run = adapter.design_job(job_path, None, progress)
+    job, run = adapter.design_job(job_path, None, progress, say=say)
     source = adapter.target_from(job)
     limits = adapter.job_limits(job)
     if job.exciter.command_unit == "m/s^2" and job.actuator is not None:

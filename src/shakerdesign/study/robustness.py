@@ -745,6 +745,13 @@ def run_robustness(job, *, freq_cov: float = 0.01, damping_cov: float = 0.2,
         if not quiet:
             print(line, file=sys.stderr, flush=True)
 
+    for value, flag in ((freq_cov, "--freq-cov"), (damping_cov, "--damping-cov"),
+                        (shape_cov, "--shape-cov")):
+        _check_cov(value, flag)  # bad flags are refused before the design, in one line
+    if n_samples < 1:
+        raise InputError(f"--samples {n_samples}: expected at least 1")
+    if robust_samples < 0 or check_samples < 0:
+        raise InputError("--robust-samples and --check: expected >= 0")
     t = time.perf_counter()
     parsed, run = run_design_job(job)
     t_design = time.perf_counter() - t
