@@ -241,3 +241,14 @@ def test_a_velocity_target_designs_refines_and_reports_every_floor():
     a = r.actuator_summary()
     assert a["stroke_peak_m"] <= 0.4 and a["device_acceleration_peak_m_s2"] <= 3.0
     assert r.target_errors()[0]["quantity"] == "velocity"
+
+
+def test_a_record_a_thousand_times_beyond_the_rig_is_not_refined_into_nothing(tmp_path, capsys):
+    from shakerdesign.cli import main
+
+    job = _tower_job(tmp_path, "[rig]\nmax_stroke_m = 0.4\nmax_accel_m_s2 = 3.0\n"
+                     "on_exceed = \"refine\"\n")
+    job.write_text(job.read_text().replace("pga_g = 0.05", "pga_g = 1e6"))
+    rc = main(["design", str(job), "--out", str(tmp_path / "o"), "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "times what the rig can play" in err and not (tmp_path / "o").exists()

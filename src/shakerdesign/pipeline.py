@@ -61,6 +61,9 @@ MAX_DOFS = 400
 # A command whose non-causal part had to be cut by more than this fraction of its energy is not
 # the design any more (thesis §3.1.3: the pre-roll holds the non-causal part).
 MAX_TRUNCATED_ENERGY = 0.01
+# A record more than this many times beyond the rig is not refined: within the limits the
+# command could reproduce only a thousandth of the target (rel_rms ~ 1), a useless test.
+MIN_REFINE_SCALE = 1e-3
 # A post-roll this short cannot bring the exciter to rest smoothly: no correction then.
 REST_MIN_SAMPLES = 6
 # Exciter limits a rig may set, with the design output each is measured on.
@@ -504,7 +507,22 @@ def check_design_inputs(model: BuildingModel, load, targets, band_limit_hz=None,
                         weights=None) -> tuple[list[str], list[str]]:
     """The targets as output names, and notes, after every check a design makes before any
     work (targets on the model's floors and once each, weights, band limit, record length,
-    model size): what the CLI calls first, so bad input is one line and no progress."""
+    model size): what the CLI calls first, so bad input is one line and no progress.
+
+    Parameters
+    ----------
+    model : BuildingModel
+    load : Load, GroundMotion or WindLoad
+    targets : sequence of str
+        ``"FLOOR:QUANTITY"``.
+    band_limit_hz : (lo, hi), optional
+    weights : sequence of float, optional
+
+    Returns
+    -------
+    (list of str, list of str)
+        The targets as ``"quantity:floor"`` output names, and notes for the user.
+    """
     load = as_load(load)
     names = []
     for t in targets:
@@ -746,6 +764,13 @@ def within_rig(result: DesignResult, rig, *, on_exceed: str = "refuse", refine=N
     result = _finish(result, rig, refine, actuator, progress)
     violations = [c for c in result.limit_checks if not c.passed]
     if violations and on_exceed == "refine" and result.refinement is None:
+        factor = fit_scale(result.limit_checks)
+        if factor is not None and factor < MIN_REFINE_SCALE:
+            raise RigLimitError(violations, factor, (
+                f"the record is {1 / factor:.3g} times what the rig can play (the unrefined "
+                f"design fits at {factor:.3g} x its scale): a command refined within the limits "
+                "would reproduce nothing of the target; lower the record's scale (pga_g, "
+                "[load].scale) or check the exciter (mass, floor)"))
         progress.note(f"the command breaks {len(violations)} rig limit(s): refining within them")
         result = _finish(result, rig, refine or {}, actuator, progress)
         violations = [c for c in result.limit_checks if not c.passed]

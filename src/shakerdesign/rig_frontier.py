@@ -55,6 +55,7 @@ class FrontierResult:
     unrefined_fit_scale: float | None  # largest scale the unrefined design fits at
     points: list[FrontierPoint] = field(default_factory=list)
     limits: dict = field(default_factory=dict)
+    refused: dict = field(default_factory=dict)  # scale -> why no command within the rig
 
     @property
     def largest_scale(self) -> float | None:
@@ -79,7 +80,8 @@ class FrontierResult:
                 "unrefined_fit_scale": self.unrefined_fit_scale,
                 "largest_scale_within_max_error": self.largest_scale,
                 "crossing_scale_interpolated": self.crossing_scale,
-                "limits": self.limits, "points": [p.to_dict() for p in self.points]}
+                "limits": self.limits, "points": [p.to_dict() for p in self.points],
+                "refused": {str(k): v for k, v in self.refused.items()}}
 
     def save(self, out_dir) -> list[Path]:
         """frontier.csv, frontier.json and frontier.png in ``out_dir``."""
@@ -149,7 +151,15 @@ def frontier(job, scales, *, max_error: float = 0.05, progress=None) -> Frontier
     FrontierResult
         One point per scale, and the largest scale within ``max_error``.
     """
-    from .pipeline import EXCITER_LIMITS, Progress, fit_scale, rig_checks, run_design, within_rig
+    from .pipeline import (
+        EXCITER_LIMITS,
+        Progress,
+        RigLimitError,
+        fit_scale,
+        rig_checks,
+        run_design,
+        within_rig,
+    )
 
     progress = progress or Progress(quiet=True)
     if job.rig is None or all(getattr(job.rig, k) is None for k in EXCITER_LIMITS):
@@ -173,9 +183,15 @@ def frontier(job, scales, *, max_error: float = 0.05, progress=None) -> Frontier
         factor = s / current
         with progress.step(f"{name} {s:.4g} {unit}"):
             # the unrefined design is linear in the record: scaled, not designed again
-            r = within_rig(base.scaled(factor, f"frontier: {name} {s:g} {unit}"), job.rig,
-                           on_exceed="refine", refine=job.refine, actuator=job.actuator,
-                           progress=Progress(quiet=True))
+            try:
+                r = within_rig(base.scaled(factor, f"frontier: {name} {s:g} {unit}"), job.rig,
+                               on_exceed="refine", refine=job.refine, actuator=job.actuator,
+                               progress=Progress(quiet=True))
+            except RigLimitError as exc:  # a scale the rig cannot reproduce at all
+                result.points.append(FrontierPoint(s, True, math.nan, math.nan, math.nan, None,
+                                                   {}, 0.0))
+                result.refused[s] = str(exc)
+                continue
         err = r.target_errors()[0]
         a = r.actuator_summary()
         peaks = {k: a[k] for k in ("stroke_peak_m", "force_peak_N",

@@ -25,6 +25,11 @@ def _handler(args) -> int:
     for flag, value in (("--duration", args.duration), ("--fs", args.fs)):
         if not value > 0:
             raise InputError(f"{flag} {value:g}: expected > 0")
+    from pathlib import Path
+
+    from ..pipeline import check_out_dir
+
+    check_out_dir(Path(args.out), args.force)
     bands = parse_bands_text(args.bandstop)
     envelope = _parse_pair(args.envelope, "--envelope")
     rig = None

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 
 from ..errors import InputError
 from ._common import add_out_args, add_rig_args, apply_rig_args, format_run, say
@@ -12,8 +13,9 @@ from ._common import add_out_args, add_rig_args, apply_rig_args, format_run, say
 def run_and_save(job, args, context: dict | None = None) -> int:
     """Design ``job`` (``sd.design(**job)``), save its folder, print its summary."""
     from ..jobs import job_toml
-    from ..pipeline import Progress, check_design_inputs, design
+    from ..pipeline import Progress, check_design_inputs, check_out_dir, design
 
+    check_out_dir(Path(args.out), args.force)
     check_design_inputs(job.model, job.load, job.targets, job.band_limit_hz, job.weights)
     for note in job.notes:
         say(f"note: {note}", args)
