@@ -1,3 +1,6 @@
+import os
+from pathlib import Path
+
 import pytest
 
 from shakerdesign.data_path import ENV_VAR, data_file
@@ -22,3 +25,20 @@ def main():
     from shakerdesign.cli import main as cli_main
 
     return cli_main
+
+
+def run_notebook(name: str, tmp_path, monkeypatch, timeout: int = 600) -> str:
+    """Execute ``notebooks/NAME`` headless in ``tmp_path`` (the kernel imports this checkout
+    and reads the same shared data) and return the text of its outputs."""
+    nbformat = pytest.importorskip("nbformat")
+    nbclient = pytest.importorskip("nbclient")
+    pytest.importorskip("ipykernel")
+    root = Path(__file__).resolve().parents[1]
+    nb = nbformat.read(root / "notebooks" / name, as_version=4)
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(root / "src"),
+                                                      os.environ.get("PYTHONPATH", "")]))
+    monkeypatch.setenv(ENV_VAR, str(data_file().resolve()))
+    nbclient.NotebookClient(nb, timeout=timeout, kernel_name="python3",
+                            resources={"metadata": {"path": str(tmp_path)}}).execute()
+    return "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code"
+                   for o in c.get("outputs", []))

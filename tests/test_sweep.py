@@ -179,23 +179,9 @@ def test_cli_sweep_bad_inputs_exit_2_with_one_line(tmp_path, capsys):
 def test_study_notebook_runs_the_50_case_sweep_on_both_engines_and_its_checks_pass(
         tmp_path, monkeypatch):
     """About a minute: 50 designs twice (joblib, then a Dask LocalCluster)."""
-    import os
-    from pathlib import Path
+    from conftest import run_notebook, shared
 
-    from conftest import shared
-
-    nbformat = pytest.importorskip("nbformat")
-    nbclient = pytest.importorskip("nbclient")
-    pytest.importorskip("ipykernel")
-    record = shared("ground_motions", "mexico_1985.txt")
-    root = Path(__file__).resolve().parents[1]
-    nb = nbformat.read(root / "notebooks" / "study.ipynb", as_version=4)
-    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(root / "src"),
-                                                      os.environ.get("PYTHONPATH", "")]))
-    monkeypatch.setenv("SHAKERDESIGN_DATA", str(record.parents[1].resolve()))
-    nbclient.NotebookClient(nb, timeout=600, kernel_name="python3",
-                            resources={"metadata": {"path": str(tmp_path)}}).execute()
-    text = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code"
-                   for o in c.get("outputs", []))
+    shared("ground_motions", "mexico_1985.txt")
+    text = run_notebook("study.ipynb", tmp_path, monkeypatch)
     assert "all checks passed" in text, text[-2000:]
     assert "joblib and Dask tables identical: True" in text
