@@ -200,7 +200,8 @@ class SolverSettings:
 #: CLARABEL settings: gaps of 1e-6 (the objective is a squared relative error of order 1e-2,
 #: so 1e-6 is far below anything the errors show) and feasibility to 1e-7 of the limits; on
 #: tower5 this takes 24 iterations where the default 1e-8 takes 31.
-CLARABEL_DEFAULTS = {"tol_gap_abs": 1e-6, "tol_gap_rel": 1e-6, "tol_feas": 1e-7}
+CLARABEL_DEFAULTS = {"tol_gap_abs": 1e-6, "tol_gap_rel": 1e-6, "tol_feas": 1e-7,
+                     "iterative_refinement_enable": False}
 
 #: Up to SMALL_N samples the squared residuals weigh SMALL_QP_WEIGHT (OSQP's polishing, whose
 #: regularisation is absolute, then reaches a relative tracking error of 4e-10 on a reachable
