@@ -3,7 +3,8 @@ PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
-PYTEST = $(BIN)/python -m pytest
+# the suite on every core (-n auto; a test file stays on one worker, so module fixtures run once)
+PYTEST = $(BIN)/python -m pytest -n auto --dist loadfile
 
 .PHONY: demo test test-slow lint notebooks bench clean
 
