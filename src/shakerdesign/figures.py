@@ -55,13 +55,17 @@ def _label(name: str) -> str:
     return f"floor {floor} {quantity} [{QUANTITY_UNITS.get(quantity, '')}]"
 
 
-def _plain_log_ticks(axis) -> None:
-    """Decade ticks labelled as plain numbers (0.01, 0.1, 1, 10), not 10^-2 glyphs."""
-    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+def _plain_log_ticks(axis, minor: bool = True) -> None:
+    """Decade ticks labelled as plain numbers (0.01, 0.1, 1, 10), not 10^-2 glyphs; with
+    ``minor=False`` no minor ticks (nor their grid lines): on an amplitude axis spanning six
+    decades they were 48 ticks per panel and half the time a figure took to draw."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter, NullLocator
 
     axis.set_major_locator(LogLocator(base=10.0, numticks=12))
     axis.set_major_formatter(FuncFormatter(lambda v, _pos: format_number(v, 3)))
     axis.set_minor_formatter(NullFormatter())
+    if not minor:
+        axis.set_minor_locator(NullLocator())
 
 
 def _legend_above(fig, axes_list, ncol: int = 4, y: float = 1.0) -> None:
@@ -77,14 +81,31 @@ def _legend_above(fig, axes_list, ncol: int = 4, y: float = 1.0) -> None:
                    fontsize=8, frameon=False, bbox_to_anchor=(0.5, y))
 
 
-def _finish(fig, path, top: float = 0.95) -> Path:
-    """Lay out, write ``path`` atomically (a temporary file renamed onto it), close."""
+def _place(fig, *, left: float = 0.9, right: float = 0.25, bottom: float = 0.6,
+           top: float = 0.6, hspace: float | None = None, wspace: float | None = None) -> None:
+    """Fixed margins in inches around the axes grid (``hspace``/``wspace`` as in
+    ``subplots_adjust``): room for the tick labels, axis labels, titles and the legend above.
+    Measured against ``tight_layout`` on these figures, which draws every figure once more to
+    find the same margins and so doubled the time a figure took."""
+    width, height = fig.get_size_inches()
+    fig.subplots_adjust(left=left / width, right=1 - right / width, bottom=bottom / height,
+                        top=1 - top / height, hspace=hspace, wspace=wspace)
+
+
+#: PNG compression: zlib level 1 writes a figure in a fifth of the default level's time for
+#: files some 30 % larger (line art compresses well either way).
+PNG_COMPRESS_LEVEL = 1
+
+
+def _finish(fig, path) -> Path:
+    """Write ``path`` atomically (a temporary file renamed onto it); the figure is laid out by
+    its builder (:func:`_place`)."""
     from .export.atomic import publish, temp_beside
 
     path = Path(path)
-    fig.tight_layout(rect=(0, 0, 1, top))
     with temp_beside(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
+        fig.savefig(tmp, dpi=110, format="png",
+                    pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
         publish(tmp, path, force=True)
     return path
 
@@ -109,7 +130,7 @@ def _shade_bands(ax, design, *, label: bool = False) -> None:
 
 def transfer_function_figure(run, path) -> Path:
     """``transfer_function.png``: see :func:`build_transfer_function_figure`."""
-    return _finish(build_transfer_function_figure(run), path, top=0.9)
+    return _finish(build_transfer_function_figure(run), path)
 
 
 def build_transfer_function_figure(run):
@@ -142,10 +163,11 @@ def build_transfer_function_figure(run):
         drawn.append("band limit")
     ax.set_title("Target transfer function with " + ", ".join(drawn[:-1])
                  + (" and " if len(drawn) > 1 else "") + drawn[-1], fontsize=10)
-    _plain_log_ticks(ax.xaxis)
-    _plain_log_ticks(ax.yaxis)
+    _plain_log_ticks(ax.xaxis)  # minor ticks on frequency: the zeros and modes are read off it
+    _plain_log_ticks(ax.yaxis, minor=False)
     ax.grid(True, which="both", alpha=0.3)
     _legend_above(fig, [ax], ncol=4)
+    _place(fig, top=0.75)
     return fig
 
 
@@ -172,7 +194,7 @@ def _spectrum_panel(ax, run, i: int, f_max: float, *, label: bool) -> None:
     if top > 0:
         ax.set_ylim(top * 1e-6, top * 3)
     ax.set_xlim(0, f_max)
-    _plain_log_ticks(ax.yaxis)
+    _plain_log_ticks(ax.yaxis, minor=False)
     _shade_bands(ax, d, label=label)
 
 
@@ -183,7 +205,7 @@ def _f_max(run) -> float:
 
 def command_figure(run, path) -> Path:
     """``command.png``: see :func:`build_command_figure`."""
-    return _finish(build_command_figure(run), path, top=0.96)
+    return _finish(build_command_figure(run), path)
 
 
 def build_command_figure(run):
@@ -195,7 +217,8 @@ def build_command_figure(run):
     i = run.floor_outputs.index(name)
     unit = QUANTITY_UNITS.get(_split(name)[0], "")
     fig = _figure(figsize=(10, 12))
-    grid = fig.add_gridspec(5, 1, height_ratios=[1, 1, 1.2, 1, 1.3])
+    outer = fig.add_gridspec(2, 1, height_ratios=[4.2, 1.3], hspace=0.15)
+    grid = outer[0].subgridspec(4, 1, height_ratios=[1, 1, 1.2, 1], hspace=0.08)
     axes = [fig.add_subplot(grid[0])]
     axes += [fig.add_subplot(grid[k], sharex=axes[0]) for k in range(1, 4)]
     ax = axes[0]
@@ -221,12 +244,13 @@ def build_command_figure(run):
     axes[0].set_xlim(t_cmd[0], t_cmd[-1])
     for a in axes[:-1]:
         a.tick_params(labelbottom=False)
-    spec = fig.add_subplot(grid[4])
+    spec = fig.add_subplot(outer[1])
     _spectrum_panel(spec, run, i, _f_max(run), label=True)
     spec.set_xlabel("frequency [Hz]")
     spec.set_ylabel(f"amplitude [{unit}]")
     spec.grid(True, which="both", alpha=0.3)
     _legend_above(fig, [*axes, spec], ncol=4)
+    _place(fig, top=0.45)
     return fig
 
 
@@ -249,8 +273,7 @@ def _floor_rows(run, quantity: str) -> list[str]:
 
 def floors_figure(run, path, quantity: str = "acceleration") -> Path:
     """``floors.png``: see :func:`build_floors_figure`."""
-    fig = build_floors_figure(run, quantity)
-    return _finish(fig, path, top=1.0)  # tight_layout keeps the axes below the suptitle
+    return _finish(build_floors_figure(run, quantity), path)
 
 
 def build_floors_figure(run, quantity: str = "acceleration"):
@@ -289,12 +312,13 @@ def build_floors_figure(run, quantity: str = "acceleration"):
     fig.suptitle(f"{quantity.capitalize()}: target vs achieved, {shown}", fontsize=11,
                  y=1.0 - 0.3 / fig.get_figheight())
     _legend_above(fig, [axes[0, 0], axes[0, 1]], ncol=5)
+    _place(fig, left=1.05, top=0.75, hspace=0.12, wspace=0.2)
     return fig
 
 
 def errors_figure(run, path) -> Path:
     """``errors.png``: see :func:`build_errors_figure`."""
-    return _finish(build_errors_figure(run), path, top=0.88)
+    return _finish(build_errors_figure(run), path)
 
 
 def build_errors_figure(run):
@@ -325,19 +349,50 @@ def build_errors_figure(run):
     fig.suptitle("Errors per floor against the response to the full, unfiltered load",
                  fontsize=11, y=0.99)
     _legend_above(fig, [axes[0]], ncol=3, y=0.94)
+    _place(fig, left=0.7, top=0.8, wspace=0.08)
     return fig
+
+
+def _refinement_figure(run, path) -> Path:
+    from .drive.refine.figure import plot_refinement
+
+    return plot_refinement(run, path)
+
+
+#: A run's figures by file name, in the order they are written and reported.
+DESIGN_FIGURES = {
+    "transfer_function.png": transfer_function_figure,
+    "command.png": command_figure,
+    "floors.png": floors_figure,
+    "floors_displacement.png": lambda run, path: floors_figure(run, path, "displacement"),
+    "errors.png": errors_figure,
+    "refinement.png": _refinement_figure,
+}
+
+
+def design_figure_names(run) -> list[str]:
+    """The figures ``run`` gets: all of :data:`DESIGN_FIGURES`, ``floors_displacement.png``
+    only when displacements are reported, ``refinement.png`` only for a refined command."""
+    names = list(DESIGN_FIGURES)
+    if not any(_split(n)[0] == "displacement" for n in run.floor_outputs):
+        names.remove("floors_displacement.png")
+    refinement = getattr(run, "refinement", None)
+    if not (refinement and refinement.get("refined")):
+        names.remove("refinement.png")
+    return names
+
+
+def render_design_figures(run, out_dir, names=None) -> list[Path]:
+    """Write the figures ``names`` (default :func:`design_figure_names`) of ``run`` into
+    ``out_dir``; returns their paths in that order."""
+    out = Path(out_dir)
+    names = design_figure_names(run) if names is None else names
+    return [DESIGN_FIGURES[name](run, out / name) for name in names]
 
 
 def design_figures(run, out_dir) -> list[Path]:
     """All figures of a run, written into ``out_dir``; returns their paths."""
-    out = Path(out_dir)
-    paths = [transfer_function_figure(run, out / "transfer_function.png"),
-             command_figure(run, out / "command.png"),
-             floors_figure(run, out / "floors.png")]
-    if any(_split(n)[0] == "displacement" for n in run.floor_outputs):
-        paths.append(floors_figure(run, out / "floors_displacement.png", "displacement"))
-    paths.append(errors_figure(run, out / "errors.png"))
-    return paths
+    return render_design_figures(run, out_dir)
 
 
 def frontier_figure(result, path) -> Path:
@@ -373,4 +428,5 @@ def frontier_figure(result, path) -> Path:
     ax2.set_xlabel(f"record scale: {result.scale_name} ({result.scale_unit})")
     ax2.legend(fontsize=8, loc="lower right")
     ax2.grid(alpha=0.3)
-    return _finish(fig, path, top=1.0)
+    _place(fig, left=0.85, top=0.4, hspace=0.08)
+    return _finish(fig, path)

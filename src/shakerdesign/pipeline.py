@@ -328,8 +328,8 @@ class DesignResult:
         return volts if volts is not None else signal
 
     def save(self, out_dir, *, force: bool = False, figures: bool = True,
-             formats=("csv", "h5"), job_toml: dict | None = None, report: bool = True) \
-            -> list[Path]:
+             formats=("csv", "h5"), job_toml: dict | None = None, report: bool = True,
+             pool=None, progress: Progress | None = None) -> list[Path]:
         """Write this run's outputs into ``out_dir``, and only them.
 
         Parameters
@@ -344,6 +344,11 @@ class DesignResult:
             Command file formats (csv, txt, h5, mat, rpc3).
         job_toml : dict, optional
             The job as TOML tables, written as ``job.toml`` (``shakerdesign verify`` reads it).
+        pool : FigurePool, optional
+            Worker processes that draw the figures while the files are written
+            (:mod:`shakerdesign.figure_pool`); default: drawn here, one after the other.
+        progress : Progress, optional
+            Where the time the files and figures took is reported.
 
         Returns
         -------
@@ -365,7 +370,11 @@ class DesignResult:
         out.parent.mkdir(parents=True, exist_ok=True)
         remove_stale(out)
         tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent))
+        pending = None
+        progress = progress or Progress(quiet=True)
+        t_start = time.perf_counter()
         try:
+            pending = pool.submit(self, tmp) if figures and pool is not None else None
             written = []
             for fmt in formats:
                 suffix = SUFFIXES[fmt][0]  # RPC-III: a drive file, .drv
@@ -381,7 +390,12 @@ class DesignResult:
                 (tmp / "job.toml").write_text(tomli_w.dumps(jsonable(job_toml)))
                 written.append(tmp / "job.toml")
             if figures:
-                written.extend(self.plot(tmp))
+                n_before = len(written)
+                written.extend(pending.result() if pending is not None else self.plot(tmp))
+                where = (f"{pool.workers} worker processes" if pending is not None
+                         and pending.parallel else "in-process")
+                progress.note(f"files and {len(written) - n_before} figures ({where}): "
+                              f"{time.perf_counter() - t_start:.2f} s")
             if report:
                 from .report import write_report
 
@@ -390,20 +404,18 @@ class DesignResult:
                                             tmp / "report.html"))
             swap_in(tmp, out)
         except BaseException:
+            if pending is not None:
+                pending.settle()  # no worker may still write into the folder removed here
             shutil.rmtree(tmp, ignore_errors=True)
             raise
         return [out / p.name for p in written]
 
     def plot(self, out_dir) -> list[Path]:
-        """The design's figures (transfer function, command, target vs achieved, errors)."""
-        from .figures import design_figures
+        """The design's figures (transfer function, command, target vs achieved, errors and,
+        when refined, the refinement), drawn here; see :func:`figures.design_figure_names`."""
+        from .figures import render_design_figures
 
-        paths = design_figures(self, Path(out_dir))
-        if self.refinement and self.refinement.get("refined"):
-            from .drive.refine.figure import plot_refinement
-
-            paths.append(plot_refinement(self, Path(out_dir) / "refinement.png"))
-        return paths
+        return render_design_figures(self, Path(out_dir))
 
 
 def check_out_dir(out: Path, force: bool, marker: str = "summary.json") -> None:

@@ -20,7 +20,7 @@ def _handler(args) -> int:
     from ..benchmark76.case import benchmark76_case, benchmark76_job
     from ..pipeline import Progress
     from ..schema import parse_bands_text
-    from .core import run_and_save
+    from .core import figure_pool, run_and_save
 
     for flag, value in (("--duration", args.duration), ("--fs", args.fs)):
         if not value > 0:
@@ -37,19 +37,22 @@ def _handler(args) -> int:
         from ..export.rig import load_rig
 
         rig = load_rig(args.rig)
-    progress = Progress(quiet=args.quiet)
-    say(f"shakerdesign benchmark76: {args.exciter.upper()} 500 t on floor 76, "
-        f"{'reduced 23-DOF' if args.reduced else 'full 76-DOF'} model", args)
-    with progress.step("model and wind"):
-        case = benchmark76_case(args.matrices, exciter=args.exciter, duration_s=args.duration,
-                          fs=args.fs, seed=args.seed, wind_file=args.wind, reduced=args.reduced)
-    job = benchmark76_job(case, args.target, bands=bands, envelope_s=envelope, rig=rig)
-    job = apply_rig_args(job, args)
-    if job.rig is None:
-        say("  note: no rig profile (--rig or --max-force/--max-stroke): the command is checked "
-            "for plausibility only, not against an exciter's limits", args)
-    return run_and_save(job, args, context={"benchmark76": {
-        "reduced": case.reduced, "kept_floors": case.model.dofs if case.reduced else None}})
+    with figure_pool(args) as pool:
+        progress = Progress(quiet=args.quiet)
+        say(f"shakerdesign benchmark76: {args.exciter.upper()} 500 t on floor 76, "
+            f"{'reduced 23-DOF' if args.reduced else 'full 76-DOF'} model", args)
+        with progress.step("model and wind"):
+            case = benchmark76_case(args.matrices, exciter=args.exciter,
+                                    duration_s=args.duration, fs=args.fs, seed=args.seed,
+                                    wind_file=args.wind, reduced=args.reduced)
+        job = benchmark76_job(case, args.target, bands=bands, envelope_s=envelope, rig=rig)
+        job = apply_rig_args(job, args)
+        if job.rig is None:
+            say("  note: no rig profile (--rig or --max-force/--max-stroke): the command is "
+                "checked for plausibility only, not against an exciter's limits", args)
+        kept = case.model.dofs if case.reduced else None
+        return run_and_save(job, args, pool=pool, context={"benchmark76": {
+            "reduced": case.reduced, "kept_floors": kept}})
 
 
 def register(sub) -> None:

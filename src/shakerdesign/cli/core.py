@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 from pathlib import Path
 
@@ -10,8 +11,19 @@ from ..errors import InputError
 from ._common import add_out_args, add_rig_args, apply_rig_args, format_run, say
 
 
-def run_and_save(job, args, context: dict | None = None) -> int:
-    """Design ``job`` (``sd.design(**job)``), save its folder, print its summary."""
+def figure_pool(args):
+    """Workers for the run's figures, started now so that they import matplotlib while the job
+    loads and designs (:mod:`shakerdesign.figure_pool`); nothing with ``--no-figures``."""
+    if getattr(args, "no_figures", False):
+        return contextlib.nullcontext(None)
+    from ..figure_pool import FigurePool
+
+    return FigurePool()
+
+
+def run_and_save(job, args, context: dict | None = None, pool=None) -> int:
+    """Design ``job`` (``sd.design(**job)``), save its folder (figures drawn by ``pool`` when
+    given), print its summary."""
     from ..jobs import job_toml
     from ..pipeline import Progress, check_design_inputs, check_out_dir, design
 
@@ -25,7 +37,7 @@ def run_and_save(job, args, context: dict | None = None) -> int:
     result.context.update(context or {})
     written = result.save(args.out, force=args.force, figures=not args.no_figures,
                           formats=job.formats, job_toml=job_toml(job),
-                          report=not args.no_figures)
+                          report=not args.no_figures, pool=pool, progress=progress)
     print(format_run(result))
     print(f"  wrote {', '.join(p.name for p in written)} in {args.out}")
     return 0
@@ -47,20 +59,23 @@ def _modal(args) -> int:
 
 
 def _design(args) -> int:
-    from ..jobs import load_job
+    with figure_pool(args) as pool:
+        from ..jobs import load_job
 
-    job = load_job(args.job)
-    if job.spec is not None and job.spec.design.target_from == "measured":
-        raise InputError(f"{args.job} [design].target_from = \"measured\": the test building's "
-                         "own target needs its measured FRFs; run `shakerdesign campaign` or "
-                         "`shakerdesign iterate` with this job, or set target_from = \"model\"")
-    return run_and_save(apply_rig_args(job, args), args)
+        job = load_job(args.job)
+        if job.spec is not None and job.spec.design.target_from == "measured":
+            raise InputError(f"{args.job} [design].target_from = \"measured\": the test "
+                             "building's own target needs its measured FRFs; run `shakerdesign "
+                             "campaign` or `shakerdesign iterate` with this job, or set "
+                             "target_from = \"model\"")
+        return run_and_save(apply_rig_args(job, args), args, pool=pool)
 
 
 def _demo(args) -> int:
-    from ..jobs import demo_job
+    with figure_pool(args) as pool:
+        from ..jobs import demo_job
 
-    return run_and_save(demo_job(), args)
+        return run_and_save(demo_job(), args, pool=pool)
 
 
 def _verify(args) -> int:

@@ -28,6 +28,7 @@ def plot_refinement(refined, path, *, before=None, target: str | None = None) ->
     """
     from matplotlib.figure import Figure  # no pyplot: a notebook keeps its backend
 
+    from ...figures import _finish, _place
     from ...plant import parse_output
 
     d = refined.design
@@ -40,7 +41,7 @@ def plot_refinement(refined, path, *, before=None, target: str | None = None) ->
     t_cmd = np.arange(d.command.size) / d.fs - d.preroll_s
     rf = refined.refinement or {}
     limits = rf.get("limits", {})
-    fig = Figure(figsize=(10, 8), constrained_layout=True)
+    fig = Figure(figsize=(10, 8))
     axes = fig.subplots(3, 1, sharex=True)
     target_y = refined.response_load[row]
     achieved = refined.response_command[row]
@@ -64,6 +65,5 @@ def plot_refinement(refined, path, *, before=None, target: str | None = None) ->
     axes[1].set_ylabel(f"command ({cu})")
     axes[2].set_ylabel("stroke (m)")
     axes[2].set_xlabel("time (s)")
-    out = Path(path)
-    fig.savefig(out, dpi=110)
-    return out
+    _place(fig, left=0.85, top=0.2, hspace=0.08)
+    return _finish(fig, path)
