@@ -4,6 +4,11 @@ from pathlib import Path
 import pytest
 
 from shakerdesign.data_path import ENV_VAR, data_file
+from shakerdesign.figure_pool import WORKERS_ENV
+
+# The suite already runs on every core (pytest-xdist): commands it runs draw their figures
+# in-process unless a test asks for the workers (tests/test_figure_pool.py does).
+os.environ.setdefault(WORKERS_ENV, "1")
 
 
 def shared(*parts):

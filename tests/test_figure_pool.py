@@ -35,14 +35,15 @@ def test_split_puts_every_figure_in_one_group_and_balances_the_cost():
 def test_the_pool_draws_the_same_bytes_as_in_process(run, tmp_path):
     for sub in ("here", "pool"):
         (tmp_path / sub).mkdir()
-    here = figures.render_design_figures(run, tmp_path / "here")
+    names = ["errors.png", "command.png", "transfer_function.png"]  # two workers' worth
+    here = figures.render_design_figures(run, tmp_path / "here", names)
     with figure_pool.FigurePool(workers=2) as pool:
         if not pool.parallel:
             pytest.skip("no forkserver or a single core here: the pool draws in-process")
-        pending = pool.submit(run, tmp_path / "pool")
+        pending = pool.submit(run, tmp_path / "pool", names)
         assert pending.parallel
         drawn = pending.result()
-    assert [p.name for p in drawn] == [p.name for p in here] == figures.design_figure_names(run)
+    assert [p.name for p in drawn] == [p.name for p in here] == names
     for a, b in zip(here, drawn, strict=True):
         assert a.read_bytes() == b.read_bytes(), a.name
 
@@ -65,9 +66,9 @@ def test_one_worker_or_an_unpicklable_run_draws_in_process(run, tmp_path):
     (tmp_path / "one").mkdir()
     with figure_pool.FigurePool(workers=1) as pool:
         assert not pool.parallel
-        pending = pool.submit(run, tmp_path / "one")
+        pending = pool.submit(run, tmp_path / "one", ["errors.png", "command.png"])
         assert not pending.parallel
-        assert [p.name for p in pending.result()] == figures.design_figure_names(run)
+        assert [p.name for p in pending.result()] == ["errors.png", "command.png"]
 
     class Unpicklable:
         def __reduce__(self):
@@ -96,3 +97,34 @@ def test_a_bad_worker_count_in_the_environment_is_refused(monkeypatch, value):
     monkeypatch.setenv(figure_pool.WORKERS_ENV, value)
     with pytest.raises(InputError, match=f"{figure_pool.WORKERS_ENV}=.*whole number >= 0"):
         figure_pool.FigurePool()
+
+
+def test_a_cli_design_draws_its_figures_in_the_workers(main, tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv(figure_pool.WORKERS_ENV, "2")
+    if not figure_pool.FigurePool().parallel:
+        pytest.skip("no forkserver or a single core here: the pool draws in-process")
+    job = tmp_path / "job.toml"
+    job.write_text('''[model]
+builtin = "tower5"
+[exciter]
+type = "hmd"
+floor = 5
+mass_kg = 1500.0
+[load]
+type = "ground"
+generator = "kanai-tajimi"
+duration_s = 20.0
+fs_hz = 100.0
+seed = 1
+pga_g = 0.005
+[design]
+targets = ["5:acceleration"]
+bandstop = "none"
+band_limit_hz = [0.15, 8.0]
+envelope_s = [2.0, 5.0]
+''')
+    assert main(["design", str(job), "--out", str(tmp_path / "run")]) == 0
+    err = capsys.readouterr().err
+    assert "figures (2 worker processes)" in err
+    names = sorted(p.name for p in (tmp_path / "run").glob("*.png"))
+    assert names == sorted(n for n in figures.DESIGN_FIGURES if n != "refinement.png")
