@@ -10,6 +10,12 @@ from shakerdesign.figure_pool import WORKERS_ENV
 # in-process unless a test asks for the workers (tests/test_figure_pool.py does).
 os.environ.setdefault(WORKERS_ENV, "1")
 
+DESIGN_BAND_LIMITED = """targets = ["5:acceleration"]
+bandstop = "none"
+band_limit_hz = [0.15, 8.0]
+envelope_s = [2.0, 5.0]
+"""
+
 
 def shared(*parts):
     """Path of a shared data file, or skip the test with the reason it is absent."""
@@ -22,6 +28,43 @@ def shared(*parts):
 @pytest.fixture
 def shared_file():
     return shared
+
+
+def tower5_quake_job(*, duration_s: float = 20.0, seed: int = 7, pga_g: float = 0.05,
+                     name: str | None = None, design: str = DESIGN_BAND_LIMITED) -> str:
+    """A job (TOML text): the built-in tower, the 1.5 t HMD on floor 5, a seeded Kanai-Tajimi
+    quake; ``design`` is the ``[design]`` table's body."""
+    head = f'name = "{name}"\n' if name else ""
+    return (f"""{head}[model]
+builtin = "tower5"
+[exciter]
+type = "hmd"
+floor = 5
+mass_kg = 1500.0
+[load]
+type = "ground"
+generator = "kanai-tajimi"
+duration_s = {duration_s!r}
+fs_hz = 100.0
+seed = {seed}
+pga_g = {pga_g!r}
+[design]
+""" + design)
+
+
+@pytest.fixture(scope="module")
+def small_lms_run():
+    """A four-storey shear building with a 500 kg LMS on top under a 10 s quake (a quick run)."""
+    from shakerdesign.exciters import LMS
+    from shakerdesign.loads.groundmotion import kanai_tajimi
+    from shakerdesign.model import rayleigh_damping, shear_building
+    from shakerdesign.pipeline import run_design
+
+    model = shear_building([1e4] * 4, [2e7] * 4)
+    model = model.with_damping(rayleigh_damping(model, 0.02))
+    load = kanai_tajimi(10.0, 100.0, pga=2.0, seed=3)
+    return run_design(model, LMS(500.0, 4), load, ["4:acceleration"], bands="auto",
+                      band_limit_hz=(0.3, None), envelope_s=(1.0, 1.0))
 
 
 @pytest.fixture

@@ -5,30 +5,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import tower5_quake_job
 
 from shakerdesign.export import CommandSignal, write_command
 
 ROOT = Path(__file__).resolve().parents[1]
 DEVICE = str(ROOT / "cli" / "mr-damper-1t.toml")
-JOB = """name = "short quake"
-[model]
-builtin = "tower5"
-[exciter]
-type = "hmd"
-floor = 5
-mass_kg = 1500.0
-[load]
-type = "ground"
-generator = "kanai-tajimi"
-duration_s = 10.0
-fs_hz = 100.0
-seed = 3
-pga_g = 0.005
-[design]
-targets = ["5:acceleration"]
-"""
-
-
+JOB = tower5_quake_job(duration_s=10.0, seed=3, pga_g=0.005, name="short quake",
+                       design='targets = ["5:acceleration"]\n')
 
 
 @pytest.fixture

@@ -3,22 +3,15 @@ worker is the run's error (nothing written), and where it cannot run the figures
 in-process."""
 
 import pytest
+from conftest import tower5_quake_job
 
 from shakerdesign import figure_pool, figures
 from shakerdesign.errors import InputError
-from shakerdesign.exciters import LMS
-from shakerdesign.loads.groundmotion import kanai_tajimi
-from shakerdesign.model import rayleigh_damping, shear_building
-from shakerdesign.pipeline import run_design
 
 
 @pytest.fixture(scope="module")
-def run():
-    model = shear_building([1e4] * 4, [2e7] * 4)
-    model = model.with_damping(rayleigh_damping(model, 0.02))
-    load = kanai_tajimi(10.0, 100.0, pga=2.0, seed=3)
-    return run_design(model, LMS(500.0, 4), load, ["4:acceleration"], bands="auto",
-                      band_limit_hz=(0.3, None), envelope_s=(1.0, 1.0))
+def run(small_lms_run):
+    return small_lms_run
 
 
 def test_split_puts_every_figure_in_one_group_and_balances_the_cost():
@@ -104,25 +97,7 @@ def test_a_cli_design_draws_its_figures_in_the_workers(main, tmp_path, monkeypat
     if not figure_pool.FigurePool().parallel:
         pytest.skip("no forkserver or a single core here: the pool draws in-process")
     job = tmp_path / "job.toml"
-    job.write_text('''[model]
-builtin = "tower5"
-[exciter]
-type = "hmd"
-floor = 5
-mass_kg = 1500.0
-[load]
-type = "ground"
-generator = "kanai-tajimi"
-duration_s = 20.0
-fs_hz = 100.0
-seed = 1
-pga_g = 0.005
-[design]
-targets = ["5:acceleration"]
-bandstop = "none"
-band_limit_hz = [0.15, 8.0]
-envelope_s = [2.0, 5.0]
-''')
+    job.write_text(tower5_quake_job(seed=1, pga_g=0.005))
     assert main(["design", str(job), "--out", str(tmp_path / "run")]) == 0
     err = capsys.readouterr().err
     assert "figures (2 worker processes)" in err

@@ -7,21 +7,13 @@ import numpy as np
 import pytest
 
 from shakerdesign import figures
-from shakerdesign.exciters import LMS
-from shakerdesign.loads.groundmotion import kanai_tajimi
-from shakerdesign.model import rayleigh_damping, shear_building
-from shakerdesign.pipeline import run_design
 
 UNIT = re.compile(r"\[[^\]]+\]")  # "[m/s^2]", "[Hz]", "[-]"
 
 
 @pytest.fixture(scope="module")
-def run():
-    model = shear_building([1e4] * 4, [2e7] * 4)
-    model = model.with_damping(rayleigh_damping(model, 0.02))
-    load = kanai_tajimi(10.0, 100.0, pga=2.0, seed=3)
-    return run_design(model, LMS(500.0, 4), load, ["4:acceleration"], bands="auto",
-                      band_limit_hz=(0.3, None), envelope_s=(1.0, 1.0))
+def run(small_lms_run):
+    return small_lms_run
 
 
 def _labelled_axes(fig):

@@ -4,7 +4,7 @@ import json
 
 import numpy as np
 import pytest
-from conftest import shared
+from conftest import shared, tower5_quake_job
 
 from shakerdesign.cli import main
 from shakerdesign.errors import InputError
@@ -183,26 +183,7 @@ def test_study_reports_the_stroke_distribution_and_the_virtual_test(short_run):
 
 def test_cli_robustness_writes_its_table_figure_and_robust_command(tmp_path, capsys):
     job = tmp_path / "job.toml"
-    job.write_text("""
-[model]
-builtin = "tower5"
-[exciter]
-type = "hmd"
-floor = 5
-mass_kg = 1500.0
-[load]
-type = "ground"
-generator = "kanai-tajimi"
-duration_s = 20.0
-fs_hz = 100.0
-seed = 7
-pga_g = 0.05
-[design]
-targets = ["5:acceleration"]
-bandstop = "none"
-band_limit_hz = [0.15, 8.0]
-envelope_s = [2.0, 5.0]
-""")
+    job.write_text(tower5_quake_job())
     out = tmp_path / "rob"
     code = main(["robustness", str(job), "--samples", "20", "--robust-samples", "10",
                  "--check", "2", "--seed", "1", "--out", str(out), "--quiet"])
