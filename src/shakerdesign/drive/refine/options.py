@@ -199,7 +199,10 @@ class SolverSettings:
 
 #: CLARABEL settings: gaps of 1e-6 (the objective is a squared relative error of order 1e-2,
 #: so 1e-6 is far below anything the errors show) and feasibility to 1e-7 of the limits; on
-#: tower5 this takes 24 iterations where the default 1e-8 takes 31.
+#: tower5 this takes 24 iterations where the default 1e-8 takes 31. No iterative refinement of
+#: the KKT solves: it took half of every solve's time, and without it the refined commands of
+#: the three benchmark cases have the same e_f and rel_rms to 4 digits and the same peaks (the
+#: limit loop checks every answer on the full-rate model anyway).
 CLARABEL_DEFAULTS = {"tol_gap_abs": 1e-6, "tol_gap_rel": 1e-6, "tol_feas": 1e-7,
                      "iterative_refinement_enable": False}
 
