@@ -251,3 +251,27 @@ def test_clip_and_scale_helpers():
     assert np.array_equal(scale_command(u, 0.5), [-1.5, 0.5, 1.0])
     assert scale_to_limits(u, {"stroke": 2.0}, {"u": 6.0, "stroke": 0.5}) == 0.25
     assert scale_to_limits(u, {}, {"u": 10.0}) == 1.0
+
+
+def test_auto_retries_clarabel_with_refined_kkt_solves_before_osqp(monkeypatch):
+    from shakerdesign.drive.refine import solver
+    from shakerdesign.errors import SolverError
+
+    calls = []
+
+    def clarabel_fails_unrefined(data, settings, extra=None):
+        calls.append(extra)
+        if not (extra or {}).get("iterative_refinement_enable"):
+            raise SolverError("CLARABEL status 'InsufficientProgress'")
+        return "clarabel refined"
+
+    monkeypatch.setattr(solver, "_solve_clarabel", clarabel_fails_unrefined)
+    monkeypatch.setattr(solver, "_solve_osqp", lambda *args: "osqp")
+    assert solver.solve(None, SolverSettings("auto")) == "clarabel refined"
+    assert calls == [None, {"iterative_refinement_enable": True}]
+
+    def clarabel_fails(data, settings, extra=None):
+        raise SolverError("CLARABEL status 'NumericalError'")
+
+    monkeypatch.setattr(solver, "_solve_clarabel", clarabel_fails)
+    assert solver.solve(None, SolverSettings("auto")) == "osqp"

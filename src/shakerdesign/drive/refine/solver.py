@@ -79,7 +79,8 @@ def solve(data: QPData, settings: SolverSettings, x0: np.ndarray | None = None,
     """Solve ``data``; ``x0`` is a primal warm start, ``warm`` a previous solve to reuse.
 
     ``settings.solver == "auto"``: CLARABEL (an interior point method: some 20 iterations
-    whatever the conditioning), and OSQP if CLARABEL fails numerically. Measured on the shipped
+    whatever the conditioning); if it fails numerically, CLARABEL again with its KKT solves
+    iteratively refined, then OSQP. Measured on the shipped
     cases, OSQP's ADMM needs thousands of iterations on a lightly damped building (3 300 on the
     benchmark LMS's first solve, 6x CLARABEL's CPU time), and warm starts do not save it: a
     re-solve with a bound tightened at a few knots took 275-1 750 iterations, a frontier step
@@ -94,6 +95,10 @@ def solve(data: QPData, settings: SolverSettings, x0: np.ndarray | None = None,
     if kind == "auto":
         try:
             return _solve_clarabel(data, settings)
+        except SolverError:
+            pass
+        try:  # an ill-conditioned KKT system may need its solves refined (off by default)
+            return _solve_clarabel(data, settings, {"iterative_refinement_enable": True})
         except SolverError:
             return _solve_osqp(data, settings, x0, warm)
     if kind == "CLARABEL":
@@ -144,8 +149,9 @@ def _solve_osqp(data: QPData, settings: SolverSettings, x0, warm: WarmStart | No
     return x, info, WarmStart(data, x, y, solver_obj)
 
 
-def _solve_clarabel(data: QPData, settings: SolverSettings):
-    """The same QP by CLARABEL's interior point method (equalities as a zero cone)."""
+def _solve_clarabel(data: QPData, settings: SolverSettings, extra: dict | None = None):
+    """The same QP by CLARABEL's interior point method (equalities as a zero cone); ``extra``
+    overrides the settings last."""
     import clarabel
 
     t0 = time.perf_counter()
@@ -157,7 +163,7 @@ def _solve_clarabel(data: QPData, settings: SolverSettings):
     cones = [clarabel.ZeroConeT(int(eq.sum())), clarabel.NonnegativeConeT(int(up.sum() + dn.sum()))]
     opts = clarabel.DefaultSettings()
     opts.verbose = False
-    for key, value in {**CLARABEL_DEFAULTS, **settings.clarabel}.items():
+    for key, value in {**CLARABEL_DEFAULTS, **settings.clarabel, **(extra or {})}.items():
         setattr(opts, key, value)
     solver_obj = clarabel.DefaultSolver(sp.csc_matrix(data.P), data.q, A, b, cones, opts)
     t_setup = time.perf_counter() - t0
