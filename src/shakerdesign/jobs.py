@@ -15,11 +15,14 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from .data_path import expand
 from .errors import InputError
 from .exciters import EXCITERS, Exciter
 from .loads import Load, as_load
 from .model import BuildingModel, _split_spec, rayleigh_damping, read_model
+from .plant import parse_output
 from .schema import (
     RIG_PROFILE_KEYS,
     JobSpec,
@@ -134,6 +137,7 @@ def build_job(spec: JobSpec, base: Path = Path("."), where: str = "job") -> Job:
     """Read the model, the load, the rig and the actuator a validated spec names."""
     model = build_model(spec.model, base, f"{where} [model]")
     exciter = build_exciter(spec, where)
+    _check_exciter_on(model, spec, where)
     load = build_load(spec.load, base, f"{where} [load]", model)
     d = spec.design
     rig = build_rig(spec.rig, base, f"{where} [rig]") if spec.rig is not None else None
@@ -197,6 +201,25 @@ def build_model(t: ModelSpec, base: Path, where: str) -> BuildingModel:
         raise InputError(f"{where}.rayleigh_zeta: the model already has a damping matrix; "
                          "give one or the other")
     return model
+
+
+def _check_exciter_on(model: BuildingModel, spec: JobSpec, where: str) -> None:
+    """The exciter and the targets stand on floors of the model; the exciter moves less mass
+    than the building has."""
+    e = spec.exciter
+    if e.floor not in model.dofs:
+        raise InputError(f"{where} [exciter].floor = {e.floor}: floor {e.floor} is not a DOF of "
+                         f"the model (floors {model.dofs[0]}..{model.dofs[-1]})")
+    for t in spec.design.targets:
+        try:
+            model.index(parse_output(t)[0])
+        except InputError as exc:
+            raise InputError(f"{where} [design].targets: {t!r}: {exc}") from None
+    total = float(np.trace(model.M))
+    if not e.mass_kg < total:
+        raise InputError(f"{where} [exciter].mass_kg = {e.mass_kg:g}: expected a moving mass "
+                         f"below the building's own mass {total:.4g} kg (a real exciter's is "
+                         "a few per cent of it)")
 
 
 def build_exciter(spec: JobSpec, where: str) -> Exciter:

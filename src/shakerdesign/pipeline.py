@@ -41,7 +41,7 @@ from .drive.inverse import (
 )
 from .errors import InputError
 from .exciters import Exciter
-from .loads import Load, as_load
+from .loads import Load, as_load, check_samples
 from .model import BuildingModel, _split_spec, modal_analysis
 from .plant import DiscretePlant, building_plant, parse_output
 from .verify import FloorErrors, peak_rms
@@ -474,7 +474,13 @@ def _resolve_bands(bands, exciter_plant_c, targets, weights, fs, model):
         if key in ("none", ""):
             return [], None, None
         raise InputError(f"band-stop {bands!r}: expected 'auto', 'none' or W1-W2[,W1-W2] rad/s")
-    return [list(map(float, b)) for b in (bands or [])], None, None
+    notches = [list(map(float, b)) for b in (bands or [])]
+    for w1, w2 in notches:
+        if w2 > np.pi * fs:  # the notch's zero (mid-band) would be past what is sampled
+            raise InputError(f"bandstop band [{w1:g}, {w2:g}] rad/s: its high edge is above the "
+                             f"load's Nyquist frequency {np.pi * fs:.4g} rad/s ({fs / 2:g} Hz); "
+                             "give bands in rad/s within it")
+    return notches, None, None
 
 
 def scaled_load(load: Load, factor: float, why: str) -> Load:
@@ -497,6 +503,9 @@ def _check_inputs(model: BuildingModel, load: Load, targets, band_limit_hz, weig
     if load.n_samples < 8:
         raise InputError(f"load {load.name}: {load.n_samples} sample(s); a record needs at "
                          "least 8")
+    if not np.any(load.data):
+        raise InputError(f"load {load.name}: every sample is zero: there is no response to "
+                         "reproduce (check the record's column and unit)")
     nyq = load.fs / 2
     if band_limit_hz is not None and band_limit_hz[1] is not None and band_limit_hz[1] > nyq:
         raise InputError(f"band_limit_hz = [{band_limit_hz[0]:g}, {band_limit_hz[1]:g}] Hz: the "
@@ -600,7 +609,11 @@ def run_design(model: BuildingModel, exciter: Exciter, load, targets, *, weights
             limit = BandLimit.from_hz(*band_limit_hz)
 
     t2 = float(envelope_s[1])
-    n_post = int(round((t2 if postroll_s is None else float(postroll_s)) * fs))
+    post_s = t2 if postroll_s is None else float(postroll_s)
+    pad_s = post_s + max(float(preroll_s or 0.0), float(envelope_s[0]))  # t1 is in the pre-roll
+    check_samples(load.n_samples + pad_s * fs, f"the record with its pre- and post-roll "
+                  f"({load.n_samples} + {pad_s * fs:.4g} samples at {fs:g} Hz)")
+    n_post = int(round(post_s * fs))
     with progress.step(f"target response ({load.n_samples} samples)"):
         padded = np.concatenate([load.data, np.zeros((load.data.shape[0], n_post))], axis=1)
         y_all = target_d.simulate(padded)

@@ -77,7 +77,7 @@ def read_text(path) -> str:
     """A text file's contents; InputError for a missing file, a folder or binary content."""
     path = Path(path)
     try:
-        return path.read_text(encoding="utf-8")
+        return path.read_text(encoding="utf-8-sig")  # an editor's byte-order mark is not content
     except FileNotFoundError:
         raise InputError(f"{path}: file not found") from None
     except IsADirectoryError:

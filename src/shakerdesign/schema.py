@@ -476,9 +476,9 @@ def parse_job(raw: dict, where: str = "job") -> JobSpec:
         raise InputError(f"{where}: name = {name!r}: expected a string")
     specs = {t: parse_table(TABLES[t], raw[t], t, where) for t in TABLES if t in raw}
     notes: list[str] = []
-    _require(specs["exciter"], ("type", "floor", "mass_kg"), "exciter", where)
-    _require(specs["load"], ("type",), "load", where)
-    _require(specs["design"], ("targets",), "design", where)
+    _require(raw, ("type", "floor", "mass_kg"), "exciter", where)
+    _require(raw, ("type",), "load", where)
+    _require(raw, ("targets",), "design", where)
     rig = _fold_limits(specs, where, notes)
     return JobSpec(name=name, model=specs["model"], exciter=specs["exciter"],
                    load=specs["load"], design=specs["design"], rig=rig,
@@ -486,9 +486,10 @@ def parse_job(raw: dict, where: str = "job") -> JobSpec:
                    export=specs.get("export", ExportSpec()), notes=tuple(notes))
 
 
-def _require(spec, keys, name, where) -> None:
+def _require(raw: dict, keys, name, where) -> None:
+    # present in the file, whatever its value (floor = 0 is a wrong floor, not a missing one)
     for k in keys:
-        if getattr(spec, k) == next(f.default for f in fields(spec) if f.name == k):
+        if k not in raw[name]:
             raise InputError(f"{where} [{name}]: missing `{k}`")
 
 

@@ -13,6 +13,17 @@ import numpy as np
 from ..errors import InputError
 from ..records import SampledRecord
 
+#: The longest record (samples, with its pre- and post-roll) a design is attempted on: about
+#: 1 kB of memory per sample (2.8 h at 100 Hz, 28 h at 10 Hz). Longer is refused, not tried.
+MAX_SAMPLES = 1_000_000
+
+
+def check_samples(n: float, what: str) -> None:
+    """InputError when ``n`` samples are more than a design can hold in memory."""
+    if not n <= MAX_SAMPLES:
+        raise InputError(f"{what}: {n:.4g} samples; at most {MAX_SAMPLES:,} are designed (about "
+                         "1 kB of memory each): shorten the record or lower its sample rate")
+
 
 @dataclass
 class Load(SampledRecord):

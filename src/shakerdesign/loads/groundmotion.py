@@ -27,6 +27,7 @@ from ..errors import InputError
 from ..readers import check_time_step, is_time_column, read_rows, read_text, time_step
 from ..records import SampledRecord
 from ..units import to_si
+from . import check_samples
 
 __all__ = [
     "GroundMotion",
@@ -272,6 +273,7 @@ def kanai_tajimi(
         raise InputError(
             f"kanai_tajimi: duration_s and fs must be positive, got {duration_s}, {fs}"
         )
+    check_samples(duration_s * fs, f"kanai_tajimi: {duration_s:g} s at {fs:g} Hz")
     n = int(round(duration_s * fs))
     if n < 2:
         raise InputError(f"kanai_tajimi: duration_s·fs = {n} samples; need at least 2")
