@@ -231,3 +231,141 @@ def test_a_job_saved_with_a_byte_order_mark_is_read(tmp_path, capsys):
     job.write_bytes(b"\xef\xbb\xbf" + JOB.encode())
     rc, err = _run(capsys, ["job", "--check", job])
     assert rc == 0, err
+
+
+def test_a_record_scaled_to_nothing_is_refused(tmp_path, capsys):
+    # on_exceed = "scale" scaled the record by 7e-11 to fit a 1 nm stroke and wrote it
+    job = tmp_path / "job.toml"
+    job.write_text(JOB + '[rig]\nmax_stroke_m = 1e-9\non_exceed = "scale"\n')
+    rc, err = _run(capsys, ["design", job, "--out", tmp_path / "out", "--quiet"])
+    _one_line_exit_2(rc, err)
+    assert "times what the rig can play" in err and not (tmp_path / "out").exists()
+
+
+def _csv_lines(tmp_path, demo_h5):
+    csv = tmp_path / "c.csv"
+    assert main(["export", str(demo_h5), "--to", "csv", "--out", str(csv)]) == 0
+    lines = csv.read_text().splitlines(keepends=True)
+    first = next(i for i, line in enumerate(lines) if not line.startswith("#")) + 1
+    return lines[:first], lines[first:]
+
+
+@pytest.mark.parametrize("edit, expect", [
+    (lambda h, d: h, "no data rows"),                    # a numpy warning on stderr before
+    (lambda h, d: [x.replace("# fs_hz: 100.0", "# fs_hz: 0") for x in h] + d,
+     "expected a sample rate > 0 Hz"),                   # a divide-by-zero warning before
+    (lambda h, d: [x.replace("# t0_s:", "# t0_s: abc #") for x in h] + d, "'# t0_s:'"),
+    (lambda h, d: [x for x in h if not x.startswith("# sha256")] + d[:100]
+     + [d[100].split(",")[0] + ",5\n"] + d[101:],
+     "records its sample count but not its SHA-256"),    # an edited file passed
+])
+def test_an_edited_csv_command_is_refused(tmp_path, capsys, demo_h5, edit, expect):
+    head, data = _csv_lines(tmp_path, demo_h5)
+    bad = tmp_path / "bad.csv"
+    bad.write_text("".join(edit(head, data)))
+    rc, err = _run(capsys, ["inspect", bad])
+    _one_line_exit_2(rc, err)
+    assert expect in err
+
+
+def test_an_h5_command_stripped_of_its_checks_is_refused(tmp_path, capsys, demo_h5):
+    import shutil
+
+    import h5py
+
+    bad = tmp_path / "bad.h5"
+    shutil.copy(demo_h5, bad)
+    with h5py.File(bad, "r+") as f:
+        name = next(iter(f["command"]))
+        f["command"][name][100] = 1e3
+        del f.attrs["sha256"], f.attrs["n_samples"]
+    rc, err = _run(capsys, ["inspect", bad])
+    _one_line_exit_2(rc, err)
+    assert "without its sample count and SHA-256" in err
+
+
+def test_command_file_flags_that_were_ignored_or_ran_out_of_memory(tmp_path, capsys, demo_h5):
+    rc, err = _run(capsys, ["inspect", tmp_path])
+    _one_line_exit_2(rc, err)
+    assert "is a folder" in err
+    rc, err = _run(capsys, ["export", demo_h5, "--to", "csv", "--out", tmp_path / "a.csv",
+                            "--in-fs", "50"])
+    _one_line_exit_2(rc, err)
+    assert "fs 50 Hz given but the file plays at 100 Hz" in err
+    rc, err = _run(capsys, ["export", demo_h5, "--to", "csv", "--out", tmp_path / "b.csv",
+                            "--fs", "1e9"])  # 56 s to an out-of-memory before
+    _one_line_exit_2(rc, err)
+    assert "a command file holds at most" in err
+    assert not list(tmp_path.glob("*.csv"))
+
+
+@pytest.mark.parametrize("rows, extra, expect", [
+    (1, [], "the zero-phase filter needs more than"),   # a scipy traceback before
+    (0, [], "no data rows"),                            # a numpy warning before
+    (None, ["--bootstrap", "1000000"], "at most 2000 resamples"),   # hours of work
+    (None, ["--band", "0.4-0.6", "--band", "0.5-0.7"], "overlap"),  # one mode found twice
+    (None, ["--lowpass", "-3"], "--lowpass -3.0"),
+])
+def test_identify_refuses(tmp_path, capsys, rows, extra, expect):
+    from conftest import shared
+
+    wn = shared("tower5", "whitenoise_01.dat")
+    if rows is not None:
+        data = tmp_path / "wn.dat"
+        data.write_text("".join(Path(wn).read_text().splitlines(keepends=True)[:rows]))
+        wn = data
+    rc, err = _run(capsys, ["identify", wn, "--preset", "tower5-whitenoise", "--no-figures",
+                            "--quiet", "--out", tmp_path / "id", *extra])
+    _one_line_exit_2(rc, err)
+    assert expect in err and not (tmp_path / "id").exists()
+
+
+def _modes_doc():
+    return {"natural_freq_hz": [0.525, 1.758, 2.95], "damping_ratio": [0.02, 0.02, 0.02],
+            "mode_shapes": np.eye(5)[:3].tolist(), "dofs": [1, 2, 3, 4, 5]}
+
+
+@pytest.mark.parametrize("write, expect", [
+    (lambda p: p.write_text(json.dumps(_modes_doc()), encoding="utf-16"), "not a text file"),
+    (lambda p: p.write_text(json.dumps({**_modes_doc(), "damping_ratio": [-0.02, 0.02, 0.02]})),
+     "'damping_ratio'[0] is -0.02; expected 0 <= ratio < 1"),
+    (lambda p: p.write_text(json.dumps({**_modes_doc(), "damping_ratio": [0.02, 5.0, 0.02]})),
+     "'damping_ratio'[1] is 5"),
+    (lambda p: p.write_text(json.dumps({**_modes_doc(), "damping_ratio": ["x", 1, 2]})),
+     "'damping_ratio' must be a list of numbers"),
+])
+def test_update_refuses_a_bad_modes_file(tmp_path, capsys, write, expect):
+    modes = tmp_path / "modes.json"
+    write(modes)
+    rc, err = _run(capsys, ["update", "--mass", TOWER / "M5.txt", "--stiffness",
+                            TOWER / "K5.txt", "--stiffness-unit", "kN/m", "--modes", modes,
+                            "--out", tmp_path / "up"])
+    _one_line_exit_2(rc, err)
+    assert expect in err and not (tmp_path / "up").exists()
+
+
+@pytest.mark.parametrize("extra, expect", [
+    (["--preset", "tower5-whitenoise", "--order", "4,2"], "improper"),
+    (["--fs", "100", "--input-column", "1", "--output-column", "1"], "both 1"),
+    (["--preset", "tower5-whitenoise", "--input-scale", "nan"], "--input-scale nan"),
+    (["--preset", "tower5-whitenoise", "--input-scale", "0"], "--input-scale 0"),
+    (["--preset", "tower5-whitenoise", "--input-scale", "2"], "the preset tower5-whitenoise"),
+])
+def test_fit_actuator_refuses_what_it_used_to_fit(tmp_path, capsys, extra, expect):
+    from conftest import shared
+
+    wn = shared("tower5", "whitenoise_01.dat")
+    rc, err = _run(capsys, ["fit-actuator", wn, *extra, "--out", tmp_path / "act"])
+    _one_line_exit_2(rc, err)
+    assert expect in err and not (tmp_path / "act").exists()
+
+
+def test_fit_actuator_onto_a_file(tmp_path, capsys):
+    from conftest import shared
+
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    rc, err = _run(capsys, ["fit-actuator", shared("tower5", "whitenoise_01.dat"), "--preset",
+                            "tower5-whitenoise", "--out", blocker])
+    _one_line_exit_2(rc, err)
+    assert "exists and is not a folder" in err

@@ -35,6 +35,7 @@ from scipy import signal
 from ._json import jsonable as _plain
 from .errors import InputError
 from .fe_update.rational import levy_sk
+from .readers import read_text
 
 __all__ = [
     "TransferFunctionFit",
@@ -671,7 +672,7 @@ def load_actuator(path) -> ActuatorModel:
     """Read ``actuator.json``; InputError naming the file and the key when it is invalid."""
     path = Path(path)
     try:
-        data = json.loads(path.read_text())
+        data = json.loads(read_text(path))
     except FileNotFoundError:
         raise InputError(f"{path}: file not found") from None
     except json.JSONDecodeError as err:

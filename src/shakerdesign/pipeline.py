@@ -41,7 +41,7 @@ from .drive.inverse import (
 )
 from .errors import InputError
 from .exciters import Exciter
-from .loads import Load, as_load, check_samples
+from .loads import Load, as_load, check_record_length
 from .model import BuildingModel, _split_spec, modal_analysis
 from .plant import DiscretePlant, building_plant, parse_output
 from .verify import FloorErrors, peak_rms
@@ -611,7 +611,7 @@ def run_design(model: BuildingModel, exciter: Exciter, load, targets, *, weights
     t2 = float(envelope_s[1])
     post_s = t2 if postroll_s is None else float(postroll_s)
     pad_s = post_s + max(float(preroll_s or 0.0), float(envelope_s[0]))  # t1 is in the pre-roll
-    check_samples(load.n_samples + pad_s * fs, f"the record with its pre- and post-roll "
+    check_record_length(load.n_samples + pad_s * fs, f"the record with its pre- and post-roll "
                   f"({load.n_samples} + {pad_s * fs:.4g} samples at {fs:g} Hz)")
     n_post = int(round(post_s * fs))
     with progress.step(f"target response ({load.n_samples} samples)"):
@@ -801,6 +801,12 @@ def within_rig(result: DesignResult, rig, *, on_exceed: str = "refuse", refine=N
         violations = [c for c in result.limit_checks if not c.passed]
     elif violations and on_exceed == "scale" and result.refinement is None:
         factor = fit_scale(result.limit_checks)
+        if factor is not None and factor < MIN_REFINE_SCALE:
+            raise RigLimitError(violations, factor, (
+                f"the record is {1 / factor:.3g} times what the rig can play: scaled to fit "
+                f"({factor:.3g} x its scale) it would be a test of nothing; lower the record's "
+                "scale (pga_g, [load].scale), refine (on_exceed = \"refine\") or check the "
+                "exciter (mass, floor) and the rig's limits"))
         if factor is not None and factor > 0:
             factor *= 0.999
             progress.note(f"the command breaks the rig: scaling the record by {factor:.4g}")

@@ -7,6 +7,7 @@ forward model and the inverse, write the model and a figure like the thesis's Fi
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 import numpy as np
@@ -68,6 +69,18 @@ def _read(args):
     path = Path(args.data)
     if not path.exists():
         raise InputError(f"{path}: file not found")
+    for flag, x in (("--input-scale", args.input_scale), ("--output-scale", args.output_scale)):
+        if not (math.isfinite(x) and x != 0):
+            raise InputError(f"{flag} {x:g}: expected a finite, non-zero factor")
+    if args.preset is not None:
+        given = [f for f, v in (("--input-column", args.input_column),
+                                ("--output-column", args.output_column), ("--fs", args.fs),
+                                ("--input-scale", args.input_scale != 1.0 or None),
+                                ("--output-scale", args.output_scale != 1.0 or None))
+                 if v is not None]
+        if given:  # the preset sets them: a flag it would ignore is refused, not dropped
+            raise InputError(f"{', '.join(given)}: the preset {args.preset} sets the columns, "
+                             "scales and rate; give them without --preset")
     if args.preset == "tower5-whitenoise":
         from ..fe_update.testdata import read_tower5_whitenoise
 
@@ -84,6 +97,9 @@ def _read(args):
             raise InputError(f"{flag} {col}: columns are counted from 1")
     if not args.fs > 0:
         raise InputError(f"--fs {args.fs}: expected a positive sampling rate in Hz")
+    if args.input_column == args.output_column:
+        raise InputError(f"--input-column and --output-column are both {args.input_column}: "
+                         "the fit needs the command and the HMD acceleration, two columns")
     from ..fe_update.testdata import read_test_data
 
     rec = read_test_data(path, fs=args.fs, columns={
@@ -97,6 +113,8 @@ def handler(args: argparse.Namespace) -> int:
     from ..actuator import fit_actuator
 
     out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: exists and is not a folder")
     target = out / "actuator.json"
     if target.exists() and not args.force:
         raise InputError(f"{target} exists; pass --force to overwrite")
@@ -109,6 +127,10 @@ def handler(args: argparse.Namespace) -> int:
         if pair is not None and pair[1] < 1:
             raise InputError(f"{flag} {pair[0]},{pair[1]}: the denominator degree must be >= 1 "
                              "(an actuator with dynamics; the thesis fits 5/5)")
+    for flag, pair in (("--order", order), ("--inverse-order", inv_order)):
+        if pair is not None and pair[0] > pair[1]:
+            raise InputError(f"{flag} {pair[0]},{pair[1]}: a numerator degree above the "
+                             "denominator's is an improper (non-causal) model with no filter")
     if args.nperseg < 16:
         raise InputError(f"--nperseg {args.nperseg}: expected at least 16 samples")
     command, accel, fs, source = _read(args)

@@ -5,11 +5,15 @@ Thin shell over :mod:`.identify` and :mod:`.update`: parse, call, print, exit.
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 
 from ..errors import InputError
 from ..fe_update.testdata import PRESETS
+
+#: The most bootstrap resamples identify runs (about 17 ms each on the tower's 409.6 s test).
+MAX_BOOTSTRAP = 2000
 
 __all__ = ["register"]
 
@@ -68,6 +72,11 @@ def _identify(args) -> int:
         raise InputError(f"--n-modes {args.n_modes}: expected at least 1 mode")
     if args.bootstrap < 0:
         raise InputError(f"--bootstrap {args.bootstrap}: expected 0 or more resamples")
+    if args.bootstrap > MAX_BOOTSTRAP:  # ~17 ms each on the tower's test: refused, not run
+        raise InputError(f"--bootstrap {args.bootstrap}: at most {MAX_BOOTSTRAP} resamples (the "
+                         "COV settles within a few hundred)")
+    if args.lowpass is not None and not (math.isfinite(args.lowpass) and args.lowpass >= 0):
+        raise InputError(f"--lowpass {args.lowpass}: expected a cutoff > 0 Hz (0: none)")
     columns = dict(_parse_column(c) for c in args.column) if args.column else None
     test, settings = load_test(args.data, preset=args.preset, fs=args.fs, columns=columns,
                                delimiter=args.delimiter, skip_header=args.skip_header)
@@ -179,7 +188,7 @@ def register(subparsers) -> None:
     p.add_argument("--nperseg", type=int, default=8192, metavar="N",
                    help="Welch segment length, samples (default 8192: 81.9 s at 100 Hz)")
     p.add_argument("--lowpass", type=float, default=None, metavar="HZ",
-                   help="zero-phase low-pass cutoff, Hz (preset: 8)")
+                   help="zero-phase low-pass cutoff, Hz (preset: 8; 0: none)")
     p.add_argument("--bootstrap", type=int, default=50, metavar="N",
                    help="bootstrap resamples of the Welch segments for the COV (default 50; "
                    "0 skips)")

@@ -66,6 +66,8 @@ N_KEY, SHA_KEY = "n_samples", "sha256"
 def format_of(path, fmt: str | None = None) -> str:
     """The format name for ``path`` (``fmt`` if given, else from the suffix)."""
     path = Path(path)
+    if path.is_dir():  # before the suffix: a folder has none, and "unknown suffix" misleads
+        raise InputError(f"{path}: is a folder; expected a command file")
     suffix = path.suffix.lower()
     if fmt is not None:
         name = _ALIASES.get(fmt.lower(), fmt.lower())
@@ -165,10 +167,14 @@ def _read_csv(path: Path) -> CommandSignal:
     if header is None and last_comment and "," in last_comment:
         header = last_comment  # numpy.savetxt(header=...) writes the header as a comment
     try:
-        table = np.loadtxt(io.StringIO("\n".join(lines[body_start:])), delimiter=",",
-                           comments="#", ndmin=2, dtype=np.float64)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # "input contained no data": below
+            table = np.loadtxt(io.StringIO("\n".join(lines[body_start:])), delimiter=",",
+                               comments="#", ndmin=2, dtype=np.float64)
     except ValueError as exc:
         raise InputError(f"{path}: data rows are not numbers ({exc})") from None
+    if table.size == 0:
+        raise InputError(f"{path}: no data rows (only the header)")
     if table.shape[1] < 2:
         raise InputError(f"{path}: expected a time column and at least one channel, got "
                          f"{table.shape[1]} column(s)")
@@ -191,9 +197,16 @@ def _read_csv(path: Path) -> CommandSignal:
             fs = float(info["fs_hz"])
         except ValueError:
             raise InputError(f"{path}: '# fs_hz:' is not a number: {info['fs_hz']!r}") from None
+        if not (math.isfinite(fs) and fs > 0):
+            raise InputError(f"{path}: '# fs_hz: {info['fs_hz']}': expected a sample rate > 0 Hz")
     else:
         fs = time_step(time, str(path)).fs_hz
-    t0 = float(info["t0_s"]) if "t0_s" in info else float(time[0])
+    try:
+        t0 = float(info["t0_s"]) if "t0_s" in info else float(time[0])
+    except ValueError:
+        raise InputError(f"{path}: '# t0_s:' is not a number: {info['t0_s']!r}") from None
+    if not math.isfinite(t0):
+        raise InputError(f"{path}: '# t0_s: {info['t0_s']}': expected a finite time in s")
     expected = t0 + np.arange(time.size) / fs
     worst = int(np.argmax(np.abs(time - expected))) if time.size else 0
     # 0.1 % of a step, as for a time column without fs_hz: catches an edited fs or t0 comment
@@ -203,7 +216,8 @@ def _read_csv(path: Path) -> CommandSignal:
                          f"{expected[worst]:g} s)")
     metadata = metadata_from_json(info.get("metadata", ""), str(path))
     data = table[:, 1:].T.copy()
-    check_samples(path, data, info.get(N_KEY), info.get(SHA_KEY))
+    check_samples(path, data, info.get(N_KEY), info.get(SHA_KEY),
+                  ours=info.get("format") == FORMAT_NAME)
     return CommandSignal(data, fs, names, units, t0, metadata)
 
 
@@ -259,7 +273,8 @@ def _read_txt(path: Path, fs: float | None) -> CommandSignal:
     if N_KEY in info and int(info[N_KEY]) != x.size:
         raise InputError(f"{path}: {x.size} samples but the sidecar {side.name} says "
                          f"{info[N_KEY]}: the file is truncated or was edited")
-    check_samples(path, x, info.get(N_KEY), info.get(SHA_KEY))
+    check_samples(path, x, info.get(N_KEY), info.get(SHA_KEY),
+                  ours=info.get("format") == FORMAT_NAME)
     md = info.get("metadata") or {}
     if not isinstance(md, dict):
         raise InputError(f"{side}: metadata must be a JSON object")
@@ -340,7 +355,8 @@ def _read_h5(path: Path) -> CommandSignal:
             raise InputError(f"{path}: channels of /command have different fs_hz or t0_s")
         metadata = metadata_from_json(_attr(f, "metadata", ""), str(path))
         data = np.vstack(rows)
-        check_samples(path, data, _attr(f, N_KEY), _attr(f, SHA_KEY))
+        check_samples(path, data, _attr(f, N_KEY), _attr(f, SHA_KEY),
+                      ours=_attr(f, "format") == FORMAT_NAME)
     return CommandSignal(data, fss[0], names, units, t0s[0], metadata)
 
 
@@ -403,7 +419,8 @@ def _read_mat(path: Path) -> CommandSignal:
     md_text = _mat_strings(m.get("metadata_json"), 1, "")[0] if "metadata_json" in m else ""
     n_rec = int(np.asarray(m[N_KEY]).ravel()[0]) if N_KEY in m else None
     sha = _mat_strings(m.get(SHA_KEY), 1, "")[0] if SHA_KEY in m else None
-    check_samples(path, data, n_rec, sha)
+    ours = "format" in m and _mat_strings(m.get("format"), 1, "")[0] == FORMAT_NAME
+    check_samples(path, data, n_rec, sha, ours=ours)
     return CommandSignal(data, fs, channels, units, t0, metadata_from_json(md_text, str(path)))
 
 
@@ -521,8 +538,8 @@ def read_command(path, fmt: str | None = None, fs: float | None = None) -> Comma
     fmt : str, optional
         Format; default from the suffix (see :data:`SUFFIXES`).
     fs : float, optional
-        Sample rate for a one-column TXT without sidecar (checked against it otherwise).
-        Ignored by the other formats, which carry their own.
+        Sample rate for a one-column TXT without sidecar (checked against it otherwise, and
+        against the rate the other formats carry).
 
     Raises
     ------
@@ -538,17 +555,23 @@ def read_command(path, fmt: str | None = None, fs: float | None = None) -> Comma
     if path.stat().st_size == 0:
         raise InputError(f"{path}: empty file (0 bytes); expected a {fmt} command file")
     try:
-        if fmt == "csv":
-            return _read_csv(path)
         if fmt == "txt":
             return _read_txt(path, fs)
-        if fmt == "h5":
-            return _read_h5(path)
-        if fmt == "mat":
-            return _read_mat(path)
-        from .rpc3 import read_rpc3
+        if fmt == "csv":
+            signal = _read_csv(path)
+        elif fmt == "h5":
+            signal = _read_h5(path)
+        elif fmt == "mat":
+            signal = _read_mat(path)
+        else:
+            from .rpc3 import read_rpc3
 
-        return read_rpc3(path)
+            signal = read_rpc3(path)
+        if fs is not None and abs(float(fs) - signal.fs) > 1e-9 * signal.fs:
+            raise InputError(f"{path}: fs {float(fs):g} Hz given but the file plays at "
+                             f"{signal.fs:g} Hz (only a one-column TXT without its sidecar "
+                             "needs it)")
+        return signal
     except InputError as exc:
         text = str(exc)
         if str(path) not in text:

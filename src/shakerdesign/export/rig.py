@@ -378,6 +378,10 @@ def check_command(signal: CommandSignal, rig: RigProfile) -> list[Violation]:
     return [Violation(**c.__dict__) for c in evaluate_limits(signal, rig) if not c.passed]
 
 
+#: The most samples per channel a resampled command may have (80 MB of float64).
+MAX_COMMAND_SAMPLES = 10_000_000
+
+
 def resample_command(signal: CommandSignal, fs: float, max_denominator: int = 10000) \
         -> CommandSignal:
     """Resample to ``fs`` with a polyphase anti-aliasing filter (scipy.signal.resample_poly).
@@ -394,6 +398,10 @@ def resample_command(signal: CommandSignal, fs: float, max_denominator: int = 10
         raise InputError(f"resample: target fs must be a positive number of Hz, got {fs!r}")
     if abs(fs - signal.fs) <= FS_RTOL * fs:
         return signal.copy(fs=fs)
+    n_out = signal.n_samples * fs / signal.fs
+    if n_out > MAX_COMMAND_SAMPLES:  # refused, not attempted until memory runs out
+        raise InputError(f"resample: {signal.fs:g} Hz -> {fs:g} Hz gives {n_out:.3g} samples; a "
+                         f"command file holds at most {MAX_COMMAND_SAMPLES:.0e}")
     ratio = Fraction(fs / signal.fs).limit_denominator(max_denominator)
     if abs(float(ratio) * signal.fs - fs) > 1e-9 * fs:
         raise InputError(f"resample: {signal.fs:g} Hz -> {fs:g} Hz is not a ratio of integers "

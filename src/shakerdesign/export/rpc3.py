@@ -259,5 +259,6 @@ def read_rpc3(path) -> CommandSignal:
         metadata = metadata_from_json("".join(h[k] for k in chunks), str(path))
     else:
         metadata = {"rpc3_header": {k: v for k, v in h.items()}}
-    check_samples(path, data[:, :n], h.get("SD.NUM_POINTS"), h.get("SD.SHA256"))
+    check_samples(path, data[:, :n], h.get("SD.NUM_POINTS"), h.get("SD.SHA256"),
+                  ours=any(k.startswith("SD.") for k in h))
     return CommandSignal(data[:, :n], fs, names, units, t0, metadata)

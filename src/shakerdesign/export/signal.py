@@ -64,13 +64,35 @@ def samples_sha256(data: np.ndarray) -> str:
     return hashlib.sha256(arr.tobytes()).hexdigest()
 
 
-def check_samples(where, data: np.ndarray, n_samples, sha256) -> None:
+def check_samples(where, data: np.ndarray, n_samples, sha256, *, ours: bool = False) -> None:
     """Refuse samples that do not match the count and SHA-256 their file recorded.
 
-    ``n_samples`` / ``sha256`` are what the file says (None when it records nothing, as files
-    of other tools do: then nothing is checked). InputError naming ``where`` on a mismatch.
+    Parameters
+    ----------
+    where : str or path
+        The file, for the message.
+    data : ndarray
+        The samples read back (channels x samples).
+    n_samples, sha256 : optional
+        What the file records (None when it records nothing, as files of other tools do: then
+        nothing is checked; one without the other is an edited file).
+    ours : bool
+        The file says shakerdesign wrote it, which always records both.
+
+    Returns
+    -------
+    None
+        InputError naming ``where`` on a mismatch.
     """
     data = np.atleast_2d(np.asarray(data))
+    if ours and n_samples is None and sha256 is None:
+        raise InputError(f"{where}: a shakerdesign command file without its sample count and "
+                         "SHA-256: they were removed, so its samples cannot be trusted; write it "
+                         "again from the design")
+    if (n_samples is None) != (sha256 is None):  # shakerdesign writes both, other tools neither
+        has, lacks = ("sample count", "SHA-256") if sha256 is None else ("SHA-256", "sample count")
+        raise InputError(f"{where}: the file records its {has} but not its {lacks}: it was "
+                         "edited; write it again from the design")
     if n_samples is not None:
         try:
             expected = int(n_samples)

@@ -93,6 +93,10 @@ def lowpass(x: np.ndarray, fs: float, cutoff_hz: float, order: int = 8) -> np.nd
     if not 0 < cutoff_hz < fs / 2:
         raise InputError(f"low-pass cutoff {cutoff_hz} Hz; expected between 0 and fs/2 = {fs / 2}")
     sos = signal.butter(order, cutoff_hz, btype="low", fs=fs, output="sos")
+    pad = 3 * (2 * len(sos) + 1)  # what sosfiltfilt pads either end with (its default)
+    if np.shape(x)[-1] <= pad:
+        raise InputError(f"low-pass at {cutoff_hz:g} Hz: the record has {np.shape(x)[-1]} "
+                         f"sample(s); the zero-phase filter needs more than {pad}")
     return signal.sosfiltfilt(sos, x, axis=-1)
 
 

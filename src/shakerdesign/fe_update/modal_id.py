@@ -662,6 +662,12 @@ def identify_modes_peaks(
         frf = spectra
         n_bootstrap = 0
     n_out = frf.h1.shape[0]
+    if bands:
+        ordered = sorted((float(lo), float(hi)) for lo, hi in bands)
+        for (a1, a2), (b1, b2) in zip(ordered[:-1], ordered[1:], strict=True):
+            if b1 < a2:  # one mode per band: two overlapping bands can fit the same mode twice
+                raise InputError(f"bands {a1:g}-{a2:g} Hz and {b1:g}-{b2:g} Hz overlap; give "
+                                 "one band per mode, apart")
     ind = mode_indicator(frf)
     peaks = pick_peaks(frf.freq, ind, n_modes=n_modes or n_out, bands=bands, f_range=f_range)
     fpk = [float(frf.freq[i]) for i in peaks]

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..readers import read_text
 
 __all__ = ["read_modes_file"]
 
@@ -26,7 +27,7 @@ def read_modes_file(path, n_dofs: int | None = None, use_modes=None) -> dict:
     if not path.exists():
         raise InputError(f"{path}: modes file not found")
     try:
-        doc = json.loads(path.read_text())
+        doc = json.loads(read_text(path))
     except json.JSONDecodeError as exc:
         raise InputError(f"{path}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
     if not isinstance(doc, dict):
@@ -73,9 +74,16 @@ def read_modes_file(path, n_dofs: int | None = None, use_modes=None) -> dict:
         raise InputError(f"{path}: 'dofs' must list {rows[0].size} floor labels, one per value")
     zeta = doc.get("damping_ratio")
     if zeta is not None:
-        zeta = np.asarray(zeta, dtype=float)
+        try:
+            zeta = np.asarray(zeta, dtype=float)
+        except (TypeError, ValueError):
+            raise InputError(f"{path}: 'damping_ratio' must be a list of numbers") from None
         if zeta.shape != freq.shape or not np.all(np.isfinite(zeta)):
             raise InputError(f"{path}: 'damping_ratio' must have one finite value per mode")
+        bad = np.flatnonzero(~((zeta >= 0) & (zeta < 1)))
+        if bad.size:  # a negative ratio is a growing mode, >= 1 no vibration mode at all
+            raise InputError(f"{path}: 'damping_ratio'[{bad[0]}] is {zeta[bad[0]]:g}; expected "
+                             "0 <= ratio < 1")
     def per_mode(key):
         vals = doc.get(key)
         if not isinstance(vals, list) or len(vals) != freq.size:

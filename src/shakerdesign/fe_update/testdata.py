@@ -7,6 +7,7 @@ at the edge, so that everything downstream works in SI.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -210,10 +211,16 @@ def _read_text(file: Path, cols, delimiter, skip_header: int, where: str) -> np.
     if delimiter is None and file.suffix.lower() == ".csv":
         delimiter = ","
     try:
-        table = np.loadtxt(file, delimiter=delimiter, skiprows=skip_header, ndmin=2)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # "input contained no data": below
+            table = np.loadtxt(file, delimiter=delimiter, skiprows=skip_header, ndmin=2)
     except ValueError as exc:
         first = str(exc).splitlines()[0]
         raise InputError(f"{where}: not a numeric table ({first})") from None
+    except OSError as exc:  # a folder, an unreadable file
+        raise InputError(f"{where}: cannot read ({exc.strerror or exc})") from None
+    if table.size == 0:
+        raise InputError(f"{where}: no data rows (the file is empty or only a header)")
     rows = []
     for name, index, _, _ in cols:
         if not isinstance(index, (int, np.integer)):

@@ -18,7 +18,7 @@ from ..records import SampledRecord
 MAX_SAMPLES = 1_000_000
 
 
-def check_samples(n: float, what: str) -> None:
+def check_record_length(n: float, what: str) -> None:
     """InputError when ``n`` samples are more than a design can hold in memory."""
     if not n <= MAX_SAMPLES:
         raise InputError(f"{what}: {n:.4g} samples; at most {MAX_SAMPLES:,} are designed (about "

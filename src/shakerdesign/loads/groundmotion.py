@@ -27,7 +27,7 @@ from ..errors import InputError
 from ..readers import check_time_step, is_time_column, read_rows, read_text, time_step
 from ..records import SampledRecord
 from ..units import to_si
-from . import check_samples
+from . import check_record_length
 
 __all__ = [
     "GroundMotion",
@@ -273,7 +273,7 @@ def kanai_tajimi(
         raise InputError(
             f"kanai_tajimi: duration_s and fs must be positive, got {duration_s}, {fs}"
         )
-    check_samples(duration_s * fs, f"kanai_tajimi: {duration_s:g} s at {fs:g} Hz")
+    check_record_length(duration_s * fs, f"kanai_tajimi: {duration_s:g} s at {fs:g} Hz")
     n = int(round(duration_s * fs))
     if n < 2:
         raise InputError(f"kanai_tajimi: duration_s·fs = {n} samples; need at least 2")
@@ -587,6 +587,10 @@ def band_limit(
         sos = signal.butter(order, f_lo, btype="highpass", fs=gm.fs, output="sos")
     else:
         sos = signal.butter(order, [f_lo, f_hi], btype="bandpass", fs=gm.fs, output="sos")
+    pad = 3 * (2 * len(sos) + 1)  # what sosfiltfilt pads either end with (its default)
+    if gm.accel.size <= pad:
+        raise InputError(f"band_limit: the record has {gm.accel.size} sample(s); the zero-phase "
+                         f"filter needs more than {pad}")
     accel = signal.sosfiltfilt(sos, gm.accel)
     step = {"step": "band_limit", "f_lo_hz": f_lo, "f_hi_hz": f_hi, "order": order,
             "filter": "butterworth sosfiltfilt (zero phase)"}

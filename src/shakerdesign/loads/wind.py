@@ -62,7 +62,7 @@ from ..errors import InputError
 from ..readers import load_h5, load_mat, load_npz
 from ..records import SampledRecord
 from ..units import to_si
-from . import check_samples
+from . import check_record_length
 
 __all__ = [
     "AcrossWindParameters",
@@ -355,7 +355,7 @@ def synthetic_across_wind(duration: float = 900.0, fs: float = 10.0, seed: int =
     params = params or AcrossWindParameters()
     if not (duration > 0 and fs > 0 and f_max > 0):
         raise InputError("wind generator: duration, fs and f_max must be positive")
-    check_samples(duration * fs, f"wind generator: {duration:g} s at {fs:g} Hz")
+    check_record_length(duration * fs, f"wind generator: {duration:g} s at {fs:g} Hz")
     n = int(round(duration * fs))
     if n < 4:
         raise InputError(f"wind generator: {duration} s at {fs} Hz gives fewer than 4 samples")

@@ -48,6 +48,7 @@ from ..errors import InputError
 from ..model import BuildingModel, modal_analysis
 from ..pipeline import REST_MIN_SAMPLES
 from ..plant import DiscretePlant, _observed_states, _schur_freqresp, building_plant
+from ..readers import read_text
 from ..verify import error_metrics
 from ._io import csv_text, write_atomic
 
@@ -118,7 +119,7 @@ def modal_uncertainty(n_modes: int, freq_cov: float = 0.01, damping_cov: float =
     if not path.is_file():
         raise InputError(f"{path}: modes file not found")
     try:
-        doc = json.loads(path.read_text())
+        doc = json.loads(read_text(path))
     except json.JSONDecodeError as exc:
         raise InputError(f"{path}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
     if not isinstance(doc, dict) or "natural_freq_cov" not in doc:
