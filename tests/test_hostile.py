@@ -369,3 +369,65 @@ def test_fit_actuator_onto_a_file(tmp_path, capsys):
                             "tower5-whitenoise", "--out", blocker])
     _one_line_exit_2(rc, err)
     assert "exists and is not a folder" in err
+
+
+@pytest.mark.parametrize("argv, expect", [
+    # each was attempted until a timeout or the OOM killer
+    (["frontier", "{job}", "--scales", "0.01:0.05:10000000", "--out", "{out}"],
+     "more than 200 scales"),
+    (["robustness", "{job}", "--samples", "100000000", "--out", "{out}"],
+     "at most 10000 sampled buildings"),
+    (["robustness", "{job}", "--seed", "-1", "--samples", "5", "--out", "{out}"],
+     "--seed -1"),  # a numpy traceback before
+    (["sweep", "{grid}", "--workers", "100000", "--out", "{out}"], "worker processes"),
+    (["sweep", "{grid}", "--retry-failed", "--out", "{out}"], "only with --resume"),
+    (["play", "{h5}", "--building", str(ROOT / "cli" / "building-tower5-initial.toml"),
+      "--seed", "-5", "--out", "{out}"], "seed = -5"),  # a numpy traceback before
+    (["play", "{h5}", "--building", str(ROOT / "cli" / "building-tower5-initial.toml"),
+      "--delay-s", "1e9", "--out", "{out}"], "expected less than the command's"),
+    # progress lines were printed before these (2-3 lines)
+    (["campaign", "{job}", "--building", str(ROOT / "cli" / "building-tower5-initial.toml"),
+      "--gain", "0", "--out", "{out}"], "--gain 0"),
+    (["campaign", "{job}", "--building", str(ROOT / "cli" / "building-tower5-initial.toml"),
+      "--seed", "-1", "--out", "{out}"], "--seed -1"),
+    (["iterate", "--job", "{job}", "--drive", "{h5}", "--measured", "{h5}", "--gain", "nan",
+      "--out", "{out}"], "--gain nan"),
+])
+def test_round3_flags(tmp_path, capsys, demo_h5, argv, expect):
+    job = tmp_path / "job.toml"
+    job.write_text(JOB + "[rig]\nmax_stroke_m = 50.0\nmax_accel_m_s2 = 100.0\n")
+    grid = tmp_path / "grid.toml"
+    grid.write_text(f'base = "{job}"\n[grid]\n"load.pga_g" = [0.01]\n')
+    out = tmp_path / "out"
+    filled = [a.format(job=job, grid=grid, h5=demo_h5, out=out) for a in argv]
+    rc, err = _run(capsys, filled)
+    _one_line_exit_2(rc, err)
+    assert expect in err and not out.exists() and not out.with_suffix(".csv").exists()
+
+
+@pytest.mark.parametrize("grid, expect", [
+    # a typo failed every case, one row each, and exited 0
+    ('"load.pga" = [0.01]', "[load] has no key 'pga'; did you mean `pga_g`?"),
+    ('"load.pga_g" = [' + ", ".join(["0.01"] * 101) + ']\n"load.seed" = ['
+     + ", ".join(str(i) for i in range(100)) + "]", "10100 cases; at most 10000"),
+])
+def test_a_sweep_grid_refused_before_any_case(tmp_path, capsys, grid, expect):
+    job = tmp_path / "job.toml"
+    job.write_text(JOB)
+    g = tmp_path / "grid.toml"
+    g.write_text(f'base = "{job}"\n[grid]\n{grid}\n')
+    rc, err = _run(capsys, ["sweep", g, "--out", tmp_path / "out", "--quiet"])
+    _one_line_exit_2(rc, err)
+    assert expect in err and not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("text, expect", [
+    ("[]", "a JSON list"),                      # a traceback before
+    ("{}", "no exciter, errors"),               # an empty report, exit 0
+    ('{"exciter": {}, "errors": [{"rel_rms": NaN}]}', "holds NaN"),  # 'nan' in the page
+])
+def test_report_refuses_what_is_not_a_run_summary(tmp_path, capsys, text, expect):
+    (tmp_path / "summary.json").write_text(text)
+    rc, err = _run(capsys, ["report", tmp_path])
+    _one_line_exit_2(rc, err)
+    assert expect in err and not (tmp_path / "report.html").exists()

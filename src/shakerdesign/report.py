@@ -291,13 +291,25 @@ def report_for_folder(folder, out_path=None, *, title: str | None = None) -> Pat
     if not folder.is_dir():
         raise InputError(f"{folder}: not a folder; expected a run folder with summary.json")
     summary_path = folder / "summary.json"
+    def _no_constant(name):  # summaries are written without NaN/Infinity: one is an edit
+        raise InputError(f"{summary_path}: holds {name}; a run's summary is finite (was it "
+                         "edited? run the design again)")
+
     try:
-        summary = json.loads(summary_path.read_text(encoding="utf-8"))
+        summary = json.loads(summary_path.read_text(encoding="utf-8"),
+                             parse_constant=_no_constant)
     except FileNotFoundError:
         raise InputError(f"{summary_path}: not found; expected the folder a design run "
                          "wrote") from None
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise InputError(f"{summary_path}: not a readable summary ({exc})") from None
+    if not isinstance(summary, dict):
+        raise InputError(f"{summary_path}: a JSON {type(summary).__name__}; expected a design "
+                         "run's summary (an object)")
+    missing = [k for k in ("exciter", "errors") if k not in summary]
+    if missing:
+        raise InputError(f"{summary_path}: not a design run's summary (no "
+                         f"{', '.join(missing)}); expected the folder a design run wrote")
     pngs = sorted(folder.glob("*.png"))
     ordered = [folder / n for n in FIGURE_ORDER if (folder / n) in pngs]
     ordered += [p for p in pngs if p not in ordered]

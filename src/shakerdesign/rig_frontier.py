@@ -104,6 +104,10 @@ class FrontierResult:
                 frontier_figure(self, out / "frontier.png")]
 
 
+#: The most record scales a frontier designs (each a refined design of a few seconds).
+MAX_SCALES = 200
+
+
 def parse_scales(text: str) -> np.ndarray:
     """``LO:HI:N`` (N scales evenly spaced from LO to HI) or ``A,B,C``."""
     try:
@@ -112,13 +116,17 @@ def parse_scales(text: str) -> np.ndarray:
             lo_f, hi_f, n_i = float(lo), float(hi), int(n)
             if not (0 < lo_f <= hi_f and n_i >= 1):
                 raise ValueError
-            return np.linspace(lo_f, hi_f, n_i)
-        values = np.array([float(v) for v in text.split(",")])
-    except ValueError:
+            values = np.linspace(lo_f, hi_f, min(n_i, MAX_SCALES + 1))
+        else:
+            values = np.array([float(v) for v in text.split(",")])
+    except ValueError:  # (InputError is one too: nothing above raises it)
         raise InputError(f"--scales {text!r}: expected LO:HI:N with 0 < LO <= HI and N >= 1, "
                          "or A,B,C") from None
     if not np.all(np.isfinite(values) & (values > 0)):
         raise InputError(f"--scales {text!r}: expected positive scales")
+    if values.size > MAX_SCALES:  # a refined design each (seconds): refused, not attempted
+        raise InputError(f"--scales {text!r}: more than {MAX_SCALES} scales; at most "
+                         f"{MAX_SCALES} are designed (a refined design each)")
     return values
 
 

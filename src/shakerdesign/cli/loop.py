@@ -6,6 +6,7 @@ Thin shells over :mod:`.play`, :mod:`.iterate` and :mod:`.campaign`: parse, call
 from __future__ import annotations
 
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -71,10 +72,26 @@ def _play(args) -> int:
     return 0
 
 
+def _check_loop_flags(args) -> None:
+    """The flags a play or an iteration checks deep inside, checked before any work (one
+    line, no progress printed first)."""
+    gain = getattr(args, "gain", None)
+    if gain is not None and not (math.isfinite(gain) and 0 < gain <= 1):
+        raise InputError(f"--gain {gain:g}: expected 0 < gain <= 1")
+    seed = getattr(args, "seed", None)
+    if seed is not None and seed < 0:
+        raise InputError(f"--seed {seed}: expected a whole number >= 0")
+    for flag, key in (("--noise", "noise"), ("--delay-s", "delay_s")):
+        x = getattr(args, key, None)
+        if x is not None and not (math.isfinite(x) and x >= 0):
+            raise InputError(f"{flag} {x:g}: expected a number >= 0")
+
+
 def _iterate(args) -> int:
     from ..export.formats import read_command
     from ..loop.iterate_run import iterate_files
 
+    _check_loop_flags(args)
     drive = read_command(args.drive)
     column_map = None
     if args.columns:
@@ -97,6 +114,7 @@ def _campaign(args) -> int:
     from ..loop.building import read_building
     from ..loop.campaign import run_campaign
 
+    _check_loop_flags(args)
     building = read_building(args.building)
     out = Path(args.out)
     result = run_campaign(args.job, building, out, iterations=args.iterations, noise=args.noise,

@@ -118,6 +118,11 @@ def play(command: CommandSignal, building, exciter=None, *, noise: float = 0.01,
         raise InputError(f"noise = {noise!r}: expected a fraction >= 0 of each channel's RMS")
     if not (np.isfinite(delay_s) and delay_s >= 0):
         raise InputError(f"delay = {delay_s!r} s: expected >= 0")
+    if delay_s >= command.n_samples / command.fs:  # the DAQ would record nothing of the drive
+        raise InputError(f"delay = {delay_s:g} s: expected less than the command's "
+                         f"{command.n_samples / command.fs:g} s")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InputError(f"seed = {seed!r}: expected a whole number >= 0")
     exciter = exciter_of(command, where) if exciter is None else exciter
     fs = command.fs
     u = exciter_input(command, exciter, actuator, where)

@@ -595,6 +595,10 @@ def _peaks(device: dict) -> dict:
             if name in device}
 
 
+#: The most sampled buildings a study draws (memory and time grow with each).
+MAX_STUDY_SAMPLES = 10_000
+
+
 def robustness_study(nominal_run, uncertainty: ModalUncertainty, *, n_samples: int = 300,
                      seed: int = 0, robust_samples: int = 100, check_samples: int = 20,
                      progress=None, settings: dict | None = None,
@@ -640,6 +644,12 @@ def _robustness_study(nominal_run, uncertainty, n_samples, seed, robust_samples,
         raise InputError(f"--samples {n_samples}: expected at least 1")
     if robust_samples < 0 or check_samples < 0:
         raise InputError("--robust-samples and --check: expected >= 0")
+    for flag, n in (("--samples", n_samples), ("--robust-samples", robust_samples)):
+        if n > MAX_STUDY_SAMPLES:  # each is a model, its modes and its responses: refused
+            raise InputError(f"{flag} {n}: at most {MAX_STUDY_SAMPLES} sampled buildings (the "
+                             "percentiles settle within a few hundred)")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InputError(f"--seed {seed}: expected a whole number >= 0")
     say = progress or (lambda line: None)
     timings: dict = {}
     t0 = time.perf_counter()
@@ -753,6 +763,12 @@ def run_robustness(job, *, freq_cov: float = 0.01, damping_cov: float = 0.2,
         raise InputError(f"--samples {n_samples}: expected at least 1")
     if robust_samples < 0 or check_samples < 0:
         raise InputError("--robust-samples and --check: expected >= 0")
+    for flag, n in (("--samples", n_samples), ("--robust-samples", robust_samples)):
+        if n > MAX_STUDY_SAMPLES:  # each is a model, its modes and its responses: refused
+            raise InputError(f"{flag} {n}: at most {MAX_STUDY_SAMPLES} sampled buildings (the "
+                             "percentiles settle within a few hundred)")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InputError(f"--seed {seed}: expected a whole number >= 0")
     t = time.perf_counter()
     parsed, run = run_design_job(job)
     t_design = time.perf_counter() - t

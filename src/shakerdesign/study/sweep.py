@@ -47,8 +47,9 @@ import hashlib
 import itertools
 import json
 import math
+import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 from .._json import jsonable
@@ -167,6 +168,19 @@ def grid_from_dict(raw: dict, base_dir: Path = Path("."), where: str = "grid") -
     if bad:
         raise InputError(f"{where} [sweep]: unknown keys {', '.join(sorted(bad))}; expected "
                          "name, figures")
+    n_cases = math.prod(len(v) for v in grid.values())
+    if n_cases > MAX_CASES:  # a design each: refused, not attempted for hours
+        raise InputError(f"{where} [grid]: {n_cases} cases; at most {MAX_CASES} are run (split "
+                         "the grid)")
+    from ..schema import TABLES, _suggest
+
+    for key in grid:
+        table, _, name = str(key).partition(".")
+        known = {f.name for f in fields(TABLES[table])} if table in TABLES else None
+        if known is not None and name and "." not in name and name not in known:
+            # a typo would fail every case, one row at a time: refused here, once
+            raise InputError(f"{where} [grid] {key!r}: [{table}] has no key {name!r}"
+                             f"{_suggest(name, sorted(known))}")
     out = Grid(base_job, job_dir, list(grid), [list(v) for v in grid.values()],
                name=str(sweep.get("name", "")), figures=bool(sweep.get("figures", False)),
                source=where)
@@ -402,6 +416,10 @@ def _iter_dask(tasks: list[dict], workers: int, threads: int, scheduler: str, sa
             cluster.close()
 
 
+#: The most cases a grid may expand to (each is a design of seconds).
+MAX_CASES = 10_000
+
+
 def run_sweep(grid: Grid, out_dir, *, workers: int = 1, scheduler: str | None = None,
               resume: bool = False, retry_failed: bool = False, threads: int = 1,
               progress=None, on_case=None) -> SweepResult:
@@ -434,6 +452,13 @@ def run_sweep(grid: Grid, out_dir, *, workers: int = 1, scheduler: str | None = 
     """
     if workers < 1:
         raise InputError(f"--workers {workers}: expected at least 1")
+    cores = os.cpu_count() or 1
+    if scheduler in (None, "local") and workers > 4 * cores:  # processes on this machine
+        raise InputError(f"--workers {workers}: this machine has {cores} cores; at most "
+                         f"{4 * cores} worker processes")
+    if retry_failed and not resume:
+        raise InputError("--retry-failed: only with --resume (it re-runs a previous run's "
+                         "failed cases)")
     if threads < 1:
         raise InputError(f"--blas-threads {threads}: expected at least 1")
     if scheduler is not None and scheduler != "local" and "://" not in scheduler:
