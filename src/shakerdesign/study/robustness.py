@@ -638,8 +638,8 @@ def robustness_study(nominal_run, uncertainty: ModalUncertainty, *, n_samples: i
                                  check_samples, progress, settings)
 
 
-def _robustness_study(nominal_run, uncertainty, n_samples, seed, robust_samples, check_samples,
-                      progress, settings) -> RobustnessResult:
+def _check_counts(n_samples, robust_samples, check_samples, seed) -> None:
+    """The study's counts and seed, refused in one line before any work."""
     if n_samples < 1:
         raise InputError(f"--samples {n_samples}: expected at least 1")
     if robust_samples < 0 or check_samples < 0:
@@ -650,6 +650,11 @@ def _robustness_study(nominal_run, uncertainty, n_samples, seed, robust_samples,
                              "percentiles settle within a few hundred)")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise InputError(f"--seed {seed}: expected a whole number >= 0")
+
+
+def _robustness_study(nominal_run, uncertainty, n_samples, seed, robust_samples, check_samples,
+                      progress, settings) -> RobustnessResult:
+    _check_counts(n_samples, robust_samples, check_samples, seed)
     say = progress or (lambda line: None)
     timings: dict = {}
     t0 = time.perf_counter()
@@ -759,16 +764,7 @@ def run_robustness(job, *, freq_cov: float = 0.01, damping_cov: float = 0.2,
     for value, flag in ((freq_cov, "--freq-cov"), (damping_cov, "--damping-cov"),
                         (shape_cov, "--shape-cov")):
         _check_cov(value, flag)  # bad flags are refused before the design, in one line
-    if n_samples < 1:
-        raise InputError(f"--samples {n_samples}: expected at least 1")
-    if robust_samples < 0 or check_samples < 0:
-        raise InputError("--robust-samples and --check: expected >= 0")
-    for flag, n in (("--samples", n_samples), ("--robust-samples", robust_samples)):
-        if n > MAX_STUDY_SAMPLES:  # each is a model, its modes and its responses: refused
-            raise InputError(f"{flag} {n}: at most {MAX_STUDY_SAMPLES} sampled buildings (the "
-                             "percentiles settle within a few hundred)")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise InputError(f"--seed {seed}: expected a whole number >= 0")
+    _check_counts(n_samples, robust_samples, check_samples, seed)
     t = time.perf_counter()
     parsed, run = run_design_job(job)
     t_design = time.perf_counter() - t
