@@ -790,23 +790,18 @@ def within_rig(result: DesignResult, rig, *, on_exceed: str = "refuse", refine=N
     violations = [c for c in result.limit_checks if not c.passed]
     if violations and on_exceed == "refine" and result.refinement is None:
         factor = fit_scale(result.limit_checks)
-        if factor is not None and factor < MIN_REFINE_SCALE:
-            raise RigLimitError(violations, factor, (
-                f"the record is {1 / factor:.3g} times what the rig can play (the unrefined "
-                f"design fits at {factor:.3g} x its scale): a command refined within the limits "
-                "would reproduce nothing of the target; lower the record's scale (pga_g, "
-                "[load].scale) or check the exciter (mass, floor)"))
+        _refuse_a_test_of_nothing(violations, factor, (
+            "a command refined within the limits would reproduce nothing of the target; lower "
+            "the record's scale (pga_g, [load].scale) or check the exciter (mass, floor)"))
         progress.note(f"the command breaks {len(violations)} rig limit(s): refining within them")
         result = _finish(result, rig, refine or {}, actuator, progress)
         violations = [c for c in result.limit_checks if not c.passed]
     elif violations and on_exceed == "scale" and result.refinement is None:
         factor = fit_scale(result.limit_checks)
-        if factor is not None and factor < MIN_REFINE_SCALE:
-            raise RigLimitError(violations, factor, (
-                f"the record is {1 / factor:.3g} times what the rig can play: scaled to fit "
-                f"({factor:.3g} x its scale) it would be a test of nothing; lower the record's "
-                "scale (pga_g, [load].scale), refine (on_exceed = \"refine\") or check the "
-                "exciter (mass, floor) and the rig's limits"))
+        _refuse_a_test_of_nothing(violations, factor, (
+            "scaled to fit it would be a test of nothing; lower the record's scale (pga_g, "
+            "[load].scale), refine (on_exceed = \"refine\") or check the exciter (mass, floor) "
+            "and the rig's limits"))
         if factor is not None and factor > 0:
             factor *= 0.999
             progress.note(f"the command breaks the rig: scaling the record by {factor:.4g}")
@@ -830,6 +825,15 @@ def _refuse_unstable(plant, what: str) -> None:
         raise InputError(f"{what} is unstable: a pole at {worst.real:.4g} {worst.imag:+.4g}j "
                          "rad/s has a positive real part (negative damping?); check the model's "
                          "damping and stiffness")
+
+
+def _refuse_a_test_of_nothing(violations, factor: float | None, why: str) -> None:
+    """RigLimitError when the unrefined design fits only below MIN_REFINE_SCALE of the record:
+    refined or scaled, what would be played reproduces nothing of the target."""
+    if factor is not None and factor < MIN_REFINE_SCALE:
+        raise RigLimitError(violations, factor, (
+            f"the record is {1 / factor:.3g} times what the rig can play (the unrefined design "
+            f"fits at {factor:.3g} x its scale): {why}"))
 
 
 def _refuse_absurd(result: DesignResult) -> None:
