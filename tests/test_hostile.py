@@ -48,6 +48,27 @@ def demo_h5(tmp_path_factory):
      "mass_kg = '1500 kg': expected a number"),
     (lambda t: t.replace("band_limit_hz = [0.15, 8.0]", "band_limit_hz = [0.15, 80.0]"),
      "above the load's Nyquist frequency 50 Hz"),
+    # round 3
+    # floor = 0 is a wrong floor, not a missing one
+    (lambda t: t.replace("floor = 5", "floor = 0"), "[exciter].floor = 0: floor 0 is not a DOF"),
+    (lambda t: t.replace("floor = 5", "floor = 9"), "[exciter].floor = 9: floor 9 is not a DOF"),
+    # a moving mass heavier than the building: designed with a 1e-26 m/s^2 command before
+    (lambda t: t.replace("mass_kg = 1500.0", "mass_kg = 1e30"),
+     "[exciter].mass_kg = 1e+30: expected a moving mass below the building's own mass"),
+    (lambda t: t.replace('targets = ["5:acceleration"]', 'targets = ["7:acceleration"]'),
+     "[design].targets: '7:acceleration': floor 7 is not a DOF"),
+    # memory: 1e9 samples were attempted until the OOM killer ended the run
+    (lambda t: t.replace("duration_s = 20.0", "duration_s = 1e7"), "1e+09 samples; at most"),
+    (lambda t: t.replace("duration_s = 20.0", "duration_s = 20.0\nfs_hz = 1e9"),
+     "2e+10 samples; at most"),
+    (lambda t: t.replace("envelope_s = [2.0, 5.0]", "envelope_s = [2.0, 5.0]\npostroll_s = 1e9"),
+     "pre- and post-roll"),
+    (lambda t: t.replace("envelope_s = [2.0, 5.0]", "envelope_s = [1e9, 5.0]"),
+     "pre- and post-roll"),
+    # a band-stop band past Nyquist notches nothing: it was silently a no-op
+    (lambda t: t.replace('bandstop = "none"', "bandstop = [[400.0, 500.0]]"),
+     "bandstop band [400, 500] rad/s: its high edge is above the load's Nyquist"),
+    (lambda t: t.replace('bandstop = "none"', "bandstop = [[0.0, 1e6]]"), "Nyquist"),
 ])
 def test_bad_job_values(tmp_path, capsys, edit, expect):
     job = tmp_path / "job.toml"
@@ -184,34 +205,6 @@ def test_bad_input_is_one_line_even_with_progress_on(tmp_path, capsys, argv, exp
 
 # --- round 3 -------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("edit, expect", [
-    # floor = 0 is a wrong floor, not a missing one
-    (lambda t: t.replace("floor = 5", "floor = 0"), "[exciter].floor = 0: floor 0 is not a DOF"),
-    (lambda t: t.replace("floor = 5", "floor = 9"), "[exciter].floor = 9: floor 9 is not a DOF"),
-    # a moving mass heavier than the building: designed with a 1e-26 m/s^2 command before
-    (lambda t: t.replace("mass_kg = 1500.0", "mass_kg = 1e30"),
-     "[exciter].mass_kg = 1e+30: expected a moving mass below the building's own mass"),
-    (lambda t: t.replace('targets = ["5:acceleration"]', 'targets = ["7:acceleration"]'),
-     "[design].targets: '7:acceleration': floor 7 is not a DOF"),
-    # memory: 1e9 samples were attempted until the OOM killer ended the run
-    (lambda t: t.replace("duration_s = 20.0", "duration_s = 1e7"), "1e+09 samples; at most"),
-    (lambda t: t.replace("duration_s = 20.0", "duration_s = 20.0\nfs_hz = 1e9"),
-     "2e+10 samples; at most"),
-    (lambda t: t.replace("envelope_s = [2.0, 5.0]", "envelope_s = [2.0, 5.0]\npostroll_s = 1e9"),
-     "pre- and post-roll"),
-    (lambda t: t.replace("envelope_s = [2.0, 5.0]", "envelope_s = [1e9, 5.0]"),
-     "pre- and post-roll"),
-    # a band-stop band past Nyquist notches nothing: it was silently a no-op
-    (lambda t: t.replace('bandstop = "none"', "bandstop = [[400.0, 500.0]]"),
-     "bandstop band [400, 500] rad/s: its high edge is above the load's Nyquist"),
-    (lambda t: t.replace('bandstop = "none"', "bandstop = [[0.0, 1e6]]"), "Nyquist"),
-])
-def test_round3_bad_job_values(tmp_path, capsys, edit, expect):
-    job = tmp_path / "job.toml"
-    job.write_text(edit(JOB))
-    rc, err = _run(capsys, ["design", job, "--out", tmp_path / "out", "--quiet"])
-    _one_line_exit_2(rc, err)
-    assert expect in err and not (tmp_path / "out").exists()
 
 
 def test_an_all_zero_record_is_refused_not_a_traceback(tmp_path, capsys):
