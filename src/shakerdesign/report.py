@@ -291,6 +291,7 @@ def report_for_folder(folder, out_path=None, *, title: str | None = None) -> Pat
     if not folder.is_dir():
         raise InputError(f"{folder}: not a folder; expected a run folder with summary.json")
     summary_path = folder / "summary.json"
+
     def _no_constant(name):  # summaries are written without NaN/Infinity: one is an edit
         raise InputError(f"{summary_path}: holds {name}; a run's summary is finite (was it "
                          "edited? run the design again)")
