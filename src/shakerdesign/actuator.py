@@ -35,7 +35,7 @@ from scipy import signal
 from ._json import jsonable as _plain
 from .errors import InputError
 from .fe_update.rational import levy_sk
-from .readers import read_text
+from .readers import read_json_object
 
 __all__ = [
     "TransferFunctionFit",
@@ -671,14 +671,7 @@ class ActuatorModel:
 def load_actuator(path) -> ActuatorModel:
     """Read ``actuator.json``; InputError naming the file and the key when it is invalid."""
     path = Path(path)
-    try:
-        data = json.loads(read_text(path))
-    except FileNotFoundError:
-        raise InputError(f"{path}: file not found") from None
-    except json.JSONDecodeError as err:
-        raise InputError(f"{path}: not valid JSON ({err.msg} at line {err.lineno})") from None
-    if not isinstance(data, dict):
-        raise InputError(f"{path}: expected a JSON object")
+    data = read_json_object(path, "actuator model")
     for key in ("fs_hz", "band_hz", "forward", "inverse"):
         if key not in data:
             raise InputError(f"{path}: missing key {key!r}")

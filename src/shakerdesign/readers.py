@@ -108,6 +108,27 @@ def read_toml(path, what: str = "TOML file") -> dict:
         raise InputError(f"{path}: not valid TOML ({exc})") from None
 
 
+def read_json_object(path, what: str = "JSON file",
+                     not_object: str = "expected a JSON object") -> dict:
+    """A JSON file holding one object: the reader of ``modes.json`` and ``actuator.json``.
+
+    InputError naming the file when it is missing (``what`` not found), a folder, binary,
+    unreadable, not valid JSON, or valid JSON that is not an object (``not_object``).
+    """
+    import json
+
+    path = Path(path)
+    if not path.exists():
+        raise InputError(f"{path}: {what} not found")
+    try:
+        doc = json.loads(read_text(path))
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{path}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
+    if not isinstance(doc, dict):
+        raise InputError(f"{path}: {not_object}")
+    return doc
+
+
 def read_table(path, *, skip_header: int = 0) -> np.ndarray:
     """A rectangular text table (rows x columns); InputError naming the first ragged line."""
     path = Path(path)

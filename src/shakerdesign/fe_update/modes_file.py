@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError
-from ..readers import read_text
+from ..readers import read_json_object
 
 __all__ = ["read_modes_file"]
 
@@ -24,14 +23,8 @@ def read_modes_file(path, n_dofs: int | None = None, use_modes=None) -> dict:
     None, "modes_used": [...]}`` plus the whole file's ``*_all`` arrays and per-mode lists.
     """
     path = Path(path)
-    if not path.exists():
-        raise InputError(f"{path}: modes file not found")
-    try:
-        doc = json.loads(read_text(path))
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{path}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
-    if not isinstance(doc, dict):
-        raise InputError(f"{path}: expected a JSON object with natural_freq_hz and mode_shapes")
+    doc = read_json_object(path, "modes file",
+                           "expected a JSON object with natural_freq_hz and mode_shapes")
     for key in ("natural_freq_hz", "mode_shapes"):
         if key not in doc:
             raise InputError(f"{path}: missing key {key!r}")

@@ -48,7 +48,7 @@ from ..errors import InputError
 from ..model import BuildingModel, modal_analysis
 from ..pipeline import REST_MIN_SAMPLES
 from ..plant import DiscretePlant, _observed_states, _schur_freqresp, building_plant
-from ..readers import read_text
+from ..readers import read_json_object
 from ..verify import error_metrics
 from ._io import csv_text, write_atomic
 
@@ -116,15 +116,11 @@ def modal_uncertainty(n_modes: int, freq_cov: float = 0.01, damping_cov: float =
     if modes_file is None:
         return ModalUncertainty(f, z, s)
     path = Path(modes_file)
-    if not path.is_file():
-        raise InputError(f"{path}: modes file not found")
-    try:
-        doc = json.loads(read_text(path))
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{path}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
-    if not isinstance(doc, dict) or "natural_freq_cov" not in doc:
-        raise InputError(f"{path}: no 'natural_freq_cov' list (write it with shakerdesign "
-                         "identify, which bootstraps the COV)")
+    no_cov = ("no 'natural_freq_cov' list (write it with shakerdesign identify, which "
+              "bootstraps the COV)")
+    doc = read_json_object(path, "modes file", no_cov)
+    if "natural_freq_cov" not in doc:
+        raise InputError(f"{path}: {no_cov}")
     for key, arr in (("natural_freq_cov", f), ("damping_ratio_cov", z), ("mode_shape_cov", s)):
         values = doc.get(key)
         if values is None:
