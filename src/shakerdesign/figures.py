@@ -390,11 +390,6 @@ def render_design_figures(run, out_dir, names=None) -> list[Path]:
     return [DESIGN_FIGURES[name](run, out / name) for name in names]
 
 
-def design_figures(run, out_dir) -> list[Path]:
-    """All figures of a run, written into ``out_dir``; returns their paths."""
-    return render_design_figures(run, out_dir)
-
-
 def frontier_figure(result, path) -> Path:
     """Target error and exciter peaks (as fractions of the rig's limits) over record scales."""
     s = np.array([p.scale for p in result.points])

@@ -612,7 +612,7 @@ def run_design(model: BuildingModel, exciter: Exciter, load, targets, *, weights
     post_s = t2 if postroll_s is None else float(postroll_s)
     pad_s = post_s + max(float(preroll_s or 0.0), float(envelope_s[0]))  # t1 is in the pre-roll
     check_record_length(load.n_samples + pad_s * fs, f"the record with its pre- and post-roll "
-                  f"({load.n_samples} + {pad_s * fs:.4g} samples at {fs:g} Hz)")
+                        f"({load.n_samples} + {pad_s * fs:.4g} samples at {fs:g} Hz)")
     n_post = int(round(post_s * fs))
     with progress.step(f"target response ({load.n_samples} samples)"):
         padded = np.concatenate([load.data, np.zeros((load.data.shape[0], n_post))], axis=1)
