@@ -177,6 +177,13 @@ def test_inspect_and_verify_accept_the_rpc3_suffix_export_writes(tmp_path, capsy
     assert main(["inspect", str(out)]) == 0
 
 
+def _building(tmp_path) -> Path:
+    """A test building of the built-in tower (no shared data needed)."""
+    path = tmp_path / "building.toml"
+    path.write_text('[model]\nbuiltin = "tower5"\n')
+    return path
+
+
 @pytest.mark.parametrize("argv, expect", [
     (["design", "{bad}", "--out", "{out}"], "floor 7 is not a DOF"),
     (["frontier", "{job}", "--scales", "0.01:0.02:2", "--max-error", "-1", "--out", "{out}"],
@@ -186,7 +193,7 @@ def test_inspect_and_verify_accept_the_rpc3_suffix_export_writes(tmp_path, capsy
       "--controller", "passive:-1", "--excitation", "ground", "--out", "{out}"],
      "passive current -1.0 A"),
     (["benchmark76", "--bandstop", "5-3", "--out", "{out}"], "band [5, 3] rad/s"),
-    (["campaign", "{bad}", "--building", str(ROOT / "cli" / "building-tower5-initial.toml"),
+    (["campaign", "{bad}", "--building", "{building}",
       "--iterations", "2", "--out", "{out}"], "floor 7 is not a DOF"),
     (["design", "{job}", "--max-stroke", "0", "--out", "{out}"], "--max-stroke 0"),
 ])
@@ -197,7 +204,7 @@ def test_bad_input_is_one_line_even_with_progress_on(tmp_path, capsys, argv, exp
     bad = tmp_path / "bad.toml"
     bad.write_text(JOB.replace('targets = ["5:acceleration"]', 'targets = ["7:acceleration"]'))
     out = tmp_path / "out"
-    filled = [a.format(job=job, bad=bad, out=out) for a in argv]
+    filled = [a.format(job=job, bad=bad, out=out, building=_building(tmp_path)) for a in argv]
     rc, err = _run(capsys, filled)
     _one_line_exit_2(rc, err)
     assert expect in err and not out.exists()
@@ -374,14 +381,14 @@ def test_fit_actuator_onto_a_file(tmp_path, capsys):
      "--seed -1"),  # a numpy traceback before
     (["sweep", "{grid}", "--workers", "100000", "--out", "{out}"], "worker processes"),
     (["sweep", "{grid}", "--retry-failed", "--out", "{out}"], "only with --resume"),
-    (["play", "{h5}", "--building", str(ROOT / "cli" / "building-tower5-initial.toml"),
+    (["play", "{h5}", "--building", "{building}",
       "--seed", "-5", "--out", "{out}"], "seed = -5"),  # a numpy traceback before
-    (["play", "{h5}", "--building", str(ROOT / "cli" / "building-tower5-initial.toml"),
+    (["play", "{h5}", "--building", "{building}",
       "--delay-s", "1e9", "--out", "{out}"], "expected less than the command's"),
     # progress lines were printed before these (2-3 lines)
-    (["campaign", "{job}", "--building", str(ROOT / "cli" / "building-tower5-initial.toml"),
+    (["campaign", "{job}", "--building", "{building}",
       "--gain", "0", "--out", "{out}"], "--gain 0"),
-    (["campaign", "{job}", "--building", str(ROOT / "cli" / "building-tower5-initial.toml"),
+    (["campaign", "{job}", "--building", "{building}",
       "--seed", "-1", "--out", "{out}"], "--seed -1"),
     (["iterate", "--job", "{job}", "--drive", "{h5}", "--measured", "{h5}", "--gain", "nan",
       "--out", "{out}"], "--gain nan"),
@@ -392,7 +399,8 @@ def test_round3_flags(tmp_path, capsys, demo_h5, argv, expect):
     grid = tmp_path / "grid.toml"
     grid.write_text(f'base = "{job}"\n[grid]\n"load.pga_g" = [0.01]\n')
     out = tmp_path / "out"
-    filled = [a.format(job=job, grid=grid, h5=demo_h5, out=out) for a in argv]
+    filled = [a.format(job=job, grid=grid, h5=demo_h5, out=out, building=_building(tmp_path))
+              for a in argv]
     rc, err = _run(capsys, filled)
     _one_line_exit_2(rc, err)
     assert expect in err and not out.exists() and not out.with_suffix(".csv").exists()
