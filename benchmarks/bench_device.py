@@ -1,7 +1,7 @@
 """Benchmark: the MR-damper device study (5 records × 8 cases × 2 excitations), and one case
 against a stiff ODE solver (a script, not a test).
 
-Ours: :func:`shakerdesign.device.study.run_study` — the pseudo-test commands designed and the
+Ours: :func:`shakerdesign.device.fidelity.run_study` — the pseudo-test commands designed and the
 records scaled to the HMD profile, then every case simulated at the record's 100 Hz with the
 exact FOH building and the dampers' linearly implicit sub-steps (``DeviceSimulator``).
 Baseline: the same building + two dampers as one continuous ODE (10 building states, the
@@ -23,11 +23,11 @@ from pathlib import Path
 import numpy as np
 
 from shakerdesign.device.controllers import Passive
+from shakerdesign.device.fidelity import CASES, TARGETS, run_study, scale_records, thesis_records
 from shakerdesign.device.mrdamper import load_device
-from shakerdesign.device.simulate import DeviceSimulator, dampered_plant
-from shakerdesign.device.study import CASES, TARGETS, run_study, scale_records, thesis_records
-from shakerdesign.exciters import HMD
-from shakerdesign.tower5 import tower5_model
+from shakerdesign.device.nonlinear import DeviceSimulator, dampered_plant
+from shakerdesign.model.exciters import HMD
+from shakerdesign.model.tower5 import tower5_model
 
 DEVICE = Path(__file__).resolve().parents[1] / "cli" / "mr-damper-1t.toml"
 

@@ -27,13 +27,13 @@ import time
 import numpy as np
 
 from shakerdesign.benchmark76.case import benchmark76_case, run_case
-from shakerdesign.data_path import data_file
+from shakerdesign.core.data_path import data_file
 from shakerdesign.loop.building import perturb_model
 from shakerdesign.loop.campaign import drive_signal
 from shakerdesign.loop.iterate import iterate_step, make_context
 from shakerdesign.loop.measured import align_record
 from shakerdesign.loop.play import play
-from shakerdesign.plant import dense_freqresp
+from shakerdesign.model.plant import dense_freqresp
 
 
 def best_of(fn, repeat=3):

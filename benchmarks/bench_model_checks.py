@@ -2,7 +2,8 @@
 
 The baseline validates M, K, C the plain way: ``eigvalsh`` of each (M positive definite, K and C
 positive semi-definite) plus the generalised eigenproblem K phi = w^2 M phi for rigid-body
-modes: four eigenvalue decompositions. Ours (:class:`shakerdesign.model.BuildingModel`) uses a
+modes: four eigenvalue decompositions. Ours
+(:class:`shakerdesign.model.building.BuildingModel`) uses a
 Cholesky factor for M and C and reads K's definiteness from the one generalised eigenproblem,
 computing eigenvalues only for the message of a failure. Both accept the same models; the script
 checks that they agree on a good chain and print the wall-time ratio per size.
@@ -19,7 +20,7 @@ import time
 import numpy as np
 import scipy.linalg as sla
 
-from shakerdesign.model import BuildingModel, shear_building
+from shakerdesign.model.building import BuildingModel, shear_building
 
 
 def baseline_checks(M, K, C) -> None:

@@ -31,9 +31,9 @@ import types
 from pathlib import Path
 
 from shakerdesign.benchmark76.case import benchmark76_case, run_case
-from shakerdesign.data_path import data_file
-from shakerdesign.pipeline import Progress
-from shakerdesign.refine_run import refine_run
+from shakerdesign.core.data_path import data_file
+from shakerdesign.core.progress import Progress
+from shakerdesign.pipeline.refinement import refine_run
 
 ROOT = Path(__file__).resolve().parents[1]
 BASELINE_COMMIT = "33f8376"
@@ -71,9 +71,9 @@ def load_baseline():
                .replace("DesignRun", "DesignResult")
                .replace('run.extra["_y_all"]', "run.load_response_padded")
                .replace("    refined.extra = dict(run.extra)\n", "")
-               .replace("from .errors import", "from shakerdesign.errors import")
+               .replace("from .errors import", "from shakerdesign.core.errors import")
                .replace("from .pipeline import", "from shakerdesign.pipeline import")
-               .replace("from .plant import", "from shakerdesign.plant import"))
+               .replace("from .plant import", "from shakerdesign.model.plant import"))
     spec = importlib.util.spec_from_loader("baseline_refine_run", loader=None)
     assert spec is not None
     run_mod = importlib.util.module_from_spec(spec)
@@ -153,8 +153,8 @@ def main() -> int:
                   f"iterations in {rf['solve_time_s']:.2f} s = {1e3 * per_it:.1f} ms each, "
                   f"{1e6 * per_it / rf['knots']:.1f} us per knot and iteration")
     if data_file("ground_motions", "elcentro_1940_ns.txt").exists():
-        from shakerdesign.jobs import load_job
-        from shakerdesign.pipeline import design
+        from shakerdesign.jobs.job import load_job
+        from shakerdesign.pipeline.run import design
 
         # the shipped job without its rig: the unconstrained design, refined below
         job = load_job(ROOT / "cli" / "tower5-elcentro-hmd.toml").replace(rig=None)

@@ -22,7 +22,7 @@ import time
 
 import numpy as np
 
-from shakerdesign.data_path import data_file
+from shakerdesign.core.data_path import data_file
 from shakerdesign.study._design import run_design_job
 from shakerdesign.study._threads import blas_threads
 from shakerdesign.study.robustness import (

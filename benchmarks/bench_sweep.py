@@ -22,7 +22,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from shakerdesign.data_path import data_file
+from shakerdesign.core.data_path import data_file
 from shakerdesign.study.sweep import grid_from_dict, run_sweep
 
 RECORDS = ("elcentro_1940_ns.txt", "hachinohe_1968_ns.txt", "kobe_1995_ns.txt",

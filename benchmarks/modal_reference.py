@@ -37,7 +37,7 @@ import scipy.signal as sig
 from shakerdesign.drive.filters import BandLimit, envelope, merge_bands
 from shakerdesign.drive.inverse import design_gain
 from shakerdesign.loads import as_load
-from shakerdesign.plant import building_plant
+from shakerdesign.model.plant import building_plant
 
 QUANTITIES = ("acceleration", "displacement")
 
@@ -249,7 +249,7 @@ def reference_run(model, lms, load, target, envelope_s, noncausal_tol=1e-5):
 
 def main() -> int:
     from shakerdesign.benchmark76.case import benchmark76_case
-    from shakerdesign.errors import InputError
+    from shakerdesign.core.errors import InputError
 
     try:
         case = benchmark76_case()

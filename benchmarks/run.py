@@ -40,12 +40,12 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from shakerdesign.errors import InputError  # noqa: E402
-from shakerdesign.exciters import HMD  # noqa: E402
+from shakerdesign.core.errors import InputError  # noqa: E402
 from shakerdesign.loads import as_load  # noqa: E402
 from shakerdesign.loads.groundmotion import kanai_tajimi  # noqa: E402
-from shakerdesign.pipeline import run_design  # noqa: E402
-from shakerdesign.plant import DiscretePlant, StateSpacePlant, parse_output  # noqa: E402
+from shakerdesign.model.exciters import HMD  # noqa: E402
+from shakerdesign.model.plant import DiscretePlant, StateSpacePlant, parse_output  # noqa: E402
+from shakerdesign.pipeline.run import run_design
 
 G0 = 9.80665
 BUDGET_S = 0.25  # issue 15: benchmark76 LMS design + verification, in-process
@@ -238,7 +238,7 @@ def plot_steps(rows, path: Path) -> Path:
 
 
 def demo_case(repeat):
-    from shakerdesign.tower5 import FS_HZ, HMD_FLOOR, HMD_MASS_KG, tower5_model
+    from shakerdesign.model.tower5 import FS_HZ, HMD_FLOOR, HMD_MASS_KG, tower5_model
 
     gm = kanai_tajimi(40.0, FS_HZ, pga=0.05 * G0, seed=2026)
     return run_case("demo (tower5 + HMD)", tower5_model(), HMD(HMD_MASS_KG, HMD_FLOOR), gm,

@@ -3,8 +3,8 @@ from pathlib import Path
 
 import pytest
 
-from shakerdesign.data_path import ENV_VAR, data_file
-from shakerdesign.figure_pool import WORKERS_ENV
+from shakerdesign.core.data_path import ENV_VAR, data_file
+from shakerdesign.present.pool import WORKERS_ENV
 
 # The suite already runs on every core (pytest-xdist): commands it runs draw their figures
 # in-process unless a test asks for the workers (tests/test_figure_pool.py does).
@@ -55,10 +55,10 @@ pga_g = {pga_g!r}
 @pytest.fixture(scope="module")
 def small_lms_run():
     """A four-storey shear building with a 500 kg LMS on top under a 10 s quake (a quick run)."""
-    from shakerdesign.exciters import LMS
     from shakerdesign.loads.groundmotion import kanai_tajimi
-    from shakerdesign.model import rayleigh_damping, shear_building
-    from shakerdesign.pipeline import run_design
+    from shakerdesign.model.building import rayleigh_damping, shear_building
+    from shakerdesign.model.exciters import LMS
+    from shakerdesign.pipeline.run import run_design
 
     model = shear_building([1e4] * 4, [2e7] * 4)
     model = model.with_damping(rayleigh_damping(model, 0.02))

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from conftest import shared
 
-from shakerdesign.actuator import ActuatorModel, fit_actuator, fit_rational, load_actuator
-from shakerdesign.errors import InputError
-from shakerdesign.units import G0
+from shakerdesign.core.errors import InputError
+from shakerdesign.core.units import G0
+from shakerdesign.model.actuator import ActuatorModel, fit_actuator, fit_rational, load_actuator
 
 FREQ = np.linspace(0.1, 20.0, 400)
 

@@ -13,9 +13,9 @@ from shakerdesign.benchmark76.model import (
     lump_wind,
     lumping_matrix,
 )
-from shakerdesign.errors import InputError
+from shakerdesign.core.errors import InputError
 from shakerdesign.loads.wind import WindLoad
-from shakerdesign.model import BuildingModel, modal_analysis, shear_building
+from shakerdesign.model.building import BuildingModel, modal_analysis, shear_building
 
 # SOURCE.md of the data set quotes five significant digits.
 FREQ_HZ = np.array([0.15997, 0.76510, 1.99206, 3.78986, 6.39446])

@@ -5,12 +5,12 @@ import pytest
 
 from shakerdesign.drive.filters import BandLimit, bandstop_gain, envelope, notch_gain
 from shakerdesign.drive.inverse import propose_bands
-from shakerdesign.exciters import LMS
 from shakerdesign.loads import Load
 from shakerdesign.loads.groundmotion import kanai_tajimi
-from shakerdesign.model import modal_analysis, rayleigh_damping, shear_building
-from shakerdesign.pipeline import run_design
-from shakerdesign.plant import pencil_zeros
+from shakerdesign.model.building import modal_analysis, rayleigh_damping, shear_building
+from shakerdesign.model.exciters import LMS
+from shakerdesign.model.plant import pencil_zeros
+from shakerdesign.pipeline.run import run_design
 
 
 def damped_chain(n, m=1.0e4, k=2.0e7, zeta=0.02):
@@ -184,7 +184,7 @@ def test_propose_bands_finds_the_drive_point_antiresonance_of_a_two_dof_chain():
 def test_band_limited_target_uses_the_designs_own_envelope_shape():
     # errors_band compares with G·y padded like the design's target; with linear ramps the
     # post-roll taper must be linear too (a cosine taper there gave 8.5e-4; the match, 9e-6).
-    from shakerdesign.jobs import demo_job
+    from shakerdesign.jobs.job import demo_job
 
     job = demo_job()
     run = run_design(job.model, job.exciter, job.load, job.targets, bands="none",

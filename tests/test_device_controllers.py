@@ -6,18 +6,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from shakerdesign.core.errors import InputError
 from shakerdesign.device.controllers import (
     controller_settings,
     make_controller,
     parse_controller,
 )
+from shakerdesign.device.fidelity import train_snc
 from shakerdesign.device.mrdamper import load_device
-from shakerdesign.device.simulate import DeviceSimulator, Sensors
-from shakerdesign.device.study import train_snc
-from shakerdesign.errors import InputError
-from shakerdesign.exciters import HMD
+from shakerdesign.device.nonlinear import DeviceSimulator, Sensors
 from shakerdesign.loads.groundmotion import kanai_tajimi
-from shakerdesign.tower5 import tower5_model
+from shakerdesign.model.exciters import HMD
+from shakerdesign.model.tower5 import tower5_model
 
 DEVICE = Path(__file__).resolve().parents[1] / "cli" / "mr-damper-1t.toml"
 FS = 100.0

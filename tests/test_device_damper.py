@@ -5,6 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from shakerdesign.core.errors import InputError
 from shakerdesign.device.mrdamper import (
     MRDamper,
     check_calibration,
@@ -13,8 +14,7 @@ from shakerdesign.device.mrdamper import (
     load_device,
     loops_figure,
 )
-from shakerdesign.device.simulate import DEFAULT_SUBSTEPS
-from shakerdesign.errors import InputError
+from shakerdesign.device.nonlinear import DEFAULT_SUBSTEPS
 
 DEVICE = Path(__file__).resolve().parents[1] / "cli" / "mr-damper-1t.toml"
 

@@ -8,12 +8,12 @@ import pytest
 
 from shakerdesign.device.controllers import Passive
 from shakerdesign.device.mrdamper import Installation, load_device
-from shakerdesign.device.simulate import DeviceSimulator, Sensors, dampered_plant
-from shakerdesign.exciters import HMD
+from shakerdesign.device.nonlinear import DeviceSimulator, Sensors, dampered_plant
 from shakerdesign.loads.groundmotion import kanai_tajimi
-from shakerdesign.model import BuildingModel
-from shakerdesign.plant import building_plant
-from shakerdesign.tower5 import tower5_model
+from shakerdesign.model.building import BuildingModel
+from shakerdesign.model.exciters import HMD
+from shakerdesign.model.plant import building_plant
+from shakerdesign.model.tower5 import tower5_model
 
 DEVICE = Path(__file__).resolve().parents[1] / "cli" / "mr-damper-1t.toml"
 FS = 100.0

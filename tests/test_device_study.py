@@ -7,8 +7,7 @@ import numpy as np
 import pytest
 from conftest import shared
 
-from shakerdesign.device.mrdamper import load_device
-from shakerdesign.device.study import (
+from shakerdesign.device.fidelity import (
     HMD_PROFILE,
     TARGETS,
     StudyResult,
@@ -18,9 +17,10 @@ from shakerdesign.device.study import (
     run_study,
     scale_records,
 )
-from shakerdesign.exciters import HMD
+from shakerdesign.device.mrdamper import load_device
 from shakerdesign.loads.groundmotion import GroundMotion, kanai_tajimi, read_record
-from shakerdesign.tower5 import tower5_model
+from shakerdesign.model.exciters import HMD
+from shakerdesign.model.tower5 import tower5_model
 
 DEVICE = Path(__file__).resolve().parents[1] / "cli" / "mr-damper-1t.toml"
 
@@ -76,7 +76,7 @@ def test_fidelity_rows_hold_errors_and_kendall_tau(short_study):
 
 def test_kendall_tau_is_one_for_the_same_ranking_and_minus_one_reversed():
     rows = []
-    from shakerdesign.device.study import CaseResult
+    from shakerdesign.device.fidelity import CaseResult
 
     for i, case in enumerate("abc"):
         rows.append(CaseResult("r", case, "ground", i, i, 0, 0, 0, 0))

@@ -11,7 +11,7 @@ import pytest
 from conftest import shared
 from scipy.io import savemat
 
-from shakerdesign.errors import InputError
+from shakerdesign.core.errors import InputError
 from shakerdesign.export import (
     CommandSignal,
     LimitError,

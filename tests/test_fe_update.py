@@ -7,7 +7,7 @@ import pytest
 import scipy.linalg as sla
 from conftest import shared
 
-from shakerdesign.errors import InputError
+from shakerdesign.core.errors import InputError
 from shakerdesign.fe_update.baruch import (
     baruch_update,
     berman_nagy_mass_update,

@@ -5,8 +5,9 @@ in-process."""
 import pytest
 from conftest import tower5_quake_job
 
-from shakerdesign import figure_pool, figures
-from shakerdesign.errors import InputError
+from shakerdesign.core.errors import InputError
+from shakerdesign.present import figures
+from shakerdesign.present import pool as figure_pool
 
 
 @pytest.fixture(scope="module")

@@ -6,7 +6,7 @@ import re
 import numpy as np
 import pytest
 
-from shakerdesign import figures
+from shakerdesign.present import figures
 
 UNIT = re.compile(r"\[[^\]]+\]")  # "[m/s^2]", "[Hz]", "[-]"
 
@@ -127,7 +127,7 @@ def test_importing_figures_does_not_import_matplotlib():
     import subprocess
     import sys
 
-    code = "import sys, shakerdesign.figures; print('matplotlib' in sys.modules)"
+    code = "import sys, shakerdesign.present.figures; print('matplotlib' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
     assert out.stdout.strip() == "False"

@@ -30,7 +30,7 @@ def test_every_catalogued_name_resolves_and_the_exciter_base_is_public():
     for name in sd.__all__:
         assert getattr(sd, name) is not None
     assert issubclass(sd.HMD, sd.Exciter) and issubclass(sd.LMS, sd.Exciter)
-    assert not hasattr(importlib.import_module("shakerdesign.exciters"), "_Exciter")
+    assert not hasattr(importlib.import_module("shakerdesign.model.exciters"), "_Exciter")
 
 
 def test_no_submodule_shadows_a_catalogued_name():

@@ -7,7 +7,8 @@ import pytest
 from conftest import shared
 from scipy import signal
 
-from shakerdesign.errors import InputError
+from shakerdesign.core.errors import InputError
+from shakerdesign.core.units import G0
 from shakerdesign.loads.groundmotion import (
     GroundMotion,
     band_limit,
@@ -18,7 +19,6 @@ from shakerdesign.loads.groundmotion import (
     read_record,
     scale_to_pga,
 )
-from shakerdesign.units import G0
 
 # --- Kanai–Tajimi / Clough–Penzien generator ------------------------------------------------
 

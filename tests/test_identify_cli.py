@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from shakerdesign.cli import main
-from shakerdesign.fe_update.simulate import known_modes, simulate_whitenoise_test
-from shakerdesign.tower5 import tower5_model
+from shakerdesign.fe_update.simulated_test import known_modes, simulate_whitenoise_test
+from shakerdesign.model.tower5 import tower5_model
 
 G = 9.81  # the DAQ stores accelerations in g: the column map's factor converts to m/s^2
 FLOORS = [f"floor{i}" for i in range(1, 6)]

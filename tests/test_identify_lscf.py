@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from conftest import shared
 
-from shakerdesign.errors import InputError
+from shakerdesign.core.errors import InputError
 from shakerdesign.fe_update.frf import FRFEstimate
 from shakerdesign.fe_update.lscf import frf_weights, lsfd_residues, stabilisation_diagram
 from shakerdesign.fe_update.modal_id import identify_modes

@@ -8,12 +8,12 @@ The suite runs a few seeds; the notebook ``tower5_update.ipynb`` runs all 20.
 import numpy as np
 import pytest
 
-from shakerdesign.fe_update.simulate import (
+from shakerdesign.fe_update.simulated_test import (
     identify_simulated_test,
     known_modes,
     simulate_whitenoise_test,
 )
-from shakerdesign.tower5 import tower5_model
+from shakerdesign.model.tower5 import tower5_model
 
 
 @pytest.fixture(scope="module")

@@ -7,7 +7,7 @@ from conftest import shared
 pytest.importorskip("pyuff")
 
 from shakerdesign.cli import main  # noqa: E402
-from shakerdesign.errors import InputError  # noqa: E402
+from shakerdesign.core.errors import InputError  # noqa: E402
 from shakerdesign.fe_update.frf import lowpass  # noqa: E402
 from shakerdesign.fe_update.modal_id import segment_spectra  # noqa: E402
 from shakerdesign.fe_update.testdata import TestRecord, read_tower5_whitenoise  # noqa: E402

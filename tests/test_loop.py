@@ -11,14 +11,14 @@ import numpy as np
 import pytest
 from conftest import shared
 
-from shakerdesign.errors import InputError
+from shakerdesign.core.errors import InputError
 from shakerdesign.loop import adapter
 from shakerdesign.loop.building import TestBuilding, perturb_model, read_building, scale_storeys
 from shakerdesign.loop.campaign import drive_signal, run_campaign
 from shakerdesign.loop.iterate import make_context
 from shakerdesign.loop.measured import align_record
 from shakerdesign.loop.play import play
-from shakerdesign.model import modal_analysis, shear_building
+from shakerdesign.model.building import modal_analysis, shear_building
 
 ROOT = Path(__file__).parents[1]
 
@@ -219,9 +219,9 @@ def test_iteration_of_a_voltage_drive_learns_the_actuator_dynamics_it_was_not_to
     """A voltage drive played through an actuator (first-order lag at 3 Hz, 1.5 m/s² per V),
     started as the acceleration command / 1.5 (no compensation): H1 from volts to the floor
     includes the lag, so the measured-FRF correction removes it too."""
-    from shakerdesign.actuator import ActuatorModel, TransferFunctionFit
     from shakerdesign.export.signal import CommandSignal
     from shakerdesign.loop.iterate import iterate_step
+    from shakerdesign.model.actuator import ActuatorModel, TransferFunctionFit
 
     _, job, run, building = elcentro
     w = 2 * np.pi * 3.0
@@ -249,7 +249,7 @@ def test_a_test_building_can_perturb_the_jobs_own_model(tmp_path):
     (tmp_path / "job.toml").write_text('[model]\nbuiltin = "tower5"\n')
     (tmp_path / "b.toml").write_text('model_from_job = "job.toml"\n[perturb]\n'
                                      "frequency_scale = 0.98\n")
-    from shakerdesign.tower5 import tower5_model
+    from shakerdesign.model.tower5 import tower5_model
 
     f = modal_analysis(read_building(tmp_path / "b.toml").model).natural_freq_hz
     np.testing.assert_allclose(f, 0.98 * modal_analysis(tower5_model()).natural_freq_hz,

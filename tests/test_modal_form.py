@@ -7,10 +7,10 @@ from conftest import shared
 
 from shakerdesign.drive.filters import BandLimit
 from shakerdesign.drive.inverse import design_command
-from shakerdesign.exciters import ATMD, HMD, LMS
-from shakerdesign.modal_form import foh_integrals, foh_matrices, modal_form
-from shakerdesign.model import rayleigh_damping, shear_building
-from shakerdesign.plant import StateSpacePlant, building_plant
+from shakerdesign.model.building import rayleigh_damping, shear_building
+from shakerdesign.model.exciters import ATMD, HMD, LMS
+from shakerdesign.model.modal import foh_integrals, foh_matrices, modal_form
+from shakerdesign.model.plant import StateSpacePlant, building_plant
 
 OMEGA = np.geomspace(0.01, 200.0, 400)  # rad/s: below, across and above the chain's modes
 DT = 0.01
@@ -220,8 +220,8 @@ def test_whole_design_and_verification_are_the_same_on_either_kernel(exciter, mo
     # once as shipped and once with every plant forced onto the state-space path. Measured:
     # commands 4.5e-13 of the peak apart (LMS, HMD), 3.6e-11 (ATMD); errors 1e-13 .. 3e-11.
     from shakerdesign.loads.groundmotion import kanai_tajimi
-    from shakerdesign.pipeline import run_design
-    from shakerdesign.plant import DiscretePlant
+    from shakerdesign.model.plant import DiscretePlant
+    from shakerdesign.pipeline.run import run_design
 
     model = damped_chain(classical=False)
     load = kanai_tajimi(15.0, 100.0, pga=2.0, seed=5)

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 import scipy.io
 
-from shakerdesign.errors import InputError
-from shakerdesign.model import (
+from shakerdesign.core.errors import InputError
+from shakerdesign.model.building import (
     BuildingModel,
     modal_analysis,
     modal_damping,
@@ -17,7 +17,7 @@ from shakerdesign.model import (
     read_model,
     shear_building,
 )
-from shakerdesign.tower5 import tower5_model
+from shakerdesign.model.tower5 import tower5_model
 
 # eigh on a well-conditioned 2..10-DOF problem is accurate to a few ulps of the largest
 # eigenvalue; 1e-10 relative leaves room for that and nothing else.

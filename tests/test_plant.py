@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from shakerdesign.exciters import ATMD, HMD, LMS
-from shakerdesign.model import rayleigh_damping, shear_building
-from shakerdesign.plant import building_plant, dense_freqresp, simulate_lsim
+from shakerdesign.model.building import rayleigh_damping, shear_building
+from shakerdesign.model.exciters import ATMD, HMD, LMS
+from shakerdesign.model.plant import building_plant, dense_freqresp, simulate_lsim
 
 
 def damped_chain(n=4, m=1.0e4, k=2.0e7, zeta=0.02):

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 import scipy.io
 
-from shakerdesign.errors import InputError
-from shakerdesign.readers import (
+from shakerdesign.core.errors import InputError
+from shakerdesign.core.readers import (
     check_time_step,
     is_time_column,
     read_array,

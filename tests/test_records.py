@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 
-from shakerdesign.errors import InputError
+from shakerdesign.core.errors import InputError
+from shakerdesign.core.records import SampledRecord
 from shakerdesign.export import CommandSignal
 from shakerdesign.loads import Load, as_load
 from shakerdesign.loads.groundmotion import GroundMotion
 from shakerdesign.loads.wind import WindLoad
-from shakerdesign.records import SampledRecord
 
 N, FS = 250, 50.0
 

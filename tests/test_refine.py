@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 import scipy.signal as ss
 
-from shakerdesign.drive._modal import block_diagonalize, simulate, truncate
+from shakerdesign.core.errors import InputError, SolverError
+from shakerdesign.drive._truncation import block_diagonalize, simulate, truncate
 from shakerdesign.drive.refine import (
     CommandBound,
     OutputBound,
@@ -24,7 +25,6 @@ from shakerdesign.drive.refine import (
     scale_to_limits,
 )
 from shakerdesign.drive.refine.problem import ramp_profile
-from shakerdesign.errors import InputError, SolverError
 
 DT = 0.01
 M_LMS = 500.0
@@ -254,8 +254,8 @@ def test_clip_and_scale_helpers():
 
 
 def test_auto_retries_clarabel_with_refined_kkt_solves_before_osqp(monkeypatch):
+    from shakerdesign.core.errors import SolverError
     from shakerdesign.drive.refine import solver
-    from shakerdesign.errors import SolverError
 
     calls = []
 

@@ -9,10 +9,10 @@ leaves the HMD off centre and moving at its end.
 import numpy as np
 import pytest
 
+from shakerdesign.core.errors import InputError
 from shakerdesign.drive.refine import rest_correction
-from shakerdesign.errors import InputError
-from shakerdesign.exciters import HMD
-from shakerdesign.tower5 import tower5_model
+from shakerdesign.model.exciters import HMD
+from shakerdesign.model.tower5 import tower5_model
 
 FS = 100.0
 

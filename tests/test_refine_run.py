@@ -9,11 +9,11 @@ import copy
 import numpy as np
 import pytest
 
+from shakerdesign.core.errors import InputError
 from shakerdesign.drive.refine import band_above, choose_decimation
-from shakerdesign.errors import InputError
-from shakerdesign.jobs import DEMO_JOB, job_from_dict
-from shakerdesign.pipeline import design
-from shakerdesign.refine_run import parse_weights, refine_run
+from shakerdesign.jobs.job import DEMO_JOB, job_from_dict
+from shakerdesign.pipeline.refinement import parse_weights, refine_run
+from shakerdesign.pipeline.run import design
 
 A_MAX, S_MAX = 5.0, 0.15
 
@@ -162,7 +162,7 @@ def test_a_frontier_step_reuses_the_previous_solve(runs):
 
 
 def test_refinement_figure_is_written(runs, tmp_path):
-    from shakerdesign.drive.refine.figure import plot_refinement
+    from shakerdesign.present.figures import plot_refinement
 
     _, refined = runs
     out = plot_refinement(refined, tmp_path / "refinement.png")

@@ -7,9 +7,9 @@ from html.parser import HTMLParser
 import numpy as np
 import pytest
 
-from shakerdesign.errors import InputError
-from shakerdesign.report import report_html, unit_of_key, write_report
-from shakerdesign.units import format_number, format_quantity
+from shakerdesign.core.errors import InputError
+from shakerdesign.core.units import format_number, format_quantity
+from shakerdesign.present.report import report_html, unit_of_key, write_report
 
 VOID = {"meta", "img", "br", "hr", "link", "input", "col", "area", "base", "source", "wbr"}
 
@@ -161,7 +161,7 @@ def test_report_command_on_a_folder_without_summary_is_one_line_exit_2(tmp_path,
 
 
 def test_report_of_a_folder_takes_its_heading_from_the_job_name(tmp_path):
-    from shakerdesign.report import report_for_folder
+    from shakerdesign.present.report import report_for_folder
 
     lean = {k: v for k, v in SUMMARY.items() if k != "name"}
     (tmp_path / "summary.json").write_text(json.dumps(lean))
@@ -179,11 +179,11 @@ def test_voltage_and_refinement_are_reported_when_the_run_has_them():
 
 
 def test_report_of_a_real_design_run_shows_its_errors_per_floor(tmp_path):
-    from shakerdesign import figures
-    from shakerdesign.exciters import LMS
     from shakerdesign.loads.groundmotion import kanai_tajimi
-    from shakerdesign.model import rayleigh_damping, shear_building
-    from shakerdesign.pipeline import run_design
+    from shakerdesign.model.building import rayleigh_damping, shear_building
+    from shakerdesign.model.exciters import LMS
+    from shakerdesign.pipeline.run import run_design
+    from shakerdesign.present import figures
 
     model = shear_building([1e4] * 3, [2e7] * 3)
     model = model.with_damping(rayleigh_damping(model, 0.02))

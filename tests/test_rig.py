@@ -77,7 +77,7 @@ def test_the_shipped_tower_job_runs_within_its_profile_and_passes_export_rig(tmp
 
 def test_a_command_whose_non_causal_part_is_cut_by_more_than_one_percent_is_refused():
     import shakerdesign as sd
-    from shakerdesign.errors import InputError
+    from shakerdesign.core.errors import InputError
 
     model = sd.shear_building([1e4] * 5, [2e7] * 5)
     model = model.with_damping(sd.rayleigh_damping(model, 0.02))
@@ -184,7 +184,7 @@ def test_an_unstable_coupled_model_is_refused_before_any_design():
     import numpy as np
 
     import shakerdesign as sd
-    from shakerdesign.errors import InputError
+    from shakerdesign.core.errors import InputError
 
     model = sd.tower5_model()
     quake = sd.kanai_tajimi(10.0, 100.0, seed=1)
@@ -197,7 +197,7 @@ def test_an_unstable_coupled_model_is_refused_before_any_design():
 
 def test_an_actuator_model_on_an_exciter_it_does_not_drive_is_refused():
     import shakerdesign as sd
-    from shakerdesign.errors import InputError
+    from shakerdesign.core.errors import InputError
 
     quake = sd.kanai_tajimi(20.0, 100.0, seed=1)
     # the HMD's actuator model turns m/s^2 into volts: on an LMS (N) it would scale the test
@@ -208,7 +208,7 @@ def test_an_actuator_model_on_an_exciter_it_does_not_drive_is_refused():
 
 def test_a_model_too_large_for_the_engine_is_refused_with_the_way_forward():
     import shakerdesign as sd
-    from shakerdesign.errors import InputError
+    from shakerdesign.core.errors import InputError
 
     big = sd.shear_building([1e4] * 401, [2e8] * 401)
     big = big.with_damping(sd.rayleigh_damping(big, 0.02))

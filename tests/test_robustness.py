@@ -7,8 +7,8 @@ import pytest
 from conftest import shared, tower5_quake_job
 
 from shakerdesign.cli import main
-from shakerdesign.errors import InputError
-from shakerdesign.model import modal_analysis
+from shakerdesign.core.errors import InputError
+from shakerdesign.model.building import modal_analysis
 from shakerdesign.study._design import run_design_job
 from shakerdesign.study._threads import blas_threads
 from shakerdesign.study.robustness import (
@@ -22,7 +22,7 @@ from shakerdesign.study.robustness import (
     sample_buildings,
     virtual_test_difference,
 )
-from shakerdesign.verify import error_metrics
+from shakerdesign.verify.metrics import error_metrics
 
 QUAKE = {"type": "ground", "generator": "kanai-tajimi", "duration_s": 20.0, "fs_hz": 100.0,
          "seed": 7, "pga_g": 0.05}

@@ -11,8 +11,8 @@ import pytest
 import tomli_w
 
 from shakerdesign.cli import main
-from shakerdesign.errors import InputError
-from shakerdesign.schema import TABLES, parse_job, schema_reference
+from shakerdesign.core.errors import InputError
+from shakerdesign.jobs.schema import TABLES, parse_job, schema_reference
 
 BASE = {
     "name": "schema test",

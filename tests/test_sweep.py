@@ -5,7 +5,7 @@ import json
 import pytest
 
 from shakerdesign.cli import main
-from shakerdesign.errors import InputError
+from shakerdesign.core.errors import InputError
 from shakerdesign.study._design import run_design_job
 from shakerdesign.study.sweep import grid_from_dict, load_grid, read_sweep_table, run_sweep
 

@@ -2,7 +2,7 @@
 
 import pytest
 
-from shakerdesign.units import format_band, format_number, format_quantity
+from shakerdesign.core.units import format_band, format_number, format_quantity
 
 
 @pytest.mark.parametrize("value, unit, text", [

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from shakerdesign.verify import FloorErrors, error_metrics, error_metrics_each, peak_rms
+from shakerdesign.verify.metrics import FloorErrors, error_metrics, error_metrics_each, peak_rms
 
 N = 1000
 K0 = 10  # an integer number of periods, so the sine's DFT is one bin (N/2 in magnitude)

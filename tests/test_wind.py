@@ -8,7 +8,7 @@ import scipy.io
 from conftest import shared
 from scipy import signal
 
-from shakerdesign.errors import InputError
+from shakerdesign.core.errors import InputError
 from shakerdesign.loads.wind import (
     AcrossWindParameters,
     WindLoad,
@@ -22,7 +22,7 @@ from shakerdesign.loads.wind import (
     synthetic_across_wind,
     vertical_coherence,
 )
-from shakerdesign.model import modal_damping, shear_building
+from shakerdesign.model.building import modal_damping, shear_building
 
 PARAMS = AcrossWindParameters()
 

@@ -44,14 +44,17 @@ __version__ = "0.2.0"
 # public name -> module that defines it (the one catalogue; everything else is private)
 _CATALOGUE = {
     # model
-    "BuildingModel": "model", "read_model": "model", "shear_building": "model",
-    "modal_analysis": "model", "rayleigh_damping": "model", "modal_damping": "model",
-    "tower5_model": "tower5", "hmd_rig_profile": "tower5", "hmd_rig": "tower5",
+    "BuildingModel": "model.building", "read_model": "model.building",
+    "shear_building": "model.building",
+    "modal_analysis": "model.building", "rayleigh_damping": "model.building",
+    "modal_damping": "model.building",
+    "tower5_model": "model.tower5", "hmd_rig_profile": "model.tower5", "hmd_rig": "model.tower5",
     "load_benchmark76": "benchmark76.model", "benchmark76_case": "benchmark76.case",
-    "benchmark76_job": "benchmark76.case", "data_file": "data_path", "G0": "units",
+    "benchmark76_job": "benchmark76.case", "data_file": "core.data_path", "G0": "core.units",
     # exciters
-    "Exciter": "exciters", "LMS": "exciters", "ATMD": "exciters", "HMD": "exciters",
-    "building_plant": "plant",
+    "Exciter": "model.exciters", "LMS": "model.exciters", "ATMD": "model.exciters",
+    "HMD": "model.exciters",
+    "building_plant": "model.plant",
     # loads
     "Load": "loads", "as_load": "loads", "GroundMotion": "loads.groundmotion",
     "read_record": "loads.groundmotion",
@@ -60,13 +63,15 @@ _CATALOGUE = {
     "synthetic_across_wind": "loads.wind", "read_wind": "loads.wind",
     "calibrate_wind": "loads.wind",
     # design
-    "design": "pipeline", "DesignResult": "pipeline", "run_design": "pipeline",
-    "within_rig": "pipeline", "frontier": "rig_frontier", "FrontierResult": "rig_frontier",
-    "Progress": "pipeline", "BandLimit": "drive.filters", "propose_bands": "drive.inverse",
+    "design": "pipeline.run", "DesignResult": "pipeline.result", "run_design": "pipeline.run",
+    "within_rig": "pipeline.policy", "frontier": "pipeline.frontier",
+    "FrontierResult": "pipeline.frontier",
+    "Progress": "core.progress", "BandLimit": "drive.filters", "propose_bands": "drive.inverse",
     # verify
-    "verify_file": "pipeline", "FloorErrors": "verify", "error_metrics": "verify",
+    "verify_file": "pipeline.verification", "FloorErrors": "verify.metrics",
+    "error_metrics": "verify.metrics",
     # jobs and rigs
-    "load_job": "jobs", "job_from_dict": "jobs", "Job": "jobs", "demo_job": "jobs",
+    "load_job": "jobs.job", "job_from_dict": "jobs.job", "Job": "jobs.job", "demo_job": "jobs.job",
     "RigProfile": "export.rig", "load_rig": "export.rig",
     # command files
     "CommandSignal": "export.signal", "read_command": "export.formats",
@@ -77,12 +82,13 @@ _CATALOGUE = {
     "read_tower5_whitenoise": "fe_update.testdata", "update_model": "fe_update.baruch",
     "estimate_frf": "fe_update.frf",
     "identify_modes": "fe_update.modal_id", "baruch_update": "fe_update.baruch",
-    "load_actuator": "actuator", "fit_actuator": "actuator",
+    "load_actuator": "model.actuator", "fit_actuator": "model.actuator",
     "identify_test": "fe_update.identify", "save_identification": "fe_update.identify",
     "read_modes_file": "fe_update.modes_file", "mac": "fe_update.modal_id",
     "checked_update": "fe_update.update", "default_modes": "fe_update.update",
-    "select_modes_subset": "fe_update.update", "identify_simulated_test": "fe_update.simulate",
-    "known_modes": "fe_update.simulate", "plot_identification": "fe_update.figures",
+    "select_modes_subset": "fe_update.update",
+    "identify_simulated_test": "fe_update.simulated_test",
+    "known_modes": "fe_update.simulated_test", "plot_identification": "fe_update.figures",
     "plot_fit": "fe_update.figures", "plot_mode_shapes": "fe_update.figures",
     "plot_stabilisation": "fe_update.figures", "plot_update": "fe_update.figures",
     # the closed loop: virtual test, iteration, campaign
@@ -90,14 +96,14 @@ _CATALOGUE = {
     "iterate_files": "loop.iterate_run",
     # the device under test: MR dampers
     "load_device": "device.mrdamper", "check_calibration": "device.mrdamper",
-    "DeviceSimulator": "device.simulate", "make_controller": "device.controllers",
+    "DeviceSimulator": "device.nonlinear", "make_controller": "device.controllers",
     # studies: uncertainty and sweeps
     "run_robustness": "study.robustness", "robustness_study": "study.robustness",
     "modal_uncertainty": "study.robustness", "run_sweep": "study.sweep",
     "grid_from_dict": "study.sweep", "load_grid": "study.sweep",
     "read_sweep_table": "study.sweep",
     # errors
-    "InputError": "errors", "SolverError": "errors", "RigLimitError": "pipeline",
+    "InputError": "core.errors", "SolverError": "core.errors", "RigLimitError": "pipeline.policy",
 }
 
 __all__ = sorted(_CATALOGUE)

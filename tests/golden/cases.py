@@ -119,7 +119,7 @@ def compare(a, b, where="", rtol=1e-12) -> list[str]:
             if len(x) != len(y):
                 out.append(f"{w}: length {len(x)} != {len(y)}")
             sc = scale(x)
-            for i, (u, v) in enumerate(zip(x, y)):
+            for i, (u, v) in enumerate(zip(x, y, strict=False)):
                 walk(u, v, f"{w}[{i}]", sc)
         elif isinstance(x, (int, float)) and isinstance(y, (int, float)) \
                 and not isinstance(x, bool):

@@ -11,12 +11,17 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..errors import InputError
-from ..exciters import ATMD, LMS, Exciter
-from ..loads import as_load
-from ..loads.wind import WindLoad
-from ..model import BuildingModel
-from .model import DEFAULT_KEPT_FLOORS, guyan_reduce, load_benchmark76, lump_wind
+from shakerdesign.benchmark76.model import (
+    DEFAULT_KEPT_FLOORS,
+    guyan_reduce,
+    load_benchmark76,
+    lump_wind,
+)
+from shakerdesign.core.errors import InputError
+from shakerdesign.loads import as_load
+from shakerdesign.loads.wind import WindLoad
+from shakerdesign.model.building import BuildingModel
+from shakerdesign.model.exciters import ATMD, LMS, Exciter
 
 EXCITER_MASS_KG = 500e3
 EXCITER_FLOOR = 76
@@ -65,7 +70,7 @@ def benchmark76_case(matrices=None, *, exciter: str = "lms", duration_s: float =
     -------
     Benchmark76Case
     """
-    from ..loads import wind as wmod
+    from shakerdesign.loads import wind as wmod
 
     model = load_benchmark76(matrices)
     if wind_file is not None:
@@ -83,7 +88,7 @@ def benchmark76_case(matrices=None, *, exciter: str = "lms", duration_s: float =
 
 def benchmark76_job(case: Benchmark76Case, target: str = "75:acceleration", *, bands="auto",
              envelope_s=(100.0, 100.0), weights=None, rig=None):
-    """The case as a :class:`~shakerdesign.jobs.Job`: ``shakerdesign.design(**job)`` runs it.
+    """The case as a :class:`~shakerdesign.jobs.job.Job`: ``shakerdesign.design(**job)`` runs it.
 
     Parameters
     ----------
@@ -99,7 +104,7 @@ def benchmark76_job(case: Benchmark76Case, target: str = "75:acceleration", *, b
     -------
     Job
     """
-    from ..jobs import Job
+    from shakerdesign.jobs.job import Job
 
     targets = tuple(t for t in target.split(",") if t) if isinstance(target, str) \
         else tuple(target)
@@ -126,7 +131,7 @@ def run_case(case: Benchmark76Case, target: str = "75:acceleration", *, bands="a
     -------
     DesignResult
     """
-    from ..pipeline import design
+    from shakerdesign.pipeline.run import design
 
     job = benchmark76_job(case, target, bands=bands, envelope_s=envelope_s, weights=weights,
                           rig=rig)

@@ -31,9 +31,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..data_path import data_file
-from ..errors import InputError
-from ..model import BuildingModel, read_matrix
+from shakerdesign.core.data_path import data_file
+from shakerdesign.core.errors import InputError
+from shakerdesign.model.building import BuildingModel, read_matrix
 
 __all__ = [
     "ENV_VAR",

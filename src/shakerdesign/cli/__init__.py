@@ -14,8 +14,8 @@ import importlib
 import signal
 import sys
 
-from .. import __version__
-from ..errors import InputError, SolverError
+from shakerdesign import __version__
+from shakerdesign.core.errors import InputError, SolverError
 
 # Modules that add subcommands, in the order of ``shakerdesign --help``.
 SUBCOMMAND_MODULES = [
@@ -64,7 +64,7 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
-    from ..export.atomic import install_sigterm_handler
+    from shakerdesign.export.atomic import install_sigterm_handler
 
     previous = install_sigterm_handler()  # a killed run cleans up like an interrupted one
     try:

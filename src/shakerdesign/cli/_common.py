@@ -5,12 +5,12 @@ from __future__ import annotations
 import sys
 from dataclasses import replace
 
-from ..errors import InputError
+from shakerdesign.core.errors import InputError
 
 
 def si(value: float | None, unit: str, digits: int = 3) -> str:
     """``11.9 MN``, ``6.06 kN``, ``0.4 m``: the project's one console formatter."""
-    from ..units import format_quantity
+    from shakerdesign.core.units import format_quantity
 
     return format_quantity(value, unit, digits)  # type: ignore[arg-type]
 
@@ -47,8 +47,8 @@ def add_rig_args(p) -> None:
 
 def apply_rig_args(job, args):
     """The job with the command line's limits and policy over its [rig]."""
-    from ..jobs import with_limit_overrides
-    from ..schema import RefineSpec, _convert
+    from shakerdesign.jobs.job import with_limit_overrides
+    from shakerdesign.jobs.schema import RefineSpec, _convert
 
     job = with_limit_overrides(
         job, max_force_N=args.max_force, max_stroke_m=args.max_stroke,
@@ -103,7 +103,7 @@ def format_run(result) -> str:
     lines.append("  " + ", ".join(parts))
     lines.append(f"  at the end: stroke {si(a['stroke_end_m'], 'm', 2)}, stroke velocity "
                  f"{si(a['stroke_velocity_end_m_s'], 'm/s', 2)}")
-    from ..units import format_band
+    from shakerdesign.core.units import format_band
 
     bands = ", ".join(format_band(lo, hi, "rad/s") for lo, hi in d.bands_rad_s) or "none"
     lines.append(f"  pre-roll {d.preroll_s:.4g} s, truncated energy "

@@ -1,6 +1,6 @@
 """``shakerdesign fit-actuator``: identify the HMD actuator and write ``actuator.json``.
 
-A thin shell over :func:`shakerdesign.actuator.fit_actuator`: read the test record, fit the
+A thin shell over :func:`shakerdesign.model.actuator.fit_actuator`: read the test record, fit the
 forward model and the inverse, write the model and a figure like the thesis's Fig. 3.25.
 """
 
@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
+from shakerdesign.core.errors import InputError
 
 HELP = "fit the HMD actuator (command V -> HMD acceleration) and its inverse from a test"
 
@@ -82,7 +82,7 @@ def _read(args):
             raise InputError(f"{', '.join(given)}: the preset {args.preset} sets the columns, "
                              "scales and rate; give them without --preset")
     if args.preset == "tower5-whitenoise":
-        from ..fe_update.testdata import read_tower5_whitenoise
+        from shakerdesign.fe_update.testdata import read_tower5_whitenoise
 
         rec = read_tower5_whitenoise(path)
         return rec.channel("command"), rec.channel("hmd"), rec.fs, dict(rec.source)
@@ -100,7 +100,7 @@ def _read(args):
     if args.input_column == args.output_column:
         raise InputError(f"--input-column and --output-column are both {args.input_column}: "
                          "the fit needs the command and the HMD acceleration, two columns")
-    from ..fe_update.testdata import read_test_data
+    from shakerdesign.fe_update.testdata import read_test_data
 
     rec = read_test_data(path, fs=args.fs, columns={
         "command": (args.input_column - 1, args.input_scale, "V"),
@@ -110,7 +110,7 @@ def _read(args):
 
 
 def handler(args: argparse.Namespace) -> int:
-    from ..actuator import fit_actuator
+    from shakerdesign.model.actuator import fit_actuator
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():

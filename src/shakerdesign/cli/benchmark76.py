@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from ..errors import InputError
-from ._common import add_out_args, add_rig_args, apply_rig_args, say
+from shakerdesign.cli._common import add_out_args, add_rig_args, apply_rig_args, say
+from shakerdesign.core.errors import InputError
 
 
 def _parse_pair(text: str, flag: str) -> tuple[float, float]:
@@ -17,24 +17,24 @@ def _parse_pair(text: str, flag: str) -> tuple[float, float]:
 
 
 def _handler(args) -> int:
-    from ..benchmark76.case import benchmark76_case, benchmark76_job
-    from ..pipeline import Progress
-    from ..schema import parse_bands_text
-    from .core import figure_pool, run_and_save
+    from shakerdesign.benchmark76.case import benchmark76_case, benchmark76_job
+    from shakerdesign.cli.core import figure_pool, run_and_save
+    from shakerdesign.core.progress import Progress
+    from shakerdesign.jobs.schema import parse_bands_text
 
     for flag, value in (("--duration", args.duration), ("--fs", args.fs)):
         if not value > 0:
             raise InputError(f"{flag} {value:g}: expected > 0")
     from pathlib import Path
 
-    from ..pipeline import check_out_dir
+    from shakerdesign.export.folders import check_out_dir
 
     check_out_dir(Path(args.out), args.force)
     bands = parse_bands_text(args.bandstop)
     envelope = _parse_pair(args.envelope, "--envelope")
     rig = None
     if args.rig:
-        from ..export.rig import load_rig
+        from shakerdesign.export.rig import load_rig
 
         rig = load_rig(args.rig)
     with figure_pool(args) as pool:

@@ -7,16 +7,16 @@ import contextlib
 import json
 from pathlib import Path
 
-from ..errors import InputError
-from ._common import add_out_args, add_rig_args, apply_rig_args, format_run, say
+from shakerdesign.cli._common import add_out_args, add_rig_args, apply_rig_args, format_run, say
+from shakerdesign.core.errors import InputError
 
 
 def figure_pool(args):
     """Workers for the run's figures, started now so that they import matplotlib while the job
-    loads and designs (:mod:`shakerdesign.figure_pool`); nothing with ``--no-figures``."""
+    loads and designs (:mod:`shakerdesign.present.pool`); nothing with ``--no-figures``."""
     if getattr(args, "no_figures", False):
         return contextlib.nullcontext(None)
-    from ..figure_pool import FigurePool
+    from shakerdesign.present.pool import FigurePool
 
     return FigurePool()
 
@@ -24,8 +24,10 @@ def figure_pool(args):
 def run_and_save(job, args, context: dict | None = None, pool=None) -> int:
     """Design ``job`` (``sd.design(**job)``), save its folder (figures drawn by ``pool`` when
     given), print its summary."""
-    from ..jobs import job_toml
-    from ..pipeline import Progress, check_design_inputs, check_out_dir, design
+    from shakerdesign.core.progress import Progress
+    from shakerdesign.export.folders import check_out_dir
+    from shakerdesign.jobs.job import job_toml
+    from shakerdesign.pipeline.run import check_design_inputs, design
 
     check_out_dir(Path(args.out), args.force)
     check_design_inputs(job.model, job.load, job.targets, job.band_limit_hz, job.weights)
@@ -44,7 +46,7 @@ def run_and_save(job, args, context: dict | None = None, pool=None) -> int:
 
 
 def _modal(args) -> int:
-    from ..model import modal_analysis, read_model
+    from shakerdesign.model.building import modal_analysis, read_model
 
     model = read_model(args.mass, args.stiffness, args.damping, mass_unit=args.mass_unit,
                        stiffness_unit=args.stiffness_unit, damping_unit=args.damping_unit)
@@ -60,7 +62,7 @@ def _modal(args) -> int:
 
 def _design(args) -> int:
     with figure_pool(args) as pool:
-        from ..jobs import load_job
+        from shakerdesign.jobs.job import load_job
 
         job = load_job(args.job)
         if job.spec is not None and job.spec.design.target_from == "measured":
@@ -73,14 +75,14 @@ def _design(args) -> int:
 
 def _demo(args) -> int:
     with figure_pool(args) as pool:
-        from ..jobs import demo_job
+        from shakerdesign.jobs.job import demo_job
 
         return run_and_save(demo_job(), args, pool=pool)
 
 
 def _verify(args) -> int:
-    from ..export.formats import read_command
-    from ..jobs import load_job
+    from shakerdesign.export.formats import read_command
+    from shakerdesign.jobs.job import load_job
 
     job = load_job(args.job)
     signal = read_command(args.file)
@@ -106,14 +108,14 @@ def _verify(args) -> int:
 
 
 def _verify_result(job, signal, where: str) -> dict:
-    from ..pipeline import verify_file
+    from shakerdesign.pipeline.verification import verify_file
 
     return verify_file(job, signal, where=where)
 
 
 def _job(args) -> int:
-    from ..jobs import load_job
-    from ..schema import schema_reference
+    from shakerdesign.jobs.job import load_job
+    from shakerdesign.jobs.schema import schema_reference
 
     if args.check is None:
         print(schema_reference())
@@ -129,7 +131,7 @@ def _job(args) -> int:
 
 
 def register(sub) -> None:
-    from ..schema import schema_reference
+    from shakerdesign.jobs.schema import schema_reference
 
     p = sub.add_parser("modal", help="natural frequencies (and damping) of a model",
                        description="Modal analysis of M, K (and C) read from files.")

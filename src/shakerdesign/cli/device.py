@@ -8,7 +8,7 @@ import sys
 
 import numpy as np
 
-from ..errors import InputError
+from shakerdesign.core.errors import InputError
 
 
 def _nonneg(flag: str, value):
@@ -26,7 +26,7 @@ def _excitation(args, exciter, load):
         tail = int(round(_nonneg("--tail", args.tail) * load.fs))
         data = np.concatenate([load.data[0], np.zeros(tail)])
         return data, 0.0, None, {"excitation": "ground", "record": load.to_dict()}
-    from ..export.formats import read_command
+    from shakerdesign.export.formats import read_command
 
     signal = read_command(args.excitation)
     where = args.excitation
@@ -46,11 +46,11 @@ def _excitation(args, exciter, load):
 
 
 def _device_test(args) -> int:
-    from ..data_path import expand
-    from ..device._adapter import read_job
-    from ..device.mrdamper import load_device
-    from ..device.simulate import Sensors
-    from ..device.testrun import choose_controller, run_device_test
+    from shakerdesign.core.data_path import expand
+    from shakerdesign.device._adapter import read_job
+    from shakerdesign.device.mrdamper import load_device
+    from shakerdesign.device.nonlinear import Sensors
+    from shakerdesign.device.testrun import choose_controller, run_device_test
 
     device = load_device(expand(args.device))
     choice = choose_controller(args.controller, device)

@@ -11,9 +11,10 @@ import math
 import sys
 from pathlib import Path
 
-from ..errors import InputError
-from ..export.formats import SUFFIXES, format_of, read_command, write_command
-from ..export.rig import (
+from shakerdesign.core.errors import InputError
+from shakerdesign.core.units import format_number, format_quantity
+from shakerdesign.export.formats import SUFFIXES, format_of, read_command, write_command
+from shakerdesign.export.rig import (
     RigProfile,
     check_range,
     conform_command,
@@ -23,7 +24,6 @@ from ..export.rig import (
     summarize_command,
     violations_line,
 )
-from ..units import format_number, format_quantity
 
 FORMATS = list(SUFFIXES)
 
@@ -143,7 +143,7 @@ def _inspect(args) -> int:
 
 
 def _report(args) -> int:
-    from ..report import report_for_folder
+    from shakerdesign.present.report import report_for_folder
 
     out = report_for_folder(args.folder, args.out, title=args.title)
     print(f"wrote {out}")

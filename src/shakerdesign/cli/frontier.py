@@ -4,16 +4,18 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..errors import InputError
-from ._common import say, si
+from shakerdesign.cli._common import say, si
+from shakerdesign.core.errors import InputError
 
 
 def _handler(args) -> int:
     import math
 
-    from ..jobs import load_job
-    from ..pipeline import Progress, check_design_inputs, check_out_dir
-    from ..rig_frontier import frontier, parse_scales
+    from shakerdesign.core.progress import Progress
+    from shakerdesign.export.folders import check_out_dir
+    from shakerdesign.jobs.job import load_job
+    from shakerdesign.pipeline.frontier import frontier, parse_scales
+    from shakerdesign.pipeline.run import check_design_inputs
 
     scales = parse_scales(args.scales)
     if not (math.isfinite(args.max_error) and args.max_error > 0):

@@ -9,8 +9,8 @@ import math
 import sys
 from pathlib import Path
 
-from ..errors import InputError
-from ..fe_update.testdata import PRESETS
+from shakerdesign.core.errors import InputError
+from shakerdesign.fe_update.testdata import PRESETS
 
 #: The most bootstrap resamples identify runs (about 17 ms each on the tower's 409.6 s test).
 MAX_BOOTSTRAP = 2000
@@ -58,13 +58,13 @@ def _parse_column(text: str) -> tuple[str, tuple]:
 
 
 def _identify(args) -> int:
-    from ..fe_update.identify import (
+    from shakerdesign.fe_update.identify import (
         IDENTIFY_OUTPUTS,
         identify_test,
         load_test,
         save_identification,
     )
-    from ..fe_update.modal_id import parse_band
+    from shakerdesign.fe_update.modal_id import parse_band
 
     if args.nperseg < 8:
         raise InputError(f"--nperseg {args.nperseg}: expected at least 8 samples")
@@ -108,15 +108,15 @@ def _identify(args) -> int:
 
 
 def _update(args) -> int:
-    from ..fe_update.modes_file import read_modes_file
-    from ..fe_update.update import (
+    from shakerdesign.fe_update.modes_file import read_modes_file
+    from shakerdesign.fe_update.update import (
         UPDATE_OUTPUTS,
         checked_update,
         default_modes,
         save_update,
         select_modes_subset,
     )
-    from ..model import read_model
+    from shakerdesign.model.building import read_model
 
     initial = read_model(args.mass, args.stiffness, mass_unit=args.mass_unit,
                          stiffness_unit=args.stiffness_unit, name="initial model")

@@ -10,7 +10,7 @@ import math
 import sys
 from pathlib import Path
 
-from ..errors import InputError
+from shakerdesign.core.errors import InputError
 
 
 def _say(msg: str) -> None:
@@ -29,7 +29,7 @@ def _measured_base(out: str) -> Path:
 def _limits_from_args(args) -> dict:
     limits = {}
     if args.rig:
-        from ..loop.adapter import load_rig_limits
+        from shakerdesign.loop.adapter import load_rig_limits
 
         limits.update(load_rig_limits(args.rig))
     for key, flag in (("max_stroke_m", "max_stroke"), ("max_accel_m_s2", "max_accel"),
@@ -43,15 +43,15 @@ def _limits_from_args(args) -> dict:
 
 
 def _play(args) -> int:
-    from ..export.formats import read_command
-    from ..loop.building import read_building
-    from ..loop.play import play, write_measured
+    from shakerdesign.export.formats import read_command
+    from shakerdesign.loop.building import read_building
+    from shakerdesign.loop.play import play, write_measured
 
     command = read_command(args.drive_file)
     building = read_building(args.building)
     actuator = None
     if args.actuator:
-        from ..actuator import load_actuator
+        from shakerdesign.model.actuator import load_actuator
 
         actuator = load_actuator(args.actuator)
     formats = [f.strip() for f in args.formats.split(",") if f.strip()]
@@ -88,14 +88,14 @@ def _check_loop_flags(args) -> None:
 
 
 def _iterate(args) -> int:
-    from ..export.formats import read_command
-    from ..loop.iterate_run import iterate_files
+    from shakerdesign.export.formats import read_command
+    from shakerdesign.loop.iterate_run import iterate_files
 
     _check_loop_flags(args)
     drive = read_command(args.drive)
     column_map = None
     if args.columns:
-        from ..loop.measured import read_column_map
+        from shakerdesign.loop.measured import read_column_map
 
         column_map = read_column_map(args.columns)
     records = [(m, column_map) for m in args.measured]
@@ -111,8 +111,8 @@ def _iterate(args) -> int:
 
 
 def _campaign(args) -> int:
-    from ..loop.building import read_building
-    from ..loop.campaign import run_campaign
+    from shakerdesign.loop.building import read_building
+    from shakerdesign.loop.campaign import run_campaign
 
     _check_loop_flags(args)
     building = read_building(args.building)

@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..errors import InputError
+from shakerdesign.core.errors import InputError
 
 
 def _say(quiet: bool):
@@ -20,7 +20,7 @@ def _say(quiet: bool):
 def _robustness(args) -> int:
     import numpy as np
 
-    from ..study.robustness import run_robustness
+    from shakerdesign.study.robustness import run_robustness
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():
@@ -61,7 +61,7 @@ def _robustness(args) -> int:
 
 
 def _sweep(args) -> int:
-    from ..study.sweep import load_grid, run_sweep
+    from shakerdesign.study.sweep import load_grid, run_sweep
 
     grid = load_grid(args.grid)
     result = run_sweep(grid, args.out, workers=args.workers, scheduler=args.scheduler,

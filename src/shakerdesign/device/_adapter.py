@@ -7,9 +7,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..exciters import HMD
-from ..loads.groundmotion import GroundMotion
-from ..model import BuildingModel
+from shakerdesign.loads.groundmotion import GroundMotion
+from shakerdesign.model.building import BuildingModel
+from shakerdesign.model.exciters import HMD
 
 # The pseudo-test design of the shipped job cli/tower5-elcentro-hmd.toml.
 DESIGN = {"band_limit_hz": (0.15, 8.0), "bands": "none", "envelope_s": (2.0, 5.0)}
@@ -36,7 +36,7 @@ def design_pseudo_command(model: BuildingModel, exciter: HMD, record: GroundMoti
     """The command for ``exciter`` that reproduces ``targets`` (one output, or several in the
     weighted least-squares sense with ``weights``) of the bare ``model`` under ``record``
     (inverse transfer function, Eqs. 3.21–3.22, band-limited, enveloped)."""
-    from ..pipeline import run_design
+    from shakerdesign.pipeline.run import run_design
 
     targets = [targets] if isinstance(targets, str) else list(targets)
     run = run_design(model, exciter, record, targets, weights=weights, bands=DESIGN["bands"],
@@ -49,7 +49,7 @@ def design_pseudo_command(model: BuildingModel, exciter: HMD, record: GroundMoti
 
 def read_job(path):
     """(model, exciter, load) of a design job file (TOML)."""
-    from ..jobs import load_job
+    from shakerdesign.jobs.job import load_job
 
     job = load_job(path)
     return job.model, job.exciter, job.load

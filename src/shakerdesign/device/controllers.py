@@ -29,10 +29,10 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from ..errors import InputError
-from ..model import BuildingModel
-from .mrdamper import DeviceSpec
-from .simulate import dampered_plant
+from shakerdesign.core.errors import InputError
+from shakerdesign.device.mrdamper import DeviceSpec
+from shakerdesign.device.nonlinear import dampered_plant
+from shakerdesign.model.building import BuildingModel
 
 CONTROLLER_KINDS = ("passive", "co", "lyap", "meda", "snc")
 
@@ -273,7 +273,7 @@ class MaxEnergy(_Estimating):
 class NeuroSNC(_Estimating):
     """SNC: features (dampers' displacement and estimated velocity, 1st- and top-floor
     accelerations, damper force; each over a reference scale) → tanh hidden layer → sigmoid
-    current. Trained by :func:`shakerdesign.device.study.train_snc`; numpy only."""
+    current. Trained by :func:`shakerdesign.device.fidelity.train_snc`; numpy only."""
 
     kind, label = "snc", "SNC"
     REFS = (1e-3, 1e-2, 0.3, 0.3, 1e4)  # m, m/s, m/s², m/s², N
@@ -347,7 +347,7 @@ def controllable_force(device: DeviceSpec) -> float:
     achieved = device.calibration.get("achieved", {})
     if "controllable_N" in achieved:
         return float(achieved["controllable_N"])
-    from .mrdamper import harmonic_loop
+    from shakerdesign.device.mrdamper import harmonic_loop
 
     p = device.params
     return (harmonic_loop(p, p.max_current_A).force_at_peak_velocity_N
@@ -391,7 +391,7 @@ def make_controller(kind: str, device: DeviceSpec, model: BuildingModel, fs: flo
     settings : dict, optional
         :func:`controller_settings` (defaults ← the device file's ``[controller.*]``).
     trainer : callable, optional
-        ``trainer(controller)`` trains an SNC (:func:`shakerdesign.device.study.train_snc`).
+        ``trainer(controller)`` trains an SNC (:func:`shakerdesign.device.fidelity.train_snc`).
 
     Returns
     -------

@@ -24,8 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
-from ..readers import read_toml
+from shakerdesign.core.errors import InputError
+from shakerdesign.core.readers import read_toml
 
 # Shape of Spencer et al. (1997)'s damper, SI: the calibration scales the force parameters.
 SPENCER_1997 = {

@@ -12,13 +12,18 @@ from pathlib import Path
 
 import numpy as np
 
-from .._json import jsonable
-from ..errors import InputError
-from ..model import BuildingModel
-from ..readers import read_toml
-from .controllers import Passive, controller_settings, make_controller, parse_controller
-from .mrdamper import DeviceSpec
-from .simulate import DeviceResponse, DeviceSimulator, Sensors, indices
+from shakerdesign.core.errors import InputError
+from shakerdesign.core.jsonio import jsonable
+from shakerdesign.core.readers import read_toml
+from shakerdesign.device.controllers import (
+    Passive,
+    controller_settings,
+    make_controller,
+    parse_controller,
+)
+from shakerdesign.device.mrdamper import DeviceSpec
+from shakerdesign.device.nonlinear import DeviceResponse, DeviceSimulator, Sensors, indices
+from shakerdesign.model.building import BuildingModel
 
 
 @dataclass
@@ -150,7 +155,7 @@ def run_device_test(model: BuildingModel, device: DeviceSpec, choice: Controller
     -------
     DeviceTestResult
     """
-    from .study import train_snc
+    from shakerdesign.device.fidelity import train_snc
 
     sensors = sensors or Sensors(**choice.settings["sensors"])
     sim = DeviceSimulator(model, device.params, device.installation, exciter, fs)

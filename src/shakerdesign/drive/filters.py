@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError
+from shakerdesign.core.errors import InputError
 
 
 def notch_gain(omega, w1: float, w2: float) -> np.ndarray:

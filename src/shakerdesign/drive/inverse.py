@@ -30,9 +30,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.fft as sfft
 
-from ..errors import InputError
-from ..plant import DiscretePlant, StateSpacePlant
-from .filters import BandLimit, bandstop_gain, envelope, merge_bands
+from shakerdesign.core.errors import InputError
+from shakerdesign.drive.filters import BandLimit, bandstop_gain, envelope, merge_bands
+from shakerdesign.model.plant import DiscretePlant, StateSpacePlant
 
 
 @dataclass

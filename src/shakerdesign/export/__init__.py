@@ -6,8 +6,14 @@ against a :class:`RigProfile` and written atomically as CSV, one-column TXT, HDF
 RPC-III; every format reads back to the same command within its precision.
 """
 
-from .formats import SUFFIXES, format_of, read_command, sidecar_path, write_command
-from .rig import (
+from shakerdesign.export.formats import (
+    SUFFIXES,
+    format_of,
+    read_command,
+    sidecar_path,
+    write_command,
+)
+from shakerdesign.export.rig import (
     LimitCheck,
     LimitError,
     RigProfile,
@@ -19,8 +25,13 @@ from .rig import (
     resample_command,
     rig_from_dict,
 )
-from .rpc3 import read_rpc3_header
-from .signal import PREDICTED_KEYS, ChannelSummary, CommandSignal, summarize_channels
+from shakerdesign.export.rpc3 import read_rpc3_header
+from shakerdesign.export.signal import (
+    PREDICTED_KEYS,
+    ChannelSummary,
+    CommandSignal,
+    summarize_channels,
+)
 
 __all__ = [
     "PREDICTED_KEYS",

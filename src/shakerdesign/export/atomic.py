@@ -20,7 +20,7 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
-from ..errors import InputError
+from shakerdesign.core.errors import InputError
 
 # .NAME.PID-HEX.tmp: the pid says whether the writer is still alive
 _TEMP_RE = re.compile(r"^\.(?P<name>.+)\.(?P<pid>\d+)-(?P<hex>[0-9a-f]{12})\.tmp$")

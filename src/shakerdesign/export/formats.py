@@ -35,12 +35,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import __version__
-from ..errors import InputError
-from ..readers import load_mat, read_text, time_step
-from .atomic import publish, temp_beside
-from .rig import LimitError, RigProfile, Violation, conform_command
-from .signal import (
+from shakerdesign import __version__
+from shakerdesign.core.errors import InputError
+from shakerdesign.core.readers import load_mat, read_text, time_step
+from shakerdesign.export.atomic import publish, temp_beside
+from shakerdesign.export.rig import LimitError, RigProfile, Violation, conform_command
+from shakerdesign.export.signal import (
     CommandSignal,
     check_samples,
     metadata_from_json,
@@ -441,7 +441,7 @@ def _write_one(fmt: str, signal: CommandSignal, tmp: Path, target: Path) -> str 
     elif fmt == "mat":
         _write_mat(signal, tmp)
     elif fmt == "rpc3":
-        from .rpc3 import write_rpc3
+        from shakerdesign.export.rpc3 import write_rpc3
 
         write_rpc3(signal, tmp, time_type="RESPONSE" if target.suffix.lower() == ".rsp"
                    else "DRIVE")
@@ -564,7 +564,7 @@ def read_command(path, fmt: str | None = None, fs: float | None = None) -> Comma
         elif fmt == "mat":
             signal = _read_mat(path)
         else:
-            from .rpc3 import read_rpc3
+            from shakerdesign.export.rpc3 import read_rpc3
 
             signal = read_rpc3(path)
         if fs is not None and abs(float(fs) - signal.fs) > 1e-9 * signal.fs:

@@ -34,9 +34,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
-from ..units import format_number, format_quantity
-from .signal import PREDICTED_KEYS, CommandSignal
+from shakerdesign.core.errors import InputError
+from shakerdesign.core.units import format_number, format_quantity
+from shakerdesign.export.signal import PREDICTED_KEYS, CommandSignal
 
 # Relative mismatch of sample rates still counted as equal (float formatting of 1/dt in files).
 FS_RTOL = 1e-9
@@ -236,7 +236,7 @@ def rig_from_dict(d: dict, where: str = "rig") -> RigProfile:
 
 def load_rig(path) -> RigProfile:
     """Read a rig profile from a TOML file (top-level keys, or a ``[rig]`` table)."""
-    from ..readers import read_toml
+    from shakerdesign.core.readers import read_toml
 
     path = Path(path)
     doc = read_toml(path, "rig profile")
@@ -462,7 +462,7 @@ def summarize_command(signal: CommandSignal, rig: RigProfile | None = None) -> C
 
     Without ``rig`` the profile recorded in ``signal.metadata["rig"]`` (if any) is used.
     """
-    from .signal import summarize_channels
+    from shakerdesign.export.signal import summarize_channels
 
     if rig is None and isinstance(signal.metadata.get("rig"), dict):
         rig = rig_from_dict(signal.metadata["rig"], "metadata rig")

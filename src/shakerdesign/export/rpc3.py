@@ -29,9 +29,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import __version__
-from ..errors import InputError
-from .signal import (
+from shakerdesign import __version__
+from shakerdesign.core.errors import InputError
+from shakerdesign.export.signal import (
     CommandSignal,
     check_samples,
     metadata_from_json,

@@ -17,9 +17,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._json import jsonable as _jsonable
-from ..errors import InputError
-from ..records import SampledRecord
+from shakerdesign.core.errors import InputError
+from shakerdesign.core.jsonio import jsonable as _jsonable
+from shakerdesign.core.records import SampledRecord
 
 # Keys of ``metadata["predicted"]``: the design's predicted actuator peaks (SI), which the rig's
 # force, stroke and velocity limits are checked against (a command file alone does not carry them).

@@ -6,7 +6,7 @@ diagram of :mod:`.lscf` and :mod:`.polymax`, or peak picking with band fits; sha
 residues, Eqs. 3.17-3.18; MAC) -> :mod:`.update` (checked Baruch & Bar-Itzhack stiffness update,
 Eqs. 3.12-3.16, in :mod:`.baruch`). :mod:`.identify` runs a test file end to end;
 :mod:`.simulate` makes tests with known answers; :mod:`.rational` is the Levy /
-Sanathanan-Koerner engine shared with :mod:`shakerdesign.actuator`.
+Sanathanan-Koerner engine shared with :mod:`shakerdesign.model.actuator`.
 """
 
 import importlib

@@ -19,8 +19,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg as sla
 
-from ..errors import InputError
-from .modal_id import mac
+from shakerdesign.core.errors import InputError
+from shakerdesign.fe_update.modal_id import mac
 
 __all__ = [
     "orthogonalize_modes",

@@ -15,9 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .baruch import UpdateResult
-from .frf import FRFEstimate
-from .modal_id import ModalIdentification, mac, mode_indicator
+from shakerdesign.fe_update.baruch import UpdateResult
+from shakerdesign.fe_update.frf import FRFEstimate
+from shakerdesign.fe_update.modal_id import ModalIdentification, mac, mode_indicator
 
 __all__ = ["plot_stabilisation", "plot_fit", "plot_mode_shapes", "plot_identification",
            "plot_update"]

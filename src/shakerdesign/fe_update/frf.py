@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import signal
 
-from ..errors import InputError
+from shakerdesign.core.errors import InputError
 
 __all__ = ["FRFEstimate", "estimate_frf", "lowpass"]
 

@@ -22,10 +22,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
-from .frf import FRFEstimate, lowpass
-from .modal_id import ModalIdentification, SegmentSpectra, identify_modes, segment_spectra
-from .testdata import PRESETS, TestRecord, read_test_data
+from shakerdesign.core.errors import InputError
+from shakerdesign.fe_update.frf import FRFEstimate, lowpass
+from shakerdesign.fe_update.modal_id import (
+    ModalIdentification,
+    SegmentSpectra,
+    identify_modes,
+    segment_spectra,
+)
+from shakerdesign.fe_update.testdata import PRESETS, TestRecord, read_test_data
 
 __all__ = ["PRESET_SETTINGS", "IDENTIFY_OUTPUTS", "IdentifyRun", "load_test", "identify_test",
            "save_identification"]
@@ -76,7 +81,7 @@ def load_test(path, *, preset: str | None = None, fs: float | None = None,
     """
     path_s = str(path)
     if Path(path_s).suffix.lower() in UFF_SUFFIXES:
-        from .uff import read_uff58
+        from shakerdesign.fe_update.uff import read_uff58
 
         return read_uff58(path_s), {}
     if preset:
@@ -206,7 +211,7 @@ def _write_text(path: Path, text: str) -> Path:
 def save_identification(run: IdentifyRun, out: Path, *, uff: bool = False,
                         figures: bool = True) -> list[Path]:
     """Write ``modes.json`` (+ ``stabilisation.json``), the figures and the UFF files."""
-    from . import figures as fig
+    from shakerdesign.fe_update import figures as fig
 
     ident = run.ident
     paths = [_write_text(out / "modes.json", json.dumps(run.to_dict(), indent=2) + "\n")]
@@ -222,7 +227,7 @@ def save_identification(run: IdentifyRun, out: Path, *, uff: bool = False,
         if ident.modes:
             paths.append(fig.plot_mode_shapes(ident, out / "mode_shapes.png"))
     if uff:
-        from .uff import write_uff55_modes, write_uff58_frf
+        from shakerdesign.fe_update.uff import write_uff55_modes, write_uff58_frf
 
         fitted = None
         if ident.fit is not None:

@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import InputError
+from shakerdesign.core.errors import InputError
 
 __all__ = [
     "frf_weights",

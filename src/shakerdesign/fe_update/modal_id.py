@@ -29,10 +29,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import signal
 
-from ..errors import InputError
-from .frf import FRFEstimate
-from .lscf import LSFDFit, StabilisationDiagram
-from .rational import levy_sk
+from shakerdesign.core.errors import InputError
+from shakerdesign.fe_update.frf import FRFEstimate
+from shakerdesign.fe_update.lscf import LSFDFit, StabilisationDiagram
+from shakerdesign.fe_update.rational import levy_sk
 
 __all__ = [
     "ModeEstimate",
@@ -604,7 +604,7 @@ def identify_modes(
                                     n_bootstrap=n_bootstrap, seed=seed, dofs=dofs, **options)
     if method != "lscf":
         raise InputError(f"identification method {method!r}; expected 'lscf' or 'peaks'")
-    from .polymax import identify_modes_lscf
+    from shakerdesign.fe_update.polymax import identify_modes_lscf
 
     return identify_modes_lscf(spectra, n_modes=n_modes, f_range=f_range,
                                n_bootstrap=n_bootstrap, seed=seed, dofs=dofs,

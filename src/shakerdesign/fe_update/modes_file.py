@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
-from ..readers import read_json_object
+from shakerdesign.core.errors import InputError
+from shakerdesign.core.readers import read_json_object
 
 __all__ = ["read_modes_file"]
 

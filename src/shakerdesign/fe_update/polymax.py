@@ -31,9 +31,9 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InputError
-from .frf import FRFEstimate
-from .lscf import (
+from shakerdesign.core.errors import InputError
+from shakerdesign.fe_update.frf import FRFEstimate
+from shakerdesign.fe_update.lscf import (
     LSCFNormalEquations,
     LSFDFit,
     StabilisationDiagram,
@@ -462,7 +462,7 @@ def identify_modes_lscf(
         Modes in increasing frequency, with ``diagram``, ``fit`` (LSFD over the band),
         ``channels``, ``rejected`` candidates, ``cross_check`` notes and ``warnings``.
     """
-    from .modal_id import (
+    from shakerdesign.fe_update.modal_id import (
         ModalIdentification,
         ModeEstimate,
         SegmentSpectra,

@@ -7,7 +7,7 @@ coefficients; Sanathanan & Koerner (1963) repeat it with the row weights divided
 |A(s_k)|, so that the minimised misfit tends to the output error |B/A - H|.
 
 Used by the modal identification's band fits (:mod:`.modal_id`) and by the HMD actuator's
-transfer-function fit (:mod:`shakerdesign.actuator`, which refines the result further by
+transfer-function fit (:mod:`shakerdesign.model.actuator`, which refines the result further by
 Gauss-Newton); each wraps the coefficients in its own result type.
 """
 

@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
-from ..records import SampledRecord
+from shakerdesign.core.errors import InputError
+from shakerdesign.core.records import SampledRecord
 
 __all__ = [
     "TestRecord",
@@ -28,7 +28,7 @@ __all__ = [
 
 @dataclass
 class TestRecord(SampledRecord):
-    """A multi-channel measured record (a :class:`~shakerdesign.records.SampledRecord`).
+    """A multi-channel measured record (a :class:`~shakerdesign.core.records.SampledRecord`).
 
     Attributes
     ----------

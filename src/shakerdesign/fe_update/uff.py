@@ -24,9 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
-from .frf import FRFEstimate
-from .testdata import TestRecord
+from shakerdesign.core.errors import InputError
+from shakerdesign.fe_update.frf import FRFEstimate
+from shakerdesign.fe_update.testdata import TestRecord
 
 __all__ = ["read_uff58", "write_uff58_frf", "write_uff58_records", "write_uff55_modes"]
 

@@ -3,7 +3,7 @@
 :func:`checked_update` wraps :func:`.baruch.update_model` with what a user must not have to
 check by eye (each failure is an :class:`InputError` with its numbers and the way forward):
 
-- the initial and the updated model pass the model checks of :class:`shakerdesign.model.
+- the initial and the updated model pass the model checks of :class:`shakerdesign.model.building.
   BuildingModel` (square, finite, symmetric, M positive definite, K positive semi-definite);
 - the measured set: no duplicate modes (two frequencies within 1 %, or two shapes with
   MAC > 0.9), no more modes than DOFs, every DOF label a floor of the model and each once;
@@ -28,10 +28,10 @@ from pathlib import Path
 import numpy as np
 import scipy.linalg as sla
 
-from ..errors import InputError
-from ..model import BuildingModel
-from .baruch import UpdateResult, match_by_frequency, update_model
-from .modal_id import mac
+from shakerdesign.core.errors import InputError
+from shakerdesign.fe_update.baruch import UpdateResult, match_by_frequency, update_model
+from shakerdesign.fe_update.modal_id import mac
+from shakerdesign.model.building import BuildingModel
 
 __all__ = ["CheckedUpdate", "default_modes", "checked_update", "save_update", "unit_hint",
            "select_modes_subset", "UPDATE_OUTPUTS"]
@@ -221,7 +221,7 @@ def _write_atomic(path: Path, writer) -> None:
 def save_update(update: CheckedUpdate, out: Path, *, modes_file: str,
                 figure: bool = True) -> list[Path]:
     """Write the updated model (npz, M and K text in kg and N/m), update.json and the figure."""
-    from .figures import plot_update
+    from shakerdesign.fe_update.figures import plot_update
 
     res = update.result
     paths = []

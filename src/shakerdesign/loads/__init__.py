@@ -10,8 +10,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import InputError
-from ..records import SampledRecord
+from shakerdesign.core.errors import InputError
+from shakerdesign.core.records import SampledRecord
 
 #: The longest record (samples, with its pre- and post-roll) a design is attempted on: about
 #: 1 kB of memory per sample (2.8 h at 100 Hz, 28 h at 10 Hz). Longer is refused, not tried.
@@ -29,7 +29,7 @@ def check_record_length(n: float, what: str) -> None:
 class Load(SampledRecord):
     """A sampled load, SI: ``kind="force"`` rows in N on ``floors``; ``"ground"`` one row, m/s².
 
-    A :class:`~shakerdesign.records.SampledRecord` (channels ``"floor N"`` or
+    A :class:`~shakerdesign.core.records.SampledRecord` (channels ``"floor N"`` or
     ``"ground acceleration"``, t0 = 0).
     """
 
@@ -94,3 +94,14 @@ def as_load(obj) -> Load:
         meta = obj.to_dict() if hasattr(obj, "to_dict") else {}
         return Load("force", obj.forces, obj.fs, list(obj.floors), "wind", meta)
     raise TypeError(f"cannot use {type(obj).__name__} as a load")
+
+
+def scaled_load(load: Load, factor: float, why: str) -> Load:
+    """``load`` times ``factor``, with the scale recorded in its metadata."""
+    meta = dict(load.metadata)
+    meta["scale_applied"] = float(factor) * float(meta.get("scale_applied", 1.0))
+    meta["scale_reason"] = why
+    if "pga_g" in meta:
+        meta["pga_g"] = float(meta["pga_g"]) * factor
+        meta["pga_m_s2"] = float(meta["pga_m_s2"]) * factor
+    return Load(load.kind, load.data * factor, load.fs, load.floors, load.name, meta)

@@ -7,7 +7,7 @@ seed and parameters of a synthetic record), so that a design can always be trace
 The thesis (§3.2.6, §3.3.4) drives the tower with El Centro 1940 NS and Hachinohe 1968 NS scaled
 to a PGA of 0.05 g, and also uses a Kanai–Tajimi filtered artificial earthquake.
 
-Units are converted once, in the readers, with :func:`shakerdesign.units.to_si`
+Units are converted once, in the readers, with :func:`shakerdesign.core.units.to_si`
 (``"cm/s^2"`` = ``"gal"``, ``"m/s^2"``, ``"g"``).
 """
 
@@ -22,12 +22,18 @@ from typing import Any
 import numpy as np
 from scipy import signal
 
-from .._json import jsonable as _jsonable
-from ..errors import InputError
-from ..readers import check_time_step, is_time_column, read_rows, read_text, time_step
-from ..records import SampledRecord
-from ..units import to_si
-from . import check_record_length
+from shakerdesign.core.errors import InputError
+from shakerdesign.core.jsonio import jsonable as _jsonable
+from shakerdesign.core.readers import (
+    check_time_step,
+    is_time_column,
+    read_rows,
+    read_text,
+    time_step,
+)
+from shakerdesign.core.records import SampledRecord
+from shakerdesign.core.units import to_si
+from shakerdesign.loads import check_record_length
 
 __all__ = [
     "GroundMotion",
@@ -44,7 +50,7 @@ __all__ = [
 
 @dataclass(frozen=True)
 class GroundMotion(SampledRecord):
-    """One ground-acceleration record (a :class:`~shakerdesign.records.SampledRecord` of one
+    """One ground-acceleration record (a :class:`~shakerdesign.core.records.SampledRecord` of one
     channel, ``"ground acceleration"`` in m/s^2, t0 = 0: the record's clock starts at its
     first sample; a file's own first time stamp is kept in ``source["t0_s"]``).
 

@@ -57,12 +57,12 @@ from pathlib import Path
 import numpy as np
 from scipy import signal
 
-from .._json import jsonable as _jsonable
-from ..errors import InputError
-from ..readers import load_h5, load_mat, load_npz
-from ..records import SampledRecord
-from ..units import to_si
-from . import check_record_length
+from shakerdesign.core.errors import InputError
+from shakerdesign.core.jsonio import jsonable as _jsonable
+from shakerdesign.core.readers import load_h5, load_mat, load_npz
+from shakerdesign.core.records import SampledRecord
+from shakerdesign.core.units import to_si
+from shakerdesign.loads import check_record_length
 
 __all__ = [
     "AcrossWindParameters",
@@ -208,7 +208,7 @@ def _factor(coh: np.ndarray) -> np.ndarray:
 
 @dataclass
 class WindLoad(SampledRecord):
-    """Per-floor wind forces (a :class:`~shakerdesign.records.SampledRecord`: one channel
+    """Per-floor wind forces (a :class:`~shakerdesign.core.records.SampledRecord`: one channel
     ``"floor N"`` in N per floor, t0 = 0).
 
     Attributes

@@ -10,9 +10,9 @@ building's own target.
 * :mod:`.adapter` — the one doorway into the job reader, the design and the refinement.
 """
 
-from .building import TestBuilding, perturb_model, read_building
-from .measured import AlignedRecord, align_record, read_measured
-from .play import PlayResult, play, write_measured
+from shakerdesign.loop.building import TestBuilding, perturb_model, read_building
+from shakerdesign.loop.measured import AlignedRecord, align_record, read_measured
+from shakerdesign.loop.play import PlayResult, play, write_measured
 
 __all__ = ["TestBuilding", "perturb_model", "read_building", "AlignedRecord", "align_record",
            "read_measured", "PlayResult", "play", "write_measured"]

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
+from shakerdesign.core.errors import InputError
 
 #: The rig's limits the loop honours (from the job's ``[rig]``, inline or its ``file``).
 LIMIT_KEYS = ("max_stroke_m", "max_accel_m_s2", "max_force_N")
@@ -20,7 +20,7 @@ LIMIT_KEYS = ("max_stroke_m", "max_accel_m_s2", "max_force_N")
 
 def read_raw_job(path) -> dict:
     """The job file as a TOML dict (the loop's own keys are read from it)."""
-    from ..readers import read_toml
+    from shakerdesign.core.readers import read_toml
 
     return read_toml(path, "job file")
 
@@ -33,8 +33,8 @@ def design_job(path, raw: dict | None = None, progress=None, say=None):
     the rig's limits for its own projection, where the stroke limit has a margin for the test
     building's floor motion (:func:`.iterate.stroke_margin`).
     """
-    from ..jobs import job_from_dict
-    from ..pipeline import check_design_inputs, design
+    from shakerdesign.jobs.job import job_from_dict
+    from shakerdesign.pipeline.run import check_design_inputs, design
 
     path = Path(path)
     raw = read_raw_job(path) if raw is None else raw
@@ -47,9 +47,9 @@ def design_job(path, raw: dict | None = None, progress=None, say=None):
 
 
 def model_from_table(table: dict, base: Path, where: str):
-    """A :class:`~shakerdesign.model.BuildingModel` from a table in a job's ``[model]`` format."""
-    from ..jobs import build_model
-    from ..schema import ModelSpec, parse_table
+    """A :class:`~shakerdesign.model.building.BuildingModel` from a job's ``[model]`` table."""
+    from shakerdesign.jobs.job import build_model
+    from shakerdesign.jobs.schema import ModelSpec, parse_table
 
     if not isinstance(table, dict):
         raise InputError(f"{where}: expected a table like a job's [model]")
@@ -77,14 +77,14 @@ def rig_limits(rig) -> dict:
 
 def load_rig_limits(path) -> dict:
     """The exciter limits of a rig profile file."""
-    from ..export.rig import load_rig
+    from shakerdesign.export.rig import load_rig
 
     return rig_limits(load_rig(path))
 
 
 def check_output(out: Path, force: bool, marker: str = "summary.json") -> None:
     """The project's ``--out`` checks, before any work is done."""
-    from ..pipeline import check_out_dir
+    from shakerdesign.export.folders import check_out_dir
 
     out = Path(out)
     if not out.parent.is_dir():
@@ -98,7 +98,7 @@ def staged_output(out: Path, force: bool, marker: str = "summary.json") -> Path:
     :func:`publish_output`."""
     import time
 
-    from ..pipeline import remove_stale
+    from shakerdesign.export.folders import remove_stale
 
     out = Path(out)
     check_output(out, force, marker)
@@ -110,7 +110,7 @@ def staged_output(out: Path, force: bool, marker: str = "summary.json") -> Path:
 
 def publish_output(stage: Path, out: Path) -> None:
     """Swap a complete staging folder in as ``out`` (the previous run, if any, goes)."""
-    from ..pipeline import swap_in
+    from shakerdesign.export.folders import swap_in
 
     swap_in(Path(stage), Path(out))
 
@@ -150,7 +150,7 @@ def refine_toward(run, reference: np.ndarray, limits: dict, progress=None, start
     (ndarray, dict)
         The refined command and the refinement's record (status, iterations, limits...).
     """
-    from ..refine_run import refine_run
+    from shakerdesign.pipeline.refinement import refine_run
 
     d = copy.copy(run.design)
     d.command = np.asarray(run.design.command if start is None else start, dtype=float)

@@ -1,6 +1,6 @@
 """Test buildings: the building a command is played on, never the model it was designed on.
 
-A test building is a :class:`~shakerdesign.model.BuildingModel` read from a TOML file whose
+A test building is a :class:`~shakerdesign.model.building.BuildingModel` read from a TOML file whose
 ``[model]`` table has a job's ``[model]`` format (matrix files or a built-in model), optionally
 perturbed by a ``[perturb]`` table (all keys optional)::
 
@@ -35,8 +35,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
-from ..model import BuildingModel
+from shakerdesign.core.errors import InputError
+from shakerdesign.model.building import BuildingModel
 
 PERTURB_KEYS = ("storey_stiffness_scale", "storey_stiffness_spread", "frequency_scale",
                 "damping_scale", "seed")
@@ -53,7 +53,7 @@ class TestBuilding:
     source: str = ""
 
     def to_dict(self) -> dict:
-        from ..model import modal_analysis
+        from shakerdesign.model.building import modal_analysis
 
         return {"source": self.source, "perturbation": dict(self.perturbation),
                 "model": self.model.to_dict(),
@@ -133,7 +133,7 @@ def _positive(spec, key, where, default=None, allow_zero=False) -> float:
 
 def read_building(path) -> TestBuilding:
     """A test building from a TOML file with ``[model]`` and optional ``[perturb]`` tables."""
-    from .adapter import model_from_table, read_raw_job
+    from shakerdesign.loop.adapter import model_from_table, read_raw_job
 
     path = Path(path)
     raw = read_raw_job(path)
@@ -147,7 +147,7 @@ def read_building(path) -> TestBuilding:
     if "model" in raw:
         table, base, where = raw["model"], path.parent, f"{path} [model]"
     else:
-        from ..data_path import expand
+        from shakerdesign.core.data_path import expand
 
         job = expand(str(raw["model_from_job"]))
         job = job if job.is_absolute() else path.parent / job

@@ -19,15 +19,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .._json import jsonable
-from ..errors import InputError
-from ..export.signal import CommandSignal
-from ..verify import error_metrics
-from . import adapter
-from .iterate import LoopContext, iterate_step, make_context, target_error
-from .measured import align_record
-from .play import play, write_measured
-from .target import learn_from_plays
+from shakerdesign.core.errors import InputError
+from shakerdesign.core.jsonio import jsonable
+from shakerdesign.export.signal import CommandSignal
+from shakerdesign.loop import adapter
+from shakerdesign.loop.iterate import LoopContext, iterate_step, make_context, target_error
+from shakerdesign.loop.measured import align_record
+from shakerdesign.loop.play import play, write_measured
+from shakerdesign.loop.target import learn_from_plays
+from shakerdesign.verify.metrics import error_metrics
 
 
 @dataclass
@@ -62,7 +62,7 @@ def drive_signal(ctx: LoopContext, drive: np.ndarray, base: CommandSignal, **met
 
 def true_errors(ctx: LoopContext, building, load, drive: np.ndarray) -> dict:
     """Noise-free errors of ``drive`` on the test building against its own load response."""
-    from ..plant import building_plant
+    from shakerdesign.model.plant import building_plant
 
     model = getattr(building, "model", building)
     fs = ctx.fs
@@ -170,7 +170,7 @@ def _campaign(job_path, building, out, *, iterations, noise, seed, delay_s, gain
     drive = run.design.command.copy()
     if limits:
         say(f"projecting the design's drive onto the limits {limits}")
-        from .iterate import stroke_margin
+        from shakerdesign.loop.iterate import stroke_margin
 
         drive, _ = adapter.project_to_limits(run, drive, stroke_margin(ctx, None, limits),
                                              progress)
@@ -184,7 +184,7 @@ def _campaign(job_path, building, out, *, iterations, noise, seed, delay_s, gain
         pr = play(sig, building, job.exciter, noise=noise, delay_s=delay_s, seed=seed + k,
                   limits=limits, where=f"drive {k}")
         if out is not None:
-            from ..export.formats import write_command
+            from shakerdesign.export.formats import write_command
 
             written.append(write_command(sig, out / f"drive_{k}.csv", force=force))
             written += write_measured(pr.record, out / "plays" / f"measured_{k}", force=force)
@@ -232,7 +232,7 @@ def _campaign(job_path, building, out, *, iterations, noise, seed, delay_s, gain
     result.references["target_source"] = source
     say(result.message)
     if out is not None:
-        from ..export.formats import write_command
+        from shakerdesign.export.formats import write_command
 
         best = drive_signal(ctx, result.best_drive, base, play=result.best_play, kept="best")
         written.append(write_command(best, out / "command.csv", force=force))
@@ -245,7 +245,7 @@ def _campaign(job_path, building, out, *, iterations, noise, seed, delay_s, gain
         tmp = path.with_suffix(".json.tmp")
         tmp.write_text(json.dumps(jsonable(summary, finite_only=True), indent=2))
         tmp.replace(path)
-        from .figures import campaign_figures
+        from shakerdesign.loop.figures import campaign_figures
 
         written += campaign_figures(result, out)
     return result

@@ -35,11 +35,11 @@ import numpy as np
 import scipy.fft as sfft
 from scipy.ndimage import uniform_filter1d
 
-from ..drive.filters import envelope
-from ..drive.inverse import design_gain, pad_target
-from ..errors import InputError
-from ..plant import parse_output
-from ..verify import error_metrics
+from shakerdesign.core.errors import InputError
+from shakerdesign.drive.filters import envelope
+from shakerdesign.drive.inverse import design_gain, pad_target
+from shakerdesign.model.plant import parse_output
+from shakerdesign.verify.metrics import error_metrics
 
 FRF_MODES = ("model", "measured", "blend")
 #: Bins of the (2×-padded) drive DFT averaged into one H1 / coherence estimate.
@@ -399,7 +399,7 @@ def iterate_step(ctx: LoopContext, plays, *, gain: float = 0.7, frf: str = "meas
     summary["correction_rel_rms"] = float(np.sqrt(np.mean(du**2) / max(np.mean(base.drive**2),
                                                                        1e-300)))
     if ctx.limits:
-        from .adapter import project_to_limits
+        from shakerdesign.loop.adapter import project_to_limits
 
         if ctx.drive_unit == "V":
             raise InputError("limits on a voltage drive: project the acceleration drive "

@@ -9,13 +9,13 @@ import json
 import shutil
 from pathlib import Path
 
-from .._json import jsonable
-from ..errors import InputError
-from ..export.signal import CommandSignal
-from . import adapter
-from .iterate import IterationResult, iterate_step, make_context
-from .measured import align_record, read_measured
-from .target import learn_from_plays
+from shakerdesign.core.errors import InputError
+from shakerdesign.core.jsonio import jsonable
+from shakerdesign.export.signal import CommandSignal
+from shakerdesign.loop import adapter
+from shakerdesign.loop.iterate import IterationResult, iterate_step, make_context
+from shakerdesign.loop.measured import align_record, read_measured
+from shakerdesign.loop.target import learn_from_plays
 
 
 def _check_grid(drive: CommandSignal, run, where: str) -> None:
@@ -102,9 +102,9 @@ def iterate_files(job_path, drive: CommandSignal, records, out, *, gain: float =
                "plays_detail": step.history}
     if source == "measured":
         summary["target_info"] = ctx.target.info
-    from ..export.formats import write_command
-    from .campaign import drive_signal
-    from .figures import loop_figures
+    from shakerdesign.export.formats import write_command
+    from shakerdesign.loop.campaign import drive_signal
+    from shakerdesign.loop.figures import loop_figures
 
     sig = drive_signal(ctx, step.drive, drive, iteration=len(plays), status=step.status)
     # everything is written into a staging folder beside ``out``, then swapped in: a failure

@@ -19,9 +19,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.signal as ss
 
-from ..errors import InputError
-from ..export.signal import CommandSignal
-from .play import delayed
+from shakerdesign.core.errors import InputError
+from shakerdesign.export.signal import CommandSignal
+from shakerdesign.loop.play import delayed
 
 #: Relative RMS difference between a record's drive channel and the drive file above which the
 #: record is not the response to that drive. RPC-III's 16-bit samples differ by <= peak/65504.
@@ -33,11 +33,11 @@ MAX_DELAY_S = 2.0
 def read_measured(path, columns=None, *, fs: float | None = None,
                   skip_header: int = 0) -> CommandSignal:
     """A measured record from ``path``: a command-format file, or a DAQ table with ``columns``."""
-    from ..export.formats import read_command
+    from shakerdesign.export.formats import read_command
 
     if columns is None:
         return read_command(path)
-    from ..fe_update.testdata import read_test_data
+    from shakerdesign.fe_update.testdata import read_test_data
 
     rec = read_test_data(path, fs=fs, columns=columns, skip_header=skip_header)
     return CommandSignal(rec.data, rec.fs, rec.channels, rec.units, 0.0, {"source": rec.source})
@@ -48,7 +48,7 @@ def read_column_map(path) -> dict:
     ``name = [column, scale, unit]`` (0-based column; scale to the SI ``unit``), e.g.
     ``"acceleration:5" = [3, 9.8, "m/s^2"]``. Returns the keyword arguments of
     :func:`read_measured`."""
-    from .adapter import read_raw_job
+    from shakerdesign.loop.adapter import read_raw_job
 
     raw = read_raw_job(path)
     cols = raw.get("columns")

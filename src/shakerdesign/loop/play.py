@@ -24,9 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
-from ..exciters import make_exciter
-from ..export.signal import CommandSignal
+from shakerdesign.core.errors import InputError
+from shakerdesign.export.signal import CommandSignal
+from shakerdesign.model.exciters import make_exciter
 
 RESPONSE_CHANNELS = ("exciter_acceleration", "stroke")
 
@@ -173,7 +173,7 @@ def write_measured(record: CommandSignal, out: Path, formats=("csv", "h5"), *,
     ``out`` is a path without suffix (``DIR/measured``); every file is checked before any is
     written (nothing half-written: a failure removes the files of this call).
     """
-    from ..export.formats import write_command
+    from shakerdesign.export.formats import write_command
 
     suffix = {"csv": ".csv", "h5": ".h5", "rpc3": ".rsp"}
     out = Path(out)

@@ -28,10 +28,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import least_squares
 
-from ..errors import InputError
-from ..model import BuildingModel, modal_analysis, modal_damping
-from ..plant import StateSpacePlant
-from .iterate import LoopContext, LoopTarget, estimate_h1, reference_on_drive_grid
+from shakerdesign.core.errors import InputError
+from shakerdesign.loop.iterate import LoopContext, LoopTarget, estimate_h1, reference_on_drive_grid
+from shakerdesign.model.building import BuildingModel, modal_analysis, modal_damping
+from shakerdesign.model.plant import StateSpacePlant
 
 
 @dataclass
@@ -230,7 +230,7 @@ def measured_target(ctx: LoopContext, plays, load, exciter=None, fit=None) -> Lo
 
 def identified_model(ctx: LoopContext, fit: ModalFit) -> BuildingModel:
     """The design model updated by Baruch's method to the identified modes, their damping."""
-    from ..fe_update.baruch import update_model
+    from shakerdesign.fe_update.baruch import update_model
 
     model = ctx.run.model
     up = update_model(model.K, model.M, fit.mode_shapes, fit.natural_freq_hz, dofs=model.dofs)

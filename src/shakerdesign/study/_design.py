@@ -14,7 +14,7 @@ def run_design_job(job, *, base: Path | None = None, where: str = "job", out=Non
                    figures: bool = True, force: bool = False, progress=None):
     """Design and verify one job; with ``out``, write the design's normal outputs there.
 
-    Bad input and commands the rig refuses raise :class:`~shakerdesign.errors.InputError`
+    Bad input and commands the rig refuses raise :class:`~shakerdesign.core.errors.InputError`
     (nothing is written then: the rig check comes before any file).
 
     Parameters
@@ -37,8 +37,8 @@ def run_design_job(job, *, base: Path | None = None, where: str = "job", out=Non
     (Job, DesignResult)
         The parsed job and its verified design.
     """
-    from ..jobs import job_from_dict, job_toml, load_job
-    from ..pipeline import design
+    from shakerdesign.jobs.job import job_from_dict, job_toml, load_job
+    from shakerdesign.pipeline.run import design
 
     if isinstance(job, dict):
         job = job_from_dict(job, base=Path(".") if base is None else Path(base), where=where)

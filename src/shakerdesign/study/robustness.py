@@ -43,17 +43,22 @@ from typing import TYPE_CHECKING
 import numpy as np
 import scipy.fft as sfft
 
-from .._json import jsonable
-from ..errors import InputError
-from ..model import BuildingModel, modal_analysis
-from ..pipeline import REST_MIN_SAMPLES
-from ..plant import DiscretePlant, _observed_states, _schur_freqresp, building_plant
-from ..readers import read_json_object
-from ..verify import error_metrics
-from ._io import csv_text, write_atomic
+from shakerdesign.core.errors import InputError
+from shakerdesign.core.jsonio import jsonable
+from shakerdesign.core.readers import read_json_object
+from shakerdesign.model.building import BuildingModel, modal_analysis
+from shakerdesign.model.plant import (
+    DiscretePlant,
+    _observed_states,
+    _schur_freqresp,
+    building_plant,
+)
+from shakerdesign.pipeline.run import REST_MIN_SAMPLES
+from shakerdesign.study._io import csv_text, write_atomic
+from shakerdesign.verify.metrics import error_metrics
 
 if TYPE_CHECKING:
-    from ..export.rig import RigProfile
+    from shakerdesign.export.rig import RigProfile
 
 METRICS = ("rel_rms", "e_t", "e_f")
 LIMIT_PEAKS = {"max_stroke_m": "stroke_peak_m", "max_velocity_m_s": "stroke_velocity_peak_m_s",
@@ -333,8 +338,8 @@ def virtual_test_difference(player: FastPlayer, model: BuildingModel,
     responses to the load (which ``play`` does not make) with the time-stepped FOH simulation
     of the same sampled building.
     """
-    from ..export.signal import CommandSignal
-    from ..loop.play import play
+    from shakerdesign.export.signal import CommandSignal
+    from shakerdesign.loop.play import play
 
     fast = player.play(model, [command])[0]
     signal = CommandSignal(command[None, :], player.fs, ["command"],
@@ -373,8 +378,8 @@ def robust_command(player: FastPlayer, samples: BuildingSamples) -> tuple[np.nda
     ends at rest, as the pipeline does for every command. Returns the command and
     ``{"truncated_energy_fraction", "singular_bins", "n_samples"}``.
     """
-    from ..drive.filters import envelope
-    from ..drive.inverse import _inverse_spectrum, design_gain, pad_target
+    from shakerdesign.drive.filters import envelope
+    from shakerdesign.drive.inverse import _inverse_spectrum, design_gain, pad_target
 
     d = player.run.design
     nfft, n_trial = d.info["nfft"], d.info["n_grid_preroll"]
@@ -404,7 +409,7 @@ def robust_command(player: FastPlayer, samples: BuildingSamples) -> tuple[np.nda
     t1, t2 = d.envelope_s
     command = kept * envelope(player.n_cmd, player.fs, t1, t2, d.envelope_shape)
     if player.n_post >= REST_MIN_SAMPLES:
-        from ..drive.refine.rest import rest_correction
+        from shakerdesign.drive.refine.rest import rest_correction
 
         # the exciter back at rest on the design model, as every designed command is
         command = rest_correction(player.run.exciter_plant, command, player.n_post).command
@@ -529,7 +534,7 @@ class RobustnessResult:
                 raise InputError(f"{out / name}: already exists; pass --force to overwrite")
         written = []
         if self.robust_command is not None:
-            from ..export.rig import LimitError
+            from shakerdesign.export.rig import LimitError
 
             try:
                 written.append(self._write_robust_command(out / "command_robust.csv", force))
@@ -567,8 +572,8 @@ class RobustnessResult:
         return rows
 
     def _write_robust_command(self, path: Path, force: bool) -> Path:
-        from ..export.formats import write_command
-        from ..export.signal import CommandSignal
+        from shakerdesign.export.formats import write_command
+        from shakerdesign.export.signal import CommandSignal
 
         s = self.settings
         assert self.robust_command is not None
@@ -627,7 +632,7 @@ def robustness_study(nominal_run, uncertainty: ModalUncertainty, *, n_samples: i
     -------
     RobustnessResult
     """
-    from ._threads import blas_threads
+    from shakerdesign.study._threads import blas_threads
 
     with blas_threads(threads):
         return _robustness_study(nominal_run, uncertainty, n_samples, seed, robust_samples,
@@ -751,7 +756,7 @@ def run_robustness(job, *, freq_cov: float = 0.01, damping_cov: float = 0.2,
     -------
     RobustnessResult
     """
-    from ._design import run_design_job
+    from shakerdesign.study._design import run_design_job
 
     def say(line: str) -> None:
         if not quiet:

@@ -52,11 +52,11 @@ import time
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
-from .._json import jsonable
-from ..data_path import expand
-from ..errors import InputError, SolverError
-from ..readers import read_toml
-from ._io import csv_text, write_atomic
+from shakerdesign.core.data_path import expand
+from shakerdesign.core.errors import InputError, SolverError
+from shakerdesign.core.jsonio import jsonable
+from shakerdesign.core.readers import read_toml
+from shakerdesign.study._io import csv_text, write_atomic
 
 CASE_FILE = "case.json"
 TABLE_FILE = "results.csv"
@@ -172,7 +172,7 @@ def grid_from_dict(raw: dict, base_dir: Path = Path("."), where: str = "grid") -
     if n_cases > MAX_CASES:  # a design each: refused, not attempted for hours
         raise InputError(f"{where} [grid]: {n_cases} cases; at most {MAX_CASES} are run (split "
                          "the grid)")
-    from ..schema import TABLES, _suggest
+    from shakerdesign.jobs.schema import TABLES, _suggest
 
     for key in grid:
         table, _, name = str(key).partition(".")
@@ -227,8 +227,8 @@ def run_case(task: dict) -> dict:
     ``task``: ``{"id", "values", "job", "job_sha256", "base_dir", "out", "figures",
     "threads"}``. Returns the case record written to ``case.json``.
     """
-    from ._design import run_design_job
-    from ._threads import blas_threads
+    from shakerdesign.study._design import run_design_job
+    from shakerdesign.study._threads import blas_threads
 
     t0 = time.perf_counter()
     out = Path(task["out"])
@@ -268,8 +268,8 @@ def _case_robustness(run, table: dict, base_dir: Path, out: Path, where: str,
     """A case's ``[robustness]`` table (samples, seed, freq_cov, damping_cov, shape_cov,
     modes, robust_samples, check): the study on the case's design, written beside it, and its
     target numbers for the table."""
-    from ..model import modal_analysis
-    from .robustness import modal_uncertainty, robustness_study
+    from shakerdesign.model.building import modal_analysis
+    from shakerdesign.study.robustness import modal_uncertainty, robustness_study
 
     if not isinstance(table, dict):
         raise InputError(f"{where} [robustness]: expected a table")
@@ -390,7 +390,7 @@ def _iter_dask(tasks: list[dict], workers: int, threads: int, scheduler: str, sa
                          "'shakerdesign[sweep]' (dask[distributed]), or run without --scheduler "
                          "(joblib)") from None
 
-    from ._threads import blas_env
+    from shakerdesign.study._threads import blas_env
 
     cluster = None
     if scheduler == "local":

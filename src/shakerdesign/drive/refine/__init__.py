@@ -14,9 +14,14 @@
 * :mod:`.alternatives` — clipping and scaling, what refinement is compared with.
 """
 
-from .alternatives import clip_command, scale_command, scale_to_limits
-from .limits import LimitRefinement, band_above, choose_decimation, refine_to_limits
-from .options import (
+from shakerdesign.drive.refine.alternatives import clip_command, scale_command, scale_to_limits
+from shakerdesign.drive.refine.limits import (
+    LimitRefinement,
+    band_above,
+    choose_decimation,
+    refine_to_limits,
+)
+from shakerdesign.drive.refine.options import (
     CommandBound,
     OutputBound,
     RefineLimits,
@@ -24,8 +29,8 @@ from .options import (
     SolverSettings,
     ZeroEnd,
 )
-from .problem import RefineResult, refine_command
-from .rest import RestCorrection, rest_correction
+from shakerdesign.drive.refine.problem import RefineResult, refine_command
+from shakerdesign.drive.refine.rest import RestCorrection, rest_correction
 
 __all__ = [
     "CommandBound",

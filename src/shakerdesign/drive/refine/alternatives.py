@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...errors import InputError
+from shakerdesign.core.errors import InputError
 
 
 def clip_command(u, u_max: float) -> np.ndarray:

@@ -25,10 +25,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ...errors import InputError, SolverError
-from .options import CommandBound, OutputBound, RefineLimits, RefineOptions, ZeroEnd
-from .problem import RefineResult, ramp_profile, refine_command
-from .rest import RestCorrection, rest_correction
+from shakerdesign.core.errors import InputError, SolverError
+from shakerdesign.drive.refine.options import (
+    CommandBound,
+    OutputBound,
+    RefineLimits,
+    RefineOptions,
+    ZeroEnd,
+)
+from shakerdesign.drive.refine.problem import RefineResult, ramp_profile, refine_command
+from shakerdesign.drive.refine.rest import RestCorrection, rest_correction
 
 #: Largest fraction of the reference's power the knots may leave above their Nyquist rate.
 KNOT_BAND_TOL = 1e-3

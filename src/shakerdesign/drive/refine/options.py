@@ -16,7 +16,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from ...errors import InputError
+from shakerdesign.core.errors import InputError
 
 
 def _positive_or_none(value, what: str) -> float | None:

@@ -29,11 +29,17 @@ from typing import Any
 import numpy as np
 import scipy.signal as ss
 
-from ...errors import InputError, SolverError
-from .._modal import block_diagonalize, simulate, truncate
-from .formulations import dense_problem, sparse_qp, toeplitz_rows
-from .options import CommandBound, OutputBound, RefineOptions, ZeroEnd, qp_weight
-from .solver import WarmStart, solve
+from shakerdesign.core.errors import InputError, SolverError
+from shakerdesign.drive._truncation import block_diagonalize, simulate, truncate
+from shakerdesign.drive.refine.formulations import dense_problem, sparse_qp, toeplitz_rows
+from shakerdesign.drive.refine.options import (
+    CommandBound,
+    OutputBound,
+    RefineOptions,
+    ZeroEnd,
+    qp_weight,
+)
+from shakerdesign.drive.refine.solver import WarmStart, solve
 
 
 @dataclass

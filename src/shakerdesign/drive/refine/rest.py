@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ...errors import InputError
+from shakerdesign.core.errors import InputError
 
 
 @dataclass
@@ -57,7 +57,7 @@ class RestCorrection:
 
 def end_gains(plant, outputs, n_last: int) -> np.ndarray:
     """``(len(outputs), n_last)``: the effect of each of the last ``n_last`` command samples on
-    each output at the last sample, for a :class:`~shakerdesign.plant.DiscretePlant`."""
+    each output at the last sample, for a :class:`~shakerdesign.model.plant.DiscretePlant`."""
     rows = plant.rows(list(outputs))
     C = plant.Cd[rows]
     G = np.empty((len(rows), n_last))

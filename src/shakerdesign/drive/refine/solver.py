@@ -16,9 +16,9 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from ...errors import SolverError
-from .formulations import QPData
-from .options import CLARABEL_DEFAULTS, SolverSettings
+from shakerdesign.core.errors import SolverError
+from shakerdesign.drive.refine.formulations import QPData
+from shakerdesign.drive.refine.options import CLARABEL_DEFAULTS, SolverSettings
 
 OSQP_STATUS = {
     1: "solved",

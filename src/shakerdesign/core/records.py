@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import InputError
+from shakerdesign.core.errors import InputError
 
 
 class SampledRecord:

@@ -1,6 +1,8 @@
-"""Job files: a validated :class:`~shakerdesign.schema.JobSpec` turned into the objects of a design.
+"""Job files: a validated :class:`~shakerdesign.jobs.schema.JobSpec` turned into a design's
+objects.
 
-:func:`load_job` reads a TOML job, validates every table once (:mod:`shakerdesign.schema`), reads
+:func:`load_job` reads a TOML job, validates every table once
+(:mod:`shakerdesign.jobs.schema`), reads
 the model and the load, merges the rig profile, and returns a :class:`Job` — which is a mapping of
 the keyword arguments of :func:`shakerdesign.design`, so a job runs as ``sd.design(**job)``.
 Paths are relative to the job file's folder; ``$SHAKERDESIGN_DATA`` expands to the shared data
@@ -17,13 +19,10 @@ from typing import Any
 
 import numpy as np
 
-from .data_path import expand
-from .errors import InputError
-from .exciters import EXCITERS, Exciter
-from .loads import Load, as_load
-from .model import BuildingModel, _split_spec, rayleigh_damping, read_model
-from .plant import parse_output
-from .schema import (
+from shakerdesign.core.data_path import expand
+from shakerdesign.core.errors import InputError
+from shakerdesign.core.units import G0
+from shakerdesign.jobs.schema import (
     RIG_PROFILE_KEYS,
     JobSpec,
     LoadSpec,
@@ -32,7 +31,10 @@ from .schema import (
     parse_job,
     table_to_dict,
 )
-from .units import G0
+from shakerdesign.loads import Load, as_load
+from shakerdesign.model.building import BuildingModel, _split_spec, rayleigh_damping, read_model
+from shakerdesign.model.exciters import EXCITERS, Exciter
+from shakerdesign.model.plant import parse_output
 
 # Keyword arguments of shakerdesign.design() a Job supplies (``design(**job)``).
 DESIGN_KWARGS = ("model", "exciter", "load", "targets", "weights", "bands", "band_limit_hz",
@@ -121,7 +123,7 @@ def job_toml(job: Job) -> dict | None:
 
 def load_job(path) -> Job:
     """Read, validate and build the job in a TOML file (InputError naming the file and entry)."""
-    from .readers import read_toml
+    from shakerdesign.core.readers import read_toml
 
     path = Path(path)
     raw = read_toml(path, "job file")
@@ -143,7 +145,7 @@ def build_job(spec: JobSpec, base: Path = Path("."), where: str = "job") -> Job:
     rig = build_rig(spec.rig, base, f"{where} [rig]") if spec.rig is not None else None
     actuator = None
     if spec.actuator is not None and spec.actuator.file is not None:
-        from .actuator import load_actuator
+        from shakerdesign.model.actuator import load_actuator
 
         actuator = load_actuator(_path(spec.actuator.file, base))
     formats = tuple(spec.export.formats)
@@ -175,11 +177,11 @@ def _spec_path(value: str, base: Path) -> str:
 def build_model(t: ModelSpec, base: Path, where: str) -> BuildingModel:
     """The design model of ``[model]`` (built in, or from matrix files), with damping."""
     if t.builtin == "tower5":
-        from .tower5 import tower5_model
+        from shakerdesign.model.tower5 import tower5_model
 
         model = tower5_model()
     elif t.builtin == "benchmark76":
-        from .benchmark76.model import load_benchmark76
+        from shakerdesign.benchmark76.model import load_benchmark76
 
         model = load_benchmark76(_path(t.file, base) if t.file else None)
     else:
@@ -242,14 +244,14 @@ def build_load(t: LoadSpec, base: Path, where: str, model: BuildingModel) -> Loa
     else:
         load = as_load(_wind(t, base, where, model))
     if t.scale is not None:
-        from .pipeline import scaled_load
+        from shakerdesign.loads import scaled_load
 
         load = scaled_load(load, t.scale, "[load].scale")
     return load
 
 
 def _ground(t: LoadSpec, base: Path, where: str):
-    from .loads import groundmotion as gmod
+    from shakerdesign.loads import groundmotion as gmod
 
     if t.file is not None:
         if t.generator is not None:
@@ -282,7 +284,7 @@ def _ground(t: LoadSpec, base: Path, where: str):
 
 
 def _wind(t: LoadSpec, base: Path, where: str, model: BuildingModel):
-    from .loads import wind as wmod
+    from shakerdesign.loads import wind as wmod
 
     for k in ("pga_g", "pga_m_s2", "column", "time_column", "dt_s"):
         if getattr(t, k) is not None:
@@ -306,7 +308,7 @@ def build_rig(t: RigSpec, base: Path, where: str):
     An inline key that changes a file's value is allowed (the job's own rig), never silent:
     the merged profile records both in ``source``.
     """
-    from .export.rig import load_rig, rig_from_dict
+    from shakerdesign.export.rig import load_rig, rig_from_dict
 
     inline = {k: v for k, v in table_to_dict(t).items() if k in RIG_PROFILE_KEYS}
     if t.file is None:
@@ -327,7 +329,7 @@ def with_limit_overrides(job: Job, **limits: float | None) -> Job:
     given = {k: v for k, v in limits.items() if v is not None}
     if not given:
         return job
-    from .export.rig import RigProfile
+    from shakerdesign.export.rig import RigProfile
 
     flags = {"max_force_N": "--max-force", "max_stroke_m": "--max-stroke",
              "max_accel_m_s2": "--max-accel", "max_velocity_m_s": "--max-velocity",
@@ -358,7 +360,7 @@ DEMO_JOB: dict = {
 
 def demo_job() -> Job:
     """The embedded default: no external files (the tower and its HMD profile ship inside)."""
-    from .tower5 import hmd_rig_profile
+    from shakerdesign.model.tower5 import hmd_rig_profile
 
     raw = {**DEMO_JOB, "rig": {**DEMO_JOB["rig"], **hmd_rig_profile()}}
     return job_from_dict(raw, where="demo")

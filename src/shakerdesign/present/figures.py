@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .units import format_number
+from shakerdesign.core.units import format_number
 
 #: At most this many floors get a row in ``floors.png`` (the targets, the top and the bottom
 #: floor always among them); the title says how many of how many are drawn.
@@ -100,7 +100,7 @@ PNG_COMPRESS_LEVEL = 1
 def _finish(fig, path) -> Path:
     """Write ``path`` atomically (a temporary file renamed onto it); the figure is laid out by
     its builder (:func:`_place`)."""
-    from .export.atomic import publish, temp_beside
+    from shakerdesign.export.atomic import publish, temp_beside
 
     path = Path(path)
     with temp_beside(path) as tmp:
@@ -354,7 +354,6 @@ def build_errors_figure(run):
 
 
 def _refinement_figure(run, path) -> Path:
-    from .drive.refine.figure import plot_refinement
 
     return plot_refinement(run, path)
 
@@ -424,4 +423,64 @@ def frontier_figure(result, path) -> Path:
     ax2.legend(fontsize=8, loc="lower right")
     ax2.grid(alpha=0.3)
     _place(fig, left=0.85, top=0.4, hspace=0.08)
+    return _finish(fig, path)
+
+
+def plot_refinement(refined, path, *, before=None, target: str | None = None) -> Path:
+    """Write a three-panel PNG of a refinement and return its path.
+
+    Parameters
+    ----------
+    refined : DesignResult
+        The refined run (from :func:`shakerdesign.pipeline.refinement.refine_run`).
+    before : DesignResult, optional
+        The run before refinement, drawn in grey (default: the one ``refine_run`` kept).
+    path : str or Path
+        Output PNG.
+    target : str, optional
+        The output drawn in the first panel (default the design's first target).
+
+    Returns
+    -------
+    Path
+    """
+    from matplotlib.figure import Figure  # no pyplot: a notebook keeps its backend
+
+    from shakerdesign.model.plant import parse_output
+
+    d = refined.design
+    before = refined.unrefined if before is None else before
+    name = target or d.targets[0]
+    floor, quantity = parse_output(name)
+    row = refined.floor_outputs.index(f"{quantity}:{floor}")
+    unit = {"acceleration": "m/s²", "velocity": "m/s", "displacement": "m"}[quantity]
+    t_rec = np.arange(d.n_record) / d.fs
+    t_cmd = np.arange(d.command.size) / d.fs - d.preroll_s
+    rf = refined.refinement or {}
+    limits = rf.get("limits", {})
+    fig = Figure(figsize=(10, 8))
+    axes = fig.subplots(3, 1, sharex=True)
+    target_y = refined.response_load[row]
+    achieved = refined.response_command[row]
+    axes[0].plot(t_rec, target_y, lw=0.8, label="target (full load)")
+    axes[0].plot(t_rec, achieved, lw=0.8, label="refined command")
+    axes[0].plot(t_rec, achieved - target_y, lw=0.8, label="difference")
+    axes[0].set_ylabel(f"{quantity}, floor {floor} ({unit})")
+    axes[0].legend(loc="upper right", fontsize=8)
+    cu = d.command_unit
+    if before is not None:
+        axes[1].plot(t_cmd, before.design.command, lw=0.6, color="0.6", label="unrefined")
+        axes[2].plot(t_cmd, before.device["stroke"], lw=0.6, color="0.6", label="unrefined")
+    axes[1].plot(t_cmd, d.command, lw=0.8, label="refined")
+    axes[2].plot(t_cmd, refined.device["stroke"], lw=0.8, label="refined")
+    for ax, lim in ((axes[1], limits.get("max_command")), (axes[2], limits.get("max_stroke_m"))):
+        if lim:
+            ax.axhline(lim, color="r", lw=0.8, ls="--", label="limit")
+            ax.axhline(-lim, color="r", lw=0.8, ls="--")
+            ax.set_ylim(-1.5 * lim, 1.5 * lim)  # the unrefined command may be far beyond
+        ax.legend(loc="upper right", fontsize=8)
+    axes[1].set_ylabel(f"command ({cu})")
+    axes[2].set_ylabel("stroke (m)")
+    axes[2].set_xlabel("time (s)")
+    _place(fig, left=0.85, top=0.2, hspace=0.08)
     return _finish(fig, path)

@@ -3,11 +3,12 @@
 A job file is TOML with the tables ``[model]``, ``[exciter]``, ``[load]``, ``[design]``,
 ``[rig]``, ``[refine]``, ``[actuator]`` and ``[export]`` (and a top-level ``name``). Each key is
 declared once here, with its kind, unit, default and a one-line description; :func:`parse_job`
-turns the parsed TOML into a :class:`JobSpec` or raises :class:`~shakerdesign.errors.InputError`
+turns the parsed TOML into a :class:`JobSpec` or raises
+:class:`~shakerdesign.core.errors.InputError`
 naming the table, the key and what was expected ("``[load].pga_gg``: unknown key; did you mean
 ``pga_g``?"). :func:`schema_reference` prints the whole schema (``shakerdesign job --help``).
 
-Nothing here reads a file or builds a model: that is :mod:`shakerdesign.jobs`. Deprecated keys
+Nothing here reads a file or builds a model: that is :mod:`shakerdesign.jobs.job`. Deprecated keys
 (``[limits]``, ``[refine].max_*``, ``[rig].scale_to_fit``) are still read and folded into
 ``[rig]``; each use adds a line to :attr:`JobSpec.notes`.
 """
@@ -19,7 +20,7 @@ import math
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
-from .errors import InputError
+from shakerdesign.core.errors import InputError
 
 # Kinds of keys: how a TOML value is checked and converted.
 #   float, int, str, bool: scalars (an int is accepted for a float; a bool never is a number)

@@ -16,9 +16,9 @@ import math
 from collections.abc import Iterable
 from pathlib import Path
 
-from .errors import InputError
-from .export.atomic import write_text_atomic
-from .units import format_band, format_number, format_quantity
+from shakerdesign.core.errors import InputError
+from shakerdesign.core.units import format_band, format_number, format_quantity
+from shakerdesign.export.atomic import write_text_atomic
 
 # Suffixes of the summary's keys and the unit they mean (peak_m, max_accel_m_s2, ...).
 _KEY_UNITS = (

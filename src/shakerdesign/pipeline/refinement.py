@@ -24,8 +24,10 @@ from typing import Any
 import numpy as np
 import scipy.fft as sfft
 
-from .drive.inverse import design_gain, pad_target
-from .drive.refine import (
+from shakerdesign.core.errors import InputError
+from shakerdesign.core.progress import Progress
+from shakerdesign.drive.inverse import design_gain, pad_target
+from shakerdesign.drive.refine import (
     RefineLimits,
     RefineOptions,
     SolverSettings,
@@ -34,10 +36,10 @@ from .drive.refine import (
     scale_command,
     scale_to_limits,
 )
-from .errors import InputError
-from .pipeline import DesignResult, Progress, verify_command
-from .plant import building_plant, parse_output
-from .verify import FloorErrors
+from shakerdesign.model.plant import building_plant, parse_output
+from shakerdesign.pipeline.result import DesignResult
+from shakerdesign.pipeline.verification import verify_command
+from shakerdesign.verify.metrics import FloorErrors
 
 QUANTITIES = ("acceleration", "velocity", "displacement")
 SPEC_KEYS = {"method", "max_force_N", "max_stroke_m", "max_velocity_m_s", "max_accel_m_s2",

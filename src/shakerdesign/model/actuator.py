@@ -32,10 +32,10 @@ from typing import Any
 import numpy as np
 from scipy import signal
 
-from ._json import jsonable as _plain
-from .errors import InputError
-from .fe_update.rational import levy_sk
-from .readers import read_json_object
+from shakerdesign.core.errors import InputError
+from shakerdesign.core.jsonio import jsonable as _plain
+from shakerdesign.core.readers import read_json_object
+from shakerdesign.fe_update.rational import levy_sk
 
 __all__ = [
     "TransferFunctionFit",
@@ -734,7 +734,7 @@ def fit_actuator(
     -------
     (ActuatorModel, FRFEstimate)
     """
-    from .fe_update.frf import estimate_frf
+    from shakerdesign.fe_update.frf import estimate_frf
 
     if not (0 < band_hz[0] < band_hz[1] < fs / 2):
         raise InputError(f"band {band_hz} Hz; expected 0 < f_lo < f_hi < fs/2 = {fs / 2:g} Hz")

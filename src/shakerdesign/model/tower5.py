@@ -11,7 +11,7 @@ from __future__ import annotations
 import tomllib
 from importlib import resources
 
-from .model import BuildingModel, read_model
+from shakerdesign.model.building import BuildingModel, read_model
 
 HMD_MASS_KG = 1500.0
 HMD_FLOOR = 5
@@ -37,6 +37,6 @@ def hmd_rig_profile() -> dict:
 
 def hmd_rig():
     """The tower HMD's rig profile as a :class:`~shakerdesign.export.rig.RigProfile`."""
-    from .export.rig import rig_from_dict
+    from shakerdesign.export.rig import rig_from_dict
 
     return rig_from_dict(hmd_rig_profile(), "tower5-hmd (shipped)")

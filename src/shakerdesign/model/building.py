@@ -11,9 +11,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg as sla
 
-from .errors import InputError
-from .readers import read_array, split_spec
-from .units import to_si
+from shakerdesign.core.errors import InputError
+from shakerdesign.core.readers import read_array, split_spec
+from shakerdesign.core.units import to_si
 
 SYMMETRY_RTOL = 1e-8
 #: Eigenvalues of K and C above ``-DEFINITE_RTOL * largest`` count as non-negative (round-off).
@@ -39,7 +39,7 @@ def read_matrix(spec: str, *, quantity: str = "stiffness", unit: str | None = No
     spec : str
         ``FILE.txt``/``.csv`` (whitespace or comma separated), ``FILE.npy``, ``FILE.npz[:NAME]``,
         ``FILE.mat:VARIABLE`` (MATLAB v4–v7.2 via scipy.io), ``FILE.h5:/dataset`` (HDF5); see
-        :func:`shakerdesign.readers.read_array`.
+        :func:`shakerdesign.core.readers.read_array`.
     quantity : {"mass", "stiffness", "damping"}
         What the matrix is, for the unit table and the checks of :func:`check_matrix` (M
         positive definite, K and C positive semi-definite), whose messages name the file.

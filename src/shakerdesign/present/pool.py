@@ -43,7 +43,7 @@ def _cores() -> int:
 
 
 def _workers_from_env() -> int:
-    from .errors import InputError
+    from shakerdesign.core.errors import InputError
 
     text = os.environ.get(WORKERS_ENV, "").strip()
     if not text:
@@ -72,7 +72,7 @@ def split(names: list[str], n: int) -> list[list[str]]:
 def draw(payload: bytes, out_dir: str, names: list[str]) -> list[str]:
     """In a worker: write the figures ``names`` of the pickled run ``payload`` into
     ``out_dir``; their paths."""
-    from .figures import render_design_figures
+    from shakerdesign.present.figures import render_design_figures
 
     run = pickle.loads(payload)
     return [str(p) for p in render_design_figures(run, out_dir, names)]
@@ -100,7 +100,7 @@ def _quiet_std_streams():
 
 class PendingFigures:
     """Figures being drawn; :meth:`result` waits for them and returns their paths in
-    :func:`~shakerdesign.figures.design_figure_names` order."""
+    :func:`~shakerdesign.present.figures.design_figure_names` order."""
 
     def __init__(self, run, out_dir: Path, names: list[str], futures: list[Future] | None):
         self._run, self._out, self._names, self._futures = run, out_dir, names, futures
@@ -111,7 +111,7 @@ class PendingFigures:
         return self._futures is not None
 
     def result(self) -> list[Path]:
-        from .figures import render_design_figures
+        from shakerdesign.present.figures import render_design_figures
 
         if self._futures is None:
             return render_design_figures(self._run, self._out, self._names)
@@ -160,7 +160,7 @@ class FigurePool:
         ctx = multiprocessing.get_context("forkserver")
         # the server imports these once, in the background (this returns at once); every
         # worker is forked from it with them loaded
-        ctx.set_forkserver_preload(["shakerdesign._figure_worker"])
+        ctx.set_forkserver_preload(["shakerdesign.present._worker"])
         try:
             with _quiet_std_streams():
                 forkserver.ensure_running()
@@ -174,7 +174,7 @@ class FigurePool:
 
     def submit(self, run, out_dir, names: list[str] | None = None) -> PendingFigures:
         """Start drawing ``run``'s figures ``names`` (default all it gets) into ``out_dir``."""
-        from .figures import design_figure_names
+        from shakerdesign.present.figures import design_figure_names
 
         out = Path(out_dir)
         names = design_figure_names(run) if names is None else list(names)

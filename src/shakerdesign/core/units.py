@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 
-from .errors import InputError
+from shakerdesign.core.errors import InputError
 
 G0 = 9.80665  # standard gravity, m/s^2
 

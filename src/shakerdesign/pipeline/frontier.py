@@ -19,9 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ._json import jsonable
-from .errors import InputError
-from .units import G0
+from shakerdesign.core.errors import InputError
+from shakerdesign.core.jsonio import jsonable
+from shakerdesign.core.units import G0
 
 
 @dataclass(frozen=True)
@@ -98,7 +98,7 @@ class FrontierResult:
         tmp.replace(out / "frontier.csv")
         (out / "frontier.json").write_text(json.dumps(jsonable(self.to_dict(),
                                                                 finite_only=True), indent=2))
-        from .figures import frontier_figure
+        from shakerdesign.present.figures import frontier_figure
 
         return [out / "frontier.csv", out / "frontier.json",
                 frontier_figure(self, out / "frontier.png")]
@@ -159,15 +159,15 @@ def frontier(job, scales, *, max_error: float = 0.05, progress=None) -> Frontier
     FrontierResult
         One point per scale, and the largest scale within ``max_error``.
     """
-    from .pipeline import (
+    from shakerdesign.core.progress import Progress
+    from shakerdesign.pipeline.policy import (
         EXCITER_LIMITS,
-        Progress,
         RigLimitError,
         fit_scale,
         rig_checks,
-        run_design,
         within_rig,
     )
+    from shakerdesign.pipeline.run import run_design
 
     progress = progress or Progress(quiet=True)
     if job.rig is None or all(getattr(job.rig, k) is None for k in EXCITER_LIMITS):

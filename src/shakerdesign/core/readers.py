@@ -2,9 +2,9 @@
 
 Models (M, C, K), loads (wind forces, ground motions) and command files all read numbers from the
 same kinds of files; this module is where the file is opened and every failure becomes one
-:class:`~shakerdesign.errors.InputError` naming the file, the line or the variable and what was
+:class:`~shakerdesign.core.errors.InputError` naming the file, the line or the variable and what was
 expected. Units are not converted here: the callers do that, at the edge, with
-:mod:`shakerdesign.units`.
+:mod:`shakerdesign.core.units`.
 
 A file with several arrays is named ``FILE.mat:VARIABLE``, ``FILE.h5:/group/dataset`` or
 ``FILE.npz:NAME`` (:func:`split_spec`).
@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
+from shakerdesign.core.errors import InputError
 
 #: Suffixes of containers that hold named arrays.
 CONTAINER_SUFFIXES = (".mat", ".h5", ".hdf5", ".npz")

@@ -20,15 +20,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ..data_path import data_file
-from ..errors import InputError
-from ..exciters import HMD
-from ..loads.groundmotion import GroundMotion, kanai_tajimi, read_record
-from ..model import BuildingModel
-from ._adapter import DESIGN, design_pseudo_command
-from .controllers import controller_settings, make_controller
-from .mrdamper import DeviceSpec
-from .simulate import DeviceResponse, DeviceSimulator, Sensors, indices
+from shakerdesign.core.data_path import data_file
+from shakerdesign.core.errors import InputError
+from shakerdesign.device._adapter import DESIGN, design_pseudo_command
+from shakerdesign.device.controllers import controller_settings, make_controller
+from shakerdesign.device.mrdamper import DeviceSpec
+from shakerdesign.device.nonlinear import DeviceResponse, DeviceSimulator, Sensors, indices
+from shakerdesign.loads.groundmotion import GroundMotion, kanai_tajimi, read_record
+from shakerdesign.model.building import BuildingModel
+from shakerdesign.model.exciters import HMD
 
 RECORD_FILES = {
     "El Centro": "elcentro_1940_ns.txt",
@@ -45,7 +45,7 @@ TARGETS = {"5th-floor acceleration": "5:acceleration", "1st-floor drift": "1:dis
 # The tower5 HMD rig profile used to scale the records (stroke and absolute acceleration).
 def _hmd_profile() -> dict:
     """The tower HMD's stroke and acceleration limits, from its shipped rig profile."""
-    from ..tower5 import hmd_rig
+    from shakerdesign.model.tower5 import hmd_rig
 
     rig = hmd_rig()
     return {"max_stroke_m": rig.max_stroke_m, "max_accel_m_s2": rig.max_accel_m_s2}
@@ -81,7 +81,7 @@ def target_weights(model: BuildingModel, record: GroundMotion, targets) -> list 
     the normalised weights of a least-squares design over outputs of different units."""
     if isinstance(targets, str):
         return None
-    from ..plant import building_plant, parse_output
+    from shakerdesign.model.plant import building_plant, parse_output
 
     names = [f"{q}:{f}" for f, q in (parse_output(t) for t in targets)]
     plant = building_plant(model, "ground").select(names).discretize(1.0 / record.fs)

@@ -9,7 +9,7 @@ floor and one command input:
   between mass and floor (Eq. 3.11).
 * :class:`HMD` — the command is the moving mass's absolute acceleration ü_h (m/s², Eq. 3.19); the
   floor feels the inertial reaction −m ü_h. The actuator's own dynamics (volts → ü_h) are
-  compensated separately (:mod:`shakerdesign.actuator`, §3.2.5).
+  compensated separately (:mod:`shakerdesign.model.actuator`, §3.2.5).
 
 Outputs of the coupled plant: every floor's displacement, velocity and absolute acceleration
 (``"<quantity>:<floor>"``), and ``stroke`` (x_d − x_floor, m), ``stroke_velocity`` (m/s),
@@ -23,9 +23,9 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .errors import InputError
-from .model import BuildingModel
-from .plant import QUANTITY_UNITS, StateSpacePlant, _require_damping, output_name
+from shakerdesign.core.errors import InputError
+from shakerdesign.model.building import BuildingModel
+from shakerdesign.model.plant import QUANTITY_UNITS, StateSpacePlant, _require_damping, output_name
 
 
 @dataclass

@@ -4,11 +4,10 @@ and the modules a design run and its figures unpickle into."""
 import matplotlib.backends.backend_agg  # noqa: F401
 import matplotlib.figure  # noqa: F401
 
-import shakerdesign.drive.refine.figure  # noqa: F401
-import shakerdesign.figure_pool  # noqa: F401
-import shakerdesign.figures  # noqa: F401
-import shakerdesign.jobs  # noqa: F401 - the models, exciters and loads a run holds
-import shakerdesign.pipeline  # noqa: F401
+import shakerdesign.jobs.job  # noqa: F401 - the models, exciters and loads a run holds
+import shakerdesign.pipeline.result  # noqa: F401
+import shakerdesign.present.figures  # noqa: F401  # noqa: F401
+import shakerdesign.present.pool  # noqa: F401
 
 
 def _warm_up() -> None:

@@ -15,9 +15,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal
 
-from ..errors import InputError
-from ..model import BuildingModel
-from .testdata import TestRecord
+from shakerdesign.core.errors import InputError
+from shakerdesign.fe_update.testdata import TestRecord
+from shakerdesign.model.building import BuildingModel
 
 __all__ = ["KnownModes", "known_modes", "simulate_whitenoise_test"]
 
@@ -90,7 +90,7 @@ def simulate_whitenoise_test(
         Channels ``hmd`` and ``floor1`` .. ``floorN`` (m/s^2), ``source["known_modes"]`` the
         answer.
     """
-    from ..exciters import HMD
+    from shakerdesign.model.exciters import HMD
 
     n = int(round(duration_s * fs))
     if n < 16:
@@ -176,7 +176,7 @@ def identify_simulated_test(model: BuildingModel, seed: int, *, dead: Sequence[s
     -------
     SimulatedTestResult
     """
-    from .identify import PRESET_SETTINGS, identify_test
+    from shakerdesign.fe_update.identify import PRESET_SETTINGS, identify_test
 
     rec = simulate_whitenoise_test(model, seed=seed, dead=dead, noisy=noisy)
     preset = PRESET_SETTINGS["tower5-whitenoise"]

@@ -10,7 +10,7 @@ Simulation uses the exact first-order-hold discretisation of the continuous mode
 samples, which is what ``scipy.signal.lsim`` assumes too.
 
 Two kernels compute the same numbers. Where the model has an exact modal form
-(:mod:`shakerdesign.modal_form`: a well-conditioned eigenvector basis, plus nilpotent rigid-body
+(:mod:`shakerdesign.model.modal`: a well-conditioned eigenvector basis, plus nilpotent rigid-body
 blocks such as a free exciter mass) frequency responses are modal sums and simulation is one
 first-order recursion per mode, the decomposition computed once per model and shared by every
 selection of outputs and inputs; elsewhere, and with ``kernel="state_space"`` (the reference),
@@ -25,9 +25,9 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.signal as sig
 
-from .errors import InputError
-from .modal_form import DiscreteModalForm, ModalForm, foh_matrices, modal_form
-from .model import BuildingModel
+from shakerdesign.core.errors import InputError
+from shakerdesign.model.building import BuildingModel
+from shakerdesign.model.modal import DiscreteModalForm, ModalForm, foh_matrices, modal_form
 
 KERNELS = ("auto", "state_space")
 

@@ -19,11 +19,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import InputError
-from ..exciters import Exciter
-from ..model import BuildingModel
-from ..plant import DiscretePlant, StateSpacePlant, building_plant
-from .mrdamper import Installation, MRDamper, MRDamperParams
+from shakerdesign.core.errors import InputError
+from shakerdesign.device.mrdamper import Installation, MRDamper, MRDamperParams
+from shakerdesign.model.building import BuildingModel
+from shakerdesign.model.exciters import Exciter
+from shakerdesign.model.plant import DiscretePlant, StateSpacePlant, building_plant
 
 FORCE_INPUT = "damper_force"
 # Damper sub-steps per 10 ms sample: 3 keep the loops within 0.1 % of a 2 kHz integration.

@@ -1,0 +1,54 @@
+"""Run folders: refuse one that holds something else, and swap a complete run in."""
+
+from __future__ import annotations
+
+import hashlib
+import shutil
+import time
+from pathlib import Path
+
+from shakerdesign.core.errors import InputError
+
+
+def check_out_dir(out: Path, force: bool, marker: str = "summary.json") -> None:
+    """Refuse an output folder that is a file, holds another run without ``force``, or holds
+    files that are not a run's (they would be lost in the swap); ``marker`` names a run."""
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: exists and is not a folder")
+    if not out.is_dir():
+        return
+    entries = [p for p in out.iterdir() if not p.name.startswith(".")]
+    if not entries:
+        return
+    if not (out / marker).exists():
+        raise InputError(f"--out {out}: holds other files ({entries[0].name}, ...); give a new "
+                         "or empty folder")
+    if not force:
+        raise InputError(f"--out {out}: already holds a run ({marker}); pass --force to "
+                         "replace it")
+
+
+def remove_stale(out: Path) -> None:
+    """Remove what a killed earlier run into ``out`` left beside it (our own naming only)."""
+    for pattern in (f".{out.name}.*.partial", f".{out.name}.*.old"):
+        for stale in out.parent.glob(pattern):
+            shutil.rmtree(stale, ignore_errors=True)
+
+
+def swap_in(tmp: Path, out: Path) -> None:
+    """Replace ``out`` by the complete folder ``tmp`` (the previous run, if any, goes)."""
+    old = None
+    if out.exists():
+        old = out.with_name(f".{out.name}.{time.time_ns()}.old")
+        out.rename(old)
+    tmp.rename(out)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def file_sha256(path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()

@@ -1,0 +1,264 @@
+"""The rig policy: a command past its rig is refused, refined within it, or its record scaled."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from shakerdesign.core.errors import InputError
+from shakerdesign.core.progress import Progress
+from shakerdesign.pipeline.result import DesignResult, VoltageCommand
+
+
+class RigLimitError(InputError):
+    """The designed command breaks the rig's limits; nothing is written (CLI exit 2)."""
+
+    def __init__(self, violations: list, fit_scale: float | None, message: str):
+        self.violations = list(violations)
+        self.fit_scale = fit_scale
+        super().__init__(message)
+
+
+
+def within_rig(result: DesignResult, rig, *, on_exceed: str = "refuse", refine=None,
+               actuator=None, progress: Progress | None = None) -> DesignResult:
+    """The unrefined design ``result`` made rig-true: refined, compensated, checked, and
+    refined or scaled when it breaks a limit (``on_exceed``), or :class:`RigLimitError`.
+
+    Parameters
+    ----------
+    result : DesignResult
+        An unconstrained design (:func:`run_design`, or its :meth:`DesignResult.scaled`).
+    rig : RigProfile or None
+        The rig's limits.
+    on_exceed : {"refuse", "refine", "scale"}
+        What to do when the command breaks a limit.
+    refine : RefineSpec or dict, optional
+        Refine by QP within the limits whether or not the unrefined command fits.
+    actuator : ActuatorModel, optional
+        The HMD actuator model (the voltage command is then what the DAQ limits check).
+    progress : Progress, optional
+
+    Returns
+    -------
+    DesignResult
+        Within every limit of ``rig``.
+    """
+    if on_exceed not in ("refuse", "refine", "scale"):
+        raise InputError(f"on_exceed = {on_exceed!r}: expected 'refuse', 'refine' or 'scale'")
+    if actuator is not None and result.exciter.command_unit != "m/s^2":
+        raise InputError(f"[actuator]: the actuator model turns an HMD acceleration command "
+                         f"(m/s^2) into volts; this {result.exciter.type.upper()} takes "
+                         f"{result.exciter.command_unit!r}: remove [actuator] or use an HMD")
+    progress = progress or Progress(quiet=True)
+    _refuse_absurd(result)
+    result = _finish(result, rig, refine, actuator, progress)
+    violations = [c for c in result.limit_checks if not c.passed]
+    if violations and on_exceed == "refine" and result.refinement is None:
+        factor = fit_scale(result.limit_checks)
+        _refuse_a_test_of_nothing(violations, factor, (
+            "a command refined within the limits would reproduce nothing of the target; lower "
+            "the record's scale (pga_g, [load].scale) or check the exciter (mass, floor)"))
+        progress.note(f"the command breaks {len(violations)} rig limit(s): refining within them")
+        result = _finish(result, rig, refine or {}, actuator, progress)
+        violations = [c for c in result.limit_checks if not c.passed]
+    elif violations and on_exceed == "scale" and result.refinement is None:
+        factor = fit_scale(result.limit_checks)
+        _refuse_a_test_of_nothing(violations, factor, (
+            "scaled to fit it would be a test of nothing; lower the record's scale (pga_g, "
+            "[load].scale), refine (on_exceed = \"refine\") or check the exciter (mass, floor) "
+            "and the rig's limits"))
+        if factor is not None and factor > 0:
+            factor *= 0.999
+            progress.note(f"the command breaks the rig: scaling the record by {factor:.4g}")
+            result = _finish(result.scaled(factor, "on_exceed = scale"), rig, None, actuator,
+                             progress)
+            result.policy = "scaled"
+            violations = [c for c in result.limit_checks if not c.passed]
+    if violations:
+        raise RigLimitError(violations, fit_scale(result.limit_checks)
+                            if result.refinement is None else None,
+                            limit_message(violations, result, on_exceed))
+    return result
+
+
+def _refuse_unstable(plant, what: str) -> None:
+    """A plant with a growing mode gives an exploding command or response: refuse it."""
+    poles = plant.poles()
+    scale = max(1.0, float(np.max(np.abs(poles))))
+    worst = poles[int(np.argmax(poles.real))]
+    if worst.real > 1e-9 * scale:
+        raise InputError(f"{what} is unstable: a pole at {worst.real:.4g} {worst.imag:+.4g}j "
+                         "rad/s has a positive real part (negative damping?); check the model's "
+                         "damping and stiffness")
+
+
+def _refuse_a_test_of_nothing(violations, factor: float | None, why: str) -> None:
+    """RigLimitError when the unrefined design fits only below MIN_REFINE_SCALE of the record:
+    refined or scaled, what would be played reproduces nothing of the target."""
+    if factor is not None and factor < MIN_REFINE_SCALE:
+        raise RigLimitError(violations, factor, (
+            f"the record is {1 / factor:.3g} times what the rig can play (the unrefined design "
+            f"fits at {factor:.3g} x its scale): {why}"))
+
+
+def _refuse_absurd(result: DesignResult) -> None:
+    """A command nobody would play, whatever the limits: non-finite or mostly cut off."""
+    cmd = result.design.command
+    if not np.all(np.isfinite(cmd)):
+        raise InputError("the designed command has non-finite samples: the exciter cannot "
+                         "reproduce this target (a zero of T_yu on the axis?); add band-stop "
+                         "bands (bandstop = \"auto\") or another target")
+    frac = result.design.truncated_energy_fraction
+    if frac > MAX_TRUNCATED_ENERGY:
+        raise InputError(f"the command's non-causal part was cut by {100 * frac:.2g} % of its "
+                         f"energy (> {100 * MAX_TRUNCATED_ENERGY:g} %): give a longer pre-roll "
+                         "(preroll_s) or post-roll (postroll_s, envelope t2), or notch the zeros "
+                         "of T_yu (bandstop = \"auto\")")
+    for name, x in result.device.items():
+        if not np.all(np.isfinite(x)):
+            raise InputError(f"the predicted {name} is not finite: the coupled model is "
+                             "unstable; check the model's damping and stiffness")
+
+
+def _finish(result: DesignResult, rig, refine, actuator, progress: Progress) -> DesignResult:
+    """Refine (if asked), end at rest, compensate the actuator, check the rig."""
+    if refine is not None:
+        result = refine_within(result, rig, refine, progress)
+    if actuator is not None:
+        result.voltage = compensate(result, actuator)
+    result.rig = rig
+    result.limit_checks = rig_checks(result, rig) if rig is not None else []
+    if result.refinement and result.refinement.get("refined"):
+        result.policy = "refined"
+    return result
+
+
+def refine_within(result: DesignResult, rig, refine, progress: Progress) -> DesignResult:
+    """The QP refinement of ``result``'s command within ``rig``'s exciter limits."""
+    from shakerdesign.pipeline.refinement import refine_run
+
+    spec = _refine_spec(result, rig, refine)
+    refined = refine_run(result, spec, progress=progress)
+    for k in ("name", "f1_hz", "notes", "context", "scale"):
+        setattr(refined, k, getattr(result, k))
+    return refined
+
+
+def _refine_spec(result: DesignResult, rig, refine) -> dict:
+    from dataclasses import asdict, is_dataclass
+
+    spec = (asdict(refine) if is_dataclass(refine) and not isinstance(refine, type)
+            else dict(refine or {}))
+    spec = {k: v for k, v in spec.items() if v is not None}
+    spec.setdefault("method", "qp")
+    if isinstance(spec.get("weights"), (list, tuple)):  # one weight per target
+        spec["weights"] = dict(zip(result.design.targets, spec["weights"], strict=True))
+    if rig is None or all(getattr(rig, k) is None for k in EXCITER_LIMITS):
+        raise InputError("refinement: the rig sets no exciter limit (max_force_N, "
+                         "max_stroke_m, max_accel_m_s2): give them in [rig] or by "
+                         "--max-force / --max-stroke")
+    is_hmd = result.exciter.command_unit == "m/s^2"
+    for k in ("max_force_N", "max_stroke_m", "max_accel_m_s2", "max_velocity_m_s"):
+        if getattr(rig, k) is not None:
+            spec[k] = getattr(rig, k)
+    if rig.max_rate is not None:
+        spec["max_rate"] = rig.max_rate
+    for k in ("ramp_in_s", "ramp_out_s"):
+        if getattr(rig, k):
+            spec[k] = getattr(rig, k)
+    if is_hmd and rig.max_force_N is not None:
+        a = rig.max_force_N / result.exciter.mass_kg
+        spec["max_accel_m_s2"] = min(a, spec.get("max_accel_m_s2", a))
+    return spec
+
+
+def compensate(result: DesignResult, actuator) -> VoltageCommand:
+    """The voltage command that makes the HMD's actuator (V -> m/s^2) play the design."""
+    fs = result.design.fs
+    n_settle = int(np.ceil(actuator.settle_s * fs))
+    accel = np.concatenate([np.zeros(n_settle), result.design.command, np.zeros(n_settle)])
+    volts = actuator.command_voltage(accel, fs)
+    back = actuator.predict_acceleration(volts, fs)
+    band = actuator.band_limited(accel, fs)
+    rel = float(np.sqrt(np.mean((back - band) ** 2) / np.mean(band**2)))
+    return VoltageCommand(volts, -result.design.preroll_s - n_settle / fs,
+                          str(actuator.frf.get("file", "")),
+                          tuple(actuator.band_hz), rel)
+
+
+def rig_checks(result: DesignResult, rig) -> list:
+    """Every limit of ``rig`` measured on ``result``: the exciter's (force, stroke, velocity,
+    acceleration, on the predicted device outputs with the time of each peak) and the DAQ's
+    (range, rate, ramps, rate of samples, length) on the signal the rig plays."""
+    from shakerdesign.export.rig import LimitCheck, evaluate_limits
+
+    checks = []
+    t = result.design.time
+    for key, (limit, output, unit) in EXCITER_LIMITS.items():
+        allowed = getattr(rig, key)
+        if allowed is None or output not in result.device:
+            continue
+        x = np.abs(result.device[output])
+        k = int(np.argmax(x))
+        checks.append(LimitCheck(limit, float(x[k]), allowed, float(x[k] - allowed),
+                                 "predicted", unit, float(t[k]), k))
+    daq = replace(rig, **{k: None for k in EXCITER_LIMITS})
+    checks.extend(evaluate_limits(result.played_signal(), daq))
+    return checks
+
+
+# Limits whose measure scales with the record (so the largest fitting scale is allowed/value).
+_LINEAR_LIMITS = ("force", "stroke", "velocity", "acceleration", "range", "rate")
+
+
+def fit_scale(checks) -> float | None:
+    """The largest record scale at which every linear limit holds (None if none applies)."""
+    scales = []
+    for c in checks:
+        if c.limit not in _LINEAR_LIMITS:
+            continue
+        if c.limit == "range":
+            lo, hi = c.allowed
+            value = c.value
+            bound = hi if value > 0 else lo
+            if value == 0:
+                continue
+            scales.append(abs(bound) / abs(value) if bound * value > 0 else 0.0)
+        elif c.value > 0:
+            scales.append(float(c.allowed) / c.value)
+    return min(scales) if scales else None
+
+
+def limit_message(violations, result: DesignResult, policy: str) -> str:
+    """One line: every broken limit with its amount and time, the fitting scale, the way out."""
+    parts = [v.message() for v in violations]
+    factor = fit_scale(result.limit_checks)
+    head = "the designed command breaks the rig" + (
+        f" {result.rig.name}" if result.rig is not None and result.rig.name else "")
+    if result.refinement is not None:
+        return (f"{head} even after QP refinement: {'; '.join(parts)}; the limits cannot be "
+                "met at this record scale: lower the record's scale (pga_g, or [load].scale)")
+    fit = "" if factor is None else (
+        f"; the unrefined design fits at {factor:.4g} x this record's scale")
+    return (f"{head}: {'; '.join(parts)}{fit}; nothing written. Ways forward: refine within the "
+            "limits (--refine qp, or [rig] on_exceed = \"refine\") or scale the record to fit "
+            "(--scale-to-fit, or [rig] on_exceed = \"scale\")")
+
+
+# A command whose non-causal part had to be cut by more than this fraction of its energy is not
+# the design any more (thesis §3.1.3: the pre-roll holds the non-causal part).
+MAX_TRUNCATED_ENERGY = 0.01
+
+
+# A record more than this many times beyond the rig is not refined: within the limits the
+# command could reproduce only a thousandth of the target (rel_rms ~ 1), a useless test.
+MIN_REFINE_SCALE = 1e-3
+
+
+# Exciter limits a rig may set, with the design output each is measured on.
+EXCITER_LIMITS = {"max_force_N": ("force", "force", "N"),
+                  "max_stroke_m": ("stroke", "stroke", "m"),
+                  "max_velocity_m_s": ("velocity", "stroke_velocity", "m/s"),
+                  "max_accel_m_s2": ("acceleration", "device_acceleration", "m/s^2")}

@@ -1,0 +1,277 @@
+"""The whole job as one call: :func:`design` (model, exciter, load, targets -> a rig-true command).
+
+:func:`design` is what ``shakerdesign design``, ``demo`` and ``benchmark76`` run, and what a
+notebook calls in the same words (``sd.design(**job)``): the inverse-transfer-function design
+(thesis Eqs. 3.3/3.4, 3.21/3.22) with band-stop and envelope (Eqs. 3.5-3.7), its verification
+(Eqs. 3.8, 3.9, 3.23), the QP refinement within the rig's limits, the HMD actuator compensation
+(§3.2.5) and the rig check. Its :class:`DesignResult` knows how to summarise (``to_dict``), save
+(``save``) and plot (``plot``) itself.
+
+A command past any limit of the rig is never returned as a result: with ``on_exceed="refuse"``
+(the default) :class:`RigLimitError` says which limit, by how much and when, the largest record
+scale at which the unrefined design fits, and the two ways forward; ``"refine"`` refines within
+the limits, ``"scale"`` scales the record down until the command fits (recorded as ``scale``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from shakerdesign.core.errors import InputError
+from shakerdesign.core.progress import Progress
+from shakerdesign.drive.filters import BandLimit
+from shakerdesign.drive.inverse import (
+    design_command,
+    propose_bands,
+)
+from shakerdesign.loads import Load, as_load, check_record_length
+from shakerdesign.model.building import BuildingModel, modal_analysis
+from shakerdesign.model.exciters import Exciter
+from shakerdesign.model.plant import building_plant, parse_output
+from shakerdesign.pipeline.policy import (
+    _refuse_unstable,
+    within_rig,
+)
+from shakerdesign.pipeline.result import DesignResult
+from shakerdesign.pipeline.verification import (
+    DEFAULT_QUANTITIES,
+    reported_quantities,
+    verify_command,
+)
+
+# Largest model the dense state-space engine takes: its memory grows as (2n)^2 per sample block
+# and its frequency responses as n^3 per target; beyond this, reduce the model first.
+MAX_DOFS = 400
+# A post-roll this short cannot bring the exciter to rest smoothly: no correction then.
+REST_MIN_SAMPLES = 6
+
+
+
+def _resolve_bands(bands, exciter_plant_c, targets, weights, fs, model):
+    """(notches, band limit edges, proposal) from ``"auto"``, ``"none"`` or explicit bands."""
+    omega1 = float(modal_analysis(model).omega[0])
+    if isinstance(bands, str):
+        key = bands.strip().lower()
+        if key == "auto":
+            prop = propose_bands(exciter_plant_c, targets, 0.8 * np.pi * fs, omega_first=omega1,
+                                 weights=weights)
+            return prop.notches_rad_s, prop.band_limit, prop
+        if key in ("none", ""):
+            return [], None, None
+        raise InputError(f"band-stop {bands!r}: expected 'auto', 'none' or W1-W2[,W1-W2] rad/s")
+    notches = [list(map(float, b)) for b in (bands or [])]
+    for w1, w2 in notches:
+        if w2 > np.pi * fs:  # the notch's zero (mid-band) would be past what is sampled
+            raise InputError(f"bandstop band [{w1:g}, {w2:g}] rad/s: its high edge is above the "
+                             f"load's Nyquist frequency {np.pi * fs:.4g} rad/s ({fs / 2:g} Hz); "
+                             "give bands in rad/s within it")
+    return notches, None, None
+
+
+
+
+def _check_inputs(model: BuildingModel, load: Load, targets, band_limit_hz, weights) -> list:
+    if model.n_dofs > MAX_DOFS:
+        raise InputError(
+            f"model {model.name or ''}: {model.n_dofs} DOFs; the design engine takes at most "
+            f"{MAX_DOFS} (its memory and time grow with (2n)^2 and n^3): reduce the model "
+            "first (Guyan reduction onto the instrumented floors, as benchmark76 --reduced)")
+    if load.n_samples < 8:
+        raise InputError(f"load {load.name}: {load.n_samples} sample(s); a record needs at "
+                         "least 8")
+    if not np.any(load.data):
+        raise InputError(f"load {load.name}: every sample is zero: there is no response to "
+                         "reproduce (check the record's column and unit)")
+    nyq = load.fs / 2
+    if band_limit_hz is not None and band_limit_hz[1] is not None and band_limit_hz[1] > nyq:
+        raise InputError(f"band_limit_hz = [{band_limit_hz[0]:g}, {band_limit_hz[1]:g}] Hz: the "
+                         f"high edge is above the load's Nyquist frequency {nyq:g} Hz "
+                         f"(fs = {load.fs:g} Hz)")
+    if weights is not None and len(weights) != len(targets):
+        raise InputError(f"weights: {len(weights)} given for {len(targets)} target(s); give one "
+                         "per target")
+    notes = []
+    freq = modal_analysis(model).natural_freq_hz
+    above = freq[freq > 0.8 * nyq]
+    if above.size:
+        notes.append(f"{above.size} mode(s) of the model ({above[0]:.4g} Hz and up) lie above "
+                     f"0.8 x Nyquist ({0.8 * nyq:.4g} Hz at fs = {load.fs:g} Hz): they are not "
+                     "reproduced; sample faster if they matter")
+    return notes
+
+
+def check_design_inputs(model: BuildingModel, load, targets, band_limit_hz=None,
+                        weights=None) -> tuple[list[str], list[str]]:
+    """The targets as output names, and notes, after every check a design makes before any
+    work (targets on the model's floors and once each, weights, band limit, record length,
+    model size): what the CLI calls first, so bad input is one line and no progress.
+
+    Parameters
+    ----------
+    model : BuildingModel
+    load : Load, GroundMotion or WindLoad
+    targets : sequence of str
+        ``"FLOOR:QUANTITY"``.
+    band_limit_hz : (lo, hi), optional
+    weights : sequence of float, optional
+
+    Returns
+    -------
+    (list of str, list of str)
+        The targets as ``"quantity:floor"`` output names, and notes for the user.
+    """
+    load = as_load(load)
+    names = []
+    for t in targets:
+        floor, quantity = parse_output(t)
+        model.index(floor)
+        names.append(f"{quantity}:{floor}")
+    if len(set(names)) != len(names):
+        raise InputError(f"targets {names}: each output may be targeted once")
+    return names, _check_inputs(model, load, names, band_limit_hz, weights)
+
+
+def run_design(model: BuildingModel, exciter: Exciter, load, targets, *, weights=None,
+               bands="auto", band_limit_hz=None, envelope_s=(0.0, 0.0),
+               envelope_shape: str = "cosine", preroll_s=None, postroll_s=None,
+               quantities=DEFAULT_QUANTITIES, progress: Progress | None = None) -> DesignResult:
+    """The unconstrained inverse-TF design of ``targets`` under ``load``, verified.
+
+    Parameters
+    ----------
+    model, exciter : BuildingModel, Exciter
+        The design model and the exciter coupled to it.
+    load : Load, GroundMotion or WindLoad
+        The load the target response is computed from.
+    targets : list of str
+        Target outputs, ``"75:acceleration"``; with several, a weighted least-squares design.
+    weights : list of float, optional
+        One weight per target.
+    bands : "auto" | "none" | list of [w1, w2]
+        Band-stop notches in rad/s (Eq. 3.6), or proposed from the zeros of T_yu.
+    band_limit_hz : (lo, hi), optional
+        Band-limit the target to [lo, hi] Hz (half-cosine edges).
+    envelope_s, envelope_shape, preroll_s, postroll_s
+        Envelope ramps t1, t2 (s) and their shape; pre- and post-roll (s, default automatic).
+    quantities : tuple of str
+        Floor quantities verified and reported (with every quantity a target names).
+    progress : Progress, optional
+        Where step timings go.
+
+    Returns
+    -------
+    DesignResult
+        The command, its predicted responses and its errors on every floor.
+    """
+    progress = progress or Progress(quiet=True)
+    load = as_load(load)
+    fs = load.fs
+    dt = 1.0 / fs
+    names, notes = check_design_inputs(model, load, targets, band_limit_hz, weights)
+
+    with progress.step("building the models"):
+        exciter_c = exciter.couple(model)
+        _refuse_unstable(exciter_c, f"{model.name or 'the model'} with the {exciter.type.upper()}")
+        exciter_d = exciter_c.discretize(dt)
+        target_c = building_plant(model, load.kind, load.floors)
+        floor_outputs = [f"{q}:{f}" for q in reported_quantities(names, quantities)
+                         for f in model.dofs]
+        target_c = target_c.select(floor_outputs)
+        target_d = target_c.discretize(dt)
+
+    with progress.step("proposing band-stop bands" if bands == "auto" else "band-stop bands"):
+        notches, limit, proposal = _resolve_bands(bands, exciter_c, names, weights, fs, model)
+        if band_limit_hz is not None:
+            limit = BandLimit.from_hz(*band_limit_hz)
+
+    t2 = float(envelope_s[1])
+    post_s = t2 if postroll_s is None else float(postroll_s)
+    pad_s = post_s + max(float(preroll_s or 0.0), float(envelope_s[0]))  # t1 is in the pre-roll
+    check_record_length(load.n_samples + pad_s * fs, f"the record with its pre- and post-roll "
+                        f"({load.n_samples} + {pad_s * fs:.4g} samples at {fs:g} Hz)")
+    n_post = int(round(post_s * fs))
+    with progress.step(f"target response ({load.n_samples} samples)"):
+        padded = np.concatenate([load.data, np.zeros((load.data.shape[0], n_post))], axis=1)
+        y_all = target_d.simulate(padded)
+    n_rec = load.n_samples
+    rows = [floor_outputs.index(nm) for nm in names]
+
+    with progress.step("inverse-transfer-function design"):
+        design = design_command(
+            exciter_d, y_all[rows, :n_rec], y_all[rows, n_rec:], targets=names, fs=fs,
+            weights=None if weights is None else list(weights), bands=notches,
+            band_limit=limit, envelope_s=envelope_s, envelope_shape=envelope_shape,
+            preroll_s=preroll_s, postroll_s=postroll_s, command_unit=exciter.command_unit,
+            proposal=proposal,
+        )
+    n_post_cmd = int(round(design.postroll_s * fs))
+    if n_post_cmd >= REST_MIN_SAMPLES:
+        from shakerdesign.drive.refine.rest import rest_correction
+
+        with progress.step("exciter back at rest"):
+            # the smallest post-roll change that ends stroke and stroke velocity at zero
+            # (exact on the discrete model; the record itself is untouched)
+            design.command = rest_correction(exciter_d, design.command, n_post_cmd).command
+    result = verify_command(model, exciter, load, design, exciter_d, floor_outputs, y_all,
+                            progress)
+    result.f1_hz = float(modal_analysis(model).natural_freq_hz[0])
+    result.notes.extend(notes)
+    return result
+
+
+
+
+
+
+def design(model: BuildingModel, exciter: Exciter, load, targets, *, weights=None,
+           bands="auto", band_limit_hz=None, envelope_s=(0.0, 0.0),
+           envelope_shape: str = "cosine", preroll_s=None, postroll_s=None, rig=None,
+           on_exceed: str = "refuse", refine=None, actuator=None, name: str = "",
+           progress: Progress | None = None) -> DesignResult:
+    """Design, verify, refine, compensate and check the command of one exciter.
+
+    Parameters
+    ----------
+    model : BuildingModel
+        The design model (M, C, K in SI).
+    exciter : Exciter
+        ``LMS``, ``ATMD`` or ``HMD`` on one floor of ``model``.
+    load : Load, GroundMotion or WindLoad
+        The earthquake or wind the building should respond to.
+    targets : sequence of str
+        Target outputs ``"FLOOR:QUANTITY"``; several: weighted least squares (``weights``).
+    weights : sequence of float, optional
+        One weight per target.
+    bands, band_limit_hz, envelope_s, envelope_shape, preroll_s, postroll_s
+        The shaping of the command (thesis Eqs. 3.5-3.7); see :func:`run_design`.
+    rig : RigProfile, optional
+        The rig's limits (exciter force, stroke, velocity, acceleration; DAQ range, rate,
+        ramps, rate). Every returned command is within them.
+    on_exceed : {"refuse", "refine", "scale"}
+        What to do when the unrefined command breaks a limit of ``rig``.
+    refine : RefineSpec or dict, optional
+        Refine by QP within the rig's limits even when the unrefined command fits (its weights,
+        knots and solver settings).
+    actuator : ActuatorModel, optional
+        The HMD actuator model: the rig then plays (and is checked on) the voltage command.
+    name : str
+        A label for the run.
+    progress : Progress, optional
+        Step timings (and progress lines on stderr unless quiet).
+
+    Returns
+    -------
+    DesignResult
+        The command within the rig, its verification on every floor, the limit checks, and the
+        refinement report or the record scale actually played.
+    """
+    progress = progress or Progress(quiet=True)
+    result = run_design(model, exciter, as_load(load), list(targets), weights=weights,
+                        bands=bands, band_limit_hz=band_limit_hz, envelope_s=envelope_s,
+                        envelope_shape=envelope_shape, preroll_s=preroll_s,
+                        postroll_s=postroll_s, progress=progress)
+    result = within_rig(result, rig, on_exceed=on_exceed, refine=refine, actuator=actuator,
+                        progress=progress)
+    result.name = name
+    result.timings = dict(progress.timings)
+    return result
