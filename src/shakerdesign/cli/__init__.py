@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import signal
 import sys
 
@@ -51,6 +52,31 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: library parameters whose flag is not the parameter's name with dashes
+PARAM_FLAGS = {"max_force_N": "--max-force", "max_stroke_m": "--max-stroke",
+               "max_accel_m_s2": "--max-accel", "max_velocity_m_s": "--max-velocity",
+               "out_dir": "--out"}
+
+
+def flag_message(parser: argparse.ArgumentParser, command: str, message: str) -> str:
+    """``message`` with every library parameter it names in backticks (`` `iterations` ``)
+    spelled as the command's flag (``--iterations``) where the command has one, and as the
+    plain name elsewhere: the library names its parameters, the command line its flags."""
+    sub = next((a for a in parser._actions if isinstance(a, argparse._SubParsersAction)), None)
+    command_parser = sub.choices.get(command) if sub is not None else None
+    flags = {a.dest: max(a.option_strings, key=len)
+             for a in getattr(command_parser, "_actions", []) if a.option_strings}
+
+    def flag(m: re.Match) -> str:
+        name = m.group(1)
+        if name in flags:
+            return flags[name]
+        wanted = PARAM_FLAGS.get(name)
+        return wanted if wanted in flags.values() else name
+
+    return re.sub(r"`(\w+)`", flag, message)
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv in (["--version"], ["-V"]):  # answer before importing any command module
@@ -70,7 +96,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except InputError as exc:
-        print(f"shakerdesign {args.command}: error: {exc}", file=sys.stderr)
+        print(f"shakerdesign {args.command}: error: {flag_message(parser, args.command, str(exc))}",
+              file=sys.stderr)
         return 2
     except SolverError as exc:
         print(f"shakerdesign {args.command}: solver error: {exc}", file=sys.stderr)

@@ -7,7 +7,19 @@ turns it into that line on stderr and exit code 2, with no traceback.
 
 
 class InputError(ValueError):
-    """Bad user input: a file, an entry or an option that does not meet what is expected."""
+    """Bad user input: a file, an entry or an option that does not meet what is expected.
+
+    The message is one line: what was wrong, where, and what is expected. An argument of a
+    library function is named as the function names it, in backticks (`` `iterations` 0:
+    expected at least 1 ``); the command line prints its own flag in its place (``--iterations
+    0: ...``, :func:`shakerdesign.cli.flag_message`), so that the library never spells a flag.
+
+    Examples
+    --------
+    >>> from shakerdesign.core.errors import InputError
+    >>> str(InputError("`iterations` 0: expected at least 1"))
+    '`iterations` 0: expected at least 1'
+    """
 
 
 class SolverError(RuntimeError):

@@ -14,17 +14,17 @@ def check_out_dir(out: Path, force: bool, marker: str = "summary.json") -> None:
     """Refuse an output folder that is a file, holds another run without ``force``, or holds
     files that are not a run's (they would be lost in the swap); ``marker`` names a run."""
     if out.exists() and not out.is_dir():
-        raise InputError(f"--out {out}: exists and is not a folder")
+        raise InputError(f"`out` {out}: exists and is not a folder")
     if not out.is_dir():
         return
     entries = [p for p in out.iterdir() if not p.name.startswith(".")]
     if not entries:
         return
     if not (out / marker).exists():
-        raise InputError(f"--out {out}: holds other files ({entries[0].name}, ...); give a new "
+        raise InputError(f"`out` {out}: holds other files ({entries[0].name}, ...); give a new "
                          "or empty folder")
     if not force:
-        raise InputError(f"--out {out}: already holds a run ({marker}); pass --force to "
+        raise InputError(f"`out` {out}: already holds a run ({marker}); pass `force` to "
                          "replace it")
 
 
