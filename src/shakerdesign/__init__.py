@@ -39,7 +39,7 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-__version__ = "0.2.0"
+__version__ = "0.3.0"
 
 # public name -> module that defines it (the one catalogue; everything else is private)
 _CATALOGUE = {

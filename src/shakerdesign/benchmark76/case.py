@@ -69,6 +69,14 @@ def benchmark76_case(matrices=None, *, exciter: str = "lms", duration_s: float =
     Returns
     -------
     Benchmark76Case
+
+    Examples
+    --------
+    >>> import shakerdesign as sd
+    >>> path = sd.data_file("benchmark76", "76dof_MKC_matrix.mat")
+    >>> case = sd.benchmark76_case(path, duration_s=60.0) if path.exists() else None
+    >>> case is None or case.model.n_dofs == 76
+    True
     """
     from shakerdesign.loads import wind as wmod
 
@@ -103,6 +111,14 @@ def benchmark76_job(case: Benchmark76Case, target: str = "75:acceleration", *, b
     Returns
     -------
     Job
+
+    Examples
+    --------
+    >>> import shakerdesign as sd
+    >>> path = sd.data_file("benchmark76", "76dof_MKC_matrix.mat")
+    >>> case = sd.benchmark76_case(path, duration_s=60.0) if path.exists() else None
+    >>> case is None or list(sd.benchmark76_job(case)["targets"]) == ["75:acceleration"]
+    True
     """
     from shakerdesign.jobs.job import Job
 

@@ -92,6 +92,13 @@ def load_benchmark76(path=None) -> BuildingModel:
     InputError
         One line naming the file and the variable: file missing, not a MAT file, variable
         absent, or not 76 x 76.
+
+    Examples
+    --------
+    >>> import shakerdesign as sd
+    >>> path = sd.data_file("benchmark76", "76dof_MKC_matrix.mat")
+    >>> not path.exists() or sd.load_benchmark76(path).n_dofs == 76     # the shared data set
+    True
     """
     path = benchmark76_path(path)
     if not path.exists():

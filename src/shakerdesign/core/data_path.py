@@ -32,7 +32,14 @@ def data_root() -> Path:
 
 
 def data_file(*parts: str) -> Path:
-    """A file under the data root, e.g. ``data_file("tower5", "whitenoise_01.dat")``."""
+    """A file under the data root, e.g. ``data_file("tower5", "whitenoise_01.dat")``.
+
+    Examples
+    --------
+    >>> import shakerdesign as sd
+    >>> sd.data_file("ground_motions", "elcentro_1940_ns.txt").name
+    'elcentro_1940_ns.txt'
+    """
     return data_root().joinpath(*parts)
 
 

@@ -23,4 +23,11 @@ class InputError(ValueError):
 
 
 class SolverError(RuntimeError):
-    """A numerical solve that did not reach an accurate solution (infeasible, inaccurate...)."""
+    """A numerical solve that did not reach an accurate solution (infeasible, inaccurate...).
+
+    Examples
+    --------
+    >>> import shakerdesign as sd
+    >>> issubclass(sd.SolverError, RuntimeError)
+    True
+    """

@@ -7,7 +7,19 @@ import time
 
 
 class Progress:
-    """One line per step on stderr, with its wall time (``quiet=True`` for none)."""
+    """One line per step on stderr, with its wall time (``quiet=True`` for none).
+
+    Examples
+    --------
+    >>> import io
+    >>> import shakerdesign as sd
+    >>> stream = io.StringIO()
+    >>> progress = sd.Progress(stream=stream)
+    >>> with progress.step("a step"):
+    ...     pass
+    >>> stream.getvalue().startswith("  a step: ")
+    True
+    """
 
     def __init__(self, quiet: bool = False, stream=None):
         self.quiet = quiet

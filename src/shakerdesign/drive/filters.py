@@ -53,7 +53,15 @@ def merge_bands(bands) -> list[list[float]]:
 
 @dataclass
 class BandLimit:
-    """Half-cosine high-pass and/or low-pass edges, rad/s (``None`` = no edge)."""
+    """Half-cosine high-pass and/or low-pass edges, rad/s (``None`` = no edge).
+
+    Examples
+    --------
+    >>> import shakerdesign as sd
+    >>> band = sd.BandLimit(lo_stop=0.1, lo_pass=0.15, hi_pass=8.0, hi_stop=10.0)   # Hz
+    >>> band.hi_pass
+    8.0
+    """
 
     lo_stop: float | None = None
     lo_pass: float | None = None

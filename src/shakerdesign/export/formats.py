@@ -477,6 +477,18 @@ def write_command(signal: CommandSignal, path, fmt: str | None = None, *, force:
         The command breaks a limit; no file (not even a temporary one) was created.
     InputError
         Bad path, format or signal, or an existing file without ``force``.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> import numpy as np
+    >>> import shakerdesign as sd
+    >>> signal = sd.CommandSignal(np.sin(np.linspace(0, np.pi, 101))[None, :], fs=100.0,
+    ...                           channels=["hmd"], units=["m/s^2"])
+    >>> path = sd.write_command(signal, pathlib.Path(tempfile.mkdtemp()) / "command.h5")
+    >>> back = sd.read_command(path)
+    >>> back.fs, back.data.shape, back.units
+    (100.0, (1, 101), ['m/s^2'])
     """
     path = Path(path)
     if path.is_dir():
@@ -545,6 +557,16 @@ def read_command(path, fmt: str | None = None, fs: float | None = None) -> Comma
     ------
     InputError
         Missing, unreadable or corrupt file, unknown suffix; one line naming the file.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> import numpy as np
+    >>> import shakerdesign as sd
+    >>> signal = sd.CommandSignal(np.zeros((1, 50)), fs=100.0, channels=["lms"], units=["N"])
+    >>> path = sd.write_command(signal, pathlib.Path(tempfile.mkdtemp()) / "command.csv")
+    >>> sd.read_command(path).channels
+    ['lms']
     """
     path = Path(path)
     fmt = format_of(path, fmt)

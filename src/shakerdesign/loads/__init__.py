@@ -31,6 +31,14 @@ class Load(SampledRecord):
 
     A :class:`~shakerdesign.core.records.SampledRecord` (channels ``"floor N"`` or
     ``"ground acceleration"``, t0 = 0).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import shakerdesign as sd
+    >>> load = sd.Load("force", np.zeros((2, 100)), fs=10.0, floors=[1, 2], name="still air")
+    >>> load.kind, load.n_samples
+    ('force', 100)
     """
 
     kind: str
@@ -85,7 +93,15 @@ class Load(SampledRecord):
 
 
 def as_load(obj) -> Load:
-    """A :class:`Load` from a Load, a ``GroundMotion`` or a ``WindLoad``."""
+    """A :class:`Load` from a Load, a ``GroundMotion`` or a ``WindLoad``.
+
+    Examples
+    --------
+    >>> import shakerdesign as sd
+    >>> load = sd.as_load(sd.kanai_tajimi(10.0, 100.0, seed=1))
+    >>> load.kind, load.fs, load.data.shape
+    ('ground', 100.0, (1, 1000))
+    """
     if isinstance(obj, Load):
         return obj
     if hasattr(obj, "accel"):  # GroundMotion

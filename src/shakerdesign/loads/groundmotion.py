@@ -66,6 +66,14 @@ class GroundMotion(SampledRecord):
         Provenance: ``file``, ``unit``, ``scale`` (factor applied to the file's numbers to get
         m/s^2), ``processing`` (list of steps, each a dict), and for synthetic records
         ``generator``, ``seed`` and the filter parameters.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import shakerdesign as sd
+    >>> quake = sd.GroundMotion(accel=np.sin(np.arange(500) / 10.0), fs=100.0, name="sine")
+    >>> quake.fs, quake.accel.size
+    (100.0, 500)
     """
 
     accel: np.ndarray
@@ -221,16 +229,33 @@ def jennings_envelope(t: np.ndarray, t_rise: float, t_strong: float, decay: floa
     return env
 
 
+@dataclass(frozen=True)
+class SiteFilter:
+    """The filters a Kanai–Tajimi record is shaped by (:func:`kanai_tajimi_psd`).
+
+    Attributes
+    ----------
+    omega_g, zeta_g : float
+        Kanai–Tajimi soil frequency (rad/s) and damping. Defaults 15.6 rad/s and 0.6 are the
+        firm-soil values of Tajimi (1960) as commonly quoted.
+    omega_f, zeta_f : float
+        Clough–Penzien high-pass frequency (rad/s) and damping; ``omega_f=None`` skips it.
+        Defaults 1.5 rad/s and 0.6 (about ωg/10, the usual choice).
+    """
+
+    omega_g: float = 15.6
+    zeta_g: float = 0.6
+    omega_f: float | None = 1.5
+    zeta_f: float = 0.6
+
+
 def kanai_tajimi(
     duration_s: float,
     fs: float,
     *,
     pga: float | None = None,
     seed: int = 0,
-    omega_g: float = 15.6,
-    zeta_g: float = 0.6,
-    omega_f: float | None = 1.5,
-    zeta_f: float = 0.6,
+    site: SiteFilter | None = None,
     envelope: tuple | None = ("jennings",),
     S0: float = 1e-3,
     name: str = "kanai-tajimi",
@@ -246,12 +271,9 @@ def kanai_tajimi(
         (``S0`` then only fixes the shape, not the level).
     seed : int
         Seed of :func:`numpy.random.default_rng`; same seed and parameters ⇒ identical record.
-    omega_g, zeta_g : float
-        Kanai–Tajimi soil frequency (rad/s) and damping. Defaults 15.6 rad/s and 0.6 are the
-        firm-soil values of Tajimi (1960) as commonly quoted.
-    omega_f, zeta_f : float
-        Clough–Penzien high-pass frequency (rad/s) and damping; ``omega_f=None`` skips it.
-        Defaults 1.5 rad/s and 0.6 (about ωg/10, the usual choice).
+    site : SiteFilter, optional
+        The soil (Kanai–Tajimi) and high-pass (Clough–Penzien) filters; default
+        :class:`SiteFilter` ``()``, firm soil.
     envelope : tuple or None
         ``("jennings", t_rise, t_strong, decay)`` (s, s, 1/s; see :func:`jennings_envelope`).
         ``("jennings",)`` uses t_rise = 0.1·T, t_strong = 0.5·T and the decay that brings the
@@ -274,6 +296,14 @@ def kanai_tajimi(
     analytic H(jω_k) of the KT–CP filters and transformed back. The result is a circularly
     stationary sample whose expected periodogram is S0·|H(jω_k)|^2 at every DFT bin, with no
     discretisation error and no start-up transient; the envelope is applied afterwards.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import shakerdesign as sd
+    >>> quake = sd.kanai_tajimi(10.0, 100.0, pga=0.05 * sd.G0, seed=1)
+    >>> quake.accel.size, round(float(np.max(np.abs(quake.accel))) / sd.G0, 6)
+    (1000, 0.05)
     """
     if not (np.isfinite(duration_s) and duration_s > 0 and np.isfinite(fs) and fs > 0):
         raise InputError(
@@ -283,6 +313,8 @@ def kanai_tajimi(
     n = int(round(duration_s * fs))
     if n < 2:
         raise InputError(f"kanai_tajimi: duration_s·fs = {n} samples; need at least 2")
+    site = SiteFilter() if site is None else site
+    omega_g, zeta_g, omega_f, zeta_f = site.omega_g, site.zeta_g, site.omega_f, site.zeta_f
     for label, val in (("omega_g", omega_g), ("zeta_g", zeta_g), ("S0", S0)):
         if not (np.isfinite(val) and val > 0):
             raise InputError(f"kanai_tajimi: {label} must be positive, got {val}")
@@ -431,6 +463,17 @@ def read_record(
     -------
     GroundMotion
         In m/s^2; ``source`` records the file, unit, scale, columns and dt.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> import numpy as np
+    >>> import shakerdesign as sd
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "quake.txt"
+    >>> np.savetxt(path, [0.0, 50.0, -100.0, 25.0, 0.0])      # cm/s^2 every 0.01 s
+    >>> quake = sd.read_record(path, dt=0.01, unit="cm/s^2")
+    >>> quake.fs, [round(float(a), 6) for a in quake.accel]
+    (100.0, [0.0, 0.5, -1.0, 0.25, 0.0])
     """
     path = Path(path)
     if dt is not None:
@@ -488,6 +531,18 @@ def read_at2(path, unit: str = "g", *, name: str | None = None) -> GroundMotion:
     West2) or ``"5000    0.0050  NPTS, DT"`` (older); then the values, several a line,
     row-major. Acceleration is in g unless ``unit`` says otherwise. The number of values must
     equal NPTS: a mismatch means the header's dt cannot be trusted either.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> import shakerdesign as sd
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "quake.AT2"
+    >>> _ = path.write_text("PEER NGA STRONG MOTION DATABASE RECORD\\nan example\\n"
+    ...                     "ACCELERATION TIME SERIES IN UNITS OF G\\n"
+    ...                     "NPTS=    4, DT=   .0100 SEC\\n  0.0  0.1  -0.2  0.0\\n")
+    >>> quake = sd.read_at2(path)
+    >>> quake.fs, round(float(quake.accel[2]), 5)
+    (100.0, -1.96133)
     """
     path = Path(path)
     scale = to_si("acceleration", unit, str(path))
@@ -604,7 +659,16 @@ def band_limit(
 
 
 def scale_to_pga(gm: GroundMotion, pga: float) -> GroundMotion:
-    """Scale the record so its peak |a| equals ``pga`` (m/s^2)."""
+    """Scale the record so its peak |a| equals ``pga`` (m/s^2).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import shakerdesign as sd
+    >>> quake = sd.scale_to_pga(sd.kanai_tajimi(10.0, 100.0, seed=1), 1.0)
+    >>> round(float(np.max(np.abs(quake.accel))), 12)
+    1.0
+    """
     if not (np.isfinite(pga) and pga > 0):
         raise InputError(f"scale_to_pga: pga must be positive (m/s^2), got {pga}")
     current = gm.pga

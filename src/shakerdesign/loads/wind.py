@@ -223,6 +223,14 @@ class WindLoad(SampledRecord):
         Provenance: for a synthetic load the spectrum name and formula, every parameter, the
         seed, duration, fs and cutoff; for a file its path and unit; ``calibration`` once
         :func:`calibrate_wind` has scaled it; ``lumping`` once lumped onto a reduced model.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import shakerdesign as sd
+    >>> wind = sd.WindLoad(np.zeros((2, 50)), fs=10.0, floors=[3, 4])
+    >>> wind.floors, wind.forces.shape
+    ([3, 4], (2, 50))
     """
 
     forces: np.ndarray
@@ -351,6 +359,13 @@ def synthetic_across_wind(duration: float = 900.0, fs: float = 10.0, seed: int =
     -------
     WindLoad
         Forces in N with the spectrum, all parameters, seed and sampling in ``metadata``.
+
+    Examples
+    --------
+    >>> import shakerdesign as sd
+    >>> wind = sd.synthetic_across_wind(60.0, 10.0, seed=1, floors=[1, 2])
+    >>> wind.forces.shape, wind.fs, wind.floors
+    ((2, 600), 10.0, [1, 2])
     """
     params = params or AcrossWindParameters()
     if not (duration > 0 and fs > 0 and f_max > 0):
@@ -441,6 +456,17 @@ def calibrate_wind(load: WindLoad, model, floor: int = 75,
     WindLoad
         A scaled copy; ``metadata["calibration"]`` holds the floor, target, the RMS before, and
         the scale factor applied. The response is linear in the load, so one factor is exact.
+
+    Examples
+    --------
+    >>> import dataclasses
+    >>> import shakerdesign as sd
+    >>> model = sd.shear_building([1e5, 1e5], [2e7, 1e7])
+    >>> model = dataclasses.replace(model, C=sd.rayleigh_damping(model, 0.01))
+    >>> wind = sd.synthetic_across_wind(120.0, 10.0, seed=1, floors=[1, 2])
+    >>> calibrated = sd.calibrate_wind(wind, model, floor=2, target_rms_acc=0.05)
+    >>> calibrated.forces.shape
+    (2, 1200)
     """
     if not target_rms_acc > 0:
         raise InputError(f"calibrate_wind: target RMS acceleration {target_rms_acc} must be > 0")
@@ -485,6 +511,17 @@ def read_wind(path, *, floors=None, fs: float | None = None, unit: str = "N") ->
 
     Orientation of a 2-D array: time runs along the longer axis unless ``floors`` is given and
     matches one axis, or the file names its floors.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> import numpy as np
+    >>> import shakerdesign as sd
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "wind.txt"
+    >>> np.savetxt(path, np.ones((20, 2)), header="floor_1 floor_2", comments="")  # kN
+    >>> wind = sd.read_wind(path, fs=10.0, unit="kN")
+    >>> wind.forces.shape, float(wind.forces[0, 0])
+    ((2, 20), 1000.0)
     """
     path = Path(path)
     where = str(path)

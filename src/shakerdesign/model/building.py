@@ -158,6 +158,15 @@ class BuildingModel:
     Validation happens on construction: square and matching shapes, finite, symmetric (relative
     tolerance :data:`SYMMETRY_RTOL`), M positive definite, K and C positive semi-definite and no
     rigid-body mode (K φ = ω² M φ has no ω ≈ 0: the building stands on the ground).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import shakerdesign as sd
+    >>> model = sd.BuildingModel(M=np.diag([1000.0, 1000.0]),
+    ...                          K=np.array([[3e6, -1e6], [-1e6, 1e6]]), dofs=[1, 2], name="two")
+    >>> model.n_dofs, model.C is None
+    (2, True)
     """
 
     M: np.ndarray
@@ -225,6 +234,13 @@ def shear_building(masses, stiffnesses, *, dofs=None) -> BuildingModel:
     """A shear building from floor masses (kg) and storey stiffnesses (N/m), floor 1 first.
 
     Storey i connects floor i-1 (the ground for i = 1) to floor i.
+
+    Examples
+    --------
+    >>> import shakerdesign as sd
+    >>> model = sd.shear_building([1000.0, 1000.0], [2e6, 1e6])   # kg, N/m per storey
+    >>> model.n_dofs, model.dofs
+    (2, [1, 2])
     """
     m = np.asarray(masses, dtype=float)
     k = np.asarray(stiffnesses, dtype=float)
@@ -265,7 +281,15 @@ class ModalResult:
 
 
 def modal_analysis(model: BuildingModel) -> ModalResult:
-    """Solve K φ = ω² M φ (symmetric-definite, scipy.linalg.eigh)."""
+    """Solve K φ = ω² M φ (symmetric-definite, scipy.linalg.eigh).
+
+    Examples
+    --------
+    >>> import shakerdesign as sd
+    >>> modes = sd.modal_analysis(sd.shear_building([1000.0, 1000.0], [2e6, 1e6]))
+    >>> [round(float(f), 3) for f in modes.natural_freq_hz]
+    [3.852, 9.3]
+    """
     lam, phi = sla.eigh(model.K, model.M)
     lam = np.clip(lam, 0.0, None)
     omega = np.sqrt(lam)
@@ -296,6 +320,15 @@ def rayleigh_damping(model: BuildingModel, zeta: float | tuple[float, float],
 
     Mode i then has ζ_i = a0 / (2 ω_i) + a1 ω_i / 2. Ratios below zero, or a pair whose
     coefficients give some mode a negative ratio, are refused (InputError naming ``where``).
+
+    Examples
+    --------
+    >>> import dataclasses
+    >>> import shakerdesign as sd
+    >>> model = sd.shear_building([1000.0, 1000.0], [2e6, 1e6])
+    >>> damped = dataclasses.replace(model, C=sd.rayleigh_damping(model, 0.02))
+    >>> [round(float(z), 4) for z in sd.modal_analysis(damped).damping_ratio]
+    [0.02, 0.02]
     """
     z = _check_ratios(zeta, where)
     if z.size not in (1, 2):
@@ -333,6 +366,13 @@ def modal_damping(model: BuildingModel, zeta, *, where: str = "modal damping rat
     """Classical damping with ratio ``zeta`` (scalar or one per mode): C = M Φ diag(2ζω) Φᵀ M.
 
     Ratios must be finite and >= 0 (InputError naming ``where`` otherwise).
+
+    Examples
+    --------
+    >>> import shakerdesign as sd
+    >>> model = sd.shear_building([1000.0, 1000.0], [2e6, 1e6])
+    >>> sd.modal_damping(model, 0.01).shape
+    (2, 2)
     """
     modes = modal_analysis(model)
     z = _check_ratios(zeta, where)
@@ -367,6 +407,19 @@ def read_model(mass: str, stiffness: str, damping: str | None = None, *,
     -------
     BuildingModel
         SI inside; InputError naming the file of a matrix that fails its check.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> import numpy as np
+    >>> import shakerdesign as sd
+    >>> folder = pathlib.Path(tempfile.mkdtemp())
+    >>> np.savetxt(folder / "M.txt", np.diag([1.0, 1.0]))                 # tonnes
+    >>> np.savetxt(folder / "K.txt", np.array([[3e3, -1e3], [-1e3, 1e3]]))  # kN/m
+    >>> model = sd.read_model(str(folder / "M.txt"), str(folder / "K.txt"), mass_unit="t",
+    ...                       stiffness_unit="kN/m")
+    >>> float(model.M[0, 0]), float(model.K[0, 0])
+    (1000.0, 3000000.0)
     """
     M = read_matrix(mass, quantity="mass", unit=mass_unit)
     K = read_matrix(stiffness, quantity="stiffness", unit=stiffness_unit)

@@ -30,6 +30,19 @@ from shakerdesign.model.plant import QUANTITY_UNITS, StateSpacePlant, _require_d
 
 @dataclass
 class Exciter:
+    """An exciter on one floor of the building: a moving mass and what drives it.
+
+    The concrete exciters are :class:`LMS`, :class:`ATMD` and :class:`HMD`; each couples itself
+    to a :class:`~shakerdesign.model.building.BuildingModel` (``couple``) and names its command
+    (``command_name``, ``command_unit``).
+
+    Examples
+    --------
+    >>> import shakerdesign as sd
+    >>> isinstance(sd.HMD(1500.0, 5), sd.Exciter)
+    True
+    """
+
     mass_kg: float
     floor: int
 
@@ -113,7 +126,15 @@ class Exciter:
 
 @dataclass
 class LMS(Exciter):
-    """Linear mass shaker: free mass pushed by the actuator force (N), reaction on its floor."""
+    """Linear mass shaker: free mass pushed by the actuator force (N), reaction on its floor.
+
+    Examples
+    --------
+    >>> import shakerdesign as sd
+    >>> lms = sd.LMS(500e3, 76)           # 500 t pushed by a force on floor 76
+    >>> lms.type, lms.command_unit
+    ('lms', 'N')
+    """
 
     type = "lms"
 
@@ -123,7 +144,15 @@ class LMS(Exciter):
 
 @dataclass
 class ATMD(Exciter):
-    """Active tuned mass damper (Eq. 3.11): tuned spring and damper plus actuator force (N)."""
+    """Active tuned mass damper (Eq. 3.11): tuned spring and damper plus actuator force (N).
+
+    Examples
+    --------
+    >>> import shakerdesign as sd
+    >>> atmd = sd.ATMD(500e3, 76, freq_hz=0.16, damping_ratio=0.2)
+    >>> atmd.type, atmd.command_unit
+    ('atmd', 'N')
+    """
 
     freq_hz: float = 0.16
     damping_ratio: float = 0.2
@@ -142,7 +171,15 @@ class ATMD(Exciter):
 
 @dataclass
 class HMD(Exciter):
-    """Hybrid mass damper whose command is the mass's absolute acceleration (Eq. 3.19)."""
+    """Hybrid mass damper whose command is the mass's absolute acceleration (Eq. 3.19).
+
+    Examples
+    --------
+    >>> import shakerdesign as sd
+    >>> hmd = sd.HMD(1500.0, 5)           # the command is the moving mass's absolute acceleration
+    >>> hmd.type, hmd.command_unit
+    ('hmd', 'm/s^2')
+    """
 
     type = "hmd"
     command_unit = "m/s^2"

@@ -396,6 +396,16 @@ def building_plant(model: BuildingModel, load: str = "force", floors=None) -> St
     ``load="force"``: inputs ``"force:<floor>"`` (N) at ``floors`` (all by default), e.g. wind.
     ``load="ground"``: one input ``"ground"``, the ground acceleration (m/s²); displacements and
     velocities are then relative to the ground and accelerations absolute.
+
+    Examples
+    --------
+    >>> import dataclasses
+    >>> import shakerdesign as sd
+    >>> model = sd.shear_building([1000.0, 1000.0], [2e6, 1e6])
+    >>> model = dataclasses.replace(model, C=sd.rayleigh_damping(model, 0.02))
+    >>> plant = sd.building_plant(model, "ground")
+    >>> plant.inputs, plant.n_states
+    (['ground'], 4)
     """
     _require_damping(model)
     n = model.n_dofs

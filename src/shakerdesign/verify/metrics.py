@@ -20,7 +20,16 @@ import scipy.fft as sfft
 
 
 def error_metrics(za: np.ndarray, zf: np.ndarray) -> dict:
-    """e_t, e_f, nrms_eq323 and rel_rms of ``za`` against ``zf`` along the last axis."""
+    """e_t, e_f, nrms_eq323 and rel_rms of ``za`` against ``zf`` along the last axis.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import shakerdesign as sd
+    >>> e = sd.error_metrics(np.array([1.0, 2.0, 3.0]), np.array([1.0, 2.0, 3.3]))
+    >>> {k: round(float(v), 4) for k, v in e.items()}
+    {'e_t': 0.0303, 'e_f': 0.1502, 'nrms_eq323': 0.0476, 'rel_rms': 0.0753}
+    """
     return error_metrics_each(za, [zf])[0]
 
 
@@ -57,7 +66,17 @@ def peak_rms(x: np.ndarray) -> tuple[float, float]:
 
 @dataclass
 class FloorErrors:
-    """Errors per floor and quantity: rows {floor, quantity, e_t, e_f, nrms_eq323, rel_rms}."""
+    """Errors per floor and quantity: rows {floor, quantity, e_t, e_f, nrms_eq323, rel_rms}.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import shakerdesign as sd
+    >>> errors = sd.FloorErrors.compare(["acceleration:1"], np.array([[1.0, 2.0, 3.3]]),
+    ...                                 np.array([[1.0, 2.0, 3.0]]))
+    >>> round(errors.get(1, "acceleration")["rel_rms"], 4)
+    0.0802
+    """
 
     rows: list[dict]
 
