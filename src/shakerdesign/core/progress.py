@@ -1,4 +1,11 @@
-"""The one progress mechanism: a line per step on stderr with its wall time, or nothing."""
+"""The one progress mechanism: a line per step on stderr with its wall time, or nothing.
+
+Every long-running function of the library takes ``progress: Progress | None = None`` (None:
+silent) and reports through it: :meth:`Progress.step` times a step and prints its line,
+:meth:`Progress.note` prints an indented line, :meth:`Progress.say` a line as it is. The CLI
+passes ``Progress()`` (or ``Progress(quiet=True)`` under ``--quiet``); a notebook passes one to
+see the steps, or nothing.
+"""
 
 from __future__ import annotations
 
@@ -27,8 +34,14 @@ class Progress:
         self.timings: dict[str, float] = {}
 
     def note(self, text: str) -> None:
+        """An indented line (a detail of the current step)."""
         if not self.quiet:
             print(f"  {text}", file=self.stream, flush=True)
+
+    def say(self, text: str) -> None:
+        """A line as it is (a headline, or a row of a table being filled)."""
+        if not self.quiet:
+            print(text, file=self.stream, flush=True)
 
     def step(self, name: str):
         progress = self
@@ -45,3 +58,15 @@ class Progress:
                     print(f"  {name}: {dt:.2f} s", file=progress.stream, flush=True)
 
         return _Step()
+
+
+def as_progress(progress: Progress | None) -> Progress:
+    """``progress``, or a silent :class:`Progress` for None (the library's default).
+
+    Examples
+    --------
+    >>> from shakerdesign.core.progress import as_progress
+    >>> as_progress(None).quiet
+    True
+    """
+    return Progress(quiet=True) if progress is None else progress
