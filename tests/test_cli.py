@@ -27,7 +27,7 @@ def test_demo_runs_within_the_tower_hmd_profile_and_ends_at_rest(demo_dir):
     assert s["rig"]["max_stroke_m"] == 0.4 and s["rig"]["max_accel_m_s2"] == 3.0
     assert a["stroke_peak_m"] <= 0.4 and a["device_acceleration_peak_m_s2"] <= 3.0
     assert all(c["passed"] for c in s["limit_checks"])
-    # at rest at the end: within 1e-3 of the limits (issue 11)
+    # at rest at the end: within 1e-3 of the limits
     assert abs(a["stroke_end_m"]) <= 4e-4 and abs(a["stroke_velocity_end_m_s"]) <= 4e-4
     assert s["refined"] and s["rig_policy"] == "refined"
     t = s["target"][0]
@@ -137,9 +137,9 @@ def test_voltage_command_outside_the_rig_is_refused_or_scaled_on_request(tmp_pat
                  "--quiet", "--no-figures"]) == 0
     s = json.loads((tmp_path / "b" / "summary.json").read_text())
     assert s["voltage"]["peak_V"] <= 10.0
-    assert s["voltage"]["roundtrip_rel_rms"] <= 0.01  # issue 5: compensation round trip
+    assert s["voltage"]["roundtrip_rel_rms"] <= 0.01  # the compensation's round trip
     assert 0 < s["scale"] < 1 and s["rig_policy"] == "scaled"
-    # the load actually played is what the summary says (issue 13 item 5)
+    # the load actually played is what the summary says
     assert s["load"]["pga_g"] == pytest.approx(0.05 * s["scale"], rel=1e-9)
 
 

@@ -421,7 +421,7 @@ def test_the_shipped_tower_hmd_profiles_load_with_the_issues_numbers():
     assert (volts.ramp_in_s, volts.ramp_out_s, volts.max_rate, volts.max_duration_s) \
         == (1.0, 1.0, 200.0, 600.0)
     accel = load_rig(cli / "rig-tower5-hmd.toml")
-    for rig in (volts, accel):  # stroke +/-0.4 m, HMD acceleration +/-3 m/s^2 (issue 11)
+    for rig in (volts, accel):  # stroke +/-0.4 m, HMD acceleration +/-3 m/s^2
         assert (rig.max_stroke_m, rig.max_accel_m_s2) == (0.4, 3.0)
     assert accel.unit == "m/s^2"
 
@@ -641,7 +641,7 @@ def test_temporaries_of_the_earlier_naming_are_removed_once_an_hour_old(tmp_path
     import os
     import time
 
-    old = tmp_path / ".c.csv.0123456789ab.tmp"  # what a killed earlier version left
+    old = tmp_path / ".c.csv.0123456789ab.tmp"  # a pid-less temporary an hour old
     fresh = tmp_path / ".d.csv.ba9876543210.tmp"
     for p in (old, fresh):
         p.write_bytes(b"x")

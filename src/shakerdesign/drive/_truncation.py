@@ -371,7 +371,7 @@ def simulate(A, B, C, D, u, x0=None):
     """Outputs ``y[:, k] = C x[k] + D u[k]``, ``x[k+1] = A x[k] + B u[k]`` (also returns x).
 
     A plain loop: for the sizes here (n <= a few hundred, N ~ 1e4) it costs well under a second,
-    and it is exactly the recursion the lead's FOH simulator runs.
+    and it is exactly the recursion of the first-order-hold simulation (:mod:`shakerdesign.model.modal`).
     """
     u = np.asarray(u, dtype=float)
     N = u.size

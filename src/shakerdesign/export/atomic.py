@@ -4,8 +4,8 @@ A write goes to ``.NAME.PID-HEX.tmp`` in the target's folder and is then renamed
 The temporary file is removed when anything fails, including Ctrl-C (``KeyboardInterrupt``) and,
 once :func:`install_sigterm_handler` has run, SIGTERM. A temporary file a killed run left behind
 (SIGKILL, power loss) carries the id of a process that no longer exists: the next write into that
-folder removes it (:func:`remove_stale_temporaries`), as it removes ``.NAME.HEX.tmp`` files of
-earlier versions once they are an hour old. Temporaries of a process still running are left
+folder removes it (:func:`remove_stale_temporaries`), as it removes pid-less ``.NAME.HEX.tmp``
+files once they are an hour old. Temporaries of a process still running are left
 alone, so two runs writing into the same folder never delete each other's work.
 """
 
@@ -24,8 +24,8 @@ from shakerdesign.core.errors import InputError
 
 # .NAME.PID-HEX.tmp: the pid says whether the writer is still alive
 _TEMP_RE = re.compile(r"^\.(?P<name>.+)\.(?P<pid>\d+)-(?P<hex>[0-9a-f]{12})\.tmp$")
-# .NAME.HEX.tmp, the naming of earlier versions (no pid): stale once older than this, s; no
-# write of a command file takes an hour
+# .NAME.HEX.tmp, a temporary with no pid: stale once older than this, s; no write of a command
+# file takes an hour
 _LEGACY_RE = re.compile(r"^\.(?P<name>.+)\.(?P<hex>[0-9a-f]{12})\.tmp$")
 LEGACY_STALE_S = 3600.0
 
