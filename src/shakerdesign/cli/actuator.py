@@ -110,7 +110,7 @@ def _read(args):
 
 
 def handler(args: argparse.Namespace) -> int:
-    from shakerdesign.model.actuator import fit_actuator
+    from shakerdesign.model.actuator import ActuatorFitOptions, fit_actuator
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():
@@ -136,8 +136,9 @@ def handler(args: argparse.Namespace) -> int:
     command, accel, fs, source = _read(args)
     if args.nperseg > command.size:
         raise InputError(f"--nperseg {args.nperseg} exceeds the record's {command.size} samples")
-    model, frf = fit_actuator(command, accel, fs, order=order, inverse_order=inv_order,
-                              band_hz=band, nperseg=args.nperseg, source=source)
+    options = ActuatorFitOptions(order=order, inverse_order=inv_order, band_hz=band,
+                                 nperseg=args.nperseg)
+    model, frf = fit_actuator(command, accel, fs, options, source=source)
     out.mkdir(parents=True, exist_ok=True)
     model.save_json(target)
     figure = plot_fit(model, frf, out / "actuator_fit.png")

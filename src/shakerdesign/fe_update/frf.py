@@ -4,6 +4,10 @@ H1 = S_xy / S_xx (unbiased by output noise), H2 = S_yy / S_yx (unbiased by input
 ordinary coherence gamma^2 = |S_xy|^2 / (S_xx S_yy), all from Welch-averaged spectra
 (``scipy.signal.csd`` / ``welch``). The thesis's Fig. 3.20 is H1 from the HMD absolute
 acceleration to each floor's absolute acceleration.
+
+The per-segment spectra (:class:`SegmentSpectra`) keep every windowed Welch segment, so that
+any resample of the segments gives the same H1 again (the bootstrap of the identification), and
+:func:`check_channels` tells a dead or noisy output from its coherence and power.
 """
 
 from __future__ import annotations
@@ -16,7 +20,8 @@ from scipy import signal
 
 from shakerdesign.core.errors import InputError
 
-__all__ = ["FRFEstimate", "estimate_frf", "lowpass"]
+__all__ = ["FRFEstimate", "estimate_frf", "lowpass", "SegmentSpectra", "segment_spectra",
+           "ChannelCheck", "check_channels", "subset_outputs"]
 
 
 @dataclass
@@ -191,3 +196,200 @@ def estimate_frf(
         window=window,
         overlap=float(overlap),
     )
+
+
+# --------------------------------------------------------------------------------------------
+# Per-segment spectra (for the bootstrap over averages)
+# --------------------------------------------------------------------------------------------
+@dataclass
+class SegmentSpectra:
+    """Windowed DFTs of every Welch segment of one input and its outputs.
+
+    ``x`` has shape (n_seg, n_freq) and ``y`` (n_seg, n_out, n_freq). Averaging any subset of
+    segments gives H1 = sum(conj(X) Y) / sum(|X|^2), the same estimator as :func:`estimate_frf`.
+    """
+
+    freq: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    fs: float
+    nperseg: int
+    input_name: str = "input"
+    output_names: list[str] = field(default_factory=list)
+
+    @property
+    def n_segments(self) -> int:
+        return int(self.x.shape[0])
+
+    def frf(self, segments: np.ndarray | None = None) -> FRFEstimate:
+        """H1, H2 and coherence averaged over ``segments`` (indices, repeats allowed)."""
+        x = self.x if segments is None else self.x[segments]
+        y = self.y if segments is None else self.y[segments]
+        sxx = np.sum(np.abs(x) ** 2, axis=0)
+        syy = np.sum(np.abs(y) ** 2, axis=0)
+        sxy = np.sum(np.conj(x)[:, None, :] * y, axis=0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            h1 = sxy / sxx[None, :]
+            h2 = syy / np.conj(sxy)
+            coh = np.abs(sxy) ** 2 / (sxx[None, :] * syy)
+        return FRFEstimate(
+            freq=self.freq,
+            h1=h1,
+            h2=h2,
+            coherence=np.clip(np.nan_to_num(coh), 0.0, 1.0),
+            nperseg=self.nperseg,
+            n_averages=int(x.shape[0]),
+            input_name=self.input_name,
+            output_names=list(self.output_names),
+            fs=self.fs,
+        )
+
+
+def segment_spectra(
+    x,
+    y,
+    fs: float,
+    *,
+    nperseg: int = 8192,
+    window: str = "hann",
+    overlap: float = 0.5,
+    detrend: str = "constant",
+    input_name: str = "input",
+    output_names: Sequence[str] | None = None,
+) -> SegmentSpectra:
+    """Windowed, detrended DFT of every segment (the building block of Welch's average).
+
+    Parameters
+    ----------
+    x : array_like (N,)
+        Input record.
+    y : array_like (n_out, N)
+        Output records, time along the last axis.
+    fs : float
+        Sampling rate, Hz.
+    nperseg : int
+        Segment length, samples.
+    window : str
+        Window name for ``scipy.signal.get_window``.
+    overlap : float
+        Overlap of consecutive segments, 0 <= overlap < 1.
+    detrend : str
+        Per-segment detrending (``scipy.signal.detrend`` type), or "" for none.
+    input_name : str
+        Name of the input channel.
+    output_names : sequence of str, optional
+        Names of the outputs (default output1, output2, ...).
+
+    Returns
+    -------
+    SegmentSpectra
+    """
+    x = np.asarray(x, dtype=float)
+    y = np.atleast_2d(np.asarray(y, dtype=float))
+    if y.shape[-1] != x.size:
+        raise InputError(f"segment spectra: outputs {y.shape} do not match input length {x.size}")
+    nperseg = int(nperseg)
+    if not 8 <= nperseg <= x.size:
+        raise InputError(f"segment spectra: nperseg={nperseg}; expected 8..{x.size}")
+    step = nperseg - int(round(overlap * nperseg))
+    starts = np.arange(0, x.size - nperseg + 1, step)
+    win = signal.get_window(window, nperseg)
+    idx = starts[:, None] + np.arange(nperseg)[None, :]
+    xs = signal.detrend(x[idx], axis=-1, type=detrend) if detrend else x[idx]
+    ys = y[:, idx].transpose(1, 0, 2)  # (n_seg, n_out, nperseg)
+    ys = signal.detrend(ys, axis=-1, type=detrend) if detrend else ys
+    freq = np.fft.rfftfreq(nperseg, 1.0 / fs)
+    names = list(output_names) if output_names is not None else [
+        f"output{i + 1}" for i in range(y.shape[0])
+    ]
+    return SegmentSpectra(
+        freq=freq,
+        x=np.fft.rfft(xs * win, axis=-1),
+        y=np.fft.rfft(ys * win, axis=-1),
+        fs=float(fs),
+        nperseg=nperseg,
+        input_name=input_name,
+        output_names=names,
+    )
+
+
+
+@dataclass
+class ChannelCheck:
+    """Per-output health: median coherence in the band, the verdict and why."""
+
+    name: str
+    median_coherence: float
+    status: str  # "ok" | "noisy" | "dead"
+    why: str = ""
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "median_coherence": self.median_coherence,
+                "status": self.status, "why": self.why}
+
+
+
+def check_channels(frf: FRFEstimate, band_hz: tuple[float, float], *,
+                   power: np.ndarray | None = None, noisy_ratio: float = 0.35,
+                   dead_power: float = 1e-6) -> list[ChannelCheck]:
+    """Dead and noisy outputs.
+
+    Dead: a power in the band below ``dead_power`` times the median of the outputs' (a cable
+    off reads a constant), no finite FRF, or a median coherence below 1.5 / n_averages (noise
+    alone gives about 1 / n_averages; not applied when the averaging is unknown). Noisy: a
+    median coherence below ``noisy_ratio`` times the best channel's.
+
+    Parameters
+    ----------
+    frf : FRFEstimate
+        The measured FRFs and coherence.
+    band_hz : (f_lo, f_hi)
+        Band of the check, Hz.
+    power : ndarray (n_out,), optional
+        Mean output power in the band (from the segment spectra).
+    noisy_ratio : float
+        Share of the best channel's median coherence below which a channel is noisy.
+    dead_power : float
+        Share of the median channel power below which a channel is dead.
+
+    Returns
+    -------
+    list of ChannelCheck
+    """
+    sel = frf.band(*band_hz)
+    coh = np.nan_to_num(frf.coherence[:, sel])
+    med = np.median(coh, axis=1)
+    h = frf.h1[:, sel]
+    flat = ~np.all(np.isfinite(h), axis=1) | np.all(np.abs(np.nan_to_num(h)) == 0, axis=1)
+    floor = 1.5 / max(frf.n_averages, 1)
+    ref_power = float(np.median(power)) if power is not None else 0.0
+    best = float(np.max(med)) if med.size else 0.0
+    out = []
+    for i, name in enumerate(frf.output_names):
+        status, why = "ok", ""
+        if power is not None and power[i] < dead_power * ref_power:
+            status, why = "dead", (f"power {power[i] / ref_power:.1e} of the median channel's "
+                                   "in the band")
+        elif flat[i]:
+            status, why = "dead", "no finite, non-zero FRF value in the band"
+        elif frf.n_averages > 1 and med[i] < floor:
+            status, why = "dead", (f"median coherence {med[i]:.3f}, at the level of noise "
+                                   f"({floor:.3f} for {frf.n_averages} averages)")
+        elif med[i] < noisy_ratio * best:
+            status, why = "noisy", (f"median coherence {med[i]:.2f} against {best:.2f} for the "
+                                    "best channel")
+        out.append(ChannelCheck(name=name, median_coherence=float(med[i]), status=status,
+                                why=why))
+    return out
+
+
+
+def subset_outputs(frf: FRFEstimate, keep: np.ndarray) -> FRFEstimate:
+    """The FRFs of the outputs where ``keep`` is True (the others left out)."""
+    return FRFEstimate(freq=frf.freq, h1=frf.h1[keep], h2=frf.h2[keep],
+                       coherence=frf.coherence[keep], nperseg=frf.nperseg,
+                       n_averages=frf.n_averages, input_name=frf.input_name,
+                       output_names=[n for n, k in zip(frf.output_names, keep, strict=True)
+                                     if k],
+                       fs=frf.fs, window=frf.window, overlap=frf.overlap)
+
