@@ -29,8 +29,8 @@ import time
 import numpy as np
 
 from shakerdesign.core.data_path import data_file
-from shakerdesign.fe_update.frf import lowpass
-from shakerdesign.fe_update.modal_id import identify_modes, segment_spectra
+from shakerdesign.fe_update.frf import lowpass, segment_spectra
+from shakerdesign.fe_update.identify import identify_modes
 from shakerdesign.fe_update.testdata import read_tower5_whitenoise
 
 REPEATS = 3

@@ -14,15 +14,12 @@ from shakerdesign.fe_update.baruch import (
     orthogonalize_modes,
     update_model,
 )
-from shakerdesign.fe_update.frf import estimate_frf
-from shakerdesign.fe_update.modal_id import (
-    fit_rational_fraction,
-    half_power,
-    identify_modes,
-    mac,
-    segment_spectra,
-)
+from shakerdesign.fe_update.frf import estimate_frf, segment_spectra
+from shakerdesign.fe_update.identify import identify_modes
 from shakerdesign.fe_update.modes_file import read_modes_file
+from shakerdesign.fe_update.peaks import half_power
+from shakerdesign.fe_update.rational import fit_rational_fraction
+from shakerdesign.fe_update.shapes import mac
 from shakerdesign.fe_update.testdata import read_test_data, read_tower5_whitenoise
 
 

@@ -67,12 +67,13 @@ def test_identify_reads_an_hdf5_group_of_channels(simulated, tmp_path, capsys):
 
 
 def test_swapped_channels_give_no_stable_pole_and_say_so(simulated, tmp_path, capsys):
-    from shakerdesign.fe_update.identify import identify_test
+    from shakerdesign.fe_update.identify import IdentifyOptions, identify_test
 
     rec, _ = simulated
     # floor1 taken as the input by mistake: the "FRFs" are transmissibilities, not FRFs.
-    run = identify_test(rec, input_name="floor1", outputs=["hmd", *FLOORS[1:]],
-                        lowpass_hz=8.0, f_range=(0.15, 8.0), n_bootstrap=0)
+    run = identify_test(rec, IdentifyOptions(input_name="floor1", outputs=["hmd", *FLOORS[1:]],
+                                             lowpass_hz=8.0, f_range=(0.15, 8.0),
+                                             n_bootstrap=0))
     assert any("input channel is the excitation" in w for w in run.ident.warnings)
 
 

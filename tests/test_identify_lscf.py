@@ -6,10 +6,16 @@ from conftest import shared
 
 from shakerdesign.core.errors import InputError
 from shakerdesign.fe_update.frf import FRFEstimate
-from shakerdesign.fe_update.lscf import frf_weights, lsfd_residues, stabilisation_diagram
-from shakerdesign.fe_update.modal_id import identify_modes
-from shakerdesign.fe_update.polymax import Candidate, LSCFSettings, merge_twins, select_modes
+from shakerdesign.fe_update.identify import identify_modes
+from shakerdesign.fe_update.lscf import frf_weights, lsfd_residues
 from shakerdesign.fe_update.rational import levy_sk
+from shakerdesign.fe_update.stabilisation import (
+    Candidate,
+    LSCFSettings,
+    merge_twins,
+    select_modes,
+    stabilisation_diagram,
+)
 
 FREQ = np.linspace(0.2, 6.0, 600)
 F_N = np.array([0.8, 2.1, 4.3])
@@ -100,12 +106,14 @@ def test_unknown_identification_method_is_refused():
 # ------------------------------------------------------------------ the tower (real data) ---
 @pytest.fixture(scope="module")
 def tower_run():
-    from shakerdesign.fe_update.identify import identify_test
+    from shakerdesign.fe_update.identify import IdentifyOptions, identify_test
     from shakerdesign.fe_update.testdata import read_tower5_whitenoise
 
     rec = read_tower5_whitenoise(shared("tower5", "whitenoise_01.dat"))
-    return identify_test(rec, input_name="hmd", outputs=[f"floor{i}" for i in range(1, 6)],
-                         lowpass_hz=8.0, f_range=(0.15, 8.0), n_bootstrap=20)
+    return identify_test(rec, IdentifyOptions(input_name="hmd",
+                                              outputs=[f"floor{i}" for i in range(1, 6)],
+                                              lowpass_hz=8.0, f_range=(0.15, 8.0),
+                                              n_bootstrap=20))
 
 
 def test_whitenoise_01_first_three_modes_within_1_percent_of_table_3_5(tower_run):

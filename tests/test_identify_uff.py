@@ -8,8 +8,7 @@ pytest.importorskip("pyuff")
 
 from shakerdesign.cli import main  # noqa: E402
 from shakerdesign.core.errors import InputError  # noqa: E402
-from shakerdesign.fe_update.frf import lowpass  # noqa: E402
-from shakerdesign.fe_update.modal_id import segment_spectra  # noqa: E402
+from shakerdesign.fe_update.frf import lowpass, segment_spectra  # noqa: E402
 from shakerdesign.fe_update.testdata import TestRecord, read_tower5_whitenoise  # noqa: E402
 from shakerdesign.fe_update.uff import (  # noqa: E402
     read_uff58,
@@ -45,11 +44,11 @@ def test_uff58_round_trip_of_the_tower_frfs_is_exact_to_the_format_precision(tow
 
 
 def test_identify_from_a_uff_frf_file_finds_the_same_lscf_modes(tower_frf, tmp_path, capsys):
-    from shakerdesign.fe_update.identify import identify_test
+    from shakerdesign.fe_update.identify import IdentifyOptions, identify_test
 
     path = write_uff58_frf(tmp_path / "frf.uff", tower_frf)
-    direct = identify_test(tower_frf, f_range=(0.15, 8.0)).ident
-    via_uff = identify_test(read_uff58(path), f_range=(0.15, 8.0)).ident
+    direct = identify_test(tower_frf, IdentifyOptions(f_range=(0.15, 8.0))).ident
+    via_uff = identify_test(read_uff58(path), IdentifyOptions(f_range=(0.15, 8.0))).ident
     np.testing.assert_allclose(via_uff.natural_freq_hz, direct.natural_freq_hz, rtol=1e-5)
     rc = main(["identify", str(path), "--range", "0.15-8", "--out", str(tmp_path / "o"),
                "--no-figures", "--quiet", "--uff"])
@@ -61,10 +60,10 @@ def test_identified_modes_written_as_uff55_read_back_with_their_frequencies_and_
         tower_frf, tmp_path):
     import pyuff
 
-    from shakerdesign.fe_update.identify import identify_test
+    from shakerdesign.fe_update.identify import IdentifyOptions, identify_test
     from shakerdesign.fe_update.uff import write_uff55_modes
 
-    ident = identify_test(tower_frf, f_range=(0.15, 8.0)).ident
+    ident = identify_test(tower_frf, IdentifyOptions(f_range=(0.15, 8.0))).ident
     sets = pyuff.UFF(str(write_uff55_modes(tmp_path / "modes.uff", ident))).read_sets()
     sets = sets if isinstance(sets, list) else [sets]
     assert [int(s["type"]) for s in sets] == [55] * len(ident.modes)

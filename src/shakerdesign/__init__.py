@@ -18,12 +18,13 @@ The public names, by step of the pipeline (``import shakerdesign as sd``)::
     files        sd.CommandSignal, sd.read_command, sd.write_command, sd.check_command,
                  sd.evaluate_limits
     identify     sd.read_test_data, sd.read_tower5_whitenoise, sd.estimate_frf,
-                 sd.identify_modes, sd.identify_test, sd.save_identification, sd.mac,
+                 sd.identify_modes, sd.identify_test, sd.IdentifyOptions,
+                 sd.save_identification, sd.mac,
                  sd.read_modes_file, sd.checked_update, sd.default_modes,
                  sd.select_modes_subset, sd.baruch_update, sd.update_model,
                  sd.identify_simulated_test, sd.known_modes, sd.plot_identification,
                  sd.plot_fit, sd.plot_mode_shapes, sd.plot_stabilisation, sd.plot_update,
-                 sd.load_actuator, sd.fit_actuator
+                 sd.load_actuator, sd.fit_actuator, sd.ActuatorFitOptions
     closed loop  sd.read_building, sd.play, sd.iterate_files, sd.run_campaign
     devices      sd.load_device, sd.check_calibration, sd.DeviceSimulator, sd.make_controller
     studies      sd.run_robustness, sd.robustness_study, sd.modal_uncertainty, sd.run_sweep,
@@ -81,10 +82,11 @@ _CATALOGUE = {
     "read_test_data": "fe_update.testdata",
     "read_tower5_whitenoise": "fe_update.testdata", "update_model": "fe_update.baruch",
     "estimate_frf": "fe_update.frf",
-    "identify_modes": "fe_update.modal_id", "baruch_update": "fe_update.baruch",
+    "identify_modes": "fe_update.identify", "baruch_update": "fe_update.baruch",
     "load_actuator": "model.actuator", "fit_actuator": "model.actuator",
     "identify_test": "fe_update.identify", "save_identification": "fe_update.identify",
-    "read_modes_file": "fe_update.modes_file", "mac": "fe_update.modal_id",
+    "IdentifyOptions": "fe_update.identify", "ActuatorFitOptions": "model.actuator",
+    "read_modes_file": "fe_update.modes_file", "mac": "fe_update.shapes",
     "checked_update": "fe_update.update", "default_modes": "fe_update.update",
     "select_modes_subset": "fe_update.update",
     "identify_simulated_test": "fe_update.simulated_test",

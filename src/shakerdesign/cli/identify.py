@@ -60,11 +60,12 @@ def _parse_column(text: str) -> tuple[str, tuple]:
 def _identify(args) -> int:
     from shakerdesign.fe_update.identify import (
         IDENTIFY_OUTPUTS,
+        IdentifyOptions,
         identify_test,
         load_test,
         save_identification,
     )
-    from shakerdesign.fe_update.modal_id import parse_band
+    from shakerdesign.fe_update.peaks import parse_band
 
     if args.nperseg < 8:
         raise InputError(f"--nperseg {args.nperseg}: expected at least 8 samples")
@@ -86,10 +87,10 @@ def _identify(args) -> int:
     f_range = parse_band(args.range) if args.range else settings.get("f_range")
     bands = [parse_band(b) for b in args.band] if args.band else None
     out = _check_out(args.out, IDENTIFY_OUTPUTS, args.force)
-    run = identify_test(test, input_name=input_name, outputs=outputs, lowpass_hz=lowpass_hz,
-                        f_range=f_range, nperseg=args.nperseg, method=args.method,
-                        n_bootstrap=args.bootstrap, n_modes=args.n_modes, bands=bands,
-                        progress=not args.quiet)
+    options = IdentifyOptions(input_name=input_name, outputs=outputs, lowpass_hz=lowpass_hz,
+                              f_range=f_range, nperseg=args.nperseg, method=args.method,
+                              n_bootstrap=args.bootstrap, n_modes=args.n_modes, bands=bands)
+    run = identify_test(test, options, progress=not args.quiet)
     out.mkdir(parents=True, exist_ok=True)
     paths = save_identification(run, out, uff=args.uff, figures=not args.no_figures)
     _drop_stale(out, IDENTIFY_OUTPUTS, paths)

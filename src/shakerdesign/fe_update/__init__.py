@@ -1,12 +1,15 @@
 """FE model updating from a forced-vibration (white-noise) test (thesis §3.2.4).
 
 The pipeline: :mod:`.testdata` / :mod:`.uff` (read and scale the record or FRFs) ->
-:mod:`.frf` (H1/H2/coherence) -> :mod:`.modal_id` (identification: the LSCF stabilisation
-diagram of :mod:`.lscf` and :mod:`.polymax`, or peak picking with band fits; shapes from
-residues, Eqs. 3.17-3.18; MAC) -> :mod:`.update` (checked Baruch & Bar-Itzhack stiffness update,
-Eqs. 3.12-3.16, in :mod:`.baruch`). :mod:`.identify` runs a test file end to end;
-:mod:`.simulate` makes tests with known answers; :mod:`.rational` is the Levy /
-Sanathanan-Koerner engine shared with :mod:`shakerdesign.model.actuator`.
+:mod:`.frf` (H1/H2/coherence, the Welch segments, the channel check) -> :mod:`.identify` (the
+method dispatcher and a test file end to end): either the LSCF estimator of :mod:`.lscf` with
+the stabilisation diagram and pole selection of :mod:`.stabilisation`, or peak picking with
+band fits (:mod:`.peaks`); the bootstrap COV (:mod:`.bootstrap`); shapes from residues,
+Eqs. 3.17-3.18, and MAC (:mod:`.shapes`); the results (:mod:`.estimates`) -> :mod:`.update`
+(checked Baruch & Bar-Itzhack stiffness update, Eqs. 3.12-3.16, in :mod:`.baruch`).
+:mod:`.simulated_test` makes tests with known answers; :mod:`.rational` is the one
+rational-fraction fit (Levy / Sanathanan-Koerner), shared with
+:mod:`shakerdesign.model.transfer_function`.
 """
 
 import importlib
@@ -14,9 +17,10 @@ from typing import Any
 
 # name -> submodule; imported on first use, so the CLI can read PRESETS without scipy.signal
 _NAMES = {
-    "FRFEstimate": "frf", "estimate_frf": "frf", "segment_spectra": "modal_id",
-    "identify_modes": "modal_id", "ModalIdentification": "modal_id", "ModeEstimate": "modal_id",
-    "mac": "modal_id", "IdentifyRun": "identify", "identify_test": "identify",
+    "FRFEstimate": "frf", "estimate_frf": "frf", "segment_spectra": "frf",
+    "identify_modes": "identify", "ModalIdentification": "estimates",
+    "ModeEstimate": "estimates", "mac": "shapes", "IdentifyRun": "identify",
+    "IdentifyOptions": "identify", "identify_test": "identify",
     "load_test": "identify", "save_identification": "identify",
     "read_modes_file": "modes_file", "CheckedUpdate": "update", "checked_update": "update",
     "default_modes": "update", "PRESETS": "testdata", "TestRecord": "testdata",

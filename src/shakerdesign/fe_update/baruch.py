@@ -20,7 +20,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from shakerdesign.core.errors import InputError
-from shakerdesign.fe_update.modal_id import mac
+from shakerdesign.fe_update.shapes import mac
 
 __all__ = [
     "orthogonalize_modes",

@@ -16,8 +16,10 @@ from pathlib import Path
 import numpy as np
 
 from shakerdesign.fe_update.baruch import UpdateResult
+from shakerdesign.fe_update.estimates import ModalIdentification
 from shakerdesign.fe_update.frf import FRFEstimate
-from shakerdesign.fe_update.modal_id import ModalIdentification, mac, mode_indicator
+from shakerdesign.fe_update.peaks import mode_indicator
+from shakerdesign.fe_update.shapes import mac
 
 __all__ = ["plot_stabilisation", "plot_fit", "plot_mode_shapes", "plot_identification",
            "plot_update"]

@@ -1,9 +1,23 @@
-"""From a test file to identified modes on disk: the library side of ``shakerdesign identify``.
+"""Modal identification: the method dispatcher, the LSCF method, and a test file end to end.
 
-:func:`load_test` reads a record (text/CSV with a column map, HDF5, a preset layout, or UFF58
-time records / FRFs); :func:`identify_test` low-passes, builds the Welch segment spectra and
-identifies the modes (:func:`.modal_id.identify_modes`); :func:`save_identification` writes
-``modes.json``, ``stabilisation.json``, the figures and, on request, UFF58/55 files.
+:func:`identify_modes` chooses the method: ``"lscf"`` (:func:`identify_modes_lscf`) or
+``"peaks"`` (:func:`.peaks.identify_modes_peaks`). The LSCF method, step by step:
+
+1. channel check (:func:`.frf.check_channels`): a channel whose FRF has no coherence anywhere in
+   the band is *dead* and is left out (reported by name); one with a coherence far below the
+   others' is *noisy* (kept, its weight is already small);
+2. the stabilisation diagram, the automatic selection of its stable poles, the plausibility
+   checks and the LSFD residues (:func:`.stabilisation.select_modes`);
+3. COV of frequency and damping over a bootstrap of the Welch segments, vectorised
+   (:func:`.bootstrap.bootstrap_poles`);
+4. the peak-picking estimate as a cross-check; where the two disagree it is reported, and a
+   resonance the peaks see (with coherence) but no stable pole explains is added, flagged as
+   ``peaks`` only; shapes from the residues (Eqs. 3.17-3.18, :mod:`.shapes`).
+
+From a file: :func:`load_test` reads a record (text/CSV with a column map, HDF5, a preset
+layout, or UFF58 time records / FRFs); :func:`identify_test` low-passes, builds the Welch
+segment spectra and identifies the modes; :func:`save_identification` writes ``modes.json``,
+``stabilisation.json``, the figures and, on request, UFF58/55 files.
 
 The column map of a DAQ CSV: one ``NAME:INDEX[:SCALE[:UNIT]]`` per channel (``INDEX`` 0-based,
 ``SCALE`` the factor from the stored value, e.g. volts, to ``UNIT`` in SI), e.g. ``hmd:1:9.8:
@@ -13,27 +27,345 @@ m/s^2``; see :func:`.testdata.read_test_data`.
 from __future__ import annotations
 
 import json
-import os
 import sys
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from shakerdesign.core.errors import InputError
-from shakerdesign.fe_update.frf import FRFEstimate, lowpass
-from shakerdesign.fe_update.modal_id import (
-    ModalIdentification,
+from shakerdesign.export.atomic import write_text_atomic
+from shakerdesign.fe_update.bootstrap import bootstrap_poles, cov_of_found
+from shakerdesign.fe_update.estimates import ModalIdentification, ModeEstimate
+from shakerdesign.fe_update.frf import (
+    FRFEstimate,
     SegmentSpectra,
-    identify_modes,
+    check_channels,
+    lowpass,
     segment_spectra,
+    subset_outputs,
 )
+from shakerdesign.fe_update.lscf import LSFDFit, frf_weights, lsfd_residues
+from shakerdesign.fe_update.peaks import PeakPicking, identify_modes_peaks
+from shakerdesign.fe_update.shapes import mode_complexity, mode_shape_from_residues
+from shakerdesign.fe_update.stabilisation import Candidate, LSCFSettings, pole_from, select_modes
 from shakerdesign.fe_update.testdata import PRESETS, TestRecord, read_test_data
 
-__all__ = ["PRESET_SETTINGS", "IDENTIFY_OUTPUTS", "IdentifyRun", "load_test", "identify_test",
+__all__ = ["identify_modes", "identify_modes_lscf", "PRESET_SETTINGS", "IDENTIFY_OUTPUTS",
+           "IdentifyRun", "IdentifyOptions", "load_test", "identify_test",
            "save_identification"]
+
+
+def identify_modes(
+    spectra: SegmentSpectra | FRFEstimate,
+    *,
+    method: str = "lscf",
+    n_modes: int | None = None,
+    bands: Sequence[tuple[float, float]] | None = None,
+    f_range: tuple[float, float] = (0.15, 8.0),
+    n_bootstrap: int = 50,
+    seed: int = 0,
+    dofs: Sequence | None = None,
+    progress: bool = False,
+    **options,
+) -> ModalIdentification:
+    """Identify natural frequencies, damping ratios and mode shapes from measured FRFs.
+
+    Parameters
+    ----------
+    spectra : SegmentSpectra or FRFEstimate
+        Segment spectra (enables the bootstrap COV) or an already averaged FRF.
+    method : {"lscf", "peaks"}
+        ``"lscf"`` (default): the stabilisation-diagram method (:func:`identify_modes_lscf`)
+        with the peak picking as a cross-check; ``"peaks"``: peak picking with band fits
+        alone (:func:`.peaks.identify_modes_peaks`; with ``bands`` always this one).
+    n_modes : int, optional
+        Most modes to keep (default: one per live output).
+    bands : list of (f1, f2), optional
+        One mode per band (Hz), peak-picking method.
+    f_range : (f1, f2)
+        Band searched, Hz (the thesis used 0.15-8 Hz).
+    n_bootstrap : int
+        Bootstrap resamples of the segments for the COV (0 to skip).
+    seed : int
+        Seed of the bootstrap.
+    dofs : sequence, optional
+        Floor label of every output.
+    progress : bool
+        Progress lines on stderr.
+    **options
+        ``settings`` (:class:`.stabilisation.LSCFSettings`) for ``"lscf"``; ``half_width``,
+        ``fit`` and ``solver`` (:class:`.peaks.PeakPicking`) for ``"peaks"``.
+
+    Returns
+    -------
+    ModalIdentification
+
+    Notes
+    -----
+    The front door of the identification: the one function of :mod:`shakerdesign.fe_update`
+    with more than eight parameters, every one of them documented here.
+
+    Examples
+    --------
+    Two modes (1 and 2.5 Hz, 2 % damping) of noise-free FRFs, by peak picking:
+
+    >>> import numpy as np
+    >>> from shakerdesign.fe_update.frf import FRFEstimate
+    >>> from shakerdesign.fe_update.identify import identify_modes
+    >>> f = np.linspace(0.0, 5.0, 501)
+    >>> s = 2j * np.pi * f
+    >>> modes = [(2 * np.pi * fn, np.array([1.0, sign])) for fn, sign in ((1.0, 1), (2.5, -1))]
+    >>> h = sum(np.outer(phi, s**2 / (s**2 + 0.04 * wn * s + wn**2)) for wn, phi in modes)
+    >>> frf = FRFEstimate(freq=f, h1=h, h2=h, coherence=np.ones(h.shape), nperseg=1000,
+    ...                   n_averages=10, output_names=["floor1", "floor2"])
+    >>> ident = identify_modes(frf, method="peaks", f_range=(0.5, 4.0))
+    >>> ident.natural_freq_hz.round(3), ident.damping_ratio.round(3)
+    (array([1. , 2.5]), array([0.02, 0.02]))
+    >>> ident.mode_shapes.round(3)
+    array([[ 1.,  1.],
+           [ 1., -1.]])
+    """
+    if method == "peaks" or bands:
+        picking = PeakPicking(n_modes=n_modes, bands=bands, f_range=f_range, **options)
+        return identify_modes_peaks(spectra, picking, n_bootstrap=n_bootstrap, seed=seed,
+                                    dofs=dofs)
+    if method != "lscf":
+        raise InputError(f"identification method {method!r}; expected 'lscf' or 'peaks'")
+    return identify_modes_lscf(spectra, n_modes=n_modes, f_range=f_range,
+                               n_bootstrap=n_bootstrap, seed=seed, dofs=dofs,
+                               progress=progress, **options)
+
+
+
+def identify_modes_lscf(
+    spectra: SegmentSpectra | FRFEstimate,
+    *,
+    n_modes: int | None = None,
+    f_range: tuple[float, float] = (0.15, 8.0),
+    n_bootstrap: int = 50,
+    seed: int = 0,
+    dofs: Sequence | None = None,
+    progress: bool = False,
+    settings: LSCFSettings | None = None,
+) -> ModalIdentification:
+    """Identify modes by LSCF with automatic selection, checks and the peaks cross-check.
+
+    Parameters
+    ----------
+    spectra : SegmentSpectra or FRFEstimate
+        Segment spectra (the bootstrap COV needs them) or an averaged FRF.
+    n_modes : int, optional
+        Most modes to keep (default one per output, dead ones included: a 5-floor
+        building has 5 modes whether or not every floor was recorded).
+    f_range : (f1, f2)
+        Band of the fit, Hz.
+    n_bootstrap : int
+        Bootstrap resamples of the Welch segments for the COV (0 to skip).
+    seed : int
+        Bootstrap seed.
+    dofs : sequence, optional
+        Floor label of every output (default 1..n).
+    progress : bool
+        Progress lines on stderr.
+    settings : LSCFSettings, optional
+        Orders, tolerances and plausibility bounds.
+
+    Returns
+    -------
+    ModalIdentification
+        Modes in increasing frequency, with ``diagram``, ``fit`` (LSFD over the band),
+        ``channels``, ``rejected`` candidates, ``cross_check`` notes and ``warnings``.
+    """
+    t0 = time.perf_counter()
+    segs = spectra if isinstance(spectra, SegmentSpectra) else None
+    frf_all = segs.frf() if segs is not None else spectra
+    if segs is None:
+        n_bootstrap = 0
+    n_out = frf_all.h1.shape[0]
+    dofs_all = list(dofs) if dofs is not None else list(range(1, n_out + 1))
+    if len(dofs_all) != n_out:
+        raise InputError(f"identify: {len(dofs_all)} DOF labels for {n_out} outputs")
+    df = frf_all.df
+    lo = max(float(f_range[0]), 2 * df)
+    hi = min(float(f_range[1]), float(frf_all.freq[-1]))
+    if not lo < hi:
+        raise InputError(f"identify: frequency range {f_range} Hz is empty at df = {df:.4g} Hz")
+    band = (lo, hi)
+    power = None
+    if segs is not None:
+        sel = frf_all.band(*band)
+        power = np.mean(np.abs(segs.y[:, :, sel]) ** 2, axis=(0, 2))
+    channels = check_channels(frf_all, band, power=power)
+    warnings = []
+    keep = np.array([ch.status != "dead" for ch in channels])
+    for ch in channels:
+        if ch.status == "dead":
+            warnings.append(f"channel {ch.name} is dead ({ch.why}); left out of the fit")
+        elif ch.status == "noisy":
+            warnings.append(f"channel {ch.name} is noisy ({ch.why}); kept with its low weight")
+    if np.count_nonzero(keep) == 0:
+        raise InputError("identify: every output channel is dead (no coherence with the input)")
+    frf = subset_outputs(frf_all, keep)
+    dofs_live = [d for d, k in zip(dofs_all, keep, strict=True) if k]
+    settings = settings or LSCFSettings()
+    if settings.max_modes is None or n_modes is not None:
+        settings = replace(settings, max_modes=n_modes or n_out)
+    final, rejected, diagram, fit = select_modes(frf, band, settings, progress=progress)
+    # Cross-check: peak picking with band fits, one peak per selected mode (or output).
+    n_pk = max(len(final), settings.max_modes or 0)
+    try:
+        peaks = identify_modes_peaks(frf, PeakPicking(n_modes=n_pk, f_range=band),
+                                     n_bootstrap=0, dofs=dofs_live)
+        peak_modes = list(peaks.modes)
+    except InputError as exc:
+        peak_modes = []
+        warnings.append(f"peak-picking cross-check failed: {exc}")
+    cross, added = _cross_check(final, peak_modes, frf, df, settings)
+    if added and segs is not None and n_bootstrap > 0:
+        if progress:
+            print(f"identify: bootstrap of the peaks for {len(added)} mode(s) without a stable "
+                  "pole", file=sys.stderr)
+        # The COV of the modes the peaks supply: the peaks' own bootstrap, those modes only.
+        seg_live = SegmentSpectra(freq=segs.freq, x=segs.x, y=segs.y[:, keep], fs=segs.fs,
+                                  nperseg=segs.nperseg, input_name=segs.input_name,
+                                  output_names=list(frf.output_names))
+        boot = identify_modes_peaks(seg_live, PeakPicking(n_modes=n_pk, f_range=band),
+                                    n_bootstrap=n_bootstrap, seed=seed, dofs=dofs_live,
+                                    bootstrap_modes=[j for j, _, _ in added])
+        for k, (j, p, vis) in enumerate(added):
+            q = boot.modes[j] if j < len(boot.modes) else p
+            added[k] = (j, q, vis)
+    if added:
+        # One LSFD over the band with every kept pole, so that the fitted model and all the
+        # shapes come from the same fit.
+        sel = frf.band(*band) & (frf.freq > 0)
+        poles = [c.pole for c in final] + [pole_from(p.natural_freq_hz, p.damping_ratio)
+                                           for _, p, _ in added]
+        fit = lsfd_residues(frf.freq[sel], frf.h1[:, sel],
+                            frf_weights(np.nan_to_num(frf.coherence[:, sel]), frf.h1[:, sel],
+                                        frf.n_averages), np.array(poles))
+    if not final:
+        warnings.append("no pole of the stabilisation diagram is stable over enough orders: "
+                        "check that the input channel is the excitation and the outputs "
+                        "respond to it; any modes listed come from the peaks alone")
+    t1 = time.perf_counter()
+    samples = None
+    if final and n_bootstrap > 0 and segs is not None:
+        samples = bootstrap_poles(segs, band, final, n_bootstrap, seed, settings, keep=keep)
+        if progress:
+            print(f"identify: bootstrap of {n_bootstrap} resamples of {segs.n_segments} "
+                  f"segments ({time.perf_counter() - t1:.2f} s)", file=sys.stderr)
+    modes = []
+    for k, c in enumerate(final):
+        assert fit is not None
+        res = fit.residues[:, k]
+        fcov, zcov = cov_of_found(samples[:, k]) if samples is not None else (np.nan, np.nan)
+        pk = next((p for p in peak_modes
+                   if abs(p.natural_freq_hz - c.freq_hz) <= 0.03 * c.freq_hz), None)
+        modes.append(ModeEstimate(
+            natural_freq_hz=c.freq_hz, damping_ratio=c.damping_ratio,
+            mode_shape=mode_shape_from_residues(res), band_hz=band,
+            peak_freq_hz=pk.peak_freq_hz if pk else float("nan"),
+            halfpower_freq_hz=pk.halfpower_freq_hz if pk else float("nan"),
+            halfpower_damping_ratio=pk.halfpower_damping_ratio if pk else float("nan"),
+            freq_cov=fcov, damping_cov=zcov, fit_residual=_residual(frf, band, fit),
+            complexity=mode_complexity(res), method="lscf", fit_band_hz=band,
+            n_stable=c.n_stable, coherence=c.coherence,
+        ))
+    for k, (_, p, vis) in enumerate(added, start=len(final)):
+        p.flags = ["peaks only: no stable LSCF pole"]
+        p.coherence = vis
+        if fit is not None:
+            p.mode_shape = mode_shape_from_residues(fit.residues[:, k])
+            p.complexity = mode_complexity(fit.residues[:, k])
+            p.fit_residual = _residual(frf, band, fit)
+        modes.append(p)
+    modes.sort(key=lambda m: m.natural_freq_hz)
+    if progress:
+        print(f"identify: {len(modes)} modes ({len(added)} from the peaks), "
+              f"{len(rejected)} pole groups rejected, {time.perf_counter() - t0:.2f} s",
+              file=sys.stderr)
+    return ModalIdentification(
+        modes=modes, dofs=dofs_live, output_names=list(frf.output_names),
+        input_name=frf.input_name, nperseg=frf.nperseg, n_averages=frf.n_averages,
+        n_bootstrap=int(n_bootstrap), method="lscf", band_hz=band, channels=channels,
+        rejected=rejected, cross_check=cross, warnings=warnings, diagram=diagram, fit=fit,
+    )
+
+
+
+def _cross_check(final: Sequence[Candidate], peak_modes: Sequence[ModeEstimate],
+                 frf: FRFEstimate, df: float, settings: LSCFSettings
+                 ) -> tuple[list[str], list[tuple[int, Any, float]]]:
+    """Compare the selected poles with the peaks; a coherent, plausible peak no stable pole
+    explains is added (within the mode limit). Returns the notes and the added peaks
+    ``(index among the peaks, mode, coherence)``."""
+    cross: list[str] = []
+    matched: set[int] = set()
+    for c in final:
+        bw = _half_power_band(c.freq_hz, c.damping_ratio, df)
+        close = [(abs(p.natural_freq_hz - c.freq_hz), j) for j, p in enumerate(peak_modes)
+                 if abs(p.natural_freq_hz - c.freq_hz) <= max(3 * bw, 0.03 * c.freq_hz)]
+        if not close:
+            cross.append(f"{c.freq_hz:.4f} Hz: no peak of the composite FRF near this pole")
+            continue
+        j = min(close)[1]
+        matched.add(j)
+        p = peak_modes[j]
+        dfr = (p.natural_freq_hz - c.freq_hz) / c.freq_hz
+        dz = (p.damping_ratio - c.damping_ratio) / c.damping_ratio
+        if abs(dfr) > 0.01 or not abs(dz) <= 0.5:
+            cross.append(f"{c.freq_hz:.4f} Hz: peaks give {p.natural_freq_hz:.4f} Hz "
+                         f"({100 * dfr:+.1f} %), damping {100 * p.damping_ratio:.2f} % vs "
+                         f"{100 * c.damping_ratio:.2f} %")
+    coh = np.nan_to_num(frf.coherence)
+    added: list[tuple[int, Any, float]] = []
+    for j, p in enumerate(peak_modes):
+        if j in matched:
+            continue
+        near = np.abs(frf.freq - p.natural_freq_hz) <= _half_power_band(
+            p.natural_freq_hz, max(p.damping_ratio, 0.0), df)
+        vis = float(np.max(np.mean(coh[:, near], axis=1))) if near.any() else 0.0
+        # Physical: positive damping below the bound, and a half-power band the frequency
+        # resolution can see (a narrower "resonance" is a noise spike or a harmonic).
+        plausible = (0 < p.damping_ratio < settings.max_damping
+                     and 2 * p.damping_ratio * p.natural_freq_hz >= df)
+        if vis >= settings.min_coherence and plausible and (
+                settings.max_modes is None or len(final) + len(added) < settings.max_modes):
+            added.append((j, p, vis))
+            cross.append(f"{p.natural_freq_hz:.4f} Hz: a resonance of the peaks (coherence "
+                         f"{vis:.2f}) with no stable LSCF pole; kept from the peaks, flagged")
+        else:
+            why = f"coherence {vis:.2f}" if vis < settings.min_coherence else (
+                f"damping {100 * p.damping_ratio:.2f} %, half-power band "
+                f"{2 * p.damping_ratio * p.natural_freq_hz:.3g} Hz at df {df:.3g} Hz"
+                if not plausible else "mode limit")
+            cross.append(f"{p.natural_freq_hz:.4f} Hz: a peak with no stable LSCF pole, "
+                         f"not kept ({why})")
+    return cross, added
+
+
+
+def _half_power_band(f: float, zeta: float, df: float) -> float:
+    return max(2.0 * zeta * f, df)
+
+
+
+def _residual(frf: FRFEstimate, band, fit: LSFDFit | None) -> float:
+    """Coherence-weighted relative RMS misfit of the LSFD model over the band."""
+    if fit is None:
+        return float("nan")
+    sel = frf.band(*band) & (frf.freq > 0)
+    h = frf.h1[:, sel]
+    w = np.nan_to_num(frf.coherence[:, sel])
+    err = np.abs(h - fit.evaluate(frf.freq[sel])) ** 2
+    return float(np.sqrt(np.sum(w * err) / max(np.sum(w * np.abs(h) ** 2), 1e-300)))
+
+
 
 # Defaults of the tower preset: HMD absolute acceleration in, floor accelerations out
 # (Fig. 3.20), low-passed at 8 Hz, modes searched between 0.15 and 8 Hz.
@@ -86,7 +418,7 @@ def load_test(path, *, preset: str | None = None, fs: float | None = None,
         return read_uff58(path_s), {}
     if preset:
         if preset not in PRESETS:
-            raise InputError(f"--preset {preset!r}; expected one of {', '.join(PRESETS)}")
+            raise InputError(f"`preset` {preset!r}; expected one of {', '.join(PRESETS)}")
         return PRESETS[preset](path_s), dict(PRESET_SETTINGS.get(preset, {}))
     if not columns:
         raise InputError(f"{path_s}: give a preset, or the sampling rate and one column per "
@@ -123,30 +455,16 @@ def _dofs(names: Sequence[str]) -> list[int]:
     return out
 
 
-def identify_test(
-    test: TestRecord | FRFEstimate,
-    *,
-    input_name: str | None = None,
-    outputs: Sequence[str] | None = None,
-    lowpass_hz: float | None = None,
-    f_range: tuple[float, float] | None = None,
-    nperseg: int = 8192,
-    method: str = "lscf",
-    n_bootstrap: int = 50,
-    n_modes: int | None = None,
-    bands: Sequence[tuple[float, float]] | None = None,
-    seed: int = 0,
-    progress: bool = False,
-    settings=None,
-) -> IdentifyRun:
-    """Identify the modes of one test (see the module docstring).
+@dataclass(frozen=True)
+class IdentifyOptions:
+    """How :func:`identify_test` turns a test into modes.
 
-    Parameters
+    Attributes
     ----------
-    test : TestRecord or FRFEstimate
-        A time record (input and output channels) or measured FRFs (no bootstrap then).
-    input_name, outputs : str, sequence of str
-        The input channel and the output channels in DOF order (records only).
+    input_name : str, optional
+        The input channel (records only).
+    outputs : sequence of str, optional
+        The output channels in DOF order (records only).
     lowpass_hz : float, optional
         Zero-phase low-pass of every channel first, Hz.
     f_range : (f1, f2), optional
@@ -154,24 +472,81 @@ def identify_test(
     nperseg : int
         Welch segment length, samples.
     method : {"lscf", "peaks"}
-        Identification method (:func:`.modal_id.identify_modes`).
+        Identification method (:func:`identify_modes`).
     n_bootstrap : int
         Bootstrap resamples for the COV.
     n_modes : int, optional
         Most modes to keep.
-    bands : list of (f1, f2), optional
+    bands : sequence of (f1, f2), optional
         One mode per band (peaks method).
     seed : int
         Bootstrap seed.
-    progress : bool
-        Progress lines on stderr.
     settings : LSCFSettings, optional
         LSCF orders, tolerances and plausibility bounds.
+
+    Examples
+    --------
+    >>> from shakerdesign.fe_update.identify import IdentifyOptions
+    >>> IdentifyOptions(input_name="hmd", outputs=("floor1", "floor2"), lowpass_hz=8.0).nperseg
+    8192
+    """
+
+    input_name: str | None = None
+    outputs: Sequence[str] | None = None
+    lowpass_hz: float | None = None
+    f_range: tuple[float, float] | None = None
+    nperseg: int = 8192
+    method: str = "lscf"
+    n_bootstrap: int = 50
+    n_modes: int | None = None
+    bands: Sequence[tuple[float, float]] | None = None
+    seed: int = 0
+    settings: LSCFSettings | None = None
+
+
+def identify_test(
+    test: TestRecord | FRFEstimate,
+    options: IdentifyOptions | None = None,
+    *,
+    progress: bool = False,
+) -> IdentifyRun:
+    """Identify the modes of one test (see the module docstring).
+
+    Parameters
+    ----------
+    test : TestRecord or FRFEstimate
+        A time record (input and output channels) or measured FRFs (no bootstrap then).
+    options : IdentifyOptions, optional
+        Channels, low-pass, band, segments, method and bootstrap (default
+        :class:`IdentifyOptions`).
+    progress : bool
+        Progress lines on stderr.
 
     Returns
     -------
     IdentifyRun
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from scipy import signal
+    >>> from shakerdesign.fe_update.identify import IdentifyOptions, identify_test
+    >>> from shakerdesign.fe_update.testdata import TestRecord
+    >>> fs, rng = 20.0, np.random.default_rng(0)
+    >>> u = rng.standard_normal(8192)
+    >>> b, a = signal.iirpeak(1.0, 20.0, fs=fs)  # a resonance at 1 Hz
+    >>> rec = TestRecord(data=np.vstack([u, signal.lfilter(b, a, u)]), fs=fs,
+    ...                  channels=["hmd", "floor1"], units=["m/s^2"] * 2, source={})
+    >>> opts = IdentifyOptions(input_name="hmd", outputs=["floor1"], f_range=(0.3, 3.0),
+    ...                        nperseg=1024, method="peaks", n_bootstrap=0)
+    >>> run = identify_test(rec, opts)
+    >>> [round(float(f), 2) for f in run.ident.natural_freq_hz]
+    [1.0]
     """
+    o = options or IdentifyOptions()
+    input_name, outputs, lowpass_hz, f_range = o.input_name, o.outputs, o.lowpass_hz, o.f_range
+    nperseg, method, n_bootstrap, n_modes = o.nperseg, o.method, o.n_bootstrap, o.n_modes
+    bands, seed, settings = o.bands, o.seed, o.settings
     t0 = time.perf_counter()
     opts = {"settings": settings} if settings is not None and method == "lscf" else {}
     if isinstance(test, FRFEstimate):
@@ -201,23 +576,18 @@ def identify_test(
                        source=test.to_dict()["source"], seconds=time.perf_counter() - t0)
 
 
-def _write_text(path: Path, text: str) -> Path:
-    tmp = path.with_name(path.name + ".part")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-    return path
-
-
 def save_identification(run: IdentifyRun, out: Path, *, uff: bool = False,
                         figures: bool = True) -> list[Path]:
     """Write ``modes.json`` (+ ``stabilisation.json``), the figures and the UFF files."""
     from shakerdesign.fe_update import figures as fig
 
     ident = run.ident
-    paths = [_write_text(out / "modes.json", json.dumps(run.to_dict(), indent=2) + "\n")]
+    paths = [write_text_atomic(out / "modes.json", json.dumps(run.to_dict(), indent=2) + "\n",
+                               force=True)]
     if ident.diagram is not None:
-        paths.append(_write_text(out / "stabilisation.json",
-                                 json.dumps(ident.diagram.to_dict(), indent=1) + "\n"))
+        paths.append(write_text_atomic(out / "stabilisation.json",
+                                       json.dumps(ident.diagram.to_dict(), indent=1) + "\n",
+                                       force=True))
     if figures:
         source = run.spectra if run.spectra is not None else run.frf
         paths.append(fig.plot_identification(source, ident, out / "frf_coherence.png"))

@@ -13,9 +13,9 @@ equations"), leaving one small real system per model order,
 
 with R_o = Re(X_o^H X_o), S_o = Re(X_o^H Y_o), T_o = Re(Y_o^H Y_o), X_o the weighted basis and
 Y_o = -H_o X_o. The matrices of every lower order are the leading blocks of the highest order's,
-so one pass over the data serves the whole stabilisation diagram. A z-domain pole z_r gives the
-continuous pole lambda_r = ln(z_r) / dt, the natural frequency |lambda_r| / (2 pi) and the
-damping ratio -Re(lambda_r) / |lambda_r|.
+so one pass over the data serves the whole stabilisation diagram (:mod:`.stabilisation`). A
+z-domain pole z_r gives the continuous pole lambda_r = ln(z_r) / dt, the natural frequency
+|lambda_r| / (2 pi) and the damping ratio -Re(lambda_r) / |lambda_r|.
 
 Weights: w_ok = 1 / sigma(H_ok) with the random error of H1 estimated from the coherence
 (sigma^2 = (1 - gamma^2) / (2 n_avg gamma^2) |H|^2, Bendat & Piersol), so noisy bins and channels
@@ -32,8 +32,7 @@ the selected poles fixed, plus lower and upper residual terms for the modes outs
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -41,10 +40,9 @@ from shakerdesign.core.errors import InputError
 
 __all__ = [
     "frf_weights",
+    "pole_freq_damping",
     "LSCFNormalEquations",
     "lscf_normal_equations",
-    "StabilisationDiagram",
-    "stabilisation_diagram",
     "lsfd_residues",
     "LSFDFit",
 ]
@@ -64,7 +62,8 @@ def frf_weights(coherence: np.ndarray, h: np.ndarray, n_averages: int,
     return np.where(np.isfinite(w) & (mag > 0), w, 0.0)
 
 
-def _pole_props(lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def pole_freq_damping(lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Natural frequency |lambda| / (2 pi) (Hz) and damping ratio -Re(lambda) / |lambda|."""
     wn = np.abs(lam)
     with np.errstate(divide="ignore", invalid="ignore"):
         zeta = np.where(wn > 0, -lam.real / wn, np.nan)
@@ -150,147 +149,6 @@ def lscf_normal_equations(freq_hz: np.ndarray, h: np.ndarray, weight: np.ndarray
     idx = k[None, :] - k[:, None] + max_order  # lag j - i at [i, j]
     return LSCFNormalEquations(r=c_r[..., idx].real, s=c_s[..., idx].real,
                                t=c_t[..., idx].real, dt=float(dt), max_order=int(max_order))
-
-
-@dataclass
-class StabilisationDiagram:
-    """Poles of every model order with their stability labels.
-
-    For each order, ``freq_hz``, ``damping_ratio``, ``shapes`` (complex, n_out per pole) and
-    ``label`` (``"o"`` new, ``"f"`` stable frequency, ``"d"`` frequency and damping, ``"v"``
-    frequency and shape, ``"s"`` all three), compared with the previous order.
-    """
-
-    orders: list[int]
-    freq_hz: list[np.ndarray]
-    damping_ratio: list[np.ndarray]
-    shapes: list[np.ndarray]
-    label: list[list[str]]
-    band_hz: tuple[float, float]
-    tol_freq: float
-    tol_damping: float
-    tol_mac: float
-    poles: list[np.ndarray] = field(default_factory=list)
-
-    def stable_points(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(order, frequency Hz, damping ratio, index within its order) of every "s" pole."""
-        out_n, out_f, out_z, out_i = [], [], [], []
-        for n, f, z, lab in zip(self.orders, self.freq_hz, self.damping_ratio, self.label,
-                                strict=True):
-            for i, code in enumerate(lab):
-                if code == "s":
-                    out_n.append(n)
-                    out_f.append(f[i])
-                    out_z.append(z[i])
-                    out_i.append(i)
-        return (np.array(out_n, dtype=int), np.array(out_f), np.array(out_z),
-                np.array(out_i, dtype=int))
-
-    def to_dict(self) -> dict:
-        return {
-            "orders": list(self.orders),
-            "band_hz": list(self.band_hz),
-            "tolerances": {"freq_rel": self.tol_freq, "damping_rel": self.tol_damping,
-                           "mac_min": self.tol_mac},
-            "poles": [
-                {"order": n, "freq_hz": f.tolist(), "damping_ratio": z.tolist(), "label": lab}
-                for n, f, z, lab in zip(self.orders, self.freq_hz, self.damping_ratio,
-                                        self.label, strict=True)
-            ],
-        }
-
-
-def _mac_vec(a: np.ndarray, b: np.ndarray) -> float:
-    num = abs(np.vdot(a, b)) ** 2
-    den = np.real(np.vdot(a, a) * np.vdot(b, b))
-    return float(num / den) if den > 0 else 0.0
-
-
-def physical_poles(lam: np.ndarray, band_hz: tuple[float, float], max_damping: float):
-    """Indices of the upper-half-plane, stable, under-damped poles inside ``band_hz``."""
-    f, z = _pole_props(lam)
-    ok = (lam.imag > 0) & (lam.real < 0) & (z < max_damping)
-    ok &= (f >= band_hz[0]) & (f <= band_hz[1]) & np.isfinite(f)
-    return np.flatnonzero(ok)
-
-
-def stabilisation_diagram(
-    freq_hz: np.ndarray,
-    h: np.ndarray,
-    weight: np.ndarray,
-    *,
-    orders: Sequence[int],
-    band_hz: tuple[float, float] | None = None,
-    tol_freq: float = 0.01,
-    tol_damping: float = 0.05,
-    tol_mac: float = 0.98,
-    max_damping: float = 0.2,
-    equations: LSCFNormalEquations | None = None,
-) -> StabilisationDiagram:
-    """LSCF poles for every order in ``orders`` and their stability labels.
-
-    Parameters
-    ----------
-    freq_hz : ndarray (n_f,)
-        Frequencies of the fitted band, Hz.
-    h : ndarray, complex (n_out, n_f)
-        Measured FRFs.
-    weight : ndarray (n_out, n_f)
-        Non-negative weights (see :func:`frf_weights`).
-    orders : sequence of int
-        Model orders (degree of the common denominator), increasing.
-    band_hz : (f_lo, f_hi), optional
-        Keep poles in this band (default the data's band).
-    tol_freq, tol_damping : float
-        Relative change allowed between consecutive orders for a pole to be stable in
-        frequency (default 1 %) and in damping (default 5 %).
-    tol_mac : float
-        Minimum MAC of the pole's residue vector with the previous order's (default 0.98).
-    max_damping : float
-        Poles with a larger damping ratio are not drawn (default 20 %).
-    equations : LSCFNormalEquations, optional
-        Precomputed normal equations (of at least ``max(orders)``).
-
-    Returns
-    -------
-    StabilisationDiagram
-    """
-    orders = sorted(int(n) for n in orders)
-    freq = np.asarray(freq_hz, dtype=float)
-    band = (float(freq.min()), float(freq.max())) if band_hz is None else band_hz
-    eq = equations or lscf_normal_equations(freq, h, weight, max(orders))
-    out_f, out_z, out_v, out_l, out_p = [], [], [], [], []
-    prev = None
-    for n in orders:
-        lam, beta, alpha = eq.solve(n)
-        keep = physical_poles(lam, band, max_damping)
-        lam = lam[keep]
-        f, z = _pole_props(lam)
-        order_idx = np.argsort(f)
-        lam, f, z = lam[order_idx], f[order_idx], z[order_idx]
-        zr = np.exp(lam * eq.dt)
-        dalpha = np.polyval(np.polyder(alpha[::-1]), zr)
-        shapes = np.array([np.polyval(b[::-1], zr) for b in beta]).T / dalpha[:, None]
-        labels = []
-        for i in range(lam.size):
-            code = "o"
-            if prev is not None and prev[0].size:
-                j = int(np.argmin(np.abs(prev[0] - f[i])))
-                if abs(prev[0][j] - f[i]) <= tol_freq * f[i]:
-                    stable_z = abs(prev[1][j] - z[i]) <= tol_damping * z[i]
-                    stable_v = _mac_vec(prev[2][j], shapes[i]) >= tol_mac
-                    code = "s" if stable_z and stable_v else "d" if stable_z else (
-                        "v" if stable_v else "f")
-            labels.append(code)
-        out_f.append(f)
-        out_z.append(z)
-        out_v.append(shapes)
-        out_l.append(labels)
-        out_p.append(lam)
-        prev = (f, z, shapes)
-    return StabilisationDiagram(orders=orders, freq_hz=out_f, damping_ratio=out_z,
-                                shapes=out_v, label=out_l, band_hz=band, tol_freq=tol_freq,
-                                tol_damping=tol_damping, tol_mac=tol_mac, poles=out_p)
 
 
 @dataclass

@@ -19,7 +19,8 @@ from shakerdesign.core.errors import InputError
 from shakerdesign.fe_update.testdata import TestRecord
 from shakerdesign.model.building import BuildingModel
 
-__all__ = ["KnownModes", "known_modes", "simulate_whitenoise_test"]
+__all__ = ["KnownModes", "known_modes", "WhiteNoiseTest", "simulate_whitenoise_test",
+           "identify_simulated_test"]
 
 
 @dataclass
@@ -47,26 +48,12 @@ def known_modes(model: BuildingModel) -> KnownModes:
     return KnownModes(np.abs(lam) / (2 * np.pi), -lam.real / np.abs(lam))
 
 
-def simulate_whitenoise_test(
-    model: BuildingModel,
-    *,
-    hmd_mass_kg: float = 1500.0,
-    hmd_floor: int = 5,
-    duration_s: float = 409.6,
-    fs: float = 100.0,
-    band_hz: tuple[float, float] = (0.1, 10.0),
-    accel_rms: float = 0.5,
-    noise: float = 0.05,
-    seed: int = 0,
-    dead: Sequence[str] = (),
-    noisy: Mapping[str, float] | None = None,
-) -> TestRecord:
-    """A white-noise test through the HMD on ``model``, recorded like ``whitenoise_01``.
+@dataclass(frozen=True)
+class WhiteNoiseTest:
+    """The exciter and the recording of a simulated white-noise test (defaults: the tower's).
 
-    Parameters
+    Attributes
     ----------
-    model : BuildingModel
-        The test building (with damping).
     hmd_mass_kg, hmd_floor : float, int
         The HMD's moving mass (kg) and its floor.
     duration_s, fs : float
@@ -77,6 +64,34 @@ def simulate_whitenoise_test(
         RMS of the HMD acceleration, m/s^2.
     noise : float
         Sensor noise of every channel as a share of its RMS (0.05 = 5 %).
+    """
+
+    hmd_mass_kg: float = 1500.0
+    hmd_floor: int = 5
+    duration_s: float = 409.6
+    fs: float = 100.0
+    band_hz: tuple[float, float] = (0.1, 10.0)
+    accel_rms: float = 0.5
+    noise: float = 0.05
+
+
+def simulate_whitenoise_test(
+    model: BuildingModel,
+    test: WhiteNoiseTest | None = None,
+    *,
+    seed: int = 0,
+    dead: Sequence[str] = (),
+    noisy: Mapping[str, float] | None = None,
+) -> TestRecord:
+    """A white-noise test through the HMD on ``model``, recorded like ``whitenoise_01``.
+
+    Parameters
+    ----------
+    model : BuildingModel
+        The test building (with damping).
+    test : WhiteNoiseTest, optional
+        The HMD, the excitation, the record length and rate, the sensor noise (default the
+        tower's test, :class:`WhiteNoiseTest`).
     seed : int
         Seed of the excitation and the noise.
     dead : sequence of str
@@ -92,6 +107,9 @@ def simulate_whitenoise_test(
     """
     from shakerdesign.model.exciters import HMD
 
+    t = test or WhiteNoiseTest()
+    hmd_mass_kg, hmd_floor, duration_s, fs = t.hmd_mass_kg, t.hmd_floor, t.duration_s, t.fs
+    band_hz, accel_rms, noise = t.band_hz, t.accel_rms, t.noise
     n = int(round(duration_s * fs))
     if n < 16:
         raise InputError(f"simulated test: {duration_s} s at {fs} Hz is too short")
@@ -170,20 +188,22 @@ def identify_simulated_test(model: BuildingModel, seed: int, *, dead: Sequence[s
     match_tol : float
         Relative frequency distance within which an identified mode is a known one.
     **identify_kw
-        Passed to :func:`.identify.identify_test` (e.g. ``method="peaks"``).
+        Fields of :class:`.identify.IdentifyOptions` (e.g. ``method="peaks"``).
 
     Returns
     -------
     SimulatedTestResult
     """
-    from shakerdesign.fe_update.identify import PRESET_SETTINGS, identify_test
+    from shakerdesign.fe_update.identify import PRESET_SETTINGS, IdentifyOptions, identify_test
 
     rec = simulate_whitenoise_test(model, seed=seed, dead=dead, noisy=noisy)
     preset = PRESET_SETTINGS["tower5-whitenoise"]
     outputs = [f"floor{d}" for d in model.dofs]
-    run = identify_test(rec, input_name="hmd", outputs=outputs,
-                        lowpass_hz=preset["lowpass_hz"], f_range=preset["f_range"],
-                        n_bootstrap=n_bootstrap, seed=seed, **identify_kw)
+    progress = bool(identify_kw.pop("progress", False))
+    options = IdentifyOptions(input_name="hmd", outputs=outputs,
+                              lowpass_hz=preset["lowpass_hz"], f_range=preset["f_range"],
+                              n_bootstrap=n_bootstrap, seed=seed, **identify_kw)
+    run = identify_test(rec, options, progress=progress)
     truth = known_modes(model)
     f_err = np.full(truth.natural_freq_hz.size, np.nan)
     z_err = np.full(truth.natural_freq_hz.size, np.nan)

@@ -30,7 +30,7 @@ import scipy.linalg as sla
 
 from shakerdesign.core.errors import InputError
 from shakerdesign.fe_update.baruch import UpdateResult, match_by_frequency, update_model
-from shakerdesign.fe_update.modal_id import mac
+from shakerdesign.fe_update.shapes import mac
 from shakerdesign.model.building import BuildingModel
 
 __all__ = ["CheckedUpdate", "default_modes", "checked_update", "save_update", "unit_hint",
