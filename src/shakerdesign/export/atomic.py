@@ -17,7 +17,7 @@ import re
 import secrets
 import signal
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 from shakerdesign.core.errors import InputError
@@ -142,6 +142,30 @@ def write_text_atomic(path, text: str, *, force: bool = False) -> Path:
     with temp_beside(path) as tmp:
         try:
             tmp.write_text(text, encoding="utf-8")
+        except OSError as exc:
+            raise InputError(f"{path}: cannot write ({exc.strerror or exc})") from None
+        publish(tmp, path, force)
+    return path
+
+
+def write_atomic(path, write: Callable[[Path], object], *, force: bool = False) -> Path:
+    """Write ``path`` through a temporary file that ``write(tmp)`` fills (a writer that takes a
+    file name: ``numpy.savetxt``, ``Figure.savefig``, a UFF writer); InputError naming it.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from shakerdesign.export.atomic import write_atomic
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     out = write_atomic(Path(folder) / "a.txt", lambda tmp: tmp.write_text("42"))
+    ...     out.read_text(), sorted(p.name for p in Path(folder).iterdir())
+    ('42', ['a.txt'])
+    """
+    path = Path(path)
+    with temp_beside(path) as tmp:
+        try:
+            write(tmp)
         except OSError as exc:
             raise InputError(f"{path}: cannot write ({exc.strerror or exc})") from None
         publish(tmp, path, force)

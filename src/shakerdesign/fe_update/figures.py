@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from shakerdesign.core.errors import InputError
+from shakerdesign.export.atomic import write_atomic
 from shakerdesign.fe_update.baruch import UpdateResult
 from shakerdesign.fe_update.estimates import ModalIdentification
 from shakerdesign.fe_update.frf import FRFEstimate
@@ -39,12 +41,11 @@ def _pyplot():
 
 
 def _save(fig, path) -> Path:
-    """Write the figure through a temporary name, then rename (no half-written file)."""
+    """Write the figure atomically (no half-written file), replacing an earlier one."""
     path = Path(path)
-    tmp = path.with_name(path.name + ".part")
-    fig.savefig(tmp, dpi=110, format=path.suffix.lstrip(".") or "png")
-    tmp.replace(path)
-    return path
+    return write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=110,
+                                                      format=path.suffix.lstrip(".") or "png"),
+                        force=True)
 
 
 def plot_stabilisation(ident: ModalIdentification, frf: FRFEstimate, path) -> Path:
@@ -52,7 +53,7 @@ def plot_stabilisation(ident: ModalIdentification, frf: FRFEstimate, path) -> Pa
     plt = _pyplot()
     diagram = ident.diagram
     if diagram is None:
-        raise ValueError("plot_stabilisation: the identification has no stabilisation diagram "
+        raise InputError("plot_stabilisation: the identification has no stabilisation diagram "
                          "(method='peaks')")
     fig, ax = plt.subplots(figsize=(10, 5.5))
     for code, (label, colour, marker) in _LABELS.items():
@@ -90,7 +91,7 @@ def plot_fit(ident: ModalIdentification, frf: FRFEstimate, path) -> Path:
     """Measured |H1| of every output, the fitted modal model and |measured − fitted|."""
     plt = _pyplot()
     if ident.fit is None or ident.band_hz is None:
-        raise ValueError("plot_fit: the identification has no fitted model (method='peaks')")
+        raise InputError("plot_fit: the identification has no fitted model (method='peaks')")
     sel = frf.band(*ident.band_hz) & (frf.freq > 0)
     f = frf.freq[sel]
     rows = [frf.output_names.index(n) for n in ident.output_names]

@@ -20,8 +20,8 @@ from scipy import signal
 
 from shakerdesign.core.errors import InputError
 
-__all__ = ["FRFEstimate", "estimate_frf", "lowpass", "SegmentSpectra", "segment_spectra",
-           "ChannelCheck", "check_channels", "subset_outputs"]
+__all__ = ["FRFEstimate", "WelchWindow", "estimate_frf", "lowpass", "SegmentSpectra",
+           "segment_spectra", "ChannelCheck", "check_channels", "subset_outputs"]
 
 
 @dataclass
@@ -93,6 +93,17 @@ class FRFEstimate:
         }
 
 
+@dataclass(frozen=True)
+class WelchWindow:
+    """How the Welch segments are cut: the window (``scipy.signal.get_window`` name), the
+    overlap of consecutive segments (0 <= overlap < 1) and the per-segment detrending
+    (``"constant"``, ``"linear"``, or False / "" for none)."""
+
+    window: str = "hann"
+    overlap: float = 0.5
+    detrend: str | bool = "constant"
+
+
 def lowpass(x: np.ndarray, fs: float, cutoff_hz: float, order: int = 8) -> np.ndarray:
     """Zero-phase Butterworth low-pass along the last axis (the author's 8 Hz pre-filter)."""
     if not 0 < cutoff_hz < fs / 2:
@@ -115,9 +126,7 @@ def estimate_frf(
     fs: float,
     *,
     nperseg: int = 4096,
-    window: str = "hann",
-    overlap: float = 0.5,
-    detrend: str | bool = "constant",
+    welch: WelchWindow | None = None,
     lowpass_hz: float | None = None,
     input_name: str = "input",
     output_names: Sequence[str] | None = None,
@@ -134,19 +143,36 @@ def estimate_frf(
         Sampling rate, Hz.
     nperseg : int
         Segment length (frequency resolution fs/nperseg).
-    window : str
-        Window name understood by ``scipy.signal.get_window``.
-    overlap : float
-        Fraction of segment overlap, 0 <= overlap < 1.
-    detrend : {"constant", "linear", False}
-        Per-segment detrending.
+    welch : WelchWindow, optional
+        Window, overlap and detrending of the segments (default Hann, 50 %, mean removed).
     lowpass_hz : float, optional
         Zero-phase low-pass applied to input and outputs first (the thesis used 8 Hz).
+    input_name : str
+        Name of the input channel.
+    output_names : sequence of str, optional
+        Names of the outputs (default output1, output2, ...).
 
     Returns
     -------
     FRFEstimate
+
+    Examples
+    --------
+    A record through a pure gain of 2 (with a little output noise): H1 is 2 and the coherence
+    close to 1.
+
+    >>> import numpy as np
+    >>> from shakerdesign.fe_update.frf import estimate_frf
+    >>> rng = np.random.default_rng(0)
+    >>> x = rng.standard_normal(4096)
+    >>> frf = estimate_frf(x, 2 * x + 0.01 * rng.standard_normal(4096), 100.0, nperseg=256)
+    >>> frf.n_averages, round(float(np.median(np.abs(frf.h1))), 3)
+    (31, 2.0)
+    >>> bool(np.median(frf.coherence) > 0.99)
+    True
     """
+    w = welch or WelchWindow()
+    window, overlap, detrend = w.window, w.overlap, w.detrend
     x = np.asarray(x, dtype=float)
     y = np.asarray(y, dtype=float)
     if x.ndim != 1:
@@ -251,9 +277,7 @@ def segment_spectra(
     fs: float,
     *,
     nperseg: int = 8192,
-    window: str = "hann",
-    overlap: float = 0.5,
-    detrend: str = "constant",
+    welch: WelchWindow | None = None,
     input_name: str = "input",
     output_names: Sequence[str] | None = None,
 ) -> SegmentSpectra:
@@ -269,12 +293,8 @@ def segment_spectra(
         Sampling rate, Hz.
     nperseg : int
         Segment length, samples.
-    window : str
-        Window name for ``scipy.signal.get_window``.
-    overlap : float
-        Overlap of consecutive segments, 0 <= overlap < 1.
-    detrend : str
-        Per-segment detrending (``scipy.signal.detrend`` type), or "" for none.
+    welch : WelchWindow, optional
+        Window, overlap and detrending of the segments (default Hann, 50 %, mean removed).
     input_name : str
         Name of the input channel.
     output_names : sequence of str, optional
@@ -284,6 +304,8 @@ def segment_spectra(
     -------
     SegmentSpectra
     """
+    w = welch or WelchWindow()
+    window, overlap, detrend = w.window, w.overlap, w.detrend
     x = np.asarray(x, dtype=float)
     y = np.atleast_2d(np.asarray(y, dtype=float))
     if y.shape[-1] != x.size:

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from shakerdesign.core.errors import InputError
+from shakerdesign.export.atomic import write_atomic
 from shakerdesign.fe_update.frf import FRFEstimate
 from shakerdesign.fe_update.testdata import TestRecord
 
@@ -140,13 +141,12 @@ def _node(name: str, default: int) -> int:
 
 def _atomic_write(path: Path, sets: list[dict]) -> Path:
     pyuff = _pyuff()
-    path = Path(path)
-    tmp = path.with_name(path.name + ".part")
-    if tmp.exists():
-        tmp.unlink()
-    pyuff.UFF(str(tmp)).write_sets(sets, mode="overwrite")
-    tmp.replace(path)
-    return path
+
+    def write(tmp: Path) -> None:
+        tmp.unlink()  # a new file for pyuff, which would otherwise parse the empty one first
+        pyuff.UFF(str(tmp)).write_sets(sets, mode="overwrite")
+
+    return write_atomic(path, write, force=True)
 
 
 def write_uff58_frf(path, frf: FRFEstimate, *,

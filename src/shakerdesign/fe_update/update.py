@@ -20,7 +20,6 @@ identification did not flag, with good coherence and nearly real shapes.
 from __future__ import annotations
 
 import json
-import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,6 +28,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from shakerdesign.core.errors import InputError
+from shakerdesign.export.atomic import write_atomic, write_text_atomic
 from shakerdesign.fe_update.baruch import UpdateResult, match_by_frequency, update_model
 from shakerdesign.fe_update.shapes import mac
 from shakerdesign.model.building import BuildingModel
@@ -66,7 +66,7 @@ def default_modes(modes: dict, *, min_coherence: float = 0.3,
     if not out:
         raise InputError(f"{modes['path']}: no mode passes the default selection (unflagged, "
                          f"coherence >= {min_coherence}, complexity <= {max_complexity}); "
-                         "choose modes with --use-modes")
+                         "choose modes with `use_modes`")
     return out
 
 
@@ -78,11 +78,11 @@ def unit_hint(ratio: float) -> str:
     """
     k_factor = ratio**2  # K/M of the file relative to the truth
     candidates = {
-        1e-3: "the stiffness is in kN/m (read as N/m): pass --stiffness-unit kN/m, or the mass "
+        1e-3: "the stiffness is in kN/m (read as N/m): pass `stiffness_unit` kN/m, or the mass "
               "is in kg read as t",
         1e3: "the stiffness is in N/m (read as kN/m), or the mass is in t read as kg: pass "
-             "--mass-unit t",
-        1e-6: "the stiffness is in MN/m (read as N/m): pass --stiffness-unit MN/m",
+             "`mass_unit` t",
+        1e-6: "the stiffness is in MN/m (read as N/m): pass `stiffness_unit` MN/m",
         1e6: "the stiffness is in N/m read as MN/m",
     }
     best = min(candidates, key=lambda c: abs(np.log10(k_factor) - np.log10(c)))
@@ -98,7 +98,7 @@ def _check_measured(modes: dict, model: BuildingModel, where: str) -> tuple[np.n
     dofs = list(modes["dofs"])
     if f.size > model.n_dofs:
         raise InputError(f"{where}: {f.size} modes for a {model.n_dofs}-DOF model; expected at "
-                         "most one per DOF (choose with --use-modes)")
+                         "most one per DOF (choose with `use_modes`)")
     try:
         labels = [int(d) for d in dofs]
     except (TypeError, ValueError):
@@ -121,12 +121,12 @@ def _check_measured(modes: dict, model: BuildingModel, where: str) -> tuple[np.n
             if abs(f[i] - f[j]) <= 0.01 * max(f[i], f[j]):
                 raise InputError(f"{where}: modes {used[i]} and {used[j]} are duplicates "
                                  f"({f[i]:.4f} and {f[j]:.4f} Hz, within 1 %); keep one "
-                                 "with --use-modes")
+                                 "with `use_modes`")
             m = float(mac(phi[:, i], phi[:, j])[0, 0])
             if m > 0.9:
                 raise InputError(f"{where}: modes {used[i]} ({f[i]:.4f} Hz) and {used[j]} "
                                  f"({f[j]:.4f} Hz) have the same shape (MAC {m:.2f} > 0.9); "
-                                 "keep one with --use-modes")
+                                 "keep one with `use_modes`")
     return phi, labels
 
 
@@ -186,7 +186,7 @@ def checked_update(initial: BuildingModel, modes: dict, *, method: str = "baruch
                                 source={"initial": initial.source, "modes": where})
     except InputError as exc:
         raise InputError(f"{where}: the {result.method} update gives an invalid model: {exc}; "
-                         "use fewer or better modes (--use-modes)") from None
+                         "use fewer or better modes (`use_modes`)") from None
     dm = np.diag(result.M) / np.diag(initial.M) - 1.0
     if result.method == "berman-nagy" and np.max(np.abs(dm)) > MASS_CHANGE_MAX:
         k = int(np.argmax(np.abs(dm)))
@@ -194,7 +194,7 @@ def checked_update(initial: BuildingModel, modes: dict, *, method: str = "baruch
             f"{where}: Berman-Nagy moves floor {initial.dofs[k]}'s mass from "
             f"{initial.M[k, k] / 1e3:.4g} t to {result.M[k, k] / 1e3:.4g} t "
             f"({100 * dm[k]:+.0f} %, more than {100 * MASS_CHANGE_MAX:g} %): the measured "
-            "shapes are not mass-scaled for this model; use --method baruch")
+            "shapes are not mass-scaled for this model; use `method` baruch")
     f1 = result.natural_freq_hz_updated
     idx1 = match_by_frequency(f1, f_meas)
     shapes1 = result.mode_shapes_updated[:, idx1]
@@ -206,16 +206,10 @@ def checked_update(initial: BuildingModel, modes: dict, *, method: str = "baruch
             f"{where}: the updated model does not reproduce measured mode "
             f"{modes['modes_used'][bad]} ({f_meas[bad]:.4f} Hz): MAC {mac_meas[bad]:.3f} < "
             f"{MAC_ACCEPT:g} (Eq. 3.15 had to distort the shapes: they are not "
-            "mass-orthogonal); drop that mode or others with --use-modes")
+            "mass-orthogonal); drop that mode or others with `use_modes`")
     return CheckedUpdate(result=result, model=updated, mac_measured=mac_meas,
                          mass_change=dm, freq_ratio_initial=ratio,
                          modes_used=list(modes["modes_used"]))
-
-
-def _write_atomic(path: Path, writer) -> None:
-    tmp = path.with_name(path.name + ".part")
-    writer(tmp)
-    os.replace(tmp, path)
 
 
 def save_update(update: CheckedUpdate, out: Path, *, modes_file: str,
@@ -227,18 +221,17 @@ def save_update(update: CheckedUpdate, out: Path, *, modes_file: str,
     paths = []
 
     def npz(tmp):
-        with open(tmp, "wb") as fh:
+        with open(tmp, "wb") as fh:  # a file object: savez would append ".npz" to a name
             np.savez(fh, M=res.M, K=res.K, dofs=np.asarray(res.dofs))
 
-    _write_atomic(out / "updated_model.npz", npz)
-    _write_atomic(out / "updated_M.txt", lambda tmp: np.savetxt(
-        tmp, res.M, fmt="%.10e", header="updated mass matrix, kg"))
-    _write_atomic(out / "updated_K.txt", lambda tmp: np.savetxt(
-        tmp, res.K, fmt="%.10e", header="updated stiffness matrix, N/m"))
+    write_atomic(out / "updated_model.npz", npz, force=True)
+    write_atomic(out / "updated_M.txt", lambda tmp: np.savetxt(
+        tmp, res.M, fmt="%.10e", header="updated mass matrix, kg"), force=True)
+    write_atomic(out / "updated_K.txt", lambda tmp: np.savetxt(
+        tmp, res.K, fmt="%.10e", header="updated stiffness matrix, N/m"), force=True)
     doc = update.to_dict()
     doc["modes_file"] = modes_file
-    _write_atomic(out / "update.json",
-                  lambda tmp: Path(tmp).write_text(json.dumps(doc, indent=2) + "\n"))
+    write_text_atomic(out / "update.json", json.dumps(doc, indent=2) + "\n", force=True)
     paths += [out / n for n in UPDATE_OUTPUTS[:4]]
     if figure:
         paths.append(plot_update(res, out / "mode_shapes.png"))
