@@ -104,6 +104,18 @@ def baruch_update(K_a, M_a, phi_m, freq_hz_measured) -> np.ndarray:
     -------
     K : ndarray (n, n)
         Updated stiffness, exactly symmetric; K Phi = M_a Phi Lambda.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import scipy.linalg as sla
+    >>> M = np.diag([1000.0, 1000.0])
+    >>> K = np.array([[2.0, -1.0], [-1.0, 1.0]]) * 1e6
+    >>> w2, phi = sla.eigh(1.1 * K, M)  # "measured": a building 10 % stiffer
+    >>> f_measured = np.sqrt(w2) / (2 * np.pi)
+    >>> from shakerdesign.fe_update.baruch import baruch_update
+    >>> np.allclose(baruch_update(K, M, phi, f_measured), 1.1 * K)  # every mode measured
+    True
     """
     M_a, phi_raw = _check_inputs(M_a, phi_m, K_a)
     K_a = np.asarray(K_a, dtype=float)
@@ -244,6 +256,19 @@ def update_model(K_a, M_a, phi_m, freq_hz_measured, *, method: str = "baruch",
     Returns
     -------
     UpdateResult
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import scipy.linalg as sla
+    >>> M = np.diag([1000.0, 1000.0])
+    >>> K = np.array([[2.0, -1.0], [-1.0, 1.0]]) * 1e6
+    >>> w2, phi = sla.eigh(1.1 * K, M)  # "measured": a building 10 % stiffer
+    >>> f_measured = np.sqrt(w2) / (2 * np.pi)
+    >>> from shakerdesign.fe_update.baruch import update_model
+    >>> res = update_model(K, M, phi[:, :1], f_measured[:1])  # the first mode only
+    >>> bool(np.isclose(res.natural_freq_hz_updated[0], f_measured[0]))
+    True
     """
     M_a, phi = _check_inputs(M_a, phi_m, K_a)
     K_a = np.asarray(K_a, dtype=float)

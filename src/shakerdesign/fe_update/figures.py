@@ -49,7 +49,28 @@ def _save(fig, path) -> Path:
 
 
 def plot_stabilisation(ident: ModalIdentification, frf: FRFEstimate, path) -> Path:
-    """Poles of every order (by stability label) over the coherence-weighted FRF sum."""
+    """Poles of every order (by stability label) over the coherence-weighted FRF sum.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> import numpy as np
+    >>> from shakerdesign.fe_update.frf import FRFEstimate
+    >>> from shakerdesign.fe_update.identify import identify_modes
+    >>> from shakerdesign.fe_update.stabilisation import LSCFSettings
+    >>> f = np.linspace(0.0, 5.0, 501)
+    >>> s = 2j * np.pi * f
+    >>> shapes = [(2 * np.pi * 1.0, [0.5, 1.0]), (2 * np.pi * 2.5, [1.0, -0.5])]
+    >>> h = sum(np.outer(phi, s**2 / (s**2 + 0.04 * w * s + w**2)) for w, phi in shapes)
+    >>> frf = FRFEstimate(freq=f, h1=h, h2=h, coherence=np.ones(h.shape), nperseg=1000,
+    ...                   n_averages=10, output_names=["floor1", "floor2"])
+    >>> settings = LSCFSettings(orders=range(4, 21, 2))
+    >>> ident = identify_modes(frf, f_range=(0.5, 4.0), settings=settings)
+    >>> folder = Path(tempfile.mkdtemp())
+    >>> plot_stabilisation(ident, frf, folder / "stabilisation.png").name
+    'stabilisation.png'
+    """
     plt = _pyplot()
     diagram = ident.diagram
     if diagram is None:
@@ -88,7 +109,28 @@ def plot_stabilisation(ident: ModalIdentification, frf: FRFEstimate, path) -> Pa
 
 
 def plot_fit(ident: ModalIdentification, frf: FRFEstimate, path) -> Path:
-    """Measured |H1| of every output, the fitted modal model and |measured − fitted|."""
+    """Measured |H1| of every output, the fitted modal model and |measured − fitted|.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> import numpy as np
+    >>> from shakerdesign.fe_update.frf import FRFEstimate
+    >>> from shakerdesign.fe_update.identify import identify_modes
+    >>> from shakerdesign.fe_update.stabilisation import LSCFSettings
+    >>> f = np.linspace(0.0, 5.0, 501)
+    >>> s = 2j * np.pi * f
+    >>> shapes = [(2 * np.pi * 1.0, [0.5, 1.0]), (2 * np.pi * 2.5, [1.0, -0.5])]
+    >>> h = sum(np.outer(phi, s**2 / (s**2 + 0.04 * w * s + w**2)) for w, phi in shapes)
+    >>> frf = FRFEstimate(freq=f, h1=h, h2=h, coherence=np.ones(h.shape), nperseg=1000,
+    ...                   n_averages=10, output_names=["floor1", "floor2"])
+    >>> settings = LSCFSettings(orders=range(4, 21, 2))
+    >>> ident = identify_modes(frf, f_range=(0.5, 4.0), settings=settings)
+    >>> folder = Path(tempfile.mkdtemp())
+    >>> plot_fit(ident, frf, folder / "frf_fit.png").name
+    'frf_fit.png'
+    """
     plt = _pyplot()
     if ident.fit is None or ident.band_hz is None:
         raise InputError("plot_fit: the identification has no fitted model (method='peaks')")
@@ -124,6 +166,26 @@ def plot_mode_shapes(ident: ModalIdentification, path, reference: np.ndarray | N
     Without ``reference``: the auto-MAC of the identified shapes (off-diagonal terms show how
     distinct the modes are). With ``reference`` (n_dofs, m) mode shapes of a model on the same
     DOFs: MAC(identified, reference), and the reference shapes drawn too.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> import numpy as np
+    >>> from shakerdesign.fe_update.frf import FRFEstimate
+    >>> from shakerdesign.fe_update.identify import identify_modes
+    >>> from shakerdesign.fe_update.stabilisation import LSCFSettings
+    >>> f = np.linspace(0.0, 5.0, 501)
+    >>> s = 2j * np.pi * f
+    >>> shapes = [(2 * np.pi * 1.0, [0.5, 1.0]), (2 * np.pi * 2.5, [1.0, -0.5])]
+    >>> h = sum(np.outer(phi, s**2 / (s**2 + 0.04 * w * s + w**2)) for w, phi in shapes)
+    >>> frf = FRFEstimate(freq=f, h1=h, h2=h, coherence=np.ones(h.shape), nperseg=1000,
+    ...                   n_averages=10, output_names=["floor1", "floor2"])
+    >>> settings = LSCFSettings(orders=range(4, 21, 2))
+    >>> ident = identify_modes(frf, f_range=(0.5, 4.0), settings=settings)
+    >>> folder = Path(tempfile.mkdtemp())
+    >>> plot_mode_shapes(ident, folder / "mode_shapes.png").name
+    'mode_shapes.png'
     """
     plt = _pyplot()
     shapes = ident.mode_shapes
@@ -168,7 +230,28 @@ def plot_mode_shapes(ident: ModalIdentification, path, reference: np.ndarray | N
 
 
 def plot_identification(spectra, ident: ModalIdentification, path) -> Path:
-    """|H1|, phase and coherence of every output with the identified frequencies marked."""
+    """|H1|, phase and coherence of every output with the identified frequencies marked.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> import numpy as np
+    >>> from shakerdesign.fe_update.frf import FRFEstimate
+    >>> from shakerdesign.fe_update.identify import identify_modes
+    >>> from shakerdesign.fe_update.stabilisation import LSCFSettings
+    >>> f = np.linspace(0.0, 5.0, 501)
+    >>> s = 2j * np.pi * f
+    >>> shapes = [(2 * np.pi * 1.0, [0.5, 1.0]), (2 * np.pi * 2.5, [1.0, -0.5])]
+    >>> h = sum(np.outer(phi, s**2 / (s**2 + 0.04 * w * s + w**2)) for w, phi in shapes)
+    >>> frf = FRFEstimate(freq=f, h1=h, h2=h, coherence=np.ones(h.shape), nperseg=1000,
+    ...                   n_averages=10, output_names=["floor1", "floor2"])
+    >>> settings = LSCFSettings(orders=range(4, 21, 2))
+    >>> ident = identify_modes(frf, f_range=(0.5, 4.0), settings=settings)
+    >>> folder = Path(tempfile.mkdtemp())
+    >>> plot_identification(frf, ident, folder / "frf_coherence.png").name
+    'frf_coherence.png'
+    """
     plt = _pyplot()
     frf = spectra.frf() if hasattr(spectra, "frf") else spectra
     fmax = (ident.band_hz[1] if ident.band_hz else max(m.band_hz[1] for m in ident.modes))
@@ -198,7 +281,22 @@ def plot_identification(spectra, ident: ModalIdentification, path) -> Path:
 
 
 def plot_update(result: UpdateResult, path) -> Path:
-    """Mode shapes of the initial, measured and updated models (the thesis's Fig. 3.21)."""
+    """Mode shapes of the initial, measured and updated models (the thesis's Fig. 3.21).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> import numpy as np
+    >>> import scipy.linalg as sla
+    >>> from shakerdesign.fe_update.baruch import update_model
+    >>> M = np.diag([1000.0, 1000.0])
+    >>> K = np.array([[2.0, -1.0], [-1.0, 1.0]]) * 1e6
+    >>> w2, phi = sla.eigh(1.1 * K, M)
+    >>> result = update_model(K, M, phi, np.sqrt(w2) / (2 * np.pi))
+    >>> plot_update(result, Path(tempfile.mkdtemp()) / "mode_shapes.png").name
+    'mode_shapes.png'
+    """
     plt = _pyplot()
     m = result.modes_used
     n = result.M.shape[0]

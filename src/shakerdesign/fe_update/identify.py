@@ -118,16 +118,16 @@ def identify_modes(
     >>> from shakerdesign.fe_update.identify import identify_modes
     >>> f = np.linspace(0.0, 5.0, 501)
     >>> s = 2j * np.pi * f
-    >>> modes = [(2 * np.pi * fn, np.array([1.0, sign])) for fn, sign in ((1.0, 1), (2.5, -1))]
-    >>> h = sum(np.outer(phi, s**2 / (s**2 + 0.04 * wn * s + wn**2)) for wn, phi in modes)
+    >>> shapes = [(2 * np.pi * 1.0, [0.5, 1.0]), (2 * np.pi * 2.5, [1.0, -0.5])]
+    >>> h = sum(np.outer(phi, s**2 / (s**2 + 0.04 * w * s + w**2)) for w, phi in shapes)
     >>> frf = FRFEstimate(freq=f, h1=h, h2=h, coherence=np.ones(h.shape), nperseg=1000,
     ...                   n_averages=10, output_names=["floor1", "floor2"])
     >>> ident = identify_modes(frf, method="peaks", f_range=(0.5, 4.0))
     >>> ident.natural_freq_hz.round(3), ident.damping_ratio.round(3)
     (array([1. , 2.5]), array([0.02, 0.02]))
     >>> ident.mode_shapes.round(3)
-    array([[ 1.,  1.],
-           [ 1., -1.]])
+    array([[ 0.5,  1. ],
+           [ 1. , -0.5]])
     """
     if method == "peaks" or bands:
         picking = PeakPicking(n_modes=n_modes, bands=bands, f_range=f_range, **options)
@@ -182,7 +182,7 @@ def identify_modes_lscf(
     """
     t0 = time.perf_counter()
     segs = spectra if isinstance(spectra, SegmentSpectra) else None
-    frf_all = segs.frf() if segs is not None else spectra
+    frf_all = spectra.frf() if isinstance(spectra, SegmentSpectra) else spectra
     if segs is None:
         n_bootstrap = 0
     n_out = frf_all.h1.shape[0]
@@ -578,7 +578,24 @@ def identify_test(
 
 def save_identification(run: IdentifyRun, out: Path, *, uff: bool = False,
                         figures: bool = True) -> list[Path]:
-    """Write ``modes.json`` (+ ``stabilisation.json``), the figures and the UFF files."""
+    """Write ``modes.json`` (+ ``stabilisation.json``), the figures and the UFF files.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> import numpy as np
+    >>> from shakerdesign.fe_update.frf import FRFEstimate
+    >>> from shakerdesign.fe_update.identify import IdentifyOptions, identify_test
+    >>> f = np.linspace(0.0, 5.0, 501)
+    >>> s = 2j * np.pi * f
+    >>> h = (s**2 / (s**2 + 0.04 * 2 * np.pi * s + (2 * np.pi) ** 2))[None, :]
+    >>> frf = FRFEstimate(freq=f, h1=h, h2=h, coherence=np.ones(h.shape), nperseg=1000,
+    ...                   n_averages=10, output_names=["floor1"])
+    >>> run = identify_test(frf, IdentifyOptions(f_range=(0.5, 4.0), method="peaks"))
+    >>> [p.name for p in save_identification(run, Path(tempfile.mkdtemp()), figures=False)]
+    ['modes.json']
+    """
     from shakerdesign.fe_update import figures as fig
 
     ident = run.ident

@@ -21,6 +21,20 @@ def read_modes_file(path, n_dofs: int | None = None, use_modes=None) -> dict:
     ``mode_complexity`` an ``identify`` run writes. ``use_modes`` (1-based) selects a subset.
     Returns ``{"freq_hz": (m,), "shapes": (n, m), "dofs": [...], "damping_ratio": (m,) or
     None, "modes_used": [...]}`` plus the whole file's ``*_all`` arrays and per-mode lists.
+
+    Examples
+    --------
+    >>> import json, tempfile
+    >>> from pathlib import Path
+    >>> from shakerdesign.fe_update.modes_file import read_modes_file
+    >>> folder = tempfile.mkdtemp()
+    >>> path = Path(folder) / "modes.json"
+    >>> _ = path.write_text(json.dumps({"natural_freq_hz": [0.5, 1.7], "dofs": [1, 2],
+    ...                                 "mode_shapes": [[0.5, 1.0], [1.0, -0.5]]}))
+    >>> modes = read_modes_file(path)
+    >>> modes["freq_hz"], modes["shapes"]
+    (array([0.5, 1.7]), array([[ 0.5,  1. ],
+           [ 1. , -0.5]]))
     """
     path = Path(path)
     doc = read_json_object(path, "modes file",

@@ -36,7 +36,19 @@ class KnownModes:
 
 
 def known_modes(model: BuildingModel) -> KnownModes:
-    """Poles of the damped model (first-order form), upper half-plane, increasing frequency."""
+    """Poles of the damped model (first-order form), upper half-plane, increasing frequency.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from shakerdesign.fe_update.simulated_test import known_modes
+    >>> from shakerdesign.model.building import BuildingModel
+    >>> M, K = np.diag([1000.0]), np.diag([4e3 * np.pi**2])  # 1 Hz
+    >>> C = np.diag([0.02 * 2 * np.sqrt(4e3 * np.pi**2 * 1000.0)])  # 2 % damping
+    >>> modes = known_modes(BuildingModel(M, K, C, [1]))
+    >>> modes.natural_freq_hz.round(6), modes.damping_ratio.round(6)
+    (array([1.]), array([0.02]))
+    """
     if model.C is None:
         raise InputError("known modes: the model has no damping matrix C")
     n = model.n_dofs
@@ -193,6 +205,14 @@ def identify_simulated_test(model: BuildingModel, seed: int, *, dead: Sequence[s
     Returns
     -------
     SimulatedTestResult
+
+    Examples
+    --------
+    >>> from shakerdesign.fe_update.simulated_test import identify_simulated_test
+    >>> from shakerdesign.model.tower5 import tower5_model
+    >>> res = identify_simulated_test(tower5_model(), seed=1, method="peaks")
+    >>> res.found_all, res.n_spurious, bool(abs(res.freq_rel_error).max() < 0.01)
+    (True, 0, True)
     """
     from shakerdesign.fe_update.identify import PRESET_SETTINGS, IdentifyOptions, identify_test
 

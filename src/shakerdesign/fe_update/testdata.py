@@ -263,6 +263,17 @@ def read_test_data(
     Returns
     -------
     TestRecord
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from shakerdesign.fe_update.testdata import read_test_data
+    >>> path = Path(tempfile.mkdtemp()) / "daq.csv"
+    >>> _ = path.write_text("t,volts\\n0.0,0.1\\n0.01,0.2\\n")
+    >>> rec = read_test_data(path, fs=100.0, skip_header=1, columns={"hmd": (1, 9.8, "m/s^2")})
+    >>> rec.channels, rec.channel("hmd").round(3)
+    (['hmd'], array([0.98, 1.96]))
     """
     where = str(path)
     cols = _normalise_columns(columns, where)
@@ -319,6 +330,17 @@ def read_tower5_whitenoise(path) -> TestRecord:
     Channels: ``command`` (V), ``hmd`` (HMD absolute acceleration, m/s^2), ``floor1`` ..
     ``floor5`` (absolute floor accelerations, m/s^2) and ``floor1_disp`` (author's factor, unit
     not documented), at 100 Hz.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from shakerdesign.fe_update.testdata import read_tower5_whitenoise
+    >>> path = Path(tempfile.mkdtemp()) / "whitenoise.dat"
+    >>> _ = path.write_text("0.5 0.1 0 0 0 0 0 0\\n-0.5 -0.1 0 0 0 0 0 0\\n")
+    >>> rec = read_tower5_whitenoise(path)
+    >>> rec.fs, rec.channels[:3], rec.channel("command")
+    (100.0, ['command', 'hmd', 'floor1'], array([ 0.5, -0.5]))
     """
     rec = read_test_data(path, fs=TOWER5_FS, columns=TOWER5_COLUMNS)
     rec.source["preset"] = "tower5-whitenoise"

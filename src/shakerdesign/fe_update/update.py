@@ -49,6 +49,20 @@ def default_modes(modes: dict, *, min_coherence: float = 0.3,
 
     Uses the ``mode_flags``, ``mode_coherence`` and ``mode_complexity`` of an ``identify``
     modes file when present; a hand-written file without them uses all its modes.
+
+    Examples
+    --------
+    >>> import json, tempfile
+    >>> from pathlib import Path
+    >>> from shakerdesign.fe_update.modes_file import read_modes_file
+    >>> folder = tempfile.mkdtemp()
+    >>> path = Path(folder) / "modes.json"
+    >>> _ = path.write_text(json.dumps({"natural_freq_hz": [0.5, 1.7], "dofs": [1, 2],
+    ...                                 "mode_shapes": [[0.5, 1.0], [1.0, -0.5]]}))
+    >>> modes = read_modes_file(path)
+    >>> from shakerdesign.fe_update.update import default_modes
+    >>> default_modes(modes)  # a hand-written file: no flags, every mode
+    [1, 2]
     """
     n = len(modes["freq_hz_all"])
     flags = modes.get("flags") or [[] for _ in range(n)]
@@ -156,7 +170,27 @@ class CheckedUpdate:
 def checked_update(initial: BuildingModel, modes: dict, *, method: str = "baruch",
                    where: str = "modes file") -> CheckedUpdate:
     """Update ``initial`` from the measured ``modes`` (as :func:`.modes_file.read_modes_file`
-    returns them) with every check of the module docstring; InputError on any failure."""
+    returns them) with every check of the module docstring; InputError on any failure.
+
+    Examples
+    --------
+    >>> import json, tempfile
+    >>> from pathlib import Path
+    >>> import numpy as np
+    >>> import scipy.linalg as sla
+    >>> from shakerdesign.fe_update.modes_file import read_modes_file
+    >>> from shakerdesign.fe_update.update import checked_update
+    >>> from shakerdesign.model.building import BuildingModel
+    >>> M = np.diag([1000.0, 1000.0])
+    >>> K = np.array([[2.0, -1.0], [-1.0, 1.0]]) * 1e6
+    >>> w2, phi = sla.eigh(1.1 * K, M)  # "measured": a building 10 % stiffer
+    >>> path = Path(tempfile.mkdtemp()) / "modes.json"
+    >>> _ = path.write_text(json.dumps({"natural_freq_hz": (np.sqrt(w2) / (2 * np.pi)).tolist(),
+    ...                                 "mode_shapes": phi.T.tolist(), "dofs": [1, 2]}))
+    >>> upd = checked_update(BuildingModel(M, K, None, [1, 2]), read_modes_file(path))
+    >>> np.allclose(upd.model.K, 1.1 * K), upd.mac_measured.round(6).tolist()
+    (True, [1.0, 1.0])
+    """
     phi, _ = _check_measured(modes, initial, where)
     f_meas = np.asarray(modes["freq_hz"], dtype=float)
     lam0, phi0 = sla.eigh(initial.K, initial.M)
@@ -239,7 +273,23 @@ def save_update(update: CheckedUpdate, out: Path, *, modes_file: str,
 
 
 def select_modes_subset(modes: dict, use: Sequence[int]) -> dict:
-    """The modes dict restricted to the 1-based ``use`` list."""
+    """The modes dict restricted to the 1-based ``use`` list.
+
+    Examples
+    --------
+    >>> import json, tempfile
+    >>> from pathlib import Path
+    >>> from shakerdesign.fe_update.modes_file import read_modes_file
+    >>> folder = tempfile.mkdtemp()
+    >>> path = Path(folder) / "modes.json"
+    >>> _ = path.write_text(json.dumps({"natural_freq_hz": [0.5, 1.7], "dofs": [1, 2],
+    ...                                 "mode_shapes": [[0.5, 1.0], [1.0, -0.5]]}))
+    >>> modes = read_modes_file(path)
+    >>> from shakerdesign.fe_update.update import select_modes_subset
+    >>> sub = select_modes_subset(modes, [2])
+    >>> sub["freq_hz"], sub["modes_used"]
+    (array([1.7]), [2])
+    """
     n = len(modes["freq_hz_all"])
     order = np.asarray(use, dtype=int) - 1
     if order.size == 0 or np.any(order < 0) or np.any(order >= n):

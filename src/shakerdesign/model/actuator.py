@@ -259,7 +259,23 @@ class ActuatorModel:
 
 
 def load_actuator(path) -> ActuatorModel:
-    """Read ``actuator.json``; InputError naming the file and the key when it is invalid."""
+    """Read ``actuator.json``; InputError naming the file and the key when it is invalid.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> import numpy as np
+    >>> from scipy import signal
+    >>> from shakerdesign.model.actuator import ActuatorFitOptions, fit_actuator, load_actuator
+    >>> volts = np.random.default_rng(0).standard_normal(20000)
+    >>> accel = signal.lfilter(*signal.butter(2, 15.0, fs=100.0), volts)
+    >>> model, _ = fit_actuator(volts, accel, 100.0, ActuatorFitOptions(order=(2, 2)))
+    >>> path = model.save_json(Path(tempfile.mkdtemp()) / "actuator.json")
+    >>> again = load_actuator(path)
+    >>> again.band_hz, np.allclose(again.forward.den, model.forward.den)
+    ((0.3, 10.0), True)
+    """
     path = Path(path)
     data = read_json_object(path, "actuator model")
     for key in ("fs_hz", "band_hz", "forward", "inverse"):
@@ -309,6 +325,12 @@ class ActuatorFitOptions:
         Welch segment length of the FRF estimate, samples.
     iterations : int
         Most Gauss–Newton iterations of each fit.
+
+    Examples
+    --------
+    >>> from shakerdesign.model.actuator import ActuatorFitOptions
+    >>> ActuatorFitOptions(order=(4, 4)).band_hz
+    (0.3, 10.0)
     """
 
     order: tuple[int, int] = (5, 5)
