@@ -259,16 +259,14 @@ def update_model(K_a, M_a, phi_m, freq_hz_measured, *, method: str = "baruch",
 
     Examples
     --------
+    One floor of 1 t measured at 11 Hz, modelled at 10 Hz: the stiffness grows by 1.21.
+
     >>> import numpy as np
-    >>> import scipy.linalg as sla
-    >>> M = np.diag([1000.0, 1000.0])
-    >>> K = np.array([[2.0, -1.0], [-1.0, 1.0]]) * 1e6
-    >>> w2, phi = sla.eigh(1.1 * K, M)  # "measured": a building 10 % stiffer
-    >>> f_measured = np.sqrt(w2) / (2 * np.pi)
     >>> from shakerdesign.fe_update.baruch import update_model
-    >>> res = update_model(K, M, phi[:, :1], f_measured[:1])  # the first mode only
-    >>> bool(np.isclose(res.natural_freq_hz_updated[0], f_measured[0]))
-    True
+    >>> K = np.diag([1000.0 * (2 * np.pi * 10.0) ** 2])
+    >>> res = update_model(K, np.diag([1000.0]), np.ones((1, 1)), [11.0])
+    >>> res.natural_freq_hz_updated.round(6), (res.K / K).round(6)
+    (array([11.]), array([[1.21]]))
     """
     M_a, phi = _check_inputs(M_a, phi_m, K_a)
     K_a = np.asarray(K_a, dtype=float)

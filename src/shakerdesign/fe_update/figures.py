@@ -53,21 +53,10 @@ def plot_stabilisation(ident: ModalIdentification, frf: FRFEstimate, path) -> Pa
 
     Examples
     --------
-    >>> import tempfile
-    >>> from pathlib import Path
-    >>> import numpy as np
-    >>> from shakerdesign.fe_update.frf import FRFEstimate
-    >>> from shakerdesign.fe_update.identify import identify_modes
-    >>> from shakerdesign.fe_update.stabilisation import LSCFSettings
-    >>> f = np.linspace(0.0, 5.0, 501)
-    >>> s = 2j * np.pi * f
-    >>> shapes = [(2 * np.pi * 1.0, [0.5, 1.0]), (2 * np.pi * 2.5, [1.0, -0.5])]
-    >>> h = sum(np.outer(phi, s**2 / (s**2 + 0.04 * w * s + w**2)) for w, phi in shapes)
-    >>> frf = FRFEstimate(freq=f, h1=h, h2=h, coherence=np.ones(h.shape), nperseg=1000,
-    ...                   n_averages=10, output_names=["floor1", "floor2"])
-    >>> settings = LSCFSettings(orders=range(4, 21, 2))
-    >>> ident = identify_modes(frf, f_range=(0.5, 4.0), settings=settings)
-    >>> folder = Path(tempfile.mkdtemp())
+    >>> import pathlib, tempfile
+    >>> from shakerdesign.fe_update import identify_modes, simulated_test
+    >>> frf = simulated_test.modal_frf([1.0, 2.5], [0.02, 0.02], [[0.5, 1.0], [1.0, -0.5]])
+    >>> ident, folder = identify_modes(frf, f_range=(0.5, 4.0)), pathlib.Path(tempfile.mkdtemp())
     >>> plot_stabilisation(ident, frf, folder / "stabilisation.png").name
     'stabilisation.png'
     """
@@ -113,21 +102,10 @@ def plot_fit(ident: ModalIdentification, frf: FRFEstimate, path) -> Path:
 
     Examples
     --------
-    >>> import tempfile
-    >>> from pathlib import Path
-    >>> import numpy as np
-    >>> from shakerdesign.fe_update.frf import FRFEstimate
-    >>> from shakerdesign.fe_update.identify import identify_modes
-    >>> from shakerdesign.fe_update.stabilisation import LSCFSettings
-    >>> f = np.linspace(0.0, 5.0, 501)
-    >>> s = 2j * np.pi * f
-    >>> shapes = [(2 * np.pi * 1.0, [0.5, 1.0]), (2 * np.pi * 2.5, [1.0, -0.5])]
-    >>> h = sum(np.outer(phi, s**2 / (s**2 + 0.04 * w * s + w**2)) for w, phi in shapes)
-    >>> frf = FRFEstimate(freq=f, h1=h, h2=h, coherence=np.ones(h.shape), nperseg=1000,
-    ...                   n_averages=10, output_names=["floor1", "floor2"])
-    >>> settings = LSCFSettings(orders=range(4, 21, 2))
-    >>> ident = identify_modes(frf, f_range=(0.5, 4.0), settings=settings)
-    >>> folder = Path(tempfile.mkdtemp())
+    >>> import pathlib, tempfile
+    >>> from shakerdesign.fe_update import identify_modes, simulated_test
+    >>> frf = simulated_test.modal_frf([1.0, 2.5], [0.02, 0.02], [[0.5, 1.0], [1.0, -0.5]])
+    >>> ident, folder = identify_modes(frf, f_range=(0.5, 4.0)), pathlib.Path(tempfile.mkdtemp())
     >>> plot_fit(ident, frf, folder / "frf_fit.png").name
     'frf_fit.png'
     """
@@ -169,21 +147,10 @@ def plot_mode_shapes(ident: ModalIdentification, path, reference: np.ndarray | N
 
     Examples
     --------
-    >>> import tempfile
-    >>> from pathlib import Path
-    >>> import numpy as np
-    >>> from shakerdesign.fe_update.frf import FRFEstimate
-    >>> from shakerdesign.fe_update.identify import identify_modes
-    >>> from shakerdesign.fe_update.stabilisation import LSCFSettings
-    >>> f = np.linspace(0.0, 5.0, 501)
-    >>> s = 2j * np.pi * f
-    >>> shapes = [(2 * np.pi * 1.0, [0.5, 1.0]), (2 * np.pi * 2.5, [1.0, -0.5])]
-    >>> h = sum(np.outer(phi, s**2 / (s**2 + 0.04 * w * s + w**2)) for w, phi in shapes)
-    >>> frf = FRFEstimate(freq=f, h1=h, h2=h, coherence=np.ones(h.shape), nperseg=1000,
-    ...                   n_averages=10, output_names=["floor1", "floor2"])
-    >>> settings = LSCFSettings(orders=range(4, 21, 2))
-    >>> ident = identify_modes(frf, f_range=(0.5, 4.0), settings=settings)
-    >>> folder = Path(tempfile.mkdtemp())
+    >>> import pathlib, tempfile
+    >>> from shakerdesign.fe_update import identify_modes, simulated_test
+    >>> frf = simulated_test.modal_frf([1.0, 2.5], [0.02, 0.02], [[0.5, 1.0], [1.0, -0.5]])
+    >>> ident, folder = identify_modes(frf, f_range=(0.5, 4.0)), pathlib.Path(tempfile.mkdtemp())
     >>> plot_mode_shapes(ident, folder / "mode_shapes.png").name
     'mode_shapes.png'
     """
@@ -234,21 +201,10 @@ def plot_identification(spectra, ident: ModalIdentification, path) -> Path:
 
     Examples
     --------
-    >>> import tempfile
-    >>> from pathlib import Path
-    >>> import numpy as np
-    >>> from shakerdesign.fe_update.frf import FRFEstimate
-    >>> from shakerdesign.fe_update.identify import identify_modes
-    >>> from shakerdesign.fe_update.stabilisation import LSCFSettings
-    >>> f = np.linspace(0.0, 5.0, 501)
-    >>> s = 2j * np.pi * f
-    >>> shapes = [(2 * np.pi * 1.0, [0.5, 1.0]), (2 * np.pi * 2.5, [1.0, -0.5])]
-    >>> h = sum(np.outer(phi, s**2 / (s**2 + 0.04 * w * s + w**2)) for w, phi in shapes)
-    >>> frf = FRFEstimate(freq=f, h1=h, h2=h, coherence=np.ones(h.shape), nperseg=1000,
-    ...                   n_averages=10, output_names=["floor1", "floor2"])
-    >>> settings = LSCFSettings(orders=range(4, 21, 2))
-    >>> ident = identify_modes(frf, f_range=(0.5, 4.0), settings=settings)
-    >>> folder = Path(tempfile.mkdtemp())
+    >>> import pathlib, tempfile
+    >>> from shakerdesign.fe_update import identify_modes, simulated_test
+    >>> frf = simulated_test.modal_frf([1.0, 2.5], [0.02, 0.02], [[0.5, 1.0], [1.0, -0.5]])
+    >>> ident, folder = identify_modes(frf, f_range=(0.5, 4.0)), pathlib.Path(tempfile.mkdtemp())
     >>> plot_identification(frf, ident, folder / "frf_coherence.png").name
     'frf_coherence.png'
     """

@@ -113,15 +113,9 @@ def identify_modes(
     --------
     Two modes (1 and 2.5 Hz, 2 % damping) of noise-free FRFs, by peak picking:
 
-    >>> import numpy as np
-    >>> from shakerdesign.fe_update.frf import FRFEstimate
     >>> from shakerdesign.fe_update.identify import identify_modes
-    >>> f = np.linspace(0.0, 5.0, 501)
-    >>> s = 2j * np.pi * f
-    >>> shapes = [(2 * np.pi * 1.0, [0.5, 1.0]), (2 * np.pi * 2.5, [1.0, -0.5])]
-    >>> h = sum(np.outer(phi, s**2 / (s**2 + 0.04 * w * s + w**2)) for w, phi in shapes)
-    >>> frf = FRFEstimate(freq=f, h1=h, h2=h, coherence=np.ones(h.shape), nperseg=1000,
-    ...                   n_averages=10, output_names=["floor1", "floor2"])
+    >>> from shakerdesign.fe_update.simulated_test import modal_frf
+    >>> frf = modal_frf([1.0, 2.5], [0.02, 0.02], [[0.5, 1.0], [1.0, -0.5]])
     >>> ident = identify_modes(frf, method="peaks", f_range=(0.5, 4.0))
     >>> ident.natural_freq_hz.round(3), ident.damping_ratio.round(3)
     (array([1. , 2.5]), array([0.02, 0.02]))
@@ -584,14 +578,9 @@ def save_identification(run: IdentifyRun, out: Path, *, uff: bool = False,
     --------
     >>> import tempfile
     >>> from pathlib import Path
-    >>> import numpy as np
-    >>> from shakerdesign.fe_update.frf import FRFEstimate
     >>> from shakerdesign.fe_update.identify import IdentifyOptions, identify_test
-    >>> f = np.linspace(0.0, 5.0, 501)
-    >>> s = 2j * np.pi * f
-    >>> h = (s**2 / (s**2 + 0.04 * 2 * np.pi * s + (2 * np.pi) ** 2))[None, :]
-    >>> frf = FRFEstimate(freq=f, h1=h, h2=h, coherence=np.ones(h.shape), nperseg=1000,
-    ...                   n_averages=10, output_names=["floor1"])
+    >>> from shakerdesign.fe_update.simulated_test import modal_frf
+    >>> frf = modal_frf([1.0], [0.02], [[1.0]])
     >>> run = identify_test(frf, IdentifyOptions(f_range=(0.5, 4.0), method="peaks"))
     >>> [p.name for p in save_identification(run, Path(tempfile.mkdtemp()), figures=False)]
     ['modes.json']

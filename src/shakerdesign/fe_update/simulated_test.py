@@ -16,10 +16,11 @@ import numpy as np
 from scipy import signal
 
 from shakerdesign.core.errors import InputError
+from shakerdesign.fe_update.frf import FRFEstimate
 from shakerdesign.fe_update.testdata import TestRecord
 from shakerdesign.model.building import BuildingModel
 
-__all__ = ["KnownModes", "known_modes", "WhiteNoiseTest", "simulate_whitenoise_test",
+__all__ = ["KnownModes", "known_modes", "modal_frf", "WhiteNoiseTest", "simulate_whitenoise_test",
            "identify_simulated_test"]
 
 
@@ -58,6 +59,32 @@ def known_modes(model: BuildingModel) -> KnownModes:
     lam = lam[lam.imag > 0]
     lam = lam[np.argsort(np.abs(lam))]
     return KnownModes(np.abs(lam) / (2 * np.pi), -lam.real / np.abs(lam))
+
+
+def modal_frf(natural_freq_hz: Sequence[float], damping_ratio: Sequence[float],
+              shapes: Sequence[Sequence[float]], *, f_max_hz: float = 5.0,
+              n_freq: int = 501) -> FRFEstimate:
+    """Noise-free FRFs with known modes: the sum of the modes' accelerance terms.
+
+    H_o(s) = sum_r phi_r[o] s^2 / (s^2 + 2 zeta_r w_r s + w_r^2) at s = j 2 pi f, f from 0 to
+    ``f_max_hz`` in ``n_freq`` bins; coherence 1 over 10 averages, outputs ``floor1`` ...
+
+    Examples
+    --------
+    >>> from shakerdesign.fe_update.simulated_test import modal_frf
+    >>> frf = modal_frf([1.0], [0.02], [[1.0, 0.5]])
+    >>> frf.h1.shape, abs(frf.h1[:, 100]).round(6)  # at resonance: 1 / (2 zeta) per shape
+    ((2, 501), array([25. , 12.5]))
+    """
+    f = np.linspace(0.0, f_max_hz, n_freq)
+    s = 2j * np.pi * f
+    h = np.zeros((len(shapes[0]), f.size), dtype=complex)
+    for fn, zeta, phi in zip(natural_freq_hz, damping_ratio, shapes, strict=True):
+        w = 2 * np.pi * fn
+        h = h + np.outer(phi, s**2 / (s**2 + 2 * zeta * w * s + w**2))
+    names = [f"floor{i + 1}" for i in range(h.shape[0])]
+    return FRFEstimate(freq=f, h1=h, h2=h, coherence=np.ones(h.shape), nperseg=2 * (n_freq - 1),
+                       n_averages=10, output_names=names)
 
 
 @dataclass(frozen=True)

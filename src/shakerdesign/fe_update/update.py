@@ -52,17 +52,11 @@ def default_modes(modes: dict, *, min_coherence: float = 0.3,
 
     Examples
     --------
-    >>> import json, tempfile
-    >>> from pathlib import Path
-    >>> from shakerdesign.fe_update.modes_file import read_modes_file
-    >>> folder = tempfile.mkdtemp()
-    >>> path = Path(folder) / "modes.json"
-    >>> _ = path.write_text(json.dumps({"natural_freq_hz": [0.5, 1.7], "dofs": [1, 2],
-    ...                                 "mode_shapes": [[0.5, 1.0], [1.0, -0.5]]}))
-    >>> modes = read_modes_file(path)
     >>> from shakerdesign.fe_update.update import default_modes
-    >>> default_modes(modes)  # a hand-written file: no flags, every mode
-    [1, 2]
+    >>> modes = {"path": "modes.json", "freq_hz_all": [0.53, 2.94, 3.68],
+    ...          "flags": [[], ["peaks only: no stable LSCF pole"], []]}
+    >>> default_modes(modes)
+    [1, 3]
     """
     n = len(modes["freq_hz_all"])
     flags = modes.get("flags") or [[] for _ in range(n)]
@@ -277,15 +271,9 @@ def select_modes_subset(modes: dict, use: Sequence[int]) -> dict:
 
     Examples
     --------
-    >>> import json, tempfile
-    >>> from pathlib import Path
-    >>> from shakerdesign.fe_update.modes_file import read_modes_file
-    >>> folder = tempfile.mkdtemp()
-    >>> path = Path(folder) / "modes.json"
-    >>> _ = path.write_text(json.dumps({"natural_freq_hz": [0.5, 1.7], "dofs": [1, 2],
-    ...                                 "mode_shapes": [[0.5, 1.0], [1.0, -0.5]]}))
-    >>> modes = read_modes_file(path)
     >>> from shakerdesign.fe_update.update import select_modes_subset
+    >>> modes = {"path": "modes.json", "freq_hz_all": [0.5, 1.7],
+    ...          "shapes_all": [[0.5, 1.0], [1.0, -0.5]]}
     >>> sub = select_modes_subset(modes, [2])
     >>> sub["freq_hz"], sub["modes_used"]
     (array([1.7]), [2])
