@@ -20,7 +20,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from shakerdesign.core.errors import InputError
-from shakerdesign.fe_update.modal_id import mac
+from shakerdesign.fe_update.shapes import mac
 
 __all__ = [
     "orthogonalize_modes",
@@ -104,6 +104,18 @@ def baruch_update(K_a, M_a, phi_m, freq_hz_measured) -> np.ndarray:
     -------
     K : ndarray (n, n)
         Updated stiffness, exactly symmetric; K Phi = M_a Phi Lambda.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import scipy.linalg as sla
+    >>> M = np.diag([1000.0, 1000.0])
+    >>> K = np.array([[2.0, -1.0], [-1.0, 1.0]]) * 1e6
+    >>> w2, phi = sla.eigh(1.1 * K, M)  # "measured": a building 10 % stiffer
+    >>> f_measured = np.sqrt(w2) / (2 * np.pi)
+    >>> from shakerdesign.fe_update.baruch import baruch_update
+    >>> np.allclose(baruch_update(K, M, phi, f_measured), 1.1 * K)  # every mode measured
+    True
     """
     M_a, phi_raw = _check_inputs(M_a, phi_m, K_a)
     K_a = np.asarray(K_a, dtype=float)
@@ -244,6 +256,17 @@ def update_model(K_a, M_a, phi_m, freq_hz_measured, *, method: str = "baruch",
     Returns
     -------
     UpdateResult
+
+    Examples
+    --------
+    One floor of 1 t measured at 11 Hz, modelled at 10 Hz: the stiffness grows by 1.21.
+
+    >>> import numpy as np
+    >>> from shakerdesign.fe_update.baruch import update_model
+    >>> K = np.diag([1000.0 * (2 * np.pi * 10.0) ** 2])
+    >>> res = update_model(K, np.diag([1000.0]), np.ones((1, 1)), [11.0])
+    >>> res.natural_freq_hz_updated.round(6), (res.K / K).round(6)
+    (array([11.]), array([[1.21]]))
     """
     M_a, phi = _check_inputs(M_a, phi_m, K_a)
     K_a = np.asarray(K_a, dtype=float)

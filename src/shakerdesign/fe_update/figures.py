@@ -15,9 +15,13 @@ from pathlib import Path
 
 import numpy as np
 
+from shakerdesign.core.errors import InputError
+from shakerdesign.export.atomic import write_atomic
 from shakerdesign.fe_update.baruch import UpdateResult
+from shakerdesign.fe_update.estimates import ModalIdentification
 from shakerdesign.fe_update.frf import FRFEstimate
-from shakerdesign.fe_update.modal_id import ModalIdentification, mac, mode_indicator
+from shakerdesign.fe_update.peaks import mode_indicator
+from shakerdesign.fe_update.shapes import mac
 
 __all__ = ["plot_stabilisation", "plot_fit", "plot_mode_shapes", "plot_identification",
            "plot_update"]
@@ -37,20 +41,29 @@ def _pyplot():
 
 
 def _save(fig, path) -> Path:
-    """Write the figure through a temporary name, then rename (no half-written file)."""
+    """Write the figure atomically (no half-written file), replacing an earlier one."""
     path = Path(path)
-    tmp = path.with_name(path.name + ".part")
-    fig.savefig(tmp, dpi=110, format=path.suffix.lstrip(".") or "png")
-    tmp.replace(path)
-    return path
+    return write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=110,
+                                                      format=path.suffix.lstrip(".") or "png"),
+                        force=True)
 
 
 def plot_stabilisation(ident: ModalIdentification, frf: FRFEstimate, path) -> Path:
-    """Poles of every order (by stability label) over the coherence-weighted FRF sum."""
+    """Poles of every order (by stability label) over the coherence-weighted FRF sum.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> from shakerdesign.fe_update import identify_modes, simulated_test
+    >>> frf = simulated_test.modal_frf([1.0, 2.5], [0.02, 0.02], [[0.5, 1.0], [1.0, -0.5]])
+    >>> ident, folder = identify_modes(frf, f_range=(0.5, 4.0)), pathlib.Path(tempfile.mkdtemp())
+    >>> plot_stabilisation(ident, frf, folder / "stabilisation.png").name
+    'stabilisation.png'
+    """
     plt = _pyplot()
     diagram = ident.diagram
     if diagram is None:
-        raise ValueError("plot_stabilisation: the identification has no stabilisation diagram "
+        raise InputError("plot_stabilisation: the identification has no stabilisation diagram "
                          "(method='peaks')")
     fig, ax = plt.subplots(figsize=(10, 5.5))
     for code, (label, colour, marker) in _LABELS.items():
@@ -85,10 +98,20 @@ def plot_stabilisation(ident: ModalIdentification, frf: FRFEstimate, path) -> Pa
 
 
 def plot_fit(ident: ModalIdentification, frf: FRFEstimate, path) -> Path:
-    """Measured |H1| of every output, the fitted modal model and |measured − fitted|."""
+    """Measured |H1| of every output, the fitted modal model and |measured − fitted|.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> from shakerdesign.fe_update import identify_modes, simulated_test
+    >>> frf = simulated_test.modal_frf([1.0, 2.5], [0.02, 0.02], [[0.5, 1.0], [1.0, -0.5]])
+    >>> ident, folder = identify_modes(frf, f_range=(0.5, 4.0)), pathlib.Path(tempfile.mkdtemp())
+    >>> plot_fit(ident, frf, folder / "frf_fit.png").name
+    'frf_fit.png'
+    """
     plt = _pyplot()
     if ident.fit is None or ident.band_hz is None:
-        raise ValueError("plot_fit: the identification has no fitted model (method='peaks')")
+        raise InputError("plot_fit: the identification has no fitted model (method='peaks')")
     sel = frf.band(*ident.band_hz) & (frf.freq > 0)
     f = frf.freq[sel]
     rows = [frf.output_names.index(n) for n in ident.output_names]
@@ -121,6 +144,15 @@ def plot_mode_shapes(ident: ModalIdentification, path, reference: np.ndarray | N
     Without ``reference``: the auto-MAC of the identified shapes (off-diagonal terms show how
     distinct the modes are). With ``reference`` (n_dofs, m) mode shapes of a model on the same
     DOFs: MAC(identified, reference), and the reference shapes drawn too.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> from shakerdesign.fe_update import identify_modes, simulated_test
+    >>> frf = simulated_test.modal_frf([1.0, 2.5], [0.02, 0.02], [[0.5, 1.0], [1.0, -0.5]])
+    >>> ident, folder = identify_modes(frf, f_range=(0.5, 4.0)), pathlib.Path(tempfile.mkdtemp())
+    >>> plot_mode_shapes(ident, folder / "mode_shapes.png").name
+    'mode_shapes.png'
     """
     plt = _pyplot()
     shapes = ident.mode_shapes
@@ -165,7 +197,17 @@ def plot_mode_shapes(ident: ModalIdentification, path, reference: np.ndarray | N
 
 
 def plot_identification(spectra, ident: ModalIdentification, path) -> Path:
-    """|H1|, phase and coherence of every output with the identified frequencies marked."""
+    """|H1|, phase and coherence of every output with the identified frequencies marked.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> from shakerdesign.fe_update import identify_modes, simulated_test
+    >>> frf = simulated_test.modal_frf([1.0, 2.5], [0.02, 0.02], [[0.5, 1.0], [1.0, -0.5]])
+    >>> ident, folder = identify_modes(frf, f_range=(0.5, 4.0)), pathlib.Path(tempfile.mkdtemp())
+    >>> plot_identification(frf, ident, folder / "frf_coherence.png").name
+    'frf_coherence.png'
+    """
     plt = _pyplot()
     frf = spectra.frf() if hasattr(spectra, "frf") else spectra
     fmax = (ident.band_hz[1] if ident.band_hz else max(m.band_hz[1] for m in ident.modes))
@@ -195,7 +237,22 @@ def plot_identification(spectra, ident: ModalIdentification, path) -> Path:
 
 
 def plot_update(result: UpdateResult, path) -> Path:
-    """Mode shapes of the initial, measured and updated models (the thesis's Fig. 3.21)."""
+    """Mode shapes of the initial, measured and updated models (the thesis's Fig. 3.21).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> import numpy as np
+    >>> import scipy.linalg as sla
+    >>> from shakerdesign.fe_update.baruch import update_model
+    >>> M = np.diag([1000.0, 1000.0])
+    >>> K = np.array([[2.0, -1.0], [-1.0, 1.0]]) * 1e6
+    >>> w2, phi = sla.eigh(1.1 * K, M)
+    >>> result = update_model(K, M, phi, np.sqrt(w2) / (2 * np.pi))
+    >>> plot_update(result, Path(tempfile.mkdtemp()) / "mode_shapes.png").name
+    'mode_shapes.png'
+    """
     plt = _pyplot()
     m = result.modes_used
     n = result.M.shape[0]

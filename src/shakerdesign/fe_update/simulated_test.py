@@ -16,10 +16,12 @@ import numpy as np
 from scipy import signal
 
 from shakerdesign.core.errors import InputError
+from shakerdesign.fe_update.frf import FRFEstimate
 from shakerdesign.fe_update.testdata import TestRecord
 from shakerdesign.model.building import BuildingModel
 
-__all__ = ["KnownModes", "known_modes", "simulate_whitenoise_test"]
+__all__ = ["KnownModes", "known_modes", "modal_frf", "WhiteNoiseTest", "simulate_whitenoise_test",
+           "identify_simulated_test"]
 
 
 @dataclass
@@ -35,7 +37,19 @@ class KnownModes:
 
 
 def known_modes(model: BuildingModel) -> KnownModes:
-    """Poles of the damped model (first-order form), upper half-plane, increasing frequency."""
+    """Poles of the damped model (first-order form), upper half-plane, increasing frequency.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from shakerdesign.fe_update.simulated_test import known_modes
+    >>> from shakerdesign.model.building import BuildingModel
+    >>> M, K = np.diag([1000.0]), np.diag([4e3 * np.pi**2])  # 1 Hz
+    >>> C = np.diag([0.02 * 2 * np.sqrt(4e3 * np.pi**2 * 1000.0)])  # 2 % damping
+    >>> modes = known_modes(BuildingModel(M, K, C, [1]))
+    >>> modes.natural_freq_hz.round(6), modes.damping_ratio.round(6)
+    (array([1.]), array([0.02]))
+    """
     if model.C is None:
         raise InputError("known modes: the model has no damping matrix C")
     n = model.n_dofs
@@ -47,26 +61,38 @@ def known_modes(model: BuildingModel) -> KnownModes:
     return KnownModes(np.abs(lam) / (2 * np.pi), -lam.real / np.abs(lam))
 
 
-def simulate_whitenoise_test(
-    model: BuildingModel,
-    *,
-    hmd_mass_kg: float = 1500.0,
-    hmd_floor: int = 5,
-    duration_s: float = 409.6,
-    fs: float = 100.0,
-    band_hz: tuple[float, float] = (0.1, 10.0),
-    accel_rms: float = 0.5,
-    noise: float = 0.05,
-    seed: int = 0,
-    dead: Sequence[str] = (),
-    noisy: Mapping[str, float] | None = None,
-) -> TestRecord:
-    """A white-noise test through the HMD on ``model``, recorded like ``whitenoise_01``.
+def modal_frf(natural_freq_hz: Sequence[float], damping_ratio: Sequence[float],
+              shapes: Sequence[Sequence[float]], *, f_max_hz: float = 5.0,
+              n_freq: int = 501) -> FRFEstimate:
+    """Noise-free FRFs with known modes: the sum of the modes' accelerance terms.
 
-    Parameters
+    H_o(s) = sum_r phi_r[o] s^2 / (s^2 + 2 zeta_r w_r s + w_r^2) at s = j 2 pi f, f from 0 to
+    ``f_max_hz`` in ``n_freq`` bins; coherence 1 over 10 averages, outputs ``floor1`` ...
+
+    Examples
+    --------
+    >>> from shakerdesign.fe_update.simulated_test import modal_frf
+    >>> frf = modal_frf([1.0], [0.02], [[1.0, 0.5]])
+    >>> frf.h1.shape, abs(frf.h1[:, 100]).round(6)  # at resonance: 1 / (2 zeta) per shape
+    ((2, 501), array([25. , 12.5]))
+    """
+    f = np.linspace(0.0, f_max_hz, n_freq)
+    s = 2j * np.pi * f
+    h = np.zeros((len(shapes[0]), f.size), dtype=complex)
+    for fn, zeta, phi in zip(natural_freq_hz, damping_ratio, shapes, strict=True):
+        w = 2 * np.pi * fn
+        h = h + np.outer(phi, s**2 / (s**2 + 2 * zeta * w * s + w**2))
+    names = [f"floor{i + 1}" for i in range(h.shape[0])]
+    return FRFEstimate(freq=f, h1=h, h2=h, coherence=np.ones(h.shape), nperseg=2 * (n_freq - 1),
+                       n_averages=10, output_names=names)
+
+
+@dataclass(frozen=True)
+class WhiteNoiseTest:
+    """The exciter and the recording of a simulated white-noise test (defaults: the tower's).
+
+    Attributes
     ----------
-    model : BuildingModel
-        The test building (with damping).
     hmd_mass_kg, hmd_floor : float, int
         The HMD's moving mass (kg) and its floor.
     duration_s, fs : float
@@ -77,6 +103,34 @@ def simulate_whitenoise_test(
         RMS of the HMD acceleration, m/s^2.
     noise : float
         Sensor noise of every channel as a share of its RMS (0.05 = 5 %).
+    """
+
+    hmd_mass_kg: float = 1500.0
+    hmd_floor: int = 5
+    duration_s: float = 409.6
+    fs: float = 100.0
+    band_hz: tuple[float, float] = (0.1, 10.0)
+    accel_rms: float = 0.5
+    noise: float = 0.05
+
+
+def simulate_whitenoise_test(
+    model: BuildingModel,
+    test: WhiteNoiseTest | None = None,
+    *,
+    seed: int = 0,
+    dead: Sequence[str] = (),
+    noisy: Mapping[str, float] | None = None,
+) -> TestRecord:
+    """A white-noise test through the HMD on ``model``, recorded like ``whitenoise_01``.
+
+    Parameters
+    ----------
+    model : BuildingModel
+        The test building (with damping).
+    test : WhiteNoiseTest, optional
+        The HMD, the excitation, the record length and rate, the sensor noise (default the
+        tower's test, :class:`WhiteNoiseTest`).
     seed : int
         Seed of the excitation and the noise.
     dead : sequence of str
@@ -92,6 +146,9 @@ def simulate_whitenoise_test(
     """
     from shakerdesign.model.exciters import HMD
 
+    t = test or WhiteNoiseTest()
+    hmd_mass_kg, hmd_floor, duration_s, fs = t.hmd_mass_kg, t.hmd_floor, t.duration_s, t.fs
+    band_hz, accel_rms, noise = t.band_hz, t.accel_rms, t.noise
     n = int(round(duration_s * fs))
     if n < 16:
         raise InputError(f"simulated test: {duration_s} s at {fs} Hz is too short")
@@ -170,20 +227,30 @@ def identify_simulated_test(model: BuildingModel, seed: int, *, dead: Sequence[s
     match_tol : float
         Relative frequency distance within which an identified mode is a known one.
     **identify_kw
-        Passed to :func:`.identify.identify_test` (e.g. ``method="peaks"``).
+        Fields of :class:`.identify.IdentifyOptions` (e.g. ``method="peaks"``).
 
     Returns
     -------
     SimulatedTestResult
+
+    Examples
+    --------
+    >>> from shakerdesign.fe_update.simulated_test import identify_simulated_test
+    >>> from shakerdesign.model.tower5 import tower5_model
+    >>> res = identify_simulated_test(tower5_model(), seed=1, method="peaks")
+    >>> res.found_all, res.n_spurious, bool(abs(res.freq_rel_error).max() < 0.01)
+    (True, 0, True)
     """
-    from shakerdesign.fe_update.identify import PRESET_SETTINGS, identify_test
+    from shakerdesign.fe_update.identify import PRESET_SETTINGS, IdentifyOptions, identify_test
 
     rec = simulate_whitenoise_test(model, seed=seed, dead=dead, noisy=noisy)
     preset = PRESET_SETTINGS["tower5-whitenoise"]
     outputs = [f"floor{d}" for d in model.dofs]
-    run = identify_test(rec, input_name="hmd", outputs=outputs,
-                        lowpass_hz=preset["lowpass_hz"], f_range=preset["f_range"],
-                        n_bootstrap=n_bootstrap, seed=seed, **identify_kw)
+    progress = bool(identify_kw.pop("progress", False))
+    options = IdentifyOptions(input_name="hmd", outputs=outputs,
+                              lowpass_hz=preset["lowpass_hz"], f_range=preset["f_range"],
+                              n_bootstrap=n_bootstrap, seed=seed, **identify_kw)
+    run = identify_test(rec, options, progress=progress)
     truth = known_modes(model)
     f_err = np.full(truth.natural_freq_hz.size, np.nan)
     z_err = np.full(truth.natural_freq_hz.size, np.nan)
