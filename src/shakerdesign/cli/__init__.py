@@ -60,8 +60,9 @@ PARAM_FLAGS = {"max_force_N": "--max-force", "max_stroke_m": "--max-stroke",
 
 def flag_message(parser: argparse.ArgumentParser, command: str, message: str) -> str:
     """``message`` with every library parameter it names in backticks (`` `iterations` ``)
-    spelled as the command's flag (``--iterations``) where the command has one, and as the
-    plain name elsewhere: the library names its parameters, the command line its flags."""
+    spelled as the command's flag (``--iterations``) where the command has one (a backticked
+    name the command has no flag for, such as a job key, stays as it is): the library names its
+    parameters, the command line its flags."""
     sub = next((a for a in parser._actions if isinstance(a, argparse._SubParsersAction)), None)
     command_parser = sub.choices.get(command) if sub is not None else None
     flags = {a.dest: max(a.option_strings, key=len)
@@ -72,7 +73,7 @@ def flag_message(parser: argparse.ArgumentParser, command: str, message: str) ->
         if name in flags:
             return flags[name]
         wanted = PARAM_FLAGS.get(name)
-        return wanted if wanted in flags.values() else name
+        return wanted if wanted is not None and wanted in flags.values() else m.group(0)
 
     return re.sub(r"`(\w+)`", flag, message)
 
