@@ -6,8 +6,8 @@ COV 1 %, damping ratios COV 20 %.
 
 Baseline: each sampled building coupled with the exciter, discretised (exact FOH) and simulated
 sample by sample (the command and the load): the virtual test. Ours: the same responses on one
-DFT grid with the exact free-response correction (``FastPlayer``). Both run on the same samples in
-this run, on one BLAS thread; the largest difference between them is printed with the ratio. Then
+DFT grid with the exact free-response correction (``verify.player.FrequencyPlayer``). Both run
+on the same samples in this run, on one BLAS thread; the largest difference between them is printed with the ratio. Then
 the whole 300-sample study (with the robust variant on 100 other samples) is timed.
 
 Run: ``PYTHONPATH=src SHAKERDESIGN_DATA=... .venv/bin/python benchmarks/bench_robustness.py
@@ -23,10 +23,12 @@ import time
 import numpy as np
 
 from shakerdesign.core.data_path import data_file
-from shakerdesign.study._design import run_design_job
+from shakerdesign.jobs.job import job_from_dict
+from shakerdesign.pipeline.run import design
 from shakerdesign.study._threads import blas_threads
 from shakerdesign.study.robustness import (
-    FastPlayer,
+    RobustnessOptions,
+    design_player,
     modal_uncertainty,
     robustness_study,
     sample_buildings,
@@ -51,10 +53,10 @@ def main() -> int:
         print(f"skipped: {path} not found (set SHAKERDESIGN_DATA)", file=sys.stderr)
         return 0
     with blas_threads(1):
-        run = run_design_job(elcentro_job(path))[1]
+        run = design(**job_from_dict(elcentro_job(path)))
         cov = modal_uncertainty(5, 0.01, 0.2)
         samples = sample_buildings(run.model, cov, args.samples, np.random.default_rng(1))
-        player = FastPlayer(run)
+        player = design_player(run)
         u = run.design.command
         t = time.perf_counter()
         slow = []
@@ -75,8 +77,8 @@ def main() -> int:
               f"({1e3 * t_fast / args.samples:.1f} ms/sample): {t_slow / t_fast:.1f}x; largest "
               f"difference {diff:.1e} of the peak")
     t = time.perf_counter()
-    result = robustness_study(run, cov, n_samples=300, seed=1, robust_samples=100,
-                              check_samples=0)
+    result = robustness_study(run, cov, RobustnessOptions(n_samples=300, seed=1,
+                                                          robust_samples=100, check_samples=0))
     total = time.perf_counter() - t
     rel = result.target_summary()["acceleration:5"]["rel_rms"]
     print(f"300-sample study + robust variant on 100: {total:.2f} s (sampling "

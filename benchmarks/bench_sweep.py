@@ -23,7 +23,7 @@ import time
 from pathlib import Path
 
 from shakerdesign.core.data_path import data_file
-from shakerdesign.study.sweep import grid_from_dict, run_sweep
+from shakerdesign.study.sweep import SweepOptions, grid_from_dict, run_sweep
 
 RECORDS = ("elcentro_1940_ns.txt", "hachinohe_1968_ns.txt", "kobe_1995_ns.txt",
            "northridge_1994_ns.txt", "mexico_1985.txt")
@@ -83,7 +83,7 @@ def main() -> int:
                                {"workers": args.workers, "scheduler": "local"})):
             out = root / label.split()[0]
             t = time.perf_counter()
-            result = run_sweep(grid, out, **kwargs)
+            result = run_sweep(grid, out, SweepOptions(**kwargs))
             runs[label] = (time.perf_counter() - t, (out / "results.csv").read_text(),
                            result.counts())
         seq = runs["sequential"][0]

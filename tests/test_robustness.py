@@ -8,13 +8,15 @@ from conftest import shared, tower5_quake_job
 
 from shakerdesign.cli import main
 from shakerdesign.core.errors import InputError
+from shakerdesign.jobs.job import job_from_dict
 from shakerdesign.model.building import modal_analysis
-from shakerdesign.study._design import run_design_job
+from shakerdesign.pipeline.run import design
 from shakerdesign.study._threads import blas_threads
 from shakerdesign.study.robustness import (
-    FastPlayer,
     ModalUncertainty,
+    RobustnessOptions,
     _lognormal,
+    design_player,
     modal_uncertainty,
     robust_command,
     robustness_study,
@@ -57,7 +59,7 @@ def one_blas_thread():
 
 @pytest.fixture(scope="module")
 def short_run():
-    return run_design_job(short_job())[1]
+    return design(**job_from_dict(short_job()))
 
 
 def test_zero_cov_gives_the_design_model_back_exactly(short_run):
@@ -91,7 +93,7 @@ def test_lognormal_factors_have_mean_one_and_the_requested_cov():
 
 
 def test_fast_path_on_the_design_model_reproduces_the_pipelines_errors(short_run):
-    player = FastPlayer(short_run)
+    player = design_player(short_run)
     resp = player.play(short_run.model, [short_run.design.command])[0]
     m = error_metrics(resp.command, resp.load)
     for j, name in enumerate(player.outputs):
@@ -104,8 +106,8 @@ def test_fast_path_on_the_design_model_reproduces_the_pipelines_errors(short_run
 
 
 def test_twenty_elcentro_samples_agree_with_the_virtual_test_to_1e_6():
-    run = run_design_job(elcentro_job())[1]
-    player = FastPlayer(run)
+    run = design(**job_from_dict(elcentro_job()))
+    player = design_player(run)
     cov = modal_uncertainty(5, 0.01, 0.2)
     s = sample_buildings(run.model, cov, 20, np.random.default_rng(1))
     worst = max(virtual_test_difference(player, m, run.design.command) for m in s.models)
@@ -117,8 +119,8 @@ def test_twenty_elcentro_samples_agree_with_the_virtual_test_to_1e_6():
     {"type": "lms", "floor": 4, "mass_kg": 1500.0},
 ])
 def test_fast_path_is_exact_for_a_tuned_and_a_free_exciter_mass(exciter):
-    run = run_design_job(short_job(exciter))[1]
-    player = FastPlayer(run)
+    run = design(**job_from_dict(short_job(exciter)))
+    player = design_player(run)
     s = sample_buildings(run.model, modal_uncertainty(5, 0.02, 0.3, 0.05), 2,
                          np.random.default_rng(5))
     for m in s.models:
@@ -126,18 +128,19 @@ def test_fast_path_is_exact_for_a_tuned_and_a_free_exciter_mass(exciter):
 
 
 def test_robust_command_over_the_unperturbed_model_is_the_nominal_command(short_run):
-    player = FastPlayer(short_run)
+    player = design_player(short_run)
     none = ModalUncertainty(np.zeros(5), np.zeros(5), np.zeros(5))
     samples = sample_buildings(short_run.model, none, 2, np.random.default_rng(0))
-    u, info = robust_command(player, samples)
+    u, info = robust_command(player, samples, short_run)
     nominal = short_run.design.command
     np.testing.assert_allclose(u, nominal, atol=1e-9 * np.abs(nominal).max())
     assert info["n_samples"] == 2
 
 
 def test_elcentro_300_samples_median_and_90th_percentile_of_the_target_rel_rms():
-    result = run_robustness(elcentro_job(), freq_cov=0.01, damping_cov=0.2, n_samples=300,
-                            seed=1, robust_samples=60, check_samples=0, quiet=True)
+    result = run_robustness(elcentro_job(), freq_cov=0.01, damping_cov=0.2,
+                            options=RobustnessOptions(n_samples=300, seed=1, robust_samples=60,
+                                                      check_samples=0), quiet=True)
     rel = result.target_summary()["acceleration:5"]["rel_rms"]
     # The quick check: 0.046 and 0.068. With 300 samples the median's standard error
     # is about 0.0013 and the 90th percentile's about 0.002: three of them either way.
@@ -165,8 +168,9 @@ def test_modes_file_covs_replace_the_given_ones_per_mode(tmp_path):
 
 def test_study_reports_the_stroke_distribution_and_the_virtual_test(short_run):
     cov = modal_uncertainty(5, 0.01, 0.2)
-    result = robustness_study(short_run, cov, n_samples=12, seed=2, robust_samples=5,
-                              check_samples=3)
+    result = robustness_study(short_run, cov, RobustnessOptions(n_samples=12, seed=2,
+                                                                robust_samples=5,
+                                                                check_samples=3))
     stroke = result.peaks["nominal"]["stroke_peak_m"]
     assert stroke.shape == (12,) and np.all(stroke > 0)
     # an HMD's acceleration is its command, whichever command is played
@@ -205,10 +209,12 @@ def test_a_robust_command_the_rig_refuses_is_reported_and_not_written(tmp_path):
     job["rig"] = {"max_stroke_m": 0.4}  # the tower's HMD stroke: this quake needs more
     # the nominal design itself is refused (nothing past a limit is ever designed) ...
     with pytest.raises(InputError, match="stroke limit 0.4 m"):
-        run_robustness(job, n_samples=8, robust_samples=4, check_samples=0, quiet=True)
+        run_robustness(job, options=RobustnessOptions(n_samples=8, robust_samples=4,
+                                                      check_samples=0), quiet=True)
     # ... scaled to fit it plays, while the robust command, designed without limits, is refused
     job["rig"]["on_exceed"] = "scale"
-    result = run_robustness(job, n_samples=8, robust_samples=4, check_samples=0, quiet=True)
+    result = run_robustness(job, options=RobustnessOptions(n_samples=8, robust_samples=4,
+                                                      check_samples=0), quiet=True)
     written = result.save(tmp_path, figures=False)
     assert not (tmp_path / "command_robust.csv").exists()
     assert all(p.name != "command_robust.csv" for p in written)

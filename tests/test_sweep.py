@@ -6,8 +6,15 @@ import pytest
 
 from shakerdesign.cli import main
 from shakerdesign.core.errors import InputError
-from shakerdesign.study._design import run_design_job
-from shakerdesign.study.sweep import grid_from_dict, load_grid, read_sweep_table, run_sweep
+from shakerdesign.jobs.job import job_from_dict
+from shakerdesign.pipeline.run import design
+from shakerdesign.study.sweep import (
+    SweepOptions,
+    grid_from_dict,
+    load_grid,
+    read_sweep_table,
+    run_sweep,
+)
 
 BASE = {
     "name": "short quake",
@@ -71,7 +78,7 @@ def test_a_case_the_rig_refuses_is_a_row_with_its_reason_and_the_sweep_goes_on(t
     assert rows[2]["target_rel_rms"] == ""
     ok = rows[1]
     assert ok["load.pga_g"] == "0.002" and ok["design.targets"] == '["5:acceleration"]'
-    _, run = run_design_job(small_grid().cases()[1].job)  # the same job designed directly
+    run = design(**job_from_dict(small_grid().cases()[1].job))  # the same job designed directly
     direct = run.errors.get(5, "acceleration")
     assert float(ok["target_rel_rms"]) == direct["rel_rms"]  # written with repr: exact
     assert float(ok["stroke_peak_m"]) == run.actuator_summary()["stroke_peak_m"]
@@ -93,12 +100,12 @@ def test_resume_after_an_interrupted_sweep_runs_only_the_missing_cases(tmp_path)
     with pytest.raises(KeyboardInterrupt):
         run_sweep(grid, tmp_path / "sw", on_case=interrupt_after_two)
     assert len(read_sweep_table(tmp_path / "sw" / "results.csv")) == 2  # the table so far
-    with pytest.raises(InputError, match="--resume"):
+    with pytest.raises(InputError, match="`resume`"):
         run_sweep(grid, tmp_path / "sw")
-    resumed = run_sweep(grid, tmp_path / "sw", resume=True)
+    resumed = run_sweep(grid, tmp_path / "sw", SweepOptions(resume=True))
     assert resumed.skipped == done
     assert resumed.ran == sorted(set(c.id for c in grid.cases()) - set(done))
-    again = run_sweep(grid, tmp_path / "sw", resume=True)
+    again = run_sweep(grid, tmp_path / "sw", SweepOptions(resume=True))
     assert again.ran == [] and len(again.skipped) == 4
     whole = run_sweep(grid, tmp_path / "whole")
     assert (tmp_path / "sw" / "results.csv").read_text() == \
@@ -125,7 +132,7 @@ def test_model_samples_are_a_grid_dimension_with_their_own_columns(tmp_path):
 def test_resume_runs_a_case_again_when_its_job_changed(tmp_path):
     run_sweep(small_grid(**{"load.pga_g": [0.002]}), tmp_path / "sw")
     changed = small_grid(**{"load.pga_g": [0.003]})
-    assert run_sweep(changed, tmp_path / "sw", resume=True).ran == ["case-0001"]
+    assert run_sweep(changed, tmp_path / "sw", SweepOptions(resume=True)).ran == ["case-0001"]
 
 
 @pytest.mark.slow
@@ -133,8 +140,8 @@ def test_joblib_and_a_dask_localcluster_of_two_workers_give_identical_tables(tmp
     """5-20 s: most of it starting the worker processes (loky, then the Dask cluster)."""
     pytest.importorskip("dask.distributed")
     grid = small_grid()
-    a = run_sweep(grid, tmp_path / "joblib", workers=2)
-    b = run_sweep(grid, tmp_path / "dask", workers=2, scheduler="local")
+    a = run_sweep(grid, tmp_path / "joblib", SweepOptions(workers=2))
+    b = run_sweep(grid, tmp_path / "dask", SweepOptions(workers=2, scheduler="local"))
     assert a.settings["engine"] == "joblib" and b.settings["engine"] == "dask (local)"
     assert (tmp_path / "joblib" / "results.csv").read_text() == \
         (tmp_path / "dask" / "results.csv").read_text()
@@ -149,7 +156,8 @@ def test_a_dask_scheduler_address_runs_the_cases_on_its_workers(tmp_path):
     grid = small_grid(**{"design.targets": [["3:acceleration"], ["5:acceleration"]]})
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1,
                                   dashboard_address=None) as cluster:
-        result = run_sweep(grid, tmp_path / "remote", scheduler=cluster.scheduler_address)
+        result = run_sweep(grid, tmp_path / "remote",
+                           SweepOptions(scheduler=cluster.scheduler_address))
     assert result.settings["engine"] == f"dask ({cluster.scheduler_address})"
     assert result.counts() == {"ok": 2, "failed": 0, "error": 0}
     run_sweep(grid, tmp_path / "here")

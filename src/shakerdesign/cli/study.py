@@ -20,7 +20,7 @@ def _say(quiet: bool):
 def _robustness(args) -> int:
     import numpy as np
 
-    from shakerdesign.study.robustness import run_robustness
+    from shakerdesign.study.robustness import RobustnessOptions, run_robustness
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():
@@ -28,15 +28,17 @@ def _robustness(args) -> int:
     if (out / "robustness.json").exists() and not args.force:
         raise InputError(f"--out {out}: already holds a robustness.json; pass --force to "
                          "overwrite")
+    options = RobustnessOptions(
+        n_samples=args.n_samples, seed=args.seed,
+        robust_samples=0 if args.no_robust else args.robust_samples,
+        check_samples=args.check_samples)
     result = run_robustness(args.job, freq_cov=args.freq_cov, damping_cov=args.damping_cov,
-                            shape_cov=args.shape_cov, modes_file=args.modes,
-                            n_samples=args.samples, seed=args.seed,
-                            robust_samples=0 if args.no_robust else args.robust_samples,
-                            check_samples=args.check, quiet=args.quiet)
+                            shape_cov=args.shape_cov, modes_file=args.modes_file,
+                            options=options, quiet=args.quiet)
     written = result.save(out, figures=not args.no_figures, force=args.force)
     for name, stats in result.target_summary().items():
         r, e_t, e_f = stats["rel_rms"], stats["e_t"], stats["e_f"]
-        print(f"  target {name} over {args.samples} sampled buildings (nominal command): "
+        print(f"  target {name} over {args.n_samples} sampled buildings (nominal command): "
               f"rel_rms median {r['median']:.3g}, 90th pct {r['p90']:.3g}; e_t median "
               f"{e_t['median']:.3g}, 90th pct {e_t['p90']:.3g}; e_f median {e_f['median']:.3g}, "
               f"90th pct {e_f['p90']:.3g}")
@@ -61,17 +63,17 @@ def _robustness(args) -> int:
 
 
 def _sweep(args) -> int:
-    from shakerdesign.study.sweep import load_grid, run_sweep
+    from shakerdesign.study.sweep import SweepOptions, load_grid, run_sweep
 
     grid = load_grid(args.grid)
-    result = run_sweep(grid, args.out, workers=args.workers, scheduler=args.scheduler,
-                       resume=args.resume, retry_failed=args.retry_failed,
-                       threads=args.blas_threads, progress=_say(args.quiet))
+    options = SweepOptions(workers=args.workers, scheduler=args.scheduler, resume=args.resume,
+                           retry_failed=args.retry_failed, threads=args.threads)
+    result = run_sweep(grid, args.out_dir, options, progress=_say(args.quiet))
     c = result.counts()
     print(f"  {len(result.records)} of {grid.n_cases} cases: {c['ok']} ok, {c['failed']} failed,"
           f" {c['error']} error; ran {len(result.ran)} in {result.elapsed_s:.1f} s, skipped "
           f"{len(result.skipped)} finished")
-    print(f"  wrote {', '.join(p.name for p in result.written)} in {args.out}")
+    print(f"  wrote {', '.join(p.name for p in result.written)} in {args.out_dir}")
     return 0 if c["error"] == 0 else 1
 
 
@@ -99,8 +101,8 @@ def register(sub) -> None:
         "each sample's own response, the exciter's peaks, and a robust command designed on "
         "other samples.")
     p.add_argument("job", help="job file (TOML)")
-    p.add_argument("--modes", metavar="modes.json", help="identification output whose "
-                   "natural_freq_cov / damping_ratio_cov (/ mode_shape_cov) give the COV per "
+    p.add_argument("--modes", dest="modes_file", metavar="modes.json",
+                   help="identification output whose natural_freq_cov / damping_ratio_cov (/ mode_shape_cov) give the COV per "
                    "mode; modes it lacks keep the flags' values")
     p.add_argument("--freq-cov", type=float, default=0.01, metavar="COV",
                    help="COV of every modal frequency, "
@@ -112,14 +114,14 @@ def register(sub) -> None:
                    help="COV of the mode-shape "
                    "components, as a ratio of each mode's largest component (default 0: "
                    "shapes as designed)")
-    p.add_argument("--samples", type=int, default=300, metavar="N",
+    p.add_argument("--samples", dest="n_samples", type=int, default=300, metavar="N",
                    help="sampled test buildings the "
                    "distributions are taken over (default 300)")
     p.add_argument("--robust-samples", type=int, default=100, metavar="N",
                    help="other sampled buildings "
                    "the robust command is designed on (default 100)")
     p.add_argument("--no-robust", action="store_true", help="skip the robust command")
-    p.add_argument("--check", type=int, default=20, metavar="N",
+    p.add_argument("--check", dest="check_samples", type=int, default=20, metavar="N",
                    help="samples also played through the "
                    "time-stepped virtual test to check the fast path (default 20; 0 to skip)")
     p.add_argument("--seed", type=int, default=0, metavar="S",
@@ -140,7 +142,7 @@ def register(sub) -> None:
         "failures with their reason.", epilog=GRID_EXAMPLE,
         formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("grid", help="grid file (TOML)")
-    p.add_argument("--out", required=True, metavar="DIR", help="sweep folder")
+    p.add_argument("--out", dest="out_dir", required=True, metavar="DIR", help="sweep folder")
     p.add_argument("--workers", type=int, default=1, metavar="N",
                    help="worker processes (default 1: in "
                    "this process); with --scheduler local the LocalCluster's size")
@@ -152,7 +154,7 @@ def register(sub) -> None:
                    "the same grid finished (same job), run the rest")
     p.add_argument("--retry-failed", action="store_true", help="with --resume, run failed "
                    "cases again too")
-    p.add_argument("--blas-threads", type=int, default=1, metavar="N",
+    p.add_argument("--blas-threads", dest="threads", type=int, default=1, metavar="N",
                    help="BLAS threads per worker "
                    "(default 1)")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")

@@ -172,7 +172,7 @@ class CommandDesign:
         }
 
 
-def _inverse_spectrum(T: np.ndarray, Y: np.ndarray, weights: np.ndarray):
+def inverse_spectrum(T: np.ndarray, Y: np.ndarray, weights: np.ndarray):
     """Per-frequency (weighted least-squares) inverse; bins where T vanishes give U = 0."""
     num = np.einsum("p,pf,pf->f", weights, T.conj(), Y)
     den = np.einsum("p,pf->f", weights, np.abs(T) ** 2)
@@ -297,7 +297,7 @@ def design_command(exciter: DiscretePlant, target_response: np.ndarray, free_dec
     omega, T, G = grid(nfft)
     y_pad = pad_target(y, free_decay, n_trial, n_post, nfft, fs, envelope_shape)
     Y = sfft.rfft(y_pad, axis=-1)
-    U, singular = _inverse_spectrum(T, Y, w)
+    U, singular = inverse_spectrum(T, Y, w)
     U = G * U
     u_full = sfft.irfft(U, n=nfft)
     y_rms = np.sqrt(np.mean(y**2, axis=-1))

@@ -52,7 +52,7 @@ def parse_output(name: str) -> tuple[int, str]:
                      f"{', '.join(QUANTITIES)} (e.g. 75:acceleration)")
 
 
-def _observed_states(A: np.ndarray, C: np.ndarray) -> np.ndarray:
+def observed_states(A: np.ndarray, C: np.ndarray) -> np.ndarray:
     """Indices of the states the outputs C can see, structurally (exact zeros of A and C).
 
     A rigid-body exciter mass (LMS, HMD) has states that no floor output depends on; dropping
@@ -77,14 +77,14 @@ def pencil_zeros(A, B, C, D) -> np.ndarray:
     return z[np.isfinite(z)]
 
 
-def _schur_freqresp(A, B, C, D, s: np.ndarray) -> np.ndarray:
+def schur_freqresp(A, B, C, D, s: np.ndarray) -> np.ndarray:
     """C (sI − A)⁻¹ B + D for every s, shape (p, m, len(s)).
 
     A complex Schur form A = Z T Zᴴ turns each solve into one back-substitution, vectorised over
     all s: O(n³) once plus O(n² m) per frequency, and exact also for defective A (a rigid-body
     exciter mass gives a Jordan block) where an eigenvector basis would fail.
     """
-    keep = _observed_states(A, C)
+    keep = observed_states(A, C)
     A, B, C = A[np.ix_(keep, keep)], B[keep], C[:, keep]
     T, Z = sla.schur(np.asarray(A, dtype=complex), output="complex")
     Bt = Z.conj().T @ B
@@ -203,11 +203,11 @@ class StateSpacePlant:
         modes = sub.modal()
         if modes is not None:
             return modes.frequency_response(sub.B, sub.C, sub.D, s)
-        return _schur_freqresp(sub.A, sub.B, sub.C, sub.D, s)
+        return schur_freqresp(sub.A, sub.B, sub.C, sub.D, s)
 
     def observed(self) -> StateSpacePlant:
         """The same input-output behaviour without the states no output depends on."""
-        keep = _observed_states(self.A, self.C)
+        keep = observed_states(self.A, self.C)
         parent = self.modal()
         cache = _ModalCache()
         if parent is not None:
@@ -303,7 +303,7 @@ class DiscretePlant:
         if modes is not None:
             return modes.frequency_response(omega, r)
         z = np.exp(1j * np.asarray(omega, dtype=float) * self.dt)
-        return _schur_freqresp(self.Ad, self.Bd, self.Cd[r], self.Dd[r], z)
+        return schur_freqresp(self.Ad, self.Bd, self.Cd[r], self.Dd[r], z)
 
     def simulate(self, u: np.ndarray, *, x0=None, return_state: bool = False, outputs=None):
         """Outputs (p, N) for inputs ``u`` (m, N), from rest (x = 0) unless ``x0`` is given.

@@ -1,19 +1,9 @@
-"""Small file helpers of the study package: atomic text writes, CSV text, TOML reads."""
+"""CSV text of a study's tables (written through :mod:`shakerdesign.export.atomic`)."""
 
 from __future__ import annotations
 
 import csv
 import io
-from pathlib import Path
-
-
-def write_atomic(path: Path, text: str) -> Path:
-    """Write ``text`` to a temporary name beside ``path``, then rename it: never half-written."""
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
-    return path
 
 
 def csv_text(rows: list[dict]) -> str:
@@ -25,5 +15,3 @@ def csv_text(rows: list[dict]) -> str:
         for row in rows:
             writer.writerow({k: ("" if v is None else v) for k, v in row.items()})
     return buf.getvalue()
-
-

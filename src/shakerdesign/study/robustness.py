@@ -32,7 +32,6 @@ not on those it was designed on.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import sys
 import time
@@ -41,21 +40,17 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.fft as sfft
 
 from shakerdesign.core.errors import InputError
 from shakerdesign.core.jsonio import jsonable
 from shakerdesign.core.readers import read_json_object
+from shakerdesign.drive.ensemble import ensemble_command
+from shakerdesign.export.atomic import write_text_atomic
 from shakerdesign.model.building import BuildingModel, modal_analysis
-from shakerdesign.model.plant import (
-    DiscretePlant,
-    _observed_states,
-    _schur_freqresp,
-    building_plant,
-)
 from shakerdesign.pipeline.run import REST_MIN_SAMPLES
-from shakerdesign.study._io import csv_text, write_atomic
+from shakerdesign.study._io import csv_text
 from shakerdesign.verify.metrics import error_metrics
+from shakerdesign.verify.player import QUANTITIES, FrequencyPlayer, PlayGrid, device_peaks
 
 if TYPE_CHECKING:
     from shakerdesign.export.rig import RigProfile
@@ -63,10 +58,6 @@ if TYPE_CHECKING:
 METRICS = ("rel_rms", "e_t", "e_f")
 LIMIT_PEAKS = {"max_stroke_m": "stroke_peak_m", "max_velocity_m_s": "stroke_velocity_peak_m_s",
                "max_accel_m_s2": "device_acceleration_peak_m_s2", "max_force_N": "force_peak_N"}
-QUANTITIES = ("acceleration", "displacement")
-DEVICE_PEAKS = (("stroke", "stroke_peak_m"), ("stroke_velocity", "stroke_velocity_peak_m_s"),
-                ("device_acceleration", "device_acceleration_peak_m_s2"),
-                ("force", "force_peak_N"))
 
 
 # --------------------------------------------------------------------------------------------
@@ -86,10 +77,10 @@ class ModalUncertainty:
                 "shape_cov": self.shape_cov.tolist(), "source": self.source}
 
 
-def _check_cov(value: float, flag: str) -> float:
+def _check_cov(value: float, name: str) -> float:
     value = float(value)
     if not (np.isfinite(value) and 0 <= value < 1):
-        raise InputError(f"{flag} {value:g}: expected a coefficient of variation in [0, 1) "
+        raise InputError(f"{name} {value:g}: expected a coefficient of variation in [0, 1) "
                          "(0.01 = 1 %)")
     return value
 
@@ -115,9 +106,9 @@ def modal_uncertainty(n_modes: int, freq_cov: float = 0.01, damping_cov: float =
     -------
     ModalUncertainty
     """
-    f = np.full(n_modes, _check_cov(freq_cov, "--freq-cov"))
-    z = np.full(n_modes, _check_cov(damping_cov, "--damping-cov"))
-    s = np.full(n_modes, _check_cov(shape_cov, "--shape-cov"))
+    f = np.full(n_modes, _check_cov(freq_cov, "`freq_cov`"))
+    z = np.full(n_modes, _check_cov(damping_cov, "`damping_cov`"))
+    s = np.full(n_modes, _check_cov(shape_cov, "`shape_cov`"))
     if modes_file is None:
         return ModalUncertainty(f, z, s)
     path = Path(modes_file)
@@ -185,149 +176,19 @@ def sample_buildings(model: BuildingModel, uncertainty: ModalUncertainty, n_samp
 
 
 # --------------------------------------------------------------------------------------------
-# The fast path: exact responses from rest on one DFT grid
+# The fast path (the frequency-domain player of the verify layer)
 # --------------------------------------------------------------------------------------------
-def _powers_times(A: np.ndarray, x0: np.ndarray, n: int) -> np.ndarray:
-    """[x0, A x0, A² x0, ...] (n columns) by doubling: log2(n) products, no eigenvectors."""
-    out = np.empty((A.shape[0], n))
-    out[:, 0] = x0
-    filled, Ap = 1, A
-    while filled < n:
-        m = min(filled, n - filled)
-        out[:, filled : filled + m] = Ap @ out[:, :m]
-        filled += m
-        Ap = Ap @ Ap
-    return out
+def design_player(nominal_run, floor_outputs: list[str] | None = None) -> FrequencyPlayer:
+    """The frequency-domain player of ``nominal_run``'s command grid, exciter and load, at
+    ``floor_outputs`` (default: every floor's acceleration and displacement)."""
+    d = nominal_run.design
+    grid = PlayGrid(d.fs, d.n_preroll, d.n_record, d.command.size)
+    outputs = floor_outputs or [f"{q}:{f}" for q in QUANTITIES for f in nominal_run.model.dofs]
+    return FrequencyPlayer(nominal_run.exciter, nominal_run.load, nominal_run.exciter_plant,
+                           grid, outputs)
 
 
-class DFTResponse:
-    """Responses from rest of a discrete plant's ``outputs`` for inputs of up to ``n_fft`` samples.
-
-    y = C ξ + D u with ξ the FOH state (ξ₀ = −Γ u₀: the physical state starts at zero). The
-    periodic state ξ_p = IDFT((zI − A)⁻¹ B U) is corrected by the free response A^k (ξ₀ − ξ_p,0),
-    exact for k = 0 … n_fft − 1. Only the states the outputs see are kept (an exciter mass that
-    no floor output sees is a pole at z = 1 with no effect on them).
-    """
-
-    def __init__(self, plant: DiscretePlant, outputs: list[str], n_fft: int):
-        rows = plant.rows(outputs)
-        C = plant.Cd[rows]
-        keep = _observed_states(plant.Ad, C)
-        self.A = plant.Ad[np.ix_(keep, keep)]
-        lam, V = np.linalg.eig(self.A)
-        if keep.size and np.max(np.abs(lam)) >= 1 - 1e-12:
-            raise InputError(f"outputs {outputs}: they see a state that does not decay (a free "
-                             "rigid-body motion); their response from rest has no DFT form")
-        B = plant.Bd[keep]
-        self.C, self.D = C[:, keep], plant.Dd[rows]
-        self.gamma = plant.gamma[keep] if plant.gamma is not None else np.zeros_like(B)
-        self.n_fft = int(n_fft)
-        z = np.exp(2j * np.pi * sfft.rfftfreq(self.n_fft))
-        if np.linalg.cond(V) < 1e8:
-            # (zI − A)⁻¹ B = V diag(1/(z − λ)) V⁻¹ B: one product per frequency instead of a
-            # back-substitution (distinct, well-separated poles: a damped building).
-            VB = np.linalg.solve(V, B.astype(complex))
-            R = 1.0 / (z[None, :] - lam[:, None])
-            self.X = np.stack([V @ (VB[:, [i]] * R) for i in range(B.shape[1])], axis=1)
-        else:  # (nearly) defective: the Schur form is exact there
-            self.X = _schur_freqresp(self.A, B, np.eye(keep.size), np.zeros_like(B), z)
-        self.outputs = list(outputs)
-
-    def __call__(self, u: np.ndarray) -> np.ndarray:
-        """(p, n_fft) outputs for inputs ``u`` (m, N ≤ n_fft), zero after N."""
-        u = np.atleast_2d(u)
-        if u.shape[1] > self.n_fft:
-            raise ValueError("input longer than the DFT grid")
-        U = sfft.rfft(u, n=self.n_fft, axis=-1)
-        Xi = self.X[:, 0, :] * U[0]
-        for i in range(1, U.shape[0]):
-            Xi += self.X[:, i, :] * U[i]
-        xi = sfft.irfft(Xi, n=self.n_fft, axis=-1)
-        xi += _powers_times(self.A, -self.gamma @ u[:, 0] - xi[:, 0], self.n_fft)
-        u_pad = np.zeros((u.shape[0], self.n_fft))
-        u_pad[:, : u.shape[1]] = u
-        return self.C @ xi + self.D @ u_pad
-
-
-def _rigid_device(exciter) -> bool:
-    """Whether the exciter's mass moves freely (no spring, no damper to its floor: LMS, HMD)."""
-    k_t, c_t, _, _ = exciter._device_matrices()
-    return k_t == 0 and c_t == 0
-
-
-@dataclass
-class SampleResponse:
-    """One sampled building under the command and under the load (record window)."""
-
-    command: np.ndarray  # (q, N_rec) floor outputs under the command
-    load: np.ndarray  # (q, N_rec) floor outputs under the load
-    load_decay: np.ndarray  # (q, n_post) free decay after the record
-    device: dict  # name -> (N_cmd,) exciter outputs over the whole command
-
-
-class FastPlayer:
-    """Plays one or more commands on sampled buildings in the frequency domain (no files)."""
-
-    def __init__(self, nominal_run, floor_outputs: list[str] | None = None):
-        self.run = nominal_run
-        d = nominal_run.design
-        self.exciter, self.load = nominal_run.exciter, nominal_run.load
-        self.fs, self.dt = d.fs, 1.0 / d.fs
-        self.n_pre, self.n_rec = d.n_preroll, d.n_record
-        self.n_cmd = d.command.size
-        self.n_post = self.n_cmd - self.n_pre - self.n_rec
-        self.n_fft = sfft.next_fast_len(self.n_cmd)
-        self.outputs = floor_outputs or [f"{q}:{f}" for q in QUANTITIES
-                                         for f in nominal_run.model.dofs]
-        self.rigid = _rigid_device(self.exciter)
-        floor = self.exciter.floor
-        self.motion = [f"displacement:{floor}", f"velocity:{floor}"]
-        plant = nominal_run.exciter_plant
-        self.device_names = [n for n, _ in DEVICE_PEAKS if n in plant.outputs]
-        self._free_motion: dict = {}
-
-    def free_mass_motion(self, command: np.ndarray) -> tuple[np.ndarray, dict]:
-        """A free exciter mass (LMS, HMD) moves with the command alone, on any building: its
-        absolute displacement and velocity (x_d = stroke + x_floor, v_d likewise), and the
-        device acceleration and force, from one time-stepped run on the design model."""
-        key = hashlib.sha1(command.tobytes()).hexdigest()
-        if key not in self._free_motion:
-            plant = self.run.exciter_plant
-            y = plant.simulate(command[None, :])
-            motion = y[plant.rows(["stroke", "stroke_velocity"])] + y[plant.rows(self.motion)]
-            fixed = {n: y[plant.rows([n])[0]] for n in ("device_acceleration", "force")
-                     if n in plant.outputs}
-            self._free_motion[key] = (motion, fixed)
-        return self._free_motion[key]
-
-    def plants(self, model: BuildingModel):
-        coupled = self.exciter.couple(model).discretize(self.dt)
-        target = building_plant(model, self.load.kind, self.load.floors).select(self.outputs)
-        return coupled, target.discretize(self.dt)
-
-    def play(self, model: BuildingModel, commands: list[np.ndarray]) -> list[SampleResponse]:
-        """Each command (N_cmd,) on ``model``; the load response is shared by all."""
-        coupled, target = self.plants(model)
-        extra = self.motion if self.rigid else self.device_names
-        cmd = DFTResponse(coupled, self.outputs + extra, self.n_fft)
-        ld = DFTResponse(target, self.outputs, self.n_fft)(self.load.data)
-        q = len(self.outputs)
-        window = slice(self.n_pre, self.n_pre + self.n_rec)
-        out = []
-        for u in commands:
-            y = cmd(u[None, :])
-            if self.rigid:
-                motion, fixed = self.free_mass_motion(u)
-                stroke = motion - y[q:, : self.n_cmd]
-                device = {"stroke": stroke[0], "stroke_velocity": stroke[1], **fixed}
-            else:
-                device = dict(zip(extra, y[q:, : self.n_cmd], strict=True))
-            out.append(SampleResponse(y[:q, window], ld[:, : self.n_rec],
-                                      ld[:, self.n_rec : self.n_rec + self.n_post], device))
-        return out
-
-
-def virtual_test_difference(player: FastPlayer, model: BuildingModel,
+def virtual_test_difference(player: FrequencyPlayer, model: BuildingModel,
                             command: np.ndarray) -> float:
     """Largest difference between the fast path and the virtual test on ``model``, relative to
     each output's peak.
@@ -367,53 +228,21 @@ def virtual_test_difference(player: FastPlayer, model: BuildingModel,
 # --------------------------------------------------------------------------------------------
 # The robust variant
 # --------------------------------------------------------------------------------------------
-def robust_command(player: FastPlayer, samples: BuildingSamples) -> tuple[np.ndarray, dict]:
-    """The command minimising the expected squared target error over ``samples``.
-
-    On the nominal design's own FFT grid: per frequency, the weighted least squares of Eq. 3.4
-    over every (sample, target) pair, each weighted by the target's weight over the sample's
-    own mean-square target response (so that the sum is the mean rel_rms² over the samples),
-    times the design's band gain G (Eqs. 3.5–3.7); cut to the nominal command's pre-roll and
-    length, shaped by the same envelope (Fig. 3.2b) and its post-roll corrected so the exciter
-    ends at rest, as the pipeline does for every command. Returns the command and
-    ``{"truncated_energy_fraction", "singular_bins", "n_samples"}``.
+def robust_command(player: FrequencyPlayer, samples: BuildingSamples,
+                   nominal_run) -> tuple[np.ndarray, dict]:
+    """The command minimising the expected squared target error over ``samples``
+    (:func:`shakerdesign.drive.ensemble.ensemble_command` on the nominal design's grid,
+    brought back to rest on the design model as the pipeline does for every command).
+    Returns the command and ``{"truncated_energy_fraction", "singular_bins", "n_samples"}``.
     """
-    from shakerdesign.drive.filters import envelope
-    from shakerdesign.drive.inverse import _inverse_spectrum, design_gain, pad_target
-
-    d = player.run.design
-    nfft, n_trial = d.info["nfft"], d.info["n_grid_preroll"]
-    omega = 2 * np.pi * sfft.rfftfreq(nfft, player.dt)
-    rows = [player.outputs.index(t) for t in d.targets]
-    T_all, Y_all, inv_ms = [], [], []
+    d = nominal_run.design
+    plants, responses = [], []
     for model in samples.models:
-        coupled, target = player.plants(model)
-        T_all.append(coupled.frequency_response(omega, outputs=d.targets)[:, 0, :])
-        y = DFTResponse(target, [player.outputs[r] for r in rows], player.n_fft)(
-            player.load.data)
-        pad = pad_target(y[:, : player.n_rec], y[:, player.n_rec :], n_trial, player.n_post,
-                         nfft, player.fs, d.envelope_shape)
-        Y_all.append(sfft.rfft(pad, axis=-1))
-        inv_ms.append(1.0 / np.mean(y[:, : player.n_rec] ** 2, axis=-1))
-    # each (sample, target) pair weighted by 1 / its own mean square: the sum is the mean of
-    # the samples' rel_rms² (per target weight), the quantity the study reports
-    weights = (np.asarray(d.weights, dtype=float)[None, :] * np.array(inv_ms)).ravel()
-    U, singular = _inverse_spectrum(np.concatenate(T_all), np.concatenate(Y_all), weights)
-    u_full = sfft.irfft(design_gain(omega, d.bands_rad_s, d.band_limit) * U, n=nfft)
-    start = n_trial - player.n_pre
-    kept = u_full[start : start + player.n_cmd]
-    total = float(np.sum(u_full**2))
-    info = {"truncated_energy_fraction": 0.0 if total == 0 else
-            float(1 - np.sum(kept**2) / total), "singular_bins": singular,
-            "n_samples": len(samples.models)}
-    t1, t2 = d.envelope_s
-    command = kept * envelope(player.n_cmd, player.fs, t1, t2, d.envelope_shape)
-    if player.n_post >= REST_MIN_SAMPLES:
-        from shakerdesign.drive.refine.rest import rest_correction
-
-        # the exciter back at rest on the design model, as every designed command is
-        command = rest_correction(player.run.exciter_plant, command, player.n_post).command
-    return command, info
+        coupled, _ = player.plants(model)
+        plants.append(coupled)
+        responses.append(player.own_response(model, list(d.targets)))
+    rest = nominal_run.exciter_plant if player.n_post >= REST_MIN_SAMPLES else None
+    return ensemble_command(d, plants, responses, rest)
 
 
 # --------------------------------------------------------------------------------------------
@@ -531,7 +360,7 @@ class RobustnessResult:
         names = ["robustness.json", "robustness_floors.csv", "robustness_samples.csv"]
         for name in names:
             if (out / name).exists() and not force:
-                raise InputError(f"{out / name}: already exists; pass --force to overwrite")
+                raise InputError(f"{out / name}: already exists; pass `force` to overwrite")
         written = []
         if self.robust_command is not None:
             from shakerdesign.export.rig import LimitError
@@ -540,12 +369,15 @@ class RobustnessResult:
                 written.append(self._write_robust_command(out / "command_robust.csv", force))
             except LimitError as exc:  # reported, and no file: the rig would refuse it
                 self.robust_info = {**(self.robust_info or {}), "refused_by_rig": str(exc)}
-        written += [write_atomic(out / names[0], json.dumps(jsonable(self.to_dict(),
-                                                                      finite_only=True),
-                                                             indent=2) + "\n")]
-        written.append(write_atomic(out / names[1], csv_text(self.floor_table())))
-        written.append(write_atomic(out / names[2], csv_text(self.sample_rows())))
+        text = json.dumps(jsonable(self.to_dict(), finite_only=True), indent=2) + "\n"
+        written.append(write_text_atomic(out / names[0], text, force=True))
+        written.append(write_text_atomic(out / names[1], csv_text(self.floor_table()),
+                                         force=True))
+        written.append(write_text_atomic(out / names[2], csv_text(self.sample_rows()),
+                                         force=True))
         if figures:
+            from shakerdesign.study.robustness_figure import robustness_figure
+
             written.append(robustness_figure(self, out / "robustness.png"))
         return written
 
@@ -591,27 +423,16 @@ class RobustnessResult:
         return write_command(sig, path, force=force, rig=self.rig)
 
 
-def _peaks(device: dict) -> dict:
-    return {key: float(np.max(np.abs(device[name]))) for name, key in DEVICE_PEAKS
-            if name in device}
-
-
 #: The most sampled buildings a study draws (memory and time grow with each).
 MAX_STUDY_SAMPLES = 10_000
 
 
-def robustness_study(nominal_run, uncertainty: ModalUncertainty, *, n_samples: int = 300,
-                     seed: int = 0, robust_samples: int = 100, check_samples: int = 20,
-                     progress=None, settings: dict | None = None,
-                     threads: int | None = 1) -> RobustnessResult:
-    """Play ``nominal_run``'s command on ``n_samples`` sampled test buildings.
+@dataclass(frozen=True)
+class RobustnessOptions:
+    """How many sampled buildings a robustness study draws, and how.
 
-    Parameters
+    Attributes
     ----------
-    nominal_run : DesignResult
-        The design (on the design model) whose command is played.
-    uncertainty : ModalUncertainty
-        COVs of the modal frequencies, damping ratios and shapes.
     n_samples : int
         Evaluation samples (the distributions reported).
     seed : int
@@ -621,12 +442,56 @@ def robustness_study(nominal_run, uncertainty: ModalUncertainty, *, n_samples: i
     check_samples : int
         Evaluation samples also played through the time-stepped virtual test, to check that the
         fast path agrees with it (:func:`virtual_test_difference`).
+    threads : int or None
+        BLAS threads while sampling (1: the products are small; None: leave as is).
+
+    Examples
+    --------
+    >>> RobustnessOptions(n_samples=50, robust_samples=0).check_samples
+    20
+    """
+
+    n_samples: int = 300
+    seed: int = 0
+    robust_samples: int = 100
+    check_samples: int = 20
+    threads: int | None = 1
+
+    def check(self) -> None:
+        """The counts and the seed, refused in one line before any work."""
+        n, seed = self.n_samples, self.seed
+        if n < 1:
+            raise InputError(f"`n_samples` {n}: expected at least 1")
+        if self.robust_samples < 0 or self.check_samples < 0:
+            raise InputError("`robust_samples` and `check_samples`: expected >= 0")
+        for name, count in (("n_samples", n), ("robust_samples", self.robust_samples)):
+            if count > MAX_STUDY_SAMPLES:  # each is a model, its modes and its responses
+                raise InputError(f"`{name}` {count}: at most {MAX_STUDY_SAMPLES} sampled "
+                                 "buildings (the percentiles settle within a few hundred)")
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise InputError(f"`seed` {seed}: expected a whole number >= 0")
+
+
+def robustness_study(nominal_run, uncertainty: ModalUncertainty,
+                     options: RobustnessOptions | None = None, *, progress=None,
+                     settings: dict | None = None) -> RobustnessResult:
+    """Play a designed command on sampled test buildings: the study of one design.
+
+    :func:`run_robustness` is the same study of a job (designed first, its COVs turned into
+    a :class:`ModalUncertainty`, its rig's limits checked over the samples).
+
+    Parameters
+    ----------
+    nominal_run : DesignResult
+        The design (on the design model) whose command is played.
+    uncertainty : ModalUncertainty
+        COVs of the modal frequencies, damping ratios and shapes.
+    options : RobustnessOptions, optional
+        The sample counts, the seed and the BLAS threads (default: ``RobustnessOptions()``).
     progress : callable, optional
         Called with one line of text per stage (e.g. printed to stderr).
     settings : dict, optional
         Extra provenance stored with the result (the job's name, the command line...).
-    threads : int or None
-        BLAS threads while sampling (1: the products are small; None: leave as is).
 
     Returns
     -------
@@ -634,42 +499,30 @@ def robustness_study(nominal_run, uncertainty: ModalUncertainty, *, n_samples: i
     """
     from shakerdesign.study._threads import blas_threads
 
-    with blas_threads(threads):
-        return _robustness_study(nominal_run, uncertainty, n_samples, seed, robust_samples,
-                                 check_samples, progress, settings)
+    options = RobustnessOptions() if options is None else options
+    with blas_threads(options.threads):
+        return _robustness_study(nominal_run, uncertainty, options, progress, settings)
 
 
-def _check_counts(n_samples, robust_samples, check_samples, seed) -> None:
-    """The study's counts and seed, refused in one line before any work."""
-    if n_samples < 1:
-        raise InputError(f"--samples {n_samples}: expected at least 1")
-    if robust_samples < 0 or check_samples < 0:
-        raise InputError("--robust-samples and --check: expected >= 0")
-    for flag, n in (("--samples", n_samples), ("--robust-samples", robust_samples)):
-        if n > MAX_STUDY_SAMPLES:  # each is a model, its modes and its responses: refused
-            raise InputError(f"{flag} {n}: at most {MAX_STUDY_SAMPLES} sampled buildings (the "
-                             "percentiles settle within a few hundred)")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise InputError(f"--seed {seed}: expected a whole number >= 0")
-
-
-def _robustness_study(nominal_run, uncertainty, n_samples, seed, robust_samples, check_samples,
-                      progress, settings) -> RobustnessResult:
-    _check_counts(n_samples, robust_samples, check_samples, seed)
+def _robustness_study(nominal_run, uncertainty, options: RobustnessOptions, progress,
+                      settings) -> RobustnessResult:
+    options.check()
+    n_samples, seed, robust_samples = options.n_samples, options.seed, options.robust_samples
+    check_samples = options.check_samples
     say = progress or (lambda line: None)
     timings: dict = {}
     t0 = time.perf_counter()
     model = nominal_run.model
     eval_rng, robust_rng = (np.random.default_rng(s)
                             for s in np.random.SeedSequence(seed).spawn(2))
-    player = FastPlayer(nominal_run)
+    player = design_player(nominal_run)
     samples = sample_buildings(model, uncertainty, n_samples, eval_rng)
     commands = [nominal_run.design.command]
     robust_info = robust_u = None
     if robust_samples:
         t = time.perf_counter()
         train = sample_buildings(model, uncertainty, robust_samples, robust_rng)
-        robust_u, robust_info = robust_command(player, train)
+        robust_u, robust_info = robust_command(player, train, nominal_run)
         if nominal_run.refinement:
             robust_info["note"] = ("the nominal command was refined within the job's limits; "
                                    "the robust one is the unconstrained inverse: read its peaks")
@@ -688,7 +541,7 @@ def _robustness_study(nominal_run, uncertainty, n_samples, seed, robust_samples,
             m = error_metrics(resp.command, resp.load)
             for key in METRICS:
                 errors[v][key][i] = m[key]
-            for key, value in _peaks(resp.device).items():
+            for key, value in device_peaks(resp.device).items():
                 peaks[v].setdefault(key, np.empty(n_samples))[i] = value
         if (i + 1) % 50 == 0 or i + 1 == n_samples:
             el = time.perf_counter() - t
@@ -735,46 +588,55 @@ def _robustness_study(nominal_run, uncertainty, n_samples, seed, robust_samples,
 
 
 def run_robustness(job, *, freq_cov: float = 0.01, damping_cov: float = 0.2,
-                   shape_cov: float = 0.0, modes_file=None, n_samples: int = 300, seed: int = 0,
-                   robust_samples: int = 100, check_samples: int = 20,
+                   shape_cov: float = 0.0, modes_file=None,
+                   options: RobustnessOptions | None = None,
                    quiet: bool = False) -> RobustnessResult:
-    """Design ``job`` (a job file or dict) on its model, then :func:`robustness_study` with the
-    COVs of :func:`modal_uncertainty` (progress lines on stderr unless ``quiet``).
+    """The robustness study of a job: design ``job`` on its model, then
+    :func:`robustness_study` with the COVs of :func:`modal_uncertainty` and the job's rig
+    limits checked over the samples (progress lines on stderr unless ``quiet``).
 
     Parameters
     ----------
-    job : path or dict
-        The job whose command is studied.
+    job : path, dict or Job
+        The job whose command is studied (a job file, a parsed job dict, or
+        :func:`shakerdesign.load_job`'s result).
     freq_cov, damping_cov, shape_cov : float
         COVs (ratios) of every mode's frequency, damping ratio and shape components.
     modes_file : path, optional
         An identification's ``modes.json`` whose per-mode COVs replace the given ones.
-    n_samples, seed, robust_samples, check_samples
-        As in :func:`robustness_study`.
+    options : RobustnessOptions, optional
+        The sample counts and the seed, as in :func:`robustness_study`.
+    quiet : bool
+        No progress lines on stderr.
 
     Returns
     -------
     RobustnessResult
     """
-    from shakerdesign.study._design import run_design_job
+    from shakerdesign.jobs.job import Job, job_from_dict, load_job
+    from shakerdesign.pipeline.run import design
 
     def say(line: str) -> None:
         if not quiet:
             print(line, file=sys.stderr, flush=True)
 
-    for value, flag in ((freq_cov, "--freq-cov"), (damping_cov, "--damping-cov"),
-                        (shape_cov, "--shape-cov")):
-        _check_cov(value, flag)  # bad flags are refused before the design, in one line
-    _check_counts(n_samples, robust_samples, check_samples, seed)
+    options = RobustnessOptions() if options is None else options
+    for value, name in ((freq_cov, "`freq_cov`"), (damping_cov, "`damping_cov`"),
+                        (shape_cov, "`shape_cov`")):
+        _check_cov(value, name)  # bad arguments are refused before the design, in one line
+    options.check()
     t = time.perf_counter()
-    parsed, run = run_design_job(job)
+    if isinstance(job, dict):
+        parsed = job_from_dict(job)
+    else:
+        parsed = job if isinstance(job, Job) else load_job(job)
+    run = design(**parsed)
     t_design = time.perf_counter() - t
     say(f"shakerdesign robustness: {parsed.name}: designed in {t_design:.2f} s")
     n_modes = modal_analysis(run.model).omega.size
     uncertainty = modal_uncertainty(n_modes, freq_cov, damping_cov, shape_cov, modes_file)
-    result = robustness_study(run, uncertainty, n_samples=n_samples, seed=seed,
-                              robust_samples=robust_samples, check_samples=check_samples,
-                              progress=say, settings={"job": parsed.name})
+    result = robustness_study(run, uncertainty, options, progress=say,
+                              settings={"job": parsed.name})
     result.timings_s["design"] = t_design
     rig = parsed.rig
     result.limits = {} if rig is None else {
@@ -782,72 +644,3 @@ def run_robustness(job, *, freq_cov: float = 0.01, damping_cov: float = 0.2,
                                      "max_accel_m_s2") if getattr(rig, k) is not None}
     result.rig = rig
     return result
-
-
-# --------------------------------------------------------------------------------------------
-# The figure
-# --------------------------------------------------------------------------------------------
-def robustness_figure(result: RobustnessResult, path) -> Path:
-    """Per floor median/90th percentile of rel_rms, the target's distribution, the stroke peaks,
-    and the 90th-percentile sample's target: own response vs the command's, and the difference."""
-    from matplotlib.figure import Figure  # no pyplot: no backend switch, no global figures
-    from matplotlib.ticker import MaxNLocator
-
-    variants = [("nominal", result.nominal_errors, "tab:blue")]
-    if result.robust_errors is not None:
-        variants.append(("robust", result.robust_errors, "tab:orange"))
-    fig = Figure(figsize=(12, 8))
-    axes = fig.subplots(2, 2)
-    ax = axes[0, 0]
-    acc = [j for j, n in enumerate(result.floor_outputs) if n.startswith("acceleration:")]
-    floors = np.array([int(result.floor_outputs[j].split(":")[1]) for j in acc])
-    for k, (name, errs, color) in enumerate(variants):
-        off = (k - 0.5 * (len(variants) - 1)) * 0.3
-        med = np.nanmedian(errs["rel_rms"][:, acc], axis=0)
-        p90 = np.nanpercentile(errs["rel_rms"][:, acc], 90, axis=0)
-        ax.barh(floors + off, p90, height=0.28, color=color, alpha=0.35,
-                label=f"{name}: 90th percentile")
-        ax.barh(floors + off, med, height=0.28, color=color, label=f"{name}: median")
-    ax.plot(result.design_model_errors["rel_rms"][acc], floors, "k|", ms=14,
-            label="on the design model")
-    ax.yaxis.set_major_locator(MaxNLocator(integer=True))
-    ax.set_xlabel("relative RMS error of floor acceleration [-]")
-    ax.set_ylabel("floor [-]")
-    ax.set_title("error against each sample's own response")
-    ax.legend(fontsize=8)
-    ax = axes[0, 1]
-    target = result.targets[0]
-    j = result.floor_outputs.index(target)
-    for name, errs, color in variants:
-        ax.hist(errs["rel_rms"][:, j], bins=30, color=color, alpha=0.55, label=name)
-        ax.axvline(np.nanmedian(errs["rel_rms"][:, j]), color=color, ls="--")
-        ax.axvline(np.nanpercentile(errs["rel_rms"][:, j], 90), color=color, ls=":")
-    ax.set_xlabel(f"relative RMS error of the target {target} [-] (-- median, : 90th pct)")
-    ax.set_ylabel("samples [-]")
-    ax.legend(fontsize=8)
-    ax = axes[1, 0]
-    for name, _, color in variants:
-        stroke = result.peaks[name].get("stroke_peak_m")
-        if stroke is not None:
-            ax.hist(stroke, bins=30, color=color, alpha=0.55, label=name)
-    ax.set_xlabel("exciter stroke peak [m]")
-    ax.set_ylabel("samples [-]")
-    ax.legend(fontsize=8)
-    ax = axes[1, 1]
-    ex = result.example
-    t = np.arange(ex["own_response"].size) / ex["fs_hz"]
-    ax.plot(t, ex["own_response"], "k", lw=1.0, label="target: the sample's own response")
-    ax.plot(t, ex["nominal"], "tab:blue", lw=0.8, label="achieved: nominal command")
-    ax.plot(t, ex["nominal"] - ex["own_response"], "tab:red", lw=0.8,
-            label="difference (nominal)")
-    if "robust" in ex:
-        ax.plot(t, ex["robust"] - ex["own_response"], "tab:orange", lw=0.8,
-                label="difference (robust)")
-    unit = "m/s^2" if ex["output"].startswith("acceleration") else "m"
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel(f"{ex['output']} [{unit}]")
-    ax.set_title(f"sample {ex['sample']} (90th percentile of the target error)")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    return Path(path)

@@ -31,7 +31,7 @@ buildings join the table.
 Each case writes its design's normal outputs into ``DIR/cases/case-NNNN/`` and, last,
 ``case.json`` with its status: ``ok``, ``failed`` (the design or the rig refused it: the reason is
 the one-line error) or ``error`` (an unexpected exception, with its type). A case that fails is a
-row of the table, never the end of the sweep. ``--resume`` skips every case whose ``case.json``
+row of the table, never the end of the sweep. ``resume`` skips every case whose ``case.json``
 holds the same job (a SHA-256 of it). The results table ``DIR/results.csv`` (and
 ``results.parquet`` when pandas and pyarrow are installed) has one row per case, in case order:
 its grid values, status and reason, target errors (e_t Eq. 3.8, e_f Eq. 3.9, rel_rms; the worst
@@ -56,7 +56,8 @@ from shakerdesign.core.data_path import expand
 from shakerdesign.core.errors import InputError, SolverError
 from shakerdesign.core.jsonio import jsonable
 from shakerdesign.core.readers import read_toml
-from shakerdesign.study._io import csv_text, write_atomic
+from shakerdesign.export.atomic import write_text_atomic
+from shakerdesign.study._io import csv_text
 
 CASE_FILE = "case.json"
 TABLE_FILE = "results.csv"
@@ -227,7 +228,8 @@ def run_case(task: dict) -> dict:
     ``task``: ``{"id", "values", "job", "job_sha256", "base_dir", "out", "figures",
     "threads"}``. Returns the case record written to ``case.json``.
     """
-    from shakerdesign.study._design import run_design_job
+    from shakerdesign.jobs.job import job_from_dict, job_toml
+    from shakerdesign.pipeline.run import design
     from shakerdesign.study._threads import blas_threads
 
     t0 = time.perf_counter()
@@ -239,9 +241,11 @@ def run_case(task: dict) -> dict:
         job_dict = dict(task["job"])
         study = job_dict.pop("robustness", None)
         with blas_threads(task.get("threads")):
-            job, run = run_design_job(job_dict, base=Path(task["base_dir"]),
-                                      where=f"{task['id']}", out=out,
-                                      figures=task.get("figures", False), force=True)
+            job = job_from_dict(job_dict, base=Path(task["base_dir"]), where=f"{task['id']}")
+            run = design(**job)
+            figures = task.get("figures", False)
+            run.save(out, force=True, figures=figures, formats=job.formats,
+                     job_toml=job_toml(job), report=figures)
             row = _row_from_run(job, run)
             if study is not None:
                 row.update(_case_robustness(run, study, Path(task["base_dir"]), out,
@@ -252,7 +256,9 @@ def run_case(task: dict) -> dict:
     except Exception as exc:  # a bug must not end the sweep: record it with its type
         record.update(status="error", reason=f"{type(exc).__name__}: {exc}", result={})
     record["elapsed_s"] = time.perf_counter() - t0
-    write_atomic(out / CASE_FILE, json.dumps(jsonable(record, finite_only=True), indent=2) + "\n")
+    write_text_atomic(out / CASE_FILE,
+                      json.dumps(jsonable(record, finite_only=True), indent=2) + "\n",
+                      force=True)
     return record
 
 
@@ -269,7 +275,11 @@ def _case_robustness(run, table: dict, base_dir: Path, out: Path, where: str,
     modes, robust_samples, check): the study on the case's design, written beside it, and its
     target numbers for the table."""
     from shakerdesign.model.building import modal_analysis
-    from shakerdesign.study.robustness import modal_uncertainty, robustness_study
+    from shakerdesign.study.robustness import (
+        RobustnessOptions,
+        modal_uncertainty,
+        robustness_study,
+    )
 
     if not isinstance(table, dict):
         raise InputError(f"{where} [robustness]: expected a table")
@@ -288,10 +298,10 @@ def _case_robustness(run, table: dict, base_dir: Path, out: Path, where: str,
         modes = expand(modes) if expand(modes).is_absolute() else base_dir / expand(modes)
     cov = modal_uncertainty(modal_analysis(run.model).omega.size, opts.get("freq_cov", 0.01),
                             opts.get("damping_cov", 0.2), opts.get("shape_cov", 0.0), modes)
-    result = robustness_study(run, cov, n_samples=opts.get("samples", 100),
-                              seed=opts.get("seed", 0),
-                              robust_samples=opts.get("robust_samples", 0),
-                              check_samples=opts.get("check", 0), threads=None)
+    options = RobustnessOptions(n_samples=opts.get("samples", 100), seed=opts.get("seed", 0),
+                                robust_samples=opts.get("robust_samples", 0),
+                                check_samples=opts.get("check", 0), threads=None)
+    result = robustness_study(run, cov, options)
     result.save(out, figures=figures, force=True)
     target = result.targets[0]
     nominal = result.target_summary()[target]
@@ -386,8 +396,8 @@ def _iter_dask(tasks: list[dict], workers: int, threads: int, scheduler: str, sa
         import dask
         from dask.distributed import Client, LocalCluster, as_completed
     except ImportError:
-        raise InputError(f"--scheduler {scheduler}: Dask is not installed; pip install "
-                         "'shakerdesign[sweep]' (dask[distributed]), or run without --scheduler "
+        raise InputError(f"`scheduler` {scheduler}: Dask is not installed; pip install "
+                         "'shakerdesign[sweep]' (dask[distributed]), or run without `scheduler` "
                          "(joblib)") from None
 
     from shakerdesign.study._threads import blas_env
@@ -402,7 +412,7 @@ def _iter_dask(tasks: list[dict], workers: int, threads: int, scheduler: str, sa
         try:
             client = Client(scheduler, timeout="10s")
         except (OSError, TimeoutError) as exc:
-            raise InputError(f"--scheduler {scheduler}: cannot reach the Dask scheduler "
+            raise InputError(f"`scheduler` {scheduler}: cannot reach the Dask scheduler "
                              f"({exc})") from None
     say(f"  dask: {len(client.scheduler_info()['workers'])} workers at "
         f"{client.scheduler.address}")
@@ -420,9 +430,58 @@ def _iter_dask(tasks: list[dict], workers: int, threads: int, scheduler: str, sa
 MAX_CASES = 10_000
 
 
-def run_sweep(grid: Grid, out_dir, *, workers: int = 1, scheduler: str | None = None,
-              resume: bool = False, retry_failed: bool = False, threads: int = 1,
-              progress=None, on_case=None) -> SweepResult:
+@dataclass(frozen=True)
+class SweepOptions:
+    """Where and how a sweep's cases run.
+
+    Attributes
+    ----------
+    workers : int
+        Worker processes (joblib's loky on this machine; with ``scheduler="local"`` the size
+        of the Dask ``LocalCluster``). 1 with no scheduler runs in this process.
+    scheduler : None | "local" | "tcp://HOST:PORT"
+        None: joblib. ``"local"``: a Dask ``LocalCluster``; an address: that Dask scheduler
+        (its workers need shakerdesign installed and the data path).
+    resume : bool
+        Skip cases whose ``case.json`` holds the same job.
+    retry_failed : bool
+        With ``resume``, run the failed cases again too.
+    threads : int
+        BLAS threads per worker.
+
+    Examples
+    --------
+    >>> SweepOptions(workers=2).scheduler is None
+    True
+    """
+
+    workers: int = 1
+    scheduler: str | None = None
+    resume: bool = False
+    retry_failed: bool = False
+    threads: int = 1
+
+    def check(self) -> None:
+        """Refuse bad options in one line, before any case runs."""
+        workers, scheduler, threads = self.workers, self.scheduler, self.threads
+        if workers < 1:
+            raise InputError(f"`workers` {workers}: expected at least 1")
+        cores = os.cpu_count() or 1
+        if scheduler in (None, "local") and workers > 4 * cores:  # processes on this machine
+            raise InputError(f"`workers` {workers}: this machine has {cores} cores; at most "
+                             f"{4 * cores} worker processes")
+        if self.retry_failed and not self.resume:
+            raise InputError("`retry_failed`: only with `resume` (it re-runs a previous run's "
+                             "failed cases)")
+        if threads < 1:
+            raise InputError(f"`threads` {threads}: expected at least 1")
+        if scheduler is not None and scheduler != "local" and "://" not in scheduler:
+            raise InputError(f"`scheduler` {scheduler!r}: expected 'local' or an address like "
+                             "tcp://10.0.0.5:8786")
+
+
+def run_sweep(grid: Grid, out_dir, options: SweepOptions | None = None, *, progress=None,
+              on_case=None) -> SweepResult:
     """Run every case of ``grid`` into ``out_dir``; write the results table.
 
     Parameters
@@ -431,16 +490,9 @@ def run_sweep(grid: Grid, out_dir, *, workers: int = 1, scheduler: str | None = 
         The parsed grid (:func:`load_grid`).
     out_dir : path-like
         The sweep folder: ``cases/<id>/``, ``results.csv`` (and ``.parquet``), ``sweep.json``.
-    workers : int
-        Worker processes (joblib's loky on this machine; with ``scheduler="local"`` the size
-        of the Dask ``LocalCluster``). 1 with no scheduler runs in this process.
-    scheduler : None | "local" | "tcp://HOST:PORT"
-        None: joblib. ``"local"``: a Dask ``LocalCluster``; an address: that Dask scheduler
-        (its workers need shakerdesign installed and the data path).
-    resume : bool
-        Skip cases whose ``case.json`` holds the same job (``retry_failed``: except failures).
-    threads : int
-        BLAS threads per worker.
+    options : SweepOptions, optional
+        Workers, scheduler, resume and BLAS threads (default: ``SweepOptions()``, one case
+        after the other in this process).
     progress : callable, optional
         Called with one text line per event (count, ETA).
     on_case : callable, optional
@@ -450,24 +502,14 @@ def run_sweep(grid: Grid, out_dir, *, workers: int = 1, scheduler: str | None = 
     -------
     SweepResult
     """
-    if workers < 1:
-        raise InputError(f"--workers {workers}: expected at least 1")
-    cores = os.cpu_count() or 1
-    if scheduler in (None, "local") and workers > 4 * cores:  # processes on this machine
-        raise InputError(f"--workers {workers}: this machine has {cores} cores; at most "
-                         f"{4 * cores} worker processes")
-    if retry_failed and not resume:
-        raise InputError("--retry-failed: only with --resume (it re-runs a previous run's "
-                         "failed cases)")
-    if threads < 1:
-        raise InputError(f"--blas-threads {threads}: expected at least 1")
-    if scheduler is not None and scheduler != "local" and "://" not in scheduler:
-        raise InputError(f"--scheduler {scheduler!r}: expected 'local' or an address like "
-                         "tcp://10.0.0.5:8786")
+    options = SweepOptions() if options is None else options
+    options.check()
+    workers, scheduler, threads = options.workers, options.scheduler, options.threads
+    resume, retry_failed = options.resume, options.retry_failed
     say = progress or (lambda line: None)
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
-        raise InputError(f"--out {out}: exists and is not a folder")
+        raise InputError(f"`out_dir` {out}: exists and is not a folder")
     cases = grid.cases()
     records: dict[str, dict] = {}
     tasks, skipped = [], []
@@ -485,8 +527,8 @@ def run_sweep(grid: Grid, out_dir, *, workers: int = 1, scheduler: str | None = 
                       "base_dir": str(grid.base_dir), "out": str(folder),
                       "figures": grid.figures, "threads": threads})
     if not resume and (out / TABLE_FILE).exists():
-        raise InputError(f"--out {out}: already holds a sweep ({TABLE_FILE}); pass --resume to "
-                         "finish it, or choose another folder")
+        raise InputError(f"`out_dir` {out}: already holds a sweep ({TABLE_FILE}); pass "
+                         "`resume` to finish it, or choose another folder")
     out.mkdir(parents=True, exist_ok=True)
     engine = "joblib" if scheduler is None else f"dask ({scheduler})"
     pool = "" if scheduler not in (None, "local") else f" with {workers} worker(s)"
@@ -517,19 +559,21 @@ def write_results(result: SweepResult, out: Path) -> list[Path]:
     """results.csv (always), results.parquet (pandas + pyarrow), sweep.json, sweep.png."""
     rows = result.table()
     written = []
-    written.append(write_atomic(out / TABLE_FILE, csv_text(rows)))
+    written.append(write_text_atomic(out / TABLE_FILE, csv_text(rows), force=True))
     try:
         import pandas as pd
         import pyarrow  # noqa: F401
     except ImportError:
         pass
     else:
-        tmp = out / "results.parquet.tmp"
-        pd.DataFrame(rows).to_parquet(tmp)
-        tmp.replace(out / "results.parquet")
+        from shakerdesign.export.atomic import publish, temp_beside
+
+        with temp_beside(out / "results.parquet") as tmp:
+            pd.DataFrame(rows).to_parquet(tmp)
+            publish(tmp, out / "results.parquet", force=True)
         written.append(out / "results.parquet")
-    written.append(write_atomic(out / "sweep.json", json.dumps(
-        jsonable(result.to_dict(), finite_only=True), indent=2) + "\n"))
+    written.append(write_text_atomic(out / "sweep.json", json.dumps(
+        jsonable(result.to_dict(), finite_only=True), indent=2) + "\n", force=True))
     if rows:
         written.append(sweep_figure(result, out / "sweep.png"))
     return written
