@@ -7,8 +7,8 @@ COV 1 %, damping ratios COV 20 %.
 Baseline: each sampled building coupled with the exciter, discretised (exact FOH) and simulated
 sample by sample (the command and the load): the virtual test. Ours: the same responses on one
 DFT grid with the exact free-response correction (``verify.player.FrequencyPlayer``). Both run
-on the same samples in this run, on one BLAS thread; the largest difference between them is printed with the ratio. Then
-the whole 300-sample study (with the robust variant on 100 other samples) is timed.
+on the same samples in this run, on one BLAS thread; the largest difference between them is
+printed with the ratio. Then the whole 300-sample study (with the robust variant on 100 other samples) is timed.
 
 Run: ``PYTHONPATH=src SHAKERDESIGN_DATA=... .venv/bin/python benchmarks/bench_robustness.py
 [--samples 20]``. Timings on a shared machine are noisy: compare the ratio, not the seconds.

@@ -12,9 +12,8 @@ import pytest
 from conftest import shared
 
 from shakerdesign.core.errors import InputError
-from shakerdesign.loop import adapter
-from shakerdesign.loop.building import TestBuilding, perturb_model, read_building, scale_storeys
-from shakerdesign.loop.campaign import drive_signal, run_campaign
+from shakerdesign.loop.building import TestBuilding, load_building, perturb_model, scale_storeys
+from shakerdesign.loop.campaign import design_on_model, drive_signal, run_campaign
 from shakerdesign.loop.iterate import make_context
 from shakerdesign.loop.measured import align_record
 from shakerdesign.loop.play import play
@@ -81,7 +80,7 @@ def test_a_misspelt_perturbation_key_is_refused_with_the_keys_expected(tmp_path)
     path = tmp_path / "b.toml"
     path.write_text('[model]\nbuiltin = "tower5"\n[perturb]\nfrequency_scal = 1.01\n')
     with pytest.raises(InputError, match="frequency_scal.*expected.*frequency_scale"):
-        read_building(path)
+        load_building(path)
 
 
 # -- the virtual test -----------------------------------------------------------------------
@@ -91,8 +90,8 @@ def test_a_misspelt_perturbation_key_is_refused_with_the_keys_expected(tmp_path)
 def elcentro(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("loop")
     job_path = tower5_job(tmp)
-    job, run = adapter.design_job(job_path)
-    return job_path, job, run, read_building(initial_tower(tmp))
+    job, run = design_on_model(job_path)
+    return job_path, job, run, load_building(initial_tower(tmp))
 
 
 def test_play_adds_the_asked_noise_and_the_alignment_finds_the_daq_delay(elcentro):
@@ -204,7 +203,7 @@ def test_benchmark76_lms_on_a_five_percent_storey_perturbation_meets_0_02_in_fiv
     (tmp_path / "job.toml").write_text(text.partition("[rig]")[0])
     (tmp_path / "b.toml").write_text(f'[model]\nbuiltin = "benchmark76"\nfile = "{mat}"\n'
                                      "[perturb]\nstorey_stiffness_spread = 0.05\nseed = 1\n")
-    result = run_campaign(tmp_path / "job.toml", read_building(tmp_path / "b.toml"),
+    result = run_campaign(tmp_path / "job.toml", load_building(tmp_path / "b.toml"),
                           iterations=5, noise=0.01, seed=1, tolerance=0.02, reference=False)
     assert result.status == "converged" and result.target_rel_rms[-1] <= 0.02
 
@@ -251,6 +250,6 @@ def test_a_test_building_can_perturb_the_jobs_own_model(tmp_path):
                                      "frequency_scale = 0.98\n")
     from shakerdesign.model.tower5 import tower5_model
 
-    f = modal_analysis(read_building(tmp_path / "b.toml").model).natural_freq_hz
+    f = modal_analysis(load_building(tmp_path / "b.toml").model).natural_freq_hz
     np.testing.assert_allclose(f, 0.98 * modal_analysis(tower5_model()).natural_freq_hz,
                                rtol=1e-12)

@@ -9,7 +9,7 @@ from test_loop import initial_tower, tower5_job
 
 from shakerdesign import cli
 from shakerdesign.export import read_command, write_command
-from shakerdesign.loop import adapter
+from shakerdesign.loop.campaign import design_on_model
 from shakerdesign.loop.measured import read_measured
 
 
@@ -19,7 +19,7 @@ def played(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("loopcli")
     job = tower5_job(tmp)
     building = initial_tower(tmp)
-    drive = write_command(adapter.design_job(job)[1].command_signal(), tmp / "command.csv")
+    drive = write_command(design_on_model(job)[1].command_signal(), tmp / "command.csv")
     rc = cli.main(["play", str(drive), "--building", str(building), "--out",
                    str(tmp / "m0"), "--delay-s", "0.02", "--formats", "csv,h5,rpc3"])
     assert rc == 0

@@ -24,9 +24,11 @@ The public names, by step of the pipeline (``import shakerdesign as sd``)::
                  sd.identify_simulated_test, sd.known_modes, sd.plot_identification,
                  sd.plot_fit, sd.plot_mode_shapes, sd.plot_stabilisation, sd.plot_update,
                  sd.load_actuator, sd.fit_actuator
-    closed loop  sd.read_building, sd.play, sd.iterate_files, sd.run_campaign
+    closed loop  sd.load_building, sd.play, sd.iterate_files, sd.IterateOptions,
+                 sd.run_campaign
     devices      sd.load_device, sd.check_calibration, sd.DeviceSimulator, sd.make_controller
-    studies      sd.run_robustness, sd.robustness_study, sd.modal_uncertainty, sd.run_sweep,
+    studies      sd.run_robustness (a job), sd.robustness_study (a designed command),
+                 sd.RobustnessOptions, sd.modal_uncertainty, sd.run_sweep, sd.SweepOptions,
                  sd.grid_from_dict, sd.load_grid, sd.read_sweep_table
     errors       sd.InputError, sd.SolverError, sd.RigLimitError
     data         sd.data_file (the shared data path), sd.G0 (standard gravity, m/s^2)
@@ -48,7 +50,7 @@ _CATALOGUE = {
     "shear_building": "model.building",
     "modal_analysis": "model.building", "rayleigh_damping": "model.building",
     "modal_damping": "model.building",
-    "tower5_model": "model.tower5", "hmd_rig_profile": "model.tower5", "hmd_rig": "model.tower5",
+    "tower5_model": "model.tower5", "hmd_rig": "model.tower5",
     "load_benchmark76": "benchmark76.model", "benchmark76_case": "benchmark76.case",
     "benchmark76_job": "benchmark76.case", "data_file": "core.data_path", "G0": "core.units",
     # exciters
@@ -92,14 +94,16 @@ _CATALOGUE = {
     "plot_fit": "fe_update.figures", "plot_mode_shapes": "fe_update.figures",
     "plot_stabilisation": "fe_update.figures", "plot_update": "fe_update.figures",
     # the closed loop: virtual test, iteration, campaign
-    "read_building": "loop.building", "play": "loop.play", "run_campaign": "loop.campaign",
-    "iterate_files": "loop.iterate_run",
+    "load_building": "loop.building", "play": "loop.play", "run_campaign": "loop.campaign",
+    "iterate_files": "loop.iterate_run", "IterateOptions": "loop.iterate_run",
     # the device under test: MR dampers
     "load_device": "device.mrdamper", "check_calibration": "device.mrdamper",
     "DeviceSimulator": "device.nonlinear", "make_controller": "device.controllers",
     # studies: uncertainty and sweeps
     "run_robustness": "study.robustness", "robustness_study": "study.robustness",
+    "RobustnessOptions": "study.robustness",
     "modal_uncertainty": "study.robustness", "run_sweep": "study.sweep",
+    "SweepOptions": "study.sweep",
     "grid_from_dict": "study.sweep", "load_grid": "study.sweep",
     "read_sweep_table": "study.sweep",
     # errors

@@ -29,9 +29,10 @@ def _measured_base(out: str) -> Path:
 def _limits_from_args(args) -> dict:
     limits = {}
     if args.rig:
-        from shakerdesign.loop.adapter import load_rig_limits
+        from shakerdesign.export.rig import load_rig
+        from shakerdesign.loop.projection import rig_limits
 
-        limits.update(load_rig_limits(args.rig))
+        limits.update(rig_limits(load_rig(args.rig)))
     for key, flag in (("max_stroke_m", "max_stroke"), ("max_accel_m_s2", "max_accel"),
                       ("max_force_N", "max_force")):
         value = getattr(args, flag)
@@ -44,11 +45,11 @@ def _limits_from_args(args) -> dict:
 
 def _play(args) -> int:
     from shakerdesign.export.formats import read_command
-    from shakerdesign.loop.building import read_building
+    from shakerdesign.loop.building import load_building
     from shakerdesign.loop.play import play, write_measured
 
     command = read_command(args.drive_file)
-    building = read_building(args.building)
+    building = load_building(args.building)
     actuator = None
     if args.actuator:
         from shakerdesign.model.actuator import load_actuator
@@ -89,7 +90,7 @@ def _check_loop_flags(args) -> None:
 
 def _iterate(args) -> int:
     from shakerdesign.export.formats import read_command
-    from shakerdesign.loop.iterate_run import iterate_files
+    from shakerdesign.loop.iterate_run import IterateOptions, iterate_files
 
     _check_loop_flags(args)
     drive = read_command(args.drive)
@@ -99,8 +100,9 @@ def _iterate(args) -> int:
 
         column_map = read_column_map(args.columns)
     records = [(m, column_map) for m in args.measured]
-    result = iterate_files(args.job, drive, records, args.out, gain=args.gain, frf=args.frf,
-                           force=args.force, drive_where=str(args.drive), log=_say)
+    options = IterateOptions(gain=args.gain, frf=args.frf, drive_where=str(args.drive))
+    result = iterate_files(args.job, drive, records, args.out, options, force=args.force,
+                           log=_say)
     s = result.summary
     print(f"{s['plays']} play(s): target rel_rms {', '.join(f'{h:.4g}' for h in s['history'])}"
           f"; next gain {s['gain']:.3g}; status {s['status']}")
@@ -111,11 +113,11 @@ def _iterate(args) -> int:
 
 
 def _campaign(args) -> int:
-    from shakerdesign.loop.building import read_building
+    from shakerdesign.loop.building import load_building
     from shakerdesign.loop.campaign import run_campaign
 
     _check_loop_flags(args)
-    building = read_building(args.building)
+    building = load_building(args.building)
     out = Path(args.out)
     result = run_campaign(args.job, building, out, iterations=args.iterations, noise=args.noise,
                           seed=args.seed, delay_s=args.delay_s, gain=args.gain, frf=args.frf,

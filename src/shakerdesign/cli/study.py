@@ -102,8 +102,9 @@ def register(sub) -> None:
         "other samples.")
     p.add_argument("job", help="job file (TOML)")
     p.add_argument("--modes", dest="modes_file", metavar="modes.json",
-                   help="identification output whose natural_freq_cov / damping_ratio_cov (/ mode_shape_cov) give the COV per "
-                   "mode; modes it lacks keep the flags' values")
+                   help="identification output whose natural_freq_cov / damping_ratio_cov "
+                   "(/ mode_shape_cov) give the COV per mode; modes it lacks keep the flags' "
+                   "values")
     p.add_argument("--freq-cov", type=float, default=0.01, metavar="COV",
                    help="COV of every modal frequency, "
                    "a ratio (0.01 = 1 %%; default 0.01)")

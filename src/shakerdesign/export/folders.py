@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import shutil
+import tempfile
 import time
 from pathlib import Path
 
@@ -26,6 +27,25 @@ def check_out_dir(out: Path, force: bool, marker: str = "summary.json") -> None:
     if not force:
         raise InputError(f"`out` {out}: already holds a run ({marker}); pass `force` to "
                          "replace it")
+
+
+def check_new_run(out: Path, force: bool, marker: str = "summary.json") -> None:
+    """:func:`check_out_dir`, and refuse an output folder whose parent does not exist: the
+    checks a run makes before any work."""
+    out = Path(out)
+    if not out.parent.is_dir():
+        raise InputError(f"`out` {out}: folder {out.parent} does not exist")
+    check_out_dir(out, force, marker)
+
+
+def staging_folder(out: Path, force: bool, marker: str = "summary.json") -> Path:
+    """A fresh, empty folder beside ``out`` after :func:`check_new_run`, for a run to be
+    written into and then published whole with :func:`swap_in` (a failure leaves ``out`` as
+    it was); what a killed earlier run left beside ``out`` is removed first."""
+    out = Path(out)
+    check_new_run(out, force, marker)
+    remove_stale(out)
+    return Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent))
 
 
 def remove_stale(out: Path) -> None:

@@ -29,6 +29,7 @@ from shakerdesign.jobs.schema import (
     ModelSpec,
     RigSpec,
     parse_job,
+    parse_table,
     table_to_dict,
 )
 from shakerdesign.loads import Load, as_load
@@ -205,6 +206,20 @@ def build_model(t: ModelSpec, base: Path, where: str) -> BuildingModel:
     return model
 
 
+def model_from_table(table: dict, base: Path, where: str) -> BuildingModel:
+    """A :class:`~shakerdesign.model.building.BuildingModel` from a table in a job's
+    ``[model]`` format (e.g. a test-building file's), its paths relative to ``base``.
+
+    Examples
+    --------
+    >>> model_from_table({"builtin": "tower5"}, Path("."), "building.toml [model]").dofs
+    [1, 2, 3, 4, 5]
+    """
+    if not isinstance(table, dict):
+        raise InputError(f"{where}: expected a table like a job's [model]")
+    return build_model(parse_table(ModelSpec, table, "model", where), base, where)
+
+
 def _check_exciter_on(model: BuildingModel, spec: JobSpec, where: str) -> None:
     """The exciter and the targets stand on floors of the model; the exciter moves less mass
     than the building has."""
@@ -360,7 +375,8 @@ DEMO_JOB: dict = {
 
 def demo_job() -> Job:
     """The embedded default: no external files (the tower and its HMD profile ship inside)."""
-    from shakerdesign.model.tower5 import hmd_rig_profile
+    from shakerdesign.model.tower5 import hmd_rig
 
-    raw = {**DEMO_JOB, "rig": {**DEMO_JOB["rig"], **hmd_rig_profile()}}
+    profile = {k: v for k, v in hmd_rig().to_dict().items() if k in RIG_PROFILE_KEYS}
+    raw = {**DEMO_JOB, "rig": {**DEMO_JOB["rig"], **profile}}
     return job_from_dict(raw, where="demo")

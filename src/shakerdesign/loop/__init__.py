@@ -6,13 +6,14 @@ building's own target.
 * :mod:`.measured` — read a measured record, check it belongs to the drive, align it;
 * :mod:`.iterate` — the drive correction u_{k+1} = u_k + α T̂⁻¹ (y_target − y_k);
 * :mod:`.target` — the test building's own earthquake response from its measured FRFs;
+* :mod:`.projection` — a drive brought within the rig's limits by the refinement QP;
 * :mod:`.campaign` — design → play → iterate end to end;
-* :mod:`.adapter` — the one doorway into the job reader, the design and the refinement.
+* :mod:`.iterate_run` — one iteration from files (``shakerdesign iterate``).
 """
 
-from shakerdesign.loop.building import TestBuilding, perturb_model, read_building
+from shakerdesign.loop.building import TestBuilding, load_building, perturb_model
 from shakerdesign.loop.measured import AlignedRecord, align_record, read_measured
 from shakerdesign.loop.play import PlayResult, play, write_measured
 
-__all__ = ["TestBuilding", "perturb_model", "read_building", "AlignedRecord", "align_record",
+__all__ = ["TestBuilding", "perturb_model", "load_building", "AlignedRecord", "align_record",
            "read_measured", "PlayResult", "play", "write_measured"]

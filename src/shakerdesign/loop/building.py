@@ -131,12 +131,13 @@ def _positive(spec, key, where, default=None, allow_zero=False) -> float:
     return float(value)
 
 
-def read_building(path) -> TestBuilding:
+def load_building(path) -> TestBuilding:
     """A test building from a TOML file with ``[model]`` and optional ``[perturb]`` tables."""
-    from shakerdesign.loop.adapter import model_from_table, read_raw_job
+    from shakerdesign.core.readers import read_toml
+    from shakerdesign.jobs.job import model_from_table
 
     path = Path(path)
-    raw = read_raw_job(path)
+    raw = read_toml(path, "job file")
     unknown = set(raw) - {"model", "perturb", "name", "model_from_job"}
     if unknown:
         raise InputError(f"{path}: unknown table(s) {', '.join(sorted(unknown))}; expected "
@@ -151,7 +152,8 @@ def read_building(path) -> TestBuilding:
 
         job = expand(str(raw["model_from_job"]))
         job = job if job.is_absolute() else path.parent / job
-        table, base, where = read_raw_job(job).get("model"), job.parent, f"{job} [model]"
+        table, base, where = read_toml(job, "job file").get("model"), job.parent, \
+            f"{job} [model]"
     model = model_from_table(table, base, where)
     spec = raw.get("perturb", {})
     if spec:

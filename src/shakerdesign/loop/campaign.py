@@ -14,20 +14,58 @@ from __future__ import annotations
 
 import json
 import shutil
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from shakerdesign.core.errors import InputError
 from shakerdesign.core.jsonio import jsonable
+from shakerdesign.export.atomic import write_text_atomic
+from shakerdesign.export.folders import staging_folder, swap_in
 from shakerdesign.export.signal import CommandSignal
-from shakerdesign.loop import adapter
 from shakerdesign.loop.iterate import LoopContext, iterate_step, make_context, target_error
 from shakerdesign.loop.measured import align_record
 from shakerdesign.loop.play import play, write_measured
-from shakerdesign.loop.target import learn_from_plays
+from shakerdesign.loop.projection import project_to_limits, refine_toward, rig_limits
+from shakerdesign.loop.target import learn_from_plays, target_source
 from shakerdesign.verify.metrics import error_metrics
+from shakerdesign.verify.player import coupled_plant, played_response
+
+
+def design_on_model(job_path, progress=None, say=None):
+    """(job, design result) of a job file, designed on its model with no rig.
+
+    The loop designs the command on the model's target whatever ``[design] target_from``
+    says (the building's own target needs measured FRFs, which only the loop has) and keeps
+    the rig's limits for its own projection, where the stroke limit has a margin for the test
+    building's floor motion (:func:`.iterate.stroke_margin`).
+    """
+    from shakerdesign.jobs.job import load_job
+    from shakerdesign.pipeline.run import check_design_inputs, design
+
+    path = Path(job_path)
+    job = load_job(path)
+    check_design_inputs(job.model, job.load, job.targets, job.band_limit_hz, job.weights)
+    if say is not None:  # after the checks: bad input is one line, no progress before it
+        say(f"design on the model ({path.name})")
+    free = job.replace(rig=None, on_exceed="refuse", refine=None, actuator=None)
+    return job, design(**free, progress=progress)
+
+
+@dataclass(frozen=True)
+class CampaignOptions:
+    """How a campaign plays and corrects (see :func:`run_campaign` for each)."""
+
+    iterations: int = 6
+    noise: float = 0.01
+    seed: int = 1
+    delay_s: float = 0.0
+    gain: float = 0.7
+    frf: str = "measured"
+    tolerance: float = 0.03
+    reference: bool = True
+    identify: bool = True
 
 
 @dataclass
@@ -70,8 +108,7 @@ def true_errors(ctx: LoopContext, building, load, drive: np.ndarray) -> dict:
     names = list(ctx.targets)
     y_own = building_plant(model, load.kind, load.floors).select(names).discretize(
         1.0 / fs).simulate(load.data)
-    plant = run.exciter.couple(model).discretize(1.0 / fs)
-    y = plant.simulate(drive[None, :])[plant.rows(names)][:, ctx.record_slice]
+    y = played_response(run.exciter, model, drive, fs, names)[:, ctx.record_slice]
     m_own = error_metrics(y, y_own)
     m_tgt = error_metrics(y, ctx.target.full[[ctx.target.floors.index(n) for n in names]])
     return {"vs_test_building_own_response": {n: float(m_own["rel_rms"][i])
@@ -83,13 +120,10 @@ def true_errors(ctx: LoopContext, building, load, drive: np.ndarray) -> dict:
 def constrained_optimum(ctx: LoopContext, building, progress=None) -> dict:
     """The refinement QP on the test building itself, tracking the loop's reference within the
     limits: the best a drive within the limits can do there (a virtual-test-only reference)."""
-    import copy
-
     model = getattr(building, "model", building)
-    run = copy.copy(ctx.run)
-    run.model = model
-    run.exciter_plant = run.exciter.couple(model).discretize(1.0 / ctx.fs)
-    u, info = adapter.refine_toward(run, ctx.target.reference, ctx.limits, progress)
+    run = replace(ctx.run, model=model,
+                  exciter_plant=coupled_plant(ctx.run.exciter, model, ctx.fs))
+    u, info = refine_toward(run, ctx.target.reference, ctx.limits, progress)
     plant = run.exciter_plant
     y = plant.simulate(u[None, :])[plant.rows(ctx.targets)][:, ctx.record_slice]
     full = ctx.target.full[[ctx.target.floors.index(n) for n in ctx.targets]]
@@ -105,63 +139,79 @@ def run_campaign(job_path, building, out=None, *, iterations: int = 6, noise: fl
                  tolerance: float = 0.03, force: bool = False, reference: bool = True,
                  identify: bool = True,
                  progress=None, log=None) -> CampaignResult:
-    """Design, then play and correct on ``building`` (module doc).
+    """Design, then play and correct on ``building`` (module doc): the loop's front door.
 
     Parameters
     ----------
     job_path : path
         The design job (TOML); ``[design] target_from`` and the rig's limits are honoured.
     building : TestBuilding
-        The test building (:func:`.building.read_building`).
+        The test building (:func:`.building.load_building`).
     out : path, optional
-        Folder for the drives, the measured records, summary.json and the figures.
+        Folder for the drives, the measured records, summary.json and the figures (written
+        into a staging folder beside it and swapped in complete).
     iterations : int
         Most plays (the first plays the design's drive).
-    noise, seed, delay_s
-        Sensor noise (fraction of each channel's RMS), its seed (play k uses seed + k) and the
-        DAQ delay, s.
-    gain, frf
-        The correction's gain and FRF estimate (:func:`.iterate.iterate_step`).
+    noise : float
+        Sensor noise, a fraction of each response channel's RMS.
+    seed : int
+        Seed of the sensor noise (play k uses seed + k).
+    delay_s : float
+        The DAQ delay of the recorded responses, s.
+    gain : float
+        The correction's gain (:func:`.iterate.iterate_step`).
+    frf : {"model", "measured", "blend"}
+        The correction's FRF estimate (:func:`.iterate.iterate_step`).
     tolerance : float
         Stop once the targets' relative RMS error (measured) is at most this.
+    force : bool
+        Replace a previous campaign in ``out``.
+    reference : bool
+        Also compute the virtual test's references (own-response errors, constrained optimum).
     identify : bool
         With limits and a measured FRF, project every drive on the test building identified
         from the plays so far (:func:`.target.identified_run`) rather than on the design model:
         the projection then weighs the drive as the test building does, so the iteration ends
         near the test building's own constrained optimum.
-    reference : bool
-        Also compute the virtual test's references (own-response errors, constrained optimum).
+    progress : Progress, optional
+        Progress of the design and the projections.
+    log : callable, optional
+        ``log(message)`` for one line per stage and play.
 
     Returns
     -------
     CampaignResult
     """
+    options = CampaignOptions(iterations=iterations, noise=noise, seed=seed, delay_s=delay_s,
+                              gain=gain, frf=frf, tolerance=tolerance, reference=reference,
+                              identify=identify)
     if iterations < 1:
-        raise InputError(f"--iterations {iterations}: expected at least 1 play")
+        raise InputError(f"`iterations` {iterations}: expected at least 1 play")
     if not tolerance > 0:
-        raise InputError(f"--tolerance {tolerance:g}: expected > 0")
+        raise InputError(f"`tolerance` {tolerance:g}: expected > 0")
     say = log or (lambda msg: None)
     job_path = Path(job_path)
     final = None if out is None else Path(out)
-    out = None if final is None else adapter.staged_output(final, force)
+    stage = None if final is None else staging_folder(final, force)
     try:
-        result = _campaign(job_path, building, out, iterations=iterations, noise=noise,
-                           seed=seed, delay_s=delay_s, gain=gain, frf=frf, tolerance=tolerance,
-                           reference=reference, identify=identify, progress=progress, say=say)
-        if out is not None and final is not None:
-            adapter.publish_output(out, final)
+        result = _campaign(job_path, building, stage, options, progress, say)
+        if stage is not None and final is not None:
+            swap_in(stage, final)
     finally:
-        if out is not None:
-            shutil.rmtree(out, ignore_errors=True)
+        if stage is not None:
+            shutil.rmtree(stage, ignore_errors=True)
     return result
 
 
-def _campaign(job_path, building, out, *, iterations, noise, seed, delay_s, gain, frf,
-              tolerance, reference, identify, progress, say) -> CampaignResult:
+def _campaign(job_path, building, out, options: CampaignOptions, progress,
+              say) -> CampaignResult:
+    o = options
+    iterations, noise, seed, delay_s = o.iterations, o.noise, o.seed, o.delay_s
+    gain, frf, tolerance, reference, identify = o.gain, o.frf, o.tolerance, o.reference, o.identify
     force = False  # ``out`` is a fresh staging folder
-    job, run = adapter.design_job(job_path, None, progress, say=say)
-    source = adapter.target_from(job)
-    limits = adapter.job_limits(job)
+    job, run = design_on_model(job_path, progress, say=say)
+    source = target_source(job)
+    limits = rig_limits(job.rig)
     if job.exciter.command_unit == "m/s^2" and job.actuator is not None:
         say("note: the loop plays the HMD acceleration drive (the actuator is compensated "
             "afterwards)")
@@ -172,8 +222,7 @@ def _campaign(job_path, building, out, *, iterations, noise, seed, delay_s, gain
         say(f"projecting the design's drive onto the limits {limits}")
         from shakerdesign.loop.iterate import stroke_margin
 
-        drive, _ = adapter.project_to_limits(run, drive, stroke_margin(ctx, None, limits),
-                                             progress)
+        drive, _ = project_to_limits(run, drive, stroke_margin(ctx, None, limits), progress)
     result = CampaignResult(context=ctx)
     if out is not None:
         (out / "plays").mkdir(parents=True, exist_ok=True)
@@ -241,10 +290,8 @@ def _campaign(job_path, building, out, *, iterations, noise, seed, delay_s, gain
                    if hasattr(building, "to_dict") else None,
                    "noise_fraction_of_rms": noise, "seed": seed, "delay_s": delay_s,
                    "gain": gain, "frf": frf, "tolerance": tolerance, **result.to_dict()}
-        path = out / "summary.json"
-        tmp = path.with_suffix(".json.tmp")
-        tmp.write_text(json.dumps(jsonable(summary, finite_only=True), indent=2))
-        tmp.replace(path)
+        write_text_atomic(out / "summary.json",
+                          json.dumps(jsonable(summary, finite_only=True), indent=2))
         from shakerdesign.loop.figures import campaign_figures
 
         written += campaign_figures(result, out)
@@ -252,4 +299,4 @@ def _campaign(job_path, building, out, *, iterations, noise, seed, delay_s, gain
 
 
 __all__ = ["CampaignResult", "run_campaign", "drive_signal", "true_errors",
-           "constrained_optimum", "target_error"]
+           "constrained_optimum", "target_error", "design_on_model", "CampaignOptions"]

@@ -23,7 +23,7 @@ T̂ is one of
 Divergence: when a play's target error exceeds the best one before it, the next step starts again
 from the best drive with half the gain; after two such plays in a row the iteration stops and
 keeps the best drive. With limits, every new drive is projected onto the rig's limits by the
-refinement QP (:func:`.adapter.project_to_limits`).
+refinement QP (:func:`.projection.project_to_limits`).
 """
 
 from __future__ import annotations
@@ -345,9 +345,9 @@ def iterate_step(ctx: LoopContext, plays, *, gain: float = 0.7, frf: str = "meas
         The next drive (or the best one, status "diverged"), per-play errors and a summary.
     """
     if frf not in FRF_MODES:
-        raise InputError(f"--frf {frf!r}: expected one of {', '.join(FRF_MODES)}")
+        raise InputError(f"`frf` {frf!r}: expected one of {', '.join(FRF_MODES)}")
     if not 0 < gain <= 1:
-        raise InputError(f"--gain {gain:g}: expected 0 < gain <= 1")
+        raise InputError(f"`gain` {gain:g}: expected 0 < gain <= 1")
     if not plays:
         raise InputError("iterate: no measured record")
     history = []
@@ -399,7 +399,7 @@ def iterate_step(ctx: LoopContext, plays, *, gain: float = 0.7, frf: str = "meas
     summary["correction_rel_rms"] = float(np.sqrt(np.mean(du**2) / max(np.mean(base.drive**2),
                                                                        1e-300)))
     if ctx.limits:
-        from shakerdesign.loop.adapter import project_to_limits
+        from shakerdesign.loop.projection import project_to_limits
 
         if ctx.drive_unit == "V":
             raise InputError("limits on a voltage drive: project the acceleration drive "

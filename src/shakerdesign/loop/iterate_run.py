@@ -7,15 +7,41 @@ from __future__ import annotations
 
 import json
 import shutil
+from dataclasses import dataclass
 from pathlib import Path
 
 from shakerdesign.core.errors import InputError
 from shakerdesign.core.jsonio import jsonable
+from shakerdesign.export.atomic import write_text_atomic
+from shakerdesign.export.folders import check_new_run, staging_folder, swap_in
 from shakerdesign.export.signal import CommandSignal
-from shakerdesign.loop import adapter
+from shakerdesign.loop.campaign import design_on_model, drive_signal
 from shakerdesign.loop.iterate import IterationResult, iterate_step, make_context
 from shakerdesign.loop.measured import align_record, read_measured
-from shakerdesign.loop.target import learn_from_plays
+from shakerdesign.loop.projection import rig_limits
+from shakerdesign.loop.target import learn_from_plays, target_source
+
+
+@dataclass(frozen=True)
+class IterateOptions:
+    """The correction of one iteration and how messages name the drive.
+
+    Attributes
+    ----------
+    gain, frf
+        As :func:`.iterate.iterate_step`.
+    drive_where : str
+        The drive's name in messages (e.g. its file).
+
+    Examples
+    --------
+    >>> IterateOptions(gain=0.5).frf
+    'measured'
+    """
+
+    gain: float = 0.7
+    frf: str = "measured"
+    drive_where: str = "drive"
 
 
 def _check_grid(drive: CommandSignal, run, where: str) -> None:
@@ -28,9 +54,9 @@ def _check_grid(drive: CommandSignal, run, where: str) -> None:
                          "this job")
 
 
-def iterate_files(job_path, drive: CommandSignal, records, out, *, gain: float = 0.7,
-                  frf: str = "measured", force: bool = False, drive_where: str = "drive",
-                  log=None, progress=None) -> IterationResult:
+def iterate_files(job_path, drive: CommandSignal, records, out,
+                  options: IterateOptions | None = None, *, force: bool = False, log=None,
+                  progress=None) -> IterationResult:
     """The next drive from ``records`` ([(path, column map or None), ...], oldest first; the
     last is the play of ``drive``), written into ``out`` (command.csv/.h5, summary.json,
     figures); a column map is :func:`.measured.read_column_map`'s keyword arguments.
@@ -45,12 +71,10 @@ def iterate_files(job_path, drive: CommandSignal, records, out, *, gain: float =
         The measured records, oldest first, with their column map (None: command format).
     out : path
         Output folder (must be empty unless ``force``).
-    gain, frf
-        As :func:`.iterate.iterate_step`.
+    options : IterateOptions, optional
+        The correction's gain and FRF, and the drive's name in messages.
     force : bool
         Overwrite existing files.
-    drive_where : str
-        The drive's name in messages.
     log : callable, optional
         ``log(message)`` for progress lines.
     progress : Progress, optional
@@ -60,13 +84,15 @@ def iterate_files(job_path, drive: CommandSignal, records, out, *, gain: float =
     -------
     IterationResult
     """
+    options = IterateOptions() if options is None else options
+    gain, frf, drive_where = options.gain, options.frf, options.drive_where
     say = log or (lambda msg: None)
     job_path = Path(job_path)
     out = Path(out)
-    adapter.check_output(out, force)
-    job, run = adapter.design_job(job_path, None, progress)
-    source = adapter.target_from(job)
-    limits = adapter.job_limits(job)
+    check_new_run(out, force)
+    job, run = design_on_model(job_path, progress)
+    source = target_source(job)
+    limits = rig_limits(job.rig)
     _check_grid(drive, run, drive_where)
     actuator = None
     if drive.units[0] == "V":
@@ -103,20 +129,19 @@ def iterate_files(job_path, drive: CommandSignal, records, out, *, gain: float =
     if source == "measured":
         summary["target_info"] = ctx.target.info
     from shakerdesign.export.formats import write_command
-    from shakerdesign.loop.campaign import drive_signal
     from shakerdesign.loop.figures import loop_figures
 
     sig = drive_signal(ctx, step.drive, drive, iteration=len(plays), status=step.status)
     # everything is written into a staging folder beside ``out``, then swapped in: a failure
     # leaves ``out`` as it was
-    stage = adapter.staged_output(out, force)
+    stage = staging_folder(out, force)
     try:
         write_command(sig, stage / "command.csv")
         write_command(sig, stage / "command.h5")
-        (stage / "summary.json").write_text(json.dumps(jsonable(summary, finite_only=True),
-                                                       indent=2))
+        write_text_atomic(stage / "summary.json",
+                          json.dumps(jsonable(summary, finite_only=True), indent=2))
         loop_figures(ctx, plays, step.history, int(step.summary["best_play"]), stage)
-        adapter.publish_output(stage, out)
+        swap_in(stage, out)
     finally:
         shutil.rmtree(stage, ignore_errors=True)
     step.summary["written"] = sorted(str(p) for p in out.iterdir())

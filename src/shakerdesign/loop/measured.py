@@ -48,9 +48,9 @@ def read_column_map(path) -> dict:
     ``name = [column, scale, unit]`` (0-based column; scale to the SI ``unit``), e.g.
     ``"acceleration:5" = [3, 9.8, "m/s^2"]``. Returns the keyword arguments of
     :func:`read_measured`."""
-    from shakerdesign.loop.adapter import read_raw_job
+    from shakerdesign.core.readers import read_toml
 
-    raw = read_raw_job(path)
+    raw = read_toml(path, "job file")
     cols = raw.get("columns")
     if not isinstance(cols, dict) or not cols:
         raise InputError(f"{path}: expected a [columns] table name = [column, scale, unit]")

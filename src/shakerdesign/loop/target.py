@@ -23,7 +23,7 @@ damping ratios.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -32,6 +32,7 @@ from shakerdesign.core.errors import InputError
 from shakerdesign.loop.iterate import LoopContext, LoopTarget, estimate_h1, reference_on_drive_grid
 from shakerdesign.model.building import BuildingModel, modal_analysis, modal_damping
 from shakerdesign.model.plant import StateSpacePlant
+from shakerdesign.verify.player import coupled_plant
 
 
 @dataclass
@@ -242,6 +243,13 @@ def identified_model(ctx: LoopContext, fit: ModalFit) -> BuildingModel:
     return updated.with_damping(modal_damping(updated, zeta))
 
 
+def target_source(job) -> str:
+    """Where a job's loop target comes from (``[design] target_from``): "model" (the default,
+    and a job built in code) or "measured"."""
+    spec = getattr(job, "spec", None)
+    return "model" if spec is None else str(spec.design.target_from)
+
+
 def learn_from_plays(ctx: LoopContext, plays, job, *, source: str, frf: str,
                      identify: bool = True, say=None) -> None:
     """After a play: the building's own target (``source == "measured"``) and, with limits and a
@@ -291,11 +299,8 @@ def identified_run(ctx: LoopContext, plays, exciter=None, fit=None):
     """A copy of the design run whose model and plant are the identified test building's
     (:func:`identified_model` of :func:`fit_modes` on the plays so far, or of ``fit``), for
     the projection."""
-    import copy
-
-    run = copy.copy(ctx.run)
+    run = ctx.run
     fit = fit or fit_modes(ctx, plays, exciter or run.exciter)
-    run.model = identified_model(ctx, fit)
-    run.exciter_plant = run.exciter.couple(run.model).discretize(1.0 / ctx.fs)
-    run.context = dict(run.context, identified_modes=fit.to_dict())
-    return run
+    model = identified_model(ctx, fit)
+    return replace(run, model=model, exciter_plant=coupled_plant(run.exciter, model, ctx.fs),
+                   context=dict(run.context, identified_modes=fit.to_dict()))

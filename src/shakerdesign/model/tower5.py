@@ -8,7 +8,6 @@ so an installed wheel works from any folder. The HMD of 1.5 t sits on the 5th fl
 
 from __future__ import annotations
 
-import tomllib
 from importlib import resources
 
 from shakerdesign.model.building import BuildingModel, read_model
@@ -30,13 +29,19 @@ def tower5_model() -> BuildingModel:
                           damping_unit="kN*s/m", name="tower5 (thesis Eqs. 3.26-3.28)")
 
 
-def hmd_rig_profile() -> dict:
-    """The tower HMD's rig profile (stroke 0.4 m, acceleration 3 m/s^2, ...) as a table."""
-    return tomllib.loads(_data("rigs", "tower5-hmd.toml").read_text())
-
-
 def hmd_rig():
-    """The tower HMD's rig profile as a :class:`~shakerdesign.export.rig.RigProfile`."""
+    """The tower HMD's rig profile (stroke 0.4 m, acceleration 3 m/s^2, ...) as a
+    :class:`~shakerdesign.export.rig.RigProfile`, read from the shipped ``tower5-hmd.toml``.
+
+    Examples
+    --------
+    >>> rig = hmd_rig()
+    >>> rig.max_stroke_m, rig.max_accel_m_s2
+    (0.4, 3.0)
+    """
+    import tomllib
+
     from shakerdesign.export.rig import rig_from_dict
 
-    return rig_from_dict(hmd_rig_profile(), "tower5-hmd (shipped)")
+    table = tomllib.loads(_data("rigs", "tower5-hmd.toml").read_text())
+    return rig_from_dict(table, "tower5-hmd (shipped)")
