@@ -23,7 +23,14 @@ from pathlib import Path
 import numpy as np
 
 from shakerdesign.device.controllers import Passive
-from shakerdesign.device.fidelity import CASES, TARGETS, run_study, scale_records, thesis_records
+from shakerdesign.device.fidelity import (
+    CASES,
+    TARGETS,
+    FidelityOptions,
+    run_study,
+    scale_records,
+    thesis_records,
+)
 from shakerdesign.device.mrdamper import load_device
 from shakerdesign.device.nonlinear import DeviceSimulator, dampered_plant
 from shakerdesign.model.exciters import HMD
@@ -81,7 +88,8 @@ def main() -> None:
           "5:acceleration)")
     t0, c0 = time.perf_counter(), time.process_time()
     # The scales are the study's: every target's command within the HMD profile.
-    result = run_study(model, device, targets=target, scale_targets=TARGETS, progress=False)
+    result = run_study(model, device, FidelityOptions(targets=target, scale_targets=TARGETS),
+                       progress=False)
     t_study, c_study = time.perf_counter() - t0, time.process_time() - c0
     n_runs = len(result.rows)
     print(f"  ours: {t_study:.1f} s wall, {c_study:.1f} s CPU for {n_runs} case results ("

@@ -8,7 +8,8 @@ Baseline: each sampled building coupled with the exciter, discretised (exact FOH
 sample by sample (the command and the load): the virtual test. Ours: the same responses on one
 DFT grid with the exact free-response correction (``verify.player.FrequencyPlayer``). Both run
 on the same samples in this run, on one BLAS thread; the largest difference between them is
-printed with the ratio. Then the whole 300-sample study (with the robust variant on 100 other samples) is timed.
+printed with the ratio. Then the whole 300-sample study (with the robust variant on 100 other
+samples) is timed.
 
 Run: ``PYTHONPATH=src SHAKERDESIGN_DATA=... .venv/bin/python benchmarks/bench_robustness.py
 [--samples 20]``. Timings on a shared machine are noisy: compare the ratio, not the seconds.

@@ -8,10 +8,11 @@ import pytest
 from conftest import shared
 
 from shakerdesign.device.fidelity import (
-    HMD_PROFILE,
     TARGETS,
+    FidelityOptions,
     StudyResult,
     controllers_figure,
+    design_pseudo_command,
     fidelity_figure,
     passive_sweep_figure,
     run_study,
@@ -20,7 +21,7 @@ from shakerdesign.device.fidelity import (
 from shakerdesign.device.mrdamper import load_device
 from shakerdesign.loads.groundmotion import GroundMotion, kanai_tajimi, read_record
 from shakerdesign.model.exciters import HMD
-from shakerdesign.model.tower5 import tower5_model
+from shakerdesign.model.tower5 import hmd_rig, tower5_model
 
 DEVICE = Path(__file__).resolve().parents[1] / "cli" / "mr-damper-1t.toml"
 
@@ -31,21 +32,19 @@ def short_study():
     records = {"KT": kanai_tajimi(20.0, 100.0, seed=9)}
     cases = (("none", "none", None), ("passive 0.0 A", "passive", 0.0),
              ("passive 3.0 A", "passive", 3.0), ("MEDA", "meda", None))
-    return run_study(tower5_model(), load_device(DEVICE), records=records, cases=cases,
-                     progress=False)
+    return run_study(tower5_model(), load_device(DEVICE), FidelityOptions(cases=cases),
+                     records=records, progress=False)
 
 
 def test_el_centro_commands_fit_the_hmd_profile_at_the_stated_scale():
     gm = read_record(shared("ground_motions", "elcentro_1940_ns.txt"), dt=0.01, unit="cm/s^2")
     sc = scale_records(tower5_model(), HMD(1500.0, 5), {"El Centro": gm})[0]
-    ratios = [max(c.stroke_peak_m / HMD_PROFILE["max_stroke_m"],
-                  c.accel_peak_m_s2 / HMD_PROFILE["max_accel_m_s2"])
+    rig = hmd_rig()
+    ratios = [max(c.stroke_peak_m / rig.max_stroke_m, c.accel_peak_m_s2 / rig.max_accel_m_s2)
               for c in sc.commands.values()]
     assert max(ratios) == pytest.approx(0.98, rel=1e-9)  # the binding limit at the margin
     assert np.allclose(sc.record.accel, gm.accel * sc.factor)
     # Linear design: the scaled command is the design of the scaled record.
-    from shakerdesign.device._adapter import design_pseudo_command
-
     direct = design_pseudo_command(tower5_model(), HMD(1500.0, 5), sc.record,
                                    TARGETS["5th-floor acceleration"])
     cmd = sc.commands["5th-floor acceleration"].command

@@ -47,14 +47,15 @@ def _excitation(args, exciter, load):
 
 def _device_test(args) -> int:
     from shakerdesign.core.data_path import expand
-    from shakerdesign.device._adapter import read_job
     from shakerdesign.device.mrdamper import load_device
     from shakerdesign.device.nonlinear import Sensors
-    from shakerdesign.device.testrun import choose_controller, run_device_test
+    from shakerdesign.device.testrun import DeviceExcitation, choose_controller, run_device_test
+    from shakerdesign.jobs.job import load_job
 
     device = load_device(expand(args.device))
     choice = choose_controller(args.controller, device)
-    model, exciter, load = read_job(args.job)
+    job = load_job(args.job)
+    model, exciter, load = job.model, job.exciter, job.load
     device.installation.floor = model.dofs[model.index(device.installation.floor)]
     data, t0, played_by, info = _excitation(args, exciter, load)
     sensors = dict(choice.settings["sensors"])
@@ -65,7 +66,8 @@ def _device_test(args) -> int:
             sensors[key] = value
     print(f"shakerdesign device-test: {choice.label} under {info['excitation']}",
           file=sys.stderr)
-    result = run_device_test(model, device, choice, data, load.fs, exciter=played_by, t0=t0,
+    result = run_device_test(model, device, choice,
+                             DeviceExcitation(data, load.fs, exciter=played_by, t0=t0),
                              sensors=Sensors(**sensors), info={**info, "job": args.job},
                              progress=True)
     written = result.save(args.out, force=args.force)

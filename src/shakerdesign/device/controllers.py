@@ -354,21 +354,22 @@ def controllable_force(device: DeviceSpec) -> float:
             - harmonic_loop(p, 0.0).force_at_peak_velocity_N)
 
 
-def parse_controller(spec: str) -> tuple[str, float | None]:
+def parse_controller(controller: str) -> tuple[str, float | None]:
     """``"passive:1.0"`` → ("passive", 1.0); ``"co"`` → ("co", None)."""
+    spec = controller
     text = str(spec).strip().lower()
     kind, _, arg = text.partition(":")
     if kind not in CONTROLLER_KINDS:
-        raise InputError(f"--controller {spec!r}: expected passive:CURRENT_A, co, lyap, meda, "
+        raise InputError(f"`controller` {spec!r}: expected passive:CURRENT_A, co, lyap, meda, "
                          "snc, or a controller TOML file")
     if kind == "passive":
         try:
             return kind, float(arg)
         except ValueError:
-            raise InputError(f"--controller {spec!r}: expected passive:CURRENT_A, e.g. "
+            raise InputError(f"`controller` {spec!r}: expected passive:CURRENT_A, e.g. "
                              "passive:1.0") from None
     if arg:
-        raise InputError(f"--controller {spec!r}: {kind} takes no argument")
+        raise InputError(f"`controller` {spec!r}: {kind} takes no argument")
     return kind, None
 
 

@@ -17,12 +17,12 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from shakerdesign.core.data_path import data_file
 from shakerdesign.core.errors import InputError
-from shakerdesign.device._adapter import DESIGN, design_pseudo_command
 from shakerdesign.device.controllers import controller_settings, make_controller
 from shakerdesign.device.mrdamper import DeviceSpec
 from shakerdesign.device.nonlinear import DeviceResponse, DeviceSimulator, Sensors, indices
@@ -42,16 +42,6 @@ KANAI_TAJIMI_NAME, KANAI_TAJIMI_DURATION_S, KANAI_TAJIMI_SEED = "Kanai-Tajimi", 
 # under the record, so that neither unit dominates).
 TARGETS = {"5th-floor acceleration": "5:acceleration", "1st-floor drift": "1:displacement",
            "drift + 5th-floor acceleration": ("1:displacement", "5:acceleration")}
-# The tower5 HMD rig profile used to scale the records (stroke and absolute acceleration).
-def _hmd_profile() -> dict:
-    """The tower HMD's stroke and acceleration limits, from its shipped rig profile."""
-    from shakerdesign.model.tower5 import hmd_rig
-
-    rig = hmd_rig()
-    return {"max_stroke_m": rig.max_stroke_m, "max_accel_m_s2": rig.max_accel_m_s2}
-
-
-HMD_PROFILE = _hmd_profile()
 # The study's cases: (label, kind, current). "none" = no dampers (the normaliser).
 CASES = (("none", "none", None), ("passive 0.0 A", "passive", 0.0),
          ("passive 1.0 A", "passive", 1.0), ("passive 3.0 A", "passive", 3.0),
@@ -60,6 +50,81 @@ CASES = (("none", "none", None), ("passive 0.0 A", "passive", 0.0),
 # Ranked in the fidelity table: passive-off, passive-optimal (1.0 A, §3.3.7) and the four
 # algorithms.
 RANKED = ("passive 0.0 A", "passive 1.0 A", "CO", "LYAP", "MEDA", "SNC")
+
+
+@dataclass(frozen=True)
+class PseudoTestDesign:
+    """How the pseudo-test commands are shaped, and the rig profile they must fit.
+
+    Attributes
+    ----------
+    band_limit_hz, bands, envelope_s
+        A design job's ``[design]`` band limit, band-stop and envelope (thesis Eqs. 3.5–3.7).
+    rig : RigProfile
+        The HMD's rig profile: every command fits its stroke and acceleration limits.
+    """
+
+    band_limit_hz: Any
+    bands: Any
+    envelope_s: tuple[float, float]
+    rig: Any
+
+    @classmethod
+    def from_job(cls, job=None) -> PseudoTestDesign:
+        """The shaping and the rig of a design job (a :class:`~shakerdesign.jobs.job.Job`);
+        default: the embedded demo job (:func:`shakerdesign.demo_job`: the tower's 1.5 t HMD
+        on floor 5, 0.15-8 Hz, no notches, envelope 2/5 s, within the shipped HMD profile).
+
+        Examples
+        --------
+        >>> d = PseudoTestDesign.from_job()
+        >>> d.envelope_s, d.rig.max_stroke_m
+        ((2.0, 5.0), 0.4)
+        """
+        if job is None:
+            from shakerdesign.jobs.job import demo_job
+
+            job = demo_job()
+        if job.rig is None:
+            raise InputError(f"{job.name}: the pseudo-test needs the job's [rig] (the HMD's "
+                             "stroke and acceleration limits)")
+        band = None if job.band_limit_hz is None else tuple(job.band_limit_hz)
+        return cls(band, job.bands, tuple(job.envelope_s), job.rig)
+
+
+@dataclass
+class PseudoCommand:
+    """An HMD acceleration command (m/s²) designed on the bare building for one record."""
+
+    target: str
+    command: np.ndarray
+    fs: float
+    preroll_s: float
+    stroke_peak_m: float
+    accel_peak_m_s2: float
+
+    def scaled(self, factor: float) -> PseudoCommand:
+        return PseudoCommand(self.target, self.command * factor, self.fs, self.preroll_s,
+                             self.stroke_peak_m * factor, self.accel_peak_m_s2 * factor)
+
+
+def design_pseudo_command(model: BuildingModel, exciter: HMD, record: GroundMotion, targets,
+                          weights=None, design: PseudoTestDesign | None = None
+                          ) -> PseudoCommand:
+    """The command for ``exciter`` that reproduces ``targets`` (one output, or several in the
+    weighted least-squares sense with ``weights``) of the bare ``model`` under ``record``
+    (inverse transfer function, Eqs. 3.21–3.22, shaped as ``design`` says; default
+    :meth:`PseudoTestDesign.from_job`)."""
+    from shakerdesign.pipeline.run import run_design
+
+    design = PseudoTestDesign.from_job() if design is None else design
+    targets = [targets] if isinstance(targets, str) else list(targets)
+    run = run_design(model, exciter, record, targets, weights=weights, bands=design.bands,
+                     band_limit_hz=design.band_limit_hz, envelope_s=design.envelope_s)
+    act = run.actuator_summary()
+    return PseudoCommand("+".join(targets), run.design.command.copy(), run.design.fs,
+                         run.design.preroll_s, act["stroke_peak_m"],
+                         act["device_acceleration_peak_m_s2"])
 
 
 def thesis_records() -> dict[str, GroundMotion]:
@@ -89,10 +154,15 @@ def target_weights(model: BuildingModel, record: GroundMotion, targets) -> list 
     return [float(1.0 / p**2) for p in peaks]
 
 
-def fitting_scale(commands, profile=HMD_PROFILE) -> float:
-    """The largest factor on the record at which every command stays within the profile."""
-    return min(min(profile["max_stroke_m"] / c.stroke_peak_m,
-                   profile["max_accel_m_s2"] / c.accel_peak_m_s2) for c in commands)
+def fitting_scale(commands, rig=None) -> float:
+    """The largest factor on the record at which every command stays within the rig's stroke
+    and acceleration (default: the shipped HMD profile, :func:`shakerdesign.hmd_rig`)."""
+    if rig is None:
+        from shakerdesign.model.tower5 import hmd_rig
+
+        rig = hmd_rig()
+    return min(min(rig.max_stroke_m / c.stroke_peak_m,
+                   rig.max_accel_m_s2 / c.accel_peak_m_s2) for c in commands)
 
 
 @dataclass
@@ -111,7 +181,8 @@ class ScaledRecord:
 
 
 def scale_records(model: BuildingModel, exciter: HMD, records: dict, targets=TARGETS,
-                  profile=HMD_PROFILE, margin: float = 0.98) -> list[ScaledRecord]:
+                  design: PseudoTestDesign | None = None,
+                  margin: float = 0.98) -> list[ScaledRecord]:
     """Design every target's command at the record's own level, then scale record and commands
     by ``margin`` × the largest fitting factor (one design suffices: the design is linear).
 
@@ -125,8 +196,9 @@ def scale_records(model: BuildingModel, exciter: HMD, records: dict, targets=TAR
         Name -> GroundMotion.
     targets : dict
         Label -> target output(s) of the pseudo-test commands.
-    profile : dict
-        The HMD's max_stroke_m and max_accel_m_s2.
+    design : PseudoTestDesign, optional
+        The commands' shaping and the HMD's rig profile they fit (default:
+        :meth:`PseudoTestDesign.from_job`).
     margin : float
         Fraction of the largest fitting scale used.
 
@@ -135,11 +207,13 @@ def scale_records(model: BuildingModel, exciter: HMD, records: dict, targets=TAR
     list of ScaledRecord
         One per record: the scaled record, its scale and every target's scaled command.
     """
+    design = PseudoTestDesign.from_job() if design is None else design
     out = []
     for name, gm in records.items():
-        cmds = {label: design_pseudo_command(model, exciter, gm, t, target_weights(model, gm, t))
+        cmds = {label: design_pseudo_command(model, exciter, gm, t,
+                                             target_weights(model, gm, t), design)
                 for label, t in targets.items()}
-        factor = margin * fitting_scale(cmds.values(), profile)
+        factor = margin * fitting_scale(cmds.values(), design.rig)
         scaled = GroundMotion(gm.accel * factor, gm.fs, gm.name,
                               {**gm.source, "scale_to_hmd_profile": factor})
         out.append(ScaledRecord(name, scaled, factor,
@@ -218,10 +292,44 @@ class StudyResult:
                 "timings_s": self.timings}
 
 
-def run_study(model: BuildingModel, device: DeviceSpec, *, records: dict | None = None,
-              cases=CASES, targets=TARGETS, scale_targets=None, settings: dict | None = None,
-              sensors: Sensors | None = None, hmd_mass_kg: float = 1500.0, hmd_floor: int = 5,
-              keep_responses: bool = False, progress: bool = True) -> StudyResult:
+@dataclass(frozen=True)
+class FidelityOptions:
+    """What the device study runs: its controllers, pseudo-test targets, sensors and HMD.
+
+    Attributes
+    ----------
+    cases : sequence of (label, kind, current)
+        The controllers; kind ``"none"`` is the building without dampers (the normaliser).
+    targets : dict
+        Pseudo-test target name → output (``"5:acceleration"``...).
+    scale_targets : dict, optional
+        The targets whose commands must all fit the HMD profile (default ``targets``): each
+        record's one scale, for the earthquake and every pseudo-test.
+    settings : dict, optional
+        Controller settings (:func:`controller_settings`; default: the device's).
+    sensors : Sensors, optional
+        Sensor noise and driver lag (default: the settings' ``[sensors]``).
+    hmd_mass_kg, hmd_floor
+        The HMD that plays the pseudo-test commands.
+    keep_responses : bool
+        Keep every response (``StudyResult.responses``).
+    design : PseudoTestDesign, optional
+        The commands' shaping and the HMD's rig (default :meth:`PseudoTestDesign.from_job`).
+    """
+
+    cases: tuple = CASES
+    targets: Any = field(default_factory=lambda: dict(TARGETS))
+    scale_targets: Any = None
+    settings: Any = None
+    sensors: Sensors | None = None
+    hmd_mass_kg: float = 1500.0
+    hmd_floor: int = 5
+    keep_responses: bool = False
+    design: PseudoTestDesign | None = None
+
+
+def run_study(model: BuildingModel, device: DeviceSpec, options: FidelityOptions | None = None,
+              *, records: dict | None = None, progress: bool = True) -> StudyResult:
     """Every record × case under the earthquake and under each target's pseudo-test.
 
     Parameters
@@ -230,30 +338,30 @@ def run_study(model: BuildingModel, device: DeviceSpec, *, records: dict | None 
         The test building (also the controllers' and the command design's model).
     device : DeviceSpec
         The dampers and their installation (``load_device("cli/mr-damper-1t.toml")``).
+    options : FidelityOptions, optional
+        Cases, targets, sensors, the HMD and the pseudo-test design.
     records : dict, optional
         Name → unscaled GroundMotion; the thesis's five by default (:func:`thesis_records`).
-    cases : sequence of (label, kind, current)
-        The controllers; kind ``"none"`` is the building without dampers (the normaliser).
-    targets : dict
-        Pseudo-test target name → output (``"5:acceleration"``...).
-    scale_targets : dict, optional
-        The targets whose commands must all fit the HMD profile (default ``targets``): each
-        record's one scale, for the earthquake and every pseudo-test.
-    settings, sensors :
-        Controller settings (:func:`controller_settings`) and sensor noise / driver lag.
+    progress : bool
+        One line on stderr per record and excitation.
 
     Returns
     -------
     StudyResult
         Scales, one :class:`CaseResult` per record × case × excitation, timings.
     """
+    o = FidelityOptions() if options is None else options
+    cases, targets, scale_targets, sensors = o.cases, o.targets, o.scale_targets, o.sensors
+    settings, keep_responses = o.settings, o.keep_responses
+    design = PseudoTestDesign.from_job() if o.design is None else o.design
     t_start = time.perf_counter()
     settings = settings or controller_settings(device)
     sensors = sensors or Sensors(**{k: v for k, v in settings["sensors"].items()})
     records = thesis_records() if records is None else records
-    exciter = HMD(hmd_mass_kg, hmd_floor)
+    exciter = HMD(o.hmd_mass_kg, o.hmd_floor)
     fs = next(iter(records.values())).fs
-    scales = scale_records(model, exciter, records, {**(scale_targets or {}), **targets})
+    scales = scale_records(model, exciter, records, {**(scale_targets or {}), **targets},
+                           design)
     result = StudyResult(scales)
     result.timings["design_and_scale"] = time.perf_counter() - t_start
     sims = {"ground": DeviceSimulator(model, device.params, device.installation, None, fs)}
@@ -276,7 +384,7 @@ def run_study(model: BuildingModel, device: DeviceSpec, *, records: dict | None 
             cmd = sc.commands[label]
             excitations[label] = (cmd.command, -cmd.preroll_s)
         for exc, (signal, t_first) in excitations.items():
-            n_tail = int(round(DESIGN["envelope_s"][1] * fs)) if exc == "ground" else 0
+            n_tail = int(round(design.envelope_s[1] * fs)) if exc == "ground" else 0
             signal = np.concatenate([signal, np.zeros(n_tail)])
             bare = sims[exc].run(signal, None, t0=t_first, label="none")
             for label, kind, _ in cases:

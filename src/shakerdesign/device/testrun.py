@@ -5,10 +5,11 @@ same building without dampers under the same excitation."""
 from __future__ import annotations
 
 import json
-import os
+import shutil
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -41,10 +42,10 @@ class ControllerChoice:
         return f"passive {self.current_A:.2f} A" if self.kind == "passive" else self.kind.upper()
 
 
-def choose_controller(spec: str, device: DeviceSpec) -> ControllerChoice:
+def choose_controller(controller: str, device: DeviceSpec) -> ControllerChoice:
     """``passive:1.0``, ``co``, ``lyap``, ``meda``, ``snc``, or a controller TOML file with
     ``type = "co"`` (``current_A`` for passive) and tables overriding the settings."""
-    text = str(spec)
+    text = str(controller)
     if text.lower().endswith(".toml"):
         path = Path(text)
         raw = read_toml(path, "controller file")
@@ -91,50 +92,64 @@ class DeviceTestResult:
                 "uncontrolled": self.uncontrolled.to_dict(self.floors)}
 
     def save(self, out_dir, *, force: bool = False) -> list[Path]:
-        """summary.json, response.csv and device_test.png, each written to a temporary name
-        and renamed; an existing summary.json without ``force`` is an error, nothing written."""
+        """summary.json, response.csv and device_test.png, written into a staging folder and
+        swapped in as ``out_dir`` complete (:mod:`shakerdesign.export.folders`); a folder
+        holding another test without ``force``, or other files, is refused, nothing written."""
+        from shakerdesign.export.atomic import write_text_atomic
+        from shakerdesign.export.folders import staging_folder, swap_in
+
         out = Path(out_dir)
-        if out.exists() and not out.is_dir():
-            raise InputError(f"--out {out}: exists and is not a folder")
-        if (out / "summary.json").exists() and not force:
-            raise InputError(f"--out {out}: already holds a summary.json; pass --force to "
-                             "overwrite")
-        out.mkdir(parents=True, exist_ok=True)
-        written = []
-        c, u = self.controlled, self.uncontrolled
-        cols = {"time_s": c.time}
-        for name in [f"displacement:{self.damper_floor}"] + [f"acceleration:{f}"
-                                                             for f in self.floors]:
-            unit = "m" if name.startswith("displacement") else "m_s2"
-            q, fl = name.split(":")
-            cols[f"{q}_{fl}_{unit}"] = c.outputs[name]
-            cols[f"{q}_{fl}_uncontrolled_{unit}"] = u.outputs[name]
-        cols["damper_force_N"] = c.force_N
-        cols["current_A"] = c.current_A
-        cols["current_command_A"] = c.command_A
-        tmp = out / ".response.csv.tmp"
-        np.savetxt(tmp, np.column_stack(list(cols.values())), delimiter=",",
-                   header=",".join(cols), comments="", fmt="%.9g")
-        os.replace(tmp, out / "response.csv")
-        written.append(out / "response.csv")
-        tmp = out / ".device_test.png.tmp.png"
-        device_test_figure(self, tmp)
-        os.replace(tmp, out / "device_test.png")
-        written.append(out / "device_test.png")
-        tmp = out / ".summary.json.tmp"
-        tmp.write_text(json.dumps(jsonable(self.to_dict(), finite_only=True), indent=2))
-        os.replace(tmp, out / "summary.json")
-        written.append(out / "summary.json")
-        return written
+        stage = staging_folder(out, force)
+        try:
+            c, u = self.controlled, self.uncontrolled
+            cols = {"time_s": c.time}
+            for name in [f"displacement:{self.damper_floor}"] + [f"acceleration:{f}"
+                                                                 for f in self.floors]:
+                unit = "m" if name.startswith("displacement") else "m_s2"
+                q, fl = name.split(":")
+                cols[f"{q}_{fl}_{unit}"] = c.outputs[name]
+                cols[f"{q}_{fl}_uncontrolled_{unit}"] = u.outputs[name]
+            cols["damper_force_N"] = c.force_N
+            cols["current_A"] = c.current_A
+            cols["current_command_A"] = c.command_A
+            np.savetxt(stage / "response.csv", np.column_stack(list(cols.values())),
+                       delimiter=",", header=",".join(cols), comments="", fmt="%.9g")
+            device_test_figure(self, stage / "device_test.png")
+            write_text_atomic(stage / "summary.json",
+                              json.dumps(jsonable(self.to_dict(), finite_only=True), indent=2))
+            swap_in(stage, out)
+        finally:
+            shutil.rmtree(stage, ignore_errors=True)
+        return [out / "response.csv", out / "device_test.png", out / "summary.json"]
+
+
+@dataclass(frozen=True)
+class DeviceExcitation:
+    """What a device test is driven by: ground acceleration, or with ``exciter`` its command.
+
+    Attributes
+    ----------
+    samples : ndarray, shape (N,)
+        Ground acceleration (no exciter) or the exciter's command, m/s².
+    fs : float
+        Sample rate, Hz.
+    exciter : HMD, optional
+        Plays ``samples`` (the pseudo-test); the building then stands on a fixed ground.
+    t0 : float
+        Time of the first sample, s.
+    """
+
+    samples: np.ndarray
+    fs: float
+    exciter: Any = None
+    t0: float = 0.0
 
 
 def run_device_test(model: BuildingModel, device: DeviceSpec, choice: ControllerChoice,
-                    excitation: np.ndarray, fs: float, *, exciter=None, t0: float = 0.0,
-                    sensors: Sensors | None = None, info: dict | None = None,
-                    progress: bool = False) -> DeviceTestResult:
-    """The dampers with the chosen controller under ``excitation`` (ground acceleration, or
-    with ``exciter`` its command, m/s², first sample at ``t0`` s), and the bare building under
-    the same.
+                    excitation: DeviceExcitation, *, sensors: Sensors | None = None,
+                    info: dict | None = None, progress: bool = False) -> DeviceTestResult:
+    """The dampers with the chosen controller under ``excitation`` (the ground motion, or a
+    command its exciter plays), and the bare building under the same.
 
     Parameters
     ----------
@@ -142,19 +157,21 @@ def run_device_test(model: BuildingModel, device: DeviceSpec, choice: Controller
         The building and the dampers installed in it.
     choice : ControllerChoice
         From :func:`choose_controller`.
-    excitation : ndarray, shape (N,)
-        Ground acceleration (no exciter) or the exciter's command, m/s².
-    fs : float
-        Sample rate, Hz.
-    exciter : HMD, optional
-        Plays ``excitation`` (the pseudo-test); the building then stands on a fixed ground.
+    excitation : DeviceExcitation
+        The samples, their rate and first time, and the exciter that plays them (if any).
     sensors : Sensors, optional
         Sensor noise and driver lag (default: the controller settings' ``[sensors]``).
+    info : dict, optional
+        Provenance stored with the result.
+    progress : bool
+        Progress lines on stderr.
 
     Returns
     -------
     DeviceTestResult
     """
+    excitation_samples, fs = excitation.samples, excitation.fs
+    exciter, t0 = excitation.exciter, excitation.t0
     from shakerdesign.device.fidelity import train_snc
 
     sensors = sensors or Sensors(**choice.settings["sensors"])
@@ -169,9 +186,10 @@ def run_device_test(model: BuildingModel, device: DeviceSpec, choice: Controller
     ctrl = make_controller(choice.kind, device, model, fs, current_A=choice.current_A,
                            settings=choice.settings, trainer=trainer)
     if progress:
-        print(f"  simulating {excitation.size} samples ...", file=sys.stderr, flush=True)
-    bare = sim.run(excitation, None, t0=t0, label="no dampers")
-    resp = sim.run(excitation, ctrl, sensors=sensors, t0=t0, label=choice.label)
+        print(f"  simulating {excitation_samples.size} samples ...", file=sys.stderr,
+              flush=True)
+    bare = sim.run(excitation_samples, None, t0=t0, label="no dampers")
+    resp = sim.run(excitation_samples, ctrl, sensors=sensors, t0=t0, label=choice.label)
     floor = device.installation.floor
     j = indices(resp, bare, floor, model.dofs)
     meta = {"controller": {"kind": choice.kind, "current_A": choice.current_A,
