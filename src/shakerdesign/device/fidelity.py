@@ -78,8 +78,8 @@ class PseudoTestDesign:
         Examples
         --------
         >>> d = PseudoTestDesign.from_job()
-        >>> d.envelope_s, d.rig.max_stroke_m
-        ((2.0, 5.0), 0.4)
+        >>> d.envelope_s, d.rig.name
+        ((2.0, 5.0), 'tower5-hmd')
         """
         if job is None:
             from shakerdesign.jobs.job import demo_job
@@ -111,10 +111,28 @@ class PseudoCommand:
 def design_pseudo_command(model: BuildingModel, exciter: HMD, record: GroundMotion, targets,
                           weights=None, design: PseudoTestDesign | None = None
                           ) -> PseudoCommand:
-    """The command for ``exciter`` that reproduces ``targets`` (one output, or several in the
-    weighted least-squares sense with ``weights``) of the bare ``model`` under ``record``
-    (inverse transfer function, Eqs. 3.21–3.22, shaped as ``design`` says; default
-    :meth:`PseudoTestDesign.from_job`)."""
+    """The command for ``exciter`` that reproduces ``targets`` of the bare ``model`` under
+    ``record`` (inverse transfer function, Eqs. 3.21–3.22).
+
+    Parameters
+    ----------
+    model : BuildingModel
+        The bare building the command is designed on.
+    exciter : HMD
+        The exciter that plays it.
+    record : GroundMotion
+        The earthquake whose response is the target.
+    targets : str or sequence of str
+        One output, or several in the weighted least-squares sense.
+    weights : sequence of float, optional
+        The targets' weights (several targets).
+    design : PseudoTestDesign, optional
+        The command's shaping (default :meth:`PseudoTestDesign.from_job`).
+
+    Returns
+    -------
+    PseudoCommand
+    """
     from shakerdesign.pipeline.run import run_design
 
     design = PseudoTestDesign.from_job() if design is None else design

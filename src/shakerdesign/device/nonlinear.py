@@ -267,6 +267,7 @@ class DeviceSimulator:
         vals = R @ s_vec + drive_r[:, 0]
         x_k, v_k = float(vals[0]), float(vals[1])
         i_drv = 0.0
+        coupling = _Coupling(damper, count, gdf, gvf, dt)
         for k in range(n):
             Xi[:, k] = s_vec[:n_x]
             f_hist[k] = f
@@ -281,8 +282,7 @@ class DeviceSimulator:
             f_hat = 2.0 * f - f_prev
             x1 = float(vals[0]) + gdf * f_hat
             v1 = float(vals[1]) + gvf * f_hat
-            f_new, x_k, v_k = _couple(damper, count, x_k, v_k, x1, v1, f_hat, gdf, gvf,
-                                      i_drv, dt)
+            f_new, x_k, v_k = coupling.step(x_k, v_k, x1, v1, f_hat, i_drv)
             f_prev, f = f, f_new
 
 
@@ -309,22 +309,30 @@ class _StepAdapter:
         return self.controller.step(y if self.measures else None, force)
 
 
-def _couple(damper: MRDamper, count: int, x_k, v_k, x1, v1, f_hat, gdf, gvf, current, dt):
+class _Coupling:
     """The dampers over one step: (force on the floor at its end, N; the end displacement and
     velocity it corresponds to).
 
     The dampers resist the floor's motion relative to the ground. With the building's end
     motion x1 + Γ_x f, v1 + Γ_v f predicted for f = f̂, one Newton step on
     f = −count·F(x1(f), v1(f)) with the damper's tangent; an explicit coupling is unstable once
-    count·∂F/∂v·Γ_v > 1 (the dampers' series dashpot at 3 A).
+    count·∂F/∂v·Γ_v > 1 (the dampers' series dashpot at 3 A). ``gdf``, ``gvf`` are Γ_x, Γ_v.
     """
-    f_a = -count * damper.advance(x_k, v_k, x1, v1, current, dt)
-    tx, tv = damper.tangent()
-    slope = -count * (tx * gdf + tv * gvf)
-    f_new = (f_a - slope * f_hat) / (1.0 - slope)
-    dfc = f_new - f_hat
-    damper.correct(gdf * dfc, gvf * dfc)
-    return f_new, x1 + gdf * dfc, v1 + gvf * dfc
+
+    __slots__ = ("damper", "count", "gdf", "gvf", "dt")
+
+    def __init__(self, damper: MRDamper, count: int, gdf: float, gvf: float, dt: float):
+        self.damper, self.count, self.gdf, self.gvf, self.dt = damper, count, gdf, gvf, dt
+
+    def step(self, x_k, v_k, x1, v1, f_hat, current):
+        damper, count, gdf, gvf = self.damper, self.count, self.gdf, self.gvf
+        f_a = -count * damper.advance(x_k, v_k, x1, v1, current, self.dt)
+        tx, tv = damper.tangent()
+        slope = -count * (tx * gdf + tv * gvf)
+        f_new = (f_a - slope * f_hat) / (1.0 - slope)
+        dfc = f_new - f_hat
+        damper.correct(gdf * dfc, gvf * dfc)
+        return f_new, x1 + gdf * dfc, v1 + gvf * dfc
 
 
 def indices(resp: DeviceResponse, uncontrolled: DeviceResponse, floor: int, floors) -> dict:

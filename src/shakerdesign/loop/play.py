@@ -27,6 +27,7 @@ import numpy as np
 from shakerdesign.core.errors import InputError
 from shakerdesign.export.signal import CommandSignal
 from shakerdesign.model.exciters import make_exciter
+from shakerdesign.verify.player import played_response
 
 RESPONSE_CHANNELS = ("exciter_acceleration", "stroke")
 
@@ -60,7 +61,7 @@ def exciter_input(signal: CommandSignal, exciter, actuator, where: str) -> np.nd
     if unit == "V" and exciter.command_unit == "m/s^2":
         if actuator is None:
             raise InputError(f"{where}: a voltage command needs the actuator model "
-                             "(--actuator actuator.json)")
+                             "(`actuator` actuator.json)")
         return actuator.predict_acceleration(drive, signal.fs)
     raise InputError(f"{where}: command unit {unit!r}; the {exciter.type} takes "
                      f"{exciter.command_unit!r} (or V through an actuator model)")
@@ -103,6 +104,8 @@ def play(command: CommandSignal, building, exciter=None, *, noise: float = 0.01,
     limits : dict, optional
         ``max_accel_m_s2`` / ``max_force_N`` (the exciter's command saturates there) and
         ``max_stroke_m`` (beyond it the rig trips: InputError).
+    where : str
+        How messages name the command (e.g. its file).
 
     Returns
     -------
@@ -132,10 +135,8 @@ def play(command: CommandSignal, building, exciter=None, *, noise: float = 0.01,
         u_max = limits[u_key]
         saturated = int(np.sum(np.abs(u) > u_max))
         u = np.clip(u, -u_max, u_max)
-    plant = exciter.couple(model).discretize(1.0 / fs)
     floors = [f"acceleration:{f}" for f in model.dofs]
-    y = plant.simulate(u[None, :])
-    resp = y[plant.rows([*floors, "device_acceleration", "stroke"])]
+    resp = played_response(exciter, model, u, fs, [*floors, "device_acceleration", "stroke"])
     stroke = resp[-1]
     k = int(np.argmax(np.abs(stroke)))
     s_max = limits.get("max_stroke_m")
@@ -181,7 +182,7 @@ def write_measured(record: CommandSignal, out: Path, formats=("csv", "h5"), *,
     if not force:
         for p in targets:
             if p.exists():
-                raise InputError(f"{p}: already exists; pass --force to overwrite")
+                raise InputError(f"{p}: already exists; pass `force` to overwrite")
     written: list[Path] = []
     try:
         for p in targets:

@@ -83,6 +83,17 @@ def schur_freqresp(A, B, C, D, s: np.ndarray) -> np.ndarray:
     A complex Schur form A = Z T Zᴴ turns each solve into one back-substitution, vectorised over
     all s: O(n³) once plus O(n² m) per frequency, and exact also for defective A (a rigid-body
     exciter mass gives a Jordan block) where an eigenvector basis would fail.
+
+    Parameters
+    ----------
+    A, B, C, D : arrays
+        The state-space matrices (continuous or discrete).
+    s : (K,) complex array
+        The Laplace variable jω (continuous) or z = e^{jωΔt} (discrete) at each frequency.
+
+    Returns
+    -------
+    (n_outputs, n_inputs, K) complex array
     """
     keep = observed_states(A, C)
     A, B, C = A[np.ix_(keep, keep)], B[keep], C[:, keep]

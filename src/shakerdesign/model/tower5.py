@@ -36,8 +36,8 @@ def hmd_rig():
     Examples
     --------
     >>> rig = hmd_rig()
-    >>> rig.max_stroke_m, rig.max_accel_m_s2
-    (0.4, 3.0)
+    >>> rig.name, rig.unit
+    ('tower5-hmd', 'm/s^2')
     """
     import tomllib
 

@@ -4,17 +4,14 @@ stroke peaks and the 90th-percentile sample's target time history."""
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-if TYPE_CHECKING:
-    from shakerdesign.study.robustness import RobustnessResult
 
-
-def robustness_figure(result: RobustnessResult, path) -> Path:
+def robustness_figure(result, path) -> Path:
     """Per floor median/90th percentile of rel_rms, the target's distribution, the stroke peaks,
-    and the 90th-percentile sample's target: own response vs the command's, and the difference."""
+    and the 90th-percentile sample's target: own response vs the command's, and the difference
+    (``result``: a :class:`~shakerdesign.study.robustness.RobustnessResult`)."""
     from matplotlib.figure import Figure  # no pyplot: no backend switch, no global figures
     from matplotlib.ticker import MaxNLocator
 

@@ -34,8 +34,25 @@ def coupled_plant(exciter, model: BuildingModel, fs: float) -> DiscretePlant:
 
 def played_response(exciter, model: BuildingModel, command: np.ndarray, fs: float,
                     outputs: list[str]) -> np.ndarray:
-    """(len(outputs), N) responses of ``model`` to ``command`` (N,) played by ``exciter``,
-    time-stepped from rest on the exact FOH model.
+    """The responses of ``model`` to ``command`` played by ``exciter``, time-stepped from rest
+    on the exact FOH model.
+
+    Parameters
+    ----------
+    exciter : Exciter
+        The exciter that plays the command.
+    model : BuildingModel
+        The building it stands on.
+    command : (N,) ndarray
+        The exciter's input (N, or m/s² for an HMD).
+    fs : float
+        Sample rate, Hz.
+    outputs : list of str
+        The outputs recorded (``"acceleration:5"``, ``"stroke"``...).
+
+    Returns
+    -------
+    (len(outputs), N) ndarray
 
     Examples
     --------
