@@ -132,7 +132,18 @@ def _positive(spec, key, where, default=None, allow_zero=False) -> float:
 
 
 def load_building(path) -> TestBuilding:
-    """A test building from a TOML file with ``[model]`` and optional ``[perturb]`` tables."""
+    """A test building from a TOML file with ``[model]`` and optional ``[perturb]`` tables.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     path = Path(tmp) / "building.toml"
+    ...     _ = path.write_text('[model]\\nbuiltin = "tower5"\\n')
+    ...     load_building(path).model.dofs
+    [1, 2, 3, 4, 5]
+    """
     from shakerdesign.core.readers import read_toml
     from shakerdesign.jobs.job import model_from_table
 

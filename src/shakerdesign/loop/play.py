@@ -110,6 +110,17 @@ def play(command: CommandSignal, building, exciter=None, *, noise: float = 0.01,
     Returns
     -------
     PlayResult
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from shakerdesign.export.signal import CommandSignal
+    >>> from shakerdesign.model.exciters import HMD
+    >>> from shakerdesign.model.tower5 import tower5_model
+    >>> drive = CommandSignal(np.zeros((1, 200)), 100.0, ["command"], ["m/s^2"])
+    >>> played = play(drive, tower5_model(), HMD(1500.0, 5), noise=0.0)
+    >>> played.record.channels[:3], played.summary["stroke_peak_m"]
+    (['drive', 'acceleration:1', 'acceleration:2'], 0.0)
     """
     model = getattr(building, "model", building)
     limits = dict(limits or {})
