@@ -38,8 +38,8 @@ def short_study():
 def test_el_centro_commands_fit_the_hmd_profile_at_the_stated_scale():
     gm = read_record(shared("ground_motions", "elcentro_1940_ns.txt"), dt=0.01, unit="cm/s^2")
     sc = scale_records(tower5_model(), HMD(1500.0, 5), {"El Centro": gm})[0]
-    ratios = [max(c.stroke_peak_m / HMD_PROFILE["max_stroke_m"],
-                  c.accel_peak_m_s2 / HMD_PROFILE["max_accel_m_s2"])
+    ratios = [max(c.stroke_peak_m / HMD_PROFILE.max_stroke_m,
+                  c.accel_peak_m_s2 / HMD_PROFILE.max_accel_m_s2)
               for c in sc.commands.values()]
     assert max(ratios) == pytest.approx(0.98, rel=1e-9)  # the binding limit at the margin
     assert np.allclose(sc.record.accel, gm.accel * sc.factor)

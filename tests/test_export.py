@@ -14,7 +14,7 @@ from scipy.io import savemat
 from shakerdesign.core.errors import InputError
 from shakerdesign.export import (
     CommandSignal,
-    LimitError,
+    RigLimitError,
     RigProfile,
     check_command,
     load_rig,
@@ -335,7 +335,7 @@ def spiked(k, value):
 def test_each_violation_refuses_to_write_and_leaves_the_folder_empty(tmp_path, signal, limit,
                                                                      time_s):
     for name in ("c.csv", "c.txt", "c.h5", "c.mat", "c.drv"):
-        with pytest.raises(LimitError) as info:
+        with pytest.raises(RigLimitError) as info:
             write_command(signal, tmp_path / name, rig=RIG)
         assert list(tmp_path.iterdir()) == []
     v = info.value.violations[0]
@@ -347,7 +347,7 @@ def test_each_violation_refuses_to_write_and_leaves_the_folder_empty(tmp_path, s
 
 
 def test_a_nan_is_refused_even_without_a_rig(tmp_path):
-    with pytest.raises(LimitError, match="non-finite"):
+    with pytest.raises(RigLimitError, match="non-finite"):
         write_command(cmd(spiked(5, np.inf)), tmp_path / "c.csv")
     assert list(tmp_path.iterdir()) == []
 
@@ -616,7 +616,7 @@ def test_sigterm_during_a_write_leaves_no_temporary_file(tmp_path, monkeypatch):
 
 def test_limit_error_lists_every_violated_check(tmp_path):
     rig = RigProfile(range=(-1.0, 1.0), max_rate=1.0, max_stroke_m=0.01)
-    with pytest.raises(LimitError) as info:
+    with pytest.raises(RigLimitError) as info:
         write_command(two_channel(), tmp_path / "c.csv", rig=rig)
     text = str(info.value)
     assert "more)" not in text and "\n" not in text

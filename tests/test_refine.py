@@ -11,11 +11,11 @@ import pytest
 import scipy.signal as ss
 
 from shakerdesign.core.errors import InputError, SolverError
+from shakerdesign.core.limits import RigProfile
 from shakerdesign.drive._truncation import block_diagonalize, simulate, truncate
 from shakerdesign.drive.refine import (
     CommandBound,
     OutputBound,
-    RefineLimits,
     RefineOptions,
     SolverSettings,
     ZeroEnd,
@@ -233,16 +233,16 @@ def test_bad_input_names_the_entry():
     with pytest.raises(InputError, match="method"):
         RefineOptions(method="lp")
     with pytest.raises(InputError, match="max_stroke_m"):
-        RefineLimits(max_stroke_m=-0.5)
+        RigProfile(max_stroke_m=-0.5)
     with pytest.raises(InputError, match="decimate"):
         RefineOptions(decimate=0)
 
 
 def test_command_limit_of_an_hmd_is_the_tighter_of_acceleration_and_force_over_mass():
-    lim = RefineLimits(max_force_N=3000.0, max_accel_m_s2=3.0)
+    lim = RigProfile(max_force_N=3000.0, max_accel_m_s2=3.0)
     assert lim.command_limit("m/s^2", 1500.0) == 2.0
     assert lim.command_limit("N", 1500.0) == 3000.0
-    assert RefineLimits(max_stroke_m=0.4).command_limit("N", 1.0) is None
+    assert RigProfile(max_stroke_m=0.4).command_limit("N", 1.0) is None
 
 
 def test_clip_and_scale_helpers():

@@ -146,12 +146,13 @@ def test_decimation_keeps_the_knots_above_the_band_of_the_reference():
 def test_a_frontier_step_reuses_the_previous_solve(runs):
     # the same plant and limits at 0.8 x the record: the truncated modal model is reused (no
     # second modal transform) and the limits hold
-    from shakerdesign.drive.refine import RefineLimits, refine_to_limits
+    from shakerdesign.core.limits import RigProfile
+    from shakerdesign.drive.refine import refine_to_limits
 
     run, refined = runs
     d = run.design
     plant = run.exciter.couple(run.model)
-    lim = RefineLimits(max_accel_m_s2=A_MAX, max_stroke_m=S_MAX)
+    lim = RigProfile(max_accel_m_s2=A_MAX, max_stroke_m=S_MAX)
     kw = dict(command_unit="m/s^2", device_mass_kg=1500.0, envelope_s=d.envelope_s,
               full=run.exciter_plant)
     first = refined.refinement_state

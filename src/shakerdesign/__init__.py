@@ -72,7 +72,7 @@ _CATALOGUE = {
     "error_metrics": "verify.metrics",
     # jobs and rigs
     "load_job": "jobs.job", "job_from_dict": "jobs.job", "Job": "jobs.job", "demo_job": "jobs.job",
-    "RigProfile": "export.rig", "load_rig": "export.rig",
+    "RigProfile": "core.limits", "load_rig": "export.rig",
     # command files
     "CommandSignal": "export.signal", "read_command": "export.formats",
     "write_command": "export.formats", "check_command": "export.rig",
@@ -103,7 +103,7 @@ _CATALOGUE = {
     "grid_from_dict": "study.sweep", "load_grid": "study.sweep",
     "read_sweep_table": "study.sweep",
     # errors
-    "InputError": "core.errors", "SolverError": "core.errors", "RigLimitError": "pipeline.policy",
+    "InputError": "core.errors", "SolverError": "core.errors", "RigLimitError": "core.limits",
 }
 
 __all__ = sorted(_CATALOGUE)

@@ -43,12 +43,12 @@ KANAI_TAJIMI_NAME, KANAI_TAJIMI_DURATION_S, KANAI_TAJIMI_SEED = "Kanai-Tajimi", 
 TARGETS = {"5th-floor acceleration": "5:acceleration", "1st-floor drift": "1:displacement",
            "drift + 5th-floor acceleration": ("1:displacement", "5:acceleration")}
 # The tower5 HMD rig profile used to scale the records (stroke and absolute acceleration).
-def _hmd_profile() -> dict:
+def _hmd_profile():
     """The tower HMD's stroke and acceleration limits, from its shipped rig profile."""
     from shakerdesign.model.tower5 import hmd_rig
 
     rig = hmd_rig()
-    return {"max_stroke_m": rig.max_stroke_m, "max_accel_m_s2": rig.max_accel_m_s2}
+    return rig
 
 
 HMD_PROFILE = _hmd_profile()
@@ -91,8 +91,8 @@ def target_weights(model: BuildingModel, record: GroundMotion, targets) -> list 
 
 def fitting_scale(commands, profile=HMD_PROFILE) -> float:
     """The largest factor on the record at which every command stays within the profile."""
-    return min(min(profile["max_stroke_m"] / c.stroke_peak_m,
-                   profile["max_accel_m_s2"] / c.accel_peak_m_s2) for c in commands)
+    return min(min(profile.max_stroke_m / c.stroke_peak_m,
+                   profile.max_accel_m_s2 / c.accel_peak_m_s2) for c in commands)
 
 
 @dataclass
@@ -125,8 +125,8 @@ def scale_records(model: BuildingModel, exciter: HMD, records: dict, targets=TAR
         Name -> GroundMotion.
     targets : dict
         Label -> target output(s) of the pseudo-test commands.
-    profile : dict
-        The HMD's max_stroke_m and max_accel_m_s2.
+    profile : RigProfile
+        The HMD's rig (its stroke and acceleration limits).
     margin : float
         Fraction of the largest fitting scale used.
 

@@ -15,7 +15,7 @@ from shakerdesign.export.formats import (
 )
 from shakerdesign.export.rig import (
     LimitCheck,
-    LimitError,
+    RigLimitError,
     RigProfile,
     Violation,
     check_command,
@@ -39,7 +39,7 @@ __all__ = [
     "ChannelSummary",
     "CommandSignal",
     "LimitCheck",
-    "LimitError",
+    "RigLimitError",
     "RigProfile",
     "Violation",
     "check_command",

@@ -19,8 +19,8 @@ refused rather than played. Files of other tools, which record neither, are read
 A write goes to a temporary file in the target folder which is then renamed onto the target
 (:mod:`.atomic`), so a file either appears complete or not at all; it never replaces an existing
 file unless ``force=True``. With a ``rig``, the command is checked first
-(:func:`~.rig.check_command`) and a :class:`~.rig.LimitError` is raised before any file is
-created.
+(:func:`~.rig.check_command`) and a :class:`~shakerdesign.core.limits.RigLimitError` is raised
+before any file is created.
 """
 
 from __future__ import annotations
@@ -37,9 +37,10 @@ import numpy as np
 
 from shakerdesign import __version__
 from shakerdesign.core.errors import InputError
+from shakerdesign.core.limits import RigLimitError
 from shakerdesign.core.readers import load_mat, read_text, time_step
 from shakerdesign.export.atomic import publish, temp_beside
-from shakerdesign.export.rig import LimitError, RigProfile, Violation, conform_command
+from shakerdesign.export.rig import RigProfile, Violation, conform_command
 from shakerdesign.export.signal import (
     CommandSignal,
     check_samples,
@@ -473,7 +474,7 @@ def write_command(signal: CommandSignal, path, fmt: str | None = None, *, force:
 
     Raises
     ------
-    LimitError
+    RigLimitError
         The command breaks a limit; no file (not even a temporary one) was created.
     InputError
         Bad path, format or signal, or an existing file without ``force``.
@@ -488,18 +489,18 @@ def write_command(signal: CommandSignal, path, fmt: str | None = None, *, force:
     if rig is not None:
         signal, violations = conform_command(signal, rig)
         if violations:
-            raise LimitError(violations, path)
+            raise RigLimitError(violations, path=path)
         signal = signal.copy()
         signal.metadata["rig"] = rig.to_dict()
     else:
         bad = ~np.isfinite(signal.data)
         if bad.any():
             row, k = (int(i) for i in np.argwhere(bad)[0])
-            raise LimitError([Violation(
+            raise RigLimitError([Violation(
                 "finite", float(signal.data[row, k]), "finite", math.inf, signal.channels[row],
                 signal.units[row], float(signal.time[k]), k,
                 detail=f"{int(bad.sum())} non-finite sample(s), first {signal.data[row, k]}")],
-                path)
+                path=path)
     if not path.parent.is_dir():
         raise InputError(f"{path}: folder {path.parent} does not exist")
     targets = [path] + ([sidecar_path(path)] if fmt == "txt" else [])

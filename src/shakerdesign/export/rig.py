@@ -5,7 +5,7 @@ command range, rate, length, ramps, and the actuator's force / stroke / velocity
 read from a TOML file by :func:`load_rig` (top-level keys, or a ``[rig]`` table, so a job file
 can embed it) or from a dict by :func:`rig_from_dict`. :func:`check_command` returns the
 :class:`Violation` s of a :class:`~shakerdesign.export.signal.CommandSignal`; writers refuse to
-write when there is any (:class:`LimitError`).
+write when there is any (:class:`~shakerdesign.core.limits.RigLimitError`).
 
 Ramp criterion (``ramp_in_s`` / ``ramp_out_s``)
 -----------------------------------------------
@@ -35,34 +35,27 @@ from pathlib import Path
 import numpy as np
 
 from shakerdesign.core.errors import InputError
+from shakerdesign.core.limits import (
+    EXCITER_LIMITS,
+    RigLimitError,
+    RigProfile,
+    check_range,
+    rig_from_dict,
+    violations_line,
+)
 from shakerdesign.core.units import format_number, format_quantity
-from shakerdesign.export.signal import PREDICTED_KEYS, CommandSignal
+from shakerdesign.export.signal import CommandSignal
+
+__all__ = ["CommandSummary", "LimitCheck", "RigLimitError", "RigProfile", "Violation",
+           "check_command", "check_range", "conform_command", "evaluate_limits", "load_rig",
+           "ramp_envelope", "resample_command", "rig_from_dict", "summarize_command",
+           "violations_line"]
 
 # Relative mismatch of sample rates still counted as equal (float formatting of 1/dt in files).
 FS_RTOL = 1e-9
 # Default zero tolerance of ramp ends, as a fraction of the larger range bound: 10 mV at
 # +/-10 V, about 3 LSB of a 16-bit DAC, far below anything an actuator feels as a step.
 ZERO_TOL_FRACTION = 1e-3
-
-
-class LimitError(InputError):
-    """A command breaks the rig's limits; nothing was written. ``violations`` lists why."""
-
-    def __init__(self, violations, path=None):
-        self.violations = list(violations)
-        self.path = path
-        where = f"not writing {path}: " if path is not None else ""
-        super().__init__(f"{where}{violations_line(self.violations)}")
-
-
-def violations_line(violations) -> str:
-    """Every refused check on one line: ``2 rig limits violated: (1) ...; (2) ...``."""
-    if not violations:
-        return "limit violated"
-    if len(violations) == 1:
-        return violations[0].message()
-    items = "; ".join(f"({i}) {v.message()}" for i, v in enumerate(violations, start=1))
-    return f"{len(violations)} rig limits violated: {items}"
 
 
 @dataclass
@@ -123,117 +116,6 @@ class Violation(LimitCheck):
     """A :class:`LimitCheck` the command fails (``excess > 0``)."""
 
 
-_RIG_KEYS = {
-    "name": "a label for the rig",
-    "fs_hz": "sample rate the rig plays, Hz",
-    "channel": "name of the command channel",
-    "unit": "unit of the command channel",
-    "range": "[lo, hi] command range in the command unit",
-    "max_force_N": "actuator force limit, N",
-    "max_stroke_m": "actuator stroke limit, m",
-    "max_velocity_m_s": "actuator velocity limit, m/s",
-    "max_accel_m_s2": "moving-mass (absolute) acceleration limit, m/s^2",
-    "max_rate": "command rate limit, command unit per second",
-    "max_duration_s": "maximum command length, s",
-    "ramp_in_s": "required ramp from zero at the start, s",
-    "ramp_out_s": "required ramp to zero at the end, s",
-    "zero_tol": "how close to zero first/last samples must be, command unit",
-    "resample": "resample to fs_hz instead of refusing a wrong sample rate (true/false)",
-}
-
-
-@dataclass
-class RigProfile:
-    """The limits of one rig. ``None`` means "not limited"; see the module doc for ramps."""
-
-    name: str = ""
-    fs_hz: float | None = None
-    channel: str | None = None
-    unit: str | None = None
-    range: tuple[float, float] | None = None
-    max_force_N: float | None = None
-    max_stroke_m: float | None = None
-    max_velocity_m_s: float | None = None
-    max_accel_m_s2: float | None = None
-    max_rate: float | None = None
-    max_duration_s: float | None = None
-    ramp_in_s: float = 0.0
-    ramp_out_s: float = 0.0
-    zero_tol: float | None = None
-    resample: bool = False
-    source: str = field(default="", compare=False)
-
-    def to_dict(self) -> dict:
-        d = asdict(self)
-        d.pop("source")
-        if d["range"] is not None:
-            d["range"] = list(d["range"])
-        return {k: v for k, v in d.items() if v is not None}
-
-    def with_range(self, lo: float, hi: float) -> RigProfile:
-        """A copy with another command range (``--range`` overrides the profile's)."""
-        d = dict(self.__dict__)
-        d["range"] = check_range([lo, hi], "--range")
-        return RigProfile(**d)
-
-
-def check_range(value, where) -> tuple[float, float]:
-    """A command range ``[lo, hi]`` (two finite numbers, lo < hi); InputError naming ``where``.
-
-    A reversed range (``[10, -10]``) is named as such, with the order to write instead.
-    """
-    if (not isinstance(value, (list, tuple)) or len(value) != 2
-            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
-        raise InputError(f"{where}: expected [lo, hi], two numbers, got {value!r}")
-    lo, hi = float(value[0]), float(value[1])
-    if not (math.isfinite(lo) and math.isfinite(hi)):
-        raise InputError(f"{where}: expected finite lo < hi, got [{lo:g}, {hi:g}]")
-    if lo > hi:
-        raise InputError(f"{where}: [{lo:g}, {hi:g}] is reversed (lo above hi); expected "
-                         f"[{hi:g}, {lo:g}]")
-    if lo == hi:
-        raise InputError(f"{where}: [{lo:g}, {hi:g}] is empty; expected lo < hi")
-    return lo, hi
-
-
-def rig_from_dict(d: dict, where: str = "rig") -> RigProfile:
-    """A :class:`RigProfile` from a dict (a TOML table); InputError naming ``where`` and the key.
-
-    Unknown keys are refused: a misspelt limit (``max_strok_m``) would otherwise silently not be
-    checked.
-    """
-    if not isinstance(d, dict):
-        raise InputError(f"{where}: expected a table of rig limits, got {type(d).__name__}")
-    kwargs: dict[str, object] = {}
-    for key, value in d.items():
-        place = f"{where}: {key}"
-        if key not in _RIG_KEYS:
-            raise InputError(f"{where}: unknown rig key {key!r}; expected one of "
-                             f"{', '.join(_RIG_KEYS)}")
-        if key in ("name", "channel", "unit"):
-            if not isinstance(value, str):
-                raise InputError(f"{place}: expected a string, got {value!r}")
-            kwargs[key] = value
-        elif key == "range":
-            kwargs[key] = check_range(value, place)
-        elif key == "resample":
-            if not isinstance(value, bool):
-                raise InputError(f"{place}: expected true or false, got {value!r}")
-            kwargs[key] = value
-        else:
-            if not isinstance(value, (int, float)) or isinstance(value, bool):
-                raise InputError(f"{place}: expected a number ({_RIG_KEYS[key]}), got {value!r}")
-            value = float(value)
-            positive = key in ("fs_hz", "max_force_N", "max_stroke_m", "max_velocity_m_s",
-                               "max_accel_m_s2", "max_rate", "max_duration_s")
-            if not math.isfinite(value) or value < 0 or (positive and value == 0):
-                need = "a positive" if positive else "a non-negative"
-                raise InputError(f"{place}: expected {need} number ({_RIG_KEYS[key]}), got "
-                                 f"{value:g}")
-            kwargs[key] = value
-    return RigProfile(source=where, **kwargs)  # type: ignore[arg-type]
-
-
 def load_rig(path) -> RigProfile:
     """Read a rig profile from a TOML file (top-level keys, or a ``[rig]`` table)."""
     from shakerdesign.core.readers import read_toml
@@ -287,7 +169,7 @@ def evaluate_limits(signal: CommandSignal, rig: RigProfile) -> list[LimitCheck]:
             "fs", fs, rig.fs_hz, mismatch if mismatch > FS_RTOL * rig.fs_hz else -0.0,
             unit="Hz", channel="command",
             detail=(f"sample rate {fs:g} Hz but the rig plays {rig.fs_hz:g} Hz (set "
-                    f"resample = true in the rig or pass --fs {rig.fs_hz:g})"
+                    f"resample = true in the rig or pass `fs` {rig.fs_hz:g})"
                     if mismatch > FS_RTOL * rig.fs_hz else "")))
     if rig.max_duration_s is not None:
         excess = signal.duration_s - rig.max_duration_s
@@ -348,8 +230,9 @@ def evaluate_limits(signal: CommandSignal, rig: RigProfile) -> list[LimitCheck]:
                                      name, unit, float(t[k]), k, detail=detail))
     predicted = signal.metadata.get("predicted") or {}
     if isinstance(predicted, dict):
-        for key, rig_key in PREDICTED_KEYS.items():
-            allowed = getattr(rig, rig_key)
+        for lim in EXCITER_LIMITS:
+            key, limit, unit = lim.header_key, lim.name, lim.unit
+            allowed = getattr(rig, lim.key)
             if allowed is None or predicted.get(key) is None:
                 continue
             try:
@@ -357,9 +240,6 @@ def evaluate_limits(signal: CommandSignal, rig: RigProfile) -> list[LimitCheck]:
             except (TypeError, ValueError):
                 raise InputError(f"command metadata predicted.{key}: expected a number, got "
                                  f"{predicted[key]!r}") from None
-            limit = {"accel": "acceleration"}.get(rig_key.split("_")[1], rig_key.split("_")[1])
-            unit = {"force": "N", "stroke": "m", "velocity": "m/s",
-                    "acceleration": "m/s^2"}[limit]
             checks.append(LimitCheck(limit, value, allowed, value - allowed, "predicted", unit,
                                      detail="" if value <= allowed else
                                      f"predicted {limit} peak {format_quantity(value, unit)} "

@@ -19,16 +19,12 @@ import numpy as np
 
 from shakerdesign.core.errors import InputError
 from shakerdesign.core.jsonio import jsonable as _jsonable
+from shakerdesign.core.limits import EXCITER_LIMITS
 from shakerdesign.core.records import SampledRecord
 
 # Keys of ``metadata["predicted"]``: the design's predicted actuator peaks (SI), which the rig's
 # force, stroke and velocity limits are checked against (a command file alone does not carry them).
-PREDICTED_KEYS = {
-    "force_peak_N": "max_force_N",
-    "stroke_peak_m": "max_stroke_m",
-    "velocity_peak_m_s": "max_velocity_m_s",
-    "accel_peak_m_s2": "max_accel_m_s2",
-}
+PREDICTED_KEYS = {lim.header_key: lim.key for lim in EXCITER_LIMITS}
 
 
 def metadata_to_json(metadata: dict) -> str:

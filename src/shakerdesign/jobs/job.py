@@ -325,18 +325,16 @@ def build_rig(t: RigSpec, base: Path, where: str):
 
 
 def with_limit_overrides(job: Job, **limits: float | None) -> Job:
-    """``job`` with CLI limit flags (``max_force_N=...``) over its rig (None: keep the rig's)."""
+    """``job`` with limits given on their own (a rig field each, e.g. the stroke limit) over
+    its rig (None: keep the rig's)."""
     given = {k: v for k, v in limits.items() if v is not None}
     if not given:
         return job
     from shakerdesign.export.rig import RigProfile
 
-    flags = {"max_force_N": "--max-force", "max_stroke_m": "--max-stroke",
-             "max_accel_m_s2": "--max-accel", "max_velocity_m_s": "--max-velocity",
-             "max_rate": "--max-rate"}
     for k, v in given.items():
         if not (math.isfinite(v) and v > 0):
-            raise InputError(f"{flags.get(k, k)} {v:g}: expected a number > 0")
+            raise InputError(f"`{k}` {v:g}: expected a number > 0")
     rig = job.rig if job.rig is not None else RigProfile(name="command line")
     return job.replace(rig=replace(rig, **given))
 

@@ -13,9 +13,10 @@ from pathlib import Path
 import numpy as np
 
 from shakerdesign.core.errors import InputError
+from shakerdesign.core.limits import ACCELERATION, FORCE, STROKE, RigProfile
 
 #: The rig's limits the loop honours (from the job's ``[rig]``, inline or its ``file``).
-LIMIT_KEYS = ("max_stroke_m", "max_accel_m_s2", "max_force_N")
+LIMIT_KEYS = tuple(lim.key for lim in (STROKE, ACCELERATION, FORCE))
 
 
 def read_raw_job(path) -> dict:
@@ -139,7 +140,8 @@ def refine_toward(run, reference: np.ndarray, limits: dict, progress=None, start
     reference : (p, n_cmd) ndarray
         What the targets should do, on the drive's grid.
     limits : dict
-        ``max_stroke_m``, ``max_accel_m_s2`` (HMD) or ``max_force_N``.
+        By :class:`~shakerdesign.core.limits.RigProfile` field: the stroke, the HMD's
+        acceleration or the force limit.
     progress : Progress, optional
         The QP's progress lines.
     start : (n_cmd,) ndarray, optional
@@ -162,6 +164,6 @@ def refine_toward(run, reference: np.ndarray, limits: dict, progress=None, start
     begin.device = {name: device[plant.outputs.index(name)]
                     for name in ("stroke", "stroke_velocity", "device_acceleration", "force")
                     if name in plant.outputs}
-    spec = {k: v for k, v in limits.items() if k in LIMIT_KEYS}
-    refined = refine_run(begin, spec, progress)
+    rig = RigProfile(**{k: v for k, v in limits.items() if k in LIMIT_KEYS})
+    refined = refine_run(begin, {}, progress, limits=rig)
     return refined.design.command, refined.refinement

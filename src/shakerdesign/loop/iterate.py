@@ -36,6 +36,7 @@ import scipy.fft as sfft
 from scipy.ndimage import uniform_filter1d
 
 from shakerdesign.core.errors import InputError
+from shakerdesign.core.limits import STROKE
 from shakerdesign.drive.filters import envelope
 from shakerdesign.drive.inverse import design_gain, pad_target
 from shakerdesign.model.plant import parse_output
@@ -153,7 +154,8 @@ def make_context(run, *, limits=None, target: LoopTarget | None = None, drive_un
     run : DesignResult
         The design on the model (its command, reference, plant and load response).
     limits : dict, optional
-        The rig's limits (``max_stroke_m``, ``max_accel_m_s2``, ``max_force_N``), SI.
+        The rig's stroke, acceleration and force limits by
+        :class:`~shakerdesign.core.limits.RigProfile` field, SI.
     target : LoopTarget, optional
         What to aim at; default the design model's target (:func:`model_target`).
     drive_unit : str, optional
@@ -305,18 +307,18 @@ def stroke_margin(ctx: LoopContext, base, limits: dict) -> dict:
     """
     # the refinement holds a limit to 0.05 %: aim 0.1 % inside so the rig never clips
     out = {k: v * (1 - 1e-3) for k, v in limits.items()}
-    s_max = limits.get("max_stroke_m")
+    s_max = limits.get(STROKE.key)
     if not s_max:
         return out
     if base is None or "stroke" not in base.responses:
-        out["max_stroke_m"] = FIRST_STROKE_MARGIN * s_max
+        out[STROKE.key] = FIRST_STROKE_MARGIN * s_max
         return out
     plant = (ctx.projection_run or ctx.run).exciter_plant
     predicted = np.max(np.abs(plant.simulate(ctx._exciter_units(base.drive)[None, :])[
         plant.rows(["stroke"])[0]]))
     measured = np.max(np.abs(base.responses["stroke"]))
     ratio = predicted / measured if measured > 0 else 1.0
-    out["max_stroke_m"] = float(s_max * min(1.0, 0.99 * ratio))
+    out[STROKE.key] = float(s_max * min(1.0, 0.99 * ratio))
     return out
 
 
@@ -409,7 +411,7 @@ def iterate_step(ctx: LoopContext, plays, *, gain: float = 0.7, frf: str = "meas
                                               progress)
         summary["projection"] = {k: refinement.get(k) for k in
                                  ("limits", "status", "iterations", "solve_time_s", "decimate")}
-        summary["projection"]["stroke_limit_on_model_m"] = limits.get("max_stroke_m")
+        summary["projection"]["stroke_limit_on_model_m"] = limits.get(STROKE.key)
         summary["projection"]["model"] = ("identified test building" if ctx.projection_run
                                           is not None else "design model")
     return IterationResult(drive, summary, est, history)

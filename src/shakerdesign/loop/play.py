@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from shakerdesign.core.errors import InputError
+from shakerdesign.core.limits import ACCELERATION, FORCE, STROKE
 from shakerdesign.export.signal import CommandSignal
 from shakerdesign.model.exciters import make_exciter
 
@@ -101,8 +102,9 @@ def play(command: CommandSignal, building, exciter=None, *, noise: float = 0.01,
     seed : int
         Seed of the sensor noise.
     limits : dict, optional
-        ``max_accel_m_s2`` / ``max_force_N`` (the exciter's command saturates there) and
-        ``max_stroke_m`` (beyond it the rig trips: InputError).
+        By :class:`~shakerdesign.core.limits.RigProfile` field: the acceleration (HMD) or force
+        limit (the exciter's command saturates there) and the stroke limit (beyond it the rig
+        trips: InputError).
 
     Returns
     -------
@@ -126,7 +128,7 @@ def play(command: CommandSignal, building, exciter=None, *, noise: float = 0.01,
     exciter = exciter_of(command, where) if exciter is None else exciter
     fs = command.fs
     u = exciter_input(command, exciter, actuator, where)
-    u_key = "max_accel_m_s2" if exciter.command_unit == "m/s^2" else "max_force_N"
+    u_key = (ACCELERATION if exciter.command_unit == "m/s^2" else FORCE).key
     saturated = 0
     if limits.get(u_key):
         u_max = limits[u_key]
@@ -138,12 +140,12 @@ def play(command: CommandSignal, building, exciter=None, *, noise: float = 0.01,
     resp = y[plant.rows([*floors, "device_acceleration", "stroke"])]
     stroke = resp[-1]
     k = int(np.argmax(np.abs(stroke)))
-    s_max = limits.get("max_stroke_m")
+    s_max = limits.get(STROKE.key)
     if s_max and abs(stroke[k]) > s_max:
         raise InputError(
             f"{where}: on the test building the stroke reaches {stroke[k]:+.4g} m at "
             f"t = {command.t0 + k / fs:.2f} s, beyond the rig's ±{s_max:g} m: its safety device "
-            "would trip; refine the drive with a smaller max_stroke_m")
+            "would trip; refine the drive with a smaller stroke limit")
     rng = np.random.default_rng(seed)
     rms = np.sqrt(np.mean(resp**2, axis=-1, keepdims=True))
     measured = resp + noise * rms * rng.standard_normal(resp.shape)

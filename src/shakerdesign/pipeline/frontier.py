@@ -159,20 +159,16 @@ def frontier(job, scales, *, max_error: float = 0.05, progress=None) -> Frontier
     FrontierResult
         One point per scale, and the largest scale within ``max_error``.
     """
+    from shakerdesign.core.limits import ACCELERATION, FORCE, STROKE, RigLimitError
     from shakerdesign.core.progress import Progress
-    from shakerdesign.pipeline.policy import (
-        EXCITER_LIMITS,
-        RigLimitError,
-        fit_scale,
-        rig_checks,
-        within_rig,
-    )
+    from shakerdesign.pipeline.policy import fit_scale, rig_checks, within_rig
     from shakerdesign.pipeline.run import run_design
 
     progress = progress or Progress(quiet=True)
-    if job.rig is None or all(getattr(job.rig, k) is None for k in EXCITER_LIMITS):
-        raise InputError("frontier: the job's [rig] sets no exciter limit (max_stroke_m, "
-                         "max_accel_m_s2, max_force_N): the frontier is at the rig's limits")
+    if job.rig is None or not job.rig.exciter_limits():
+        raise InputError(f"frontier: the job's [rig] sets no exciter limit ({STROKE.key}, "
+                         f"{ACCELERATION.key}, {FORCE.key}): the frontier is at the rig's "
+                         "limits")
     if not (math.isfinite(max_error) and max_error > 0):
         raise InputError(f"--max-error {max_error:g}: expected > 0")
     shape = {k: job[k] for k in ("weights", "bands", "band_limit_hz", "envelope_s",
@@ -185,8 +181,7 @@ def frontier(job, scales, *, max_error: float = 0.05, progress=None) -> Frontier
     base_err = base.target_errors()[0]
     result = FrontierResult(name, unit, base.design.targets[0], max_error,
                             None if fit is None else fit * current,
-                            limits={k: getattr(job.rig, k) for k in EXCITER_LIMITS
-                                    if getattr(job.rig, k) is not None})
+                            limits=job.rig.exciter_values())
     for s in sorted(float(x) for x in scales):
         factor = s / current
         with progress.step(f"{name} {s:.4g} {unit}"):

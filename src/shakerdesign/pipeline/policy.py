@@ -2,23 +2,12 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 
 from shakerdesign.core.errors import InputError
+from shakerdesign.core.limits import ACCELERATION, FORCE, STROKE, RigLimitError, RigProfile
 from shakerdesign.core.progress import Progress
 from shakerdesign.pipeline.result import DesignResult, VoltageCommand
-
-
-class RigLimitError(InputError):
-    """The designed command breaks the rig's limits; nothing is written (CLI exit 2)."""
-
-    def __init__(self, violations: list, fit_scale: float | None, message: str):
-        self.violations = list(violations)
-        self.fit_scale = fit_scale
-        super().__init__(message)
-
 
 
 def within_rig(result: DesignResult, rig, *, on_exceed: str = "refuse", refine=None,
@@ -77,9 +66,9 @@ def within_rig(result: DesignResult, rig, *, on_exceed: str = "refuse", refine=N
             result.policy = "scaled"
             violations = [c for c in result.limit_checks if not c.passed]
     if violations:
-        raise RigLimitError(violations, fit_scale(result.limit_checks)
-                            if result.refinement is None else None,
-                            limit_message(violations, result, on_exceed))
+        raise RigLimitError(violations, limit_message(violations, result, on_exceed),
+                            fit_scale=fit_scale(result.limit_checks)
+                            if result.refinement is None else None)
     return result
 
 
@@ -98,9 +87,9 @@ def _refuse_a_test_of_nothing(violations, factor: float | None, why: str) -> Non
     """RigLimitError when the unrefined design fits only below MIN_REFINE_SCALE of the record:
     refined or scaled, what would be played reproduces nothing of the target."""
     if factor is not None and factor < MIN_REFINE_SCALE:
-        raise RigLimitError(violations, factor, (
+        raise RigLimitError(violations, (
             f"the record is {1 / factor:.3g} times what the rig can play (the unrefined design "
-            f"fits at {factor:.3g} x its scale): {why}"))
+            f"fits at {factor:.3g} x its scale): {why}"), fit_scale=factor)
 
 
 def _refuse_absurd(result: DesignResult) -> None:
@@ -139,14 +128,18 @@ def refine_within(result: DesignResult, rig, refine, progress: Progress) -> Desi
     """The QP refinement of ``result``'s command within ``rig``'s exciter limits."""
     from shakerdesign.pipeline.refinement import refine_run
 
-    spec = _refine_spec(result, rig, refine)
-    refined = refine_run(result, spec, progress=progress)
+    if rig is None or not rig.exciter_limits():
+        raise InputError(f"refinement: the rig sets no exciter limit ({FORCE.key}, "
+                         f"{STROKE.key}, {ACCELERATION.key}): give them in [rig] or by "
+                         f"`{FORCE.key}` / `{STROKE.key}`")
+    refined = refine_run(result, _refine_spec(result, refine), progress=progress, limits=rig)
     for k in ("name", "f1_hz", "notes", "context", "scale"):
         setattr(refined, k, getattr(result, k))
     return refined
 
 
-def _refine_spec(result: DesignResult, rig, refine) -> dict:
+def _refine_spec(result: DesignResult, refine) -> dict:
+    """The ``[refine]`` table as a dict (``weights`` by target name); the rig adds its limits."""
     from dataclasses import asdict, is_dataclass
 
     spec = (asdict(refine) if is_dataclass(refine) and not isinstance(refine, type)
@@ -155,22 +148,6 @@ def _refine_spec(result: DesignResult, rig, refine) -> dict:
     spec.setdefault("method", "qp")
     if isinstance(spec.get("weights"), (list, tuple)):  # one weight per target
         spec["weights"] = dict(zip(result.design.targets, spec["weights"], strict=True))
-    if rig is None or all(getattr(rig, k) is None for k in EXCITER_LIMITS):
-        raise InputError("refinement: the rig sets no exciter limit (max_force_N, "
-                         "max_stroke_m, max_accel_m_s2): give them in [rig] or by "
-                         "--max-force / --max-stroke")
-    is_hmd = result.exciter.command_unit == "m/s^2"
-    for k in ("max_force_N", "max_stroke_m", "max_accel_m_s2", "max_velocity_m_s"):
-        if getattr(rig, k) is not None:
-            spec[k] = getattr(rig, k)
-    if rig.max_rate is not None:
-        spec["max_rate"] = rig.max_rate
-    for k in ("ramp_in_s", "ramp_out_s"):
-        if getattr(rig, k):
-            spec[k] = getattr(rig, k)
-    if is_hmd and rig.max_force_N is not None:
-        a = rig.max_force_N / result.exciter.mass_kg
-        spec["max_accel_m_s2"] = min(a, spec.get("max_accel_m_s2", a))
     return spec
 
 
@@ -188,7 +165,7 @@ def compensate(result: DesignResult, actuator) -> VoltageCommand:
                           tuple(actuator.band_hz), rel)
 
 
-def rig_checks(result: DesignResult, rig) -> list:
+def rig_checks(result: DesignResult, rig: RigProfile) -> list:
     """Every limit of ``rig`` measured on ``result``: the exciter's (force, stroke, velocity,
     acceleration, on the predicted device outputs with the time of each peak) and the DAQ's
     (range, rate, ramps, rate of samples, length) on the signal the rig plays."""
@@ -196,16 +173,15 @@ def rig_checks(result: DesignResult, rig) -> list:
 
     checks = []
     t = result.design.time
-    for key, (limit, output, unit) in EXCITER_LIMITS.items():
-        allowed = getattr(rig, key)
-        if allowed is None or output not in result.device:
+    for lim in rig.exciter_limits():
+        allowed = rig.allowed(lim)
+        if lim.output not in result.device:
             continue
-        x = np.abs(result.device[output])
+        x = np.abs(result.device[lim.output])
         k = int(np.argmax(x))
-        checks.append(LimitCheck(limit, float(x[k]), allowed, float(x[k] - allowed),
-                                 "predicted", unit, float(t[k]), k))
-    daq = replace(rig, **{k: None for k in EXCITER_LIMITS})
-    checks.extend(evaluate_limits(result.played_signal(), daq))
+        checks.append(LimitCheck(lim.name, float(x[k]), allowed, float(x[k] - allowed),
+                                 "predicted", lim.unit, float(t[k]), k))
+    checks.extend(evaluate_limits(result.played_signal(), rig.without_exciter_limits()))
     return checks
 
 
@@ -243,8 +219,8 @@ def limit_message(violations, result: DesignResult, policy: str) -> str:
     fit = "" if factor is None else (
         f"; the unrefined design fits at {factor:.4g} x this record's scale")
     return (f"{head}: {'; '.join(parts)}{fit}; nothing written. Ways forward: refine within the "
-            "limits (--refine qp, or [rig] on_exceed = \"refine\") or scale the record to fit "
-            "(--scale-to-fit, or [rig] on_exceed = \"scale\")")
+            "limits (`refine` qp, or [rig] on_exceed = \"refine\") or scale the record to fit "
+            "(`scale_to_fit`, or [rig] on_exceed = \"scale\")")
 
 
 # A command whose non-causal part had to be cut by more than this fraction of its energy is not
@@ -256,9 +232,3 @@ MAX_TRUNCATED_ENERGY = 0.01
 # command could reproduce only a thousandth of the target (rel_rms ~ 1), a useless test.
 MIN_REFINE_SCALE = 1e-3
 
-
-# Exciter limits a rig may set, with the design output each is measured on.
-EXCITER_LIMITS = {"max_force_N": ("force", "force", "N"),
-                  "max_stroke_m": ("stroke", "stroke", "m"),
-                  "max_velocity_m_s": ("velocity", "stroke_velocity", "m/s"),
-                  "max_accel_m_s2": ("acceleration", "device_acceleration", "m/s^2")}

@@ -8,8 +8,8 @@ peak memory, the errors before and after on every tracked output (targets weight
 and quantities), and what the obvious alternatives (clipping and scaling the inverse-TF command
 to the same limits) achieve.
 
-``[refine]`` keys: ``method = "qp"``; ``max_force_N``, ``max_stroke_m``, ``max_velocity_m_s``,
-``max_accel_m_s2``, ``max_rate`` (or ``max_rate_N_s``), ``ramp_in_s``, ``ramp_out_s``;
+``[refine]`` keys: ``method = "qp"``; the exciter, rate and ramp limits of a rig
+(:func:`~shakerdesign.core.limits.limits_from_table`; the rig's own override them);
 ``weights`` ("FLOOR:WEIGHT,..." for the design's quantity, "QUANTITY:FLOOR:WEIGHT,..." or
 "FLOOR:QUANTITY:WEIGHT,..." for any output, or a table output -> weight); ``decimate``;
 ``solver`` ("auto": CLARABEL, OSQP should it fail; or "OSQP", "CLARABEL"), ``solver_settings``
@@ -25,10 +25,15 @@ import numpy as np
 import scipy.fft as sfft
 
 from shakerdesign.core.errors import InputError
+from shakerdesign.core.limits import (
+    REFINE_LIMIT_KEYS,
+    RigProfile,
+    limits_from_table,
+    refinement_record,
+)
 from shakerdesign.core.progress import Progress
 from shakerdesign.drive.inverse import design_gain, pad_target
 from shakerdesign.drive.refine import (
-    RefineLimits,
     RefineOptions,
     SolverSettings,
     clip_command,
@@ -42,9 +47,7 @@ from shakerdesign.pipeline.verification import verify_command
 from shakerdesign.verify.metrics import FloorErrors
 
 QUANTITIES = ("acceleration", "velocity", "displacement")
-SPEC_KEYS = {"method", "max_force_N", "max_stroke_m", "max_velocity_m_s", "max_accel_m_s2",
-             "max_rate", "max_rate_N_s", "ramp_in_s", "ramp_out_s", "weights", "decimate",
-             "solver", "solver_settings", "method_qp"}
+SPEC_KEYS = {"method", "weights", "decimate", "solver", "solver_settings", "method_qp"}
 
 
 def _verify(run: DesignResult, command: np.ndarray, progress) -> DesignResult:
@@ -178,18 +181,21 @@ def options_from_spec(spec: dict) -> RefineOptions:
                          solver=SolverSettings(solver, settings, weight))
 
 
-def refine_run(run: DesignResult, spec: dict, progress: Progress | None = None) -> DesignResult:
-    """Refine ``run``'s command within the limits in ``spec`` (see the module doc)."""
+def refine_run(run: DesignResult, spec: dict, progress: Progress | None = None, *,
+               limits: RigProfile | None = None) -> DesignResult:
+    """Refine ``run``'s command within the limits in ``spec`` and ``limits`` (the rig's, over
+    the table's; see the module doc)."""
     progress = progress or Progress(quiet=True)
-    unknown = sorted(set(spec) - SPEC_KEYS)
+    table_limits, options = limits_from_table(spec)
+    unknown = sorted(set(options) - SPEC_KEYS)
     if unknown:
         raise InputError(f"[refine].{unknown[0]}: unknown key; expected one of "
-                         f"{', '.join(sorted(SPEC_KEYS))}")
+                         f"{', '.join(sorted(SPEC_KEYS | REFINE_LIMIT_KEYS))}")
     method = str(spec.get("method", "qp")).lower()
     if method != "qp":
         raise InputError(f"[refine].method = {spec.get('method')!r}: only 'qp' is implemented")
     d = run.design
-    limits = RefineLimits.from_spec(spec)
+    limits = table_limits.over(limits)
     weights = parse_weights(spec["weights"], d.targets, run.model.dofs) if spec.get("weights") \
         else dict(zip(d.targets, d.weights, strict=True))
     names = list(weights)
@@ -233,9 +239,8 @@ def refine_run(run: DesignResult, spec: dict, progress: Progress | None = None) 
             alternatives["scaled"]["factor"] = factor
     report = {
         "method": "qp", "refined": lr.refined,
-        "limits": {"max_command": u_max, "max_stroke_m": s_max,
-                   "max_velocity_m_s": lr.limits.get("stroke_velocity"),
-                   "max_rate_per_s": lr.limits.get("rate"), "command_unit": d.command_unit},
+        "limits": refinement_record(u_max, s_max, lr.limits.get("stroke_velocity"),
+                                    lr.limits.get("rate"), d.command_unit),
         "weights": weights,
         **(lr.result.to_dict() if lr.result is not None else {"status": "not needed"}),
         **{k: v for k, v in lr.to_dict().items() if k not in ("qp", "limits")},

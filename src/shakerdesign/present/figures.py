@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from shakerdesign.core.limits import EXCITER_LIMITS, STROKE
 from shakerdesign.core.units import format_number
 
 #: At most this many floors get a row in ``floors.png`` (the targets, the top and the bottom
@@ -407,14 +408,11 @@ def frontier_figure(result, path) -> Path:
     ax1.set_title("How big a record the rig reproduces, and how well")
     ax1.legend(fontsize=8, loc="upper left")
     ax1.grid(alpha=0.3)
-    keys = {"max_stroke_m": ("stroke_peak_m", "stroke"),
-            "max_force_N": ("force_peak_N", "force"),
-            "max_accel_m_s2": ("device_acceleration_peak_m_s2", "moving-mass acceleration"),
-            "max_velocity_m_s": ("stroke_velocity_peak_m_s", "stroke velocity")}
+    keys = {lim.key: lim for lim in EXCITER_LIMITS}
     for limit, allowed in result.limits.items():
         if limit not in keys:
             continue
-        peak_key, label = keys[limit]
+        peak_key, label = keys[limit].peak_key, keys[limit].label
         ax2.plot(s, [p.peaks.get(peak_key, np.nan) / allowed for p in result.points], "o-",
                  label=f"{label} / {allowed:g}")
     ax2.axhline(1.0, color="k", lw=0.8)
@@ -473,7 +471,7 @@ def plot_refinement(refined, path, *, before=None, target: str | None = None) ->
         axes[2].plot(t_cmd, before.device["stroke"], lw=0.6, color="0.6", label="unrefined")
     axes[1].plot(t_cmd, d.command, lw=0.8, label="refined")
     axes[2].plot(t_cmd, refined.device["stroke"], lw=0.8, label="refined")
-    for ax, lim in ((axes[1], limits.get("max_command")), (axes[2], limits.get("max_stroke_m"))):
+    for ax, lim in ((axes[1], limits.get("max_command")), (axes[2], limits.get(STROKE.key))):
         if lim:
             ax.axhline(lim, color="r", lw=0.8, ls="--", label="limit")
             ax.axhline(-lim, color="r", lw=0.8, ls="--")

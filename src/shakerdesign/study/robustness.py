@@ -45,6 +45,7 @@ import scipy.fft as sfft
 
 from shakerdesign.core.errors import InputError
 from shakerdesign.core.jsonio import jsonable
+from shakerdesign.core.limits import EXCITER_LIMITS
 from shakerdesign.core.readers import read_json_object
 from shakerdesign.model.building import BuildingModel, modal_analysis
 from shakerdesign.model.plant import (
@@ -61,8 +62,7 @@ if TYPE_CHECKING:
     from shakerdesign.export.rig import RigProfile
 
 METRICS = ("rel_rms", "e_t", "e_f")
-LIMIT_PEAKS = {"max_stroke_m": "stroke_peak_m", "max_velocity_m_s": "stroke_velocity_peak_m_s",
-               "max_accel_m_s2": "device_acceleration_peak_m_s2", "max_force_N": "force_peak_N"}
+LIMIT_PEAKS = {lim.key: lim.peak_key for lim in EXCITER_LIMITS}
 QUANTITIES = ("acceleration", "displacement")
 DEVICE_PEAKS = (("stroke", "stroke_peak_m"), ("stroke_velocity", "stroke_velocity_peak_m_s"),
                 ("device_acceleration", "device_acceleration_peak_m_s2"),
@@ -534,11 +534,11 @@ class RobustnessResult:
                 raise InputError(f"{out / name}: already exists; pass --force to overwrite")
         written = []
         if self.robust_command is not None:
-            from shakerdesign.export.rig import LimitError
+            from shakerdesign.core.limits import RigLimitError
 
             try:
                 written.append(self._write_robust_command(out / "command_robust.csv", force))
-            except LimitError as exc:  # reported, and no file: the rig would refuse it
+            except RigLimitError as exc:  # reported, and no file: the rig would refuse it
                 self.robust_info = {**(self.robust_info or {}), "refused_by_rig": str(exc)}
         written += [write_atomic(out / names[0], json.dumps(jsonable(self.to_dict(),
                                                                       finite_only=True),
@@ -777,9 +777,7 @@ def run_robustness(job, *, freq_cov: float = 0.01, damping_cov: float = 0.2,
                               progress=say, settings={"job": parsed.name})
     result.timings_s["design"] = t_design
     rig = parsed.rig
-    result.limits = {} if rig is None else {
-        k: getattr(rig, k) for k in ("max_force_N", "max_stroke_m", "max_velocity_m_s",
-                                     "max_accel_m_s2") if getattr(rig, k) is not None}
+    result.limits = {} if rig is None else rig.exciter_values()
     result.rig = rig
     return result
 

@@ -1,6 +1,6 @@
 """Constrained refinement of the command by quadratic programming (OSQP).
 
-* :mod:`.options` — :class:`RefineLimits` (the rig's limits), the bounds of one QP
+* :mod:`.options` — the bounds of one QP
   (:class:`CommandBound`, :class:`OutputBound`, :class:`ZeroEnd`), :class:`SolverSettings`,
   :class:`RefineOptions`.
 * :mod:`.problem` — one QP: :func:`refine_command` -> :class:`RefineResult`.
@@ -24,7 +24,6 @@ from shakerdesign.drive.refine.limits import (
 from shakerdesign.drive.refine.options import (
     CommandBound,
     OutputBound,
-    RefineLimits,
     RefineOptions,
     SolverSettings,
     ZeroEnd,
@@ -36,7 +35,6 @@ __all__ = [
     "CommandBound",
     "LimitRefinement",
     "OutputBound",
-    "RefineLimits",
     "RefineOptions",
     "RefineResult",
     "RestCorrection",

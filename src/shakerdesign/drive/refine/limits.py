@@ -26,10 +26,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from shakerdesign.core.errors import InputError, SolverError
+from shakerdesign.core.limits import RigProfile
 from shakerdesign.drive.refine.options import (
     CommandBound,
     OutputBound,
-    RefineLimits,
     RefineOptions,
     ZeroEnd,
 )
@@ -199,7 +199,7 @@ def refine_to_limits(
     fs: float,
     reference,
     targets: list[str],
-    limits: RefineLimits,
+    limits: RigProfile,
     *,
     command_unit: str,
     device_mass_kg: float,
@@ -225,7 +225,8 @@ def refine_to_limits(
         Targets of ``targets`` over the whole command grid (pre-roll to post-roll).
     targets : list of str
         Tracked outputs, ``"<quantity>:<floor>"`` (acceleration, velocity or displacement).
-    limits : RefineLimits
+    limits : RigProfile
+        The rig's limits (its ramps, when set, replace the design's envelope).
     command_unit : str
         "N" (LMS, ATMD) or "m/s^2" (HMD).
     device_mass_kg : float
@@ -275,8 +276,8 @@ def refine_to_limits(
     bounds = {"command": u_max, "rate": limits.max_rate, "stroke": limits.max_stroke_m,
               "stroke_velocity": limits.max_velocity_m_s}
     active = {k: v for k, v in bounds.items() if v is not None}
-    ramp_in = envelope_s[0] if limits.ramp_in_s is None else limits.ramp_in_s
-    ramp_out = envelope_s[1] if limits.ramp_out_s is None else limits.ramp_out_s
+    ramp_in = limits.ramp_in_s or envelope_s[0]
+    ramp_out = limits.ramp_out_s or envelope_s[1]
 
     # 1. the unrefined command, brought to rest at its end, if it fits
     warm_u = u0

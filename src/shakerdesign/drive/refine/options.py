@@ -1,7 +1,6 @@
 """What a refinement is asked to respect and how it is solved: small frozen dataclasses.
 
-* :class:`RefineLimits` — the rig's limits as refinement sees them (the lead's rig profile
-  constructs it): force or HMD acceleration, stroke, stroke velocity, rate, ramps.
+* The rig's limits themselves are :class:`~shakerdesign.core.limits.RigProfile`.
 * :class:`CommandBound`, :class:`OutputBound`, :class:`ZeroEnd` — the bounds of one QP, each a
   named object instead of a tuple.
 * :class:`SolverSettings` — OSQP's tolerances and limits.
@@ -12,99 +11,16 @@
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from shakerdesign.core.errors import InputError
 
 
-def _positive_or_none(value, what: str) -> float | None:
-    if value is None:
-        return None
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{what} = {value!r}: expected a positive number") from None
-    if not (math.isfinite(v) and v > 0):
-        raise InputError(f"{what} = {value!r}: expected a finite limit > 0")
-    return v
-
-
-@dataclass(frozen=True)
-class RefineLimits:
-    """Limits a refined command must hold (SI units; None: not limited).
-
-    Attributes
-    ----------
-    max_force_N : float, optional
-        Actuator force, N (the LMS/ATMD command; for an HMD it bounds mass x command).
-    max_stroke_m : float, optional
-        Stroke (device displacement relative to its floor), m.
-    max_velocity_m_s : float, optional
-        Stroke velocity, m/s.
-    max_accel_m_s2 : float, optional
-        Device absolute acceleration, m/s^2 (the HMD command).
-    max_rate : float, optional
-        Command rate, command unit per s (N/s or m/s^3).
-    ramp_in_s, ramp_out_s : float, optional
-        Zero-start / zero-end ramps the command must stay under (the rig's ramp criterion,
-        ``|u| <= u_max * max(tau, (1 - cos(pi tau)) / 2)``); None: the design's envelope.
-    """
-
-    max_force_N: float | None = None
-    max_stroke_m: float | None = None
-    max_velocity_m_s: float | None = None
-    max_accel_m_s2: float | None = None
-    max_rate: float | None = None
-    ramp_in_s: float | None = None
-    ramp_out_s: float | None = None
-
-    def __post_init__(self):
-        for name in ("max_force_N", "max_stroke_m", "max_velocity_m_s", "max_accel_m_s2",
-                     "max_rate"):
-            object.__setattr__(self, name, _positive_or_none(getattr(self, name),
-                                                             f"limit {name}"))
-        for name in ("ramp_in_s", "ramp_out_s"):
-            v = getattr(self, name)
-            if v is not None and not (math.isfinite(float(v)) and float(v) >= 0):
-                raise InputError(f"limit {name} = {v!r}: expected a ramp length >= 0 s")
-
-    @property
-    def any(self) -> bool:
-        """True if at least one amplitude limit is set (ramps alone limit nothing)."""
-        return any(v is not None for v in (self.max_force_N, self.max_stroke_m,
-                                           self.max_velocity_m_s, self.max_accel_m_s2,
-                                           self.max_rate))
-
-    def command_limit(self, command_unit: str, mass_kg: float) -> float | None:
-        """The bound on |command|: the force for N, the acceleration for m/s^2 (HMD).
-
-        For an HMD both a force and an acceleration limit bound the command (force = mass x
-        command); the tighter one holds.
-        """
-        given = [self.max_accel_m_s2, None if self.max_force_N is None
-                 else self.max_force_N / mass_kg] if command_unit == "m/s^2" \
-            else [self.max_force_N]
-        cands = [float(c) for c in given if c is not None]
-        return min(cands) if cands else None
-
-    def to_dict(self) -> dict:
-        return asdict(self)
-
-    @classmethod
-    def from_spec(cls, spec: dict) -> RefineLimits:
-        """From a job's ``[refine]`` table (``max_rate_N_s`` is read as ``max_rate``)."""
-        rate = spec.get("max_rate", spec.get("max_rate_N_s"))
-        return cls(max_force_N=spec.get("max_force_N"), max_stroke_m=spec.get("max_stroke_m"),
-                   max_velocity_m_s=spec.get("max_velocity_m_s"),
-                   max_accel_m_s2=spec.get("max_accel_m_s2"), max_rate=rate,
-                   ramp_in_s=spec.get("ramp_in_s"), ramp_out_s=spec.get("ramp_out_s"))
-
-
 @dataclass(frozen=True)
 class CommandBound:
-    """``|u[k]| <= max_abs * ramp(k)`` and ``|u[k+1] - u[k]| / dt <= max_rate``.
+    """``|u[k]| <= max_abs * ramp(k)`` and ``|u[k+1] - u[k]| / dt`` within the rate bound.
 
     ``ramp(k)`` is 1 except within ``ramp_in_s`` of the first and ``ramp_out_s`` of the last
     sample, where it is the rig's ramp envelope (see :func:`ramp_profile`).

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
 import numpy as np
@@ -458,7 +458,8 @@ def refine_command(
     u0 = np.zeros(N) if u_init is None else np.asarray(u_init, dtype=float).reshape(-1)
     if u0.size != N:
         raise InputError(f"refine_command: u_init has {u0.size} samples; expected {N}")
-    for name, val in (("max_abs", command.max_abs), ("max_rate", command.max_rate)):
+    for name, val in ((f.name, getattr(command, f.name)) for f in fields(CommandBound)
+                      if f.type == "float | None"):
         if val is not None and not val > 0:
             raise InputError(f"refine_command: command {name} = {val!r}; expected > 0")
     b_names, Cb, Db = _rows(bounded, n, OutputBound, "bounded")
