@@ -16,6 +16,7 @@ from shakerdesign.drive._truncation import block_diagonalize, simulate, truncate
 from shakerdesign.drive.refine import (
     CommandBound,
     OutputBound,
+    QPProblem,
     RefineOptions,
     SolverSettings,
     ZeroEnd,
@@ -84,8 +85,9 @@ def limited_kwargs(c, **extra):
     return kw
 
 
-def refine(c, **kw):
-    return refine_command(c["Ad"], c["Bd"], c["Cd"][:1], c["Dd"][:1], c["Y"][:1], **kw)
+def refine(c, *, options=None, prepared=None, warm=None, margins=None, **problem):
+    qp = QPProblem(c["Ad"], c["Bd"], c["Cd"][:1], c["Dd"][:1], c["Y"][:1], **problem)
+    return refine_command(qp, options=options, prepared=prepared, warm=warm, margins=margins)
 
 
 def test_block_diagonal_form_reproduces_the_discrete_model_including_the_rigid_body(case):
@@ -226,10 +228,10 @@ def test_bad_input_names_the_entry():
     Ad, Bd, Cd, Dd = shear3_lms()
     y = np.zeros((1, 50))
     with pytest.raises(InputError, match=r"bounded\[0\] \(stroke\) limit"):
-        refine_command(Ad, Bd, Cd[:1], Dd[:1], y, dt=DT,
-                       bounded=[OutputBound("stroke", Cd[1], 0.0, -1.0)])
+        refine_command(QPProblem(Ad, Bd, Cd[:1], Dd[:1], y, dt=DT,
+                                 bounded=[OutputBound("stroke", Cd[1], 0.0, -1.0)]))
     with pytest.raises(InputError, match="y_ref has 2 rows"):
-        refine_command(Ad, Bd, Cd[:1], Dd[:1], np.zeros((2, 50)), dt=DT)
+        refine_command(QPProblem(Ad, Bd, Cd[:1], Dd[:1], np.zeros((2, 50)), dt=DT))
     with pytest.raises(InputError, match="method"):
         RefineOptions(method="lp")
     with pytest.raises(InputError, match="max_stroke_m"):

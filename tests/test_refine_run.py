@@ -147,17 +147,17 @@ def test_a_frontier_step_reuses_the_previous_solve(runs):
     # the same plant and limits at 0.8 x the record: the truncated modal model is reused (no
     # second modal transform) and the limits hold
     from shakerdesign.core.limits import RigProfile
-    from shakerdesign.drive.refine import refine_to_limits
+    from shakerdesign.drive.refine import LimitProblem, refine_to_limits
 
     run, refined = runs
     d = run.design
     plant = run.exciter.couple(run.model)
     lim = RigProfile(max_accel_m_s2=A_MAX, max_stroke_m=S_MAX)
-    kw = dict(command_unit="m/s^2", device_mass_kg=1500.0, envelope_s=d.envelope_s,
-              full=run.exciter_plant)
+    problem = LimitProblem(plant, d.fs, 0.8 * d.reference, d.targets, command_unit="m/s^2",
+                           device_mass_kg=1500.0, u_init=0.8 * d.command,
+                           envelope_s=d.envelope_s, full=run.exciter_plant)
     first = refined.refinement_state
-    second = refine_to_limits(plant, d.fs, 0.8 * d.reference, d.targets, lim,
-                              u_init=0.8 * d.command, previous=first, **kw)
+    second = refine_to_limits(problem, lim, previous=first)
     assert second.refined and second.result.prepared is first.result.prepared
     assert second.peaks["stroke"] <= S_MAX and second.peaks["command"] <= A_MAX
 

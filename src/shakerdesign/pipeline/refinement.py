@@ -34,6 +34,7 @@ from shakerdesign.core.limits import (
 from shakerdesign.core.progress import Progress
 from shakerdesign.drive.inverse import design_gain, pad_target
 from shakerdesign.drive.refine import (
+    LimitProblem,
     RefineOptions,
     SolverSettings,
     clip_command,
@@ -212,13 +213,13 @@ def refine_run(run: DesignResult, spec: dict, progress: Progress | None = None, 
             print(f"  {msg}", file=progress.stream, flush=True)
 
     with progress.step("QP refinement"):
-        lr = refine_to_limits(plant, d.fs, reference, names, limits,
-                              command_unit=run.exciter.command_unit,
-                              device_mass_kg=run.exciter.mass_kg,
-                              weights=[weights[n] for n in names], u_init=d.command,
-                              envelope_s=d.envelope_s, options=options_from_spec(spec),
-                              full=run.exciter_plant, progress=say,
-                              exciter_floor=run.exciter.floor)
+        problem = LimitProblem(plant, d.fs, reference, names,
+                               command_unit=run.exciter.command_unit,
+                               device_mass_kg=run.exciter.mass_kg,
+                               weights=[weights[n] for n in names], u_init=d.command,
+                               envelope_s=d.envelope_s, full=run.exciter_plant,
+                               exciter_floor=run.exciter.floor)
+        lr = refine_to_limits(problem, limits, options=options_from_spec(spec), progress=say)
     refined = _verify(run, lr.command, progress) if (lr.refined or lr.rest is not None) \
         else copy.copy(run)
     u_max = lr.limits.get("command")

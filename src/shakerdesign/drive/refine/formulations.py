@@ -20,6 +20,7 @@ for short records and tests only.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any, Protocol
 
 import numpy as np
 import scipy.linalg as sla
@@ -63,36 +64,79 @@ def _csc32(M) -> sp.csc_matrix:
                          shape=M.shape)
 
 
-def sparse_qp(A_m, b_m, Cy, dy, r, Cb, db, Ce, de, *, vb, dv_max, bounds_lo, bounds_hi,
-              reg_u: float, reg_rate: float, weight: float, between=None) -> QPData:
-    """OSQP data of the sparse formulation (see the module docstring).
+@dataclass(frozen=True)
+class QPBounds:
+    """The bounds of one solve, in scaled units (see the module docstring).
 
-    Parameters
+    Attributes
     ----------
-    A_m : (n, n) sparse
-        Scaled block-diagonal state matrix; ``b_m`` (n,) its input column.
-    Cy, dy, r : (p, n), (p,), (p, L)
-        Tracking rows, feedthroughs and references (scaled and weighted).
-    Cb, db : (nb, n), (nb,)
-        Bounded rows divided by their limits.
-    Ce, de : (ne, n), (ne,)
-        Rows that must be zero at the last step.
     vb : (L,) ndarray
         Bound on |v[k]| (inf: none; 0: v[k] = 0).
     dv_max : float or None
         Bound on |v[k+1] - v[k]|.
-    bounds_lo, bounds_hi : (nb, L) ndarray
+    lo, hi : (nb, L) ndarray
         Lower and upper bounds of the bounded rows (normally -1 and 1).
-    reg_u, reg_rate, weight : float
-        Regularisation and objective weight.
-    between : (Cbr, dbr, counts, h), optional
-        Derivative rows of the bounded outputs, how many points inside each interval to bound
-        on their cubic Hermite interpolant (0: none), and the step h, s.
+    """
+
+    vb: np.ndarray
+    dv_max: float | None
+    lo: np.ndarray
+    hi: np.ndarray
+
+
+@dataclass(frozen=True)
+class QPCost:
+    """The objective's weight and regularisation of the scaled command and its increments."""
+
+    reg_u: float
+    reg_rate: float
+    weight: float
+
+
+class QPModel(Protocol):
+    """The scaled model one QP is written on (the prepared model of :mod:`.problem`).
+
+    ``A`` (n, n) sparse, ``b`` (n,): the scaled block-diagonal state matrix and its input
+    column; ``Cy``, ``dy`` (p, n), (p,): the tracking rows (scaled and weighted); ``Cb``,
+    ``db`` (nb, n), (nb,): the bounded rows divided by their limits; ``Cbr``, ``dbr``: their
+    derivative rows; ``Ce``, ``de`` (ne, n), (ne,): rows that must be zero at the last step.
+    """
+
+    A: Any
+    b: np.ndarray
+    Cy: np.ndarray
+    dy: np.ndarray
+    Cb: np.ndarray
+    db: np.ndarray
+    Cbr: np.ndarray
+    dbr: np.ndarray
+    Ce: np.ndarray
+    de: np.ndarray
+
+
+def sparse_qp(model: QPModel, r, bounds: QPBounds, cost: QPCost, between=None) -> QPData:
+    """OSQP data of the sparse formulation (see the module docstring).
+
+    Parameters
+    ----------
+    model : QPModel
+        The scaled model (states, tracked, bounded and zero-end rows).
+    r : (p, L) ndarray
+        References (scaled and weighted).
+    bounds : QPBounds
+    cost : QPCost
+    between : (counts, h), optional
+        How many points inside each interval to bound on the bounded outputs' cubic Hermite
+        interpolant (through ``model.Cbr``, ``model.dbr``; 0: none), and the step h, s.
 
     Returns
     -------
     QPData
     """
+    A_m, b_m, Cy, dy = model.A, model.b, model.Cy, model.dy
+    Cb, db, Ce, de = model.Cb, model.db, model.Ce, model.de
+    vb, dv_max, bounds_lo, bounds_hi = bounds.vb, bounds.dv_max, bounds.lo, bounds.hi
+    reg_u, reg_rate, weight = cost.reg_u, cost.reg_rate, cost.weight
     n, L = b_m.size, r.shape[1]
     p = Cy.shape[0]
     s = n + 1 + p
@@ -139,7 +183,8 @@ def sparse_qp(A_m, b_m, Cy, dy, r, Cb, db, Ce, de, *, vb, dv_max, bounds_lo, bou
         rows_bounded.append(slice(start, start + L))
         start += L
     if between is not None and L > 1:
-        Cbr, dbr, counts, h = between
+        Cbr, dbr = model.Cbr, model.dbr
+        counts, h = between
         S0 = sp.hstack([sp.identity(L - 1), sp.csr_matrix((L - 1, 1))])
         S1 = sp.hstack([sp.csr_matrix((L - 1, 1)), sp.identity(L - 1)])
         for j, count in enumerate(counts):
@@ -193,7 +238,7 @@ def toeplitz_rows(A, B, C, D, N: int) -> list[np.ndarray]:
     return [sla.toeplitz(h[i], np.zeros(N)) for i in range(C.shape[0])]
 
 
-def dense_problem(Gy, Gb, Ge, r, *, vb, dv_max, bounds_lo, bounds_hi, reg_u, reg_rate, weight):
+def dense_problem(Gy, Gb, Ge, r, bounds: QPBounds, cost: QPCost):
     """cvxpy problem of the dense formulation: outputs = Toeplitz(Markov parameters) @ v.
 
     Parameters
@@ -202,7 +247,7 @@ def dense_problem(Gy, Gb, Ge, r, *, vb, dv_max, bounds_lo, bounds_hi, reg_u, reg
         Toeplitz matrices of the tracked, bounded and zero-end rows.
     r : (p, N) ndarray
         References.
-    vb, dv_max, bounds_lo, bounds_hi, reg_u, reg_rate, weight
+    bounds, cost
         As in :func:`sparse_qp`.
 
     Returns
@@ -212,6 +257,8 @@ def dense_problem(Gy, Gb, Ge, r, *, vb, dv_max, bounds_lo, bounds_hi, reg_u, reg
     """
     import cvxpy as cp
 
+    vb, dv_max, bounds_lo, bounds_hi = bounds.vb, bounds.dv_max, bounds.lo, bounds.hi
+    reg_u, reg_rate, weight = cost.reg_u, cost.reg_rate, cost.weight
     p, N = r.shape
     v = cp.Variable(N)
     cons = [v <= vb, v >= -vb]

@@ -21,7 +21,8 @@ from __future__ import annotations
 import resource
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
@@ -33,7 +34,12 @@ from shakerdesign.drive.refine.options import (
     RefineOptions,
     ZeroEnd,
 )
-from shakerdesign.drive.refine.problem import RefineResult, ramp_profile, refine_command
+from shakerdesign.drive.refine.problem import (
+    QPProblem,
+    RefineResult,
+    ramp_profile,
+    refine_command,
+)
 from shakerdesign.drive.refine.rest import RestCorrection, rest_correction
 
 #: Largest fraction of the reference's power the knots may leave above their Nyquist rate.
@@ -194,27 +200,11 @@ def _tighten(margins: dict, name: str, s_norm: np.ndarray, knots: np.ndarray) ->
             side[k] = max(side[k] + max(over, 0.0), excess) if top > 1.0 else max(side[k], excess)
 
 
-def refine_to_limits(
-    plant,
-    fs: float,
-    reference,
-    targets: list[str],
-    limits: RigProfile,
-    *,
-    command_unit: str,
-    device_mass_kg: float,
-    weights=None,
-    u_init=None,
-    envelope_s=(0.0, 0.0),
-    options: RefineOptions | None = None,
-    full=None,
-    progress: Callable[[str], None] | None = None,
-    previous: LimitRefinement | None = None,
-    exciter_floor: int | None = None,
-) -> LimitRefinement:
-    """A command for ``plant`` tracking ``reference`` within ``limits`` (see the module doc).
+@dataclass(frozen=True)
+class LimitProblem:
+    """What :func:`refine_to_limits` tracks, on which plant, starting from which command.
 
-    Parameters
+    Attributes
     ----------
     plant : StateSpacePlant
         The continuous coupled building + exciter (input "command"; outputs include the
@@ -225,8 +215,6 @@ def refine_to_limits(
         Targets of ``targets`` over the whole command grid (pre-roll to post-roll).
     targets : list of str
         Tracked outputs, ``"<quantity>:<floor>"`` (acceleration, velocity or displacement).
-    limits : RigProfile
-        The rig's limits (its ramps, when set, replace the design's envelope).
     command_unit : str
         "N" (LMS, ATMD) or "m/s^2" (HMD).
     device_mass_kg : float
@@ -236,20 +224,63 @@ def refine_to_limits(
     u_init : (N,) array_like, optional
         The unrefined (inverse-TF) command: returned if it fits; else the warm start.
     envelope_s : (t1, t2)
-        The design's ramps; the command's ramp bounds unless ``limits`` gives ramps.
-    options : RefineOptions, optional
-        Default :class:`RefineOptions()`.
+        The design's ramps; the command's ramp bounds unless the limits give ramps.
     full : DiscretePlant, optional
         ``plant`` discretised at 1/fs (computed if not given).
+    exciter_floor : int, optional
+        The exciter's floor: with it a stroke-velocity limit is also held between the knots
+        (its derivative, the stroke acceleration, is device minus floor acceleration).
+    """
+
+    plant: Any
+    fs: float
+    reference: Any
+    targets: list
+    command_unit: str
+    device_mass_kg: float
+    weights: Any = None
+    u_init: Any = None
+    envelope_s: tuple = (0.0, 0.0)
+    full: Any = None
+    exciter_floor: int | None = None
+
+
+@dataclass(frozen=True)
+class _KnotQP:
+    """The QP on the knots: the plant at q dt, its rows, the bounds held at the knots."""
+
+    coarse: Any
+    q: int
+    knots: np.ndarray
+    above: float
+    trows: Any
+    u_max: float | None
+    command: CommandBound
+    bounded: list
+    zero_end: list
+
+
+def refine_to_limits(problem: LimitProblem, limits: RigProfile, *,
+                     options: RefineOptions | None = None,
+                     progress: Callable[[str], None] | None = None,
+                     previous: LimitRefinement | None = None) -> LimitRefinement:
+    """A command for ``problem.plant`` tracking its reference within ``limits`` (see the
+    module doc).
+
+    Parameters
+    ----------
+    problem : LimitProblem
+        The plant, the targets and their weights, the unrefined command, the design's envelope.
+    limits : RigProfile
+        The rig's limits (its ramps, when set, replace the design's envelope).
+    options : RefineOptions, optional
+        Default :class:`RefineOptions()`.
     progress : callable, optional
         Called with one line per step.
     previous : LimitRefinement, optional
         A refinement of the same plant within the same limits (another record scale of a
         frontier): its model is reused and its solution warm-starts the first solve, and OSQP
         keeps its factorisation (only the reference, i.e. the residual rows' bounds, changes).
-    exciter_floor : int, optional
-        The exciter's floor: with it a stroke-velocity limit is also held between the knots
-        (its derivative, the stroke acceleration, is device minus floor acceleration).
 
     Returns
     -------
@@ -258,50 +289,74 @@ def refine_to_limits(
     t_wall = time.perf_counter()
     options = RefineOptions() if options is None else options
     say = progress or (lambda msg: None)
-    r = np.atleast_2d(np.asarray(reference, dtype=float))
+    r = np.atleast_2d(np.asarray(problem.reference, dtype=float))
     N = r.shape[1]
     if not limits.any:
         raise InputError("refinement: no limit given; expected at least a force (or HMD "
                          "acceleration), stroke, velocity or rate limit")
-    missing = [t for t in targets if t not in plant.outputs]
+    missing = [t for t in problem.targets if t not in problem.plant.outputs]
     if missing:
         raise InputError(f"refinement: target {missing[0]!r} is not an output of the model "
                          "(expected '<acceleration|velocity|displacement>:<floor>' of a floor "
                          "it has)")
+    u_init = problem.u_init
     u0 = np.zeros(N) if u_init is None else np.asarray(u_init, dtype=float).reshape(-1)
     if u0.size != N:
         raise InputError(f"refinement: the command has {u0.size} samples, the reference {N}")
-    full = plant.discretize(1.0 / fs) if full is None else full
-    u_max = limits.command_limit(command_unit, device_mass_kg)
+    full = problem.plant.discretize(1.0 / problem.fs) if problem.full is None else problem.full
+    problem = replace(problem, full=full)
+    u_max = limits.command_limit(problem.command_unit, problem.device_mass_kg)
     bounds = {"command": u_max, "rate": limits.max_rate, "stroke": limits.max_stroke_m,
               "stroke_velocity": limits.max_velocity_m_s}
     active = {k: v for k, v in bounds.items() if v is not None}
-    ramp_in = limits.ramp_in_s or envelope_s[0]
-    ramp_out = limits.ramp_out_s or envelope_s[1]
 
     # 1. the unrefined command, brought to rest at its end, if it fits
-    warm_u = u0
     if u_init is not None and np.any(u0 != 0):
-        n_post = int(round(float(envelope_s[1]) * fs))
-        rest = None
-        cand = u0
-        if n_post >= 6:
-            rest = rest_correction(full, u0, n_post)
-            cand = rest.command
-            sig = rest.signals
-        else:
-            sig = _device_signals(full, cand)
-        peaks, ratios = _check(cand, sig, active, fs)
-        if max(ratios.values()) <= 1.0:
+        fitted = _unrefined_fits(problem, u0, active)
+        if fitted is not None:
             say("the unrefined command fits every limit: no refinement needed")
-            return LimitRefinement(cand, False, peaks, active,
-                                   {nm: float(s[-1]) for nm, s in sig.items()}, rest=rest,
-                                   wall_time_s=time.perf_counter() - t_wall,
-                                   peak_memory_mb=_peak_memory_mb())
-        # warm start: the command scaled into its limits (states and bounds of the right size)
-        warm_u = u0
+            return replace(fitted, wall_time_s=time.perf_counter() - t_wall,
+                           peak_memory_mb=_peak_memory_mb())
+    # 2. knots, 3. the limit loop on the full-rate model
+    kq = _knot_qp(problem, r, limits, u_max, options)
+    u, result, sig, peaks, ratios, attempts = _limit_loop(problem, kq, r, u0, active, options,
+                                                          previous, say)
+    ramp = ramp_profile(N, 1.0 / problem.fs, kq.command.ramp_in_s, kq.command.ramp_out_s)
+    peaks["ramp_excess"] = float(np.max(np.abs(u) - peaks["command"] * ramp, initial=0.0))
+    return LimitRefinement(
+        u, True, peaks, active, {nm: float(s[-1]) for nm, s in sig.items()}, decimate=kq.q,
+        knots=int(kq.knots.size), band_above_knots=kq.above, attempts=attempts, result=result,
+        solve_time_s=float(sum(a["solve_time_s"] for a in attempts)),
+        setup_time_s=float(sum(a["setup_time_s"] for a in attempts)),
+        wall_time_s=time.perf_counter() - t_wall,
+        iterations=int(sum(a["iterations"] for a in attempts)), peak_memory_mb=_peak_memory_mb())
 
-    # 2. knots
+
+def _unrefined_fits(problem: LimitProblem, u0: np.ndarray, active: dict) \
+        -> LimitRefinement | None:
+    """The unrefined command, brought to rest at its end, if it fits every limit (else None)."""
+    fs, full = problem.fs, problem.full
+    n_post = int(round(float(problem.envelope_s[1]) * fs))
+    rest = None
+    cand = u0
+    if n_post >= 6:
+        rest = rest_correction(full, u0, n_post)
+        cand = rest.command
+        sig = rest.signals
+    else:
+        sig = _device_signals(full, cand)
+    peaks, ratios = _check(cand, sig, active, fs)
+    if max(ratios.values()) > 1.0:
+        return None
+    return LimitRefinement(cand, False, peaks, active,
+                           {nm: float(s[-1]) for nm, s in sig.items()}, rest=rest)
+
+
+def _knot_qp(problem: LimitProblem, r: np.ndarray, limits: RigProfile, u_max: float | None,
+             options: RefineOptions) -> _KnotQP:
+    """The knot spacing (``decimate``, refused when the knots would miss the target's band),
+    the plant at the knots and the bounds the QP holds there."""
+    fs, N, weights = problem.fs, r.shape[1], problem.weights
     if options.decimate == "auto":
         q = choose_decimation(r, fs, weights=weights)
     else:
@@ -312,9 +367,8 @@ def refine_to_limits(
                          f"{fs / (2 * q):.4g} Hz, above which the target carries "
                          f"{100 * above:.3g} % of its power (at most {100 * KNOT_BAND_TOL:g} %); "
                          "choose a smaller decimate or 'auto'")
-    coarse = full if q == 1 else plant.discretize(q / fs)
+    coarse = problem.full if q == 1 else problem.plant.discretize(q / fs)
     knots = np.arange(0, N, q)
-    trows = coarse.rows(targets)
     sr, vr = coarse.rows(["stroke", "stroke_velocity"])
     bounded = []
     if limits.max_stroke_m is not None:
@@ -324,8 +378,9 @@ def refine_to_limits(
                                    between=min(q - 1, BETWEEN_MAX)))
     if limits.max_velocity_m_s is not None:
         rate_row: dict = {}
-        if exciter_floor is not None and f"acceleration:{exciter_floor}" in coarse.outputs:
-            ar, fr = coarse.rows(["device_acceleration", f"acceleration:{exciter_floor}"])
+        floor = problem.exciter_floor
+        if floor is not None and f"acceleration:{floor}" in coarse.outputs:
+            ar, fr = coarse.rows(["device_acceleration", f"acceleration:{floor}"])
             rate_row = {"c_rate": coarse.Cd[ar] - coarse.Cd[fr],
                         "d_rate": coarse.Dd[ar, 0] - coarse.Dd[fr, 0],
                         "between": min(q - 1, BETWEEN_MAX)}
@@ -333,6 +388,22 @@ def refine_to_limits(
                                    limits.max_velocity_m_s, **rate_row))
     zero_end = [ZeroEnd("stroke", coarse.Cd[sr], coarse.Dd[sr, 0]),
                 ZeroEnd("stroke_velocity", coarse.Cd[vr], coarse.Dd[vr, 0])]
+    command = CommandBound(
+        None if u_max is None else u_max * (1 - AIM_INSIDE / 2),
+        None if limits.max_rate is None else limits.max_rate * (1 - AIM_INSIDE / 2),
+        limits.ramp_in_s or problem.envelope_s[0], limits.ramp_out_s or problem.envelope_s[1])
+    return _KnotQP(coarse, q, knots, above, coarse.rows(problem.targets), u_max, command,
+                   bounded, zero_end)
+
+
+def _limit_loop(problem: LimitProblem, kq: _KnotQP, r: np.ndarray, u: np.ndarray,
+                active: dict, options: RefineOptions, previous: LimitRefinement | None,
+                say: Callable[[str], None]):
+    """Solve on the knots, check every sample on the full model, tighten where it is over;
+    until every limit holds (SolverError after ``options.max_solves``)."""
+    coarse, knots, q, bounded = kq.coarse, kq.knots, kq.q, kq.bounded
+    fs, N = problem.fs, r.shape[1]
+    u_max = kq.u_max
     margins: dict = {b.name: (np.full(knots.size, FIRST_INSIDE), np.full(knots.size, FIRST_INSIDE))
                for b in bounded}
     prepared = warm = None
@@ -341,24 +412,20 @@ def refine_to_limits(
         prepared, warm = previous.result.prepared, previous.result.warm
     attempts: list = []
     result = None
-    u = warm_u
     for i in range(options.max_solves):
-        cmd_bound = CommandBound(
-            None if u_max is None else u_max * (1 - AIM_INSIDE / 2),
-            None if limits.max_rate is None else limits.max_rate * (1 - AIM_INSIDE / 2),
-            ramp_in, ramp_out)
         t0 = time.perf_counter()
-        result = refine_command(coarse.Ad, coarse.Bd[:, 0], coarse.Cd[trows], coarse.Dd[trows, 0],
-                                r[:, knots], dt=q / fs, weights=weights, u_init=u[knots],
-                                command=cmd_bound, bounded=bounded, zero_end=zero_end,
-                                options=options, prepared=prepared, warm=warm, margins=margins)
+        qp = QPProblem(coarse.Ad, coarse.Bd[:, 0], coarse.Cd[kq.trows], coarse.Dd[kq.trows, 0],
+                       r[:, knots], dt=q / fs, weights=problem.weights, u_init=u[knots],
+                       command=kq.command, bounded=bounded, zero_end=kq.zero_end)
+        result = refine_command(qp, options=options, prepared=prepared, warm=warm,
+                                margins=margins)
         prepared, warm = result.prepared, result.warm
         u = np.interp(np.arange(N), knots, result.u)
         u[0] = 0.0  # the QP's v[0] = 0 holds to the solver's tolerance; the file holds 0
         u[knots[-1]:] = 0.0  # the QP ends at zero on the last knot
         if u_max is not None:
             u = np.clip(u, -u_max, u_max)  # OSQP's eps_abs: at most 1e-5 of the limit
-        sig = _device_signals(full, u)
+        sig = _device_signals(problem.full, u)
         peaks, ratios = _check(u, sig, active, fs)
         over = max(ratios.values())
         attempts.append({"peak_over_limit": dict(ratios), "iterations": result.iterations,
@@ -380,12 +447,4 @@ def refine_to_limits(
                           f"{100 * (ratios[worst] - 1):.3f} % after {len(attempts)} solves "
                           f"(decimate = {q}); try decimate = 1 or tighter solver eps")
     assert result is not None
-    ramp = ramp_profile(N, 1.0 / fs, ramp_in, ramp_out)
-    peaks["ramp_excess"] = float(np.max(np.abs(u) - peaks["command"] * ramp, initial=0.0))
-    return LimitRefinement(
-        u, True, peaks, active, {nm: float(s[-1]) for nm, s in sig.items()}, decimate=q,
-        knots=int(knots.size), band_above_knots=above, attempts=attempts, result=result,
-        solve_time_s=float(sum(a["solve_time_s"] for a in attempts)),
-        setup_time_s=float(sum(a["setup_time_s"] for a in attempts)),
-        wall_time_s=time.perf_counter() - t_wall,
-        iterations=int(sum(a["iterations"] for a in attempts)), peak_memory_mb=_peak_memory_mb())
+    return u, result, sig, peaks, ratios, attempts

@@ -31,7 +31,13 @@ import scipy.signal as ss
 
 from shakerdesign.core.errors import InputError, SolverError
 from shakerdesign.drive._truncation import block_diagonalize, simulate, truncate
-from shakerdesign.drive.refine.formulations import dense_problem, sparse_qp, toeplitz_rows
+from shakerdesign.drive.refine.formulations import (
+    QPBounds,
+    QPCost,
+    dense_problem,
+    sparse_qp,
+    toeplitz_rows,
+)
 from shakerdesign.drive.refine.options import (
     CommandBound,
     OutputBound,
@@ -128,6 +134,100 @@ class RefineResult:
         d.update({f"limit_{k}": float(v) for k, v in self.limits.items()})
         d.update({f"end_{k}": float(v) for k, v in self.end_values.items()})
         return d
+
+
+@dataclass(frozen=True)
+class QPProblem:
+    """One refinement QP: the discrete plant, what it tracks and the bounds it holds.
+
+    Attributes
+    ----------
+    Ad, Bd, Cd_track, Dd_track : array_like
+        Discrete plant (FOH): (n, n), (n, 1), (p, n), (p, 1); one input, the command.
+    y_ref : (p, N) array_like
+        Targets of the tracked outputs on the command's time grid (pre-roll included; the
+        plant is at rest at the first sample).
+    dt : float
+        Sample time, s.
+    weights : (p,) array_like, optional
+        Weight of each tracked output (default all 1).
+    u_init : (N,) array_like, optional
+        Warm start, normally the inverse-TF command (default zeros).
+    command : CommandBound, optional
+        Bounds on the command itself (amplitude with ramps, rate); default none.
+    bounded : sequence of OutputBound
+        ``|c x + d u| <= limit`` at every sample (stroke, stroke velocity, ...).
+    zero_end : sequence of ZeroEnd
+        Outputs that must be zero at the last sample; ``u[0] = u[N-1] = 0`` always holds.
+    """
+
+    Ad: Any
+    Bd: Any
+    Cd_track: Any
+    Dd_track: Any
+    y_ref: Any
+    dt: float
+    weights: Any = None
+    u_init: Any = None
+    command: CommandBound | None = None
+    bounded: Sequence[OutputBound] = ()
+    zero_end: Sequence[ZeroEnd] = ()
+
+
+@dataclass(frozen=True)
+class _Checked:
+    """A :class:`QPProblem` with its inputs checked and turned into arrays."""
+
+    Ad: np.ndarray
+    Bd: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    r: np.ndarray
+    w: np.ndarray
+    u0: np.ndarray
+    dt: float
+    command: CommandBound
+    b_names: list
+    Cb: np.ndarray
+    Db: np.ndarray
+    b_lims: np.ndarray
+    Cbr: np.ndarray
+    Dbr: np.ndarray
+    between: list
+    e_names: list
+    Ce: np.ndarray
+    De: np.ndarray
+
+
+def _check(problem: QPProblem) -> _Checked:
+    """The problem's arrays, or InputError naming the entry that is wrong."""
+    command = CommandBound() if problem.command is None else problem.command
+    Ad, Bd, C, D, r = _check_plant(problem.Ad, problem.Bd, problem.Cd_track, problem.Dd_track,
+                                   problem.y_ref)
+    dt, weights, bounded = problem.dt, problem.weights, problem.bounded
+    n, p, N = Ad.shape[0], C.shape[0], r.shape[1]
+    if not dt > 0:
+        raise InputError(f"refine_command: dt = {dt!r}; expected a positive sample time in s")
+    w = np.ones(p) if weights is None else np.asarray(weights, dtype=float).reshape(-1)
+    if w.size != p or np.any(w < 0) or not np.any(w > 0):
+        raise InputError(f"refine_command: weights = {weights!r}; expected {p} values >= 0")
+    u_init = problem.u_init
+    u0 = np.zeros(N) if u_init is None else np.asarray(u_init, dtype=float).reshape(-1)
+    if u0.size != N:
+        raise InputError(f"refine_command: u_init has {u0.size} samples; expected {N}")
+    for name, val in ((f.name, getattr(command, f.name)) for f in fields(CommandBound)
+                      if f.type == "float | None"):
+        if val is not None and not val > 0:
+            raise InputError(f"refine_command: command {name} = {val!r}; expected > 0")
+    b_names, Cb, Db = _rows(bounded, n, OutputBound, "bounded")
+    e_names, Ce, De = _rows(problem.zero_end, n, ZeroEnd, "zero_end")
+    b_lims = np.array([float(b.limit) for b in bounded])
+    Cbr = np.array([np.zeros(n) if b.c_rate is None else np.asarray(b.c_rate, dtype=float)
+                    .reshape(-1) for b in bounded]).reshape(-1, n)
+    Dbr = np.array([float(b.d_rate) for b in bounded])
+    between = [int(b.between) if b.c_rate is not None else 0 for b in bounded]
+    return _Checked(Ad, Bd, C, D, r, w, u0, float(dt), command, b_names, Cb, Db, b_lims, Cbr,
+                    Dbr, between, e_names, Ce, De)
 
 
 # --------------------------------------------------------------------------------------------
@@ -296,30 +396,25 @@ class PreparedQP:
         return self.row_w[:, None] * r
 
 
-def prepare(Ad, Bd, C, D, r, w, u_s, Cb, Db, Cbr, Dbr, Ce, De, limits, dt, u0,
-            options: RefineOptions):
+def prepare(q: _Checked, u_s: float, options: RefineOptions):
     """Scale, block-diagonalise and truncate (see :class:`PreparedQP`).
 
     Parameters
     ----------
-    Ad, Bd, C, D : ndarray
-        Full discrete plant with the tracked rows.
-    r : (p, N) ndarray
-        References; ``w`` (p,) their weights.
+    q : checked QPProblem
+        The full discrete plant with the tracked rows, references and weights, the bounded
+        rows (their limits and derivative rows), the zero-end rows, the sample time and the
+        warm command (its modal state RMS scales the states).
     u_s : float
         Command scale.
-    Cb, Db, Cbr, Dbr, Ce, De : ndarray
-        Bounded rows (with ``limits``, their bounds), their derivative rows, and zero-end rows.
-    dt : float
-        Sample time, s.
-    u0 : (N,) ndarray
-        Warm command (its modal state RMS scales the states).
     options : RefineOptions
 
     Returns
     -------
     PreparedQP
     """
+    Ad, Bd, C, D, r, w, dt, u0 = q.Ad, q.Bd, q.C, q.D, q.r, q.w, q.dt, q.u0
+    Cb, Db, Cbr, Dbr, Ce, De, limits = q.Cb, q.Db, q.Cbr, q.Dbr, q.Ce, q.De, q.b_lims
     n = Ad.shape[0]
     A_use, B_use, Ct, Dt = Ad, Bd, C, D
     if options.freq_weight is not None:
@@ -384,45 +479,15 @@ def prepare(Ad, Bd, C, D, r, w, u_s, Cb, Db, Cbr, Dbr, Ce, De, limits, dt, u0,
 # --------------------------------------------------------------------------------------------
 
 
-def refine_command(
-    Ad,
-    Bd,
-    Cd_track,
-    Dd_track,
-    y_ref,
-    *,
-    dt: float,
-    weights=None,
-    u_init=None,
-    command: CommandBound | None = None,
-    bounded: Sequence[OutputBound] = (),
-    zero_end: Sequence[ZeroEnd] = (),
-    options: RefineOptions | None = None,
-    prepared: PreparedQP | None = None,
-    warm: WarmStart | None = None,
-    margins: dict | None = None,
-) -> RefineResult:
+def refine_command(problem: QPProblem, *, options: RefineOptions | None = None,
+                   prepared: PreparedQP | None = None, warm: WarmStart | None = None,
+                   margins: dict | None = None) -> RefineResult:
     """Refine a command by a constrained quadratic program (see the module docstring).
 
     Parameters
     ----------
-    Ad, Bd, Cd_track, Dd_track : array_like
-        Discrete plant (FOH): (n, n), (n, 1), (p, n), (p, 1); one input, the command.
-    y_ref : (p, N) array_like
-        Targets of the tracked outputs on the command's time grid (pre-roll included; the
-        plant is at rest at the first sample).
-    dt : float
-        Sample time, s.
-    weights : (p,) array_like, optional
-        Weight of each tracked output (default all 1).
-    u_init : (N,) array_like, optional
-        Warm start, normally the inverse-TF command (default zeros).
-    command : CommandBound, optional
-        Bounds on the command itself (amplitude with ramps, rate); default none.
-    bounded : sequence of OutputBound
-        ``|c x + d u| <= limit`` at every sample (stroke, stroke velocity, ...).
-    zero_end : sequence of ZeroEnd
-        Outputs that must be zero at the last sample; ``u[0] = u[N-1] = 0`` always holds.
+    problem : QPProblem
+        The plant, the targets, the warm start and the bounds.
     options : RefineOptions, optional
         Default :class:`RefineOptions()`.
     prepared : PreparedQP, optional
@@ -446,29 +511,12 @@ def refine_command(
         The solver did not return an optimal solution (infeasible, inaccurate, iteration limit).
     """
     t_start = time.perf_counter()
-    command = CommandBound() if command is None else command
     options = RefineOptions() if options is None else options
-    Ad, Bd, C, D, r = _check_plant(Ad, Bd, Cd_track, Dd_track, y_ref)
+    q = _check(problem)
+    Ad, Bd, C, D, r, w, u0, dt = q.Ad, q.Bd, q.C, q.D, q.r, q.w, q.u0, q.dt
+    command, b_names, b_lims, e_names, between = (q.command, q.b_names, q.b_lims, q.e_names,
+                                                  q.between)
     n, p, N = Ad.shape[0], C.shape[0], r.shape[1]
-    if not dt > 0:
-        raise InputError(f"refine_command: dt = {dt!r}; expected a positive sample time in s")
-    w = np.ones(p) if weights is None else np.asarray(weights, dtype=float).reshape(-1)
-    if w.size != p or np.any(w < 0) or not np.any(w > 0):
-        raise InputError(f"refine_command: weights = {weights!r}; expected {p} values >= 0")
-    u0 = np.zeros(N) if u_init is None else np.asarray(u_init, dtype=float).reshape(-1)
-    if u0.size != N:
-        raise InputError(f"refine_command: u_init has {u0.size} samples; expected {N}")
-    for name, val in ((f.name, getattr(command, f.name)) for f in fields(CommandBound)
-                      if f.type == "float | None"):
-        if val is not None and not val > 0:
-            raise InputError(f"refine_command: command {name} = {val!r}; expected > 0")
-    b_names, Cb, Db = _rows(bounded, n, OutputBound, "bounded")
-    e_names, Ce, De = _rows(zero_end, n, ZeroEnd, "zero_end")
-    b_lims = np.array([float(b.limit) for b in bounded])
-    Cbr = np.array([np.zeros(n) if b.c_rate is None else np.asarray(b.c_rate, dtype=float)
-                    .reshape(-1) for b in bounded]).reshape(-1, n)
-    Dbr = np.array([float(b.d_rate) for b in bounded])
-    between = [int(b.between) if b.c_rate is not None else 0 for b in bounded]
 
     signature = (n, p, tuple(b_lims), tuple(w), len(e_names), command.max_abs, options.method,
                  options.freq_weight is None)
@@ -481,8 +529,7 @@ def refine_command(
             u_s = float(np.max(np.abs(u0)))
         else:
             u_s = _command_scale(Ad, Bd, C, D, r, w)
-        prepared = replace(prepare(Ad, Bd, C, D, r, w, u_s, Cb, Db, Cbr, Dbr, Ce, De, b_lims,
-                                   dt, u0, options), signature=signature)
+        prepared = replace(prepare(q, u_s, options), signature=signature)
     m = prepared
     u_s = m.u_s
     r_s = m.reference(r)
@@ -500,15 +547,13 @@ def refine_command(
             m_lo, m_hi = margins[name]
             lo[j] += m_lo
             hi[j] -= m_hi
-    weight = qp_weight(N, options.solver)
+    cost = QPCost(options.reg_u, options.reg_rate, qp_weight(N, options.solver))
     if m.method == "dense":
         Gs = toeplitz_rows(m.A, m.b, np.vstack([m.Cy, m.Cb, m.Ce]),
                            np.concatenate([m.dy, m.db, m.de]), N)
         nb = m.Cb.shape[0]
         prob, var = dense_problem(Gs[:p], Gs[p : p + nb], Gs[p + nb :], r_s,
-                                  vb=np.minimum(vb, 1e6), dv_max=dv_max, bounds_lo=lo,
-                                  bounds_hi=hi, reg_u=options.reg_u, reg_rate=options.reg_rate,
-                                  weight=weight)
+                                  QPBounds(np.minimum(vb, 1e6), dv_max, lo, hi), cost)
         t1 = time.perf_counter()
         prob.solve(solver="CLARABEL")
         if prob.status != "optimal":
@@ -520,10 +565,7 @@ def refine_command(
                                                      or 0), True, False, None)
         n_used, solver_name = m.A.shape[0], "CLARABEL"
     else:
-        data = sparse_qp(m.A, m.b, m.Cy, m.dy, r_s, m.Cb, m.db, m.Ce, m.de, vb=vb,
-                         dv_max=dv_max, bounds_lo=lo, bounds_hi=hi, reg_u=options.reg_u,
-                         reg_rate=options.reg_rate, weight=weight,
-                         between=(m.Cbr, m.dbr, between, dt))
+        data = sparse_qp(m, r_s, QPBounds(vb, dv_max, lo, hi), cost, between=(between, dt))
         x0 = None
         if warm is None or warm.x.size != data.q.size:
             Yw, Zw, _ = simulate(m.A, m.b, m.Cy, m.dy, v0)
@@ -534,17 +576,18 @@ def refine_command(
         reused, t_solve = info.reused_factorisation, info.solve_time_s
         n_used, solver_name = m.b.size, info.solver
     u = v * u_s
-    result = _check_on_full_model(Ad, Bd, C, D, r, w, u, v, dt, m, b_names, Cb, Db, b_lims,
-                                  e_names, Ce, De, command, options)
+    result = _check_on_full_model(q, m, u, v, options)
     return replace(result, status=status, iterations=iters, solve_time_s=t_solve,
                    setup_time_s=(time.perf_counter() - t_start) - t_solve, method=m.method,
                    n_states_used=int(n_used), solver=solver_name, polished=polished,
                    reused_factorisation=reused, prepared=m, warm=new_warm)
 
 
-def _check_on_full_model(Ad, Bd, C, D, r, w, u, v, dt, m: PreparedQP, b_names, Cb, Db, b_lims,
-                         e_names, Ce, De, command: CommandBound, options) -> RefineResult:
+def _check_on_full_model(q: _Checked, m: PreparedQP, u, v, options) -> RefineResult:
     """The refined command on the full discrete model: outputs, peaks, ends, errors."""
+    Ad, Bd, C, D, r, w, dt, command = q.Ad, q.Bd, q.C, q.D, q.r, q.w, q.dt, q.command
+    b_names, Cb, Db, b_lims, e_names, Ce, De = (q.b_names, q.Cb, q.Db, q.b_lims, q.e_names,
+                                                q.Ce, q.De)
     p = C.shape[0]
     n = Ad.shape[0]
     Y, _, _ = simulate(Ad, Bd, np.vstack([C, Cb[:, :n], Ce[:, :n]]),
