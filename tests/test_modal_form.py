@@ -6,7 +6,7 @@ import pytest
 from conftest import shared
 
 from shakerdesign.drive.filters import BandLimit
-from shakerdesign.drive.inverse import design_command
+from shakerdesign.drive.inverse import DesignOptions, design_command
 from shakerdesign.model.building import rayleigh_damping, shear_building
 from shakerdesign.model.exciters import ATMD, HMD, LMS
 from shakerdesign.model.modal import foh_integrals, foh_matrices, modal_form
@@ -173,10 +173,10 @@ def test_design_command_is_the_same_with_either_kernel(exciter):
     commands = []
     for kernel in ("auto", "state_space"):
         plant = exciter.couple(model).with_kernel(kernel).discretize(DT)
-        d = design_command(plant, y[:, :1500], y[:, 1500:], targets=["acceleration:4"], fs=fs,
-                           bands=[[60.0, 70.0]], band_limit=BandLimit.from_hz(1.0, None),
-                           envelope_s=(1.0, 2.0),
-                           command_unit=exciter.command_unit)
+        d = design_command(plant, y[:, :1500], y[:, 1500:], DesignOptions(
+            targets=["acceleration:4"], fs=fs, bands=[[60.0, 70.0]],
+            band_limit=BandLimit.from_hz(1.0, None), envelope_s=(1.0, 2.0),
+            command_unit=exciter.command_unit))
         commands.append(d.command)
     a, b = commands
     assert a.size == b.size

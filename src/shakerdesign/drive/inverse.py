@@ -26,6 +26,7 @@ Steps, and how each naive failure is handled:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import scipy.fft as sfft
@@ -221,12 +222,52 @@ def pad_target(y: np.ndarray, free_decay: np.ndarray, n_lead: int, n_post: int, 
     return out
 
 
+@dataclass(frozen=True)
+class DesignOptions:
+    """How :func:`design_command` shapes the command.
+
+    Attributes
+    ----------
+    targets : list of str
+        The target output names, one per row of ``target_response``.
+    fs : float
+        Sample rate, Hz.
+    weights : sequence of float, optional
+        Least-squares weight of each target (several targets).
+    bands : list of [w1, w2]
+        Band-stop notches, rad/s (Eq. 3.6).
+    band_limit : BandLimit, optional
+        High-/low-pass edges applied together with the notches.
+    envelope_s : (t1, t2)
+        Ramp-up and ramp-down of the command (Fig. 3.2b), s.
+    envelope_shape : {"cosine", "linear"}
+        Shape of the envelope ramps.
+    preroll_s, postroll_s : float, optional
+        Time before t = 0 and after T; by default t1 + the non-causal length, and t2.
+    command_unit : str
+        Unit of the command (N, m/s^2) recorded in the design.
+    proposal : BandProposal, optional
+        The automatic band proposal the bands came from, kept for the record.
+    noncausal_tol : float
+        Relative RMS change of the targets the cut of the non-causal part may cause.
+    """
+
+    targets: list
+    fs: float
+    weights: Any = None
+    bands: Any = ()
+    band_limit: BandLimit | None = None
+    envelope_s: tuple = (0.0, 0.0)
+    envelope_shape: str = "cosine"
+    preroll_s: float | None = None
+    postroll_s: float | None = None
+    command_unit: str = "N"
+    proposal: BandProposal | None = None
+    noncausal_tol: float = 1e-5
+
+
 def design_command(exciter: DiscretePlant, target_response: np.ndarray, free_decay: np.ndarray,
-                   *, targets: list[str], fs: float, weights=None, bands=(), band_limit=None,
-                   envelope_s=(0.0, 0.0), envelope_shape: str = "cosine",
-                   preroll_s: float | None = None, postroll_s: float | None = None,
-                   command_unit: str = "N", proposal: BandProposal | None = None,
-                   noncausal_tol: float = 1e-5) -> CommandDesign:
+                   options: DesignOptions) -> CommandDesign:
     """Design the command that makes ``exciter`` reproduce ``target_response``.
 
     Parameters
@@ -237,34 +278,20 @@ def design_command(exciter: DiscretePlant, target_response: np.ndarray, free_dec
         The target outputs ``targets`` under the full load over the record (t = 0 … T).
     free_decay : (p, M) array
         Their continuation after T with the load removed (M ≥ post-roll samples).
-    bands : list of [w1, w2]
-        Band-stop notches, rad/s (Eq. 3.6).
-    band_limit : BandLimit, optional
-        High-/low-pass edges applied together with the notches.
-    envelope_s : (t1, t2)
-        Ramp-up and ramp-down of the command (Fig. 3.2b), s.
-    preroll_s, postroll_s : float, optional
-        Time before t = 0 and after T; by default t1 + the non-causal length, and t2.
-    targets : list of str
-        The target output names, one per row of ``target_response``.
-    fs : float
-        Sample rate, Hz.
-    weights : sequence of float, optional
-        Least-squares weight of each target (several targets).
-    envelope_shape : {"cosine", "linear"}
-        Shape of the envelope ramps.
-    command_unit : str
-        Unit of the command (N, m/s^2) recorded in the design.
-    proposal : BandProposal, optional
-        The automatic band proposal the bands came from, kept for the record.
-    noncausal_tol : float
-        Relative RMS change of the targets the cut of the non-causal part may cause.
+    options : DesignOptions
+        The targets, sample rate, band-stop, envelope and roll lengths.
 
     Returns
     -------
     CommandDesign
         The command on its own time axis (pre-roll, record, post-roll) and its bookkeeping.
     """
+    targets, fs, weights = options.targets, options.fs, options.weights
+    bands, band_limit, envelope_s = options.bands, options.band_limit, options.envelope_s
+    envelope_shape, preroll_s, postroll_s = (options.envelope_shape, options.preroll_s,
+                                             options.postroll_s)
+    command_unit, proposal, noncausal_tol = (options.command_unit, options.proposal,
+                                             options.noncausal_tol)
     y = np.atleast_2d(np.asarray(target_response, dtype=float))
     p, n_rec = y.shape
     if p != len(targets):

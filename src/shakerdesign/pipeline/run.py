@@ -21,6 +21,7 @@ from shakerdesign.core.errors import InputError
 from shakerdesign.core.progress import Progress
 from shakerdesign.drive.filters import BandLimit
 from shakerdesign.drive.inverse import (
+    DesignOptions,
     design_command,
     propose_bands,
 )
@@ -197,13 +198,11 @@ def run_design(model: BuildingModel, exciter: Exciter, load, targets, *, weights
     rows = [floor_outputs.index(nm) for nm in names]
 
     with progress.step("inverse-transfer-function design"):
-        design = design_command(
-            exciter_d, y_all[rows, :n_rec], y_all[rows, n_rec:], targets=names, fs=fs,
-            weights=None if weights is None else list(weights), bands=notches,
-            band_limit=limit, envelope_s=envelope_s, envelope_shape=envelope_shape,
-            preroll_s=preroll_s, postroll_s=postroll_s, command_unit=exciter.command_unit,
-            proposal=proposal,
-        )
+        design = design_command(exciter_d, y_all[rows, :n_rec], y_all[rows, n_rec:], DesignOptions(
+            targets=names, fs=fs, weights=None if weights is None else list(weights),
+            bands=notches, band_limit=limit, envelope_s=envelope_s,
+            envelope_shape=envelope_shape, preroll_s=preroll_s, postroll_s=postroll_s,
+            command_unit=exciter.command_unit, proposal=proposal))
     n_post_cmd = int(round(design.postroll_s * fs))
     if n_post_cmd >= REST_MIN_SAMPLES:
         from shakerdesign.drive.refine.rest import rest_correction
