@@ -52,10 +52,30 @@ class BandProposal:
         }
 
 
+@dataclass(frozen=True)
+class BandRules:
+    """Which zeros of T_yu :func:`propose_bands` notches, and how wide (see its doc).
+
+    Attributes
+    ----------
+    max_zeta : float
+        Zeros damped less than this are notched.
+    halfwidth_per_zeta, min_halfwidth : float
+        A notch's relative half-width is ``max(halfwidth_per_zeta * zeta_z, min_halfwidth)``.
+    highpass_fraction : float
+        The high-pass edge over zeros at the origin, as a fraction of the first natural
+        frequency.
+    """
+
+    max_zeta: float = 0.2
+    halfwidth_per_zeta: float = 2.0
+    min_halfwidth: float = 0.01
+    highpass_fraction: float = 0.3
+
+
 def propose_bands(plant: StateSpacePlant, targets: list[str], omega_max: float, *,
-                  omega_first: float, weights=None, max_zeta: float = 0.2,
-                  halfwidth_per_zeta: float = 2.0, min_halfwidth: float = 0.01,
-                  highpass_fraction: float = 0.3) -> BandProposal:
+                  omega_first: float, weights=None,
+                  rules: BandRules = BandRules()) -> BandProposal:
     """Bands over the zeros of T_yu where its inverse blows up.
 
     For each target, the transmission zeros z of (command → target) are found; zeros cancelled by
@@ -77,14 +97,19 @@ def propose_bands(plant: StateSpacePlant, targets: list[str], omega_max: float, 
         Highest frequency considered, rad/s.
     omega_first : float
         The first natural frequency, rad/s (scale of "at the origin" and of the high-pass).
-    weights, max_zeta, halfwidth_per_zeta, min_halfwidth, highpass_fraction
-        As described above.
+    weights : sequence of float, optional
+        Weight of each target in the combined gain.
+    rules : BandRules
+        ``max_zeta``, ``halfwidth_per_zeta``, ``min_halfwidth``, ``highpass_fraction`` as
+        described above.
 
     Returns
     -------
     BandProposal
         The notches (rad/s), the high-pass band limit or None, and the zeros found.
     """
+    max_zeta, halfwidth_per_zeta = rules.max_zeta, rules.halfwidth_per_zeta
+    min_halfwidth, highpass_fraction = rules.min_halfwidth, rules.highpass_fraction
     weights = np.ones(len(targets)) if weights is None else np.asarray(weights, dtype=float)
     scale = max(omega_first, 1e-12)
     found, notches, origin = [], [], False

@@ -6,7 +6,7 @@ objects.
 the model and the load, merges the rig profile, and returns a :class:`Job` — which is a mapping of
 the keyword arguments of :func:`shakerdesign.design`, so a job runs as ``sd.design(**job)``.
 Paths are relative to the job file's folder; ``$SHAKERDESIGN_DATA`` expands to the shared data
-path. ``shakerdesign job --help`` prints every table and key.
+path. The ``job`` command's help prints every table and key.
 """
 
 from __future__ import annotations

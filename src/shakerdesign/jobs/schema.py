@@ -6,7 +6,7 @@ declared once here, with its kind, unit, default and a one-line description; :fu
 turns the parsed TOML into a :class:`JobSpec` or raises
 :class:`~shakerdesign.core.errors.InputError`
 naming the table, the key and what was expected ("``[load].pga_gg``: unknown key; did you mean
-``pga_g``?"). :func:`schema_reference` prints the whole schema (``shakerdesign job --help``).
+``pga_g``?"). :func:`schema_reference` prints the whole schema (the ``job`` command's help).
 
 Nothing here reads a file or builds a model: that is :mod:`shakerdesign.jobs.job`. Deprecated keys
 (``[limits]``, ``[refine].max_*``, ``[rig].scale_to_fit``) are still read and folded into
@@ -439,7 +439,7 @@ def parse_band(value, where: str) -> tuple[float, float]:
     return (a, b)
 
 
-def parse_bands_text(text: str, where: str = "--bandstop"):
+def parse_bands_text(text: str, where: str = "`bandstop`"):
     """``auto``, ``none`` or ``W1-W2[,W1-W2]`` (rad/s) from a command line."""
     key_ = text.strip().lower()
     if key_ in ("auto", "none"):

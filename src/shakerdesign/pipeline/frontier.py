@@ -120,12 +120,12 @@ def parse_scales(text: str) -> np.ndarray:
         else:
             values = np.array([float(v) for v in text.split(",")])
     except ValueError:  # (InputError is one too: nothing above raises it)
-        raise InputError(f"--scales {text!r}: expected LO:HI:N with 0 < LO <= HI and N >= 1, "
+        raise InputError(f"`scales` {text!r}: expected LO:HI:N with 0 < LO <= HI and N >= 1, "
                          "or A,B,C") from None
     if not np.all(np.isfinite(values) & (values > 0)):
-        raise InputError(f"--scales {text!r}: expected positive scales")
+        raise InputError(f"`scales` {text!r}: expected positive scales")
     if values.size > MAX_SCALES:  # a refined design each (seconds): refused, not attempted
-        raise InputError(f"--scales {text!r}: more than {MAX_SCALES} scales; at most "
+        raise InputError(f"`scales` {text!r}: more than {MAX_SCALES} scales; at most "
                          f"{MAX_SCALES} are designed (a refined design each)")
     return values
 
@@ -170,7 +170,7 @@ def frontier(job, scales, *, max_error: float = 0.05, progress=None) -> Frontier
                          f"{ACCELERATION.key}, {FORCE.key}): the frontier is at the rig's "
                          "limits")
     if not (math.isfinite(max_error) and max_error > 0):
-        raise InputError(f"--max-error {max_error:g}: expected > 0")
+        raise InputError(f"`max_error` {max_error:g}: expected > 0")
     shape = {k: job[k] for k in ("weights", "bands", "band_limit_hz", "envelope_s",
                                  "envelope_shape", "preroll_s", "postroll_s")}
     base = run_design(job.model, job.exciter, job.load, list(job.targets), **shape)

@@ -76,7 +76,8 @@ def _check_inputs(model: BuildingModel, load: Load, targets, band_limit_hz, weig
         raise InputError(
             f"model {model.name or ''}: {model.n_dofs} DOFs; the design engine takes at most "
             f"{MAX_DOFS} (its memory and time grow with (2n)^2 and n^3): reduce the model "
-            "first (Guyan reduction onto the instrumented floors, as benchmark76 --reduced)")
+            "first (Guyan reduction onto the instrumented floors, as the benchmark76 "
+            "command's reduced model)")
     if load.n_samples < 8:
         raise InputError(f"load {load.name}: {load.n_samples} sample(s); a record needs at "
                          "least 8")
