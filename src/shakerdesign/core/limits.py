@@ -108,8 +108,8 @@ def _positive_or_none(value, what: str) -> float | None:
 
 @dataclass(frozen=True)
 class RigProfile:
-    """The limits of one rig (SI units; ``None``: not limited); see :mod:`.export.rig` for the
-    ramp criterion.
+    """The limits of one rig (SI units; ``None``: not limited); see
+    :mod:`shakerdesign.export.rig` for the ramp criterion.
 
     Attributes
     ----------
@@ -197,14 +197,15 @@ class RigProfile:
         return bool(self.exciter_limits()) or self.max_rate is not None
 
     def command_limit(self, command_unit: str, mass_kg: float) -> float | None:
-        """The bound on |command|: the force for N, the acceleration for m/s^2 (HMD).
+        """The bound on |command|: the force for N, the acceleration for m/s^2 (HMD), less the
+        ``margin``.
 
         For an HMD both a force and an acceleration limit bound the command (force = mass x
         command); the tighter one holds.
         """
-        given = [self.max_accel_m_s2, None if self.max_force_N is None
-                 else self.max_force_N / mass_kg] if command_unit == "m/s^2" \
-            else [self.max_force_N]
+        force, accel = self.allowed(FORCE), self.allowed(ACCELERATION)
+        given = [accel, None if force is None else force / mass_kg] \
+            if command_unit == "m/s^2" else [force]
         cands = [float(c) for c in given if c is not None]
         return min(cands) if cands else None
 
@@ -258,8 +259,28 @@ def limits_from_table(table: dict) -> tuple[RigProfile, dict]:
 
 def refinement_record(command: float | None, stroke: float | None, velocity: float | None,
                       rate: float | None, command_unit: str) -> dict:
-    """The limits a refinement held, as its record stores them (``max_command`` in the
-    command unit, the stroke and velocity by their rig fields, the rate per second)."""
+    """The limits a refinement held, as its record stores them.
+
+    Parameters
+    ----------
+    command : float or None
+        The bound on |command|, command unit (stored as ``max_command``).
+    stroke, velocity : float or None
+        The stroke and stroke-velocity bounds, m and m/s (stored by their rig fields).
+    rate : float or None
+        The command-rate bound, command unit per s.
+    command_unit : str
+        "N" or "m/s^2".
+
+    Returns
+    -------
+    dict
+
+    Examples
+    --------
+    >>> refinement_record(3.0, 0.4, None, None, "m/s^2")["max_command"]
+    3.0
+    """
     return {"max_command": command, STROKE.key: stroke, VELOCITY.key: velocity,
             "max_rate_per_s": rate, "command_unit": command_unit}
 

@@ -232,7 +232,7 @@ def evaluate_limits(signal: CommandSignal, rig: RigProfile) -> list[LimitCheck]:
     if isinstance(predicted, dict):
         for lim in EXCITER_LIMITS:
             key, limit, unit = lim.header_key, lim.name, lim.unit
-            allowed = getattr(rig, lim.key)
+            allowed = rig.allowed(lim)
             if allowed is None or predicted.get(key) is None:
                 continue
             try:

@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from shakerdesign.core.errors import InputError, SolverError
-from shakerdesign.core.limits import RigProfile
+from shakerdesign.core.limits import STROKE, VELOCITY, RigProfile
 from shakerdesign.drive.refine.options import (
     CommandBound,
     OutputBound,
@@ -306,8 +306,8 @@ def refine_to_limits(problem: LimitProblem, limits: RigProfile, *,
     full = problem.plant.discretize(1.0 / problem.fs) if problem.full is None else problem.full
     problem = replace(problem, full=full)
     u_max = limits.command_limit(problem.command_unit, problem.device_mass_kg)
-    bounds = {"command": u_max, "rate": limits.max_rate, "stroke": limits.max_stroke_m,
-              "stroke_velocity": limits.max_velocity_m_s}
+    bounds = {"command": u_max, "rate": limits.max_rate, "stroke": limits.allowed(STROKE),
+              "stroke_velocity": limits.allowed(VELOCITY)}
     active = {k: v for k, v in bounds.items() if v is not None}
 
     # 1. the unrefined command, brought to rest at its end, if it fits
@@ -371,12 +371,13 @@ def _knot_qp(problem: LimitProblem, r: np.ndarray, limits: RigProfile, u_max: fl
     knots = np.arange(0, N, q)
     sr, vr = coarse.rows(["stroke", "stroke_velocity"])
     bounded = []
-    if limits.max_stroke_m is not None:
+    s_max, v_max = limits.allowed(STROKE), limits.allowed(VELOCITY)
+    if s_max is not None:
         # between the knots too: the stroke's Hermite interpolant through its velocity
-        bounded.append(OutputBound("stroke", coarse.Cd[sr], coarse.Dd[sr, 0], limits.max_stroke_m,
+        bounded.append(OutputBound("stroke", coarse.Cd[sr], coarse.Dd[sr, 0], s_max,
                                    c_rate=coarse.Cd[vr], d_rate=coarse.Dd[vr, 0],
                                    between=min(q - 1, BETWEEN_MAX)))
-    if limits.max_velocity_m_s is not None:
+    if v_max is not None:
         rate_row: dict = {}
         floor = problem.exciter_floor
         if floor is not None and f"acceleration:{floor}" in coarse.outputs:
@@ -385,7 +386,7 @@ def _knot_qp(problem: LimitProblem, r: np.ndarray, limits: RigProfile, u_max: fl
                         "d_rate": coarse.Dd[ar, 0] - coarse.Dd[fr, 0],
                         "between": min(q - 1, BETWEEN_MAX)}
         bounded.append(OutputBound("stroke_velocity", coarse.Cd[vr], coarse.Dd[vr, 0],
-                                   limits.max_velocity_m_s, **rate_row))
+                                   v_max, **rate_row))
     zero_end = [ZeroEnd("stroke", coarse.Cd[sr], coarse.Dd[sr, 0]),
                 ZeroEnd("stroke_velocity", coarse.Cd[vr], coarse.Dd[vr, 0])]
     command = CommandBound(
