@@ -65,3 +65,17 @@ def test_one_error_type_for_writers_and_the_rig_policy():
 def test_an_unknown_rig_key_is_refused_with_the_keys_expected():
     with pytest.raises(InputError, match="unknown rig key 'max_strok_m'"):
         rig_from_dict({"max_strok_m": 0.4}, "rig.toml")
+
+
+def test_a_jobs_rig_margin_reaches_its_profile():
+    import copy
+
+    from shakerdesign.jobs.job import DEMO_JOB, job_from_dict
+
+    d = copy.deepcopy(DEMO_JOB)
+    d["rig"] = {**d.get("rig", {}), "max_stroke_m": 0.4, "margin": 0.25}
+    rig = job_from_dict(d).rig
+    assert rig.margin == 0.25 and rig.allowed(STROKE) == pytest.approx(0.3, rel=1e-15)
+    d["rig"]["margin"] = 1.5
+    with pytest.raises(InputError, match="margin"):
+        job_from_dict(d)

@@ -107,6 +107,22 @@ def propose_bands(plant: StateSpacePlant, targets: list[str], omega_max: float, 
     -------
     BandProposal
         The notches (rad/s), the high-pass band limit or None, and the zeros found.
+
+    Examples
+    --------
+    A force on the first floor of a two-storey chain: its acceleration has an antiresonance
+    (notched) and a zero at the origin (the high-pass edge).
+
+    >>> import numpy as np
+    >>> from shakerdesign.model.building import modal_analysis, rayleigh_damping, shear_building
+    >>> from shakerdesign.model.exciters import LMS
+    >>> model = shear_building([2.0e4, 1.0e4], [4.0e7, 1.5e7])
+    >>> model = model.with_damping(rayleigh_damping(model, 0.02))
+    >>> plant = LMS(200.0, 1).couple(model)
+    >>> prop = propose_bands(plant, ["acceleration:1"], 2 * np.pi * 40,
+    ...                      omega_first=modal_analysis(model).omega[0])
+    >>> len(prop.notches_rad_s), prop.band_limit is not None
+    (1, True)
     """
     max_zeta, halfwidth_per_zeta = rules.max_zeta, rules.halfwidth_per_zeta
     min_halfwidth, highpass_fraction = rules.min_halfwidth, rules.highpass_fraction

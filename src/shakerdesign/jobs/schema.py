@@ -190,6 +190,8 @@ class RigSpec:
     zero_tol: float | None = key("float", "how close to zero the first/last samples must be",
                                  unit="command unit", check="positive")
     resample: bool | None = key("bool", "resample to fs_hz instead of refusing another rate")
+    margin: float | None = key("float", "fraction of every exciter limit kept in reserve "
+                               "(default 0)", check="ratio")
     scale_to_fit: bool | None = key("bool", "deprecated: use on_exceed = \"scale\"",
                                     deprecated="on_exceed = \"scale\"")
 
