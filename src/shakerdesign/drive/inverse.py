@@ -26,6 +26,7 @@ Steps, and how each naive failure is handled:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import scipy.fft as sfft
@@ -51,10 +52,30 @@ class BandProposal:
         }
 
 
+@dataclass(frozen=True)
+class BandRules:
+    """Which zeros of T_yu :func:`propose_bands` notches, and how wide (see its doc).
+
+    Attributes
+    ----------
+    max_zeta : float
+        Zeros damped less than this are notched.
+    halfwidth_per_zeta, min_halfwidth : float
+        A notch's relative half-width is ``max(halfwidth_per_zeta * zeta_z, min_halfwidth)``.
+    highpass_fraction : float
+        The high-pass edge over zeros at the origin, as a fraction of the first natural
+        frequency.
+    """
+
+    max_zeta: float = 0.2
+    halfwidth_per_zeta: float = 2.0
+    min_halfwidth: float = 0.01
+    highpass_fraction: float = 0.3
+
+
 def propose_bands(plant: StateSpacePlant, targets: list[str], omega_max: float, *,
-                  omega_first: float, weights=None, max_zeta: float = 0.2,
-                  halfwidth_per_zeta: float = 2.0, min_halfwidth: float = 0.01,
-                  highpass_fraction: float = 0.3) -> BandProposal:
+                  omega_first: float, weights=None,
+                  rules: BandRules = BandRules()) -> BandProposal:
     """Bands over the zeros of T_yu where its inverse blows up.
 
     For each target, the transmission zeros z of (command → target) are found; zeros cancelled by
@@ -76,14 +97,35 @@ def propose_bands(plant: StateSpacePlant, targets: list[str], omega_max: float, 
         Highest frequency considered, rad/s.
     omega_first : float
         The first natural frequency, rad/s (scale of "at the origin" and of the high-pass).
-    weights, max_zeta, halfwidth_per_zeta, min_halfwidth, highpass_fraction
-        As described above.
+    weights : sequence of float, optional
+        Weight of each target in the combined gain.
+    rules : BandRules
+        ``max_zeta``, ``halfwidth_per_zeta``, ``min_halfwidth``, ``highpass_fraction`` as
+        described above.
 
     Returns
     -------
     BandProposal
         The notches (rad/s), the high-pass band limit or None, and the zeros found.
+
+    Examples
+    --------
+    A force on the first floor of a two-storey chain: its acceleration has an antiresonance
+    (notched) and a zero at the origin (the high-pass edge).
+
+    >>> import numpy as np
+    >>> from shakerdesign.model.building import modal_analysis, rayleigh_damping, shear_building
+    >>> from shakerdesign.model.exciters import LMS
+    >>> model = shear_building([2.0e4, 1.0e4], [4.0e7, 1.5e7])
+    >>> model = model.with_damping(rayleigh_damping(model, 0.02))
+    >>> plant = LMS(200.0, 1).couple(model)
+    >>> prop = propose_bands(plant, ["acceleration:1"], 2 * np.pi * 40,
+    ...                      omega_first=modal_analysis(model).omega[0])
+    >>> len(prop.notches_rad_s), prop.band_limit is not None
+    (1, True)
     """
+    max_zeta, halfwidth_per_zeta = rules.max_zeta, rules.halfwidth_per_zeta
+    min_halfwidth, highpass_fraction = rules.min_halfwidth, rules.highpass_fraction
     weights = np.ones(len(targets)) if weights is None else np.asarray(weights, dtype=float)
     scale = max(omega_first, 1e-12)
     found, notches, origin = [], [], False
@@ -221,12 +263,52 @@ def pad_target(y: np.ndarray, free_decay: np.ndarray, n_lead: int, n_post: int, 
     return out
 
 
+@dataclass(frozen=True)
+class DesignOptions:
+    """How :func:`design_command` shapes the command.
+
+    Attributes
+    ----------
+    targets : list of str
+        The target output names, one per row of ``target_response``.
+    fs : float
+        Sample rate, Hz.
+    weights : sequence of float, optional
+        Least-squares weight of each target (several targets).
+    bands : list of [w1, w2]
+        Band-stop notches, rad/s (Eq. 3.6).
+    band_limit : BandLimit, optional
+        High-/low-pass edges applied together with the notches.
+    envelope_s : (t1, t2)
+        Ramp-up and ramp-down of the command (Fig. 3.2b), s.
+    envelope_shape : {"cosine", "linear"}
+        Shape of the envelope ramps.
+    preroll_s, postroll_s : float, optional
+        Time before t = 0 and after T; by default t1 + the non-causal length, and t2.
+    command_unit : str
+        Unit of the command (N, m/s^2) recorded in the design.
+    proposal : BandProposal, optional
+        The automatic band proposal the bands came from, kept for the record.
+    noncausal_tol : float
+        Relative RMS change of the targets the cut of the non-causal part may cause.
+    """
+
+    targets: list
+    fs: float
+    weights: Any = None
+    bands: Any = ()
+    band_limit: BandLimit | None = None
+    envelope_s: tuple = (0.0, 0.0)
+    envelope_shape: str = "cosine"
+    preroll_s: float | None = None
+    postroll_s: float | None = None
+    command_unit: str = "N"
+    proposal: BandProposal | None = None
+    noncausal_tol: float = 1e-5
+
+
 def design_command(exciter: DiscretePlant, target_response: np.ndarray, free_decay: np.ndarray,
-                   *, targets: list[str], fs: float, weights=None, bands=(), band_limit=None,
-                   envelope_s=(0.0, 0.0), envelope_shape: str = "cosine",
-                   preroll_s: float | None = None, postroll_s: float | None = None,
-                   command_unit: str = "N", proposal: BandProposal | None = None,
-                   noncausal_tol: float = 1e-5) -> CommandDesign:
+                   options: DesignOptions) -> CommandDesign:
     """Design the command that makes ``exciter`` reproduce ``target_response``.
 
     Parameters
@@ -237,34 +319,20 @@ def design_command(exciter: DiscretePlant, target_response: np.ndarray, free_dec
         The target outputs ``targets`` under the full load over the record (t = 0 … T).
     free_decay : (p, M) array
         Their continuation after T with the load removed (M ≥ post-roll samples).
-    bands : list of [w1, w2]
-        Band-stop notches, rad/s (Eq. 3.6).
-    band_limit : BandLimit, optional
-        High-/low-pass edges applied together with the notches.
-    envelope_s : (t1, t2)
-        Ramp-up and ramp-down of the command (Fig. 3.2b), s.
-    preroll_s, postroll_s : float, optional
-        Time before t = 0 and after T; by default t1 + the non-causal length, and t2.
-    targets : list of str
-        The target output names, one per row of ``target_response``.
-    fs : float
-        Sample rate, Hz.
-    weights : sequence of float, optional
-        Least-squares weight of each target (several targets).
-    envelope_shape : {"cosine", "linear"}
-        Shape of the envelope ramps.
-    command_unit : str
-        Unit of the command (N, m/s^2) recorded in the design.
-    proposal : BandProposal, optional
-        The automatic band proposal the bands came from, kept for the record.
-    noncausal_tol : float
-        Relative RMS change of the targets the cut of the non-causal part may cause.
+    options : DesignOptions
+        The targets, sample rate, band-stop, envelope and roll lengths.
 
     Returns
     -------
     CommandDesign
         The command on its own time axis (pre-roll, record, post-roll) and its bookkeeping.
     """
+    targets, fs, weights = options.targets, options.fs, options.weights
+    bands, band_limit, envelope_s = options.bands, options.band_limit, options.envelope_s
+    envelope_shape, preroll_s, postroll_s = (options.envelope_shape, options.preroll_s,
+                                             options.postroll_s)
+    command_unit, proposal, noncausal_tol = (options.command_unit, options.proposal,
+                                             options.noncausal_tol)
     y = np.atleast_2d(np.asarray(target_response, dtype=float))
     p, n_rec = y.shape
     if p != len(targets):

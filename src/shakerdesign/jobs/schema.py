@@ -6,7 +6,7 @@ declared once here, with its kind, unit, default and a one-line description; :fu
 turns the parsed TOML into a :class:`JobSpec` or raises
 :class:`~shakerdesign.core.errors.InputError`
 naming the table, the key and what was expected ("``[load].pga_gg``: unknown key; did you mean
-``pga_g``?"). :func:`schema_reference` prints the whole schema (``shakerdesign job --help``).
+``pga_g``?"). :func:`schema_reference` prints the whole schema (the ``job`` command's help).
 
 Nothing here reads a file or builds a model: that is :mod:`shakerdesign.jobs.job`. Deprecated keys
 (``[limits]``, ``[refine].max_*``, ``[rig].scale_to_fit``) are still read and folded into
@@ -190,6 +190,8 @@ class RigSpec:
     zero_tol: float | None = key("float", "how close to zero the first/last samples must be",
                                  unit="command unit", check="positive")
     resample: bool | None = key("bool", "resample to fs_hz instead of refusing another rate")
+    margin: float | None = key("float", "fraction of every exciter limit kept in reserve "
+                               "(default 0)", check="ratio")
     scale_to_fit: bool | None = key("bool", "deprecated: use on_exceed = \"scale\"",
                                     deprecated="on_exceed = \"scale\"")
 
@@ -439,7 +441,7 @@ def parse_band(value, where: str) -> tuple[float, float]:
     return (a, b)
 
 
-def parse_bands_text(text: str, where: str = "--bandstop"):
+def parse_bands_text(text: str, where: str = "`bandstop`"):
     """``auto``, ``none`` or ``W1-W2[,W1-W2]`` (rad/s) from a command line."""
     key_ = text.strip().lower()
     if key_ in ("auto", "none"):

@@ -12,13 +12,15 @@ from dataclasses import replace
 
 import numpy as np
 
+from shakerdesign.core.limits import ACCELERATION, FORCE, STROKE
+
 #: The rig's limits the loop honours (from the job's ``[rig]``, inline or its ``file``).
-LIMIT_KEYS = ("max_stroke_m", "max_accel_m_s2", "max_force_N")
+LIMIT_KEYS = (STROKE.key, ACCELERATION.key, FORCE.key)
 _DEVICE_OUTPUTS = ("stroke", "stroke_velocity", "device_acceleration", "force")
 
 
 def rig_limits(rig) -> dict:
-    """The exciter limits of a :class:`~shakerdesign.export.rig.RigProfile` (or None): SI
+    """The exciter limits of a :class:`~shakerdesign.core.limits.RigProfile` (or None): SI
     keys of :data:`LIMIT_KEYS`, empty without a rig."""
     if rig is None:
         return {}
@@ -35,7 +37,8 @@ def refine_toward(run, reference: np.ndarray, limits: dict, progress=None, start
     reference : (p, n_cmd) ndarray
         What the targets should do, on the drive's grid.
     limits : dict
-        ``max_stroke_m``, ``max_accel_m_s2`` (HMD) or ``max_force_N``.
+        By :class:`~shakerdesign.core.limits.RigProfile` field: the stroke, the acceleration
+        (HMD) or the force limit (:data:`LIMIT_KEYS`).
     progress : Progress, optional
         The QP's progress lines.
     start : (n_cmd,) ndarray, optional

@@ -120,12 +120,12 @@ def parse_scales(text: str) -> np.ndarray:
         else:
             values = np.array([float(v) for v in text.split(",")])
     except ValueError:  # (InputError is one too: nothing above raises it)
-        raise InputError(f"--scales {text!r}: expected LO:HI:N with 0 < LO <= HI and N >= 1, "
+        raise InputError(f"`scales` {text!r}: expected LO:HI:N with 0 < LO <= HI and N >= 1, "
                          "or A,B,C") from None
     if not np.all(np.isfinite(values) & (values > 0)):
-        raise InputError(f"--scales {text!r}: expected positive scales")
+        raise InputError(f"`scales` {text!r}: expected positive scales")
     if values.size > MAX_SCALES:  # a refined design each (seconds): refused, not attempted
-        raise InputError(f"--scales {text!r}: more than {MAX_SCALES} scales; at most "
+        raise InputError(f"`scales` {text!r}: more than {MAX_SCALES} scales; at most "
                          f"{MAX_SCALES} are designed (a refined design each)")
     return values
 
@@ -159,22 +159,18 @@ def frontier(job, scales, *, max_error: float = 0.05, progress=None) -> Frontier
     FrontierResult
         One point per scale, and the largest scale within ``max_error``.
     """
+    from shakerdesign.core.limits import ACCELERATION, FORCE, STROKE, RigLimitError
     from shakerdesign.core.progress import Progress
-    from shakerdesign.pipeline.policy import (
-        EXCITER_LIMITS,
-        RigLimitError,
-        fit_scale,
-        rig_checks,
-        within_rig,
-    )
+    from shakerdesign.pipeline.policy import fit_scale, rig_checks, within_rig
     from shakerdesign.pipeline.run import run_design
 
     progress = progress or Progress(quiet=True)
-    if job.rig is None or all(getattr(job.rig, k) is None for k in EXCITER_LIMITS):
-        raise InputError("frontier: the job's [rig] sets no exciter limit (max_stroke_m, "
-                         "max_accel_m_s2, max_force_N): the frontier is at the rig's limits")
+    if job.rig is None or not job.rig.exciter_limits():
+        raise InputError(f"frontier: the job's [rig] sets no exciter limit ({STROKE.key}, "
+                         f"{ACCELERATION.key}, {FORCE.key}): the frontier is at the rig's "
+                         "limits")
     if not (math.isfinite(max_error) and max_error > 0):
-        raise InputError(f"--max-error {max_error:g}: expected > 0")
+        raise InputError(f"`max_error` {max_error:g}: expected > 0")
     shape = {k: job[k] for k in ("weights", "bands", "band_limit_hz", "envelope_s",
                                  "envelope_shape", "preroll_s", "postroll_s")}
     base = run_design(job.model, job.exciter, job.load, list(job.targets), **shape)
@@ -185,8 +181,7 @@ def frontier(job, scales, *, max_error: float = 0.05, progress=None) -> Frontier
     base_err = base.target_errors()[0]
     result = FrontierResult(name, unit, base.design.targets[0], max_error,
                             None if fit is None else fit * current,
-                            limits={k: getattr(job.rig, k) for k in EXCITER_LIMITS
-                                    if getattr(job.rig, k) is not None})
+                            limits=job.rig.exciter_values())
     for s in sorted(float(x) for x in scales):
         factor = s / current
         with progress.step(f"{name} {s:.4g} {unit}"):

@@ -43,6 +43,7 @@ import numpy as np
 
 from shakerdesign.core.errors import InputError
 from shakerdesign.core.jsonio import jsonable
+from shakerdesign.core.limits import EXCITER_LIMITS
 from shakerdesign.core.readers import read_json_object
 from shakerdesign.drive.ensemble import ensemble_command
 from shakerdesign.export.atomic import write_text_atomic
@@ -56,8 +57,7 @@ if TYPE_CHECKING:
     from shakerdesign.export.rig import RigProfile
 
 METRICS = ("rel_rms", "e_t", "e_f")
-LIMIT_PEAKS = {"max_stroke_m": "stroke_peak_m", "max_velocity_m_s": "stroke_velocity_peak_m_s",
-               "max_accel_m_s2": "device_acceleration_peak_m_s2", "max_force_N": "force_peak_N"}
+LIMIT_PEAKS = {lim.key: lim.peak_key for lim in EXCITER_LIMITS}
 
 
 # --------------------------------------------------------------------------------------------
@@ -363,11 +363,11 @@ class RobustnessResult:
                 raise InputError(f"{out / name}: already exists; pass `force` to overwrite")
         written = []
         if self.robust_command is not None:
-            from shakerdesign.export.rig import LimitError
+            from shakerdesign.core.limits import RigLimitError
 
             try:
                 written.append(self._write_robust_command(out / "command_robust.csv", force))
-            except LimitError as exc:  # reported, and no file: the rig would refuse it
+            except RigLimitError as exc:  # reported, and no file: the rig would refuse it
                 self.robust_info = {**(self.robust_info or {}), "refused_by_rig": str(exc)}
         text = json.dumps(jsonable(self.to_dict(), finite_only=True), indent=2) + "\n"
         written.append(write_text_atomic(out / names[0], text, force=True))
@@ -639,8 +639,6 @@ def run_robustness(job, *, freq_cov: float = 0.01, damping_cov: float = 0.2,
                               settings={"job": parsed.name})
     result.timings_s["design"] = t_design
     rig = parsed.rig
-    result.limits = {} if rig is None else {
-        k: getattr(rig, k) for k in ("max_force_N", "max_stroke_m", "max_velocity_m_s",
-                                     "max_accel_m_s2") if getattr(rig, k) is not None}
+    result.limits = {} if rig is None else rig.exciter_values()
     result.rig = rig
     return result
