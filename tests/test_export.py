@@ -275,7 +275,7 @@ def test_never_overwrites_without_force(tmp_path):
     sig = two_channel()
     p = write_command(sig, tmp_path / "c.h5")
     before = p.read_bytes()
-    with pytest.raises(InputError, match="--force"):
+    with pytest.raises(InputError, match="`force`"):
         write_command(sig.copy(data=sig.data * 0.5), p)
     assert p.read_bytes() == before
     write_command(sig.copy(data=sig.data * 0.5), p, force=True)

@@ -18,10 +18,10 @@ from shakerdesign.loads.wind import (
     check_wind_fits,
     cross_spectral_matrix,
     mean_wind_speed,
-    read_wind,
     synthetic_across_wind,
     vertical_coherence,
 )
+from shakerdesign.loads.wind_record import read_wind
 from shakerdesign.model.building import modal_damping, shear_building
 
 PARAMS = AcrossWindParameters()

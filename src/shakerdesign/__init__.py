@@ -63,7 +63,7 @@ _CATALOGUE = {
     "read_record": "loads.groundmotion",
     "read_at2": "loads.groundmotion", "kanai_tajimi": "loads.groundmotion",
     "scale_to_pga": "loads.groundmotion", "WindLoad": "loads.wind",
-    "synthetic_across_wind": "loads.wind", "read_wind": "loads.wind",
+    "synthetic_across_wind": "loads.wind", "read_wind": "loads.wind_record",
     "calibrate_wind": "loads.wind",
     # design
     "design": "pipeline.run", "DesignResult": "pipeline.result", "run_design": "pipeline.run",

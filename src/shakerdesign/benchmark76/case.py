@@ -43,7 +43,7 @@ def make_exciter(kind: str):
         return LMS(EXCITER_MASS_KG, EXCITER_FLOOR)
     if kind == "atmd":
         return ATMD(EXCITER_MASS_KG, EXCITER_FLOOR, ATMD_FREQ_HZ, ATMD_DAMPING)
-    raise InputError(f"--exciter {kind!r}: expected 'lms' or 'atmd'")
+    raise InputError(f"`exciter` {kind!r}: expected 'lms' or 'atmd'")
 
 
 def benchmark76_case(matrices=None, *, exciter: str = "lms", duration_s: float = 900.0,
@@ -79,10 +79,11 @@ def benchmark76_case(matrices=None, *, exciter: str = "lms", duration_s: float =
     True
     """
     from shakerdesign.loads import wind as wmod
+    from shakerdesign.loads.wind_record import read_wind
 
     model = load_benchmark76(matrices)
     if wind_file is not None:
-        wind = wmod.read_wind(wind_file, fs=None)
+        wind = read_wind(wind_file, fs=None)
         wmod.check_wind_fits(wind, model, where=str(wind_file))
     else:
         wind = wmod.synthetic_across_wind(duration_s, fs, seed=seed)

@@ -11,8 +11,8 @@ class InputError(ValueError):
 
     The message is one line: what was wrong, where, and what is expected. An argument of a
     library function is named as the function names it, in backticks (`` `iterations` 0:
-    expected at least 1 ``); the command line prints its own flag in its place (``--iterations
-    0: ...``, :func:`shakerdesign.cli.flag_message`), so that the library never spells a flag.
+    expected at least 1 ``); the command line prints its own flag for that argument in its
+    place (:func:`shakerdesign.cli.flag_message`), so that the library never spells a flag.
 
     Examples
     --------

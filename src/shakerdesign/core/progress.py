@@ -3,8 +3,8 @@
 Every long-running function of the library takes ``progress: Progress | None = None`` (None:
 silent) and reports through it: :meth:`Progress.step` times a step and prints its line,
 :meth:`Progress.note` prints an indented line, :meth:`Progress.say` a line as it is. The CLI
-passes ``Progress()`` (or ``Progress(quiet=True)`` under ``--quiet``); a notebook passes one to
-see the steps, or nothing.
+passes ``Progress()`` (``Progress(quiet=True)`` when asked to be quiet); a notebook passes
+one to see the steps, or nothing.
 """
 
 from __future__ import annotations

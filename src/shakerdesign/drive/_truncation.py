@@ -247,6 +247,10 @@ def _resolvent_times(blk: np.ndarray, b: np.ndarray, zs: np.ndarray) -> np.ndarr
     return np.linalg.solve(M, np.broadcast_to(b, (zs.size, k))[..., None])[..., 0].T
 
 
+#: Frequencies on the band at which a block's response is compared with its static gain.
+TRUNCATION_FREQUENCIES = 400
+
+
 def truncate(
     form: BlockDiagonalForm,
     Bm: np.ndarray,
@@ -256,7 +260,6 @@ def truncate(
     dt: float,
     band_hz: float | None,
     tol: float,
-    n_freq: int = 400,
     input_spectrum: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> TruncatedModel:
     """Drop blocks whose band-limited response is static to within ``tol``; keep their DC gain.
@@ -277,8 +280,6 @@ def truncate(
     tol : float
         Allowed error per output over the band, relative to the output's peak gain there (or,
         with ``input_spectrum``, relative to the output's RMS under that input).
-    n_freq : int
-        Frequencies on the band at which the responses are compared.
     input_spectrum : (freq_hz, amplitude), optional
         An input's amplitude spectrum (e.g. ``rfftfreq``, ``|rfft(u)|``): the error is then the
         relative RMS of the output error under that input, ``||dH U|| / ||H U||`` on the band,
@@ -303,9 +304,9 @@ def truncate(
         dropped: list[int] = []
         err = np.zeros(p)
     else:
-        freq = np.linspace(0.0, min(band_hz, 0.5 / dt), n_freq)
+        freq = np.linspace(0.0, min(band_hz, 0.5 / dt), TRUNCATION_FREQUENCIES)
         zs = np.exp(1j * 2 * np.pi * freq * dt)
-        H_blocks = np.zeros((nb, p, n_freq), dtype=complex)
+        H_blocks = np.zeros((nb, p, TRUNCATION_FREQUENCIES), dtype=complex)
         dc = np.zeros((nb, p))
         static_ok = np.ones(nb, dtype=bool)
         for i, (blk, sl) in enumerate(zip(form.blocks, form.slices, strict=True)):

@@ -122,11 +122,11 @@ def publish(tmp: Path, path: Path, force: bool) -> None:
         try:
             os.link(tmp, path)  # atomic and fails if path exists (no check-then-write race)
         except FileExistsError:
-            raise InputError(f"{path}: already exists; pass --force (force=True) to "
+            raise InputError(f"{path}: already exists; pass `force` to "
                              "overwrite") from None
         except OSError:
             if path.exists():
-                raise InputError(f"{path}: already exists; pass --force (force=True) to "
+                raise InputError(f"{path}: already exists; pass `force` to "
                                  "overwrite") from None
             os.replace(tmp, path)  # file systems without hard links
         tmp.unlink(missing_ok=True)

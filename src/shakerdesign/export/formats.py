@@ -256,7 +256,7 @@ def _read_txt(path: Path, fs: float | None) -> CommandSignal:
         if not isinstance(info, dict):
             raise InputError(f"{side}: expected a JSON object")
     if fs is None and "fs_hz" not in info:
-        raise InputError(f"{path}: a one-column TXT has no sample rate; give fs (--fs) or "
+        raise InputError(f"{path}: a one-column TXT has no sample rate; give `fs` or "
                          f"provide the sidecar {side.name}")
     if fs is not None and "fs_hz" in info and abs(float(info["fs_hz"]) - fs) > 1e-9 * fs:
         raise InputError(f"{path}: fs {fs:g} Hz given but the sidecar says "
@@ -519,7 +519,7 @@ def write_command(signal: CommandSignal, path, fmt: str | None = None, *, force:
     if not force:
         for p in targets:
             if p.exists():
-                raise InputError(f"{p}: already exists; pass --force (force=True) to overwrite")
+                raise InputError(f"{p}: already exists; pass `force` to overwrite")
     with contextlib.ExitStack() as stack:
         tmps = [stack.enter_context(temp_beside(p)) for p in targets]
         try:

@@ -69,6 +69,22 @@ def modal_frf(natural_freq_hz: Sequence[float], damping_ratio: Sequence[float],
     H_o(s) = sum_r phi_r[o] s^2 / (s^2 + 2 zeta_r w_r s + w_r^2) at s = j 2 pi f, f from 0 to
     ``f_max_hz`` in ``n_freq`` bins; coherence 1 over 10 averages, outputs ``floor1`` ...
 
+    Parameters
+    ----------
+    natural_freq_hz, damping_ratio : sequence of float
+        The modes' frequencies (Hz) and damping ratios.
+    shapes : sequence of sequences of float
+        Each mode's shape, one value per output.
+    f_max_hz : float
+        The highest frequency of the grid, Hz.
+    n_freq : int
+        Bins from 0 to ``f_max_hz``.
+
+    Returns
+    -------
+    FRFEstimate
+        Accelerances (H1 = H2) with coherence 1.
+
     Examples
     --------
     >>> from shakerdesign.fe_update.simulated_test import modal_frf

@@ -300,12 +300,13 @@ def _ground(t: LoadSpec, base: Path, where: str):
 
 def _wind(t: LoadSpec, base: Path, where: str, model: BuildingModel):
     from shakerdesign.loads import wind as wmod
+    from shakerdesign.loads.wind_record import read_wind
 
     for k in ("pga_g", "pga_m_s2", "column", "time_column", "dt_s"):
         if getattr(t, k) is not None:
             raise InputError(f"{where}.{k}: a ground-motion key; this load is {t.type!r}")
     if t.file is not None:
-        w = wmod.read_wind(_path(t.file, base), fs=t.fs_hz, unit=t.unit or "N")
+        w = read_wind(_path(t.file, base), fs=t.fs_hz, unit=t.unit or "N")
     elif t.generator == "across-wind":
         w = wmod.synthetic_across_wind(t.duration_s or 900.0, t.fs_hz or 10.0, seed=t.seed)
     else:

@@ -122,7 +122,7 @@ def band_limit_response(y_all: np.ndarray, design: CommandDesign) -> np.ndarray:
 
 
 def verify_command(model, exciter, load, design: CommandDesign, exciter_d: DiscretePlant,
-                   floor_outputs, y_all, progress: Progress, refinement=None) -> DesignResult:
+                   floor_outputs, y_all, progress: Progress) -> DesignResult:
     """Simulate the coupled model under ``design.command`` and compare with the load response.
 
     Parameters
@@ -138,8 +138,6 @@ def verify_command(model, exciter, load, design: CommandDesign, exciter_d: Discr
     y_all : ndarray
         Their response to the load over the record and the post-roll.
     progress : Progress
-    refinement : dict, optional
-        The refinement report to attach.
 
     Returns
     -------
@@ -163,4 +161,4 @@ def verify_command(model, exciter, load, design: CommandDesign, exciter_d: Discr
                                                  strict=True))
     return DesignResult(model, exciter, load, design, exciter_d, floor_outputs, resp_load,
                         resp_cmd, resp_band, device, errors, errors_band, y_all,
-                        dict(progress.timings), refinement)
+                        dict(progress.timings), None)
