@@ -1,0 +1,155 @@
+"""`shakerdesign play / iterate / campaign` through the real main(): a measured record that
+cannot be the response to the drive exits 2 with one line and writes nothing."""
+
+import re
+
+import numpy as np
+import pytest
+
+from shakerdesign import cli
+from shakerdesign.export import read_command, write_command
+from shakerdesign.loop.campaign import design_on_model
+from shakerdesign.loop.measured import read_measured
+from tests.loop.test_iterate import initial_tower, tower5_job
+
+
+@pytest.fixture(scope="module")
+def played(tmp_path_factory):
+    """A designed El Centro drive and its play on the initial tower (CSV and HDF5)."""
+    tmp = tmp_path_factory.mktemp("loopcli")
+    job = tower5_job(tmp)
+    building = initial_tower(tmp)
+    drive = write_command(design_on_model(job)[1].command_signal(), tmp / "command.csv")
+    rc = cli.main(["play", str(drive), "--building", str(building), "--out",
+                   str(tmp / "m0"), "--delay-s", "0.02", "--formats", "csv,h5,rpc3"])
+    assert rc == 0
+    return tmp, job, drive, building
+
+
+def test_play_writes_a_record_with_units_readable_as_a_daq_table(played):
+    tmp, _, drive, _ = played
+    rec = read_command(tmp / "m0.csv")
+    assert rec.channels[:2] == ["drive", "acceleration:1"] and rec.units[-1] == "m"
+    # a DAQ table reader with a column map reads the same file (after its header lines)
+    lines = (tmp / "m0.csv").read_text().splitlines()
+    header = next(i for i, line in enumerate(lines) if line.startswith("time_s"))
+    daq = read_measured(tmp / "m0.csv", {"drive": (1, 1.0, "m/s^2"),
+                                         "acceleration:5": (6, 1.0, "m/s^2")},
+                        fs=100.0, skip_header=header + 1)
+    np.testing.assert_array_equal(daq.channel("acceleration:5"), rec.channel("acceleration:5"))
+    # ... and the HDF5 record as a group of 1-D datasets by name
+    h5 = read_measured(f"{tmp / 'm0.h5'}:/command", {"stroke": ("stroke", 1.0, "m")}, fs=100.0)
+    np.testing.assert_array_equal(h5.channel("stroke"), rec.channel("stroke"))
+    np.testing.assert_allclose(read_command(tmp / "m0.rsp").channel("stroke"),
+                               rec.channel("stroke"), atol=np.abs(rec.channel("stroke")).max()
+                               / 32000)
+
+
+def test_iterate_writes_the_next_drive_on_the_designs_grid(played, main, capsys):
+    tmp, job, drive, _ = played
+    rc = main(["iterate", "--job", str(job), "--drive", str(drive), "--measured",
+               str(tmp / "m0.h5"), "--out", str(tmp / "it1")])
+    assert rc == 0
+    nxt, cmd = read_command(tmp / "it1" / "command.csv"), read_command(drive)
+    assert nxt.n_samples == cmd.n_samples and nxt.t0 == cmd.t0
+    assert "target rel_rms 1.9" in capsys.readouterr().out
+    assert (tmp / "it1" / "convergence.png").is_file()
+
+
+def test_iterate_reads_a_daq_table_through_a_column_map(played, main, tmp_path):
+    tmp, job, drive, _ = played
+    rec = read_command(tmp / "m0.csv")
+    # floors logged in half-units, the HMD in g (its channel gives the DAQ delay)
+    table = np.vstack([rec.data[0], 0.5 * rec.data[1:6], rec.channel("exciter_acceleration")
+                       / 9.8]).T
+    np.savetxt(tmp_path / "daq.txt", table)
+    cols = "\n".join(f'"acceleration:{f}" = [{f}, 2.0, "m/s^2"]' for f in range(1, 6))
+    (tmp_path / "map.toml").write_text(
+        f'fs_hz = 100.0\n[columns]\ndrive = [0, 1.0, "m/s^2"]\n{cols}\n'
+        'exciter_acceleration = [6, 9.8, "m/s^2"]\n')
+    rc = main(["iterate", "--job", str(job), "--drive", str(drive), "--measured",
+               str(tmp_path / "daq.txt"), "--columns", str(tmp_path / "map.toml"), "--out",
+               str(tmp_path / "it")])
+    assert rc == 0
+    summary = (tmp_path / "it" / "summary.json").read_text()
+    assert '"last_target_rel_rms": 1.90' in summary
+
+
+def _bad(tmp, name, change):
+    rec = read_command(tmp / "m0.csv")
+    fields = change(rec)
+    path = tmp / f"{name}.csv"
+    if fields.get("nan"):
+        data = rec.data.copy()
+        data[3, 500] = np.nan
+        body = np.vstack([rec.time, data]).T
+        head = ",".join(["time_s", *[f"{c} [{u}]" for c, u in zip(rec.channels, rec.units,
+                                                                  strict=True)]])
+        np.savetxt(path, body, delimiter=",", header=head, comments="")
+        return path
+    write_command(rec.copy(**fields), path, force=True)
+    return path
+
+
+@pytest.mark.parametrize("name, change, message", [
+    ("other_channels", lambda r: {"channels": ["drive", *[f"floor{i}" for i in range(1, 6)],
+                                               "exciter_acceleration", "stroke"]},
+     "no channel\\(s\\) acceleration:1"),
+    ("other_rate", lambda r: {"fs": 200.0}, "sampled at 200 Hz"),
+    ("fewer_samples", lambda r: {"data": r.data[:, :5000]}, "5000 samples, fewer than"),
+    ("nans", lambda r: {"nan": True}, "sample 500 is nan"),
+    ("other_drive", lambda r: {"data": np.vstack([0.5 * r.data[:1], r.data[1:]])},
+     "records another drive"),
+])
+def test_a_record_that_is_not_the_drives_response_exits_2_with_one_line_and_writes_nothing(
+        played, main, capsys, name, change, message):
+    tmp, job, drive, _ = played
+    bad = _bad(tmp, name, change)
+    out = tmp / f"out_{name}"
+    rc = main(["iterate", "--job", str(job), "--drive", str(drive), "--measured", str(bad),
+               "--out", str(out)])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and len(err.splitlines()) == 1
+    assert re.search(message, err), err
+    assert not out.exists()
+
+
+def test_play_of_a_drive_beyond_the_stroke_limit_exits_2_and_writes_nothing(played, main,
+                                                                            capsys):
+    tmp, _, drive, building = played
+    rc = main(["play", str(drive), "--building", str(building), "--out", str(tmp / "trip"),
+               "--max-stroke", "0.4"])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.startswith("shakerdesign play: error:") and "would trip" in err
+    assert not list(tmp.glob("trip*"))
+
+
+@pytest.mark.slow
+def test_campaign_contract_command_runs_and_reports_convergence(played, main, capsys):
+    tmp, job, _, building = played
+    out = tmp / "camp"
+    rc = main(["campaign", str(job), "--building", str(building), "--iterations", "6",
+               "--noise", "0.01", "--seed", "1", "--out", str(out), "--no-reference"])
+    assert rc == 0 and '"status": "converged"' in capsys.readouterr().out
+    assert (out / "summary.json").is_file() and (out / "command.h5").is_file()
+
+
+def test_a_record_with_pre_trigger_samples_is_aligned_on_its_drive(played, main, tmp_path):
+    tmp, job, drive, _ = played
+    rec = read_command(tmp / "m0.csv")
+    lead = np.zeros((rec.n_channels, 37))  # the DAQ started 0.37 s before the drive
+    write_command(rec.copy(data=np.hstack([lead, rec.data]), t0=rec.t0 - 0.37),
+                  tmp_path / "early.csv")
+    rc = main(["iterate", "--job", str(job), "--drive", str(drive), "--measured",
+               str(tmp_path / "early.csv"), "--out", str(tmp_path / "it")])
+    assert rc == 0
+    assert '"last_target_rel_rms": 1.90' in (tmp_path / "it" / "summary.json").read_text()
+
+
+def test_campaign_into_a_folder_of_other_files_exits_2_before_any_work(played, main, capsys,
+                                                                       tmp_path):
+    tmp, job, _, building = played
+    (tmp_path / "notes.txt").write_text("mine")
+    rc = main(["campaign", str(job), "--building", str(building), "--out", str(tmp_path)])
+    assert rc == 2 and "holds other files" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]

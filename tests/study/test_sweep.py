@@ -1,0 +1,195 @@
+"""Sweeps: grid expansion, failures as rows, --resume, joblib and Dask giving the same table."""
+
+import json
+
+import pytest
+
+from shakerdesign.cli import main
+from shakerdesign.core.errors import InputError
+from shakerdesign.jobs.job import job_from_dict
+from shakerdesign.pipeline.run import design
+from shakerdesign.study.sweep import (
+    SweepOptions,
+    grid_from_dict,
+    load_grid,
+    read_sweep_table,
+    run_sweep,
+)
+
+BASE = {
+    "name": "short quake",
+    "model": {"builtin": "tower5"},
+    "exciter": {"type": "hmd", "floor": 5, "mass_kg": 1500.0},
+    "load": {"type": "ground", "generator": "kanai-tajimi", "duration_s": 20.0, "fs_hz": 100.0,
+             "seed": 1, "pga_g": 0.002},
+    "design": {"targets": ["5:acceleration"], "bandstop": "none", "band_limit_hz": [0.3, 8.0],
+               "envelope_s": [2.0, 5.0]},
+    # the HMD's acceleration range: the 0.05 g quake needs ~20 m/s^2 and is refused
+    "rig": {"range": [-3.0, 3.0]},
+}
+
+
+def small_grid(**grid):
+    return grid_from_dict({"base": BASE, "grid": grid or {
+        "load.pga_g": [0.002, 0.05], "design.targets": [["3:acceleration"], ["5:acceleration"]]},
+        "sweep": {"name": "small"}}, where="test grid")
+
+
+def test_grid_expands_to_the_product_of_its_lists_last_key_fastest():
+    grid = small_grid()
+    cases = grid.cases()
+    assert [c.id for c in cases] == ["case-0001", "case-0002", "case-0003", "case-0004"]
+    assert [(c.job["load"]["pga_g"], c.job["design"]["targets"]) for c in cases] == [
+        (0.002, ["3:acceleration"]), (0.002, ["5:acceleration"]),
+        (0.05, ["3:acceleration"]), (0.05, ["5:acceleration"])]
+    assert BASE["load"]["pga_g"] == 0.002  # the base job itself is not changed
+    assert cases[0].job_sha256 != cases[1].job_sha256
+
+
+def test_grid_file_names_its_base_job_file_relative_to_itself(tmp_path):
+    (tmp_path / "jobs").mkdir()
+    (tmp_path / "jobs" / "base.toml").write_text(
+        '[model]\nbuiltin = "tower5"\n[exciter]\ntype = "hmd"\nfloor = 5\nmass_kg = 1500.0\n')
+    (tmp_path / "grid.toml").write_text(
+        'base = "jobs/base.toml"\n[grid]\n"exciter.floor" = [4, 5]\n"rig" = [{}]\n')
+    grid = load_grid(tmp_path / "grid.toml")
+    assert grid.base_dir == tmp_path / "jobs"
+    assert [c.job["exciter"]["floor"] for c in grid.cases()] == [4, 5]
+    assert grid.cases()[0].job["rig"] == {}
+
+
+@pytest.mark.parametrize("raw, message", [
+    ({"base": BASE}, "missing \\[grid\\]"),
+    ({"base": BASE, "grid": {"load.pga_g": 0.05}}, "non-empty list"),
+    ({"base": BASE, "grid": {"name.first": [1]}}, "'name' is not a table"),
+    ({"grid": {"load.pga_g": [0.05]}}, "missing 'base'"),
+    ({"base": "nowhere.toml", "grid": {"load.pga_g": [0.05]}}, "nowhere.toml"),
+])
+def test_bad_grids_are_one_line_input_errors(raw, message):
+    with pytest.raises(InputError, match=message):
+        grid_from_dict(raw, where="g.toml")
+
+
+def test_a_case_the_rig_refuses_is_a_row_with_its_reason_and_the_sweep_goes_on(tmp_path):
+    result = run_sweep(small_grid(), tmp_path / "sw")
+    rows = read_sweep_table(tmp_path / "sw" / "results.csv")
+    assert [r["status"] for r in rows] == ["ok", "ok", "failed", "failed"]
+    assert "exceeds" in rows[2]["reason"] and "[-3, 3]" in rows[2]["reason"]
+    assert rows[2]["target_rel_rms"] == ""
+    ok = rows[1]
+    assert ok["load.pga_g"] == "0.002" and ok["design.targets"] == '["5:acceleration"]'
+    run = design(**job_from_dict(small_grid().cases()[1].job))  # the same job designed directly
+    direct = run.errors.get(5, "acceleration")
+    assert float(ok["target_rel_rms"]) == direct["rel_rms"]  # written with repr: exact
+    assert float(ok["stroke_peak_m"]) == run.actuator_summary()["stroke_peak_m"]
+    assert float(ok["command_peak"]) < 3.0
+    assert (tmp_path / "sw" / "cases" / "case-0002" / "summary.json").is_file()
+    assert not (tmp_path / "sw" / "cases" / "case-0003" / "summary.json").exists()
+    assert result.counts() == {"ok": 2, "failed": 2, "error": 0}
+
+
+def test_resume_after_an_interrupted_sweep_runs_only_the_missing_cases(tmp_path):
+    grid = small_grid()
+    done = []
+
+    def interrupt_after_two(rec):
+        done.append(rec["case"])
+        if len(done) == 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(grid, tmp_path / "sw", on_case=interrupt_after_two)
+    assert len(read_sweep_table(tmp_path / "sw" / "results.csv")) == 2  # the table so far
+    with pytest.raises(InputError, match="`resume`"):
+        run_sweep(grid, tmp_path / "sw")
+    resumed = run_sweep(grid, tmp_path / "sw", SweepOptions(resume=True))
+    assert resumed.skipped == done
+    assert resumed.ran == sorted(set(c.id for c in grid.cases()) - set(done))
+    again = run_sweep(grid, tmp_path / "sw", SweepOptions(resume=True))
+    assert again.ran == [] and len(again.skipped) == 4
+    whole = run_sweep(grid, tmp_path / "whole")
+    assert (tmp_path / "sw" / "results.csv").read_text() == \
+        (tmp_path / "whole" / "results.csv").read_text()
+    assert whole.ran == [c.id for c in grid.cases()]
+
+
+def test_model_samples_are_a_grid_dimension_with_their_own_columns(tmp_path):
+    grid = grid_from_dict({"base": {**BASE, "robustness": {"samples": 12, "damping_cov": 0.2}},
+                           "grid": {"robustness.seed": [1, 2]}}, where="g")
+    run_sweep(grid, tmp_path / "sw")
+    rows = read_sweep_table(tmp_path / "sw" / "results.csv")
+    assert [r["status"] for r in rows] == ["ok", "ok"]
+    medians = [float(r["samples_target_rel_rms_median"]) for r in rows]
+    p90 = [float(r["samples_target_rel_rms_p90"]) for r in rows]
+    assert medians[0] != medians[1]  # other samples, the same design
+    assert rows[0]["target_rel_rms"] == rows[1]["target_rel_rms"]
+    assert all(m <= p for m, p in zip(medians, p90, strict=True))
+    doc = json.loads((tmp_path / "sw" / "cases" / "case-0002" / "robustness.json").read_text())
+    assert doc["settings"]["seed"] == 2 and doc["settings"]["n_samples"] == 12
+    assert doc["target_nominal"]["acceleration:5"]["rel_rms"]["median"] == medians[1]
+
+
+def test_resume_runs_a_case_again_when_its_job_changed(tmp_path):
+    run_sweep(small_grid(**{"load.pga_g": [0.002]}), tmp_path / "sw")
+    changed = small_grid(**{"load.pga_g": [0.003]})
+    assert run_sweep(changed, tmp_path / "sw", SweepOptions(resume=True)).ran == ["case-0001"]
+
+
+@pytest.mark.slow
+def test_joblib_and_a_dask_localcluster_of_two_workers_give_identical_tables(tmp_path):
+    """5-20 s: most of it starting the worker processes (loky, then the Dask cluster)."""
+    pytest.importorskip("dask.distributed")
+    grid = small_grid()
+    a = run_sweep(grid, tmp_path / "joblib", SweepOptions(workers=2))
+    b = run_sweep(grid, tmp_path / "dask", SweepOptions(workers=2, scheduler="local"))
+    assert a.settings["engine"] == "joblib" and b.settings["engine"] == "dask (local)"
+    assert (tmp_path / "joblib" / "results.csv").read_text() == \
+        (tmp_path / "dask" / "results.csv").read_text()
+    timing = json.loads((tmp_path / "dask" / "sweep.json").read_text())
+    assert timing["counts"] == {"ok": 2, "failed": 2, "error": 0}
+
+
+@pytest.mark.slow
+def test_a_dask_scheduler_address_runs_the_cases_on_its_workers(tmp_path):
+    """5-15 s: a cluster of two workers started here stands for a research group's scheduler."""
+    distributed = pytest.importorskip("dask.distributed")
+    grid = small_grid(**{"design.targets": [["3:acceleration"], ["5:acceleration"]]})
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1,
+                                  dashboard_address=None) as cluster:
+        result = run_sweep(grid, tmp_path / "remote",
+                           SweepOptions(scheduler=cluster.scheduler_address))
+    assert result.settings["engine"] == f"dask ({cluster.scheduler_address})"
+    assert result.counts() == {"ok": 2, "failed": 0, "error": 0}
+    run_sweep(grid, tmp_path / "here")
+    assert (tmp_path / "remote" / "results.csv").read_text() == \
+        (tmp_path / "here" / "results.csv").read_text()
+
+
+def test_sweep_help_names_the_dask_scheduler_option(capsys):
+    assert main(["sweep", "--help"]) == 0
+    text = capsys.readouterr().out
+    assert "--scheduler" in text and "Dask" in text and "tcp://" in text
+
+
+def test_cli_sweep_bad_inputs_exit_2_with_one_line(tmp_path, capsys):
+    bad = tmp_path / "grid.toml"
+    bad.write_text('base = "missing.toml"\n[grid]\n"load.pga_g" = [0.05]\n')
+    assert main(["sweep", str(bad), "--out", str(tmp_path / "o")]) == 2
+    good = tmp_path / "good.toml"
+    good.write_text('[base.model]\nbuiltin = "tower5"\n[grid]\n"load.pga_g" = [0.05]\n')
+    assert main(["sweep", str(good), "--out", str(tmp_path / "o"), "--scheduler", "nowhere"]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 2 and all(line.startswith("shakerdesign sweep: error:") for line in lines)
+    assert "missing.toml" in lines[0] and "tcp://" in lines[1]
+
+
+@pytest.mark.slow
+def test_study_notebook_runs_the_50_case_sweep_on_both_engines_and_its_checks_pass(
+        tmp_path, monkeypatch):
+    """About a minute: 50 designs twice (joblib, then a Dask LocalCluster)."""
+    from tests.conftest import run_notebook, shared
+
+    shared("ground_motions", "mexico_1985.txt")
+    text = run_notebook("study.ipynb", tmp_path, monkeypatch)
+    assert "all checks passed" in text, text[-2000:]
+    assert "joblib and Dask tables identical: True" in text
