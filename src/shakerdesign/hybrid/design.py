@@ -1,0 +1,266 @@
+"""The hybrid test designed and rehearsed: partition + specimen + transfer system +
+compensation -> integrated controller, stability, rehearsal beside the monolithic reference.
+
+:func:`design_hybrid` builds the controller and analyses the linearised loop, refusing an
+unstable design with its numbers and the way forward; :func:`rehearse_design` runs the virtual
+test and the reference and computes the criteria (:mod:`shakerdesign.hybrid.criteria`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from shakerdesign.core.errors import InputError
+from shakerdesign.hybrid.compensation import (
+    Compensator,
+    compensated_response,
+    feedforward_compensator,
+    itrf_compensator,
+)
+from shakerdesign.hybrid.controller import IntegratedController, build_controller
+from shakerdesign.hybrid.criteria import floor_errors, npeak_pct, nrms_pct, tracking_delay_s
+from shakerdesign.hybrid.rehearsal import (
+    DIVERGENCE_FACTOR,
+    DeviceCoupling,
+    ReferenceResponse,
+    RehearsalRecord,
+    Sensors,
+    monolithic_reference,
+    rehearse,
+    resample_ground,
+)
+from shakerdesign.hybrid.specimen import LinearRig, TableSpecimen
+from shakerdesign.hybrid.stability import StabilityReport, analyse_loop
+from shakerdesign.hybrid.substructure import Partition
+from shakerdesign.hybrid.transfer import TransferSystem
+
+
+@dataclass(frozen=True)
+class HybridOptions:
+    """How the controller runs and is designed.
+
+    ``fs`` controller rate (Hz); ``controller`` ``"itrf"`` or ``"feedforward"``; ``itrf`` a
+    preset name (``"eq-2.35"``, ``"eq-4.8"``) or None to fit 1/G of order ``itrf_order``
+    over ``band_hz``; ``extra_delay_s`` a delay beyond the computation sample and the
+    transfer system's own; ``substeps`` per sample for a nonlinear device.
+    """
+
+    fs: float
+    controller: str = "itrf"
+    itrf: str | None = None
+    itrf_order: tuple[int, int] = (2, 2)
+    band_hz: tuple[float, float] = (0.1, 10.0)
+    extra_delay_s: float = 0.0
+    substeps: int = 4
+
+    def __post_init__(self):
+        if not (math.isfinite(self.fs) and self.fs > 0):
+            raise InputError(f"`fs_hz` {self.fs}: expected a rate > 0 Hz")
+        if self.controller not in ("itrf", "feedforward"):
+            raise InputError(f"`controller` {self.controller!r}: expected itrf or feedforward")
+        lo, hi = self.band_hz
+        if not 0 <= lo < hi:
+            raise InputError(f"`band_hz` {list(self.band_hz)}: expected 0 <= lo < hi")
+        if self.fs < 2 * hi:
+            raise InputError(f"`fs_hz` {self.fs:g}: below twice the band's upper edge "
+                             f"{hi:g} Hz; the controller cannot represent the band")
+        if not (math.isfinite(self.extra_delay_s) and self.extra_delay_s >= 0):
+            raise InputError(f"`delay_s` {self.extra_delay_s}: expected a delay >= 0 s")
+
+
+@dataclass
+class HybridDesign:
+    """The designed test: what the real-time computer runs and what the loop will do."""
+
+    partition: Partition
+    specimen: object
+    transfer: TransferSystem
+    compensator: Compensator
+    options: HybridOptions
+    controller: IntegratedController
+    rig: LinearRig
+    rig_linearised: LinearRig
+    force_weights: np.ndarray
+    motion_channel: int
+    stability: StabilityReport
+    freq_hz: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
+    compensated: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
+
+    @property
+    def loop_delay_s(self) -> float:
+        """Command delay: one computation sample, the transfer system's, the extra one."""
+        return 1.0 / self.options.fs + self.transfer.delay_s + self.options.extra_delay_s
+
+    def phase_error_deg(self, band_hz=None) -> dict:
+        """The compensated transfer system's phase and magnitude error over ``band_hz``."""
+        lo, hi = band_hz or (0.0, self.options.band_hz[1])
+        sel = (self.freq_hz >= lo) & (self.freq_hz <= hi)
+        ph = np.degrees(np.angle(self.compensated[sel]))
+        i5 = int(np.argmin(np.abs(self.freq_hz - 5.0)))
+        return {"max_abs_phase_error_deg": float(np.max(np.abs(ph))),
+                "phase_error_at_5hz_deg": float(np.degrees(np.angle(self.compensated[i5]))),
+                "max_magnitude_error_pct": float(100 * np.max(np.abs(
+                    np.abs(self.compensated[sel]) - 1))),
+                "band_hz": [lo, hi]}
+
+    def with_delay(self, extra_delay_s: float) -> HybridDesign:
+        """The same controller with another extra delay (analysed anew)."""
+        opts = replace(self.options, extra_delay_s=extra_delay_s)
+        stab = analyse_loop(self.controller, self.rig_linearised,
+                            1.0 / opts.fs + self.transfer.delay_s + extra_delay_s)
+        return replace(self, options=opts, stability=stab)
+
+
+def _way_forward(partition: Partition, stab: StabilityReport) -> str:
+    hints = []
+    if partition.kind == "table" and not partition.inertia_compensation:
+        m_e = partition.experimental_mass_kg
+        j = partition.numerical.floors.index(partition.interface_floor)
+        m_n = float(partition.numerical.M[j, j])
+        hints.append(f"the experimental mass above the interface ({m_e:.4g} kg) against the "
+                     f"numerical interface mass ({m_n:.4g} kg), ratio {m_e / m_n:.3g}: set "
+                     "`inertia_compensation` (the numerical floor carries the known "
+                     "experimental mass and only the relative part of the force is fed back)")
+    hints.append("a stronger compensator (`controller` feedforward), another partition, or a "
+                 "heavier-damped experimental part (§2.7 item 7)")
+    return "; ".join(hints)
+
+
+def design_hybrid(partition: Partition, specimen, transfer: TransferSystem,
+                  options: HybridOptions, *, refuse_unstable: bool = True) -> HybridDesign:
+    """Build the integrated controller and analyse the loop (see the module doc).
+
+    ``specimen`` is a :class:`~shakerdesign.hybrid.specimen.TableSpecimen` for a table
+    partition, a device (:class:`~shakerdesign.hybrid.specimen.BoucWen`,
+    :class:`~shakerdesign.hybrid.specimen.LinearDevice`) for a drift partition.
+    """
+    if partition.reference != transfer.quantity:
+        raise InputError(f"`transfer`: imposes {transfer.quantity}; the {partition.kind} "
+                         f"partition's reference is an {partition.reference}")
+    if partition.kind == "table":
+        if not isinstance(specimen, TableSpecimen):
+            raise InputError("`specimen`: a table partition carries its experimental floors")
+        rig = specimen.rig(transfer)
+        rig_lin = rig
+        weights = specimen.force_weights(partition.inertia_compensation)
+        motion = len(rig.channels) - 1
+    else:
+        rig = specimen.rig(transfer)
+        rig_lin = specimen.rig(transfer, linearised=True)
+        weights = np.array([1.0, 0.0])
+        motion = 1
+    fs = options.fs
+    own_delay = transfer.delay_s + options.extra_delay_s
+    if options.controller == "itrf":
+        comp = itrf_compensator(transfer, preset=options.itrf, band_hz=options.band_hz,
+                                order=options.itrf_order)
+    elif partition.reference == "displacement":
+        comp = feedforward_compensator(transfer, fs, n_derivatives=3,
+                                       band_hz=(0.0, options.band_hz[1]),
+                                       extra_delay_s=own_delay)
+    else:
+        # an acceleration has no derivative in the model: the ITRF on the reference
+        # extrapolated over the loop's delay (the computation sample, half a sample of hold,
+        # the transfer system's and the extra delay)
+        comp = itrf_compensator(transfer, preset=options.itrf, band_hz=options.band_hz,
+                                order=options.itrf_order)
+        comp = replace(comp, lead_s=1.5 / fs + own_delay,
+                       source=f"{comp.source}, reference extrapolated "
+                       f"{1e3 * (1.5 / fs + own_delay):.4g} ms ahead")
+    ctrl = build_controller(partition, weights, rig.channels, rig.units, motion, comp, fs)
+    stab = analyse_loop(ctrl, rig_lin, 1.0 / fs + own_delay)
+    if refuse_unstable and not stab.stable:
+        raise InputError(f"the hybrid loop is {stab.describe()}; the cause to look at: "
+                         f"{_way_forward(partition, stab)}")
+    f = np.linspace(0.0, min(options.band_hz[1] * 1.5, fs / 2), 301)
+    f[0] = 1e-3
+    comp_resp = compensated_response(comp, transfer, fs, f, own_delay)
+    return HybridDesign(partition, specimen, transfer, comp, options, ctrl, rig, rig_lin,
+                        weights, motion, stab, f, comp_resp)
+
+
+@dataclass
+class HybridResult:
+    """A rehearsal beside its reference, with the criteria."""
+
+    design: HybridDesign
+    record: RehearsalRecord
+    reference: ReferenceResponse
+    floors: tuple[int, ...]
+    hybrid_displacement: np.ndarray
+    hybrid_acceleration: np.ndarray
+    criteria: dict
+
+    @property
+    def time(self) -> np.ndarray:
+        return self.record.time
+
+
+def _hybrid_floors(design: HybridDesign, rec: RehearsalRecord):
+    p = design.partition
+    nf = p.numerical.floors
+    disp = [rec.output(f"numerical displacement:{f}") for f in nf]
+    acc = [rec.output(f"numerical acceleration:{f}") for f in nf]
+    floors = list(nf)
+    if p.kind == "table":
+        j = nf.index(p.interface_floor)
+        for f in p.experimental_floors:
+            q = rec.extra[rec.extra_names.index(f"relative displacement:{f}")]
+            disp.append(disp[j] + q)
+            acc.append(rec.extra[rec.extra_names.index(f"acceleration:{f}")])
+            floors.append(f)
+    return tuple(floors), np.array(disp), np.array(acc)
+
+
+def rehearse_design(design: HybridDesign, ground, fs_record: float | None = None, *,
+                    sensors: Sensors = Sensors()) -> HybridResult:
+    """The rehearsal and the monolithic reference on ``ground`` (a GroundMotion, or m/s²
+    samples at ``fs_record``), and the criteria."""
+    if hasattr(ground, "accel"):
+        accel, fs_record = np.asarray(ground.accel, float), float(ground.fs)
+    else:
+        accel = np.asarray(ground, float)
+        if fs_record is None:
+            raise InputError("`fs_record`: give the ground motion's sample rate")
+    fs = design.options.fs
+    g = resample_ground(accel, fs_record, fs)
+    p = design.partition
+    device = None
+    if p.kind == "drift":
+        nl = design.specimen.nonlinear()
+        if nl is not None:
+            device = DeviceCoupling(nl, design.options.substeps)
+    m = p.model
+    j = m.index(p.interface_floor)
+    if p.kind == "drift":
+        ref = monolithic_reference(m.M, m.C, m.K, m.dofs, g, fs, device=design.specimen,
+                                   device_floor_index=j,
+                                   substeps=max(design.options.substeps, 8))
+        ref_motion = ref.displacement[j] - (ref.displacement[j - 1] if j > 0 else 0.0)
+    else:
+        ref = monolithic_reference(m.M, m.C, m.K, m.dofs, g, fs)
+        ref_motion = ref.acceleration[j]
+    bound = DIVERGENCE_FACTOR * max(float(np.max(np.abs(ref_motion))), 1e-300)
+    rec = rehearse(design.controller, design.rig, g, design.loop_delay_s, device=device,
+                   sensors=sensors, motion_channel=design.motion_channel,
+                   divergence_bound=bound)
+    floors, hd, ha = _hybrid_floors(design, rec)
+    idx = [m.index(f) for f in floors]
+    rd, ra = ref.displacement[idx], ref.acceleration[idx]
+    r = rec.output("reference")
+    crit: dict = {"stability": design.stability.to_dict(),
+                  "diverged_at_s": rec.diverged_at_s,
+                  "saturated_samples": rec.saturated_samples}
+    if rec.diverged_at_s is None:
+        y = rec.true_motion
+        crit["tracking"] = {"delay_ms": 1e3 * tracking_delay_s(y, r, fs),
+                            "nrms_pct": nrms_pct(y, r), "peak_pct": npeak_pct(y, r)}
+        crit["floors"] = floor_errors(hd, ha, rd, ra, floors)
+        if p.kind == "drift":
+            crit["drift"] = {"nrms_pct": nrms_pct(r, ref_motion),
+                             "peak_pct": npeak_pct(r, ref_motion)}
+    crit["compensation"] = design.phase_error_deg()
+    return HybridResult(design, rec, ref, floors, hd, ha, crit)

@@ -1,0 +1,271 @@
+"""The rehearsal (virtual hybrid test) and the monolithic reference beside it.
+
+The rehearsal runs the loop as the lab will: the integrated controller in discrete time at its
+rate, the command held and delayed (one computation sample, the transfer system's delay, any
+extra delay), the rig's linear part integrated exactly over each interval (the held command
+switching inside it), a nonlinear device integrated on sub-steps along the imposed motion,
+and the measured channels sampled with seeded sensor noise and DAQ quantisation. The
+reference is the whole structure with the same specimen simulated monolithically (what a
+conventional test of the whole building would give), on the same ground motion, linear between
+its samples.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from shakerdesign.core.errors import InputError
+from shakerdesign.hybrid.compensation import foh_matrices
+from shakerdesign.hybrid.controller import IntegratedController
+from shakerdesign.hybrid.specimen import LinearRig
+from shakerdesign.hybrid.stability import delay_matrices
+
+#: a rehearsal whose reference exceeds this many times the monolithic one's peak has diverged
+DIVERGENCE_FACTOR = 1e3
+
+
+@dataclass(frozen=True)
+class Sensors:
+    """Seeded sensor noise (RMS, in each channel's unit: ``noise`` by unit string) and DAQ
+    quantisation (``adc_bits`` over ± ``ranges`` by unit); ``command_limit`` saturates the
+    command (the rig's limit in the command's unit)."""
+
+    noise: dict = field(default_factory=dict)
+    adc_bits: int | None = None
+    ranges: dict = field(default_factory=dict)
+    seed: int = 0
+    command_limit: float | None = None
+
+    def scaled(self, factor: float) -> Sensors:
+        return Sensors({k: v * factor for k, v in self.noise.items()}, self.adc_bits,
+                       dict(self.ranges), self.seed, self.command_limit)
+
+
+@dataclass
+class RehearsalRecord:
+    """Everything the rehearsal recorded at the controller rate (SI, names with units)."""
+
+    fs: float
+    ground: np.ndarray
+    controller_outputs: np.ndarray
+    controller_output_names: tuple[str, ...]
+    measured: np.ndarray
+    measured_names: tuple[str, ...]
+    true_motion: np.ndarray
+    extra: np.ndarray
+    extra_names: tuple[str, ...]
+    diverged_at_s: float | None = None
+    saturated_samples: int = 0
+
+    @property
+    def time(self) -> np.ndarray:
+        return np.arange(self.ground.size) / self.fs
+
+    def output(self, name: str) -> np.ndarray:
+        return self.controller_outputs[self.controller_output_names.index(name)]
+
+
+@dataclass(frozen=True)
+class DeviceCoupling:
+    """A nonlinear device on the rig: its state object, sub-steps per sample, and the rig's
+    rows of the imposed displacement."""
+
+    state: object
+    substeps: int = 4
+
+
+def _quantise(y, sensors: Sensors, units) -> np.ndarray:
+    if sensors.adc_bits is None:
+        return y
+    out = y.copy()
+    for i, u in enumerate(units):
+        r = sensors.ranges.get(u)
+        if r:
+            q = 2.0 * r / 2 ** sensors.adc_bits
+            out[i] = np.clip(np.round(y[i] / q) * q, -r, r)
+    return out
+
+
+def rehearse(ctrl: IntegratedController, rig: LinearRig, ground: np.ndarray, delay_s: float,
+             *, device: DeviceCoupling | None = None, sensors: Sensors = Sensors(),
+             motion_channel: int = -1, divergence_bound: float | None = None
+             ) -> RehearsalRecord:
+    """Run the loop over ``ground`` (m/s², sampled at the controller rate); ``delay_s`` is
+    the total command delay (at least one sample). The run stops as diverged when the
+    reference exceeds ``divergence_bound`` (in its unit), e.g. 10³ times the monolithic
+    reference's peak."""
+    T = ctrl.Ts
+    if delay_s < T * (1 - 1e-9):
+        raise InputError(f"`delay_s` {delay_s:g}: below the one sample of computation "
+                         f"({T:g} s)")
+    Phi, g_old, g_new, d, phi = delay_matrices(rig.A, rig.B, T, delay_s)
+    nr = rig.A.shape[0]
+    N = ground.size
+    n_m = rig.C.shape[0]
+    rng = np.random.default_rng(sensors.seed)
+    sig = np.array([sensors.noise.get(u, 0.0) for u in rig.units])
+    noise = rng.standard_normal((N, n_m)) * sig if np.any(sig > 0) else None
+    # sub-steps for a device: matrices of each piece [j h, (j+1) h) with the switch at φT
+    subs = []
+    if device is not None:
+        ns = device.substeps
+        h = T / ns
+        for j in range(ns):
+            a, b = j * h, (j + 1) * h
+            sw = phi * T
+            old_len = min(max(sw - a, 0.0), h)
+            P_o, g_o = _piece(rig.A, rig.B, old_len)
+            P_n, g_n = _piece(rig.A, rig.B, h - old_len)
+            # first the old command for old_len, then the new one
+            subs.append((P_n @ P_o, P_n @ g_o[:, 0], g_n[:, 0]))
+        mC = rig.motion_C[0]
+        fch = rig.force_channel
+    M_ctrl = np.vstack([np.hstack([ctrl.A, ctrl.B]), np.hstack([ctrl.C, ctrl.D])])
+    nc = ctrl.n_states
+    x = np.zeros(nc)
+    s = np.zeros(nr)
+    buf = [0.0] * (d + 2)  # c_k, c_{k-1}, ..., c_{k-d-1}
+    outs = np.zeros((ctrl.C.shape[0], N))
+    meas = np.zeros((n_m, N))
+    true_motion = np.zeros(N)
+    n_extra = 0 if rig.extra_C is None else rig.extra_C.shape[0]
+    extra = np.zeros((n_extra, N))
+    Cm, Dm = rig.C, rig.D[:, 0]
+    live = d + 1 if phi > 0 else d  # index in buf (before this step's push) of c(t_k+)
+    limit = sensors.command_limit
+    sat = 0
+    diverged = None
+    xw = np.zeros(nc + n_m + 1)
+    for k in range(N):
+        c_live = buf[live - 1] if live >= 1 else buf[0]
+        y = Cm @ s + Dm * c_live
+        if device is not None and fch is not None:
+            y[fch] += device.state.hysteretic_force()
+        true_motion[k] = y[motion_channel]
+        if n_extra:
+            extra[:, k] = rig.extra_C @ s + rig.extra_D[:, 0] * c_live
+        if noise is not None:
+            y = y + noise[k]
+        y = _quantise(y, sensors, rig.units)
+        meas[:, k] = y
+        xw[:nc] = x
+        xw[nc:nc + n_m] = y
+        xw[-1] = ground[k]
+        res = M_ctrl @ xw
+        x = res[:nc]
+        out = res[nc:]
+        outs[:, k] = out
+        c = float(out[0])
+        if limit is not None and abs(c) > limit:
+            c = math.copysign(limit, c)
+            sat += 1
+        buf.insert(0, c)
+        buf.pop()
+        c_new, c_old = buf[d], buf[d + 1]
+        if device is None:
+            s = Phi @ s + g_old[:, 0] * c_old + g_new[:, 0] * c_new
+        else:
+            x0 = float(mC @ s)
+            for P, go, gn in subs:
+                s = P @ s + go * c_old + gn * c_new
+                x1 = float(mC @ s)
+                device.state.advance(x1 - x0)
+                x0 = x1
+        if divergence_bound is not None and not (abs(out[1]) <= divergence_bound):
+            diverged = k / ctrl.fs
+            for arr in (outs, meas, extra):
+                arr[:, k + 1:] = np.nan
+            true_motion[k + 1:] = np.nan
+            break
+    return RehearsalRecord(ctrl.fs, ground, outs, ctrl.output_names, meas,
+                           tuple(rig.channels), true_motion, extra, rig.extra_names, diverged,
+                           sat)
+
+
+def _piece(A, B, t):
+    from scipy.linalg import expm
+
+    n = A.shape[0]
+    big = np.zeros((n + 1, n + 1))
+    big[:n, :n] = A * t
+    big[:n, n:] = B * t
+    e = expm(big)
+    return e[:n, :n], e[:n, n:]
+
+
+@dataclass
+class ReferenceResponse:
+    """The monolithic simulation: every floor's displacement (relative to the ground, m) and
+    absolute acceleration (m/s²) at the controller rate, and the device force (N)."""
+
+    fs: float
+    floors: tuple[int, ...]
+    displacement: np.ndarray
+    acceleration: np.ndarray
+    device_force: np.ndarray | None = None
+
+
+def monolithic_reference(M, C, K, floors, ground: np.ndarray, fs: float, *,
+                         device=None, device_floor_index: int | None = None,
+                         substeps: int = 8) -> ReferenceResponse:
+    """The whole structure (M, C, K) under ``ground`` (linear between samples), with a
+    device between ``device_floor_index`` and the floor below (or the ground): its linear
+    terms c ẋ + k x are part of the structure, its hysteretic force α z + f0 is advanced on
+    ``substeps`` per sample."""
+    n = M.shape[0]
+    H = np.zeros(n)
+    Ceff, Keff = C.copy(), K.copy()
+    nonlin = None
+    if device is not None:
+        H[device_floor_index] = 1.0
+        if device_floor_index > 0:
+            H[device_floor_index - 1] = -1.0
+        k, c = device.linear_kc
+        Keff = Keff + k * np.outer(H, H)
+        Ceff = Ceff + c * np.outer(H, H)
+        nonlin = device.nonlinear() if hasattr(device, "nonlinear") else None
+    Minv = np.linalg.inv(M)
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ Keff, -Minv @ Ceff]])
+    B = np.zeros((2 * n, 2))
+    B[n:, 0] = -Minv @ H
+    B[n:, 1] = -1.0
+    ns = substeps if nonlin is not None else 1
+    h = 1.0 / (fs * ns)
+    Phi, G0, G1 = foh_matrices(A, B, h)
+    N = ground.size
+    disp = np.zeros((n, N))
+    acc = np.zeros((n, N))
+    force = np.zeros(N) if device is not None else None
+    xs = np.zeros(2 * n)
+    Ca = np.hstack([-Minv @ Keff, -Minv @ Ceff])
+    da = -Minv @ H
+    hh = H
+    for kk in range(N):
+        fh = nonlin.hysteretic_force() if nonlin is not None else 0.0
+        disp[:, kk] = xs[:n]
+        acc[:, kk] = Ca @ xs + da * fh
+        if force is not None:
+            k, c = device.linear_kc
+            force[kk] = k * (hh @ xs[:n]) + c * (hh @ xs[n:]) + fh
+        if kk == N - 1:
+            break
+        g0, g1 = ground[kk], ground[kk + 1]
+        for j in range(ns):
+            ga = g0 + (g1 - g0) * j / ns
+            gb = g0 + (g1 - g0) * (j + 1) / ns
+            fh = nonlin.hysteretic_force() if nonlin is not None else 0.0
+            x_before = hh @ xs[:n]
+            xs = Phi @ xs + G0 @ np.array([fh, ga]) + G1 @ np.array([fh, gb])
+            if nonlin is not None:
+                nonlin.advance(hh @ xs[:n] - x_before)
+    return ReferenceResponse(fs, tuple(floors), disp, acc, force)
+
+
+def resample_ground(accel: np.ndarray, fs_record: float, fs: float) -> np.ndarray:
+    """The ground motion linear between its samples, sampled at the controller rate."""
+    t_rec = np.arange(accel.size) / fs_record
+    n = int(math.floor(t_rec[-1] * fs + 1e-9)) + 1
+    return np.interp(np.arange(n) / fs, t_rec, accel)

@@ -1,0 +1,261 @@
+"""The experimental part of a hybrid test and the rig it stands in.
+
+A specimen and the transfer system that moves it form the *rig*: a continuous linear part
+(:class:`LinearRig`: the transfer system's state, the linear specimen's state) and, for a
+nonlinear device, the device model beside it. The controller sees the rig's measured channels
+at each sample: the experimental floors' absolute accelerations and the table's (Eq. 2.10), or
+a load cell's force and the actuator's displacement (ch. 4).
+
+* :class:`TableSpecimen`: the experimental floors M_E, C_E, K_E on the table, in coordinates
+  q relative to the table: M_E q̈ + C_E q̇ + K_E q = −M_E 1 ÿ_table (Eq. 2.3 with Eq. 2.7).
+* :class:`BoucWen`: the simple Bouc–Wen model of an MR damper, f = α z + c ẋ + k x + f0 with
+  ż = −γ |ẋ| z |z|^(n−1) − β ẋ |z|^n + A ẋ (Eqs. 4.10–4.11; Eq. 4.13's parameters at 0 A in
+  :data:`EQ_4_13`).
+* :class:`LinearDevice`: a spring and dashpot, f = c ẋ + k x.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from shakerdesign.core.errors import InputError
+
+#: Eq. 4.13: the simple Bouc–Wen model of the thesis's MR damper at 0 A (N, m, s)
+EQ_4_13 = {"alpha_N_m": 13288.130, "c_Ns_m": 81418.582, "k_N_m": 16647.456, "f0_N": 6.10,
+           "n": 3.0581, "gamma_1_mn": 471409.377, "beta_1_mn": 335518.804, "A": 497.295}
+
+
+@dataclass(frozen=True)
+class LinearRig:
+    """ẋ = A x + B c; measured y = C x + D c (``channels``, ``units``); ``motion`` rows give
+    the actuator's displacement and velocity (``motion_C`` x + ``motion_D`` c) where a
+    nonlinear device rides on it; ``force_channel`` is where that device's force goes."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    channels: tuple[str, ...]
+    units: tuple[str, ...]
+    motion_C: np.ndarray | None = None
+    motion_D: np.ndarray | None = None
+    force_channel: int | None = None
+    # rows of extra outputs recorded in the rehearsal (the experimental floors' motion)
+    extra_C: np.ndarray | None = None
+    extra_D: np.ndarray | None = None
+    extra_names: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class TableSpecimen:
+    """The experimental floors on the table (§2.1): M_E, C_E, K_E and their floor labels."""
+
+    M_E: np.ndarray
+    C_E: np.ndarray
+    K_E: np.ndarray
+    floors: tuple[int, ...]
+    force_from: str = "accelerations"
+
+    def rig(self, transfer) -> LinearRig:
+        """The table (``transfer``: command -> table acceleration) with the floors on it.
+
+        Measured: the floors' absolute accelerations and the table's (``"accelerations"``),
+        or the load cell's base shear −Σ m_E ÿ_E and the table's (``"load_cell"``).
+        """
+        At, Bt, Ct, Dt = transfer.A, transfer.B, transfer.C, transfer.D
+        nt, nl = At.shape[0], self.M_E.shape[0]
+        Minv = np.linalg.inv(self.M_E)
+        one = np.ones(nl)
+        A = np.zeros((nt + 2 * nl, nt + 2 * nl))
+        B = np.zeros((nt + 2 * nl, 1))
+        A[:nt, :nt] = At
+        B[:nt, 0] = Bt[:, 0]
+        A[nt:nt + nl, nt + nl:] = np.eye(nl)
+        A[nt + nl:, nt:nt + nl] = -Minv @ self.K_E
+        A[nt + nl:, nt + nl:] = -Minv @ self.C_E
+        A[nt + nl:, :nt] = -np.outer(one, Ct[0])
+        B[nt + nl:, 0] = -one * Dt[0, 0]
+        # absolute accelerations q̈ + ÿ_table = −M_E⁻¹ (K_E q + C_E q̇): no table term
+        acc = np.zeros((nl, nt + 2 * nl))
+        acc[:, nt:nt + nl] = -Minv @ self.K_E
+        acc[:, nt + nl:] = -Minv @ self.C_E
+        table = np.zeros((1, nt + 2 * nl))
+        table[0, :nt] = Ct[0]
+        if self.force_from == "accelerations":
+            Cm = np.vstack([acc, table])
+            names = tuple(f"acceleration:{f}" for f in self.floors) + ("table acceleration",)
+            units = ("m/s^2",) * (nl + 1)
+        else:
+            shear = -np.diag(self.M_E) @ acc
+            Cm = np.vstack([shear[None, :], table])
+            names, units = ("load cell force", "table acceleration"), ("N", "m/s^2")
+        Dm = np.zeros((Cm.shape[0], 1))
+        Dm[-1, 0] = Dt[0, 0]
+        extra = np.zeros((2 * nl, nt + 2 * nl))
+        extra[:nl, nt:nt + nl] = np.eye(nl)
+        extra[nl:] = acc
+        return LinearRig(A, B, Cm, Dm, names, units, extra_C=extra,
+                         extra_D=np.zeros((2 * nl, 1)),
+                         extra_names=tuple(f"relative displacement:{f}" for f in self.floors)
+                         + tuple(f"acceleration:{f}" for f in self.floors))
+
+    def force_weights(self, inertia_compensation: bool) -> np.ndarray:
+        """Row that turns the measured channels into the interface force (Eq. 2.10);
+        with inertia compensation the table's own Σ m_E ÿ_table is added back."""
+        m = np.diag(self.M_E)
+        if self.force_from == "accelerations":
+            w = np.concatenate([-m, [0.0]])
+        else:
+            w = np.array([1.0, 0.0])
+        if inertia_compensation:
+            w[-1] = float(np.sum(m))
+        return w
+
+
+def _motion_rig(transfer, n_device_states: int):
+    """A displacement actuator (strictly proper: it cannot jump) and its motion rows."""
+    At, Bt, Ct, Dt = transfer.A, transfer.B, transfer.C, transfer.D
+    if abs(Dt[0, 0]) > 0:
+        raise InputError("`transfer`: a displacement actuator's transfer function must be "
+                         "strictly proper (its displacement cannot jump with the command)")
+    nt = At.shape[0]
+    n = nt + n_device_states
+    motion_C = np.zeros((2, n))
+    motion_C[0, :nt] = Ct[0]
+    motion_C[1, :nt] = Ct[0] @ At
+    motion_D = np.array([[0.0], [float(Ct[0] @ Bt[:, 0])]])
+    return At, Bt, nt, n, motion_C, motion_D
+
+
+@dataclass(frozen=True)
+class LinearDevice:
+    """f = c ẋ + k x between two floors (N, m, s)."""
+
+    k_N_m: float = 0.0
+    c_Ns_m: float = 0.0
+
+    @property
+    def linear_kc(self) -> tuple[float, float]:
+        return self.k_N_m, self.c_Ns_m
+
+    def rig(self, transfer, *, linearised: bool = False) -> LinearRig:
+        At, Bt, nt, n, mC, mD = _motion_rig(transfer, 0)
+        force = self.k_N_m * mC[0] + self.c_Ns_m * mC[1]
+        Cm = np.vstack([force, mC[0]])
+        Dm = np.vstack([self.c_Ns_m * mD[1], [0.0]])
+        return LinearRig(At.copy(), Bt.copy(), Cm, Dm, ("load cell force", "actuator "
+                         "displacement"), ("N", "m"), mC, mD, None)
+
+    def nonlinear(self):
+        return None
+
+
+@dataclass(frozen=True)
+class BoucWen:
+    """The simple Bouc–Wen damper of Eqs. 4.10–4.11 (N, m, s; γ, β in m⁻ⁿ).
+
+    Examples
+    --------
+    >>> bw = BoucWen.eq_4_13()
+    >>> round(bw.z_max, 4)  # the hysteretic variable's bound (A / (β + γ))^(1/n)
+    0.0885
+    """
+
+    alpha_N_m: float
+    c_Ns_m: float
+    k_N_m: float
+    f0_N: float
+    n: float
+    gamma_1_mn: float
+    beta_1_mn: float
+    A: float
+
+    def __post_init__(self):
+        for key, value in self.__dict__.items():
+            if not math.isfinite(value):
+                raise InputError(f"[hybrid.device].{key} = {value}: expected a finite number")
+        if not (self.n >= 1 and self.A > 0 and self.beta_1_mn + self.gamma_1_mn > 0):
+            raise InputError("[hybrid.device]: expected n >= 1, A > 0 and beta + gamma > 0")
+
+    @classmethod
+    def eq_4_13(cls) -> BoucWen:
+        """The parameters the thesis identified at 0 A (Eq. 4.13)."""
+        return cls(**EQ_4_13)
+
+    @property
+    def z_max(self) -> float:
+        return (self.A / (self.beta_1_mn + self.gamma_1_mn)) ** (1.0 / self.n)
+
+    @property
+    def linear_kc(self) -> tuple[float, float]:
+        return self.k_N_m, self.c_Ns_m
+
+    def rig(self, transfer, *, linearised: bool = False) -> LinearRig:
+        """The actuator with the damper's linear terms c ẋ + k x (+ α z pre-yield, ż = A ẋ,
+        when ``linearised``: the loop's small-amplitude model)."""
+        extra = 1 if linearised else 0
+        At, Bt, nt, n, mC, mD = _motion_rig(transfer, extra)
+        A = np.zeros((n, n))
+        A[:nt, :nt] = At
+        B = np.zeros((n, 1))
+        B[:nt] = Bt
+        force = self.k_N_m * mC[0] + self.c_Ns_m * mC[1]
+        if linearised:
+            A[nt] = self.A * mC[1]
+            B[nt, 0] = self.A * mD[1, 0]
+            force = force.copy()
+            force[nt] = self.alpha_N_m
+        Cm = np.vstack([force, mC[0]])
+        Dm = np.vstack([self.c_Ns_m * mD[1], [0.0]])
+        return LinearRig(A, B, Cm, Dm, ("load cell force", "actuator displacement"),
+                         ("N", "m"), mC, mD, None if linearised else 0)
+
+    def nonlinear(self) -> BoucWenState:
+        return BoucWenState(self)
+
+
+@dataclass
+class BoucWenState:
+    """The hysteretic variable z and its integration along the imposed displacement.
+
+    Eq. 4.11 is rate-independent: dz/dx = A − β |z|ⁿ − γ sgn(ẋ) z |z|^(n−1), integrated in x
+    by the trapezoidal rule (A-stable: the pre-yield slope n (β + γ) |z|^(n−1) is stiff) with
+    two Newton corrections. :meth:`hysteretic_force` is the part α z + f0 that the linear rig
+    does not carry.
+    """
+
+    model: BoucWen
+    z: float = 0.0
+    _p: tuple = field(default=(), repr=False)
+
+    def __post_init__(self):
+        m = self.model
+        self._p = (m.A, m.beta_1_mn, m.gamma_1_mn, m.n, m.alpha_N_m, m.f0_N)
+
+    def reset(self) -> None:
+        self.z = 0.0
+
+    def hysteretic_force(self) -> float:
+        return self._p[4] * self.z + self._p[5]
+
+    def advance(self, dx: float) -> None:
+        """z after the displacement increment ``dx`` (m)."""
+        if dx == 0.0:
+            return
+        A, beta, gamma, n, *_ = self._p
+        s = 1.0 if dx > 0 else -1.0
+        z0 = self.z
+        a0 = abs(z0)
+        g0 = A - beta * a0 ** n - gamma * s * z0 * a0 ** (n - 1.0)
+        z = z0 + dx * g0
+        h = 0.5 * dx
+        for _ in range(2):
+            a = abs(z)
+            an1 = a ** (n - 1.0)
+            g = A - beta * a * an1 - gamma * s * z * an1
+            dg = -n * an1 * (beta * (1.0 if z >= 0 else -1.0) + gamma * s)
+            z -= (z - z0 - h * (g0 + g)) / (1.0 - h * dg)
+        self.z = z

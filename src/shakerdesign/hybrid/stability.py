@@ -1,0 +1,186 @@
+"""Stability of the hybrid loop before the lab: the linearised loop at the controller rate.
+
+The loop is the integrated controller (discrete), the rig (transfer system and specimen,
+continuous, the device linearised) and the delay between them: one sample of computation,
+the transfer system's own delay and any extra delay. A delay τ = (d + φ) T is discretised
+exactly (the held command switches φT into each interval), so the closed loop is one matrix
+whose eigenvalues are the loop's poles at the controller rate. From it:
+
+* the closed-loop poles (z, and as s = fs ln z: frequency and damping ratio);
+* the **delay margin**: the smallest extra delay at which the spectral radius reaches 1;
+* the **gain margin**: the factor on the command at which it does.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.linalg import expm
+
+from shakerdesign.hybrid.controller import IntegratedController
+from shakerdesign.hybrid.specimen import LinearRig
+
+#: largest extra delay searched for the delay margin, in controller samples
+MAX_DELAY_SAMPLES = 200
+MAX_GAIN = 100.0
+
+
+def delay_matrices(A: np.ndarray, B: np.ndarray, T: float, delay_s: float):
+    """(Φ, Γ_old, Γ_new, d, φ) of x_{k+1} = Φ x_k + Γ_old c_{k−d−1} + Γ_new c_{k−d} for a
+    command held over each interval and delayed by ``delay_s`` = (d + φ) T."""
+    n = A.shape[0]
+    q = delay_s / T
+    d = int(math.floor(q + 1e-12))
+    phi_frac = max(q - d, 0.0)
+    if phi_frac < 1e-12:
+        phi_frac = 0.0
+
+    def integral(t):
+        big = np.zeros((n + 1, n + 1))
+        big[:n, :n] = A * t
+        big[:n, n:] = B * t
+        e = expm(big)
+        return e[:n, :n], e[:n, n:]
+
+    Phi, _ = integral(T)
+    e_rest, g_new = integral((1.0 - phi_frac) * T)
+    _, g_first = integral(phi_frac * T)
+    g_old = e_rest @ g_first
+    return Phi, g_old, g_new, d, phi_frac
+
+
+def closed_loop_matrix(ctrl: IntegratedController, rig: LinearRig, delay_s: float,
+                       gain: float = 1.0) -> np.ndarray:
+    """The closed loop's state matrix on [controller, rig, past commands] (ground input 0).
+
+    ``delay_s`` is the total delay from the controller's sample to the held command reaching
+    the transfer system (at least one sample, the computation).
+    """
+    T = ctrl.Ts
+    Phi, g_old, g_new, d, phi = delay_matrices(rig.A, rig.B, T, delay_s)
+    nc, nr = ctrl.n_states, rig.A.shape[0]
+    nb = d + 1  # c_{k-1} ... c_{k-d-1}
+    n = nc + nr + nb
+    n_m = rig.C.shape[0]
+    # measured y_k = Cm s_k + Dm c(t_k+): c_{k-d-1} while φ > 0, else c_{k-d}
+    live = d if phi > 0 else d - 1
+    Y = np.zeros((n_m, n))
+    Y[:, nc:nc + nr] = rig.C
+    Y[:, nc + nr + live] += rig.D[:, 0]
+    W = np.zeros((n_m + 1, n))  # controller inputs; the ground input is 0
+    W[:n_m] = Y
+    cmd = np.zeros(n)
+    cmd[:nc] = ctrl.C[0]
+    cmd += ctrl.D[0] @ W
+    cmd *= gain
+    Acl = np.zeros((n, n))
+    Acl[:nc, :nc] = ctrl.A
+    Acl[:nc] += ctrl.B @ W
+    Acl[nc:nc + nr, nc:nc + nr] = Phi
+    Acl[nc:nc + nr, nc + nr + d] += g_old[:, 0]
+    if d >= 1:
+        Acl[nc:nc + nr, nc + nr + d - 1] += g_new[:, 0]
+    else:  # the command computed now reaches the rig in this interval (no computation delay)
+        Acl[nc:nc + nr] += np.outer(g_new[:, 0], cmd)
+    Acl[nc + nr] = cmd
+    for i in range(1, nb):
+        Acl[nc + nr + i, nc + nr + i - 1] = 1.0
+    return Acl
+
+
+def spectral_radius(ctrl, rig, delay_s: float, gain: float = 1.0) -> float:
+    return float(np.max(np.abs(np.linalg.eigvals(closed_loop_matrix(ctrl, rig, delay_s,
+                                                                      gain)))))
+
+
+def _first_crossing(fun, lo: float, hi: float, steps: int, geometric: bool, tol: float):
+    """Smallest x in (lo, hi] with fun(x) >= 1 (scan then bisection), or None."""
+    grid = (np.geomspace(max(lo, 1e-12), hi, steps) if geometric
+            else np.linspace(lo, hi, steps))
+    prev = lo
+    for x in grid:
+        if fun(x) >= 1.0:
+            a, b = prev, x
+            while b - a > tol * max(1.0, abs(b)):
+                m = 0.5 * (a + b)
+                if fun(m) >= 1.0:
+                    b = m
+                else:
+                    a = m
+            return 0.5 * (a + b)
+        prev = x
+    return None
+
+
+@dataclass(frozen=True)
+class StabilityReport:
+    """The linearised loop's verdict and numbers (delays in s, frequencies in Hz)."""
+
+    stable: bool
+    spectral_radius: float
+    fs: float
+    delay_s: float
+    delay_margin_s: float | None
+    gain_margin: float | None
+    dominant_pole_hz: float
+    dominant_damping: float
+    stable_gain_below: float | None = None
+    poles_z: np.ndarray = field(default_factory=lambda: np.zeros(0, complex), repr=False)
+
+    @property
+    def gain_margin_db(self) -> float | None:
+        return None if self.gain_margin is None else 20 * math.log10(self.gain_margin)
+
+    def to_dict(self) -> dict:
+        return {"stable": self.stable, "spectral_radius": self.spectral_radius,
+                "fs_hz": self.fs, "loop_delay_s": self.delay_s,
+                "delay_margin_s": self.delay_margin_s,
+                "delay_margin_ms": None if self.delay_margin_s is None
+                else 1e3 * self.delay_margin_s,
+                "gain_margin": self.gain_margin, "gain_margin_db": self.gain_margin_db,
+                "dominant_pole_hz": self.dominant_pole_hz,
+                "dominant_damping_ratio": self.dominant_damping,
+                "stable_gain_below": self.stable_gain_below}
+
+    def describe(self) -> str:
+        if self.stable:
+            dm = ("> searched" if self.delay_margin_s is None
+                  else f"{1e3 * self.delay_margin_s:.3g} ms")
+            gm = ("> searched" if self.gain_margin is None
+                  else f"{self.gain_margin:.3g} ({self.gain_margin_db:.1f} dB)")
+            return (f"stable: spectral radius {self.spectral_radius:.6f}, delay margin {dm}, "
+                    f"gain margin {gm}")
+        g = ("" if self.stable_gain_below is None else
+             f"; stable only with the loop gain below {self.stable_gain_below:.3g}")
+        return (f"unstable: spectral radius {self.spectral_radius:.4f} at {self.fs:g} Hz, "
+                f"growing pole at {self.dominant_pole_hz:.3g} Hz (damping ratio "
+                f"{self.dominant_damping:.3g}){g}")
+
+
+def analyse_loop(ctrl: IntegratedController, rig: LinearRig, delay_s: float) -> StabilityReport:
+    """Poles, delay margin and gain margin of the linearised loop (see the module doc)."""
+    T = ctrl.Ts
+    Acl = closed_loop_matrix(ctrl, rig, delay_s)
+    z = np.linalg.eigvals(Acl)
+    rho = float(np.max(np.abs(z)))
+    zi = z[np.argmax(np.abs(z))]
+    s = np.log(zi) / T if abs(zi) > 0 else complex(-math.inf, 0)
+    f_dom = abs(s.imag) / (2 * math.pi)
+    zeta = -s.real / abs(s) if abs(s) > 0 else 1.0
+    stable = rho < 1.0
+    dm = gm = below = None
+    if stable:
+        dm = _first_crossing(lambda x: spectral_radius(ctrl, rig, delay_s + x), 0.0,
+                             MAX_DELAY_SAMPLES * T, 400, False, 1e-4)
+        gm = _first_crossing(lambda g: spectral_radius(ctrl, rig, delay_s, g), 1.0,
+                             MAX_GAIN, 200, True, 1e-4)
+    else:
+        # the largest gain below 1 that is stable, scanning down
+        for g in np.geomspace(1.0, 1e-3, 120)[1:]:
+            if spectral_radius(ctrl, rig, delay_s, g) < 1.0:
+                below = float(g)
+                break
+    return StabilityReport(stable, rho, ctrl.fs, delay_s, dm, gm, float(f_dom), float(zeta),
+                           below, z)
