@@ -70,3 +70,28 @@ def floor_errors(hybrid_disp, hybrid_acc, ref_disp, ref_acc, floors) -> list[dic
                      "acceleration_nrms_pct": nrms_pct(hybrid_acc[i], ref_acc[i]),
                      "acceleration_peak_pct": npeak_pct(hybrid_acc[i], ref_acc[i])})
     return rows
+
+
+def growth_rate_per_s(x: np.ndarray, fs: float, start: int, window_s: float = 1.0) -> float:
+    """The exponential growth rate (1/s) of ``x`` after sample ``start``: the slope of
+    log RMS over consecutive windows, fitted over the later half (negative: decaying).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.arange(0, 60, 0.01)
+    >>> round(growth_rate_per_s(np.exp(0.05 * t) * np.sin(9 * t), 100.0, 0), 3)
+    0.05
+    """
+    w = max(int(round(window_s * fs)), 2)
+    tail = x[start:]
+    nwin = tail.size // w
+    if nwin < 4:
+        return float("nan")
+    rms = np.sqrt(np.mean(tail[: nwin * w].reshape(nwin, w) ** 2, axis=1))
+    t = (np.arange(nwin) + 0.5) * window_s
+    half = nwin // 2
+    keep = rms[half:] > 0
+    if keep.sum() < 2:
+        return float("nan")
+    return float(np.polyfit(t[half:][keep], np.log(rms[half:][keep]), 1)[0])

@@ -21,7 +21,13 @@ from shakerdesign.hybrid.compensation import (
     itrf_compensator,
 )
 from shakerdesign.hybrid.controller import IntegratedController, build_controller
-from shakerdesign.hybrid.criteria import floor_errors, npeak_pct, nrms_pct, tracking_delay_s
+from shakerdesign.hybrid.criteria import (
+    floor_errors,
+    growth_rate_per_s,
+    npeak_pct,
+    nrms_pct,
+    tracking_delay_s,
+)
 from shakerdesign.hybrid.rehearsal import (
     DIVERGENCE_FACTOR,
     DeviceCoupling,
@@ -45,7 +51,8 @@ class HybridOptions:
     ``fs`` controller rate (Hz); ``controller`` ``"itrf"`` or ``"feedforward"``; ``itrf`` a
     preset name (``"eq-2.35"``, ``"eq-4.8"``) or None to fit 1/G of order ``itrf_order``
     over ``band_hz``; ``extra_delay_s`` a delay beyond the computation sample and the
-    transfer system's own; ``substeps`` per sample for a nonlinear device.
+    transfer system's own; ``substeps`` per sample for a nonlinear device (None: sub-steps
+    of at most 1 ms).
     """
 
     fs: float
@@ -54,7 +61,7 @@ class HybridOptions:
     itrf_order: tuple[int, int] = (2, 2)
     band_hz: tuple[float, float] = (0.1, 10.0)
     extra_delay_s: float = 0.0
-    substeps: int = 4
+    substeps: int | None = None
 
     def __post_init__(self):
         if not (math.isfinite(self.fs) and self.fs > 0):
@@ -64,6 +71,8 @@ class HybridOptions:
         lo, hi = self.band_hz
         if not 0 <= lo < hi:
             raise InputError(f"`band_hz` {list(self.band_hz)}: expected 0 <= lo < hi")
+        if self.substeps is None:
+            object.__setattr__(self, "substeps", max(1, math.ceil(1000.0 / self.fs - 1e-9)))
         if self.fs < 2 * hi:
             raise InputError(f"`fs_hz` {self.fs:g}: below twice the band's upper edge "
                              f"{hi:g} Hz; the controller cannot represent the band")
@@ -216,9 +225,14 @@ def _hybrid_floors(design: HybridDesign, rec: RehearsalRecord):
 
 
 def rehearse_design(design: HybridDesign, ground, fs_record: float | None = None, *,
-                    sensors: Sensors = Sensors()) -> HybridResult:
+                    sensors: Sensors = Sensors(), tail_s: float = 0.0) -> HybridResult:
     """The rehearsal and the monolithic reference on ``ground`` (a GroundMotion, or m/s²
-    samples at ``fs_record``), and the criteria."""
+    samples at ``fs_record``) followed by ``tail_s`` of rest, and the criteria.
+
+    The rehearsal's own verdict on stability: diverged (the reference beyond 10³ times the
+    monolithic peak), or the growth rate of the reference over the tail (the later half
+    of it: positive is growing, an unstable loop too slow to diverge within the record).
+    """
     if hasattr(ground, "accel"):
         accel, fs_record = np.asarray(ground.accel, float), float(ground.fs)
     else:
@@ -227,6 +241,9 @@ def rehearse_design(design: HybridDesign, ground, fs_record: float | None = None
             raise InputError("`fs_record`: give the ground motion's sample rate")
     fs = design.options.fs
     g = resample_ground(accel, fs_record, fs)
+    n_record = g.size
+    if tail_s > 0:
+        g = np.concatenate([g, np.zeros(int(round(tail_s * fs)))])
     p = design.partition
     device = None
     if p.kind == "drift":
@@ -238,7 +255,7 @@ def rehearse_design(design: HybridDesign, ground, fs_record: float | None = None
     if p.kind == "drift":
         ref = monolithic_reference(m.M, m.C, m.K, m.dofs, g, fs, device=design.specimen,
                                    device_floor_index=j,
-                                   substeps=max(design.options.substeps, 8))
+                                   substeps=max(design.options.substeps, 2))
         ref_motion = ref.displacement[j] - (ref.displacement[j - 1] if j > 0 else 0.0)
     else:
         ref = monolithic_reference(m.M, m.C, m.K, m.dofs, g, fs)
@@ -251,8 +268,15 @@ def rehearse_design(design: HybridDesign, ground, fs_record: float | None = None
     idx = [m.index(f) for f in floors]
     rd, ra = ref.displacement[idx], ref.acceleration[idx]
     r = rec.output("reference")
+    growth = (growth_rate_per_s(r, fs, n_record) if tail_s > 0 and rec.diverged_at_s is None
+              else None)
+    verdict = ("diverged" if rec.diverged_at_s is not None else
+               "growing" if growth is not None and growth > 0 else
+               "decaying" if growth is not None else "bounded over the record")
     crit: dict = {"stability": design.stability.to_dict(),
-                  "diverged_at_s": rec.diverged_at_s,
+                  "rehearsal": {"verdict": verdict, "diverged_at_s": rec.diverged_at_s,
+                                "tail_s": tail_s, "tail_growth_rate_1_s": growth,
+                                "predicted_growth_rate_1_s": design.stability.growth_rate},
                   "saturated_samples": rec.saturated_samples}
     if rec.diverged_at_s is None:
         y = rec.true_motion

@@ -108,6 +108,9 @@ def rehearse(ctrl: IntegratedController, rig: LinearRig, ground: np.ndarray, del
     rng = np.random.default_rng(sensors.seed)
     sig = np.array([sensors.noise.get(u, 0.0) for u in rig.units])
     noise = rng.standard_normal((N, n_m)) * sig if np.any(sig > 0) else None
+    if sensors.adc_bits is None and sensors.command_limit is None:
+        return _rehearse_linear(ctrl, rig, ground, delay_s, device, noise, motion_channel,
+                                divergence_bound)
     # sub-steps for a device: matrices of each piece [j h, (j+1) h) with the switch at φT
     subs = []
     if device is not None:
@@ -125,64 +128,142 @@ def rehearse(ctrl: IntegratedController, rig: LinearRig, ground: np.ndarray, del
         fch = rig.force_channel
     M_ctrl = np.vstack([np.hstack([ctrl.A, ctrl.B]), np.hstack([ctrl.C, ctrl.D])])
     nc = ctrl.n_states
-    x = np.zeros(nc)
-    s = np.zeros(nr)
+    n_out = ctrl.C.shape[0]
+    # one vector [controller state, measured, ground] for one product a sample
+    v = np.zeros(nc + n_m + 1)
+    sv = np.zeros(nr + 2)  # [rig state, c_old, c_new]
+    M_rig = np.hstack([Phi, g_old, g_new])
     buf = [0.0] * (d + 2)  # c_k, c_{k-1}, ..., c_{k-d-1}
-    outs = np.zeros((ctrl.C.shape[0], N))
-    meas = np.zeros((n_m, N))
-    true_motion = np.zeros(N)
+    outs = np.full((N, n_out), np.nan)
+    meas = np.full((N, n_m), np.nan)
+    true_motion = np.full(N, np.nan)
     n_extra = 0 if rig.extra_C is None else rig.extra_C.shape[0]
-    extra = np.zeros((n_extra, N))
+    extra = np.full((N, n_extra), np.nan)
     Cm, Dm = rig.C, rig.D[:, 0]
-    live = d + 1 if phi > 0 else d  # index in buf (before this step's push) of c(t_k+)
+    has_D = bool(np.any(Dm != 0))
+    live = d if phi > 0 else d - 1  # index in buf (before this step's push) of c(t_k+)
     limit = sensors.command_limit
+    quantise = sensors.adc_bits is not None
     sat = 0
     diverged = None
-    xw = np.zeros(nc + n_m + 1)
+    bound = math.inf if divergence_bound is None else divergence_bound
+    state = device.state if device is not None else None
+    s = sv[:nr]
     for k in range(N):
-        c_live = buf[live - 1] if live >= 1 else buf[0]
-        y = Cm @ s + Dm * c_live
-        if device is not None and fch is not None:
-            y[fch] += device.state.hysteretic_force()
+        y = Cm @ s
+        if has_D:
+            y += Dm * buf[live]
+        if state is not None and fch is not None:
+            y[fch] += state.hysteretic_force()
         true_motion[k] = y[motion_channel]
         if n_extra:
-            extra[:, k] = rig.extra_C @ s + rig.extra_D[:, 0] * c_live
+            extra[k] = rig.extra_C @ s
         if noise is not None:
-            y = y + noise[k]
-        y = _quantise(y, sensors, rig.units)
-        meas[:, k] = y
-        xw[:nc] = x
-        xw[nc:nc + n_m] = y
-        xw[-1] = ground[k]
-        res = M_ctrl @ xw
-        x = res[:nc]
-        out = res[nc:]
-        outs[:, k] = out
-        c = float(out[0])
+            y += noise[k]
+        if quantise:
+            y = _quantise(y, sensors, rig.units)
+        meas[k] = y
+        v[nc:nc + n_m] = y
+        v[-1] = ground[k]
+        res = M_ctrl @ v
+        v[:nc] = res[:nc]
+        outs[k] = res[nc:]
+        c = float(res[nc])
+        r_now = res[nc + 1]
         if limit is not None and abs(c) > limit:
             c = math.copysign(limit, c)
             sat += 1
         buf.insert(0, c)
         buf.pop()
-        c_new, c_old = buf[d], buf[d + 1]
         if device is None:
-            s = Phi @ s + g_old[:, 0] * c_old + g_new[:, 0] * c_new
+            sv[nr] = buf[d + 1]
+            sv[nr + 1] = buf[d]
+            sv[:nr] = M_rig @ sv
         else:
+            c_new, c_old = buf[d], buf[d + 1]
             x0 = float(mC @ s)
             for P, go, gn in subs:
-                s = P @ s + go * c_old + gn * c_new
+                sv[:nr] = P @ s + go * c_old + gn * c_new
                 x1 = float(mC @ s)
-                device.state.advance(x1 - x0)
+                state.advance(x1 - x0)
                 x0 = x1
-        if divergence_bound is not None and not (abs(out[1]) <= divergence_bound):
+        if not abs(r_now) <= bound or not math.isfinite(c):
             diverged = k / ctrl.fs
-            for arr in (outs, meas, extra):
-                arr[:, k + 1:] = np.nan
-            true_motion[k + 1:] = np.nan
             break
-    return RehearsalRecord(ctrl.fs, ground, outs, ctrl.output_names, meas,
-                           tuple(rig.channels), true_motion, extra, rig.extra_names, diverged,
-                           sat)
+    return RehearsalRecord(ctrl.fs, ground, outs.T, ctrl.output_names, meas.T,
+                           tuple(rig.channels), true_motion, extra.T, rig.extra_names,
+                           diverged, sat)
+
+
+def _rehearse_linear(ctrl, rig, ground, delay_s, device, noise, motion_channel,
+                     divergence_bound) -> RehearsalRecord:
+    """The rehearsal as one closed-loop system (no quantisation, no saturation): one product
+    a sample, the device's hysteretic force entering as an additive term on its channel."""
+    from shakerdesign.hybrid.stability import loop_system
+
+    ns = device.substeps if device is not None else 0
+    sysl = loop_system(ctrl, rig, delay_s, substeps=ns)
+    N = ground.size
+    n_m = rig.C.shape[0]
+    nZ = sysl.A.shape[0]
+    e = np.zeros((N, 1 + n_m))
+    e[:, 0] = ground
+    if noise is not None:
+        e[:, 1:] = noise
+    F = e @ sysl.B.T
+    A = sysl.A
+    Zs = np.full((N, nZ), np.nan)
+    Z = np.zeros(nZ)
+    diverged = None
+    bound = math.inf if divergence_bound is None else divergence_bound
+    ref_row = sysl.C[1]
+    if device is not None:
+        state = device.state
+        fch = rig.force_channel
+        bf = sysl.B[:, 1 + fch] if fch is not None else None
+        R = sysl.substep_motion
+        mrow = R[-1]
+        fh = np.zeros(N)
+        x0 = 0.0
+        for k in range(N):
+            Zs[k] = Z
+            h = state.hysteretic_force()
+            fh[k] = h
+            Zn = A @ Z + F[k]
+            if bf is not None:
+                Zn += bf * h
+            if ns == 1:
+                x1 = float(mrow @ Z)
+                state.advance(x1 - x0)
+                x0 = x1
+            else:
+                for x1 in R @ Z:
+                    state.advance(x1 - x0)
+                    x0 = x1
+            Z = Zn
+            if k % 256 == 255 and not abs(ref_row @ Z) <= bound:
+                diverged = k / ctrl.fs
+                break
+        if fch is not None:
+            e[:, 1 + fch] += fh
+    else:
+        for k in range(N):
+            Zs[k] = Z
+            Z = A @ Z + F[k]
+            if k % 256 == 255 and not abs(ref_row @ Z) <= bound:
+                diverged = k / ctrl.fs
+                break
+    outs = Zs @ sysl.C.T + e @ sysl.D.T
+    meas_true = Zs @ sysl.Y.T
+    meas = meas_true + e[:, 1:]
+    extra = Zs @ sysl.X.T if sysl.X is not None else np.zeros((N, 0))
+    if diverged is not None:
+        stop = int(round(diverged * ctrl.fs)) + 1
+        for arr in (outs, meas, meas_true, extra):
+            arr[stop:] = np.nan
+    return RehearsalRecord(ctrl.fs, ground, outs.T, ctrl.output_names, meas.T,
+                           tuple(rig.channels), meas_true[:, motion_channel], extra.T,
+                           rig.extra_names, diverged, 0)
 
 
 def _piece(A, B, t):
@@ -242,25 +323,29 @@ def monolithic_reference(M, C, K, floors, ground: np.ndarray, fs: float, *,
     xs = np.zeros(2 * n)
     Ca = np.hstack([-Minv @ Keff, -Minv @ Ceff])
     da = -Minv @ H
-    hh = H
+    gf = G0[:, 0] + G1[:, 0]  # the hysteretic force, held over a sub-step
+    g0c, g1c = G0[:, 1].copy(), G1[:, 1].copy()
+    kc = device.linear_kc if device is not None else (0.0, 0.0)
     for kk in range(N):
         fh = nonlin.hysteretic_force() if nonlin is not None else 0.0
         disp[:, kk] = xs[:n]
         acc[:, kk] = Ca @ xs + da * fh
         if force is not None:
-            k, c = device.linear_kc
-            force[kk] = k * (hh @ xs[:n]) + c * (hh @ xs[n:]) + fh
+            force[kk] = kc[0] * (H @ xs[:n]) + kc[1] * (H @ xs[n:]) + fh
         if kk == N - 1:
             break
         g0, g1 = ground[kk], ground[kk + 1]
+        if nonlin is None:
+            xs = Phi @ xs + g0c * g0 + g1c * g1
+            continue
+        x_before = H @ xs[:n]
         for j in range(ns):
             ga = g0 + (g1 - g0) * j / ns
             gb = g0 + (g1 - g0) * (j + 1) / ns
-            fh = nonlin.hysteretic_force() if nonlin is not None else 0.0
-            x_before = hh @ xs[:n]
-            xs = Phi @ xs + G0 @ np.array([fh, ga]) + G1 @ np.array([fh, gb])
-            if nonlin is not None:
-                nonlin.advance(hh @ xs[:n] - x_before)
+            xs = Phi @ xs + gf * nonlin.hysteretic_force() + g0c * ga + g1c * gb
+            x_after = H @ xs[:n]
+            nonlin.advance(x_after - x_before)
+            x_before = x_after
     return ReferenceResponse(fs, tuple(floors), disp, acc, force)
 
 

@@ -222,8 +222,7 @@ class BoucWenState:
     """The hysteretic variable z and its integration along the imposed displacement.
 
     Eq. 4.11 is rate-independent: dz/dx = A − β |z|ⁿ − γ sgn(ẋ) z |z|^(n−1), integrated in x
-    by the trapezoidal rule (A-stable: the pre-yield slope n (β + γ) |z|^(n−1) is stiff) with
-    two Newton corrections. :meth:`hysteretic_force` is the part α z + f0 that the linear rig
+    by the trapezoidal rule (A-stable: the pre-yield slope n (β + γ) |z|^(n−1) is stiff). :meth:`hysteretic_force` is the part α z + f0 that the linear rig
     does not carry.
     """
 
@@ -242,20 +241,21 @@ class BoucWenState:
         return self._p[4] * self.z + self._p[5]
 
     def advance(self, dx: float) -> None:
-        """z after the displacement increment ``dx`` (m)."""
+        """z after the displacement increment ``dx`` (m): an explicit predictor and one
+        Newton correction of the trapezoidal rule (accurate while |dx| is small against
+        the yield displacement z_max / A)."""
         if dx == 0.0:
             return
-        A, beta, gamma, n, *_ = self._p
+        A, beta, gamma, n, _, _ = self._p
         s = 1.0 if dx > 0 else -1.0
         z0 = self.z
         a0 = abs(z0)
-        g0 = A - beta * a0 ** n - gamma * s * z0 * a0 ** (n - 1.0)
+        p0 = a0 ** (n - 1.0)
+        g0 = A - (beta * a0 + gamma * s * z0) * p0
         z = z0 + dx * g0
         h = 0.5 * dx
-        for _ in range(2):
-            a = abs(z)
-            an1 = a ** (n - 1.0)
-            g = A - beta * a * an1 - gamma * s * z * an1
-            dg = -n * an1 * (beta * (1.0 if z >= 0 else -1.0) + gamma * s)
-            z -= (z - z0 - h * (g0 + g)) / (1.0 - h * dg)
-        self.z = z
+        a = abs(z)
+        p = a ** (n - 1.0)
+        g = A - (beta * a + gamma * s * z) * p
+        dg = -n * p * (beta * (1.0 if z >= 0 else -1.0) + gamma * s)
+        self.z = z - (z - z0 - h * (g0 + g)) / (1.0 - h * dg)

@@ -51,43 +51,95 @@ def delay_matrices(A: np.ndarray, B: np.ndarray, T: float, delay_s: float):
     return Phi, g_old, g_new, d, phi_frac
 
 
-def closed_loop_matrix(ctrl: IntegratedController, rig: LinearRig, delay_s: float,
-                       gain: float = 1.0) -> np.ndarray:
-    """The closed loop's state matrix on [controller, rig, past commands] (ground input 0).
+@dataclass(frozen=True)
+class LoopSystem:
+    """The closed loop as one discrete system on Z = [controller, rig, past commands]:
+    Z_{k+1} = A Z_k + B e_k with e_k = [ground acceleration, additive terms on each measured
+    channel (noise, a device's hysteretic force)]; the controller's outputs are
+    C Z_k + D e_k, the measured channels (without the additive terms) Y Z_k, the rig's
+    extra outputs X Z_k. ``substep_motion`` rows give a device's imposed displacement at the
+    ends of each sub-step of the interval after sample k, from Z_k."""
 
-    ``delay_s`` is the total delay from the controller's sample to the held command reaching
-    the transfer system (at least one sample, the computation).
-    """
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    Y: np.ndarray
+    X: np.ndarray | None
+    substep_motion: np.ndarray | None
+
+
+def loop_system(ctrl: IntegratedController, rig: LinearRig, delay_s: float,
+                gain: float = 1.0, substeps: int = 0) -> LoopSystem:
+    """The closed loop with ``delay_s`` between the controller's sample and the held command
+    reaching the transfer system (at least one sample, the computation); ``gain`` multiplies
+    the command (the gain margin's factor)."""
     T = ctrl.Ts
     Phi, g_old, g_new, d, phi = delay_matrices(rig.A, rig.B, T, delay_s)
+    if d < 1:
+        raise ValueError("the loop needs at least one sample of delay")
     nc, nr = ctrl.n_states, rig.A.shape[0]
     nb = d + 1  # c_{k-1} ... c_{k-d-1}
     n = nc + nr + nb
     n_m = rig.C.shape[0]
-    # measured y_k = Cm s_k + Dm c(t_k+): c_{k-d-1} while φ > 0, else c_{k-d}
-    live = d if phi > 0 else d - 1
+    live = d if phi > 0 else d - 1  # c(t_k+): c_{k-d-1} while φ > 0, else c_{k-d}
     Y = np.zeros((n_m, n))
     Y[:, nc:nc + nr] = rig.C
     Y[:, nc + nr + live] += rig.D[:, 0]
-    W = np.zeros((n_m + 1, n))  # controller inputs; the ground input is 0
-    W[:n_m] = Y
-    cmd = np.zeros(n)
-    cmd[:nc] = ctrl.C[0]
-    cmd += ctrl.D[0] @ W
-    cmd *= gain
-    Acl = np.zeros((n, n))
-    Acl[:nc, :nc] = ctrl.A
-    Acl[:nc] += ctrl.B @ W
-    Acl[nc:nc + nr, nc:nc + nr] = Phi
-    Acl[nc:nc + nr, nc + nr + d] += g_old[:, 0]
-    if d >= 1:
-        Acl[nc:nc + nr, nc + nr + d - 1] += g_new[:, 0]
-    else:  # the command computed now reaches the rig in this interval (no computation delay)
-        Acl[nc:nc + nr] += np.outer(g_new[:, 0], cmd)
-    Acl[nc + nr] = cmd
+    Dy, Dg = ctrl.D[:, :n_m], ctrl.D[:, n_m]
+    By, Bg = ctrl.B[:, :n_m], ctrl.B[:, n_m]
+    Cout = np.zeros((ctrl.C.shape[0], n))
+    Cout[:, :nc] = ctrl.C
+    Cout += Dy @ Y
+    Dout = np.hstack([Dg[:, None], Dy])
+    A = np.zeros((n, n))
+    A[:nc, :nc] = ctrl.A
+    A[:nc] += By @ Y
+    A[nc:nc + nr, nc:nc + nr] = Phi
+    A[nc:nc + nr, nc + nr + d] += g_old[:, 0]
+    A[nc:nc + nr, nc + nr + d - 1] += g_new[:, 0]
+    A[nc + nr] = gain * Cout[0]
     for i in range(1, nb):
-        Acl[nc + nr + i, nc + nr + i - 1] = 1.0
-    return Acl
+        A[nc + nr + i, nc + nr + i - 1] = 1.0
+    B = np.zeros((n, 1 + n_m))
+    B[:nc, 0] = Bg
+    B[:nc, 1:] = By
+    B[nc + nr] = gain * Dout[0]
+    X = None
+    if rig.extra_C is not None:
+        X = np.zeros((rig.extra_C.shape[0], n))
+        X[:, nc:nc + nr] = rig.extra_C
+        X[:, nc + nr + live] += rig.extra_D[:, 0]
+    motion = None
+    if substeps and rig.motion_C is not None:
+        motion = np.zeros((substeps, n))
+        h = T / substeps
+        sw = phi * T
+        for j in range(substeps):
+            t_end = (j + 1) * h
+            old_len = min(sw, t_end)
+            P_o, g_o = _piece(rig.A, rig.B, old_len)
+            P_n, g_n = _piece(rig.A, rig.B, t_end - old_len)
+            mC = rig.motion_C[0]
+            motion[j, nc:nc + nr] = mC @ P_n @ P_o
+            motion[j, nc + nr + d] += mC @ P_n @ g_o[:, 0]
+            motion[j, nc + nr + d - 1] += mC @ g_n[:, 0]
+    return LoopSystem(A, B, Cout, Dout, Y, X, motion)
+
+
+def _piece(A, B, t):
+    n = A.shape[0]
+    big = np.zeros((n + 1, n + 1))
+    big[:n, :n] = A * t
+    big[:n, n:] = B * t
+    e = expm(big)
+    return e[:n, :n], e[:n, n:]
+
+
+def closed_loop_matrix(ctrl: IntegratedController, rig: LinearRig, delay_s: float,
+                       gain: float = 1.0) -> np.ndarray:
+    """The closed loop's state matrix (:class:`LoopSystem` ``A``)."""
+    return loop_system(ctrl, rig, delay_s, gain).A
 
 
 def spectral_radius(ctrl, rig, delay_s: float, gain: float = 1.0) -> float:
@@ -130,6 +182,11 @@ class StabilityReport:
     poles_z: np.ndarray = field(default_factory=lambda: np.zeros(0, complex), repr=False)
 
     @property
+    def growth_rate(self) -> float:
+        """The dominant pole's growth rate σ = fs ln|z|, 1/s (negative: decaying)."""
+        return self.fs * math.log(self.spectral_radius) if self.spectral_radius > 0 else -math.inf
+
+    @property
     def gain_margin_db(self) -> float | None:
         return None if self.gain_margin is None else 20 * math.log10(self.gain_margin)
 
@@ -142,6 +199,7 @@ class StabilityReport:
                 "gain_margin": self.gain_margin, "gain_margin_db": self.gain_margin_db,
                 "dominant_pole_hz": self.dominant_pole_hz,
                 "dominant_damping_ratio": self.dominant_damping,
+                "growth_rate_1_s": self.growth_rate,
                 "stable_gain_below": self.stable_gain_below}
 
     def describe(self) -> str:
