@@ -29,6 +29,7 @@ SUBCOMMAND_MODULES = [
     "shakerdesign.cli.study",
     "shakerdesign.cli.device",
     "shakerdesign.cli.loop",
+    "shakerdesign.cli.hybrid",
 ]
 
 

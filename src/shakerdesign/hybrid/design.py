@@ -119,7 +119,8 @@ class HybridDesign:
         """The same controller with another extra delay (analysed anew)."""
         opts = replace(self.options, extra_delay_s=extra_delay_s)
         stab = analyse_loop(self.controller, self.rig_linearised,
-                            1.0 / opts.fs + self.transfer.delay_s + extra_delay_s)
+                            1.0 / opts.fs + self.transfer.delay_s + extra_delay_s,
+                            margins=False)
         return replace(self, options=opts, stability=stab)
 
 

@@ -194,24 +194,17 @@ class BoucWen:
         return self.k_N_m, self.c_Ns_m
 
     def rig(self, transfer, *, linearised: bool = False) -> LinearRig:
-        """The actuator with the damper's linear terms c ẋ + k x (+ α z pre-yield, ż = A ẋ,
-        when ``linearised``: the loop's small-amplitude model)."""
-        extra = 1 if linearised else 0
-        At, Bt, nt, n, mC, mD = _motion_rig(transfer, extra)
-        A = np.zeros((n, n))
-        A[:nt, :nt] = At
-        B = np.zeros((n, 1))
-        B[:nt] = Bt
-        force = self.k_N_m * mC[0] + self.c_Ns_m * mC[1]
-        if linearised:
-            A[nt] = self.A * mC[1]
-            B[nt, 0] = self.A * mD[1, 0]
-            force = force.copy()
-            force[nt] = self.alpha_N_m
+        """The actuator with the damper's linear terms c ẋ + k x; ``linearised`` adds the
+        pre-yield hysteretic stiffness α A (z = A x for small motion: the loop's
+        small-amplitude model, and its stiffest)."""
+        At, Bt, nt, n, mC, mD = _motion_rig(transfer, 0)
+        k = self.k_N_m + (self.alpha_N_m * self.A if linearised else 0.0)
+        force = k * mC[0] + self.c_Ns_m * mC[1]
         Cm = np.vstack([force, mC[0]])
         Dm = np.vstack([self.c_Ns_m * mD[1], [0.0]])
-        return LinearRig(A, B, Cm, Dm, ("load cell force", "actuator displacement"),
-                         ("N", "m"), mC, mD, None if linearised else 0)
+        return LinearRig(At.copy(), Bt.copy(), Cm, Dm, ("load cell force",
+                         "actuator displacement"), ("N", "m"), mC, mD,
+                         None if linearised else 0)
 
     def nonlinear(self) -> BoucWenState:
         return BoucWenState(self)

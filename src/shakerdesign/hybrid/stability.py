@@ -217,8 +217,10 @@ class StabilityReport:
                 f"{self.dominant_damping:.3g}){g}")
 
 
-def analyse_loop(ctrl: IntegratedController, rig: LinearRig, delay_s: float) -> StabilityReport:
-    """Poles, delay margin and gain margin of the linearised loop (see the module doc)."""
+def analyse_loop(ctrl: IntegratedController, rig: LinearRig, delay_s: float, *,
+                 margins: bool = True) -> StabilityReport:
+    """Poles, delay margin and gain margin of the linearised loop (see the module doc);
+    without ``margins`` only the poles."""
     T = ctrl.Ts
     Acl = closed_loop_matrix(ctrl, rig, delay_s)
     z = np.linalg.eigvals(Acl)
@@ -229,12 +231,12 @@ def analyse_loop(ctrl: IntegratedController, rig: LinearRig, delay_s: float) -> 
     zeta = -s.real / abs(s) if abs(s) > 0 else 1.0
     stable = rho < 1.0
     dm = gm = below = None
-    if stable:
+    if stable and margins:
         dm = _first_crossing(lambda x: spectral_radius(ctrl, rig, delay_s + x), 0.0,
                              MAX_DELAY_SAMPLES * T, 400, False, 1e-4)
         gm = _first_crossing(lambda g: spectral_radius(ctrl, rig, delay_s, g), 1.0,
                              MAX_GAIN, 200, True, 1e-4)
-    else:
+    elif not stable and margins:
         # the largest gain below 1 that is stable, scanning down
         for g in np.geomspace(1.0, 1e-3, 120)[1:]:
             if spectral_radius(ctrl, rig, delay_s, g) < 1.0:
