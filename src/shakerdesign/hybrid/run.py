@@ -190,7 +190,8 @@ def parse_delays(text: str) -> np.ndarray:
 
 
 def delay_sweep(job: HybridJob, delays, *, controller: str | None = None,
-                noise: float = 0.0, seed: int | None = None) -> tuple[HybridDesign, list[dict]]:
+                noise: float = 0.0, seed: int | None = None,
+                tail_s: float | None = None) -> tuple[HybridDesign, list[dict]]:
     """For each extra delay: the linear loop's spectral radius and verdict, and the
     rehearsal's verdict, growth rate and errors. The design at zero extra delay must be
     stable (it is refused otherwise)."""
@@ -200,7 +201,7 @@ def delay_sweep(job: HybridJob, delays, *, controller: str | None = None,
     for tau in np.asarray(delays, float):
         d = design.with_delay(float(tau))
         res = rehearse_design(d, accel, fs_rec, sensors=job.sensors_for(noise, seed),
-                              tail_s=job.hybrid.tail_s)
+                              tail_s=job.hybrid.tail_s if tail_s is None else tail_s)
         reh = res.criteria["rehearsal"]
         row = {"extra_delay_s": float(tau), "spectral_radius": d.stability.spectral_radius,
                "predicted_stable": d.stability.stable,
