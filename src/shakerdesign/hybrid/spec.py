@@ -149,6 +149,7 @@ class HybridJob:
     device: DeviceSpec | None
     sensors: SensorsSpec
     rig: Any = None
+    base: Path = Path(".")
 
     def options(self, *, controller: str | None = None, extra_delay_s: float | None = None):
         from shakerdesign.hybrid.design import HybridOptions
@@ -209,7 +210,7 @@ class HybridJob:
             from shakerdesign.core.data_path import expand
 
             path = expand(t.record)
-            path = path if path.is_absolute() else self.path.parent / path
+            path = path if path.is_absolute() else self.base / path
             try:
                 data = np.loadtxt(path, delimiter=",", comments="#", ndmin=2)
             except (OSError, ValueError) as exc:
@@ -259,10 +260,10 @@ def hybrid_job_from_dict(raw: dict, base: Path = Path("."), where: str = "job") 
     >>> job = hybrid_job_from_dict(raw)
     >>> job.partition().reference
     'displacement'
-    >>> hybrid_job_from_dict({**raw, "hybrid": {"fs": 100.0}})
+    >>> hybrid_job_from_dict({**raw, "hybrid": {"fs_Hz": 100.0}})
     Traceback (most recent call last):
     ...
-    shakerdesign.core.errors.InputError: job [hybrid].fs: unknown key; did you mean `fs_hz`?
+    shakerdesign.core.errors.InputError: job [hybrid].fs_Hz: unknown key; did you mean `fs_hz`?
     """
     from shakerdesign.jobs.job import build_load, build_model
 
@@ -304,7 +305,8 @@ def hybrid_job_from_dict(raw: dict, base: Path = Path("."), where: str = "job") 
         path = Path(str(r["file"]))
         rig = load_rig(path if path.is_absolute() else base / path)
     name = raw.get("name", where)
-    return HybridJob(str(name), Path(where), model, ground, replace(h), tr, dev, sens, rig)
+    return HybridJob(str(name), Path(where), model, ground, replace(h), tr, dev, sens, rig,
+                     Path(base))
 
 
 def load_hybrid_job(path) -> HybridJob:

@@ -1,0 +1,53 @@
+"""[hybrid] job tables: validated like every job table, with the closest key suggested."""
+
+import numpy as np
+import pytest
+import scipy.signal as ss
+
+from shakerdesign.core.errors import InputError
+from shakerdesign.hybrid.spec import hybrid_job_from_dict
+
+BASE = {"model": {"builtin": "tower5"},
+        "hybrid": {"partition": "drift", "interface_floor": 1, "fs_hz": 1000.0,
+                   "sine_hz": 0.52, "sine_amplitude_m_s2": 5.0,
+                   "transfer": {"preset": "utm-servo"}, "device": {"preset": "eq-4.13"}}}
+
+
+def _with(**hybrid):
+    return {**BASE, "hybrid": {**BASE["hybrid"], **hybrid}}
+
+
+def test_unknown_keys_and_tables_name_the_closest():
+    with pytest.raises(InputError, match=r"\[hybrid\].fs_Hz: unknown key; did you mean `fs_hz`"):
+        hybrid_job_from_dict(_with(fs_Hz=100.0))
+    with pytest.raises(InputError, match=r"\[hybrid\.transfer\]\.presett: .*`preset`"):
+        hybrid_job_from_dict(_with(transfer={"presett": "utm-servo"}))
+    with pytest.raises(InputError, match=r"unknown table \[hybryd\]; did you mean \[hybrid\]"):
+        hybrid_job_from_dict({**BASE, "hybryd": {}})
+
+
+def test_a_floor_outside_the_model_is_refused():
+    with pytest.raises(InputError, match="interface_floor = 9"):
+        hybrid_job_from_dict(_with(interface_floor=9))
+
+
+def test_device_parameters_default_to_eq_4_13_and_can_be_overridden():
+    job = hybrid_job_from_dict(_with(device={"preset": "eq-4.13", "c_Ns_m": 1000.0}))
+    bw = job.specimen(job.partition())
+    assert bw.c_Ns_m == 1000.0 and bw.alpha_N_m == 13288.130
+    with pytest.raises(InputError, match="missing"):
+        job = hybrid_job_from_dict(_with(device={"type": "bouc-wen", "A": 1.0}))
+        job.specimen(job.partition())
+
+
+def test_transfer_fitted_from_a_white_noise_record(tmp_path):
+    fs, wn = 200.0, 2 * np.pi * 7.4
+    u = np.random.default_rng(0).standard_normal(40000)
+    y = ss.lfilter(*ss.bilinear([wn**2], [1, 2 * 0.7 * wn, wn**2], fs), u)
+    np.savetxt(tmp_path / "wn.csv", np.column_stack([u, y]), delimiter=",",
+               header="command_m,measured_m")
+    job = hybrid_job_from_dict(_with(transfer={"record": "wn.csv", "quantity": "displacement",
+                                               "record_fs_hz": fs, "order": [0, 2]}),
+                               base=tmp_path)
+    g = job.transfer_system()
+    assert np.degrees(np.angle(g.freqresp([5.0])[0])) == pytest.approx(-60.0, abs=2.0)
