@@ -26,6 +26,7 @@ The public names, by step of the pipeline (``import shakerdesign as sd``)::
                  sd.load_actuator, sd.fit_actuator
     closed loop  sd.read_building, sd.play, sd.iterate_files, sd.run_campaign
     devices      sd.load_device, sd.check_calibration, sd.DeviceSimulator, sd.make_controller
+    hybrid tests sd.load_hybrid_job, sd.run_hybrid (the rest: shakerdesign.hybrid)
     studies      sd.run_robustness, sd.robustness_study, sd.modal_uncertainty, sd.run_sweep,
                  sd.grid_from_dict, sd.load_grid, sd.read_sweep_table
     errors       sd.InputError, sd.SolverError, sd.RigLimitError
@@ -97,6 +98,7 @@ _CATALOGUE = {
     # the device under test: MR dampers
     "load_device": "device.mrdamper", "check_calibration": "device.mrdamper",
     "DeviceSimulator": "device.nonlinear", "make_controller": "device.controllers",
+    "load_hybrid_job": "hybrid.spec", "run_hybrid": "hybrid.run",
     # studies: uncertainty and sweeps
     "run_robustness": "study.robustness", "robustness_study": "study.robustness",
     "modal_uncertainty": "study.robustness", "run_sweep": "study.sweep",

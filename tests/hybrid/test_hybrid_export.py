@@ -8,6 +8,7 @@ import subprocess
 import numpy as np
 import pytest
 import scipy.io
+from hybrid_cases import sine, utm_design
 
 from shakerdesign.hybrid.design import rehearse_design
 from shakerdesign.hybrid.export import (
@@ -15,8 +16,6 @@ from shakerdesign.hybrid.export import (
     write_controller,
     write_controller_c,
 )
-
-from hybrid_cases import sine, utm_design
 
 
 @pytest.fixture(scope="module")

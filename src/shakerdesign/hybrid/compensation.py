@@ -53,7 +53,7 @@ class Compensator:
         return len(self.gains)
 
     def to_dict(self) -> dict:
-        d = {"kind": self.kind, "source": self.source}
+        d: dict = {"kind": self.kind, "source": self.source}
         if self.kind == "itrf":
             d.update(numerator=list(self.num), denominator=list(self.den),
                      lead_s=self.lead_s)

@@ -10,7 +10,6 @@ feedforward's reference derivatives are rows of the same model.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np

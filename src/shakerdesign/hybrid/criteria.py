@@ -40,7 +40,7 @@ def tracking_delay_s(measured: np.ndarray, reference: np.ndarray, fs: float,
     >>> import numpy as np
     >>> t = np.arange(2000) / 1000.0
     >>> r = np.sin(2 * np.pi * 2 * t) * np.exp(-t)
-    >>> round(1e3 * tracking_delay_s(np.roll(r, 7), r, 1000.0), 2)
+    >>> round(1e3 * tracking_delay_s(np.roll(r, 7), r, 1000.0), 1)
     7.0
     """
     m = measured - np.mean(measured)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
@@ -85,7 +86,7 @@ class HybridDesign:
     """The designed test: what the real-time computer runs and what the loop will do."""
 
     partition: Partition
-    specimen: object
+    specimen: Any
     transfer: TransferSystem
     compensator: Compensator
     options: HybridOptions
@@ -226,7 +227,7 @@ def _hybrid_floors(design: HybridDesign, rec: RehearsalRecord):
 
 
 def rehearse_design(design: HybridDesign, ground, fs_record: float | None = None, *,
-                    sensors: Sensors = Sensors(), tail_s: float = 0.0) -> HybridResult:
+                    sensors: Sensors | None = None, tail_s: float = 0.0) -> HybridResult:
     """The rehearsal and the monolithic reference on ``ground`` (a GroundMotion, or m/s²
     samples at ``fs_record``) followed by ``tail_s`` of rest, and the criteria.
 
@@ -240,6 +241,7 @@ def rehearse_design(design: HybridDesign, ground, fs_record: float | None = None
         accel = np.asarray(ground, float)
         if fs_record is None:
             raise InputError("`fs_record`: give the ground motion's sample rate")
+    sensors = sensors or Sensors()
     fs = design.options.fs
     g = resample_ground(accel, fs_record, fs)
     n_record = g.size
@@ -250,13 +252,13 @@ def rehearse_design(design: HybridDesign, ground, fs_record: float | None = None
     if p.kind == "drift":
         nl = design.specimen.nonlinear()
         if nl is not None:
-            device = DeviceCoupling(nl, design.options.substeps)
+            device = DeviceCoupling(nl, int(design.options.substeps or 1))
     m = p.model
     j = m.index(p.interface_floor)
     if p.kind == "drift":
         ref = monolithic_reference(m.M, m.C, m.K, m.dofs, g, fs, device=design.specimen,
                                    device_floor_index=j,
-                                   substeps=max(design.options.substeps, 2))
+                                   substeps=max(int(design.options.substeps or 1), 2))
         ref_motion = ref.displacement[j] - (ref.displacement[j - 1] if j > 0 else 0.0)
     else:
         ref = monolithic_reference(m.M, m.C, m.K, m.dofs, g, fs)

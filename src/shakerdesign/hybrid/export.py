@@ -23,7 +23,7 @@ from shakerdesign.export.atomic import publish, temp_beside
 from shakerdesign.hybrid.controller import IntegratedController
 
 
-def _atomic(path, write: Callable[[Path], None]) -> Path:
+def _atomic(path, write: Callable[[Path], object]) -> Path:
     """``write`` into a temporary file beside ``path``, then rename it onto ``path``."""
     path = Path(path)
     with temp_beside(path) as tmp:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -73,7 +74,7 @@ class DeviceCoupling:
     """A nonlinear device on the rig: its state object, sub-steps per sample, and the rig's
     rows of the imposed displacement."""
 
-    state: object
+    state: Any
     substeps: int = 4
 
 
@@ -90,13 +91,14 @@ def _quantise(y, sensors: Sensors, units) -> np.ndarray:
 
 
 def rehearse(ctrl: IntegratedController, rig: LinearRig, ground: np.ndarray, delay_s: float,
-             *, device: DeviceCoupling | None = None, sensors: Sensors = Sensors(),
+             *, device: DeviceCoupling | None = None, sensors: Sensors | None = None,
              motion_channel: int = -1, divergence_bound: float | None = None
              ) -> RehearsalRecord:
     """Run the loop over ``ground`` (m/s², sampled at the controller rate); ``delay_s`` is
     the total command delay (at least one sample). The run stops as diverged when the
     reference exceeds ``divergence_bound`` (in its unit), e.g. 10³ times the monolithic
     reference's peak."""
+    sensors = sensors or Sensors()
     T = ctrl.Ts
     if delay_s < T * (1 - 1e-9):
         raise InputError(f"`delay_s` {delay_s:g}: below the one sample of computation "
@@ -117,13 +119,14 @@ def rehearse(ctrl: IntegratedController, rig: LinearRig, ground: np.ndarray, del
         ns = device.substeps
         h = T / ns
         for j in range(ns):
-            a, b = j * h, (j + 1) * h
+            a = j * h
             sw = phi * T
             old_len = min(max(sw - a, 0.0), h)
             P_o, g_o = _piece(rig.A, rig.B, old_len)
             P_n, g_n = _piece(rig.A, rig.B, h - old_len)
             # first the old command for old_len, then the new one
             subs.append((P_n @ P_o, P_n @ g_o[:, 0], g_n[:, 0]))
+        assert rig.motion_C is not None, "a device rides on a displacement actuator"
         mC = rig.motion_C[0]
         fch = rig.force_channel
     M_ctrl = np.vstack([np.hstack([ctrl.A, ctrl.B]), np.hstack([ctrl.C, ctrl.D])])
@@ -147,7 +150,7 @@ def rehearse(ctrl: IntegratedController, rig: LinearRig, ground: np.ndarray, del
     sat = 0
     diverged = None
     bound = math.inf if divergence_bound is None else divergence_bound
-    state = device.state if device is not None else None
+    state: Any = device.state if device is not None else None
     s = sv[:nr]
     for k in range(N):
         y = Cm @ s
@@ -222,6 +225,7 @@ def _rehearse_linear(ctrl, rig, ground, delay_s, device, noise, motion_channel,
         fch = rig.force_channel
         bf = sysl.B[:, 1 + fch] if fch is not None else None
         R = sysl.substep_motion
+        assert R is not None, "a device rides on a displacement actuator"
         mrow = R[-1]
         fh = np.zeros(N)
         x0 = 0.0
@@ -256,7 +260,8 @@ def _rehearse_linear(ctrl, rig, ground, delay_s, device, noise, motion_channel,
     outs = Zs @ sysl.C.T + e @ sysl.D.T
     meas_true = Zs @ sysl.Y.T
     meas = meas_true + e[:, 1:]
-    extra = Zs @ sysl.X.T if sysl.X is not None else np.zeros((N, 0))
+    X = sysl.X
+    extra = Zs @ X.T if X is not None else np.zeros((N, 0))
     if diverged is not None:
         stop = int(round(diverged * ctrl.fs)) + 1
         for arr in (outs, meas, meas_true, extra):
@@ -301,6 +306,8 @@ def monolithic_reference(M, C, K, floors, ground: np.ndarray, fs: float, *,
     Ceff, Keff = C.copy(), K.copy()
     nonlin = None
     if device is not None:
+        if device_floor_index is None:
+            raise InputError("`device_floor_index`: give the device's row")
         H[device_floor_index] = 1.0
         if device_floor_index > 0:
             H[device_floor_index - 1] = -1.0

@@ -310,7 +310,28 @@ def hybrid_job_from_dict(raw: dict, base: Path = Path("."), where: str = "job") 
 
 
 def load_hybrid_job(path) -> HybridJob:
-    """Read and validate a hybrid job file (TOML)."""
+    """Read and validate a hybrid job file (TOML).
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> text = '''[model]
+    ... builtin = "tower5"
+    ... [hybrid]
+    ... partition = "drift"
+    ... interface_floor = 1
+    ... sine_hz = 0.52
+    ... sine_amplitude_m_s2 = 5.0
+    ... [hybrid.transfer]
+    ... preset = "utm-servo"
+    ... '''
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     p = pathlib.Path(d) / "job.toml"
+    ...     _ = p.write_text(text)
+    ...     job = load_hybrid_job(p)
+    >>> job.hybrid.fs_hz, job.transfer_system().name
+    (1000.0, 'utm-servo')
+    """
     from shakerdesign.core.readers import read_toml
 
     path = Path(path)

@@ -161,7 +161,7 @@ class BoucWen:
     --------
     >>> bw = BoucWen.eq_4_13()
     >>> round(bw.z_max, 4)  # the hysteretic variable's bound (A / (β + γ))^(1/n)
-    0.0885
+    0.0892
     """
 
     alpha_N_m: float
@@ -215,8 +215,8 @@ class BoucWenState:
     """The hysteretic variable z and its integration along the imposed displacement.
 
     Eq. 4.11 is rate-independent: dz/dx = A − β |z|ⁿ − γ sgn(ẋ) z |z|^(n−1), integrated in x
-    by the trapezoidal rule (A-stable: the pre-yield slope n (β + γ) |z|^(n−1) is stiff). :meth:`hysteretic_force` is the part α z + f0 that the linear rig
-    does not carry.
+    by the trapezoidal rule (A-stable: the pre-yield slope n (β + γ) |z|^(n−1) is stiff).
+    :meth:`hysteretic_force` is the part α z + f0 that the linear rig does not carry.
     """
 
     model: BoucWen

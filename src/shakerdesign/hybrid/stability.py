@@ -109,9 +109,11 @@ def loop_system(ctrl: IntegratedController, rig: LinearRig, delay_s: float,
     if rig.extra_C is not None:
         X = np.zeros((rig.extra_C.shape[0], n))
         X[:, nc:nc + nr] = rig.extra_C
-        X[:, nc + nr + live] += rig.extra_D[:, 0]
+        if rig.extra_D is not None:
+            X[:, nc + nr + live] += rig.extra_D[:, 0]
     motion = None
     if substeps and rig.motion_C is not None:
+        mC = rig.motion_C[0]
         motion = np.zeros((substeps, n))
         h = T / substeps
         sw = phi * T
@@ -120,7 +122,6 @@ def loop_system(ctrl: IntegratedController, rig: LinearRig, delay_s: float,
             old_len = min(sw, t_end)
             P_o, g_o = _piece(rig.A, rig.B, old_len)
             P_n, g_n = _piece(rig.A, rig.B, t_end - old_len)
-            mC = rig.motion_C[0]
             motion[j, nc:nc + nr] = mC @ P_n @ P_o
             motion[j, nc + nr + d] += mC @ P_n @ g_o[:, 0]
             motion[j, nc + nr + d - 1] += mC @ g_n[:, 0]

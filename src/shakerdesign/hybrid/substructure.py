@@ -240,10 +240,10 @@ def drift_partition(model: BuildingModel, floor: int) -> Partition:
     """
     C = _damping(model)
     j = model.index(floor)
-    H = np.zeros(model.n_dofs)
-    H[j] = 1.0
+    h = np.zeros(model.n_dofs)  # −H: the device resists the drift x_j − x_(j−1)
+    h[j] = -1.0
     if j > 0:
-        H[j - 1] = -1.0
-    numerical = NumericalSubstructure(model.M.copy(), C.copy(), model.K.copy(), -H,
+        h[j - 1] = 1.0
+    numerical = NumericalSubstructure(model.M.copy(), C.copy(), model.K.copy(), h,
                                       tuple(model.dofs))
     return Partition("drift", model, numerical, int(floor), "displacement")

@@ -35,7 +35,7 @@ def five_story_model(factor: float = STIFFNESS_FACTOR) -> BuildingModel:
     Examples
     --------
     >>> from shakerdesign.model.building import modal_analysis
-    >>> [round(f, 2) for f in modal_analysis(five_story_model()).natural_freq_hz]
+    >>> [round(float(f), 2) for f in modal_analysis(five_story_model()).natural_freq_hz]
     [1.3, 4.19, 7.08, 9.42, 10.91]
     """
     e = EQ_2_16

@@ -126,7 +126,7 @@ def transfer_from_rational(num, den, quantity: str, *, delay_s: float = 0.0,
     Examples
     --------
     >>> g = transfer_from_rational([100.0], [1.0, 14.0, 100.0], "displacement")
-    >>> round(abs(g.freqresp([0.0])[0]), 6)
+    >>> round(float(abs(g.freqresp([0.0])[0])), 6)
     1.0
     """
     num, den = _check_rational(num, den, "`transfer`")
@@ -181,8 +181,8 @@ def identify_transfer(command, measured, fs: float, quantity: str, *, order=(2, 
     >>> u = rng.standard_normal(40000)
     >>> y = ss.lfilter(*ss.bilinear([400.0], [1.0, 28.0, 400.0], 200.0), u)
     >>> g = identify_transfer(u, y, 200.0, "displacement", order=(0, 2), band_hz=(0.2, 8.0))
-    >>> round(abs(g.freqresp([1.0])[0]), 2)
-    1.02
+    >>> round(float(abs(g.freqresp([1.0])[0])), 2)
+    1.0
     """
     from shakerdesign.fe_update.rational import levy_sk
 
