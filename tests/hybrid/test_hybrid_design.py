@@ -44,12 +44,14 @@ def test_an_unstable_design_is_refused_with_its_numbers():
 
 def test_the_cause_is_the_delay_removing_the_modes_damping():
     """At 1000 Hz the growing pole is the whole structure's 2nd mode (4.19 Hz, damping ratio
-    0.67 % from c/k = 5.1e-4 s), left with −0.07 %: the 1.5 ms of computation and hold remove
-    0.74 % of damping; at 100 Hz ten times the delay drives the 4th mode (9.42 Hz, 1.5 %) to
-    −3.8 %."""
-    c_over_k = 0.023 / 45.3
-    zeta2 = c_over_k * 2 * np.pi * 4.191 / 2
-    assert zeta2 == pytest.approx(0.0067, abs=0.0001)
+    0.59 %), left with −0.07 %: the 1.5 ms of computation and hold remove 0.65 % of damping;
+    at 100 Hz ten times the delay drives the 4th mode (9.42 Hz, 1.38 %) to −3.8 %."""
+    from shakerdesign.hybrid.thesis import five_story_model
+    from shakerdesign.model.building import modal_analysis
+
+    zeta = modal_analysis(five_story_model()).damping_ratio
+    assert zeta[1] == pytest.approx(0.00586, abs=1e-5) and zeta[3] == pytest.approx(0.01379,
+                                                                                    abs=1e-5)
     assert table_design(1000.0).stability.dominant_damping == pytest.approx(-0.00068, abs=2e-5)
     assert table_design(100.0).stability.dominant_damping == pytest.approx(-0.038, abs=0.001)
     # inertia compensation does not cure it (the mass ratio 7.14/2.04 is not the cause)
