@@ -36,7 +36,8 @@ def test_an_unstable_design_is_refused_with_its_numbers():
     from shakerdesign.hybrid.transfer import preset_transfer
 
     d = table_design(100.0)
-    with pytest.raises(InputError, match=r"unstable: spectral radius 1\.02.*9\.4.*Hz.*7\.14 kg"):
+    with pytest.raises(InputError, match=r"unstable: spectral radius 1\.02.*9\.4.*Hz.*"
+                       r"15 ms of delay .* negative damping .*`controller` feedforward"):
         design_hybrid(d.partition, TableSpecimen(d.partition.M_E, d.partition.C_E,
                       d.partition.K_E, d.partition.experimental_floors),
                       preset_transfer("table-eq-2.35"), d.options)

@@ -26,7 +26,7 @@ def _hybrid(args) -> int:
     d = run.design
     print(f"shakerdesign hybrid: {job.name}", file=sys.stderr)
     print(f"  {d.partition.kind} partition at floor {d.partition.interface_floor}, "
-          f"{d.compensator.kind} at {d.options.fs:g} Hz, loop delay "
+          f"{d.options.controller} at {d.options.fs:g} Hz, loop delay "
           f"{1e3 * d.loop_delay_s:.3g} ms")
     print(f"  linear loop: {d.stability.describe()}")
     c = run.result.criteria

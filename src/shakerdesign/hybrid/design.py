@@ -125,19 +125,18 @@ class HybridDesign:
         return replace(self, options=opts, stability=stab)
 
 
-def _way_forward(partition: Partition, stab: StabilityReport) -> str:
-    hints = []
-    if partition.kind == "table" and not partition.inertia_compensation:
-        m_e = partition.experimental_mass_kg
-        j = partition.numerical.floors.index(partition.interface_floor)
-        m_n = float(partition.numerical.M[j, j])
-        hints.append(f"the experimental mass above the interface ({m_e:.4g} kg) against the "
-                     f"numerical interface mass ({m_n:.4g} kg), ratio {m_e / m_n:.3g}: set "
-                     "`inertia_compensation` (the numerical floor carries the known "
-                     "experimental mass and only the relative part of the force is fed back)")
-    hints.append("a stronger compensator (`controller` feedforward), another partition, or a "
-                 "heavier-damped experimental part (§2.7 item 7)")
-    return "; ".join(hints)
+def _way_forward(partition: Partition, stab: StabilityReport, delay_s: float,
+                 options: HybridOptions) -> str:
+    """The cause in numbers and what removes it."""
+    hold = 0.5 / options.fs
+    parts = [f"the loop's {1e3 * (delay_s + hold):.3g} ms of delay (computation, hold and "
+             f"transfer system) acts as negative damping on the {stab.dominant_pole_hz:.3g} Hz "
+             f"mode, left with a damping ratio of {stab.dominant_damping:.3g}"]
+    if options.controller == "itrf":
+        parts.append("compensate the delay too (`controller` feedforward)")
+    parts.append("raise `fs_hz`, use another partition, or a heavier-damped experimental part "
+                 "(§2.7 item 7)")
+    return "; ".join(parts)
 
 
 def design_hybrid(partition: Partition, specimen, transfer: TransferSystem,
@@ -184,8 +183,8 @@ def design_hybrid(partition: Partition, specimen, transfer: TransferSystem,
     ctrl = build_controller(partition, weights, rig.channels, rig.units, motion, comp, fs)
     stab = analyse_loop(ctrl, rig_lin, 1.0 / fs + own_delay)
     if refuse_unstable and not stab.stable:
-        raise InputError(f"the hybrid loop is {stab.describe()}; the cause to look at: "
-                         f"{_way_forward(partition, stab)}")
+        raise InputError(f"the hybrid loop is {stab.describe()}; the cause: "
+                         f"{_way_forward(partition, stab, 1.0 / fs + own_delay, options)}")
     f = np.linspace(0.0, min(options.band_hz[1] * 1.5, fs / 2), 301)
     f[0] = 1e-3
     comp_resp = compensated_response(comp, transfer, fs, f, own_delay)
