@@ -128,3 +128,37 @@ def test_delay_sweep_onset_within_10_percent_of_the_margin():
     onset = sweep_onset(rows)
     assert onset is not None and abs(onset / dm - 1) <= 0.10
     assert all(r["predicted_stable"] == (r["rehearsal_verdict"] == "decaying") for r in rows)
+
+
+def test_a_device_on_a_floor_through_a_load_cell():
+    """§2.2: a tuned mass (2 % of the tower, tuned to its first mode) on floor 5, tested on
+    the table through a load cell; the tower is numerical. The experimental part is the
+    device alone, taken out of the model as M_E, C_E, K_E."""
+    from shakerdesign.hybrid.design import HybridOptions
+    from shakerdesign.hybrid.specimen import TableSpecimen
+    from shakerdesign.hybrid.substructure import table_partition
+    from shakerdesign.hybrid.transfer import preset_transfer
+    from shakerdesign.model.building import BuildingModel, modal_analysis
+    from shakerdesign.model.tower5 import tower5_model
+
+    t = tower5_model()
+    md = 0.02 * float(np.trace(t.M))
+    w1 = 2 * np.pi * modal_analysis(t).natural_freq_hz[0]
+    kd, cd = md * w1**2, 2 * 0.1 * md * w1
+    M, K, C = (np.zeros((6, 6)) for _ in range(3))
+    M[:5, :5], K[:5, :5], C[:5, :5] = t.M, t.K, t.C
+    M[5, 5] = md
+    for mat, v in ((K, kd), (C, cd)):
+        mat[4, 4] += v
+        mat[5, 5] += v
+        mat[4, 5] = mat[5, 4] = -v
+    whole = BuildingModel(M, K, C, [1, 2, 3, 4, 5, 6])
+    p = table_partition(whole, 5, force_from="load_cell")
+    spec = TableSpecimen(p.M_E, p.C_E, p.K_E, p.experimental_floors, "load_cell")
+    d = design_hybrid(p, spec, preset_transfer("perfect-acceleration"),
+                      HybridOptions(fs=1000.0, controller="feedforward", itrf=None,
+                                    itrf_order=(0, 0), band_hz=(0.1, 10.0)))
+    assert d.rig.channels == ("load cell force", "table acceleration")
+    res = rehearse_design(d, sine(0.52, 0.5, 40.0), 100.0)
+    rows = {r["floor"]: r for r in res.criteria["floors"]}
+    assert rows[5]["acceleration_nrms_pct"] < 2.0 and rows[6]["displacement_nrms_pct"] < 2.0

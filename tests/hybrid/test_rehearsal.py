@@ -38,8 +38,7 @@ def test_bouc_wen_reference_agrees_with_solve_ivp():
     bw = BoucWen.eq_4_13()
     fs = 1000.0
     g = resample_ground(sine(0.52, 0.5, 10.0), 100.0, fs)
-    ref = monolithic_reference(m.M, m.C, m.K, m.dofs, g, fs, device=bw, device_floor_index=0,
-                               substeps=2)
+    ref = monolithic_reference(m, g, fs, device=bw, device_floor_index=0, substeps=2)
     n = 5
     Minv = np.linalg.inv(m.M)
     t = np.arange(g.size) / fs

@@ -136,8 +136,27 @@ def _critical_gain(transfer: TransferSystem, fs: float, delay_s: float) -> float
 
 def feedforward_compensator(transfer: TransferSystem, fs: float, *, n_derivatives: int,
                             band_hz=(0.0, 10.0), extra_delay_s: float = 0.0) -> Compensator:
-    """Least-squares inverse of G · hold · delay by Σ g_i (jω)ⁱ, i < ``n_derivatives``, and
-    the feedback gain (see the module doc).
+    """Least-squares inverse of G · hold · delay by Σ g_i (jω)ⁱ, and the feedback gain.
+
+    Parameters
+    ----------
+    transfer : TransferSystem
+        The transfer system's model (its own delay included in G).
+    fs : float
+        Controller rate, Hz (one sample of computation delay and the hold are inverted too).
+    n_derivatives : int
+        How many of the reference's derivatives the command uses (3: displacement,
+        velocity, acceleration).
+    band_hz : (float, float)
+        The band of the fit, Hz.
+    extra_delay_s : float
+        A delay beyond the computation sample and the transfer system's own, s.
+
+    Returns
+    -------
+    Compensator
+        ``kind`` "feedforward", the gains g_i and the feedback gain (a quarter of the
+        tracking loop's critical gain).
 
     Examples
     --------
@@ -164,8 +183,27 @@ def feedforward_compensator(transfer: TransferSystem, fs: float, *, n_derivative
 
 def compensated_response(comp: Compensator, transfer: TransferSystem, fs: float, freq_hz,
                          extra_delay_s: float = 0.0) -> np.ndarray:
-    """Reference -> measured interface motion of the compensated transfer system (the
-    reference's derivatives taken as exact), on the sampled loop's delays."""
+    """Reference -> measured interface motion of the compensated transfer system.
+
+    Parameters
+    ----------
+    comp : Compensator
+        The compensation.
+    transfer : TransferSystem
+        The transfer system.
+    fs : float
+        Controller rate, Hz.
+    freq_hz : array_like
+        Frequencies, Hz.
+    extra_delay_s : float
+        Delay beyond the computation sample and the transfer system's own, s.
+
+    Returns
+    -------
+    ndarray, complex
+        The response at ``freq_hz`` (1 is perfect), the reference's derivatives taken as
+        exact and the sampled loop's delays included.
+    """
     f = np.asarray(freq_hz, float)
     p = transfer.freqresp(f) * hold_response(f, fs, extra_delay_s)
     if comp.kind == "itrf":
@@ -202,8 +240,22 @@ def foh_matrices(A: np.ndarray, B: np.ndarray, T: float):
 
 
 def foh_discretise(A, B, C, D, T: float):
-    """The causal triangle-hold equivalent: ξ_k = x_k − Γ1 u_k, so that
-    ξ_{k+1} = Φ ξ_k + (Φ Γ1 + Γ0) u_k and y_k = C ξ_k + (C Γ1 + D) u_k."""
+    """The causal triangle-hold (first-order hold) equivalent of (A, B, C, D).
+
+    Parameters
+    ----------
+    A, B, C, D : ndarray
+        The continuous model.
+    T : float
+        Sample time, s.
+
+    Returns
+    -------
+    tuple of ndarray
+        (Φ, Φ Γ1 + Γ0, C, C Γ1 + D, Γ1): with ξ_k = x_k − Γ1 u_k,
+        ξ_{k+1} = Φ ξ_k + (Φ Γ1 + Γ0) u_k and y_k = C ξ_k + (C Γ1 + D) u_k, exact for u
+        linear between samples.
+    """
     phi, g0, g1 = foh_matrices(A, B, T)
     return phi, phi @ g1 + g0, C, C @ g1 + D, g1
 

@@ -84,7 +84,28 @@ def _derivative_rows(partition: Partition, A, B, C, D, count: int):
 def build_controller(partition: Partition, force_weights: np.ndarray, measured_names,
                      measured_units, motion_channel: int, comp: Compensator,
                      fs: float) -> IntegratedController:
-    """Assemble the integrated controller (see the module doc)."""
+    """Assemble the integrated controller (see the module doc).
+
+    Parameters
+    ----------
+    partition : Partition
+        The numerical substructure and the reference.
+    force_weights : ndarray
+        Row turning the measured channels into the interface force (Eq. 2.10 or a load cell).
+    measured_names, measured_units : sequence of str
+        The rig's measured channels (the controller's inputs, before the ground motion).
+    motion_channel : int
+        Which measured channel is the transfer system's output (the feedback's).
+    comp : Compensator
+        The compensation.
+    fs : float
+        Controller rate, Hz.
+
+    Returns
+    -------
+    IntegratedController
+        The discrete state-space controller with its input and output names and units.
+    """
     A, B, C, D = partition.numerical.state_space()
     T = 1.0 / fs
     Ad, Bd, Cd, Dd, G1 = foh_discretise(A, B, C, D, T)

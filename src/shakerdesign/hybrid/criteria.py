@@ -61,7 +61,23 @@ def tracking_delay_s(measured: np.ndarray, reference: np.ndarray, fs: float,
 
 
 def floor_errors(hybrid_disp, hybrid_acc, ref_disp, ref_acc, floors) -> list[dict]:
-    """Per floor: nRMS and peak errors (%) of displacement and acceleration."""
+    """Per floor: nRMS and peak errors (%) of displacement and acceleration.
+
+    Parameters
+    ----------
+    hybrid_disp, hybrid_acc : ndarray (n_floors, N)
+        The rehearsal's floor displacements (m) and absolute accelerations (m/s²).
+    ref_disp, ref_acc : ndarray (n_floors, N)
+        The monolithic reference's.
+    floors : sequence of int
+        The floor labels of the rows.
+
+    Returns
+    -------
+    list of dict
+        One row per floor: ``displacement_nrms_pct``, ``displacement_peak_pct``,
+        ``acceleration_nrms_pct``, ``acceleration_peak_pct``.
+    """
     rows = []
     for i, f in enumerate(floors):
         rows.append({"floor": int(f),

@@ -143,9 +143,24 @@ def design_hybrid(partition: Partition, specimen, transfer: TransferSystem,
                   options: HybridOptions, *, refuse_unstable: bool = True) -> HybridDesign:
     """Build the integrated controller and analyse the loop (see the module doc).
 
-    ``specimen`` is a :class:`~shakerdesign.hybrid.specimen.TableSpecimen` for a table
-    partition, a device (:class:`~shakerdesign.hybrid.specimen.BoucWen`,
-    :class:`~shakerdesign.hybrid.specimen.LinearDevice`) for a drift partition.
+    Parameters
+    ----------
+    partition : Partition
+        From :func:`~shakerdesign.hybrid.substructure.table_partition` or
+        :func:`~shakerdesign.hybrid.substructure.drift_partition`.
+    specimen : TableSpecimen, BoucWen or LinearDevice
+        The experimental floors of a table partition, the device of a drift partition.
+    transfer : TransferSystem
+        The table or actuator; it must impose the partition's reference quantity.
+    options : HybridOptions
+        Rate, controller, ITRF, band, extra delay.
+    refuse_unstable : bool
+        Raise InputError with the numbers and the way forward when the loop is unstable.
+
+    Returns
+    -------
+    HybridDesign
+        The controller, the rig, the stability report and the compensated response.
     """
     if partition.reference != transfer.quantity:
         raise InputError(f"`transfer`: imposes {transfer.quantity}; the {partition.kind} "
@@ -227,12 +242,28 @@ def _hybrid_floors(design: HybridDesign, rec: RehearsalRecord):
 
 def rehearse_design(design: HybridDesign, ground, fs_record: float | None = None, *,
                     sensors: Sensors | None = None, tail_s: float = 0.0) -> HybridResult:
-    """The rehearsal and the monolithic reference on ``ground`` (a GroundMotion, or m/s²
-    samples at ``fs_record``) followed by ``tail_s`` of rest, and the criteria.
+    """The rehearsal and the monolithic reference, and the criteria.
 
-    The rehearsal's own verdict on stability: diverged (the reference beyond 10³ times the
-    monolithic peak), or the growth rate of the reference over the tail (the later half
-    of it: positive is growing, an unstable loop too slow to diverge within the record).
+    Parameters
+    ----------
+    design : HybridDesign
+        The designed test.
+    ground : GroundMotion or array_like
+        The ground motion (m/s² samples at ``fs_record``).
+    fs_record : float, optional
+        The samples' rate, Hz (a GroundMotion carries its own).
+    sensors : Sensors, optional
+        Noise, quantisation, saturation (none by default).
+    tail_s : float
+        Rest after the record, s.
+
+    Returns
+    -------
+    HybridResult
+        The record, the reference, every floor's motion and the criteria. The rehearsal's
+        own verdict on stability (``criteria["rehearsal"]``): diverged (the reference beyond
+        10³ times the monolithic peak), or the growth rate of the reference over the later
+        half of the tail (positive: an unstable loop too slow to diverge within the record).
     """
     if hasattr(ground, "accel"):
         accel, fs_record = np.asarray(ground.accel, float), float(ground.fs)
@@ -255,12 +286,12 @@ def rehearse_design(design: HybridDesign, ground, fs_record: float | None = None
     m = p.model
     j = m.index(p.interface_floor)
     if p.kind == "drift":
-        ref = monolithic_reference(m.M, m.C, m.K, m.dofs, g, fs, device=design.specimen,
+        ref = monolithic_reference(m, g, fs, device=design.specimen,
                                    device_floor_index=j,
                                    substeps=max(int(design.options.substeps or 1), 2))
         ref_motion = ref.displacement[j] - (ref.displacement[j - 1] if j > 0 else 0.0)
     else:
-        ref = monolithic_reference(m.M, m.C, m.K, m.dofs, g, fs)
+        ref = monolithic_reference(m, g, fs)
         ref_motion = ref.acceleration[j]
     bound = DIVERGENCE_FACTOR * max(float(np.max(np.abs(ref_motion))), 1e-300)
     rec = rehearse(design.controller, design.rig, g, design.loop_delay_s, device=device,

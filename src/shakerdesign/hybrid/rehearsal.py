@@ -94,10 +94,33 @@ def rehearse(ctrl: IntegratedController, rig: LinearRig, ground: np.ndarray, del
              *, device: DeviceCoupling | None = None, sensors: Sensors | None = None,
              motion_channel: int = -1, divergence_bound: float | None = None
              ) -> RehearsalRecord:
-    """Run the loop over ``ground`` (m/s², sampled at the controller rate); ``delay_s`` is
-    the total command delay (at least one sample). The run stops as diverged when the
-    reference exceeds ``divergence_bound`` (in its unit), e.g. 10³ times the monolithic
-    reference's peak."""
+    """Run the loop as the lab will.
+
+    Parameters
+    ----------
+    ctrl : IntegratedController
+        The discrete controller.
+    rig : LinearRig
+        The transfer system and the specimen's linear part.
+    ground : ndarray
+        Ground acceleration, m/s², sampled at the controller rate.
+    delay_s : float
+        The total command delay, s (at least one sample: the computation).
+    device : DeviceCoupling, optional
+        A nonlinear device on the rig.
+    sensors : Sensors, optional
+        Noise, quantisation, saturation.
+    motion_channel : int
+        The measured channel that is the transfer system's output.
+    divergence_bound : float, optional
+        Stop as diverged when the reference exceeds it (its unit).
+
+    Returns
+    -------
+    RehearsalRecord
+        Controller outputs, measured channels, the true interface motion, the rig's extra
+        outputs, where it diverged and how many samples were saturated.
+    """
     sensors = sensors or Sensors()
     T = ctrl.Ts
     if delay_s < T * (1 - 1e-9):
@@ -294,13 +317,34 @@ class ReferenceResponse:
     device_force: np.ndarray | None = None
 
 
-def monolithic_reference(M, C, K, floors, ground: np.ndarray, fs: float, *,
-                         device=None, device_floor_index: int | None = None,
+def monolithic_reference(model, ground: np.ndarray, fs: float, *, device=None,
+                         device_floor_index: int | None = None,
                          substeps: int = 8) -> ReferenceResponse:
-    """The whole structure (M, C, K) under ``ground`` (linear between samples), with a
-    device between ``device_floor_index`` and the floor below (or the ground): its linear
-    terms c ẋ + k x are part of the structure, its hysteretic force α z + f0 is advanced on
-    ``substeps`` per sample."""
+    """The whole structure under ``ground``, with the device where the hybrid test has it.
+
+    Parameters
+    ----------
+    model : BuildingModel
+        The whole structure (M, C, K, floor labels).
+    ground : ndarray
+        Ground acceleration (m/s²) at ``fs``, taken linear between samples.
+    fs : float
+        Sample rate of ``ground`` and of the response, Hz.
+    device : BoucWen or LinearDevice, optional
+        A device between row ``device_floor_index`` and the row below (the ground for row 0):
+        its linear terms c ẋ + k x are part of the structure, its hysteretic force α z + f0
+        is advanced on ``substeps`` sub-steps per sample and held over each.
+    device_floor_index : int, optional
+        The device's row.
+    substeps : int
+        Sub-steps per sample for a nonlinear device.
+
+    Returns
+    -------
+    ReferenceResponse
+        Every floor's displacement and absolute acceleration, and the device force.
+    """
+    M, C, K, floors = model.M, model.C, model.K, model.dofs
     n = M.shape[0]
     H = np.zeros(n)
     Ceff, Keff = C.copy(), K.copy()

@@ -137,7 +137,25 @@ def _command_limit(job: HybridJob, design: HybridDesign) -> float | None:
 def run_hybrid(job: HybridJob, *, controller: str | None = None,
                extra_delay_s: float | None = None, noise: float = 1.0,
                seed: int | None = None) -> HybridRun:
-    """Design, check and rehearse ``job`` (``noise`` scales the job's sensor noise).
+    """Design, check and rehearse a hybrid job.
+
+    Parameters
+    ----------
+    job : HybridJob
+        From :func:`~shakerdesign.hybrid.spec.load_hybrid_job`.
+    controller : str, optional
+        ``"itrf"`` or ``"feedforward"`` instead of the job's.
+    extra_delay_s : float, optional
+        Extra loop delay instead of the job's, s.
+    noise : float
+        Factor on the job's sensor noise (0: none).
+    seed : int, optional
+        Noise seed instead of the job's.
+
+    Returns
+    -------
+    HybridRun
+        The design and the rehearsal; InputError when the loop or the rehearsal is unstable.
 
     Examples
     --------
@@ -192,9 +210,29 @@ def parse_delays(text: str) -> np.ndarray:
 def delay_sweep(job: HybridJob, delays, *, controller: str | None = None,
                 noise: float = 0.0, seed: int | None = None,
                 tail_s: float | None = None) -> tuple[HybridDesign, list[dict]]:
-    """For each extra delay: the linear loop's spectral radius and verdict, and the
-    rehearsal's verdict, growth rate and errors. The design at zero extra delay must be
-    stable (it is refused otherwise)."""
+    """Stability and accuracy against extra delay.
+
+    Parameters
+    ----------
+    job : HybridJob
+        The job; its design at zero extra delay must be stable (refused otherwise).
+    delays : array_like
+        Extra delays, s.
+    controller : str, optional
+        Instead of the job's.
+    noise : float
+        Factor on the job's sensor noise (default 0: the verdicts need clean tails).
+    seed : int, optional
+        Noise seed.
+    tail_s : float, optional
+        Rest after the record instead of the job's, s.
+
+    Returns
+    -------
+    (HybridDesign, list of dict)
+        The design at zero extra delay and, per delay, the linear loop's spectral radius,
+        verdict and growth rate, and the rehearsal's verdict, growth rate and errors.
+    """
     design = design_job(job, controller=controller, extra_delay_s=0.0)
     accel, fs_rec, _ = job.ground_motion()
     rows = []

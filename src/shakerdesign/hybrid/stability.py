@@ -71,9 +71,27 @@ class LoopSystem:
 
 def loop_system(ctrl: IntegratedController, rig: LinearRig, delay_s: float,
                 gain: float = 1.0, substeps: int = 0) -> LoopSystem:
-    """The closed loop with ``delay_s`` between the controller's sample and the held command
-    reaching the transfer system (at least one sample, the computation); ``gain`` multiplies
-    the command (the gain margin's factor)."""
+    """The closed loop as one discrete system.
+
+    Parameters
+    ----------
+    ctrl : IntegratedController
+        The controller.
+    rig : LinearRig
+        The rig (linearised device).
+    delay_s : float
+        Between the controller's sample and the held command reaching the transfer system,
+        s (at least one sample, the computation).
+    gain : float
+        Factor on the command (the gain margin's).
+    substeps : int
+        Sub-steps for a device's imposed displacement (0: none).
+
+    Returns
+    -------
+    LoopSystem
+        The loop's matrices (see the class).
+    """
     T = ctrl.Ts
     Phi, g_old, g_new, d, phi = delay_matrices(rig.A, rig.B, T, delay_s)
     if d < 1:

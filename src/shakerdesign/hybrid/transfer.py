@@ -121,7 +121,22 @@ def _check_rational(num, den, where: str):
 
 def transfer_from_rational(num, den, quantity: str, *, delay_s: float = 0.0,
                            name: str = "rational") -> TransferSystem:
-    """G(s) = num(s) / den(s) (coefficients highest power first).
+    """G(s) = num(s) / den(s).
+
+    Parameters
+    ----------
+    num, den : array_like
+        Coefficients, highest power first; proper (deg num <= deg den) and stable.
+    quantity : str
+        ``"acceleration"`` or ``"displacement"``: what it imposes.
+    delay_s : float
+        A pure delay, s.
+    name : str
+        A label.
+
+    Returns
+    -------
+    TransferSystem
 
     Examples
     --------
@@ -136,7 +151,23 @@ def transfer_from_rational(num, den, quantity: str, *, delay_s: float = 0.0,
 
 def transfer_from_state_space(A, B, C, D, quantity: str, *, delay_s: float = 0.0,
                               name: str = "state space") -> TransferSystem:
-    """A SISO state-space model (shapes n×n, n×1, 1×n, 1×1)."""
+    """A SISO state-space model.
+
+    Parameters
+    ----------
+    A, B, C, D : array_like
+        Shapes n×n, n×1, 1×n, 1×1; A stable.
+    quantity : str
+        ``"acceleration"`` or ``"displacement"``.
+    delay_s : float
+        A pure delay, s.
+    name : str
+        A label.
+
+    Returns
+    -------
+    TransferSystem
+    """
     A = np.atleast_2d(np.asarray(A, float))
     n = A.shape[0]
     B = np.asarray(B, float).reshape(n, 1)
@@ -168,11 +199,30 @@ PRESETS = ("table-eq-2.35", "utm-servo", "perfect-acceleration", "perfect-displa
 def identify_transfer(command, measured, fs: float, quantity: str, *, order=(2, 2),
                       band_hz=(0.2, 10.0), nperseg: int | None = None,
                       name: str = "identified") -> TransferSystem:
-    """Fit G(s) = B(s)/A(s) of degrees ``order`` = (nb, na) to the H1 estimate from a
-    white-noise test (command and measured channel at ``fs``) over ``band_hz``.
+    """Fit G(s) = B(s)/A(s) to the H1 estimate of a white-noise test.
 
-    Refused when the fit is unstable (the record does not determine the poles: a longer
-    record, a narrower band or a lower order).
+    Parameters
+    ----------
+    command, measured : array_like
+        The command played and the interface motion measured, at ``fs``.
+    fs : float
+        Their rate, Hz.
+    quantity : str
+        ``"acceleration"`` or ``"displacement"``.
+    order : (int, int)
+        Numerator and denominator degrees.
+    band_hz : (float, float)
+        The band of the fit, Hz.
+    nperseg : int, optional
+        Welch segment length (default: about 20 periods of the band's lower edge).
+    name : str
+        A label.
+
+    Returns
+    -------
+    TransferSystem
+        Refused (InputError) when the fit is unstable: the record does not determine the
+        poles (a longer record, a narrower band or a lower order).
 
     Examples
     --------
