@@ -67,3 +67,27 @@ def test_a_rig_profile_saturates_the_command(tmp_path):
     # what the UTM did: the stroke plus the overshoot of a damped servo (zeta 0.7: 4.6 %) on a
     # clipped command; 10 % bounds it
     assert np.max(np.abs(cmd)) < 1.1 * 0.002
+
+
+def test_the_mr_damper_of_the_device_files_in_the_utm():
+    """The modified Bouc-Wen damper of shakerdesign.device (cli/mr-damper-1t.toml, two
+    dampers at 1 A) as the experimental part: the rehearsal reproduces the drift."""
+    from pathlib import Path
+
+    from shakerdesign.hybrid.design import rehearse_design
+    from shakerdesign.hybrid.run import design_job
+
+    cli = Path(__file__).resolve().parents[2] / "cli"
+    job = hybrid_job_from_dict(_with(controller="feedforward", band_hz=[0.1, 10.0],
+                                     sine_amplitude_m_s2=0.5, sine_duration_s=20.0,
+                                     device={"type": "mr-damper", "file": "mr-damper-1t.toml",
+                                             "current_A": 1.0}), base=cli)
+    d = design_job(job)
+    assert d.specimen.count == 2 and d.stability.stable
+    accel, fs, _ = job.ground_motion()
+    res = rehearse_design(d, accel, fs)
+    assert res.criteria["drift"]["nrms_pct"] < 2.0
+    bad = hybrid_job_from_dict(_with(device={"type": "mr-damper", "file": "mr-damper-1t.toml",
+                                             "current_A": 9.0}), base=cli)
+    with pytest.raises(InputError, match="current_A = 9"):
+        bad.specimen(bad.partition())

@@ -3,7 +3,7 @@
 The layers, in the order a test is prepared:
 
     substructure   table_partition (§2.1, Eqs. 2.3-2.15), drift_partition (ch. 4, Eqs. 4.1-4.7)
-    specimen       TableSpecimen, BoucWen (Eqs. 4.10-4.13), LinearDevice
+    specimen       TableSpecimen, BoucWen (Eqs. 4.10-4.13), LinearDevice, MRDamperDevice
     transfer       TransferSystem, preset_transfer, transfer_from_rational,
                    transfer_from_state_space, identify_transfer
     compensation   itrf_compensator (Eqs. 2.35, 4.8), feedforward_compensator
@@ -23,6 +23,7 @@ _NAMES = {
     "table_partition": "substructure", "drift_partition": "substructure",
     "Partition": "substructure", "NumericalSubstructure": "substructure",
     "TableSpecimen": "specimen", "BoucWen": "specimen", "LinearDevice": "specimen",
+    "MRDamperDevice": "specimen",
     "EQ_4_13": "specimen",
     "TransferSystem": "transfer", "preset_transfer": "transfer",
     "transfer_from_rational": "transfer", "transfer_from_state_space": "transfer",

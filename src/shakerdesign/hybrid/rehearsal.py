@@ -138,6 +138,9 @@ def rehearse(ctrl: IntegratedController, rig: LinearRig, ground: np.ndarray, del
                                 divergence_bound)
     # sub-steps for a device: matrices of each piece [j h, (j+1) h) with the switch at φT
     subs = []
+    new_at_end: list[bool] = []
+    xd = vd = 0.0  # the device's imposed displacement and velocity now
+    h = T
     if device is not None:
         ns = device.substeps
         h = T / ns
@@ -149,8 +152,11 @@ def rehearse(ctrl: IntegratedController, rig: LinearRig, ground: np.ndarray, del
             P_n, g_n = _piece(rig.A, rig.B, h - old_len)
             # first the old command for old_len, then the new one
             subs.append((P_n @ P_o, P_n @ g_o[:, 0], g_n[:, 0]))
-        assert rig.motion_C is not None, "a device rides on a displacement actuator"
-        mC = rig.motion_C[0]
+            new_at_end.append((j + 1) * h > sw)
+        assert rig.motion_C is not None and rig.motion_D is not None, \
+            "a device rides on a displacement actuator"
+        mC, mC1 = rig.motion_C[0], rig.motion_C[1]
+        mD1 = float(rig.motion_D[1, 0])
         fch = rig.force_channel
     M_ctrl = np.vstack([np.hstack([ctrl.A, ctrl.B]), np.hstack([ctrl.C, ctrl.D])])
     nc = ctrl.n_states
@@ -180,7 +186,7 @@ def rehearse(ctrl: IntegratedController, rig: LinearRig, ground: np.ndarray, del
         if has_D:
             y += Dm * buf[live]
         if state is not None and fch is not None:
-            y[fch] += state.hysteretic_force()
+            y[fch] += state.force(xd, vd)
         true_motion[k] = y[motion_channel]
         if n_extra:
             extra[k] = rig.extra_C @ s
@@ -207,12 +213,12 @@ def rehearse(ctrl: IntegratedController, rig: LinearRig, ground: np.ndarray, del
             sv[:nr] = M_rig @ sv
         else:
             c_new, c_old = buf[d], buf[d + 1]
-            x0 = float(mC @ s)
-            for P, go, gn in subs:
+            for (P, go, gn), late in zip(subs, new_at_end, strict=True):
                 sv[:nr] = P @ s + go * c_old + gn * c_new
                 x1 = float(mC @ s)
-                state.advance(x1 - x0)
-                x0 = x1
+                v1 = float(mC1 @ s) + mD1 * (c_new if late else c_old)
+                state.advance(xd, vd, x1, v1, h)
+                xd, vd = x1, v1
         if not abs(r_now) <= bound or not math.isfinite(c):
             diverged = k / ctrl.fs
             break
@@ -249,24 +255,21 @@ def _rehearse_linear(ctrl, rig, ground, delay_s, device, noise, motion_channel,
         bf = sysl.B[:, 1 + fch] if fch is not None else None
         R = sysl.substep_motion
         assert R is not None, "a device rides on a displacement actuator"
-        mrow = R[-1]
+        hsub = ctrl.Ts / ns
         fh = np.zeros(N)
-        x0 = 0.0
+        x0 = v0 = 0.0
         for k in range(N):
             Zs[k] = Z
-            h = state.hysteretic_force()
-            fh[k] = h
+            f = state.force(x0, v0)
+            fh[k] = f
             Zn = A @ Z + F[k]
             if bf is not None:
-                Zn += bf * h
-            if ns == 1:
-                x1 = float(mrow @ Z)
-                state.advance(x1 - x0)
-                x0 = x1
-            else:
-                for x1 in R @ Z:
-                    state.advance(x1 - x0)
-                    x0 = x1
+                Zn += bf * f
+            xv = R @ Z  # the imposed displacements, then velocities, at the sub-steps' ends
+            for j in range(ns):
+                x1, v1 = xv[j], xv[ns + j]
+                state.advance(x0, v0, x1, v1, hsub)
+                x0, v0 = x1, v1
             Z = Zn
             if k % 256 == 255 and not abs(ref_row @ Z) <= bound:
                 diverged = k / ctrl.fs
@@ -377,8 +380,9 @@ def monolithic_reference(model, ground: np.ndarray, fs: float, *, device=None,
     gf = G0[:, 0] + G1[:, 0]  # the hysteretic force, held over a sub-step
     g0c, g1c = G0[:, 1].copy(), G1[:, 1].copy()
     kc = device.linear_kc if device is not None else (0.0, 0.0)
+    h_sub = 1.0 / (fs * ns)
     for kk in range(N):
-        fh = nonlin.hysteretic_force() if nonlin is not None else 0.0
+        fh = nonlin.force(H @ xs[:n], H @ xs[n:]) if nonlin is not None else 0.0
         disp[:, kk] = xs[:n]
         acc[:, kk] = Ca @ xs + da * fh
         if force is not None:
@@ -389,14 +393,14 @@ def monolithic_reference(model, ground: np.ndarray, fs: float, *, device=None,
         if nonlin is None:
             xs = Phi @ xs + g0c * g0 + g1c * g1
             continue
-        x_before = H @ xs[:n]
+        x_before, v_before = H @ xs[:n], H @ xs[n:]
         for j in range(ns):
             ga = g0 + (g1 - g0) * j / ns
             gb = g0 + (g1 - g0) * (j + 1) / ns
-            xs = Phi @ xs + gf * nonlin.hysteretic_force() + g0c * ga + g1c * gb
-            x_after = H @ xs[:n]
-            nonlin.advance(x_after - x_before)
-            x_before = x_after
+            xs = Phi @ xs + gf * nonlin.force(x_before, v_before) + g0c * ga + g1c * gb
+            x_after, v_after = H @ xs[:n], H @ xs[n:]
+            nonlin.advance(x_before, v_before, x_after, v_after, h_sub)
+            x_before, v_before = x_after, v_after
     return ReferenceResponse(fs, tuple(floors), disp, acc, force)
 
 

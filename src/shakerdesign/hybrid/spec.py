@@ -94,7 +94,13 @@ class TransferSpec:
 class DeviceSpec:
     """``[hybrid.device]``: the device of a drift partition (N, m, s)."""
 
-    type: str = key("str", "the device model", "bouc-wen", choices=("bouc-wen", "linear"))
+    type: str = key("str", "the device model", "bouc-wen",
+                    choices=("bouc-wen", "linear", "mr-damper"))
+    file: str | None = key("str", "mr-damper: a device file (e.g. cli/mr-damper-1t.toml)")
+    current_A: float = key("float", "mr-damper: the coil current, held", 0.0, unit="A",
+                           check="nonneg")
+    count: int | None = key("int", "mr-damper: dampers (default: the file's installation)",
+                            None, check="positive")
     preset: str | None = key("str", "Bouc-Wen parameters", None, choices=("eq-4.13",))
     alpha_N_m: float | None = key("float", "Bouc-Wen alpha", None, unit="N/m")
     c_Ns_m: float | None = key("float", "viscous coefficient", None, unit="N*s/m",
@@ -177,8 +183,11 @@ class HybridJob:
             return TableSpecimen(partition.M_E, partition.C_E, partition.K_E,
                                  partition.experimental_floors, partition.force_from)
         d = self.device or DeviceSpec(preset="eq-4.13")
+        if d.type == "mr-damper":
+            return self._mr_damper(d)
         given = {f.name: getattr(d, f.name) for f in fields(d)
-                 if f.name not in ("type", "preset") and getattr(d, f.name) is not None}
+                 if f.name not in ("type", "preset", "file", "current_A", "count")
+                 and getattr(d, f.name) is not None}
         if d.type == "linear":
             return LinearDevice(given.get("k_N_m", 0.0), given.get("c_Ns_m", 0.0))
         base = dict(EQ_4_13) if d.preset == "eq-4.13" else {}
@@ -188,6 +197,21 @@ class HybridJob:
             raise InputError(f"{self.path} [hybrid.device]: missing {', '.join(missing)} (or "
                              "preset = \"eq-4.13\")")
         return BoucWen(**base)
+
+    def _mr_damper(self, d: DeviceSpec):
+        from shakerdesign.core.data_path import expand
+        from shakerdesign.device.mrdamper import load_device
+        from shakerdesign.hybrid.specimen import MRDamperDevice
+
+        if d.file is None:
+            raise InputError(f"{self.path} [hybrid.device]: type = \"mr-damper\" needs file = "
+                             "a device file (e.g. mr-damper-1t.toml)")
+        path = expand(d.file)
+        spec = load_device(path if path.is_absolute() else self.base / path)
+        if d.current_A > spec.params.max_current_A:
+            raise InputError(f"{self.path} [hybrid.device].current_A = {d.current_A:g}: above "
+                             f"the damper's {spec.params.max_current_A:g} A")
+        return MRDamperDevice(spec.params, d.current_A, d.count or spec.installation.count)
 
     def transfer_system(self):
         from shakerdesign.hybrid.transfer import (

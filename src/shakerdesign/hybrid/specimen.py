@@ -12,12 +12,19 @@ a load cell's force and the actuator's displacement (ch. 4).
   ż = −γ |ẋ| z |z|^(n−1) − β ẋ |z|^n + A ẋ (Eqs. 4.10–4.11; Eq. 4.13's parameters at 0 A in
   :data:`EQ_4_13`).
 * :class:`LinearDevice`: a spring and dashpot, f = c ẋ + k x.
+* :class:`MRDamperDevice`: ``count`` MR dampers of :mod:`shakerdesign.device.mrdamper`
+  (Spencer et al.'s modified Bouc–Wen model) at a constant current.
+
+A nonlinear device's state object has ``force(x, v)`` (the force the linear rig does not
+carry, N) and ``advance(x0, v0, x1, v1, dt)`` (the imposed motion over a sub-step, linear in
+between).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -216,7 +223,7 @@ class BoucWenState:
 
     Eq. 4.11 is rate-independent: dz/dx = A − β |z|ⁿ − γ sgn(ẋ) z |z|^(n−1), integrated in x
     by the trapezoidal rule (A-stable: the pre-yield slope n (β + γ) |z|^(n−1) is stiff).
-    :meth:`hysteretic_force` is the part α z + f0 that the linear rig does not carry.
+    :meth:`force` is the part α z + f0 that the linear rig does not carry.
     """
 
     model: BoucWen
@@ -230,13 +237,16 @@ class BoucWenState:
     def reset(self) -> None:
         self.z = 0.0
 
-    def hysteretic_force(self) -> float:
+    def force(self, x: float, v: float) -> float:  # noqa: ARG002 - the device protocol
+        """The force the linear rig does not carry, α z + f0 (N)."""
         return self._p[4] * self.z + self._p[5]
 
-    def advance(self, dx: float) -> None:
-        """z after the displacement increment ``dx`` (m): an explicit predictor and one
-        Newton correction of the trapezoidal rule (accurate while |dx| is small against
-        the yield displacement z_max / A)."""
+    def advance(self, x0: float, v0: float, x1: float, v1: float,  # noqa: ARG002
+                dt: float) -> None:  # noqa: ARG002 - Eq. 4.11 is rate-independent
+        """z after the imposed displacement moves from ``x0`` to ``x1`` (m): an explicit
+        predictor and one Newton correction of the trapezoidal rule (accurate while the step
+        is small against the yield displacement z_max / A)."""
+        dx = x1 - x0
         if dx == 0.0:
             return
         A, beta, gamma, n, _, _ = self._p
@@ -252,3 +262,71 @@ class BoucWenState:
         g = A - (beta * a + gamma * s * z) * p
         dg = -n * p * (beta * (1.0 if z >= 0 else -1.0) + gamma * s)
         self.z = z - (z - z0 - h * (g0 + g)) / (1.0 - h * dg)
+
+
+@dataclass(frozen=True)
+class MRDamperDevice:
+    """``count`` dampers of :class:`shakerdesign.device.mrdamper.MRDamperParams` at
+    ``current_A`` (the coil current, held), between two floors."""
+
+    params: Any
+    current_A: float = 0.0
+    count: int = 1
+
+    @property
+    def linear_kc(self) -> tuple[float, float]:
+        return 0.0, 0.0
+
+    def _at_current(self):
+        p = self.params
+        u = self.current_A
+        return (p.alpha_a_N_m + p.alpha_b_N_m_A * u, p.c0a_Ns_m + p.c0b_Ns_m_A * u,
+                p.c1a_Ns_m + p.c1b_Ns_m_A * u, p.k0_N_m, p.k1_N_m, p.A)
+
+    def rig(self, transfer, *, linearised: bool = False) -> LinearRig:
+        """The actuator; the whole damper force comes from the nonlinear model, or, when
+        ``linearised``, from its pre-yield form (z = A (x − y), the internal y one state):
+        ẏ = [(α A + k0)(x − y) + c0 ẋ] / (c0 + c1), F = c1 ẏ + k1 x, times ``count``."""
+        At, Bt, nt, n, mC, mD = _motion_rig(transfer, 1 if linearised else 0)
+        A = np.zeros((n, n))
+        A[:nt, :nt] = At
+        B = np.zeros((n, 1))
+        B[:nt] = Bt
+        force = np.zeros(n)
+        force_d = 0.0
+        if linearised:
+            alpha, c0, c1, k0, k1, a_bw = self._at_current()
+            ks = alpha * a_bw + k0
+            row = (ks * mC[0] + c0 * mC[1]) / (c0 + c1)
+            row[nt] = -ks / (c0 + c1)
+            A[nt] = row
+            B[nt, 0] = c0 * mD[1, 0] / (c0 + c1)
+            force = self.count * (c1 * row + k1 * mC[0])
+            force_d = self.count * c1 * B[nt, 0]
+        Cm = np.vstack([force, mC[0]])
+        Dm = np.array([[force_d], [0.0]])
+        return LinearRig(A, B, Cm, Dm, ("load cell force", "actuator displacement"),
+                         ("N", "m"), mC, mD, None if linearised else 0)
+
+    def nonlinear(self) -> MRDamperState:
+        return MRDamperState(self)
+
+
+@dataclass
+class MRDamperState:
+    """The dampers' internal state (y, z, coil current) advanced by
+    :meth:`shakerdesign.device.mrdamper.MRDamper.advance`."""
+
+    device: MRDamperDevice
+    damper: Any = None
+
+    def __post_init__(self):
+        from shakerdesign.device.mrdamper import MRDamper
+
+        self.damper = MRDamper(self.device.params)
+
+    def force(self, x: float, v: float) -> float:
+        return self.device.count * self.damper.force(x, v)
+
+    def advance(self, x0: float, v0: float, x1: float, v1: float, dt: float) -> None:
+        self.damper.advance(x0, v0, x1, v1, self.device.current_A, dt)

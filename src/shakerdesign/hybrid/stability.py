@@ -57,8 +57,9 @@ class LoopSystem:
     Z_{k+1} = A Z_k + B e_k with e_k = [ground acceleration, additive terms on each measured
     channel (noise, a device's hysteretic force)]; the controller's outputs are
     C Z_k + D e_k, the measured channels (without the additive terms) Y Z_k, the rig's
-    extra outputs X Z_k. ``substep_motion`` rows give a device's imposed displacement at the
-    ends of each sub-step of the interval after sample k, from Z_k."""
+    extra outputs X Z_k. ``substep_motion`` rows give a device's imposed displacement (the
+    first half) and velocity (the second) at the ends of each sub-step of the interval after
+    sample k, from Z_k."""
 
     A: np.ndarray
     B: np.ndarray
@@ -130,9 +131,9 @@ def loop_system(ctrl: IntegratedController, rig: LinearRig, delay_s: float,
         if rig.extra_D is not None:
             X[:, nc + nr + live] += rig.extra_D[:, 0]
     motion = None
-    if substeps and rig.motion_C is not None:
-        mC = rig.motion_C[0]
-        motion = np.zeros((substeps, n))
+    if substeps and rig.motion_C is not None and rig.motion_D is not None:
+        mC, mC1, mD1 = rig.motion_C[0], rig.motion_C[1], float(rig.motion_D[1, 0])
+        motion = np.zeros((2 * substeps, n))
         h = T / substeps
         sw = phi * T
         for j in range(substeps):
@@ -140,9 +141,12 @@ def loop_system(ctrl: IntegratedController, rig: LinearRig, delay_s: float,
             old_len = min(sw, t_end)
             P_o, g_o = _piece(rig.A, rig.B, old_len)
             P_n, g_n = _piece(rig.A, rig.B, t_end - old_len)
-            motion[j, nc:nc + nr] = mC @ P_n @ P_o
-            motion[j, nc + nr + d] += mC @ P_n @ g_o[:, 0]
-            motion[j, nc + nr + d - 1] += mC @ g_n[:, 0]
+            for row, (cx, dx) in ((j, (mC, 0.0)), (substeps + j, (mC1, mD1))):
+                motion[row, nc:nc + nr] = cx @ P_n @ P_o
+                motion[row, nc + nr + d] += cx @ P_n @ g_o[:, 0]
+                motion[row, nc + nr + d - 1] += cx @ g_n[:, 0]
+                # a velocity with a direct term follows the command in effect at the end
+                motion[row, nc + nr + (d - 1 if t_end > sw else d)] += dx
     return LoopSystem(A, B, Cout, Dout, Y, X, motion)
 
 
