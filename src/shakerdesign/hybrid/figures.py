@@ -1,7 +1,7 @@
 """Figures of a hybrid test: interface tracking, floors against the reference, stability.
 
 matplotlib (Agg) is imported inside each function; each figure is written to ``path`` and its
-path returned. Axes carry the quantity and its unit.
+path returned. Axes carry the quantity and its unit; margins are fixed (one draw a figure).
 """
 
 from __future__ import annotations
@@ -49,7 +49,7 @@ def tracking_figure(result, path) -> Path:
     ax[1].plot(t, y - r, lw=0.7, color="C3")
     ax[1].set_ylabel(f"measured − reference ({u})")
     ax[1].set_xlabel("time (s)")
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.1, right=0.97, bottom=0.1, top=0.93, hspace=0.25)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)
@@ -79,7 +79,7 @@ def floors_figure(result, path) -> Path:
         if i == 0:
             ax.legend(loc="upper right", fontsize=7, ncol=3)
     axes[-1, 0].set_xlabel("time (s)")
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.1, right=0.97, bottom=0.07, top=0.95, hspace=0.5)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)
@@ -120,7 +120,7 @@ def stability_figure(design, path, sweep=None) -> Path:
         ax[3].set_xlabel("extra delay (ms)")
         ax[3].set_ylabel("spectral radius (-)")
         ax[3].set_title("delay sweep", fontsize=9)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.06, right=0.98, bottom=0.14, top=0.9, wspace=0.35)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)
