@@ -243,9 +243,22 @@ class BoucWenState:
 
     def advance(self, x0: float, v0: float, x1: float, v1: float,  # noqa: ARG002
                 dt: float) -> None:  # noqa: ARG002 - Eq. 4.11 is rate-independent
-        """z after the imposed displacement moves from ``x0`` to ``x1`` (m): an explicit
-        predictor and one Newton correction of the trapezoidal rule (accurate while the step
-        is small against the yield displacement z_max / A)."""
+        """Advance z along the imposed motion (an explicit predictor and one Newton
+        correction of the trapezoidal rule, accurate while the step is small against the
+        yield displacement z_max / A).
+
+        Parameters
+        ----------
+        x0, v0, x1, v1 : float
+            Imposed displacement (m) and velocity (m/s) at the sub-step's ends; only the
+            displacement matters (Eq. 4.11 is rate-independent).
+        dt : float
+            The sub-step, s (unused, for the same reason).
+
+        Returns
+        -------
+        None
+        """
         dx = x1 - x0
         if dx == 0.0:
             return
@@ -329,4 +342,18 @@ class MRDamperState:
         return self.device.count * self.damper.force(x, v)
 
     def advance(self, x0: float, v0: float, x1: float, v1: float, dt: float) -> None:
+        """Advance the dampers over one sub-step at the held current.
+
+        Parameters
+        ----------
+        x0, v0, x1, v1 : float
+            Imposed displacement (m) and velocity (m/s) at the sub-step's ends, linear in
+            between.
+        dt : float
+            The sub-step, s.
+
+        Returns
+        -------
+        None
+        """
         self.damper.advance(x0, v0, x1, v1, self.device.current_A, dt)
