@@ -3,11 +3,11 @@ ch. 4 UTM with the MR damper, and the delay sweep."""
 
 import numpy as np
 import pytest
-from tests.hybrid.hybrid_cases import RECORDS, record, sine, table_design, utm_design
 
 from shakerdesign.core.errors import InputError
 from shakerdesign.hybrid.design import design_hybrid, rehearse_design
 from shakerdesign.hybrid.rehearsal import Sensors
+from tests.hybrid.hybrid_cases import RECORDS, record, sine, table_design, utm_design
 
 
 def test_thesis_partition_at_100_hz_is_unstable_and_the_rehearsal_diverges():

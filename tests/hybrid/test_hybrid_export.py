@@ -8,7 +8,6 @@ import subprocess
 import numpy as np
 import pytest
 import scipy.io
-from tests.hybrid.hybrid_cases import sine, utm_design
 
 from shakerdesign.hybrid.design import rehearse_design
 from shakerdesign.hybrid.export import (
@@ -16,6 +15,7 @@ from shakerdesign.hybrid.export import (
     write_controller,
     write_controller_c,
 )
+from tests.hybrid.hybrid_cases import sine, utm_design
 
 
 @pytest.fixture(scope="module")

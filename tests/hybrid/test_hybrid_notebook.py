@@ -1,6 +1,7 @@
 """The hybrid-tests notebook runs headless and its checks pass (slow: about a minute)."""
 
 import pytest
+
 from tests.conftest import run_notebook, shared
 
 

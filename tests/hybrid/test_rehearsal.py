@@ -3,7 +3,6 @@ reference agrees with an adaptive ODE solver, noise is seeded."""
 
 import numpy as np
 import pytest
-from tests.hybrid.hybrid_cases import sine, table_design, utm_design
 from scipy.integrate import solve_ivp
 
 from shakerdesign.hybrid.rehearsal import (
@@ -15,6 +14,7 @@ from shakerdesign.hybrid.rehearsal import (
 )
 from shakerdesign.hybrid.specimen import BoucWen
 from shakerdesign.model.tower5 import tower5_model
+from tests.hybrid.hybrid_cases import sine, table_design, utm_design
 
 
 @pytest.mark.parametrize("case", ["table", "utm"])

@@ -2,9 +2,9 @@
 
 import numpy as np
 import pytest
-from tests.hybrid.hybrid_cases import table_design, utm_design
 
 from shakerdesign.hybrid.stability import spectral_radius
+from tests.hybrid.hybrid_cases import table_design, utm_design
 
 
 @pytest.fixture(scope="module")
