@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg import expm
 
+from shakerdesign.core.errors import InputError
 from shakerdesign.hybrid.controller import IntegratedController
 from shakerdesign.hybrid.specimen import LinearRig
 
@@ -96,7 +97,8 @@ def loop_system(ctrl: IntegratedController, rig: LinearRig, delay_s: float,
     T = ctrl.Ts
     Phi, g_old, g_new, d, phi = delay_matrices(rig.A, rig.B, T, delay_s)
     if d < 1:
-        raise ValueError("the loop needs at least one sample of delay")
+        raise InputError("the loop needs at least one sample of delay (the controller's "
+                         "computation)")
     nc, nr = ctrl.n_states, rig.A.shape[0]
     nb = d + 1  # c_{k-1} ... c_{k-d-1}
     n = nc + nr + nb

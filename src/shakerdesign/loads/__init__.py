@@ -109,7 +109,8 @@ def as_load(obj) -> Load:
     if hasattr(obj, "forces"):  # WindLoad
         meta = obj.to_dict() if hasattr(obj, "to_dict") else {}
         return Load("force", obj.forces, obj.fs, list(obj.floors), "wind", meta)
-    raise TypeError(f"cannot use {type(obj).__name__} as a load")
+    raise InputError(f"cannot use {type(obj).__name__} as a load: expected a Load, "
+                     "GroundMotion or WindLoad")
 
 
 def scaled_load(load: Load, factor: float, why: str) -> Load:

@@ -166,7 +166,7 @@ class StateSpacePlant:
 
     def __post_init__(self):
         if self.kernel not in KERNELS:
-            raise ValueError(f"kernel {self.kernel!r}: expected one of {KERNELS}")
+            raise InputError(f"kernel {self.kernel!r}: expected one of {KERNELS}")
 
     @property
     def n_states(self) -> int:
@@ -299,7 +299,7 @@ class DiscretePlant:
     def with_kernel(self, kernel: str) -> DiscretePlant:
         """The same discrete model computed with another kernel (``"auto"``/``"state_space"``)."""
         if kernel not in KERNELS:
-            raise ValueError(f"kernel {kernel!r}: expected one of {KERNELS}")
+            raise InputError(f"kernel {kernel!r}: expected one of {KERNELS}")
         return DiscretePlant(self.Ad, self.Bd, self.Cd, self.Dd, self.dt, self.inputs,
                              self.outputs, self.input_units, self.output_units, self.gamma,
                              kernel, self.modal)
@@ -326,7 +326,7 @@ class DiscretePlant:
         """
         u = np.atleast_2d(np.asarray(u, dtype=float))
         if u.shape[0] != len(self.inputs):
-            raise ValueError(f"simulate: {u.shape[0]} input rows for {len(self.inputs)} inputs")
+            raise InputError(f"simulate: {u.shape[0]} input rows for {len(self.inputs)} inputs")
         r = list(range(len(self.outputs))) if outputs is None else self.rows(outputs)
         modes = self._modal()
         if modes is not None and x0 is None and not return_state:
