@@ -35,6 +35,23 @@ The public names, by step of the pipeline (``import shakerdesign as sd``)::
     errors       sd.InputError, sd.SolverError, sd.RigLimitError
     data         sd.data_file (the shared data path), sd.G0 (standard gravity, m/s^2)
 
+Where they live: the folders are the layers, each importing only the ones above it in this
+list (ARCHITECTURE.md)::
+
+    core/        infrastructure: errors, units, Progress, RigProfile (the rig's limits), readers
+    model/ loads/ drive/ verify/
+                 kernels: the building, exciters and plants; wind and ground motion; the
+                 inverse-TF command, band-stop, envelope and QP refinement; the error metrics
+                 and the frequency-domain player
+    fe_update/   measurement: FRFs, modal identification, updating
+    export/ jobs/
+                 files: command files and their rig checks, run folders; the job schema
+    pipeline/ loop/ study/ device/ hybrid/ benchmark76/
+                 orchestration: sd.design and its result, the closed loop, studies, dampers,
+                 hybrid tests, the 76-story case
+    present/     presentation: figures, the figure pool, the report
+    cli/         the command line, thin over all of the above
+
 Names are imported on first use (PEP 562), so ``import shakerdesign`` and the CLI start at once.
 """
 
