@@ -1,6 +1,4 @@
-"""FE model updating: test-data readers, FRF estimation, modal identification, Baruch update."""
-
-import json
+"""Baruch's stiffness update and Berman-Nagy's mass update (Eqs. 3.12-3.16)."""
 
 import numpy as np
 import pytest
@@ -13,13 +11,6 @@ from shakerdesign.fe_update.baruch import (
     orthogonalize_modes,
     update_model,
 )
-from shakerdesign.fe_update.frf import estimate_frf, segment_spectra
-from shakerdesign.fe_update.identify import identify_modes
-from shakerdesign.fe_update.modes_file import read_modes_file
-from shakerdesign.fe_update.peaks import half_power
-from shakerdesign.fe_update.rational import fit_rational_fraction
-from shakerdesign.fe_update.shapes import mac
-from shakerdesign.fe_update.testdata import read_test_data, read_tower5_whitenoise
 from tests.conftest import shared
 
 
@@ -94,142 +85,6 @@ def test_baruch_rejects_a_shape_with_the_wrong_number_of_dofs():
     with pytest.raises(InputError, match="3 DOFs; the model has 4"):
         baruch_update(K, M, np.ones((3, 1)), [1.0])
 
-
-def test_mac_is_one_for_parallel_and_zero_for_orthogonal_shapes():
-    a = np.array([[1.0, 0.0], [2.0, 0.0], [0.0, 1.0]])
-    b = np.array([[-2.0, 0.0], [-4.0, 0.0], [0.0, 5.0]])
-    assert np.allclose(mac(a, b), np.eye(2))
-
-
-# ----------------------------------------------------------------- FRF and identification ---
-def simulated_test(seed=0, fs=50.0, n=2**16):
-    """White noise through a 2-DOF model (f = 1 and ~2.6 Hz, zeta 2 %), accelerance outputs."""
-    from scipy import signal
-
-    M = np.diag([1.0, 1.0])
-    K = np.array([[2.0, -1.0], [-1.0, 1.0]]) * (2 * np.pi) ** 2 / 0.381966
-    lam, phi = sla.eigh(K, M)
-    zeta = 0.02
-    C = M @ phi @ np.diag(2 * zeta * np.sqrt(lam)) @ phi.T @ M
-    A = np.block([[np.zeros((2, 2)), np.eye(2)], [-K, -C]])
-    B = np.array([[0.0], [0.0], [0.0], [1.0]])  # force on DOF 2
-    Cy = np.hstack([-K, -C])
-    D = np.array([[0.0], [1.0]])
-    sysd = signal.cont2discrete((A, B, Cy, D), 1 / fs, method="bilinear")
-    rng = np.random.default_rng(seed)
-    u = rng.normal(size=n)
-    _, y, _ = signal.dlsim(sysd[:4] + (1 / fs,), u)
-    return u, y.T, fs, np.sqrt(lam) / (2 * np.pi), phi, zeta
-
-
-def test_h1_of_a_known_system_matches_its_frequency_response():
-    x, y, fs, f_n, _, _ = simulated_test()
-    frf = estimate_frf(x, y, fs, nperseg=4096, output_names=["a1", "a2"])
-    assert frf.h1.shape == (2, 2049) and frf.n_averages == 31
-    # Away from the peaks the leakage is small: coherence ~1, H1 = H2.
-    sel = frf.band(0.3, 0.7)
-    assert np.all(frf.coherence[:, sel] > 0.99)
-    assert np.allclose(frf.h1[:, sel], frf.h2[:, sel], rtol=0.02)
-
-
-def test_identification_recovers_frequencies_damping_and_shapes_of_a_known_system():
-    x, y, fs, f_n, phi, zeta = simulated_test()
-    sp = segment_spectra(x, y, fs, nperseg=4096)
-    ident = identify_modes(sp, n_modes=2, f_range=(0.3, 5.0), n_bootstrap=8)
-    # The bilinear discretisation maps f to (fs / pi) atan(pi f / fs) (0.9 % lower at 2.6 Hz).
-    f_digital = fs / np.pi * np.arctan(np.pi * f_n / fs)
-    assert np.allclose(ident.natural_freq_hz, f_digital, rtol=0.002)
-    # Hann-window leakage biases damping up by a few % of its value at this resolution.
-    assert np.allclose(ident.damping_ratio, zeta, rtol=0.15)
-    assert np.all(np.diag(mac(ident.mode_shapes, phi)) > 0.999)
-    assert all(0 < m.freq_cov < 0.01 for m in ident.modes)
-
-
-def test_half_power_of_an_sdof_magnitude_gives_its_damping():
-    f = np.linspace(0.5, 1.5, 4001)
-    r = f / 1.0
-    mag = 1 / np.sqrt((1 - r**2) ** 2 + (2 * 0.02 * r) ** 2)
-    f_n, z = half_power(f, mag, int(np.argmax(mag)))
-    assert abs(f_n - 1.0) < 1e-3 and abs(z - 0.02) < 5e-4
-
-
-def test_rational_fraction_fit_is_exact_on_noise_free_sdof_data():
-    f = np.linspace(0.8, 1.2, 200)
-    s = 2j * np.pi * f
-    wn, z = 2 * np.pi, 0.03
-    h = np.vstack([1.0, -0.5])[:, :1] * (s**2 / (s**2 + 2 * z * wn * s + wn**2))
-    fit = fit_rational_fraction(f, h)
-    pole = fit.poles[np.argmax(fit.poles.imag)]
-    assert abs(abs(pole) - wn) < 1e-8 * wn and abs(-pole.real / abs(pole) - z) < 1e-8
-
-
-# -------------------------------------------------------------------------------- readers ---
-def test_read_test_data_scales_named_columns(tmp_path):
-    path = tmp_path / "rec.csv"
-    path.write_text("t,a,b\n0,1,2\n1,3,4\n2,5,6\n")
-    rec = read_test_data(path, fs=10.0, skip_header=1,
-                         columns={"acc": (1, 9.8, "m/s^2"), "v": (2, 1.0, "V")})
-    assert rec.channels == ["acc", "v"] and rec.units == ["m/s^2", "V"]
-    assert np.allclose(rec.channel("acc"), [9.8, 29.4, 49.0])
-    with pytest.raises(InputError, match="column 7"):
-        read_test_data(path, fs=10.0, skip_header=1, columns={"x": (7, 1.0, "V")})
-
-
-def test_read_test_data_from_hdf5_group(tmp_path):
-    import h5py
-
-    path = tmp_path / "rec.h5"
-    with h5py.File(path, "w") as h5:
-        g = h5.create_group("test")
-        g.attrs["fs"] = 100.0
-        g["hmd"] = np.arange(4.0)
-        g["floor1"] = np.ones(4)
-    rec = read_test_data(f"{path}:/test", fs=None, columns={"hmd": ("hmd", 2.0, "m/s^2")})
-    assert rec.fs == 100.0 and np.allclose(rec.channel("hmd"), [0, 2, 4, 6])
-
-
-def test_tower5_preset_applies_the_authors_factors_and_floor_order():
-    path = shared("tower5", "whitenoise_01.dat")
-    rec = read_tower5_whitenoise(path)
-    raw = np.loadtxt(path, max_rows=5)
-    assert rec.fs == 100.0 and rec.n_samples == 40960
-    assert np.allclose(rec.channel("floor5")[:5], -9.8 * raw[:, 2])
-    assert np.allclose(rec.channel("floor1")[:5], 2.0 * raw[:, 4])
-    assert np.allclose(rec.channel("floor3")[:5], raw[:, 6])
-
-
-# ------------------------------------------------------------------------- modes.json ---
-def test_modes_file_validation_names_file_and_key(tmp_path):
-    path = tmp_path / "modes.json"
-    path.write_text(json.dumps({"natural_freq_hz": [0.5, -1.0], "mode_shapes": [[1, 2], [1, 0]]}))
-    with pytest.raises(InputError, match=r"modes.json: 'natural_freq_hz'\[1\] is -1.0"):
-        read_modes_file(path, n_dofs=2)
-    path.write_text(json.dumps({"natural_freq_hz": [0.5], "mode_shapes": [[1, 2, 3]]}))
-    with pytest.raises(InputError, match=r"'mode_shapes'\[0\] has 3 values; the model has 2"):
-        read_modes_file(path, n_dofs=2)
-    path.write_text(json.dumps({"natural_freq_hz": [0.5], "mode_shapes": [[1, None]]}))
-    with pytest.raises(InputError, match="non-finite"):
-        read_modes_file(path, n_dofs=2)
-
-
-# ------------------------------------------------------------------ the tower (real data) ---
-@pytest.fixture(scope="module")
-def tower_ident():
-    rec = read_tower5_whitenoise(shared("tower5", "whitenoise_01.dat"))
-    floors = [f"floor{i}" for i in range(1, 6)]
-    from shakerdesign.fe_update.frf import lowpass
-
-    x = lowpass(rec.channel("hmd"), rec.fs, 8.0)
-    y = lowpass(np.vstack([rec.channel(n) for n in floors]), rec.fs, 8.0)
-    sp = segment_spectra(x, y, rec.fs, nperseg=8192, output_names=floors)
-    # The peak-picking path (the LSCF cross-check) on the real record; LSCF: test_identify_lscf.
-    return identify_modes(sp, method="peaks", f_range=(0.15, 8.0), n_bootstrap=10)
-
-
-def test_tower5_first_three_frequencies_within_3_percent_of_the_thesis(tower_ident):
-    assert np.allclose(tower_ident.natural_freq_hz[:3], [0.52, 1.7578, 2.94], rtol=0.03)
-    assert all(np.isfinite(m.damping_cov) and np.isfinite(m.fit_residual)
-               for m in tower_ident.modes)
 
 
 def test_tower5_baruch_update_reproduces_measured_modes(tower_ident):
