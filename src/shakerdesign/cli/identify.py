@@ -67,7 +67,7 @@ def _identify(args) -> int:
     )
     from shakerdesign.fe_update.peaks import parse_band
 
-    if args.nperseg < 8:
+    if args.nperseg is not None and args.nperseg < 8:
         raise InputError(f"--nperseg {args.nperseg}: expected at least 8 samples")
     if args.n_modes is not None and args.n_modes < 1:
         raise InputError(f"--n-modes {args.n_modes}: expected at least 1 mode")
@@ -86,26 +86,75 @@ def _identify(args) -> int:
     lowpass_hz = args.lowpass if args.lowpass is not None else settings.get("lowpass_hz")
     f_range = parse_band(args.range) if args.range else settings.get("f_range")
     bands = [parse_band(b) for b in args.band] if args.band else None
+    model = _reference_model(args.model) if args.model else None
     out = _check_out(args.out, IDENTIFY_OUTPUTS, args.force)
     options = IdentifyOptions(input_name=input_name, outputs=outputs, lowpass_hz=lowpass_hz,
                               f_range=f_range, nperseg=args.nperseg, method=args.method,
-                              n_bootstrap=args.bootstrap, n_modes=args.n_modes, bands=bands)
+                              n_bootstrap=args.bootstrap, n_modes=args.n_modes, bands=bands,
+                              model=model)
     run = identify_test(test, options, progress=not args.quiet)
     out.mkdir(parents=True, exist_ok=True)
     paths = save_identification(run, out, uff=args.uff, figures=not args.no_figures)
     _drop_stale(out, IDENTIFY_OUTPUTS, paths)
     ident = run.ident
-    for k, m in enumerate(ident.modes, start=1):
-        flag = f"  [{'; '.join(m.flags)}]" if m.flags else ""
-        print(f"mode {k}: {m.natural_freq_hz:.4f} Hz (COV {100 * m.freq_cov:.2f} %), "
-              f"damping {100 * m.damping_ratio:.2f} % (COV {100 * m.damping_cov:.1f} %), "
-              f"{m.method}{flag}")
+    _print_modes(ident)
     for line in ident.warnings:
         print(f"warning: {line}", file=sys.stderr)
     for line in ident.cross_check:
         print(f"cross-check: {line}")
     print(f"wrote {', '.join(p.name for p in paths)} in {out} ({run.seconds:.1f} s)")
     return 0
+
+
+def _reference_model(spec: str):
+    """``--model``: a built-in model name, or an .npz with M and K (as ``update`` writes)."""
+    from shakerdesign.model.building import BuildingModel
+
+    if spec == "tower5":
+        from shakerdesign.model.tower5 import tower5_model
+
+        return tower5_model()
+    path = Path(spec)
+    if path.suffix != ".npz" or not path.is_file():
+        raise InputError(f"--model {spec}: expected tower5 or an .npz file with M and K")
+    import numpy as np
+
+    with np.load(path) as z:
+        if "M" not in z or "K" not in z:
+            raise InputError(f"--model {spec}: the file has no M and K arrays")
+        dofs = z["dofs"].tolist() if "dofs" in z else list(range(1, z["M"].shape[0] + 1))
+        return BuildingModel(z["M"], z["K"], None, dofs, name=path.stem)
+
+
+def _print_modes(ident) -> None:
+    """One line per mode with its status and quality figures, then the auto-MAC."""
+    q = ident.quality
+    for k, m in enumerate(ident.modes, start=1):
+        status = q.status[k - 1] if q is not None else "mode"
+        extra = ""
+        if q is not None:
+            extra = f", MPC {q.mpc[k - 1]:.2f}, MPD {q.mpd_deg[k - 1]:.0f} deg"
+            if q.model_mac is not None and q.model_mode is not None:
+                j = q.model_mode[k - 1]
+                extra += f", MAC {q.model_mac[k - 1, j - 1]:.2f} vs model mode {j}"
+        flag = f"  [{'; '.join(m.flags)}]" if m.flags else ""
+        print(f"{status} {k}: {m.natural_freq_hz:.4f} Hz (COV {100 * m.freq_cov:.2f} %), "
+              f"damping {100 * m.damping_ratio:.2f} % (COV {100 * m.damping_cov:.1f} %), "
+              f"coherence {m.coherence:.2f}, shape COV {m.shape_cov:.3f}{extra}, "
+              f"{m.method}{flag}")
+    if q is None:
+        return
+    n_cand = sum(s == "candidate" for s in q.status)
+    doubtful = [str(k + 1) for k, d in enumerate(q.shape_doubts) if d and q.status[k] == "mode"]
+    print(f"{q.n_counted} modes counted" + (f", {n_cand} candidate(s) not counted"
+                                            if n_cand else "")
+          + (f"; shapes doubtful (not used to update): mode {', '.join(doubtful)}"
+             if doubtful else ""))
+    for note in q.merged:
+        print(f"merged: {note}")
+    print("auto-MAC:")
+    for row in q.auto_mac:
+        print("  " + " ".join(f"{v:5.2f}" for v in row))
 
 
 def _update(args) -> int:
@@ -186,8 +235,11 @@ def register(subparsers) -> None:
                    "otherwise 0 to fs/2)")
     p.add_argument("--n-modes", type=int, default=None, metavar="N",
                    help="most modes to keep (if not given: one per output channel)")
-    p.add_argument("--nperseg", type=int, default=8192, metavar="N",
-                   help="Welch segment length, samples (default 8192: 81.9 s at 100 Hz)")
+    p.add_argument("--nperseg", type=int, default=None, metavar="N",
+                   help="Welch segment length, samples (default: from the record length and "
+                   "the lowest resonance's half-power band, reported)")
+    p.add_argument("--model", metavar="tower5|MODEL.npz",
+                   help="compare every identified shape with this model's modes (MAC)")
     p.add_argument("--lowpass", type=float, default=None, metavar="HZ",
                    help="zero-phase low-pass cutoff, Hz (preset: 8; 0: none)")
     p.add_argument("--bootstrap", type=int, default=50, metavar="N",

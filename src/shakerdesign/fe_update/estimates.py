@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from shakerdesign.fe_update.lscf import LSFDFit
+from shakerdesign.fe_update.quality import ModesAssessment
 from shakerdesign.fe_update.stabilisation import StabilisationDiagram
 
 __all__ = ["ModeEstimate", "ModalIdentification"]
@@ -38,6 +39,8 @@ class ModeEstimate:
     flags: list[str] = field(default_factory=list)
     n_stable: int = 0
     coherence: float = float("nan")
+    residues: np.ndarray | None = None
+    shape_cov: float = float("nan")
 
     def to_dict(self) -> dict:
         return {
@@ -83,6 +86,8 @@ class ModalIdentification:
     warnings: list[str] = field(default_factory=list)
     diagram: StabilisationDiagram | None = None
     fit: LSFDFit | None = None
+    quality: ModesAssessment | None = None
+    welch: dict | None = None
 
     @property
     def natural_freq_hz(self) -> np.ndarray:
@@ -128,5 +133,8 @@ class ModalIdentification:
             "rejected_poles": [c.to_dict() for c in self.rejected],
             "cross_check": list(self.cross_check),
             "warnings": list(self.warnings),
+            "mode_shape_cov": [m.shape_cov for m in ms],
+            "welch": self.welch,
+            **(self.quality.to_dict() if self.quality is not None else {}),
         }
 

@@ -415,3 +415,99 @@ def subset_outputs(frf: FRFEstimate, keep: np.ndarray) -> FRFEstimate:
                                      if k],
                        fs=frf.fs, window=frf.window, overlap=frf.overlap)
 
+
+
+#: Damping ratio assumed for the lowest mode when the segment length is chosen (a lightly
+#: damped building: the thesis's tower identified 1.5-3.8 %).
+WELCH_DAMPING = 0.02
+#: Frequency bins the lowest mode's half-power band should span (2 zeta f / df), and the
+#: fewest it may span (the parametric fit still resolves the pole, with a damping bias).
+WELCH_BINS_PER_BANDWIDTH = 1.5
+WELCH_MIN_BINS_PER_BANDWIDTH = 0.75
+#: Fewest Welch averages (50 % overlap) for a usable coherence and H1 bias.
+WELCH_MIN_AVERAGES = 6
+
+
+@dataclass(frozen=True)
+class WelchSettings:
+    """Segment length chosen from the record length and the lowest mode's bandwidth."""
+
+    nperseg: int
+    overlap: float
+    n_averages: int
+    df_hz: float
+    lowest_mode_hz: float
+    bandwidth_hz: float
+
+    def to_dict(self) -> dict:
+        return {"nperseg": self.nperseg, "overlap": self.overlap,
+                "n_averages": self.n_averages, "df_hz": self.df_hz,
+                "lowest_mode_hz": self.lowest_mode_hz, "bandwidth_hz": self.bandwidth_hz,
+                "assumed_damping_ratio": WELCH_DAMPING,
+                "bins_per_bandwidth": self.bandwidth_hz / self.df_hz}
+
+    def describe(self, fs: float) -> str:
+        return (f"Welch: {self.nperseg} samples a segment ({self.nperseg / fs:.1f} s, df "
+                f"{self.df_hz:.4g} Hz), {100 * self.overlap:.0f} % overlap, {self.n_averages} "
+                f"averages; lowest mode ~{self.lowest_mode_hz:.3g} Hz, half-power band "
+                f"{self.bandwidth_hz:.3g} Hz at {100 * WELCH_DAMPING:g} % damping = "
+                f"{self.bandwidth_hz / self.df_hz:.1f} bins")
+
+
+def welch_settings(n_samples: int, fs: float, lowest_mode_hz: float) -> WelchSettings:
+    """Segment length from the record length and the lowest mode's half-power band.
+
+    The band 2 zeta f (zeta = :data:`WELCH_DAMPING`) should span
+    :data:`WELCH_BINS_PER_BANDWIDTH` bins: the shortest power-of-two segment that does,
+    shortened (by powers of two) until the record gives :data:`WELCH_MIN_AVERAGES` averages
+    at 50 % overlap; refused when the band then spans fewer than
+    :data:`WELCH_MIN_BINS_PER_BANDWIDTH` bins.
+
+    Examples
+    --------
+    The tower's 409.6 s record at 100 Hz, lowest mode 0.52 Hz:
+
+    >>> from shakerdesign.fe_update.frf import welch_settings
+    >>> w = welch_settings(40960, 100.0, 0.52)
+    >>> w.nperseg, w.n_averages
+    (8192, 9)
+    """
+    if not lowest_mode_hz > 0:
+        raise InputError(f"`lowest_mode_hz` {lowest_mode_hz}: expected a frequency > 0 Hz")
+    bw = 2 * WELCH_DAMPING * lowest_mode_hz
+    nperseg = int(2 ** np.ceil(np.log2(max(fs * WELCH_BINS_PER_BANDWIDTH / bw, 16))))
+    while nperseg > 16 and (n_samples < nperseg or
+                            _n_segments(n_samples, nperseg, nperseg // 2) < WELCH_MIN_AVERAGES):
+        nperseg //= 2
+    n_avg = _n_segments(n_samples, nperseg, nperseg // 2) if n_samples >= nperseg else 0
+    if bw / (fs / nperseg) < WELCH_MIN_BINS_PER_BANDWIDTH or n_avg < WELCH_MIN_AVERAGES:
+        need = int(2 ** np.ceil(np.log2(fs * WELCH_MIN_BINS_PER_BANDWIDTH / bw)))
+        need_s = (need + (WELCH_MIN_AVERAGES - 1) * need // 2) / fs
+        raise InputError(
+            f"record {n_samples / fs:.1f} s is too short for the lowest mode at "
+            f"{lowest_mode_hz:.3g} Hz: its half-power band ({bw:.3g} Hz at "
+            f"{100 * WELCH_DAMPING:g} % damping) needs segments of {need / fs:.1f} s (df "
+            f"{fs / need:.3g} Hz) and {WELCH_MIN_AVERAGES} averages at 50 % overlap, i.e. "
+            f"at least {need_s:.0f} s; record longer, or raise the band's lower limit "
+            "(`f_range`) above that mode")
+    return WelchSettings(nperseg=nperseg, overlap=0.5, n_averages=n_avg, df_hz=fs / nperseg,
+                         lowest_mode_hz=float(lowest_mode_hz), bandwidth_hz=bw)
+
+
+def lowest_resonance_hz(x: np.ndarray, y: np.ndarray, fs: float,
+                        f_range: tuple[float, float]) -> float:
+    """The lowest resonance in ``f_range`` from a coarse cross spectrum (8 segments).
+
+    A local maximum of the summed |G_xy| above a tenth of the band's largest, the lowest one.
+    """
+    n = x.size
+    nperseg = int(2 ** np.floor(np.log2(max(n // 4, 16))))
+    f, g = signal.csd(x[None, :], np.atleast_2d(y), fs=fs, nperseg=nperseg)
+    mag = np.sum(np.abs(g), axis=0)
+    sel = np.flatnonzero((f >= max(f_range[0], 2 * fs / nperseg)) & (f <= f_range[1]))
+    if sel.size < 3:
+        return float(max(f_range[0], fs / nperseg))
+    m = mag[sel]
+    peaks = [i for i in range(1, m.size - 1) if m[i] >= m[i - 1] and m[i] >= m[i + 1]
+             and m[i] >= 0.1 * m.max()]
+    return float(f[sel[peaks[0]]]) if peaks else float(f[sel[int(np.argmax(m))]])

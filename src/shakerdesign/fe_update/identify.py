@@ -44,15 +44,19 @@ from shakerdesign.fe_update.frf import (
     FRFEstimate,
     SegmentSpectra,
     check_channels,
+    lowest_resonance_hz,
     lowpass,
     segment_spectra,
     subset_outputs,
+    welch_settings,
 )
 from shakerdesign.fe_update.lscf import LSFDFit, frf_weights, lsfd_residues
 from shakerdesign.fe_update.peaks import PeakPicking, identify_modes_peaks
+from shakerdesign.fe_update.quality import assess_modes, merge_twins, shape_cov_bootstrap
 from shakerdesign.fe_update.shapes import mode_complexity, mode_shape_from_residues
 from shakerdesign.fe_update.stabilisation import Candidate, LSCFSettings, pole_from, select_modes
 from shakerdesign.fe_update.testdata import PRESETS, TestRecord, read_test_data
+from shakerdesign.model.building import BuildingModel, modal_analysis
 
 __all__ = ["identify_modes", "identify_modes_lscf", "PRESET_SETTINGS", "IDENTIFY_OUTPUTS",
            "IdentifyRun", "IdentifyOptions", "load_test", "identify_test",
@@ -145,6 +149,7 @@ def identify_modes_lscf(
     dofs: Sequence | None = None,
     progress: bool = False,
     settings: LSCFSettings | None = None,
+    model: BuildingModel | None = None,
 ) -> ModalIdentification:
     """Identify modes by LSCF with automatic selection, checks and the peaks cross-check.
 
@@ -167,12 +172,16 @@ def identify_modes_lscf(
         Progress lines on stderr.
     settings : LSCFSettings, optional
         Orders, tolerances and plausibility bounds.
+    model : BuildingModel, optional
+        A model whose modes every identified shape is compared with (MAC).
 
     Returns
     -------
     ModalIdentification
-        Modes in increasing frequency, with ``diagram``, ``fit`` (LSFD over the band),
-        ``channels``, ``rejected`` candidates, ``cross_check`` notes and ``warnings``.
+        Modes in increasing frequency, with their ``quality`` (:mod:`.quality`: status,
+        MPC, MPD, auto-MAC, MAC against ``model``; twins merged), ``diagram``, ``fit``
+        (LSFD over the band), ``channels``, ``rejected`` candidates, ``cross_check`` notes
+        and ``warnings``.
     """
     t0 = time.perf_counter()
     segs = spectra if isinstance(spectra, SegmentSpectra) else None
@@ -268,7 +277,7 @@ def identify_modes_lscf(
             halfpower_damping_ratio=pk.halfpower_damping_ratio if pk else float("nan"),
             freq_cov=fcov, damping_cov=zcov, fit_residual=_residual(frf, band, fit),
             complexity=mode_complexity(res), method="lscf", fit_band_hz=band,
-            n_stable=c.n_stable, coherence=c.coherence,
+            n_stable=c.n_stable, coherence=c.coherence, residues=np.asarray(res),
         ))
     for k, (_, p, vis) in enumerate(added, start=len(final)):
         p.flags = ["peaks only: no stable LSCF pole"]
@@ -277,8 +286,21 @@ def identify_modes_lscf(
             p.mode_shape = mode_shape_from_residues(fit.residues[:, k])
             p.complexity = mode_complexity(fit.residues[:, k])
             p.fit_residual = _residual(frf, band, fit)
+            p.residues = np.asarray(fit.residues[:, k])
         modes.append(p)
     modes.sort(key=lambda m: m.natural_freq_hz)
+    modes, merged = merge_twins(modes, df)
+    if segs is not None and n_bootstrap >= 3 and modes:
+        poles = [pole_from(m.natural_freq_hz, m.damping_ratio) for m in modes]
+        for m, cov in zip(modes, shape_cov_bootstrap(segs, band, poles, n_bootstrap, seed,
+                                                     keep=keep), strict=True):
+            m.shape_cov = float(cov)
+    quality = assess_modes(modes, [m.residues for m in modes],
+                           **_model_modes(model, dofs_live))
+    quality.merged = merged
+    for m, doubts in zip(modes, quality.shape_doubts, strict=True):
+        if doubts:
+            m.flags.append("shape doubtful: " + "; ".join(doubts))
     if progress:
         print(f"identify: {len(modes)} modes ({len(added)} from the peaks), "
               f"{len(rejected)} pole groups rejected, {time.perf_counter() - t0:.2f} s",
@@ -288,7 +310,21 @@ def identify_modes_lscf(
         input_name=frf.input_name, nperseg=frf.nperseg, n_averages=frf.n_averages,
         n_bootstrap=int(n_bootstrap), method="lscf", band_hz=band, channels=channels,
         rejected=rejected, cross_check=cross, warnings=warnings, diagram=diagram, fit=fit,
+        quality=quality,
     )
+
+
+def _model_modes(model: BuildingModel | None, dofs: Sequence) -> dict:
+    """The model's frequencies and shapes at the measured floors (``assess_modes`` keywords)."""
+    if model is None:
+        return {}
+    labels = [str(d) for d in model.dofs]
+    missing = [d for d in dofs if str(d) not in labels]
+    if missing:
+        raise InputError(f"`model` has no floor {missing[0]} (floors {', '.join(labels)})")
+    res = modal_analysis(model)
+    rows = [labels.index(str(d)) for d in dofs]
+    return {"model_freq": res.natural_freq_hz, "model_shapes": res.mode_shapes[rows]}
 
 
 
@@ -463,8 +499,9 @@ class IdentifyOptions:
         Zero-phase low-pass of every channel first, Hz.
     f_range : (f1, f2), optional
         Band searched, Hz (default 0 to fs/2).
-    nperseg : int
-        Welch segment length, samples.
+    nperseg : int, optional
+        Welch segment length, samples (default: :func:`.frf.welch_settings` from the record
+        length and the lowest resonance).
     method : {"lscf", "peaks"}
         Identification method (:func:`identify_modes`).
     n_bootstrap : int
@@ -477,25 +514,27 @@ class IdentifyOptions:
         Bootstrap seed.
     settings : LSCFSettings, optional
         LSCF orders, tolerances and plausibility bounds.
+    model : BuildingModel, optional
+        A model to compare every identified shape with (MAC).
 
     Examples
     --------
     >>> from shakerdesign.fe_update.identify import IdentifyOptions
     >>> IdentifyOptions(input_name="hmd", outputs=("floor1", "floor2"), lowpass_hz=8.0).nperseg
-    8192
     """
 
     input_name: str | None = None
     outputs: Sequence[str] | None = None
     lowpass_hz: float | None = None
     f_range: tuple[float, float] | None = None
-    nperseg: int = 8192
+    nperseg: int | None = None
     method: str = "lscf"
     n_bootstrap: int = 50
     n_modes: int | None = None
     bands: Sequence[tuple[float, float]] | None = None
     seed: int = 0
     settings: LSCFSettings | None = None
+    model: BuildingModel | None = None
 
 
 def identify_test(
@@ -542,7 +581,9 @@ def identify_test(
     nperseg, method, n_bootstrap, n_modes = o.nperseg, o.method, o.n_bootstrap, o.n_modes
     bands, seed, settings = o.bands, o.seed, o.settings
     t0 = time.perf_counter()
-    opts = {"settings": settings} if settings is not None and method == "lscf" else {}
+    opts: dict[str, Any] = {}
+    if method == "lscf" and not bands:
+        opts = {"model": o.model} | ({"settings": settings} if settings is not None else {})
     if isinstance(test, FRFEstimate):
         band = f_range or (0.0, float(test.freq[-1]))
         ident = identify_modes(test, method=method, n_modes=n_modes, bands=bands,
@@ -557,15 +598,26 @@ def identify_test(
     y = np.vstack([test.channel(n) for n in outputs])
     if lowpass_hz:
         x, y = lowpass(x, test.fs, lowpass_hz), lowpass(y, test.fs, lowpass_hz)
+    band = f_range or (0.0, test.fs / 2)
+    welch = None
+    if nperseg is None:
+        welch = welch_settings(x.size, test.fs, lowest_resonance_hz(x, y, test.fs, band))
+        nperseg = welch.nperseg
+    elif nperseg > x.size:
+        raise InputError(f"`nperseg` {nperseg}: longer than the record ({x.size} samples)")
     spectra = segment_spectra(x, y, test.fs, nperseg=nperseg, input_name=input_name,
                               output_names=list(outputs))
     if progress:
         print(f"identify: {spectra.n_segments} Welch segments of {nperseg} samples "
               f"({time.perf_counter() - t0:.2f} s)", file=sys.stderr)
-    band = f_range or (0.0, test.fs / 2)
+        if welch is not None:
+            print(f"identify: {welch.describe(test.fs)}", file=sys.stderr)
     ident = identify_modes(spectra, method=method, n_modes=n_modes, bands=bands, f_range=band,
                            n_bootstrap=n_bootstrap, seed=seed, dofs=_dofs(outputs),
                            progress=progress, **opts)
+    ident.welch = (welch.to_dict() if welch is not None else
+                   {"nperseg": nperseg, "overlap": 0.5, "n_averages": spectra.n_segments,
+                    "df_hz": test.fs / nperseg, "chosen": "given"})
     return IdentifyRun(ident=ident, frf=spectra.frf(), spectra=spectra, lowpass_hz=lowpass_hz,
                        source=test.to_dict()["source"], seconds=time.perf_counter() - t0)
 
