@@ -162,6 +162,7 @@ def _update(args) -> int:
     from shakerdesign.fe_update.update import (
         UPDATE_OUTPUTS,
         checked_update,
+        counted_modes,
         default_modes,
         save_update,
         select_modes_subset,
@@ -171,29 +172,59 @@ def _update(args) -> int:
     initial = read_model(args.mass, args.stiffness, mass_unit=args.mass_unit,
                          stiffness_unit=args.stiffness_unit, name="initial model")
     modes = read_modes_file(args.modes)
+    parametric = args.method == "parametric"
     if args.use_modes:
         try:
             use = [int(t) for t in args.use_modes.split(",")]
         except ValueError:
             raise InputError(f"--use-modes {args.use_modes!r}: expected e.g. 1,2,3") from None
     else:
-        use = default_modes(modes)
+        use = counted_modes(modes) if parametric else default_modes(modes)
     modes = select_modes_subset(modes, use)
-    upd = checked_update(initial, modes, method=args.method, where=str(args.modes))
+    if parametric:
+        from shakerdesign.fe_update.parametric import ParametricOptions, parametric_update
+
+        if not args.stiffness_bound > 1:
+            raise InputError(f"--stiffness-bound {args.stiffness_bound}: expected a factor > 1")
+        if not 0 < args.mass_bound < 1:
+            raise InputError(f"--mass-bound {args.mass_bound}: expected 0 < change < 1")
+        opts = ParametricOptions(masses=args.masses, damping=args.damping,
+                                 stiffness_bound=args.stiffness_bound,
+                                 mass_bound=args.mass_bound)
+        upd = parametric_update(initial, modes, opts, where=str(args.modes))
+    else:
+        upd = checked_update(initial, modes, method=args.method, where=str(args.modes))
     out = _check_out(args.out, UPDATE_OUTPUTS, args.force)
     out.mkdir(parents=True, exist_ok=True)
     paths = save_update(upd, out, modes_file=str(args.modes), figure=not args.no_figures)
     _drop_stale(out, UPDATE_OUTPUTS, paths)
-    res = upd.result
     print(f"modes used: {', '.join(map(str, upd.modes_used))}"
-          + ("" if args.use_modes else " (chosen from the data: unflagged, coherent, real)"))
-    for k in range(res.modes_used):
-        i0, i1 = res.matched_initial[k], res.matched_updated[k]
-        print(f"measured {res.natural_freq_hz_measured[k]:.4f} Hz: initial mode {i0 + 1} "
-              f"{res.natural_freq_hz_initial[i0]:.4f} Hz, updated "
-              f"{res.natural_freq_hz_updated[i1]:.4f} Hz, MAC {upd.mac_measured[k]:.3f}")
+          + ("" if args.use_modes else " (chosen from the data: " + (
+              "the counted modes; doubtful shapes enter by their frequency only)" if parametric
+              else "unflagged, coherent, real)")))
+    if parametric:
+        print(upd.storey_table())
+        print(upd.modes_table())
+        for line in upd.notes:
+            print(f"note: {line}")
+    else:
+        res = upd.result
+        for k in range(res.modes_used):
+            i0, i1 = res.matched_initial[k], res.matched_updated[k]
+            print(f"measured {res.natural_freq_hz_measured[k]:.4f} Hz: initial mode {i0 + 1} "
+                  f"{res.natural_freq_hz_initial[i0]:.4f} Hz, updated "
+                  f"{res.natural_freq_hz_updated[i1]:.4f} Hz, MAC {upd.mac_measured[k]:.3f}")
+        for r in upd.unused:
+            print(f"unused mode {r['mode']} {r['freq_measured_hz']:.4f} Hz: updated model mode "
+                  f"{r['model_mode']} {r['freq_model_hz']:.4f} Hz "
+                  f"({100 * r['freq_error']:+.1f} %), MAC {r['mac']:.2f}")
+    changes = upd.changes if not parametric else upd.stiffness_changes
+    assert changes is not None
+    print(changes.table())
+    for line in changes.flags:
+        print(f"non-physical: {line}")
     print(f"updated frequencies (Hz): "
-          f"{', '.join(f'{f:.4f}' for f in res.natural_freq_hz_updated)}")
+          f"{', '.join(f'{f:.4f}' for f in upd.natural_freq_hz)}")
     print(f"wrote {out / 'updated_model.npz'}")
     return 0
 
@@ -255,13 +286,16 @@ def register(subparsers) -> None:
 
     q = subparsers.add_parser(
         "update",
-        help="update a model's stiffness (Baruch) or mass (Berman-Nagy) from measured modes",
+        help="update a model from measured modes (Baruch, Berman-Nagy, or parametric)",
         description="Baruch & Bar-Itzhack's optimal update (thesis Eqs. 3.15-3.16): the "
         "stiffness closest to the initial one that reproduces the measured modes exactly. "
         "Refused (exit 2, nothing written) when the models fail their checks, the measured "
         "set has duplicate modes or DOFs that are not floors, the units look wrong, or the "
-        "updated model does not reproduce the measured modes (MAC < 0.8) or moves a floor's "
-        "mass by more than 50 %%.",
+        "updated model does not reproduce the measured modes (MAC < 0.8), moves a floor's "
+        "mass by more than 50 %% or a diagonal stiffness by more than 2x. Couplings that "
+        "change sign or grow tenfold are flagged. --method parametric fits storey stiffness "
+        "factors instead (the model's matrices in storey-drift coordinates, every storey and "
+        "its couplings scaled; no coupling changes sign) and reports every mode, used or not.",
     )
     q.add_argument("--mass", required=True, metavar="FILE", help="initial mass matrix file")
     q.add_argument("--stiffness", required=True, metavar="FILE",
@@ -274,8 +308,18 @@ def register(subparsers) -> None:
                    help="measured modes (as identify writes them)")
     q.add_argument("--use-modes", metavar="1,2,3", help="1-based measured modes to use (if "
                    "not given: the unflagged modes with coherence >= 0.3 and real shapes)")
-    q.add_argument("--method", choices=["baruch", "berman-nagy"], default="baruch",
-                   help="baruch: stiffness only (default); berman-nagy: mass, then stiffness")
+    q.add_argument("--method", choices=["baruch", "berman-nagy", "parametric"],
+                   default="baruch",
+                   help="baruch: minimum-change stiffness (default); berman-nagy: mass, then "
+                   "stiffness; parametric: per-storey stiffness factors (and --masses) fitted "
+                   "to the frequencies and MACs within bounds")
+    q.add_argument("--masses", action="store_true", help="parametric: also fit floor masses")
+    q.add_argument("--damping", action="store_true", help="parametric: give the updated "
+                   "model the measured modal damping (written as C in updated_model.npz)")
+    q.add_argument("--stiffness-bound", type=float, default=2.0, metavar="FACTOR",
+                   help="parametric: accepted storey stiffness factor 1/F..F (default 2)")
+    q.add_argument("--mass-bound", type=float, default=0.2, metavar="REL",
+                   help="parametric: accepted floor-mass change (default 0.2: +-20 %%)")
     q.add_argument("--no-figures", action="store_true", help="skip DIR/mode_shapes.png")
     q.add_argument("--out", required=True, metavar="DIR", help="output folder")
     q.add_argument("--force", action="store_true", help="overwrite existing outputs")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -9,7 +10,7 @@ import numpy as np
 from shakerdesign.core.errors import InputError
 from shakerdesign.core.readers import read_json_object
 
-__all__ = ["read_modes_file"]
+__all__ = ["read_modes_file", "IdentifiedModes", "read_identified_modes"]
 
 
 def read_modes_file(path, n_dofs: int | None = None, use_modes=None) -> dict:
@@ -123,4 +124,77 @@ def read_modes_file(path, n_dofs: int | None = None, use_modes=None) -> dict:
         "flags": per_mode("mode_flags"),
         "coherence": numbers("mode_coherence"),
         "complexity": numbers("mode_complexity"),
+        "status": per_mode("mode_status"),
+        "shape_doubtful_all": per_mode("shape_doubtful"),
+        "freq_cov_all": numbers("natural_freq_cov"),
+        "damping_cov_all": numbers("damping_ratio_cov"),
+        "shape_cov_all": numbers("mode_shape_cov"),
     }
+
+
+@dataclass(frozen=True)
+class IdentifiedModes:
+    """The modes an identification counted, with their uncertainty and quality.
+
+    Arrays have one entry per counted mode (candidates left out), in frequency order;
+    ``mode_index`` is each one's 1-based place in the file; ``shapes`` one column per mode.
+    NaN where the file has no value (a hand-written file: no COV, no MAC).
+    """
+
+    natural_freq_hz: np.ndarray
+    damping_ratio: np.ndarray
+    shapes: np.ndarray
+    dofs: list
+    freq_cov: np.ndarray
+    damping_cov: np.ndarray
+    shape_cov: np.ndarray
+    model_mac: np.ndarray
+    shape_doubtful: np.ndarray
+    mode_index: list[int]
+    auto_mac: np.ndarray
+
+
+def read_identified_modes(path) -> IdentifiedModes:
+    """The counted modes of a ``modes.json`` with their COVs and MACs (the loop's and the
+    robustness study's view of an identification).
+
+    Examples
+    --------
+    >>> import json, tempfile
+    >>> from pathlib import Path
+    >>> from shakerdesign.fe_update.modes_file import read_identified_modes
+    >>> path = Path(tempfile.mkdtemp()) / "modes.json"
+    >>> _ = path.write_text(json.dumps({
+    ...     "natural_freq_hz": [0.5, 2.9, 3.7], "damping_ratio": [0.02, 0.01, 0.02],
+    ...     "mode_shapes": [[0.5, 1.0], [1.0, 0.1], [1.0, -0.5]],
+    ...     "natural_freq_cov": [0.003, 0.01, 0.004],
+    ...     "mode_status": ["mode", "candidate", "mode"]}))
+    >>> m = read_identified_modes(path)
+    >>> m.natural_freq_hz.tolist(), m.freq_cov.tolist(), m.mode_index
+    ([0.5, 3.7], [0.003, 0.004], [1, 3])
+    """
+    doc = read_modes_file(path)
+    n = doc["freq_hz_all"].size
+    status = doc.get("status") or ["mode"] * n
+    idx = [k for k in range(n) if status[k] == "mode"]
+    nan = np.full(n, np.nan)
+
+    def pick(arr):
+        return (nan if arr is None else np.asarray(arr, dtype=float))[idx]
+
+    raw = read_json_object(Path(path), "modes file", "")
+    model_mac = np.full(len(idx), np.nan)
+    mm, mode_of = raw.get("model_mac"), raw.get("model_mode_of_mode")
+    if isinstance(mm, list) and isinstance(mode_of, list) and len(mode_of) == n:
+        model_mac = np.array([float(mm[k][mode_of[k] - 1]) for k in idx])
+    amac = raw.get("auto_mac")
+    auto = (np.asarray(amac, dtype=float)[np.ix_(idx, idx)] if isinstance(amac, list)
+            and len(amac) == n else np.full((len(idx), len(idx)), np.nan))
+    doubt = doc.get("shape_doubtful_all") or [False] * n
+    return IdentifiedModes(
+        natural_freq_hz=doc["freq_hz_all"][idx], damping_ratio=pick(doc["damping_ratio_all"]),
+        shapes=doc["shapes_all"][:, idx], dofs=list(doc["dofs"]),
+        freq_cov=pick(doc["freq_cov_all"]), damping_cov=pick(doc["damping_cov_all"]),
+        shape_cov=pick(doc["shape_cov_all"]), model_mac=model_mac,
+        shape_doubtful=np.array([bool(doubt[k]) for k in idx]),
+        mode_index=[k + 1 for k in idx], auto_mac=auto)

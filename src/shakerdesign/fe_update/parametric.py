@@ -167,6 +167,11 @@ class ParametricUpdate:
 
     method = "parametric"
 
+    @property
+    def natural_freq_hz(self) -> np.ndarray:
+        """The updated model's natural frequencies, Hz."""
+        return _modes(self.model.K, self.model.M)[0]
+
     def storey_table(self) -> str:
         """Storey by storey: drift stiffness before and after (MN/m), factor; mass factors."""
         lines = ["storey  k initial MN/m  k updated MN/m  factor  mass factor"]
@@ -209,7 +214,7 @@ class ParametricUpdate:
             "damping_ratio": None if self.damping_ratio is None else self.damping_ratio.tolist(),
             "iterations": self.iterations,
             "notes": list(self.notes),
-            "natural_freq_hz_updated": self.model.natural_freq_hz.tolist(),
+            "natural_freq_hz_updated": _modes(self.model.K, self.model.M)[0].tolist(),
         }
 
 

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -30,16 +30,19 @@ import scipy.linalg as sla
 from shakerdesign.core.errors import InputError
 from shakerdesign.export.atomic import write_atomic, write_text_atomic
 from shakerdesign.fe_update.baruch import UpdateResult, match_by_frequency, update_model
+from shakerdesign.fe_update.changes import MatrixChanges, matrix_changes
 from shakerdesign.fe_update.shapes import mac
 from shakerdesign.model.building import BuildingModel
 
 __all__ = ["CheckedUpdate", "default_modes", "checked_update", "save_update", "unit_hint",
-           "select_modes_subset", "UPDATE_OUTPUTS"]
+           "select_modes_subset", "unused_predictions", "counted_modes", "UPDATE_OUTPUTS"]
 
 UPDATE_OUTPUTS = ("updated_model.npz", "updated_M.txt", "updated_K.txt", "update.json",
                   "mode_shapes.png")
 MAC_ACCEPT = 0.8
 MASS_CHANGE_MAX = 0.5
+#: Largest accepted change of a diagonal stiffness term (factor either way).
+STIFFNESS_DIAGONAL_MAX = 2.0
 UNIT_RATIO_MAX = 3.0
 
 
@@ -148,6 +151,13 @@ class CheckedUpdate:
     mass_change: np.ndarray  # relative change of each floor's mass (diagonal of M)
     freq_ratio_initial: np.ndarray  # f_initial / f_measured of the matched modes
     modes_used: list[int]
+    changes: MatrixChanges | None = None
+    unused: list[dict] = field(default_factory=list)
+
+    @property
+    def natural_freq_hz(self) -> np.ndarray:
+        """The updated model's natural frequencies, Hz."""
+        return self.result.natural_freq_hz_updated
 
     def to_dict(self) -> dict:
         doc = self.result.to_dict()
@@ -156,8 +166,13 @@ class CheckedUpdate:
             "mass_change_rel": self.mass_change.tolist(),
             "freq_ratio_initial_to_measured": self.freq_ratio_initial.tolist(),
             "modes_used": list(self.modes_used),
-            "acceptance": {"mac_min": MAC_ACCEPT, "mass_change_max": MASS_CHANGE_MAX},
+            "acceptance": {"mac_min": MAC_ACCEPT, "mass_change_max": MASS_CHANGE_MAX,
+                           "stiffness_diagonal_factor_max": STIFFNESS_DIAGONAL_MAX},
+            "unused_modes": [dict(r) for r in self.unused],
         })
+        if self.changes is not None:
+            doc["stiffness_changes"] = self.changes.to_dict()
+            doc["non_physical"] = self.changes.flags
         return doc
 
 
@@ -235,35 +250,107 @@ def checked_update(initial: BuildingModel, modes: dict, *, method: str = "baruch
             f"{modes['modes_used'][bad]} ({f_meas[bad]:.4f} Hz): MAC {mac_meas[bad]:.3f} < "
             f"{MAC_ACCEPT:g} (Eq. 3.15 had to distort the shapes: they are not "
             "mass-orthogonal); drop that mode or others with `use_modes`")
+    changes = matrix_changes(initial.K, result.K, initial.dofs)
+    k = int(np.argmax(np.abs(np.log(np.abs(changes.diagonal_ratio)))))
+    if not 1 / STIFFNESS_DIAGONAL_MAX <= changes.diagonal_ratio[k] <= STIFFNESS_DIAGONAL_MAX:
+        raise InputError(
+            f"{where}: the {result.method} update moves floor {initial.dofs[k]}'s stiffness "
+            f"K[{initial.dofs[k]},{initial.dofs[k]}] by x{changes.diagonal_ratio[k]:.3g} "
+            f"(accepted 1/{STIFFNESS_DIAGONAL_MAX:g}..{STIFFNESS_DIAGONAL_MAX:g}): use the "
+            "parametric update (`method` parametric), or fewer, better modes (`use_modes`)")
     return CheckedUpdate(result=result, model=updated, mac_measured=mac_meas,
                          mass_change=dm, freq_ratio_initial=ratio,
-                         modes_used=list(modes["modes_used"]))
+                         modes_used=list(modes["modes_used"]), changes=changes,
+                         unused=unused_predictions(modes, result.K, result.M,
+                                                   _order(modes, initial)))
 
 
-def save_update(update: CheckedUpdate, out: Path, *, modes_file: str,
+def _order(modes: dict, model: BuildingModel) -> list[int]:
+    labels = [int(d) for d in modes["dofs"]]
+    return [labels.index(int(d)) for d in model.dofs]
+
+
+def unused_predictions(modes: dict, K, M, order: Sequence[int]) -> list[dict]:
+    """Measured modes of the file that the update did not use, against the updated model:
+    the model mode of highest MAC (nearest in frequency when no MAC reaches 0.5 or the
+    identification calls the shape doubtful), its
+    frequency, the relative error and the MAC.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from shakerdesign.fe_update.update import unused_predictions
+    >>> modes = {"freq_hz_all": [1.0, 2.0], "shapes_all": [[1.0, 1.0], [1.0, -1.0]],
+    ...          "modes_used": [1]}
+    >>> K = np.array([[2.0, -1.0], [-1.0, 2.0]]) * (2 * np.pi) ** 2
+    >>> [round(r["freq_model_hz"], 4) for r in unused_predictions(modes, K, np.eye(2), [0, 1])]
+    [1.7321]
+    """
+    f_all = np.asarray(modes["freq_hz_all"], dtype=float)
+    shapes = np.asarray(modes["shapes_all"], dtype=float)[list(order)]
+    used = set(modes.get("modes_used", []))
+    doubtful = modes.get("shape_doubtful_all") or [False] * f_all.size
+    lam, phi = sla.eigh(K, M)
+    f = np.sqrt(np.clip(lam, 0, None)) / (2 * np.pi)
+    rows = []
+    for k in range(f_all.size):
+        if k + 1 in used:
+            continue
+        m = mac(shapes[:, k], phi)[0]
+        # A doubtful shape (the same as another mode's) is paired by frequency.
+        by_mac = m.max() >= 0.5 and not doubtful[k]
+        j = int(np.argmax(m)) if by_mac else int(np.argmin(np.abs(f - f_all[k])))
+        rows.append({"mode": k + 1, "freq_measured_hz": float(f_all[k]),
+                     "model_mode": j + 1, "freq_model_hz": float(f[j]),
+                     "freq_error": float(f[j] / f_all[k] - 1), "mac": float(m[j])})
+    return rows
+
+
+def save_update(update, out: Path, *, modes_file: str,
                 figure: bool = True) -> list[Path]:
-    """Write the updated model (npz, M and K text in kg and N/m), update.json and the figure."""
+    """Write the updated model (npz, M and K text in kg and N/m), update.json and the figure.
+
+    ``update``: a :class:`CheckedUpdate` or a :class:`.parametric.ParametricUpdate`.
+    """
     from shakerdesign.fe_update.figures import plot_update
 
-    res = update.result
+    model = update.model
     paths = []
+    arrays = {"M": model.M, "K": model.K, "dofs": np.asarray(model.dofs)}
+    if model.C is not None:
+        arrays["C"] = model.C
 
     def npz(tmp):
         with open(tmp, "wb") as fh:  # a file object: savez would append ".npz" to a name
-            np.savez(fh, M=res.M, K=res.K, dofs=np.asarray(res.dofs))
+            np.savez(fh, **arrays)
 
     write_atomic(out / "updated_model.npz", npz, force=True)
     write_atomic(out / "updated_M.txt", lambda tmp: np.savetxt(
-        tmp, res.M, fmt="%.10e", header="updated mass matrix, kg"), force=True)
+        tmp, model.M, fmt="%.10e", header="updated mass matrix, kg"), force=True)
     write_atomic(out / "updated_K.txt", lambda tmp: np.savetxt(
-        tmp, res.K, fmt="%.10e", header="updated stiffness matrix, N/m"), force=True)
+        tmp, model.K, fmt="%.10e", header="updated stiffness matrix, N/m"), force=True)
     doc = update.to_dict()
     doc["modes_file"] = modes_file
     write_text_atomic(out / "update.json", json.dumps(doc, indent=2) + "\n", force=True)
     paths += [out / n for n in UPDATE_OUTPUTS[:4]]
-    if figure:
-        paths.append(plot_update(res, out / "mode_shapes.png"))
+    if figure and isinstance(update, CheckedUpdate):
+        paths.append(plot_update(update.result, out / "mode_shapes.png"))
     return paths
+
+
+def counted_modes(modes: dict) -> list[int]:
+    """1-based modes the identification counted (status ``"mode"``; candidates left out).
+
+    A hand-written file without statuses: every mode.
+
+    Examples
+    --------
+    >>> from shakerdesign.fe_update.update import counted_modes
+    >>> counted_modes({"freq_hz_all": [0.5, 2.9, 3.7], "status": ["mode", "candidate", "mode"]})
+    [1, 3]
+    """
+    status = modes.get("status") or ["mode"] * len(modes["freq_hz_all"])
+    return [k + 1 for k, st in enumerate(status) if st == "mode"]
 
 
 def select_modes_subset(modes: dict, use: Sequence[int]) -> dict:
