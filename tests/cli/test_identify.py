@@ -6,8 +6,13 @@ import numpy as np
 import pytest
 
 from shakerdesign.cli import main
-from shakerdesign.fe_update.simulated_test import known_modes, simulate_whitenoise_test
+from shakerdesign.fe_update.simulated_test import (
+    WhiteNoiseTest,
+    known_modes,
+    simulate_whitenoise_test,
+)
 from shakerdesign.model.tower5 import tower5_model
+from tests.conftest import shared
 
 G = 9.81  # the DAQ stores accelerations in g: the column map's factor converts to m/s^2
 FLOORS = [f"floor{i}" for i in range(1, 6)]
@@ -84,3 +89,116 @@ def test_identify_with_a_missing_column_map_is_refused_in_one_line(tmp_path, cap
     err = capsys.readouterr().err
     assert rc == 2 and "column per channel" in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "o").exists()
+
+
+# ------------------------------------------------- whitenoise_01: counts, quality, update ---
+TOWER = "tower5"
+
+
+@pytest.fixture(scope="module")
+def tower_identified(tmp_path_factory):
+    out = tmp_path_factory.mktemp("wn01")
+    rc = main(["identify", str(shared(TOWER, "whitenoise_01.dat")), "--preset",
+               "tower5-whitenoise", "--model", "tower5", "--bootstrap", "20", "--quiet",
+               "--out", str(out)])
+    assert rc == 0
+    return out, json.loads((out / "modes.json").read_text())
+
+
+def test_whitenoise_01_counts_four_modes_and_reports_the_2_94_hz_peak_as_a_candidate(
+        tower_identified):
+    _, doc = tower_identified
+    assert doc["mode_status"] == ["mode", "mode", "candidate", "mode", "mode"]
+    assert doc["n_modes_counted"] == 4
+    # The contract's first three frequencies are still listed (the candidate included).
+    np.testing.assert_allclose(doc["natural_freq_hz"][:3], [0.52, 1.7578, 2.94], rtol=0.03)
+
+
+def test_whitenoise_01_mode_4_shape_is_doubtful_by_its_auto_mac_and_the_models_mac(
+        tower_identified):
+    _, doc = tower_identified
+    amac = np.array(doc["auto_mac"])
+    assert amac.shape == (5, 5) and np.allclose(np.diag(amac), 1.0)
+    assert amac[1, 3] > 0.9  # modes 2 and 4: the same shape twice
+    model_mac = np.array(doc["model_mac"])
+    own = [model_mac[k, j - 1] for k, j in enumerate(doc["model_mode_of_mode"])]
+    assert own[0] > 0.95 and own[1] > 0.95 and own[3] < 0.2
+    assert doc["shape_doubtful"] == [False, False, False, True, False]
+    assert all(0 < c < 0.2 for c in doc["mode_shape_cov"])
+    assert all(0 <= v <= 1 for v in doc["mode_mpc"]) and len(doc["mode_mpd_deg"]) == 5
+
+
+def test_identify_prints_the_count_the_doubtful_shape_and_the_auto_mac(tmp_path, capsys):
+    out = tmp_path / "o"
+    rc = main(["identify", str(shared(TOWER, "whitenoise_01.dat")), "--preset",
+               "tower5-whitenoise", "--bootstrap", "0", "--no-figures", "--quiet",
+               "--out", str(out)])
+    text = capsys.readouterr().out
+    assert rc == 0
+    assert "4 modes counted, 1 candidate(s) not counted; shapes doubtful (not used to " \
+           "update): mode 4" in text
+    assert "candidate 3: 2.94" in text and "auto-MAC:" in text
+
+
+def test_a_record_too_short_for_the_lowest_mode_is_refused_with_the_numbers(tmp_path, capsys):
+    rec = simulate_whitenoise_test(tower5_model(), WhiteNoiseTest(duration_s=60.0), seed=2)
+    path = tmp_path / "short.csv"
+    np.savetxt(path, np.column_stack([rec.channel(n) for n in rec.channels]), delimiter=",")
+    cols = [f"--column={n}:{i}" for i, n in enumerate(rec.channels)]
+    out = tmp_path / "out"
+    rc = main(["identify", str(path), "--fs", "100", *cols, "--input", "hmd", "--outputs",
+               ",".join(FLOORS), "--range", "0.15-8", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 2 and not out.exists()
+    assert "record 60.0 s is too short for the lowest mode at 0.5" in err
+    assert "at least" in err and "Traceback" not in err
+
+
+def _update(out_dir, modes, *extra):
+    d = shared(TOWER)
+    return main(["update", "--mass", f"{d}/initial_M.txt", "--stiffness",
+                 f"{d}/initial_K.txt", "--modes", str(modes), "--out", str(out_dir), *extra])
+
+
+def test_parametric_update_of_the_initial_model_reproduces_the_counted_frequencies(
+        tower_identified, tmp_path, capsys):
+    out_id, _ = tower_identified
+    rc = _update(tmp_path / "p", out_id / "modes.json", "--method", "parametric")
+    text = capsys.readouterr().out
+    assert rc == 0
+    doc = json.loads((tmp_path / "p" / "update.json").read_text())
+    rows = {r["mode"]: r for r in doc["modes"]}
+    assert doc["modes_used"] == [1, 2, 4, 5]
+    for k in doc["modes_used"]:
+        assert abs(rows[k]["freq_error_updated"]) < 0.01
+    # The unused mode (the 2.94 Hz candidate) is predicted and reported.
+    assert not rows[3]["used"] and rows[3]["freq_updated_hz"] > 0
+    assert "storey  k initial MN/m" in text and "   3    no" in text
+    ch = doc["stiffness_changes"]
+    assert ch["sign_changes"] == [] and ch["grown_tenfold"] == []
+    assert all(0.5 <= r <= 2.0 for r in ch["diagonal_ratio"])
+    assert all(0.5 <= t <= 2.0 for t in doc["storey_factor"])
+    assert (tmp_path / "p" / "updated_model.npz").exists()
+
+
+def test_baruch_update_flags_its_non_physical_couplings_and_reports_unused_modes(
+        tower_identified, tmp_path, capsys):
+    out_id, _ = tower_identified
+    rc = _update(tmp_path / "b", out_id / "modes.json")
+    text = capsys.readouterr().out
+    assert rc == 0
+    doc = json.loads((tmp_path / "b" / "update.json").read_text())
+    assert [1, 5] in doc["stiffness_changes"]["sign_changes"]
+    assert "non-physical: K[1,5] changes sign: +0.01737 -> -0.84 MN/m" in text
+    assert {r["mode"] for r in doc["unused_modes"]} == {3, 4}
+    assert "unused mode 4 3.6787 Hz" in text
+
+
+def test_parametric_update_beyond_its_bounds_is_refused_with_the_way_forward(
+        tower_identified, tmp_path, capsys):
+    out_id, _ = tower_identified
+    rc = _update(tmp_path / "x", out_id / "modes.json", "--method", "parametric",
+                 "--stiffness-bound", "1.2")
+    err = capsys.readouterr().err
+    assert rc == 2 and not (tmp_path / "x").exists()
+    assert "beyond the accepted 1/1.2..1.2 (--stiffness-bound)" in err
