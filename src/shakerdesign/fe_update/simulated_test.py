@@ -18,7 +18,7 @@ from scipy import signal
 from shakerdesign.core.errors import InputError
 from shakerdesign.fe_update.frf import FRFEstimate
 from shakerdesign.fe_update.testdata import TestRecord
-from shakerdesign.model.building import BuildingModel
+from shakerdesign.model.building import BuildingModel, modal_analysis
 
 __all__ = ["KnownModes", "known_modes", "modal_frf", "WhiteNoiseTest", "simulate_whitenoise_test",
            "identify_simulated_test"]
@@ -119,6 +119,9 @@ class WhiteNoiseTest:
         RMS of the HMD acceleration, m/s^2.
     noise : float
         Sensor noise of every channel as a share of its RMS (0.05 = 5 %).
+    stiffness_drift : float
+        Relative change of the stiffness at mid-record (0.02: K x 1.02 for the second half,
+        frequencies 1 % up): a slightly time-varying building whose resonances split.
     """
 
     hmd_mass_kg: float = 1500.0
@@ -128,6 +131,7 @@ class WhiteNoiseTest:
     band_hz: tuple[float, float] = (0.1, 10.0)
     accel_rms: float = 0.5
     noise: float = 0.05
+    stiffness_drift: float = 0.0
 
 
 def simulate_whitenoise_test(
@@ -172,10 +176,19 @@ def simulate_whitenoise_test(
     sos = signal.butter(4, band_hz, btype="bandpass", fs=fs, output="sos")
     u = signal.sosfilt(sos, rng.standard_normal(n))
     u *= accel_rms / np.std(u)
-    plant = HMD(hmd_mass_kg, hmd_floor).couple(model)
     floors = [f"acceleration:{d}" for d in model.dofs]
-    disc = plant.select(outputs=floors).discretize(1.0 / fs)
-    y = disc.simulate(u[None, :])
+
+    def record(m: BuildingModel, part: np.ndarray) -> np.ndarray:
+        plant = HMD(hmd_mass_kg, hmd_floor).couple(m)
+        return plant.select(outputs=floors).discretize(1.0 / fs).simulate(part[None, :])
+
+    if t.stiffness_drift:
+        half = n // 2
+        later = BuildingModel(model.M, model.K * (1 + t.stiffness_drift), model.C,
+                              list(model.dofs), name=f"{model.name} drifted")
+        y = np.hstack([record(model, u[:half]), record(later, u[half:])])
+    else:
+        y = record(model, u)
     names = ["hmd"] + [f"floor{d}" for d in model.dofs]
     data = np.vstack([u, y])
     noisy = dict(noisy or {})
@@ -206,6 +219,8 @@ class SimulatedTestResult:
     n_spurious: int
     reported_dead: list[str]
     reported_noisy: list[str]
+    participation: np.ndarray | None = None  # per known mode, see identify_simulated_test
+    n_candidates: int = 0
 
     @property
     def found_all(self) -> bool:
@@ -218,12 +233,34 @@ class SimulatedTestResult:
                 "damping_rel_error": [None if not np.isfinite(v) else float(v)
                                       for v in self.damping_rel_error],
                 "n_spurious": self.n_spurious, "reported_dead": list(self.reported_dead),
-                "reported_noisy": list(self.reported_noisy)}
+                "reported_noisy": list(self.reported_noisy), "n_candidates": self.n_candidates,
+                "participation": None if self.participation is None
+                else self.participation.tolist()}
+
+
+def participation(model: BuildingModel, floor: int) -> np.ndarray:
+    """How strongly an exciter on ``floor`` drives each mode, as seen at the floors:
+    |phi_k(floor)| * max|phi_k| / max_j(|phi_j(floor)| * max|phi_j|), mass-normalised shapes
+    (1 for the best-driven mode).
+
+    Examples
+    --------
+    >>> from shakerdesign.fe_update.simulated_test import participation
+    >>> from shakerdesign.model.tower5 import tower5_model
+    >>> participation(tower5_model(), 5).round(2).tolist()[:2]
+    [1.0, 0.93]
+    """
+    res = modal_analysis(model)
+    phi = res.mode_shapes
+    row = [str(d) for d in model.dofs].index(str(floor))
+    p = np.abs(phi[row]) * np.max(np.abs(phi), axis=0)
+    return p / p.max()
 
 
 def identify_simulated_test(model: BuildingModel, seed: int, *, dead: Sequence[str] = (),
                             noisy: Mapping[str, float] | None = None, n_bootstrap: int = 0,
-                            match_tol: float = 0.03, **identify_kw) -> SimulatedTestResult:
+                            match_tol: float = 0.03, test: WhiteNoiseTest | None = None,
+                            **identify_kw) -> SimulatedTestResult:
     """Simulate one white-noise test of ``model`` and identify it as the tower preset does.
 
     The floor channels in floor order are the outputs, the HMD acceleration the input, with the
@@ -242,6 +279,8 @@ def identify_simulated_test(model: BuildingModel, seed: int, *, dead: Sequence[s
         Bootstrap resamples of the identification (0: no COV, faster).
     match_tol : float
         Relative frequency distance within which an identified mode is a known one.
+    test : WhiteNoiseTest, optional
+        The simulated test (exciter floor, length, noise, stiffness drift).
     **identify_kw
         Fields of :class:`.identify.IdentifyOptions` (e.g. ``method="peaks"``).
 
@@ -259,7 +298,7 @@ def identify_simulated_test(model: BuildingModel, seed: int, *, dead: Sequence[s
     """
     from shakerdesign.fe_update.identify import PRESET_SETTINGS, IdentifyOptions, identify_test
 
-    rec = simulate_whitenoise_test(model, seed=seed, dead=dead, noisy=noisy)
+    rec = simulate_whitenoise_test(model, test, seed=seed, dead=dead, noisy=noisy)
     preset = PRESET_SETTINGS["tower5-whitenoise"]
     outputs = [f"floor{d}" for d in model.dofs]
     progress = bool(identify_kw.pop("progress", False))
@@ -271,7 +310,11 @@ def identify_simulated_test(model: BuildingModel, seed: int, *, dead: Sequence[s
     f_err = np.full(truth.natural_freq_hz.size, np.nan)
     z_err = np.full(truth.natural_freq_hz.size, np.nan)
     spurious = 0
-    for m in run.ident.modes:
+    q = run.ident.quality
+    status = q.status if q is not None else ["mode"] * len(run.ident.modes)
+    for m, st in zip(run.ident.modes, status, strict=True):
+        if st != "mode":
+            continue  # a candidate is reported, not counted
         rel = np.abs(m.natural_freq_hz / truth.natural_freq_hz - 1)
         k = int(np.argmin(rel))
         if rel[k] <= match_tol and not np.isfinite(f_err[k]):
@@ -284,4 +327,6 @@ def identify_simulated_test(model: BuildingModel, seed: int, *, dead: Sequence[s
         seed=int(seed), dead=list(dead), noisy=dict(noisy or {}), freq_rel_error=f_err,
         damping_rel_error=z_err, n_spurious=spurious,
         reported_dead=[c.name for c in channels if c.status == "dead"],
-        reported_noisy=[c.name for c in channels if c.status == "noisy"])
+        reported_noisy=[c.name for c in channels if c.status == "noisy"],
+        participation=participation(model, (test or WhiteNoiseTest()).hmd_floor),
+        n_candidates=sum(st == "candidate" for st in status))
