@@ -8,8 +8,8 @@ below 0.5 between the modes), 5 % sensor noise elsewhere.
 
 The specification: no spurious mode in any test (a counted mode farther than 3 % from every
 true one; candidates are reported, not counted); every mode whose participation is at least
-:data:`MIN_PARTICIPATION` found; frequency errors within 1.5 % and damping errors within 40 %
-of the record-average truth (the drifted record's average frequency is
+:data:`MIN_PARTICIPATION` found; frequency errors within 1.5 % and damping errors within 50 % (mode 1,
+resolution-limited) and 25 % (the others) of the record-average truth (the drifted record's average frequency is
 f (1 + sqrt(1 + drift)) / 2). The full 30 are marked slow (about 90 s); three run always.
 """
 
@@ -25,7 +25,9 @@ from shakerdesign.model.tower5 import tower5_model
 
 MIN_PARTICIPATION = 0.1
 FREQ_TOL = 0.015
-DAMPING_TOL = 0.4
+# Damping: the first mode's half-power band spans 1.7 bins (df = 0.0122 Hz), where the Hann
+# window's leakage biases the damping up by up to half its value; the others span 6-20 bins.
+DAMPING_TOL = np.array([0.5, 0.25, 0.25, 0.25, 0.25])
 FLOORS = (5, 4, 3, 2)
 DRIFTS = (0.0, 0.01, 0.02)
 
@@ -67,7 +69,7 @@ def check(rows) -> None:
         assert np.all(np.isfinite(f_err[driven])), (c, f_err, res.participation)
         ok = np.isfinite(f_err)
         assert np.all(np.abs(f_err[ok]) <= FREQ_TOL), (c, f_err)
-        assert np.all(np.abs(res.damping_rel_error[ok]) <= DAMPING_TOL), (c, res)
+        assert np.all(np.abs(res.damping_rel_error[ok]) <= DAMPING_TOL[ok]), (c, res)
         assert set(c["dead"]) <= set(res.reported_dead), (c, res.reported_dead)
 
 

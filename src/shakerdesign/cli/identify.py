@@ -79,31 +79,68 @@ def _identify(args) -> int:
     if args.lowpass is not None and not (math.isfinite(args.lowpass) and args.lowpass >= 0):
         raise InputError(f"--lowpass {args.lowpass}: expected a cutoff > 0 Hz (0: none)")
     columns = dict(_parse_column(c) for c in args.column) if args.column else None
-    test, settings = load_test(args.data, preset=args.preset, fs=args.fs, columns=columns,
-                               delimiter=args.delimiter, skip_header=args.skip_header)
-    input_name = args.input or settings.get("input")
-    outputs = args.outputs.split(",") if args.outputs else settings.get("outputs")
-    lowpass_hz = args.lowpass if args.lowpass is not None else settings.get("lowpass_hz")
-    f_range = parse_band(args.range) if args.range else settings.get("f_range")
-    bands = [parse_band(b) for b in args.band] if args.band else None
+    files = list(args.data)
+    stems = [Path(f).stem for f in files]
+    if len(set(stems)) != len(stems):
+        raise InputError(f"DATA: two tests share the name {stems[0]!r}; each test's outputs go "
+                         "to DIR/NAME (rename one)")
+    tests = [load_test(f, preset=args.preset, fs=args.fs, columns=columns,
+                       delimiter=args.delimiter, skip_header=args.skip_header) for f in files]
     model = _reference_model(args.model) if args.model else None
-    out = _check_out(args.out, IDENTIFY_OUTPUTS, args.force)
-    options = IdentifyOptions(input_name=input_name, outputs=outputs, lowpass_hz=lowpass_hz,
-                              f_range=f_range, nperseg=args.nperseg, method=args.method,
-                              n_bootstrap=args.bootstrap, n_modes=args.n_modes, bands=bands,
-                              model=model)
-    run = identify_test(test, options, progress=not args.quiet)
-    out.mkdir(parents=True, exist_ok=True)
-    paths = save_identification(run, out, uff=args.uff, figures=not args.no_figures)
-    _drop_stale(out, IDENTIFY_OUTPUTS, paths)
-    ident = run.ident
-    _print_modes(ident)
-    for line in ident.warnings:
-        print(f"warning: {line}", file=sys.stderr)
-    for line in ident.cross_check:
-        print(f"cross-check: {line}")
-    print(f"wrote {', '.join(p.name for p in paths)} in {out} ({run.seconds:.1f} s)")
+    root = Path(args.out)
+    several = len(files) > 1
+    outs = [_check_out(str(root / st) if several else args.out, IDENTIFY_OUTPUTS, args.force)
+            for st in stems]
+    if several:
+        _check_out(args.out, ("tests.json",), args.force)
+    idents = []
+    for (test, settings), out, stem in zip(tests, outs, stems, strict=True):
+        f_range = parse_band(args.range) if args.range else settings.get("f_range")
+        options = IdentifyOptions(
+            input_name=args.input or settings.get("input"),
+            outputs=args.outputs.split(",") if args.outputs else settings.get("outputs"),
+            lowpass_hz=args.lowpass if args.lowpass is not None else settings.get("lowpass_hz"),
+            f_range=f_range, nperseg=args.nperseg, method=args.method,
+            n_bootstrap=args.bootstrap, n_modes=args.n_modes,
+            bands=[parse_band(b) for b in args.band] if args.band else None, model=model)
+        run = identify_test(test, options, progress=not args.quiet)
+        out.mkdir(parents=True, exist_ok=True)
+        paths = save_identification(run, out, uff=args.uff, figures=not args.no_figures)
+        _drop_stale(out, IDENTIFY_OUTPUTS, paths)
+        ident = run.ident
+        if several:
+            print(f"test {stem}:")
+        _print_modes(ident)
+        for line in ident.warnings:
+            print(f"warning: {line}", file=sys.stderr)
+        for line in ident.cross_check:
+            print(f"cross-check: {line}")
+        print(f"wrote {', '.join(p.name for p in paths)} in {out} ({run.seconds:.1f} s)")
+        idents.append(ident)
+    if several:
+        _print_matched(idents, stems, root)
     return 0
+
+
+def _print_matched(idents, names, root: Path) -> None:
+    """Several tests: the modes matched across them, their spread, written to tests.json."""
+    import json
+
+    from shakerdesign.export.atomic import write_text_atomic
+    from shakerdesign.fe_update.multitest import match_tests
+
+    matched = match_tests(idents, names)
+    print(f"modes across {len(names)} tests ({', '.join(names)}):")
+    for k, m in enumerate(matched, start=1):
+        fs, zs = m.spread()
+        spread = (f", spread {100 * fs:.2f} % (frequency), {100 * zs:.0f} % (damping)"
+                  if m.n_found > 1 else "")
+        flag = f"  [{'; '.join(m.flags)}]" if m.flags else ""
+        print(f"  mode {k}: {m.mean_freq_hz:.4f} Hz, found in {m.n_found} of {len(names)}"
+              f"{spread}{flag}")
+    doc = {"tests": list(names), "modes": [m.to_dict() for m in matched]}
+    write_text_atomic(root / "tests.json", json.dumps(doc, indent=2) + "\n", force=True)
+    print(f"wrote tests.json in {root}")
 
 
 def _reference_model(spec: str):
@@ -240,8 +277,9 @@ def register(subparsers) -> None:
         "text/CSV table with a column map, FILE.h5:/group, a preset layout, or a UFF58 file "
         "(.uff/.unv: time records or FRFs).",
     )
-    p.add_argument("data", metavar="DATA", help="test record: text/CSV, FILE.h5:/group, or "
-                   "UFF58 (.uff/.unv)")
+    p.add_argument("data", metavar="DATA", nargs="+", help="test record(s): text/CSV, "
+                   "FILE.h5:/group, or UFF58 (.uff/.unv); several tests of one building: each "
+                   "to DIR/NAME, the modes matched across them in DIR/tests.json")
     p.add_argument("--preset", choices=sorted(PRESETS), help="a known file layout "
                    "(tower5-whitenoise: 100 Hz, the author's volt factors)")
     p.add_argument("--fs", type=float, metavar="HZ", help="sampling rate, Hz (text tables "
