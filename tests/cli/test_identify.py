@@ -202,3 +202,26 @@ def test_parametric_update_beyond_its_bounds_is_refused_with_the_way_forward(
     err = capsys.readouterr().err
     assert rc == 2 and not (tmp_path / "x").exists()
     assert "beyond the accepted 1/1.2..1.2 (--stiffness-bound)" in err
+
+
+def test_several_tests_of_one_building_are_matched_mode_by_mode(tmp_path, capsys):
+    model = tower5_model()
+    files = []
+    for name, seed in (("A", 11), ("B", 12)):
+        rec = simulate_whitenoise_test(model, seed=seed)
+        path = tmp_path / f"{name}.csv"
+        np.savetxt(path, np.column_stack([rec.channel(n) for n in rec.channels]),
+                   delimiter=",")
+        files.append(str(path))
+    cols = [f"--column={n}:{i}" for i, n in enumerate(["hmd", *FLOORS])]
+    out = tmp_path / "out"
+    rc = main(["identify", *files, "--fs", "100", *cols, "--input", "hmd", "--outputs",
+               ",".join(FLOORS), "--range", "0.15-8", "--lowpass", "8", "--bootstrap", "0",
+               "--no-figures", "--quiet", "--out", str(out)])
+    text = capsys.readouterr().out
+    assert rc == 0
+    assert (out / "A" / "modes.json").exists() and (out / "B" / "modes.json").exists()
+    doc = json.loads((out / "tests.json").read_text())
+    assert doc["tests"] == ["A", "B"] and len(doc["modes"]) == 5
+    assert all(m["n_found"] == 2 and m["freq_spread"] < 0.005 for m in doc["modes"])
+    assert "modes across 2 tests (A, B):" in text and "found in 2 of 2" in text

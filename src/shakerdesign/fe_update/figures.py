@@ -6,7 +6,8 @@
 - :func:`plot_mode_shapes`: the identified shapes against the floors, with their MAC matrix
   (auto-MAC, or against a reference model's modes);
 - :func:`plot_identification`: |H1|, phase and coherence with the modes marked;
-- :func:`plot_update`: initial, measured and updated shapes (the thesis's Fig. 3.21).
+- :func:`plot_update`: initial, measured and updated shapes (the thesis's Fig. 3.21);
+- :func:`plot_quality`: auto-MAC, MAC against a model, MPC / MPD / coherence / COV per mode.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from shakerdesign.fe_update.peaks import mode_indicator
 from shakerdesign.fe_update.shapes import mac
 
 __all__ = ["plot_stabilisation", "plot_fit", "plot_mode_shapes", "plot_identification",
-           "plot_update"]
+           "plot_update", "plot_quality"]
 
 _LABELS = {"o": ("new", "0.75", "."), "f": ("stable f", "tab:blue", "."),
            "d": ("stable f, ζ", "tab:cyan", "."), "v": ("stable f, shape", "tab:green", "."),
@@ -283,3 +284,53 @@ def plot_update(result: UpdateResult, path) -> Path:
     out = _save(fig, path)
     plt.close(fig)
     return out
+
+
+def plot_quality(ident: ModalIdentification, path) -> Path:
+    """The reviewer's page: auto-MAC, MAC against the model (when given), and per mode the
+    MPC, MPD, coherence at the peak and the bootstrap COVs, candidates and doubtful shapes
+    marked."""
+    q = ident.quality
+    if q is None or not ident.modes:
+        raise InputError("plot_quality: the identification has no quality assessment")
+    plt = _pyplot()
+    n = len(ident.modes)
+    labels = [f"{k + 1}\n{m.natural_freq_hz:.2f} Hz" for k, m in enumerate(ident.modes)]
+    panels = 2 if q.model_mac is not None else 1
+    fig, axes = plt.subplots(1, panels + 1, figsize=(4.2 * (panels + 1), 4.2),
+                             gridspec_kw={"width_ratios": [1] * panels + [1.4]})
+    mats = [("auto-MAC", q.auto_mac, labels)]
+    if q.model_mac is not None:
+        mats.append(("MAC vs model", q.model_mac,
+                     [f"model {j + 1}" for j in range(q.model_mac.shape[1])]))
+    for ax, (title, mat, xl) in zip(axes, mats, strict=False):
+        im = ax.imshow(mat, vmin=0, vmax=1, cmap="viridis")
+        for (i, j), v in np.ndenumerate(mat):
+            ax.text(j, i, f"{v:.2f}", ha="center", va="center", fontsize=7,
+                    color="w" if v < 0.6 else "k")
+        ax.set_xticks(range(mat.shape[1]), xl, fontsize=7)
+        ax.set_yticks(range(n), labels, fontsize=7)
+        ax.set_title(title)
+    fig.colorbar(im, ax=axes[len(mats) - 1], fraction=0.046)
+    ax = axes[len(mats)]
+    x = np.arange(n)
+    width = 0.2
+    cov_f = np.array([m.freq_cov for m in ident.modes]) * 10  # x10: one axis for all
+    cov_s = np.array([m.shape_cov for m in ident.modes])
+    coh = np.array([m.coherence for m in ident.modes])
+    ax.bar(x - 1.5 * width, q.mpc, width, label="MPC")
+    ax.bar(x - 0.5 * width, q.mpd_deg / 90.0, width, label="MPD / 90°")
+    ax.bar(x + 0.5 * width, np.nan_to_num(coh), width, label="coherence at peak")
+    ax.bar(x + 1.5 * width, np.nan_to_num(cov_s), width, label="shape COV")
+    ax.plot(x, np.nan_to_num(cov_f), "kD", label="freq. COV × 10")
+    for k, st in enumerate(q.status):
+        note = "candidate" if st == "candidate" else ("shape doubtful" if q.shape_doubts[k]
+                                                      else "")
+        if note:
+            ax.text(k, 1.03, note, ha="center", fontsize=7, color="tab:red")
+    ax.set_xticks(x, labels, fontsize=7)
+    ax.set_ylim(0, 1.45)
+    ax.set_title(f"per mode ({q.n_counted} counted)")
+    ax.legend(fontsize=7, loc="upper center", ncol=3)
+    fig.tight_layout()
+    return _save(fig, path)

@@ -408,7 +408,8 @@ PRESET_SETTINGS: dict[str, dict] = {
     }
 }
 IDENTIFY_OUTPUTS = ("modes.json", "stabilisation.json", "frf_coherence.png",
-                    "stabilisation.png", "frf_fit.png", "mode_shapes.png", "frf.uff",
+                    "stabilisation.png", "frf_fit.png", "mode_shapes.png", "quality.png",
+                    "frf.uff",
                     "modes.uff")
 UFF_SUFFIXES = (".uff", ".unv")
 
@@ -654,6 +655,8 @@ def save_identification(run: IdentifyRun, out: Path, *, uff: bool = False,
             paths.append(fig.plot_fit(ident, run.frf, out / "frf_fit.png"))
         if ident.modes:
             paths.append(fig.plot_mode_shapes(ident, out / "mode_shapes.png"))
+        if ident.modes and ident.quality is not None:
+            paths.append(fig.plot_quality(ident, out / "quality.png"))
     if uff:
         from shakerdesign.fe_update.uff import write_uff55_modes, write_uff58_frf
 
