@@ -9,8 +9,9 @@ below 0.5 between the modes), 5 % sensor noise elsewhere.
 The specification: no spurious mode in any test (a counted mode farther than 3 % from every
 true one; candidates are reported, not counted); every mode whose participation is at least
 :data:`MIN_PARTICIPATION` found; frequency errors within 1.5 % and damping errors within
-50 % (mode 1, resolution-limited) and 25 % (the others) of the record-average truth (the drifted record's average frequency is
-f (1 + sqrt(1 + drift)) / 2). The full 30 are marked slow (about 90 s); three run always.
+50 % (mode 1, resolution-limited) and 25 % (the others) of the record-average truth (the
+drifted record's average frequency is f (1 + sqrt(1 + drift)) / 2). The full 30 are marked
+slow (about 90 s); three run always.
 """
 
 import numpy as np
