@@ -195,9 +195,11 @@ def _print_modes(ident) -> None:
 
 
 def _update(args) -> int:
+    from shakerdesign.fe_update.changes import MatrixChanges
     from shakerdesign.fe_update.modes_file import read_modes_file
     from shakerdesign.fe_update.update import (
         UPDATE_OUTPUTS,
+        CheckedUpdate,
         checked_update,
         counted_modes,
         default_modes,
@@ -209,6 +211,12 @@ def _update(args) -> int:
     initial = read_model(args.mass, args.stiffness, mass_unit=args.mass_unit,
                          stiffness_unit=args.stiffness_unit, name="initial model")
     modes = read_modes_file(args.modes)
+    from shakerdesign.fe_update.parametric import (
+        ParametricOptions,
+        ParametricUpdate,
+        parametric_update,
+    )
+
     parametric = args.method == "parametric"
     if args.use_modes:
         try:
@@ -218,9 +226,8 @@ def _update(args) -> int:
     else:
         use = counted_modes(modes) if parametric else default_modes(modes)
     modes = select_modes_subset(modes, use)
+    upd: ParametricUpdate | CheckedUpdate
     if parametric:
-        from shakerdesign.fe_update.parametric import ParametricOptions, parametric_update
-
         if not args.stiffness_bound > 1:
             raise InputError(f"--stiffness-bound {args.stiffness_bound}: expected a factor > 1")
         if not 0 < args.mass_bound < 1:
@@ -239,23 +246,16 @@ def _update(args) -> int:
           + ("" if args.use_modes else " (chosen from the data: " + (
               "the counted modes; doubtful shapes enter by their frequency only)" if parametric
               else "unflagged, coherent, real)")))
-    if parametric:
+    changes: MatrixChanges | None
+    if isinstance(upd, ParametricUpdate):
         print(upd.storey_table())
         print(upd.modes_table())
         for line in upd.notes:
             print(f"note: {line}")
+        changes = upd.stiffness_changes
     else:
-        res = upd.result
-        for k in range(res.modes_used):
-            i0, i1 = res.matched_initial[k], res.matched_updated[k]
-            print(f"measured {res.natural_freq_hz_measured[k]:.4f} Hz: initial mode {i0 + 1} "
-                  f"{res.natural_freq_hz_initial[i0]:.4f} Hz, updated "
-                  f"{res.natural_freq_hz_updated[i1]:.4f} Hz, MAC {upd.mac_measured[k]:.3f}")
-        for r in upd.unused:
-            print(f"unused mode {r['mode']} {r['freq_measured_hz']:.4f} Hz: updated model mode "
-                  f"{r['model_mode']} {r['freq_model_hz']:.4f} Hz "
-                  f"({100 * r['freq_error']:+.1f} %), MAC {r['mac']:.2f}")
-    changes = upd.changes if not parametric else upd.stiffness_changes
+        _print_baruch(upd)
+        changes = upd.changes
     assert changes is not None
     print(changes.table())
     for line in changes.flags:
@@ -264,6 +264,20 @@ def _update(args) -> int:
           f"{', '.join(f'{f:.4f}' for f in upd.natural_freq_hz)}")
     print(f"wrote {out / 'updated_model.npz'}")
     return 0
+
+
+def _print_baruch(upd) -> None:
+    """Baruch / Berman-Nagy: each used mode's match, then the unused modes' predictions."""
+    res = upd.result
+    for k in range(res.modes_used):
+        i0, i1 = res.matched_initial[k], res.matched_updated[k]
+        print(f"measured {res.natural_freq_hz_measured[k]:.4f} Hz: initial mode {i0 + 1} "
+              f"{res.natural_freq_hz_initial[i0]:.4f} Hz, updated "
+              f"{res.natural_freq_hz_updated[i1]:.4f} Hz, MAC {upd.mac_measured[k]:.3f}")
+    for r in upd.unused:
+        print(f"unused mode {r['mode']} {r['freq_measured_hz']:.4f} Hz: updated model mode "
+              f"{r['model_mode']} {r['freq_model_hz']:.4f} Hz "
+              f"({100 * r['freq_error']:+.1f} %), MAC {r['mac']:.2f}")
 
 
 def register(subparsers) -> None:

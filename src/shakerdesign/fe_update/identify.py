@@ -52,14 +52,19 @@ from shakerdesign.fe_update.frf import (
 )
 from shakerdesign.fe_update.lscf import LSFDFit, frf_weights, lsfd_residues
 from shakerdesign.fe_update.peaks import PeakPicking, identify_modes_peaks
-from shakerdesign.fe_update.quality import assess_modes, merge_twins, shape_cov_bootstrap
+from shakerdesign.fe_update.quality import (
+    assess_against_model,
+    assess_modes_of,
+    merge_twins,
+    shape_cov_bootstrap,
+)
 from shakerdesign.fe_update.shapes import mode_complexity, mode_shape_from_residues
 from shakerdesign.fe_update.stabilisation import Candidate, LSCFSettings, pole_from, select_modes
 from shakerdesign.fe_update.testdata import PRESETS, TestRecord, read_test_data
-from shakerdesign.model.building import BuildingModel, modal_analysis
+from shakerdesign.model.building import BuildingModel
 
-__all__ = ["identify_modes", "identify_modes_lscf", "PRESET_SETTINGS", "IDENTIFY_OUTPUTS",
-           "IdentifyRun", "IdentifyOptions", "load_test", "identify_test",
+__all__ = ["identify_modes", "identify_modes_lscf", "assess_against_model", "PRESET_SETTINGS",
+           "IDENTIFY_OUTPUTS", "IdentifyRun", "IdentifyOptions", "load_test", "identify_test",
            "save_identification"]
 
 
@@ -101,7 +106,9 @@ def identify_modes(
     progress : bool
         Progress lines on stderr.
     **options
-        ``settings`` (:class:`.stabilisation.LSCFSettings`) for ``"lscf"``; ``half_width``,
+        ``settings`` (:class:`.stabilisation.LSCFSettings`) and ``model`` (a
+        :class:`~shakerdesign.model.building.BuildingModel` to compare the shapes with,
+        :func:`assess_against_model`) for ``"lscf"``; ``half_width``,
         ``fit`` and ``solver`` (:class:`.peaks.PeakPicking`) for ``"peaks"``.
 
     Returns
@@ -133,9 +140,13 @@ def identify_modes(
                                     dofs=dofs)
     if method != "lscf":
         raise InputError(f"identification method {method!r}; expected 'lscf' or 'peaks'")
-    return identify_modes_lscf(spectra, n_modes=n_modes, f_range=f_range,
-                               n_bootstrap=n_bootstrap, seed=seed, dofs=dofs,
-                               progress=progress, **options)
+    model = options.pop("model", None)
+    ident = identify_modes_lscf(spectra, n_modes=n_modes, f_range=f_range,
+                                n_bootstrap=n_bootstrap, seed=seed, dofs=dofs,
+                                progress=progress, **options)
+    if model is not None:
+        assess_against_model(ident, model)
+    return ident
 
 
 
@@ -149,7 +160,6 @@ def identify_modes_lscf(
     dofs: Sequence | None = None,
     progress: bool = False,
     settings: LSCFSettings | None = None,
-    model: BuildingModel | None = None,
 ) -> ModalIdentification:
     """Identify modes by LSCF with automatic selection, checks and the peaks cross-check.
 
@@ -172,16 +182,14 @@ def identify_modes_lscf(
         Progress lines on stderr.
     settings : LSCFSettings, optional
         Orders, tolerances and plausibility bounds.
-    model : BuildingModel, optional
-        A model whose modes every identified shape is compared with (MAC).
 
     Returns
     -------
     ModalIdentification
         Modes in increasing frequency, with their ``quality`` (:mod:`.quality`: status,
-        MPC, MPD, auto-MAC, MAC against ``model``; twins merged), ``diagram``, ``fit``
-        (LSFD over the band), ``channels``, ``rejected`` candidates, ``cross_check`` notes
-        and ``warnings``.
+        MPC, MPD, auto-MAC; twins merged; against a model:
+        :func:`.quality.assess_against_model`), ``diagram``, ``fit`` (LSFD over the band),
+        ``channels``, ``rejected`` candidates, ``cross_check`` notes and ``warnings``.
     """
     t0 = time.perf_counter()
     segs = spectra if isinstance(spectra, SegmentSpectra) else None
@@ -295,12 +303,8 @@ def identify_modes_lscf(
         for m, cov in zip(modes, shape_cov_bootstrap(segs, band, poles, n_bootstrap, seed,
                                                      keep=keep), strict=True):
             m.shape_cov = float(cov)
-    quality = assess_modes(modes, [m.residues for m in modes],
-                           **_model_modes(model, dofs_live))
+    quality = assess_modes_of(modes, None, dofs_live)
     quality.merged = merged
-    for m, doubts in zip(modes, quality.shape_doubts, strict=True):
-        if doubts:
-            m.flags.append("shape doubtful: " + "; ".join(doubts))
     if progress:
         print(f"identify: {len(modes)} modes ({len(added)} from the peaks), "
               f"{len(rejected)} pole groups rejected, {time.perf_counter() - t0:.2f} s",
@@ -312,20 +316,6 @@ def identify_modes_lscf(
         rejected=rejected, cross_check=cross, warnings=warnings, diagram=diagram, fit=fit,
         quality=quality,
     )
-
-
-def _model_modes(model: BuildingModel | None, dofs: Sequence) -> dict:
-    """The model's frequencies and shapes at the measured floors (``assess_modes`` keywords)."""
-    if model is None:
-        return {}
-    labels = [str(d) for d in model.dofs]
-    missing = [d for d in dofs if str(d) not in labels]
-    if missing:
-        raise InputError(f"`model` has no floor {missing[0]} (floors {', '.join(labels)})")
-    res = modal_analysis(model)
-    rows = [labels.index(str(d)) for d in dofs]
-    return {"model_freq": res.natural_freq_hz, "model_shapes": res.mode_shapes[rows]}
-
 
 
 def _cross_check(final: Sequence[Candidate], peak_modes: Sequence[ModeEstimate],
@@ -394,7 +384,6 @@ def _residual(frf: FRFEstimate, band, fit: LSFDFit | None) -> float:
     w = np.nan_to_num(frf.coherence[:, sel])
     err = np.abs(h - fit.evaluate(frf.freq[sel])) ** 2
     return float(np.sqrt(np.sum(w * err) / max(np.sum(w * np.abs(h) ** 2), 1e-300)))
-
 
 
 # Defaults of the tower preset: HMD absolute acceleration in, floor accelerations out

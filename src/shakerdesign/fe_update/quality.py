@@ -23,11 +23,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from shakerdesign.core.errors import InputError
 from shakerdesign.fe_update.shapes import mac, mode_complexity
+from shakerdesign.model.building import BuildingModel, modal_analysis
 
 __all__ = ["modal_phase_collinearity", "mean_phase_deviation", "auto_mac", "QualityLimits",
            "ModesAssessment", "assess_modes", "shape_cov_bootstrap", "TWIN_MAC",
-           "TWIN_BANDWIDTHS"]
+           "TWIN_BANDWIDTHS", "merge_twins", "assess_modes_of", "assess_against_model"]
 
 TWIN_MAC = 0.9
 TWIN_BANDWIDTHS = 3.0
@@ -322,3 +324,58 @@ def shape_cov_bootstrap(spectra, band_hz, poles, n_bootstrap: int, seed: int, *,
     sign[sign == 0] = 1.0
     arr = arr * sign[:, None, :]
     return np.sqrt(np.mean(np.std(arr, axis=0, ddof=1) ** 2, axis=0))
+
+
+def assess_modes_of(modes: list, model: BuildingModel | None, dofs: Sequence):
+    """Quality of ``modes`` (against ``model`` when given); their shape flags renewed.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from types import SimpleNamespace as M
+    >>> from shakerdesign.fe_update.quality import assess_modes_of
+    >>> m = M(natural_freq_hz=1.0, mode_shape=np.array([1.0, 0.5]), flags=[], residues=None)
+    >>> assess_modes_of([m], None, [1, 2]).status
+    ['mode']
+    """
+    quality = assess_modes(modes, [m.residues for m in modes], **_model_modes(model, dofs))
+    for m, doubts in zip(modes, quality.shape_doubts, strict=True):
+        m.flags = [f for f in m.flags if not f.startswith("shape doubtful")]
+        if doubts:
+            m.flags.append("shape doubtful: " + "; ".join(doubts))
+    return quality
+
+
+def assess_against_model(ident, model: BuildingModel) -> None:
+    """Compare every identified shape with ``model``'s modes (MAC) and renew the quality
+    (:func:`.quality.assess_modes`) and the modes' shape flags in place.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from shakerdesign.fe_update.identify import assess_against_model, identify_modes
+    >>> from shakerdesign.fe_update.simulated_test import modal_frf
+    >>> from shakerdesign.model.building import BuildingModel
+    >>> frf = modal_frf([1.0], [0.02], [[1.0, 1.0]])
+    >>> ident = identify_modes(frf, f_range=(0.5, 2.0), n_bootstrap=0)
+    >>> K = np.array([[2.0, -1.0], [-1.0, 2.0]]) * (2 * np.pi) ** 2
+    >>> assess_against_model(ident, BuildingModel(np.eye(2), K, None, [1, 2]))
+    >>> ident.quality.model_mode, ident.quality.model_mac.round(2).tolist()
+    ([1], [[1.0, 0.0]])
+    """
+    merged = ident.quality.merged if ident.quality is not None else []
+    ident.quality = assess_modes_of(ident.modes, model, ident.dofs)
+    ident.quality.merged = merged
+
+
+def _model_modes(model: BuildingModel | None, dofs: Sequence) -> dict:
+    """The model's frequencies and shapes at the measured floors (``assess_modes`` keywords)."""
+    if model is None:
+        return {}
+    labels = [str(d) for d in model.dofs]
+    missing = [d for d in dofs if str(d) not in labels]
+    if missing:
+        raise InputError(f"`model` has no floor {missing[0]} (floors {', '.join(labels)})")
+    res = modal_analysis(model)
+    rows = [labels.index(str(d)) for d in dofs]
+    return {"model_freq": res.natural_freq_hz, "model_shapes": res.mode_shapes[rows]}

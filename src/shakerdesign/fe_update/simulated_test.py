@@ -247,8 +247,8 @@ def participation(model: BuildingModel, floor: int) -> np.ndarray:
     --------
     >>> from shakerdesign.fe_update.simulated_test import participation
     >>> from shakerdesign.model.tower5 import tower5_model
-    >>> participation(tower5_model(), 5).round(2).tolist()[:2]
-    [1.0, 0.93]
+    >>> participation(tower5_model(), 5).round(2).tolist()
+    [1.0, 0.8, 0.81, 0.62, 0.33]
     """
     res = modal_analysis(model)
     phi = res.mode_shapes
