@@ -82,7 +82,34 @@ def main() -> int:
             flag = " [" + "; ".join(m.flags) + "]" if m.flags else ""
             print(f"    {m.natural_freq_hz:7.4f} (COV {100 * m.freq_cov:4.2f})  "
                   f"{100 * m.damping_ratio:5.2f} (COV {100 * m.damping_cov:5.1f}){flag}")
+    end_to_end(path)
     return 0
+
+
+def end_to_end(path) -> None:
+    """``identify`` on one record as the command runs it (read, Welch settings chosen, LSCF,
+    50 bootstrap resamples, shape COV, quality against the built-in model), no figures; the
+    issue's budget is 5 s on this machine."""
+    from shakerdesign.fe_update.identify import IdentifyOptions, identify_test, load_test
+    from shakerdesign.model.tower5 import tower5_model
+
+    model = tower5_model()
+    runs, cpu = [], []
+    for _ in range(REPEATS):
+        t, c = time.perf_counter(), time.process_time()
+        rec, preset = load_test(path, preset="tower5-whitenoise")
+        opts = IdentifyOptions(input_name=preset["input"], outputs=preset["outputs"],
+                               lowpass_hz=preset["lowpass_hz"], f_range=preset["f_range"],
+                               n_bootstrap=N_BOOTSTRAP, model=model)
+        run = identify_test(rec, opts)
+        runs.append(time.perf_counter() - t)
+        cpu.append(time.process_time() - c)
+    med = float(np.median(runs))
+    print(f"\nidentify end to end (read + Welch + LSCF + bootstrap + quality): median "
+          f"{med:.2f} s over {REPEATS} ({', '.join(f'{r:.2f}' for r in runs)}); budget 5 s: "
+          f"{'within' if med <= 5.0 else 'OVER'} (load average {os.getloadavg()[0]:.1f}; CPU "
+          f"time median {float(np.median(cpu)):.2f} s: the wall time on an idle machine); "
+          f"{run.ident.quality.n_counted} modes counted")
 
 
 if __name__ == "__main__":

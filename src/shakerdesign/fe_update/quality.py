@@ -279,7 +279,25 @@ def shape_cov_bootstrap(spectra, band_hz, poles, n_bootstrap: int, seed: int, *,
     and the residues refitted at the identified poles (the LSFD of :func:`.lscf.lsfd_residues`,
     its weighted normal equations built for all resamples and outputs at once).
 
-    Returns one value per pole (NaN with fewer than 3 resamples).
+    Parameters
+    ----------
+    spectra : SegmentSpectra
+        The Welch segments.
+    band_hz : (f_lo, f_hi)
+        Fitted band, Hz.
+    poles : array_like of complex
+        The identified poles (rad/s), one per mode.
+    n_bootstrap : int
+        Resamples (segments drawn with replacement).
+    seed : int
+        Random seed.
+    keep : ndarray of bool, optional
+        Outputs to use (dead ones left out).
+
+    Returns
+    -------
+    ndarray
+        One value per pole (NaN with fewer than 3 resamples).
     """
     from shakerdesign.fe_update.lscf import frf_weights
     from shakerdesign.fe_update.shapes import mode_shape_from_residues
