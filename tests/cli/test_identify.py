@@ -225,3 +225,12 @@ def test_several_tests_of_one_building_are_matched_mode_by_mode(tmp_path, capsys
     assert doc["tests"] == ["A", "B"] and len(doc["modes"]) == 5
     assert all(m["n_found"] == 2 and m["freq_spread"] < 0.005 for m in doc["modes"])
     assert "modes across 2 tests (A, B):" in text and "found in 2 of 2" in text
+
+
+def test_the_robustness_study_reads_the_shape_cov_identify_writes(tower_identified):
+    from shakerdesign.study.robustness import modal_uncertainty
+
+    out, doc = tower_identified
+    unc = modal_uncertainty(5, shape_cov=0.0, modes_file=out / "modes.json")
+    np.testing.assert_allclose(unc.shape_cov, doc["mode_shape_cov"])
+    assert np.all(unc.shape_cov > 0)  # the --modes study now samples shapes
