@@ -67,7 +67,7 @@ def _identify(args) -> int:
     )
     from shakerdesign.fe_update.peaks import parse_band
 
-    if args.nperseg < 8:
+    if args.nperseg is not None and args.nperseg < 8:
         raise InputError(f"--nperseg {args.nperseg}: expected at least 8 samples")
     if args.n_modes is not None and args.n_modes < 1:
         raise InputError(f"--n-modes {args.n_modes}: expected at least 1 mode")
@@ -79,40 +79,129 @@ def _identify(args) -> int:
     if args.lowpass is not None and not (math.isfinite(args.lowpass) and args.lowpass >= 0):
         raise InputError(f"--lowpass {args.lowpass}: expected a cutoff > 0 Hz (0: none)")
     columns = dict(_parse_column(c) for c in args.column) if args.column else None
-    test, settings = load_test(args.data, preset=args.preset, fs=args.fs, columns=columns,
-                               delimiter=args.delimiter, skip_header=args.skip_header)
-    input_name = args.input or settings.get("input")
-    outputs = args.outputs.split(",") if args.outputs else settings.get("outputs")
-    lowpass_hz = args.lowpass if args.lowpass is not None else settings.get("lowpass_hz")
-    f_range = parse_band(args.range) if args.range else settings.get("f_range")
-    bands = [parse_band(b) for b in args.band] if args.band else None
-    out = _check_out(args.out, IDENTIFY_OUTPUTS, args.force)
-    options = IdentifyOptions(input_name=input_name, outputs=outputs, lowpass_hz=lowpass_hz,
-                              f_range=f_range, nperseg=args.nperseg, method=args.method,
-                              n_bootstrap=args.bootstrap, n_modes=args.n_modes, bands=bands)
-    run = identify_test(test, options, progress=not args.quiet)
-    out.mkdir(parents=True, exist_ok=True)
-    paths = save_identification(run, out, uff=args.uff, figures=not args.no_figures)
-    _drop_stale(out, IDENTIFY_OUTPUTS, paths)
-    ident = run.ident
-    for k, m in enumerate(ident.modes, start=1):
-        flag = f"  [{'; '.join(m.flags)}]" if m.flags else ""
-        print(f"mode {k}: {m.natural_freq_hz:.4f} Hz (COV {100 * m.freq_cov:.2f} %), "
-              f"damping {100 * m.damping_ratio:.2f} % (COV {100 * m.damping_cov:.1f} %), "
-              f"{m.method}{flag}")
-    for line in ident.warnings:
-        print(f"warning: {line}", file=sys.stderr)
-    for line in ident.cross_check:
-        print(f"cross-check: {line}")
-    print(f"wrote {', '.join(p.name for p in paths)} in {out} ({run.seconds:.1f} s)")
+    files = list(args.data)
+    stems = [Path(f).stem for f in files]
+    if len(set(stems)) != len(stems):
+        raise InputError(f"DATA: two tests share the name {stems[0]!r}; each test's outputs go "
+                         "to DIR/NAME (rename one)")
+    tests = [load_test(f, preset=args.preset, fs=args.fs, columns=columns,
+                       delimiter=args.delimiter, skip_header=args.skip_header) for f in files]
+    model = _reference_model(args.model) if args.model else None
+    root = Path(args.out)
+    several = len(files) > 1
+    outs = [_check_out(str(root / st) if several else args.out, IDENTIFY_OUTPUTS, args.force)
+            for st in stems]
+    if several:
+        _check_out(args.out, ("tests.json",), args.force)
+    idents = []
+    for (test, settings), out, stem in zip(tests, outs, stems, strict=True):
+        f_range = parse_band(args.range) if args.range else settings.get("f_range")
+        options = IdentifyOptions(
+            input_name=args.input or settings.get("input"),
+            outputs=args.outputs.split(",") if args.outputs else settings.get("outputs"),
+            lowpass_hz=args.lowpass if args.lowpass is not None else settings.get("lowpass_hz"),
+            f_range=f_range, nperseg=args.nperseg, method=args.method,
+            n_bootstrap=args.bootstrap, n_modes=args.n_modes,
+            bands=[parse_band(b) for b in args.band] if args.band else None, model=model)
+        run = identify_test(test, options, progress=not args.quiet)
+        out.mkdir(parents=True, exist_ok=True)
+        paths = save_identification(run, out, uff=args.uff, figures=not args.no_figures)
+        _drop_stale(out, IDENTIFY_OUTPUTS, paths)
+        ident = run.ident
+        if several:
+            print(f"test {stem}:")
+        _print_modes(ident)
+        for line in ident.warnings:
+            print(f"warning: {line}", file=sys.stderr)
+        for line in ident.cross_check:
+            print(f"cross-check: {line}")
+        print(f"wrote {', '.join(p.name for p in paths)} in {out} ({run.seconds:.1f} s)")
+        idents.append(ident)
+    if several:
+        _print_matched(idents, stems, root)
     return 0
 
 
+def _print_matched(idents, names, root: Path) -> None:
+    """Several tests: the modes matched across them, their spread, written to tests.json."""
+    import json
+
+    from shakerdesign.export.atomic import write_text_atomic
+    from shakerdesign.fe_update.multitest import match_tests
+
+    matched = match_tests(idents, names)
+    print(f"modes across {len(names)} tests ({', '.join(names)}):")
+    for k, m in enumerate(matched, start=1):
+        fs, zs = m.spread()
+        spread = (f", spread {100 * fs:.2f} % (frequency), {100 * zs:.0f} % (damping)"
+                  if m.n_found > 1 else "")
+        flag = f"  [{'; '.join(m.flags)}]" if m.flags else ""
+        print(f"  mode {k}: {m.mean_freq_hz:.4f} Hz, found in {m.n_found} of {len(names)}"
+              f"{spread}{flag}")
+    doc = {"tests": list(names), "modes": [m.to_dict() for m in matched]}
+    write_text_atomic(root / "tests.json", json.dumps(doc, indent=2) + "\n", force=True)
+    print(f"wrote tests.json in {root}")
+
+
+def _reference_model(spec: str):
+    """``--model``: a built-in model name, or an .npz with M and K (as ``update`` writes)."""
+    from shakerdesign.model.building import BuildingModel
+
+    if spec == "tower5":
+        from shakerdesign.model.tower5 import tower5_model
+
+        return tower5_model()
+    path = Path(spec)
+    if path.suffix != ".npz" or not path.is_file():
+        raise InputError(f"--model {spec}: expected tower5 or an .npz file with M and K")
+    import numpy as np
+
+    with np.load(path) as z:
+        if "M" not in z or "K" not in z:
+            raise InputError(f"--model {spec}: the file has no M and K arrays")
+        dofs = z["dofs"].tolist() if "dofs" in z else list(range(1, z["M"].shape[0] + 1))
+        return BuildingModel(z["M"], z["K"], None, dofs, name=path.stem)
+
+
+def _print_modes(ident) -> None:
+    """One line per mode with its status and quality figures, then the auto-MAC."""
+    q = ident.quality
+    for k, m in enumerate(ident.modes, start=1):
+        status = q.status[k - 1] if q is not None else "mode"
+        extra = ""
+        if q is not None:
+            extra = f", MPC {q.mpc[k - 1]:.2f}, MPD {q.mpd_deg[k - 1]:.0f} deg"
+            if q.model_mac is not None and q.model_mode is not None:
+                j = q.model_mode[k - 1]
+                extra += f", MAC {q.model_mac[k - 1, j - 1]:.2f} vs model mode {j}"
+        flag = f"  [{'; '.join(m.flags)}]" if m.flags else ""
+        print(f"{status} {k}: {m.natural_freq_hz:.4f} Hz (COV {100 * m.freq_cov:.2f} %), "
+              f"damping {100 * m.damping_ratio:.2f} % (COV {100 * m.damping_cov:.1f} %), "
+              f"coherence {m.coherence:.2f}, shape COV {m.shape_cov:.3f}{extra}, "
+              f"{m.method}{flag}")
+    if q is None:
+        return
+    n_cand = sum(s == "candidate" for s in q.status)
+    doubtful = [str(k + 1) for k, d in enumerate(q.shape_doubts) if d and q.status[k] == "mode"]
+    print(f"{q.n_counted} modes counted" + (f", {n_cand} candidate(s) not counted"
+                                            if n_cand else "")
+          + (f"; shapes doubtful (not used to update): mode {', '.join(doubtful)}"
+             if doubtful else ""))
+    for note in q.merged:
+        print(f"merged: {note}")
+    print("auto-MAC:")
+    for row in q.auto_mac:
+        print("  " + " ".join(f"{v:5.2f}" for v in row))
+
+
 def _update(args) -> int:
+    from shakerdesign.fe_update.changes import MatrixChanges
     from shakerdesign.fe_update.modes_file import read_modes_file
     from shakerdesign.fe_update.update import (
         UPDATE_OUTPUTS,
+        CheckedUpdate,
         checked_update,
+        counted_modes,
         default_modes,
         save_update,
         select_modes_subset,
@@ -122,31 +211,73 @@ def _update(args) -> int:
     initial = read_model(args.mass, args.stiffness, mass_unit=args.mass_unit,
                          stiffness_unit=args.stiffness_unit, name="initial model")
     modes = read_modes_file(args.modes)
+    from shakerdesign.fe_update.parametric import (
+        ParametricOptions,
+        ParametricUpdate,
+        parametric_update,
+    )
+
+    parametric = args.method == "parametric"
     if args.use_modes:
         try:
             use = [int(t) for t in args.use_modes.split(",")]
         except ValueError:
             raise InputError(f"--use-modes {args.use_modes!r}: expected e.g. 1,2,3") from None
     else:
-        use = default_modes(modes)
+        use = counted_modes(modes) if parametric else default_modes(modes)
     modes = select_modes_subset(modes, use)
-    upd = checked_update(initial, modes, method=args.method, where=str(args.modes))
+    upd: ParametricUpdate | CheckedUpdate
+    if parametric:
+        if not args.stiffness_bound > 1:
+            raise InputError(f"--stiffness-bound {args.stiffness_bound}: expected a factor > 1")
+        if not 0 < args.mass_bound < 1:
+            raise InputError(f"--mass-bound {args.mass_bound}: expected 0 < change < 1")
+        opts = ParametricOptions(masses=args.masses, damping=args.damping,
+                                 stiffness_bound=args.stiffness_bound,
+                                 mass_bound=args.mass_bound)
+        upd = parametric_update(initial, modes, opts, where=str(args.modes))
+    else:
+        upd = checked_update(initial, modes, method=args.method, where=str(args.modes))
     out = _check_out(args.out, UPDATE_OUTPUTS, args.force)
     out.mkdir(parents=True, exist_ok=True)
     paths = save_update(upd, out, modes_file=str(args.modes), figure=not args.no_figures)
     _drop_stale(out, UPDATE_OUTPUTS, paths)
-    res = upd.result
     print(f"modes used: {', '.join(map(str, upd.modes_used))}"
-          + ("" if args.use_modes else " (chosen from the data: unflagged, coherent, real)"))
+          + ("" if args.use_modes else " (chosen from the data: " + (
+              "the counted modes; doubtful shapes enter by their frequency only)" if parametric
+              else "unflagged, coherent, real)")))
+    changes: MatrixChanges | None
+    if isinstance(upd, ParametricUpdate):
+        print(upd.storey_table())
+        print(upd.modes_table())
+        for line in upd.notes:
+            print(f"note: {line}")
+        changes = upd.stiffness_changes
+    else:
+        _print_baruch(upd)
+        changes = upd.changes
+    assert changes is not None
+    print(changes.table())
+    for line in changes.flags:
+        print(f"non-physical: {line}")
+    print(f"updated frequencies (Hz): "
+          f"{', '.join(f'{f:.4f}' for f in upd.natural_freq_hz)}")
+    print(f"wrote {out / 'updated_model.npz'}")
+    return 0
+
+
+def _print_baruch(upd) -> None:
+    """Baruch / Berman-Nagy: each used mode's match, then the unused modes' predictions."""
+    res = upd.result
     for k in range(res.modes_used):
         i0, i1 = res.matched_initial[k], res.matched_updated[k]
         print(f"measured {res.natural_freq_hz_measured[k]:.4f} Hz: initial mode {i0 + 1} "
               f"{res.natural_freq_hz_initial[i0]:.4f} Hz, updated "
               f"{res.natural_freq_hz_updated[i1]:.4f} Hz, MAC {upd.mac_measured[k]:.3f}")
-    print(f"updated frequencies (Hz): "
-          f"{', '.join(f'{f:.4f}' for f in res.natural_freq_hz_updated)}")
-    print(f"wrote {out / 'updated_model.npz'}")
-    return 0
+    for r in upd.unused:
+        print(f"unused mode {r['mode']} {r['freq_measured_hz']:.4f} Hz: updated model mode "
+              f"{r['model_mode']} {r['freq_model_hz']:.4f} Hz "
+              f"({100 * r['freq_error']:+.1f} %), MAC {r['mac']:.2f}")
 
 
 def register(subparsers) -> None:
@@ -160,8 +291,9 @@ def register(subparsers) -> None:
         "text/CSV table with a column map, FILE.h5:/group, a preset layout, or a UFF58 file "
         "(.uff/.unv: time records or FRFs).",
     )
-    p.add_argument("data", metavar="DATA", help="test record: text/CSV, FILE.h5:/group, or "
-                   "UFF58 (.uff/.unv)")
+    p.add_argument("data", metavar="DATA", nargs="+", help="test record(s): text/CSV, "
+                   "FILE.h5:/group, or UFF58 (.uff/.unv); several tests of one building: each "
+                   "to DIR/NAME, the modes matched across them in DIR/tests.json")
     p.add_argument("--preset", choices=sorted(PRESETS), help="a known file layout "
                    "(tower5-whitenoise: 100 Hz, the author's volt factors)")
     p.add_argument("--fs", type=float, metavar="HZ", help="sampling rate, Hz (text tables "
@@ -186,8 +318,11 @@ def register(subparsers) -> None:
                    "otherwise 0 to fs/2)")
     p.add_argument("--n-modes", type=int, default=None, metavar="N",
                    help="most modes to keep (if not given: one per output channel)")
-    p.add_argument("--nperseg", type=int, default=8192, metavar="N",
-                   help="Welch segment length, samples (default 8192: 81.9 s at 100 Hz)")
+    p.add_argument("--nperseg", type=int, default=None, metavar="N",
+                   help="Welch segment length, samples (default: from the record length and "
+                   "the lowest resonance's half-power band, reported)")
+    p.add_argument("--model", metavar="tower5|MODEL.npz",
+                   help="compare every identified shape with this model's modes (MAC)")
     p.add_argument("--lowpass", type=float, default=None, metavar="HZ",
                    help="zero-phase low-pass cutoff, Hz (preset: 8; 0: none)")
     p.add_argument("--bootstrap", type=int, default=50, metavar="N",
@@ -203,13 +338,16 @@ def register(subparsers) -> None:
 
     q = subparsers.add_parser(
         "update",
-        help="update a model's stiffness (Baruch) or mass (Berman-Nagy) from measured modes",
+        help="update a model from measured modes (Baruch, Berman-Nagy, or parametric)",
         description="Baruch & Bar-Itzhack's optimal update (thesis Eqs. 3.15-3.16): the "
         "stiffness closest to the initial one that reproduces the measured modes exactly. "
         "Refused (exit 2, nothing written) when the models fail their checks, the measured "
         "set has duplicate modes or DOFs that are not floors, the units look wrong, or the "
-        "updated model does not reproduce the measured modes (MAC < 0.8) or moves a floor's "
-        "mass by more than 50 %%.",
+        "updated model does not reproduce the measured modes (MAC < 0.8), moves a floor's "
+        "mass by more than 50 %% or a diagonal stiffness by more than 2x. Couplings that "
+        "change sign or grow tenfold are flagged. --method parametric fits storey stiffness "
+        "factors instead (the model's matrices in storey-drift coordinates, every storey and "
+        "its couplings scaled; no coupling changes sign) and reports every mode, used or not.",
     )
     q.add_argument("--mass", required=True, metavar="FILE", help="initial mass matrix file")
     q.add_argument("--stiffness", required=True, metavar="FILE",
@@ -222,8 +360,18 @@ def register(subparsers) -> None:
                    help="measured modes (as identify writes them)")
     q.add_argument("--use-modes", metavar="1,2,3", help="1-based measured modes to use (if "
                    "not given: the unflagged modes with coherence >= 0.3 and real shapes)")
-    q.add_argument("--method", choices=["baruch", "berman-nagy"], default="baruch",
-                   help="baruch: stiffness only (default); berman-nagy: mass, then stiffness")
+    q.add_argument("--method", choices=["baruch", "berman-nagy", "parametric"],
+                   default="baruch",
+                   help="baruch: minimum-change stiffness (default); berman-nagy: mass, then "
+                   "stiffness; parametric: per-storey stiffness factors (and --masses) fitted "
+                   "to the frequencies and MACs within bounds")
+    q.add_argument("--masses", action="store_true", help="parametric: also fit floor masses")
+    q.add_argument("--damping", action="store_true", help="parametric: give the updated "
+                   "model the measured modal damping (written as C in updated_model.npz)")
+    q.add_argument("--stiffness-bound", type=float, default=2.0, metavar="FACTOR",
+                   help="parametric: accepted storey stiffness factor 1/F..F (default 2)")
+    q.add_argument("--mass-bound", type=float, default=0.2, metavar="REL",
+                   help="parametric: accepted floor-mass change (default 0.2: +-20 %%)")
     q.add_argument("--no-figures", action="store_true", help="skip DIR/mode_shapes.png")
     q.add_argument("--out", required=True, metavar="DIR", help="output folder")
     q.add_argument("--force", action="store_true", help="overwrite existing outputs")

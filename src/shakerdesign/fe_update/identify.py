@@ -44,18 +44,27 @@ from shakerdesign.fe_update.frf import (
     FRFEstimate,
     SegmentSpectra,
     check_channels,
+    lowest_resonance_hz,
     lowpass,
     segment_spectra,
     subset_outputs,
+    welch_settings,
 )
 from shakerdesign.fe_update.lscf import LSFDFit, frf_weights, lsfd_residues
 from shakerdesign.fe_update.peaks import PeakPicking, identify_modes_peaks
+from shakerdesign.fe_update.quality import (
+    assess_against_model,
+    assess_modes_of,
+    merge_twins,
+    shape_cov_bootstrap,
+)
 from shakerdesign.fe_update.shapes import mode_complexity, mode_shape_from_residues
 from shakerdesign.fe_update.stabilisation import Candidate, LSCFSettings, pole_from, select_modes
 from shakerdesign.fe_update.testdata import PRESETS, TestRecord, read_test_data
+from shakerdesign.model.building import BuildingModel
 
-__all__ = ["identify_modes", "identify_modes_lscf", "PRESET_SETTINGS", "IDENTIFY_OUTPUTS",
-           "IdentifyRun", "IdentifyOptions", "load_test", "identify_test",
+__all__ = ["identify_modes", "identify_modes_lscf", "assess_against_model", "PRESET_SETTINGS",
+           "IDENTIFY_OUTPUTS", "IdentifyRun", "IdentifyOptions", "load_test", "identify_test",
            "save_identification"]
 
 
@@ -97,7 +106,9 @@ def identify_modes(
     progress : bool
         Progress lines on stderr.
     **options
-        ``settings`` (:class:`.stabilisation.LSCFSettings`) for ``"lscf"``; ``half_width``,
+        ``settings`` (:class:`.stabilisation.LSCFSettings`) and ``model`` (a
+        :class:`~shakerdesign.model.building.BuildingModel` to compare the shapes with,
+        :func:`assess_against_model`) for ``"lscf"``; ``half_width``,
         ``fit`` and ``solver`` (:class:`.peaks.PeakPicking`) for ``"peaks"``.
 
     Returns
@@ -129,9 +140,13 @@ def identify_modes(
                                     dofs=dofs)
     if method != "lscf":
         raise InputError(f"identification method {method!r}; expected 'lscf' or 'peaks'")
-    return identify_modes_lscf(spectra, n_modes=n_modes, f_range=f_range,
-                               n_bootstrap=n_bootstrap, seed=seed, dofs=dofs,
-                               progress=progress, **options)
+    model = options.pop("model", None)
+    ident = identify_modes_lscf(spectra, n_modes=n_modes, f_range=f_range,
+                                n_bootstrap=n_bootstrap, seed=seed, dofs=dofs,
+                                progress=progress, **options)
+    if model is not None:
+        assess_against_model(ident, model)
+    return ident
 
 
 
@@ -171,7 +186,9 @@ def identify_modes_lscf(
     Returns
     -------
     ModalIdentification
-        Modes in increasing frequency, with ``diagram``, ``fit`` (LSFD over the band),
+        Modes in increasing frequency, with their ``quality`` (:mod:`.quality`: status,
+        MPC, MPD, auto-MAC; twins merged; against a model:
+        :func:`.quality.assess_against_model`), ``diagram``, ``fit`` (LSFD over the band),
         ``channels``, ``rejected`` candidates, ``cross_check`` notes and ``warnings``.
     """
     t0 = time.perf_counter()
@@ -268,7 +285,7 @@ def identify_modes_lscf(
             halfpower_damping_ratio=pk.halfpower_damping_ratio if pk else float("nan"),
             freq_cov=fcov, damping_cov=zcov, fit_residual=_residual(frf, band, fit),
             complexity=mode_complexity(res), method="lscf", fit_band_hz=band,
-            n_stable=c.n_stable, coherence=c.coherence,
+            n_stable=c.n_stable, coherence=c.coherence, residues=np.asarray(res),
         ))
     for k, (_, p, vis) in enumerate(added, start=len(final)):
         p.flags = ["peaks only: no stable LSCF pole"]
@@ -277,8 +294,17 @@ def identify_modes_lscf(
             p.mode_shape = mode_shape_from_residues(fit.residues[:, k])
             p.complexity = mode_complexity(fit.residues[:, k])
             p.fit_residual = _residual(frf, band, fit)
+            p.residues = np.asarray(fit.residues[:, k])
         modes.append(p)
     modes.sort(key=lambda m: m.natural_freq_hz)
+    modes, merged = merge_twins(modes, df)
+    if segs is not None and n_bootstrap >= 3 and modes:
+        poles = [pole_from(m.natural_freq_hz, m.damping_ratio) for m in modes]
+        for m, cov in zip(modes, shape_cov_bootstrap(segs, band, poles, n_bootstrap, seed,
+                                                     keep=keep), strict=True):
+            m.shape_cov = float(cov)
+    quality = assess_modes_of(modes, None, dofs_live)
+    quality.merged = merged
     if progress:
         print(f"identify: {len(modes)} modes ({len(added)} from the peaks), "
               f"{len(rejected)} pole groups rejected, {time.perf_counter() - t0:.2f} s",
@@ -288,8 +314,8 @@ def identify_modes_lscf(
         input_name=frf.input_name, nperseg=frf.nperseg, n_averages=frf.n_averages,
         n_bootstrap=int(n_bootstrap), method="lscf", band_hz=band, channels=channels,
         rejected=rejected, cross_check=cross, warnings=warnings, diagram=diagram, fit=fit,
+        quality=quality,
     )
-
 
 
 def _cross_check(final: Sequence[Candidate], peak_modes: Sequence[ModeEstimate],
@@ -360,7 +386,6 @@ def _residual(frf: FRFEstimate, band, fit: LSFDFit | None) -> float:
     return float(np.sqrt(np.sum(w * err) / max(np.sum(w * np.abs(h) ** 2), 1e-300)))
 
 
-
 # Defaults of the tower preset: HMD absolute acceleration in, floor accelerations out
 # (Fig. 3.20), low-passed at 8 Hz, modes searched between 0.15 and 8 Hz.
 PRESET_SETTINGS: dict[str, dict] = {
@@ -372,7 +397,8 @@ PRESET_SETTINGS: dict[str, dict] = {
     }
 }
 IDENTIFY_OUTPUTS = ("modes.json", "stabilisation.json", "frf_coherence.png",
-                    "stabilisation.png", "frf_fit.png", "mode_shapes.png", "frf.uff",
+                    "stabilisation.png", "frf_fit.png", "mode_shapes.png", "quality.png",
+                    "frf.uff",
                     "modes.uff")
 UFF_SUFFIXES = (".uff", ".unv")
 
@@ -463,8 +489,9 @@ class IdentifyOptions:
         Zero-phase low-pass of every channel first, Hz.
     f_range : (f1, f2), optional
         Band searched, Hz (default 0 to fs/2).
-    nperseg : int
-        Welch segment length, samples.
+    nperseg : int, optional
+        Welch segment length, samples (default: :func:`.frf.welch_settings` from the record
+        length and the lowest resonance).
     method : {"lscf", "peaks"}
         Identification method (:func:`identify_modes`).
     n_bootstrap : int
@@ -477,25 +504,27 @@ class IdentifyOptions:
         Bootstrap seed.
     settings : LSCFSettings, optional
         LSCF orders, tolerances and plausibility bounds.
+    model : BuildingModel, optional
+        A model to compare every identified shape with (MAC).
 
     Examples
     --------
     >>> from shakerdesign.fe_update.identify import IdentifyOptions
     >>> IdentifyOptions(input_name="hmd", outputs=("floor1", "floor2"), lowpass_hz=8.0).nperseg
-    8192
     """
 
     input_name: str | None = None
     outputs: Sequence[str] | None = None
     lowpass_hz: float | None = None
     f_range: tuple[float, float] | None = None
-    nperseg: int = 8192
+    nperseg: int | None = None
     method: str = "lscf"
     n_bootstrap: int = 50
     n_modes: int | None = None
     bands: Sequence[tuple[float, float]] | None = None
     seed: int = 0
     settings: LSCFSettings | None = None
+    model: BuildingModel | None = None
 
 
 def identify_test(
@@ -542,7 +571,9 @@ def identify_test(
     nperseg, method, n_bootstrap, n_modes = o.nperseg, o.method, o.n_bootstrap, o.n_modes
     bands, seed, settings = o.bands, o.seed, o.settings
     t0 = time.perf_counter()
-    opts = {"settings": settings} if settings is not None and method == "lscf" else {}
+    opts: dict[str, Any] = {}
+    if method == "lscf" and not bands:
+        opts = {"model": o.model} | ({"settings": settings} if settings is not None else {})
     if isinstance(test, FRFEstimate):
         band = f_range or (0.0, float(test.freq[-1]))
         ident = identify_modes(test, method=method, n_modes=n_modes, bands=bands,
@@ -557,15 +588,26 @@ def identify_test(
     y = np.vstack([test.channel(n) for n in outputs])
     if lowpass_hz:
         x, y = lowpass(x, test.fs, lowpass_hz), lowpass(y, test.fs, lowpass_hz)
+    band = f_range or (0.0, test.fs / 2)
+    welch = None
+    if nperseg is None:
+        welch = welch_settings(x.size, test.fs, lowest_resonance_hz(x, y, test.fs, band))
+        nperseg = welch.nperseg
+    elif nperseg > x.size:
+        raise InputError(f"`nperseg` {nperseg}: longer than the record ({x.size} samples)")
     spectra = segment_spectra(x, y, test.fs, nperseg=nperseg, input_name=input_name,
                               output_names=list(outputs))
     if progress:
         print(f"identify: {spectra.n_segments} Welch segments of {nperseg} samples "
               f"({time.perf_counter() - t0:.2f} s)", file=sys.stderr)
-    band = f_range or (0.0, test.fs / 2)
+        if welch is not None:
+            print(f"identify: {welch.describe(test.fs)}", file=sys.stderr)
     ident = identify_modes(spectra, method=method, n_modes=n_modes, bands=bands, f_range=band,
                            n_bootstrap=n_bootstrap, seed=seed, dofs=_dofs(outputs),
                            progress=progress, **opts)
+    ident.welch = (welch.to_dict() if welch is not None else
+                   {"nperseg": nperseg, "overlap": 0.5, "n_averages": spectra.n_segments,
+                    "df_hz": test.fs / nperseg, "chosen": "given"})
     return IdentifyRun(ident=ident, frf=spectra.frf(), spectra=spectra, lowpass_hz=lowpass_hz,
                        source=test.to_dict()["source"], seconds=time.perf_counter() - t0)
 
@@ -602,6 +644,8 @@ def save_identification(run: IdentifyRun, out: Path, *, uff: bool = False,
             paths.append(fig.plot_fit(ident, run.frf, out / "frf_fit.png"))
         if ident.modes:
             paths.append(fig.plot_mode_shapes(ident, out / "mode_shapes.png"))
+        if ident.modes and ident.quality is not None:
+            paths.append(fig.plot_quality(ident, out / "quality.png"))
     if uff:
         from shakerdesign.fe_update.uff import write_uff55_modes, write_uff58_frf
 
