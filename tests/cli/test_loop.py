@@ -10,7 +10,7 @@ from shakerdesign import cli
 from shakerdesign.export import read_command, write_command
 from shakerdesign.loop.campaign import design_on_model
 from shakerdesign.loop.measured import read_measured
-from tests.loop.test_iterate import initial_tower, tower5_job
+from tests.loop.test_iterate import ROOT, initial_tower, tower5_job
 
 
 @pytest.fixture(scope="module")
@@ -21,7 +21,8 @@ def played(tmp_path_factory):
     building = initial_tower(tmp)
     drive = write_command(design_on_model(job)[1].command_signal(), tmp / "command.csv")
     rc = cli.main(["play", str(drive), "--building", str(building), "--out",
-                   str(tmp / "m0"), "--delay-s", "0.02", "--formats", "csv,h5,rpc3"])
+                   str(tmp / "m0"), "--delay-s", "0.02", "--formats", "csv,h5,rpc3",
+                   "--no-rig-check"])
     assert rc == 0
     return tmp, job, drive, building
 
@@ -47,7 +48,8 @@ def test_play_writes_a_record_with_units_readable_as_a_daq_table(played):
 
 def test_iterate_writes_the_next_drive_on_the_designs_grid(played, main, capsys):
     tmp, job, drive, _ = played
-    rc = main(["iterate", "--job", str(job), "--drive", str(drive), "--measured",
+    rc = main(["iterate", "--no-rig-check", "--job", str(job), "--drive", str(drive),
+               "--measured",
                str(tmp / "m0.h5"), "--out", str(tmp / "it1")])
     assert rc == 0
     nxt, cmd = read_command(tmp / "it1" / "command.csv"), read_command(drive)
@@ -67,7 +69,8 @@ def test_iterate_reads_a_daq_table_through_a_column_map(played, main, tmp_path):
     (tmp_path / "map.toml").write_text(
         f'fs_hz = 100.0\n[columns]\ndrive = [0, 1.0, "m/s^2"]\n{cols}\n'
         'exciter_acceleration = [6, 9.8, "m/s^2"]\n')
-    rc = main(["iterate", "--job", str(job), "--drive", str(drive), "--measured",
+    rc = main(["iterate", "--no-rig-check", "--job", str(job), "--drive", str(drive),
+               "--measured",
                str(tmp_path / "daq.txt"), "--columns", str(tmp_path / "map.toml"), "--out",
                str(tmp_path / "it")])
     assert rc == 0
@@ -106,7 +109,8 @@ def test_a_record_that_is_not_the_drives_response_exits_2_with_one_line_and_writ
     tmp, job, drive, _ = played
     bad = _bad(tmp, name, change)
     out = tmp / f"out_{name}"
-    rc = main(["iterate", "--job", str(job), "--drive", str(drive), "--measured", str(bad),
+    rc = main(["iterate", "--no-rig-check", "--job", str(job), "--drive", str(drive),
+               "--measured", str(bad),
                "--out", str(out)])
     err = capsys.readouterr().err.strip()
     assert rc == 2 and len(err.splitlines()) == 1
@@ -128,7 +132,8 @@ def test_play_of_a_drive_beyond_the_stroke_limit_exits_2_and_writes_nothing(play
 def test_campaign_contract_command_runs_and_reports_convergence(played, main, capsys):
     tmp, job, _, building = played
     out = tmp / "camp"
-    rc = main(["campaign", str(job), "--building", str(building), "--iterations", "6",
+    rc = main(["campaign", "--no-rig-check", str(job), "--building", str(building),
+               "--iterations", "6",
                "--noise", "0.01", "--seed", "1", "--out", str(out), "--no-reference"])
     assert rc == 0 and '"status": "converged"' in capsys.readouterr().out
     assert (out / "summary.json").is_file() and (out / "command.h5").is_file()
@@ -140,7 +145,8 @@ def test_a_record_with_pre_trigger_samples_is_aligned_on_its_drive(played, main,
     lead = np.zeros((rec.n_channels, 37))  # the DAQ started 0.37 s before the drive
     write_command(rec.copy(data=np.hstack([lead, rec.data]), t0=rec.t0 - 0.37),
                   tmp_path / "early.csv")
-    rc = main(["iterate", "--job", str(job), "--drive", str(drive), "--measured",
+    rc = main(["iterate", "--no-rig-check", "--job", str(job), "--drive", str(drive),
+               "--measured",
                str(tmp_path / "early.csv"), "--out", str(tmp_path / "it")])
     assert rc == 0
     assert '"last_target_rel_rms": 1.90' in (tmp_path / "it" / "summary.json").read_text()
@@ -150,6 +156,127 @@ def test_campaign_into_a_folder_of_other_files_exits_2_before_any_work(played, m
                                                                        tmp_path):
     tmp, job, _, building = played
     (tmp_path / "notes.txt").write_text("mine")
-    rc = main(["campaign", str(job), "--building", str(building), "--out", str(tmp_path)])
+    rc = main(["campaign", "--no-rig-check", str(job), "--building", str(building), "--out",
+               str(tmp_path)])
     assert rc == 2 and "holds other files" in capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]
+
+
+# -- safe playback: the rig the command file records ----------------------------------------
+
+
+@pytest.fixture(scope="module")
+def rig_design(tmp_path_factory):
+    """The shipped El Centro job designed within its rig (the command records tower5-hmd)."""
+    tmp = tmp_path_factory.mktemp("rigplay")
+    rig = ROOT / "cli" / "rig-tower5-hmd.toml"
+    job = tower5_job(tmp, f'\n[rig]\nfile = "{rig}"\non_exceed = "refine"\n')
+    assert cli.main(["design", str(job), "--out", str(tmp / "d"), "--no-figures",
+                     "--quiet"]) == 0
+    tower = tmp / "tower.toml"
+    tower.write_text('[model]\nbuiltin = "tower5"\n')
+    return tmp, job, tmp / "d" / "command.h5", initial_tower(tmp), tower
+
+
+def test_play_trips_on_the_rig_the_command_records_and_writes_nothing(rig_design, main,
+                                                                      capsys):
+    tmp, _, command, initial, _ = rig_design
+    rc = main(["play", str(command), "--building", str(initial), "--noise", "0.01",
+               "--out", str(tmp / "pm")])
+    err = capsys.readouterr().err
+    assert rc == 2 and len(err.strip().splitlines()) == 1
+    # the limit, the peak and the time
+    assert re.search(r"stroke reaches 0\.42\d* m at t = [\d.]+ s, beyond the rig's stroke "
+                     r"limit 0\.4 m", err), err
+    assert not list(tmp.glob("pm*"))
+
+
+def test_play_within_the_recorded_rig_prints_every_margin(rig_design, main, capsys):
+    tmp, _, command, _, tower = rig_design
+    rc = main(["play", str(command), "--building", str(tower), "--out", str(tmp / "ok")])
+    out = capsys.readouterr().out
+    assert rc == 0 and "rig tower5-hmd: every limit holds" in out
+    assert re.search(r"stroke limit 0\.4 m: peak 0\.3998 m at t = [\d.]+ s \(\d+\.\d % of it\)",
+                     out)
+    assert re.search(r"acceleration limit 3 m/s\^2: peak (3|2\.99\d*) m/s\^2", out)
+
+
+def test_play_of_a_command_without_a_rig_needs_rig_or_no_rig_check(played, main, capsys):
+    tmp, _, drive, building = played
+    rc = main(["play", str(drive), "--building", str(building), "--out", str(tmp / "norig")])
+    err = capsys.readouterr().err
+    assert rc == 2 and "--rig" in err and "--no-rig-check" in err
+    assert not list(tmp.glob("norig*"))
+    rc = main(["play", str(drive), "--building", str(building), "--out", str(tmp / "norig"),
+               "--rig", str(ROOT / "cli" / "rig-tower5-hmd.toml")])
+    assert rc == 2 and "stroke reaches" in capsys.readouterr().err  # --rig overrides
+
+
+def test_play_refuses_empty_formats_and_an_actuator_on_an_acceleration_command(
+        rig_design, main, capsys, tmp_path):
+    _, _, command, _, tower = rig_design
+    rc = main(["play", str(command), "--building", str(tower), "--out", str(tmp_path / "f"),
+               "--formats", ""])
+    assert rc == 2 and "expected at least one of csv, h5, rpc3" in capsys.readouterr().err
+    from shakerdesign.model.actuator import ActuatorModel  # noqa: F401  (a real actuator file)
+    act = tmp_path / "actuator.json"
+    act.write_text("{}")
+    rc = main(["play", str(command), "--building", str(tower), "--out", str(tmp_path / "a"),
+               "--actuator", str(act)])
+    err = capsys.readouterr().err
+    assert rc == 2 and not list(tmp_path.glob("a.*"))
+    assert "actuator" in err
+
+
+def test_play_max_force_on_an_hmd_saturates_at_the_force_over_its_mass(rig_design, main,
+                                                                       capsys):
+    tmp, _, command, _, tower = rig_design
+    rc = main(["play", str(command), "--building", str(tower), "--out", str(tmp / "mf"),
+               "--max-force", "3000"])  # 2 m/s^2 on the 1.5 t mass; the command peaks at 3
+    out = capsys.readouterr().out
+    assert rc == 0 and re.search(r"max_force_N 3000; [1-9]\d* saturated samples", out), out
+    rec = read_command(tmp / "mf.csv")
+    assert np.max(np.abs(rec.channel("exciter_acceleration"))) < 2.2
+
+
+def test_an_iterated_drive_is_a_command_file_of_its_own_within_the_rigs_ramps(
+        rig_design, main, tmp_path):
+    from shakerdesign.export.rig import check_command, load_rig
+
+    tmp, job, command, initial, _ = rig_design
+    assert main(["play", str(command), "--building", str(initial), "--noise", "0.5",
+                 "--no-rig-check", "--out", str(tmp_path / "m0")]) == 0
+    rig = tmp_path / "rig.toml"  # ramps longer than the design's envelope
+    rig.write_text("name = 'slow'\nmax_stroke_m = 0.4\nmax_accel_m_s2 = 3.0\n"
+                   "ramp_in_s = 45.0\nramp_out_s = 20.0\n")
+    assert main(["iterate", "--job", str(job), "--drive", str(command), "--measured",
+                 str(tmp_path / "m0.h5"), "--rig", str(rig), "--out", str(tmp_path / "it")]) == 0
+    nxt = read_command(tmp_path / "it" / "command.h5")
+    u = nxt.data[0]
+    predicted = nxt.metadata["predicted"]
+    assert predicted["accel_peak_m_s2"] == pytest.approx(np.max(np.abs(u)), rel=1e-9)
+    assert predicted["stroke_peak_m"] <= 0.4
+    assert nxt.metadata["rig"]["name"] == "slow"
+    assert check_command(nxt, load_rig(rig)) == []
+    # its own errors: verify re-simulates them from the file and the job
+    assert main(["verify", str(tmp_path / "it" / "command.h5"), "--job", str(job)]) == 0
+
+
+def test_campaign_drives_carry_their_own_peaks_and_the_rig(rig_design, main, tmp_path):
+    tmp, job, _, _, tower = rig_design
+    rc = main(["campaign", str(job), "--building", str(tower), "--iterations", "2",
+               "--tolerance", "1e-9", "--no-reference", "--out", str(tmp_path / "c")])
+    assert rc == 0
+    for k in (0, 1):
+        d = read_command(tmp_path / "c" / f"drive_{k}.csv")
+        assert d.metadata["predicted"]["accel_peak_m_s2"] == pytest.approx(
+            np.max(np.abs(d.data[0])), rel=1e-9)
+        assert d.metadata["rig"]["name"] == "tower5-hmd"
+    assert main(["inspect", str(tmp_path / "c" / "drive_1.csv")]) == 0
+
+
+def test_campaign_of_a_job_without_a_rig_needs_no_rig_check(played, main, capsys, tmp_path):
+    tmp, job, _, building = played
+    rc = main(["campaign", str(job), "--building", str(building), "--out", str(tmp_path / "c")])
+    assert rc == 2 and "--no-rig-check" in capsys.readouterr().err
+    assert not (tmp_path / "c").exists()

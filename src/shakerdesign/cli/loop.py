@@ -26,21 +26,82 @@ def _measured_base(out: str) -> Path:
     return p
 
 
-def _limits_from_args(args) -> dict:
+def _explicit_limits(args) -> dict:
     limits = {}
-    if args.rig:
-        from shakerdesign.export.rig import load_rig
-        from shakerdesign.loop.projection import rig_limits
-
-        limits.update(rig_limits(load_rig(args.rig)))
     for key, flag in (("max_stroke_m", "max_stroke"), ("max_accel_m_s2", "max_accel"),
                       ("max_force_N", "max_force")):
-        value = getattr(args, flag)
+        value = getattr(args, flag, None)
         if value is not None:
-            if not value > 0:
+            if not (math.isfinite(value) and value > 0):
                 raise InputError(f"--{flag.replace('_', '-')} {value:g}: expected > 0")
             limits[key] = float(value)
     return limits
+
+
+def _rig_of(args, recorded, what: str):
+    """The rig profile a play is checked against: ``--rig``, else the one ``what`` records;
+    None only with ``--no-rig-check`` (refused otherwise)."""
+    if args.rig and args.no_rig_check:
+        raise InputError("--rig and --no-rig-check: give one")
+    if args.rig:
+        from shakerdesign.export.rig import load_rig
+
+        return load_rig(args.rig)
+    if args.no_rig_check:
+        return None
+    if recorded is None:
+        raise InputError(f"{what} records no rig profile: give the rig with --rig RIG.toml, or "
+                         "pass --no-rig-check to play without one")
+    return recorded
+
+
+def _play_limits(args, command):
+    """A rig profile (checked, the play refused past it), or with --max-stroke/--max-accel/
+    --max-force a table the play saturates at."""
+    from shakerdesign.loop.play import recorded_rig
+
+    explicit = _explicit_limits(args)
+    if explicit:
+        if args.rig:
+            raise InputError("--rig and --max-stroke/--max-accel/--max-force: give the limits in "
+                             "one place")
+        return explicit
+    rig = _rig_of(args, recorded_rig(command, str(args.drive_file)), str(args.drive_file))
+    return {} if rig is None else rig
+
+
+def _loop_rig(args, recorded, what: str):
+    """The rig of an iteration or a campaign: ``--rig``, else the job's ``[rig]``, else
+    ``recorded()`` (the drive's); an empty profile with ``--no-rig-check``."""
+    from shakerdesign.core.limits import RigProfile
+    from shakerdesign.jobs.job import load_job
+
+    found = None
+    if not args.rig and not args.no_rig_check:
+        found = load_job(args.job).rig or (recorded() if recorded else None)
+    rig = _rig_of(args, found, what)
+    return RigProfile() if rig is None else rig
+
+
+def _print_margins(summary: dict) -> None:
+    rig = summary.get("rig")
+    if rig is None:
+        limits = summary.get("limits") or {}
+        if limits:
+            print(f"limits (the command saturates at them): "
+                  f"{', '.join(f'{k} {v:g}' for k, v in limits.items())}; "
+                  f"{summary['saturated_samples']} saturated samples")
+        else:
+            print("no rig limits checked (--no-rig-check)")
+        return
+    margins = summary.get("rig_margins") or []
+    head = f"rig {rig.get('name') or '(unnamed)'}: every limit holds on the test building"
+    if not margins:
+        head = f"rig {rig.get('name') or '(unnamed)'}: sets no exciter limit"
+    print(head)
+    for m in margins:
+        print(f"  {m['name']} limit {m['limit']:g} {m['unit']}: peak {m['peak']:.4g} "
+              f"{m['unit']} at t = {m['time_s']:.2f} s ({100 * m['share']:.1f} % of it)")
 
 
 def _play(args) -> int:
@@ -48,6 +109,13 @@ def _play(args) -> int:
     from shakerdesign.loop.building import load_building
     from shakerdesign.loop.play import play, write_measured
 
+    formats = [f.strip() for f in args.formats.split(",") if f.strip()]
+    if not formats:
+        raise InputError(f"--formats {args.formats!r}: expected at least one of csv, h5, rpc3")
+    for f in formats:
+        if f not in ("csv", "h5", "rpc3"):
+            raise InputError(f"--formats {args.formats}: {f!r} is not csv, h5 or rpc3")
+    base = _measured_base(args.out)
     command = read_command(args.drive_file)
     building = load_building(args.building)
     actuator = None
@@ -55,19 +123,15 @@ def _play(args) -> int:
         from shakerdesign.model.actuator import load_actuator
 
         actuator = load_actuator(args.actuator)
-    formats = [f.strip() for f in args.formats.split(",") if f.strip()]
-    for f in formats:
-        if f not in ("csv", "h5", "rpc3"):
-            raise InputError(f"--formats {args.formats}: {f!r} is not csv, h5 or rpc3")
-    base = _measured_base(args.out)
+    limits = _play_limits(args, command)
     result = play(command, building, noise=args.noise, delay_s=args.delay_s, actuator=actuator,
-                  seed=args.seed, limits=_limits_from_args(args), where=str(args.drive_file))
+                  seed=args.seed, limits=limits, where=str(args.drive_file))
     written = write_measured(result.record, base, formats, force=args.force)
     s = result.summary
     print(f"played {args.drive_file} on {args.building}: {s['n_samples']} samples at "
           f"{s['fs_hz']:g} Hz, noise {s['noise_fraction_of_rms']:g} x RMS, delay "
-          f"{s['delay_s']:g} s, stroke peak {s['stroke_peak_m']:.4g} m, "
-          f"{s['saturated_samples']} saturated samples")
+          f"{s['delay_s']:g} s, stroke peak {s['stroke_peak_m']:.4g} m")
+    _print_margins(s)
     for p in written:
         print(f"wrote {p}")
     return 0
@@ -100,7 +164,11 @@ def _iterate(args) -> int:
 
         column_map = read_column_map(args.columns)
     records = [(m, column_map) for m in args.measured]
-    options = IterateOptions(gain=args.gain, frf=args.frf, drive_where=str(args.drive))
+    from shakerdesign.loop.play import recorded_rig
+
+    rig = _loop_rig(args, lambda: recorded_rig(drive, str(args.drive)),
+                    f"the job {args.job} (or {args.drive})")
+    options = IterateOptions(gain=args.gain, frf=args.frf, drive_where=str(args.drive), rig=rig)
     result = iterate_files(args.job, drive, records, args.out, options, force=args.force,
                            log=_say)
     s = result.summary
@@ -119,10 +187,11 @@ def _campaign(args) -> int:
     _check_loop_flags(args)
     building = load_building(args.building)
     out = Path(args.out)
+    rig = _loop_rig(args, None, f"the job {args.job}")
     result = run_campaign(args.job, building, out, iterations=args.iterations, noise=args.noise,
                           seed=args.seed, delay_s=args.delay_s, gain=args.gain, frf=args.frf,
                           tolerance=args.tolerance, force=args.force,
-                          reference=not args.no_reference, log=_say)
+                          reference=not args.no_reference, rig=rig, log=_say)
     print(json.dumps({"status": result.status, "best_play": result.best_play,
                       "target_rel_rms": [round(v, 5) for v in result.target_rel_rms]}))
     print(result.message)
@@ -138,6 +207,15 @@ def _common(p) -> None:
     p.add_argument("--seed", type=int, default=1,
                    help="seed of the sensor noise (play k of a campaign uses seed + k)")
     p.add_argument("--force", action="store_true", help="overwrite existing output files")
+
+
+def _rig_args(p, what: str) -> None:
+    p.add_argument("--rig", help=f"rig profile TOML {what} is checked against (default: the "
+                   "one the command file or the job records); past any of its limits nothing "
+                   "is played or written (exit 2)")
+    p.add_argument("--no-rig-check", action="store_true",
+                   help=f"run {what} without any rig profile (refused otherwise when none is "
+                        "recorded)")
 
 
 def _loop_args(p) -> None:
@@ -165,13 +243,15 @@ def register(sub) -> None:
                    help="measured record path without suffix (writes OUT.csv, OUT.h5, ...)")
     p.add_argument("--actuator", help="actuator.json (fit-actuator) to play a voltage command "
                    "through the HMD's fitted dynamics")
-    p.add_argument("--rig", help="rig profile TOML whose max_stroke_m / max_accel_m_s2 / "
-                   "max_force_N the play saturates at")
-    p.add_argument("--max-stroke", type=float, help="stroke beyond which the rig trips, m")
+    _rig_args(p, "the play")
+    p.add_argument("--max-stroke", type=float,
+                   help="instead of a rig: stroke beyond which the play trips, m")
     p.add_argument("--max-accel", type=float,
-                   help="HMD acceleration at which the command saturates, m/s^2")
+                   help="instead of a rig: HMD acceleration at which the command saturates, "
+                        "m/s^2")
     p.add_argument("--max-force", type=float,
-                   help="actuator force at which the command saturates, N")
+                   help="instead of a rig: exciter force at which the command saturates, N "
+                        "(for an HMD the command saturates at this force over its mass)")
     p.add_argument("--formats", default="csv,h5",
                    help="record formats, comma-separated: csv, h5, rpc3 (.rsp) (default csv,h5)")
     _common(p)
@@ -191,6 +271,7 @@ def register(sub) -> None:
                    "skip_header, [columns] name = [column, scale, unit]); default: the records "
                    "are command-format files (csv, h5, rsp)")
     _loop_args(p)
+    _rig_args(p, "the next drive")
     p.add_argument("--force", action="store_true", help="overwrite existing output files")
     p.set_defaults(func=_iterate)
 
@@ -209,6 +290,7 @@ def register(sub) -> None:
     p.add_argument("--no-reference", action="store_true",
                    help="skip the virtual test's references (own-response errors, constrained "
                         "optimum)")
+    _rig_args(p, "every drive")
     _loop_args(p)
     _common(p)
     p.set_defaults(func=_campaign)

@@ -24,10 +24,22 @@ from shakerdesign.core.jsonio import jsonable
 from shakerdesign.export.atomic import write_text_atomic
 from shakerdesign.export.folders import staging_folder, swap_in
 from shakerdesign.export.signal import CommandSignal
+from shakerdesign.loop.drives import (
+    conform_drive,
+    effective_rig,
+    hold_ramps,
+    model_errors,
+    predicted_peaks,
+)
 from shakerdesign.loop.iterate import LoopContext, iterate_step, make_context, target_error
 from shakerdesign.loop.measured import align_record
 from shakerdesign.loop.play import play, write_measured
-from shakerdesign.loop.projection import project_to_limits, refine_toward, rig_limits
+from shakerdesign.loop.projection import (
+    project_to_limits,
+    refine_toward,
+    rig_limits,
+    with_ramps,
+)
 from shakerdesign.loop.target import learn_from_plays, target_source
 from shakerdesign.verify.metrics import error_metrics
 from shakerdesign.verify.player import coupled_plant, played_response
@@ -66,6 +78,7 @@ class CampaignOptions:
     tolerance: float = 0.03
     reference: bool = True
     identify: bool = True
+    rig: object = None  # RigProfile over the job's; None: the job's
 
 
 @dataclass
@@ -93,9 +106,22 @@ class CampaignResult:
 
 def drive_signal(ctx: LoopContext, drive: np.ndarray, base: CommandSignal, **meta) -> \
         CommandSignal:
-    """A drive on the design's grid as a command file, with the design's provenance."""
+    """A drive on the design's grid as a command file of its own: the design's provenance,
+    the peaks predicted for this drive on the model it was projected on (the test building
+    the plays identified, else the design model; ``loop.predicted_on`` says which), its target
+    errors on the design model (:mod:`.drives`) and the rig it is checked against."""
+    u = ctx._exciter_units(drive)
+    on_model = predicted_peaks(ctx.run, u)
+    loop = {**meta, "predicted_on": "design model"}
+    predicted = on_model
+    if ctx.projection_run is not None:  # projected on the test building the plays identified
+        predicted = predicted_peaks(ctx.projection_run, u)
+        loop.update(predicted_on="identified test building", predicted_on_design_model=on_model)
+    metadata = {**base.metadata, "predicted": predicted, "errors_target": model_errors(ctx.run, u),
+                "refined": bool(ctx.limits),
+                "rig": None if ctx.rig is None else ctx.rig.to_dict(), "loop": loop}
     return CommandSignal(drive[None, :], ctx.fs, ["command"], [ctx.drive_unit], t0=ctx.drive_t0,
-                         metadata={**base.metadata, "loop": meta})
+                         metadata=metadata)
 
 
 def true_errors(ctx: LoopContext, building, load, drive: np.ndarray) -> dict:
@@ -137,7 +163,7 @@ def constrained_optimum(ctx: LoopContext, building, progress=None) -> dict:
 def run_campaign(job_path, building, out=None, *, iterations: int = 6, noise: float = 0.01,
                  seed: int = 1, delay_s: float = 0.0, gain: float = 0.7, frf: str = "measured",
                  tolerance: float = 0.03, force: bool = False, reference: bool = True,
-                 identify: bool = True,
+                 identify: bool = True, rig=None,
                  progress=None, log=None) -> CampaignResult:
     """Design, then play and correct on ``building`` (module doc): the loop's front door.
 
@@ -173,6 +199,10 @@ def run_campaign(job_path, building, out=None, *, iterations: int = 6, noise: fl
         from the plays so far (:func:`.target.identified_run`) rather than on the design model:
         the projection then weighs the drive as the test building does, so the iteration ends
         near the test building's own constrained optimum.
+    rig : RigProfile, optional
+        The rig every drive is projected on, checked against and played within (a play past
+        it is refused); default the job's ``[rig]``. An empty ``RigProfile()`` runs without
+        limits.
     progress : Progress, optional
         Progress of the design and the projections.
     log : callable, optional
@@ -184,7 +214,7 @@ def run_campaign(job_path, building, out=None, *, iterations: int = 6, noise: fl
     """
     options = CampaignOptions(iterations=iterations, noise=noise, seed=seed, delay_s=delay_s,
                               gain=gain, frf=frf, tolerance=tolerance, reference=reference,
-                              identify=identify)
+                              identify=identify, rig=rig)
     if iterations < 1:
         raise InputError(f"`iterations` {iterations}: expected at least 1 play")
     if not tolerance > 0:
@@ -211,27 +241,31 @@ def _campaign(job_path, building, out, options: CampaignOptions, progress,
     force = False  # ``out`` is a fresh staging folder
     job, run = design_on_model(job_path, progress, say=say)
     source = target_source(job)
-    limits = rig_limits(job.rig)
+    rig = effective_rig(job.rig if o.rig is None else o.rig)
+    limits = rig_limits(rig)
     if job.exciter.command_unit == "m/s^2" and job.actuator is not None:
         say("note: the loop plays the HMD acceleration drive (the actuator is compensated "
             "afterwards)")
-    ctx = make_context(run, limits=limits)
+    ctx = make_context(run, limits=limits, rig=rig)
     base = run.command_signal()
     drive = run.design.command.copy()
     if limits:
         say(f"projecting the design's drive onto the limits {limits}")
         from shakerdesign.loop.iterate import stroke_margin
 
-        drive, _ = project_to_limits(run, drive, stroke_margin(ctx, None, limits), progress)
+        drive, _ = project_to_limits(run, hold_ramps(drive, ctx.fs, rig),
+                                     with_ramps(stroke_margin(ctx, None, limits), rig), progress)
     result = CampaignResult(context=ctx)
     if out is not None:
         (out / "plays").mkdir(parents=True, exist_ok=True)
     written = []
     plays = []
     for k in range(iterations):
+        drive = hold_ramps(drive, ctx.fs, rig)
         sig = drive_signal(ctx, drive, base, play=k)
+        conform_drive(sig, rig, job.exciter, f"drive_{k}")
         pr = play(sig, building, job.exciter, noise=noise, delay_s=delay_s, seed=seed + k,
-                  limits=limits, where=f"drive {k}")
+                  limits={} if rig is None else rig, where=f"drive {k}")
         if out is not None:
             from shakerdesign.export.formats import write_command
 

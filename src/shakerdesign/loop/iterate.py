@@ -39,6 +39,7 @@ from shakerdesign.core.errors import InputError
 from shakerdesign.core.limits import STROKE
 from shakerdesign.drive.filters import envelope
 from shakerdesign.drive.inverse import design_gain, pad_target
+from shakerdesign.loop.drives import hold_ramps
 from shakerdesign.model.plant import parse_output
 from shakerdesign.verify.metrics import error_metrics
 
@@ -96,6 +97,7 @@ class LoopContext:
     drive_t0: float = 0.0
     projection_run: Any = None  # the run whose model projects drives (default: ``run``)
     actuator: Any = None  # ActuatorModel of a voltage drive
+    rig: Any = None  # the RigProfile every drive is checked against (None: no rig)
 
     @property
     def fs(self) -> float:
@@ -146,7 +148,7 @@ def reference_on_drive_grid(run, y_record: np.ndarray, free_decay: np.ndarray) -
 
 
 def make_context(run, *, limits=None, target: LoopTarget | None = None, drive_unit=None,
-                 actuator=None) -> LoopContext:
+                 actuator=None, rig=None) -> LoopContext:
     """The loop's fixed part for a design run (its targets, G, envelope and model FRF).
 
     Parameters
@@ -162,6 +164,8 @@ def make_context(run, *, limits=None, target: LoopTarget | None = None, drive_un
         The drive's unit; "V" for a voltage drive through ``actuator``.
     actuator : ActuatorModel, optional
         The fitted actuator, whose forward model multiplies the model FRF for a voltage drive.
+    rig : RigProfile, optional
+        The rig every drive is checked against (its ramps held, its file checks passed).
 
     Returns
     -------
@@ -189,7 +193,7 @@ def make_context(run, *, limits=None, target: LoopTarget | None = None, drive_un
         gain_filter=design_gain(omega, d.bands_rad_s, d.band_limit),
         env=envelope(n, d.fs, d.envelope_s[0], d.envelope_s[1], d.envelope_shape),
         model_frf=T, limits=dict(limits or {}), drive_unit=unit, drive_t0=-d.preroll_s,
-        actuator=actuator)
+        actuator=actuator, rig=rig)
 
 
 def _smooth(x: np.ndarray, bins: int) -> np.ndarray:
@@ -390,7 +394,9 @@ def iterate_step(ctx: LoopContext, plays, *, gain: float = 0.7, frf: str = "meas
     dU = np.zeros_like(num)
     dU[ok] = ctx.gain_filter[ok] * alpha[ok] * num[ok] / den[ok]
     du = sfft.irfft(dU, ctx.nfft)[: ctx.n_cmd]
-    drive = ctx.env * (base.drive + du)
+    # the rig's ramps, when longer than the design's envelope, before the projection keeps the
+    # stroke they leave
+    drive = hold_ramps(ctx.env * (base.drive + du), ctx.fs, ctx.rig)
     prev_best = min(errs[:-1]) if len(errs) > 1 else np.inf
     stalled = len(errs) > 1 and errs[-1] > prev_best * (1 - CHANGE_RTOL) and not worse
     summary["status"] = "stalled" if stalled else "corrected"
@@ -401,12 +407,12 @@ def iterate_step(ctx: LoopContext, plays, *, gain: float = 0.7, frf: str = "meas
     summary["correction_rel_rms"] = float(np.sqrt(np.mean(du**2) / max(np.mean(base.drive**2),
                                                                        1e-300)))
     if ctx.limits:
-        from shakerdesign.loop.projection import project_to_limits
+        from shakerdesign.loop.projection import project_to_limits, with_ramps
 
         if ctx.drive_unit == "V":
             raise InputError("limits on a voltage drive: project the acceleration drive "
                              "(iterate the acceleration command, then compensate)")
-        limits = stroke_margin(ctx, base, ctx.limits)
+        limits = with_ramps(stroke_margin(ctx, base, ctx.limits), ctx.rig)
         drive, refinement = project_to_limits(ctx.projection_run or ctx.run, drive, limits,
                                               progress)
         summary["projection"] = {k: refinement.get(k) for k in

@@ -9,6 +9,7 @@ import json
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from shakerdesign.core.errors import InputError
 from shakerdesign.core.jsonio import jsonable
@@ -16,8 +17,10 @@ from shakerdesign.export.atomic import write_text_atomic
 from shakerdesign.export.folders import check_new_run, staging_folder, swap_in
 from shakerdesign.export.signal import CommandSignal
 from shakerdesign.loop.campaign import design_on_model, drive_signal
+from shakerdesign.loop.drives import conform_drive, effective_rig, hold_ramps
 from shakerdesign.loop.iterate import IterationResult, iterate_step, make_context
 from shakerdesign.loop.measured import align_record, read_measured
+from shakerdesign.loop.play import recorded_rig
 from shakerdesign.loop.projection import rig_limits
 from shakerdesign.loop.target import learn_from_plays, target_source
 
@@ -32,6 +35,9 @@ class IterateOptions:
         As :func:`.iterate.iterate_step`.
     drive_where : str
         The drive's name in messages (e.g. its file).
+    rig : RigProfile, optional
+        The rig the next drive is projected on and checked against; default the job's
+        ``[rig]``, else the one the drive records. An empty ``RigProfile()``: no limits.
 
     Examples
     --------
@@ -42,6 +48,7 @@ class IterateOptions:
     gain: float = 0.7
     frf: str = "measured"
     drive_where: str = "drive"
+    rig: Any = None
 
 
 def _check_grid(drive: CommandSignal, run, where: str) -> None:
@@ -92,14 +99,19 @@ def iterate_files(job_path, drive: CommandSignal, records, out,
     check_new_run(out, force)
     job, run = design_on_model(job_path, progress)
     source = target_source(job)
-    limits = rig_limits(job.rig)
+    rig = options.rig
+    if rig is None:
+        rig = job.rig or recorded_rig(drive, drive_where)
+    rig = effective_rig(rig)
+    limits = rig_limits(rig)
     _check_grid(drive, run, drive_where)
     actuator = None
     if drive.units[0] == "V":
         if job.actuator is None:
             raise InputError(f"{drive_where}: a voltage drive needs the job's [actuator] file")
         actuator = job.actuator
-    ctx = make_context(run, limits=limits, drive_unit=drive.units[0], actuator=actuator)
+    ctx = make_context(run, limits=limits, drive_unit=drive.units[0], actuator=actuator,
+                       rig=rig)
     plays = []
     for i, (path, columns) in enumerate(records):
         rec = read_measured(path, **(columns or {}))
@@ -131,7 +143,11 @@ def iterate_files(job_path, drive: CommandSignal, records, out,
     from shakerdesign.export.formats import write_command
     from shakerdesign.loop.figures import loop_figures
 
-    sig = drive_signal(ctx, step.drive, drive, iteration=len(plays), status=step.status)
+    next_drive = hold_ramps(step.drive, ctx.fs, rig)
+    sig = drive_signal(ctx, next_drive, drive, iteration=len(plays), status=step.status)
+    conform_drive(sig, rig, run.exciter, str(out / "command.csv"))
+    summary["rig"] = None if rig is None else rig.to_dict()
+    summary["predicted"] = sig.metadata["predicted"]
     # everything is written into a staging folder beside ``out``, then swapped in: a failure
     # leaves ``out`` as it was
     stage = staging_folder(out, force)

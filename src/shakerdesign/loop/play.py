@@ -5,9 +5,12 @@ The test building (:mod:`.building`) is coupled to the command's exciter and sim
 
 * the building is not the design model (other matrices, or perturbed ones);
 * a voltage command goes through the fitted actuator dynamics (V → HMD acceleration);
-* the rig saturates: the exciter's command (HMD acceleration or actuator force) is clipped at
-  the rig's limit, and a stroke beyond the rig's stroke limit trips its safety device — the play
-  is refused, with the time and the peak;
+* the rig is checked: with a rig profile (the one the command file records, by default) every
+  limit it sets is measured on the command's samples and on the test building's response, and a
+  play that would trip it is refused before anything is recorded, with the limit, the peak and
+  the time; the margins of a play within it are reported. With a plain table of limits the
+  exciter's command (HMD acceleration or actuator force) saturates at its limit instead, and a
+  stroke beyond the stroke limit trips;
 * the sensors add white noise of ``noise`` × each channel's RMS (seeded), and the DAQ records
   the responses ``delay_s`` late relative to the drive it plays.
 
@@ -25,7 +28,16 @@ from pathlib import Path
 import numpy as np
 
 from shakerdesign.core.errors import InputError
-from shakerdesign.core.limits import ACCELERATION, FORCE, STROKE
+from shakerdesign.core.limits import (
+    ACCELERATION,
+    EXCITER_LIMITS,
+    FORCE,
+    STROKE,
+    RigLimitError,
+    RigProfile,
+    rig_from_dict,
+    violations_line,
+)
 from shakerdesign.export.signal import CommandSignal
 from shakerdesign.model.exciters import make_exciter
 from shakerdesign.verify.player import played_response
@@ -58,6 +70,10 @@ def exciter_input(signal: CommandSignal, exciter, actuator, where: str) -> np.nd
     unit = signal.units[0]
     drive = signal.data[0]
     if unit == exciter.command_unit:
+        if actuator is not None and unit != "V":
+            raise InputError(f"{where}: the command is in {unit!r}, the {exciter.type}'s own "
+                             "unit; `actuator` models a voltage command (V) and would not be "
+                             "used")
         return drive.copy()
     if unit == "V" and exciter.command_unit == "m/s^2":
         if actuator is None:
@@ -66,6 +82,63 @@ def exciter_input(signal: CommandSignal, exciter, actuator, where: str) -> np.nd
         return actuator.predict_acceleration(drive, signal.fs)
     raise InputError(f"{where}: command unit {unit!r}; the {exciter.type} takes "
                      f"{exciter.command_unit!r} (or V through an actuator model)")
+
+
+def recorded_rig(command: CommandSignal, where: str = "command") -> RigProfile | None:
+    """The rig profile a command file records (its ``metadata["rig"]``), or None."""
+    spec = command.metadata.get("rig")
+    if not isinstance(spec, dict):
+        return None
+    return rig_from_dict({k: v for k, v in spec.items() if k != "source"},
+                         f"{where} metadata rig")
+
+
+def _command_bound(exciter, limits: dict) -> float | None:
+    """The bound on |command| a table of limits sets: the force for N; for an HMD (m/s^2)
+    the acceleration and the force over the moving mass, the tighter."""
+    accel, force = limits.get(ACCELERATION.key), limits.get(FORCE.key)
+    if exciter.command_unit == "m/s^2":
+        mass = float(getattr(exciter, "mass_kg", 0.0) or 0.0)
+        cands = [accel, force / mass if force and mass > 0 else None]
+    else:
+        cands = [force]
+    given = [float(c) for c in cands if c]
+    return min(given) if given else None
+
+
+def _saturate(u: np.ndarray, exciter, limits: dict) -> tuple[np.ndarray, int]:
+    u_max = _command_bound(exciter, limits)
+    if u_max is None:
+        return u, 0
+    return np.clip(u, -u_max, u_max), int(np.sum(np.abs(u) > u_max))
+
+
+def _check_daq(command: CommandSignal, rig: RigProfile, where: str) -> None:
+    """The rig's checks of the command file itself (rate, length, range, ramps); a voltage
+    command through an actuator model is in another unit than an acceleration rig's."""
+    from shakerdesign.export.rig import check_command
+
+    if rig.unit is not None and command.units[0] != rig.unit:
+        return
+    broken = check_command(command, rig.without_exciter_limits())
+    if broken:
+        raise RigLimitError(broken, f"{where}: the rig {rig.name or ''} would refuse the "
+                            f"command: {violations_line(broken)}")
+
+
+def rig_margins(outputs: dict, rig: RigProfile, t0: float, fs: float) -> list[dict]:
+    """Each exciter limit of ``rig`` against the played device outputs (by output name):
+    the limit, the peak, its time and the share of the limit used."""
+    rows = []
+    for lim in rig.exciter_limits():
+        y = np.abs(outputs[lim.output])
+        k = int(np.argmax(y))
+        limit = float(getattr(rig, lim.key))
+        rows.append({"name": lim.name, "unit": lim.unit, "limit": limit,
+                     "peak": float(y[k]), "time_s": float(t0 + k / fs),
+                     "share": float(y[k] / limit)})
+    return rows
+
 
 
 def delayed(y: np.ndarray, delay_s: float, fs: float) -> np.ndarray:
@@ -102,10 +175,14 @@ def play(command: CommandSignal, building, exciter=None, *, noise: float = 0.01,
         The fitted actuator (V → HMD acceleration) for a voltage command.
     seed : int
         Seed of the sensor noise.
-    limits : dict, optional
-        By :class:`~shakerdesign.core.limits.RigProfile` field: the acceleration (HMD) or force
-        limit (the exciter's command saturates there) and the stroke limit (beyond it the rig
-        trips: InputError).
+    limits : RigProfile or dict, optional
+        A rig profile: every limit it sets is checked on the command and on the test
+        building's response, and a play past one is refused (RigLimitError) before anything
+        is recorded; ``summary["rig_margins"]`` gives each limit's peak and share. A dict by
+        :class:`~shakerdesign.core.limits.RigProfile` field: the command saturates at the
+        acceleration (HMD, with the force over the moving mass) or force limit, and a stroke
+        beyond the stroke limit trips (InputError). Default: the rig profile the command
+        records (none when it records none; ``{}`` plays without limits).
     where : str
         How messages name the command (e.g. its file).
 
@@ -125,7 +202,6 @@ def play(command: CommandSignal, building, exciter=None, *, noise: float = 0.01,
     (['drive', 'acceleration:1', 'acceleration:2'], 0.0)
     """
     model = getattr(building, "model", building)
-    limits = dict(limits or {})
     if command.n_channels != 1:
         raise InputError(f"{where}: {command.n_channels} channels; a drive has one")
     if not np.all(np.isfinite(command.data)):
@@ -142,22 +218,38 @@ def play(command: CommandSignal, building, exciter=None, *, noise: float = 0.01,
     exciter = exciter_of(command, where) if exciter is None else exciter
     fs = command.fs
     u = exciter_input(command, exciter, actuator, where)
-    u_key = (ACCELERATION if exciter.command_unit == "m/s^2" else FORCE).key
-    saturated = 0
-    if limits.get(u_key):
-        u_max = limits[u_key]
-        saturated = int(np.sum(np.abs(u) > u_max))
-        u = np.clip(u, -u_max, u_max)
+    rig = recorded_rig(command, where) if limits is None else limits
     floors = [f"acceleration:{f}" for f in model.dofs]
-    resp = played_response(exciter, model, u, fs, [*floors, "device_acceleration", "stroke"])
-    stroke = resp[-1]
+    device = [lim.output for lim in EXCITER_LIMITS]  # stroke, velocity, acceleration, force
+    saturated = 0
+    if isinstance(rig, RigProfile):
+        _check_daq(command, rig, where)
+    else:
+        u, saturated = _saturate(u, exciter, dict(rig or {}))
+    resp = played_response(exciter, model, u, fs, [*floors, *device])
+    outputs = dict(zip(device, resp[len(floors):], strict=True))
+    stroke = outputs["stroke"]
     k = int(np.argmax(np.abs(stroke)))
-    s_max = limits.get(STROKE.key)
-    if s_max and abs(stroke[k]) > s_max:
-        raise InputError(
-            f"{where}: on the test building the stroke reaches {stroke[k]:+.4g} m at "
-            f"t = {command.t0 + k / fs:.2f} s, beyond the rig's ±{s_max:g} m: its safety device "
-            "would trip; refine the drive with a smaller stroke limit")
+    margins: list[dict] = []
+    if isinstance(rig, RigProfile):
+        margins = rig_margins(outputs, rig, command.t0, fs)
+        tripped = [m for m in margins if m["peak"] > m["limit"]]
+        if tripped:
+            raise RigLimitError([], f"{where}: on the test building " + "; ".join(
+                f"the {m['name']} reaches {m['peak']:.4g} {m['unit']} at t = {m['time_s']:.2f} s, "
+                f"beyond the rig's {m['name']} limit {m['limit']:g} {m['unit']}"
+                for m in tripped) + f" ({rig.name or 'rig'}): its safety device would trip; "
+                "nothing played")
+        limits = rig.exciter_values()
+    else:
+        limits = dict(rig or {})
+        s_max = limits.get(STROKE.key)
+        if s_max and abs(stroke[k]) > s_max:
+            raise InputError(
+                f"{where}: on the test building the stroke reaches {stroke[k]:+.4g} m at "
+                f"t = {command.t0 + k / fs:.2f} s, beyond the rig's ±{s_max:g} m: its safety "
+                "device would trip; refine the drive with a smaller stroke limit")
+    resp = np.vstack([resp[: len(floors)], outputs["device_acceleration"], stroke])
     rng = np.random.default_rng(seed)
     rms = np.sqrt(np.mean(resp**2, axis=-1, keepdims=True))
     measured = resp + noise * rms * rng.standard_normal(resp.shape)
@@ -168,6 +260,7 @@ def play(command: CommandSignal, building, exciter=None, *, noise: float = 0.01,
         "noise_fraction_of_rms": float(noise), "delay_s": float(delay_s), "seed": int(seed),
         "fs_hz": fs, "n_samples": command.n_samples, "exciter": exciter.to_dict(),
         "limits": limits, "saturated_samples": saturated,
+        "rig": rig.to_dict() if isinstance(rig, RigProfile) else None, "rig_margins": margins,
         "stroke_peak_m": float(abs(stroke[k])),
         "exciter_acceleration_peak_m_s2": float(np.max(np.abs(resp[-2]))),
         "building": building.to_dict() if hasattr(building, "to_dict") else model.to_dict(),

@@ -16,15 +16,27 @@ from shakerdesign.core.limits import ACCELERATION, FORCE, STROKE
 
 #: The rig's limits the loop honours (from the job's ``[rig]``, inline or its ``file``).
 LIMIT_KEYS = (STROKE.key, ACCELERATION.key, FORCE.key)
+#: The rig's ramps the projection holds besides the limits (the QP's ramp envelope).
+RAMP_KEYS = ("ramp_in_s", "ramp_out_s")
 _DEVICE_OUTPUTS = ("stroke", "stroke_velocity", "device_acceleration", "force")
 
 
 def rig_limits(rig) -> dict:
-    """The exciter limits of a :class:`~shakerdesign.core.limits.RigProfile` (or None): SI
-    keys of :data:`LIMIT_KEYS`, empty without a rig."""
+    """The exciter limits of a :class:`~shakerdesign.core.limits.RigProfile` (or None) less
+    its margin: SI keys of :data:`LIMIT_KEYS`, empty without a rig."""
     if rig is None:
         return {}
-    return {k: float(getattr(rig, k)) for k in LIMIT_KEYS if getattr(rig, k, None) is not None}
+    return {lim.key: float(rig.allowed(lim)) for lim in (STROKE, ACCELERATION, FORCE)
+            if getattr(rig, lim.key, None) is not None}
+
+
+def with_ramps(limits: dict, rig) -> dict:
+    """``limits`` and the rig's ramps (:data:`RAMP_KEYS`, when set) for the projection."""
+    out = dict(limits)
+    for key in RAMP_KEYS:
+        if rig is not None and getattr(rig, key, 0.0):
+            out[key] = float(getattr(rig, key))
+    return out
 
 
 def refine_toward(run, reference: np.ndarray, limits: dict, progress=None, start=None):
@@ -58,7 +70,7 @@ def refine_toward(run, reference: np.ndarray, limits: dict, progress=None, start
                                         reference=np.asarray(reference, dtype=float)),
                     device={name: device[plant.outputs.index(name)]
                             for name in _DEVICE_OUTPUTS if name in plant.outputs})
-    spec = {k: v for k, v in limits.items() if k in LIMIT_KEYS}
+    spec = {k: v for k, v in limits.items() if k in (*LIMIT_KEYS, *RAMP_KEYS) and v}
     refined = refine_run(begin, spec, progress)
     return refined.design.command, refined.refinement
 
