@@ -103,3 +103,16 @@ def test_existing_summary_is_not_overwritten_without_force(main, job, tmp_path, 
     assert main(argv) == 2
     assert "--force" in capsys.readouterr().err
     assert (out / "summary.json").read_text() == before
+
+
+def test_a_million_dampers_is_refused_not_a_nan_summary(main, tmp_path, capsys):
+    device = tmp_path / "many.toml"
+    device.write_text(Path(DEVICE).read_text().replace("count = 2 ", "count = 1000000 "))
+    out = tmp_path / "out"
+    job = str(ROOT / "cli" / "tower5-elcentro-hmd.toml")  # El Centro at 0.05 g diverges
+    rc = main(["device-test", job, "--device", str(device), "--controller", "passive:0",
+               "--excitation", "ground", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 2 and "1000000 damper(s)" in err and "not finite" in err
+    assert err.strip().splitlines()[-1].startswith("shakerdesign device-test: error:")
+    assert not out.exists()

@@ -84,3 +84,14 @@ def test_identify_with_a_missing_column_map_is_refused_in_one_line(tmp_path, cap
     err = capsys.readouterr().err
     assert rc == 2 and "column per channel" in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "o").exists()
+
+
+def test_skip_header_under_a_preset_is_refused_not_ignored(main, tmp_path, capsys):
+    from tests.conftest import shared
+
+    data = shared("tower5", "whitenoise_01.dat")
+    rc = main(["identify", str(data), "--preset", "tower5-whitenoise", "--skip-header", "500",
+               "--out", str(tmp_path / "id")])
+    err = capsys.readouterr().err
+    assert rc == 2 and "--skip-header" in err and "the preset tower5-whitenoise sets" in err
+    assert not (tmp_path / "id").exists()

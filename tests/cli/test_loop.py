@@ -218,14 +218,20 @@ def test_play_refuses_empty_formats_and_an_actuator_on_an_acceleration_command(
     rc = main(["play", str(command), "--building", str(tower), "--out", str(tmp_path / "f"),
                "--formats", ""])
     assert rc == 2 and "expected at least one of csv, h5, rpc3" in capsys.readouterr().err
-    from shakerdesign.model.actuator import ActuatorModel  # noqa: F401  (a real actuator file)
-    act = tmp_path / "actuator.json"
-    act.write_text("{}")
+    from scipy.signal import lfilter
+
+    from shakerdesign.model.actuator import ActuatorFitOptions, fit_actuator
+
+    volts = np.random.default_rng(0).standard_normal(8192)
+    accel = lfilter([0.2, 0.1], [1.0, -0.7], volts)  # a first-order actuator, 100 Hz
+    model, _ = fit_actuator(volts, accel, 100.0, ActuatorFitOptions(order=(1, 1),
+                                                                    band_hz=(0.3, 10.0)))
+    act = model.save_json(tmp_path / "actuator.json")
     rc = main(["play", str(command), "--building", str(tower), "--out", str(tmp_path / "a"),
                "--actuator", str(act)])
     err = capsys.readouterr().err
     assert rc == 2 and not list(tmp_path.glob("a.*"))
-    assert "actuator" in err
+    assert "models a voltage command (V) and would not be used" in err, err
 
 
 def test_play_max_force_on_an_hmd_saturates_at_the_force_over_its_mass(rig_design, main,

@@ -14,6 +14,12 @@ import numpy as np
 
 from shakerdesign.core.errors import InputError
 
+#: The forward fit's largest in-band misfit to the measured FRF that is still written: a model
+#: further off would compensate the wrong actuator (the 5/5 fit of the tower's test is within
+#: 0.9 dB and 8 deg).
+FIT_MAG_DB_MAX = 3.0
+FIT_PHASE_DEG_MAX = 30.0
+
 HELP = "fit the HMD actuator (command V -> HMD acceleration) and its inverse from a test"
 
 
@@ -134,11 +140,23 @@ def handler(args: argparse.Namespace) -> int:
     if args.nperseg < 16:
         raise InputError(f"--nperseg {args.nperseg}: expected at least 16 samples")
     command, accel, fs, source = _read(args)
+    for what, x, col in (("command", command, 1 if args.preset else args.input_column),
+                         ("HMD acceleration", accel, 2 if args.preset else args.output_column)):
+        if not np.any(x):
+            raise InputError(f"{args.data}: column {col} (the {what}) is zero in every sample: "
+                             "nothing to fit")
     if args.nperseg > command.size:
         raise InputError(f"--nperseg {args.nperseg} exceeds the record's {command.size} samples")
     options = ActuatorFitOptions(order=order, inverse_order=inv_order, band_hz=band,
                                  nperseg=args.nperseg)
     model, frf = fit_actuator(command, accel, fs, options, source=source)
+    fwd = model.forward
+    if fwd.mag_err_db_max > FIT_MAG_DB_MAX or fwd.phase_err_deg_max > FIT_PHASE_DEG_MAX:
+        raise InputError(f"--order {order[0]},{order[1]}: the forward fit misses the measured FRF "
+                         f"by {fwd.mag_err_db_max:.3g} dB and {fwd.phase_err_deg_max:.3g} deg "
+                         f"(largest in band; at most {FIT_MAG_DB_MAX:g} dB and "
+                         f"{FIT_PHASE_DEG_MAX:g} deg are written): lower the orders; nothing "
+                         "written")
     out.mkdir(parents=True, exist_ok=True)
     model.save_json(target)
     figure = plot_fit(model, frf, out / "actuator_fit.png")

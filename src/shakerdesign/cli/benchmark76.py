@@ -16,6 +16,21 @@ def _parse_pair(text: str, flag: str) -> tuple[float, float]:
     return a, b
 
 
+def _check_kept_floors(targets: str, kept) -> None:
+    """Each target floor must be one the reduced model keeps (the others are condensed out)."""
+    from shakerdesign.model.plant import parse_output
+
+    for name in (t.strip() for t in targets.split(",") if t.strip()):
+        try:
+            floor = parse_output(name)[0]
+        except InputError:
+            continue  # the job's own check names a malformed target
+        if floor not in kept:
+            raise InputError(f"--target {name}: floor {floor} is not among the kept floors of "
+                             f"the reduced model ({', '.join(str(f) for f in kept)}); pick one "
+                             "of them or drop --reduced")
+
+
 def _handler(args) -> int:
     from shakerdesign.benchmark76.case import benchmark76_case, benchmark76_job
     from shakerdesign.cli.core import figure_pool, run_and_save
@@ -25,6 +40,8 @@ def _handler(args) -> int:
     for flag, value in (("--duration", args.duration), ("--fs", args.fs)):
         if not value > 0:
             raise InputError(f"{flag} {value:g}: expected > 0")
+    if args.seed < 0:
+        raise InputError(f"--seed {args.seed}: expected a whole number >= 0")
     from pathlib import Path
 
     from shakerdesign.export.folders import check_out_dir
@@ -45,6 +62,8 @@ def _handler(args) -> int:
             case = benchmark76_case(args.matrices, exciter=args.exciter,
                                     duration_s=args.duration, fs=args.fs, seed=args.seed,
                                     wind_file=args.wind, reduced=args.reduced)
+        if case.reduced:
+            _check_kept_floors(args.target, case.model.dofs)
         job = benchmark76_job(case, args.target, bands=bands, envelope_s=envelope, rig=rig)
         job = apply_rig_args(job, args)
         if job.rig is None:

@@ -27,6 +27,11 @@ def _handler(args) -> int:
         say(f"note: {note}", args)
     say(f"shakerdesign frontier: {job.name}, {len(scales)} scales", args)
     result = frontier(job, scales, max_error=args.max_error, progress=Progress(quiet=args.quiet))
+    bad = [p.scale for p in result.points if not math.isfinite(p.target_rel_rms)]
+    if bad:  # a scale the arithmetic cannot carry (1e300 g) gives NaN errors, not a frontier
+        raise InputError(f"--scales {args.scales}: at {', '.join(f'{b:g}' for b in bad)} "
+                         f"{result.scale_unit} the design's errors are not finite (the scaled "
+                         "record overflows); give physical scales; nothing written")
     result.save(args.out)
     u = result.scale_unit
     limits = ", ".join(f"{k} {v:g}" for k, v in result.limits.items())

@@ -78,6 +78,15 @@ def _identify(args) -> int:
                          "COV settles within a few hundred)")
     if args.lowpass is not None and not (math.isfinite(args.lowpass) and args.lowpass >= 0):
         raise InputError(f"--lowpass {args.lowpass}: expected a cutoff > 0 Hz (0: none)")
+    if args.preset is not None:
+        given = [f for f, v in (("--fs", args.fs), ("--column", args.column),
+                                ("--delimiter", args.delimiter),
+                                ("--skip-header", args.skip_header or None)) if v is not None]
+        if given:  # the preset sets the layout: a flag it would ignore is refused, not dropped
+            raise InputError(f"{', '.join(given)}: the preset {args.preset} sets the file's "
+                             "layout (rate, columns, header); give them without --preset")
+    if args.skip_header < 0:
+        raise InputError(f"--skip-header {args.skip_header}: expected a number of lines >= 0")
     columns = dict(_parse_column(c) for c in args.column) if args.column else None
     test, settings = load_test(args.data, preset=args.preset, fs=args.fs, columns=columns,
                                delimiter=args.delimiter, skip_header=args.skip_header)

@@ -189,9 +189,16 @@ def run_device_test(model: BuildingModel, device: DeviceSpec, choice: Controller
         print(f"  simulating {excitation_samples.size} samples ...", file=sys.stderr,
               flush=True)
     bare = sim.run(excitation_samples, None, t0=t0, label="no dampers")
-    resp = sim.run(excitation_samples, ctrl, sensors=sensors, t0=t0, label=choice.label)
+    with np.errstate(over="ignore", invalid="ignore"):  # a diverging run is refused below
+        resp = sim.run(excitation_samples, ctrl, sensors=sensors, t0=t0, label=choice.label)
     floor = device.installation.floor
     j = indices(resp, bare, floor, model.dofs)
+    if not (all(np.isfinite(v) for v in j.values() if isinstance(v, (int, float)))
+            and np.all(np.isfinite(resp.force_N))):
+        raise InputError(
+            f"{device.installation.count} damper(s) on floor {floor}: the simulated response "
+            f"is not finite at {fs:g} Hz (the dampers' force overwhelms the building's "
+            "integration step); check `installation.count` and the damper parameters")
     meta = {"controller": {"kind": choice.kind, "current_A": choice.current_A,
                            "file": choice.source or None, "settings": choice.settings},
             "device": device.to_dict(), "sensors": sensors.__dict__, **(info or {})}

@@ -311,13 +311,81 @@ def report_for_folder(folder, out_path=None, *, title: str | None = None) -> Pat
     if missing:
         raise InputError(f"{summary_path}: not a design run's summary (no "
                          f"{', '.join(missing)}); expected the folder a design run wrote")
+    check_summary_types(summary, str(summary_path))
     pngs = sorted(folder.glob("*.png"))
     ordered = [folder / n for n in FIGURE_ORDER if (folder / n) in pngs]
     ordered += [p for p in pngs if p not in ordered]
     out = Path(out_path) if out_path is not None else folder / "report.html"
-    if title is None and not summary.get("name"):
+    if title is None and not isinstance(summary.get("name"), str):
         title = _job_name(folder / "job.toml")
-    return write_report(summary, ordered, out, title=title)
+    try:
+        return write_report(summary, ordered, out, title=title)
+    except (TypeError, AttributeError, KeyError, ValueError, IndexError) as exc:
+        # a field the checks above do not know, of another type than a run writes
+        raise InputError(f"{summary_path}: a field has another type than a design run writes "
+                         f"({type(exc).__name__}: {exc}); was it edited? run the design "
+                         "again") from None
+
+
+#: The summary's tables and lists of rows, as a design run writes them.
+_DICT_FIELDS = ("software", "model", "exciter", "load", "band_limit", "actuator", "rig",
+                "timing_s", "refinement", "voltage", "rig_policy_detail")
+_ROW_FIELDS = ("errors", "errors_band", "limit_checks", "target")
+_LIST_FIELDS = ("notes", "envelope_s", "bandstop_rad_s")
+_ROW_TYPES = {"floor": (int,), "quantity": (str,), "e_t": (int, float), "e_f": (int, float),
+              "nrms_eq323": (int, float), "rel_rms": (int, float), "weight": (int, float),
+              "limit": (str,), "unit": (str,), "channel": (str,), "detail": (str,),
+              "excess": (int, float), "passed": (bool,)}
+
+
+def _typename(value) -> str:
+    return "null" if value is None else type(value).__name__
+
+
+def check_summary_types(summary: dict, where: str) -> None:
+    """InputError naming the first field of ``summary`` whose type is not the one a design
+    run writes (a table, a list of rows, a row's floor, quantity or number).
+
+    Examples
+    --------
+    >>> check_summary_types({"exciter": {}, "errors": []}, "summary.json")
+    >>> check_summary_types({"exciter": 5, "errors": []}, "summary.json")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    shakerdesign.core.errors.InputError: summary.json: exciter is a int; a design run writes ...
+    """
+    def bad(field: str, value, expected: str):
+        raise InputError(f"{where}: {field} is a {_typename(value)}; a design run writes "
+                         f"{expected}")
+
+    for key in _DICT_FIELDS:
+        if key in summary and summary[key] is not None and not isinstance(summary[key], dict):
+            bad(key, summary[key], "a table (object)")
+    for key in _LIST_FIELDS:
+        if key in summary and summary[key] is not None and not isinstance(summary[key], list):
+            bad(key, summary[key], "a list")
+    if "name" in summary and summary["name"] is not None and not isinstance(summary["name"],
+                                                                            str):
+        bad("name", summary["name"], "a string")
+    for key in _ROW_FIELDS:
+        rows = summary.get(key)
+        if rows is None:
+            continue
+        if not isinstance(rows, list):
+            bad(key, rows, "a list of rows")
+        for i, row in enumerate(rows):
+            if not isinstance(row, dict):
+                bad(f"{key}[{i}]", row, "a row (object)")
+            for field, types in _ROW_TYPES.items():
+                value = row.get(field)
+                if value is None:
+                    continue
+                if not isinstance(value, types) or (bool not in types
+                                                    and isinstance(value, bool)):
+                    bad(f"{key}[{i}].{field}", value,
+                        " or ".join("a number" if t in (int, float) else f"a {t.__name__}"
+                                    for t in dict.fromkeys(
+                                        float if t is int else t for t in types)))
 
 
 def _job_name(job_path: Path) -> str | None:

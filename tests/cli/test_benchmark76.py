@@ -1,0 +1,24 @@
+"""`shakerdesign benchmark76` through the real main(): refusals before any work."""
+
+import pytest
+
+from tests.conftest import shared
+
+
+def test_a_negative_seed_is_refused_with_one_line(main, tmp_path, capsys):
+    rc = main(["benchmark76", "--seed", "-1", "--out", str(tmp_path / "b")])
+    err = capsys.readouterr().err
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and "--seed -1" in err
+    assert not (tmp_path / "b").exists()
+
+
+def test_a_reduced_target_on_a_condensed_floor_names_the_kept_floors(main, tmp_path, capsys):
+    mat = shared("benchmark76", "76dof_MKC_matrix.mat")
+    if not mat.is_file():
+        pytest.skip("no benchmark76 matrices")
+    rc = main(["benchmark76", "--matrices", str(mat), "--reduced", "--target",
+               "74:acceleration", "--duration", "100", "--out", str(tmp_path / "b"),
+               "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "floor 74 is not among the kept floors" in err and "73, 75" in err
+    assert not (tmp_path / "b").exists()

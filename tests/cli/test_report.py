@@ -1,0 +1,22 @@
+"""`shakerdesign report` through the real main(): a summary that is not a run's is one line."""
+
+import json
+
+import pytest
+
+
+@pytest.mark.parametrize("field, value, expect", [
+    ("exciter", 5, "exciter is a int"),
+    ("errors", "x", "errors is a str"),
+    ("errors", [7], r"errors[0] is a int"),
+    ("errors", [{"floor": [5], "quantity": "acceleration"}], "errors[0].floor is a list"),
+    ("limit_checks", [{"limit": "stroke", "excess": "big"}], "limit_checks[0].excess is a str"),
+])
+def test_a_wrong_typed_summary_field_is_named_not_a_traceback(main, tmp_path, capsys, field,
+                                                              value, expect):
+    summary = {"exciter": {"type": "hmd"}, "errors": [], field: value}
+    (tmp_path / "summary.json").write_text(json.dumps(summary))
+    rc = main(["report", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and expect in err, err
+    assert not (tmp_path / "report.html").exists()
