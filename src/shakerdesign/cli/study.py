@@ -17,6 +17,20 @@ def _say(quiet: bool):
     return say
 
 
+def _print_limits(result) -> None:
+    """Each rig limit: the share of sampled buildings each command is over it, and its worst."""
+    from shakerdesign.core.limits import EXCITER_LIMITS
+
+    units = {lim.key: (lim.name, lim.unit) for lim in EXCITER_LIMITS}
+    for row in result.limit_table():
+        name, unit = units.get(row["limit"], (row["limit"], ""))
+        print(f"  {name} limit {row['allowed']:g} {unit}: {row['command']} command over it on "
+              f"{100 * row['fraction_over']:.1f} % of {row['n_samples']} sampled buildings "
+              f"(worst {row['peak_max']:.4g} {unit})")
+    if not result.limits:
+        print("  no rig limits in the job: the sampled peaks are not checked")
+
+
 def _robustness(args) -> int:
     import numpy as np
 
@@ -47,7 +61,8 @@ def _robustness(args) -> int:
             r = stats["rel_rms"]
             print(f"  target {name} (robust command, designed on {args.robust_samples} other "
                   f"samples): rel_rms median {r['median']:.3g}, 90th pct {r['p90']:.3g} -> "
-                  f"{'helps' if result.robust_helps() else 'does not help'}")
+                  f"{result.robust_verdict()}")
+    _print_limits(result)
     peaks = result.peaks["nominal"]
     if "stroke_peak_m" in peaks:
         s = peaks["stroke_peak_m"]

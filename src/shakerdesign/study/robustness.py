@@ -58,6 +58,9 @@ if TYPE_CHECKING:
 
 METRICS = ("rel_rms", "e_t", "e_f")
 LIMIT_PEAKS = {lim.key: lim.peak_key for lim in EXCITER_LIMITS}
+#: The share of sampled buildings a robust command may be over a rig limit on and still be
+#: offered as a test command (within the rig on >= 95 % of the buildings it may meet).
+ROBUST_OVER_SHARE = 0.05
 
 
 # --------------------------------------------------------------------------------------------
@@ -299,14 +302,34 @@ class RobustnessResult:
             out[t] = {m: _percentiles(errors[m][:, j]) for m in METRICS}
         return out
 
+    def robust_outside_rig(self) -> bool:
+        """Whether the robust command breaks the rig: its command file is refused, or it is
+        over a limit on more than :data:`ROBUST_OVER_SHARE` of the evaluation samples."""
+        if (self.robust_info or {}).get("refused_by_rig"):
+            return True
+        return any(row["command"] == "robust" and row["fraction_over"] > ROBUST_OVER_SHARE
+                   for row in self.limit_table())
+
     def robust_helps(self) -> bool | None:
         """Whether the robust command lowers the median and the 90th percentile of the target
-        rel_rms (the first target) on the evaluation samples."""
+        rel_rms (the first target) on the evaluation samples, within the rig's limits (a
+        command outside them helps no test)."""
         if self.robust_errors is None:
             return None
+        if self.robust_outside_rig():
+            return False
         nom = self.target_summary()[self.targets[0]]["rel_rms"]
         rob = self.target_summary(self.robust_errors)[self.targets[0]]["rel_rms"]
         return bool(rob["median"] < nom["median"] and rob["p90"] < nom["p90"])
+
+    def robust_verdict(self) -> str | None:
+        """"helps", "does not help" or "outside the rig's limits" (None without a robust
+        command)."""
+        if self.robust_errors is None:
+            return None
+        if self.robust_outside_rig():
+            return "outside the rig's limits"
+        return "helps" if self.robust_helps() else "does not help"
 
     def to_dict(self) -> dict:
         out = {
@@ -330,7 +353,8 @@ class RobustnessResult:
         }
         if self.robust_errors is not None:
             out["target_robust"] = self.target_summary(self.robust_errors)
-            out["robust"] = {**(self.robust_info or {}), "helps": self.robust_helps()}
+            out["robust"] = {**(self.robust_info or {}), "helps": self.robust_helps(),
+                             "verdict": self.robust_verdict()}
         if self.virtual_test is not None:
             out["virtual_test"] = self.virtual_test
         if self.limits:
@@ -349,7 +373,8 @@ class RobustnessResult:
                 values = peaks[key]
                 rows.append({"limit": limit, "allowed": allowed, "command": variant,
                              "peak_max": float(values.max()),
-                             "fraction_over": float(np.mean(values > allowed))})
+                             "fraction_over": float(np.mean(values > allowed)),
+                             "n_samples": int(values.size)})
         return rows
 
     def save(self, out_dir, *, figures: bool = True, force: bool = False) -> list[Path]:
