@@ -99,7 +99,8 @@ def test_resume_after_an_interrupted_sweep_runs_only_the_missing_cases(tmp_path)
 
     with pytest.raises(KeyboardInterrupt):
         run_sweep(grid, tmp_path / "sw", on_case=interrupt_after_two)
-    assert len(read_sweep_table(tmp_path / "sw" / "results.csv")) == 2  # the table so far
+    # the table so far, marked unfinished
+    assert len(read_sweep_table(tmp_path / "sw" / "results.partial.csv")) == 2
     with pytest.raises(InputError, match="`resume`"):
         run_sweep(grid, tmp_path / "sw")
     resumed = run_sweep(grid, tmp_path / "sw", SweepOptions(resume=True))
@@ -193,3 +194,22 @@ def test_study_notebook_runs_the_50_case_sweep_on_both_engines_and_its_checks_pa
     text = run_notebook("study.ipynb", tmp_path, monkeypatch)
     assert "all checks passed" in text, text[-2000:]
     assert "joblib and Dask tables identical: True" in text
+
+
+def test_an_interrupted_sweep_leaves_a_table_marked_unfinished_until_resumed(tmp_path):
+    import json
+
+    grid = small_grid()
+
+    def interrupt(rec):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(grid, tmp_path / "sw", on_case=interrupt)
+    sw = tmp_path / "sw"
+    assert not (sw / "results.csv").exists() and (sw / "results.partial.csv").is_file()
+    meta = json.loads((sw / "sweep.json").read_text())
+    assert meta["complete"] is False and meta["n_done"] == 1 and meta["n_cases"] == 4
+    run_sweep(grid, sw, SweepOptions(resume=True))
+    assert (sw / "results.csv").is_file() and not (sw / "results.partial.csv").exists()
+    assert json.loads((sw / "sweep.json").read_text())["complete"] is True

@@ -32,7 +32,9 @@ Each case writes its design's normal outputs into ``DIR/cases/case-NNNN/`` and, 
 ``case.json`` with its status: ``ok``, ``failed`` (the design or the rig refused it: the reason is
 the one-line error) or ``error`` (an unexpected exception, with its type). A case that fails is a
 row of the table, never the end of the sweep. ``resume`` skips every case whose ``case.json``
-holds the same job (a SHA-256 of it). The results table ``DIR/results.csv`` (and
+holds the same job (a SHA-256 of it); until every case is done the table is
+``DIR/results.partial.csv`` and ``sweep.json`` says ``"complete": false``. The results table
+``DIR/results.csv`` (and
 ``results.parquet`` when pandas and pyarrow are installed) has one row per case, in case order:
 its grid values, status and reason, target errors (e_t Eq. 3.8, e_f Eq. 3.9, rel_rms; the worst
 over the targets, against the full unfiltered load) and the exciter's peaks. Wall times live in
@@ -61,6 +63,8 @@ from shakerdesign.study._io import csv_text
 
 CASE_FILE = "case.json"
 TABLE_FILE = "results.csv"
+#: The table of an unfinished sweep (interrupted, or cases still to run): never read as done.
+PARTIAL_TABLE_FILE = "results.partial.csv"
 PEAK_KEYS = ("stroke_peak_m", "stroke_velocity_peak_m_s", "device_acceleration_peak_m_s2",
              "force_peak_N", "command_peak")
 METRIC_KEYS = ("target_e_t", "target_e_f", "target_rel_rms", "target_nrms_eq323")
@@ -347,6 +351,11 @@ class SweepResult:
             rows.append(row)
         return rows
 
+    @property
+    def complete(self) -> bool:
+        """Whether every case of the grid has a record (the sweep is finished)."""
+        return len(self.records) == self.grid.n_cases
+
     def counts(self) -> dict:
         out = {"ok": 0, "failed": 0, "error": 0}
         for rec in self.records:
@@ -355,6 +364,8 @@ class SweepResult:
 
     def to_dict(self) -> dict:
         return {"grid": self.grid.to_dict(), "settings": self.settings, "counts": self.counts(),
+                "complete": self.complete, "n_cases": self.grid.n_cases,
+                "n_done": len(self.records),
                 "ran": self.ran, "skipped": self.skipped, "elapsed_s": self.elapsed_s,
                 "cases_per_s": len(self.ran) / self.elapsed_s if self.elapsed_s else None,
                 "case_elapsed_s": {r["case"]: r.get("elapsed_s") for r in self.records}}
@@ -526,8 +537,9 @@ def run_sweep(grid: Grid, out_dir, options: SweepOptions | None = None, *, progr
         tasks.append({"id": case.id, "values": case.values, "job": case.job, "job_sha256": sha,
                       "base_dir": str(grid.base_dir), "out": str(folder),
                       "figures": grid.figures, "threads": threads})
-    if not resume and (out / TABLE_FILE).exists():
-        raise InputError(f"`out_dir` {out}: already holds a sweep ({TABLE_FILE}); pass "
+    held = [n for n in (TABLE_FILE, PARTIAL_TABLE_FILE) if (out / n).exists()]
+    if not resume and held:
+        raise InputError(f"`out_dir` {out}: already holds a sweep ({held[0]}); pass "
                          "`resume` to finish it, or choose another folder")
     out.mkdir(parents=True, exist_ok=True)
     engine = "joblib" if scheduler is None else f"dask ({scheduler})"
@@ -556,10 +568,23 @@ def run_sweep(grid: Grid, out_dir, options: SweepOptions | None = None, *, progr
 
 
 def write_results(result: SweepResult, out: Path) -> list[Path]:
-    """results.csv (always), results.parquet (pandas + pyarrow), sweep.json, sweep.png."""
+    """results.csv (always), results.parquet (pandas + pyarrow), sweep.json, sweep.png.
+
+    Until every case has a record the table is ``results.partial.csv`` (no parquet) and
+    ``sweep.json`` says ``"complete": false``: an interrupted sweep's table is never taken for
+    the finished one.
+    """
     rows = result.table()
     written = []
+    if not result.complete:
+        written.append(write_text_atomic(out / PARTIAL_TABLE_FILE, csv_text(rows), force=True))
+        (out / TABLE_FILE).unlink(missing_ok=True)
+        (out / "results.parquet").unlink(missing_ok=True)
+        written.append(write_text_atomic(out / "sweep.json", json.dumps(
+            jsonable(result.to_dict(), finite_only=True), indent=2) + "\n", force=True))
+        return written
     written.append(write_text_atomic(out / TABLE_FILE, csv_text(rows), force=True))
+    (out / PARTIAL_TABLE_FILE).unlink(missing_ok=True)
     try:
         import pandas as pd
         import pyarrow  # noqa: F401
