@@ -286,3 +286,19 @@ def test_campaign_of_a_job_without_a_rig_needs_no_rig_check(played, main, capsys
     rc = main(["campaign", str(job), "--building", str(building), "--out", str(tmp_path / "c")])
     assert rc == 2 and "--no-rig-check" in capsys.readouterr().err
     assert not (tmp_path / "c").exists()
+
+
+def test_a_second_run_on_one_out_leaves_the_first_runs_staging_folder_alone(played, main,
+                                                                             tmp_path):
+    import os
+
+    tmp, job, drive, _ = played
+    live = tmp_path / f".it.{os.getpid()}-running.partial"  # a run still writing
+    dead = tmp_path / ".it.999999999-killed.partial"  # a killed run's leftovers
+    for folder in (live, dead):
+        folder.mkdir()
+        (folder / "command.csv").write_text("half")
+    rc = main(["iterate", "--no-rig-check", "--job", str(job), "--drive", str(drive),
+               "--measured", str(tmp / "m0.h5"), "--out", str(tmp_path / "it")])
+    assert rc == 0 and (tmp_path / "it" / "command.csv").is_file()
+    assert (live / "command.csv").read_text() == "half" and not dead.exists()

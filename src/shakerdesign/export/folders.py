@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import hashlib
+import os
 import shutil
 import tempfile
 import time
 from pathlib import Path
 
 from shakerdesign.core.errors import InputError
+from shakerdesign.export.atomic import _pid_alive
 
 
 def check_out_dir(out: Path, force: bool, marker: str = "summary.json") -> None:
@@ -45,13 +47,18 @@ def staging_folder(out: Path, force: bool, marker: str = "summary.json") -> Path
     out = Path(out)
     check_new_run(out, force, marker)
     remove_stale(out)
-    return Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent))
+    return Path(tempfile.mkdtemp(prefix=f".{out.name}.{os.getpid()}-", suffix=".partial",
+                                 dir=out.parent))
 
 
 def remove_stale(out: Path) -> None:
-    """Remove what a killed earlier run into ``out`` left beside it (our own naming only)."""
+    """Remove what a killed earlier run into ``out`` left beside it (our own naming only); the
+    staging folder of a run still going (its process id alive) is left to it."""
     for pattern in (f".{out.name}.*.partial", f".{out.name}.*.old"):
         for stale in out.parent.glob(pattern):
+            pid = stale.name[len(out.name) + 2 :].split("-", 1)[0]
+            if stale.suffix == ".partial" and pid.isdigit() and _pid_alive(int(pid)):
+                continue
             shutil.rmtree(stale, ignore_errors=True)
 
 
