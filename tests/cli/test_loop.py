@@ -281,11 +281,13 @@ def test_campaign_drives_carry_their_own_peaks_and_the_rig(rig_design, main, tmp
     assert main(["inspect", str(tmp_path / "c" / "drive_1.csv")]) == 0
 
 
-def test_campaign_of_a_job_without_a_rig_needs_no_rig_check(played, main, capsys, tmp_path):
+def test_campaign_of_a_job_without_a_rig_says_its_drives_are_checked_against_none(
+        played, main, capsys, tmp_path):
     tmp, job, _, building = played
-    rc = main(["campaign", str(job), "--building", str(building), "--out", str(tmp_path / "c")])
-    assert rc == 2 and "--no-rig-check" in capsys.readouterr().err
-    assert not (tmp_path / "c").exists()
+    rc = main(["campaign", str(job), "--building", str(building), "--iterations", "1",
+               "--no-reference", "--out", str(tmp_path / "c")])
+    err = capsys.readouterr().err
+    assert rc == 0 and "records no rig profile" in err and "--no-rig-check" in err
 
 
 def test_a_second_run_on_one_out_leaves_the_first_runs_staging_folder_alone(played, main,

@@ -72,13 +72,18 @@ def _play_limits(args, command):
 
 def _loop_rig(args, recorded, what: str):
     """The rig of an iteration or a campaign: ``--rig``, else the job's ``[rig]``, else
-    ``recorded()`` (the drive's); an empty profile with ``--no-rig-check``."""
+    ``recorded()`` (the drive's); an empty profile with ``--no-rig-check`` or (with a note)
+    when none is recorded: a virtual test plays on no hardware."""
     from shakerdesign.core.limits import RigProfile
     from shakerdesign.jobs.job import load_job
 
     found = None
     if not args.rig and not args.no_rig_check:
         found = load_job(args.job).rig or (recorded() if recorded else None)
+        if found is None:  # a virtual test harms no rig: said plainly, not refused
+            _say(f"note: {what} records no rig profile: the drives are checked against no "
+                 "rig's limits (give --rig RIG.toml, or --no-rig-check to silence this)")
+            return RigProfile()
     rig = _rig_of(args, found, what)
     return RigProfile() if rig is None else rig
 
@@ -214,8 +219,8 @@ def _rig_args(p, what: str) -> None:
                    "one the command file or the job records); past any of its limits nothing "
                    "is played or written (exit 2)")
     p.add_argument("--no-rig-check", action="store_true",
-                   help=f"run {what} without any rig profile (refused otherwise when none is "
-                        "recorded)")
+                   help=f"run {what} without any rig profile (a play is refused otherwise when "
+                        "the command records none)")
 
 
 def _loop_args(p) -> None:
@@ -232,8 +237,10 @@ def register(sub) -> None:
                        "write the record a DAQ would export",
                        description="Play COMMAND on the test building BUILDING (a TOML file "
                        "with a [model] table like a job's, or model_from_job, and an optional "
-                       "[perturb] table) with sensor noise, a DAQ delay and the rig's "
-                       "saturation; write OUT.csv and OUT.h5 (time in s, drive in the "
+                       "[perturb] table) with sensor noise and a DAQ delay, checked against the "
+                       "rig profile the command file records (or --rig): a play past any of "
+                       "its limits exits 2 before anything is written; write OUT.csv and "
+                       "OUT.h5 (time in s, drive in the "
                        "command's unit, every floor's acceleration in m/s^2, exciter "
                        "acceleration in m/s^2, stroke in m).")
     # dest is not "command": the CLI names the subcommand in its messages by args.command

@@ -21,6 +21,7 @@ import numpy as np
 
 from shakerdesign.core.errors import InputError
 from shakerdesign.core.jsonio import jsonable
+from shakerdesign.core.limits import RigProfile
 from shakerdesign.export.atomic import write_text_atomic
 from shakerdesign.export.folders import staging_folder, swap_in
 from shakerdesign.export.signal import CommandSignal
@@ -78,7 +79,7 @@ class CampaignOptions:
     tolerance: float = 0.03
     reference: bool = True
     identify: bool = True
-    rig: object = None  # RigProfile over the job's; None: the job's
+    rig: RigProfile | None = None  # over the job's; None: the job's
 
 
 @dataclass

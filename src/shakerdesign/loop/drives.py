@@ -23,7 +23,7 @@ from shakerdesign.core.limits import (
     RigProfile,
     violations_line,
 )
-from shakerdesign.export.rig import ZERO_TOL_FRACTION, LimitCheck, check_command, ramp_envelope
+from shakerdesign.export.rig import ZERO_TOL_FRACTION, Violation, check_command, ramp_envelope
 from shakerdesign.export.signal import CommandSignal
 from shakerdesign.verify.metrics import FloorErrors
 
@@ -137,7 +137,7 @@ def conform_drive(signal: CommandSignal, rig: RigProfile | None, exciter, where:
             and x.max() > bound * (1 + 1e-9):
         k = int(np.argmax(x))
         lim = FORCE if exciter.command_unit == "N" else ACCELERATION
-        broken.append(LimitCheck(lim.name, float(x[k]), bound, float(x[k] - bound), "command",
+        broken.append(Violation(lim.name, float(x[k]), bound, float(x[k] - bound), "command",
                                  lim.unit, float(signal.time[k]), k))
     if broken:
         raise RigLimitError(broken, f"not writing {where}: {violations_line(broken)}")

@@ -155,8 +155,8 @@ def delayed(y: np.ndarray, delay_s: float, fs: float) -> np.ndarray:
 
 
 def play(command: CommandSignal, building, exciter=None, *, noise: float = 0.01,
-         delay_s: float = 0.0, actuator=None, seed: int = 0, limits: dict | None = None,
-         where: str = "command") -> PlayResult:
+         delay_s: float = 0.0, actuator=None, seed: int = 0,
+         limits: dict | RigProfile | None = None, where: str = "command") -> PlayResult:
     """Play ``command`` on ``building`` and return what the DAQ records.
 
     Parameters

@@ -34,7 +34,7 @@ def with_ramps(limits: dict, rig) -> dict:
     """``limits`` and the rig's ramps (:data:`RAMP_KEYS`, when set) for the projection."""
     out = dict(limits)
     for key in RAMP_KEYS:
-        if rig is not None and getattr(rig, key, 0.0):
+        if rig is not None and getattr(rig, key, None):
             out[key] = float(getattr(rig, key))
     return out
 
