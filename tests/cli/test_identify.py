@@ -234,3 +234,14 @@ def test_the_robustness_study_reads_the_shape_cov_identify_writes(tower_identifi
     unc = modal_uncertainty(5, shape_cov=0.0, modes_file=out / "modes.json")
     np.testing.assert_allclose(unc.shape_cov, doc["mode_shape_cov"])
     assert np.all(unc.shape_cov > 0)  # the --modes study now samples shapes
+
+
+def test_skip_header_under_a_preset_is_refused_not_ignored(main, tmp_path, capsys):
+    from tests.conftest import shared
+
+    data = shared("tower5", "whitenoise_01.dat")
+    rc = main(["identify", str(data), "--preset", "tower5-whitenoise", "--skip-header", "500",
+               "--out", str(tmp_path / "id")])
+    err = capsys.readouterr().err
+    assert rc == 2 and "--skip-header" in err and "the preset tower5-whitenoise sets" in err
+    assert not (tmp_path / "id").exists()
