@@ -67,11 +67,14 @@ def test_floors_figure_draws_target_achieved_and_difference_for_every_floor(run)
         assert sorted(int(ax.get_ylabel().split()[1]) for ax in rows) == [1, 2, 3, 4]
         for ax in rows:
             assert len(ax.lines) == 3  # target, achieved, difference
-            assert ax.get_xlim() == (0.0, run.time_record[-1])
+            # the time axis starts at the pre-roll's start, not at the record's
+            assert ax.get_xlim() == (run.design.time[0], run.design.time[-1])
         i = run.floor_outputs.index("acceleration:2")
         diff = rows[[int(a.get_ylabel().split()[1]) for a in rows].index(2)].lines[2]
-        np.testing.assert_array_equal(diff.get_ydata(),
-                                      run.response_command[i] - run.response_load[i])
+        n_pre, n_rec = run.design.n_preroll, run.design.n_record
+        np.testing.assert_allclose(diff.get_ydata()[n_pre:n_pre + n_rec],
+                                   run.response_command[i] - run.response_load[i],
+                                   rtol=0, atol=1e-12)
     finally:
         _close(fig)
 

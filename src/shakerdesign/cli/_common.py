@@ -79,27 +79,34 @@ def apply_rig_args(job, args):
 
 
 def format_run(result) -> str:
-    """The run in a few lines: errors of the targets, every floor's, peaks, limits, policy."""
-    lines = []
+    """The run: the verdict first (rig, target, other floors, pre-roll), then the errors of the
+    targets, every floor's, peaks, limits, policy."""
+    from shakerdesign.model.plant import QUANTITY_REFERENCE, channel_name, describe_quantity
+    from shakerdesign.present.verdict import headline_lines
+
+    lines = ["verdict:"] + [f"  {line}" for line in headline_lines(result)] + ["details:"]
     d = result.design
     for row in result.target_errors():
-        lines.append(f"  target {row['floor']}:{row['quantity']}: rel_rms {row['rel_rms']:.3g}, "
+        lines.append(f"  target {channel_name(row['floor'], row['quantity'])} "
+                     f"({QUANTITY_REFERENCE.get(row['quantity'], '')}): rel_rms {row['rel_rms']:.3g}, "
                      f"e_t {row['e_t']:.3g}, e_f {row['e_f']:.3g}, Eq. 3.23 "
                      f"{row['nrms_eq323']:.3g}")
     quantity = result.target_errors()[0]["quantity"]
     per_floor = [f"{r['floor']}: {r['rel_rms']:.3g}" for r in result.errors.rows
                  if r["quantity"] == quantity]
     if len(per_floor) <= 12:
-        lines.append(f"  every floor's {quantity} rel_rms: {', '.join(per_floor)}")
+        lines.append(f"  every floor's {describe_quantity(quantity)} rel_rms: "
+                     f"{', '.join(per_floor)}")
     else:
         worst = max((r for r in result.errors.rows if r["quantity"] == quantity),
                     key=lambda r: r["rel_rms"])
-        lines.append(f"  {quantity} rel_rms over {len(per_floor)} floors: worst "
+        lines.append(f"  {describe_quantity(quantity)} rel_rms over {len(per_floor)} floors: worst "
                      f"{worst['rel_rms']:.3g} at floor {worst['floor']} (all in summary.json)")
     a = result.actuator_summary()
     parts = [f"force peak {si(a['force_peak_N'], 'N')} (rms {si(a['force_rms_N'], 'N')})",
              f"stroke peak {si(a['stroke_peak_m'], 'm')} (rms {si(a['stroke_rms_m'], 'm')})",
-             f"moving-mass acceleration peak {si(a['device_acceleration_peak_m_s2'], 'm/s^2')}"]
+             "moving-mass absolute acceleration peak "
+             f"{si(a['device_acceleration_peak_m_s2'], 'm/s^2')}"]
     lines.append("  " + ", ".join(parts))
     lines.append(f"  at the end: stroke {si(a['stroke_end_m'], 'm', 2)}, stroke velocity "
                  f"{si(a['stroke_velocity_end_m_s'], 'm/s', 2)}")

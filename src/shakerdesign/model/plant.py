@@ -3,7 +3,9 @@
 The building's equation of motion M ẍ + C ẋ + K x = L f (or = −M 1 ü_b for base excitation)
 in first-order form (Eq. 3.1 / 3.19), with states z = [x; ẋ] (relative to the ground for base
 excitation) and outputs named ``"<quantity>:<floor>"`` — ``displacement``, ``velocity`` (relative
-to the ground) and ``acceleration`` (absolute) — plus exciter outputs (``stroke``, ``force``...).
+to the ground) and ``acceleration`` (absolute; ask for it as ``absolute_acceleration`` too) —
+plus exciter outputs (``stroke``, ``force``...). Users name a channel ``FLOOR:QUANTITY``
+(:func:`channel_name`); :data:`QUANTITY_REFERENCE` says which frame each quantity is in.
 
 Simulation uses the exact first-order-hold discretisation of the continuous model
 (``scipy.signal.cont2discrete(..., method="foh")``): exact for inputs that vary linearly between
@@ -35,21 +37,72 @@ QUANTITIES = ("displacement", "velocity", "acceleration")
 QUANTITY_UNITS = {"displacement": "m", "velocity": "m/s", "acceleration": "m/s^2"}
 
 
+#: Which frame each floor quantity is measured in. Under a base excitation the states are
+#: relative to the ground, and the acceleration output is the absolute one (the restoring
+#: forces over the masses, Eq. 3.1, what a floor accelerometer reads); under a force load, and on
+#: the fixed-base test building, ground and inertial frame coincide.
+QUANTITY_REFERENCE = {"displacement": "relative to the ground",
+                      "velocity": "relative to the ground", "acceleration": "absolute"}
+
+#: Spellings a user may give for a quantity, beside its canonical name.
+QUANTITY_ALIASES = {"absolute_acceleration": "acceleration",
+                    "relative_displacement": "displacement", "relative_velocity": "velocity"}
+
+
+def channel_name(floor: int, quantity: str) -> str:
+    """The one user-facing channel name, ``FLOOR:QUANTITY``, of targets, weights, summaries
+    and file columns.
+
+    Examples
+    --------
+    >>> from shakerdesign.model.plant import channel_name
+    >>> channel_name(5, "acceleration")
+    '5:acceleration'
+    """
+    return f"{int(floor)}:{quantity}"
+
+
+def describe_quantity(quantity: str) -> str:
+    """The quantity with its frame, for a label: ``absolute acceleration``, ``displacement
+    relative to the ground``.
+
+    Examples
+    --------
+    >>> from shakerdesign.model.plant import describe_quantity
+    >>> describe_quantity("acceleration"), describe_quantity("displacement")
+    ('absolute acceleration', 'displacement relative to the ground')
+    """
+    ref = QUANTITY_REFERENCE.get(quantity)
+    if ref is None:
+        return quantity
+    return f"{ref} {quantity}" if ref == "absolute" else f"{quantity} {ref}"
+
+
 def output_name(floor: int, quantity: str) -> str:
+    """The plant's internal row name ``quantity:floor`` (user-facing: :func:`channel_name`)."""
     return f"{quantity}:{int(floor)}"
 
 
 def parse_output(name: str) -> tuple[int, str]:
-    """``"acceleration:75"`` or ``"75:acceleration"`` → (75, "acceleration")."""
+    """``"5:acceleration"``, ``"acceleration:5"`` or ``"5:absolute_acceleration"`` → (5,
+    "acceleration").
+
+    Examples
+    --------
+    >>> from shakerdesign.model.plant import parse_output
+    >>> parse_output("5:absolute_acceleration"), parse_output("displacement:3")
+    ((5, 'acceleration'), (3, 'displacement'))
+    """
     parts = str(name).split(":")
     if len(parts) == 2:
-        a, b = parts
-        if a in QUANTITIES and b.strip().lstrip("-").isdigit():
+        a, b = (QUANTITY_ALIASES.get(p.strip(), p.strip()) for p in parts)
+        if a in QUANTITIES and b.lstrip("-").isdigit():
             return int(b), a
-        if b in QUANTITIES and a.strip().lstrip("-").isdigit():
+        if b in QUANTITIES and a.lstrip("-").isdigit():
             return int(a), b
     raise InputError(f"target {name!r}: expected FLOOR:QUANTITY with QUANTITY one of "
-                     f"{', '.join(QUANTITIES)} (e.g. 75:acceleration)")
+                     f"{', '.join(QUANTITIES)} or absolute_acceleration (e.g. 5:acceleration, "
+                     "the floor's absolute acceleration)")
 
 
 def observed_states(A: np.ndarray, C: np.ndarray) -> np.ndarray:

@@ -51,9 +51,68 @@ def _split(name: str) -> tuple[str, int]:
 
 
 def _label(name: str) -> str:
-    """``acceleration:5`` -> ``floor 5 acceleration [m/s^2]``."""
+    """``acceleration:5`` -> ``floor 5 absolute acceleration [m/s^2]`` (the frame said)."""
+    from shakerdesign.model.plant import describe_quantity
+
     quantity, floor = _split(name)
-    return f"floor {floor} {quantity} [{QUANTITY_UNITS.get(quantity, '')}]"
+    return f"floor {floor} {describe_quantity(quantity)} [{QUANTITY_UNITS.get(quantity, '')}]"
+
+
+#: What the spectra's amplitude axis means, on every spectrum panel.
+AMPLITUDE_DEFINITION = "amplitude 2|X_k|/N"
+
+
+def _command_label(run) -> str:
+    """The command axis label, its physical meaning and frame said (an HMD's command is the
+    moving mass's absolute acceleration)."""
+    from shakerdesign.model.exciters import HMD
+
+    d = run.design
+    if isinstance(run.exciter, HMD):
+        return f"command: moving-mass\nabsolute acceleration [{d.command_unit}]"
+    return f"command [{d.command_unit}]"
+
+
+def _shade_preroll(ax, t_start: float, t_record_end: float, t_end: float) -> None:
+    """Grey before t = 0 (the pre-roll) and after the record (the post-roll)."""
+    ax.axvspan(t_start, 0, color="tab:gray", alpha=0.15, lw=0)
+    if t_end > t_record_end:
+        ax.axvspan(t_record_end, t_end, color="tab:gray", alpha=0.15, lw=0)
+
+
+def _limit_lines(ax, run, which: str) -> None:
+    """The rig's ± limit of the command or the stroke as red dashed lines (none without one);
+    the rig's own limit, not the bound less its margin."""
+    from shakerdesign.core.limits import ACCELERATION, FORCE
+
+    rig = getattr(run, "rig", None)
+    if rig is None:
+        return
+    if which == "stroke":
+        limit = STROKE
+    else:
+        limit = {"m/s^2": ACCELERATION, "N": FORCE}.get(run.design.command_unit)
+    value = None if limit is None else getattr(rig, limit.key)
+    if value:
+        ax.axhline(value, color="tab:red", lw=0.8, ls="--", label="rig limit")
+        ax.axhline(-value, color="tab:red", lw=0.8, ls="--")
+
+
+def _full_responses(run, names):
+    """Time from the pre-roll's start and ``names`` under the whole command, and the load's
+    response on the same axis (zero before t = 0, the record then its post-roll)."""
+    from shakerdesign.present.verdict import command_response
+
+    t, y_cmd = command_response(run, names)
+    d = run.design
+    n_pre = d.n_preroll
+    y_load = np.zeros_like(y_cmd)
+    padded = run.load_response_padded
+    for k, name in enumerate(names):
+        i = run.floor_outputs.index(name)
+        n = min(padded.shape[1], y_cmd.shape[1] - n_pre)
+        y_load[k, n_pre:n_pre + n] = padded[i, :n]
+    return t, y_cmd, y_load
 
 
 def _plain_log_ticks(axis, minor: bool = True) -> None:
@@ -200,8 +259,15 @@ def _spectrum_panel(ax, run, i: int, f_max: float, *, label: bool) -> None:
 
 
 def _f_max(run) -> float:
-    """Upper frequency of the spectra: 10 x the first mode, at most Nyquist."""
-    return float(min(run.design.fs / 2, 10 * max(run.f1_hz, 0.1)))
+    """Upper frequency of the spectra: the band limit's upper edge (every mode the command
+    drives, up to 1.2 x it to show the roll-off), else Nyquist."""
+    d = run.design
+    fny = d.fs / 2
+    lim = d.band_limit
+    hi = getattr(lim, "hi_pass", None) if lim is not None else None
+    if hi is None:
+        return float(fny)
+    return float(min(fny, 1.2 * hi / (2 * np.pi)))
 
 
 def command_figure(run, path) -> Path:
@@ -224,23 +290,25 @@ def build_command_figure(run):
     axes += [fig.add_subplot(grid[k], sharex=axes[0]) for k in range(1, 4)]
     ax = axes[0]
     ax.plot(t_cmd, d.command, lw=0.7, color="k", label="command")
-    ax.set_ylabel(f"command [{d.command_unit}]")
+    ax.set_ylabel(_command_label(run))
+    _limit_lines(ax, run, "command")
     ax = axes[1]
     ax.plot(t_cmd, run.device["stroke"], lw=0.7, color="tab:green", label="stroke")
     ax.set_ylabel("stroke [m]")
+    t_full, y_cmd, y_load = _full_responses(run, [name])
     ax = axes[2]
-    ax.plot(t, run.response_load[i], lw=0.9, color=TARGET_COLOR, label="target (under the load)")
-    ax.plot(t, run.response_command[i], lw=0.7, ls="--", color=ACHIEVED_COLOR,
+    ax.plot(t_full, y_load[0], lw=0.9, color=TARGET_COLOR, label="target (under the load)")
+    ax.plot(t_full, y_cmd[0], lw=0.7, ls="--", color=ACHIEVED_COLOR,
             label="achieved (under the command)")
-    ax.set_ylabel(_label(name))
+    ax.set_ylabel(_label(name).replace(" [", "\n["))
     ax = axes[3]
-    ax.plot(t, run.response_command[i] - run.response_load[i], lw=0.7, color=DIFF_COLOR,
+    ax.plot(t_full, y_cmd[0] - y_load[0], lw=0.7, color=DIFF_COLOR,
             label="difference (achieved - target)")
     ax.set_ylabel(f"difference [{unit}]")
-    ax.set_xlabel("time [s] (0 = start of the record; pre-roll and post-roll shaded)")
+    ax.set_xlabel("time [s] from the pre-roll's start (0 = start of the record; pre-roll t < 0 "
+                  "and post-roll shaded)")
     for a in axes:
-        a.axvspan(t_cmd[0], 0, color="tab:gray", alpha=0.12, lw=0)
-        a.axvspan(t[-1], t_cmd[-1], color="tab:gray", alpha=0.12, lw=0)
+        _shade_preroll(a, t_cmd[0], t[-1], t_cmd[-1])
         a.grid(True, alpha=0.3)
     axes[0].set_xlim(t_cmd[0], t_cmd[-1])
     for a in axes[:-1]:
@@ -248,9 +316,9 @@ def build_command_figure(run):
     spec = fig.add_subplot(outer[1])
     _spectrum_panel(spec, run, i, _f_max(run), label=True)
     spec.set_xlabel("frequency [Hz]")
-    spec.set_ylabel(f"amplitude [{unit}]")
+    spec.set_ylabel(f"{AMPLITUDE_DEFINITION} [{unit}]")
     spec.grid(True, which="both", alpha=0.3)
-    _legend_above(fig, [*axes, spec], ncol=4)
+    _legend_above(fig, [*axes, spec], ncol=5)
     _place(fig, top=0.45)
     return fig
 
@@ -284,7 +352,8 @@ def build_floors_figure(run, quantity: str = "acceleration"):
         rows = _floor_rows(run, _split(run.floor_outputs[0])[0])
         quantity = _split(rows[0])[0]
     unit = QUANTITY_UNITS.get(quantity, "")
-    t = run.time_record
+    t, y_cmd, y_load = _full_responses(run, rows)
+    t_record_end = run.time_record[-1]
     f_max = _f_max(run)
     fig, axes = _subplots(len(rows), 2, figsize=(12, 1.9 * len(rows) + 1.2), squeeze=False,
                              sharex="col", gridspec_kw={"width_ratios": [1.6, 1]})
@@ -292,12 +361,13 @@ def build_floors_figure(run, quantity: str = "acceleration"):
         i = run.floor_outputs.index(name)
         first = r == 0
         ax = axes[r, 0]
-        ax.plot(t, run.response_load[i], lw=0.8, color=TARGET_COLOR,
+        ax.plot(t, y_load[r], lw=0.8, color=TARGET_COLOR,
                 label="target (under the load)" if first else None)
-        ax.plot(t, run.response_command[i], lw=0.6, ls="--", color=ACHIEVED_COLOR,
+        ax.plot(t, y_cmd[r], lw=0.6, ls="--", color=ACHIEVED_COLOR,
                 label="achieved (under the command)" if first else None)
-        ax.plot(t, run.response_command[i] - run.response_load[i], lw=0.6, color=DIFF_COLOR,
+        ax.plot(t, y_cmd[r] - y_load[r], lw=0.6, color=DIFF_COLOR,
                 label="difference (achieved - target)" if first else None)
+        _shade_preroll(ax, t[0], t_record_end, t[-1])
         target = " (target)" if name in run.design.targets else ""
         ax.set_ylabel(f"floor {_split(name)[1]}{target}\n[{unit}]")
         ax.grid(True, alpha=0.3)
@@ -306,11 +376,15 @@ def build_floors_figure(run, quantity: str = "acceleration"):
         _spectrum_panel(spec, run, i, f_max, label=first)
         spec.set_ylabel(f"amplitude [{unit}]")
         spec.grid(True, which="both", alpha=0.3)
-    axes[-1, 0].set_xlabel("time [s]")
+    axes[-1, 0].set_xlabel("time [s] (pre-roll t < 0 and post-roll shaded)")
     axes[-1, 1].set_xlabel("frequency [Hz]")
     n_all = sum(1 for n in run.floor_outputs if _split(n)[0] == quantity)
     shown = "every floor" if len(rows) == n_all else f"{len(rows)} of {n_all} floors"
-    fig.suptitle(f"{quantity.capitalize()}: target vs achieved, {shown}", fontsize=11,
+    from shakerdesign.model.plant import describe_quantity
+
+    what = describe_quantity(quantity)
+    fig.suptitle(f"{what[0].upper() + what[1:]}: target vs achieved, {shown}; spectra "
+                 f"{AMPLITUDE_DEFINITION}", fontsize=11,
                  y=1.0 - 0.3 / fig.get_figheight())
     _legend_above(fig, [axes[0, 0], axes[0, 1]], ncol=5)
     _place(fig, left=1.05, top=0.75, hspace=0.12, wspace=0.2)
