@@ -33,8 +33,9 @@ def _handler(args) -> int:
     print(f"  within {limits}; target {result.target}")
     for p in result.points:
         unref = "  -  " if p.unrefined_rel_rms is None else f"{p.unrefined_rel_rms:.3g}"
+        how = f"refined; unrefined {unref}" if p.refined else "unrefined, it fits"
         print(f"  {result.scale_name} {p.scale:8.4g} {u}: rel_rms {p.target_rel_rms:.3g} "
-              f"({'refined' if p.refined else 'unrefined'}; unrefined {unref}), stroke "
+              f"({how}), stroke "
               f"{si(p.peaks.get('stroke_peak_m'), 'm')}, "
               f"force {si(p.peaks.get('force_peak_N'), 'N')}")
     if result.unrefined_fit_scale is not None:

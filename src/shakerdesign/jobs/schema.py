@@ -203,7 +203,8 @@ RIG_PROFILE_KEYS = tuple(f.name for f in fields(RigSpec)
 
 @dataclass(frozen=True)
 class RefineSpec:
-    """``[refine]``: QP refinement of the command within the rig's limits (cvxpy + OSQP)."""
+    """``[refine]``: QP refinement of the command within the rig's limits (cvxpy; CLARABEL, OSQP
+    should it fail)."""
 
     method: str = key("str", "the refinement", "qp", choices=("qp",))
     weights: Any = key("weights", "weights of the tracked outputs: a list (one per target) or "
