@@ -46,14 +46,20 @@ def test_readme_commands_are_found_and_pasteable():
 
 
 def _copy_project(dest: Path) -> None:
-    files = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True,
+    """The tracked files as a clone has them (a tracked symlink stays a symlink)."""
+    index = subprocess.run(["git", "ls-files", "-s"], cwd=ROOT, capture_output=True, text=True,
                            check=True).stdout.splitlines()
-    for name in files:
-        src = ROOT / name
-        if src.is_file():
-            target = dest / name
-            target.parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(src, target)
+    for entry in index:
+        meta, name = entry.split("\t", 1)
+        mode, blob = meta.split()[:2]
+        target = dest / name
+        target.parent.mkdir(parents=True, exist_ok=True)
+        if mode == "120000":
+            link = subprocess.run(["git", "cat-file", "-p", blob], cwd=ROOT, capture_output=True,
+                                  text=True, check=True).stdout
+            target.symlink_to(link)
+        elif (ROOT / name).is_file():
+            shutil.copy2(ROOT / name, target)
     bin_dir = dest / ".venv" / "bin"
     bin_dir.mkdir(parents=True)
     # the venv `make demo` builds: this interpreter's command line
