@@ -88,7 +88,8 @@ def format_run(result) -> str:
     d = result.design
     for row in result.target_errors():
         lines.append(f"  target {channel_name(row['floor'], row['quantity'])} "
-                     f"({QUANTITY_REFERENCE.get(row['quantity'], '')}): rel_rms {row['rel_rms']:.3g}, "
+                     f"({QUANTITY_REFERENCE.get(row['quantity'], '')}): "
+                     f"rel_rms {row['rel_rms']:.3g}, "
                      f"e_t {row['e_t']:.3g}, e_f {row['e_f']:.3g}, Eq. 3.23 "
                      f"{row['nrms_eq323']:.3g}")
     quantity = result.target_errors()[0]["quantity"]
@@ -150,7 +151,10 @@ def check_line(c) -> str:
         return f"{c.limit}: {state}"
     when = f" at t = {c.time_s:.4g} s" if c.time_s is not None else ""
     pct = 100 * c.value / float(c.allowed) if c.allowed else float("nan")
-    return (f"{c.limit} limit {si(float(c.allowed), unit)}: peak {si(c.value, unit)}{when} "
+    from shakerdesign.present.verdict import limit_label
+
+    return (f"{limit_label(c.limit)} limit {si(float(c.allowed), unit)}: peak "
+            f"{si(c.value, unit)}{when} "
             f"({pct:.1f} % of it)")
 
 

@@ -54,7 +54,7 @@ def convergence_figure(errors, path, *, tolerance=None, optimum=None, title="",
         ax.axhline(optimum, color="k", ls=":", label=f"constrained optimum {optimum:.3g}")
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel("play (0 = the design's drive)")
-    ax.set_ylabel("rel_rms of the target (-)")
+    ax.set_ylabel("relative RMS error of the target [-]")
     ax.set_title(title or "drive iteration: convergence")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(loc="lower left", fontsize=8)
@@ -86,21 +86,37 @@ def overlay_figure(time_s, target, first, best, path, *, name="", labels=("first
     Path
     """
     plt = _plt()
-    fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    time_s = np.asarray(time_s)
+    same = labels[0] == labels[1]  # the best play is the first: one curve, one legend entry
+    fig, axes = plt.subplots(2, 1, figsize=(9, 6.4), sharex=True)
     axes[0].plot(time_s, target, "k", lw=1.2, label="target")
-    axes[0].plot(time_s, first, "tab:red", lw=0.7, alpha=0.7, label=labels[0])
-    axes[0].plot(time_s, best, "tab:blue", lw=0.8, label=labels[1])
-    axes[0].set_ylabel(f"{name} (m/s$^2$)")
-    axes[0].legend(loc="upper right")
+    axes[0].plot(time_s, first, "tab:red", lw=0.7, alpha=0.7,
+                 label=f"{labels[0]} (the best)" if same else labels[0])
+    if not same:
+        axes[0].plot(time_s, best, "tab:blue", lw=0.8, label=labels[1])
+    floor = name.split(":")[-1] if name.startswith("acceleration:") else name.split(":")[0]
+    axes[0].set_ylabel(f"floor {floor}\nabsolute acceleration [m/s^2]")
     axes[0].grid(alpha=0.3)
-    axes[1].plot(time_s, best - target, "tab:blue", lw=0.8, label=f"{labels[1]} - target")
-    axes[1].plot(time_s, first - target, "tab:red", lw=0.5, alpha=0.5,
+    if not same:
+        axes[1].plot(time_s, best - target, "tab:blue", lw=0.8, label=f"{labels[1]} - target")
+    axes[1].plot(time_s, first - target, "tab:red", lw=0.5, alpha=0.5 if not same else 0.9,
                  label=f"{labels[0]} - target")
-    axes[1].set_ylabel("difference (m/s$^2$)")
-    axes[1].set_xlabel("time (s)")
-    axes[1].legend(loc="upper right")
+    axes[1].set_ylabel("difference [m/s^2]")
+    axes[1].set_xlabel("time [s] (0 = start of the record; pre-roll t < 0 shaded)"
+                       if time_s[0] < 0 else "time [s]")
     axes[1].grid(alpha=0.3)
-    fig.tight_layout()
+    for ax in axes:
+        if time_s[0] < 0:
+            ax.axvspan(time_s[0], 0, color="tab:gray", alpha=0.15, lw=0)
+        ax.set_xlim(time_s[0], time_s[-1])
+    handles, names = [], []
+    for ax in axes:  # one legend above both panels, each entry once
+        for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
+            if lab not in names:
+                handles.append(h)
+                names.append(lab)
+    fig.legend(handles, names, loc="upper center", ncol=len(names), fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0, 1, 0.95))
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)
@@ -120,7 +136,7 @@ def floor_errors_figure(rows_first, rows_best, path) -> Path:
         if r.get("target"):
             ax.axhline(r["floor"], color="k", lw=0.5, ls=":")
     ax.yaxis.set_major_locator(MaxNLocator(integer=True))
-    ax.set_xlabel("rel_rms of the floor acceleration (-)")
+    ax.set_xlabel("relative RMS error of the floor's absolute acceleration [-]")
     ax.set_ylabel("floor")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
@@ -161,10 +177,14 @@ def loop_figures(ctx, plays, history, best: int, out, *, tolerance=None, optimum
                                 optimum=optimum, others=others)]
     rs = ctx.record_slice
     name = ctx.targets[0]
-    t = np.arange(rs.stop - rs.start) / ctx.fs
-    target = ctx.target.full[ctx.target.floors.index(name)]
-    paths.append(overlay_figure(t, target, plays[0].responses[name][rs],
-                                plays[best].responses[name][rs], out / "overlay.png",
+    # from the pre-roll's start: the building at rest under the load before t = 0
+    n_pre = rs.start
+    target = ctx.target.full[ctx.target.floors.index(name)][: rs.stop - rs.start]
+    target = np.concatenate([np.zeros(n_pre), target])
+    n = target.size
+    t = (np.arange(n) - n_pre) / ctx.fs
+    paths.append(overlay_figure(t, target, plays[0].responses[name][:n],
+                                plays[best].responses[name][:n], out / "overlay.png",
                                 name=name, labels=("play 0", f"play {best}")))
     paths.append(floor_errors_figure(history[0]["errors"], history[best]["errors"],
                                      out / "floor_errors.png"))

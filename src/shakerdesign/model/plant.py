@@ -49,6 +49,28 @@ QUANTITY_ALIASES = {"absolute_acceleration": "acceleration",
                     "relative_displacement": "displacement", "relative_velocity": "velocity"}
 
 
+#: What an exciter's command is, by its unit: an HMD's is the moving mass's absolute
+#: acceleration (Eq. 3.19), an LMS's or ATMD's the actuator force, a DAQ's the drive voltage.
+COMMAND_QUANTITIES = {"m/s^2": "moving-mass absolute acceleration", "N": "actuator force",
+                      "V": "actuator drive voltage"}
+
+
+def frames(command_unit: str | None = None) -> dict[str, str]:
+    """The frame of every floor quantity and, given its unit, what the command is: the table a
+    summary carries so that no acceleration is read in the wrong frame.
+
+    Examples
+    --------
+    >>> from shakerdesign.model.plant import frames
+    >>> frames("m/s^2")["command"], frames()["acceleration"]
+    ('moving-mass absolute acceleration', 'absolute')
+    """
+    out = dict(QUANTITY_REFERENCE)
+    if command_unit is not None:
+        out["command"] = COMMAND_QUANTITIES.get(command_unit, f"command [{command_unit}]")
+    return out
+
+
 def channel_name(floor: int, quantity: str) -> str:
     """The one user-facing channel name, ``FLOOR:QUANTITY``, of targets, weights, summaries
     and file columns.

@@ -22,7 +22,14 @@ from shakerdesign.export.folders import check_out_dir, file_sha256, remove_stale
 from shakerdesign.loads import Load, scaled_load
 from shakerdesign.model.building import BuildingModel, _split_spec, modal_analysis
 from shakerdesign.model.exciters import Exciter
-from shakerdesign.model.plant import DiscretePlant, parse_output
+from shakerdesign.model.plant import (
+    QUANTITY_REFERENCE,
+    QUANTITY_UNITS,
+    DiscretePlant,
+    channel_name,
+    frames,
+    parse_output,
+)
 from shakerdesign.verify.metrics import FloorErrors, peak_rms
 
 
@@ -135,6 +142,31 @@ class DesignResult:
         out["command_rate_peak_per_s"] = float(np.max(np.abs(np.diff(cmd))) * self.design.fs)
         return out
 
+    def preroll_motion(self) -> dict | None:
+        """The building's and the exciter's peaks during the pre-roll (t < 0), beside the
+        record's: the largest |response| of the first target's quantity over every floor
+        (``floor_peak``, at ``floor``, and as a ``share`` of the target's peak over the record)
+        and the stroke's; None without a pre-roll."""
+        d = self.design
+        n_pre = d.n_preroll
+        if n_pre <= 0:
+            return None
+        floor, quantity = parse_output(d.targets[0])
+        names = [n for n in self.floor_outputs if parse_output(n)[1] == quantity]
+        y = np.atleast_2d(self.exciter_plant.simulate(d.command[None, :n_pre], outputs=names))
+        peaks = np.max(np.abs(y), axis=1)
+        k = int(np.argmax(peaks))
+        record_peak = float(np.max(np.abs(self.response_load[
+            self.floor_outputs.index(d.targets[0])])))
+        out = {"quantity": quantity, "frame": QUANTITY_REFERENCE.get(quantity, ""),
+               "floor": parse_output(names[k])[0], "floor_peak": float(peaks[k]),
+               "unit": QUANTITY_UNITS.get(quantity, ""), "record_target_peak": record_peak,
+               "share": float(peaks[k]) / record_peak if record_peak else 0.0}
+        if "stroke" in self.device:
+            out["stroke_peak_m"] = float(np.max(np.abs(self.device["stroke"][:n_pre])))
+            out["stroke_peak_record_m"] = float(np.max(np.abs(self.device["stroke"][n_pre:])))
+        return out
+
     def to_dict(self) -> dict:
         """Everything ``summary.json`` holds (JSON types once passed through ``jsonable``)."""
         d = self.design
@@ -146,7 +178,9 @@ class DesignResult:
                       "natural_freq_hz": modes.natural_freq_hz[:10].tolist()},
             "exciter": self.exciter.to_dict(),
             "load": {**self.load.to_dict(), "scale_played": self.scale},
-            "target": [{"floor": f, "quantity": q, "weight": w}
+            "frames": frames(d.command_unit),
+            "target": [{"floor": f, "quantity": q, "channel": channel_name(f, q),
+                        "frame": QUANTITY_REFERENCE.get(q, ""), "weight": w}
                        for (f, q), w in zip((parse_output(t) for t in d.targets), d.weights,
                                             strict=True)],
             "fs_hz": d.fs,
@@ -154,6 +188,7 @@ class DesignResult:
             "band_limit": d.band_limit.to_dict() if d.band_limit else None,
             "envelope_s": list(d.envelope_s),
             "preroll_s": d.preroll_s,
+            "preroll_motion": self.preroll_motion(),
             "postroll_s": d.postroll_s,
             "command_duration_s": d.command.size / d.fs,
             "truncated_energy_fraction": d.truncated_energy_fraction,
@@ -207,6 +242,7 @@ class DesignResult:
             "rig": None if self.rig is None else self.rig.to_dict(),
         }
         meta["input_files_sha256"] = self.input_hashes()
+        meta["command_quantity"] = frames(d.command_unit)["command"]
         return CommandSignal(d.command[None, :], d.fs, ["command"], [d.command_unit],
                              t0=-d.preroll_s, metadata=meta)
 
@@ -231,7 +267,8 @@ class DesignResult:
         if self.voltage is None:
             return None
         base = self.command_signal() if base is None else base
-        meta = dict(base.metadata, actuator=self.voltage.to_dict())
+        meta = dict(base.metadata, actuator=self.voltage.to_dict(),
+                    command_quantity=frames("V")["command"])
         return CommandSignal(self.voltage.volts[None, :], self.design.fs, ["command"], ["V"],
                              t0=self.voltage.t0_s, metadata=meta)
 

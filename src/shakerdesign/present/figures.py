@@ -83,15 +83,13 @@ def _shade_preroll(ax, t_start: float, t_record_end: float, t_end: float) -> Non
 def _limit_lines(ax, run, which: str) -> None:
     """The rig's ± limit of the command or the stroke as red dashed lines (none without one);
     the rig's own limit, not the bound less its margin."""
-    from shakerdesign.core.limits import ACCELERATION, FORCE
+    from shakerdesign.core.limits import ACCELERATION, FORCE, ExciterLimit
 
     rig = getattr(run, "rig", None)
     if rig is None:
         return
-    if which == "stroke":
-        limit = STROKE
-    else:
-        limit = {"m/s^2": ACCELERATION, "N": FORCE}.get(run.design.command_unit)
+    limit: ExciterLimit | None = STROKE if which == "stroke" else {
+        "m/s^2": ACCELERATION, "N": FORCE}.get(run.design.command_unit)
     value = None if limit is None else getattr(rig, limit.key)
     if value:
         ax.axhline(value, color="tab:red", lw=0.8, ls="--", label="rig limit")
@@ -126,6 +124,18 @@ def _plain_log_ticks(axis, minor: bool = True) -> None:
     axis.set_minor_formatter(NullFormatter())
     if not minor:
         axis.set_minor_locator(NullLocator())
+
+
+def _numbered_log_ticks(axis) -> None:
+    """A log axis with numbers at 1, 2 and 5 of each decade: an errors panel often spans less
+    than one decade, where decade ticks alone leave it without a number; at most six labels
+    so that they never run into each other."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+    axis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0), numticks=6))
+    axis.set_major_formatter(FuncFormatter(lambda v, _pos: format_number(v, 2)))
+    axis.set_minor_locator(LogLocator(base=10.0, subs="auto", numticks=12))
+    axis.set_minor_formatter(NullFormatter())
 
 
 def _legend_above(fig, axes_list, ncol: int = 4, y: float = 1.0) -> None:
@@ -400,6 +410,8 @@ def build_errors_figure(run):
     """e_t, e_f and rel_rms per floor (log axis, plain labels), integer floor ticks."""
     from matplotlib.ticker import MaxNLocator
 
+    from shakerdesign.model.plant import describe_quantity
+
     rows = run.errors.rows
     fig, axes = _subplots(1, 3, figsize=(11, 4.5), sharey=True)
     targets = [_split(n) for n in run.design.targets]
@@ -412,12 +424,12 @@ def build_errors_figure(run):
                 continue
             floors = [r["floor"] for r in sel]
             vals = [r[key] if r[key] is not None and r[key] > 0 else np.nan for r in sel]
-            ax.semilogx(vals, floors, marker=marker, ms=3, lw=0.8, label=q)
+            ax.semilogx(vals, floors, marker=marker, ms=3, lw=0.8, label=describe_quantity(q))
         for k, (_q, fl) in enumerate(targets):
             ax.axhline(fl, color="tab:red", lw=0.7, ls=":",
                        label="target floor" if k == 0 else None)
         ax.set_xlabel(titles[key])
-        _plain_log_ticks(ax.xaxis)
+        _numbered_log_ticks(ax.xaxis)
         ax.grid(True, which="both", alpha=0.3)
     axes[0].set_ylabel("floor")
     axes[0].yaxis.set_major_locator(MaxNLocator(integer=True))

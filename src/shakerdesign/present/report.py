@@ -19,6 +19,7 @@ from pathlib import Path
 from shakerdesign.core.errors import InputError
 from shakerdesign.core.units import format_band, format_number, format_quantity
 from shakerdesign.export.atomic import write_text_atomic
+from shakerdesign.present.verdict import limit_label
 
 # Suffixes of the summary's keys and the unit they mean (peak_m, max_accel_m_s2, ...).
 _KEY_UNITS = (
@@ -102,7 +103,7 @@ def _exciter_section(s: dict) -> str:
     targets = s.get("target") or []
     if targets:
         rows.append(("target", html.escape(", ".join(
-            f"floor {t.get('floor')} {t.get('quantity')}"
+            f"floor {t.get('floor')} {t.get('quantity')} ({_frame(t.get('quantity'))})"
             + (f" (weight {format_number(t['weight'])})" if t.get("weight") not in (None, 1.0)
                else "") for t in targets))))
     return "<h2>Exciter</h2>" + _pairs(rows)
@@ -154,7 +155,7 @@ def _margin_rows(s: dict) -> list[list[str]]:
             used = (100 * abs(value) / allowed if isinstance(allowed, (int, float)) and allowed
                     and isinstance(value, (int, float)) else None)
         when = c.get("time_s")
-        rows.append([_q(f"{c.get('limit')} ({c.get('channel') or 'command'})"),
+        rows.append([_q(f"{limit_label(str(c.get('limit')))} ({c.get('channel') or 'command'})"),
                      _q(c.get("value"), unit), allowed_text, _q(margin, unit),
                      "" if used is None else _q(used, digits=4) + " %",
                      "" if when is None else _q(when, "s"),
@@ -216,7 +217,9 @@ def _errors_section(s: dict) -> str:
     targets = {(t.get("floor"), t.get("quantity")) for t in s.get("target") or []}
     rows, classes = [], []
     for r in errors:
-        rows.append([_q(r.get("floor")), _q(r.get("quantity")), _q(r.get("e_t")),
+        frame = _frame(r.get("quantity"))
+        rows.append([_q(r.get("floor")), _q(f"{r.get('quantity')} ({frame})" if frame
+                                            else r.get("quantity")), _q(r.get("e_t")),
                      _q(r.get("e_f")), _q(r.get("rel_rms")), _q(r.get("nrms_eq323"))])
         classes.append("target" if (r.get("floor"), r.get("quantity")) in targets else "")
     bands = s.get("bandstop_rad_s") or []
@@ -227,6 +230,113 @@ def _errors_section(s: dict) -> str:
             f"Band-stop: {html.escape(band_text or 'none')}.</p>")
     return head + _table(["floor", "quantity", "e_t", "e_f", "rel RMS", "nRMS (3.23)"], rows,
                          left=2, row_class=classes)
+
+
+#: Refinement keys a reader of the verdict needs; the rest are the solver's internals
+#: (``end_u_first``, ``band_above_knots``, ``reused_factorisation``...), in the appendix.
+_REFINEMENT_HEADLINE = ("method", "status", "solver", "iterations", "solve_time_s",
+                        "tracking_error")
+_NO_SHARE = ("finite", "unit", "channel", "range", "ramp_in", "ramp_out", "fs", "duration")
+
+
+def _frame(quantity) -> str:
+    from shakerdesign.model.plant import QUANTITY_REFERENCE
+
+    return QUANTITY_REFERENCE.get(str(quantity), "")
+
+
+def _verdict_rows(s: dict) -> list[tuple[str, str]]:
+    """The headline: within the rig, the target's error, the other floors, the pre-roll."""
+    rows = []
+    checks = [c for c in s.get("limit_checks") or [] if isinstance(c, dict)]
+    if not s.get("rig"):
+        rows.append(("rig", '<span class="bad">no rig profile: nothing was checked</span>'))
+    else:
+        name = html.escape(str((s.get("rig") or {}).get("name") or "the job's [rig]"))
+        failed = [c.get("limit") for c in checks if not c.get("passed")]
+        shares = [(abs(c["value"]) / c["allowed"], c.get("limit")) for c in checks
+                  if c.get("limit") not in _NO_SHARE and isinstance(c.get("value"), (int, float))
+                  and isinstance(c.get("allowed"), (int, float)) and c.get("allowed")]
+        if failed:
+            text = (f'<span class="bad">OUTSIDE the rig {name}</span>: '
+                    f"{html.escape(', '.join(map(str, failed)))} broken")
+        else:
+            text = f'<span class="ok">within the rig {name}</span>'
+            if shares:
+                share, limit = max(shares)
+                text += (f": largest use {100 * share:.1f} % of the "
+                         f"{html.escape(limit_label(str(limit)))} limit")
+        rows.append(("rig", text))
+    targets = [(t.get("floor"), t.get("quantity")) for t in s.get("target") or []]
+    errors = [r for r in s.get("errors") or [] if isinstance(r, dict)]
+    by_key = {(r.get("floor"), r.get("quantity")): r for r in errors}
+    target_errs = [by_key[t]["rel_rms"] for t in targets if t in by_key
+                   and isinstance(by_key[t].get("rel_rms"), (int, float))]
+    for floor, quantity in targets:
+        r = by_key.get((floor, quantity), {})
+        rows.append((f"target {floor}:{quantity} ({_frame(quantity)})",
+                     f"rel RMS {_q(r.get('rel_rms'))}, e_t {_q(r.get('e_t'))}, "
+                     f"e_f {_q(r.get('e_f'))}"))
+    if targets and target_errs:
+        quantity = targets[0][1]
+        worst = max(target_errs)
+        others = [r for r in errors if r.get("quantity") == quantity
+                  and (r.get("floor"), quantity) not in targets
+                  and isinstance(r.get("rel_rms"), (int, float))]
+        if others:
+            off = sorted(r["floor"] for r in others if r["rel_rms"] > worst)
+            errs = [r["rel_rms"] for r in others]
+            text = f"rel RMS {_q(min(errs))} to {_q(max(errs))}"
+            if off:
+                text += (f': <span class="bad">floor{"s" if len(off) > 1 else ""} '
+                         f"{html.escape(', '.join(map(str, off)))} not reproduced</span> "
+                         "(off by more than the target's error: one exciter reproduces one "
+                         "floor)")
+            else:
+                text += ": every floor within the target's error"
+            rows.append((f"other floors ({_frame(quantity)} {quantity})", text))
+    pre = s.get("preroll_s")
+    text = f"{_q(pre, 's')} before t = 0" if pre is not None else "none"
+    peaks = s.get("preroll_motion")
+    if isinstance(peaks, dict):
+        from shakerdesign.present.verdict import preroll_text
+
+        try:
+            text += ": " + html.escape(preroll_text(peaks))
+        except (KeyError, TypeError, ValueError):
+            pass  # a summary from another version: the duration alone
+    rows.append(("pre-roll motion", text + " (shaded on every time axis of the figures)"))
+    return rows
+
+
+def _command_file_rows(folder: Path | None) -> list[tuple[str, str]]:
+    """The command file the rig plays: its name, SHA-256 and the date it was written."""
+    import datetime
+
+    from shakerdesign.export.folders import file_sha256
+
+    if folder is None:
+        return []
+    for stem in ("command_voltage", "command"):
+        for suffix in (".drv", ".csv", ".h5", ".mat", ".txt"):
+            path = folder / f"{stem}{suffix}"
+            if path.is_file():
+                when = datetime.datetime.fromtimestamp(path.stat().st_mtime, datetime.UTC)
+                return [("command file", _q(path.name)),
+                        ("SHA-256 of the file", f"<code>{file_sha256(path)}</code>"),
+                        ("written", _q(when.strftime("%Y-%m-%d %H:%M UTC")))]
+    return []
+
+
+def _verdict_section(s: dict, folder: Path | None) -> str:
+    files = _command_file_rows(folder)
+    return "<h2>Verdict</h2>" + _pairs(_verdict_rows(s)) + (_pairs(files) if files else "")
+
+
+def _headline_of(refinement):
+    if not isinstance(refinement, dict):
+        return refinement
+    return {k: refinement[k] for k in _REFINEMENT_HEADLINE if k in refinement}
 
 
 def _figure_html(path: Path) -> str:
@@ -242,8 +352,10 @@ def _figure_html(path: Path) -> str:
             f"<figcaption>{name}</figcaption></figure>")
 
 
-def report_html(summary: dict, figures: Iterable[Path] = (), *, title: str | None = None) -> str:
-    """The report as one HTML string (see :func:`write_report`)."""
+def report_html(summary: dict, figures: Iterable[Path] = (), *, title: str | None = None,
+                folder: Path | None = None) -> str:
+    """The report as one HTML string (see :func:`write_report`); ``folder``: the run folder
+    whose command file the verdict names."""
     if not isinstance(summary, dict):
         raise InputError(f"report: expected the run's summary as a dict, got "
                          f"{type(summary).__name__}")
@@ -259,17 +371,21 @@ def report_html(summary: dict, figures: Iterable[Path] = (), *, title: str | Non
         '<html lang="en"><head><meta charset="utf-8">',
         f"<title>{html.escape(str(name))}</title><style>{_CSS}</style></head><body>",
         f"<h1>{html.escape(str(name))}</h1><p class=\"sub\">{html.escape(subtitle)}</p>",
+        _verdict_section(summary, folder),
         '<div class="grid"><div>', _model_section(summary), _exciter_section(summary),
         "</div><div>", _load_section(summary), "</div></div>",
         _rig_section(summary),
         _scalars_section("Actuator compensation (voltage command)", summary.get("voltage")),
-        _scalars_section("Refinement (constrained QP)", summary.get("refinement"),
-                         skip=("attempts",)),
+        _scalars_section("Refinement (constrained QP)", _headline_of(summary.get("refinement"))),
         _errors_section(summary),
     ]
     figs = [_figure_html(Path(p)) for p in figures]
     if figs:
         parts += ["<h2>Figures</h2>", *figs]
+    internals = _scalars_section("Appendix: the solver's internals", summary.get("refinement"),
+                                 skip=("attempts", *_REFINEMENT_HEADLINE))
+    if internals:
+        parts.append(internals.replace("<h3>", "<h2>").replace("</h3>", "</h2>"))
     parts.append("</body></html>")
     return "\n".join(parts) + "\n"
 
@@ -355,5 +471,5 @@ def write_report(summary: dict, figures: Iterable[Path], out_path, *, force: boo
     Path
         ``out_path``.
     """
-    text = report_html(summary, list(figures), title=title)
+    text = report_html(summary, list(figures), title=title, folder=Path(out_path).parent)
     return write_text_atomic(Path(out_path), text, force=force)

@@ -8,40 +8,17 @@ reproduce, and how much does the building already move during the pre-roll. The 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from shakerdesign.core.units import format_quantity
 from shakerdesign.model.plant import (
     QUANTITY_REFERENCE,
-    QUANTITY_UNITS,
     channel_name,
     describe_quantity,
 )
 
 #: Checks that carry no peak/limit share (pass/fail facts of the DAQ, not margins).
 _NO_SHARE = ("finite", "unit", "channel", "range", "ramp_in", "ramp_out", "fs", "duration")
-
-
-@dataclass(frozen=True)
-class PrerollMotion:
-    """Peaks of the building and the exciter before t = 0, beside the record's.
-
-    ``floor_peak`` is the largest |response| of the target quantity over every floor during
-    the pre-roll, at ``floor``; ``record_target_peak`` the target's peak over the record.
-    """
-
-    quantity: str
-    floor: int
-    floor_peak: float
-    record_target_peak: float
-    stroke_peak_m: float | None
-
-    @property
-    def share(self) -> float:
-        """The pre-roll peak as a fraction of the record's target peak."""
-        return self.floor_peak / self.record_target_peak if self.record_target_peak else 0.0
 
 
 def command_response(run, outputs):
@@ -52,24 +29,10 @@ def command_response(run, outputs):
     return d.time, np.atleast_2d(y)
 
 
-def preroll_motion(run) -> PrerollMotion | None:
-    """The building's and the exciter's peaks during the pre-roll (None without one)."""
-    d = run.design
-    n_pre = d.n_preroll
-    if n_pre <= 0:
-        return None
-    target = d.targets[0]
-    quantity = target.split(":")[0]
-    names = [n for n in run.floor_outputs if n.split(":")[0] == quantity]
-    _, y = command_response(run, names)
-    peaks = np.max(np.abs(y[:, :n_pre]), axis=1)
-    k = int(np.argmax(peaks))
-    i = run.floor_outputs.index(target)
-    stroke = run.device.get("stroke")
-    return PrerollMotion(
-        quantity, int(names[k].split(":")[1]), float(peaks[k]),
-        float(np.max(np.abs(run.response_load[i]))),
-        None if stroke is None else float(np.max(np.abs(stroke[:n_pre]))))
+def limit_label(limit: str) -> str:
+    """A limit check's name with its frame where it is an acceleration (the moving mass's,
+    absolute)."""
+    return "moving-mass absolute acceleration" if limit == "acceleration" else limit
 
 
 def _rig_line(run) -> str:
@@ -84,7 +47,19 @@ def _rig_line(run) -> str:
     if not shares:
         return f"within the rig {name}"
     share, limit = max(shares)
-    return f"within the rig {name}: largest use {100 * share:.1f} % of the {limit} limit"
+    return (f"within the rig {name}: largest use {100 * share:.1f} % of the "
+            f"{limit_label(limit)} limit")
+
+
+def preroll_text(pre: dict) -> str:
+    """The pre-roll's peaks (:meth:`DesignResult.preroll_motion`) in one phrase."""
+    text = (f"building peak {format_quantity(pre['floor_peak'], pre['unit'], 3)} "
+            f"{describe_quantity(pre['quantity'])} at floor {pre['floor']}, "
+            f"{100 * pre['share']:.0f} % of the record's target peak")
+    if pre.get("stroke_peak_m") is not None:
+        text += (f"; stroke peak {format_quantity(pre['stroke_peak_m'], 'm', 3)} (record "
+                 f"{format_quantity(pre['stroke_peak_record_m'], 'm', 3)})")
+    return text
 
 
 def headline_lines(run) -> list[str]:
@@ -119,13 +94,7 @@ def headline_lines(run) -> list[str]:
         else:
             text += ": every floor within the target's error"
         lines.append(text)
-    pre = preroll_motion(run)
+    pre = run.preroll_motion()
     if pre is not None:
-        unit = QUANTITY_UNITS.get(pre.quantity, "")
-        text = (f"pre-roll {run.design.preroll_s:.4g} s (t < 0): building peak "
-                f"{format_quantity(pre.floor_peak, unit, 3)} {describe_quantity(pre.quantity)}"
-                f" at floor {pre.floor}, {100 * pre.share:.0f} % of the record's target peak")
-        if pre.stroke_peak_m is not None:
-            text += f"; stroke peak {format_quantity(pre.stroke_peak_m, 'm', 3)}"
-        lines.append(text)
+        lines.append(f"pre-roll {run.design.preroll_s:.4g} s (t < 0): " + preroll_text(pre))
     return lines
