@@ -33,7 +33,7 @@ def robustness_figure(result, path) -> Path:
     ax.plot(result.design_model_errors["rel_rms"][acc], floors, "k|", ms=14,
             label="on the design model")
     ax.yaxis.set_major_locator(MaxNLocator(integer=True))
-    ax.set_xlabel("relative RMS error of floor acceleration [-]")
+    ax.set_xlabel("relative RMS error of the floor's absolute acceleration [-]")
     ax.set_ylabel("floor [-]")
     ax.set_title("error against each sample's own response")
     ax.legend(fontsize=8)
@@ -44,7 +44,11 @@ def robustness_figure(result, path) -> Path:
         ax.hist(errs["rel_rms"][:, j], bins=30, color=color, alpha=0.55, label=name)
         ax.axvline(np.nanmedian(errs["rel_rms"][:, j]), color=color, ls="--")
         ax.axvline(np.nanpercentile(errs["rel_rms"][:, j], 90), color=color, ls=":")
-    ax.set_xlabel(f"relative RMS error of the target {target} [-] (-- median, : 90th pct)")
+    from shakerdesign.model.plant import QUANTITY_REFERENCE, channel_name, parse_output
+
+    t_floor, t_quantity = parse_output(target)
+    ax.set_xlabel(f"relative RMS error of the target {channel_name(t_floor, t_quantity)} "
+                  f"({QUANTITY_REFERENCE.get(t_quantity, '')}) [-] (-- median, : 90th pct)")
     ax.set_ylabel("samples [-]")
     ax.legend(fontsize=8)
     ax = axes[1, 0]
@@ -52,6 +56,13 @@ def robustness_figure(result, path) -> Path:
         stroke = result.peaks[name].get("stroke_peak_m")
         if stroke is not None:
             ax.hist(stroke, bins=30, color=color, alpha=0.55, label=name)
+    from shakerdesign.core.limits import STROKE
+
+    rig = getattr(result, "rig", None)
+    stroke_limit = None if rig is None else getattr(rig, STROKE.key)
+    if stroke_limit:
+        ax.axvline(stroke_limit, color="tab:red", ls="--", lw=1.0,
+                   label=f"rig stroke limit {stroke_limit:g} m")
     ax.set_xlabel("exciter stroke peak [m]")
     ax.set_ylabel("samples [-]")
     ax.legend(fontsize=8)
@@ -65,9 +76,11 @@ def robustness_figure(result, path) -> Path:
     if "robust" in ex:
         ax.plot(t, ex["robust"] - ex["own_response"], "tab:orange", lw=0.8,
                 label="difference (robust)")
-    unit = "m/s^2" if ex["output"].startswith("acceleration") else "m"
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel(f"{ex['output']} [{unit}]")
+    from shakerdesign.model.plant import QUANTITY_UNITS, describe_quantity
+
+    floor, quantity = parse_output(ex["output"])
+    ax.set_xlabel("time [s] (0 = start of the record)")
+    ax.set_ylabel(f"floor {floor} {describe_quantity(quantity)}\n[{QUANTITY_UNITS[quantity]}]")
     ax.set_title(f"sample {ex['sample']} (90th percentile of the target error)")
     ax.legend(fontsize=8)
     fig.tight_layout()
