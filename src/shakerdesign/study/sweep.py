@@ -585,31 +585,48 @@ def read_sweep_table(path) -> list[dict]:
         return list(csv.DictReader(fh))
 
 
+def _as_float(value) -> float | None:
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return None
+
+
 def sweep_figure(result: SweepResult, path) -> Path:
-    """Target rel_rms of every case against its stroke peak; failures listed with their case."""
+    """Target rel_rms and stroke peak of every case against the swept parameter (the grid's
+    first numeric key; the case number otherwise); failures listed with their case."""
     from matplotlib.figure import Figure  # no pyplot: no backend switch, no global figures
 
     rows = result.table()
     ok = [r for r in rows if r["status"] == "ok"]
     bad = [r for r in rows if r["status"] != "ok"]
-    fig = Figure(figsize=(8, 5))
-    ax = fig.subplots()
+    key = next((k for k in result.grid.keys
+                if ok and all(_as_float(r.get(k)) is not None for r in ok)), None)
+    fig = Figure(figsize=(8, 6.5))
+    ax, ax2 = fig.subplots(2, 1, sharex=True)
     if ok:
-        x = [r["stroke_peak_m"] for r in ok]
-        y = [r["target_rel_rms"] for r in ok]
-        ax.scatter(x, y, s=18, color="tab:blue", label=f"{len(ok)} designed cases")
-        for r, xi, yi in zip(ok, x, y, strict=True):
-            ax.annotate(r["case"].removeprefix("case-"), (xi, yi), fontsize=6, alpha=0.6)
-    ax.set_xlabel("exciter stroke peak [m]")
-    ax.set_ylabel("target relative RMS error [-] (vs the full unfiltered load)")
+        x = [_as_float(r[key]) if key else float(i) for i, r in enumerate(ok)]
+        others = [k for k in result.grid.keys if k != key]
+        ax.plot(x, [r["target_rel_rms"] for r in ok], "o", ms=4, color="tab:blue",
+                label=f"{len(ok)} designed cases")
+        ax2.plot(x, [r["stroke_peak_m"] for r in ok], "s", ms=4, color="tab:green",
+                 label="stroke peak")
+        if others:  # the other swept keys beside each point
+            for r, xi, yi in zip(ok, x, (r["target_rel_rms"] for r in ok), strict=True):
+                ax.annotate(", ".join(f"{r[k]}" for k in others), (xi, yi), fontsize=6,
+                            alpha=0.6)
+        ax.legend(fontsize=8)
+        ax2.legend(fontsize=8)
+    ax2.set_xlabel(f"swept parameter: {key}" if key else "case")
+    ax.set_ylabel("target relative RMS error [-]\n(vs the full unfiltered load)")
+    ax2.set_ylabel("exciter stroke peak [m]")
     title = result.grid.name or "sweep"
     if bad:
         title += f" - {len(bad)} failed: " + ", ".join(r["case"].removeprefix("case-")
                                                      for r in bad[:12])
     ax.set_title(title, fontsize=9)
-    ax.grid(alpha=0.3)
-    if ok:
-        ax.legend(fontsize=8)
+    for a in (ax, ax2):
+        a.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     return Path(path)
