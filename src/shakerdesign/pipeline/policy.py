@@ -42,7 +42,8 @@ def within_rig(result: DesignResult, rig, *, on_exceed: str = "refuse", refine=N
                          f"{result.exciter.command_unit!r}: remove [actuator] or use an HMD")
     progress = progress or Progress(quiet=True)
     _refuse_absurd(result)
-    result = _finish(result, rig, refine, actuator, progress)
+    base = result  # the design before the actuator: what a refinement or a scale starts from
+    result = _finish(base, rig, refine, actuator, progress)
     violations = [c for c in result.limit_checks if not c.passed]
     if violations and on_exceed == "refine" and result.refinement is None:
         factor = fit_scale(result.limit_checks)
@@ -50,7 +51,7 @@ def within_rig(result: DesignResult, rig, *, on_exceed: str = "refuse", refine=N
             "a command refined within the limits would reproduce nothing of the target; lower "
             "the record's scale (pga_g, [load].scale) or check the exciter (mass, floor)"))
         progress.note(f"the command breaks {len(violations)} rig limit(s): refining within them")
-        result = _finish(result, rig, refine or {}, actuator, progress)
+        result = _finish(base, rig, refine or {}, actuator, progress)
         violations = [c for c in result.limit_checks if not c.passed]
     elif violations and on_exceed == "scale" and result.refinement is None:
         factor = fit_scale(result.limit_checks)
@@ -61,7 +62,7 @@ def within_rig(result: DesignResult, rig, *, on_exceed: str = "refuse", refine=N
         if factor is not None and factor > 0:
             factor *= 0.999
             progress.note(f"the command breaks the rig: scaling the record by {factor:.4g}")
-            result = _finish(result.scaled(factor, "on_exceed = scale"), rig, None, actuator,
+            result = _finish(base.scaled(factor, "on_exceed = scale"), rig, None, actuator,
                              progress)
             result.policy = "scaled"
             violations = [c for c in result.limit_checks if not c.passed]
@@ -116,7 +117,7 @@ def _finish(result: DesignResult, rig, refine, actuator, progress: Progress) -> 
     if refine is not None:
         result = refine_within(result, rig, refine, progress)
     if actuator is not None:
-        result.voltage = compensate(result, actuator)
+        result = compensate(result, actuator)
     result.rig = rig
     result.limit_checks = rig_checks(result, rig) if rig is not None else []
     if result.refinement and result.refinement.get("refined"):
@@ -151,18 +152,44 @@ def _refine_spec(result: DesignResult, refine) -> dict:
     return spec
 
 
-def compensate(result: DesignResult, actuator) -> VoltageCommand:
-    """The voltage command that makes the HMD's actuator (V -> m/s^2) play the design."""
-    fs = result.design.fs
+def compensate(result: DesignResult, actuator) -> DesignResult:
+    """``result`` played through the HMD's actuator (V -> m/s^2, thesis §3.2.5): the voltage
+    command, and the run re-verified on what that voltage plays.
+
+    The voltage is the compensator applied to the designed acceleration over the actuator's band
+    of trust (with a quiet lead and tail of ``actuator.settle_s``); the HMD then plays
+    G_fit(jw) V, which lacks what the band window removed. That played acceleration, over the
+    voltage's whole length, becomes the run's command: its errors, peaks and rig checks are those
+    of the voltage file, and its acceleration file is what the voltage plays.
+    """
+    from dataclasses import replace
+
+    from shakerdesign.pipeline.verification import replay_command
+
+    d = result.design
+    fs = d.fs
     n_settle = int(np.ceil(actuator.settle_s * fs))
-    accel = np.concatenate([np.zeros(n_settle), result.design.command, np.zeros(n_settle)])
+    accel = np.concatenate([np.zeros(n_settle), d.command, np.zeros(n_settle)])
     volts = actuator.command_voltage(accel, fs)
-    back = actuator.predict_acceleration(volts, fs)
+    played = actuator.predict_acceleration(volts, fs)
     band = actuator.band_limited(accel, fs)
-    rel = float(np.sqrt(np.mean((back - band) ** 2) / np.mean(band**2)))
-    return VoltageCommand(volts, -result.design.preroll_s - n_settle / fs,
-                          str(actuator.frf.get("file", "")),
-                          tuple(actuator.band_hz), rel)
+    in_band = float(np.sqrt(np.mean((played - band) ** 2) / np.mean(band**2)))
+    lost = float(np.sqrt(np.mean((played - accel) ** 2) / np.mean(accel**2)))
+    pad = n_settle / fs
+    reference = None if d.reference is None else np.pad(d.reference,
+                                                        ((0, 0), (n_settle, n_settle)))
+    design = replace(d, command=played, preroll_s=d.preroll_s + pad,
+                     postroll_s=d.postroll_s + pad, reference=reference,
+                     info={**d.info, "actuator_settle_samples": n_settle})
+    out = replay_command(result, design)
+    out.voltage = VoltageCommand(volts, -design.preroll_s, str(actuator.frf.get("file", "")),
+                                 tuple(actuator.band_hz), lost, in_band)
+    if lost > 1e-3:
+        out.notes = [*out.notes, (
+            f"the actuator model (trusted over {actuator.band_hz[0]:g}-"
+            f"{actuator.band_hz[1]:g} Hz) plays the designed acceleration to rel_rms "
+            f"{lost:.3g}: the errors, peaks and checks are those of what the voltage plays")]
+    return out
 
 
 def rig_checks(result: DesignResult, rig: RigProfile) -> list:

@@ -28,13 +28,20 @@ from shakerdesign.verify.metrics import FloorErrors, peak_rms
 
 @dataclass(frozen=True)
 class VoltageCommand:
-    """The HMD's voltage command after actuator compensation (thesis §3.2.5)."""
+    """The HMD's voltage command after actuator compensation (thesis §3.2.5).
+
+    ``roundtrip_rel_rms`` compares the acceleration the fitted actuator plays from ``volts``
+    with the designed acceleration (what the band of trust loses included);
+    ``inband_rel_rms`` with the designed acceleration's part in that band (the compensation's
+    own exactness).
+    """
 
     volts: np.ndarray
     t0_s: float
     actuator_file: str
     actuator_band_hz: tuple[float, float]
     roundtrip_rel_rms: float
+    inband_rel_rms: float = float("nan")
 
     @property
     def peak_V(self) -> float:
@@ -47,6 +54,8 @@ class VoltageCommand:
     def to_dict(self) -> dict:
         return {"actuator_file": self.actuator_file, "t0_s": self.t0_s, "peak_V": self.peak_V,
                 "rms_V": self.rms_V, "roundtrip_rel_rms": self.roundtrip_rel_rms,
+                "roundtrip_reference": "the designed acceleration",
+                "inband_rel_rms": self.inband_rel_rms,
                 "actuator_band_hz": list(self.actuator_band_hz)}
 
 

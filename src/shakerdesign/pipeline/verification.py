@@ -4,6 +4,7 @@ on the job it was designed for (its errors against the recorded ones)."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -119,6 +120,30 @@ def band_limit_response(y_all: np.ndarray, design: CommandDesign) -> np.ndarray:
     G = design_gain(2 * np.pi * sfft.rfftfreq(nfft, 1.0 / design.fs), design.bands_rad_s,
                     design.band_limit)
     return sfft.irfft(G * sfft.rfft(pad, axis=-1), n=nfft, axis=-1)[:, n_pre : n_pre + n_rec]
+
+
+def replay_command(run: DesignResult, design: CommandDesign,
+                   progress: Progress | None = None) -> DesignResult:
+    """``run`` re-verified under another command on a grid that may start earlier and end later
+    (``design.preroll_s``, ``design.postroll_s``): the record's load responses are ``run``'s.
+
+    What the HMD plays through a fitted actuator is verified this way: the acceleration the
+    actuator model predicts from the voltage, over the voltage's whole length.
+    """
+    progress = progress or Progress(quiet=True)
+    n_rec, n_pre = design.n_record, design.n_preroll
+    plant = run.exciter_plant
+    with progress.step(f"verification of the played command ({design.command.size} samples)"):
+        device_names = list(run.device)
+        y_cmd = plant.simulate(design.command[None, :],
+                               outputs=list(run.floor_outputs) + device_names)
+        resp_cmd = y_cmd[: len(run.floor_outputs), n_pre : n_pre + n_rec]
+        refs = [run.response_load] + ([run.response_band] if run.response_band is not None
+                                      else [])
+        errors, *rest = FloorErrors.compare_each(run.floor_outputs, resp_cmd, refs)
+        device = dict(zip(device_names, y_cmd[len(run.floor_outputs):], strict=True))
+    return replace(run, design=design, response_command=resp_cmd, device=device,
+                   errors=errors, errors_band=rest[0] if rest else None)
 
 
 def verify_command(model, exciter, load, design: CommandDesign, exciter_d: DiscretePlant,
