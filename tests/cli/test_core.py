@@ -137,7 +137,7 @@ def test_voltage_command_outside_the_rig_is_refused_or_scaled_on_request(tmp_pat
                  "--quiet", "--no-figures"]) == 0
     s = json.loads((tmp_path / "b" / "summary.json").read_text())
     assert s["voltage"]["peak_V"] <= 10.0
-    assert s["voltage"]["roundtrip_rel_rms"] <= 0.01  # the compensation's round trip
+    assert s["voltage"]["inband_rel_rms"] <= 0.01  # the compensation's own round trip in band
     assert 0 < s["scale"] < 1 and s["rig_policy"] == "scaled"
     # the load actually played is what the summary says
     assert s["load"]["pga_g"] == pytest.approx(0.05 * s["scale"], rel=1e-9)

@@ -19,6 +19,7 @@ ROOT = Path(__file__).resolve().parents[2]
 def _cli(*args, cwd):
     env = dict(os.environ)
     env["PYTHONPATH"] = str(ROOT / "src")
+    env["SHAKERDESIGN_DATA"] = str(shared("ground_motions", "elcentro_1940_ns.txt").parents[1])
     return subprocess.run([sys.executable, "-m", "shakerdesign", *map(str, args)], cwd=cwd,
                           env=env, capture_output=True, text=True, timeout=600)
 

@@ -64,6 +64,11 @@ ACCELERATION = ExciterLimit("max_accel_m_s2", "acceleration", "device_accelerati
                             "moving-mass acceleration")
 #: The exciter limits a rig may set, in the order they are checked and reported.
 EXCITER_LIMITS = (FORCE, STROKE, VELOCITY, ACCELERATION)
+#: The reserve a job keeps on every exciter limit unless its ``[rig]`` says otherwise: 5 %, what
+#: a rig operator keeps for what the design model does not know (the building's modal
+#: frequencies within their identification's 1-2 %, damping within 20-30 %, the actuator's
+#: tracking). A job gives ``margin = 0`` to use the limits as they are.
+DEFAULT_MARGIN = 0.05
 #: The :class:`RigProfile` field of the command-rate limit.
 RATE_KEY = "max_rate"
 
@@ -215,14 +220,15 @@ class RigProfile:
         return replace(self, **unset)
 
     def over(self, other: RigProfile | None) -> RigProfile:
-        """These limits with ``other``'s amplitude limits and (non-zero) ramps on top."""
+        """These limits with ``other``'s amplitude limits, (non-zero) ramps and margin on top."""
         if other is None:
             return self
         given = {k: getattr(other, k) for k in (*(lim.key for lim in EXCITER_LIMITS), RATE_KEY)
                  if getattr(other, k) is not None}
         given.update({k: getattr(other, k) for k in ("ramp_in_s", "ramp_out_s")
                       if getattr(other, k)})
-        return replace(self, **given)
+        # the reserve belongs with the limits it is kept on: the larger one holds
+        return replace(self, **given, margin=max(self.margin, other.margin))
 
     def to_dict(self) -> dict:
         d = asdict(self)

@@ -21,6 +21,7 @@ import numpy as np
 
 from shakerdesign.core.data_path import expand
 from shakerdesign.core.errors import InputError
+from shakerdesign.core.limits import DEFAULT_MARGIN
 from shakerdesign.core.units import G0
 from shakerdesign.jobs.schema import (
     RIG_PROFILE_KEYS,
@@ -158,8 +159,19 @@ def build_job(spec: JobSpec, base: Path = Path("."), where: str = "job") -> Job:
         envelope_s=d.envelope_s, envelope_shape=d.envelope_shape, preroll_s=d.preroll_s,
         postroll_s=d.postroll_s, rig=rig,
         on_exceed=spec.rig.on_exceed if spec.rig is not None else "refuse",
-        refine=spec.refine, actuator=actuator, formats=formats, spec=spec, base=base,
+        refine=_refine_with_paths(spec.refine, base), actuator=actuator, formats=formats,
+        spec=spec, base=base,
     )
+
+
+def _refine_with_paths(refine, base: Path):
+    """``[refine]`` with its ``modes_file`` read relative to the job (and checked to exist)."""
+    if refine is None or refine.modes_file is None:
+        return refine
+    path = _path(refine.modes_file, base)
+    if not path.is_file():
+        raise InputError(f"[refine].modes_file = {refine.modes_file!r}: no such file {path}")
+    return replace(refine, modes_file=str(path))
 
 
 def _path(value: str, base: Path) -> Path:
@@ -328,10 +340,11 @@ def build_rig(t: RigSpec, base: Path, where: str):
 
     inline = {k: v for k, v in table_to_dict(t).items() if k in RIG_PROFILE_KEYS}
     if t.file is None:
-        return rig_from_dict(inline, where)
+        return rig_from_dict({"margin": DEFAULT_MARGIN, **inline}, where)
     path = _path(t.file, base)
     profile = load_rig(path)
     merged = {k: v for k, v in profile.to_dict().items() if k in RIG_PROFILE_KEYS}
+    merged.setdefault("margin", DEFAULT_MARGIN)
     overridden = [f"{k} {merged[k]} -> {v}" for k, v in inline.items()
                   if k in merged and merged[k] != v]
     merged.update(inline)

@@ -191,7 +191,7 @@ class RigSpec:
                                  unit="command unit", check="positive")
     resample: bool | None = key("bool", "resample to fs_hz instead of refusing another rate")
     margin: float | None = key("float", "fraction of every exciter limit kept in reserve "
-                               "(default 0)", check="ratio")
+                               "(default 0.05)", check="ratio")
     scale_to_fit: bool | None = key("bool", "deprecated: use on_exceed = \"scale\"",
                                     deprecated="on_exceed = \"scale\"")
 
@@ -213,6 +213,19 @@ class RefineSpec:
     solver: str = key("str", "the QP solver (auto: CLARABEL, OSQP should it fail)", "auto",
                       choices=("auto", "OSQP", "CLARABEL"))
     solver_settings: dict | None = key("table", "settings passed to the solver")
+    scenarios: int | None = key("int", "also hold the limits on this many buildings sampled "
+                                "from the identification's uncertainty (0: the model only)",
+                                check="nonneg")
+    freq_cov: float | None = key("float", "scenarios: COV of every modal frequency (default "
+                                 "0.01)", check="ratio")
+    damping_cov: float | None = key("float", "scenarios: COV of every damping ratio (default "
+                                    "0.2)", check="ratio")
+    modes_file: str | None = key("str", "scenarios: modes.json whose bootstrap COVs replace "
+                                 "freq_cov and damping_cov")
+    seed: int | None = key("int", "scenarios: random seed of the sampled buildings (default 0)",
+                           check="nonneg")
+    check_scenarios: int | None = key("int", "scenarios: check the result on this many other "
+                                      "sampled buildings (seed + 1)", check="nonneg")
     max_force_N: float | None = key("float", "deprecated: [rig].max_force_N", unit="N",
                                     check="positive", deprecated="[rig].max_force_N")
     max_stroke_m: float | None = key("float", "deprecated: [rig].max_stroke_m", unit="m",

@@ -7,6 +7,7 @@ import numpy as np
 from shakerdesign.core.errors import InputError
 from shakerdesign.core.limits import ACCELERATION, FORCE, STROKE, RigLimitError, RigProfile
 from shakerdesign.core.progress import Progress
+from shakerdesign.core.units import format_quantity
 from shakerdesign.pipeline.result import DesignResult, VoltageCommand
 
 
@@ -206,8 +207,15 @@ def rig_checks(result: DesignResult, rig: RigProfile) -> list:
             continue
         x = np.abs(result.device[lim.output])
         k = int(np.argmax(x))
+        detail = ""
+        if rig.margin and x[k] > allowed:
+            u = lim.unit
+            detail = (f"{lim.name} {format_quantity(x[k], u)} exceeds the rig's {lim.name} "
+                      f"limit {format_quantity(getattr(rig, lim.key), u)} less its "
+                      f"{100 * rig.margin:g} % margin ({format_quantity(allowed, u)}) by "
+                      f"{format_quantity(x[k] - allowed, u)}")
         checks.append(LimitCheck(lim.name, float(x[k]), allowed, float(x[k] - allowed),
-                                 "predicted", lim.unit, float(t[k]), k))
+                                 "predicted", lim.unit, float(t[k]), k, detail=detail))
     checks.extend(evaluate_limits(result.played_signal(), rig.without_exciter_limits()))
     return checks
 

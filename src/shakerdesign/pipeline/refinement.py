@@ -13,7 +13,10 @@ to the same limits) achieve.
 ``weights`` ("FLOOR:WEIGHT,..." for the design's quantity, "QUANTITY:FLOOR:WEIGHT,..." or
 "FLOOR:QUANTITY:WEIGHT,..." for any output, or a table output -> weight); ``decimate``;
 ``solver`` ("auto": CLARABEL, OSQP should it fail; or "OSQP", "CLARABEL"), ``solver_settings``
-(OSQP settings, and ``objective_weight``), ``method_qp`` ("sparse" or "dense").
+(OSQP settings, and ``objective_weight``), ``method_qp`` ("sparse" or "dense");
+``scenarios`` (how many buildings sampled from the identification's uncertainty the limits are
+also held on: the modal COVs ``freq_cov``, ``damping_cov``, or a ``modes_file``'s, with ``seed``)
+and ``check_scenarios`` (how many other sampled buildings the result is checked on).
 """
 
 from __future__ import annotations
@@ -48,7 +51,49 @@ from shakerdesign.pipeline.verification import verify_command
 from shakerdesign.verify.metrics import FloorErrors
 
 QUANTITIES = ("acceleration", "velocity", "displacement")
-SPEC_KEYS = {"method", "weights", "decimate", "solver", "solver_settings", "method_qp"}
+SPEC_KEYS = {"method", "weights", "decimate", "solver", "solver_settings", "method_qp",
+             "scenarios", "freq_cov", "damping_cov", "seed", "modes_file", "check_scenarios"}
+#: Modal COVs of the scenario buildings unless given (the robustness study's defaults).
+SCENARIO_FREQ_COV, SCENARIO_DAMPING_COV = 0.01, 0.2
+
+
+def scenario_models(model, spec: dict, n: int, seed: int) -> list:
+    """``n`` buildings sampled around ``model`` with the COVs of ``spec`` (``freq_cov``,
+    ``damping_cov``, or a ``modes_file``'s), from ``seed``."""
+    from shakerdesign.model.building import modal_analysis
+    from shakerdesign.model.uncertainty import modal_uncertainty, sample_buildings
+
+    if n <= 0:
+        return []
+    cov = modal_uncertainty(modal_analysis(model).omega.size,
+                            spec.get("freq_cov", SCENARIO_FREQ_COV),
+                            spec.get("damping_cov", SCENARIO_DAMPING_COV),
+                            modes_file=spec.get("modes_file"))
+    return sample_buildings(model, cov, n, np.random.default_rng(seed)).models
+
+
+def scenario_check(run: DesignResult, models, rig: RigProfile) -> dict:
+    """The share of ``models`` (other buildings) on which ``run``'s command stays within each
+    exciter limit of ``rig`` (and within it less its margin), with the worst peak."""
+    limits = rig.exciter_limits()
+    plants = [run.exciter.couple(m).discretize(1.0 / run.design.fs) for m in models]
+    names = [lim.output for lim in limits if lim.output in run.exciter_plant.outputs]
+    peaks = np.array([[np.max(np.abs(y)) for y in p.simulate(run.design.command[None, :],
+                                                           outputs=names)] for p in plants]) \
+        if plants and names else np.zeros((0, len(names)))
+    out = {}
+    for lim in limits:
+        if lim.output not in names:
+            continue
+        col = peaks[:, names.index(lim.output)]
+        limit, allowed = getattr(rig, lim.key), rig.allowed(lim)
+        out[lim.name] = {"limit": limit, "allowed": allowed, "unit": lim.unit,
+                         "share_within_limit": float(np.mean(col <= limit)) if col.size else None,
+                         "share_within_allowed": float(np.mean(col <= allowed))
+                         if col.size else None,
+                         "worst_peak": float(col.max()) if col.size else None}
+    return {"buildings": len(models), "limits": out}
+
 
 
 def _verify(run: DesignResult, command: np.ndarray, progress) -> DesignResult:
@@ -205,6 +250,8 @@ def refine_run(run: DesignResult, spec: dict, progress: Progress | None = None, 
     before = _errors(run, names, y_load)
 
     plant = run.exciter.couple(run.model)
+    n_scen, seed = int(spec.get("scenarios", 0) or 0), int(spec.get("seed", 0) or 0)
+    models = scenario_models(run.model, spec, n_scen, seed)
     lines = []
 
     def say(msg: str) -> None:
@@ -218,7 +265,9 @@ def refine_run(run: DesignResult, spec: dict, progress: Progress | None = None, 
                                device_mass_kg=run.exciter.mass_kg,
                                weights=[weights[n] for n in names], u_init=d.command,
                                envelope_s=d.envelope_s, full=run.exciter_plant,
-                               exciter_floor=run.exciter.floor)
+                               exciter_floor=run.exciter.floor,
+                               scenarios=tuple(run.exciter.couple(m).discretize(1.0 / d.fs)
+                                               for m in models))
         lr = refine_to_limits(problem, limits, options=options_from_spec(spec), progress=say)
     refined = _verify(run, lr.command, progress) if (lr.refined or lr.rest is not None) \
         else copy.copy(run)
@@ -248,6 +297,16 @@ def refine_run(run: DesignResult, spec: dict, progress: Progress | None = None, 
         "errors_target_before": before, "errors_target_after": _errors(refined, names, y_load),
         "alternatives": alternatives, "log": lines,
     }
+    if models:
+        n_check = int(spec.get("check_scenarios", 0) or 0)
+        report["scenarios"] = {
+            "freq_cov": spec.get("freq_cov", SCENARIO_FREQ_COV),
+            "damping_cov": spec.get("damping_cov", SCENARIO_DAMPING_COV),
+            "modes_file": spec.get("modes_file"), "seed": seed,
+            "designed_on": scenario_check(refined, models, limits),
+            "checked_on": scenario_check(refined, scenario_models(
+                run.model, spec, n_check, seed + 1), limits) if n_check else None,
+            "checked_seed": seed + 1 if n_check else None}
     refined.refinement = report
     refined.refinement_state = lr  # the LimitRefinement (a frontier's ``previous``)
     refined.unrefined = run  # what the refinement figure compares with

@@ -14,6 +14,11 @@
    by the overshoot, and the QP is solved again with only its bounds changed, so OSQP keeps its
    factorisation and starts from the previous solution. The loop ends when every limit holds on
    the full model (never over; the tightening aims 0.02 % inside).
+4. With ``scenarios`` (other buildings the command may meet: sampled from the identification's
+   uncertainty), every limit is held on each of them too: where a scenario's output rises above
+   the limit, the design model's bound at the knots around it is tightened by how much that
+   scenario's output exceeds the model's there (a tube around the model's output), and the QP is
+   solved again; the loop ends when the model and every scenario are within the limits.
 """
 
 from __future__ import annotations
@@ -27,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from shakerdesign.core.errors import InputError, SolverError
-from shakerdesign.core.limits import STROKE, VELOCITY, RigProfile
+from shakerdesign.core.limits import ACCELERATION, STROKE, VELOCITY, RigProfile
 from shakerdesign.drive.refine.options import (
     CommandBound,
     OutputBound,
@@ -50,9 +55,14 @@ AIM_INSIDE = 2e-4
 #: what the truncation and the Hermite interpolation between knots typically miss (measured
 #: on benchmark76: 1.8e-4), so that one solve usually suffices.
 FIRST_INSIDE = 5e-4
+#: A scenario's output this close to its limit (in units of it) tightens the model's bound.
+NEAR_LIMIT = 2e-2
 #: Points bounded inside each knot interval (on the Hermite interpolant): with one midpoint
 #: the benchmark LMS needs three solves, with three (q = 4) one.
 BETWEEN_MAX = 3
+#: The bounded device outputs (their names in the coupled plant), and the limit of each.
+BOUNDED_OUTPUTS = {"stroke": STROKE, "stroke_velocity": VELOCITY,
+                   "device_acceleration": ACCELERATION}
 
 
 def band_above(reference: np.ndarray, fs: float, f_hz: float, weights=None) -> float:
@@ -165,10 +175,26 @@ def _peak_memory_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def _device_signals(full, u: np.ndarray) -> dict:
-    names = ["stroke", "stroke_velocity"]
-    Y = full.simulate(u[None, :])
-    return {nm: Y[full.outputs.index(nm)] for nm in names}
+def _device_signals(full, u: np.ndarray, names=("stroke", "stroke_velocity")) -> dict:
+    Y = full.simulate(u[None, :], outputs=list(names))
+    return dict(zip(names, Y, strict=True))
+
+
+def _signal_names(active: dict) -> tuple[str, ...]:
+    """The device outputs the full-rate check simulates: stroke and its velocity (the rest
+    correction's end values), and a bounded device acceleration."""
+    extra = ("device_acceleration",) if "device_acceleration" in active else ()
+    return ("stroke", "stroke_velocity", *extra)
+
+
+def _scenario_ratios(scenarios, u: np.ndarray, bounds: dict) -> tuple[list[dict], dict]:
+    """Each scenario's bounded device outputs under ``u``, and the largest peak/limit of each
+    output over the scenarios."""
+    names = [nm for nm in BOUNDED_OUTPUTS if bounds.get(nm) is not None]
+    sigs = [_device_signals(sc, u, names) for sc in scenarios]
+    worst = {nm: max(float(np.max(np.abs(sg[nm]))) for sg in sigs) / bounds[nm]
+             for nm in names} if sigs else {}
+    return sigs, worst
 
 
 def _check(u, signals, bounds: dict, fs: float) -> tuple[dict, dict]:
@@ -187,14 +213,24 @@ def _tighten(margins: dict, name: str, s_norm: np.ndarray, knots: np.ndarray) ->
     truncation still miss), so that the next solution, which may touch the limit at other
     knots, stays inside there as well; where it is over, by the overshoot on top.
     """
+    _tighten_around(margins, name, s_norm, s_norm, knots)
+
+
+def _tighten_around(margins: dict, name: str, s_norm: np.ndarray, other: np.ndarray,
+                    knots: np.ndarray, only_near: bool = False) -> None:
+    """:func:`_tighten` with the rise measured on ``other`` (a scenario's output, over the same
+    limit) above the model's knot values ``s_norm[knots]``: the model's bound then leaves room
+    for that scenario. ``only_near``: only knots where ``other`` comes near its limit."""
     lo, hi = margins.setdefault(name, (np.zeros(knots.size), np.zeros(knots.size)))
     edges = np.concatenate([knots, [s_norm.size]])
     at_knots = s_norm[knots]
     for k in range(knots.size):
         a, b = edges[max(k - 1, 0)], edges[min(k + 2, knots.size)]
-        seg, kseg = s_norm[a:b], at_knots[max(k - 1, 0) : min(k + 2, knots.size)]
+        seg, kseg = other[a:b], at_knots[max(k - 1, 0) : min(k + 2, knots.size)]
         for side, arr, kv in ((hi, seg, kseg), (lo, -seg, -kseg)):
             top = float(np.max(arr))
+            if only_near and top < 1.0 - NEAR_LIMIT:
+                continue
             excess = max(top - float(np.max(kv)), 0.0) + AIM_INSIDE
             over = top - (1.0 - AIM_INSIDE)
             side[k] = max(side[k] + max(over, 0.0), excess) if top > 1.0 else max(side[k], excess)
@@ -227,6 +263,9 @@ class LimitProblem:
         The design's ramps; the command's ramp bounds unless the limits give ramps.
     full : DiscretePlant, optional
         ``plant`` discretised at 1/fs (computed if not given).
+    scenarios : tuple of DiscretePlant
+        The exciter on other buildings (sampled from the identification's uncertainty),
+        discretised at 1/fs: the limits are held on each of them as well.
     exciter_floor : int, optional
         The exciter's floor: with it a stroke-velocity limit is also held between the knots
         (its derivative, the stroke acceleration, is device minus floor acceleration).
@@ -243,6 +282,7 @@ class LimitProblem:
     envelope_s: tuple = (0.0, 0.0)
     full: Any = None
     exciter_floor: int | None = None
+    scenarios: tuple = ()
 
 
 @dataclass(frozen=True)
@@ -308,6 +348,8 @@ def refine_to_limits(problem: LimitProblem, limits: RigProfile, *,
     u_max = limits.command_limit(problem.command_unit, problem.device_mass_kg)
     bounds = {"command": u_max, "rate": limits.max_rate, "stroke": limits.allowed(STROKE),
               "stroke_velocity": limits.allowed(VELOCITY)}
+    if problem.command_unit != "m/s^2":  # an HMD's acceleration is its command
+        bounds["device_acceleration"] = limits.allowed(ACCELERATION)
     active = {k: v for k, v in bounds.items() if v is not None}
 
     # 1. the unrefined command, brought to rest at its end, if it fits
@@ -345,8 +387,11 @@ def _unrefined_fits(problem: LimitProblem, u0: np.ndarray, active: dict) \
         sig = rest.signals
     else:
         sig = _device_signals(full, cand)
+    if "device_acceleration" in active:
+        sig = {**sig, **_device_signals(full, cand, ("device_acceleration",))}
     peaks, ratios = _check(cand, sig, active, fs)
-    if max(ratios.values()) > 1.0:
+    _, worst = _scenario_ratios(problem.scenarios, cand, active)
+    if max(ratios.values()) > 1.0 or max(worst.values(), default=0.0) > 1.0:
         return None
     return LimitRefinement(cand, False, peaks, active,
                            {nm: float(s[-1]) for nm, s in sig.items()}, rest=rest)
@@ -387,6 +432,12 @@ def _knot_qp(problem: LimitProblem, r: np.ndarray, limits: RigProfile, u_max: fl
                         "between": min(q - 1, BETWEEN_MAX)}
         bounded.append(OutputBound("stroke_velocity", coarse.Cd[vr], coarse.Dd[vr, 0],
                                    v_max, **rate_row))
+    a_max = limits.allowed(ACCELERATION)
+    if a_max is not None and problem.command_unit != "m/s^2":
+        # an LMS's or ATMD's moving mass: its absolute acceleration is an output of the plant
+        (ar,) = coarse.rows(["device_acceleration"])
+        bounded.append(OutputBound("device_acceleration", coarse.Cd[ar], coarse.Dd[ar, 0],
+                                   a_max))
     zero_end = [ZeroEnd("stroke", coarse.Cd[sr], coarse.Dd[sr, 0]),
                 ZeroEnd("stroke_velocity", coarse.Cd[vr], coarse.Dd[vr, 0])]
     command = CommandBound(
@@ -426,10 +477,12 @@ def _limit_loop(problem: LimitProblem, kq: _KnotQP, r: np.ndarray, u: np.ndarray
         u[knots[-1]:] = 0.0  # the QP ends at zero on the last knot
         if u_max is not None:
             u = np.clip(u, -u_max, u_max)  # OSQP's eps_abs: at most 1e-5 of the limit
-        sig = _device_signals(problem.full, u)
+        sig = _device_signals(problem.full, u, _signal_names(active))
         peaks, ratios = _check(u, sig, active, fs)
-        over = max(ratios.values())
+        scen, worst = _scenario_ratios(problem.scenarios, u, active)
+        over = max([*ratios.values(), *worst.values()])
         attempts.append({"peak_over_limit": dict(ratios), "iterations": result.iterations,
+                         **({"scenario_peak_over_limit": dict(worst)} if worst else {}),
                          "solver": result.solver, "wall_s": time.perf_counter() - t0,
                          "solve_time_s": result.solve_time_s,
                          "setup_time_s": result.setup_time_s,
@@ -438,14 +491,21 @@ def _limit_loop(problem: LimitProblem, kq: _KnotQP, r: np.ndarray, u: np.ndarray
             f"{result.iterations} iterations, {result.solve_time_s:.2f} s, largest peak/limit "
             f"{over:.5f}{' (factorisation reused)' if result.reused_factorisation else ''} "
             f"[{time.perf_counter() - t0:.2f} s]")
+        if worst:
+            say(f"  on {len(scen)} scenario buildings: largest peak/limit "
+                + ", ".join(f"{nm} {v:.5f}" for nm, v in worst.items()))
         if over <= 1.0:
             break
         for b in bounded:
             _tighten(margins, b.name, sig[b.name] / b.limit, knots)
+            for sg in scen if worst.get(b.name, 0.0) > 1.0 else ():
+                _tighten_around(margins, b.name, sig[b.name] / b.limit, sg[b.name] / b.limit,
+                                knots, only_near=True)
     else:
-        worst = max(ratios, key=lambda k: ratios[k])
-        raise SolverError(f"refinement: the refined command still exceeds the {worst} limit by "
-                          f"{100 * (ratios[worst] - 1):.3f} % after {len(attempts)} solves "
+        both = {**ratios, **{f"{k} (on a scenario building)": v for k, v in worst.items()}}
+        name = max(both, key=lambda k: both[k])
+        raise SolverError(f"refinement: the refined command still exceeds the {name} limit by "
+                          f"{100 * (both[name] - 1):.3f} % after {len(attempts)} solves "
                           f"(decimate = {q}); try decimate = 1 or tighter solver eps")
     assert result is not None
     return u, result, sig, peaks, ratios, attempts
