@@ -41,7 +41,7 @@ from shakerdesign.model.plant import parse_output
 # Keyword arguments of shakerdesign.design() a Job supplies (``design(**job)``).
 DESIGN_KWARGS = ("model", "exciter", "load", "targets", "weights", "bands", "band_limit_hz",
                  "envelope_s", "envelope_shape", "preroll_s", "postroll_s", "rig", "on_exceed",
-                 "refine", "actuator", "name")
+                 "refine", "actuator", "name", "preroll_motion_max")
 
 
 @dataclass(frozen=True)
@@ -64,6 +64,7 @@ class Job(Mapping):
     on_exceed: str = "refuse"
     refine: Any = None  # schema.RefineSpec
     actuator: Any = None  # actuator.ActuatorModel
+    preroll_motion_max: float | None = None
     formats: tuple[str, ...] = ("csv", "h5")
     spec: JobSpec | None = field(default=None, compare=False)
     base: Path = field(default=Path("."), compare=False)
@@ -159,8 +160,8 @@ def build_job(spec: JobSpec, base: Path = Path("."), where: str = "job") -> Job:
         envelope_s=d.envelope_s, envelope_shape=d.envelope_shape, preroll_s=d.preroll_s,
         postroll_s=d.postroll_s, rig=rig,
         on_exceed=spec.rig.on_exceed if spec.rig is not None else "refuse",
-        refine=_refine_with_paths(spec.refine, base), actuator=actuator, formats=formats,
-        spec=spec, base=base,
+        preroll_motion_max=d.preroll_motion_max, refine=_refine_with_paths(spec.refine, base),
+        actuator=actuator, formats=formats, spec=spec, base=base,
     )
 
 

@@ -144,6 +144,51 @@ class DesignResult:
         out["command_rate_peak_per_s"] = float(np.max(np.abs(np.diff(cmd))) * self.design.fs)
         return out
 
+    def rig_margin(self) -> dict | None:
+        """The reserve kept on each exciter limit: the rig's limit, the bound held (the limit
+        less ``rig.margin``), the predicted peak over the whole command and the share of the
+        limit it uses."""
+        if self.rig is None or not self.rig.exciter_limits():
+            return None
+        rows = {}
+        for lim in self.rig.exciter_limits():
+            if lim.output not in self.device:
+                continue
+            limit, peak = getattr(self.rig, lim.key), float(np.max(np.abs(self.device[lim.output])))
+            rows[lim.name] = {"limit": limit, "allowed": self.rig.allowed(lim), "peak": peak,
+                              "unit": lim.unit, "used_of_limit": peak / limit,
+                              "reserve_left": 1.0 - peak / limit}
+        return {"margin": self.rig.margin, "limits": rows}
+
+    def preroll_motion(self) -> dict:
+        """Peaks during the pre-roll (t < 0) beside the record's: every floor's target
+        quantities, the exciter's outputs, and the largest pre-roll peak of a target quantity
+        as a fraction of the record's target peak (what ``preroll_motion_max`` bounds)."""
+        d = self.design
+        n_pre = d.n_preroll
+        quantities = list(dict.fromkeys(parse_output(t)[1] for t in d.targets))
+        names = [nm for nm in self.floor_outputs if nm.split(":")[0] in quantities]
+        record_peak = max(float(np.max(np.abs(self.response_load[self.floor_outputs.index(
+            f"{q}:{f}")]))) for f, q in (parse_output(t) for t in d.targets))
+        pre = self.exciter_plant.simulate(d.command[None, :n_pre], outputs=names) \
+            if n_pre > 0 else np.zeros((len(names), 0))
+        floors = []
+        for i, nm in enumerate(names):
+            q, f = nm.split(":")
+            rec = self.response_command[self.floor_outputs.index(nm)]
+            floors.append({"floor": int(f), "quantity": q,
+                           "preroll_peak": float(np.max(np.abs(pre[i]), initial=0.0)),
+                           "record_peak": float(np.max(np.abs(rec)))})
+        exciter = {}
+        for key, x in self.device.items():
+            exciter[key] = {"preroll_peak": float(np.max(np.abs(x[:n_pre]), initial=0.0)),
+                            "record_peak": float(np.max(np.abs(x[n_pre:n_pre + d.n_record])))}
+        worst = max((r["preroll_peak"] for r in floors), default=0.0)
+        return {"preroll_s": d.preroll_s, "target_record_peak": record_peak,
+                "preroll_peak_fraction": worst / record_peak if record_peak > 0 else 0.0,
+                "bound": self.context.get("preroll_motion_max"),
+                "floors": floors, "exciter": exciter}
+
     def to_dict(self) -> dict:
         """Everything ``summary.json`` holds (JSON types once passed through ``jsonable``)."""
         d = self.design
@@ -189,7 +234,11 @@ class DesignResult:
             out["refinement"] = self.refinement
         if self.voltage is not None:
             out["voltage"] = self.voltage.to_dict()
-        out.update(self.context)
+        margin = self.rig_margin()
+        if margin is not None:
+            out["rig_margin"] = margin
+        out["preroll"] = self.preroll_motion()
+        out.update({k: v for k, v in self.context.items() if k != "preroll_motion_max"})
         return out
 
     summary = to_dict

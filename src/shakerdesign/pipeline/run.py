@@ -223,11 +223,68 @@ def run_design(model: BuildingModel, exciter: Exciter, load, targets, *, weights
 
 
 
+def _check_preroll_bound(value) -> float | None:
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)) \
+            or not (np.isfinite(value) and value > 0):
+        raise InputError(f"`preroll_motion_max` = {value!r}: expected a fraction of the "
+                         "record's target peak > 0 (0.1 = 10 %)")
+    return float(value)
+
+
+def _preroll_line(result: DesignResult, bound: float) -> str:
+    pre = result.preroll_motion()
+    worst = max(pre["floors"], key=lambda r: r["preroll_peak"])
+    return (f"the building moves during the {pre['preroll_s']:.4g} s pre-roll: floor "
+            f"{worst['floor']} {worst['quantity']} peaks at {worst['preroll_peak']:.4g} "
+            f"({100 * pre['preroll_peak_fraction']:.3g} % of the record's target peak "
+            f"{pre['target_record_peak']:.4g}) against `preroll_motion_max` = {bound:g} "
+            f"({100 * bound:g} %)")
+
+
+def _refuse_preroll(result: DesignResult, bound: float, when: str) -> None:
+    if result.preroll_motion()["preroll_peak_fraction"] > bound:
+        raise InputError(f"{_preroll_line(result, bound)} {when}; a longer envelope ramp "
+                         "(envelope_s t1), band-stop bands on the zeros of T_yu, or a larger "
+                         "bound")
+
+
+# Each shortening of an automatic pre-roll keeps this fraction of it; at most this many tries.
+PREROLL_SHORTEN, PREROLL_TRIES = 0.75, 10
+
+
+def _hold_preroll(result: DesignResult, bound: float, designed, progress: Progress):
+    """The design with the pre-roll's motion within ``bound``: as it is, or with an automatic
+    pre-roll shortened (the non-causal part cut within ``MAX_TRUNCATED_ENERGY``)."""
+    from shakerdesign.pipeline.policy import MAX_TRUNCATED_ENERGY
+
+    if result.preroll_motion()["preroll_peak_fraction"] <= bound:
+        return result
+    if designed is not None:
+        pre = result.design.preroll_s
+        for _ in range(PREROLL_TRIES):
+            pre *= PREROLL_SHORTEN
+            trial = designed(pre)
+            if trial.design.truncated_energy_fraction > MAX_TRUNCATED_ENERGY:
+                break
+            if trial.preroll_motion()["preroll_peak_fraction"] <= bound:
+                progress.note(f"pre-roll shortened to {pre:.4g} s so the building's motion "
+                              f"before t = 0 stays within {100 * bound:g} % of the target peak")
+                trial.notes.append(f"pre-roll shortened from {result.design.preroll_s:.4g} s to "
+                                   f"{pre:.4g} s (`preroll_motion_max` = {bound:g})")
+                return trial
+    _refuse_preroll(result, bound, "and no shorter pre-roll keeps the non-causal part "
+                    f"within {100 * MAX_TRUNCATED_ENERGY:g} % of its energy" if designed
+                    else "with the pre-roll given (`preroll_s`)")
+    return result
+
+
 def design(model: BuildingModel, exciter: Exciter, load, targets, *, weights=None,
            bands="auto", band_limit_hz=None, envelope_s=(0.0, 0.0),
            envelope_shape: str = "cosine", preroll_s=None, postroll_s=None, rig=None,
            on_exceed: str = "refuse", refine=None, actuator=None, name: str = "",
-           progress: Progress | None = None) -> DesignResult:
+           progress: Progress | None = None, preroll_motion_max=None) -> DesignResult:
     """Design, verify, refine, compensate and check the command of one exciter.
 
     Parameters
@@ -258,6 +315,11 @@ def design(model: BuildingModel, exciter: Exciter, load, targets, *, weights=Non
         A label for the run.
     progress : Progress, optional
         Step timings (and progress lines on stderr unless quiet).
+    preroll_motion_max : float, optional
+        Largest peak of a target quantity on any floor during the pre-roll (t < 0), as a
+        fraction of the record's target peak: an automatic pre-roll is shortened until it
+        holds (while the truncated non-causal energy stays within bounds); else InputError
+        with the numbers.
 
     Returns
     -------
@@ -266,12 +328,23 @@ def design(model: BuildingModel, exciter: Exciter, load, targets, *, weights=Non
         refinement report or the record scale actually played.
     """
     progress = progress or Progress(quiet=True)
-    result = run_design(model, exciter, as_load(load), list(targets), weights=weights,
-                        bands=bands, band_limit_hz=band_limit_hz, envelope_s=envelope_s,
-                        envelope_shape=envelope_shape, preroll_s=preroll_s,
-                        postroll_s=postroll_s, progress=progress)
+    bound = _check_preroll_bound(preroll_motion_max)
+
+    def designed(pre):
+        return run_design(model, exciter, as_load(load), list(targets), weights=weights,
+                          bands=bands, band_limit_hz=band_limit_hz, envelope_s=envelope_s,
+                          envelope_shape=envelope_shape, preroll_s=pre,
+                          postroll_s=postroll_s, progress=progress)
+
+    result = designed(preroll_s)
+    if bound is not None:
+        result = _hold_preroll(result, bound, designed if preroll_s is None else None,
+                               progress)
     result = within_rig(result, rig, on_exceed=on_exceed, refine=refine, actuator=actuator,
                         progress=progress)
+    if bound is not None:
+        result.context["preroll_motion_max"] = bound
+        _refuse_preroll(result, bound, "after the rig's limits were applied")
     result.name = name
     result.timings = dict(progress.timings)
     return result
