@@ -168,3 +168,19 @@ def test_refinement_figure_is_written(runs, tmp_path):
     _, refined = runs
     out = plot_refinement(refined, tmp_path / "refinement.png")
     assert out.exists() and out.stat().st_size > 10_000
+
+
+def test_an_lms_refined_within_a_moving_mass_acceleration_limit_holds_it(small_lms_run):
+    """The LMS's command is its force: the QP bounds the moving mass's absolute acceleration
+    as an output (it was ignored, then the rig check refused the refined command)."""
+    from shakerdesign.core.limits import RigProfile
+    from shakerdesign.pipeline.policy import within_rig
+
+    run = small_lms_run
+    peak = float(np.max(np.abs(run.device["device_acceleration"])))
+    force = float(np.max(np.abs(run.design.command)))
+    rig = RigProfile(name="lms", max_accel_m_s2=0.5 * peak, max_force_N=2 * force)
+    refined = within_rig(run, rig, on_exceed="refine")
+    assert refined.policy == "refined"
+    assert np.max(np.abs(refined.device["device_acceleration"])) <= 0.5 * peak
+    assert all(c.passed for c in refined.limit_checks)
