@@ -160,3 +160,29 @@ def test_every_option_of_every_command_is_described_without_a_none_default():
             if not action.help:
                 undocumented.append(f"{name} {'/'.join(action.option_strings) or action.dest}")
     assert undocumented == []
+
+
+def test_rate_unit_and_duration_mismatches_are_named_before_any_design_and_invalid(tmp_path,
+                                                                                  capsys, main):
+    """No record scale fixes a rig that plays another rate, takes another unit or is shorter
+    than the record: ``design`` names it before any QP, ``job --check`` calls the job invalid."""
+    from tests.conftest import shared
+
+    record = shared("ground_motions", "elcentro_1940_ns.txt")
+    base = (ROOT / "cli" / "tower5-elcentro-hmd.toml").read_text()
+    base = base.replace("${SHAKERDESIGN_DATA}/ground_motions/elcentro_1940_ns.txt", str(record))
+    rig = (ROOT / "cli" / "rig-tower5-hmd.toml").read_text()
+    for what, change in (("rate", ("fs_hz = 100.0", "fs_hz = 200.0")),
+                         ("unit", ('unit = "m/s^2"', 'unit = "V"')),
+                         ("duration", ("max_duration_s = 600.0", "max_duration_s = 30.0"))):
+        (tmp_path / "rig.toml").write_text(rig.replace(*change))
+        job = tmp_path / f"{what}.toml"
+        job.write_text(base.replace('file = "rig-tower5-hmd.toml"', 'file = "rig.toml"'))
+        capsys.readouterr()
+        assert main(["job", "--check", str(job)]) == 2
+        err = capsys.readouterr().err
+        assert "invalid job" in err and f"{what}:" in err and "whatever the record's scale" in err
+        assert main(["design", str(job), "--out", str(tmp_path / what), "--quiet"]) == 2
+        err = capsys.readouterr().err
+        assert f"{what}:" in err and "QP" not in err and len(err.splitlines()) == 1
+        assert "--fs" not in err and not (tmp_path / what).exists()

@@ -114,13 +114,19 @@ def _verify_result(job, signal, where: str) -> dict:
 
 
 def _job(args) -> int:
+    from shakerdesign.core.errors import InputError
     from shakerdesign.jobs.job import load_job
     from shakerdesign.jobs.schema import schema_reference
+    from shakerdesign.pipeline.policy import refuse_mismatches
 
     if args.check is None:
         print(schema_reference())
         return 0
     job = load_job(args.check)
+    try:
+        refuse_mismatches(job.exciter, job.load, job.rig, job.actuator)
+    except InputError as exc:
+        raise InputError(f"{args.check}: invalid job: {exc}") from None
     for note in job.notes:
         print(f"note: {note}")
     print(f"{args.check}: valid job: {job.exciter.type.upper()} {job.exciter.mass_kg:g} kg on "

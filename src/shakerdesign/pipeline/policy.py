@@ -74,6 +74,51 @@ def within_rig(result: DesignResult, rig, *, on_exceed: str = "refuse", refine=N
     return result
 
 
+def rig_mismatches(exciter, load, rig, actuator=None) -> list[str]:
+    """What no record scale, refinement or margin can fix: the rig plays another sample rate
+    (and does not resample), takes another unit, or is shorter than the record itself.
+
+    Examples
+    --------
+    >>> from shakerdesign.core.limits import RigProfile
+    >>> from shakerdesign.loads import Load
+    >>> from shakerdesign.model.exciters import HMD
+    >>> import numpy as np
+    >>> load = Load("ground", np.ones((1, 100)), 100.0, name="quake")
+    >>> rig_mismatches(HMD(1500.0, 5), load, RigProfile(fs_hz=200.0, unit="N"))[0][:40]
+    'rate: the record is sampled at 100 Hz, t'
+    """
+    if rig is None:
+        return []
+    out = []
+    fs = float(load.fs)
+    if rig.fs_hz is not None and abs(fs - rig.fs_hz) > 1e-9 * rig.fs_hz and not rig.resample:
+        out.append(f"rate: the record is sampled at {fs:g} Hz, the rig plays {rig.fs_hz:g} Hz "
+                   f"(a command at another rate would play {rig.fs_hz / fs:g} times as fast); "
+                   f"give the record at {rig.fs_hz:g} Hz ([load] dt_s or fs_hz) or set "
+                   "[rig] resample = true")
+    unit = "V" if actuator is not None else exciter.command_unit
+    if rig.unit is not None and rig.unit != unit:
+        hint = ("; an HMD plays volts through its fitted actuator ([actuator] file)"
+                if rig.unit == "V" and exciter.command_unit == "m/s^2" else "")
+        out.append(f"unit: the rig's channel takes {rig.unit!r}, the "
+                   f"{exciter.type.upper()}'s command is in {unit!r}{hint}")
+    record_s = load.n_samples / fs
+    if rig.max_duration_s is not None and record_s > rig.max_duration_s:
+        out.append(f"duration: the record alone lasts {record_s:.6g} s, the rig plays at most "
+                   f"{rig.max_duration_s:g} s; cut the record")
+    return out
+
+
+def refuse_mismatches(exciter, load, rig, actuator=None) -> None:
+    """InputError naming every :func:`rig_mismatches` entry (before any design or QP)."""
+    found = rig_mismatches(exciter, load, rig, actuator)
+    if found:
+        name = f" {rig.name}" if rig.name else ""
+        raise InputError(f"the job does not fit the rig{name} whatever the record's scale: "
+                         + "; ".join(found))
+
+
 def _refuse_unstable(plant, what: str) -> None:
     """A plant with a growing mode gives an exploding command or response: refuse it."""
     poles = plant.poles()

@@ -31,6 +31,7 @@ from shakerdesign.model.exciters import Exciter
 from shakerdesign.model.plant import building_plant, parse_output
 from shakerdesign.pipeline.policy import (
     _refuse_unstable,
+    refuse_mismatches,
     within_rig,
 )
 from shakerdesign.pipeline.result import DesignResult
@@ -329,6 +330,7 @@ def design(model: BuildingModel, exciter: Exciter, load, targets, *, weights=Non
     """
     progress = progress or Progress(quiet=True)
     bound = _check_preroll_bound(preroll_motion_max)
+    refuse_mismatches(exciter, as_load(load), rig, actuator)
 
     def designed(pre):
         return run_design(model, exciter, as_load(load), list(targets), weights=weights,
