@@ -32,7 +32,7 @@ def test_a_command_past_the_rig_writes_nothing_and_says_the_limit_the_scale_and_
     assert rc == 2 and not (tmp_path / "out").exists()
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
     # which limit, by how much, when; the scale that fits; the two ways forward
-    assert "stroke" in err and "exceeds the rig's stroke limit 0.4 m by" in err
+    assert "stroke" in err and "exceeds the rig's stroke limit 0.4 m less its 5 % margin (0.38 m) by" in err
     assert "acceleration limit 1 m/s^2" in err and "at t = " in err
     assert "the unrefined design fits at" in err
     assert "--refine qp" in err and "--scale-to-fit" in err
@@ -51,7 +51,7 @@ def test_the_fitting_scale_is_the_largest_at_which_the_unrefined_design_fits(tmp
     # the design is linear in the record: at 0.999 x the fitting scale, the binding peak sits at
     # 0.999 of its limit (to round-off of the re-design)
     ratio = max(a["stroke_peak_m"] / 0.4, a["device_acceleration_peak_m_s2"] / 1.0)
-    assert ratio == pytest.approx(0.999, rel=1e-6)
+    assert ratio == pytest.approx(0.999 * 0.95, rel=1e-6)  # within the 5 % default margin
     assert s["load"]["pga_g"] == pytest.approx(0.05 * s["scale"], rel=1e-9)
 
 
@@ -174,7 +174,7 @@ def test_frontier_reports_the_largest_pga_within_the_error(tmp_path, capsys):
     assert not pts[0]["refined"] and not pts[1]["refined"] and pts[2]["refined"]
     assert pts[0]["target_rel_rms"] == pytest.approx(pts[1]["target_rel_rms"], rel=1e-9)
     assert pts[2]["stroke_peak_m"] <= 0.4 and pts[2]["device_acceleration_peak_m_s2"] <= 3.0
-    assert d["unrefined_fit_scale"] == pytest.approx(0.007247, rel=1e-3)
+    assert d["unrefined_fit_scale"] == pytest.approx(0.95 * 0.007247, rel=1e-3)  # 5 % margin
     for name in ("frontier.csv", "frontier.png"):
         assert (out / name).stat().st_size > 0
     assert np.isfinite(d["points"][2]["target_rel_rms"])
