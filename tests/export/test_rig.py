@@ -32,7 +32,8 @@ def test_a_command_past_the_rig_writes_nothing_and_says_the_limit_the_scale_and_
     assert rc == 2 and not (tmp_path / "out").exists()
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
     # which limit, by how much, when; the scale that fits; the two ways forward
-    assert "stroke" in err and "exceeds the rig's stroke limit 0.4 m less its 5 % margin (0.38 m) by" in err
+    assert "stroke" in err
+    assert "exceeds the rig's stroke limit 0.4 m less its 5 % margin (0.38 m) by" in err
     assert "acceleration limit 1 m/s^2" in err and "at t = " in err
     assert "the unrefined design fits at" in err
     assert "--refine qp" in err and "--scale-to-fit" in err

@@ -248,7 +248,7 @@ def rig_checks(result: DesignResult, rig: RigProfile) -> list:
     t = result.design.time
     for lim in rig.exciter_limits():
         allowed = rig.allowed(lim)
-        if lim.output not in result.device:
+        if lim.output not in result.device or allowed is None:
             continue
         x = np.abs(result.device[lim.output])
         k = int(np.argmax(x))

@@ -86,7 +86,7 @@ def scenario_check(run: DesignResult, models, rig: RigProfile) -> dict:
         if lim.output not in names:
             continue
         col = peaks[:, names.index(lim.output)]
-        limit, allowed = getattr(rig, lim.key), rig.allowed(lim)
+        limit, allowed = float(getattr(rig, lim.key)), float(rig.allowed(lim) or 0.0)
         out[lim.name] = {"limit": limit, "allowed": allowed, "unit": lim.unit,
                          "share_within_limit": float(np.mean(col <= limit)) if col.size else None,
                          "share_within_allowed": float(np.mean(col <= allowed))

@@ -172,7 +172,7 @@ class DesignResult:
             f"{q}:{f}")]))) for f, q in (parse_output(t) for t in d.targets))
         pre = self.exciter_plant.simulate(d.command[None, :n_pre], outputs=names) \
             if n_pre > 0 else np.zeros((len(names), 0))
-        floors = []
+        floors: list[dict[str, Any]] = []
         for i, nm in enumerate(names):
             q, f = nm.split(":")
             rec = self.response_command[self.floor_outputs.index(nm)]
@@ -183,7 +183,7 @@ class DesignResult:
         for key, x in self.device.items():
             exciter[key] = {"preroll_peak": float(np.max(np.abs(x[:n_pre]), initial=0.0)),
                             "record_peak": float(np.max(np.abs(x[n_pre:n_pre + d.n_record])))}
-        worst = max((r["preroll_peak"] for r in floors), default=0.0)
+        worst = max((float(r["preroll_peak"]) for r in floors), default=0.0)
         return {"preroll_s": d.preroll_s, "target_record_peak": record_peak,
                 "preroll_peak_fraction": worst / record_peak if record_peak > 0 else 0.0,
                 "bound": self.context.get("preroll_motion_max"),
