@@ -7,6 +7,7 @@ import numpy as np
 from shakerdesign.core.errors import InputError
 from shakerdesign.core.limits import ACCELERATION, FORCE, STROKE, RigLimitError, RigProfile
 from shakerdesign.core.progress import Progress
+from shakerdesign.core.units import format_quantity
 from shakerdesign.pipeline.result import DesignResult, VoltageCommand
 
 
@@ -42,7 +43,8 @@ def within_rig(result: DesignResult, rig, *, on_exceed: str = "refuse", refine=N
                          f"{result.exciter.command_unit!r}: remove [actuator] or use an HMD")
     progress = progress or Progress(quiet=True)
     _refuse_absurd(result)
-    result = _finish(result, rig, refine, actuator, progress)
+    base = result  # the design before the actuator: what a refinement or a scale starts from
+    result = _finish(base, rig, refine, actuator, progress)
     violations = [c for c in result.limit_checks if not c.passed]
     if violations and on_exceed == "refine" and result.refinement is None:
         factor = fit_scale(result.limit_checks)
@@ -50,7 +52,7 @@ def within_rig(result: DesignResult, rig, *, on_exceed: str = "refuse", refine=N
             "a command refined within the limits would reproduce nothing of the target; lower "
             "the record's scale (pga_g, [load].scale) or check the exciter (mass, floor)"))
         progress.note(f"the command breaks {len(violations)} rig limit(s): refining within them")
-        result = _finish(result, rig, refine or {}, actuator, progress)
+        result = _finish(base, rig, refine or {}, actuator, progress)
         violations = [c for c in result.limit_checks if not c.passed]
     elif violations and on_exceed == "scale" and result.refinement is None:
         factor = fit_scale(result.limit_checks)
@@ -61,7 +63,7 @@ def within_rig(result: DesignResult, rig, *, on_exceed: str = "refuse", refine=N
         if factor is not None and factor > 0:
             factor *= 0.999
             progress.note(f"the command breaks the rig: scaling the record by {factor:.4g}")
-            result = _finish(result.scaled(factor, "on_exceed = scale"), rig, None, actuator,
+            result = _finish(base.scaled(factor, "on_exceed = scale"), rig, None, actuator,
                              progress)
             result.policy = "scaled"
             violations = [c for c in result.limit_checks if not c.passed]
@@ -70,6 +72,51 @@ def within_rig(result: DesignResult, rig, *, on_exceed: str = "refuse", refine=N
                             fit_scale=fit_scale(result.limit_checks)
                             if result.refinement is None else None)
     return result
+
+
+def rig_mismatches(exciter, load, rig, actuator=None) -> list[str]:
+    """What no record scale, refinement or margin can fix: the rig plays another sample rate
+    (and does not resample), takes another unit, or is shorter than the record itself.
+
+    Examples
+    --------
+    >>> from shakerdesign.core.limits import RigProfile
+    >>> from shakerdesign.loads import Load
+    >>> from shakerdesign.model.exciters import HMD
+    >>> import numpy as np
+    >>> load = Load("ground", np.ones((1, 100)), 100.0, name="quake")
+    >>> rig_mismatches(HMD(1500.0, 5), load, RigProfile(fs_hz=200.0, unit="N"))[0][:40]
+    'rate: the record is sampled at 100 Hz, t'
+    """
+    if rig is None:
+        return []
+    out = []
+    fs = float(load.fs)
+    if rig.fs_hz is not None and abs(fs - rig.fs_hz) > 1e-9 * rig.fs_hz and not rig.resample:
+        out.append(f"rate: the record is sampled at {fs:g} Hz, the rig plays {rig.fs_hz:g} Hz "
+                   f"(a command at another rate would play {rig.fs_hz / fs:g} times as fast); "
+                   f"give the record at {rig.fs_hz:g} Hz ([load] dt_s or fs_hz) or set "
+                   "[rig] resample = true")
+    unit = "V" if actuator is not None else exciter.command_unit
+    if rig.unit is not None and rig.unit != unit:
+        hint = ("; an HMD plays volts through its fitted actuator ([actuator] file)"
+                if rig.unit == "V" and exciter.command_unit == "m/s^2" else "")
+        out.append(f"unit: the rig's channel takes {rig.unit!r}, the "
+                   f"{exciter.type.upper()}'s command is in {unit!r}{hint}")
+    record_s = load.n_samples / fs
+    if rig.max_duration_s is not None and record_s > rig.max_duration_s:
+        out.append(f"duration: the record alone lasts {record_s:.6g} s, the rig plays at most "
+                   f"{rig.max_duration_s:g} s; cut the record")
+    return out
+
+
+def refuse_mismatches(exciter, load, rig, actuator=None) -> None:
+    """InputError naming every :func:`rig_mismatches` entry (before any design or QP)."""
+    found = rig_mismatches(exciter, load, rig, actuator)
+    if found:
+        name = f" {rig.name}" if rig.name else ""
+        raise InputError(f"the job does not fit the rig{name} whatever the record's scale: "
+                         + "; ".join(found))
 
 
 def _refuse_unstable(plant, what: str) -> None:
@@ -116,7 +163,7 @@ def _finish(result: DesignResult, rig, refine, actuator, progress: Progress) -> 
     if refine is not None:
         result = refine_within(result, rig, refine, progress)
     if actuator is not None:
-        result.voltage = compensate(result, actuator)
+        result = compensate(result, actuator)
     result.rig = rig
     result.limit_checks = rig_checks(result, rig) if rig is not None else []
     if result.refinement and result.refinement.get("refined"):
@@ -151,18 +198,44 @@ def _refine_spec(result: DesignResult, refine) -> dict:
     return spec
 
 
-def compensate(result: DesignResult, actuator) -> VoltageCommand:
-    """The voltage command that makes the HMD's actuator (V -> m/s^2) play the design."""
-    fs = result.design.fs
+def compensate(result: DesignResult, actuator) -> DesignResult:
+    """``result`` played through the HMD's actuator (V -> m/s^2, thesis §3.2.5): the voltage
+    command, and the run re-verified on what that voltage plays.
+
+    The voltage is the compensator applied to the designed acceleration over the actuator's band
+    of trust (with a quiet lead and tail of ``actuator.settle_s``); the HMD then plays
+    G_fit(jw) V, which lacks what the band window removed. That played acceleration, over the
+    voltage's whole length, becomes the run's command: its errors, peaks and rig checks are those
+    of the voltage file, and its acceleration file is what the voltage plays.
+    """
+    from dataclasses import replace
+
+    from shakerdesign.pipeline.verification import replay_command
+
+    d = result.design
+    fs = d.fs
     n_settle = int(np.ceil(actuator.settle_s * fs))
-    accel = np.concatenate([np.zeros(n_settle), result.design.command, np.zeros(n_settle)])
+    accel = np.concatenate([np.zeros(n_settle), d.command, np.zeros(n_settle)])
     volts = actuator.command_voltage(accel, fs)
-    back = actuator.predict_acceleration(volts, fs)
+    played = actuator.predict_acceleration(volts, fs)
     band = actuator.band_limited(accel, fs)
-    rel = float(np.sqrt(np.mean((back - band) ** 2) / np.mean(band**2)))
-    return VoltageCommand(volts, -result.design.preroll_s - n_settle / fs,
-                          str(actuator.frf.get("file", "")),
-                          tuple(actuator.band_hz), rel)
+    in_band = float(np.sqrt(np.mean((played - band) ** 2) / np.mean(band**2)))
+    lost = float(np.sqrt(np.mean((played - accel) ** 2) / np.mean(accel**2)))
+    pad = n_settle / fs
+    reference = None if d.reference is None else np.pad(d.reference,
+                                                        ((0, 0), (n_settle, n_settle)))
+    design = replace(d, command=played, preroll_s=d.preroll_s + pad,
+                     postroll_s=d.postroll_s + pad, reference=reference,
+                     info={**d.info, "actuator_settle_samples": n_settle})
+    out = replay_command(result, design)
+    out.voltage = VoltageCommand(volts, -design.preroll_s, str(actuator.frf.get("file", "")),
+                                 tuple(actuator.band_hz), lost, in_band)
+    if lost > 1e-3:
+        out.notes = [*out.notes, (
+            f"the actuator model (trusted over {actuator.band_hz[0]:g}-"
+            f"{actuator.band_hz[1]:g} Hz) plays the designed acceleration to rel_rms "
+            f"{lost:.3g}: the errors, peaks and checks are those of what the voltage plays")]
+    return out
 
 
 def rig_checks(result: DesignResult, rig: RigProfile) -> list:
@@ -175,12 +248,19 @@ def rig_checks(result: DesignResult, rig: RigProfile) -> list:
     t = result.design.time
     for lim in rig.exciter_limits():
         allowed = rig.allowed(lim)
-        if lim.output not in result.device:
+        if lim.output not in result.device or allowed is None:
             continue
         x = np.abs(result.device[lim.output])
         k = int(np.argmax(x))
+        detail = ""
+        if rig.margin and x[k] > allowed:
+            u = lim.unit
+            detail = (f"{lim.name} {format_quantity(x[k], u)} exceeds the rig's {lim.name} "
+                      f"limit {format_quantity(getattr(rig, lim.key), u)} less its "
+                      f"{100 * rig.margin:g} % margin ({format_quantity(allowed, u)}) by "
+                      f"{format_quantity(x[k] - allowed, u)}")
         checks.append(LimitCheck(lim.name, float(x[k]), allowed, float(x[k] - allowed),
-                                 "predicted", lim.unit, float(t[k]), k))
+                                 "predicted", lim.unit, float(t[k]), k, detail=detail))
     checks.extend(evaluate_limits(result.played_signal(), rig.without_exciter_limits()))
     return checks
 

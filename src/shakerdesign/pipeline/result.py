@@ -35,13 +35,20 @@ from shakerdesign.verify.metrics import FloorErrors, peak_rms
 
 @dataclass(frozen=True)
 class VoltageCommand:
-    """The HMD's voltage command after actuator compensation (thesis §3.2.5)."""
+    """The HMD's voltage command after actuator compensation (thesis §3.2.5).
+
+    ``roundtrip_rel_rms`` compares the acceleration the fitted actuator plays from ``volts``
+    with the designed acceleration (what the band of trust loses included);
+    ``inband_rel_rms`` with the designed acceleration's part in that band (the compensation's
+    own exactness).
+    """
 
     volts: np.ndarray
     t0_s: float
     actuator_file: str
     actuator_band_hz: tuple[float, float]
     roundtrip_rel_rms: float
+    inband_rel_rms: float = float("nan")
 
     @property
     def peak_V(self) -> float:
@@ -54,6 +61,8 @@ class VoltageCommand:
     def to_dict(self) -> dict:
         return {"actuator_file": self.actuator_file, "t0_s": self.t0_s, "peak_V": self.peak_V,
                 "rms_V": self.rms_V, "roundtrip_rel_rms": self.roundtrip_rel_rms,
+                "roundtrip_reference": "the designed acceleration",
+                "inband_rel_rms": self.inband_rel_rms,
                 "actuator_band_hz": list(self.actuator_band_hz)}
 
 
@@ -142,9 +151,8 @@ class DesignResult:
         out["command_rate_peak_per_s"] = float(np.max(np.abs(np.diff(cmd))) * self.design.fs)
         return out
 
-    def preroll_motion(self) -> dict | None:
-        """The building's and the exciter's peaks during the pre-roll (t < 0), beside the
-        record's: the largest |response| of the first target's quantity over every floor
+    def preroll_headline(self) -> dict | None:
+        """The pre-roll's motion in the verdict's terms (the detail is :meth:`preroll_motion`): the largest |response| of the first target's quantity over every floor
         (``floor_peak``, at ``floor``, and as a ``share`` of the target's peak over the record)
         and the stroke's; None without a pre-roll."""
         d = self.design
@@ -167,6 +175,51 @@ class DesignResult:
             out["stroke_peak_record_m"] = float(np.max(np.abs(self.device["stroke"][n_pre:])))
         return out
 
+    def rig_margin(self) -> dict | None:
+        """The reserve kept on each exciter limit: the rig's limit, the bound held (the limit
+        less ``rig.margin``), the predicted peak over the whole command and the share of the
+        limit it uses."""
+        if self.rig is None or not self.rig.exciter_limits():
+            return None
+        rows = {}
+        for lim in self.rig.exciter_limits():
+            if lim.output not in self.device:
+                continue
+            limit, peak = getattr(self.rig, lim.key), float(np.max(np.abs(self.device[lim.output])))
+            rows[lim.name] = {"limit": limit, "allowed": self.rig.allowed(lim), "peak": peak,
+                              "unit": lim.unit, "used_of_limit": peak / limit,
+                              "reserve_left": 1.0 - peak / limit}
+        return {"margin": self.rig.margin, "limits": rows}
+
+    def preroll_motion(self) -> dict:
+        """Peaks during the pre-roll (t < 0) beside the record's: every floor's target
+        quantities, the exciter's outputs, and the largest pre-roll peak of a target quantity
+        as a fraction of the record's target peak (what ``preroll_motion_max`` bounds)."""
+        d = self.design
+        n_pre = d.n_preroll
+        quantities = list(dict.fromkeys(parse_output(t)[1] for t in d.targets))
+        names = [nm for nm in self.floor_outputs if nm.split(":")[0] in quantities]
+        record_peak = max(float(np.max(np.abs(self.response_load[self.floor_outputs.index(
+            f"{q}:{f}")]))) for f, q in (parse_output(t) for t in d.targets))
+        pre = self.exciter_plant.simulate(d.command[None, :n_pre], outputs=names) \
+            if n_pre > 0 else np.zeros((len(names), 0))
+        floors: list[dict[str, Any]] = []
+        for i, nm in enumerate(names):
+            q, f = nm.split(":")
+            rec = self.response_command[self.floor_outputs.index(nm)]
+            floors.append({"floor": int(f), "quantity": q,
+                           "preroll_peak": float(np.max(np.abs(pre[i]), initial=0.0)),
+                           "record_peak": float(np.max(np.abs(rec)))})
+        exciter = {}
+        for key, x in self.device.items():
+            exciter[key] = {"preroll_peak": float(np.max(np.abs(x[:n_pre]), initial=0.0)),
+                            "record_peak": float(np.max(np.abs(x[n_pre:n_pre + d.n_record])))}
+        worst = max((float(r["preroll_peak"]) for r in floors), default=0.0)
+        return {"preroll_s": d.preroll_s, "target_record_peak": record_peak,
+                "preroll_peak_fraction": worst / record_peak if record_peak > 0 else 0.0,
+                "bound": self.context.get("preroll_motion_max"),
+                "floors": floors, "exciter": exciter}
+
     def to_dict(self) -> dict:
         """Everything ``summary.json`` holds (JSON types once passed through ``jsonable``)."""
         d = self.design
@@ -188,7 +241,7 @@ class DesignResult:
             "band_limit": d.band_limit.to_dict() if d.band_limit else None,
             "envelope_s": list(d.envelope_s),
             "preroll_s": d.preroll_s,
-            "preroll_motion": self.preroll_motion(),
+            "preroll_motion": self.preroll_headline(),
             "postroll_s": d.postroll_s,
             "command_duration_s": d.command.size / d.fs,
             "truncated_energy_fraction": d.truncated_energy_fraction,
@@ -215,7 +268,11 @@ class DesignResult:
             out["refinement"] = self.refinement
         if self.voltage is not None:
             out["voltage"] = self.voltage.to_dict()
-        out.update(self.context)
+        margin = self.rig_margin()
+        if margin is not None:
+            out["rig_margin"] = margin
+        out["preroll"] = self.preroll_motion()
+        out.update({k: v for k, v in self.context.items() if k != "preroll_motion_max"})
         return out
 
     summary = to_dict

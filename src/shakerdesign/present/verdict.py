@@ -52,7 +52,7 @@ def _rig_line(run) -> str:
 
 
 def preroll_text(pre: dict) -> str:
-    """The pre-roll's peaks (:meth:`DesignResult.preroll_motion`) in one phrase."""
+    """The pre-roll's peaks (:meth:`DesignResult.preroll_headline`) in one phrase."""
     text = (f"building peak {format_quantity(pre['floor_peak'], pre['unit'], 3)} "
             f"{describe_quantity(pre['quantity'])} at floor {pre['floor']}, "
             f"{100 * pre['share']:.0f} % of the record's target peak")
@@ -94,7 +94,7 @@ def headline_lines(run) -> list[str]:
         else:
             text += ": every floor within the target's error"
         lines.append(text)
-    pre = run.preroll_motion()
+    pre = run.preroll_headline()
     if pre is not None:
         lines.append(f"pre-roll {run.design.preroll_s:.4g} s (t < 0): " + preroll_text(pre))
     return lines
