@@ -152,9 +152,10 @@ class DesignResult:
         return out
 
     def preroll_headline(self) -> dict | None:
-        """The pre-roll's motion in the verdict's terms (the detail is :meth:`preroll_motion`): the largest |response| of the first target's quantity over every floor
-        (``floor_peak``, at ``floor``, and as a ``share`` of the target's peak over the record)
-        and the stroke's; None without a pre-roll."""
+        """The pre-roll's motion in the verdict's terms (the detail: :meth:`preroll_motion`):
+        the largest |response| of the first target's quantity over every floor (``floor_peak``,
+        at ``floor``, and as a ``share`` of the target's peak over the record) and the
+        stroke's; None without a pre-roll."""
         d = self.design
         n_pre = d.n_preroll
         if n_pre <= 0:
