@@ -112,7 +112,8 @@ def format_summary(path, fmt: str, summary) -> str:
                   f"  {'limit':<10} {'value':>12} {'allowed':>22} {'margin':>12}  status"]
         for m in s.margins:
             margin = "" if math.isinf(m.excess) else _fmt(-m.excess, m.unit)
-            status = "ok" if m.passed else "VIOLATED"
+            status = ("not checked" if m.passed and isinstance(m.value, float)
+                      and math.isnan(m.value) else "ok" if m.passed else "VIOLATED")
             lines.append(f"  {m.limit:<10} {_fmt(m.value, m.unit):>12} "
                          f"{_fmt(m.allowed, m.unit):>22} {margin:>12}  {status}")
             if not m.passed:

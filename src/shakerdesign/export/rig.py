@@ -36,7 +36,6 @@ import numpy as np
 
 from shakerdesign.core.errors import InputError
 from shakerdesign.core.limits import (
-    EXCITER_LIMITS,
     RigLimitError,
     RigProfile,
     check_range,
@@ -44,10 +43,12 @@ from shakerdesign.core.limits import (
     violations_line,
 )
 from shakerdesign.core.units import format_number, format_quantity
+from shakerdesign.export.replay import exciter_checks, peak_between_samples
 from shakerdesign.export.signal import CommandSignal
 
 __all__ = ["CommandSummary", "LimitCheck", "RigLimitError", "RigProfile", "Violation",
            "check_command", "check_range", "conform_command", "evaluate_limits", "load_rig",
+           "peak_between_samples",
            "ramp_envelope", "resample_command", "rig_from_dict", "summarize_command",
            "violations_line"]
 
@@ -157,7 +158,8 @@ def evaluate_limits(signal: CommandSignal, rig: RigProfile) -> list[LimitCheck]:
     """Measure ``signal`` against every limit ``rig`` sets (passing ones too, with margins).
 
     Finite samples are always required; the other limits only when the profile sets them.
-    Force, stroke and velocity are compared with ``signal.metadata["predicted"]`` when present.
+    Force, stroke, velocity and acceleration are measured on the samples, re-simulated on the
+    model the file records and between samples (:func:`~.replay.exciter_checks`).
     """
     checks: list[LimitCheck] = []
     t = signal.time
@@ -178,6 +180,7 @@ def evaluate_limits(signal: CommandSignal, rig: RigProfile) -> list[LimitCheck]:
                                  unit="s", channel="command",
                                  time_s=None if k is None else float(t[k]), sample=k))
     for row in _checked_channels(signal, rig, checks):
+        checks.extend(exciter_checks(signal, row, rig))
         name, unit, x = signal.channels[row], signal.units[row], signal.data[row]
         if rig.unit is not None and unit != rig.unit:
             checks.append(LimitCheck("unit", math.nan, rig.unit, math.inf, channel=name,
@@ -228,23 +231,6 @@ def evaluate_limits(signal: CommandSignal, rig: RigProfile) -> list[LimitCheck]:
                           f"{j / fs:.4g} s from the {side} (no zero-{side} ramp)")
             checks.append(LimitCheck(limit, float(abs(x[k])), float(bound[j]), float(over[j]),
                                      name, unit, float(t[k]), k, detail=detail))
-    predicted = signal.metadata.get("predicted") or {}
-    if isinstance(predicted, dict):
-        for lim in EXCITER_LIMITS:
-            key, limit, unit = lim.header_key, lim.name, lim.unit
-            allowed = rig.allowed(lim)
-            if allowed is None or predicted.get(key) is None:
-                continue
-            try:
-                value = abs(float(predicted[key]))
-            except (TypeError, ValueError):
-                raise InputError(f"command metadata predicted.{key}: expected a number, got "
-                                 f"{predicted[key]!r}") from None
-            checks.append(LimitCheck(limit, value, allowed, value - allowed, "predicted", unit,
-                                     detail="" if value <= allowed else
-                                     f"predicted {limit} peak {format_quantity(value, unit)} "
-                                     f"exceeds the rig's {format_quantity(allowed, unit)} by "
-                                     f"{format_quantity(value - allowed, unit)}"))
     return checks
 
 
@@ -252,8 +238,8 @@ def check_command(signal: CommandSignal, rig: RigProfile) -> list[Violation]:
     """The limits of ``rig`` that ``signal`` breaks (empty when it may be played).
 
     Limits: ``finite`` (always), ``fs``, ``duration``, ``channel``, ``unit``, ``range``,
-    ``rate``, ``ramp_in``, ``ramp_out``, and ``force``/``stroke``/``velocity`` against the
-    design's predicted peaks in ``signal.metadata["predicted"]``.
+    ``rate``, ``ramp_in``, ``ramp_out``, and ``force``/``stroke``/``velocity``/``acceleration``
+    measured on the samples (:func:`~.replay.exciter_checks`).
     """
     return [Violation(**c.__dict__) for c in evaluate_limits(signal, rig) if not c.passed]
 

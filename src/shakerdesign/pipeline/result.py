@@ -187,6 +187,7 @@ class DesignResult:
 
     def command_signal(self, summary: dict | None = None):
         """The designed command as a :class:`~shakerdesign.export.signal.CommandSignal`."""
+        from shakerdesign.export.replay import plant_record
         from shakerdesign.export.signal import CommandSignal
 
         d = self.design
@@ -206,6 +207,7 @@ class DesignResult:
                               if f"{r['quantity']}:{r['floor']}" in d.targets],
             "rig": None if self.rig is None else self.rig.to_dict(),
         }
+        meta["plant"] = plant_record(self.model)  # the file can be re-simulated (rig checks)
         meta["input_files_sha256"] = self.input_hashes()
         return CommandSignal(d.command[None, :], d.fs, ["command"], [d.command_unit],
                              t0=-d.preroll_s, metadata=meta)

@@ -1,0 +1,213 @@
+"""The exciter's limits checked on the samples a command file holds, between samples too.
+
+A command file records the design model (``metadata["plant"]``: M, C, K and the floors, SI) and
+the exciter (``metadata["exciter"]``) it was designed for (:func:`plant_record`). The rig check
+re-simulates the exciter on that model from the file's own samples, at the rate they are written,
+and measures force, stroke, stroke velocity and the moving mass's acceleration
+(:func:`exciter_checks`); nothing the file's header claims about its peaks is trusted when the
+samples can be re-simulated.
+
+Interpolation between samples
+-----------------------------
+A rig's DAC plays the samples with a first-order hold: the command is the straight line between
+two samples (the hold of the design's own discrete model, :meth:`StateSpacePlant.discretize`).
+The peaks between samples are measured on the response to that piecewise-linear input, simulated
+exactly at ``OVERSAMPLE`` points per sample interval (:func:`peak_between_samples`); the command
+itself, being linear between samples, peaks at a sample. What is left between the fine points is
+below ``(pi f / (OVERSAMPLE fs))^2 / 2`` of the peak for a response at ``f`` Hz: 2e-5 for 2 Hz
+sampled at 100 Hz.
+
+Without a recorded model the stroke and velocity cannot be computed from the samples; the check
+says so (``value`` NaN, ``detail`` "not checked") and falls back on the header's predicted peaks
+when the file has them. The acceleration of an HMD command is its samples, and the force of an
+LMS / ATMD command is its samples (the actuator force), whether or not a model is recorded.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from shakerdesign.core.errors import InputError
+from shakerdesign.core.limits import ACCELERATION, EXCITER_LIMITS, FORCE
+
+__all__ = ["OVERSAMPLE", "exciter_checks", "peak_between_samples", "plant_record",
+           "recorded_plant"]
+
+#: Points per sample interval at which the response between samples is measured.
+OVERSAMPLE = 8
+#: Key of the design model in a command file's metadata.
+PLANT_KEY = "plant"
+
+
+def plant_record(model) -> dict:
+    """The design model as a command file records it (JSON-ready, SI units).
+
+    Examples
+    --------
+    >>> import shakerdesign as sd
+    >>> record = plant_record(sd.shear_building([1e3, 1e3], [1e6, 1e6]).with_damping(
+    ...     [[10.0, 0.0], [0.0, 10.0]]))
+    >>> sorted(record), record["dofs"]
+    (['C', 'K', 'M', 'dofs', 'units'], [1, 2])
+    """
+    return {"dofs": [int(d) for d in model.dofs], "units": {"M": "kg", "C": "N s/m",
+                                                              "K": "N/m"},
+            "M": np.asarray(model.M, float).tolist(),
+            "C": None if model.C is None else np.asarray(model.C, float).tolist(),
+            "K": np.asarray(model.K, float).tolist()}
+
+
+def recorded_plant(metadata: dict):
+    """``(exciter, model)`` from a command file's metadata, or None when it records none.
+
+    InputError when a recorded model or exciter is malformed (a file that claims a model it does
+    not hold is not checked against a model it guesses).
+    """
+    record = metadata.get(PLANT_KEY)
+    spec = metadata.get("exciter")
+    if not isinstance(record, dict) or not isinstance(spec, dict):
+        return None
+    from shakerdesign.model.building import BuildingModel
+    from shakerdesign.model.exciters import make_exciter
+
+    try:
+        M, K = (np.asarray(record[k], dtype=float) for k in ("M", "K"))
+        C = None if record.get("C") is None else np.asarray(record["C"], dtype=float)
+        model = BuildingModel(M, K, C, [int(d) for d in record["dofs"]], "recorded")
+    except (KeyError, TypeError, ValueError) as exc:
+        raise InputError(f"command metadata {PLANT_KEY}: not a model ({exc})") from None
+    if model.C is None:
+        return None
+    return make_exciter(spec, "command metadata exciter"), model
+
+
+def peak_between_samples(exciter, model, command, fs: float, outputs,
+                         oversample: int = OVERSAMPLE) -> dict:
+    """The peak of each exciter output under the first-order hold the rig plays.
+
+    The command is interpolated linearly between its samples (``oversample`` points per
+    interval) and the coupled model is simulated from rest at ``oversample * fs`` (exact FOH
+    discretisation, so the fine samples are exact points of the continuous response).
+
+    Returns
+    -------
+    dict
+        ``{output: (peak, t)}``: the largest ``|y|`` and its time in s from the first sample.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import shakerdesign as sd
+    >>> model = sd.shear_building([1e4], [4e6]).with_damping([[2e3]])
+    >>> u = np.sin(2 * np.pi * np.arange(200) / 200.0) * 1e3
+    >>> peaks = peak_between_samples(sd.LMS(100.0, 1), model, u, 50.0, ["force", "stroke"])
+    >>> round(peaks["force"][0], 3)
+    1000.0
+    """
+    from shakerdesign.verify.player import coupled_plant
+
+    u = np.asarray(command, dtype=float)
+    n = u.size
+    if n == 0:
+        return {o: (0.0, 0.0) for o in outputs}
+    L = max(1, int(oversample))
+    fine_t = np.arange((n - 1) * L + 1) / L
+    fine_u = np.interp(fine_t, np.arange(n), u)
+    plant = coupled_plant(exciter, model, L * float(fs))
+    y = plant.simulate(fine_u[None, :], outputs=list(outputs))
+    out = {}
+    for name, row in zip(outputs, y, strict=True):
+        k = int(np.argmax(np.abs(row)))
+        out[name] = (float(abs(row[k])), float(fine_t[k] / fs))
+    return out
+
+
+def _check(lim, value, allowed, channel, t, fs, t0, detail=""):
+    from shakerdesign.export.rig import LimitCheck
+
+    sample = None if t is None else int(round((t - t0) * fs))
+    return LimitCheck(lim.name, value, allowed, value - allowed, channel, lim.unit, t, sample,
+                      detail=detail if value > allowed or math.isnan(value) else "")
+
+
+def _header_check(lim, allowed, predicted):
+    from shakerdesign.core.units import format_quantity
+    from shakerdesign.export.rig import LimitCheck
+
+    value = abs(float(predicted[lim.header_key]))
+    return LimitCheck(lim.name, value, allowed, value - allowed, "header", lim.unit,
+                      detail=f"predicted {lim.name} peak {format_quantity(value, lim.unit)} "
+                      f"exceeds the rig's {format_quantity(allowed, lim.unit)} by "
+                      f"{format_quantity(value - allowed, lim.unit)} (the header's; no model "
+                      "recorded to re-simulate)" if value > allowed else "")
+
+
+def _unchecked(lim, allowed):
+    from shakerdesign.export.rig import LimitCheck
+
+    return LimitCheck(lim.name, math.nan, allowed, -math.inf, "not checked", lim.unit,
+                      detail="not checked: the file records no model to re-simulate")
+
+
+def _predicted(metadata: dict, lim):
+    predicted = metadata.get("predicted")
+    if not isinstance(predicted, dict) or predicted.get(lim.header_key) is None:
+        return None
+    try:
+        float(predicted[lim.header_key])
+    except (TypeError, ValueError):
+        raise InputError(f"command metadata predicted.{lim.header_key}: expected a number, got "
+                         f"{predicted[lim.header_key]!r}") from None
+    return predicted
+
+
+def exciter_checks(signal, row: int, rig) -> list:
+    """The force / stroke / velocity / acceleration checks of channel ``row`` of ``signal``.
+
+    Re-simulated on the recorded model (between samples, :func:`peak_between_samples`) when the
+    file records one and the channel is the exciter's command; the samples themselves for the
+    acceleration of an HMD command (unit m/s^2) and the force of a force command (unit N);
+    otherwise the header's predicted peak, or a "not checked" line.
+    """
+    limits = [lim for lim in EXCITER_LIMITS if rig.allowed(lim) is not None]
+    if not limits:
+        return []
+    x = signal.data[row]
+    unit = signal.units[row]
+    if not np.isfinite(x).all():
+        return []  # the finite check already fails
+    t0, fs = signal.t0, signal.fs
+    recorded = recorded_plant(signal.metadata)
+    if recorded is not None and recorded[0].command_unit != unit:
+        recorded = None  # a voltage file: the actuator's model stands between volts and mass
+    peaks = {}
+    if recorded is not None:
+        peaks = peak_between_samples(*recorded, x, fs, [lim.output for lim in limits])
+    checks = []
+    for lim in limits:
+        allowed = rig.allowed(lim)
+        if lim.output in peaks:
+            value, t = peaks[lim.output]
+            checks.append(_check(lim, value, allowed, "re-simulated", t0 + t, fs, t0))
+            continue
+        direct = ((lim is ACCELERATION and unit == "m/s^2")
+                  or (lim is FORCE and unit == "N"))
+        if lim is FORCE and unit == "m/s^2":
+            spec = signal.metadata.get("exciter")
+            mass = spec.get("mass_kg") if isinstance(spec, dict) else None
+            if isinstance(mass, (int, float)) and not isinstance(mass, bool):
+                k = int(np.argmax(np.abs(x)))
+                checks.append(_check(lim, float(abs(mass * x[k])), allowed, "samples",
+                                     t0 + k / fs, fs, t0))
+                continue
+        if direct and x.size:
+            k = int(np.argmax(np.abs(x)))
+            checks.append(_check(lim, float(abs(x[k])), allowed, "samples", t0 + k / fs, fs,
+                                 t0))
+            continue
+        predicted = _predicted(signal.metadata, lim)
+        checks.append(_unchecked(lim, allowed) if predicted is None
+                      else _header_check(lim, allowed, predicted))
+    return checks
