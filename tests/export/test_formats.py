@@ -25,7 +25,7 @@ from shakerdesign.export import (
     write_command,
 )
 from shakerdesign.export.rig import ramp_envelope
-from shakerdesign.export.rpc3 import INT_FULL_SCALE
+from shakerdesign.export.rpc3 import FULL_SCALE_COUNT, frame_size, full_scale
 from tests.conftest import shared
 
 FS = 100.0
@@ -84,36 +84,39 @@ def test_rpc3_round_trip_within_half_a_scale_step(tmp_path, name, time_type):
     h = read_rpc3_header(path)
     for i, x in enumerate(sig.data, start=1):
         scale = float(h[f"SCALE.CHAN_{i}"])
-        # the peak maps to the full-scale integer; quantisation is the format's precision
-        assert scale == pytest.approx(np.abs(x).max() / INT_FULL_SCALE, rel=1e-15)
+        # without a rig the peak rounded up to 1, 2, 5 x 10^k maps to the full-scale integer
+        assert scale == pytest.approx(full_scale(sig, i - 1) / FULL_SCALE_COUNT, rel=1e-15)
+        assert np.abs(x).max() <= full_scale(sig, i - 1) < 5 * np.abs(x).max()
         assert np.abs(back.data[i - 1] - x).max() <= scale / 2 * (1 + 1e-9)
     assert h["TIME_TYPE"] == time_type
 
 
-def test_rpc3_header_keys_and_padded_last_frame(tmp_path):
+def test_rpc3_header_keys_and_frames_that_divide_the_samples(tmp_path):
     sig = two_channel()
     path = write_command(sig, tmp_path / "c.drv")
     h = read_rpc3_header(path)
-    frames = math.ceil(N_ODD / 1024)
+    ppf = frame_size(N_ODD)
+    frames = N_ODD // ppf
+    assert frames * ppf == N_ODD
     expected = {
         "FORMAT": "BINARY", "FILE_TYPE": "TIME_HISTORY", "TIME_TYPE": "DRIVE",
-        "CHANNELS": "2", "PTS_PER_FRAME": "1024", "PTS_PER_GROUP": "1024",
+        "CHANNELS": "2", "PTS_PER_FRAME": str(ppf), "PTS_PER_GROUP": str(ppf),
         "FRAMES": str(frames), "PARTITIONS": "1", "DATA_TYPE": "SHORT_INTEGER",
         "DESC.CHAN_1": "command", "UNITS.CHAN_1": "V", "DESC.CHAN_2": "stroke_ref",
         "UNITS.CHAN_2": "m", "LOWER_LIMIT.CHAN_1": "-1.0", "UPPER_LIMIT.CHAN_1": "1.0",
-        "SD.NUM_POINTS": str(N_ODD),
+        "SD.NUM_POINTS": str(N_ODD), "SAMPLES": str(N_ODD), "INT_FULL_SCALE": "32768",
     }
     assert {k: h[k] for k in expected} == expected
     assert float(h["DELTA_T"]) == 1 / FS
     raw = path.read_bytes()
     n_blocks = int(h["NUM_HEADER_BLOCKS"])
     assert int(h["NUM_PARAMS"]) <= 4 * n_blocks
-    # header blocks of 512 bytes, then frames x channels x 1024 16-bit integers
-    assert len(raw) == 512 * n_blocks + frames * 2 * 1024 * 2
-    ints = np.frombuffer(raw[512 * n_blocks:], "<i2").reshape(frames, 2, 1024)
+    # header blocks of 512 bytes, then frames x channels x ppf 16-bit integers, no padding
+    assert len(raw) == 512 * n_blocks + N_ODD * 2 * 2
+    ints = np.frombuffer(raw[512 * n_blocks:], "<i2").reshape(frames, 2, ppf)
     ch1 = ints[:, 0, :].ravel()
-    assert np.abs(ch1).max() == INT_FULL_SCALE
-    assert not ch1[N_ODD:].any()  # the last frame is padded with zeros
+    assert np.abs(ch1).max() == round(FULL_SCALE_COUNT * np.abs(sig.data[0]).max()
+                                      / full_scale(sig, 0))
 
 
 def test_txt_round_trip_to_nine_digits_with_sidecar(tmp_path):
@@ -148,7 +151,7 @@ def test_one_sample_and_exactly_one_frame_round_trip(tmp_path):
         sig = CommandSignal(np.linspace(0.0, 1.0, n), 50.0, ["u"], ["V"])
         back = read_command(write_command(sig, tmp_path / f"c{n}.rsp"))
         assert back.n_samples == n
-        np.testing.assert_allclose(back.data, sig.data, atol=1.0 / INT_FULL_SCALE / 2 + 1e-15)
+        np.testing.assert_allclose(back.data, sig.data, atol=1.0 / FULL_SCALE_COUNT / 2 + 1e-15)
 
 
 # ------------------------------------------------------------------------ independent writers

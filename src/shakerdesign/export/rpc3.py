@@ -14,12 +14,25 @@ Layout, as read from files written by other tools (e.g. nCode's ``test1.rsp``):
   ``PTS_PER_GROUP`` consecutive points of channel 1, then the same points of channel 2, and so
   on. Each channel has ``FRAMES * PTS_PER_FRAME`` points; the last frame is padded with zeros.
 
-This writer uses ``PTS_PER_FRAME = PTS_PER_GROUP = 1024`` (a group is one frame, so no reader has
-to guess how a partial last group is stored), scales each channel so that its peak maps to 32752
-(the headroom RPC tools keep below 32767) and records the true length ``SD.NUM_POINTS``, the exact
-``SD.FS_HZ``, ``SD.T0_S``, ``SD.SHA256`` (of the samples a reader gets back, checked on every
-read) and the metadata JSON (in 80-character ``SD.METADATA_nnnn`` chunks), so
-that a round trip returns exactly ``n`` samples. Precision: ``|error| <= SCALE / 2`` per sample.
+What this writer chooses, so that every reader gets the same samples:
+
+* **No padding.** ``PTS_PER_FRAME = PTS_PER_GROUP`` is the largest divisor of the sample count
+  ``n`` up to 4096 (a group is one frame, and the frames hold exactly ``n`` points); when ``n``
+  has no divisor from 64 up, the file is one frame of ``n`` points. ``SAMPLES`` (and
+  ``SD.NUM_POINTS``) say ``n`` too, for readers that honour it.
+* **A scale that belongs to the rig, not to the file.** The channel's full scale is the rig's
+  command range (``max(|lo|, |hi|)``), else the rig's limit in the channel's unit (acceleration
+  for m/s^2, force for N), from ``metadata["rig"]``; without a rig, the peak rounded up to 1, 2
+  or 5 x 10^k. Full scale maps to the integer 32752 (the headroom RPC tools keep below 32767):
+  ``SCALE = full scale / 32752`` is the value of one count, so the iterations of one test,
+  checked against one rig, share the scale.
+* ``INT_FULL_SCALE = 32768``: readers that multiply by ``INT_FULL_SCALE / 32768`` (rpc-reader)
+  and readers that multiply by ``SCALE`` alone (rpc3-file) then return the same values.
+* ``DATE`` (ISO 8601, UTC), ``SD.FS_HZ`` (the exact rate; the reader refuses a ``DELTA_T`` that
+  disagrees with it), ``SD.T0_S`` (the time of the first sample: RPC-III has no standard key for
+  a start time, so readers of other tools start at 0), ``SD.SHA256`` (of the samples a reader
+  gets back, checked on every read) and the metadata JSON (80-character ``SD.METADATA_nnnn``
+  chunks). Precision: ``|error| <= SCALE / 2`` per sample.
 """
 
 from __future__ import annotations
@@ -43,8 +56,11 @@ BLOCK = 512
 RECORD = 128
 KEY_LEN = 32
 VALUE_LEN = 96
-PTS_PER_FRAME = 1024
-INT_FULL_SCALE = 32752
+#: The largest frame; the smallest one worth having before one frame holds the whole file.
+MAX_FRAME, MIN_FRAME = 4096, 64
+#: The integer a channel's full scale maps to, and the full scale a reader divides by.
+FULL_SCALE_COUNT = 32752
+INT_FULL_SCALE = 32768
 META_CHUNK = 80
 
 _DTYPES = {"SHORT_INTEGER": "i2", "FLOATING_POINT": "f4"}
@@ -67,14 +83,50 @@ def _record(key: str, value) -> bytes:
     return k.ljust(KEY_LEN, b"\0") + v.ljust(VALUE_LEN, b"\0")
 
 
+def frame_size(n: int) -> int:
+    """Points per frame for ``n`` samples: a divisor of ``n``, so no frame is padded."""
+    best = max(d for d in range(1, min(n, MAX_FRAME) + 1) if n % d == 0)
+    return best if best >= MIN_FRAME or n <= MAX_FRAME else n
+
+
+def _nice_ceil(x: float) -> float:
+    """The smallest 1, 2 or 5 x 10^k not below ``x``."""
+    k = math.floor(math.log10(x))
+    for m in (1.0, 2.0, 5.0, 10.0):
+        if m * 10.0 ** k >= x:
+            return float(f"{m * 10.0 ** k:.12g}")
+    return x  # pragma: no cover - 10 x 10^k >= x always
+
+
+def full_scale(signal: CommandSignal, row: int) -> float:
+    """The value that maps to ``FULL_SCALE_COUNT``: the rig's range or limit, else a round peak."""
+    peak = float(np.abs(signal.data[row]).max())
+    rig = signal.metadata.get("rig")
+    fs_value = None
+    if isinstance(rig, dict):
+        if isinstance(rig.get("range"), (list, tuple)) and len(rig["range"]) == 2:
+            fs_value = max(abs(float(v)) for v in rig["range"])
+        else:
+            key = {"m/s^2": "max_accel_m_s2", "N": "max_force_N"}.get(signal.units[row])
+            if key is not None and rig.get(key) is not None:
+                fs_value = float(rig[key])
+    if fs_value is None or not fs_value > 0 or peak > fs_value:
+        fs_value = _nice_ceil(peak) if peak > 0 else 1.0
+    return fs_value
+
+
 def write_rpc3(signal: CommandSignal, path, time_type: str = "DRIVE") -> None:
     """Write ``signal`` as a binary RPC-III time history (16-bit scaled data)."""
+    import datetime
+
     n_ch, n = signal.data.shape
     if n == 0:
         raise InputError("RPC-III: the command has no samples")
     if not np.isfinite(signal.data).all():
         raise InputError("RPC-III: 16-bit data cannot hold NaN or inf samples")
-    frames = math.ceil(n / PTS_PER_FRAME)
+    ppf = frame_size(n)
+    frames = n // ppf
+    date = datetime.datetime.now(tz=datetime.UTC).strftime("%Y-%m-%dT%H:%M:%S")
     records = [
         ("FORMAT", "BINARY"),
         ("NUM_HEADER_BLOCKS", 0),  # filled in below
@@ -83,9 +135,12 @@ def write_rpc3(signal: CommandSignal, path, time_type: str = "DRIVE") -> None:
         ("TIME_TYPE", time_type),
         ("DELTA_T", f"{1.0 / signal.fs:.16E}"),
         ("CHANNELS", n_ch),
-        ("PTS_PER_FRAME", PTS_PER_FRAME),
-        ("PTS_PER_GROUP", PTS_PER_FRAME),
+        ("PTS_PER_FRAME", ppf),
+        ("PTS_PER_GROUP", ppf),
         ("FRAMES", frames),
+        ("SAMPLES", n),
+        ("INT_FULL_SCALE", INT_FULL_SCALE),
+        ("DATE", date),
         ("PARTITIONS", 1),
         ("PART.CHAN_1", 1),
         ("PART.NCHAN_1", n_ch),
@@ -95,13 +150,12 @@ def write_rpc3(signal: CommandSignal, path, time_type: str = "DRIVE") -> None:
         ("REPEATS", 0),
         ("OPERATION", f"shakerdesign {__version__}"),
     ]
-    ints = np.zeros((n_ch, frames * PTS_PER_FRAME), dtype="<i2")
+    ints = np.zeros((n_ch, frames * ppf), dtype="<i2")
     stored = np.empty((n_ch, n))  # what read_rpc3 returns: integer * SCALE, in float64
     for i, (name, unit, x) in enumerate(zip(signal.channels, signal.units, signal.data,
                                             strict=True), start=1):
-        peak = float(np.abs(x).max())
         # the printed scale is the one a reader multiplies by, so quantise with that one
-        scale = float(f"{(peak / INT_FULL_SCALE if peak > 0 else 1.0):.16E}")
+        scale = float(f"{full_scale(signal, i - 1) / FULL_SCALE_COUNT:.16E}")
         ints[i - 1, :n] = np.clip(np.rint(x / scale), -32767, 32767).astype("<i2")
         stored[i - 1] = ints[i - 1, :n].astype(np.float64)
         stored[i - 1] *= scale
@@ -122,8 +176,8 @@ def write_rpc3(signal: CommandSignal, path, time_type: str = "DRIVE") -> None:
     records[1] = ("NUM_HEADER_BLOCKS", n_blocks)
     records[2] = ("NUM_PARAMS", len(records))
     header = b"".join(_record(k, v) for k, v in records).ljust(n_blocks * BLOCK, b"\0")
-    # one group per frame: frame f holds points f*1024.. of channel 1, then of channel 2, ...
-    body = ints.reshape(n_ch, frames, PTS_PER_FRAME).transpose(1, 0, 2).tobytes()
+    # one group per frame: frame f holds points f*ppf.. of channel 1, then of channel 2, ...
+    body = ints.reshape(n_ch, frames, ppf).transpose(1, 0, 2).tobytes()
     with open(path, "wb") as fh:
         fh.write(header)
         fh.write(body)
@@ -252,7 +306,16 @@ def read_rpc3(path) -> CommandSignal:
         if not 0 <= n <= total:
             raise InputError(f"{path}: SD.NUM_POINTS {n} exceeds FRAMES * PTS_PER_FRAME "
                              f"{total}")
-    fs = float(h["SD.FS_HZ"]) if "SD.FS_HZ" in h else float(f"{1.0 / dt:.9g}")
+    elif "SAMPLES" in h:
+        n = need("SAMPLES")
+        if not 0 <= n <= total:
+            raise InputError(f"{path}: SAMPLES {n} exceeds FRAMES * PTS_PER_FRAME {total}")
+    fs = float(f"{1.0 / dt:.9g}")
+    if "SD.FS_HZ" in h:
+        fs = need("SD.FS_HZ", float)
+        if not abs(fs * dt - 1.0) <= 1e-9:  # a player reading DELTA_T plays at 1/DELTA_T
+            raise InputError(f"{path}: DELTA_T {dt:g} s disagrees with the rate the file "
+                             f"records, SD.FS_HZ {fs:g} Hz (DELTA_T {1.0 / fs:g} s)")
     t0 = float(h.get("SD.T0_S", 0.0))
     chunks = sorted(k for k in h if k.startswith("SD.METADATA_"))
     if chunks:
