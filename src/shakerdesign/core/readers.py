@@ -13,6 +13,8 @@ A file with several arrays is named ``FILE.mat:VARIABLE``, ``FILE.h5:/group/data
 from __future__ import annotations
 
 import math
+import re
+import stat
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -38,6 +40,13 @@ def split_spec(spec) -> tuple[Path, str | None]:
     return Path(text), None
 
 
+#: The largest text input read (a record of 10 million samples at 20 characters each).
+MAX_TEXT_BYTES = 200_000_000
+# "0,0123" or "-1,5e-3": a number written with a decimal comma, which the comma separator would
+# split into two numbers.
+_DECIMAL_COMMA = re.compile(r"^\s*[-+]?\d+,\d+([eE][-+]?\d+)?\s*$")
+
+
 def _is_float(token: str) -> bool:
     try:
         float(token)
@@ -54,9 +63,18 @@ def read_rows(path, *, skip_header: int = 0, comment: str = "#") -> list[tuple[i
     """
     path = Path(path)
     text = read_text(path)
+    no_point = "." not in text
     rows: list[tuple[int, list[float]]] = []
     for line_no, line in enumerate(text.splitlines()[skip_header:], start=skip_header + 1):
-        tokens = line.split(comment, 1)[0].replace(",", " ").split()
+        body = line.split(comment, 1)[0]
+        cells = body.split()
+        # "0,01 0,02" (commas inside blank-separated cells), or commas in a file without a
+        # single decimal point, or a ";" separator: numbers written with a decimal comma
+        if ";" in body or (cells and all(_DECIMAL_COMMA.match(c) for c in cells)
+                           and (len(cells) > 1 or no_point)):
+            raise InputError(f"{path}: line {line_no}: {body.strip()[:40]!r} looks like numbers "
+                             "with a decimal comma; write them with a decimal point")
+        tokens = body.replace(",", " ").split()
         if not tokens:
             continue
         values = []
@@ -76,6 +94,20 @@ def read_rows(path, *, skip_header: int = 0, comment: str = "#") -> list[tuple[i
 def read_text(path) -> str:
     """A text file's contents; InputError for a missing file, a folder or binary content."""
     path = Path(path)
+    try:
+        st = path.stat()
+    except FileNotFoundError:
+        raise InputError(f"{path}: file not found") from None
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    if path.is_dir():
+        raise InputError(f"{path}: is a folder; expected a text file")
+    if not stat.S_ISREG(st.st_mode):  # /dev/zero never ends, a FIFO waits for a writer
+        raise InputError(f"{path}: not a regular file (a device, FIFO or socket); expected a "
+                         "text file")
+    if st.st_size > MAX_TEXT_BYTES:
+        raise InputError(f"{path}: {st.st_size / 1e6:.0f} MB; a text input holds at most "
+                         f"{MAX_TEXT_BYTES / 1e6:.0f} MB")
     try:
         return path.read_text(encoding="utf-8-sig")  # an editor's byte-order mark is not content
     except FileNotFoundError:

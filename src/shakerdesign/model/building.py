@@ -93,6 +93,9 @@ def check_matrix(a: np.ndarray, label: str, *, size: int | None = None,
     ndarray
         ``(a + a.T) / 2``, float64.
     """
+    if np.iscomplexobj(a) or np.iscomplexobj(np.asarray(a)):
+        raise InputError(f"{label}: complex entries; expected real {unit or 'SI'} values (a "
+                         "loss factor belongs in the damping matrix)")
     a = np.asarray(a, dtype=float)
     if a.ndim != 2 or a.shape[0] != a.shape[1]:
         raise InputError(f"{label}: shape {a.shape} is not square")

@@ -28,6 +28,11 @@ from shakerdesign.model.building import BuildingModel
 from shakerdesign.model.plant import QUANTITY_UNITS, StateSpacePlant, _require_damping, output_name
 
 
+#: The lightest exciter, as a fraction of its floor's mass: below it the command that moves
+#: the building is out of any rig's reach (and the coupled model ill-conditioned).
+MIN_MASS_RATIO = 1e-9
+
+
 @dataclass
 class Exciter:
     """An exciter on one floor of the building: a moving mass and what drives it.
@@ -53,7 +58,12 @@ class Exciter:
     def __post_init__(self):
         if not np.isfinite(self.mass_kg) or self.mass_kg <= 0:
             raise InputError(f"exciter {self.type}: mass_kg = {self.mass_kg}; expected > 0")
-        self.floor = int(self.floor)
+        floor = self.floor
+        if isinstance(floor, bool) or not isinstance(floor, (int, np.integer, float)) \
+                or not float(floor).is_integer():
+            raise InputError(f"exciter {self.type}: floor = {floor!r}; expected a floor number "
+                             "(an integer)")
+        self.floor = int(floor)
 
     def _device_matrices(self):
         """(k_t, c_t, b) of the device DOF: spring, damper, command influence on (floor, device)."""
@@ -67,6 +77,12 @@ class Exciter:
         _require_damping(model)
         n = model.n_dofs
         f = model.index(self.floor)
+        floor_mass = float(model.M[f, f])
+        if self.mass_kg < MIN_MASS_RATIO * floor_mass:
+            raise InputError(f"exciter {self.type}: mass_kg = {self.mass_kg:g} is "
+                             f"{self.mass_kg / floor_mass:.3g} of floor {self.floor}'s mass "
+                             f"{floor_mass:g} kg; expected at least {MIN_MASS_RATIO:g} of it "
+                             "(a mass the command could not move the building with)")
         k_t, c_t, b_floor, b_dev = self._device_matrices()
         e = np.zeros(n + 1)
         e[f], e[n] = -1.0, 1.0  # relative motion device − floor
@@ -201,7 +217,11 @@ def make_exciter(spec: dict, where: str = "exciter") -> Exciter:
     for key in ("floor", "mass_kg"):
         if key not in spec:
             raise InputError(f"{where}: missing {key!r}")
-    kwargs = {"mass_kg": float(spec["mass_kg"]), "floor": int(spec["floor"])}
+    try:
+        kwargs = {"mass_kg": float(spec["mass_kg"]), "floor": spec["floor"]}
+    except (TypeError, ValueError):
+        raise InputError(f"{where}.mass_kg = {spec['mass_kg']!r}: expected a mass in kg") \
+            from None
     if kind == "atmd":
         for key in ("freq_hz", "damping_ratio"):
             if key in spec:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import shutil
 import tempfile
 import time
@@ -13,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from shakerdesign import __version__
+from shakerdesign.core.errors import InputError
 from shakerdesign.core.jsonio import jsonable
 from shakerdesign.core.progress import Progress
 from shakerdesign.drive.inverse import (
@@ -98,6 +100,9 @@ class DesignResult:
         """The same design for the record times ``factor``: exact, the design being linear in
         the load (every signal scales, every relative error stays)."""
         f = float(factor)
+        if not (math.isfinite(f) and f > 0):
+            raise InputError(f"`factor` {factor!r}: expected a record scale > 0 (a design for a "
+                             "record scaled by zero or a negative factor is no test)")
         d = self.design
         design = replace(d, command=d.command * f, target=d.target * f,
                          target_band=d.target_band * f,
@@ -280,6 +285,11 @@ class DesignResult:
         from shakerdesign.export.formats import SUFFIXES, write_command
 
         out = Path(out_dir)
+        formats = tuple(formats)
+        unknown = [f for f in formats if f not in SUFFIXES]
+        if unknown or not formats:
+            raise InputError(f"`formats` {list(formats)!r}: expected one or more of "
+                             f"{', '.join(SUFFIXES)}")
         check_out_dir(out, force)
         summary = self.to_dict()
         signal = self.command_signal(summary)

@@ -1,0 +1,105 @@
+"""Inputs read as what they are: a record, a model, an exciter that cannot be what the file
+says is refused in one line (exit 2, no traceback), never read as something else."""
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from shakerdesign.core.errors import InputError
+from tests.conftest import tower5_quake_job
+
+DESIGN = 'targets = ["5:acceleration"]\nbandstop = "none"\nband_limit_hz = [0.15, 8.0]\n'
+
+
+def _record_job(tmp_path, record) -> str:
+    job = tmp_path / "job.toml"
+    job.write_text(f"""[model]
+builtin = "tower5"
+[exciter]
+type = "hmd"
+floor = 5
+mass_kg = 1500.0
+[load]
+type = "ground"
+file = "{record}"
+unit = "m/s^2"
+dt_s = 0.01
+[design]
+{DESIGN}""", encoding="utf-8")
+    return str(job)
+
+
+def _refused(main, capsys, args, *needles):
+    code = main(args)
+    err = capsys.readouterr().err
+    assert code == 2, err
+    # one error line (a run may print its job's name first)
+    assert sum("error" in line for line in err.splitlines()) == 1, err
+    assert "Traceback" not in err, err
+    for needle in needles:
+        assert needle in err, err
+    return err
+
+
+def test_a_record_with_decimal_commas_is_refused_not_read_as_twice_the_samples(
+        main, tmp_path, capsys):
+    record = tmp_path / "quake.txt"
+    x = 0.3 * np.sin(np.arange(2000) * 0.05)
+    record.write_text("\n".join(f"{v:.4f}".replace(".", ",") for v in x) + "\n")
+    _refused(main, capsys, ["design", _record_job(tmp_path, record), "--out",
+                            str(tmp_path / "out")], "decimal comma")
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("kind", ["fifo", "device"])
+def test_a_fifo_or_a_device_as_a_record_is_refused_at_once(tmp_path, kind):
+    if kind == "fifo":
+        record = tmp_path / "quake.txt"
+        os.mkfifo(record)
+    else:
+        record = "/dev/zero"
+    job = _record_job(tmp_path, record)
+    env = dict(os.environ)
+    run = subprocess.run([sys.executable, "-m", "shakerdesign", "design", job, "--out",
+                          str(tmp_path / "out")], capture_output=True, text=True, timeout=120,
+                         env=env)
+    assert run.returncode == 2, run.stderr
+    assert "not a regular file" in run.stderr and "Traceback" not in run.stderr
+
+
+def test_an_exciter_floor_that_is_not_an_integer_is_refused(main, tmp_path, capsys):
+    import shakerdesign as sd
+
+    with pytest.raises(InputError, match="floor = 4.7"):
+        sd.HMD(1500.0, 4.7)
+    job = tmp_path / "job.toml"
+    job.write_text(tower5_quake_job(design=DESIGN).replace("floor = 5", "floor = 4.7"))
+    _refused(main, capsys, ["design", str(job), "--out", str(tmp_path / "o")], "4.7")
+
+
+def test_an_exciter_of_1e_300_kg_is_refused(main, tmp_path, capsys):
+    job = tmp_path / "job.toml"
+    job.write_text(tower5_quake_job(design=DESIGN).replace("mass_kg = 1500.0",
+                                                           "mass_kg = 1e-300"))
+    _refused(main, capsys, ["design", str(job), "--out", str(tmp_path / "o")], "mass_kg")
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_complex_stiffness_is_refused_not_cast_to_real(tmp_path):
+    import shakerdesign as sd
+
+    with pytest.raises(InputError, match="complex"):
+        sd.BuildingModel(np.eye(2) * 1e3, np.array([[2e6, -1e6], [-1e6, 1e6]]) * (1 + 0.02j))
+
+
+def test_scaled_by_zero_or_a_negative_factor_and_an_unknown_format_are_refused(
+        small_lms_run, tmp_path):
+    for factor in (0, -1, float("nan")):
+        with pytest.raises(InputError, match="`factor`"):
+            small_lms_run.scaled(factor)
+    with pytest.raises(InputError, match="`formats`"):
+        small_lms_run.save(tmp_path / "run", formats=("docx",), figures=False)
+    assert not (tmp_path / "run").exists()
