@@ -103,3 +103,18 @@ def test_scaled_by_zero_or_a_negative_factor_and_an_unknown_format_are_refused(
     with pytest.raises(InputError, match="`formats`"):
         small_lms_run.save(tmp_path / "run", formats=("docx",), figures=False)
     assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize("where", ["job", "rig"])
+def test_deeply_nested_toml_is_refused_in_one_line(main, tmp_path, capsys, where):
+    nested = tmp_path / "nested.toml"
+    nested.write_text("a = " + "[" * 50_000 + "]" * 50_000 + "\n")
+    if where == "job":
+        args = ["design", str(nested), "--out", str(tmp_path / "o")]
+    else:
+        from shakerdesign.export import CommandSignal, write_command
+
+        f = write_command(CommandSignal(np.zeros(10), 100.0, ["command"], ["N"]),
+                          tmp_path / "c.csv")
+        args = ["inspect", str(f), "--rig", str(nested)]
+    _refused(main, capsys, args, "nested too deep")

@@ -138,6 +138,8 @@ def read_toml(path, what: str = "TOML file") -> dict:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{path}: not valid TOML ({exc})") from None
+    except RecursionError:  # arrays or inline tables nested thousands deep
+        raise InputError(f"{path}: not a {what}: values nested too deep to read") from None
 
 
 def read_json_object(path, what: str = "JSON file",

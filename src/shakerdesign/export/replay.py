@@ -4,7 +4,7 @@ A command file records the design model (``metadata["plant"]``: M, C, K and the 
 the exciter (``metadata["exciter"]``) it was designed for (:func:`plant_record`). The rig check
 re-simulates the exciter on that model from the file's own samples, at the rate they are written,
 and measures force, stroke, stroke velocity and the moving mass's acceleration
-(:func:`exciter_checks`); nothing the file's header claims about its peaks is trusted when the
+(:func:`~.rig.exciter_checks`); nothing the file's header claims about its peaks is trusted when the
 samples can be re-simulated.
 
 Interpolation between samples
@@ -25,15 +25,11 @@ LMS / ATMD command is its samples (the actuator force), whether or not a model i
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from shakerdesign.core.errors import InputError
-from shakerdesign.core.limits import ACCELERATION, EXCITER_LIMITS, FORCE
 
-__all__ = ["OVERSAMPLE", "exciter_checks", "peak_between_samples", "plant_record",
-           "recorded_plant"]
+__all__ = ["OVERSAMPLE", "peak_between_samples", "plant_record", "recorded_plant"]
 
 #: Points per sample interval at which the response between samples is measured.
 OVERSAMPLE = 8
@@ -91,6 +87,21 @@ def peak_between_samples(exciter, model, command, fs: float, outputs,
     interval) and the coupled model is simulated from rest at ``oversample * fs`` (exact FOH
     discretisation, so the fine samples are exact points of the continuous response).
 
+    Parameters
+    ----------
+    exciter : Exciter
+        The exciter that plays the command.
+    model : BuildingModel
+        The building it stands on (with damping).
+    command : (N,) array_like
+        The samples as written (N, or m/s^2 for an HMD).
+    fs : float
+        The rate they are played at, Hz.
+    outputs : sequence of str
+        Outputs of the coupled model (``"stroke"``, ``"stroke_velocity"``, ``"force"``...).
+    oversample : int
+        Points per sample interval.
+
     Returns
     -------
     dict
@@ -122,92 +133,3 @@ def peak_between_samples(exciter, model, command, fs: float, outputs,
         k = int(np.argmax(np.abs(row)))
         out[name] = (float(abs(row[k])), float(fine_t[k] / fs))
     return out
-
-
-def _check(lim, value, allowed, channel, t, fs, t0, detail=""):
-    from shakerdesign.export.rig import LimitCheck
-
-    sample = None if t is None else int(round((t - t0) * fs))
-    return LimitCheck(lim.name, value, allowed, value - allowed, channel, lim.unit, t, sample,
-                      detail=detail if value > allowed or math.isnan(value) else "")
-
-
-def _header_check(lim, allowed, predicted):
-    from shakerdesign.core.units import format_quantity
-    from shakerdesign.export.rig import LimitCheck
-
-    value = abs(float(predicted[lim.header_key]))
-    return LimitCheck(lim.name, value, allowed, value - allowed, "header", lim.unit,
-                      detail=f"predicted {lim.name} peak {format_quantity(value, lim.unit)} "
-                      f"exceeds the rig's {format_quantity(allowed, lim.unit)} by "
-                      f"{format_quantity(value - allowed, lim.unit)} (the header's; no model "
-                      "recorded to re-simulate)" if value > allowed else "")
-
-
-def _unchecked(lim, allowed):
-    from shakerdesign.export.rig import LimitCheck
-
-    return LimitCheck(lim.name, math.nan, allowed, -math.inf, "not checked", lim.unit,
-                      detail="not checked: the file records no model to re-simulate")
-
-
-def _predicted(metadata: dict, lim):
-    predicted = metadata.get("predicted")
-    if not isinstance(predicted, dict) or predicted.get(lim.header_key) is None:
-        return None
-    try:
-        float(predicted[lim.header_key])
-    except (TypeError, ValueError):
-        raise InputError(f"command metadata predicted.{lim.header_key}: expected a number, got "
-                         f"{predicted[lim.header_key]!r}") from None
-    return predicted
-
-
-def exciter_checks(signal, row: int, rig) -> list:
-    """The force / stroke / velocity / acceleration checks of channel ``row`` of ``signal``.
-
-    Re-simulated on the recorded model (between samples, :func:`peak_between_samples`) when the
-    file records one and the channel is the exciter's command; the samples themselves for the
-    acceleration of an HMD command (unit m/s^2) and the force of a force command (unit N);
-    otherwise the header's predicted peak, or a "not checked" line.
-    """
-    limits = [lim for lim in EXCITER_LIMITS if rig.allowed(lim) is not None]
-    if not limits:
-        return []
-    x = signal.data[row]
-    unit = signal.units[row]
-    if not np.isfinite(x).all():
-        return []  # the finite check already fails
-    t0, fs = signal.t0, signal.fs
-    recorded = recorded_plant(signal.metadata)
-    if recorded is not None and recorded[0].command_unit != unit:
-        recorded = None  # a voltage file: the actuator's model stands between volts and mass
-    peaks = {}
-    if recorded is not None:
-        peaks = peak_between_samples(*recorded, x, fs, [lim.output for lim in limits])
-    checks = []
-    for lim in limits:
-        allowed = rig.allowed(lim)
-        if lim.output in peaks:
-            value, t = peaks[lim.output]
-            checks.append(_check(lim, value, allowed, "re-simulated", t0 + t, fs, t0))
-            continue
-        direct = ((lim is ACCELERATION and unit == "m/s^2")
-                  or (lim is FORCE and unit == "N"))
-        if lim is FORCE and unit == "m/s^2":
-            spec = signal.metadata.get("exciter")
-            mass = spec.get("mass_kg") if isinstance(spec, dict) else None
-            if isinstance(mass, (int, float)) and not isinstance(mass, bool):
-                k = int(np.argmax(np.abs(x)))
-                checks.append(_check(lim, float(abs(mass * x[k])), allowed, "samples",
-                                     t0 + k / fs, fs, t0))
-                continue
-        if direct and x.size:
-            k = int(np.argmax(np.abs(x)))
-            checks.append(_check(lim, float(abs(x[k])), allowed, "samples", t0 + k / fs, fs,
-                                 t0))
-            continue
-        predicted = _predicted(signal.metadata, lim)
-        checks.append(_unchecked(lim, allowed) if predicted is None
-                      else _header_check(lim, allowed, predicted))
-    return checks

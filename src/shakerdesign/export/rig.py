@@ -36,6 +36,9 @@ import numpy as np
 
 from shakerdesign.core.errors import InputError
 from shakerdesign.core.limits import (
+    ACCELERATION,
+    EXCITER_LIMITS,
+    FORCE,
     RigLimitError,
     RigProfile,
     check_range,
@@ -43,11 +46,12 @@ from shakerdesign.core.limits import (
     violations_line,
 )
 from shakerdesign.core.units import format_number, format_quantity
-from shakerdesign.export.replay import exciter_checks, peak_between_samples
+from shakerdesign.export.replay import peak_between_samples, recorded_plant
 from shakerdesign.export.signal import CommandSignal
 
 __all__ = ["CommandSummary", "LimitCheck", "RigLimitError", "RigProfile", "Violation",
-           "check_command", "check_range", "conform_command", "evaluate_limits", "load_rig",
+           "check_command", "check_range", "conform_command", "evaluate_limits", "exciter_checks",
+           "load_rig",
            "peak_between_samples",
            "ramp_envelope", "resample_command", "rig_from_dict", "summarize_command",
            "violations_line"]
@@ -154,12 +158,95 @@ def _checked_channels(signal: CommandSignal, rig: RigProfile, checks: list) -> l
     return [signal.channels.index(rig.channel)]
 
 
+def _check(lim, value, allowed, channel, t, fs, t0, detail=""):
+    sample = None if t is None else int(round((t - t0) * fs))
+    return LimitCheck(lim.name, value, allowed, value - allowed, channel, lim.unit, t, sample,
+                      detail=detail if value > allowed or math.isnan(value) else "")
+
+
+def _header_check(lim, allowed, predicted):
+    from shakerdesign.core.units import format_quantity
+    value = abs(float(predicted[lim.header_key]))
+    return LimitCheck(lim.name, value, allowed, value - allowed, "header", lim.unit,
+                      detail=f"predicted {lim.name} peak {format_quantity(value, lim.unit)} "
+                      f"exceeds the rig's {format_quantity(allowed, lim.unit)} by "
+                      f"{format_quantity(value - allowed, lim.unit)} (the header's; no model "
+                      "recorded to re-simulate)" if value > allowed else "")
+
+
+def _unchecked(lim, allowed):
+    return LimitCheck(lim.name, math.nan, allowed, -math.inf, "not checked", lim.unit,
+                      detail="not checked: the file records no model to re-simulate")
+
+
+def _predicted(metadata: dict, lim):
+    predicted = metadata.get("predicted")
+    if not isinstance(predicted, dict) or predicted.get(lim.header_key) is None:
+        return None
+    try:
+        float(predicted[lim.header_key])
+    except (TypeError, ValueError):
+        raise InputError(f"command metadata predicted.{lim.header_key}: expected a number, got "
+                         f"{predicted[lim.header_key]!r}") from None
+    return predicted
+
+
+def exciter_checks(signal, row: int, rig) -> list:
+    """The force / stroke / velocity / acceleration checks of channel ``row`` of ``signal``.
+
+    Re-simulated on the recorded model (between samples, :func:`peak_between_samples`) when the
+    file records one and the channel is the exciter's command; the samples themselves for the
+    acceleration of an HMD command (unit m/s^2) and the force of a force command (unit N);
+    otherwise the header's predicted peak, or a "not checked" line.
+    """
+    limits = [lim for lim in EXCITER_LIMITS if rig.allowed(lim) is not None]
+    if not limits:
+        return []
+    x = signal.data[row]
+    unit = signal.units[row]
+    if not np.isfinite(x).all():
+        return []  # the finite check already fails
+    t0, fs = signal.t0, signal.fs
+    recorded = recorded_plant(signal.metadata)
+    if recorded is not None and recorded[0].command_unit != unit:
+        recorded = None  # a voltage file: the actuator's model stands between volts and mass
+    peaks = {}
+    if recorded is not None:
+        peaks = peak_between_samples(*recorded, x, fs, [lim.output for lim in limits])
+    checks = []
+    for lim in limits:
+        allowed = rig.allowed(lim)
+        if lim.output in peaks:
+            value, t = peaks[lim.output]
+            checks.append(_check(lim, value, allowed, "re-simulated", t0 + t, fs, t0))
+            continue
+        direct = ((lim is ACCELERATION and unit == "m/s^2")
+                  or (lim is FORCE and unit == "N"))
+        if lim is FORCE and unit == "m/s^2":
+            spec = signal.metadata.get("exciter")
+            mass = spec.get("mass_kg") if isinstance(spec, dict) else None
+            if isinstance(mass, (int, float)) and not isinstance(mass, bool):
+                k = int(np.argmax(np.abs(x)))
+                checks.append(_check(lim, float(abs(mass * x[k])), allowed, "samples",
+                                     t0 + k / fs, fs, t0))
+                continue
+        if direct and x.size:
+            k = int(np.argmax(np.abs(x)))
+            checks.append(_check(lim, float(abs(x[k])), allowed, "samples", t0 + k / fs, fs,
+                                 t0))
+            continue
+        predicted = _predicted(signal.metadata, lim)
+        checks.append(_unchecked(lim, allowed) if predicted is None
+                      else _header_check(lim, allowed, predicted))
+    return checks
+
+
 def evaluate_limits(signal: CommandSignal, rig: RigProfile) -> list[LimitCheck]:
     """Measure ``signal`` against every limit ``rig`` sets (passing ones too, with margins).
 
     Finite samples are always required; the other limits only when the profile sets them.
     Force, stroke, velocity and acceleration are measured on the samples, re-simulated on the
-    model the file records and between samples (:func:`~.replay.exciter_checks`).
+    model the file records and between samples (:func:`exciter_checks`).
     """
     checks: list[LimitCheck] = []
     t = signal.time
@@ -239,7 +326,7 @@ def check_command(signal: CommandSignal, rig: RigProfile) -> list[Violation]:
 
     Limits: ``finite`` (always), ``fs``, ``duration``, ``channel``, ``unit``, ``range``,
     ``rate``, ``ramp_in``, ``ramp_out``, and ``force``/``stroke``/``velocity``/``acceleration``
-    measured on the samples (:func:`~.replay.exciter_checks`).
+    measured on the samples (:func:`exciter_checks`).
     """
     return [Violation(**c.__dict__) for c in evaluate_limits(signal, rig) if not c.passed]
 

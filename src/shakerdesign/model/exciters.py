@@ -27,7 +27,6 @@ from shakerdesign.core.errors import InputError
 from shakerdesign.model.building import BuildingModel
 from shakerdesign.model.plant import QUANTITY_UNITS, StateSpacePlant, _require_damping, output_name
 
-
 #: The lightest exciter, as a fraction of its floor's mass: below it the command that moves
 #: the building is out of any rig's reach (and the coupled model ill-conditioned).
 MIN_MASS_RATIO = 1e-9
