@@ -44,6 +44,7 @@ import numpy as np
 
 from shakerdesign import __version__
 from shakerdesign.core.errors import InputError
+from shakerdesign.core.limits import ACCELERATION, FORCE
 from shakerdesign.export.signal import (
     CommandSignal,
     check_samples,
@@ -107,7 +108,8 @@ def full_scale(signal: CommandSignal, row: int) -> float:
         if isinstance(rig.get("range"), (list, tuple)) and len(rig["range"]) == 2:
             fs_value = max(abs(float(v)) for v in rig["range"])
         else:
-            key = {"m/s^2": "max_accel_m_s2", "N": "max_force_N"}.get(signal.units[row])
+            key = {ACCELERATION.unit: ACCELERATION.key, FORCE.unit: FORCE.key}.get(
+                signal.units[row])
             if key is not None and rig.get(key) is not None:
                 fs_value = float(rig[key])
     if fs_value is None or not fs_value > 0 or peak > fs_value:
