@@ -212,7 +212,8 @@ def exciter_checks(signal, row: int, rig) -> list:
         recorded = None  # a voltage file: the actuator's model stands between volts and mass
     peaks = {}
     if recorded is not None:
-        peaks = peak_between_samples(*recorded, x, fs, [lim.output for lim in limits])
+        exciter, model = recorded
+        peaks = peak_between_samples(exciter, model, x, fs, [lim.output for lim in limits])
     checks = []
     for lim in limits:
         allowed = rig.allowed(lim)
