@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import shutil
 import tempfile
 import time
@@ -13,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from shakerdesign import __version__
+from shakerdesign.core.errors import InputError
 from shakerdesign.core.jsonio import jsonable
 from shakerdesign.core.progress import Progress
 from shakerdesign.drive.inverse import (
@@ -114,6 +116,9 @@ class DesignResult:
         """The same design for the record times ``factor``: exact, the design being linear in
         the load (every signal scales, every relative error stays)."""
         f = float(factor)
+        if not (math.isfinite(f) and f > 0):
+            raise InputError(f"`factor` {factor!r}: expected a record scale > 0 (a design for a "
+                             "record scaled by zero or a negative factor is no test)")
         d = self.design
         design = replace(d, command=d.command * f, target=d.target * f,
                          target_band=d.target_band * f,
@@ -280,6 +285,7 @@ class DesignResult:
 
     def command_signal(self, summary: dict | None = None):
         """The designed command as a :class:`~shakerdesign.export.signal.CommandSignal`."""
+        from shakerdesign.export.replay import plant_record
         from shakerdesign.export.signal import CommandSignal
 
         d = self.design
@@ -299,6 +305,7 @@ class DesignResult:
                               if f"{r['quantity']}:{r['floor']}" in d.targets],
             "rig": None if self.rig is None else self.rig.to_dict(),
         }
+        meta["plant"] = plant_record(self.model)  # the file can be re-simulated (rig checks)
         meta["input_files_sha256"] = self.input_hashes()
         meta["command_quantity"] = frames(d.command_unit)["command"]
         return CommandSignal(d.command[None, :], d.fs, ["command"], [d.command_unit],
@@ -373,6 +380,11 @@ class DesignResult:
         from shakerdesign.export.formats import SUFFIXES, write_command
 
         out = Path(out_dir)
+        formats = tuple(formats)
+        unknown = [f for f in formats if f not in SUFFIXES]
+        if unknown or not formats:
+            raise InputError(f"`formats` {list(formats)!r}: expected one or more of "
+                             f"{', '.join(SUFFIXES)}")
         check_out_dir(out, force)
         summary = self.to_dict()
         signal = self.command_signal(summary)
