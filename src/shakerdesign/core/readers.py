@@ -333,3 +333,83 @@ def check_time_step(step: TimeStep, dt_s: float, where: str) -> None:
             f"{where}: the time column steps {step.dt_s:.6g} s ({1 / step.dt_s:.6g} Hz) but dt "
             f"is {dt_s:.6g} s ({1 / dt_s:.6g} Hz): the record was resampled or dt is wrong; "
             "give the time column's dt, or leave dt out to take it from the time column")
+
+
+#: File forms a sparse matrix is read from (:func:`read_sparse`).
+SPARSE_FORMS = ".mtx (Matrix Market), .npz (scipy.sparse.save_npz), .mat:VARIABLE, .h5:/group (CSR)"
+
+
+def _sparse_h5(path: Path, name: str | None, what: str):
+    import h5py
+    import scipy.sparse as sp
+
+    try:
+        with h5py.File(path, "r") as f:
+            node = f[name or "/"]
+            if not isinstance(node, h5py.Group) or not {"data", "indices", "indptr"} <= set(node):
+                raise InputError(f"{path}:{name or '/'}: {what}: expected a group with the CSR "
+                                 "datasets data, indices, indptr (and a shape attribute)")
+            data, indices, indptr = (np.asarray(node[k]) for k in ("data", "indices", "indptr"))
+            shape = node.attrs.get("shape")
+            if shape is None and "shape" in node:
+                shape = np.asarray(node["shape"])
+    except (OSError, KeyError) as exc:
+        raise InputError(f"{path}: {what}: cannot read {name or '/'} ({exc})") from None
+    n = indptr.size - 1
+    shape = (n, n) if shape is None else tuple(int(s) for s in shape)
+    return sp.csr_matrix((data, indices, indptr), shape=shape)
+
+
+def read_sparse(spec, *, what: str = "matrix"):
+    """A sparse matrix (scipy CSR, float64) from one of :data:`SPARSE_FORMS`.
+
+    ``FILE.mtx`` is Matrix Market (``symmetric`` storage is expanded); ``FILE.npz`` is what
+    ``scipy.sparse.save_npz`` writes; ``FILE.mat:VARIABLE`` a MATLAB sparse (or dense)
+    variable; ``FILE.h5:/group`` a group with CSR datasets ``data``, ``indices``, ``indptr`` and
+    a ``shape`` attribute. A dense array in any form :func:`read_array` reads is taken too.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> import scipy.io, scipy.sparse as sp
+    >>> from shakerdesign.core.readers import read_sparse
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "K.mtx"
+    >>> scipy.io.mmwrite(str(path), sp.diags([2.0, 3.0]).tocsr())
+    >>> read_sparse(str(path)).toarray().tolist()
+    [[2.0, 0.0], [0.0, 3.0]]
+    """
+    import scipy.io as sio
+    import scipy.sparse as sp
+
+    path, name = split_spec(spec)
+    if not path.is_file():
+        raise InputError(f"{path}: {what}: no such file")
+    suffix = path.suffix.lower()
+    try:
+        if suffix == ".mtx":
+            a = sio.mmread(str(path))
+        elif suffix == ".npz" and name is None:
+            try:
+                a = sp.load_npz(path)
+            except (ValueError, KeyError):
+                a = read_array(spec, what=what)
+        elif suffix == ".mat":
+            if not name:
+                raise InputError(f"{path}: {what}: name the variable, {path.name}:VARIABLE")
+            content = sio.loadmat(str(path))
+            if name not in content:
+                raise InputError(f"{path}: {what}: no variable {name!r}")
+            a = content[name]
+        elif suffix in (".h5", ".hdf5"):
+            a = _sparse_h5(path, name, what)
+        else:
+            a = read_array(spec, what=what)
+    except (ValueError, OSError) as exc:
+        raise InputError(f"{path}: {what}: cannot read it as a sparse matrix ({exc}); "
+                         f"expected {SPARSE_FORMS}") from None
+    a = sp.csr_matrix(a, dtype=float)
+    if a.ndim != 2 or a.shape[0] != a.shape[1]:
+        raise InputError(f"{path}: {what}: shape {a.shape} is not square")
+    if a.nnz and not np.all(np.isfinite(a.data)):
+        raise InputError(f"{path}: {what}: has entries that are not finite")
+    return a

@@ -1,0 +1,245 @@
+"""Modal truncation of a large sparse model onto a design model of a few dozen DOFs.
+
+The basis (a Ritz basis, M-orthonormal) is the undamped modes up to a cut-off above the band
+(shift-invert Lanczos, ``scipy.sparse.linalg.eigsh`` about 0 with one sparse LU factor of K),
+the static (residual-flexibility) shapes K^-1 e_f of every mapped floor (the exciter's and the
+targets' among them) and of the ground load K^-1 M r, and the rigid translation r itself. The
+reduced coordinates are then changed so that the first ones are the floors' lateral motions
+exactly and every coordinate has unit ground influence: the result is a
+:class:`~shakerdesign.model.building.BuildingModel` the design engine takes as it is (ground
+input -M 1 a_g, an exciter's force on its floor's row). Coordinates past the floors are
+generalised (labelled from :data:`INTERNAL_BASE` up).
+
+The truncation error is measured on the target's accelerance (from the exciter's floor) and
+transmissibility (from the ground) over the band, against the full model: by direct sparse
+solves on models up to :data:`DIRECT_CHECK_DOFS` DOFs, above that from the residual
+(K^-1 of the reduced solution's residual, which lives on the truncated modes only, amplified
+by 1 / (1 - (f / f_cut)^2)). A reduction whose error exceeds the bound is refused.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse.linalg as spla
+
+from shakerdesign.core.errors import InputError, SolverError
+from shakerdesign.model.building import BuildingModel
+from shakerdesign.model.sparse import SparseModel, check_memory
+
+#: Labels of the generalised coordinates start here (above any floor number).
+INTERNAL_BASE = 1001
+#: Up to this many DOFs the truncation error is checked by direct sparse solves.
+DIRECT_CHECK_DOFS = 6000
+#: Frequencies of the truncation check over the band.
+CHECK_FREQUENCIES = 60
+
+
+@dataclass(frozen=True)
+class ReductionOptions:
+    """How a sparse model is reduced.
+
+    band_hz : (lo, hi) the design's band; cutoff_factor : modes kept up to factor * hi;
+    targets, exciter_floor : the floors whose FRF the error is checked on;
+    rayleigh_zeta : (zeta, zeta) at modes 1 and 2 when the model has no C;
+    modal_zeta : a ratio for every reduced mode instead; error_bound : the largest truncation
+    error accepted (of the FRF's peak over the band); max_modes : the largest basis tried.
+    """
+
+    band_hz: tuple[float, float]
+    targets: tuple[int, ...] = ()
+    exciter_floor: int | None = None
+    cutoff_factor: float = 2.0
+    rayleigh_zeta: tuple[float, float] | None = None
+    modal_zeta: float | None = None
+    error_bound: float = 0.01
+    max_modes: int = 300
+
+
+@dataclass
+class Reduction:
+    """A reduced model, the basis it came from and its truncation report."""
+
+    model: BuildingModel
+    basis: np.ndarray  # (n, r): full DOFs x reduced coordinates, x = basis @ z
+    freq_hz: np.ndarray  # kept modes
+    cutoff_hz: float
+    errors: dict = field(default_factory=dict)
+    full: SparseModel | None = None
+
+    def to_dict(self) -> dict:
+        return {"n_full": int(self.basis.shape[0]), "n_reduced": int(self.basis.shape[1]),
+                "n_modes": int(self.freq_hz.size), "cutoff_hz": self.cutoff_hz,
+                "errors": self.errors}
+
+
+def _modes(model: SparseModel, cutoff_hz: float, max_modes: int, lu):
+    n = model.n_dofs
+    op = spla.LinearOperator((n, n), matvec=lu.solve, dtype=float)
+    k = min(24, n - 2)
+    w_cut = (2 * np.pi * cutoff_hz) ** 2
+    while True:
+        lam, phi = spla.eigsh(model.K, k=k, M=model.M, sigma=0.0, which="LM", OPinv=op,
+                              tol=1e-10)
+        order = np.argsort(lam)
+        lam, phi = lam[order], phi[:, order]
+        if lam[-1] > w_cut or k >= min(max_modes, n - 2):
+            break
+        k = min(2 * k, max_modes, n - 2)
+    keep = lam <= w_cut
+    if lam[-1] <= w_cut:
+        raise SolverError(f"model {model.name}: {k} modes lie below the cut-off "
+                          f"{cutoff_hz:.4g} Hz (the largest basis tried is `max_modes` = "
+                          f"{max_modes}): lower the band or raise `max_modes`")
+    return np.sqrt(np.clip(lam[keep], 0, None)), phi[:, keep]
+
+
+def _m_orthonormal(phi, extra, M):
+    """Extra vectors M-orthogonalised against phi and among themselves (dependent ones
+    dropped)."""
+    V = extra - phi @ (phi.T @ (M @ extra))
+    G = V.T @ (M @ V)
+    G = 0.5 * (G + G.T)
+    w, U = sla.eigh(G)
+    ok = w > 1e-10 * max(w[-1], 1e-300)
+    return V @ (U[:, ok] / np.sqrt(w[ok]))
+
+
+def _coordinates(T_f: np.ndarray, q_r: np.ndarray) -> np.ndarray:
+    """S with z = S^-1 q: T_f S = [I 0] (first coordinates are the floors) and S 1 = q_r
+    (unit ground influence on every coordinate)."""
+    p, r = T_f.shape
+    pinv = np.linalg.pinv(T_f)
+    N = sla.null_space(T_f)
+    if N.shape[1] != r - p:
+        raise SolverError("reduction: the floors' DOFs are not independent in the basis")
+    if r == p:
+        return pinv
+    c0 = N.T @ q_r
+    alpha = float(np.max(np.abs(c0)) + np.linalg.norm(q_r))
+    S_f = pinv - np.outer(N @ np.full(r - p, alpha), np.ones(p)) / p
+    c = c0 + alpha
+    return np.hstack([S_f, N * c])
+
+
+def _damping(model: SparseModel, opts: ReductionOptions, omega1: np.ndarray):
+    if model.C is not None:
+        return model, None
+    if opts.rayleigh_zeta is not None:
+        z1, z2 = opts.rayleigh_zeta
+        w1, w2 = omega1[0], omega1[min(1, omega1.size - 1)]
+        if np.isclose(w1, w2):
+            a0, a1 = 0.0, 2 * z1 / w1
+        else:
+            a1 = 2 * (z2 * w2 - z1 * w1) / (w2**2 - w1**2)
+            a0 = 2 * z1 * w1 - a1 * w1**2
+        return model.with_rayleigh(a0, a1), None
+    if opts.modal_zeta is not None:
+        return model, float(opts.modal_zeta)
+    raise InputError(f"model {model.name}: no damping: give a damping matrix, `rayleigh_zeta` "
+                     "or `modal_zeta`")
+
+
+def reduce_model(model: SparseModel, opts: ReductionOptions) -> Reduction:
+    """The reduced design model of ``model`` over ``opts.band_hz``, its error checked.
+
+    Examples
+    --------
+    >>> from shakerdesign.model.sparse import synthetic_frame
+    >>> from shakerdesign.model.reduction import ReductionOptions, reduce_model
+    >>> red = reduce_model(synthetic_frame(6, 3), ReductionOptions(
+    ...     (0.1, 4.0), targets=(6,), exciter_floor=6, rayleigh_zeta=(0.02, 0.02)))
+    >>> red.model.dofs[:6], red.errors["accelerance"] < 0.01
+    ([1, 2, 3, 4, 5, 6], True)
+    """
+    check_memory(model)
+    lo, hi = (float(v) for v in opts.band_hz)
+    if not 0 <= lo < hi:
+        raise InputError(f"band_hz = [{lo:g}, {hi:g}]: expected 0 <= lo < hi")
+    cutoff = opts.cutoff_factor * hi
+    lu = spla.splu(model.K.tocsc())
+    omega, phi = _modes(model, cutoff, opts.max_modes, lu)
+    model, modal_zeta = _damping(model, opts, omega)
+    floors = model.floors
+    n = model.n_dofs
+    E = np.zeros((n, len(floors)))
+    for j, f in enumerate(floors):
+        E[model.dof(f), j] = 1.0
+    r = model.influence
+    statics = lu.solve(np.column_stack([E, model.M @ r]))
+    extra = _m_orthonormal(phi, np.column_stack([statics, r]), model.M)
+    T = np.hstack([phi, extra])
+    rows = [model.dof(f) for f in floors]
+    q_r = T.T @ (model.M @ r)  # M-orthonormal basis: coordinates of r's projection (exact)
+    S = _coordinates(T[rows], q_r)
+    B = T @ S
+    Mz = B.T @ (model.M @ B)
+    Kz = B.T @ (model.K @ B)
+    if modal_zeta is None:
+        Cz = B.T @ (model.C @ B)
+    else:
+        lam, v = sla.eigh(Kz, Mz)
+        Mv = Mz @ v
+        Cz = Mv @ np.diag(2 * modal_zeta * np.sqrt(np.clip(lam, 0, None))) @ Mv.T
+    labels = list(floors) + [INTERNAL_BASE + k for k in range(B.shape[1] - len(floors))]
+    reduced = BuildingModel(Mz, Kz, Cz, labels, name=f"{model.name} reduced",
+                            source={"reduced_from": model.name, "n_full": n})
+    red = Reduction(reduced, B, omega / (2 * np.pi), cutoff, {}, model)
+    if opts.targets and modal_zeta is None:
+        red.errors = truncation_error(red, opts, lu)
+        worst = max(red.errors["accelerance"], red.errors["transmissibility"])
+        if worst > opts.error_bound:
+            raise SolverError(f"model {model.name}: truncation error {worst:.3g} of the target's "
+                              f"FRF peak over {lo:g}-{hi:g} Hz exceeds `error_bound` = "
+                              f"{opts.error_bound:g} ({omega.size} modes to {cutoff:.4g} Hz): "
+                              "raise `cutoff_factor`")
+    return red
+
+
+def _full_frf(model: SparseModel, w: float, F: np.ndarray) -> np.ndarray:
+    Z = (model.K - w**2 * model.M + 1j * w * model.C).tocsc()
+    return spla.splu(Z).solve(F.astype(complex))
+
+
+def truncation_error(red: Reduction, opts: ReductionOptions, lu=None) -> dict:
+    """Largest |H_reduced - H_full| over the band, of max |H_full|, for the target's
+    accelerance from the exciter's floor and transmissibility from the ground."""
+    full = red.full
+    assert full is not None and full.C is not None
+    lo, hi = opts.band_hz
+    freqs = np.linspace(max(lo, 1e-3 * hi), hi, CHECK_FREQUENCIES)
+    exc = opts.exciter_floor if opts.exciter_floor is not None else opts.targets[0]
+    n = full.n_dofs
+    F = np.zeros((n, 2))
+    F[full.dof(exc), 0] = 1.0
+    F[:, 1] = -(full.M @ full.influence)
+    B = red.basis
+    m = red.model
+    t_rows = [full.dof(t) for t in opts.targets]
+    z_rows = [m.index(t) for t in opts.targets]
+    Fz = B.T @ F
+    direct = n <= DIRECT_CHECK_DOFS
+    if lu is None and not direct:
+        lu = spla.splu(full.K.tocsc())
+    w_cut = 2 * np.pi * red.cutoff_hz
+    H_red, H_full = [], []
+    for f in freqs:
+        w = 2 * np.pi * f
+        zr = np.linalg.solve(m.K - w**2 * m.M + 1j * w * m.C, Fz)
+        if direct:
+            xf = _full_frf(full, w, F)[t_rows]
+        else:
+            x = B @ zr
+            res = F - (full.K @ x - w**2 * (full.M @ x) + 1j * w * (full.C @ x))
+            corr = (lu.solve(res.real) + 1j * lu.solve(res.imag)) / (1 - (w / w_cut) ** 2)
+            xf = x[t_rows] + corr[t_rows]
+        H_red.append(-(w**2) * zr[z_rows])
+        H_full.append(-(w**2) * xf)
+    Hr, Hf = np.array(H_red), np.array(H_full)
+    Hr[:, :, 1] += 1.0  # absolute acceleration from the ground: relative + a_g
+    Hf[:, :, 1] += 1.0
+    err = np.abs(Hr - Hf).max(axis=0) / np.abs(Hf).max(axis=0)
+    return {"accelerance": float(err[:, 0].max()), "transmissibility": float(err[:, 1].max()),
+            "method": "direct" if direct else "residual", "n_frequencies": CHECK_FREQUENCIES}
