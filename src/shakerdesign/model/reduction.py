@@ -1,7 +1,8 @@
 """Modal truncation of a large sparse model onto a design model of a few dozen DOFs.
 
 The basis (a Ritz basis, M-orthonormal) is the undamped modes up to a cut-off above the band
-(shift-invert Lanczos, ``scipy.sparse.linalg.eigsh`` about 0 with one sparse LU factor of K),
+(Lanczos on K^-1 M, ``scipy.sparse.linalg.eigsh`` in K's inner product with one sparse LU
+factor of K: shift-invert about 0),
 the static (residual-flexibility) shapes K^-1 e_f of every mapped floor (the exciter's and the
 targets' among them) and of the ground load K^-1 M r, and the rigid translation r itself. The
 reduced coordinates are then changed so that the first ones are the floors' lateral motions
@@ -11,10 +12,11 @@ input -M 1 a_g, an exciter's force on its floor's row). Coordinates past the flo
 generalised (labelled from :data:`INTERNAL_BASE` up).
 
 The truncation error is measured on the target's accelerance (from the exciter's floor) and
-transmissibility (from the ground) over the band, against the full model: by direct sparse
-solves on models up to :data:`DIRECT_CHECK_DOFS` DOFs, above that from the residual
-(K^-1 of the reduced solution's residual, which lives on the truncated modes only, amplified
-by 1 / (1 - (f / f_cut)^2)). A reduction whose error exceeds the bound is refused.
+transmissibility (from the ground) over the band, against the full model. The full model's
+response is the reduced one plus the correction Z^-1 res of its residual res (which is
+orthogonal to the basis, so it lives on the truncated modes above the cut-off), summed as the
+Neumann series sum_k (K^-1 (w^2 M - i w C))^k K^-1 res with the one LU factor of K; it converges
+as (f / f_cut)^2 per term. A reduction whose error exceeds the bound is refused.
 """
 
 from __future__ import annotations
@@ -31,10 +33,10 @@ from shakerdesign.model.sparse import SparseModel, check_memory
 
 #: Labels of the generalised coordinates start here (above any floor number).
 INTERNAL_BASE = 1001
-#: Up to this many DOFs the truncation error is checked by direct sparse solves.
-DIRECT_CHECK_DOFS = 6000
+#: Terms of the Neumann series of the full model's correction (its error ~ (f / f_cut)^(2 terms)).
+NEUMANN_TERMS = 3
 #: Frequencies of the truncation check over the band.
-CHECK_FREQUENCIES = 60
+CHECK_FREQUENCIES = 40
 
 
 @dataclass(frozen=True)
@@ -68,11 +70,13 @@ class Reduction:
     cutoff_hz: float
     errors: dict = field(default_factory=dict)
     full: SparseModel | None = None
+    modes: np.ndarray | None = None  # (n, m) the kept modes, mass-normalised
 
     def to_dict(self) -> dict:
         return {"n_full": int(self.basis.shape[0]), "n_reduced": int(self.basis.shape[1]),
                 "n_modes": int(self.freq_hz.size), "cutoff_hz": self.cutoff_hz,
-                "errors": self.errors}
+                "errors": self.errors,
+                "rayleigh": self.full.damping.get("rayleigh") if self.full else None}
 
 
 def _modes(model: SparseModel, cutoff_hz: float, max_modes: int, lu):
@@ -81,30 +85,55 @@ def _modes(model: SparseModel, cutoff_hz: float, max_modes: int, lu):
     k = min(24, n - 2)
     w_cut = (2 * np.pi * cutoff_hz) ** 2
     while True:
-        lam, phi = spla.eigsh(model.K, k=k, M=model.M, sigma=0.0, which="LM", OPinv=op,
-                              tol=1e-10)
+        # M phi = mu K phi, mu = 1 / omega^2: K (positive definite) is the inner product, so a
+        # mass matrix singular on massless rotations is fine; the largest mu are the lowest modes
+        mu, phi = spla.eigsh(model.M, k=k, M=model.K, Minv=op, which="LA", tol=1e-9)
+        with np.errstate(divide="ignore"):
+            lam = np.where(mu > 0, 1.0 / np.where(mu > 0, mu, 1.0), np.inf)
         order = np.argsort(lam)
         lam, phi = lam[order], phi[:, order]
         if lam[-1] > w_cut or k >= min(max_modes, n - 2):
             break
-        k = min(2 * k, max_modes, n - 2)
+        # the count of modes below a frequency grows about as that frequency (a building's
+        # storeys as a shear beam): ask for that many and a margin
+        k = min(int(np.ceil(1.3 * k * np.sqrt(w_cut / lam[-1]))) + 8, max_modes, n - 2)
     keep = lam <= w_cut
+    phi = phi[:, keep]
+    phi = phi / np.sqrt(np.einsum("ij,ij->j", phi, model.M @ phi))  # mass-normalised
     if lam[-1] <= w_cut:
         raise SolverError(f"model {model.name}: {k} modes lie below the cut-off "
                           f"{cutoff_hz:.4g} Hz (the largest basis tried is `max_modes` = "
                           f"{max_modes}): lower the band or raise `max_modes`")
-    return np.sqrt(np.clip(lam[keep], 0, None)), phi[:, keep]
+    return np.sqrt(np.clip(lam[keep], 0, None)), phi
 
 
 def _m_orthonormal(phi, extra, M):
     """Extra vectors M-orthogonalised against phi and among themselves (dependent ones
     dropped)."""
     V = extra - phi @ (phi.T @ (M @ extra))
+    V = V - phi @ (phi.T @ (M @ V))  # twice is enough (Kahan)
+    V = V / np.maximum(np.sqrt(np.einsum("ij,ij->j", V, M @ V)), 1e-300)
     G = V.T @ (M @ V)
     G = 0.5 * (G + G.T)
     w, U = sla.eigh(G)
-    ok = w > 1e-10 * max(w[-1], 1e-300)
+    ok = w > 1e-12 * max(w[-1], 1e-300)
     return V @ (U[:, ok] / np.sqrt(w[ok]))
+
+
+def _rigid_shape(model: SparseModel) -> np.ndarray:
+    """The ground's rigid translation r on the DOFs with mass, its massless DOFs (rotations,
+    mid-member nodes) statically condensed: the same load -M r a_g, without the near-infinite
+    stiffness r itself has where it bends the members next to the fixed base."""
+    r = model.influence.copy()
+    massless = np.asarray(abs(model.M).sum(axis=1)).ravel() == 0
+    if massless.any():
+        s_idx = np.flatnonzero(massless)
+        m_idx = np.flatnonzero(~massless)
+        K = model.K.tocsr()
+        Kss = K[s_idx][:, s_idx].tocsc()
+        Ksm = K[s_idx][:, m_idx]
+        r[s_idx] = -spla.splu(Kss).solve(Ksm @ r[m_idx])
+    return r
 
 
 def _coordinates(T_f: np.ndarray, q_r: np.ndarray) -> np.ndarray:
@@ -159,6 +188,8 @@ def reduce_model(model: SparseModel, opts: ReductionOptions) -> Reduction:
     if not 0 <= lo < hi:
         raise InputError(f"band_hz = [{lo:g}, {hi:g}]: expected 0 <= lo < hi")
     cutoff = opts.cutoff_factor * hi
+    if model.C is None and opts.rayleigh_zeta is None and opts.modal_zeta is None:
+        _damping(model, opts, np.zeros(1))  # says what to give, before any work
     lu = spla.splu(model.K.tocsc())
     omega, phi = _modes(model, cutoff, opts.max_modes, lu)
     model, modal_zeta = _damping(model, opts, omega)
@@ -169,7 +200,7 @@ def reduce_model(model: SparseModel, opts: ReductionOptions) -> Reduction:
         E[model.dof(f), j] = 1.0
     r = model.influence
     statics = lu.solve(np.column_stack([E, model.M @ r]))
-    extra = _m_orthonormal(phi, np.column_stack([statics, r]), model.M)
+    extra = _m_orthonormal(phi, np.column_stack([statics, _rigid_shape(model)]), model.M)
     T = np.hstack([phi, extra])
     rows = [model.dof(f) for f in floors]
     q_r = T.T @ (model.M @ r)  # M-orthonormal basis: coordinates of r's projection (exact)
@@ -186,7 +217,7 @@ def reduce_model(model: SparseModel, opts: ReductionOptions) -> Reduction:
     labels = list(floors) + [INTERNAL_BASE + k for k in range(B.shape[1] - len(floors))]
     reduced = BuildingModel(Mz, Kz, Cz, labels, name=f"{model.name} reduced",
                             source={"reduced_from": model.name, "n_full": n})
-    red = Reduction(reduced, B, omega / (2 * np.pi), cutoff, {}, model)
+    red = Reduction(reduced, B, omega / (2 * np.pi), cutoff, {}, model, phi)
     if opts.targets and modal_zeta is None:
         red.errors = truncation_error(red, opts, lu)
         worst = max(red.errors["accelerance"], red.errors["transmissibility"])
@@ -196,11 +227,6 @@ def reduce_model(model: SparseModel, opts: ReductionOptions) -> Reduction:
                               f"{opts.error_bound:g} ({omega.size} modes to {cutoff:.4g} Hz): "
                               "raise `cutoff_factor`")
     return red
-
-
-def _full_frf(model: SparseModel, w: float, F: np.ndarray) -> np.ndarray:
-    Z = (model.K - w**2 * model.M + 1j * w * model.C).tocsc()
-    return spla.splu(Z).solve(F.astype(complex))
 
 
 def truncation_error(red: Reduction, opts: ReductionOptions, lu=None) -> dict:
@@ -216,25 +242,31 @@ def truncation_error(red: Reduction, opts: ReductionOptions, lu=None) -> dict:
     F[full.dof(exc), 0] = 1.0
     F[:, 1] = -(full.M @ full.influence)
     B = red.basis
+    phi = red.modes
     m = red.model
     t_rows = [full.dof(t) for t in opts.targets]
     z_rows = [m.index(t) for t in opts.targets]
     Fz = B.T @ F
-    direct = n <= DIRECT_CHECK_DOFS
-    if lu is None and not direct:
+    if lu is None:
         lu = spla.splu(full.K.tocsc())
-    w_cut = 2 * np.pi * red.cutoff_hz
     H_red, H_full = [], []
     for f in freqs:
         w = 2 * np.pi * f
-        zr = np.linalg.solve(m.K - w**2 * m.M + 1j * w * m.C, Fz)
-        if direct:
-            xf = _full_frf(full, w, F)[t_rows]
-        else:
-            x = B @ zr
-            res = F - (full.K @ x - w**2 * (full.M @ x) + 1j * w * (full.C @ x))
-            corr = (lu.solve(res.real) + 1j * lu.solve(res.imag)) / (1 - (w / w_cut) ** 2)
-            xf = x[t_rows] + corr[t_rows]
+        zr = sla.solve(m.K - w**2 * m.M + 1j * w * m.C, Fz)
+        x = B @ zr
+        res = F - (full.K @ x - w**2 * (full.M @ x) + 1j * w * (full.C @ x))
+        err = np.zeros_like(res)
+        term = res
+        k = res.shape[1]
+        for _ in range(NEUMANN_TERMS):
+            both = lu.solve(np.hstack([term.real, term.imag]))
+            term = both[:, :k] + 1j * both[:, k:]
+            # on the truncated modes only (exact for classical damping): there the series
+            # contracts, while round-off on a kept mode would grow as (f / f_mode)^2
+            term = term - phi @ (phi.T @ (full.M @ term))
+            err += term
+            term = w**2 * (full.M @ term) - 1j * w * (full.C @ term)
+        xf = x[t_rows] + err[t_rows]
         H_red.append(-(w**2) * zr[z_rows])
         H_full.append(-(w**2) * xf)
     Hr, Hf = np.array(H_red), np.array(H_full)
@@ -242,4 +274,94 @@ def truncation_error(red: Reduction, opts: ReductionOptions, lu=None) -> dict:
     Hf[:, :, 1] += 1.0
     err = np.abs(Hr - Hf).max(axis=0) / np.abs(Hf).max(axis=0)
     return {"accelerance": float(err[:, 0].max()), "transmissibility": float(err[:, 1].max()),
-            "method": "direct" if direct else "residual", "n_frequencies": CHECK_FREQUENCIES}
+            "n_frequencies": CHECK_FREQUENCIES}
+
+
+def design_model(model, exciter_floor: int, targets, fs: float, band_limit_hz=None,
+                 max_dofs: int = 400) -> tuple[BuildingModel, Reduction | None]:
+    """The model the design engine takes: ``model`` itself when it is a small
+    :class:`BuildingModel`, else its reduction over the design's band (``band_limit_hz``, or up
+    to 0.8 x Nyquist as the design's own band) with the damping in ``model.damping``
+    (``rayleigh_zeta``, ``modal_zeta``) and its ``error_bound``, checked on the targets."""
+    if isinstance(model, BuildingModel):
+        if model.n_dofs <= max_dofs:
+            return model, None
+        model = SparseModel(model.M, model.K, {f: i for i, f in enumerate(model.dofs)},
+                            model.C, None, model.name)
+    floors = []
+    for t in targets:
+        text = str(t).split(":")
+        floor = text[0] if text[0].strip().lstrip("-").isdigit() else text[-1]
+        floors.append(int(floor))
+    hi = 0.8 * fs / 2
+    lo = 0.0
+    if band_limit_hz is not None:
+        lo = float(band_limit_hz[0] or 0.0)
+        hi = min(hi, float(band_limit_hz[1] or hi))
+    d = model.damping
+    opts = ReductionOptions((lo, hi), tuple(floors), int(exciter_floor),
+                            rayleigh_zeta=d.get("rayleigh_zeta"), modal_zeta=d.get("modal_zeta"),
+                            error_bound=float(d.get("error_bound", 0.01)),
+                            cutoff_factor=float(d.get("cutoff_factor", 2.0)))
+    red = reduce_model(model, opts)
+    return red.model, red
+
+
+@dataclass(frozen=True)
+class FullCheck:
+    """A command to re-simulate on the full model: ``command`` starts ``n_preroll`` samples
+    before the record; ``targets`` are ``"FLOOR:QUANTITY"`` names."""
+
+    command: np.ndarray
+    n_preroll: int
+    targets: tuple[str, ...]
+    substeps: int = 2
+
+
+def verify_full(model: SparseModel, exciter, load, check: FullCheck) -> dict:
+    """The targets' errors (rel_rms, e_t, e_f) of ``check.command`` on the full sparse model
+    under ``load`` (ground motion), both responses by :func:`~shakerdesign.model.sparse.newmark`.
+
+    An LMS's or HMD's command is a force on its floor (-u, -m u); an ATMD's spring and damper
+    would couple back into the floor and are not taken here.
+    """
+    from shakerdesign.loads import as_load
+    from shakerdesign.model.sparse import Forcing, newmark
+    from shakerdesign.verify.metrics import error_metrics
+
+    load = as_load(load)
+
+    if getattr(exciter, "type", "") not in ("lms", "hmd"):
+        raise InputError(f"verify_full: exciter {getattr(exciter, 'type', exciter)!r}: the "
+                         "full-model check takes an LMS or an HMD")
+    if model.C is None:
+        raise InputError("verify_full: the full model has no damping matrix C")
+    fs = load.fs
+    if load.kind != "ground":
+        raise InputError("verify_full: the full-model check takes a ground motion")
+    n_pre, n_rec = int(check.n_preroll), load.n_samples
+    u = np.asarray(check.command, float)
+    N = u.size
+    ag = np.zeros(N)
+    ag[n_pre : n_pre + n_rec] = load.data[0][: max(0, min(n_rec, N - n_pre))]
+    b_floor = exciter._device_matrices()[2]
+    floors = sorted({int(str(t).split(":")[0]) for t in check.targets})
+    rows = [model.dof(f) for f in floors]
+    p_cmd = np.zeros(model.n_dofs)
+    p_cmd[model.dof(exciter.floor)] = b_floor
+    p_gnd = -(model.M @ model.influence)
+    out = {}
+    resp = {}
+    for key, pattern, hist in (("command", p_cmd, u), ("load", p_gnd, ag)):
+        d, a = newmark(model.M, model.C, model.K,
+                       Forcing(pattern[:, None], hist[None, :], 1.0 / fs), rows,
+                       substeps=check.substeps)
+        resp[key] = (d, a + (ag if key == "load" else 0.0))
+    for t in check.targets:
+        floor, quantity = str(t).split(":")
+        i = floors.index(int(floor))
+        k = 1 if quantity.startswith("acc") else 0
+        za = resp["command"][k][i, n_pre : n_pre + n_rec]
+        zf = resp["load"][k][i, n_pre : n_pre + n_rec]
+        out[t] = error_metrics(za, zf)
+    return out

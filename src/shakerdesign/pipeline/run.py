@@ -29,6 +29,7 @@ from shakerdesign.loads import Load, as_load, check_record_length
 from shakerdesign.model.building import BuildingModel, modal_analysis
 from shakerdesign.model.exciters import Exciter
 from shakerdesign.model.plant import building_plant, parse_output
+from shakerdesign.model.reduction import design_model
 from shakerdesign.pipeline.policy import (
     _refuse_unstable,
     within_rig,
@@ -169,6 +170,8 @@ def run_design(model: BuildingModel, exciter: Exciter, load, targets, *, weights
     load = as_load(load)
     fs = load.fs
     dt = 1.0 / fs
+    # a sparse or large model: its modal reduction (static correction, error checked)
+    model, reduction = design_model(model, exciter.floor, targets, fs, band_limit_hz, MAX_DOFS)
     names, notes = check_design_inputs(model, load, targets, band_limit_hz, weights)
 
     with progress.step("building the models"):
@@ -216,6 +219,8 @@ def run_design(model: BuildingModel, exciter: Exciter, load, targets, *, weights
                             progress)
     result.f1_hz = float(modal_analysis(model).natural_freq_hz[0])
     result.notes.extend(notes)
+    if reduction is not None:
+        result.context["reduction"] = reduction.to_dict()
     return result
 
 
