@@ -46,6 +46,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_iterate.py
 	$(BIN)/python benchmarks/bench_device.py
 	$(BIN)/python benchmarks/bench_model_checks.py
+	$(BIN)/python benchmarks/bench_models.py
 
 clean:
 	rm -rf $(VENV) out

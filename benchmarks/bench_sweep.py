@@ -35,7 +35,7 @@ def study_grid(records=RECORDS):
             "load": {"type": "ground", "unit": "cm/s^2", "dt_s": 0.01, "pga_g": 0.05},
             "design": {"targets": ["5:acceleration"], "bandstop": "none",
                        "band_limit_hz": [0.15, 8.0], "envelope_s": [2.0, 5.0]},
-            "limits": {"max_stroke_m": 0.4, "max_accel_m_s2": 3.0}}
+            "rig": {"max_stroke_m": 0.4, "max_accel_m_s2": 3.0}}
     return grid_from_dict({"base": base, "sweep": {"name": "records x floors x band edges"},
                            "grid": {"load.file": ["${SHAKERDESIGN_DATA}/ground_motions/" + r
                                                   for r in records],

@@ -33,7 +33,7 @@ def member(a, b, section, transf):
     ca, cb = ops.nodeCoord(a), ops.nodeCoord(b)
     node_id[0] += 1
     mid = node_id[0]
-    ops.node(mid, *[(x + y) / 2 for x, y in zip(ca, cb)])
+    ops.node(mid, *[(x + y) / 2 for x, y in zip(ca, cb, strict=True)])
     A, J, Iy, Iz = section
     for n1, n2 in ((a, mid), (mid, b)):
         ele[0] += 1

@@ -18,7 +18,7 @@ from shakerdesign.model.reduction import (
     reduce_model,
     verify_full,
 )
-from shakerdesign.model.sparse import SparseModel, read_sparse_model, synthetic_frame
+from shakerdesign.model.sparse import read_sparse_model, synthetic_frame
 from tests.conftest import shared
 
 HERE = Path(__file__).parent

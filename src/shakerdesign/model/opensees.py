@@ -159,14 +159,15 @@ def _worker() -> None:
     except InputError as exc:
         (out / "error.txt").write_text(str(exc))
         return
-    arrays = {"shape": np.array(model.M.shape), "influence": model.influence,
+    arrays: dict[str, np.ndarray] = {
+              "shape": np.array(model.M.shape), "influence": np.asarray(model.influence),
               "floors": np.array(sorted(model.floor_dofs.items()))}
     for key in ("M", "K", "C"):
         a = getattr(model, key)
         if a is not None:
             arrays.update({key + "_data": a.data, key + "_indices": a.indices,
                            key + "_indptr": a.indptr})
-    np.savez(out / "model.npz", **arrays)
+    np.savez(str(out / "model.npz"), **arrays)  # type: ignore[arg-type]
 
 
 def _extract(script, floor_nodes: dict[int, int], direction: int, damping: bool

@@ -124,7 +124,7 @@ def _rigid_shape(model: SparseModel) -> np.ndarray:
     """The ground's rigid translation r on the DOFs with mass, its massless DOFs (rotations,
     mid-member nodes) statically condensed: the same load -M r a_g, without the near-infinite
     stiffness r itself has where it bends the members next to the fixed base."""
-    r = model.influence.copy()
+    r = np.array(model.influence, dtype=float)
     massless = np.asarray(abs(model.M).sum(axis=1)).ravel() == 0
     if massless.any():
         s_idx = np.flatnonzero(massless)
@@ -243,6 +243,7 @@ def truncation_error(red: Reduction, opts: ReductionOptions, lu=None) -> dict:
     F[:, 1] = -(full.M @ full.influence)
     B = red.basis
     phi = red.modes
+    assert phi is not None
     m = red.model
     t_rows = [full.dof(t) for t in opts.targets]
     z_rows = [m.index(t) for t in opts.targets]
