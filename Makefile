@@ -57,5 +57,8 @@ bench: $(DEV_STAMP)
 	$(BIN)/python benchmarks/bench_model_checks.py
 	$(BIN)/python benchmarks/bench_hybrid.py
 
+
+	$(BIN)/python benchmarks/bench_models.py
+
 clean:
 	rm -rf $(VENV) out
