@@ -22,17 +22,14 @@ between).
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from shakerdesign.core.errors import InputError
-
-#: Eq. 4.13: the simple Bouc–Wen model of the thesis's MR damper at 0 A (N, m, s)
-EQ_4_13 = {"alpha_N_m": 13288.130, "c_Ns_m": 81418.582, "k_N_m": 16647.456, "f0_N": 6.10,
-           "n": 3.0581, "gamma_1_mn": 471409.377, "beta_1_mn": 335518.804, "A": 497.295}
+from shakerdesign.device.boucwen import EQ_4_13, BoucWenState  # noqa: F401 - re-exported
+from shakerdesign.device.boucwen import BoucWen as _BoucWenModel
 
 
 @dataclass(frozen=True)
@@ -161,44 +158,16 @@ class LinearDevice:
 
 
 @dataclass(frozen=True)
-class BoucWen:
-    """The simple Bouc–Wen damper of Eqs. 4.10–4.11 (N, m, s; γ, β in m⁻ⁿ).
+class BoucWen(_BoucWenModel):
+    """The simple Bouc–Wen damper of :mod:`shakerdesign.device.boucwen` (Eqs. 4.10–4.13) as a
+    hybrid-test specimen: the same model, with the rig it rides on.
 
     Examples
     --------
     >>> bw = BoucWen.eq_4_13()
-    >>> round(bw.z_max, 4)  # the hysteretic variable's bound (A / (β + γ))^(1/n)
+    >>> round(bw.z_max, 4)
     0.0892
     """
-
-    alpha_N_m: float
-    c_Ns_m: float
-    k_N_m: float
-    f0_N: float
-    n: float
-    gamma_1_mn: float
-    beta_1_mn: float
-    A: float
-
-    def __post_init__(self):
-        for key, value in self.__dict__.items():
-            if not math.isfinite(value):
-                raise InputError(f"[hybrid.device].{key} = {value}: expected a finite number")
-        if not (self.n >= 1 and self.A > 0 and self.beta_1_mn + self.gamma_1_mn > 0):
-            raise InputError("[hybrid.device]: expected n >= 1, A > 0 and beta + gamma > 0")
-
-    @classmethod
-    def eq_4_13(cls) -> BoucWen:
-        """The parameters the thesis identified at 0 A (Eq. 4.13)."""
-        return cls(**EQ_4_13)
-
-    @property
-    def z_max(self) -> float:
-        return (self.A / (self.beta_1_mn + self.gamma_1_mn)) ** (1.0 / self.n)
-
-    @property
-    def linear_kc(self) -> tuple[float, float]:
-        return self.k_N_m, self.c_Ns_m
 
     def rig(self, transfer, *, linearised: bool = False) -> LinearRig:
         """The actuator with the damper's linear terms c ẋ + k x; ``linearised`` adds the
@@ -212,69 +181,6 @@ class BoucWen:
         return LinearRig(At.copy(), Bt.copy(), Cm, Dm, ("load cell force",
                          "actuator displacement"), ("N", "m"), mC, mD,
                          None if linearised else 0)
-
-    def nonlinear(self) -> BoucWenState:
-        return BoucWenState(self)
-
-
-@dataclass
-class BoucWenState:
-    """The hysteretic variable z and its integration along the imposed displacement.
-
-    Eq. 4.11 is rate-independent: dz/dx = A − β |z|ⁿ − γ sgn(ẋ) z |z|^(n−1), integrated in x
-    by the trapezoidal rule (A-stable: the pre-yield slope n (β + γ) |z|^(n−1) is stiff).
-    :meth:`force` is the part α z + f0 that the linear rig does not carry.
-    """
-
-    model: BoucWen
-    z: float = 0.0
-    _p: tuple = field(default=(), repr=False)
-
-    def __post_init__(self):
-        m = self.model
-        self._p = (m.A, m.beta_1_mn, m.gamma_1_mn, m.n, m.alpha_N_m, m.f0_N)
-
-    def reset(self) -> None:
-        self.z = 0.0
-
-    def force(self, x: float, v: float) -> float:  # noqa: ARG002 - the device protocol
-        """The force the linear rig does not carry, α z + f0 (N)."""
-        return self._p[4] * self.z + self._p[5]
-
-    def advance(self, x0: float, v0: float, x1: float, v1: float,  # noqa: ARG002
-                dt: float) -> None:  # noqa: ARG002 - Eq. 4.11 is rate-independent
-        """Advance z along the imposed motion (an explicit predictor and one Newton
-        correction of the trapezoidal rule, accurate while the step is small against the
-        yield displacement z_max / A).
-
-        Parameters
-        ----------
-        x0, v0, x1, v1 : float
-            Imposed displacement (m) and velocity (m/s) at the sub-step's ends; only the
-            displacement matters (Eq. 4.11 is rate-independent).
-        dt : float
-            The sub-step, s (unused, for the same reason).
-
-        Returns
-        -------
-        None
-        """
-        dx = x1 - x0
-        if dx == 0.0:
-            return
-        A, beta, gamma, n, _, _ = self._p
-        s = 1.0 if dx > 0 else -1.0
-        z0 = self.z
-        a0 = abs(z0)
-        p0 = a0 ** (n - 1.0)
-        g0 = A - (beta * a0 + gamma * s * z0) * p0
-        z = z0 + dx * g0
-        h = 0.5 * dx
-        a = abs(z)
-        p = a ** (n - 1.0)
-        g = A - (beta * a + gamma * s * z) * p
-        dg = -n * p * (beta * (1.0 if z >= 0 else -1.0) + gamma * s)
-        self.z = z - (z - z0 - h * (g0 + g)) / (1.0 - h * dg)
 
 
 @dataclass(frozen=True)
