@@ -90,6 +90,7 @@ class BoucWenState:
     def __post_init__(self):
         m = self.model
         self._p = (m.A, m.beta_1_mn, m.gamma_1_mn, m.n, m.alpha_N_m, m.f0_N)
+        self._zmax = m.z_max
 
     def reset(self) -> None:
         self.z = 0.0
@@ -131,7 +132,10 @@ class BoucWenState:
         p = a ** (n - 1.0)
         g = A - (beta * a + gamma * s * z) * p
         dg = -n * p * (beta * (1.0 if z >= 0 else -1.0) + gamma * s)
-        self.z = z - (z - z0 - h * (g0 + g)) / (1.0 - h * dg)
+        z = z - (z - z0 - h * (g0 + g)) / (1.0 - h * dg)
+        # a step long against the yield displacement z_max / A overshoots: |z| <= z_max
+        zm = self._zmax
+        self.z = z if -zm <= z <= zm else math.copysign(zm, z)
 
 
 #: the currents the laws of Eqs. 4.14–4.16 were identified over (A)

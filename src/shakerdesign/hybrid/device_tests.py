@@ -1,0 +1,349 @@
+"""Hybrid tests of the thesis's control devices (§2.2–2.6, ch. 4), rehearsed beside the
+conventional test (the whole system with the same device model, simulated monolithically).
+
+Two interfaces:
+
+* a floor device on a load cell on the table (:func:`rehearse_floor_device`, Eqs. 2.19–2.32):
+  the numerical substructure (the building, Eqs. 2.21–2.25) takes the measured device force
+  and the ground motion; the table must impose the device floor's absolute acceleration; the
+  device (:mod:`shakerdesign.device.tld`, ``tlcd``, ``liquid.TMD``) rides on the table;
+* the MR damper in a UTM (:func:`rehearse_drift_device`, ch. 4): the numerical substructure
+  takes the measured damper force; the UTM imposes the storey drift; the simple Bouc–Wen damper
+  (:mod:`shakerdesign.device.boucwen`) at the current a controller of
+  :mod:`shakerdesign.device.semiactive` sets from the numerical state (known, §4.3.3).
+
+The loop runs as the lab's: the controller at ``fs`` with one sample of computation delay (the
+command is held over the next sample), plus ``extra_delay_samples``; the rig integrated exactly
+between sub-steps, the device's nonlinear part explicit. Compensation (:class:`LoopOptions`):
+``"none"`` (the reference is the command), ``"itrf"`` (the thesis's inverse transfer function,
+Eq. 2.35 or 4.8, discretised) and ``"feedforward"`` (the tool's: the transfer system's exact
+inverse applied to the reference predicted over the loop's delay from the numerical
+substructure's own derivatives).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from shakerdesign.core.errors import InputError
+from shakerdesign.device.boucwen import BoucWen, BoucWenState, at_current
+from shakerdesign.device.liquid import foh_matrices
+from shakerdesign.device.semiactive import ControllerChoice, make_semiactive
+
+COMPENSATIONS = ("none", "itrf", "feedforward")
+
+
+@dataclass(frozen=True)
+class LoopOptions:
+    """Controller rate (Hz), compensation, extra delay (samples), sub-steps per sample."""
+
+    fs: float = 1000.0
+    compensation: str = "feedforward"
+    extra_delay_samples: int = 0
+    substeps: int = 2
+
+    def __post_init__(self):
+        if self.compensation not in COMPENSATIONS:
+            raise InputError(f"`compensation` {self.compensation!r}: expected one of "
+                             f"{', '.join(COMPENSATIONS)}")
+        if not (self.fs > 0 and self.substeps >= 1 and self.extra_delay_samples >= 0):
+            raise InputError("`fs`, `substeps`, `extra_delay_samples`: expected a rate > 0, "
+                             "at least one sub-step and a delay >= 0")
+
+
+def _zoh(A, B, T):
+    from scipy.linalg import expm
+
+    n, m = B.shape
+    big = np.zeros((n + m, n + m))
+    big[:n, :n] = A * T
+    big[:n, n:] = B * T
+    e = expm(big)
+    return e[:n, :n], e[:n, n:]
+
+
+def _itrf_filter(transfer, preset: str, fs: float):
+    from shakerdesign.hybrid.compensation import discrete_compensator, itrf_compensator
+
+    comp = itrf_compensator(transfer, preset=preset)
+    return discrete_compensator(comp, fs)
+
+
+class _Filter:
+    def __init__(self, mats):
+        self.A, self.B, self.C, self.D = mats
+        self.x = np.zeros(self.A.shape[0])
+
+    def __call__(self, u: float) -> float:
+        y = float(self.C @ self.x) + float(self.D[0, 0]) * u if self.x.size else \
+            float(self.D[0, 0]) * u
+        if self.x.size:
+            self.x = self.A @ self.x + self.B[:, 0] * u
+        return y
+
+
+@dataclass
+class LoopRecord:
+    """The rehearsal: every floor's displacement (m) and absolute acceleration (m/s²), the
+    measured device force (N), the reference and the imposed motion, at ``fs``."""
+
+    fs: float
+    displacement: np.ndarray
+    acceleration: np.ndarray
+    force: np.ndarray
+    reference: np.ndarray
+    imposed: np.ndarray
+    diverged: bool = False
+    current: np.ndarray | None = None
+    validity: dict | None = None
+
+
+def _numerical(M, C, K, h):
+    n = M.shape[0]
+    Mi = np.linalg.inv(M)
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-Mi @ K, -Mi @ C]])
+    B = np.zeros((2 * n, 2))
+    B[n:, 0] = -1.0
+    B[n:, 1] = Mi @ h
+    return A, B, Mi
+
+
+def rehearse_floor_device(M, C, K, floor_index: int, device, ground, transfer,
+                          options: LoopOptions = LoopOptions()) -> LoopRecord:
+    """The hybrid test of a floor device on the table (see the module doc).
+
+    ``transfer`` imposes an acceleration (e.g. ``preset_transfer("table-eq-2.35")``); its ITRF
+    is Eq. 2.35 for that preset, a fit otherwise.
+    """
+    if transfer.quantity != "acceleration":
+        raise InputError("`transfer`: a floor device's table must impose an acceleration")
+    M, C, K = (np.atleast_2d(np.asarray(a, float)) for a in (M, C, K))
+    n = M.shape[0]
+    e = np.zeros(n)
+    e[floor_index] = 1.0
+    fs, T, ns = options.fs, 1.0 / options.fs, options.substeps
+    AN, BN, Mi = _numerical(M, C, K, e)
+    PhiN, G0, G1 = foh_matrices(AN, BN, T)
+    gN0, gN1, gF = G0[:, 0], G1[:, 0], G0[:, 1] + G1[:, 1]
+    acc_rows = np.hstack([-Mi @ K, -Mi @ C])
+    r_row, r_d = acc_rows[floor_index], Mi[floor_index] @ e
+    # the rig: [table state, u, u̇], inputs [command, f_nl]
+    d = device.masses
+    At, Bt, Ct, Dt = transfer.A, transfer.B, transfer.C, transfer.D
+    nt = At.shape[0]
+    nr = nt + 2
+    Ar = np.zeros((nr, nr))
+    Br = np.zeros((nr, 2))
+    Ar[:nt, :nt] = At
+    Br[:nt, 0] = Bt[:, 0]
+    Ar[nt, nt + 1] = 1.0
+    Ar[nt + 1, :nt] = -d.m_c * Ct[0] / d.m_d
+    Ar[nt + 1, nt] = -d.k_lin / d.m_d
+    Ar[nt + 1, nt + 1] = -d.c_lin / d.m_d
+    Br[nt + 1, 0] = -d.m_c * Dt[0, 0] / d.m_d
+    Br[nt + 1, 1] = -1.0 / d.m_d
+    Phr, Gr = _zoh(Ar, Br, T / ns)
+    comp = options.compensation
+    filt = None
+    if comp != "none":
+        preset = "eq-2.35" if transfer.name == "table-eq-2.35" else None
+        filt = _Filter(_itrf_filter(transfer, preset, fs))
+    lead = (1.5 + options.extra_delay_samples) * T
+    st = device.state()
+    N = len(ground)
+    zN = np.zeros(2 * n)
+    xr = np.zeros(nr)
+    buf = [0.0] * (options.extra_delay_samples + 1)
+    F = 0.0
+    disp = np.zeros((n, N))
+    acc = np.zeros((n, N))
+    force = np.zeros(N)
+    ref = np.zeros(N)
+    imp = np.zeros(N)
+    bound = 1e3 * max(float(np.max(np.abs(ground))), 1e-9) * 1e3
+    diverged = False
+    for k in range(N):
+        g = ground[k]
+        c_now = buf[-1]
+        a_t = float(Ct[0] @ xr[:nt]) + float(Dt[0, 0]) * c_now
+        fnl = st.force(xr[nt], xr[nt + 1])
+        udd = (-d.c_lin * xr[nt + 1] - d.k_lin * xr[nt] - fnl - d.m_c * a_t) / d.m_d
+        F = -(d.m_tot * a_t + d.m_c * udd)
+        r = float(r_row @ zN) + r_d * F
+        disp[:, k] = zN[:n]
+        acc[:, k] = acc_rows[:n] @ zN + Mi @ e * F
+        force[k], ref[k], imp[k] = F, r, a_t
+        rp = r
+        if comp == "feedforward":
+            jerk = float(r_row @ (AN @ zN + BN[:, 0] * g + BN[:, 1] * F))
+            rp = r + lead * jerk
+        c = filt(rp) if filt is not None else rp
+        if not (abs(r) < bound and math.isfinite(c)):
+            diverged = True
+            break
+        buf.insert(0, c)
+        buf.pop()
+        g1 = ground[k + 1] if k + 1 < N else g
+        zN = PhiN @ zN + gN0 * g + gN1 * g1 + gF * F
+        c_apply = buf[-1]
+        for _ in range(ns):
+            fnl = st.force(xr[nt], xr[nt + 1])
+            xr = Phr @ xr + Gr[:, 0] * c_apply + Gr[:, 1] * fnl
+            st.update(xr[nt], xr[nt + 1], T / ns)
+    return LoopRecord(fs, disp, acc, force, ref, imp, diverged,
+                      validity=device.validity(st))
+
+
+def _utm_inverse(transfer):
+    """Coefficients (a0, a1, a2)/b0 of the exact inverse of a second-order, zero-free
+    displacement servo b0 / (s² + a1 s + a0)."""
+    import scipy.signal as ss
+
+    num, den = ss.ss2tf(transfer.A, transfer.B, transfer.C, transfer.D)
+    num = np.trim_zeros(np.round(num[0], 12), "f")
+    if den.size != 3 or num.size != 1:
+        raise InputError("`compensation` feedforward: the drift interface's exact inverse "
+                         "needs a second-order, zero-free servo (e.g. utm-servo)")
+    b0 = num[0]
+    return den[2] / b0, den[1] / b0, den[0] / b0
+
+
+def rehearse_drift_device(M, C, K, floor_index: int, choice: ControllerChoice, ground,
+                          transfer, options: LoopOptions = LoopOptions(),
+                          base: BoucWen | None = None) -> LoopRecord:
+    """The hybrid test of the MR damper between ``floor_index`` and the one below, in a UTM
+    (``transfer`` imposes a displacement, e.g. ``preset_transfer("utm-servo")``; its ITRF is
+    Eq. 4.8)."""
+    if transfer.quantity != "displacement":
+        raise InputError("`transfer`: the UTM must impose a displacement")
+    M, C, K = (np.atleast_2d(np.asarray(a, float)) for a in (M, C, K))
+    n = M.shape[0]
+    h = np.zeros(n)
+    h[floor_index] = -1.0
+    if floor_index > 0:
+        h[floor_index - 1] = 1.0
+    H = -h
+    fs, T, ns = options.fs, 1.0 / options.fs, options.substeps
+    AN, BN, Mi = _numerical(M, C, K, h)
+    PhiN, G0, G1 = foh_matrices(AN, BN, T)
+    gN0, gN1, gF = G0[:, 0], G1[:, 0], G0[:, 1] + G1[:, 1]
+    acc_rows = np.hstack([-Mi @ K, -Mi @ C])
+    At, Bt, Ct = transfer.A, transfer.B, transfer.C
+    nt = At.shape[0]
+    Pht, Gt = _zoh(At, Bt, T / ns)
+    vrow = Ct[0] @ At
+    comp = options.compensation
+    filt = _Filter(_itrf_filter(transfer, "eq-4.8", fs)) if comp == "itrf" else None
+    inv = _utm_inverse(transfer) if comp == "feedforward" else None
+    lead = (1.5 + options.extra_delay_samples) * T
+    ctrl = make_semiactive(choice, M, C, K, h)
+    base = base or BoucWen.eq_4_13()
+    models = {}
+    st = BoucWenState(base)
+    N = len(ground)
+    zN = np.zeros(2 * n)
+    xt = np.zeros(nt)
+    buf = [0.0] * (options.extra_delay_samples + 1)
+    disp = np.zeros((n, N))
+    acc = np.zeros((n, N))
+    force = np.zeros(N)
+    ref = np.zeros(N)
+    imp = np.zeros(N)
+    cur = np.zeros(N)
+    i_now = 0.0
+    diverged = False
+    for k in range(N):
+        g = ground[k]
+        x_a, v_a = float(Ct[0] @ xt), float(vrow @ xt)
+        m = models.get(i_now) or models.setdefault(i_now, at_current(i_now, base))
+        st.model = m
+        st.__post_init__()
+        f = m.alpha_N_m * st.z + m.c_Ns_m * v_a + m.k_N_m * x_a + m.f0_N
+        r = float(H @ zN[:n])
+        disp[:, k] = zN[:n]
+        acc[:, k] = acc_rows[:n] @ zN + (Mi @ h) * f
+        force[k], ref[k], imp[k], cur[k] = f, r, x_a, i_now
+        i_now = ctrl.current(zN, x_a, f)
+        if comp == "feedforward":
+            zd = AN @ zN + BN[:, 0] * g + BN[:, 1] * f
+            rd = float(H @ zN[n:])
+            rdd = float(H @ zd[n:])
+            a0, a1, a2 = inv
+            c = a0 * (r + lead * rd + 0.5 * lead ** 2 * rdd) + a1 * (rd + lead * rdd) + a2 * rdd
+        elif comp == "itrf":
+            c = filt(r)
+        else:
+            c = r
+        if not (abs(r) < 10.0 and math.isfinite(c)):
+            diverged = True
+            break
+        buf.insert(0, c)
+        buf.pop()
+        g1 = ground[k + 1] if k + 1 < N else g
+        zN = PhiN @ zN + gN0 * g + gN1 * g1 + gF * f
+        c_apply = buf[-1]
+        for _ in range(ns):
+            x0 = float(Ct[0] @ xt)
+            xt = Pht @ xt + Gt[:, 0] * c_apply
+            st.advance(x0, 0.0, float(Ct[0] @ xt), 0.0, T / ns)
+    return LoopRecord(fs, disp, acc, force, ref, imp, diverged, cur)
+
+
+def monolithic_drift_device(M, C, K, floor_index: int, choice: ControllerChoice, ground,
+                            fs: float, substeps: int = 4, base: BoucWen | None = None
+                            ) -> LoopRecord:
+    """The conventional test: the whole structure with the damper and the same controller at
+    ``fs`` (the current updated each sample), the damper force explicit over sub-steps."""
+    M, C, K = (np.atleast_2d(np.asarray(a, float)) for a in (M, C, K))
+    n = M.shape[0]
+    h = np.zeros(n)
+    h[floor_index] = -1.0
+    if floor_index > 0:
+        h[floor_index - 1] = 1.0
+    H = -h
+    AN, BN, Mi = _numerical(M, C, K, h)
+    hs = 1.0 / (fs * substeps)
+    Phi, G0, G1 = foh_matrices(AN, BN, hs)
+    acc_rows = np.hstack([-Mi @ K, -Mi @ C])
+    ctrl = make_semiactive(choice, M, C, K, h)
+    base = base or BoucWen.eq_4_13()
+    models = {}
+    st = BoucWenState(base)
+    N = len(ground)
+    z = np.zeros(2 * n)
+    disp = np.zeros((n, N))
+    acc = np.zeros((n, N))
+    force = np.zeros(N)
+    cur = np.zeros(N)
+    i_now = 0.0
+
+    def damper(m, z):
+        return (m.alpha_N_m * st.z + m.c_Ns_m * float(H @ z[n:]) + m.k_N_m * float(H @ z[:n])
+                + m.f0_N)
+
+    for k in range(N):
+        m = models.get(i_now) or models.setdefault(i_now, at_current(i_now, base))
+        st.model = m
+        st.__post_init__()
+        f = damper(m, z)
+        disp[:, k] = z[:n]
+        acc[:, k] = acc_rows[:n] @ z + (Mi @ h) * f
+        force[k], cur[k] = f, i_now
+        i_now = ctrl.current(z, float(H @ z[:n]), f)
+        m = models.get(i_now) or models.setdefault(i_now, at_current(i_now, base))
+        st.model = m
+        st.__post_init__()
+        ga = ground[k]
+        gb = ground[k + 1] if k + 1 < N else ga
+        for j in range(substeps):
+            a0 = ga + (gb - ga) * j / substeps
+            a1 = ga + (gb - ga) * (j + 1) / substeps
+            x0 = float(H @ z[:n])
+            f = damper(m, z)
+            z = Phi @ z + G0[:, 0] * a0 + G1[:, 0] * a1 + (G0[:, 1] + G1[:, 1]) * f
+            st.advance(x0, 0.0, float(H @ z[:n]), 0.0, hs)
+    r = np.array([H @ disp[:, k] for k in range(N)])
+    return LoopRecord(fs, disp, acc, force, r, r, False, cur)
