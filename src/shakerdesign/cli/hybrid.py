@@ -5,6 +5,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 import sys
 from pathlib import Path
 
@@ -19,6 +20,12 @@ def _hybrid(args) -> int:
         if value is not None and not (math.isfinite(value) and value >= 0):
             raise InputError(f"{flag} {value:g}: expected a number >= 0")
     check_out_dir(Path(args.out), args.force)  # refuse before any work
+    from shakerdesign.core.readers import read_toml
+    from shakerdesign.hybrid.device_jobs import is_device_job
+
+    raw = read_toml(Path(args.job), "job file")
+    if is_device_job(raw):
+        return _device_job(args, raw)
     job = load_hybrid_job(args.job)
     noise = 1.0 if args.noise is None else args.noise
     run = run_hybrid(job, controller=args.controller, extra_delay_s=args.delay_s, noise=noise,
@@ -51,6 +58,26 @@ def _hybrid(args) -> int:
     return 0
 
 
+def _device_job(args, raw) -> int:
+    """A job whose [hybrid].device is a device file: the thesis's device studies."""
+    from shakerdesign.hybrid.device_jobs import device_job_from_dict, run_device_job, save_summary
+
+    job = device_job_from_dict(raw, Path(args.job).parent, str(args.job))
+    if args.controller is not None:
+        job = replace(job, compensation=args.controller)
+    summary = run_device_job(job)
+    print(f"shakerdesign hybrid: {job.name}", file=sys.stderr)
+    print(f"  {job.compensation} compensation at {job.fs:g} Hz")
+    for c in summary["cases"]:
+        print(f"  {c['case']}: hybrid vs conventional nRMS "
+              f"{c['hybrid_vs_conventional_nrms_pct']:.3g} %")
+    for flag in summary["flags"]:
+        print(f"  flagged: {flag}")
+    written = save_summary(summary, args.out, force=args.force)
+    print(f"  wrote {len(written)} files in {args.out}")
+    return 0
+
+
 def register(subparsers) -> None:
     """Add ``hybrid`` to the ``shakerdesign`` command line."""
     p = subparsers.add_parser(
@@ -63,7 +90,7 @@ def register(subparsers) -> None:
     p.add_argument("job", metavar="JOB", help="hybrid job (TOML), e.g. "
                    "cli/hybrid-utm-mr.toml")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (a new run)")
-    p.add_argument("--controller", choices=("itrf", "feedforward"),
+    p.add_argument("--controller", choices=("itrf", "feedforward", "none"),
                    help="compensation (default: the job's)")
     p.add_argument("--delay-s", type=float, metavar="S",
                    help="extra loop delay beyond the computation sample, s (default: the "

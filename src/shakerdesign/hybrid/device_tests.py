@@ -78,9 +78,9 @@ class _Filter:
         self.x = np.zeros(self.A.shape[0])
 
     def __call__(self, u: float) -> float:
-        y = float(self.C @ self.x) + float(self.D[0, 0]) * u if self.x.size else \
-            float(self.D[0, 0]) * u
+        y = float(self.D[0, 0]) * u
         if self.x.size:
+            y += float((self.C @ self.x)[0])
             self.x = self.A @ self.x + self.B[:, 0] * u
         return y
 

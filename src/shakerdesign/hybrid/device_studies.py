@@ -1,0 +1,280 @@
+"""The thesis's device studies (§2.6.2–2.6.7, ch. 4) rehearsed as hybrid tests beside the
+conventional test and the uncontrolled structure.
+
+* :func:`frame_study`: a shear frame with a TLD or TLCD on its top floor under records at a
+  stated peak acceleration (§2.6.2 single story with the TLD at 100 gal, §2.6.3 three-story
+  with the TLD at 40 gal beside Table 2.5, §2.6.4 single story with the TLCD at 100 gal);
+* :func:`tlmd_study`: the TLMD on the 4,250 kg model under the stepped harmonic sweep of
+  §2.6.6 (steady state by harmonic balance), J1–J4 (Eqs. 2.47–2.50) beside Tables 2.6–2.7;
+* :func:`mr_study`: the MR damper under the five-story tower in the UTM (ch. 4): passive
+  0–3 A, clipped optimal and MHF under the 0.52 Hz sine and the records × 0.05.
+
+Every case reports the hybrid test's own error (hybrid against conventional, nRMS %).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from shakerdesign.core.errors import InputError
+from shakerdesign.device.liquid import simulate_coupled
+from shakerdesign.device.semiactive import parse_semiactive
+from shakerdesign.device.tld import TLD, length_for
+from shakerdesign.hybrid.device_tests import (
+    LoopOptions,
+    monolithic_drift_device,
+    rehearse_drift_device,
+    rehearse_floor_device,
+)
+from shakerdesign.hybrid.transfer import preset_transfer
+
+GAL = 0.01
+RECORD_FILES = {"El Centro": "elcentro_1940_ns.txt", "Hachinohe": "hachinohe_1968_ns.txt",
+                "Mexico City": "mexico_1985.txt", "Northridge": "northridge_1994_ns.txt",
+                "Kobe": "kobe_1995_ns.txt"}
+#: Table 2.5 (top-story acceleration, the thesis's "g" column read as m/s²): RMS
+TABLE_2_5_RMS = {"El Centro": (1.91, 0.74), "Hachinohe": (1.36, 0.66),
+                 "Mexico City": (0.54, 0.45), "Northridge": (0.33, 0.27)}
+TABLE_2_5_PEAK = {"El Centro": (3.85, 2.69), "Hachinohe": (2.71, 2.19),
+                  "Mexico City": (2.63, 2.52), "Northridge": (1.34, 1.34)}
+TABLE_2_6 = {"TMD": (0.18, 0.20, 0.17, 0.17), "TLCD": (0.29, 0.30, 0.28, 0.27)}
+TABLE_2_7 = {"TMD": (0.22, 0.22, 0.23, 0.23), "TLCD": (0.30, 0.29, 0.31, 0.31)}
+
+
+def nrms_pct(a, b) -> float:
+    b = np.asarray(b, float)
+    return 100.0 * float(np.sqrt(np.mean((np.asarray(a) - b) ** 2)) /
+                         max(np.sqrt(np.mean(b ** 2)), 1e-300))
+
+
+def record(name: str, *, pga_m_s2: float | None = None, scale: float | None = None,
+           max_s: float | None = None) -> np.ndarray:
+    """A thesis record (m/s² at 100 Hz) scaled to ``pga_m_s2`` or by ``scale``."""
+    from shakerdesign.core.data_path import data_file
+
+    path = data_file("ground_motions", RECORD_FILES[name])
+    if not path.exists():
+        raise InputError(f"{path}: ground-motion record not found (set SHAKERDESIGN_DATA)")
+    a = 0.01 * np.loadtxt(path)
+    if max_s is not None:
+        a = a[:int(max_s * 100)]
+    if pga_m_s2 is not None:
+        a = a * pga_m_s2 / np.max(np.abs(a))
+    return a * (scale if scale is not None else 1.0)
+
+
+def upsample(a: np.ndarray, fs_from: float, fs_to: float) -> np.ndarray:
+    t = np.arange(a.size) / fs_from
+    return np.interp(np.arange(int(t[-1] * fs_to) + 1) / fs_to, t, a)
+
+
+def shear_frame(m: float, c: float, k: float, n: int):
+    """M, C, K of n identical storeys (floor 1 first)."""
+    M = m * np.eye(n)
+    K = np.zeros((n, n))
+    C = np.zeros((n, n))
+    for i in range(n):
+        for mat, v in ((K, k), (C, c)):
+            mat[i, i] += v
+            if i + 1 < n:
+                mat[i, i] += v
+                mat[i, i + 1] -= v
+                mat[i + 1, i] -= v
+    return M, C, K
+
+
+def tld_for(freq_hz: float, depth_m: float, mass_kg: float) -> TLD:
+    """A one-tank TLD whose still water of ``depth_m`` sloshes at ``freq_hz`` with ``mass_kg``
+    of water (the width follows)."""
+    L = length_for(freq_hz, depth_m)
+    return TLD(L, mass_kg / (1000.0 * L * depth_m), depth_m)
+
+
+@dataclass
+class CaseRow:
+    """One case: peak and RMS of the top floor's absolute acceleration (m/s²) uncontrolled,
+    conventional and hybrid, the hybrid's own error and the device's validity."""
+
+    study: str
+    case: str
+    values: dict = field(default_factory=dict)
+    seconds: float = 0.0
+
+
+def frame_study(name: str, M, C, K, device, records: dict, *, fs: float = 200.0,
+                compensation: str = "feedforward", extra_delay_samples: int = 0
+                ) -> list[CaseRow]:
+    """Uncontrolled, conventional and hybrid responses of the frame's top floor under each of
+    ``records`` (name -> m/s² at 100 Hz)."""
+    top = M.shape[0] - 1
+    tr = preset_transfer("table-eq-2.35")
+    rows = []
+    for rec_name, a100 in records.items():
+        t0 = time.perf_counter()
+        g = upsample(a100, 100.0, fs)
+        bare = simulate_coupled(M, C, K, g, fs)
+        conv = simulate_coupled(M, C, K, g, fs, device=device, floor_index=top, substeps=2)
+        hyb = rehearse_floor_device(M, C, K, top, device, g, tr,
+                                    LoopOptions(fs, compensation, extra_delay_samples, 2))
+        au, ac, ah = bare.acceleration[top], conv.acceleration[top], hyb.acceleration[top]
+        rms = lambda x: float(np.sqrt(np.mean(x ** 2)))  # noqa: E731
+        v = {"uncontrolled_peak": float(np.max(np.abs(au))), "uncontrolled_rms": rms(au),
+             "conventional_peak": float(np.max(np.abs(ac))), "conventional_rms": rms(ac),
+             "hybrid_peak": float(np.max(np.abs(ah))) if not hyb.diverged else math.nan,
+             "hybrid_rms": rms(ah) if not hyb.diverged else math.nan,
+             "rms_ratio_conventional": rms(ac) / rms(au),
+             "rms_ratio_hybrid": rms(ah) / rms(au) if not hyb.diverged else math.nan,
+             "hybrid_vs_conventional_nrms_pct": (nrms_pct(ah, ac) if not hyb.diverged
+                                                 else math.inf),
+             "diverged": hyb.diverged, "validity": conv.validity,
+             "flag": None if conv.validity["within"] else
+             f"beyond the model's validity ({conv.validity['measure']})"}
+        rows.append(CaseRow(name, rec_name, v, time.perf_counter() - t0))
+    return rows
+
+
+def tlmd_sweep_freqs() -> np.ndarray:
+    """§2.6.6: 0.1–3 Hz in 0.05 Hz steps, 0.01 Hz near the two resonances."""
+    f = np.arange(0.1, 3.0 + 1e-9, 0.05)
+    fine = np.concatenate([np.arange(0.63, 0.83, 0.01), np.arange(0.72, 0.93, 0.01)])
+    return np.unique(np.round(np.concatenate([f, fine]), 4))
+
+
+def _steady(freqs, ms, cs, ks, k2, amp, device, loop=None):
+    """Steady-state |x| and |ẍ| of m ẍ + c ẋ + k x = k2 A sin ωt + F_device (harmonic balance:
+    the TLCD's head loss linearised at the column amplitude, iterated); ``loop`` the compensated
+    table response (reference -> imposed acceleration) of a hybrid test, 1 for the
+    conventional test."""
+    d = device.masses if device is not None else None
+    xs = np.zeros(len(freqs))
+    for i, f in enumerate(freqs):
+        w = 2 * math.pi * f
+        gc = 1.0 if loop is None else loop(f)
+        c_eq = d.c_lin if d is not None else 0.0
+        for _ in range(30 if device is not None and hasattr(device, "head_loss") else 1):
+            dyn = ks - ms * w * w + 1j * w * cs
+            if d is not None:
+                mapp = d.m_tot + d.m_c ** 2 * w * w / (d.k_lin - d.m_d * w * w + 1j * w * c_eq)
+                dyn = dyn - w * w * gc * mapp
+            X = k2 * amp / dyn
+            if d is None or not hasattr(device, "head_loss"):
+                break
+            a_t = -w * w * gc * X
+            U = abs(d.m_c * a_t / (d.k_lin - d.m_d * w * w + 1j * w * c_eq))
+            new = (4 / (3 * math.pi)) * 1000.0 * device.area_m2 * device.head_loss * w * U
+            if abs(new - c_eq) <= 1e-6 * max(new, 1e-9):
+                break
+            c_eq = 0.5 * (c_eq + new)
+        xs[i] = abs(X)
+    return xs, xs * (2 * math.pi * np.asarray(freqs)) ** 2
+
+
+def j_indices(xc, ac, xu, au) -> tuple[float, float, float, float]:
+    """J1–J4 (Eqs. 2.47–2.50) over the stepped sweep: peaks and RMS of the steady amplitudes."""
+    r = lambda v: float(np.sqrt(np.mean(v ** 2)))  # noqa: E731
+    return (float(np.max(xc) / np.max(xu)), float(np.max(ac) / np.max(au)), r(xc) / r(xu),
+            r(ac) / r(au))
+
+
+def compensated_loop(compensation: str, fs: float, extra_delay_s: float = 0.0):
+    """Reference -> imposed table acceleration at f (Hz) for the table of Eq. 2.35 under the
+    loop of :func:`rehearse_floor_device` (one computation sample, the hold, ``extra``)."""
+    from shakerdesign.hybrid.compensation import (
+        _discrete_tf,
+        hold_response,
+        itrf_compensator,
+    )
+
+    tr = preset_transfer("table-eq-2.35")
+    comp = itrf_compensator(tr, preset="eq-2.35")
+    bd, ad = _discrete_tf(comp, fs)
+    n_extra = round(extra_delay_s * fs)
+    lead = (1.5 + n_extra) / fs
+
+    def loop(f):
+        p = tr.freqresp(np.array([f]))[0] * hold_response(np.array([f]), fs,
+                                                          n_extra / fs)[0]
+        if compensation == "none":
+            return p
+        z = np.exp(2j * np.pi * f / fs)
+        c = np.polyval(bd, z) / np.polyval(ad, z)
+        if compensation == "feedforward":
+            c *= 1 + 2j * np.pi * f * lead
+        return p * c
+
+    return loop
+
+
+def tlmd_study(device, *, zeta_x: float, zeta_y: float, amp_m: float = 0.004,
+               k2_N_m: float = 11000.0, fs: float = 100.0, compensation: str = "feedforward",
+               extra_delay_s: float = 0.0) -> dict:
+    """J1–J4 of the TLMD's two directions: conventional, hybrid, and their difference."""
+    f = tlmd_sweep_freqs()
+    out = {}
+    for label, dev, k, zeta in (("TMD", device.x, 110000.0, zeta_x),
+                                ("TLCD", device.y, 88000.0, zeta_y)):
+        ms = 4250.0
+        cs = 2 * zeta * math.sqrt(k * ms)
+        xu, au = _steady(f, ms, cs, k, k2_N_m, amp_m, None)
+        xc, ac = _steady(f, ms, cs, k, k2_N_m, amp_m, dev)
+        xh, ah = _steady(f, ms, cs, k, k2_N_m, amp_m, dev,
+                         compensated_loop(compensation, fs, extra_delay_s))
+        jc, jh = j_indices(xc, ac, xu, au), j_indices(xh, ah, xu, au)
+        out[label] = {"conventional": jc, "hybrid": jh,
+                      "difference": tuple(b - a for a, b in zip(jc, jh, strict=True)),
+                      "table_2_6": TABLE_2_6[label], "table_2_7": TABLE_2_7[label],
+                      "freqs": f, "uncontrolled": xu, "controlled": xc, "hybrid_x": xh}
+    return out
+
+
+def mr_study(model, excitations: dict, controllers=("passive:0", "passive:3", "co",
+                                                    "mhf:150e3"), *, fs: float = 200.0,
+             compensation: str = "feedforward", extra_delay_samples: int = 0,
+             substeps: int = 2) -> list[CaseRow]:
+    """Hybrid (UTM) against conventional for each controller and excitation (m/s² at 100 Hz)."""
+    tr = preset_transfer("utm-servo")
+    rows = []
+    for ex_name, a100 in excitations.items():
+        g = upsample(a100, 100.0, fs)
+        bare = simulate_coupled(model.M, model.C, model.K, g, fs)
+        for c in controllers:
+            t0 = time.perf_counter()
+            ch = parse_semiactive(c)
+            mono = monolithic_drift_device(model.M, model.C, model.K, 0, ch, g, fs,
+                                           substeps=substeps)
+            hyb = rehearse_drift_device(model.M, model.C, model.K, 0, ch, g, tr,
+                                        LoopOptions(fs, compensation, extra_delay_samples,
+                                                    substeps))
+            v = {"peak_drift_mm": 1e3 * float(np.max(np.abs(mono.reference))),
+                 "uncontrolled_peak_drift_mm": 1e3 * float(np.max(np.abs(bare.displacement[0]))),
+                 "hybrid_vs_conventional_nrms_pct": (nrms_pct(hyb.reference, mono.reference)
+                                                     if not hyb.diverged else math.inf),
+                 "mean_current_A": float(np.mean(mono.current)), "diverged": hyb.diverged}
+            rows.append(CaseRow("ch4", f"{ex_name} / {c}", v, time.perf_counter() - t0))
+    return rows
+
+
+def peak_frequency(model, current_A: float, *, amp_m_s2: float = 0.25, fs: float = 100.0,
+                   freqs=None, duration_s: float = 30.0) -> float:
+    """The frequency of the first-story displacement's peak response to a sine sweep (stepped,
+    steady amplitude over the last quarter) at a held current."""
+    freqs = np.arange(0.44, 0.76, 0.02) if freqs is None else freqs
+    ch = parse_semiactive(f"passive:{current_A:g}")
+    amps = []
+    for f in freqs:
+        t = np.arange(int(duration_s * fs)) / fs
+        g = amp_m_s2 * np.sin(2 * math.pi * f * t)
+        r = monolithic_drift_device(model.M, model.C, model.K, 0, ch, g, fs, substeps=2)
+        amps.append(float(np.max(np.abs(r.reference[-len(t) // 4:]))))
+    amps = np.array(amps)
+    i = int(np.argmax(amps))
+    if 0 < i < len(freqs) - 1:  # parabolic refinement
+        y0, y1, y2 = amps[i - 1:i + 2]
+        den = y0 - 2 * y1 + y2
+        if den != 0:
+            return float(freqs[i] + 0.5 * (y0 - y2) / den * (freqs[1] - freqs[0]))
+    return float(freqs[i])
