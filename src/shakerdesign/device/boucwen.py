@@ -217,10 +217,14 @@ class BoucWenFit:
     parameter_error_pct: dict = field(default_factory=dict)
 
 
-def fit_bouc_wen(x, force, fs: float, start: BoucWen, *, truth: BoucWen | None = None
-                 ) -> BoucWenFit:
+def fit_bouc_wen(x, force, fs: float, start: BoucWen, *, truth: BoucWen | None = None,
+                 fixed: tuple = ("A",)) -> BoucWenFit:
     """Identify Eqs. 4.10–4.11 from a measured force–displacement record (Eq. 4.12: the
     least-squares error of the force), from ``start``, in log-parameters (positive).
+
+    The eight parameters are redundant: z -> s z with (α, A, β, γ) -> (α / s, s A, β s⁻ⁿ,
+    γ s⁻ⁿ) gives the same force for any s > 0, so one of them is ``fixed`` at its ``start``
+    value (A by default) and the other seven identified.
 
     Examples
     --------
@@ -242,7 +246,13 @@ def fit_bouc_wen(x, force, fs: float, start: BoucWen, *, truth: BoucWen | None =
     scale = np.maximum(np.abs(p0), 1e-6)
     f_scale = float(np.sqrt(np.mean(force ** 2))) or 1.0
 
-    def model_of(q):
+    free = [i for i, k in enumerate(FIT_KEYS) if k not in fixed]
+    q0 = np.log(np.abs(p0) / scale)
+    q0[3] = p0[3] / scale[3]
+
+    def model_of(qf):
+        q = q0.copy()
+        q[free] = qf
         vals = dict(zip(FIT_KEYS, sign * np.exp(q) * scale, strict=True))
         vals["f0_N"] = float(q[3]) * scale[3]
         vals["n"] = max(vals["n"], 1.0)
@@ -256,10 +266,11 @@ def fit_bouc_wen(x, force, fs: float, start: BoucWen, *, truth: BoucWen | None =
 
     q0 = np.log(np.abs(p0) / scale)
     q0[3] = p0[3] / scale[3]
-    sol = least_squares(resid, q0, method="trf", x_scale=1.0, max_nfev=400)
+    sol = least_squares(resid, q0[free], method="trf", x_scale=1.0, max_nfev=400)
     m = model_of(sol.x)
     pred = simulate_force(m, x, fs)
     nrms = 100.0 * float(np.sqrt(np.mean((pred - force) ** 2)) / f_scale)
-    err = ({k: 100.0 * abs(getattr(m, k) / getattr(truth, k) - 1.0) for k in FIT_KEYS}
+    err = ({k: 100.0 * abs(getattr(m, k) / getattr(truth, k) - 1.0) for k in FIT_KEYS
+            if k not in fixed}
            if truth is not None else {})
     return BoucWenFit(m, nrms, err)

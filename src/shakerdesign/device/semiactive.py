@@ -81,7 +81,7 @@ def parse_semiactive(text: str) -> ControllerChoice:
     raise InputError(f"`controller` {text!r}: expected passive:I, co, co:thesis or mhf:GAIN")
 
 
-def lqr_gain(M, C, K, h, *, drift_weight: float = 1e10, r: float = 1.0) -> np.ndarray:
+def lqr_gain(M, C, K, h, *, drift_weight: float = 1e14, r: float = 1.0) -> np.ndarray:
     """LQR state feedback f_c = −K_c z for a force f acting through ``h`` on M ẍ + C ẋ + K x,
     weighting the inter-storey drifts (``drift_weight`` per m², r per N²).
 

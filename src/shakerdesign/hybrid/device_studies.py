@@ -174,10 +174,12 @@ def _steady(freqs, ms, cs, ks, k2, amp, device, loop=None):
 
 
 def j_indices(xc, ac, xu, au) -> tuple[float, float, float, float]:
-    """J1–J4 (Eqs. 2.47–2.50) over the stepped sweep: peaks and RMS of the steady amplitudes."""
-    r = lambda v: float(np.sqrt(np.mean(v ** 2)))  # noqa: E731
-    return (float(np.max(xc) / np.max(xu)), float(np.max(ac) / np.max(au)), r(xc) / r(xu),
-            r(ac) / r(au))
+    """J1–J4 (Eqs. 2.47–2.50) over the stepped sweep: J1, J2 the peaks; J3, J4 the RMS of the
+    worst 200 s dwell (in steady state a dwell's RMS is its amplitude / sqrt 2, so J3 = J1 and
+    J4 = J2 here; the thesis's 0.01 differences are its records' transients)."""
+    rms = lambda v: float(np.max(v)) / math.sqrt(2.0)  # noqa: E731
+    return (float(np.max(xc) / np.max(xu)), float(np.max(ac) / np.max(au)),
+            rms(xc) / rms(xu), rms(ac) / rms(au))
 
 
 def compensated_loop(compensation: str, fs: float, extra_delay_s: float = 0.0):
@@ -278,3 +280,113 @@ def peak_frequency(model, current_A: float, *, amp_m_s2: float = 0.25, fs: float
         if den != 0:
             return float(freqs[i] + 0.5 * (y0 - y2) / den * (freqs[1] - freqs[0]))
     return float(freqs[i])
+
+
+def bouc_wen_refit(*, noise_pct: float = 1.0, seed: int = 0, duration_s: float = 20.0,
+                   fs: float = 100.0):
+    """§4.3.2 on a simulated record: Eq. 4.13's damper under a 0.52 Hz displacement sine of
+    rising amplitude, force with seeded noise of
+    ``noise_pct`` % of its RMS, refitted from a start 20 % off in every parameter."""
+    from dataclasses import replace as _replace
+
+    from shakerdesign.device.boucwen import FIT_KEYS, BoucWen, fit_bouc_wen, simulate_force
+
+    true = BoucWen.eq_4_13()
+    t = np.arange(int(duration_s * fs)) / fs
+    # amplitudes from 0.05 mm (inside the yield displacement z_max / A = 0.18 mm, where n, β
+    # and γ shape the loop) to 20 mm, as a sine test at rising amplitude would
+    amp = 5e-5 * (0.02 / 5e-5) ** (t / t[-1])
+    x = amp * np.sin(2 * math.pi * 0.52 * t)
+    f = simulate_force(true, x, fs)
+    rng = np.random.default_rng(seed)
+    noisy = f + rng.standard_normal(f.size) * noise_pct / 100 * np.sqrt(np.mean(f ** 2))
+    start = _replace(true, **{k: getattr(true, k) * (1.2 if i % 2 else 0.8)
+                              for i, k in enumerate(FIT_KEYS) if k not in ("n", "A")},
+                     n=0.9 * true.n)
+    fit = fit_bouc_wen(x, noisy, fs, start, truth=true)
+    clean_nrms = nrms_pct(simulate_force(fit.model, x, fs), f)
+    return fit, clean_nrms, (x, noisy, f)
+
+
+def full_study(*, quick: bool = False) -> dict:
+    """Every case of the module doc, with the time each took (s)."""
+    from shakerdesign.device.tlcd import TLCD
+    from shakerdesign.device.tlmd import TLMD
+    from shakerdesign.model.tower5 import tower5_model
+
+    times: dict = {}
+    out: dict = {"times_s": times}
+    cut = 30.0 if quick else None
+
+    def timed(label, fun):
+        t0 = time.perf_counter()
+        res = fun()
+        times[label] = time.perf_counter() - t0
+        return res
+
+    four = ("El Centro", "Hachinohe", "Mexico City", "Northridge")
+    M1, C1, K1 = shear_frame(169.7, 14.6, 9914.3, 1)
+    tld1 = tld_for(1.23, 0.05, 0.02 * 169.7)
+    out["tld_1story"] = timed("§2.6.2 TLD, 1 story", lambda: frame_study(
+        "§2.6.2", M1, C1, K1, tld1, {n: record(n, pga_m_s2=1.0, max_s=cut) for n in four},
+        fs=100.0))
+    L = 2 * 9.81 / (2 * math.pi * 1.23) ** 2
+    tlcd = TLCD(L, 0.8 * L, 4.0 / (1000 * L), 5.0)
+    out["tlcd_1story"] = timed("§2.6.4 TLCD, 1 story", lambda: frame_study(
+        "§2.6.4", M1, C1, K1, tlcd, {n: record(n, pga_m_s2=1.0, max_s=cut)
+                                     for n in ("El Centro", "Kobe")}, fs=100.0))
+    M3, C3, K3 = shear_frame(128.8, 13.52, 33908.0, 3)
+    rec40 = {n: record(n, pga_m_s2=0.40, max_s=cut) for n in four}
+    out["tld_3story"] = timed("§2.6.3 TLD, 3 story", lambda: frame_study(
+        "§2.6.3", M3, C3, K3, tld_for(1.15, 0.046, 0.02 * 3 * 128.8), rec40, fs=100.0))
+    out["tld_3story_mu05"] = timed("§2.6.3 TLD, 3 story, mu 0.5 %", lambda: frame_study(
+        "§2.6.3 mu 0.5 %", M3, C3, K3, tld_for(1.15, 0.046, 0.005 * 3 * 128.8), rec40,
+        fs=100.0))
+    tlmd = TLMD.table_2_4(tmd_zeta=0.08, head_loss=8.0)
+    out["tlmd"] = timed("§2.6.5-2.6.7 TLMD", lambda: tlmd_study(
+        tlmd, zeta_x=TLMD_ZETA["x"], zeta_y=TLMD_ZETA["y"]))
+    model = tower5_model()
+    t = np.arange(2000) / 100.0
+    ex = {"sine 0.52 Hz": 5.0 * np.sin(2 * math.pi * 0.52 * t)}
+    ex.update({n: record(n, scale=0.05, max_s=30.0) for n in
+               ("El Centro", "Hachinohe", "Kobe", "Northridge")})
+    out["mr"] = timed("ch. 4 MR damper", lambda: mr_study(model, ex))
+    out["peak_shift"] = timed("ch. 4 peak vs current", lambda: {
+        i: peak_frequency(model, i) for i in (0.0, 1.0, 3.0)})
+    out["refit"] = timed("§4.3.2 Bouc-Wen refit", lambda: bouc_wen_refit(noise_pct=0.2))
+    out["delay_table"] = timed("hybrid error vs delay", lambda: error_vs_delay(
+        M3, C3, K3, tld_for(1.15, 0.046, 0.02 * 3 * 128.8), rec40["El Centro"][:3000],
+        model, ex["sine 0.52 Hz"]))
+    out["total_s"] = sum(times.values())
+    return out
+
+
+#: the structure's damping ratios of the TLMD model in x and y (not printed): identified with
+#: the rubber's damping ratio (0.08) and the orifice's head loss (8) on a grid so that the
+#: conventional J1-J4 come closest to Table 2.6
+TLMD_ZETA = {"x": 0.008, "y": 0.008}
+
+
+def error_vs_delay(M, C, K, device, ground100, model, sine100, delays=(0, 2, 5)) -> list:
+    """The hybrid test's own error (nRMS % against the conventional test) against the extra
+    uncompensated delay (samples) for each compensation: the TLD frame (100 Hz) and the MR
+    damper at 0 A (200 Hz)."""
+    rows = []
+    top = M.shape[0] - 1
+    g = ground100
+    conv = simulate_coupled(M, C, K, g, 100.0, device=device, floor_index=top, substeps=2)
+    tr = preset_transfer("table-eq-2.35")
+    gs = upsample(sine100, 100.0, 200.0)
+    ch = parse_semiactive("passive:0")
+    mono = monolithic_drift_device(model.M, model.C, model.K, 0, ch, gs, 200.0, substeps=2)
+    utm = preset_transfer("utm-servo")
+    for comp in ("none", "itrf", "feedforward"):
+        for d in delays:
+            hy = rehearse_floor_device(M, C, K, top, device, g, tr, LoopOptions(100.0, comp, d, 2))
+            e1 = math.inf if hy.diverged else nrms_pct(hy.acceleration[top], conv.acceleration[top])
+            hm = rehearse_drift_device(model.M, model.C, model.K, 0, ch, gs, utm,
+                                       LoopOptions(200.0, comp, d, 2))
+            e2 = math.inf if hm.diverged else nrms_pct(hm.reference, mono.reference)
+            rows.append({"compensation": comp, "extra_delay_samples": d,
+                         "tld_top_accel_nrms_pct": e1, "mr_drift_nrms_pct": e2})
+    return rows

@@ -34,6 +34,9 @@ from shakerdesign.device.liquid import foh_matrices
 from shakerdesign.device.semiactive import ControllerChoice, make_semiactive
 
 COMPENSATIONS = ("none", "itrf", "feedforward")
+#: the current driver and coil's first-order lag (1/s): the damper follows the commanded current
+#: with a 10 ms time constant in both the hybrid and the conventional test
+DRIVER_RATE_1_S = 100.0
 
 
 @dataclass(frozen=True)
@@ -241,7 +244,7 @@ def rehearse_drift_device(M, C, K, floor_index: int, choice: ControllerChoice, g
     lead = (1.5 + options.extra_delay_samples) * T
     ctrl = make_semiactive(choice, M, C, K, h)
     base = base or BoucWen.eq_4_13()
-    models = {}
+    lag = 1.0 - math.exp(-DRIVER_RATE_1_S / fs)
     st = BoucWenState(base)
     N = len(ground)
     zN = np.zeros(2 * n)
@@ -258,7 +261,7 @@ def rehearse_drift_device(M, C, K, floor_index: int, choice: ControllerChoice, g
     for k in range(N):
         g = ground[k]
         x_a, v_a = float(Ct[0] @ xt), float(vrow @ xt)
-        m = models.get(i_now) or models.setdefault(i_now, at_current(i_now, base))
+        m = at_current(i_now, base)
         st.model = m
         st.__post_init__()
         f = m.alpha_N_m * st.z + m.c_Ns_m * v_a + m.k_N_m * x_a + m.f0_N
@@ -266,7 +269,7 @@ def rehearse_drift_device(M, C, K, floor_index: int, choice: ControllerChoice, g
         disp[:, k] = zN[:n]
         acc[:, k] = acc_rows[:n] @ zN + (Mi @ h) * f
         force[k], ref[k], imp[k], cur[k] = f, r, x_a, i_now
-        i_now = ctrl.current(zN, x_a, f)
+        i_now += (ctrl.current(zN, x_a, f) - i_now) * lag
         if comp == "feedforward":
             zd = AN @ zN + BN[:, 0] * g + BN[:, 1] * f
             rd = float(H @ zN[n:])
@@ -285,6 +288,8 @@ def rehearse_drift_device(M, C, K, floor_index: int, choice: ControllerChoice, g
         g1 = ground[k + 1] if k + 1 < N else g
         zN = PhiN @ zN + gN0 * g + gN1 * g1 + gF * f
         c_apply = buf[-1]
+        st.model = at_current(i_now, base)
+        st.__post_init__()
         for _ in range(ns):
             x0 = float(Ct[0] @ xt)
             xt = Pht @ xt + Gt[:, 0] * c_apply
@@ -310,7 +315,7 @@ def monolithic_drift_device(M, C, K, floor_index: int, choice: ControllerChoice,
     acc_rows = np.hstack([-Mi @ K, -Mi @ C])
     ctrl = make_semiactive(choice, M, C, K, h)
     base = base or BoucWen.eq_4_13()
-    models = {}
+    lag = 1.0 - math.exp(-DRIVER_RATE_1_S / fs)
     st = BoucWenState(base)
     N = len(ground)
     z = np.zeros(2 * n)
@@ -325,15 +330,15 @@ def monolithic_drift_device(M, C, K, floor_index: int, choice: ControllerChoice,
                 + m.f0_N)
 
     for k in range(N):
-        m = models.get(i_now) or models.setdefault(i_now, at_current(i_now, base))
+        m = at_current(i_now, base)
         st.model = m
         st.__post_init__()
         f = damper(m, z)
         disp[:, k] = z[:n]
         acc[:, k] = acc_rows[:n] @ z + (Mi @ h) * f
         force[k], cur[k] = f, i_now
-        i_now = ctrl.current(z, float(H @ z[:n]), f)
-        m = models.get(i_now) or models.setdefault(i_now, at_current(i_now, base))
+        i_now += (ctrl.current(z, float(H @ z[:n]), f) - i_now) * lag
+        m = at_current(i_now, base)
         st.model = m
         st.__post_init__()
         ga = ground[k]
