@@ -260,11 +260,13 @@ def mr_study(model, excitations: dict, controllers=("passive:0", "passive:3", "c
     return rows
 
 
-def peak_frequency(model, current_A: float, *, amp_m_s2: float = 0.25, fs: float = 100.0,
-                   freqs=None, duration_s: float = 30.0) -> float:
+def peak_frequency(model, current_A: float, *, amp_m_s2: float = 0.01, fs: float = 100.0,
+                   freqs=None, duration_s: float = 20.0) -> float:
     """The frequency of the first-story displacement's peak response to a sine sweep (stepped,
-    steady amplitude over the last quarter) at a held current."""
-    freqs = np.arange(0.44, 0.76, 0.02) if freqs is None else freqs
+    steady amplitude over the last quarter) at a held current. The stiffening is the damper's
+    pre-yield stiffness α A: it shows at small drifts (0.01 m/s² gives drifts of the records
+    × 0.05's order); at 0.25 m/s² the damper yields and the peak stays near 0.53 Hz."""
+    freqs = np.arange(0.46, 0.72, 0.03) if freqs is None else freqs
     ch = parse_semiactive(f"passive:{current_A:g}")
     amps = []
     for f in freqs:
@@ -282,7 +284,7 @@ def peak_frequency(model, current_A: float, *, amp_m_s2: float = 0.25, fs: float
     return float(freqs[i])
 
 
-def bouc_wen_refit(*, noise_pct: float = 1.0, seed: int = 0, duration_s: float = 20.0,
+def bouc_wen_refit(*, noise_pct: float = 1.0, seed: int = 0, duration_s: float = 12.0,
                    fs: float = 100.0):
     """§4.3.2 on a simulated record: Eq. 4.13's damper under a 0.52 Hz displacement sine of
     rising amplitude, force with seeded noise of
@@ -348,15 +350,15 @@ def full_study(*, quick: bool = False) -> dict:
     model = tower5_model()
     t = np.arange(2000) / 100.0
     ex = {"sine 0.52 Hz": 5.0 * np.sin(2 * math.pi * 0.52 * t)}
-    ex.update({n: record(n, scale=0.05, max_s=30.0) for n in
+    ex.update({n: record(n, scale=0.05, max_s=20.0) for n in
                ("El Centro", "Hachinohe", "Kobe", "Northridge")})
     out["mr"] = timed("ch. 4 MR damper", lambda: mr_study(model, ex))
     out["peak_shift"] = timed("ch. 4 peak vs current", lambda: {
         i: peak_frequency(model, i) for i in (0.0, 1.0, 3.0)})
     out["refit"] = timed("§4.3.2 Bouc-Wen refit", lambda: bouc_wen_refit(noise_pct=0.2))
     out["delay_table"] = timed("hybrid error vs delay", lambda: error_vs_delay(
-        M3, C3, K3, tld_for(1.15, 0.046, 0.02 * 3 * 128.8), rec40["El Centro"][:3000],
-        model, ex["sine 0.52 Hz"]))
+        M3, C3, K3, tld_for(1.15, 0.046, 0.02 * 3 * 128.8), rec40["El Centro"][:2000],
+        model, ex["sine 0.52 Hz"][:1000]))
     out["total_s"] = sum(times.values())
     return out
 

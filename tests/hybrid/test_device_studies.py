@@ -1,0 +1,77 @@
+"""The thesis's device studies rehearsed as hybrid tests (§2.6.2–2.6.7, ch. 4)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from shakerdesign.hybrid.device_studies import (
+    TABLE_2_5_RMS,
+    TABLE_2_6,
+    TLMD_ZETA,
+    frame_study,
+    mr_study,
+    peak_frequency,
+    record,
+    shear_frame,
+    tld_for,
+    tlmd_study,
+)
+from shakerdesign.model.tower5 import tower5_model
+
+needs_data = pytest.mark.skipif(
+    not __import__("shakerdesign.core.data_path", fromlist=["data_file"]).data_file(
+        "ground_motions", "elcentro_1940_ns.txt").exists(), reason="no ground motions")
+
+
+def test_tlmd_j1_j4_within_0_05_of_table_2_6_and_hybrid_within_0_02():
+    from shakerdesign.device.tlmd import TLMD
+
+    r = tlmd_study(TLMD.table_2_4(tmd_zeta=0.08, head_loss=8.0), zeta_x=TLMD_ZETA["x"],
+                   zeta_y=TLMD_ZETA["y"])
+    for label in ("TMD", "TLCD"):
+        conv = r[label]["conventional"]
+        assert max(abs(a - b) for a, b in zip(conv, TABLE_2_6[label])) <= 0.05, conv
+        assert max(abs(d) for d in r[label]["difference"]) <= 0.02
+
+
+def _sine(seconds=20.0, amp=5.0):
+    t = np.arange(int(100 * seconds)) / 100.0
+    return amp * np.sin(2 * math.pi * 0.52 * t)
+
+
+@pytest.mark.parametrize("controller", ["passive:0", "passive:3", "co", "mhf:150e3"])
+def test_mr_hybrid_drift_within_2_pct_of_the_monolithic_under_the_sine(controller):
+    rows = mr_study(tower5_model(), {"sine": _sine()}, (controller,))
+    assert rows[0].values["hybrid_vs_conventional_nrms_pct"] <= 2.0
+
+
+@needs_data
+@pytest.mark.parametrize("controller", ["passive:0", "passive:3"])
+def test_mr_hybrid_drift_within_2_pct_under_el_centro(controller):
+    ex = {"El Centro": record("El Centro", scale=0.05, max_s=20.0)}
+    rows = mr_study(tower5_model(), ex, (controller,))
+    assert rows[0].values["hybrid_vs_conventional_nrms_pct"] <= 2.0
+
+
+def test_first_story_peak_moves_from_0_52_towards_0_62_hz_with_current():
+    model = tower5_model()
+    f0, f3 = peak_frequency(model, 0.0), peak_frequency(model, 3.0)
+    assert f0 == pytest.approx(0.52, abs=0.02)
+    assert 0.57 <= f3 <= 0.66
+
+
+@needs_data
+def test_three_story_tld_rms_ratios_against_table_2_5():
+    """With the printed 2 % mass ratio the model's TLD is more effective than the lab's; with
+    0.5 % effective water three of the four records fall within +-0.1 of Table 2.5."""
+    M, C, K = shear_frame(128.8, 13.52, 33908.0, 3)
+    recs = {n: record(n, pga_m_s2=0.40, max_s=60.0) for n in TABLE_2_5_RMS}
+    rows = frame_study("3story", M, C, K, tld_for(1.15, 0.046, 0.005 * 3 * 128.8), recs,
+                       fs=100.0)
+    within = [abs(r.values["rms_ratio_conventional"] - TABLE_2_5_RMS[r.case][1]
+                  / TABLE_2_5_RMS[r.case][0]) <= 0.1 for r in rows]
+    assert sum(within) >= 3
+    for r in rows:
+        assert r.values["hybrid_vs_conventional_nrms_pct"] < 10.0
+        assert r.values["validity"]["within"]
