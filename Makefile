@@ -47,6 +47,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_device.py
 	$(BIN)/python benchmarks/bench_model_checks.py
 	$(BIN)/python benchmarks/bench_hybrid.py
+	$(BIN)/python benchmarks/bench_devices.py
 
 clean:
 	rm -rf $(VENV) out

@@ -31,7 +31,7 @@ def test_tlmd_j1_j4_within_0_05_of_table_2_6_and_hybrid_within_0_02():
                    zeta_y=TLMD_ZETA["y"])
     for label in ("TMD", "TLCD"):
         conv = r[label]["conventional"]
-        assert max(abs(a - b) for a, b in zip(conv, TABLE_2_6[label])) <= 0.05, conv
+        assert max(abs(a - b) for a, b in zip(conv, TABLE_2_6[label], strict=True)) <= 0.05, conv
         assert max(abs(d) for d in r[label]["difference"]) <= 0.02
 
 
@@ -67,7 +67,7 @@ def test_three_story_tld_rms_ratios_against_table_2_5():
     0.5 % effective water three of the four records fall within +-0.1 of Table 2.5."""
     M, C, K = shear_frame(128.8, 13.52, 33908.0, 3)
     recs = {n: record(n, pga_m_s2=0.40, max_s=60.0) for n in TABLE_2_5_RMS}
-    rows = frame_study("3story", M, C, K, tld_for(1.15, 0.046, 0.005 * 3 * 128.8), recs,
+    rows = frame_study("3story", (M, C, K), tld_for(1.15, 0.046, 0.005 * 3 * 128.8), recs,
                        fs=100.0)
     within = [abs(r.values["rms_ratio_conventional"] - TABLE_2_5_RMS[r.case][1]
                   / TABLE_2_5_RMS[r.case][0]) <= 0.1 for r in rows]

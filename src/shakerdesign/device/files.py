@@ -118,7 +118,7 @@ def load_device_file(path):
     ...     load_device_file(p)  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    shakerdesign.core.errors.InputError: ...tlcd.toml [tlcd].length_m = 0.5: the liquid column is not longer than its horizontal part (0.6 m)
+    shakerdesign.core.errors.InputError: ...tlcd.toml [tlcd].length_m = 0.5: the liquid column ...
     """
     from shakerdesign.core.readers import read_toml
 

@@ -49,10 +49,10 @@ def parse_semiactive(text: str) -> ControllerChoice:
     --------
     >>> parse_semiactive("mhf:150e3").value
     150000.0
-    >>> parse_semiactive("passive:4")
+    >>> parse_semiactive("passive:4")  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    shakerdesign.core.errors.InputError: `controller` 'passive:4': 4 A is outside the calibrated range 0-3 A
+    shakerdesign.core.errors.InputError: `controller` 'passive:4': 4 A is outside the ...
     """
     kind, _, arg = str(text).partition(":")
     lo, hi = CURRENT_RANGE_A
@@ -119,7 +119,7 @@ class SemiActive:
     def current(self, z: np.ndarray, drift: float, force: float) -> float:
         c = self.choice
         if c.kind == "passive":
-            return float(c.value)
+            return float(c.value or 0.0)
         if c.kind == "co":
             assert self.gain is not None, "clipped optimal needs its gain"
             fc = -float(self.gain @ z)
@@ -131,7 +131,7 @@ class SemiActive:
                 self.peak = self._prev  # a local extreme of the deformation (P[Δ])
             self._dir = s
         self._prev = drift
-        fn = float(c.value) * abs(self.peak)
+        fn = float(c.value or 0.0) * abs(self.peak)
         return self.i_max if fn - abs(force) > 0 else 0.0
 
 

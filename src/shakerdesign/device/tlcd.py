@@ -19,7 +19,7 @@ import math
 from dataclasses import dataclass
 
 from shakerdesign.core.errors import InputError
-from shakerdesign.device.liquid import G, RHO_WATER, DeviceMasses, EquivalentTMD
+from shakerdesign.device.liquid import RHO_WATER, DeviceMasses, EquivalentTMD, G
 
 
 class TLCDState:

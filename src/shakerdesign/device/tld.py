@@ -28,7 +28,7 @@ import math
 from dataclasses import dataclass
 
 from shakerdesign.core.errors import InputError
-from shakerdesign.device.liquid import G, RHO_WATER, DeviceMasses, EquivalentTMD
+from shakerdesign.device.liquid import RHO_WATER, DeviceMasses, EquivalentTMD, G
 
 NU_WATER = 1.0e-6
 LAMBDA_MAX = 0.1

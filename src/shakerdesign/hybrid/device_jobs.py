@@ -25,12 +25,14 @@ import shutil
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from shakerdesign.core.errors import InputError
 
-TABLES = {"name": None, "model": ("builtin", "storeys", "mass_kg", "k_N_m", "c_Ns_m"),
+TABLES: dict[str, Any] = {
+    "name": None, "model": ("builtin", "storeys", "mass_kg", "k_N_m", "c_Ns_m"),
           "load": ("records", "pga_gal", "scale", "sine_hz", "sine_amplitude_m_s2",
                    "sine_duration_s", "max_s"),
           "hybrid": ("device", "controller", "compensation", "fs_hz", "delay_samples",
@@ -44,9 +46,20 @@ def is_device_job(raw: dict) -> bool:
 
 
 @dataclass(frozen=True)
+class Structure:
+    """M, C, K of the job's structure (kg, N s/m, N/m)."""
+
+    M: Any
+    C: Any
+    K: Any
+
+
+@dataclass(frozen=True)
 class DeviceJob:
+    """A validated device job (see the module doc)."""
+
     name: str
-    model: object
+    model: Structure
     excitations: dict
     device: object
     controllers: tuple
@@ -140,11 +153,7 @@ def device_job_from_dict(raw: dict, base: Path = Path("."), where: str = "job") 
     if not 1 <= floor <= M.shape[0]:
         raise InputError(f"{where} [hybrid].floor = {floor}: expected 1..{M.shape[0]}")
 
-    class _Model:
-        pass
-
-    mod = _Model()
-    mod.M, mod.C, mod.K = M, C, K
+    mod = Structure(M, C, K)
     return DeviceJob(str(raw.get("name", where)), mod, ex, device, ctrls, comp, fs,
                      int(h.get("delay_samples", 0)), floor)
 
@@ -160,7 +169,7 @@ def run_device_job(job: DeviceJob) -> dict:
         M, C, K = job.model.M, job.model.C, job.model.K
         if job.floor != M.shape[0]:
             raise InputError("[hybrid].floor: a floor device stands on the top floor")
-        rows = frame_study(job.name, M, C, K, job.device, job.excitations, fs=job.fs,
+        rows = frame_study(job.name, (M, C, K), job.device, job.excitations, fs=job.fs,
                            compensation=job.compensation,
                            extra_delay_samples=job.delay_samples)
     return {"name": job.name, "compensation": job.compensation, "fs_hz": job.fs,

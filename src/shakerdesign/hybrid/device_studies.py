@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -105,11 +106,12 @@ class CaseRow:
     seconds: float = 0.0
 
 
-def frame_study(name: str, M, C, K, device, records: dict, *, fs: float = 200.0,
+def frame_study(name: str, structure, device, records: dict, *, fs: float = 200.0,
                 compensation: str = "feedforward", extra_delay_samples: int = 0
                 ) -> list[CaseRow]:
     """Uncontrolled, conventional and hybrid responses of the frame's top floor under each of
-    ``records`` (name -> m/s² at 100 Hz)."""
+    ``records`` (name -> m/s² at 100 Hz); ``structure`` is (M, C, K)."""
+    M, C, K = structure
     top = M.shape[0] - 1
     tr = preset_transfer("table-eq-2.35")
     rows = []
@@ -120,6 +122,7 @@ def frame_study(name: str, M, C, K, device, records: dict, *, fs: float = 200.0,
         conv = simulate_coupled(M, C, K, g, fs, device=device, floor_index=top, substeps=2)
         hyb = rehearse_floor_device(M, C, K, top, device, g, tr,
                                     LoopOptions(fs, compensation, extra_delay_samples, 2))
+        val: dict = conv.validity or {"within": True, "measure": ""}
         au, ac, ah = bare.acceleration[top], conv.acceleration[top], hyb.acceleration[top]
         rms = lambda x: float(np.sqrt(np.mean(x ** 2)))  # noqa: E731
         v = {"uncontrolled_peak": float(np.max(np.abs(au))), "uncontrolled_rms": rms(au),
@@ -130,9 +133,9 @@ def frame_study(name: str, M, C, K, device, records: dict, *, fs: float = 200.0,
              "rms_ratio_hybrid": rms(ah) / rms(au) if not hyb.diverged else math.nan,
              "hybrid_vs_conventional_nrms_pct": (nrms_pct(ah, ac) if not hyb.diverged
                                                  else math.inf),
-             "diverged": hyb.diverged, "validity": conv.validity,
-             "flag": None if conv.validity["within"] else
-             f"beyond the model's validity ({conv.validity['measure']})"}
+             "diverged": hyb.diverged, "validity": val,
+             "flag": None if val["within"] else
+             f"beyond the model's validity ({val['measure']})"}
         rows.append(CaseRow(name, rec_name, v, time.perf_counter() - t0))
     return rows
 
@@ -149,7 +152,7 @@ def _steady(freqs, ms, cs, ks, k2, amp, device, loop=None):
     the TLCD's head loss linearised at the column amplitude, iterated); ``loop`` the compensated
     table response (reference -> imposed acceleration) of a hybrid test, 1 for the
     conventional test."""
-    d = device.masses if device is not None else None
+    d: Any = device.masses if device is not None else None
     xs = np.zeros(len(freqs))
     for i, f in enumerate(freqs):
         w = 2 * math.pi * f
@@ -246,16 +249,17 @@ def mr_study(model, excitations: dict, controllers=("passive:0", "passive:3", "c
         for c in controllers:
             t0 = time.perf_counter()
             ch = parse_semiactive(c)
-            mono = monolithic_drift_device(model.M, model.C, model.K, 0, ch, g, fs,
+            mono = monolithic_drift_device((model.M, model.C, model.K), 0, ch, g, fs,
                                            substeps=substeps)
-            hyb = rehearse_drift_device(model.M, model.C, model.K, 0, ch, g, tr,
+            hyb = rehearse_drift_device((model.M, model.C, model.K), 0, ch, g, tr,
                                         LoopOptions(fs, compensation, extra_delay_samples,
                                                     substeps))
             v = {"peak_drift_mm": 1e3 * float(np.max(np.abs(mono.reference))),
                  "uncontrolled_peak_drift_mm": 1e3 * float(np.max(np.abs(bare.displacement[0]))),
-                 "hybrid_vs_conventional_nrms_pct": (nrms_pct(hyb.reference, mono.reference)
-                                                     if not hyb.diverged else math.inf),
-                 "mean_current_A": float(np.mean(mono.current)), "diverged": hyb.diverged}
+                 "hybrid_vs_conventional_nrms_pct": (
+                     nrms_pct(hyb.reference, mono.reference) if not hyb.diverged
+                     else math.inf),
+                 "mean_current_A": float(np.mean(np.asarray(mono.current))), "diverged": hyb.diverged}
             rows.append(CaseRow("ch4", f"{ex_name} / {c}", v, time.perf_counter() - t0))
     return rows
 
@@ -268,13 +272,13 @@ def peak_frequency(model, current_A: float, *, amp_m_s2: float = 0.01, fs: float
     × 0.05's order); at 0.25 m/s² the damper yields and the peak stays near 0.53 Hz."""
     freqs = np.arange(0.46, 0.72, 0.03) if freqs is None else freqs
     ch = parse_semiactive(f"passive:{current_A:g}")
-    amps = []
+    peaks: list[float] = []
     for f in freqs:
         t = np.arange(int(duration_s * fs)) / fs
         g = amp_m_s2 * np.sin(2 * math.pi * f * t)
-        r = monolithic_drift_device(model.M, model.C, model.K, 0, ch, g, fs, substeps=2)
-        amps.append(float(np.max(np.abs(r.reference[-len(t) // 4:]))))
-    amps = np.array(amps)
+        r = monolithic_drift_device((model.M, model.C, model.K), 0, ch, g, fs, substeps=2)
+        peaks.append(float(np.max(np.abs(r.reference[-len(t) // 4:]))))
+    amps = np.array(peaks)
     i = int(np.argmax(amps))
     if 0 < i < len(freqs) - 1:  # parabolic refinement
         y0, y1, y2 = amps[i - 1:i + 2]
@@ -330,19 +334,19 @@ def full_study(*, quick: bool = False) -> dict:
     M1, C1, K1 = shear_frame(169.7, 14.6, 9914.3, 1)
     tld1 = tld_for(1.23, 0.05, 0.02 * 169.7)
     out["tld_1story"] = timed("§2.6.2 TLD, 1 story", lambda: frame_study(
-        "§2.6.2", M1, C1, K1, tld1, {n: record(n, pga_m_s2=1.0, max_s=cut) for n in four},
+        "§2.6.2", (M1, C1, K1), tld1, {n: record(n, pga_m_s2=1.0, max_s=cut) for n in four},
         fs=100.0))
     L = 2 * 9.81 / (2 * math.pi * 1.23) ** 2
     tlcd = TLCD(L, 0.8 * L, 4.0 / (1000 * L), 5.0)
     out["tlcd_1story"] = timed("§2.6.4 TLCD, 1 story", lambda: frame_study(
-        "§2.6.4", M1, C1, K1, tlcd, {n: record(n, pga_m_s2=1.0, max_s=cut)
+        "§2.6.4", (M1, C1, K1), tlcd, {n: record(n, pga_m_s2=1.0, max_s=cut)
                                      for n in ("El Centro", "Kobe")}, fs=100.0))
     M3, C3, K3 = shear_frame(128.8, 13.52, 33908.0, 3)
     rec40 = {n: record(n, pga_m_s2=0.40, max_s=cut) for n in four}
     out["tld_3story"] = timed("§2.6.3 TLD, 3 story", lambda: frame_study(
-        "§2.6.3", M3, C3, K3, tld_for(1.15, 0.046, 0.02 * 3 * 128.8), rec40, fs=100.0))
+        "§2.6.3", (M3, C3, K3), tld_for(1.15, 0.046, 0.02 * 3 * 128.8), rec40, fs=100.0))
     out["tld_3story_mu05"] = timed("§2.6.3 TLD, 3 story, mu 0.5 %", lambda: frame_study(
-        "§2.6.3 mu 0.5 %", M3, C3, K3, tld_for(1.15, 0.046, 0.005 * 3 * 128.8), rec40,
+        "§2.6.3 mu 0.5 %", (M3, C3, K3), tld_for(1.15, 0.046, 0.005 * 3 * 128.8), rec40,
         fs=100.0))
     tlmd = TLMD.table_2_4(tmd_zeta=0.08, head_loss=8.0)
     out["tlmd"] = timed("§2.6.5-2.6.7 TLMD", lambda: tlmd_study(
@@ -380,13 +384,13 @@ def error_vs_delay(M, C, K, device, ground100, model, sine100, delays=(0, 2, 5))
     tr = preset_transfer("table-eq-2.35")
     gs = upsample(sine100, 100.0, 200.0)
     ch = parse_semiactive("passive:0")
-    mono = monolithic_drift_device(model.M, model.C, model.K, 0, ch, gs, 200.0, substeps=2)
+    mono = monolithic_drift_device((model.M, model.C, model.K), 0, ch, gs, 200.0, substeps=2)
     utm = preset_transfer("utm-servo")
     for comp in ("none", "itrf", "feedforward"):
         for d in delays:
             hy = rehearse_floor_device(M, C, K, top, device, g, tr, LoopOptions(100.0, comp, d, 2))
             e1 = math.inf if hy.diverged else nrms_pct(hy.acceleration[top], conv.acceleration[top])
-            hm = rehearse_drift_device(model.M, model.C, model.K, 0, ch, gs, utm,
+            hm = rehearse_drift_device((model.M, model.C, model.K), 0, ch, gs, utm,
                                        LoopOptions(200.0, comp, d, 2))
             e2 = math.inf if hm.diverged else nrms_pct(hm.reference, mono.reference)
             rows.append({"compensation": comp, "extra_delay_samples": d,

@@ -68,7 +68,7 @@ def _zoh(A, B, T):
     return e[:n, :n], e[:n, n:]
 
 
-def _itrf_filter(transfer, preset: str, fs: float):
+def _itrf_filter(transfer, preset: str | None, fs: float):
     from shakerdesign.hybrid.compensation import discrete_compensator, itrf_compensator
 
     comp = itrf_compensator(transfer, preset=preset)
@@ -214,15 +214,15 @@ def _utm_inverse(transfer):
     return den[2] / b0, den[1] / b0, den[0] / b0
 
 
-def rehearse_drift_device(M, C, K, floor_index: int, choice: ControllerChoice, ground,
+def rehearse_drift_device(structure, floor_index: int, choice: ControllerChoice, ground,
                           transfer, options: LoopOptions = LoopOptions(),
                           base: BoucWen | None = None) -> LoopRecord:
     """The hybrid test of the MR damper between ``floor_index`` and the one below, in a UTM
     (``transfer`` imposes a displacement, e.g. ``preset_transfer("utm-servo")``; its ITRF is
-    Eq. 4.8)."""
+    Eq. 4.8); ``structure`` is (M, C, K)."""
     if transfer.quantity != "displacement":
         raise InputError("`transfer`: the UTM must impose a displacement")
-    M, C, K = (np.atleast_2d(np.asarray(a, float)) for a in (M, C, K))
+    M, C, K = (np.atleast_2d(np.asarray(a, float)) for a in structure)
     n = M.shape[0]
     h = np.zeros(n)
     h[floor_index] = -1.0
@@ -240,7 +240,7 @@ def rehearse_drift_device(M, C, K, floor_index: int, choice: ControllerChoice, g
     vrow = Ct[0] @ At
     comp = options.compensation
     filt = _Filter(_itrf_filter(transfer, "eq-4.8", fs)) if comp == "itrf" else None
-    inv = _utm_inverse(transfer) if comp == "feedforward" else None
+    inv = _utm_inverse(transfer) if comp == "feedforward" else (0.0, 0.0, 0.0)
     lead = (1.5 + options.extra_delay_samples) * T
     ctrl = make_semiactive(choice, M, C, K, h)
     base = base or BoucWen.eq_4_13()
@@ -277,7 +277,7 @@ def rehearse_drift_device(M, C, K, floor_index: int, choice: ControllerChoice, g
             a0, a1, a2 = inv
             c = a0 * (r + lead * rd + 0.5 * lead ** 2 * rdd) + a1 * (rd + lead * rdd) + a2 * rdd
         elif comp == "itrf":
-            c = filt(r)
+            c = filt(r) if filt is not None else r
         else:
             c = r
         if not (abs(r) < 10.0 and math.isfinite(c)):
@@ -297,12 +297,13 @@ def rehearse_drift_device(M, C, K, floor_index: int, choice: ControllerChoice, g
     return LoopRecord(fs, disp, acc, force, ref, imp, diverged, cur)
 
 
-def monolithic_drift_device(M, C, K, floor_index: int, choice: ControllerChoice, ground,
+def monolithic_drift_device(structure, floor_index: int, choice: ControllerChoice, ground,
                             fs: float, substeps: int = 4, base: BoucWen | None = None
                             ) -> LoopRecord:
     """The conventional test: the whole structure with the damper and the same controller at
-    ``fs`` (the current updated each sample), the damper force explicit over sub-steps."""
-    M, C, K = (np.atleast_2d(np.asarray(a, float)) for a in (M, C, K))
+    ``fs`` (the current updated each sample), the damper force explicit over sub-steps;
+    ``structure`` is (M, C, K)."""
+    M, C, K = (np.atleast_2d(np.asarray(a, float)) for a in structure)
     n = M.shape[0]
     h = np.zeros(n)
     h[floor_index] = -1.0
