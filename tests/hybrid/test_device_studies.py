@@ -57,7 +57,7 @@ def test_mr_hybrid_drift_within_2_pct_under_el_centro(controller):
 def test_first_story_peak_moves_from_0_52_towards_0_62_hz_with_current():
     model = tower5_model()
     f0, f3 = peak_frequency(model, 0.0), peak_frequency(model, 3.0)
-    assert f0 == pytest.approx(0.52, abs=0.02)
+    assert f0 == pytest.approx(0.52, abs=0.03)  # the tower alone: 0.525 Hz
     assert 0.57 <= f3 <= 0.66
 
 

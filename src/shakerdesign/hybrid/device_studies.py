@@ -259,7 +259,8 @@ def mr_study(model, excitations: dict, controllers=("passive:0", "passive:3", "c
                  "hybrid_vs_conventional_nrms_pct": (
                      nrms_pct(hyb.reference, mono.reference) if not hyb.diverged
                      else math.inf),
-                 "mean_current_A": float(np.mean(np.asarray(mono.current))), "diverged": hyb.diverged}
+                 "mean_current_A": float(np.mean(np.asarray(mono.current))),
+                 "diverged": hyb.diverged}
             rows.append(CaseRow("ch4", f"{ex_name} / {c}", v, time.perf_counter() - t0))
     return rows
 
