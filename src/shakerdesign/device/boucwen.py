@@ -226,6 +226,24 @@ def fit_bouc_wen(x, force, fs: float, start: BoucWen, *, truth: BoucWen | None =
     γ s⁻ⁿ) gives the same force for any s > 0, so one of them is ``fixed`` at its ``start``
     value (A by default) and the other seven identified.
 
+    Parameters
+    ----------
+    x, force : array_like
+        Imposed displacement (m) and measured force (N) at ``fs``.
+    fs : float
+        Sample rate, Hz.
+    start : BoucWen
+        Starting parameters (and the fixed ones).
+    truth : BoucWen, optional
+        The true parameters, for the errors.
+    fixed : tuple of str
+        Parameters held at ``start``.
+
+    Returns
+    -------
+    BoucWenFit
+        The model, the force nRMS (%) and the parameter errors (%).
+
     Examples
     --------
     >>> import numpy as np

@@ -131,6 +131,20 @@ def coupled_matrices(M, C, K, floor_index: int, masses: DeviceMasses):
 
     Returns (A, B, Cy, Dy): state [x, u, ẋ, u̇]; inputs [ÿ_g, f_nl]; outputs every floor's
     absolute acceleration, then the device force on the floor F_floor and ü.
+
+    Parameters
+    ----------
+    M, C, K : ndarray
+        The structure, relative coordinates (kg, N s/m, N/m).
+    floor_index : int
+        The device's row.
+    masses : DeviceMasses
+        The device.
+
+    Returns
+    -------
+    tuple of ndarray
+        (A, B, Cy, Dy) as described above.
     """
     n = M.shape[0]
     e = np.zeros(n)
@@ -188,6 +202,26 @@ def simulate_coupled(M, C, K, ground, fs: float, *, device=None, floor_index: in
                      substeps: int = 4) -> CoupledResponse:
     """The structure with (or, ``device`` None, without) the device under ``ground`` (m/s² at
     ``fs``, linear between samples).
+
+    Parameters
+    ----------
+    M, C, K : ndarray
+        The structure (kg, N s/m, N/m).
+    ground : array_like
+        Ground acceleration, m/s², at ``fs``.
+    fs : float
+        Sample rate, Hz.
+    device : TLD, TLCD or TMD, optional
+        The device; None for the bare structure.
+    floor_index : int
+        The device's row.
+    substeps : int
+        Sub-steps per sample.
+
+    Returns
+    -------
+    CoupledResponse
+        Floors' accelerations and displacements, the device force, u and the validity.
 
     Examples
     --------

@@ -85,6 +85,22 @@ def lqr_gain(M, C, K, h, *, drift_weight: float = 1e14, r: float = 1.0) -> np.nd
     """LQR state feedback f_c = −K_c z for a force f acting through ``h`` on M ẍ + C ẋ + K x,
     weighting the inter-storey drifts (``drift_weight`` per m², r per N²).
 
+    Parameters
+    ----------
+    M, C, K : ndarray
+        The structure.
+    h : ndarray
+        Where the force acts.
+    drift_weight : float
+        Weight on each drift², 1/m².
+    r : float
+        Weight on the force², 1/N².
+
+    Returns
+    -------
+    ndarray
+        K_c (2n), f_c = −K_c z.
+
     Examples
     --------
     >>> import numpy as np
@@ -136,7 +152,22 @@ class SemiActive:
 
 
 def make_semiactive(choice: ControllerChoice, M, C, K, h) -> SemiActive:
-    """The controller for a structure (M, C, K) with the damper acting through ``h``."""
+    """The controller for a structure (M, C, K) with the damper acting through ``h``.
+
+    Parameters
+    ----------
+    choice : ControllerChoice
+        From :func:`parse_semiactive`.
+    M, C, K : ndarray
+        The structure.
+    h : ndarray
+        Where the damper force acts.
+
+    Returns
+    -------
+    SemiActive
+        The controller.
+    """
     gain = None
     if choice.kind == "co":
         if choice.preset == "thesis":

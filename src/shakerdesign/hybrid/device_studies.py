@@ -110,7 +110,30 @@ def frame_study(name: str, structure, device, records: dict, *, fs: float = 200.
                 compensation: str = "feedforward", extra_delay_samples: int = 0
                 ) -> list[CaseRow]:
     """Uncontrolled, conventional and hybrid responses of the frame's top floor under each of
-    ``records`` (name -> m/s² at 100 Hz); ``structure`` is (M, C, K)."""
+    ``records`` (name -> m/s² at 100 Hz); ``structure`` is (M, C, K).
+
+    Parameters
+    ----------
+    name : str
+        The study's label.
+    structure : tuple of ndarray
+        (M, C, K).
+    device : TLD or TLCD
+        On the top floor.
+    records : dict
+        Name -> m/s² at 100 Hz.
+    fs : float
+        Controller rate, Hz.
+    compensation : str
+        none, itrf or feedforward.
+    extra_delay_samples : int
+        Uncompensated delay.
+
+    Returns
+    -------
+    list of CaseRow
+        One row a record.
+    """
     M, C, K = structure
     top = M.shape[0] - 1
     tr = preset_transfer("table-eq-2.35")
@@ -217,7 +240,30 @@ def compensated_loop(compensation: str, fs: float, extra_delay_s: float = 0.0):
 def tlmd_study(device, *, zeta_x: float, zeta_y: float, amp_m: float = 0.004,
                k2_N_m: float = 11000.0, fs: float = 100.0, compensation: str = "feedforward",
                extra_delay_s: float = 0.0) -> dict:
-    """J1–J4 of the TLMD's two directions: conventional, hybrid, and their difference."""
+    """J1–J4 of the TLMD's two directions: conventional, hybrid, and their difference.
+
+    Parameters
+    ----------
+    device : TLMD
+        The two directions.
+    zeta_x, zeta_y : float
+        The structure's damping ratios.
+    amp_m : float
+        Actuator amplitude, m (Eq. 2.45).
+    k2_N_m : float
+        The spring to the actuator (Eq. 2.46).
+    fs : float
+        Controller rate, Hz.
+    compensation : str
+        none, itrf or feedforward.
+    extra_delay_s : float
+        Uncompensated delay, s.
+
+    Returns
+    -------
+    dict
+        Per direction: J1-J4 conventional, hybrid, their difference, the tables, the curves.
+    """
     f = tlmd_sweep_freqs()
     out = {}
     for label, dev, k, zeta in (("TMD", device.x, 110000.0, zeta_x),
@@ -240,7 +286,30 @@ def mr_study(model, excitations: dict, controllers=("passive:0", "passive:3", "c
                                                     "mhf:150e3"), *, fs: float = 200.0,
              compensation: str = "feedforward", extra_delay_samples: int = 0,
              substeps: int = 2) -> list[CaseRow]:
-    """Hybrid (UTM) against conventional for each controller and excitation (m/s² at 100 Hz)."""
+    """Hybrid (UTM) against conventional for each controller and excitation (m/s² at 100 Hz).
+
+    Parameters
+    ----------
+    model : object
+        With M, C, K.
+    excitations : dict
+        Name -> m/s² at 100 Hz.
+    controllers : tuple of str
+        Controller specs.
+    fs : float
+        Controller rate, Hz.
+    compensation : str
+        none, itrf or feedforward.
+    extra_delay_samples : int
+        Uncompensated delay.
+    substeps : int
+        Sub-steps per sample.
+
+    Returns
+    -------
+    list of CaseRow
+        One row per excitation and controller.
+    """
     tr = preset_transfer("utm-servo")
     rows = []
     for ex_name, a100 in excitations.items():
@@ -270,7 +339,28 @@ def peak_frequency(model, current_A: float, *, amp_m_s2: float = 0.01, fs: float
     """The frequency of the first-story displacement's peak response to a sine sweep (stepped,
     steady amplitude over the last quarter) at a held current. The stiffening is the damper's
     pre-yield stiffness α A: it shows at small drifts (0.01 m/s² gives drifts of the records
-    × 0.05's order); at 0.25 m/s² the damper yields and the peak stays near 0.53 Hz."""
+    × 0.05's order); at 0.25 m/s² the damper yields and the peak stays near 0.53 Hz.
+
+    Parameters
+    ----------
+    model : object
+        With M, C, K.
+    current_A : float
+        The held current.
+    amp_m_s2 : float
+        Sine amplitude.
+    fs : float
+        Rate, Hz.
+    freqs : array_like, optional
+        The steps, Hz.
+    duration_s : float
+        Each step's length.
+
+    Returns
+    -------
+    float
+        The peak's frequency, Hz.
+    """
     freqs = np.arange(0.46, 0.72, 0.03) if freqs is None else freqs
     ch = parse_semiactive(f"passive:{current_A:g}")
     peaks: list[float] = []
@@ -377,7 +467,28 @@ TLMD_ZETA = {"x": 0.008, "y": 0.008}
 def error_vs_delay(M, C, K, device, ground100, model, sine100, delays=(0, 2, 5)) -> list:
     """The hybrid test's own error (nRMS % against the conventional test) against the extra
     uncompensated delay (samples) for each compensation: the TLD frame (100 Hz) and the MR
-    damper at 0 A (200 Hz)."""
+    damper at 0 A (200 Hz).
+
+    Parameters
+    ----------
+    M, C, K : ndarray
+        The frame.
+    device : TLD
+        On its top floor.
+    ground100 : ndarray
+        Record, m/s² at 100 Hz.
+    model : object
+        The tower (M, C, K).
+    sine100 : ndarray
+        The sine, m/s² at 100 Hz.
+    delays : tuple of int
+        Extra delays, samples.
+
+    Returns
+    -------
+    list of dict
+        One row per compensation and delay.
+    """
     rows = []
     top = M.shape[0] - 1
     g = ground100

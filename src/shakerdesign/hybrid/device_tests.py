@@ -120,6 +120,26 @@ def rehearse_floor_device(M, C, K, floor_index: int, device, ground, transfer,
 
     ``transfer`` imposes an acceleration (e.g. ``preset_transfer("table-eq-2.35")``); its ITRF
     is Eq. 2.35 for that preset, a fit otherwise.
+
+    Parameters
+    ----------
+    M, C, K : ndarray
+        The structure.
+    floor_index : int
+        The device's floor row.
+    device : TLD, TLCD or TMD
+        The device on the table.
+    ground : ndarray
+        Ground acceleration (m/s²) at ``options.fs``.
+    transfer : TransferSystem
+        The table.
+    options : LoopOptions
+        Rate, compensation, delay, sub-steps.
+
+    Returns
+    -------
+    LoopRecord
+        The rehearsal.
     """
     if transfer.quantity != "acceleration":
         raise InputError("`transfer`: a floor device's table must impose an acceleration")
@@ -219,7 +239,30 @@ def rehearse_drift_device(structure, floor_index: int, choice: ControllerChoice,
                           base: BoucWen | None = None) -> LoopRecord:
     """The hybrid test of the MR damper between ``floor_index`` and the one below, in a UTM
     (``transfer`` imposes a displacement, e.g. ``preset_transfer("utm-servo")``; its ITRF is
-    Eq. 4.8); ``structure`` is (M, C, K)."""
+    Eq. 4.8); ``structure`` is (M, C, K).
+
+    Parameters
+    ----------
+    structure : tuple of ndarray
+        (M, C, K).
+    floor_index : int
+        The damper's floor row.
+    choice : ControllerChoice
+        The controller.
+    ground : ndarray
+        Ground acceleration (m/s²) at ``options.fs``.
+    transfer : TransferSystem
+        The UTM.
+    options : LoopOptions
+        Rate, compensation, delay, sub-steps.
+    base : BoucWen, optional
+        The damper at 0 A (Eq. 4.13).
+
+    Returns
+    -------
+    LoopRecord
+        The rehearsal, with the current.
+    """
     if transfer.quantity != "displacement":
         raise InputError("`transfer`: the UTM must impose a displacement")
     M, C, K = (np.atleast_2d(np.asarray(a, float)) for a in structure)
@@ -302,7 +345,30 @@ def monolithic_drift_device(structure, floor_index: int, choice: ControllerChoic
                             ) -> LoopRecord:
     """The conventional test: the whole structure with the damper and the same controller at
     ``fs`` (the current updated each sample), the damper force explicit over sub-steps;
-    ``structure`` is (M, C, K)."""
+    ``structure`` is (M, C, K).
+
+    Parameters
+    ----------
+    structure : tuple of ndarray
+        (M, C, K).
+    floor_index : int
+        The damper's floor row.
+    choice : ControllerChoice
+        The controller.
+    ground : ndarray
+        Ground acceleration (m/s²) at ``fs``.
+    fs : float
+        Controller rate, Hz.
+    substeps : int
+        Sub-steps per sample.
+    base : BoucWen, optional
+        The damper at 0 A.
+
+    Returns
+    -------
+    LoopRecord
+        The conventional test.
+    """
     M, C, K = (np.atleast_2d(np.asarray(a, float)) for a in structure)
     n = M.shape[0]
     h = np.zeros(n)
