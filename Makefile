@@ -56,6 +56,7 @@ bench: $(DEV_STAMP)
 	$(BIN)/python benchmarks/bench_device.py
 	$(BIN)/python benchmarks/bench_model_checks.py
 	$(BIN)/python benchmarks/bench_hybrid.py
+	$(BIN)/python benchmarks/bench_devices.py
 
 
 	$(BIN)/python benchmarks/bench_models.py
