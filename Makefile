@@ -57,8 +57,6 @@ bench: $(DEV_STAMP)
 	$(BIN)/python benchmarks/bench_model_checks.py
 	$(BIN)/python benchmarks/bench_hybrid.py
 	$(BIN)/python benchmarks/bench_devices.py
-
-
 	$(BIN)/python benchmarks/bench_models.py
 
 clean:
