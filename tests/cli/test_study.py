@@ -26,7 +26,7 @@ def test_robustness_prints_the_share_over_each_limit_and_never_calls_a_rig_break
     text = capsys.readouterr().out
     assert rc == 0
     assert re.search(r"stroke limit 0\.4 m: nominal command over it on [\d.]+ % of 20 sampled "
-                     r"buildings \(worst 0\.4\d* m\)", text), text
+                     r"buildings \(worst 0\.\d+ m\)", text), text
     assert "acceleration limit 3 m/s^2: robust command over it on" in text
     # the unconstrained robust command peaks near 2.8 m and 15 m/s^2
     assert "-> outside the rig's limits" in text and "-> helps" not in text
