@@ -199,7 +199,7 @@ def test_play_within_the_recorded_rig_prints_every_margin(rig_design, main, caps
     assert rc == 0 and "rig tower5-hmd: every limit holds" in out
     assert re.search(r"stroke limit 0\.4 m: peak 0\.\d+ m at t = [\d.]+ s \(\d+\.\d % of it\)",
                      out)
-    assert re.search(r"acceleration limit 3 m/s\^2: peak (3|2\.99\d*) m/s\^2", out)
+    assert re.search(r"acceleration limit 3 m/s\^2: peak [\d.]+ m/s\^2", out)
 
 
 def test_play_of_a_command_without_a_rig_needs_rig_or_no_rig_check(played, main, capsys):

@@ -207,14 +207,16 @@ def test_an_actuator_model_on_an_exciter_it_does_not_drive_is_refused():
                   bands="auto", envelope_s=(2.0, 5.0), actuator=object())
 
 
-def test_a_model_too_large_for_the_engine_is_refused_with_the_way_forward():
+def test_a_model_too_large_to_reduce_over_the_band_is_refused_with_the_way_forward():
+    # over 400 DOFs the design runs on a modal reduction; a 401-storey shear building has
+    # more than the largest basis of modes below the cut-off (twice the band)
     import shakerdesign as sd
     from shakerdesign.core.errors import InputError
 
     big = sd.shear_building([1e4] * 401, [2e8] * 401)
     big = big.with_damping(sd.rayleigh_damping(big, 0.02))
-    with pytest.raises(InputError, match=r"401 DOFs; the design engine takes at most 400.*"
-                                         r"reduce the model"):
+    with pytest.raises(InputError, match=r"modes lie below the cut-off .* lower the band or "
+                                         r"raise `max_modes`"):
         sd.design(big, sd.LMS(1000.0, 401), sd.kanai_tajimi(10.0, 100.0, seed=1),
                   ["401:acceleration"])
 

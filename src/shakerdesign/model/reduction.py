@@ -101,9 +101,9 @@ def _modes(model: SparseModel, cutoff_hz: float, max_modes: int, lu):
     phi = phi[:, keep]
     phi = phi / np.sqrt(np.einsum("ij,ij->j", phi, model.M @ phi))  # mass-normalised
     if lam[-1] <= w_cut:
-        raise SolverError(f"model {model.name}: {k} modes lie below the cut-off "
-                          f"{cutoff_hz:.4g} Hz (the largest basis tried is `max_modes` = "
-                          f"{max_modes}): lower the band or raise `max_modes`")
+        raise InputError(f"model {model.name}: {k} modes lie below the cut-off "
+                         f"{cutoff_hz:.4g} Hz (the largest basis tried is `max_modes` = "
+                         f"{max_modes}): lower the band or raise `max_modes`")
     return np.sqrt(np.clip(lam[keep], 0, None)), phi
 
 
@@ -283,7 +283,28 @@ def design_model(model, exciter_floor: int, targets, fs: float, band_limit_hz=No
     """The model the design engine takes: ``model`` itself when it is a small
     :class:`BuildingModel`, else its reduction over the design's band (``band_limit_hz``, or up
     to 0.8 x Nyquist as the design's own band) with the damping in ``model.damping``
-    (``rayleigh_zeta``, ``modal_zeta``) and its ``error_bound``, checked on the targets."""
+    (``rayleigh_zeta``, ``modal_zeta``) and its ``error_bound``, checked on the targets.
+
+    Parameters
+    ----------
+    model : BuildingModel or SparseModel
+        The building as given.
+    exciter_floor : int
+        The exciter's floor (kept exactly in the reduced model).
+    targets : sequence of str
+        The design's targets (``"5:acceleration"``): their floors are kept and checked.
+    fs : float
+        The design's sample rate, Hz (the band defaults to 0.8 x Nyquist).
+    band_limit_hz : (lo, hi), optional
+        The design's band, Hz.
+    max_dofs : int
+        The largest model the engine takes unreduced.
+
+    Returns
+    -------
+    (BuildingModel, Reduction or None)
+        The model to design on, and the reduction's record (None when unreduced).
+    """
     if isinstance(model, BuildingModel):
         if model.n_dofs <= max_dofs:
             return model, None

@@ -174,6 +174,13 @@ def read_sparse_model(mass: str, stiffness: str, dof_map, *, damping: str | None
         A file of n values, the ground's influence vector (default all ones).
     units : (str, str)
         Units of the mass and stiffness files; damping is in the stiffness's force unit * s/m.
+    name : str
+        A label for the model.
+
+    Returns
+    -------
+    SparseModel
+        M, K (and C) in SI with the floors' DOFs.
 
     Examples
     --------
@@ -217,6 +224,21 @@ def synthetic_frame(n_floors: int = 40, grid: int = 13, *, floor_mass_kg: float 
     springs are scaled so the first sway mode is near ``f1_hz``. Floor ``i``'s DOF is the x
     motion of its central node. 3 * grid^2 * n_floors DOFs (20,280 with the defaults), classical
     Rayleigh damping is left to the caller.
+
+    Parameters
+    ----------
+    n_floors, grid : int
+        Floors, and nodes per side of a floor.
+    floor_mass_kg : float
+        Each floor's mass, shared by its nodes.
+    f1_hz : float
+        The first sway frequency the storeys are scaled to, Hz.
+    name : str
+        A label for the model.
+
+    Returns
+    -------
+    SparseModel
 
     Examples
     --------
@@ -288,7 +310,24 @@ def newmark(M, C, K, forcing: Forcing, observe: list[int], *, substeps: int = 10
     Average-acceleration Newmark (gamma = 1/2, beta = 1/4; unconditionally stable, no
     numerical damping) with ``substeps`` steps per sample, the input linear between samples
     (as the reduced model's first-order hold); one sparse LU factor of
-    K + 2/h C + 4/h^2 M. Returns two (len(observe), N) arrays (relative motion).
+    K + 2/h C + 4/h^2 M.
+
+    Parameters
+    ----------
+    M, C, K : sparse matrices
+        The full model, SI.
+    forcing : Forcing
+        Load patterns and their histories at the sample time ``forcing.dt``.
+    observe : list of int
+        The DOFs returned.
+    substeps : int
+        Newmark steps per sample.
+
+    Returns
+    -------
+    (ndarray, ndarray)
+        Displacements and accelerations of ``observe``, each (len(observe), N) (relative
+        motion).
     """
     h = forcing.dt / substeps
     a0, a1 = 4.0 / h**2, 2.0 / h
