@@ -22,7 +22,8 @@ from shakerdesign.fe_update.lscf import (
 )
 from shakerdesign.fe_update.stabilisation import Candidate, LSCFSettings, physical_poles
 
-__all__ = ["resampled_frfs", "bootstrap_poles", "cov_of_found", "cov_ignoring_nan"]
+__all__ = ["resampled_frfs", "resampled_band_spectra", "bootstrap_poles", "cov_of_found",
+           "cov_ignoring_nan"]
 
 
 def resampled_frfs(spectra: SegmentSpectra, n_bootstrap: int, seed: int
@@ -32,6 +33,33 @@ def resampled_frfs(spectra: SegmentSpectra, n_bootstrap: int, seed: int
     for _ in range(n_bootstrap):
         pick = rng.integers(0, spectra.n_segments, spectra.n_segments)
         yield spectra.frf(pick)
+
+
+def resampled_band_spectra(spectra: SegmentSpectra, band_hz: tuple[float, float], keep,
+                           n_bootstrap: int, seed: int
+                           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """All ``n_bootstrap`` resamples at once: the Welch segments drawn with replacement (as
+    counts per segment), and each resample's H1 and coherence over the band.
+
+    Returns ``(sel, h, coh)``: the band's bins of ``spectra.freq``, and H1 and coherence of
+    shape (n_bootstrap, n_outputs, n_bins) (NaN where a resample's input power is 0). ``keep``
+    selects outputs (None: all).
+    """
+    rng = np.random.default_rng(seed)
+    n_seg = spectra.n_segments
+    counts = np.zeros((n_bootstrap, n_seg))
+    for b in range(n_bootstrap):
+        np.add.at(counts[b], rng.integers(0, n_seg, n_seg), 1.0)
+    sel = (spectra.freq >= band_hz[0]) & (spectra.freq <= band_hz[1]) & (spectra.freq > 0)
+    x = spectra.x[:, sel]
+    y = spectra.y[:, :, sel] if keep is None else spectra.y[:, keep][:, :, sel]
+    sxx = counts @ np.abs(x) ** 2  # (B, f)
+    syy = np.einsum("bs,sof->bof", counts, np.abs(y) ** 2)
+    sxy = np.einsum("bs,sof->bof", counts, np.conj(x)[:, None, :] * y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        h = sxy / sxx[:, None, :]
+        coh = np.abs(sxy) ** 2 / (sxx[:, None, :] * syy)
+    return sel, h, coh
 
 
 def cov_ignoring_nan(samples: Sequence[tuple[float, float]]) -> tuple[float, float] | None:
@@ -88,20 +116,8 @@ def bootstrap_poles(spectra: SegmentSpectra, band_hz: tuple[float, float],
     ndarray (n_bootstrap, n_modes, 2)
         Frequency (Hz) and damping ratio per resample and mode, NaN where none matched.
     """
-    rng = np.random.default_rng(seed)
     n_seg = spectra.n_segments
-    counts = np.zeros((n_bootstrap, n_seg))
-    for b in range(n_bootstrap):
-        np.add.at(counts[b], rng.integers(0, n_seg, n_seg), 1.0)
-    sel = (spectra.freq >= band_hz[0]) & (spectra.freq <= band_hz[1]) & (spectra.freq > 0)
-    x = spectra.x[:, sel]
-    y = spectra.y[:, :, sel] if keep is None else spectra.y[:, keep][:, :, sel]
-    sxx = counts @ np.abs(x) ** 2  # (B, f)
-    syy = np.einsum("bs,sof->bof", counts, np.abs(y) ** 2)
-    sxy = np.einsum("bs,sof->bof", counts, np.conj(x)[:, None, :] * y)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        h = sxy / sxx[:, None, :]
-        coh = np.abs(sxy) ** 2 / (sxx[:, None, :] * syy)
+    sel, h, coh = resampled_band_spectra(spectra, band_hz, keep, n_bootstrap, seed)
     w = frf_weights(coh, h, n_seg)
     freq = spectra.freq[sel]
     out = np.full((n_bootstrap, len(modes), 2), np.nan)

@@ -299,26 +299,17 @@ def shape_cov_bootstrap(spectra, band_hz, poles, n_bootstrap: int, seed: int, *,
     ndarray
         One value per pole (NaN with fewer than 3 resamples).
     """
+    from shakerdesign.fe_update.bootstrap import resampled_band_spectra
     from shakerdesign.fe_update.lscf import frf_weights
     from shakerdesign.fe_update.shapes import mode_shape_from_residues
 
     poles = np.asarray(poles, dtype=complex)
     if n_bootstrap < 3 or poles.size == 0:
         return np.full(poles.size, np.nan)
-    rng = np.random.default_rng(seed + 1)
     n_seg = spectra.n_segments
-    counts = np.zeros((n_bootstrap, n_seg))
-    for b in range(n_bootstrap):
-        np.add.at(counts[b], rng.integers(0, n_seg, n_seg), 1.0)
-    sel = (spectra.freq >= band_hz[0]) & (spectra.freq <= band_hz[1]) & (spectra.freq > 0)
-    x = spectra.x[:, sel]
-    y = spectra.y[:, :, sel] if keep is None else spectra.y[:, keep][:, :, sel]
-    sxx = counts @ np.abs(x) ** 2
-    syy = np.einsum("bs,sof->bof", counts, np.abs(y) ** 2)
-    sxy = np.einsum("bs,sof->bof", counts, np.conj(x)[:, None, :] * y)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        h = np.nan_to_num(sxy / sxx[:, None, :])
-        coh = np.nan_to_num(np.abs(sxy) ** 2 / (sxx[:, None, :] * syy))
+    # other resamples than the poles' bootstrap (seed + 1)
+    sel, h, coh = resampled_band_spectra(spectra, band_hz, keep, n_bootstrap, seed + 1)
+    h, coh = np.nan_to_num(h), np.nan_to_num(coh)
     w2 = frf_weights(coh, h, n_seg) ** 2  # (B, O, F)
     s = 2j * np.pi * spectra.freq[sel]
     p1 = 1.0 / (s[:, None] - poles[None, :])
