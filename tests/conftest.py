@@ -17,6 +17,10 @@ envelope_s = [2.0, 5.0]
 """
 
 
+# an OpenSeesPy model script the reduction tests run in a child process, not a test module:
+# collecting it (doctests import every module) would import openseespy, an optional extra
+collect_ignore = ["model/frame10.py"]
+
 def shared(*parts):
     """Path of a shared data file, or skip the test with the reason it is absent."""
     path = data_file(*parts)
