@@ -41,9 +41,26 @@ def resampled_band_spectra(spectra: SegmentSpectra, band_hz: tuple[float, float]
     """All ``n_bootstrap`` resamples at once: the Welch segments drawn with replacement (as
     counts per segment), and each resample's H1 and coherence over the band.
 
-    Returns ``(sel, h, coh)``: the band's bins of ``spectra.freq``, and H1 and coherence of
-    shape (n_bootstrap, n_outputs, n_bins) (NaN where a resample's input power is 0). ``keep``
-    selects outputs (None: all).
+    Parameters
+    ----------
+    spectra : SegmentSpectra
+        Per-segment Fourier transforms of input and outputs (same units as the record).
+    band_hz : tuple of float
+        Frequency band (low, high) kept, Hz.
+    keep : array_like of int or None
+        Outputs kept (None: all).
+    n_bootstrap : int
+        Number of resamples.
+    seed : int
+        Seed of the resampling, so that a run repeats.
+
+    Returns
+    -------
+    sel : ndarray of bool
+        The band's bins of ``spectra.freq``.
+    h, coh : ndarray
+        H1 and coherence of shape (n_bootstrap, n_outputs, n_bins); NaN where a resample's
+        input power is 0.
     """
     rng = np.random.default_rng(seed)
     n_seg = spectra.n_segments
