@@ -1,4 +1,5 @@
 import os
+import re
 from pathlib import Path
 
 import pytest
@@ -27,6 +28,15 @@ def shared(*parts):
     if not path.exists():
         pytest.skip(f"shared data {path} not found (set {ENV_VAR} to the data folder)")
     return path
+
+
+def shipped_job(name: str):
+    """Path of a shipped job under cli/, or skip the test when a shared file it reads (spelled
+    ``${SHAKERDESIGN_DATA}/...`` in the job) is absent."""
+    job = Path(__file__).resolve().parents[1] / "cli" / name
+    for rel in re.findall(r"\$\{SHAKERDESIGN_DATA\}/([^\"']+)", job.read_text()):
+        shared(*rel.split("/"))
+    return job
 
 
 @pytest.fixture

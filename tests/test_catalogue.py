@@ -44,6 +44,7 @@ def test_no_submodule_shadows_a_catalogued_name():
                                             name), name
 
 
+@pytest.mark.slow
 def test_sd_design_on_the_demo_job_equals_the_cli_summary_exactly(demo_run):
     result = sd.design(**sd.demo_job())
     assert isinstance(result, sd.DesignResult)
@@ -53,6 +54,7 @@ def test_sd_design_on_the_demo_job_equals_the_cli_summary_exactly(demo_run):
     assert summary["actuator"]["stroke_peak_m"] == result.actuator_summary()["stroke_peak_m"]
 
 
+@pytest.mark.slow
 def test_the_job_toml_beside_the_results_reads_back_as_the_same_job(demo_run):
     job = sd.load_job(demo_run / "job.toml")
     demo = sd.demo_job()

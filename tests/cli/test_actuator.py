@@ -5,14 +5,12 @@ import pytest
 
 from tests.conftest import shared
 
-WHITENOISE = shared("tower5", "whitenoise_01.dat")
 
-
+@pytest.mark.slow
 def test_a_fit_far_off_the_measured_frf_is_refused_and_not_written(main, tmp_path, capsys):
-    if not WHITENOISE.is_file():
-        pytest.skip("no tower5 white-noise test")
+    whitenoise = shared("tower5", "whitenoise_01.dat")
     out = tmp_path / "act"
-    rc = main(["fit-actuator", str(WHITENOISE), "--preset", "tower5-whitenoise", "--order",
+    rc = main(["fit-actuator", str(whitenoise), "--preset", "tower5-whitenoise", "--order",
                "50,50", "--out", str(out)])
     err = capsys.readouterr().err
     assert rc == 2 and "--order 50,50: the forward fit misses the measured FRF" in err

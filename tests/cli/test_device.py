@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from shakerdesign.export import CommandSignal, write_command
-from tests.conftest import tower5_quake_job
+from tests.conftest import shipped_job, tower5_quake_job
 
 ROOT = Path(__file__).resolve().parents[2]
 DEVICE = str(ROOT / "cli" / "mr-damper-1t.toml")
@@ -109,7 +109,7 @@ def test_a_million_dampers_is_refused_not_a_nan_summary(main, tmp_path, capsys):
     device = tmp_path / "many.toml"
     device.write_text(Path(DEVICE).read_text().replace("count = 2 ", "count = 1000000 "))
     out = tmp_path / "out"
-    job = str(ROOT / "cli" / "tower5-elcentro-hmd.toml")  # El Centro at 0.05 g diverges
+    job = str(shipped_job("tower5-elcentro-hmd.toml"))  # El Centro at 0.05 g diverges
     rc = main(["device-test", job, "--device", str(device), "--controller", "passive:0",
                "--excitation", "ground", "--out", str(out)])
     err = capsys.readouterr().err

@@ -54,6 +54,7 @@ def test_a_record_with_decimal_commas_is_refused_not_read_as_twice_the_samples(
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", ["fifo", "device"])
 def test_a_fifo_or_a_device_as_a_record_is_refused_at_once(tmp_path, kind):
     if kind == "fifo":

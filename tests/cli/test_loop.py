@@ -246,6 +246,7 @@ def test_play_max_force_on_an_hmd_saturates_at_the_force_over_its_mass(rig_desig
     assert np.max(np.abs(rec.channel("exciter_acceleration"))) < 2.2
 
 
+@pytest.mark.slow
 def test_an_iterated_drive_is_a_command_file_of_its_own_within_the_rigs_ramps(
         rig_design, main, tmp_path):
     from shakerdesign.export.rig import check_command, load_rig
@@ -269,6 +270,7 @@ def test_an_iterated_drive_is_a_command_file_of_its_own_within_the_rigs_ramps(
     assert main(["verify", str(tmp_path / "it" / "command.h5"), "--job", str(job)]) == 0
 
 
+@pytest.mark.slow
 def test_campaign_drives_carry_their_own_peaks_and_the_rig(rig_design, main, tmp_path):
     tmp, job, _, _, tower = rig_design
     rc = main(["campaign", str(job), "--building", str(tower), "--iterations", "2",

@@ -17,6 +17,7 @@ from shakerdesign.core.limits import ACCELERATION, EXCITER_LIMITS, FORCE, STROKE
 from shakerdesign.export import CommandSignal, read_command, write_command
 from shakerdesign.export.replay import peak_between_samples, recorded_plant
 from shakerdesign.verify.player import played_response
+from tests.conftest import shipped_job
 
 JOBS = Path(__file__).parents[2] / "cli"
 # the 76-storey case re-simulates a 154-state model about 30 times: slow on a shared machine
@@ -28,7 +29,7 @@ REGIONS = ("preroll", "record", "postroll", "whole")
 @pytest.fixture(scope="module", params=SHIPPED)
 def shipped(request, tmp_path_factory):
     out = tmp_path_factory.mktemp("run") / "run"
-    code = cli.main(["design", str(JOBS / request.param), "--out", str(out), "--no-figures"])
+    code = cli.main(["design", str(shipped_job(request.param)), "--out", str(out), "--no-figures"])
     assert code == 0
     return read_command(out / "command.h5")
 
@@ -80,6 +81,7 @@ def _rig(tmp_path, lim, allowed):
     return str(rig)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("lim", EXCITER_LIMITS, ids=lambda lim: lim.name)
 def test_a_command_past_one_limit_anywhere_is_refused_by_inspect_and_export(
         shipped, lim, tmp_path, capsys):

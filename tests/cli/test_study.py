@@ -4,12 +4,16 @@ import json
 import re
 from pathlib import Path
 
+import pytest
+
+from tests.conftest import shipped_job
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_frontier_at_a_scale_the_arithmetic_cannot_carry_is_refused_not_a_nan_row(
         main, tmp_path, capsys):
-    job = ROOT / "cli" / "tower5-elcentro-hmd.toml"
+    job = shipped_job("tower5-elcentro-hmd.toml")
     out = tmp_path / "fr"
     rc = main(["frontier", str(job), "--scales", "1e300", "--out", str(out), "--quiet"])
     err = capsys.readouterr().err
@@ -17,9 +21,10 @@ def test_frontier_at_a_scale_the_arithmetic_cannot_carry_is_refused_not_a_nan_ro
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_robustness_prints_the_share_over_each_limit_and_never_calls_a_rig_breaker_helpful(
         main, tmp_path, capsys):
-    job = ROOT / "cli" / "tower5-elcentro-hmd.toml"
+    job = shipped_job("tower5-elcentro-hmd.toml")
     out = tmp_path / "rb"
     rc = main(["robustness", str(job), "--samples", "20", "--robust-samples", "20",
                "--no-figures", "--out", str(out), "--quiet"])

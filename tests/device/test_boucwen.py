@@ -19,6 +19,7 @@ def test_current_laws_scale_eq_4_13_and_refuse_outside_the_range():
         at_current(3.2)
 
 
+@pytest.mark.slow
 def test_refit_from_a_noisy_record_within_5_pct():
     from shakerdesign.hybrid.device_studies import bouc_wen_refit
 

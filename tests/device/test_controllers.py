@@ -82,6 +82,7 @@ def test_folded_simulation_gives_the_step_by_step_currents(setup, kind, hmd):
     assert np.allclose(a.force_N, b.force_N, rtol=0, atol=1e-6)
 
 
+@pytest.mark.slow
 def test_snc_training_lowers_its_cost_on_a_record_it_was_not_trained_on(setup):
     model, device, quake = setup
     settings = controller_settings(device)

@@ -36,6 +36,7 @@ def short_study():
                      records=records, progress=False)
 
 
+@pytest.mark.slow
 def test_el_centro_commands_fit_the_hmd_profile_at_the_stated_scale():
     gm = read_record(shared("ground_motions", "elcentro_1940_ns.txt"), dt=0.01, unit="cm/s^2")
     sc = scale_records(tower5_model(), HMD(1500.0, 5), {"El Centro": gm})[0]
@@ -51,6 +52,7 @@ def test_el_centro_commands_fit_the_hmd_profile_at_the_stated_scale():
     assert np.max(np.abs(direct.command - cmd)) < 1e-9 * np.max(np.abs(cmd))
 
 
+@pytest.mark.slow
 def test_indices_are_one_for_the_uncontrolled_case_and_fall_with_current(short_study):
     for exc in ("ground", *TARGETS):
         none = short_study.get("KT", "none", exc)
@@ -60,6 +62,7 @@ def test_indices_are_one_for_the_uncontrolled_case_and_fall_with_current(short_s
         assert on.J_disp < off.J_disp < 1.0
 
 
+@pytest.mark.slow
 def test_fidelity_rows_hold_errors_and_kendall_tau(short_study):
     cases = ("passive 0.0 A", "passive 3.0 A", "MEDA")
     for target in TARGETS:
@@ -86,6 +89,7 @@ def test_kendall_tau_is_one_for_the_same_ranking_and_minus_one_reversed():
     assert res.fidelity("reversed", "abc")[0]["J_acc_tau"] == pytest.approx(-1.0)
 
 
+@pytest.mark.slow
 def test_study_figures_are_written(short_study, tmp_path):
     for fig in (passive_sweep_figure, controllers_figure, fidelity_figure):
         kwargs = {} if fig is passive_sweep_figure else {

@@ -56,6 +56,7 @@ def test_the_fitting_scale_is_the_largest_at_which_the_unrefined_design_fits(tmp
     assert s["load"]["pga_g"] == pytest.approx(0.05 * s["scale"], rel=1e-9)
 
 
+@pytest.mark.slow
 def test_the_shipped_tower_job_runs_within_its_profile_and_passes_export_rig(tmp_path, capsys):
     shared("ground_motions", "elcentro_1940_ns.txt")
     out = tmp_path / "t5"
@@ -105,6 +106,7 @@ def test_benchmark76_lms_past_its_profile_is_refused(tmp_path, capsys):
     assert "the unrefined design fits at" in err
 
 
+@pytest.mark.slow
 def test_a_run_folder_holds_only_that_runs_outputs(tmp_path, capsys):
     job = _tower_job(tmp_path, "[rig]\nmax_stroke_m = 5.0\nmax_accel_m_s2 = 30.0\n")
     out = tmp_path / "o"

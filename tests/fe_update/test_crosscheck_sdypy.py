@@ -55,6 +55,7 @@ def identify(record, **kw):
     return identify_test(record, opts)
 
 
+@pytest.mark.slow
 def test_simulated_test_poles_agree_with_sdypy_ema():
     model = tower5_model()
     truth = known_modes(model)
@@ -80,6 +81,7 @@ def tower_run():
     return identify(record)
 
 
+@pytest.mark.slow
 def test_whitenoise_01_poles_agree_with_sdypy_ema_where_both_see_a_stable_mode(tower_run):
     ident = tower_run.ident
     ours_f, ours_z = ident.natural_freq_hz, ident.damping_ratio

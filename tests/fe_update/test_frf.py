@@ -1,11 +1,13 @@
 """H1/H2 FRF estimation from white-noise records."""
 
 import numpy as np
+import pytest
 
 from shakerdesign.fe_update.frf import estimate_frf
 from tests.fe_update.conftest import simulated_two_dof_test
 
 
+@pytest.mark.slow
 def test_h1_of_a_known_system_matches_its_frequency_response():
     x, y, fs, f_n, _, _ = simulated_two_dof_test()
     frf = estimate_frf(x, y, fs, nperseg=4096, output_names=["a1", "a2"])

@@ -79,6 +79,7 @@ def model():
     return tower5_model()
 
 
+@pytest.mark.slow
 def test_three_simulated_tests_with_split_peaks_dead_and_noisy_channels(model):
     rows = [(case(s), *run_case(model, case(s))) for s in (2, 3, 5)]
     print("\n" + table(rows))

@@ -36,6 +36,7 @@ def test_simulated_record_has_the_layout_of_whitenoise_01(model):
     assert np.std(rec.channel("floor2")) < 1e-5 < np.std(rec.channel("floor1"))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_clean_simulated_test_gives_all_five_modes_within_1_and_30_percent(model, seed):
     res = identify_simulated_test(model, seed)

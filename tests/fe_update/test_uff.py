@@ -44,6 +44,7 @@ def test_uff58_round_trip_of_the_tower_frfs_is_exact_to_the_format_precision(tow
     np.testing.assert_allclose(back.freq, tower_frf.freq, rtol=3e-6)
 
 
+@pytest.mark.slow
 def test_identify_from_a_uff_frf_file_finds_the_same_lscf_modes(tower_frf, tmp_path, capsys):
     from shakerdesign.fe_update.identify import IdentifyOptions, identify_test
 

@@ -40,12 +40,14 @@ def _sine(seconds=20.0, amp=5.0):
     return amp * np.sin(2 * math.pi * 0.52 * t)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("controller", ["passive:0", "passive:3", "co", "mhf:150e3"])
 def test_mr_hybrid_drift_within_2_pct_of_the_monolithic_under_the_sine(controller):
     rows = mr_study(tower5_model(), {"sine": _sine()}, (controller,))
     assert rows[0].values["hybrid_vs_conventional_nrms_pct"] <= 2.0
 
 
+@pytest.mark.slow
 @needs_data
 @pytest.mark.parametrize("controller", ["passive:0", "passive:3"])
 def test_mr_hybrid_drift_within_2_pct_under_el_centro(controller):
@@ -54,6 +56,7 @@ def test_mr_hybrid_drift_within_2_pct_under_el_centro(controller):
     assert rows[0].values["hybrid_vs_conventional_nrms_pct"] <= 2.0
 
 
+@pytest.mark.slow
 def test_first_story_peak_moves_from_0_52_towards_0_62_hz_with_current():
     model = tower5_model()
     f0, f3 = peak_frequency(model, 0.0), peak_frequency(model, 3.0)
@@ -61,6 +64,7 @@ def test_first_story_peak_moves_from_0_52_towards_0_62_hz_with_current():
     assert 0.57 <= f3 <= 0.66
 
 
+@pytest.mark.slow
 @needs_data
 def test_three_story_tld_rms_ratios_against_table_2_5():
     """With the printed 2 % mass ratio the model's TLD is more effective than the lab's; with

@@ -36,6 +36,7 @@ def _job(tmp_path, extra="", transfer='preset = "utm-servo"'):
     return p
 
 
+@pytest.mark.slow
 def test_writes_the_run_folder(tmp_path, capsys):
     out = tmp_path / "run"
     assert main(["hybrid", str(_job(tmp_path)), "--out", str(out), "--noise", "0"]) == 0

@@ -18,6 +18,7 @@ def test_thesis_partition_at_100_hz_is_unstable_and_the_rehearsal_diverges():
     assert res.criteria["rehearsal"]["verdict"] == "diverged"
 
 
+@pytest.mark.slow
 def test_thesis_partition_at_1000_hz_grows_as_the_linear_analysis_predicts():
     """ρ − 1 = 7e-6 a sample: too slow to diverge within the record, so the rehearsal's
     verdict is the growth of its 240 s tail, which must equal fs ln ρ."""
@@ -31,6 +32,7 @@ def test_thesis_partition_at_1000_hz_grows_as_the_linear_analysis_predicts():
     assert reh["tail_growth_rate_1_s"] == pytest.approx(st.growth_rate, rel=0.02)
 
 
+@pytest.mark.slow
 def test_an_unstable_design_is_refused_with_its_numbers():
     from shakerdesign.hybrid.specimen import TableSpecimen
     from shakerdesign.hybrid.transfer import preset_transfer
@@ -59,6 +61,7 @@ def test_the_cause_is_the_delay_removing_the_modes_damping():
     assert not table_design(1000.0, inertia_compensation=True).stability.stable
 
 
+@pytest.mark.slow
 def test_supported_configuration_reproduces_floors_3_to_5_within_5_percent():
     """The ITRF on the reference extrapolated over the loop's delay (feedforward), 1000 Hz."""
     d = table_design(1000.0, "feedforward")
@@ -86,12 +89,14 @@ def utm_ff():
     return utm_design(1000.0)
 
 
+@pytest.mark.slow
 def test_utm_feedforward_reproduces_the_drift_under_the_sine(utm_ff):
     res = rehearse_design(utm_ff, sine(), 100.0)
     assert res.criteria["drift"]["nrms_pct"] < 2.0
     assert res.criteria["compensation"]["max_abs_phase_error_deg"] <= 5.0
 
 
+@pytest.mark.slow
 def test_utm_feedforward_reproduces_the_drift_under_el_centro(utm_ff):
     gm = record("elcentro_1940_ns")
     res = rehearse_design(utm_ff, 0.05 * gm.accel, gm.fs)
@@ -130,6 +135,7 @@ def test_delay_sweep_onset_within_10_percent_of_the_margin():
     assert all(r["predicted_stable"] == (r["rehearsal_verdict"] == "decaying") for r in rows)
 
 
+@pytest.mark.slow
 def test_a_device_on_a_floor_through_a_load_cell():
     """§2.2: a tuned mass (2 % of the tower, tuned to its first mode) on floor 5, tested on
     the table through a load cell; the tower is numerical. The experimental part is the

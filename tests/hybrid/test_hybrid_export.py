@@ -24,6 +24,7 @@ def run():
     return d, rehearse_design(d, sine(0.52, 1.0, 20.0), 100.0)
 
 
+@pytest.mark.slow
 def test_mat_h5_json_read_back_with_names(run, tmp_path):
     import h5py
 
@@ -62,6 +63,7 @@ int main(void) {
 """
 
 
+@pytest.mark.slow
 def test_c_step_reproduces_the_python_rehearsal(run, tmp_path):
     cc = shutil.which("cc")
     if cc is None:

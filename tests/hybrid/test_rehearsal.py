@@ -17,6 +17,7 @@ from shakerdesign.model.tower5 import tower5_model
 from tests.hybrid.hybrid_cases import sine, table_design, utm_design
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", ["table", "utm"])
 def test_fast_and_sample_by_sample_rehearsals_agree(case):
     d = table_design(1000.0, "feedforward") if case == "table" else utm_design(1000.0)
@@ -33,6 +34,7 @@ def test_fast_and_sample_by_sample_rehearsals_agree(case):
                                atol=1e-9)
 
 
+@pytest.mark.slow
 def test_bouc_wen_reference_agrees_with_solve_ivp():
     m = tower5_model()
     bw = BoucWen.eq_4_13()
@@ -59,6 +61,7 @@ def test_bouc_wen_reference_agrees_with_solve_ivp():
     assert np.max(np.abs(ref.displacement[0] - x1)) < 0.01 * np.max(np.abs(x1))
 
 
+@pytest.mark.slow
 def test_sensor_noise_is_seeded():
     d = utm_design(1000.0)
     g = resample_ground(sine(0.52, 0.5, 2.0), 100.0, 1000.0)
@@ -69,6 +72,7 @@ def test_sensor_noise_is_seeded():
     assert not np.array_equal(runs[0].measured, runs[2].measured)
 
 
+@pytest.mark.slow
 def test_quantisation_rounds_to_the_adc_step():
     d = utm_design(1000.0)
     g = resample_ground(sine(0.52, 0.5, 2.0), 100.0, 1000.0)

@@ -53,6 +53,7 @@ def test_transfer_fitted_from_a_white_noise_record(tmp_path):
     assert np.degrees(np.angle(g.freqresp([5.0])[0])) == pytest.approx(-60.0, abs=2.0)
 
 
+@pytest.mark.slow
 def test_a_rig_profile_saturates_the_command(tmp_path):
     from shakerdesign.hybrid.run import run_hybrid
 
@@ -69,6 +70,7 @@ def test_a_rig_profile_saturates_the_command(tmp_path):
     assert np.max(np.abs(cmd)) < 1.1 * 0.002
 
 
+@pytest.mark.slow
 def test_the_mr_damper_of_the_device_files_in_the_utm():
     """The modified Bouc-Wen damper of shakerdesign.device (cli/mr-damper-1t.toml, two
     dampers at 1 A) as the experimental part: the rehearsal reproduces the drift."""

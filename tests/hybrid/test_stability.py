@@ -12,6 +12,7 @@ def table_ff():
     return table_design(1000.0, "feedforward")
 
 
+@pytest.mark.slow
 def test_delay_margin_is_the_crossing(table_ff):
     d = table_ff
     st = d.stability
@@ -21,6 +22,7 @@ def test_delay_margin_is_the_crossing(table_ff):
     assert spectral_radius(d.controller, d.rig_linearised, base + 1.01 * st.delay_margin_s) > 1
 
 
+@pytest.mark.slow
 def test_gain_margin_is_the_crossing():
     d = utm_design(1000.0)
     gm = d.stability.gain_margin

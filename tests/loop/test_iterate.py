@@ -153,6 +153,7 @@ def test_model_frf_iteration_diverges_and_is_stopped_with_the_best_drive_kept(el
     np.testing.assert_array_equal(result.best_drive, run.design.command)
 
 
+@pytest.mark.slow
 def test_measured_target_iteration_reproduces_the_test_buildings_own_el_centro_response(
         tmp_path, elcentro):
     building = elcentro[3]

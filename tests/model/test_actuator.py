@@ -186,6 +186,7 @@ def test_bad_actuator_json_names_file_and_key(tower_model, tmp_path):
         load_actuator(p3)
 
 
+@pytest.mark.slow
 def test_fit_actuator_cli_writes_model_and_figure(tmp_path, capsys):
     from shakerdesign.cli.actuator import register
 

@@ -62,6 +62,7 @@ def test_reduction_matches_the_full_model_and_refuses_a_poor_one():
                                              rayleigh_zeta=(0.02, 0.02), error_bound=1e-6))
 
 
+@pytest.mark.slow
 def test_a_large_building_model_is_routed_through_the_reduction():
     """A BuildingModel over the engine's size goes through the reduction, not a refusal."""
     frame = synthetic_frame(4, 7)  # 588 DOFs
@@ -74,6 +75,7 @@ def test_a_large_building_model_is_routed_through_the_reduction():
         sd.design(dense, sd.HMD(2e4, 4), gm, ["4:acceleration"])
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not HAS_OPENSEES, reason="OpenSeesPy (the `opensees` extra) not installed")
 def test_ten_storey_opensees_frame_reduced_design_agrees_with_the_full_model():
     from shakerdesign.model.opensees import extract_opensees

@@ -51,6 +51,7 @@ def _foh_sim(plant, u: np.ndarray, fs: float, rows) -> np.ndarray:
     return y[:, rows].T
 
 
+@pytest.mark.slow
 def test_voltage_summary_verify_and_an_independent_computation_agree(tmp_path):
     """The summary's target error, ``verify`` of both files and G(jw) applied to the volts,
     then the building simulated by scipy, agree to 1e-6 relative (the voltage is what is

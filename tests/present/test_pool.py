@@ -26,6 +26,7 @@ def test_split_puts_every_figure_in_one_group_and_balances_the_cost():
     assert figure_pool.split(["errors.png"], 2) == [["errors.png"]]
 
 
+@pytest.mark.slow
 def test_the_pool_draws_the_same_bytes_as_in_process(run, tmp_path):
     for sub in ("here", "pool"):
         (tmp_path / sub).mkdir()
@@ -56,6 +57,7 @@ def test_an_error_in_a_worker_fails_the_save_and_leaves_nothing(run, tmp_path, m
     assert list(tmp_path.iterdir()) == []  # no .partial folder left beside it
 
 
+@pytest.mark.slow
 def test_one_worker_or_an_unpicklable_run_draws_in_process(run, tmp_path):
     (tmp_path / "one").mkdir()
     with figure_pool.FigurePool(workers=1) as pool:
@@ -93,6 +95,7 @@ def test_a_bad_worker_count_in_the_environment_is_refused(monkeypatch, value):
         figure_pool.FigurePool()
 
 
+@pytest.mark.slow
 def test_a_cli_design_draws_its_figures_in_the_workers(main, tmp_path, monkeypatch, capsys):
     monkeypatch.setenv(figure_pool.WORKERS_ENV, "2")
     if not figure_pool.FigurePool().parallel:

@@ -22,7 +22,8 @@ def demo(tmp_path_factory):
     out = tmp_path_factory.mktemp("demo") / "run"
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
-        assert main(["demo", "--out", str(out), "--quiet"]) == 0
+        # no figures: they cost most of the run and these tests read the console and files
+        assert main(["demo", "--out", str(out), "--quiet", "--no-figures"]) == 0
     return out, buf.getvalue().splitlines()
 
 
@@ -67,8 +68,11 @@ def test_the_command_csv_header_says_the_command_is_an_absolute_acceleration(dem
     assert any("moving-mass absolute acceleration" in line for line in header)
 
 
-def test_the_report_opens_with_the_verdict_and_keeps_solver_internals_for_the_appendix(demo):
-    out, _ = demo
+@pytest.mark.slow
+def test_the_report_opens_with_the_verdict_and_keeps_solver_internals_for_the_appendix(
+        tmp_path):
+    out = tmp_path / "run"  # the demo with its figures: the report places them before the appendix
+    assert main(["demo", "--out", str(out), "--quiet"]) == 0
     text = (out / "report.html").read_text()
     verdict, model = text.index("<h2>Verdict</h2>"), text.index("<h2>Model</h2>")
     assert verdict < model

@@ -137,6 +137,7 @@ def test_robust_command_over_the_unperturbed_model_is_the_nominal_command(short_
     assert info["n_samples"] == 2
 
 
+@pytest.mark.slow
 def test_elcentro_300_samples_median_and_90th_percentile_of_the_target_rel_rms():
     result = run_robustness(elcentro_job(), freq_cov=0.01, damping_cov=0.2,
                             options=RobustnessOptions(n_samples=300, seed=1, robust_samples=60,

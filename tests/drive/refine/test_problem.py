@@ -126,6 +126,7 @@ def test_truncation_keeps_the_static_part_and_bounds_its_error(case):
     assert np.all(tm.error_bound <= 0.05)
 
 
+@pytest.mark.slow
 def test_sparse_osqp_solution_equals_the_dense_qp_and_the_interior_point_solve(case):
     # OSQP eps 1e-6 with polishing on the sparse modal QP vs CLARABEL (interior point, 1e-8)
     # on the same data and on the dense impulse-response formulation (cvxpy): u agrees to 1e-3
