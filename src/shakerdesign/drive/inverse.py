@@ -263,6 +263,29 @@ def pad_target(y: np.ndarray, free_decay: np.ndarray, n_lead: int, n_post: int, 
     return out
 
 
+def shortest_noncausal(cut_error, n_max: int, tol: float) -> int:
+    """The shortest non-causal part (samples before t = 0, at most ``n_max``) whose cut changes
+    the targets by at most ``tol``: a bisection, ``cut_error(n)`` (the relative RMS change of
+    the targets when all but the last ``n`` pre-roll samples are dropped) falling as ``n``
+    grows.
+
+    Examples
+    --------
+    >>> shortest_noncausal(lambda n: 1.0 / (1 + n), 1000, 0.01)
+    99
+    """
+    lo, hi = 0, n_max
+    if cut_error(0) <= tol:
+        hi = 0
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if cut_error(mid) <= tol:
+            hi = mid
+        else:
+            lo = mid
+    return hi
+
+
 @dataclass(frozen=True)
 class DesignOptions:
     """How :func:`design_command` shapes the command.
@@ -379,18 +402,7 @@ def design_command(exciter: DiscretePlant, target_response: np.ndarray, free_dec
         err = np.sqrt(np.mean(resp[:, n_trial : n_trial + n_rec] ** 2, axis=-1)) / y_rms
         return float(np.max(err))
 
-    # The shortest non-causal part whose cut changes the targets by less than noncausal_tol
-    # (relative RMS): a bisection, the error falling as the kept part grows.
-    lo, hi = 0, n_trial
-    if cut_error(0) <= noncausal_tol:
-        hi = 0
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        if cut_error(mid) <= noncausal_tol:
-            hi = mid
-        else:
-            lo = mid
-    n_nc = hi
+    n_nc = shortest_noncausal(cut_error, n_trial, noncausal_tol)
     if preroll_s is None:
         n_pre = min(n_trial, n_nc + n1)
     else:
