@@ -6,6 +6,7 @@ under El Centro 1940, each beside the single-exciter design, with a per-floor ta
 """
 
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -243,3 +244,13 @@ def test_benchmark76_two_lms_reproduce_floors_50_and_75_where_one_cannot():
     play = played_responses(model, two.exciters, two.commands, fs, list(two.outputs))
     np.testing.assert_allclose(play.response, two.predicted,
                                atol=1e-7 * np.max(np.abs(two.predicted)))
+    # unconstrained, each LMS is far past cli/rig-benchmark76-lms.toml: refused, with the numbers
+    from shakerdesign.core.limits import RigLimitError
+    from shakerdesign.export.rig import load_rig
+    from shakerdesign.pipeline.multi_exciter import refuse_past_rigs
+
+    rig = load_rig(Path(__file__).resolve().parents[2] / "cli" / "rig-benchmark76-lms.toml")
+    with pytest.raises(RigLimitError, match="lms50 force .* lms76 force") as err:
+        refuse_past_rigs(two, play, [rig, rig])
+    print(f"  rig-benchmark76-lms on each LMS: {err.value}")
+    assert err.value.fit_scale < 0.05
