@@ -10,7 +10,12 @@ from shakerdesign.drive.mimo import MimoOptions, design_mimo
 from shakerdesign.loads.groundmotion import kanai_tajimi, scale_to_pga
 from shakerdesign.model.building import rayleigh_damping, shear_building
 from shakerdesign.model.exciters import HMD, LMS
-from shakerdesign.pipeline.multi_exciter import exciter_rig_checks, refuse_past_rigs
+from shakerdesign.export.formats import read_command, write_command
+from shakerdesign.pipeline.multi_exciter import (
+    command_signal,
+    exciter_rig_checks,
+    refuse_past_rigs,
+)
 from shakerdesign.verify.multi_player import played_responses
 
 OPTIONS = MimoOptions(band_limit=BandLimit.from_hz(0.5, 30.0), envelope_s=(0.5, 1.0))
@@ -75,3 +80,17 @@ def test_the_time_of_the_peak_is_on_the_record_axis(run):
     check = exciter_rig_checks(design, play, [RigProfile(max_force_N=1.0), None])[0]
     assert check.time_s == pytest.approx(design.time[check.sample])
     assert np.isclose(abs(design.commands[0, check.sample]), check.value)
+
+
+@pytest.mark.parametrize("suffix", ["csv", "h5", "mat", "rsp"])
+def test_the_drive_is_one_command_file_with_a_channel_per_exciter(run, tmp_path, suffix):
+    """Written and read back: the channels name their exciter, in its unit, on one time axis."""
+    _, _, design, play = run
+    path = write_command(command_signal(design, play), tmp_path / f"drive.{suffix}")
+    back = read_command(path)
+    assert back.channels == ["lms1", "hmd3"]
+    assert back.units == ["N", "m/s^2"]
+    assert back.t0 == pytest.approx(-design.result.preroll_s)
+    peak = np.max(np.abs(design.commands), axis=1, keepdims=True)
+    tol = 1e-4 if suffix == "rsp" else 1e-12  # RPC-III stores 16-bit integers
+    assert np.all(np.abs(back.data - design.commands) <= tol * peak)

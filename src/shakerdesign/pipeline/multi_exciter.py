@@ -7,6 +7,9 @@ is linear in the record, so the largest record scale at which every exciter fits
 smallest allowed/peak ratio. A refinement that keeps several exciters within their limits
 together (the QP of :mod:`shakerdesign.drive.refine` is built for one exciter) does not exist
 yet: a drive past a rig is refused, never returned.
+
+:func:`command_signal` is the drive as one multi-channel command (a channel per exciter, named
+by its label), which every command-file writer of :mod:`shakerdesign.export.formats` takes.
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ from shakerdesign.core.errors import InputError
 from shakerdesign.core.limits import RigLimitError, RigProfile, violations_line
 from shakerdesign.drive.mimo import MimoDesign
 from shakerdesign.export.rig import LimitCheck, Violation
+from shakerdesign.export.signal import CommandSignal
 from shakerdesign.verify.multi_player import MultiPlay
 
 
@@ -97,3 +101,32 @@ def refuse_past_rigs(design: MimoDesign, play: MultiPlay,
             "exists yet (the QP refinement takes one exciter): scale the record down, or "
             "relax the limits", fit_scale=scale)
     return checks
+
+
+def command_signal(design: MimoDesign, play: MultiPlay | None = None) -> CommandSignal:
+    """The commands as one :class:`~shakerdesign.export.signal.CommandSignal`: a channel per
+    exciter named by its label (``lms50``), in its command unit, t0 = −pre-roll; the metadata
+    holds the exciters, the targets, their rel_rms and (given ``play``) each exciter's
+    predicted peaks.
+
+    Examples
+    --------
+    >>> import shakerdesign as sd
+    >>> from shakerdesign.drive.mimo import MimoOptions, design_mimo
+    >>> model = sd.shear_building([2.0e4, 1.0e4], [4.0e7, 1.5e7])
+    >>> model = model.with_damping(sd.rayleigh_damping(model, 0.02))
+    >>> d = design_mimo(model, [sd.LMS(200.0, 1), sd.HMD(500.0, 2)],
+    ...                 sd.kanai_tajimi(3.0, 100.0, pga=1.0, seed=2),
+    ...                 ["1:acceleration", "2:acceleration"],
+    ...                 MimoOptions(band_limit=sd.BandLimit.from_hz(0.5, 30.0)))
+    >>> signal = command_signal(d)
+    >>> signal.channels, signal.units
+    (['lms1', 'hmd2'], ['N', 'm/s^2'])
+    """
+    meta = {"exciters": design.to_dict()["exciters"], "targets": list(design.targets),
+            "rel_rms": design.rel_rms}
+    if play is not None:
+        meta["predicted"] = play.peaks()
+    return CommandSignal(design.commands, design.fs, list(design.labels),
+                         [ex.command_unit for ex in design.exciters],
+                         t0=-design.result.preroll_s, metadata=meta)
