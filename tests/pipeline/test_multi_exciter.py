@@ -7,10 +7,10 @@ from shakerdesign.core.errors import InputError
 from shakerdesign.core.limits import RigLimitError, RigProfile
 from shakerdesign.drive.filters import BandLimit
 from shakerdesign.drive.mimo import MimoOptions, design_mimo
+from shakerdesign.export.formats import read_command, write_command
 from shakerdesign.loads.groundmotion import kanai_tajimi, scale_to_pga
 from shakerdesign.model.building import rayleigh_damping, shear_building
 from shakerdesign.model.exciters import HMD, LMS
-from shakerdesign.export.formats import read_command, write_command
 from shakerdesign.pipeline.multi_exciter import (
     command_signal,
     exciter_rig_checks,
