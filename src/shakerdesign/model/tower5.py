@@ -22,7 +22,17 @@ def _data(*parts: str):
 
 
 def tower5_model() -> BuildingModel:
-    """The updated tower model (kg, N/m, N*s/m inside) from Eqs. 3.26–3.28."""
+    """The updated tower model (kg, N/m, N*s/m inside) from Eqs. 3.26–3.28.
+
+    Examples
+    --------
+    >>> import shakerdesign as sd
+    >>> tower = sd.tower5_model()
+    >>> tower.dofs, round(float(tower.M.trace()))                  # floors, total mass in kg
+    ([1, 2, 3, 4, 5], 96828)
+    >>> [round(float(f), 3) for f in sd.modal_analysis(tower).natural_freq_hz]   # Hz
+    [0.525, 1.758, 2.95, 3.67, 5.38]
+    """
     with resources.as_file(_data("tower5")) as folder:
         return read_model(str(folder / "M5.txt"), str(folder / "K5.txt"),
                           str(folder / "C5.txt"), mass_unit="kg", stiffness_unit="kN/m",

@@ -46,7 +46,22 @@ class FrontierPoint:
 
 @dataclass
 class FrontierResult:
-    """The target error and peaks over record scales, and the largest scale within an error."""
+    """The target error and peaks over record scales, and the largest scale within an error.
+
+    Examples
+    --------
+    Two scales, the second past a 5 % error: the largest scale within it, and where the
+    error crosses it (linear between the two):
+
+    >>> from shakerdesign.pipeline.frontier import FrontierPoint, FrontierResult
+    >>> points = [FrontierPoint(0.02, False, 0.03, 0.01, 0.01, 0.03, {}, 0.0),
+    ...           FrontierPoint(0.06, True, 0.07, 0.02, 0.03, None, {}, 0.2)]
+    >>> result = FrontierResult("pga", "g", "acceleration:2", 0.05, 0.03, points)
+    >>> result.largest_scale, round(result.crossing_scale, 6)
+    (0.02, 0.04)
+    >>> result.to_dict()["largest_scale_within_max_error"]
+    0.02
+    """
 
     scale_name: str  # "pga" or "rms"
     scale_unit: str  # "g" or "m/s^2"
@@ -158,6 +173,26 @@ def frontier(job, scales, *, max_error: float = 0.05, progress=None) -> Frontier
     -------
     FrontierResult
         One point per scale, and the largest scale within ``max_error``.
+
+    Examples
+    --------
+    A two-storey building with a 200 kg HMD on a rig that strokes 10 mm, under 4 s of a
+    synthetic earthquake: at 0.005 g the unrefined design fits; at 0.05 g the command is
+    refined within the stroke and loses accuracy:
+
+    >>> import dataclasses
+    >>> import shakerdesign as sd
+    >>> model = sd.shear_building([1000.0, 1000.0], [2e6, 1e6])
+    >>> model = dataclasses.replace(model, C=sd.rayleigh_damping(model, 0.02))
+    >>> job = sd.Job(name="toy", model=model, exciter=sd.HMD(200.0, 2),
+    ...              load=sd.kanai_tajimi(4.0, 50.0, pga=0.05 * sd.G0, seed=1),
+    ...              targets=["2:acceleration"], envelope_s=(1.0, 2.0),
+    ...              rig=sd.RigProfile(max_stroke_m=0.01))
+    >>> result = sd.frontier(job, [0.005, 0.05], max_error=0.06)
+    >>> [point.refined for point in result.points], result.largest_scale
+    ([False, True], 0.005)
+    >>> round(result.unrefined_fit_scale, 4)               # g: where the unrefined design fits
+    0.0075
     """
     from shakerdesign.core.limits import ACCELERATION, FORCE, STROKE, RigLimitError
     from shakerdesign.core.progress import Progress

@@ -34,6 +34,27 @@ def within_rig(result: DesignResult, rig, *, on_exceed: str = "refuse", refine=N
     -------
     DesignResult
         Within every limit of ``rig``.
+
+    Examples
+    --------
+    An unconstrained design whose HMD would stroke 67 mm, on a rig allowing 10 mm: refused
+    (with the scale at which it would fit), or played at that scale:
+
+    >>> import dataclasses
+    >>> import shakerdesign as sd
+    >>> model = sd.shear_building([1000.0, 1000.0], [2e6, 1e6])
+    >>> model = dataclasses.replace(model, C=sd.rayleigh_damping(model, 0.02))
+    >>> quake = sd.kanai_tajimi(4.0, 50.0, pga=0.05 * sd.G0, seed=1)
+    >>> free = sd.run_design(model, sd.HMD(200.0, 2), quake, ["2:acceleration"],
+    ...                      envelope_s=(1.0, 2.0))
+    >>> rig = sd.RigProfile(name="toy", max_stroke_m=0.01)
+    >>> sd.within_rig(free, rig)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    shakerdesign.core.limits.RigLimitError: ... predicted stroke 66.8 mm exceeds the rig's ...
+    >>> scaled = sd.within_rig(free, rig, on_exceed="scale")
+    >>> scaled.policy, round(scaled.scale, 2), scaled.actuator_summary()["stroke_peak_m"] <= 0.01
+    ('scaled', 0.15, True)
     """
     if on_exceed not in ("refuse", "refine", "scale"):
         raise InputError(f"on_exceed = {on_exceed!r}: expected 'refuse', 'refine' or 'scale'")

@@ -75,6 +75,28 @@ class DesignResult:
     Responses are over the record ``t = 0 ... T`` (``time_record``); ``device`` holds the
     exciter's outputs (stroke, stroke_velocity, device_acceleration, force) over the whole
     command, pre- and post-roll included (``design.time``).
+
+    Examples
+    --------
+    A design of 4 s of record at 50 Hz: its command starts 5 s before the record (the
+    pre-roll) and ends 2 s after it; saved, it is a command file and a ``summary.json``:
+
+    >>> import dataclasses, pathlib, tempfile
+    >>> import shakerdesign as sd
+    >>> model = sd.shear_building([1000.0, 1000.0], [2e6, 1e6])
+    >>> model = dataclasses.replace(model, C=sd.rayleigh_damping(model, 0.02))
+    >>> quake = sd.kanai_tajimi(4.0, 50.0, pga=0.05 * sd.G0, seed=1)
+    >>> result = sd.run_design(model, sd.HMD(200.0, 2), quake, ["2:acceleration"],
+    ...                        envelope_s=(1.0, 2.0))
+    >>> result.time_record.size, result.command.size, result.command_signal().t0
+    (200, 550, -5.0)
+    >>> [(row["floor"], row["quantity"]) for row in result.to_dict()["errors"]][:2]
+    [(1, 'acceleration'), (2, 'acceleration')]
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     written = result.save(pathlib.Path(folder) / "run", figures=False, report=False,
+    ...                           formats=("csv",))
+    ...     sorted(path.name for path in written)
+    ['command.csv', 'summary.json']
     """
 
     model: BuildingModel

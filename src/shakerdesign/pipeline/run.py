@@ -166,6 +166,24 @@ def run_design(model: BuildingModel, exciter: Exciter, load, targets, *, weights
     -------
     DesignResult
         The command, its predicted responses and its errors on every floor.
+
+    Examples
+    --------
+    A two-storey building, a 200 kg HMD on its roof and 4 s of a 0.05 g synthetic earthquake
+    at 50 Hz; the target is the roof's absolute acceleration:
+
+    >>> import dataclasses
+    >>> import shakerdesign as sd
+    >>> model = sd.shear_building([1000.0, 1000.0], [2e6, 1e6])          # kg, N/m
+    >>> model = dataclasses.replace(model, C=sd.rayleigh_damping(model, 0.02))
+    >>> quake = sd.kanai_tajimi(4.0, 50.0, pga=0.05 * sd.G0, seed=1)
+    >>> result = sd.run_design(model, sd.HMD(200.0, 2), quake, ["2:acceleration"],
+    ...                        envelope_s=(1.0, 2.0))
+    >>> err = result.target_errors()[0]                   # Eqs. 3.8, 3.9 on the target
+    >>> err["floor"], err["quantity"], round(err["e_t"], 3)
+    (2, 'acceleration', 0.018)
+    >>> round(result.actuator_summary()["stroke_peak_m"], 3)   # m: no rig holds it here
+    0.067
     """
     progress = progress or Progress(quiet=True)
     load = as_load(load)
@@ -332,6 +350,26 @@ def design(model: BuildingModel, exciter: Exciter, load, targets, *, weights=Non
     DesignResult
         The command within the rig, its verification on every floor, the limit checks, and the
         refinement report or the record scale actually played.
+
+    Examples
+    --------
+    The design of :func:`run_design`'s example on a rig whose HMD strokes at most 10 mm: the
+    unrefined command needs 67 mm, so it is refined by QP within the limit:
+
+    >>> import dataclasses
+    >>> import shakerdesign as sd
+    >>> model = sd.shear_building([1000.0, 1000.0], [2e6, 1e6])
+    >>> model = dataclasses.replace(model, C=sd.rayleigh_damping(model, 0.02))
+    >>> quake = sd.kanai_tajimi(4.0, 50.0, pga=0.05 * sd.G0, seed=1)
+    >>> result = sd.design(model, sd.HMD(200.0, 2), quake, ["2:acceleration"],
+    ...                    envelope_s=(1.0, 2.0), rig=sd.RigProfile(max_stroke_m=0.01),
+    ...                    on_exceed="refine")
+    >>> result.policy, all(check.passed for check in result.limit_checks)
+    ('refined', True)
+    >>> result.actuator_summary()["stroke_peak_m"] <= 0.01
+    True
+    >>> result.target_errors()[0]["e_t"] < 0.05           # the price of 10 mm: a few per cent
+    True
     """
     progress = progress or Progress(quiet=True)
     bound = _check_preroll_bound(preroll_motion_max)

@@ -29,6 +29,40 @@ def verify_file(job, signal, where: str = "command") -> dict:
     The file's ``t0`` places the record's t = 0 (a pre-roll has t0 < 0). A voltage command (unit
     V) is turned back into the HMD acceleration through the job's actuator model. A record scale
     the design played (``scale`` in the file's provenance) is applied to the job's load.
+
+    Parameters
+    ----------
+    job : Job
+        The job the command was designed for.
+    signal : CommandSignal
+        The command as read from its file (:func:`~shakerdesign.export.formats.read_command`).
+    where : str
+        The file's name in messages.
+
+    Returns
+    -------
+    dict
+        ``errors`` on every floor, ``passed`` and the ``problems`` found (the target errors
+        recorded in the file against those re-simulated, ``max_rel_diff_to_recorded``).
+
+    Examples
+    --------
+    A command re-simulated on its own job reproduces the errors it records; played at half
+    its amplitude, it does not:
+
+    >>> import dataclasses
+    >>> import shakerdesign as sd
+    >>> model = sd.shear_building([1000.0, 1000.0], [2e6, 1e6])
+    >>> model = dataclasses.replace(model, C=sd.rayleigh_damping(model, 0.02))
+    >>> job = sd.Job(name="toy", model=model, exciter=sd.HMD(200.0, 2),
+    ...              load=sd.kanai_tajimi(4.0, 50.0, pga=0.05 * sd.G0, seed=1),
+    ...              targets=["2:acceleration"], envelope_s=(1.0, 2.0))
+    >>> signal = sd.design(**job).command_signal()
+    >>> check = sd.verify_file(job, signal)
+    >>> check["passed"], check["max_rel_diff_to_recorded"] < 1e-6
+    (True, True)
+    >>> sd.verify_file(job, signal.copy(data=0.5 * signal.data))["passed"]
+    False
     """
     load = as_load(job.load)
     scale = signal.metadata.get("scale", 1.0)
