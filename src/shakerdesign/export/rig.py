@@ -122,7 +122,25 @@ class Violation(LimitCheck):
 
 
 def load_rig(path) -> RigProfile:
-    """Read a rig profile from a TOML file (top-level keys, or a ``[rig]`` table)."""
+    """Read a rig profile from a TOML file (top-level keys, or a ``[rig]`` table).
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> import shakerdesign as sd
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     path = pathlib.Path(folder) / "rig.toml"
+    ...     _ = path.write_text('''
+    ... name = "hmd"
+    ... fs_hz = 100.0
+    ... unit = "m/s^2"
+    ... max_stroke_m = 0.4
+    ... ramp_in_s = 1.0
+    ... ''')
+    ...     rig = sd.load_rig(path)
+    >>> rig.name, rig.fs_hz, rig.max_stroke_m, rig.ramp_in_s, rig.max_force_N
+    ('hmd', 100.0, 0.4, 1.0, None)
+    """
     from shakerdesign.core.readers import read_toml
 
     path = Path(path)
@@ -248,6 +266,24 @@ def evaluate_limits(signal: CommandSignal, rig: RigProfile) -> list[LimitCheck]:
     Finite samples are always required; the other limits only when the profile sets them.
     Force, stroke, velocity and acceleration are measured on the samples, re-simulated on the
     model the file records and between samples (:func:`exciter_checks`).
+
+    Examples
+    --------
+    A 1 Hz command under a 5 s half-sine envelope, against a rig of +/-1.2 m/s^2 with 1 s
+    ramps: every check passes, each with its margin (``-excess``):
+
+    >>> import numpy as np
+    >>> import shakerdesign as sd
+    >>> t = np.arange(500) / 100.0
+    >>> signal = sd.CommandSignal(np.sin(np.pi * t / 5.0) * np.sin(2 * np.pi * t), fs=100.0,
+    ...                           channels=["hmd"], units=["m/s^2"])
+    >>> rig = sd.RigProfile(fs_hz=100.0, unit="m/s^2", range=(-1.2, 1.2), ramp_in_s=1.0,
+    ...                     ramp_out_s=1.0)
+    >>> [(check.limit, check.passed) for check in sd.evaluate_limits(signal, rig)]
+    [('fs', True), ('finite', True), ('range', True), ('ramp_in', True), ('ramp_out', True)]
+    >>> [round(-check.excess, 3) for check in sd.evaluate_limits(signal, rig)
+    ...  if check.limit == "range"]                            # m/s^2 left
+    [0.212]
     """
     checks: list[LimitCheck] = []
     t = signal.time
@@ -328,6 +364,22 @@ def check_command(signal: CommandSignal, rig: RigProfile) -> list[Violation]:
     Limits: ``finite`` (always), ``fs``, ``duration``, ``channel``, ``unit``, ``range``,
     ``rate``, ``ramp_in``, ``ramp_out``, and ``force``/``stroke``/``velocity``/``acceleration``
     measured on the samples (:func:`exciter_checks`).
+
+    Examples
+    --------
+    A sine with an offset steps on and off and goes past the rig's range:
+
+    >>> import numpy as np
+    >>> import shakerdesign as sd
+    >>> t = np.arange(500) / 100.0
+    >>> signal = sd.CommandSignal(np.sin(2 * np.pi * t) + 0.5, fs=100.0, channels=["hmd"],
+    ...                           units=["m/s^2"])
+    >>> rig = sd.RigProfile(fs_hz=100.0, range=(-1.2, 1.2), ramp_in_s=1.0, ramp_out_s=1.0)
+    >>> broken = sd.check_command(signal, rig)
+    >>> [v.limit for v in broken]
+    ['range', 'ramp_in', 'ramp_out']
+    >>> print(broken[0].message())
+    hmd exceeds range [-1.2, 1.2] m/s^2 by 0.3 m/s^2 at t = 0.25 s (sample 25)
     """
     return [Violation(**c.__dict__) for c in evaluate_limits(signal, rig) if not c.passed]
 

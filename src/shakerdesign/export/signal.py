@@ -128,6 +128,24 @@ class CommandSignal(SampledRecord):
         JSON-serialisable provenance. ``metadata["predicted"]`` may hold the design's predicted
         ``force_peak_N``, ``stroke_peak_m`` and ``velocity_peak_m_s``; ``metadata["rig"]`` the rig
         profile the command was checked against.
+
+    Examples
+    --------
+    Two seconds of an HMD acceleration command at 100 Hz, starting 0.5 s before the record:
+
+    >>> import numpy as np
+    >>> import shakerdesign as sd
+    >>> t = np.arange(200) / 100.0
+    >>> signal = sd.CommandSignal(0.8 * np.sin(2 * np.pi * t), fs=100.0, channels=["hmd"],
+    ...                           units=["m/s^2"], t0=-0.5)
+    >>> signal.data.shape, signal.duration_s, float(signal.time[0])
+    ((1, 200), 2.0, -0.5)
+    >>> round(float(np.max(np.abs(signal.channel("hmd")))), 3), signal.unit("hmd")
+    (0.8, 'm/s^2')
+    >>> sd.CommandSignal(np.zeros((2, 10)), fs=100.0, channels=["hmd"], units=["m/s^2"])
+    Traceback (most recent call last):
+    ...
+    shakerdesign.core.errors.InputError: command: 2 data rows but 1 channel names ['hmd']
     """
 
     data: np.ndarray

@@ -46,7 +46,26 @@ DESIGN_KWARGS = ("model", "exciter", "load", "targets", "weights", "bands", "ban
 
 @dataclass(frozen=True)
 class Job(Mapping):
-    """A job ready to run: ``shakerdesign.design(**job)``; ``spec`` is what the file said."""
+    """A job ready to run: ``shakerdesign.design(**job)``; ``spec`` is what the file said.
+
+    Examples
+    --------
+    A job built in code (no file): a mapping of :func:`shakerdesign.design`'s arguments.
+
+    >>> import dataclasses
+    >>> import shakerdesign as sd
+    >>> model = sd.shear_building([1000.0, 1000.0], [2e6, 1e6])
+    >>> model = dataclasses.replace(model, C=sd.rayleigh_damping(model, 0.02))
+    >>> job = sd.Job(name="toy", model=model, exciter=sd.HMD(200.0, 2),
+    ...              load=sd.kanai_tajimi(4.0, 50.0, pga=0.05 * sd.G0, seed=1),
+    ...              targets=["2:acceleration"], envelope_s=(1.0, 2.0),
+    ...              rig=sd.RigProfile(max_stroke_m=0.01), on_exceed="scale")
+    >>> job["targets"], job.load.fs, job.load.n_samples
+    (('2:acceleration',), 50.0, 200)
+    >>> result = sd.design(**job)
+    >>> result.policy, result.actuator_summary()["stroke_peak_m"] <= 0.01
+    ('scaled', True)
+    """
 
     name: str
     model: BuildingModel
@@ -125,7 +144,48 @@ def job_toml(job: Job) -> dict | None:
 
 
 def load_job(path) -> Job:
-    """Read, validate and build the job in a TOML file (InputError naming the file and entry)."""
+    """Read, validate and build the job in a TOML file (InputError naming the file and entry).
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> import shakerdesign as sd
+    >>> text = '''
+    ... [model]
+    ... builtin = "tower5"
+    ... [exciter]
+    ... type = "hmd"
+    ... floor = 5
+    ... mass_kg = 1500.0
+    ... [load]
+    ... type = "ground"
+    ... generator = "kanai-tajimi"
+    ... duration_s = 5.0
+    ... fs_hz = 50.0
+    ... seed = 1
+    ... pga_g = 0.05
+    ... [design]
+    ... targets = ["5:acceleration"]
+    ... [rig]
+    ... max_stroke_m = 0.4
+    ... '''
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     path = pathlib.Path(folder) / "job.toml"
+    ...     _ = path.write_text(text)
+    ...     job = sd.load_job(path)
+    >>> job.exciter, job.targets, job.load.n_samples
+    (HMD(mass_kg=1500.0, floor=5), ('5:acceleration',), 250)
+    >>> job.rig.max_stroke_m, job.rig.margin          # the rig's default 5 % margin
+    (0.4, 0.05)
+    >>> bad = text.replace("floor = 5", "floor = 7")
+    >>> with tempfile.TemporaryDirectory() as folder:  # doctest: +ELLIPSIS
+    ...     path = pathlib.Path(folder) / "job.toml"
+    ...     _ = path.write_text(bad)
+    ...     sd.load_job(path)
+    Traceback (most recent call last):
+    ...
+    shakerdesign.core.errors.InputError: ...[exciter].floor = 7: floor 7 is not a DOF...
+    """
     from shakerdesign.core.readers import read_toml
 
     path = Path(path)
@@ -134,7 +194,24 @@ def load_job(path) -> Job:
 
 
 def job_from_dict(raw: dict, base: Path = Path("."), where: str = "job") -> Job:
-    """A :class:`Job` from a parsed TOML dict; errors name ``where`` and the entry."""
+    """A :class:`Job` from a parsed TOML dict; errors name ``where`` and the entry.
+
+    Examples
+    --------
+    >>> import shakerdesign as sd
+    >>> job = sd.job_from_dict({
+    ...     "model": {"builtin": "tower5"},
+    ...     "exciter": {"type": "hmd", "floor": 5, "mass_kg": 1500.0},
+    ...     "load": {"type": "ground", "generator": "kanai-tajimi", "duration_s": 5.0,
+    ...              "fs_hz": 50.0, "seed": 1, "pga_g": 0.05},
+    ...     "design": {"targets": ["5:acceleration"], "envelope_s": [1.0, 2.0]}})
+    >>> job.model.n_dofs, job.targets, job.envelope_s, round(job.load.metadata["pga_g"], 6)
+    (5, ('5:acceleration',), (1.0, 2.0), 0.05)
+    >>> sd.job_from_dict({"model": {"builtin": "tower5"}}, where="my job")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    shakerdesign.core.errors.InputError: my job...
+    """
     return build_job(parse_job(raw, where), base=Path(base), where=where)
 
 
@@ -387,7 +464,17 @@ DEMO_JOB: dict = {
 
 
 def demo_job() -> Job:
-    """The embedded default: no external files (the tower and its HMD profile ship inside)."""
+    """The embedded default: no external files (the tower and its HMD profile ship inside).
+
+    Examples
+    --------
+    >>> import shakerdesign as sd
+    >>> job = sd.demo_job()                    # sd.design(**job) is `shakerdesign demo`
+    >>> job.exciter, job.targets, job.load.n_samples / job.load.fs
+    (HMD(mass_kg=1500.0, floor=5), ('5:acceleration',), 40.0)
+    >>> job.rig.max_stroke_m, job.rig.max_accel_m_s2, job.on_exceed
+    (0.4, 3.0, 'refine')
+    """
     from shakerdesign.model.tower5 import hmd_rig
 
     profile = {k: v for k, v in hmd_rig().to_dict().items() if k in RIG_PROFILE_KEYS}
