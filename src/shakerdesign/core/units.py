@@ -1,7 +1,16 @@
 """Unit factors to SI, applied only at the edges (readers, writers, CLI flags).
 
 Each table maps a unit name, as a user writes it, to the factor that converts a value in that
-unit to SI. Names are matched case-sensitively except for the aliases listed.
+unit to SI. Names are matched case-sensitively except for the aliases listed. ``G0`` (``sd.G0``)
+is standard gravity in m/s^2, the factor of the unit ``"g"``.
+
+Examples
+--------
+>>> import shakerdesign as sd
+>>> sd.G0, ACCELERATION["g"] == sd.G0
+(9.80665, True)
+>>> round(0.05 * sd.G0, 7)                  # a 0.05 g record's peak, m/s^2
+0.4903325
 """
 
 from __future__ import annotations

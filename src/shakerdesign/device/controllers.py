@@ -397,6 +397,30 @@ def make_controller(kind: str, device: DeviceSpec, model: BuildingModel, fs: flo
     Returns
     -------
     Passive | ClippedOptimal | Lyapunov | MaxEnergy | NeuroSNC
+
+    Examples
+    --------
+    The maximum-energy-dissipation controller of one damper on floor 1 of a two-storey
+    building, run by the simulator: it switches the current between the damper's 0 and 2 A:
+
+    >>> import dataclasses
+    >>> import numpy as np
+    >>> import shakerdesign as sd
+    >>> from shakerdesign.device.mrdamper import (SPENCER_1997, DeviceSpec, Installation,
+    ...                                          MRDamperParams)
+    >>> model = sd.shear_building([1000.0, 1000.0], [2e6, 1e6])
+    >>> model = dataclasses.replace(model, C=sd.rayleigh_damping(model, 0.02))
+    >>> device = DeviceSpec(MRDamperParams(**SPENCER_1997, max_current_A=2.0),
+    ...                     Installation(count=1, floor=1), calibration={}, controller={})
+    >>> meda = sd.make_controller("meda", device, model, fs=100.0)
+    >>> meda.kind, meda.label
+    ('meda', 'MEDA')
+    >>> sim = sd.DeviceSimulator(model, device.params, device.installation, None, fs=100.0)
+    >>> response = sim.run(np.sin(2 * np.pi * 3.85 * np.arange(200) / 100.0), meda)
+    >>> sorted({float(current) for current in response.current_A})
+    [0.0, 2.0]
+    >>> sd.make_controller("passive", device, model, fs=100.0, current_A=1.0).label
+    'passive 1.0 A'
     """
     settings = settings or controller_settings(device)
     i_max = device.params.max_current_A

@@ -271,7 +271,26 @@ def device_from_dict(raw: dict, where: str = "device") -> DeviceSpec:
 
 
 def load_device(path) -> DeviceSpec:
-    """Read a device file (TOML, e.g. ``cli/mr-damper-1t.toml``)."""
+    """Read a device file (TOML, e.g. ``cli/mr-damper-1t.toml``).
+
+    Examples
+    --------
+    Two of Spencer et al.'s (1997) dampers between the ground and floor 1, written and read
+    back:
+
+    >>> import pathlib, tempfile
+    >>> import tomli_w
+    >>> import shakerdesign as sd
+    >>> from shakerdesign.device.mrdamper import SPENCER_1997
+    >>> table = {"damper": {**SPENCER_1997, "max_current_A": 2.0},
+    ...          "installation": {"count": 2, "floor": 1}}
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     path = pathlib.Path(folder) / "damper.toml"
+    ...     _ = path.write_text(tomli_w.dumps(table))
+    ...     device = sd.load_device(path)
+    >>> device.installation, device.params.max_current_A, device.params.n
+    (Installation(count=2, floor=1), 2.0, 2.0)
+    """
     return device_from_dict(read_toml(path, "device file"), where=str(path))
 
 
@@ -423,7 +442,22 @@ def calibrate(force_0A_N: float = 2000.0, force_max_N: float = 10000.0, *,
 
 def check_calibration(params: MRDamperParams, calibration: dict, where: str = "device") -> dict:
     """The damper's forces at the design velocity against the device file's calibration
-    targets: {name: (target, achieved, relative error)}."""
+    targets: {name: (target, achieved, relative error)}.
+
+    Examples
+    --------
+    Spencer et al.'s damper in a 5 Hz harmonic test at 60 mm/s, against targets of 200 N
+    at 0 A and 1050 N at 2 A:
+
+    >>> import shakerdesign as sd
+    >>> from shakerdesign.device.mrdamper import SPENCER_1997, MRDamperParams
+    >>> params = MRDamperParams(**SPENCER_1997, max_current_A=2.0)
+    >>> targets = {"force_0A_N": 200.0, "force_max_N": 1050.0, "velocity_m_s": 0.06,
+    ...            "freq_hz": 5.0}
+    >>> check = sd.check_calibration(params, {"targets": targets})
+    >>> {name: round(error, 2) for name, (target, achieved, error) in check.items()}
+    {'force_0A_N': 0.01, 'force_max_N': 0.0}
+    """
     targets = calibration.get("targets", {})
     v = float(targets.get("velocity_m_s", 0.06))
     f = float(targets.get("freq_hz", 1.0))

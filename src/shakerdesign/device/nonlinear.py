@@ -130,6 +130,27 @@ class DeviceSimulator:
         Sample rate of the excitation and of the controller, Hz.
     substeps : int
         Damper sub-steps per sample.
+
+    Examples
+    --------
+    A two-storey building shaken for 2 s at its first natural frequency (3.85 Hz), bare and
+    with one damper held at 2 A between the ground and floor 1:
+
+    >>> import dataclasses
+    >>> import numpy as np
+    >>> import shakerdesign as sd
+    >>> from shakerdesign.device.controllers import Passive
+    >>> from shakerdesign.device.mrdamper import SPENCER_1997, Installation, MRDamperParams
+    >>> model = sd.shear_building([1000.0, 1000.0], [2e6, 1e6])
+    >>> model = dataclasses.replace(model, C=sd.rayleigh_damping(model, 0.02))
+    >>> params = MRDamperParams(**SPENCER_1997, max_current_A=2.0)
+    >>> sim = sd.DeviceSimulator(model, params, Installation(count=1, floor=1), None, fs=100.0)
+    >>> ground = np.sin(2 * np.pi * 3.85 * np.arange(200) / 100.0)          # m/s^2
+    >>> bare, damped = sim.run(ground), sim.run(ground, Passive(2.0, 2.0))
+    >>> round(damped.peak("displacement:1") / bare.peak("displacement:1"), 2)
+    0.58
+    >>> round(float(np.max(np.abs(damped.force_N))) / 1e3, 1)             # kN
+    1.4
     """
 
     def __init__(self, model: BuildingModel, params: MRDamperParams | None,

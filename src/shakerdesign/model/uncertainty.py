@@ -62,6 +62,22 @@ def modal_uncertainty(n_modes: int, freq_cov: float = 0.01, damping_cov: float =
     Returns
     -------
     ModalUncertainty
+
+    Examples
+    --------
+    Three modes known to 1 % in frequency and 20 % in damping; the first two frequencies'
+    COVs taken from an identification's ``modes.json`` (the third lacks one):
+
+    >>> import json, pathlib, tempfile
+    >>> given = modal_uncertainty(3)                       # sd.modal_uncertainty
+    >>> given.freq_cov.tolist(), given.damping_cov.tolist()
+    ([0.01, 0.01, 0.01], [0.2, 0.2, 0.2])
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     path = pathlib.Path(folder) / "modes.json"
+    ...     _ = path.write_text(json.dumps({"natural_freq_cov": [0.004, 0.02, None]}))
+    ...     identified = modal_uncertainty(3, modes_file=path)
+    >>> identified.freq_cov.tolist(), identified.damping_cov.tolist()
+    ([0.004, 0.02, 0.01], [0.2, 0.2, 0.2])
     """
     f = np.full(n_modes, _check_cov(freq_cov, "`freq_cov`"))
     z = np.full(n_modes, _check_cov(damping_cov, "`damping_cov`"))
