@@ -103,6 +103,36 @@ def test_public_functions_with_five_or_more_parameters_document_them():
     assert missing == []
 
 
+# Documented on the branches of the loop and study work (their Examples land with them); the
+# set goes when those branches are merged.
+EXAMPLES_ON_OTHER_BRANCHES = {"run_campaign", "iterate_files", "run_robustness",
+                              "robustness_study", "run_sweep", "grid_from_dict", "load_grid",
+                              "read_sweep_table"}
+
+
+def _examples(doc: str | None) -> str:
+    """The numpydoc ``Examples`` section of ``doc`` from its heading on ("" if it has none)."""
+    match = re.search(r"^Examples\n-{8,}$", doc or "", re.M)
+    return (doc or "")[match.start():] if match else ""
+
+
+def test_every_catalogued_name_has_a_runnable_examples_section():
+    # as scipy's: help(sd.NAME) shows a call to paste, and --doctest-modules runs it in make
+    # test; a constant (sd.G0) is shown in its module's docstring
+    missing = []
+    for name in sorted(set(sd.__all__) - EXAMPLES_ON_OTHER_BRANCHES):
+        obj = getattr(sd, name)
+        if callable(obj):
+            ok = ">>>" in _examples(inspect.getdoc(obj))
+        else:
+            module = importlib.import_module(f"shakerdesign.{sd._CATALOGUE[name]}")
+            section = _examples(module.__doc__)
+            ok = ">>>" in section and f"sd.{name}" in section
+        if not ok:
+            missing.append(name)
+    assert missing == []
+
+
 def test_no_comment_points_at_a_file_outside_the_repository():
     pattern = re.compile(r"SPEC(\.md)?\s*§|SPEC\.md|\.\./shared/|/work/|STYLE\.md")
     offenders = []
