@@ -2,6 +2,7 @@
 
 import pytest
 
+from tests.cli.refusals import refused_with_progress_on
 from tests.conftest import shared
 
 
@@ -22,3 +23,10 @@ def test_a_reduced_target_on_a_condensed_floor_names_the_kept_floors(main, tmp_p
     err = capsys.readouterr().err
     assert rc == 2 and "floor 74 is not among the kept floors" in err and "73, 75" in err
     assert not (tmp_path / "b").exists()
+
+
+@pytest.mark.parametrize("argv, expect", [
+    (["benchmark76", "--bandstop", "5-3", "--out", "{out}"], "band [5, 3] rad/s"),
+])
+def test_bad_input_is_one_line_even_with_progress_on(tmp_path, capsys, argv, expect):
+    refused_with_progress_on(tmp_path, capsys, argv, expect)

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from shakerdesign.cli import main
+from tests.cli.refusals import JOB, one_line_exit_2, refused_with_progress_on, run_cli
 
 
 @pytest.fixture(scope="module")
@@ -186,3 +187,29 @@ def test_rate_unit_and_duration_mismatches_are_named_before_any_design_and_inval
         err = capsys.readouterr().err
         assert f"{what}:" in err and "QP" not in err and len(err.splitlines()) == 1
         assert "--fs" not in err and not (tmp_path / what).exists()
+
+
+def test_an_output_folder_that_cannot_be_created(tmp_path, capsys):
+    job = tmp_path / "job.toml"
+    job.write_text(JOB)
+    blocker = tmp_path / "file"
+    blocker.write_text("a file where a folder is expected")
+    rc, err = run_cli(capsys, ["design", job, "--out", blocker / "out", "--quiet"])
+    one_line_exit_2(rc, err)
+
+
+def test_a_record_scaled_to_nothing_is_refused(tmp_path, capsys):
+    # on_exceed = "scale" scaled the record by 7e-11 to fit a 1 nm stroke and wrote it
+    job = tmp_path / "job.toml"
+    job.write_text(JOB + '[rig]\nmax_stroke_m = 1e-9\non_exceed = "scale"\n')
+    rc, err = run_cli(capsys, ["design", job, "--out", tmp_path / "out", "--quiet"])
+    one_line_exit_2(rc, err)
+    assert "times what the rig can play" in err and not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("argv, expect", [
+    (["design", "{bad}", "--out", "{out}"], "floor 7 is not a DOF"),
+    (["design", "{job}", "--max-stroke", "0", "--out", "{out}"], "--max-stroke 0"),
+])
+def test_bad_input_is_one_line_even_with_progress_on(tmp_path, capsys, argv, expect):
+    refused_with_progress_on(tmp_path, capsys, argv, expect)

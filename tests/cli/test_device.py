@@ -116,3 +116,15 @@ def test_a_million_dampers_is_refused_not_a_nan_summary(main, tmp_path, capsys):
     assert rc == 2 and "1000000 damper(s)" in err and "not finite" in err
     assert err.strip().splitlines()[-1].startswith("shakerdesign device-test: error:")
     assert not out.exists()
+
+
+from tests.cli.refusals import refused_with_progress_on  # noqa: E402
+
+
+@pytest.mark.parametrize("argv, expect", [
+    (["device-test", "{job}", "--device", "{root}/cli/mr-damper-1t.toml",
+      "--controller", "passive:-1", "--excitation", "ground", "--out", "{out}"],
+     "passive current -1.0 A"),
+])
+def test_bad_input_is_one_line_even_with_progress_on(tmp_path, capsys, argv, expect):
+    refused_with_progress_on(tmp_path, capsys, argv, expect)

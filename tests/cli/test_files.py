@@ -9,6 +9,7 @@ import pytest
 
 from shakerdesign import cli
 from shakerdesign.export import CommandSignal, read_command, write_command
+from tests.cli.refusals import one_line_exit_2, run_cli
 
 RIG = str(Path(__file__).parents[2] / "cli" / "rig-tower5-hmd-voltage.toml")
 
@@ -170,3 +171,96 @@ def test_help_describes_every_option_without_default_none(main, command, capsys)
     sub = next(a for a in parser._actions if a.dest == "command").choices[command]
     for action in sub._actions:
         assert action.help, f"{command} {action.option_strings or action.dest}: no help"
+
+
+def test_export_onto_a_folder(tmp_path, capsys, demo_h5):
+    target = tmp_path / "folder"
+    target.mkdir()
+    rc, err = run_cli(capsys, ["export", demo_h5, "--to", "csv", "--out", target])
+    one_line_exit_2(rc, err)
+    assert list(target.iterdir()) == []
+
+
+def test_a_corrupt_command_file_is_refused_by_inspect_export_and_verify(tmp_path, capsys,
+                                                                        demo_h5):
+    bad = tmp_path / "bad.h5"
+    data = bytearray(demo_h5.read_bytes())
+    data[len(data) // 2 : len(data) // 2 + 64] = b"\xff" * 64
+    bad.write_bytes(bytes(data))
+    for argv in (["inspect", bad], ["export", bad, "--to", "csv", "--out", tmp_path / "x.csv"],
+                 ["verify", bad, "--job", demo_h5.parent / "job.toml"]):
+        rc, err = run_cli(capsys, argv)
+        one_line_exit_2(rc, err)
+    assert not (tmp_path / "x.csv").exists()
+
+
+def test_a_truncated_csv_is_refused(tmp_path, capsys, demo_h5):
+    csv = tmp_path / "c.csv"
+    assert cli.main(["export", str(demo_h5), "--to", "csv", "--out", str(csv)]) == 0
+    lines = csv.read_text().splitlines(keepends=True)
+    csv.write_text("".join(lines[: len(lines) // 2]))  # cut at a row boundary
+    rc, err = run_cli(capsys, ["inspect", csv])
+    one_line_exit_2(rc, err)
+
+
+def test_inspect_and_verify_accept_the_rpc3_suffix_export_writes(tmp_path, capsys, demo_h5):
+    out = tmp_path / "c.rpc3"
+    assert cli.main(["export", str(demo_h5), "--to", "rpc3", "--out", str(out)]) == 0
+    assert cli.main(["inspect", str(out)]) == 0
+
+
+def _csv_lines(tmp_path, demo_h5):
+    csv = tmp_path / "c.csv"
+    assert cli.main(["export", str(demo_h5), "--to", "csv", "--out", str(csv)]) == 0
+    lines = csv.read_text().splitlines(keepends=True)
+    first = next(i for i, line in enumerate(lines) if not line.startswith("#")) + 1
+    return lines[:first], lines[first:]
+
+
+@pytest.mark.parametrize("edit, expect", [
+    (lambda h, d: h, "no data rows"),                    # a numpy warning on stderr before
+    (lambda h, d: [x.replace("# fs_hz: 100.0", "# fs_hz: 0") for x in h] + d,
+     "expected a sample rate > 0 Hz"),                   # a divide-by-zero warning before
+    (lambda h, d: [x.replace("# t0_s:", "# t0_s: abc #") for x in h] + d, "'# t0_s:'"),
+    (lambda h, d: [x for x in h if not x.startswith("# sha256")] + d[:100]
+     + [d[100].split(",")[0] + ",5\n"] + d[101:],
+     "records its sample count but not its SHA-256"),    # an edited file passed
+])
+def test_an_edited_csv_command_is_refused(tmp_path, capsys, demo_h5, edit, expect):
+    head, data = _csv_lines(tmp_path, demo_h5)
+    bad = tmp_path / "bad.csv"
+    bad.write_text("".join(edit(head, data)))
+    rc, err = run_cli(capsys, ["inspect", bad])
+    one_line_exit_2(rc, err)
+    assert expect in err
+
+
+def test_an_h5_command_stripped_of_its_checks_is_refused(tmp_path, capsys, demo_h5):
+    import shutil
+
+    import h5py
+
+    bad = tmp_path / "bad.h5"
+    shutil.copy(demo_h5, bad)
+    with h5py.File(bad, "r+") as f:
+        name = next(iter(f["command"]))
+        f["command"][name][100] = 1e3
+        del f.attrs["sha256"], f.attrs["n_samples"]
+    rc, err = run_cli(capsys, ["inspect", bad])
+    one_line_exit_2(rc, err)
+    assert "without its sample count and SHA-256" in err
+
+
+def test_command_file_flags_that_were_ignored_or_ran_out_of_memory(tmp_path, capsys, demo_h5):
+    rc, err = run_cli(capsys, ["inspect", tmp_path])
+    one_line_exit_2(rc, err)
+    assert "is a folder" in err
+    rc, err = run_cli(capsys, ["export", demo_h5, "--to", "csv", "--out", tmp_path / "a.csv",
+                              "--in-fs", "50"])
+    one_line_exit_2(rc, err)
+    assert "fs 50 Hz given but the file plays at 100 Hz" in err
+    rc, err = run_cli(capsys, ["export", demo_h5, "--to", "csv", "--out", tmp_path / "b.csv",
+                              "--fs", "1e9"])  # 56 s to an out-of-memory before
+    one_line_exit_2(rc, err)
+    assert "a command file holds at most" in err
+    assert not list(tmp_path.glob("*.csv"))

@@ -1,6 +1,7 @@
 """``identify`` from lab files: a DAQ CSV with a column map and an HDF5 group, end to end."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,6 +13,7 @@ from shakerdesign.fe_update.simulated_test import (
     simulate_whitenoise_test,
 )
 from shakerdesign.model.tower5 import tower5_model
+from tests.cli.refusals import TOWER_DATA, one_line_exit_2, run_cli
 from tests.conftest import shared
 
 G = 9.81  # the DAQ stores accelerations in g: the column map's factor converts to m/s^2
@@ -245,3 +247,63 @@ def test_skip_header_under_a_preset_is_refused_not_ignored(main, tmp_path, capsy
     err = capsys.readouterr().err
     assert rc == 2 and "--skip-header" in err and "the preset tower5-whitenoise sets" in err
     assert not (tmp_path / "id").exists()
+
+
+def test_update_with_nan_in_k(tmp_path, capsys):
+    k = np.loadtxt(TOWER_DATA / "K5.txt")
+    k[1, 1] = np.nan
+    np.savetxt(tmp_path / "K.txt", k)
+    modes = tmp_path / "modes.json"
+    modes.write_text(json.dumps({"natural_freq_hz": [0.525, 1.758, 2.95],
+                                 "damping_ratio": [0.02, 0.02, 0.02],
+                                 "mode_shapes": np.eye(5)[:, :3].tolist(),
+                                 "dofs": [1, 2, 3, 4, 5]}))
+    rc, err = run_cli(capsys, ["update", "--mass", TOWER_DATA / "M5.txt", "--stiffness",
+                              tmp_path / "K.txt", "--modes", modes, "--out", tmp_path / "up"])
+    one_line_exit_2(rc, err)
+    assert not (tmp_path / "up").exists()
+
+
+@pytest.mark.parametrize("rows, extra, expect", [
+    (1, [], "the zero-phase filter needs more than"),   # a scipy traceback before
+    (0, [], "no data rows"),                            # a numpy warning before
+    (None, ["--bootstrap", "1000000"], "at most 2000 resamples"),   # hours of work
+    (None, ["--band", "0.4-0.6", "--band", "0.5-0.7"], "overlap"),  # one mode found twice
+    (None, ["--lowpass", "-3"], "--lowpass -3.0"),
+])
+def test_identify_refuses(tmp_path, capsys, rows, extra, expect):
+    from tests.conftest import shared
+
+    wn = shared("tower5", "whitenoise_01.dat")
+    if rows is not None:
+        data = tmp_path / "wn.dat"
+        data.write_text("".join(Path(wn).read_text().splitlines(keepends=True)[:rows]))
+        wn = data
+    rc, err = run_cli(capsys, ["identify", wn, "--preset", "tower5-whitenoise", "--no-figures",
+                              "--quiet", "--out", tmp_path / "id", *extra])
+    one_line_exit_2(rc, err)
+    assert expect in err and not (tmp_path / "id").exists()
+
+
+def _modes_doc():
+    return {"natural_freq_hz": [0.525, 1.758, 2.95], "damping_ratio": [0.02, 0.02, 0.02],
+            "mode_shapes": np.eye(5)[:3].tolist(), "dofs": [1, 2, 3, 4, 5]}
+
+
+@pytest.mark.parametrize("write, expect", [
+    (lambda p: p.write_text(json.dumps(_modes_doc()), encoding="utf-16"), "not a text file"),
+    (lambda p: p.write_text(json.dumps({**_modes_doc(), "damping_ratio": [-0.02, 0.02, 0.02]})),
+     "'damping_ratio'[0] is -0.02; expected 0 <= ratio < 1"),
+    (lambda p: p.write_text(json.dumps({**_modes_doc(), "damping_ratio": [0.02, 5.0, 0.02]})),
+     "'damping_ratio'[1] is 5"),
+    (lambda p: p.write_text(json.dumps({**_modes_doc(), "damping_ratio": ["x", 1, 2]})),
+     "'damping_ratio' must be a list of numbers"),
+])
+def test_update_refuses_a_bad_modes_file(tmp_path, capsys, write, expect):
+    modes = tmp_path / "modes.json"
+    write(modes)
+    rc, err = run_cli(capsys, ["update", "--mass", TOWER_DATA / "M5.txt", "--stiffness",
+                              TOWER_DATA / "K5.txt", "--stiffness-unit", "kN/m", "--modes", modes,
+                              "--out", tmp_path / "up"])
+    one_line_exit_2(rc, err)
+    assert expect in err and not (tmp_path / "up").exists()

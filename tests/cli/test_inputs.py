@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from shakerdesign.core.errors import InputError
+from tests.cli.refusals import JOB, TOWER_DATA, one_line_exit_2, run_cli
 from tests.conftest import tower5_quake_job
 
 DESIGN = 'targets = ["5:acceleration"]\nbandstop = "none"\nband_limit_hz = [0.15, 8.0]\n'
@@ -118,3 +119,89 @@ def test_deeply_nested_toml_is_refused_in_one_line(main, tmp_path, capsys, where
                           tmp_path / "c.csv")
         args = ["inspect", str(f), "--rig", str(nested)]
     _refused(main, capsys, args, "nested too deep")
+
+
+@pytest.mark.parametrize("edit, expect", [
+    (lambda t: t.replace("envelope_s = [2.0, 5.0]", "envelope_s = [2.0, 5.0]\npreroll_s = -5"),
+     "preroll_s = -5: expected a number >= 0 s"),
+    (lambda t: t.replace("duration_s = 20.0", "duration_s = 20.0\nfs_hz = 0"),
+     "fs_hz = 0: expected a number > 0 Hz"),
+    (lambda t: t.replace("mass_kg = 1500.0", 'mass_kg = "1500 kg"'),
+     "mass_kg = '1500 kg': expected a number"),
+    (lambda t: t.replace("band_limit_hz = [0.15, 8.0]", "band_limit_hz = [0.15, 80.0]"),
+     "above the load's Nyquist frequency 50 Hz"),
+    # floor = 0 is a wrong floor, not a missing one
+    (lambda t: t.replace("floor = 5", "floor = 0"), "[exciter].floor = 0: floor 0 is not a DOF"),
+    (lambda t: t.replace("floor = 5", "floor = 9"), "[exciter].floor = 9: floor 9 is not a DOF"),
+    # a moving mass heavier than the building: designed with a 1e-26 m/s^2 command before
+    (lambda t: t.replace("mass_kg = 1500.0", "mass_kg = 1e30"),
+     "[exciter].mass_kg = 1e+30: expected a moving mass below the building's own mass"),
+    (lambda t: t.replace('targets = ["5:acceleration"]', 'targets = ["7:acceleration"]'),
+     "[design].targets: '7:acceleration': floor 7 is not a DOF"),
+    # memory: 1e9 samples were attempted until the OOM killer ended the run
+    (lambda t: t.replace("duration_s = 20.0", "duration_s = 1e7"), "1e+09 samples; at most"),
+    (lambda t: t.replace("duration_s = 20.0", "duration_s = 20.0\nfs_hz = 1e9"),
+     "2e+10 samples; at most"),
+    (lambda t: t.replace("envelope_s = [2.0, 5.0]", "envelope_s = [2.0, 5.0]\npostroll_s = 1e9"),
+     "pre- and post-roll"),
+    (lambda t: t.replace("envelope_s = [2.0, 5.0]", "envelope_s = [1e9, 5.0]"),
+     "pre- and post-roll"),
+    # a band-stop band past Nyquist notches nothing: it was silently a no-op
+    (lambda t: t.replace('bandstop = "none"', "bandstop = [[400.0, 500.0]]"),
+     "bandstop band [400, 500] rad/s: its high edge is above the load's Nyquist"),
+    (lambda t: t.replace('bandstop = "none"', "bandstop = [[0.0, 1e6]]"), "Nyquist"),
+])
+def test_bad_job_values(tmp_path, capsys, edit, expect):
+    job = tmp_path / "job.toml"
+    job.write_text(edit(JOB))
+    rc, err = run_cli(capsys, ["design", job, "--out", tmp_path / "out", "--quiet"])
+    one_line_exit_2(rc, err)
+    assert expect in err and not (tmp_path / "out").exists()
+
+
+def test_a_one_sample_record(tmp_path, capsys):
+    (tmp_path / "one.txt").write_text("12.5\n")
+    job = tmp_path / "job.toml"
+    job.write_text(JOB.replace('generator = "kanai-tajimi"\nduration_s = 20.0\nseed = 1\n',
+                               f'file = "{tmp_path / "one.txt"}"\nunit = "cm/s^2"\ndt_s = 0.01\n'))
+    rc, err = run_cli(capsys, ["design", job, "--out", tmp_path / "out", "--quiet"])
+    one_line_exit_2(rc, err)
+    assert not (tmp_path / "out").exists()
+
+
+def test_an_all_zero_record_is_refused_not_a_traceback(tmp_path, capsys):
+    (tmp_path / "zeros.txt").write_text("0.0\n" * 2000)
+    job = tmp_path / "job.toml"
+    job.write_text(JOB.replace('generator = "kanai-tajimi"\nduration_s = 20.0\nseed = 1\n'
+                               'pga_g = 0.05\n',
+                               f'file = "{tmp_path / "zeros.txt"}"\nunit = "cm/s^2"\n'
+                               'dt_s = 0.01\n'))
+    rc, err = run_cli(capsys, ["design", job, "--out", tmp_path / "out", "--quiet"])
+    one_line_exit_2(rc, err)
+    assert "every sample is zero" in err and not (tmp_path / "out").exists()
+
+
+def test_a_job_saved_with_a_byte_order_mark_is_read(tmp_path, capsys):
+    job = tmp_path / "job.toml"
+    job.write_bytes(b"\xef\xbb\xbf" + JOB.encode())
+    rc, err = run_cli(capsys, ["job", "--check", job])
+    assert rc == 0, err
+
+
+def test_modal_with_k_zero_is_refused(tmp_path, capsys):
+    np.savetxt(tmp_path / "K.txt", np.zeros((5, 5)))
+    rc, err = run_cli(capsys, ["modal", "--mass", TOWER_DATA / "M5.txt", "--stiffness",
+                              tmp_path / "K.txt", "--json"])
+    one_line_exit_2(rc, err)
+    assert "stiffness" in err.lower()
+
+
+def test_a_negative_mass_names_the_mass(tmp_path, capsys):
+    m = np.loadtxt(TOWER_DATA / "M5.txt")
+    m = np.diag(m) if m.ndim == 1 else m
+    m[2, 2] = -abs(m[2, 2])
+    np.savetxt(tmp_path / "M.txt", m)
+    rc, err = run_cli(capsys, ["modal", "--mass", tmp_path / "M.txt", "--stiffness",
+                              TOWER_DATA / "K5.txt", "--stiffness-unit", "kN/m"])
+    one_line_exit_2(rc, err)
+    assert "linearly dependent" not in err and "mass" in err.lower()

@@ -10,6 +10,7 @@ from shakerdesign import cli
 from shakerdesign.export import read_command, write_command
 from shakerdesign.loop.campaign import design_on_model
 from shakerdesign.loop.measured import read_measured
+from tests.cli.refusals import refused_before_any_work, refused_with_progress_on
 from tests.loop.test_iterate import ROOT, initial_tower, tower5_job
 
 
@@ -305,3 +306,28 @@ def test_a_second_run_on_one_out_leaves_the_first_runs_staging_folder_alone(play
                "--measured", str(tmp / "m0.h5"), "--out", str(tmp_path / "it")])
     assert rc == 0 and (tmp_path / "it" / "command.csv").is_file()
     assert (live / "command.csv").read_text() == "half" and not dead.exists()
+
+
+@pytest.mark.parametrize("argv, expect", [
+    (["campaign", "{bad}", "--building", "{building}",
+      "--iterations", "2", "--out", "{out}"], "floor 7 is not a DOF"),
+])
+def test_bad_input_is_one_line_even_with_progress_on(tmp_path, capsys, argv, expect):
+    refused_with_progress_on(tmp_path, capsys, argv, expect)
+
+
+@pytest.mark.parametrize("argv, expect", [
+    (["play", "{h5}", "--building", "{building}",
+      "--seed", "-5", "--out", "{out}"], "seed = -5"),  # a numpy traceback before
+    (["play", "{h5}", "--building", "{building}",
+      "--delay-s", "1e9", "--out", "{out}"], "expected less than the command's"),
+    # progress lines were printed before these (2-3 lines)
+    (["campaign", "{job}", "--building", "{building}",
+      "--gain", "0", "--out", "{out}"], "--gain 0"),
+    (["campaign", "{job}", "--building", "{building}",
+      "--seed", "-1", "--out", "{out}"], "--seed -1"),
+    (["iterate", "--job", "{job}", "--drive", "{h5}", "--measured", "{h5}", "--gain", "nan",
+      "--out", "{out}"], "--gain nan"),
+])
+def test_a_bad_flag_is_refused_before_any_work(tmp_path, capsys, demo_h5, argv, expect):
+    refused_before_any_work(tmp_path, capsys, demo_h5, argv, expect)

@@ -4,6 +4,8 @@ import json
 
 import pytest
 
+from tests.cli.refusals import one_line_exit_2, run_cli
+
 
 @pytest.mark.parametrize("field, value, expect", [
     ("exciter", 5, "exciter is a int"),
@@ -20,3 +22,15 @@ def test_a_wrong_typed_summary_field_is_named_not_a_traceback(main, tmp_path, ca
     err = capsys.readouterr().err
     assert rc == 2 and len(err.strip().splitlines()) == 1 and expect in err, err
     assert not (tmp_path / "report.html").exists()
+
+
+@pytest.mark.parametrize("text, expect", [
+    ("[]", "a JSON list"),                      # a traceback before
+    ("{}", "no exciter, errors"),               # an empty report, exit 0
+    ('{"exciter": {}, "errors": [{"rel_rms": NaN}]}', "holds NaN"),  # 'nan' in the page
+])
+def test_report_refuses_what_is_not_a_run_summary(tmp_path, capsys, text, expect):
+    (tmp_path / "summary.json").write_text(text)
+    rc, err = run_cli(capsys, ["report", tmp_path])
+    one_line_exit_2(rc, err)
+    assert expect in err and not (tmp_path / "report.html").exists()

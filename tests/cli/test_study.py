@@ -33,3 +33,50 @@ def test_robustness_prints_the_share_over_each_limit_and_never_calls_a_rig_break
     summary = json.loads((out / "robustness.json").read_text())
     assert summary["robust"]["helps"] is False
     assert summary["robust"]["verdict"] == "outside the rig's limits"
+
+
+import pytest  # noqa: E402
+
+from tests.cli.refusals import (  # noqa: E402
+    JOB,
+    one_line_exit_2,
+    refused_before_any_work,
+    refused_with_progress_on,
+    run_cli,
+)
+
+
+@pytest.mark.parametrize("argv, expect", [
+    (["robustness", "{job}", "--samples", "0", "--out", "{out}"], "--samples 0"),
+])
+def test_bad_input_is_one_line_even_with_progress_on(tmp_path, capsys, argv, expect):
+    refused_with_progress_on(tmp_path, capsys, argv, expect)
+
+
+@pytest.mark.parametrize("argv, expect", [
+    # each was attempted until a timeout or the OOM killer
+    (["robustness", "{job}", "--samples", "100000000", "--out", "{out}"],
+     "at most 10000 sampled buildings"),
+    (["robustness", "{job}", "--seed", "-1", "--samples", "5", "--out", "{out}"],
+     "--seed -1"),  # a numpy traceback before
+    (["sweep", "{grid}", "--workers", "100000", "--out", "{out}"], "worker processes"),
+    (["sweep", "{grid}", "--retry-failed", "--out", "{out}"], "only with --resume"),
+])
+def test_a_bad_flag_is_refused_before_any_work(tmp_path, capsys, demo_h5, argv, expect):
+    refused_before_any_work(tmp_path, capsys, demo_h5, argv, expect)
+
+
+@pytest.mark.parametrize("grid, expect", [
+    # a typo failed every case, one row each, and exited 0
+    ('"load.pga" = [0.01]', "[load] has no key 'pga'; did you mean `pga_g`?"),
+    ('"load.pga_g" = [' + ", ".join(["0.01"] * 101) + ']\n"load.seed" = ['
+     + ", ".join(str(i) for i in range(100)) + "]", "10100 cases; at most 10000"),
+])
+def test_a_sweep_grid_refused_before_any_case(tmp_path, capsys, grid, expect):
+    job = tmp_path / "job.toml"
+    job.write_text(JOB)
+    g = tmp_path / "grid.toml"
+    g.write_text(f'base = "{job}"\n[grid]\n{grid}\n')
+    rc, err = run_cli(capsys, ["sweep", g, "--out", tmp_path / "out", "--quiet"])
+    one_line_exit_2(rc, err)
+    assert expect in err and not (tmp_path / "out").exists()
