@@ -131,15 +131,15 @@ def load_rig(path) -> RigProfile:
     >>> with tempfile.TemporaryDirectory() as folder:
     ...     path = pathlib.Path(folder) / "rig.toml"
     ...     _ = path.write_text('''
-    ... name = "hmd"
+    ... name = "hmd-voltage"
     ... fs_hz = 100.0
-    ... unit = "m/s^2"
-    ... max_stroke_m = 0.4
+    ... unit = "V"
+    ... range = [-10.0, 10.0]
     ... ramp_in_s = 1.0
     ... ''')
     ...     rig = sd.load_rig(path)
-    >>> rig.name, rig.fs_hz, rig.max_stroke_m, rig.ramp_in_s, rig.max_force_N
-    ('hmd', 100.0, 0.4, 1.0, None)
+    >>> rig.name, rig.fs_hz, rig.unit, rig.range, rig.ramp_in_s, rig.ramp_out_s
+    ('hmd-voltage', 100.0, 'V', (-10.0, 10.0), 1.0, 0.0)
     """
     from shakerdesign.core.readers import read_toml
 

@@ -59,11 +59,11 @@ class Job(Mapping):
     >>> job = sd.Job(name="toy", model=model, exciter=sd.HMD(200.0, 2),
     ...              load=sd.kanai_tajimi(4.0, 50.0, pga=0.05 * sd.G0, seed=1),
     ...              targets=["2:acceleration"], envelope_s=(1.0, 2.0),
-    ...              rig=sd.RigProfile(max_stroke_m=0.01), on_exceed="scale")
+    ...              rig=dataclasses.replace(sd.hmd_rig(), fs_hz=50.0), on_exceed="scale")
     >>> job["targets"], job.load.fs, job.load.n_samples
     (('2:acceleration',), 50.0, 200)
     >>> result = sd.design(**job)
-    >>> result.policy, result.actuator_summary()["stroke_peak_m"] <= 0.01
+    >>> result.policy, result.actuator_summary()["device_acceleration_peak_m_s2"] <= 3.0
     ('scaled', True)
     """
 
@@ -167,7 +167,7 @@ def load_job(path) -> Job:
     ... [design]
     ... targets = ["5:acceleration"]
     ... [rig]
-    ... max_stroke_m = 0.4
+    ... range = [-3.0, 3.0]
     ... '''
     >>> with tempfile.TemporaryDirectory() as folder:
     ...     path = pathlib.Path(folder) / "job.toml"
@@ -175,8 +175,8 @@ def load_job(path) -> Job:
     ...     job = sd.load_job(path)
     >>> job.exciter, job.targets, job.load.n_samples
     (HMD(mass_kg=1500.0, floor=5), ('5:acceleration',), 250)
-    >>> job.rig.max_stroke_m, job.rig.margin          # the rig's default 5 % margin
-    (0.4, 0.05)
+    >>> job.rig.range, job.rig.margin          # m/s^2; the rig's default 5 % margin
+    ((-3.0, 3.0), 0.05)
     >>> bad = text.replace("floor = 5", "floor = 7")
     >>> with tempfile.TemporaryDirectory() as folder:  # doctest: +ELLIPSIS
     ...     path = pathlib.Path(folder) / "job.toml"
@@ -472,8 +472,8 @@ def demo_job() -> Job:
     >>> job = sd.demo_job()                    # sd.design(**job) is `shakerdesign demo`
     >>> job.exciter, job.targets, job.load.n_samples / job.load.fs
     (HMD(mass_kg=1500.0, floor=5), ('5:acceleration',), 40.0)
-    >>> job.rig.max_stroke_m, job.rig.max_accel_m_s2, job.on_exceed
-    (0.4, 3.0, 'refine')
+    >>> job.rig.name, [limit.name for limit in job.rig.exciter_limits()], job.on_exceed
+    ('tower5-hmd', ['stroke', 'acceleration'], 'refine')
     """
     from shakerdesign.model.tower5 import hmd_rig
 

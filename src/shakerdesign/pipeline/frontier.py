@@ -176,9 +176,9 @@ def frontier(job, scales, *, max_error: float = 0.05, progress=None) -> Frontier
 
     Examples
     --------
-    A two-storey building with a 200 kg HMD on a rig that strokes 10 mm, under 4 s of a
-    synthetic earthquake: at 0.005 g the unrefined design fits; at 0.05 g the command is
-    refined within the stroke and loses accuracy:
+    A two-storey building with a 200 kg HMD on the tower HMD's rig (3 m/s^2) played at 50 Hz,
+    under 4 s of a synthetic earthquake: at 0.005 g the unrefined design fits; at 0.05 g the
+    command is refined within the limit and loses accuracy:
 
     >>> import dataclasses
     >>> import shakerdesign as sd
@@ -187,12 +187,12 @@ def frontier(job, scales, *, max_error: float = 0.05, progress=None) -> Frontier
     >>> job = sd.Job(name="toy", model=model, exciter=sd.HMD(200.0, 2),
     ...              load=sd.kanai_tajimi(4.0, 50.0, pga=0.05 * sd.G0, seed=1),
     ...              targets=["2:acceleration"], envelope_s=(1.0, 2.0),
-    ...              rig=sd.RigProfile(max_stroke_m=0.01))
+    ...              rig=dataclasses.replace(sd.hmd_rig(), fs_hz=50.0))
     >>> result = sd.frontier(job, [0.005, 0.05], max_error=0.06)
     >>> [point.refined for point in result.points], result.largest_scale
     ([False, True], 0.005)
     >>> round(result.unrefined_fit_scale, 4)               # g: where the unrefined design fits
-    0.0075
+    0.0234
     """
     from shakerdesign.core.limits import ACCELERATION, FORCE, STROKE, RigLimitError
     from shakerdesign.core.progress import Progress

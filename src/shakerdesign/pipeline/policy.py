@@ -37,8 +37,9 @@ def within_rig(result: DesignResult, rig, *, on_exceed: str = "refuse", refine=N
 
     Examples
     --------
-    An unconstrained design whose HMD would stroke 67 mm, on a rig allowing 10 mm: refused
-    (with the scale at which it would fit), or played at that scale:
+    An unconstrained design whose HMD would accelerate at 6.4 m/s^2, on the tower HMD's rig
+    (3 m/s^2) played at 50 Hz: refused (with the scale at which it would fit), or played at
+    that scale:
 
     >>> import dataclasses
     >>> import shakerdesign as sd
@@ -47,14 +48,16 @@ def within_rig(result: DesignResult, rig, *, on_exceed: str = "refuse", refine=N
     >>> quake = sd.kanai_tajimi(4.0, 50.0, pga=0.05 * sd.G0, seed=1)
     >>> free = sd.run_design(model, sd.HMD(200.0, 2), quake, ["2:acceleration"],
     ...                      envelope_s=(1.0, 2.0))
-    >>> rig = sd.RigProfile(name="toy", max_stroke_m=0.01)
+    >>> rig = dataclasses.replace(sd.hmd_rig(), fs_hz=50.0)
     >>> sd.within_rig(free, rig)  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    shakerdesign.core.limits.RigLimitError: ... predicted stroke 66.8 mm exceeds the rig's ...
+    shakerdesign.core.limits.RigLimitError: ... predicted acceleration 6.41 m/s^2 exceeds ...
     >>> scaled = sd.within_rig(free, rig, on_exceed="scale")
-    >>> scaled.policy, round(scaled.scale, 2), scaled.actuator_summary()["stroke_peak_m"] <= 0.01
-    ('scaled', 0.15, True)
+    >>> scaled.policy, round(scaled.scale, 2)
+    ('scaled', 0.47)
+    >>> scaled.actuator_summary()["device_acceleration_peak_m_s2"] <= 3.0
+    True
     """
     if on_exceed not in ("refuse", "refine", "scale"):
         raise InputError(f"on_exceed = {on_exceed!r}: expected 'refuse', 'refine' or 'scale'")

@@ -353,22 +353,22 @@ def design(model: BuildingModel, exciter: Exciter, load, targets, *, weights=Non
 
     Examples
     --------
-    The design of :func:`run_design`'s example on a rig whose HMD strokes at most 10 mm: the
-    unrefined command needs 67 mm, so it is refined by QP within the limit:
+    The design of :func:`run_design`'s example on the tower HMD's rig (at most 3 m/s^2),
+    played at 50 Hz: the unrefined command needs 6.4 m/s^2, so it is refined by QP within it:
 
     >>> import dataclasses
     >>> import shakerdesign as sd
     >>> model = sd.shear_building([1000.0, 1000.0], [2e6, 1e6])
     >>> model = dataclasses.replace(model, C=sd.rayleigh_damping(model, 0.02))
     >>> quake = sd.kanai_tajimi(4.0, 50.0, pga=0.05 * sd.G0, seed=1)
+    >>> rig = dataclasses.replace(sd.hmd_rig(), fs_hz=50.0)
     >>> result = sd.design(model, sd.HMD(200.0, 2), quake, ["2:acceleration"],
-    ...                    envelope_s=(1.0, 2.0), rig=sd.RigProfile(max_stroke_m=0.01),
-    ...                    on_exceed="refine")
+    ...                    envelope_s=(1.0, 2.0), rig=rig, on_exceed="refine")
     >>> result.policy, all(check.passed for check in result.limit_checks)
     ('refined', True)
-    >>> result.actuator_summary()["stroke_peak_m"] <= 0.01
+    >>> result.actuator_summary()["device_acceleration_peak_m_s2"] <= 3.0
     True
-    >>> result.target_errors()[0]["e_t"] < 0.05           # the price of 10 mm: a few per cent
+    >>> result.target_errors()[0]["e_t"] < 0.05           # the price of the limit: a few %
     True
     """
     progress = progress or Progress(quiet=True)
