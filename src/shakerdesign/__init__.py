@@ -123,7 +123,7 @@ _CATALOGUE = {
     # studies: uncertainty and sweeps
     "run_robustness": "study.robustness", "robustness_study": "study.robustness",
     "RobustnessOptions": "study.robustness",
-    "modal_uncertainty": "study.robustness", "run_sweep": "study.sweep",
+    "modal_uncertainty": "model.uncertainty", "run_sweep": "study.sweep",
     "SweepOptions": "study.sweep",
     "grid_from_dict": "study.sweep", "load_grid": "study.sweep",
     "read_sweep_table": "study.sweep",

@@ -4,7 +4,7 @@ from shakerdesign.cli import main
 from tests.cli.refusals import JOB_WITHIN_RIG
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
 def demo_h5(tmp_path_factory):
     """The HDF5 command of a design of ``refusals.JOB_WITHIN_RIG`` (with its job.toml beside)."""
     out = tmp_path_factory.mktemp("hostile") / "d"

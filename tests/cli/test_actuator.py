@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from tests.cli.refusals import one_line_exit_2, run_cli
 from tests.conftest import shared
 
 
@@ -26,9 +27,6 @@ def test_an_all_zero_command_column_is_named(main, tmp_path, capsys):
     err = capsys.readouterr().err
     assert rc == 2 and "column 1 (the command) is zero in every sample" in err
     assert not (tmp_path / "a").exists()
-
-
-from tests.cli.refusals import one_line_exit_2, run_cli  # noqa: E402
 
 
 def test_fit_actuator_with_order_zero(tmp_path, capsys):

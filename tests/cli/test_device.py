@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from shakerdesign.export import CommandSignal, write_command
+from tests.cli.refusals import refused_with_progress_on
 from tests.conftest import shipped_job, tower5_quake_job
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -116,9 +117,6 @@ def test_a_million_dampers_is_refused_not_a_nan_summary(main, tmp_path, capsys):
     assert rc == 2 and "1000000 damper(s)" in err and "not finite" in err
     assert err.strip().splitlines()[-1].startswith("shakerdesign device-test: error:")
     assert not out.exists()
-
-
-from tests.cli.refusals import refused_with_progress_on  # noqa: E402
 
 
 @pytest.mark.parametrize("argv, expect", [

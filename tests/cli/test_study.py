@@ -6,6 +6,13 @@ from pathlib import Path
 
 import pytest
 
+from tests.cli.refusals import (
+    JOB,
+    one_line_exit_2,
+    refused_before_any_work,
+    refused_with_progress_on,
+    run_cli,
+)
 from tests.conftest import shipped_job
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -40,15 +47,6 @@ def test_robustness_prints_the_share_over_each_limit_and_never_calls_a_rig_break
     assert summary["robust"]["verdict"] == "outside the rig's limits"
 
 
-import pytest  # noqa: E402
-
-from tests.cli.refusals import (  # noqa: E402
-    JOB,
-    one_line_exit_2,
-    refused_before_any_work,
-    refused_with_progress_on,
-    run_cli,
-)
 
 
 @pytest.mark.parametrize("argv, expect", [

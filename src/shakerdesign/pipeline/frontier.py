@@ -22,6 +22,7 @@ import numpy as np
 from shakerdesign.core.errors import InputError
 from shakerdesign.core.jsonio import jsonable
 from shakerdesign.core.units import G0
+from shakerdesign.export.atomic import write_atomic, write_text_atomic
 
 
 @dataclass(frozen=True)
@@ -103,16 +104,18 @@ class FrontierResult:
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         rows = [p.to_dict() for p in self.points]
-        tmp = out / ".frontier.csv.tmp"
-        with open(tmp, "w", newline="") as fh:
-            writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
-            fh.write(f"# scale: {self.scale_name} in {self.scale_unit}; target {self.target}; "
-                     "peaks in SI (m, N, m/s^2)\n")
-            writer.writeheader()
-            writer.writerows(rows)
-        tmp.replace(out / "frontier.csv")
-        (out / "frontier.json").write_text(json.dumps(jsonable(self.to_dict(),
-                                                                finite_only=True), indent=2))
+        def write_csv(tmp: Path) -> None:
+            with open(tmp, "w", newline="") as fh:
+                writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
+                fh.write(f"# scale: {self.scale_name} in {self.scale_unit}; target "
+                         f"{self.target}; peaks in SI (m, N, m/s^2)\n")
+                writer.writeheader()
+                writer.writerows(rows)
+
+        write_atomic(out / "frontier.csv", write_csv, force=True)
+        write_text_atomic(out / "frontier.json",
+                          json.dumps(jsonable(self.to_dict(), finite_only=True), indent=2),
+                          force=True)
         from shakerdesign.present.figures import frontier_figure
 
         return [out / "frontier.csv", out / "frontier.json",
