@@ -88,8 +88,7 @@ def main() -> None:
           "5:acceleration)")
     t0, c0 = time.perf_counter(), time.process_time()
     # The scales are the study's: every target's command within the HMD profile.
-    result = run_study(model, device, FidelityOptions(targets=target, scale_targets=TARGETS),
-                       progress=False)
+    result = run_study(model, device, FidelityOptions(targets=target, scale_targets=TARGETS))
     t_study, c_study = time.perf_counter() - t0, time.process_time() - c0
     n_runs = len(result.rows)
     print(f"  ours: {t_study:.1f} s wall, {c_study:.1f} s CPU for {n_runs} case results ("

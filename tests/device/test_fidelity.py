@@ -33,7 +33,7 @@ def short_study():
     cases = (("none", "none", None), ("passive 0.0 A", "passive", 0.0),
              ("passive 3.0 A", "passive", 3.0), ("MEDA", "meda", None))
     return run_study(tower5_model(), load_device(DEVICE), FidelityOptions(cases=cases),
-                     records=records, progress=False)
+                     records=records)
 
 
 def test_el_centro_commands_fit_the_hmd_profile_at_the_stated_scale():

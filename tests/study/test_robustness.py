@@ -140,7 +140,7 @@ def test_robust_command_over_the_unperturbed_model_is_the_nominal_command(short_
 def test_elcentro_300_samples_median_and_90th_percentile_of_the_target_rel_rms():
     result = run_robustness(elcentro_job(), freq_cov=0.01, damping_cov=0.2,
                             options=RobustnessOptions(n_samples=300, seed=1, robust_samples=60,
-                                                      check_samples=0), quiet=True)
+                                                      check_samples=0))
     rel = result.target_summary()["acceleration:5"]["rel_rms"]
     # The quick check: 0.046 and 0.068. With 300 samples the median's standard error
     # is about 0.0013 and the 90th percentile's about 0.002: three of them either way.
@@ -210,11 +210,11 @@ def test_a_robust_command_the_rig_refuses_is_reported_and_not_written(tmp_path):
     # the nominal design itself is refused (nothing past a limit is ever designed) ...
     with pytest.raises(InputError, match="stroke limit 0.4 m"):
         run_robustness(job, options=RobustnessOptions(n_samples=8, robust_samples=4,
-                                                      check_samples=0), quiet=True)
+                                                      check_samples=0))
     # ... scaled to fit it plays, while the robust command, designed without limits, is refused
     job["rig"]["on_exceed"] = "scale"
     result = run_robustness(job, options=RobustnessOptions(n_samples=8, robust_samples=4,
-                                                      check_samples=0), quiet=True)
+                                                      check_samples=0))
     written = result.save(tmp_path, figures=False)
     assert not (tmp_path / "command_robust.csv").exists()
     assert all(p.name != "command_robust.csv" for p in written)

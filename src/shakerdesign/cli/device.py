@@ -4,7 +4,6 @@ pseudo-test command (a thin shell over :func:`shakerdesign.device.testrun.run_de
 from __future__ import annotations
 
 import math
-import sys
 
 import numpy as np
 
@@ -47,6 +46,7 @@ def _excitation(args, exciter, load):
 
 def _device_test(args) -> int:
     from shakerdesign.core.data_path import expand
+    from shakerdesign.core.progress import Progress
     from shakerdesign.device.mrdamper import load_device
     from shakerdesign.device.nonlinear import Sensors
     from shakerdesign.device.testrun import DeviceExcitation, choose_controller, run_device_test
@@ -64,12 +64,12 @@ def _device_test(args) -> int:
         value = _nonneg(f"--{flag.replace('_', '-')}", getattr(args, flag))
         if value is not None:
             sensors[key] = value
-    print(f"shakerdesign device-test: {choice.label} under {info['excitation']}",
-          file=sys.stderr)
+    progress = Progress()
+    progress.say(f"shakerdesign device-test: {choice.label} under {info['excitation']}")
     result = run_device_test(model, device, choice,
                              DeviceExcitation(data, load.fs, exciter=played_by, t0=t0),
                              sensors=Sensors(**sensors), info={**info, "job": args.job},
-                             progress=True)
+                             progress=progress)
     written = result.save(args.out, force=args.force)
     j = result.indices
     c = result.controlled

@@ -7,14 +7,9 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 from pathlib import Path
 
 from shakerdesign.core.errors import InputError
-
-
-def _say(msg: str) -> None:
-    print(f"  {msg}", file=sys.stderr, flush=True)
 
 
 def _measured_base(out: str) -> Path:
@@ -70,7 +65,7 @@ def _play_limits(args, command):
     return {} if rig is None else rig
 
 
-def _loop_rig(args, recorded, what: str):
+def _loop_rig(args, recorded, what: str, progress):
     """The rig of an iteration or a campaign: ``--rig``, else the job's ``[rig]``, else
     ``recorded()`` (the drive's); an empty profile with ``--no-rig-check`` or (with a note)
     when none is recorded: a virtual test plays on no hardware."""
@@ -81,8 +76,9 @@ def _loop_rig(args, recorded, what: str):
     if not args.rig and not args.no_rig_check:
         found = load_job(args.job).rig or (recorded() if recorded else None)
         if found is None:  # a virtual test harms no rig: said plainly, not refused
-            _say(f"note: {what} records no rig profile: the drives are checked against no "
-                 "rig's limits (give --rig RIG.toml, or --no-rig-check to silence this)")
+            progress.note(f"note: {what} records no rig profile: the drives are checked "
+                          "against no rig's limits (give --rig RIG.toml, or --no-rig-check to "
+                          "silence this)")
             return RigProfile()
     rig = _rig_of(args, found, what)
     return RigProfile() if rig is None else rig
@@ -158,6 +154,7 @@ def _check_loop_flags(args) -> None:
 
 
 def _iterate(args) -> int:
+    from shakerdesign.core.progress import Progress
     from shakerdesign.export.formats import read_command
     from shakerdesign.loop.iterate_run import IterateOptions, iterate_files
 
@@ -171,11 +168,12 @@ def _iterate(args) -> int:
     records = [(m, column_map) for m in args.measured]
     from shakerdesign.loop.play import recorded_rig
 
+    progress = Progress()
     rig = _loop_rig(args, lambda: recorded_rig(drive, str(args.drive)),
-                    f"the job {args.job} (or {args.drive})")
+                    f"the job {args.job} (or {args.drive})", progress)
     options = IterateOptions(gain=args.gain, frf=args.frf, drive_where=str(args.drive), rig=rig)
     result = iterate_files(args.job, drive, records, args.out, options, force=args.force,
-                           log=_say)
+                           progress=progress)
     s = result.summary
     print(f"{s['plays']} play(s): target rel_rms {', '.join(f'{h:.4g}' for h in s['history'])}"
           f"; next gain {s['gain']:.3g}; status {s['status']}")
@@ -186,17 +184,20 @@ def _iterate(args) -> int:
 
 
 def _campaign(args) -> int:
+    from shakerdesign.core.progress import Progress
     from shakerdesign.loop.building import load_building
     from shakerdesign.loop.campaign import run_campaign
 
     _check_loop_flags(args)
     building = load_building(args.building)
     out = Path(args.out)
-    rig = _loop_rig(args, None, f"the job {args.job}")
+    progress = Progress()
+    rig = _loop_rig(args, None, f"the job {args.job}", progress)
     result = run_campaign(args.job, building, out, iterations=args.iterations, noise=args.noise,
                           seed=args.seed, delay_s=args.delay_s, gain=args.gain, frf=args.frf,
                           tolerance=args.tolerance, force=args.force,
-                          reference=not args.no_reference, rig=rig, log=_say)
+                          reference=not args.no_reference, rig=rig,
+                          progress=progress)
     print(json.dumps({"status": result.status, "best_play": result.best_play,
                       "target_rel_rms": [round(v, 5) for v in result.target_rel_rms]}))
     print(result.message)

@@ -34,6 +34,7 @@ def _print_limits(result) -> None:
 def _robustness(args) -> int:
     import numpy as np
 
+    from shakerdesign.core.progress import Progress
     from shakerdesign.study.robustness import RobustnessOptions, run_robustness
 
     out = Path(args.out)
@@ -48,7 +49,7 @@ def _robustness(args) -> int:
         check_samples=args.check_samples)
     result = run_robustness(args.job, freq_cov=args.freq_cov, damping_cov=args.damping_cov,
                             shape_cov=args.shape_cov, modes_file=args.modes_file,
-                            options=options, quiet=args.quiet)
+                            options=options, progress=Progress(quiet=args.quiet))
     written = result.save(out, figures=not args.no_figures, force=args.force)
     for name, stats in result.target_summary().items():
         r, e_t, e_f = stats["rel_rms"], stats["e_t"], stats["e_f"]

@@ -13,7 +13,6 @@ building's under the same excitation.
 
 from __future__ import annotations
 
-import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,6 +22,7 @@ import numpy as np
 
 from shakerdesign.core.data_path import data_file
 from shakerdesign.core.errors import InputError
+from shakerdesign.core.progress import Progress, as_progress
 from shakerdesign.device.controllers import controller_settings, make_controller
 from shakerdesign.device.mrdamper import DeviceSpec
 from shakerdesign.device.nonlinear import DeviceResponse, DeviceSimulator, Sensors, indices
@@ -347,7 +347,8 @@ class FidelityOptions:
 
 
 def run_study(model: BuildingModel, device: DeviceSpec, options: FidelityOptions | None = None,
-              *, records: dict | None = None, progress: bool = True) -> StudyResult:
+              *, records: dict | None = None,
+              progress: Progress | None = None) -> StudyResult:
     """Every record × case under the earthquake and under each target's pseudo-test.
 
     Parameters
@@ -360,8 +361,8 @@ def run_study(model: BuildingModel, device: DeviceSpec, options: FidelityOptions
         Cases, targets, sensors, the HMD and the pseudo-test design.
     records : dict, optional
         Name → unscaled GroundMotion; the thesis's five by default (:func:`thesis_records`).
-    progress : bool
-        One line on stderr per record and excitation.
+    progress : Progress, optional
+        One line per record and excitation simulated, with the time so far. None: silent.
 
     Returns
     -------
@@ -369,6 +370,7 @@ def run_study(model: BuildingModel, device: DeviceSpec, options: FidelityOptions
         Scales, one :class:`CaseResult` per record × case × excitation, timings.
     """
     o = FidelityOptions() if options is None else options
+    progress = as_progress(progress)
     cases, targets, scale_targets, sensors = o.cases, o.targets, o.scale_targets, o.sensors
     settings, keep_responses = o.settings, o.keep_responses
     design = PseudoTestDesign.from_job() if o.design is None else o.design
@@ -412,9 +414,7 @@ def run_study(model: BuildingModel, device: DeviceSpec, options: FidelityOptions
                                              model.dofs))
                 if keep_responses:
                     result.responses[(sc.name, label, exc)] = resp
-            if progress:
-                print(f"  {sc.name}: {exc} done ({time.perf_counter() - t_start:.1f} s)",
-                      file=sys.stderr, flush=True)
+            progress.note(f"{sc.name}: {exc} done ({time.perf_counter() - t_start:.1f} s)")
     result.timings["simulations"] = time.perf_counter() - t0
     result.timings["total"] = time.perf_counter() - t_start
     return result

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import json
 import shutil
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -15,6 +14,7 @@ import numpy as np
 
 from shakerdesign.core.errors import InputError
 from shakerdesign.core.jsonio import jsonable
+from shakerdesign.core.progress import Progress, as_progress
 from shakerdesign.core.readers import read_toml
 from shakerdesign.device.controllers import (
     Passive,
@@ -147,7 +147,8 @@ class DeviceExcitation:
 
 def run_device_test(model: BuildingModel, device: DeviceSpec, choice: ControllerChoice,
                     excitation: DeviceExcitation, *, sensors: Sensors | None = None,
-                    info: dict | None = None, progress: bool = False) -> DeviceTestResult:
+                    info: dict | None = None,
+                    progress: Progress | None = None) -> DeviceTestResult:
     """The dampers with the chosen controller under ``excitation`` (the ground motion, or a
     command its exciter plays), and the bare building under the same.
 
@@ -163,8 +164,8 @@ def run_device_test(model: BuildingModel, device: DeviceSpec, choice: Controller
         Sensor noise and driver lag (default: the controller settings' ``[sensors]``).
     info : dict, optional
         Provenance stored with the result.
-    progress : bool
-        Progress lines on stderr.
+    progress : Progress, optional
+        A line before the SNC network's training and before the simulation. None: silent.
 
     Returns
     -------
@@ -174,20 +175,18 @@ def run_device_test(model: BuildingModel, device: DeviceSpec, choice: Controller
     exciter, t0 = excitation.exciter, excitation.t0
     from shakerdesign.device.fidelity import train_snc
 
+    progress = as_progress(progress)
     sensors = sensors or Sensors(**choice.settings["sensors"])
     sim = DeviceSimulator(model, device.params, device.installation, exciter, fs)
     trainer = None
     if choice.kind == "snc":
-        if progress:
-            print("  training the SNC network on the model ...", file=sys.stderr, flush=True)
+        progress.note("training the SNC network on the model ...")
         ground = sim if exciter is None else DeviceSimulator(model, device.params,
                                                              device.installation, None, fs)
         trainer = train_snc(ground, choice.settings)
     ctrl = make_controller(choice.kind, device, model, fs, current_A=choice.current_A,
                            settings=choice.settings, trainer=trainer)
-    if progress:
-        print(f"  simulating {excitation_samples.size} samples ...", file=sys.stderr,
-              flush=True)
+    progress.note(f"simulating {excitation_samples.size} samples ...")
     bare = sim.run(excitation_samples, None, t0=t0, label="no dampers")
     with np.errstate(over="ignore", invalid="ignore"):  # a diverging run is refused below
         resp = sim.run(excitation_samples, ctrl, sensors=sensors, t0=t0, label=choice.label)

@@ -22,6 +22,7 @@ import numpy as np
 from shakerdesign.core.errors import InputError
 from shakerdesign.core.jsonio import jsonable
 from shakerdesign.core.limits import RigProfile
+from shakerdesign.core.progress import Progress, as_progress
 from shakerdesign.export.atomic import write_text_atomic
 from shakerdesign.export.folders import staging_folder, swap_in
 from shakerdesign.export.signal import CommandSignal
@@ -46,13 +47,14 @@ from shakerdesign.verify.metrics import error_metrics
 from shakerdesign.verify.player import coupled_plant, played_response
 
 
-def design_on_model(job_path, progress=None, say=None):
+def design_on_model(job_path, progress: Progress | None = None):
     """(job, design result) of a job file, designed on its model with no rig.
 
     The loop designs the command on the model's target whatever ``[design] target_from``
     says (the building's own target needs measured FRFs, which only the loop has) and keeps
     the rig's limits for its own projection, where the stroke limit has a margin for the test
-    building's floor motion (:func:`.iterate.stroke_margin`).
+    building's floor motion (:func:`.iterate.stroke_margin`). ``progress`` gets one line
+    announcing the design (the design's own steps run silently: a loop's line is a stage).
     """
     from shakerdesign.jobs.job import load_job
     from shakerdesign.pipeline.run import check_design_inputs, design
@@ -60,10 +62,10 @@ def design_on_model(job_path, progress=None, say=None):
     path = Path(job_path)
     job = load_job(path)
     check_design_inputs(job.model, job.load, job.targets, job.band_limit_hz, job.weights)
-    if say is not None:  # after the checks: bad input is one line, no progress before it
-        say(f"design on the model ({path.name})")
+    if progress is not None:  # after the checks: bad input is one line, no progress before it
+        progress.note(f"design on the model ({path.name})")
     free = job.replace(rig=None, on_exceed="refuse", refine=None, actuator=None)
-    return job, design(**free, progress=progress)
+    return job, design(**free)
 
 
 @dataclass(frozen=True)
@@ -144,7 +146,7 @@ def true_errors(ctx: LoopContext, building, load, drive: np.ndarray) -> dict:
                                           for i, n in enumerate(names)}}
 
 
-def constrained_optimum(ctx: LoopContext, building, progress=None) -> dict:
+def constrained_optimum(ctx: LoopContext, building, progress: Progress | None = None) -> dict:
     """The refinement QP on the test building itself, tracking the loop's reference within the
     limits: the best a drive within the limits can do there (a virtual-test-only reference)."""
     model = getattr(building, "model", building)
@@ -165,7 +167,7 @@ def run_campaign(job_path, building, out=None, *, iterations: int = 6, noise: fl
                  seed: int = 1, delay_s: float = 0.0, gain: float = 0.7, frf: str = "measured",
                  tolerance: float = 0.03, force: bool = False, reference: bool = True,
                  identify: bool = True, rig=None,
-                 progress=None, log=None) -> CampaignResult:
+                 progress: Progress | None = None) -> CampaignResult:
     """Design, then play and correct on ``building`` (module doc): the loop's front door.
 
     Parameters
@@ -205,9 +207,8 @@ def run_campaign(job_path, building, out=None, *, iterations: int = 6, noise: fl
         it is refused); default the job's ``[rig]``. An empty ``RigProfile()`` runs without
         limits.
     progress : Progress, optional
-        Progress of the design and the projections.
-    log : callable, optional
-        ``log(message)`` for one line per stage and play.
+        One line per stage and per play (its target error and the next correction); the
+        design, the projections and their QPs inside run silently. None: silent.
 
     Returns
     -------
@@ -220,12 +221,11 @@ def run_campaign(job_path, building, out=None, *, iterations: int = 6, noise: fl
         raise InputError(f"`iterations` {iterations}: expected at least 1 play")
     if not tolerance > 0:
         raise InputError(f"`tolerance` {tolerance:g}: expected > 0")
-    say = log or (lambda msg: None)
     job_path = Path(job_path)
     final = None if out is None else Path(out)
     stage = None if final is None else staging_folder(final, force)
     try:
-        result = _campaign(job_path, building, stage, options, progress, say)
+        result = _campaign(job_path, building, stage, options, as_progress(progress))
         if stage is not None and final is not None:
             swap_in(stage, final)
     finally:
@@ -234,28 +234,28 @@ def run_campaign(job_path, building, out=None, *, iterations: int = 6, noise: fl
     return result
 
 
-def _campaign(job_path, building, out, options: CampaignOptions, progress,
-              say) -> CampaignResult:
+def _campaign(job_path, building, out, options: CampaignOptions,
+              progress: Progress) -> CampaignResult:
     o = options
     iterations, noise, seed, delay_s = o.iterations, o.noise, o.seed, o.delay_s
     gain, frf, tolerance, reference, identify = o.gain, o.frf, o.tolerance, o.reference, o.identify
     force = False  # ``out`` is a fresh staging folder
-    job, run = design_on_model(job_path, progress, say=say)
+    job, run = design_on_model(job_path, progress)
     source = target_source(job)
     rig = effective_rig(job.rig if o.rig is None else o.rig)
     limits = rig_limits(rig)
     if job.exciter.command_unit == "m/s^2" and job.actuator is not None:
-        say("note: the loop plays the HMD acceleration drive (the actuator is compensated "
-            "afterwards)")
+        progress.note("note: the loop plays the HMD acceleration drive (the actuator is "
+                      "compensated afterwards)")
     ctx = make_context(run, limits=limits, rig=rig)
     base = run.command_signal()
     drive = run.design.command.copy()
     if limits:
-        say(f"projecting the design's drive onto the limits {limits}")
+        progress.note(f"projecting the design's drive onto the limits {limits}")
         from shakerdesign.loop.iterate import stroke_margin
 
         drive, _ = project_to_limits(run, hold_ramps(drive, ctx.fs, rig),
-                                     with_ramps(stroke_margin(ctx, None, limits), rig), progress)
+                                     with_ramps(stroke_margin(ctx, None, limits), rig))
     result = CampaignResult(context=ctx)
     if out is not None:
         (out / "plays").mkdir(parents=True, exist_ok=True)
@@ -275,8 +275,9 @@ def _campaign(job_path, building, out, options: CampaignOptions, progress,
         al = align_record(pr.record, sig, [*ctx.target.floors],
                           predict=ctx.predict, where=f"play {k}")
         plays.append(al)
-        learn_from_plays(ctx, plays, job, source=source, frf=frf, identify=identify, say=say)
-        step = iterate_step(ctx, plays, gain=gain, frf=frf, progress=progress)
+        learn_from_plays(ctx, plays, job, source=source, frf=frf, identify=identify,
+                         say=progress.note)
+        step = iterate_step(ctx, plays, gain=gain, frf=frf)
         hist = step.history[-1]
         row = {"play": k, "target_rel_rms": hist["target_rel_rms"], "errors": hist["errors"],
                "delay_s": al.delay_s, "stroke_peak_m": pr.summary["stroke_peak_m"],
@@ -288,8 +289,8 @@ def _campaign(job_path, building, out, options: CampaignOptions, progress,
         if reference:
             row.update(true_errors(ctx, building, job.load, drive))
         result.plays.append(row)
-        say(f"play {k}: target rel_rms {hist['target_rel_rms']:.4g} (gain next "
-            f"{step.summary.get('gain'):.3g}, {step.status})")
+        progress.note(f"play {k}: target rel_rms {hist['target_rel_rms']:.4g} (gain next "
+                      f"{step.summary.get('gain'):.3g}, {step.status})")
         result.best_play = step.summary["best_play"]
         if hist["target_rel_rms"] <= tolerance:
             result.status, result.message = "converged", (
@@ -309,12 +310,12 @@ def _campaign(job_path, building, out, options: CampaignOptions, progress,
     result.aligned = plays
     result.best_drive = plays[result.best_play].drive
     if reference and limits:
-        say("constrained optimum on the test building (reference)")
-        result.references["constrained_optimum"] = constrained_optimum(ctx, building, progress)
+        progress.note("constrained optimum on the test building (reference)")
+        result.references["constrained_optimum"] = constrained_optimum(ctx, building)
     result.references["limits"] = limits
     result.references["tolerance"] = tolerance
     result.references["target_source"] = source
-    say(result.message)
+    progress.note(result.message)
     if out is not None:
         from shakerdesign.export.formats import write_command
 

@@ -13,6 +13,7 @@ from typing import Any
 
 from shakerdesign.core.errors import InputError
 from shakerdesign.core.jsonio import jsonable
+from shakerdesign.core.progress import Progress, as_progress
 from shakerdesign.export.atomic import write_text_atomic
 from shakerdesign.export.folders import check_new_run, staging_folder, swap_in
 from shakerdesign.export.signal import CommandSignal
@@ -62,8 +63,8 @@ def _check_grid(drive: CommandSignal, run, where: str) -> None:
 
 
 def iterate_files(job_path, drive: CommandSignal, records, out,
-                  options: IterateOptions | None = None, *, force: bool = False, log=None,
-                  progress=None) -> IterationResult:
+                  options: IterateOptions | None = None, *, force: bool = False,
+                  progress: Progress | None = None) -> IterationResult:
     """The next drive from ``records`` ([(path, column map or None), ...], oldest first; the
     last is the play of ``drive``), written into ``out`` (command.csv/.h5, summary.json,
     figures); a column map is :func:`.measured.read_column_map`'s keyword arguments.
@@ -82,10 +83,9 @@ def iterate_files(job_path, drive: CommandSignal, records, out,
         The correction's gain and FRF, and the drive's name in messages.
     force : bool
         Overwrite existing files.
-    log : callable, optional
-        ``log(message)`` for progress lines.
     progress : Progress, optional
-        Progress of the design and the projection.
+        One line per record read (the delay found) and per note of the target's estimate;
+        the design and the projection inside run silently. None: silent.
 
     Returns
     -------
@@ -93,11 +93,11 @@ def iterate_files(job_path, drive: CommandSignal, records, out,
     """
     options = IterateOptions() if options is None else options
     gain, frf, drive_where = options.gain, options.frf, options.drive_where
-    say = log or (lambda msg: None)
+    progress = as_progress(progress)
     job_path = Path(job_path)
     out = Path(out)
     check_new_run(out, force)
-    job, run = design_on_model(job_path, progress)
+    job, run = design_on_model(job_path)
     source = target_source(job)
     rig = options.rig
     if rig is None:
@@ -130,9 +130,9 @@ def iterate_files(job_path, drive: CommandSignal, records, out,
         plays.append(align_record(rec, played, ctx.target.floors,
                                   predict=ctx.predict, where=str(path),
                                   drive_where=dwhere))
-        say(f"{path}: delay {plays[-1].delay_s * 1e3:.1f} ms")
-    learn_from_plays(ctx, plays, job, source=source, frf=frf, say=say)
-    step = iterate_step(ctx, plays, gain=gain, frf=frf, progress=progress)
+        progress.note(f"{path}: delay {plays[-1].delay_s * 1e3:.1f} ms")
+    learn_from_plays(ctx, plays, job, source=source, frf=frf, say=progress.note)
+    step = iterate_step(ctx, plays, gain=gain, frf=frf)
     step.summary["history"] = [h["target_rel_rms"] for h in step.history]
     summary = {"job": str(job_path), "drive": drive_where,
                "measured": [str(p) for p, _ in records], "limits": limits,

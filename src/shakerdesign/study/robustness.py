@@ -33,7 +33,6 @@ not on those it was designed on.
 from __future__ import annotations
 
 import json
-import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -44,6 +43,7 @@ import numpy as np
 from shakerdesign.core.errors import InputError
 from shakerdesign.core.jsonio import jsonable
 from shakerdesign.core.limits import EXCITER_LIMITS
+from shakerdesign.core.progress import Progress, as_progress
 from shakerdesign.drive.ensemble import ensemble_command
 from shakerdesign.export.atomic import write_text_atomic
 from shakerdesign.model.building import BuildingModel, modal_analysis
@@ -390,7 +390,8 @@ class RobustnessOptions:
 
 
 def robustness_study(nominal_run, uncertainty: ModalUncertainty,
-                     options: RobustnessOptions | None = None, *, progress=None,
+                     options: RobustnessOptions | None = None, *,
+                     progress: Progress | None = None,
                      settings: dict | None = None) -> RobustnessResult:
     """Play a designed command on sampled test buildings: the study of one design.
 
@@ -405,8 +406,9 @@ def robustness_study(nominal_run, uncertainty: ModalUncertainty,
         COVs of the modal frequencies, damping ratios and shapes.
     options : RobustnessOptions, optional
         The sample counts, the seed and the BLAS threads (default: ``RobustnessOptions()``).
-    progress : callable, optional
-        Called with one line of text per stage (e.g. printed to stderr).
+    progress : Progress, optional
+        One line per stage (the robust design, the virtual-test check) and one every 50
+        sampled buildings played, with the time so far and the time left. None: silent.
     settings : dict, optional
         Extra provenance stored with the result (the job's name, the command line...).
 
@@ -418,15 +420,15 @@ def robustness_study(nominal_run, uncertainty: ModalUncertainty,
 
     options = RobustnessOptions() if options is None else options
     with blas_threads(options.threads):
-        return _robustness_study(nominal_run, uncertainty, options, progress, settings)
+        return _robustness_study(nominal_run, uncertainty, options, as_progress(progress),
+                                 settings)
 
 
-def _robustness_study(nominal_run, uncertainty, options: RobustnessOptions, progress,
-                      settings) -> RobustnessResult:
+def _robustness_study(nominal_run, uncertainty, options: RobustnessOptions,
+                      progress: Progress, settings) -> RobustnessResult:
     options.check()
     n_samples, seed, robust_samples = options.n_samples, options.seed, options.robust_samples
     check_samples = options.check_samples
-    say = progress or (lambda line: None)
     timings: dict = {}
     t0 = time.perf_counter()
     model = nominal_run.model
@@ -445,8 +447,8 @@ def _robustness_study(nominal_run, uncertainty, options: RobustnessOptions, prog
                                    "the robust one is the unconstrained inverse: read its peaks")
         commands.append(robust_u)
         timings["robust_design"] = time.perf_counter() - t
-        say(f"robust command designed on {robust_samples} samples "
-            f"({timings['robust_design']:.2f} s)")
+        progress.say(f"robust command designed on {robust_samples} samples "
+                     f"({timings['robust_design']:.2f} s)")
     variants = ["nominal", "robust"][: len(commands)]
     q = len(player.outputs)
     errors = {v: {m: np.empty((n_samples, q)) for m in METRICS} for v in variants}
@@ -463,7 +465,7 @@ def _robustness_study(nominal_run, uncertainty, options: RobustnessOptions, prog
         if (i + 1) % 50 == 0 or i + 1 == n_samples:
             el = time.perf_counter() - t
             eta = el / (i + 1) * (n_samples - i - 1)
-            say(f"  sample {i + 1}/{n_samples} ({el:.1f} s, ETA {eta:.1f} s)")
+            progress.note(f"sample {i + 1}/{n_samples} ({el:.1f} s, ETA {eta:.1f} s)")
     timings["samples"] = time.perf_counter() - t
     # The example shown in the figure: the sample at the 90th percentile of the target rel_rms.
     rel = errors["nominal"]["rel_rms"][:, target_j]
@@ -485,8 +487,8 @@ def _robustness_study(nominal_run, uncertainty, options: RobustnessOptions, prog
                    "what": "fast frequency-domain path vs the time-stepped exact-FOH simulation "
                            "of the coupled sampled building (no noise, no delay), relative to "
                            "each output's peak"}
-        say(f"virtual test on {k} samples: largest difference {max(diffs):.2e} of the peak "
-            f"({timings['virtual_test_check']:.2f} s)")
+        progress.say(f"virtual test on {k} samples: largest difference {max(diffs):.2e} of "
+                     f"the peak ({timings['virtual_test_check']:.2f} s)")
     timings["total"] = time.perf_counter() - t0
     d = nominal_run.design
     info = {"n_samples": n_samples, "seed": seed, "robust_samples": robust_samples,
@@ -507,10 +509,10 @@ def _robustness_study(nominal_run, uncertainty, options: RobustnessOptions, prog
 def run_robustness(job, *, freq_cov: float = 0.01, damping_cov: float = 0.2,
                    shape_cov: float = 0.0, modes_file=None,
                    options: RobustnessOptions | None = None,
-                   quiet: bool = False) -> RobustnessResult:
+                   progress: Progress | None = None) -> RobustnessResult:
     """The robustness study of a job: design ``job`` on its model, then
     :func:`robustness_study` with the COVs of :func:`modal_uncertainty` and the job's rig
-    limits checked over the samples (progress lines on stderr unless ``quiet``).
+    limits checked over the samples.
 
     Parameters
     ----------
@@ -523,8 +525,8 @@ def run_robustness(job, *, freq_cov: float = 0.01, damping_cov: float = 0.2,
         An identification's ``modes.json`` whose per-mode COVs replace the given ones.
     options : RobustnessOptions, optional
         The sample counts and the seed, as in :func:`robustness_study`.
-    quiet : bool
-        No progress lines on stderr.
+    progress : Progress, optional
+        A line when the job is designed, then :func:`robustness_study`'s. None: silent.
 
     Returns
     -------
@@ -532,10 +534,6 @@ def run_robustness(job, *, freq_cov: float = 0.01, damping_cov: float = 0.2,
     """
     from shakerdesign.jobs.job import Job, job_from_dict, load_job
     from shakerdesign.pipeline.run import design
-
-    def say(line: str) -> None:
-        if not quiet:
-            print(line, file=sys.stderr, flush=True)
 
     options = RobustnessOptions() if options is None else options
     for value, name in ((freq_cov, "`freq_cov`"), (damping_cov, "`damping_cov`"),
@@ -549,10 +547,11 @@ def run_robustness(job, *, freq_cov: float = 0.01, damping_cov: float = 0.2,
         parsed = job if isinstance(job, Job) else load_job(job)
     run = design(**parsed)
     t_design = time.perf_counter() - t
-    say(f"shakerdesign robustness: {parsed.name}: designed in {t_design:.2f} s")
+    as_progress(progress).say(f"shakerdesign robustness: {parsed.name}: designed in "
+                              f"{t_design:.2f} s")
     n_modes = modal_analysis(run.model).omega.size
     uncertainty = modal_uncertainty(n_modes, freq_cov, damping_cov, shape_cov, modes_file)
-    result = robustness_study(run, uncertainty, options, progress=say,
+    result = robustness_study(run, uncertainty, options, progress=progress,
                               settings={"job": parsed.name})
     result.timings_s["design"] = t_design
     rig = parsed.rig
