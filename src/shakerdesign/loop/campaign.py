@@ -213,6 +213,46 @@ def run_campaign(job_path, building, out=None, *, iterations: int = 6, noise: fl
     Returns
     -------
     CampaignResult
+
+    Examples
+    --------
+    A seeded 8 s earthquake designed on the tower and played twice on the same tower with 2 %
+    higher natural frequencies; the progress lines go to stdout here (stderr by default):
+
+    >>> import sys, tempfile
+    >>> from pathlib import Path
+    >>> import shakerdesign as sd
+    >>> job = '''[model]
+    ... builtin = "tower5"
+    ... [exciter]
+    ... type = "hmd"
+    ... floor = 5
+    ... mass_kg = 1500.0
+    ... [load]
+    ... type = "ground"
+    ... generator = "kanai-tajimi"
+    ... duration_s = 8.0
+    ... fs_hz = 50.0
+    ... pga_g = 0.01
+    ... seed = 1
+    ... [design]
+    ... targets = ["5:acceleration"]
+    ... band_limit_hz = [0.15, 8.0]
+    ... envelope_s = [2.0, 5.0]
+    ... '''
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     _ = (Path(tmp) / "job.toml").write_text(job)
+    ...     _ = (Path(tmp) / "stiffer.toml").write_text(
+    ...         '[model]\\nbuiltin = "tower5"\\n[perturb]\\nfrequency_scale = 1.02\\n')
+    ...     stiffer = sd.load_building(Path(tmp) / "stiffer.toml")
+    ...     result = sd.run_campaign(Path(tmp) / "job.toml", stiffer, iterations=2,
+    ...                              reference=False, progress=sd.Progress(stream=sys.stdout))
+      design on the model (job.toml)
+      play 0: target rel_rms 0.3421 (gain next 0.7, corrected)
+      play 1: target rel_rms 0.1614 (gain next 0.7, corrected)
+      2 plays done; best target rel_rms 0.1614 (play 1), tolerance 0.03 not reached
+    >>> result.status, result.best_play
+    ('stopped', 1)
     """
     options = CampaignOptions(iterations=iterations, noise=noise, seed=seed, delay_s=delay_s,
                               gain=gain, frf=frf, tolerance=tolerance, reference=reference,

@@ -90,6 +90,48 @@ def iterate_files(job_path, drive: CommandSignal, records, out,
     Returns
     -------
     IterationResult
+
+    Examples
+    --------
+    A seeded 8 s earthquake designed on the tower, played on the same tower with 2 % higher
+    natural frequencies, and the next drive computed from that record (the call writes three
+    figures, seconds of plotting, so it is not run here):
+
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> import shakerdesign as sd
+    >>> from shakerdesign.loop.play import write_measured
+    >>> job = '''[model]
+    ... builtin = "tower5"
+    ... [exciter]
+    ... type = "hmd"
+    ... floor = 5
+    ... mass_kg = 1500.0
+    ... [load]
+    ... type = "ground"
+    ... generator = "kanai-tajimi"
+    ... duration_s = 8.0
+    ... fs_hz = 50.0
+    ... pga_g = 0.01
+    ... seed = 1
+    ... [design]
+    ... targets = ["5:acceleration"]
+    ... band_limit_hz = [0.15, 8.0]
+    ... envelope_s = [2.0, 5.0]
+    ... '''
+    >>> folder = tempfile.TemporaryDirectory()
+    >>> tmp = Path(folder.name)
+    >>> _ = (tmp / "job.toml").write_text(job)
+    >>> _ = (tmp / "stiffer.toml").write_text(
+    ...     '[model]\\nbuiltin = "tower5"\\n[perturb]\\nfrequency_scale = 1.02\\n')
+    >>> drive = sd.design(**sd.load_job(tmp / "job.toml")).command_signal()
+    >>> played = sd.play(drive, sd.load_building(tmp / "stiffer.toml"), noise=0.01, seed=1)
+    >>> measured = write_measured(played.record, tmp / "measured_0", formats=("csv",))
+    >>> step = iterate_files(tmp / "job.toml", drive, [(measured[0], None)],
+    ...                      tmp / "next")  # doctest: +SKIP
+    >>> step.status, [round(e, 2) for e in step.summary["history"]]  # doctest: +SKIP
+    ('corrected', [0.34])
+    >>> folder.cleanup()
     """
     options = IterateOptions() if options is None else options
     gain, frf, drive_where = options.gain, options.frf, options.drive_where

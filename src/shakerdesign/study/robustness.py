@@ -415,6 +415,27 @@ def robustness_study(nominal_run, uncertainty: ModalUncertainty,
     Returns
     -------
     RobustnessResult
+
+    Examples
+    --------
+    A seeded 8 s earthquake designed on the tower, its command played on 5 towers sampled
+    with 1 % frequency and 20 % damping COVs:
+
+    >>> import shakerdesign as sd
+    >>> job = {"model": {"builtin": "tower5"},
+    ...        "exciter": {"type": "hmd", "floor": 5, "mass_kg": 1500.0},
+    ...        "load": {"type": "ground", "generator": "kanai-tajimi", "duration_s": 8.0,
+    ...                 "fs_hz": 50.0, "pga_g": 0.01, "seed": 1},
+    ...        "design": {"targets": ["5:acceleration"], "band_limit_hz": [0.15, 8.0],
+    ...                   "envelope_s": [2.0, 5.0]}}
+    >>> run = sd.design(**sd.job_from_dict(job))
+    >>> cov = sd.modal_uncertainty(5, freq_cov=0.01, damping_cov=0.2)
+    >>> options = sd.RobustnessOptions(n_samples=5, robust_samples=0, check_samples=0)
+    >>> result = sd.robustness_study(run, cov, options)
+    >>> result.nominal_errors["rel_rms"].shape  # sampled buildings x floor outputs
+    (5, 10)
+    >>> round(result.target_summary()["acceleration:5"]["rel_rms"]["median"], 2)
+    0.06
     """
     from shakerdesign.study._threads import blas_threads
 
@@ -531,6 +552,27 @@ def run_robustness(job, *, freq_cov: float = 0.01, damping_cov: float = 0.2,
     Returns
     -------
     RobustnessResult
+
+    Examples
+    --------
+    A seeded 8 s earthquake on the tower (a job as a dict), its command played on 5 towers
+    sampled with the default COVs; the progress lines go to stdout here (stderr by default):
+
+    >>> import sys
+    >>> import shakerdesign as sd
+    >>> job = {"name": "toy quake", "model": {"builtin": "tower5"},
+    ...        "exciter": {"type": "hmd", "floor": 5, "mass_kg": 1500.0},
+    ...        "load": {"type": "ground", "generator": "kanai-tajimi", "duration_s": 8.0,
+    ...                 "fs_hz": 50.0, "pga_g": 0.01, "seed": 1},
+    ...        "design": {"targets": ["5:acceleration"], "band_limit_hz": [0.15, 8.0],
+    ...                   "envelope_s": [2.0, 5.0]}}
+    >>> options = sd.RobustnessOptions(n_samples=5, robust_samples=0, check_samples=0)
+    >>> result = sd.run_robustness(job, options=options,
+    ...                            progress=sd.Progress(stream=sys.stdout))  # doctest: +ELLIPSIS
+    shakerdesign robustness: toy quake: designed in ... s
+      sample 5/5 (... s, ETA ... s)
+    >>> round(result.target_summary()["acceleration:5"]["rel_rms"]["median"], 2)
+    0.06
     """
     from shakerdesign.jobs.job import Job, job_from_dict, load_job
     from shakerdesign.pipeline.run import design
