@@ -13,6 +13,7 @@ from typing import Any
 
 from shakerdesign.core.errors import InputError
 from shakerdesign.core.jsonio import jsonable
+from shakerdesign.core.progress import Progress, as_progress
 from shakerdesign.export.atomic import write_text_atomic
 from shakerdesign.export.folders import check_new_run, staging_folder, swap_in
 from shakerdesign.export.signal import CommandSignal
@@ -62,8 +63,8 @@ def _check_grid(drive: CommandSignal, run, where: str) -> None:
 
 
 def iterate_files(job_path, drive: CommandSignal, records, out,
-                  options: IterateOptions | None = None, *, force: bool = False, log=None,
-                  progress=None) -> IterationResult:
+                  options: IterateOptions | None = None, *, force: bool = False,
+                  progress: Progress | None = None) -> IterationResult:
     """The next drive from ``records`` ([(path, column map or None), ...], oldest first; the
     last is the play of ``drive``), written into ``out`` (command.csv/.h5, summary.json,
     figures); a column map is :func:`.measured.read_column_map`'s keyword arguments.
@@ -82,22 +83,63 @@ def iterate_files(job_path, drive: CommandSignal, records, out,
         The correction's gain and FRF, and the drive's name in messages.
     force : bool
         Overwrite existing files.
-    log : callable, optional
-        ``log(message)`` for progress lines.
     progress : Progress, optional
-        Progress of the design and the projection.
+        One line per record read (the delay found) and per note of the target's estimate;
+        the design and the projection inside run silently. None: silent.
 
     Returns
     -------
     IterationResult
+
+    Examples
+    --------
+    A seeded 8 s earthquake designed on the tower, played on the same tower with 2 % higher
+    natural frequencies, and the next drive computed from that record (the call writes three
+    figures, seconds of plotting, so it is not run here):
+
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> import shakerdesign as sd
+    >>> from shakerdesign.loop.play import write_measured
+    >>> job = '''[model]
+    ... builtin = "tower5"
+    ... [exciter]
+    ... type = "hmd"
+    ... floor = 5
+    ... mass_kg = 1500.0
+    ... [load]
+    ... type = "ground"
+    ... generator = "kanai-tajimi"
+    ... duration_s = 8.0
+    ... fs_hz = 50.0
+    ... pga_g = 0.01
+    ... seed = 1
+    ... [design]
+    ... targets = ["5:acceleration"]
+    ... band_limit_hz = [0.15, 8.0]
+    ... envelope_s = [2.0, 5.0]
+    ... '''
+    >>> folder = tempfile.TemporaryDirectory()
+    >>> tmp = Path(folder.name)
+    >>> _ = (tmp / "job.toml").write_text(job)
+    >>> _ = (tmp / "stiffer.toml").write_text(
+    ...     '[model]\\nbuiltin = "tower5"\\n[perturb]\\nfrequency_scale = 1.02\\n')
+    >>> drive = sd.design(**sd.load_job(tmp / "job.toml")).command_signal()
+    >>> played = sd.play(drive, sd.load_building(tmp / "stiffer.toml"), noise=0.01, seed=1)
+    >>> measured = write_measured(played.record, tmp / "measured_0", formats=("csv",))
+    >>> step = iterate_files(tmp / "job.toml", drive, [(measured[0], None)],
+    ...                      tmp / "next")  # doctest: +SKIP
+    >>> step.status, [round(e, 2) for e in step.summary["history"]]  # doctest: +SKIP
+    ('corrected', [0.34])
+    >>> folder.cleanup()
     """
     options = IterateOptions() if options is None else options
     gain, frf, drive_where = options.gain, options.frf, options.drive_where
-    say = log or (lambda msg: None)
+    progress = as_progress(progress)
     job_path = Path(job_path)
     out = Path(out)
     check_new_run(out, force)
-    job, run = design_on_model(job_path, progress)
+    job, run = design_on_model(job_path)
     source = target_source(job)
     rig = options.rig
     if rig is None:
@@ -130,9 +172,9 @@ def iterate_files(job_path, drive: CommandSignal, records, out,
         plays.append(align_record(rec, played, ctx.target.floors,
                                   predict=ctx.predict, where=str(path),
                                   drive_where=dwhere))
-        say(f"{path}: delay {plays[-1].delay_s * 1e3:.1f} ms")
-    learn_from_plays(ctx, plays, job, source=source, frf=frf, say=say)
-    step = iterate_step(ctx, plays, gain=gain, frf=frf, progress=progress)
+        progress.note(f"{path}: delay {plays[-1].delay_s * 1e3:.1f} ms")
+    learn_from_plays(ctx, plays, job, source=source, frf=frf, say=progress.note)
+    step = iterate_step(ctx, plays, gain=gain, frf=frf)
     step.summary["history"] = [h["target_rel_rms"] for h in step.history]
     summary = {"job": str(job_path), "drive": drive_where,
                "measured": [str(p) for p, _ in records], "limits": limits,
