@@ -107,9 +107,7 @@ def test_public_functions_with_five_or_more_parameters_document_them():
 
 # Documented on the branches of the loop and study work (their Examples land with them); the
 # set goes when those branches are merged.
-EXAMPLES_ON_OTHER_BRANCHES = {"run_campaign", "iterate_files", "run_robustness",
-                              "robustness_study", "run_sweep", "grid_from_dict", "load_grid",
-                              "read_sweep_table"}
+EXAMPLES_ON_OTHER_BRANCHES = {"run_sweep", "grid_from_dict", "load_grid", "read_sweep_table"}
 
 
 def _examples(doc: str | None) -> str:
