@@ -32,9 +32,11 @@ class Progress:
         self.quiet = quiet
         self.stream = stream or sys.stderr
         self.timings: dict[str, float] = {}
+        self.notes: list[str] = []  # every note, printed or not: a result may keep its log
 
     def note(self, text: str) -> None:
         """An indented line (a detail of the current step)."""
+        self.notes.append(text)
         if not self.quiet:
             print(f"  {text}", file=self.stream, flush=True)
 

@@ -13,6 +13,7 @@ from dataclasses import replace
 import numpy as np
 
 from shakerdesign.core.limits import ACCELERATION, FORCE, STROKE
+from shakerdesign.core.progress import Progress
 
 #: The rig's limits the loop honours (from the job's ``[rig]``, inline or its ``file``).
 LIMIT_KEYS = (STROKE.key, ACCELERATION.key, FORCE.key)
@@ -39,7 +40,8 @@ def with_ramps(limits: dict, rig) -> dict:
     return out
 
 
-def refine_toward(run, reference: np.ndarray, limits: dict, progress=None, start=None):
+def refine_toward(run, reference: np.ndarray, limits: dict, progress: Progress | None = None,
+                  start=None):
     """The refinement QP on ``run``'s model and plant tracking a reference within limits.
 
     Parameters
@@ -75,7 +77,8 @@ def refine_toward(run, reference: np.ndarray, limits: dict, progress=None, start
     return refined.design.command, refined.refinement
 
 
-def project_to_limits(run, command: np.ndarray, limits: dict, progress=None):
+def project_to_limits(run, command: np.ndarray, limits: dict,
+                      progress: Progress | None = None):
     """The drive within ``limits`` whose model response is closest to that of ``command``.
 
     The refinement QP tracks the design model's response to ``command`` (not the target) under

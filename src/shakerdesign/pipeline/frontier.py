@@ -21,6 +21,7 @@ import numpy as np
 
 from shakerdesign.core.errors import InputError
 from shakerdesign.core.jsonio import jsonable
+from shakerdesign.core.progress import Progress, as_progress
 from shakerdesign.core.units import G0
 from shakerdesign.export.atomic import write_atomic, write_text_atomic
 
@@ -157,7 +158,8 @@ def _current_scale(job, base) -> tuple[str, str, float]:
     return "rms", "m/s^2", float(np.sqrt(np.mean(base.response_load[row] ** 2)))
 
 
-def frontier(job, scales, *, max_error: float = 0.05, progress=None) -> FrontierResult:
+def frontier(job, scales, *, max_error: float = 0.05,
+             progress: Progress | None = None) -> FrontierResult:
     """The target error within ``job``'s rig at each record scale (see the module doc).
 
     Parameters
@@ -198,11 +200,10 @@ def frontier(job, scales, *, max_error: float = 0.05, progress=None) -> Frontier
     0.0234
     """
     from shakerdesign.core.limits import ACCELERATION, FORCE, STROKE, RigLimitError
-    from shakerdesign.core.progress import Progress
     from shakerdesign.pipeline.policy import fit_scale, rig_checks, within_rig
     from shakerdesign.pipeline.run import run_design
 
-    progress = progress or Progress(quiet=True)
+    progress = as_progress(progress)
     if job.rig is None or not job.rig.exciter_limits():
         raise InputError(f"frontier: the job's [rig] sets no exciter limit ({STROKE.key}, "
                          f"{ACCELERATION.key}, {FORCE.key}): the frontier is at the rig's "

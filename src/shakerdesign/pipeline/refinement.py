@@ -252,13 +252,8 @@ def refine_run(run: DesignResult, spec: dict, progress: Progress | None = None, 
     plant = run.exciter.couple(run.model)
     n_scen, seed = int(spec.get("scenarios", 0) or 0), int(spec.get("seed", 0) or 0)
     models = scenario_models(run.model, spec, n_scen, seed)
-    lines = []
-
-    def say(msg: str) -> None:
-        lines.append(msg)
-        if not progress.quiet:
-            print(f"  {msg}", file=progress.stream, flush=True)
-
+    # the QP's own lines, printed through the caller's stream and kept as the refinement's log
+    log = Progress(quiet=progress.quiet, stream=progress.stream)
     with progress.step("QP refinement"):
         problem = LimitProblem(plant, d.fs, reference, names,
                                command_unit=run.exciter.command_unit,
@@ -268,7 +263,7 @@ def refine_run(run: DesignResult, spec: dict, progress: Progress | None = None, 
                                exciter_floor=run.exciter.floor,
                                scenarios=tuple(run.exciter.couple(m).discretize(1.0 / d.fs)
                                                for m in models))
-        lr = refine_to_limits(problem, limits, options=options_from_spec(spec), progress=say)
+        lr = refine_to_limits(problem, limits, options=options_from_spec(spec), progress=log)
     refined = _verify(run, lr.command, progress) if (lr.refined or lr.rest is not None) \
         else copy.copy(run)
     u_max = lr.limits.get("command")
@@ -295,7 +290,7 @@ def refine_run(run: DesignResult, spec: dict, progress: Progress | None = None, 
         **(lr.result.to_dict() if lr.result is not None else {"status": "not needed"}),
         **{k: v for k, v in lr.to_dict().items() if k not in ("qp", "limits")},
         "errors_target_before": before, "errors_target_after": _errors(refined, names, y_load),
-        "alternatives": alternatives, "log": lines,
+        "alternatives": alternatives, "log": log.notes,
     }
     if models:
         n_check = int(spec.get("check_scenarios", 0) or 0)

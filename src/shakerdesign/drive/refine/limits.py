@@ -33,6 +33,7 @@ import numpy as np
 
 from shakerdesign.core.errors import InputError, SolverError
 from shakerdesign.core.limits import ACCELERATION, STROKE, VELOCITY, RigProfile
+from shakerdesign.core.progress import Progress, as_progress
 from shakerdesign.drive.refine.options import (
     CommandBound,
     OutputBound,
@@ -302,7 +303,7 @@ class _KnotQP:
 
 def refine_to_limits(problem: LimitProblem, limits: RigProfile, *,
                      options: RefineOptions | None = None,
-                     progress: Callable[[str], None] | None = None,
+                     progress: Progress | None = None,
                      previous: LimitRefinement | None = None) -> LimitRefinement:
     """A command for ``problem.plant`` tracking its reference within ``limits`` (see the
     module doc).
@@ -315,8 +316,8 @@ def refine_to_limits(problem: LimitProblem, limits: RigProfile, *,
         The rig's limits (its ramps, when set, replace the design's envelope).
     options : RefineOptions, optional
         Default :class:`RefineOptions()`.
-    progress : callable, optional
-        Called with one line per step.
+    progress : Progress, optional
+        One note per solve (None: silent).
     previous : LimitRefinement, optional
         A refinement of the same plant within the same limits (another record scale of a
         frontier): its model is reused and its solution warm-starts the first solve, and OSQP
@@ -328,7 +329,7 @@ def refine_to_limits(problem: LimitProblem, limits: RigProfile, *,
     """
     t_wall = time.perf_counter()
     options = RefineOptions() if options is None else options
-    say = progress or (lambda msg: None)
+    say = as_progress(progress).note
     r = np.atleast_2d(np.asarray(problem.reference, dtype=float))
     N = r.shape[1]
     if not limits.any:
