@@ -213,3 +213,86 @@ def test_an_interrupted_sweep_leaves_a_table_marked_unfinished_until_resumed(tmp
     run_sweep(grid, sw, SweepOptions(resume=True))
     assert (sw / "results.csv").is_file() and not (sw / "results.partial.csv").exists()
     assert json.loads((sw / "sweep.json").read_text())["complete"] is True
+
+
+def _counting(calls, name, fn):
+    def wrapped(*args, **kwargs):
+        calls[name] += 1
+        return fn(*args, **kwargs)
+    return wrapped
+
+
+@pytest.mark.slow
+def test_a_sweep_on_one_model_decomposes_it_once_and_matches_the_designs_made_alone(
+        tmp_path, monkeypatch):
+    """2-4 s (nine designs). Four records (scale x seed) on the tower: one eigen-decomposition
+    of M, K and one modal form per state matrix for the whole sweep; every number as designed
+    alone."""
+    from collections import Counter
+
+    from shakerdesign.core import shared_work
+    from shakerdesign.model import building, plant
+
+    calls: Counter = Counter()
+    monkeypatch.setattr(building, "_decompose", _counting(calls, "eigh", building._decompose))
+    monkeypatch.setattr(plant, "modal_form", _counting(calls, "modal_form", plant.modal_form))
+    grid = small_grid(**{"load.pga_g": [0.001, 0.002], "load.seed": [1, 2]})
+    shared_work.clear()
+    with shared_work.shared_work():  # what one case needs, shared within itself
+        design(**job_from_dict(grid.cases()[0].job))
+    one_case = dict(calls)
+    shared_work.clear()
+    calls.clear()
+    run_sweep(grid, tmp_path / "sw")
+    assert calls["eigh"] == 1
+    assert calls["modal_form"] == one_case["modal_form"]
+    assert shared_work.reused["modal_analysis"] >= 4 and shared_work.reused["discrete_frf"] >= 3
+    rows = read_sweep_table(tmp_path / "sw" / "results.csv")
+    assert [r["status"] for r in rows] == ["ok"] * 4
+    calls.clear()
+    for case, row in zip(grid.cases(), rows, strict=True):  # outside a sweep: nothing shared
+        run = design(**job_from_dict(case.job))
+        errs = run.errors.get(5, "acceleration")
+        for key, value in (("target_rel_rms", errs["rel_rms"]), ("target_e_t", errs["e_t"]),
+                           ("stroke_peak_m", run.actuator_summary()["stroke_peak_m"])):
+            assert float(row[key]) == pytest.approx(value, rel=1e-12, abs=0.0)
+    assert calls["eigh"] > 4  # each design decomposes the model again
+
+
+@pytest.fixture
+def tcp_cluster_address():
+    """A `dask scheduler` and two `dask worker` processes on 127.0.0.1 (free ports), stopped
+    in the helper's ``finally``."""
+    pytest.importorskip("dask.distributed", reason="dask[distributed] is not installed "
+                        "(pip install 'shakerdesign[sweep]')")
+    import os
+    from pathlib import Path
+
+    import shakerdesign
+    from benchmarks.dask_cluster import tcp_cluster
+
+    src = str(Path(shakerdesign.__file__).parents[1])  # the workers import this tree
+    path = os.pathsep.join(p for p in (src, os.environ.get("PYTHONPATH")) if p)
+    with tcp_cluster(2, env={"PYTHONPATH": path}) as address:
+        yield address
+
+
+@pytest.mark.slow
+def test_a_two_worker_tcp_cluster_started_as_processes_gives_the_sequential_table(
+        tmp_path, tcp_cluster_address, capsys):
+    """10-20 s: a scheduler and two workers as separate processes, the sweep through the CLI."""
+    grid = tmp_path / "grid.toml"
+    grid.write_text(
+        'base = "job.toml"\n[grid]\n"load.seed" = [1, 2, 3]\n'
+        '"design.targets" = [["3:acceleration"], ["5:acceleration"]]\n')
+    import tomli_w
+
+    (tmp_path / "job.toml").write_text(tomli_w.dumps(BASE))
+    assert main(["sweep", str(grid), "--out", str(tmp_path / "tcp"),
+                 "--scheduler", tcp_cluster_address, "--quiet"]) == 0
+    assert "dask (tcp://127.0.0.1:" in (tmp_path / "tcp" / "sweep.json").read_text()
+    assert main(["sweep", str(grid), "--out", str(tmp_path / "seq"), "--quiet"]) == 0
+    table = (tmp_path / "tcp" / "results.csv").read_text()
+    assert table == (tmp_path / "seq" / "results.csv").read_text()
+    assert [r["status"] for r in read_sweep_table(tmp_path / "tcp" / "results.csv")] == \
+        ["ok"] * 6

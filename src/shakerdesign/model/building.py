@@ -13,6 +13,7 @@ import scipy.linalg as sla
 
 from shakerdesign.core.errors import InputError
 from shakerdesign.core.readers import read_array, split_spec
+from shakerdesign.core.shared_work import shared
 from shakerdesign.core.units import to_si
 
 SYMMETRY_RTOL = 1e-8
@@ -293,15 +294,23 @@ def modal_analysis(model: BuildingModel) -> ModalResult:
     >>> [round(float(f), 3) for f in modes.natural_freq_hz]
     [3.852, 9.3]
     """
-    lam, phi = sla.eigh(model.K, model.M)
+    # one decomposition per model in a sweep (core.shared_work); each caller gets its own copy
+    omega, phi, zeta = shared("modal_analysis", (model.K, model.M, model.C),
+                              lambda: _decompose(model.K, model.M, model.C))
+    return ModalResult(omega.copy(), phi.copy(), None if zeta is None else zeta.copy())
+
+
+def _decompose(K: np.ndarray, M: np.ndarray, C: np.ndarray | None):
+    """(ω, φ, ζ) of K φ = ω² M φ, mass-normalised φ; ζ from φᵀ C φ (None without C)."""
+    lam, phi = sla.eigh(K, M)
     lam = np.clip(lam, 0.0, None)
     omega = np.sqrt(lam)
     zeta = None
-    if model.C is not None:
-        modal_c = np.einsum("ij,ik,kj->j", phi, model.C, phi)
+    if C is not None:
+        modal_c = np.einsum("ij,ik,kj->j", phi, C, phi)
         with np.errstate(divide="ignore", invalid="ignore"):
             zeta = np.where(omega > 0, modal_c / (2 * omega), np.nan)
-    return ModalResult(omega, phi, zeta)
+    return omega, phi, zeta
 
 
 def _check_ratios(zeta, where: str) -> np.ndarray:

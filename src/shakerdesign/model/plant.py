@@ -28,6 +28,7 @@ import scipy.linalg as sla
 import scipy.signal as sig
 
 from shakerdesign.core.errors import InputError
+from shakerdesign.core.shared_work import shared
 from shakerdesign.model.building import BuildingModel
 from shakerdesign.model.modal import DiscreteModalForm, ModalForm, foh_matrices, modal_form
 
@@ -216,7 +217,9 @@ class _ModalCache:
 
     def get(self, A: np.ndarray) -> ModalForm | None:
         if not self.done:
-            self.value, self.done = modal_form(A), True
+            # every case of a sweep on one model shares this decomposition (core.shared_work)
+            self.value = shared("modal_form", (A,), lambda: modal_form(A))
+            self.done = True
         return self.value
 
 
@@ -286,10 +289,14 @@ class StateSpacePlant:
         """T(jω), shape (n_outputs, n_inputs, len(omega)); ω in rad/s (Eq. 3.2 / 3.20)."""
         sub = self.select(outputs, inputs)
         s = 1j * np.asarray(omega, dtype=float)
-        modes = sub.modal()
-        if modes is not None:
-            return modes.frequency_response(sub.B, sub.C, sub.D, s)
-        return schur_freqresp(sub.A, sub.B, sub.C, sub.D, s)
+
+        def compute():
+            modes = sub.modal()
+            if modes is not None:
+                return modes.frequency_response(sub.B, sub.C, sub.D, s)
+            return schur_freqresp(sub.A, sub.B, sub.C, sub.D, s)
+
+        return shared("frf", (sub.A, sub.B, sub.C, sub.D, s), compute, (sub.kernel,))
 
     def observed(self) -> StateSpacePlant:
         """The same input-output behaviour without the states no output depends on."""
@@ -385,11 +392,22 @@ class DiscretePlant:
     def frequency_response(self, omega, outputs=None) -> np.ndarray:
         """T(e^{jωdt}) for every ω (rad/s): the discrete model's own response, shape (p, m, nf)."""
         r = list(range(len(self.outputs))) if outputs is None else self.rows(outputs)
-        modes = self._modal()
-        if modes is not None:
-            return modes.frequency_response(omega, r)
-        z = np.exp(1j * np.asarray(omega, dtype=float) * self.dt)
-        return schur_freqresp(self.Ad, self.Bd, self.Cd[r], self.Dd[r], z)
+        omega = np.asarray(omega, dtype=float)
+
+        def compute():
+            modes = self._modal()
+            if modes is not None:
+                return modes.frequency_response(omega, r)
+            z = np.exp(1j * omega * self.dt)
+            return schur_freqresp(self.Ad, self.Bd, self.Cd[r], self.Dd[r], z)
+
+        # the design grid's FRF, once per model in a sweep (core.shared_work)
+        return shared("discrete_frf", (*self._content(), omega), compute,
+                      (self.dt, self.kernel, self._modal() is not None, tuple(r)))
+
+    def _content(self) -> tuple:
+        """The arrays this model's responses depend on (with ``dt`` and the kernel)."""
+        return self.Ad, self.Bd, self.Cd, self.Dd
 
     def simulate(self, u: np.ndarray, *, x0=None, return_state: bool = False, outputs=None):
         """Outputs (p, N) for inputs ``u`` (m, N), from rest (x = 0) unless ``x0`` is given.
@@ -438,6 +456,10 @@ class _LazyDiscretePlant(DiscretePlant):
         self.input_units, self.output_units = continuous.input_units, continuous.output_units
         self.kernel = continuous.kernel
         self.modal = modal
+
+    def _content(self) -> tuple:
+        c = self._continuous  # the continuous model and dt fix the discrete one
+        return c.A, c.B, self.Cd, c.D
 
     def _foh(self) -> tuple:
         if self._matrices is None:

@@ -59,6 +59,7 @@ from shakerdesign.core.errors import InputError, SolverError
 from shakerdesign.core.jsonio import jsonable
 from shakerdesign.core.readers import read_toml
 from shakerdesign.export.atomic import write_text_atomic
+from shakerdesign.study._engines import iter_dask, iter_joblib
 from shakerdesign.study._io import csv_text
 
 CASE_FILE = "case.json"
@@ -234,7 +235,6 @@ def run_case(task: dict) -> dict:
     """
     from shakerdesign.jobs.job import job_from_dict, job_toml
     from shakerdesign.pipeline.run import design
-    from shakerdesign.study._threads import blas_threads
 
     t0 = time.perf_counter()
     out = Path(task["out"])
@@ -244,16 +244,15 @@ def run_case(task: dict) -> dict:
     try:
         job_dict = dict(task["job"])
         study = job_dict.pop("robustness", None)
-        with blas_threads(task.get("threads")):
-            job = job_from_dict(job_dict, base=Path(task["base_dir"]), where=f"{task['id']}")
-            run = design(**job)
-            figures = task.get("figures", False)
-            run.save(out, force=True, figures=figures, formats=job.formats,
-                     job_toml=job_toml(job), report=figures)
-            row = _row_from_run(job, run)
-            if study is not None:
-                row.update(_case_robustness(run, study, Path(task["base_dir"]), out,
-                                            task["id"], task.get("figures", False)))
+        job = job_from_dict(job_dict, base=Path(task["base_dir"]), where=f"{task['id']}")
+        run = design(**job)
+        figures = task.get("figures", False)
+        run.save(out, force=True, figures=figures, formats=job.formats,
+                 job_toml=job_toml(job), report=figures)
+        row = _row_from_run(job, run)
+        if study is not None:
+            row.update(_case_robustness(run, study, Path(task["base_dir"]), out,
+                                        task["id"], task.get("figures", False)))
         record.update(status="ok", reason="", result=row)
     except (InputError, SolverError) as exc:
         record.update(status="failed", reason=str(exc), result={})
@@ -264,6 +263,19 @@ def run_case(task: dict) -> dict:
                       json.dumps(jsonable(record, finite_only=True), indent=2) + "\n",
                       force=True)
     return record
+
+
+def run_batch(tasks: list[dict]) -> list[dict]:
+    """Run consecutive cases in this process (a worker's batch): BLAS capped at the tasks'
+    ``threads``, the per-model work shared between them and with the worker's earlier batches
+    (:func:`~shakerdesign.core.shared_work.shared_work`). Returns their records in order."""
+    from shakerdesign.core.shared_work import shared_work
+    from shakerdesign.study._threads import blas_threads
+
+    if not tasks:
+        return []
+    with blas_threads(tasks[0].get("threads")), shared_work():
+        return [run_case(task) for task in tasks]
 
 
 ROBUSTNESS_KEYS = {"samples": int, "seed": int, "freq_cov": float, "damping_cov": float,
@@ -390,53 +402,6 @@ def _eta_line(done: int, total: int, t0: float, rec: dict) -> str:
             f"{reason[:160]} | elapsed {el:.0f} s, ETA {eta:.0f} s")
 
 
-def _iter_joblib(tasks: list[dict], workers: int, threads: int):
-    from joblib import Parallel, delayed, parallel_config
-
-    if workers == 1:  # in this process, one case after the other
-        for task in tasks:
-            yield run_case(task)
-        return
-    with parallel_config(backend="loky", inner_max_num_threads=threads):
-        yield from Parallel(n_jobs=workers, return_as="generator_unordered")(
-            delayed(run_case)(t) for t in tasks)
-
-
-def _iter_dask(tasks: list[dict], workers: int, threads: int, scheduler: str, say):
-    try:
-        import dask
-        from dask.distributed import Client, LocalCluster, as_completed
-    except ImportError:
-        raise InputError(f"`scheduler` {scheduler}: Dask is not installed; pip install "
-                         "'shakerdesign[sweep]' (dask[distributed]), or run without `scheduler` "
-                         "(joblib)") from None
-
-    from shakerdesign.study._threads import blas_env
-
-    cluster = None
-    if scheduler == "local":
-        with dask.config.set({"distributed.nanny.pre-spawn-environ": blas_env(threads)}):
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=None)
-        client = Client(cluster)
-    else:
-        try:
-            client = Client(scheduler, timeout="10s")
-        except (OSError, TimeoutError) as exc:
-            raise InputError(f"`scheduler` {scheduler}: cannot reach the Dask scheduler "
-                             f"({exc})") from None
-    say(f"  dask: {len(client.scheduler_info()['workers'])} workers at "
-        f"{client.scheduler.address}")
-    try:
-        futures = client.map(run_case, tasks, pure=False)
-        for future in as_completed(futures):
-            yield future.result()
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
-
-
 #: The most cases a grid may expand to (each is a design of seconds).
 MAX_CASES = 10_000
 
@@ -552,8 +517,8 @@ def run_sweep(grid: Grid, out_dir, options: SweepOptions | None = None, *, progr
     ran: list[str] = []
     try:
         if tasks:
-            stream = (_iter_joblib(tasks, workers, threads) if scheduler is None
-                      else _iter_dask(tasks, workers, threads, scheduler, say))
+            stream = (iter_joblib(run_batch, tasks, workers, threads) if scheduler is None
+                      else iter_dask(run_batch, tasks, options, say))
             for rec in stream:
                 records[rec["case"]] = rec
                 ran.append(rec["case"])

@@ -30,6 +30,7 @@ import numpy as np
 import scipy.signal as ss
 
 from shakerdesign.core.errors import InputError, SolverError
+from shakerdesign.core.shared_work import shared
 from shakerdesign.drive._truncation import block_diagonalize, simulate, truncate
 from shakerdesign.drive.refine.formulations import (
     QPBounds,
@@ -444,7 +445,8 @@ def prepare(q: _Checked, u_s: float, options: RefineOptions):
         return PreparedQP(u_s, row_w, ref_energy, A_use, B_v, Cy, dy, Cb_s, db_s, Cbr_s, dbr_s,
                           Ce, de_s,
                           None, 0.0, A_use.shape[0], "dense", options.freq_weight, full)
-    form = block_diagonalize(A_use)
+    # the state matrix's block-diagonal form is the model's: once per model in a sweep
+    form = shared("block_diagonal", (A_use,), lambda: block_diagonalize(A_use))
     Bm = form.Tinv @ B_v
     rows = np.vstack([Cy, Cb_s, Ce, Cbr_s])
     drows = np.concatenate([dy, db_s, de_s, dbr_s])
