@@ -134,6 +134,15 @@ def test_resume_runs_a_case_again_when_its_job_changed(tmp_path):
     run_sweep(small_grid(**{"load.pga_g": [0.002]}), tmp_path / "sw")
     changed = small_grid(**{"load.pga_g": [0.003]})
     assert run_sweep(changed, tmp_path / "sw", SweepOptions(resume=True)).ran == ["case-0001"]
+    assert (tmp_path / "sw" / "sweep.png").is_file()
+
+
+def test_a_sweep_without_its_figure_writes_the_table_only(tmp_path):
+    result = run_sweep(small_grid(**{"load.pga_g": [0.002]}), tmp_path / "sw",
+                       SweepOptions(figure=False))
+    assert (tmp_path / "sw" / "results.csv").is_file()
+    assert not (tmp_path / "sw" / "sweep.png").exists()
+    assert "sweep.png" not in {p.name for p in result.written}
 
 
 @pytest.mark.slow

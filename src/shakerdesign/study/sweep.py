@@ -138,13 +138,33 @@ def _set_dotted(job: dict, key: str, value, where: str) -> None:
 
 
 def load_grid(path) -> Grid:
-    """Read and check a grid file (see the module docstring for its format)."""
+    """Read and check a grid file (see the module docstring for its format).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     _ = (Path(tmp) / "grid.toml").write_text(
+    ...         '[base.model]\\nbuiltin = "tower5"\\n[grid]\\n"load.pga_g" = [0.01, 0.02]\\n')
+    ...     grid = load_grid(Path(tmp) / "grid.toml")
+    >>> grid.keys, grid.n_cases
+    (['load.pga_g'], 2)
+    """
     path = Path(path)
     return grid_from_dict(read_toml(path, "grid file"), base_dir=path.parent, where=str(path))
 
 
 def grid_from_dict(raw: dict, base_dir: Path = Path("."), where: str = "grid") -> Grid:
-    """A :class:`Grid` from a parsed grid dict; errors name ``where`` and the entry."""
+    """A :class:`Grid` from a parsed grid dict; errors name ``where`` and the entry.
+
+    Examples
+    --------
+    >>> grid = grid_from_dict({"base": {"model": {"builtin": "tower5"}},
+    ...                        "grid": {"load.pga_g": [0.01, 0.02], "exciter.floor": [4, 5]}})
+    >>> [(c.id, c.values["load.pga_g"], c.values["exciter.floor"]) for c in grid.cases()]
+    [('case-0001', 0.01, 4), ('case-0002', 0.01, 5), ('case-0003', 0.02, 4), ('case-0004', 0.02, 5)]
+    """
     unknown = set(raw) - {"base", "grid", "sweep"}
     if unknown:
         raise InputError(f"{where}: unknown entries {', '.join(sorted(unknown))}; expected "
@@ -424,6 +444,8 @@ class SweepOptions:
         With ``resume``, run the failed cases again too.
     threads : int
         BLAS threads per worker.
+    figure : bool
+        Draw the summary figure ``sweep.png`` (rel_rms and stroke of every case).
 
     Examples
     --------
@@ -436,6 +458,7 @@ class SweepOptions:
     resume: bool = False
     retry_failed: bool = False
     threads: int = 1
+    figure: bool = True
 
     def check(self) -> None:
         """Refuse bad options in one line, before any case runs."""
@@ -477,6 +500,25 @@ def run_sweep(grid: Grid, out_dir, options: SweepOptions | None = None, *, progr
     Returns
     -------
     SweepResult
+
+    Examples
+    --------
+    Two cases on the shipped tower: a short synthetic quake on the 5th floor, and a target on
+    a floor the tower does not have (a row with its reason, not the end of the sweep):
+
+    >>> import tempfile
+    >>> base = {"model": {"builtin": "tower5"},
+    ...         "exciter": {"type": "hmd", "floor": 5, "mass_kg": 1500.0},
+    ...         "load": {"type": "ground", "generator": "kanai-tajimi", "duration_s": 20.0,
+    ...                  "fs_hz": 100.0, "seed": 1, "pga_g": 0.001},
+    ...         "design": {"bandstop": "none", "band_limit_hz": [0.3, 8.0],
+    ...                    "envelope_s": [2.0, 5.0]}}
+    >>> targets = [["5:acceleration"], ["9:acceleration"]]
+    >>> grid = grid_from_dict({"base": base, "grid": {"design.targets": targets}})
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     result = run_sweep(grid, f"{tmp}/sweep", SweepOptions(figure=False))
+    ...     [(r["case"], r["status"]) for r in result.table()]
+    [('case-0001', 'ok'), ('case-0002', 'failed')]
     """
     options = SweepOptions() if options is None else options
     options.check()
@@ -528,11 +570,11 @@ def run_sweep(grid: Grid, out_dir, options: SweepOptions | None = None, *, progr
     finally:
         result = SweepResult(grid, [records[c.id] for c in cases if c.id in records],
                              sorted(ran), skipped, settings, time.perf_counter() - t0)
-        result.written = write_results(result, out)
+        result.written = write_results(result, out, figure=options.figure)
     return result
 
 
-def write_results(result: SweepResult, out: Path) -> list[Path]:
+def write_results(result: SweepResult, out: Path, *, figure: bool = True) -> list[Path]:
     """results.csv (always), results.parquet (pandas + pyarrow), sweep.json, sweep.png.
 
     Until every case has a record the table is ``results.partial.csv`` (no parquet) and
@@ -564,13 +606,25 @@ def write_results(result: SweepResult, out: Path) -> list[Path]:
         written.append(out / "results.parquet")
     written.append(write_text_atomic(out / "sweep.json", json.dumps(
         jsonable(result.to_dict(), finite_only=True), indent=2) + "\n", force=True))
-    if rows:
+    if rows and figure:
         written.append(sweep_figure(result, out / "sweep.png"))
     return written
 
 
 def read_sweep_table(path) -> list[dict]:
-    """A results.csv back as rows of strings (empty cells: '')."""
+    """A results.csv back as rows of strings (empty cells: '').
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     table = Path(tmp) / "results.csv"
+    ...     _ = table.write_text("case,status,target_rel_rms\\ncase-0001,ok,0.0123\\n"
+    ...                          "case-0002,failed,\\n")
+    ...     read_sweep_table(table)[1]
+    {'case': 'case-0002', 'status': 'failed', 'target_rel_rms': ''}
+    """
     with open(path, newline="") as fh:
         return list(csv.DictReader(fh))
 
