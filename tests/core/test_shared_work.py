@@ -38,3 +38,15 @@ def test_kept_arrays_are_read_only_and_the_store_is_bounded():
             shared("r", [np.full(1, float(i))], lambda: 0)
     assert len(shared_work._store) == shared_work.MAX_ENTRIES
     shared_work.clear()
+
+
+def test_results_past_the_byte_bound_are_computed_but_not_kept(monkeypatch):
+    shared_work.clear()
+    monkeypatch.setattr(shared_work, "MAX_BYTES", 1000)
+    with shared_work.shared_work():
+        for _ in range(2):
+            shared("big", [np.zeros(1)], lambda: np.zeros(200))  # 1600 bytes
+        shared("small", [np.zeros(1)], lambda: np.zeros(10))
+    assert shared_work.computed["big"] == 2 and len(shared_work._store) == 1
+    shared_work.release()
+    assert not shared_work._store and shared_work.computed["small"] == 1

@@ -9,8 +9,9 @@ them, and a model differing in one entry does not. Outside :func:`shared_work` n
 and every call computes afresh, so a single design is unchanged.
 
 The store lives in the process (a worker keeps it from one batch of cases to the next), holds
-at most :data:`MAX_ENTRIES` results and drops the least recently used. Results handed out are
-shared: the callers treat them as read-only (the array-valued ones are marked so).
+at most :data:`MAX_ENTRIES` results and :data:`MAX_BYTES` of arrays, and drops the least
+recently used. Results handed out are shared: the callers treat them as read-only (the
+array-valued ones are marked so).
 """
 
 from __future__ import annotations
@@ -28,9 +29,11 @@ T = TypeVar("T")
 
 #: Results kept at most (a few models' decompositions and grids; least recently used dropped).
 MAX_ENTRIES = 64
+#: Array bytes kept at most (a 400-DOF model's modal form alone is about 20 MB).
+MAX_BYTES = 256 * 2**20
 
 _lock = threading.Lock()
-_store: OrderedDict[tuple[str, str], Any] = OrderedDict()
+_store: OrderedDict[tuple[str, str], tuple[Any, int]] = OrderedDict()
 _active = 0
 #: Computations (misses) and reuses (hits) by kind, since the process started.
 computed: Counter[str] = Counter()
@@ -106,16 +109,40 @@ def shared(kind: str, arrays: Iterable, compute: Callable[[], T], extra: tuple =
         if key in _store:
             _store.move_to_end(key)
             reused[kind] += 1
-            return _store[key]
+            return _store[key][0]
     value = compute()
     if isinstance(value, np.ndarray):
         value.setflags(write=False)
+    size = _nbytes(value)
     with _lock:
         computed[kind] += 1
-        _store[key] = value
-        while len(_store) > MAX_ENTRIES:
+        if size <= MAX_BYTES:
+            _store[key] = (value, size)
+        while len(_store) > MAX_ENTRIES or sum(n for _, n in _store.values()) > MAX_BYTES:
             _store.popitem(last=False)
     return value
+
+
+def _nbytes(value, depth: int = 0) -> int:
+    """The array bytes a result holds (arrays, sparse matrices, and those in its tuples,
+    lists and attributes, two levels deep)."""
+    if isinstance(value, np.ndarray):
+        return value.nbytes
+    if hasattr(value, "tocsr") and hasattr(value, "data"):
+        return int(value.data.nbytes)
+    if depth >= 2:
+        return 0
+    if isinstance(value, tuple | list):
+        return sum(_nbytes(v, depth + 1) for v in value)
+    if hasattr(value, "__dict__"):
+        return sum(_nbytes(v, depth + 1) for v in vars(value).values())
+    return 0
+
+
+def release() -> None:
+    """Forget every kept result (the counts stay)."""
+    with _lock:
+        _store.clear()
 
 
 def clear() -> None:

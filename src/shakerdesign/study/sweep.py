@@ -39,6 +39,14 @@ holds the same job (a SHA-256 of it); until every case is done the table is
 its grid values, status and reason, target errors (e_t Eq. 3.8, e_f Eq. 3.9, rel_rms; the worst
 over the targets, against the full unfiltered load) and the exciter's peaks. Wall times live in
 ``sweep.json`` and each ``case.json``, so two runs of the same grid give identical tables.
+
+The cases run in this process (one worker), on joblib's loky workers or on a Dask cluster
+(``scheduler``), in batches of consecutive cases that shrink towards the end; each worker caps
+its BLAS threads (threadpoolctl, ``threads``) so that two workers do not oversubscribe two
+cores, and shares the per-model work between the cases it runs (the modal decomposition, the
+frequency responses on the design grid, the QP's block-diagonal form:
+:mod:`shakerdesign.core.shared_work`, keyed by a hash of the matrices). The numbers are those of
+each case designed alone.
 """
 
 from __future__ import annotations
@@ -251,7 +259,8 @@ def run_case(task: dict) -> dict:
     """Design one case and write its folder; never raises for a case that fails.
 
     ``task``: ``{"id", "values", "job", "job_sha256", "base_dir", "out", "figures",
-    "threads"}``. Returns the case record written to ``case.json``.
+    "threads"}`` (``threads`` is applied by :func:`run_batch`). Returns the case record
+    written to ``case.json``.
     """
     from shakerdesign.jobs.job import job_from_dict, job_toml
     from shakerdesign.pipeline.run import design
@@ -443,7 +452,7 @@ class SweepOptions:
     retry_failed : bool
         With ``resume``, run the failed cases again too.
     threads : int
-        BLAS threads per worker.
+        BLAS threads per worker (set with threadpoolctl in each worker, for each batch).
     figure : bool
         Draw the summary figure ``sweep.png`` (rel_rms and stroke of every case).
 
@@ -568,6 +577,10 @@ def run_sweep(grid: Grid, out_dir, options: SweepOptions | None = None, *, progr
                 if on_case is not None:
                     on_case(rec)
     finally:
+        if scheduler is None and workers == 1:
+            from shakerdesign.core.shared_work import release
+
+            release()  # the cases ran here: this process keeps no model's work after them
         result = SweepResult(grid, [records[c.id] for c in cases if c.id in records],
                              sorted(ran), skipped, settings, time.perf_counter() - t0)
         result.written = write_results(result, out, figure=options.figure)
