@@ -305,3 +305,25 @@ def test_a_two_worker_tcp_cluster_started_as_processes_gives_the_sequential_tabl
     assert table == (tmp_path / "seq" / "results.csv").read_text()
     assert [r["status"] for r in read_sweep_table(tmp_path / "tcp" / "results.csv")] == \
         ["ok"] * 6
+
+
+def test_a_worker_batch_runs_on_one_blas_thread_sharing_the_model_work(monkeypatch):
+    """What two workers on two cores need: no BLAS pool of more threads than asked for."""
+    threadpoolctl = pytest.importorskip("threadpoolctl")
+    from shakerdesign.core import shared_work
+    from shakerdesign.study import sweep
+
+    seen = []
+
+    def fake_case(task):
+        pools = [p["num_threads"] for p in threadpoolctl.threadpool_info()
+                 if p["user_api"] == "blas"]
+        seen.append((task["id"], max(pools, default=1), shared_work.sharing()))
+        return {"case": task["id"]}
+
+    monkeypatch.setattr(sweep, "run_case", fake_case)
+    records = sweep.run_batch([{"id": "case-0001", "threads": 1},
+                               {"id": "case-0002", "threads": 1}])
+    assert [r["case"] for r in records] == ["case-0001", "case-0002"]
+    assert seen == [("case-0001", 1, True), ("case-0002", 1, True)]
+    assert not shared_work.sharing()
