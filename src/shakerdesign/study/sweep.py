@@ -39,6 +39,14 @@ holds the same job (a SHA-256 of it); until every case is done the table is
 its grid values, status and reason, target errors (e_t Eq. 3.8, e_f Eq. 3.9, rel_rms; the worst
 over the targets, against the full unfiltered load) and the exciter's peaks. Wall times live in
 ``sweep.json`` and each ``case.json``, so two runs of the same grid give identical tables.
+
+The cases run in this process (one worker), on joblib's loky workers or on a Dask cluster
+(``scheduler``), in batches of consecutive cases that shrink towards the end; each worker caps
+its BLAS threads (threadpoolctl, ``threads``) so that two workers do not oversubscribe two
+cores, and shares the per-model work between the cases it runs (the modal decomposition, the
+frequency responses on the design grid, the QP's block-diagonal form:
+:mod:`shakerdesign.core.shared_work`, keyed by a hash of the matrices). The numbers are those of
+each case designed alone.
 """
 
 from __future__ import annotations
@@ -59,6 +67,7 @@ from shakerdesign.core.errors import InputError, SolverError
 from shakerdesign.core.jsonio import jsonable
 from shakerdesign.core.readers import read_toml
 from shakerdesign.export.atomic import write_text_atomic
+from shakerdesign.study._engines import iter_dask, iter_joblib
 from shakerdesign.study._io import csv_text
 
 CASE_FILE = "case.json"
@@ -137,13 +146,33 @@ def _set_dotted(job: dict, key: str, value, where: str) -> None:
 
 
 def load_grid(path) -> Grid:
-    """Read and check a grid file (see the module docstring for its format)."""
+    """Read and check a grid file (see the module docstring for its format).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     _ = (Path(tmp) / "grid.toml").write_text(
+    ...         '[base.model]\\nbuiltin = "tower5"\\n[grid]\\n"load.pga_g" = [0.01, 0.02]\\n')
+    ...     grid = load_grid(Path(tmp) / "grid.toml")
+    >>> grid.keys, grid.n_cases
+    (['load.pga_g'], 2)
+    """
     path = Path(path)
     return grid_from_dict(read_toml(path, "grid file"), base_dir=path.parent, where=str(path))
 
 
 def grid_from_dict(raw: dict, base_dir: Path = Path("."), where: str = "grid") -> Grid:
-    """A :class:`Grid` from a parsed grid dict; errors name ``where`` and the entry."""
+    """A :class:`Grid` from a parsed grid dict; errors name ``where`` and the entry.
+
+    Examples
+    --------
+    >>> grid = grid_from_dict({"base": {"model": {"builtin": "tower5"}},
+    ...                        "grid": {"load.pga_g": [0.01, 0.02], "exciter.floor": [4, 5]}})
+    >>> [(c.id, c.values["load.pga_g"], c.values["exciter.floor"]) for c in grid.cases()]
+    [('case-0001', 0.01, 4), ('case-0002', 0.01, 5), ('case-0003', 0.02, 4), ('case-0004', 0.02, 5)]
+    """
     unknown = set(raw) - {"base", "grid", "sweep"}
     if unknown:
         raise InputError(f"{where}: unknown entries {', '.join(sorted(unknown))}; expected "
@@ -230,11 +259,11 @@ def run_case(task: dict) -> dict:
     """Design one case and write its folder; never raises for a case that fails.
 
     ``task``: ``{"id", "values", "job", "job_sha256", "base_dir", "out", "figures",
-    "threads"}``. Returns the case record written to ``case.json``.
+    "threads"}`` (``threads`` is applied by :func:`run_batch`). Returns the case record
+    written to ``case.json``.
     """
     from shakerdesign.jobs.job import job_from_dict, job_toml
     from shakerdesign.pipeline.run import design
-    from shakerdesign.study._threads import blas_threads
 
     t0 = time.perf_counter()
     out = Path(task["out"])
@@ -244,16 +273,15 @@ def run_case(task: dict) -> dict:
     try:
         job_dict = dict(task["job"])
         study = job_dict.pop("robustness", None)
-        with blas_threads(task.get("threads")):
-            job = job_from_dict(job_dict, base=Path(task["base_dir"]), where=f"{task['id']}")
-            run = design(**job)
-            figures = task.get("figures", False)
-            run.save(out, force=True, figures=figures, formats=job.formats,
-                     job_toml=job_toml(job), report=figures)
-            row = _row_from_run(job, run)
-            if study is not None:
-                row.update(_case_robustness(run, study, Path(task["base_dir"]), out,
-                                            task["id"], task.get("figures", False)))
+        job = job_from_dict(job_dict, base=Path(task["base_dir"]), where=f"{task['id']}")
+        run = design(**job)
+        figures = task.get("figures", False)
+        run.save(out, force=True, figures=figures, formats=job.formats,
+                 job_toml=job_toml(job), report=figures)
+        row = _row_from_run(job, run)
+        if study is not None:
+            row.update(_case_robustness(run, study, Path(task["base_dir"]), out,
+                                        task["id"], task.get("figures", False)))
         record.update(status="ok", reason="", result=row)
     except (InputError, SolverError) as exc:
         record.update(status="failed", reason=str(exc), result={})
@@ -264,6 +292,19 @@ def run_case(task: dict) -> dict:
                       json.dumps(jsonable(record, finite_only=True), indent=2) + "\n",
                       force=True)
     return record
+
+
+def run_batch(tasks: list[dict]) -> list[dict]:
+    """Run consecutive cases in this process (a worker's batch): BLAS capped at the tasks'
+    ``threads``, the per-model work shared between them and with the worker's earlier batches
+    (:func:`~shakerdesign.core.shared_work.shared_work`). Returns their records in order."""
+    from shakerdesign.core.shared_work import shared_work
+    from shakerdesign.study._threads import blas_threads
+
+    if not tasks:
+        return []
+    with blas_threads(tasks[0].get("threads")), shared_work():
+        return [run_case(task) for task in tasks]
 
 
 ROBUSTNESS_KEYS = {"samples": int, "seed": int, "freq_cov": float, "damping_cov": float,
@@ -390,53 +431,6 @@ def _eta_line(done: int, total: int, t0: float, rec: dict) -> str:
             f"{reason[:160]} | elapsed {el:.0f} s, ETA {eta:.0f} s")
 
 
-def _iter_joblib(tasks: list[dict], workers: int, threads: int):
-    from joblib import Parallel, delayed, parallel_config
-
-    if workers == 1:  # in this process, one case after the other
-        for task in tasks:
-            yield run_case(task)
-        return
-    with parallel_config(backend="loky", inner_max_num_threads=threads):
-        yield from Parallel(n_jobs=workers, return_as="generator_unordered")(
-            delayed(run_case)(t) for t in tasks)
-
-
-def _iter_dask(tasks: list[dict], workers: int, threads: int, scheduler: str, say):
-    try:
-        import dask
-        from dask.distributed import Client, LocalCluster, as_completed
-    except ImportError:
-        raise InputError(f"`scheduler` {scheduler}: Dask is not installed; pip install "
-                         "'shakerdesign[sweep]' (dask[distributed]), or run without `scheduler` "
-                         "(joblib)") from None
-
-    from shakerdesign.study._threads import blas_env
-
-    cluster = None
-    if scheduler == "local":
-        with dask.config.set({"distributed.nanny.pre-spawn-environ": blas_env(threads)}):
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=None)
-        client = Client(cluster)
-    else:
-        try:
-            client = Client(scheduler, timeout="10s")
-        except (OSError, TimeoutError) as exc:
-            raise InputError(f"`scheduler` {scheduler}: cannot reach the Dask scheduler "
-                             f"({exc})") from None
-    say(f"  dask: {len(client.scheduler_info()['workers'])} workers at "
-        f"{client.scheduler.address}")
-    try:
-        futures = client.map(run_case, tasks, pure=False)
-        for future in as_completed(futures):
-            yield future.result()
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
-
-
 #: The most cases a grid may expand to (each is a design of seconds).
 MAX_CASES = 10_000
 
@@ -458,7 +452,9 @@ class SweepOptions:
     retry_failed : bool
         With ``resume``, run the failed cases again too.
     threads : int
-        BLAS threads per worker.
+        BLAS threads per worker (set with threadpoolctl in each worker, for each batch).
+    figure : bool
+        Draw the summary figure ``sweep.png`` (rel_rms and stroke of every case).
 
     Examples
     --------
@@ -471,6 +467,7 @@ class SweepOptions:
     resume: bool = False
     retry_failed: bool = False
     threads: int = 1
+    figure: bool = True
 
     def check(self) -> None:
         """Refuse bad options in one line, before any case runs."""
@@ -512,6 +509,25 @@ def run_sweep(grid: Grid, out_dir, options: SweepOptions | None = None, *, progr
     Returns
     -------
     SweepResult
+
+    Examples
+    --------
+    Two cases on the shipped tower: a short synthetic quake on the 5th floor, and a target on
+    a floor the tower does not have (a row with its reason, not the end of the sweep):
+
+    >>> import tempfile
+    >>> base = {"model": {"builtin": "tower5"},
+    ...         "exciter": {"type": "hmd", "floor": 5, "mass_kg": 1500.0},
+    ...         "load": {"type": "ground", "generator": "kanai-tajimi", "duration_s": 20.0,
+    ...                  "fs_hz": 100.0, "seed": 1, "pga_g": 0.001},
+    ...         "design": {"bandstop": "none", "band_limit_hz": [0.3, 8.0],
+    ...                    "envelope_s": [2.0, 5.0]}}
+    >>> targets = [["5:acceleration"], ["9:acceleration"]]
+    >>> grid = grid_from_dict({"base": base, "grid": {"design.targets": targets}})
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     result = run_sweep(grid, f"{tmp}/sweep", SweepOptions(figure=False))
+    ...     [(r["case"], r["status"]) for r in result.table()]
+    [('case-0001', 'ok'), ('case-0002', 'failed')]
     """
     options = SweepOptions() if options is None else options
     options.check()
@@ -552,8 +568,8 @@ def run_sweep(grid: Grid, out_dir, options: SweepOptions | None = None, *, progr
     ran: list[str] = []
     try:
         if tasks:
-            stream = (_iter_joblib(tasks, workers, threads) if scheduler is None
-                      else _iter_dask(tasks, workers, threads, scheduler, say))
+            stream = (iter_joblib(run_batch, tasks, workers, threads) if scheduler is None
+                      else iter_dask(run_batch, tasks, options, say))
             for rec in stream:
                 records[rec["case"]] = rec
                 ran.append(rec["case"])
@@ -561,13 +577,17 @@ def run_sweep(grid: Grid, out_dir, options: SweepOptions | None = None, *, progr
                 if on_case is not None:
                     on_case(rec)
     finally:
+        if scheduler is None and workers == 1:
+            from shakerdesign.core.shared_work import release
+
+            release()  # the cases ran here: this process keeps no model's work after them
         result = SweepResult(grid, [records[c.id] for c in cases if c.id in records],
                              sorted(ran), skipped, settings, time.perf_counter() - t0)
-        result.written = write_results(result, out)
+        result.written = write_results(result, out, figure=options.figure)
     return result
 
 
-def write_results(result: SweepResult, out: Path) -> list[Path]:
+def write_results(result: SweepResult, out: Path, *, figure: bool = True) -> list[Path]:
     """results.csv (always), results.parquet (pandas + pyarrow), sweep.json, sweep.png.
 
     Until every case has a record the table is ``results.partial.csv`` (no parquet) and
@@ -599,13 +619,25 @@ def write_results(result: SweepResult, out: Path) -> list[Path]:
         written.append(out / "results.parquet")
     written.append(write_text_atomic(out / "sweep.json", json.dumps(
         jsonable(result.to_dict(), finite_only=True), indent=2) + "\n", force=True))
-    if rows:
+    if rows and figure:
         written.append(sweep_figure(result, out / "sweep.png"))
     return written
 
 
 def read_sweep_table(path) -> list[dict]:
-    """A results.csv back as rows of strings (empty cells: '')."""
+    """A results.csv back as rows of strings (empty cells: '').
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     table = Path(tmp) / "results.csv"
+    ...     _ = table.write_text("case,status,target_rel_rms\\ncase-0001,ok,0.0123\\n"
+    ...                          "case-0002,failed,\\n")
+    ...     read_sweep_table(table)[1]
+    {'case': 'case-0002', 'status': 'failed', 'target_rel_rms': ''}
+    """
     with open(path, newline="") as fh:
         return list(csv.DictReader(fh))
 
