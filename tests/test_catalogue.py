@@ -105,9 +105,6 @@ def test_public_functions_with_five_or_more_parameters_document_them():
     assert missing == []
 
 
-# Documented on the branches of the loop and study work (their Examples land with them); the
-# set goes when those branches are merged.
-EXAMPLES_ON_OTHER_BRANCHES = {"run_sweep", "grid_from_dict", "load_grid", "read_sweep_table"}
 
 
 def _examples(doc: str | None) -> str:
@@ -120,7 +117,7 @@ def test_every_catalogued_name_has_a_runnable_examples_section():
     # as scipy's: help(sd.NAME) shows a call to paste, and --doctest-modules runs it in make
     # test; a constant (sd.G0) is shown in its module's docstring
     missing = []
-    for name in sorted(set(sd.__all__) - EXAMPLES_ON_OTHER_BRANCHES):
+    for name in sorted(sd.__all__):
         obj = getattr(sd, name)
         if callable(obj):
             ok = ">>>" in _examples(inspect.getdoc(obj))
