@@ -3,18 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 from shakerdesign.core.errors import InputError
-
-
-def _say(quiet: bool):
-    def say(line: str) -> None:
-        if not quiet:
-            print(line, file=sys.stderr, flush=True)
-
-    return say
+from shakerdesign.core.progress import Progress
 
 
 def _print_limits(result) -> None:
@@ -34,7 +26,6 @@ def _print_limits(result) -> None:
 def _robustness(args) -> int:
     import numpy as np
 
-    from shakerdesign.core.progress import Progress
     from shakerdesign.study.robustness import RobustnessOptions, run_robustness
 
     out = Path(args.out)
@@ -84,7 +75,7 @@ def _sweep(args) -> int:
     grid = load_grid(args.grid)
     options = SweepOptions(workers=args.workers, scheduler=args.scheduler, resume=args.resume,
                            retry_failed=args.retry_failed, threads=args.threads)
-    result = run_sweep(grid, args.out_dir, options, progress=_say(args.quiet))
+    result = run_sweep(grid, args.out_dir, options, progress=Progress(quiet=args.quiet))
     c = result.counts()
     print(f"  {len(result.records)} of {grid.n_cases} cases: {c['ok']} ok, {c['failed']} failed,"
           f" {c['error']} error; ran {len(result.ran)} in {result.elapsed_s:.1f} s, skipped "

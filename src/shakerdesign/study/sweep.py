@@ -65,6 +65,7 @@ from pathlib import Path
 from shakerdesign.core.data_path import expand
 from shakerdesign.core.errors import InputError, SolverError
 from shakerdesign.core.jsonio import jsonable
+from shakerdesign.core.progress import Progress, as_progress
 from shakerdesign.core.readers import read_toml
 from shakerdesign.export.atomic import write_text_atomic
 from shakerdesign.study._engines import iter_dask, iter_joblib
@@ -488,7 +489,8 @@ class SweepOptions:
                              "tcp://10.0.0.5:8786")
 
 
-def run_sweep(grid: Grid, out_dir, options: SweepOptions | None = None, *, progress=None,
+def run_sweep(grid: Grid, out_dir, options: SweepOptions | None = None, *,
+              progress: Progress | None = None,
               on_case=None) -> SweepResult:
     """Run every case of ``grid`` into ``out_dir``; write the results table.
 
@@ -501,8 +503,8 @@ def run_sweep(grid: Grid, out_dir, options: SweepOptions | None = None, *, progr
     options : SweepOptions, optional
         Workers, scheduler, resume and BLAS threads (default: ``SweepOptions()``, one case
         after the other in this process).
-    progress : callable, optional
-        Called with one text line per event (count, ETA).
+    progress : Progress, optional
+        One line per event (count, ETA); None: silent.
     on_case : callable, optional
         Called with each finished case's record (e.g. to stop a sweep in a test).
 
@@ -533,7 +535,7 @@ def run_sweep(grid: Grid, out_dir, options: SweepOptions | None = None, *, progr
     options.check()
     workers, scheduler, threads = options.workers, options.scheduler, options.threads
     resume, retry_failed = options.resume, options.retry_failed
-    say = progress or (lambda line: None)
+    say = as_progress(progress).say
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise InputError(f"`out_dir` {out}: exists and is not a folder")
