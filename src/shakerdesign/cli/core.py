@@ -61,6 +61,10 @@ def _modal(args) -> int:
 
 
 def _design(args) -> int:
+    from shakerdesign.cli.multi import design_multi, is_multi_job_file
+
+    if is_multi_job_file(args.job):  # [[exciter]]: several exciters in one drive
+        return design_multi(args)
     with figure_pool(args) as pool:
         from shakerdesign.jobs.job import load_job
 

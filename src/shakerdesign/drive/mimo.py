@@ -38,7 +38,7 @@ from shakerdesign.drive.filters import BandLimit, envelope
 from shakerdesign.drive.inverse import design_gain, pad_target, shortest_noncausal
 from shakerdesign.loads import as_load
 from shakerdesign.model.building import BuildingModel
-from shakerdesign.model.exciter_array import couple_exciters, exciter_labels
+from shakerdesign.model.exciter_array import checked_labels, couple_exciters
 from shakerdesign.model.exciters import Exciter
 from shakerdesign.model.plant import DiscretePlant, building_plant, output_name, parse_output
 from shakerdesign.verify.player import DFTResponse
@@ -100,6 +100,8 @@ class MimoOptions:
         Relative RMS change of the targets the cut of the non-causal part may cause.
     quantities : tuple of str
         Floor quantities predicted for every floor (with every quantity a target names).
+    labels : tuple of str
+        One name per exciter, its command channel's (default: type and floor, ``lms50``).
     """
 
     weights: Any = None
@@ -114,6 +116,7 @@ class MimoOptions:
     rcond: float = 1e-10
     noncausal_tol: float = 1e-5
     quantities: tuple = ("acceleration", "displacement")
+    labels: tuple = ()
 
 
 @dataclass(frozen=True)
@@ -466,7 +469,8 @@ def design_mimo(model: BuildingModel, exciters: Sequence[Exciter], load, targets
     fs = load.fs
     quantities = list(dict.fromkeys([*options.quantities, *(n.split(":")[0] for n in names)]))
     outputs = [output_name(f, q) for q in quantities for f in model.dofs]
-    plant = couple_exciters(model, exciters).discretize(1.0 / fs)
+    labels = checked_labels(exciters, options.labels)
+    plant = couple_exciters(model, exciters, labels).discretize(1.0 / fs)
     target_d = building_plant(model, load.kind, load.floors).select(outputs).discretize(1.0 / fs)
     post_s = float(options.envelope_s[1]) if options.postroll_s is None \
         else float(options.postroll_s)
@@ -480,6 +484,6 @@ def design_mimo(model: BuildingModel, exciters: Sequence[Exciter], load, targets
     # from rest on one DFT grid, the free response added exactly (no wrap-around)
     predicted = DFTResponse(plant, outputs, n_cmd)(result.commands)
     w = _weights(options.weights, len(names))
-    return MimoDesign(tuple(exciters), tuple(exciter_labels(exciters)), tuple(names),
+    return MimoDesign(tuple(exciters), tuple(labels), tuple(names),
                       tuple(float(v) for v in w), result, tuple(outputs), predicted,
                       y_all[:, :n_rec], options)

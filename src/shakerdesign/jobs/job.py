@@ -135,6 +135,9 @@ def load_job(path) -> Job:
 
 def job_from_dict(raw: dict, base: Path = Path("."), where: str = "job") -> Job:
     """A :class:`Job` from a parsed TOML dict; errors name ``where`` and the entry."""
+    if isinstance(raw, dict) and isinstance(raw.get("exciter"), list):
+        raise InputError(f"{where}: [[exciter]] (several exciters) is a multi-exciter job: "
+                         "`shakerdesign design` runs it (jobs.multi.load_multi_job)")
     return build_job(parse_job(raw, where), base=Path(base), where=where)
 
 

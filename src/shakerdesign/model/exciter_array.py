@@ -15,6 +15,7 @@ and ``"force:<label>"`` (``"effective_force:<label>"`` for a tuned device), with
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 
 import numpy as np
@@ -27,6 +28,9 @@ from shakerdesign.model.plant import QUANTITY_UNITS, StateSpacePlant, _require_d
 #: Per-exciter outputs of the coupled plant, in order, with their units.
 DEVICE_OUTPUTS = (("stroke", "m"), ("stroke_velocity", "m/s"), ("device_acceleration", "m/s^2"),
                   ("force", "N"))
+
+#: What an exciter's label may be: a channel name every command-file format keeps.
+LABEL_RE = re.compile(r"[A-Za-z][A-Za-z0-9_-]{0,31}")
 
 
 def exciter_labels(exciters: Sequence[Exciter]) -> list[str]:
@@ -59,7 +63,33 @@ def device_output(quantity: str, label: str) -> str:
     return f"{quantity}:{label}"
 
 
-def couple_exciters(model: BuildingModel, exciters: Sequence[Exciter]) -> StateSpacePlant:
+def checked_labels(exciters: Sequence[Exciter], labels: Sequence[str] | None) -> list[str]:
+    """``labels`` checked (one per exciter, distinct, short names of letters, digits, ``_`` and
+    ``-``), or :func:`exciter_labels` when None.
+
+    Examples
+    --------
+    >>> from shakerdesign.model.exciters import LMS
+    >>> checked_labels([LMS(500e3, 50), LMS(500e3, 76)], ["mid", "roof"])
+    ['mid', 'roof']
+    """
+    if labels is None or not len(labels):
+        return exciter_labels(exciters)
+    labels = [str(lb) for lb in labels]
+    if len(labels) != len(exciters):
+        raise InputError(f"`labels`: {len(labels)} given for {len(exciters)} exciters; give one "
+                         "per exciter")
+    for lb in labels:
+        if not LABEL_RE.fullmatch(lb):
+            raise InputError(f"`labels`: {lb!r}: expected 1-32 letters, digits, '_' or '-', "
+                             "starting with a letter")
+    if len(set(labels)) != len(labels):
+        raise InputError(f"`labels` {labels}: each exciter needs its own label")
+    return labels
+
+
+def couple_exciters(model: BuildingModel, exciters: Sequence[Exciter],
+                    labels: Sequence[str] | None = None) -> StateSpacePlant:
     """The building with every exciter of ``exciters`` on it, one command input each.
 
     Parameters
@@ -68,6 +98,8 @@ def couple_exciters(model: BuildingModel, exciters: Sequence[Exciter]) -> StateS
         The building (with its damping matrix).
     exciters : sequence of Exciter
         LMS, ATMD and HMD in any mix, each on its floor (two may share a floor).
+    labels : sequence of str, optional
+        One name per exciter (default :func:`exciter_labels`): the inputs' and outputs' suffix.
 
     Returns
     -------
@@ -87,7 +119,7 @@ def couple_exciters(model: BuildingModel, exciters: Sequence[Exciter]) -> StateS
     _require_damping(model)
     if not exciters:
         raise InputError("`exciters`: none given; expected at least one exciter")
-    labels = exciter_labels(exciters)
+    labels = checked_labels(exciters, labels)
     n, n_e = model.n_dofs, len(exciters)
     na = n + n_e
     Ma = np.zeros((na, na))

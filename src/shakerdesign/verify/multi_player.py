@@ -18,9 +18,9 @@ from shakerdesign.core.errors import InputError
 from shakerdesign.model.building import BuildingModel
 from shakerdesign.model.exciter_array import (
     DEVICE_OUTPUTS,
+    checked_labels,
     couple_exciters,
     device_output,
-    exciter_labels,
 )
 from shakerdesign.model.exciters import Exciter
 from shakerdesign.verify.player import DEVICE_PEAKS
@@ -54,7 +54,8 @@ class MultiPlay:
 
 
 def played_responses(model: BuildingModel, exciters: Sequence[Exciter], commands: np.ndarray,
-                     fs: float, outputs: Sequence[str]) -> MultiPlay:
+                     fs: float, outputs: Sequence[str],
+                     labels: Sequence[str] | None = None) -> MultiPlay:
     """Every exciter's command played at once on ``model``, time-stepped from rest.
 
     Parameters
@@ -69,6 +70,8 @@ def played_responses(model: BuildingModel, exciters: Sequence[Exciter], commands
         Sample rate, Hz.
     outputs : sequence of str
         Floor outputs recorded (``"acceleration:5"``...).
+    labels : sequence of str, optional
+        The exciters' labels (default :func:`~shakerdesign.model.exciter_array.exciter_labels`).
 
     Returns
     -------
@@ -87,8 +90,8 @@ def played_responses(model: BuildingModel, exciters: Sequence[Exciter], commands
     commands = np.atleast_2d(np.asarray(commands, dtype=float))
     if commands.shape[0] != len(exciters):
         raise InputError(f"`commands`: {commands.shape[0]} rows for {len(exciters)} exciters")
-    plant = couple_exciters(model, exciters).discretize(1.0 / fs)
-    labels = exciter_labels(exciters)
+    labels = checked_labels(exciters, labels)
+    plant = couple_exciters(model, exciters, labels).discretize(1.0 / fs)
     device_names = [device_output(q, lb) for lb in labels for q, _ in DEVICE_OUTPUTS]
     y = plant.simulate(commands, outputs=[*outputs, *device_names])
     q = len(outputs)
