@@ -24,12 +24,14 @@ def is_multi_job_file(path) -> bool:
     """Whether the job file ``path`` has ``[[exciter]]`` (False when it cannot be read: the
     single-exciter reader then says why)."""
     from shakerdesign.core.readers import read_toml
-    from shakerdesign.jobs.multi import is_multi_exciter
 
     try:
-        return is_multi_exciter(read_toml(Path(path), "job file"))
+        raw = read_toml(Path(path), "job file")
     except InputError:
         return False
+    # the test of jobs.multi.is_multi_exciter, without importing the design kernels here:
+    # a single-exciter design starts its figure workers before they load
+    return isinstance(raw, dict) and isinstance(raw.get("exciter"), list)
 
 
 def format_multi_run(result) -> str:

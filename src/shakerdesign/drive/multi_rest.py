@@ -5,14 +5,16 @@ velocity at the last sample is linear in every command (the exciters share the b
 the corrections δ_e of the post-rolls that zero all of them together on the discrete model are
 the minimum-norm solution of
 
-    minimise Σ_e ||W^-1 δ_e||^2   subject to   Σ_e G_e δ_e = -y_end,
+    minimise Σ_e ||W^-1 δ_e / s_e||^2   subject to   Σ_e G_e δ_e = -y_end,
 
 ``y_end`` the 2 n_e end values (each exciter's stroke and stroke velocity), ``G_e[i, j]`` the
 effect of sample j of command e on end value i (the Markov parameters of input e, computed
 backwards from the end), ``W`` the Hann window over the post-roll of
 :mod:`shakerdesign.drive.refine.rest` (the single-exciter correction, which this is for
-n_e = 1): every correction starts and ends at zero and is largest mid post-roll. With
-G = [G_1 ... G_n] and W repeated per exciter, δ = W² Gᵀ (G W² Gᵀ)⁻¹ (−y_end).
+n_e = 1), ``s_e`` the RMS of command e (so that a force and an acceleration command are
+corrected in proportion to their own size): every correction starts and ends at zero and is
+largest mid post-roll. With G = [G_1 s_1 ... G_n s_n] and W repeated per exciter,
+δ_e = s_e (W² Gᵀ (G W² Gᵀ)⁻¹ (−y_end))_e.
 """
 
 from __future__ import annotations
@@ -136,11 +138,19 @@ couple_exciters`), discretised at the commands' rate.
     G = end_gains_multi(plant, outputs, n_post)
     win = np.sin(np.pi * np.arange(n_post) / (n_post - 1)) ** 2
     win[0] = win[-1] = 0.0  # exactly: each corrected command joins and ends without a step
-    GW = G * (win**2)[None, None, :]
-    A = np.einsum("iej,kej->ik", GW, G)
+    # each exciter's correction in units of its own command's RMS (N and m/s^2 weigh alike),
+    # each end condition in units of its row's size (conditioning)
+    size = np.sqrt(np.mean(u**2, axis=1))
+    size[~(size > 0)] = 1.0
+    Gs = G * size[None, :, None]
+    row = np.sqrt(np.sum(Gs**2, axis=(1, 2)))
+    row[~(row > 0)] = 1.0
+    Gs /= row[:, None, None]
+    GW = Gs * (win**2)[None, None, :]
+    A = np.einsum("iej,kej->ik", GW, Gs)
     # lstsq: two exciters on one floor make the end values dependent; min-norm there
-    lam = np.linalg.lstsq(A, -y_end, rcond=1e-12)[0]
-    delta = np.einsum("iej,i->ej", GW, lam)
+    lam = np.linalg.lstsq(A, -y_end / row, rcond=1e-12)[0]
+    delta = np.einsum("iej,i->ej", GW, lam) * size[:, None]
     correction = np.zeros_like(u)
     correction[:, -n_post:] = delta
     # the correction's response from rest over the post-roll (linear; it starts at zero)
