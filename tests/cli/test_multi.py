@@ -147,8 +147,8 @@ def test_shipped_tower5_two_hmds_reproduce_floors_3_and_5_within_their_rigs(tmp_
 
 
 @pytest.mark.slow
-def test_shipped_benchmark76_two_lms_reproduce_floors_50_and_75_within_their_rigs(tmp_path,
-                                                                                  main):
+def test_shipped_benchmark76_two_lms_reproduce_floors_50_and_75_within_their_rigs(
+        tmp_path, main):
     from shakerdesign.model.exciters import LMS
 
     job = shipped_job("benchmark76-wind-two-lms.toml")
@@ -164,4 +164,7 @@ def test_shipped_benchmark76_two_lms_reproduce_floors_50_and_75_within_their_rig
     one = _one_exciter_floors(job, LMS(500e3, 76), "75:acceleration")
     _table("benchmark76, across-wind at 0.009 of 0.10 m/s^2 RMS: LMS 76 alone vs LMS 50 + 76",
            one, two)
-    assert one["acceleration:75"] <= 0.02 and one["acceleration:50"] > 0.5
+    # the across-wind response is mostly the first mode, which one LMS on the roof already
+    # reproduces on floor 50 to a few per cent; the second LMS takes it to the targets' accuracy
+    assert one["acceleration:75"] <= 0.02
+    assert one["acceleration:50"] > 10 * two["acceleration:50"]

@@ -209,9 +209,26 @@ class MultiExciterResult:
 
     def save(self, out_dir, *, force: bool = False, figures: bool = True,
              formats=("csv", "h5"), job_toml: dict | None = None) -> list[Path]:
-        """Write summary.json, the command file in every format, job.toml and the figures
-        into a fresh folder and swap it in as ``out_dir`` (an existing run replaced only with
-        ``force``); returns the files written."""
+        """Write this run's outputs into a fresh folder and swap it in as ``out_dir``.
+
+        Parameters
+        ----------
+        out_dir : path
+            The run's folder (created, or replaced as a whole with ``force``).
+        force : bool
+            Replace an earlier run's folder.
+        figures : bool
+            Write ``targets.png`` and ``exciters.png``.
+        formats : sequence of str
+            Command file formats (csv, txt, h5, mat, rpc3), one multi-channel file each.
+        job_toml : dict, optional
+            The job as TOML tables, written as ``job.toml``.
+
+        Returns
+        -------
+        list of Path
+            The files written (summary.json, the command files, job.toml, the figures).
+        """
         from shakerdesign.export.formats import SUFFIXES, write_command
 
         unknown = [f for f in formats if f not in SUFFIXES]
