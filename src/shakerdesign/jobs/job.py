@@ -212,6 +212,9 @@ def job_from_dict(raw: dict, base: Path = Path("."), where: str = "job") -> Job:
     ...
     shakerdesign.core.errors.InputError: my job...
     """
+    if isinstance(raw, dict) and isinstance(raw.get("exciter"), list):
+        raise InputError(f"{where}: [[exciter]] (several exciters) is a multi-exciter job: "
+                         "`shakerdesign design` runs it (jobs.multi.load_multi_job)")
     return build_job(parse_job(raw, where), base=Path(base), where=where)
 
 
