@@ -1,5 +1,5 @@
-"""shakerdesign: design the command one exciter plays so a building responds as if wind or an
-earthquake acted on it (Park, thesis ch. 3).
+"""shakerdesign: design the command one exciter (or several) plays so a building responds as if
+wind or an earthquake acted on it (Park, thesis ch. 3).
 
 The public names, by step of the pipeline (``import shakerdesign as sd``)::
 
@@ -11,7 +11,8 @@ The public names, by step of the pipeline (``import shakerdesign as sd``)::
                  sd.kanai_tajimi, sd.scale_to_pga, sd.synthetic_across_wind, sd.read_wind,
                  sd.calibrate_wind
     design       sd.design, sd.DesignResult, sd.run_design, sd.within_rig, sd.frontier,
-                 sd.BandLimit, sd.propose_bands, sd.Progress
+                 sd.BandLimit, sd.propose_bands, sd.Progress,
+                 sd.design_mimo (several exciters, one drive)
     verify       sd.verify_file, sd.FloorErrors, sd.error_metrics
     jobs & rigs  sd.load_job, sd.job_from_dict, sd.Job, sd.demo_job, sd.RigProfile,
                  sd.load_rig, sd.hmd_rig (the tower HMD's)
@@ -88,6 +89,7 @@ _CATALOGUE = {
     "within_rig": "pipeline.policy", "frontier": "pipeline.frontier",
     "FrontierResult": "pipeline.frontier",
     "Progress": "core.progress", "BandLimit": "drive.filters", "propose_bands": "drive.inverse",
+    "design_mimo": "drive.mimo",
     # verify
     "verify_file": "pipeline.verification", "FloorErrors": "verify.metrics",
     "error_metrics": "verify.metrics",
