@@ -118,3 +118,77 @@ def test_deeply_nested_toml_is_refused_in_one_line(main, tmp_path, capsys, where
                           tmp_path / "c.csv")
         args = ["inspect", str(f), "--rig", str(nested)]
     _refused(main, capsys, args, "nested too deep")
+
+
+def _write_matrices(tmp_path):
+    np.savetxt(tmp_path / "M.txt", np.eye(5) * 19_400.0)
+    np.savetxt(tmp_path / "K.txt", np.diag([2e7] * 5))
+    return tmp_path / "M.txt", tmp_path / "K.txt"
+
+
+@pytest.mark.parametrize("command", ["design", "check"])
+def test_a_builtin_model_with_matrix_files_is_refused_not_one_silently_read(
+        main, tmp_path, capsys, command):
+    mass, stiffness = _write_matrices(tmp_path)
+    job = tmp_path / "job.toml"
+    job.write_text(tower5_quake_job(design=DESIGN).replace(
+        'builtin = "tower5"',
+        f'builtin = "tower5"\nmass = "{mass}"\nstiffness = "{stiffness}"'))
+    args = (["design", str(job), "--out", str(tmp_path / "o")] if command == "design"
+            else ["job", "--check", str(job)])
+    _refused(main, capsys, args, "builtin", "mass, stiffness", "contradict")
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_test_building_file_with_builtin_and_matrix_files_is_refused(tmp_path):
+    from shakerdesign.jobs.job import model_from_table
+
+    mass, stiffness = _write_matrices(tmp_path)
+    with pytest.raises(InputError, match="contradict"):
+        model_from_table({"builtin": "tower5", "stiffness": str(stiffness)}, tmp_path,
+                         "building.toml [model]")
+    with pytest.raises(InputError, match="file"):
+        model_from_table({"builtin": "tower5", "file": "b76.mat"}, tmp_path,
+                         "building.toml [model]")
+
+
+def test_dt_s_and_fs_hz_that_disagree_are_refused(main, tmp_path, capsys):
+    record = tmp_path / "quake.txt"
+    np.savetxt(record, 0.3 * np.sin(np.arange(2000) * 0.05))
+    job = tmp_path / "job.toml"
+    _record_job(tmp_path, record)
+    job.write_text(job.read_text().replace("dt_s = 0.01", "dt_s = 0.01\nfs_hz = 50.0"))
+    _refused(main, capsys, ["design", str(job), "--out", str(tmp_path / "out")],
+             "dt_s = 0.01", "fs_hz = 50", "contradict")
+    assert not (tmp_path / "out").exists()
+
+
+def _at2(tmp_path, dt_text: str = ".0100"):
+    record = tmp_path / "quake.AT2"
+    values = 0.03 * np.sin(np.arange(2000) * 0.05)
+    body = "\n".join("  ".join(f"{v:.6f}" for v in values[i:i + 5])
+                     for i in range(0, values.size, 5))
+    record.write_text("PEER NGA STRONG MOTION DATABASE RECORD\na test\n"
+                      "ACCELERATION TIME SERIES IN UNITS OF G\n"
+                      f"NPTS= {values.size}, DT= {dt_text} SEC\n{body}\n")
+    return record
+
+
+def test_an_at2_header_dt_against_a_given_dt_s_is_refused(main, tmp_path, capsys):
+    job = _record_job(tmp_path, _at2(tmp_path, ".0050"))
+    _refused(main, capsys, ["design", job, "--out", str(tmp_path / "out")],
+             "DT = 0.005", "`dt` = 0.01", "contradict")
+    assert not (tmp_path / "out").exists()
+
+
+def test_an_at2_header_dt_that_agrees_with_dt_s_is_read():
+    import tempfile
+    from pathlib import Path
+
+    import shakerdesign as sd
+
+    with tempfile.TemporaryDirectory() as d:
+        path = _at2(Path(d))
+        assert sd.read_at2(path, dt=0.01).fs == 100.0
+        with pytest.raises(InputError, match="contradict"):
+            sd.read_at2(path, dt=0.02)

@@ -190,6 +190,7 @@ def _spec_path(value: str, base: Path) -> str:
 
 def build_model(t: ModelSpec, base: Path, where: str) -> BuildingModel:
     """The design model of ``[model]`` (built in, or from matrix files), with damping."""
+    _check_model_source(t, where)
     if t.builtin == "tower5":
         from shakerdesign.model.tower5 import tower5_model
 
@@ -217,6 +218,26 @@ def build_model(t: ModelSpec, base: Path, where: str) -> BuildingModel:
         raise InputError(f"{where}.rayleigh_zeta: the model already has a damping matrix; "
                          "give one or the other")
     return model
+
+
+def _check_model_source(t: ModelSpec, where: str) -> None:
+    """One source of the matrices: a built-in model ignores matrix files and their units, so
+    giving both is a contradiction, not a choice of one."""
+    if t.builtin is None:
+        if t.file is not None:
+            raise InputError(f"{where}.file: the benchmark76 .mat file; give it with "
+                             "builtin = \"benchmark76\", or the matrices as `mass`, "
+                             "`stiffness` (and `damping`)")
+        return
+    given = [k for k in ("mass", "stiffness", "damping") if getattr(t, k) is not None]
+    given += [k for k in ("mass_unit", "stiffness_unit", "damping_unit")
+              if getattr(t, k) != ModelSpec.__dataclass_fields__[k].default]
+    if given:
+        raise InputError(f"{where}: builtin = {t.builtin!r} and {', '.join(given)} contradict "
+                         "(a built-in model has its own matrices); give one or the other")
+    if t.file is not None and t.builtin != "benchmark76":
+        raise InputError(f"{where}.file: the benchmark76 .mat file; builtin = {t.builtin!r} "
+                         "reads none")
 
 
 def model_from_table(table: dict, base: Path, where: str) -> BuildingModel:
@@ -287,11 +308,11 @@ def _ground(t: LoadSpec, base: Path, where: str):
         file = _path(t.file, base)
         if t.unit is None:
             raise InputError(f"{where}: missing `unit` for {file} (cm/s^2, m/s^2 or g)")
+        dt = _record_step(t, where)
         if file.suffix.lower() == ".at2":
-            gm = gmod.read_at2(file, unit=t.unit)
+            gm = gmod.read_at2(file, unit=t.unit, dt=dt)
         else:
             # without dt_s or fs_hz, a time column gives the step (read_record says when none)
-            dt = t.dt_s if t.dt_s is not None else (1.0 / t.fs_hz if t.fs_hz else None)
             columns = {k: getattr(t, k) for k in ("column", "time_column")
                        if getattr(t, k) is not None}
             gm = gmod.read_record(file, dt=dt, unit=t.unit, **columns)
@@ -309,6 +330,16 @@ def _ground(t: LoadSpec, base: Path, where: str):
     if pga is not None:
         gm = gmod.scale_to_pga(gm, pga)
     return gm
+
+
+def _record_step(t: LoadSpec, where: str) -> float | None:
+    """The record's step from ``dt_s`` or ``fs_hz``; both given must say the same rate."""
+    if t.dt_s is None:
+        return 1.0 / t.fs_hz if t.fs_hz else None
+    if t.fs_hz is not None and abs(t.dt_s * t.fs_hz - 1.0) > 1e-9:
+        raise InputError(f"{where}: dt_s = {t.dt_s:g} s and fs_hz = {t.fs_hz:g} Hz contradict "
+                         f"(1/dt_s = {1.0 / t.dt_s:g} Hz); give one")
+    return t.dt_s
 
 
 def _wind(t: LoadSpec, base: Path, where: str, model: BuildingModel):

@@ -25,6 +25,7 @@ from scipy import signal
 from shakerdesign.core.errors import InputError
 from shakerdesign.core.jsonio import jsonable as _jsonable
 from shakerdesign.core.readers import (
+    TIME_STEP_RTOL,
     check_time_step,
     is_time_column,
     read_rows,
@@ -524,13 +525,15 @@ _AT2_NEW = re.compile(r"NPTS\s*=\s*(\d+)\s*,?\s*DT\s*=\s*([-+0-9.Ee]+)", re.IGNO
 _AT2_OLD = re.compile(r"^\s*(\d+)\s+([-+0-9.Ee]+)\s+NPTS\s*,?\s*DT", re.IGNORECASE)
 
 
-def read_at2(path, unit: str = "g", *, name: str | None = None) -> GroundMotion:
+def read_at2(path, unit: str = "g", *, name: str | None = None,
+             dt: float | None = None) -> GroundMotion:
     """Read a PEER NGA ``.AT2`` acceleration file.
 
     Four header lines; the 4th gives NPTS and DT, as ``"NPTS=  5000, DT=   .0050 SEC"`` (NGA
     West2) or ``"5000    0.0050  NPTS, DT"`` (older); then the values, several a line,
     row-major. Acceleration is in g unless ``unit`` says otherwise. The number of values must
-    equal NPTS: a mismatch means the header's dt cannot be trusted either.
+    equal NPTS: a mismatch means the header's dt cannot be trusted either. A ``dt`` (s) given
+    besides the header must be the header's DT: two steps for one record contradict.
 
     Examples
     --------
@@ -563,7 +566,12 @@ def read_at2(path, unit: str = "g", *, name: str | None = None) -> GroundMotion:
         dt_value = float(match.group(2))
     except ValueError:
         raise InputError(f"{path}: line 4: DT {match.group(2)!r} is not a number") from None
-    dt = _check_dt(dt_value, f"{path}: line 4")
+    dt_header = _check_dt(dt_value, f"{path}: line 4")
+    if dt is not None and abs(_check_dt(dt, path) - dt_header) > TIME_STEP_RTOL * dt_header:
+        raise InputError(f"{path}: line 4: the header's DT = {dt_header:g} s and the given "
+                         f"`dt` = {dt:g} s contradict; leave `dt` out (the header gives it) or "
+                         "correct the file")
+    dt = dt_header
     raw = np.asarray([v for _, values in read_rows(path, skip_header=4) for v in values])
     if raw.size == 0:
         raise InputError(f"{path}: no acceleration values after the 4 header lines")
