@@ -186,3 +186,28 @@ def test_rate_unit_and_duration_mismatches_are_named_before_any_design_and_inval
         err = capsys.readouterr().err
         assert f"{what}:" in err and "QP" not in err and len(err.splitlines()) == 1
         assert "--fs" not in err and not (tmp_path / what).exists()
+
+
+@pytest.mark.slow
+def test_design_resamples_the_record_to_the_rig_rate_when_the_rig_says_resample(
+        tmp_path, capsys):
+    from shakerdesign.export import read_command
+    from tests.conftest import tower5_quake_job
+
+    job = tmp_path / "job.toml"
+    job.write_text(tower5_quake_job(pga_g=0.004, design=(
+        'targets = ["5:acceleration"]\nbandstop = "none"\nband_limit_hz = [0.15, 8.0]\n'
+        'envelope_s = [2.0, 5.0]\npostroll_s = 10.0\n')).replace("fs_hz = 100.0", "fs_hz = 50.0")
+        + "[rig]\nfs_hz = 100.0\nmax_stroke_m = 0.4\nmax_accel_m_s2 = 3.0\nresample = true\n")
+    rig = tmp_path / "rig.toml"
+    rig.write_text("fs_hz = 100.0\nmax_stroke_m = 0.4\nmax_accel_m_s2 = 3.0\n")
+    out = tmp_path / "out"
+    assert main(["design", str(job), "--out", str(out), "--no-figures"]) == 0
+    err = capsys.readouterr().err
+    assert "resampled from 50 Hz to the rig's 100 Hz" in err
+    assert read_command(out / "command.csv").fs == 100.0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["fs_hz"] == 100.0
+    assert summary["load"]["fs_hz"] == 100.0 and summary["load"]["n_samples"] == 2000
+    assert summary["load"]["resampled_from_fs_hz"] == 50.0
+    assert main(["inspect", str(out / "command.csv"), "--rig", str(rig)]) == 0

@@ -122,3 +122,46 @@ def scaled_load(load: Load, factor: float, why: str) -> Load:
         meta["pga_g"] = float(meta["pga_g"]) * factor
         meta["pga_m_s2"] = float(meta["pga_m_s2"]) * factor
     return Load(load.kind, load.data * factor, load.fs, load.floors, load.name, meta)
+
+
+def resampled_load(load: Load, fs: float, max_denominator: int = 10000) -> Load:
+    """``load`` at ``fs`` Hz through a polyphase anti-aliasing filter (the rate a rig plays).
+
+    The same filter as the command resampler (scipy.signal.resample_poly, Kaiser beta 10):
+    downsampling drops what the rig could not play anyway. InputError when ``fs / load.fs`` is
+    no ratio of integers with a denominator up to ``max_denominator`` (1e-9 relative).
+    ``metadata["resampled_from_fs_hz"]`` records the old rate.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import shakerdesign as sd
+    >>> from shakerdesign.loads import resampled_load
+    >>> quake = sd.Load("ground", np.sin(np.arange(500) * 0.1), fs=50.0)
+    >>> fine = resampled_load(quake, 100.0)
+    >>> fine.fs, fine.n_samples, fine.metadata["resampled_from_fs_hz"]
+    (100.0, 1000, 50.0)
+    """
+    from fractions import Fraction
+
+    from scipy.signal import resample_poly
+
+    fs = float(fs)
+    if not (np.isfinite(fs) and fs > 0):
+        raise InputError(f"`fs` = {fs!r}: expected a positive sample rate in Hz")
+    if fs == load.fs:
+        return load
+    check_record_length(load.n_samples * fs / load.fs, f"load {load.name} at {fs:g} Hz")
+    ratio = Fraction(fs / load.fs).limit_denominator(max_denominator)
+    if abs(float(ratio) * load.fs - fs) > 1e-9 * fs:
+        raise InputError(f"load {load.name}: {load.fs:g} Hz -> {fs:g} Hz is not a ratio of "
+                         f"integers with a denominator up to {max_denominator}")
+    data = resample_poly(load.data, ratio.numerator, ratio.denominator, axis=-1,
+                         window=("kaiser", 10.0))
+    # the sampling the record's own description gave is the old one: Load.to_dict says the new
+    meta = {k: v for k, v in load.metadata.items()
+            if k not in ("fs_hz", "n_samples", "duration_s", "peak_SI")}
+    meta["resampled_from_fs_hz"] = load.fs
+    if "dt_s" in meta:
+        meta["dt_s"] = 1.0 / fs
+    return Load(load.kind, data, fs, load.floors, load.name, meta)

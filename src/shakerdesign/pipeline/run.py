@@ -25,7 +25,7 @@ from shakerdesign.drive.inverse import (
     design_command,
     propose_bands,
 )
-from shakerdesign.loads import Load, as_load, check_record_length
+from shakerdesign.loads import Load, as_load, check_record_length, resampled_load
 from shakerdesign.model.building import BuildingModel, modal_analysis
 from shakerdesign.model.exciters import Exciter
 from shakerdesign.model.plant import building_plant, parse_output
@@ -286,6 +286,17 @@ def _hold_preroll(result: DesignResult, bound: float, designed, progress: Progre
     return result
 
 
+def _at_rig_rate(load: Load, rig, progress: Progress) -> Load:
+    """The record at the rig's rate when the rig resamples (``resample = true``): the command
+    is then designed, verified and checked at the rate it is played."""
+    if rig is None or not rig.resample or rig.fs_hz is None \
+            or abs(load.fs - rig.fs_hz) <= 1e-9 * rig.fs_hz:
+        return load
+    progress.note(f"the record is resampled from {load.fs:g} Hz to the rig's {rig.fs_hz:g} Hz "
+                  "(resample = true)")
+    return resampled_load(load, rig.fs_hz)
+
+
 def design(model: BuildingModel, exciter: Exciter, load, targets, *, weights=None,
            bands="auto", band_limit_hz=None, envelope_s=(0.0, 0.0),
            envelope_shape: str = "cosine", preroll_s=None, postroll_s=None, rig=None,
@@ -336,9 +347,10 @@ def design(model: BuildingModel, exciter: Exciter, load, targets, *, weights=Non
     progress = progress or Progress(quiet=True)
     bound = _check_preroll_bound(preroll_motion_max)
     refuse_mismatches(exciter, as_load(load), rig, actuator)
+    load = _at_rig_rate(as_load(load), rig, progress)
 
     def designed(pre):
-        return run_design(model, exciter, as_load(load), list(targets), weights=weights,
+        return run_design(model, exciter, load, list(targets), weights=weights,
                           bands=bands, band_limit_hz=band_limit_hz, envelope_s=envelope_s,
                           envelope_shape=envelope_shape, preroll_s=pre,
                           postroll_s=postroll_s, progress=progress)
