@@ -192,3 +192,59 @@ def test_an_at2_header_dt_that_agrees_with_dt_s_is_read():
         assert sd.read_at2(path, dt=0.01).fs == 100.0
         with pytest.raises(InputError, match="contradict"):
             sd.read_at2(path, dt=0.02)
+
+
+@pytest.mark.parametrize("band", ["", "band_limit_hz = [0.15, 8.0]\n"])
+def test_a_stiffness_in_kn_per_m_read_as_n_per_m_is_named_as_a_unit_slip(
+        main, tmp_path, capsys, band):
+    from shakerdesign.model.tower5 import tower5_model
+
+    tower = tower5_model()
+    np.savetxt(tmp_path / "M.txt", tower.M)
+    np.savetxt(tmp_path / "K.txt", tower.K / 1000.0)  # kN/m, the file's unit left at N/m
+    job = tmp_path / "job.toml"
+    job.write_text(tower5_quake_job(design='targets = ["5:acceleration"]\nbandstop = "none"\n'
+                                    'envelope_s = [2.0, 5.0]\n' + band).replace(
+        'builtin = "tower5"', 'mass = "M.txt"\nstiffness = "K.txt"\nrayleigh_zeta = 0.02'))
+    err = _refused(main, capsys, ["design", str(job), "--out", str(tmp_path / "o")],
+                   "first mode is 0.0166", "kN/m read as N/m", "0.5249 Hz")
+    assert "non-causal" not in err
+    assert not (tmp_path / "o").exists()
+    # the same files with the unit said are designed
+    job.write_text(job.read_text().replace('stiffness = "K.txt"',
+                                           'stiffness = "K.txt"\nstiffness_unit = "kN/m"'))
+    assert main(["job", "--check", str(job)]) == 0
+
+
+SECRET = "hunter2-SECRET-TOKEN"
+
+
+@pytest.mark.parametrize("name, content", [
+    ("first.txt", f"{SECRET}\n0.1\n0.2\n"),
+    ("middle.txt", f"0.1\n0.2 {SECRET}\n0.3\n"),
+    ("comma.txt", f"0,1 {SECRET.replace('-', ',')}\n"),
+    ("decimal.txt", "0,12 0,13\n0,14 0,15\n"),
+    ("quake.AT2", f"PEER\n{SECRET}\nG\n{SECRET} NPTS DT\n0.1 0.2\n"),
+    ("values.AT2", f"PEER\nx\nG\nNPTS= 3, DT= .0100 SEC\n0.1 0.2 {SECRET}\n"),
+])
+def test_an_unreadable_load_file_is_refused_without_echoing_its_content(
+        main, tmp_path, capsys, name, content):
+    record = tmp_path / name
+    record.write_text(content)
+    job = _record_job(tmp_path, record)
+    err = _refused(main, capsys, ["design", job, "--out", str(tmp_path / "out")], name)
+    assert "hunter2" not in err and "SECRET" not in err and "0,1" not in err, err
+
+
+def test_an_unreadable_wind_file_is_refused_without_echoing_its_content(main, tmp_path,
+                                                                       capsys):
+    wind = tmp_path / "wind.csv"
+    for body in (f"t,{SECRET}\n0,1\n", f"t,floor_5\n0,{SECRET}\n"):
+        wind.write_text(body)
+        job = tmp_path / "job.toml"
+        job.write_text(_record_job(tmp_path, wind) and (tmp_path / "job.toml").read_text()
+                       .replace('type = "ground"', 'type = "wind"')
+                       .replace('unit = "m/s^2"\ndt_s = 0.01', 'unit = "N"\nfs_hz = 100.0'))
+        err = _refused(main, capsys, ["design", str(job), "--out", str(tmp_path / "o")],
+                       "wind.csv")
+        assert "hunter2" not in err and "SECRET" not in err, err

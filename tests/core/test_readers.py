@@ -49,7 +49,7 @@ def test_every_kind_of_file_reads_the_same_numbers(tmp_path, kind):
     (b"\x00\x01\xff\xfe", "not a text file"),
     (b"# only a comment\n", "no numbers found"),
     (b"1 2\n3\n", "line 2 has 1 values; expected 2 like the first row"),
-    (b"1 2\n3 nan\n", "line 2: 'nan' is not a finite number"),
+    (b"1 2\n3 nan\n", "line 2, entry 2: NaN or infinity, not a finite number"),
 ])
 def test_bad_text_files_are_one_line_naming_file_and_line(tmp_path, content, expected):
     path = tmp_path / "K.txt"
@@ -94,7 +94,7 @@ def test_time_step_of_printed_times_and_its_check_against_dt():
 def test_a_header_line_is_named_with_how_to_skip_it(tmp_path):
     path = tmp_path / "rec.txt"
     path.write_text("time accel\n0 1\n0.01 2\n")
-    with pytest.raises(InputError, match=r"line 1: 'time' is not a number \(a header line\? "
+    with pytest.raises(InputError, match=r"line 1, entry 1: not a number \(a header line\? "
                                          r"skip 1 line\(s\) with skip_header = 1\)"):
         read_table(path)
     np.testing.assert_array_equal(read_table(path, skip_header=1), [[0, 1], [0.01, 2]])

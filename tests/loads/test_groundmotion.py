@@ -134,15 +134,15 @@ def test_read_at2_rejects_non_positive_dt(tmp_path):
 def test_readers_reject_bad_input_with_one_line_naming_file_and_line(tmp_path):
     nan = tmp_path / "nan.txt"
     nan.write_text("1.0\n2.0\nnan\n")
-    with pytest.raises(InputError, match=r"nan\.txt: line 3: 'nan' is not a finite number"):
+    with pytest.raises(InputError, match=r"nan\.txt: line 3, entry 1: NaN or infinity"):
         read_record(nan, dt=0.01, unit="m/s^2")
     inf = tmp_path / "inf.txt"
     inf.write_text("1.0 inf\n")
-    with pytest.raises(InputError, match=r"inf\.txt: line 1: 'inf' is not a finite number"):
+    with pytest.raises(InputError, match=r"inf\.txt: line 1, entry 2: NaN or infinity, not a fin"):
         read_record(inf, dt=0.01, unit="m/s^2")
     word = tmp_path / "word.txt"
     word.write_text("1.0\n2.0 abc\n")
-    with pytest.raises(InputError, match=r"word\.txt: line 2: 'abc' is not a number"):
+    with pytest.raises(InputError, match=r"word\.txt: line 2, entry 2: not a number"):
         read_record(word, dt=0.01, unit="m/s^2")
     ok = tmp_path / "ok.txt"
     ok.write_text("1.0\n2.0\n")

@@ -249,11 +249,12 @@ def test_mat_without_forces_variable_is_an_input_error(tmp_path):
         read_wind(path)
 
 
-def test_csv_with_an_unknown_column_header_names_it(tmp_path):
+def test_csv_with_an_unknown_column_header_names_its_column_not_its_text(tmp_path):
     path = tmp_path / "hdr.csv"
     path.write_text("time,floor_1,pressure\n0,1,2\n0.1,1,2\n")
-    with pytest.raises(InputError, match=r"hdr\.csv: column 3 header 'pressure'"):
+    with pytest.raises(InputError, match=r"hdr\.csv: the header of column 3 is neither") as info:
         read_wind(path)
+    assert "pressure" not in str(info.value)
 
 
 def test_missing_file_and_unknown_type_are_input_errors(tmp_path):

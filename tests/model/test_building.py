@@ -130,7 +130,7 @@ def test_read_matrix_checks_what_it_read_and_names_the_file(tmp_path):
     with pytest.raises(InputError, match=re.escape(expected)):
         read_matrix(str(path), quantity="mass")
     np.savetxt(path, np.array([[1.0, np.nan], [np.nan, 1.0]]))
-    with pytest.raises(InputError, match=re.escape(f"{path}: line 1: 'nan' is not a finite")):
+    with pytest.raises(InputError, match=re.escape(f"{path}: line 1, entry 2: NaN or infinity")):
         read_matrix(str(path), quantity="stiffness")
     binary = tmp_path / "K.npy"
     np.save(binary, np.array([[1.0, np.nan], [np.nan, 1.0]]))
@@ -150,7 +150,7 @@ def test_stiffness_not_semidefinite_is_refused():
 def test_text_file_with_a_non_number_names_file_and_line(tmp_path):
     path = tmp_path / "K.txt"
     path.write_text("# stiffness\n1 2\n3 x4\n")
-    with pytest.raises(InputError, match=re.escape(f"{path}: line 3: 'x4' is not a number")):
+    with pytest.raises(InputError, match=re.escape(f"{path}: line 3, entry 2: not a number")):
         read_matrix(str(path))
 
 

@@ -59,7 +59,9 @@ def read_rows(path, *, skip_header: int = 0, comment: str = "#") -> list[tuple[i
     """Numbers of a text file, line by line: ``[(line_no, [values...]), ...]`` (1-based lines).
 
     Commas and whitespace both separate entries; ``comment`` starts a comment; blank lines are
-    skipped. A token that is not a number, or is NaN/inf, is an InputError naming file and line.
+    skipped. A token that is not a number, or is NaN/inf, is an InputError naming file, line and
+    entry, never the token itself: a wrong file given as a record may hold anything (a key, a
+    password), and an error message is printed and logged.
     """
     path = Path(path)
     text = read_text(path)
@@ -72,20 +74,21 @@ def read_rows(path, *, skip_header: int = 0, comment: str = "#") -> list[tuple[i
         # single decimal point, or a ";" separator: numbers written with a decimal comma
         if ";" in body or (cells and all(_DECIMAL_COMMA.match(c) for c in cells)
                            and (len(cells) > 1 or no_point)):
-            raise InputError(f"{path}: line {line_no}: {body.strip()[:40]!r} looks like numbers "
-                             "with a decimal comma; write them with a decimal point")
+            raise InputError(f"{path}: line {line_no}: looks like numbers with a decimal comma; "
+                             "write them with a decimal point")
         tokens = body.replace(",", " ").split()
         if not tokens:
             continue
         values = []
-        for tok in tokens:
+        for entry, tok in enumerate(tokens, start=1):
             if not _is_float(tok):
                 hint = (f" (a header line? skip {line_no} line(s) with skip_header = {line_no})"
                         if not rows else "")
-                raise InputError(f"{path}: line {line_no}: {tok!r} is not a number{hint}")
+                raise InputError(f"{path}: line {line_no}, entry {entry}: not a number{hint}")
             value = float(tok)
             if not math.isfinite(value):
-                raise InputError(f"{path}: line {line_no}: {tok!r} is not a finite number")
+                raise InputError(f"{path}: line {line_no}, entry {entry}: NaN or infinity, not a "
+                                 "finite number")
             values.append(value)
         rows.append((line_no, values))
     return rows

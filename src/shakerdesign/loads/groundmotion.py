@@ -558,7 +558,7 @@ def read_at2(path, unit: str = "g", *, name: str | None = None,
     match = _AT2_NEW.search(header) or _AT2_OLD.search(header)
     if match is None:
         raise InputError(
-            f"{path}: line 4: no NPTS and DT in {header.strip()!r}; expected "
+            f"{path}: line 4: no NPTS and DT; expected "
             f"'NPTS= 5000, DT= .0050 SEC' or '5000 0.0050 NPTS, DT'"
         )
     npts = int(match.group(1))

@@ -214,7 +214,7 @@ def _read_csv(path):
             continue
         match = _FLOOR_COLUMN.match(name)
         if not match:
-            raise InputError(f"{path}: column {j + 1} header {name!r} is neither a time column "
+            raise InputError(f"{path}: the header of column {j + 1} is neither a time column "
                              "(t, time, time_s) nor a floor (floor_7, F7 or 7)")
         floors.append(int(match.group(1)))
     values = np.empty((len(rows) - 1, len(header)))
@@ -225,8 +225,7 @@ def _read_csv(path):
             try:
                 values[i - 2, j] = float(cell)
             except ValueError:
-                raise InputError(f"{path}: row {i}, column {header[j]!r}: {cell!r} is not a "
-                                 "number") from None
+                raise InputError(f"{path}: row {i}, column {j + 1}: not a number") from None
     force_cols = [j for j in range(len(header)) if j != time_col]
     time = values[:, time_col] if time_col is not None else None
     return values[:, force_cols].T, None, time, floors, {}

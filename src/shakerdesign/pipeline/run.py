@@ -15,6 +15,8 @@ the limits, ``"scale"`` scales the record down until the command fits (recorded 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from shakerdesign.core.errors import InputError
@@ -96,12 +98,56 @@ def _check_inputs(model: BuildingModel, load: Load, targets, band_limit_hz, weig
                          "per target")
     notes = []
     freq = modal_analysis(model).natural_freq_hz
+    _refuse_modes_below_the_record(freq, load, model.name)
     above = freq[freq > 0.8 * nyq]
     if above.size:
         notes.append(f"{above.size} mode(s) of the model ({above[0]:.4g} Hz and up) lie above "
                      f"0.8 x Nyquist ({0.8 * nyq:.4g} Hz at fs = {load.fs:g} Hz): they are not "
                      "reproduced; sample faster if they matter")
     return notes
+
+
+def record_band_hz(load: Load, fraction: float = 0.01) -> tuple[float, float]:
+    """The band holding all but ``fraction`` of the record's energy (half below, half above).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from shakerdesign.loads import Load
+    >>> t = np.arange(2000) / 100.0
+    >>> lo, hi = record_band_hz(Load("ground", np.sin(2 * np.pi * 2.0 * t), 100.0))
+    >>> round(lo, 2), round(hi, 2)
+    (2.0, 2.0)
+    """
+    power = np.sum(np.abs(np.fft.rfft(load.data, axis=-1)) ** 2, axis=0)
+    freq = np.fft.rfftfreq(load.n_samples, 1.0 / load.fs)
+    share = np.cumsum(power) / power.sum()
+    lo = int(np.searchsorted(share, fraction / 2))
+    hi = int(np.searchsorted(share, 1.0 - fraction / 2))
+    return float(freq[lo]), float(freq[min(hi, freq.size - 1)])
+
+
+def _refuse_modes_below_the_record(freq: np.ndarray, load: Load, name: str) -> None:
+    """InputError when the first mode's period is longer than the record and the mode lies
+    below the record's band: no building responds to a record like that, a unit slip does
+    (a stiffness 1000 times too small gives modes sqrt(1000) = 31.6 times too low)."""
+    if freq.size == 0 or not freq[0] > 0:
+        return
+    f1 = float(freq[0])
+    lo, hi = record_band_hz(load)
+    if f1 * load.duration_s >= 1.0 or f1 >= lo:
+        return
+    slip = f1 * math.sqrt(1000.0)
+    likely = (f"; a stiffness file in kN/m read as N/m (`stiffness_unit`) gives modes 31.6 "
+              f"times too low: read in kN/m, the first mode would be {slip:.4g} Hz, within the "
+              "record's band" if lo <= slip <= hi else
+              "; check the units of the mass and stiffness files (`mass_unit`, "
+              "`stiffness_unit`): a factor 1000 in either moves every mode by 31.6")
+    what = f"model {name}" if name else "the model"
+    raise InputError(f"{what}: its first mode is {f1:.4g} Hz (a period of "
+                     f"{1 / f1:.4g} s, longer than the {load.duration_s:.4g} s record) and "
+                     f"below the record's band ({lo:.3g}-{hi:.3g} Hz holds 99 % of its "
+                     f"energy){likely}")
 
 
 def check_design_inputs(model: BuildingModel, load, targets, band_limit_hz=None,
