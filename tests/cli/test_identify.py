@@ -245,3 +245,18 @@ def test_skip_header_under_a_preset_is_refused_not_ignored(main, tmp_path, capsy
     err = capsys.readouterr().err
     assert rc == 2 and "--skip-header" in err and "the preset tower5-whitenoise sets" in err
     assert not (tmp_path / "id").exists()
+
+
+def test_identify_does_not_write_into_a_design_folder_without_force(tmp_path, capsys):
+    run = tmp_path / "design"
+    run.mkdir()
+    (run / "summary.json").write_text("{}")
+    (run / "command.csv").write_text("0\n")
+    daq = tmp_path / "daq.csv"
+    daq.write_text("0,1\n1,2\n")
+    rc = main(["identify", str(daq), "--fs", "100", "--column=hmd:0", "--column=floor5:1",
+               "--input", "hmd", "--outputs", "floor5", "--out", str(run), "--no-figures"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "summary.json already exists" in err and "--force" in err, err
+    assert len(err.strip().splitlines()) == 1, err
+    assert sorted(p.name for p in run.iterdir()) == ["command.csv", "summary.json"]

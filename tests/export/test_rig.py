@@ -110,11 +110,12 @@ def test_a_run_folder_holds_only_that_runs_outputs(tmp_path, capsys):
     out = tmp_path / "o"
     assert main(["design", str(job), "--out", str(out), "--quiet"]) == 0
     assert (out / "command.png").exists()
-    (out / "command_voltage.h5").write_text("stale file of an earlier run")
+    (out / "notes.txt").write_text("the operator's, not the run's")
     assert main(["design", str(job), "--out", str(out), "--quiet", "--force",
                  "--no-figures"]) == 0
-    names = sorted(p.name for p in out.iterdir())
-    assert names == ["command.csv", "command.h5", "job.toml", "summary.json"]
+    # the earlier run's figures and report go, the operator's notes stay
+    names = sorted(p.name for p in out.iterdir() if not p.name.startswith("."))
+    assert names == ["command.csv", "command.h5", "job.toml", "notes.txt", "summary.json"]
     # what a killed run left beside the folder (our naming) is removed by the next run
     stale = tmp_path / ".o.abc123.partial"
     stale.mkdir()

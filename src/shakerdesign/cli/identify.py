@@ -27,6 +27,8 @@ def _check_out(out: str, names, force: bool) -> Path:
     if path.exists() and not path.is_dir():
         raise InputError(f"--out {path}: exists and is not a directory")
     clash = [n for n in names if (path / n).exists()]
+    # another command's run folder (design, iterate, ...) is not identify's to add to unasked
+    clash += [n for n in ("summary.json", "frontier.json") if (path / n).exists()]
     if clash and not force:
         raise InputError(f"--out {path}: {clash[0]} already exists; use --force to overwrite")
     return path

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import shutil
 import tempfile
@@ -62,15 +63,60 @@ def remove_stale(out: Path) -> None:
             shutil.rmtree(stale, ignore_errors=True)
 
 
+#: The run folder's list of what the tool wrote in it: ``force`` replaces those entries only.
+MANIFEST = ".shakerdesign-written.json"
+
+
+def written_entries(folder: Path) -> list[str] | None:
+    """The entries :func:`swap_in` wrote in ``folder`` (its manifest), or None without one."""
+    try:
+        names = json.loads((Path(folder) / MANIFEST).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return [n for n in names if isinstance(n, str)] if isinstance(names, list) else None
+
+
+def foreign_entries(out: Path, new: Path | None = None) -> list[str]:
+    """Entries of the run folder ``out`` the tool did not write there: not in its manifest
+    (a folder without one: not among the entries of the new run ``new``)."""
+    out = Path(out)
+    if not out.is_dir():
+        return []
+    ours = written_entries(out)
+    if ours is None:
+        ours = [] if new is None else [p.name for p in Path(new).iterdir()]
+    return sorted(p.name for p in out.iterdir() if p.name != MANIFEST and p.name not in ours)
+
+
 def swap_in(tmp: Path, out: Path) -> None:
-    """Replace ``out`` by the complete folder ``tmp`` (the previous run, if any, goes)."""
-    old = None
-    if out.exists():
-        old = out.with_name(f".{out.name}.{time.time_ns()}.old")
-        out.rename(old)
-    tmp.rename(out)
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
+    """Replace the run in ``out`` by the complete folder ``tmp``; ``tmp`` gets the manifest
+    of what it holds.
+
+    Only what the tool wrote in ``out`` goes: a user's notes, an exported drive or measured
+    records stay (InputError naming them when the new run writes the same names). Without
+    such entries the folder is swapped whole, so a failure leaves ``out`` as it was.
+    """
+    names = sorted(p.name for p in tmp.iterdir() if p.name != MANIFEST)
+    (tmp / MANIFEST).write_text(json.dumps(names, indent=1) + "\n", encoding="utf-8")
+    keep = foreign_entries(out, tmp)
+    clash = [n for n in keep if (tmp / n).exists()]
+    if clash:
+        raise InputError(f"`out` {out}: {', '.join(clash)} not written by this tool, and the run "
+                         "writes the same names; move them away or give a new folder")
+    old = out.with_name(f".{out.name}.{time.time_ns()}.old")
+    if keep:  # the user's entries never move: the run's are exchanged one by one around them
+        old.mkdir()
+        for entry in out.iterdir():
+            if entry.name not in keep:
+                entry.rename(old / entry.name)
+        for entry in tmp.iterdir():
+            entry.rename(out / entry.name)
+        tmp.rmdir()
+    else:
+        if out.exists():
+            out.rename(old)
+        tmp.rename(out)
+    shutil.rmtree(old, ignore_errors=True)
 
 
 def file_sha256(path) -> str:

@@ -14,7 +14,7 @@ from typing import Any
 from shakerdesign.core.errors import InputError
 from shakerdesign.core.jsonio import jsonable
 from shakerdesign.export.atomic import write_text_atomic
-from shakerdesign.export.folders import check_new_run, staging_folder, swap_in
+from shakerdesign.export.folders import check_new_run, staging_folder, swap_in, written_entries
 from shakerdesign.export.signal import CommandSignal
 from shakerdesign.loop.campaign import design_on_model, drive_signal
 from shakerdesign.loop.drives import conform_drive, effective_rig, hold_ramps
@@ -160,5 +160,5 @@ def iterate_files(job_path, drive: CommandSignal, records, out,
         swap_in(stage, out)
     finally:
         shutil.rmtree(stage, ignore_errors=True)
-    step.summary["written"] = sorted(str(p) for p in out.iterdir())
+    step.summary["written"] = sorted(str(out / n) for n in written_entries(out) or [])
     return step

@@ -1,0 +1,59 @@
+"""Run folders: `force` replaces what the tool wrote there, and nothing else."""
+
+import json
+
+import pytest
+
+from shakerdesign.core.errors import InputError
+from shakerdesign.export.folders import MANIFEST, foreign_entries, swap_in, written_entries
+from tests.conftest import tower5_quake_job
+
+
+def _stage(tmp_path, *names):
+    stage = tmp_path / ".out.1-x.partial"
+    stage.mkdir()
+    for n in names:
+        (stage / n).write_text(n)
+    return stage
+
+
+def test_swap_in_keeps_what_the_tool_did_not_write_and_drops_what_it_did(tmp_path):
+    out = tmp_path / "out"
+    swap_in(_stage(tmp_path, "summary.json", "command.csv", "command.drv"), out)
+    assert written_entries(out) == ["command.csv", "command.drv", "summary.json"]
+    (out / "notes.txt").write_text("the operator's notes")
+    assert foreign_entries(out) == ["notes.txt"]
+    swap_in(_stage(tmp_path, "summary.json", "command.csv"), out)
+    assert sorted(p.name for p in out.iterdir()) == [MANIFEST, "command.csv", "notes.txt",
+                                                     "summary.json"]
+    assert (out / "notes.txt").read_text() == "the operator's notes"
+    assert json.loads((out / MANIFEST).read_text()) == ["command.csv", "summary.json"]
+
+
+def test_swap_in_refuses_a_user_file_the_new_run_would_overwrite(tmp_path):
+    out = tmp_path / "out"
+    swap_in(_stage(tmp_path, "summary.json"), out)
+    (out / "report.html").write_text("mine")
+    with pytest.raises(InputError, match="report.html not written by this tool"):
+        swap_in(_stage(tmp_path, "summary.json", "report.html"), out)
+    assert (out / "report.html").read_text() == "mine"
+
+
+@pytest.mark.slow
+def test_design_force_replaces_only_its_own_files(main, tmp_path, capsys):
+    job = tmp_path / "job.toml"
+    job.write_text(tower5_quake_job() + '[export]\nformats = ["csv", "rpc3"]\n')
+    out = tmp_path / "run"
+    assert main(["design", str(job), "--out", str(out), "--no-figures"]) == 0
+    assert (out / "command.drv").exists()
+    mine = {"notes.txt": "the operator's notes", "drive.rsp": "an exported drive",
+            "modes.json": "{}", "measured.csv": "0,1\n"}
+    for name, text in mine.items():
+        (out / name).write_text(text)
+    job.write_text(tower5_quake_job())  # fewer formats this time
+    assert main(["design", str(job), "--out", str(out), "--no-figures", "--force"]) == 0
+    capsys.readouterr()
+    for name, text in mine.items():
+        assert (out / name).read_text() == text
+    assert not (out / "command.drv").exists()  # the earlier run's format, not this one's
+    assert (out / "command.csv").exists() and (out / "summary.json").exists()
