@@ -305,3 +305,16 @@ def test_a_second_run_on_one_out_leaves_the_first_runs_staging_folder_alone(play
                "--measured", str(tmp / "m0.h5"), "--out", str(tmp_path / "it")])
     assert rc == 0 and (tmp_path / "it" / "command.csv").is_file()
     assert (live / "command.csv").read_text() == "half" and not dead.exists()
+
+
+def test_play_force_with_fewer_formats_leaves_no_stale_format_beside_the_new(played, main,
+                                                                            capsys):
+    tmp, _, drive, building = played
+    base = tmp / "again"
+    args = ["play", str(drive), "--building", str(building), "--out", str(base),
+            "--no-rig-check"]
+    assert main([*args, "--formats", "csv,h5,rpc3"]) == 0
+    assert main([*args, "--formats", "csv"]) == 2  # the h5 and rsp are there: not unasked
+    assert main([*args, "--formats", "csv", "--force"]) == 0
+    capsys.readouterr()
+    assert sorted(p.name for p in tmp.glob("again*")) == ["again.csv"]

@@ -57,3 +57,26 @@ def test_design_force_replaces_only_its_own_files(main, tmp_path, capsys):
         assert (out / name).read_text() == text
     assert not (out / "command.drv").exists()  # the earlier run's format, not this one's
     assert (out / "command.csv").exists() and (out / "summary.json").exists()
+
+
+def test_command_files_of_a_staging_folder_are_refused_by_inspect_and_verify(main, tmp_path,
+                                                                            capsys):
+    import numpy as np
+
+    from shakerdesign.export import CommandSignal, write_command
+
+    stage = tmp_path / ".run.4242-abc.partial"
+    stage.mkdir()
+    f = write_command(CommandSignal(np.zeros(100), 100.0, ["command"], ["N"]),
+                      stage / "command.csv")
+    job = tmp_path / "job.toml"
+    job.write_text(tower5_quake_job())
+    for args in (["inspect", str(f)], ["verify", str(f), "--job", str(job)]):
+        assert main(args) == 2
+        err = capsys.readouterr().err
+        assert "staging folder of a run that has not completed" in err, err
+        assert len(err.strip().splitlines()) == 1, err
+    # the same file published (the folder swapped in) reads
+    out = tmp_path / "run"
+    swap_in(stage, out)
+    assert main(["inspect", str(out / "command.csv")]) == 0

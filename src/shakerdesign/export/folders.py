@@ -52,6 +52,13 @@ def staging_folder(out: Path, force: bool, marker: str = "summary.json") -> Path
                                  dir=out.parent))
 
 
+def in_staging_folder(path) -> bool:
+    """Whether ``path`` lies in a run's staging folder (``.NAME.*.partial``): a run still
+    being written, or killed before it was published; nothing in it is a result."""
+    name = Path(path).resolve().parent.name
+    return name.startswith(".") and name.endswith(".partial")
+
+
 def remove_stale(out: Path) -> None:
     """Remove what a killed earlier run into ``out`` left beside it (our own naming only); the
     staging folder of a run still going (its process id alive) is left to it."""

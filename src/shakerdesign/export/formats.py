@@ -40,6 +40,7 @@ from shakerdesign.core.errors import InputError
 from shakerdesign.core.limits import RigLimitError
 from shakerdesign.core.readers import load_mat, read_text, time_step
 from shakerdesign.export.atomic import publish, temp_beside
+from shakerdesign.export.folders import in_staging_folder
 from shakerdesign.export.rig import RigProfile, Violation, conform_command
 from shakerdesign.export.signal import (
     CommandSignal,
@@ -575,6 +576,9 @@ def read_command(path, fmt: str | None = None, fs: float | None = None) -> Comma
         raise InputError(f"{path}: file not found")
     if not path.is_file():
         raise InputError(f"{path}: not a file")
+    if in_staging_folder(path):
+        raise InputError(f"{path}: in the staging folder of a run that has not completed (it "
+                         "is still being written or was killed); not a result: run it again")
     if path.stat().st_size == 0:
         raise InputError(f"{path}: empty file (0 bytes); expected a {fmt} command file")
     try:

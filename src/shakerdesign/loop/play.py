@@ -278,15 +278,19 @@ def write_measured(record: CommandSignal, out: Path, formats=("csv", "h5"), *,
     """Write a measured record as ``out.csv``, ``out.h5`` (and ``out.rsp``), atomically each.
 
     ``out`` is a path without suffix (``DIR/measured``); every file is checked before any is
-    written (nothing half-written: a failure removes the files of this call).
+    written (nothing half-written: a failure removes the files of this call). With ``force``
+    the record's files in the formats not written this time go too: one record, never an
+    earlier one's other format beside it.
     """
     from shakerdesign.export.formats import write_command
 
     suffix = {"csv": ".csv", "h5": ".h5", "rpc3": ".rsp"}
     out = Path(out)
     targets = [out.with_name(out.name + suffix[f]) for f in formats]
+    stale = [p for p in (out.with_name(out.name + s) for s in suffix.values())
+             if p not in targets and p.exists()]
     if not force:
-        for p in targets:
+        for p in targets + stale:
             if p.exists():
                 raise InputError(f"{p}: already exists; pass `force` to overwrite")
     written: list[Path] = []
@@ -297,4 +301,6 @@ def write_measured(record: CommandSignal, out: Path, formats=("csv", "h5"), *,
         for p in written:
             p.unlink(missing_ok=True)
         raise
+    for p in stale:
+        p.unlink(missing_ok=True)
     return written
