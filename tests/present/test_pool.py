@@ -104,3 +104,41 @@ def test_a_cli_design_draws_its_figures_in_the_workers(main, tmp_path, monkeypat
     assert "figures (2 worker processes)" in err
     names = sorted(p.name for p in (tmp_path / "run").glob("*.png"))
     assert names == sorted(n for n in figures.DESIGN_FIGURES if n != "refinement.png")
+
+
+def _worker_pid() -> int:
+    import os
+
+    return os.getpid()
+
+
+@pytest.mark.slow
+def test_a_figure_worker_exits_when_the_run_that_started_it_dies():
+    import multiprocessing
+    import os
+    import subprocess
+    import time
+    from concurrent.futures import ProcessPoolExecutor
+
+    from shakerdesign.present.pool import exit_with_parent
+
+    run = subprocess.Popen(["sleep", "60"])  # stands for the run, killed with SIGKILL below
+    ctx = multiprocessing.get_context("forkserver")
+    pool = ProcessPoolExecutor(1, mp_context=ctx, initializer=exit_with_parent,
+                               initargs=(run.pid, 0.05))
+    try:
+        worker = pool.submit(_worker_pid).result(timeout=60)
+        os.kill(worker, 0)  # alive while the run is
+        run.kill()
+        run.wait()
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline:
+            try:
+                os.kill(worker, 0)
+            except ProcessLookupError:
+                break
+            time.sleep(0.05)
+        else:
+            pytest.fail(f"worker {worker} still running 10 s after its run died")
+    finally:
+        pool.shutdown(wait=False, cancel_futures=True)

@@ -20,6 +20,7 @@ import multiprocessing
 import os
 import pickle
 import sys
+import time
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
@@ -135,6 +136,31 @@ class PendingFigures:
                 pass
 
 
+#: How often a figure worker looks whether the run that started it is still alive (s).
+PARENT_POLL_S = 0.5
+
+
+def exit_with_parent(pid: int, poll_s: float = PARENT_POLL_S) -> None:
+    """In a worker: a daemon thread that ends the process once process ``pid`` is gone.
+
+    A forkserver worker's parent is the server, not the run: a run killed by SIGKILL runs no
+    cleanup, and its workers (about 140 MB each) would go on drawing into a removed folder.
+    """
+    import threading
+
+    def watch() -> None:
+        while True:
+            time.sleep(poll_s)
+            try:
+                os.kill(pid, 0)
+            except ProcessLookupError:
+                os._exit(1)
+            except PermissionError:  # the pid was reused by another user's process
+                os._exit(1)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
+
+
 class FigurePool:
     """Worker processes for a run's figures, their server started at once (see the module).
 
@@ -187,7 +213,9 @@ class FigurePool:
             return PendingFigures(run, out, names, None)
         try:
             if self._executor is None:
-                self._executor = ProcessPoolExecutor(len(groups), mp_context=self._ctx)
+                self._executor = ProcessPoolExecutor(len(groups), mp_context=self._ctx,
+                                                     initializer=exit_with_parent,
+                                                     initargs=(os.getpid(),))
             futures = [self._executor.submit(draw, payload, str(out), group)
                        for group in groups]
         except (BrokenProcessPool, OSError, RuntimeError):
