@@ -307,3 +307,18 @@ def test_update_refuses_a_bad_modes_file(tmp_path, capsys, write, expect):
                               "--out", tmp_path / "up"])
     one_line_exit_2(rc, err)
     assert expect in err and not (tmp_path / "up").exists()
+
+
+def test_identify_does_not_write_into_a_design_folder_without_force(tmp_path, capsys):
+    run = tmp_path / "design"
+    run.mkdir()
+    (run / "summary.json").write_text("{}")
+    (run / "command.csv").write_text("0\n")
+    daq = tmp_path / "daq.csv"
+    daq.write_text("0,1\n1,2\n")
+    rc = main(["identify", str(daq), "--fs", "100", "--column=hmd:0", "--column=floor5:1",
+               "--input", "hmd", "--outputs", "floor5", "--out", str(run), "--no-figures"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "summary.json already exists" in err and "--force" in err, err
+    assert len(err.strip().splitlines()) == 1, err
+    assert sorted(p.name for p in run.iterdir()) == ["command.csv", "summary.json"]

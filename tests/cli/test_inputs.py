@@ -206,3 +206,133 @@ def test_a_negative_mass_names_the_mass(tmp_path, capsys):
                               TOWER_DATA / "K5.txt", "--stiffness-unit", "kN/m"])
     one_line_exit_2(rc, err)
     assert "linearly dependent" not in err and "mass" in err.lower()
+
+
+def _write_matrices(tmp_path):
+    np.savetxt(tmp_path / "M.txt", np.eye(5) * 19_400.0)
+    np.savetxt(tmp_path / "K.txt", np.diag([2e7] * 5))
+    return tmp_path / "M.txt", tmp_path / "K.txt"
+
+
+@pytest.mark.parametrize("command", ["design", "check"])
+def test_a_builtin_model_with_matrix_files_is_refused_not_one_silently_read(
+        main, tmp_path, capsys, command):
+    mass, stiffness = _write_matrices(tmp_path)
+    job = tmp_path / "job.toml"
+    job.write_text(tower5_quake_job(design=DESIGN).replace(
+        'builtin = "tower5"',
+        f'builtin = "tower5"\nmass = "{mass}"\nstiffness = "{stiffness}"'))
+    args = (["design", str(job), "--out", str(tmp_path / "o")] if command == "design"
+            else ["job", "--check", str(job)])
+    _refused(main, capsys, args, "builtin", "mass, stiffness", "contradict")
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_test_building_file_with_builtin_and_matrix_files_is_refused(tmp_path):
+    from shakerdesign.jobs.job import model_from_table
+
+    mass, stiffness = _write_matrices(tmp_path)
+    with pytest.raises(InputError, match="contradict"):
+        model_from_table({"builtin": "tower5", "stiffness": str(stiffness)}, tmp_path,
+                         "building.toml [model]")
+    with pytest.raises(InputError, match="file"):
+        model_from_table({"builtin": "tower5", "file": "b76.mat"}, tmp_path,
+                         "building.toml [model]")
+
+
+def test_dt_s_and_fs_hz_that_disagree_are_refused(main, tmp_path, capsys):
+    record = tmp_path / "quake.txt"
+    np.savetxt(record, 0.3 * np.sin(np.arange(2000) * 0.05))
+    job = tmp_path / "job.toml"
+    _record_job(tmp_path, record)
+    job.write_text(job.read_text().replace("dt_s = 0.01", "dt_s = 0.01\nfs_hz = 50.0"))
+    _refused(main, capsys, ["design", str(job), "--out", str(tmp_path / "out")],
+             "dt_s = 0.01", "fs_hz = 50", "contradict")
+    assert not (tmp_path / "out").exists()
+
+
+def _at2(tmp_path, dt_text: str = ".0100"):
+    record = tmp_path / "quake.AT2"
+    values = 0.03 * np.sin(np.arange(2000) * 0.05)
+    body = "\n".join("  ".join(f"{v:.6f}" for v in values[i:i + 5])
+                     for i in range(0, values.size, 5))
+    record.write_text("PEER NGA STRONG MOTION DATABASE RECORD\na test\n"
+                      "ACCELERATION TIME SERIES IN UNITS OF G\n"
+                      f"NPTS= {values.size}, DT= {dt_text} SEC\n{body}\n")
+    return record
+
+
+def test_an_at2_header_dt_against_a_given_dt_s_is_refused(main, tmp_path, capsys):
+    job = _record_job(tmp_path, _at2(tmp_path, ".0050"))
+    _refused(main, capsys, ["design", job, "--out", str(tmp_path / "out")],
+             "DT = 0.005", "`dt` = 0.01", "contradict")
+    assert not (tmp_path / "out").exists()
+
+
+def test_an_at2_header_dt_that_agrees_with_dt_s_is_read():
+    import tempfile
+    from pathlib import Path
+
+    import shakerdesign as sd
+
+    with tempfile.TemporaryDirectory() as d:
+        path = _at2(Path(d))
+        assert sd.read_at2(path, dt=0.01).fs == 100.0
+        with pytest.raises(InputError, match="contradict"):
+            sd.read_at2(path, dt=0.02)
+
+
+@pytest.mark.parametrize("band", ["", "band_limit_hz = [0.15, 8.0]\n"])
+def test_a_stiffness_in_kn_per_m_read_as_n_per_m_is_named_as_a_unit_slip(
+        main, tmp_path, capsys, band):
+    from shakerdesign.model.tower5 import tower5_model
+
+    tower = tower5_model()
+    np.savetxt(tmp_path / "M.txt", tower.M)
+    np.savetxt(tmp_path / "K.txt", tower.K / 1000.0)  # kN/m, the file's unit left at N/m
+    job = tmp_path / "job.toml"
+    job.write_text(tower5_quake_job(design='targets = ["5:acceleration"]\nbandstop = "none"\n'
+                                    'envelope_s = [2.0, 5.0]\n' + band).replace(
+        'builtin = "tower5"', 'mass = "M.txt"\nstiffness = "K.txt"\nrayleigh_zeta = 0.02'))
+    err = _refused(main, capsys, ["design", str(job), "--out", str(tmp_path / "o")],
+                   "first mode is 0.0166", "kN/m read as N/m", "0.5249 Hz")
+    assert "non-causal" not in err
+    assert not (tmp_path / "o").exists()
+    # the same files with the unit said are designed
+    job.write_text(job.read_text().replace('stiffness = "K.txt"',
+                                           'stiffness = "K.txt"\nstiffness_unit = "kN/m"'))
+    assert main(["job", "--check", str(job)]) == 0
+
+
+SECRET = "hunter2-SECRET-TOKEN"
+
+
+@pytest.mark.parametrize("name, content", [
+    ("first.txt", f"{SECRET}\n0.1\n0.2\n"),
+    ("middle.txt", f"0.1\n0.2 {SECRET}\n0.3\n"),
+    ("comma.txt", f"0,1 {SECRET.replace('-', ',')}\n"),
+    ("decimal.txt", "0,12 0,13\n0,14 0,15\n"),
+    ("quake.AT2", f"PEER\n{SECRET}\nG\n{SECRET} NPTS DT\n0.1 0.2\n"),
+    ("values.AT2", f"PEER\nx\nG\nNPTS= 3, DT= .0100 SEC\n0.1 0.2 {SECRET}\n"),
+])
+def test_an_unreadable_load_file_is_refused_without_echoing_its_content(
+        main, tmp_path, capsys, name, content):
+    record = tmp_path / name
+    record.write_text(content)
+    job = _record_job(tmp_path, record)
+    err = _refused(main, capsys, ["design", job, "--out", str(tmp_path / "out")], name)
+    assert "hunter2" not in err and "SECRET" not in err and "0,1" not in err, err
+
+
+def test_an_unreadable_wind_file_is_refused_without_echoing_its_content(main, tmp_path,
+                                                                       capsys):
+    wind = tmp_path / "wind.csv"
+    for body in (f"t,{SECRET}\n0,1\n", f"t,floor_5\n0,{SECRET}\n"):
+        wind.write_text(body)
+        job = tmp_path / "job.toml"
+        job.write_text(_record_job(tmp_path, wind) and (tmp_path / "job.toml").read_text()
+                       .replace('type = "ground"', 'type = "wind"')
+                       .replace('unit = "m/s^2"\ndt_s = 0.01', 'unit = "N"\nfs_hz = 100.0'))
+        err = _refused(main, capsys, ["design", str(job), "--out", str(tmp_path / "o")],
+                       "wind.csv")
+        assert "hunter2" not in err and "SECRET" not in err, err

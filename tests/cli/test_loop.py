@@ -333,3 +333,16 @@ def test_bad_input_is_one_line_even_with_progress_on(tmp_path, capsys, argv, exp
 ])
 def test_a_bad_flag_is_refused_before_any_work(tmp_path, capsys, demo_h5, argv, expect):
     refused_before_any_work(tmp_path, capsys, demo_h5, argv, expect)
+
+
+def test_play_force_with_fewer_formats_leaves_no_stale_format_beside_the_new(played, main,
+                                                                            capsys):
+    tmp, _, drive, building = played
+    base = tmp / "again"
+    args = ["play", str(drive), "--building", str(building), "--out", str(base),
+            "--no-rig-check"]
+    assert main([*args, "--formats", "csv,h5,rpc3"]) == 0
+    assert main([*args, "--formats", "csv"]) == 2  # the h5 and rsp are there: not unasked
+    assert main([*args, "--formats", "csv", "--force"]) == 0
+    capsys.readouterr()
+    assert sorted(p.name for p in tmp.glob("again*")) == ["again.csv"]
