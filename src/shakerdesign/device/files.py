@@ -9,7 +9,9 @@ inside. Every error is one line naming the file and the entry.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from shakerdesign.core.errors import InputError
 
@@ -63,9 +65,15 @@ def device_from_dict(raw: dict, where: str = "device"):
     except TypeError as exc:
         raise InputError(f"{where} [{kind}]: {exc}") from None
     band = raw.get("band_hz")
-    if band is not None and kind != "bouc-wen":
-        if not (isinstance(band, list) and len(band) == 2):
-            raise InputError(f"{where} band_hz = {band!r}: expected [lo, hi] in Hz")
+    if band is not None and kind == "bouc-wen":
+        raise InputError(f"{where} band_hz: the Bouc-Wen damper is not tuned; band_hz is for "
+                         "[tld], [tlcd] and [tlmd]")
+    if band is not None:
+        if not (isinstance(band, list) and len(band) == 2
+                and all(isinstance(b, int | float) and not isinstance(b, bool) for b in band)
+                and 0 <= band[0] < band[1]):
+            raise InputError(f"{where} band_hz = {band!r}: expected [lo, hi] in Hz, "
+                             "0 <= lo < hi")
         for f, label in _tuned(dev):
             if not band[0] <= f <= band[1]:
                 raise InputError(f"{where}: the {label} frequency {f:.3g} Hz is outside "
@@ -93,11 +101,16 @@ def _build(kind: str, t: dict):
     if kind == "tlmd":
         from shakerdesign.device.tlmd import TLMD
 
-        return TLMD.table_2_4(tmd_zeta=float(t.get("tmd_zeta", 0.08)),
-                              head_loss=float(t.get("head_loss", 20.0)))
+        zeta, loss = float(t.get("tmd_zeta", 0.08)), float(t.get("head_loss", 20.0))
+        if not 0 <= zeta < 1:
+            raise InputError(f"[tlmd].tmd_zeta = {zeta:g}: expected a damping ratio, 0 <= "
+                             "zeta < 1")
+        if not loss >= 0:
+            raise InputError(f"[tlmd].head_loss = {loss:g}: expected >= 0")
+        return TLMD.table_2_4(tmd_zeta=zeta, head_loss=loss)
     from shakerdesign.device.boucwen import BoucWen, at_current
 
-    if t.get("preset", "eq-4.13") != "eq-4.13":
+    if t.get("preset", "eq-4.13") != "eq-4.13":  # also a preset that is not a string
         raise InputError(f"[bouc-wen].preset = {t['preset']!r}: expected \"eq-4.13\"")
     try:
         return at_current(float(t.get("current_A", 0.0)), BoucWen.eq_4_13())
@@ -124,3 +137,61 @@ def load_device_file(path):
 
     path = Path(path)
     return device_from_dict(read_toml(path, "device file"), str(path))
+
+
+#: the modified Bouc–Wen damper's tables (:func:`shakerdesign.device.mrdamper.load_device`)
+MR_DAMPER_TABLES = ("damper", "installation")
+
+
+def device_kind(raw: dict) -> str:
+    """The kind of device a parsed device file describes: ``"tld"``, ``"tlcd"``, ``"tlmd"``,
+    ``"bouc-wen"`` (this module's tables) or ``"mr-damper"`` (a ``[damper]`` table: the
+    modified Bouc–Wen damper of :mod:`shakerdesign.device.mrdamper`).
+
+    Examples
+    --------
+    >>> device_kind({"tlcd": {}}), device_kind({"damper": {}, "installation": {}})
+    ('tlcd', 'mr-damper')
+    """
+    kinds = [k for k in KEYS if k in raw]
+    if not kinds and any(k in raw for k in MR_DAMPER_TABLES):
+        return "mr-damper"
+    return kinds[0] if len(kinds) == 1 else ""
+
+
+@dataclass(frozen=True)
+class DeviceFile:
+    """A device file of either form: its kind (:func:`device_kind`), the device (the model of
+    :func:`device_from_dict`, or a :class:`~shakerdesign.device.mrdamper.DeviceSpec`), the
+    kind's table as written, and where it was read."""
+
+    kind: str
+    device: Any
+    table: dict
+    path: str
+
+
+def load_any_device(path) -> DeviceFile:
+    """Read a device file of either form (:func:`device_kind`).
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     p = pathlib.Path(d) / "tld.toml"
+    ...     _ = p.write_text("[tld]\\nlength_m = 0.28\\nwidth_m = 0.6\\ndepth_m = 0.046\\n")
+    ...     f = load_any_device(p)
+    >>> f.kind, round(f.device.freq_hz, 2)
+    ('tld', 1.15)
+    """
+    from shakerdesign.core.readers import read_toml
+
+    path = Path(path)
+    raw = read_toml(path, "device file")
+    kind = device_kind(raw)
+    if kind == "mr-damper":
+        from shakerdesign.device.mrdamper import device_from_dict as mr_device_from_dict
+
+        return DeviceFile(kind, mr_device_from_dict(raw, where=str(path)), raw, str(path))
+    dev = device_from_dict(raw, str(path))
+    return DeviceFile(device_kind(raw), dev, dict(raw[device_kind(raw)]), str(path))

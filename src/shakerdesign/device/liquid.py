@@ -41,6 +41,24 @@ class EquivalentTMD:
 
 
 @dataclass(frozen=True)
+class ForcedExcitation:
+    """A force load on a fixed-base structure: ``samples`` (one a step, e.g. an exciter's
+    command) times ``pattern`` (N per unit of the samples on each DOF) — the pseudo-test, in
+    place of a ground acceleration. The ground does not move, so accelerations are absolute.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> f = ForcedExcitation(np.zeros(10), np.array([0.0, -1500.0]))  # an HMD on floor 2
+    >>> f.pattern.tolist()
+    [0.0, -1500.0]
+    """
+
+    samples: np.ndarray
+    pattern: np.ndarray
+
+
+@dataclass(frozen=True)
 class DeviceMasses:
     """m_tot (moves with the floor), m_c (coupling), m_d (modal), k_lin (N/m), c_lin (N s/m)."""
 
@@ -126,11 +144,13 @@ def foh_matrices(A: np.ndarray, B: np.ndarray, T: float):
     return e[:n, :n], e[:n, n:n + m] - e[:n, n + m:], e[:n, n + m:]
 
 
-def coupled_matrices(M, C, K, floor_index: int, masses: DeviceMasses):
+def coupled_matrices(M, C, K, floor_index: int, masses: DeviceMasses, load=None):
     """The structure (relative coordinates) with the device on row ``floor_index``.
 
     Returns (A, B, Cy, Dy): state [x, u, ẋ, u̇]; inputs [ÿ_g, f_nl]; outputs every floor's
-    absolute acceleration, then the device force on the floor F_floor and ü.
+    absolute acceleration, then the device force on the floor F_floor and ü. With ``load``
+    (a force pattern, N per unit input, on the structure's DOFs) the first input is that load's
+    amplitude on a fixed base instead of ÿ_g.
 
     Parameters
     ----------
@@ -140,6 +160,8 @@ def coupled_matrices(M, C, K, floor_index: int, masses: DeviceMasses):
         The device's row.
     masses : DeviceMasses
         The device.
+    load : ndarray, optional
+        Force pattern of the first input (fixed base); None: the ground acceleration.
 
     Returns
     -------
@@ -161,7 +183,12 @@ def coupled_matrices(M, C, K, floor_index: int, masses: DeviceMasses):
     Ca = np.zeros((n + 1, n + 1))
     Ca[:n, :n] = C
     Ca[n, n] = d.c_lin
-    rg = np.concatenate([M @ np.ones(n) + d.m_tot * e, [d.m_c]])
+    if load is None:
+        rg = np.concatenate([M @ np.ones(n) + d.m_tot * e, [d.m_c]])
+        base = 1.0  # absolute = relative + ground
+    else:  # M ẍ + ... = p s: the same form with r_g = −p, on a ground at rest
+        rg = np.concatenate([-np.asarray(load, float), [0.0]])
+        base = 0.0
     rn = np.zeros(n + 1)
     rn[n] = 1.0
     Mi = np.linalg.inv(Ma)
@@ -176,10 +203,10 @@ def coupled_matrices(M, C, K, floor_index: int, masses: DeviceMasses):
     Dy = np.zeros((n + 2, 2))
     Cy[:n] = acc_rows[:n]
     Dy[:n] = acc_D[:n]
-    Dy[:n, 0] += 1.0  # absolute = relative + ground
+    Dy[:n, 0] += base
     # F_floor = −(m_tot ÿ_abs,j + m_c ü)
     Cy[n] = -(d.m_tot * acc_rows[floor_index] + d.m_c * acc_rows[n])
-    Dy[n] = -(d.m_tot * (acc_D[floor_index] + np.array([1.0, 0.0])) + d.m_c * acc_D[n])
+    Dy[n] = -(d.m_tot * (acc_D[floor_index] + np.array([base, 0.0])) + d.m_c * acc_D[n])
     Cy[n + 1] = acc_rows[n]
     Dy[n + 1] = acc_D[n]
     return A, B, Cy, Dy
@@ -201,14 +228,14 @@ class CoupledResponse:
 def simulate_coupled(M, C, K, ground, fs: float, *, device=None, floor_index: int = 0,
                      substeps: int = 4) -> CoupledResponse:
     """The structure with (or, ``device`` None, without) the device under ``ground`` (m/s² at
-    ``fs``, linear between samples).
+    ``fs``, linear between samples), or under a :class:`ForcedExcitation` on a fixed base.
 
     Parameters
     ----------
     M, C, K : ndarray
         The structure (kg, N s/m, N/m).
-    ground : array_like
-        Ground acceleration, m/s², at ``fs``.
+    ground : array_like or ForcedExcitation
+        Ground acceleration, m/s², at ``fs``; or a force load (the pseudo-test's command).
     fs : float
         Sample rate, Hz.
     device : TLD, TLCD or TMD, optional
@@ -237,10 +264,13 @@ def simulate_coupled(M, C, K, ground, fs: float, *, device=None, floor_index: in
     """
     M, C, K = (np.atleast_2d(np.asarray(a, float)) for a in (M, C, K))
     n = M.shape[0]
+    load = None
+    if isinstance(ground, ForcedExcitation):
+        ground, load = ground.samples, ground.pattern
     ground = np.asarray(ground, float)
     N = ground.size
     masses = device.masses if device is not None else DeviceMasses(0.0, 0.0, 1.0, 1.0, 0.0)
-    A, B, Cy, Dy = coupled_matrices(M, C, K, floor_index, masses)
+    A, B, Cy, Dy = coupled_matrices(M, C, K, floor_index, masses, load)
     ns = substeps if device is not None else 1
     h = 1.0 / (fs * ns)
     Phi, G0, G1 = foh_matrices(A, B, h)

@@ -62,6 +62,11 @@ class TLCD:
                 raise InputError(f"[tlcd].{k} = {v:g}: expected a positive number")
         if not (math.isfinite(self.head_loss) and self.head_loss >= 0):
             raise InputError(f"[tlcd].head_loss = {self.head_loss:g}: expected >= 0")
+        if isinstance(self.count, bool) or int(self.count) != self.count or self.count < 1:
+            raise InputError(f"[tlcd].count = {self.count}: expected a whole number of columns, "
+                             "at least 1")
+        if not (math.isfinite(self.tank_mass_kg) and self.tank_mass_kg >= 0):
+            raise InputError(f"[tlcd].tank_mass_kg = {self.tank_mass_kg:g}: expected >= 0 kg")
         if self.length_m <= self.horizontal_m:
             raise InputError(f"[tlcd].length_m = {self.length_m:g}: the liquid column is not "
                              f"longer than its horizontal part ({self.horizontal_m:g} m)")

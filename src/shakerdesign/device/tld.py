@@ -118,8 +118,11 @@ class TLD:
             v = getattr(self, k)
             if not (math.isfinite(v) and v > 0):
                 raise InputError(f"[tld].{k} = {v:g}: expected a positive length")
-        if self.count < 1:
-            raise InputError(f"[tld].count = {self.count}: expected at least 1 tank")
+        if isinstance(self.count, bool) or int(self.count) != self.count or self.count < 1:
+            raise InputError(f"[tld].count = {self.count}: expected a whole number of tanks, "
+                             "at least 1")
+        if not (math.isfinite(self.tank_mass_kg) and self.tank_mass_kg >= 0):
+            raise InputError(f"[tld].tank_mass_kg = {self.tank_mass_kg:g}: expected >= 0 kg")
 
     @property
     def water_mass_kg(self) -> float:

@@ -30,7 +30,7 @@ import numpy as np
 
 from shakerdesign.core.errors import InputError
 from shakerdesign.device.boucwen import BoucWen, BoucWenState, at_current
-from shakerdesign.device.liquid import foh_matrices
+from shakerdesign.device.liquid import ForcedExcitation, foh_matrices
 from shakerdesign.device.semiactive import ControllerChoice, make_semiactive
 
 COMPENSATIONS = ("none", "itrf", "feedforward")
@@ -355,8 +355,9 @@ def monolithic_drift_device(structure, floor_index: int, choice: ControllerChoic
         The damper's floor row.
     choice : ControllerChoice
         The controller.
-    ground : ndarray
-        Ground acceleration (m/s²) at ``fs``.
+    ground : ndarray or ForcedExcitation
+        Ground acceleration (m/s²) at ``fs``; or a force load on a fixed base (the
+        pseudo-test's command), the accelerations then absolute all the same.
     fs : float
         Controller rate, Hz.
     substeps : int
@@ -377,6 +378,11 @@ def monolithic_drift_device(structure, floor_index: int, choice: ControllerChoic
         h[floor_index - 1] = 1.0
     H = -h
     AN, BN, Mi = _numerical(M, C, K, h)
+    feed = np.zeros(n)  # the excitation's direct share of the absolute accelerations
+    if isinstance(ground, ForcedExcitation):
+        feed = Mi @ np.asarray(ground.pattern, float)
+        BN[n:, 0] = feed
+        ground = ground.samples
     hs = 1.0 / (fs * substeps)
     Phi, G0, G1 = foh_matrices(AN, BN, hs)
     acc_rows = np.hstack([-Mi @ K, -Mi @ C])
@@ -402,7 +408,7 @@ def monolithic_drift_device(structure, floor_index: int, choice: ControllerChoic
         st.__post_init__()
         f = damper(m, z)
         disp[:, k] = z[:n]
-        acc[:, k] = acc_rows[:n] @ z + (Mi @ h) * f
+        acc[:, k] = acc_rows[:n] @ z + (Mi @ h) * f + feed * ground[k]
         force[k], cur[k] = f, i_now
         i_now += (ctrl.current(z, float(H @ z[:n]), f) - i_now) * lag
         m = at_current(i_now, base)

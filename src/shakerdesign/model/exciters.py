@@ -68,6 +68,18 @@ class Exciter:
         """(k_t, c_t, b) of the device DOF: spring, damper, command influence on (floor, device)."""
         raise NotImplementedError
 
+    def device_matrices(self) -> tuple[float, float, float, float]:
+        """(k_t N/m, c_t N s/m, b_floor, b_device): the moving mass's spring and damper to its
+        floor, and the force the command puts on the floor and on the mass per unit command.
+
+        Examples
+        --------
+        >>> import shakerdesign as sd
+        >>> sd.HMD(1500.0, 5).device_matrices()
+        (0.0, 0.0, -1500.0, 1500.0)
+        """
+        return self._device_matrices()
+
     def to_dict(self) -> dict:
         return {"type": self.type, **asdict(self), "command_unit": self.command_unit}
 
