@@ -116,3 +116,18 @@ def test_a_million_dampers_is_refused_not_a_nan_summary(main, tmp_path, capsys):
     assert rc == 2 and "1000000 damper(s)" in err and "not finite" in err
     assert err.strip().splitlines()[-1].startswith("shakerdesign device-test: error:")
     assert not out.exists()
+
+
+def test_run_folder_gets_the_mode_of_any_new_folder(main, job, tmp_path):
+    """The staging folder (``tempfile.mkdtemp``, 0o700) is published with mkdir's mode."""
+    import os
+
+    out = tmp_path / "out"
+    old = os.umask(0o022)
+    try:
+        rc = main(["device-test", job, "--device", DEVICE, "--controller", "passive:1.0",
+                   "--excitation", "ground", "--out", str(out)])
+    finally:
+        os.umask(old)
+    assert rc == 0
+    assert out.stat().st_mode & 0o777 == 0o755

@@ -62,8 +62,22 @@ def remove_stale(out: Path) -> None:
             shutil.rmtree(stale, ignore_errors=True)
 
 
+def folder_mode() -> int:
+    """The permissions ``mkdir`` gives a new folder under this process's umask (0o755 under
+    the usual 022)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o777 & ~mask
+
+
 def swap_in(tmp: Path, out: Path) -> None:
-    """Replace ``out`` by the complete folder ``tmp`` (the previous run, if any, goes)."""
+    """Replace ``out`` by the complete folder ``tmp`` (the previous run, if any, goes).
+
+    ``tmp`` gets the mode of a folder made with ``mkdir`` first: a staging folder from
+    ``tempfile.mkdtemp`` is 0o700, and a run folder is read by others (a rig's PC, a
+    colleague) like any other folder the commands create.
+    """
+    tmp.chmod(folder_mode())
     old = None
     if out.exists():
         old = out.with_name(f".{out.name}.{time.time_ns()}.old")
