@@ -22,3 +22,20 @@ def test_a_reduced_target_on_a_condensed_floor_names_the_kept_floors(main, tmp_p
     err = capsys.readouterr().err
     assert rc == 2 and "floor 74 is not among the kept floors" in err and "73, 75" in err
     assert not (tmp_path / "b").exists()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("margin_line, said", [("", "less its 5 % margin"), ("margin = 0\n", "")])
+def test_rig_file_gets_the_default_margin_as_in_a_job_unless_it_gives_one(
+        main, tmp_path, capsys, margin_line, said):
+    """``--rig`` is read as a job's ``[rig] file``: 5 % kept in reserve unless the file says."""
+    mat = shared("benchmark76", "76dof_MKC_matrix.mat")
+    if not mat.is_file():
+        pytest.skip("no benchmark76 matrices")
+    rig = tmp_path / "rig.toml"
+    rig.write_text(f"max_force_N = 450000.0\n{margin_line}")
+    rc = main(["benchmark76", "--matrices", str(mat), "--reduced", "--duration", "100",
+               "--rig", str(rig), "--out", str(tmp_path / "b"), "--quiet", "--no-figures"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "exceeds the rig's force limit 450 kN" in err
+    assert ("margin" in err.split("by")[0]) == bool(said) and said in err

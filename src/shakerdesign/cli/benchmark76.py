@@ -50,10 +50,11 @@ def _handler(args) -> int:
     bands = parse_bands_text(args.bandstop)
     envelope = _parse_pair(args.envelope, "--envelope")
     rig = None
-    if args.rig:
-        from shakerdesign.export.rig import load_rig
+    if args.rig:  # read as a job's [rig] file is: with the default margin unless it gives one
+        from shakerdesign.jobs.job import build_rig
+        from shakerdesign.jobs.schema import RigSpec
 
-        rig = load_rig(args.rig)
+        rig = build_rig(RigSpec(file=args.rig), Path.cwd(), "--rig")
     with figure_pool(args) as pool:
         progress = Progress(quiet=args.quiet)
         say(f"shakerdesign benchmark76: {args.exciter.upper()} 500 t on floor 76, "

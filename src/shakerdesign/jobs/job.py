@@ -331,6 +331,13 @@ def _wind(t: LoadSpec, base: Path, where: str, model: BuildingModel):
     return w
 
 
+def _gives_margin(path: Path) -> bool:
+    from shakerdesign.core.readers import read_toml
+
+    doc = read_toml(path, "rig profile")
+    return "margin" in (doc["rig"] if isinstance(doc.get("rig"), dict) else doc)
+
+
 def build_rig(t: RigSpec, base: Path, where: str):
     """The rig profile of ``[rig]``: the file's keys, then the inline keys over them.
 
@@ -345,7 +352,8 @@ def build_rig(t: RigSpec, base: Path, where: str):
     path = _path(t.file, base)
     profile = load_rig(path)
     merged = {k: v for k, v in profile.to_dict().items() if k in RIG_PROFILE_KEYS}
-    merged.setdefault("margin", DEFAULT_MARGIN)
+    # the profile's dict leaves out a margin of 0: whether the file gave one is in the file
+    merged["margin"] = profile.margin if _gives_margin(path) else DEFAULT_MARGIN
     overridden = [f"{k} {merged[k]} -> {v}" for k, v in inline.items()
                   if k in merged and merged[k] != v]
     merged.update(inline)
