@@ -36,7 +36,7 @@ def test_export_with_a_range_below_the_peak_refuses_and_writes_nothing(main, com
     assert err.count("\n") == 1 and "Traceback" not in err
     # the worst sample is the first 3 V peak, sin(2 pi 0.5 t) = 1 at t = 2.5 s after the ramp
     assert "range [-1, 1] V by 2 V at t = 2.5 s (sample 250)" in err
-    assert sorted(p.name for p in command_csv.parent.iterdir()) == ["cmd.csv"]
+    assert sorted(p.name for p in command_csv.parent.iterdir()) == ["cmd.csv", "cmd.csv.json"]
 
 
 def test_range_with_negative_values_after_equals_parses(main, command_csv, capsys):

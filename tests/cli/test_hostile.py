@@ -242,12 +242,26 @@ def test_a_record_scaled_to_nothing_is_refused(tmp_path, capsys):
     assert "times what the rig can play" in err and not (tmp_path / "out").exists()
 
 
-def _csv_lines(tmp_path, demo_h5):
+def _csv_lines(tmp_path, demo_h5, layout):
+    """The demo's command as CSV: its header and data lines; ``layout`` "sidecar" (as written
+    today, the rest in ``c.csv.json``) or "comments" (an older writer's ``#`` header)."""
+    from shakerdesign.export import read_command
+    from tests.export.test_formats import write_old_csv
+
     csv = tmp_path / "c.csv"
-    assert main(["export", str(demo_h5), "--to", "csv", "--out", str(csv)]) == 0
+    if layout == "comments":
+        write_old_csv(read_command(demo_h5), csv)
+    else:
+        assert main(["export", str(demo_h5), "--to", "csv", "--out", str(csv)]) == 0
     lines = csv.read_text().splitlines(keepends=True)
     first = next(i for i, line in enumerate(lines) if not line.startswith("#")) + 1
     return lines[:first], lines[first:]
+
+
+def _sidecar(tmp_path, edit):
+    """Copy ``c.csv.json`` to ``bad.csv.json`` through ``edit`` (a dict -> dict)."""
+    side = json.loads((tmp_path / "c.csv.json").read_text())
+    (tmp_path / "bad.csv.json").write_text(json.dumps(edit(side)))
 
 
 @pytest.mark.parametrize("edit, expect", [
@@ -260,9 +274,31 @@ def _csv_lines(tmp_path, demo_h5):
      "records its sample count but not its SHA-256"),    # an edited file passed
 ])
 def test_an_edited_csv_command_is_refused(tmp_path, capsys, demo_h5, edit, expect):
-    head, data = _csv_lines(tmp_path, demo_h5)
+    head, data = _csv_lines(tmp_path, demo_h5, "comments")
     bad = tmp_path / "bad.csv"
     bad.write_text("".join(edit(head, data)))
+    rc, err = _run(capsys, ["inspect", bad])
+    _one_line_exit_2(rc, err)
+    assert expect in err
+
+
+@pytest.mark.parametrize("edit, side, expect", [
+    (lambda h, d: h, lambda s: s, "no data rows"),
+    (lambda h, d: h + d, lambda s: {**s, "fs_hz": 0}, "expected a sample rate > 0 Hz"),
+    (lambda h, d: h + d, lambda s: {**s, "t0_s": "abc"}, "bad.csv.json t0_s is not a number"),
+    (lambda h, d: h + d[:100] + [d[100].split(",")[0] + ",5\n"] + d[101:],
+     lambda s: {k: v for k, v in s.items() if k != "sha256"},
+     "records its sample count but not its SHA-256"),
+    (lambda h, d: h + d[:100] + [d[100].split(",")[0] + ",5\n"] + d[101:], lambda s: s,
+     "samples do not match the SHA-256"),
+    (lambda h, d: [h[0].replace("command", "cmd", 1)] + d, lambda s: s,
+     "column 2 is 'cmd"),
+])
+def test_an_edited_csv_or_sidecar_is_refused(tmp_path, capsys, demo_h5, edit, side, expect):
+    head, data = _csv_lines(tmp_path, demo_h5, "sidecar")
+    bad = tmp_path / "bad.csv"
+    bad.write_text("".join(edit(head, data)))
+    _sidecar(tmp_path, side)
     rc, err = _run(capsys, ["inspect", bad])
     _one_line_exit_2(rc, err)
     assert expect in err

@@ -54,6 +54,23 @@ def two_channel():
                          t0=-5.0, metadata=METADATA)
 
 
+def write_old_csv(signal, path):
+    """A CSV as shakerdesign wrote it before its sidecar: a ``# key: value`` comment header with
+    the provenance as one JSON line, ``%.17g`` samples."""
+    from shakerdesign.export.signal import metadata_to_json, samples_sha256
+
+    lines = ["# format: shakerdesign-command", "# version: 1", f"# fs_hz: {signal.fs!r}",
+             f"# t0_s: {signal.t0!r}", f"# n_samples: {signal.n_samples}",
+             f"# sha256: {samples_sha256(signal.data)}",
+             f"# metadata: {metadata_to_json(signal.metadata)}",
+             ",".join(["time_s", *(f"{c} [{u}]" for c, u in zip(signal.channels,
+                                                                signal.units, strict=True))])]
+    table = np.vstack([signal.time, signal.data]).T
+    lines += [",".join(f"{x:.17g}" for x in row) for row in table]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
 def assert_same_except_samples(a, b):
     assert b.channels == a.channels
     assert b.units == a.units
@@ -251,8 +268,16 @@ def test_truncated_rpc3_data_is_refused(tmp_path):
         read_command(p)
 
 
-def test_csv_whose_fs_comment_disagrees_with_its_time_column_is_refused(tmp_path):
+def test_csv_whose_sidecar_fs_disagrees_with_its_time_column_is_refused(tmp_path):
     p = write_command(two_channel(), tmp_path / "c.csv")
+    side = sidecar_path(p)
+    side.write_text(side.read_text().replace('"fs_hz": 100.0', '"fs_hz": 200.0'))
+    with pytest.raises(InputError, match="disagrees with fs_hz 200"):
+        read_command(p)
+
+
+def test_csv_whose_fs_comment_disagrees_with_its_time_column_is_refused(tmp_path):
+    p = write_old_csv(two_channel(), tmp_path / "c.csv")
     p.write_text(p.read_text().replace("# fs_hz: 100.0", "# fs_hz: 200.0"))
     with pytest.raises(InputError, match="disagrees with fs_hz 200"):
         read_command(p)
@@ -453,7 +478,7 @@ def test_every_format_records_its_sample_count_and_checksum(tmp_path, name):
 
     path = write_command(two_channel(), tmp_path / name)
     back = read_command(path)  # the check passes on an intact file
-    raw = path.read_bytes()
+    raw = (sidecar_path(path) if name.endswith(".csv") else path).read_bytes()
     assert samples_sha256(back.data).encode() in raw or name.endswith(".mat")
     assert back.n_samples == N_ODD
 
@@ -520,7 +545,7 @@ def test_mat_whose_samples_changed_is_refused(tmp_path):
 
     path = write_command(two_channel(), tmp_path / "c.mat")
     contents = {k: v for k, v in loadmat(path).items() if not k.startswith("__")}
-    contents["command"] = contents["command"] * 2.0
+    contents["command_V"] = contents["command_V"] * 2.0
     savemat(path, contents)
     with pytest.raises(InputError, match="samples do not match the SHA-256"):
         read_command(path)
@@ -609,7 +634,7 @@ def test_sigterm_during_a_write_leaves_no_temporary_file(tmp_path, monkeypatch):
 
     previous = atomic.install_sigterm_handler()
     try:
-        monkeypatch.setattr(formats, "_write_csv", killed)
+        monkeypatch.setattr(formats, "write_csv", killed)
         with pytest.raises(KeyboardInterrupt):
             write_command(two_channel(), tmp_path / "c.csv")
     finally:
@@ -680,3 +705,137 @@ def test_a_process_killed_by_sigterm_mid_write_leaves_no_temporary(tmp_path):
     proc.wait(timeout=60)
     assert proc.returncode != 0 and b"KeyboardInterrupt" in proc.stderr.read()
     assert list(tmp_path.iterdir()) == []  # neither the temporary nor a partial c.csv
+
+
+# ---------------------------------------------------- files other tools take as they are
+
+
+def test_csv_is_one_header_row_then_numbers_with_time_to_the_sample(tmp_path):
+    """What a spreadsheet or a CSV import with one header line reads: no comment lines, the
+    time at the sample's resolution (100 Hz from -5 s: two decimals), the rest in a sidecar."""
+    path = write_command(two_channel(), tmp_path / "c.csv")
+    lines = path.read_text().splitlines()
+    assert lines[0] == "time_s,command [V],stroke_ref [m]"
+    assert not any(line.startswith("#") for line in lines)
+    assert [line.split(",")[0] for line in lines[1:4]] == ["-5.00", "-4.99", "-4.98"]
+    assert lines[-1].split(",")[0] == f"{-5 + (N_ODD - 1) / FS:.2f}"
+    assert max(len(line) for line in lines) < 60  # no 2 kB JSON line
+    side = json.loads(sidecar_path(path).read_text())
+    assert (side["fs_hz"], side["t0_s"], side["n_samples"]) == (FS, -5.0, N_ODD)
+    assert side["channels"] == ["command", "stroke_ref"] and side["units"] == ["V", "m"]
+    assert side["metadata"] == json.loads(json.dumps(METADATA))
+    table = np.loadtxt(path, delimiter=",", skiprows=1)  # a plain reader, no comment handling
+    np.testing.assert_array_equal(table[:, 1:].T, two_channel().data)
+    np.testing.assert_allclose(table[:, 0], two_channel().time, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("fs, t0, decimals", [(100.0, -42.5, 2), (1024.0, 0.0, 9),
+                                              (200.0, -0.0125, 4), (3.0, 0.0, 7)])
+def test_csv_time_decimals_are_the_fewest_that_hold_the_sample_times(fs, t0, decimals):
+    from shakerdesign.export.text import time_decimals
+
+    sig = CommandSignal(np.zeros((1, 50)), fs, ["u"], ["V"], t0=t0)
+    assert time_decimals(sig) == decimals
+
+
+def test_csv_without_its_sidecar_is_read_as_a_plain_table(tmp_path):
+    sig = two_channel()
+    path = write_command(sig, tmp_path / "c.csv")
+    sidecar_path(path).unlink()
+    back = read_command(path)  # rate and t0 from the time column; no provenance
+    assert back.fs == pytest.approx(FS, rel=1e-9) and back.t0 == pytest.approx(-5.0, abs=1e-12)
+    np.testing.assert_array_equal(back.data, sig.data)
+    assert back.metadata == {}
+
+
+def test_csv_of_the_older_commented_layout_still_reads_with_its_checks(tmp_path):
+    sig = two_channel()
+    path = write_old_csv(sig, tmp_path / "old.csv")
+    back = read_command(path)
+    assert_same_except_samples(sig, back)
+    np.testing.assert_array_equal(back.data, sig.data)
+    lines = path.read_text().splitlines(keepends=True)
+    path.write_text("".join(lines[:-10]))
+    with pytest.raises(InputError, match="truncated"):
+        read_command(path)
+
+
+def test_csv_sidecar_is_written_and_replaced_with_the_file(tmp_path):
+    sig = two_channel()
+    path = write_command(sig, tmp_path / "c.csv")
+    with pytest.raises(InputError, match="c.csv: already exists"):
+        write_command(sig, path)
+    write_command(sig.copy(data=sig.data * 0.5), path, force=True)
+    np.testing.assert_array_equal(read_command(path).data, sig.data * 0.5)
+    assert sorted(q.name for q in tmp_path.iterdir()) == ["c.csv", "c.csv.json"]
+
+
+def test_hdf5_holds_the_time_vector_as_the_channels_dimension_scale(tmp_path):
+    sig = two_channel()
+    path = write_command(sig, tmp_path / "c.h5")
+    with h5py.File(path, "r") as f:
+        time = f["time_s"][()]
+        np.testing.assert_array_equal(time, sig.time)
+        assert f["time_s"].attrs["unit"] == "s"
+        for name in sig.channels:
+            d = f["command"][name]
+            assert d.dims[0][0].name == "/time_s"
+            np.testing.assert_array_equal(d[()], sig.channel(name))
+        assert f.attrs["fs_hz"] == FS and f.attrs["t0_s"] == -5.0
+
+
+def test_mat_is_named_n_by_1_columns_with_the_time_beside_them(tmp_path):
+    """What MATLAB's ``load`` gives: one column vector per channel named for it and its unit,
+    ``time_s`` beside them, the rate and the names as scalars and strings."""
+    from scipy.io import loadmat
+
+    sig = two_channel()
+    path = write_command(sig, tmp_path / "c.mat")
+    m = loadmat(path)
+    assert m["time_s"].shape == (N_ODD, 1) and m["command_V"].shape == (N_ODD, 1)
+    np.testing.assert_array_equal(m["time_s"][:, 0], sig.time)
+    np.testing.assert_array_equal(m["command_V"][:, 0], sig.channel("command"))
+    np.testing.assert_array_equal(m["stroke_ref_m"][:, 0], sig.channel("stroke_ref"))
+    assert float(m["fs_hz"].squeeze()) == FS and float(m["t0_s"].squeeze()) == -5.0
+    assert [str(v.squeeze()) for v in m["variables"].ravel()] == ["command_V", "stroke_ref_m"]
+    assert [str(v.squeeze()) for v in m["channels"].ravel()] == sig.channels
+    assert str(m["format"].squeeze()) == "shakerdesign-command"
+    assert json.loads(str(m["metadata_json"].squeeze())) == json.loads(json.dumps(METADATA))
+
+
+def test_mat_variable_names_are_matlab_identifiers_for_any_channel(tmp_path):
+    from shakerdesign.export.formats import mat_variable_names
+
+    sig = CommandSignal(np.zeros((4, 3)), FS, ["5:acceleration", "hmd", "time", "hmd 2"],
+                        ["m/s^2", "m/s^2", "s", ""])
+    names = mat_variable_names(sig)
+    assert names == ["floor5_acceleration_m_s2", "hmd_m_s2", "time_s_2", "hmd_2"]
+    back = read_command(write_command(sig, tmp_path / "c.mat"))
+    assert back.channels == sig.channels and back.units == sig.units
+
+
+def test_mat_of_the_older_matrix_layout_still_reads(tmp_path):
+    sig = two_channel()
+    path = tmp_path / "old.mat"
+    savemat(path, {"command": sig.data, "fs": FS, "t0": -5.0,
+                   "channels": np.array(sig.channels, dtype=object),
+                   "units": np.array(sig.units, dtype=object)})
+    back = read_command(path)
+    np.testing.assert_array_equal(back.data, sig.data)
+    assert back.channels == sig.channels and back.t0 == -5.0
+
+
+@pytest.mark.parametrize("name", ["c.h5", "c.mat"])
+def test_an_edited_time_vector_is_refused(tmp_path, name):
+    from scipy.io import loadmat
+
+    path = write_command(two_channel(), tmp_path / name)
+    if name.endswith(".h5"):
+        with h5py.File(path, "r+") as f:
+            f["time_s"][100] = 7.0
+    else:
+        contents = {k: v for k, v in loadmat(path).items() if not k.startswith("__")}
+        contents["time_s"][100, 0] = 7.0
+        savemat(path, contents)
+    with pytest.raises(InputError, match=r"time_s\[100\] = 7 s but fs_hz 100 Hz"):
+        read_command(path)

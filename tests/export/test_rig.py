@@ -114,7 +114,7 @@ def test_a_run_folder_holds_only_that_runs_outputs(tmp_path, capsys):
     assert main(["design", str(job), "--out", str(out), "--quiet", "--force",
                  "--no-figures"]) == 0
     names = sorted(p.name for p in out.iterdir())
-    assert names == ["command.csv", "command.h5", "job.toml", "summary.json"]
+    assert names == ["command.csv", "command.csv.json", "command.h5", "job.toml", "summary.json"]
     # what a killed run left beside the folder (our naming) is removed by the next run
     stale = tmp_path / ".o.abc123.partial"
     stale.mkdir()

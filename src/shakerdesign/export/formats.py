@@ -5,12 +5,18 @@
 ========  ==========================  ================================================
 fmt       suffixes                    precision of a round trip
 ========  ==========================  ================================================
-``csv``   .csv                        exact (samples printed with ``%.17g``)
+``csv``   .csv (+ ``FILE.csv.json``)  exact (samples printed in their shortest exact form)
 ``txt``   .txt (+ ``FILE.txt.json``)  ``%.9g``: relative error <= 5e-9 per sample
 ``h5``    .h5 .hdf5 .hdf              exact (float64 datasets)
-``mat``   .mat                        exact (float64 matrix)
+``mat``   .mat                        exact (float64 N x 1 columns)
 ``rpc3``  .drv .rsp .rpc .rpc3        16-bit: error <= SCALE/2 = peak/65504 per sample
 ========  ==========================  ================================================
+
+HDF5: ``/command/<channel>`` datasets (attributes ``unit``, ``fs_hz``, ``t0_s``) against the
+dimension scale ``/time_s``. MAT: one N x 1 column per channel named for it and its unit
+(:func:`mat_variable_names`, e.g. ``hmd_m_s2``) beside ``time_s``, with ``fs_hz``, ``t0_s``,
+``channels``, ``units`` and ``variables`` saying what each column is (a file with the
+``command`` matrix of channels x samples is read too). CSV and TXT: :mod:`.text`.
 
 Every file records its sample count and the SHA-256 of its samples (:func:`~.signal.samples_sha256`
 of the values its reader returns); every read checks them, so a truncated or corrupted file is
@@ -26,11 +32,9 @@ before any file is created.
 from __future__ import annotations
 
 import contextlib
-import io
 import json
 import math
 import re
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -38,7 +42,7 @@ import numpy as np
 from shakerdesign import __version__
 from shakerdesign.core.errors import InputError
 from shakerdesign.core.limits import RigLimitError
-from shakerdesign.core.readers import load_mat, read_text, time_step
+from shakerdesign.core.readers import load_mat
 from shakerdesign.export.atomic import publish, temp_beside
 from shakerdesign.export.rig import RigProfile, Violation, conform_command
 from shakerdesign.export.signal import (
@@ -48,9 +52,20 @@ from shakerdesign.export.signal import (
     metadata_to_json,
     samples_sha256,
 )
-
-FORMAT_NAME = "shakerdesign-command"
-FORMAT_VERSION = 1
+from shakerdesign.export.text import (
+    FORMAT_NAME,
+    FORMAT_VERSION,
+    N_KEY,
+    SHA_KEY,
+    SIDECAR_FORMATS,
+    csv_sidecar,
+    read_csv,
+    read_txt,
+    sidecar_path,
+    txt_sidecar,
+    write_csv,
+    write_txt,
+)
 
 SUFFIXES = {
     "csv": (".csv",),
@@ -60,8 +75,6 @@ SUFFIXES = {
     "rpc3": (".drv", ".rsp", ".rpc", ".rpc3"),
 }
 _ALIASES = {"hdf5": "h5", "ascii": "txt", "rpc": "rpc3", "drv": "rpc3", "rsp": "rpc3"}
-# Recorded in every file: the sample count per channel and the SHA-256 of the samples.
-N_KEY, SHA_KEY = "n_samples", "sha256"
 
 
 def format_of(path, fmt: str | None = None) -> str:
@@ -88,202 +101,6 @@ def format_of(path, fmt: str | None = None) -> str:
                      f"one of {known}")
 
 
-def sidecar_path(path) -> Path:
-    """The JSON sidecar of a one-column TXT file: ``FILE.txt.json``."""
-    path = Path(path)
-    return path.with_name(path.name + ".json")
-
-
-# ---------------------------------------------------------------------------------------------
-# CSV
-
-
-def _write_csv(signal: CommandSignal, fh) -> None:
-    fh.write(f"# format: {FORMAT_NAME}\n")
-    fh.write(f"# version: {FORMAT_VERSION}\n")
-    fh.write(f"# fs_hz: {signal.fs!r}\n")
-    fh.write(f"# t0_s: {signal.t0!r}\n")
-    fh.write(f"# {N_KEY}: {signal.n_samples}\n")
-    fh.write(f"# {SHA_KEY}: {samples_sha256(signal.data)}\n")  # %.17g reads back exactly
-    fh.write(f"# metadata: {metadata_to_json(signal.metadata)}\n")
-    for c in signal.channels:
-        if "," in c or "[" in c or "\n" in c:
-            raise InputError(f"CSV: channel name {c!r} may not contain ',', '[' or a newline")
-    names = [f"{c} [{u}]" if u else c for c, u in zip(signal.channels, signal.units, strict=True)]
-    fh.write(",".join(["time_s", *names]) + "\n")
-    table = np.vstack([signal.time, signal.data]).T
-    np.savetxt(fh, table, fmt="%.17g", delimiter=",")
-
-
-_HEAD = re.compile(r"^\s*(?P<name>[^\[]*?)\s*(\[(?P<unit>[^\]]*)\])?\s*$")
-_TIME_NAMES = {"time", "time_s", "t", "t_s", "time [s]", "time (s)", "time(s)", "seconds", "s"}
-
-
-def _split_header(line: str):
-    names, units = [], []
-    for cell in line.split(","):
-        m = _HEAD.match(cell.strip().strip('"'))
-        if m is None:  # the pattern matches any cell; kept for the type checker
-            raise InputError(f"header cell {cell!r} is not NAME [UNIT]")
-        names.append(m.group("name").strip())
-        units.append((m.group("unit") or "").strip())
-    return names, units
-
-
-def _is_numeric_row(line: str) -> bool:
-    try:
-        [float(c) for c in line.split(",")]
-    except ValueError:
-        return False
-    return True
-
-
-def _read_csv(path: Path) -> CommandSignal:
-    text = read_text(path)
-    lines = text.splitlines()
-    info: dict[str, str] = {}
-    header = None
-    body_start = None
-    last_comment = None
-    for i, line in enumerate(lines):
-        s = line.strip()
-        if not s:
-            continue
-        if s.startswith("#"):
-            body = s[1:].strip()
-            m = re.match(r"^([A-Za-z_][\w.]*)\s*:\s?(.*)$", body)
-            if m and "," not in m.group(1):
-                info[m.group(1)] = m.group(2)
-            else:
-                last_comment = body
-            continue
-        if _is_numeric_row(s):
-            body_start = i
-        else:
-            header = s
-            body_start = i + 1
-        break
-    if body_start is None:
-        raise InputError(f"{path}: no data rows")
-    if header is None and last_comment and "," in last_comment:
-        header = last_comment  # numpy.savetxt(header=...) writes the header as a comment
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", UserWarning)  # "input contained no data": below
-            table = np.loadtxt(io.StringIO("\n".join(lines[body_start:])), delimiter=",",
-                               comments="#", ndmin=2, dtype=np.float64)
-    except ValueError as exc:
-        raise InputError(f"{path}: data rows are not numbers ({exc})") from None
-    if table.size == 0:
-        raise InputError(f"{path}: no data rows (only the header)")
-    if table.shape[1] < 2:
-        raise InputError(f"{path}: expected a time column and at least one channel, got "
-                         f"{table.shape[1]} column(s)")
-    n_cols = table.shape[1]
-    if header is not None:
-        names, units = _split_header(header)
-        if len(names) != n_cols:
-            raise InputError(f"{path}: header has {len(names)} columns but rows have {n_cols}")
-        if names[0].lower() not in _TIME_NAMES and f"{names[0]} [{units[0]}]".lower() \
-                not in _TIME_NAMES:
-            raise InputError(f"{path}: first column {names[0]!r} should be the time in s "
-                             f"(time_s)")
-        names, units = names[1:], units[1:]
-    else:
-        names = [f"ch{i}" for i in range(1, n_cols)]
-        units = [""] * (n_cols - 1)
-    time = table[:, 0]
-    if "fs_hz" in info:
-        try:
-            fs = float(info["fs_hz"])
-        except ValueError:
-            raise InputError(f"{path}: '# fs_hz:' is not a number: {info['fs_hz']!r}") from None
-        if not (math.isfinite(fs) and fs > 0):
-            raise InputError(f"{path}: '# fs_hz: {info['fs_hz']}': expected a sample rate > 0 Hz")
-    else:
-        fs = time_step(time, str(path)).fs_hz
-    try:
-        t0 = float(info["t0_s"]) if "t0_s" in info else float(time[0])
-    except ValueError:
-        raise InputError(f"{path}: '# t0_s:' is not a number: {info['t0_s']!r}") from None
-    if not math.isfinite(t0):
-        raise InputError(f"{path}: '# t0_s: {info['t0_s']}': expected a finite time in s")
-    expected = t0 + np.arange(time.size) / fs
-    worst = int(np.argmax(np.abs(time - expected))) if time.size else 0
-    # 0.1 % of a step, as for a time column without fs_hz: catches an edited fs or t0 comment
-    if time.size and abs(time[worst] - expected[worst]) > 1e-3 / fs + 1e-12 * abs(expected[worst]):
-        raise InputError(f"{path}: time column disagrees with fs_hz {fs:g} Hz / t0_s {t0:g} s "
-                         f"at data row {worst + 1} ({time[worst]:g} s, expected "
-                         f"{expected[worst]:g} s)")
-    metadata = metadata_from_json(info.get("metadata", ""), str(path))
-    data = table[:, 1:].T.copy()
-    check_samples(path, data, info.get(N_KEY), info.get(SHA_KEY),
-                  ours=info.get("format") == FORMAT_NAME)
-    return CommandSignal(data, fs, names, units, t0, metadata)
-
-
-# ---------------------------------------------------------------------------------------------
-# TXT: one column of numbers, with a JSON sidecar
-
-
-def _write_txt(signal: CommandSignal, fh) -> str:
-    """Write the samples to 9 digits; return the SHA-256 of the values a reader gets back."""
-    if signal.n_channels != 1:
-        raise InputError(f"TXT holds one channel; this command has {signal.n_channels} "
-                         f"({', '.join(signal.channels)}); use csv, h5, mat or rpc3")
-    text = np.char.mod("%.9g", signal.data[0])
-    fh.write("\n".join(text.tolist()) + "\n")
-    return samples_sha256(text.astype(np.float64))
-
-
-def _txt_sidecar(signal: CommandSignal, sha256: str) -> str:
-    return json.dumps({
-        "format": FORMAT_NAME, "version": FORMAT_VERSION, "fs_hz": signal.fs,
-        "channel": signal.channels[0], "unit": signal.units[0], "t0_s": signal.t0,
-        N_KEY: signal.n_samples, SHA_KEY: sha256,
-        "metadata": json.loads(metadata_to_json(signal.metadata)),
-    }, indent=1) + "\n"
-
-
-def _read_txt(path: Path, fs: float | None) -> CommandSignal:
-    side = sidecar_path(path)
-    info = {}
-    if side.exists():
-        try:
-            info = json.loads(side.read_text(encoding="utf-8"))
-        except (OSError, json.JSONDecodeError) as exc:
-            raise InputError(f"{side}: cannot read the sidecar ({exc})") from None
-        if not isinstance(info, dict):
-            raise InputError(f"{side}: expected a JSON object")
-    if fs is None and "fs_hz" not in info:
-        raise InputError(f"{path}: a one-column TXT has no sample rate; give `fs` or "
-                         f"provide the sidecar {side.name}")
-    if fs is not None and "fs_hz" in info and abs(float(info["fs_hz"]) - fs) > 1e-9 * fs:
-        raise InputError(f"{path}: fs {fs:g} Hz given but the sidecar says "
-                         f"{info['fs_hz']:g} Hz")
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", UserWarning)  # "input contained no data": below
-            x = np.loadtxt(path, dtype=np.float64, ndmin=1, comments="#")
-    except ValueError as exc:
-        raise InputError(f"{path}: expected one number per line ({exc})") from None
-    if x.size == 0:
-        raise InputError(f"{path}: no samples (expected one number per line)")
-    if x.ndim != 1:
-        raise InputError(f"{path}: expected one column, got {x.shape[1]}")
-    if N_KEY in info and int(info[N_KEY]) != x.size:
-        raise InputError(f"{path}: {x.size} samples but the sidecar {side.name} says "
-                         f"{info[N_KEY]}: the file is truncated or was edited")
-    check_samples(path, x, info.get(N_KEY), info.get(SHA_KEY),
-                  ours=info.get("format") == FORMAT_NAME)
-    md = info.get("metadata") or {}
-    if not isinstance(md, dict):
-        raise InputError(f"{side}: metadata must be a JSON object")
-    return CommandSignal(x, fs if fs is not None else info["fs_hz"],
-                         [info.get("channel", "command")], [info.get("unit", "")],
-                         info.get("t0_s", 0.0), md)
-
-
 # ---------------------------------------------------------------------------------------------
 # HDF5
 
@@ -299,6 +116,13 @@ def _write_h5(signal: CommandSignal, path: Path) -> None:
         f.attrs["channels"] = json.dumps(signal.channels)
         f.attrs[N_KEY] = signal.n_samples
         f.attrs[SHA_KEY] = samples_sha256(signal.data)
+        f.attrs["fs_hz"] = signal.fs
+        f.attrs["t0_s"] = signal.t0
+        # the time vector as an HDF5 dimension scale: HDFView, MATLAB's h5read, pandas and
+        # xarray show each channel against it
+        time = f.create_dataset("time_s", data=signal.time)
+        time.attrs["unit"] = "s"
+        time.make_scale("time_s")
         g = f.create_group("command")
         for name, unit, x in zip(signal.channels, signal.units, signal.data, strict=True):
             if "/" in name or name in (".", ".."):
@@ -307,6 +131,21 @@ def _write_h5(signal: CommandSignal, path: Path) -> None:
             d.attrs["unit"] = unit
             d.attrs["fs_hz"] = signal.fs
             d.attrs["t0_s"] = signal.t0
+            d.dims[0].attach_scale(time)
+
+
+def _check_time(path: Path, name: str, time: np.ndarray, fs: float, t0: float, n: int) -> None:
+    """Refuse a file's time vector that is not ``t0 + k / fs`` for its ``n`` samples."""
+    time = time.ravel()
+    if time.size != n:
+        raise InputError(f"{path}: {name} has {time.size} times for {n} samples: the file was "
+                         "edited; write it again from the design")
+    bad = ~(np.abs(time - (t0 + np.arange(n) / fs)) <= 1e-3 / fs + 1e-12 * np.abs(time))
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise InputError(f"{path}: {name}[{k}] = {time[k]:g} s but fs_hz {fs:g} Hz and t0_s "
+                         f"{t0:g} s put sample {k} at {t0 + k / fs:g} s: the file was edited "
+                         "or is corrupt")
 
 
 def _attr(obj, key, default=None):
@@ -356,6 +195,9 @@ def _read_h5(path: Path) -> CommandSignal:
             raise InputError(f"{path}: channels of /command have different fs_hz or t0_s")
         metadata = metadata_from_json(_attr(f, "metadata", ""), str(path))
         data = np.vstack(rows)
+        if isinstance(f.get("time_s"), h5py.Dataset):
+            _check_time(path, "/time_s", np.asarray(f["time_s"][()], dtype=np.float64),
+                        fss[0], t0s[0], data.shape[1])
         check_samples(path, data, _attr(f, N_KEY), _attr(f, SHA_KEY),
                       ours=_attr(f, "format") == FORMAT_NAME)
     return CommandSignal(data, fss[0], names, units, t0s[0], metadata)
@@ -365,20 +207,54 @@ def _read_h5(path: Path) -> CommandSignal:
 # MATLAB .mat
 
 
+_MAT_NAME = re.compile(r"[^A-Za-z0-9_]+")
+
+
+def mat_variable_names(signal: CommandSignal) -> list[str]:
+    """A MATLAB variable name per channel: the channel and its unit, ``hmd`` in ``m/s^2`` ->
+    ``hmd_m_s2``, ``5:acceleration`` -> ``floor5_acceleration_m_s2`` (letters, digits and
+    ``_``, a letter first, at most 63 characters, unique)."""
+    out: list[str] = []
+    for channel, unit in zip(signal.channels, signal.units, strict=True):
+        text = f"{channel}_{unit.replace('^', '')}" if unit else channel
+        name = _MAT_NAME.sub("_", text).strip("_") or "channel"
+        if not name[0].isalpha():
+            name = ("floor" if name[0].isdigit() else "ch_") + name
+        name, base, k = name[:63], name[:60], 2
+        while name in out or name in _MAT_RESERVED:
+            name, k = f"{base}_{k}", k + 1
+        out.append(name)
+    return out
+
+
+#: Variables of a .mat command file besides the channels' (a channel never takes these names).
+_MAT_RESERVED = frozenset({"time_s", "fs_hz", "t0_s", "channels", "units", "variables",
+                           "metadata_json", "format", "version", "software", N_KEY, SHA_KEY})
+
+
 def _write_mat(signal: CommandSignal, path: Path) -> None:
+    """One N x 1 column per channel, named by :func:`mat_variable_names`, beside ``time_s``
+    (N x 1), the scalars ``fs_hz`` and ``t0_s``, and the strings and cell arrays that say what
+    each column is: ``channels``, ``units``, ``variables`` (the column of each channel)."""
     from scipy.io import savemat
 
+    variables = mat_variable_names(signal)
+    columns = {v: x[:, None] for v, x in zip(variables, signal.data, strict=True)}
     savemat(path, {
-        "command": signal.data,
-        "fs": signal.fs,
-        "t0": signal.t0,
+        "time_s": signal.time[:, None],
+        **columns,
+        "fs_hz": signal.fs,
+        "t0_s": signal.t0,
         "channels": np.array(signal.channels, dtype=object),
         "units": np.array(signal.units, dtype=object),
+        "variables": np.array(variables, dtype=object),
         "metadata_json": metadata_to_json(signal.metadata),
         "format": FORMAT_NAME,
+        "version": FORMAT_VERSION,
+        "software": f"shakerdesign {__version__}",
         N_KEY: signal.n_samples,
         SHA_KEY: samples_sha256(signal.data),
-    }, appendmat=False, do_compression=True, oned_as="row")
+    }, appendmat=False, do_compression=True, oned_as="column")
 
 
 def _mat_strings(value, n: int, default: str) -> list[str]:
@@ -396,8 +272,39 @@ def _mat_strings(value, n: int, default: str) -> list[str]:
     return out
 
 
+def _read_mat_columns(path: Path, m: dict) -> CommandSignal:
+    """A file of :func:`_write_mat`: the channels' N x 1 columns, named in ``variables``."""
+    variables = _mat_strings(m["variables"], 0, "")
+    missing = [v for v in variables if v not in m]
+    if missing:
+        raise InputError(f"{path}: no variable {missing[0]!r} (listed in 'variables')")
+    for key in ("fs_hz", "channels"):
+        if key not in m:
+            raise InputError(f"{path}: no variable {key!r}")
+    cols = [np.asarray(m[v], dtype=np.float64).ravel() for v in variables]
+    if len({c.size for c in cols}) > 1:
+        raise InputError(f"{path}: the columns {variables} have different lengths "
+                         f"{[c.size for c in cols]}")
+    data = np.vstack(cols) if cols else np.zeros((0, 0))
+    channels = _mat_strings(m["channels"], 0, "")
+    units = _mat_strings(m["units"], 0, "") if "units" in m else [""] * len(channels)
+    fs = float(np.asarray(m["fs_hz"]).ravel()[0])
+    t0 = float(np.asarray(m["t0_s"]).ravel()[0]) if "t0_s" in m else 0.0
+    md_text = _mat_strings(m.get("metadata_json"), 1, "")[0] if "metadata_json" in m else ""
+    n_rec = int(np.asarray(m[N_KEY]).ravel()[0]) if N_KEY in m else None
+    sha = _mat_strings(m.get(SHA_KEY), 1, "")[0] if SHA_KEY in m else None
+    ours = "format" in m and _mat_strings(m.get("format"), 1, "")[0] == FORMAT_NAME
+    check_samples(path, data, n_rec, sha, ours=ours)
+    if "time_s" in m:
+        _check_time(path, "time_s", np.asarray(m["time_s"], dtype=np.float64), fs, t0,
+                    data.shape[1])
+    return CommandSignal(data, fs, channels, units, t0, metadata_from_json(md_text, str(path)))
+
+
 def _read_mat(path: Path) -> CommandSignal:
     m = load_mat(path)
+    if "variables" in m:
+        return _read_mat_columns(path, m)
     if "command" not in m:
         raise InputError(f"{path}: no variable 'command' (n_channels x n_samples)")
     if "fs" not in m:
@@ -430,13 +337,14 @@ def _read_mat(path: Path) -> CommandSignal:
 
 
 def _write_one(fmt: str, signal: CommandSignal, tmp: Path, target: Path) -> str | None:
-    """Write ``signal`` to ``tmp``; for TXT return the samples' SHA-256 for the sidecar."""
+    """Write ``signal`` to ``tmp``; for CSV and TXT return the samples' SHA-256 for the
+    sidecar."""
     if fmt == "csv":
         with open(tmp, "w", encoding="utf-8", newline="\n") as fh:
-            _write_csv(signal, fh)
+            return write_csv(signal, fh)
     elif fmt == "txt":
         with open(tmp, "w", encoding="utf-8", newline="\n") as fh:
-            return _write_txt(signal, fh)
+            return write_txt(signal, fh)
     elif fmt == "h5":
         _write_h5(signal, tmp)
     elif fmt == "mat":
@@ -515,7 +423,7 @@ def write_command(signal: CommandSignal, path, fmt: str | None = None, *, force:
                 path=path)
     if not path.parent.is_dir():
         raise InputError(f"{path}: folder {path.parent} does not exist")
-    targets = [path] + ([sidecar_path(path)] if fmt == "txt" else [])
+    targets = [path] + ([sidecar_path(path)] if fmt in SIDECAR_FORMATS else [])
     if not force:
         for p in targets:
             if p.exists():
@@ -524,11 +432,13 @@ def write_command(signal: CommandSignal, path, fmt: str | None = None, *, force:
         tmps = [stack.enter_context(temp_beside(p)) for p in targets]
         try:
             sha = _write_one(fmt, signal, tmps[0], path)
-            if fmt == "txt":
-                tmps[1].write_text(_txt_sidecar(signal, str(sha)), encoding="utf-8")
+            if fmt in SIDECAR_FORMATS:
+                side = txt_sidecar if fmt == "txt" else csv_sidecar
+                tmps[1].write_text(side(signal, str(sha)), encoding="utf-8")
         except OSError as exc:
             raise InputError(f"{path}: cannot write ({exc.strerror or exc})") from None
-        # the sidecar first: a TXT whose sidecar is missing cannot be played at the right fs
+        # the sidecar first: a TXT whose sidecar is missing cannot be played at the right fs,
+        # a CSV without it is read as another tool's (its rig profile unknown)
         published = []
         try:
             for tmp, target in reversed(list(zip(tmps, targets, strict=True))):
@@ -579,9 +489,9 @@ def read_command(path, fmt: str | None = None, fs: float | None = None) -> Comma
         raise InputError(f"{path}: empty file (0 bytes); expected a {fmt} command file")
     try:
         if fmt == "txt":
-            return _read_txt(path, fs)
+            return read_txt(path, fs)
         if fmt == "csv":
-            signal = _read_csv(path)
+            signal = read_csv(path)
         elif fmt == "h5":
             signal = _read_h5(path)
         elif fmt == "mat":
