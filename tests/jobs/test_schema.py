@@ -20,7 +20,7 @@ BASE = {
     "exciter": {"type": "hmd", "floor": 5, "mass_kg": 1500.0},
     "load": {"type": "ground", "generator": "kanai-tajimi", "duration_s": 10.0, "seed": 1,
              "pga_g": 0.05},
-    "design": {"targets": ["5:acceleration"], "bandstop": "none"},
+    "design": {"targets": ["5:acceleration"], "bandstop_hz": "none"},
 }
 
 # A value of the wrong type for each kind of key.
@@ -162,3 +162,61 @@ def test_job_help_prints_the_schema(capsys):
     assert main(["job", "--help"]) == 0
     out = capsys.readouterr().out
     assert "[rig]" in out and "max_stroke_m [m]" in out and "on_exceed" in out
+
+
+def test_bandstop_in_hz_is_the_same_notch_as_in_rad_s():
+    import math
+
+    hz = parse_job({**BASE, "design": {"targets": ["5:acceleration"],
+                                       "bandstop_hz": [[1.5, 2.0]]}})
+    rad = parse_job({**BASE, "design": {"targets": ["5:acceleration"],
+                                        "bandstop_rad_s": [[3 * math.pi, 4 * math.pi]]}})
+    old = parse_job({**BASE, "design": {"targets": ["5:acceleration"],
+                                        "bandstop": [[3 * math.pi, 4 * math.pi]]}})
+    import numpy as np
+
+    np.testing.assert_allclose(hz.design.bands_rad_s(), rad.design.bands_rad_s(), rtol=1e-15)
+    assert old.design.bands_rad_s() == rad.design.bands_rad_s()
+    assert parse_job({**BASE, "design": {"targets": ["5:acceleration"]}}).design \
+        .bands_rad_s() == "auto"
+
+
+@pytest.mark.parametrize("keys", [("bandstop_hz", "bandstop"), ("bandstop_hz", "bandstop_rad_s"),
+                                  ("bandstop_rad_s", "bandstop")])
+def test_two_bandstop_keys_are_refused_in_one_line(tmp_path, capsys, keys):
+    raw = copy.deepcopy(BASE)
+    raw["design"] = {"targets": ["5:acceleration"], **{k: [[1.0, 2.0]] for k in keys}}
+    job = tmp_path / "job.toml"
+    job.write_text(tomli_w.dumps(raw))
+    rc = main(["design", str(job), "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert rc == 2 and len(err.strip().splitlines()) == 1
+    assert f"{keys[0]} and {keys[1]} both give the band-stop notches" in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_band_in_hz_is_checked_in_hz():
+    raw = _job_with("design", "bandstop_hz", [[2.0, 1.0]])
+    with pytest.raises(InputError, match=r"bandstop_hz: band \[2, 1\] Hz: expected 0 <= f1 < f2"):
+        parse_job(raw)
+
+
+@pytest.mark.slow
+def test_the_summary_and_console_report_the_band_stop_in_hz(tmp_path, capsys):
+    import json
+    import math
+
+    raw = copy.deepcopy(BASE)
+    raw["design"] = {"targets": ["5:acceleration"], "bandstop_hz": "auto",
+                     "band_limit_hz": [0.15, 8.0], "envelope_s": [2.0, 5.0],
+                     "postroll_s": 20.0}
+    job = tmp_path / "job.toml"
+    job.write_text(tomli_w.dumps(raw))
+    assert main(["design", str(job), "--out", str(tmp_path / "out"), "--no-figures"]) == 0
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["bandstop_hz"]
+    for hz, rad in zip(summary["bandstop_hz"], summary["bandstop_rad_s"], strict=True):
+        assert hz == pytest.approx([w / (2 * math.pi) for w in rad], rel=1e-15)
+    line = next(x for x in capsys.readouterr().out.splitlines() if "band-stop" in x)
+    lo, hi = summary["bandstop_hz"][0]
+    assert f"band-stop {lo:.4g}-{hi:.4g} Hz (" in line

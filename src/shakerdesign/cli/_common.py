@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import sys
 from dataclasses import replace
 
@@ -113,7 +114,8 @@ def format_run(result) -> str:
                  f"{si(a['stroke_velocity_end_m_s'], 'm/s', 2)}")
     from shakerdesign.core.units import format_band
 
-    bands = ", ".join(format_band(lo, hi, "rad/s") for lo, hi in d.bands_rad_s) or "none"
+    bands = ", ".join(f"{format_band(lo / (2 * math.pi), hi / (2 * math.pi))} "
+                      f"({format_band(lo, hi, 'rad/s')})" for lo, hi in d.bands_rad_s) or "none"
     lines.append(f"  pre-roll {d.preroll_s:.4g} s, truncated energy "
                  f"{d.truncated_energy_fraction:.2g}, band-stop {bands}")
     if result.voltage is not None:

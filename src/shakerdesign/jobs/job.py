@@ -156,7 +156,7 @@ def build_job(spec: JobSpec, base: Path = Path("."), where: str = "job") -> Job:
         formats = ("csv", "h5", *[f for f in formats if f not in ("csv", "h5")])
     return Job(
         name=spec.name, model=model, exciter=exciter, load=load, targets=tuple(d.targets),
-        weights=d.weights, bands=d.bandstop, band_limit_hz=d.band_limit_hz,
+        weights=d.weights, bands=d.bands_rad_s(), band_limit_hz=d.band_limit_hz,
         envelope_s=d.envelope_s, envelope_shape=d.envelope_shape, preroll_s=d.preroll_s,
         postroll_s=d.postroll_s, rig=rig,
         on_exceed=spec.rig.on_exceed if spec.rig is not None else "refuse",
@@ -386,7 +386,7 @@ DEMO_JOB: dict = {
     # Band-limited to what the tower's instruments and model cover (0.15-8 Hz, thesis §3.2.4);
     # no notches: the zeros of T_yu are damped (about 2 %), and notching them would remove target
     # content for a lower peak.
-    "design": {"targets": ["5:acceleration"], "bandstop": "none", "band_limit_hz": [0.15, 8.0],
+    "design": {"targets": ["5:acceleration"], "bandstop_hz": "none", "band_limit_hz": [0.15, 8.0],
                "envelope_s": [2.0, 5.0]},
     # The real HMD's limits (cli/rig-tower5-hmd.toml, embedded): the unconstrained design asks
     # for metres of stroke, so the demo refines within them.

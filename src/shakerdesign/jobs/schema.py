@@ -135,8 +135,12 @@ class DesignSpec:
                                    ())
     weights: tuple[float, ...] | None = key("floats", "one weight per target",
                                             check="positive")
-    bandstop: Any = key("bands", "band-stop notches (Eq. 3.6): auto, none or [[w1, w2], ...]",
-                        "auto", unit="rad/s")
+    bandstop_hz: Any = key("bands", "band-stop notches (Eq. 3.6): auto, none or [[f1, f2], ...] "
+                           "(default auto)", unit="Hz")
+    bandstop_rad_s: Any = key("bands", "bandstop_hz in rad/s: auto, none or [[w1, w2], ...]",
+                              unit="rad/s")
+    bandstop: Any = key("bands", "bandstop_rad_s under its former name (rad/s; give one of the "
+                        "three keys)", unit="rad/s")
     band_limit_hz: tuple[float, float] | None = key("pair", "band-limit the target to "
                                                     "[low, high] (half-cosine edges)",
                                                     unit="Hz", check="positive")
@@ -157,6 +161,18 @@ class DesignSpec:
     target_from: str = key("str", "the target: the design model's response, or the test "
                            "building's own from measured FRFs", "model",
                            choices=("model", "measured"))
+
+    def bands_rad_s(self):
+        """The band-stop notches in rad/s (``"auto"`` or ``"none"`` as given; default auto),
+        from whichever of ``bandstop_hz``, ``bandstop_rad_s`` and ``bandstop`` the job gave."""
+        if self.bandstop_hz is not None:
+            if isinstance(self.bandstop_hz, str):
+                return self.bandstop_hz
+            return tuple((2 * math.pi * a, 2 * math.pi * b) for a, b in self.bandstop_hz)
+        for given in (self.bandstop_rad_s, self.bandstop):
+            if given is not None:
+                return given
+        return "auto"
 
 
 # Keys of a rig profile (cli/rig-*.toml or inline in [rig]); ``file`` and ``on_exceed`` are the
@@ -411,15 +427,14 @@ def _convert(value, meta: dict, where: str):
                 raise InputError(f"{where}: {v!r} is not one of {', '.join(choices)}")
         return tuple(value)
     if kind == "bands":
+        pair = "[[f1, f2], ...] in Hz" if unit == "Hz" else "[[w1, w2], ...] in rad/s"
         if isinstance(value, str):
             if value.strip().lower() not in ("auto", "none"):
-                raise InputError(f"{where} = {value!r}: expected 'auto', 'none' or "
-                                 "[[w1, w2], ...] in rad/s")
+                raise InputError(f"{where} = {value!r}: expected 'auto', 'none' or {pair}")
             return value.strip().lower()
         if not isinstance(value, list):
-            raise InputError(f"{where} = {value!r}: expected 'auto', 'none' or [[w1, w2], ...] "
-                             "in rad/s")
-        return tuple(parse_band(b, where) for b in value)
+            raise InputError(f"{where} = {value!r}: expected 'auto', 'none' or {pair}")
+        return tuple(parse_band(b, where, unit or "rad/s") for b in value)
     if kind == "weights":
         if isinstance(value, dict):
             by_output: dict[str, float] = {}
@@ -444,19 +459,22 @@ def _convert(value, meta: dict, where: str):
     raise AssertionError(kind)
 
 
-def parse_band(value, where: str) -> tuple[float, float]:
-    """One band ``[w1, w2]`` in rad/s with 0 <= w1 < w2 (the one band parser of every input)."""
+def parse_band(value, where: str, unit: str = "rad/s") -> tuple[float, float]:
+    """One band ``[w1, w2]`` in rad/s (or ``[f1, f2]`` in Hz, ``unit="Hz"``) with
+    0 <= w1 < w2 (the one band parser of every input); returned in the unit given."""
+    w = "f" if unit == "Hz" else "w"
     if isinstance(value, str):
         parts = value.split("-")
         try:
             value = [float(p) for p in parts]
         except ValueError:
-            raise InputError(f"{where}: band {value!r}: expected W1-W2 in rad/s") from None
+            raise InputError(f"{where}: band {value!r}: expected {w.upper()}1-{w.upper()}2 in "
+                             f"{unit}") from None
     if not isinstance(value, (list, tuple)) or len(value) != 2:
-        raise InputError(f"{where}: band {value!r}: expected [w1, w2] in rad/s")
-    a, b = (_number(v, where, "[w1, w2] in rad/s") for v in value)
+        raise InputError(f"{where}: band {value!r}: expected [{w}1, {w}2] in {unit}")
+    a, b = (_number(v, where, f"[{w}1, {w}2] in {unit}") for v in value)
     if not (math.isfinite(a) and math.isfinite(b) and 0 <= a < b):
-        raise InputError(f"{where}: band [{a:g}, {b:g}] rad/s: expected 0 <= w1 < w2")
+        raise InputError(f"{where}: band [{a:g}, {b:g}] {unit}: expected 0 <= {w}1 < {w}2")
     return (a, b)
 
 
@@ -501,6 +519,10 @@ def parse_job(raw: dict, where: str = "job") -> JobSpec:
     _require(raw, ("type", "floor", "mass_kg"), "exciter", where)
     _require(raw, ("type",), "load", where)
     _require(raw, ("targets",), "design", where)
+    given = [k for k in ("bandstop_hz", "bandstop_rad_s", "bandstop") if k in raw["design"]]
+    if len(given) > 1:
+        raise InputError(f"{where} [design]: {' and '.join(given)} both give the band-stop "
+                         "notches; keep one (bandstop_hz, in Hz)")
     rig = _fold_limits(specs, where, notes)
     return JobSpec(name=name, model=specs["model"], exciter=specs["exciter"],
                    load=specs["load"], design=specs["design"], rig=rig,

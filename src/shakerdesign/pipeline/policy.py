@@ -145,13 +145,13 @@ def _refuse_absurd(result: DesignResult) -> None:
     if not np.all(np.isfinite(cmd)):
         raise InputError("the designed command has non-finite samples: the exciter cannot "
                          "reproduce this target (a zero of T_yu on the axis?); add band-stop "
-                         "bands (bandstop = \"auto\") or another target")
+                         "bands (bandstop_hz = \"auto\") or another target")
     frac = result.design.truncated_energy_fraction
     if frac > MAX_TRUNCATED_ENERGY:
         raise InputError(f"the command's non-causal part was cut by {100 * frac:.2g} % of its "
                          f"energy (> {100 * MAX_TRUNCATED_ENERGY:g} %): give a longer pre-roll "
                          "(preroll_s) or post-roll (postroll_s, envelope t2), or notch the zeros "
-                         "of T_yu (bandstop = \"auto\")")
+                         "of T_yu (bandstop_hz = \"auto\")")
     for name, x in result.device.items():
         if not np.all(np.isfinite(x)):
             raise InputError(f"the predicted {name} is not finite: the coupled model is "

@@ -243,6 +243,7 @@ class DesignResult:
                        for (f, q), w in zip((parse_output(t) for t in d.targets), d.weights,
                                             strict=True)],
             "fs_hz": d.fs,
+            "bandstop_hz": [[lo / (2 * np.pi), hi / (2 * np.pi)] for lo, hi in d.bands_rad_s],
             "bandstop_rad_s": d.bands_rad_s,
             "band_limit": d.band_limit.to_dict() if d.band_limit else None,
             "envelope_s": list(d.envelope_s),
@@ -294,7 +295,8 @@ class DesignResult:
         meta = {
             "software": summary["software"], "model": summary["model"],
             "exciter": summary["exciter"], "load": summary["load"],
-            "target": summary["target"], "bandstop_rad_s": d.bands_rad_s,
+            "target": summary["target"], "bandstop_hz": summary["bandstop_hz"],
+            "bandstop_rad_s": d.bands_rad_s,
             "band_limit": summary["band_limit"], "envelope_s": list(d.envelope_s),
             "preroll_s": d.preroll_s, "refined": summary["refined"], "scale": self.scale,
             "predicted": {"force_peak_N": act.get("force_peak_N"),
