@@ -186,3 +186,25 @@ def test_rate_unit_and_duration_mismatches_are_named_before_any_design_and_inval
         err = capsys.readouterr().err
         assert f"{what}:" in err and "QP" not in err and len(err.splitlines()) == 1
         assert "--fs" not in err and not (tmp_path / what).exists()
+
+
+@pytest.mark.slow
+def test_a_ground_relative_acceleration_target_is_designed_and_labelled_so(tmp_path, capsys):
+    """``5:relative_acceleration``: the floor's acceleration less the ground's, said on the
+    console, in the summary and on the floors figure's axes."""
+    from tests.conftest import tower5_quake_job
+
+    job = tmp_path / "job.toml"
+    job.write_text(tower5_quake_job(duration_s=10.0, seed=3, pga_g=0.005, design=(
+        'targets = ["5:relative_acceleration"]\nbandstop_hz = "none"\n'
+        "band_limit_hz = [0.15, 8.0]\nenvelope_s = [2.0, 5.0]\npostroll_s = 20.0\n")))
+    out = tmp_path / "out"
+    assert main(["design", str(job), "--out", str(out), "--no-figures"]) == 0
+    text = capsys.readouterr().out
+    assert "target 5:relative_acceleration (relative to the ground): rel_rms" in text
+    assert "every floor's acceleration relative to the ground rel_rms" in text
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["target"][0]["frame"] == "relative to the ground"
+    assert summary["frames"]["relative_acceleration"] == "relative to the ground"
+    assert {e["quantity"] for e in summary["errors"]} >= {"acceleration",
+                                                          "relative_acceleration"}

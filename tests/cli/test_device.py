@@ -34,7 +34,15 @@ def test_ground_run_writes_summary_response_and_figure(main, job, tmp_path, caps
     assert peak == pytest.approx(j["J_disp"] * summary["uncontrolled"]
                                  ["peak_displacement_m"]["1"], rel=1e-12)
     header = (out / "response.csv").read_text().splitlines()[0]
-    assert header.startswith("time_s,displacement_1_m,displacement_1_uncontrolled_m")
+    assert header.startswith("time_s,1:relative_displacement [m],"
+                             "1:relative_displacement (uncontrolled) [m],"
+                             "1:absolute_acceleration [m/s^2]")
+    assert header.endswith("damper_force [N],current [A],current_command [A]")
+    from shakerdesign.model.plant import parse_output
+
+    columns = [c.split(" [")[0].split(" (")[0] for c in header.split(",")[1:-3]]
+    assert {parse_output(c) for c in columns} == {(1, "displacement")} | {
+        (f, "acceleration") for f in (1, 2, 3, 4, 5)}  # every column a FLOOR:QUANTITY
     assert (out / "device_test.png").stat().st_size > 20_000
     assert "J_disp" in capsys.readouterr().out
 

@@ -305,3 +305,11 @@ def test_a_second_run_on_one_out_leaves_the_first_runs_staging_folder_alone(play
                "--measured", str(tmp / "m0.h5"), "--out", str(tmp_path / "it")])
     assert rc == 0 and (tmp_path / "it" / "command.csv").is_file()
     assert (live / "command.csv").read_text() == "half" and not dead.exists()
+
+
+def test_the_played_record_csv_says_the_frame_of_every_acceleration(played):
+    tmp, *_ = played
+    header = (tmp / "m0.csv").read_text().splitlines()[0].split(",")
+    assert header[2] == "acceleration:1 (absolute acceleration) [m/s^2]"
+    assert "exciter_acceleration (moving-mass absolute acceleration) [m/s^2]" in header
+    assert read_command(tmp / "m0.csv").channels[1] == "acceleration:1"

@@ -46,7 +46,15 @@ def test_writes_the_run_folder(tmp_path, capsys):
     s = json.loads((out / "summary.json").read_text())
     assert s["stability"]["stable"] and s["drift"]["nrms_pct"] < 5
     header = (out / "rehearsal.csv").read_text().splitlines()[0]
-    assert "time_s" in header and "reference_m" in header and "_m_s2" in header
+    cells = header.split(",")
+    assert cells[0] == "time_s" and "ground acceleration [m/s^2]" in cells
+    assert "1:relative_displacement (reference) [m]" in cells
+    assert "1:absolute_acceleration (hybrid) [m/s^2]" in cells
+    assert not [c for c in cells if "_m_s2" in c or c.startswith(("hybrid_", "reference_"))]
+    import h5py
+
+    with h5py.File(out / "rehearsal.h5") as f:
+        assert f["1:absolute_acceleration (hybrid)"].attrs["unit"] == "m/s^2"
 
 
 @pytest.mark.parametrize("extra, transfer, message", [

@@ -159,3 +159,27 @@ def test_discrete_matrices_are_those_of_cont2discrete_foh_whatever_the_kernel(ex
         assert d.n_states == plant.n_states
         for got, ref in ((d.Ad, Ad), (d.Bd, Bd), (d.Cd, Cd), (d.Dd, Dd)):
             np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
+
+
+def test_relative_acceleration_is_the_absolute_less_the_ground_under_a_base_excitation():
+    import dataclasses
+
+    import shakerdesign as sd
+    from shakerdesign.model.plant import building_plant, describe_quantity, parse_output
+
+    model = sd.shear_building([1000.0, 1000.0], [2e6, 1e6])
+    model = dataclasses.replace(model, C=sd.rayleigh_damping(model, 0.02))
+    omega = np.linspace(0.5, 200.0, 50)
+    ground = building_plant(model, "ground")
+    absolute = ground.frequency_response(omega, ["acceleration:2"])[0, 0]
+    relative = ground.frequency_response(omega, ["relative_acceleration:2"])[0, 0]
+    np.testing.assert_allclose(relative, absolute - 1.0, rtol=0, atol=1e-12)
+    force = building_plant(model, "force")  # no ground motion: the two frames coincide
+    np.testing.assert_array_equal(
+        force.frequency_response(omega, ["relative_acceleration:1"]),
+        force.frequency_response(omega, ["acceleration:1"]))
+    exciter = sd.HMD(50.0, 2).couple(model)
+    np.testing.assert_array_equal(exciter.frequency_response(omega, ["relative_acceleration:2"]),
+                                  exciter.frequency_response(omega, ["acceleration:2"]))
+    assert parse_output("2:relative_acceleration") == (2, "relative_acceleration")
+    assert describe_quantity("relative_acceleration") == "acceleration relative to the ground"

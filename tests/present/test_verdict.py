@@ -109,3 +109,19 @@ def test_an_absolute_acceleration_is_a_target_a_user_can_name():
 
     assert parse_output("5:absolute_acceleration") == (5, "acceleration")
     assert parse_output("acceleration:5") == parse_output("5:acceleration") == (5, "acceleration")
+
+
+def test_floors_figure_draws_the_acceleration_in_the_frame_the_target_names(monkeypatch):
+    from types import SimpleNamespace
+
+    from shakerdesign.present import figures
+
+    drawn = []
+    monkeypatch.setattr(figures, "build_floors_figure", lambda r, q: drawn.append(q))
+    monkeypatch.setattr(figures, "_finish", lambda fig, path: path)
+    figures.floors_figure(SimpleNamespace(floor_outputs=["acceleration:5",
+                                                         "relative_acceleration:5"]), "x.png")
+    figures.floors_figure(SimpleNamespace(floor_outputs=["acceleration:5"]), "y.png")
+    assert drawn == ["relative_acceleration", "acceleration"]
+    assert figures._label("relative_acceleration:5") == \
+        "floor 5 acceleration relative to the ground [m/s^2]"

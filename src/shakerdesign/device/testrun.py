@@ -102,16 +102,21 @@ class DeviceTestResult:
         stage = staging_folder(out, force)
         try:
             c, u = self.controlled, self.uncontrolled
+            # FLOOR:QUANTITY [UNIT] columns, the frame in the quantity's name (the spellings
+            # every channel reader takes): displacement relative to the ground, absolute
+            # acceleration, as the floors move under the ground motion
             cols = {"time_s": c.time}
             for name in [f"displacement:{self.damper_floor}"] + [f"acceleration:{f}"
                                                                  for f in self.floors]:
-                unit = "m" if name.startswith("displacement") else "m_s2"
                 q, fl = name.split(":")
-                cols[f"{q}_{fl}_{unit}"] = c.outputs[name]
-                cols[f"{q}_{fl}_uncontrolled_{unit}"] = u.outputs[name]
-            cols["damper_force_N"] = c.force_N
-            cols["current_A"] = c.current_A
-            cols["current_command_A"] = c.command_A
+                label = (f"{fl}:relative_displacement" if q == "displacement"
+                         else f"{fl}:absolute_acceleration")
+                unit = "m" if q == "displacement" else "m/s^2"
+                cols[f"{label} [{unit}]"] = c.outputs[name]
+                cols[f"{label} (uncontrolled) [{unit}]"] = u.outputs[name]
+            cols["damper_force [N]"] = c.force_N
+            cols["current [A]"] = c.current_A
+            cols["current_command [A]"] = c.command_A
             np.savetxt(stage / "response.csv", np.column_stack(list(cols.values())),
                        delimiter=",", header=",".join(cols), comments="", fmt="%.9g")
             device_test_figure(self, stage / "device_test.png")

@@ -4,8 +4,8 @@
 rehearses it beside the monolithic reference and returns a :class:`HybridRun`;
 :func:`delay_sweep` maps stability and accuracy against extra delay; :meth:`HybridRun.save`
 writes the controller (``controller.mat``, ``.h5``, ``.json``, ``hybrid_controller.c/.h``), the
-rehearsal (``rehearsal.csv``, ``rehearsal.h5``, SI units in the column names), ``summary.json``,
-the figures and ``report.html`` into a fresh run folder swapped in at the end.
+rehearsal (``rehearsal.csv``, ``rehearsal.h5``, ``FLOOR:QUANTITY [UNIT]`` columns),
+``summary.json``, the figures and ``report.html`` into a fresh run folder swapped in at the end.
 """
 
 from __future__ import annotations
@@ -85,34 +85,65 @@ class HybridRun:
         return [out / p.name for p in written]
 
 
+#: The frame each floor quantity of a rehearsal is in, spelled in the channel name.
+_FRAMED = {"displacement": "relative_displacement", "relative displacement":
+           "relative_displacement", "acceleration": "absolute_acceleration",
+           "velocity": "relative_velocity"}
+
+
+def channel_label(name: str) -> str:
+    """A rehearsal signal's column name: ``FLOOR:QUANTITY`` with its frame, what produced it in
+    parentheses (``numerical acceleration:5`` -> ``5:absolute_acceleration (numerical)``);
+    a name that is not a floor's is kept (``ground acceleration``, ``interface force``).
+
+    Examples
+    --------
+    >>> from shakerdesign.hybrid.run import channel_label
+    >>> channel_label("numerical acceleration:5"), channel_label("displacement:2")
+    ('5:absolute_acceleration (numerical)', '2:relative_displacement')
+    """
+    what, _, floor = name.rpartition(":")
+    if not floor.isdigit():
+        return name
+    for quantity, framed in sorted(_FRAMED.items(), key=lambda kv: -len(kv[0])):
+        if what == quantity or what.endswith(f" {quantity}"):
+            source = what[: len(what) - len(quantity)].strip()
+            return f"{floor}:{framed}" + (f" ({source})" if source else "")
+    return f"{floor}:{what.replace(' ', '_')}"
+
+
 def _write_rehearsal(result: HybridResult, folder: Path) -> list[Path]:
+    """``rehearsal.csv`` (one ``time_s,NAME [UNIT],...`` header row) and ``rehearsal.h5`` (a
+    dataset per column, its unit as an attribute)."""
     rec = result.record
-    cols: dict[str, np.ndarray] = {"time_s": rec.time, "ground_acceleration_m_s2": rec.ground}
-    unit_tag = {"m/s^2": "m_s2", "m": "m", "N": "N", "m/s": "m_s"}
+    cols: dict[str, tuple[str, np.ndarray]] = {"ground acceleration": ("m/s^2", rec.ground)}
     ctrl = result.design.controller
     for name, unit, row in zip(ctrl.output_names, ctrl.output_units, rec.controller_outputs,
                                strict=True):
-        cols[f"{name.replace(':', '_').replace(' ', '_')}_{unit_tag[unit]}"] = row
+        cols[channel_label(name)] = (unit, row)
     for name, unit, row in zip(rec.measured_names, result.design.rig.units, rec.measured,
                                strict=True):
-        cols[f"measured_{name.replace(':', '_').replace(' ', '_')}_{unit_tag[unit]}"] = row
+        cols[f"{channel_label(name)} (measured)"] = (unit, row)
     m = result.design.partition.model
     for i, f in enumerate(result.floors):
         j = m.index(f)
-        cols[f"hybrid_displacement_{f}_m"] = result.hybrid_displacement[i]
-        cols[f"reference_displacement_{f}_m"] = result.reference.displacement[j]
-        cols[f"hybrid_acceleration_{f}_m_s2"] = result.hybrid_acceleration[i]
-        cols[f"reference_acceleration_{f}_m_s2"] = result.reference.acceleration[j]
-    data = np.column_stack(list(cols.values()))
+        cols[f"{f}:relative_displacement (hybrid)"] = ("m", result.hybrid_displacement[i])
+        cols[f"{f}:relative_displacement (reference)"] = ("m", result.reference.displacement[j])
+        cols[f"{f}:absolute_acceleration (hybrid)"] = ("m/s^2", result.hybrid_acceleration[i])
+        cols[f"{f}:absolute_acceleration (reference)"] = ("m/s^2",
+                                                          result.reference.acceleration[j])
+    data = np.column_stack([rec.time, *(row for _, row in cols.values())])
+    header = ",".join(["time_s", *(f"{k} [{u}]" for k, (u, _) in cols.items())])
     csv = folder / "rehearsal.csv"
-    np.savetxt(csv, data, delimiter=",", header=",".join(cols), comments="", fmt="%.10g")
+    np.savetxt(csv, data, delimiter=",", header=header, comments="", fmt="%.10g")
     import h5py
 
     h5 = folder / "rehearsal.h5"
     with h5py.File(h5, "w") as fh:
         fh.attrs["fs_hz"] = rec.fs
-        for k, v in cols.items():
-            fh.create_dataset(k, data=v)
+        fh.create_dataset("time_s", data=rec.time).attrs["unit"] = "s"
+        for k, (unit, v) in cols.items():
+            fh.create_dataset(k, data=v).attrs["unit"] = unit
     return [csv, h5]
 
 

@@ -266,7 +266,12 @@ def play(command: CommandSignal, building, exciter=None, *, noise: float = 0.01,
         "building": building.to_dict() if hasattr(building, "to_dict") else model.to_dict(),
         "drive_file": command.metadata.get("file"),
     }
-    meta = {"measured_record": summary, "drive_metadata": {
+    # a CSV column says its frame: the fixed-base test building's floor accelerometers read the
+    # absolute acceleration (relative to the ground, as no ground moves)
+    frame = {**{c: "absolute acceleration" for c in floors},
+             "exciter_acceleration": "moving-mass absolute acceleration",
+             "stroke": "moving mass relative to its floor"}
+    meta = {"measured_record": summary, "channel_quantities": frame, "drive_metadata": {
         k: command.metadata.get(k) for k in ("exciter", "target", "envelope_s", "preroll_s")}}
     record = CommandSignal(np.vstack([command.data[0], measured]), fs, channels, units,
                            t0=command.t0, metadata=meta)
@@ -294,7 +299,11 @@ def write_measured(record: CommandSignal, out: Path, formats=("csv", "h5"), *,
         for p in targets:
             written.append(write_command(record, p, force=force))
     except BaseException:
+        from shakerdesign.export.formats import sidecar_path
+
         for p in written:
             p.unlink(missing_ok=True)
+            if p.suffix == ".csv":
+                sidecar_path(p).unlink(missing_ok=True)
         raise
     return written

@@ -33,16 +33,19 @@ from shakerdesign.model.modal import DiscreteModalForm, ModalForm, foh_matrices,
 
 KERNELS = ("auto", "state_space")
 
-QUANTITIES = ("displacement", "velocity", "acceleration")
-QUANTITY_UNITS = {"displacement": "m", "velocity": "m/s", "acceleration": "m/s^2"}
+QUANTITIES = ("displacement", "velocity", "acceleration", "relative_acceleration")
+QUANTITY_UNITS = {"displacement": "m", "velocity": "m/s", "acceleration": "m/s^2",
+                  "relative_acceleration": "m/s^2"}
 
 
 #: Which frame each floor quantity is measured in. Under a base excitation the states are
 #: relative to the ground, and the acceleration output is the absolute one (the restoring
 #: forces over the masses, Eq. 3.1, what a floor accelerometer reads); under a force load, and on
-#: the fixed-base test building, ground and inertial frame coincide.
+#: the fixed-base test building, ground and inertial frame coincide. ``relative_acceleration``
+#: is the floor's acceleration relative to the ground, the absolute one less the ground's.
 QUANTITY_REFERENCE = {"displacement": "relative to the ground",
-                      "velocity": "relative to the ground", "acceleration": "absolute"}
+                      "velocity": "relative to the ground", "acceleration": "absolute",
+                      "relative_acceleration": "relative to the ground"}
 
 #: Spellings a user may give for a quantity, beside its canonical name.
 QUANTITY_ALIASES = {"absolute_acceleration": "acceleration",
@@ -93,11 +96,15 @@ def describe_quantity(quantity: str) -> str:
     >>> from shakerdesign.model.plant import describe_quantity
     >>> describe_quantity("acceleration"), describe_quantity("displacement")
     ('absolute acceleration', 'displacement relative to the ground')
+    >>> describe_quantity("relative_acceleration")
+    'acceleration relative to the ground'
     """
     ref = QUANTITY_REFERENCE.get(quantity)
     if ref is None:
         return quantity
-    return f"{ref} {quantity}" if ref == "absolute" else f"{quantity} {ref}"
+    if ref == "absolute":
+        return f"{ref} {quantity}"
+    return f"{quantity.removeprefix('relative_')} {ref}"
 
 
 def output_name(floor: int, quantity: str) -> str:
@@ -455,7 +462,8 @@ class _LazyDiscretePlant(DiscretePlant):
 
 
 def _floor_outputs(model: BuildingModel, M_inv: np.ndarray):
-    """C rows for every floor's displacement, velocity and absolute acceleration (Eq. 3.1)."""
+    """C rows for every floor's displacement, velocity, absolute acceleration (Eq. 3.1) and
+    relative acceleration (the same rows: the ground term is in D, :func:`building_plant`)."""
     n = model.n_dofs
     eye = np.eye(n)
     zero = np.zeros((n, n))
@@ -463,7 +471,8 @@ def _floor_outputs(model: BuildingModel, M_inv: np.ndarray):
     C_vel = np.hstack([zero, eye])
     C_acc = np.hstack([-M_inv @ model.K, -M_inv @ model.C])
     names, rows = [], []
-    for q, block in (("displacement", C_disp), ("velocity", C_vel), ("acceleration", C_acc)):
+    for q, block in (("displacement", C_disp), ("velocity", C_vel), ("acceleration", C_acc),
+                     ("relative_acceleration", C_acc)):
         for i, floor in enumerate(model.dofs):
             names.append(output_name(floor, q))
             rows.append(block[i])
@@ -481,7 +490,8 @@ def building_plant(model: BuildingModel, load: str = "force", floors=None) -> St
 
     ``load="force"``: inputs ``"force:<floor>"`` (N) at ``floors`` (all by default), e.g. wind.
     ``load="ground"``: one input ``"ground"``, the ground acceleration (m/s²); displacements and
-    velocities are then relative to the ground and accelerations absolute.
+    velocities are then relative to the ground, ``acceleration`` absolute and
+    ``relative_acceleration`` relative to the ground (the absolute less the ground's).
 
     Examples
     --------
@@ -506,13 +516,14 @@ def building_plant(model: BuildingModel, load: str = "force", floors=None) -> St
             L[model.index(f), j] = 1.0
         B = np.vstack([np.zeros((n, len(floors))), M_inv @ L])
         D = np.zeros((n_out, len(floors)))
-        D[2 * n :] = M_inv @ L  # absolute acceleration responds directly to force
+        D[2 * n :] = np.vstack([M_inv @ L] * 2)  # accelerations respond directly to force
         inputs = [f"force:{f}" for f in floors]
         units = {name: "N" for name in inputs}
     elif load == "ground":
         # M ẍ_rel + C ẋ_rel + K x_rel = −M 1 ü_b ; ẍ_abs = ẍ_rel + ü_b = −M⁻¹(K x + C ẋ)
         B = np.vstack([np.zeros((n, 1)), -np.ones((n, 1))])
         D = np.zeros((n_out, 1))
+        D[3 * n :] = -1.0  # ẍ_rel = ẍ_abs − ü_b
         inputs = ["ground"]
         units = {"ground": "m/s^2"}
     else:

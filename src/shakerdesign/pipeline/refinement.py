@@ -50,7 +50,7 @@ from shakerdesign.pipeline.result import DesignResult
 from shakerdesign.pipeline.verification import verify_command
 from shakerdesign.verify.metrics import FloorErrors
 
-QUANTITIES = ("acceleration", "velocity", "displacement")
+QUANTITIES = ("acceleration", "relative_acceleration", "velocity", "displacement")
 SPEC_KEYS = {"method", "weights", "decimate", "solver", "solver_settings", "method_qp",
              "scenarios", "freq_cov", "damping_cov", "seed", "modes_file", "check_scenarios"}
 #: Modal COVs of the scenario buildings unless given (the robustness study's defaults).

@@ -28,7 +28,8 @@ from shakerdesign.core.units import format_number
 #: At most this many floors get a row in ``floors.png`` (the targets, the top and the bottom
 #: floor always among them); the title says how many of how many are drawn.
 MAX_FLOOR_ROWS = 8
-QUANTITY_UNITS = {"displacement": "m", "velocity": "m/s", "acceleration": "m/s^2"}
+QUANTITY_UNITS = {"displacement": "m", "velocity": "m/s", "acceleration": "m/s^2",
+                  "relative_acceleration": "m/s^2"}
 TARGET_COLOR, ACHIEVED_COLOR, DIFF_COLOR = "tab:blue", "tab:orange", "tab:red"
 
 
@@ -350,8 +351,12 @@ def _floor_rows(run, quantity: str) -> list[str]:
     return sorted(picks, key=lambda n: -_split(n)[1])
 
 
-def floors_figure(run, path, quantity: str = "acceleration") -> Path:
-    """``floors.png``: see :func:`build_floors_figure`."""
+def floors_figure(run, path, quantity: str | None = None) -> Path:
+    """``floors.png``: see :func:`build_floors_figure`; by default the acceleration in the
+    frame the targets name (relative to the ground when one asks for it, else absolute)."""
+    if quantity is None:
+        relative = any(_split(n)[0] == "relative_acceleration" for n in run.floor_outputs)
+        quantity = "relative_acceleration" if relative else "acceleration"
     return _finish(build_floors_figure(run, quantity), path)
 
 
@@ -537,7 +542,8 @@ def plot_refinement(refined, path, *, before=None, target: str | None = None) ->
     name = target or d.targets[0]
     floor, quantity = parse_output(name)
     row = refined.floor_outputs.index(f"{quantity}:{floor}")
-    unit = {"acceleration": "m/s²", "velocity": "m/s", "displacement": "m"}[quantity]
+    unit = {"acceleration": "m/s²", "relative_acceleration": "m/s²", "velocity": "m/s",
+            "displacement": "m"}[quantity]
     t_rec = np.arange(d.n_record) / d.fs
     t_cmd = np.arange(d.command.size) / d.fs - d.preroll_s
     rf = refined.refinement or {}
