@@ -37,7 +37,7 @@ def test_export_with_a_range_below_the_peak_refuses_and_writes_nothing(main, com
     assert err.count("\n") == 1 and "Traceback" not in err
     # the worst sample is the first 3 V peak, sin(2 pi 0.5 t) = 1 at t = 2.5 s after the ramp
     assert "range [-1, 1] V by 2 V at t = 2.5 s (sample 250)" in err
-    assert sorted(p.name for p in command_csv.parent.iterdir()) == ["cmd.csv"]
+    assert sorted(p.name for p in command_csv.parent.iterdir()) == ["cmd.csv", "cmd.csv.json"]
 
 
 def test_range_with_negative_values_after_equals_parses(main, command_csv, capsys):
@@ -209,12 +209,25 @@ def test_inspect_and_verify_accept_the_rpc3_suffix_export_writes(tmp_path, capsy
     assert cli.main(["inspect", str(out)]) == 0
 
 
-def _csv_lines(tmp_path, demo_h5):
+def _csv_lines(tmp_path, demo_h5, layout):
+    """The demo's command as CSV: its header and data lines; ``layout`` "sidecar" (as written
+    today, the rest in ``c.csv.json``) or "comments" (an older writer's ``#`` header)."""
+    from tests.export.test_formats import write_old_csv
+
     csv = tmp_path / "c.csv"
-    assert cli.main(["export", str(demo_h5), "--to", "csv", "--out", str(csv)]) == 0
+    if layout == "comments":
+        write_old_csv(read_command(demo_h5), csv)
+    else:
+        assert cli.main(["export", str(demo_h5), "--to", "csv", "--out", str(csv)]) == 0
     lines = csv.read_text().splitlines(keepends=True)
     first = next(i for i, line in enumerate(lines) if not line.startswith("#")) + 1
     return lines[:first], lines[first:]
+
+
+def _sidecar(tmp_path, edit):
+    """Copy ``c.csv.json`` to ``bad.csv.json`` through ``edit`` (a dict -> dict)."""
+    side = json.loads((tmp_path / "c.csv.json").read_text())
+    (tmp_path / "bad.csv.json").write_text(json.dumps(edit(side)))
 
 
 @pytest.mark.parametrize("edit, expect", [
@@ -227,9 +240,31 @@ def _csv_lines(tmp_path, demo_h5):
      "records its sample count but not its SHA-256"),    # an edited file passed
 ])
 def test_an_edited_csv_command_is_refused(tmp_path, capsys, demo_h5, edit, expect):
-    head, data = _csv_lines(tmp_path, demo_h5)
+    head, data = _csv_lines(tmp_path, demo_h5, "comments")
     bad = tmp_path / "bad.csv"
     bad.write_text("".join(edit(head, data)))
+    rc, err = run_cli(capsys, ["inspect", bad])
+    one_line_exit_2(rc, err)
+    assert expect in err
+
+
+@pytest.mark.parametrize("edit, side, expect", [
+    (lambda h, d: h, lambda s: s, "no data rows"),
+    (lambda h, d: h + d, lambda s: {**s, "fs_hz": 0}, "expected a sample rate > 0 Hz"),
+    (lambda h, d: h + d, lambda s: {**s, "t0_s": "abc"}, "bad.csv.json t0_s is not a number"),
+    (lambda h, d: h + d[:100] + [d[100].split(",")[0] + ",5\n"] + d[101:],
+     lambda s: {k: v for k, v in s.items() if k != "sha256"},
+     "records its sample count but not its SHA-256"),
+    (lambda h, d: h + d[:100] + [d[100].split(",")[0] + ",5\n"] + d[101:], lambda s: s,
+     "samples do not match the SHA-256"),
+    (lambda h, d: [h[0].replace("command", "cmd", 1)] + d, lambda s: s,
+     "column 2 is 'cmd"),
+])
+def test_an_edited_csv_or_sidecar_is_refused(tmp_path, capsys, demo_h5, edit, side, expect):
+    head, data = _csv_lines(tmp_path, demo_h5, "sidecar")
+    bad = tmp_path / "bad.csv"
+    bad.write_text("".join(edit(head, data)))
+    _sidecar(tmp_path, side)
     rc, err = run_cli(capsys, ["inspect", bad])
     one_line_exit_2(rc, err)
     assert expect in err

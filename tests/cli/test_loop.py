@@ -346,3 +346,11 @@ def test_play_force_with_fewer_formats_leaves_no_stale_format_beside_the_new(pla
     assert main([*args, "--formats", "csv", "--force"]) == 0
     capsys.readouterr()
     assert sorted(p.name for p in tmp.glob("again*")) == ["again.csv"]
+
+
+def test_the_played_record_csv_says_the_frame_of_every_acceleration(played):
+    tmp, *_ = played
+    header = (tmp / "m0.csv").read_text().splitlines()[0].split(",")
+    assert header[2] == "acceleration:1 (absolute acceleration) [m/s^2]"
+    assert "exciter_acceleration (moving-mass absolute acceleration) [m/s^2]" in header
+    assert read_command(tmp / "m0.csv").channels[1] == "acceleration:1"

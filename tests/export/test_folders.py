@@ -1,11 +1,20 @@
-"""Run folders: `force` replaces what the tool wrote there, and nothing else."""
+"""Run folders: `force` replaces what the tool wrote there, and nothing else; published with the
+permissions of any new folder."""
 
 import json
+import os
 
 import pytest
 
 from shakerdesign.core.errors import InputError
-from shakerdesign.export.folders import MANIFEST, foreign_entries, swap_in, written_entries
+from shakerdesign.export.folders import (
+    MANIFEST,
+    folder_mode,
+    foreign_entries,
+    staging_folder,
+    swap_in,
+    written_entries,
+)
 from tests.conftest import tower5_quake_job
 
 
@@ -80,3 +89,18 @@ def test_command_files_of_a_staging_folder_are_refused_by_inspect_and_verify(mai
     out = tmp_path / "run"
     swap_in(stage, out)
     assert main(["inspect", str(out / "command.csv")]) == 0
+
+
+@pytest.mark.parametrize("umask", [0o022, 0o027, 0o077])
+def test_a_swapped_in_run_folder_has_the_umask_mode_not_mkdtemps_0700(tmp_path, umask):
+    old = os.umask(umask)
+    try:
+        out = tmp_path / "run"
+        stage = staging_folder(out, force=False)
+        (stage / "summary.json").write_text("{}")
+        swap_in(stage, out)
+        (tmp_path / "plain").mkdir()
+        assert folder_mode() == 0o777 & ~umask
+    finally:
+        os.umask(old)
+    assert out.stat().st_mode & 0o777 == (tmp_path / "plain").stat().st_mode & 0o777

@@ -117,7 +117,8 @@ def test_a_run_folder_holds_only_that_runs_outputs(tmp_path, capsys):
                  "--no-figures"]) == 0
     # the earlier run's figures and report go, the operator's notes stay
     names = sorted(p.name for p in out.iterdir() if not p.name.startswith("."))
-    assert names == ["command.csv", "command.h5", "job.toml", "notes.txt", "summary.json"]
+    assert names == ["command.csv", "command.csv.json", "command.h5", "job.toml", "notes.txt",
+                     "summary.json"]
     # what a killed run left beside the folder (our naming) is removed by the next run
     stale = tmp_path / ".o.abc123.partial"
     stale.mkdir()

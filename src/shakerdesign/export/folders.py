@@ -70,6 +70,14 @@ def remove_stale(out: Path) -> None:
             shutil.rmtree(stale, ignore_errors=True)
 
 
+def folder_mode() -> int:
+    """The permissions ``mkdir`` gives a new folder under this process's umask (0o755 under
+    the usual 022)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o777 & ~mask
+
+
 #: The run folder's list of what the tool wrote in it: ``force`` replaces those entries only.
 MANIFEST = ".shakerdesign-written.json"
 
@@ -103,6 +111,9 @@ def swap_in(tmp: Path, out: Path) -> None:
     records stay (InputError naming them when the new run writes the same names). Without
     such entries the folder is swapped whole, so a failure leaves ``out`` as it was.
     """
+    # a staging folder from tempfile.mkdtemp is 0o700; a run folder is read by others (a rig's
+    # PC, a colleague) like any folder the commands create
+    tmp.chmod(folder_mode())
     names = sorted(p.name for p in tmp.iterdir() if p.name != MANIFEST)
     (tmp / MANIFEST).write_text(json.dumps(names, indent=1) + "\n", encoding="utf-8")
     keep = foreign_entries(out, tmp)
