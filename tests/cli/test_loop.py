@@ -345,7 +345,10 @@ def test_play_force_with_fewer_formats_leaves_no_stale_format_beside_the_new(pla
     assert main([*args, "--formats", "csv"]) == 2  # the h5 and rsp are there: not unasked
     assert main([*args, "--formats", "csv", "--force"]) == 0
     capsys.readouterr()
-    assert sorted(p.name for p in tmp.glob("again*")) == ["again.csv"]
+    assert sorted(p.name for p in tmp.glob("again*")) == ["again.csv", "again.csv.json"]
+    assert main([*args, "--formats", "h5", "--force"]) == 0  # the CSV's sidecar goes with it
+    capsys.readouterr()
+    assert sorted(p.name for p in tmp.glob("again*")) == ["again.h5"]
 
 
 def test_the_played_record_csv_says_the_frame_of_every_acceleration(played):

@@ -287,7 +287,7 @@ def write_measured(record: CommandSignal, out: Path, formats=("csv", "h5"), *,
     the record's files in the formats not written this time go too: one record, never an
     earlier one's other format beside it.
     """
-    from shakerdesign.export.formats import write_command
+    from shakerdesign.export.formats import sidecar_path, write_command
 
     suffix = {"csv": ".csv", "h5": ".h5", "rpc3": ".rsp"}
     out = Path(out)
@@ -303,8 +303,6 @@ def write_measured(record: CommandSignal, out: Path, formats=("csv", "h5"), *,
         for p in targets:
             written.append(write_command(record, p, force=force))
     except BaseException:
-        from shakerdesign.export.formats import sidecar_path
-
         for p in written:
             p.unlink(missing_ok=True)
             if p.suffix == ".csv":
@@ -312,4 +310,6 @@ def write_measured(record: CommandSignal, out: Path, formats=("csv", "h5"), *,
         raise
     for p in stale:
         p.unlink(missing_ok=True)
+        if p.suffix == ".csv":  # a CSV's sidecar goes with it
+            sidecar_path(p).unlink(missing_ok=True)
     return written
