@@ -17,13 +17,25 @@ setting: most of the baseline's cost on a busy machine is the multi-threaded SVD
 stacked matrices competing for the cores, so run it once as is and once with
 ``OPENBLAS_NUM_THREADS=1`` to see both.
 
-Run: ``PYTHONPATH=src SHAKERDESIGN_DATA=... python benchmarks/bench_identify.py``.
+Then the command itself, ``shakerdesign identify whitenoise_01.dat --preset tower5-whitenoise``
+(read, Welch, LSCF, bootstraps, quality, modes.json and the five figures), its wall time per
+run against the issue's 5 s budget, twice in the same run: the baseline with the figures drawn
+one after the other in the command's process (``SHAKERDESIGN_FIGURE_WORKERS=0``), and ours with
+the figure pool (a server importing matplotlib while the record is identified, the figures
+split over two workers), the peaks' bootstrap in a thread beside the poles' in both. The
+outputs of the two are the same bytes (``tests/present/test_pool.py``).
+
+Run: ``PYTHONPATH=src SHAKERDESIGN_DATA=... python benchmarks/bench_identify.py`` (``--cli``:
+the command's timing only).
 """
 
 from __future__ import annotations
 
 import os
+import resource
+import subprocess
 import sys
+import tempfile
 import time
 
 import numpy as np
@@ -43,6 +55,9 @@ def main() -> int:
     if not path.exists():
         print(f"{path} not found (set SHAKERDESIGN_DATA)", file=sys.stderr)
         return 1
+    if "--cli" in sys.argv[1:]:
+        command_line(path)
+        return 0
     t0 = time.perf_counter()
     rec = read_tower5_whitenoise(path)
     x = lowpass(rec.channel("hmd"), rec.fs, 8.0)
@@ -83,7 +98,41 @@ def main() -> int:
             print(f"    {m.natural_freq_hz:7.4f} (COV {100 * m.freq_cov:4.2f})  "
                   f"{100 * m.damping_ratio:5.2f} (COV {100 * m.damping_cov:5.1f}){flag}")
     end_to_end(path)
+    command_line(path)
     return 0
+
+
+BUDGET_S = 5.0
+
+
+def command_line(path) -> None:
+    """``shakerdesign identify`` on one record, as a user runs it: the median wall time of
+    ``REPEATS`` runs, figures in-process (baseline) and by the figure pool (ours)."""
+    cases = {"baseline: figures in-process (SHAKERDESIGN_FIGURE_WORKERS=0)": "0",
+             "ours: figure pool (default)": ""}
+    print(f"\nshakerdesign identify {path.name} --preset tower5-whitenoise (the command, "
+          f"every output and figure; load average {os.getloadavg()[0]:.1f}):")
+    walls = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, workers in cases.items():
+            env = dict(os.environ, SHAKERDESIGN_FIGURE_WORKERS=workers)
+            runs, cpu = [], []
+            for _ in range(REPEATS):
+                before = resource.getrusage(resource.RUSAGE_CHILDREN)
+                t = time.perf_counter()
+                subprocess.run([sys.executable, "-m", "shakerdesign", "identify", str(path),
+                                "--preset", "tower5-whitenoise", "--out", tmp, "--force",
+                                "--quiet"], env=env, check=True, stdout=subprocess.DEVNULL)
+                runs.append(time.perf_counter() - t)
+                after = resource.getrusage(resource.RUSAGE_CHILDREN)
+                cpu.append(after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime)
+            walls[name] = float(np.median(runs))
+            print(f"  {name:62s} median {walls[name]:5.2f} s wall over {REPEATS} "
+                  f"({', '.join(f'{r:.2f}' for r in runs)}); budget {BUDGET_S:g} s: "
+                  f"{'within' if walls[name] <= BUDGET_S else 'OVER'}; CPU of the command "
+                  f"{float(np.median(cpu)):.2f} s (the pool's workers not counted)")
+    base, ours = walls.values()
+    print(f"  ratio baseline / ours: {base / ours:.2f}x")
 
 
 def end_to_end(path) -> None:

@@ -104,3 +104,28 @@ def test_a_cli_design_draws_its_figures_in_the_workers(main, tmp_path, monkeypat
     assert "figures (2 worker processes)" in err
     names = sorted(p.name for p in (tmp_path / "run").glob("*.png"))
     assert names == sorted(n for n in figures.DESIGN_FIGURES if n != "refinement.png")
+
+
+@pytest.mark.slow  # a server importing matplotlib and the identification: seconds
+def test_the_pool_draws_an_identifications_figures_as_in_process(tmp_path):
+    from shakerdesign.fe_update.identify import (
+        IdentifyOptions,
+        identify_test,
+        save_identification,
+    )
+    from shakerdesign.fe_update.simulated_test import modal_frf
+
+    frf = modal_frf([1.0, 2.5], [0.02, 0.02], [[0.5, 1.0], [1.0, -0.5]])
+    run = identify_test(frf, IdentifyOptions(f_range=(0.5, 4.0)))
+    for sub in ("here", "pool"):
+        (tmp_path / sub).mkdir()
+    here = save_identification(run, tmp_path / "here")
+    with figure_pool.FigurePool(workers=2,
+                                preload="shakerdesign.present._identify_worker") as pool:
+        if not pool.parallel:
+            pytest.skip("no forkserver or a single core here: the pool draws in-process")
+        drawn = save_identification(run, tmp_path / "pool", pool=pool)
+    assert [p.name for p in drawn] == [p.name for p in here]
+    for a, b in zip(here, drawn, strict=True):
+        if a.suffix == ".png":
+            assert a.read_bytes() == b.read_bytes(), a.name

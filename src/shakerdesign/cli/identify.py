@@ -5,6 +5,7 @@ Thin shell over :mod:`.identify` and :mod:`.update`: parse, call, print, exit.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import sys
 from pathlib import Path
@@ -58,15 +59,6 @@ def _parse_column(text: str) -> tuple[str, tuple]:
 
 
 def _identify(args) -> int:
-    from shakerdesign.fe_update.identify import (
-        IDENTIFY_OUTPUTS,
-        IdentifyOptions,
-        identify_test,
-        load_test,
-        save_identification,
-    )
-    from shakerdesign.fe_update.peaks import parse_band
-
     if args.nperseg is not None and args.nperseg < 8:
         raise InputError(f"--nperseg {args.nperseg}: expected at least 8 samples")
     if args.n_modes is not None and args.n_modes < 1:
@@ -93,6 +85,30 @@ def _identify(args) -> int:
     if len(set(stems)) != len(stems):
         raise InputError(f"DATA: two tests share the name {stems[0]!r}; each test's outputs go "
                          "to DIR/NAME (rename one)")
+    with _figure_pool(args) as pool:
+        return _identify_tests(args, files, stems, columns, pool)
+
+
+def _figure_pool(args):
+    """Workers for the figures, started now so that they import matplotlib while the tests are
+    read and identified (:mod:`shakerdesign.present.pool`); nothing with ``--no-figures``."""
+    if args.no_figures:
+        return contextlib.nullcontext(None)
+    from shakerdesign.present.pool import FigurePool
+
+    return FigurePool(preload="shakerdesign.present._identify_worker")
+
+
+def _identify_tests(args, files, stems, columns, pool) -> int:
+    from shakerdesign.fe_update.identify import (
+        IDENTIFY_OUTPUTS,
+        IdentifyOptions,
+        identify_test,
+        load_test,
+        save_identification,
+    )
+    from shakerdesign.fe_update.peaks import parse_band
+
     tests = [load_test(f, preset=args.preset, fs=args.fs, columns=columns,
                        delimiter=args.delimiter, skip_header=args.skip_header) for f in files]
     model = _reference_model(args.model) if args.model else None
@@ -114,7 +130,8 @@ def _identify(args) -> int:
             bands=[parse_band(b) for b in args.band] if args.band else None, model=model)
         run = identify_test(test, options, progress=not args.quiet)
         out.mkdir(parents=True, exist_ok=True)
-        paths = save_identification(run, out, uff=args.uff, figures=not args.no_figures)
+        paths = save_identification(run, out, uff=args.uff, figures=not args.no_figures,
+                                    pool=pool)
         _drop_stale(out, IDENTIFY_OUTPUTS, paths)
         ident = run.ident
         if several:

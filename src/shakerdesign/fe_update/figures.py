@@ -25,7 +25,8 @@ from shakerdesign.fe_update.peaks import mode_indicator
 from shakerdesign.fe_update.shapes import mac
 
 __all__ = ["plot_stabilisation", "plot_fit", "plot_mode_shapes", "plot_identification",
-           "plot_update", "plot_quality"]
+           "plot_update", "plot_quality", "identification_figure_names",
+           "render_identification_figures"]
 
 _LABELS = {"o": ("new", "0.75", "."), "f": ("stable f", "tab:blue", "."),
            "d": ("stable f, ζ", "tab:cyan", "."), "v": ("stable f, shape", "tab:green", "."),
@@ -334,3 +335,50 @@ def plot_quality(ident: ModalIdentification, path) -> Path:
     ax.legend(fontsize=7, loc="upper center", ncol=3)
     fig.tight_layout()
     return _save(fig, path)
+
+
+#: An identification's figures, in the order ``identify`` lists them, each drawn from the run
+#: (:class:`~shakerdesign.fe_update.identify.IdentifyRun`) into a path.
+IDENTIFICATION_FIGURES = {
+    "frf_coherence.png": lambda run, path: plot_identification(
+        run.spectra if run.spectra is not None else run.frf, run.ident, path),
+    "stabilisation.png": lambda run, path: plot_stabilisation(run.ident, run.frf, path),
+    "frf_fit.png": lambda run, path: plot_fit(run.ident, run.frf, path),
+    "mode_shapes.png": lambda run, path: plot_mode_shapes(run.ident, path),
+    "quality.png": lambda run, path: plot_quality(run.ident, path),
+}
+
+
+def identification_figure_names(run) -> list[str]:
+    """The figures ``run`` (an ``IdentifyRun``) gets: the FRFs and coherence always; the
+    stabilisation diagram and the fit with a diagram; the shapes with modes; the quality page
+    with its assessment."""
+    ident = run.ident
+    names = ["frf_coherence.png"]
+    if ident.diagram is not None and ident.modes:
+        names += ["stabilisation.png", "frf_fit.png"]
+    if ident.modes:
+        names.append("mode_shapes.png")
+    if ident.modes and ident.quality is not None:
+        names.append("quality.png")
+    return names
+
+
+def render_identification_figures(run, out_dir, names=None) -> list[Path]:
+    """Write the figures ``names`` (default :func:`identification_figure_names`) of ``run``
+    into ``out_dir`` (here, or in a figure worker); their paths in that order.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> from shakerdesign.fe_update.identify import IdentifyOptions, identify_test
+    >>> from shakerdesign.fe_update.simulated_test import modal_frf
+    >>> frf = modal_frf([1.0], [0.02], [[1.0]])
+    >>> run = identify_test(frf, IdentifyOptions(f_range=(0.5, 4.0), method="peaks"))
+    >>> folder = pathlib.Path(tempfile.mkdtemp())
+    >>> [p.name for p in render_identification_figures(run, folder)]
+    ['frf_coherence.png', 'mode_shapes.png']
+    """
+    out = Path(out_dir)
+    names = identification_figure_names(run) if names is None else names
+    return [IDENTIFICATION_FIGURES[name](run, out / name) for name in names]

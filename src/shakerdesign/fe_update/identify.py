@@ -236,17 +236,30 @@ def identify_modes_lscf(
         peak_modes = []
         warnings.append(f"peak-picking cross-check failed: {exc}")
     cross, added = _cross_check(final, peak_modes, frf, df, settings)
+    peaks_boot = None
     if added and segs is not None and n_bootstrap > 0:
         if progress:
             print(f"identify: bootstrap of the peaks for {len(added)} mode(s) without a stable "
                   "pole", file=sys.stderr)
-        # The COV of the modes the peaks supply: the peaks' own bootstrap, those modes only.
+        # The COV of the modes the peaks supply: the peaks' own bootstrap, those modes only,
+        # in a thread beside the poles' bootstrap below (numpy's kernels release the GIL; each
+        # bootstrap draws from its own seeded generator, so the numbers do not depend on it).
         seg_live = SegmentSpectra(freq=segs.freq, x=segs.x, y=segs.y[:, keep], fs=segs.fs,
                                   nperseg=segs.nperseg, input_name=segs.input_name,
                                   output_names=list(frf.output_names))
-        boot = identify_modes_peaks(seg_live, PeakPicking(n_modes=n_pk, f_range=band),
-                                    n_bootstrap=n_bootstrap, seed=seed, dofs=dofs_live,
-                                    bootstrap_modes=[j for j, _, _ in added])
+        peaks_boot = _in_thread(identify_modes_peaks, seg_live,
+                                PeakPicking(n_modes=n_pk, f_range=band),
+                                n_bootstrap=n_bootstrap, seed=seed, dofs=dofs_live,
+                                bootstrap_modes=[j for j, _, _ in added])
+    t1 = time.perf_counter()
+    samples = None
+    if final and n_bootstrap > 0 and segs is not None:
+        samples = bootstrap_poles(segs, band, final, n_bootstrap, seed, settings, keep=keep)
+        if progress:
+            print(f"identify: bootstrap of {n_bootstrap} resamples of {segs.n_segments} "
+                  f"segments ({time.perf_counter() - t1:.2f} s)", file=sys.stderr)
+    if peaks_boot is not None:
+        boot = peaks_boot.result()
         for k, (j, p, vis) in enumerate(added):
             q = boot.modes[j] if j < len(boot.modes) else p
             added[k] = (j, q, vis)
@@ -263,13 +276,6 @@ def identify_modes_lscf(
         warnings.append("no pole of the stabilisation diagram is stable over enough orders: "
                         "check that the input channel is the excitation and the outputs "
                         "respond to it; any modes listed come from the peaks alone")
-    t1 = time.perf_counter()
-    samples = None
-    if final and n_bootstrap > 0 and segs is not None:
-        samples = bootstrap_poles(segs, band, final, n_bootstrap, seed, settings, keep=keep)
-        if progress:
-            print(f"identify: bootstrap of {n_bootstrap} resamples of {segs.n_segments} "
-                  f"segments ({time.perf_counter() - t1:.2f} s)", file=sys.stderr)
     modes = []
     for k, c in enumerate(final):
         assert fit is not None
@@ -316,6 +322,16 @@ def identify_modes_lscf(
         rejected=rejected, cross_check=cross, warnings=warnings, diagram=diagram, fit=fit,
         quality=quality,
     )
+
+
+def _in_thread(fn, *args, **kwargs):
+    """``fn(*args, **kwargs)`` started in a thread; its future (``.result()`` re-raises)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    pool = ThreadPoolExecutor(1)
+    future = pool.submit(fn, *args, **kwargs)
+    pool.shutdown(wait=False)  # returns at once: the thread runs on, then ends
+    return future
 
 
 def _cross_check(final: Sequence[Candidate], peak_modes: Sequence[ModeEstimate],
@@ -396,6 +412,8 @@ PRESET_SETTINGS: dict[str, dict] = {
         "f_range": (0.15, 8.0),
     }
 }
+#: Where a figure worker finds the identification's figures (:mod:`.figures`).
+FIGURE_RENDER = "shakerdesign.fe_update.figures:render_identification_figures"
 IDENTIFY_OUTPUTS = ("modes.json", "stabilisation.json", "frf_coherence.png",
                     "stabilisation.png", "frf_fit.png", "mode_shapes.png", "quality.png",
                     "frf.uff",
@@ -613,8 +631,11 @@ def identify_test(
 
 
 def save_identification(run: IdentifyRun, out: Path, *, uff: bool = False,
-                        figures: bool = True) -> list[Path]:
+                        figures: bool = True, pool=None) -> list[Path]:
     """Write ``modes.json`` (+ ``stabilisation.json``), the figures and the UFF files.
+
+    ``pool``: a figure pool (:class:`shakerdesign.present.pool.FigurePool`) whose workers
+    draw the figures while the files are written; default drawn here, one after the other.
 
     Examples
     --------
@@ -630,36 +651,39 @@ def save_identification(run: IdentifyRun, out: Path, *, uff: bool = False,
     from shakerdesign.fe_update import figures as fig
 
     ident = run.ident
+    names = fig.identification_figure_names(run) if figures else []
+    pending = (pool.submit(run, out, names, render=FIGURE_RENDER)
+               if names and pool is not None else None)
     paths = [write_text_atomic(out / "modes.json", json.dumps(run.to_dict(), indent=2) + "\n",
                                force=True)]
     if ident.diagram is not None:
         paths.append(write_text_atomic(out / "stabilisation.json",
                                        json.dumps(ident.diagram.to_dict(), indent=1) + "\n",
                                        force=True))
-    if figures:
-        source = run.spectra if run.spectra is not None else run.frf
-        paths.append(fig.plot_identification(source, ident, out / "frf_coherence.png"))
-        if ident.diagram is not None and ident.modes:
-            paths.append(fig.plot_stabilisation(ident, run.frf, out / "stabilisation.png"))
-            paths.append(fig.plot_fit(ident, run.frf, out / "frf_fit.png"))
-        if ident.modes:
-            paths.append(fig.plot_mode_shapes(ident, out / "mode_shapes.png"))
-        if ident.modes and ident.quality is not None:
-            paths.append(fig.plot_quality(ident, out / "quality.png"))
-    if uff:
-        from shakerdesign.fe_update.uff import write_uff55_modes, write_uff58_frf
+    uff_paths = _save_uff(run, out) if uff else []
+    if names:
+        paths += (pending.result() if pending is not None
+                  else fig.render_identification_figures(run, out, names))
+    return paths + uff_paths
 
-        fitted = None
-        if ident.fit is not None:
-            fitted = np.full((len(run.frf.output_names), run.frf.freq.size), np.nan + 0j)
-            rows = [run.frf.output_names.index(n) for n in ident.output_names]
-            lo, hi = ident.band_hz or (0.0, float(run.frf.freq[-1]))
-            ok = (run.frf.freq > 0) & (run.frf.freq >= lo) & (run.frf.freq <= hi)
-            grid = np.ix_(np.asarray(rows, dtype=int), np.flatnonzero(ok))
-            fitted[grid] = ident.fit.evaluate(run.frf.freq[ok])
-            fitted = np.nan_to_num(fitted)
-        # The fitted sets are zero outside the fit band (the model is not extrapolated).
-        paths.append(write_uff58_frf(out / "frf.uff", run.frf, fitted=fitted))
-        if ident.modes:
-            paths.append(write_uff55_modes(out / "modes.uff", ident))
+
+def _save_uff(run: IdentifyRun, out: Path) -> list[Path]:
+    """``frf.uff`` (measured and fitted FRFs, coherence) and ``modes.uff``."""
+    from shakerdesign.fe_update.uff import write_uff55_modes, write_uff58_frf
+
+    ident = run.ident
+    paths = []
+    fitted = None
+    if ident.fit is not None:
+        fitted = np.full((len(run.frf.output_names), run.frf.freq.size), np.nan + 0j)
+        rows = [run.frf.output_names.index(n) for n in ident.output_names]
+        lo, hi = ident.band_hz or (0.0, float(run.frf.freq[-1]))
+        ok = (run.frf.freq > 0) & (run.frf.freq >= lo) & (run.frf.freq <= hi)
+        grid = np.ix_(np.asarray(rows, dtype=int), np.flatnonzero(ok))
+        fitted[grid] = ident.fit.evaluate(run.frf.freq[ok])
+        fitted = np.nan_to_num(fitted)
+    # The fitted sets are zero outside the fit band (the model is not extrapolated).
+    paths.append(write_uff58_frf(out / "frf.uff", run.frf, fitted=fitted))
+    if ident.modes:
+        paths.append(write_uff55_modes(out / "modes.uff", ident))
     return paths

@@ -32,7 +32,13 @@ WORKERS_ENV = "SHAKERDESIGN_FIGURE_WORKERS"
 #: Relative drawing cost of each figure (measured on the demo: a floors figure has ten panels),
 #: used to split the figures evenly over the workers.
 COST = {"floors.png": 3.8, "floors_displacement.png": 3.8, "command.png": 2.5,
-        "transfer_function.png": 1.6, "refinement.png": 1.4, "errors.png": 1.1}
+        "transfer_function.png": 1.6, "refinement.png": 1.4, "errors.png": 1.1,
+        # an identification's (``identify``), measured on whitenoise_01
+        "frf_fit.png": 2.6, "frf_coherence.png": 2.0, "mode_shapes.png": 1.5,
+        "stabilisation.png": 1.1, "quality.png": 1.0}
+#: The design's figures: the module the server preloads and the function that draws them.
+DESIGN_PRELOAD = "shakerdesign.present._worker"
+DESIGN_RENDER = "shakerdesign.present.figures:render_design_figures"
 
 
 def _cores() -> int:
@@ -69,13 +75,21 @@ def split(names: list[str], n: int) -> list[list[str]]:
     return [g for g in groups if g]
 
 
-def draw(payload: bytes, out_dir: str, names: list[str]) -> list[str]:
-    """In a worker: write the figures ``names`` of the pickled run ``payload`` into
-    ``out_dir``; their paths."""
-    from shakerdesign.present.figures import render_design_figures
+def _renderer(spec: str):
+    """``"module:function"`` -> the function (a name pickles where a function might not)."""
+    import importlib
 
+    module, _, name = spec.partition(":")
+    return getattr(importlib.import_module(module), name)
+
+
+def draw(payload: bytes, out_dir: str, names: list[str], render: str = DESIGN_RENDER
+         ) -> list[str]:
+    """In a worker: write the figures ``names`` of the pickled run ``payload`` into
+    ``out_dir`` with ``render`` (``"module:function"``, called as ``(run, out_dir, names)``);
+    their paths."""
     run = pickle.loads(payload)
-    return [str(p) for p in render_design_figures(run, out_dir, names)]
+    return [str(p) for p in _renderer(render)(run, out_dir, names)]
 
 
 @contextlib.contextmanager
@@ -102,8 +116,10 @@ class PendingFigures:
     """Figures being drawn; :meth:`result` waits for them and returns their paths in
     :func:`~shakerdesign.present.figures.design_figure_names` order."""
 
-    def __init__(self, run, out_dir: Path, names: list[str], futures: list[Future] | None):
+    def __init__(self, run, out_dir: Path, names: list[str], futures: list[Future] | None,
+                 render: str = DESIGN_RENDER):
         self._run, self._out, self._names, self._futures = run, out_dir, names, futures
+        self._render = render
 
     @property
     def parallel(self) -> bool:
@@ -111,16 +127,15 @@ class PendingFigures:
         return self._futures is not None
 
     def result(self) -> list[Path]:
-        from shakerdesign.present.figures import render_design_figures
-
+        render = _renderer(self._render)
         if self._futures is None:
-            return render_design_figures(self._run, self._out, self._names)
+            return render(self._run, self._out, self._names)
         done: list[str] = []
         try:
             for future in self._futures:
                 done.extend(future.result())
         except BrokenProcessPool:  # a worker died (out of memory, killed): draw them here
-            return render_design_figures(self._run, self._out, self._names)
+            return render(self._run, self._out, self._names)
         by_name = {Path(p).name: Path(p) for p in done}
         return [by_name[name] for name in self._names]
 
@@ -145,12 +160,14 @@ class FigurePool:
             result.save(out, pool=pool)
     """
 
-    def __init__(self, workers: int | None = None):
+    def __init__(self, workers: int | None = None, *, preload: str = DESIGN_PRELOAD):
         if workers is None:
             workers = _workers_from_env()
         self.workers = max(1, min(workers, _cores()))
         self._ctx: Any = None
         self._executor: ProcessPoolExecutor | None = None
+        #: the module the server imports once (:data:`DESIGN_PRELOAD` for a design's figures)
+        self.preload = preload
         if self.workers > 1 and "forkserver" in multiprocessing.get_all_start_methods():
             self._start_server()
 
@@ -160,7 +177,7 @@ class FigurePool:
         ctx = multiprocessing.get_context("forkserver")
         # the server imports these once, in the background (this returns at once); every
         # worker is forked from it with them loaded
-        ctx.set_forkserver_preload(["shakerdesign.present._worker"])
+        ctx.set_forkserver_preload([self.preload])
         try:
             with _quiet_std_streams():
                 forkserver.ensure_running()
@@ -172,27 +189,32 @@ class FigurePool:
     def parallel(self) -> bool:
         return self._ctx is not None
 
-    def submit(self, run, out_dir, names: list[str] | None = None) -> PendingFigures:
-        """Start drawing ``run``'s figures ``names`` (default all it gets) into ``out_dir``."""
-        from shakerdesign.present.figures import design_figure_names
-
+    def submit(self, run, out_dir, names: list[str] | None = None,
+               render: str = DESIGN_RENDER) -> PendingFigures:
+        """Start drawing ``run``'s figures ``names`` into ``out_dir`` with ``render``
+        (``"module:function"``, see :func:`draw`; default a design's figures, ``names``
+        default all it gets)."""
         out = Path(out_dir)
-        names = design_figure_names(run) if names is None else list(names)
+        if names is None:
+            from shakerdesign.present.figures import design_figure_names
+
+            names = design_figure_names(run)
+        names = list(names)
         if self._ctx is None or len(names) < 2:
-            return PendingFigures(run, out, names, None)
+            return PendingFigures(run, out, names, None, render)
         groups = split(names, self.workers)
         try:
             payload = pickle.dumps(run, protocol=pickle.HIGHEST_PROTOCOL)  # once, for all
         except Exception:  # noqa: BLE001 - a run that does not pickle is drawn here
-            return PendingFigures(run, out, names, None)
+            return PendingFigures(run, out, names, None, render)
         try:
             if self._executor is None:
                 self._executor = ProcessPoolExecutor(len(groups), mp_context=self._ctx)
-            futures = [self._executor.submit(draw, payload, str(out), group)
+            futures = [self._executor.submit(draw, payload, str(out), group, render)
                        for group in groups]
         except (BrokenProcessPool, OSError, RuntimeError):
             futures = None
-        return PendingFigures(run, out, names, futures)
+        return PendingFigures(run, out, names, futures, render)
 
     def close(self) -> None:
         if self._executor is not None:
