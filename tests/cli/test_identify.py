@@ -231,9 +231,18 @@ def test_the_robustness_study_reads_the_shape_cov_identify_writes(tower_identifi
     from shakerdesign.study.robustness import modal_uncertainty
 
     out, doc = tower_identified
-    unc = modal_uncertainty(5, shape_cov=0.0, modes_file=out / "modes.json")
-    np.testing.assert_allclose(unc.shape_cov, doc["mode_shape_cov"])
-    assert np.all(unc.shape_cov > 0)  # the --modes study now samples shapes
+    unc = modal_uncertainty(5, shape_cov=0.0, damping_cov=0.2, modes_file=out / "modes.json")
+    # the counted modes only, each on the model mode it matched: the 2.94 Hz candidate's COVs
+    # (59 % on its damping) are not the model's mode 3's, which keeps the given values
+    counted = [k for k, st in enumerate(doc["mode_status"]) if st == "mode"]
+    model_of = [doc["model_mode_of_mode"][k] - 1 for k in counted]
+    assert model_of == [0, 1, 3, 4]
+    np.testing.assert_allclose(unc.shape_cov[model_of],
+                               np.array(doc["mode_shape_cov"])[counted])
+    np.testing.assert_allclose(unc.damping_cov[model_of],
+                               np.array(doc["damping_ratio_cov"])[counted])
+    assert unc.shape_cov[2] == 0.0 and unc.damping_cov[2] == 0.2
+    assert np.all(unc.shape_cov[model_of] > 0)  # the --modes study samples shapes
 
 
 def test_skip_header_under_a_preset_is_refused_not_ignored(main, tmp_path, capsys):

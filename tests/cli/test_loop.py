@@ -305,3 +305,55 @@ def test_a_second_run_on_one_out_leaves_the_first_runs_staging_folder_alone(play
                "--measured", str(tmp / "m0.h5"), "--out", str(tmp_path / "it")])
     assert rc == 0 and (tmp_path / "it" / "command.csv").is_file()
     assert (live / "command.csv").read_text() == "half" and not dead.exists()
+
+
+@pytest.mark.slow
+def test_iterate_on_the_measured_target_of_an_identification_reads_its_counted_modes(
+        played, main, tmp_path):
+    """``target_from = "measured"`` with ``target_modes``: the building's own target is the
+    modal model of identify's modes.json (counted modes, their COVs and MACs), not a fit."""
+    import json
+
+    from tests.conftest import shared
+
+    tmp, _, drive, _ = played
+    ident = tmp_path / "id"
+    assert main(["identify", str(shared("tower5", "whitenoise_01.dat")), "--preset",
+                 "tower5-whitenoise", "--model", "tower5", "--bootstrap", "10", "--quiet",
+                 "--no-figures", "--out", str(ident)]) == 0
+    doc = json.loads((ident / "modes.json").read_text())
+    job = tower5_job(tmp_path, target_from="measured")
+    job.write_text(job.read_text().replace('target_from = "measured"',
+                                           'target_from = "measured"\n'
+                                           'target_modes = "id/modes.json"'))
+    out = tmp_path / "it"
+    assert main(["iterate", "--no-rig-check", "--job", str(job), "--drive", str(drive),
+                 "--measured", str(tmp / "m0.h5"), "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["target_source"] == "measured"
+    fit = summary["target_info"]["modal_fit"]
+    counted = [f for f, s in zip(doc["natural_freq_hz"], doc["mode_status"], strict=True)
+               if s == "mode"]
+    np.testing.assert_allclose(fit["natural_freq_hz"], counted, rtol=1e-12)
+    assert not any(abs(f - 2.94) < 0.05 for f in fit["natural_freq_hz"])  # the candidate
+    info = fit["identified"]
+    assert info["modes_file"].endswith("modes.json") and len(info["freq_cov"]) == len(counted)
+    assert all(c is not None and 0 < c < 0.05 for c in info["freq_cov"])
+    assert all(m is not None for m in info["model_mac"])
+    # mode 3.68 Hz's shape is doubtful (the copy of mode 2's): the model's mode 4 stands in
+    assert [s["model_mode"] for s in info["shape_from_model"]] == [4]
+
+
+def test_target_modes_without_the_measured_target_is_refused_in_one_line(played, main,
+                                                                         tmp_path, capsys):
+    tmp, _, drive, _ = played
+    job = tower5_job(tmp_path)
+    job.write_text(job.read_text().replace('targets = ["5:acceleration"]',
+                                           'targets = ["5:acceleration"]\n'
+                                           'target_modes = "modes.json"'))
+    out = tmp_path / "it"
+    rc = main(["iterate", "--no-rig-check", "--job", str(job), "--drive", str(drive),
+               "--measured", str(tmp / "m0.h5"), "--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 2 and "target_from" in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -152,6 +152,8 @@ class IdentifiedModes:
     shape_doubtful: np.ndarray
     mode_index: list[int]
     auto_mac: np.ndarray
+    #: the 1-based model mode each one matched (``identify --model``), 0 where none
+    model_mode: list[int] = field(default_factory=list)
 
 
 def read_identified_modes(path) -> IdentifiedModes:
@@ -184,9 +186,11 @@ def read_identified_modes(path) -> IdentifiedModes:
 
     raw = read_json_object(Path(path), "modes file", "")
     model_mac = np.full(len(idx), np.nan)
+    model_mode = [0] * len(idx)
     mm, mode_of = raw.get("model_mac"), raw.get("model_mode_of_mode")
     if isinstance(mm, list) and isinstance(mode_of, list) and len(mode_of) == n:
         model_mac = np.array([float(mm[k][mode_of[k] - 1]) for k in idx])
+        model_mode = [int(mode_of[k]) for k in idx]
     amac = raw.get("auto_mac")
     auto = (np.asarray(amac, dtype=float)[np.ix_(idx, idx)] if isinstance(amac, list)
             and len(amac) == n else np.full((len(idx), len(idx)), np.nan))
@@ -197,4 +201,4 @@ def read_identified_modes(path) -> IdentifiedModes:
         freq_cov=pick(doc["freq_cov_all"]), damping_cov=pick(doc["damping_cov_all"]),
         shape_cov=pick(doc["shape_cov_all"]), model_mac=model_mac,
         shape_doubtful=np.array([bool(doubt[k]) for k in idx]),
-        mode_index=[k + 1 for k in idx], auto_mac=auto)
+        mode_index=[k + 1 for k in idx], auto_mac=auto, model_mode=model_mode)

@@ -98,7 +98,8 @@ class Job(Mapping):
             raise InputError("job: no spec to write")
         d = self.spec.to_dict()
         for table, keys in (("model", ("file", "mass", "stiffness", "damping")),
-                            ("load", ("file",)), ("rig", ("file",)), ("actuator", ("file",))):
+                            ("load", ("file",)), ("rig", ("file",)), ("actuator", ("file",)),
+                             ("design", ("target_modes",))):
             for k in keys:
                 if k in d.get(table, {}):
                     d[table][k] = _spec_path(d[table][k], self.base)

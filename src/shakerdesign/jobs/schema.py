@@ -157,6 +157,9 @@ class DesignSpec:
     target_from: str = key("str", "the target: the design model's response, or the test "
                            "building's own from measured FRFs", "model",
                            choices=("model", "measured"))
+    target_modes: str | None = key("str", "target_from = \"measured\": a modes.json "
+                                   "(identify) whose counted modes are the test building's, "
+                                   "instead of a modal fit of the plays")
 
 
 # Keys of a rig profile (cli/rig-*.toml or inline in [rig]); ``file`` and ``on_exceed`` are the

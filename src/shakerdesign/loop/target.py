@@ -24,6 +24,7 @@ damping ratios.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -45,13 +46,17 @@ class ModalFit:
     floors: list[int]
     residual: float  # coherence-weighted relative misfit of the fit
     check_modal_mass: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: read from an identification (:func:`fit_from_modes_file`): its file, each mode's place
+    #: in it, COVs and MAC against the model; empty for a fit of the plays
+    identified: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
-        return {"natural_freq_hz": self.natural_freq_hz.tolist(),
-                "damping_ratio": self.damping_ratio.tolist(),
-                "mode_shapes": self.mode_shapes.T.tolist(), "floors": list(self.floors),
-                "fit_residual": self.residual,
-                "modal_mass_with_model_M": self.check_modal_mass.tolist()}
+        out = {"natural_freq_hz": self.natural_freq_hz.tolist(),
+               "damping_ratio": self.damping_ratio.tolist(),
+               "mode_shapes": self.mode_shapes.T.tolist(), "floors": list(self.floors),
+               "fit_residual": self.residual,
+               "modal_mass_with_model_M": self.check_modal_mass.tolist()}
+        return out | ({"identified": self.identified} if self.identified else {})
 
 
 #: Coherence above which the measured FRFs are fitted (floor mean, over 0.1 Hz).
@@ -166,6 +171,83 @@ def fit_modes(ctx: LoopContext, plays, exciter, *, band_hz=None) -> ModalFit:
     return ModalFit(wn / (2 * np.pi), zeta, phi, list(model.dofs), fit_res, mm)
 
 
+def fit_from_modes_file(path, model: BuildingModel) -> ModalFit:
+    """The test building of an identification (a ``modes.json`` of ``identify``).
+
+    Its counted modes only (a candidate is no mode), with their frequencies and damping;
+    each shape scaled to unit modal mass with the model's M (φᵀ M φ = 1). A shape the
+    identification marked doubtful (complex, or the copy of another mode's) is not used: the
+    model's shape of the mode it matched (``identify --model``; else the model mode nearest in
+    frequency) stands in, with the identified frequency and damping. The COVs and MACs come
+    along in ``identified``.
+
+    Examples
+    --------
+    >>> import json, tempfile
+    >>> from pathlib import Path
+    >>> import shakerdesign as sd
+    >>> from shakerdesign.loop.target import fit_from_modes_file
+    >>> model = sd.shear_building([1000.0, 1000.0], [2e6, 1e6])
+    >>> path = Path(tempfile.mkdtemp()) / "modes.json"
+    >>> _ = path.write_text(json.dumps({"natural_freq_hz": [3.9, 6.0, 9.4], "dofs": [1, 2],
+    ...     "damping_ratio": [0.02, 0.01, 0.03], "mode_status": ["mode", "candidate", "mode"],
+    ...     "mode_shapes": [[0.5, 1.0], [1.0, 0.1], [1.0, -0.5]]}))
+    >>> fit = fit_from_modes_file(path, model)
+    >>> fit.natural_freq_hz.tolist(), fit.identified["mode_index"]
+    ([3.9, 9.4], [1, 3])
+    """
+    from shakerdesign.fe_update.modes_file import read_identified_modes
+
+    where = f"[design].target_modes {path}"
+    ident = read_identified_modes(path)
+    dofs = [int(d) for d in ident.dofs]
+    if sorted(dofs) != sorted(int(d) for d in model.dofs):
+        raise InputError(f"{where}: the identified floors {dofs} are not the model's "
+                         f"{list(model.dofs)}")
+    if ident.natural_freq_hz.size == 0:
+        raise InputError(f"{where}: no counted mode (only candidates)")
+    zeta = ident.damping_ratio
+    if not np.all(np.isfinite(zeta) & (zeta > 0)):
+        raise InputError(f"{where}: every counted mode needs a damping ratio > 0")
+    rows = [dofs.index(int(d)) for d in model.dofs]
+    modal = modal_analysis(model)
+    f_model = modal.natural_freq_hz
+    phi = ident.shapes[rows].astype(float)
+    from_model = []
+    for k in np.nonzero(ident.shape_doubtful)[0]:
+        j = (ident.model_mode[k] - 1 if ident.model_mode and ident.model_mode[k] > 0 else
+             int(np.argmin(np.abs(f_model - ident.natural_freq_hz[k]))))
+        phi[:, k] = modal.mode_shapes[:, j]
+        from_model.append({"mode": int(ident.mode_index[k]), "model_mode": j + 1})
+    phi = phi / np.sqrt(np.einsum("ir,ij,jr->r", phi, model.M, phi))[None, :]
+
+    def listed(a):
+        return [float(v) if np.isfinite(v) else None for v in a]
+
+    info = {"modes_file": str(path), "mode_index": list(ident.mode_index),
+            "freq_cov": listed(ident.freq_cov), "damping_cov": listed(ident.damping_cov),
+            "shape_cov": listed(ident.shape_cov), "model_mac": listed(ident.model_mac),
+            "shape_from_model": from_model}
+    return ModalFit(ident.natural_freq_hz.astype(float), zeta.astype(float), phi,
+                    list(model.dofs), 0.0, np.ones(phi.shape[1]), info)
+
+
+def target_modes_file(job) -> Path | None:
+    """``[design] target_modes`` of a job, relative to the job's folder (None if not set)."""
+    spec = getattr(job, "spec", None)
+    if spec is None or spec.design.target_modes is None:
+        return None
+    value = spec.design.target_modes
+    if str(spec.design.target_from) != "measured":
+        raise InputError("[design].target_modes is the measured target's: it needs "
+                         "[design].target_from = \"measured\"")
+    path = Path(value).expanduser()
+    path = path if path.is_absolute() else Path(getattr(job, "base", ".")) / path
+    if not path.is_file():
+        raise InputError(f"[design].target_modes = {value!r}: no such file {path}")
+    return path
+
+
 def modal_plant(fit: ModalFit, M: np.ndarray, load_kind: str, load_floors=None) -> \
         StateSpacePlant:
     """Floor absolute accelerations of the identified modes under a load (module doc)."""
@@ -247,6 +329,7 @@ def target_source(job) -> str:
     """Where a job's loop target comes from (``[design] target_from``): "model" (the default,
     and a job built in code) or "measured"."""
     spec = getattr(job, "spec", None)
+    target_modes_file(job)  # a target_modes without the measured target: refused here
     return "model" if spec is None else str(spec.design.target_from)
 
 
@@ -281,15 +364,22 @@ def learn_from_plays(ctx: LoopContext, plays, job, *, source: str, frf: str,
     project = bool(ctx.limits) and frf != "model" and identify
     if source != "measured" and not project:
         return
+    modes_file = target_modes_file(job) if source == "measured" else None
+    if modes_file is not None:  # the identification's building: the same every play
+        if ctx.target.source != "measured":
+            ctx.target = measured_target(ctx, plays, job.load, job.exciter,
+                                         fit_from_modes_file(modes_file, ctx.run.model))
+        if not project:
+            return
     fit = None
     try:
         fit = fit_modes(ctx, plays, job.exciter)
     except InputError as exc:
-        if source == "measured":
+        if source == "measured" and modes_file is None:
             raise
         if say is not None:
             say(f"play {len(plays) - 1}: projecting on the design model ({exc})")
-    if source == "measured":
+    if source == "measured" and modes_file is None:
         ctx.target = measured_target(ctx, plays, job.load, job.exciter, fit)
     if fit is not None and project:
         ctx.projection_run = identified_run(ctx, plays, job.exciter, fit)

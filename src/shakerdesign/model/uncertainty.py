@@ -56,8 +56,11 @@ def modal_uncertainty(n_modes: int, freq_cov: float = 0.01, damping_cov: float =
     modes_file : path, optional
         A ``modes.json`` (``shakerdesign identify``: bootstrap COV per mode, Table 3.4's
         counterpart) whose ``natural_freq_cov``, ``damping_ratio_cov`` (and ``mode_shape_cov``
-        when present) replace the given values; mode k of the file stands for mode k of the
-        model; modes it lacks, or whose COV is missing (NaN, null), keep the given values.
+        when present) replace the given values. Only its counted modes are read (a
+        ``mode_status`` "candidate" is no mode); each stands for the model mode it matched
+        (``model_mode_of_mode``, ``identify --model``) or else, in frequency order, for model
+        mode 1, 2, ...; modes it lacks, or whose COV is missing (NaN, null), keep the given
+        values.
 
     Returns
     -------
@@ -74,17 +77,32 @@ def modal_uncertainty(n_modes: int, freq_cov: float = 0.01, damping_cov: float =
     doc = read_json_object(path, "modes file", no_cov)
     if "natural_freq_cov" not in doc:
         raise InputError(f"{path}: {no_cov}")
+    where = _model_mode_of_counted(doc, len(doc["natural_freq_cov"] or []))
     for key, arr in (("natural_freq_cov", f), ("damping_ratio_cov", z), ("mode_shape_cov", s)):
         values = doc.get(key)
         if values is None:
             continue
         if not isinstance(values, list):
             raise InputError(f"{path}: {key!r} must be a list, one COV per mode")
-        for k, v in enumerate(values[:n_modes]):
-            if v is None or (isinstance(v, float) and not np.isfinite(v)):
+        for k, j in where.items():
+            v = values[k] if k < len(values) else None
+            if j >= n_modes or v is None or (isinstance(v, float) and not np.isfinite(v)):
                 continue
-            arr[k] = _check_cov(v, f"{path}: {key}[{k}] =")
+            arr[j] = _check_cov(v, f"{path}: {key}[{k}] =")
     return ModalUncertainty(f, z, s, source=str(path))
+
+
+def _model_mode_of_counted(doc: dict, n: int) -> dict[int, int]:
+    """{0-based place in the file: 0-based model mode} of a modes file's counted modes."""
+    status = doc.get("mode_status")
+    counted = ([k for k in range(n) if k < len(status) and status[k] == "mode"]
+               if isinstance(status, list) else list(range(n)))
+    matched = doc.get("model_mode_of_mode")
+    if isinstance(matched, list) and len(matched) >= n:
+        js = [int(matched[k]) - 1 for k in counted]
+        if len(set(js)) == len(js) and min(js, default=0) >= 0:  # one model mode each
+            return dict(zip(counted, js, strict=True))
+    return {k: j for j, k in enumerate(counted)}
 
 
 def _lognormal(rng: np.random.Generator, cov: np.ndarray, size: int) -> np.ndarray:
