@@ -108,24 +108,32 @@ def tower_identified(tmp_path_factory):
 def test_whitenoise_01_counts_four_modes_and_reports_the_2_94_hz_peak_as_a_candidate(
         tower_identified):
     _, doc = tower_identified
-    assert doc["mode_status"] == ["mode", "mode", "candidate", "mode", "mode"]
-    assert doc["n_modes_counted"] == 4
-    # The contract's first three frequencies are still listed (the candidate included).
-    np.testing.assert_allclose(doc["natural_freq_hz"][:3], [0.52, 1.7578, 2.94], rtol=0.03)
+    assert doc["mode_status"] == ["mode"] * 4 and doc["n_modes_counted"] == 4
+    # The modes' frequencies are the counted modes' (Table 3.5's 0.5249, 1.7578, 3.67, 5.38 Hz
+    # within 1 %); the 2.94 Hz peak without a stable pole is listed apart, as a candidate.
+    np.testing.assert_allclose(doc["natural_freq_hz"], [0.5249, 1.7578, 3.67, 5.38], rtol=0.01)
+    assert all(len(doc[k]) == 4 for k in ("damping_ratio", "mode_shapes", "natural_freq_cov",
+                                          "mode_shape_cov", "model_mode_of_mode"))
+    (cand,) = doc["candidates"]
+    assert cand["natural_freq_hz"] == pytest.approx(2.94, rel=0.01)
+    assert "peaks only" in cand["flags"][0] and cand["model_mode"] == 3
+    assert 0 < cand["damping_cov"] and 0 < cand["mode_shape_cov"] and 0 < cand["mpc"] <= 1
 
 
 def test_whitenoise_01_mode_4_shape_is_doubtful_by_its_auto_mac_and_the_models_mac(
         tower_identified):
     _, doc = tower_identified
-    amac = np.array(doc["auto_mac"])
-    assert amac.shape == (5, 5) and np.allclose(np.diag(amac), 1.0)
-    assert amac[1, 3] > 0.9  # modes 2 and 4: the same shape twice
+    amac = np.array(doc["auto_mac"])  # of the counted modes: 3.68 Hz is the 3rd
+    assert amac.shape == (4, 4) and np.allclose(np.diag(amac), 1.0)
+    assert amac[1, 2] > 0.9  # modes 2 and 3 (1.76, 3.68 Hz): the same shape twice
     model_mac = np.array(doc["model_mac"])
+    assert doc["model_mode_of_mode"] == [1, 2, 4, 5]
     own = [model_mac[k, j - 1] for k, j in enumerate(doc["model_mode_of_mode"])]
-    assert own[0] > 0.95 and own[1] > 0.95 and own[3] < 0.2
-    assert doc["shape_doubtful"] == [False, False, False, True, False]
+    assert own[0] > 0.95 and own[1] > 0.95 and own[2] < 0.2
+    assert doc["shape_doubtful"] == [False, False, True, False]
+    assert any("auto-MAC 0.96 with mode 2 at 1.758 Hz" in d for d in doc["shape_doubts"][2])
     assert all(0 < c < 0.2 for c in doc["mode_shape_cov"])
-    assert all(0 <= v <= 1 for v in doc["mode_mpc"]) and len(doc["mode_mpd_deg"]) == 5
+    assert all(0 <= v <= 1 for v in doc["mode_mpc"]) and len(doc["mode_mpd_deg"]) == 4
 
 
 def test_identify_prints_the_count_the_doubtful_shape_and_the_auto_mac(tmp_path, capsys):
@@ -135,9 +143,10 @@ def test_identify_prints_the_count_the_doubtful_shape_and_the_auto_mac(tmp_path,
                "--out", str(out)])
     text = capsys.readouterr().out
     assert rc == 0
-    assert "4 modes counted, 1 candidate(s) not counted; shapes doubtful (not used to " \
-           "update): mode 4" in text
-    assert "candidate 3: 2.94" in text and "auto-MAC:" in text
+    assert "4 modes counted, 1 candidate(s) not counted (listed apart in modes.json); shapes " \
+           "doubtful (not used to update): mode 3" in text
+    assert "\ncandidate: 2.94" in text and "\nmode 3: 3.6787 Hz" in text
+    assert "auto-MAC of the counted modes:" in text
 
 
 def test_a_record_too_short_for_the_lowest_mode_is_refused_with_the_numbers(tmp_path, capsys):
@@ -168,12 +177,13 @@ def test_parametric_update_of_the_initial_model_reproduces_the_counted_frequenci
     assert rc == 0
     doc = json.loads((tmp_path / "p" / "update.json").read_text())
     rows = {r["mode"]: r for r in doc["modes"]}
-    assert doc["modes_used"] == [1, 2, 4, 5]
+    # every counted mode (the doubtful 3.68 Hz shape by its frequency only); the candidate is
+    # no mode of modes.json's lists, so the update neither uses nor predicts it
+    assert doc["modes_used"] == [1, 2, 3, 4] and sorted(rows) == [1, 2, 3, 4]
     for k in doc["modes_used"]:
         assert abs(rows[k]["freq_error_updated"]) < 0.01
-    # The unused mode (the 2.94 Hz candidate) is predicted and reported.
-    assert not rows[3]["used"] and rows[3]["freq_updated_hz"] > 0
-    assert "storey  k initial MN/m" in text and "   3    no" in text
+    assert not rows[3]["shape_trusted"]
+    assert "storey  k initial MN/m" in text
     ch = doc["stiffness_changes"]
     assert ch["sign_changes"] == [] and ch["grown_tenfold"] == []
     assert all(0.5 <= r <= 2.0 for r in ch["diagonal_ratio"])
@@ -190,8 +200,10 @@ def test_baruch_update_flags_its_non_physical_couplings_and_reports_unused_modes
     doc = json.loads((tmp_path / "b" / "update.json").read_text())
     assert [1, 5] in doc["stiffness_changes"]["sign_changes"]
     assert "non-physical: K[1,5] changes sign: +0.01737 -> -0.84 MN/m" in text
-    assert {r["mode"] for r in doc["unused_modes"]} == {3, 4}
-    assert "unused mode 4 3.6787 Hz" in text
+    # the doubtful 3.68 Hz shape (mode 3 of the counted four) is left out and predicted; the
+    # 2.94 Hz candidate is no mode of the file
+    assert {r["mode"] for r in doc["unused_modes"]} == {3}
+    assert "unused mode 3 3.6787 Hz" in text
 
 
 def test_parametric_update_beyond_its_bounds_is_refused_with_the_way_forward(

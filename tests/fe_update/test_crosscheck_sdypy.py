@@ -82,7 +82,9 @@ def tower_run():
 
 def test_whitenoise_01_poles_agree_with_sdypy_ema_where_both_see_a_stable_mode(tower_run):
     ident = tower_run.ident
-    ours_f, ours_z = ident.natural_freq_hz, ident.damping_ratio
+    # every pole the project reports, the candidate included (natural_freq_hz: counted only)
+    ours_f = np.array([m.natural_freq_hz for m in ident.modes])
+    ours_z = np.array([m.damping_ratio for m in ident.modes])
     status = ident.quality.status
     f, z = sdypy_poles(tower_run.frf, ours_f)
     by_mode = {round(float(a), 2): (float(b), float(c)) for a, b, c in zip(ours_f, f, z,

@@ -118,19 +118,25 @@ def tower_run():
 
 def test_whitenoise_01_first_three_modes_within_1_percent_of_table_3_5(tower_run):
     ident = tower_run.ident
-    assert len(ident.modes) == 5
+    assert len(ident.modes) == 5 and len(ident.counted_modes) == 4
     # Thesis Table 3.5, measured: 0.525, 1.758, 2.94 Hz. Measured here: 0.5266, 1.7583 (LSCF),
-    # 2.9404 Hz (peaks: this mode has no stable LSCF pole in this record and is flagged).
-    np.testing.assert_allclose(ident.natural_freq_hz[:3], [0.525, 1.758, 2.94], rtol=0.01)
-    assert ident.modes[2].flags and "peaks" in ident.modes[2].flags[0]
+    # 2.9404 Hz (peaks: this resonance has no stable LSCF pole in this record: a candidate,
+    # reported apart and not among the counted modes' frequencies).
+    np.testing.assert_allclose(ident.natural_freq_hz[:2], [0.525, 1.758], rtol=0.01)
+    (cand,) = ident.candidate_modes
+    assert cand.natural_freq_hz == pytest.approx(2.94, rel=0.01)
+    assert cand.flags and "peaks" in cand.flags[0]
+    assert not np.any(np.abs(ident.natural_freq_hz - 2.94) < 0.1)
     assert any("2.94" in line and "no stable LSCF pole" in line for line in ident.cross_check)
 
 
 def test_whitenoise_01_all_five_modes_within_1_percent_with_damping_and_cov(tower_run):
     ident = tower_run.ident
-    # Table 3.5 (measured/updated): 0.5249, 1.7578, 2.95, 3.67, 5.38 Hz.
-    np.testing.assert_allclose(ident.natural_freq_hz, [0.5249, 1.7578, 2.95, 3.67, 5.38],
-                               rtol=0.01)
+    # Table 3.5 (measured/updated): 0.5249, 1.7578, 2.95, 3.67, 5.38 Hz; the 2.95 Hz one is
+    # this record's candidate (its own test above), the four others are counted.
+    np.testing.assert_allclose(ident.natural_freq_hz, [0.5249, 1.7578, 3.67, 5.38], rtol=0.01)
+    np.testing.assert_allclose([m.natural_freq_hz for m in ident.modes],
+                               [0.5249, 1.7578, 2.95, 3.67, 5.38], rtol=0.01)
     for m in ident.modes:
         assert 0.005 < m.damping_ratio < 0.06
         assert 0 < m.freq_cov < 0.02 and 0 < m.damping_cov < 1.0

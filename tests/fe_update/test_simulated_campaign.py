@@ -72,6 +72,10 @@ def check(rows) -> None:
         assert np.all(np.abs(f_err[ok]) <= FREQ_TOL), (c, f_err)
         assert np.all(np.abs(res.damping_rel_error[ok]) <= DAMPING_TOL[ok]), (c, res)
         assert set(c["dead"]) <= set(res.reported_dead), (c, res.reported_dead)
+        # the modes' frequencies are the counted modes' alone: each a found mode, no candidate
+        assert res.natural_freq_hz.size == np.count_nonzero(ok), (c, res.natural_freq_hz)
+        assert len(res.candidate_freq_hz) == res.n_candidates
+        assert not set(res.candidate_freq_hz) & set(res.natural_freq_hz.tolist()), c
 
 
 @pytest.fixture(scope="module")

@@ -67,8 +67,8 @@ def test_identified_modes_written_as_uff55_read_back_with_their_frequencies_and_
     ident = identify_test(tower_frf, IdentifyOptions(f_range=(0.15, 8.0))).ident
     sets = pyuff.UFF(str(write_uff55_modes(tmp_path / "modes.uff", ident))).read_sets()
     sets = sets if isinstance(sets, list) else [sets]
-    assert [int(s["type"]) for s in sets] == [55] * len(ident.modes)
-    for s, m in zip(sets, ident.modes, strict=True):
+    assert [int(s["type"]) for s in sets] == [55] * len(ident.counted_modes)  # no candidate
+    for s, m in zip(sets, ident.counted_modes, strict=True):
         assert list(s["node_nums"]) == ident.dofs
         # Dataset 55 writes the frequency and the shape values with 6 digits (E13.5).
         assert s["freq"] == pytest.approx(m.natural_freq_hz, rel=1e-5)

@@ -190,33 +190,37 @@ def _reference_model(spec: str):
 
 
 def _print_modes(ident) -> None:
-    """One line per mode with its status and quality figures, then the auto-MAC."""
+    """One line per resonance with its status and quality figures (the counted modes numbered
+    as modes.json numbers them, a candidate named so), then the counted modes' auto-MAC."""
+    import numpy as np
+
     q = ident.quality
-    for k, m in enumerate(ident.modes, start=1):
-        status = q.status[k - 1] if q is not None else "mode"
+    counted = ident.counted
+    for k, m in enumerate(ident.modes):
+        name = f"mode {counted.index(k) + 1}" if k in counted else "candidate"
         extra = ""
         if q is not None:
-            extra = f", MPC {q.mpc[k - 1]:.2f}, MPD {q.mpd_deg[k - 1]:.0f} deg"
+            extra = f", MPC {q.mpc[k]:.2f}, MPD {q.mpd_deg[k]:.0f} deg"
             if q.model_mac is not None and q.model_mode is not None:
-                j = q.model_mode[k - 1]
-                extra += f", MAC {q.model_mac[k - 1, j - 1]:.2f} vs model mode {j}"
+                j = q.model_mode[k]
+                extra += f", MAC {q.model_mac[k, j - 1]:.2f} vs model mode {j}"
         flag = f"  [{'; '.join(m.flags)}]" if m.flags else ""
-        print(f"{status} {k}: {m.natural_freq_hz:.4f} Hz (COV {100 * m.freq_cov:.2f} %), "
+        print(f"{name}: {m.natural_freq_hz:.4f} Hz (COV {100 * m.freq_cov:.2f} %), "
               f"damping {100 * m.damping_ratio:.2f} % (COV {100 * m.damping_cov:.1f} %), "
               f"coherence {m.coherence:.2f}, shape COV {m.shape_cov:.3f}{extra}, "
               f"{m.method}{flag}")
     if q is None:
         return
-    n_cand = sum(s == "candidate" for s in q.status)
-    doubtful = [str(k + 1) for k, d in enumerate(q.shape_doubts) if d and q.status[k] == "mode"]
-    print(f"{q.n_counted} modes counted" + (f", {n_cand} candidate(s) not counted"
-                                            if n_cand else "")
+    n_cand = len(ident.modes) - len(counted)
+    doubtful = [str(i + 1) for i, k in enumerate(counted) if q.shape_doubts[k]]
+    print(f"{q.n_counted} modes counted" + (f", {n_cand} candidate(s) not counted (listed "
+                                            "apart in modes.json)" if n_cand else "")
           + (f"; shapes doubtful (not used to update): mode {', '.join(doubtful)}"
              if doubtful else ""))
     for note in q.merged:
         print(f"merged: {note}")
-    print("auto-MAC:")
-    for row in q.auto_mac:
+    print("auto-MAC of the counted modes:")
+    for row in q.auto_mac[np.ix_(counted, counted)]:
         print("  " + " ".join(f"{v:5.2f}" for v in row))
 
 

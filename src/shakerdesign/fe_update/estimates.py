@@ -67,8 +67,12 @@ class ModeEstimate:
 class ModalIdentification:
     """Identified modes of a structure from one FRF set.
 
-    ``mode_shapes`` has one column per mode, rows in ``dofs`` order (each column's largest
-    component is +1).
+    ``modes`` lists every resonance found, in frequency order, the candidates among them (a
+    peak without a stable pole: ``quality.status`` "candidate"); ``counted_modes`` are the
+    modes the data support, ``candidate_modes`` the rest. ``natural_freq_hz``,
+    ``damping_ratio`` and ``mode_shapes`` (one column per mode, rows in ``dofs`` order, each
+    column's largest component +1) are the counted modes', as are the per-mode lists of
+    :meth:`to_dict` (``modes.json``); the candidates are listed apart under ``candidates``.
     """
 
     modes: list[ModeEstimate]
@@ -90,20 +94,44 @@ class ModalIdentification:
     welch: dict | None = None
 
     @property
+    def counted(self) -> list[int]:
+        """0-based places in ``modes`` of the counted modes (all without a quality check)."""
+        q = self.quality
+        return [k for k in range(len(self.modes))
+                if q is None or k >= len(q.status) or q.status[k] == "mode"]
+
+    @property
+    def counted_modes(self) -> list[ModeEstimate]:
+        return [self.modes[k] for k in self.counted]
+
+    @property
+    def candidate_modes(self) -> list[ModeEstimate]:
+        keep = set(self.counted)
+        return [m for k, m in enumerate(self.modes) if k not in keep]
+
+    @property
     def natural_freq_hz(self) -> np.ndarray:
-        return np.array([m.natural_freq_hz for m in self.modes])
+        """The counted modes' natural frequencies, Hz."""
+        return np.array([m.natural_freq_hz for m in self.counted_modes])
 
     @property
     def damping_ratio(self) -> np.ndarray:
-        return np.array([m.damping_ratio for m in self.modes])
+        """The counted modes' damping ratios."""
+        return np.array([m.damping_ratio for m in self.counted_modes])
 
     @property
     def mode_shapes(self) -> np.ndarray:
-        return np.column_stack([m.mode_shape for m in self.modes])
+        """The counted modes' shapes, one column each."""
+        ms = self.counted_modes
+        return (np.column_stack([m.mode_shape for m in ms]) if ms
+                else np.zeros((len(self.dofs), 0)))
 
     def to_dict(self) -> dict:
-        """The ``modes.json`` format (plus per-mode uncertainty and fit details)."""
-        ms = self.modes
+        """The ``modes.json`` format (plus per-mode uncertainty and fit details): the counted
+        modes' lists, the candidates apart."""
+        ms = self.counted_modes
+        counted = self.counted
+        quality = self.quality
         return {
             "natural_freq_hz": [m.natural_freq_hz for m in ms],
             "damping_ratio": [m.damping_ratio for m in ms],
@@ -135,6 +163,20 @@ class ModalIdentification:
             "warnings": list(self.warnings),
             "mode_shape_cov": [m.shape_cov for m in ms],
             "welch": self.welch,
-            **(self.quality.to_dict() if self.quality is not None else {}),
+            **(quality.to_dict(counted) if quality is not None else {}),
+            "candidates": [self._candidate(k) for k in range(len(self.modes))
+                           if k not in set(counted)],
         }
+
+    def _candidate(self, k: int) -> dict:
+        """A candidate's entry of ``modes.json``: the mode's own, and its quality figures."""
+        m, q = self.modes[k], self.quality
+        out = m.to_dict() | {"mode_shape_cov": m.shape_cov}
+        if q is not None:
+            out |= {"mpc": float(q.mpc[k]), "mpd_deg": float(q.mpd_deg[k]),
+                    "shape_doubts": list(q.shape_doubts[k]) if q.shape_doubts else []}
+            if q.model_mac is not None and q.model_mode is not None:
+                out |= {"model_mode": q.model_mode[k],
+                        "model_mac": float(q.model_mac[k, q.model_mode[k] - 1])}
+        return out
 

@@ -33,6 +33,14 @@ _LABELS = {"o": ("new", "0.75", "."), "f": ("stable f", "tab:blue", "."),
            "s": ("stable f, ζ, shape", "tab:red", "o")}
 
 
+def _labels(ident: ModalIdentification) -> list[str]:
+    """Each resonance's name in the figures: its number among the counted modes (as
+    ``modes.json`` numbers them), or "candidate"."""
+    counted = ident.counted
+    return [f"mode {counted.index(k) + 1}" if k in counted else "candidate"
+            for k in range(len(ident.modes))]
+
+
 def _pyplot():
     import matplotlib
 
@@ -157,7 +165,8 @@ def plot_mode_shapes(ident: ModalIdentification, path, reference: np.ndarray | N
     'mode_shapes.png'
     """
     plt = _pyplot()
-    shapes = ident.mode_shapes
+    shapes = np.column_stack([md.mode_shape for md in ident.modes])  # candidates too, named
+    names = _labels(ident)
     m = shapes.shape[1]
     floors = np.asarray(ident.dofs, dtype=float)
     fig, axes = plt.subplots(1, m + 1, figsize=(2.1 * m + 3.6, 4.2),
@@ -176,7 +185,7 @@ def plot_mode_shapes(ident: ModalIdentification, path, reference: np.ndarray | N
         ax.axvline(0, color="0.7", lw=0.6)
         ax.set_xlim(-1.15, 1.15)
         ax.set_yticks(np.arange(0, int(floors.max()) + 1))
-        ax.set_title(f"mode {k + 1}\n{ident.modes[k].natural_freq_hz:.3f} Hz", fontsize=8)
+        ax.set_title(f"{names[k]}\n{ident.modes[k].natural_freq_hz:.3f} Hz", fontsize=8)
         ax.set_xlabel("shape (-)", fontsize=8)
     axes[0].set_ylabel("floor")
     axes[0].legend(fontsize=6, loc="upper left")
@@ -186,8 +195,11 @@ def plot_mode_shapes(ident: ModalIdentification, path, reference: np.ndarray | N
     for (i, j), v in np.ndenumerate(mat):
         ax.text(j, i, f"{v:.2f}", ha="center", va="center", fontsize=6,
                 color="w" if v < 0.6 else "k")
-    ax.set_xticks(range(mat.shape[1]), [str(j + 1) for j in range(mat.shape[1])])
-    ax.set_yticks(range(mat.shape[0]), [str(i + 1) for i in range(mat.shape[0])])
+    ax.set_xticks(range(mat.shape[1]), [str(j + 1) for j in range(mat.shape[1])] if ref
+                  is not None else [nm.replace("mode ", "").replace("candidate", "cand.")
+                                    for nm in names])
+    short = [nm.replace("mode ", "").replace("candidate", "cand.") for nm in names]
+    ax.set_yticks(range(mat.shape[0]), short)
     ax.set_xlabel(f"{reference_label} mode" if ref is not None else "identified mode")
     ax.set_ylabel("identified mode")
     ax.set_title("MAC (-)", fontsize=8)
@@ -219,10 +231,11 @@ def plot_identification(spectra, ident: ModalIdentification, path) -> Path:
         ax[0].semilogy(frf.freq[sel], np.abs(frf.h1[i, sel]), lw=0.9, label=name)
         ax[1].plot(frf.freq[sel], np.degrees(np.angle(frf.h1[i, sel])), lw=0.7)
         ax[2].plot(frf.freq[sel], frf.coherence[i, sel], lw=0.7)
-    for k, m in enumerate(ident.modes, start=1):
+    for name, m in zip(_labels(ident), ident.modes, strict=True):
         for a in ax:
             a.axvline(m.natural_freq_hz, color="k", ls=":", lw=0.8)
-        ax[0].annotate(f"{k}: {m.natural_freq_hz:.3f} Hz\nζ={100 * m.damping_ratio:.2f}%",
+        ax[0].annotate(f"{name.replace('mode ', '')}: {m.natural_freq_hz:.3f} Hz\n"
+                       f"ζ={100 * m.damping_ratio:.2f}%",
                        (m.natural_freq_hz, 1.0), xycoords=("data", "axes fraction"),
                        fontsize=7, va="top", ha="left")
     ax[0].set_ylabel(f"|H1| ({frf.input_name} → floor) (-)")
@@ -296,7 +309,9 @@ def plot_quality(ident: ModalIdentification, path) -> Path:
         raise InputError("plot_quality: the identification has no quality assessment")
     plt = _pyplot()
     n = len(ident.modes)
-    labels = [f"{k + 1}\n{m.natural_freq_hz:.2f} Hz" for k, m in enumerate(ident.modes)]
+    labels = [f"{nm.replace('mode ', '').replace('candidate', 'cand.')}\n"
+              f"{m.natural_freq_hz:.2f} Hz" for nm, m in zip(_labels(ident), ident.modes,
+                                                              strict=True)]
     panels = 2 if q.model_mac is not None else 1
     fig, axes = plt.subplots(1, panels + 1, figsize=(4.2 * (panels + 1), 4.2),
                              gridspec_kw={"width_ratios": [1] * panels + [1.4]})

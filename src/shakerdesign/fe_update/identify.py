@@ -634,8 +634,24 @@ def save_identification(run: IdentifyRun, out: Path, *, uff: bool = False,
                         figures: bool = True, pool=None) -> list[Path]:
     """Write ``modes.json`` (+ ``stabilisation.json``), the figures and the UFF files.
 
-    ``pool``: a figure pool (:class:`shakerdesign.present.pool.FigurePool`) whose workers
-    draw the figures while the files are written; default drawn here, one after the other.
+    Parameters
+    ----------
+    run : IdentifyRun
+        The identification (:func:`identify_test`).
+    out : Path
+        The folder (it exists).
+    uff : bool
+        Also ``frf.uff`` (measured and fitted FRFs, coherence) and ``modes.uff``.
+    figures : bool
+        The PNG figures (:func:`.figures.render_identification_figures`).
+    pool : FigurePool, optional
+        A figure pool (:class:`shakerdesign.present.pool.FigurePool`) whose workers draw the
+        figures while the files are written; default: drawn here, one after the other.
+
+    Returns
+    -------
+    list of Path
+        The files written: the JSON, the figures, then the UFF files.
 
     Examples
     --------
@@ -649,6 +665,7 @@ def save_identification(run: IdentifyRun, out: Path, *, uff: bool = False,
     ['modes.json']
     """
     from shakerdesign.fe_update import figures as fig
+    from shakerdesign.fe_update.uff import write_identification_uff
 
     ident = run.ident
     names = fig.identification_figure_names(run) if figures else []
@@ -660,30 +677,8 @@ def save_identification(run: IdentifyRun, out: Path, *, uff: bool = False,
         paths.append(write_text_atomic(out / "stabilisation.json",
                                        json.dumps(ident.diagram.to_dict(), indent=1) + "\n",
                                        force=True))
-    uff_paths = _save_uff(run, out) if uff else []
+    uff_paths = write_identification_uff(run, out) if uff else []
     if names:
         paths += (pending.result() if pending is not None
                   else fig.render_identification_figures(run, out, names))
     return paths + uff_paths
-
-
-def _save_uff(run: IdentifyRun, out: Path) -> list[Path]:
-    """``frf.uff`` (measured and fitted FRFs, coherence) and ``modes.uff``."""
-    from shakerdesign.fe_update.uff import write_uff55_modes, write_uff58_frf
-
-    ident = run.ident
-    paths = []
-    fitted = None
-    if ident.fit is not None:
-        fitted = np.full((len(run.frf.output_names), run.frf.freq.size), np.nan + 0j)
-        rows = [run.frf.output_names.index(n) for n in ident.output_names]
-        lo, hi = ident.band_hz or (0.0, float(run.frf.freq[-1]))
-        ok = (run.frf.freq > 0) & (run.frf.freq >= lo) & (run.frf.freq <= hi)
-        grid = np.ix_(np.asarray(rows, dtype=int), np.flatnonzero(ok))
-        fitted[grid] = ident.fit.evaluate(run.frf.freq[ok])
-        fitted = np.nan_to_num(fitted)
-    # The fitted sets are zero outside the fit band (the model is not extrapolated).
-    paths.append(write_uff58_frf(out / "frf.uff", run.frf, fitted=fitted))
-    if ident.modes:
-        paths.append(write_uff55_modes(out / "modes.uff", ident))
-    return paths

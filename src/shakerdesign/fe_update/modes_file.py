@@ -152,7 +152,7 @@ class IdentifiedModes:
     shape_doubtful: np.ndarray
     mode_index: list[int]
     auto_mac: np.ndarray
-    #: the 1-based model mode each one matched (``identify --model``), 0 where none
+    #: the 1-based model mode each one matched (identified against a model), 0 where none
     model_mode: list[int] = field(default_factory=list)
 
 

@@ -132,17 +132,21 @@ class ModesAssessment:
     def n_counted(self) -> int:
         return sum(s == "mode" for s in self.status)
 
-    def to_dict(self) -> dict:
+    def to_dict(self, keep: Sequence[int] | None = None) -> dict:
+        """The ``modes.json`` entries, of the modes ``keep`` (0-based; default all)."""
+        k = list(range(len(self.status))) if keep is None else list(keep)
+        doubts = [self.shape_doubts[i] for i in k] if self.shape_doubts else []
         return {
-            "mode_status": list(self.status),
+            "mode_status": [self.status[i] for i in k],
             "n_modes_counted": self.n_counted,
-            "mode_mpc": self.mpc.tolist(),
-            "mode_mpd_deg": self.mpd_deg.tolist(),
-            "auto_mac": self.auto_mac.tolist(),
-            "model_mac": None if self.model_mac is None else self.model_mac.tolist(),
-            "model_mode_of_mode": self.model_mode,
-            "shape_doubtful": [bool(d) for d in self.shape_doubts],
-            "shape_doubts": [list(d) for d in self.shape_doubts],
+            "mode_mpc": self.mpc[k].tolist(),
+            "mode_mpd_deg": self.mpd_deg[k].tolist(),
+            "auto_mac": self.auto_mac[np.ix_(k, k)].tolist(),
+            "model_mac": None if self.model_mac is None else self.model_mac[k].tolist(),
+            "model_mode_of_mode": (None if self.model_mode is None
+                                   else [self.model_mode[i] for i in k]),
+            "shape_doubtful": [bool(d) for d in doubts],
+            "shape_doubts": [list(d) for d in doubts],
             "merged_twins": list(self.merged),
         }
 
@@ -225,6 +229,9 @@ def assess_modes(modes: Sequence, residues: Sequence, *, model_freq=None, model_
     lim = limits or QualityLimits()
     n = len(modes)
     status = ["candidate" if any("peaks only" in f for f in m.flags) else "mode" for m in modes]
+    # how the notes name a mode: by its place among the counted ones (as modes.json lists them)
+    label = [f"mode {status[:k + 1].count('mode')}" if st == "mode" else "the candidate"
+             for k, st in enumerate(status)]
     mpc = np.ones(n)
     mpd = np.zeros(n)
     for k, r in enumerate(residues):
@@ -266,7 +273,7 @@ def assess_modes(modes: Sequence, residues: Sequence, *, model_freq=None, model_
             else:
                 echo = modes[k].natural_freq_hz > modes[j].natural_freq_hz
             if echo:
-                doubts[k].append(f"auto-MAC {amac[k, j]:.2f} with mode {j + 1} at "
+                doubts[k].append(f"auto-MAC {amac[k, j]:.2f} with {label[j]} at "
                                  f"{modes[j].natural_freq_hz:.3f} Hz (the same shape twice)")
     return ModesAssessment(status=status, mpc=mpc, mpd_deg=mpd, auto_mac=amac,
                            model_mac=model_mac, model_mode=model_mode, shape_doubts=doubts)

@@ -10,7 +10,7 @@ noisy (extra noise). The answer the identification must find is the model's own 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import signal
@@ -221,6 +221,10 @@ class SimulatedTestResult:
     reported_noisy: list[str]
     participation: np.ndarray | None = None  # per known mode, see identify_simulated_test
     n_candidates: int = 0
+    #: the frequencies the identification reports as its modes' (the counted ones), and its
+    #: candidates' apart, Hz
+    natural_freq_hz: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    candidate_freq_hz: list[float] = field(default_factory=list)
 
     @property
     def found_all(self) -> bool:
@@ -329,4 +333,6 @@ def identify_simulated_test(model: BuildingModel, seed: int, *, dead: Sequence[s
         reported_dead=[c.name for c in channels if c.status == "dead"],
         reported_noisy=[c.name for c in channels if c.status == "noisy"],
         participation=participation(model, (test or WhiteNoiseTest()).hmd_floor),
-        n_candidates=sum(st == "candidate" for st in status))
+        n_candidates=sum(st == "candidate" for st in status),
+        natural_freq_hz=run.ident.natural_freq_hz,
+        candidate_freq_hz=[m.natural_freq_hz for m in run.ident.candidate_modes])

@@ -29,7 +29,8 @@ from shakerdesign.export.atomic import write_atomic
 from shakerdesign.fe_update.frf import FRFEstimate
 from shakerdesign.fe_update.testdata import TestRecord
 
-__all__ = ["read_uff58", "write_uff58_frf", "write_uff58_records", "write_uff55_modes"]
+__all__ = ["read_uff58", "write_uff58_frf", "write_uff58_records", "write_uff55_modes",
+           "write_identification_uff"]
 
 # UFF specific data types (record 8-11, field 1) -> SI unit of our channels.
 _SPEC_UNITS = {0: "", 1: "", 2: "m", 3: "N", 8: "m", 9: "N", 11: "m/s", 12: "m/s^2", 13: "N"}
@@ -199,11 +200,12 @@ def write_uff58_records(path, record: TestRecord) -> Path:
 
 
 def write_uff55_modes(path, ident) -> Path:
-    """Identified modes as dataset 55 (real normal modes; node = floor, x = the shape)."""
+    """Identified modes as dataset 55 (real normal modes; node = floor, x = the shape): the
+    counted modes, as ``modes.json`` numbers them (candidates are no modes)."""
     pyuff = _pyuff()
     nodes = np.asarray([int(d) for d in ident.dofs], dtype=int)
     sets = []
-    for k, m in enumerate(ident.modes):
+    for k, m in enumerate(ident.counted_modes):
         shape = np.asarray(m.mode_shape, dtype=float)
         sets.append(pyuff.prepare_55(
             id1="shakerdesign identified modes", id2=f"mode {k + 1}",
@@ -214,3 +216,24 @@ def write_uff55_modes(path, ident) -> Path:
             modal_m=0.0, modal_damp_vis=float(m.damping_ratio), modal_damp_his=0.0,
             node_nums=nodes))
     return _atomic_write(Path(path), sets)
+
+
+def write_identification_uff(run, out: Path) -> list[Path]:
+    """An identification's ``frf.uff`` (measured and fitted FRFs, coherence) and
+    ``modes.uff`` in the folder ``out`` (``run``: an ``IdentifyRun``)."""
+    ident = run.ident
+    paths = []
+    fitted = None
+    if ident.fit is not None:
+        fitted = np.full((len(run.frf.output_names), run.frf.freq.size), np.nan + 0j)
+        rows = [run.frf.output_names.index(n) for n in ident.output_names]
+        lo, hi = ident.band_hz or (0.0, float(run.frf.freq[-1]))
+        ok = (run.frf.freq > 0) & (run.frf.freq >= lo) & (run.frf.freq <= hi)
+        grid = np.ix_(np.asarray(rows, dtype=int), np.flatnonzero(ok))
+        fitted[grid] = ident.fit.evaluate(run.frf.freq[ok])
+        fitted = np.nan_to_num(fitted)
+    # The fitted sets are zero outside the fit band (the model is not extrapolated).
+    paths.append(write_uff58_frf(out / "frf.uff", run.frf, fitted=fitted))
+    if ident.modes:
+        paths.append(write_uff55_modes(out / "modes.uff", ident))
+    return paths

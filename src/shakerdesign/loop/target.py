@@ -177,7 +177,7 @@ def fit_from_modes_file(path, model: BuildingModel) -> ModalFit:
     Its counted modes only (a candidate is no mode), with their frequencies and damping;
     each shape scaled to unit modal mass with the model's M (φᵀ M φ = 1). A shape the
     identification marked doubtful (complex, or the copy of another mode's) is not used: the
-    model's shape of the mode it matched (``identify --model``; else the model mode nearest in
+    model's shape of the mode it matched (identified against a model; else the model mode nearest in
     frequency) stands in, with the identified frequency and damping. The COVs and MACs come
     along in ``identified``.
 

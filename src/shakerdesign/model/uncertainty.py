@@ -58,9 +58,9 @@ def modal_uncertainty(n_modes: int, freq_cov: float = 0.01, damping_cov: float =
         counterpart) whose ``natural_freq_cov``, ``damping_ratio_cov`` (and ``mode_shape_cov``
         when present) replace the given values. Only its counted modes are read (a
         ``mode_status`` "candidate" is no mode); each stands for the model mode it matched
-        (``model_mode_of_mode``, ``identify --model``) or else, in frequency order, for model
-        mode 1, 2, ...; modes it lacks, or whose COV is missing (NaN, null), keep the given
-        values.
+        (``model_mode_of_mode``, of an identification against a model) or else, in frequency
+        order, for model mode 1, 2, ...; modes it lacks, or whose COV is missing (NaN, null),
+        keep the given values.
 
     Returns
     -------
