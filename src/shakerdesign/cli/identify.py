@@ -100,6 +100,7 @@ def _figure_pool(args):
 
 
 def _identify_tests(args, files, stems, columns, pool) -> int:
+    from shakerdesign.core.progress import Progress
     from shakerdesign.fe_update.identify import (
         IDENTIFY_OUTPUTS,
         IdentifyOptions,
@@ -128,7 +129,7 @@ def _identify_tests(args, files, stems, columns, pool) -> int:
             f_range=f_range, nperseg=args.nperseg, method=args.method,
             n_bootstrap=args.bootstrap, n_modes=args.n_modes,
             bands=[parse_band(b) for b in args.band] if args.band else None, model=model)
-        run = identify_test(test, options, progress=not args.quiet)
+        run = identify_test(test, options, progress=Progress(quiet=args.quiet))
         out.mkdir(parents=True, exist_ok=True)
         paths = save_identification(run, out, uff=args.uff, figures=not args.no_figures,
                                     pool=pool)

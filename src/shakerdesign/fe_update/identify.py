@@ -27,7 +27,6 @@ m/s^2``; see :func:`.testdata.read_test_data`.
 from __future__ import annotations
 
 import json
-import sys
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
@@ -37,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from shakerdesign.core.errors import InputError
+from shakerdesign.core.progress import Progress
 from shakerdesign.export.atomic import write_text_atomic
 from shakerdesign.fe_update.bootstrap import bootstrap_poles, cov_of_found
 from shakerdesign.fe_update.estimates import ModalIdentification, ModeEstimate
@@ -78,7 +78,7 @@ def identify_modes(
     n_bootstrap: int = 50,
     seed: int = 0,
     dofs: Sequence | None = None,
-    progress: bool = False,
+    progress: Progress | None = None,
     **options,
 ) -> ModalIdentification:
     """Identify natural frequencies, damping ratios and mode shapes from measured FRFs.
@@ -103,8 +103,8 @@ def identify_modes(
         Seed of the bootstrap.
     dofs : sequence, optional
         Floor label of every output.
-    progress : bool
-        Progress lines on stderr.
+    progress : Progress, optional
+        Where the progress lines go (:mod:`shakerdesign.core.progress`; None: silent).
     **options
         ``settings`` (:class:`.stabilisation.LSCFSettings`) and ``model`` (a
         :class:`~shakerdesign.model.building.BuildingModel` to compare the shapes with,
@@ -158,7 +158,7 @@ def identify_modes_lscf(
     n_bootstrap: int = 50,
     seed: int = 0,
     dofs: Sequence | None = None,
-    progress: bool = False,
+    progress: Progress | None = None,
     settings: LSCFSettings | None = None,
 ) -> ModalIdentification:
     """Identify modes by LSCF with automatic selection, checks and the peaks cross-check.
@@ -178,8 +178,8 @@ def identify_modes_lscf(
         Bootstrap seed.
     dofs : sequence, optional
         Floor label of every output (default 1..n).
-    progress : bool
-        Progress lines on stderr.
+    progress : Progress, optional
+        Where the progress lines go (:mod:`shakerdesign.core.progress`; None: silent).
     settings : LSCFSettings, optional
         Orders, tolerances and plausibility bounds.
 
@@ -238,9 +238,9 @@ def identify_modes_lscf(
     cross, added = _cross_check(final, peak_modes, frf, df, settings)
     peaks_boot = None
     if added and segs is not None and n_bootstrap > 0:
-        if progress:
-            print(f"identify: bootstrap of the peaks for {len(added)} mode(s) without a stable "
-                  "pole", file=sys.stderr)
+        if progress is not None:
+            progress.say(f"identify: bootstrap of the peaks for {len(added)} mode(s) without "
+                         "a stable pole")
         # The COV of the modes the peaks supply: the peaks' own bootstrap, those modes only,
         # in a thread beside the poles' bootstrap below (numpy's kernels release the GIL; each
         # bootstrap draws from its own seeded generator, so the numbers do not depend on it).
@@ -255,9 +255,9 @@ def identify_modes_lscf(
     samples = None
     if final and n_bootstrap > 0 and segs is not None:
         samples = bootstrap_poles(segs, band, final, n_bootstrap, seed, settings, keep=keep)
-        if progress:
-            print(f"identify: bootstrap of {n_bootstrap} resamples of {segs.n_segments} "
-                  f"segments ({time.perf_counter() - t1:.2f} s)", file=sys.stderr)
+        if progress is not None:
+            progress.say(f"identify: bootstrap of {n_bootstrap} resamples of {segs.n_segments} "
+                         f"segments ({time.perf_counter() - t1:.2f} s)")
     if peaks_boot is not None:
         boot = peaks_boot.result()
         for k, (j, p, vis) in enumerate(added):
@@ -311,10 +311,9 @@ def identify_modes_lscf(
             m.shape_cov = float(cov)
     quality = assess_modes_of(modes, None, dofs_live)
     quality.merged = merged
-    if progress:
-        print(f"identify: {len(modes)} modes ({len(added)} from the peaks), "
-              f"{len(rejected)} pole groups rejected, {time.perf_counter() - t0:.2f} s",
-              file=sys.stderr)
+    if progress is not None:
+        progress.say(f"identify: {len(modes)} modes ({len(added)} from the peaks), "
+                     f"{len(rejected)} pole groups rejected, {time.perf_counter() - t0:.2f} s")
     return ModalIdentification(
         modes=modes, dofs=dofs_live, output_names=list(frf.output_names),
         input_name=frf.input_name, nperseg=frf.nperseg, n_averages=frf.n_averages,
@@ -549,7 +548,7 @@ def identify_test(
     test: TestRecord | FRFEstimate,
     options: IdentifyOptions | None = None,
     *,
-    progress: bool = False,
+    progress: Progress | None = None,
 ) -> IdentifyRun:
     """Identify the modes of one test (see the module docstring).
 
@@ -560,8 +559,8 @@ def identify_test(
     options : IdentifyOptions, optional
         Channels, low-pass, band, segments, method and bootstrap (default
         :class:`IdentifyOptions`).
-    progress : bool
-        Progress lines on stderr.
+    progress : Progress, optional
+        Where the progress lines go (:mod:`shakerdesign.core.progress`; None: silent).
 
     Returns
     -------
@@ -615,11 +614,11 @@ def identify_test(
         raise InputError(f"`nperseg` {nperseg}: longer than the record ({x.size} samples)")
     spectra = segment_spectra(x, y, test.fs, nperseg=nperseg, input_name=input_name,
                               output_names=list(outputs))
-    if progress:
-        print(f"identify: {spectra.n_segments} Welch segments of {nperseg} samples "
-              f"({time.perf_counter() - t0:.2f} s)", file=sys.stderr)
+    if progress is not None:
+        progress.say(f"identify: {spectra.n_segments} Welch segments of {nperseg} samples "
+                     f"({time.perf_counter() - t0:.2f} s)")
         if welch is not None:
-            print(f"identify: {welch.describe(test.fs)}", file=sys.stderr)
+            progress.say(f"identify: {welch.describe(test.fs)}")
     ident = identify_modes(spectra, method=method, n_modes=n_modes, bands=bands, f_range=band,
                            n_bootstrap=n_bootstrap, seed=seed, dofs=_dofs(outputs),
                            progress=progress, **opts)

@@ -305,7 +305,7 @@ def identify_simulated_test(model: BuildingModel, seed: int, *, dead: Sequence[s
     rec = simulate_whitenoise_test(model, test, seed=seed, dead=dead, noisy=noisy)
     preset = PRESET_SETTINGS["tower5-whitenoise"]
     outputs = [f"floor{d}" for d in model.dofs]
-    progress = bool(identify_kw.pop("progress", False))
+    progress = identify_kw.pop("progress", None)
     options = IdentifyOptions(input_name="hmd", outputs=outputs,
                               lowpass_hz=preset["lowpass_hz"], f_range=preset["f_range"],
                               n_bootstrap=n_bootstrap, seed=seed, **identify_kw)

@@ -14,7 +14,6 @@
 
 from __future__ import annotations
 
-import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -22,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from shakerdesign.core.errors import InputError
+from shakerdesign.core.progress import Progress
 from shakerdesign.fe_update.frf import FRFEstimate
 from shakerdesign.fe_update.lscf import (
     LSCFNormalEquations,
@@ -336,7 +336,7 @@ def select_modes(
     settings: LSCFSettings,
     *,
     weight: np.ndarray | None = None,
-    progress: bool = False,
+    progress: Progress | None = None,
 ) -> tuple[list[Candidate], list[Candidate], StabilisationDiagram, LSFDFit | None]:
     """Stabilisation diagram and automatic selection (steps 1-4 of the module docstring).
 
@@ -350,8 +350,8 @@ def select_modes(
         Orders, tolerances and plausibility bounds.
     weight : ndarray (n_out, n_freq), optional
         Weights over the whole grid (default :func:`.lscf.frf_weights`).
-    progress : bool
-        A progress line on stderr.
+    progress : Progress, optional
+        Where the progress lines go (:mod:`shakerdesign.core.progress`; None: silent).
 
     Returns
     -------
@@ -372,10 +372,10 @@ def select_modes(
                                      mac=settings.tol_mac, max_damping=settings.max_damping)
     diagram = stabilisation_diagram(freq, h, w, orders=settings.orders, band_hz=band_hz,
                                     tolerances=tolerances)
-    if progress:
-        print(f"identify: stabilisation diagram, orders {diagram.orders[0]}-"
-              f"{diagram.orders[-1]}, {freq.size} bins x {h.shape[0]} outputs "
-              f"({time.perf_counter() - t0:.2f} s)", file=sys.stderr)
+    if progress is not None:
+        progress.say(f"identify: stabilisation diagram, orders {diagram.orders[0]}-"
+                     f"{diagram.orders[-1]}, {freq.size} bins x {h.shape[0]} outputs "
+                     f"({time.perf_counter() - t0:.2f} s)")
     groups = _group_stable(diagram, settings.tol_freq, settings.tol_mac)
     need = max(3, int(np.ceil(settings.min_share * len(diagram.orders))))
     cands = [_candidate(diagram, g) for g in groups]

@@ -22,6 +22,7 @@ import numpy as np
 from shakerdesign.core.errors import InputError
 from shakerdesign.core.jsonio import jsonable
 from shakerdesign.core.limits import RigProfile
+from shakerdesign.core.progress import Progress
 from shakerdesign.export.atomic import write_text_atomic
 from shakerdesign.export.folders import staging_folder, swap_in
 from shakerdesign.export.signal import CommandSignal
@@ -220,7 +221,7 @@ def run_campaign(job_path, building, out=None, *, iterations: int = 6, noise: fl
         raise InputError(f"`iterations` {iterations}: expected at least 1 play")
     if not tolerance > 0:
         raise InputError(f"`tolerance` {tolerance:g}: expected > 0")
-    say = log or (lambda msg: None)
+    say = log or _no_log
     job_path = Path(job_path)
     final = None if out is None else Path(out)
     stage = None if final is None else staging_folder(final, force)
@@ -232,6 +233,10 @@ def run_campaign(job_path, building, out=None, *, iterations: int = 6, noise: fl
         if stage is not None:
             shutil.rmtree(stage, ignore_errors=True)
     return result
+
+
+def _no_log(msg: str) -> None:
+    """No log given: the campaign's lines go nowhere."""
 
 
 def _campaign(job_path, building, out, options: CampaignOptions, progress,
@@ -275,7 +280,8 @@ def _campaign(job_path, building, out, options: CampaignOptions, progress,
         al = align_record(pr.record, sig, [*ctx.target.floors],
                           predict=ctx.predict, where=f"play {k}")
         plays.append(al)
-        learn_from_plays(ctx, plays, job, source=source, frf=frf, identify=identify, say=say)
+        learn_from_plays(ctx, plays, job, source=source, frf=frf, identify=identify,
+                         progress=Progress(quiet=say is _no_log))  # its note: log's line
         step = iterate_step(ctx, plays, gain=gain, frf=frf, progress=progress)
         hist = step.history[-1]
         row = {"play": k, "target_rel_rms": hist["target_rel_rms"], "errors": hist["errors"],

@@ -13,6 +13,7 @@ from typing import Any
 
 from shakerdesign.core.errors import InputError
 from shakerdesign.core.jsonio import jsonable
+from shakerdesign.core.progress import Progress
 from shakerdesign.export.atomic import write_text_atomic
 from shakerdesign.export.folders import check_new_run, staging_folder, swap_in
 from shakerdesign.export.signal import CommandSignal
@@ -131,7 +132,8 @@ def iterate_files(job_path, drive: CommandSignal, records, out,
                                   predict=ctx.predict, where=str(path),
                                   drive_where=dwhere))
         say(f"{path}: delay {plays[-1].delay_s * 1e3:.1f} ms")
-    learn_from_plays(ctx, plays, job, source=source, frf=frf, say=say)
+    learn_from_plays(ctx, plays, job, source=source, frf=frf,
+                     progress=Progress(quiet=log is None))  # its note: log's line
     step = iterate_step(ctx, plays, gain=gain, frf=frf, progress=progress)
     step.summary["history"] = [h["target_rel_rms"] for h in step.history]
     summary = {"job": str(job_path), "drive": drive_where,

@@ -30,6 +30,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from shakerdesign.core.errors import InputError
+from shakerdesign.core.progress import Progress
 from shakerdesign.loop.iterate import LoopContext, LoopTarget, estimate_h1, reference_on_drive_grid
 from shakerdesign.model.building import BuildingModel, modal_analysis, modal_damping
 from shakerdesign.model.plant import StateSpacePlant
@@ -334,11 +335,11 @@ def target_source(job) -> str:
 
 
 def learn_from_plays(ctx: LoopContext, plays, job, *, source: str, frf: str,
-                     identify: bool = True, say=None) -> None:
+                     identify: bool = True, progress: Progress | None = None) -> None:
     """After a play: the building's own target (``source == "measured"``) and, with limits and a
     measured FRF, the identified test building the projection uses, from one modal fit of
     every play so far (set on ``ctx``). A fit that fails falls back to the design model for
-    the projection (said through ``say``); for the own target it is an error.
+    the projection (said through ``progress``); for the own target it is an error.
 
     Parameters
     ----------
@@ -354,8 +355,8 @@ def learn_from_plays(ctx: LoopContext, plays, job, *, source: str, frf: str,
         The transfer-function estimate of the iteration.
     identify : bool
         Whether to identify the test building for the projection.
-    say : callable, optional
-        Where a progress line goes.
+    progress : Progress, optional
+        Where a progress line goes (:mod:`shakerdesign.core.progress`; None: silent).
 
     Returns
     -------
@@ -377,8 +378,8 @@ def learn_from_plays(ctx: LoopContext, plays, job, *, source: str, frf: str,
     except InputError as exc:
         if source == "measured" and modes_file is None:
             raise
-        if say is not None:
-            say(f"play {len(plays) - 1}: projecting on the design model ({exc})")
+        if progress is not None:
+            progress.note(f"play {len(plays) - 1}: projecting on the design model ({exc})")
     if source == "measured" and modes_file is None:
         ctx.target = measured_target(ctx, plays, job.load, job.exciter, fit)
     if fit is not None and project:
