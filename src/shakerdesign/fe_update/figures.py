@@ -41,6 +41,14 @@ def _labels(ident: ModalIdentification) -> list[str]:
             for k in range(len(ident.modes))]
 
 
+def _margins(fig, left: float, right: float, bottom: float, top: float, **space) -> None:
+    """Fixed margins in inches (the labels' room), instead of ``tight_layout``, which measures
+    every tick label and costs a third of the drawing; ``space``: ``wspace``, ``hspace``."""
+    w, h = fig.get_size_inches()
+    fig.subplots_adjust(left=left / w, right=1 - right / w, bottom=bottom / h, top=1 - top / h,
+                        **space)
+
+
 def _pyplot():
     import matplotlib
 
@@ -101,7 +109,7 @@ def plot_stabilisation(ident: ModalIdentification, frf: FRFEstimate, path) -> Pa
     ax.legend(fontsize=7, loc="lower right", ncol=3)
     ax.set_title(f"LSCF stabilisation diagram (tolerances f {100 * diagram.tol_freq:g} %, "
                  f"ζ {100 * diagram.tol_damping:g} %, MAC {diagram.tol_mac:g})")
-    fig.tight_layout()
+    _margins(fig, 0.75, 0.85, 0.55, 0.4)
     out = _save(fig, path)
     plt.close(fig)
     return out
@@ -141,7 +149,7 @@ def plot_fit(ident: ModalIdentification, frf: FRFEstimate, path) -> Path:
     fig.suptitle(f"LSFD model over the measured FRFs, {ident.band_hz[0]:.2f}-"
                  f"{ident.band_hz[1]:.2f} Hz (residual {ident.modes[0].fit_residual:.3f})"
                  if ident.modes else "LSFD model over the measured FRFs", fontsize=9)
-    fig.tight_layout()
+    _margins(fig, 0.95, 0.2, 0.5, 0.4, hspace=0.12)
     out = _save(fig, path)
     plt.close(fig)
     return out
@@ -204,7 +212,7 @@ def plot_mode_shapes(ident: ModalIdentification, path, reference: np.ndarray | N
     ax.set_ylabel("identified mode")
     ax.set_title("MAC (-)", fontsize=8)
     fig.colorbar(im, ax=ax, fraction=0.046)
-    fig.tight_layout()
+    _margins(fig, 0.55, 0.5, 0.55, 0.5, wspace=0.45)
     out = _save(fig, path)
     plt.close(fig)
     return out
@@ -234,7 +242,8 @@ def plot_identification(spectra, ident: ModalIdentification, path) -> Path:
     for name, m in zip(_labels(ident), ident.modes, strict=True):
         for a in ax:
             a.axvline(m.natural_freq_hz, color="k", ls=":", lw=0.8)
-        ax[0].annotate(f"{name.replace('mode ', '')}: {m.natural_freq_hz:.3f} Hz\n"
+        short = name.replace("mode ", "").replace("candidate", "c")
+        ax[0].annotate(f"{short}: {m.natural_freq_hz:.3f} Hz\n"
                        f"ζ={100 * m.damping_ratio:.2f}%",
                        (m.natural_freq_hz, 1.0), xycoords=("data", "axes fraction"),
                        fontsize=7, va="top", ha="left")
@@ -245,7 +254,7 @@ def plot_identification(spectra, ident: ModalIdentification, path) -> Path:
     ax[2].set_xlabel("frequency (Hz)")
     ax[2].set_ylim(0, 1.02)
     fig.suptitle(f"H1 FRFs, nperseg={frf.nperseg}, {frf.n_averages} averages")
-    fig.tight_layout()
+    _margins(fig, 0.85, 0.2, 0.5, 0.4, hspace=0.1)
     out = _save(fig, path)
     plt.close(fig)
     return out
@@ -348,7 +357,7 @@ def plot_quality(ident: ModalIdentification, path) -> Path:
     ax.set_ylim(0, 1.45)
     ax.set_title(f"per mode ({q.n_counted} counted)")
     ax.legend(fontsize=7, loc="upper center", ncol=3)
-    fig.tight_layout()
+    _margins(fig, 0.85, 0.2, 0.65, 0.35, wspace=0.45)
     return _save(fig, path)
 
 

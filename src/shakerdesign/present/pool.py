@@ -34,8 +34,8 @@ WORKERS_ENV = "SHAKERDESIGN_FIGURE_WORKERS"
 COST = {"floors.png": 3.8, "floors_displacement.png": 3.8, "command.png": 2.5,
         "transfer_function.png": 1.6, "refinement.png": 1.4, "errors.png": 1.1,
         # an identification's (``identify``), measured on whitenoise_01
-        "frf_fit.png": 2.6, "frf_coherence.png": 2.0, "mode_shapes.png": 1.5,
-        "stabilisation.png": 1.1, "quality.png": 1.0}
+        "frf_fit.png": 3.2, "frf_coherence.png": 1.7, "mode_shapes.png": 1.5,
+        "quality.png": 1.0, "stabilisation.png": 0.9}
 #: The design's figures: the module the server preloads and the function that draws them.
 DESIGN_PRELOAD = "shakerdesign.present._worker"
 DESIGN_RENDER = "shakerdesign.present.figures:render_design_figures"
