@@ -23,7 +23,9 @@ run against the issue's 5 s budget, twice in the same run: the baseline with the
 one after the other in the command's process (``SHAKERDESIGN_FIGURE_WORKERS=0``), and ours with
 the figure pool (a server importing matplotlib while the record is identified, the figures
 split over two workers), the peaks' bootstrap in a thread beside the poles' in both. The
-outputs of the two are the same bytes (``tests/present/test_pool.py``).
+outputs of the two are the same bytes (``tests/present/test_pool.py``). The command starts the
+pool only when a core is idle (load average below the cores less one): on a busy machine
+"ours" draws in-process too, and the two lines are the same.
 
 Run: ``PYTHONPATH=src SHAKERDESIGN_DATA=... python benchmarks/bench_identify.py`` (``--cli``:
 the command's timing only).

@@ -92,7 +92,13 @@ def _identify(args) -> int:
 def _figure_pool(args):
     """Workers for the figures, started now so that they import matplotlib while the tests are
     read and identified (:mod:`shakerdesign.present.pool`); nothing with ``--no-figures``."""
+    import os
+
     if args.no_figures:
+        return contextlib.nullcontext(None)
+    # The server imports numpy, scipy and matplotlib a second time (about 1.5 s of CPU): that
+    # pays only on a core left idle. On a busy machine the figures are drawn here.
+    if hasattr(os, "getloadavg") and os.getloadavg()[0] > (os.cpu_count() or 1) - 1:
         return contextlib.nullcontext(None)
     from shakerdesign.present.pool import FigurePool
 
