@@ -5,6 +5,7 @@ Thin shell over :mod:`.identify` and :mod:`.update`: parse, call, print, exit.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import sys
 from pathlib import Path
@@ -60,15 +61,6 @@ def _parse_column(text: str) -> tuple[str, tuple]:
 
 
 def _identify(args) -> int:
-    from shakerdesign.fe_update.identify import (
-        IDENTIFY_OUTPUTS,
-        IdentifyOptions,
-        identify_test,
-        load_test,
-        save_identification,
-    )
-    from shakerdesign.fe_update.peaks import parse_band
-
     if args.nperseg is not None and args.nperseg < 8:
         raise InputError(f"--nperseg {args.nperseg}: expected at least 8 samples")
     if args.n_modes is not None and args.n_modes < 1:
@@ -95,6 +87,37 @@ def _identify(args) -> int:
     if len(set(stems)) != len(stems):
         raise InputError(f"DATA: two tests share the name {stems[0]!r}; each test's outputs go "
                          "to DIR/NAME (rename one)")
+    with _figure_pool(args) as pool:
+        return _identify_tests(args, files, stems, columns, pool)
+
+
+def _figure_pool(args):
+    """Workers for the figures, started now so that they import matplotlib while the tests are
+    read and identified (:mod:`shakerdesign.present.pool`); nothing with ``--no-figures``."""
+    import os
+
+    if args.no_figures:
+        return contextlib.nullcontext(None)
+    # The server imports numpy, scipy and matplotlib a second time (about 1.5 s of CPU): that
+    # pays only on a core left idle. On a busy machine the figures are drawn here.
+    if hasattr(os, "getloadavg") and os.getloadavg()[0] > (os.cpu_count() or 1) - 1:
+        return contextlib.nullcontext(None)
+    from shakerdesign.present.pool import FigurePool
+
+    return FigurePool(preload="shakerdesign.present._identify_worker")
+
+
+def _identify_tests(args, files, stems, columns, pool) -> int:
+    from shakerdesign.core.progress import Progress
+    from shakerdesign.fe_update.identify import (
+        IDENTIFY_OUTPUTS,
+        IdentifyOptions,
+        identify_test,
+        load_test,
+        save_identification,
+    )
+    from shakerdesign.fe_update.peaks import parse_band
+
     tests = [load_test(f, preset=args.preset, fs=args.fs, columns=columns,
                        delimiter=args.delimiter, skip_header=args.skip_header) for f in files]
     model = _reference_model(args.model) if args.model else None
@@ -114,9 +137,10 @@ def _identify(args) -> int:
             f_range=f_range, nperseg=args.nperseg, method=args.method,
             n_bootstrap=args.bootstrap, n_modes=args.n_modes,
             bands=[parse_band(b) for b in args.band] if args.band else None, model=model)
-        run = identify_test(test, options, progress=not args.quiet)
+        run = identify_test(test, options, progress=Progress(quiet=args.quiet))
         out.mkdir(parents=True, exist_ok=True)
-        paths = save_identification(run, out, uff=args.uff, figures=not args.no_figures)
+        paths = save_identification(run, out, uff=args.uff, figures=not args.no_figures,
+                                    pool=pool)
         _drop_stale(out, IDENTIFY_OUTPUTS, paths)
         ident = run.ident
         if several:
@@ -175,33 +199,37 @@ def _reference_model(spec: str):
 
 
 def _print_modes(ident) -> None:
-    """One line per mode with its status and quality figures, then the auto-MAC."""
+    """One line per resonance with its status and quality figures (the counted modes numbered
+    as modes.json numbers them, a candidate named so), then the counted modes' auto-MAC."""
+    import numpy as np
+
     q = ident.quality
-    for k, m in enumerate(ident.modes, start=1):
-        status = q.status[k - 1] if q is not None else "mode"
+    counted = ident.counted
+    for k, m in enumerate(ident.modes):
+        name = f"mode {counted.index(k) + 1}" if k in counted else "candidate"
         extra = ""
         if q is not None:
-            extra = f", MPC {q.mpc[k - 1]:.2f}, MPD {q.mpd_deg[k - 1]:.0f} deg"
+            extra = f", MPC {q.mpc[k]:.2f}, MPD {q.mpd_deg[k]:.0f} deg"
             if q.model_mac is not None and q.model_mode is not None:
-                j = q.model_mode[k - 1]
-                extra += f", MAC {q.model_mac[k - 1, j - 1]:.2f} vs model mode {j}"
+                j = q.model_mode[k]
+                extra += f", MAC {q.model_mac[k, j - 1]:.2f} vs model mode {j}"
         flag = f"  [{'; '.join(m.flags)}]" if m.flags else ""
-        print(f"{status} {k}: {m.natural_freq_hz:.4f} Hz (COV {100 * m.freq_cov:.2f} %), "
+        print(f"{name}: {m.natural_freq_hz:.4f} Hz (COV {100 * m.freq_cov:.2f} %), "
               f"damping {100 * m.damping_ratio:.2f} % (COV {100 * m.damping_cov:.1f} %), "
               f"coherence {m.coherence:.2f}, shape COV {m.shape_cov:.3f}{extra}, "
               f"{m.method}{flag}")
     if q is None:
         return
-    n_cand = sum(s == "candidate" for s in q.status)
-    doubtful = [str(k + 1) for k, d in enumerate(q.shape_doubts) if d and q.status[k] == "mode"]
-    print(f"{q.n_counted} modes counted" + (f", {n_cand} candidate(s) not counted"
-                                            if n_cand else "")
+    n_cand = len(ident.modes) - len(counted)
+    doubtful = [str(i + 1) for i, k in enumerate(counted) if q.shape_doubts[k]]
+    print(f"{q.n_counted} modes counted" + (f", {n_cand} candidate(s) not counted (listed "
+                                            "apart in modes.json)" if n_cand else "")
           + (f"; shapes doubtful (not used to update): mode {', '.join(doubtful)}"
              if doubtful else ""))
     for note in q.merged:
         print(f"merged: {note}")
-    print("auto-MAC:")
-    for row in q.auto_mac:
+    print("auto-MAC of the counted modes:")
+    for row in q.auto_mac[np.ix_(counted, counted)]:
         print("  " + " ".join(f"{v:5.2f}" for v in row))
 
 

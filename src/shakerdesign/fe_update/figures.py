@@ -25,11 +25,28 @@ from shakerdesign.fe_update.peaks import mode_indicator
 from shakerdesign.fe_update.shapes import mac
 
 __all__ = ["plot_stabilisation", "plot_fit", "plot_mode_shapes", "plot_identification",
-           "plot_update", "plot_quality"]
+           "plot_update", "plot_quality", "identification_figure_names",
+           "render_identification_figures"]
 
 _LABELS = {"o": ("new", "0.75", "."), "f": ("stable f", "tab:blue", "."),
            "d": ("stable f, ζ", "tab:cyan", "."), "v": ("stable f, shape", "tab:green", "."),
            "s": ("stable f, ζ, shape", "tab:red", "o")}
+
+
+def _labels(ident: ModalIdentification) -> list[str]:
+    """Each resonance's name in the figures: its number among the counted modes (as
+    ``modes.json`` numbers them), or "candidate"."""
+    counted = ident.counted
+    return [f"mode {counted.index(k) + 1}" if k in counted else "candidate"
+            for k in range(len(ident.modes))]
+
+
+def _margins(fig, left: float, right: float, bottom: float, top: float, **space) -> None:
+    """Fixed margins in inches (the labels' room), instead of ``tight_layout``, which measures
+    every tick label and costs a third of the drawing; ``space``: ``wspace``, ``hspace``."""
+    w, h = fig.get_size_inches()
+    fig.subplots_adjust(left=left / w, right=1 - right / w, bottom=bottom / h, top=1 - top / h,
+                        **space)
 
 
 def _pyplot():
@@ -92,7 +109,7 @@ def plot_stabilisation(ident: ModalIdentification, frf: FRFEstimate, path) -> Pa
     ax.legend(fontsize=7, loc="lower right", ncol=3)
     ax.set_title(f"LSCF stabilisation diagram (tolerances f {100 * diagram.tol_freq:g} %, "
                  f"ζ {100 * diagram.tol_damping:g} %, MAC {diagram.tol_mac:g})")
-    fig.tight_layout()
+    _margins(fig, 0.75, 0.85, 0.55, 0.4)
     out = _save(fig, path)
     plt.close(fig)
     return out
@@ -132,7 +149,7 @@ def plot_fit(ident: ModalIdentification, frf: FRFEstimate, path) -> Path:
     fig.suptitle(f"LSFD model over the measured FRFs, {ident.band_hz[0]:.2f}-"
                  f"{ident.band_hz[1]:.2f} Hz (residual {ident.modes[0].fit_residual:.3f})"
                  if ident.modes else "LSFD model over the measured FRFs", fontsize=9)
-    fig.tight_layout()
+    _margins(fig, 0.95, 0.2, 0.5, 0.4, hspace=0.12)
     out = _save(fig, path)
     plt.close(fig)
     return out
@@ -156,7 +173,8 @@ def plot_mode_shapes(ident: ModalIdentification, path, reference: np.ndarray | N
     'mode_shapes.png'
     """
     plt = _pyplot()
-    shapes = ident.mode_shapes
+    shapes = np.column_stack([md.mode_shape for md in ident.modes])  # candidates too, named
+    names = _labels(ident)
     m = shapes.shape[1]
     floors = np.asarray(ident.dofs, dtype=float)
     fig, axes = plt.subplots(1, m + 1, figsize=(2.1 * m + 3.6, 4.2),
@@ -175,7 +193,7 @@ def plot_mode_shapes(ident: ModalIdentification, path, reference: np.ndarray | N
         ax.axvline(0, color="0.7", lw=0.6)
         ax.set_xlim(-1.15, 1.15)
         ax.set_yticks(np.arange(0, int(floors.max()) + 1))
-        ax.set_title(f"mode {k + 1}\n{ident.modes[k].natural_freq_hz:.3f} Hz", fontsize=8)
+        ax.set_title(f"{names[k]}\n{ident.modes[k].natural_freq_hz:.3f} Hz", fontsize=8)
         ax.set_xlabel("shape (-)", fontsize=8)
     axes[0].set_ylabel("floor")
     axes[0].legend(fontsize=6, loc="upper left")
@@ -185,13 +203,16 @@ def plot_mode_shapes(ident: ModalIdentification, path, reference: np.ndarray | N
     for (i, j), v in np.ndenumerate(mat):
         ax.text(j, i, f"{v:.2f}", ha="center", va="center", fontsize=6,
                 color="w" if v < 0.6 else "k")
-    ax.set_xticks(range(mat.shape[1]), [str(j + 1) for j in range(mat.shape[1])])
-    ax.set_yticks(range(mat.shape[0]), [str(i + 1) for i in range(mat.shape[0])])
+    ax.set_xticks(range(mat.shape[1]), [str(j + 1) for j in range(mat.shape[1])] if ref
+                  is not None else [nm.replace("mode ", "").replace("candidate", "cand.")
+                                    for nm in names])
+    short = [nm.replace("mode ", "").replace("candidate", "cand.") for nm in names]
+    ax.set_yticks(range(mat.shape[0]), short)
     ax.set_xlabel(f"{reference_label} mode" if ref is not None else "identified mode")
     ax.set_ylabel("identified mode")
     ax.set_title("MAC (-)", fontsize=8)
     fig.colorbar(im, ax=ax, fraction=0.046)
-    fig.tight_layout()
+    _margins(fig, 0.55, 0.5, 0.55, 0.5, wspace=0.45)
     out = _save(fig, path)
     plt.close(fig)
     return out
@@ -218,10 +239,12 @@ def plot_identification(spectra, ident: ModalIdentification, path) -> Path:
         ax[0].semilogy(frf.freq[sel], np.abs(frf.h1[i, sel]), lw=0.9, label=name)
         ax[1].plot(frf.freq[sel], np.degrees(np.angle(frf.h1[i, sel])), lw=0.7)
         ax[2].plot(frf.freq[sel], frf.coherence[i, sel], lw=0.7)
-    for k, m in enumerate(ident.modes, start=1):
+    for name, m in zip(_labels(ident), ident.modes, strict=True):
         for a in ax:
             a.axvline(m.natural_freq_hz, color="k", ls=":", lw=0.8)
-        ax[0].annotate(f"{k}: {m.natural_freq_hz:.3f} Hz\nζ={100 * m.damping_ratio:.2f}%",
+        short = name.replace("mode ", "").replace("candidate", "c")
+        ax[0].annotate(f"{short}: {m.natural_freq_hz:.3f} Hz\n"
+                       f"ζ={100 * m.damping_ratio:.2f}%",
                        (m.natural_freq_hz, 1.0), xycoords=("data", "axes fraction"),
                        fontsize=7, va="top", ha="left")
     ax[0].set_ylabel(f"|H1| ({frf.input_name} → floor) (-)")
@@ -231,7 +254,7 @@ def plot_identification(spectra, ident: ModalIdentification, path) -> Path:
     ax[2].set_xlabel("frequency (Hz)")
     ax[2].set_ylim(0, 1.02)
     fig.suptitle(f"H1 FRFs, nperseg={frf.nperseg}, {frf.n_averages} averages")
-    fig.tight_layout()
+    _margins(fig, 0.85, 0.2, 0.5, 0.4, hspace=0.1)
     out = _save(fig, path)
     plt.close(fig)
     return out
@@ -295,7 +318,9 @@ def plot_quality(ident: ModalIdentification, path) -> Path:
         raise InputError("plot_quality: the identification has no quality assessment")
     plt = _pyplot()
     n = len(ident.modes)
-    labels = [f"{k + 1}\n{m.natural_freq_hz:.2f} Hz" for k, m in enumerate(ident.modes)]
+    labels = [f"{nm.replace('mode ', '').replace('candidate', 'cand.')}\n"
+              f"{m.natural_freq_hz:.2f} Hz" for nm, m in zip(_labels(ident), ident.modes,
+                                                              strict=True)]
     panels = 2 if q.model_mac is not None else 1
     fig, axes = plt.subplots(1, panels + 1, figsize=(4.2 * (panels + 1), 4.2),
                              gridspec_kw={"width_ratios": [1] * panels + [1.4]})
@@ -332,5 +357,52 @@ def plot_quality(ident: ModalIdentification, path) -> Path:
     ax.set_ylim(0, 1.45)
     ax.set_title(f"per mode ({q.n_counted} counted)")
     ax.legend(fontsize=7, loc="upper center", ncol=3)
-    fig.tight_layout()
+    _margins(fig, 0.85, 0.2, 0.65, 0.35, wspace=0.45)
     return _save(fig, path)
+
+
+#: An identification's figures, in the order ``identify`` lists them, each drawn from the run
+#: (:class:`~shakerdesign.fe_update.identify.IdentifyRun`) into a path.
+IDENTIFICATION_FIGURES = {
+    "frf_coherence.png": lambda run, path: plot_identification(
+        run.spectra if run.spectra is not None else run.frf, run.ident, path),
+    "stabilisation.png": lambda run, path: plot_stabilisation(run.ident, run.frf, path),
+    "frf_fit.png": lambda run, path: plot_fit(run.ident, run.frf, path),
+    "mode_shapes.png": lambda run, path: plot_mode_shapes(run.ident, path),
+    "quality.png": lambda run, path: plot_quality(run.ident, path),
+}
+
+
+def identification_figure_names(run) -> list[str]:
+    """The figures ``run`` (an ``IdentifyRun``) gets: the FRFs and coherence always; the
+    stabilisation diagram and the fit with a diagram; the shapes with modes; the quality page
+    with its assessment."""
+    ident = run.ident
+    names = ["frf_coherence.png"]
+    if ident.diagram is not None and ident.modes:
+        names += ["stabilisation.png", "frf_fit.png"]
+    if ident.modes:
+        names.append("mode_shapes.png")
+    if ident.modes and ident.quality is not None:
+        names.append("quality.png")
+    return names
+
+
+def render_identification_figures(run, out_dir, names=None) -> list[Path]:
+    """Write the figures ``names`` (default :func:`identification_figure_names`) of ``run``
+    into ``out_dir`` (here, or in a figure worker); their paths in that order.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> from shakerdesign.fe_update.identify import IdentifyOptions, identify_test
+    >>> from shakerdesign.fe_update.simulated_test import modal_frf
+    >>> frf = modal_frf([1.0], [0.02], [[1.0]])
+    >>> run = identify_test(frf, IdentifyOptions(f_range=(0.5, 4.0), method="peaks"))
+    >>> folder = pathlib.Path(tempfile.mkdtemp())
+    >>> [p.name for p in render_identification_figures(run, folder)]
+    ['frf_coherence.png', 'mode_shapes.png']
+    """
+    out = Path(out_dir)
+    names = identification_figure_names(run) if names is None else names
+    return [IDENTIFICATION_FIGURES[name](run, out / name) for name in names]

@@ -316,7 +316,7 @@ def _campaign(job_path, building, out, options: CampaignOptions,
                           predict=ctx.predict, where=f"play {k}")
         plays.append(al)
         learn_from_plays(ctx, plays, job, source=source, frf=frf, identify=identify,
-                         say=progress.note)
+                         progress=progress)
         step = iterate_step(ctx, plays, gain=gain, frf=frf)
         hist = step.history[-1]
         row = {"play": k, "target_rel_rms": hist["target_rel_rms"], "errors": hist["errors"],

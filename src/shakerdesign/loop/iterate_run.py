@@ -173,7 +173,7 @@ def iterate_files(job_path, drive: CommandSignal, records, out,
                                   predict=ctx.predict, where=str(path),
                                   drive_where=dwhere))
         progress.note(f"{path}: delay {plays[-1].delay_s * 1e3:.1f} ms")
-    learn_from_plays(ctx, plays, job, source=source, frf=frf, say=progress.note)
+    learn_from_plays(ctx, plays, job, source=source, frf=frf, progress=progress)
     step = iterate_step(ctx, plays, gain=gain, frf=frf)
     step.summary["history"] = [h["target_rel_rms"] for h in step.history]
     summary = {"job": str(job_path), "drive": drive_where,
