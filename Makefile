@@ -6,6 +6,9 @@ STAMP := $(VENV)/.installed
 DEV_STAMP := $(VENV)/.installed-dev
 # the suite on every core (-n auto; a test file stays on one worker, so module fixtures run once)
 PYTEST = $(BIN)/python -m pytest -n auto --dist loadfile
+# every worker imports the whole package to collect its doctests: with bytecode caching off
+# (PYTHONDONTWRITEBYTECODE set by some shells and CI images) that recompiles it on every run
+unexport PYTHONDONTWRITEBYTECODE
 
 .PHONY: demo test test-slow lint notebooks bench clean
 

@@ -114,6 +114,7 @@ def test_version_and_help_exit_0(capsys):
         assert main([cmd, "--help"]) == 0
 
 
+@pytest.mark.slow
 def test_voltage_command_outside_the_rig_is_refused_or_scaled_on_request(tmp_path, capsys):
     from tests.conftest import shared
 

@@ -112,6 +112,7 @@ def test_bad_inputs_get_one_line_exit_2_and_write_nothing(main, job, tmp_path, c
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_existing_summary_is_not_overwritten_without_force(main, job, tmp_path, capsys):
     out = tmp_path / "out"
     argv = ["device-test", job, "--device", DEVICE, "--controller", "passive:0",
@@ -337,6 +338,7 @@ def test_sensor_noise_and_missing_mr_controller_are_refused(main, tmp_path, caps
         in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_run_folder_gets_the_mode_of_any_new_folder(main, job, tmp_path):
     """The staging folder (``tempfile.mkdtemp``, 0o700) is published with mkdir's mode."""
     import os

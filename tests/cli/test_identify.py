@@ -218,6 +218,7 @@ def test_parametric_update_beyond_its_bounds_is_refused_with_the_way_forward(
     assert "beyond the accepted 1/1.2..1.2 (--stiffness-bound)" in err
 
 
+@pytest.mark.slow
 def test_several_tests_of_one_building_are_matched_mode_by_mode(tmp_path, capsys):
     model = tower5_model()
     files = []

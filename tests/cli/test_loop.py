@@ -47,6 +47,7 @@ def test_play_writes_a_record_with_units_readable_as_a_daq_table(played):
                                / 32000)
 
 
+@pytest.mark.slow
 def test_iterate_writes_the_next_drive_on_the_designs_grid(played, main, capsys):
     tmp, job, drive, _ = played
     rc = main(["iterate", "--no-rig-check", "--job", str(job), "--drive", str(drive),
@@ -59,6 +60,7 @@ def test_iterate_writes_the_next_drive_on_the_designs_grid(played, main, capsys)
     assert (tmp / "it1" / "convergence.png").is_file()
 
 
+@pytest.mark.slow
 def test_iterate_reads_a_daq_table_through_a_column_map(played, main, tmp_path):
     tmp, job, drive, _ = played
     rec = read_command(tmp / "m0.csv")
@@ -95,6 +97,7 @@ def _bad(tmp, name, change):
     return path
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name, change, message", [
     ("other_channels", lambda r: {"channels": ["drive", *[f"floor{i}" for i in range(1, 6)],
                                                "exciter_acceleration", "stroke"]},
@@ -140,6 +143,7 @@ def test_campaign_contract_command_runs_and_reports_convergence(played, main, ca
     assert (out / "summary.json").is_file() and (out / "command.h5").is_file()
 
 
+@pytest.mark.slow
 def test_a_record_with_pre_trigger_samples_is_aligned_on_its_drive(played, main, tmp_path):
     tmp, job, drive, _ = played
     rec = read_command(tmp / "m0.csv")
@@ -285,6 +289,7 @@ def test_campaign_drives_carry_their_own_peaks_and_the_rig(rig_design, main, tmp
     assert main(["inspect", str(tmp_path / "c" / "drive_1.csv")]) == 0
 
 
+@pytest.mark.slow
 def test_campaign_of_a_job_without_a_rig_says_its_drives_are_checked_against_none(
         played, main, capsys, tmp_path):
     tmp, job, _, building = played
@@ -294,6 +299,7 @@ def test_campaign_of_a_job_without_a_rig_says_its_drives_are_checked_against_non
     assert rc == 0 and "records no rig profile" in err and "--no-rig-check" in err
 
 
+@pytest.mark.slow
 def test_a_second_run_on_one_out_leaves_the_first_runs_staging_folder_alone(played, main,
                                                                              tmp_path):
     import os

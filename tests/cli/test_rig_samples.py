@@ -132,6 +132,7 @@ def test_without_a_recorded_model_the_stroke_is_reported_as_not_checked(tmp_path
     assert "not checked" in out
 
 
+@pytest.mark.slow
 def test_the_rate_actually_written_is_checked(shipped, tmp_path, capsys):
     """Resampled on export, the samples written are checked, not the design's peaks."""
     if shipped.units[0] != "m/s^2":

@@ -35,6 +35,7 @@ def test_shipped_damper_is_within_10_percent_of_the_three_thesis_figures(device)
     assert (device.installation.count, device.installation.floor) == (2, 1)
 
 
+@pytest.mark.slow
 def test_force_at_the_design_velocity_grows_with_current(device):
     forces = [harmonic_loop(device.params, c).force_at_peak_velocity_N
               for c in (0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0)]

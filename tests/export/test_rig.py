@@ -95,6 +95,7 @@ def test_a_command_whose_non_causal_part_is_cut_by_more_than_one_percent_is_refu
     assert r.design.truncated_energy_fraction < 1e-2
 
 
+@pytest.mark.slow
 def test_benchmark76_lms_past_its_profile_is_refused(tmp_path, capsys):
     mat = shared("benchmark76", "76dof_MKC_matrix.mat")
     rc = main(["benchmark76", "--matrices", str(mat), "--exciter", "lms", "--duration", "300",
@@ -165,6 +166,7 @@ def test_a_scaled_design_verifies_at_the_scale_it_was_played(tmp_path, capsys):
     assert result["max_rel_diff_to_recorded"] < 1e-9
 
 
+@pytest.mark.slow
 def test_frontier_reports_the_largest_pga_within_the_error(tmp_path, capsys):
     job = _tower_job(tmp_path, "[rig]\nmax_stroke_m = 0.4\nmax_accel_m_s2 = 3.0\n")
     out = tmp_path / "f"
@@ -211,6 +213,7 @@ def test_an_actuator_model_on_an_exciter_it_does_not_drive_is_refused():
                   bands="auto", envelope_s=(2.0, 5.0), actuator=object())
 
 
+@pytest.mark.slow
 def test_a_model_too_large_to_reduce_over_the_band_is_refused_with_the_way_forward():
     # over 400 DOFs the design runs on a modal reduction; a 401-storey shear building has
     # more than the largest basis of modes below the cut-off (twice the band)

@@ -1,6 +1,7 @@
 """Modal identification from segment spectra: a known system and the tower."""
 
 import numpy as np
+import pytest
 
 from shakerdesign.fe_update.frf import segment_spectra
 from shakerdesign.fe_update.identify import identify_modes
@@ -8,6 +9,7 @@ from shakerdesign.fe_update.shapes import mac
 from tests.fe_update.conftest import simulated_two_dof_test
 
 
+@pytest.mark.slow
 def test_identification_recovers_frequencies_damping_and_shapes_of_a_known_system():
     x, y, fs, f_n, phi, zeta = simulated_two_dof_test()
     sp = segment_spectra(x, y, fs, nperseg=4096)

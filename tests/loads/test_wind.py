@@ -154,6 +154,7 @@ def test_calibration_hits_the_target_rms_acceleration():
     assert load.metadata["calibration"] is None  # the input is left alone
 
 
+@pytest.mark.slow
 def test_benchmark_calibration_gives_ten_cm_per_s2_at_floor_75(benchmark_load):
     from shakerdesign.benchmark76 import load_benchmark76
 

@@ -191,6 +191,7 @@ def test_design_command_is_the_same_with_either_kernel(exciter):
 # terms of A (~1e9) carry rounding of ~2e-16 · (3.1e4)² relative to the first mode's: the Schur
 # path and a plain dense solve of (sI − A) differ from each other by 1.6e-8 on the same grid.
 # Modal and state-space paths agree to that level (measured 4e-8 normwise), not to 1e-10.
+@pytest.mark.slow
 def test_benchmark76_lms_modal_and_state_space_paths_agree_to_the_models_conditioning():
     from shakerdesign.benchmark76.model import load_benchmark76
 

@@ -44,6 +44,7 @@ def test_refined_command_holds_its_limits_never_over_and_ends_at_rest(runs):
     assert abs(act["stroke_velocity_end_m_s"]) <= 1e-3 * S_MAX * refined.design.fs
 
 
+@pytest.mark.slow
 def test_stroke_velocity_and_rate_limits_hold_never_over(runs):
     # a stroke-velocity limit (held between knots too) and a command rate limit, both active
     run, _ = runs

@@ -118,6 +118,7 @@ def test_transfer_function_draws_the_zeros_and_bands_its_title_names(run):
         _close(fig)
 
 
+@pytest.mark.slow
 def test_design_figures_writes_every_png_atomically(run, tmp_path):
     paths = figures.render_design_figures(run, tmp_path)
     assert [p.name for p in paths] == ["transfer_function.png", "command.png", "floors.png",

@@ -43,6 +43,7 @@ def test_the_pool_draws_the_same_bytes_as_in_process(run, tmp_path):
         assert a.read_bytes() == b.read_bytes(), a.name
 
 
+@pytest.mark.slow
 def test_an_error_in_a_worker_fails_the_save_and_leaves_nothing(run, tmp_path, monkeypatch):
     out = tmp_path / "run"
     # a figure no worker knows: the KeyError raised in the worker is the save's error

@@ -86,6 +86,7 @@ def test_the_report_opens_with_the_verdict_and_keeps_solver_internals_for_the_ap
         assert text.index(internal) > appendix, internal
 
 
+@pytest.mark.slow
 def test_figures_start_at_the_preroll_and_name_the_frame_of_every_acceleration(small_lms_run):
     run = small_lms_run
     for build in (figures.build_command_figure, figures.build_floors_figure):

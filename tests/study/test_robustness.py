@@ -186,6 +186,7 @@ def test_study_reports_the_stroke_distribution_and_the_virtual_test(short_run):
     assert all(r["rel_rms_median"] <= r["rel_rms_p90"] for r in rows)
 
 
+@pytest.mark.slow
 def test_cli_robustness_writes_its_table_figure_and_robust_command(tmp_path, capsys):
     job = tmp_path / "job.toml"
     job.write_text(tower5_quake_job())

@@ -88,6 +88,7 @@ def test_a_case_the_rig_refuses_is_a_row_with_its_reason_and_the_sweep_goes_on(t
     assert result.counts() == {"ok": 2, "failed": 2, "error": 0}
 
 
+@pytest.mark.slow
 def test_resume_after_an_interrupted_sweep_runs_only_the_missing_cases(tmp_path):
     grid = small_grid()
     done = []
@@ -114,6 +115,7 @@ def test_resume_after_an_interrupted_sweep_runs_only_the_missing_cases(tmp_path)
     assert whole.ran == [c.id for c in grid.cases()]
 
 
+@pytest.mark.slow
 def test_model_samples_are_a_grid_dimension_with_their_own_columns(tmp_path):
     grid = grid_from_dict({"base": {**BASE, "robustness": {"samples": 12, "damping_cov": 0.2}},
                            "grid": {"robustness.seed": [1, 2]}}, where="g")
@@ -130,6 +132,7 @@ def test_model_samples_are_a_grid_dimension_with_their_own_columns(tmp_path):
     assert doc["target_nominal"]["acceleration:5"]["rel_rms"]["median"] == medians[1]
 
 
+@pytest.mark.slow
 def test_resume_runs_a_case_again_when_its_job_changed(tmp_path):
     run_sweep(small_grid(**{"load.pga_g": [0.002]}), tmp_path / "sw")
     changed = small_grid(**{"load.pga_g": [0.003]})
