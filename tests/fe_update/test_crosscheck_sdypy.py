@@ -55,7 +55,7 @@ def identify(record, **kw):
     return identify_test(record, opts)
 
 
-@pytest.mark.slow
+# the cross-check make test runs (about a second); the whitenoise_01 one runs with the slow cases
 def test_simulated_test_poles_agree_with_sdypy_ema():
     model = tower5_model()
     truth = known_modes(model)
