@@ -44,7 +44,7 @@ def test_ground_run_writes_summary_response_and_figure(main, job, tmp_path, caps
     assert peak == pytest.approx(j["J_disp"] * summary["uncontrolled"]
                                  ["peak_displacement_m"]["1"], rel=1e-12)
     header = (out / "response.csv").read_text().splitlines()[0]
-    assert header.startswith("time_s,1:relative_displacement [m],"
+    assert header.startswith("time [s],1:relative_displacement [m],"
                              "1:relative_displacement (uncontrolled) [m],"
                              "1:absolute_acceleration [m/s^2]")
     assert header.endswith("damper_force [N],current [A],current_command [A]")

@@ -95,37 +95,45 @@ class DeviceTestResult:
         """summary.json, response.csv and device_test.png, written into a staging folder and
         swapped in as ``out_dir`` complete (:mod:`shakerdesign.export.folders`); a folder
         holding another test without ``force``, or other files, is refused, nothing written."""
-        from shakerdesign.export.atomic import write_text_atomic
-        from shakerdesign.export.folders import staging_folder, swap_in
+        c, u = self.controlled, self.uncontrolled
+        # FLOOR:QUANTITY [UNIT] columns, the frame in the quantity's name (the spellings every
+        # channel reader takes): displacement relative to the ground, absolute acceleration, as
+        # the floors move under the ground motion
+        cols = {"time [s]": c.time}
+        for name in [f"displacement:{self.damper_floor}"] + [f"acceleration:{f}"
+                                                             for f in self.floors]:
+            q, fl = name.split(":")
+            label = (f"{fl}:relative_displacement" if q == "displacement"
+                     else f"{fl}:absolute_acceleration")
+            unit = "m" if q == "displacement" else "m/s^2"
+            cols[f"{label} [{unit}]"] = c.outputs[name]
+            cols[f"{label} (uncontrolled) [{unit}]"] = u.outputs[name]
+        cols["damper_force [N]"] = c.force_N
+        cols["current [A]"] = c.current_A
+        cols["current_command [A]"] = c.command_A
+        return write_device_run(out_dir, force, cols, self.to_dict(),
+                                lambda path: device_test_figure(self, path))
 
-        out = Path(out_dir)
-        stage = staging_folder(out, force)
-        try:
-            c, u = self.controlled, self.uncontrolled
-            # FLOOR:QUANTITY [UNIT] columns, the frame in the quantity's name (the spellings
-            # every channel reader takes): displacement relative to the ground, absolute
-            # acceleration, as the floors move under the ground motion
-            cols = {"time_s": c.time}
-            for name in [f"displacement:{self.damper_floor}"] + [f"acceleration:{f}"
-                                                                 for f in self.floors]:
-                q, fl = name.split(":")
-                label = (f"{fl}:relative_displacement" if q == "displacement"
-                         else f"{fl}:absolute_acceleration")
-                unit = "m" if q == "displacement" else "m/s^2"
-                cols[f"{label} [{unit}]"] = c.outputs[name]
-                cols[f"{label} (uncontrolled) [{unit}]"] = u.outputs[name]
-            cols["damper_force [N]"] = c.force_N
-            cols["current [A]"] = c.current_A
-            cols["current_command [A]"] = c.command_A
-            np.savetxt(stage / "response.csv", np.column_stack(list(cols.values())),
-                       delimiter=",", header=",".join(cols), comments="", fmt="%.9g")
-            device_test_figure(self, stage / "device_test.png")
-            write_text_atomic(stage / "summary.json",
-                              json.dumps(jsonable(self.to_dict(), finite_only=True), indent=2))
-            swap_in(stage, out)
-        finally:
-            shutil.rmtree(stage, ignore_errors=True)
-        return [out / "response.csv", out / "device_test.png", out / "summary.json"]
+
+def write_device_run(out_dir, force: bool, columns: dict, summary: dict, draw) -> list[Path]:
+    """A device test's folder: ``response.csv`` (one ``NAME [UNIT]`` column per entry of
+    ``columns``), ``device_test.png`` (``draw(path)``) and ``summary.json``, staged and swapped
+    in as ``out_dir`` complete (:mod:`shakerdesign.export.folders`)."""
+    from shakerdesign.export.atomic import write_text_atomic
+    from shakerdesign.export.folders import staging_folder, swap_in
+
+    out = Path(out_dir)
+    stage = staging_folder(out, force)
+    try:
+        np.savetxt(stage / "response.csv", np.column_stack(list(columns.values())),
+                   delimiter=",", header=",".join(columns), comments="", fmt="%.9g")
+        draw(stage / "device_test.png")
+        write_text_atomic(stage / "summary.json",
+                          json.dumps(jsonable(summary, finite_only=True), indent=2))
+        swap_in(stage, out)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    return [out / "response.csv", out / "device_test.png", out / "summary.json"]
 
 
 @dataclass(frozen=True)

@@ -20,19 +20,16 @@ response beyond the model's stated validity (:meth:`TLD.validity`, :meth:`TLCD.v
 
 from __future__ import annotations
 
-import json
 import math
-import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from shakerdesign.core.errors import InputError
-from shakerdesign.core.jsonio import jsonable
 from shakerdesign.core.progress import Progress, as_progress
 from shakerdesign.device.files import DeviceFile
-from shakerdesign.device.testrun import DeviceExcitation
+from shakerdesign.device.testrun import DeviceExcitation, write_device_run
 from shakerdesign.model.building import BuildingModel
 
 #: what each kind is called in a message, and the controllers it takes
@@ -386,28 +383,14 @@ class FileDeviceTest:
                 **body, "flags": self.flags}
 
     def save(self, out_dir, *, force: bool = False) -> list[Path]:
-        """summary.json, response.csv (``NAME [UNIT]`` columns) and device_test.png, staged and
-        swapped in as ``out_dir`` complete (:mod:`shakerdesign.export.folders`)."""
-        from shakerdesign.export.atomic import write_text_atomic
-        from shakerdesign.export.folders import staging_folder, swap_in
-
-        out = Path(out_dir)
-        stage = staging_folder(out, force)
-        try:
-            cols = self.columns()
-            n = len(next(iter(cols.values()))[2])
-            t = self.t0 + np.arange(n) / self.fs
-            header = ["time [s]"] + [f"{k} [{u}]" for k, (u, _, _) in cols.items()]
-            np.savetxt(stage / "response.csv",
-                       np.column_stack([t] + [v for _, _, v in cols.values()]),
-                       delimiter=",", header=",".join(header), comments="", fmt="%.9g")
-            file_device_figure(self, stage / "device_test.png")
-            write_text_atomic(stage / "summary.json",
-                              json.dumps(jsonable(self.to_dict(), finite_only=True), indent=2))
-            swap_in(stage, out)
-        finally:
-            shutil.rmtree(stage, ignore_errors=True)
-        return [out / "response.csv", out / "device_test.png", out / "summary.json"]
+        """summary.json, response.csv (``NAME [UNIT]`` columns) and device_test.png, staged
+        and swapped in as ``out_dir`` complete (``testrun.write_device_run``)."""
+        cols = self.columns()
+        n = len(next(iter(cols.values()))[2])
+        table = {"time [s]": self.t0 + np.arange(n) / self.fs}
+        table.update({f"{k} [{u}]": v for k, (u, _, v) in cols.items()})
+        return write_device_run(out_dir, force, table, self.to_dict(),
+                                lambda path: file_device_figure(self, path))
 
 
 STATE_DOC = {"sloshing_displacement": "the NSD sloshing mass's displacement relative to the "
