@@ -61,8 +61,10 @@ def load_baseline():
     modal_mod = types.ModuleType("baseline_modal")
     sys.modules["baseline_modal"] = modal_mod
     exec(compile(modal_src, "baseline/design/_modal.py", "exec"), modal_mod.__dict__)
-    refine_src = refine_src.replace("from shakerdesign.design._modal import",
-                                    "from baseline_modal import")
+    refine_src = (refine_src.replace("from shakerdesign.design._modal import",
+                                     "from baseline_modal import")
+                  .replace("from shakerdesign.errors import",
+                           "from shakerdesign.core.errors import"))
     refine_mod = types.ModuleType("baseline_refine")
     sys.modules["baseline_refine"] = refine_mod  # before exec: its dataclasses look it up
     exec(compile(refine_src, "baseline/design/refine.py", "exec"), refine_mod.__dict__)
@@ -72,7 +74,10 @@ def load_baseline():
                .replace('run.extra["_y_all"]', "run.load_response_padded")
                .replace("    refined.extra = dict(run.extra)\n", "")
                .replace("from .errors import", "from shakerdesign.core.errors import")
-               .replace("from .pipeline import", "from shakerdesign.pipeline import")
+               .replace("from .pipeline import DesignResult, Progress, verify_command",
+                        "from shakerdesign.core.progress import Progress\n"
+                        "from shakerdesign.pipeline.result import DesignResult\n"
+                        "from shakerdesign.pipeline.verification import verify_command")
                .replace("from .plant import", "from shakerdesign.model.plant import"))
     spec = importlib.util.spec_from_loader("baseline_refine_run", loader=None)
     assert spec is not None
