@@ -116,9 +116,27 @@ class DeviceTestResult:
 
 
 def write_device_run(out_dir, force: bool, columns: dict, summary: dict, draw) -> list[Path]:
-    """A device test's folder: ``response.csv`` (one ``NAME [UNIT]`` column per entry of
-    ``columns``), ``device_test.png`` (``draw(path)``) and ``summary.json``, staged and swapped
-    in as ``out_dir`` complete (:mod:`shakerdesign.export.folders`)."""
+    """A device test's folder, staged and swapped in as ``out_dir`` complete
+    (:mod:`shakerdesign.export.folders`).
+
+    Parameters
+    ----------
+    out_dir : path
+        The run folder.
+    force : bool
+        Replace what an earlier run wrote there.
+    columns : dict of str to ndarray
+        ``response.csv``'s columns in order, each named ``NAME [UNIT]``.
+    summary : dict
+        ``summary.json`` (non-finite numbers written as null).
+    draw : callable
+        ``draw(path)`` writes ``device_test.png``.
+
+    Returns
+    -------
+    list of Path
+        ``response.csv``, ``device_test.png`` and ``summary.json`` in ``out_dir``.
+    """
     from shakerdesign.export.atomic import write_text_atomic
     from shakerdesign.export.folders import staging_folder, swap_in
 
