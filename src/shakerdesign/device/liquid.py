@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from shakerdesign.core.errors import InputError
+from shakerdesign.model.modal import foh_step_matrices
 
 G = 9.81
 RHO_WATER = 1000.0
@@ -129,19 +130,6 @@ class TMD:
         e = self.equivalent_tmd()
         return {"type": "tmd", "mass_kg": self.mass_kg, "k_N_m": self.k_N_m,
                 "zeta": self.zeta, "freq_hz": e.freq_hz}
-
-
-def foh_matrices(A: np.ndarray, B: np.ndarray, T: float):
-    """x(T) = Φ x(0) + Γ0 u(0) + Γ1 u(T) for u linear over [0, T] (exact)."""
-    from scipy.linalg import expm
-
-    n, m = B.shape
-    big = np.zeros((n + 2 * m, n + 2 * m))
-    big[:n, :n] = A * T
-    big[:n, n:n + m] = B * T
-    big[n:n + m, n + m:] = np.eye(m)
-    e = expm(big)
-    return e[:n, :n], e[:n, n:n + m] - e[:n, n + m:], e[:n, n + m:]
 
 
 def coupled_matrices(M, C, K, floor_index: int, masses: DeviceMasses, load=None):
@@ -273,7 +261,7 @@ def simulate_coupled(M, C, K, ground, fs: float, *, device=None, floor_index: in
     A, B, Cy, Dy = coupled_matrices(M, C, K, floor_index, masses, load)
     ns = substeps if device is not None else 1
     h = 1.0 / (fs * ns)
-    Phi, G0, G1 = foh_matrices(A, B, h)
+    Phi, G0, G1 = foh_step_matrices(A, B, h)
     gz = G0[:, 1] + G1[:, 1]
     g0, g1 = G0[:, 0], G1[:, 0]
     st = device.state() if device is not None else None

@@ -150,7 +150,9 @@ def load_rig(path) -> RigProfile:
     return rig_from_dict(doc, str(path))
 
 
-def _zero_tol(rig: RigProfile, peak: float) -> float:
+def zero_tolerance(rig: RigProfile, peak: float) -> float:
+    """What counts as zero at a file's ends: the rig's own ``zero_tol``, else a fraction of its
+    range, else of the command's peak."""
     if rig.zero_tol is not None:
         return rig.zero_tol
     if rig.range is not None:
@@ -334,7 +336,7 @@ def evaluate_limits(signal: CommandSignal, rig: RigProfile) -> list[LimitCheck]:
                                      float(rate[k] - rig.max_rate), name,
                                      f"{unit}/s" if unit else "", float(t[k + 1]), k + 1))
         peak = float(np.abs(x).max())
-        z = _zero_tol(rig, peak)
+        z = zero_tolerance(rig, peak)
         for limit, length, idx in (("ramp_in", rig.ramp_in_s, np.arange(n)),
                                    ("ramp_out", rig.ramp_out_s, np.arange(n)[::-1])):
             if length <= 0:

@@ -24,6 +24,7 @@ import scipy.signal as ss
 
 from shakerdesign.core.errors import InputError
 from shakerdesign.hybrid.transfer import EQ_2_35, EQ_4_8, TransferSystem
+from shakerdesign.model.modal import foh_step_matrices
 
 ITRF_PRESETS = {"eq-2.35": EQ_2_35, "eq-4.8": EQ_4_8}
 CONTROLLERS = ("itrf", "feedforward")
@@ -225,20 +226,6 @@ def _discrete_tf(comp: Compensator, fs: float):
     return num[0], den
 
 
-def foh_matrices(A: np.ndarray, B: np.ndarray, T: float):
-    """x(T) = Φ x(0) + Γ0 u(0) + Γ1 u(T) for u linear between the samples (exact)."""
-    from scipy.linalg import expm
-
-    n, m = B.shape
-    big = np.zeros((n + 2 * m, n + 2 * m))
-    big[:n, :n] = A * T
-    big[:n, n:n + m] = B * T
-    big[n:n + m, n + m:] = np.eye(m)
-    e = expm(big)
-    phi, g1, g2 = e[:n, :n], e[:n, n:n + m], e[:n, n + m:]
-    return phi, g1 - g2, g2
-
-
 def foh_discretise(A, B, C, D, T: float):
     """The causal triangle-hold (first-order hold) equivalent of (A, B, C, D).
 
@@ -256,7 +243,7 @@ def foh_discretise(A, B, C, D, T: float):
         ξ_{k+1} = Φ ξ_k + (Φ Γ1 + Γ0) u_k and y_k = C ξ_k + (C Γ1 + D) u_k, exact for u
         linear between samples.
     """
-    phi, g0, g1 = foh_matrices(A, B, T)
+    phi, g0, g1 = foh_step_matrices(A, B, T)
     return phi, phi @ g1 + g0, C, C @ g1 + D, g1
 
 

@@ -30,8 +30,9 @@ import numpy as np
 
 from shakerdesign.core.errors import InputError
 from shakerdesign.device.boucwen import BoucWen, BoucWenState, at_current
-from shakerdesign.device.liquid import ForcedExcitation, foh_matrices
+from shakerdesign.device.liquid import ForcedExcitation
 from shakerdesign.device.semiactive import ControllerChoice, make_semiactive
+from shakerdesign.model.modal import foh_step_matrices
 
 COMPENSATIONS = ("none", "itrf", "feedforward")
 #: the current driver and coil's first-order lag (1/s): the damper follows the commanded current
@@ -149,7 +150,7 @@ def rehearse_floor_device(M, C, K, floor_index: int, device, ground, transfer,
     e[floor_index] = 1.0
     fs, T, ns = options.fs, 1.0 / options.fs, options.substeps
     AN, BN, Mi = _numerical(M, C, K, e)
-    PhiN, G0, G1 = foh_matrices(AN, BN, T)
+    PhiN, G0, G1 = foh_step_matrices(AN, BN, T)
     gN0, gN1, gF = G0[:, 0], G1[:, 0], G0[:, 1] + G1[:, 1]
     acc_rows = np.hstack([-Mi @ K, -Mi @ C])
     r_row, r_d = acc_rows[floor_index], Mi[floor_index] @ e
@@ -274,7 +275,7 @@ def rehearse_drift_device(structure, floor_index: int, choice: ControllerChoice,
     H = -h
     fs, T, ns = options.fs, 1.0 / options.fs, options.substeps
     AN, BN, Mi = _numerical(M, C, K, h)
-    PhiN, G0, G1 = foh_matrices(AN, BN, T)
+    PhiN, G0, G1 = foh_step_matrices(AN, BN, T)
     gN0, gN1, gF = G0[:, 0], G1[:, 0], G0[:, 1] + G1[:, 1]
     acc_rows = np.hstack([-Mi @ K, -Mi @ C])
     At, Bt, Ct = transfer.A, transfer.B, transfer.C
@@ -384,7 +385,7 @@ def monolithic_drift_device(structure, floor_index: int, choice: ControllerChoic
         BN[n:, 0] = feed
         ground = ground.samples
     hs = 1.0 / (fs * substeps)
-    Phi, G0, G1 = foh_matrices(AN, BN, hs)
+    Phi, G0, G1 = foh_step_matrices(AN, BN, hs)
     acc_rows = np.hstack([-Mi @ K, -Mi @ C])
     ctrl = make_semiactive(choice, M, C, K, h)
     base = base or BoucWen.eq_4_13()

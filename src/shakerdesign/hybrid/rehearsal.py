@@ -19,10 +19,10 @@ from typing import Any
 import numpy as np
 
 from shakerdesign.core.errors import InputError
-from shakerdesign.hybrid.compensation import foh_matrices
 from shakerdesign.hybrid.controller import IntegratedController
 from shakerdesign.hybrid.specimen import LinearRig
 from shakerdesign.hybrid.stability import delay_matrices
+from shakerdesign.model.modal import foh_step_matrices
 
 #: a rehearsal whose reference exceeds this many times the monolithic one's peak has diverged
 DIVERGENCE_FACTOR = 1e3
@@ -369,7 +369,7 @@ def monolithic_reference(model, ground: np.ndarray, fs: float, *, device=None,
     B[n:, 1] = -1.0
     ns = substeps if nonlin is not None else 1
     h = 1.0 / (fs * ns)
-    Phi, G0, G1 = foh_matrices(A, B, h)
+    Phi, G0, G1 = foh_step_matrices(A, B, h)
     N = ground.size
     disp = np.zeros((n, N))
     acc = np.zeros((n, N))

@@ -23,7 +23,7 @@ from shakerdesign.core.limits import (
     RigProfile,
     violations_line,
 )
-from shakerdesign.export.rig import ZERO_TOL_FRACTION, Violation, check_command, ramp_envelope
+from shakerdesign.export.rig import Violation, check_command, ramp_envelope, zero_tolerance
 from shakerdesign.export.signal import CommandSignal
 from shakerdesign.verify.metrics import FloorErrors
 
@@ -38,14 +38,6 @@ def effective_rig(rig: RigProfile | None) -> RigProfile | None:
     if rig is None or replace(rig, name="") == RigProfile():
         return None
     return rig
-
-
-def _zero_tol(rig: RigProfile, peak: float) -> float:
-    if rig.zero_tol is not None:
-        return rig.zero_tol
-    if rig.range is not None:
-        return ZERO_TOL_FRACTION * max(abs(rig.range[0]), abs(rig.range[1]))
-    return ZERO_TOL_FRACTION * peak
 
 
 def _ramp_taper(x: np.ndarray, fs: float, length: float, peak: float, z: float) -> np.ndarray:
@@ -88,7 +80,7 @@ def hold_ramps(drive: np.ndarray, fs: float, rig: RigProfile | None) -> np.ndarr
         return x
     for _ in range(RAMP_PASSES):
         peak = float(np.max(np.abs(x)))
-        z = _zero_tol(rig, peak)
+        z = zero_tolerance(rig, peak)
         before = x.copy()
         if rig.ramp_in_s:
             x *= _ramp_taper(x, fs, rig.ramp_in_s, peak, z)

@@ -342,6 +342,13 @@ def foh_matrices(A: np.ndarray, B: np.ndarray, dt: float):
     return em[:n, :n], em[:n, n : n + m], em[:n, n + m :]
 
 
+def foh_step_matrices(A: np.ndarray, B: np.ndarray, dt: float):
+    """(Φ, Γ₀, Γ₁) of one exact step with u linear over it: x(dt) = Φ x(0) + Γ₀ u(0) +
+    Γ₁ u(dt) (:func:`foh_matrices` rearranged: Γ₀ = Γ₁' − Γ₂', Γ₁ = Γ₂')."""
+    phi, gamma1, gamma2 = foh_matrices(A, B, dt)
+    return phi, gamma1 - gamma2, gamma2
+
+
 def _components(A: np.ndarray) -> list[np.ndarray]:
     """State indices of the connected components of A's structural (exact-zero) pattern."""
     from scipy.sparse.csgraph import connected_components
