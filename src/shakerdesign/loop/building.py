@@ -17,6 +17,12 @@ perturbed by a ``[perturb]`` table (all keys optional)::
     damping_scale = 1.5              # C × 1.5 (damping ratios × 1.5)
     seed = 1                         # of storey_stiffness_spread
 
+A building with its exciters on it (several exciters in one drive, :mod:`.multi_play`) lists
+them as a job does, one ``[[exciter]]`` table each (``type``, ``floor``, ``mass_kg``, an ATMD's
+``freq_hz`` / ``damping_ratio``, and the ``label`` of the command channel that drives it;
+default type and floor, ``hmd3``); a building without them takes the exciters a command file
+records.
+
 Instead of ``[model]``, ``model_from_job = "job.toml"`` takes the ``[model]`` table of a job (a
 perturbation of the very model a command was designed on); paths are relative to the file
 that holds them.
@@ -51,12 +57,14 @@ class TestBuilding:
     model: BuildingModel
     perturbation: dict = field(default_factory=dict)
     source: str = ""
+    exciters: tuple = ()  # (label, Exciter) pairs of its [[exciter]] tables
 
     def to_dict(self) -> dict:
         from shakerdesign.model.building import modal_analysis
 
         return {"source": self.source, "perturbation": dict(self.perturbation),
                 "model": self.model.to_dict(),
+                "exciters": [dict(ex.to_dict(), label=lb) for lb, ex in self.exciters],
                 "natural_freq_hz": modal_analysis(self.model).natural_freq_hz[:10].tolist()}
 
 
@@ -149,10 +157,11 @@ def load_building(path) -> TestBuilding:
 
     path = Path(path)
     raw = read_toml(path, "job file")
-    unknown = set(raw) - {"model", "perturb", "name", "model_from_job"}
+    unknown = set(raw) - {"model", "perturb", "name", "model_from_job", "exciter"}
     if unknown:
         raise InputError(f"{path}: unknown table(s) {', '.join(sorted(unknown))}; expected "
-                         "[model] (or model_from_job) and optionally [perturb]")
+                         "[model] (or model_from_job) and optionally [perturb] and "
+                         "[[exciter]]")
     if ("model" in raw) == ("model_from_job" in raw):
         raise InputError(f"{path}: give a [model] table (a job's [model] format) or "
                          "model_from_job = \"JOB.toml\", one of them")
@@ -169,4 +178,30 @@ def load_building(path) -> TestBuilding:
     spec = raw.get("perturb", {})
     if spec:
         model = perturb_model(model, spec, f"{path} [perturb]")
-    return TestBuilding(model, dict(spec), str(path))
+    exciters = _exciters(raw.get("exciter"), model, str(path))
+    return TestBuilding(model, dict(spec), str(path), exciters)
+
+
+def _exciters(tables, model: BuildingModel, where: str) -> tuple:
+    """(label, Exciter) of each ``[[exciter]]`` table, on a floor of ``model``."""
+    from shakerdesign.model.exciter_array import checked_labels
+    from shakerdesign.model.exciters import make_exciter
+
+    if tables is None:
+        return ()
+    if not isinstance(tables, list) or not all(isinstance(t, dict) for t in tables):
+        raise InputError(f"{where}: `exciter` must be [[exciter]] tables, one per exciter")
+    exciters = []
+    for i, table in enumerate(tables, 1):
+        place = f"{where} [[exciter]] #{i}"
+        ex = make_exciter({k: v for k, v in table.items() if k != "label"}, place)
+        try:
+            model.index(ex.floor)
+        except InputError as exc:
+            raise InputError(f"{place}: {exc}") from None
+        exciters.append(ex)
+    given = [t.get("label") for t in tables]
+    labels = checked_labels(exciters, None if not any(given) else
+                            [g or lb for g, lb in zip(given, checked_labels(exciters, None),
+                                                      strict=True)])
+    return tuple(zip(labels, exciters, strict=True))
