@@ -117,8 +117,12 @@ def _play(args) -> int:
         if f not in ("csv", "h5", "rpc3"):
             raise InputError(f"--formats {args.formats}: {f!r} is not csv, h5 or rpc3")
     base = _measured_base(args.out)
-    command = read_command(args.drive_file)
+    command = read_command(_command_path(args.drive_file))
     building = load_building(args.building)
+    from shakerdesign.loop.multi_play import is_multi_command
+
+    if is_multi_command(command) or building.exciters:
+        return _play_multi(args, command, building, base, formats)
     actuator = None
     if args.actuator:
         from shakerdesign.model.actuator import load_actuator
@@ -136,6 +140,116 @@ def _play(args) -> int:
     for p in written:
         print(f"wrote {p}")
     return 0
+
+
+def _command_path(given) -> Path:
+    """A command file, or the multi-channel command (command.h5, else .csv) of a design
+    folder."""
+    p = Path(given)
+    if p.is_dir():
+        for name in ("command.h5", "command.csv"):
+            if (p / name).is_file():
+                return p / name
+        raise InputError(f"{given}: a folder without command.h5 or command.csv")
+    return p
+
+
+def _multi_rigs(args):
+    """The rigs of a multi-exciter play or loop: ``--rig`` for every channel, none with
+    ``--no-rig-check``, else (None) each channel's own."""
+    if args.rig and args.no_rig_check:
+        raise InputError("--rig and --no-rig-check: give one")
+    if args.rig:
+        from shakerdesign.export.rig import load_rig
+
+        return load_rig(args.rig)
+    return {} if args.no_rig_check else None
+
+
+def _play_multi(args, command, building, base, formats) -> int:
+    from shakerdesign.loop.multi_play import PlayOptions, play_multi
+    from shakerdesign.loop.play import write_measured
+
+    if args.actuator or _explicit_limits(args):
+        raise InputError(f"{args.drive_file}: --actuator and --max-stroke/--max-accel/"
+                         "--max-force are single-exciter options; a multi-channel play checks "
+                         "each channel against its rig (--rig, or the ones the file records)")
+    rigs = _multi_rigs(args)
+    result = play_multi(command, building, PlayOptions(args.noise, args.seed, args.delay_s,
+                                                       rigs), where=str(args.drive_file))
+    written = write_measured(result.record, base, formats, force=args.force)
+    s = result.summary
+    print(f"played {args.drive_file} ({', '.join(command.channels)}) on {args.building}: "
+          f"{s['n_samples']} samples at {s['fs_hz']:g} Hz, noise "
+          f"{s['noise_fraction_of_rms']:g} x RMS, delay {s['delay_s']:g} s")
+    for label, peaks in s["peaks"].items():
+        rig = s["rigs"].get(label)
+        print(f"  {label}: stroke peak {peaks['stroke_peak_m']:.4g} m, rig "
+              f"{'(none: not checked)' if rig is None else rig.get('name') or '(unnamed)'}")
+    for m in s["rig_margins"]:
+        print(f"  {m['channel']} {m['name']} limit {m['limit']:g} {m['unit']}: peak "
+              f"{m['peak']:.4g} {m['unit']} at t = {m['time_s']:.2f} s "
+              f"({100 * m['share']:.1f} % of it)")
+    for p in written:
+        print(f"wrote {p}")
+    return 0
+
+
+def _is_multi_job(path) -> bool:
+    from shakerdesign.cli.multi import is_multi_job_file
+
+    p = Path(path)
+    return is_multi_job_file(p / "job.toml" if p.is_dir() else p)
+
+
+def _iterate_multi(args) -> int:
+    from shakerdesign.core.progress import Progress
+    from shakerdesign.export.formats import read_command
+    from shakerdesign.loop.multi_iterate import MultiIterateOptions
+    from shakerdesign.loop.multi_iterate_run import iterate_multi_files
+
+    if args.columns:
+        raise InputError("--columns: a multi-exciter iteration reads command-format records "
+                         "(csv, h5, rsp) with every drive channel")
+    drive = read_command(_command_path(args.drive))
+    result = iterate_multi_files(args.job, drive, list(args.measured), args.out,
+                                 MultiIterateOptions(args.gain, args.frf),
+                                 rigs=_multi_rigs(args), drive_where=str(args.drive),
+                                 force=args.force, progress=Progress())
+    s = result.summary
+    for k, h in enumerate(s["history"]):
+        print(f"play {k}: " + ", ".join(f"{t} rel_rms {v:.4g}" for t, v in h.items()))
+    print(f"next gain {s['gain']:.3g}; status {s['status']}")
+    if s.get("message"):
+        print(s["message"])
+    print(f"wrote {Path(args.out) / 'command.csv'}, command.h5 and summary.json")
+    return 0
+
+
+def _campaign_multi(args, building) -> int:
+    from shakerdesign.core.progress import Progress
+    from shakerdesign.loop.multi_campaign import MultiCampaignOptions, run_multi_campaign
+
+    rigs = _multi_rigs(args)
+    options = MultiCampaignOptions(
+        iterations=args.iterations, noise=args.noise, seed=args.seed, delay_s=args.delay_s,
+        gain=args.gain, frf=args.frf, tolerance=args.tolerance,
+        rigs=None if rigs is None else rigs if isinstance(rigs, dict) else
+        dict.fromkeys(_multi_labels(args.job), rigs))
+    result = run_multi_campaign(args.job, building, Path(args.out), options, force=args.force,
+                                progress=Progress())
+    print(json.dumps({"status": result.status, "best_play": result.best_play,
+                      "targets_rel_rms": [{t: round(v, 5) for t, v in p.items()}
+                                          for p in result.targets_rel_rms]}))
+    print(result.message)
+    return 0
+
+
+def _multi_labels(job) -> list[str]:
+    from shakerdesign.jobs.multi import load_multi_job
+
+    p = Path(job)
+    return list(load_multi_job(p / "job.toml" if p.is_dir() else p).labels)
 
 
 def _check_loop_flags(args) -> None:
@@ -159,6 +273,8 @@ def _iterate(args) -> int:
     from shakerdesign.loop.iterate_run import IterateOptions, iterate_files
 
     _check_loop_flags(args)
+    if _is_multi_job(args.job):
+        return _iterate_multi(args)
     drive = read_command(args.drive)
     column_map = None
     if args.columns:
@@ -190,6 +306,8 @@ def _campaign(args) -> int:
 
     _check_loop_flags(args)
     building = load_building(args.building)
+    if _is_multi_job(args.job):
+        return _campaign_multi(args, building)
     out = Path(args.out)
     progress = Progress()
     rig = _loop_rig(args, None, f"the job {args.job}", progress)
@@ -245,8 +363,10 @@ def register(sub) -> None:
                        "command's unit, every floor's acceleration in m/s^2, exciter "
                        "acceleration in m/s^2, stroke in m).")
     # dest is not "command": the CLI names the subcommand in its messages by args.command
-    p.add_argument("drive_file", metavar="COMMAND", help="command file (csv, h5, txt, mat, drv)")
-    p.add_argument("--building", required=True, help="test building TOML ([model], [perturb])")
+    p.add_argument("drive_file", metavar="COMMAND", help="command file (csv, h5, txt, mat, drv; "
+                   "a multi-channel one plays every exciter at once), or a design folder")
+    p.add_argument("--building", required=True, help="test building TOML ([model], [perturb], "
+                   "and [[exciter]] tables for several exciters)")
     p.add_argument("--out", required=True,
                    help="measured record path without suffix (writes OUT.csv, OUT.h5, ...)")
     p.add_argument("--actuator", help="actuator.json (fit-actuator) to play a voltage command "

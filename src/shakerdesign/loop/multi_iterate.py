@@ -316,6 +316,19 @@ def weighted_error(per_target: dict, ctx: MultiLoopContext) -> float:
     return float(np.sqrt(np.sum(ctx.weights * v**2) / np.sum(ctx.weights)))
 
 
+def banded(ctx: MultiLoopContext, drives: np.ndarray) -> np.ndarray:
+    """``drives`` (n_e, n_cmd) within the design's band and each exciter's, enveloped.
+
+    The correction's cut to the grid and its envelope leak below the band; an HMD's stroke is
+    the double integral of its command, so that leak (below 0.1 Hz on the tower) grows the
+    stroke from play to play where no target asks for it. Filtering once more, and
+    enveloping, keeps every drive in the band the design drives.
+    """
+    G = ctx.gain_filter * ctx.exciter_gain
+    x = sfft.irfft(G * sfft.rfft(ctx.env * drives, ctx.nfft, axis=-1), ctx.nfft, axis=-1)
+    return ctx.env * x[:, :ctx.n_cmd]
+
+
 def _hold(ctx: MultiLoopContext, drives: np.ndarray) -> np.ndarray:
     return np.vstack([hold_ramps(u, ctx.fs, ctx.rigs.get(lb))
                       for u, lb in zip(drives, ctx.labels, strict=True)])
@@ -496,7 +509,7 @@ def multi_iterate_step(ctx: MultiLoopContext, plays,
         E = sfft.rfft(ctx.reference - plays[best].stack(ctx.targets), ctx.nfft, axis=-1)
     dU = mimo_correction(ctx, H, E, alpha)
     du = sfft.irfft(dU, ctx.nfft, axis=-1)[:, :ctx.n_cmd]
-    drive = _hold(ctx, ctx.env * (base_drive + du))
+    drive = _hold(ctx, banded(ctx, base_drive + du))
     stalled = len(errs) > 1 and not worse and errs[-1] > min(errs[:-1]) * (1 - CHANGE_RTOL)
     summary["status"] = "stalled" if stalled else "corrected"
     base_rms = max(float(np.mean(base_drive**2)), 1e-300)

@@ -1,0 +1,130 @@
+"""One multi-exciter iteration from files: the job, the drives, the records → the next drives.
+
+What ``shakerdesign iterate`` does for a job with ``[[exciter]]`` (:func:`iterate_multi_files`):
+the design on the model, every record aligned with the drives it played (its own drive
+channels; the last one's are ``drive``'s), the step of :func:`.multi_iterate.multi_iterate_step`
+and the next drives written as a multi-channel command (``command.csv``, ``command.h5``) with
+``summary.json``. An identification record (a drive whose header says
+``loop.kind = "identification"``, as a campaign's are) feeds the FRF estimate only; with a
+measured FRF the records must hold incoherent drives (:mod:`.multi_iterate`).
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+from shakerdesign.core.errors import InputError
+from shakerdesign.core.jsonio import jsonable
+from shakerdesign.core.progress import Progress, as_progress
+from shakerdesign.export.atomic import write_text_atomic
+from shakerdesign.export.folders import check_new_run, staging_folder, swap_in
+from shakerdesign.export.signal import CommandSignal
+from shakerdesign.loop.multi_campaign import conform_multi, design_multi_on_model, \
+    multi_drive_signal
+from shakerdesign.loop.multi_iterate import (
+    IDENTIFICATION,
+    MultiIterateOptions,
+    make_multi_context,
+    multi_iterate_step,
+)
+from shakerdesign.loop.multi_play import align_multi
+
+
+def _on_grid(drive: CommandSignal, ctx, where: str) -> None:
+    if abs(drive.fs - ctx.fs) > 1e-9 * ctx.fs:
+        raise InputError(f"{where}: sampled at {drive.fs:g} Hz; the job's design at "
+                         f"{ctx.fs:g} Hz")
+    if drive.n_samples != ctx.n_cmd or abs(drive.t0 - ctx.t0) > 0.5 / ctx.fs:
+        raise InputError(f"{where}: {drive.n_samples} samples from t0 = {drive.t0:g} s; the "
+                         f"job's design has {ctx.n_cmd} from {ctx.t0:g} s: not a drive of this "
+                         "job")
+    if sorted(drive.channels) != sorted(ctx.labels):
+        raise InputError(f"{where}: channels {', '.join(drive.channels)}; the job's exciters "
+                         f"are {', '.join(ctx.labels)}")
+
+
+def iterate_multi_files(job_path, drive: CommandSignal, records, out,
+                        options: MultiIterateOptions = MultiIterateOptions(), *,
+                        rigs=None, drive_where: str = "drive", force: bool = False,
+                        progress: Progress | None = None):
+    """The next drives from ``records`` (paths, oldest first; the last is the play of
+    ``drive``), written into ``out``; returns the
+    :class:`~shakerdesign.loop.iterate.IterationResult`.
+
+    Parameters
+    ----------
+    job_path : path
+        The multi-exciter job (or its design folder).
+    drive : CommandSignal
+        The drives played in the last record, a channel per exciter.
+    records : list of path
+        The measured records (command-format files), oldest first.
+    out : path
+        Output folder (empty unless ``force``).
+    options : MultiIterateOptions
+    rigs : dict, optional
+        Label -> RigProfile or None over the job's (``{}``: none).
+    drive_where : str
+        The drive's name in messages.
+    force : bool
+        Overwrite ``out``.
+    progress : Progress, optional
+        One line per record (the delay found).
+
+    Returns
+    -------
+    IterationResult
+    """
+    from shakerdesign.export.formats import read_command, write_command
+
+    progress = as_progress(progress)
+    out = Path(out)
+    check_new_run(out, force)
+    _, run = design_multi_on_model(job_path)
+    own = dict(zip(run.design.labels, run.rigs, strict=True))
+    if rigs is not None:
+        own = {lb: rigs.get(lb) for lb in own} if rigs else dict.fromkeys(own)
+    ctx = make_multi_context(run, own)
+    _on_grid(drive, ctx, drive_where)
+    plays = []
+    for i, path in enumerate(records):
+        rec = read_command(path)
+        if i == len(records) - 1:
+            played, where = drive, drive_where
+        else:
+            missing = [lb for lb in ctx.labels if lb not in rec.channels]
+            if missing:
+                raise InputError(f"{path}: no drive channel(s) {', '.join(missing)}")
+            kind = ((rec.metadata.get("drive_metadata") or {}).get("loop") or {})
+            played = CommandSignal(
+                rec.data[[rec.channels.index(lb) for lb in ctx.labels], :ctx.n_cmd], rec.fs,
+                list(ctx.labels), [rec.unit(lb) for lb in ctx.labels], t0=ctx.t0,
+                metadata={"loop": kind})
+            where = f"{path} (its own drive channels)"
+            _on_grid(played, ctx, where)
+        plays.append(align_multi(rec, played, ctx.floors, predict=ctx.predict,
+                                 where=str(path), drive_where=where))
+        if i == len(records) - 1 and (drive.metadata.get("loop") or {}).get("kind") \
+                == IDENTIFICATION:
+            plays[-1].info["drive_kind"] = IDENTIFICATION
+        progress.note(f"{path}: delay {plays[-1].delay_s * 1e3:.1f} ms")
+    step = multi_iterate_step(ctx, plays, options)
+    step.summary["history"] = [h["targets"] for h in step.history]
+    sig = multi_drive_signal(ctx, step.drive, iteration=len(plays), status=step.status,
+                             kind="correction")
+    conform_multi(sig, ctx, str(out / "command.csv"))
+    summary = {"job": str(job_path), "drive": drive_where,
+               "measured": [str(p) for p in records], **step.summary,
+               "plays_detail": step.history}
+    stage = staging_folder(out, force)
+    try:
+        write_command(sig, stage / "command.csv")
+        write_command(sig, stage / "command.h5")
+        write_text_atomic(stage / "summary.json",
+                          json.dumps(jsonable(summary, finite_only=True), indent=2))
+        swap_in(stage, out)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    return step
