@@ -1,0 +1,84 @@
+"""`shakerdesign play / iterate / campaign` with several exciters, through the real main()."""
+
+import json
+
+import numpy as np
+import pytest
+
+from shakerdesign import cli
+from shakerdesign.export import read_command, write_command
+from shakerdesign.export.signal import CommandSignal
+from tests.conftest import shipped_job
+
+TWO_HMD = [{"type": "hmd", "floor": 3, "mass_kg": 1500.0, "label": "hmd3"},
+           {"type": "hmd", "floor": 5, "mass_kg": 1500.0, "label": "hmd5"}]
+
+
+def test_play_refuses_channels_the_building_has_no_exciter_for(tmp_path, capsys):
+    cmd = CommandSignal(np.zeros((2, 200)), 100.0, ["hmd3", "hmd5"], ["m/s^2"] * 2,
+                        metadata={"exciters": TWO_HMD})
+    path = write_command(cmd, tmp_path / "drive.csv")
+    building = tmp_path / "b.toml"
+    building.write_text('[model]\nbuiltin = "tower5"\n[[exciter]]\ntype = "hmd"\nfloor = 4\n'
+                        'mass_kg = 1500.0\n')
+    rc = cli.main(["play", str(path), "--building", str(building), "--out",
+                   str(tmp_path / "m"), "--no-rig-check"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and len(err.splitlines()) == 1
+    assert "channels hmd3, hmd5" in err and "exciters hmd4" in err
+    assert not list(tmp_path.glob("m*"))
+
+
+def _two_hmd_job(tmp_path):
+    """The shipped two-HMD job at 0.002 g, where the unrefined drive (and every correction of
+    the campaign) stays within both HMDs' rigs on the initial tower."""
+    job = shipped_job("tower5-elcentro-two-hmd.toml")
+    text = job.read_text().replace("pga_g = 0.0035", "pga_g = 0.002")
+    text = text.replace('rig = "rig-tower5-hmd.toml"',
+                        f'rig = "{job.parent / "rig-tower5-hmd.toml"}"')
+    path = tmp_path / "two-hmd.toml"
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.slow
+def test_two_exciter_campaign_converges_on_the_initial_tower_in_at_most_8_plays(tmp_path,
+                                                                                capsys):
+    building = shipped_job("building-tower5-initial-two-hmd.toml")
+    out = tmp_path / "campaign"
+    rc = cli.main(["campaign", str(_two_hmd_job(tmp_path)), "--building", str(building),
+                   "--out", str(out), "--iterations", "8"])
+    assert rc == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "converged"
+    plays = summary["plays"]
+    assert len(plays) <= 8
+    assert [p["kind"] for p in plays[:2]] == ["identification"] * 2
+    last = plays[-1]["targets"]
+    assert set(last) == {"3:acceleration", "5:acceleration"}
+    assert max(last.values()) <= 0.03
+    # the drives kept: a first-class multi-channel command, a channel per exciter
+    kept = read_command(out / "command.h5")
+    assert kept.channels == ["hmd3", "hmd5"] and kept.metadata["rigs"]["hmd3"]
+    assert "converged" in capsys.readouterr().out
+
+
+@pytest.mark.slow
+def test_iterate_from_the_identification_plays_writes_the_next_drives(tmp_path, capsys):
+    building = shipped_job("building-tower5-initial-two-hmd.toml")
+    job = _two_hmd_job(tmp_path)
+    camp = tmp_path / "campaign"
+    assert cli.main(["campaign", str(job), "--building", str(building), "--out", str(camp),
+                     "--iterations", "3"]) == 0
+    records = []
+    for k in (0, 1):  # replay the campaign's identification drives with the play command
+        assert cli.main(["play", str(camp / f"drive_{k}.h5"), "--building", str(building),
+                         "--out", str(tmp_path / f"m{k}"), "--seed", str(k + 1)]) == 0
+        records += ["--measured", str(tmp_path / f"m{k}.h5")]
+    rc = cli.main(["iterate", "--job", str(job), "--drive", str(camp / "drive_1.h5"),
+                   *records, "--out", str(tmp_path / "it")])
+    assert rc == 0
+    nxt = read_command(tmp_path / "it" / "command.csv")
+    assert nxt.channels == ["hmd3", "hmd5"]
+    np.testing.assert_allclose(nxt.data, read_command(camp / "drive_2.h5").data, rtol=0,
+                               atol=1e-9 * np.abs(nxt.data).max())
