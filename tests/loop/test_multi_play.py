@@ -63,9 +63,9 @@ def test_a_channel_past_its_rig_is_refused_before_any_sample_is_recorded(tmp_pat
 
 
 def test_alignment_removes_the_daq_delay_and_refuses_another_drive(tmp_path):
+    from shakerdesign.model.exciters import HMD
     from shakerdesign.model.tower5 import tower5_model
     from shakerdesign.verify.multi_player import played_responses
-    from shakerdesign.model.exciters import HMD
 
     cmd = _command()
     played = play_multi(cmd, _building(tmp_path, [3, 5]),

@@ -206,15 +206,15 @@ def _iterate_multi(args) -> int:
     from shakerdesign.core.progress import Progress
     from shakerdesign.export.formats import read_command
     from shakerdesign.loop.multi_iterate import MultiIterateOptions
-    from shakerdesign.loop.multi_iterate_run import iterate_multi_files
+    from shakerdesign.loop.multi_iterate_run import MultiIterateRun, iterate_multi_files
 
     if args.columns:
         raise InputError("--columns: a multi-exciter iteration reads command-format records "
                          "(csv, h5, rsp) with every drive channel")
     drive = read_command(_command_path(args.drive))
     result = iterate_multi_files(args.job, drive, list(args.measured), args.out,
-                                 MultiIterateOptions(args.gain, args.frf),
-                                 rigs=_multi_rigs(args), drive_where=str(args.drive),
+                                 MultiIterateRun(MultiIterateOptions(args.gain, args.frf),
+                                                 _multi_rigs(args), str(args.drive)),
                                  force=args.force, progress=Progress())
     s = result.summary
     for k, h in enumerate(s["history"]):

@@ -8,7 +8,9 @@ building's own target.
 * :mod:`.target` — the test building's own earthquake response from its measured FRFs;
 * :mod:`.projection` — a drive brought within the rig's limits by the refinement QP;
 * :mod:`.campaign` — design → play → iterate end to end;
-* :mod:`.iterate_run` — one iteration from files (``shakerdesign iterate``).
+* :mod:`.iterate_run` — one iteration from files (``shakerdesign iterate``);
+* :mod:`.multi_play`, :mod:`.multi_iterate`, :mod:`.multi_campaign`, :mod:`.multi_iterate_run`
+  — the same for several exciters in one drive (multi-channel commands, a multi-input H1).
 """
 
 from shakerdesign.loop.building import TestBuilding, load_building, perturb_model

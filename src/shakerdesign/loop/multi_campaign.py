@@ -22,6 +22,7 @@ import json
 import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -241,7 +242,7 @@ def _campaign(job_path, building, out, o: MultiCampaignOptions,
         if queue:  # more identification plays to come: the FRF is not yet determined
             rows = multi_play_errors(ctx, plays[-1].responses)
             per = target_rel_rms(rows, ctx)
-            hist = {"targets": per, "target_rel_rms": weighted_error(per, ctx),
+            hist: dict[str, Any] = {"targets": per, "target_rel_rms": weighted_error(per, ctx),
                     "errors": rows, "delay_s": plays[-1].delay_s}
             step = None
         else:

@@ -17,22 +17,24 @@ H is one of
 * ``model``: the design model's coupled FRF (every exciter on its floor), α = gain;
 * ``measured``: the multi-input H1 estimate H = S_yx S_xx⁻¹ (:func:`estimate_h1_mimo`) from
   every play so far, S_xx (n_e × n_e) the drives' cross-spectral matrix and S_yx the
-  responses' cross-spectra with the drives, each summed over the plays and averaged over
-  ``smooth_bins`` neighbouring bins of the padded DFT (the averaging Welch's segments do, at
-  the resolution the first mode's 0.02 Hz half-power width needs); α = gain · γ²(ω), γ² the
-  multiple coherence (S_yx S_xx⁻¹ S_xy / S_yy) averaged over the targets with their weights;
+  responses' cross-spectra with the drives, each averaged over the plays (Welch's averages,
+  one whole zero-padded play a segment: the resolution the first mode's 0.02 Hz half-power
+  width needs; averaging neighbouring bins as well, ``smooth_bins``, biases H at the modes);
+  α = gain · γ²(ω), γ² the multiple coherence (S_yx S_xx⁻¹ S_xy / S_yy) averaged over the
+  targets with their weights;
 * ``blend``: γ² H1 + (1 − γ²) H_model, α = gain · γ².
 
 S_xx is invertible only if the drives are not coherent: a designed drive is one load seen
-through the inverse, D(ω) = v(ω) A(ω), of rank one at every bin. The first play of a measured
-loop is therefore an identification play (:func:`identification_drive`): on every exciter a
-random-phase multisine, the phases drawn independently per exciter and per bin, its amplitude
-spectrum that of the exciter's designed drive (smoothed, with a floor over the band), scaled
-within half of every limit of its rig on the design model and silent over the last part of
-the grid, where the building decays. Its drives are incoherent at every bin; the later plays
-add their (coherent) pairs to the same sums. The first corrected drive is then the inverse of
-the identified FRF, D_1 = G D_e S H_s⁺ R (gain 1, α = γ²), and every later one the update
-above.
+through the inverse, D(ω) = v(ω) A(ω), of rank one at every bin. A measured loop therefore
+starts with n_e identification plays (:func:`identification_drives`): orthogonal random-phase
+multisines, exciter e's phases drawn independently per exciter and bin and turned by
+exp(2πj m e / n_e) in play m (±1 for two exciters), so that S_xx summed over them is diagonal
+at every bin; each with the amplitude spectrum of the exciter's designed drive (smoothed, with
+a floor over the band), within half of every limit of its rig on the design model and silent
+over the last part of the grid, where the building decays. Later plays add their (coherent)
+pairs to the same sums. The first corrected drive is the inverse of the identified FRF,
+D = G D_e S H_s⁺ R (gain 1, α = γ²), every later one the update above. Each new drive is
+filtered to the band once more (:func:`banded`) and its rig's ramps held.
 
 Divergence is handled as for one exciter (:func:`.iterate._gain_schedule`): a play worse than
 the best restarts from the best drive with half the gain; two in a row stop the iteration.

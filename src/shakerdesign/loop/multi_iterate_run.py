@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import json
 import shutil
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from shakerdesign.core.errors import InputError
 from shakerdesign.core.jsonio import jsonable
@@ -21,8 +23,11 @@ from shakerdesign.core.progress import Progress, as_progress
 from shakerdesign.export.atomic import write_text_atomic
 from shakerdesign.export.folders import check_new_run, staging_folder, swap_in
 from shakerdesign.export.signal import CommandSignal
-from shakerdesign.loop.multi_campaign import conform_multi, design_multi_on_model, \
-    multi_drive_signal
+from shakerdesign.loop.multi_campaign import (
+    conform_multi,
+    design_multi_on_model,
+    multi_drive_signal,
+)
 from shakerdesign.loop.multi_iterate import (
     IDENTIFICATION,
     MultiIterateOptions,
@@ -45,9 +50,24 @@ def _on_grid(drive: CommandSignal, ctx, where: str) -> None:
                          f"are {', '.join(ctx.labels)}")
 
 
+@dataclass(frozen=True)
+class MultiIterateRun:
+    """One file-based iteration: the step's options, the rigs over the job's (label ->
+    RigProfile or None; ``{}``: none) and the drive's name in messages.
+
+    Examples
+    --------
+    >>> MultiIterateRun().step.frf
+    'measured'
+    """
+
+    step: MultiIterateOptions = MultiIterateOptions()
+    rigs: Any = None
+    drive_where: str = "drive"
+
+
 def iterate_multi_files(job_path, drive: CommandSignal, records, out,
-                        options: MultiIterateOptions = MultiIterateOptions(), *,
-                        rigs=None, drive_where: str = "drive", force: bool = False,
+                        options: MultiIterateRun = MultiIterateRun(), *, force: bool = False,
                         progress: Progress | None = None):
     """The next drives from ``records`` (paths, oldest first; the last is the play of
     ``drive``), written into ``out``; returns the
@@ -63,11 +83,8 @@ def iterate_multi_files(job_path, drive: CommandSignal, records, out,
         The measured records (command-format files), oldest first.
     out : path
         Output folder (empty unless ``force``).
-    options : MultiIterateOptions
-    rigs : dict, optional
-        Label -> RigProfile or None over the job's (``{}``: none).
-    drive_where : str
-        The drive's name in messages.
+    options : MultiIterateRun
+        The step's gain and FRF, the rigs and the drive's name in messages.
     force : bool
         Overwrite ``out``.
     progress : Progress, optional
@@ -80,6 +97,7 @@ def iterate_multi_files(job_path, drive: CommandSignal, records, out,
     from shakerdesign.export.formats import read_command, write_command
 
     progress = as_progress(progress)
+    rigs, drive_where = options.rigs, options.drive_where
     out = Path(out)
     check_new_run(out, force)
     _, run = design_multi_on_model(job_path)
@@ -110,7 +128,7 @@ def iterate_multi_files(job_path, drive: CommandSignal, records, out,
                 == IDENTIFICATION:
             plays[-1].info["drive_kind"] = IDENTIFICATION
         progress.note(f"{path}: delay {plays[-1].delay_s * 1e3:.1f} ms")
-    step = multi_iterate_step(ctx, plays, options)
+    step = multi_iterate_step(ctx, plays, options.step)
     step.summary["history"] = [h["targets"] for h in step.history]
     sig = multi_drive_signal(ctx, step.drive, iteration=len(plays), status=step.status,
                              kind="correction")
