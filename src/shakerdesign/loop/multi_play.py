@@ -259,8 +259,26 @@ def align_multi(record: CommandSignal, drive: CommandSignal, outputs, *, predict
     The drive channels must be the drive's (relative RMS within
     :data:`~shakerdesign.loop.measured.DRIVE_MISMATCH_RTOL`); the delay is the lag of the first
     exciter's ``LABEL:exciter_acceleration`` behind ``predict(drive (n_e, n), channel)`` (0
-    without one). Returns an :class:`~shakerdesign.loop.measured.AlignedRecord` whose ``drive``
-    is (n_e, n).
+    without one).
+
+    Parameters
+    ----------
+    record : CommandSignal
+        The measured record (:func:`play_multi`, or read from its files).
+    drive : CommandSignal
+        The drives that were played, a channel per exciter.
+    outputs : list of str
+        Record channels needed on the drive's grid (``"5:acceleration"``...).
+    predict : callable, optional
+        ``predict(drive (n_e, n), channel) -> (n,)``: the model's exciter acceleration.
+    where, drive_where : str
+        Names of the record and the drive in messages.
+
+    Returns
+    -------
+    AlignedRecord
+        ``drive`` (n_e, n), the responses (and every exciter's stroke and acceleration) by
+        record channel name, the delay, and ``info["drive_kind"]`` from the drive's header.
     """
     if abs(record.fs - drive.fs) > 1e-9 * drive.fs:
         raise InputError(f"{where}: sampled at {record.fs:g} Hz but {drive_where} at "
