@@ -30,15 +30,9 @@ def test_play_refuses_channels_the_building_has_no_exciter_for(tmp_path, capsys)
 
 
 def _two_hmd_job(tmp_path):
-    """The shipped two-HMD job at 0.002 g, where the unrefined drive (and every correction of
-    the campaign) stays within both HMDs' rigs on the initial tower."""
-    job = shipped_job("tower5-elcentro-two-hmd.toml")
-    text = job.read_text().replace("pga_g = 0.0035", "pga_g = 0.002")
-    text = text.replace('rig = "rig-tower5-hmd.toml"',
-                        f'rig = "{job.parent / "rig-tower5-hmd.toml"}"')
-    path = tmp_path / "two-hmd.toml"
-    path.write_text(text)
-    return path
+    """The shipped two-HMD job (El Centro at 0.0035 g, each HMD with the tower's rig): its
+    unrefined drive is within both rigs on the design model."""
+    return shipped_job("tower5-elcentro-two-hmd.toml")
 
 
 @pytest.mark.slow
@@ -57,6 +51,9 @@ def test_two_exciter_campaign_converges_on_the_initial_tower_in_at_most_8_plays(
     last = plays[-1]["targets"]
     assert set(last) == {"3:acceleration", "5:acceleration"}
     assert max(last.values()) <= 0.03
+    # every play was checked against both HMDs' rigs, and stayed within them
+    assert all(m["share"] <= 1 for p in plays for m in p["rig_margins"])
+    assert {m["channel"] for m in plays[-1]["rig_margins"]} == {"hmd3", "hmd5"}
     # the drives kept: a first-class multi-channel command, a channel per exciter
     kept = read_command(out / "command.h5")
     assert kept.channels == ["hmd3", "hmd5"] and kept.metadata["rigs"]["hmd3"]
