@@ -11,7 +11,8 @@ scale (as :func:`~shakerdesign.drive.mimo.mimo_command`) and H_s⁺ the weighted
 pseudo-inverse of the rectangular (targets × exciters) FRF H D_e S
 (W the target weights, λ relative to each bin's largest singular value squared, as
 :func:`~shakerdesign.drive.mimo.regularised_solve`, and a weight on the correction's double
-integral below the first mode: :func:`mimo_correction`). The new drives are enveloped like the design's.
+integral below the first mode: :func:`mimo_correction`). The new drives are enveloped like
+the design's.
 
 H is one of
 
