@@ -7,7 +7,7 @@ from shakerdesign.core.errors import InputError
 from shakerdesign.core.limits import RigLimitError, RigProfile
 from shakerdesign.export.signal import CommandSignal
 from shakerdesign.loop.building import load_building
-from shakerdesign.loop.multi_play import PlayOptions, align_multi, play_multi
+from shakerdesign.loop.multi_play import MultiPlayOptions, align_multi, play_multi
 
 TWO_HMD = [{"type": "hmd", "floor": 3, "mass_kg": 1500.0, "label": "hmd3"},
            {"type": "hmd", "floor": 5, "mass_kg": 1500.0, "label": "hmd5"}]
@@ -30,7 +30,7 @@ def _building(tmp_path, exciters):
 
 
 def test_a_play_records_every_floor_and_every_exciter_by_name(tmp_path):
-    played = play_multi(_command(), _building(tmp_path, [3, 5]), PlayOptions(noise=0.0))
+    played = play_multi(_command(), _building(tmp_path, [3, 5]), MultiPlayOptions(noise=0.0))
     rec = played.record
     assert rec.channels == ["hmd3", "hmd5", *(f"{f}:acceleration" for f in range(1, 6)),
                             "hmd3:exciter_acceleration", "hmd3:stroke",
@@ -40,8 +40,8 @@ def test_a_play_records_every_floor_and_every_exciter_by_name(tmp_path):
 
 
 def test_the_building_without_exciters_plays_the_ones_the_command_records(tmp_path):
-    own = play_multi(_command(), _building(tmp_path, [3, 5]), PlayOptions(noise=0.0))
-    recorded = play_multi(_command(), _building(tmp_path, []), PlayOptions(noise=0.0))
+    own = play_multi(_command(), _building(tmp_path, [3, 5]), MultiPlayOptions(noise=0.0))
+    recorded = play_multi(_command(), _building(tmp_path, []), MultiPlayOptions(noise=0.0))
     np.testing.assert_allclose(own.record.data, recorded.record.data, rtol=0, atol=1e-15)
 
 
@@ -55,11 +55,11 @@ def test_channels_that_are_not_the_buildings_exciters_are_refused_in_one_line(tm
 def test_a_channel_past_its_rig_is_refused_before_any_sample_is_recorded(tmp_path):
     rig = RigProfile(name="small", max_accel_m_s2=10.0, max_stroke_m=1e-4)
     with pytest.raises(RigLimitError, match=r"hmd3's stroke reaches .* beyond its rig's limit"):
-        play_multi(_command(), _building(tmp_path, [3, 5]), PlayOptions(rigs={"hmd3": rig}))
+        play_multi(_command(), _building(tmp_path, [3, 5]), MultiPlayOptions(rigs={"hmd3": rig}))
     # the DAQ's checks of each channel: a range the command leaves
     daq = RigProfile(name="daq", range=(-0.01, 0.01))
     with pytest.raises(RigLimitError, match="hmd5"):
-        play_multi(_command(), _building(tmp_path, [3, 5]), PlayOptions(rigs={"hmd5": daq}))
+        play_multi(_command(), _building(tmp_path, [3, 5]), MultiPlayOptions(rigs={"hmd5": daq}))
 
 
 def test_alignment_removes_the_daq_delay_and_refuses_another_drive(tmp_path):
@@ -69,7 +69,7 @@ def test_alignment_removes_the_daq_delay_and_refuses_another_drive(tmp_path):
 
     cmd = _command()
     played = play_multi(cmd, _building(tmp_path, [3, 5]),
-                        PlayOptions(noise=0.0, delay_s=0.04))
+                        MultiPlayOptions(noise=0.0, delay_s=0.04))
 
     def predict(drive, channel):
         p = played_responses(tower5_model(), [HMD(1500.0, 3), HMD(1500.0, 5)], drive, cmd.fs,

@@ -167,7 +167,7 @@ def _multi_rigs(args):
 
 
 def _play_multi(args, command, building, base, formats) -> int:
-    from shakerdesign.loop.multi_play import PlayOptions, play_multi
+    from shakerdesign.loop.multi_play import MultiPlayOptions, play_multi
     from shakerdesign.loop.play import write_measured
 
     if args.actuator or _explicit_limits(args):
@@ -175,7 +175,7 @@ def _play_multi(args, command, building, base, formats) -> int:
                          "--max-force are single-exciter options; a multi-channel play checks "
                          "each channel against its rig (--rig, or the ones the file records)")
     rigs = _multi_rigs(args)
-    result = play_multi(command, building, PlayOptions(args.noise, args.seed, args.delay_s,
+    result = play_multi(command, building, MultiPlayOptions(args.noise, args.seed, args.delay_s,
                                                        rigs), where=str(args.drive_file))
     written = write_measured(result.record, base, formats, force=args.force)
     s = result.summary

@@ -45,7 +45,7 @@ from shakerdesign.loop.multi_iterate import (
     target_rel_rms,
     weighted_error,
 )
-from shakerdesign.loop.multi_play import PlayOptions, align_multi, check_channels, play_multi
+from shakerdesign.loop.multi_play import MultiPlayOptions, align_multi, check_channels, play_multi
 
 
 def design_multi_on_model(job_path, progress: Progress | None = None):
@@ -231,7 +231,7 @@ def _campaign(job_path, building, out, o: MultiCampaignOptions,
     for k in range(o.iterations):
         sig = multi_drive_signal(ctx, drive, play=k, kind=kind)
         conform_multi(sig, ctx, f"drive {k}")
-        pr = play_multi(sig, building, PlayOptions(o.noise, o.seed + k, o.delay_s, ctx.rigs),
+        pr = play_multi(sig, building, MultiPlayOptions(o.noise, o.seed + k, o.delay_s, ctx.rigs),
                         where=f"drive {k}")
         if out is not None:
             write_command(sig, out / f"drive_{k}.csv")

@@ -76,9 +76,11 @@ IDENTIFICATION_SHARE = 0.5
 IDENTIFICATION_FLOOR = 0.05
 #: Bins over which the designed drive's amplitude spectrum is smoothed for the multisine.
 IDENTIFICATION_SMOOTH = 21
-#: Decay times of the slowest mode left silent at the end of an identification drive (at most
-#: 40 % of the grid): the response has decayed within the record, so its DFT leaks little.
-DECAY_TIMES = 3.0
+#: Decay times of the slowest mode left silent at the end of an identification drive (the
+#: loop's DFT grid is at least this much longer than the drive; at most 40 % of the
+#: identification play): the response has decayed within the record (to e⁻⁵), so its DFT leaks
+#: little.
+DECAY_TIMES = 5.0
 #: μ of the update's weight on the correction's double integral (:func:`mimo_correction`).
 STROKE_REGULARIZATION = 3e-4
 #: S_xx with a condition number above this at a bin counts as singular there.
@@ -117,6 +119,7 @@ class MultiLoopContext:
     regularization: float = 0.0
     stroke_regularization: float = 0.0
     omega_1: float = 1.0  # the first natural frequency, rad/s
+    decay_s: float = 0.0  # 1 / (ζ₁ ω₁): the slowest mode's decay time, s
 
     @property
     def design(self):
@@ -203,7 +206,14 @@ def make_multi_context(run, rigs=None, regularization: float | None = None,
                              "FLOOR:acceleration targets")
     n = d.commands.shape[1]
     fs = d.fs
-    nfft = sfft.next_fast_len(2 * n)
+    from shakerdesign.model.building import modal_analysis
+
+    modes = modal_analysis(run.model)
+    omega_1 = 2 * np.pi * float(modes.natural_freq_hz[0])
+    zeta = float(modes.damping_ratio[0]) if modes.damping_ratio is not None else 0.02
+    decay_s = 1.0 / max(zeta * omega_1, 1e-9)
+    # room on the grid for an identification play's free decay after the drive's length
+    nfft = sfft.next_fast_len(max(2 * n, n + int(np.ceil(DECAY_TIMES * decay_s * fs))))
     omega = 2 * np.pi * sfft.rfftfreq(nfft, 1.0 / fs)
     o = d.options
     T = couple_exciters(run.model, exciters, labels).discretize(1.0 / fs).frequency_response(
@@ -222,9 +232,6 @@ def make_multi_context(run, rigs=None, regularization: float | None = None,
     lam = float(o.regularization if regularization is None else regularization)
     if not (np.isfinite(stroke_regularization) and stroke_regularization >= 0):
         raise InputError(f"`stroke_regularization` {stroke_regularization!r}: expected >= 0")
-    from shakerdesign.model.building import modal_analysis
-
-    omega_1 = 2 * np.pi * float(modal_analysis(run.model).natural_freq_hz[0])
     return MultiLoopContext(
         run=run, labels=labels, exciters=exciters,
         targets=[floor_channel(parse_output(t)[0]) for t in d.targets], weights=w,
@@ -233,7 +240,7 @@ def make_multi_context(run, rigs=None, regularization: float | None = None,
         exciter_gain=Ge, scales=scales,
         env=envelope(n, fs, o.envelope_s[0], o.envelope_s[1], o.envelope_shape),
         model_frf=T, rigs={lb: rigs.get(lb) for lb in labels}, regularization=lam,
-        stroke_regularization=float(stroke_regularization), omega_1=omega_1)
+        stroke_regularization=float(stroke_regularization), omega_1=omega_1, decay_s=decay_s)
 
 
 @dataclass
@@ -373,6 +380,16 @@ def _hold(ctx: MultiLoopContext, drives: np.ndarray) -> np.ndarray:
                       for u, lb in zip(drives, ctx.labels, strict=True)])
 
 
+def identification_length(ctx: MultiLoopContext) -> int:
+    """Samples of an identification play: the loop's DFT grid (the drive's length and the
+    slowest mode's free decay), within every rig's longest command, at least the drive's."""
+    n = ctx.nfft
+    for rig in ctx.rigs.values():
+        if rig is not None and rig.max_duration_s:
+            n = min(n, int(rig.max_duration_s * ctx.fs))
+    return max(n, ctx.n_cmd)
+
+
 def identification_drives(ctx: MultiLoopContext, seed: int = 0,
                           share: float = IDENTIFICATION_SHARE) -> list[np.ndarray]:
     """The identification plays' drives: n_e orthogonal random-phase multisines (module doc).
@@ -382,23 +399,20 @@ def identification_drives(ctx: MultiLoopContext, seed: int = 0,
     over its band, times G D_e) and phases φ_e(ω) uniform and independent per exciter and bin
     (``seed``); in play m its spectrum is turned by exp(2πj m e / n_e) (the DFT matrix: ±1,
     a Hadamard pattern, for two exciters), so that summed over the n_e plays S_xx is diagonal
-    at every bin. Each is enveloped like the design, silent over the last :data:`DECAY_TIMES`
-    decay times of the slowest mode (at most 40 % of the grid), and exciter e is scaled in
+    at every bin. Each is enveloped like the design and followed by :data:`DECAY_TIMES` decay
+    times of the slowest mode of silence (at most 40 % of the play), and exciter e is scaled in
     every play alike to at most ``share`` of every limit of its rig (and of its command bound)
     on the design model.
 
     Returns
     -------
-    list of (n_e, n_cmd) arrays
-        One per identification play.
+    list of (n_e, n_id) arrays
+        One per identification play, :func:`identification_length` samples from the drive's
+        t0: the multisine over the drive's length, then silence while the building decays.
     """
-    from shakerdesign.model.building import modal_analysis
-
-    fs, n, n_e = ctx.fs, ctx.n_cmd, len(ctx.labels)
-    modes = modal_analysis(ctx.run.model)
-    zeta = modes.damping_ratio[0] if modes.damping_ratio is not None else 0.02
-    tau = 1.0 / max(zeta * 2 * np.pi * modes.natural_freq_hz[0], 1e-9)
-    n_act = n - int(min(DECAY_TIMES * tau * fs, 0.4 * n))
+    fs, n_e = ctx.fs, len(ctx.labels)
+    n = identification_length(ctx)
+    n_act = min(ctx.n_cmd, n - int(min(DECAY_TIMES * ctx.decay_s * fs, 0.4 * n)))
     f_act = sfft.rfftfreq(n_act, 1.0 / fs)
     spec = _smooth(np.abs(sfft.rfft(ctx.design.commands, ctx.nfft, axis=-1)),
                    IDENTIFICATION_SMOOTH)

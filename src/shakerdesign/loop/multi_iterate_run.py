@@ -37,17 +37,25 @@ from shakerdesign.loop.multi_iterate import (
 from shakerdesign.loop.multi_play import align_multi
 
 
-def _on_grid(drive: CommandSignal, ctx, where: str) -> None:
+def _on_grid(drive: CommandSignal, ctx, where: str, identification: bool = False) -> None:
+    """Refuse a drive that is not on the job's design grid (an identification drive may be
+    longer, up to the loop's DFT grid: its free decay)."""
     if abs(drive.fs - ctx.fs) > 1e-9 * ctx.fs:
         raise InputError(f"{where}: sampled at {drive.fs:g} Hz; the job's design at "
                          f"{ctx.fs:g} Hz")
-    if drive.n_samples != ctx.n_cmd or abs(drive.t0 - ctx.t0) > 0.5 / ctx.fs:
+    longest = ctx.nfft if identification else ctx.n_cmd
+    if not ctx.n_cmd <= drive.n_samples <= longest or abs(drive.t0 - ctx.t0) > 0.5 / ctx.fs:
         raise InputError(f"{where}: {drive.n_samples} samples from t0 = {drive.t0:g} s; the "
                          f"job's design has {ctx.n_cmd} from {ctx.t0:g} s: not a drive of this "
                          "job")
     if sorted(drive.channels) != sorted(ctx.labels):
         raise InputError(f"{where}: channels {', '.join(drive.channels)}; the job's exciters "
                          f"are {', '.join(ctx.labels)}")
+
+
+def _kind(metadata: dict) -> str | None:
+    """What the loop made a drive for (its header's ``loop.kind``)."""
+    return (metadata.get("loop") or {}).get("kind")
 
 
 @dataclass(frozen=True)
@@ -105,28 +113,27 @@ def iterate_multi_files(job_path, drive: CommandSignal, records, out,
     if rigs is not None:
         own = {lb: rigs.get(lb) for lb in own} if rigs else dict.fromkeys(own)
     ctx = make_multi_context(run, own)
-    _on_grid(drive, ctx, drive_where)
+    last_kind = _kind(drive.metadata)
+    _on_grid(drive, ctx, drive_where, last_kind == IDENTIFICATION)
     plays = []
     for i, path in enumerate(records):
         rec = read_command(path)
         if i == len(records) - 1:
-            played, where = drive, drive_where
+            played, where, kind = drive, drive_where, last_kind
         else:
             missing = [lb for lb in ctx.labels if lb not in rec.channels]
             if missing:
                 raise InputError(f"{path}: no drive channel(s) {', '.join(missing)}")
-            kind = ((rec.metadata.get("drive_metadata") or {}).get("loop") or {})
+            kind = _kind(rec.metadata.get("drive_metadata") or {})
+            n = min(rec.n_samples, ctx.nfft) if kind == IDENTIFICATION else ctx.n_cmd
             played = CommandSignal(
-                rec.data[[rec.channels.index(lb) for lb in ctx.labels], :ctx.n_cmd], rec.fs,
-                list(ctx.labels), [rec.unit(lb) for lb in ctx.labels], t0=ctx.t0,
-                metadata={"loop": kind})
+                rec.data[[rec.channels.index(lb) for lb in ctx.labels], :n], rec.fs,
+                list(ctx.labels), [rec.unit(lb) for lb in ctx.labels], t0=ctx.t0)
             where = f"{path} (its own drive channels)"
-            _on_grid(played, ctx, where)
+            _on_grid(played, ctx, where, kind == IDENTIFICATION)
         plays.append(align_multi(rec, played, ctx.floors, predict=ctx.predict,
                                  where=str(path), drive_where=where))
-        if i == len(records) - 1 and (drive.metadata.get("loop") or {}).get("kind") \
-                == IDENTIFICATION:
-            plays[-1].info["drive_kind"] = IDENTIFICATION
+        plays[-1].info["drive_kind"] = kind
         progress.note(f"{path}: delay {plays[-1].delay_s * 1e3:.1f} ms")
     step = multi_iterate_step(ctx, plays, options.step)
     step.summary["history"] = [h["targets"] for h in step.history]

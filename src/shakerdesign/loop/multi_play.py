@@ -155,14 +155,14 @@ def device_margins(device: dict, rigs: dict, t0: float, fs: float) -> list[dict]
 
 
 @dataclass(frozen=True)
-class PlayOptions:
+class MultiPlayOptions:
     """The DAQ of a play: sensor noise (fraction of each channel's RMS), its seed, the delay
     of the recorded responses (s), and the rigs (None: those the command records; a
     RigProfile for every channel; a mapping by label, ``{}`` for none).
 
     Examples
     --------
-    >>> PlayOptions(noise=0.0).delay_s
+    >>> MultiPlayOptions(noise=0.0).delay_s
     0.0
     """
 
@@ -172,7 +172,7 @@ class PlayOptions:
     rigs: object = None
 
 
-def play_multi(command: CommandSignal, building, options: PlayOptions = PlayOptions(), *,
+def play_multi(command: CommandSignal, building, options: MultiPlayOptions = MultiPlayOptions(), *,
                where: str = "command") -> PlayResult:
     """Play every channel of ``command`` at once on ``building`` (module doc).
 
@@ -182,7 +182,7 @@ def play_multi(command: CommandSignal, building, options: PlayOptions = PlayOpti
         A channel per exciter, named by its label, in its command unit.
     building : TestBuilding or BuildingModel
         The test building (its ``[[exciter]]`` tables, else the command's exciters).
-    options : PlayOptions
+    options : MultiPlayOptions
         Noise, seed, delay and rigs.
     where : str
         How messages name the command.
@@ -200,7 +200,7 @@ def play_multi(command: CommandSignal, building, options: PlayOptions = PlayOpti
     ...                      {"type": "hmd", "floor": 5, "mass_kg": 1500.0, "label": "hmd5"}]}
     >>> drive = CommandSignal(np.zeros((2, 100)), 100.0, ["hmd3", "hmd5"], ["m/s^2"] * 2,
     ...                       metadata=meta)
-    >>> played = play_multi(drive, tower5_model(), PlayOptions(noise=0.0))
+    >>> played = play_multi(drive, tower5_model(), MultiPlayOptions(noise=0.0))
     >>> played.record.channels[:4]
     ['hmd3', 'hmd5', '1:acceleration', '2:acceleration']
     """
