@@ -27,7 +27,8 @@ The public names, by step of the pipeline (``import shakerdesign as sd``)::
                  sd.plot_fit, sd.plot_mode_shapes, sd.plot_stabilisation, sd.plot_update,
                  sd.load_actuator, sd.fit_actuator, sd.ActuatorFitOptions
     closed loop  sd.load_building, sd.play, sd.iterate_files, sd.IterateOptions,
-                 sd.run_campaign
+                 sd.run_campaign; several exciters: sd.play_multi, sd.MultiPlayOptions,
+                 sd.estimate_h1_mimo, sd.run_multi_campaign, sd.MultiCampaignOptions
     devices      sd.load_device, sd.check_calibration, sd.DeviceSimulator, sd.make_controller
     hybrid tests sd.load_hybrid_job, sd.run_hybrid (the rest: shakerdesign.hybrid)
     studies      sd.run_robustness (a job), sd.robustness_study (a designed command),
@@ -118,6 +119,9 @@ _CATALOGUE = {
     # the closed loop: virtual test, iteration, campaign
     "load_building": "loop.building", "play": "loop.play", "run_campaign": "loop.campaign",
     "iterate_files": "loop.iterate_run", "IterateOptions": "loop.iterate_run",
+    "play_multi": "loop.multi_play", "MultiPlayOptions": "loop.multi_play",
+    "estimate_h1_mimo": "loop.multi_iterate", "run_multi_campaign": "loop.multi_campaign",
+    "MultiCampaignOptions": "loop.multi_campaign",
     # the device under test: MR dampers
     "load_device": "device.mrdamper", "check_calibration": "device.mrdamper",
     "DeviceSimulator": "device.nonlinear", "make_controller": "device.controllers",

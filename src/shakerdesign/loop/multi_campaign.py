@@ -178,6 +178,57 @@ def run_multi_campaign(job_path, building, out=None,
     Returns
     -------
     MultiCampaignResult
+
+    Examples
+    --------
+    Two HMDs on the tower (floors 3 and 5), a seeded 8 s earthquake, played on the same tower
+    with 2 % higher natural frequencies; the design on the model reaches 0.054 and 0.047
+    against the unfiltered load (its band starts at 0.3 Hz), so the tolerance is 0.1 here. The
+    campaign runs for about a second, so it is not run as a doctest:
+
+    >>> import sys, tempfile
+    >>> from pathlib import Path
+    >>> import shakerdesign as sd
+    >>> job = '''[model]
+    ... builtin = "tower5"
+    ... [[exciter]]
+    ... type = "hmd"
+    ... floor = 3
+    ... mass_kg = 1500.0
+    ... [[exciter]]
+    ... type = "hmd"
+    ... floor = 5
+    ... mass_kg = 1500.0
+    ... [load]
+    ... type = "ground"
+    ... generator = "kanai-tajimi"
+    ... duration_s = 8.0
+    ... fs_hz = 50.0
+    ... pga_g = 0.01
+    ... seed = 1
+    ... [design]
+    ... targets = ["3:acceleration", "5:acceleration"]
+    ... band_limit_hz = [0.3, 8.0]
+    ... envelope_s = [1.0, 3.0]
+    ... '''
+    >>> folder = tempfile.TemporaryDirectory()
+    >>> tmp = Path(folder.name)
+    >>> _ = (tmp / "job.toml").write_text(job)
+    >>> _ = (tmp / "stiffer.toml").write_text(
+    ...     '[model]\\nbuiltin = "tower5"\\n[perturb]\\nfrequency_scale = 1.02\\n')
+    >>> result = sd.run_multi_campaign(
+    ...     tmp / "job.toml", sd.load_building(tmp / "stiffer.toml"),
+    ...     options=sd.MultiCampaignOptions(tolerance=0.1),
+    ...     progress=sd.Progress(stream=sys.stdout))  # doctest: +SKIP
+      multi-exciter design on the model (job.toml)
+      plays 0-1 identify the test building: orthogonal random-phase multisines, one per exciter
+      play 0 (identification): 3:acceleration rel_rms 2.2456, 5:acceleration rel_rms 2.2927
+      play 1 (identification): 3:acceleration rel_rms 2.3012, 5:acceleration rel_rms 2.3808
+      play 2 (correction): 3:acceleration rel_rms 0.0602, 5:acceleration rel_rms 0.0518
+      every target within 0.1 after 3 plays (play 2: 3:acceleration 0.0602, 5:acceleration 0.0518)
+    >>> result.status  # doctest: +SKIP
+    'converged'
+    >>> folder.cleanup()
     """
     o = options
     if o.iterations < 1:
