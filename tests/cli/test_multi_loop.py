@@ -79,3 +79,19 @@ def test_iterate_from_the_identification_plays_writes_the_next_drives(tmp_path, 
     assert nxt.channels == ["hmd3", "hmd5"]
     np.testing.assert_allclose(nxt.data, read_command(camp / "drive_2.h5").data, rtol=0,
                                atol=1e-9 * np.abs(nxt.data).max())
+
+
+@pytest.mark.slow
+def test_play_takes_a_multi_exciter_design_folder_and_checks_both_rigs(tmp_path, capsys):
+    job = shipped_job("tower5-elcentro-two-hmd.toml")
+    design = tmp_path / "design"
+    assert cli.main(["design", str(job), "--out", str(design), "--quiet", "--no-figures"]) == 0
+    building = shipped_job("building-tower5-initial-two-hmd.toml")
+    rc = cli.main(["play", str(design), "--building", str(building), "--out",
+                   str(tmp_path / "m0")])
+    assert rc == 0
+    out = capsys.readouterr().out
+    assert "hmd3 stroke limit 0.4 m" in out and "hmd5 acceleration limit 3 m/s^2" in out
+    rec = read_command(tmp_path / "m0.h5")
+    assert rec.channels[:3] == ["hmd3", "hmd5", "1:acceleration"]
+    assert "hmd5:stroke" in rec.channels

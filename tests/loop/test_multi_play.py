@@ -81,3 +81,26 @@ def test_alignment_removes_the_daq_delay_and_refuses_another_drive(tmp_path):
     other = CommandSignal(cmd.data[::-1].copy(), cmd.fs, cmd.channels, cmd.units)
     with pytest.raises(InputError, match="records another drive"):
         align_multi(played.record, other, ["5:acceleration"])
+
+
+@pytest.mark.parametrize("table, message", [
+    ('type = "hmd"\nfloor = 9\nmass_kg = 1500.0\n', r"\[\[exciter\]\] #1: floor 9 is not"),
+    ('type = "shaker"\nfloor = 3\nmass_kg = 1500.0\n', r"\[\[exciter\]\] #1.type = 'shaker'"),
+    ('type = "hmd"\nfloor = 3\nmass_kg = 1500.0\nlabel = "3rd floor"\n', "labels"),
+])
+def test_a_buildings_exciter_tables_are_checked_in_one_line(tmp_path, table, message):
+    path = tmp_path / "building.toml"
+    path.write_text('[model]\nbuiltin = "tower5"\n[[exciter]]\n' + table)
+    with pytest.raises(InputError, match=message) as err:
+        load_building(path)
+    assert "\n" not in str(err.value)
+
+
+def test_a_buildings_exciters_take_their_labels_or_type_and_floor(tmp_path):
+    path = tmp_path / "building.toml"
+    path.write_text('[model]\nbuiltin = "tower5"\n[[exciter]]\ntype = "hmd"\nfloor = 3\n'
+                    'mass_kg = 1500.0\nlabel = "mid"\n[[exciter]]\ntype = "lms"\nfloor = 5\n'
+                    'mass_kg = 800.0\n')
+    building = load_building(path)
+    assert [lb for lb, _ in building.exciters] == ["mid", "lms5"]
+    assert building.to_dict()["exciters"][1]["type"] == "lms"
