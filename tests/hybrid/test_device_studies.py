@@ -47,13 +47,51 @@ def test_mr_hybrid_drift_within_2_pct_of_the_monolithic_under_the_sine(controlle
     assert rows[0].values["hybrid_vs_conventional_nrms_pct"] <= 2.0
 
 
+#: the records x 0.05 at the controller's 1 kHz: hybrid against conventional, first-story drift
+#: nRMS %, per controller; Hachinohe's clipped optimal is the residual the switching loop keeps
+#: (its conventional test differs from itself by about 2 % with half the integration step)
+RECORD_LIMITS = {"co": {"El Centro": 2.0, "Hachinohe": 5.0, "Kobe": 2.0, "Northridge": 2.0}}
+
+
 @pytest.mark.slow
 @needs_data
-@pytest.mark.parametrize("controller", ["passive:0", "passive:3"])
-def test_mr_hybrid_drift_within_2_pct_under_el_centro(controller):
-    ex = {"El Centro": record("El Centro", scale=0.05, max_s=20.0)}
-    rows = mr_study(tower5_model(), ex, (controller,))
-    assert rows[0].values["hybrid_vs_conventional_nrms_pct"] <= 2.0
+@pytest.mark.parametrize("name", ["El Centro", "Hachinohe", "Kobe", "Northridge"])
+def test_mr_hybrid_drift_against_the_monolithic_under_the_records(name):
+    ex = {name: record(name, scale=0.05, max_s=20.0)}
+    rows = mr_study(tower5_model(), ex)
+    for r in rows:
+        c = r.case.split(" / ")[1]
+        v = r.values
+        assert v["hybrid_vs_conventional_nrms_pct"] <= RECORD_LIMITS.get(c, {}).get(name, 2.0), r
+        # what the test is read for: the peak and RMS drift and the mean current
+        assert abs(v["hybrid_peak_drift_diff_pct"]) <= 2.5, r
+        assert abs(v["hybrid_rms_drift_diff_pct"]) <= 1.5, r
+        assert abs(v["hybrid_mean_current_A"] - v["mean_current_A"]) <= 0.05, r
+        if c == "co" and name == "Hachinohe":
+            # the residual is of the order of the conventional test's own step sensitivity
+            assert v["hybrid_vs_conventional_nrms_pct"] <= 3.0 * v["conventional_step_nrms_pct"]
+
+
+@pytest.mark.slow
+@needs_data
+def test_clipped_optimal_under_hachinohe_within_2_pct_at_a_2_khz_controller():
+    """The residual shrinks with the controller's rate (finer switching decisions)."""
+    ex = {"Hachinohe": record("Hachinohe", scale=0.05, max_s=20.0)}
+    (row,) = mr_study(tower5_model(), ex, ("co",), fs=2000.0)
+    assert row.values["hybrid_vs_conventional_nrms_pct"] <= 2.0
+
+
+def test_the_loops_record_the_controllers_commands():
+    """Clipped optimal switches between 0 and 3 A; the driver's current lags behind."""
+    from shakerdesign.device.semiactive import parse_semiactive
+    from shakerdesign.hybrid.device_tests import monolithic_drift_device
+
+    m = tower5_model()
+    r = monolithic_drift_device((m.M, m.C, m.K), 0, parse_semiactive("co"), _sine(2.0), 100.0,
+                                substeps=2)
+    assert set(np.unique(r.command)) == {0.0, 3.0}
+    between = (r.current > 0.01) & (r.current < 2.99)
+    assert between.any() and 0.0 <= float(np.min(r.current)) <= float(np.max(r.current)) <= 3.0
 
 
 @pytest.mark.slow

@@ -95,6 +95,29 @@ class BoucWenState:
     def reset(self) -> None:
         self.z = 0.0
 
+    def set_current(self, current_A: float, base: BoucWen) -> tuple[float, float, float, float]:
+        """Put the state on ``base`` at ``current_A`` (the parameters of :func:`at_current`,
+        without building the model: a controller changes the current every sample) and return
+        that damper's (α, c, k, f0); :attr:`model` stays ``base``.
+
+        Examples
+        --------
+        >>> st = BoucWenState(BoucWen.eq_4_13())
+        >>> st.set_current(3.0, st.model)[0] == at_current(3.0).alpha_N_m
+        True
+        """
+        lo, hi = CURRENT_RANGE_A
+        if not (math.isfinite(current_A) and lo <= current_A <= hi):
+            raise InputError(f"`current_A` {current_A:g}: outside the calibrated range "
+                             f"{lo:g}-{hi:g} A of Eqs. 4.14-4.16")
+        now, zero = _laws(float(current_A)), _ZERO_LAWS
+        alpha = base.alpha_N_m * now[0] / zero[0]
+        c = base.c_Ns_m * now[1] / zero[1]
+        a = base.A * now[2] / zero[2]
+        self._p = (a, base.beta_1_mn, base.gamma_1_mn, base.n, alpha, base.f0_N)
+        self._zmax = (a / (base.beta_1_mn + base.gamma_1_mn)) ** (1.0 / base.n)
+        return alpha, c, base.k_N_m, base.f0_N
+
     def force(self, x: float, v: float) -> float:  # noqa: ARG002 - the device protocol
         """The force the linear rig does not carry, α z + f0 (N)."""
         return self._p[4] * self.z + self._p[5]
@@ -150,10 +173,17 @@ def current_laws(current_A: float) -> dict:
     >>> {k: round(v, 1) for k, v in current_laws(0.0).items()}
     {'alpha_N_m': 30201.4, 'c_Ns_m': 15763.8, 'A': 1077.2}
     """
-    x = float(current_A)
-    return {"alpha_N_m": -324576.03 * math.exp(-0.85 * x) + 354777.40,
-            "c_Ns_m": -44567.17 * math.exp(-1.4 * x) + 60330.96,
-            "A": 854.7 * math.exp(-5.476 * x) + 222.5 * math.exp(-0.3321 * x)}
+    alpha, c, a = _laws(float(current_A))
+    return {"alpha_N_m": alpha, "c_Ns_m": c, "A": a}
+
+
+def _laws(x: float) -> tuple[float, float, float]:
+    return (-324576.03 * math.exp(-0.85 * x) + 354777.40,
+            -44567.17 * math.exp(-1.4 * x) + 60330.96,
+            854.7 * math.exp(-5.476 * x) + 222.5 * math.exp(-0.3321 * x))
+
+
+_ZERO_LAWS = _laws(0.0)
 
 
 def at_current(current_A: float, base: BoucWen | None = None) -> BoucWen:

@@ -4,8 +4,9 @@ is known (§4.3.3): passive, clipped-optimal (Eq. 4.18) and modulated homogeneou
 
 Each controller gives the current (A, within 0–3 A, the calibrated range of Eqs. 4.14–4.16)
 from the structure's state z = {x, ẋ} (relative to the ground), the damper's deformation and the
-measured damper force, once a controller sample. The damper follows the current at once (no
-current-driver lag: a modelling choice).
+measured damper force, once a controller sample. The hybrid and the conventional test pass the
+command through the same first-order current driver (10 ms,
+:data:`shakerdesign.hybrid.device_tests.DRIVER_RATE_1_S`).
 
 * ``passive:I`` — I A, held.
 * ``co`` / ``co:thesis`` — clipped optimal, i = i_max H((f_c − f) f) (Eq. 4.18), f_c = −K_c z:

@@ -283,10 +283,23 @@ def tlmd_study(device, *, zeta_x: float, zeta_y: float, amp_m: float = 0.004,
 
 
 def mr_study(model, excitations: dict, controllers=("passive:0", "passive:3", "co",
-                                                    "mhf:150e3"), *, fs: float = 200.0,
+                                                    "mhf:150e3"), *, fs: float = 1000.0,
              compensation: str = "feedforward", extra_delay_samples: int = 0,
              substeps: int = 2) -> list[CaseRow]:
     """Hybrid (UTM) against conventional for each controller and excitation (m/s² at 100 Hz).
+
+    The controller runs at ``fs`` in both tests. A switching controller (clipped optimal,
+    MHF) decides each sample between 0 and 3 A and the driver follows with its 10 ms lag
+    (:data:`~shakerdesign.hybrid.device_tests.DRIVER_RATE_1_S`): at 200 Hz one sample's
+    decision moves the current by 39 % of its range, at 1 kHz by 10 %. The coarser the
+    decisions, the more the loop amplifies any perturbation of the state it switches on (the
+    transfer system's residual error, the force held over a sample, even the conventional
+    test's own integration step), so the comparison runs at 1 kHz, the rate of the shipped
+    ch. 4 job. For a switching controller the row also gives
+    ``conventional_step_nrms_pct``: the conventional test against itself with half the
+    integration step, what two simulations of the same switching loop differ by (passive
+    currents: about 0.03 %); a hybrid error of that order is the loop's sensitivity, not the
+    hybrid test's.
 
     Parameters
     ----------
@@ -311,6 +324,7 @@ def mr_study(model, excitations: dict, controllers=("passive:0", "passive:3", "c
         One row per excitation and controller.
     """
     tr = preset_transfer("utm-servo")
+    structure = (model.M, model.C, model.K)
     rows = []
     for ex_name, a100 in excitations.items():
         g = upsample(a100, 100.0, fs)
@@ -318,18 +332,30 @@ def mr_study(model, excitations: dict, controllers=("passive:0", "passive:3", "c
         for c in controllers:
             t0 = time.perf_counter()
             ch = parse_semiactive(c)
-            mono = monolithic_drift_device((model.M, model.C, model.K), 0, ch, g, fs,
-                                           substeps=substeps)
-            hyb = rehearse_drift_device((model.M, model.C, model.K), 0, ch, g, tr,
+            mono = monolithic_drift_device(structure, 0, ch, g, fs, substeps=substeps)
+            hyb = rehearse_drift_device(structure, 0, ch, g, tr,
                                         LoopOptions(fs, compensation, extra_delay_samples,
                                                     substeps))
-            v = {"peak_drift_mm": 1e3 * float(np.max(np.abs(mono.reference))),
+            peak = float(np.max(np.abs(mono.reference)))
+            rms_c = float(np.sqrt(np.mean(mono.reference ** 2)))
+            ok = not hyb.diverged
+            v = {"peak_drift_mm": 1e3 * peak,
                  "uncontrolled_peak_drift_mm": 1e3 * float(np.max(np.abs(bare.displacement[0]))),
                  "hybrid_vs_conventional_nrms_pct": (
-                     nrms_pct(hyb.reference, mono.reference) if not hyb.diverged
+                     nrms_pct(hyb.reference, mono.reference) if ok else math.inf),
+                 "hybrid_peak_drift_diff_pct": (
+                     100.0 * (float(np.max(np.abs(hyb.reference))) / peak - 1.0) if ok
                      else math.inf),
+                 "hybrid_rms_drift_diff_pct": (
+                     100.0 * (float(np.sqrt(np.mean(hyb.reference ** 2))) / rms_c - 1.0)
+                     if ok else math.inf),
                  "mean_current_A": float(np.mean(np.asarray(mono.current))),
+                 "hybrid_mean_current_A": (float(np.mean(np.asarray(hyb.current))) if ok
+                                           else math.nan),
                  "diverged": hyb.diverged}
+            if ch.kind != "passive":
+                fine = monolithic_drift_device(structure, 0, ch, g, fs, substeps=2 * substeps)
+                v["conventional_step_nrms_pct"] = nrms_pct(fine.reference, mono.reference)
             rows.append(CaseRow("ch4", f"{ex_name} / {c}", v, time.perf_counter() - t0))
     return rows
 

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from shakerdesign.core.errors import InputError
-from shakerdesign.device.boucwen import BoucWen, BoucWenState, at_current
+from shakerdesign.device.boucwen import BoucWen, BoucWenState
 from shakerdesign.device.liquid import ForcedExcitation
 from shakerdesign.device.semiactive import ControllerChoice, make_semiactive
 from shakerdesign.model.modal import foh_step_matrices
@@ -92,7 +92,8 @@ class _Filter:
 @dataclass
 class LoopRecord:
     """The rehearsal: every floor's displacement (m) and absolute acceleration (m/s²), the
-    measured device force (N), the reference and the imposed motion, at ``fs``."""
+    measured device force (N), the reference and the imposed motion, at ``fs``; for the MR
+    damper the driver's current (A) and the controller's command each sample (A)."""
 
     fs: float
     displacement: np.ndarray
@@ -103,6 +104,7 @@ class LoopRecord:
     diverged: bool = False
     current: np.ndarray | None = None
     validity: dict | None = None
+    command: np.ndarray | None = None
 
 
 def _numerical(M, C, K, h):
@@ -294,31 +296,35 @@ def rehearse_drift_device(structure, floor_index: int, choice: ControllerChoice,
     zN = np.zeros(2 * n)
     xt = np.zeros(nt)
     buf = [0.0] * (options.extra_delay_samples + 1)
-    disp = np.zeros((n, N))
-    acc = np.zeros((n, N))
+    # the loop needs only scalar functionals of the numerical state: the drift, its rate and
+    # (from the equation of motion) its acceleration; the floors' histories follow from the
+    # stored states after the loop
+    Z = np.zeros((N, 2 * n))
+    r_row = np.concatenate([H, np.zeros(n)])
+    rd_row = np.concatenate([np.zeros(n), H])
+    rdd_row, rdd_g, rdd_f = H @ AN[n:], float(H @ BN[n:, 0]), float(H @ BN[n:, 1])
+    c_row, pt, gt = Ct[0], Pht, Gt[:, 0]
     force = np.zeros(N)
-    ref = np.zeros(N)
     imp = np.zeros(N)
     cur = np.zeros(N)
+    cmd = np.zeros(N)
+    a0, a1, a2 = inv
+    hs = T / ns
     i_now = 0.0
     diverged = False
     for k in range(N):
         g = ground[k]
-        x_a, v_a = float(Ct[0] @ xt), float(vrow @ xt)
-        m = at_current(i_now, base)
-        st.model = m
-        st.__post_init__()
-        f = m.alpha_N_m * st.z + m.c_Ns_m * v_a + m.k_N_m * x_a + m.f0_N
-        r = float(H @ zN[:n])
-        disp[:, k] = zN[:n]
-        acc[:, k] = acc_rows[:n] @ zN + (Mi @ h) * f
-        force[k], ref[k], imp[k], cur[k] = f, r, x_a, i_now
-        i_now += (ctrl.current(zN, x_a, f) - i_now) * lag
+        x_a, v_a = float(c_row @ xt), float(vrow @ xt)
+        alpha, c_d, k_d, f0 = st.set_current(i_now, base)
+        f = alpha * st.z + c_d * v_a + k_d * x_a + f0
+        r = float(r_row @ zN)
+        Z[k] = zN
+        force[k], imp[k], cur[k] = f, x_a, i_now
+        cmd[k] = ctrl.current(zN, x_a, f)
+        i_now += (cmd[k] - i_now) * lag
         if comp == "feedforward":
-            zd = AN @ zN + BN[:, 0] * g + BN[:, 1] * f
-            rd = float(H @ zN[n:])
-            rdd = float(H @ zd[n:])
-            a0, a1, a2 = inv
+            rd = float(rd_row @ zN)
+            rdd = float(rdd_row @ zN) + rdd_g * g + rdd_f * f
             c = a0 * (r + lead * rd + 0.5 * lead ** 2 * rdd) + a1 * (rd + lead * rdd) + a2 * rdd
         elif comp == "itrf":
             c = filt(r) if filt is not None else r
@@ -332,13 +338,17 @@ def rehearse_drift_device(structure, floor_index: int, choice: ControllerChoice,
         g1 = ground[k + 1] if k + 1 < N else g
         zN = PhiN @ zN + gN0 * g + gN1 * g1 + gF * f
         c_apply = buf[-1]
-        st.model = at_current(i_now, base)
-        st.__post_init__()
+        st.set_current(i_now, base)
+        x0 = x_a
         for _ in range(ns):
-            x0 = float(Ct[0] @ xt)
-            xt = Pht @ xt + Gt[:, 0] * c_apply
-            st.advance(x0, 0.0, float(Ct[0] @ xt), 0.0, T / ns)
-    return LoopRecord(fs, disp, acc, force, ref, imp, diverged, cur)
+            xt = pt @ xt + gt * c_apply
+            x1 = float(c_row @ xt)
+            st.advance(x0, 0.0, x1, 0.0, hs)
+            x0 = x1
+    disp = np.ascontiguousarray(Z[:, :n].T)
+    acc = acc_rows[:n] @ Z.T + np.outer(Mi @ h, force)
+    ref = Z @ r_row
+    return LoopRecord(fs, disp, acc, force, ref, imp, diverged, cur, command=cmd)
 
 
 def monolithic_drift_device(structure, floor_index: int, choice: ControllerChoice, ground,
@@ -397,24 +407,22 @@ def monolithic_drift_device(structure, floor_index: int, choice: ControllerChoic
     acc = np.zeros((n, N))
     force = np.zeros(N)
     cur = np.zeros(N)
+    cmd = np.zeros(N)
     i_now = 0.0
 
     def damper(m, z):
-        return (m.alpha_N_m * st.z + m.c_Ns_m * float(H @ z[n:]) + m.k_N_m * float(H @ z[:n])
-                + m.f0_N)
+        alpha, c_d, k_d, f0 = m
+        return alpha * st.z + c_d * float(H @ z[n:]) + k_d * float(H @ z[:n]) + f0
 
     for k in range(N):
-        m = at_current(i_now, base)
-        st.model = m
-        st.__post_init__()
+        m = st.set_current(i_now, base)
         f = damper(m, z)
         disp[:, k] = z[:n]
         acc[:, k] = acc_rows[:n] @ z + (Mi @ h) * f + feed * ground[k]
         force[k], cur[k] = f, i_now
-        i_now += (ctrl.current(z, float(H @ z[:n]), f) - i_now) * lag
-        m = at_current(i_now, base)
-        st.model = m
-        st.__post_init__()
+        cmd[k] = ctrl.current(z, float(H @ z[:n]), f)
+        i_now += (cmd[k] - i_now) * lag
+        m = st.set_current(i_now, base)
         ga = ground[k]
         gb = ground[k + 1] if k + 1 < N else ga
         for j in range(substeps):
@@ -425,4 +433,4 @@ def monolithic_drift_device(structure, floor_index: int, choice: ControllerChoic
             z = Phi @ z + G0[:, 0] * a0 + G1[:, 0] * a1 + (G0[:, 1] + G1[:, 1]) * f
             st.advance(x0, 0.0, float(H @ z[:n]), 0.0, hs)
     r = np.array([H @ disp[:, k] for k in range(N)])
-    return LoopRecord(fs, disp, acc, force, r, r, False, cur)
+    return LoopRecord(fs, disp, acc, force, r, r, False, cur, command=cmd)
