@@ -7,6 +7,7 @@ import pytest
 
 from shakerdesign.hybrid.device_studies import (
     TABLE_2_5_RMS,
+    TABLE_2_5_WINDOW_S,
     TABLE_2_6,
     TLMD_ZETA,
     frame_study,
@@ -14,6 +15,7 @@ from shakerdesign.hybrid.device_studies import (
     peak_frequency,
     record,
     shear_frame,
+    tld_3story,
     tld_for,
     tlmd_study,
 )
@@ -105,15 +107,31 @@ def test_first_story_peak_moves_from_0_52_towards_0_62_hz_with_current():
 @pytest.mark.slow
 @needs_data
 def test_three_story_tld_rms_ratios_against_table_2_5():
-    """With the printed 2 % mass ratio the model's TLD is more effective than the lab's; with
-    0.5 % effective water three of the four records fall within +-0.1 of Table 2.5."""
+    """The printed tank (14 cm wide, 4.6 cm of water tuned to 1.15 Hz: 1.80 kg, the whole water
+    as the NSD model's tuned mass) over Table 2.5's 60 s: every record's controlled-to-
+    uncontrolled RMS ratio of the top-story absolute acceleration within +-0.1 of the table's."""
     M, C, K = shear_frame(128.8, 13.52, 33908.0, 3)
-    recs = {n: record(n, pga_m_s2=0.40, max_s=60.0) for n in TABLE_2_5_RMS}
-    rows = frame_study("3story", (M, C, K), tld_for(1.15, 0.046, 0.005 * 3 * 128.8), recs,
-                       fs=100.0)
-    within = [abs(r.values["rms_ratio_conventional"] - TABLE_2_5_RMS[r.case][1]
-                  / TABLE_2_5_RMS[r.case][0]) <= 0.1 for r in rows]
-    assert sum(within) >= 3
+    recs = {n: record(n, pga_m_s2=0.40, max_s=TABLE_2_5_WINDOW_S) for n in TABLE_2_5_RMS}
+    rows = frame_study("3story", (M, C, K), tld_3story(), recs, fs=100.0)
     for r in rows:
+        unc, ctl = TABLE_2_5_RMS[r.case]
+        assert abs(r.values["rms_ratio_conventional"] - ctl / unc) <= 0.1, r
+        assert abs(r.values["rms_ratio_hybrid"] - ctl / unc) <= 0.1, r
         assert r.values["hybrid_vs_conventional_nrms_pct"] < 10.0
         assert r.values["validity"]["within"]
+
+
+@needs_data
+def test_a_tld_of_2_pct_of_the_structure_overshoots_table_2_5_under_el_centro():
+    """The whole 2 % of the structure's mass as sloshing water (a 0.60 m wide tank) controls
+    El Centro far more than the lab's TLD did: the printed tank is the one that fits."""
+    from shakerdesign.device.liquid import simulate_coupled
+
+    M, C, K = shear_frame(128.8, 13.52, 33908.0, 3)
+    a = record("El Centro", pga_m_s2=0.40, max_s=TABLE_2_5_WINDOW_S)
+    au = simulate_coupled(M, C, K, a, 100.0).acceleration[2]
+    big = simulate_coupled(M, C, K, a, 100.0, device=tld_for(1.15, 0.046, 0.02 * 3 * 128.8),
+                           floor_index=2, substeps=2).acceleration[2]
+    ratio = float(np.sqrt(np.mean(big ** 2) / np.mean(au ** 2)))
+    unc, ctl = TABLE_2_5_RMS["El Centro"]
+    assert ratio < ctl / unc - 0.15

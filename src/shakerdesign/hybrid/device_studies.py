@@ -3,7 +3,8 @@ conventional test and the uncontrolled structure.
 
 * :func:`frame_study`: a shear frame with a TLD or TLCD on its top floor under records at a
   stated peak acceleration (§2.6.2 single story with the TLD at 100 gal, §2.6.3 three-story
-  with the TLD at 40 gal beside Table 2.5, §2.6.4 single story with the TLCD at 100 gal);
+  with the TLD of :func:`tld_3story` at 40 gal beside Table 2.5, §2.6.4 single story with the
+  TLCD at 100 gal);
 * :func:`tlmd_study`: the TLMD on the 4,250 kg model under the stepped harmonic sweep of
   §2.6.6 (steady state by harmonic balance), J1–J4 (Eqs. 2.47–2.50) beside Tables 2.6–2.7;
 * :func:`mr_study`: the MR damper under the five-story tower in the UTM (ch. 4): passive
@@ -93,6 +94,32 @@ def tld_for(freq_hz: float, depth_m: float, mass_kg: float) -> TLD:
     of water (the width follows)."""
     L = length_for(freq_hz, depth_m)
     return TLD(L, mass_kg / (1000.0 * L * depth_m), depth_m)
+
+
+#: §2.6.3's tank: the TLD of §2.6.2 (31 × 14 × 20 cm) with 4.6 cm of water "for the TLD to have
+#: sloshing frequency of 1.15 Hz"; linear wave theory puts 1.15 Hz at a 0.280 m length (the
+#: printed 0.31 m gives 1.05 Hz), so the length is tuned and the printed 0.14 m width kept
+TLD_3STORY_WIDTH_M = 0.14
+TLD_3STORY_DEPTH_M = 0.046
+#: Table 2.5's RMS window: each record's first 60 s (El Centro's 54 s, Hachinohe's 36 s and
+#: Northridge's 30 s whole; Mexico City's 180 s record to the end of its strong motion)
+TABLE_2_5_WINDOW_S = 60.0
+
+
+def tld_3story() -> TLD:
+    """§2.6.3's TLD: the printed 14 cm wide tank, 4.6 cm of water, tuned to 1.15 Hz (1.80 kg of
+    water, 0.47 % of the structure's 386.4 kg, 1.4 % of one storey's 128.8 kg: the thesis's
+    "about 2 %" read against a storey). The NSD model's tuned mass is the whole water, as Yu et
+    al. (1999) identified κ(Λ) and ζ(Λ) with it; linear wave theory's first sloshing mode
+    carries 8 tanh(πh/L) / (π³ h/L) = 75 % of it.
+
+    Examples
+    --------
+    >>> t = tld_3story()
+    >>> round(t.freq_hz, 3), round(t.water_mass_kg, 2)
+    (1.15, 1.8)
+    """
+    return TLD(length_for(1.15, TLD_3STORY_DEPTH_M), TLD_3STORY_WIDTH_M, TLD_3STORY_DEPTH_M)
 
 
 @dataclass
@@ -459,12 +486,11 @@ def full_study(*, quick: bool = False) -> dict:
         "§2.6.4", (M1, C1, K1), tlcd, {n: record(n, pga_m_s2=1.0, max_s=cut)
                                      for n in ("El Centro", "Kobe")}, fs=100.0))
     M3, C3, K3 = shear_frame(128.8, 13.52, 33908.0, 3)
-    rec40 = {n: record(n, pga_m_s2=0.40, max_s=cut) for n in four}
+    # Table 2.5's ratios depend on the window (the TLD acts on the resonant build-up): its
+    # 60 s whatever ``quick``
+    rec40 = {n: record(n, pga_m_s2=0.40, max_s=TABLE_2_5_WINDOW_S) for n in four}
     out["tld_3story"] = timed("§2.6.3 TLD, 3 story", lambda: frame_study(
-        "§2.6.3", (M3, C3, K3), tld_for(1.15, 0.046, 0.02 * 3 * 128.8), rec40, fs=100.0))
-    out["tld_3story_mu05"] = timed("§2.6.3 TLD, 3 story, mu 0.5 %", lambda: frame_study(
-        "§2.6.3 mu 0.5 %", (M3, C3, K3), tld_for(1.15, 0.046, 0.005 * 3 * 128.8), rec40,
-        fs=100.0))
+        "§2.6.3", (M3, C3, K3), tld_3story(), rec40, fs=100.0))
     tlmd = TLMD.table_2_4(tmd_zeta=0.08, head_loss=8.0)
     out["tlmd"] = timed("§2.6.5-2.6.7 TLMD", lambda: tlmd_study(
         tlmd, zeta_x=TLMD_ZETA["x"], zeta_y=TLMD_ZETA["y"]))
@@ -478,7 +504,7 @@ def full_study(*, quick: bool = False) -> dict:
         i: peak_frequency(model, i) for i in (0.0, 1.0, 3.0)})
     out["refit"] = timed("§4.3.2 Bouc-Wen refit", lambda: bouc_wen_refit(noise_pct=0.2))
     out["delay_table"] = timed("hybrid error vs delay", lambda: error_vs_delay(
-        M3, C3, K3, tld_for(1.15, 0.046, 0.02 * 3 * 128.8), rec40["El Centro"][:2000],
+        M3, C3, K3, tld_3story(), rec40["El Centro"][:2000],
         model, ex["sine 0.52 Hz"][:1000]))
     out["total_s"] = sum(times.values())
     return out
