@@ -2,9 +2,10 @@
 rehearsed as a hybrid test beside its conventional (monolithic) test, with per-case times.
 
 Ours: :func:`shakerdesign.hybrid.device_studies.full_study` (records cut to 30 s for the floor
-devices, 20 s for the MR damper). Baseline in the same run: the conventional tests alone (the
-monolithic simulations the hybrid rehearsal is compared with), so the ratio says what the
-hybrid rehearsal costs on top. Target: the full study <= 120 s on this machine.
+devices except §2.6.3's 60 s of Table 2.5, 20 s for the MR damper at the controller's 1 kHz).
+Baseline in the same run: the conventional tests alone (the monolithic simulations the hybrid
+rehearsal is compared with), so the ratio says what the hybrid rehearsal costs on top. Target:
+the full study <= 120 s on this machine.
 
 Run: ``PYTHONPATH=src SHAKERDESIGN_DATA=... python benchmarks/bench_devices.py``. The machine
 is shared: timings are noisy.
@@ -21,6 +22,8 @@ import numpy as np
 from shakerdesign.core.data_path import data_file
 
 TARGET_S = 120.0
+#: the ch. 4 study's controller rate (:func:`shakerdesign.hybrid.device_studies.mr_study`)
+FS_MR_HZ = 1000.0
 
 
 def baseline() -> float:
@@ -37,9 +40,9 @@ def baseline() -> float:
                                                      "Northridge")]
     t0 = time.perf_counter()
     for g in ex:
-        g2 = upsample(g, 100.0, 200.0)
+        g2 = upsample(g, 100.0, FS_MR_HZ)
         for c in ("passive:0", "passive:3", "co", "mhf:150e3"):
-            monolithic_drift_device((m.M, m.C, m.K), 0, parse_semiactive(c), g2, 200.0, 2)
+            monolithic_drift_device((m.M, m.C, m.K), 0, parse_semiactive(c), g2, FS_MR_HZ, 2)
     return time.perf_counter() - t0
 
 

@@ -304,6 +304,17 @@ def rehearse_drift_device(structure, floor_index: int, choice: ControllerChoice,
     rd_row = np.concatenate([np.zeros(n), H])
     rdd_row, rdd_g, rdd_f = H @ AN[n:], float(H @ BN[n:, 0]), float(H @ BN[n:, 1])
     c_row, pt, gt = Ct[0], Pht, Gt[:, 0]
+    # one sample in one product: [z⁺; r⁺; ṙ⁺; (r̈ of the state)⁺] = step @ [z; g; g⁺; f]
+    m2 = 2 * n
+    trans = np.hstack([PhiN, gN0[:, None], gN1[:, None], gF[:, None]])
+    step = np.vstack([trans, r_row @ trans, rd_row @ trans, rdd_row @ trans])
+    w = np.zeros(m2 + 3)
+    r = rd = rdd_z = 0.0
+    # the UTM's sub-step likewise: [x_t⁺; x⁺; ẋ⁺] = step_t @ [x_t; command]
+    trans_t = np.hstack([pt, gt[:, None]])
+    step_t = np.vstack([trans_t, c_row @ trans_t, vrow @ trans_t])
+    wt = np.zeros(nt + 1)
+    x_a = v_a = 0.0
     force = np.zeros(N)
     imp = np.zeros(N)
     cur = np.zeros(N)
@@ -314,17 +325,14 @@ def rehearse_drift_device(structure, floor_index: int, choice: ControllerChoice,
     diverged = False
     for k in range(N):
         g = ground[k]
-        x_a, v_a = float(c_row @ xt), float(vrow @ xt)
         alpha, c_d, k_d, f0 = st.set_current(i_now, base)
         f = alpha * st.z + c_d * v_a + k_d * x_a + f0
-        r = float(r_row @ zN)
         Z[k] = zN
         force[k], imp[k], cur[k] = f, x_a, i_now
         cmd[k] = ctrl.current(zN, x_a, f)
         i_now += (cmd[k] - i_now) * lag
         if comp == "feedforward":
-            rd = float(rd_row @ zN)
-            rdd = float(rdd_row @ zN) + rdd_g * g + rdd_f * f
+            rdd = rdd_z + rdd_g * g + rdd_f * f
             c = a0 * (r + lead * rd + 0.5 * lead ** 2 * rdd) + a1 * (rd + lead * rdd) + a2 * rdd
         elif comp == "itrf":
             c = filt(r) if filt is not None else r
@@ -335,16 +343,23 @@ def rehearse_drift_device(structure, floor_index: int, choice: ControllerChoice,
             break
         buf.insert(0, c)
         buf.pop()
-        g1 = ground[k + 1] if k + 1 < N else g
-        zN = PhiN @ zN + gN0 * g + gN1 * g1 + gF * f
+        w[:m2] = zN
+        w[m2], w[m2 + 1], w[m2 + 2] = g, ground[k + 1] if k + 1 < N else g, f
+        out = step @ w
+        zN = out[:m2]
+        r, rd, rdd_z = float(out[m2]), float(out[m2 + 1]), float(out[m2 + 2])
         c_apply = buf[-1]
         st.set_current(i_now, base)
         x0 = x_a
+        wt[nt] = c_apply
         for _ in range(ns):
-            xt = pt @ xt + gt * c_apply
-            x1 = float(c_row @ xt)
+            wt[:nt] = xt
+            out_t = step_t @ wt
+            xt = out_t[:nt]
+            x1 = float(out_t[nt])
             st.advance(x0, 0.0, x1, 0.0, hs)
             x0 = x1
+        x_a, v_a = x0, float(out_t[nt + 1])
     disp = np.ascontiguousarray(Z[:, :n].T)
     acc = acc_rows[:n] @ Z.T + np.outer(Mi @ h, force)
     ref = Z @ r_row
@@ -403,34 +418,42 @@ def monolithic_drift_device(structure, floor_index: int, choice: ControllerChoic
     st = BoucWenState(base)
     N = len(ground)
     z = np.zeros(2 * n)
-    disp = np.zeros((n, N))
-    acc = np.zeros((n, N))
+    Z = np.zeros((N, 2 * n))
     force = np.zeros(N)
     cur = np.zeros(N)
     cmd = np.zeros(N)
     i_now = 0.0
-
-    def damper(m, z):
-        alpha, c_d, k_d, f0 = m
-        return alpha * st.z + c_d * float(H @ z[n:]) + k_d * float(H @ z[:n]) + f0
+    x_row = np.concatenate([H, np.zeros(n)])
+    v_row = np.concatenate([np.zeros(n), H])
+    # one sub-step in one product: [z⁺; x⁺; v⁺] = step @ [z; a0; a1; f], the damper's
+    # deformation and its rate read off with the state
+    m2 = 2 * n
+    trans = np.hstack([Phi, G0[:, :1], G1[:, :1], (G0[:, 1] + G1[:, 1])[:, None]])
+    step = np.vstack([trans, x_row @ trans, v_row @ trans])
+    w = np.zeros(m2 + 3)
+    x, v = 0.0, 0.0
 
     for k in range(N):
-        m = st.set_current(i_now, base)
-        f = damper(m, z)
-        disp[:, k] = z[:n]
-        acc[:, k] = acc_rows[:n] @ z + (Mi @ h) * f + feed * ground[k]
+        alpha, c_d, k_d, f0 = st.set_current(i_now, base)
+        f = alpha * st.z + c_d * v + k_d * x + f0
+        Z[k] = z
         force[k], cur[k] = f, i_now
-        cmd[k] = ctrl.current(z, float(H @ z[:n]), f)
+        cmd[k] = ctrl.current(z, x, f)
         i_now += (cmd[k] - i_now) * lag
-        m = st.set_current(i_now, base)
+        alpha, c_d, k_d, f0 = st.set_current(i_now, base)
         ga = ground[k]
         gb = ground[k + 1] if k + 1 < N else ga
         for j in range(substeps):
-            a0 = ga + (gb - ga) * j / substeps
-            a1 = ga + (gb - ga) * (j + 1) / substeps
-            x0 = float(H @ z[:n])
-            f = damper(m, z)
-            z = Phi @ z + G0[:, 0] * a0 + G1[:, 0] * a1 + (G0[:, 1] + G1[:, 1]) * f
-            st.advance(x0, 0.0, float(H @ z[:n]), 0.0, hs)
-    r = np.array([H @ disp[:, k] for k in range(N)])
+            w[:m2] = z
+            w[m2] = ga + (gb - ga) * j / substeps
+            w[m2 + 1] = ga + (gb - ga) * (j + 1) / substeps
+            w[m2 + 2] = alpha * st.z + c_d * v + k_d * x + f0
+            out = step @ w
+            z = out[:m2]
+            x1, v = float(out[m2]), float(out[m2 + 1])
+            st.advance(x, 0.0, x1, 0.0, hs)
+            x = x1
+    disp = np.ascontiguousarray(Z[:, :n].T)
+    acc = acc_rows[:n] @ Z.T + np.outer(Mi @ h, force) + np.outer(feed, ground)
+    r = Z @ x_row
     return LoopRecord(fs, disp, acc, force, r, r, False, cur, command=cmd)
