@@ -91,6 +91,8 @@ class BoucWenState:
         m = self.model
         self._p = (m.A, m.beta_1_mn, m.gamma_1_mn, m.n, m.alpha_N_m, m.f0_N)
         self._zmax = m.z_max
+        self._set: tuple | None = None  # what set_current last put the state on
+        self._terms = (m.alpha_N_m, m.c_Ns_m, m.k_N_m, m.f0_N)
 
     def reset(self) -> None:
         self.z = 0.0
@@ -106,6 +108,9 @@ class BoucWenState:
         >>> st.set_current(3.0, st.model)[0] == at_current(3.0).alpha_N_m
         True
         """
+        key = (current_A, id(base))
+        if key == self._set:  # a held current (passive, or the driver settled)
+            return self._terms
         lo, hi = CURRENT_RANGE_A
         if not (math.isfinite(current_A) and lo <= current_A <= hi):
             raise InputError(f"`current_A` {current_A:g}: outside the calibrated range "
@@ -116,7 +121,8 @@ class BoucWenState:
         a = base.A * now[2] / zero[2]
         self._p = (a, base.beta_1_mn, base.gamma_1_mn, base.n, alpha, base.f0_N)
         self._zmax = (a / (base.beta_1_mn + base.gamma_1_mn)) ** (1.0 / base.n)
-        return alpha, c, base.k_N_m, base.f0_N
+        self._set, self._terms = key, (alpha, c, base.k_N_m, base.f0_N)
+        return self._terms
 
     def force(self, x: float, v: float) -> float:  # noqa: ARG002 - the device protocol
         """The force the linear rig does not carry, α z + f0 (N)."""
