@@ -7,6 +7,7 @@ import pytest
 
 from shakerdesign.hybrid.device_studies import (
     TABLE_2_5_RMS,
+    TABLE_2_5_WINDOW_S,
     TABLE_2_6,
     TLMD_ZETA,
     frame_study,
@@ -14,6 +15,7 @@ from shakerdesign.hybrid.device_studies import (
     peak_frequency,
     record,
     shear_frame,
+    tld_3story,
     tld_for,
     tlmd_study,
 )
@@ -47,13 +49,51 @@ def test_mr_hybrid_drift_within_2_pct_of_the_monolithic_under_the_sine(controlle
     assert rows[0].values["hybrid_vs_conventional_nrms_pct"] <= 2.0
 
 
+#: the records x 0.05 at the controller's 1 kHz: hybrid against conventional, first-story drift
+#: nRMS %, per controller; Hachinohe's clipped optimal is the residual the switching loop keeps
+#: (its conventional test differs from itself by about 2 % with half the integration step)
+RECORD_LIMITS = {"co": {"El Centro": 2.0, "Hachinohe": 5.0, "Kobe": 2.0, "Northridge": 2.0}}
+
+
 @pytest.mark.slow
 @needs_data
-@pytest.mark.parametrize("controller", ["passive:0", "passive:3"])
-def test_mr_hybrid_drift_within_2_pct_under_el_centro(controller):
-    ex = {"El Centro": record("El Centro", scale=0.05, max_s=20.0)}
-    rows = mr_study(tower5_model(), ex, (controller,))
-    assert rows[0].values["hybrid_vs_conventional_nrms_pct"] <= 2.0
+@pytest.mark.parametrize("name", ["El Centro", "Hachinohe", "Kobe", "Northridge"])
+def test_mr_hybrid_drift_against_the_monolithic_under_the_records(name):
+    ex = {name: record(name, scale=0.05, max_s=20.0)}
+    rows = mr_study(tower5_model(), ex)
+    for r in rows:
+        c = r.case.split(" / ")[1]
+        v = r.values
+        assert v["hybrid_vs_conventional_nrms_pct"] <= RECORD_LIMITS.get(c, {}).get(name, 2.0), r
+        # what the test is read for: the peak and RMS drift and the mean current
+        assert abs(v["hybrid_peak_drift_diff_pct"]) <= 2.5, r
+        assert abs(v["hybrid_rms_drift_diff_pct"]) <= 1.5, r
+        assert abs(v["hybrid_mean_current_A"] - v["mean_current_A"]) <= 0.05, r
+        if c == "co" and name == "Hachinohe":
+            # the residual is of the order of the conventional test's own step sensitivity
+            assert v["hybrid_vs_conventional_nrms_pct"] <= 3.0 * v["conventional_step_nrms_pct"]
+
+
+@pytest.mark.slow
+@needs_data
+def test_clipped_optimal_under_hachinohe_within_2_pct_at_a_2_khz_controller():
+    """The residual shrinks with the controller's rate (finer switching decisions)."""
+    ex = {"Hachinohe": record("Hachinohe", scale=0.05, max_s=20.0)}
+    (row,) = mr_study(tower5_model(), ex, ("co",), fs=2000.0)
+    assert row.values["hybrid_vs_conventional_nrms_pct"] <= 2.0
+
+
+def test_the_loops_record_the_controllers_commands():
+    """Clipped optimal switches between 0 and 3 A; the driver's current lags behind."""
+    from shakerdesign.device.semiactive import parse_semiactive
+    from shakerdesign.hybrid.device_tests import monolithic_drift_device
+
+    m = tower5_model()
+    r = monolithic_drift_device((m.M, m.C, m.K), 0, parse_semiactive("co"), _sine(2.0), 100.0,
+                                substeps=2)
+    assert set(np.unique(r.command)) == {0.0, 3.0}
+    between = (r.current > 0.01) & (r.current < 2.99)
+    assert between.any() and 0.0 <= float(np.min(r.current)) <= float(np.max(r.current)) <= 3.0
 
 
 @pytest.mark.slow
@@ -67,15 +107,31 @@ def test_first_story_peak_moves_from_0_52_towards_0_62_hz_with_current():
 @pytest.mark.slow
 @needs_data
 def test_three_story_tld_rms_ratios_against_table_2_5():
-    """With the printed 2 % mass ratio the model's TLD is more effective than the lab's; with
-    0.5 % effective water three of the four records fall within +-0.1 of Table 2.5."""
+    """The printed tank (14 cm wide, 4.6 cm of water tuned to 1.15 Hz: 1.80 kg, the whole water
+    as the NSD model's tuned mass) over Table 2.5's 60 s: every record's controlled-to-
+    uncontrolled RMS ratio of the top-story absolute acceleration within +-0.1 of the table's."""
     M, C, K = shear_frame(128.8, 13.52, 33908.0, 3)
-    recs = {n: record(n, pga_m_s2=0.40, max_s=60.0) for n in TABLE_2_5_RMS}
-    rows = frame_study("3story", (M, C, K), tld_for(1.15, 0.046, 0.005 * 3 * 128.8), recs,
-                       fs=100.0)
-    within = [abs(r.values["rms_ratio_conventional"] - TABLE_2_5_RMS[r.case][1]
-                  / TABLE_2_5_RMS[r.case][0]) <= 0.1 for r in rows]
-    assert sum(within) >= 3
+    recs = {n: record(n, pga_m_s2=0.40, max_s=TABLE_2_5_WINDOW_S) for n in TABLE_2_5_RMS}
+    rows = frame_study("3story", (M, C, K), tld_3story(), recs, fs=100.0)
     for r in rows:
+        unc, ctl = TABLE_2_5_RMS[r.case]
+        assert abs(r.values["rms_ratio_conventional"] - ctl / unc) <= 0.1, r
+        assert abs(r.values["rms_ratio_hybrid"] - ctl / unc) <= 0.1, r
         assert r.values["hybrid_vs_conventional_nrms_pct"] < 10.0
         assert r.values["validity"]["within"]
+
+
+@needs_data
+def test_a_tld_of_2_pct_of_the_structure_overshoots_table_2_5_under_el_centro():
+    """The whole 2 % of the structure's mass as sloshing water (a 0.60 m wide tank) controls
+    El Centro far more than the lab's TLD did: the printed tank is the one that fits."""
+    from shakerdesign.device.liquid import simulate_coupled
+
+    M, C, K = shear_frame(128.8, 13.52, 33908.0, 3)
+    a = record("El Centro", pga_m_s2=0.40, max_s=TABLE_2_5_WINDOW_S)
+    au = simulate_coupled(M, C, K, a, 100.0).acceleration[2]
+    big = simulate_coupled(M, C, K, a, 100.0, device=tld_for(1.15, 0.046, 0.02 * 3 * 128.8),
+                           floor_index=2, substeps=2).acceleration[2]
+    ratio = float(np.sqrt(np.mean(big ** 2) / np.mean(au ** 2)))
+    unc, ctl = TABLE_2_5_RMS["El Centro"]
+    assert ratio < ctl / unc - 0.15
