@@ -73,7 +73,7 @@ def test_two_exciters_write_one_run_folder_with_a_channel_per_exciter(tmp_path, 
         assert stroke["unit"] == "m" and stroke["peak"] <= stroke["allowed"]
     assert all(c["passed"] for c in summary["limit_checks"])
     assert {c["channel"] for c in summary["limit_checks"]} == {"hmd3", "roof"}
-    assert "QP refinement within several exciters' limits" in summary["not_built"]
+    assert "refinement" not in summary  # no [refine]: checked only
     signal = read_command(out / "command.csv")
     assert signal.channels == ["hmd3", "roof"] and signal.units == ["m/s^2", "m/s^2"]
     h5 = read_command(out / "command.h5")

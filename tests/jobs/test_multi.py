@@ -70,7 +70,12 @@ def test_each_entry_becomes_an_exciter_with_its_label_rig_and_band(tmp_path):
      r"bandstop = \"auto\""),
     ({"rig": {"max_stroke_m": 0.4}}, r"\[rig\]: not in a multi-exciter job: give each "
      r"\[\[exciter\]\] its own `rig`"),
-    ({"refine": {"method": "qp"}}, r"\[refine\]: .*not built"),
+    ({"refine": {"method": "qp", "max_stroke_m": 0.3}}, r"\[refine\].max_stroke_m: a limit; "
+     r"in a multi-exciter job each \[\[exciter\]\]'s own `rig`"),
+    ({"refine": {"method": "qp", "scenarios": 4}}, r"\[refine\].scenarios: unknown key"),
+    ({"refine": {"method": "clip"}}, r"\[refine\].method = 'clip': only 'qp'"),
+    ({"refine": {"decimate": 0}}, r"\[refine\]: refine decimate = 0"),
+    ({"refine": {"method": "qp"}}, r"\[refine\]: no \[\[exciter\]\] has a `rig`"),
     ({"exciter": []}, r"no entries"),
 ])
 def test_bad_entries_are_one_line_naming_the_entry(change, match, tmp_path):

@@ -60,7 +60,7 @@ def test_a_drive_past_any_exciter_rig_is_refused_with_the_numbers_and_the_scale_
     with pytest.raises(RigLimitError, match=r"hmd3 stroke .* exceeds the rig's stroke limit") \
             as err:
         refuse_past_rigs(design, play, rigs)
-    assert "no refinement within several exciters' limits" in str(err.value)
+    assert "[refine] method = \"qp\"" in str(err.value)
     assert err.value.fit_scale == pytest.approx(0.25 * 0.95, rel=1e-12)
     scaled = scale_to_pga(quake, quake.pga * err.value.fit_scale)
     again = design_mimo(model, exciters, scaled, TARGETS, OPTIONS)

@@ -12,9 +12,9 @@ from pathlib import Path
 from shakerdesign.cli._common import say, si
 from shakerdesign.core.errors import InputError
 
-#: ``design`` flags that set one exciter's limits or its refinement: a multi-exciter job's
-#: limits are each exciter's own rig file.
-SINGLE_EXCITER_FLAGS = {"refine": "--refine", "scale_to_fit": "--scale-to-fit",
+#: ``design`` flags that set one exciter's limits: a multi-exciter job's limits are each
+#: exciter's own rig file (``--refine qp`` refines within all of them).
+SINGLE_EXCITER_FLAGS = {"scale_to_fit": "--scale-to-fit",
                         "max_force": "--max-force", "max_stroke": "--max-stroke",
                         "max_accel": "--max-accel", "max_velocity": "--max-velocity",
                         "max_rate": "--max-rate", "weights": "--weights"}
@@ -52,6 +52,16 @@ def format_multi_run(result) -> str:
                      f"{si(w['peak'], w['unit'])} of {si(w['limit'], w['unit'])} "
                      f"({100 * w['used_of_limit']:.1f} % of the limit)")
     lines.append("details:")
+    ref = summary.get("refinement")
+    if ref is not None and ref["refined"]:
+        lines.append(f"  refined by QP within every exciter's rig: {len(ref['attempts'])} "
+                     f"solve(s), {ref['iterations']} iterations, {ref['knots']} knots (1/"
+                     f"{ref['decimate']} of the samples), {ref['n_states_used']} of "
+                     f"{ref['n_states_full']} states; target rel_rms "
+                     + ", ".join(f"{t} {ref['rel_rms_before'][t]:.3g} -> "
+                                 f"{ref['rel_rms_after'][t]:.3g}" for t in ref["rel_rms_after"]))
+    elif ref is not None:
+        lines.append("  refinement not needed: the designed commands fit every exciter's rig")
     for row in summary["targets"]:
         lines.append(f"  target {row['channel']} ({row['frame']}): rel_rms {row['rel_rms']:.3g}"
                      f", within the band {row['rel_rms_band']:.3g}")
@@ -90,9 +100,15 @@ def design_multi(args) -> int:
     given = [flag for dest, flag in SINGLE_EXCITER_FLAGS.items() if getattr(args, dest, None)]
     if given:
         raise InputError(f"{args.job}: {', '.join(given)}: single-exciter options; a job with "
-                         "[[exciter]] takes each exciter's limits from its own `rig` file, and "
-                         "the QP refinement within several exciters' limits is not built")
+                         "[[exciter]] takes each exciter's limits from its own `rig` file "
+                         "(--refine qp refines the commands within all of them)")
     job = load_multi_job(args.job)
+    if getattr(args, "refine", None) and job.refine is None:
+        from dataclasses import replace
+
+        from shakerdesign.jobs.multi import refine_options
+
+        job = replace(job, refine=refine_options({"method": args.refine}, str(args.job)))
     check_out_dir(Path(args.out), args.force)
     say(f"shakerdesign: {job.name}", args)
     result = run_multi(job, Progress(quiet=args.quiet))

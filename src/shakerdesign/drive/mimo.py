@@ -141,6 +141,9 @@ class MimoCommands:
         The largest condition number of W^½ T D_e S over the bins of the design band.
     info : dict
         ``nfft``, ``n_grid_preroll``, the exciter scales.
+    target_grid : (n_t, N_cmd) array, optional
+        The band-limited targets on the command's time axis (zero before the record, the
+        tapered free decay after it): what a refinement tracks.
     """
 
     commands: np.ndarray
@@ -154,6 +157,7 @@ class MimoCommands:
     truncated_energy_fraction: tuple
     condition: float
     info: dict = field(default_factory=dict)
+    target_grid: np.ndarray | None = None
 
     @property
     def time(self) -> np.ndarray:
@@ -308,7 +312,8 @@ couple_exciters`), discretised at 1/fs.
     with np.errstate(divide="ignore", invalid="ignore"):
         truncated = np.where(total > 0, 1.0 - np.sum(kept**2, axis=-1) / total, 0.0)
     commands = kept * envelope(n_cmd, fs, t1, t2, options.envelope_shape)[None, :]
-    y_band = sfft.irfft(G * Y, n=nfft, axis=-1)[:, n_trial : n_trial + n_rec]
+    banded = sfft.irfft(G * Y, n=nfft, axis=-1)
+    y_band = banded[:, n_trial : n_trial + n_rec]
     in_band = band & ~dropped
     return MimoCommands(
         commands=commands, fs=fs, preroll_s=n_pre / fs, postroll_s=n_post / fs,
@@ -316,7 +321,8 @@ couple_exciters`), discretised at 1/fs.
         noncausal_s=n_nc / fs, truncated_energy_fraction=tuple(float(v) for v in truncated),
         condition=float(condition[in_band].max()) if in_band.any() else float("inf"),
         info={"nfft": nfft, "n_grid_preroll": n_trial,
-              "exciter_scales": [float(v) for v in scale]})
+              "exciter_scales": [float(v) for v in scale]},
+        target_grid=banded[:, start : start + n_cmd])
 
 
 @dataclass(frozen=True)

@@ -5,7 +5,8 @@ A job whose ``exciter`` is an array of tables drives several exciters at once
 ``[exciter]`` table (``type``, ``floor``, ``mass_kg``, ATMD ``freq_hz``/``damping_ratio``) with
 its own ``label`` (its command channel's name), ``rig`` (its rig profile, a TOML file) and where
 it may act (``band_limit_hz``, ``bandstop``). ``[model]``, ``[load]`` and ``[export]`` are the
-single-exciter job's; ``[design]`` has the keys of :class:`MultiDesignSpec`. A single
+single-exciter job's; ``[design]`` has the keys of :class:`MultiDesignSpec`; ``[refine]`` (the
+QP refinement within every exciter's rig) those of :func:`refine_options`. A single
 ``[exciter]`` table is the single-exciter job of :mod:`shakerdesign.jobs.job`, unchanged.
 
 Errors name the entry: ``[[exciter]] #2: floor 9 is not a floor of the 5-storey model``.
@@ -20,9 +21,10 @@ from typing import Any
 import numpy as np
 
 from shakerdesign.core.errors import InputError
-from shakerdesign.core.limits import RigProfile
+from shakerdesign.core.limits import REFINE_LIMIT_KEYS, RigProfile
 from shakerdesign.drive.filters import BandLimit
 from shakerdesign.drive.mimo import ExciterBand, MimoOptions
+from shakerdesign.drive.refine.options import RefineOptions, SolverSettings
 from shakerdesign.jobs.job import _spec_path, build_load, build_model, build_rig
 from shakerdesign.jobs.schema import (
     EXPORT_FORMATS,
@@ -92,12 +94,10 @@ class MultiDesignSpec:
 
 
 #: Tables a multi-exciter job may hold, and what the others would need.
-MULTI_TABLES = ("name", "model", "exciter", "load", "design", "export")
+MULTI_TABLES = ("name", "model", "exciter", "load", "design", "refine", "export")
 NOT_FOR_SEVERAL = {
     "rig": "give each [[exciter]] its own `rig` (a rig profile file)",
     "limits": "give each [[exciter]] its own `rig` (a rig profile file)",
-    "refine": "the QP refinement within several exciters' limits is not built; scale the "
-              "record so every exciter fits its rig",
     "actuator": "the HMD actuator compensation of several exciters is not built",
 }
 
@@ -112,6 +112,7 @@ class MultiJobSpec:
     load: LoadSpec
     design: MultiDesignSpec
     export: ExportSpec = ExportSpec()
+    refine: dict | None = None
 
 
 @dataclass(frozen=True)
@@ -134,6 +135,8 @@ class MultiJob:
         Weights, bands (common and per exciter), envelope, regularisation, labels.
     formats : tuple of str
         Command file formats written.
+    refine : RefineOptions, optional
+        ``[refine]``: refine the commands within every exciter's rig (None: check only).
     spec : MultiJobSpec, optional
     base : Path
         The job file's folder.
@@ -148,6 +151,7 @@ class MultiJob:
     targets: tuple
     options: MimoOptions
     formats: tuple = ("csv", "h5")
+    refine: RefineOptions | None = None
     spec: MultiJobSpec | None = field(default=None, compare=False)
     base: Path = field(default=Path("."), compare=False)
 
@@ -162,6 +166,8 @@ class MultiJob:
                              "load": table_to_dict(s.load), "design": table_to_dict(s.design)}
         if table_to_dict(s.export):
             d["export"] = table_to_dict(s.export)
+        if s.refine is not None:
+            d["refine"] = dict(s.refine)
         for table, keys in (("model", ("file", "mass", "stiffness", "damping")),
                             ("load", ("file",))):
             for k in keys:
@@ -250,8 +256,55 @@ def parse_multi_job(raw: dict, where: str = "job") -> MultiJobSpec:
                          "targets; give one per target")
     export = parse_table(ExportSpec, raw["export"], "export", where) if "export" in raw \
         else ExportSpec()
+    refine = None
+    if "refine" in raw:
+        refine = dict(raw["refine"]) if isinstance(raw["refine"], dict) else raw["refine"]
+        refine_options(refine, where)
     return MultiJobSpec(name, parse_table(ModelSpec, raw["model"], "model", where), entries,
-                        parse_table(LoadSpec, raw["load"], "load", where), design, export)
+                        parse_table(LoadSpec, raw["load"], "load", where), design, export,
+                        refine)
+
+
+#: The keys of a multi-exciter job's ``[refine]`` (its limits are each exciter's rig file's).
+MULTI_REFINE_KEYS = ("method", "decimate", "solver", "solver_settings", "max_solves")
+
+
+def refine_options(table, where: str = "job") -> RefineOptions:
+    """The refinement options of a multi-exciter job's ``[refine]``: ``method = "qp"``,
+    ``decimate`` (knot spacing or "auto"), ``solver`` ("auto", "OSQP", "CLARABEL"),
+    ``solver_settings`` (OSQP settings and ``objective_weight``), ``max_solves``. A limit is
+    refused: each ``[[exciter]]``'s own ``rig`` sets its limits.
+
+    Examples
+    --------
+    >>> refine_options({"method": "qp", "decimate": 2}).decimate
+    2
+    """
+    if not isinstance(table, dict):
+        raise InputError(f"{where} [refine]: expected a table of refinement keys")
+    for k in table:
+        if k in REFINE_LIMIT_KEYS:
+            raise InputError(f"{where} [refine].{k}: a limit; in a multi-exciter job each "
+                             "[[exciter]]'s own `rig` file sets its limits")
+        if k not in MULTI_REFINE_KEYS:
+            raise InputError(f"{where} [refine].{k}: unknown key{_suggest(k, MULTI_REFINE_KEYS)}"
+                             f"; expected one of {', '.join(MULTI_REFINE_KEYS)}")
+    if str(table.get("method", "qp")).lower() != "qp":
+        raise InputError(f"{where} [refine].method = {table.get('method')!r}: only 'qp' is "
+                         "implemented")
+    solver = str(table.get("solver", "auto"))
+    settings = table.get("solver_settings") or {}
+    if not isinstance(settings, dict):
+        raise InputError(f"{where} [refine].solver_settings: expected a table")
+    settings = dict(settings)
+    weight = settings.pop("objective_weight", None)
+    extra = {"max_solves": table["max_solves"]} if "max_solves" in table else {}
+    try:
+        return RefineOptions(decimate=table.get("decimate", "auto"),
+                             solver=SolverSettings(solver if solver == "auto" else solver.upper(),
+                                                   settings, weight), **extra)
+    except InputError as exc:
+        raise InputError(f"{where} [refine]: {exc}") from None
 
 
 def _notches(value) -> tuple:
@@ -321,8 +374,12 @@ def build_multi_job(spec: MultiJobSpec, base: Path = Path("."), where: str = "jo
         preroll_s=d.preroll_s, postroll_s=d.postroll_s, regularization=d.regularization,
         labels=tuple(labels))
     formats = tuple(dict.fromkeys(("csv", "h5", *spec.export.formats)))
+    refine = None if spec.refine is None else refine_options(spec.refine, where)
+    if refine is not None and not any(r is not None and r.any for r in rigs):
+        raise InputError(f"{where} [refine]: no [[exciter]] has a `rig` with limits; give the "
+                         "exciters their rig profiles (or leave out [refine])")
     return MultiJob(spec.name, model, tuple(exciters), tuple(labels), tuple(rigs), load,
-                    tuple(targets), options, formats, spec, Path(base))
+                    tuple(targets), options, formats, refine, spec, Path(base))
 
 
 def multi_job_from_dict(raw: dict, base: Path = Path("."), where: str = "job") -> MultiJob:

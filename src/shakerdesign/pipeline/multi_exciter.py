@@ -4,9 +4,9 @@ Each exciter has its own rig profile (stroke, velocity, moving-mass acceleration
 predicted device outputs (the time-stepped play of all commands,
 :func:`~shakerdesign.verify.multi_player.played_responses`) are checked against it. The drive
 is linear in the record, so the largest record scale at which every exciter fits is the
-smallest allowed/peak ratio. A refinement that keeps several exciters within their limits
-together (the QP of :mod:`shakerdesign.drive.refine` is built for one exciter) does not exist
-yet: a drive past a rig is refused, never returned.
+smallest allowed/peak ratio. A drive past a rig is refused, never returned; a job's
+``[refine]`` refines it within every rig together first
+(:mod:`shakerdesign.drive.refine.multi`).
 
 :func:`command_signal` is the drive as one multi-channel command (a channel per exciter, named
 by its label), which every command-file writer of :mod:`shakerdesign.export.formats` takes.
@@ -67,8 +67,8 @@ def exciter_rig_checks(design: MimoDesign, play: MultiPlay,
 def refuse_past_rigs(design: MimoDesign, play: MultiPlay,
                      rigs: Sequence[RigProfile | None]) -> list[LimitCheck]:
     """The checks of :func:`exciter_rig_checks` when every one passes; otherwise
-    :class:`~shakerdesign.core.limits.RigLimitError` naming each exciter's excess, the largest
-    record scale at which all fit (``fit_scale``), and that no multi-exciter refinement exists.
+    :class:`~shakerdesign.core.limits.RigLimitError` naming each exciter's excess and the
+    largest record scale at which all fit (``fit_scale``).
 
     Examples
     --------
@@ -97,9 +97,8 @@ def refuse_past_rigs(design: MimoDesign, play: MultiPlay,
         scale = min(float(c.allowed) / c.value for c in failed)  # type: ignore[arg-type]
         raise RigLimitError(
             failed, f"{violations_line(failed)}; the largest record scale at which every "
-            f"exciter fits is {scale:.4g}; no refinement within several exciters' limits "
-            "exists yet (the QP refinement takes one exciter): scale the record down, or "
-            "relax the limits", fit_scale=scale)
+            f"exciter fits is {scale:.4g}: scale the record down, relax the limits, or refine "
+            "the commands within every rig ([refine] method = \"qp\")", fit_scale=scale)
     return checks
 
 

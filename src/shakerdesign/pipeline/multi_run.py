@@ -8,11 +8,14 @@ single-exciter design does for one), the commands played on the design model at 
 against its own rig: the DAQ's limits (rate, duration, unit, range, rate of change, ramps) on
 its channel, the exciter's (force, stroke, velocity, moving-mass acceleration) on its played
 outputs. A drive past any rig raises :class:`~shakerdesign.core.limits.RigLimitError` with the
-numbers and is never returned. :class:`MultiExciterResult` summarises (``to_dict``), saves
-(``save``: summary.json, the multi-channel command files, figures) and plots itself.
+numbers and is never returned. With the job's ``[refine]``, commands past a rig are first
+refined within every exciter's rig together
+(:func:`~shakerdesign.pipeline.multi_refinement.refine_design`) and then played and checked
+the same way. :class:`MultiExciterResult` summarises (``to_dict``), saves (``save``:
+summary.json, the multi-channel command files, figures) and plots itself.
 
-Not built for several exciters: the QP refinement within their limits together, the HMD
-actuator's voltage compensation, and the closed loop (plays, a multi-input FRF estimate).
+Not built for several exciters: the HMD actuator's voltage compensation, and the closed loop
+(plays, a multi-input FRF estimate).
 """
 
 from __future__ import annotations
@@ -47,14 +50,14 @@ from shakerdesign.model.plant import (
     frames,
 )
 from shakerdesign.pipeline.multi_exciter import command_signal, refuse_past_rigs
+from shakerdesign.pipeline.multi_refinement import refine_design
 from shakerdesign.pipeline.policy import refuse_mismatches
 from shakerdesign.verify.multi_player import MultiPlay, played_responses
 
 #: A post-roll this short cannot bring the exciters to rest smoothly: no correction then.
 REST_MIN_SAMPLES = 6
 #: What is not built for several exciters (the summary says it).
-NOT_BUILT = ("QP refinement within several exciters' limits",
-             "HMD actuator voltage compensation of several exciters",
+NOT_BUILT = ("HMD actuator voltage compensation of several exciters",
              "the closed loop (play / iterate / campaign) with a multi-input FRF estimate")
 
 
@@ -79,6 +82,9 @@ class MultiExciterResult:
         The post-roll correction (None with a post-roll under 6 samples).
     notes : list of str
     timings : dict
+    refinement : dict, optional
+        The ``[refine]`` record: solves, each exciter's peaks before and after against its
+        bounds, every floor's rel_rms before and after (None: no ``[refine]``).
     """
 
     name: str
@@ -91,6 +97,7 @@ class MultiExciterResult:
     rest: MultiRest | None = None
     notes: list = field(default_factory=list)
     timings: dict = field(default_factory=dict)
+    refinement: dict | None = None
 
     def exciter_summary(self) -> dict[str, dict[str, Any]]:
         """Label -> peaks and RMS of the command and of every device output, end state."""
@@ -189,6 +196,7 @@ class MultiExciterResult:
             "rig_margin": self.rig_margin(),
             "limit_checks": [c.to_dict() for c in self.checks],
             "rest_correction": None if self.rest is None else self.rest.to_dict(),
+            **({} if self.refinement is None else {"refinement": self.refinement}),
             "not_built": list(NOT_BUILT),
             "notes": list(self.notes),
             "timing_s": self.timings,
@@ -348,6 +356,9 @@ def run_multi(job: MultiJob, progress: Progress | None = None) -> MultiExciterRe
                          "reproduce these targets; add band-stop bands or other targets")
     with progress.step("every exciter back at rest"):
         design, rest = _at_rest(design, job.model)
+    refinement = None
+    if job.refine is not None:
+        design, refinement, _ = refine_design(design, job.model, job.rigs, job.refine, progress)
     with progress.step("commands played on the design model"):
         play = played_responses(job.model, design.exciters, design.commands, design.fs,
                                 list(design.outputs), design.labels)
@@ -359,5 +370,5 @@ def run_multi(job: MultiJob, progress: Progress | None = None) -> MultiExciterRe
     notes = [f"{lb}: no rig profile: its limits are not checked"
              for lb, r in zip(design.labels, job.rigs, strict=True) if r is None]
     return MultiExciterResult(job.name, job.model, job.load, design, play, tuple(job.rigs),
-                              checks, rest, notes, dict(progress.timings))
+                              checks, rest, notes, dict(progress.timings), refinement)
 
