@@ -39,6 +39,10 @@ CASES = {
     "benchmark76-atmd-cli": (["benchmark76", "--matrices", str(B76), "--exciter", "atmd",
                               "--rig", "cli/rig-benchmark76-atmd.toml", "--refine", "qp",
                               "--out", "{out}"], [B76]),
+    "tower5-elcentro-two-hmd": (["design", "cli/tower5-elcentro-two-hmd.toml", "--out",
+                                 "{out}"], [ELCENTRO]),
+    "benchmark76-wind-two-lms": (["design", "cli/benchmark76-wind-two-lms.toml", "--out",
+                                  "{out}"], [B76]),
 }
 
 #: summary keys that are not results: wall times, memory, versions, where files were
