@@ -12,7 +12,8 @@ The public names, by step of the pipeline (``import shakerdesign as sd``)::
                  sd.calibrate_wind
     design       sd.design, sd.DesignResult, sd.run_design, sd.within_rig, sd.frontier,
                  sd.BandLimit, sd.propose_bands, sd.Progress,
-                 sd.design_mimo (several exciters, one drive)
+                 sd.design_mimo (several exciters, one drive),
+                 sd.refine_exciters_to_limits, sd.ExciterLimitProblem (within every rig)
     verify       sd.verify_file, sd.FloorErrors, sd.error_metrics
     jobs & rigs  sd.load_job, sd.job_from_dict, sd.Job, sd.demo_job, sd.RigProfile,
                  sd.load_rig, sd.hmd_rig (the tower HMD's)
@@ -89,7 +90,8 @@ _CATALOGUE = {
     "within_rig": "pipeline.policy", "frontier": "pipeline.frontier",
     "FrontierResult": "pipeline.frontier",
     "Progress": "core.progress", "BandLimit": "drive.filters", "propose_bands": "drive.inverse",
-    "design_mimo": "drive.mimo",
+    "design_mimo": "drive.mimo", "refine_exciters_to_limits": "drive.refine.multi",
+    "ExciterLimitProblem": "drive.refine.multi",
     # verify
     "verify_file": "pipeline.verification", "FloorErrors": "verify.metrics",
     "error_metrics": "verify.metrics",

@@ -27,13 +27,27 @@ from shakerdesign.drive.refine.multi import (
 from shakerdesign.model.exciter_array import couple_exciters
 from shakerdesign.verify.player import DFTResponse
 
+
 def refine_design(design: MimoDesign, model, rigs, options: RefineOptions,
                   progress: Progress | None = None) -> tuple[MimoDesign, dict, ExciterRefinement]:
-    """``design``'s commands refined within ``rigs`` (one per exciter, None: unlimited) by
-    ``options`` (see the module doc).
+    """``design``'s commands refined within ``rigs`` (see the module doc).
 
-    Returns the design with the refined commands and their predicted floors, the
-    refinement's record (``summary.json``'s ``refinement``), and the kernel's result.
+    Parameters
+    ----------
+    design : MimoDesign
+        The design, its commands at rest (the warm start).
+    model : BuildingModel
+        The design model.
+    rigs : sequence of RigProfile or None
+        One per exciter (None: unlimited).
+    options : RefineOptions
+    progress : Progress, optional
+
+    Returns
+    -------
+    (MimoDesign, dict, ExciterRefinement)
+        The design with the refined commands and their predicted floors, the refinement's
+        record (``summary.json``'s ``refinement``), and the kernel's result.
     """
     progress = progress or Progress(quiet=True)
     fs = design.fs

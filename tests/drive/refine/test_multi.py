@@ -89,7 +89,8 @@ def test_every_exciter_stays_within_its_rig_less_the_margin_on_the_full_model(ca
         assert peaks["stroke_peak_m"] <= 0.95 * rig.max_stroke_m * (1 + 1e-9)
         assert abs(out.end_values[label]["stroke"]) <= 1e-4 * rig.max_stroke_m
     assert again["lms1"]["force_peak_N"] <= 0.95 * rigs[0].max_force_N * (1 + 1e-9)
-    assert again["hmd3"]["device_acceleration_peak_m_s2"] <= 0.95 * rigs[1].max_accel_m_s2 * (1 + 1e-9)
+    assert again["hmd3"]["device_acceleration_peak_m_s2"] \
+        <= 0.95 * rigs[1].max_accel_m_s2 * (1 + 1e-9)
     assert all(v <= 1.0 for r in out.used_of_limit().values() for v in r.values())
     assert np.all(out.commands[:, 0] == 0) and np.all(out.commands[:, -1] == 0)
 
@@ -100,10 +101,12 @@ def test_the_joint_refinement_errs_less_than_the_design_scaled_to_fit(case, refi
     squares, up to the knots' interpolation: 2 % of it)."""
     _, _, design, _, play = case
     rigs, out = refined
-    ratios = [0.95 * r / p for r, p in ((rigs[0].max_force_N, play.peaks()["lms1"]["force_peak_N"]),
-                                         (rigs[0].max_stroke_m, play.peaks()["lms1"]["stroke_peak_m"]),
-                                         (rigs[1].max_accel_m_s2, play.peaks()["hmd3"]["device_acceleration_peak_m_s2"]),
-                                         (rigs[1].max_stroke_m, play.peaks()["hmd3"]["stroke_peak_m"]))]
+    pk = play.peaks()
+    ratios = [0.95 * r / p for r, p in (
+        (rigs[0].max_force_N, pk["lms1"]["force_peak_N"]),
+        (rigs[0].max_stroke_m, pk["lms1"]["stroke_peak_m"]),
+        (rigs[1].max_accel_m_s2, pk["hmd3"]["device_acceleration_peak_m_s2"]),
+        (rigs[1].max_stroke_m, pk["hmd3"]["stroke_peak_m"]))]
     scaled = min(ratios) * design.commands
     e_qp, e_scaled = _rel(case, out.commands), _rel(case, scaled)
     assert np.sum(e_qp**2) < 0.98 * np.sum(e_scaled**2)

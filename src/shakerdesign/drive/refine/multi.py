@@ -86,6 +86,20 @@ couple_exciters`): inputs ``command:<label>``, outputs the targets and each exci
         The design's ramps: the commands' ramp bounds where a rig gives none.
     full : DiscretePlant, optional
         ``plant`` discretised at 1/fs (computed if not given).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import shakerdesign as sd
+    >>> from shakerdesign.model.exciter_array import couple_exciters
+    >>> model = sd.shear_building([2.0e4, 1.0e4], [4.0e7, 1.5e7])
+    >>> model = model.with_damping(sd.rayleigh_damping(model, 0.02))
+    >>> exciters = [sd.LMS(200.0, 1), sd.HMD(100.0, 2)]
+    >>> problem = ExciterLimitProblem(couple_exciters(model, exciters), 50.0, np.zeros((2, 100)),
+    ...                               ["acceleration:1", "acceleration:2"], ["lms1", "hmd2"],
+    ...                               exciters)
+    >>> problem.plant.inputs
+    ['command:lms1', 'command:hmd2']
     """
 
     plant: Any
@@ -168,7 +182,7 @@ class ExciterRefinement:
 def _bounds(problem: ExciterLimitProblem, rigs: Sequence[RigProfile | None]) -> dict:
     """Label -> name -> the bound held: "command" and "rate" on the command, each bounded
     device output its rig limits (an HMD's acceleration is its command: bounded there)."""
-    out = {}
+    out: dict = {}
     for label, ex, rig in zip(problem.labels, problem.exciters, rigs, strict=True):
         if rig is None:
             out[label] = {}
@@ -307,7 +321,8 @@ def refine_exciters_to_limits(problem: ExciterLimitProblem,
     >>> plant = couple_exciters(model, exciters)
     >>> t = np.arange(400) / 50.0
     >>> ref = np.vstack([np.sin(2 * np.pi * t), np.sin(2 * np.pi * t)]) * np.sin(np.pi * t / 8)
-    >>> rig = sd.RigProfile(max_stroke_m=0.02, max_force_N=2000.0)
+    >>> from shakerdesign.core.limits import FORCE, STROKE
+    >>> rig = sd.RigProfile(**{STROKE.key: 0.02, FORCE.key: 2000.0})
     >>> out = refine_exciters_to_limits(ExciterLimitProblem(
     ...     plant, 50.0, ref, ["acceleration:1", "acceleration:2"], ["lms1", "lms2"], exciters,
     ...     u_init=np.zeros((2, 400)), envelope_s=(1.0, 1.0)), [rig, rig])

@@ -83,8 +83,21 @@ class PreparedMultiQP:
 
 
 def simulate_inputs(A, B, C, D, V):
-    """Outputs and states of ``x[k+1] = A x[k] + B v[k]``, ``y = C x + D v`` from rest,
-    ``V`` (m, L)."""
+    """Outputs and states of ``x[k+1] = A x[k] + B v[k]``, ``y = C x + D v`` from rest.
+
+    Parameters
+    ----------
+    A : (n, n) array or sparse matrix
+    B : (n, m) array
+    C, D : (p, n), (p, m) arrays
+    V : (m, L) array
+        The inputs.
+
+    Returns
+    -------
+    (Y, X)
+        Outputs (p, L) and states (n, L).
+    """
     A = A.toarray() if sp.issparse(A) else np.asarray(A)
     BV = np.asarray(B) @ V
     X = np.empty((A.shape[0], V.shape[1]))
@@ -99,7 +112,29 @@ def prepare_multi(model: MultiQPModel, r: np.ndarray, w: np.ndarray, u0: np.ndar
                   u_s: np.ndarray, *, band_hz, tol: float) -> PreparedMultiQP:
     """Scale (commands by ``u_s``, bounded rows by their limits, tracking rows by the
     reference's RMS), block-diagonalise, truncate and scale the modal states by their RMS
-    response to the warm commands ``u0`` (m, L)."""
+    response to the warm commands.
+
+    Parameters
+    ----------
+    model : MultiQPModel
+        The plant at the knots with its tracked, bounded and zero-end rows.
+    r : (p, L) array
+        References at the knots.
+    w : (p,) array
+        Target weights.
+    u0 : (m, L) array
+        Warm commands at the knots (their spectra judge the truncation).
+    u_s : (m,) array
+        Command scales.
+    band_hz : float, "auto" or None
+        Band of the truncation (:class:`~.options.RefineOptions`).
+    tol : float
+        The truncation's allowed error.
+
+    Returns
+    -------
+    PreparedMultiQP
+    """
     Ad, Bd, dt = model.Ad, model.Bd, model.dt
     n, m = Bd.shape
     L = r.shape[1]
@@ -170,10 +205,23 @@ class MultiQPBounds:
 
 def multi_sparse_qp(pm: PreparedMultiQP, r_s: np.ndarray, bounds: MultiQPBounds,
                     cost: QPCost, h: float) -> QPData:
-    """OSQP/CLARABEL data of the stacked QP (see the module docstring); ``h`` the knot step.
+    """OSQP/CLARABEL data of the stacked QP (see the module docstring).
 
-    The returned :class:`~.formulations.QPData` carries the matrices the solvers read; its
-    ``split`` is the single-input one: use :func:`commands_of` for the m commands.
+    Parameters
+    ----------
+    pm : PreparedMultiQP
+    r_s : (p, L) array
+        Scaled references.
+    bounds : MultiQPBounds
+    cost : QPCost
+    h : float
+        Knot step, s (the Hermite bound's derivative rows).
+
+    Returns
+    -------
+    QPData
+        The matrices the solvers read; its ``split`` is the single-input one: use
+        :func:`commands_of` for the m commands.
     """
     A_m, B_m, Cy, Dy = pm.A, pm.B, pm.Cy, pm.Dy
     n, m = B_m.shape
