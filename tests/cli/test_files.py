@@ -299,3 +299,41 @@ def test_command_file_flags_that_were_ignored_or_ran_out_of_memory(tmp_path, cap
     one_line_exit_2(rc, err)
     assert "a command file holds at most" in err
     assert not list(tmp_path.glob("*.csv"))
+
+
+def _two_exciter_file(tmp_path):
+    from tests.export.test_channel_rigs import drive
+
+    return write_command(drive(stroke_hmd5=0.3), tmp_path / "drive.h5")
+
+
+def test_inspect_checks_each_channel_of_a_drive_against_its_exciters_rig(main, tmp_path,
+                                                                          capsys):
+    """The rigs the file records: both channels within theirs, one table row per limit."""
+    path = _two_exciter_file(tmp_path)
+    assert main(["inspect", str(path)]) == 0
+    out, err = capsys.readouterr()
+    assert "rigs per channel" in out and err == ""
+    table = out.split("rigs per channel")[1].split("metadata:")[0]
+    assert "lms1" in table and "hmd5" in table and "VIOLATED" not in table
+
+
+def test_inspect_exits_1_when_any_channel_breaks_its_rig(main, tmp_path, capsys):
+    """hmd5 against a 0.25 m stroke (given for that channel alone): exit 1, the stderr line
+    names hmd5's stroke; lms1 keeps its recorded rig and passes."""
+    path = _two_exciter_file(tmp_path)
+    rig = tmp_path / "short.toml"
+    rig.write_text('name = "short"\nmax_stroke_m = 0.25\n')
+    assert main(["inspect", str(path), "--rig", f"hmd5={rig}", "--json"]) == 1
+    out, err = capsys.readouterr()
+    d = json.loads(out)
+    status = {r["channel"]: r["passed"] for r in d["channel_checks"]}
+    assert status == {"lms1": True, "hmd5": False} and d["n_violations"] == 1
+    assert "hmd5" in err and "stroke" in err and err.count("\n") == 1
+
+
+def test_inspect_refuses_a_rig_for_a_channel_the_file_lacks(main, tmp_path, capsys):
+    path = _two_exciter_file(tmp_path)
+    rc, err = run_cli(capsys, ["inspect", path, "--rig", "hmd9=rig.toml"])
+    one_line_exit_2(rc, err)
+    assert "--rig hmd9=rig.toml" in err and "no channel 'hmd9'" in err

@@ -88,8 +88,36 @@ def _fmt(v, unit: str = "") -> str:
     return str(v)
 
 
-def format_summary(path, fmt: str, summary) -> str:
-    """The text report of ``shakerdesign inspect``."""
+def _margin_row(m, first: str) -> list[str]:
+    margin = "" if math.isinf(m.excess) else _fmt(-m.excess, m.unit)
+    status = ("not checked" if m.passed and isinstance(m.value, float)
+              and math.isnan(m.value) else "ok" if m.passed else "VIOLATED")
+    lines = [f"  {first}{m.limit:<10} {_fmt(m.value, m.unit):>12} "
+             f"{_fmt(m.allowed, m.unit):>22} {margin:>12}  {status}"]
+    if not m.passed:
+        lines.append(f"    {m.message()}")
+    return lines
+
+
+def format_channel_checks(results) -> list[str]:
+    """The per-channel rig table of ``inspect`` on a drive of several exciters."""
+    lines = ["rigs per channel (each channel against its exciter's rig):",
+             f"  {'channel':<12} {'rig':<18} {'limit':<10} {'value':>12} {'allowed':>22} "
+             f"{'margin':>12}  status"]
+    for r in results:
+        if r.rig is None:
+            lines.append(f"  {r.channel:<12} {'none':<18} (no rig: not checked)")
+            continue
+        name = r.rig.name or "rig"
+        for i, m in enumerate(r.checks):
+            first = f"{r.channel if i == 0 else '':<12} {name if i == 0 else '':<18} "
+            lines.extend(_margin_row(m, first))
+    return lines
+
+
+def format_summary(path, fmt: str, summary, rig_lines: list[str] | None = None) -> str:
+    """The text report of ``shakerdesign inspect`` (``rig_lines``: the rig section, when each
+    channel has its own rig)."""
     s = summary
     last = s.t0_s + (s.n_samples - 1) / s.fs_hz if s.n_samples else s.t0_s
     lines = [
@@ -107,17 +135,13 @@ def format_summary(path, fmt: str, summary) -> str:
         lines.append(f"{c.name:<16} {c.unit:<7} {c.peak:>11.5g} {c.rms:>11.5g} {c.min:>11.5g} "
                      f"{c.max:>11.5g} {c.start:>11.4g} {c.end:>11.4g} {c.max_rate:>11.5g}"
                      + (f"  ({c.n_nonfinite} non-finite)" if c.n_nonfinite else ""))
-    if s.rig is not None:
+    if rig_lines is not None:
+        lines += ["", *rig_lines]
+    elif s.rig is not None:
         lines += ["", f"rig {s.rig.get('name') or ''}".rstrip() + ":",
                   f"  {'limit':<10} {'value':>12} {'allowed':>22} {'margin':>12}  status"]
         for m in s.margins:
-            margin = "" if math.isinf(m.excess) else _fmt(-m.excess, m.unit)
-            status = ("not checked" if m.passed and isinstance(m.value, float)
-                      and math.isnan(m.value) else "ok" if m.passed else "VIOLATED")
-            lines.append(f"  {m.limit:<10} {_fmt(m.value, m.unit):>12} "
-                         f"{_fmt(m.allowed, m.unit):>22} {margin:>12}  {status}")
-            if not m.passed:
-                lines.append(f"    {m.message()}")
+            lines.extend(_margin_row(m, ""))
     else:
         lines += ["", "rig: none (give --rig RIG.toml for limit margins)"]
     md = {k: v for k, v in s.metadata.items()}
@@ -125,10 +149,59 @@ def format_summary(path, fmt: str, summary) -> str:
     return "\n".join(lines)
 
 
+def _channel_rigs(args, signal, plain: list[str], per_channel: list[str]) -> dict:
+    """Channel -> rig: the file's recorded rigs, under a plain --rig for every channel, under
+    --rig LABEL=RIG.toml for that channel."""
+    from shakerdesign.export.channel_rigs import recorded_rigs
+
+    rigs = recorded_rigs(signal)
+    if plain:
+        rigs = dict.fromkeys(signal.channels, load_rig(plain[0]))
+    for item in per_channel:
+        label, _, path = item.partition("=")
+        if label not in signal.channels:
+            raise InputError(f"--rig {item}: {args.file} has no channel {label!r} (channels: "
+                             f"{', '.join(signal.channels)})")
+        rigs[label] = load_rig(path)
+    return rigs
+
+
+def _inspect_channels(args, fmt, signal, plain, per_channel) -> int:
+    """``inspect`` of a drive of several exciters: every channel against its own rig."""
+    from shakerdesign.export.channel_rigs import channel_limit_checks
+
+    results = channel_limit_checks(signal, _channel_rigs(args, signal, plain, per_channel))
+    summary = summarize_command(signal, None)
+    if args.json:
+        d = {"file": str(args.file), "format": fmt, **summary.to_dict(),
+             "channel_checks": [r.to_dict() for r in results],
+             "n_violations": sum(not c.passed for r in results for c in r.checks)}
+        print(json.dumps(d, indent=2, default=str))
+    else:
+        print(format_summary(Path(args.file), fmt, summary, format_channel_checks(results)))
+    failed = [r for r in results if not r.passed]
+    if failed:
+        print(f"shakerdesign inspect: {args.file}: " + "; ".join(
+            violations_line([c for c in r.checks if not c.passed]) for r in failed),
+            file=sys.stderr)
+        return 1
+    return 0
+
+
 def _inspect(args) -> int:
+    from shakerdesign.export.channel_rigs import is_multi_exciter_signal
+
     fmt = format_of(args.file)
     signal = read_command(args.file, fs=_positive_fs(args.fs, "--fs"))
-    rig = load_rig(args.rig) if args.rig else None
+    given = list(args.rig or [])
+    per_channel = [g for g in given if "=" in g and "/" not in g.partition("=")[0]]
+    plain = [g for g in given if g not in per_channel]
+    if len(plain) > 1:
+        raise InputError(f"--rig {' '.join(plain)}: give one rig profile for every channel, or "
+                         "LABEL=RIG.toml per channel")
+    if per_channel or is_multi_exciter_signal(signal):
+        return _inspect_channels(args, fmt, signal, plain, per_channel)
+    rig = load_rig(plain[0]) if plain else None
     summary = summarize_command(signal, rig)
     if args.json:
         d = {"file": str(args.file), "format": fmt, **summary.to_dict()}
@@ -178,10 +251,14 @@ def register(subparsers) -> None:
         "inspect", help="print a command file's metadata, statistics and rig margins",
         description="Print format, channels, units, fs, t0, duration, per-channel peak/RMS/"
         "min/max/start/end/max rate, the metadata, and the margin to each rig limit (from "
-        "--rig or the rig recorded in the file). Exits 1 when any rig check is violated "
-        "(all of them listed), 2 on a bad or corrupt file.")
+        "--rig or the rig recorded in the file). A drive of several exciters (a channel per "
+        "exciter) is checked channel by channel, each against its exciter's rig (the file's "
+        "recorded ones, --rig RIG.toml for all, --rig LABEL=RIG.toml for one). Exits 1 when "
+        "any rig check is violated (all of them listed), 2 on a bad or corrupt file.")
     q.add_argument("file", metavar="FILE", help="command file")
-    q.add_argument("--rig", metavar="RIG.toml", help="rig profile to report margins against")
+    q.add_argument("--rig", metavar="[LABEL=]RIG.toml", action="append",
+                   help="rig profile to report margins against; LABEL=RIG.toml for one "
+                   "channel of a multi-channel file (repeatable)")
     q.add_argument("--fs", type=float, metavar="HZ",
                    help="sample rate of a one-column TXT without its .json sidecar, Hz")
     q.add_argument("--json", action="store_true", help="print the summary as JSON")
