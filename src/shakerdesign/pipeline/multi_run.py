@@ -358,7 +358,10 @@ def run_multi(job: MultiJob, progress: Progress | None = None) -> MultiExciterRe
         design, rest = _at_rest(design, job.model)
     refinement = None
     if job.refine is not None:
-        design, refinement, _ = refine_design(design, job.model, job.rigs, job.refine, progress)
+        design, refinement, state = refine_design(design, job.model, job.rigs, job.refine,
+                                                  progress)
+        if state.refined:
+            rest = None  # the refined commands end at rest by the QP's own end constraints
     with progress.step("commands played on the design model"):
         play = played_responses(job.model, design.exciters, design.commands, design.fs,
                                 list(design.outputs), design.labels)

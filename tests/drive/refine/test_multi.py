@@ -54,11 +54,13 @@ def _rel(case, commands):
 
 
 def _rigs(play, share=0.4):
-    """Rigs at ``share`` of the unconstrained peaks: the LMS's force and stroke, the HMD's
-    acceleration and stroke, 5 % margin."""
+    """Rigs at ``share`` of the unconstrained peaks: the LMS's force, stroke and stroke
+    velocity, the HMD's acceleration and stroke, 5 % margin."""
     pk = play.peaks()
     return [RigProfile(max_force_N=share * pk["lms1"]["force_peak_N"],
-                       max_stroke_m=share * pk["lms1"]["stroke_peak_m"], margin=0.05),
+                       max_stroke_m=share * pk["lms1"]["stroke_peak_m"],
+                       max_velocity_m_s=share * pk["lms1"]["stroke_velocity_peak_m_s"],
+                       margin=0.05),
             RigProfile(max_accel_m_s2=share * pk["hmd3"]["device_acceleration_peak_m_s2"],
                        max_stroke_m=share * pk["hmd3"]["stroke_peak_m"], margin=0.05)]
 
@@ -89,6 +91,8 @@ def test_every_exciter_stays_within_its_rig_less_the_margin_on_the_full_model(ca
         assert peaks["stroke_peak_m"] <= 0.95 * rig.max_stroke_m * (1 + 1e-9)
         assert abs(out.end_values[label]["stroke"]) <= 1e-4 * rig.max_stroke_m
     assert again["lms1"]["force_peak_N"] <= 0.95 * rigs[0].max_force_N * (1 + 1e-9)
+    assert again["lms1"]["stroke_velocity_peak_m_s"] \
+        <= 0.95 * rigs[0].max_velocity_m_s * (1 + 1e-9)
     assert again["hmd3"]["device_acceleration_peak_m_s2"] \
         <= 0.95 * rigs[1].max_accel_m_s2 * (1 + 1e-9)
     assert all(v <= 1.0 for r in out.used_of_limit().values() for v in r.values())
@@ -105,6 +109,7 @@ def test_the_joint_refinement_errs_less_than_the_design_scaled_to_fit(case, refi
     ratios = [0.95 * r / p for r, p in (
         (rigs[0].max_force_N, pk["lms1"]["force_peak_N"]),
         (rigs[0].max_stroke_m, pk["lms1"]["stroke_peak_m"]),
+        (rigs[0].max_velocity_m_s, pk["lms1"]["stroke_velocity_peak_m_s"]),
         (rigs[1].max_accel_m_s2, pk["hmd3"]["device_acceleration_peak_m_s2"]),
         (rigs[1].max_stroke_m, pk["hmd3"]["stroke_peak_m"]))]
     scaled = min(ratios) * design.commands

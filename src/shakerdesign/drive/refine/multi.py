@@ -372,12 +372,20 @@ def _ends(sig: dict) -> dict:
             for lb, s in sig.items()}
 
 
+def _excesses(ratios: dict) -> str:
+    """"lms50's force bound by 12.3 %; ..." for every peak over its bound."""
+    over = [f"{lb}'s {nm} bound by {100 * (v - 1):.3g} %" for lb, rr in ratios.items()
+            for nm, v in rr.items() if v > 1.0]
+    return "; ".join(over) if over else "no bound"
+
+
 def _limit_loop(problem: ExciterLimitProblem, kn: _Knots, r, w, u0, bounds, options, say):
     """Solve on the knots, check every exciter on the full model, tighten where over."""
     labels, fs, N = list(problem.labels), problem.fs, r.shape[1]
     knots, q, m = kn.knots, kn.q, len(labels)
     L = knots.size
     t0 = time.perf_counter()
+    before_ratios = _check(u0, _signals(problem.full, u0, labels), bounds, labels, fs)[1]
     # scale of each command: its bound, else its designed peak
     peak0 = np.max(np.abs(u0), axis=1)
     u_s = np.where(np.isfinite(kn.u_max), kn.u_max, np.where(peak0 > 0, peak0, 1.0))
@@ -386,8 +394,9 @@ def _limit_loop(problem: ExciterLimitProblem, kn: _Knots, r, w, u0, bounds, opti
     r_s = pm.row_w[:, None] * r[:, knots]
     v0 = u0[:, knots] / u_s[:, None]
     vb = np.empty((m, L))
-    for j, (ramp_in, ramp_out) in enumerate(kn.ramps):
-        ramp = ramp_profile(L, q / fs, ramp_in, ramp_out)
+    ramps = [ramp_profile(L, q / fs, *r_) for r_ in kn.ramps]
+    ramps_full = [ramp_profile(N, 1.0 / fs, *r_) for r_ in kn.ramps]
+    for j, ramp in enumerate(ramps):
         amp = kn.u_max[j] * (1 - AIM_INSIDE / 2) / u_s[j]
         on_ramp = amp if np.isfinite(amp) else max(float(np.max(np.abs(v0[j]))), 1.0)
         vb[j] = np.where(ramp < 1.0, ramp * on_ramp, amp)
@@ -403,7 +412,11 @@ def _limit_loop(problem: ExciterLimitProblem, kn: _Knots, r, w, u0, bounds, opti
         lo = np.array([-1.0 + margins[nm][0] for nm in names]).reshape(-1, L)
         hi = np.array([1.0 - margins[nm][1] for nm in names]).reshape(-1, L)
         data = multi_sparse_qp(pm, r_s, MultiQPBounds(vb, dv, lo, hi), cost, q / fs)
-        x, info, _ = solve(data, options.solver, x0=x0)
+        try:
+            x, info, _ = solve(data, options.solver, x0=x0)
+        except SolverError as exc:
+            raise SolverError(f"refinement of {m} exciters: {exc}; the designed commands "
+                              "exceed " + _excesses(before_ratios)) from None
         x0 = x
         U = commands_of(x, pm, L) * u_s[:, None]
         commands = np.array([np.interp(np.arange(N), knots, U[j]) for j in range(m)])
@@ -412,6 +425,15 @@ def _limit_loop(problem: ExciterLimitProblem, kn: _Knots, r, w, u0, bounds, opti
         commands = np.clip(commands, -kn.u_max[:, None], kn.u_max[:, None])
         sig = _signals(problem.full, commands, labels)
         peaks, ratios = _check(commands, sig, bounds, labels, fs)
+        # the rig's ramps scale with the command's own peak: a command below its bound must
+        # ramp under that peak, so its ramp bound follows the peak it reached
+        ramp_over = [float(np.max(np.abs(commands[j]) - peaks[lb]["command"] * ramps_full[j]))
+                     for j, lb in enumerate(labels)]
+        for j, lb in enumerate(labels):
+            if ramp_over[j] > 1e-12 * peaks[lb]["command"]:
+                ratios[lb]["ramp"] = 1.0 + ramp_over[j] / peaks[lb]["command"]
+                vb[j] = np.where(ramps[j] < 1.0, ramps[j] * (1 - AIM_INSIDE) * peaks[lb]
+                                 ["command"] / u_s[j], vb[j])
         label, limit, over = _worst(ratios)
         attempts.append({"peak_over_bound": {lb: dict(v) for lb, v in ratios.items()},
                          "iterations": info.iterations, "solver": info.solver,
@@ -428,9 +450,7 @@ def _limit_loop(problem: ExciterLimitProblem, kn: _Knots, r, w, u0, bounds, opti
     else:
         raise SolverError(
             f"refinement of {m} exciters: after {len(attempts)} solves (decimate = {q}) the "
-            "commands still exceed " + "; ".join(
-                f"{lb}'s {nm} bound by {100 * (v - 1):.3f} %" for lb, rr in ratios.items()
-                for nm, v in rr.items() if v > 1.0) + "; try decimate = 1 or more solves")
+            f"commands still exceed {_excesses(ratios)}; try decimate = 1 or more solves")
     return ExciterRefinement(
         commands, True, peaks, bounds, _ends(sig), decimate=q, knots=int(L),
         band_above_knots=kn.above, attempts=attempts, n_states_used=int(pm.B.shape[0]),
