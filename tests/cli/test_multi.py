@@ -127,7 +127,11 @@ def _table(title, one, two, quantity="acceleration"):
 
 
 @pytest.mark.slow
-def test_shipped_tower5_two_hmds_reproduce_floors_3_and_5_within_their_rigs(tmp_path, main):
+def test_shipped_tower5_two_hmds_reproduce_floors_3_and_5_refined_within_their_rigs(
+        tmp_path, main):
+    """El Centro at 0.05 g: unconstrained the two HMDs reproduce both targets (<= 0.02) where
+    one leaves floor 3 above 0.5; refined within both rigs (every check passes) floors 3 and 5
+    reach 0.145 and 0.073 (asserted with about 30 % room)."""
     from shakerdesign.model.exciters import HMD
 
     job = shipped_job("tower5-elcentro-two-hmd.toml")
@@ -135,20 +139,25 @@ def test_shipped_tower5_two_hmds_reproduce_floors_3_and_5_within_their_rigs(tmp_
     assert main(["design", str(job), "--out", str(out), "--quiet"]) == 0
     summary = json.loads((out / "summary.json").read_text())
     rel = {t["channel"]: t["rel_rms"] for t in summary["targets"]}
-    assert max(rel.values()) <= 0.02
+    assert rel["3:acceleration"] <= 0.2 and rel["5:acceleration"] <= 0.1
     assert all(c["passed"] for c in summary["limit_checks"])
     assert {p.name for p in out.glob("*.png")} == {"targets.png", "exciters.png"}
     assert read_command(out / "command.drv").channels == ["hmd3", "hmd5"]
-    two = {f"acceleration:{r['floor']}": r["rel_rms"] for r in summary["floors"]
-           if r["quantity"] == "acceleration"}
+    ref = summary["refinement"]
+    assert ref["refined"] and max(ref["rel_rms_before"].values()) <= 0.02
+    two = {k: v for k, v in ref["floors_rel_rms_before"].items()
+           if k.startswith("acceleration")}
     one = _one_exciter_floors(job, HMD(1500.0, 5), "5:acceleration")
-    _table("tower5, El Centro at 0.0035 g: HMD 5 alone vs HMDs 3 + 5", one, two)
+    _table("tower5, El Centro at 0.05 g, unconstrained: HMD 5 alone vs HMDs 3 + 5", one, two)
     assert one["acceleration:5"] <= 0.02 and one["acceleration:3"] > 0.5
 
 
 @pytest.mark.slow
-def test_shipped_benchmark76_two_lms_reproduce_floors_50_and_75_within_their_rigs(
+def test_shipped_benchmark76_two_lms_reproduce_floors_50_and_75_refined_within_their_rigs(
         tmp_path, main):
+    """The benchmark's own wind amplitude: unconstrained the two LMS reproduce both targets
+    (<= 0.02); refined within both rigs (every check passes) floors 50 and 75 reach 0.28 and
+    0.27 (asserted below 0.35)."""
     from shakerdesign.model.exciters import LMS
 
     job = shipped_job("benchmark76-wind-two-lms.toml")
@@ -156,14 +165,15 @@ def test_shipped_benchmark76_two_lms_reproduce_floors_50_and_75_within_their_rig
     assert main(["design", str(job), "--out", str(out), "--quiet", "--no-figures"]) == 0
     summary = json.loads((out / "summary.json").read_text())
     rel = {t["channel"]: t["rel_rms"] for t in summary["targets"]}
-    assert max(rel.values()) <= 0.02
+    assert max(rel.values()) <= 0.35
     assert all(c["passed"] for c in summary["limit_checks"])
     assert read_command(out / "command.csv").units == ["N", "N"]
-    two = {f"acceleration:{r['floor']}": r["rel_rms"] for r in summary["floors"]
-           if r["quantity"] == "acceleration" and r["floor"] in (25, 50, 60, 70, 75, 76)}
+    ref = summary["refinement"]
+    assert ref["refined"] and max(ref["rel_rms_before"].values()) <= 0.02
+    two = {k: v for k, v in ref["floors_rel_rms_before"].items()
+           if k in {f"acceleration:{f}" for f in (25, 50, 60, 70, 75, 76)}}
     one = _one_exciter_floors(job, LMS(500e3, 76), "75:acceleration")
-    _table("benchmark76, across-wind at 0.009 of 0.10 m/s^2 RMS: LMS 76 alone vs LMS 50 + 76",
-           one, two)
+    _table("benchmark76, across-wind, unconstrained: LMS 76 alone vs LMS 50 + 76", one, two)
     # the across-wind response is mostly the first mode, which one LMS on the roof already
     # reproduces on floor 50 to a few per cent; the second LMS takes it to the targets' accuracy
     assert one["acceleration:75"] <= 0.02

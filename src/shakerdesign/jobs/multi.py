@@ -406,6 +406,9 @@ def multi_schema_reference() -> str:
             choices = f" ({' | '.join(meta['choices'])})" if meta["choices"] else ""
             lines.append(f"  {f.name}{unit}: {meta['doc']}{choices}")
         lines.append("")
+    lines.append(f"[refine]  the QP refinement within every exciter's rig: "
+                 f"{', '.join(MULTI_REFINE_KEYS)} (the limits are each exciter's rig file's)")
+    lines.append("")
     lines.append(f"[model], [load] and [export] (formats: {', '.join(EXPORT_FORMATS)}) are the "
                  "single-exciter job's.")
     return "\n".join(lines)

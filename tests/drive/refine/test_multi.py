@@ -136,3 +136,23 @@ def test_an_exciter_without_a_rig_is_only_brought_to_rest(case):
 def test_bad_input_is_one_input_error(case, rigs, u_init, match):
     with pytest.raises(InputError, match=match):
         refine_exciters_to_limits(_problem(case, u_init), rigs)
+
+
+def test_commands_below_their_bound_keep_within_their_rigs_ramps(case):
+    """Stroke-limited rigs with 1 s ramps and no command limit: the rig's ramp criterion
+    scales with each command's own peak, and every channel passes it (and every other DAQ
+    check) as the command-file check measures it."""
+    from shakerdesign.export.rig import evaluate_limits
+    from shakerdesign.export.signal import CommandSignal
+
+    _, exciters, _, _, play = case
+    pk = play.peaks()
+    rigs = [RigProfile(max_stroke_m=0.4 * pk[lb]["stroke_peak_m"], ramp_in_s=1.0,
+                       ramp_out_s=1.0, margin=0.05) for lb in LABELS]
+    out = refine_exciters_to_limits(_problem(case), rigs)
+    assert out.refined
+    for j, (lb, ex, rig) in enumerate(zip(LABELS, exciters, rigs, strict=True)):
+        one = CommandSignal(out.commands[j:j + 1], 100.0, [lb], [ex.command_unit])
+        checks = {c.limit: c for c in evaluate_limits(one, rig)}
+        assert checks["ramp_in"].passed and checks["ramp_out"].passed, lb
+        assert out.peaks[lb]["stroke"] <= 0.95 * rig.max_stroke_m * (1 + 1e-9)

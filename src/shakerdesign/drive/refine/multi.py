@@ -53,6 +53,8 @@ from shakerdesign.drive.refine.problem import ramp_profile
 from shakerdesign.drive.refine.solver import solve
 from shakerdesign.model.exciter_array import device_output
 
+#: A command below its bound is held under this share of its peak on the rig's ramps.
+RAMP_INSIDE = 0.99
 #: The bounded device outputs of each exciter and the limit of each (as for one exciter).
 BOUNDED = (("stroke", STROKE), ("stroke_velocity", VELOCITY),
            ("device_acceleration", ACCELERATION))
@@ -234,6 +236,7 @@ class _Knots:
     u_max: np.ndarray  # (m,) command bound held (inf: none)
     rate: np.ndarray  # (m,) rate bound (inf: none)
     ramps: tuple  # per exciter (ramp_in_s, ramp_out_s)
+    rig_ramps: tuple  # per exciter, the ramps its rig checks on the command's own peak
 
 
 def _knot_model(problem: ExciterLimitProblem, r: np.ndarray, bounds: dict, rigs,
@@ -275,7 +278,9 @@ def _knot_model(problem: ExciterLimitProblem, r: np.ndarray, bounds: dict, rigs,
     t1, t2 = (float(v) for v in problem.envelope_s)
     ramps = tuple((rig.ramp_in_s or t1, rig.ramp_out_s or t2) if rig is not None else (t1, t2)
                   for rig in rigs)
-    return _Knots(model, q, np.arange(0, r.shape[1], q), above, u_max, rate, ramps)
+    rig_ramps = tuple((0.0, 0.0) if rig is None else (rig.ramp_in_s, rig.ramp_out_s)
+                      for rig in rigs)
+    return _Knots(model, q, np.arange(0, r.shape[1], q), above, u_max, rate, ramps, rig_ramps)
 
 
 def refine_exciters_to_limits(problem: ExciterLimitProblem,
@@ -395,7 +400,7 @@ def _limit_loop(problem: ExciterLimitProblem, kn: _Knots, r, w, u0, bounds, opti
     v0 = u0[:, knots] / u_s[:, None]
     vb = np.empty((m, L))
     ramps = [ramp_profile(L, q / fs, *r_) for r_ in kn.ramps]
-    ramps_full = [ramp_profile(N, 1.0 / fs, *r_) for r_ in kn.ramps]
+    ramps_full = [ramp_profile(N, 1.0 / fs, *r_) if any(r_) else None for r_ in kn.rig_ramps]
     for j, ramp in enumerate(ramps):
         amp = kn.u_max[j] * (1 - AIM_INSIDE / 2) / u_s[j]
         on_ramp = amp if np.isfinite(amp) else max(float(np.max(np.abs(v0[j]))), 1.0)
@@ -425,15 +430,18 @@ def _limit_loop(problem: ExciterLimitProblem, kn: _Knots, r, w, u0, bounds, opti
         commands = np.clip(commands, -kn.u_max[:, None], kn.u_max[:, None])
         sig = _signals(problem.full, commands, labels)
         peaks, ratios = _check(commands, sig, bounds, labels, fs)
-        # the rig's ramps scale with the command's own peak: a command below its bound must
-        # ramp under that peak, so its ramp bound follows the peak it reached
-        ramp_over = [float(np.max(np.abs(commands[j]) - peaks[lb]["command"] * ramps_full[j]))
-                     for j, lb in enumerate(labels)]
+        # a rig's ramps scale with the command's own peak: a command below its bound must
+        # ramp under that peak, so its ramp bound follows the peak it reached (1 % under it:
+        # the peak may fall a little when the ramps tighten)
         for j, lb in enumerate(labels):
-            if ramp_over[j] > 1e-12 * peaks[lb]["command"]:
-                ratios[lb]["ramp"] = 1.0 + ramp_over[j] / peaks[lb]["command"]
-                vb[j] = np.where(ramps[j] < 1.0, ramps[j] * (1 - AIM_INSIDE) * peaks[lb]
-                                 ["command"] / u_s[j], vb[j])
+            if ramps_full[j] is None:
+                continue
+            peak = peaks[lb]["command"]
+            ramp_over = float(np.max(np.abs(commands[j]) - peak * ramps_full[j]))
+            if ramp_over > 1e-12 * peak:
+                ratios[lb]["ramp"] = 1.0 + ramp_over / peak
+                vb[j] = np.minimum(vb[j], np.where(ramps[j] < 1.0, ramps[j] * RAMP_INSIDE * peak
+                                                   / u_s[j], vb[j]))
         label, limit, over = _worst(ratios)
         attempts.append({"peak_over_bound": {lb: dict(v) for lb, v in ratios.items()},
                          "iterations": info.iterations, "solver": info.solver,
