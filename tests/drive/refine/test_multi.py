@@ -156,3 +156,21 @@ def test_commands_below_their_bound_keep_within_their_rigs_ramps(case):
         checks = {c.limit: c for c in evaluate_limits(one, rig)}
         assert checks["ramp_in"].passed and checks["ramp_out"].passed, lb
         assert out.peaks[lb]["stroke"] <= 0.95 * rig.max_stroke_m * (1 + 1e-9)
+
+
+def test_a_failed_solve_is_refused_with_each_exciters_excess(case, monkeypatch):
+    """The solver's own failure (here forced) comes back as a SolverError naming how far the
+    designed commands exceed each exciter's bounds: the rigs at 40 % of the designed peaks,
+    less 5 %, are exceeded by 1 / (0.4 * 0.95) - 1 = 163 %."""
+    import shakerdesign.drive.refine.multi as multi
+    from shakerdesign.core.errors import SolverError
+
+    def failing(*args, **kwargs):
+        raise SolverError("refinement: CLARABEL status 'PrimalInfeasible'")
+
+    monkeypatch.setattr(multi, "solve", failing)
+    with pytest.raises(SolverError, match=r"refinement of 2 exciters: .*PrimalInfeasible.*; "
+                       r"the designed commands exceed lms1's command bound by 163 %.*"
+                       r"hmd3's stroke bound by 163 %") as err:
+        refine_exciters_to_limits(_problem(case), _rigs(case[4]))
+    assert "\n" not in str(err.value)
