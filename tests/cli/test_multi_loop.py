@@ -30,9 +30,18 @@ def test_play_refuses_channels_the_building_has_no_exciter_for(tmp_path, capsys)
 
 
 def _two_hmd_job(tmp_path):
-    """The shipped two-HMD job (El Centro at 0.0035 g, each HMD with the tower's rig): its
-    unrefined drive is within both rigs on the design model."""
-    return shipped_job("tower5-elcentro-two-hmd.toml")
+    """The shipped two-HMD job at El Centro 0.0035 g without its refinement: there the
+    unrefined drive is within both HMDs' rigs on the design model (both fit up to 0.0039 g), so
+    the loop's corrections are what the campaign measures, not the rig's limits."""
+    shipped = shipped_job("tower5-elcentro-two-hmd.toml")
+    text = shipped.read_text().replace("pga_g = 0.05", "pga_g = 0.0035")
+    text = text.split("[refine]")[0] + "[export]" + text.split("[export]")[1]
+    rig = (shipped.parent / "rig-tower5-hmd.toml").resolve()
+    text = text.replace('rig = "rig-tower5-hmd.toml"', f'rig = "{rig.as_posix()}"')
+    assert "pga_g = 0.0035" in text and "[refine]" not in text
+    job = tmp_path / "two-hmd-0.0035g.toml"
+    job.write_text(text)
+    return job
 
 
 @pytest.mark.slow

@@ -14,8 +14,8 @@ refined within every exciter's rig together
 the same way. :class:`MultiExciterResult` summarises (``to_dict``), saves (``save``:
 summary.json, the multi-channel command files, figures) and plots itself.
 
-Not built for several exciters: the HMD actuator's voltage compensation, and the closed loop
-(plays, a multi-input FRF estimate).
+Not built for several exciters: the HMD actuator's voltage compensation. (The closed loop of
+several exciters is :mod:`shakerdesign.loop.multi_campaign`.)
 """
 
 from __future__ import annotations
@@ -57,8 +57,7 @@ from shakerdesign.verify.multi_player import MultiPlay, played_responses
 #: A post-roll this short cannot bring the exciters to rest smoothly: no correction then.
 REST_MIN_SAMPLES = 6
 #: What is not built for several exciters (the summary says it).
-NOT_BUILT = ("HMD actuator voltage compensation of several exciters",
-             "the closed loop (play / iterate / campaign) with a multi-input FRF estimate")
+NOT_BUILT = ("HMD actuator voltage compensation of several exciters",)
 
 
 @dataclass
