@@ -15,6 +15,7 @@ from shakerdesign.core.readers import read_sparse
 from shakerdesign.model.reduction import (
     FullCheck,
     ReductionOptions,
+    frf_pair,
     reduce_model,
     verify_full,
 )
@@ -52,6 +53,18 @@ def test_dof_map_out_of_range(tmp_path):
                           str(tmp_path / "map.txt"))
 
 
+def _full_accelerance(model, exciter_floor, target, freqs_hz):
+    """The full model's accelerance by dense solves (numpy), nothing of the library in it."""
+    M, K, C = (a.toarray() for a in (model.M, model.K, model.C))
+    f = np.zeros(model.n_dofs)
+    f[model.dof(exciter_floor)] = 1.0
+    out = []
+    for fr in freqs_hz:
+        w = 2 * np.pi * fr
+        out.append(-(w**2) * np.linalg.solve(K - w**2 * M + 1j * w * C, f)[model.dof(target)])
+    return np.array(out)
+
+
 def test_reduction_matches_the_full_model_and_refuses_a_poor_one():
     model = synthetic_frame(8, 3)
     red = reduce_model(model, ReductionOptions((0.1, 5.0), (8,), 8, rayleigh_zeta=(0.02, 0.02)))
@@ -60,6 +73,30 @@ def test_reduction_matches_the_full_model_and_refuses_a_poor_one():
     with pytest.raises(SolverError, match="error_bound"):
         reduce_model(model, ReductionOptions((0.1, 5.0), (8,), 8, cutoff_factor=0.5,
                                              rayleigh_zeta=(0.02, 0.02), error_bound=1e-6))
+
+
+def test_truncation_error_is_the_reduced_frf_against_the_full_one():
+    """The reported error is the reduced FRF's against the full model's, solved independently:
+    far above round-off, growing as the cut-off drops, and a cut-off below the band refused at
+    the default bound."""
+    model = synthetic_frame(8, 2)
+    errors = {}
+    for factor in (2.0, 0.8):
+        red = reduce_model(model, ReductionOptions((0.1, 5.0), (8,), 8, cutoff_factor=factor,
+                                                   rayleigh_zeta=(0.02, 0.02), error_bound=1.0))
+        errors[factor] = red.errors["accelerance"]
+        freqs = np.linspace(0.1, 5.0, 50)
+        h = frf_pair(red, 8, 8, freqs)
+        h_full = _full_accelerance(red.full, 8, 8, freqs)
+        np.testing.assert_allclose(h["accelerance_full"], h_full, rtol=1e-9)
+        ours = np.abs(h["accelerance_reduced"] - h_full).max() / np.abs(h_full).max()
+        # the reported error is the same quantity on fewer frequencies (grid and peaks)
+        assert 0.5 * ours <= errors[factor] <= 2 * ours
+    assert 1e-9 < errors[2.0] < 1e-5  # non-trivial: a real truncation, not round-off
+    assert errors[0.8] > 1e3 * errors[2.0]
+    with pytest.raises(SolverError, match=r"truncation error .* exceeds `error_bound` = 0.01"):
+        reduce_model(model, ReductionOptions((0.1, 5.0), (8,), 8, cutoff_factor=0.5,
+                                             rayleigh_zeta=(0.02, 0.02)))
 
 
 @pytest.mark.slow

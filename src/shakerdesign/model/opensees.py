@@ -16,6 +16,7 @@ from __future__ import annotations
 import ctypes
 import importlib.util
 import json
+import os
 import runpy
 import subprocess
 import sys
@@ -56,14 +57,13 @@ def opensees():
 
 
 def _assemble(ops, m: float, c: float, k: float, n: int) -> sp.csr_matrix:
+    # printA forms the tangent itself (m M + c C + k K under GimmeMCK): no analysis step, whose
+    # dense solve would cost O(n^3) a matrix
     ops.integrator("GimmeMCK", m, c, k)
-    # the mass matrix of a model with massless rotations is singular: the solve after the
-    # assembly fails, the assembled matrix is what is read
-    ops.analyze(1, 0.0)
-    a = np.asarray(ops.printA("-ret"), dtype=float)
-    if a.size != n * n:
-        raise SolverError(f"OpenSees: printA returned {a.size} values for {n} DOFs")
-    return sp.csr_matrix(a.reshape(n, n))
+    values = ops.printA("-ret")
+    if len(values) != n * n:
+        raise SolverError(f"OpenSees: printA returned {len(values)} values for {n} DOFs")
+    return sp.csr_matrix(np.fromiter(values, dtype=float, count=n * n).reshape(n, n))
 
 
 def _constrained(ops) -> dict[int, set[int]]:
@@ -128,9 +128,12 @@ def extract_opensees(script, floor_nodes: dict[int, int], *, direction: int = 1,
         spec = {"script": str(path.resolve()), "floor_nodes": {str(k): int(v) for k, v in
                                                                floor_nodes.items()},
                 "direction": int(direction), "damping": bool(damping), "out": tmp}
+        # one BLAS thread unless the caller chose: the dense assembly's solve spins on a
+        # loaded machine with more
+        env = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", **os.environ}
         proc = subprocess.run([sys.executable, "-c", "from shakerdesign.model.opensees import "
                                "_worker; _worker()", json.dumps(spec)],
-                              capture_output=True, text=True, check=False)
+                              capture_output=True, text=True, check=False, env=env)
         err = Path(tmp) / "error.txt"
         if err.is_file():
             raise InputError(err.read_text())
@@ -193,7 +196,9 @@ def _extract(script, floor_nodes: dict[int, int], direction: int, damping: bool
         raise InputError(f"{path}: {n_est} DOFs: OpenSees's dense assembly (FullGeneral) needs "
                          f"{8 * 4 * n_est**2 / 2**30:.2f} GiB, {avail / 2**30:.2f} GiB available: "
                          "export sparse M and K from the model instead")
-    ops.analyze(1, 0.0)  # numbers the equations
+    # numbers the equations (the solve after it fails on a mass matrix singular on massless
+    # rotations; the numbering is what is kept)
+    ops.analyze(1, 0.0)
     n = int(ops.systemSize())
     M = _assemble(ops, 1.0, 0.0, 0.0, n)
     K = _assemble(ops, 0.0, 0.0, 1.0, n)

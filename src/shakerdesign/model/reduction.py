@@ -11,12 +11,16 @@ exactly and every coordinate has unit ground influence: the result is a
 input -M 1 a_g, an exciter's force on its floor's row). Coordinates past the floors are
 generalised (labelled from :data:`INTERNAL_BASE` up).
 
-The truncation error is measured on the target's accelerance (from the exciter's floor) and
-transmissibility (from the ground) over the band, against the full model. The full model's
-response is the reduced one plus the correction Z^-1 res of its residual res (which is
-orthogonal to the basis, so it lives on the truncated modes above the cut-off), summed as the
-Neumann series sum_k (K^-1 (w^2 M - i w C))^k K^-1 res with the one LU factor of K; it converges
-as (f / f_cut)^2 per term. A reduction whose error exceeds the bound is refused.
+The modes are counted first (the inertia of K - w_cut^2 M, Sylvester) so that one Lanczos run
+of the right size finds them.
+
+The truncation error is measured on the targets' accelerance (from the exciter's floor) and
+transmissibility (from the ground) over the band, against the full model's own FRF: one sparse
+solve of (K - w^2 M + i w C) x = f a frequency, on a grid over the band and at the reduced
+FRFs' highest peaks. A reduction whose error exceeds the bound is refused. Where every floor's
+static shape is in the basis and the floors carry the mass (rigid diaphragms), the basis holds
+the floors' Guyan reduction and the error left is that of the little mass off the floors' DOFs:
+it can be small indeed.
 """
 
 from __future__ import annotations
@@ -26,17 +30,16 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse.linalg as spla
+from threadpoolctl import threadpool_limits
 
 from shakerdesign.core.errors import InputError, SolverError
 from shakerdesign.model.building import BuildingModel
-from shakerdesign.model.sparse import SparseModel, check_memory
+from shakerdesign.model.sparse import SparseModel, check_memory, count_below, factor_symmetric
 
 #: Labels of the generalised coordinates start here (above any floor number).
 INTERNAL_BASE = 1001
-#: Terms of the Neumann series of the full model's correction (its error ~ (f / f_cut)^(2 terms)).
-NEUMANN_TERMS = 3
-#: Frequencies of the truncation check over the band.
-CHECK_FREQUENCIES = 40
+#: Highest peaks of each reduced FRF at which the truncation is also checked.
+PEAKS = 4
 
 
 @dataclass(frozen=True)
@@ -47,7 +50,8 @@ class ReductionOptions:
     targets, exciter_floor : the floors whose FRF the error is checked on;
     rayleigh_zeta : (zeta, zeta) at modes 1 and 2 when the model has no C;
     modal_zeta : a ratio for every reduced mode instead; error_bound : the largest truncation
-    error accepted (of the FRF's peak over the band); max_modes : the largest basis tried.
+    error accepted (of the FRF's peak over the band); max_modes : the largest basis taken;
+    check_frequencies : the grid over the band the error is checked on (besides the peaks).
     """
 
     band_hz: tuple[float, float]
@@ -58,6 +62,7 @@ class ReductionOptions:
     modal_zeta: float | None = None
     error_bound: float = 0.01
     max_modes: int = 300
+    check_frequencies: int = 16
 
 
 @dataclass
@@ -80,10 +85,18 @@ class Reduction:
 
 
 def _modes(model: SparseModel, cutoff_hz: float, max_modes: int, lu):
+    """The undamped modes up to ``cutoff_hz`` (mass-normalised), by one Lanczos run sized by
+    the count of eigenvalues below the cut-off (Sylvester's inertia of K - w_cut^2 M)."""
     n = model.n_dofs
     op = spla.LinearOperator((n, n), matvec=lu.solve, dtype=float)
-    k = min(24, n - 2)
     w_cut = (2 * np.pi * cutoff_hz) ** 2
+    below = count_below(model.M, model.K, w_cut)
+    if below > max_modes:
+        raise InputError(f"model {model.name}: {below} modes lie below the cut-off "
+                         f"{cutoff_hz:.4g} Hz (the largest basis taken is `max_modes` = "
+                         f"{max_modes}): lower the band or raise `max_modes`")
+    # a few past the cut-off: the last wanted mode then converges as fast as the others
+    k = min(below + max(6, below // 10), n - 2)
     while True:
         # M phi = mu K phi, mu = 1 / omega^2: K (positive definite) is the inner product, so a
         # mass matrix singular on massless rotations is fine; the largest mu are the lowest modes
@@ -92,18 +105,12 @@ def _modes(model: SparseModel, cutoff_hz: float, max_modes: int, lu):
             lam = np.where(mu > 0, 1.0 / np.where(mu > 0, mu, 1.0), np.inf)
         order = np.argsort(lam)
         lam, phi = lam[order], phi[:, order]
-        if lam[-1] > w_cut or k >= min(max_modes, n - 2):
+        if lam[-1] > w_cut or k >= n - 2:
             break
-        # the count of modes below a frequency grows about as that frequency (a building's
-        # storeys as a shear beam): ask for that many and a margin
-        k = min(int(np.ceil(1.3 * k * np.sqrt(w_cut / lam[-1]))) + 8, max_modes, n - 2)
+        k = min(k + max(8, k // 4), n - 2)  # the inertia was off (a near-zero pivot)
     keep = lam <= w_cut
     phi = phi[:, keep]
     phi = phi / np.sqrt(np.einsum("ij,ij->j", phi, model.M @ phi))  # mass-normalised
-    if lam[-1] <= w_cut:
-        raise InputError(f"model {model.name}: {k} modes lie below the cut-off "
-                         f"{cutoff_hz:.4g} Hz (the largest basis tried is `max_modes` = "
-                         f"{max_modes}): lower the band or raise `max_modes`")
     return np.sqrt(np.clip(lam[keep], 0, None)), phi
 
 
@@ -130,9 +137,9 @@ def _rigid_shape(model: SparseModel) -> np.ndarray:
         s_idx = np.flatnonzero(massless)
         m_idx = np.flatnonzero(~massless)
         K = model.K.tocsr()
-        Kss = K[s_idx][:, s_idx].tocsc()
+        Kss = K[s_idx][:, s_idx]
         Ksm = K[s_idx][:, m_idx]
-        r[s_idx] = -spla.splu(Kss).solve(Ksm @ r[m_idx])
+        r[s_idx] = -factor_symmetric(Kss).solve(Ksm @ r[m_idx])
     return r
 
 
@@ -183,14 +190,23 @@ def reduce_model(model: SparseModel, opts: ReductionOptions) -> Reduction:
     >>> red.model.dofs[:6], red.errors["accelerance"] < 0.01
     ([1, 2, 3, 4, 5, 6], True)
     """
+    # sparse factors and ARPACK are level-2 BLAS work on tall blocks: one thread, which a
+    # second core would hardly speed and which, on a loaded machine, does not spin
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _reduce(model, opts)
+
+
+def _reduce(model: SparseModel, opts: ReductionOptions) -> Reduction:
     check_memory(model)
     lo, hi = (float(v) for v in opts.band_hz)
     if not 0 <= lo < hi:
         raise InputError(f"band_hz = [{lo:g}, {hi:g}]: expected 0 <= lo < hi")
+    if opts.check_frequencies < 2:
+        raise InputError(f"`check_frequencies` {opts.check_frequencies}: expected at least 2")
     cutoff = opts.cutoff_factor * hi
     if model.C is None and opts.rayleigh_zeta is None and opts.modal_zeta is None:
         _damping(model, opts, np.zeros(1))  # says what to give, before any work
-    lu = spla.splu(model.K.tocsc())
+    lu = factor_symmetric(model.K)
     omega, phi = _modes(model, cutoff, opts.max_modes, lu)
     model, modal_zeta = _damping(model, opts, omega)
     floors = model.floors
@@ -219,7 +235,7 @@ def reduce_model(model: SparseModel, opts: ReductionOptions) -> Reduction:
                             source={"reduced_from": model.name, "n_full": n})
     red = Reduction(reduced, B, omega / (2 * np.pi), cutoff, {}, model, phi)
     if opts.targets and modal_zeta is None:
-        red.errors = truncation_error(red, opts, lu)
+        red.errors = truncation_error(red, opts)
         worst = max(red.errors["accelerance"], red.errors["transmissibility"])
         if worst > opts.error_bound:
             raise SolverError(f"model {model.name}: truncation error {worst:.3g} of the target's "
@@ -229,53 +245,107 @@ def reduce_model(model: SparseModel, opts: ReductionOptions) -> Reduction:
     return red
 
 
-def truncation_error(red: Reduction, opts: ReductionOptions, lu=None) -> dict:
-    """Largest |H_reduced - H_full| over the band, of max |H_full|, for the target's
-    accelerance from the exciter's floor and transmissibility from the ground."""
+def _check_frequencies(red: Reduction, opts: ReductionOptions, Fz: np.ndarray) -> np.ndarray:
+    """A grid of ``opts.check_frequencies`` over the band and the frequencies of the reduced
+    FRFs' highest peaks in it (up to ``PEAKS`` each; located on the reduced model's modes,
+    their damping taken as the diagonal of the modal C), where the error is normalised."""
+    lo, hi = opts.band_hz
+    grid = np.linspace(max(lo, 1e-3 * hi), hi, opts.check_frequencies)
+    m = red.model
+    lam, V = sla.eigh(m.K, m.M)
+    w_n = np.sqrt(np.clip(lam, 0, None))
+    c = np.einsum("ij,ij->j", V, m.C @ V)
+    inside = (w_n >= 2 * np.pi * lo) & (w_n <= 2 * np.pi * hi)
+    if not inside.any():
+        return grid
+    w_in, c_in = w_n[inside], np.maximum(c[inside], 1e-300)
+    q = V[:, inside].T @ Fz  # modal loads of the exciter's unit force and of the ground
+    peaks = []
+    for t in opts.targets:
+        for j in range(Fz.shape[1]):
+            # a mode's acceleration peak: w_i^2 |v_t q_i| / (w_i c_i)
+            gain = np.abs(V[m.index(t), inside] * q[:, j]) * w_in / c_in
+            peaks.extend(w_in[np.argsort(gain)[::-1][:PEAKS]] / (2 * np.pi))
+    return np.unique(np.concatenate([grid, peaks]))
+
+
+def _full_solve(full: SparseModel, w: float, F: np.ndarray) -> np.ndarray:
+    """x of (K - w^2 M + i w C) x = F on the full model: one sparse LU (SuperLU)."""
+    assert full.C is not None
+    lu = factor_symmetric(full.K - w**2 * full.M + 1j * w * full.C, pivot=0.1)
+    return lu.solve(F.astype(complex))
+
+
+def truncation_error(red: Reduction, opts: ReductionOptions) -> dict:
+    """Largest |H_reduced - H_full| over the band, of max |H_full|, for the targets'
+    accelerance from the exciter's floor and transmissibility from the ground.
+
+    H_full is the full model's own: one sparse solve of (K - w^2 M + i w C) x = f at each
+    checked frequency, nothing of the reduction in it.
+    """
     full = red.full
     assert full is not None and full.C is not None
-    lo, hi = opts.band_hz
-    freqs = np.linspace(max(lo, 1e-3 * hi), hi, CHECK_FREQUENCIES)
     exc = opts.exciter_floor if opts.exciter_floor is not None else opts.targets[0]
     n = full.n_dofs
     F = np.zeros((n, 2))
     F[full.dof(exc), 0] = 1.0
     F[:, 1] = -(full.M @ full.influence)
-    B = red.basis
-    phi = red.modes
-    assert phi is not None
     m = red.model
     t_rows = [full.dof(t) for t in opts.targets]
     z_rows = [m.index(t) for t in opts.targets]
-    Fz = B.T @ F
-    if lu is None:
-        lu = spla.splu(full.K.tocsc())
+    Fz = red.basis.T @ F
+    freqs = _check_frequencies(red, opts, Fz)
     H_red, H_full = [], []
     for f in freqs:
         w = 2 * np.pi * f
         zr = sla.solve(m.K - w**2 * m.M + 1j * w * m.C, Fz)
-        x = B @ zr
-        res = F - (full.K @ x - w**2 * (full.M @ x) + 1j * w * (full.C @ x))
-        err = np.zeros_like(res)
-        term = res
-        k = res.shape[1]
-        for _ in range(NEUMANN_TERMS):
-            both = lu.solve(np.hstack([term.real, term.imag]))
-            term = both[:, :k] + 1j * both[:, k:]
-            # on the truncated modes only (exact for classical damping): there the series
-            # contracts, while round-off on a kept mode would grow as (f / f_mode)^2
-            term = term - phi @ (phi.T @ (full.M @ term))
-            err += term
-            term = w**2 * (full.M @ term) - 1j * w * (full.C @ term)
-        xf = x[t_rows] + err[t_rows]
+        x = _full_solve(full, w, F)
         H_red.append(-(w**2) * zr[z_rows])
-        H_full.append(-(w**2) * xf)
+        H_full.append(-(w**2) * x[t_rows])
     Hr, Hf = np.array(H_red), np.array(H_full)
     Hr[:, :, 1] += 1.0  # absolute acceleration from the ground: relative + a_g
     Hf[:, :, 1] += 1.0
     err = np.abs(Hr - Hf).max(axis=0) / np.abs(Hf).max(axis=0)
     return {"accelerance": float(err[:, 0].max()), "transmissibility": float(err[:, 1].max()),
-            "n_frequencies": CHECK_FREQUENCIES}
+            "n_frequencies": int(freqs.size)}
+
+
+def frf_pair(red: Reduction, target: int, exciter_floor: int, freqs_hz) -> dict:
+    """The target's accelerance from the exciter's floor and transmissibility from the ground
+    (absolute acceleration / a_g), reduced and full (one sparse solve a frequency), for a
+    figure of the truncation error.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from shakerdesign.model.sparse import synthetic_frame
+    >>> from shakerdesign.model.reduction import ReductionOptions, frf_pair, reduce_model
+    >>> red = reduce_model(synthetic_frame(4, 2), ReductionOptions(
+    ...     (0.1, 4.0), targets=(4,), exciter_floor=4, rayleigh_zeta=(0.02, 0.02)))
+    >>> h = frf_pair(red, 4, 4, np.array([1.0, 2.0]))
+    >>> sorted(h)[:2], bool(np.allclose(h["accelerance_reduced"], h["accelerance_full"],
+    ...                                     rtol=1e-3))
+    (['accelerance_full', 'accelerance_reduced'], True)
+    """
+    full = red.full
+    if full is None or full.C is None:
+        raise InputError("frf_pair: the reduction keeps no damped full model")
+    F = np.zeros((full.n_dofs, 2))
+    F[full.dof(exciter_floor), 0] = 1.0
+    F[:, 1] = -(full.M @ full.influence)
+    m = red.model
+    Fz = red.basis.T @ F
+    t, zt = full.dof(target), m.index(target)
+    out: dict = {k: [] for k in ("accelerance_reduced", "accelerance_full",
+                                 "transmissibility_reduced", "transmissibility_full")}
+    for f in np.asarray(freqs_hz, float):
+        w = 2 * np.pi * f
+        zr = sla.solve(m.K - w**2 * m.M + 1j * w * m.C, Fz)[zt]
+        x = _full_solve(full, w, F)[t]
+        for key, h in (("reduced", zr), ("full", x)):
+            out["accelerance_" + key].append(-(w**2) * h[0])
+            out["transmissibility_" + key].append(1.0 - w**2 * h[1])
+    return {k: np.array(v) for k, v in out.items()}
 
 
 def design_model(model, exciter_floor: int, targets, fs: float, band_limit_hz=None,
@@ -375,9 +445,10 @@ def verify_full(model: SparseModel, exciter, load, check: FullCheck) -> dict:
     out = {}
     resp = {}
     for key, pattern, hist in (("command", p_cmd, u), ("load", p_gnd, ag)):
-        d, a = newmark(model.M, model.C, model.K,
-                       Forcing(pattern[:, None], hist[None, :], 1.0 / fs), rows,
-                       substeps=check.substeps)
+        with threadpool_limits(limits=1, user_api="blas"):  # as in the reduction
+            d, a = newmark(model.M, model.C, model.K,
+                           Forcing(pattern[:, None], hist[None, :], 1.0 / fs), rows,
+                           substeps=check.substeps)
         resp[key] = (d, a + (ag if key == "load" else 0.0))
     for t in check.targets:
         floor, quantity = str(t).split(":")
