@@ -1,22 +1,33 @@
 """Large models: a ten-storey 3-D OpenSees frame (extraction + reduction + design, then the
 check on the full model) and a 20,000-DOF synthetic sparse model (design time and peak memory).
 
-Targets: frame extraction + reduction + design <= 10 s; 20k-DOF design <= 30 s and <= 2 GB.
-The machine is shared: the busy-loop check printed first says how loaded it is.
+Targets: frame extraction + reduction + design <= 10 s; 20k-DOF design <= 30 s and <= 2 GB
+(peak resident memory of this process, ``getrusage``). The machine is shared: the busy-loop
+check printed first says how loaded it is. BLAS runs on one thread (``OPENBLAS_NUM_THREADS=1``
+unless set), as in ``benchmarks/run.py``.
+
+The 20,000-DOF model is :func:`shakerdesign.model.sparse.synthetic_frame` (40 floors of 13 x 13
+nodes, 3 DOFs a node: 20,280 DOFs), HMD 50 t on its roof, El Centro at 0.05 g.
+
+Run: ``PYTHONPATH=src .venv/bin/python benchmarks/bench_models.py [frame] [large]``.
 """
 
 from __future__ import annotations
 
-import importlib.util
-import resource
-import sys
-import time
-from pathlib import Path
+import os
 
-import shakerdesign as sd
-from shakerdesign.core.data_path import data_file
-from shakerdesign.model.reduction import FullCheck, verify_full
-from shakerdesign.model.sparse import synthetic_frame
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import importlib.util  # noqa: E402
+import resource  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import shakerdesign as sd  # noqa: E402
+from shakerdesign.core.data_path import data_file  # noqa: E402
+from shakerdesign.model.reduction import FullCheck, verify_full  # noqa: E402
+from shakerdesign.model.sparse import synthetic_frame  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -59,7 +70,10 @@ def frame() -> None:
     rel_red = result.errors.get(10, "acceleration")["rel_rms"]
     rel_full = check["10:acceleration"]["rel_rms"]
     print(f"frame: {full.n_dofs} DOFs -> {red['n_reduced']} ({red['n_modes']} modes to "
-          f"{red['cutoff_hz']:g} Hz), FRF error {red['errors']['accelerance']:.2e}")
+          f"{red['cutoff_hz']:g} Hz), target FRF error against the full model "
+          f"{red['errors']['accelerance']:.2e} (accelerance), "
+          f"{red['errors']['transmissibility']:.2e} (transmissibility) at "
+          f"{red['errors']['n_frequencies']} frequencies")
     print(f"frame: extraction {t1 - t0:.2f} s + reduction and design {t2 - t1:.2f} s = "
           f"{t2 - t0:.2f} s (target <= 10 s); full-model check {t3 - t2:.2f} s")
     print(f"frame: target rel_rms reduced {rel_red:.5f}, full {rel_full:.5f}, "
@@ -79,7 +93,8 @@ def large() -> None:
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20  # KiB -> GiB
     red = result.context["reduction"]
     print(f"synthetic: {model.n_dofs} DOFs -> {red['n_reduced']} ({red['n_modes']} modes), "
-          f"FRF error {red['errors']['accelerance']:.2e}, target rel_rms "
+          f"target FRF error {red['errors']['accelerance']:.2e} (accelerance), "
+          f"{red['errors']['transmissibility']:.2e} (transmissibility), target rel_rms "
           f"{result.errors.get(40, 'acceleration')['rel_rms']:.4f}")
     print(f"synthetic: generated {t1 - t0:.2f} s, design {t2 - t1:.2f} s (target <= 30 s), "
           f"peak memory {peak:.2f} GiB (target <= 2 GiB)")
