@@ -97,10 +97,11 @@ def _modes(model: SparseModel, cutoff_hz: float, max_modes: int, lu):
                          f"{max_modes}): lower the band or raise `max_modes`")
     # a few past the cut-off: the last wanted mode then converges as fast as the others
     k = min(below + max(6, below // 10), n - 2)
+    v0 = np.random.default_rng(0).standard_normal(n)  # the same basis every run
     while True:
         # M phi = mu K phi, mu = 1 / omega^2: K (positive definite) is the inner product, so a
         # mass matrix singular on massless rotations is fine; the largest mu are the lowest modes
-        mu, phi = spla.eigsh(model.M, k=k, M=model.K, Minv=op, which="LA", tol=1e-9)
+        mu, phi = spla.eigsh(model.M, k=k, M=model.K, Minv=op, which="LA", tol=1e-9, v0=v0)
         with np.errstate(divide="ignore"):
             lam = np.where(mu > 0, 1.0 / np.where(mu > 0, mu, 1.0), np.inf)
         order = np.argsort(lam)
