@@ -19,7 +19,7 @@ from shakerdesign.model.reduction import (
     reduce_model,
     verify_full,
 )
-from shakerdesign.model.sparse import read_sparse_model, synthetic_frame
+from shakerdesign.model.sparse import count_below, read_sparse_model, synthetic_frame
 from tests.conftest import shared
 
 HERE = Path(__file__).parent
@@ -51,6 +51,19 @@ def test_dof_map_out_of_range(tmp_path):
     with pytest.raises(InputError, match="floor 2 -> DOF 5"):
         read_sparse_model(str(tmp_path / "M.mtx"), str(tmp_path / "K.mtx"),
                           str(tmp_path / "map.txt"))
+
+
+def test_modes_below_a_frequency_are_counted_by_inertia():
+    """The count that sizes the Lanczos run: the negative pivots of K - w^2 M are the
+    eigenvalues below w^2 (Sylvester), a singular mass matrix's infinite ones not among them."""
+    import scipy.linalg as sla
+
+    model = synthetic_frame(5, 2)
+    massless = sp.block_diag([model.M, sp.csr_matrix((1, 1))]).tocsr()
+    stiff = sp.block_diag([model.K, sp.csr_matrix([[1e9]])]).tocsr()
+    lam = sla.eigh(model.K.toarray(), model.M.toarray(), eigvals_only=True)
+    for w2 in (lam[3] * 1.01, lam[10] * 0.99, lam[-1] * 2):
+        assert count_below(massless, stiff, w2) == int(np.sum(lam < w2))
 
 
 def _full_accelerance(model, exciter_floor, target, freqs_hz):

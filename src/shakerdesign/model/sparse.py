@@ -57,7 +57,10 @@ def factor_symmetric(a, pivot: float = 0.0):
 def count_below(M, K, omega2: float) -> int:
     """How many eigenvalues of K phi = omega^2 M phi lie below ``omega2`` (Sylvester's law of
     inertia: the negative pivots of K - omega2 M)."""
-    lu = factor_symmetric(K - omega2 * M)
+    try:
+        lu = factor_symmetric(K - omega2 * M)
+    except RuntimeError:  # a zero pivot: omega2 is an eigenvalue; count just above it
+        lu = factor_symmetric(K - omega2 * (1 + 1e-9) * M)
     return int(np.count_nonzero(lu.U.diagonal() < 0))
 
 
