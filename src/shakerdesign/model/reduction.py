@@ -444,13 +444,11 @@ def verify_full(model: SparseModel, exciter, load, check: FullCheck) -> dict:
     p_cmd[model.dof(exciter.floor)] = b_floor
     p_gnd = -(model.M @ model.influence)
     out = {}
-    resp = {}
-    for key, pattern, hist in (("command", p_cmd, u), ("load", p_gnd, ag)):
-        with threadpool_limits(limits=1, user_api="blas"):  # as in the reduction
-            d, a = newmark(model.M, model.C, model.K,
-                           Forcing(pattern[:, None], hist[None, :], 1.0 / fs), rows,
-                           substeps=check.substeps)
-        resp[key] = (d, a + (ag if key == "load" else 0.0))
+    with threadpool_limits(limits=1, user_api="blas"):  # as in the reduction
+        d, a = newmark(model.M, model.C, model.K,
+                       Forcing(np.column_stack([p_cmd, p_gnd]), np.vstack([u, ag]), 1.0 / fs),
+                       rows, substeps=check.substeps, each=True)
+    resp = {"command": (d[0], a[0]), "load": (d[1], a[1] + ag)}
     for t in check.targets:
         floor, quantity = str(t).split(":")
         i = floors.index(int(floor))

@@ -326,8 +326,8 @@ class Forcing:
     dt: float
 
 
-def newmark(M, C, K, forcing: Forcing, observe: list[int], *, substeps: int = 10
-            ) -> tuple[np.ndarray, np.ndarray]:
+def newmark(M, C, K, forcing: Forcing, observe: list[int], *, substeps: int = 10,
+            each: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Displacements and accelerations of DOFs ``observe`` under ``forcing``, from rest.
 
     Average-acceleration Newmark (gamma = 1/2, beta = 1/4; unconditionally stable, no
@@ -345,12 +345,15 @@ def newmark(M, C, K, forcing: Forcing, observe: list[int], *, substeps: int = 10
         The DOFs returned.
     substeps : int
         Newmark steps per sample.
+    each : bool
+        The response to each pattern apart (stepped together, one solve of k right-hand
+        sides a step) instead of their sum.
 
     Returns
     -------
     (ndarray, ndarray)
         Displacements and accelerations of ``observe``, each (len(observe), N) (relative
-        motion).
+        motion), or (k, len(observe), N) with ``each``.
     """
     h = forcing.dt / substeps
     a0, a1 = 4.0 / h**2, 2.0 / h
@@ -358,23 +361,25 @@ def newmark(M, C, K, forcing: Forcing, observe: list[int], *, substeps: int = 10
     n = M.shape[0]
     N = forcing.histories.shape[1]
     P = np.asarray(forcing.patterns, float).reshape(n, -1)
-    x = np.zeros(n)
-    v = np.zeros(n)
-    a = np.zeros(n)
-    disp = np.zeros((len(observe), N))
-    acc = np.zeros((len(observe), N))
+    cols = P.shape[1] if each else 1
+    x = np.zeros((n, cols))
+    v = np.zeros((n, cols))
+    a = np.zeros((n, cols))
+    disp = np.zeros((cols, len(observe), N))
+    acc = np.zeros((cols, len(observe), N))
     hist = np.asarray(forcing.histories, float)
     prev = hist[:, 0]
     for k in range(1, N):
         nxt = hist[:, k]
         for s in range(1, substeps + 1):
             u = prev + (nxt - prev) * (s / substeps)
-            rhs = P @ u + M @ (a0 * x + (4.0 / h) * v + a) + C @ (a1 * x + v)
+            load = P * u if each else (P @ u)[:, None]
+            rhs = load + M @ (a0 * x + (4.0 / h) * v + a) + C @ (a1 * x + v)
             x_new = lu.solve(rhs)
             v_new = a1 * (x_new - x) - v
             a = a0 * (x_new - x) - (4.0 / h) * v - a
             x, v = x_new, v_new
         prev = nxt
-        disp[:, k] = x[observe]
-        acc[:, k] = a[observe]
-    return disp, acc
+        disp[:, :, k] = x[observe].T
+        acc[:, :, k] = a[observe].T
+    return (disp, acc) if each else (disp[0], acc[0])
