@@ -84,31 +84,34 @@ def test_reduction_matches_the_full_model_and_refuses_a_poor_one():
     assert red.model.dofs[:8] == list(range(1, 9))
     assert red.errors["accelerance"] < 1e-3
     with pytest.raises(SolverError, match="error_bound"):
-        reduce_model(model, ReductionOptions((0.1, 5.0), (8,), 8, cutoff_factor=0.5,
-                                             rayleigh_zeta=(0.02, 0.02), error_bound=1e-6))
+        reduce_model(model, ReductionOptions((0.1, 5.0), (8,), 8, cutoff_factor=1.2,
+                                             rayleigh_zeta=(0.02, 0.02), error_bound=1e-9))
 
 
 def test_truncation_error_is_the_reduced_frf_against_the_full_one():
     """The reported error is the reduced FRF's against the full model's, solved independently:
-    far above round-off, growing as the cut-off drops, and a cut-off below the band refused at
-    the default bound."""
-    model = synthetic_frame(8, 2)
+    far above round-off, growing as the cut-off drops towards the band; a cut-off that leaves
+    too large an error is refused, and one below the band's top is not taken at all."""
+    model = synthetic_frame(10, 3)
     errors = {}
-    for factor in (2.0, 0.8):
-        red = reduce_model(model, ReductionOptions((0.1, 5.0), (8,), 8, cutoff_factor=factor,
+    for factor in (2.0, 1.2):
+        red = reduce_model(model, ReductionOptions((0.1, 5.0), (10,), 10, cutoff_factor=factor,
                                                    rayleigh_zeta=(0.02, 0.02), error_bound=1.0))
         errors[factor] = red.errors["accelerance"]
         freqs = np.linspace(0.1, 5.0, 50)
-        h = frf_pair(red, 8, 8, freqs)
-        h_full = _full_accelerance(red.full, 8, 8, freqs)
+        h = frf_pair(red, 10, 10, freqs)
+        h_full = _full_accelerance(red.full, 10, 10, freqs)
         np.testing.assert_allclose(h["accelerance_full"], h_full, rtol=1e-9)
         ours = np.abs(h["accelerance_reduced"] - h_full).max() / np.abs(h_full).max()
         # the reported error is the same quantity on fewer frequencies (grid and peaks)
         assert 0.5 * ours <= errors[factor] <= 2 * ours
-    assert 1e-9 < errors[2.0] < 1e-5  # non-trivial: a real truncation, not round-off
-    assert errors[0.8] > 1e3 * errors[2.0]
-    with pytest.raises(SolverError, match=r"truncation error .* exceeds `error_bound` = 0.01"):
-        reduce_model(model, ReductionOptions((0.1, 5.0), (8,), 8, cutoff_factor=0.5,
+    assert 1e-9 < errors[2.0] < 1e-6  # non-trivial: a real truncation, not round-off
+    assert errors[1.2] > 1e3 * errors[2.0]
+    with pytest.raises(SolverError, match=r"truncation error .* exceeds `error_bound` = 0.0001"):
+        reduce_model(model, ReductionOptions((0.1, 5.0), (10,), 10, cutoff_factor=1.2,
+                                             rayleigh_zeta=(0.02, 0.02), error_bound=1e-4))
+    with pytest.raises(InputError, match=r"`cutoff_factor` 0.5: expected above 1"):
+        reduce_model(model, ReductionOptions((0.1, 5.0), (10,), 10, cutoff_factor=0.5,
                                              rayleigh_zeta=(0.02, 0.02)))
 
 

@@ -202,6 +202,9 @@ def _reduce(model: SparseModel, opts: ReductionOptions) -> Reduction:
     lo, hi = (float(v) for v in opts.band_hz)
     if not 0 <= lo < hi:
         raise InputError(f"band_hz = [{lo:g}, {hi:g}]: expected 0 <= lo < hi")
+    if not opts.cutoff_factor > 1:
+        raise InputError(f"`cutoff_factor` {opts.cutoff_factor:g}: expected above 1 (the modes "
+                         f"are kept up to a cut-off above the band's top, {hi:g} Hz)")
     if opts.check_frequencies < 2:
         raise InputError(f"`check_frequencies` {opts.check_frequencies}: expected at least 2")
     cutoff = opts.cutoff_factor * hi
@@ -251,10 +254,11 @@ def _check_frequencies(red: Reduction, opts: ReductionOptions, Fz: np.ndarray) -
     FRFs' highest peaks in it (up to ``PEAKS`` each; located on the reduced model's modes,
     their damping taken as the diagonal of the modal C), where the error is normalised.
 
-    The difference of a truncation grows smoothly towards the band's top (the truncated modes'
-    dynamic part, ~ (f / f_mode)^2), where the grid ends, and the FRF's peak is among the
-    peaks: a short grid gives the error a fine one does (on lattices of 96 to 576 DOFs, 6 and
-    200 points agree to every printed digit)."""
+    With the cut-off above the band every mode in it is kept: the truncation's difference
+    grows smoothly towards the band's top (the truncated modes' dynamic part, ~ (f / f_mode)^2),
+    where the grid ends, and the FRF's peak is among the peaks, so a short grid gives the error
+    a fine one does (on lattices of 96 to 576 DOFs, 6 and 200 points agree to every printed
+    digit)."""
     lo, hi = opts.band_hz
     grid = np.linspace(max(lo, 1e-3 * hi), hi, opts.check_frequencies)
     m = red.model
