@@ -46,7 +46,7 @@ PEAKS = 4
 class ReductionOptions:
     """How a sparse model is reduced.
 
-    band_hz : (lo, hi) the design's band; cutoff_factor : modes kept up to factor * hi;
+    band_hz : (lo, hi) the design's band; cutoff_factor : modes kept up to factor * hi (above 1);
     targets, exciter_floor : the floors whose FRF the error is checked on;
     rayleigh_zeta : (zeta, zeta) at modes 1 and 2 when the model has no C;
     modal_zeta : a ratio for every reduced mode instead; error_bound : the largest truncation
