@@ -9,6 +9,10 @@ relative motion obeys M x'' + C x' + K x = -M r a_g (thesis Eq. 3.2 with r in pl
 
 :func:`newmark` steps the full model in time (average acceleration, one sparse LU factor), the
 check of a design made on the reduced model (:mod:`shakerdesign.model.reduction`).
+
+Every factor of a symmetric matrix here is SuperLU's symmetric mode (a minimum-degree ordering
+of A + A^T, diagonal pivots): on a building's frame its fill is about twenty times smaller than
+that of the default column ordering, and so is each solve.
 """
 
 from __future__ import annotations
@@ -39,6 +43,25 @@ def _check_sparse(a, label: str, n: int | None = None):
         raise InputError(f"{label}: not symmetric (largest difference {asym.max() / scale:.2e} "
                          f"of the largest entry; tolerance {SPARSE_SYMMETRY_RTOL:.0e})")
     return ((a + a.T) * 0.5).tocsr()
+
+
+def factor_symmetric(a, pivot: float = 0.0):
+    """A sparse LU factor of a (real or complex) symmetric matrix, diagonal pivots preferred:
+    with ``pivot`` 0 always (a positive definite matrix, or a shifted K - s M whose inertia is
+    read from it: U's diagonal is then D of L D L^T); else an off-diagonal pivot where the
+    diagonal is below ``pivot`` times its column's largest entry (a dynamic stiffness)."""
+    return spla.splu(sp.csc_matrix(a), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=pivot,
+                     options={"SymmetricMode": True})
+
+
+def count_below(M, K, omega2: float) -> int:
+    """How many eigenvalues of K phi = omega^2 M phi lie below ``omega2`` (Sylvester's law of
+    inertia: the negative pivots of K - omega2 M)."""
+    try:
+        lu = factor_symmetric(K - omega2 * M)
+    except RuntimeError:  # a zero pivot: omega2 is an eigenvalue; count just above it
+        lu = factor_symmetric(K - omega2 * (1 + 1e-9) * M)
+    return int(np.count_nonzero(lu.U.diagonal() < 0))
 
 
 @dataclass
@@ -303,8 +326,8 @@ class Forcing:
     dt: float
 
 
-def newmark(M, C, K, forcing: Forcing, observe: list[int], *, substeps: int = 10
-            ) -> tuple[np.ndarray, np.ndarray]:
+def newmark(M, C, K, forcing: Forcing, observe: list[int], *, substeps: int = 10,
+            each: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Displacements and accelerations of DOFs ``observe`` under ``forcing``, from rest.
 
     Average-acceleration Newmark (gamma = 1/2, beta = 1/4; unconditionally stable, no
@@ -322,37 +345,41 @@ def newmark(M, C, K, forcing: Forcing, observe: list[int], *, substeps: int = 10
         The DOFs returned.
     substeps : int
         Newmark steps per sample.
+    each : bool
+        The response to each pattern apart (stepped together, one solve of k right-hand
+        sides a step) instead of their sum.
 
     Returns
     -------
     (ndarray, ndarray)
         Displacements and accelerations of ``observe``, each (len(observe), N) (relative
-        motion).
+        motion), or (k, len(observe), N) with ``each``.
     """
     h = forcing.dt / substeps
     a0, a1 = 4.0 / h**2, 2.0 / h
-    K_eff = (K + a1 * C + a0 * M).tocsc()
-    lu = spla.splu(K_eff)
+    lu = factor_symmetric(K + a1 * C + a0 * M)
     n = M.shape[0]
     N = forcing.histories.shape[1]
     P = np.asarray(forcing.patterns, float).reshape(n, -1)
-    x = np.zeros(n)
-    v = np.zeros(n)
-    a = np.zeros(n)
-    disp = np.zeros((len(observe), N))
-    acc = np.zeros((len(observe), N))
+    cols = P.shape[1] if each else 1
+    x = np.zeros((n, cols))
+    v = np.zeros((n, cols))
+    a = np.zeros((n, cols))
+    disp = np.zeros((cols, len(observe), N))
+    acc = np.zeros((cols, len(observe), N))
     hist = np.asarray(forcing.histories, float)
     prev = hist[:, 0]
     for k in range(1, N):
         nxt = hist[:, k]
         for s in range(1, substeps + 1):
             u = prev + (nxt - prev) * (s / substeps)
-            rhs = P @ u + M @ (a0 * x + (4.0 / h) * v + a) + C @ (a1 * x + v)
+            load = P * u if each else (P @ u)[:, None]
+            rhs = load + M @ (a0 * x + (4.0 / h) * v + a) + C @ (a1 * x + v)
             x_new = lu.solve(rhs)
             v_new = a1 * (x_new - x) - v
             a = a0 * (x_new - x) - (4.0 / h) * v - a
             x, v = x_new, v_new
         prev = nxt
-        disp[:, k] = x[observe]
-        acc[:, k] = a[observe]
-    return disp, acc
+        disp[:, :, k] = x[observe].T
+        acc[:, :, k] = a[observe].T
+    return (disp, acc) if each else (disp[0], acc[0])
