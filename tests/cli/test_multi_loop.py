@@ -1,6 +1,7 @@
 """`shakerdesign play / iterate / campaign` with several exciters, through the real main()."""
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -35,10 +36,10 @@ def _two_hmd_job(tmp_path):
     the loop's corrections are what the campaign measures, not the rig's limits."""
     shipped = shipped_job("tower5-elcentro-two-hmd.toml")
     text = shipped.read_text().replace("pga_g = 0.05", "pga_g = 0.0035")
-    text = text.split("[refine]")[0] + "[export]" + text.split("[export]")[1]
+    text = re.sub(r"(?ms)^\[refine\]$.*?(?=^\[export\]$)", "", text)
     rig = (shipped.parent / "rig-tower5-hmd.toml").resolve()
     text = text.replace('rig = "rig-tower5-hmd.toml"', f'rig = "{rig.as_posix()}"')
-    assert "pga_g = 0.0035" in text and "[refine]" not in text
+    assert "pga_g = 0.0035" in text and not re.search(r"(?m)^\[refine\]", text)
     job = tmp_path / "two-hmd-0.0035g.toml"
     job.write_text(text)
     return job
@@ -92,7 +93,9 @@ def test_iterate_from_the_identification_plays_writes_the_next_drives(tmp_path, 
 
 @pytest.mark.slow
 def test_play_takes_a_multi_exciter_design_folder_and_checks_both_rigs(tmp_path, capsys):
-    job = shipped_job("tower5-elcentro-two-hmd.toml")
+    # the shipped job's refined drive (95 % of both rigs on the model) reaches 0.4014 m of
+    # hmd3 stroke on the test building, which play refuses; the copy at 0.0035 g plays
+    job = _two_hmd_job(tmp_path)
     design = tmp_path / "design"
     assert cli.main(["design", str(job), "--out", str(design), "--quiet", "--no-figures"]) == 0
     building = shipped_job("building-tower5-initial-two-hmd.toml")
