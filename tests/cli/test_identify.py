@@ -17,7 +17,7 @@ from tests.cli.refusals import TOWER_DATA, one_line_exit_2, run_cli
 from tests.conftest import shared
 
 G = 9.81  # the DAQ stores accelerations in g: the column map's factor converts to m/s^2
-FLOORS = [f"floor{i}" for i in range(1, 6)]
+FLOORS = [f"{i}:acceleration" for i in range(1, 6)]
 
 
 @pytest.fixture(scope="module")
@@ -52,6 +52,8 @@ def test_identify_reads_a_daq_csv_through_its_column_map(simulated, tmp_path, ca
     doc = check_modes(out, truth)
     assert all(0 < c < 0.05 for c in doc["natural_freq_cov"])
     assert doc["source"]["scale"]["floor3"] == G
+    # columns named floorN (the older spelling) give outputs named FLOOR:QUANTITY
+    assert doc["output_names"] == FLOORS and [c["name"] for c in doc["channels"]] == FLOORS
 
 
 def test_identify_reads_an_hdf5_group_of_channels(simulated, tmp_path, capsys):

@@ -31,14 +31,14 @@ def played(tmp_path_factory):
 def test_play_writes_a_record_with_units_readable_as_a_daq_table(played):
     tmp, _, drive, _ = played
     rec = read_command(tmp / "m0.csv")
-    assert rec.channels[:2] == ["drive", "acceleration:1"] and rec.units[-1] == "m"
+    assert rec.channels[:2] == ["drive", "1:acceleration"] and rec.units[-1] == "m"
     # a DAQ table reader with a column map reads the same file (after its header lines)
     lines = (tmp / "m0.csv").read_text().splitlines()
     header = next(i for i, line in enumerate(lines) if line.startswith("time_s"))
     daq = read_measured(tmp / "m0.csv", {"drive": (1, 1.0, "m/s^2"),
-                                         "acceleration:5": (6, 1.0, "m/s^2")},
+                                         "5:acceleration": (6, 1.0, "m/s^2")},
                         fs=100.0, skip_header=header + 1)
-    np.testing.assert_array_equal(daq.channel("acceleration:5"), rec.channel("acceleration:5"))
+    np.testing.assert_array_equal(daq.channel("5:acceleration"), rec.channel("5:acceleration"))
     # ... and the HDF5 record as a group of 1-D datasets by name
     h5 = read_measured(f"{tmp / 'm0.h5'}:/command", {"stroke": ("stroke", 1.0, "m")}, fs=100.0)
     np.testing.assert_array_equal(h5.channel("stroke"), rec.channel("stroke"))
@@ -101,7 +101,7 @@ def _bad(tmp, name, change):
 @pytest.mark.parametrize("name, change, message", [
     ("other_channels", lambda r: {"channels": ["drive", *[f"floor{i}" for i in range(1, 6)],
                                                "exciter_acceleration", "stroke"]},
-     "no channel\\(s\\) acceleration:1"),
+     "no channel\\(s\\) 1:acceleration"),
     ("other_rate", lambda r: {"fs": 200.0}, "sampled at 200 Hz"),
     ("fewer_samples", lambda r: {"data": r.data[:, :5000]}, "5000 samples, fewer than"),
     ("nans", lambda r: {"nan": True}, "sample 500 is nan"),
@@ -360,9 +360,9 @@ def test_play_force_with_fewer_formats_leaves_no_stale_format_beside_the_new(pla
 def test_the_played_record_csv_says_the_frame_of_every_acceleration(played):
     tmp, *_ = played
     header = (tmp / "m0.csv").read_text().splitlines()[0].split(",")
-    assert header[2] == "acceleration:1 (absolute acceleration) [m/s^2]"
+    assert header[2] == "1:acceleration (absolute acceleration) [m/s^2]"
     assert "exciter_acceleration (moving-mass absolute acceleration) [m/s^2]" in header
-    assert read_command(tmp / "m0.csv").channels[1] == "acceleration:1"
+    assert read_command(tmp / "m0.csv").channels[1] == "1:acceleration"
 
 
 @pytest.mark.slow

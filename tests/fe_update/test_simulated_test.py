@@ -30,10 +30,12 @@ def test_known_modes_are_the_thesis_updated_frequencies(model):
 
 
 def test_simulated_record_has_the_layout_of_whitenoise_01(model):
-    rec = simulate_whitenoise_test(model, seed=1, dead=["floor2"])
+    rec = simulate_whitenoise_test(model, seed=1, dead=["2:acceleration"])
     assert rec.fs == 100.0 and rec.n_samples == 40960
-    assert rec.channels == ["hmd", "floor1", "floor2", "floor3", "floor4", "floor5"]
-    assert np.std(rec.channel("floor2")) < 1e-5 < np.std(rec.channel("floor1"))
+    assert rec.channels == ["hmd", *(f"{f}:acceleration" for f in range(1, 6))]
+    assert np.std(rec.channel("2:acceleration")) < 1e-5 < np.std(rec.channel("1:acceleration"))
+    # the floorN spelling of records and scripts written before reads the same channel
+    np.testing.assert_array_equal(rec.channel("floor2"), rec.channel("2:acceleration"))
 
 
 @pytest.mark.slow
@@ -47,14 +49,14 @@ def test_clean_simulated_test_gives_all_five_modes_within_1_and_30_percent(model
 
 
 def test_a_dead_channel_is_reported_by_name_and_the_modes_still_found(model):
-    res = identify_simulated_test(model, 3, dead=["floor3"])
-    assert res.reported_dead == ["floor3"]
+    res = identify_simulated_test(model, 3, dead=["floor3"])  # the older spelling, read as
+    assert res.reported_dead == ["3:acceleration"]
     assert res.found_all and res.n_spurious == 0
     assert np.max(np.abs(res.freq_rel_error)) < 0.01
 
 
 def test_a_noisy_channel_is_reported_by_name(model):
-    res = identify_simulated_test(model, 4, noisy={"floor1": 2.0})
-    assert "floor1" in res.reported_noisy and res.reported_dead == []
+    res = identify_simulated_test(model, 4, noisy={"1:acceleration": 2.0})
+    assert "1:acceleration" in res.reported_noisy and res.reported_dead == []
     assert res.found_all and res.n_spurious == 0
     assert np.max(np.abs(res.freq_rel_error)) < 0.01

@@ -37,7 +37,10 @@ def test_tower5_preset_applies_the_authors_factors_and_floor_order():
     rec = read_tower5_whitenoise(path)
     raw = np.loadtxt(path, max_rows=5)
     assert rec.fs == 100.0 and rec.n_samples == 40960
+    assert rec.channels[2:] == [*(f"{f}:acceleration" for f in range(1, 6)), "1:displacement"]
+    # the floorN spelling of scripts written before reads the same channel
     assert np.allclose(rec.channel("floor5")[:5], -9.8 * raw[:, 2])
+    assert np.allclose(rec.channel("5:acceleration")[:5], -9.8 * raw[:, 2])
     assert np.allclose(rec.channel("floor1")[:5], 2.0 * raw[:, 4])
     assert np.allclose(rec.channel("floor3")[:5], raw[:, 6])
 

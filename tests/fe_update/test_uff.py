@@ -17,7 +17,7 @@ from shakerdesign.fe_update.uff import (  # noqa: E402
     write_uff58_records,
 )
 
-FLOORS = [f"floor{i}" for i in range(1, 6)]
+FLOORS = [f"{i}:acceleration" for i in range(1, 6)]
 
 
 @pytest.fixture(scope="module")
@@ -79,9 +79,16 @@ def test_identified_modes_written_as_uff55_read_back_with_their_frequencies_and_
 def test_time_records_round_trip_through_uff58(tmp_path):
     rng = np.random.default_rng(0)
     rec = TestRecord(data=rng.standard_normal((3, 500)), fs=100.0,
-                     channels=["hmd", "floor1", "floor2"], units=["m/s^2"] * 3)
+                     channels=["hmd", "1:acceleration", "2:acceleration"], units=["m/s^2"] * 3)
     back = read_uff58(write_uff58_records(tmp_path / "rec.uff", rec))
     assert back.channels == rec.channels and back.units == rec.units and back.fs == 100.0
+
+
+def test_a_uff_file_with_floorN_channels_reads_them_as_floor_quantity(tmp_path):
+    rec = TestRecord(data=np.ones((2, 50)), fs=100.0, channels=["hmd", "floor3"],
+                     units=["m/s^2"] * 2)
+    back = read_uff58(write_uff58_records(tmp_path / "old.uff", rec))
+    assert back.channels == ["hmd", "3:acceleration"]
     np.testing.assert_allclose(back.data, rec.data, rtol=5e-12, atol=1e-300)
 
 

@@ -102,7 +102,7 @@ def test_play_adds_the_asked_noise_and_the_alignment_finds_the_daq_delay(elcentr
     noisy = play(sig, building, noise=0.01, delay_s=0.0137, seed=4).record
     aligned = align_record(noisy, sig, ctx.target.floors,
                            predict=ctx.predict)
-    y0 = clean.channel("acceleration:5")
+    y0 = clean.channel("5:acceleration")
     noise = aligned.responses["acceleration:5"] - y0
     # 10 125 samples: the noise RMS estimate scatters by ~1/sqrt(2N) = 0.7 %; delay to 0.1 ms
     assert np.sqrt(np.mean(noise[100:-100] ** 2)) / np.sqrt(np.mean(y0**2)) == \

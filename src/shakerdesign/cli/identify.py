@@ -46,9 +46,18 @@ def _drop_stale(out: Path, names, written) -> None:
 def _parse_column(text: str) -> tuple[str, tuple]:
     """``name:index[:scale[:unit]]`` -> (name, (index, scale, unit)).
 
-    INDEX is a 0-based column number, or for an HDF5 group a dataset name.
+    INDEX is a 0-based column number, or for an HDF5 group a dataset name; NAME (and a
+    dataset's name) may be a floor channel ``FLOOR:QUANTITY`` (``5:acceleration:3``).
     """
-    parts = text.split(":")
+    from shakerdesign.model.plant import QUANTITIES, QUANTITY_ALIASES
+
+    words = set(QUANTITIES) | set(QUANTITY_ALIASES)
+    parts: list[str] = []
+    for token in text.split(":"):
+        if parts and token in words and parts[-1].isdigit():
+            parts[-1] = f"{parts[-1]}:{token}"  # FLOOR:QUANTITY is one name
+        else:
+            parts.append(token)
     if not 2 <= len(parts) <= 4 or not parts[0] or not parts[1]:
         raise InputError(f"--column {text!r}: expected NAME:INDEX[:SCALE[:UNIT]]")
     index: int | str = int(parts[1]) if parts[1].lstrip("-").isdigit() else parts[1]
@@ -347,7 +356,7 @@ def register(subparsers) -> None:
                    help="text lines to skip at the top (default 0)")
     p.add_argument("--input", help="input channel name (preset: hmd)")
     p.add_argument("--outputs", help="comma-separated output channels in floor order "
-                   "(preset: floor1..floor5)")
+                   "(preset: 1:acceleration..5:acceleration; floorN reads as N:acceleration)")
     p.add_argument("--method", choices=["lscf", "peaks"], default="lscf",
                    help="lscf: stabilisation diagram with automatic selection (default); "
                    "peaks: peak picking with band fits")

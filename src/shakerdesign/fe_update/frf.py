@@ -19,6 +19,7 @@ import numpy as np
 from scipy import signal
 
 from shakerdesign.core.errors import InputError
+from shakerdesign.fe_update.testdata import floor_channel
 
 __all__ = ["FRFEstimate", "WelchWindow", "estimate_frf", "lowpass", "SegmentSpectra",
            "segment_spectra", "ChannelCheck", "check_channels", "subset_outputs"]
@@ -64,9 +65,12 @@ class FRFEstimate:
         return float(self.freq[1] - self.freq[0]) if self.freq.size > 1 else float("nan")
 
     def output(self, name: str) -> int:
-        """Row index of an output channel by name."""
+        """Row index of an output channel by name (a floor's in any spelling
+        :func:`~.testdata.floor_channel` reads)."""
         try:
-            return self.output_names.index(name)
+            if name in self.output_names:
+                return self.output_names.index(name)
+            return [floor_channel(n) for n in self.output_names].index(floor_channel(name))
         except ValueError:
             raise InputError(
                 f"FRF: no output {name!r}; available: {', '.join(self.output_names)}"

@@ -60,7 +60,7 @@ from shakerdesign.fe_update.quality import (
 )
 from shakerdesign.fe_update.shapes import mode_complexity, mode_shape_from_residues
 from shakerdesign.fe_update.stabilisation import Candidate, LSCFSettings, pole_from, select_modes
-from shakerdesign.fe_update.testdata import PRESETS, TestRecord, read_test_data
+from shakerdesign.fe_update.testdata import PRESETS, TestRecord, floor_channel, read_test_data
 from shakerdesign.model.building import BuildingModel
 
 __all__ = ["identify_modes", "identify_modes_lscf", "assess_against_model", "PRESET_SETTINGS",
@@ -406,7 +406,7 @@ def _residual(frf: FRFEstimate, band, fit: LSFDFit | None) -> float:
 PRESET_SETTINGS: dict[str, dict] = {
     "tower5-whitenoise": {
         "input": "hmd",
-        "outputs": ["floor1", "floor2", "floor3", "floor4", "floor5"],
+        "outputs": [f"{f}:acceleration" for f in range(1, 6)],
         "lowpass_hz": 8.0,
         "f_range": (0.15, 8.0),
     }
@@ -485,10 +485,11 @@ class IdentifyRun:
 
 
 def _dofs(names: Sequence[str]) -> list[int]:
+    """The floor of each output (its position, 1-based, for a channel that names none)."""
     out = []
     for i, n in enumerate(names):
-        digits = "".join(ch for ch in n if ch.isdigit())
-        out.append(int(digits) if n.startswith("floor") and digits else i + 1)
+        floor, _, quantity = floor_channel(n).partition(":")
+        out.append(int(floor) if floor.isdigit() and quantity else i + 1)
     return out
 
 
@@ -613,7 +614,7 @@ def identify_test(
     elif nperseg > x.size:
         raise InputError(f"`nperseg` {nperseg}: longer than the record ({x.size} samples)")
     spectra = segment_spectra(x, y, test.fs, nperseg=nperseg, input_name=input_name,
-                              output_names=list(outputs))
+                              output_names=[floor_channel(n) for n in outputs])
     if progress is not None:
         progress.say(f"identify: {spectra.n_segments} Welch segments of {nperseg} samples "
                      f"({time.perf_counter() - t0:.2f} s)")

@@ -17,7 +17,7 @@ from scipy import signal
 
 from shakerdesign.core.errors import InputError
 from shakerdesign.fe_update.frf import FRFEstimate
-from shakerdesign.fe_update.testdata import TestRecord
+from shakerdesign.fe_update.testdata import TestRecord, floor_channel
 from shakerdesign.model.building import BuildingModel, modal_analysis
 
 __all__ = ["KnownModes", "known_modes", "modal_frf", "WhiteNoiseTest", "simulate_whitenoise_test",
@@ -67,7 +67,7 @@ def modal_frf(natural_freq_hz: Sequence[float], damping_ratio: Sequence[float],
     """Noise-free FRFs with known modes: the sum of the modes' accelerance terms.
 
     H_o(s) = sum_r phi_r[o] s^2 / (s^2 + 2 zeta_r w_r s + w_r^2) at s = j 2 pi f, f from 0 to
-    ``f_max_hz`` in ``n_freq`` bins; coherence 1 over 10 averages, outputs ``floor1`` ...
+    ``f_max_hz`` in ``n_freq`` bins; coherence 1 over 10 averages, outputs ``1:acceleration`` ...
 
     Parameters
     ----------
@@ -98,7 +98,7 @@ def modal_frf(natural_freq_hz: Sequence[float], damping_ratio: Sequence[float],
     for fn, zeta, phi in zip(natural_freq_hz, damping_ratio, shapes, strict=True):
         w = 2 * np.pi * fn
         h = h + np.outer(phi, s**2 / (s**2 + 2 * zeta * w * s + w**2))
-    names = [f"floor{i + 1}" for i in range(h.shape[0])]
+    names = [f"{i + 1}:acceleration" for i in range(h.shape[0])]
     return FRFEstimate(freq=f, h1=h, h2=h, coherence=np.ones(h.shape), nperseg=2 * (n_freq - 1),
                        n_averages=10, output_names=names)
 
@@ -156,13 +156,13 @@ def simulate_whitenoise_test(
     dead : sequence of str
         Channels recorded dead: a constant offset with 1e-6 m/s^2 of noise.
     noisy : mapping str -> float
-        Channels with a larger noise share (e.g. ``{"floor2": 0.5}``).
+        Channels with a larger noise share (e.g. ``{"2:acceleration": 0.5}``).
 
     Returns
     -------
     TestRecord
-        Channels ``hmd`` and ``floor1`` .. ``floorN`` (m/s^2), ``source["known_modes"]`` the
-        answer.
+        Channels ``hmd`` and ``1:acceleration`` .. ``N:acceleration`` (m/s^2),
+        ``source["known_modes"]`` the answer.
     """
     from shakerdesign.model.exciters import HMD
 
@@ -189,9 +189,11 @@ def simulate_whitenoise_test(
         y = np.hstack([record(model, u[:half]), record(later, u[half:])])
     else:
         y = record(model, u)
-    names = ["hmd"] + [f"floor{d}" for d in model.dofs]
+    names = ["hmd"] + [f"{d}:acceleration" for d in model.dofs]
     data = np.vstack([u, y])
-    noisy = dict(noisy or {})
+    # a floor's channel named in any spelling the readers take (``floor2``, ``2:acceleration``)
+    dead = [floor_channel(c) for c in dead]
+    noisy = {floor_channel(c): v for c, v in (noisy or {}).items()}
     for name in list(dead) + list(noisy):
         if name not in names:
             raise InputError(f"simulated test: no channel {name!r}; channels {names}")
@@ -304,7 +306,7 @@ def identify_simulated_test(model: BuildingModel, seed: int, *, dead: Sequence[s
 
     rec = simulate_whitenoise_test(model, test, seed=seed, dead=dead, noisy=noisy)
     preset = PRESET_SETTINGS["tower5-whitenoise"]
-    outputs = [f"floor{d}" for d in model.dofs]
+    outputs = [f"{d}:acceleration" for d in model.dofs]
     progress = identify_kw.pop("progress", None)
     options = IdentifyOptions(input_name="hmd", outputs=outputs,
                               lowpass_hz=preset["lowpass_hz"], f_range=preset["f_range"],

@@ -7,6 +7,7 @@ at the edge, so that everything downstream works in SI.
 
 from __future__ import annotations
 
+import re
 import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -16,14 +17,49 @@ import numpy as np
 
 from shakerdesign.core.errors import InputError
 from shakerdesign.core.records import SampledRecord
+from shakerdesign.model.plant import QUANTITIES, channel_name, parse_output
 
 __all__ = [
     "TestRecord",
+    "floor_channel",
     "read_test_data",
     "read_tower5_whitenoise",
     "PRESETS",
     "TOWER5_G",
 ]
+
+#: A floor channel's older spelling, ``floorN`` (acceleration) or ``floorN_disp``.
+_OLD_FLOOR = re.compile(r"floor(\d+)(_disp)?")
+
+
+def floor_channel(name: str) -> str:
+    """A test channel's name as ``FLOOR:QUANTITY`` for a floor's: the one spelling of
+    identification outputs, however a DAQ table, a UFF file or an earlier modes.json spelled it
+    (``floor3``, ``floor1_disp``, ``acceleration:3``, a UFF's 10-character ``3:accelera``);
+    any other channel (``hmd``, ``command``) as it is.
+
+    Examples
+    --------
+    >>> from shakerdesign.fe_update.testdata import floor_channel
+    >>> [floor_channel(n) for n in ("floor3", "floor1_disp", "acceleration:3", "3:accelera")]
+    ['3:acceleration', '1:displacement', '3:acceleration', '3:acceleration']
+    >>> floor_channel("hmd")
+    'hmd'
+    """
+    text = str(name).strip()
+    old = _OLD_FLOOR.fullmatch(text)
+    if old:
+        return channel_name(int(old[1]), "displacement" if old[2] else "acceleration")
+    floor, _, word = text.partition(":")
+    if floor.isdigit() and word:
+        known = [q for q in QUANTITIES if q.startswith(word)]
+        if len(known) == 1 and len(word) >= 3:  # a name cut to a UFF's 10 characters
+            return channel_name(int(floor), known[0])
+    try:
+        return channel_name(*parse_output(text))
+    except InputError:
+        return text
+
 
 
 @dataclass
@@ -79,9 +115,10 @@ class TestRecord(SampledRecord):
         return 0.0
 
     def channel(self, name: str) -> np.ndarray:
-        """The samples of one channel by name (a view, SI units)."""
+        """The samples of one channel by name (a view, SI units); a floor's in any spelling
+        :func:`floor_channel` reads."""
         try:
-            return self.data[self.channels.index(name)]
+            return self.data[self._row(name)]
         except ValueError:
             raise InputError(
                 f"test record {self.source.get('path', '')}: no channel {name!r}; "
@@ -90,7 +127,12 @@ class TestRecord(SampledRecord):
 
     def unit(self, name: str) -> str:
         self.channel(name)
-        return self.units[self.channels.index(name)]
+        return self.units[self._row(name)]
+
+    def _row(self, name: str) -> int:
+        if name in self.channels:
+            return self.channels.index(name)
+        return [floor_channel(c) for c in self.channels].index(floor_channel(name))
 
     def to_dict(self) -> dict:
         """A JSON-able description (not the samples)."""
@@ -313,13 +355,13 @@ TOWER5_G = 9.8  # the author's value of g in the volt-to-unit factors (SOURCE.md
 TOWER5_COLUMNS = {
     "command": (0, 1.0, "V"),
     "hmd": (1, TOWER5_G, "m/s^2"),
-    "floor1": (4, 2.0, "m/s^2"),
-    "floor2": (5, 1.0, "m/s^2"),
-    "floor3": (6, 1.0, "m/s^2"),
-    "floor4": (3, 2.0, "m/s^2"),
-    "floor5": (2, -TOWER5_G, "m/s^2"),
+    "1:acceleration": (4, 2.0, "m/s^2"),
+    "2:acceleration": (5, 1.0, "m/s^2"),
+    "3:acceleration": (6, 1.0, "m/s^2"),
+    "4:acceleration": (3, 2.0, "m/s^2"),
+    "5:acceleration": (2, -TOWER5_G, "m/s^2"),
     # Unit uncertain in SOURCE.md; the author's factor 2.25/9 is kept and the unit left open.
-    "floor1_disp": (7, 2.25 / 9.0, "unknown"),
+    "1:displacement": (7, 2.25 / 9.0, "unknown"),
 }
 TOWER5_FS = 100.0
 
@@ -327,9 +369,9 @@ TOWER5_FS = 100.0
 def read_tower5_whitenoise(path) -> TestRecord:
     """The five-story tower's white-noise test file (``whitenoise_01.dat`` layout).
 
-    Channels: ``command`` (V), ``hmd`` (HMD absolute acceleration, m/s^2), ``floor1`` ..
-    ``floor5`` (absolute floor accelerations, m/s^2) and ``floor1_disp`` (author's factor, unit
-    not documented), at 100 Hz.
+    Channels: ``command`` (V), ``hmd`` (HMD absolute acceleration, m/s^2), ``1:acceleration``
+    .. ``5:acceleration`` (absolute floor accelerations, m/s^2) and ``1:displacement``
+    (author's factor, unit not documented), at 100 Hz.
 
     Examples
     --------
@@ -340,7 +382,7 @@ def read_tower5_whitenoise(path) -> TestRecord:
     >>> _ = path.write_text("0.5 0.1 0 0 0 0 0 0\\n-0.5 -0.1 0 0 0 0 0 0\\n")
     >>> rec = read_tower5_whitenoise(path)
     >>> rec.fs, rec.channels[:3], rec.channel("command")
-    (100.0, ['command', 'hmd', 'floor1'], array([ 0.5, -0.5]))
+    (100.0, ['command', 'hmd', '1:acceleration'], array([ 0.5, -0.5]))
     """
     rec = read_test_data(path, fs=TOWER5_FS, columns=TOWER5_COLUMNS)
     rec.source["preset"] = "tower5-whitenoise"

@@ -27,7 +27,7 @@ import numpy as np
 from shakerdesign.core.errors import InputError
 from shakerdesign.export.atomic import write_atomic
 from shakerdesign.fe_update.frf import FRFEstimate
-from shakerdesign.fe_update.testdata import TestRecord
+from shakerdesign.fe_update.testdata import TestRecord, floor_channel
 
 __all__ = ["read_uff58", "write_uff58_frf", "write_uff58_records", "write_uff55_modes",
            "write_identification_uff"]
@@ -64,7 +64,7 @@ def _read_sets(path: Path) -> list[dict]:
 def _name(s: dict) -> str:
     name = str(s.get("rsp_ent_name", "")).strip()
     if name and name.upper() != "NONE":
-        return name
+        return floor_channel(name)  # the field keeps 10 characters: 5:accelera
     return f"node{int(s.get('rsp_node', 0))}:{int(s.get('rsp_dir', 0))}"
 
 

@@ -4,7 +4,8 @@ A record is read by the command readers (CSV with a ``time_s`` column and ``name
 headers, HDF5 datasets, RPC-III ``.rsp``), or, for a DAQ's own table, by
 :func:`~shakerdesign.fe_update.testdata.read_test_data` with a column map
 ``{channel: (column, scale, unit)}``. Channel names: ``drive`` (the command as played),
-``acceleration:<floor>`` (m/s²), optionally ``exciter_acceleration`` (m/s²) and ``stroke`` (m).
+``<floor>:acceleration`` (m/s²; ``acceleration:<floor>``, the spelling of records written
+before, is read as the same channel), optionally ``exciter_acceleration`` (m/s²) and ``stroke`` (m).
 
 :func:`align_record` refuses a record that cannot be the response to the drive — another sample
 rate, fewer samples than the drive, a missing channel, a non-finite sample, or a drive channel
@@ -21,7 +22,7 @@ import scipy.signal as ss
 
 from shakerdesign.core.errors import InputError
 from shakerdesign.export.signal import CommandSignal
-from shakerdesign.loop.play import delayed
+from shakerdesign.loop.play import delayed, record_channel
 
 #: Relative RMS difference between a record's drive channel and the drive file above which the
 #: record is not the response to that drive. RPC-III's 16-bit samples differ by <= peak/65504.
@@ -46,7 +47,7 @@ def read_measured(path, columns=None, *, fs: float | None = None,
 def read_column_map(path) -> dict:
     """A DAQ table's column map from TOML: ``fs_hz``, ``skip_header`` and a ``[columns]`` table
     ``name = [column, scale, unit]`` (0-based column; scale to the SI ``unit``), e.g.
-    ``"acceleration:5" = [3, 9.8, "m/s^2"]``. Returns the keyword arguments of
+    ``"5:acceleration" = [3, 9.8, "m/s^2"]``. Returns the keyword arguments of
     :func:`read_measured`."""
     from shakerdesign.core.readers import read_toml
 
@@ -125,7 +126,9 @@ def align_record(record: CommandSignal, drive: CommandSignal, outputs, *, predic
     drive : CommandSignal
         The drive that was played.
     outputs : list of str
-        Channels needed, e.g. ``["acceleration:1", ..., "acceleration:5"]``.
+        Channels needed, e.g. ``["1:acceleration", ..., "5:acceleration"]`` (or the plant's
+        ``acceleration:1`` ...: :func:`~.play.record_channel` finds either in the record;
+        :attr:`AlignedRecord.responses` is keyed by the names given here).
     predict : callable, optional
         ``predict(drive_samples, channel) -> (n,)`` for the delay search (below).
     where, drive_where : str
@@ -150,7 +153,10 @@ def align_record(record: CommandSignal, drive: CommandSignal, outputs, *, predic
     if abs(record.fs - drive.fs) > 1e-9 * drive.fs:
         raise InputError(f"{where}: sampled at {record.fs:g} Hz but {drive_where} at "
                          f"{drive.fs:g} Hz; expected the same rate")
-    needed = ["drive", *outputs]
+    columns = [record_channel(c) for c in record.channels]
+    if columns != list(record.channels):
+        record = record.copy(channels=columns)
+    needed = ["drive", *(record_channel(o) for o in outputs)]
     _check_channels(record, needed, where)
     n = drive.n_samples
     if record.n_samples < n:
@@ -173,7 +179,7 @@ def align_record(record: CommandSignal, drive: CommandSignal, outputs, *, predic
     probe = "exciter_acceleration" if "exciter_acceleration" in record.channels else None
     optional = [c for c in ("exciter_acceleration", "stroke") if c in record.channels]
     names = list(dict.fromkeys([*outputs, *optional]))
-    raw = np.vstack([record.channel(nm)[offset : offset + n] for nm in names])
+    raw = np.vstack([record.channel(record_channel(nm))[offset : offset + n] for nm in names])
     delay = 0.0
     if predict is not None and probe is not None:
         delay = _lag(raw[names.index(probe)], predict(u, probe), drive.fs)

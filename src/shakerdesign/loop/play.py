@@ -15,9 +15,10 @@ The test building (:mod:`.building`) is coupled to the command's exciter and sim
   the responses ``delay_s`` late relative to the drive it plays.
 
 The record (:class:`~shakerdesign.export.signal.CommandSignal`, channels ``drive`` in the
-command's unit, ``acceleration:<floor>`` for every floor in m/s², ``exciter_acceleration`` in
-m/s² and ``stroke`` in m) is written as CSV and HDF5 (and RPC-III ``.rsp`` on request) by the
-command writers, atomically.
+command's unit, ``<floor>:acceleration`` for every floor in m/s², ``exciter_acceleration`` in
+m/s² and ``stroke`` in m; :func:`record_channel` names a plant output's column and reads the
+``acceleration:<floor>`` spelling of records written before) is written as CSV and HDF5 (and
+RPC-III ``.rsp`` on request) by the command writers, atomically.
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ from shakerdesign.core.limits import (
 )
 from shakerdesign.export.signal import CommandSignal
 from shakerdesign.model.exciters import make_exciter
+from shakerdesign.model.plant import channel_name, parse_output
 from shakerdesign.verify.player import played_response
 
 RESPONSE_CHANNELS = ("exciter_acceleration", "stroke")
@@ -199,7 +201,7 @@ def play(command: CommandSignal, building, exciter=None, *, noise: float = 0.01,
     >>> drive = CommandSignal(np.zeros((1, 200)), 100.0, ["command"], ["m/s^2"])
     >>> played = play(drive, tower5_model(), HMD(1500.0, 5), noise=0.0)
     >>> played.record.channels[:3], played.summary["stroke_peak_m"]
-    (['drive', 'acceleration:1', 'acceleration:2'], 0.0)
+    (['drive', '1:acceleration', '2:acceleration'], 0.0)
     """
     model = getattr(building, "model", building)
     if command.n_channels != 1:
@@ -254,7 +256,7 @@ def play(command: CommandSignal, building, exciter=None, *, noise: float = 0.01,
     rms = np.sqrt(np.mean(resp**2, axis=-1, keepdims=True))
     measured = resp + noise * rms * rng.standard_normal(resp.shape)
     measured = delayed(measured, delay_s, fs)
-    channels = ["drive", *floors, *RESPONSE_CHANNELS]
+    channels = ["drive", *(record_channel(f) for f in floors), *RESPONSE_CHANNELS]
     units = [command.units[0], *(["m/s^2"] * len(floors)), "m/s^2", "m"]
     summary = {
         "noise_fraction_of_rms": float(noise), "delay_s": float(delay_s), "seed": int(seed),
@@ -268,7 +270,7 @@ def play(command: CommandSignal, building, exciter=None, *, noise: float = 0.01,
     }
     # a CSV column says its frame: the fixed-base test building's floor accelerometers read the
     # absolute acceleration (relative to the ground, as no ground moves)
-    frame = {**{c: "absolute acceleration" for c in floors},
+    frame = {**{record_channel(c): "absolute acceleration" for c in floors},
              "exciter_acceleration": "moving-mass absolute acceleration",
              "stroke": "moving mass relative to its floor"}
     meta = {"measured_record": summary, "channel_quantities": frame, "drive_metadata": {
@@ -276,6 +278,24 @@ def play(command: CommandSignal, building, exciter=None, *, noise: float = 0.01,
     record = CommandSignal(np.vstack([command.data[0], measured]), fs, channels, units,
                            t0=command.t0, metadata=meta)
     return PlayResult(record, summary)
+
+
+def record_channel(name: str) -> str:
+    """A record's column for a channel: a floor's as ``FLOOR:QUANTITY`` whichever way it is
+    spelled (the plant's row ``acceleration:5``, or a record written with that spelling),
+    any other channel (``drive``, ``stroke``, ``exciter_acceleration``) as it is.
+
+    Examples
+    --------
+    >>> from shakerdesign.loop.play import record_channel
+    >>> record_channel("acceleration:5"), record_channel("5:acceleration"), record_channel("stroke")
+    ('5:acceleration', '5:acceleration', 'stroke')
+    """
+    try:
+        floor, quantity = parse_output(name)
+    except InputError:
+        return name
+    return channel_name(floor, quantity)
 
 
 def write_measured(record: CommandSignal, out: Path, formats=("csv", "h5"), *,

@@ -95,7 +95,7 @@ def virtual_test_difference(player: FrequencyPlayer, model: BuildingModel,
     of the same sampled building.
     """
     from shakerdesign.export.signal import CommandSignal
-    from shakerdesign.loop.play import play
+    from shakerdesign.loop.play import play, record_channel
 
     fast = player.play(model, [command])[0]
     signal = CommandSignal(command[None, :], player.fs, ["command"],
@@ -108,7 +108,8 @@ def virtual_test_difference(player: FrequencyPlayer, model: BuildingModel,
     _, target = player.plants(model)
     y_load = target.simulate(np.concatenate(
         [player.load.data, np.zeros((player.load.data.shape[0], player.n_post))], axis=1))
-    pairs = [(fast.command[rows], np.vstack([record.channel(o) for o in played])[:, window]),
+    columns = np.vstack([record.channel(record_channel(o)) for o in played])
+    pairs = [(fast.command[rows], columns[:, window]),
              (fast.load, y_load[:, : player.n_rec]),
              (fast.load_decay, y_load[:, player.n_rec :]),
              (fast.device["stroke"][None, :], record.channel("stroke")[None, :])]
