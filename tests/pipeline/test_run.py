@@ -191,3 +191,51 @@ def test_band_limited_target_uses_the_designs_own_envelope_shape():
                      band_limit_hz=(0.15, 8.0), envelope_s=(2.0, 5.0), envelope_shape="linear")
     assert run.design.envelope_shape == "linear"
     assert run.errors_band.get(5, "acceleration")["rel_rms"] < 1e-4
+
+
+# ------------------------------------------------------------------------------ pre-roll motion
+
+
+def _preroll_case():
+    import dataclasses
+
+    from shakerdesign.core.units import G0
+    from shakerdesign.model.exciters import HMD
+
+    model = shear_building([1000.0, 1000.0, 1000.0], [3e6, 2e6, 1e6])
+    model = dataclasses.replace(model, C=rayleigh_damping(model, 0.02))
+    quake = kanai_tajimi(8.0, 50.0, pga=0.05 * G0, seed=1)
+    # the roof HMD reproducing floor 1: a non-causal command of ~9 s; 2 s of pre-roll cut it,
+    # and the command's start after a 0.2 s ramp sets the building moving before t = 0
+    return dict(model=model, exciter=HMD(200.0, 3), load=quake, targets=["1:acceleration"],
+                envelope_s=(0.2, 2.0), preroll_s=2.0)
+
+
+def test_a_preroll_over_its_motion_bound_is_reshaped_and_keeps_its_length():
+    from shakerdesign.pipeline.run import design
+
+    case = _preroll_case()
+    plain = design(**case)
+    assert plain.preroll_motion()["preroll_peak_fraction"] > 0.03  # 3.3 %: over the bound
+    result = design(**case, preroll_motion_max=0.02)
+    pre = result.preroll_motion()
+    assert pre["preroll_peak_fraction"] <= 0.02 and result.design.preroll_s == 2.0
+    assert 0 < result.design.info["preroll_taper"] <= 1.0
+    assert result.design.to_dict()["preroll_taper"] == result.design.info["preroll_taper"]
+    assert any("reshaped" in n for n in result.notes)
+    # the record is still reproduced as before: the reshaping acts before t = 0
+    assert result.target_errors()[0]["e_t"] == pytest.approx(plain.target_errors()[0]["e_t"],
+                                                            rel=0.02)
+    # shortening alone keeps no pre-roll within the bound: every shorter one moves more
+    for k in (1, 2, 3):
+        shorter = design(**{**case, "preroll_s": 2.0 * 0.75**k})
+        assert shorter.preroll_motion()["preroll_peak_fraction"] > 0.02
+
+
+def test_without_a_motion_bound_the_preroll_is_not_reshaped():
+    case = _preroll_case()
+    case.pop("load")
+    small = kanai_tajimi(2.0, 50.0, pga=0.5, seed=1)
+    result = run_design(case.pop("model"), case.pop("exciter"), small, **case)
+    assert "preroll_taper" not in result.design.info
+    assert "preroll_taper" not in result.design.to_dict()

@@ -211,7 +211,8 @@ class CommandDesign:
             "truncated_energy_fraction": self.truncated_energy_fraction,
             "noncausal_s": self.noncausal_s, "singular_bins": self.singular_bins,
             "command_unit": self.command_unit,
-        }
+        } | ({"preroll_taper": self.info["preroll_taper"]} if "preroll_taper" in self.info
+             else {})
 
 
 def inverse_spectrum(T: np.ndarray, Y: np.ndarray, weights: np.ndarray):
@@ -314,6 +315,11 @@ class DesignOptions:
         The automatic band proposal the bands came from, kept for the record.
     noncausal_tol : float
         Relative RMS change of the targets the cut of the non-causal part may cause.
+    preroll_taper : float
+        Fraction (0 to 1) of the pre-roll after the ramp-up t1 that the ramp-up is extended
+        over: a smooth envelope on the non-causal part, which the building then follows more
+        gently before t = 0 (0: the ramp-up is t1 alone; 1: it ends at t = 0). The energy it
+        takes off counts in ``truncated_energy_fraction``.
     """
 
     targets: list
@@ -328,6 +334,7 @@ class DesignOptions:
     command_unit: str = "N"
     proposal: BandProposal | None = None
     noncausal_tol: float = 1e-5
+    preroll_taper: float = 0.0
 
 
 def design_command(exciter: DiscretePlant, target_response: np.ndarray, free_decay: np.ndarray,
@@ -411,8 +418,19 @@ def design_command(exciter: DiscretePlant, target_response: np.ndarray, free_dec
     start = n_trial - n_pre
     n_cmd = n_pre + n_rec + n_post
     kept = u_full[start : start + n_cmd]
-    truncated = 0.0 if total == 0 else float(1.0 - np.sum(kept**2) / total)
-    command = kept * envelope(n_cmd, fs, t1, t2, envelope_shape)
+    taper = float(options.preroll_taper)
+    if not (np.isfinite(taper) and 0.0 <= taper <= 1.0):
+        raise InputError(f"`preroll_taper` = {taper!r}: expected a fraction from 0 to 1")
+    if taper == 0.0:
+        truncated = 0.0 if total == 0 else float(1.0 - np.sum(kept**2) / total)
+        command = kept * envelope(n_cmd, fs, t1, t2, envelope_shape)
+    else:
+        # the ramp-up reaches into the non-causal part: what it takes off there is cut too
+        n_up = n1 + int(round(taper * (n_pre - n1)))
+        shaped = envelope(n_cmd, fs, n_up / fs, t2, envelope_shape)
+        lost = np.sum(kept[n1:n_pre] ** 2 * (1.0 - shaped[n1:n_pre] ** 2))
+        truncated = 0.0 if total == 0 else float(1.0 - (np.sum(kept**2) - lost) / total)
+        command = kept * shaped
     y_banded = sfft.irfft(G * Y, n=nfft, axis=-1)
     y_band = y_banded[:, n_trial : n_trial + n_rec]
     pre_s = n_pre / fs
@@ -424,6 +442,7 @@ def design_command(exciter: DiscretePlant, target_response: np.ndarray, free_dec
         n_record=n_rec, truncated_energy_fraction=truncated, noncausal_s=float(noncausal),
         singular_bins=singular, command_unit=command_unit, envelope_shape=envelope_shape,
         proposal=proposal,
-        info={"nfft": nfft, "n_grid_preroll": n_trial},
+        info={"nfft": nfft, "n_grid_preroll": n_trial} | (
+            {"preroll_taper": taper} if taper else {}),
         reference=y_banded[:, start : start + n_cmd],
     )

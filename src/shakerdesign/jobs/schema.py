@@ -155,8 +155,9 @@ class DesignSpec:
                                    check="nonneg")
     preroll_motion_max: float | None = key("float", "largest peak of a target quantity on any "
                                            "floor during the pre-roll, as a fraction of the "
-                                           "record's target peak (the pre-roll is shortened "
-                                           "until it holds, or the job refused)",
+                                           "record's target peak (the pre-roll is reshaped, its "
+                                           "ramp-up extended over the non-causal part, then "
+                                           "shortened, until it holds, or the job refused)",
                                            check="positive")
     target_from: str = key("str", "the target: the design model's response, or the test "
                            "building's own from measured FRFs", "model",

@@ -184,7 +184,8 @@ def check_design_inputs(model: BuildingModel, load, targets, band_limit_hz=None,
 def run_design(model: BuildingModel, exciter: Exciter, load, targets, *, weights=None,
                bands="auto", band_limit_hz=None, envelope_s=(0.0, 0.0),
                envelope_shape: str = "cosine", preroll_s=None, postroll_s=None,
-               quantities=DEFAULT_QUANTITIES, progress: Progress | None = None) -> DesignResult:
+               quantities=DEFAULT_QUANTITIES, progress: Progress | None = None,
+               preroll_taper: float = 0.0) -> DesignResult:
     """The unconstrained inverse-TF design of ``targets`` under ``load``, verified.
 
     Parameters
@@ -207,6 +208,10 @@ def run_design(model: BuildingModel, exciter: Exciter, load, targets, *, weights
         Floor quantities verified and reported (with every quantity a target names).
     progress : Progress, optional
         Where step timings go.
+    preroll_taper : float
+        Fraction of the pre-roll after t1 the ramp-up is extended over (0: none; 1: to t = 0),
+        a smooth envelope on the non-causal part (:class:`~shakerdesign.drive.inverse.
+        DesignOptions`).
 
     Returns
     -------
@@ -271,7 +276,7 @@ def run_design(model: BuildingModel, exciter: Exciter, load, targets, *, weights
             targets=names, fs=fs, weights=None if weights is None else list(weights),
             bands=notches, band_limit=limit, envelope_s=envelope_s,
             envelope_shape=envelope_shape, preroll_s=preroll_s, postroll_s=postroll_s,
-            command_unit=exciter.command_unit, proposal=proposal))
+            command_unit=exciter.command_unit, proposal=proposal, preroll_taper=preroll_taper))
     n_post_cmd = int(round(design.postroll_s * fs))
     if n_post_cmd >= REST_MIN_SAMPLES:
         from shakerdesign.drive.refine.rest import rest_correction
@@ -322,31 +327,65 @@ def _refuse_preroll(result: DesignResult, bound: float, when: str) -> None:
 
 # Each shortening of an automatic pre-roll keeps this fraction of it; at most this many tries.
 PREROLL_SHORTEN, PREROLL_TRIES = 0.75, 10
+#: The reshapings tried first: the ramp-up extended over these fractions of the non-causal part.
+PREROLL_TAPERS = (0.25, 0.5, 0.75, 1.0)
 
 
-def _hold_preroll(result: DesignResult, bound: float, designed, progress: Progress):
-    """The design with the pre-roll's motion within ``bound``: as it is, or with an automatic
-    pre-roll shortened (the non-causal part cut within ``MAX_TRUNCATED_ENERGY``)."""
+def _preroll_fraction(result: DesignResult) -> float:
+    return float(result.preroll_motion()["preroll_peak_fraction"])
+
+
+def _reshaped(bound: float, designed, pre):
+    """The design with the pre-roll's length ``pre`` (None: automatic) kept and its ramp-up
+    extended over the non-causal part, the least extension that holds ``bound``; None when
+    none does within ``MAX_TRUNCATED_ENERGY``."""
     from shakerdesign.pipeline.policy import MAX_TRUNCATED_ENERGY
 
-    if result.preroll_motion()["preroll_peak_fraction"] <= bound:
+    for taper in PREROLL_TAPERS:
+        trial = designed(pre, taper)
+        if trial.design.truncated_energy_fraction > MAX_TRUNCATED_ENERGY:
+            return None
+        if _preroll_fraction(trial) <= bound:
+            return trial
+    return None
+
+
+def _hold_preroll(result: DesignResult, bound: float, designed, progress: Progress, *,
+                  given: bool):
+    """The design with the pre-roll's motion within ``bound``: as it is; else reshaped (the
+    ramp-up extended over the non-causal part, a smooth envelope that starts the building
+    moving gently, the pre-roll's length kept); else, for an automatic pre-roll, shortened (the
+    non-causal part cut within ``MAX_TRUNCATED_ENERGY``); else InputError with the numbers."""
+    from shakerdesign.pipeline.policy import MAX_TRUNCATED_ENERGY
+
+    if _preroll_fraction(result) <= bound:
         return result
-    if designed is not None:
-        pre = result.design.preroll_s
+    pre = result.design.preroll_s
+    trial = _reshaped(bound, designed, pre if given else None)
+    if trial is not None:
+        taper = trial.design.info["preroll_taper"]
+        progress.note(f"pre-roll reshaped: the ramp-up extended over {100 * taper:g} % of its "
+                      f"non-causal part, so the building's motion before t = 0 stays within "
+                      f"{100 * bound:g} % of the target peak ({pre:.4g} s kept)")
+        trial.notes.append(f"pre-roll of {pre:.4g} s reshaped: ramp-up over {100 * taper:g} % "
+                           f"of its non-causal part (`preroll_motion_max` = {bound:g})")
+        return trial
+    if not given:
         for _ in range(PREROLL_TRIES):
             pre *= PREROLL_SHORTEN
-            trial = designed(pre)
+            trial = designed(pre, 0.0)
             if trial.design.truncated_energy_fraction > MAX_TRUNCATED_ENERGY:
                 break
-            if trial.preroll_motion()["preroll_peak_fraction"] <= bound:
+            if _preroll_fraction(trial) <= bound:
                 progress.note(f"pre-roll shortened to {pre:.4g} s so the building's motion "
                               f"before t = 0 stays within {100 * bound:g} % of the target peak")
                 trial.notes.append(f"pre-roll shortened from {result.design.preroll_s:.4g} s to "
                                    f"{pre:.4g} s (`preroll_motion_max` = {bound:g})")
                 return trial
-    _refuse_preroll(result, bound, "and no shorter pre-roll keeps the non-causal part "
-                    f"within {100 * MAX_TRUNCATED_ENERGY:g} % of its energy" if designed
-                    else "with the pre-roll given (`preroll_s`)")
+    cut = f"with the non-causal cut within {100 * MAX_TRUNCATED_ENERGY:g} % of its energy"
+    _refuse_preroll(result, bound, f"and no smoother ramp-up over the pre-roll given "
+                    f"(`preroll_s`) holds it {cut}" if given else "and neither a smoother "
+                    f"ramp-up nor a shorter pre-roll holds it {cut}")
     return result
 
 
@@ -398,9 +437,10 @@ def design(model: BuildingModel, exciter: Exciter, load, targets, *, weights=Non
         Step timings (and progress lines on stderr unless quiet).
     preroll_motion_max : float, optional
         Largest peak of a target quantity on any floor during the pre-roll (t < 0), as a
-        fraction of the record's target peak: an automatic pre-roll is shortened until it
-        holds (while the truncated non-causal energy stays within bounds); else InputError
-        with the numbers.
+        fraction of the record's target peak: the pre-roll is first reshaped (its ramp-up
+        extended over the non-causal part, the length kept), then an automatic pre-roll is
+        shortened, until it holds (while the truncated non-causal energy stays within
+        bounds); else InputError with the numbers.
 
     Returns
     -------
@@ -433,16 +473,16 @@ def design(model: BuildingModel, exciter: Exciter, load, targets, *, weights=Non
     refuse_mismatches(exciter, as_load(load), rig, actuator)
     load = _at_rig_rate(as_load(load), rig, progress)
 
-    def designed(pre):
+    def designed(pre, taper=0.0):
         return run_design(model, exciter, load, list(targets), weights=weights,
                           bands=bands, band_limit_hz=band_limit_hz, envelope_s=envelope_s,
                           envelope_shape=envelope_shape, preroll_s=pre,
-                          postroll_s=postroll_s, progress=progress)
+                          postroll_s=postroll_s, progress=progress, preroll_taper=taper)
 
     result = designed(preroll_s)
     if bound is not None:
-        result = _hold_preroll(result, bound, designed if preroll_s is None else None,
-                               progress)
+        result = _hold_preroll(result, bound, designed, progress,
+                               given=preroll_s is not None)
     result = within_rig(result, rig, on_exceed=on_exceed, refine=refine, actuator=actuator,
                         progress=progress)
     if bound is not None:
