@@ -29,8 +29,10 @@ def test_frontier_at_a_scale_the_arithmetic_cannot_carry_is_refused_not_a_nan_ro
 
 
 @pytest.mark.slow
-def test_robustness_prints_the_share_over_each_limit_and_never_calls_a_rig_breaker_helpful(
+def test_robustness_refines_a_rig_breaking_robust_command_within_the_rig_and_shows_its_share(
         main, tmp_path, capsys):
+    from shakerdesign.export.formats import read_command
+
     job = shipped_job("tower5-elcentro-hmd.toml")
     out = tmp_path / "rb"
     rc = main(["robustness", str(job), "--samples", "20", "--robust-samples", "20",
@@ -40,11 +42,20 @@ def test_robustness_prints_the_share_over_each_limit_and_never_calls_a_rig_break
     assert re.search(r"stroke limit 0\.4 m: nominal command over it on [\d.]+ % of 20 sampled "
                      r"buildings \(worst 0\.\d+ m\)", text), text
     assert "acceleration limit 3 m/s^2: robust command over it on" in text
-    # the unconstrained robust command peaks near 2.8 m and 15 m/s^2
-    assert "-> outside the rig's limits" in text and "-> helps" not in text
+    # the unconstrained robust command peaks near 2.8 m and 15 m/s^2: refined within the rig
+    # (limits held on the model and 20 sampled buildings) it is judged within it
+    assert "refined within the rig on 20 sampled buildings" in text
+    share = re.search(r"robust command within every rig limit on ([\d.]+) % of 20", text)
+    assert share and float(share.group(1)) >= 95.0, text
     summary = json.loads((out / "robustness.json").read_text())
-    assert summary["robust"]["helps"] is False
-    assert summary["robust"]["verdict"] == "outside the rig's limits"
+    within = summary["robust"]["within_rig"]
+    assert within["refined"] and within["unconstrained_peaks_max"]["stroke_peak_m"] > 2.0
+    assert summary["robust"]["share_within_rig"] >= 0.95
+    assert summary["robust"]["verdict"] in ("helps", "does not help")
+    robust = [r for r in summary["limits"] if r["command"] == "robust"]
+    assert all(r["peak_max"] <= r["allowed"] for r in robust if r["limit"] == "max_stroke_m")
+    command = read_command(out / "command_robust.csv")
+    assert abs(command.data).max() <= 3.0
 
 
 

@@ -213,16 +213,40 @@ def test_a_robust_command_the_rig_refuses_is_reported_and_not_written(tmp_path):
     with pytest.raises(InputError, match="stroke limit 0.4 m"):
         run_robustness(job, options=RobustnessOptions(n_samples=8, robust_samples=4,
                                                       check_samples=0))
-    # ... scaled to fit it plays, while the robust command, designed without limits, is refused
+    # ... scaled to fit it plays; the robust command, designed without limits, goes over the
+    # stroke less the rig's 5 % margin on a sampled building: as it is, its file is refused
     job["rig"]["on_exceed"] = "scale"
-    result = run_robustness(job, options=RobustnessOptions(n_samples=8, robust_samples=4,
-                                                      check_samples=0))
+    parsed = job_from_dict(job)
+    run = design(**parsed)
+    cov = modal_uncertainty(modal_analysis(run.model).omega.size, 0.01, 0.2)
+    result = robustness_study(run, cov, RobustnessOptions(n_samples=8, robust_samples=4,
+                                                          check_samples=0))
+    result.rig, result.limits = parsed.rig, parsed.rig.exciter_values()
     written = result.save(tmp_path, figures=False)
     assert not (tmp_path / "command_robust.csv").exists()
     assert all(p.name != "command_robust.csv" for p in written)
     doc = json.loads((tmp_path / "robustness.json").read_text())
     assert "stroke" in doc["robust"]["refused_by_rig"]
+    assert doc["robust"]["verdict"] == "outside the rig's limits"
     stroke = [r for r in doc["limits"] if r["command"] == "nominal"][0]
     # scaled to 0.999 of the limit on the design model: some sampled buildings go over it
     assert stroke["limit"] == "max_stroke_m" and 0.0 <= stroke["fraction_over"] <= 1.0
     assert stroke["peak_max"] == pytest.approx(result.peaks["nominal"]["stroke_peak_m"].max())
+
+
+@pytest.mark.slow
+def test_run_robustness_refines_a_rig_breaking_robust_command_within_the_rig(tmp_path):
+    job = short_job()
+    job["rig"] = {"max_stroke_m": 0.4, "on_exceed": "scale"}
+    result = run_robustness(job, options=RobustnessOptions(n_samples=8, robust_samples=4,
+                                                           check_samples=0))
+    within = result.robust_info["within_rig"]
+    assert within["refined"] and within["scenarios"] == 4
+    # the limit less the margin held on the design model and the 4 scenario buildings
+    assert within["designed_on"]["limits"]["stroke"]["share_within_allowed"] == 1.0
+    assert within["design_model_peaks"]["stroke_peak_m"] <= 0.4 * 0.95
+    result.save(tmp_path, figures=False)
+    assert (tmp_path / "command_robust.csv").is_file()  # the rig takes its file
+    doc = json.loads((tmp_path / "robustness.json").read_text())
+    assert doc["robust"]["share_within_rig"] == 1.0
+    assert doc["robust"]["verdict"] in ("helps", "does not help")

@@ -14,6 +14,11 @@ def _print_limits(result) -> None:
     from shakerdesign.core.limits import EXCITER_LIMITS
 
     units = {lim.key: (lim.name, lim.unit) for lim in EXCITER_LIMITS}
+    for variant in result.peaks:
+        share = result.share_within_rig(variant)
+        if share is not None:
+            print(f"  {variant} command within every rig limit on {100 * share:.1f} % of "
+                  f"{result.settings['n_samples']} sampled buildings")
     for row in result.limit_table():
         name, unit = units.get(row["limit"], (row["limit"], ""))
         print(f"  {name} limit {row['allowed']:g} {unit}: {row['command']} command over it on "
@@ -49,11 +54,16 @@ def _robustness(args) -> int:
               f"{e_t['median']:.3g}, 90th pct {e_t['p90']:.3g}; e_f median {e_f['median']:.3g}, "
               f"90th pct {e_f['p90']:.3g}")
     if result.robust_errors is not None:
+        within = (result.robust_info or {}).get("within_rig", {})
+        refined = (f", refined within the rig on {within['scenarios']} sampled buildings"
+                   if within.get("refined") else "")
         for name, stats in result.target_summary(result.robust_errors).items():
             r = stats["rel_rms"]
             print(f"  target {name} (robust command, designed on {args.robust_samples} other "
-                  f"samples): rel_rms median {r['median']:.3g}, 90th pct {r['p90']:.3g} -> "
-                  f"{result.robust_verdict()}")
+                  f"samples{refined}): rel_rms median {r['median']:.3g}, 90th pct "
+                  f"{r['p90']:.3g} -> {result.robust_verdict()}")
+        if within and not within.get("refined"):
+            print(f"  robust command: no command within the rig found ({within['why']})")
     _print_limits(result)
     peaks = result.peaks["nominal"]
     if "stroke_peak_m" in peaks:
@@ -106,7 +116,8 @@ def register(sub) -> None:
         "shapes drawn with the identification's COV or the given ones), and report per floor "
         "the median and 90th percentile of rel_rms, e_t (Eq. 3.8) and e_f (Eq. 3.9) against "
         "each sample's own response, the exciter's peaks, and a robust command designed on "
-        "other samples.")
+        "other samples (refined within the job's rig on sampled buildings when it breaks "
+        "it), with the share of buildings each command keeps within the rig.")
     p.add_argument("job", help="job file (TOML)")
     p.add_argument("--modes", dest="modes_file", metavar="modes.json",
                    help="identification output whose natural_freq_cov / damping_ratio_cov "

@@ -57,32 +57,25 @@ from shakerdesign.model.uncertainty import (  # noqa: F401 (the study's sampler,
 )
 from shakerdesign.pipeline.run import REST_MIN_SAMPLES
 from shakerdesign.study._io import csv_text
+from shakerdesign.study._sampling import METRICS, design_player, played_on_samples
 from shakerdesign.verify.metrics import error_metrics
-from shakerdesign.verify.player import QUANTITIES, FrequencyPlayer, PlayGrid, device_peaks
+from shakerdesign.verify.player import FrequencyPlayer
 
 if TYPE_CHECKING:
     from shakerdesign.export.rig import RigProfile
 
-METRICS = ("rel_rms", "e_t", "e_f")
 LIMIT_PEAKS = {lim.key: lim.peak_key for lim in EXCITER_LIMITS}
 #: The share of sampled buildings a robust command may be over a rig limit on and still be
 #: offered as a test command (within the rig on >= 95 % of the buildings it may meet).
 ROBUST_OVER_SHARE = 0.05
+#: Sampled buildings (at most; no more than the robust design's) a robust command that breaks
+#: the rig is refined within it on, besides the design model (the scenario-limited refinement).
+ROBUST_RIG_SCENARIOS = 30
 
 
 # --------------------------------------------------------------------------------------------
 # The fast path (the frequency-domain player of the verify layer)
 # --------------------------------------------------------------------------------------------
-def design_player(nominal_run, floor_outputs: list[str] | None = None) -> FrequencyPlayer:
-    """The frequency-domain player of ``nominal_run``'s command grid, exciter and load, at
-    ``floor_outputs`` (default: every floor's acceleration and displacement)."""
-    d = nominal_run.design
-    grid = PlayGrid(d.fs, d.n_preroll, d.n_record, d.command.size)
-    outputs = floor_outputs or [f"{q}:{f}" for q in QUANTITIES for f in nominal_run.model.dofs]
-    return FrequencyPlayer(nominal_run.exciter, nominal_run.load, nominal_run.exciter_plant,
-                           grid, outputs)
-
-
 def virtual_test_difference(player: FrequencyPlayer, model: BuildingModel,
                             command: np.ndarray) -> float:
     """Largest difference between the fast path and the virtual test on ``model``, relative to
@@ -247,12 +240,24 @@ class RobustnessResult:
         if self.robust_errors is not None:
             out["target_robust"] = self.target_summary(self.robust_errors)
             out["robust"] = {**(self.robust_info or {}), "helps": self.robust_helps(),
-                             "verdict": self.robust_verdict()}
+                             "verdict": self.robust_verdict(),
+                             "share_within_rig": self.share_within_rig("robust")}
         if self.virtual_test is not None:
             out["virtual_test"] = self.virtual_test
         if self.limits:
             out["limits"] = self.limit_table()
         return out
+
+    def share_within_rig(self, variant: str) -> float | None:
+        """The share of evaluation samples on which ``variant``'s command stays within every
+        rig limit the samples' peaks measure (None without limits)."""
+        within = None
+        for limit, allowed in self.limits.items():
+            key = LIMIT_PEAKS.get(limit)
+            if key in self.peaks.get(variant, {}):
+                ok = self.peaks[variant][key] <= allowed
+                within = ok if within is None else within & ok
+        return None if within is None else float(np.mean(within))
 
     def limit_table(self) -> list[dict]:
         """Each job limit against the sampled peaks: the worst peak and the share of samples
@@ -328,10 +333,14 @@ class RobustnessResult:
         s = self.settings
         assert self.robust_command is not None
         peaks = self.peaks["robust"]
-        # the largest peaks over the evaluation samples: what the rig's limits are checked on
+        # the largest peaks over the evaluation samples: what the rig's limits are checked on;
+        # refined within the rig, its design-model peaks, as a design's command file records
+        # (the margin is the reserve for the buildings it may meet)
         predicted = {"force_peak_N": peaks.get("force_peak_N"),
                      "stroke_peak_m": peaks.get("stroke_peak_m"),
                      "velocity_peak_m_s": peaks.get("stroke_velocity_peak_m_s")}
+        predicted = (self.robust_info or {}).get("within_rig", {}).get("design_model_peaks") \
+            or predicted
         meta = {"robust_design": self.robust_info, "uncertainty": s["uncertainty"],
                 "job": s.get("job"), "targets": self.targets,
                 "predicted": {k: None if v is None else float(np.max(v))
@@ -472,22 +481,10 @@ def _robustness_study(nominal_run, uncertainty, options: RobustnessOptions,
         progress.say(f"robust command designed on {robust_samples} samples "
                      f"({timings['robust_design']:.2f} s)")
     variants = ["nominal", "robust"][: len(commands)]
-    q = len(player.outputs)
-    errors = {v: {m: np.empty((n_samples, q)) for m in METRICS} for v in variants}
-    peaks: dict = {v: {} for v in variants}
     target_j = player.outputs.index(nominal_run.design.targets[0])
     t = time.perf_counter()
-    for i, sample_model in enumerate(samples.models):
-        for v, resp in zip(variants, player.play(sample_model, commands), strict=True):
-            m = error_metrics(resp.command, resp.load)
-            for key in METRICS:
-                errors[v][key][i] = m[key]
-            for key, value in device_peaks(resp.device).items():
-                peaks[v].setdefault(key, np.empty(n_samples))[i] = value
-        if (i + 1) % 50 == 0 or i + 1 == n_samples:
-            el = time.perf_counter() - t
-            eta = el / (i + 1) * (n_samples - i - 1)
-            progress.note(f"sample {i + 1}/{n_samples} ({el:.1f} s, ETA {eta:.1f} s)")
+    played = dict(zip(variants, commands, strict=True))
+    errors, peaks = played_on_samples(player, samples.models, played, progress)
     timings["samples"] = time.perf_counter() - t
     # The example shown in the figure: the sample at the 90th percentile of the target rel_rms.
     rel = errors["nominal"]["rel_rms"][:, target_j]
@@ -600,4 +597,21 @@ def run_robustness(job, *, freq_cov: float = 0.01, damping_cov: float = 0.2,
     rig = parsed.rig
     result.limits = {} if rig is None else rig.exciter_values()
     result.rig = rig
+    if rig is not None and rig.exciter_limits() and parsed.actuator is None \
+            and result.robust_command is not None and robust_breaks(result, rig):
+        scenarios = {"scenarios": min(ROBUST_RIG_SCENARIOS, options.robust_samples),
+                     "freq_cov": freq_cov, "damping_cov": damping_cov, "seed": options.seed + 1,
+                     **({"modes_file": str(modes_file)} if modes_file else {})}
+        from shakerdesign.study.robust_rig import robust_within_rig
+
+        robust_within_rig(result, run, parsed.refine, scenarios, as_progress(progress))
     return result
+
+
+def robust_breaks(result: RobustnessResult, rig) -> bool:
+    """Whether the robust command is over a rig limit on too many samples, or over a limit less
+    the rig's margin on one (its command file, checked on those peaks, would be refused)."""
+    peaks = result.peaks.get("robust", {})
+    return result.robust_outside_rig() or any(
+        lim.peak_key in peaks and float(np.max(peaks[lim.peak_key])) > rig.allowed(lim)
+        for lim in rig.exciter_limits())
