@@ -113,7 +113,7 @@ def test_transfer_function_draws_the_zeros_and_bands_its_title_names(run):
         legend = [t.get_text() for t in fig.legends[0].get_texts()]
         if run.design.bands_rad_s:
             assert "band-stop bands" in title and "band-stop" in legend
-        assert "band limit" in title and "band limit" in legend
+        assert "band limit" in title and "outside the band limit" in legend
     finally:
         _close(fig)
 

@@ -179,47 +179,8 @@ def handler(args: argparse.Namespace) -> int:
 
 
 def plot_fit(model, frf, path) -> Path:
-    """Measured vs fitted inverse FRF (magnitude, phase) and coherence, band shaded."""
-    import matplotlib
+    """Measured vs fitted inverse FRF (magnitude, phase) and coherence, grey outside the band
+    (:func:`shakerdesign.present.actuator_figure.actuator_fit_figure`)."""
+    from shakerdesign.present.actuator_figure import actuator_fit_figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    freq = frf.freq[1:]
-    h = frf.h1[0, 1:]
-    coh = frf.coherence[0, 1:]
-    show = freq <= min(frf.fs / 2, 3 * model.band_hz[1])
-    freq, h, coh = freq[show], h[show], coh[show]
-    fig, axes = plt.subplots(3, 1, figsize=(7, 8), sharex=True,
-                             gridspec_kw={"height_ratios": [3, 2, 1]})
-    fits = [("fitted inverse (direct)", model.inverse_measured, "C1"),
-            ("1 / G_fit (compensator)", model.inverse, "C2")]
-    axes[0].loglog(freq, 1 / np.abs(h), "k--", lw=1, label="measured 1/H1")
-    axes[1].semilogx(freq, np.degrees(np.angle(1 / h)), "k--", lw=1, label="measured")
-    for label, fit, color in fits:
-        if fit is None:
-            continue
-        hf = fit(freq)
-        axes[0].loglog(freq, np.abs(hf), color=color, lw=1.2, label=label)
-        axes[1].semilogx(freq, np.degrees(np.angle(hf)), color=color, lw=1.2)
-    axes[2].semilogx(freq, coh, "k", lw=1)
-    for ax in axes:
-        ax.axvspan(*model.band_hz, color="0.9", zorder=0)
-        ax.grid(True, which="both", lw=0.3)
-    axes[0].set_ylabel("|V / A| [V/(m/s$^2$)]")
-    axes[1].set_ylabel("phase [deg]")
-    axes[1].set_ylim(-200, 200)
-    axes[2].set_ylabel("coherence")
-    axes[2].set_ylim(0, 1.05)
-    axes[2].set_xlabel("frequency [Hz]")
-    inv = model.inverse_measured
-    axes[0].set_title(
-        f"HMD inverse transfer function (cf. thesis Fig. 3.25); band {model.band_hz[0]:g}-"
-        f"{model.band_hz[1]:g} Hz\nfitted inverse {inv.order[0]}/{inv.order[1]}: "
-        f"{inv.mag_err_db_rms:.2f} dB, {inv.phase_err_deg_rms:.1f} deg rms", fontsize=9)
-    axes[0].legend(fontsize=8)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return actuator_fit_figure(model, frf, path)

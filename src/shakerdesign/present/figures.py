@@ -181,6 +181,35 @@ def _finish(fig, path) -> Path:
     return path
 
 
+#: What grey means on every frequency axis: outside the band the design (or fit) covers.
+OUTSIDE_BAND = {"color": "tab:gray", "alpha": 0.2, "lw": 0}
+
+
+def shade_outside_band(ax, lo_hz: float | None, hi_hz: float | None,
+                       label: str | None = None) -> None:
+    """Shade (grey, :data:`OUTSIDE_BAND`) the frequencies below ``lo_hz`` and above ``hi_hz``
+    of a Hz axis, with one legend entry ``label``: the same shading on the design's spectra
+    (outside its band limit) and the actuator fit's (outside the fitted band).
+
+    Examples
+    --------
+    >>> from matplotlib.figure import Figure
+    >>> from shakerdesign.present.figures import shade_outside_band
+    >>> ax = Figure().subplots()
+    >>> _ = ax.plot([0.0, 10.0], [1.0, 1.0])
+    >>> shade_outside_band(ax, 1.0, 8.0, "outside the band limit")
+    >>> [p.get_label() for p in ax.patches]
+    ['outside the band limit', '_nolegend_']
+    """
+    x0, x1 = ax.get_xlim()
+    if lo_hz is not None:
+        ax.axvspan(x0, lo_hz, **OUTSIDE_BAND, label=label)
+        label = None
+    if hi_hz is not None:
+        ax.axvspan(hi_hz, x1, **OUTSIDE_BAND, label=label or "_nolegend_")
+    ax.set_xlim(x0, x1)
+
+
 def _shade_bands(ax, design, *, label: bool = False) -> None:
     """Band-stop bands (red) and band-limit stop regions (grey), frequency axis in Hz."""
     to_hz = 1 / (2 * np.pi)
@@ -189,14 +218,9 @@ def _shade_bands(ax, design, *, label: bool = False) -> None:
                    label="band-stop" if label and k == 0 else None)
     lim = design.band_limit
     if lim is not None:
-        lo_label = "band limit" if label else None
-        if lim.lo_pass is not None:
-            ax.axvspan(ax.get_xlim()[0], lim.lo_pass * to_hz, color="tab:gray", alpha=0.2, lw=0,
-                       label=lo_label)
-            lo_label = None
-        if lim.hi_pass is not None:
-            ax.axvspan(lim.hi_pass * to_hz, ax.get_xlim()[1], color="tab:gray", alpha=0.2,
-                       lw=0, label=lo_label)
+        shade_outside_band(ax, None if lim.lo_pass is None else lim.lo_pass * to_hz,
+                           None if lim.hi_pass is None else lim.hi_pass * to_hz,
+                           "outside the band limit" if label else None)
 
 
 def transfer_function_figure(run, path) -> Path:
