@@ -31,6 +31,28 @@ def _check_kept_floors(targets: str, kept) -> None:
                              "of them or drop --reduced")
 
 
+def _bands(args, parse_bands_text):
+    """The band-stop notches in rad/s from whichever one of ``--bandstop-hz`` (Hz) and
+    ``--bandstop-rad-s`` (or ``--bandstop``, its former spelling) is given; auto by default."""
+    import math
+
+    given = [(flag, value) for flag, value in (("--bandstop-hz", args.bandstop_hz),
+                                               ("--bandstop-rad-s", args.bandstop_rad_s),
+                                               ("--bandstop", args.bandstop))
+             if value is not None]
+    if len(given) > 1:
+        raise InputError(f"{' and '.join(f for f, _ in given)} both give the band-stop notches; "
+                         "keep one (--bandstop-hz, in Hz)")
+    if not given:
+        return "auto"
+    flag, text = given[0]
+    if flag != "--bandstop-hz":
+        return parse_bands_text(text, flag)
+    bands = parse_bands_text(text, flag, unit="Hz")
+    return bands if isinstance(bands, str) else tuple(
+        (2 * math.pi * a, 2 * math.pi * b) for a, b in bands)
+
+
 def _handler(args) -> int:
     from shakerdesign.benchmark76.case import benchmark76_case, benchmark76_job
     from shakerdesign.cli.core import figure_pool, run_and_save
@@ -47,7 +69,7 @@ def _handler(args) -> int:
     from shakerdesign.export.folders import check_out_dir
 
     check_out_dir(Path(args.out), args.force)
-    bands = parse_bands_text(args.bandstop)
+    bands = _bands(args, parse_bands_text)
     envelope = _parse_pair(args.envelope, "--envelope")
     rig = None
     if args.rig:  # read as a job's [rig] file is: with the default margin unless it gives one
@@ -88,8 +110,12 @@ def register(sub) -> None:
     p.add_argument("--target", default="75:acceleration",
                    help="FLOOR:QUANTITY[,FLOOR:QUANTITY...] (several: weighted least squares; "
                    "default 75:acceleration)")
-    p.add_argument("--bandstop", default="auto", help="auto | none | W1-W2[,W1-W2] in rad/s "
-                   "(default auto)")
+    p.add_argument("--bandstop-hz", metavar="BANDS", help="band-stop notches: auto | none | "
+                   "F1-F2[,F1-F2] in Hz (default auto)")
+    p.add_argument("--bandstop-rad-s", metavar="BANDS", help="the band-stop notches in rad/s: "
+                   "auto | none | W1-W2[,W1-W2] (instead of --bandstop-hz)")
+    p.add_argument("--bandstop", metavar="BANDS", help="former spelling of --bandstop-rad-s "
+                   "(rad/s)")
     p.add_argument("--envelope", default="100,100", help="T1,T2 ramps in s (default 100,100)")
     p.add_argument("--duration", type=float, default=900.0, help="wind record length, s "
                    "(default 900)")

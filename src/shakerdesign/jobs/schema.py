@@ -482,12 +482,13 @@ def parse_band(value, where: str, unit: str = "rad/s") -> tuple[float, float]:
     return (a, b)
 
 
-def parse_bands_text(text: str, where: str = "`bandstop`"):
-    """``auto``, ``none`` or ``W1-W2[,W1-W2]`` (rad/s) from a command line."""
+def parse_bands_text(text: str, where: str = "`bandstop`", unit: str = "rad/s"):
+    """``auto``, ``none`` or ``W1-W2[,W1-W2]`` (rad/s; ``F1-F2`` in Hz with ``unit="Hz"``)
+    from a command line, in the unit given."""
     key_ = text.strip().lower()
     if key_ in ("auto", "none"):
         return key_
-    return tuple(parse_band(part, f"{where} {text!r}") for part in text.split(","))
+    return tuple(parse_band(part, f"{where} {text!r}", unit) for part in text.split(","))
 
 
 def parse_table(cls, table, name: str, where: str = "job"):
