@@ -34,8 +34,8 @@ DRIFTS = (0.0, 0.01, 0.02)
 
 
 def case(seed: int) -> dict:
-    dead = [f"floor{seed % 5 + 1}"] if seed % 3 == 0 else []
-    noisy = {f"floor{(seed + 2) % 5 + 1}": 0.7} if seed % 2 == 1 else {}
+    dead = [f"{seed % 5 + 1}:acceleration"] if seed % 3 == 0 else []
+    noisy = {f"{(seed + 2) % 5 + 1}:acceleration": 0.7} if seed % 2 == 1 else {}
     return {"seed": seed, "floor": FLOORS[seed % 4], "drift": DRIFTS[seed % 3], "dead": dead,
             "noisy": noisy}
 
@@ -51,14 +51,15 @@ def run_case(model, c: dict):
 
 
 def table(rows) -> str:
-    lines = ["seed floor drift  dead    noisy   | freq error % per mode             | "
+    lines = ["seed floor drift  dead            noisy           | freq error % per mode"
+             "             | "
              "damping error % per mode     | spurious candidates"]
     for c, res, f_err in rows:
         fe = " ".join(f"{100 * v:6.2f}" if np.isfinite(v) else "   --" for v in f_err)
         ze = " ".join(f"{100 * v:5.0f}" if np.isfinite(v) else "   --"
                       for v in res.damping_rel_error)
         lines.append(f"{c['seed']:4d} {c['floor']:5d} {c['drift']:5.2f}  "
-                     f"{','.join(c['dead']) or '-':7s} {','.join(c['noisy']) or '-':7s} | "
+                     f"{','.join(c['dead']) or '-':15s} {','.join(c['noisy']) or '-':15s} | "
                      f"{fe} | {ze} | {res.n_spurious:8d} {res.n_candidates:10d}")
     return "\n".join(lines)
 
