@@ -81,7 +81,7 @@ def main() -> int:
     result = robustness_study(run, cov, RobustnessOptions(n_samples=300, seed=1,
                                                           robust_samples=100, check_samples=0))
     total = time.perf_counter() - t
-    rel = result.target_summary()["acceleration:5"]["rel_rms"]
+    rel = result.target_summary()["5:acceleration"]["rel_rms"]
     print(f"300-sample study + robust variant on 100: {total:.2f} s (sampling "
           f"{result.timings_s['samples']:.2f} s); target rel_rms median {rel['median']:.4f}, "
           f"90th percentile {rel['p90']:.4f}")

@@ -142,7 +142,7 @@ def test_elcentro_300_samples_median_and_90th_percentile_of_the_target_rel_rms()
     result = run_robustness(elcentro_job(), freq_cov=0.01, damping_cov=0.2,
                             options=RobustnessOptions(n_samples=300, seed=1, robust_samples=60,
                                                       check_samples=0))
-    rel = result.target_summary()["acceleration:5"]["rel_rms"]
+    rel = result.target_summary()["5:acceleration"]["rel_rms"]
     # The quick check: 0.046 and 0.068. With 300 samples the median's standard error
     # is about 0.0013 and the 90th percentile's about 0.002: three of them either way.
     assert rel["median"] == pytest.approx(0.046, abs=0.004)

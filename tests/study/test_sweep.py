@@ -129,7 +129,7 @@ def test_model_samples_are_a_grid_dimension_with_their_own_columns(tmp_path):
     assert all(m <= p for m, p in zip(medians, p90, strict=True))
     doc = json.loads((tmp_path / "sw" / "cases" / "case-0002" / "robustness.json").read_text())
     assert doc["settings"]["seed"] == 2 and doc["settings"]["n_samples"] == 12
-    assert doc["target_nominal"]["acceleration:5"]["rel_rms"]["median"] == medians[1]
+    assert doc["target_nominal"]["5:acceleration"]["rel_rms"]["median"] == medians[1]
 
 
 @pytest.mark.slow

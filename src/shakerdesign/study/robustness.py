@@ -47,6 +47,7 @@ from shakerdesign.core.progress import Progress, as_progress
 from shakerdesign.drive.ensemble import ensemble_command
 from shakerdesign.export.atomic import write_text_atomic
 from shakerdesign.model.building import BuildingModel, modal_analysis
+from shakerdesign.model.plant import channel_name, parse_output
 from shakerdesign.model.uncertainty import (  # noqa: F401 (the study's sampler, public here)
     BuildingSamples,
     ModalUncertainty,
@@ -181,11 +182,14 @@ class RobustnessResult:
         return rows
 
     def target_summary(self, errors: dict | None = None) -> dict:
+        """Per target, by its channel name ``FLOOR:QUANTITY``: each metric's percentiles over
+        the evaluation samples (the nominal command's, or ``errors``)."""
         errors = self.nominal_errors if errors is None else errors
         out = {}
         for t in self.targets:
             j = self.floor_outputs.index(t)
-            out[t] = {m: _percentiles(errors[m][:, j]) for m in METRICS}
+            out[channel_name(*parse_output(t))] = {m: _percentiles(errors[m][:, j])
+                                                   for m in METRICS}
         return out
 
     def robust_outside_rig(self) -> bool:
@@ -204,8 +208,9 @@ class RobustnessResult:
             return None
         if self.robust_outside_rig():
             return False
-        nom = self.target_summary()[self.targets[0]]["rel_rms"]
-        rob = self.target_summary(self.robust_errors)[self.targets[0]]["rel_rms"]
+        first = channel_name(*parse_output(self.targets[0]))
+        nom = self.target_summary()[first]["rel_rms"]
+        rob = self.target_summary(self.robust_errors)[first]["rel_rms"]
         return bool(rob["median"] < nom["median"] and rob["p90"] < nom["p90"])
 
     def robust_verdict(self) -> str | None:
@@ -222,7 +227,7 @@ class RobustnessResult:
             "settings": self.settings,
             "errors_reference": "each sampled building's own response to the full, unfiltered "
                                 "load over t = 0 ... T",
-            "targets": self.targets,
+            "targets": [channel_name(*parse_output(t)) for t in self.targets],
             "target_nominal": self.target_summary(),
             "floors": self.floor_table(),
             "peaks": {cmd: {k: _percentiles(v) for k, v in p.items()}
@@ -320,7 +325,7 @@ class RobustnessResult:
                 for t in self.targets:
                     j = self.floor_outputs.index(t)
                     for m in METRICS:
-                        row[f"{variant}_{m}_{t.replace(':', '')}"] = errs[m][i, j]
+                        row[f"{variant}_{m}_{channel_name(*parse_output(t))}"] = errs[m][i, j]
                 for key, values in self.peaks[variant].items():
                     row[f"{variant}_{key}"] = values[i]
             rows.append(row)
@@ -342,7 +347,8 @@ class RobustnessResult:
         predicted = (self.robust_info or {}).get("within_rig", {}).get("design_model_peaks") \
             or predicted
         meta = {"robust_design": self.robust_info, "uncertainty": s["uncertainty"],
-                "job": s.get("job"), "targets": self.targets,
+                "job": s.get("job"), "targets": [channel_name(*parse_output(t))
+                                                  for t in self.targets],
                 "predicted": {k: None if v is None else float(np.max(v))
                               for k, v in predicted.items()}}
         sig = CommandSignal(self.robust_command[None, :], s["fs_hz"], ["command"],
@@ -444,7 +450,7 @@ def robustness_study(nominal_run, uncertainty: ModalUncertainty,
     >>> result = sd.robustness_study(run, cov, options)
     >>> result.nominal_errors["rel_rms"].shape  # sampled buildings x floor outputs
     (5, 10)
-    >>> round(result.target_summary()["acceleration:5"]["rel_rms"]["median"], 2)
+    >>> round(result.target_summary()["5:acceleration"]["rel_rms"]["median"], 2)
     0.06
     """
     from shakerdesign.study._threads import blas_threads
@@ -569,7 +575,7 @@ def run_robustness(job, *, freq_cov: float = 0.01, damping_cov: float = 0.2,
     ...                            progress=sd.Progress(stream=sys.stdout))  # doctest: +ELLIPSIS
     shakerdesign robustness: toy quake: designed in ... s
       sample 5/5 (... s, ETA ... s)
-    >>> round(result.target_summary()["acceleration:5"]["rel_rms"]["median"], 2)
+    >>> round(result.target_summary()["5:acceleration"]["rel_rms"]["median"], 2)
     0.06
     """
     from shakerdesign.jobs.job import Job, job_from_dict, load_job

@@ -321,6 +321,7 @@ def _case_robustness(run, table: dict, base_dir: Path, out: Path, where: str,
     modes, robust_samples, check): the study on the case's design, written beside it, and its
     target numbers for the table."""
     from shakerdesign.model.building import modal_analysis
+    from shakerdesign.model.plant import channel_name, parse_output
     from shakerdesign.study.robustness import (
         RobustnessOptions,
         modal_uncertainty,
@@ -350,14 +351,15 @@ def _case_robustness(run, table: dict, base_dir: Path, out: Path, where: str,
     result = robustness_study(run, cov, options)
     result.save(out, figures=figures, force=True)
     target = result.targets[0]
-    nominal = result.target_summary()[target]
+    nominal = result.target_summary()[channel_name(*parse_output(target))]
     row = {"samples_target_rel_rms_median": nominal["rel_rms"]["median"],
            "samples_target_rel_rms_p90": nominal["rel_rms"]["p90"],
            "samples_target_e_t_p90": nominal["e_t"]["p90"],
            "samples_stroke_peak_max_m": float(result.peaks["nominal"]["stroke_peak_m"].max())
            if "stroke_peak_m" in result.peaks["nominal"] else None}
     if result.robust_errors is not None:
-        robust = result.target_summary(result.robust_errors)[target]["rel_rms"]
+        robust = result.target_summary(result.robust_errors)[
+            channel_name(*parse_output(target))]["rel_rms"]
         row["robust_target_rel_rms_median"] = robust["median"]
         row["robust_target_rel_rms_p90"] = robust["p90"]
     return row
