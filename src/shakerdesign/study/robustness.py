@@ -47,6 +47,7 @@ from shakerdesign.core.progress import Progress, as_progress
 from shakerdesign.drive.ensemble import ensemble_command
 from shakerdesign.export.atomic import write_text_atomic
 from shakerdesign.model.building import BuildingModel, modal_analysis
+from shakerdesign.model.plant import channel_name, parse_output
 from shakerdesign.model.uncertainty import (  # noqa: F401 (the study's sampler, public here)
     BuildingSamples,
     ModalUncertainty,
@@ -57,32 +58,25 @@ from shakerdesign.model.uncertainty import (  # noqa: F401 (the study's sampler,
 )
 from shakerdesign.pipeline.run import REST_MIN_SAMPLES
 from shakerdesign.study._io import csv_text
+from shakerdesign.study._sampling import METRICS, design_player, played_on_samples
 from shakerdesign.verify.metrics import error_metrics
-from shakerdesign.verify.player import QUANTITIES, FrequencyPlayer, PlayGrid, device_peaks
+from shakerdesign.verify.player import FrequencyPlayer
 
 if TYPE_CHECKING:
     from shakerdesign.export.rig import RigProfile
 
-METRICS = ("rel_rms", "e_t", "e_f")
 LIMIT_PEAKS = {lim.key: lim.peak_key for lim in EXCITER_LIMITS}
 #: The share of sampled buildings a robust command may be over a rig limit on and still be
 #: offered as a test command (within the rig on >= 95 % of the buildings it may meet).
 ROBUST_OVER_SHARE = 0.05
+#: Sampled buildings (at most; no more than the robust design's) a robust command that breaks
+#: the rig is refined within it on, besides the design model (the scenario-limited refinement).
+ROBUST_RIG_SCENARIOS = 30
 
 
 # --------------------------------------------------------------------------------------------
 # The fast path (the frequency-domain player of the verify layer)
 # --------------------------------------------------------------------------------------------
-def design_player(nominal_run, floor_outputs: list[str] | None = None) -> FrequencyPlayer:
-    """The frequency-domain player of ``nominal_run``'s command grid, exciter and load, at
-    ``floor_outputs`` (default: every floor's acceleration and displacement)."""
-    d = nominal_run.design
-    grid = PlayGrid(d.fs, d.n_preroll, d.n_record, d.command.size)
-    outputs = floor_outputs or [f"{q}:{f}" for q in QUANTITIES for f in nominal_run.model.dofs]
-    return FrequencyPlayer(nominal_run.exciter, nominal_run.load, nominal_run.exciter_plant,
-                           grid, outputs)
-
-
 def virtual_test_difference(player: FrequencyPlayer, model: BuildingModel,
                             command: np.ndarray) -> float:
     """Largest difference between the fast path and the virtual test on ``model``, relative to
@@ -95,7 +89,7 @@ def virtual_test_difference(player: FrequencyPlayer, model: BuildingModel,
     of the same sampled building.
     """
     from shakerdesign.export.signal import CommandSignal
-    from shakerdesign.loop.play import play
+    from shakerdesign.loop.play import play, record_channel
 
     fast = player.play(model, [command])[0]
     signal = CommandSignal(command[None, :], player.fs, ["command"],
@@ -108,7 +102,8 @@ def virtual_test_difference(player: FrequencyPlayer, model: BuildingModel,
     _, target = player.plants(model)
     y_load = target.simulate(np.concatenate(
         [player.load.data, np.zeros((player.load.data.shape[0], player.n_post))], axis=1))
-    pairs = [(fast.command[rows], np.vstack([record.channel(o) for o in played])[:, window]),
+    columns = np.vstack([record.channel(record_channel(o)) for o in played])
+    pairs = [(fast.command[rows], columns[:, window]),
              (fast.load, y_load[:, : player.n_rec]),
              (fast.load_decay, y_load[:, player.n_rec :]),
              (fast.device["stroke"][None, :], record.channel("stroke")[None, :])]
@@ -187,11 +182,14 @@ class RobustnessResult:
         return rows
 
     def target_summary(self, errors: dict | None = None) -> dict:
+        """Per target, by its channel name ``FLOOR:QUANTITY``: each metric's percentiles over
+        the evaluation samples (the nominal command's, or ``errors``)."""
         errors = self.nominal_errors if errors is None else errors
         out = {}
         for t in self.targets:
             j = self.floor_outputs.index(t)
-            out[t] = {m: _percentiles(errors[m][:, j]) for m in METRICS}
+            out[channel_name(*parse_output(t))] = {m: _percentiles(errors[m][:, j])
+                                                   for m in METRICS}
         return out
 
     def robust_outside_rig(self) -> bool:
@@ -210,8 +208,9 @@ class RobustnessResult:
             return None
         if self.robust_outside_rig():
             return False
-        nom = self.target_summary()[self.targets[0]]["rel_rms"]
-        rob = self.target_summary(self.robust_errors)[self.targets[0]]["rel_rms"]
+        first = channel_name(*parse_output(self.targets[0]))
+        nom = self.target_summary()[first]["rel_rms"]
+        rob = self.target_summary(self.robust_errors)[first]["rel_rms"]
         return bool(rob["median"] < nom["median"] and rob["p90"] < nom["p90"])
 
     def robust_verdict(self) -> str | None:
@@ -228,7 +227,7 @@ class RobustnessResult:
             "settings": self.settings,
             "errors_reference": "each sampled building's own response to the full, unfiltered "
                                 "load over t = 0 ... T",
-            "targets": self.targets,
+            "targets": [channel_name(*parse_output(t)) for t in self.targets],
             "target_nominal": self.target_summary(),
             "floors": self.floor_table(),
             "peaks": {cmd: {k: _percentiles(v) for k, v in p.items()}
@@ -246,12 +245,24 @@ class RobustnessResult:
         if self.robust_errors is not None:
             out["target_robust"] = self.target_summary(self.robust_errors)
             out["robust"] = {**(self.robust_info or {}), "helps": self.robust_helps(),
-                             "verdict": self.robust_verdict()}
+                             "verdict": self.robust_verdict(),
+                             "share_within_rig": self.share_within_rig("robust")}
         if self.virtual_test is not None:
             out["virtual_test"] = self.virtual_test
         if self.limits:
             out["limits"] = self.limit_table()
         return out
+
+    def share_within_rig(self, variant: str) -> float | None:
+        """The share of evaluation samples on which ``variant``'s command stays within every
+        rig limit the samples' peaks measure (None without limits)."""
+        within = None
+        for limit, allowed in self.limits.items():
+            key = LIMIT_PEAKS.get(limit)
+            if key in self.peaks.get(variant, {}):
+                ok = self.peaks[variant][key] <= allowed
+                within = ok if within is None else within & ok
+        return None if within is None else float(np.mean(within))
 
     def limit_table(self) -> list[dict]:
         """Each job limit against the sampled peaks: the worst peak and the share of samples
@@ -314,7 +325,7 @@ class RobustnessResult:
                 for t in self.targets:
                     j = self.floor_outputs.index(t)
                     for m in METRICS:
-                        row[f"{variant}_{m}_{t.replace(':', '')}"] = errs[m][i, j]
+                        row[f"{variant}_{m}_{channel_name(*parse_output(t))}"] = errs[m][i, j]
                 for key, values in self.peaks[variant].items():
                     row[f"{variant}_{key}"] = values[i]
             rows.append(row)
@@ -327,12 +338,17 @@ class RobustnessResult:
         s = self.settings
         assert self.robust_command is not None
         peaks = self.peaks["robust"]
-        # the largest peaks over the evaluation samples: what the rig's limits are checked on
+        # the largest peaks over the evaluation samples: what the rig's limits are checked on;
+        # refined within the rig, its design-model peaks, as a design's command file records
+        # (the margin is the reserve for the buildings it may meet)
         predicted = {"force_peak_N": peaks.get("force_peak_N"),
                      "stroke_peak_m": peaks.get("stroke_peak_m"),
                      "velocity_peak_m_s": peaks.get("stroke_velocity_peak_m_s")}
+        predicted = (self.robust_info or {}).get("within_rig", {}).get("design_model_peaks") \
+            or predicted
         meta = {"robust_design": self.robust_info, "uncertainty": s["uncertainty"],
-                "job": s.get("job"), "targets": self.targets,
+                "job": s.get("job"), "targets": [channel_name(*parse_output(t))
+                                                  for t in self.targets],
                 "predicted": {k: None if v is None else float(np.max(v))
                               for k, v in predicted.items()}}
         sig = CommandSignal(self.robust_command[None, :], s["fs_hz"], ["command"],
@@ -434,7 +450,7 @@ def robustness_study(nominal_run, uncertainty: ModalUncertainty,
     >>> result = sd.robustness_study(run, cov, options)
     >>> result.nominal_errors["rel_rms"].shape  # sampled buildings x floor outputs
     (5, 10)
-    >>> round(result.target_summary()["acceleration:5"]["rel_rms"]["median"], 2)
+    >>> round(result.target_summary()["5:acceleration"]["rel_rms"]["median"], 2)
     0.06
     """
     from shakerdesign.study._threads import blas_threads
@@ -471,22 +487,10 @@ def _robustness_study(nominal_run, uncertainty, options: RobustnessOptions,
         progress.say(f"robust command designed on {robust_samples} samples "
                      f"({timings['robust_design']:.2f} s)")
     variants = ["nominal", "robust"][: len(commands)]
-    q = len(player.outputs)
-    errors = {v: {m: np.empty((n_samples, q)) for m in METRICS} for v in variants}
-    peaks: dict = {v: {} for v in variants}
     target_j = player.outputs.index(nominal_run.design.targets[0])
     t = time.perf_counter()
-    for i, sample_model in enumerate(samples.models):
-        for v, resp in zip(variants, player.play(sample_model, commands), strict=True):
-            m = error_metrics(resp.command, resp.load)
-            for key in METRICS:
-                errors[v][key][i] = m[key]
-            for key, value in device_peaks(resp.device).items():
-                peaks[v].setdefault(key, np.empty(n_samples))[i] = value
-        if (i + 1) % 50 == 0 or i + 1 == n_samples:
-            el = time.perf_counter() - t
-            eta = el / (i + 1) * (n_samples - i - 1)
-            progress.note(f"sample {i + 1}/{n_samples} ({el:.1f} s, ETA {eta:.1f} s)")
+    played = dict(zip(variants, commands, strict=True))
+    errors, peaks = played_on_samples(player, samples.models, played, progress)
     timings["samples"] = time.perf_counter() - t
     # The example shown in the figure: the sample at the 90th percentile of the target rel_rms.
     rel = errors["nominal"]["rel_rms"][:, target_j]
@@ -571,7 +575,7 @@ def run_robustness(job, *, freq_cov: float = 0.01, damping_cov: float = 0.2,
     ...                            progress=sd.Progress(stream=sys.stdout))  # doctest: +ELLIPSIS
     shakerdesign robustness: toy quake: designed in ... s
       sample 5/5 (... s, ETA ... s)
-    >>> round(result.target_summary()["acceleration:5"]["rel_rms"]["median"], 2)
+    >>> round(result.target_summary()["5:acceleration"]["rel_rms"]["median"], 2)
     0.06
     """
     from shakerdesign.jobs.job import Job, job_from_dict, load_job
@@ -599,4 +603,21 @@ def run_robustness(job, *, freq_cov: float = 0.01, damping_cov: float = 0.2,
     rig = parsed.rig
     result.limits = {} if rig is None else rig.exciter_values()
     result.rig = rig
+    if rig is not None and rig.exciter_limits() and parsed.actuator is None \
+            and result.robust_command is not None and robust_breaks(result, rig):
+        scenarios = {"scenarios": min(ROBUST_RIG_SCENARIOS, options.robust_samples),
+                     "freq_cov": freq_cov, "damping_cov": damping_cov, "seed": options.seed + 1,
+                     **({"modes_file": str(modes_file)} if modes_file else {})}
+        from shakerdesign.study.robust_rig import robust_within_rig
+
+        robust_within_rig(result, run, parsed.refine, scenarios, as_progress(progress))
     return result
+
+
+def robust_breaks(result: RobustnessResult, rig) -> bool:
+    """Whether the robust command is over a rig limit on too many samples, or over a limit less
+    the rig's margin on one (its command file, checked on those peaks, would be refused)."""
+    peaks = result.peaks.get("robust", {})
+    return result.robust_outside_rig() or any(
+        lim.peak_key in peaks and float(np.max(peaks[lim.peak_key])) > rig.allowed(lim)
+        for lim in rig.exciter_limits())
