@@ -28,11 +28,10 @@ from __future__ import annotations
 import numpy as np
 
 from shakerdesign.core.errors import InputError
+from shakerdesign.verify.player import OVERSAMPLE
 
 __all__ = ["OVERSAMPLE", "peak_between_samples", "plant_record", "recorded_plant"]
 
-#: Points per sample interval at which the response between samples is measured.
-OVERSAMPLE = 8
 #: Key of the design model in a command file's metadata.
 PLANT_KEY = "plant"
 
@@ -117,19 +116,15 @@ def peak_between_samples(exciter, model, command, fs: float, outputs,
     >>> round(peaks["force"][0], 3)
     1000.0
     """
-    from shakerdesign.verify.player import coupled_plant
+    from shakerdesign.verify.player import coupled_plant, held_response
 
     u = np.asarray(command, dtype=float)
-    n = u.size
-    if n == 0:
+    if u.size == 0:
         return {o: (0.0, 0.0) for o in outputs}
     L = max(1, int(oversample))
-    fine_t = np.arange((n - 1) * L + 1) / L
-    fine_u = np.interp(fine_t, np.arange(n), u)
-    plant = coupled_plant(exciter, model, L * float(fs))
-    y = plant.simulate(fine_u[None, :], outputs=list(outputs))
+    y = held_response(coupled_plant(exciter, model, L * float(fs)), u, list(outputs), L)
     out = {}
     for name, row in zip(outputs, y, strict=True):
         k = int(np.argmax(np.abs(row)))
-        out[name] = (float(abs(row[k])), float(fine_t[k] / fs))
+        out[name] = (float(abs(row[k])), float(k / L / fs))
     return out

@@ -264,27 +264,32 @@ def compensate(result: DesignResult, actuator) -> DesignResult:
 
 def rig_checks(result: DesignResult, rig: RigProfile) -> list:
     """Every limit of ``rig`` measured on ``result``: the exciter's (force, stroke, velocity,
-    acceleration, on the predicted device outputs with the time of each peak) and the DAQ's
-    (range, rate, ramps, rate of samples, length) on the signal the rig plays."""
+    acceleration, on the predicted device outputs between samples, as the rig plays the command
+    and as ``inspect`` checks its file: :func:`~shakerdesign.export.replay.peak_between_samples`,
+    with the time of each peak) and the DAQ's (range, rate, ramps, rate of samples, length) on
+    the signal the rig plays."""
+    from shakerdesign.export.replay import peak_between_samples
     from shakerdesign.export.rig import LimitCheck, evaluate_limits
 
     checks = []
-    t = result.design.time
-    for lim in rig.exciter_limits():
-        allowed = rig.allowed(lim)
-        if lim.output not in result.device or allowed is None:
-            continue
-        x = np.abs(result.device[lim.output])
-        k = int(np.argmax(x))
+    d = result.design
+    limits = [lim for lim in rig.exciter_limits()
+              if lim.output in result.device and rig.allowed(lim) is not None]
+    peaks = peak_between_samples(result.exciter, result.model, d.command, d.fs,
+                                 [lim.output for lim in limits]) if limits else {}
+    for lim in limits:
+        allowed = float(rig.allowed(lim))  # type: ignore[arg-type]  # not None: filtered above
+        value, t_peak = peaks[lim.output]
+        t = t_peak - d.preroll_s
         detail = ""
-        if rig.margin and x[k] > allowed:
+        if rig.margin and value > allowed:
             u = lim.unit
-            detail = (f"{lim.name} {format_quantity(x[k], u)} exceeds the rig's {lim.name} "
+            detail = (f"{lim.name} {format_quantity(value, u)} exceeds the rig's {lim.name} "
                       f"limit {format_quantity(getattr(rig, lim.key), u)} less its "
                       f"{100 * rig.margin:g} % margin ({format_quantity(allowed, u)}) by "
-                      f"{format_quantity(x[k] - allowed, u)}")
-        checks.append(LimitCheck(lim.name, float(x[k]), allowed, float(x[k] - allowed),
-                                 "predicted", lim.unit, float(t[k]), k, detail=detail))
+                      f"{format_quantity(value - allowed, u)}")
+        checks.append(LimitCheck(lim.name, value, allowed, value - allowed, "predicted",
+                                 lim.unit, t, int(round(t_peak * d.fs)), detail=detail))
     checks.extend(evaluate_limits(result.played_signal(), rig.without_exciter_limits()))
     return checks
 

@@ -32,6 +32,38 @@ def coupled_plant(exciter, model: BuildingModel, fs: float) -> DiscretePlant:
     return exciter.couple(model).discretize(1.0 / fs)
 
 
+#: Points per sample interval at which the response between samples is measured: the rig's
+#: check of a command file and the design's limit loop measure on this one grid.
+OVERSAMPLE = 8
+
+
+def held_response(fine: DiscretePlant, command, outputs, oversample: int = OVERSAMPLE) \
+        -> np.ndarray:
+    """The outputs of ``fine`` under ``command`` held linearly between its samples.
+
+    ``fine`` is the plant discretised (first-order hold) at ``1 / (oversample fs)``; the command
+    is interpolated linearly between its samples (the first-order hold a DAC plays), so the
+    rows are exact points of the continuous response, ``oversample`` per sample interval: row
+    ``k * oversample`` is sample ``k``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from shakerdesign.model.exciters import LMS
+    >>> from shakerdesign.model.building import shear_building
+    >>> model = shear_building([1e4], [4e6]).with_damping([[2e3]])
+    >>> fine = coupled_plant(LMS(100.0, 1), model, 4 * 50.0)
+    >>> held_response(fine, [0.0, 1.0, 0.0], ["force"], oversample=4).round(2)
+    array([[0.  , 0.25, 0.5 , 0.75, 1.  , 0.75, 0.5 , 0.25, 0.  ]])
+    """
+    u = np.asarray(command, dtype=float).reshape(-1)
+    L = max(1, int(oversample))
+    if u.size == 0:
+        return np.zeros((len(outputs), 0))
+    fine_u = np.interp(np.arange((u.size - 1) * L + 1) / L, np.arange(u.size), u)
+    return fine.simulate(fine_u[None, :], outputs=list(outputs))
+
+
 def played_response(exciter, model: BuildingModel, command: np.ndarray, fs: float,
                     outputs: list[str]) -> np.ndarray:
     """The responses of ``model`` to ``command`` played by ``exciter``, time-stepped from rest

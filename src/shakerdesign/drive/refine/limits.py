@@ -9,11 +9,14 @@
    it, and a given q that leaves more is refused: the knots would not see that band), with the
    plant discretised at q dt by first-order hold, exact for the command linear between knots,
    which is how it is then played.
-3. The full-rate model checks every sample. Where a bounded output is over its limit (between
-   knots, or through the modal truncation), the QP's bound is tightened at the knots around it
-   by the overshoot, and the QP is solved again with only its bounds changed, so OSQP keeps its
-   factorisation and starts from the previous solution. The loop ends when every limit holds on
-   the full model (never over; the tightening aims 0.02 % inside).
+3. The full model checks every sample and the response between samples, as the rig plays the
+   command (first-order hold) and as its check measures it (exact points of the continuous
+   response, ``OVERSAMPLE`` per sample interval: :func:`~shakerdesign.verify.player.held_response`).
+   Where a bounded output is over its limit (between knots, between samples, or through the
+   modal truncation), the QP's bound is tightened at the knots around it by the overshoot, and
+   the QP is solved again with only its bounds changed, so OSQP keeps its factorisation and
+   starts from the previous solution. The loop ends when every limit holds on the full model
+   between samples too (never over; the tightening aims 0.02 % inside).
 4. With ``scenarios`` (other buildings the command may meet: sampled from the identification's
    uncertainty), every limit is held on each of them too: where a scenario's output rises above
    the limit, the design model's bound at the knots around it is tightened by how much that
@@ -47,6 +50,7 @@ from shakerdesign.drive.refine.problem import (
     refine_command,
 )
 from shakerdesign.drive.refine.rest import RestCorrection, rest_correction
+from shakerdesign.verify.player import OVERSAMPLE, held_response
 
 #: Largest fraction of the reference's power the knots may leave above their Nyquist rate.
 KNOT_BAND_TOL = 1e-3
@@ -54,7 +58,9 @@ KNOT_BAND_TOL = 1e-3
 AIM_INSIDE = 2e-4
 #: The first solve's bounds on outputs sit this far inside their limits (in units of them):
 #: what the truncation and the Hermite interpolation between knots typically miss (measured
-#: on benchmark76: 1.8e-4), so that one solve usually suffices.
+#: on benchmark76: 1.8e-4), so that one solve usually suffices where the hold between samples
+#: adds little; where it adds more (up to 6e-4 for the benchmark ATMD) a second solve tightens
+#: the knots there, which keeps the limit used to AIM_INSIDE elsewhere.
 FIRST_INSIDE = 5e-4
 #: A scenario's output this close to its limit (in units of it) tightens the model's bound.
 NEAR_LIMIT = 2e-2
@@ -181,6 +187,13 @@ def _device_signals(full, u: np.ndarray, names=("stroke", "stroke_velocity")) ->
     return dict(zip(names, Y, strict=True))
 
 
+def _held_signals(problem: LimitProblem, u: np.ndarray, names) -> dict:
+    """The device outputs under ``u`` as the rig plays it: ``OVERSAMPLE`` exact points per
+    sample interval of the full model (point ``k * OVERSAMPLE`` is sample ``k``)."""
+    Y = held_response(problem.fine, u, list(names), OVERSAMPLE)
+    return dict(zip(names, Y, strict=True))
+
+
 def _signal_names(active: dict) -> tuple[str, ...]:
     """The device outputs the full-rate check simulates: stroke and its velocity (the rest
     correction's end values), and a bounded device acceleration."""
@@ -199,6 +212,8 @@ def _scenario_ratios(scenarios, u: np.ndarray, bounds: dict) -> tuple[list[dict]
 
 
 def _check(u, signals, bounds: dict, fs: float) -> tuple[dict, dict]:
+    """Peaks of the command, its rate and the device outputs (between samples where
+    ``signals`` hold the held response), and each peak over its limit."""
     peaks = {"command": float(np.max(np.abs(u))),
              "rate": float(np.max(np.abs(np.diff(u))) * fs)}
     peaks.update({nm: float(np.max(np.abs(s))) for nm, s in signals.items()})
@@ -206,25 +221,29 @@ def _check(u, signals, bounds: dict, fs: float) -> tuple[dict, dict]:
     return peaks, ratios
 
 
-def _tighten(margins: dict, name: str, s_norm: np.ndarray, knots: np.ndarray) -> None:
-    """Tighten the knots' bounds of ``name`` (``s_norm``: the full-rate signal over its limit).
+def _tighten(margins: dict, name: str, s_norm: np.ndarray, knots: np.ndarray,
+             step: int = 1) -> None:
+    """Tighten the knots' bounds of ``name`` (``s_norm``: the full model's signal over its
+    limit, ``step`` points per sample interval)."""
+    _tighten_around(margins, name, s_norm[knots * step], s_norm, knots, step)
+
+
+def _tighten_around(margins: dict, name: str, at_knots: np.ndarray, other: np.ndarray,
+                    knots: np.ndarray, step: int = 1, only_near: bool = False) -> None:
+    """Tighten the knots' bounds of ``name`` by how much ``other`` (over the same limit,
+    ``step`` points per sample interval: the full model's held response, or a scenario's
+    samples) rises around each knot above the model's knot values ``at_knots``.
 
     At every knot the bound is tightened by at least how much the signal rises between the
-    knots around it above its values at them (what the Hermite bound between knots and the
-    truncation still miss), so that the next solution, which may touch the limit at other
-    knots, stays inside there as well; where it is over, by the overshoot on top.
+    knots around it above its values at them (what the Hermite bound between knots, the hold
+    between samples and the truncation still miss), so that the next solution, which may touch
+    the limit at other knots, stays inside there as well; where it is over, by the overshoot on
+    top. ``only_near``: only knots where ``other`` comes near its limit (the model's bound then
+    leaves room for that scenario).
     """
-    _tighten_around(margins, name, s_norm, s_norm, knots)
-
-
-def _tighten_around(margins: dict, name: str, s_norm: np.ndarray, other: np.ndarray,
-                    knots: np.ndarray, only_near: bool = False) -> None:
-    """:func:`_tighten` with the rise measured on ``other`` (a scenario's output, over the same
-    limit) above the model's knot values ``s_norm[knots]``: the model's bound then leaves room
-    for that scenario. ``only_near``: only knots where ``other`` comes near its limit."""
     lo, hi = margins.setdefault(name, (np.zeros(knots.size), np.zeros(knots.size)))
-    edges = np.concatenate([knots, [s_norm.size]])
-    at_knots = s_norm[knots]
+    n_samples = (other.size - 1) // step + 1
+    edges = np.concatenate([knots, [n_samples]]) * step
     for k in range(knots.size):
         a, b = edges[max(k - 1, 0)], edges[min(k + 2, knots.size)]
         seg, kseg = other[a:b], at_knots[max(k - 1, 0) : min(k + 2, knots.size)]
@@ -264,6 +283,9 @@ class LimitProblem:
         The design's ramps; the command's ramp bounds unless the limits give ramps.
     full : DiscretePlant, optional
         ``plant`` discretised at 1/fs (computed if not given).
+    fine : DiscretePlant, optional
+        ``plant`` discretised at 1 / (``OVERSAMPLE`` fs): the response between samples
+        (computed if not given).
     scenarios : tuple of DiscretePlant
         The exciter on other buildings (sampled from the identification's uncertainty),
         discretised at 1/fs: the limits are held on each of them as well.
@@ -284,6 +306,7 @@ class LimitProblem:
     full: Any = None
     exciter_floor: int | None = None
     scenarios: tuple = ()
+    fine: Any = None
 
 
 @dataclass(frozen=True)
@@ -345,7 +368,9 @@ def refine_to_limits(problem: LimitProblem, limits: RigProfile, *,
     if u0.size != N:
         raise InputError(f"refinement: the command has {u0.size} samples, the reference {N}")
     full = problem.plant.discretize(1.0 / problem.fs) if problem.full is None else problem.full
-    problem = replace(problem, full=full)
+    fine = (problem.plant.discretize(1.0 / (OVERSAMPLE * problem.fs)) if problem.fine is None
+            else problem.fine)
+    problem = replace(problem, full=full, fine=fine)
     u_max = limits.command_limit(problem.command_unit, problem.device_mass_kg)
     bounds = {"command": u_max, "rate": limits.max_rate, "stroke": limits.allowed(STROKE),
               "stroke_velocity": limits.allowed(VELOCITY)}
@@ -385,11 +410,7 @@ def _unrefined_fits(problem: LimitProblem, u0: np.ndarray, active: dict) \
     if n_post >= 6:
         rest = rest_correction(full, u0, n_post)
         cand = rest.command
-        sig = rest.signals
-    else:
-        sig = _device_signals(full, cand)
-    if "device_acceleration" in active:
-        sig = {**sig, **_device_signals(full, cand, ("device_acceleration",))}
+    sig = _held_signals(problem, cand, _signal_names(active))
     peaks, ratios = _check(cand, sig, active, fs)
     _, worst = _scenario_ratios(problem.scenarios, cand, active)
     if max(ratios.values()) > 1.0 or max(worst.values(), default=0.0) > 1.0:
@@ -478,7 +499,7 @@ def _limit_loop(problem: LimitProblem, kq: _KnotQP, r: np.ndarray, u: np.ndarray
         u[knots[-1]:] = 0.0  # the QP ends at zero on the last knot
         if u_max is not None:
             u = np.clip(u, -u_max, u_max)  # OSQP's eps_abs: at most 1e-5 of the limit
-        sig = _device_signals(problem.full, u, _signal_names(active))
+        sig = _held_signals(problem, u, _signal_names(active))
         peaks, ratios = _check(u, sig, active, fs)
         scen, worst = _scenario_ratios(problem.scenarios, u, active)
         over = max([*ratios.values(), *worst.values()])
@@ -498,9 +519,10 @@ def _limit_loop(problem: LimitProblem, kq: _KnotQP, r: np.ndarray, u: np.ndarray
         if over <= 1.0:
             break
         for b in bounded:
-            _tighten(margins, b.name, sig[b.name] / b.limit, knots)
+            held = sig[b.name] / b.limit
+            _tighten(margins, b.name, held, knots, OVERSAMPLE)
             for sg in scen if worst.get(b.name, 0.0) > 1.0 else ():
-                _tighten_around(margins, b.name, sig[b.name] / b.limit, sg[b.name] / b.limit,
+                _tighten_around(margins, b.name, held[knots * OVERSAMPLE], sg[b.name] / b.limit,
                                 knots, only_near=True)
     else:
         both = {**ratios, **{f"{k} (on a scenario building)": v for k, v in worst.items()}}
