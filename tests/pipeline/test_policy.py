@@ -51,11 +51,10 @@ def _foh_sim(plant, u: np.ndarray, fs: float, rows) -> np.ndarray:
     return y[:, rows].T
 
 
-@pytest.mark.slow
-def test_voltage_summary_verify_and_an_independent_computation_agree(tmp_path):
-    """The summary's target error, ``verify`` of both files and G(jw) applied to the volts,
-    then the building simulated by scipy, agree to 1e-6 relative (the voltage is what is
-    played: the summary describes it, not the designed acceleration)."""
+@pytest.fixture(scope="module")
+def voltage_run(tmp_path_factory):
+    """The shipped voltage job designed through the CLI in a folder of its own: (root, out)."""
+    tmp_path = tmp_path_factory.mktemp("voltage")
     noise = shared("tower5", "whitenoise_01.dat")
     shared("ground_motions", "elcentro_1940_ns.txt")
     fit = _cli("fit-actuator", noise, "--preset", "tower5-whitenoise", "--out",
@@ -67,7 +66,31 @@ def test_voltage_summary_verify_and_an_independent_computation_agree(tmp_path):
     run = _cli("design", "cli/tower5-elcentro-hmd-voltage.toml", "--out", "out/v",
                cwd=tmp_path)
     assert run.returncode == 0, run.stderr
-    out = tmp_path / "out" / "v"
+    return tmp_path, tmp_path / "out" / "v"
+
+
+def _played(root, out):
+    """G(jw) applied to the written volts, then the building by scipy: (volts, accel, y
+    (acceleration:5, stroke), job)."""
+    from shakerdesign.export.formats import read_command
+    from shakerdesign.jobs.job import load_job
+
+    volts = read_command(out / "command_voltage.csv")
+    accel = _independent_accel(volts.data[0], volts.fs, json.loads(
+        (root / "out" / "act" / "actuator.json").read_text())["forward"])
+    job = load_job(out / "job.toml")
+    coupled = job.exciter.couple(job.model)
+    rows = [coupled.outputs.index("acceleration:5"), coupled.outputs.index("stroke"),
+            coupled.outputs.index("stroke_velocity")]
+    return volts, accel, _foh_sim(coupled, accel[None, :], volts.fs, rows), job
+
+
+@pytest.mark.slow
+def test_voltage_summary_verify_and_an_independent_computation_agree(voltage_run):
+    """The summary's target error, ``verify`` of both files and G(jw) applied to the volts,
+    then the building simulated by scipy, agree to 1e-6 relative (the voltage is what is
+    played: the summary describes it, not the designed acceleration)."""
+    tmp_path, out = voltage_run
     summary = json.loads((out / "summary.json").read_text())
     target = next(e for e in summary["errors"] if e["floor"] == 5
                   and e["quantity"] == "acceleration")
@@ -78,19 +101,12 @@ def test_voltage_summary_verify_and_an_independent_computation_agree(tmp_path):
         assert row["rel_rms"] == pytest.approx(target["rel_rms"], rel=1e-6)
 
     from shakerdesign.export.formats import read_command
-    from shakerdesign.jobs.job import load_job
     from shakerdesign.loads import scaled_load
     from shakerdesign.model.plant import building_plant
 
-    volts = read_command(out / "command_voltage.csv")
+    volts, accel, y, job = _played(tmp_path, out)
     fs = volts.fs
-    accel = _independent_accel(volts.data[0], fs, json.loads(
-        (tmp_path / "out" / "act" / "actuator.json").read_text())["forward"])
-    job = load_job(out / "job.toml")
     load = scaled_load(job.load, summary["scale"], "as designed")
-    coupled = job.exciter.couple(job.model)
-    rows = [coupled.outputs.index("acceleration:5"), coupled.outputs.index("stroke")]
-    y = _foh_sim(coupled, accel[None, :], fs, rows)
     n_pre = int(round(-volts.t0 * fs))
     bare = building_plant(job.model, load.kind, load.floors)
     y_load = _foh_sim(bare, load.data, fs, [bare.outputs.index("acceleration:5")])[0]
@@ -101,3 +117,24 @@ def test_voltage_summary_verify_and_an_independent_computation_agree(tmp_path):
     # the acceleration file is what the voltage plays
     np.testing.assert_allclose(read_command(out / "command.csv").data[0], accel,
                                atol=1e-6 * np.max(np.abs(accel)))
+
+
+@pytest.mark.slow
+def test_the_voltage_job_ends_at_rest(voltage_run):
+    """What the written voltage plays (G(jw) V, then the building, computed independently)
+    leaves the HMD at rest: stroke and stroke velocity at the last sample are round-off of the
+    stroke's peak (the band window had left it 0.84 mm off centre), and the voltage itself ends
+    within the rig's zero tolerance."""
+    from shakerdesign.core.limits import rig_from_dict
+    from shakerdesign.export.rig import zero_tolerance
+
+    root, out = voltage_run
+    volts, _, y, _ = _played(root, out)
+    stroke_peak = np.max(np.abs(y[1]))
+    assert abs(y[1, -1]) < 1e-6 * stroke_peak
+    assert abs(y[2, -1]) < 1e-6 * np.max(np.abs(y[2]))
+    summary = json.loads((out / "summary.json").read_text())
+    assert abs(summary["actuator"]["stroke_end_m"]) < 1e-6 * stroke_peak
+    rig = rig_from_dict(volts.metadata["rig"], "the file's rig")
+    tol = zero_tolerance(rig, float(np.max(np.abs(volts.data[0]))))
+    assert abs(volts.data[0, 0]) <= tol and abs(volts.data[0, -1]) <= tol

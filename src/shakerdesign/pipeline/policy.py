@@ -227,13 +227,16 @@ def compensate(result: DesignResult, actuator) -> DesignResult:
     command, and the run re-verified on what that voltage plays.
 
     The voltage is the compensator applied to the designed acceleration over the actuator's band
-    of trust (with a quiet lead and tail of ``actuator.settle_s``); the HMD then plays
-    G_fit(jw) V, which lacks what the band window removed. That played acceleration, over the
+    of trust (with a quiet lead and tail of ``actuator.settle_s``), its post-roll corrected so
+    that the HMD it plays ends at rest (:func:`~shakerdesign.drive.refine.rest.
+    rest_correction_through`); the HMD then plays G_fit(jw) V, which lacks what the band window
+    removed. That played acceleration, over the
     voltage's whole length, becomes the run's command: its errors, peaks and rig checks are those
     of the voltage file, and its acceleration file is what the voltage plays.
     """
     from dataclasses import replace
 
+    from shakerdesign.drive.refine.rest import rest_correction_through
     from shakerdesign.pipeline.verification import replay_command
 
     d = result.design
@@ -241,6 +244,14 @@ def compensate(result: DesignResult, actuator) -> DesignResult:
     n_settle = int(np.ceil(actuator.settle_s * fs))
     accel = np.concatenate([np.zeros(n_settle), d.command, np.zeros(n_settle)])
     volts = actuator.command_voltage(accel, fs)
+    # The band window drops what the actuator cannot be trusted to play (below its band: the
+    # slow part of the stroke), so the voltage's HMD would not end at rest although the designed
+    # acceleration does; the post-roll of the voltage itself is corrected on what it plays.
+    n_post = int(round(d.postroll_s * fs)) + n_settle
+    if n_post >= 6:
+        volts = rest_correction_through(
+            result.exciter_plant, lambda v: actuator.predict_acceleration(v, fs), volts,
+            n_post).command
     played = actuator.predict_acceleration(volts, fs)
     band = actuator.band_limited(accel, fs)
     in_band = float(np.sqrt(np.mean((played - band) ** 2) / np.mean(band**2)))

@@ -113,3 +113,72 @@ def rest_correction(plant, command, n_post: int,
     after = {nm: float(y2[i, -1]) for i, nm in enumerate(outputs)}
     signals = {nm: y2[i] for i, nm in enumerate(outputs)}
     return RestCorrection(u, correction, outputs, before, after, signals)
+
+
+def rest_correction_through(plant, through, command, n_post: int,
+                            outputs=("stroke", "stroke_velocity")) -> RestCorrection:
+    """:func:`rest_correction` of a command the plant receives through a filter.
+
+    The plant's input is ``through(command)``: an HMD's voltage command reaches the coupled
+    model as the acceleration its actuator model plays (thesis §3.2.5). ``through`` is a linear,
+    time-invariant filter along the last axis (a convolution), so its transpose is the filter of
+    the time-reversed signal, reversed; the end gains of the command samples are the plant's
+    end gains (:func:`end_gains`) passed back through it. The correction is then the same
+    minimum-norm, Hann-weighted post-roll change, and ``signals`` / ``end_after`` are simulated
+    on ``through`` of the corrected command.
+
+    Parameters
+    ----------
+    plant : DiscretePlant
+        The coupled building + exciter model at the command's sample time.
+    through : callable
+        ``(..., N) array -> (..., N) array``: what the plant receives for a command.
+    command : (N,) array_like
+        The command (e.g. volts), at rest before its first sample.
+    n_post : int
+        Post-roll samples that may change (>= 2 * len(outputs) + 2).
+    outputs : sequence of str
+        Outputs to bring to zero at the last sample.
+
+    Returns
+    -------
+    RestCorrection
+        ``command`` and ``correction`` in the command's unit.
+
+    Examples
+    --------
+    A force command through a two-sample moving average, on a one-storey LMS model:
+
+    >>> import numpy as np
+    >>> import shakerdesign as sd
+    >>> model = sd.shear_building([1e4], [4e6]).with_damping([[2e3]])
+    >>> plant = sd.LMS(100.0, 1).couple(model).discretize(0.02)
+    >>> average = lambda x: 0.5 * (x + np.concatenate([np.zeros(x.shape[:-1] + (1,)),
+    ...                                                x[..., :-1]], axis=-1))
+    >>> u = np.sin(np.linspace(0.0, 3.0, 200)) * np.hanning(200) * 100.0
+    >>> rest = rest_correction_through(plant, average, u, 100)
+    >>> max(abs(v) for v in rest.end_after.values()) < 1e-9
+    True
+    """
+    v = np.asarray(command, dtype=float).reshape(-1).copy()
+    outputs = list(outputs)
+    if not (2 * len(outputs) + 2 <= n_post <= v.size):
+        raise InputError(f"rest correction: post-roll of {n_post} samples; expected "
+                         f"{2 * len(outputs) + 2} ... {v.size} (lengthen the post-roll)")
+    rows = plant.rows(outputs)
+    y = plant.simulate(np.asarray(through(v), dtype=float)[None, :])
+    before = {nm: float(y[r, -1]) for nm, r in zip(outputs, rows, strict=True)}
+    g_input = end_gains(plant, outputs, v.size)
+    G = np.asarray(through(g_input[:, ::-1]), dtype=float)[:, ::-1][:, -n_post:]
+    win = np.sin(np.pi * np.arange(n_post) / (n_post - 1)) ** 2
+    win[0] = win[-1] = 0.0
+    GW = G * win[None, :] ** 2
+    y_end = np.array([before[nm] for nm in outputs])
+    delta = GW.T @ np.linalg.solve(GW @ G.T, -y_end)
+    correction = np.zeros_like(v)
+    correction[-n_post:] = delta
+    v = v + correction
+    y2 = plant.simulate(np.asarray(through(v), dtype=float)[None, :])[rows]
+    after = {nm: float(y2[i, -1]) for i, nm in enumerate(outputs)}
+    return RestCorrection(v, correction, outputs, before, after,
+                          {nm: y2[i] for i, nm in enumerate(outputs)})
