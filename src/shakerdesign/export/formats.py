@@ -453,6 +453,22 @@ def write_command(signal: CommandSignal, path, fmt: str | None = None, *, force:
     return path
 
 
+#: The fastest rate a command file may say it is played at: far above any shaker controller's
+#: DAC (kHz); a header that says more is corrupt (a DELTA_T of 1e-300 s).
+MAX_COMMAND_FS_HZ = 1e6
+
+
+def _playable(path: Path, signal: CommandSignal) -> CommandSignal:
+    """``signal`` if a rig could play it: at least one sample, at a rate a controller has."""
+    if signal.n_samples == 0:
+        raise InputError(f"{path}: the command has no samples")
+    if signal.fs > MAX_COMMAND_FS_HZ:
+        raise InputError(f"{path}: sample rate {signal.fs:.4g} Hz (dt {1.0 / signal.fs:.4g} s); "
+                         f"a command file plays at most {MAX_COMMAND_FS_HZ:g} Hz: corrupt "
+                         "header?")
+    return signal
+
+
 def read_command(path, fmt: str | None = None, fs: float | None = None) -> CommandSignal:
     """Read a command file of any supported format.
 
@@ -493,7 +509,7 @@ def read_command(path, fmt: str | None = None, fs: float | None = None) -> Comma
         raise InputError(f"{path}: empty file (0 bytes); expected a {fmt} command file")
     try:
         if fmt == "txt":
-            return read_txt(path, fs)
+            return _playable(path, read_txt(path, fs))
         if fmt == "csv":
             signal = read_csv(path)
         elif fmt == "h5":
@@ -508,7 +524,7 @@ def read_command(path, fmt: str | None = None, fs: float | None = None) -> Comma
             raise InputError(f"{path}: fs {float(fs):g} Hz given but the file plays at "
                              f"{signal.fs:g} Hz (only a one-column TXT without its sidecar "
                              "needs it)")
-        return signal
+        return _playable(path, signal)
     except InputError as exc:
         text = str(exc)
         if str(path) not in text:

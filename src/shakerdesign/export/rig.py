@@ -146,6 +146,11 @@ def load_rig(path) -> RigProfile:
     path = Path(path)
     doc = read_toml(path, "rig profile")
     if "rig" in doc:
+        # limits beside a [rig] table: one of the two would be silently ignored
+        stray = [k for k, v in doc.items() if k not in ("rig", "name") and not isinstance(v, dict)]
+        if stray:
+            raise InputError(f"{path}: `{stray[0]}` at the top level and a [rig] table; give the "
+                             "profile's keys in one place")
         return rig_from_dict(doc["rig"], f"{path} [rig]")
     return rig_from_dict(doc, str(path))
 

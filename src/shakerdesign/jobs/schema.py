@@ -526,11 +526,43 @@ def parse_job(raw: dict, where: str = "job") -> JobSpec:
     if len(given) > 1:
         raise InputError(f"{where} [design]: {' and '.join(given)} both give the band-stop "
                          "notches; keep one (bandstop_hz, in Hz)")
+    _refuse_unused_load_keys(raw["load"], where)
     rig = _fold_limits(specs, where, notes)
     return JobSpec(name=name, model=specs["model"], exciter=specs["exciter"],
                    load=specs["load"], design=specs["design"], rig=rig,
                    refine=specs.get("refine"), actuator=specs.get("actuator"),
                    export=specs.get("export", ExportSpec()), notes=tuple(notes))
+
+
+#: [load] keys that mean something only for one source (a record file or a generator) or one
+#: load type: given for another, they would be silently ignored (a seed on a recorded quake, a
+#: record length or a step on a file or a generator that sets its own).
+_FILE_ONLY = ("unit", "column", "time_column", "dt_s")
+_GENERATOR_ONLY = ("duration_s", "seed")
+_GROUND_ONLY = ("baseline_correct",)
+_WIND_ONLY = ("calibrate_rms_acc_m_s2", "calibrate_floor")
+
+
+def _refuse_unused_load_keys(load: dict, where: str) -> None:
+    """InputError for a ``[load]`` key the load it describes does not use."""
+    source = "file" if "file" in load else "generator" if "generator" in load else None
+    ground = load.get("type") == "ground"
+    unused = {"file": _GENERATOR_ONLY, "generator": _FILE_ONLY, None: ()}[source]
+    for k in unused:
+        if k in load:
+            hint = " (the step of a generator is 1 / fs_hz)" if k == "dt_s" else ""
+            raise InputError(f"{where} [load].{k}: applies to a "
+                             f"{'generator' if source == 'file' else 'record file'}; this "
+                             f"load is {'read from `file`' if source == 'file' else 'generated'}"
+                             f"{hint}: remove it")
+    for k in _WIND_ONLY if ground else _GROUND_ONLY:
+        if k in load:
+            raise InputError(f"{where} [load].{k}: applies to a "
+                             f"{'wind' if ground else 'ground-motion'} load; this load is "
+                             f"{load.get('type')!r}: remove it")
+    if "calibrate_floor" in load and "calibrate_rms_acc_m_s2" not in load:
+        raise InputError(f"{where} [load].calibrate_floor: names the floor of "
+                         "`calibrate_rms_acc_m_s2`, which is not given")
 
 
 def _require(raw: dict, keys, name, where) -> None:
