@@ -123,8 +123,11 @@ def benchmark76_job(case: Benchmark76Case, target: str = "75:acceleration", *, b
     """
     from shakerdesign.jobs.job import Job
 
-    targets = tuple(t for t in target.split(",") if t) if isinstance(target, str) \
+    targets = tuple(t.strip() for t in target.split(",")) if isinstance(target, str) \
         else tuple(target)
+    if not targets or not all(targets):  # "75:acceleration,": a target left out by a typo
+        raise InputError(f"`target` {target!r}: an empty entry; expected FLOOR:QUANTITY "
+                         "targets separated by single commas")
     name = (f"benchmark76: {case.exciter.type.upper()} 500 t on floor 76, "
             f"{'reduced 23-DOF' if case.reduced else 'full 76-DOF'} model")
     return Job(name=name, model=case.model, exciter=case.exciter, load=as_load(case.wind),

@@ -113,6 +113,9 @@ def _play(args) -> int:
     formats = [f.strip() for f in args.formats.split(",") if f.strip()]
     if not formats:
         raise InputError(f"--formats {args.formats!r}: expected at least one of csv, h5, rpc3")
+    if len(formats) < len(args.formats.split(",")):  # "csv,,h5": a format left out by a typo
+        raise InputError(f"--formats {args.formats!r}: an empty entry; expected csv, h5 or rpc3 "
+                         "separated by single commas")
     for f in formats:
         if f not in ("csv", "h5", "rpc3"):
             raise InputError(f"--formats {args.formats}: {f!r} is not csv, h5 or rpc3")

@@ -527,6 +527,11 @@ def parse_job(raw: dict, where: str = "job") -> JobSpec:
         raise InputError(f"{where} [design]: {' and '.join(given)} both give the band-stop "
                          "notches; keep one (bandstop_hz, in Hz)")
     _refuse_unused_load_keys(raw["load"], where)
+    design = specs["design"]
+    if design.weights is not None and len(design.weights) != len(design.targets):
+        raise InputError(f"{where} [design].weights: {len(design.weights)} given for "
+                         f"{len(design.targets)} target(s); give one per target")
+    _refuse_repeated_targets(design.targets, where)
     rig = _fold_limits(specs, where, notes)
     return JobSpec(name=name, model=specs["model"], exciter=specs["exciter"],
                    load=specs["load"], design=specs["design"], rig=rig,
@@ -563,6 +568,23 @@ def _refuse_unused_load_keys(load: dict, where: str) -> None:
     if "calibrate_floor" in load and "calibrate_rms_acc_m_s2" not in load:
         raise InputError(f"{where} [load].calibrate_floor: names the floor of "
                          "`calibrate_rms_acc_m_s2`, which is not given")
+
+
+def _refuse_repeated_targets(targets, where: str) -> None:
+    """InputError for one output named twice (``5:acceleration`` and ``acceleration:5``);
+    a malformed target is left to the model check, which names what is expected."""
+    from shakerdesign.model.plant import parse_output
+
+    seen: dict = {}
+    for t in targets:
+        try:
+            out = parse_output(t)
+        except InputError:
+            continue
+        if out in seen:
+            raise InputError(f"{where} [design].targets: {seen[out]!r} and {t!r} are one "
+                             "output; each output may be targeted once")
+        seen[out] = t
 
 
 def _require(raw: dict, keys, name, where) -> None:
