@@ -15,7 +15,9 @@ The peaks between samples are measured on the response to that piecewise-linear 
 exactly at ``OVERSAMPLE`` points per sample interval (:func:`peak_between_samples`); the command
 itself, being linear between samples, peaks at a sample. What is left between the fine points is
 below ``(pi f / (OVERSAMPLE fs))^2 / 2`` of the peak for a response at ``f`` Hz: 2e-5 for 2 Hz
-sampled at 100 Hz.
+sampled at 100 Hz. The design measures its own peaks on the same grid
+(:func:`~shakerdesign.verify.player.held_response`: the refinement's limit loop and the
+summary's limit checks), so a design whose summary says every limit holds passes this check.
 
 Without a recorded model the stroke and velocity cannot be computed from the samples; the check
 says so (``value`` NaN, ``detail`` "not checked") and falls back on the header's predicted peaks
