@@ -365,3 +365,50 @@ def test_benchmark76_with_an_empty_target_entry_is_refused(tmp_path, capsys):
                                "75:acceleration,", "--out", tmp_path / "b", "--quiet"])
     one_line_exit_2(rc, err)
     assert "an empty entry" in err and "--target" in err and not (tmp_path / "b").exists()
+
+
+# ---------------------------------------------- our own files read without their sidecar
+
+
+def _without_sidecar(path, folder):
+    """A CSV copied alone, as a user mails it or another tool exports it."""
+    folder.mkdir(exist_ok=True)
+    copy = folder / path.name
+    shutil.copyfile(path, copy)
+    return copy
+
+
+def test_a_command_csv_without_its_sidecar_keeps_its_channel_name_for_the_rig(
+        demo_h5, tmp_path, capsys):
+    """The header cell 'command (moving-mass absolute acceleration) [m/s^2]' is the channel
+    'command': a rig that names its channel found none before, a violation of nothing."""
+    csv = _without_sidecar(demo_h5.with_suffix(".csv"), tmp_path / "alone")
+    rig = _write(tmp_path / "rig.toml", 'channel = "command"\nunit = "m/s^2"\n'
+                 "max_accel_m_s2 = 100.0\n")
+    rc, err = run_cli(capsys, ["inspect", csv, "--rig", rig])
+    assert rc == 0, err
+    tight = _write(tmp_path / "tight.toml", 'channel = "command"\nmax_accel_m_s2 = 1.0\n')
+    rc, err = run_cli(capsys, ["inspect", csv, "--rig", tight])
+    assert rc == 1 and "acceleration" in err and "no channel" not in err, err
+
+
+@pytest.mark.parametrize("edit, expect", [
+    (lambda rows: rows.__setitem__(500, rows[500].rsplit(",", 1)[0] + ",nan"),
+     "is nan (1 non-finite samples)"),
+    (lambda rows: rows.__delitem__(slice(len(rows) // 2, None)), "expected the whole play"),
+])
+def test_a_measured_record_without_its_sidecar_is_checked_as_a_record(edit, expect, demo_h5,
+                                                                     tmp_path, capsys):
+    job = _write(tmp_path / "job.toml", JOB_WITHIN_RIG)
+    building = _write(tmp_path / "building.toml", '[model]\nbuiltin = "tower5"\n')
+    rc, err = run_cli(capsys, ["play", demo_h5, "--building", building, "--formats", "csv",
+                               "--out", tmp_path / "measured"])
+    assert rc == 0, err
+    record = _without_sidecar(tmp_path / "measured.csv", tmp_path / "alone")
+    rows = record.read_text().splitlines()
+    edit(rows)
+    record.write_text("\n".join(rows) + "\n")
+    rc, err = run_cli(capsys, ["iterate", "--job", job, "--drive", demo_h5, "--measured",
+                               record, "--out", tmp_path / "next"])
+    one_line_exit_2(rc, err)
+    assert expect in err and not (tmp_path / "next").exists()

@@ -125,6 +125,7 @@ def _our_csv_sidecar(path: Path) -> dict:
 
 
 _HEAD = re.compile(r"^\s*(?P<name>[^\[]*?)\s*(\[(?P<unit>[^\]]*)\])?\s*$")
+_DESCRIPTION = re.compile(r"\s+\([^()]*\)$")
 _TIME_NAMES = {"time", "time_s", "t", "t_s", "time [s]", "time (s)", "time(s)", "seconds", "s"}
 
 
@@ -134,7 +135,8 @@ def _split_header(line: str):
         m = _HEAD.match(cell.strip().strip('"'))
         if m is None:  # the pattern matches any cell; kept for the type checker
             raise InputError(f"header cell {cell!r} is not NAME [UNIT]")
-        names.append(m.group("name").strip())
+        # the writer's "NAME (what it is) [UNIT]": the description is not part of the name
+        names.append(_DESCRIPTION.sub("", m.group("name").strip()))
         units.append((m.group("unit") or "").strip())
     return names, units
 
