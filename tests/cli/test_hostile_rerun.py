@@ -412,3 +412,23 @@ def test_a_measured_record_without_its_sidecar_is_checked_as_a_record(edit, expe
                                record, "--out", tmp_path / "next"])
     one_line_exit_2(rc, err)
     assert expect in err and not (tmp_path / "next").exists()
+
+
+def test_fit_actuator_does_not_add_to_a_design_folder_unasked(demo_h5, tmp_path, capsys):
+    noise = shared("tower5", "whitenoise_01.dat")
+    run = tmp_path / "run"
+    shutil.copytree(demo_h5.parent, run)
+    before = sorted(p.name for p in run.iterdir())
+    rc, err = run_cli(capsys, ["fit-actuator", noise, "--preset", "tower5-whitenoise",
+                               "--out", run])
+    one_line_exit_2(rc, err)
+    assert "another command's run" in err and sorted(p.name for p in run.iterdir()) == before
+
+
+def test_report_into_a_missing_folder_names_the_folder_not_an_edited_summary(demo_h5,
+                                                                           tmp_path, capsys):
+    run = tmp_path / "run"
+    shutil.copytree(demo_h5.parent, run)
+    rc, err = run_cli(capsys, ["report", run, "--out", tmp_path / "nowhere" / "r.html"])
+    one_line_exit_2(rc, err)
+    assert "does not exist" in err and "edited" not in err

@@ -124,6 +124,11 @@ def handler(args: argparse.Namespace) -> int:
     target = out / "actuator.json"
     if target.exists() and not args.force:
         raise InputError(f"{target} exists; pass --force to overwrite")
+    # another command's run folder (design, iterate, ...) is not fit-actuator's to add to unasked
+    run = [n for n in ("summary.json", "frontier.json") if (out / n).exists()]
+    if run and not args.force:
+        raise InputError(f"--out {out}: holds another command's run ({run[0]}); give a folder "
+                         "of its own, or --force to add the actuator to it")
     order = _pair(args.order, "--order")
     inv_order = _pair(args.inverse_order, "--inverse-order") if args.inverse_order else None
     band = _pair(args.band, "--band", float)

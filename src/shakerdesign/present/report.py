@@ -436,6 +436,8 @@ def report_for_folder(folder, out_path=None, *, title: str | None = None) -> Pat
         title = _job_name(folder / "job.toml")
     try:
         return write_report(summary, ordered, out, title=title)
+    except InputError:
+        raise  # the writer's own refusal (a missing folder, a file there) names its cause
     except (TypeError, AttributeError, KeyError, ValueError, IndexError) as exc:
         # a field the checks above do not know, of another type than a run writes
         raise InputError(f"{summary_path}: a field has another type than a design run writes "
