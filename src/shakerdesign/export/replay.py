@@ -15,7 +15,9 @@ The peaks between samples are measured on the response to that piecewise-linear 
 exactly at ``OVERSAMPLE`` points per sample interval (:func:`peak_between_samples`); the command
 itself, being linear between samples, peaks at a sample. What is left between the fine points is
 below ``(pi f / (OVERSAMPLE fs))^2 / 2`` of the peak for a response at ``f`` Hz: 2e-5 for 2 Hz
-sampled at 100 Hz.
+sampled at 100 Hz. The design measures its own peaks on the same grid
+(:func:`~shakerdesign.verify.player.held_response`: the refinement's limit loop and the
+summary's limit checks), so a design whose summary says every limit holds passes this check.
 
 Without a recorded model the stroke and velocity cannot be computed from the samples; the check
 says so (``value`` NaN, ``detail`` "not checked") and falls back on the header's predicted peaks
@@ -28,11 +30,10 @@ from __future__ import annotations
 import numpy as np
 
 from shakerdesign.core.errors import InputError
+from shakerdesign.verify.player import OVERSAMPLE
 
 __all__ = ["OVERSAMPLE", "peak_between_samples", "plant_record", "recorded_plant"]
 
-#: Points per sample interval at which the response between samples is measured.
-OVERSAMPLE = 8
 #: Key of the design model in a command file's metadata.
 PLANT_KEY = "plant"
 
@@ -117,19 +118,15 @@ def peak_between_samples(exciter, model, command, fs: float, outputs,
     >>> round(peaks["force"][0], 3)
     1000.0
     """
-    from shakerdesign.verify.player import coupled_plant
+    from shakerdesign.verify.player import coupled_plant, held_response
 
     u = np.asarray(command, dtype=float)
-    n = u.size
-    if n == 0:
+    if u.size == 0:
         return {o: (0.0, 0.0) for o in outputs}
     L = max(1, int(oversample))
-    fine_t = np.arange((n - 1) * L + 1) / L
-    fine_u = np.interp(fine_t, np.arange(n), u)
-    plant = coupled_plant(exciter, model, L * float(fs))
-    y = plant.simulate(fine_u[None, :], outputs=list(outputs))
+    y = held_response(coupled_plant(exciter, model, L * float(fs)), u, list(outputs), L)
     out = {}
     for name, row in zip(outputs, y, strict=True):
         k = int(np.argmax(np.abs(row)))
-        out[name] = (float(abs(row[k])), float(fine_t[k] / fs))
+        out[name] = (float(abs(row[k])), float(k / L / fs))
     return out
