@@ -107,3 +107,52 @@ def test_play_takes_a_multi_exciter_design_folder_and_checks_both_rigs(tmp_path,
     rec = read_command(tmp_path / "m0.h5")
     assert rec.channels[:3] == ["hmd3", "hmd5", "1:acceleration"]
     assert "hmd5:stroke" in rec.channels
+
+
+def _peaks_of_play(csv_path) -> dict[str, float]:
+    """Column -> |peak| of a played record's CSV."""
+    header = csv_path.read_text().splitlines()[0].split(",")
+    data = np.loadtxt(csv_path, delimiter=",", skiprows=1)
+    return {name: float(np.max(np.abs(data[:, i]))) for i, name in enumerate(header)}
+
+
+@pytest.mark.slow
+def test_the_shipped_two_hmd_drive_plays_on_the_test_building_within_both_rigs(
+        tmp_path, main, capsys):
+    """The shipped job holds both rigs' limits on 30 sampled buildings as well as the model:
+    its drive plays on cli/building-tower5-initial-two-hmd.toml (exit 0) with every exciter
+    within its rig (stroke 0.4 m, acceleration 3 m/s^2); refined on the model alone (the same
+    job without the scenario keys) the 3rd-floor HMD's stroke there passes 0.4 m and play
+    refuses it (exit 2, nothing written). The summary reports, per exciter and limit, the share
+    of the model's limit used and the share of 300 other sampled buildings within it."""
+    job = shipped_job("tower5-elcentro-two-hmd.toml")
+    building = job.parent / "building-tower5-initial-two-hmd.toml"
+    out = tmp_path / "design"
+    assert main(["design", str(job), "--out", str(out), "--quiet", "--no-figures"]) == 0
+    capsys.readouterr()
+    assert main(["play", str(out), "--building", str(building), "--out",
+                 str(tmp_path / "played")]) == 0
+    peaks = _peaks_of_play(tmp_path / "played.csv")
+    for label in ("hmd3", "hmd5"):
+        assert peaks[f"{label}:stroke [m]"] <= 0.4
+        assert peaks[f"{label} [m/s^2]"] <= 3.0
+    checked = json.loads((out / "summary.json").read_text())["refinement"]["scenarios"]
+    assert checked["checked_on"]["buildings"] == 300 and checked["checked_seed"] == 12
+    for label in ("hmd3", "hmd5"):
+        for name in ("stroke", "acceleration"):
+            row = checked["checked_on"]["exciters"][label][name]
+            assert row["share_within_limit"] >= 0.95
+            assert row["model_used_of_limit"] <= 0.95 * (1 + 1e-9)
+    capsys.readouterr()
+    alone = tmp_path / "model-only.toml"
+    text = re.sub(r"(?m)^(scenarios|freq_cov|damping_cov|seed|check_scenarios) = .*$", "",
+                  job.read_text())
+    alone.write_text(text.replace('rig = "rig-tower5-hmd.toml"',
+                                  f'rig = "{job.parent / "rig-tower5-hmd.toml"}"'))
+    assert main(["design", str(alone), "--out", str(tmp_path / "alone"), "--quiet",
+                 "--no-figures"]) == 0
+    capsys.readouterr()
+    assert main(["play", str(tmp_path / "alone"), "--building", str(building), "--out",
+                 str(tmp_path / "alone-played")]) == 2
+    assert "hmd3" in capsys.readouterr().err
+    assert not list(tmp_path.glob("alone-played*"))

@@ -72,7 +72,14 @@ def test_each_entry_becomes_an_exciter_with_its_label_rig_and_band(tmp_path):
      r"\[\[exciter\]\] its own `rig`"),
     ({"refine": {"method": "qp", "max_stroke_m": 0.3}}, r"\[refine\].max_stroke_m: a limit; "
      r"in a multi-exciter job each \[\[exciter\]\]'s own `rig`"),
-    ({"refine": {"method": "qp", "scenarios": 4}}, r"\[refine\].scenarios: unknown key"),
+    ({"refine": {"method": "qp", "scenarios": -1}}, r"\[refine\].scenarios = -1: expected a "
+     "number >= 0"),
+    ({"refine": {"method": "qp", "scenarios": 4, "freq_cov": 1.5}},
+     r"\[refine\].freq_cov = 1.5: expected 0 <= ratio < 1"),
+    ({"refine": {"method": "qp", "scenarios": 4, "modes_file": "nowhere.json"}},
+     r"\[refine\].modes_file = 'nowhere.json': no such file"),
+    ({"refine": {"method": "qp", "scenarios": 4, "samples": 4}},
+     r"\[refine\].samples: unknown key"),
     ({"refine": {"method": "clip"}}, r"\[refine\].method = 'clip': only 'qp'"),
     ({"refine": {"decimate": 0}}, r"\[refine\]: refine decimate = 0"),
     ({"refine": {"method": "qp"}}, r"\[refine\]: no \[\[exciter\]\] has a `rig`"),
@@ -104,3 +111,20 @@ def test_the_resolved_job_records_absolute_paths(tmp_path):
     assert d["exciter"][0]["rig"] == str((tmp_path / "rig.toml").resolve())
     assert "rig" not in d["exciter"][1]
     assert d["design"]["targets"] == ["3:acceleration", "5:acceleration"]
+
+
+def test_the_scenario_keys_are_the_single_exciter_jobs(tmp_path):
+    """``[refine]`` takes the single-exciter job's scenario keys; ``modes_file`` is read
+    relative to the job and recorded absolute; without ``scenarios`` the model alone."""
+    (tmp_path / "rig.toml").write_text(RIG)
+    (tmp_path / "modes.json").write_text('{"natural_freq_cov": [0.02]}')
+    exciters = [{"type": "hmd", "floor": f, "mass_kg": 1500.0, "rig": "rig.toml"}
+                for f in (3, 5)]
+    refine = {"method": "qp", "scenarios": 12, "damping_cov": 0.3, "seed": 4,
+              "check_scenarios": 50, "modes_file": "modes.json"}
+    job = multi_job_from_dict(_raw(exciter=exciters, refine=refine), base=tmp_path)
+    given = {k: v for k, v in refine.items() if k != "method"}
+    assert job.scenarios == {**given, "modes_file": str((tmp_path / "modes.json").resolve())}
+    assert job.resolved_toml()["refine"]["modes_file"] == str((tmp_path / "modes.json").resolve())
+    plain = multi_job_from_dict(_raw(exciter=exciters, refine={"method": "qp"}), base=tmp_path)
+    assert plain.scenarios is None

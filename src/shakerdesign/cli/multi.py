@@ -62,6 +62,18 @@ def format_multi_run(result) -> str:
                                  f"{ref['rel_rms_after'][t]:.3g}" for t in ref["rel_rms_after"]))
     elif ref is not None:
         lines.append("  refinement not needed: the designed commands fit every exciter's rig")
+    scen = (ref or {}).get("scenarios")
+    for key, what in (("designed_on", "held on"), ("checked_on", "checked on")):
+        check = None if scen is None else scen[key]
+        if check is None:
+            continue
+        lines.append(f"  limits {what} {check['buildings']} sampled buildings (COV "
+                     f"{100 * scen['freq_cov']:g} % frequency, {100 * scen['damping_cov']:g} % "
+                     f"damping, seed {scen['seed'] + (key == 'checked_on')}): "
+                     + "; ".join(f"{lb} {nm} {100 * r['share_within_limit']:.1f} % within "
+                                 f"(worst {si(r['worst_peak'], r['unit'])})"
+                                 for lb, rows in check["exciters"].items()
+                                 for nm, r in rows.items()))
     for row in summary["targets"]:
         lines.append(f"  target {row['channel']} ({row['frame']}): rel_rms {row['rel_rms']:.3g}"
                      f", within the band {row['rel_rms_band']:.3g}")

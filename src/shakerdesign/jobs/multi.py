@@ -31,6 +31,7 @@ from shakerdesign.jobs.schema import (
     ExportSpec,
     LoadSpec,
     ModelSpec,
+    RefineSpec,
     RigSpec,
     _convert,
     _suggest,
@@ -137,6 +138,9 @@ class MultiJob:
         Command file formats written.
     refine : RefineOptions, optional
         ``[refine]``: refine the commands within every exciter's rig (None: check only).
+    scenarios : dict, optional
+        ``[refine]``'s scenario keys (:data:`SCENARIO_KEYS`, ``modes_file`` absolute): hold
+        every rig's limits on that many sampled buildings too (None: the model only).
     spec : MultiJobSpec, optional
     base : Path
         The job file's folder.
@@ -154,6 +158,7 @@ class MultiJob:
     refine: RefineOptions | None = None
     spec: MultiJobSpec | None = field(default=None, compare=False)
     base: Path = field(default=Path("."), compare=False)
+    scenarios: dict | None = None
 
     def resolved_toml(self) -> dict | None:
         """The job as TOML tables with every path absolute (what ``job.toml`` records), or
@@ -173,6 +178,8 @@ class MultiJob:
             for k in keys:
                 if k in d[table]:
                     d[table][k] = _spec_path(d[table][k], self.base)
+        if "modes_file" in d.get("refine", {}):
+            d["refine"]["modes_file"] = _spec_path(d["refine"]["modes_file"], self.base)
         for e in d["exciter"]:
             if "rig" in e:
                 e["rig"] = _spec_path(e["rig"], self.base)
@@ -265,15 +272,45 @@ def parse_multi_job(raw: dict, where: str = "job") -> MultiJobSpec:
                         refine)
 
 
+#: The scenario-limited refinement's keys: the single-exciter job's (:class:`RefineSpec`).
+SCENARIO_KEYS = ("scenarios", "freq_cov", "damping_cov", "modes_file", "seed", "check_scenarios")
 #: The keys of a multi-exciter job's ``[refine]`` (its limits are each exciter's rig file's).
-MULTI_REFINE_KEYS = ("method", "decimate", "solver", "solver_settings", "max_solves")
+MULTI_REFINE_KEYS = ("method", "decimate", "solver", "solver_settings", "max_solves",
+                     *SCENARIO_KEYS)
+
+
+def refine_scenarios(table, base: Path = Path("."), where: str = "job") -> dict | None:
+    """The scenario keys of a multi-exciter job's ``[refine]`` (checked as the single-exciter
+    job's, ``modes_file`` made absolute against ``base``), or None when it samples no building.
+
+    Examples
+    --------
+    >>> refine_scenarios({"method": "qp", "scenarios": 30, "seed": 11})
+    {'scenarios': 30, 'seed': 11}
+    >>> refine_scenarios({"method": "qp"}) is None
+    True
+    """
+    if not isinstance(table, dict):
+        return None
+    given = {k: table[k] for k in SCENARIO_KEYS if k in table}
+    parse_table(RefineSpec, given, "refine", where)
+    if not given.get("scenarios"):
+        return None
+    if "modes_file" in given:
+        path = Path(_spec_path(given["modes_file"], base))
+        if not path.is_file():
+            raise InputError(f"{where} [refine].modes_file = {given['modes_file']!r}: no such "
+                             f"file {path}")
+        given["modes_file"] = str(path)
+    return given
 
 
 def refine_options(table, where: str = "job") -> RefineOptions:
     """The refinement options of a multi-exciter job's ``[refine]``: ``method = "qp"``,
     ``decimate`` (knot spacing or "auto"), ``solver`` ("auto", "OSQP", "CLARABEL"),
-    ``solver_settings`` (OSQP settings and ``objective_weight``), ``max_solves``. A limit is
-    refused: each ``[[exciter]]``'s own ``rig`` sets its limits.
+    ``solver_settings`` (OSQP settings and ``objective_weight``), ``max_solves``, and the
+    scenario keys (:func:`refine_scenarios`). A limit is refused: each ``[[exciter]]``'s own
+    ``rig`` sets its limits.
 
     Examples
     --------
@@ -292,6 +329,7 @@ def refine_options(table, where: str = "job") -> RefineOptions:
     if str(table.get("method", "qp")).lower() != "qp":
         raise InputError(f"{where} [refine].method = {table.get('method')!r}: only 'qp' is "
                          "implemented")
+    parse_table(RefineSpec, {k: table[k] for k in SCENARIO_KEYS if k in table}, "refine", where)
     solver = str(table.get("solver", "auto"))
     settings = table.get("solver_settings") or {}
     if not isinstance(settings, dict):
@@ -375,11 +413,12 @@ def build_multi_job(spec: MultiJobSpec, base: Path = Path("."), where: str = "jo
         labels=tuple(labels))
     formats = tuple(dict.fromkeys(("csv", "h5", *spec.export.formats)))
     refine = None if spec.refine is None else refine_options(spec.refine, where)
+    scenarios = None if spec.refine is None else refine_scenarios(spec.refine, base, where)
     if refine is not None and not any(r is not None and r.any for r in rigs):
         raise InputError(f"{where} [refine]: no [[exciter]] has a `rig` with limits; give the "
                          "exciters their rig profiles (or leave out [refine])")
     return MultiJob(spec.name, model, tuple(exciters), tuple(labels), tuple(rigs), load,
-                    tuple(targets), options, formats, refine, spec, Path(base))
+                    tuple(targets), options, formats, refine, spec, Path(base), scenarios)
 
 
 def multi_job_from_dict(raw: dict, base: Path = Path("."), where: str = "job") -> MultiJob:
@@ -407,7 +446,9 @@ def multi_schema_reference() -> str:
             lines.append(f"  {f.name}{unit}: {meta['doc']}{choices}")
         lines.append("")
     lines.append(f"[refine]  the QP refinement within every exciter's rig: "
-                 f"{', '.join(MULTI_REFINE_KEYS)} (the limits are each exciter's rig file's)")
+                 f"{', '.join(MULTI_REFINE_KEYS)} (the limits are each exciter's rig file's; "
+                 "scenarios holds them on that many buildings sampled with freq_cov and "
+                 "damping_cov too, check_scenarios checks as many others)")
     lines.append("")
     lines.append(f"[model], [load] and [export] (formats: {', '.join(EXPORT_FORMATS)}) are the "
                  "single-exciter job's.")

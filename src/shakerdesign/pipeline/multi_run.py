@@ -358,7 +358,7 @@ def run_multi(job: MultiJob, progress: Progress | None = None) -> MultiExciterRe
     refinement = None
     if job.refine is not None:
         design, refinement, state = refine_design(design, job.model, job.rigs, job.refine,
-                                                  progress)
+                                                  progress, job.scenarios)
         if state.refined:
             rest = None  # the refined commands end at rest by the QP's own end constraints
     with progress.step("commands played on the design model"):

@@ -174,3 +174,39 @@ def test_a_failed_solve_is_refused_with_each_exciters_excess(case, monkeypatch):
                        r"hmd3's stroke bound by 163 %") as err:
         refine_exciters_to_limits(_problem(case), _rigs(case[4]))
     assert "\n" not in str(err.value)
+
+
+def _sampled(case, n, seed):
+    """``n`` buildings sampled around the case's (1 % frequency, 20 % damping COVs), every
+    exciter on each, at the design's rate."""
+    from shakerdesign.model.uncertainty import modal_uncertainty, sample_buildings
+
+    model, exciters, design, _, _ = case
+    cov = modal_uncertainty(model.n_dofs, 0.01, 0.2)
+    models = sample_buildings(model, cov, n, np.random.default_rng(seed)).models
+    return tuple(couple_exciters(m, exciters, LABELS).discretize(1.0 / design.fs)
+                 for m in models)
+
+
+def _worst_stroke_over_bound(plants, commands, rigs):
+    return max(float(np.max(np.abs(p.simulate(commands, outputs=[f"stroke:{lb}"])[0])))
+               / (0.95 * rig.max_stroke_m)
+               for p in plants for lb, rig in zip(LABELS, rigs, strict=True))
+
+
+def test_scenario_limited_refinement_holds_every_exciters_limits_on_the_sampled_buildings(
+        case, refined):
+    """Refined on the model alone, some of 3 sampled buildings take an exciter past its stroke
+    bound; with them as scenarios every exciter stays within its bounds on each (and on the
+    model), and the record says so."""
+    rigs, alone = refined
+    plants = _sampled(case, 3, seed=5)
+    assert _worst_stroke_over_bound(plants, alone.commands, rigs) > 1.0
+    problem = ExciterLimitProblem(**{**_problem(case).__dict__, "scenarios": plants})
+    out = refine_exciters_to_limits(problem, rigs)
+    assert out.refined
+    assert _worst_stroke_over_bound(plants, out.commands, rigs) <= 1.0 + 1e-9
+    assert all(v <= 1.0 for r in out.used_of_limit().values() for v in r.values())
+    worst = out.to_dict()["scenario_peak_over_bound"]
+    assert set(worst) == set(LABELS) and max(worst["lms1"].values()) <= 1.0
+    assert "scenario_peak_over_bound" in out.attempts[-1]

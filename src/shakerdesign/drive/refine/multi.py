@@ -15,6 +15,12 @@ acceleration, each less the rig's margin) and every exciter at rest at the end.
    outputs; where one is over its limit the QP's bound is tightened at the knots around it
    (:func:`~.limits._tighten`), until every limit holds. A drive that still breaks a limit
    after ``max_solves`` solves is refused with each exciter's peaks over its limits.
+4. With ``scenarios`` (the same exciters on other buildings the drive may meet: sampled from
+   the identification's uncertainty), every exciter's limits are held on each of them too, as
+   for one exciter (:mod:`.limits`, step 4): where a scenario's output rises above its bound,
+   the design model's bound at the knots around it is tightened by how much that scenario's
+   output exceeds the model's there, and the QP is solved again; the loop ends when the model
+   and every scenario are within every exciter's bounds.
 """
 
 from __future__ import annotations
@@ -36,6 +42,7 @@ from shakerdesign.drive.refine.limits import (
     FIRST_INSIDE,
     KNOT_BAND_TOL,
     _tighten,
+    _tighten_around,
     band_above,
     choose_decimation,
 )
@@ -88,6 +95,9 @@ couple_exciters`): inputs ``command:<label>``, outputs the targets and each exci
         The design's ramps: the commands' ramp bounds where a rig gives none.
     full : DiscretePlant, optional
         ``plant`` discretised at 1/fs (computed if not given).
+    scenarios : tuple of DiscretePlant
+        Other buildings with the same exciters (``plant``'s inputs and device outputs),
+        discretised at 1/fs, on which every exciter's limits are held too (default none).
 
     Examples
     --------
@@ -114,6 +124,7 @@ couple_exciters`): inputs ``command:<label>``, outputs the targets and each exci
     u_init: Any = None
     envelope_s: tuple = (0.0, 0.0)
     full: Any = None
+    scenarios: tuple = ()
 
 
 @dataclass
@@ -145,6 +156,9 @@ class ExciterRefinement:
     iterations : int
     peaks_before : dict
         Label -> name -> full-rate peak under the given (designed) commands.
+    scenario_peak_over_bound : dict
+        Label -> bounded output -> its largest peak over its bound on the ``scenarios``
+        (empty without them).
     """
 
     commands: np.ndarray
@@ -164,6 +178,7 @@ class ExciterRefinement:
     wall_time_s: float = 0.0
     iterations: int = 0
     peaks_before: dict = field(default_factory=dict)
+    scenario_peak_over_bound: dict = field(default_factory=dict)
 
     def used_of_limit(self) -> dict[str, dict[str, float]]:
         """Label -> name -> peak over the bound held (<= 1 within the rig)."""
@@ -178,7 +193,9 @@ class ExciterRefinement:
                 "n_states_used": self.n_states_used, "n_states_full": self.n_states_full,
                 "truncation_bound": self.truncation_bound, "iterations": self.iterations,
                 "solve_time_s": self.solve_time_s, "setup_time_s": self.setup_time_s,
-                "wall_time_s": self.wall_time_s}
+                "wall_time_s": self.wall_time_s,
+                **({"scenario_peak_over_bound": self.scenario_peak_over_bound}
+                   if self.scenario_peak_over_bound else {})}
 
 
 def _bounds(problem: ExciterLimitProblem, rigs: Sequence[RigProfile | None]) -> dict:
@@ -217,6 +234,16 @@ def _check(commands, signals, bounds: dict, labels, fs: float):
         peaks[lb] = pk
         ratios[lb] = {nm: pk[nm] / v for nm, v in bounds[lb].items()}
     return peaks, ratios
+
+
+def _scenario_ratios(scenarios, commands: np.ndarray, bounds: dict, labels):
+    """Each scenario's bounded device outputs under ``commands``, and label -> output -> the
+    largest peak over its bound across the scenarios (the command and its rate are the same on
+    every building: checked on the model)."""
+    sigs = [_signals(sc, commands, labels) for sc in scenarios]
+    worst = {lb: {nm: max(float(np.max(np.abs(sg[lb][nm]))) for sg in sigs) / bounds[lb][nm]
+                  for nm, _ in BOUNDED if nm in bounds[lb]} for lb in labels} if sigs else {}
+    return sigs, worst
 
 
 def _worst(ratios: dict) -> tuple[str, str, float]:
@@ -363,10 +390,12 @@ def refine_exciters_to_limits(problem: ExciterLimitProblem,
     fs = problem.fs
     sig = _signals(full, u0, labels)
     before, ratios = _check(u0, sig, bounds, labels, fs)
-    if np.any(u0 != 0) and _worst(ratios)[2] <= 1.0:
+    _, scen0 = _scenario_ratios(problem.scenarios, u0, bounds, labels)
+    if np.any(u0 != 0) and max(_worst(ratios)[2], _worst(scen0)[2]) <= 1.0:
         say("the designed commands fit every exciter's rig: no refinement needed")
         return ExciterRefinement(u0, False, before, bounds, _ends(sig),
-                                 wall_time_s=time.perf_counter() - t_wall, peaks_before=before)
+                                 wall_time_s=time.perf_counter() - t_wall, peaks_before=before,
+                                 scenario_peak_over_bound=scen0)
     kn = _knot_model(problem, r, bounds, rigs, options)
     out = _limit_loop(problem, kn, r, w, u0, bounds, options, say)
     return replace(out, wall_time_s=time.perf_counter() - t_wall, peaks_before=before)
@@ -430,6 +459,7 @@ def _limit_loop(problem: ExciterLimitProblem, kn: _Knots, r, w, u0, bounds, opti
         commands = np.clip(commands, -kn.u_max[:, None], kn.u_max[:, None])
         sig = _signals(problem.full, commands, labels)
         peaks, ratios = _check(commands, sig, bounds, labels, fs)
+        scen, worst = _scenario_ratios(problem.scenarios, commands, bounds, labels)
         # a rig's ramps scale with the command's own peak: a command below its bound must
         # ramp under that peak, so its ramp bound follows the peak it reached (1 % under it:
         # the peak may fall a little when the ramps tighten)
@@ -443,26 +473,39 @@ def _limit_loop(problem: ExciterLimitProblem, kn: _Knots, r, w, u0, bounds, opti
                 vb[j] = np.minimum(vb[j], np.where(ramps[j] < 1.0, ramps[j] * RAMP_INSIDE * peak
                                                    / u_s[j], vb[j]))
         label, limit, over = _worst(ratios)
+        s_label, s_limit, s_over = _worst(worst)
         attempts.append({"peak_over_bound": {lb: dict(v) for lb, v in ratios.items()},
+                         **({"scenario_peak_over_bound": {lb: dict(v) for lb, v in
+                                                          worst.items()}} if worst else {}),
                          "iterations": info.iterations, "solver": info.solver,
                          "solve_time_s": info.solve_time_s, "setup_time_s": info.setup_time_s,
                          "wall_s": time.perf_counter() - t1})
         say(f"QP solve {i + 1} ({m} exciters): {L} knots (1/{q} of {N} samples), "
             f"{info.iterations} iterations, {info.solve_time_s:.2f} s, largest peak/limit "
             f"{over:.5f} ({label} {limit}) [{time.perf_counter() - t1:.2f} s]")
-        if over <= 1.0:
+        if worst:
+            say(f"  on {len(scen)} scenario buildings: largest peak/limit {s_over:.5f} "
+                f"({s_label} {s_limit})")
+        if max(over, s_over) <= 1.0:
             break
         for b in kn.model.bounded:
             quantity, lb = b.name.split(":")
-            _tighten(margins, b.name, sig[lb][quantity] / b.limit, knots)
+            s_norm = sig[lb][quantity] / b.limit
+            _tighten(margins, b.name, s_norm, knots)
+            for sg in scen if worst.get(lb, {}).get(quantity, 0.0) > 1.0 else ():
+                _tighten_around(margins, b.name, s_norm, sg[lb][quantity] / b.limit, knots,
+                                only_near=True)
     else:
+        on_scen = {f"{lb} (on a scenario building)": v for lb, v in worst.items()}
         raise SolverError(
             f"refinement of {m} exciters: after {len(attempts)} solves (decimate = {q}) the "
-            f"commands still exceed {_excesses(ratios)}; try decimate = 1 or more solves")
+            f"commands still exceed {_excesses({**ratios, **on_scen})}; try decimate = 1 or "
+            "more solves")
     return ExciterRefinement(
         commands, True, peaks, bounds, _ends(sig), decimate=q, knots=int(L),
         band_above_knots=kn.above, attempts=attempts, n_states_used=int(pm.B.shape[0]),
         n_states_full=int(pm.n_full), truncation_bound=pm.error_bound,
         solve_time_s=float(sum(a["solve_time_s"] for a in attempts)),
         setup_time_s=setup + float(sum(a["setup_time_s"] for a in attempts)),
-        iterations=int(sum(a["iterations"] for a in attempts)))
+        iterations=int(sum(a["iterations"] for a in attempts)),
+        scenario_peak_over_bound=worst)
