@@ -156,3 +156,8 @@ def test_the_shipped_two_hmd_drive_plays_on_the_test_building_within_both_rigs(
                  str(tmp_path / "alone-played")]) == 2
     assert "hmd3" in capsys.readouterr().err
     assert not list(tmp_path.glob("alone-played*"))
+    held, plain = ({t["channel"]: t["rel_rms"] for t in json.loads(
+        (folder / "summary.json").read_text())["targets"]} for folder in (out, tmp_path / "alone"))
+    print("target rel_rms, held on the samples vs the model alone: " + ", ".join(
+        f"{k} {held[k]:.5f} vs {plain[k]:.5f} ({held[k] - plain[k]:+.5f})" for k in held))
+    assert all(held[k] - plain[k] < 0.05 * plain[k] for k in held)  # a modest cost

@@ -81,6 +81,37 @@ def test_refine_brings_both_exciters_within_their_rigs_where_the_design_is_refus
 
 
 @pytest.mark.slow
+def test_scenario_limited_refinement_reports_each_exciters_limits_on_the_model_and_others(
+        tmp_path, main, capsys):
+    """``scenarios = 6``: both HMDs within their rig less its margin on the 6 buildings
+    designed on; the summary reports, per exciter and limit, the share of the limit the model
+    uses and the share of 40 other sampled buildings (seed + 1) within the limit and within it
+    less the margin; the console names both."""
+    (tmp_path / "rig.toml").write_text(RIG)
+    job = tmp_path / "job.toml"
+    job.write_text(JOB + '[refine]\nmethod = "qp"\nscenarios = 6\nseed = 2\n'
+                   'check_scenarios = 40\n')
+    assert main(["design", str(job), "--out", str(tmp_path / "s"), "--no-figures"]) == 0
+    text = capsys.readouterr().out
+    assert "limits held on 6 sampled buildings (COV 1 % frequency, 20 % damping, seed 2)" in text
+    assert "limits checked on 40 sampled buildings" in text
+    summary = json.loads((tmp_path / "s" / "summary.json").read_text())
+    scen = summary["refinement"]["scenarios"]
+    assert (scen["freq_cov"], scen["damping_cov"], scen["seed"], scen["checked_seed"]) \
+        == (0.01, 0.2, 2, 3)
+    assert scen["designed_on"]["buildings"] == 6 and scen["checked_on"]["buildings"] == 40
+    for label in ("hmd3", "hmd5"):
+        for name in ("stroke", "acceleration"):
+            held = scen["designed_on"]["exciters"][label][name]
+            assert held["share_within_allowed"] == 1.0
+            assert held["worst_peak"] <= held["allowed"] * (1 + 1e-9)
+            other = scen["checked_on"]["exciters"][label][name]
+            assert 0.0 <= other["share_within_allowed"] <= other["share_within_limit"] <= 1.0
+            model = summary["rig_margin"][label]["limits"][name]
+            assert other["model_used_of_limit"] == pytest.approx(model["used_of_limit"])
+
+
+@pytest.mark.slow
 def test_design_refine_flag_refines_a_multi_exciter_job(tmp_path, main):
     job = _write(tmp_path, refine=False)
     assert main(["design", str(job), "--refine", "qp", "--out", str(tmp_path / "c"),

@@ -62,9 +62,9 @@ def format_multi_run(result) -> str:
                                  f"{ref['rel_rms_after'][t]:.3g}" for t in ref["rel_rms_after"]))
     elif ref is not None:
         lines.append("  refinement not needed: the designed commands fit every exciter's rig")
-    scen = (ref or {}).get("scenarios")
+    scen = (ref or {}).get("scenarios") or {}
     for key, what in (("designed_on", "held on"), ("checked_on", "checked on")):
-        check = None if scen is None else scen[key]
+        check = scen.get(key)
         if check is None:
             continue
         lines.append(f"  limits {what} {check['buildings']} sampled buildings (COV "
