@@ -330,7 +330,8 @@ def identify_simulated_test(model: BuildingModel, seed: int, *, dead: Sequence[s
             spurious += 1
     channels = run.ident.channels
     return SimulatedTestResult(
-        seed=int(seed), dead=list(dead), noisy=dict(noisy or {}), freq_rel_error=f_err,
+        seed=int(seed), dead=[floor_channel(c) for c in dead],
+        noisy={floor_channel(c): v for c, v in (noisy or {}).items()}, freq_rel_error=f_err,
         damping_rel_error=z_err, n_spurious=spurious,
         reported_dead=[c.name for c in channels if c.status == "dead"],
         reported_noisy=[c.name for c in channels if c.status == "noisy"],
