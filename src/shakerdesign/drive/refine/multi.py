@@ -493,7 +493,7 @@ def _limit_loop(problem: ExciterLimitProblem, kn: _Knots, r, w, u0, bounds, opti
             s_norm = sig[lb][quantity] / b.limit
             _tighten(margins, b.name, s_norm, knots)
             for sg in scen if worst.get(lb, {}).get(quantity, 0.0) > 1.0 else ():
-                _tighten_around(margins, b.name, s_norm, sg[lb][quantity] / b.limit, knots,
+                _tighten_around(margins, b.name, s_norm[knots], sg[lb][quantity] / b.limit, knots,
                                 only_near=True)
     else:
         on_scen = {f"{lb} (on a scenario building)": v for lb, v in worst.items()}
