@@ -70,7 +70,8 @@ def _device_job(args, raw) -> int:
     print(f"  {job.compensation} compensation at {job.fs:g} Hz")
     for c in summary["cases"]:
         print(f"  {c['case']}: hybrid vs conventional nRMS "
-              f"{c['hybrid_vs_conventional_nrms_pct']:.3g} %")
+              f"{c['hybrid_vs_conventional_nrms_pct']:.3g} %"
+              + (" (flagged below)" if c.get("flag") else ""))
     for flag in summary["flags"]:
         print(f"  flagged: {flag}")
     written = save_summary(summary, args.out, force=args.force)

@@ -10,10 +10,14 @@ Tables:
   ``sine_duration_s``; ``max_s`` cuts the records;
 * ``[hybrid]``: ``device``, ``controller`` (MR damper: ``passive:I``, ``co``, ``co:thesis``,
   ``mhf:G``), ``compensation`` (none, itrf, feedforward), ``fs_hz``, ``delay_samples``,
-  ``floor`` (the device's floor; the top floor for a floor device, 1 for the damper).
+  ``floor`` (the device's floor; the top floor for a floor device, 1 for the damper);
+* ``[rig]`` (MR damper, optional): ``file`` = the UTM's rig profile (e.g.
+  cli/rig-utm-mr.toml); each case's drift, drift rate and force are checked against it.
 
 :func:`run_device_job` rehearses every case beside the conventional test and the uncontrolled
-structure and writes ``summary.json`` and ``cases.csv``.
+structure and writes ``summary.json`` and ``cases.csv``. A case beyond the UTM's rig is
+flagged with its numbers; a job whose every case is beyond it is refused
+(:class:`~shakerdesign.core.limits.RigLimitError`).
 """
 
 from __future__ import annotations
@@ -36,7 +40,8 @@ TABLES: dict[str, Any] = {
           "load": ("records", "pga_gal", "scale", "sine_hz", "sine_amplitude_m_s2",
                    "sine_duration_s", "max_s"),
           "hybrid": ("device", "controller", "compensation", "fs_hz", "delay_samples",
-                     "floor")}
+                     "floor"),
+          "rig": ("file",)}
 
 
 def is_device_job(raw: dict) -> bool:
@@ -67,6 +72,8 @@ class DeviceJob:
     fs: float
     delay_samples: int
     floor: int
+    rig: Any = None
+    where: str = "job"
 
 
 def _check(raw: dict, where: str) -> None:
@@ -153,9 +160,20 @@ def device_job_from_dict(raw: dict, base: Path = Path("."), where: str = "job") 
     if not 1 <= floor <= M.shape[0]:
         raise InputError(f"{where} [hybrid].floor = {floor}: expected 1..{M.shape[0]}")
 
+    rig = None
+    if "rig" in raw:
+        if not is_damper:
+            raise InputError(f"{where} [rig]: a rig profile is checked on the MR damper's UTM; "
+                             "a floor device's table takes none here")
+        if "file" not in raw["rig"]:
+            raise InputError(f"{where} [rig]: expected file = \"RIG.toml\"")
+        from shakerdesign.export.rig import load_rig
+
+        rpath = expand(str(raw["rig"]["file"]))
+        rig = load_rig(rpath if rpath.is_absolute() else base / rpath)
     mod = Structure(M, C, K)
     return DeviceJob(str(raw.get("name", where)), mod, ex, device, ctrls, comp, fs,
-                     int(h.get("delay_samples", 0)), floor)
+                     int(h.get("delay_samples", 0)), floor, rig, where)
 
 
 def run_device_job(job: DeviceJob) -> dict:
@@ -164,7 +182,10 @@ def run_device_job(job: DeviceJob) -> dict:
 
     if hasattr(job.device, "alpha_N_m"):
         rows = mr_study(job.model, job.excitations, job.controllers, fs=job.fs,
-                        compensation=job.compensation, extra_delay_samples=job.delay_samples)
+                        compensation=job.compensation, extra_delay_samples=job.delay_samples,
+                        rig=job.rig)
+        if job.rig is not None:
+            _refuse_beyond_rig(job, rows)
     else:
         M, C, K = job.model.M, job.model.C, job.model.K
         if job.floor != M.shape[0]:
@@ -177,6 +198,24 @@ def run_device_job(job: DeviceJob) -> dict:
             {"type": "bouc-wen"},
             "cases": [{"case": r.case, **r.values, "seconds": r.seconds} for r in rows],
             "flags": [f"{r.case}: {r.values['flag']}" for r in rows if r.values.get("flag")]}
+
+
+def _refuse_beyond_rig(job: DeviceJob, rows) -> None:
+    """Nothing of the job is playable on the UTM: refused with the worst case's numbers."""
+    from shakerdesign.core.limits import RigLimitError, violations_line
+    from shakerdesign.export.rig import LimitCheck
+
+    if not rows or any(not r.values.get("flag") for r in rows):
+        return
+    worst = max(rows, key=lambda r: max(c["excess"] / c["allowed"]
+                                        for c in r.values["utm"].values()))
+    bad = [LimitCheck(**{k: v for k, v in c.items() if k != "passed"})
+           for c in worst.values["utm"].values() if not c["passed"]]
+    n = len(rows)
+    which = "the case" if n == 1 else f"all {n} cases"
+    raise RigLimitError(bad, f"{job.where}: {which} beyond the UTM rig {job.rig.name!r} "
+                        f"({job.rig.source}); {worst.case}: {violations_line(bad)}; lower the "
+                        "ground motion or use a rig with a longer stroke")
 
 
 def save_summary(summary: dict, out, *, force: bool = False) -> list[Path]:

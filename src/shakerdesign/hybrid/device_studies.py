@@ -8,7 +8,8 @@ conventional test and the uncontrolled structure.
 * :func:`tlmd_study`: the TLMD on the 4,250 kg model under the stepped harmonic sweep of
   §2.6.6 (steady state by harmonic balance), J1–J4 (Eqs. 2.47–2.50) beside Tables 2.6–2.7;
 * :func:`mr_study`: the MR damper under the five-story tower in the UTM (ch. 4): passive
-  0–3 A, clipped optimal and MHF under the 0.52 Hz sine and the records × 0.05.
+  0–3 A, clipped optimal and MHF under the 0.52 Hz sine and the records × 0.05, each case's
+  drift, drift rate and force checked against the UTM's rig (:func:`utm_rig`).
 
 Every case reports the hybrid test's own error (hybrid against conventional, nRMS %).
 """
@@ -45,6 +46,52 @@ TABLE_2_5_PEAK = {"El Centro": (3.85, 2.69), "Hachinohe": (2.71, 2.19),
                   "Mexico City": (2.63, 2.52), "Northridge": (1.34, 1.34)}
 TABLE_2_6 = {"TMD": (0.18, 0.20, 0.17, 0.17), "TLCD": (0.29, 0.30, 0.28, 0.27)}
 TABLE_2_7 = {"TMD": (0.22, 0.22, 0.23, 0.23), "TLCD": (0.30, 0.29, 0.31, 0.31)}
+#: §4.3.2's sine ground motion: 0.52 Hz (the tower's first mode) at the printed "5 m/s²" read as
+#: 5 cm/s² (5 gal). At 5 m/s² the tower's first storey drifts 1.9 m at 0 A (the ground alone
+#: moves 5 / (2π 0.52)² = 0.47 m) and the damper pushes 0.5 MN, past the UTM's 200 kN; at 5 gal
+#: it drifts 16 mm with 6 kN, inside the damper's printed 3-12 kN and the UTM's stroke
+CH4_SINE_HZ = 0.52
+CH4_SINE_M_S2 = 0.05
+
+
+def utm_rig():
+    """The UTM of ch. 4 with the MR damper in it, as a
+    :class:`~shakerdesign.core.limits.RigProfile` read from the shipped ``utm-mr.toml``
+    (cli/rig-utm-mr.toml): the thesis's 200 kN; the damper's ±25 mm stroke and 0.1 m/s are
+    assumptions the file states.
+
+    Examples
+    --------
+    >>> rig = utm_rig()
+    >>> rig.name, rig.max_stroke_m, rig.max_force_N
+    ('utm-mr', 0.025, 200000.0)
+    """
+    import tomllib
+    from importlib import resources
+
+    from shakerdesign.core.limits import rig_from_dict
+
+    text = resources.files("shakerdesign").joinpath("data", "rigs", "utm-mr.toml").read_text()
+    return rig_from_dict(tomllib.loads(text), "utm-mr (shipped)")
+
+
+def beyond_rig(checks) -> str | None:
+    """The flag of a case whose UTM checks fail: ``beyond the UTM's stroke: ...`` with the
+    numbers, or None.
+
+    Examples
+    --------
+    >>> from shakerdesign.export.rig import LimitCheck
+    >>> flag = beyond_rig([LimitCheck("stroke", 0.03, 0.025, 0.005, "the UTM's", "m", 4.5)])
+    >>> flag.split(":")[0], "stroke 30 mm exceeds the rig's stroke limit 25 mm" in flag
+    ("beyond the UTM's stroke", True)
+    """
+    from shakerdesign.core.limits import violations_line
+
+    bad = [c for c in checks if not c.passed]
+    if not bad:
+        return None
+    return f"beyond the UTM's {', '.join(c.limit for c in bad)}: {violations_line(bad)}"
 
 
 def nrms_pct(a, b) -> float:
@@ -312,7 +359,7 @@ def tlmd_study(device, *, zeta_x: float, zeta_y: float, amp_m: float = 0.004,
 def mr_study(model, excitations: dict, controllers=("passive:0", "passive:3", "co",
                                                     "mhf:150e3"), *, fs: float = 1000.0,
              compensation: str = "feedforward", extra_delay_samples: int = 0,
-             substeps: int = 2) -> list[CaseRow]:
+             substeps: int = 2, rig=None) -> list[CaseRow]:
     """Hybrid (UTM) against conventional for each controller and excitation (m/s² at 100 Hz).
 
     The controller runs at ``fs`` in both tests. A switching controller (clipped optimal,
@@ -344,12 +391,19 @@ def mr_study(model, excitations: dict, controllers=("passive:0", "passive:3", "c
         Uncompensated delay.
     substeps : int
         Sub-steps per sample.
+    rig : RigProfile, optional
+        The UTM (e.g. :func:`utm_rig`): the hybrid test's drift (stroke), its rate and the
+        damper force are checked against its limits; a case beyond them carries
+        ``flag = "beyond the UTM's stroke: ..."`` with the peak, the limit and the time, and
+        ``utm`` the checks.
 
     Returns
     -------
     list of CaseRow
         One row per excitation and controller.
     """
+    from shakerdesign.hybrid.device_tests import utm_checks
+
     tr = preset_transfer("utm-servo")
     structure = (model.M, model.C, model.K)
     rows = []
@@ -383,6 +437,12 @@ def mr_study(model, excitations: dict, controllers=("passive:0", "passive:3", "c
             if ch.kind != "passive":
                 fine = monolithic_drift_device(structure, 0, ch, g, fs, substeps=2 * substeps)
                 v["conventional_step_nrms_pct"] = nrms_pct(fine.reference, mono.reference)
+            v["flag"] = None
+            if rig is not None:
+                checks = utm_checks(rig, hyb.reference if ok else mono.reference,
+                                    hyb.force if ok else mono.force, fs)
+                v["utm"] = {c.limit: c.to_dict() for c in checks}
+                v["flag"] = beyond_rig(checks)
             rows.append(CaseRow("ch4", f"{ex_name} / {c}", v, time.perf_counter() - t0))
     return rows
 
@@ -496,16 +556,16 @@ def full_study(*, quick: bool = False) -> dict:
         tlmd, zeta_x=TLMD_ZETA["x"], zeta_y=TLMD_ZETA["y"]))
     model = tower5_model()
     t = np.arange(2000) / 100.0
-    ex = {"sine 0.52 Hz": 5.0 * np.sin(2 * math.pi * 0.52 * t)}
+    ex = {f"sine {CH4_SINE_HZ:g} Hz": CH4_SINE_M_S2 * np.sin(2 * math.pi * CH4_SINE_HZ * t)}
     ex.update({n: record(n, scale=0.05, max_s=20.0) for n in
                ("El Centro", "Hachinohe", "Kobe", "Northridge")})
-    out["mr"] = timed("ch. 4 MR damper", lambda: mr_study(model, ex))
+    out["mr"] = timed("ch. 4 MR damper", lambda: mr_study(model, ex, rig=utm_rig()))
     out["peak_shift"] = timed("ch. 4 peak vs current", lambda: {
         i: peak_frequency(model, i) for i in (0.0, 1.0, 3.0)})
     out["refit"] = timed("§4.3.2 Bouc-Wen refit", lambda: bouc_wen_refit(noise_pct=0.2))
     out["delay_table"] = timed("hybrid error vs delay", lambda: error_vs_delay(
         M3, C3, K3, tld_3story(), rec40["El Centro"][:2000],
-        model, ex["sine 0.52 Hz"][:1000]))
+        model, ex[f"sine {CH4_SINE_HZ:g} Hz"][:1000]))
     out["total_s"] = sum(times.values())
     return out
 

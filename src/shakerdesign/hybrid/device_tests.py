@@ -107,6 +107,40 @@ class LoopRecord:
     command: np.ndarray | None = None
 
 
+def utm_checks(rig, drift, force, fs: float, who: str = "the UTM's") -> list:
+    """The UTM's stroke (the drift it plays, m), velocity (its rate) and force (N, the load
+    cell's) against the limits ``rig`` (a :class:`~shakerdesign.core.limits.RigProfile`) sets,
+    less its margin: one :class:`~shakerdesign.export.rig.LimitCheck` per limit, at the worst
+    sample (``excess > 0``: beyond).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from shakerdesign.core.limits import RigProfile
+    >>> t = np.arange(500) / 100.0
+    >>> drift = 0.01 * t * np.sin(2 * np.pi * 0.5 * t)   # a growing drift, m
+    >>> (c,) = utm_checks(RigProfile(max_stroke_m=0.025), drift, 0 * t, 100.0)
+    >>> c.passed, round(1e3 * c.value, 1), c.time_s          # beyond: 45.1 mm at 4.52 s
+    (False, 45.1, 4.52)
+    """
+    from shakerdesign.core.limits import FORCE, STROKE, VELOCITY
+    from shakerdesign.export.rig import LimitCheck
+
+    drift = np.asarray(drift, float)
+    signals = {STROKE: drift, VELOCITY: np.gradient(drift) * fs if drift.size > 1 else
+               0.0 * drift, FORCE: np.asarray(force, float)}
+    checks = []
+    for lim, x in signals.items():
+        allowed = rig.allowed(lim)
+        if allowed is None or not x.size:
+            continue
+        k = int(np.argmax(np.abs(x)))
+        peak = float(abs(x[k]))
+        checks.append(LimitCheck(lim.name, peak, allowed, peak - allowed, who, lim.unit,
+                                 k / fs, k))
+    return checks
+
+
 def _numerical(M, C, K, h):
     n = M.shape[0]
     Mi = np.linalg.inv(M)

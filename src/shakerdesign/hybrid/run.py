@@ -19,10 +19,14 @@ from pathlib import Path
 import numpy as np
 
 from shakerdesign.core.errors import InputError
+from shakerdesign.core.limits import EXCITER_LIMITS
 from shakerdesign.core.jsonio import jsonable
 from shakerdesign.export.folders import check_out_dir, remove_stale, swap_in
 from shakerdesign.hybrid.design import HybridDesign, HybridResult, design_hybrid, rehearse_design
 from shakerdesign.hybrid.spec import HybridJob
+
+#: the rig-file key of each exciter limit, by the limit's name (error messages)
+_LIMIT_KEYS = {lim.name: lim.key for lim in EXCITER_LIMITS}
 
 
 @dataclass
@@ -165,6 +169,25 @@ def _command_limit(job: HybridJob, design: HybridDesign) -> float | None:
     return rig.max_stroke_m
 
 
+def _refuse_beyond_rig(job: HybridJob, result: HybridResult) -> None:
+    """A UTM (displacement) test whose rehearsed command, its rate or the load cell's force
+    goes past the job's ``[rig]`` is refused with the peak, the limit and the time."""
+    from shakerdesign.core.limits import RigLimitError, violations_line
+    from shakerdesign.hybrid.device_tests import utm_checks
+
+    rig, d = job.rig, result.design
+    if rig is None or d.transfer.quantity != "displacement":
+        return
+    rec = result.record
+    checks = utm_checks(rig, rec.output("command"), rec.output("interface force"), rec.fs)
+    bad = [c for c in checks if not c.passed]
+    if bad:
+        keys = ", ".join(f"[rig].{_LIMIT_KEYS[c.limit]}" for c in bad)
+        raise RigLimitError(bad, f"{job.path}: the rehearsed test is beyond the UTM rig "
+                            f"{rig.name!r} ({rig.source}): {violations_line(bad)} ({keys}); "
+                            "lower the ground motion or use a rig with a longer stroke")
+
+
 def run_hybrid(job: HybridJob, *, controller: str | None = None,
                extra_delay_s: float | None = None, noise: float = 1.0,
                seed: int | None = None) -> HybridRun:
@@ -186,7 +209,9 @@ def run_hybrid(job: HybridJob, *, controller: str | None = None,
     Returns
     -------
     HybridRun
-        The design and the rehearsal; InputError when the loop or the rehearsal is unstable.
+        The design and the rehearsal; InputError when the loop or the rehearsal is unstable,
+        :class:`~shakerdesign.core.limits.RigLimitError` when a UTM test's rehearsed command
+        (the drift), its rate or the force goes past the job's ``[rig]``.
 
     Examples
     --------
@@ -214,6 +239,7 @@ def run_hybrid(job: HybridJob, *, controller: str | None = None,
                          f"({design.stability.describe()}): the nonlinear device or the "
                          "saturation destabilises it; use a stronger compensation or a lower "
                          "load")
+    _refuse_beyond_rig(job, result)
     return run
 
 

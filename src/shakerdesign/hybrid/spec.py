@@ -8,7 +8,9 @@ the table and the closest key, as :mod:`shakerdesign.jobs.schema` does):
   model, or a white-noise record to fit);
 * ``[hybrid.device]``: the device of a ``"drift"`` partition;
 * ``[hybrid.sensors]``: sensor noise, DAQ quantisation, the seed;
-* ``[rig]`` (optional): ``file`` = a rig profile whose limit saturates the command.
+* ``[rig]`` (optional): ``file`` = a rig profile whose limit saturates the command in the
+  rehearsal; a UTM test whose command (the drift), its rate or the force goes past the rig's
+  stroke, velocity or force is refused (:func:`shakerdesign.hybrid.run.run_hybrid`).
 
 :func:`load_hybrid_job` reads and validates a job and returns a :class:`HybridJob` whose
 :meth:`~HybridJob.design` builds the test (:func:`shakerdesign.hybrid.design.design_hybrid`).
