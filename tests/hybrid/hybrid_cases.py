@@ -38,6 +38,8 @@ def utm_design(fs: float, controller: str = "feedforward"):
                                        band_hz=(0.1, 10.0)), refuse_unstable=False)
 
 
-def sine(freq_hz=0.52, amplitude=5.0, duration_s=40.0, fs=100.0):
+def sine(freq_hz=0.52, amplitude=0.05, duration_s=40.0, fs=100.0):
+    """§4.3.2's sine ground motion (m/s²), by default at 5 gal (the printed "5 m/s²" read as
+    cm/s²: at 5 m/s² the first storey would drift 1.9 m)."""
     t = np.arange(int(duration_s * fs)) / fs
     return amplitude * np.sin(2 * np.pi * freq_hz * t)

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from shakerdesign.hybrid.device_studies import (
+    CH4_SINE_M_S2,
     TABLE_2_5_RMS,
     TABLE_2_5_WINDOW_S,
     TABLE_2_6,
@@ -18,6 +19,7 @@ from shakerdesign.hybrid.device_studies import (
     tld_3story,
     tld_for,
     tlmd_study,
+    utm_rig,
 )
 from shakerdesign.model.tower5 import tower5_model
 
@@ -37,7 +39,7 @@ def test_tlmd_j1_j4_within_0_05_of_table_2_6_and_hybrid_within_0_02():
         assert max(abs(d) for d in r[label]["difference"]) <= 0.02
 
 
-def _sine(seconds=20.0, amp=5.0):
+def _sine(seconds=20.0, amp=CH4_SINE_M_S2):
     t = np.arange(int(100 * seconds)) / 100.0
     return amp * np.sin(2 * math.pi * 0.52 * t)
 
@@ -45,8 +47,31 @@ def _sine(seconds=20.0, amp=5.0):
 @pytest.mark.slow
 @pytest.mark.parametrize("controller", ["passive:0", "passive:3", "co", "mhf:150e3"])
 def test_mr_hybrid_drift_within_2_pct_of_the_monolithic_under_the_sine(controller):
-    rows = mr_study(tower5_model(), {"sine": _sine()}, (controller,))
-    assert rows[0].values["hybrid_vs_conventional_nrms_pct"] <= 2.0
+    """§4.3.2's sine at 5 gal, inside the UTM's rig (stroke, velocity, force)."""
+    rows = mr_study(tower5_model(), {"sine": _sine()}, (controller,), rig=utm_rig())
+    v = rows[0].values
+    assert v["hybrid_vs_conventional_nrms_pct"] <= 2.0
+    assert v["flag"] is None and all(c["passed"] for c in v["utm"].values())
+
+
+def test_the_printed_5_m_s2_sine_is_flagged_beyond_the_utms_stroke():
+    """At 5 m/s² the first storey drifts metres: the case says so, with the numbers."""
+    (row,) = mr_study(tower5_model(), {"sine": _sine(2.0, amp=5.0)}, ("passive:0",), fs=200.0,
+                      rig=utm_rig())
+    flag = row.values["flag"]
+    assert flag.startswith("beyond the UTM's stroke")
+    assert "exceeds the rig's stroke limit 25 mm" in flag and "at t = " in flag
+    assert row.values["utm"]["stroke"]["value"] > 0.1
+
+
+def test_the_shipped_utm_rig_is_the_cli_one():
+    from pathlib import Path
+
+    from shakerdesign.export.rig import load_rig
+
+    cli = load_rig(Path(__file__).resolve().parents[2] / "cli" / "rig-utm-mr.toml")
+    assert cli == utm_rig()
+    assert (cli.max_force_N, cli.max_stroke_m, cli.max_velocity_m_s) == (200e3, 0.025, 0.1)
 
 
 #: the records x 0.05 at the controller's 1 kHz: hybrid against conventional, first-story drift

@@ -96,3 +96,42 @@ def test_an_unstable_design_is_refused_not_written(tmp_path, capsys):
     err = capsys.readouterr().err
     assert rc == 2 and "unstable" in err and "--" not in err.split("error:")[1].split(";")[0]
     assert not out.exists()
+
+
+
+@pytest.mark.slow
+def test_a_utm_drift_beyond_the_rig_exits_2_with_the_limit_the_peak_and_the_time(tmp_path,
+                                                                                  capsys):
+    """§4.3.2's sine at the printed 5 m/s²: the first storey's drift (the UTM's command) leaves
+    the UTM rig's ±25 mm within a second; refused with the limit, the peak and its time."""
+    import re
+    from pathlib import Path
+
+    rig = Path(__file__).resolve().parents[2] / "cli" / "rig-utm-mr.toml"
+    job = _job(tmp_path)
+    text = job.read_text().replace("sine_amplitude_m_s2 = 0.5", "sine_amplitude_m_s2 = 5.0")
+    text = text.replace("sine_duration_s = 6.0", "sine_duration_s = 2.0")
+    job.write_text(text + f'[rig]\nfile = "{rig}"\n')
+    out = tmp_path / "run"
+    assert main(["hybrid", str(job), "--out", str(out), "--noise", "0"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    m = re.search(r"the UTM's stroke ([\d.]+) (mm|m) exceeds the rig's stroke limit 25 mm by "
+                  r"[\d.]+ m?m at t = ([\d.]+) s", err)
+    assert m, err
+    peak = float(m.group(1)) * (1e-3 if m.group(2) == "mm" else 1.0)
+    assert 0.1 < peak < 1.0 and 0.0 < float(m.group(3)) <= 2.0
+    assert "[rig].max_stroke_m" in err and "rig-utm-mr.toml" in err
+    assert not out.exists()
+
+
+@pytest.mark.slow
+def test_a_utm_drift_within_the_rig_runs(tmp_path):
+    """The same job at 5 gal stays inside the rig (about 5 mm of drift in 6 s)."""
+    from pathlib import Path
+
+    rig = Path(__file__).resolve().parents[2] / "cli" / "rig-utm-mr.toml"
+    job = _job(tmp_path)
+    text = job.read_text().replace("sine_amplitude_m_s2 = 0.5", "sine_amplitude_m_s2 = 0.05")
+    job.write_text(text + f'[rig]\nfile = "{rig}"\n')
+    assert main(["hybrid", str(job), "--out", str(tmp_path / "run"), "--noise", "0"]) == 0

@@ -54,17 +54,26 @@ def test_transfer_fitted_from_a_white_noise_record(tmp_path):
 
 
 @pytest.mark.slow
-def test_a_rig_profile_saturates_the_command(tmp_path):
-    from shakerdesign.hybrid.run import run_hybrid
+def test_a_rig_profile_saturates_the_command_and_the_run_is_refused(tmp_path):
+    from shakerdesign.core.limits import RigLimitError
+    from shakerdesign.hybrid.design import rehearse_design
+    from shakerdesign.hybrid.run import _command_limit, design_job, run_hybrid
 
     (tmp_path / "utm.toml").write_text('name = "utm"\nunit = "m"\nmax_stroke_m = 0.002\n')
     raw = {**_with(fs_hz=200.0, sine_amplitude_m_s2=0.5, sine_duration_s=6.0, tail_s=0.0,
                    band_hz=[0.1, 5.0], controller="feedforward"),
            "rig": {"file": "utm.toml"}}
-    run = run_hybrid(hybrid_job_from_dict(raw, base=tmp_path))
-    assert run.result.criteria["saturated_samples"] > 0
-    assert np.max(np.abs(run.result.record.output("command"))) > 0.002  # what was asked
-    cmd = run.result.record.true_motion
+    job = hybrid_job_from_dict(raw, base=tmp_path)
+    with pytest.raises(RigLimitError, match=r"the UTM's stroke .* exceeds the rig's stroke "
+                       r"limit 2 mm by .* at t = "):
+        run_hybrid(job)
+    # the rehearsal itself plays the rig's saturation
+    d = design_job(job)
+    accel, fs, _ = job.ground_motion()
+    res = rehearse_design(d, accel, fs, sensors=job.sensors_for(0.0, None, _command_limit(job, d)))
+    assert res.criteria["saturated_samples"] > 0
+    assert np.max(np.abs(res.record.output("command"))) > 0.002  # what was asked
+    cmd = res.record.true_motion
     # what the UTM did: the stroke plus the overshoot of a damped servo (zeta 0.7: 4.6 %) on a
     # clipped command; 10 % bounds it
     assert np.max(np.abs(cmd)) < 1.1 * 0.002
