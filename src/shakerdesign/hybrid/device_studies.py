@@ -63,8 +63,8 @@ def utm_rig():
     Examples
     --------
     >>> rig = utm_rig()
-    >>> rig.name, rig.max_stroke_m, rig.max_force_N
-    ('utm-mr', 0.025, 200000.0)
+    >>> rig.name, [lim.name for lim in rig.exciter_limits()]
+    ('utm-mr', ['force', 'stroke', 'velocity'])
     """
     import tomllib
     from importlib import resources
@@ -420,6 +420,7 @@ def mr_study(model, excitations: dict, controllers=("passive:0", "passive:3", "c
             peak = float(np.max(np.abs(mono.reference)))
             rms_c = float(np.sqrt(np.mean(mono.reference ** 2)))
             ok = not hyb.diverged
+            v: dict[str, Any]
             v = {"peak_drift_mm": 1e3 * peak,
                  "uncontrolled_peak_drift_mm": 1e3 * float(np.max(np.abs(bare.displacement[0]))),
                  "hybrid_vs_conventional_nrms_pct": (

@@ -116,12 +116,14 @@ def utm_checks(rig, drift, force, fs: float, who: str = "the UTM's") -> list:
     Examples
     --------
     >>> import numpy as np
-    >>> from shakerdesign.core.limits import RigProfile
+    >>> from shakerdesign.hybrid.device_studies import utm_rig
     >>> t = np.arange(500) / 100.0
-    >>> drift = 0.01 * t * np.sin(2 * np.pi * 0.5 * t)   # a growing drift, m
-    >>> (c,) = utm_checks(RigProfile(max_stroke_m=0.025), drift, 0 * t, 100.0)
-    >>> c.passed, round(1e3 * c.value, 1), c.time_s          # beyond: 45.1 mm at 4.52 s
-    (False, 45.1, 4.52)
+    >>> drift = 0.01 * t * np.sin(2 * np.pi * 0.2 * t)   # a growing drift, m
+    >>> stroke, velocity, force = utm_checks(utm_rig(), drift, 0 * t, 100.0)
+    >>> stroke.passed, round(1e3 * stroke.value, 1), stroke.time_s   # 38.3 mm at 3.91 s
+    (False, 38.3, 3.91)
+    >>> velocity.passed, force.passed
+    (True, True)
     """
     from shakerdesign.core.limits import FORCE, STROKE, VELOCITY
     from shakerdesign.export.rig import LimitCheck

@@ -19,8 +19,8 @@ from pathlib import Path
 import numpy as np
 
 from shakerdesign.core.errors import InputError
-from shakerdesign.core.limits import EXCITER_LIMITS
 from shakerdesign.core.jsonio import jsonable
+from shakerdesign.core.limits import EXCITER_LIMITS
 from shakerdesign.export.folders import check_out_dir, remove_stale, swap_in
 from shakerdesign.hybrid.design import HybridDesign, HybridResult, design_hybrid, rehearse_design
 from shakerdesign.hybrid.spec import HybridJob
