@@ -29,13 +29,13 @@ FS_MR_HZ = 1000.0
 def baseline() -> float:
     """The conventional tests of the MR cases alone (monolithic, same controllers)."""
     from shakerdesign.device.semiactive import parse_semiactive
-    from shakerdesign.hybrid.device_studies import record, upsample
+    from shakerdesign.hybrid.device_studies import CH4_SINE_HZ, CH4_SINE_M_S2, record, upsample
     from shakerdesign.hybrid.device_tests import monolithic_drift_device
     from shakerdesign.model.tower5 import tower5_model
 
     m = tower5_model()
     t = np.arange(2000) / 100.0
-    ex = [5.0 * np.sin(2 * math.pi * 0.52 * t)] + [
+    ex = [CH4_SINE_M_S2 * np.sin(2 * math.pi * CH4_SINE_HZ * t)] + [
         record(n, scale=0.05, max_s=20.0) for n in ("El Centro", "Hachinohe", "Kobe",
                                                      "Northridge")]
     t0 = time.perf_counter()
