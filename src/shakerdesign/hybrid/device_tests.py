@@ -113,6 +113,24 @@ def utm_checks(rig, drift, force, fs: float, who: str = "the UTM's") -> list:
     less its margin: one :class:`~shakerdesign.export.rig.LimitCheck` per limit, at the worst
     sample (``excess > 0``: beyond).
 
+    Parameters
+    ----------
+    rig : RigProfile
+        The UTM's limits (:func:`~shakerdesign.hybrid.device_studies.utm_rig`).
+    drift : array_like
+        The drift the UTM plays (its command), m, at ``fs``.
+    force : array_like
+        The force on the load cell, N, at ``fs``.
+    fs : float
+        Sample rate, Hz.
+    who : str
+        How the messages name the machine.
+
+    Returns
+    -------
+    list of LimitCheck
+        Stroke, velocity, force, for the limits the rig sets.
+
     Examples
     --------
     >>> import numpy as np
