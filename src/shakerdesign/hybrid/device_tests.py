@@ -119,8 +119,8 @@ def utm_checks(rig, drift, force, fs: float, who: str = "the UTM's") -> list:
         The UTM's limits (:func:`~shakerdesign.hybrid.device_studies.utm_rig`).
     drift : array_like
         The drift the UTM plays (its command), m, at ``fs``.
-    force : array_like
-        The force on the load cell, N, at ``fs``.
+    force : array_like or None
+        The force on the load cell, N, at ``fs`` (None: not checked).
     fs : float
         Sample rate, Hz.
     who : str
@@ -148,7 +148,9 @@ def utm_checks(rig, drift, force, fs: float, who: str = "the UTM's") -> list:
 
     drift = np.asarray(drift, float)
     signals = {STROKE: drift, VELOCITY: np.gradient(drift) * fs if drift.size > 1 else
-               0.0 * drift, FORCE: np.asarray(force, float)}
+               0.0 * drift}
+    if force is not None:
+        signals[FORCE] = np.asarray(force, float)
     checks = []
     for lim, x in signals.items():
         allowed = rig.allowed(lim)

@@ -179,7 +179,9 @@ def _refuse_beyond_rig(job: HybridJob, result: HybridResult) -> None:
     if rig is None or d.transfer.quantity != "displacement":
         return
     rec = result.record
-    checks = utm_checks(rig, rec.output("command"), rec.output("interface force"), rec.fs)
+    # the load cell carries the actuator's force only when the device alone is on it (drift)
+    force = rec.output("interface force") if d.partition.kind == "drift" else None
+    checks = utm_checks(rig, rec.output("command"), force, rec.fs)
     bad = [c for c in checks if not c.passed]
     if bad:
         keys = ", ".join(f"[rig].{_LIMIT_KEYS[c.limit]}" for c in bad)
