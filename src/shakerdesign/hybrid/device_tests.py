@@ -107,6 +107,62 @@ class LoopRecord:
     command: np.ndarray | None = None
 
 
+def utm_checks(rig, drift, force, fs: float, who: str = "the UTM's") -> list:
+    """The UTM's stroke (the drift it plays, m), velocity (its rate) and force (N, the load
+    cell's) against the limits ``rig`` (a :class:`~shakerdesign.core.limits.RigProfile`) sets,
+    less its margin: one :class:`~shakerdesign.export.rig.LimitCheck` per limit, at the worst
+    sample (``excess > 0``: beyond).
+
+    Parameters
+    ----------
+    rig : RigProfile
+        The UTM's limits (:func:`~shakerdesign.hybrid.device_studies.utm_rig`).
+    drift : array_like
+        The drift the UTM plays (its command), m, at ``fs``.
+    force : array_like or None
+        The force on the load cell, N, at ``fs`` (None: not checked).
+    fs : float
+        Sample rate, Hz.
+    who : str
+        How the messages name the machine.
+
+    Returns
+    -------
+    list of LimitCheck
+        Stroke, velocity, force, for the limits the rig sets.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from shakerdesign.hybrid.device_studies import utm_rig
+    >>> t = np.arange(500) / 100.0
+    >>> drift = 0.01 * t * np.sin(2 * np.pi * 0.2 * t)   # a growing drift, m
+    >>> stroke, velocity, force = utm_checks(utm_rig(), drift, 0 * t, 100.0)
+    >>> stroke.passed, round(1e3 * stroke.value, 1), stroke.time_s   # 38.3 mm at 3.91 s
+    (False, 38.3, 3.91)
+    >>> velocity.passed, force.passed
+    (True, True)
+    """
+    from shakerdesign.core.limits import FORCE, STROKE, VELOCITY
+    from shakerdesign.export.rig import LimitCheck
+
+    drift = np.asarray(drift, float)
+    signals = {STROKE: drift, VELOCITY: np.gradient(drift) * fs if drift.size > 1 else
+               0.0 * drift}
+    if force is not None:
+        signals[FORCE] = np.asarray(force, float)
+    checks = []
+    for lim, x in signals.items():
+        allowed = rig.allowed(lim)
+        if allowed is None or not x.size:
+            continue
+        k = int(np.argmax(np.abs(x)))
+        peak = float(abs(x[k]))
+        checks.append(LimitCheck(lim.name, peak, allowed, peak - allowed, who, lim.unit,
+                                 k / fs, k))
+    return checks
+
+
 def _numerical(M, C, K, h):
     n = M.shape[0]
     Mi = np.linalg.inv(M)
