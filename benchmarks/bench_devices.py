@@ -2,7 +2,7 @@
 rehearsed as a hybrid test beside its conventional (monolithic) test, with per-case times.
 
 Ours: :func:`shakerdesign.hybrid.device_studies.full_study` (records cut to 30 s for the floor
-devices except §2.6.3's 60 s of Table 2.5, 20 s for the MR damper at the controller's 1 kHz).
+devices except §2.6.3's 60 s of Table 2.5, 20 s for the MR damper at the controller's 2 kHz).
 Baseline in the same run: the conventional tests alone (the monolithic simulations the hybrid
 rehearsal is compared with), so the ratio says what the hybrid rehearsal costs on top. Target:
 the full study <= 120 s on this machine.
@@ -23,7 +23,7 @@ from shakerdesign.core.data_path import data_file
 
 TARGET_S = 120.0
 #: the ch. 4 study's controller rate (:func:`shakerdesign.hybrid.device_studies.mr_study`)
-FS_MR_HZ = 1000.0
+FS_MR_HZ = 2000.0
 
 
 def baseline() -> float:

@@ -74,38 +74,36 @@ def test_the_shipped_utm_rig_is_the_cli_one():
     assert (cli.max_force_N, cli.max_stroke_m, cli.max_velocity_m_s) == (200e3, 0.025, 0.1)
 
 
-#: the records x 0.05 at the controller's 1 kHz: hybrid against conventional, first-story drift
-#: nRMS %, per controller; Hachinohe's clipped optimal is the residual the switching loop keeps
-#: (its conventional test differs from itself by about 2 % with half the integration step)
-RECORD_LIMITS = {"co": {"El Centro": 2.0, "Hachinohe": 5.0, "Kobe": 2.0, "Northridge": 2.0}}
-
-
 @pytest.mark.slow
 @needs_data
 @pytest.mark.parametrize("name", ["El Centro", "Hachinohe", "Kobe", "Northridge"])
 def test_mr_hybrid_drift_against_the_monolithic_under_the_records(name):
+    """The records x 0.05 at the study's 2 kHz controller: hybrid against conventional,
+    first-story drift nRMS, every controller within the issue's 2 %."""
     ex = {name: record(name, scale=0.05, max_s=20.0)}
     rows = mr_study(tower5_model(), ex)
     for r in rows:
-        c = r.case.split(" / ")[1]
         v = r.values
-        assert v["hybrid_vs_conventional_nrms_pct"] <= RECORD_LIMITS.get(c, {}).get(name, 2.0), r
+        assert v["hybrid_vs_conventional_nrms_pct"] <= 2.0, r
         # what the test is read for: the peak and RMS drift and the mean current
         assert abs(v["hybrid_peak_drift_diff_pct"]) <= 2.5, r
         assert abs(v["hybrid_rms_drift_diff_pct"]) <= 1.5, r
         assert abs(v["hybrid_mean_current_A"] - v["mean_current_A"]) <= 0.05, r
-        if c == "co" and name == "Hachinohe":
-            # the residual is of the order of the conventional test's own step sensitivity
-            assert v["hybrid_vs_conventional_nrms_pct"] <= 3.0 * v["conventional_step_nrms_pct"]
 
 
 @pytest.mark.slow
 @needs_data
-def test_clipped_optimal_under_hachinohe_within_2_pct_at_a_2_khz_controller():
-    """The residual shrinks with the controller's rate (finer switching decisions)."""
+def test_a_switching_controllers_residual_grows_as_its_rate_falls():
+    """Clipped optimal under Hachinohe: at 1 kHz the coarser 0/3 A decisions leave more than
+    twice the 2 kHz residual (4.5 % against 1.5 % nRMS), of the order of the conventional
+    test's own sensitivity to its integration step."""
     ex = {"Hachinohe": record("Hachinohe", scale=0.05, max_s=20.0)}
-    (row,) = mr_study(tower5_model(), ex, ("co",), fs=2000.0)
-    assert row.values["hybrid_vs_conventional_nrms_pct"] <= 2.0
+    (fine,) = mr_study(tower5_model(), ex, ("co",), fs=2000.0)
+    (coarse,) = mr_study(tower5_model(), ex, ("co",), fs=1000.0)
+    e_fine = fine.values["hybrid_vs_conventional_nrms_pct"]
+    e_coarse = coarse.values["hybrid_vs_conventional_nrms_pct"]
+    assert e_fine <= 2.0 and e_coarse >= 2.0 * e_fine
+    assert e_coarse <= 3.0 * coarse.values["conventional_step_nrms_pct"]
 
 
 def test_the_loops_record_the_controllers_commands():

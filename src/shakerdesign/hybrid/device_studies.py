@@ -357,19 +357,20 @@ def tlmd_study(device, *, zeta_x: float, zeta_y: float, amp_m: float = 0.004,
 
 
 def mr_study(model, excitations: dict, controllers=("passive:0", "passive:3", "co",
-                                                    "mhf:150e3"), *, fs: float = 1000.0,
+                                                    "mhf:150e3"), *, fs: float = 2000.0,
              compensation: str = "feedforward", extra_delay_samples: int = 0,
              substeps: int = 2, rig=None) -> list[CaseRow]:
     """Hybrid (UTM) against conventional for each controller and excitation (m/s² at 100 Hz).
 
-    The controller runs at ``fs`` in both tests. A switching controller (clipped optimal,
-    MHF) decides each sample between 0 and 3 A and the driver follows with its 10 ms lag
-    (:data:`~shakerdesign.hybrid.device_tests.DRIVER_RATE_1_S`): at 200 Hz one sample's
-    decision moves the current by 39 % of its range, at 1 kHz by 10 %. The coarser the
+    The controller runs at ``fs`` in both tests. A switching controller (clipped optimal, MHF)
+    decides each sample between 0 and 3 A and the driver follows with its 10 ms lag
+    (:data:`~shakerdesign.hybrid.device_tests.DRIVER_RATE_1_S`): at 200 Hz one sample's decision
+    moves the current by 39 % of its range, at 1 kHz by 10 %, at 2 kHz by 5 %. The coarser the
     decisions, the more the loop amplifies any perturbation of the state it switches on (the
-    transfer system's residual error, the force held over a sample, even the conventional
-    test's own integration step), so the comparison runs at 1 kHz, the rate of the shipped
-    ch. 4 job. For a switching controller the row also gives
+    transfer system's residual error, the force held over a sample, even the conventional test's
+    own integration step), so the comparison runs at 2 kHz, the rate of the shipped ch. 4 study
+    job (clipped optimal under Hachinohe, hybrid against conventional: 26.8 % nRMS at 200 Hz,
+    4.5 % at 1 kHz, 1.5 % at 2 kHz). For a switching controller the row also gives
     ``conventional_step_nrms_pct``: the conventional test against itself with half the
     integration step, what two simulations of the same switching loop differ by (passive
     currents: about 0.03 %); a hybrid error of that order is the loop's sensitivity, not the
