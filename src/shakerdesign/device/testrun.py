@@ -5,7 +5,6 @@ same building without dampers under the same excitation."""
 from __future__ import annotations
 
 import json
-import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -138,19 +137,15 @@ def write_device_run(out_dir, force: bool, columns: dict, summary: dict, draw) -
         ``response.csv``, ``device_test.png`` and ``summary.json`` in ``out_dir``.
     """
     from shakerdesign.export.atomic import write_text_atomic
-    from shakerdesign.export.folders import staging_folder, swap_in
+    from shakerdesign.export.folders import staged
 
     out = Path(out_dir)
-    stage = staging_folder(out, force)
-    try:
+    with staged(out, force) as stage:
         np.savetxt(stage / "response.csv", np.column_stack(list(columns.values())),
                    delimiter=",", header=",".join(columns), comments="", fmt="%.9g")
         draw(stage / "device_test.png")
         write_text_atomic(stage / "summary.json",
                           json.dumps(jsonable(summary, finite_only=True), indent=2))
-        swap_in(stage, out)
-    finally:
-        shutil.rmtree(stage, ignore_errors=True)
     return [out / "response.csv", out / "device_test.png", out / "summary.json"]
 
 

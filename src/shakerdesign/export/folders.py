@@ -8,6 +8,8 @@ import os
 import shutil
 import tempfile
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from shakerdesign.core.errors import InputError
@@ -50,6 +52,31 @@ def staging_folder(out: Path, force: bool, marker: str = "summary.json") -> Path
     remove_stale(out)
     return Path(tempfile.mkdtemp(prefix=f".{out.name}.{os.getpid()}-", suffix=".partial",
                                  dir=out.parent))
+
+
+@contextmanager
+def staged(out, force: bool, marker: str = "summary.json") -> Iterator[Path]:
+    """A :func:`staging_folder` beside ``out`` for the block to write its run into: published
+    whole with :func:`swap_in` when the block ends without an error, removed either way, so a
+    failure leaves ``out`` as it was.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> out = Path(tempfile.mkdtemp()) / "run"
+    >>> with staged(out, force=False) as stage:
+    ...     _ = (stage / "summary.json").write_text("{}")
+    >>> sorted(p.name for p in out.iterdir() if not p.name.startswith("."))
+    ['summary.json']
+    """
+    out = Path(out)
+    stage = staging_folder(out, force, marker)
+    try:
+        yield stage
+        swap_in(stage, out)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
 
 
 def in_staging_folder(path) -> bool:

@@ -13,7 +13,7 @@ constrained optimum on the test building (the refinement QP run on the test buil
 from __future__ import annotations
 
 import json
-import shutil
+from contextlib import nullcontext
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -24,7 +24,7 @@ from shakerdesign.core.jsonio import jsonable
 from shakerdesign.core.limits import RigProfile
 from shakerdesign.core.progress import Progress, as_progress
 from shakerdesign.export.atomic import write_text_atomic
-from shakerdesign.export.folders import staging_folder, swap_in
+from shakerdesign.export.folders import staged
 from shakerdesign.export.signal import CommandSignal
 from shakerdesign.loop.drives import (
     conform_drive,
@@ -263,15 +263,8 @@ def run_campaign(job_path, building, out=None, *, iterations: int = 6, noise: fl
         raise InputError(f"`tolerance` {tolerance:g}: expected > 0")
     job_path = Path(job_path)
     final = None if out is None else Path(out)
-    stage = None if final is None else staging_folder(final, force)
-    try:
-        result = _campaign(job_path, building, stage, options, as_progress(progress))
-        if stage is not None and final is not None:
-            swap_in(stage, final)
-    finally:
-        if stage is not None:
-            shutil.rmtree(stage, ignore_errors=True)
-    return result
+    with (nullcontext(None) if final is None else staged(final, force)) as stage:
+        return _campaign(job_path, building, stage, options, as_progress(progress))
 
 
 def _campaign(job_path, building, out, options: CampaignOptions,

@@ -6,7 +6,6 @@ What ``shakerdesign iterate`` does, as a library call (:func:`iterate_files`).
 from __future__ import annotations
 
 import json
-import shutil
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -15,7 +14,7 @@ from shakerdesign.core.errors import InputError
 from shakerdesign.core.jsonio import jsonable
 from shakerdesign.core.progress import Progress, as_progress
 from shakerdesign.export.atomic import write_text_atomic
-from shakerdesign.export.folders import check_new_run, staging_folder, swap_in, written_entries
+from shakerdesign.export.folders import check_new_run, staged, written_entries
 from shakerdesign.export.signal import CommandSignal
 from shakerdesign.loop.campaign import design_on_model, drive_signal
 from shakerdesign.loop.drives import conform_drive, effective_rig, hold_ramps
@@ -192,15 +191,11 @@ def iterate_files(job_path, drive: CommandSignal, records, out,
     summary["predicted"] = sig.metadata["predicted"]
     # everything is written into a staging folder beside ``out``, then swapped in: a failure
     # leaves ``out`` as it was
-    stage = staging_folder(out, force)
-    try:
+    with staged(out, force) as stage:
         write_command(sig, stage / "command.csv")
         write_command(sig, stage / "command.h5")
         write_text_atomic(stage / "summary.json",
                           json.dumps(jsonable(summary, finite_only=True), indent=2))
         loop_figures(ctx, plays, step.history, int(step.summary["best_play"]), stage)
-        swap_in(stage, out)
-    finally:
-        shutil.rmtree(stage, ignore_errors=True)
     step.summary["written"] = sorted(str(out / n) for n in written_entries(out) or [])
     return step

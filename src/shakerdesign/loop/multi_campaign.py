@@ -19,7 +19,7 @@ rel_rms, every floor's, each exciter's rig margins).
 from __future__ import annotations
 
 import json
-import shutil
+from contextlib import nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -31,7 +31,7 @@ from shakerdesign.core.jsonio import jsonable
 from shakerdesign.core.limits import RigLimitError, violations_line
 from shakerdesign.core.progress import Progress, as_progress
 from shakerdesign.export.atomic import write_text_atomic
-from shakerdesign.export.folders import staging_folder, swap_in
+from shakerdesign.export.folders import staged
 from shakerdesign.export.rig import Violation
 from shakerdesign.export.signal import CommandSignal
 from shakerdesign.loop.multi_iterate import (
@@ -242,15 +242,8 @@ def run_multi_campaign(job_path, building, out=None,
     if not 0 < o.gain <= 1:
         raise InputError(f"`gain` {o.gain:g}: expected 0 < gain <= 1")
     final = None if out is None else Path(out)
-    stage = None if final is None else staging_folder(final, force)
-    try:
-        result = _campaign(job_path, building, stage, o, as_progress(progress))
-        if stage is not None and final is not None:
-            swap_in(stage, final)
-    finally:
-        if stage is not None:
-            shutil.rmtree(stage, ignore_errors=True)
-    return result
+    with (nullcontext(None) if final is None else staged(final, force)) as stage:
+        return _campaign(job_path, building, stage, o, as_progress(progress))
 
 
 def _campaign(job_path, building, out, o: MultiCampaignOptions,

@@ -12,7 +12,6 @@ measured FRF the records must hold incoherent drives (:mod:`.multi_iterate`).
 from __future__ import annotations
 
 import json
-import shutil
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -21,7 +20,7 @@ from shakerdesign.core.errors import InputError
 from shakerdesign.core.jsonio import jsonable
 from shakerdesign.core.progress import Progress, as_progress
 from shakerdesign.export.atomic import write_text_atomic
-from shakerdesign.export.folders import check_new_run, staging_folder, swap_in
+from shakerdesign.export.folders import check_new_run, staged
 from shakerdesign.export.signal import CommandSignal
 from shakerdesign.loop.multi_campaign import (
     conform_multi,
@@ -143,13 +142,9 @@ def iterate_multi_files(job_path, drive: CommandSignal, records, out,
     summary = {"job": str(job_path), "drive": drive_where,
                "measured": [str(p) for p in records], **step.summary,
                "plays_detail": step.history}
-    stage = staging_folder(out, force)
-    try:
+    with staged(out, force) as stage:
         write_command(sig, stage / "command.csv")
         write_command(sig, stage / "command.h5")
         write_text_atomic(stage / "summary.json",
                           json.dumps(jsonable(summary, finite_only=True), indent=2))
-        swap_in(stage, out)
-    finally:
-        shutil.rmtree(stage, ignore_errors=True)
     return step
