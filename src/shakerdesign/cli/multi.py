@@ -11,6 +11,7 @@ from pathlib import Path
 
 from shakerdesign.cli._common import say, si
 from shakerdesign.core.errors import InputError
+from shakerdesign.model.plant import channel_name, parse_output
 
 #: ``design`` flags that set one exciter's limits: a multi-exciter job's limits are each
 #: exciter's own rig file (``--refine qp`` refines within all of them).
@@ -58,7 +59,8 @@ def format_multi_run(result) -> str:
                      f"solve(s), {ref['iterations']} iterations, {ref['knots']} knots (1/"
                      f"{ref['decimate']} of the samples), {ref['n_states_used']} of "
                      f"{ref['n_states_full']} states; target rel_rms "
-                     + ", ".join(f"{t} {ref['rel_rms_before'][t]:.3g} -> "
+                     + ", ".join(f"{channel_name(*parse_output(t))} "
+                                 f"{ref['rel_rms_before'][t]:.3g} -> "
                                  f"{ref['rel_rms_after'][t]:.3g}" for t in ref["rel_rms_after"]))
     elif ref is not None:
         lines.append("  refinement not needed: the designed commands fit every exciter's rig")

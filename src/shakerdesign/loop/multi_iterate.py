@@ -458,7 +458,7 @@ def _rig_scale(ctx: MultiLoopContext, drives: np.ndarray, share: float) -> np.nd
         rig = ctx.rigs.get(lb)
         if rig is None:
             continue
-        ratios = [np.max(np.abs(played.device[lb][lim.output])) / rig.allowed(lim)
+        ratios = [played.peak(lb, lim.output)[0] / rig.allowed(lim)
                   for lim in rig.exciter_limits()]
         bound = rig.command_limit(ex.command_unit, ex.mass_kg)
         if bound:

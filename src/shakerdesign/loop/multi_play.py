@@ -138,19 +138,18 @@ def check_channels(command: CommandSignal, rigs: dict, where: str) -> None:
                             f"{violations_line(broken)}")
 
 
-def device_margins(device: dict, rigs: dict, t0: float, fs: float) -> list[dict]:
-    """Each exciter limit of each channel's rig against its played outputs on the building."""
+def device_margins(played, rigs: dict, t0: float, fs: float) -> list[dict]:
+    """Each exciter limit of each channel's rig against its played outputs on the building
+    (a :class:`~shakerdesign.verify.multi_player.MultiPlay`: between the samples too)."""
     rows = []
     for label, rig in rigs.items():
         if rig is None:
             continue
         for lim in rig.exciter_limits():
-            y = np.abs(device[label][lim.output])
-            k = int(np.argmax(y))
+            peak, at = played.peak(label, lim.output)
             limit = float(getattr(rig, lim.key))
             rows.append({"channel": label, "name": lim.name, "unit": lim.unit, "limit": limit,
-                         "peak": float(y[k]), "time_s": float(t0 + k / fs),
-                         "share": float(y[k] / limit)})
+                         "peak": peak, "time_s": float(t0 + at / fs), "share": peak / limit})
     return rows
 
 
@@ -220,7 +219,7 @@ def play_multi(command: CommandSignal, building, options: MultiPlayOptions = Mul
     floors = [f"acceleration:{f}" for f in model.dofs]
     fs = command.fs
     played = played_responses(model, [ex for _, ex in pairs], command.data, fs, floors, labels)
-    margins = device_margins(played.device, rigs, command.t0, fs)
+    margins = device_margins(played, rigs, command.t0, fs)
     tripped = [m for m in margins if m["peak"] > m["limit"]]
     if tripped:
         raise RigLimitError([], f"{where}: on the test building " + "; ".join(

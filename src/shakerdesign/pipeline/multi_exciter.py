@@ -16,8 +16,6 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-import numpy as np
-
 from shakerdesign.core.errors import InputError
 from shakerdesign.core.limits import RigLimitError, RigProfile, violations_line
 from shakerdesign.drive.mimo import MimoDesign
@@ -51,16 +49,14 @@ def exciter_rig_checks(design: MimoDesign, play: MultiPlay,
     for label, rig in zip(design.labels, rigs, strict=True):
         if rig is None:
             continue
-        signals = play.device[label]
         for lim in rig.exciter_limits():
             allowed = rig.allowed(lim)
-            values = np.abs(signals[lim.output])
-            k = int(np.argmax(values))
-            peak = float(values[k])
+            peak, at = play.peak(label, lim.output)  # between the samples too
             excess = peak - float(allowed)  # type: ignore[arg-type]
             kind = Violation if excess > 0 else LimitCheck
             checks.append(kind(lim.name, peak, allowed, excess, channel=label, unit=lim.unit,
-                               time_s=k / design.fs - design.result.preroll_s, sample=k))
+                               time_s=at / design.fs - design.result.preroll_s,
+                               sample=int(round(at))))
     return checks
 
 

@@ -37,6 +37,7 @@ from shakerdesign.pipeline.refinement import (
     SCENARIO_FREQ_COV,
     scenario_models,
 )
+from shakerdesign.verify.multi_player import played_responses
 from shakerdesign.verify.player import DFTResponse
 
 
@@ -98,16 +99,14 @@ def scenario_check(design: MimoDesign, models, rigs, model_peaks: dict | None = 
     return {"buildings": len(models), "exciters": out}
 
 
-def _model_peaks(design: MimoDesign, full) -> dict:
-    """Label -> device output -> its peak on the design model."""
-    names = [device_output(q, lb) for lb in design.labels
-             for q in ("force", "stroke", "stroke_velocity", "device_acceleration")]
-    Y = full.simulate(design.commands, outputs=names)
-    out: dict = {lb: {} for lb in design.labels}
-    for name, y in zip(names, Y, strict=True):
-        quantity, label = name.split(":")
-        out[label][quantity] = float(np.max(np.abs(y)))
-    return out
+def _model_peaks(design: MimoDesign, model) -> dict:
+    """Label -> device output -> its peak on the design model, between the samples too (as
+    the summary's rig margins take it)."""
+    play = played_responses(model, design.exciters, design.commands, design.fs, [],
+                            design.labels)
+    return {lb: {q: play.peak(lb, q)[0]
+                 for q in ("force", "stroke", "stroke_velocity", "device_acceleration")}
+            for lb in design.labels}
 
 
 def refine_design(design: MimoDesign, model, rigs, options: RefineOptions,
@@ -165,7 +164,7 @@ def refine_design(design: MimoDesign, model, rigs, options: RefineOptions,
               "peaks_before": er.peaks_before, "log": log.notes}
     if models:
         n_check = int(spec.get("check_scenarios", 0) or 0)
-        peaks = _model_peaks(refined, full)
+        peaks = _model_peaks(refined, model)
         with progress.step(f"every exciter checked on {n_check} other sampled buildings"):
             checked = scenario_check(refined, scenario_models(model, spec, n_check, seed + 1),
                                      rigs, peaks) if n_check else None

@@ -115,10 +115,10 @@ class MultiExciterResult:
             for key, unit in (("force", "N"), ("stroke", "m"), ("stroke_velocity", "m_s"),
                               ("device_acceleration", "m_s2")):
                 x = self.play.device[label][key]
-                k = int(np.argmax(np.abs(x)))
-                row[f"{key}_peak_{unit}"] = float(abs(x[k]))
+                peak, at = self.play.peak(label, key)  # between the samples too
+                row[f"{key}_peak_{unit}"] = peak
                 row[f"{key}_rms_{unit}"] = float(np.sqrt(np.mean(x**2)))
-                row[f"{key}_peak_time_s"] = float(t[k])
+                row[f"{key}_peak_time_s"] = float(t[0] + at / self.design.fs)
             row["stroke_end_m"] = float(self.play.device[label]["stroke"][-1])
             row["stroke_velocity_end_m_s"] = float(self.play.device[label]["stroke_velocity"][-1])
             out[label] = row
@@ -134,7 +134,7 @@ class MultiExciterResult:
             rows = {}
             for lim in rig.exciter_limits():
                 limit = getattr(rig, lim.key)
-                peak = float(np.max(np.abs(self.play.device[label][lim.output])))
+                peak = self.play.peak(label, lim.output)[0]
                 rows[lim.name] = {"limit": limit, "allowed": rig.allowed(lim), "peak": peak,
                                   "unit": lim.unit, "used_of_limit": peak / limit,
                                   "reserve_left": 1.0 - peak / limit}

@@ -59,6 +59,7 @@ from shakerdesign.drive.refine.options import RefineOptions, qp_weight
 from shakerdesign.drive.refine.problem import ramp_profile
 from shakerdesign.drive.refine.solver import solve
 from shakerdesign.model.exciter_array import device_output
+from shakerdesign.verify.player import OVERSAMPLE
 
 #: A command below its bound is held under this share of its peak on the rig's ramps.
 RAMP_INSIDE = 0.99
@@ -98,6 +99,9 @@ couple_exciters`): inputs ``command:<label>``, outputs the targets and each exci
     scenarios : tuple of DiscretePlant
         Other buildings with the same exciters (``plant``'s inputs and device outputs),
         discretised at 1/fs, on which every exciter's limits are held too (default none).
+    fine : DiscretePlant, optional
+        ``plant`` discretised at 1 / (``OVERSAMPLE`` fs): every exciter's outputs between the
+        samples, as the rig plays the commands (computed if not given).
 
     Examples
     --------
@@ -125,6 +129,7 @@ couple_exciters`): inputs ``command:<label>``, outputs the targets and each exci
     envelope_s: tuple = (0.0, 0.0)
     full: Any = None
     scenarios: tuple = ()
+    fine: Any = None
 
 
 @dataclass
@@ -222,6 +227,16 @@ def _signals(full, commands: np.ndarray, labels) -> dict:
         quantity, label = name.split(":")
         out[label][quantity] = y
     return out
+
+
+def _held_signals(fine, commands: np.ndarray, labels) -> dict:
+    """The bounded device outputs as the rig plays ``commands`` (first-order hold):
+    ``OVERSAMPLE`` exact points per sample interval of the full model, point
+    ``k * OVERSAMPLE`` being sample ``k``, as the single exciter's check
+    (:func:`~shakerdesign.verify.player.held_response`)."""
+    N = commands.shape[1]
+    t = np.arange((N - 1) * OVERSAMPLE + 1) / OVERSAMPLE
+    return _signals(fine, np.array([np.interp(t, np.arange(N), u) for u in commands]), labels)
 
 
 def _check(commands, signals, bounds: dict, labels, fs: float):
@@ -385,10 +400,12 @@ def refine_exciters_to_limits(problem: ExciterLimitProblem,
     w = np.ones(r.shape[0]) if problem.weights is None \
         else np.asarray(problem.weights, dtype=float).reshape(-1)
     full = problem.plant.discretize(1.0 / problem.fs) if problem.full is None else problem.full
-    problem = replace(problem, full=full)
+    fine = (problem.plant.discretize(1.0 / (OVERSAMPLE * problem.fs)) if problem.fine is None
+            else problem.fine)
+    problem = replace(problem, full=full, fine=fine)
     bounds = _bounds(problem, rigs)
     fs = problem.fs
-    sig = _signals(full, u0, labels)
+    sig = _held_signals(fine, u0, labels)
     before, ratios = _check(u0, sig, bounds, labels, fs)
     _, scen0 = _scenario_ratios(problem.scenarios, u0, bounds, labels)
     if np.any(u0 != 0) and max(_worst(ratios)[2], _worst(scen0)[2]) <= 1.0:
@@ -419,7 +436,7 @@ def _limit_loop(problem: ExciterLimitProblem, kn: _Knots, r, w, u0, bounds, opti
     knots, q, m = kn.knots, kn.q, len(labels)
     L = knots.size
     t0 = time.perf_counter()
-    before_ratios = _check(u0, _signals(problem.full, u0, labels), bounds, labels, fs)[1]
+    before_ratios = _check(u0, _held_signals(problem.fine, u0, labels), bounds, labels, fs)[1]
     # scale of each command: its bound, else its designed peak
     peak0 = np.max(np.abs(u0), axis=1)
     u_s = np.where(np.isfinite(kn.u_max), kn.u_max, np.where(peak0 > 0, peak0, 1.0))
@@ -457,7 +474,7 @@ def _limit_loop(problem: ExciterLimitProblem, kn: _Knots, r, w, u0, bounds, opti
         commands[:, 0] = 0.0  # the QP's v[0] = 0 holds to the solver's tolerance
         commands[:, knots[-1]:] = 0.0  # the QP ends at zero on the last knot
         commands = np.clip(commands, -kn.u_max[:, None], kn.u_max[:, None])
-        sig = _signals(problem.full, commands, labels)
+        sig = _held_signals(problem.fine, commands, labels)
         peaks, ratios = _check(commands, sig, bounds, labels, fs)
         scen, worst = _scenario_ratios(problem.scenarios, commands, bounds, labels)
         # a rig's ramps scale with the command's own peak: a command below its bound must
@@ -491,10 +508,10 @@ def _limit_loop(problem: ExciterLimitProblem, kn: _Knots, r, w, u0, bounds, opti
         for b in kn.model.bounded:
             quantity, lb = b.name.split(":")
             s_norm = sig[lb][quantity] / b.limit
-            _tighten(margins, b.name, s_norm, knots)
+            _tighten(margins, b.name, s_norm, knots, OVERSAMPLE)
             for sg in scen if worst.get(lb, {}).get(quantity, 0.0) > 1.0 else ():
-                _tighten_around(margins, b.name, s_norm[knots], sg[lb][quantity] / b.limit, knots,
-                                only_near=True)
+                _tighten_around(margins, b.name, s_norm[knots * OVERSAMPLE],
+                                sg[lb][quantity] / b.limit, knots, only_near=True)
     else:
         on_scen = {f"{lb} (on a scenario building)": v for lb, v in worst.items()}
         raise SolverError(
