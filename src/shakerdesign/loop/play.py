@@ -42,7 +42,7 @@ from shakerdesign.core.limits import (
 from shakerdesign.export.signal import CommandSignal
 from shakerdesign.model.exciters import make_exciter
 from shakerdesign.model.plant import channel_name, parse_output
-from shakerdesign.verify.player import played_response
+from shakerdesign.verify.player import OVERSAMPLE, coupled_plant, held_response, played_response
 
 RESPONSE_CHANNELS = ("exciter_acceleration", "stroke")
 
@@ -128,16 +128,18 @@ def _check_daq(command: CommandSignal, rig: RigProfile, where: str) -> None:
                             f"command: {violations_line(broken)}")
 
 
-def rig_margins(outputs: dict, rig: RigProfile, t0: float, fs: float) -> list[dict]:
-    """Each exciter limit of ``rig`` against the played device outputs (by output name):
-    the limit, the peak, its time and the share of the limit used."""
+def rig_margins(outputs: dict, rig: RigProfile, t0: float, fs: float,
+                step: int = 1) -> list[dict]:
+    """Each exciter limit of ``rig`` against the played device outputs (by output name,
+    ``step`` points per sample interval: the held response between the samples): the limit,
+    the peak, its time and the share of the limit used."""
     rows = []
     for lim in rig.exciter_limits():
         y = np.abs(outputs[lim.output])
         k = int(np.argmax(y))
         limit = float(getattr(rig, lim.key))
         rows.append({"name": lim.name, "unit": lim.unit, "limit": limit,
-                     "peak": float(y[k]), "time_s": float(t0 + k / fs),
+                     "peak": float(y[k]), "time_s": float(t0 + k / (step * fs)),
                      "share": float(y[k] / limit)})
     return rows
 
@@ -234,7 +236,10 @@ def play(command: CommandSignal, building, exciter=None, *, noise: float = 0.01,
     k = int(np.argmax(np.abs(stroke)))
     margins: list[dict] = []
     if isinstance(rig, RigProfile):
-        margins = rig_margins(outputs, rig, command.t0, fs)
+        # where the rig plays it: between the samples too (first-order hold)
+        fine = coupled_plant(exciter, model, OVERSAMPLE * fs)
+        held = dict(zip(device, held_response(fine, u, device, OVERSAMPLE), strict=True))
+        margins = rig_margins(held, rig, command.t0, fs, OVERSAMPLE)
         tripped = [m for m in margins if m["peak"] > m["limit"]]
         if tripped:
             raise RigLimitError([], f"{where}: on the test building " + "; ".join(
