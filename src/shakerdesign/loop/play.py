@@ -130,9 +130,27 @@ def _check_daq(command: CommandSignal, rig: RigProfile, where: str) -> None:
 
 def rig_margins(outputs: dict, rig: RigProfile, t0: float, fs: float,
                 step: int = 1) -> list[dict]:
-    """Each exciter limit of ``rig`` against the played device outputs (by output name,
-    ``step`` points per sample interval: the held response between the samples): the limit,
-    the peak, its time and the share of the limit used."""
+    """Each exciter limit of ``rig`` against the played device outputs.
+
+    Parameters
+    ----------
+    outputs : dict
+        Output name (``stroke``, ``stroke_velocity``...) -> its played signal.
+    rig : RigProfile
+        The limits.
+    t0 : float
+        Time of the first sample, s.
+    fs : float
+        Sample rate, Hz.
+    step : int
+        Points of ``outputs`` per sample interval (the held response between the samples).
+
+    Returns
+    -------
+    list of dict
+        Per limit: its name and unit, the limit, the peak, its time (s) and the share of the
+        limit used.
+    """
     rows = []
     for lim in rig.exciter_limits():
         y = np.abs(outputs[lim.output])
