@@ -28,6 +28,7 @@ from shakerdesign.drive.refine.options import RefineOptions, SolverSettings
 from shakerdesign.jobs.job import _spec_path, build_load, build_model, build_rig
 from shakerdesign.jobs.schema import (
     EXPORT_FORMATS,
+    ExciterSpec,
     ExportSpec,
     LoadSpec,
     ModelSpec,
@@ -47,17 +48,9 @@ from shakerdesign.model.plant import output_name, parse_output
 
 
 @dataclass(frozen=True)
-class ExciterEntrySpec:
+class ExciterEntrySpec(ExciterSpec):
     """``[[exciter]]``: one exciter of several, its floor, its rig and where it may act."""
 
-    type: str = key("str", "linear mass shaker, active TMD or hybrid mass damper", "",
-                    choices=("lms", "atmd", "hmd"))
-    floor: int = key("int", "floor label the exciter stands on", 0)
-    mass_kg: float = key("float", "moving mass", 0.0, unit="kg", check="positive")
-    freq_hz: float | None = key("float", "ATMD tuning frequency (default 0.16)", unit="Hz",
-                                check="positive")
-    damping_ratio: float | None = key("float", "ATMD damping ratio (default 0.2)",
-                                      check="ratio")
     label: str | None = key("str", "its command channel's name (default: type and floor, "
                             "lms50)")
     rig: str | None = key("str", "its rig profile (TOML), checked on this exciter alone")
