@@ -114,6 +114,44 @@ class QPModel(Protocol):
     de: np.ndarray
 
 
+def hermite_bound_rows(val: np.ndarray, der: np.ndarray, lo_b: np.ndarray, hi_b: np.ndarray,
+                       count: int) -> tuple[list, list, list]:
+    """The rows bounding one output's cubic Hermite interpolant between the knots (see
+    OutputBound), shared by the single and the multi-exciter QP.
+
+    Parameters
+    ----------
+    val : (n_x,) array
+        The output at a knot as a row on one knot's decision variables.
+    der : (n_x,) array
+        Its derivative times the knot interval, the same way.
+    lo_b, hi_b : (L,) array
+        The output's bounds at the knots; between two knots the tighter of the two holds.
+    count : int
+        Points bounded inside each of the L − 1 intervals.
+
+    Returns
+    -------
+    blocks, lo, hi : list
+        One sparse block of L − 1 rows per point, over the L knots' variables, and its bounds.
+    """
+    L = lo_b.size
+    S0 = sp.hstack([sp.identity(L - 1), sp.csr_matrix((L - 1, 1))])
+    S1 = sp.hstack([sp.csr_matrix((L - 1, 1)), sp.identity(L - 1)])
+    lo_i = np.maximum(lo_b[:-1], lo_b[1:])
+    hi_i = np.minimum(hi_b[:-1], hi_b[1:])
+    blocks, lo, hi = [], [], []
+    for i in range(1, count + 1):
+        t = i / (count + 1)
+        h00, h10 = 2 * t**3 - 3 * t**2 + 1, t**3 - 2 * t**2 + t
+        h01, h11 = -2 * t**3 + 3 * t**2, t**3 - t**2
+        blocks.append(sp.kron(S0, sp.csr_matrix((h00 * val + h10 * der)[None, :]))
+                      + sp.kron(S1, sp.csr_matrix((h01 * val + h11 * der)[None, :])))
+        lo.append(lo_i)
+        hi.append(hi_i)
+    return blocks, lo, hi
+
+
 def sparse_qp(model: QPModel, r, bounds: QPBounds, cost: QPCost, between=None) -> QPData:
     """OSQP data of the sparse formulation (see the module docstring).
 
@@ -185,24 +223,16 @@ def sparse_qp(model: QPModel, r, bounds: QPBounds, cost: QPCost, between=None) -
     if between is not None and L > 1:
         Cbr, dbr = model.Cbr, model.dbr
         counts, h = between
-        S0 = sp.hstack([sp.identity(L - 1), sp.csr_matrix((L - 1, 1))])
-        S1 = sp.hstack([sp.csr_matrix((L - 1, 1)), sp.identity(L - 1)])
         for j, count in enumerate(counts):
             if not count:
                 continue
             val = np.concatenate([Cb[j], [db[j]], np.zeros(p)])
             der = h * np.concatenate([Cbr[j], [dbr[j]], np.zeros(p)])
-            lo_i = np.maximum(bounds_lo[j][:-1], bounds_lo[j][1:])
-            hi_i = np.minimum(bounds_hi[j][:-1], bounds_hi[j][1:])
-            for i in range(1, count + 1):
-                t = i / (count + 1)
-                h00, h10 = 2 * t**3 - 3 * t**2 + 1, t**3 - 2 * t**2 + t
-                h01, h11 = -2 * t**3 + 3 * t**2, t**3 - t**2
-                blocks.append(sp.kron(S0, sp.csr_matrix((h00 * val + h10 * der)[None, :]))
-                              + sp.kron(S1, sp.csr_matrix((h01 * val + h11 * der)[None, :])))
-                lo.append(lo_i)
-                hi.append(hi_i)
-                start += L - 1
+            rows, lo_r, hi_r = hermite_bound_rows(val, der, bounds_lo[j], bounds_hi[j], count)
+            blocks += rows
+            lo += lo_r
+            hi += hi_r
+            start += count * (L - 1)
     if Ce.shape[0]:
         last = sp.csr_matrix(([1.0], ([0], [L - 1])), shape=(1, L))
         blocks.append(sp.kron(last, sp.csr_matrix(np.hstack([Ce, de[:, None],

@@ -28,7 +28,7 @@ import scipy.sparse as sp
 
 from shakerdesign.core.shared_work import shared
 from shakerdesign.drive._truncation import block_diagonalize, sparse_block_matrix, truncate
-from shakerdesign.drive.refine.formulations import QPCost, QPData, _csc32
+from shakerdesign.drive.refine.formulations import QPCost, QPData, _csc32, hermite_bound_rows
 from shakerdesign.drive.refine.problem import auto_band
 
 
@@ -255,8 +255,6 @@ def multi_sparse_qp(pm: PreparedMultiQP, r_s: np.ndarray, bounds: MultiQPBounds,
             lo.append(np.full(L - 1, -bounds.dv[j]))
             hi.append(np.full(L - 1, bounds.dv[j]))
     start = sum(b.shape[0] for b in blocks)
-    S0 = sp.hstack([sp.identity(L - 1), sp.csr_matrix((L - 1, 1))])
-    S1 = sp.hstack([sp.csr_matrix((L - 1, 1)), sp.identity(L - 1)])
     for i in range(pm.Cb.shape[0]):
         val = np.concatenate([pm.Cb[i], pm.Db[i], np.zeros(p)])
         blocks.append(sp.kron(sp.identity(L), sp.csr_matrix(val[None, :])))
@@ -267,20 +265,13 @@ def multi_sparse_qp(pm: PreparedMultiQP, r_s: np.ndarray, bounds: MultiQPBounds,
         count = pm.between[i]
         if not count or L < 2:
             continue
-        # the bound on the output's cubic Hermite interpolant between the knots (see
-        # OutputBound): through its values and derivatives at both ends of each interval
+        # the bound on the output's cubic Hermite interpolant between the knots
         der = h * np.concatenate([pm.Cbr[i], pm.Dbr[i], np.zeros(p)])
-        lo_i = np.maximum(bounds.lo[i][:-1], bounds.lo[i][1:])
-        hi_i = np.minimum(bounds.hi[i][:-1], bounds.hi[i][1:])
-        for k in range(1, count + 1):
-            t = k / (count + 1)
-            h00, h10 = 2 * t**3 - 3 * t**2 + 1, t**3 - 2 * t**2 + t
-            h01, h11 = -2 * t**3 + 3 * t**2, t**3 - t**2
-            blocks.append(sp.kron(S0, sp.csr_matrix((h00 * val + h10 * der)[None, :]))
-                          + sp.kron(S1, sp.csr_matrix((h01 * val + h11 * der)[None, :])))
-            lo.append(lo_i)
-            hi.append(hi_i)
-            start += L - 1
+        rows, lo_r, hi_r = hermite_bound_rows(val, der, bounds.lo[i], bounds.hi[i], count)
+        blocks += rows
+        lo += lo_r
+        hi += hi_r
+        start += count * (L - 1)
     if pm.Ce.shape[0]:
         last = sp.csr_matrix(([1.0], ([0], [L - 1])), shape=(1, L))
         blocks.append(sp.kron(last, sp.csr_matrix(np.hstack([pm.Ce, pm.De,
