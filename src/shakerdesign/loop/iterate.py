@@ -44,6 +44,15 @@ from shakerdesign.model.plant import parse_output
 from shakerdesign.verify.metrics import error_metrics
 
 FRF_MODES = ("model", "measured", "blend")
+
+
+def check_update(frf: str, gain: float) -> None:
+    """Refuse an FRF source not in :data:`FRF_MODES` or a gain outside (0, 1] (InputError)."""
+    if frf not in FRF_MODES:
+        raise InputError(f"`frf` {frf!r}: expected one of {', '.join(FRF_MODES)}")
+    if not 0 < gain <= 1:
+        raise InputError(f"`gain` {gain:g}: expected 0 < gain <= 1")
+
 #: Bins of the (2×-padded) drive DFT averaged into one H1 / coherence estimate.
 SMOOTH_BINS = 5
 #: Consecutive plays worse than the best after which the iteration stops.
@@ -350,10 +359,7 @@ def iterate_step(ctx: LoopContext, plays, *, gain: float = 0.7, frf: str = "meas
     IterationResult
         The next drive (or the best one, status "diverged"), per-play errors and a summary.
     """
-    if frf not in FRF_MODES:
-        raise InputError(f"`frf` {frf!r}: expected one of {', '.join(FRF_MODES)}")
-    if not 0 < gain <= 1:
-        raise InputError(f"`gain` {gain:g}: expected 0 < gain <= 1")
+    check_update(frf, gain)
     if not plays:
         raise InputError("iterate: no measured record")
     history = []

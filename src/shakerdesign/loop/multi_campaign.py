@@ -235,12 +235,9 @@ def run_multi_campaign(job_path, building, out=None,
         raise InputError(f"`iterations` {o.iterations}: expected at least 1 play")
     if not o.tolerance > 0:
         raise InputError(f"`tolerance` {o.tolerance:g}: expected > 0")
-    from shakerdesign.loop.iterate import FRF_MODES
+    from shakerdesign.loop.iterate import check_update
 
-    if o.frf not in FRF_MODES:
-        raise InputError(f"`frf` {o.frf!r}: expected one of {', '.join(FRF_MODES)}")
-    if not 0 < o.gain <= 1:
-        raise InputError(f"`gain` {o.gain:g}: expected 0 < gain <= 1")
+    check_update(o.frf, o.gain)
     final = None if out is None else Path(out)
     with (nullcontext(None) if final is None else staged(final, force)) as stage:
         return _campaign(job_path, building, stage, o, as_progress(progress))

@@ -56,11 +56,11 @@ from shakerdesign.drive.inverse import design_gain, pad_target
 from shakerdesign.loop.drives import hold_ramps
 from shakerdesign.loop.iterate import (
     CHANGE_RTOL,
-    FRF_MODES,
     MAX_WORSE,
     IterationResult,
     _gain_schedule,
     _smooth,
+    check_update,
     trac,
 )
 from shakerdesign.loop.multi_play import floor_channel
@@ -504,10 +504,7 @@ def multi_iterate_step(ctx: MultiLoopContext, plays,
         ``drive`` (n_e, n_cmd), the per-play history (each target's rel_rms) and a summary.
     """
     o = options
-    if o.frf not in FRF_MODES:
-        raise InputError(f"`frf` {o.frf!r}: expected one of {', '.join(FRF_MODES)}")
-    if not 0 < o.gain <= 1:
-        raise InputError(f"`gain` {o.gain:g}: expected 0 < gain <= 1")
+    check_update(o.frf, o.gain)
     if not plays:
         raise InputError("iterate: no measured record")
     history = []
